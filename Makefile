@@ -1,0 +1,29 @@
+# One command for each promise of the README. Both set up .venv from nothing when it is missing.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+
+.PHONY: install test demo bench cargo-test clean
+
+$(BIN)/navscope: pyproject.toml Cargo.toml $(shell find crates src python -name '*.rs' -o -name '*.py' -o -name '*.pyi' 2>/dev/null)
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install --upgrade pip >/dev/null
+	$(BIN)/pip install -e '.[test]'
+	touch $(BIN)/navscope
+
+install: $(BIN)/navscope
+
+test: install
+	$(BIN)/python -m pytest
+
+demo: install
+	$(BIN)/navscope demo --out navscope-demo
+
+cargo-test:
+	cargo test -p navscope-core
+
+bench: install
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf target $(VENV) python/navscope/*.so

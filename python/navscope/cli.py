@@ -1,0 +1,246 @@
+"""The ``navscope`` command: each command is a thin shell over a library function.
+
+Exit codes: 0 success, 1 a check failed (e.g. ``navscope test``), 2 bad input or usage.
+Library modules are imported inside the commands so that ``navscope --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+from rich.console import Console
+
+from navscope import __version__
+from navscope.errors import NavscopeError
+
+app = typer.Typer(
+    name="navscope",
+    help="Find where robot navigation solutions break: simulate, run, evaluate, identify singularities, report.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(stderr=True)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"navscope {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+) -> None:
+    """navscope: a testbed for navigation solutions and their performance singularities."""
+
+
+def _fail(exc: BaseException) -> None:
+    console.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
+    raise typer.Exit(2)
+
+
+# --------------------------------------------------------------------------------------------- testbed
+@app.command()
+def simulate(
+    world: str = typer.Option(..., "--world", help="A built-in world name or a world YAML file."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (same world + seed = same dataset, bit for bit)."),
+    out: Path = typer.Option(..., "--out", help="Output dataset (.mcap)."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Simulated seconds (default: until the route ends)."),
+    rate_laser: float = typer.Option(10.0, "--rate-laser", help="Laser rate in Hz."),
+) -> None:
+    """Simulate a world with the physics testbed and write a reference dataset."""
+    try:
+        from navscope.sim import simulate_to_file
+
+        path = simulate_to_file(world, seed=seed, out=out, duration=duration, rate_laser=rate_laser, progress=True)
+    except NavscopeError as exc:
+        _fail(exc)
+    typer.echo(str(path))
+
+
+# --------------------------------------------------------------------------------------------- datasets
+@app.command()
+def info(
+    dataset: Path = typer.Argument(..., help="A dataset: .mcap, ROS 1 .bag, ROS 2 bag folder, CARMEN .clf/.log(.gz)."),
+    lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
+) -> None:
+    """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
+    try:
+        from navscope.io import print_info
+
+        print_info(dataset, lenient=lenient)
+    except NavscopeError as exc:
+        _fail(exc)
+
+
+@app.command()
+def convert(
+    src: Path = typer.Argument(..., help="Input dataset."),
+    dst: Path = typer.Argument(..., help="Output: .mcap, .clf (CARMEN), .tum / .kitti (trajectory), or a ROS 2 bag folder."),
+    lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
+) -> None:
+    """Convert a dataset between formats."""
+    try:
+        from navscope.io import convert as _convert
+
+        _convert(src, dst, lenient=lenient)
+    except NavscopeError as exc:
+        _fail(exc)
+
+
+# --------------------------------------------------------------------------------------------- navigation solutions
+@app.command()
+def run(
+    dataset: Path = typer.Argument(..., help="The dataset to run the solutions on."),
+    out: Path = typer.Option(..., "--out", help="The run directory to write."),
+    solutions: Optional[str] = typer.Option(None, "--solutions", help="Comma-separated solution names (default: all that apply)."),
+    config: Optional[Path] = typer.Option(None, "--config", help="A YAML file of parameters."),
+    guess: str = typer.Option("encoder", "--guess", help="VO initial guess per step: encoder, constant-velocity or none."),
+    imports: List[str] = typer.Option([], "--import", help="NAME=FILE: add an external trajectory (TUM, KITTI, bag)."),
+) -> None:
+    """Run navigation solutions on a dataset and write the run directory."""
+    try:
+        from navscope.nav import run_solutions
+
+        path = run_solutions(dataset, out, solutions=solutions, config=config, guess=guess, imports=imports, progress=True)
+    except NavscopeError as exc:
+        _fail(exc)
+    typer.echo(str(path))
+
+
+@app.command()
+def evaluate(
+    run_dir: Path = typer.Argument(..., help="A run directory."),
+    relations: Optional[Path] = typer.Option(None, "--relations", help="A relations file (Kuemmerle et al.)."),
+    align: str = typer.Option("se2", "--align", help="Alignment for ATE: none, first or se2."),
+) -> None:
+    """Evaluate every solution of a run against ground truth and/or relations."""
+    try:
+        from navscope.evaluate import evaluate_run, print_summary
+
+        result = evaluate_run(run_dir, relations=relations, align=align)
+        print_summary(result)
+    except NavscopeError as exc:
+        _fail(exc)
+
+
+# --------------------------------------------------------------------------------------------- singularities
+@app.command()
+def singularities(
+    run_dir: Path = typer.Argument(..., help="A run directory."),
+    score: bool = typer.Option(False, "--score", help="Score against the testbed's event log (simulated datasets)."),
+) -> None:
+    """Identify performance singularities (with ground truth and from meta-data) and write singularities.json."""
+    try:
+        from navscope.singularity import detect_run, print_table
+
+        result = detect_run(run_dir, score=score)
+        print_table(result)
+    except NavscopeError as exc:
+        _fail(exc)
+
+
+@app.command()
+def analyze(
+    dataset: Path = typer.Argument(..., help="A dataset or a run directory."),
+    at: Optional[List[float]] = typer.Option(None, "--at", help="Time(s) of the scan pair(s) to analyse."),
+    variants: Optional[str] = typer.Option(None, "--variants", help="Comma-separated VO variants (default: all)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Where to write figures and tables."),
+) -> None:
+    """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
+    try:
+        from navscope.singularity.analyze import analyze as _analyze
+
+        path = _analyze(dataset, at=at, variants=variants, out=out)
+    except NavscopeError as exc:
+        _fail(exc)
+    typer.echo(str(path))
+
+
+@app.command("test")
+def test_spec(
+    spec: Path = typer.Argument(..., help="A test specification (YAML)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Where to keep the runs."),
+) -> None:
+    """Run a test specification (simulate, run, detect) and report pass or fail with the exit code."""
+    try:
+        from navscope.singularity.spec import run_spec
+
+        ok = run_spec(spec, out=out)
+    except NavscopeError as exc:
+        _fail(exc)
+    raise typer.Exit(0 if ok else 1)
+
+
+# --------------------------------------------------------------------------------------------- report, demo
+@app.command()
+def report(run_dir: Path = typer.Argument(..., help="A run directory.")) -> None:
+    """Write RUN/report.html, a self-contained page with figures, singularities and a timeline."""
+    try:
+        from navscope.report import build_report
+
+        path = build_report(run_dir)
+    except NavscopeError as exc:
+        _fail(exc)
+    typer.echo(str(path))
+
+
+@app.command()
+def demo(
+    out: Path = typer.Option(Path("navscope-demo"), "--out", help="Output folder."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Simulated seconds (default: the whole route)."),
+    seed: int = typer.Option(1, "--seed", help="Random seed."),
+) -> None:
+    """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, report."""
+    try:
+        from navscope.demo import run_demo
+
+        run_demo(out, duration=duration, seed=seed)
+    except NavscopeError as exc:
+        _fail(exc)
+
+
+# --------------------------------------------------------------------------------------------- campaigns
+@app.command()
+def campaign(
+    spec: Path = typer.Argument(..., help="A campaign file (YAML)."),
+    out: Path = typer.Option(..., "--out", help="The campaign directory (results.duckdb, runs)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="A Dask scheduler address (default: a local cluster)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Local workers (default: the number of cores)."),
+) -> None:
+    """Run many trials (worlds x seeds x sweeps) on Dask, with a results database that survives crashes."""
+    try:
+        from navscope.campaign import run_campaign
+
+        run_campaign(spec, out, scheduler=scheduler, workers=workers, progress=True)
+    except NavscopeError as exc:
+        _fail(exc)
+
+
+@app.command("campaign-report")
+def campaign_report(out: Path = typer.Argument(..., help="A campaign directory.")) -> None:
+    """Tables and figures across the trials of a campaign."""
+    try:
+        from navscope.campaign.report import build_campaign_report
+
+        path = build_campaign_report(out)
+    except NavscopeError as exc:
+        _fail(exc)
+    typer.echo(str(path))
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        console.print("interrupted")
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()
