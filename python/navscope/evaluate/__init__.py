@@ -1,0 +1,305 @@
+"""Performance evaluation of a run directory against ground truth and/or a relations file.
+
+``evaluate_run(run_dir, relations=None, align="se2")`` reads ``RUN/run.json`` and ``RUN/trajectories/*.tum``,
+evaluates every solution and writes ``RUN/evaluation.json`` and ``RUN/errors/<solution>.parquet``:
+
+- against ``ground-truth`` (when the run has it): the error series in the robot frame (longitudinal, lateral),
+  the world frame (x, y) and heading, after first-pose alignment, with the reference interpolated at the
+  estimate's stamps; ATE after the chosen alignment (none, first, se2); RPE per frame, per second and per metre;
+  KITTI-style segment errors; completeness over the ground truth's span;
+- against a relations file (Kuemmerle et al. 2009): the relations metric over local relations (span <= 10 s)
+  and all relations, relations matched to trajectory stamps within ``relations_tol`` (1 ms by default).
+
+The metric definitions are in :mod:`navscope.evaluate.metrics`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navscope.errors import InputError
+from navscope.evaluate import metrics
+from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
+
+__all__ = ["evaluate_run", "print_summary", "read_relations_file", "Relations", "metrics", "ERROR_COLUMNS",
+           "ALIGN_MODES"]
+
+GT = "ground-truth"
+ALIGN_MODES = ("none", "first", "se2")
+ERROR_COLUMNS = ("t", "err_long", "err_lat", "err_x", "err_y", "err_pos", "err_heading")
+ATE_KEYS = ("rmse", "mean", "median", "std", "min", "max")
+#: RPE deltas computed for every solution: (name, delta, unit)
+RPE_DELTAS = (("frames", 1, "frames"), ("seconds", 1.0, "seconds"), ("metres", 1.0, "metres"))
+
+
+@dataclass
+class Relations:
+    """Relations read by the fallback reader: ``t1``, ``t2`` (K,), ``rel`` (K, 3) = pose at t2 in the frame at t1."""
+
+    t1: np.ndarray
+    t2: np.ndarray
+    rel: np.ndarray
+    path: str = ""
+
+
+def read_relations_file(path: str | Path):
+    """Read a relations file with ``navscope.io.read_relations`` when available, else with a minimal reader of
+    the same convention (``t1 t2 x y z roll pitch yaw`` per line, ``#`` comments)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: relations file not found")
+    try:
+        from navscope.io import read_relations  # type: ignore[attr-defined]
+    except ImportError:
+        read_relations = None
+    if read_relations is not None:
+        return read_relations(path)
+    rows = []
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        for lineno, line in enumerate(fh, start=1):
+            s = line.strip()
+            if not s or s.startswith("#"):
+                continue
+            parts = s.split()
+            if len(parts) != 8:
+                raise InputError(f"{path}:{lineno}: expected 8 fields 't1 t2 x y z roll pitch yaw', found {len(parts)}")
+            try:
+                rows.append([float(p) for p in parts])
+            except ValueError:
+                raise InputError(f"{path}:{lineno}: non-numeric field in relation line {s[:80]!r}") from None
+    if not rows:
+        raise InputError(f"{path}: no relations in the file")
+    a = np.asarray(rows)
+    return Relations(a[:, 0], a[:, 1], a[:, [2, 3, 7]], str(path))
+
+
+def _clean(x: Any) -> Any:
+    """JSON-safe copy: NaN/inf -> None, numpy scalars -> Python."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return [_clean(v) for v in x.tolist()]
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _read_run_json(run_dir: Path) -> dict:
+    rj = run_dir / "run.json"
+    if not run_dir.is_dir():
+        raise InputError(f"{run_dir}: not a run directory (no such folder)")
+    if not rj.is_file():
+        raise InputError(f"{rj}: missing; {run_dir} is not a run directory (write one with `navscope run`)")
+    try:
+        meta = json.loads(rj.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{rj}: not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"{rj}: expected a JSON object")
+    sols = meta.get("solutions", [])
+    if not isinstance(sols, list) or not all(isinstance(s, str) for s in sols):
+        raise InputError(f"{rj}: 'solutions' must be a list of names")
+    return meta
+
+
+def _load_trajectories(run_dir: Path, meta: dict) -> dict[str, Trajectory]:
+    tdir = run_dir / "trajectories"
+    names = list(meta.get("solutions", []))
+    if tdir.is_dir():
+        for p in sorted(tdir.glob("*.tum")):
+            if p.stem not in names:
+                names.append(p.stem)
+    out = {}
+    for name in names:
+        p = tdir / f"{name}.tum"
+        if not p.is_file():
+            raise InputError(f"{p}: missing trajectory of solution {name!r} listed in {run_dir / 'run.json'}")
+        try:
+            tr = read_tum(p, name=name)
+        except TrajectoryFormatError as exc:
+            raise InputError(str(exc)) from None
+        if not np.all(np.isfinite(tr.t)):
+            raise InputError(f"{p}: non-finite timestamps")
+        tr.valid = tr.valid & np.all(np.isfinite(tr.poses), axis=1)
+        out[name] = tr
+    return out
+
+
+def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = {"t": np.asarray(t, dtype=np.float64)}
+    for c in ERROR_COLUMNS[1:]:
+        cols[c] = np.asarray(err[c], dtype=np.float64)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table(cols), path)
+
+
+def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tuple[float, float]) -> tuple[dict, dict]:
+    assoc = metrics.associate(est, gt, method="interpolate")
+    res: dict[str, Any] = {"n_associated": len(assoc), "n_samples": int(est.valid.sum())}
+    res["completeness"] = metrics.completeness(est, *t_span)
+    if len(assoc) == 0:
+        nan = metrics.stats([])
+        res.update({"ate": nan, "ate_heading_deg": nan, "alignment": None, "rpe": {},
+                    "kitti": metrics.kitti_segments(np.zeros((0, 3)), np.zeros((0, 3)), lengths=[]),
+                    "note": "no estimate sample within the ground truth's span"})
+        return res, {"t": np.zeros(0), **{c: np.zeros(0) for c in ERROR_COLUMNS[1:]}}
+    a = metrics.ate(assoc, align)
+    res["ate"] = {k: a["trans"][k] for k in ATE_KEYS}
+    res["ate_heading_deg"] = a["rot_deg"]
+    res["alignment"] = {"mode": align, "transform": a["transform"]}
+    first, _ = metrics.align(assoc, "first")
+    err = metrics.error_series(first.est, first.ref)
+    res["final_error"] = {"pos": float(err["err_pos"][-1]), "heading_deg": float(np.degrees(err["err_heading"][-1]))}
+    res["max_error"] = {"pos": float(err["err_pos"].max()),
+                        "heading_deg": float(np.degrees(np.abs(err["err_heading"]).max()))}
+    rpe = {}
+    for key, delta, unit in RPE_DELTAS:
+        try:
+            rpe[key] = metrics.rpe(assoc.est, assoc.ref, assoc.t, delta=delta, unit=unit)
+        except ValueError as exc:  # pragma: no cover - defensive
+            rpe[key] = {"error": str(exc)}
+    res["rpe"] = rpe
+    res["kitti"] = metrics.kitti_segments(assoc.est, assoc.ref)
+    return res, {"t": assoc.t, **err}
+
+
+def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align: str = "se2",
+                 relations_tol: float = 1e-3, relations_match: str = "stamp") -> dict:
+    """Evaluate every solution of a run directory; write evaluation.json and errors/*.parquet; return the dict.
+
+    The reference is ``ground-truth`` when the run has its trajectory, and/or the relations file. Raises
+    :class:`navscope.errors.InputError` for a missing or malformed run directory, an unknown alignment, or
+    when there is no reference at all.
+    """
+    run_dir = Path(run_dir)
+    if align not in ALIGN_MODES:
+        raise InputError(f"--align {align!r}: expected one of {', '.join(ALIGN_MODES)}")
+    if relations_match not in ("stamp", "interpolate"):
+        raise InputError(f"relations matching {relations_match!r}: expected stamp or interpolate")
+    meta = _read_run_json(run_dir)
+    trajs = _load_trajectories(run_dir, meta)
+    gt = trajs.get(GT)
+    rels = read_relations_file(relations) if relations is not None else None
+    if gt is None and rels is None:
+        raise InputError(
+            f"{run_dir}: nothing to evaluate against: no trajectories/{GT}.tum in the run and no relations file "
+            "(pass --relations FILE)")
+    if not trajs:
+        raise InputError(f"{run_dir / 'trajectories'}: no trajectories to evaluate")
+
+    if gt is not None:
+        t0 = meta.get("t0")
+        start = float(gt.t[gt.valid].min())
+        if isinstance(t0, (int, float)) and math.isfinite(t0):
+            start = max(start, float(t0))
+        span = (start, float(gt.t[gt.valid].max()))
+    else:
+        others = [tr.t[tr.valid] for n, tr in trajs.items() if tr.valid.any()]
+        start = min(float(t.min()) for t in others)
+        t0 = meta.get("t0")
+        if isinstance(t0, (int, float)) and math.isfinite(t0):
+            start = float(t0)
+        span = (start, max(float(t.max()) for t in others))
+
+    result: dict[str, Any] = {
+        "reference": GT if gt is not None else "relations",
+        "align": align,
+        "relations_file": str(Path(relations).resolve()) if relations is not None else None,
+        "span": [span[0], span[1]],
+        "solutions": {},
+    }
+    if rels is not None:
+        result["relations_tolerance"] = float(relations_tol)
+        result["relations_match"] = relations_match
+        result["n_relations"] = int(np.asarray(rels.t1).shape[0])
+    errors_dir = run_dir / "errors"
+    for name, tr in trajs.items():
+        if name == GT and rels is None:
+            continue
+        entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
+        if gt is not None and name != GT:
+            res, series = _evaluate_against_gt(tr, gt, align, span)
+            entry.update(res)
+            rel_path = f"errors/{name}.parquet"
+            _write_errors(errors_dir / f"{name}.parquet", series["t"], series)
+            entry["errors"] = rel_path
+        else:
+            entry.update({"ate": None, "rpe": None, "kitti": None, "errors": None,
+                          "completeness": metrics.completeness(tr, *span)})
+        if rels is not None:
+            entry["relations"] = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=relations_tol,
+                                                          match=relations_match)
+        else:
+            entry["relations"] = None
+        result["solutions"][name] = entry
+    result = _clean(result)
+    (run_dir / "evaluation.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
+    return result
+
+
+def _fmt(v, scale: float = 1.0, digits: int = 3) -> str:
+    if v is None:
+        return "-"
+    try:
+        return f"{float(v) * scale:.{digits}f}"
+    except (TypeError, ValueError):
+        return "-"
+
+
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict):
+            return None
+        d = d.get(k)
+    return d
+
+
+def print_summary(result: dict, console=None) -> None:
+    """Print a table of the evaluation: ATE, RPE per second, KITTI, relations and completeness per solution."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    sols = result.get("solutions", {})
+    title = f"evaluation against {result.get('reference')} (ATE align: {result.get('align')})"
+    table = Table(title=title)
+    table.add_column("solution", style="bold")
+    has_gt = any(_get(s, "ate") for s in sols.values())
+    has_rel = any(_get(s, "relations") for s in sols.values())
+    if has_gt:
+        for c in ("ATE rmse m", "ATE max m", "RPE 1s m", "RPE 1s deg", "KITTI %", "KITTI deg/m"):
+            table.add_column(c, justify="right")
+    if has_rel:
+        for c in ("rel local m", "rel local deg", "rel all m", "rel all deg", "matched"):
+            table.add_column(c, justify="right")
+    table.add_column("complete %", justify="right")
+    for name, s in sols.items():
+        row = [name]
+        if has_gt:
+            row += [_fmt(_get(s, "ate", "rmse")), _fmt(_get(s, "ate", "max")),
+                    _fmt(_get(s, "rpe", "seconds", "trans", "rmse")), _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
+                    _fmt(_get(s, "kitti", "t_err_pct"), digits=2), _fmt(_get(s, "kitti", "r_err_deg_per_m"), digits=3)]
+        if has_rel:
+            r = _get(s, "relations")
+            row += [_fmt(_get(r, "local", "trans", "mean"), digits=4), _fmt(_get(r, "local", "rot_deg", "mean"), digits=2),
+                    _fmt(_get(r, "all", "trans", "mean")), _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
+                    f"{_get(r, 'matched')}/{_get(r, 'n_relations')}" if r else "-"]
+        row.append(_fmt(_get(s, "completeness"), 100.0, 1))
+        table.add_row(*row)
+    console.print(table)
