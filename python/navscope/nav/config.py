@@ -1,0 +1,142 @@
+"""Configuration of a run: IcpParams overrides per VO variant, and plug-in sections, from a YAML file.
+
+```yaml
+vo:                    # overrides for every VO variant (navscope.config.IcpParams fields)
+  max_iterations: 50
+vo-interp-dist:        # overrides for one variant, on top of ``vo``
+  dmax: 0.3
+my-solution:           # a plug-in's own section, passed to its ``run(dataset, config)`` as a dict
+  window: 5
+```
+
+Every key is checked: a top-level key that names no solution, or a parameter that IcpParams does not have, is
+refused with a :class:`~navscope.errors.ConfigError` that names the file, the key and what is allowed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+from navscope.errors import ConfigError
+
+__all__ = ["RunConfig", "load_config", "VO_DEFAULTS", "GUESSES"]
+
+GUESSES = ("encoder", "constant-velocity", "none")
+
+# Defaults of the VO variants on top of IcpParams' own, per variant (tuned on Intel and dm-mapping; see
+# benchmarks/bench_accuracy.py). Empty for a variant means the core's defaults.
+VO_DEFAULTS: dict[str, dict[str, Any]] = {}
+
+
+def _icp_fields() -> dict[str, Any]:
+    from navscope.config import IcpParams
+
+    return dict(IcpParams.model_fields)
+
+
+def _validate_params(params: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """Check IcpParams overrides: unknown keys and bad values are refused, naming the key."""
+    from pydantic import ValidationError
+
+    from navscope.config import IcpParams
+
+    if not isinstance(params, Mapping):
+        raise ConfigError(f"{where}: expected a mapping of IcpParams fields, found {type(params).__name__}")
+    fields = _icp_fields()
+    for key in params:
+        if key not in fields:
+            raise ConfigError(
+                f"{where}: unknown parameter {key!r}; IcpParams has: {', '.join(sorted(fields))}"
+            )
+    if "variant" in params:
+        raise ConfigError(f"{where}: 'variant' is chosen by the solution name (vo-<variant>), not in the config")
+    try:
+        IcpParams(**dict(params))
+    except ValidationError as exc:
+        errs = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
+        raise ConfigError(f"{where}: {errs}") from None
+    return dict(params)
+
+
+@dataclass
+class RunConfig:
+    """What a run is configured with. ``vo`` = common overrides, ``variants`` = per-variant overrides."""
+
+    vo: dict[str, Any] = field(default_factory=dict)
+    variants: dict[str, dict[str, Any]] = field(default_factory=dict)
+    plugins: dict[str, Any] = field(default_factory=dict)
+    source: str | None = None
+
+    def icp_params(self, solution: str) -> dict[str, Any]:
+        """The IcpParams overrides for VO solution ``solution`` (e.g. ``vo-nn-at``): defaults < vo < variant."""
+        variant = solution[3:] if solution.startswith("vo-") else solution
+        out: dict[str, Any] = dict(VO_DEFAULTS.get(variant, {}))
+        out.update(self.vo)
+        out.update(self.variants.get(solution, {}))
+        return out
+
+    def section(self, solution: str) -> dict[str, Any]:
+        """A plug-in's own section (an empty dict when absent)."""
+        return dict(self.plugins.get(solution, {}) or {})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"source": self.source, "vo": dict(self.vo), "variants": {k: dict(v) for k, v in self.variants.items()},
+                "plugins": dict(self.plugins)}
+
+
+def load_config(config: str | Path | Mapping[str, Any] | RunConfig | None, known: Iterable[str],
+                vo_names: Iterable[str]) -> RunConfig:
+    """Read and validate a run configuration.
+
+    ``known`` are the solution names that may carry a section (built-in, plug-in and imported), ``vo_names``
+    those that are VO variants (their sections are IcpParams overrides).
+    """
+    if config is None:
+        return RunConfig()
+    if isinstance(config, RunConfig):
+        return config
+    where = "config"
+    if isinstance(config, (str, Path)):
+        path = Path(config)
+        where = str(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read the configuration ({exc.strerror or exc})") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            line = f":{mark.line + 1}" if mark is not None else ""
+            raise ConfigError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        if data is None:
+            data = {}
+    else:
+        data = config
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: expected a mapping at the top level, found {type(data).__name__}")
+    known = set(known)
+    vo_names = set(vo_names)
+    cfg = RunConfig(source=str(Path(config).resolve()) if isinstance(config, (str, Path)) else None)
+    for key, value in data.items():
+        key = str(key)
+        if key == "vo":
+            cfg.vo = _validate_params(value or {}, f"{where}: vo")
+        elif key in vo_names or (key.startswith("vo-") and key not in known):
+            if key not in vo_names:
+                raise ConfigError(f"{where}: unknown VO variant {key!r}; known: {', '.join(sorted(vo_names))}")
+            cfg.variants[key] = _validate_params(value or {}, f"{where}: {key}")
+        elif key in known:
+            if value is not None and not isinstance(value, Mapping):
+                raise ConfigError(f"{where}: {key}: expected a mapping, found {type(value).__name__}")
+            cfg.plugins[key] = dict(value or {})
+        else:
+            raise ConfigError(
+                f"{where}: unknown key {key!r}; allowed: 'vo', a VO variant ({', '.join(sorted(vo_names))}) "
+                f"or a solution name ({', '.join(sorted(known - vo_names)) or 'none'})"
+            )
+    return cfg

@@ -1,0 +1,321 @@
+"""``run_solutions``: every navigation solution on one dataset, written as a run directory.
+
+```
+RUN/run.json                        what ran: dataset, config, versions, timings, laser mount, events, t0
+RUN/trajectories/<solution>.tum     body poses, anchored at the ground-truth pose at each solution's first stamp
+RUN/diagnostics/<solution>.parquet  VO: one row per scan pair (the core's columns + t, t_prev, weak_world_x/y)
+RUN/iterations/<solution>.parquet   VO: one row per scan pair and ICP iteration (+ t)
+RUN/scans.npz                       the raw scans, so that later stages need not reopen the dataset
+```
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from contextlib import nullcontext
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from navscope.dataset import Dataset
+from navscope.errors import InputError, NavscopeError
+from navscope.nav.config import GUESSES, RunConfig, load_config
+from navscope.nav.imports import ImportedSolution, parse_import
+from navscope.nav.solutions import (
+    DEFAULT_VO,
+    VO_VARIANTS,
+    SolutionOutput,
+    VoSolution,
+    available_solutions,
+    poses_at,
+)
+from navscope.trajectory import Trajectory, compose, inverse, write_tum
+
+__all__ = ["run_solutions", "anchor_pose", "write_table"]
+
+
+def _versions() -> dict[str, str]:
+    import navscope
+
+    v = {"navscope": navscope.__version__, "python": platform.python_version(), "numpy": np.__version__,
+         "platform": platform.platform()}
+    try:
+        from navscope import _core
+
+        v["core"] = str(getattr(_core, "__version__", "unknown"))
+    except ImportError:
+        pass
+    try:
+        import pyarrow
+
+        v["pyarrow"] = pyarrow.__version__
+    except ImportError:
+        pass
+    return v
+
+
+def anchor_pose(dataset: Dataset, t: float) -> np.ndarray:
+    """Where a solution whose first stamp is ``t`` starts: ground truth at t, else the encoder's, else origin."""
+    for stream in (dataset.ground_truth, dataset.odom):
+        if stream is not None and len(stream) > 0:
+            return poses_at(stream.t, stream.poses, np.array([t]))[0]
+    return np.zeros(3)
+
+
+def write_table(columns: Mapping[str, Any], path: Path) -> None:
+    """Write equal-length columns as a parquet file (object columns as strings)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = {}
+    n = None
+    for k, v in columns.items():
+        a = np.asarray(v)
+        if a.ndim != 1:
+            raise NavscopeError(f"{path.name}: column {k!r} is not one-dimensional (shape {a.shape})")
+        if n is None:
+            n = a.shape[0]
+        elif a.shape[0] != n:
+            raise NavscopeError(f"{path.name}: column {k!r} has {a.shape[0]} rows, others {n}")
+        if a.dtype.kind in "OUS":
+            a = a.astype(str)
+        arrays[str(k)] = pa.array(a)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table(arrays), path)
+
+
+def _load(dataset_or_path) -> tuple[Dataset, str | None]:
+    if isinstance(dataset_or_path, Dataset):
+        src = dataset_or_path.meta.get("source")
+        p = Path(src) if isinstance(src, str) and src not in ("sim", "synthetic") else None
+        return dataset_or_path, (str(p.resolve()) if p is not None and p.exists() else None)
+    path = Path(dataset_or_path)
+    if not path.exists():
+        raise InputError(f"{path}: no such dataset file or folder")
+    from navscope.io import load
+
+    return load(path), str(path.resolve())
+
+
+def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -> tuple[list[Any], dict[str, str]]:
+    sols = available_solutions()
+    for imp in imported:
+        if imp.name in sols:
+            raise InputError(f"--import {imp.spec}: the name {imp.name!r} is taken by a solution; choose another")
+        sols[imp.name] = imp
+    skipped: dict[str, str] = {}
+    if requested is None:
+        names = [n for n in sols if not (n.startswith("vo-") and n not in DEFAULT_VO and n in _builtin_vo_names())]
+        chosen = []
+        for n in names:
+            s = sols[n]
+            if s.applies(dataset):
+                chosen.append(s)
+            else:
+                skipped[n] = _why_not(s, dataset)
+        return chosen, skipped
+    if isinstance(requested, str):
+        requested = [r.strip() for r in requested.split(",") if r.strip()]
+    requested = list(requested) + [imp.name for imp in imported if imp.name not in requested]
+    chosen = []
+    for n in requested:
+        if n not in sols:
+            raise InputError(f"unknown solution {n!r}; known: {', '.join(sols)}")
+        s = sols[n]
+        if s.applies(dataset):
+            if s not in chosen:
+                chosen.append(s)
+        else:
+            skipped[n] = _why_not(s, dataset)
+    if not chosen:
+        raise InputError(f"none of the solutions {', '.join(requested)} applies to this dataset: "
+                         + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+    return chosen, skipped
+
+
+def _builtin_vo_names() -> set[str]:
+    return {f"vo-{v}" for v in VO_VARIANTS}
+
+
+def _why_not(sol: Any, dataset: Dataset) -> str:
+    f = getattr(sol, "why_not", None)
+    return f(dataset) if callable(f) else "applies() is false for this dataset"
+
+
+def _anchor(traj: Trajectory, dataset: Dataset) -> Trajectory:
+    if len(traj) == 0:
+        return traj
+    first = int(np.flatnonzero(traj.valid)[0]) if traj.valid.any() else 0
+    a = anchor_pose(dataset, float(traj.t[first]))
+    change = compose(a, inverse(traj.poses[first]))
+    out = traj.transformed(change)
+    out.name = traj.name
+    return out
+
+
+def _vo_tables(out: SolutionOutput, traj: Trajectory, mount: np.ndarray) -> tuple[dict, dict]:
+    diag = dict(out.diagnostics or {})
+    iters = dict(out.iterations or {})
+    if diag and "weak_x" in diag:
+        # the weak direction is in the model (earlier) scan's laser frame: rotate by that laser's world heading
+        heading = traj.poses[:-1, 2] + mount[2]
+        wx = np.asarray(diag["weak_x"], dtype=float)
+        wy = np.asarray(diag["weak_y"], dtype=float)
+        c, s = np.cos(heading), np.sin(heading)
+        diag["weak_world_x"] = c * wx - s * wy
+        diag["weak_world_y"] = s * wx + c * wy
+    return diag, iters
+
+
+def run_solutions(
+    dataset_or_path,
+    out,
+    solutions=None,
+    config=None,
+    guess: str = "encoder",
+    imports: Iterable[str] = (),
+    progress: bool = False,
+) -> Path:
+    """Run navigation solutions on a dataset and write the run directory ``out``; returns its path.
+
+    ``solutions``: names (a list or a comma-separated string); default all that apply: ``ground-truth``,
+    ``encoder``, ``ins``, the default VO variants and every installed or registered plug-in. ``config``: a
+    YAML file (or mapping) of IcpParams overrides per VO variant and plug-in sections (see
+    :mod:`navscope.nav.config`). ``guess``: the VO's initial guess per step, ``encoder`` (default),
+    ``constant-velocity`` or ``none``. ``imports``: ``NAME=FILE`` external trajectories.
+    """
+    if guess not in GUESSES:
+        raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
+    imported = [parse_import(s) for s in (imports or ())]
+    dataset, dataset_path = _load(dataset_or_path)
+    chosen, skipped = _select(solutions, dataset, imported)
+    sols_all = available_solutions()
+    vo_names = {n for n, s in sols_all.items() if isinstance(s, VoSolution)} | _builtin_vo_names()
+    known = set(sols_all) | {imp.name for imp in imported}
+    cfg: RunConfig = load_config(config, known=known, vo_names=vo_names)
+    if guess == "encoder" and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
+        skipped.setdefault("guess", "no encoder odometry in the dataset: the VO starts each step from zero")
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for sub in ("trajectories", "diagnostics", "iterations"):
+        (out / sub).mkdir(exist_ok=True)
+    mount = np.asarray(dataset.laser_mount, dtype=float)
+
+    if dataset.scans is not None and len(dataset.scans):
+        sc = dataset.scans
+        np.savez_compressed(out / "scans.npz", t=sc.t, ranges=sc.ranges.astype(np.float32),
+                            angle_min=np.float64(sc.angle_min), angle_increment=np.float64(sc.angle_increment),
+                            range_min=np.float64(sc.range_min), range_max=np.float64(sc.range_max))
+
+    timings: dict[str, float] = {}
+    sol_meta: dict[str, Any] = {}
+    written: list[str] = []
+    n_scans = len(dataset.scans) if dataset.scans is not None else 0
+
+    bar = _progress(progress)
+    with bar if bar is not None else nullcontext():
+        task = None
+        if bar is not None:
+            total = sum(max(n_scans - 1, 1) if isinstance(s, VoSolution) else 1 for s in chosen)
+            task = bar.add_task("solutions", total=total)
+        for sol in chosen:
+            name = sol.name
+            if bar is not None:
+                bar.update(task, description=f"{name}")
+            if isinstance(sol, VoSolution):
+                sconf: dict[str, Any] = {"params": cfg.icp_params(name), "guess": guess}
+                if bar is not None:
+                    sconf["progress"] = lambda k, _t=task: bar.advance(_t, k)
+            else:
+                sconf = cfg.section(name)
+            t_start = time.perf_counter()
+            try:
+                res = SolutionOutput.coerce(sol.run(dataset, sconf), name)
+            except NavscopeError:
+                raise
+            except Exception as exc:
+                if isinstance(sol, (VoSolution, ImportedSolution)) or name in ("ground-truth", "encoder", "ins"):
+                    raise
+                raise NavscopeError(f"solution {name!r} failed: {type(exc).__name__}: {exc}") from exc
+            timings[name] = round(time.perf_counter() - t_start, 6)
+            traj = _anchor(Trajectory(res.trajectory.t, res.trajectory.poses, res.trajectory.valid, name), dataset)
+            write_tum(traj, out / "trajectories" / f"{name}.tum")
+            meta = dict(res.meta)
+            if isinstance(sol, VoSolution):
+                diag, iters = _vo_tables(res, traj, mount)
+                write_table(diag, out / "diagnostics" / f"{name}.parquet")
+                write_table(iters, out / "iterations" / f"{name}.parquet")
+                conv = np.asarray(diag.get("converged", []), dtype=bool)
+                if conv.size:
+                    meta["converged_ratio"] = float(conv.mean())
+                meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)
+            else:
+                if res.diagnostics:
+                    write_table(res.diagnostics, out / "diagnostics" / f"{name}.parquet")
+                if res.iterations:
+                    write_table(res.iterations, out / "iterations" / f"{name}.parquet")
+            if isinstance(sol, ImportedSolution):
+                meta.setdefault("imported", sol.describe())
+            elif not isinstance(sol, VoSolution) and name not in ("ground-truth", "encoder", "ins"):
+                meta["plugin"] = f"{type(sol).__module__}.{type(sol).__qualname__}"
+            meta["n_poses"] = int(len(traj))
+            sol_meta[name] = meta
+            written.append(name)
+            if bar is not None and not isinstance(sol, VoSolution):
+                bar.advance(task, 1)
+
+    fmt = dataset.meta.get("format")
+    if fmt is None and dataset_path is not None:
+        fmt = Path(dataset_path).suffix.lstrip(".") or "folder"
+    run = {
+        "dataset": dataset_path,
+        "dataset_format": str(fmt or "memory"),
+        "world_name": dataset.meta.get("world_name"),
+        "seed": (int(dataset.meta["seed"]) if dataset.meta.get("seed") is not None else None),
+        "has_ground_truth": dataset.ground_truth is not None and len(dataset.ground_truth) > 0,
+        "solutions": written,
+        "config": {"guess": guess, **cfg.to_dict(),
+                   "vo_params": {n: m.get("params", {}) for n, m in sol_meta.items() if "variant" in m}},
+        "versions": _versions(),
+        "timings": timings,
+        "laser_mount": [float(v) for v in mount],
+        "events": [e.to_dict() for e in dataset.events],
+        "t0": float(dataset.scans.t[0]) if n_scans else None,
+        "world": dataset.meta.get("world"),
+        "solution_meta": sol_meta,
+        "skipped": skipped,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    (out / "run.json").write_text(json.dumps(_jsonable(run), indent=2), encoding="utf-8")
+    return out
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return None
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("[bold]{task.description:<16}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), console=Console(stderr=True), transient=False)

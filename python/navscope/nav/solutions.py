@@ -1,0 +1,312 @@
+"""Navigation solutions: the built-in ones, the plug-in interface and the registry that finds them.
+
+A solution is any object with
+
+- ``name`` (str): the name in the run directory (letters, digits, ``.``, ``_``, ``-``);
+- ``applies(dataset) -> bool``: whether it can run on a dataset (e.g. it needs scans);
+- ``run(dataset, config) -> Trajectory | SolutionOutput | (Trajectory, diagnostics)``: its estimate of the
+  robot's body pose over time, in any world frame (the run anchors every solution at the ground-truth pose
+  at its first stamp), and optionally per-step diagnostics (a mapping of equal-length columns with ``t``).
+
+Plug-ins are found through the entry-point group ``navscope.solutions`` (each entry point loads a class, a
+factory function or an instance) or registered in-process with :func:`register_solution`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+
+import numpy as np
+
+from navscope.dataset import Dataset, PoseStream
+from navscope.errors import InputError, NavscopeError
+from navscope.trajectory import Trajectory, compose, inverse, relative
+
+__all__ = [
+    "Solution",
+    "SolutionOutput",
+    "ENTRY_POINT_GROUP",
+    "VO_VARIANTS",
+    "DEFAULT_VO",
+    "register_solution",
+    "unregister_solution",
+    "available_solutions",
+    "builtin_solutions",
+    "poses_at",
+    "GroundTruthSolution",
+    "PoseStreamSolution",
+    "VoSolution",
+]
+
+ENTRY_POINT_GROUP = "navscope.solutions"
+# The VO variants the core offers (`navscope.odometry(variant=...)`), and the default set of a run.
+VO_VARIANTS = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
+DEFAULT_VO = tuple(f"vo-{v}" for v in VO_VARIANTS)
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+@runtime_checkable
+class Solution(Protocol):
+    """What a navigation solution provides (built-in or plug-in)."""
+
+    name: str
+
+    def applies(self, dataset: Dataset) -> bool: ...
+
+    def run(self, dataset: Dataset, config: Mapping[str, Any]) -> Any: ...
+
+
+@dataclass
+class SolutionOutput:
+    """A solution's result: its trajectory, and optionally per-step diagnostics and per-iteration tables.
+
+    ``diagnostics`` and ``iterations`` are mappings of equal-length columns (numpy arrays or lists) and should
+    carry a ``t`` column (seconds); ``meta`` goes into run.json under the solution's name.
+    """
+
+    trajectory: Trajectory
+    diagnostics: Mapping[str, Any] | None = None
+    iterations: Mapping[str, Any] | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def coerce(cls, value: Any, name: str) -> "SolutionOutput":
+        if isinstance(value, SolutionOutput):
+            return value
+        if isinstance(value, Trajectory):
+            return cls(value)
+        if isinstance(value, tuple) and 1 <= len(value) <= 3 and isinstance(value[0], Trajectory):
+            return cls(*value)
+        raise NavscopeError(
+            f"solution {name!r}: run() returned {type(value).__name__}; expected a Trajectory, "
+            "a SolutionOutput or a (Trajectory, diagnostics) tuple"
+        )
+
+
+def check_name(name: str, what: str = "solution") -> str:
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise InputError(f"{what} name {name!r} is not allowed: use letters, digits, '.', '_' and '-' only")
+    return name
+
+
+# ------------------------------------------------------------------------------------------ pose helpers
+def poses_at(t_stream: np.ndarray, poses: np.ndarray, t_query: np.ndarray) -> np.ndarray:
+    """Poses of a stream at times ``t_query``.
+
+    When the stream has one sample per query at the same stamps (a CARMEN log's odometry, which comes with
+    each scan), its poses are used as they are, in file order; this keeps logs whose clock steps backwards
+    usable. Otherwise by linear interpolation of position and unwrapped heading over the stream sorted by time
+    (clamped at the ends).
+    """
+    t_stream = np.asarray(t_stream, dtype=float)
+    t_query = np.asarray(t_query, dtype=float)
+    if t_stream.shape == t_query.shape and np.allclose(t_stream, t_query, rtol=0.0, atol=1e-6):
+        return np.asarray(poses, dtype=float).copy()
+    order = np.argsort(t_stream, kind="stable")
+    ts = t_stream[order]
+    ps = np.asarray(poses, dtype=float)[order]
+    keep = np.concatenate([[True], np.diff(ts) > 0])
+    ts, ps = ts[keep], ps[keep]
+    if ts.shape[0] == 1:
+        return np.repeat(ps, t_query.shape[0], axis=0)
+    return Trajectory(ts, ps).interpolate(t_query)
+
+
+# ------------------------------------------------------------------------------------------ built-ins
+class PoseStreamSolution:
+    """A solution that is a pose stream of the dataset: ``encoder`` (odom), ``ins``, ``ground-truth``."""
+
+    def __init__(self, name: str, stream: str, what: str):
+        self.name = name
+        self.stream = stream
+        self.what = what
+
+    def applies(self, dataset: Dataset) -> bool:
+        s = getattr(dataset, self.stream)
+        return s is not None and len(s) > 0
+
+    def why_not(self, dataset: Dataset) -> str:
+        return f"the dataset has no {self.what} stream"
+
+    def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
+        s: PoseStream = getattr(dataset, self.stream)
+        return SolutionOutput(Trajectory(s.t.copy(), s.poses.copy(), name=self.name),
+                              meta={"stream": self.stream, "frame_id": s.frame_id})
+
+
+class GroundTruthSolution(PoseStreamSolution):
+    def __init__(self) -> None:
+        super().__init__("ground-truth", "ground_truth", "ground-truth")
+
+
+def _mount_conj(mount: np.ndarray, inc_body: np.ndarray) -> np.ndarray:
+    """Body increments -> laser increments: inverse(M) * dB * M."""
+    return compose(compose(inverse(mount), inc_body), mount)
+
+
+class VoSolution:
+    """Laser scan-matching odometry through the Rust core (``navscope.odometry``) in one ICP variant.
+
+    The core estimates the laser's motion; the body pose is ``B_k = B_0 * M * L_k * inverse(M)`` with ``M``
+    the laser mount. The initial guess per scan pair (in the earlier laser frame) is, by ``guess``:
+    ``encoder`` the odometry increment between the scan times (interpolated, converted to the laser frame),
+    ``constant-velocity`` the previous VO increment, ``none`` zero.
+    """
+
+    def __init__(self, variant: str):
+        self.variant = variant
+        self.name = f"vo-{variant}"
+
+    def applies(self, dataset: Dataset) -> bool:
+        return dataset.scans is not None and len(dataset.scans) >= 2
+
+    def why_not(self, dataset: Dataset) -> str:
+        return "the dataset has fewer than two laser scans"
+
+    def encoder_guesses(self, dataset: Dataset) -> np.ndarray:
+        scans = dataset.scans
+        mount = np.asarray(dataset.laser_mount, dtype=float)
+        odo = poses_at(dataset.odom.t, dataset.odom.poses, scans.t)
+        return _mount_conj(mount, relative(odo[:-1], odo[1:]))
+
+    def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
+        import navscope
+
+        scans = dataset.scans
+        params = dict(config.get("params", {}))
+        guess = config.get("guess", "encoder")
+        progress: Callable[[int], None] | None = config.get("progress")
+        mount = np.asarray(dataset.laser_mount, dtype=float)
+        n = len(scans)
+        if guess == "encoder" and dataset.odom is not None and len(dataset.odom) > 0:
+            guesses = self.encoder_guesses(dataset)
+            used = "encoder"
+        elif guess in ("encoder", "none"):
+            guesses = np.zeros((n - 1, 3))
+            used = "none"
+        elif guess == "constant-velocity":
+            guesses = None
+            used = "constant-velocity"
+        else:
+            raise InputError(f"unknown guess {guess!r}; use encoder, constant-velocity or none")
+        if guesses is not None:
+            res = navscope.odometry(scans, variant=self.variant, guesses=guesses, **params)
+            laser = np.asarray(res.poses, dtype=float)
+            diag = {k: np.asarray(v) for k, v in res.diagnostics.items()}
+            iters = {k: np.asarray(v) for k, v in res.iterations.items()}
+            if progress:
+                progress(n - 1)
+        else:
+            laser, diag, iters = self._constant_velocity(scans, params, progress)
+        # laser poses L_k (first = identity) -> body poses in the first body frame: M * L_k * inverse(M)
+        body = compose(compose(mount, laser), inverse(mount))
+        traj = Trajectory(scans.t.copy(), body, name=self.name)
+        diag["t"] = scans.t[1:].copy()
+        diag["t_prev"] = scans.t[:-1].copy()
+        if "pair" in iters and len(iters["pair"]):
+            iters["t"] = scans.t[np.asarray(iters["pair"], dtype=int) + 1]
+        else:
+            iters["t"] = np.zeros(0)
+        return SolutionOutput(traj, diag, iters, meta={"variant": self.variant, "guess": used, "params": params})
+
+    def _constant_velocity(self, scans, params, progress):
+        """Pairwise matching, each guess the previous VO increment (the core's streaming use)."""
+        import navscope
+
+        n = len(scans)
+        laser = np.zeros((n, 3))
+        prev = np.zeros(3)
+        diag_rows: dict[str, list] = {}
+        iter_rows: dict[str, list] = {}
+        step = max(1, (n - 1) // 100)
+        for k in range(1, n):
+            res = navscope.odometry([scans.points(k - 1), scans.points(k)], variant=self.variant,
+                                    guesses=prev.reshape(1, 3), **params)
+            inc = relative(np.asarray(res.poses[0], dtype=float), np.asarray(res.poses[1], dtype=float))
+            laser[k] = compose(laser[k - 1], inc)
+            prev = inc
+            for key, v in res.diagnostics.items():
+                v = np.asarray(v)
+                diag_rows.setdefault(key, []).append(np.full(v.shape, k - 1) if key == "pair" else v)
+            for key, v in res.iterations.items():
+                v = np.asarray(v)
+                iter_rows.setdefault(key, []).append(np.full(v.shape, k - 1) if key == "pair" else v)
+            if progress and (k % step == 0 or k == n - 1):
+                progress(step if k % step == 0 else (k % step))
+        diag = {k: np.concatenate(v) for k, v in diag_rows.items()}
+        iters = {k: np.concatenate(v) for k, v in iter_rows.items()}
+        return laser, diag, iters
+
+
+def builtin_solutions() -> dict[str, Any]:
+    sols: dict[str, Any] = {
+        "ground-truth": GroundTruthSolution(),
+        "encoder": PoseStreamSolution("encoder", "odom", "encoder odometry"),
+        "ins": PoseStreamSolution("ins", "ins", "INS"),
+    }
+    for v in VO_VARIANTS:
+        sols[f"vo-{v}"] = VoSolution(v)
+    return sols
+
+
+# ------------------------------------------------------------------------------------------ registry
+_REGISTERED: dict[str, Any] = {}
+
+
+def _instantiate(obj: Any, origin: str) -> Any:
+    """An entry point may load an instance, a class or a factory: make an instance of it."""
+    inst = obj
+    if isinstance(obj, type) or (callable(obj) and not hasattr(obj, "run")):
+        try:
+            inst = obj()
+        except Exception as exc:  # a broken plug-in must say so, not vanish
+            raise NavscopeError(f"plug-in {origin}: creating it failed: {type(exc).__name__}: {exc}") from exc
+    for attr in ("name", "applies", "run"):
+        if not hasattr(inst, attr):
+            raise NavscopeError(f"plug-in {origin}: has no {attr!r} (a solution needs name, applies and run)")
+    check_name(inst.name, f"plug-in {origin}: solution")
+    return inst
+
+
+def register_solution(solution: Any) -> Any:
+    """Register a solution in-process (an instance, a class or a factory); returns the instance.
+
+    It then runs like the built-in ones: ``run_solutions(..., solutions=[..., solution.name])``, and by
+    default on every dataset where ``applies`` is true. Built-in names cannot be taken.
+    """
+    inst = _instantiate(solution, repr(solution))
+    if inst.name in builtin_solutions():
+        raise InputError(f"solution name {inst.name!r} is a built-in solution's; choose another")
+    _REGISTERED[inst.name] = inst
+    return inst
+
+
+def unregister_solution(name: str) -> None:
+    _REGISTERED.pop(name, None)
+
+
+def _entry_point_solutions() -> dict[str, Any]:
+    found: dict[str, Any] = {}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        origin = f"{ep.name} = {ep.value}"
+        try:
+            obj = ep.load()
+        except Exception as exc:
+            raise NavscopeError(f"plug-in {origin} (entry point group {ENTRY_POINT_GROUP}): "
+                                f"cannot be loaded: {type(exc).__name__}: {exc}") from exc
+        inst = _instantiate(obj, origin)
+        if inst.name in builtin_solutions():
+            raise NavscopeError(f"plug-in {origin}: name {inst.name!r} is a built-in solution's")
+        found[inst.name] = inst
+    return found
+
+
+def available_solutions() -> dict[str, Any]:
+    """Every solution by name: built-in, then entry-point plug-ins, then those registered in-process."""
+    sols = builtin_solutions()
+    sols.update(_entry_point_solutions())
+    sols.update(_REGISTERED)
+    return sols
