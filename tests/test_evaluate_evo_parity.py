@@ -1,0 +1,106 @@
+"""Parity with evo (a GPL test-only dependency, never imported by navscope): APE and RPE (translation) on TUM
+files written here must equal evo's within 1e-9 relative."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from navscope.evaluate import metrics as M
+from navscope.trajectory import Trajectory, compose, read_tum, write_tum
+
+evo_metrics = pytest.importorskip("evo.core.metrics", reason="evo is not installed (test-only dependency)")
+from evo.core import sync  # noqa: E402
+from evo.tools import file_interface  # noqa: E402
+
+REL = 1e-9
+
+
+def _close(a: float, b: float) -> None:
+    # relative 1e-9; values at rounding level (e.g. the min error right after first-pose alignment) within 1e-12
+    assert abs(a - b) <= REL * max(abs(a), abs(b)) + 1e-12, (a, b)
+
+
+def _make_pair(tmp_path, n=400, seed=3):
+    """A curvy reference and an estimate with drift, noise and a rigid offset of its world frame."""
+    rng = np.random.default_rng(seed)
+    t = 1000.0 + 0.1 * np.arange(n)
+    inc = np.column_stack([0.08 + 0.02 * np.sin(0.05 * np.arange(n - 1)), 0.003 * np.cos(0.03 * np.arange(n - 1)),
+                           0.02 * np.sin(0.02 * np.arange(n - 1))])
+    ref = Trajectory.from_increments(t, inc, start=(1.0, -2.0, 0.4), name="ref")
+    noisy = inc * (1.03, 1.0, 0.97) + rng.normal(0, [0.004, 0.002, 0.003], inc.shape)
+    est = Trajectory.from_increments(t, noisy, start=(1.0, -2.0, 0.4), name="est")
+    est = est.transformed((0.7, -0.3, 0.25))
+    pr, pe = tmp_path / "ref.tum", tmp_path / "est.tum"
+    write_tum(ref, pr)
+    write_tum(est, pe)
+    return pr, pe
+
+
+def _ours(pr, pe):
+    ref, est = read_tum(pr), read_tum(pe)
+    return M.associate(est, ref, method="nearest", max_diff=0.01)
+
+
+def _evo(pr, pe):
+    ref = file_interface.read_tum_trajectory_file(str(pr))
+    est = file_interface.read_tum_trajectory_file(str(pe))
+    ref, est = sync.associate_trajectories(ref, est, max_diff=0.01)
+    return ref, est
+
+
+@pytest.mark.parametrize("align", ["none", "se2", "first"])
+def test_ape_translation_equals_evo(tmp_path, align):
+    pr, pe = _make_pair(tmp_path)
+    ref, est = _evo(pr, pe)
+    if align == "se2":
+        est.align(ref, correct_scale=False)
+    elif align == "first":
+        est.align_origin(ref)
+    ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
+    ape.process_data((ref, est))
+    theirs = ape.get_all_statistics()
+
+    a = _ours(pr, pe)
+    assert len(a) == ref.num_poses
+    ours = M.ate(a, align)["trans"]
+    for k in ("rmse", "mean", "median", "std", "min", "max"):
+        _close(ours[k], theirs[k])
+    if align != "none":
+        assert ours["rmse"] < 0.6 * M.ate(a, "none")["trans"]["rmse"]
+
+
+@pytest.mark.parametrize("delta,unit,all_pairs", [(1, "frames", False), (7, "frames", False), (5, "frames", True),
+                                                  (2.0, "metres", False), (2.0, "metres", True)])
+def test_rpe_translation_and_rotation_equal_evo(tmp_path, delta, unit, all_pairs):
+    pr, pe = _make_pair(tmp_path, n=300)
+    ref, est = _evo(pr, pe)
+    evo_unit = evo_metrics.Unit.frames if unit == "frames" else evo_metrics.Unit.meters
+    a = _ours(pr, pe)
+    for relation, key, scale in ((evo_metrics.PoseRelation.translation_part, "trans", 1.0),
+                                 (evo_metrics.PoseRelation.rotation_angle_deg, "rot_deg", 1.0)):
+        rpe = evo_metrics.RPE(relation, delta=delta, delta_unit=evo_unit, all_pairs=all_pairs)
+        rpe.process_data((ref, est))
+        theirs = rpe.get_all_statistics()
+        ours = M.rpe(a.est, a.ref, a.t, delta=delta, unit=unit, all_pairs=all_pairs)
+        assert ours["n"] == len(rpe.error)
+        for k in ("rmse", "mean", "median", "std", "max"):
+            _close(ours[key][k] * scale, theirs[k])
+
+
+def test_nearest_association_equals_evo_with_offset_stamps(tmp_path):
+    """Different rates and stamp offsets: the same pairs as evo's nearest-time association."""
+    t_ref = np.arange(0.0, 20.0, 0.01)
+    ref = Trajectory(t_ref, np.column_stack([t_ref, np.sin(t_ref), 0.1 * t_ref]))
+    t_est = np.arange(0.003, 20.0, 0.1) + np.random.default_rng(0).uniform(-0.006, 0.006, 200)
+    est = Trajectory(t_est, compose(np.column_stack([t_est, np.sin(t_est), 0.1 * t_est]), (0.02, 0.01, 0.01)))
+    write_tum(ref, tmp_path / "r.tum")
+    write_tum(est, tmp_path / "e.tum")
+    ref_e, est_e = _evo(tmp_path / "r.tum", tmp_path / "e.tum")
+    a = _ours(tmp_path / "r.tum", tmp_path / "e.tum")
+    assert len(a) == ref_e.num_poses
+    np.testing.assert_allclose(a.ref[:, :2], ref_e.positions_xyz[:, :2], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.est[:, :2], est_e.positions_xyz[:, :2], rtol=0, atol=1e-12)
+    ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
+    ape.process_data((ref_e, est_e))
+    _close(M.ate(a, "none")["trans"]["rmse"], ape.get_statistic(evo_metrics.StatisticsType.rmse))
