@@ -1,0 +1,383 @@
+"""Figures of a run directory (matplotlib, Agg, PNG): maps, errors over time, trajectories coloured by error.
+
+``make_figures(run_dir)`` writes RUN/figures/:
+
+- ``maps.png``: the ground-truth map (the world's walls when the dataset was simulated, else the scans placed
+  at the ground-truth poses) beside the cumulative sensor map of each solution: every raw scan placed at the
+  solution's estimated pose composed with the laser mount, no filtering, drawn as a hit-density image;
+- ``errors.png`` (with ground truth): error along the robot's heading (x in the robot frame, m) and heading
+  error (deg) against time, one line per solution, the testbed's events shaded;
+- ``trajectories.png``: each solution's path over the map, coloured by its position error (with ground truth);
+  without ground truth, all paths over the map of the first VO solution.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navscope.errors import InputError
+from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum
+
+__all__ = ["make_figures", "load_run", "world_geometry", "scan_points_world"]
+
+GT = "ground-truth"
+_EVENT_COLOURS = {"contact": "tab:red", "slip": "tab:orange", "bump": "tab:brown", "tilt": "tab:purple",
+                  "laser_fault": "tab:gray", "mover_in_view": "tab:cyan", "degenerate_view": "tab:olive"}
+
+
+# ------------------------------------------------------------------------------------------ reading a run
+def load_run(run_dir: str | Path) -> dict[str, Any]:
+    """run.json, the trajectories, the scans and the error series of a run directory."""
+    run_dir = Path(run_dir)
+    rj = run_dir / "run.json"
+    if not rj.is_file():
+        raise InputError(f"{run_dir}: not a run directory (no run.json)")
+    try:
+        meta = json.loads(rj.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{rj}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    trajs: dict[str, Trajectory] = {}
+    for name in meta.get("solutions", []):
+        p = run_dir / "trajectories" / f"{name}.tum"
+        if p.is_file():
+            try:
+                trajs[name] = read_tum(p, name=name)
+            except TrajectoryFormatError as exc:
+                raise InputError(str(exc)) from None
+    scans = None
+    sp = run_dir / "scans.npz"
+    if sp.is_file():
+        with np.load(sp) as z:
+            scans = {k: z[k] for k in z.files}
+    errors: dict[str, dict[str, np.ndarray]] = {}
+    edir = run_dir / "errors"
+    if edir.is_dir():
+        import pyarrow.parquet as pq
+
+        for name in trajs:
+            p = edir / f"{name}.parquet"
+            if p.is_file():
+                tab = pq.read_table(p)
+                errors[name] = {c: tab.column(c).to_numpy() for c in tab.column_names}
+    if not errors and GT in trajs:
+        errors = _errors_from_trajectories(trajs)
+    return {"dir": run_dir, "meta": meta, "trajectories": trajs, "scans": scans, "errors": errors}
+
+
+def _errors_from_trajectories(trajs: dict[str, Trajectory]) -> dict[str, dict[str, np.ndarray]]:
+    """The same error series as evaluate_run writes (first-pose aligned, ground truth interpolated at the
+    estimate's stamps), for a run that has not been evaluated yet."""
+    from navscope.evaluate import metrics
+
+    gt = trajs[GT]
+    out = {}
+    for name, tr in trajs.items():
+        if name == GT:
+            continue
+        assoc = metrics.associate(tr, gt, method="interpolate")
+        if len(assoc) == 0:
+            continue
+        first, _ = metrics.align(assoc, "first")
+        err = metrics.error_series(first.est, first.ref)
+        out[name] = {"t": np.asarray(assoc.t), **err}
+    return out
+
+
+def world_geometry(world_text: str | None) -> dict[str, list] | None:
+    """Walls (polylines) and obstacle outlines of a world file's text, or None."""
+    if not world_text:
+        return None
+    import yaml
+
+    try:
+        w = yaml.safe_load(world_text)
+    except yaml.YAMLError:
+        return None
+    if not isinstance(w, dict) or not w.get("walls"):
+        return None
+    lines = [np.asarray(p, dtype=float).reshape(-1, 2) for p in w.get("walls", []) if len(p) >= 2]
+    shapes = []
+    for ob in w.get("obstacles", []) or []:
+        if not isinstance(ob, dict):
+            continue
+        if "box" in ob:
+            b = ob["box"]
+            cx, cy = b.get("center", [0, 0])[:2]
+            sx, sy = b.get("size", [0.1, 0.1])[:2]
+            yaw = float(b.get("yaw", 0.0))
+            c, s = math.cos(yaw), math.sin(yaw)
+            corners = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy], [-sx, -sy]]) / 2.0
+            shapes.append(np.column_stack([cx + c * corners[:, 0] - s * corners[:, 1],
+                                           cy + s * corners[:, 0] + c * corners[:, 1]]))
+        elif "cylinder" in ob:
+            cy_ = ob["cylinder"]
+            cx, cy = cy_.get("center", [0, 0])[:2]
+            r = float(cy_.get("radius", 0.1))
+            a = np.linspace(0, 2 * np.pi, 33)
+            shapes.append(np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)]))
+    return {"walls": lines, "obstacles": shapes}
+
+
+def _poses_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
+    from navscope.nav.solutions import poses_at
+
+    return poses_at(traj.t, traj.poses, t)
+
+
+def scan_points_world(scans: dict[str, np.ndarray], body_poses: np.ndarray, mount) -> np.ndarray:
+    """All valid returns of all scans, placed at ``body_poses`` (N, 3) composed with the laser mount (M, 2)."""
+    r = scans["ranges"].astype(float)
+    n, b = r.shape
+    a = float(scans["angle_min"]) + float(scans["angle_increment"]) * np.arange(b)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
+    laser = compose(np.asarray(body_poses, dtype=float), np.asarray(mount, dtype=float))
+    phi = laser[:, 2:3] + a[None, :]
+    x = laser[:, 0:1] + r * np.cos(phi)
+    y = laser[:, 1:2] + r * np.sin(phi)
+    return np.column_stack([x[ok], y[ok]])
+
+
+# ------------------------------------------------------------------------------------------ drawing
+def _density(ax, pts: np.ndarray, extent=None, cmap="Greys") -> tuple[float, float, float, float] | None:
+    if pts.shape[0] == 0:
+        ax.text(0.5, 0.5, "no scans", ha="center", va="center", transform=ax.transAxes)
+        return None
+    if extent is None:
+        lo = np.percentile(pts, 0.2, axis=0)
+        hi = np.percentile(pts, 99.8, axis=0)
+        pad = 0.05 * max(hi[0] - lo[0], hi[1] - lo[1], 1.0)
+        extent = (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
+    x0, x1, y0, y1 = extent
+    res = max(0.02, max(x1 - x0, y1 - y0) / 900.0)
+    nx = max(2, int(math.ceil((x1 - x0) / res)))
+    ny = max(2, int(math.ceil((y1 - y0) / res)))
+    h, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[nx, ny], range=[[x0, x1], [y0, y1]])
+    img = np.log1p(h.T)
+    vmax = np.percentile(img[img > 0], 99) if np.any(img > 0) else 1.0
+    ax.imshow(img, origin="lower", extent=(x0, x1, y0, y1), cmap=cmap, vmin=0, vmax=max(vmax, 1e-9),
+              interpolation="nearest", aspect="equal")
+    return extent
+
+
+def _draw_world(ax, geo, colour="black", lw=1.2, alpha=1.0) -> None:
+    for line in geo["walls"]:
+        ax.plot(line[:, 0], line[:, 1], color=colour, lw=lw, alpha=alpha, solid_capstyle="round")
+    for shape in geo["obstacles"]:
+        ax.fill(shape[:, 0], shape[:, 1], color=colour, alpha=0.5 * alpha, lw=0)
+
+
+def _world_extent(geo) -> tuple[float, float, float, float]:
+    pts = np.vstack(geo["walls"] + geo["obstacles"])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.05 * max(hi[0] - lo[0], hi[1] - lo[1], 1.0)
+    return (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
+
+
+def _label_xy(ax) -> None:
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+
+
+def _grid(n: int) -> tuple[int, int]:
+    cols = min(n, 3 if n <= 6 else 4)
+    return int(math.ceil(n / cols)), cols
+
+
+def _solutions(run) -> list[str]:
+    return [n for n in run["meta"].get("solutions", []) if n in run["trajectories"] and n != GT]
+
+
+def _colours(names: list[str]) -> dict[str, Any]:
+    import matplotlib
+
+    fixed = {"encoder": "tab:red", "ins": "tab:orange"}
+    cyc = [c for c in matplotlib.colormaps["tab10"].colors if c not in ()]
+    out, k = {}, 0
+    palette = ["tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
+    for n in names:
+        if n in fixed:
+            out[n] = fixed[n]
+        else:
+            out[n] = palette[k % len(palette)] if k < len(palette) else cyc[k % len(cyc)]
+            k += 1
+    return out
+
+
+def _fig_maps(run, path: Path) -> Path | None:
+    import matplotlib.pyplot as plt
+
+    meta, trajs, scans = run["meta"], run["trajectories"], run["scans"]
+    mount = meta.get("laser_mount", [0.0, 0.0, 0.0])
+    geo = world_geometry(meta.get("world"))
+    sols = _solutions(run)
+    panels: list[tuple[str, Any]] = []
+    if geo is not None:
+        panels.append(("ground truth: world walls", ("world", None)))
+    elif GT in trajs and scans is not None:
+        panels.append(("ground truth: scans at true poses", ("scans", trajs[GT])))
+    if scans is not None:
+        panels += [(f"{n}: cumulative scans", ("scans", trajs[n])) for n in sols]
+    if not panels:
+        return None
+    rows, cols = _grid(len(panels))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.2 * rows), squeeze=False)
+    ref_extent = _world_extent(geo) if geo is not None else None
+    for ax, (title, (kind, traj)) in zip(axes.flat, panels):
+        if kind == "world":
+            _draw_world(ax, geo)
+            ax.set_xlim(ref_extent[0], ref_extent[1])
+            ax.set_ylim(ref_extent[2], ref_extent[3])
+            if GT in trajs:
+                ax.plot(trajs[GT].poses[:, 0], trajs[GT].poses[:, 1], color="tab:green", lw=0.8, label="true path")
+                ax.legend(loc="best", fontsize=7)
+        else:
+            pts = scan_points_world(scans, _poses_at(traj, scans["t"]), mount)
+            ext = _density(ax, pts)
+            if ref_extent is None and traj.name == GT:
+                ref_extent = ext
+        ax.set_title(title, fontsize=10)
+        _label_xy(ax)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.axis("off")
+    fig.suptitle("Ground-truth map and each solution's map of raw scans (darker = more returns)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _shade_events(ax, meta, t0) -> None:
+    seen = set()
+    for ev in meta.get("events", []) or []:
+        kind = ev.get("kind", "")
+        c = _EVENT_COLOURS.get(kind, "tab:gray")
+        a, b = float(ev.get("t_start", 0.0)) - t0, float(ev.get("t_end", 0.0)) - t0
+        if b - a < 0.2:
+            a, b = a - 0.1, b + 0.1
+        ax.axvspan(a, b, color=c, alpha=0.12, lw=0, label=kind if kind not in seen else None)
+        seen.add(kind)
+
+
+def _fig_errors(run, path: Path) -> Path | None:
+    import matplotlib.pyplot as plt
+
+    errors = run["errors"]
+    names = [n for n in _solutions(run) if n in errors and len(errors[n]["t"])]
+    if not names:
+        return None
+    meta = run["meta"]
+    t0 = meta.get("t0")
+    if not isinstance(t0, (int, float)):
+        t0 = min(float(errors[n]["t"].min()) for n in names)
+    col = _colours(names)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 6.8), sharex=True)
+    for n in names:
+        e = errors[n]
+        order = np.argsort(e["t"], kind="stable")
+        t = e["t"][order] - t0
+        a1.plot(t, e["err_long"][order], color=col[n], lw=1.1, label=n)
+        a2.plot(t, np.degrees(e["err_heading"][order]), color=col[n], lw=1.1, label=n)
+    for ax in (a1, a2):
+        _shade_events(ax, meta, t0)
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.grid(alpha=0.3)
+    a1.set_ylabel("error in x, robot frame [m]")
+    a2.set_ylabel("heading error [deg]")
+    a2.set_xlabel(f"time since first scan [s]  (t0 = {t0:.3f} s)")
+    a1.set_title("Error against ground truth over time (first pose aligned); shaded: testbed events", fontsize=10)
+    h, l = a1.get_legend_handles_labels()
+    a1.legend(h, l, loc="upper left", fontsize=8, ncol=min(4, len(l)))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fig_trajectories(run, path: Path) -> Path | None:
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    meta, trajs, errors, scans = run["meta"], run["trajectories"], run["errors"], run["scans"]
+    sols = _solutions(run)
+    if not sols and GT not in trajs:
+        return None
+    geo = world_geometry(meta.get("world"))
+    mount = meta.get("laser_mount", [0.0, 0.0, 0.0])
+    background = None
+    if geo is None and scans is not None:
+        ref = trajs.get(GT) or next((trajs[n] for n in sols if n.startswith("vo-")), None)
+        if ref is not None:
+            background = (ref.name, scan_points_world(scans, _poses_at(ref, scans["t"]), mount))
+
+    def draw_map(ax):
+        if geo is not None:
+            _draw_world(ax, geo, colour="0.45", lw=1.0)
+        elif background is not None:
+            _density(ax, background[1], cmap="Greys")
+
+    with_err = [n for n in sols if n in errors and len(errors[n]["t"]) > 1]
+    if with_err:
+        rows, cols = _grid(len(with_err))
+        fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.3 * rows), squeeze=False)
+        vmax = max(float(np.nanpercentile(errors[n]["err_pos"], 99)) for n in with_err)
+        vmax = max(vmax, 1e-3)
+        for ax, n in zip(axes.flat, with_err):
+            draw_map(ax)
+            if GT in trajs:
+                g = trajs[GT].poses
+                ax.plot(g[:, 0], g[:, 1], color="black", lw=0.8, ls="--", label="ground truth")
+            tr = trajs[n]
+            e = errors[n]
+            order = np.argsort(tr.t, kind="stable")
+            xy = tr.poses[order, :2]
+            err = np.interp(tr.t[order], np.sort(e["t"]), e["err_pos"][np.argsort(e["t"], kind="stable")])
+            segs = np.stack([xy[:-1], xy[1:]], axis=1)
+            lc = LineCollection(segs, cmap="viridis", norm=plt.Normalize(0.0, vmax), linewidths=2.0)
+            lc.set_array(0.5 * (err[:-1] + err[1:]))
+            ax.add_collection(lc)
+            ax.autoscale_view()
+            ax.set_title(f"{n}", fontsize=10)
+            ax.legend(loc="best", fontsize=7)
+            _label_xy(ax)
+            fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="position error [m]")
+        for ax in list(axes.flat)[len(with_err):]:
+            ax.axis("off")
+        fig.suptitle("Estimated paths over the map, coloured by position error (first pose aligned)", fontsize=11)
+    else:
+        fig, ax = plt.subplots(1, 1, figsize=(8, 7))
+        draw_map(ax)
+        col = _colours(sols)
+        for n in ([GT] if GT in trajs else []) + sols:
+            tr = trajs[n]
+            ax.plot(tr.poses[:, 0], tr.poses[:, 1], lw=1.0, color="black" if n == GT else col[n], label=n)
+        ax.legend(loc="best", fontsize=8)
+        _label_xy(ax)
+        bg = f" over the map of {background[0]}" if background is not None else ""
+        ax.set_title(f"Estimated paths{bg} (no ground truth: no error colouring)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def make_figures(run_dir: str | Path) -> list[Path]:
+    """Write the figures of a run directory into RUN/figures/ and return their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    run = load_run(run_dir)
+    fig_dir = Path(run_dir) / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    out = []
+    for fn, name in ((_fig_maps, "maps.png"), (_fig_errors, "errors.png"), (_fig_trajectories, "trajectories.png")):
+        p = fn(run, fig_dir / name)
+        if p is not None:
+            out.append(p)
+    return out
