@@ -1,0 +1,158 @@
+"""``detect_run``: both detectors over a run directory, fused, written to ``RUN/singularities.json``."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from navscope.errors import NavscopeError
+from navscope.singularity._rundir import RunData, load_run
+from navscope.singularity.fuse import fuse
+from navscope.singularity.gt import GtParams, detect_gt
+from navscope.singularity.meta import detect_meta
+from navscope.singularity.score import score_events
+
+__all__ = ["detect_run", "detect", "print_table", "tilt_series"]
+
+
+def tilt_series(rd: RunData, window: float = 0.5) -> tuple[np.ndarray, np.ndarray] | None:
+    """Tilt of the scan plane (rad) from the IMU's gravity direction, median-filtered over ``window`` s, when
+    the run's dataset can be opened and has an IMU (robot-side meta-data, no ground truth)."""
+    src = rd.run.get("dataset")
+    if not src or not Path(src).exists():
+        return None
+    try:
+        from navscope.io import load
+
+        ds = load(src, topics=None)
+    except Exception:  # the reader is optional here: no IMU, no tilt indicator
+        return None
+    imu = getattr(ds, "imu", None)
+    if imu is None or len(imu) < 3:
+        return None
+    a = np.asarray(imu.accel, float)
+    na = np.linalg.norm(a, axis=1)
+    ok = na > 1e-6
+    tilt = np.full(len(imu), np.nan)
+    tilt[ok] = np.arccos(np.clip(np.abs(a[ok, 2]) / na[ok], -1.0, 1.0))
+    t = np.asarray(imu.t, float)
+    order = np.argsort(t)
+    t, tilt = t[order], tilt[order]
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.01
+    h = max(1, int(round(window / max(dt, 1e-4) / 2)))
+    sm = np.array([np.nanmedian(tilt[max(0, i - h): i + h + 1]) for i in range(t.size)])
+    return t, sm
+
+
+def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True) -> list[dict]:
+    """All fused events of a loaded run (no files written)."""
+    params = dict(params or {})
+    mparams = params.get("monitor")
+    gparams = GtParams(**(params.get("ground_truth") or {}))
+    tilt = tilt_series(rd) if use_dataset else None
+    events: list[dict] = []
+    meta_steps: dict[str, list] = {}
+    for sol in sorted(rd.diagnostics):
+        ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
+        events.extend(ev)
+        meta_steps[sol] = steps
+    gt = rd.ground_truth
+    if gt is not None and len(gt) > 2:
+        grid = rd.grid()
+        for sol in rd.solutions:
+            if sol == "ground-truth" or sol not in rd.trajectories:
+                continue
+            ev, _ = detect_gt(rd.trajectories[sol], gt, sol, grid=grid, params=gparams, meta_steps=meta_steps.get(sol))
+            events.extend(ev)
+    fused = fuse(events)
+    for i, e in enumerate(fused, start=1):
+        if gt is not None and len(gt):
+            e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]
+        elif e.get("pose") is None:
+            tr = rd.trajectories.get(e["solution"])
+            e["pose"] = [float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None else [0.0, 0.0, 0.0]
+        ordered = {"id": f"S{i:03d}"}
+        ordered.update(e)
+        fused[i - 1] = ordered
+    return fused
+
+
+def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None) -> dict:
+    """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
+
+    Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing.
+    ``score=True`` scores the events against the testbed's event log in ``run.json["events"]``.
+    """
+    run_dir = Path(run_dir)
+    if (run_dir / "run.json").is_file() and not (run_dir / "evaluation.json").is_file():
+        try:
+            from navscope.evaluate import evaluate_run
+        except ImportError:
+            warnings.warn(f"{run_dir}: not evaluated and navscope.evaluate is unavailable; detecting without it")
+        else:
+            evaluate_run(run_dir)
+    rd = load_run(run_dir)
+    events = detect(rd, params)
+    sc = None
+    if score:
+        if not rd.events and rd.run.get("world_name") is None:
+            raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log)")
+        sc = score_events(events, rd.events, rd.solutions)
+    result = {"events": _clean(events), "score": _clean(sc)}
+    (run_dir / "singularities.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
+    return result
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def print_table(result: dict, console=None) -> None:
+    """The events (and the score, when present) as rich tables."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console or Console()
+    evs = result.get("events") or []
+    tab = Table(title=f"performance singularities ({len(evs)})")
+    for c in ("id", "solution", "t_start", "t_end", "pose", "level", "sev", "cause", "detectors", "indicators"):
+        tab.add_column(c, justify="right" if c in ("t_start", "t_end", "sev") else "left")
+    for e in evs:
+        cause = e["cause"]
+        ax = (e.get("details") or {}).get("axis")
+        if cause == "degenerate-geometry" and ax:
+            cause += f" ({ax})"
+        x, y, th = e.get("pose") or (0, 0, 0)
+        tab.add_row(e["id"], e["solution"], f"{e['t_start']:.1f}", f"{e['t_end']:.1f}", f"{x:.2f},{y:.2f},{th:.2f}",
+                    e["level"], f"{e['severity']:.1f}", cause, "+".join(e["detectors"]), ", ".join(e["indicators"]))
+    con.print(tab)
+    sc = result.get("score")
+    if sc:
+        st = Table(title="score against the event log")
+        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "events"):
+            st.add_column(c)
+        f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+        for det, d in sc["detectors"].items():
+            rows = list(d["solutions"].items()) + [("(all)", d["overall"])]
+            for sol, s in rows:
+                if not s["detections"] and not s["expected_events"] and sol != "(all)":
+                    continue
+                st.add_row(det, sol, f(s["precision"]), f(s["recall"]), f(s["latency_median"]), f(s["cause_accuracy"]),
+                           str(s["detections"]), str(s["expected_events"]))
+        con.print(st)

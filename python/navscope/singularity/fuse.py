@@ -1,0 +1,95 @@
+"""Fusing the findings of the two detectors: overlapping windows of the same solution merge.
+
+Two events of one solution merge when their windows overlap or are less than ``gap`` s apart. The merged
+event spans both windows, keeps the peak (time, pose) of the more severe one, the union of indicators and
+detectors, and the cause with the largest fused vote: each event's cause votes are normalised to sum 1,
+ground-truth votes weigh ``gt_weight`` (1.2: the kinematics of the truth are stronger evidence), meta-data
+votes 1. Details of both are kept under ``details["ground-truth"]`` / ``details["meta-data"]``.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from navscope.singularity._common import level_of
+
+__all__ = ["fuse"]
+
+
+def _votes(ev: dict) -> dict[str, float]:
+    v = dict(ev.get("details", {}).get("cause_votes") or {})
+    if not v:
+        v = {ev.get("cause", "unexplained"): 1.0}
+    tot = sum(v.values()) or 1.0
+    w = 1.2 if "ground-truth" in ev.get("detectors", []) and "meta-data" not in ev.get("detectors", []) else 1.0
+    return {k: w * x / tot for k, x in v.items()}
+
+
+def _merge(a: dict, b: dict) -> dict:
+    hi, lo = (a, b) if a["severity"] >= b["severity"] else (b, a)
+    va, vb = a.get("_votes") or _votes(a), b.get("_votes") or _votes(b)
+    votes = dict(va)
+    for k, x in vb.items():
+        votes[k] = votes.get(k, 0.0) + x
+    named = {k: x for k, x in votes.items() if k != "unexplained"}
+    cause = max(named, key=named.get) if named else "unexplained"
+    det = sorted(set(a["detectors"]) | set(b["detectors"]))
+    details: dict = {}
+    for e in (a, b):
+        if "_parts" in e:
+            for k, d in e["_parts"].items():
+                details.setdefault(k, []).extend(d)
+        else:
+            details.setdefault(e["detectors"][0], []).append(e.get("details", {}))
+    out = {
+        "solution": a["solution"],
+        "t_start": min(a["t_start"], b["t_start"]),
+        "t_end": max(a["t_end"], b["t_end"]),
+        "t_peak": hi["t_peak"],
+        "pose": hi.get("pose") if hi.get("pose") is not None else lo.get("pose"),
+        "severity": hi["severity"],
+        "level": level_of(hi["severity"]),
+        "indicators": sorted(set(a["indicators"]) | set(b["indicators"])),
+        "cause": cause,
+        "detectors": det,
+        "_votes": votes,
+        "_parts": details,
+    }
+    return out
+
+
+def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
+    """Merge overlapping events per solution; returns events sorted by (t_start, solution)."""
+    by: dict[str, list[dict]] = {}
+    for e in events:
+        by.setdefault(e["solution"], []).append(e)
+    out = []
+    for sol, evs in by.items():
+        evs = sorted(evs, key=lambda e: (e["t_start"], e["t_end"]))
+        cur = None
+        for e in evs:
+            if cur is not None and e["t_start"] <= cur["t_end"] + gap:
+                cur = _merge(cur, e)
+            else:
+                if cur is not None:
+                    out.append(cur)
+                cur = e
+        if cur is not None:
+            out.append(cur)
+    final = []
+    for e in out:
+        if "_parts" in e:
+            parts = e.pop("_parts")
+            votes = e.pop("_votes")
+            details = {}
+            for k, lst in parts.items():
+                details[k] = lst if len(lst) > 1 else lst[0]
+                for d in lst:  # surface the weak direction of a degenerate geometry
+                    for key in ("axis", "direction_world", "axis_angle_deg"):
+                        if key in d and key not in details:
+                            details[key] = d[key]
+            details["fused_cause_votes"] = {k: round(v, 3) for k, v in votes.items()}
+            e["details"] = details
+        final.append(e)
+    final.sort(key=lambda e: (e["t_start"], e["solution"]))
+    return final

@@ -1,0 +1,219 @@
+"""The ground-truth detector: spikes, steps and drift-rate changes in the per-step error increments.
+
+For a solution with trajectory P and the ground truth G, both sampled on the scan stamps t_k (the solution's
+own stamps thinned to 10 Hz when the run has no scans), the per-step error is the relative-motion error
+
+    e_k = (G_{k-1}^-1 G_k)^-1 (P_{k-1}^-1 P_k)        (ex, ey, etheta), in the robot frame
+
+i.e. what the solution got wrong on this step alone, not the accumulated error. Two magnitudes are watched,
+e_t = |(ex, ey)| (m per step) and e_r = |etheta| (rad per step), and the signed components ex, ey, etheta.
+
+Self-calibration per run: each series gets a centred sliding baseline, the median over +-``window`` s, and a
+sigma = max(1.4826 MAD over the same window, 0.5 * the whole run's MAD sigma, ``floor``). Indicators:
+
+* ``error-spike``: e above baseline + ``k_spike`` sigma (k_spike = 6) and by more than ``min_t`` m
+  (``min_r`` rad) in absolute terms;
+* ``error-step``: the 5-step running median of e above baseline + ``k_step`` sigma (k_step = 3) and by more
+  than ``min_t`` / ``min_r``: a sustained level change (a wall contact makes the encoder's error rise for
+  as long as the wheels spin);
+* ``drift-rate-change``: the 2 s running mean of a signed component away from its baseline by more than
+  ``k_drift`` times its standard error (k_drift = 4) and by ``min_drift_t`` m (``min_drift_r`` rad) per
+  step: the solution starts drifting at another rate (a slippery patch, a biased VO in a corridor).
+
+Flagged steps closer than ``gap`` s form one window; severity is the peak strength (excess over the
+threshold's excess; 1 = at the threshold). The cause comes from ground-truth kinematics first (the robot
+still while the solution moved: ``wall-contact``; the encoder wrong while the robot moved: ``wheel-slip``),
+then from the meta-data indicators of the same steps (VO), else ``large-motion`` when the true step was
+large, else ``unexplained``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from navscope.trajectory import Trajectory, relative
+from navscope.singularity._common import level_of, robust_center_scale, sliding_center_scale
+
+__all__ = ["GtParams", "error_increments", "detect_gt"]
+
+
+@dataclass
+class GtParams:
+    window: float = 15.0
+    k_spike: float = 6.0
+    k_step: float = 3.0
+    k_drift: float = 4.0
+    step_len: int = 5
+    drift_len: float = 2.0
+    min_t: float = 0.01
+    min_r: float = 0.01
+    min_drift_t: float = 0.004
+    min_drift_r: float = 0.004
+    floor_t: float = 0.001
+    floor_r: float = 0.001
+    gap: float = 0.5
+    still: float = 0.005
+    blocked_ratio: float = 0.3
+    large_t: float = 0.3
+    large_r: float = 0.25
+
+
+def _grid_for(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None) -> np.ndarray:
+    lo = max(traj.t[0], gt.t[0])
+    hi = min(traj.t[-1], gt.t[-1])
+    if grid is None:
+        g = [traj.t[0]]
+        for t in traj.t[1:]:
+            if t - g[-1] >= 0.099:
+                g.append(t)
+        grid = np.asarray(g)
+    grid = np.asarray(grid, dtype=float)
+    return grid[(grid >= lo - 1e-9) & (grid <= hi + 1e-9)]
+
+
+def error_increments(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Per-step relative-motion error of ``traj`` against ``gt`` on ``grid`` (see the module docstring)."""
+    g = _grid_for(traj, gt, grid)
+    if g.size < 3:
+        return {"t0": g[:-1], "t1": g[1:], "err": np.zeros((max(g.size - 1, 0), 3)),
+                "inc_est": np.zeros((max(g.size - 1, 0), 3)), "inc_gt": np.zeros((max(g.size - 1, 0), 3))}
+    P = traj.interpolate(g)
+    G = gt.interpolate(g)
+    inc_e = relative(P[:-1], P[1:])
+    inc_g = relative(G[:-1], G[1:])
+    err = relative(inc_g, inc_e)
+    return {"t0": g[:-1], "t1": g[1:], "err": err, "inc_est": inc_e, "inc_gt": inc_g, "gt_pose": G[1:]}
+
+
+def _running(x: np.ndarray, n: int, fn) -> np.ndarray:
+    n = max(1, int(n))
+    out = np.empty_like(x)
+    h = n // 2
+    for i in range(x.size):
+        out[i] = fn(x[max(0, i - h): i + (n - h)])
+    return out
+
+
+def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray | None = None,
+              params: GtParams | None = None, meta_steps: Sequence[Any] | None = None) -> tuple[list[dict], dict]:
+    """Ground-truth singularities of one solution; returns (events, the series used)."""
+    p = params or GtParams()
+    s = error_increments(traj, gt, grid)
+    err = s["err"]
+    n = err.shape[0]
+    if n < 5:
+        return [], s
+    dt = float(np.median(np.diff(s["t1"]))) if n > 1 else 0.1
+    dt = dt if dt > 0 else 0.1
+    half = max(3, int(round(p.window / dt)))
+    strength = np.zeros(n)
+    kinds = np.zeros((n, 3), dtype=bool)  # spike, step, drift
+    for vals, floor, amin in ((np.hypot(err[:, 0], err[:, 1]), p.floor_t, p.min_t), (np.abs(err[:, 2]), p.floor_r, p.min_r)):
+        _, gsig = robust_center_scale(vals, floor)
+        med, sig = sliding_center_scale(vals, half, floor)
+        sig = np.maximum(sig, 0.5 * gsig)
+        exc = vals - med
+        # spike
+        thr = np.maximum(p.k_spike * sig, amin)
+        st = exc / thr
+        kinds[:, 0] |= st >= 1
+        strength = np.maximum(strength, np.where(st >= 1, st, 0))
+        # step: sustained level change
+        lvl = _running(vals, p.step_len, np.median) - med
+        thr = np.maximum(p.k_step * sig, amin)
+        st = lvl / thr
+        hit = st >= 1
+        # mark the whole run of steps under the running median
+        kinds[:, 1] |= hit
+        strength = np.maximum(strength, np.where(hit, st, 0))
+    m = max(3, int(round(p.drift_len / dt)))
+    for j, amin in ((0, p.min_drift_t), (1, p.min_drift_t), (2, p.min_drift_r)):
+        v = err[:, j]
+        med, sig = sliding_center_scale(v, half, p.floor_t if j < 2 else p.floor_r)
+        run = _running(v - med, m, np.mean)
+        thr = np.maximum(p.k_drift * sig / math.sqrt(m), amin)
+        st = np.abs(run) / thr
+        hit = st >= 1
+        kinds[:, 2] |= hit
+        strength = np.maximum(strength, np.where(hit, st, 0))
+    flagged = kinds.any(axis=1)
+    events = []
+    idx = np.flatnonzero(flagged)
+    if idx.size == 0:
+        return [], s
+    groups: list[list[int]] = [[int(idx[0])]]
+    for i in idx[1:]:
+        if s["t0"][i] - s["t1"][groups[-1][-1]] <= p.gap:
+            groups[-1].append(int(i))
+        else:
+            groups.append([int(i)])
+    inc_e, inc_g = s["inc_est"], s["inc_gt"]
+    for gi in groups:
+        a, b = gi[0], gi[-1]
+        sl = np.arange(a, b + 1)
+        ipk = int(sl[np.argmax(strength[sl])])
+        sev = float(strength[ipk])
+        inds = []
+        if kinds[sl, 0].any():
+            inds.append("error-spike")
+        if kinds[sl, 1].any():
+            inds.append("error-step")
+        if kinds[sl, 2].any():
+            inds.append("drift-rate-change")
+        cause, votes, extra = _cause(solution, sl, inc_e, inc_g, s, meta_steps, p)
+        pk = err[ipk]
+        events.append({
+            "solution": solution,
+            "t_start": float(s["t0"][a]),
+            "t_end": float(s["t1"][b]),
+            "t_peak": float(s["t1"][ipk]),
+            "pose": [float(v) for v in s["gt_pose"][ipk]],
+            "severity": round(sev, 4),
+            "level": level_of(sev),
+            "indicators": inds + extra,
+            "cause": cause,
+            "detectors": ["ground-truth"],
+            "details": {"n_steps": int(b - a + 1), "cause_votes": votes,
+                        "peak_error_increment": {"x": float(pk[0]), "y": float(pk[1]), "theta": float(pk[2])}},
+        })
+    return events, s
+
+
+def _cause(solution, sl, inc_e, inc_g, s, meta_steps, p: GtParams):
+    gt_t = np.hypot(inc_g[sl, 0], inc_g[sl, 1])
+    est_t = np.hypot(inc_e[sl, 0], inc_e[sl, 1])
+    moving_est = est_t > p.still
+    blocked = moving_est & ((gt_t < p.still) | (gt_t < p.blocked_ratio * est_t))
+    votes: dict[str, float] = {}
+    extra: list[str] = []
+    if moving_est.any() and blocked.sum() >= max(1, 0.5 * moving_est.sum()):
+        votes["wall-contact"] = 2.0
+        extra.append("robot-blocked")
+    elif solution == "encoder":
+        votes["wheel-slip"] = 2.0
+    if meta_steps:
+        t0, t1 = float(s["t0"][sl[0]]), float(s["t1"][sl[-1]])
+        mv: dict[str, float] = {}
+        for st in meta_steps:
+            if st is None or st.t < t0 - 1e-6 or st.t_prev > t1 + 1e-6:
+                continue
+            for c, w in st.votes.get(solution, {}).items():
+                mv[c] = mv.get(c, 0.0) + w
+        tot = sum(mv.values())
+        if tot > 0:
+            for c, w in mv.items():
+                if c != "unexplained":
+                    votes[c] = votes.get(c, 0.0) + 1.5 * w / tot
+    if not votes:
+        lt = float(np.max(np.hypot(inc_g[sl, 0], inc_g[sl, 1]) / p.large_t))
+        lr = float(np.max(np.abs(inc_g[sl, 2]) / p.large_r))
+        if max(lt, lr) >= 1:
+            votes["large-motion"] = 1.0
+    if not votes:
+        return "unexplained", {}, extra
+    cause = max(votes, key=votes.get)
+    return cause, {k: round(v, 3) for k, v in votes.items()}, extra

@@ -1,0 +1,130 @@
+"""Scoring detections against the testbed's event log (``run.json["events"]``).
+
+Event kinds map to the causes a correct detection may name (``ACCEPT``) and to the solutions that can be
+expected to show them (``EXPECTED``):
+
+====================  ==========================================  =====================================
+event kind            accepted causes                             expected in
+====================  ==========================================  =====================================
+``contact``           wall-contact, wheel-slip                    encoder (the wheels spin, the body is
+                                                                  blocked); VO only where it goes wrong
+``blocked``           wall-contact                                encoder
+``slip``              wheel-slip, wall-contact                    encoder
+``bump``              scan-plane-tilt, wheel-slip                 none (a bump may leave no trace)
+``tilt``              scan-plane-tilt                             every VO solution
+``laser_fault``       sensor-dropout, low-overlap                 every VO solution
+``mover_in_view``     dynamic-obstacle, outliers                  none (robust rejection hides a mover)
+``degenerate_view``   degenerate-geometry                         every VO solution
+====================  ==========================================  =====================================
+
+An event of an expected kind counts towards a solution's recall only when it is *significant*: contacts
+and slips that last at least ``min_duration`` s (a graze of a wall for one physics tick leaves no error),
+faults and tilts always. Matching tolerance: a detection matches an event when its window overlaps
+``[t_start - before, t_end + after]`` (before = 0.5 s, after = 2 s: effects show up after their cause).
+Precision counts the detections that match any logged event; detections whose cause is
+``degenerate-geometry`` are not scored when the log has no ``degenerate_view`` events (the testbed then does
+not say where the geometry is degenerate) and are reported as ``unscored``. Latency is the onset latency
+``max(0, detection.t_start - event.t_start)`` of the first matching detection. Cause accuracy is the share of
+matched detections whose cause is accepted for one of the events they match.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterable
+
+import numpy as np
+
+from navscope.dataset import Event
+
+__all__ = ["ACCEPT", "expected_solutions", "score_events", "BEFORE", "AFTER"]
+
+BEFORE = 0.5
+AFTER = 2.0
+MIN_DURATION = 0.5
+
+ACCEPT = {
+    "contact": {"wall-contact", "wheel-slip"},
+    "blocked": {"wall-contact"},
+    "slip": {"wheel-slip", "wall-contact"},
+    "bump": {"scan-plane-tilt", "wheel-slip"},
+    "tilt": {"scan-plane-tilt"},
+    "laser_fault": {"sensor-dropout", "low-overlap"},
+    "mover_in_view": {"dynamic-obstacle", "outliers"},
+    "degenerate_view": {"degenerate-geometry"},
+}
+
+
+def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float = MIN_DURATION) -> list[str]:
+    sols = list(solutions)
+    vo = [s for s in sols if s.startswith("vo-")]
+    dur = ev.t_end - ev.t_start
+    if ev.kind in ("contact", "blocked", "slip"):
+        return ["encoder"] if "encoder" in sols and dur >= min_duration else []
+    if ev.kind in ("tilt", "laser_fault", "degenerate_view"):
+        return vo
+    return []
+
+
+def _matches(d: dict, e: Event, before: float, after: float) -> bool:
+    return d["t_start"] <= e.t_end + after and d["t_end"] >= e.t_start - before
+
+
+def score_events(detections: list[dict], events: list[Event], solutions: Iterable[str],
+                 before: float = BEFORE, after: float = AFTER, min_duration: float = MIN_DURATION) -> dict[str, Any]:
+    """Precision, recall, latency and cause accuracy per detector and solution, and pooled per detector."""
+    sols = [s for s in solutions if s != "ground-truth"]
+    has_degen = any(e.kind == "degenerate_view" for e in events)
+    out: dict[str, Any] = {"tolerance": {"before": before, "after": after, "min_duration": min_duration},
+                           "n_events": len(events), "detectors": {}}
+    for det in ("ground-truth", "meta-data", "fused"):
+        per: dict[str, Any] = {}
+        pool = {"tp_det": 0, "n_det": 0, "unscored": 0, "hit": 0, "n_exp": 0, "lat": [], "cause_ok": 0, "n_matched": 0}
+        for sol in sols:
+            D = [d for d in detections if d["solution"] == sol and (det == "fused" or det in d["detectors"])]
+            scored = [d for d in D if has_degen or d["cause"] != "degenerate-geometry"]
+            unscored = len(D) - len(scored)
+            tp = 0
+            cause_ok = 0
+            n_matched = 0
+            for d in scored:
+                m = [e for e in events if _matches(d, e, before, after)]
+                if m:
+                    tp += 1
+                    n_matched += 1
+                    if any(d["cause"] in ACCEPT.get(e.kind, set()) for e in m):
+                        cause_ok += 1
+            exp = [e for e in events if sol in expected_solutions(e, sols, min_duration)]
+            hit = 0
+            lat = []
+            for e in exp:
+                m = [d for d in D if _matches(d, e, before, after)]
+                if m:
+                    hit += 1
+                    lat.append(max(0.0, min(d["t_start"] for d in m) - e.t_start))
+            per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched)
+            for k, v in (("tp_det", tp), ("n_det", len(scored)), ("unscored", unscored), ("hit", hit), ("n_exp", len(exp)),
+                         ("cause_ok", cause_ok), ("n_matched", n_matched)):
+                pool[k] += v
+            pool["lat"].extend(lat)
+        out["detectors"][det] = {"solutions": per, "overall": _summary(pool["tp_det"], pool["n_det"], pool["unscored"], pool["hit"],
+                                                                      pool["n_exp"], pool["lat"], pool["cause_ok"], pool["n_matched"])}
+    return out
+
+
+def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched) -> dict[str, Any]:
+    return {
+        "detections": int(n_det),
+        "true_positives": int(tp),
+        "unscored": int(unscored),
+        "precision": (tp / n_det) if n_det else None,
+        "expected_events": int(n_exp),
+        "found": int(hit),
+        "recall": (hit / n_exp) if n_exp else None,
+        "latency_mean": float(np.mean(lat)) if lat else None,
+        "latency_median": float(np.median(lat)) if lat else None,
+        "cause_accuracy": (cause_ok / n_matched) if n_matched else None,
+        # raw counts for pooling across runs
+        "cause_correct": int(cause_ok),
+        "matched": int(n_matched),
+        "latencies": [round(float(x), 4) for x in lat],
+    }
