@@ -98,10 +98,10 @@ def parse_import(spec: str) -> ImportedSolution:
     topic = None
     times = None
     head, sep, tail = rest.rpartition(":")
-    if sep and head and tail.startswith("/"):
-        rest, topic = head, tail
-    elif sep and head and Path(head).exists() and Path(tail).is_file():
+    if sep and head and Path(head).is_file() and Path(tail).is_file():
         rest, times = head, Path(tail)
+    elif sep and head and tail.startswith("/") and Path(head).exists():
+        rest, topic = head, tail
     path = Path(rest)
     if not path.exists():
         raise InputError(f"--import {spec}: {path}: no such file or folder")
