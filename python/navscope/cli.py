@@ -118,15 +118,24 @@ def evaluate(
     run_dir: Path = typer.Argument(..., help="A run directory."),
     relations: Optional[Path] = typer.Option(None, "--relations", help="A relations file (Kuemmerle et al.)."),
     align: str = typer.Option("se2", "--align", help="Alignment for ATE: none, first or se2."),
+    relations_tol: float = typer.Option(
+        0.001, "--relations-tol", help="Match relation times to trajectory stamps within this many seconds."),
+    relations_match: str = typer.Option(
+        "stamp", "--relations-match",
+        help="stamp: the pose at the nearest stamp within --relations-tol; interpolate: between samples."),
 ) -> None:
-    """Evaluate every solution of a run against ground truth and/or relations."""
+    """Evaluate every solution of a run against ground truth and/or relations.
+
+    Writes RUN/evaluation.json and RUN/errors/<solution>.parquet (error series against ground truth)."""
     try:
         from navscope.evaluate import evaluate_run, print_summary
 
-        result = evaluate_run(run_dir, relations=relations, align=align)
+        result = evaluate_run(run_dir, relations=relations, align=align, relations_tol=relations_tol,
+                              relations_match=relations_match)
         print_summary(result)
     except NavscopeError as exc:
         _fail(exc)
+    typer.echo(str(Path(run_dir) / "evaluation.json"))
 
 
 # --------------------------------------------------------------------------------------------- singularities

@@ -56,10 +56,12 @@ def read_relations_file(path: str | Path):
         raise InputError(f"{path}: relations file not found")
     try:
         from navscope.io import read_relations  # type: ignore[attr-defined]
+
+        rels = read_relations(path)
+        if all(hasattr(rels, a) for a in ("t1", "t2", "rel")):
+            return rels
     except ImportError:
-        read_relations = None
-    if read_relations is not None:
-        return read_relations(path)
+        pass  # the dataset readers are not installed: read the same convention here
     rows = []
     with open(path, encoding="utf-8", errors="replace") as fh:
         for lineno, line in enumerate(fh, start=1):
@@ -271,35 +273,39 @@ def _get(d, *keys):
 
 
 def print_summary(result: dict, console=None) -> None:
-    """Print a table of the evaluation: ATE, RPE per second, KITTI, relations and completeness per solution."""
+    """Print the evaluation as tables: against ground truth (ATE, RPE per second, KITTI, completeness) and
+    against relations (local and all: mean translational and rotational error, matched relations)."""
     from rich.console import Console
     from rich.table import Table
 
     console = console or Console()
     sols = result.get("solutions", {})
-    title = f"evaluation against {result.get('reference')} (ATE align: {result.get('align')})"
-    table = Table(title=title)
-    table.add_column("solution", style="bold")
-    has_gt = any(_get(s, "ate") for s in sols.values())
-    has_rel = any(_get(s, "relations") for s in sols.values())
-    if has_gt:
-        for c in ("ATE rmse m", "ATE max m", "RPE 1s m", "RPE 1s deg", "KITTI %", "KITTI deg/m"):
+    gt_rows = {n: s for n, s in sols.items() if _get(s, "ate")}
+    rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
+    if gt_rows:
+        table = Table(title=f"against ground truth (ATE after {result.get('align')} alignment)")
+        table.add_column("solution", style="bold", no_wrap=True)
+        for c in ("ATE rmse m", "ATE max m", "RPE 1s m", "RPE 1s deg", "KITTI %", "KITTI deg/m", "cover %"):
             table.add_column(c, justify="right")
-    if has_rel:
-        for c in ("rel local m", "rel local deg", "rel all m", "rel all deg", "matched"):
+        for name, s in gt_rows.items():
+            table.add_row(name, _fmt(_get(s, "ate", "rmse")), _fmt(_get(s, "ate", "max")),
+                          _fmt(_get(s, "rpe", "seconds", "trans", "rmse")),
+                          _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
+                          _fmt(_get(s, "kitti", "t_err_pct"), digits=2), _fmt(_get(s, "kitti", "r_err_deg_per_m")),
+                          _fmt(_get(s, "completeness"), 100.0, 1))
+        console.print(table)
+    if rel_rows:
+        span = next(iter(rel_rows.values()))["relations"].get("local_span", 10.0)
+        table = Table(title=f"relations (Kuemmerle et al.): mean error, local = span <= {span:g} s")
+        table.add_column("solution", style="bold", no_wrap=True)
+        for c in ("local m", "local deg", "n local", "all m", "all deg", "matched", "cover %"):
             table.add_column(c, justify="right")
-    table.add_column("complete %", justify="right")
-    for name, s in sols.items():
-        row = [name]
-        if has_gt:
-            row += [_fmt(_get(s, "ate", "rmse")), _fmt(_get(s, "ate", "max")),
-                    _fmt(_get(s, "rpe", "seconds", "trans", "rmse")), _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
-                    _fmt(_get(s, "kitti", "t_err_pct"), digits=2), _fmt(_get(s, "kitti", "r_err_deg_per_m"), digits=3)]
-        if has_rel:
-            r = _get(s, "relations")
-            row += [_fmt(_get(r, "local", "trans", "mean"), digits=4), _fmt(_get(r, "local", "rot_deg", "mean"), digits=2),
-                    _fmt(_get(r, "all", "trans", "mean")), _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
-                    f"{_get(r, 'matched')}/{_get(r, 'n_relations')}" if r else "-"]
-        row.append(_fmt(_get(s, "completeness"), 100.0, 1))
-        table.add_row(*row)
-    console.print(table)
+        for name, s in rel_rows.items():
+            r = s["relations"]
+            table.add_row(name, _fmt(_get(r, "local", "trans", "mean"), digits=4),
+                          _fmt(_get(r, "local", "rot_deg", "mean"), digits=2), str(_get(r, "local", "n")),
+                          _fmt(_get(r, "all", "trans", "mean")), _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
+                          f"{r.get('matched')}/{r.get('n_relations')}", _fmt(_get(s, "completeness"), 100.0, 1))
+        console.print(table)
+    if not gt_rows and not rel_rows:
+        console.print("no solution could be evaluated")

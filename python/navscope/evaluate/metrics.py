@@ -532,12 +532,14 @@ def completeness(est: Trajectory, t_start: float, t_end: float, max_gap: float |
     tv = np.sort(est.t[est.valid])
     if span <= 0:
         return float(tv.size > 0)
-    tv = tv[(tv >= t_start) & (tv <= t_end)]
     if tv.size < 2:
         return 0.0
     d = np.diff(tv)
     if max_gap is None:
         pos = d[d > 0]
         max_gap = 1.5 * float(np.median(pos)) if pos.size else 0.0
-    covered = float(d[d <= max_gap].sum())
+    # each short interval between consecutive samples, clipped to the span
+    a = np.clip(tv[:-1], t_start, t_end)
+    b = np.clip(tv[1:], t_start, t_end)
+    covered = float(np.sum((b - a)[d <= max_gap]))
     return float(min(covered / span, 1.0))
