@@ -1,0 +1,89 @@
+"""Figures of a run directory."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from navscope.nav import run_solutions
+from navscope.nav.synthetic import ROOM_WALLS, room_dataset
+from navscope.viz.figures import load_run, make_figures, scan_points_world, world_geometry
+
+
+def _dist_to_walls(pts, walls):
+    best = np.full(pts.shape[0], np.inf)
+    for line in walls:
+        p = np.asarray(line, float)
+        for a, b in zip(p[:-1], p[1:]):
+            e = b - a
+            u = np.clip(((pts - a) @ e) / (e @ e), 0.0, 1.0)
+            d = np.linalg.norm(pts - (a + u[:, None] * e), axis=1)
+            best = np.minimum(best, d)
+    return best
+
+
+@pytest.fixture(scope="module")
+def room():
+    return room_dataset(duration=30.0, seed=5)
+
+
+def test_scans_at_true_poses_lie_on_the_walls(room, tmp_path):
+    run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder")
+    r = load_run(run)
+    gt = r["trajectories"]["ground-truth"]
+    from navscope.nav.solutions import poses_at
+
+    pts = scan_points_world(r["scans"], poses_at(gt.t, gt.poses, r["scans"]["t"]), r["meta"]["laser_mount"])
+    d = _dist_to_walls(pts, ROOM_WALLS)
+    assert pts.shape[0] > 0.9 * room.scans.ranges.size
+    assert np.percentile(d, 99) < 0.02  # noise 3 mm + 1 cm quantisation
+    # without the mount the map would be smeared by its lever arm
+    bad = scan_points_world(r["scans"], poses_at(gt.t, gt.poses, r["scans"]["t"]), [0, 0, 0])
+    assert np.median(_dist_to_walls(bad, ROOM_WALLS)) > 0.03
+
+
+def test_world_geometry_reads_walls_and_obstacles():
+    text = ("name: w\nwalls:\n  - [[0, 0], [4, 0], [4, 3]]\nobstacles:\n"
+            "  - {box: {center: [1, 1], size: [0.4, 0.2], yaw: 0.0}}\n  - {cylinder: {center: [2, 2], radius: 0.5}}\n")
+    g = world_geometry(text)
+    assert len(g["walls"]) == 1 and g["walls"][0].shape == (3, 2)
+    box, cyl = g["obstacles"]
+    assert box[:, 0].min() == pytest.approx(0.8) and box[:, 1].max() == pytest.approx(1.1)
+    assert np.hypot(cyl[:, 0] - 2, cyl[:, 1] - 2) == pytest.approx(0.5)
+    assert world_geometry(None) is None and world_geometry("no walls here") is None
+
+
+def test_make_figures_with_ground_truth(room, tmp_path):
+    run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder,ins")
+    from navscope.evaluate import evaluate_run
+
+    evaluate_run(run)
+    assert (run / "errors" / "encoder.parquet").is_file()
+    paths = make_figures(run)
+    assert [p.name for p in paths] == ["maps.png", "errors.png", "trajectories.png"]
+    for p in paths:
+        img = mpimg.imread(p)
+        assert img.shape[0] > 300 and img.shape[1] > 500
+        # a real drawing: many distinct colours, not a blank canvas
+        assert np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0] > 20
+
+
+def test_make_figures_without_ground_truth_and_world(tmp_path):
+    ds = room_dataset(duration=10.0, seed=1)
+    ds.ground_truth = None
+    ds.meta.pop("world")
+    run = run_solutions(ds, tmp_path / "r", solutions="encoder,ins")
+    paths = make_figures(run)
+    assert [p.name for p in paths] == ["maps.png", "trajectories.png"]  # no error series without a reference
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["has_ground_truth"] is False
+
+
+def test_figures_refuse_a_non_run(tmp_path):
+    from navscope.errors import InputError
+
+    with pytest.raises(InputError, match="not a run directory"):
+        make_figures(tmp_path)
