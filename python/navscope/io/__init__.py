@@ -1,0 +1,166 @@
+"""Datasets on disk: the MCAP reference container, CARMEN logs, ROS 1 / ROS 2 bags, relations files, trajectories.
+
+``load`` chooses the reader by the file's content, never by its name:
+
+- MCAP (magic ``\\x89MCAP0``): ``navscope.io.mcap_io`` (our reference container, or any ROS 2 MCAP);
+- ROS 1 bag (``#ROSBAG V2.0``): ``navscope.io.rosbag`` (rosbags, with a fallback that walks the records);
+- a ROS 2 bag folder (``metadata.yaml``) or an SQLite ``.db3`` file: ``navscope.io.rosbag``;
+- gzip: decompressed, then by content again;
+- text whose records are CARMEN message lines (FLASER, ROBOTLASER1, ODOM, PARAM ...): ``navscope.io.carmen``.
+
+``save`` writes by the destination's name: ``.mcap``; ``.clf`` / ``.log`` (CARMEN, ``.gz`` compressed);
+``.tum`` / ``.kitti`` (the trajectory of the best pose stream: ground truth, else INS, else odometry); anything
+else (a folder, or a path without a known suffix) becomes a ROS 2 bag folder.
+"""
+
+from __future__ import annotations
+
+import gzip
+from pathlib import Path
+from typing import Any
+
+from navscope.dataset import Dataset
+from navscope.errors import InputError
+
+__all__ = ["load", "save", "detect_format", "read_relations", "Relations", "print_info", "convert", "info_table"]
+
+_GZIP_MAGIC = b"\x1f\x8b"
+
+
+def _head(path: Path, n: int = 4096) -> bytes:
+    with open(path, "rb") as fh:
+        return fh.read(n)
+
+
+def detect_format(path: str | Path) -> str:
+    """``mcap``, ``ros1``, ``ros2``, ``carmen`` or ``carmen.gz`` from the content; InputError otherwise."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file or folder")
+    if path.is_dir():
+        if (path / "metadata.yaml").exists() or any(path.glob("*.db3")) or any(path.glob("*.mcap")):
+            return "ros2"
+        raise InputError(f"{path}: a folder that is not a ROS 2 bag (no metadata.yaml, .db3 or .mcap inside)")
+    try:
+        head = _head(path)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc}") from None
+    if not head:
+        raise InputError(f"{path}: empty file")
+    if head.startswith(b"\x89MCAP"):
+        return "mcap"
+    if head.startswith(b"#ROSBAG V2"):
+        return "ros1"
+    if head.startswith(b"#ROSBAG"):
+        raise InputError(f"{path}: ROS bag version {head[:12]!r} is not supported (only V2.0)")
+    if head.startswith(b"SQLite format 3\x00"):
+        return "ros2"
+    if head.startswith(_GZIP_MAGIC):
+        try:
+            with gzip.open(path, "rb") as fh:
+                inner = fh.read(4096)
+        except (OSError, EOFError) as exc:
+            raise InputError(f"{path}: corrupt gzip file: {exc}") from None
+        from navscope.io.carmen import looks_like_carmen
+
+        if looks_like_carmen(inner):
+            return "carmen.gz"
+        raise InputError(f"{path}: gzip file whose content is not a CARMEN log")
+    from navscope.io.carmen import looks_like_carmen
+
+    if looks_like_carmen(head):
+        return "carmen"
+    if b"\x00" in head:
+        raise InputError(f"{path}: binary file of unknown format (not MCAP, ROS bag, or a CARMEN log)")
+    raise InputError(f"{path}: unknown dataset format: the first lines are not CARMEN records, and it is not MCAP or a ROS bag")
+
+
+def load(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:
+    """Read a dataset; the format is chosen by content (see the module documentation).
+
+    ``lenient`` skips bad records and reports how many in ``meta['warnings']`` and ``meta['quirks']``;
+    ``topics`` overrides the choice of topics in bags and MCAP files: a dict of stream -> topic
+    (streams ``scans``, ``odom``, ``wheels``, ``imu``, ``ins``, ``ground_truth``) or a list of topics.
+    """
+    path = Path(path)
+    fmt = detect_format(path)
+    if fmt == "mcap":
+        from navscope.io.mcap_io import read_mcap
+
+        return read_mcap(path, lenient=lenient, topics=topics)
+    if fmt.startswith("carmen"):
+        from navscope.io.carmen import read_carmen
+
+        return read_carmen(path, lenient=lenient, topics=topics)
+    from navscope.io.rosbag import read_bag
+
+    return read_bag(path, lenient=lenient, topics=topics, fmt=fmt)
+
+
+def _best_trajectory(ds: Dataset):
+    for name in ("ground_truth", "ins", "odom"):
+        s = getattr(ds, name)
+        if s is not None and len(s):
+            return s.trajectory(name)
+    raise InputError("the dataset has no pose stream (ground truth, INS or odometry) to write as a trajectory")
+
+
+def save(dataset: Dataset, path: str | Path) -> Path:
+    """Write ``dataset``; the format follows the destination's name (see the module documentation)."""
+    path = Path(path)
+    name = path.name.lower()
+    if name.endswith(".mcap"):
+        from navscope.io.mcap_io import write_mcap
+
+        return write_mcap(dataset, path)
+    if name.endswith((".clf", ".log", ".clf.gz", ".log.gz")):
+        from navscope.io.carmen import write_carmen
+
+        return write_carmen(dataset, path)
+    if name.endswith(".tum"):
+        from navscope.trajectory import write_tum
+
+        write_tum(_best_trajectory(dataset), path)
+        return path
+    if name.endswith(".kitti"):
+        from navscope.trajectory import write_kitti
+
+        write_kitti(_best_trajectory(dataset), path, times_path=path.with_suffix(".times.txt"))
+        return path
+    if name.endswith(".db3"):
+        raise InputError(f"{path}: give the ROS 2 bag's folder, not a .db3 file name")
+    from navscope.io.rosbag import write_ros2_bag
+
+    return write_ros2_bag(dataset, path)
+
+
+def read_relations(path: str | Path):
+    from navscope.io.relations import read_relations as _rr
+
+    return _rr(path)
+
+
+def __getattr__(name: str):
+    if name == "Relations":
+        from navscope.io.relations import Relations
+
+        return Relations
+    raise AttributeError(f"module 'navscope.io' has no attribute {name!r}")
+
+
+def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
+    from navscope.io.info import info_table as _it
+
+    return _it(path, lenient=lenient, topics=topics)
+
+
+def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:
+    from navscope.io.info import print_info as _pi
+
+    return _pi(path, lenient=lenient, topics=topics)
+
+
+def convert(src: str | Path, dst: str | Path, lenient: bool = False, topics: Any = None) -> Path:
+    """Read ``src`` (any format ``load`` reads) and write ``dst`` (any format ``save`` writes)."""
+    ds = load(src, lenient=lenient, topics=topics)
+    return save(ds, dst)

@@ -1,0 +1,149 @@
+"""Helpers shared by the readers and writers: stamp quirks, JSON of metadata, quaternions, time in ns."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from navscope.dataset import Dataset
+
+__all__ = ["stamp_quirks", "dataset_quirks", "to_json", "yaw_to_quat", "quat_to_rpy", "rpy_to_quat", "split_ns", "join_ns"]
+
+
+def stamp_quirks(t: np.ndarray) -> dict[str, Any]:
+    """Counts of stamps that step backwards, repeat, or leave a gap, in file order (never sorted).
+
+    A gap is a forward step longer than 5 times the median forward step (and longer than 0.2 s).
+    """
+    t = np.asarray(t, dtype=float)
+    out: dict[str, Any] = {"count": int(t.shape[0]), "backward_stamps": 0, "duplicate_stamps": 0, "gaps": 0,
+                           "max_gap": 0.0, "median_dt": None, "nonfinite_stamps": int((~np.isfinite(t)).sum())}
+    if t.shape[0] < 2:
+        return out
+    dt = np.diff(t)
+    fin = np.isfinite(dt)
+    out["backward_stamps"] = int((dt[fin] < 0).sum())
+    out["duplicate_stamps"] = int((dt[fin] == 0).sum())
+    fwd = dt[fin & (dt > 0)]
+    if fwd.size:
+        med = float(np.median(fwd))
+        thr = max(5.0 * med, 0.2)
+        out["median_dt"] = med
+        out["gaps"] = int((fwd > thr).sum())
+        out["max_gap"] = float(fwd.max())
+        out["gap_threshold"] = thr
+    return out
+
+
+def dataset_quirks(ds: Dataset) -> dict[str, dict[str, Any]]:
+    return {name: stamp_quirks(s.t) for name, s in ds.streams().items()}
+
+
+def add_quirk_warnings(ds: Dataset, source: str) -> None:
+    """Record per-stream stamp quirks in ``meta['quirks']`` and a warning line for each that is not clean."""
+    q = dataset_quirks(ds)
+    quirks = ds.meta.setdefault("quirks", {})
+    quirks["streams"] = q
+    if ds.scans is not None:
+        sq = q["scans"]
+        quirks["backward_stamps"] = sq["backward_stamps"]
+        quirks["duplicate_stamps"] = sq["duplicate_stamps"]
+        quirks["gaps"] = sq["gaps"]
+    warnings = ds.meta.setdefault("warnings", [])
+    for name, sq in q.items():
+        parts = []
+        if sq["backward_stamps"]:
+            parts.append(f"{sq['backward_stamps']} backward stamps (file order kept, not sorted)")
+        if sq["duplicate_stamps"]:
+            parts.append(f"{sq['duplicate_stamps']} duplicate stamps")
+        if sq["nonfinite_stamps"]:
+            parts.append(f"{sq['nonfinite_stamps']} non-finite stamps")
+        if sq["gaps"]:
+            parts.append(f"{sq['gaps']} gaps longer than {sq['gap_threshold']:.3g} s (longest {sq['max_gap']:.3g} s)")
+        if parts:
+            warnings.append(f"{source}: {name}: " + ", ".join(parts))
+
+
+def _default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, (np.bool_,)):
+        return bool(o)
+    if isinstance(o, (set, frozenset, tuple)):
+        return list(o)
+    if hasattr(o, "to_dict"):
+        return o.to_dict()
+    if hasattr(o, "model_dump"):
+        return o.model_dump()
+    return str(o)
+
+
+def to_json(obj: Any) -> str:
+    """JSON text of metadata; numpy values become plain numbers and lists, non-finite floats stay readable."""
+    return json.dumps(obj, default=_default, allow_nan=True, separators=(",", ":"))
+
+
+def yaw_to_quat(yaw: np.ndarray) -> np.ndarray:
+    h = 0.5 * np.asarray(yaw, dtype=float)
+    q = np.zeros(h.shape + (4,))
+    q[..., 2] = np.sin(h)
+    q[..., 3] = np.cos(h)
+    return q
+
+
+def rpy_to_quat(roll, pitch, yaw) -> np.ndarray:
+    """Quaternions (x, y, z, w) of intrinsic Z-Y-X (yaw, pitch, roll) rotations."""
+    cr, sr = np.cos(0.5 * np.asarray(roll)), np.sin(0.5 * np.asarray(roll))
+    cp, sp = np.cos(0.5 * np.asarray(pitch)), np.sin(0.5 * np.asarray(pitch))
+    cy, sy = np.cos(0.5 * np.asarray(yaw)), np.sin(0.5 * np.asarray(yaw))
+    return np.stack(
+        [sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy],
+        axis=-1,
+    )
+
+
+def quat_to_rpy(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def split_ns(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds (float64) as ROS time (sec int32, nanosec uint32 in [0, 1e9)), rounded to the nanosecond."""
+    t = np.asarray(t, dtype=float)
+    sec = np.floor(t)
+    ns = np.rint((t - sec) * 1e9)
+    carry = ns >= 1e9
+    sec = sec + carry
+    ns = np.where(carry, ns - 1e9, ns)
+    if t.size and (sec.min() < -(2**31) or sec.max() >= 2**31):
+        raise ValueError("stamps outside the range of ROS time (int32 seconds)")
+    return sec.astype(np.int64), ns.astype(np.int64)
+
+
+def join_ns(sec: np.ndarray, ns: np.ndarray) -> np.ndarray:
+    """ROS time as float64 seconds: the double nearest to the exact decimal where the total fits 2**53 ns."""
+    sec = np.asarray(sec, dtype=np.int64)
+    ns = np.asarray(ns, dtype=np.int64)
+    total = sec * 1_000_000_000 + ns
+    small = np.abs(total) < 2**53
+    return np.where(small, total.astype(np.float64) / 1e9, sec.astype(np.float64) + ns.astype(np.float64) / 1e9)
+
+
+def log_time_ns(t: np.ndarray) -> np.ndarray:
+    """MCAP / bag log times (uint64 ns): the stamp, clamped at 0 for stamps before the epoch."""
+    sec, ns = split_ns(t)
+    return np.maximum(sec * 1_000_000_000 + ns, 0).astype(np.int64)
+
+
+def finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None

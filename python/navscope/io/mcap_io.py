@@ -1,0 +1,732 @@
+"""The reference container (DESIGN 3.2): one MCAP file of ROS 2 messages (CDR) with standard schemas.
+
+Topics: ``/scan`` sensor_msgs/msg/LaserScan, ``/odom`` nav_msgs/msg/Odometry, ``/wheels``
+sensor_msgs/msg/JointState, ``/imu`` sensor_msgs/msg/Imu, ``/ins`` and ``/ground_truth`` nav_msgs/msg/Odometry.
+The file also carries a metadata record ``navscope`` (format version, software version, world name, seed,
+models and the whole ``Dataset.meta`` as JSON, how the streams map to topics), a metadata record
+``navscope.events`` (the event count and the event log as JSON) and attachments ``world.yaml`` (the world's
+source text), ``events.json`` (the event log) and, only where a pose stream has columns that the standard
+messages cannot carry, ``extra.npz``.
+
+Every message's sequence number is its index in its stream, so the acquisition order of a stream survives tools
+that re-sort a file by log time; log times are the header stamps (clamped at 0).
+
+Precision: the round trip Dataset -> MCAP -> Dataset is exact except where the message types are narrower than
+the in-memory arrays: stamps are rounded to the nanosecond (ROS time), ranges and intensities to float32 (the
+LaserScan type; 0.5 ulp is 4 micrometres at 80 m). The scan geometry (angle_min, angle_increment, range
+limits) is kept in float64 in the ``navscope`` metadata. Writing what was read gives the same message bytes
+(Odometry quaternions to the last bit).
+
+Reading walks the file's records directly and decodes each stream's messages as numpy structured arrays
+(see ``navscope.io._cdr``), which is much faster than decoding message by message.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
+from navscope.errors import InputError
+from navscope.io import _cdr
+from navscope.io._common import add_quirk_warnings, join_ns, log_time_ns, quat_to_rpy, rpy_to_quat, split_ns, to_json
+
+__all__ = ["write_mcap", "read_mcap", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+FORMAT_VERSION = "1"
+DEFAULT_TOPICS = {
+    "scans": "/scan",
+    "odom": "/odom",
+    "wheels": "/wheels",
+    "imu": "/imu",
+    "ins": "/ins",
+    "ground_truth": "/ground_truth",
+}
+STREAM_TYPES = {
+    "scans": "sensor_msgs/msg/LaserScan",
+    "odom": "nav_msgs/msg/Odometry",
+    "wheels": "sensor_msgs/msg/JointState",
+    "imu": "sensor_msgs/msg/Imu",
+    "ins": "nav_msgs/msg/Odometry",
+    "ground_truth": "nav_msgs/msg/Odometry",
+}
+# pose-stream extra columns that nav_msgs/Odometry carries
+POSE_EXTRAS = ("z", "roll", "pitch", "vx", "vy", "vz", "wx", "wy", "wz")
+_TWIST = {"vx": ("linear", 0), "vy": ("linear", 1), "vz": ("linear", 2), "wx": ("angular", 0), "wy": ("angular", 1), "wz": ("angular", 2)}
+_CHILD_FRAME = "base_link"
+
+
+# ------------------------------------------------------------------------------------------------ encoding
+def _stamp_fields(t: np.ndarray) -> dict[str, Any]:
+    sec, ns = split_ns(t)
+    return {"sec": sec, "nanosec": ns}
+
+
+def _encode_scans(s: Scans) -> np.ndarray:
+    n = len(s)
+    frame = s.frame_id.encode()
+    nb = s.n_beams
+    ni = 0 if s.intensities is None else int(np.asarray(s.intensities).shape[1])
+    lay = _cdr.layout_for_sizes("sensor_msgs/msg/LaserScan", frame_id=len(frame), ranges=nb, intensities=ni)
+    dt = np.diff(s.t)
+    pos = dt[np.isfinite(dt) & (dt > 0)]
+    scan_time = float(np.median(pos)) if pos.size else 0.0
+    vals: dict[str, Any] = {
+        **_stamp_fields(s.t),
+        "angle_min": s.angle_min,
+        "angle_max": s.angle_min + s.angle_increment * (nb - 1),
+        "angle_increment": s.angle_increment,
+        "time_increment": 0.0,
+        "scan_time": scan_time,
+        "range_min": s.range_min,
+        "range_max": s.range_max,
+    }
+    if frame:
+        vals["frame_id"] = frame
+    if nb:
+        vals["ranges"] = s.ranges.astype(np.float32)
+    if ni:
+        vals["intensities"] = np.asarray(s.intensities, dtype=np.float32)
+    return _cdr.encode(lay, n, vals)
+
+
+def _encode_poses(p: PoseStream) -> np.ndarray:
+    n = len(p)
+    frame = p.frame_id.encode()
+    child = _CHILD_FRAME.encode()
+    lay = _cdr.layout_for_sizes("nav_msgs/msg/Odometry", frame_id=len(frame), child_frame_id=len(child))
+    ex = p.extra
+    zero = np.zeros(n)
+    roll = np.asarray(ex.get("roll", zero), dtype=float)
+    pitch = np.asarray(ex.get("pitch", zero), dtype=float)
+    if "roll" in ex or "pitch" in ex:
+        quat = rpy_to_quat(roll, pitch, p.poses[:, 2])
+    else:
+        h = 0.5 * p.poses[:, 2]
+        quat = np.column_stack([zero, zero, np.sin(h), np.cos(h)])
+    position = np.column_stack([p.poses[:, 0], p.poses[:, 1], np.asarray(ex.get("z", zero), dtype=float)])
+    linear = np.column_stack([np.asarray(ex.get(k, zero), dtype=float) for k in ("vx", "vy", "vz")])
+    angular = np.column_stack([np.asarray(ex.get(k, zero), dtype=float) for k in ("wx", "wy", "wz")])
+    vals: dict[str, Any] = {**_stamp_fields(p.t), "position": position, "orientation": quat, "linear": linear, "angular": angular}
+    if frame:
+        vals["frame_id"] = frame
+    vals["child_frame_id"] = child
+    return _cdr.encode(lay, n, vals)
+
+
+def _encode_imu(m: Imu) -> np.ndarray:
+    n = len(m)
+    frame = b"imu"
+    lay = _cdr.layout_for_sizes("sensor_msgs/msg/Imu", frame_id=len(frame))
+    ocov = np.zeros((n, 9))
+    ocov[:, 0] = -1.0  # REP 145 / sensor_msgs: no orientation estimate
+    quat = np.zeros((n, 4))
+    quat[:, 3] = 1.0
+    return _cdr.encode(
+        lay,
+        n,
+        {**_stamp_fields(m.t), "frame_id": frame, "orientation": quat, "orientation_covariance": ocov,
+         "angular_velocity": m.gyro, "linear_acceleration": m.accel},
+    )
+
+
+def _encode_wheels(w: Wheels) -> np.ndarray:
+    n = len(w)
+    names = [str(x).encode() for x in w.names]
+    nj = w.position.shape[1]
+    if len(names) != nj:
+        raise InputError(f"wheels: {len(names)} joint names for {nj} position columns")
+    vel = None if w.velocity is None else np.asarray(w.velocity, dtype=float).reshape(n, nj)
+    frame = b"base_link"
+    lay = _cdr.layout_for_sizes(
+        "sensor_msgs/msg/JointState", frame_id=len(frame), name=[len(x) for x in names], position=nj,
+        velocity=0 if vel is None else nj, effort=0,
+    )
+    vals: dict[str, Any] = {**_stamp_fields(w.t), "frame_id": frame}
+    for i, nm in enumerate(names):
+        if nm:
+            vals[f"name__{i}"] = nm
+    if nj:
+        vals["position"] = w.position
+        if vel is not None:
+            vals["velocity"] = vel
+    return _cdr.encode(lay, n, vals)
+
+
+def _encode_stream(name: str, stream: Any) -> np.ndarray:
+    if name == "scans":
+        return _encode_scans(stream)
+    if name == "imu":
+        return _encode_imu(stream)
+    if name == "wheels":
+        return _encode_wheels(stream)
+    return _encode_poses(stream)
+
+
+def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = None, compression: str = "zstd") -> Path:
+    """Write ``ds`` as an MCAP file of ROS 2 messages (see the module documentation)."""
+    from mcap.writer import CompressionType, Writer
+
+    from navscope import __version__
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    names = {**DEFAULT_TOPICS, **(topics or {})}
+    streams = ds.streams()
+    encoded: dict[str, tuple[bytes, int, np.ndarray]] = {}
+    stream_info: dict[str, Any] = {}
+    extra_arrays: dict[str, np.ndarray] = {}
+    for sname, stream in streams.items():
+        try:
+            arr = _encode_stream(sname, stream)
+        except ValueError as exc:
+            raise InputError(f"{path}: cannot write stream {sname}: {exc}") from None
+        encoded[sname] = (arr.tobytes(), arr.dtype.itemsize, log_time_ns(stream.t))
+        info: dict[str, Any] = {"topic": names[sname], "type": STREAM_TYPES[sname], "count": len(stream)}
+        if sname == "scans":
+            info.update(angle_min=float(stream.angle_min), angle_increment=float(stream.angle_increment),
+                        range_min=float(stream.range_min), range_max=float(stream.range_max), frame_id=stream.frame_id)
+        elif isinstance(stream, PoseStream):
+            info["extra"] = sorted(stream.extra)
+            for k, v in stream.extra.items():
+                if k not in POSE_EXTRAS:
+                    extra_arrays[f"{sname}/{k}"] = np.asarray(v)
+        encoded_names = info
+        stream_info[sname] = encoded_names
+
+    meta = dict(ds.meta)
+    world = meta.pop("world", None)
+    for transient in ("quirks", "path"):
+        meta.pop(transient, None)
+    if world is not None and not isinstance(world, str):
+        meta["world"] = world  # a structured world goes to JSON with the rest
+        world = None
+    events_json = to_json([e.to_dict() for e in ds.events])
+
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
+    tmp = path.with_name(path.name + ".partial")
+    with open(tmp, "wb") as fh:
+        w = Writer(fh, chunk_size=4 * 1024 * 1024, compression=comp)
+        w.start(profile="ros2", library=f"navscope {__version__}")
+        schema_ids: dict[str, int] = {}
+        channel_ids: dict[str, int] = {}
+        for sname in encoded:
+            mt = STREAM_TYPES[sname]
+            if mt not in schema_ids:
+                schema_ids[mt] = w.register_schema(mt, "ros2msg", _cdr.MSGDEFS[mt].encode())
+            channel_ids[sname] = w.register_channel(names[sname], "cdr", schema_ids[mt])
+        # interleave the streams by time for players, keeping each stream's own (acquisition) order
+        keys, sids, idxs = [], [], []
+        order_names = list(encoded)
+        for i, sname in enumerate(order_names):
+            lt = encoded[sname][2]
+            keys.append(np.maximum.accumulate(lt) if lt.size else lt)
+            sids.append(np.full(lt.shape[0], i))
+            idxs.append(np.arange(lt.shape[0]))
+        if order_names:
+            key = np.concatenate(keys)
+            sid = np.concatenate(sids)
+            idx = np.concatenate(idxs)
+            order = np.lexsort((idx, sid, key))
+            bufs = [encoded[s][0] for s in order_names]
+            sizes = [encoded[s][1] for s in order_names]
+            lts = [encoded[s][2] for s in order_names]
+            chans = [channel_ids[s] for s in order_names]
+            add = w.add_message
+            for i, k in zip(sid[order].tolist(), idx[order].tolist()):
+                size = sizes[i]
+                lt = int(lts[i][k])
+                add(channel_id=chans[i], log_time=lt, data=bufs[i][k * size : (k + 1) * size], publish_time=lt, sequence=k)
+        now = time.time_ns()
+        models = meta.get("models")
+        record = {
+            "format": "navscope-dataset",
+            "format_version": FORMAT_VERSION,
+            "navscope_version": str(__version__),
+            "world_name": str(meta.get("world_name", "")),
+            "seed": str(meta.get("seed", "")),
+            "models": to_json(models if models is not None else {}),
+            "streams": to_json(stream_info),
+            "meta": to_json(meta),
+        }
+        w.add_metadata("navscope", record)
+        w.add_metadata("navscope.events", {"count": str(len(ds.events)), "events": events_json})
+        if world is not None:
+            w.add_attachment(now, 0, "world.yaml", "application/yaml", world.encode())
+        w.add_attachment(now, 0, "events.json", "application/json", events_json.encode())
+        if extra_arrays:
+            bio = io.BytesIO()
+            np.savez(bio, **extra_arrays)
+            w.add_attachment(now, 0, "extra.npz", "application/x-npz", bio.getvalue())
+        w.finish()
+    tmp.replace(path)
+    return path
+
+
+# ------------------------------------------------------------------------------------------------ reading
+class _Buf:
+    """Bounds-checked reads from one buffer; errors name the file and the byte offset."""
+
+    def __init__(self, data: bytes | memoryview, path: Path, what: str):
+        self.d = data
+        self.path = path
+        self.what = what
+
+    def fail(self, pos: int, msg: str) -> InputError:
+        return InputError(f"{self.path}: {self.what} at byte {pos}: {msg}")
+
+    def string(self, pos: int) -> tuple[str, int]:
+        if pos + 4 > len(self.d):
+            raise self.fail(pos, "truncated string length")
+        (n,) = struct.unpack_from("<I", self.d, pos)
+        if pos + 4 + n > len(self.d):
+            raise self.fail(pos, f"string of {n} bytes runs past the end of the record")
+        return bytes(self.d[pos + 4 : pos + 4 + n]).decode("utf-8", "replace"), pos + 4 + n
+
+    def strmap(self, pos: int) -> tuple[dict[str, str], int]:
+        if pos + 4 > len(self.d):
+            raise self.fail(pos, "truncated map length")
+        (n,) = struct.unpack_from("<I", self.d, pos)
+        end = pos + 4 + n
+        if end > len(self.d):
+            raise self.fail(pos, "map runs past the end of the record")
+        out = {}
+        p = pos + 4
+        while p < end:
+            k, p = self.string(p)
+            v, p = self.string(p)
+            out[k] = v
+        return out, end
+
+
+def _decompress(comp: str, data: memoryview, size: int, path: Path, pos: int) -> bytes | memoryview:
+    if comp == "":
+        return data
+    try:
+        if comp == "zstd":
+            import zstandard
+
+            return zstandard.ZstdDecompressor().decompress(bytes(data), max_output_size=size)
+        if comp == "lz4":
+            import lz4.frame
+
+            return lz4.frame.decompress(bytes(data))
+    except Exception as exc:  # corrupt chunk
+        raise InputError(f"{path}: chunk at byte {pos}: cannot decompress ({comp}): {exc}") from None
+    raise InputError(f"{path}: chunk at byte {pos}: unsupported compression {comp!r}")
+
+
+class _McapContents:
+    def __init__(self) -> None:
+        self.schemas: dict[int, tuple[str, str, bytes]] = {}
+        self.channels: dict[int, tuple[int, str, str]] = {}
+        self.buffers: list[np.ndarray] = []
+        self.msgs: dict[int, list[tuple[int, int, int, int, int]]] = {}  # channel -> (buf, start, len, seq, log_time)
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments: dict[str, tuple[str, bytes]] = {}
+        self.warnings: list[str] = []
+
+
+def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, buf_index: int | None, lenient: bool,
+          top: bool) -> None:
+    """Walk the records of ``data`` (the file after its magic, or a chunk's records)."""
+    b = _Buf(data, path, "record" if top else "chunk record")
+    pos = 0
+    end = len(data)
+    unpack = struct.unpack_from
+    msgs = out.msgs
+    while pos < end:
+        if pos + 9 > end:
+            msg = f"{path}: truncated record header at byte {base + pos}"
+            if lenient:
+                out.warnings.append(msg + " (rest of the file skipped)")
+                return
+            raise InputError(msg)
+        op, length = unpack("<BQ", data, pos)
+        body = pos + 9
+        nxt = body + length
+        if nxt > end:
+            msg = f"{path}: record (opcode 0x{op:02x}) at byte {base + pos} claims {length} bytes but the {'file' if top else 'chunk'} ends first (truncated file?)"
+            if lenient:
+                out.warnings.append(msg + "; rest skipped")
+                return
+            raise InputError(msg)
+        if op == 0x05:  # Message
+            if length < 22:
+                raise InputError(f"{path}: message record at byte {base + pos} is {length} bytes, shorter than its fields")
+            ch, seq, lt = unpack("<HIQ", data, body)
+            lst = msgs.get(ch)
+            if lst is None:
+                lst = msgs[ch] = []
+            lst.append((buf_index if buf_index is not None else -1, body + 22, length - 22, seq, lt))
+            if buf_index is None:
+                # an unchunked message: keep its bytes in a buffer of its own
+                out.buffers.append(np.frombuffer(bytes(data[body + 22 : nxt]), dtype=np.uint8))
+                lst[-1] = (len(out.buffers) - 1, 0, length - 22, seq, lt)
+        elif op == 0x06 and top:  # Chunk
+            if length < 32:
+                raise InputError(f"{path}: chunk at byte {base + pos} is too short")
+            _, _, usize, _ = unpack("<QQQI", data, body)
+            comp, p = b.string(body + 28)
+            (rlen,) = unpack("<Q", data, p)
+            p += 8
+            if p + rlen > nxt:
+                raise InputError(f"{path}: chunk at byte {base + pos}: records run past the chunk")
+            raw = _decompress(comp, memoryview(data)[p : p + rlen], usize, path, base + pos)
+            arr = np.frombuffer(raw, dtype=np.uint8)
+            out.buffers.append(arr)
+            _walk(raw, 0, out, path, len(out.buffers) - 1, lenient, top=False)
+        elif op == 0x03:  # Schema
+            (sid,) = unpack("<H", data, body)
+            name, p = b.string(body + 2)
+            enc, p = b.string(p)
+            (n,) = unpack("<I", data, p)
+            out.schemas[sid] = (name, enc, bytes(data[p + 4 : p + 4 + n]))
+        elif op == 0x04:  # Channel
+            cid, sid = unpack("<HH", data, body)
+            topic, p = b.string(body + 4)
+            enc, p = b.string(p)
+            out.channels[cid] = (sid, topic, enc)
+        elif op == 0x0C and top:  # Metadata
+            name, p = b.string(body)
+            m, _ = b.strmap(p)
+            out.metadata[name] = m
+        elif op == 0x09 and top:  # Attachment
+            p = body + 16
+            name, p = b.string(p)
+            media, p = b.string(p)
+            (n,) = unpack("<Q", data, p)
+            out.attachments[name] = (media, bytes(data[p + 8 : p + 8 + n]))
+        elif op == 0x0F and top:  # DataEnd: the summary section repeats what we have
+            return
+        elif op == 0x02 and top:  # Footer
+            return
+        pos = nxt
+
+
+def _norm_type(name: str) -> str:
+    parts = name.split("/")
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    return name
+
+
+def _choose_channels(c: _McapContents, topics: Any, nav: dict[str, Any] | None, path: Path) -> dict[str, int]:
+    by_topic = {}
+    for cid, (sid, topic, enc) in c.channels.items():
+        sname = _norm_type(c.schemas.get(sid, ("", "", b""))[0])
+        by_topic[topic] = (cid, sname, enc)
+    chosen: dict[str, int] = {}
+    want = dict(topics) if isinstance(topics, dict) else {}
+    if topics is not None and not isinstance(topics, dict):
+        # a list of topic names: each goes to the stream of its type (Odometry by name)
+        for tp in topics:
+            if tp not in by_topic:
+                raise InputError(f"{path}: no topic {tp!r} (topics: {', '.join(sorted(by_topic)) or 'none'})")
+            mt = by_topic[tp][1]
+            for s, st in STREAM_TYPES.items():
+                if st == mt and s not in want and (st != "nav_msgs/msg/Odometry" or s == _odom_role(tp)):
+                    want[s] = tp
+                    break
+    for s, tp in want.items():
+        if s not in STREAM_TYPES:
+            raise InputError(f"{path}: unknown stream {s!r} in topics (streams: {', '.join(STREAM_TYPES)})")
+        if tp not in by_topic:
+            raise InputError(f"{path}: no topic {tp!r} for stream {s} (topics: {', '.join(sorted(by_topic)) or 'none'})")
+        if by_topic[tp][1] != STREAM_TYPES[s]:
+            raise InputError(f"{path}: topic {tp!r} is {by_topic[tp][1]}, not {STREAM_TYPES[s]} as stream {s} needs")
+        chosen[s] = by_topic[tp][0]
+    if topics is not None:
+        return chosen
+    if nav:
+        for s, info in nav.items():
+            tp = info.get("topic")
+            if s in STREAM_TYPES and tp in by_topic and by_topic[tp][1] == STREAM_TYPES[s]:
+                chosen[s] = by_topic[tp][0]
+        return chosen
+    counts = {cid: len(c.msgs.get(cid, ())) for cid in c.channels}
+    for s, tp in DEFAULT_TOPICS.items():
+        if tp in by_topic and by_topic[tp][1] == STREAM_TYPES[s]:
+            chosen[s] = by_topic[tp][0]
+    used = set(chosen.values())
+    for tp, (cid, mt, _) in sorted(by_topic.items(), key=lambda kv: -counts.get(kv[1][0], 0)):
+        if cid in used:
+            continue
+        for s, st in STREAM_TYPES.items():
+            if st != mt or s in chosen:
+                continue
+            if st == "nav_msgs/msg/Odometry" and s != _odom_role(tp):
+                continue
+            chosen[s] = cid
+            used.add(cid)
+            break
+    return chosen
+
+
+def _odom_role(topic: str) -> str:
+    t = topic.lower()
+    if "truth" in t or t.endswith("/gt") or "groundtruth" in t:
+        return "ground_truth"
+    if t.endswith("/ins") or "/ins/" in t:
+        return "ins"
+    return "odom"
+
+
+def _decode_channel(c: _McapContents, cid: int, msgtype: str, path: Path, topic: str, lenient: bool,
+                    warnings: list[str], by_sequence: bool):
+    rows = c.msgs.get(cid, [])
+    n = len(rows)
+    if n == 0:
+        return None, np.zeros(0, dtype=int)
+    a = np.asarray(rows, dtype=np.int64)
+    which, starts, lengths, seq = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    groups = []
+    try:
+        for idx, arr in _cdr.group_rows(msgtype, c.buffers, starts, lengths, which):
+            groups.append((idx, arr))
+    except _cdr.CdrError as exc:
+        if not lenient:
+            raise InputError(f"{path}: topic {topic}: {exc}") from None
+        # decode message by message, skipping the bad ones
+        groups = []
+        bad = 0
+        for i in range(n):
+            buf = c.buffers[int(which[i])][int(starts[i]) : int(starts[i] + lengths[i])]
+            try:
+                lay = _cdr.layout_from_message(msgtype, buf)
+                groups.append((np.array([i]), np.frombuffer(buf[: lay.itemsize].tobytes(), dtype=lay.dtype)))
+            except _cdr.CdrError:
+                bad += 1
+        warnings.append(f"{path}: topic {topic}: {bad} undecodable messages skipped")
+    order = np.arange(n)
+    if by_sequence and n and np.array_equal(np.sort(seq), np.arange(n)):
+        order = np.argsort(seq, kind="stable")
+    return groups, order
+
+
+def _pose_stream(groups, order, n, frame_default: str, info: dict[str, Any] | None) -> PoseStream:
+    t = np.full(n, np.nan)
+    pos = np.zeros((n, 3))
+    quat = np.zeros((n, 4))
+    lin = np.zeros((n, 3))
+    ang = np.zeros((n, 3))
+    frame = frame_default
+    present = np.zeros(n, dtype=bool)
+    for idx, arr in groups:
+        t[idx] = join_ns(arr["sec"], arr["nanosec"])
+        pos[idx] = arr["position"]
+        quat[idx] = arr["orientation"]
+        lin[idx] = arr["linear"]
+        ang[idx] = arr["angular"]
+        present[idx] = True
+        if "frame_id" in arr.dtype.names:
+            frame = arr["frame_id"][0].decode("utf-8", "replace")
+        else:
+            frame = ""
+    keep = order[present[order]]
+    roll, pitch, yaw = quat_to_rpy(quat[keep])
+    extras_avail = {"z": pos[keep, 2], "roll": roll, "pitch": pitch}
+    for k, (field, j) in _TWIST.items():
+        extras_avail[k] = (lin if field == "linear" else ang)[keep, j]
+    if info is not None and "extra" in info:
+        names = [k for k in info["extra"] if k in extras_avail]
+    else:
+        names = [k for k, v in extras_avail.items() if np.any(v != 0)]
+    extra = {k: extras_avail[k].copy() for k in names}
+    return PoseStream(t[keep], np.column_stack([pos[keep, 0], pos[keep, 1], yaw]), frame_id=frame, extra=extra)
+
+
+def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:
+    """Read an MCAP file of ROS 2 messages (ours or any tool's) into a Dataset."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc}") from None
+    if not data.startswith(MCAP_MAGIC):
+        raise InputError(f"{path}: not an MCAP file (no MCAP magic)")
+    c = _McapContents()
+    _walk(memoryview(data)[8:], 8, c, path, None, lenient, top=True)
+    warnings: list[str] = list(c.warnings)
+
+    nav = c.metadata.get("navscope")
+    stream_info: dict[str, Any] = {}
+    meta: dict[str, Any] = {}
+    if nav is not None:
+        try:
+            stream_info = json.loads(nav.get("streams", "{}"))
+            meta = json.loads(nav.get("meta", "{}"))
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{path}: metadata record 'navscope' holds invalid JSON: {exc}") from None
+    if "world.yaml" in c.attachments:
+        meta["world"] = c.attachments["world.yaml"][1].decode("utf-8", "replace")
+    events: list[Event] = []
+    ev_text = None
+    if "events.json" in c.attachments:
+        ev_text = c.attachments["events.json"][1].decode("utf-8", "replace")
+    elif "navscope.events" in c.metadata:
+        ev_text = c.metadata["navscope.events"].get("events")
+    if ev_text:
+        try:
+            events = [Event.from_dict(d) for d in json.loads(ev_text)]
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{path}: the event log (events.json) is invalid: {exc}") from None
+    extra_npz: dict[str, np.ndarray] = {}
+    if "extra.npz" in c.attachments:
+        with np.load(io.BytesIO(c.attachments["extra.npz"][1])) as z:
+            extra_npz = {k: z[k] for k in z.files}
+
+    chosen = _choose_channels(c, topics, stream_info if nav is not None else None, path)
+    ds = Dataset(meta=meta, events=events)
+    for sname, cid in chosen.items():
+        sid, topic, enc = c.channels[cid]
+        if enc != "cdr":
+            msg = f"{path}: topic {topic} has message encoding {enc!r}; only ROS 2 CDR is read from MCAP"
+            if lenient:
+                warnings.append(msg + " (skipped)")
+                continue
+            raise InputError(msg)
+        mt = STREAM_TYPES[sname]
+        groups, order = _decode_channel(c, cid, mt, path, topic, lenient, warnings, by_sequence=nav is not None)
+        if groups is None:
+            continue
+        n = len(c.msgs[cid])
+        info = stream_info.get(sname)
+        if sname == "scans":
+            ds.scans = _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings)
+        elif sname == "imu":
+            t = np.full(n, np.nan)
+            g = np.zeros((n, 3))
+            acc = np.zeros((n, 3))
+            present = np.zeros(n, dtype=bool)
+            for idx, arr in groups:
+                t[idx] = join_ns(arr["sec"], arr["nanosec"])
+                g[idx] = arr["angular_velocity"]
+                acc[idx] = arr["linear_acceleration"]
+                present[idx] = True
+            keep = order[present[order]]
+            ds.imu = Imu(t[keep], g[keep], acc[keep])
+        elif sname == "wheels":
+            ds.wheels = _wheels_from_groups(groups, order, n, path, topic, lenient, warnings)
+        else:
+            ps = _pose_stream(groups, order, n, "odom", info)
+            for key, arr in extra_npz.items():
+                s, _, col = key.partition("/")
+                if s == sname and arr.shape[0] == len(ps):
+                    ps.extra[col] = arr
+            setattr(ds, sname, ps)
+    if ds.scans is None and not ds.streams():
+        raise InputError(f"{path}: no LaserScan, Odometry, Imu or JointState topic to read "
+                         f"(topics: {', '.join(sorted(t for _, t, _ in c.channels.values())) or 'none'})")
+    ds.meta.setdefault("source", str(path))
+    ds.meta["format"] = "mcap"
+    ds.meta["path"] = str(path)
+    ds.meta["topics"] = {s: c.channels[cid][1] for s, cid in chosen.items()}
+    unused = sorted(t for cid, (_, t, _) in c.channels.items() if cid not in chosen.values())
+    if unused:
+        ds.meta["unused_topics"] = unused
+    ds.meta["warnings"] = list(ds.meta.get("warnings", [])) + warnings
+    add_quirk_warnings(ds, str(path))
+    return ds
+
+
+def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -> Scans:
+    # the beam geometry of the first message (in stream order) defines the stream
+    first = int(order[0])
+    ref = None
+    for idx, arr in groups:
+        hit = np.flatnonzero(idx == first)
+        if hit.size:
+            ref = arr[hit[0]]
+            ref_names = arr.dtype.names
+    assert ref is not None
+    nb = int(ref["ranges__n"])
+    ni = int(ref["intensities__n"])
+    amin, ainc, rmin, rmax = (float(ref[k]) for k in ("angle_min", "angle_increment", "range_min", "range_max"))
+    t = np.full(n, np.nan)
+    ranges = np.full((n, nb), np.nan)
+    inten = np.zeros((n, nb)) if ni == nb and ni else None
+    present = np.zeros(n, dtype=bool)
+    skipped = 0
+    for idx, arr in groups:
+        same = (arr["ranges__n"] == nb) & np.isclose(arr["angle_min"], amin, atol=1e-6) & np.isclose(arr["angle_increment"], ainc, rtol=1e-5, atol=1e-9)
+        if not same.all():
+            k = int(idx[np.argmax(~same)])
+            msg = (f"{path}: topic {topic}: message {k} has {int(arr['ranges__n'][np.argmax(~same)])} beams from "
+                   f"{float(arr['angle_min'][np.argmax(~same)]):.6g} rad, the first has {nb} from {amin:.6g} rad")
+            if not lenient:
+                raise InputError(msg + " (a scan stream needs one beam geometry; --lenient skips the others)")
+            skipped += int((~same).sum())
+            idx, arr = idx[same], arr[same]
+        if not len(idx):
+            continue
+        t[idx] = join_ns(arr["sec"], arr["nanosec"])
+        if nb:
+            ranges[idx] = arr["ranges"]
+        if inten is not None:
+            if int(arr["intensities__n"][0]) == nb:
+                inten[idx] = arr["intensities"]
+        present[idx] = True
+        if "frame_id" not in ref_names:
+            pass
+    if skipped:
+        warnings.append(f"{path}: topic {topic}: {skipped} scans with another beam geometry skipped")
+    keep = order[present[order]]
+    frame = ref["frame_id"].decode("utf-8", "replace") if "frame_id" in ref_names else ""
+    if info is not None:
+        # float64 geometry kept by the writer, used where it agrees with the float32 message fields
+        def pick(key: str, v32: float) -> float:
+            v = info.get(key)
+            if v is None:
+                return v32
+            v = float(v)
+            return v if np.float32(v) == np.float32(v32) or (np.isnan(v) and np.isnan(v32)) else v32
+
+        amin, ainc, rmin, rmax = pick("angle_min", amin), pick("angle_increment", ainc), pick("range_min", rmin), pick("range_max", rmax)
+    return Scans(t[keep], ranges[keep], amin, ainc, rmin, rmax, intensities=None if inten is None else inten[keep], frame_id=frame)
+
+
+def _wheels_from_groups(groups, order, n, path, topic, lenient, warnings) -> Wheels:
+    first = int(order[0])
+    names = None
+    nj = None
+    has_vel = False
+    for idx, arr in groups:
+        hit = np.flatnonzero(idx == first)
+        if hit.size:
+            ref = arr[hit[0]]
+            nj = int(ref["position__n"])
+            k = int(ref["name__n"])
+            names = [ref[f"name__{i}"].decode() if f"name__{i}" in arr.dtype.names else "" for i in range(k)]
+            has_vel = int(ref["velocity__n"]) == nj and nj > 0
+    assert nj is not None and names is not None
+    t = np.full(n, np.nan)
+    p = np.zeros((n, nj))
+    v = np.zeros((n, nj)) if has_vel else None
+    present = np.zeros(n, dtype=bool)
+    skipped = 0
+    for idx, arr in groups:
+        if int(arr["position__n"][0]) != nj:
+            if not lenient:
+                raise InputError(f"{path}: topic {topic}: message {int(idx[0])} has {int(arr['position__n'][0])} joints, the first has {nj}")
+            skipped += len(idx)
+            continue
+        t[idx] = join_ns(arr["sec"], arr["nanosec"])
+        if nj:
+            p[idx] = arr["position"]
+            if v is not None and int(arr["velocity__n"][0]) == nj:
+                v[idx] = arr["velocity"]
+        present[idx] = True
+    if skipped:
+        warnings.append(f"{path}: topic {topic}: {skipped} joint states with another joint count skipped")
+    keep = order[present[order]]
+    if len(names) != nj:
+        names = [f"joint{i}" for i in range(nj)]
+    return Wheels(t[keep], p[keep], names, velocity=None if v is None else v[keep])
