@@ -219,16 +219,30 @@ def demo(
 def campaign(
     spec: Path = typer.Argument(..., help="A campaign file (YAML)."),
     out: Path = typer.Option(..., "--out", help="The campaign directory (results.duckdb, runs)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="A Dask scheduler address (default: a local cluster)."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Local workers (default: the number of cores)."),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="A Dask scheduler address, e.g. tcp://HOST:8786 (default: a local cluster); 'serial' = no Dask."
+    ),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", help="Local workers (default: the number of cores); 0 = serial, in this process."
+    ),
+    retry_failed: bool = typer.Option(False, "--retry-failed", help="Run again the trials recorded as failed."),
 ) -> None:
-    """Run many trials (worlds x seeds x sweeps) on Dask, with a results database that survives crashes."""
+    """Run many trials (worlds x seeds x sweeps) on Dask, with a results database that survives crashes.
+
+    Running again with the same --out resumes: only the trials missing from DIR/results.duckdb are run.
+    """
     try:
         from navscope.campaign import run_campaign
 
-        run_campaign(spec, out, scheduler=scheduler, workers=workers, progress=True)
+        s = run_campaign(spec, out, scheduler=scheduler, workers=workers, progress=True, retry_failed=retry_failed)
     except NavscopeError as exc:
         _fail(exc)
+    console.print(
+        f"{s.run} trial(s) run ({s.ok} ok, {s.failed} failed), {s.skipped} already done, "
+        f"{s.trials_per_minute:.1f} trials/min on {s.n_workers} worker(s) [{s.mode}]",
+        highlight=False, markup=False,
+    )
+    typer.echo(str(s.database))
 
 
 @app.command("campaign-report")

@@ -1,0 +1,211 @@
+"""The results database: DuckDB file ``DIR/results.duckdb``.
+
+Tables
+- ``results``: one row per trial and solution, primary key ``(trial_id, solution)``. Columns: trial_id,
+  solution, world, seed, duration, params (JSON of the swept values), one column per swept key named as in the
+  campaign file (e.g. ``"vo.dmax"``, quote it in SQL), status (``ok`` / ``failed``), error, traceback, one
+  column per kept metric (``ate.rmse`` -> ``ate_rmse``), singularity counts (``sing_total`` and one
+  ``sing_<cause>`` per cause, dashes as underscores, plus ``sing_other``), timings in seconds (``time_simulate``,
+  ``time_run``, ``time_solution``, ``time_evaluate``, ``time_singularities``, ``time_trial`` = the whole task on
+  the worker), worker, run_dir (relative to DIR, or NULL when the worker kept no files), finished_at (UTC),
+  navscope_version.
+- ``trials``: every trial of the campaign by value (trial_id, world, seed, duration, params, world_text).
+- ``campaign``: key/value (the spec as JSON, ...).
+
+Each trial's rows are written in one transaction as soon as the trial finishes, so a killed campaign loses at
+most the trials that were running.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from pathlib import Path
+from typing import Any, Iterable
+
+import duckdb
+
+from navscope.campaign.spec import Trial, metric_column
+from navscope.campaign.trial import CAUSES, TIMING_STAGES
+from navscope.errors import ConfigError
+
+__all__ = ["ResultsDB", "DB_NAME", "cause_column", "TIMING_COLUMNS", "SING_COLUMNS"]
+
+DB_NAME = "results.duckdb"
+
+
+def cause_column(cause: str) -> str:
+    return "sing_" + cause.replace("-", "_")
+
+
+SING_COLUMNS = ["sing_total"] + [cause_column(c) for c in CAUSES] + ["sing_other"]
+TIMING_COLUMNS = [f"time_{s}" for s in TIMING_STAGES] + ["time_trial"]
+
+_BASE = [
+    ("trial_id", "VARCHAR NOT NULL"),
+    ("solution", "VARCHAR NOT NULL"),
+    ("world", "VARCHAR"),
+    ("seed", "BIGINT"),
+    ("duration", "DOUBLE"),
+    ("params", "VARCHAR"),
+    ("status", "VARCHAR NOT NULL"),
+    ("error", "VARCHAR"),
+    ("traceback", "VARCHAR"),
+    *[(c, "INTEGER") for c in SING_COLUMNS],
+    *[(c, "DOUBLE") for c in TIMING_COLUMNS],
+    ("worker", "VARCHAR"),
+    ("run_dir", "VARCHAR"),
+    ("finished_at", "TIMESTAMP"),
+    ("navscope_version", "VARCHAR"),
+]
+BASE_COLUMNS = [c for c, _ in _BASE]
+
+
+def _q(name: str) -> str:
+    return '"' + name.replace('"', '""') + '"'
+
+
+def _param_type(values: Iterable[Any]) -> str:
+    vals = list(values)
+    if vals and all(isinstance(v, bool) for v in vals):
+        return "BOOLEAN"
+    if vals and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        return "DOUBLE"
+    return "VARCHAR"
+
+
+class ResultsDB:
+    """The campaign's DuckDB file, opened by the one process that runs the campaign."""
+
+    def __init__(self, path: Path, read_only: bool = False):
+        self.path = Path(path)
+        try:
+            self.con = duckdb.connect(str(self.path), read_only=read_only)
+        except duckdb.Error as exc:
+            raise ConfigError(f"{self.path}: cannot open the results database: {exc}") from None
+        self.columns: dict[str, str] = {}
+        if not read_only:
+            self._create()
+        self._load_columns()
+
+    # ------------------------------------------------------------------ schema
+    def _create(self) -> None:
+        cols = ", ".join(f"{_q(c)} {t}" for c, t in _BASE)
+        self.con.execute(f"CREATE TABLE IF NOT EXISTS results ({cols}, PRIMARY KEY (trial_id, solution))")
+        self.con.execute(
+            "CREATE TABLE IF NOT EXISTS trials (trial_id VARCHAR PRIMARY KEY, world VARCHAR, seed BIGINT, "
+            "duration DOUBLE, params VARCHAR, world_text VARCHAR)"
+        )
+        self.con.execute("CREATE TABLE IF NOT EXISTS campaign (key VARCHAR PRIMARY KEY, value VARCHAR)")
+
+    def _load_columns(self) -> None:
+        rows = self.con.execute(
+            "SELECT column_name, data_type FROM information_schema.columns WHERE table_name = 'results' "
+            "ORDER BY ordinal_position"
+        ).fetchall()
+        self.columns = {name: typ for name, typ in rows}
+
+    def ensure_columns(self, metrics: Iterable[str], params: dict[str, list[Any]]) -> None:
+        """Add the metric and parameter columns a campaign needs (resuming with more of them is fine)."""
+        for m in metrics:
+            col = metric_column(m)
+            if col in BASE_COLUMNS:
+                raise ConfigError(f"metric {m!r}: its column {col!r} is a reserved results column")
+            if col not in self.columns:
+                self.con.execute(f"ALTER TABLE results ADD COLUMN {_q(col)} DOUBLE")
+        for key, values in params.items():
+            if key not in self.columns:
+                self.con.execute(f"ALTER TABLE results ADD COLUMN {_q(key)} {_param_type(values)}")
+        self._load_columns()
+
+    # ------------------------------------------------------------------ reading
+    def done(self, statuses: tuple[str, ...] = ("ok", "failed")) -> set[tuple[str, str]]:
+        """(trial_id, solution) pairs already recorded with one of ``statuses``."""
+        marks = ", ".join("?" for _ in statuses)
+        rows = self.con.execute(f"SELECT trial_id, solution FROM results WHERE status IN ({marks})", list(statuses)).fetchall()
+        return {(a, b) for a, b in rows}
+
+    def count(self) -> int:
+        return int(self.con.execute("SELECT count(*) FROM results").fetchone()[0])
+
+    # ------------------------------------------------------------------ writing
+    def set_meta(self, key: str, value: Any) -> None:
+        self.con.execute("INSERT OR REPLACE INTO campaign VALUES (?, ?)", [key, json.dumps(value, default=str)])
+
+    def register_trials(self, trials: list[Trial]) -> None:
+        self.con.execute("BEGIN TRANSACTION")
+        try:
+            self.con.executemany(
+                "INSERT OR IGNORE INTO trials VALUES (?, ?, ?, ?, ?, ?)",
+                [[t.trial_id, t.world, t.seed, t.duration, json.dumps(t.params, sort_keys=True), t.world_text] for t in trials],
+            )
+            self.con.execute("COMMIT")
+        except BaseException:
+            self.con.execute("ROLLBACK")
+            raise
+
+    def _value(self, col: str, v: Any) -> Any:
+        if v is None:
+            return None
+        typ = self.columns.get(col, "VARCHAR")
+        if typ == "VARCHAR" and not isinstance(v, str):
+            return json.dumps(v)
+        if typ == "DOUBLE" and isinstance(v, (int, float)):
+            return float(v)
+        return v
+
+    def record(self, trial: Trial, result: dict[str, Any], version: str) -> None:
+        """Write one finished trial's rows (one transaction; replaces earlier rows of the same pairs)."""
+        now = _dt.datetime.now(_dt.timezone.utc).replace(tzinfo=None)
+        params_json = json.dumps(trial.params, sort_keys=True)
+        records = []
+        for r in result["rows"]:
+            sing = r.get("singularities") or {}
+            timings = r.get("timings") or {}
+            row: dict[str, Any] = {
+                "trial_id": trial.trial_id,
+                "solution": r["solution"],
+                "world": trial.world,
+                "seed": trial.seed,
+                "duration": trial.duration,
+                "params": params_json,
+                "status": r.get("status") or "ok",
+                "error": r.get("error"),
+                "traceback": r.get("traceback"),
+                "worker": result.get("worker"),
+                "run_dir": r.get("run_dir"),
+                "finished_at": now,
+                "navscope_version": version,
+                "time_trial": result.get("time_trial"),
+            }
+            if row["status"] == "ok":
+                row["sing_total"] = int(sum(sing.values()))
+                for c in CAUSES:
+                    row[cause_column(c)] = int(sing.get(c, 0))
+                row["sing_other"] = int(sing.get("other", 0))
+            for s in TIMING_STAGES:
+                row[f"time_{s}"] = timings.get(s)
+            for m in trial.metrics:
+                row[metric_column(m)] = r.get(m)
+            for k, v in trial.params.items():
+                row[k] = v
+            records.append(row)
+        if not records:
+            return
+        cols = list(records[0])
+        sql = f"INSERT OR REPLACE INTO results ({', '.join(_q(c) for c in cols)}) VALUES ({', '.join('?' for _ in cols)})"
+        values = [[self._value(c, rec.get(c)) for c in cols] for rec in records]
+        self.con.execute("BEGIN TRANSACTION")
+        try:
+            self.con.executemany(sql, values)
+            self.con.execute("COMMIT")
+        except BaseException:
+            self.con.execute("ROLLBACK")
+            raise
+
+    def close(self) -> None:
+        try:
+            self.con.execute("CHECKPOINT")
+        except duckdb.Error:
+            pass
+        self.con.close()

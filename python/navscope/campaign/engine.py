@@ -1,0 +1,243 @@
+"""Run a campaign on Dask: a local cluster by default, any cluster by its scheduler address, or serially.
+
+``run_campaign(spec, out)`` expands the campaign into trials, skips those whose rows are already in
+``DIR/results.duckdb`` (resume), submits one task per remaining trial and writes each trial's rows as soon as
+it completes (``as_completed``). A trial that raises or times out is recorded as failed with its message; a
+worker that dies is recorded likewise once Dask gives up on the task. The campaign's progress (done, failed,
+rate, ETA) is shown with rich and kept in ``DIR/progress.json``.
+
+Modes
+- ``scheduler=None``: a ``distributed.LocalCluster`` of ``workers`` processes (default: the number of cores),
+  one thread each.
+- ``scheduler="tcp://host:8786"``: a ``distributed.Client`` on that scheduler (its workers need only the
+  installed package; they keep run directories in DIR/runs when they see the same DIR, else in a temporary
+  folder they delete).
+- ``scheduler="serial"`` or ``workers=0``: every trial in this process, one after the other (no Dask); the
+  rows are the same as on a cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+import uuid
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from navscope.campaign.db import DB_NAME, ResultsDB
+from navscope.campaign.spec import CampaignSpec, Trial, expand, load_spec
+from navscope.campaign.trial import TOKEN_FILE, _error_text, execute_trial, failed_rows
+from navscope.errors import ConfigError
+
+__all__ = ["run_campaign", "CampaignSummary", "SERIAL"]
+
+SERIAL = "serial"
+PROGRESS_FILE = "progress.json"
+
+
+@dataclass
+class CampaignSummary:
+    """What a call of :func:`run_campaign` did."""
+
+    out: Path
+    database: Path
+    trials: int  # in the campaign
+    skipped: int  # already complete in the database
+    run: int  # run by this call
+    ok: int
+    failed: int
+    elapsed: float  # seconds from the first submission to the last result
+    startup: float  # seconds to start the cluster / connect
+    mode: str
+    n_workers: int
+
+    @property
+    def trials_per_minute(self) -> float:
+        return 60.0 * self.run / self.elapsed if self.elapsed > 0 else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["out"], d["database"] = str(self.out), str(self.database)
+        d["trials_per_minute"] = self.trials_per_minute
+        return d
+
+
+def _version() -> str:
+    from navscope import __version__  # noqa: PLC0415
+
+    return __version__
+
+
+class _Progress:
+    """Counts, rate and ETA, shown with rich (optional) and written to DIR/progress.json."""
+
+    def __init__(self, out: Path, total: int, todo: int, show: bool):
+        self.path = out / PROGRESS_FILE
+        self.total, self.todo = total, todo
+        self.done = self.failed = 0
+        self.t0 = time.perf_counter()
+        self.bar = None
+        if show:
+            from rich.console import Console  # noqa: PLC0415
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: PLC0415
+
+            self.bar = Progress(
+                TextColumn("[bold]campaign[/]"), BarColumn(), MofNCompleteColumn(),
+                TextColumn("failed [red]{task.fields[failed]}[/]"), TextColumn("{task.fields[rate]}"),
+                TextColumn("ETA {task.fields[eta]}"), TimeElapsedColumn(),
+                console=Console(stderr=True), transient=False,
+            )
+            self.task = self.bar.add_task("trials", total=todo, failed=0, rate="-", eta="-")
+            self.bar.start()
+        self.write()
+
+    def rate(self) -> float:
+        dt = time.perf_counter() - self.t0
+        return 60.0 * self.done / dt if dt > 0 and self.done else 0.0
+
+    def eta(self) -> float | None:
+        r = self.rate()
+        return (self.todo - self.done) / r * 60.0 if r > 0 else None
+
+    def step(self, failed: bool) -> None:
+        self.done += 1
+        self.failed += int(failed)
+        if self.bar is not None:
+            eta = self.eta()
+            self.bar.update(self.task, advance=1, failed=self.failed, rate=f"{self.rate():.1f} trials/min",
+                            eta="-" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta)))
+        self.write()
+
+    def write(self) -> None:
+        state = {"total": self.total, "todo": self.todo, "done": self.done, "failed": self.failed,
+                 "elapsed": time.perf_counter() - self.t0, "rate_per_min": self.rate(), "eta_s": self.eta(),
+                 "updated": time.time()}
+        tmp = self.path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(state))
+        os.replace(tmp, self.path)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def _todo(trials: list[Trial], db: ResultsDB, retry_failed: bool) -> list[Trial]:
+    done = db.done(("ok",) if retry_failed else ("ok", "failed"))
+    todo = []
+    for t in trials:
+        missing = [s for s in t.solutions if (t.trial_id, s) not in done]
+        if missing:
+            todo.append(t.with_solutions(missing))
+    return todo
+
+
+def _start_dask(scheduler: str | None, workers: int | None):
+    from distributed import Client, LocalCluster  # noqa: PLC0415
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"scheduler {scheduler}: cannot connect: {exc}") from None
+        return client, None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_campaign(
+    spec: "CampaignSpec | dict | str | Path",
+    out: "str | Path",
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = False,
+    *,
+    retry_failed: bool = False,
+) -> CampaignSummary:
+    """Run (or resume) a campaign into ``out``; see the module doc. Returns what this call did."""
+    parsed, base = load_spec(spec)
+    trials = expand(parsed, base)
+    if workers is not None and workers < 0:
+        raise ConfigError(f"workers: must be >= 0, got {workers}")
+    serial = scheduler == SERIAL or (scheduler is None and workers == 0)
+    out = Path(out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "campaign.json").write_text(json.dumps(parsed.model_dump(), indent=2))
+    db = ResultsDB(out / DB_NAME)
+    try:
+        db.ensure_columns(parsed.metrics, parsed.sweep)
+        db.register_trials(trials)
+        db.set_meta("spec", parsed.model_dump())
+        todo = _todo(trials, db, retry_failed)
+        by_id = {t.trial_id: t for t in todo}
+        token = uuid.uuid4().hex
+        (out / TOKEN_FILE).write_text(token)
+        ctx = {"out": str(out), "token": token, "keep_runs": parsed.keep_runs, "timeout": parsed.timeout,
+               "trial_function": parsed.trial}
+        version = _version()
+        summary = CampaignSummary(out, out / DB_NAME, len(trials), len(trials) - len(todo), 0, 0, 0, 0.0, 0.0,
+                                  SERIAL if serial else (scheduler or "local"), 1 if serial else 0)
+        if not todo:
+            return summary
+        bar = _Progress(out, len(trials), len(todo), progress)
+
+        def record(trial: Trial, result: dict[str, Any]) -> None:
+            db.record(trial, result, version)
+            failed = any(r.get("status") != "ok" for r in result["rows"])
+            summary.run += 1
+            summary.failed += int(failed)
+            summary.ok += int(not failed)
+            bar.step(failed)
+
+        try:
+            if serial:
+                t0 = time.perf_counter()
+                for t in todo:
+                    record(t, execute_trial(t.to_dict(), ctx))
+                summary.elapsed = time.perf_counter() - t0
+            else:
+                from distributed import as_completed  # noqa: PLC0415
+
+                t_start = time.perf_counter()
+                client, cluster = _start_dask(scheduler, workers)
+                try:
+                    summary.startup = time.perf_counter() - t_start
+                    summary.n_workers = len(client.scheduler_info().get("workers", {}))
+                    t0 = time.perf_counter()
+                    bar.t0 = t0
+                    run_key = uuid.uuid4().hex[:8]
+                    futures = [
+                        client.submit(execute_trial, t.to_dict(), ctx, key=f"navscope-trial-{t.trial_id}-{run_key}",
+                                      pure=False, retries=0)
+                        for t in todo
+                    ]
+                    ids = {f.key: t.trial_id for f, t in zip(futures, todo)}
+                    completed = as_completed(futures)
+                    del futures  # as_completed holds them; each is dropped once it is recorded
+                    for fut in completed:
+                        trial = by_id[ids[fut.key]]
+                        if fut.status == "finished":
+                            try:
+                                result = fut.result()
+                            except Exception as exc:  # noqa: BLE001 - e.g. a result that cannot be deserialised
+                                result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
+                        else:
+                            exc = fut.exception()
+                            result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
+                        del fut
+                        record(trial, result)
+                    summary.elapsed = time.perf_counter() - t0
+                finally:
+                    client.close()
+                    if cluster is not None:
+                        cluster.close()
+        finally:
+            bar.close()
+        return summary
+    finally:
+        db.close()
+

@@ -1,0 +1,245 @@
+"""The campaign report: tables and figures across trials, from ``DIR/results.duckdb``.
+
+Writes ``DIR/report.html`` and ``DIR/figures/*.png``:
+- a summary (trials planned / done / failed) and, per solution, the count, failure rate, median and mean of
+  every kept metric and the singularities per trial;
+- box plots of each metric's distribution per solution (``box_<metric>.png``);
+- the performance envelope: failure rate, singularities per trial and the median of the first metric against
+  each swept parameter, one line per solution (``envelope_<parameter>.png``), with the same figures as tables;
+- singularity counts by cause per solution;
+- the worst trials (by the first metric) and the failed ones, linked to their run directories.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB
+from navscope.campaign.spec import metric_column
+from navscope.errors import InputError
+
+__all__ = ["build_campaign_report", "load_results"]
+
+N_WORST = 10
+
+
+def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any], int]:
+    """(rows of ``results`` as dicts, the campaign spec as recorded, number of trials planned)."""
+    out = Path(out)
+    path = out / DB_NAME
+    if not path.is_file():
+        raise InputError(f"{out}: not a campaign directory (no {DB_NAME})")
+    db = ResultsDB(path, read_only=True)
+    try:
+        cur = db.con.execute("SELECT * FROM results ORDER BY trial_id, solution")
+        cols = [d[0] for d in cur.description]
+        rows = [dict(zip(cols, r)) for r in cur.fetchall()]
+        meta = dict(db.con.execute("SELECT key, value FROM campaign").fetchall())
+        spec = json.loads(meta.get("spec", "{}"))
+        planned = int(db.con.execute("SELECT count(*) FROM trials").fetchone()[0])
+    finally:
+        db.con.close()
+    return rows, spec, planned
+
+
+def _num(v: Any) -> float | None:
+    if v is None:
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _fmt(v: Any, digits: int = 4) -> str:
+    f = _num(v)
+    if f is None:
+        return "–" if v is None else html.escape(str(v))
+    if f == int(f) and abs(f) < 1e9 and isinstance(v, int):
+        return str(int(f))
+    return f"{f:.{digits}g}"
+
+
+def _table(header: list[str], body: list[list[str]], cls: str = "") -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    rows = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in body)
+    return f'<table class="{cls}"><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>'
+
+
+def _value_key(v: Any):
+    f = _num(v)
+    return (0, f, "") if f is not None else (1, 0.0, str(v))
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
+
+
+def build_campaign_report(out: str | Path) -> Path:
+    """Write ``out/report.html`` and ``out/figures/*.png`` for a campaign directory; returns the page."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    rows, spec, planned = load_results(out)
+    fig_dir = out / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    for old in fig_dir.glob("*.png"):
+        if old.name.startswith(("box_", "envelope_")):
+            old.unlink()
+    metrics = [m for m in spec.get("metrics", []) if rows and metric_column(m) in rows[0]]
+    mcols = [metric_column(m) for m in metrics]
+    params = [k for k in (spec.get("sweep") or {}) if rows and k in rows[0]]
+    solutions = list(dict.fromkeys([s for s in spec.get("solutions", [])] + [r["solution"] for r in rows]))
+    solutions = [s for s in solutions if any(r["solution"] == s for r in rows)]
+    by_sol: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        by_sol[r["solution"]].append(r)
+    trials_done = len({r["trial_id"] for r in rows})
+    trials_failed = len({r["trial_id"] for r in rows if r["status"] != "ok"})
+    figures: list[str] = []
+    parts: list[str] = []
+
+    # ---------------------------------------------------------------- summary
+    name = spec.get("name") or out.name
+    cpu = sum(_num(r.get("time_trial")) or 0.0 for r in {r["trial_id"]: r for r in rows}.values())
+    parts.append(
+        f"<p>{trials_done} of {planned} trials recorded ({planned - trials_done} missing), "
+        f"{trials_failed} with a failed solution; {len(rows)} rows; {cpu:.1f} s of trial time. "
+        f"Worlds: {html.escape(', '.join(spec.get('worlds', [])))}; seeds: {html.escape(str(spec.get('seeds', [])))}; "
+        f"sweep: {html.escape(json.dumps(spec.get('sweep', {})))}.</p>"
+    )
+    header = ["solution", "rows", "failed"] + [f"{m} median" for m in metrics] + [f"{m} mean" for m in metrics] + ["singularities / trial"]
+    body = []
+    for s in solutions:
+        rs = by_sol[s]
+        ok = [r for r in rs if r["status"] == "ok"]
+        line = [html.escape(s), str(len(rs)), f"{100.0 * (len(rs) - len(ok)) / len(rs):.0f} %"]
+        meds, means = [], []
+        for c in mcols:
+            vals = [v for v in (_num(r.get(c)) for r in ok) if v is not None]
+            meds.append(_fmt(float(np.median(vals))) if vals else "–")
+            means.append(_fmt(float(np.mean(vals))) if vals else "–")
+        sing = [_num(r.get("sing_total")) or 0.0 for r in ok]
+        body.append(line + meds + means + [_fmt(float(np.mean(sing))) if sing else "–"])
+    parts.append("<h2>Per solution</h2>" + _table(header, body))
+
+    # ---------------------------------------------------------------- box plots
+    box_html = []
+    for m, c in zip(metrics, mcols):
+        data = [[v for v in (_num(r.get(c)) for r in by_sol[s] if r["status"] == "ok") if v is not None] for s in solutions]
+        if not any(data):
+            continue
+        fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(solutions) + 2), 3.6))
+        keep = [(s, d) for s, d in zip(solutions, data) if d]
+        ax.boxplot([d for _, d in keep], showmeans=True)
+        ax.set_xticks(range(1, len(keep) + 1), [s for s, _ in keep], rotation=20)
+        ax.set_ylabel(m)
+        ax.set_title(f"{m} across trials")
+        ax.grid(axis="y", alpha=0.3)
+        fig.tight_layout()
+        fname = f"box_{_safe(c)}.png"
+        fig.savefig(fig_dir / fname, dpi=90)
+        plt.close(fig)
+        figures.append(fname)
+        box_html.append(f'<figure><img src="figures/{fname}" alt="{html.escape(m)}"></figure>')
+    parts.append("<h2>Metric distributions</h2>" + ("".join(box_html) or "<p>No metric values.</p>"))
+
+    # ---------------------------------------------------------------- envelope
+    env_html = []
+    first = mcols[0] if mcols else None
+    for p in params:
+        values = sorted({json.dumps(r.get(p)) for r in rows if r.get(p) is not None}, key=lambda x: _value_key(json.loads(x)))
+        vals = [json.loads(v) for v in values]
+        if not vals:
+            continue
+        stats: dict[str, dict[str, list[float | None]]] = {}
+        tbody = []
+        for s in solutions:
+            fr, sr, mr = [], [], []
+            for v in vals:
+                rs = [r for r in by_sol[s] if r.get(p) == v]
+                ok = [r for r in rs if r["status"] == "ok"]
+                fr.append(100.0 * (len(rs) - len(ok)) / len(rs) if rs else None)
+                sr.append(float(np.mean([_num(r.get("sing_total")) or 0.0 for r in ok])) if ok else None)
+                mv = [x for x in (_num(r.get(first)) for r in ok) if x is not None] if first else []
+                mr.append(float(np.median(mv)) if mv else None)
+                tbody.append([html.escape(s), _fmt(v), _fmt(fr[-1], 3) + (" %" if fr[-1] is not None else ""),
+                              _fmt(sr[-1], 3), _fmt(mr[-1])])
+            stats[s] = {"fail": fr, "sing": sr, "metric": mr}
+        panels = [("fail", "failure rate (%)"), ("sing", "singularities per trial")]
+        if first:
+            panels.append(("metric", f"median {metrics[0]}"))
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+        xs = np.arange(len(vals))
+        for ax, (key, label) in zip(axes[0], panels):
+            for s in solutions:
+                y = np.array([np.nan if v is None else v for v in stats[s][key]], dtype=float)
+                ax.plot(xs, y, marker="o", label=s)
+            ax.set_xticks(xs, [_fmt(v) for v in vals])
+            ax.set_xlabel(p)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[0][0].legend(fontsize=7)
+        fig.suptitle(f"performance envelope against {p}")
+        fig.tight_layout()
+        fname = f"envelope_{_safe(p)}.png"
+        fig.savefig(fig_dir / fname, dpi=90)
+        plt.close(fig)
+        figures.append(fname)
+        env_html.append(f"<h3>{html.escape(p)}</h3><figure><img src=\"figures/{fname}\" alt=\"envelope {html.escape(p)}\"></figure>"
+                        + _table(["solution", p, "failed", "singularities / trial", f"median {metrics[0] if metrics else ''}"], tbody))
+    parts.append("<h2>Performance envelope</h2>" + ("".join(env_html) or "<p>Nothing swept.</p>"))
+
+    # ---------------------------------------------------------------- singularities by cause
+    causes = [c for c in SING_COLUMNS[1:] if any((_num(r.get(c)) or 0) > 0 for r in rows)]
+    if causes:
+        body = [[html.escape(s)] + [_fmt(sum(_num(r.get(c)) or 0 for r in by_sol[s]), 3) for c in causes] for s in solutions]
+        parts.append("<h2>Singularities by cause</h2>" + _table(["solution"] + [c[5:].replace("_", "-") for c in causes], body))
+
+    # ---------------------------------------------------------------- worst and failed trials
+    def link(r: dict) -> str:
+        rd = r.get("run_dir")
+        tid = html.escape(r["trial_id"])
+        if not rd or not (out / rd).exists():
+            return tid
+        target = f"{rd}/report.html" if (out / rd / "report.html").exists() else f"{rd}/"
+        return f'<a href="{html.escape(target)}">{tid}</a>'
+
+    def params_of(r: dict) -> str:
+        return html.escape(", ".join(f"{k}={_fmt(r.get(k))}" for k in params))
+
+    if first:
+        ranked = sorted((r for r in rows if r["status"] == "ok" and _num(r.get(first)) is not None),
+                        key=lambda r: -(_num(r.get(first)) or 0.0))[:N_WORST]
+        body = [[link(r), html.escape(r["solution"]), html.escape(str(r["world"])), str(r["seed"]), params_of(r),
+                 _fmt(r.get(first)), _fmt(r.get("sing_total"))] for r in ranked]
+        parts.append(f"<h2>Worst trials by {html.escape(metrics[0])}</h2>"
+                     + _table(["trial", "solution", "world", "seed", "parameters", metrics[0], "singularities"], body))
+    failed = [r for r in rows if r["status"] != "ok"]
+    if failed:
+        body = [[link(r), html.escape(r["solution"]), html.escape(str(r["world"])), str(r["seed"]), params_of(r),
+                 f"<code>{html.escape(str(r.get('error') or ''))[:400]}</code>"] for r in failed[:50]]
+        parts.append(f"<h2>Failed ({len(failed)} rows)</h2>" + _table(["trial", "solution", "world", "seed", "parameters", "error"], body))
+
+    page = out / "report.html"
+    page.write_text(
+        "<!doctype html><html><head><meta charset=\"utf-8\">"
+        f"<title>navscope campaign {html.escape(name)}</title><style>"
+        "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}"
+        "table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}"
+        "th{background:#f2f2f2}figure{display:inline-block;margin:0.5em}img{max-width:100%}code{font-size:12px}"
+        f"</style></head><body><h1>Campaign {html.escape(name)}</h1>" + "".join(parts) + "</body></html>",
+        encoding="utf-8",
+    )
+    return page

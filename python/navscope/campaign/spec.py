@@ -1,0 +1,349 @@
+"""The campaign file (YAML): the grid of trials, and its expansion into trials described by value.
+
+A campaign names worlds (built-in names or world files), seeds, the simulated duration, the solutions every
+trial runs, parameter sweeps (the cartesian product of the listed values) and the metrics to keep::
+
+    worlds: [box-room, corridor]
+    seeds: [1, 2, 3]
+    duration: 30
+    solutions: [encoder, ins, vo-nn-at, vo-interp-at]
+    sweep:
+      vo.dmax: [0.3, 1.0]          # a field of navscope.config.IcpParams -> the VO configuration
+      laser.noise: [0.005, 0.02]   # laser.* / drive.* / floor.* -> the simulator's overrides
+    metrics: [ate.rmse, rpe.seconds.trans.rmse, completeness]   # paths into evaluation.json
+
+A trial is one world x seed x sweep point. It is described by value (the world's YAML text, the seed, the
+duration and the parameters), so that a worker needs nothing but the installed package, and it is named by a
+hash of that content (``trial_id``): the same trial has the same id in every campaign directory, which is what
+resuming relies on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from navscope.errors import ConfigError
+
+__all__ = [
+    "CampaignSpec",
+    "Trial",
+    "load_spec",
+    "expand",
+    "trial_id",
+    "metric_column",
+    "SIM_OVERRIDE_KEYS",
+    "DEFAULT_METRICS",
+    "DEFAULT_TRIAL",
+]
+
+#: simulator override keys (DESIGN: the testbed's ``simulate(..., overrides=...)``)
+SIM_OVERRIDE_KEYS = ("laser.noise", "drive.speed", "floor.friction", "laser.rate")
+SIM_PREFIXES = ("laser.", "drive.", "floor.")
+VO_PREFIX = "vo."
+
+DEFAULT_METRICS = (
+    "ate.rmse", "ate.max", "ate_heading_deg.rmse", "rpe.seconds.trans.rmse", "rpe.seconds.rot_deg.rmse",
+    "kitti.t_err_pct", "final_error.pos", "completeness",
+)
+#: the function each trial runs, as ``module:function`` (or ``module.function``)
+DEFAULT_TRIAL = "navscope.campaign.trial:pipeline_trial"
+
+_METRIC_RE = re.compile(r"^[a-z][a-z0-9_]*(\.[a-z0-9_]+)*$")
+_SOLUTION_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+
+Scalar = Union[bool, int, float, str]
+
+
+class CampaignSpec(BaseModel):
+    """A campaign file. Unknown keys are refused (a typo must not silently change a campaign)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = Field(None, description="A label for the campaign (reports).")
+    worlds: list[str] = Field(..., min_length=1, description="Built-in world names or world YAML files.")
+    seeds: list[int] = Field(..., min_length=1, description="Random seeds; each world x seed x sweep point is a trial.")
+    duration: float | None = Field(None, gt=0, description="Simulated seconds per trial (default: the whole route).")
+    solutions: list[str] = Field(..., min_length=1, description="The solutions every trial runs.")
+    sweep: dict[str, list[Scalar]] = Field(default_factory=dict, description="Parameter -> values (cartesian product).")
+    metrics: list[str] = Field(list(DEFAULT_METRICS), min_length=1, description="Evaluation metrics to keep (dotted).")
+    timeout: float | None = Field(None, gt=0, description="Seconds a trial may take before it is recorded as failed.")
+    keep_runs: bool = Field(True, description="Keep each trial's run directory in DIR/runs (shared filesystem only).")
+    trial: str = Field(DEFAULT_TRIAL, description="The trial function, module:function (advanced; tests, plug-ins).")
+
+    @field_validator("seeds")
+    @classmethod
+    def _unique_seeds(cls, v: list[int]) -> list[int]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"seeds repeat: {v}")
+        return v
+
+    @field_validator("solutions")
+    @classmethod
+    def _solutions(cls, v: list[str]) -> list[str]:
+        for s in v:
+            if not _SOLUTION_RE.match(s):
+                raise ValueError(f"not a solution name: {s!r}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"solutions repeat: {v}")
+        return v
+
+    @field_validator("metrics")
+    @classmethod
+    def _metrics(cls, v: list[str]) -> list[str]:
+        for m in v:
+            if not _METRIC_RE.match(m):
+                raise ValueError(f"not a metric path (e.g. ate.rmse, rpe.seconds.trans.rmse, completeness): {m!r}")
+        if len({metric_column(m) for m in v}) != len(v):
+            raise ValueError(f"metrics repeat: {v}")
+        return v
+
+    @field_validator("sweep")
+    @classmethod
+    def _sweep(cls, v: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for key, values in v.items():
+            if not values:
+                raise ValueError(f"sweep {key!r} has no values")
+            if len({json.dumps(x) for x in values}) != len(values):
+                raise ValueError(f"sweep {key!r} repeats a value: {values}")
+            _check_sweep_key(key)
+        return v
+
+    @field_validator("trial")
+    @classmethod
+    def _trial(cls, v: str) -> str:
+        if not re.match(r"^[A-Za-z_][\w.]*([:.][A-Za-z_]\w*)$", v):
+            raise ValueError(f"not a function name (module:function): {v!r}")
+        return v
+
+
+def _icp_fields() -> set[str] | None:
+    try:
+        from navscope.config import IcpParams  # noqa: PLC0415
+    except ImportError:
+        return None
+    return set(IcpParams.model_fields)
+
+
+def _sim_keys() -> tuple[str, ...]:
+    try:
+        import navscope.sim as sim  # noqa: PLC0415
+
+        keys = getattr(sim, "OVERRIDE_KEYS", None)
+        if keys:
+            return tuple(keys)
+    except ImportError:
+        pass
+    return SIM_OVERRIDE_KEYS
+
+
+def _check_sweep_key(key: str) -> None:
+    if key.startswith(VO_PREFIX):
+        name = key[len(VO_PREFIX):]
+        fields = _icp_fields()
+        if fields is not None and name not in fields:
+            raise ValueError(f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})")
+        if not name.isidentifier():
+            raise ValueError(f"sweep key {key!r}: not a parameter name")
+        return
+    if key.startswith(SIM_PREFIXES):
+        keys = _sim_keys()
+        if key not in keys:
+            raise ValueError(f"sweep key {key!r}: the simulator overrides are {', '.join(keys)}")
+        return
+    raise ValueError(f"sweep key {key!r}: expected vo.<IcpParams field> or one of {', '.join(_sim_keys())}")
+
+
+def metric_column(metric: str) -> str:
+    """The results column of a dotted metric path: ``ate.rmse`` -> ``ate_rmse``."""
+    return metric.replace(".", "_")
+
+
+# --------------------------------------------------------------------------------------------- loading
+
+
+def _key_lines(text: str) -> dict[str, int]:
+    """Line numbers (1-based) of the top-level keys and of the sweep's keys (``sweep.<key>``)."""
+    lines: dict[str, int] = {}
+    try:
+        node = yaml.compose(text)
+    except yaml.YAMLError:
+        return lines
+    if isinstance(node, yaml.MappingNode):
+        for k, val in node.value:
+            lines[str(k.value)] = k.start_mark.line + 1
+            if k.value == "sweep" and isinstance(val, yaml.MappingNode):
+                for sk, _ in val.value:
+                    lines[f"sweep.{sk.value}"] = sk.start_mark.line + 1
+    return lines
+
+
+def _format_error(source: str, err: ValidationError, lines: dict[str, int]) -> str:
+    parts = []
+    for e in err.errors():
+        loc = [str(x) for x in e["loc"]]
+        where = ".".join(loc) if loc else "(top level)"
+        line = None
+        if len(loc) >= 2 and loc[0] == "sweep":
+            line = lines.get(f"sweep.{loc[1]}")
+        msg_key = re.search(r"sweep (?:key )?'([^']+)'", e["msg"])
+        if line is None and loc == ["sweep"] and msg_key:
+            line = lines.get(f"sweep.{msg_key.group(1)}")
+            where = f"sweep.{msg_key.group(1)}"
+        if line is None and loc:
+            line = lines.get(loc[0])
+        at = f" (line {line})" if line else ""
+        if e["type"] == "extra_forbidden":
+            allowed = ", ".join(CampaignSpec.model_fields)
+            parts.append(f"unknown key {where!r}{at}; allowed keys: {allowed}")
+        else:
+            msg = e["msg"].removeprefix("Value error, ")
+            parts.append(f"{where}{at}: {msg}")
+    return f"{source}: " + "; ".join(parts)
+
+
+def load_spec(spec: "CampaignSpec | dict | str | Path") -> tuple[CampaignSpec, Path]:
+    """Read a campaign (a path, YAML text, a dict or a spec) -> (spec, base folder for relative world files)."""
+    if isinstance(spec, CampaignSpec):
+        return spec, Path.cwd()
+    base = Path.cwd()
+    source = "campaign"
+    text: str | None = None
+    if isinstance(spec, dict):
+        data = spec
+    else:
+        if isinstance(spec, Path) or (isinstance(spec, str) and "\n" not in spec and spec.endswith((".yaml", ".yml"))):
+            path = Path(spec)
+            if not path.is_file():
+                raise ConfigError(f"{path}: campaign file not found")
+            text = path.read_text(encoding="utf-8")
+            base = path.resolve().parent
+            source = str(path)
+        else:
+            text = str(spec)
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            line = f" line {mark.line + 1}" if mark is not None else ""
+            raise ConfigError(f"{source}:{line} not valid YAML: {getattr(exc, 'problem', exc)}") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"{source}: a campaign file is a mapping (worlds, seeds, solutions, ...), got {type(data).__name__}")
+    try:
+        parsed = CampaignSpec.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_error(source, exc, _key_lines(text) if text else {})) from None
+    return parsed, base
+
+
+# --------------------------------------------------------------------------------------------- trials
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One world x seed x sweep point, by value. ``params`` holds the swept keys (dotted)."""
+
+    trial_id: str
+    world: str  # a label: the built-in name or the file's stem
+    world_text: str
+    seed: int
+    duration: float | None
+    params: dict[str, Any] = field(default_factory=dict)
+    solutions: tuple[str, ...] = ()
+    metrics: tuple[str, ...] = DEFAULT_METRICS
+
+    @property
+    def sim_overrides(self) -> dict[str, Any]:
+        return {k: v for k, v in self.params.items() if k.startswith(SIM_PREFIXES)}
+
+    @property
+    def vo_params(self) -> dict[str, Any]:
+        return {k[len(VO_PREFIX):]: v for k, v in self.params.items() if k.startswith(VO_PREFIX)}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "trial_id": self.trial_id,
+            "world": self.world,
+            "world_text": self.world_text,
+            "seed": self.seed,
+            "duration": self.duration,
+            "params": dict(self.params),
+            "solutions": list(self.solutions),
+            "metrics": list(self.metrics),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Trial":
+        return cls(
+            trial_id=d["trial_id"],
+            world=d["world"],
+            world_text=d["world_text"],
+            seed=int(d["seed"]),
+            duration=d.get("duration"),
+            params=dict(d.get("params") or {}),
+            solutions=tuple(d.get("solutions") or ()),
+            metrics=tuple(d.get("metrics") or DEFAULT_METRICS),
+        )
+
+    def with_solutions(self, solutions) -> "Trial":
+        return Trial(self.trial_id, self.world, self.world_text, self.seed, self.duration, dict(self.params),
+                     tuple(solutions), self.metrics)
+
+
+def trial_id(world_text: str, seed: int, duration: float | None, params: dict[str, Any]) -> str:
+    """A stable id from the trial's content (not from where its files are, nor from the solutions it runs)."""
+    content = json.dumps(
+        {"world": world_text, "seed": int(seed), "duration": None if duration is None else float(duration),
+         "params": {k: params[k] for k in sorted(params)}},
+        sort_keys=True, separators=(",", ":"),
+    )
+    return hashlib.sha256(content.encode("utf-8")).hexdigest()[:16]
+
+
+def _resolve_world(name: str, base: Path) -> tuple[str, str]:
+    """(label, YAML text) of a world given by built-in name or file (read here, on the client)."""
+    builtin: tuple[str, ...] = ()
+    try:
+        import navscope.sim as sim  # noqa: PLC0415
+
+        builtin = tuple(getattr(sim, "BUILTIN_WORLDS", ()))
+    except ImportError:
+        sim = None  # type: ignore[assignment]
+    if name in builtin:
+        return name, sim.world_text(name)  # type: ignore[union-attr]
+    path = Path(name)
+    if not path.is_absolute():
+        path = base / path
+    if path.is_file():
+        return path.stem, path.read_text(encoding="utf-8")
+    known = f"; built-in worlds: {', '.join(builtin)}" if builtin else ""
+    raise ConfigError(f"world {name!r}: neither a built-in world nor a file ({path} not found){known}")
+
+
+def expand(spec: "CampaignSpec | dict | str | Path", base: Path | None = None) -> list[Trial]:
+    """The trials of a campaign, in a stable order (world, seed, then sweep points in the file's order)."""
+    parsed, spec_base = load_spec(spec)
+    base = base or spec_base
+    worlds = [_resolve_world(w, base) for w in parsed.worlds]
+    keys = list(parsed.sweep)
+    points = [dict(zip(keys, combo)) for combo in itertools.product(*(parsed.sweep[k] for k in keys))] if keys else [{}]
+    trials: list[Trial] = []
+    seen: set[str] = set()
+    for label, text in worlds:
+        for seed in parsed.seeds:
+            for point in points:
+                tid = trial_id(text, seed, parsed.duration, point)
+                if tid in seen:
+                    raise ConfigError(f"campaign: trial {label} seed {seed} {point} is listed twice (same world twice?)")
+                seen.add(tid)
+                trials.append(Trial(tid, label, text, int(seed), parsed.duration, point,
+                                    tuple(parsed.solutions), tuple(parsed.metrics)))
+    return trials

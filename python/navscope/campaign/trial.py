@@ -1,0 +1,266 @@
+"""What a worker does with one trial: run the trial function in a work folder, under a timeout, and turn its
+result into small rows (one per solution). The dataset and the run directory never travel back to the client.
+
+The default trial function, :func:`pipeline_trial`, is the whole pipeline: simulate the world (seed, duration,
+simulator overrides) -> run the solutions (VO parameters from the sweep) -> evaluate -> singularities.
+A trial function is ``fn(trial: Trial, workdir: Path) -> list[dict]``; each dict is one solution's result::
+
+    {"solution": "vo-nn-at", "status": "ok", "error": None,
+     "metrics": {"ate.rmse": 0.12, ...},          # dotted metric paths (those not given are NULL)
+     "singularities": {"wall-contact": 2, ...},   # event counts by cause
+     "timings": {"simulate": 0.8, "run": 0.3, "solution": 0.1, "evaluate": 0.05, "singularities": 0.02}}
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib
+import json
+import os
+import shutil
+import socket
+import tempfile
+import threading
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Callable
+
+from navscope.campaign.spec import Trial
+
+__all__ = ["pipeline_trial", "execute_trial", "resolve_function", "CAUSES", "TIMING_STAGES", "TOKEN_FILE"]
+
+#: singularity causes (DESIGN: the causes vocabulary); others are counted as ``other``
+CAUSES = (
+    "wall-contact", "wheel-slip", "degenerate-geometry", "low-overlap", "outliers", "dynamic-obstacle",
+    "sensor-dropout", "scan-plane-tilt", "large-motion", "unexplained",
+)
+TIMING_STAGES = ("simulate", "run", "solution", "evaluate", "singularities")
+#: a file the client writes into the campaign folder; a worker that reads the same token shares the filesystem
+TOKEN_FILE = ".campaign-token"
+_TIMEOUT_GRACE = 5.0
+
+
+def resolve_function(name: str) -> Callable[..., Any]:
+    """``pkg.module:function`` or ``pkg.module.function`` -> the function (imported on the worker)."""
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+    else:
+        mod, _, attr = name.rpartition(".")
+    try:
+        module = importlib.import_module(mod)
+    except ImportError as exc:
+        raise ImportError(f"trial function {name!r}: cannot import {mod!r}: {exc}") from exc
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise ImportError(f"trial function {name!r}: {mod!r} has no function {attr!r}")
+    return fn
+
+
+# --------------------------------------------------------------------------------------------- the pipeline
+
+
+def _dig(d: Any, path: str) -> float | None:
+    for part in path.split("."):
+        if not isinstance(d, dict) or part not in d:
+            return None
+        d = d[part]
+    if isinstance(d, bool):
+        return float(d)
+    if isinstance(d, (int, float)):
+        return float(d)
+    return None
+
+
+def _nav_config(vo_params: dict[str, Any]) -> Any:
+    """The run's configuration with the swept VO parameters (None when nothing is swept)."""
+    if not vo_params:
+        return None
+    return {"vo": dict(vo_params)}
+
+
+def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
+    """simulate -> run -> evaluate -> singularities, in ``workdir``; one result per solution of the trial."""
+    from navscope.evaluate import evaluate_run  # noqa: PLC0415
+    from navscope.nav import run_solutions  # noqa: PLC0415
+    from navscope.sim import simulate  # noqa: PLC0415
+    from navscope.singularity import detect_run  # noqa: PLC0415
+
+    t0 = time.perf_counter()
+    dataset = simulate(trial.world_text, seed=trial.seed, duration=trial.duration,
+                       overrides=trial.sim_overrides or None)
+    t1 = time.perf_counter()
+    solutions = list(trial.solutions)
+    run_list = list(solutions)
+    if dataset.ground_truth is not None and "ground-truth" not in run_list:
+        run_list.append("ground-truth")  # the reference of the evaluation
+    run_dir = Path(run_solutions(dataset, workdir, solutions=run_list, config=_nav_config(trial.vo_params)))
+    del dataset
+    t2 = time.perf_counter()
+    evaluation = evaluate_run(run_dir)
+    t3 = time.perf_counter()
+    singular = detect_run(run_dir)
+    t4 = time.perf_counter()
+    try:
+        per_solution_time = json.loads((run_dir / "run.json").read_text()).get("timings", {}) or {}
+    except (OSError, ValueError):
+        per_solution_time = {}
+
+    evaluated = (evaluation or {}).get("solutions", {}) or {}
+    counts: dict[str, dict[str, int]] = {}
+    for ev in (singular or {}).get("events", []) or []:
+        c = counts.setdefault(str(ev.get("solution")), {})
+        cause = str(ev.get("cause") or "unexplained")
+        c[cause] = c.get(cause, 0) + 1
+    stage = {"simulate": t1 - t0, "run": t2 - t1, "evaluate": t3 - t2, "singularities": t4 - t3}
+    rows = []
+    for s in solutions:
+        res = evaluated.get(s)
+        row: dict[str, Any] = {
+            "solution": s,
+            "metrics": {m: _dig(res, m) for m in trial.metrics} if res is not None else {},
+            "singularities": counts.get(s, {}),
+            "timings": {**stage, "solution": per_solution_time.get(s)},
+            "status": "ok",
+            "error": None,
+        }
+        if res is None:
+            row["status"] = "failed"
+            ran = s in (json.loads((run_dir / "run.json").read_text()).get("solutions", []) if (run_dir / "run.json").exists() else [])
+            row["error"] = "no evaluation for this solution" + ("" if ran else " (the run did not produce it)")
+        rows.append(row)
+    return rows
+
+
+# --------------------------------------------------------------------------------------------- on the worker
+
+
+def _raise_in_thread(thread: threading.Thread, exc_type: type[BaseException]) -> None:
+    """Ask a thread to raise ``exc_type`` at its next Python instruction (long C calls finish first)."""
+    if thread.ident is None:
+        return
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread.ident), ctypes.py_object(exc_type))
+
+
+class TrialTimeout(Exception):
+    """Raised inside a trial that ran past the campaign's timeout."""
+
+
+def _call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:
+    if timeout is None:
+        return fn()
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed back to the caller
+            box["error"] = exc
+
+    th = threading.Thread(target=target, name="navscope-trial", daemon=True)
+    th.start()
+    th.join(timeout)
+    if th.is_alive():
+        _raise_in_thread(th, TrialTimeout)
+        th.join(_TIMEOUT_GRACE)
+        raise TrialTimeout(f"timed out after {timeout:g} s" + ("" if not th.is_alive() else " (still running on the worker)"))
+    if "error" in box:
+        raise box["error"]
+    return box.get("value")
+
+
+def _error_text(exc: BaseException) -> str:
+    msg = str(exc).strip()
+    name = type(exc).__name__
+    return f"{name}: {msg}" if msg else name
+
+
+def _shares_filesystem(out: str | None, token: str | None) -> bool:
+    if not out or not token:
+        return False
+    try:
+        return (Path(out) / TOKEN_FILE).read_text().strip() == token
+    except OSError:
+        return False
+
+
+def flat_row(trial: Trial, result: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """One database row from a solution's result (see the module doc)."""
+    metrics = result.get("metrics") or {}
+    sing = result.get("singularities") or {}
+    timings = result.get("timings") or {}
+    row: dict[str, Any] = {
+        "trial_id": trial.trial_id,
+        "solution": str(result["solution"]),
+        "status": str(result.get("status") or "ok"),
+        "error": result.get("error"),
+    }
+    for m in trial.metrics:
+        v = metrics.get(m)
+        row[m] = None if v is None else float(v)
+    other = 0
+    counts = {c: 0 for c in CAUSES}
+    for cause, n in sing.items():
+        if cause in counts:
+            counts[cause] += int(n)
+        else:
+            other += int(n)
+    row["singularities"] = {**counts, "other": other}
+    row["timings"] = {k: (None if timings.get(k) is None else float(timings[k])) for k in TIMING_STAGES}
+    row.update(extra)
+    return row
+
+
+def failed_rows(trial: Trial, error: str, extra: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """Rows of a trial that did not finish: one per solution, status ``failed`` with the error."""
+    return [flat_row(trial, {"solution": s, "status": "failed", "error": error}, extra or {}) for s in trial.solutions]
+
+
+def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, Any]:
+    """The Dask task: run one trial and return ``{"trial_id", "rows", "worker", "time_trial"}`` (small)."""
+    t_start = time.perf_counter()
+    trial = Trial.from_dict(trial_dict)
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    shared = _shares_filesystem(ctx.get("out"), ctx.get("token"))
+    keep = shared and bool(ctx.get("keep_runs", True))
+    if keep:
+        workdir = Path(ctx["out"]) / "runs" / trial.trial_id
+        if workdir.exists():
+            shutil.rmtree(workdir, ignore_errors=True)
+        workdir.parent.mkdir(parents=True, exist_ok=True)
+        run_dir = f"runs/{trial.trial_id}"
+    else:
+        workdir = Path(tempfile.mkdtemp(prefix=f"navscope-trial-{trial.trial_id}-"))
+        run_dir = None
+    extra = {"run_dir": run_dir}
+    try:
+        fn = resolve_function(ctx.get("trial_function") or "navscope.campaign.trial:pipeline_trial")
+        results = _call_with_timeout(lambda: fn(trial, workdir), ctx.get("timeout"))
+        if not isinstance(results, (list, tuple)):
+            raise TypeError(f"the trial function returned {type(results).__name__}, not a list of rows")
+        by_solution = {}
+        for r in results:
+            if not isinstance(r, dict) or "solution" not in r:
+                raise TypeError(f"a trial row must be a dict with a 'solution' key, got {r!r:.200}")
+            by_solution[str(r["solution"])] = r
+        rows = []
+        for s in trial.solutions:
+            if s in by_solution:
+                rows.append(flat_row(trial, by_solution[s], extra))
+            else:
+                rows.append(flat_row(trial, {"solution": s, "status": "failed",
+                                             "error": "the trial returned no result for this solution"}, extra))
+        error = None
+    except BaseException as exc:  # noqa: BLE001 - a failing trial is a result, not a crash of the campaign
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        error = _error_text(exc)
+        rows = failed_rows(trial, error, extra)
+        tb = traceback.format_exc(limit=8)
+        for r in rows:
+            r["traceback"] = tb
+    finally:
+        if not keep:
+            shutil.rmtree(workdir, ignore_errors=True)
+    return {"trial_id": trial.trial_id, "rows": rows, "worker": worker,
+            "time_trial": time.perf_counter() - t_start, "error": error}

@@ -1,0 +1,350 @@
+"""Campaigns: the campaign file, expansion into trials, the engine (serial, local cluster, external scheduler),
+the results database (failed trials, resume after a kill) and the campaign report."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import duckdb
+import pytest
+
+from navscope.campaign import expand, load_spec, run_campaign
+from navscope.campaign.report import build_campaign_report
+from navscope.errors import ConfigError
+
+HERE = Path(__file__).resolve().parent
+VENV_BIN = Path(sys.executable).parent
+LOG_ENV = "NAVSCOPE_TEST_TRIAL_LOG"
+
+WORLD = """\
+name: tiny-room
+walls:
+  - [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]]
+  - [[2.5, 1.5], [3.0, 1.5], [3.0, 2.0], [2.5, 2.0], [2.5, 1.5]]
+route:
+  start: [1.0, 1.0, 0.0]
+  waypoints: [[5.0, 1.0], [5.0, 3.0]]
+  speed: 0.5
+"""
+
+# ----------------------------------------------------------------------------------- trial functions (by name)
+
+
+def _importable(module: str, name: str) -> bool:
+    try:
+        return hasattr(importlib.import_module(module), name)
+    except ImportError:
+        return False
+
+
+def _real_pipeline() -> bool:
+    """The testbed and the singularity stage are installed (the whole default trial can run)."""
+    return _importable("navscope.sim", "simulate") and _importable("navscope.singularity", "detect_run")
+
+
+def room_trial(trial, workdir):
+    """Navigation + evaluation on the ray-cast room (no physics): real work, deterministic per seed."""
+    from navscope.evaluate import evaluate_run
+    from navscope.nav import run_solutions
+    from navscope.nav.synthetic import room_dataset
+
+    ds = room_dataset(duration=trial.duration or 4.0, seed=trial.seed,
+                      range_noise=float(trial.params.get("laser.noise", 0.003)),
+                      speed=float(trial.params.get("drive.speed", 0.4)))
+    t0 = time.perf_counter()
+    run = run_solutions(ds, workdir, solutions=["ground-truth", *trial.solutions])
+    t1 = time.perf_counter()
+    ev = evaluate_run(run)["solutions"]
+    t2 = time.perf_counter()
+    rows = []
+    for s in trial.solutions:
+        m = {}
+        for path in trial.metrics:
+            v = ev[s]
+            for part in path.split("."):
+                v = v.get(part) if isinstance(v, dict) else None
+            m[path] = v
+        rows.append({"solution": s, "metrics": m, "singularities": {"wheel-slip": trial.seed % 2},
+                     "timings": {"run": t1 - t0, "evaluate": t2 - t1}})
+    return rows
+
+
+def flaky_trial(trial, workdir):
+    """Raises for laser.noise == 0.02; otherwise a result that depends on the trial's values."""
+    time.sleep(0.05)
+    if trial.params.get("laser.noise") == 0.02:
+        raise RuntimeError(f"laser too noisy for seed {trial.seed}")
+    return [{"solution": s, "metrics": {"ate.rmse": trial.seed + 0.5 * i}} for i, s in enumerate(trial.solutions)]
+
+
+def slow_trial(trial, workdir):
+    """Takes a while and logs every invocation (to count re-executions after a kill)."""
+    log = os.environ.get(LOG_ENV)
+    if log:
+        with open(log, "a") as fh:
+            fh.write(f"{trial.trial_id}\n")
+    time.sleep(0.4)
+    return [{"solution": s, "metrics": {"ate.rmse": float(trial.seed)}} for s in trial.solutions]
+
+
+def hang_trial(trial, workdir):
+    """Hangs (in Python) when seed == 2."""
+    end = time.monotonic() + (60.0 if trial.seed == 2 else 0.0)
+    while time.monotonic() < end:
+        time.sleep(0.01)
+    return [{"solution": s, "metrics": {"ate.rmse": 1.0}} for s in trial.solutions]
+
+
+# ----------------------------------------------------------------------------------- helpers
+
+EXCLUDE = ("worker", "finished_at", "traceback")
+
+
+def rows_of(out: Path) -> list[tuple]:
+    con = duckdb.connect(str(out / "results.duckdb"), read_only=True)
+    try:
+        cols = [r[0] for r in con.execute("DESCRIBE results").fetchall()]
+        keep = [c for c in cols if not c.startswith("time_") and c not in EXCLUDE]
+        sel = ", ".join(f'"{c}"' for c in keep)
+        return con.execute(f"SELECT {sel} FROM results ORDER BY trial_id, solution").fetchall()
+    finally:
+        con.close()
+
+
+def query(out: Path, sql: str):
+    con = duckdb.connect(str(out / "results.duckdb"), read_only=True)
+    try:
+        return con.execute(sql).fetchall()
+    finally:
+        con.close()
+
+
+def small_spec(tmp: Path, trial: str | None = None, **kw) -> dict:
+    (tmp / "tiny.yaml").write_text(WORLD)
+    spec = {"worlds": [str(tmp / "tiny.yaml")], "seeds": [1, 2], "duration": 3.0,
+            "solutions": ["encoder", "ins"], "sweep": {"laser.noise": [0.003, 0.02]},
+            "metrics": ["ate.rmse", "rpe.seconds.trans.rmse", "completeness"]}
+    if trial:
+        spec["trial"] = trial
+    spec.update(kw)
+    return spec
+
+
+def real_spec(tmp: Path) -> dict:
+    """The real pipeline when it is installed, else the room trial (navigation + evaluation only)."""
+    if _real_pipeline():
+        vo = ["vo-nn-at"] if _importable("navscope.matching", "odometry") else []
+        return small_spec(tmp, duration=2.0, solutions=["encoder", "ins", *vo])
+    return small_spec(tmp, trial="test_campaign:room_trial", duration=3.0)
+
+
+# ----------------------------------------------------------------------------------- the campaign file
+
+
+def test_unknown_key_is_refused_with_its_name_and_line(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsedes: [2]\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml.*unknown key 'sedes' \(line 4\)"):
+        load_spec(f)
+    f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  lazer.noise: [1]\n")
+    with pytest.raises(ConfigError, match=r"lazer\.noise.*line 5"):
+        load_spec(f)
+    f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  laser.noise: []\n")
+    with pytest.raises(ConfigError, match="no values"):
+        load_spec(f)
+    f.write_text("worlds: [nowhere.yaml]\nseeds: [1]\nsolutions: [encoder]\n")
+    with pytest.raises(ConfigError, match="nowhere.yaml"):
+        expand(f)
+
+
+def test_trials_are_by_value_with_stable_ids(tmp_path):
+    spec = small_spec(tmp_path, sweep={"vo.dmax": [0.3, 1.0], "laser.noise": [0.005, 0.02], "drive.speed": [0.4]})
+    trials = expand(spec)
+    assert len(trials) == 1 * 2 * 2 * 2 * 1
+    assert len({t.trial_id for t in trials}) == len(trials)
+    t = trials[0]
+    assert t.world == "tiny" and t.world_text == WORLD
+    assert t.vo_params == {"dmax": 0.3}
+    assert t.sim_overrides == {"laser.noise": 0.005, "drive.speed": 0.4}
+    assert str(tmp_path) not in json.dumps(t.to_dict())  # nothing a worker would have to find on disk
+    # the same content elsewhere (another folder, another file name, in a different order) -> the same ids
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "copy.yaml").write_text(WORLD)
+    spec2 = dict(spec, worlds=[str(other / "copy.yaml")],
+                 sweep={"drive.speed": [0.4], "laser.noise": [0.005, 0.02], "vo.dmax": [0.3, 1.0]})
+    assert {x.trial_id for x in expand(spec2)} == {x.trial_id for x in trials}
+    assert expand(dict(spec, seeds=[1, 3]))[-1].trial_id not in {x.trial_id for x in trials}
+
+
+# ----------------------------------------------------------------------------------- engine and database
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("serial")
+    spec = real_spec(tmp)
+    summary = run_campaign(spec, tmp / "out", workers=0)
+    return spec, tmp / "out", summary
+
+
+def test_local_cluster_gives_the_same_rows_as_serial(serial_run, tmp_path):
+    spec, serial_out, serial = serial_run
+    assert serial.mode == "serial" and serial.run == 4 and serial.failed == 0
+    local = run_campaign(spec, tmp_path / "out", workers=2)
+    assert local.mode == "local" and local.n_workers == 2 and local.run == 4 and local.failed == 0
+    a, b = rows_of(serial_out), rows_of(tmp_path / "out")
+    n = 4 * len(spec["solutions"])
+    assert len(a) == n and a == b
+    # real numbers, different per seed and noise; timings and workers recorded
+    ate = query(tmp_path / "out", "SELECT count(DISTINCT ate_rmse), min(ate_rmse), count(*) FILTER (status = 'ok') FROM results")
+    assert ate[0][0] >= 4 and ate[0][1] > 0 and ate[0][2] == n
+    workers = query(tmp_path / "out", "SELECT count(DISTINCT worker), min(time_trial) FROM results")
+    assert workers[0][0] >= 1 and workers[0][1] > 0
+    assert query(tmp_path / "out", "SELECT count(*) FROM results WHERE run_dir IS NOT NULL")[0][0] == n
+    tid = query(tmp_path / "out", "SELECT trial_id FROM results LIMIT 1")[0][0]
+    assert (tmp_path / "out" / "runs" / tid / "run.json").is_file()
+    # running again redoes nothing
+    again = run_campaign(spec, tmp_path / "out", workers=0)
+    assert again.run == 0 and again.skipped == 4
+
+
+def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
+    spec = small_spec(tmp_path, trial="test_campaign:flaky_trial")
+    summary = run_campaign(spec, tmp_path / "out", workers=0)
+    assert summary.run == 4 and summary.failed == 2 and summary.ok == 2
+    failed = query(tmp_path / "out", "SELECT seed, solution, error, ate_rmse FROM results WHERE status = 'failed' ORDER BY 1, 2")
+    assert [(s, sol) for s, sol, _, _ in failed] == [(1, "encoder"), (1, "ins"), (2, "encoder"), (2, "ins")]
+    assert all(err == f"RuntimeError: laser too noisy for seed {s}" and ate is None for s, _, err, ate in failed)
+    ok = query(tmp_path / "out", "SELECT seed, solution, ate_rmse FROM results WHERE status = 'ok' ORDER BY 1, 2")
+    assert ok == [(1, "encoder", 1.0), (1, "ins", 1.5), (2, "encoder", 2.0), (2, "ins", 2.5)]
+    # failed trials are not redone unless asked
+    assert run_campaign(spec, tmp_path / "out", workers=0).run == 0
+    assert run_campaign(spec, tmp_path / "out", workers=0, retry_failed=True).run == 2
+    assert query(tmp_path / "out", "SELECT count(*) FROM results")[0][0] == 8
+
+
+def test_a_trial_past_its_timeout_is_failed_and_the_others_finish(tmp_path):
+    spec = small_spec(tmp_path, trial="test_campaign:hang_trial", timeout=1.0, sweep={})
+    t0 = time.perf_counter()
+    summary = run_campaign(spec, tmp_path / "out", workers=2)
+    assert time.perf_counter() - t0 < 30
+    assert summary.failed == 1 and summary.ok == 1
+    rows = query(tmp_path / "out", "SELECT seed, status, error FROM results ORDER BY seed, solution")
+    assert rows[0][:2] == (1, "ok") and rows[2][:2] == (2, "failed")
+    assert rows[2][2].startswith("TrialTimeout: timed out after 1 s")
+
+
+def test_killed_campaign_resumes_without_duplicates(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(WORLD)
+    spec = tmp_path / "campaign.yaml"
+    spec.write_text(
+        "worlds: [tiny.yaml]\nseeds: [1, 2, 3, 4, 5, 6]\nduration: 2\nsolutions: [encoder, ins]\n"
+        "sweep:\n  laser.noise: [0.003, 0.01]\ntrial: test_campaign:slow_trial\nmetrics: [ate.rmse]\n"
+    )
+    out = tmp_path / "out"
+    log = tmp_path / "calls.log"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]),
+               **{LOG_ENV: str(log)})
+    proc = subprocess.Popen([sys.executable, "-m", "navscope.cli", "campaign", str(spec), "--out", str(out),
+                             "--workers", "0"], env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        done = 0
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                done = json.loads((out / "progress.json").read_text())["done"]
+            except (OSError, ValueError, KeyError):
+                done = 0
+            if done >= 4:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, f"the campaign ended before it was killed: {proc.stderr.read().decode()[-2000:]}"
+        assert done >= 4
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    before = set(log.read_text().split())
+    committed = {r[0] for r in query(out, "SELECT DISTINCT trial_id FROM results")}
+    assert 4 <= len(committed) < 12
+    os.environ[LOG_ENV] = str(log)
+    try:
+        summary = run_campaign(spec, out, workers=0)
+    finally:
+        del os.environ[LOG_ENV]
+    assert summary.skipped == len(committed) and summary.run == 12 - len(committed)
+    assert query(out, "SELECT count(*), count(DISTINCT (trial_id, solution)) FROM results")[0] == (24, 24)
+    calls = log.read_text().split()
+    assert all(calls.count(t) == 1 for t in committed)  # what was committed was not redone
+    assert set(calls) == {t.trial_id for t in expand(spec)} and before <= set(calls)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_external_scheduler_and_worker_run_like_local(serial_run, tmp_path):
+    spec, serial_out, _ = serial_run
+    dask = VENV_BIN / "dask"
+    if not dask.exists():
+        pytest.skip(f"no dask command beside {sys.executable}")
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
+    procs = []
+    try:
+        procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL, start_new_session=True))
+        procs.append(subprocess.Popen([str(dask), "worker", addr, "--nworkers", "1", "--nthreads", "1",
+                                       "--no-dashboard", "--host", "127.0.0.1"], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      start_new_session=True))
+        from distributed import Client
+
+        with Client(addr, timeout="30s") as c:
+            c.wait_for_workers(1, timeout=60)
+        summary = run_campaign(spec, tmp_path / "out", scheduler=addr)
+        assert summary.mode == addr and summary.n_workers == 1 and summary.run == 4 and summary.failed == 0
+        assert rows_of(tmp_path / "out") == rows_of(serial_out)
+    finally:
+        for p in reversed(procs):
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for p in procs:
+            try:
+                p.wait(15)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(5)
+
+
+# ----------------------------------------------------------------------------------- report
+
+
+def test_campaign_report(serial_run):
+    _, out, _ = serial_run
+    page = build_campaign_report(out)
+    html = page.read_text()
+    assert page.parent == out and page.suffix == ".html"
+    pngs = sorted((out / "figures").glob("*.png"))
+    names = {p.name for p in pngs}
+    assert "box_ate_rmse.png" in names and "envelope_laser.noise.png" in names
+    for p in pngs:
+        assert p.stat().st_size > 1000 and f"figures/{p.name}" in html
+    assert "encoder" in html and "ins" in html
+    tid = query(out, "SELECT trial_id FROM results ORDER BY ate_rmse DESC LIMIT 1")[0][0]
+    assert f'href="runs/{tid}' in html
