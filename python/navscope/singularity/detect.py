@@ -129,6 +129,8 @@ def print_table(result: dict, console=None) -> None:
     from rich.table import Table
 
     con = console or Console()
+    if console is None and not con.is_terminal:
+        con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
     evs = result.get("events") or []
     tab = Table(title=f"performance singularities ({len(evs)})")
     for c in ("id", "solution", "t_start", "t_end", "pose", "level", "sev", "cause", "detectors", "indicators"):

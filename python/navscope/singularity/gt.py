@@ -137,7 +137,9 @@ def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray 
         run = _running(v - med, m, np.mean)
         thr = np.maximum(p.k_drift * sig / math.sqrt(m), amin)
         st = np.abs(run) / thr
-        hit = st >= 1
+        # a centred mean spreads over half its window: keep the steps that themselves lean the same way
+        own = (np.sign(v - med) == np.sign(run)) & (np.abs(v - med) >= np.maximum(sig, 0.5 * amin))
+        hit = (st >= 1) & own
         kinds[:, 2] |= hit
         strength = np.maximum(strength, np.where(hit, st, 0))
     flagged = kinds.any(axis=1)

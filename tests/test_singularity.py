@@ -1,0 +1,256 @@
+"""Singularity identification on constructed run directories (the contract of DESIGN 3.4), detector by detector."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pathlib import Path
+from navscope.trajectory import Trajectory, write_tum, compose, relative
+from navscope.nav.run import write_table
+
+def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0, rate=10.0):
+    rng = np.random.default_rng(seed)
+    out = Path(out); out.mkdir(parents=True, exist_ok=True)
+    tf = np.arange(0, T + 1e-9, 0.02)
+    v = np.full(tf.size, 0.5)
+    w = 0.15*np.sin(tf/4)
+    blocked = (tf >= contact[0]) & (tf < contact[1]) if contact else np.zeros(tf.size, bool)
+    def integrate(v, w, noise=0.0):
+        P = np.zeros((tf.size, 3))
+        for i in range(1, tf.size):
+            dt = tf[i]-tf[i-1]
+            inc = np.array([v[i]*dt*(1+noise*rng.normal()), 0, w[i]*dt*(1+noise*rng.normal())])
+            P[i] = compose(P[i-1], inc)
+        return P
+    G = integrate(np.where(blocked, 0, v), np.where(blocked, 0, w))
+    E = integrate(v*1.02, w*1.03, 0.01)
+    I = integrate(np.where(blocked, 0, v)*0.99, np.where(blocked, 0, w), 0.03)
+    ts = np.arange(0.004, T-0.01, 1/rate)
+    gt = Trajectory(tf, G); 
+    Gs = gt.interpolate(ts)
+    inc_true = relative(Gs[:-1], Gs[1:])
+    vo_inc = inc_true + rng.normal(0, [0.002, 0.002, 0.001], inc_true.shape)
+    n = ts.size - 1
+    cond = rng.uniform(3, 8, n); eig0 = rng.uniform(20, 40, n); nval = rng.integers(150, 170, n).astype(float)
+    npts = np.full(n, 175.0); rej = rng.uniform(0.02, 0.06, n); res = rng.uniform(0.008, 0.012, n)
+    reason = np.array(["converged"]*n, dtype=object); wwx = np.ones(n); wwy = np.zeros(n); wth = np.zeros(n)
+    if degen:
+        m = (ts[1:] >= degen[0]) & (ts[1:] < degen[1])
+        cond[m] = 5000; eig0[m] = 0.01; wwx[m] = np.cos(0.3); wwy[m] = np.sin(0.3)
+        vo_inc[m, 0] += 0.02
+    if dropout:
+        m = (ts[1:] >= dropout[0]) & (ts[1:] < dropout[1])
+        npts[m] = 3; nval[m] = 0; reason[m] = "too_few_correspondences"; 
+    # encoder guess at scan pairs
+    Et = Trajectory(tf, E).interpolate(ts); enc_inc = relative(Et[:-1], Et[1:])
+    if dropout:
+        vo_inc[m] = enc_inc[m]
+    V = np.zeros((ts.size, 3)); V[0] = Gs[0]
+    for k in range(n): V[k+1] = compose(V[k], vo_inc[k])
+    diag = dict(pair=np.arange(1, n+1), converged=reason=="converged", reason=reason.astype(str), iterations=np.full(n, 8),
+                n_points=npts, n_candidates=npts, n_valid=nval, valid_ratio=nval/np.maximum(npts,1), rejection_ratio=rej,
+                residual=res, dmax=np.full(n,0.1), eig0=eig0, eig1=eig0*2, eig2=eig0*cond, condition=cond,
+                weak_x=wwx, weak_y=wwy, weak_theta=wth, dx=vo_inc[:,0], dy=vo_inc[:,1], dtheta=vo_inc[:,2],
+                guess_dx=enc_inc[:,0], guess_dy=enc_inc[:,1], guess_dtheta=enc_inc[:,2], t=ts[1:], t_prev=ts[:-1],
+                weak_world_x=wwx, weak_world_y=wwy)
+    (out/"diagnostics").mkdir(exist_ok=True)
+    write_table(diag, out/"diagnostics"/"vo-interp-at.parquet")
+    for name, tr in (("ground-truth", gt), ("encoder", Trajectory(tf, E)), ("ins", Trajectory(tf, I)), ("vo-interp-at", Trajectory(ts, V))):
+        write_tum(tr, out/"trajectories"/f"{name}.tum")
+    ranges = np.full((ts.size, 181), 5.0, np.float32)
+    if dropout:
+        ranges[(ts >= dropout[0]) & (ts < dropout[1])] = 20.0
+    np.savez_compressed(out/"scans.npz", t=ts, ranges=ranges, angle_min=-np.pi/2, angle_increment=np.pi/180, range_min=0.02, range_max=20.0)
+    events = []
+    if contact: events.append(dict(kind="contact", t_start=contact[0], t_end=contact[1], pose=[0,0,0], magnitude=1.0, detail={}))
+    if dropout: events.append(dict(kind="laser_fault", t_start=dropout[0], t_end=dropout[1], pose=[0,0,0], magnitude=1.0, detail={"fault":"dropout"}))
+    run = dict(dataset=None, dataset_format="memory", world_name="test", seed=seed, has_ground_truth=True,
+               solutions=["ground-truth","encoder","ins","vo-interp-at"], config={}, versions={}, timings={},
+               laser_mount=[0.1,0,0], events=events, t0=float(ts[0]))
+    (out/"run.json").write_text(json.dumps(run))
+    (out/"evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
+    return out
+
+from navscope.singularity import CAUSES, SingularityMonitor, detect_run
+from navscope.singularity._common import axis_name, mean_axis
+from navscope.singularity._rundir import load_run
+from navscope.singularity.fuse import fuse
+from navscope.singularity.meta import monitor_inputs
+from navscope.dataset import Event
+from navscope.singularity.score import score_events
+
+VO = "vo-interp-at"
+
+
+def _check_schema(res):
+    assert set(res) == {"events", "score"}
+    for e in res["events"]:
+        for k in ("id", "solution", "t_start", "t_end", "t_peak", "pose", "severity", "level", "indicators", "cause",
+                  "detectors", "details"):
+            assert k in e, k
+        assert e["t_start"] <= e["t_peak"] + 1e-9 and e["t_peak"] <= e["t_end"] + 1e-9
+        assert e["severity"] >= 0 and e["level"] in ("low", "medium", "high")
+        assert e["cause"] in CAUSES
+        assert set(e["detectors"]) <= {"ground-truth", "meta-data"} and e["detectors"]
+        assert len(e["pose"]) == 3
+
+
+def test_clean_run_has_no_singularity(tmp_path):
+    res = detect_run(make_run(tmp_path / "r", contact=None), score=True)
+    _check_schema(res)
+    assert res["events"] == []
+    assert json.loads((tmp_path / "r" / "singularities.json").read_text()) == res
+
+
+def test_wall_contact_found_by_both_detectors(tmp_path):
+    res = detect_run(make_run(tmp_path / "r", contact=(12.0, 14.0)), score=True)
+    _check_schema(res)
+    enc = [e for e in res["events"] if e["solution"] == "encoder"]
+    assert len(enc) == 1
+    e = enc[0]
+    assert e["cause"] == "wall-contact"
+    assert set(e["detectors"]) == {"ground-truth", "meta-data"}
+    assert 11.0 <= e["t_start"] <= 12.5 and 13.8 <= e["t_end"] <= 15.5
+    assert "blocked" in e["indicators"] and "error-step" in e["indicators"]
+    # the blocked robot does not disturb the scan matcher
+    assert not [x for x in res["events"] if x["solution"] == VO]
+    sc = res["score"]["detectors"]
+    for det in ("ground-truth", "meta-data"):
+        s = sc[det]["solutions"]["encoder"]
+        assert s["recall"] == 1.0 and s["precision"] == 1.0 and s["cause_accuracy"] == 1.0
+
+
+def test_wall_contact_from_meta_data_alone(tmp_path):
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0))
+    (run / "trajectories" / "ground-truth.tum").unlink()
+    res = detect_run(run)
+    enc = [e for e in res["events"] if e["solution"] == "encoder"]
+    assert len(enc) == 1 and enc[0]["cause"] == "wall-contact" and enc[0]["detectors"] == ["meta-data"]
+
+
+def test_wheel_slip_when_vo_moves(tmp_path):
+    # the encoder over-reports motion by 60 % for 2 s while VO and INS agree: slip, not contact
+    run = make_run(tmp_path / "r", contact=None)
+    from navscope.trajectory import read_tum
+    enc = read_tum(run / "trajectories" / "encoder.tum")
+    inc = enc.increments()
+    m = (enc.t[1:] >= 8) & (enc.t[1:] < 10)
+    inc[m, 0] *= 1.6
+    write_tum(Trajectory.from_increments(enc.t, inc, start=enc.poses[0]), run / "trajectories" / "encoder.tum")
+    res = detect_run(run)
+    ev = [e for e in res["events"] if e["solution"] == "encoder"]
+    assert len(ev) == 1 and ev[0]["cause"] == "wheel-slip"
+    assert 7.5 <= ev[0]["t_start"] <= 8.5
+
+
+def test_sensor_dropout_named(tmp_path):
+    res = detect_run(make_run(tmp_path / "r", contact=None, dropout=(6.0, 7.0)), score=True)
+    vo = [e for e in res["events"] if e["solution"] == VO]
+    assert len(vo) == 1
+    assert vo[0]["cause"] == "sensor-dropout" and "sensor-dropout" in vo[0]["indicators"]
+    assert 5.8 <= vo[0]["t_start"] <= 6.2 and vo[0]["t_end"] <= 7.3
+    assert res["score"]["detectors"]["meta-data"]["solutions"][VO]["recall"] == 1.0
+
+
+def test_degenerate_geometry_axis_named(tmp_path):
+    res = detect_run(make_run(tmp_path / "r", contact=None, degen=(20.0, 24.0)))
+    vo = [e for e in res["events"] if e["solution"] == VO]
+    assert len(vo) == 1
+    e = vo[0]
+    assert e["cause"] == "degenerate-geometry" and set(e["detectors"]) == {"ground-truth", "meta-data"}
+    assert e["details"]["axis"] == "17deg"  # the constructed weak direction is 0.3 rad from the x axis
+    assert abs(e["details"]["axis_angle_deg"] - 17.2) < 0.5
+
+
+def test_monitor_online_equals_offline(tmp_path):
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0), dropout=(6.0, 7.0), degen=(20.0, 24.0))
+    rd = load_run(run)
+    mon = SingularityMonitor(VO, mount=rd.laser_mount)
+    online = []
+    emitted_at = []
+    for kw in monitor_inputs(rd, VO):
+        for ev in mon.update(**kw):
+            online.append(ev)
+            emitted_at.append(kw["meta"]["t"])
+    online.extend(mon.flush())
+    res = detect_run(run)
+    offline = [e for e in res["events"] if "meta-data" in e["detectors"]]
+    key = lambda e: (e["solution"], e["cause"])  # noqa: E731
+    assert sorted(map(key, online)) == sorted(map(key, offline))
+    for on in online:
+        off = [e for e in offline if key(e) == key(on)][0]
+        assert off["t_start"] <= on["t_start"] + 1e-9 and on["t_end"] <= off["t_end"] + 1e-9
+    # a short window of delay: each event leaves the monitor at most `hold` scans after its last active one
+    for ev, t in zip(online, emitted_at):
+        assert t - ev["t_end"] <= mon.delay * 0.1 + 1e-6
+
+
+def test_monitor_streaming_without_encoder_or_ins():
+    mon = SingularityMonitor("vo")
+    out = []
+    for k in range(60):
+        bad = 30 <= k < 33
+        row = {"t": 0.1 * (k + 1), "t_prev": 0.1 * k, "n_points": 3 if bad else 170, "n_valid": 0 if bad else 150,
+               "valid_ratio": 0.0 if bad else 0.88, "rejection_ratio": 0.04, "residual": 0.01, "condition": 4.0,
+               "eig0": 30.0, "reason": "too_few_correspondences" if bad else "converged", "dx": 0.05, "dy": 0.0, "dtheta": 0.0}
+        out += mon.update(row, valid_fraction=0.02 if bad else 0.95)
+        if bad:
+            assert "sensor-dropout" in mon.last.fired("vo")
+    out += mon.flush()
+    assert len(out) == 1 and out[0]["cause"] == "sensor-dropout" and out[0]["pose"] is None
+
+
+def test_axis_names():
+    assert axis_name((1, 0), 0.0)[0] == "x"
+    assert axis_name((-0.02, 1.0), 0.1)[0] == "y"
+    assert axis_name((1, 1), 0.0)[0] == "45deg"
+    assert axis_name((1, 0), 0.9)[0] == "rotation"
+    d = mean_axis(np.array([[1.0, 0.01], [-1.0, 0.01]]))  # sign-free average
+    assert abs(abs(d[0]) - 1) < 1e-3
+
+
+def test_fuse_merges_overlapping_windows():
+    a = {"solution": "encoder", "t_start": 1.0, "t_end": 3.0, "t_peak": 2.0, "pose": [0, 0, 0], "severity": 2.0, "level": "medium",
+         "indicators": ["error-step"], "cause": "wall-contact", "detectors": ["ground-truth"], "details": {"cause_votes": {"wall-contact": 2}}}
+    b = dict(a, t_start=2.5, t_end=4.0, t_peak=3.5, severity=5.0, indicators=["blocked"], detectors=["meta-data"],
+             details={"cause_votes": {"wall-contact": 4}})
+    c = dict(a, t_start=10.0, t_end=11.0, solution="encoder")
+    d = dict(a, solution="ins")
+    out = fuse([a, b, c, d])
+    enc = [e for e in out if e["solution"] == "encoder"]
+    assert len(enc) == 2 and len(out) == 3
+    m = enc[0]
+    assert (m["t_start"], m["t_end"], m["t_peak"], m["severity"]) == (1.0, 4.0, 3.5, 5.0)
+    assert m["detectors"] == ["ground-truth", "meta-data"] and m["indicators"] == ["blocked", "error-step"]
+    assert m["level"] == "high" and m["cause"] == "wall-contact"
+
+
+def test_score_counts_false_positives_and_misses():
+    evs = [Event("contact", 10.0, 12.0), Event("contact", 30.0, 31.0), Event("laser_fault", 50.0, 51.0)]
+    det = [
+        {"solution": "encoder", "t_start": 10.3, "t_end": 12.5, "cause": "wall-contact", "detectors": ["ground-truth"]},
+        {"solution": "encoder", "t_start": 70.0, "t_end": 71.0, "cause": "wheel-slip", "detectors": ["ground-truth"]},
+        {"solution": "vo-nn-at", "t_start": 50.1, "t_end": 50.9, "cause": "outliers", "detectors": ["meta-data"]},
+        {"solution": "vo-nn-at", "t_start": 80.0, "t_end": 90.0, "cause": "degenerate-geometry", "detectors": ["meta-data"]},
+    ]
+    sc = score_events(det, evs, ["ground-truth", "encoder", "vo-nn-at"])
+    g = sc["detectors"]["ground-truth"]["solutions"]["encoder"]
+    assert g["precision"] == 0.5 and g["recall"] == 0.5 and g["latency_median"] == pytest.approx(0.3)
+    assert g["cause_accuracy"] == 1.0
+    m = sc["detectors"]["meta-data"]["solutions"]["vo-nn-at"]
+    assert m["precision"] == 1.0 and m["unscored"] == 1 and m["recall"] == 1.0 and m["cause_accuracy"] == 0.0
+    assert sc["detectors"]["fused"]["overall"]["detections"] == 3
+
+
+def test_cli_singularities(tmp_path):
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0))
+    out = subprocess.run([sys.executable, "-m", "navscope.cli", "singularities", str(run), "--score"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "wall-contact" in out.stdout
+    assert json.loads((run / "singularities.json").read_text())["score"] is not None
+    out = subprocess.run([sys.executable, "-m", "navscope.cli", "singularities", str(tmp_path / "nope")], capture_output=True, text=True)
+    assert out.returncode == 2 and "run.json" in out.stderr
