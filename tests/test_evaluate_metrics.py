@@ -252,3 +252,34 @@ def test_relations_stamp_tolerance_and_file_order():
     smooth = line(20.0, ds=1.0)
     r = M.relations_errors(smooth, [0.5], [10.25], [[9.75, 0, 0]], match="interpolate")
     assert r["matched"][0] and r["trans"][0] == pytest.approx(0.0, abs=1e-12)
+
+
+# --------------------------------------------------------------------------------------------- invariances
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_pose = st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi))
+
+
+@settings(max_examples=25, deadline=None)
+@given(T=_pose, seed=st.integers(0, 10_000))
+def test_world_frame_changes_do_not_change_aligned_ate_rpe_or_relations(T, seed):
+    rng = np.random.default_rng(seed)
+    n = 80
+    t = np.arange(n) * 0.1
+    inc = np.column_stack([rng.uniform(0.05, 0.2, n - 1), rng.normal(0, 0.01, n - 1), rng.normal(0, 0.05, n - 1)])
+    gt = Trajectory.from_increments(t, inc)
+    est = Trajectory.from_increments(t, inc + rng.normal(0, [0.01, 0.005, 0.01], inc.shape))
+    moved = est.transformed(T)
+    a, b = M.associate(est, gt), M.associate(moved, gt)
+    assert M.ate(b, "se2")["trans"]["rmse"] == pytest.approx(M.ate(a, "se2")["trans"]["rmse"], rel=1e-7, abs=1e-9)
+    assert M.ate(b, "first")["trans"]["rmse"] == pytest.approx(M.ate(a, "first")["trans"]["rmse"], rel=1e-7, abs=1e-9)
+    ra, rb = M.rpe(a.est, a.ref, a.t, 3), M.rpe(b.est, b.ref, b.t, 3)
+    assert rb["trans"]["rmse"] == pytest.approx(ra["trans"]["rmse"], rel=1e-7, abs=1e-10)
+    i = np.arange(0, n - 5, 3)
+    rel = relative(gt.poses[i], gt.poses[i + 5])
+    m1 = M.relations_metric(est, t[i], t[i + 5], rel)
+    m2 = M.relations_metric(moved, t[i], t[i + 5], rel)
+    assert m2["all"]["trans"]["mean"] == pytest.approx(m1["all"]["trans"]["mean"], rel=1e-7, abs=1e-10)
+    # se2 alignment is optimal: never worse than first-pose alignment
+    assert M.ate(a, "se2")["trans"]["rmse"] <= M.ate(a, "first")["trans"]["rmse"] + 1e-12

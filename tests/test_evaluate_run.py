@@ -177,7 +177,7 @@ def test_cli_evaluate(tmp_path):
     assert out.exit_code == 2
 
 
-def test_intel_raw_odometry_relations_figure():
+def test_intel_raw_odometry_relations_figure(tmp_path):
     """The data README's figure: raw odometry on Intel in file order, relations matched within 1 ms: 975 local
     relations, 2.24 cm / 1.49 deg; with 10 ms, about 0.028 m / 1.6 deg locally and 6.57 m / 41 deg over all."""
     clf = DATA / "intel-lab" / "intel.clf"
@@ -203,6 +203,15 @@ def test_intel_raw_odometry_relations_figure():
     assert m["local"]["n"] == 975
     assert m["local"]["trans"]["mean"] == pytest.approx(0.0224, abs=0.0005)
     assert m["local"]["rot_deg"]["mean"] == pytest.approx(1.49, abs=0.01)
+    # the same through a run directory (TUM files in file order, as `navscope run` writes them)
+    run = tmp_path / "intel-run"
+    write_tum(traj, run / "trajectories" / "encoder.tum")
+    (run / "run.json").write_text(json.dumps(_run_json(["encoder"], has_gt=False, t0=float(traj.t[0]))))
+    res = evaluate_run(run, relations=relf)
+    r = res["solutions"]["encoder"]["relations"]
+    assert res["reference"] == "relations" and r["local"]["n"] == 975
+    assert r["local"]["trans"]["mean"] == pytest.approx(m["local"]["trans"]["mean"], rel=1e-6)
+    assert r["local"]["rot_deg"]["mean"] == pytest.approx(m["local"]["rot_deg"]["mean"], rel=1e-6)
     m10 = M.relations_metric(traj, rel.t1, rel.t2, rel.rel, tol=1e-2)
     assert m10["local"]["trans"]["mean"] == pytest.approx(0.028, abs=0.001)
     assert m10["local"]["rot_deg"]["mean"] == pytest.approx(1.6, abs=0.1)

@@ -222,6 +222,7 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
     result: dict[str, Any] = {
         "reference": GT if gt is not None else "relations",
         "align": align,
+        "errors_align": "first",
         "relations_file": str(Path(relations).resolve()) if relations is not None else None,
         "span": [span[0], span[1]],
         "solutions": {},
