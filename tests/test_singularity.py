@@ -61,7 +61,7 @@ def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0
     write_table(diag, out/"diagnostics"/"vo-interp-at.parquet")
     for name, tr in (("ground-truth", gt), ("encoder", Trajectory(tf, E)), ("ins", Trajectory(tf, I)), ("vo-interp-at", Trajectory(ts, V))):
         write_tum(tr, out/"trajectories"/f"{name}.tum")
-    ranges = np.full((ts.size, 181), 5.0, np.float32)
+    ranges = np.round(5.0 + rng.normal(0, 0.005, (ts.size, 181)), 2).astype(np.float32)
     if dropout:
         ranges[(ts >= dropout[0]) & (ts < dropout[1])] = 20.0
     np.savez_compressed(out/"scans.npz", t=ts, ranges=ranges, angle_min=-np.pi/2, angle_increment=np.pi/180, range_min=0.02, range_max=20.0)
@@ -234,7 +234,7 @@ def test_score_counts_false_positives_and_misses():
     det = [
         {"solution": "encoder", "t_start": 10.3, "t_end": 12.5, "cause": "wall-contact", "detectors": ["ground-truth"]},
         {"solution": "encoder", "t_start": 70.0, "t_end": 71.0, "cause": "wheel-slip", "detectors": ["ground-truth"]},
-        {"solution": "vo-nn-at", "t_start": 50.1, "t_end": 50.9, "cause": "outliers", "detectors": ["meta-data"]},
+        {"solution": "vo-nn-at", "t_start": 50.1, "t_end": 50.9, "cause": "wheel-slip", "detectors": ["meta-data"]},
         {"solution": "vo-nn-at", "t_start": 80.0, "t_end": 90.0, "cause": "degenerate-geometry", "detectors": ["meta-data"]},
     ]
     sc = score_events(det, evs, ["ground-truth", "encoder", "vo-nn-at"])

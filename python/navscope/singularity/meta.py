@@ -2,7 +2,8 @@
 
 Inputs per scan pair: the row of ``RUN/diagnostics/<vo>.parquet``, the encoder's and the INS's body-frame
 increments over ``[t_prev, t]`` (from their trajectories), the valid-beam fraction of the data scan (from
-``RUN/scans.npz``) and, when the run's dataset can be opened and has an IMU, the tilt of the scan plane
+``RUN/scans.npz``), whether it repeats the previous scan exactly (a frozen sensor) and, when the run's
+dataset can be opened and has an IMU, the tilt of the scan plane
 from the accelerometer's gravity direction. No ground truth is used.
 """
 
@@ -39,6 +40,14 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
         idx0 = np.clip(idx - 1, 0, grid.size - 1)
         idx = np.where(np.abs(grid[idx0] - t) < np.abs(grid[idx] - t), idx0, idx)
         vfi = np.where(np.abs(grid[idx] - t) < 0.05, vf[idx], np.nan)
+    frozen = None
+    if vfi is not None:
+        r = np.asarray(rd.scans["ranges"], dtype=float)
+        same = np.zeros(r.shape[0], dtype=bool)
+        if r.shape[0] > 1:
+            with np.errstate(invalid="ignore"):
+                same[1:] = np.all((r[1:] == r[:-1]) | (np.isnan(r[1:]) & np.isnan(r[:-1])), axis=1)
+        frozen = np.where(np.abs(grid[idx] - t) < 0.05, same[idx], False)
     tilt = None
     if tilt_series is not None:
         tt, tv = tilt_series
@@ -54,6 +63,7 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
             "valid_fraction": None if vfi is None else float(vfi[i]),
             "tilt": None if tilt is None else float(tilt[i]),
             "pose": None if poses is None else poses[i],
+            "frozen": None if frozen is None else bool(frozen[i]),
         }
 
 

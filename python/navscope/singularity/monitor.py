@@ -21,7 +21,8 @@ Indicators (``fired`` when the strength, value over threshold, reaches 1):
 * ``degenerate-geometry``: condition number above ``condition_max`` or smallest eigenvalue per valid pair
   below ``eig_min`` (absolute: a whole corridor is degenerate, so no self-calibration); the weak direction
   is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
-* ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or below ``dropout_rel`` times its median.
+* ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or below ``dropout_rel`` times its median,
+  or (``frozen-scan``) the data scan equal to the previous one in every beam (a frozen sensor).
 * ``scan-plane-tilt``: tilt above ``tilt_max`` (rad), when a tilt is given.
 * ``large-motion``: the encoder (or guess) increment above ``large_t`` m or ``large_r`` rad; context only,
   it names the cause of other indicators but never opens an event by itself.
@@ -184,8 +185,9 @@ class SingularityMonitor:
 
     # ------------------------------------------------------------------------------------------ public
     def update(self, meta: Mapping[str, Any], encoder_inc=None, ins_inc=None, vo_inc=None,
-               valid_fraction: float | None = None, tilt: float | None = None, pose=None) -> list[dict]:
-        st = self._evaluate(meta, encoder_inc, ins_inc, vo_inc, valid_fraction, tilt)
+               valid_fraction: float | None = None, tilt: float | None = None, pose=None,
+               frozen: bool | None = None) -> list[dict]:
+        st = self._evaluate(meta, encoder_inc, ins_inc, vo_inc, valid_fraction, tilt, frozen)
         self.last = st
         self.steps += 1
         return self._accumulate(st, pose)
@@ -201,7 +203,7 @@ class SingularityMonitor:
         return self.p.hold
 
     # ------------------------------------------------------------------------------------------ one step
-    def _evaluate(self, meta, enc, ins, vo, valid_fraction, tilt) -> Step:
+    def _evaluate(self, meta, enc, ins, vo, valid_fraction, tilt, frozen=None) -> Step:
         p = self.p
         t = _f(meta, "t", 0.0)
         t_prev = _f(meta, "t_prev", t)
@@ -284,6 +286,9 @@ class SingularityMonitor:
             rel = npnt / med
             if rel < p.dropout_rel:
                 s = max(s, p.dropout_rel / max(rel, 1e-3))
+        if frozen:  # the data scan repeats the model scan bit for bit: a frozen sensor, no noise at all
+            s = max(s, 2.0)
+            ind["frozen-scan"] = 2.0
         ind["sensor-dropout"] = s
         h["points"].push(npnt, s >= 1, p.adapt)
 
@@ -365,7 +370,7 @@ class SingularityMonitor:
             for name, (cause, w) in VOTES.items():
                 if vo_ind.get(name, 0.0) >= 1:
                     votes_vo[cause] = votes_vo.get(cause, 0.0) + w
-            if vo_ind.get("sensor-dropout", 0) >= 1:
+            if vo_ind.get("sensor-dropout", 0) >= 1 or vo_ind.get("frozen-scan", 0) >= 1:
                 votes_vo.pop("low-overlap", None)
                 votes_vo.pop("outliers", None)
             if self._rej_run >= p.persistent:

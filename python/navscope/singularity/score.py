@@ -12,7 +12,8 @@ event kind            accepted causes                             expected in
 ``slip``              wheel-slip, wall-contact                    encoder
 ``bump``              scan-plane-tilt, wheel-slip                 none (a bump may leave no trace)
 ``tilt``              scan-plane-tilt                             every VO solution
-``laser_fault``       sensor-dropout, low-overlap                 every VO solution
+``laser_fault``       sensor-dropout, low-overlap, outliers       every VO solution
+                      (``noise`` faults show as outliers)
 ``mover_in_view``     dynamic-obstacle, outliers                  none (robust rejection hides a mover)
 ``degenerate_view``   degenerate-geometry                         every VO solution
 ====================  ==========================================  =====================================
@@ -48,7 +49,7 @@ ACCEPT = {
     "slip": {"wheel-slip", "wall-contact"},
     "bump": {"scan-plane-tilt", "wheel-slip"},
     "tilt": {"scan-plane-tilt"},
-    "laser_fault": {"sensor-dropout", "low-overlap"},
+    "laser_fault": {"sensor-dropout", "low-overlap", "outliers"},
     "mover_in_view": {"dynamic-obstacle", "outliers"},
     "degenerate_view": {"degenerate-geometry"},
 }
