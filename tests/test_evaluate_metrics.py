@@ -283,3 +283,16 @@ def test_world_frame_changes_do_not_change_aligned_ate_rpe_or_relations(T, seed)
     assert m2["all"]["trans"]["mean"] == pytest.approx(m1["all"]["trans"]["mean"], rel=1e-7, abs=1e-10)
     # se2 alignment is optimal: never worse than first-pose alignment
     assert M.ate(a, "se2")["trans"]["rmse"] <= M.ate(a, "first")["trans"]["rmse"] + 1e-12
+
+
+def test_kitti_segment_starts_by_time_are_rate_independent():
+    gt = line(300.0, ds=0.02, v=1.0)  # 50 Hz
+    s = 0.01
+    est = np.column_stack([(1 + s) * gt.poses[:, 0], gt.poses[:, 1:]])
+    fast = M.kitti_segments(est, gt.poses, t=gt.t, step_seconds=1.0)
+    slow = M.kitti_segments(est[::5], gt.poses[::5], t=gt.t[::5], step_seconds=1.0)  # 10 Hz
+    # starts at 0, 1, ..., 199 s: a 100 m segment needs a sample strictly beyond d_first + 100 m (path: 300 m)
+    assert fast["per_length"]["100"]["n"] == slow["per_length"]["100"]["n"] == 200
+    assert fast["t_err_pct"] == pytest.approx(100 * s, rel=2e-3)
+    assert slow["t_err_pct"] == pytest.approx(100 * s, rel=2e-3)
+    assert M.kitti_segments(est, gt.poses)["per_length"]["100"]["n"] == 1000  # every 10 samples = 0.2 s

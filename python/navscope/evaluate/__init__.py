@@ -36,6 +36,8 @@ ERROR_COLUMNS = ("t", "err_long", "err_lat", "err_x", "err_y", "err_pos", "err_h
 ATE_KEYS = ("rmse", "mean", "median", "std", "min", "max")
 #: RPE deltas computed for every solution: (name, delta, unit)
 RPE_DELTAS = (("frames", 1, "frames"), ("seconds", 1.0, "seconds"), ("metres", 1.0, "metres"))
+#: KITTI segments start every this many seconds (the devkit's 10 frames at 10 Hz), whatever a solution's rate
+KITTI_STEP_SECONDS = 1.0
 
 
 @dataclass
@@ -177,7 +179,7 @@ def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tu
         except ValueError as exc:  # pragma: no cover - defensive
             rpe[key] = {"error": str(exc)}
     res["rpe"] = rpe
-    res["kitti"] = metrics.kitti_segments(assoc.est, assoc.ref)
+    res["kitti"] = metrics.kitti_segments(assoc.est, assoc.ref, t=assoc.t, step_seconds=KITTI_STEP_SECONDS)
     return res, {"t": assoc.t, **err}
 
 

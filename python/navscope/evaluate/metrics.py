@@ -364,11 +364,14 @@ def kitti_lengths(path_length: float) -> list[float]:
     return sorted({max(round(p * L, 1), 0.1) for p in (0.1, 0.2, 0.3, 0.4, 0.5)})
 
 
-def kitti_segments(est: np.ndarray, ref: np.ndarray, lengths=None, step: int = 10) -> dict:
+def kitti_segments(est: np.ndarray, ref: np.ndarray, lengths=None, step: int = 10, t=None,
+                   step_seconds: float | None = None) -> dict:
     """KITTI-style segment errors (devkit ``calcSequenceErrors``, no alignment).
 
-    Returns mean ``t_err`` in % and ``r_err`` in deg/m over all segments, per-length means, the lengths used
-    and the number of segments; NaN where no segment fits.
+    Segments start every ``step`` samples (the devkit's 10 frames = 1 s at 10 Hz) or, with ``t`` and
+    ``step_seconds``, at the first sample of every ``step_seconds`` interval (so that solutions at different
+    rates get the same segments). Returns mean ``t_err`` in % and ``r_err`` in deg/m over all segments,
+    per-length means, the lengths used and the number of segments; NaN where no segment fits.
     """
     est = np.asarray(est, dtype=float).reshape(-1, 3)
     ref = np.asarray(ref, dtype=float).reshape(-1, 3)
@@ -379,7 +382,12 @@ def kitti_segments(est: np.ndarray, ref: np.ndarray, lengths=None, step: int = 1
     total = float(d[-1]) if d.size else 0.0
     lens = kitti_lengths(total) if lengths is None else [float(x) for x in lengths]
     t_all, r_all, per = [], [], {}
-    firsts = np.arange(0, ref.shape[0], max(int(step), 1))
+    if t is not None and step_seconds is not None and ref.shape[0] > 0:
+        tt = np.asarray(t, dtype=float).reshape(-1)
+        slot = np.floor((tt - tt[0]) / float(step_seconds))
+        firsts = np.flatnonzero(np.concatenate([[True], slot[1:] > np.maximum.accumulate(slot)[:-1]]))
+    else:
+        firsts = np.arange(0, ref.shape[0], max(int(step), 1))
     for L in lens:
         last = np.searchsorted(d, d[firsts] + L, side="right")  # first index with d[last] > d[first] + L
         ok = last < d.size
@@ -404,7 +412,8 @@ def kitti_segments(est: np.ndarray, ref: np.ndarray, lengths=None, step: int = 1
         "n_segments": int(te.size),
         "lengths": lens,
         "path_length": total,
-        "step": int(step),
+        "step": int(step) if step_seconds is None or t is None else None,
+        "step_seconds": float(step_seconds) if step_seconds is not None and t is not None else None,
         "per_length": per,
     }
 
