@@ -1,0 +1,156 @@
+"""Accuracy of every navigation solution on real logs (relations metric) and on the simulated dm-mapping.
+
+    .venv/bin/python benchmarks/bench_accuracy.py [--only intel,fr079,dm-mapping] [--guess encoder]
+
+Intel and FR079 come from ../shared/data beside the repository (skipped with a note when absent): every
+solution runs on the log in file order and is scored with the relations metric of Kuemmerle et al. (2009),
+relations matched to scans within 1 ms, over local relations (spans <= 10 s) and over all relations. The
+simulated dm-mapping run is scored against its ground truth: RPE per second (translation, rotation) and ATE
+after SE(2) alignment.
+
+Targets (issue 5): on Intel the best VO variant at least as accurate as Censi's CSM with PLICP locally
+(1.55 cm / 0.28 deg), and every VO variant's local rotational error at most 0.3x that of raw odometry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+REAL = {
+    "intel": (DATA / "intel-lab" / "intel.clf", DATA / "intel-lab" / "intel.relations"),
+    "fr079": (DATA / "fr079" / "fr079.clf", DATA / "fr079" / "fr079.relations"),
+}
+CSM_PLICP_INTEL = (1.55, 0.28)  # cm, deg, local relations (data/README.md)
+
+
+def _row(name, cells):
+    return f"  {name:<16}" + "".join(f"{c:>14}" for c in cells)
+
+
+def bench_real(key: str, work: Path, guess: str) -> dict | None:
+    from navscope.evaluate import metrics
+    from navscope.io import load, read_relations
+    from navscope.nav import run_solutions
+    from navscope.nav.solutions import DEFAULT_VO
+    from navscope.trajectory import read_tum
+
+    log, relp = REAL[key]
+    if not log.is_file() or not relp.is_file():
+        print(f"\n{key}: skipped ({log} or {relp} not found; ../shared/data sits beside the repository)")
+        return None
+    t = time.perf_counter()
+    ds = load(log)
+    t_load = time.perf_counter() - t
+    rels = read_relations(relp)
+    run = run_solutions(ds, work / key, solutions=["encoder", *DEFAULT_VO], guess=guess)
+    meta = json.loads((run / "run.json").read_text())
+    n_pairs = max(len(ds.scans) - 1, 1)
+    print(f"\n{key}: {log.name}, {len(ds.scans)} scans x {ds.scans.n_beams} beams, loaded in {t_load:.1f} s; "
+          f"{len(rels.t1)} relations; VO guess: {guess}")
+    print(_row("solution", ["local trans", "local rot", "all trans", "all rot", "matched", "ms/pair"]))
+    print(_row("", ["[cm]", "[deg]", "[m]", "[deg]", "local/all", ""]))
+    out = {}
+    for name in meta["solutions"]:
+        tr = read_tum(run / "trajectories" / f"{name}.tum")
+        m = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=1e-3, match="stamp")
+        loc, al = m["local"], m["all"]
+        ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
+        out[name] = {"local_cm": 100 * loc["trans"]["mean"], "local_deg": loc["rot_deg"]["mean"],
+                     "all_m": al["trans"]["mean"], "all_deg": al["rot_deg"]["mean"], "n_local": loc["n"],
+                     "n_all": al["n"], "ms_per_pair": ms,
+                     "local_cm_std": 100 * loc["trans"]["std"], "local_deg_std": loc["rot_deg"]["std"]}
+        r = out[name]
+        print(_row(name, [f"{r['local_cm']:.2f}", f"{r['local_deg']:.3f}", f"{r['all_m']:.3f}",
+                          f"{r['all_deg']:.2f}", f"{loc['n']}/{al['n']}",
+                          "" if np.isnan(ms) else f"{ms:.2f}"]))
+    vo = {k: v for k, v in out.items() if k.startswith("vo-")}
+    if vo and "encoder" in out:
+        best_t = min(vo, key=lambda k: vo[k]["local_cm"])
+        best_r = min(vo, key=lambda k: vo[k]["local_deg"])
+        odo_rot = out["encoder"]["local_deg"]
+        worst_ratio = max(v["local_deg"] / odo_rot for v in vo.values())
+        print(f"  best VO locally: {best_t} {vo[best_t]['local_cm']:.2f} cm, {best_r} {vo[best_r]['local_deg']:.3f} deg;"
+              f" worst VO rotation / raw odometry = {worst_ratio:.2f} (target <= 0.30)")
+        if key == "intel":
+            ok_t = vo[best_t]["local_cm"] <= CSM_PLICP_INTEL[0]
+            ok_r = vo[best_r]["local_deg"] <= CSM_PLICP_INTEL[1]
+            print(f"  vs CSM PLICP {CSM_PLICP_INTEL[0]} cm / {CSM_PLICP_INTEL[1]} deg: translation "
+                  f"{'met' if ok_t else 'NOT met'}, rotation {'met' if ok_r else 'NOT met'}; "
+                  f"rotation ratio {'met' if worst_ratio <= 0.3 else 'NOT met'}")
+    return out
+
+
+def bench_sim(work: Path, guess: str, duration: float | None, seed: int) -> dict | None:
+    try:
+        from navscope.sim import simulate
+    except ImportError as exc:
+        print(f"\ndm-mapping: skipped (the testbed navscope.sim is not available: {exc})")
+        return None
+    from navscope.evaluate import evaluate_run
+    from navscope.nav import run_solutions
+
+    t = time.perf_counter()
+    ds = simulate("dm-mapping", seed=seed, duration=duration)
+    t_sim = time.perf_counter() - t
+    run = run_solutions(ds, work / "dm-mapping", guess=guess)
+    ev = evaluate_run(run)
+    meta = json.loads((run / "run.json").read_text())
+    n_pairs = max(len(ds.scans) - 1, 1)
+    print(f"\ndm-mapping (seed {seed}): {len(ds.scans)} scans, {ds.duration():.0f} s simulated in {t_sim:.1f} s; "
+          f"{len(ds.events)} events; VO guess: {guess}")
+    print(_row("solution", ["RPE/s trans", "RPE/s rot", "ATE rmse", "ATE max", "final err", "ms/pair"]))
+    print(_row("", ["[cm]", "[deg]", "[m]", "[m]", "[m]", ""]))
+    out = {}
+    for name, e in ev["solutions"].items():
+        if e.get("ate") is None:
+            continue
+        rpe = e["rpe"]["seconds"]
+        rt = rpe.get("trans", {}).get("rmse", float("nan")) if isinstance(rpe.get("trans"), dict) else float("nan")
+        rr = rpe.get("rot_deg", {}).get("rmse", float("nan")) if isinstance(rpe.get("rot_deg"), dict) else float("nan")
+        ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
+        out[name] = {"rpe_cm": 100 * rt, "rpe_deg": rr, "ate_rmse": e["ate"]["rmse"], "ate_max": e["ate"]["max"],
+                     "final": e.get("final_error", {}).get("pos", float("nan")), "ms_per_pair": ms}
+        r = out[name]
+        print(_row(name, [f"{r['rpe_cm']:.2f}", f"{r['rpe_deg']:.3f}", f"{r['ate_rmse']:.3f}",
+                          f"{r['ate_max']:.3f}", f"{r['final']:.3f}", "" if np.isnan(ms) else f"{ms:.2f}"]))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", default="intel,fr079,dm-mapping", help="comma-separated: intel, fr079, dm-mapping")
+    ap.add_argument("--guess", default="encoder", choices=["encoder", "constant-velocity", "none"])
+    ap.add_argument("--duration", type=float, default=None, help="simulated seconds of dm-mapping (default: all)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures as JSON here")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the run directories here")
+    args = ap.parse_args(argv)
+    which = [w.strip() for w in args.only.split(",") if w.strip()]
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = args.keep or Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        for w in which:
+            if w in REAL:
+                results[w] = bench_real(w, work, args.guess)
+            elif w == "dm-mapping":
+                results[w] = bench_sim(work, args.guess, args.duration, args.seed)
+            else:
+                print(f"unknown benchmark {w!r}", file=sys.stderr)
+                return 2
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
