@@ -217,3 +217,28 @@ def test_intel_raw_odometry_relations_figure(tmp_path):
     assert m10["local"]["rot_deg"]["mean"] == pytest.approx(1.6, abs=0.1)
     assert m10["all"]["trans"]["mean"] == pytest.approx(6.57, abs=0.05)
     assert m10["all"]["rot_deg"]["mean"] == pytest.approx(41.0, abs=1.0)
+
+
+def test_fr079_raw_odometry_relations_figure():
+    """The data README's FR079 figure with raw odometry, relations matched to the nearest scan within 0.1 s
+    (the folder's PROVENANCE): 0.063 m / 2.4 deg locally, 6.64 m / 31 deg over all relations."""
+    clf = DATA / "fr079" / "fr079.clf"
+    relf = DATA / "fr079" / "fr079.relations"
+    if not clf.is_file() or not relf.is_file():
+        pytest.skip(f"{DATA / 'fr079'} not present (real datasets live beside the repository)")
+    io = pytest.importorskip("navscope.io", reason="navscope.io (the dataset readers) is not available yet")
+    try:
+        ds = io.load(clf)
+    except ImportError as exc:
+        pytest.skip(f"the CARMEN reader is not available yet ({exc})")
+    from navscope.evaluate import metrics as M
+    from navscope.evaluate import read_relations_file
+
+    assert ds.odom is not None
+    rel = read_relations_file(relf)
+    m = M.relations_metric(ds.odom.trajectory("odometry"), rel.t1, rel.t2, rel.rel, tol=0.1)
+    assert m["matched"] >= 1600
+    assert m["local"]["trans"]["mean"] == pytest.approx(0.063, abs=0.002)
+    assert m["local"]["rot_deg"]["mean"] == pytest.approx(2.4, abs=0.1)
+    assert m["all"]["trans"]["mean"] == pytest.approx(6.64, abs=0.05)
+    assert m["all"]["rot_deg"]["mean"] == pytest.approx(31.0, abs=1.0)
