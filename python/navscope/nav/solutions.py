@@ -193,12 +193,7 @@ class VoSolution:
         else:
             raise InputError(f"unknown guess {guess!r}; use encoder, constant-velocity or none")
         if guesses is not None:
-            res = navscope.odometry(scans, variant=self.variant, guesses=guesses, **params)
-            laser = np.asarray(res.poses, dtype=float)
-            diag = {k: np.asarray(v) for k, v in res.diagnostics.items()}
-            iters = {k: np.asarray(v) for k, v in res.iterations.items()}
-            if progress:
-                progress(n - 1)
+            laser, diag, iters = self._chunked(scans, guesses, params, progress)
         else:
             laser, diag, iters = self._constant_velocity(scans, params, progress)
         # laser poses L_k (first = identity) -> body poses in the first body frame: M * L_k * inverse(M)
@@ -211,6 +206,35 @@ class VoSolution:
         else:
             iters["t"] = np.zeros(0)
         return SolutionOutput(traj, diag, iters, meta={"variant": self.variant, "guess": used, "params": params})
+
+    def _chunked(self, scans, guesses, params, progress, chunk: int = 400):
+        """``navscope.odometry`` over consecutive blocks of scans (sharing their boundary scan), so that the
+        progress bar moves; the result is the same as one call over the whole log."""
+        import navscope
+        from navscope.dataset import Scans
+
+        n = len(scans)
+        laser = np.zeros((n, 3))
+        diag_parts: dict[str, list] = {}
+        iter_parts: dict[str, list] = {}
+        for a in range(0, n - 1, chunk):
+            b = min(a + chunk, n - 1)  # pairs a .. b-1, scans a .. b
+            block = Scans(scans.t[a:b + 1], scans.ranges[a:b + 1], scans.angle_min, scans.angle_increment,
+                          scans.range_min, scans.range_max)
+            res = navscope.odometry(block, variant=self.variant, guesses=guesses[a:b], **params)
+            p = np.asarray(res.poses, dtype=float)
+            laser[a:b + 1] = compose(laser[a], p)
+            for key, v in res.diagnostics.items():
+                v = np.asarray(v)
+                diag_parts.setdefault(key, []).append(v + a if key == "pair" else v)
+            for key, v in res.iterations.items():
+                v = np.asarray(v)
+                iter_parts.setdefault(key, []).append(v + a if key == "pair" else v)
+            if progress:
+                progress(b - a)
+        diag = {k: np.concatenate(v) for k, v in diag_parts.items()}
+        iters = {k: np.concatenate(v) for k, v in iter_parts.items()}
+        return laser, diag, iters
 
     def _constant_velocity(self, scans, params, progress):
         """Pairwise matching, each guess the previous VO increment (the core's streaming use)."""

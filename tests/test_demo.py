@@ -1,0 +1,61 @@
+"""The demo end to end on a short stretch of dm-mapping: simulate, run, evaluate, figures (and what else exists)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def _missing() -> str | None:
+    for mod, what in (("navscope.sim", "the testbed"), ("navscope.matching", "the scan-matching core"),
+                      ("navscope.io", "the dataset readers"), ("navscope.evaluate", "the evaluation")):
+        try:
+            if importlib.util.find_spec(mod) is None:
+                return f"{what} ({mod}) is not built yet"
+        except ModuleNotFoundError:
+            return f"{what} ({mod}) is not built yet"
+    try:
+        from navscope.sim import simulate_to_file  # noqa: F401
+    except ImportError as exc:
+        return f"the testbed is incomplete: {exc}"
+    return None
+
+
+pytestmark = pytest.mark.skipif(_missing() is not None, reason=_missing() or "")
+
+
+def test_demo_end_to_end(tmp_path):
+    from navscope.demo import run_demo
+
+    res = run_demo(tmp_path / "demo", duration=12.0, seed=1, progress=False)
+    run = res["run"]
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["world_name"] == "dm-mapping" and meta["seed"] == 1 and meta["has_ground_truth"]
+    assert meta["dataset"] == str((tmp_path / "demo" / "dm-mapping.mcap").resolve())
+    for name in ("ground-truth", "encoder", "vo-nn-at", "vo-interp-at", "vo-plicp-at"):
+        assert name in meta["solutions"]
+        assert (run / "trajectories" / f"{name}.tum").is_file()
+    ev = json.loads((run / "evaluation.json").read_text())
+    assert ev["reference"] == "ground-truth"
+    for name in meta["solutions"]:
+        if name != "ground-truth":
+            assert (run / ev["solutions"][name]["errors"]).is_file()
+            assert ev["solutions"][name]["ate"]["rmse"] < 1.0  # 12 s of driving: no solution is lost yet
+    names = sorted(p.name for p in res["figures"])
+    assert names == ["errors.png", "maps.png", "trajectories.png"]
+    if importlib.util.find_spec("navscope.singularity") is not None:
+        assert (run / "singularities.json").is_file()
+    if importlib.util.find_spec("navscope.report") is not None:
+        assert (run / "report.html").is_file()
+
+
+def test_demo_cli_prints_where_results_are(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "navscope.cli", "demo", "--out", str(tmp_path / "d"),
+                          "--duration", "5"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert str((tmp_path / "d" / "run").resolve()) in out.stdout
+    assert "maps.png" in out.stdout
