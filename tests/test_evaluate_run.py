@@ -242,3 +242,19 @@ def test_fr079_raw_odometry_relations_figure():
     assert m["local"]["rot_deg"]["mean"] == pytest.approx(2.4, abs=0.1)
     assert m["all"]["trans"]["mean"] == pytest.approx(6.64, abs=0.05)
     assert m["all"]["rot_deg"]["mean"] == pytest.approx(31.0, abs=1.0)
+
+
+def test_a_solution_without_any_pose_is_evaluated_as_empty(tmp_path):
+    run, trajs = make_run(tmp_path)
+    (run / "trajectories" / "dead.tum").write_text("# timestamp x y z qx qy qz qw\n")
+    meta = json.loads((run / "run.json").read_text())
+    meta["solutions"].append("dead")
+    (run / "run.json").write_text(json.dumps(meta))
+    gt10 = Trajectory(trajs["offset"].t, trajs["ground-truth"].poses[::5])
+    rels = write_relations(tmp_path / "x.relations", gt10, [(0, 3), (5, 9)])
+    res = evaluate_run(run, relations=rels)
+    d = res["solutions"]["dead"]
+    assert d["completeness"] == 0.0 and d["n_associated"] == 0
+    assert d["ate"]["rmse"] is None and d["relations"]["matched"] == 0
+    assert pq.read_table(run / d["errors"]).num_rows == 0
+    assert res["solutions"]["offset"]["relations"]["matched"] == 2

@@ -50,9 +50,12 @@ class Relations:
     path: str = ""
 
 
-def read_relations_file(path: str | Path):
+def read_relations_file(path):
     """Read a relations file with ``navscope.io.read_relations`` when available, else with a minimal reader of
-    the same convention (``t1 t2 x y z roll pitch yaw`` per line, ``#`` comments)."""
+    the same convention (``t1 t2 x y z roll pitch yaw`` per line, ``#`` comments). An object that already has
+    ``t1``, ``t2`` and ``rel`` is returned as it is."""
+    if all(hasattr(path, a) for a in ("t1", "t2", "rel")):
+        return path
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: relations file not found")
@@ -132,14 +135,28 @@ def _load_trajectories(run_dir: Path, meta: dict) -> dict[str, Trajectory]:
         if not p.is_file():
             raise InputError(f"{p}: missing trajectory of solution {name!r} listed in {run_dir / 'run.json'}")
         try:
-            tr = read_tum(p, name=name)
+            if _no_data_lines(p):  # a solution that produced no pose at all: evaluated as empty
+                tr = Trajectory(np.zeros(0), np.zeros((0, 3)), name=name)
+            else:
+                tr = read_tum(p, name=name)
         except TrajectoryFormatError as exc:
             raise InputError(str(exc)) from None
+        except OSError as exc:
+            raise InputError(f"{p}: cannot read ({exc})") from None
         if not np.all(np.isfinite(tr.t)):
             raise InputError(f"{p}: non-finite timestamps")
         tr.valid = tr.valid & np.all(np.isfinite(tr.poses), axis=1)
         out[name] = tr
     return out
+
+
+def _no_data_lines(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        for line in fh:
+            s = line.strip()
+            if s and not s.startswith(b"#"):
+                return False
+    return True
 
 
 def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None:
@@ -225,7 +242,8 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
         "reference": GT if gt is not None else "relations",
         "align": align,
         "errors_align": "first",
-        "relations_file": str(Path(relations).resolve()) if relations is not None else None,
+        "relations_file": (str(Path(relations).resolve()) if isinstance(relations, (str, Path))
+                           else getattr(relations, "path", None) or None),
         "span": [span[0], span[1]],
         "solutions": {},
     }
