@@ -1,0 +1,830 @@
+/* navscope run report: plain JavaScript, no dependencies, no network. Reads the JSON block #navscope-data. */
+(function () {
+  "use strict";
+  const T_START = performance.now();
+  const D = JSON.parse(document.getElementById("navscope-data").textContent);
+
+  // ------------------------------------------------------------------------------------------- utilities
+  function unpack(p) {
+    if (!p) return null;
+    const bin = atob(p.b64);
+    const u8 = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) u8[i] = bin.charCodeAt(i);
+    switch (p.dtype) {
+      case "f32": return new Float32Array(u8.buffer);
+      case "f64": return new Float64Array(u8.buffer);
+      case "u16": return new Uint16Array(u8.buffer);
+      case "i32": return new Int32Array(u8.buffer);
+      case "u8": return u8;
+      default: throw new Error("unknown packed dtype " + p.dtype);
+    }
+  }
+  function $(id) { return document.getElementById(id); }
+  function el(tag, attrs, children) {
+    const e = document.createElement(tag);
+    if (attrs) for (const k in attrs) {
+      const v = attrs[k];
+      if (v === null || v === undefined) continue;
+      if (k === "text") e.textContent = v;
+      else if (k === "html") e.innerHTML = v;
+      else if (k === "class") e.className = v;
+      else if (k.startsWith("on")) e.addEventListener(k.slice(2), v);
+      else e.setAttribute(k, v);
+    }
+    if (children) for (const c of children) if (c !== null && c !== undefined) e.append(c);
+    return e;
+  }
+  function fmt(v, d) {
+    if (v === null || v === undefined || (typeof v === "number" && !isFinite(v))) return "–";
+    if (typeof v !== "number") return String(v);
+    const a = Math.abs(v);
+    if (d === undefined) d = 3;
+    if (a !== 0 && (a < 1e-3 || a >= 1e5)) return v.toExponential(2);
+    return v.toFixed(d);
+  }
+  function swatch(c) { return el("span", { class: "swatch", style: "background:" + c }); }
+  function colourOf(name) { return (D.colours && D.colours[name]) || "#555"; }
+  function hexA(hex, a) {
+    const h = hex.replace("#", "");
+    const r = parseInt(h.slice(0, 2), 16), g = parseInt(h.slice(2, 4), 16), b = parseInt(h.slice(4, 6), 16);
+    return "rgba(" + r + "," + g + "," + b + "," + a + ")";
+  }
+  function rgbOf(hex) {
+    const h = hex.replace("#", "");
+    return [parseInt(h.slice(0, 2), 16), parseInt(h.slice(2, 4), 16), parseInt(h.slice(4, 6), 16)];
+  }
+  function wrap(a) { return Math.atan2(Math.sin(a), Math.cos(a)); }
+  function guarded(name, fn) {
+    try { fn(); } catch (err) {
+      console.error("report section " + name + " failed:", err);
+      const s = $("section-" + name);
+      if (s) s.append(el("p", { class: "note", text: "This section could not be drawn: " + err.message }));
+    }
+  }
+
+  // ------------------------------------------------------------------------------------------- data
+  const T = unpack(D.t) || new Float32Array(0);
+  const N = T.length;
+  const SOLUTIONS = D.solutions || [];
+  const POSES = {};      // body poses at scan times, N*3
+  const LASER = {};      // laser poses at scan times, N*3
+  const mount = D.laser_mount || [0, 0, 0];
+  for (const name of Object.keys(D.poses || {})) {
+    const p = unpack(D.poses[name]);
+    POSES[name] = p;
+    const l = new Float32Array(p.length);
+    for (let k = 0; k < N; k++) {
+      const x = p[3 * k], y = p[3 * k + 1], th = p[3 * k + 2];
+      const c = Math.cos(th), s = Math.sin(th);
+      l[3 * k] = x + c * mount[0] - s * mount[1];
+      l[3 * k + 1] = y + s * mount[0] + c * mount[1];
+      l[3 * k + 2] = th + mount[2];
+    }
+    LASER[name] = l;
+  }
+  const GT = POSES["ground-truth"] ? "ground-truth" : null;
+  const REF = GT || SOLUTIONS.find((s) => POSES[s]) || null;   // the pose stream that frames the views
+
+  // scans as local (laser frame) points; NaN where the beam had no valid return
+  let B = 0, LX = null, LY = null, CM = null;
+  if (D.scans) {
+    B = D.scans.beams;
+    CM = unpack(D.scans.ranges_cm);
+    LX = new Float32Array(N * B); LY = new Float32Array(N * B);
+    const ca = new Float32Array(B), sa = new Float32Array(B);
+    for (let j = 0; j < B; j++) {
+      const a = D.scans.angle_min + j * D.scans.angle_increment;
+      ca[j] = Math.cos(a); sa[j] = Math.sin(a);
+    }
+    for (let i = 0, n = N * B; i < n; i++) {
+      const r = CM[i] * 0.01, j = i % B;
+      if (CM[i] === 0) { LX[i] = NaN; LY[i] = NaN; } else { LX[i] = r * ca[j]; LY[i] = r * sa[j]; }
+    }
+  }
+  const SCAN_RATE = N > 1 ? (N - 1) / Math.max(1e-9, T[N - 1] - T[0]) : 10;
+
+  function indexOfTime(t) {
+    if (!N) return 0;
+    let lo = 0, hi = N - 1;
+    while (hi - lo > 1) { const m = (lo + hi) >> 1; if (T[m] < t) lo = m; else hi = m; }
+    return Math.abs(T[lo] - t) <= Math.abs(T[hi] - t) ? lo : hi;
+  }
+
+  // ------------------------------------------------------------------------------------------- map geometry
+  function worldPointsBounds(name, step) {
+    const lp = LASER[name];
+    const xs = [], ys = [];
+    if (lp && LX) {
+      for (let k = 0; k < N; k += step) {
+        const x = lp[3 * k], y = lp[3 * k + 1], th = lp[3 * k + 2];
+        if (!isFinite(x)) continue;
+        const c = Math.cos(th), s = Math.sin(th);
+        for (let j = 0; j < B; j += 2) {
+          const i = k * B + j, lx = LX[i], ly = LY[i];
+          if (lx !== lx) continue;
+          xs.push(x + c * lx - s * ly); ys.push(y + s * lx + c * ly);
+        }
+      }
+    }
+    if (lp) for (let k = 0; k < N; k++) if (isFinite(lp[3 * k])) { xs.push(lp[3 * k]); ys.push(lp[3 * k + 1]); }
+    if (D.walls && name === REF) for (const w of D.walls) { xs.push(w[0], w[2]); ys.push(w[1], w[3]); }
+    if (!xs.length) return { x0: -1, x1: 1, y0: -1, y1: 1 };
+    const q = (arr, f) => { const a = Float64Array.from(arr).sort(); return a[Math.min(a.length - 1, Math.max(0, Math.floor(f * (a.length - 1))))]; };
+    return { x0: q(xs, 0.003), x1: q(xs, 0.997), y0: q(ys, 0.003), y1: q(ys, 0.997) };
+  }
+  function unionBounds(a, b) {
+    return { x0: Math.min(a.x0, b.x0), x1: Math.max(a.x1, b.x1), y0: Math.min(a.y0, b.y0), y1: Math.max(a.y1, b.y1) };
+  }
+  function makeView(bounds, W, H, margin) {
+    const bw = Math.max(1e-3, bounds.x1 - bounds.x0), bh = Math.max(1e-3, bounds.y1 - bounds.y0);
+    const m = margin === undefined ? 0.05 : margin;
+    const scale = Math.min(W / (bw * (1 + 2 * m)), H / (bh * (1 + 2 * m)));
+    const cx = 0.5 * (bounds.x0 + bounds.x1), cy = 0.5 * (bounds.y0 + bounds.y1);
+    return {
+      W, H, scale,
+      px: (x) => W / 2 + (x - cx) * scale,
+      py: (y) => H / 2 - (y - cy) * scale,
+    };
+  }
+  // add scans [k0, k1] of `name` to a hit-count grid (W*H)
+  function rasterize(counts, view, name, k0, k1, step) {
+    const lp = LASER[name];
+    if (!lp || !LX) return;
+    const W = view.W, H = view.H, sc = view.scale;
+    const ox = view.px(0), oy = view.py(0);
+    for (let k = k0; k <= k1; k += step) {
+      const x = lp[3 * k], y = lp[3 * k + 1], th = lp[3 * k + 2];
+      if (!isFinite(x) || !isFinite(th)) continue;
+      const c = Math.cos(th), s = Math.sin(th);
+      const base = k * B;
+      for (let j = 0; j < B; j++) {
+        const lx = LX[base + j];
+        if (lx !== lx) continue;
+        const ly = LY[base + j];
+        const u = (ox + (x + c * lx - s * ly) * sc) | 0;
+        const v = (oy - (y + s * lx + c * ly) * sc) | 0;
+        if (u < 0 || v < 0 || u >= W || v >= H) continue;
+        const idx = v * W + u;
+        if (counts[idx] < 65535) counts[idx]++;
+      }
+    }
+  }
+  function densityImage(ctx, counts, W, H, hex, strength) {
+    const img = ctx.createImageData(W, H);
+    const px = img.data;
+    const [r, g, b] = rgbOf(hex);
+    const norm = 1 / Math.log(1 + 8);
+    const st = strength === undefined ? 1 : strength;
+    for (let i = 0, n = W * H; i < n; i++) {
+      const c = counts[i];
+      if (!c) continue;
+      const a = Math.min(1, 0.3 + 0.7 * Math.log(1 + c) * norm) * st;
+      const o = 4 * i;
+      px[o] = r; px[o + 1] = g; px[o + 2] = b; px[o + 3] = (a * 255) | 0;
+    }
+    return img;
+  }
+  function offscreen(W, H) { const c = document.createElement("canvas"); c.width = W; c.height = H; return c; }
+  function drawWalls(ctx, view, colour, width) {
+    if (!D.walls) return;
+    ctx.strokeStyle = colour; ctx.lineWidth = width; ctx.beginPath();
+    for (const w of D.walls) { ctx.moveTo(view.px(w[0]), view.py(w[1])); ctx.lineTo(view.px(w[2]), view.py(w[3])); }
+    ctx.stroke();
+  }
+  function drawPath(ctx, view, name, k1, colour, width) {
+    const p = POSES[name];
+    if (!p) return;
+    ctx.strokeStyle = colour; ctx.lineWidth = width; ctx.beginPath();
+    let pen = false;
+    for (let k = 0; k <= k1 && k < N; k++) {
+      const x = p[3 * k], y = p[3 * k + 1];
+      if (!isFinite(x)) { pen = false; continue; }
+      if (pen) ctx.lineTo(view.px(x), view.py(y)); else { ctx.moveTo(view.px(x), view.py(y)); pen = true; }
+    }
+    ctx.stroke();
+  }
+  function drawRobot(ctx, view, pose, colour, size) {
+    const x = view.px(pose[0]), y = view.py(pose[1]), th = pose[2];
+    ctx.save(); ctx.translate(x, y); ctx.rotate(-th);
+    ctx.fillStyle = colour; ctx.strokeStyle = "#fff"; ctx.lineWidth = 1.5;
+    ctx.beginPath(); ctx.moveTo(size, 0); ctx.lineTo(-0.6 * size, 0.6 * size); ctx.lineTo(-0.6 * size, -0.6 * size); ctx.closePath();
+    ctx.fill(); ctx.stroke(); ctx.restore();
+  }
+  function scaleBar(ctx, view) {
+    const target = 80 / view.scale;
+    const p10 = Math.pow(10, Math.floor(Math.log10(target)));
+    const len = [1, 2, 5, 10].map((m) => m * p10).filter((v) => v <= target).pop() || p10;
+    const px = len * view.scale, x0 = 12, y0 = view.H - 12;
+    ctx.strokeStyle = "#333"; ctx.lineWidth = 2; ctx.beginPath(); ctx.moveTo(x0, y0); ctx.lineTo(x0 + px, y0); ctx.stroke();
+    ctx.fillStyle = "#333"; ctx.font = "11px sans-serif"; ctx.fillText(len + " m", x0, y0 - 5);
+  }
+
+  // ------------------------------------------------------------------------------------------- plots
+  function niceTicks(lo, hi, n) {
+    if (!(hi > lo)) { hi = lo + 1; }
+    const span = hi - lo, step0 = span / Math.max(1, n);
+    const p = Math.pow(10, Math.floor(Math.log10(step0)));
+    const step = [1, 2, 2.5, 5, 10].map((m) => m * p).find((s) => s >= step0) || step0;
+    const out = [];
+    for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * span; v += step) out.push(Math.abs(v) < 1e-12 * step ? 0 : v);
+    return out;
+  }
+  // draw a plot in region r = {x, y, w, h} of ctx; returns the axis mapping
+  function plotRegion(ctx, r, o) {
+    const L = 62, R = 10, Tm = o.title ? 18 : 8, Bm = o.xlabel ? 30 : 18;
+    const x0 = r.x + L, x1 = r.x + r.w - R, y0 = r.y + Tm, y1 = r.y + r.h - Bm;
+    let ymin = o.ymin, ymax = o.ymax;
+    if (ymin === undefined || ymax === undefined) {
+      let lo = Infinity, hi = -Infinity;
+      for (const s of o.lines) for (let i = 0; i < s.y.length; i++) {
+        const v = s.y[i];
+        if (!isFinite(v) || (o.log && v <= 0)) continue;
+        if (v < lo) lo = v; if (v > hi) hi = v;
+      }
+      if (!isFinite(lo)) { lo = o.log ? 1 : 0; hi = o.log ? 10 : 1; }
+      if (ymin === undefined) ymin = o.log ? lo : Math.min(0, lo);
+      if (ymax === undefined) ymax = hi;
+    }
+    let f = (v) => v;
+    if (o.log) { f = (v) => Math.log10(Math.max(v, 1e-300)); }
+    let fy0 = f(ymin), fy1 = f(ymax);
+    if (!(fy1 > fy0)) { fy1 = fy0 + 1; }
+    const pad = 0.05 * (fy1 - fy0); if (!o.log || true) { fy1 += pad; if (!o.log && ymin !== 0) fy0 -= pad; }
+    const X = (v) => x0 + (v - o.xmin) / Math.max(1e-12, o.xmax - o.xmin) * (x1 - x0);
+    const Y = (v) => y1 - (f(v) - fy0) / (fy1 - fy0) * (y1 - y0);
+    ctx.save();
+    ctx.fillStyle = "#fff"; ctx.fillRect(r.x, r.y, r.w, r.h);
+    ctx.beginPath(); ctx.rect(x0, y0, x1 - x0, y1 - y0); ctx.clip();
+    for (const b of o.bands || []) {
+      ctx.fillStyle = b.color; const a = X(b.x0), z = X(b.x1);
+      ctx.fillRect(a, y0, Math.max(1.5, z - a), y1 - y0);
+    }
+    ctx.strokeStyle = "#eceff2"; ctx.lineWidth = 1;
+    const yt = o.log ? (() => { const a = []; for (let e = Math.floor(fy0); e <= Math.ceil(fy1); e++) a.push(Math.pow(10, e)); return a; })() : niceTicks(fy0, fy1, Math.max(2, Math.round((y1 - y0) / 40)));
+    for (const v of yt) { const yy = Y(v); ctx.beginPath(); ctx.moveTo(x0, yy); ctx.lineTo(x1, yy); ctx.stroke(); }
+    for (const s of o.lines) {
+      ctx.strokeStyle = s.color; ctx.lineWidth = s.width || 1.3; ctx.setLineDash(s.dash || []);
+      ctx.beginPath(); let pen = false;
+      const n = s.y.length;
+      for (let i = 0; i < n; i++) {
+        const xv = s.x ? s.x[i] : i, yv = s.y[i];
+        if (!isFinite(yv) || !isFinite(xv) || (o.log && yv <= 0)) { pen = false; continue; }
+        const px = X(xv), py = Y(yv);
+        if (pen) ctx.lineTo(px, py); else { ctx.moveTo(px, py); pen = true; }
+      }
+      ctx.stroke(); ctx.setLineDash([]);
+      if (s.dots) {
+        ctx.fillStyle = s.color;
+        for (let i = 0; i < n; i++) { const xv = s.x ? s.x[i] : i, yv = s.y[i]; if (isFinite(yv) && (!o.log || yv > 0)) { ctx.beginPath(); ctx.arc(X(xv), Y(yv), 2.2, 0, 7); ctx.fill(); } }
+      }
+    }
+    for (const m of o.markers || []) {
+      const xx = X(m.x);
+      ctx.fillStyle = m.color; ctx.beginPath(); ctx.moveTo(xx, y0); ctx.lineTo(xx - 5, y0 - 0 + 9); ctx.lineTo(xx + 5, y0 + 9); ctx.closePath(); ctx.fill();
+    }
+    ctx.restore();
+    ctx.strokeStyle = "#9aa3ad"; ctx.lineWidth = 1; ctx.strokeRect(x0, y0, x1 - x0, y1 - y0);
+    ctx.fillStyle = "#333"; ctx.font = "11px sans-serif"; ctx.textAlign = "right"; ctx.textBaseline = "middle";
+    for (const v of yt) { const yy = Y(v); if (yy >= y0 - 1 && yy <= y1 + 1) ctx.fillText(o.log ? "1e" + Math.round(Math.log10(v)) : fmtTick(v), x0 - 4, yy); }
+    ctx.textAlign = "center"; ctx.textBaseline = "top";
+    for (const v of niceTicks(o.xmin, o.xmax, Math.max(2, Math.round((x1 - x0) / 90)))) ctx.fillText(fmtTick(v), X(v), y1 + 3);
+    if (o.xlabel) ctx.fillText(o.xlabel, (x0 + x1) / 2, y1 + 16);
+    if (o.title) { ctx.textAlign = "left"; ctx.textBaseline = "top"; ctx.font = "600 12px sans-serif"; ctx.fillText(o.title, x0, r.y + 2); }
+    ctx.textAlign = "start"; ctx.textBaseline = "alphabetic";
+    return { X, Y, x0, x1, y0, y1, xmin: o.xmin, xmax: o.xmax, toX: (px) => o.xmin + (px - x0) / (x1 - x0) * (o.xmax - o.xmin) };
+  }
+  function fmtTick(v) {
+    const a = Math.abs(v);
+    if (a === 0) return "0";
+    if (a >= 1e4 || a < 1e-2) return v.toExponential(0);
+    return String(+v.toFixed(a < 1 ? 3 : a < 10 ? 2 : 1));
+  }
+  // cached plot canvases: the static part is drawn once, the cursor on top
+  function cachedCanvas(canvas, drawBase) {
+    const off = offscreen(canvas.width, canvas.height);
+    const axes = drawBase(off.getContext("2d"));
+    canvas._base = off; canvas._axes = axes;
+    canvas.getContext("2d").drawImage(off, 0, 0);
+    canvas.dataset.drawn = "1";
+  }
+  function drawCursor(canvas, t) {
+    if (!canvas._base) return;
+    const ctx = canvas.getContext("2d");
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    ctx.drawImage(canvas._base, 0, 0);
+    const axesList = Array.isArray(canvas._axes) ? canvas._axes : [canvas._axes];
+    ctx.strokeStyle = "#e0218a"; ctx.lineWidth = 1.5;
+    for (const a of axesList) {
+      if (!a) continue;
+      const x = a.X(t);
+      if (x < a.x0 || x > a.x1) continue;
+      ctx.beginPath(); ctx.moveTo(x, a.y0); ctx.lineTo(x, a.y1); ctx.stroke();
+    }
+  }
+  function clickToTime(canvas, ev) {
+    const rect = canvas.getBoundingClientRect();
+    const px = (ev.clientX - rect.left) * canvas.width / rect.width;
+    const axesList = Array.isArray(canvas._axes) ? canvas._axes : [canvas._axes];
+    const a = axesList[0];
+    if (!a) return null;
+    return Math.min(a.xmax, Math.max(a.xmin, a.toX(px)));
+  }
+  const TMIN = N ? T[0] : 0, TMAX = N ? T[N - 1] : 1;
+
+  // ------------------------------------------------------------------------------------------- sections
+  function buildHeader() {
+    $("report-title").textContent = D.meta.title;
+    document.title = D.meta.title;
+    const v = D.meta.versions || {};
+    $("page-footer").textContent = "navscope " + (v.navscope || "?") + " · generated " + D.meta.generated + " · run " + D.meta.run_dir;
+  }
+
+  function buildDataset() {
+    const ds = D.dataset;
+    const rows = [
+      ["source", ds.source || "(in memory)"], ["format", ds.format], ["world", ds.world_name], ["seed", ds.seed],
+      ["ground truth", ds.has_ground_truth ? "yes" : "no"], ["duration", fmt(ds.duration, 1) + " s"],
+      ["first scan time", fmt(ds.t0, 3) + " s (times below are relative to it)"],
+      ["solutions", SOLUTIONS.join(", ")],
+    ];
+    const t = $("dataset-table");
+    for (const [k, v] of rows) t.append(el("tr", { "data-key": k }, [el("td", { text: k }), el("td", { text: v === null || v === undefined ? "–" : String(v) })]));
+    const st = $("streams-table");
+    st.append(el("tr", null, [el("th", { text: "stream" }), el("th", { text: "samples" }), el("th", { text: "rate (Hz)" }), el("th", { text: "detail" })]));
+    for (const s of ds.streams || []) st.append(el("tr", { "data-stream": s.name }, [el("td", { text: s.name }), el("td", { class: "num", text: s.count }), el("td", { class: "num", text: fmt(s.rate_hz, 1) }), el("td", { text: s.detail || "" })]));
+    const ev = D.events || [];
+    $("events-note").textContent = ev.length ? ev.length + " events recorded by the testbed (click one to move the timeline there)." : "No testbed events (not a simulated dataset, or nothing happened).";
+    const et = $("events-table");
+    if (ev.length) {
+      et.append(el("tr", null, ["kind", "start (s)", "end (s)", "pose (x, y, θ)", "magnitude", "detail"].map((h) => el("th", { text: h }))));
+      ev.forEach((e, i) => {
+        et.append(el("tr", { "data-event": i, "data-t-start": e.t_start, style: "cursor:pointer", onclick: () => setIndex(indexOfTime(e.t_start)) }, [
+          el("td", { text: e.kind }), el("td", { class: "num", text: fmt(e.t_start, 2) }), el("td", { class: "num", text: fmt(e.t_end, 2) }),
+          el("td", { text: e.pose ? e.pose.map((v) => fmt(v, 2)).join(", ") : "–" }), el("td", { class: "num", text: fmt(e.magnitude, 3) }),
+          el("td", { text: Object.entries(e.detail || {}).map(([k, v]) => k + "=" + (typeof v === "object" ? JSON.stringify(v) : v)).join(" ") }),
+        ]));
+      });
+    }
+  }
+
+  function buildMetrics() {
+    const m = D.metrics;
+    const note = $("metrics-note");
+    if (!m) { note.textContent = "This run has not been evaluated (run `navscope evaluate RUN`)."; return; }
+    note.textContent = "Reference: " + (m.reference || "none") + "; alignment: " + (m.align || "–") + ". Best value per column highlighted (lowest; highest for completeness).";
+    const table = $("metrics-table");
+    const groups = [];
+    for (const c of m.columns) { const g = c.split(".")[0]; if (!groups.length || groups[groups.length - 1].g !== g) groups.push({ g, n: 1 }); else groups[groups.length - 1].n++; }
+    table.append(el("tr", null, [el("th", { rowspan: 2, text: "solution" })].concat(groups.map((g) => el("th", { colspan: g.n, text: g.g })))));
+    table.append(el("tr", null, m.columns.map((c) => el("th", { text: c.split(".").slice(1).join(".") || c }))));
+    const best = m.columns.map((c, j) => {
+      const vals = m.rows.map((r) => r.values[j]).filter((v) => v !== null && isFinite(v));
+      if (vals.length < 2) return null;
+      const hi = /completeness/.test(c);
+      return hi ? Math.max(...vals) : Math.min(...vals.map(Math.abs));
+    });
+    for (const r of m.rows) {
+      table.append(el("tr", { "data-solution": r.solution }, [el("td", null, [swatch(colourOf(r.solution)), r.solution])].concat(
+        r.values.map((v, j) => el("td", { class: "num" + (best[j] !== null && v !== null && (Math.abs(v) === best[j] || v === best[j]) ? " best" : ""), text: fmt(v, 3) })))));
+    }
+  }
+
+  let GT_BOUNDS = null;
+  function buildMaps() {
+    const grid = $("maps-grid");
+    const names = [];
+    if (GT) names.push(GT);
+    for (const s of SOLUTIONS) if (s !== GT && LASER[s]) names.push(s);
+    if (!LX || !names.length) { grid.append(el("p", { class: "note", text: "No scans in this run: no maps to draw." })); return; }
+    GT_BOUNDS = worldPointsBounds(REF, 3);
+    for (const name of names) {
+      const b = name === REF ? GT_BOUNDS : unionBounds(GT_BOUNDS, worldPointsBounds(name, 6));
+      const aspect = (b.y1 - b.y0) / Math.max(1e-6, b.x1 - b.x0);
+      const W = 600, H = Math.round(Math.max(260, Math.min(600, W * aspect * 1.1)));
+      const canvas = el("canvas", { width: W, height: H, "data-map": name, "data-figure": "map-" + name, class: "map-canvas" });
+      const title = name === GT ? "ground truth" : name;
+      grid.append(el("figure", { "data-map-figure": name }, [canvas, el("figcaption", null, [swatch(colourOf(name)), title + (name === GT ? ": scans placed by the true poses" : ": cumulative sensor map")])]));
+      const view = makeView(b, W, H, 0.04);
+      const ctx = canvas.getContext("2d");
+      ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, W, H);
+      drawWalls(ctx, view, name === GT ? "#9aa3ad" : "#d5dae0", name === GT ? 2 : 1.5);
+      const counts = new Uint16Array(W * H);
+      rasterize(counts, view, name, 0, N - 1, 1);
+      const off = offscreen(W, H);
+      off.getContext("2d").putImageData(densityImage(ctx, counts, W, H, "#1d2228"), 0, 0);
+      ctx.drawImage(off, 0, 0);
+      if (GT && name !== GT) drawPath(ctx, view, GT, N - 1, hexA("#111111", 0.35), 1.2);
+      drawPath(ctx, view, name, N - 1, colourOf(name), 1.6);
+      scaleBar(ctx, view);
+      canvas.dataset.drawn = "1";
+    }
+  }
+
+  function singularityBands(filterSolution) {
+    return (D.singularities || []).filter((s) => !filterSolution || s.solution === filterSolution).map((s) => ({
+      x0: s.t_start, x1: Math.max(s.t_end, s.t_start + 0.05), color: hexA(colourOf(s.solution), 0.16),
+    }));
+  }
+
+  const CURSOR_CANVASES = [];
+  function buildErrors() {
+    const host = $("errors-plots");
+    const names = Object.keys(D.errors || {});
+    if (!names.length) { host.append(el("p", { class: "note", text: "No error series (the run has no ground truth or has not been evaluated)." })); return; }
+    const legend = $("errors-legend");
+    for (const n of names) legend.append(el("span", { class: "item", "data-solution": n }, [swatch(colourOf(n)), n]));
+    const cache = {};
+    for (const n of names) { cache[n] = {}; for (const c of Object.keys(D.errors[n])) cache[n][c] = { t: unpack(D.errors[n][c].t), y: unpack(D.errors[n][c].y) }; }
+    for (const col of D.error_columns) {
+      const lines = names.filter((n) => cache[n][col.key]).map((n) => ({ x: cache[n][col.key].t, y: cache[n][col.key].y, color: colourOf(n), width: 1.3 }));
+      if (!lines.length) continue;
+      let xmin = TMIN, xmax = TMAX;
+      if (!N) { xmin = Math.min(...lines.map((l) => l.x[0])); xmax = Math.max(...lines.map((l) => l.x[l.x.length - 1])); }
+      const canvas = el("canvas", { id: "errors-" + col.key, width: 1100, height: 210, "data-figure": "errors-" + col.key });
+      host.append(canvas);
+      cachedCanvas(canvas, (ctx) => plotRegion(ctx, { x: 0, y: 0, w: canvas.width, h: canvas.height }, {
+        xmin, xmax, lines, bands: singularityBands(null), title: col.label, xlabel: "time (s)",
+        markers: (D.singularities || []).map((s) => ({ x: s.t_peak, color: colourOf(s.solution) })),
+      }));
+      canvas.addEventListener("click", (ev) => { const t = clickToTime(canvas, ev); if (t !== null) setIndex(indexOfTime(t)); });
+      CURSOR_CANVASES.push(canvas);
+    }
+  }
+
+  // ------------------------------------------------------------------------------------------- singularities
+  const VARIANT_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#17becf", "#e377c2", "#bcbd22"];
+  function variantColour(v, i) { return (D.colours && D.colours["vo-" + v]) || VARIANT_COLOURS[i % VARIANT_COLOURS.length]; }
+  let currentDrill = null, currentVariant = null;
+
+  function buildSingularities() {
+    const list = D.singularities || [];
+    const note = $("singularities-note");
+    if (!D.has_singularities_file) note.textContent = "No singularity analysis in this run (run `navscope singularities RUN`).";
+    else if (!list.length) note.textContent = "No singularity was found in this run.";
+    else note.textContent = list.length + " singularities. Click one: the timeline jumps to it and the drill-down below shows the scan pair as every variant matches it." + (D.drill_note ? " Note: " + D.drill_note + "." : "");
+    if (!list.length) return;
+    const table = $("singularity-table");
+    table.append(el("tr", null, ["#", "time (s)", "window (s)", "solution", "cause", "level", "severity", "detectors", "indicators"].map((h) => el("th", { text: h }))));
+    list.forEach((s, i) => {
+      table.append(el("tr", {
+        "data-singularity-id": s.id, "data-t-peak": s.t_peak, "data-k": s.k, "data-solution": s.solution, "data-cause": s.cause,
+        onclick: () => selectSingularity(s.id),
+      }, [
+        el("td", { class: "num", text: i + 1 }), el("td", { class: "num", text: fmt(s.t_peak, 2) }),
+        el("td", { text: fmt(s.t_start, 2) + " – " + fmt(s.t_end, 2) }),
+        el("td", null, [swatch(colourOf(s.solution)), s.solution]),
+        el("td", { text: s.cause + (s.details && s.details.axis ? " (" + s.details.axis + ")" : "") }),
+        el("td", { class: "level-" + s.level, text: s.level || "–" }),
+        el("td", { class: "num", text: fmt(s.severity, 2) }),
+        el("td", { text: (s.detectors || []).join(", ") }),
+        el("td", { text: (s.indicators || []).join(", ") }),
+      ]));
+    });
+    // the timeline's own chooser
+    const sel = el("select", { id: "timeline-singularity", "aria-label": "jump to a singularity" }, [el("option", { value: "", text: "jump to a singularity…" })]);
+    list.forEach((s, i) => sel.append(el("option", { value: s.id, text: (i + 1) + ". " + fmt(s.t_peak, 1) + " s " + s.solution + " " + s.cause })));
+    sel.addEventListener("change", () => { if (sel.value) selectSingularity(sel.value); });
+    document.querySelector(".timeline-controls").append(el("label", null, [sel]));
+  }
+
+  function selectSingularity(id) {
+    const s = (D.singularities || []).find((x) => x.id === id);
+    if (!s) return;
+    for (const tr of document.querySelectorAll("#singularity-table tr.selected")) tr.classList.remove("selected");
+    const row = document.querySelector('#singularity-table tr[data-singularity-id="' + CSS.escape(id) + '"]');
+    if (row) row.classList.add("selected");
+    const sel = $("timeline-singularity"); if (sel && sel.value !== id) sel.value = id;
+    state.singularity = id;
+    setIndex(s.k !== undefined ? s.k : indexOfTime(s.t_peak));
+    showDrill(s);
+  }
+
+  function scanLocal(k) {
+    const pts = [];
+    for (let j = 0; j < B; j++) { const i = k * B + j; pts.push(LX[i] === LX[i] ? [LX[i], LY[i]] : null); }
+    return pts;
+  }
+  function movePts(pts, pose) {
+    const c = Math.cos(pose[2]), s = Math.sin(pose[2]);
+    return pts.map((p) => p ? [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]] : null);
+  }
+  function drawPair(canvas, model, data, corr, title) {
+    const ctx = canvas.getContext("2d"), W = canvas.width, H = canvas.height;
+    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, W, H);
+    const xs = [], ys = [];
+    for (const p of model.concat(data)) if (p) { xs.push(p[0]); ys.push(p[1]); }
+    xs.push(0); ys.push(0);
+    const q = (a, f) => { const s = Float64Array.from(a).sort(); return s[Math.floor(f * (s.length - 1))]; };
+    const view = makeView({ x0: q(xs, 0.01), x1: q(xs, 0.99), y0: q(ys, 0.01), y1: q(ys, 0.99) }, W, H - 16, 0.06);
+    const py = (y) => view.py(y) + 16;
+    ctx.strokeStyle = "rgba(44,160,44,0.75)"; ctx.lineWidth = 1;
+    ctx.beginPath();
+    for (const c of corr || []) { const p = data[c[0]]; if (!p) continue; ctx.moveTo(view.px(p[0]), py(p[1])); ctx.lineTo(view.px(c[1] / 1000), py(c[2] / 1000)); }
+    ctx.stroke();
+    ctx.fillStyle = "#222";
+    for (const p of model) if (p) ctx.fillRect(view.px(p[0]) - 1.5, py(p[1]) - 1.5, 3, 3);
+    ctx.fillStyle = "#d62728";
+    for (const p of data) if (p) { ctx.beginPath(); ctx.arc(view.px(p[0]), py(p[1]), 1.8, 0, 7); ctx.fill(); }
+    drawRobot(ctx, { px: view.px, py: py }, [0, 0, 0], "#555", 7);
+    ctx.fillStyle = "#333"; ctx.font = "600 12px sans-serif"; ctx.fillText(title, 6, 13);
+    ctx.font = "11px sans-serif"; ctx.fillStyle = "#222"; ctx.fillText("■ model (k-1)", W - 190, 13); ctx.fillStyle = "#d62728"; ctx.fillText("● data (k)", W - 100, 13);
+    scaleBar(ctx, { scale: view.scale, H: H });
+    canvas.dataset.drawn = "1";
+  }
+
+  function showDrill(s) {
+    const box = $("drilldown");
+    box.hidden = false;
+    box.dataset.singularityId = s.id;
+    const d = s.drill ? D.drills[s.drill] : null;
+    $("drill-title").textContent = "Drill-down: " + s.solution + ", " + s.cause + " at " + fmt(s.t_peak, 2) + " s" + (d ? " — scan pair (" + (d.k - 1) + ", " + d.k + ")" : "");
+    if (!d) {
+      box.dataset.pair = "";
+      $("drill-note").textContent = "No drill-down stored for this singularity (only the most severe pairs are kept, or the run has no scans).";
+      for (const id of ["drill-before", "drill-after", "drill-corr", "drill-conv"]) { const c = $(id); c.getContext("2d").clearRect(0, 0, c.width, c.height); }
+      $("drill-variants").innerHTML = ""; $("drill-table").innerHTML = "";
+      return;
+    }
+    box.dataset.pair = (d.k - 1) + "," + d.k;
+    currentDrill = d;
+    const variants = Object.keys(d.variants);
+    const sourceNote = variants.some((v) => d.variants[v].source === "run") ? " Traces from the run's records." : " Every variant re-run on this pair.";
+    $("drill-note").textContent = "Initial guess: " + (d.guess_source || "–") + " (" + d.guess.map((v) => fmt(v, 3)).join(", ") + ")." +
+      (d.reference ? " Ground-truth relative pose: (" + d.reference.map((v) => fmt(v, 3)).join(", ") + ")." : " No ground truth: no convergence reference.") + sourceNote +
+      " Correspondences are re-associated at the pose shown with the iteration's threshold.";
+    const vb = $("drill-variants"); vb.innerHTML = "";
+    const preferred = s.solution.startsWith("vo-") && d.variants[s.solution.slice(3)] ? s.solution.slice(3) : variants.find((v) => d.variants[v].pose);
+    variants.forEach((v, i) => {
+      vb.append(el("button", { type: "button", "data-variant": v, style: "border-left: 4px solid " + variantColour(v, i), onclick: () => { currentVariant = v; drawDrill(); } , text: v }));
+    });
+    currentVariant = preferred;
+    drawDrill();
+    // per-iteration plots of every variant
+    const corrLines = [], convLines = [];
+    let itmax = 1;
+    variants.forEach((v, i) => {
+      const e = d.variants[v];
+      if (!e.trace || !e.trace.n_valid) return;
+      const n = e.trace.n_valid.length; itmax = Math.max(itmax, n);
+      const it = Array.from({ length: n }, (_, j) => j + 1);
+      corrLines.push({ x: it, y: e.trace.n_valid, color: variantColour(v, i), width: 1.8, dots: true });
+      if (e.trace.n_candidates) corrLines.push({ x: it, y: e.trace.n_candidates, color: hexA(variantColour(v, i), 0.45), width: 1, dash: [4, 3] });
+      if (e.err_t) {
+        convLines.push({ x: Array.from({ length: e.err_t.length }, (_, j) => j), y: e.err_t.map((x) => Math.max(x, 1e-6)), color: variantColour(v, i), width: 1.8, dots: true });
+        convLines.push({ x: Array.from({ length: e.err_r.length }, (_, j) => j), y: e.err_r.map((x) => Math.max(x, 1e-6)), color: hexA(variantColour(v, i), 0.55), width: 1.2, dash: [5, 3] });
+      }
+    });
+    const cc = $("drill-corr");
+    const cctx = cc.getContext("2d");
+    plotRegion(cctx, { x: 0, y: 0, w: cc.width, h: cc.height }, { xmin: 0, xmax: itmax + 0.5, lines: corrLines, title: "valid (solid) and candidate (dashed) correspondences", xlabel: "iteration" });
+    cc.dataset.drawn = corrLines.length ? "1" : "0";
+    const cv = $("drill-conv");
+    const vctx = cv.getContext("2d");
+    if (convLines.length) {
+      plotRegion(vctx, { x: 0, y: 0, w: cv.width, h: cv.height }, { xmin: 0, xmax: itmax + 0.5, lines: convLines, log: true, title: "translation (m, solid) and rotation (rad, dashed) error", xlabel: "iteration (0 = guess)" });
+    } else {
+      vctx.fillStyle = "#fff"; vctx.fillRect(0, 0, cv.width, cv.height); vctx.fillStyle = "#555"; vctx.font = "13px sans-serif";
+      vctx.fillText("No ground truth: no convergence reference for this pair.", 20, 40);
+    }
+    cv.dataset.drawn = "1";
+    legendInto(cc, variants);
+    // per-variant summary
+    const t = $("drill-table"); t.innerHTML = "";
+    t.append(el("tr", null, ["variant", "source", "reason", "iterations", "valid", "residual (m)", "error t (m)", "error θ (rad)", "pose (dx, dy, dθ)"].map((h) => el("th", { text: h }))));
+    variants.forEach((v, i) => {
+      const e = d.variants[v];
+      t.append(el("tr", { "data-variant": v }, [
+        el("td", null, [swatch(variantColour(v, i)), v]), el("td", { text: e.source || "–" }),
+        el("td", { text: e.error ? e.error : (e.reason || "–") }), el("td", { class: "num", text: e.iterations === undefined ? "–" : e.iterations }),
+        el("td", { class: "num", text: e.n_valid === undefined ? "–" : e.n_valid }), el("td", { class: "num", text: fmt(e.residual, 4) }),
+        el("td", { class: "num", text: fmt(e.final_err_t, 4) }), el("td", { class: "num", text: fmt(e.final_err_r, 4) }),
+        el("td", { text: e.pose ? e.pose.map((x) => fmt(x, 4)).join(", ") : "–" }),
+      ]));
+    });
+  }
+  function legendInto(canvas, variants) {
+    const ctx = canvas.getContext("2d");
+    ctx.font = "11px sans-serif";
+    let y = 34;
+    variants.forEach((v, i) => { ctx.fillStyle = variantColour(v, i); ctx.fillRect(canvas.width - 95, y - 8, 10, 10); ctx.fillStyle = "#333"; ctx.fillText(v, canvas.width - 80, y + 1); y += 14; });
+  }
+  function drawDrill() {
+    const d = currentDrill;
+    if (!d || !LX) return;
+    for (const b of document.querySelectorAll("#drill-variants button")) b.classList.toggle("active", b.dataset.variant === currentVariant);
+    $("drilldown").dataset.variant = currentVariant || "";
+    const e = d.variants[currentVariant] || {};
+    const model = scanLocal(d.k - 1), dataLocal = scanLocal(d.k);
+    drawPair($("drill-before"), model, movePts(dataLocal, d.guess), e.corr_first, "before: guess, " + (currentVariant || "") + " first association");
+    drawPair($("drill-after"), model, movePts(dataLocal, e.pose || d.guess), e.corr_final, "after: " + (currentVariant || "") + " final pose, " + (e.corr_final ? e.corr_final.length : 0) + " pairs");
+  }
+
+  // ------------------------------------------------------------------------------------------- timeline
+  const state = { index: 0, playing: false, solution: null, singularity: null };
+  let TL = null;   // timeline map view and layers
+
+  function buildTimeline() {
+    const slider = $("timeline-slider");
+    slider.max = Math.max(0, N - 1);
+    const sel = $("timeline-solution");
+    const mapNames = SOLUTIONS.filter((s) => LASER[s]);
+    for (const s of mapNames) sel.append(el("option", { value: s, text: s }));
+    const firstVo = mapNames.find((s) => s.startsWith("vo-"));
+    state.solution = firstVo || mapNames[0] || null;
+    if (state.solution) sel.value = state.solution;
+    sel.addEventListener("change", () => { state.solution = sel.value; TL.cumK = -1; render(); });
+    slider.addEventListener("input", () => setIndex(+slider.value));
+    $("timeline-play").addEventListener("click", togglePlay);
+    const legend = $("timeline-legend");
+    for (const s of SOLUTIONS) if (POSES[s]) legend.append(el("span", { class: "item" }, [swatch(colourOf(s)), s]));
+    legend.append(el("span", { class: "item" }, [swatch("#e0218a"), "current scan (at the map solution's pose)"]));
+    // pose table
+    const pt = $("timeline-poses");
+    pt.append(el("tr", null, ["solution", "x (m)", "y (m)", "θ (°)", "Δ to truth (m)"].map((h) => el("th", { text: h }))));
+    TL = { rows: {} };
+    for (const s of SOLUTIONS) if (POSES[s]) {
+      const cells = [el("td", { class: "num" }), el("td", { class: "num" }), el("td", { class: "num" }), el("td", { class: "num" })];
+      pt.append(el("tr", { "data-solution": s }, [el("td", null, [swatch(colourOf(s)), s])].concat(cells)));
+      TL.rows[s] = cells;
+    }
+    // map layers
+    const canvas = $("timeline-map");
+    const W = canvas.width, H = canvas.height;
+    const b = GT_BOUNDS || (REF ? worldPointsBounds(REF, 3) : { x0: -1, x1: 1, y0: -1, y1: 1 });
+    TL.view = makeView(b, W, H, 0.05);
+    TL.base = offscreen(W, H);
+    const bctx = TL.base.getContext("2d");
+    bctx.fillStyle = "#fff"; bctx.fillRect(0, 0, W, H);
+    drawWalls(bctx, TL.view, "#b8c0c8", 2);
+    if (REF && LX) {
+      const counts = new Uint16Array(W * H);
+      rasterize(counts, TL.view, REF, 0, N - 1, 2);
+      const off = offscreen(W, H);
+      off.getContext("2d").putImageData(densityImage(bctx, counts, W, H, "#9aa3ad", 0.45), 0, 0);
+      bctx.drawImage(off, 0, 0);
+    }
+    scaleBar(bctx, TL.view);
+    TL.counts = new Uint16Array(W * H);
+    TL.cumK = -1;
+    TL.layer = offscreen(W, H);
+    // meta-data lanes
+    buildSeries();
+    canvas.addEventListener("click", () => canvas.focus());
+  }
+
+  function buildSeries() {
+    const canvas = $("timeline-series");
+    const vo = Object.keys(D.series || {});
+    const cols = D.series_columns.filter((c) => vo.some((s) => D.series[s][c.key]));
+    if (!vo.length || !cols.length) {
+      const ctx = canvas.getContext("2d"); canvas.height = 60;
+      ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, canvas.width, canvas.height); ctx.fillStyle = "#555"; ctx.font = "13px sans-serif";
+      ctx.fillText("No meta-data in this run (no scan-matching solution).", 20, 34);
+      canvas.dataset.drawn = "1";
+      return;
+    }
+    const laneH = 112;
+    canvas.height = laneH * cols.length;
+    const data = {};
+    for (const s of vo) { data[s] = {}; for (const c of cols) if (D.series[s][c.key]) data[s][c.key] = unpack(D.series[s][c.key]); }
+    const bands = (D.events || []).map((e) => ({ x0: e.t_start, x1: Math.max(e.t_end, e.t_start + 0.1), color: "rgba(120,120,120,0.16)" })).concat(singularityBands(null));
+    const markers = (D.singularities || []).map((s) => ({ x: s.t_peak, color: colourOf(s.solution) }));
+    cachedCanvas(canvas, (ctx) => cols.map((c, i) => plotRegion(ctx, { x: 0, y: i * laneH, w: canvas.width, h: laneH }, {
+      xmin: TMIN, xmax: TMAX, log: c.log, title: c.label, xlabel: i === cols.length - 1 ? "time (s)" : null,
+      lines: vo.filter((s) => data[s][c.key]).map((s) => ({ x: T, y: data[s][c.key], color: colourOf(s), width: 1 })),
+      bands, markers,
+    })));
+    canvas.addEventListener("click", (ev) => { const t = clickToTime(canvas, ev); if (t !== null) setIndex(indexOfTime(t)); });
+    CURSOR_CANVASES.push(canvas);
+  }
+
+  function poseAt(name, k) {
+    const p = POSES[name];
+    if (!p || !isFinite(p[3 * k])) return null;
+    return [p[3 * k], p[3 * k + 1], p[3 * k + 2]];
+  }
+
+  function render() {
+    if (!TL) return;
+    const k = state.index;
+    const canvas = $("timeline-map");
+    const ctx = canvas.getContext("2d");
+    const view = TL.view, W = canvas.width, H = canvas.height;
+    ctx.drawImage(TL.base, 0, 0);
+    // the cumulative map built so far by the chosen solution
+    if (state.solution && LX) {
+      if (TL.cumK < 0 || k < TL.cumK || TL.cumSolution !== state.solution) {
+        TL.counts.fill(0); TL.cumK = -1; TL.cumSolution = state.solution;
+      }
+      if (k > TL.cumK) rasterize(TL.counts, view, state.solution, TL.cumK + 1, k, 1);
+      TL.cumK = k;
+      TL.layer.getContext("2d").putImageData(densityImage(ctx, TL.counts, W, H, "#1d2228", 0.9), 0, 0);
+      ctx.drawImage(TL.layer, 0, 0);
+    }
+    for (const s of SOLUTIONS) if (POSES[s]) drawPath(ctx, view, s, k, hexA(colourOf(s), s === GT ? 0.8 : 0.7), s === GT ? 2 : 1.4);
+    // the current scan at the chosen solution's laser pose
+    const lp = state.solution ? LASER[state.solution] : null;
+    if (lp && LX && isFinite(lp[3 * k])) {
+      const x = lp[3 * k], y = lp[3 * k + 1], th = lp[3 * k + 2], c = Math.cos(th), s = Math.sin(th);
+      ctx.fillStyle = "#e0218a";
+      for (let j = 0; j < B; j++) {
+        const i = k * B + j; if (LX[i] !== LX[i]) continue;
+        ctx.fillRect(view.px(x + c * LX[i] - s * LY[i]) - 1.5, view.py(y + s * LX[i] + c * LY[i]) - 1.5, 3, 3);
+      }
+    }
+    let robot = null;
+    for (const s of SOLUTIONS) {
+      if (s === GT) continue;
+      const p = poseAt(s, k); if (p) drawRobot(ctx, view, p, colourOf(s), 8);
+    }
+    if (GT) { const p = poseAt(GT, k); if (p) { drawRobot(ctx, view, p, colourOf(GT), 11); robot = p; } }
+    if (!robot && REF) robot = poseAt(REF, k);
+    // readout and test hooks
+    const t = N ? T[k] : 0;
+    canvas.dataset.index = k; canvas.dataset.t = t.toFixed(3);
+    if (robot) { canvas.dataset.robotX = view.px(robot[0]).toFixed(1); canvas.dataset.robotY = view.py(robot[1]).toFixed(1); }
+    const sing = (D.singularities || []).filter((s) => t >= s.t_start - 0.05 && t <= s.t_end + 0.05);
+    const ev = (D.events || []).filter((e) => t >= e.t_start - 0.05 && t <= e.t_end + 0.05);
+    $("timeline-readout").textContent = "t = " + t.toFixed(2) + " s · scan " + k + " / " + Math.max(0, N - 1) +
+      (robot ? " · robot at (" + robot[0].toFixed(2) + ", " + robot[1].toFixed(2) + ") m, " + (robot[2] * 180 / Math.PI).toFixed(1) + "°" : "") +
+      (sing.length ? " · singularity: " + sing.map((s) => s.solution + " " + s.cause).join(", ") : "") +
+      (ev.length ? " · testbed: " + ev.map((e) => e.kind).join(", ") : "");
+    const gt = GT ? poseAt(GT, k) : null;
+    for (const s of Object.keys(TL.rows)) {
+      const p = poseAt(s, k), cells = TL.rows[s];
+      cells[0].textContent = p ? p[0].toFixed(3) : "–"; cells[1].textContent = p ? p[1].toFixed(3) : "–";
+      cells[2].textContent = p ? (wrap(p[2]) * 180 / Math.PI).toFixed(2) : "–";
+      cells[3].textContent = p && gt ? Math.hypot(p[0] - gt[0], p[1] - gt[1]).toFixed(3) : "–";
+    }
+    for (const c of CURSOR_CANVASES) drawCursor(c, t);
+    canvas.dataset.drawn = "1";
+  }
+
+  function setIndex(k) {
+    if (!N) return;
+    k = Math.max(0, Math.min(N - 1, Math.round(k)));
+    state.index = k;
+    const slider = $("timeline-slider");
+    if (+slider.value !== k) slider.value = k;
+    document.body.dataset.index = k;
+    render();
+  }
+
+  let playHandle = null, playLast = 0, playAcc = 0;
+  function togglePlay() {
+    state.playing = !state.playing;
+    const btn = $("timeline-play");
+    btn.innerHTML = state.playing ? "&#10074;&#10074; pause" : "&#9654; play";
+    btn.dataset.playing = state.playing ? "1" : "0";
+    if (state.playing) {
+      if (state.index >= N - 1) setIndex(0);
+      playLast = performance.now(); playAcc = 0;
+      const step = (now) => {
+        if (!state.playing) return;
+        playAcc += (now - playLast) / 1000 * SCAN_RATE * (+$("timeline-speed").value || 1);
+        playLast = now;
+        if (playAcc >= 1) { const n = Math.floor(playAcc); playAcc -= n; setIndex(state.index + n); }
+        if (state.index >= N - 1) { togglePlay(); return; }
+        playHandle = requestAnimationFrame(step);
+      };
+      playHandle = requestAnimationFrame(step);
+    } else if (playHandle) { cancelAnimationFrame(playHandle); playHandle = null; }
+  }
+
+  document.addEventListener("keydown", (ev) => {
+    const tag = ev.target && ev.target.tagName;
+    if (tag === "SELECT" || tag === "TEXTAREA" || (tag === "INPUT" && ev.target.type !== "range")) return;
+    if (ev.key === "ArrowRight" || ev.key === "ArrowLeft") {
+      const d = (ev.key === "ArrowRight" ? 1 : -1) * (ev.shiftKey ? 10 : 1);
+      ev.preventDefault();
+      setIndex(state.index + d);
+    } else if (ev.key === " " && tag !== "BUTTON") {
+      ev.preventDefault(); togglePlay();
+    }
+  });
+
+  function buildFigures() {
+    const g = $("figures-gallery");
+    const figs = D.figures || [];
+    $("figures-note").textContent = figs.length ? figs.length + " figures from RUN/figures." : "No figures in RUN/figures (run `navscope report` after the figures are made, or see the canvases above).";
+    for (const f of figs) {
+      if (f.src) g.append(el("figure", { "data-png": f.name }, [el("img", { src: f.src, alt: f.name, "data-figure": "png-" + f.name }), el("figcaption", { text: f.file })]));
+      else g.append(el("figure", { "data-png": f.name }, [el("figcaption", { text: f.file + " (" + Math.round(f.bytes / 1024) + " kB, not embedded to keep the page light; beside this page in RUN)" })]));
+    }
+  }
+
+  // ------------------------------------------------------------------------------------------- start
+  guarded("header", buildHeader);
+  guarded("dataset", buildDataset);
+  guarded("metrics", buildMetrics);
+  guarded("maps", buildMaps);
+  guarded("errors", buildErrors);
+  guarded("timeline", buildTimeline);
+  guarded("singularities", buildSingularities);
+  guarded("figures", buildFigures);
+  guarded("timeline", () => setIndex(0));
+  window.navscopeReport = { setIndex, selectSingularity, state, indexOfTime, times: T };
+  const ms = performance.now() - T_START;
+  document.body.dataset.scriptMs = ms.toFixed(1);
+  document.body.dataset.ready = "1";
+})();

@@ -1,0 +1,601 @@
+"""Collect a run directory into the report's data and write RUN/report.html.
+
+Page weight is kept down where a person cannot see the difference: laser ranges are stored as centimetre
+integers (the sensor's own quantisation), poses and series as float32, error series longer than a few thousand
+samples are decimated keeping each bin's extreme value (spikes survive), and all of it is base64-packed typed
+arrays inside one JSON block. The cumulative maps are drawn in the browser from the embedded scans, so they
+cost no extra bytes.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import json
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navscope.errors import InputError
+from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
+
+# --------------------------------------------------------------------------------------------- constants
+MAX_ERROR_SAMPLES = 3000        # per error series on the page
+MAX_DRILLS = 60                 # scan pairs with a drill-down (the most severe singularities first)
+MAX_FIGURE_BYTES = 8_000_000    # total PNG bytes embedded; further figures are listed, not embedded
+SERIES_COLUMNS = (              # meta-data lanes of the timeline: (column, label, log scale)
+    ("n_valid", "valid correspondences", False),
+    ("valid_ratio", "valid ratio", False),
+    ("residual", "residual (m)", False),
+    ("condition", "condition number", True),
+    ("iterations", "iterations", False),
+)
+ERROR_COLUMNS = (
+    ("err_pos", "position error (m)"),
+    ("err_heading", "heading error (rad)"),
+    ("err_lat", "lateral error (m)"),
+    ("err_long", "longitudinal error (m)"),
+)
+PALETTE = {
+    "ground-truth": "#111111",
+    "encoder": "#e6862a",
+    "ins": "#8c564b",
+}
+OTHER_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#17becf", "#e377c2", "#bcbd22", "#7f7f7f", "#393b79", "#ad494a"]
+
+
+# --------------------------------------------------------------------------------------------- helpers
+def _pack(a, dtype: str = "f32") -> dict[str, Any]:
+    """A numeric array as base64 of its little-endian bytes (decoded into a typed array by the page)."""
+    np_dtype = {"f32": "<f4", "f64": "<f8", "u16": "<u2", "i32": "<i4", "u8": "u1"}[dtype]
+    arr = np.ascontiguousarray(np.asarray(a).astype(np_dtype))
+    return {"dtype": dtype, "shape": list(arr.shape), "b64": base64.b64encode(arr.tobytes()).decode("ascii")}
+
+
+def _clean(x: Any) -> Any:
+    """JSON-safe values: NaN and inf become null, numpy scalars become Python numbers."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    return x
+
+
+def _read_json(path: Path, required: bool = False) -> Any:
+    if not path.exists():
+        if required:
+            raise InputError(f"{path}: missing (is this a run directory written by `navscope run`?)")
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
+
+
+def _read_parquet(path: Path) -> dict[str, np.ndarray] | None:
+    if not path.exists():
+        return None
+    import pyarrow.parquet as pq  # noqa: PLC0415
+
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises several types for a bad file
+        raise InputError(f"{path}: not a readable parquet file ({exc})") from None
+    out = {}
+    for name in table.column_names:
+        col = table.column(name)
+        try:
+            out[name] = col.to_numpy()
+        except Exception:
+            out[name] = np.asarray(col.to_pylist(), dtype=object)
+    return out
+
+
+def _colour(name: str, i: int) -> str:
+    return PALETTE.get(name) or OTHER_COLOURS[i % len(OTHER_COLOURS)]
+
+
+def _decimate_extreme(t: np.ndarray, y: np.ndarray, n_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``n_max`` samples; each bin keeps its sample of largest magnitude, so spikes stay visible."""
+    if t.size <= n_max:
+        return t, y
+    bins = np.array_split(np.arange(t.size), n_max)
+    idx = []
+    for b in bins:
+        yy = np.abs(np.nan_to_num(y[b], nan=-1.0))
+        idx.append(b[int(np.argmax(yy))])
+    idx = np.asarray(idx)
+    return t[idx], y[idx]
+
+
+def _fmt_rate(t: np.ndarray) -> float | None:
+    if t.size < 2:
+        return None
+    dt = np.median(np.diff(np.sort(t)))
+    return float(1.0 / dt) if dt > 0 else None
+
+
+def _world_walls(world_name: str | None) -> list[list[float]] | None:
+    """Wall segments [x1, y1, x2, y2] of a built-in world, when the testbed can tell (else None)."""
+    if not world_name:
+        return None
+    try:
+        from navscope.sim import load_world  # noqa: PLC0415
+
+        world = load_world(world_name)
+    except Exception:
+        return None
+    walls = getattr(world, "walls", None)
+    if walls is None and isinstance(world, dict):
+        walls = world.get("walls")
+    segs: list[list[float]] = []
+    try:
+        for wall in walls or []:
+            pts = getattr(wall, "points", wall)
+            if isinstance(pts, dict):
+                pts = pts.get("points") or pts.get("polyline") or []
+            pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+            for a, b in zip(pts[:-1], pts[1:]):
+                segs.append([round(float(a[0]), 3), round(float(a[1]), 3), round(float(b[0]), 3), round(float(b[1]), 3)])
+    except (TypeError, ValueError):
+        return None
+    return segs or None
+
+
+# --------------------------------------------------------------------------------------------- sections
+def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, Any] | None:
+    """Flatten evaluation.json's per-solution metrics into columns (group.key) of numbers."""
+    if not evaluation or not isinstance(evaluation.get("solutions"), dict):
+        return None
+    per = evaluation["solutions"]
+    order = [s for s in solutions if s in per] + [s for s in per if s not in solutions]
+    group_order = ["ate", "rpe", "kitti", "relations"]
+    columns: list[tuple[str, ...]] = []
+    seen = set()
+
+    def walk(prefix: tuple[str, ...], d: Any) -> None:
+        if isinstance(d, bool):
+            return
+        if isinstance(d, (int, float)):
+            if prefix not in seen:
+                seen.add(prefix)
+                columns.append(prefix)
+            return
+        if isinstance(d, dict):
+            for k, v in d.items():
+                walk(prefix + (str(k),), v)
+
+    for s in order:
+        m = per[s] or {}
+        groups = [g for g in group_order if g in m] + [g for g in m if g not in group_order]
+        for g in groups:
+            if g == "errors":
+                continue
+            walk((g,), m[g])
+
+    first_seen = {c: i for i, c in enumerate(columns)}
+
+    def key_rank(c: tuple[str, ...]) -> tuple[int, int]:
+        g = c[0]
+        return (group_order.index(g) if g in group_order else len(group_order) + (g == "completeness"), first_seen[c])
+
+    columns = sorted(columns, key=key_rank)
+    rows = []
+    for s in order:
+        vals = []
+        for c in columns:
+            v: Any = per[s]
+            for part in c:
+                v = v.get(part) if isinstance(v, dict) else None
+            vals.append(float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None)
+        rows.append({"solution": s, "values": vals})
+    return {
+        "reference": evaluation.get("reference"),
+        "align": evaluation.get("align"),
+        "columns": [".".join(c) for c in columns],
+        "rows": rows,
+    }
+
+
+def _figures(run_dir: Path) -> list[dict[str, Any]]:
+    figs = []
+    total = 0
+    for p in sorted((run_dir / "figures").glob("*.png")):
+        data = p.read_bytes()
+        if not data.startswith(b"\x89PNG"):
+            raise InputError(f"{p}: not a PNG file")
+        entry: dict[str, Any] = {"name": p.stem, "file": f"figures/{p.name}", "bytes": len(data)}
+        if total + len(data) <= MAX_FIGURE_BYTES:
+            entry["src"] = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+            total += len(data)
+        figs.append(entry)
+    return figs
+
+
+def _poses_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
+    """The trajectory at times t (float32, NaN outside its span or across long gaps)."""
+    out = np.full((t.size, 3), np.nan)
+    if len(traj) == 0:
+        return out
+    order = np.argsort(traj.t, kind="stable")
+    tr = Trajectory(traj.t[order], traj.poses[order])
+    p = tr.interpolate(t)
+    dt = np.median(np.diff(tr.t)) if len(tr) > 1 else 0.0
+    tol = max(1e-6, 1.5 * dt) if dt > 0 else 1e-6
+    inside = (t >= tr.t[0] - tol) & (t <= tr.t[-1] + tol)
+    # gaps (failed matches leave holes in a TUM file): no pose where the nearest stamp is far
+    j = np.clip(np.searchsorted(tr.t, t), 1, len(tr) - 1) if len(tr) > 1 else np.zeros(t.size, dtype=int)
+    if len(tr) > 1:
+        near = np.minimum(np.abs(tr.t[j] - t), np.abs(tr.t[j - 1] - t))
+        gap_tol = max(tol, 5.0 * dt)
+        inside &= near <= gap_tol
+    out[inside] = p[inside]
+    return out
+
+
+def _relative_time_fix(times: list[float], t0: float, t_end: float) -> float:
+    """Offset to subtract from event/singularity times: t0, unless they are clearly already relative."""
+    ts = [v for v in times if v is not None and math.isfinite(v)]
+    if not ts or t0 == 0.0:
+        return t0
+    span = t_end - t0
+    absolute = sum(t0 - 1.0 <= v <= t_end + 1.0 for v in ts)
+    rel = sum(-1.0 <= v <= span + 1.0 for v in ts)
+    return 0.0 if (absolute == 0 and rel > 0) else t0
+
+
+# --------------------------------------------------------------------------------------------- main
+def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
+    """Everything the page shows, as one JSON-ready dict (large arrays base64-packed)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
+    run = _read_json(run_dir / "run.json", required=True)
+    if not isinstance(run, dict):
+        raise InputError(f"{run_dir / 'run.json'}: expected a JSON object")
+    mount = np.asarray(run.get("laser_mount") or [0.0, 0.0, 0.0], dtype=float).reshape(3)
+
+    # ---- scans
+    scans_path = run_dir / "scans.npz"
+    scans: dict[str, Any] | None = None
+    t_scan = np.zeros(0)
+    ranges = np.zeros((0, 0))
+    angles = np.zeros(0)
+    rmin, rmax = 0.0, 0.0
+    if scans_path.exists():
+        try:
+            z = np.load(scans_path)
+            t_scan = np.asarray(z["t"], dtype=float).reshape(-1)
+            ranges = np.asarray(z["ranges"], dtype=float)
+            amin, ainc = float(z["angle_min"]), float(z["angle_increment"])
+            rmin, rmax = float(z["range_min"]), float(z["range_max"])
+        except (KeyError, ValueError, OSError) as exc:
+            raise InputError(f"{scans_path}: not a scans archive with t, ranges, angle_min, angle_increment, "
+                             f"range_min, range_max ({exc})") from None
+        if ranges.ndim != 2 or ranges.shape[0] != t_scan.size:
+            raise InputError(f"{scans_path}: ranges of shape {ranges.shape} do not match {t_scan.size} stamps")
+        angles = amin + ainc * np.arange(ranges.shape[1])
+        with np.errstate(invalid="ignore"):
+            valid = np.isfinite(ranges) & (ranges > rmin) & (ranges < rmax)
+        cm = np.where(valid, np.round(np.nan_to_num(ranges) * 100.0), 0)
+        cm = np.clip(cm, 0, 65535).astype(np.uint16)
+        scans = {
+            "n": int(t_scan.size),
+            "beams": int(ranges.shape[1]),
+            "angle_min": amin,
+            "angle_increment": ainc,
+            "range_min": rmin,
+            "range_max": rmax,
+            "ranges_cm": _pack(cm, "u16"),
+        }
+
+    t0 = float(run.get("t0") if run.get("t0") is not None else (t_scan[0] if t_scan.size else 0.0))
+
+    # ---- trajectories (the timeline's clock is the scans; without scans, the densest trajectory)
+    solutions = [str(s) for s in (run.get("solutions") or [])]
+    trajs: dict[str, Trajectory] = {}
+    tdir = run_dir / "trajectories"
+    names = list(solutions) + sorted(p.stem for p in tdir.glob("*.tum") if p.stem not in solutions) if tdir.is_dir() else list(solutions)
+    for name in names:
+        p = tdir / f"{name}.tum"
+        if p.exists():
+            try:
+                trajs[name] = read_tum(p, name=name)
+            except TrajectoryFormatError as exc:
+                raise InputError(str(exc)) from None
+    solutions = [n for n in names if n in trajs]
+    if not t_scan.size:
+        if not trajs:
+            raise InputError(f"{run_dir}: neither scans.npz nor any trajectories/*.tum to report on")
+        t_scan = max(trajs.values(), key=len).t.copy()
+    t_end = float(t_scan[-1]) if t_scan.size else t0
+    t_rel = t_scan - t0
+
+    poses = {name: _poses_at(tr, t_scan) for name, tr in trajs.items()}
+    has_gt = "ground-truth" in poses
+
+    # ---- meta-data series aligned with the scans (row of pair (k-1, k) at index k)
+    diagnostics: dict[str, dict[str, np.ndarray]] = {}
+    iterations: dict[str, dict[str, np.ndarray]] = {}
+    series: dict[str, Any] = {}
+    ddir = run_dir / "diagnostics"
+    for name in solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions) if ddir.is_dir() else []:
+        d = _read_parquet(ddir / f"{name}.parquet")
+        if d is None:
+            continue
+        diagnostics[name] = d
+        it = _read_parquet(run_dir / "iterations" / f"{name}.parquet")
+        if it is not None:
+            iterations[name] = it
+        if "t" not in d or not t_scan.size:
+            continue
+        td = np.asarray(d["t"], dtype=float)
+        k = np.clip(np.searchsorted(t_scan, td), 0, t_scan.size - 1)
+        k = np.where((k > 0) & (np.abs(t_scan[k - 1] - td) < np.abs(t_scan[k] - td)), k - 1, k)
+        lanes = {}
+        for col, _label, _log in SERIES_COLUMNS:
+            if col not in d:
+                continue
+            arr = np.full(t_scan.size, np.nan, dtype=float)
+            try:
+                arr[k] = np.asarray(d[col], dtype=float)
+            except (TypeError, ValueError):
+                continue
+            lanes[col] = _pack(arr, "f32")
+        if "reason" in d:
+            bad = np.zeros(t_scan.size, dtype=np.uint8)
+            bad[k] = np.asarray([str(r) != "converged" for r in d["reason"]], dtype=np.uint8)
+            lanes["failed"] = _pack(bad, "u8")
+        series[name] = lanes
+
+    # ---- errors over time
+    evaluation = _read_json(run_dir / "evaluation.json")
+    errors: dict[str, Any] = {}
+    err_names = []
+    if isinstance(evaluation, dict) and isinstance(evaluation.get("solutions"), dict):
+        for name, m in evaluation["solutions"].items():
+            rel = (m or {}).get("errors") or f"errors/{name}.parquet"
+            err_names.append((name, run_dir / rel))
+    edir = run_dir / "errors"
+    if edir.is_dir():
+        known = {n for n, _ in err_names}
+        err_names += [(p.stem, p) for p in sorted(edir.glob("*.parquet")) if p.stem not in known]
+    for name, p in err_names:
+        e = _read_parquet(p)
+        if e is None or "t" not in e:
+            continue
+        te = np.asarray(e["t"], dtype=float) - t0
+        cols = {}
+        for col, _label in ERROR_COLUMNS:
+            if col in e:
+                y = np.asarray(e[col], dtype=float)
+                tt, yy = _decimate_extreme(te, y, MAX_ERROR_SAMPLES)
+                cols[col] = {"t": _pack(tt, "f32"), "y": _pack(yy, "f32")}
+        if cols:
+            errors[name] = cols
+
+    # ---- singularities and testbed events
+    sing_doc = _read_json(run_dir / "singularities.json")
+    sing_events = []
+    if isinstance(sing_doc, dict):
+        sing_events = list(sing_doc.get("events") or [])
+    elif isinstance(sing_doc, list):
+        sing_events = sing_doc
+    events = list(run.get("events") or [])
+    off_s = _relative_time_fix([e.get("t_peak", e.get("t_start")) for e in sing_events if isinstance(e, dict)], t0, t_end)
+    off_e = _relative_time_fix([e.get("t_start") for e in events if isinstance(e, dict)], t0, t_end)
+
+    def rel_t(v, off):
+        return None if v is None else float(v) - off
+
+    sings = []
+    for i, e in enumerate(sing_events):
+        if not isinstance(e, dict):
+            continue
+        ts, te_ = e.get("t_start"), e.get("t_end")
+        tp = e.get("t_peak", ts)
+        if tp is None:
+            continue
+        sings.append({
+            "id": str(e.get("id", f"s{i}")),
+            "solution": str(e.get("solution", "")),
+            "t_start": rel_t(ts if ts is not None else tp, off_s),
+            "t_end": rel_t(te_ if te_ is not None else tp, off_s),
+            "t_peak": rel_t(tp, off_s),
+            "pose": e.get("pose"),
+            "severity": e.get("severity"),
+            "level": e.get("level"),
+            "cause": e.get("cause"),
+            "indicators": e.get("indicators") or [],
+            "detectors": e.get("detectors") or [],
+            "details": e.get("details") or {},
+        })
+    testbed_events = []
+    for e in events:
+        if not isinstance(e, dict) or e.get("t_start") is None:
+            continue
+        testbed_events.append({
+            "kind": e.get("kind"),
+            "t_start": rel_t(e.get("t_start"), off_e),
+            "t_end": rel_t(e.get("t_end", e.get("t_start")), off_e),
+            "pose": e.get("pose"),
+            "magnitude": e.get("magnitude"),
+            "detail": e.get("detail") or {},
+        })
+
+    # ---- drill-downs: every variant on the scan pair of each singularity
+    drills: dict[str, Any] = {}
+    drill_note = None
+    if scans is not None and t_scan.size >= 2 and sings:
+        from navscope.report.drill import available_variants, drill_pair  # noqa: PLC0415
+
+        variants, match_fn = available_variants()
+        drill_note = None if match_fn is not None else (
+            "the scan-matching core is not available here: the drill-downs show the run's own per-iteration records")
+        by_sev = sorted(range(len(sings)), key=lambda i: -(sings[i]["severity"] or 0.0))
+        laser = {n: compose(p, mount) for n, p in poses.items()}
+        for i in by_sev:
+            s = sings[i]
+            k = int(np.argmin(np.abs(t_rel - s["t_peak"])))
+            k = max(1, k)
+            key = f"k{k}"
+            s["drill"] = key
+            s["k"] = k
+            if key in drills:
+                continue
+            if len(drills) >= MAX_DRILLS:
+                s["drill"] = None
+                continue
+            ref = None
+            if has_gt and np.all(np.isfinite(laser["ground-truth"][[k - 1, k]])):
+                ref = relative(laser["ground-truth"][k - 1], laser["ground-truth"][k])
+            guess = _guess_for_pair(k, t_scan, diagnostics, laser)
+            drills[key] = drill_pair(k, ranges, t_rel, angles, rmin, rmax, guess, ref, variants, match_fn,
+                                     {n: _shift_t(v, t0) for n, v in iterations.items()},
+                                     {n: _shift_t(v, t0) for n, v in diagnostics.items()})
+            drills[key]["guess_source"] = guess_source_of(k, t_scan, diagnostics, laser)
+    for s in sings:
+        if "k" not in s and t_scan.size:
+            s["k"] = int(np.argmin(np.abs(t_rel - s["t_peak"])))
+
+    # ---- dataset section
+    streams = []
+    if scans is not None:
+        streams.append({"name": "scans", "count": int(t_scan.size), "rate_hz": _fmt_rate(t_scan),
+                        "detail": f"{ranges.shape[1]} beams over {math.degrees(angles[-1] - angles[0]) if angles.size else 0:.0f}°, "
+                                  f"range {rmin:g}–{rmax:g} m"})
+    stream_of = {"ground-truth": "ground truth", "encoder": "wheel encoders (odometry)", "ins": "INS"}
+    for name, label in stream_of.items():
+        if name in trajs:
+            tr = trajs[name]
+            streams.append({"name": label, "count": len(tr), "rate_hz": _fmt_rate(tr.t), "detail": f"trajectories/{name}.tum"})
+    for extra in run.get("streams") or []:  # richer stream list where the run records one
+        if isinstance(extra, dict) and extra.get("name") not in {s["name"] for s in streams}:
+            streams.append({k: extra.get(k) for k in ("name", "count", "rate_hz", "detail")})
+    all_t = [t_scan] + [tr.t for tr in trajs.values()]
+    duration = float(max(a.max() for a in all_t if a.size) - min(a.min() for a in all_t if a.size))
+
+    colours = {name: _colour(name, i) for i, name in enumerate([n for n in solutions if n not in PALETTE])}
+    colours.update({n: PALETTE[n] for n in solutions if n in PALETTE})
+    for s in set(s["solution"] for s in sings) | set(errors) | set(series):
+        colours.setdefault(s, OTHER_COLOURS[len(colours) % len(OTHER_COLOURS)])
+
+    data = {
+        "meta": {
+            "title": f"navscope report: {run.get('world_name') or Path(str(run.get('dataset') or run_dir)).name}",
+            "run_dir": str(run_dir.resolve()),
+            "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "versions": run.get("versions") or {},
+        },
+        "dataset": {
+            "source": run.get("dataset"),
+            "format": run.get("dataset_format"),
+            "world_name": run.get("world_name"),
+            "seed": run.get("seed"),
+            "has_ground_truth": bool(run.get("has_ground_truth", has_gt)),
+            "t0": t0,
+            "duration": duration,
+            "streams": streams,
+            "timings": run.get("timings") or {},
+        },
+        "laser_mount": [float(v) for v in mount],
+        "solutions": solutions,
+        "colours": colours,
+        "t": _pack(t_rel, "f32"),
+        "scans": scans,
+        "poses": {n: _pack(p, "f32") for n, p in poses.items()},
+        "series": series,
+        "series_columns": [{"key": c, "label": lab, "log": lg} for c, lab, lg in SERIES_COLUMNS],
+        "error_columns": [{"key": c, "label": lab} for c, lab in ERROR_COLUMNS],
+        "errors": errors,
+        "metrics": _metrics_table(evaluation, solutions),
+        "singularities": sings,
+        "singularity_score": sing_doc.get("score") if isinstance(sing_doc, dict) else None,
+        "has_singularities_file": sing_doc is not None,
+        "events": testbed_events,
+        "drills": drills,
+        "drill_note": drill_note,
+        "figures": _figures(run_dir),
+        "walls": _world_walls(run.get("world_name")),
+    }
+    return _clean(data)
+
+
+def _shift_t(cols: dict[str, np.ndarray], t0: float) -> dict[str, np.ndarray]:
+    out = dict(cols)
+    for c in ("t", "t_prev"):
+        if c in out:
+            out[c] = np.asarray(out[c], dtype=float) - t0
+    return out
+
+
+def _guess_for_pair(k, t_scan, diagnostics, laser):
+    """The run's initial guess for the pair (k-1, k): a VO solution's recorded guess, else the encoder's
+    relative laser motion, else no motion."""
+    for name, d in diagnostics.items():
+        if "t" in d and all(c in d for c in ("guess_dx", "guess_dy", "guess_dtheta")):
+            row = np.flatnonzero(np.abs(np.asarray(d["t"], dtype=float) - t_scan[k]) < 1e-6)
+            if row.size:
+                g = np.array([d["guess_dx"][row[0]], d["guess_dy"][row[0]], d["guess_dtheta"][row[0]]], dtype=float)
+                if np.all(np.isfinite(g)):
+                    return g
+    enc = laser.get("encoder")
+    if enc is not None and np.all(np.isfinite(enc[[k - 1, k]])):
+        return relative(enc[k - 1], enc[k])
+    return np.zeros(3)
+
+
+def guess_source_of(k, t_scan, diagnostics, laser) -> str:
+    for d in diagnostics.values():
+        if "t" in d and all(c in d for c in ("guess_dx", "guess_dy", "guess_dtheta")):
+            if np.any(np.abs(np.asarray(d["t"], dtype=float) - t_scan[k]) < 1e-6):
+                return "the run's guess"
+    enc = laser.get("encoder")
+    if enc is not None and np.all(np.isfinite(enc[[k - 1, k]])):
+        return "encoder increment"
+    return "none (identity)"
+
+
+def _asset(name: str) -> str:
+    return resources.files("navscope.report").joinpath("assets", name).read_text(encoding="utf-8")
+
+
+def render_html(data: dict[str, Any]) -> str:
+    """The page: template + CSS + JS + the data as an embedded JSON block."""
+    payload = json.dumps(data, separators=(",", ":"), allow_nan=False, ensure_ascii=True)
+    payload = payload.replace("</", "<\\/")  # never close the script element early
+    page = _asset("report.html")
+    parts = {
+        "{{TITLE}}": html.escape(str(data["meta"]["title"])),
+        "{{CSS}}": _asset("report.css"),
+        "{{JS}}": _asset("report.js").replace("</script", "<\\/script"),
+        "{{DATA}}": payload,
+    }
+    for k, v in parts.items():
+        head, sep, tail = page.partition(k)
+        if not sep:
+            raise RuntimeError(f"report template lacks {k}")
+        page = head + v + tail
+    return page
+
+
+def build_report(run_dir: str | Path) -> Path:
+    """Write RUN/report.html for a run directory and return its path."""
+    run_dir = Path(run_dir)
+    data = collect_report_data(run_dir)
+    out = run_dir / "report.html"
+    out.write_text(render_html(data), encoding="utf-8")
+    return out

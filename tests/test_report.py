@@ -1,0 +1,424 @@
+"""The run report (navscope.report): its content, its size, and its behaviour on incomplete runs.
+
+The fixture writes a run directory exactly per the contract (DESIGN 3.4) from a synthetic drive through a
+corridor and a room: ray-cast laser scans, trajectories of ground truth, encoder and VO solutions, the core's
+diagnostics and iteration tables, errors, evaluation.json, singularities.json and a figure.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from navscope.errors import InputError
+from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
+
+WALLS = [  # a corridor (x 0..20, y 0..2) opening into a room (x 20..30, y -4..8)
+    [[0, 0], [20, 0], [20, -4], [30, -4], [30, 8], [20, 8], [20, 2], [0, 2], [0, 0]],
+    [[24, 2], [25, 2], [25, 3], [24, 3], [24, 2]],  # a pillar
+]
+MOUNT = (0.2, 0.0, 0.0)
+DIAG_COLUMNS = [
+    "pair", "converged", "reason", "iterations", "n_points", "n_candidates", "n_valid", "valid_ratio",
+    "rejection_ratio", "residual", "dmax", "eig0", "eig1", "eig2", "condition", "weak_x", "weak_y", "weak_theta",
+    "cov_xx", "cov_xy", "cov_xt", "cov_yy", "cov_yt", "cov_tt", "dx", "dy", "dtheta", "guess_dx", "guess_dy",
+    "guess_dtheta", "time_us",
+]
+VO = ["vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
+
+
+def _segments() -> np.ndarray:
+    segs = []
+    for poly in WALLS:
+        for a, b in zip(poly[:-1], poly[1:]):
+            segs.append([a[0], a[1], b[0], b[1]])
+    return np.asarray(segs, dtype=float)
+
+
+def ray_cast(laser_poses: np.ndarray, angles: np.ndarray, rmax: float, rng) -> np.ndarray:
+    """Ranges (N, B) from each laser pose against the wall segments; no return = rmax; 1 cm quantisation."""
+    segs = _segments()
+    out = np.empty((laser_poses.shape[0], angles.size))
+    for i0 in range(0, laser_poses.shape[0], 200):
+        lp = laser_poses[i0:i0 + 200]
+        a = lp[:, 2:3] + angles[None, :]
+        dx, dy = np.cos(a)[..., None], np.sin(a)[..., None]           # (n, B, 1)
+        ox, oy = lp[:, 0][:, None, None], lp[:, 1][:, None, None]
+        sx, sy = segs[:, 0], segs[:, 1]
+        ex, ey = segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]
+        den = dx * ey - dy * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((sx - ox) * ey - (sy - oy) * ex) / den
+            u = ((sx - ox) * dy - (sy - oy) * dx) / den
+        hit = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
+        t = np.where(hit, t, np.inf).min(axis=2)
+        out[i0:i0 + 200] = t
+    out = out + rng.normal(0.0, 0.003, out.shape)
+    out[~np.isfinite(out) | (out >= rmax)] = rmax
+    return np.round(out, 2)
+
+
+def ground_truth_path(n: int, dt: float) -> np.ndarray:
+    """A drive along the corridor, then up into the room."""
+    s = np.arange(n) * dt * 0.5
+    poses = np.zeros((n, 3))
+    leg1 = 23.0
+    for i, d in enumerate(s):
+        if d <= leg1:
+            poses[i] = [1.0 + d, 1.0 + 0.05 * np.sin(d), 0.05 * np.cos(d)]
+        else:
+            e = d - leg1
+            turn = min(1.0, e / 1.5)
+            poses[i] = [1.0 + leg1 + 0.3 * turn, 1.0 + e, turn * np.pi / 2]
+    poses[:, 2] = wrap_angle(poses[:, 2])
+    return poses
+
+
+def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = True, evaluated: bool = True,
+             singularities: bool = True, solutions: list[str] | None = None, seed: int = 0) -> Path:
+    """Write a complete run directory (DESIGN 3.4) from a synthetic drive."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rng = np.random.default_rng(seed)
+    run = Path(root)
+    for sub in ("trajectories", "diagnostics", "iterations", "errors", "figures"):
+        (run / sub).mkdir(parents=True, exist_ok=True)
+    dt = 0.1
+    t0 = 1000.0
+    t = t0 + np.arange(n_scans) * dt
+    gt = ground_truth_path(n_scans, dt)
+    laser_gt = compose(gt, np.asarray(MOUNT))
+    angles = np.linspace(-np.pi / 2, np.pi / 2, beams)
+    ranges = ray_cast(laser_gt, angles, 20.0, rng)
+    # a dropout window of no returns
+    ranges[n_scans // 3: n_scans // 3 + 3] = 20.0
+    np.savez(run / "scans.npz", t=t, ranges=ranges.astype(np.float32), angle_min=angles[0],
+             angle_increment=angles[1] - angles[0], range_min=0.05, range_max=20.0)
+
+    solutions = solutions or ["ground-truth", "encoder", *VO]
+    k_hit = int(0.75 * n_scans)  # the wall contact: VO and encoder jump there
+    inc_gt = relative(gt[:-1], gt[1:])
+    trajs = {}
+    for j, name in enumerate(solutions):
+        if name == "ground-truth":
+            poses = gt.copy()
+        else:
+            inc = inc_gt.copy()
+            if name == "encoder":
+                inc[:, 2] += 0.0015  # heading drift
+                inc[k_hit:k_hit + 10, 0] += 0.03  # wheels turn against the wall
+            else:
+                inc += rng.normal(0, [0.002, 0.002, 0.0008], inc.shape)
+                inc[k_hit, 1] += 0.15 + 0.05 * j
+            poses = Trajectory.from_increments(t, inc, start=gt[0]).poses
+        trajs[name] = Trajectory(t, poses, name=name)
+        write_tum(trajs[name], run / "trajectories" / f"{name}.tum")
+
+    enc_laser = compose(trajs["encoder"].poses, np.asarray(MOUNT)) if "encoder" in trajs else laser_gt
+    guess = relative(enc_laser[:-1], enc_laser[1:])
+    for name in [s for s in solutions if s.startswith("vo-")]:
+        lp = compose(trajs[name].poses, np.asarray(MOUNT))
+        est = relative(lp[:-1], lp[1:])
+        m = n_scans - 1
+        cols = {c: np.zeros(m) for c in DIAG_COLUMNS}
+        cols["pair"] = np.arange(m)
+        cols["converged"] = np.ones(m, dtype=bool)
+        cols["reason"] = ["converged"] * m
+        cols["iterations"] = rng.integers(4, 9, m)
+        cols["n_points"] = np.full(m, beams)
+        cols["n_candidates"] = np.full(m, beams - 5)
+        cols["n_valid"] = rng.integers(140, 175, m)
+        cols["n_valid"][k_hit - 1] = 40
+        cols["reason"][k_hit - 1] = "max_iterations"
+        cols["converged"][k_hit - 1] = False
+        cols["valid_ratio"] = cols["n_valid"] / beams
+        cols["rejection_ratio"] = 1 - cols["valid_ratio"]
+        cols["residual"] = np.abs(rng.normal(0.01, 0.002, m))
+        cols["residual"][k_hit - 1] = 0.08
+        corridor = gt[1:, 0] < 20
+        cols["condition"] = np.where(corridor, 800.0, 20.0) * rng.uniform(0.8, 1.2, m)
+        cols["eig0"], cols["eig1"], cols["eig2"] = np.full(m, 1.0), np.full(m, 10.0), np.full(m, 100.0)
+        cols["weak_x"] = np.ones(m)
+        cols["dmax"] = np.full(m, 0.3)
+        cols["dx"], cols["dy"], cols["dtheta"] = est[:, 0], est[:, 1], est[:, 2]
+        cols["guess_dx"], cols["guess_dy"], cols["guess_dtheta"] = guess[:, 0], guess[:, 1], guess[:, 2]
+        cols["time_us"] = rng.uniform(50, 150, m)
+        cols["t"] = t[1:]
+        cols["t_prev"] = t[:-1]
+        cols["weak_world_x"] = np.cos(gt[1:, 2])
+        cols["weak_world_y"] = np.sin(gt[1:, 2])
+        pq.write_table(pa.table(cols), run / "diagnostics" / f"{name}.parquet")
+        its = {c: [] for c in ("pair", "iteration", "n_candidates", "n_valid", "dmax", "mean_dist", "median_dist",
+                                 "step_dx", "step_dy", "step_dtheta", "x", "y", "theta", "t")}
+        for p in range(m):
+            n_it = int(cols["iterations"][p])
+            for i in range(n_it):
+                f = (i + 1) / n_it
+                pose = guess[p] + f * (est[p] - guess[p])
+                its["pair"].append(p); its["iteration"].append(i); its["n_candidates"].append(beams - 5)
+                its["n_valid"].append(int(cols["n_valid"][p]) - (n_it - i)); its["dmax"].append(0.5 - 0.2 * f)
+                its["mean_dist"].append(0.05 * (1 - f) + 0.01); its["median_dist"].append(0.04 * (1 - f) + 0.01)
+                its["step_dx"].append((est[p, 0] - guess[p, 0]) / n_it); its["step_dy"].append((est[p, 1] - guess[p, 1]) / n_it)
+                its["step_dtheta"].append((est[p, 2] - guess[p, 2]) / n_it)
+                its["x"].append(pose[0]); its["y"].append(pose[1]); its["theta"].append(pose[2]); its["t"].append(t[p + 1])
+        pq.write_table(pa.table(its), run / "iterations" / f"{name}.parquet")
+
+    events = [
+        {"kind": "contact", "t_start": float(t[k_hit]), "t_end": float(t[k_hit + 10]), "pose": [float(v) for v in gt[k_hit]],
+         "magnitude": 35.0, "detail": {"with": "wall"}},
+        {"kind": "laser_fault", "t_start": float(t[n_scans // 3]), "t_end": float(t[n_scans // 3 + 3]),
+         "pose": [float(v) for v in gt[n_scans // 3]], "magnitude": 1.0, "detail": {"fault": "dropout"}},
+    ]
+    (run / "run.json").write_text(json.dumps({
+        "dataset": str((run / "dataset.mcap").resolve()), "dataset_format": "mcap", "world_name": "fixture-corridor",
+        "seed": seed, "has_ground_truth": True, "solutions": solutions, "config": {"guess": "encoder"},
+        "versions": {"navscope": "0.1.0", "python": "3"}, "timings": {s: 0.1 for s in solutions},
+        "laser_mount": list(MOUNT), "events": events, "t0": float(t[0]),
+    }, indent=1))
+
+    if evaluated:
+        ev = {"reference": "ground-truth", "align": "se2", "solutions": {}}
+        for name in solutions:
+            if name == "ground-truth":
+                continue
+            rel_pose = relative(gt, trajs[name].poses)
+            c, s = np.cos(gt[:, 2]), np.sin(gt[:, 2])
+            ex, ey = trajs[name].poses[:, 0] - gt[:, 0], trajs[name].poses[:, 1] - gt[:, 1]
+            err = {"t": t, "err_long": c * ex + s * ey, "err_lat": -s * ex + c * ey, "err_x": ex, "err_y": ey,
+                   "err_pos": np.hypot(ex, ey), "err_heading": wrap_angle(rel_pose[:, 2])}
+            pq.write_table(pa.table(err), run / "errors" / f"{name}.parquet")
+            e = err["err_pos"]
+            stats = {"rmse": float(np.sqrt(np.mean(e ** 2))), "mean": float(e.mean()), "median": float(np.median(e)),
+                     "std": float(e.std()), "min": float(e.min()), "max": float(e.max())}
+            ev["solutions"][name] = {"ate": stats, "rpe": {"trans_rmse": stats["rmse"] / 10, "rot_rmse": 0.001 * (1 + len(name))},
+                                     "kitti": {"trans_pct": 1.5, "rot_deg_per_m": 0.02}, "relations": {},
+                                     "completeness": 1.0, "errors": f"errors/{name}.parquet"}
+        (run / "evaluation.json").write_text(json.dumps(ev, indent=1))
+
+    if singularities:
+        sing = []
+        vo_names = [s for s in solutions if s.startswith("vo-")]
+        for j, name in enumerate(vo_names[:3]):
+            sing.append({"id": f"{name}-1", "solution": name, "t_start": float(t[k_hit - 1]), "t_end": float(t[k_hit + 2]),
+                         "t_peak": float(t[k_hit]), "pose": [float(v) for v in gt[k_hit]], "severity": 3.0 + j,
+                         "level": "high", "indicators": ["error_spike", "low_valid_ratio"], "cause": "wall-contact",
+                         "detectors": ["ground-truth", "meta-data"], "details": {}})
+        if vo_names:
+            k_c = n_scans // 5
+            sing.append({"id": "corr-1", "solution": vo_names[-1], "t_start": float(t[k_c]), "t_end": float(t[k_c + 20]),
+                         "t_peak": float(t[k_c + 8]), "pose": [float(v) for v in gt[k_c]], "severity": 1.2, "level": "medium",
+                         "indicators": ["condition"], "cause": "degenerate-geometry", "detectors": ["meta-data"],
+                         "details": {"axis": "x", "direction_world": [1.0, 0.0]}})
+        if "encoder" in solutions:
+            sing.append({"id": "enc-1", "solution": "encoder", "t_start": float(t[k_hit]), "t_end": float(t[k_hit + 10]),
+                         "t_peak": float(t[k_hit + 5]), "pose": [float(v) for v in gt[k_hit]], "severity": 0.7,
+                         "level": "low", "indicators": ["error_step"], "cause": "wall-contact", "detectors": ["ground-truth"],
+                         "details": {}})
+        (run / "singularities.json").write_text(json.dumps({"events": sing, "score": None}, indent=1))
+
+    if figures:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(5, 3), dpi=80)
+        for name, tr in trajs.items():
+            ax.plot(tr.poses[:, 0], tr.poses[:, 1], label=name)
+        ax.set_aspect("equal")
+        ax.legend(fontsize=6)
+        fig.savefig(run / "figures" / "trajectories.png")
+        plt.close(fig)
+    return run
+
+
+# --------------------------------------------------------------------------------------------- tests
+def _embedded_data(html: str) -> dict:
+    m = re.search(r'<script type="application/json" id="navscope-data">(.*?)</script>', html, re.S)
+    assert m, "the page embeds its data"
+    return json.loads(m.group(1))
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory) -> Path:
+    return make_run(tmp_path_factory.mktemp("run"), n_scans=300)
+
+
+def test_report_is_self_contained_and_complete(small_run):
+    from navscope.report import build_report
+
+    path = build_report(small_run)
+    assert path == small_run / "report.html"
+    html = path.read_text(encoding="utf-8")
+    # no network: no external scripts, styles, images or fetches
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)
+    assert "fetch(" not in html and "XMLHttpRequest" not in html
+    for section in ("dataset", "metrics", "maps", "errors", "singularities", "timeline", "figures"):
+        assert f'id="section-{section}"' in html
+    for elem in ("timeline-slider", "timeline-play", "timeline-map", "timeline-series", "singularity-table", "drilldown"):
+        assert f'id="{elem}"' in html
+    data = _embedded_data(html)
+    assert data["solutions"] == ["ground-truth", "encoder", *VO]
+    assert data["dataset"]["world_name"] == "fixture-corridor"
+    assert {s["name"] for s in data["dataset"]["streams"]} >= {"scans", "ground truth", "wheel encoders (odometry)"}
+    assert [e["kind"] for e in data["events"]] == ["contact", "laser_fault"]
+    assert data["events"][0]["t_start"] == pytest.approx(0.1 * int(0.75 * 300), abs=1e-6)  # relative to the first scan
+    # metrics table from evaluation.json
+    m = data["metrics"]
+    assert "ate.rmse" in m["columns"] and "completeness" in m["columns"]
+    assert [r["solution"] for r in m["rows"]] == ["encoder", *VO]
+    j = m["columns"].index("ate.rmse")
+    ev = json.loads((small_run / "evaluation.json").read_text())
+    assert m["rows"][0]["values"][j] == pytest.approx(ev["solutions"]["encoder"]["ate"]["rmse"])
+    # figure embedded as a data URI
+    assert data["figures"][0]["name"] == "trajectories"
+    assert data["figures"][0]["src"].startswith("data:image/png;base64,")
+    png = (small_run / "figures" / "trajectories.png").read_bytes()
+    assert base64.b64decode(data["figures"][0]["src"].split(",", 1)[1]) == png
+
+
+def test_scans_are_stored_as_centimetres_and_decode_back(small_run):
+    from navscope.report import collect_report_data
+
+    data = collect_report_data(small_run)
+    z = np.load(small_run / "scans.npz")
+    sc = data["scans"]
+    raw = np.frombuffer(base64.b64decode(sc["ranges_cm"]["b64"]), dtype="<u2").reshape(sc["ranges_cm"]["shape"])
+    r = z["ranges"]
+    valid = (r > z["range_min"]) & (r < z["range_max"])
+    assert np.all(raw[~valid] == 0)
+    np.testing.assert_allclose(raw[valid] / 100.0, r[valid], atol=0.0051)
+    t = np.frombuffer(base64.b64decode(data["t"]["b64"]), dtype="<f4")
+    np.testing.assert_allclose(t, z["t"] - z["t"][0], atol=1e-4)
+    # poses at scan times agree with the TUM files
+    gt = np.frombuffer(base64.b64decode(data["poses"]["ground-truth"]["b64"]), dtype="<f4").reshape(-1, 3)
+    from navscope.trajectory import read_tum
+
+    tr = read_tum(small_run / "trajectories" / "ground-truth.tum")
+    np.testing.assert_allclose(gt, tr.poses, atol=1e-4)
+    # meta-data lanes aligned with the scans: pair (k-1, k) at index k
+    nv = np.frombuffer(base64.b64decode(data["series"]["vo-nn-at"]["n_valid"]["b64"]), dtype="<f4")
+    import pyarrow.parquet as pq
+
+    d = pq.read_table(small_run / "diagnostics" / "vo-nn-at.parquet").to_pydict()
+    assert np.isnan(nv[0])
+    np.testing.assert_array_equal(nv[1:], np.asarray(d["n_valid"], dtype=np.float32))
+
+
+def test_singularities_have_drilldowns_for_every_variant(small_run):
+    from navscope.report import collect_report_data
+
+    data = collect_report_data(small_run)
+    sings = data["singularities"]
+    assert len(sings) == 5
+    k_hit = int(0.75 * 300)
+    wall = [s for s in sings if s["cause"] == "wall-contact" and s["solution"].startswith("vo-")]
+    assert all(s["k"] == k_hit and s["drill"] == f"k{k_hit}" for s in wall)
+    d = data["drills"][f"k{k_hit}"]
+    assert d["k"] == k_hit
+    assert set(d["variants"]) >= {"nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at"}
+    # the convergence reference is the ground-truth relative pose of the laser between the two scans
+    gt = np.loadtxt(small_run / "trajectories" / "ground-truth.tum")
+    from navscope.trajectory import read_tum
+
+    g = read_tum(small_run / "trajectories" / "ground-truth.tum").poses
+    lp = compose(g, np.asarray(MOUNT))
+    np.testing.assert_allclose(d["reference"], relative(lp[k_hit - 1], lp[k_hit]), atol=1e-6)
+    assert gt.shape[0] == 300
+    for name, v in d["variants"].items():
+        assert "error" not in v, (name, v)
+        assert len(v["trace"]["n_valid"]) == v["iterations"] >= 1
+        assert len(v["err_t"]) == len(v["trace"]["n_valid"]) + 1  # iteration 0 = the guess
+        assert v["corr_final"], name  # correspondences at the final pose
+        i, qx, qy = v["corr_final"][0]
+        assert 0 <= i < 181
+    # the guess is the run's (encoder) guess for that pair
+    import pyarrow.parquet as pq
+
+    dg = pq.read_table(small_run / "diagnostics" / "vo-nn-at.parquet").to_pydict()
+    np.testing.assert_allclose(d["guess"], [dg["guess_dx"][k_hit - 1], dg["guess_dy"][k_hit - 1], dg["guess_dtheta"][k_hit - 1]])
+
+
+def test_correspondences_match_the_pose():
+    """Associating a scan with itself moved by a known pose, at that pose, pairs every beam with itself."""
+    from navscope.report.drill import associate, scan_points
+
+    rng = np.random.default_rng(3)
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 181)
+    r = ray_cast(np.array([[5.0, 1.0, 0.1]]), angles, 20.0, rng)[0]
+    model = scan_points(r, angles, 0.05, 20.0)
+    pose = np.array([0.1, -0.05, 0.03])
+    from navscope.trajectory import inverse, transform_points
+
+    data = transform_points(inverse(pose), model)
+    pairs = associate(data, model, pose, 0.01, interp=False)
+    assert len(pairs) == np.isfinite(model[:, 0]).sum()
+    for i, qx, qy in pairs:
+        assert abs(qx / 1000 - model[i, 0]) < 2e-3 and abs(qy / 1000 - model[i, 1]) < 2e-3
+    # a tight threshold at a wrong pose keeps far fewer
+    assert len(associate(data, model, (0, 0, 0), 0.01, interp=False)) < len(pairs) / 2
+    # the interpolating association is at least as close as the nearest point
+    assert len(associate(data, model, pose, 0.01, interp=True)) >= len(pairs)
+
+
+def test_demo_scale_page_stays_under_15_mb(tmp_path):
+    """~2500 scans of 181 beams and 7 solutions, as the demo's run: the page must stay well under 15 MB."""
+    from navscope.report import build_report
+
+    sols = ["ground-truth", "encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
+    run = make_run(tmp_path / "big", n_scans=2500, solutions=sols)
+    path = build_report(run)
+    size = path.stat().st_size
+    print(f"\nreport.html for 2500 scans x 181 beams, {len(sols)} solutions: {size / 1e6:.2f} MB")
+    assert size < 15e6
+    raw_scans = (run / "scans.npz").stat().st_size
+    assert size < 3 * raw_scans  # the scans dominate and are stored compactly
+
+
+def test_incomplete_runs_still_make_a_page(tmp_path):
+    from navscope.report import build_report, collect_report_data
+
+    run = make_run(tmp_path / "bare", n_scans=60, figures=False, evaluated=False, singularities=False)
+    html = build_report(run).read_text(encoding="utf-8")
+    data = _embedded_data(html)
+    assert data["metrics"] is None and data["singularities"] == [] and data["figures"] == []
+    assert data["has_singularities_file"] is False
+    # without scans: trajectories alone
+    (run / "scans.npz").unlink()
+    data = collect_report_data(run)
+    assert data["scans"] is None and len(data["poses"]["ground-truth"]["b64"]) > 0
+
+
+def test_bad_input_names_the_file(tmp_path):
+    from navscope.report import build_report
+
+    with pytest.raises(InputError, match="run.json"):
+        build_report(tmp_path)
+    (tmp_path / "run.json").write_text("{not json")
+    with pytest.raises(InputError, match="run.json.*not valid JSON"):
+        build_report(tmp_path)
+    run = make_run(tmp_path / "r", n_scans=60, figures=False)
+    (run / "scans.npz").write_bytes(b"garbage")
+    with pytest.raises(InputError, match="scans.npz"):
+        build_report(run)
+    with pytest.raises(InputError, match="not a directory"):
+        build_report(tmp_path / "missing")
+
+
+def test_cli_report_writes_the_page(small_run):
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+
+    res = CliRunner().invoke(app, ["report", str(small_run)])
+    assert res.exit_code == 0, res.output
+    assert res.output.strip().endswith("report.html")
+    assert (small_run / "report.html").stat().st_size > 100_000
+    res = CliRunner().invoke(app, ["report", str(small_run / "nope")])
+    assert res.exit_code == 2
