@@ -147,6 +147,8 @@ def test_bad_inputs_raise_input_error_naming_the_file(tmp_path):
     run, _ = make_run(tmp_path / "b")
     with pytest.raises(InputError, match="align"):
         evaluate_run(run, align="sim3")
+    with pytest.raises(InputError, match="tolerance"):
+        evaluate_run(run, relations_tol=-1.0)
     with pytest.raises(InputError, match="no.such.relations"):
         evaluate_run(run, relations=tmp_path / "no-such.relations")
     bad = tmp_path / "bad.relations"
@@ -159,6 +161,10 @@ def test_bad_inputs_raise_input_error_naming_the_file(tmp_path):
     (run / "trajectories" / "drift.tum").unlink()
     with pytest.raises(InputError, match="drift.tum"):
         evaluate_run(run)  # listed in run.json but missing
+    empty_gt, _ = make_run(tmp_path / "c")
+    (empty_gt / "trajectories" / "ground-truth.tum").write_text("# nothing\n")
+    with pytest.raises(InputError, match="ground-truth.tum"):
+        evaluate_run(empty_gt)
     (run / "run.json").write_text("{not json")
     with pytest.raises(InputError, match="run.json"):
         evaluate_run(run)

@@ -213,6 +213,8 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
         raise InputError(f"--align {align!r}: expected one of {', '.join(ALIGN_MODES)}")
     if relations_match not in ("stamp", "interpolate"):
         raise InputError(f"relations matching {relations_match!r}: expected stamp or interpolate")
+    if not (isinstance(relations_tol, (int, float)) and math.isfinite(relations_tol) and relations_tol >= 0):
+        raise InputError(f"relations tolerance {relations_tol!r}: expected a non-negative number of seconds")
     meta = _read_run_json(run_dir)
     trajs = _load_trajectories(run_dir, meta)
     gt = trajs.get(GT)
@@ -223,20 +225,24 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
             "(pass --relations FILE)")
     if not trajs:
         raise InputError(f"{run_dir / 'trajectories'}: no trajectories to evaluate")
+    if gt is not None and not gt.valid.any():
+        raise InputError(f"{run_dir / 'trajectories' / (GT + '.tum')}: the ground truth has no pose")
 
+    t0 = meta.get("t0")
+    t0 = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) and math.isfinite(t0) else None
     if gt is not None:
-        t0 = meta.get("t0")
         start = float(gt.t[gt.valid].min())
-        if isinstance(t0, (int, float)) and math.isfinite(t0):
-            start = max(start, float(t0))
+        if t0 is not None:
+            start = max(start, t0)
         span = (start, float(gt.t[gt.valid].max()))
     else:
-        others = [tr.t[tr.valid] for n, tr in trajs.items() if tr.valid.any()]
-        start = min(float(t.min()) for t in others)
-        t0 = meta.get("t0")
-        if isinstance(t0, (int, float)) and math.isfinite(t0):
-            start = float(t0)
-        span = (start, max(float(t.max()) for t in others))
+        others = [tr.t[tr.valid] for tr in trajs.values() if tr.valid.any()]
+        if others:
+            end = max(float(t.max()) for t in others)
+            start = t0 if t0 is not None else min(float(t.min()) for t in others)
+        else:
+            start = end = t0 if t0 is not None else 0.0
+        span = (start, end)
 
     result: dict[str, Any] = {
         "reference": GT if gt is not None else "relations",
