@@ -104,3 +104,33 @@ def test_nearest_association_equals_evo_with_offset_stamps(tmp_path):
     ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
     ape.process_data((ref_e, est_e))
     _close(M.ate(a, "none")["trans"]["rmse"], ape.get_statistic(evo_metrics.StatisticsType.rmse))
+
+
+def test_interpolated_association_equals_evo_interpolation(tmp_path):
+    """Reference at 100 Hz, estimate at 10 Hz off the reference's stamps: our interpolating association gives
+    the same APE (se2-aligned) and RPE as evo's SyncMethod.interpolation (linear positions, slerp)."""
+    rng = np.random.default_rng(5)
+    t_ref = 10.0 + np.arange(0.0, 30.0, 0.01)
+    th = 0.3 * np.sin(0.2 * (t_ref - 10.0)) + 0.05 * (t_ref - 10.0)
+    ref = Trajectory(t_ref, np.column_stack([np.cumsum(0.01 * np.cos(th)), np.cumsum(0.01 * np.sin(th)), th]))
+    t_est = 10.0 + np.arange(0.0, 30.0, 0.1) + 0.0037
+    t_est = t_est[t_est <= t_ref[-1]]
+    est = Trajectory(t_est, compose(M.interpolate_poses(ref.t, ref.poses, t_est) * (1.02, 0.98, 1.0),
+                                    np.column_stack([rng.normal(0, 0.01, (t_est.size, 2)), rng.normal(0, 0.01, t_est.size)])))
+    write_tum(ref, tmp_path / "r.tum")
+    write_tum(est, tmp_path / "e.tum")
+    r = file_interface.read_tum_trajectory_file(str(tmp_path / "r.tum"))
+    e = file_interface.read_tum_trajectory_file(str(tmp_path / "e.tum"))
+    r, e = sync.associate_trajectories(r, e, sync_method=sync.SyncMethod.interpolation, max_diff=0.01)
+    a = M.associate(read_tum(tmp_path / "e.tum"), read_tum(tmp_path / "r.tum"), method="interpolate")
+    assert len(a) == r.num_poses == t_est.size
+    rpe = evo_metrics.RPE(evo_metrics.PoseRelation.translation_part, delta=1, delta_unit=evo_metrics.Unit.frames)
+    rpe.process_data((r, e))
+    ours_rpe = M.rpe(a.est, a.ref, a.t, delta=1, unit="frames")["trans"]
+    e.align(r, correct_scale=False)
+    ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
+    ape.process_data((r, e))
+    ours_ape = M.ate(a, "se2")["trans"]
+    for k in ("rmse", "mean", "median", "std", "max"):
+        _close(ours_ape[k], ape.get_all_statistics()[k])
+        _close(ours_rpe[k], rpe.get_all_statistics()[k])
