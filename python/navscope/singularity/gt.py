@@ -1,24 +1,32 @@
 """The ground-truth detector: spikes, steps and drift-rate changes in the per-step error increments.
 
-For a solution with trajectory P and the ground truth G, both sampled on the scan stamps t_k (the solution's
-own stamps thinned to 10 Hz when the run has no scans), the per-step error is the relative-motion error
+For a solution with trajectory P and the ground truth G, both sampled on the scan stamps t_k (on the
+solution's own stamps when it is slower than the laser, thinned to 10 Hz when the run has no scans), the
+per-step error is the relative-motion error
 
     e_k = (G_{k-1}^-1 G_k)^-1 (P_{k-1}^-1 P_k)        (ex, ey, etheta), in the robot frame
 
 i.e. what the solution got wrong on this step alone, not the accumulated error. Two magnitudes are watched,
 e_t = |(ex, ey)| (m per step) and e_r = |etheta| (rad per step), and the signed components ex, ey, etheta.
 
-Self-calibration per run: each series gets a centred sliding baseline, the median over +-``window`` s, and a
-sigma = max(1.4826 MAD over the same window, 0.5 * the whole run's MAD sigma, ``floor``). Indicators:
+The magnitudes are normalised by the true motion of the step, ``r_t = e_t / (min_t + |dp|)`` and
+``r_r = e_r / (min_r + |dtheta|)`` (min_t = 0.02 m, min_r = 0.02 rad): dead reckoning errs in proportion
+to the motion (the INS model's heading error is 5 % of each rotation), so a fast turn is not a singularity
+while the encoder reporting 5 cm on a step where the robot did not move (r_t = 5) is.
 
-* ``error-spike``: e above baseline + ``k_spike`` sigma (k_spike = 6) and by more than ``min_t`` m
-  (``min_r`` rad) in absolute terms;
-* ``error-step``: the 5-step running median of e above baseline + ``k_step`` sigma (k_step = 3) and by more
-  than ``min_t`` / ``min_r``: a sustained level change (a wall contact makes the encoder's error rise for
-  as long as the wheels spin);
-* ``drift-rate-change``: the 2 s running mean of a signed component away from its baseline by more than
-  ``k_drift`` times its standard error (k_drift = 4) and by ``min_drift_t`` m (``min_drift_r`` rad) per
-  step: the solution starts drifting at another rate (a slippery patch, a biased VO in a corridor).
+Self-calibration per run: each series gets a centred sliding baseline, the median over +-``window`` s
+(15 s), and a sigma = max(1.4826 MAD over the same window, 0.5 * the whole run's MAD sigma, ``floor_rel``).
+Indicators:
+
+* ``error-spike``: r above baseline + ``k_spike`` sigma (k_spike = 6) and above ``min_rel`` (0.25: a
+  quarter of the step's motion plus the floor);
+* ``error-step``: the 5-step running median of r above baseline + ``k_step`` sigma (k_step = 3) and above
+  ``min_rel``: a sustained level change (a wall contact makes the encoder's error rise for as long as the
+  wheels spin);
+* ``drift-rate-change``: the 2 s running mean of a signed component (ex, ey, etheta) away from its baseline
+  by more than ``k_drift`` times its standard error (k_drift = 4) and by ``min_drift_t`` m (``min_drift_r``
+  rad) per step, on the steps that themselves lean that way: the solution starts drifting at another rate
+  (a slippery patch, a biased VO in a corridor).
 
 Flagged steps closer than ``gap`` s form one window; severity is the peak strength (excess over the
 threshold's excess; 1 = at the threshold). The cause comes from ground-truth kinematics first (the robot
@@ -49,8 +57,10 @@ class GtParams:
     k_drift: float = 4.0
     step_len: int = 5
     drift_len: float = 2.0
-    min_t: float = 0.01
-    min_r: float = 0.01
+    min_t: float = 0.02
+    min_r: float = 0.02
+    min_rel: float = 0.25
+    floor_rel: float = 0.01
     min_drift_t: float = 0.004
     min_drift_r: float = 0.004
     floor_t: float = 0.001
@@ -72,7 +82,12 @@ def _grid_for(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None) -> np.n
                 g.append(t)
         grid = np.asarray(g)
     grid = np.asarray(grid, dtype=float)
-    return grid[(grid >= lo - 1e-9) & (grid <= hi + 1e-9)]
+    grid = grid[(grid >= lo - 1e-9) & (grid <= hi + 1e-9)]
+    # never finer than the solution itself (a 5 Hz INS on a 10 Hz scan grid would show interpolation, not error)
+    own = traj.t[(traj.t >= lo - 1e-9) & (traj.t <= hi + 1e-9)]
+    if grid.size > 2 and own.size > 2 and np.median(np.diff(own)) > 1.5 * np.median(np.diff(grid)):
+        grid = own
+    return grid
 
 
 def error_increments(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -112,7 +127,11 @@ def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray 
     half = max(3, int(round(p.window / dt)))
     strength = np.zeros(n)
     kinds = np.zeros((n, 3), dtype=bool)  # spike, step, drift
-    for vals, floor, amin in ((np.hypot(err[:, 0], err[:, 1]), p.floor_t, p.min_t), (np.abs(err[:, 2]), p.floor_r, p.min_r)):
+    inc_g0 = s["inc_gt"]
+    r_t = np.hypot(err[:, 0], err[:, 1]) / (p.min_t + np.hypot(inc_g0[:, 0], inc_g0[:, 1]))
+    r_r = np.abs(err[:, 2]) / (p.min_r + np.abs(inc_g0[:, 2]))
+    s["normalised"] = np.column_stack([r_t, r_r])
+    for vals, floor, amin in ((r_t, p.floor_rel, p.min_rel), (r_r, p.floor_rel, p.min_rel)):
         _, gsig = robust_center_scale(vals, floor)
         med, sig = sliding_center_scale(vals, half, floor)
         sig = np.maximum(sig, 0.5 * gsig)

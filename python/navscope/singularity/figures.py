@@ -1,0 +1,200 @@
+"""Figures of the singularities of a run (written to ``RUN/figures/``).
+
+* ``singularities_errors.png``: each solution's position and heading error over time with its singularity
+  windows shaded, coloured by cause;
+* ``singularities_trajectory.png``: the (ground-truth) path coloured by the highest severity of the events
+  covering each point, event poses marked;
+* ``singularities_degeneracy.png``: the weak direction of each VO solution's geometry drawn along the path,
+  as a segment through each scan position whose length grows with log10 of the condition number (highlighted
+  where the monitor calls the geometry degenerate).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from navscope.singularity._rundir import load_run, read_table
+from navscope.singularity.monitor import MonitorParams
+
+__all__ = ["make_singularity_figures", "CAUSE_COLORS"]
+
+CAUSE_COLORS = {
+    "wall-contact": "#d62728",
+    "wheel-slip": "#ff7f0e",
+    "degenerate-geometry": "#9467bd",
+    "low-overlap": "#8c564b",
+    "outliers": "#e377c2",
+    "dynamic-obstacle": "#17becf",
+    "sensor-dropout": "#1f77b4",
+    "scan-plane-tilt": "#bcbd22",
+    "large-motion": "#2ca02c",
+    "unexplained": "#7f7f7f",
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def make_singularity_figures(run_dir, result: dict | None = None, out: Path | None = None) -> list[Path]:
+    run_dir = Path(run_dir)
+    if result is None:
+        p = run_dir / "singularities.json"
+        if not p.is_file():
+            from navscope.singularity.detect import detect_run
+
+            result = detect_run(run_dir)
+        else:
+            result = json.loads(p.read_text(encoding="utf-8"))
+    rd = load_run(run_dir)
+    out = Path(out) if out is not None else run_dir / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    events = result.get("events") or []
+    paths = [_errors(rd, events, out / "singularities_errors.png"), _trajectory(rd, events, out / "singularities_trajectory.png")]
+    if rd.diagnostics:
+        paths.append(_degeneracy(rd, out / "singularities_degeneracy.png"))
+    return [p for p in paths if p is not None]
+
+
+def _error_series(rd, sol):
+    p = rd.path / "errors" / f"{sol}.parquet"
+    if p.is_file():
+        tab = read_table(p)
+        if "t" in tab and "err_pos" in tab:
+            return tab["t"], tab["err_pos"], np.degrees(np.abs(tab.get("err_heading", np.zeros_like(tab["t"]))))
+    gt, tr = rd.ground_truth, rd.trajectories.get(sol)
+    if gt is None or tr is None:
+        return None
+    from navscope.trajectory import compose, inverse, relative
+
+    g = gt.interpolate(tr.t)
+    al = compose(compose(g[0], inverse(tr.poses[0])), tr.poses)
+    e = relative(g, al)
+    return tr.t, np.hypot(e[:, 0], e[:, 1]), np.degrees(np.abs(e[:, 2]))
+
+
+def _errors(rd, events, path: Path):
+    plt = _plt()
+    sols = [s for s in rd.solutions if s != "ground-truth"]
+    with_ev = {e["solution"] for e in events}
+    sols = [s for s in sols if s in with_ev or rd.ground_truth is not None][:8]
+    if not sols:
+        return None
+    fig, axes = plt.subplots(len(sols), 1, figsize=(10, 1.9 * len(sols) + 0.6), sharex=True, squeeze=False)
+    for ax, sol in zip(axes[:, 0], sols):
+        ser = _error_series(rd, sol)
+        if ser is not None:
+            t, ep, eh = ser
+            ax.plot(t, ep, color="k", lw=1.0, label="position error [m]")
+            ax2 = ax.twinx()
+            ax2.plot(t, eh, color="tab:blue", lw=0.7, alpha=0.6)
+            ax2.set_ylabel("heading [deg]", fontsize=7, color="tab:blue")
+            ax2.tick_params(labelsize=7)
+        seen = set()
+        for e in events:
+            if e["solution"] != sol:
+                continue
+            c = e["cause"]
+            ax.axvspan(e["t_start"], e["t_end"], color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3,
+                       label=c if c not in seen else None)
+            seen.add(c)
+        ax.set_ylabel(sol, fontsize=8)
+        ax.tick_params(labelsize=7)
+        if seen:
+            ax.legend(loc="upper left", fontsize=6, ncol=4)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle("errors with singularity windows (shaded by cause)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _path_of(rd):
+    for name in ("ground-truth", "encoder", "ins"):
+        if name in rd.trajectories:
+            return rd.trajectories[name]
+    return next(iter(rd.trajectories.values()), None)
+
+
+def _trajectory(rd, events, path: Path):
+    plt = _plt()
+    tr = _path_of(rd)
+    if tr is None:
+        return None
+    sev = np.zeros(len(tr))
+    for e in events:
+        m = (tr.t >= e["t_start"]) & (tr.t <= e["t_end"])
+        sev[m] = np.maximum(sev[m], float(e["severity"]))
+    fig, ax = plt.subplots(figsize=(7, 6))
+    ax.plot(tr.xy[:, 0], tr.xy[:, 1], color="0.8", lw=2, zorder=1)
+    m = sev > 0
+    if m.any():
+        sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=np.log10(1 + sev[m]), cmap="inferno_r", s=6, zorder=2)
+        cb = fig.colorbar(sc, ax=ax)
+        cb.set_label("log10(1 + severity)")
+    for e in events:
+        x, y, _ = e["pose"]
+        ax.plot(x, y, "o", ms=6, mfc="none", color=CAUSE_COLORS.get(e["cause"], "k"), zorder=3)
+        ax.annotate(f"{e['id']} {e['solution']}\n{e['cause']}", (x, y), fontsize=5, xytext=(3, 3), textcoords="offset points")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{tr.name or 'path'} coloured by singularity severity")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _degeneracy(rd, path: Path):
+    plt = _plt()
+    sols = sorted(rd.diagnostics)[:6]
+    base = _path_of(rd)
+    p = MonitorParams()
+    fig, axes = plt.subplots(1, len(sols), figsize=(4.2 * len(sols), 4.4), squeeze=False)
+    for ax, sol in zip(axes[0], sols):
+        tab = rd.diagnostics[sol]
+        if "t" not in tab or "weak_world_x" not in tab:
+            ax.set_title(f"{sol}: no weak direction")
+            continue
+        t = np.asarray(tab["t"], float)
+        src = base if base is not None else rd.trajectories.get(sol)
+        if src is None:
+            continue
+        xy = src.interpolate(t)[:, :2]
+        ax.plot(src.xy[:, 0], src.xy[:, 1], color="0.85", lw=1.5)
+        cond = np.asarray(tab.get("condition", np.ones_like(t)), float)
+        wx, wy = np.asarray(tab["weak_world_x"], float), np.asarray(tab["weak_world_y"], float)
+        wth = np.abs(np.asarray(tab.get("weak_theta", np.zeros_like(t)), float))
+        e0 = np.asarray(tab.get("eig0", np.full_like(t, np.nan)), float) / np.maximum(np.asarray(tab.get("n_valid", np.ones_like(t)), float), 1)
+        deg = (cond > p.condition_max) | (e0 < p.eig_min)
+        span = max(np.ptp(src.xy[:, 0]), np.ptp(src.xy[:, 1]), 1.0)
+        L = 0.02 * span * np.clip(np.log10(np.maximum(cond, 1.0)), 0.2, 6.0)
+        step = max(1, len(t) // 250)
+        for i in range(0, len(t), step):
+            if not np.isfinite(wx[i]) or wth[i] >= 0.7:
+                continue
+            n = np.hypot(wx[i], wy[i]) or 1.0
+            d = np.array([wx[i], wy[i]]) / n * L[i]
+            col, lw = ("#9467bd", 1.6) if deg[i] else ("0.55", 0.6)
+            ax.plot([xy[i, 0] - d[0], xy[i, 0] + d[0]], [xy[i, 1] - d[1], xy[i, 1] + d[1]], color=col, lw=lw)
+        rot = deg & (wth >= 0.7)
+        if rot.any():
+            ax.scatter(xy[rot, 0], xy[rot, 1], s=12, facecolors="none", edgecolors="#9467bd", label="rotation weak")
+            ax.legend(fontsize=6)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"{sol}: weak direction ({int(deg.sum())}/{len(t)} degenerate)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

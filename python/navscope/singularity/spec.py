@@ -1,0 +1,223 @@
+"""Test specifications: repeatable expectations about where solutions break, run as ``navscope test SPEC``.
+
+A spec file (YAML) holds one scenario at the top level or a list under ``scenarios``::
+
+    name: corridor                       # scenario name (default: the world's)
+    world: corridor                      # a built-in world, a YAML file (relative to the spec) or a mapping
+    seed: 0
+    duration: 20                         # simulated seconds (short keeps CI fast)
+    solutions: [ground-truth, encoder, ins, vo-interp-at]   # default: all that apply
+    config: {...}                        # optional run configuration (navscope run --config)
+    detect: {monitor: {...}, ground_truth: {...}}          # optional detector parameters
+    expect:
+      - description: vo-interp-at flags degenerate geometry along the corridor axis
+        solution: vo-interp-at           # a name, a list, or "*" / "vo-*" (glob)
+        cause: degenerate-geometry       # optional: the event's cause (or a list of causes)
+        axis: x                          # optional: details.axis of a degenerate geometry
+        detector: meta-data              # optional: ground-truth | meta-data (must be among the detectors)
+        indicator: low-valid-ratio       # optional: must have fired
+        between: [2, 18]                 # optional: the event overlaps this time window
+        min_severity: 1.0                # optional
+        present: true                    # true: at least min_count (1) such events; false: none
+        max_count: 3                     # optional upper bound
+
+``run_spec(path, out=None)`` simulates each scenario, runs the solutions, identifies the singularities and
+prints a pass/fail table; it returns ``True`` when every expectation holds. Runs are kept under ``out``
+(default: a temporary folder that is removed afterwards).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from navscope.errors import ConfigError
+from navscope.singularity._common import CAUSES
+
+__all__ = ["load_spec", "run_spec", "check_expectation"]
+
+SCENARIO_KEYS = {"name", "world", "seed", "duration", "solutions", "config", "detect", "expect", "rate_laser", "guess"}
+EXPECT_KEYS = {"description", "solution", "cause", "axis", "detector", "indicator", "between", "min_severity", "present",
+               "min_count", "max_count"}
+
+
+def _err(path, msg):
+    return ConfigError(f"test spec {path}: {msg}")
+
+
+def load_spec(path: str | Path) -> list[dict[str, Any]]:
+    """The validated scenarios of a spec file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"test spec {path}: does not exist")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise _err(path, f"not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
+    if not isinstance(data, dict):
+        raise _err(path, "the top level must be a mapping (a scenario, or 'scenarios: [...]')")
+    scen = data["scenarios"] if "scenarios" in data else [data]
+    if not isinstance(scen, list) or not scen:
+        raise _err(path, "'scenarios' must be a non-empty list")
+    out = []
+    for i, sc in enumerate(scen):
+        where = f"scenarios[{i}]" if "scenarios" in data else "scenario"
+        if not isinstance(sc, dict):
+            raise _err(path, f"{where} must be a mapping")
+        bad = set(sc) - SCENARIO_KEYS
+        if bad:
+            raise _err(path, f"{where}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(SCENARIO_KEYS))})")
+        if "world" not in sc:
+            raise _err(path, f"{where}: 'world' is required")
+        exps = sc.get("expect") or []
+        if not isinstance(exps, list) or not exps:
+            raise _err(path, f"{where}: 'expect' must be a non-empty list of expectations")
+        for j, ex in enumerate(exps):
+            w = f"{where}.expect[{j}]"
+            if not isinstance(ex, dict):
+                raise _err(path, f"{w} must be a mapping")
+            bad = set(ex) - EXPECT_KEYS
+            if bad:
+                raise _err(path, f"{w}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(EXPECT_KEYS))})")
+            causes = ex.get("cause")
+            for c in ([causes] if isinstance(causes, str) else (causes or [])):
+                if c not in CAUSES:
+                    raise _err(path, f"{w}: unknown cause {c!r} (causes: {', '.join(CAUSES)})")
+            if ex.get("detector") not in (None, "ground-truth", "meta-data"):
+                raise _err(path, f"{w}: detector must be 'ground-truth' or 'meta-data', not {ex['detector']!r}")
+            b = ex.get("between")
+            if b is not None and (not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, (int, float)) for v in b)):
+                raise _err(path, f"{w}: 'between' must be [t0, t1] in seconds")
+        for key in ("seed",):
+            if key in sc and not isinstance(sc[key], int):
+                raise _err(path, f"{where}: '{key}' must be an integer")
+        if "duration" in sc and sc["duration"] is not None and not isinstance(sc["duration"], (int, float)):
+            raise _err(path, f"{where}: 'duration' must be a number of seconds")
+        sc = dict(sc)
+        w = sc["world"]
+        if isinstance(w, dict):
+            sc["world"] = yaml.safe_dump(w, sort_keys=False)
+            sc.setdefault("name", w.get("name", f"scenario-{i}"))
+        elif isinstance(w, str) and "\n" not in w and (w.endswith((".yaml", ".yml")) or (path.parent / w).exists()):
+            sc["world"] = str((path.parent / w).resolve()) if not Path(w).is_absolute() else w
+            sc.setdefault("name", Path(w).stem)
+        else:
+            sc.setdefault("name", str(w) if "\n" not in str(w) else f"scenario-{i}")
+        out.append(sc)
+    return out
+
+
+def _sol_match(pattern, sol: str) -> bool:
+    pats = pattern if isinstance(pattern, list) else [pattern]
+    return any(fnmatch.fnmatchcase(sol, str(p)) for p in pats)
+
+
+def check_expectation(ex: dict[str, Any], events: list[dict]) -> tuple[bool, str]:
+    """Whether the expectation holds over the events; and what was found, in words."""
+    causes = ex.get("cause")
+    causes = [causes] if isinstance(causes, str) else causes
+    sel = []
+    for e in events:
+        if not _sol_match(ex.get("solution", "*"), e["solution"]):
+            continue
+        if causes and e["cause"] not in causes:
+            continue
+        if ex.get("axis") is not None and str((e.get("details") or {}).get("axis")) != str(ex["axis"]):
+            continue
+        if ex.get("detector") and ex["detector"] not in e["detectors"]:
+            continue
+        if ex.get("indicator") and ex["indicator"] not in e["indicators"]:
+            continue
+        if ex.get("between") and not (e["t_start"] <= ex["between"][1] and e["t_end"] >= ex["between"][0]):
+            continue
+        if ex.get("min_severity") is not None and e["severity"] < float(ex["min_severity"]):
+            continue
+        sel.append(e)
+    present = bool(ex.get("present", True))
+    n = len(sel)
+    if present:
+        ok = n >= int(ex.get("min_count", 1))
+    else:
+        ok = n == 0
+    if ex.get("max_count") is not None:
+        ok = ok and n <= int(ex["max_count"])
+    found = ", ".join(f"{e['id']} {e['solution']} {e['cause']}"
+                      + (f"({e['details']['axis']})" if (e.get("details") or {}).get("axis") else "")
+                      + f" {e['t_start']:.1f}-{e['t_end']:.1f}s" for e in sel[:4])
+    if n > 4:
+        found += f" ... ({n} in all)"
+    return ok, (found or "none")
+
+
+def _describe(ex: dict[str, Any]) -> str:
+    if ex.get("description"):
+        return str(ex["description"])
+    parts = [f"{ex.get('solution', '*')}", "flags" if ex.get("present", True) else "never flags", str(ex.get("cause", "anything"))]
+    if ex.get("axis"):
+        parts.append(f"along {ex['axis']}")
+    if ex.get("between"):
+        parts.append(f"in {ex['between'][0]}-{ex['between'][1]} s")
+    return " ".join(parts)
+
+
+def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> bool:
+    """Run every scenario of the spec (simulate, run, detect); print pass/fail; True when all pass."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from navscope.nav import run_solutions
+    from navscope.sim import simulate
+    from navscope.singularity.detect import detect, print_table  # noqa: F401
+    from navscope.singularity._rundir import load_run
+
+    scenarios = load_spec(path)
+    con = console or Console()
+    if console is None and not con.is_terminal:
+        con = Console(width=170)
+    tmp = None
+    if out is None:
+        tmp = tempfile.mkdtemp(prefix="navscope-test-")
+        base = Path(tmp)
+    else:
+        base = Path(out)
+        base.mkdir(parents=True, exist_ok=True)
+    table = Table(title=f"navscope test {Path(path).name}")
+    for c in ("scenario", "expectation", "result", "found"):
+        table.add_column(c)
+    all_ok = True
+    try:
+        for i, sc in enumerate(scenarios):
+            name = str(sc["name"])
+            run_dir = base / f"{i:02d}-{name}"
+            ds = simulate(sc["world"], seed=int(sc.get("seed", 0)), duration=sc.get("duration"),
+                          rate_laser=float(sc.get("rate_laser", 10.0)))
+            run_solutions(ds, run_dir, solutions=sc.get("solutions"), config=sc.get("config"), guess=sc.get("guess", "encoder"))
+            rd = load_run(run_dir)
+            if sc.get("detect"):
+                events = detect(rd, sc.get("detect"))
+                import json as _json
+
+                from navscope.singularity.detect import _clean
+
+                (run_dir / "singularities.json").write_text(_json.dumps({"events": _clean(events), "score": None}, indent=1))
+            else:
+                from navscope.singularity.detect import detect_run
+
+                events = detect_run(run_dir)["events"]
+            for ex in sc["expect"]:
+                ok, found = check_expectation(ex, events)
+                all_ok &= ok
+                table.add_row(f"{name} (seed {sc.get('seed', 0)})", _describe(ex), "[green]pass[/]" if ok else "[bold red]FAIL[/]", found)
+    finally:
+        con.print(table)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    con.print("[green]all expectations hold[/]" if all_ok else "[bold red]some expectations failed[/]")
+    return all_ok
