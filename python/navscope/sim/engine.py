@@ -1,0 +1,491 @@
+"""The simulation loop: MuJoCo physics, the route follower, the laser's ray casting and the recording.
+
+Controller and recording run at 50 Hz with several physics steps in between (``mj_step`` with ``nstep``);
+the laser fires on its own schedule at exact physics steps (after ``mj_kinematics`` so that the ray origin and
+the recorded ground truth are the same state) with one batched ``mj_multiRay``. Sensor models and the event
+log are computed afterwards from the recorded arrays (``sensors``, ``events``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+import navscope
+from navscope.dataset import Dataset, Imu, PoseStream, Scans, Wheels
+from navscope.errors import ConfigError
+from navscope.sim import events as ev
+from navscope.sim import sensors as sn
+from navscope.sim.controller import RouteFollower
+from navscope.sim.model import MOVER_GROUP, ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
+from navscope.sim.world import World, load_world
+
+__all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS"]
+
+OVERRIDE_KEYS = {
+    "laser.noise": "laser range noise sigma, m",
+    "laser.rate": "laser rate, Hz",
+    "drive.speed": "route cruise speed, m/s",
+    "floor.friction": "friction of the floor outside the world's patches",
+    "ins.sigma": "INS noise factor (USARSim Sigma)",
+    "encoders.scale_error": "bound of the per-run encoder scale error",
+}
+
+TIMESTEP = 0.004  # physics step, s
+CONTROL_RATE = 50.0  # controller, ground truth, encoders, IMU, Hz
+SETTLE = 0.5  # s of settling on the wheels before t = 0
+
+
+def _quat_to_rpy(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.column_stack([roll, pitch, yaw])
+
+
+def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderModel, insm: sn.InsModel):
+    speed = None
+    friction = None
+    for key, value in (overrides or {}).items():
+        if key not in OVERRIDE_KEYS:
+            raise ConfigError(f"overrides: unknown key '{key}' (known: {', '.join(OVERRIDE_KEYS)})")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"overrides: {key} must be a number, got {value!r}") from None
+        if not math.isfinite(v):
+            raise ConfigError(f"overrides: {key} must be finite, got {value!r}")
+        if key == "laser.noise":
+            if v < 0:
+                raise ConfigError(f"overrides: laser.noise must be >= 0, got {v}")
+            laser.noise = v
+        elif key == "laser.rate":
+            if not (0 < v <= 1.0 / TIMESTEP / 2):
+                raise ConfigError(f"overrides: laser.rate must be in (0, {1.0 / TIMESTEP / 2:g}] Hz, got {v}")
+            laser.rate = v
+        elif key == "drive.speed":
+            if not (0 < v <= 0.7):
+                raise ConfigError(f"overrides: drive.speed must be in (0, 0.7] m/s (the P2AT's range), got {v}")
+            speed = v
+        elif key == "floor.friction":
+            if not (0 < v <= 5):
+                raise ConfigError(f"overrides: floor.friction must be in (0, 5], got {v}")
+            friction = v
+        elif key == "ins.sigma":
+            if v < 0:
+                raise ConfigError(f"overrides: ins.sigma must be >= 0, got {v}")
+            insm.sigma = v
+        elif key == "encoders.scale_error":
+            if not (0 <= v < 0.5):
+                raise ConfigError(f"overrides: encoders.scale_error must be in [0, 0.5), got {v}")
+            enc.scale_error = v
+    return speed, friction
+
+
+def _route_length(world: World) -> float:
+    pts = [world.route.start[:2]] + [tuple(p) for p in world.route.waypoints]
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(pts[:-1], pts[1:]))
+
+
+class _Movers:
+    """Positions of the movers along their paths (back and forth, or around when ``loop``)."""
+
+    def __init__(self, world: World):
+        self.paths = []
+        for mv in world.movers:
+            pts = np.asarray(mv.path, dtype=float)
+            if mv.loop:
+                pts = np.vstack([pts, pts[:1]])
+            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+            cum = np.concatenate([[0.0], np.cumsum(seg)])
+            self.paths.append((pts, cum, float(cum[-1]), mv.speed, mv.loop, mv.delay))
+
+    def at(self, i: int, t: float) -> tuple[float, float, float]:
+        pts, cum, total, speed, loop, delay = self.paths[i]
+        s = max(0.0, t - delay) * speed
+        if loop:
+            s = s % total
+            heading_sign = 1.0
+        else:
+            s = s % (2 * total)
+            heading_sign = 1.0
+            if s > total:
+                s = 2 * total - s
+                heading_sign = -1.0
+        k = int(np.searchsorted(cum, s, side="right") - 1)
+        k = min(max(k, 0), len(cum) - 2)
+        u = (s - cum[k]) / max(cum[k + 1] - cum[k], 1e-12)
+        p = pts[k] + u * (pts[k + 1] - pts[k])
+        d = (pts[k + 1] - pts[k]) * heading_sign
+        return float(p[0]), float(p[1]), math.atan2(d[1], d[0])
+
+
+def simulate(
+    world: Any,
+    seed: int = 0,
+    duration: float | None = None,
+    rate_laser: float = 10.0,
+    overrides: dict | None = None,
+    progress: bool = False,
+) -> Dataset:
+    """Simulate ``world`` (a built-in name, a YAML path, YAML text or a World) and return the reference dataset.
+
+    The same world, seed and parameters give the same arrays, bit for bit.
+    """
+    w = load_world(world)
+    if duration is not None and not (duration > 0 and math.isfinite(duration)):
+        raise ConfigError(f"duration must be a positive number of seconds, got {duration}")
+    try:
+        seed = int(seed)
+    except (TypeError, ValueError):
+        raise ConfigError(f"seed must be an integer, got {seed!r}") from None
+    if seed < 0:
+        raise ConfigError(f"seed must be >= 0, got {seed}")
+    if not (0 < rate_laser <= 1.0 / TIMESTEP / 2):
+        raise ConfigError(f"rate_laser must be in (0, {1.0 / TIMESTEP / 2:g}] Hz, got {rate_laser}")
+    robot = RobotModel()
+    laser = LaserModel(rate=float(rate_laser))
+    enc_model = sn.EncoderModel(rate=CONTROL_RATE)
+    imu_model = sn.ImuModel(rate=CONTROL_RATE)
+    ins_model = sn.InsModel()
+    speed_o, friction_o = _apply_overrides(overrides, laser, enc_model, ins_model)
+    speed = speed_o if speed_o is not None else w.route.speed
+    floor_friction = friction_o if friction_o is not None else w.friction
+
+    sm = compile_model(w, robot, laser, floor_friction, TIMESTEP)
+    m = sm.model
+    d = mujoco.MjData(m)
+
+    # ---------------------------------------------------------------- initial state, settling
+    x0, y0, th0 = w.route.start
+    qadr = m.jnt_qposadr[0]
+    d.qpos[qadr : qadr + 3] = (x0, y0, robot.wheel_radius + 0.002)
+    d.qpos[qadr + 3 : qadr + 7] = (math.cos(th0 / 2), 0.0, 0.0, math.sin(th0 / 2))
+    movers = _Movers(w)
+    for i, mid in enumerate(sm.mover_mocap):
+        mx, my, myaw = movers.at(i, 0.0)
+        d.mocap_pos[mid, :2] = (mx, my)
+        d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
+    mujoco.mj_forward(m, d)
+    mujoco.mj_step(m, d, nstep=int(round(SETTLE / TIMESTEP)))
+    d.time = 0.0
+
+    # ---------------------------------------------------------------- schedule and buffers
+    ctrl_dt = 1.0 / CONTROL_RATE
+    sub = int(round(ctrl_dt / TIMESTEP))
+    if duration is None:
+        duration_cap = w.duration if w.duration is not None else _route_length(w) / speed * 2.5 + 20.0 * len(w.route.waypoints) + 30.0
+        stop_when_done = w.duration is None
+    else:
+        duration_cap = float(duration)
+        stop_when_done = False
+    n_ticks = int(math.floor(duration_cap * CONTROL_RATE + 1e-9)) + 1
+    total_steps = (n_ticks - 1) * sub
+    scan_period_steps = 1.0 / (laser.rate * TIMESTEP)
+    n_scans_max = int(math.floor(total_steps / scan_period_steps + 1e-9)) + 1
+
+    T = np.zeros(n_ticks)
+    QP = np.zeros((n_ticks, 7))
+    QV = np.zeros((n_ticks, 6))
+    WQ = np.zeros((n_ticks, 4))
+    WV = np.zeros((n_ticks, 4))
+    SD = np.zeros((n_ticks, 6))
+    CMD = np.zeros((n_ticks, 2))
+    CF = np.zeros(n_ticks)  # robot vs wall/obstacle/mover: total normal force, N
+    CG = np.full(n_ticks, -1, dtype=np.int32)  # the geom touched (first)
+    CP = np.zeros(n_ticks, dtype=np.int8)  # which robot part: 1 body, 2 wheel, 3 both
+    BU = np.full(n_ticks, -1, dtype=np.int32)  # bump under a wheel
+    ST = np.zeros(n_scans_max)
+    SDIST = np.zeros((n_scans_max, laser.beams))
+    SGEOM = np.zeros((n_scans_max, laser.beams), dtype=np.int32)
+    SPOSE = np.zeros((n_scans_max, 7))
+
+    nray = laser.beams
+    ang = laser.angle_min + laser.angle_increment * np.arange(nray)
+    local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(nray)])
+    geomgroup = np.ones(6, dtype=np.uint8)
+    geomgroup[ROBOT_GROUP] = 0
+    ray_gid = np.zeros(nray, dtype=np.int32)
+    ray_dist = np.zeros(nray)
+    vec = np.zeros(nray * 3)
+
+    robot_geom = np.zeros(m.ngeom, dtype=np.int8)
+    robot_geom[sm.chassis_geoms] = 1
+    robot_geom[sm.wheel_geoms] = 2
+    obstacle_mask = sm.obstacle_geom_mask
+    bump_index = sm.bump_geom_index
+    has_bumps = bool((bump_index >= 0).any())
+    wheel_qpos = sm.wheel_qpos
+    wheel_dof = sm.wheel_dof
+    site = sm.laser_site
+    r = robot.wheel_radius
+    half_b = robot.effective_track / 2
+    wmax = robot.top_speed / r
+    f6 = np.zeros(6)
+    mover_ids = sm.mover_mocap
+    n_movers = len(mover_ids)
+
+    follower = RouteFollower(
+        start=tuple(w.route.start),
+        waypoints=[tuple(p) for p in w.route.waypoints],
+        speed=speed,
+        tolerance=w.route.tolerance,
+        push_time=w.route.push_time,
+    )
+
+    bar = None
+    if progress:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        bar = Progress(TextColumn("simulate"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f} s"), TimeElapsedColumn())
+        bar.start()
+        task = bar.add_task("sim", total=duration_cap)
+
+    step = 0
+    next_scan = 0
+    n_scans = 0
+    done_at = None
+    k_end = n_ticks
+    qv0 = m.jnt_dofadr[0]
+
+    def scan() -> None:
+        nonlocal n_scans
+        mujoco.mj_kinematics(m, d)
+        pnt = d.site_xpos[site]
+        R = d.site_xmat[site].reshape(3, 3)
+        vec[:] = (local @ R.T).ravel()
+        mujoco.mj_multiRay(m, d, pnt, vec, geomgroup, 1, -1, ray_gid, ray_dist, None, nray, laser.range_max)
+        ST[n_scans] = step * TIMESTEP
+        SDIST[n_scans] = ray_dist
+        SGEOM[n_scans] = ray_gid
+        SPOSE[n_scans] = d.qpos[qadr : qadr + 7]
+        n_scans += 1
+
+    def record(k: int) -> None:
+        T[k] = step * TIMESTEP
+        QP[k] = d.qpos[qadr : qadr + 7]
+        QV[k] = d.qvel[qv0 : qv0 + 6]
+        WQ[k] = d.qpos[wheel_qpos]
+        WV[k] = d.qvel[wheel_dof]
+        SD[k] = d.sensordata[:6]
+        ncon = d.ncon
+        if ncon:
+            geom = d.contact.geom[:ncon]
+            g1 = geom[:, 0]
+            g2 = geom[:, 1]
+            rg1 = robot_geom[g1]
+            rg2 = robot_geom[g2]
+            hit = ((rg1 > 0) & obstacle_mask[g2]) | ((rg2 > 0) & obstacle_mask[g1])
+            if hit.any():
+                idx = np.flatnonzero(hit)
+                tot = 0.0
+                part = 0
+                for i in idx:
+                    mujoco.mj_contactForce(m, d, int(i), f6)
+                    tot += abs(f6[0])
+                    part |= int(rg1[i] | rg2[i])
+                CF[k] = tot
+                i0 = idx[0]
+                CG[k] = g2[i0] if rg1[i0] else g1[i0]
+                CP[k] = part
+            if has_bumps:
+                b1 = bump_index[g1]
+                b2 = bump_index[g2]
+                on = ((rg1 == 2) & (b2 >= 0)) | ((rg2 == 2) & (b1 >= 0))
+                if on.any():
+                    i0 = int(np.flatnonzero(on)[0])
+                    BU[k] = max(b1[i0], b2[i0])
+
+    # the scan at t = 0 and the first record
+    mujoco.mj_kinematics(m, d)
+    scan()
+    next_scan = 1
+    record(0)
+    for k in range(1, n_ticks):
+        t = (k - 1) * ctrl_dt
+        q = d.qpos
+        qw, qx, qy, qz = q[qadr + 3], q[qadr + 4], q[qadr + 5], q[qadr + 6]
+        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        v, om = follower.command(t, q[qadr], q[qadr + 1], yaw, ctrl_dt)
+        CMD[k - 1] = (v, om)
+        wl = (v - om * half_b) / r
+        wr = (v + om * half_b) / r
+        big = max(abs(wl), abs(wr))
+        if big > wmax:
+            wl *= wmax / big
+            wr *= wmax / big
+        d.ctrl[0] = wl
+        d.ctrl[1] = wr
+        d.ctrl[2] = wl
+        d.ctrl[3] = wr
+        for i in range(n_movers):
+            mx, my, myaw = movers.at(i, t + ctrl_dt)
+            mid = mover_ids[i]
+            d.mocap_pos[mid, 0] = mx
+            d.mocap_pos[mid, 1] = my
+            d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
+        target = step + sub
+        while True:
+            s_step = int(round(next_scan * scan_period_steps))
+            if s_step > target or n_scans >= n_scans_max:
+                break
+            if s_step > step:
+                mujoco.mj_step(m, d, nstep=s_step - step)
+                step = s_step
+            scan()
+            next_scan += 1
+        if target > step:
+            mujoco.mj_step(m, d, nstep=target - step)
+            step = target
+        record(k)
+        if bar is not None and k % 50 == 0:
+            bar.update(task, completed=k * ctrl_dt)
+        if stop_when_done and follower.done:
+            if done_at is None:
+                done_at = k
+            elif k - done_at >= int(2.0 * CONTROL_RATE):
+                k_end = k + 1
+                break
+    if bar is not None:
+        bar.update(task, completed=(k_end - 1) * ctrl_dt)
+        bar.stop()
+
+    # ---------------------------------------------------------------- trim
+    T, QP, QV, WQ, WV, SD, CMD = T[:k_end], QP[:k_end], QV[:k_end], WQ[:k_end], WV[:k_end], SD[:k_end], CMD[:k_end]
+    CF, CG, CP, BU = CF[:k_end], CG[:k_end], CP[:k_end], BU[:k_end]
+    t_end = T[-1]
+    keep = ST[:n_scans] <= t_end + 1e-9
+    ns = int(keep.sum())
+    ST, SDIST, SGEOM, SPOSE = ST[:ns], SDIST[:ns], SGEOM[:ns], SPOSE[:ns]
+
+    return _assemble(
+        w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
+        T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, follower,
+    )
+
+
+def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
+              T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, follower) -> Dataset:
+    ss = np.random.SeedSequence(seed)
+    rng_laser, rng_enc, rng_imu, rng_ins, rng_fault = (np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(5))
+
+    # ground truth (body origin), with z, roll, pitch and body-frame velocities
+    rpy = _quat_to_rpy(QP[:, 3:7])
+    c, s = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
+    # free-joint linear velocity is in the world frame, angular velocity in the body frame
+    R = np.empty((len(T), 3, 3))
+    qw, qx, qy, qz = QP[:, 3], QP[:, 4], QP[:, 5], QP[:, 6]
+    R[:, 0, 0] = 1 - 2 * (qy * qy + qz * qz)
+    R[:, 0, 1] = 2 * (qx * qy - qz * qw)
+    R[:, 0, 2] = 2 * (qx * qz + qy * qw)
+    R[:, 1, 0] = 2 * (qx * qy + qz * qw)
+    R[:, 1, 1] = 1 - 2 * (qx * qx + qz * qz)
+    R[:, 1, 2] = 2 * (qy * qz - qx * qw)
+    R[:, 2, 0] = 2 * (qx * qz - qy * qw)
+    R[:, 2, 1] = 2 * (qy * qz + qx * qw)
+    R[:, 2, 2] = 1 - 2 * (qx * qx + qy * qy)
+    v_body = np.einsum("nji,nj->ni", R, QV[:, 0:3])
+    w_body = QV[:, 3:6]
+    gt = PoseStream(
+        T.copy(),
+        np.column_stack([QP[:, 0], QP[:, 1], rpy[:, 2]]),
+        frame_id="world",
+        extra={
+            "z": QP[:, 2].copy(),
+            "roll": rpy[:, 0].copy(),
+            "pitch": rpy[:, 1].copy(),
+            "vx": v_body[:, 0].copy(),
+            "vy": v_body[:, 1].copy(),
+            "wz": w_body[:, 2].copy(),
+        },
+    )
+
+    # laser
+    ranges = sn.laser_ranges(SDIST, laser.noise, laser.quantization, laser.range_max, rng_laser)
+    fault_spans = sn.apply_laser_faults(ST, ranges, w.faults, laser.range_max, rng_fault)
+    scans = Scans(
+        ST.copy(), ranges, laser.angle_min, laser.angle_increment, laser.range_min, laser.range_max, frame_id="laser"
+    )
+
+    # encoders and the robot's own odometry
+    pos, scale = sn.encoders(WQ, enc_model, rng_enc)
+    wvel = np.zeros_like(pos)
+    if len(T) > 1:
+        wvel[1:] = np.diff(pos, axis=0) / np.diff(T)[:, None]
+    wheels = Wheels(T.copy(), pos, list(WHEELS), velocity=wvel)
+    odo = sn.encoder_odometry(pos, robot.wheel_radius, robot.effective_track)
+    left_v = 0.5 * (wvel[:, 0] + wvel[:, 2]) * robot.wheel_radius
+    right_v = 0.5 * (wvel[:, 1] + wvel[:, 3]) * robot.wheel_radius
+    odo_v = 0.5 * (left_v + right_v)
+    odo_w = (right_v - left_v) / robot.effective_track
+    odom = PoseStream(T.copy(), odo, frame_id="odom", extra={"vx": odo_v, "wz": odo_w})
+
+    # IMU
+    gyro, accel, imu_bias = sn.imu(SD[:, 0:3], SD[:, 3:6], imu_model, rng_imu)
+    imu_stream = Imu(T.copy(), gyro, accel)
+
+    # INS at its own ticks, from the true pose
+    every = max(1, int(round(CONTROL_RATE / ins_model.rate)))
+    idx = np.arange(0, len(T), every)
+    ins_p, ins_a, ins_bias = sn.ins(QP[idx, 0:3], rpy[idx], ins_model, rng_ins)
+    ins_stream = PoseStream(
+        T[idx].copy(),
+        np.column_stack([ins_p[:, 0], ins_p[:, 1], ins_a[:, 2]]),
+        frame_id="world",
+        extra={"z": ins_p[:, 2], "roll": ins_a[:, 0], "pitch": ins_a[:, 1]},
+    )
+
+    # events from the recorded physics
+    events = ev.detect_events(
+        w, sm, robot, laser, T, gt.poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans
+    )
+
+    models = {
+        "robot": robot.to_dict(),
+        "laser": laser.to_dict(),
+        "encoders": {**enc_model.to_dict(), "scale": scale.tolist(), "names": list(WHEELS)},
+        "odometry": {
+            "model": "skid-steer: v = r (wL + wR) / 2, w = r (wR - wL) / effective_track; wL, wR side means",
+            "wheel_radius": robot.wheel_radius,
+            "effective_track": robot.effective_track,
+            "rate": CONTROL_RATE,
+            "frame": "odom (starts at the origin)",
+        },
+        "imu": {**imu_model.to_dict(), **imu_bias},
+        "ins": {**ins_model.to_dict(), **ins_bias, "frame": "world (starts at the true pose)"},
+        "ground_truth": {"rate": CONTROL_RATE, "frame": "world", "point": "body origin, between the axles, at axle height"},
+    }
+    meta = {
+        "source": "sim",
+        "format": "sim",
+        "world": w.source,
+        "world_name": w.name,
+        "seed": int(seed),
+        "version": navscope.__version__,
+        "models": models,
+        "physics": {
+            "engine": "mujoco",
+            "mujoco_version": mujoco.__version__,
+            "timestep": TIMESTEP,
+            "control_rate": CONTROL_RATE,
+            "floor_friction": floor_friction,
+        },
+        "route": {"speed": speed, "waypoints": follower.summary()},
+        "overrides": dict(overrides or {}),
+        "mjcf": sm.xml,
+    }
+    return Dataset(scans=scans, odom=odom, wheels=wheels, imu=imu_stream, ins=ins_stream, ground_truth=gt, meta=meta, events=events)
+
+
+def simulate_to_file(world: Any, seed: int = 0, out: str | Path = "sim.mcap", duration: float | None = None,
+                     rate_laser: float = 10.0, progress: bool = False, overrides: dict | None = None) -> Path:
+    """Simulate and write the dataset with ``navscope.io.save`` (the format follows the extension of ``out``)."""
+    ds = simulate(world, seed=seed, duration=duration, rate_laser=rate_laser, overrides=overrides, progress=progress)
+    from navscope.io import save
+
+    return Path(save(ds, out))

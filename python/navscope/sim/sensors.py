@@ -1,0 +1,156 @@
+"""Sensor models applied to what the physics produced: laser noise and faults, wheel encoders and the robot's
+encoder odometry, IMU noise and bias, and the USARSim INS (ALGORITHMS 5.3-5.5).
+
+The physics loop records the exact quantities (ray distances, wheel angles, true poses, MuJoCo's gyro and
+accelerometer); the models here corrupt them, vectorised, each from its own random stream, so that a change
+of one sensor's parameter leaves the others (and the motion) untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from navscope.trajectory import wrap_angle
+
+__all__ = ["EncoderModel", "ImuModel", "InsModel", "laser_ranges", "apply_laser_faults", "encoders", "encoder_odometry", "imu", "ins"]
+
+
+@dataclass
+class EncoderModel:
+    """USARSim ``Encoder.uc``: ticks = floor((1 + e) * spin / resolution), e ~ U(-scale_error, scale_error)
+    drawn once per run and wheel."""
+
+    resolution: float = math.radians(1.0)  # rad per tick
+    scale_error: float = 0.005
+    rate: float = 50.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["model"] = "ticks = floor((1 + e_wheel) * angle / resolution), e_wheel ~ U(-scale_error, scale_error) per run"
+        return d
+
+
+@dataclass
+class ImuModel:
+    gyro_noise: float = 0.002  # rad/s, per sample
+    gyro_bias: float = 0.001  # rad/s, sigma of the per-run bias
+    accel_noise: float = 0.02  # m/s^2, per sample
+    accel_bias: float = 0.03  # m/s^2, sigma of the per-run bias
+    rate: float = 50.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["model"] = "MuJoCo gyro/accelerometer at the body origin + N(0, bias) per run + N(0, noise) per sample"
+        return d
+
+
+@dataclass
+class InsModel:
+    """USARSim ``INS.uc`` (Scrapper): errors proportional to the true increments, per-run drift biases."""
+
+    rate: float = 5.0  # ScanInterval 0.2 s
+    sigma: float = 0.05
+    drifting: bool = True
+    precision: float = 1000.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["model"] = (
+            "per tick: angle += d_true * (1 + N(mu_rot, sigma)) per axis; position += dp_true + |dp_true| * "
+            "N(mu_pos, sigma) per axis; mu_rot ~ U(-.5,.5)/precision^2, mu_pos ~ U(-.5,.5)/precision"
+        )
+        return d
+
+
+def laser_ranges(dist: np.ndarray, noise: float, quantization: float, range_max: float, rng: np.random.Generator) -> np.ndarray:
+    """Ray distances (-1 = no hit) to reported ranges: Gaussian noise, quantisation, no return = range_max."""
+    r = dist.copy()
+    hit = r >= 0
+    if noise > 0:
+        r = r + rng.normal(0.0, noise, size=r.shape)
+    if quantization > 0:
+        r = np.round(r / quantization) * quantization
+    r = np.where(hit, r, range_max)
+    r = np.minimum(r, range_max)
+    r = np.maximum(r, 0.0)
+    return r
+
+
+def apply_laser_faults(t: np.ndarray, ranges: np.ndarray, faults, range_max: float, rng: np.random.Generator) -> list[tuple[int, int]]:
+    """Apply the world's laser faults in place; returns the (first, last+1) scan index range of each."""
+    spans = []
+    for f in faults:
+        sel = np.flatnonzero((t >= f.at) & (t < f.at + f.duration))
+        spans.append((int(sel[0]), int(sel[-1]) + 1) if sel.size else (0, 0))
+        if not sel.size:
+            continue
+        if f.kind == "dropout":
+            ranges[sel] = range_max
+        elif f.kind == "freeze":
+            src = sel[0] - 1 if sel[0] > 0 else sel[0]
+            ranges[sel] = ranges[src]
+        elif f.kind == "noise":
+            sigma = f.magnitude if f.magnitude is not None else 0.05
+            valid = ranges[sel] < range_max
+            noisy = ranges[sel] + rng.normal(0.0, sigma, size=ranges[sel].shape)
+            ranges[sel] = np.where(valid, np.clip(np.round(noisy, 2), 0.0, range_max), range_max)
+        elif f.kind == "partial":
+            frac = f.magnitude if f.magnitude is not None else 0.5
+            lost = rng.random(ranges[sel].shape) < frac
+            block = ranges[sel]
+            block[lost] = range_max
+            ranges[sel] = block
+    return spans
+
+
+def encoders(angles: np.ndarray, model: EncoderModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """True wheel angles (N, W) to reported positions (N, W, rad) and the per-wheel scale errors."""
+    e = rng.uniform(-model.scale_error, model.scale_error, size=angles.shape[1])
+    rel = angles - angles[0]
+    ticks = np.floor((1.0 + e) * rel / model.resolution)
+    return ticks * model.resolution, e
+
+
+def encoder_odometry(positions: np.ndarray, radius: float, track: float) -> np.ndarray:
+    """Skid-steer dead reckoning from wheel positions (N, 4: fl, fr, rl, rr), starting at the origin."""
+    left = 0.5 * (positions[:, 0] + positions[:, 2])
+    right = 0.5 * (positions[:, 1] + positions[:, 3])
+    dl = np.diff(left) * radius
+    dr = np.diff(right) * radius
+    ds = 0.5 * (dl + dr)
+    dth = (dr - dl) / track
+    th = np.concatenate([[0.0], np.cumsum(dth)])
+    mid = th[:-1] + 0.5 * dth
+    x = np.concatenate([[0.0], np.cumsum(ds * np.cos(mid))])
+    y = np.concatenate([[0.0], np.cumsum(ds * np.sin(mid))])
+    return np.column_stack([x, y, wrap_angle(th)])
+
+
+def imu(gyro: np.ndarray, accel: np.ndarray, model: ImuModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+    bg = rng.normal(0.0, model.gyro_bias, size=3)
+    ba = rng.normal(0.0, model.accel_bias, size=3)
+    g = gyro + bg + rng.normal(0.0, model.gyro_noise, size=gyro.shape)
+    a = accel + ba + rng.normal(0.0, model.accel_noise, size=accel.shape)
+    return g, a, {"gyro_bias": bg.tolist(), "accel_bias": ba.tolist()}
+
+
+def ins(pos: np.ndarray, rpy: np.ndarray, model: InsModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The USARSim INS over true positions (N, 3) and roll/pitch/yaw (N, 3) sampled at its ticks."""
+    if model.drifting:
+        mu_rot = rng.uniform(-0.5, 0.5, size=3) / model.precision**2
+        mu_pos = rng.uniform(-0.5, 0.5, size=3) / model.precision
+    else:
+        mu_rot = np.zeros(3)
+        mu_pos = np.zeros(3)
+    n = pos.shape[0]
+    d_ang = wrap_angle(np.diff(rpy, axis=0))
+    d_pos = np.diff(pos, axis=0)
+    s = np.linalg.norm(d_pos, axis=1, keepdims=True)
+    n_rot = rng.normal(mu_rot, model.sigma, size=(max(n - 1, 0), 3))
+    n_pos = rng.normal(mu_pos, model.sigma, size=(max(n - 1, 0), 3))
+    ang = np.vstack([rpy[:1], rpy[:1] + np.cumsum(d_ang + d_ang * n_rot, axis=0)])
+    p = np.vstack([pos[:1], pos[:1] + np.cumsum(d_pos + s * n_pos, axis=0)])
+    return p, wrap_angle(ang), {"mu_rot": mu_rot.tolist(), "mu_pos": mu_pos.tolist()}
