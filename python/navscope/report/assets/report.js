@@ -521,13 +521,13 @@
     ctx.beginPath();
     for (const c of corr || []) { const p = data[c[0]]; if (!p) continue; ctx.moveTo(view.px(p[0]), py(p[1])); ctx.lineTo(view.px(c[1] / 1000), py(c[2] / 1000)); }
     ctx.stroke();
-    ctx.fillStyle = "#222";
-    for (const p of model) if (p) ctx.fillRect(view.px(p[0]) - 1.5, py(p[1]) - 1.5, 3, 3);
+    ctx.fillStyle = "#7a8794";
+    for (const p of model) if (p) ctx.fillRect(view.px(p[0]) - 2.5, py(p[1]) - 2.5, 5, 5);
     ctx.fillStyle = "#d62728";
-    for (const p of data) if (p) { ctx.beginPath(); ctx.arc(view.px(p[0]), py(p[1]), 1.8, 0, 7); ctx.fill(); }
+    for (const p of data) if (p) { ctx.beginPath(); ctx.arc(view.px(p[0]), py(p[1]), 1.4, 0, 7); ctx.fill(); }
     drawRobot(ctx, { px: view.px, py: py }, [0, 0, 0], "#555", 7);
     ctx.fillStyle = "#333"; ctx.font = "600 12px sans-serif"; ctx.fillText(title, 6, 13);
-    ctx.font = "11px sans-serif"; ctx.fillStyle = "#222"; ctx.fillText("■ model (k-1)", W - 190, 13); ctx.fillStyle = "#d62728"; ctx.fillText("● data (k)", W - 100, 13);
+    ctx.font = "11px sans-serif"; ctx.fillStyle = "#7a8794"; ctx.fillText("■ model (k-1)", W - 190, 13); ctx.fillStyle = "#d62728"; ctx.fillText("● data (k)", W - 100, 13);
     scaleBar(ctx, { scale: view.scale, H: H });
     canvas.dataset.drawn = "1";
   }

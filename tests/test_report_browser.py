@@ -1,0 +1,243 @@
+"""The run report in a real browser: Debian's chromium driven by Playwright (never a downloaded browser).
+
+The page must load from file:// with no console error and no network request, draw every figure, and its
+timeline must respond to the slider, the singularity list, the play button and the arrow keys. A screenshot is
+saved under test-artifacts/ and the load time is printed (not asserted).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from test_report import make_run
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+LAUNCH_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed at /usr/bin/chromium "
+                                                     "(apt-get install chromium); the browser tests need it"),
+]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright python package is not installed")
+    pw = sync_api.sync_playwright().start()
+    try:
+        b = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=LAUNCH_ARGS)
+    except Exception as exc:  # a broken chromium install: say so rather than fail obscurely
+        pw.stop()
+        pytest.skip(f"chromium at {CHROMIUM} could not be launched by Playwright: {exc}")
+    yield b
+    b.close()
+    pw.stop()
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory) -> Path:
+    from navscope.report import build_report
+
+    run = make_run(tmp_path_factory.mktemp("browser-run"), n_scans=400)
+    return build_report(run)
+
+
+class Page:
+    """A loaded report page with what went wrong on the way recorded."""
+
+    def __init__(self, browser, path: Path, viewport=(1400, 1000)):
+        self.console_errors: list[str] = []
+        self.failed: list[str] = []
+        self.remote: list[str] = []
+        self.ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
+        self.page = self.ctx.new_page()
+        self.page.on("console", lambda m: self.console_errors.append(m.text) if m.type == "error" else None)
+        self.page.on("pageerror", lambda e: self.console_errors.append(f"page error: {e}"))
+        self.page.on("requestfailed", lambda r: self.failed.append(f"{r.url} {r.failure}"))
+
+        def route(r):
+            url = r.request.url
+            if url.startswith(("file:", "data:")):
+                r.continue_()
+            else:
+                self.remote.append(url)
+                r.abort()
+
+        self.page.route("**/*", route)
+        t0 = time.perf_counter()
+        self.page.goto(path.resolve().as_uri())
+        self.page.wait_for_selector("body[data-ready='1']", state="attached", timeout=30_000)
+        self.wall_s = time.perf_counter() - t0
+
+    def attr(self, sel: str, name: str) -> str | None:
+        return self.page.get_attribute(sel, name)
+
+    def index(self) -> int:
+        return int(self.attr("#timeline-map", "data-index"))
+
+    def close(self):
+        self.ctx.close()
+
+
+@pytest.fixture()
+def page(browser, report):
+    p = Page(browser, report)
+    yield p
+    p.close()
+
+
+def _ink(page, selector: str) -> int:
+    """Number of non-white pixels drawn on a canvas."""
+    return page.page.evaluate(
+        """sel => { const c = document.querySelector(sel); const d = c.getContext('2d')
+               .getImageData(0, 0, c.width, c.height).data; let n = 0;
+               for (let i = 0; i < d.length; i += 4) if (d[i+3] > 0 && (d[i] < 245 || d[i+1] < 245 || d[i+2] < 245)) n++;
+               return n; }""", selector)
+
+
+def test_loads_from_disk_with_no_error_and_no_network(page):
+    assert page.console_errors == []
+    assert page.failed == []
+    assert page.remote == []
+    assert page.page.title().startswith("navscope report")
+    script_ms = float(page.attr("body", "data-script-ms"))
+    nav = page.page.evaluate("() => { const e = performance.getEntriesByType('navigation')[0]; return e.loadEventEnd || e.duration; }")
+    print(f"\nreport load (400 scans): {page.wall_s * 1000:.0f} ms to ready, load event {nav:.0f} ms, script {script_ms:.0f} ms")
+
+
+def test_every_figure_is_present(page, report):
+    pg = page.page
+    figures = pg.eval_on_selector_all("canvas[data-figure]", "els => els.map(e => e.dataset.figure)")
+    # maps: ground truth beside every solution's cumulative map
+    maps = pg.eval_on_selector_all("#maps-grid canvas[data-map]", "els => els.map(e => e.dataset.map)")
+    assert maps == ["ground-truth", "encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
+    for name in ("errors-err_pos", "errors-err_heading", "errors-err_lat", "errors-err_long", "timeline-map", "timeline-series"):
+        assert name in figures
+    for fig in figures:
+        if fig.startswith("drill-"):
+            continue  # drawn when a singularity is chosen (next test)
+        assert _ink(page, f"canvas[data-figure='{fig}']") > 200, fig
+    imgs = pg.eval_on_selector_all("img[data-figure]", "els => els.map(e => [e.dataset.figure, e.complete, e.naturalWidth])")
+    assert imgs == [["png-trajectories", True, 400]]
+    # tables
+    assert pg.locator("#metrics-table tr[data-solution]").count() == 6
+    assert pg.locator("#singularity-table tr[data-singularity-id]").count() == 5
+    assert pg.locator("#events-table tr[data-event]").count() == 2
+    assert pg.locator("#streams-table tr[data-stream]").count() >= 3
+    assert "fixture-corridor" in pg.inner_text("#dataset-table")
+
+
+def test_slider_moves_the_robot(page):
+    pg = page.page
+    x0, y0 = float(page.attr("#timeline-map", "data-robot-x")), float(page.attr("#timeline-map", "data-robot-y"))
+    readout0 = pg.inner_text("#timeline-readout")
+    pg.locator("#timeline-slider").fill("200")
+    assert page.index() == 200
+    x1, y1 = float(page.attr("#timeline-map", "data-robot-x")), float(page.attr("#timeline-map", "data-robot-y"))
+    assert abs(x1 - x0) + abs(y1 - y0) > 20  # 10 m along the corridor
+    readout1 = pg.inner_text("#timeline-readout")
+    assert readout1 != readout0 and "t = 20.00 s" in readout1 and "scan 200" in readout1
+    # the pose table follows
+    assert pg.inner_text("#timeline-poses tr[data-solution='ground-truth'] td:nth-child(2)") != "–"
+    assert page.console_errors == []
+
+
+def test_choosing_a_singularity_jumps_there_and_opens_its_drilldown(page):
+    pg = page.page
+    row = pg.locator("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
+    t_peak = float(row.get_attribute("data-t-peak"))
+    k = int(row.get_attribute("data-k"))
+    row.click()
+    assert page.index() == k
+    assert abs(float(page.attr("#timeline-map", "data-t")) - t_peak) < 0.051
+    assert pg.input_value("#timeline-slider") == str(k)
+    assert pg.is_visible("#drilldown")
+    assert page.attr("#drilldown", "data-singularity-id") == "vo-nn-at-1"
+    assert page.attr("#drilldown", "data-pair") == f"{k - 1},{k}"
+    assert page.attr("#drilldown", "data-variant") == "nn-at"
+    for fig in ("drill-before", "drill-after", "drill-corr", "drill-conv"):
+        assert _ink(page, f"#{fig}") > 200, fig
+    assert pg.locator("#drill-table tr[data-variant]").count() == 5
+    # another variant redraws the 'after' view
+    before = pg.evaluate("() => document.getElementById('drill-after').toDataURL()")
+    pg.click("#drill-variants button[data-variant='interp-at']")
+    assert page.attr("#drilldown", "data-variant") == "interp-at"
+    assert pg.evaluate("() => document.getElementById('drill-after').toDataURL()") != before
+    # the timeline's own chooser jumps as well
+    pg.select_option("#timeline-singularity", "corr-1")
+    corr = pg.locator("#singularity-table tr[data-singularity-id='corr-1']")
+    assert page.index() == int(corr.get_attribute("data-k"))
+    assert page.attr("#drilldown", "data-singularity-id") == "corr-1"
+    assert page.console_errors == []
+
+
+def test_arrow_keys_step_scan_by_scan_and_play_advances(page):
+    pg = page.page
+    pg.locator("#timeline-slider").fill("50")
+    pg.click("#timeline-readout")  # focus off the slider: the page's own key handling
+    pg.keyboard.press("ArrowRight")
+    assert page.index() == 51
+    pg.keyboard.press("ArrowRight")
+    pg.keyboard.press("ArrowLeft")
+    assert page.index() == 51
+    pg.keyboard.press("Shift+ArrowRight")
+    assert page.index() == 61
+    pg.focus("#timeline-slider")  # on the slider itself, one step per key press too
+    pg.keyboard.press("ArrowRight")
+    assert page.index() == 62
+    pg.click("#timeline-play")
+    pg.wait_for_timeout(600)
+    pg.click("#timeline-play")
+    moved = page.index()
+    assert moved > 62
+    pg.wait_for_timeout(200)
+    assert page.index() == moved  # paused
+    assert page.console_errors == []
+
+
+def test_screenshot_for_a_person_to_look_at(page):
+    ARTIFACTS.mkdir(exist_ok=True)
+    pg = page.page
+    pg.click("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
+    pg.screenshot(path=str(ARTIFACTS / "report-full.png"), full_page=True)
+    pg.locator("#section-timeline").screenshot(path=str(ARTIFACTS / "report-timeline.png"))
+    pg.locator("#section-singularities").screenshot(path=str(ARTIFACTS / "report-drilldown.png"))
+    for name in ("report-full.png", "report-timeline.png", "report-drilldown.png"):
+        assert (ARTIFACTS / name).stat().st_size > 20_000
+
+
+def test_load_time_at_demo_scale(browser, tmp_path):
+    """~2500 scans of 181 beams and 7 solutions (the demo's size); a real run via NAVSCOPE_REPORT_RUN."""
+    from navscope.report import build_report
+
+    run = os.environ.get("NAVSCOPE_REPORT_RUN")
+    if run:
+        path = build_report(Path(run))
+        what = run
+    else:
+        sols = ["ground-truth", "encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
+        path = build_report(make_run(tmp_path / "demo-scale", n_scans=2500, solutions=sols))
+        what = "2500-scan fixture"
+    p = Page(browser, path)
+    try:
+        assert p.console_errors == [] and p.failed == [] and p.remote == []
+        script_ms = float(p.attr("body", "data-script-ms"))
+        nav = p.page.evaluate("() => { const e = performance.getEntriesByType('navigation')[0]; return e.loadEventEnd || e.duration; }")
+        print(f"\nreport load ({what}, {path.stat().st_size / 1e6:.2f} MB): {p.wall_s * 1000:.0f} ms to ready, "
+              f"load event {nav:.0f} ms, script {script_ms:.0f} ms")
+        p.page.locator("#timeline-slider").fill("2000" if not run else "100")
+        assert p.index() > 0
+        if run:
+            ARTIFACTS.mkdir(exist_ok=True)
+            p.page.screenshot(path=str(ARTIFACTS / "report-demo.png"), full_page=True)
+    finally:
+        p.close()
