@@ -54,6 +54,9 @@ def add_quirk_warnings(ds: Dataset, source: str) -> None:
         quirks["gaps"] = sq["gaps"]
     warnings = ds.meta.setdefault("warnings", [])
     for name, sq in q.items():
+        st = getattr(ds, name)
+        if name != "scans" and ds.scans is not None and st.t.shape == ds.scans.t.shape and np.array_equal(st.t, ds.scans.t):
+            continue  # a stream at the scan stamps (e.g. odometry from laser lines) has the scans' quirks
         parts = []
         if sq["backward_stamps"]:
             parts.append(f"{sq['backward_stamps']} backward stamps (file order kept, not sorted)")
