@@ -1,8 +1,444 @@
-//! Python bindings for navscope-core (thin translation layer only).
+//! Python bindings for navscope-core: a thin translation layer. Numpy in and out, the GIL released around
+//! the matching, core errors mapped to `ValueError`, and no panic crosses the boundary (each entry point
+//! runs under `catch_unwind` and turns a panic into a `RuntimeError`).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use navscope_core::{
+    match_scans, odometry, zhang_update, CoreError, IcpParams, MatchResult, Model, NnIndex, NnMethod, Pose2, Scan,
+    StreamMatcher, Variant, Workspace,
+};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+fn core_err(e: CoreError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// Run `f` without the GIL and without letting a panic escape.
+fn guarded<T: Send, F: FnOnce() -> T + Send>(py: Python<'_>, what: &str, f: F) -> PyResult<T> {
+    py.detach(|| catch_unwind(AssertUnwindSafe(f))).map_err(|e| {
+        let msg = e
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "unknown panic".into());
+        PyRuntimeError::new_err(format!("internal error in navscope core ({what}): {msg}"))
+    })
+}
+
+fn parse_params(d: Option<&Bound<'_, PyDict>>) -> PyResult<IcpParams> {
+    let mut p = IcpParams::default();
+    if let Some(d) = d {
+        for (k, v) in d.iter() {
+            let key: String = k.extract()?;
+            let bad = |_: PyErr| PyValueError::new_err(format!("{key}: bad value {v}"));
+            match key.as_str() {
+                "max_iterations" => p.max_iterations = v.extract::<usize>().map_err(bad)?,
+                "eps_t" => p.eps_t = v.extract().map_err(bad)?,
+                "eps_theta" => p.eps_theta = v.extract().map_err(bad)?,
+                "dmax" => p.dmax = v.extract().map_err(bad)?,
+                "dmax0_factor" => p.dmax0_factor = v.extract().map_err(bad)?,
+                "xi_bins" => p.xi_bins = v.extract::<usize>().map_err(bad)?,
+                "xi_valley_ratio" => p.xi_valley_ratio = v.extract().map_err(bad)?,
+                "gap_min" => p.gap_min = v.extract().map_err(bad)?,
+                "gap_ratio" => p.gap_ratio = v.extract().map_err(bad)?,
+                "normal_window" => p.normal_window = v.extract::<usize>().map_err(bad)?,
+                "min_pairs" => p.min_pairs = v.extract::<usize>().map_err(bad)?,
+                "max_correction_t" => p.max_correction_t = v.extract().map_err(bad)?,
+                "max_correction_theta" => p.max_correction_theta = v.extract().map_err(bad)?,
+                "nn_search" => {
+                    let s: String = v.extract().map_err(bad)?;
+                    p.nn_search = NnMethod::parse(&s).map_err(core_err)?
+                }
+                _ => return Err(PyValueError::new_err(format!("{key}: unknown parameter"))),
+            }
+        }
+    }
+    p.validate().map_err(core_err)?;
+    Ok(p)
+}
+
+fn xy_rows(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 2]>> {
+    let s = a.shape();
+    if s[1] != 2 {
+        return Err(PyValueError::new_err(format!("{what}: expected an (N, 2) array, got shape ({}, {})", s[0], s[1])));
+    }
+    let v = a.as_array();
+    Ok((0..s[0]).map(|i| [v[[i, 0]], v[[i, 1]]]).collect())
+}
+
+fn m3<'py>(py: Python<'py>, m: &[[f64; 3]; 3]) -> Bound<'py, numpy::PyArray2<f64>> {
+    Array2::from_shape_vec((3, 3), m.iter().flatten().copied().collect()).expect("3x3").into_pyarray(py)
+}
+
+fn trace_dict<'py>(py: Python<'py>, rs: &[&MatchResult], pair_base: usize) -> PyResult<Bound<'py, PyDict>> {
+    let n: usize = rs.iter().map(|r| r.trace.len()).sum();
+    let mut pair = Vec::with_capacity(n);
+    let mut it = Vec::with_capacity(n);
+    let mut nc = Vec::with_capacity(n);
+    let mut nv = Vec::with_capacity(n);
+    let mut cols: [Vec<f64>; 9] = Default::default();
+    for (k, r) in rs.iter().enumerate() {
+        for t in &r.trace {
+            pair.push((pair_base + k) as i64);
+            it.push(t.iteration as i64);
+            nc.push(t.n_candidates as i64);
+            nv.push(t.n_valid as i64);
+            for (c, v) in cols.iter_mut().zip([
+                t.dmax,
+                t.mean_dist,
+                t.median_dist,
+                t.step.x,
+                t.step.y,
+                t.step.theta,
+                t.pose.x,
+                t.pose.y,
+                t.pose.theta,
+            ]) {
+                c.push(v);
+            }
+        }
+    }
+    let d = PyDict::new(py);
+    d.set_item("pair", PyArray1::from_vec(py, pair))?;
+    d.set_item("iteration", PyArray1::from_vec(py, it))?;
+    d.set_item("n_candidates", PyArray1::from_vec(py, nc))?;
+    d.set_item("n_valid", PyArray1::from_vec(py, nv))?;
+    let names = ["dmax", "mean_dist", "median_dist", "step_dx", "step_dy", "step_dtheta", "x", "y", "theta"];
+    for (name, c) in names.iter().zip(cols) {
+        d.set_item(*name, PyArray1::from_vec(py, c))?;
+    }
+    Ok(d)
+}
+
+fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let ints = |f: &dyn Fn(&MatchResult) -> i64| PyArray1::from_vec(py, rs.iter().map(|r| f(r)).collect());
+    let flts = |f: &dyn Fn(&MatchResult) -> f64| PyArray1::from_vec(py, rs.iter().map(|r| f(r)).collect());
+    d.set_item("pair", PyArray1::from_vec(py, (0..rs.len() as i64).collect()))?;
+    d.set_item("converged", PyArray1::from_vec(py, rs.iter().map(|r| r.converged).collect()))?;
+    d.set_item("reason", PyList::new(py, rs.iter().map(|r| r.reason.name()))?)?;
+    d.set_item("iterations", ints(&|r| r.iterations as i64))?;
+    d.set_item("n_points", ints(&|r| r.n_points as i64))?;
+    d.set_item("n_candidates", ints(&|r| r.n_candidates as i64))?;
+    d.set_item("n_valid", ints(&|r| r.n_valid as i64))?;
+    d.set_item("valid_ratio", flts(&|r| if r.n_points > 0 { r.n_valid as f64 / r.n_points as f64 } else { 0.0 }))?;
+    d.set_item(
+        "rejection_ratio",
+        flts(&|r| if r.n_candidates > 0 { 1.0 - r.n_valid as f64 / r.n_candidates as f64 } else { 1.0 }),
+    )?;
+    d.set_item("residual", flts(&|r| r.residual))?;
+    d.set_item("dmax", flts(&|r| r.dmax))?;
+    d.set_item("eig0", flts(&|r| r.eigenvalues[0]))?;
+    d.set_item("eig1", flts(&|r| r.eigenvalues[1]))?;
+    d.set_item("eig2", flts(&|r| r.eigenvalues[2]))?;
+    d.set_item("condition", flts(&|r| r.condition))?;
+    d.set_item("weak_x", flts(&|r| r.weak[0]))?;
+    d.set_item("weak_y", flts(&|r| r.weak[1]))?;
+    d.set_item("weak_theta", flts(&|r| r.weak[2]))?;
+    d.set_item("cov_xx", flts(&|r| r.covariance[0][0]))?;
+    d.set_item("cov_xy", flts(&|r| r.covariance[0][1]))?;
+    d.set_item("cov_xt", flts(&|r| r.covariance[0][2]))?;
+    d.set_item("cov_yy", flts(&|r| r.covariance[1][1]))?;
+    d.set_item("cov_yt", flts(&|r| r.covariance[1][2]))?;
+    d.set_item("cov_tt", flts(&|r| r.covariance[2][2]))?;
+    d.set_item("dx", flts(&|r| r.pose.x))?;
+    d.set_item("dy", flts(&|r| r.pose.y))?;
+    d.set_item("dtheta", flts(&|r| r.pose.theta))?;
+    d.set_item("guess_dx", flts(&|r| r.guess.x))?;
+    d.set_item("guess_dy", flts(&|r| r.guess.y))?;
+    d.set_item("guess_dtheta", flts(&|r| r.guess.theta))?;
+    d.set_item("time_us", flts(&|r| r.time_us))?;
+    d.set_item("char_len", flts(&|r| r.char_len))?;
+    Ok(d)
+}
+
+fn result_dict<'py>(py: Python<'py>, r: &MatchResult) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("pose", (r.pose.x, r.pose.y, r.pose.theta))?;
+    d.set_item("guess", (r.guess.x, r.guess.y, r.guess.theta))?;
+    d.set_item("converged", r.converged)?;
+    d.set_item("reason", r.reason.name())?;
+    d.set_item("iterations", r.iterations)?;
+    d.set_item("n_points", r.n_points)?;
+    d.set_item("n_candidates", r.n_candidates)?;
+    d.set_item("n_valid", r.n_valid)?;
+    d.set_item("residual", r.residual)?;
+    d.set_item("dmax", r.dmax)?;
+    d.set_item("hessian", m3(py, &r.hessian))?;
+    d.set_item("char_len", r.char_len)?;
+    d.set_item("eigenvalues", PyArray1::from_vec(py, r.eigenvalues.to_vec()))?;
+    d.set_item("eigenvectors", m3(py, &r.eigenvectors))?;
+    d.set_item("condition", r.condition)?;
+    d.set_item("weak_direction", PyArray1::from_vec(py, r.weak.to_vec()))?;
+    d.set_item("covariance", m3(py, &r.covariance))?;
+    d.set_item("time_us", r.time_us)?;
+    d.set_item("trace", trace_dict(py, &[r], 0)?)?;
+    Ok(d)
+}
+
+fn pose3(g: (f64, f64, f64)) -> Pose2 {
+    Pose2::new(g.0, g.1, g.2)
+}
+
+fn parse_guesses(g: Option<PyReadonlyArray2<'_, f64>>, n_pairs: usize) -> PyResult<Option<Vec<Pose2>>> {
+    let Some(g) = g else { return Ok(None) };
+    let s = g.shape();
+    if s[1] != 3 || s[0] != n_pairs {
+        return Err(PyValueError::new_err(format!(
+            "guesses: expected shape ({n_pairs}, 3) for {} scans, got ({}, {})",
+            n_pairs + 1,
+            s[0],
+            s[1]
+        )));
+    }
+    let v = g.as_array();
+    let out: Vec<Pose2> = (0..s[0]).map(|i| Pose2::new(v[[i, 0]], v[[i, 1]], v[[i, 2]])).collect();
+    if let Some(i) = out.iter().position(|p| !p.is_finite()) {
+        return Err(PyValueError::new_err(format!("guesses: row {i} is not finite")));
+    }
+    Ok(Some(out))
+}
+
+type OdoOut<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyDict>, Bound<'py, PyDict>);
+
+fn odo_output<'py>(py: Python<'py>, o: &navscope_core::Odometry) -> PyResult<OdoOut<'py>> {
+    let poses = Array2::from_shape_vec((o.poses.len(), 3), o.poses.iter().flat_map(|p| [p.x, p.y, p.theta]).collect())
+        .expect("N x 3")
+        .into_pyarray(py);
+    let rs: Vec<&MatchResult> = o.results.iter().collect();
+    Ok((poses, diag_dict(py, &rs)?, trace_dict(py, &rs, 0)?))
+}
+
+/// Match two point sets (N, 2), (M, 2) in scan order; NaN rows are ignored. Returns a dict.
+#[pyfunction]
+#[pyo3(signature = (data, model, variant, guess, params=None))]
+fn match_xy<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray2<'py, f64>,
+    model: PyReadonlyArray2<'py, f64>,
+    variant: &str,
+    guess: (f64, f64, f64),
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let v = Variant::parse(variant).map_err(core_err)?;
+    let p = parse_params(params)?;
+    let d = xy_rows(&data, "data_xy")?;
+    let m = xy_rows(&model, "model_xy")?;
+    let g = pose3(guess);
+    if !g.is_finite() {
+        return Err(PyValueError::new_err("guess: must be three finite numbers"));
+    }
+    let r = guarded(py, "match", move || {
+        let ds = Scan::from_xy(&d);
+        let model = Model::new(Scan::from_xy(&m), &p);
+        let mut ws = Workspace::new();
+        match_scans(&ds, &model, v, &p, g, &mut ws)
+    })?;
+    result_dict(py, &r)
+}
+
+/// Odometry over padded polar scans (N, B). Returns (poses (N, 3), diagnostics dict, iterations dict).
+#[pyfunction]
+#[pyo3(signature = (ranges, angle_min, angle_increment, range_min, range_max, variant, guesses=None, params=None))]
+#[allow(clippy::too_many_arguments)]
+fn odometry_polar<'py>(
+    py: Python<'py>,
+    ranges: PyReadonlyArray2<'py, f64>,
+    angle_min: f64,
+    angle_increment: f64,
+    range_min: f64,
+    range_max: f64,
+    variant: &str,
+    guesses: Option<PyReadonlyArray2<'py, f64>>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<OdoOut<'py>> {
+    let v = Variant::parse(variant).map_err(core_err)?;
+    let p = parse_params(params)?;
+    let s = ranges.shape();
+    let g = parse_guesses(guesses, s[0].saturating_sub(1))?;
+    let r = ranges.as_array();
+    let mut scans = Vec::with_capacity(s[0]);
+    for k in 0..s[0] {
+        let row: Vec<f64> = r.row(k).iter().copied().collect();
+        scans.push(Scan::from_polar(&row, angle_min, angle_increment, range_min, range_max).map_err(core_err)?);
+    }
+    let o = guarded(py, "odometry", move || odometry(&scans, v, &p, g.as_deref()))?;
+    odo_output(py, &o)
+}
+
+/// Odometry over a list of (Ni, 2) point arrays. Returns (poses, diagnostics dict, iterations dict).
+#[pyfunction]
+#[pyo3(signature = (scans, variant, guesses=None, params=None))]
+fn odometry_xy<'py>(
+    py: Python<'py>,
+    scans: Vec<PyReadonlyArray2<'py, f64>>,
+    variant: &str,
+    guesses: Option<PyReadonlyArray2<'py, f64>>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<OdoOut<'py>> {
+    let v = Variant::parse(variant).map_err(core_err)?;
+    let p = parse_params(params)?;
+    let g = parse_guesses(guesses, scans.len().saturating_sub(1))?;
+    let mut pts = Vec::with_capacity(scans.len());
+    for (k, a) in scans.iter().enumerate() {
+        pts.push(xy_rows(a, &format!("scans[{k}]"))?);
+    }
+    let o = guarded(py, "odometry", move || {
+        let sc: Vec<Scan> = pts.iter().map(|x| Scan::from_xy(x)).collect();
+        odometry(&sc, v, &p, g.as_deref())
+    })?;
+    odo_output(py, &o)
+}
+
+/// Zhang's rule, one update: returns (dmax, mu, sigma, branch, n_kept); None when nothing passes dmax_prev.
+#[pyfunction]
+#[pyo3(signature = (distances, dmax_prev, resolution, xi_bins=16, xi_valley_ratio=0.6))]
+fn zhang_threshold(
+    distances: PyReadonlyArray1<'_, f64>,
+    dmax_prev: f64,
+    resolution: f64,
+    xi_bins: usize,
+    xi_valley_ratio: f64,
+) -> PyResult<Option<(f64, f64, f64, u8, usize)>> {
+    if xi_bins < 2 {
+        return Err(PyValueError::new_err("xi_bins: must be at least 2"));
+    }
+    let d = distances.as_array();
+    if d.iter().any(|x| !x.is_finite() || *x < 0.0) {
+        return Err(PyValueError::new_err("distances: must be finite and non-negative"));
+    }
+    let v: Vec<f64> = d.iter().copied().collect();
+    Ok(zhang_update(&v, dmax_prev, resolution, xi_bins, xi_valley_ratio).map(|u| (u.dmax, u.mu, u.sigma, u.branch, u.n_kept)))
+}
+
+/// Nearest model point of every query with one search method, and the time it took (ns per query, best
+/// of `repeats`). For tests (exactness) and the benchmark (speed); NaN model rows are dropped first.
+#[pyfunction]
+#[pyo3(signature = (model, queries, method, repeats=1))]
+fn nearest<'py>(
+    py: Python<'py>,
+    model: PyReadonlyArray2<'py, f64>,
+    queries: PyReadonlyArray2<'py, f64>,
+    method: &str,
+    repeats: usize,
+) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64)> {
+    let m = NnMethod::parse(method).map_err(core_err)?;
+    let mp = xy_rows(&model, "model")?;
+    let q = xy_rows(&queries, "queries")?;
+    let (idx, dist, ns) = guarded(py, "nearest", move || {
+        let scan = Scan::from_xy(&mp);
+        let mut best = f64::INFINITY;
+        let mut idx = vec![-1i64; q.len()];
+        let mut dist = vec![f64::NAN; q.len()];
+        for _ in 0..repeats.max(1) {
+            let t0 = std::time::Instant::now();
+            let ix = NnIndex::build(&scan.pts, m);
+            for (k, p) in q.iter().enumerate() {
+                if let Some((j, d2)) = ix.nearest(*p) {
+                    idx[k] = scan.rows[j as usize] as i64;
+                    dist[k] = d2.sqrt();
+                }
+            }
+            best = best.min(t0.elapsed().as_secs_f64() * 1e9 / q.len().max(1) as f64);
+        }
+        (idx, dist, best)
+    })?;
+    Ok((PyArray1::from_vec(py, idx), PyArray1::from_vec(py, dist), ns))
+}
+
+/// Streaming matcher: one scan in, its pose and the meta-data of its match out.
+#[pyclass(name = "StreamMatcher", module = "navscope._core")]
+struct PyStreamMatcher {
+    inner: StreamMatcher,
+}
+
+#[pymethods]
+impl PyStreamMatcher {
+    #[new]
+    #[pyo3(signature = (variant, params=None))]
+    fn new(variant: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let v = Variant::parse(variant).map_err(core_err)?;
+        let p = parse_params(params)?;
+        Ok(PyStreamMatcher { inner: StreamMatcher::new(v, p) })
+    }
+
+    /// Add a scan as (N, 2) points; returns the match dict against the previous scan, or None for the first.
+    #[pyo3(signature = (xy, guess=None))]
+    fn push_xy<'py>(
+        &mut self,
+        py: Python<'py>,
+        xy: PyReadonlyArray2<'py, f64>,
+        guess: Option<(f64, f64, f64)>,
+    ) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let pts = xy_rows(&xy, "xy")?;
+        let g = guess.map(pose3);
+        if g.is_some_and(|g| !g.is_finite()) {
+            return Err(PyValueError::new_err("guess: must be three finite numbers"));
+        }
+        let inner = &mut self.inner;
+        let r = guarded(py, "push", move || inner.push(Scan::from_xy(&pts), g))?;
+        r.map(|r| result_dict(py, &r)).transpose()
+    }
+
+    /// Add a scan as polar ranges.
+    #[pyo3(signature = (ranges, angle_min, angle_increment, range_min, range_max, guess=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn push_polar<'py>(
+        &mut self,
+        py: Python<'py>,
+        ranges: PyReadonlyArray1<'py, f64>,
+        angle_min: f64,
+        angle_increment: f64,
+        range_min: f64,
+        range_max: f64,
+        guess: Option<(f64, f64, f64)>,
+    ) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let row: Vec<f64> = ranges.as_array().iter().copied().collect();
+        let scan = Scan::from_polar(&row, angle_min, angle_increment, range_min, range_max).map_err(core_err)?;
+        let g = guess.map(pose3);
+        if g.is_some_and(|g| !g.is_finite()) {
+            return Err(PyValueError::new_err("guess: must be three finite numbers"));
+        }
+        let inner = &mut self.inner;
+        let r = guarded(py, "push", move || inner.push(scan, g))?;
+        r.map(|r| result_dict(py, &r)).transpose()
+    }
+
+    /// Pose of the latest scan in the frame of the first.
+    #[getter]
+    fn pose(&self) -> (f64, f64, f64) {
+        let p = self.inner.pose();
+        (p.x, p.y, p.theta)
+    }
+
+    #[getter]
+    fn count(&self) -> usize {
+        self.inner.count()
+    }
+
+    #[getter]
+    fn variant(&self) -> String {
+        self.inner.variant.name()
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+}
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", navscope_core::version())?;
+    m.add_function(wrap_pyfunction!(match_xy, m)?)?;
+    m.add_function(wrap_pyfunction!(odometry_polar, m)?)?;
+    m.add_function(wrap_pyfunction!(odometry_xy, m)?)?;
+    m.add_function(wrap_pyfunction!(zhang_threshold, m)?)?;
+    m.add_function(wrap_pyfunction!(nearest, m)?)?;
+    m.add_class::<PyStreamMatcher>()?;
     Ok(())
 }

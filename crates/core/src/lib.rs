@@ -1,4 +1,26 @@
-//! navscope-core: pure-Rust 2D scan matching with per-iteration meta-data.
+//! navscope-core: pure-Rust 2D laser scan matching (the ICP variants `nn`/`interp`/`plicp` x `at`/`dist`)
+//! with per-iteration meta-data and per-match diagnostics. No Python here: the bindings live in the
+//! workspace root crate.
+
+pub mod error;
+pub mod icp;
+pub mod linalg;
+pub mod nn;
+pub mod odometry;
+pub mod params;
+pub mod scan;
+pub mod se2;
+pub mod threshold;
+
+pub use error::{CoreError, Result};
+pub use icp::{match_scans, IterRecord, MatchResult, Model, Reason, Workspace};
+pub use nn::{NnIndex, NnMethod};
+pub use odometry::{odometry, Odometry, StreamMatcher};
+pub use params::{Association, IcpParams, Threshold, Variant};
+pub use scan::{Scan, Surfaces};
+pub use se2::{wrap_angle, Pose2};
+pub use threshold::{xi_valley, zhang_update, ZhangUpdate};
+
 pub fn version() -> &'static str {
     env!("CARGO_PKG_VERSION")
 }

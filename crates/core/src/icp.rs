@@ -1,0 +1,589 @@
+//! The ICP loop: associate, weight (threshold), solve in closed form, check convergence; record every
+//! iteration; then the per-match diagnostics (normal matrix H from model normals, its eigen-decomposition,
+//! condition number, weak direction, covariance).
+
+use std::time::Instant;
+
+use crate::linalg::{sym_eig3, M3};
+use crate::nn::NnIndex;
+use crate::params::{Association, IcpParams, Threshold, Variant};
+use crate::scan::{Scan, Surfaces};
+use crate::se2::{wrap_angle, Pose2};
+use crate::threshold::zhang_update;
+
+/// A model scan prepared for matching: its points, surface links, normals and nearest-neighbour index.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub scan: Scan,
+    pub surf: Surfaces,
+    pub index: NnIndex,
+}
+
+impl Model {
+    pub fn new(scan: Scan, p: &IcpParams) -> Model {
+        let surf = Surfaces::new(&scan, p.gap_min, p.gap_ratio, p.normal_window);
+        let index = NnIndex::build(&scan.pts, p.nn_search);
+        Model { scan, surf, index }
+    }
+}
+
+/// Why the loop stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reason {
+    Converged,
+    MaxIterations,
+    TooFewCorrespondences,
+    Oscillation,
+    Diverged,
+}
+
+impl Reason {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Reason::Converged => "converged",
+            Reason::MaxIterations => "max_iterations",
+            Reason::TooFewCorrespondences => "too_few_correspondences",
+            Reason::Oscillation => "oscillation",
+            Reason::Diverged => "diverged",
+        }
+    }
+}
+
+/// One iteration of the loop, as recorded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IterRecord {
+    /// 1-based.
+    pub iteration: u32,
+    /// Data points with an association (for interp/plicp: whose model segment is on one surface).
+    pub n_candidates: u32,
+    /// Pairs the threshold kept.
+    pub n_valid: u32,
+    /// The threshold used for the weights of this iteration (m).
+    pub dmax: f64,
+    /// Mean and median distance of the kept pairs before the step (m).
+    pub mean_dist: f64,
+    pub median_dist: f64,
+    /// The pose change of this iteration (new minus old, model frame; dtheta wrapped).
+    pub step: Pose2,
+    /// The pose after this iteration.
+    pub pose: Pose2,
+}
+
+/// The outcome of one match, with its diagnostics.
+#[derive(Clone, Debug)]
+pub struct MatchResult {
+    /// Maps data points into the model frame.
+    pub pose: Pose2,
+    pub guess: Pose2,
+    pub converged: bool,
+    pub reason: Reason,
+    pub iterations: u32,
+    /// Valid data points.
+    pub n_points: u32,
+    /// At the final pose: associated pairs and the pairs the final threshold keeps.
+    pub n_candidates: u32,
+    pub n_valid: u32,
+    /// Mean distance of the kept pairs at the final pose (m); NaN without pairs.
+    pub residual: f64,
+    /// Final threshold (m).
+    pub dmax: f64,
+    /// H = sum a^T a with rows a = [n^T, n^T (R p)^perp] over the kept pairs, physical units.
+    pub hessian: M3,
+    /// Characteristic length L (RMS range of the kept data points) that scales rotation for the eigen-analysis.
+    pub char_len: f64,
+    /// Eigenvalues (ascending) and eigenvectors (columns) of diag(1,1,1/L) H diag(1,1,1/L).
+    pub eigenvalues: [f64; 3],
+    pub eigenvectors: M3,
+    /// eig2 / eig0 (infinite when eig0 <= 0).
+    pub condition: f64,
+    /// The eigenvector of the smallest eigenvalue, in (x, y, L theta), model frame; largest component > 0.
+    pub weak: [f64; 3],
+    /// sigma^2 H^-1 with sigma^2 = sum r^2 / (K - 3) over point-to-line residuals (Bengtsson & Baerveldt).
+    pub covariance: M3,
+    pub trace: Vec<IterRecord>,
+    /// Wall time of the match (and of preparing its model, when counted by the caller), microseconds.
+    pub time_us: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Corr {
+    ok: bool,
+    j: u32,
+    target: [f64; 2],
+    normal: [f64; 2],
+    d: f64,
+}
+
+/// Reusable buffers, so that a whole log allocates once.
+#[derive(Default, Debug)]
+pub struct Workspace {
+    tp: Vec<[f64; 2]>,
+    corr: Vec<Corr>,
+    dist: Vec<f64>,
+    kept: Vec<f64>,
+}
+
+impl Workspace {
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+#[inline]
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+#[inline]
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// Associate every transformed data point with the model. Returns the number of candidates.
+fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, ws: &mut Workspace) -> usize {
+    let n = data.len();
+    ws.tp.clear();
+    ws.corr.clear();
+    ws.dist.clear();
+    let (s, c) = pose.theta.sin_cos();
+    let mp = &model.scan.pts;
+    let m = mp.len();
+    let mut n_cand = 0;
+    for i in 0..n {
+        let p = data.pts[i];
+        let q = [c * p[0] - s * p[1] + pose.x, s * p[0] + c * p[1] + pose.y];
+        ws.tp.push(q);
+        let mut cr = Corr::default();
+        if let Some((j, d2)) = model.index.nearest(q) {
+            let j = j as usize;
+            let q1 = mp[j];
+            match assoc {
+                Association::Nn => {
+                    cr = Corr { ok: true, j: j as u32, target: q1, normal: [0.0; 2], d: d2.sqrt() };
+                }
+                Association::Interp | Association::Plicp => {
+                    // the neighbour along the scan, on the same surface, nearer to the data point
+                    let left = if j > 0 && model.surf.link[j - 1] { Some(mp[j - 1]) } else { None };
+                    let right = if j + 1 < m && model.surf.link[j] { Some(mp[j + 1]) } else { None };
+                    let q2 = match (left, right) {
+                        (Some(a), Some(b)) => {
+                            let da = dot(sub(q, a), sub(q, a));
+                            let db = dot(sub(q, b), sub(q, b));
+                            Some(if da <= db { a } else { b })
+                        }
+                        (Some(a), None) => Some(a),
+                        (None, Some(b)) => Some(b),
+                        (None, None) => None,
+                    };
+                    if let Some(q2) = q2 {
+                        let e = sub(q2, q1);
+                        let ee = dot(e, e);
+                        if ee > 0.0 {
+                            let w = sub(q, q1);
+                            if assoc == Association::Interp {
+                                let t = dot(w, e) / ee;
+                                let qc = [q1[0] + t * e[0], q1[1] + t * e[1]];
+                                let r = sub(q, qc);
+                                cr = Corr { ok: true, j: j as u32, target: qc, normal: [0.0; 2], d: dot(r, r).sqrt() };
+                            } else {
+                                let l = ee.sqrt();
+                                let nrm = [-e[1] / l, e[0] / l];
+                                cr = Corr { ok: true, j: j as u32, target: q1, normal: nrm, d: dot(nrm, w).abs() };
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if cr.ok {
+            n_cand += 1;
+            ws.dist.push(cr.d);
+        }
+        ws.corr.push(cr);
+    }
+    n_cand
+}
+
+/// Weighted closed-form point-to-point fit (weights 0/1): the pose mapping `src` onto `dst`.
+fn solve_point_to_point(data: &Scan, corr: &[Corr], dmax: f64) -> Option<Pose2> {
+    let (mut n, mut px, mut py, mut mx, mut my) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (i, c) in corr.iter().enumerate() {
+        if c.ok && c.d <= dmax {
+            let p = data.pts[i];
+            n += 1.0;
+            px += p[0];
+            py += p[1];
+            mx += c.target[0];
+            my += c.target[1];
+        }
+    }
+    if n < 2.0 {
+        return None;
+    }
+    px /= n;
+    py /= n;
+    mx /= n;
+    my /= n;
+    let (mut sxx, mut sxy, mut syx, mut syy) = (0.0, 0.0, 0.0, 0.0);
+    for (i, c) in corr.iter().enumerate() {
+        if c.ok && c.d <= dmax {
+            let p = data.pts[i];
+            let (ax, ay) = (p[0] - px, p[1] - py);
+            let (bx, by) = (c.target[0] - mx, c.target[1] - my);
+            sxx += ax * bx;
+            sxy += ax * by;
+            syx += ay * bx;
+            syy += ay * by;
+        }
+    }
+    let theta = (sxy - syx).atan2(sxx + syy);
+    let (s, co) = theta.sin_cos();
+    Some(Pose2::new(mx - (co * px - s * py), my - (s * px + co * py), theta))
+}
+
+/// Exact minimiser of the point-to-line cost sum (n^T (R p' + t - q))^2 for fixed segments, over the
+/// increment (t, phi) applied to the already transformed points p' (Censi 2008 solves the same constrained
+/// quadratic with a Lagrange multiplier and a quartic). Here t is eliminated in closed form, which leaves
+/// a trigonometric polynomial of degree 2 in phi on the unit circle; its global minimum is bracketed by
+/// sampling and polished by Newton's method to machine precision.
+fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose2> {
+    let mut mm = [[0.0f64; 4]; 4];
+    let mut v = [0.0f64; 4];
+    let mut n = 0usize;
+    for (i, c) in corr.iter().enumerate() {
+        if !(c.ok && c.d <= dmax) {
+            continue;
+        }
+        let p = tp[i];
+        let nr = c.normal;
+        let a = [nr[0], nr[1], nr[0] * p[0] + nr[1] * p[1], -nr[0] * p[1] + nr[1] * p[0]];
+        let b = dot(nr, c.target);
+        for r in 0..4 {
+            for k in r..4 {
+                mm[r][k] += a[r] * a[k];
+            }
+            v[r] += b * a[r];
+        }
+        n += 1;
+    }
+    if n < 3 {
+        return None;
+    }
+    for r in 0..4 {
+        for k in 0..r {
+            mm[r][k] = mm[k][r];
+        }
+    }
+    // J(x) = x^T M x - 2 v^T x, x = (tx, ty, c, s); A, B, D blocks; g = -2 v
+    let ridge = 1e-10 * (mm[0][0] + mm[1][1]).max(1e-300);
+    let a = [[mm[0][0] + ridge, mm[0][1]], [mm[1][0], mm[1][1] + ridge]];
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    if !(det > 0.0) {
+        return None;
+    }
+    let ai = [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]];
+    let b = [[mm[0][2], mm[0][3]], [mm[1][2], mm[1][3]]];
+    let d = [[mm[2][2], mm[2][3]], [mm[3][2], mm[3][3]]];
+    let g1 = [-2.0 * v[0], -2.0 * v[1]];
+    let g2 = [-2.0 * v[2], -2.0 * v[3]];
+    // AiB = A^-1 B, S = D - B^T A^-1 B, h = g2 - B^T A^-1 g1
+    let mut aib = [[0.0; 2]; 2];
+    for r in 0..2 {
+        for k in 0..2 {
+            aib[r][k] = ai[r][0] * b[0][k] + ai[r][1] * b[1][k];
+        }
+    }
+    let mut s = [[0.0; 2]; 2];
+    for r in 0..2 {
+        for k in 0..2 {
+            s[r][k] = d[r][k] - (b[0][r] * aib[0][k] + b[1][r] * aib[1][k]);
+        }
+    }
+    let aig1 = [ai[0][0] * g1[0] + ai[0][1] * g1[1], ai[1][0] * g1[0] + ai[1][1] * g1[1]];
+    let h = [g2[0] - (b[0][0] * aig1[0] + b[1][0] * aig1[1]), g2[1] - (b[0][1] * aig1[0] + b[1][1] * aig1[1])];
+    let s01 = 0.5 * (s[0][1] + s[1][0]);
+    // f(phi) = s00 c^2 + 2 s01 c s + s11 s^2 + h0 c + h1 s
+    let f = |c: f64, sn: f64| s[0][0] * c * c + 2.0 * s01 * c * sn + s[1][1] * sn * sn + h[0] * c + h[1] * sn;
+    const NS: usize = 48;
+    let mut best_k = 0;
+    let mut best_f = f64::INFINITY;
+    for k in 0..NS {
+        let phi = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * k as f64 / NS as f64;
+        let (sn, c) = phi.sin_cos();
+        let val = f(c, sn);
+        if val < best_f {
+            best_f = val;
+            best_k = k;
+        }
+    }
+    // also try phi = 0 (the increment is small once the loop has started): it is usually the best start
+    let step = 2.0 * std::f64::consts::PI / NS as f64;
+    let mut phi = -std::f64::consts::PI + step * best_k as f64;
+    if f(1.0, 0.0) <= best_f {
+        phi = 0.0;
+    }
+    let (lo, hi) = (phi - step, phi + step);
+    let mut newton_ok = false;
+    for _ in 0..30 {
+        let (sn, c) = phi.sin_cos();
+        let (s2, c2) = (2.0 * sn * c, c * c - sn * sn);
+        let d1 = (s[1][1] - s[0][0]) * s2 + 2.0 * s01 * c2 - h[0] * sn + h[1] * c;
+        let d2 = 2.0 * (s[1][1] - s[0][0]) * c2 - 4.0 * s01 * s2 - h[0] * c - h[1] * sn;
+        if !(d2 > 0.0) {
+            break;
+        }
+        let next = phi - d1 / d2;
+        if !(next > lo && next < hi) {
+            break;
+        }
+        let done = (next - phi).abs() <= 1e-15 * (1.0 + phi.abs());
+        phi = next;
+        if done {
+            newton_ok = true;
+            break;
+        }
+    }
+    if !newton_ok {
+        // golden-section search on the bracket (flat or non-convex neighbourhood)
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut a, mut bb) = (lo, hi);
+        let fv = |x: f64| {
+            let (sn, c) = x.sin_cos();
+            f(c, sn)
+        };
+        let mut x1 = bb - g * (bb - a);
+        let mut x2 = a + g * (bb - a);
+        let (mut f1, mut f2) = (fv(x1), fv(x2));
+        for _ in 0..80 {
+            if f1 <= f2 {
+                bb = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = bb - g * (bb - a);
+                f1 = fv(x1);
+            } else {
+                a = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = a + g * (bb - a);
+                f2 = fv(x2);
+            }
+        }
+        phi = 0.5 * (a + bb);
+    }
+    let (sn, c) = phi.sin_cos();
+    let rhs = [b[0][0] * c + b[0][1] * sn + 0.5 * g1[0], b[1][0] * c + b[1][1] * sn + 0.5 * g1[1]];
+    let t = [-(ai[0][0] * rhs[0] + ai[0][1] * rhs[1]), -(ai[1][0] * rhs[0] + ai[1][1] * rhs[1])];
+    Some(Pose2::new(t[0], t[1], phi))
+}
+
+fn mean_median(d: &[f64], dmax: f64, kept: &mut Vec<f64>) -> (usize, f64, f64) {
+    kept.clear();
+    kept.extend(d.iter().copied().filter(|&x| x <= dmax));
+    let n = kept.len();
+    if n == 0 {
+        return (0, f64::NAN, f64::NAN);
+    }
+    let mean = kept.iter().sum::<f64>() / n as f64;
+    let m = n / 2;
+    let (_, x, _) = kept.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
+    let mut med = *x;
+    if n % 2 == 0 {
+        let lo = kept[..m].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        med = 0.5 * (med + lo);
+    }
+    (n, mean, med)
+}
+
+fn nan3() -> M3 {
+    [[f64::NAN; 3]; 3]
+}
+
+/// Match `data` against `model` from `guess`. Never panics on finite or non-finite input; a match that
+/// cannot be made returns `converged = false` with its reason and a finite pose (the guess or last estimate).
+pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpParams, guess: Pose2, ws: &mut Workspace) -> MatchResult {
+    let t0 = Instant::now();
+    let guess = if guess.is_finite() { guess } else { Pose2::IDENTITY };
+    let mut pose = guess;
+    let mut trace: Vec<IterRecord> = Vec::with_capacity(params.max_iterations.min(256));
+    let res = if data.resolution > 0.0 { data.resolution } else { model.scan.resolution };
+    let mut dmax = match variant.threshold {
+        Threshold::Dist => params.dmax,
+        Threshold::At => params.dmax0_factor * res,
+    };
+    let mut reason = Reason::MaxIterations;
+    let min_pairs = params.min_pairs.max(3);
+    let mut history: Vec<Pose2> = Vec::with_capacity(64);
+    history.push(pose);
+    if data.len() < min_pairs || model.scan.len() < 2 {
+        reason = Reason::TooFewCorrespondences;
+    } else {
+        for it in 1..=params.max_iterations as u32 {
+            let n_cand = associate(data, &pose, model, variant.assoc, ws);
+            if variant.threshold == Threshold::At {
+                match zhang_update(&ws.dist, dmax, res, params.xi_bins, params.xi_valley_ratio) {
+                    Some(u) => dmax = u.dmax,
+                    None => {
+                        trace.push(IterRecord {
+                            iteration: it,
+                            n_candidates: n_cand as u32,
+                            n_valid: 0,
+                            dmax,
+                            mean_dist: f64::NAN,
+                            median_dist: f64::NAN,
+                            step: Pose2::IDENTITY,
+                            pose,
+                        });
+                        reason = Reason::TooFewCorrespondences;
+                        break;
+                    }
+                }
+            }
+            let (n_valid, mean, med) = mean_median(&ws.dist, dmax, &mut ws.kept);
+            let mut rec = IterRecord {
+                iteration: it,
+                n_candidates: n_cand as u32,
+                n_valid: n_valid as u32,
+                dmax,
+                mean_dist: mean,
+                median_dist: med,
+                step: Pose2::IDENTITY,
+                pose,
+            };
+            if n_valid < min_pairs {
+                trace.push(rec);
+                reason = Reason::TooFewCorrespondences;
+                break;
+            }
+            let new_pose = match variant.assoc {
+                Association::Nn | Association::Interp => solve_point_to_point(data, &ws.corr, dmax),
+                Association::Plicp => solve_point_to_line(&ws.tp, &ws.corr, dmax).map(|inc| inc.compose(&pose)),
+            };
+            let Some(new_pose) = new_pose else {
+                trace.push(rec);
+                reason = Reason::TooFewCorrespondences;
+                break;
+            };
+            let step = Pose2::new(new_pose.x - pose.x, new_pose.y - pose.y, wrap_angle(new_pose.theta - pose.theta));
+            rec.step = step;
+            rec.pose = new_pose;
+            trace.push(rec);
+            let off_t = ((new_pose.x - guess.x).powi(2) + (new_pose.y - guess.y).powi(2)).sqrt();
+            let off_r = wrap_angle(new_pose.theta - guess.theta).abs();
+            if !new_pose.is_finite() || off_t > params.max_correction_t || off_r > params.max_correction_theta {
+                reason = Reason::Diverged;
+                pose = guess;
+                break;
+            }
+            pose = new_pose;
+            let small = |s: &Pose2| (s.x * s.x + s.y * s.y).sqrt() < params.eps_t && s.theta.abs() < params.eps_theta;
+            if small(&step) {
+                reason = Reason::Converged;
+                break;
+            }
+            // oscillation: the pose comes back to one it had two or more iterations ago
+            let hl = history.len();
+            if hl >= 2 {
+                let back = history[..hl - 1].iter().any(|h| {
+                    small(&Pose2::new(pose.x - h.x, pose.y - h.y, wrap_angle(pose.theta - h.theta)))
+                });
+                if back {
+                    reason = Reason::Oscillation;
+                    break;
+                }
+            }
+            history.push(pose);
+        }
+    }
+    let mut out = diagnostics(data, model, variant, pose, dmax, ws);
+    out.guess = guess;
+    out.converged = reason == Reason::Converged;
+    out.reason = reason;
+    out.iterations = trace.len() as u32;
+    out.trace = trace;
+    out.time_us = t0.elapsed().as_secs_f64() * 1e6;
+    out
+}
+
+/// The final association at `pose` and the diagnostics built from it.
+fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: f64, ws: &mut Workspace) -> MatchResult {
+    let n_cand = if data.is_empty() || model.scan.is_empty() { 0 } else { associate(data, &pose, model, variant.assoc, ws) };
+    let (n_valid, residual, _) = if n_cand > 0 { mean_median(&ws.dist, dmax, &mut ws.kept) } else { (0, f64::NAN, f64::NAN) };
+    let mut h = [[0.0f64; 3]; 3];
+    let (mut e, mut k, mut r2sum) = (0.0, 0usize, 0.0);
+    if n_cand > 0 {
+        let (sn, c) = pose.theta.sin_cos();
+        for (i, cr) in ws.corr.iter().enumerate() {
+            if !(cr.ok && cr.d <= dmax) {
+                continue;
+            }
+            let nrm = model.surf.normals[cr.j as usize];
+            if !nrm[0].is_finite() {
+                continue;
+            }
+            let p = data.pts[i];
+            let rp = [c * p[0] - sn * p[1], sn * p[0] + c * p[1]];
+            let a = [nrm[0], nrm[1], nrm[0] * (-rp[1]) + nrm[1] * rp[0]];
+            for r in 0..3 {
+                for q in 0..3 {
+                    h[r][q] += a[r] * a[q];
+                }
+            }
+            let res = dot(nrm, sub(ws.tp[i], model.scan.pts[cr.j as usize]));
+            e += res * res;
+            r2sum += dot(rp, rp);
+            k += 1;
+        }
+    }
+    let l = if k > 0 && r2sum > 0.0 { (r2sum / k as f64).sqrt() } else { 1.0 };
+    let sc = [1.0, 1.0, 1.0 / l];
+    let mut hs = h;
+    for r in 0..3 {
+        for q in 0..3 {
+            hs[r][q] *= sc[r] * sc[q];
+        }
+    }
+    let (w, v) = sym_eig3(&hs);
+    let mut weak = [v[0][0], v[1][0], v[2][0]];
+    let imax = (0..3).max_by(|&a, &b| weak[a].abs().total_cmp(&weak[b].abs())).unwrap_or(0);
+    if weak[imax] < 0.0 {
+        weak = [-weak[0], -weak[1], -weak[2]];
+    }
+    let condition = if w[0] > 0.0 { w[2] / w[0] } else { f64::INFINITY };
+    let covariance = if k > 3 && w[0] > 0.0 {
+        let sigma2 = e / (k - 3) as f64;
+        let mut cv = [[0.0; 3]; 3];
+        for r in 0..3 {
+            for q in 0..3 {
+                let mut acc = 0.0;
+                for j in 0..3 {
+                    acc += v[r][j] * v[q][j] / w[j];
+                }
+                cv[r][q] = sigma2 * acc * sc[r] * sc[q];
+            }
+        }
+        cv
+    } else {
+        nan3()
+    };
+    MatchResult {
+        pose,
+        guess: Pose2::IDENTITY,
+        converged: false,
+        reason: Reason::MaxIterations,
+        iterations: 0,
+        n_points: data.len() as u32,
+        n_candidates: n_cand as u32,
+        n_valid: n_valid as u32,
+        residual,
+        dmax,
+        hessian: h,
+        char_len: l,
+        eigenvalues: w,
+        eigenvectors: v,
+        condition,
+        weak,
+        covariance,
+        trace: Vec::new(),
+        time_us: 0.0,
+    }
+}

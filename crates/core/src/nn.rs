@@ -1,0 +1,505 @@
+//! Exact nearest-neighbour search over a model scan's points.
+//!
+//! Four interchangeable methods, all exact (tested against brute force): the scan's angular order
+//! (`Angular`, the default: a 2D scan sorted by bearing lets a query walk outwards from its own bearing and
+//! stop as soon as the distance to the ray of the next point exceeds the best distance), a kd-tree, a uniform
+//! grid, and brute force. The benchmark `benchmarks/bench_match.py` compares them inside the full ICP loop.
+
+use crate::error::{CoreError, Result};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NnMethod {
+    Angular,
+    KdTree,
+    Grid,
+    Brute,
+}
+
+impl NnMethod {
+    pub fn parse(s: &str) -> Result<NnMethod> {
+        match s {
+            "angular" => Ok(NnMethod::Angular),
+            "kdtree" => Ok(NnMethod::KdTree),
+            "grid" => Ok(NnMethod::Grid),
+            "brute" => Ok(NnMethod::Brute),
+            _ => Err(CoreError::Param(format!(
+                "nn_search: unknown method {s:?} (expected one of angular, kdtree, grid, brute)"
+            ))),
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            NnMethod::Angular => "angular",
+            NnMethod::KdTree => "kdtree",
+            NnMethod::Grid => "grid",
+            NnMethod::Brute => "brute",
+        }
+    }
+}
+
+#[inline]
+fn d2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let dx = a[0] - b[0];
+    let dy = a[1] - b[1];
+    dx * dx + dy * dy
+}
+
+/// A nearest-neighbour index over a point set; queries return (index into the points, squared distance).
+#[derive(Clone, Debug)]
+pub enum NnIndex {
+    Angular(AngularIndex),
+    KdTree(KdTree),
+    Grid(Grid),
+    Brute(Vec<[f64; 2]>),
+}
+
+impl NnIndex {
+    pub fn build(pts: &[[f64; 2]], method: NnMethod) -> NnIndex {
+        match method {
+            NnMethod::Angular => NnIndex::Angular(AngularIndex::new(pts)),
+            NnMethod::KdTree => NnIndex::KdTree(KdTree::new(pts)),
+            NnMethod::Grid => NnIndex::Grid(Grid::new(pts)),
+            NnMethod::Brute => NnIndex::Brute(pts.to_vec()),
+        }
+    }
+
+    #[inline]
+    pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
+        match self {
+            NnIndex::Angular(a) => a.nearest(q),
+            NnIndex::KdTree(t) => t.nearest(q),
+            NnIndex::Grid(g) => g.nearest(q),
+            NnIndex::Brute(p) => brute(p, q),
+        }
+    }
+}
+
+fn brute(p: &[[f64; 2]], q: [f64; 2]) -> Option<(u32, f64)> {
+    let mut best = f64::INFINITY;
+    let mut bi = u32::MAX;
+    for (i, &m) in p.iter().enumerate() {
+        let d = d2(m, q);
+        if d < best {
+            best = d;
+            bi = i as u32;
+        }
+    }
+    if bi == u32::MAX {
+        None
+    } else {
+        Some((bi, best))
+    }
+}
+
+// ------------------------------------------------------------------------------------------- angular order
+/// Points sorted by bearing around the scan origin.
+///
+/// For a query `q` at range `r` and a model point at bearing difference `delta`, the distance is at least
+/// `r sin(delta)` when `delta < pi/2` (the distance from `q` to that point's ray), and at least `r` otherwise.
+/// The bound grows with `|delta|`, so walking up and down in bearing from `q`'s own bearing can stop at the
+/// first point whose bound exceeds the best distance. Only when no point lies within `r` of `q` does the
+/// search fall back to a full pass. The bound needs only the cross and dot products with the points' unit
+/// bearings, no trigonometry per step.
+#[derive(Clone, Debug)]
+pub struct AngularIndex {
+    ang: Vec<f64>,
+    ids: Vec<u32>,
+    xy: Vec<[f64; 2]>,
+    unit: Vec<[f64; 2]>,
+    /// bucket b (of `lut.len() - 1` over [-pi, pi]) -> first sorted position with bearing >= its lower edge
+    lut: Vec<u32>,
+    /// points at the origin (no bearing): always checked
+    origin: Vec<u32>,
+    all: Vec<[f64; 2]>,
+}
+
+impl AngularIndex {
+    pub fn new(pts: &[[f64; 2]]) -> AngularIndex {
+        let mut order: Vec<(f64, u32)> = Vec::with_capacity(pts.len());
+        let mut origin = Vec::new();
+        for (i, p) in pts.iter().enumerate() {
+            if p[0] == 0.0 && p[1] == 0.0 {
+                origin.push(i as u32);
+            } else {
+                order.push((p[1].atan2(p[0]), i as u32));
+            }
+        }
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let ang: Vec<f64> = order.iter().map(|o| o.0).collect();
+        let ids: Vec<u32> = order.iter().map(|o| o.1).collect();
+        let xy: Vec<[f64; 2]> = ids.iter().map(|&i| pts[i as usize]).collect();
+        let unit: Vec<[f64; 2]> = xy
+            .iter()
+            .map(|p| {
+                let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+                [p[0] / r, p[1] / r]
+            })
+            .collect();
+        let nb = (2 * ang.len()).max(1);
+        let w = 2.0 * std::f64::consts::PI / nb as f64;
+        let mut lut = Vec::with_capacity(nb + 1);
+        let mut k = 0usize;
+        for b in 0..=nb {
+            let lo = -std::f64::consts::PI + b as f64 * w;
+            while k < ang.len() && ang[k] < lo {
+                k += 1;
+            }
+            lut.push(k as u32);
+        }
+        AngularIndex { ang, ids, xy, unit, lut, origin, all: pts.to_vec() }
+    }
+
+    #[inline]
+    fn start(&self, phi: f64) -> usize {
+        let nb = self.lut.len() - 1;
+        let w = 2.0 * std::f64::consts::PI / nb as f64;
+        let b = (((phi + std::f64::consts::PI) / w) as usize).min(nb - 1);
+        let mut k = self.lut[b] as usize;
+        while k < self.ang.len() && self.ang[k] < phi {
+            k += 1;
+        }
+        k
+    }
+
+    pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
+        let n = self.ang.len();
+        let mut best = f64::INFINITY;
+        let mut bi = u32::MAX;
+        for &i in &self.origin {
+            let d = d2(self.all[i as usize], q);
+            if d < best {
+                best = d;
+                bi = i;
+            }
+        }
+        let r2 = q[0] * q[0] + q[1] * q[1];
+        if n == 0 {
+            return if bi == u32::MAX { None } else { Some((bi, best)) };
+        }
+        if r2 == 0.0 {
+            return brute(&self.all, q);
+        }
+        let s = self.start(q[1].atan2(q[0]));
+        // walk up in bearing: window while cross >= 0 and dot > 0
+        let mut k = if s == n { 0 } else { s };
+        for _ in 0..n {
+            let u = self.unit[k];
+            let cross = q[0] * u[1] - q[1] * u[0];
+            let dot = q[0] * u[0] + q[1] * u[1];
+            if !(dot > 0.0) || cross < 0.0 {
+                break;
+            }
+            if cross * cross >= best {
+                break;
+            }
+            let d = d2(self.xy[k], q);
+            if d < best {
+                best = d;
+                bi = self.ids[k];
+            }
+            k += 1;
+            if k == n {
+                k = 0;
+            }
+        }
+        // walk down
+        let mut k = if s == 0 { n - 1 } else { s - 1 };
+        for _ in 0..n {
+            let u = self.unit[k];
+            let cross = q[0] * u[1] - q[1] * u[0];
+            let dot = q[0] * u[0] + q[1] * u[1];
+            if !(dot > 0.0) || cross > 0.0 {
+                break;
+            }
+            if cross * cross >= best {
+                break;
+            }
+            let d = d2(self.xy[k], q);
+            if d < best {
+                best = d;
+                bi = self.ids[k];
+            }
+            k = if k == 0 { n - 1 } else { k - 1 };
+        }
+        if best > r2 {
+            // no point within |q| in the half-plane window: points behind may be nearer
+            return brute(&self.all, q);
+        }
+        Some((bi, best))
+    }
+}
+
+// ------------------------------------------------------------------------------------------------ kd-tree
+/// A 2D kd-tree over a permutation of the points: median split on the wider axis, leaves of up to 8 points.
+#[derive(Clone, Debug)]
+pub struct KdTree {
+    xy: Vec<[f64; 2]>,
+    ids: Vec<u32>,
+    nodes: Vec<KdNode>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct KdNode {
+    /// leaf: [lo, hi) range into xy; inner: children indices
+    lo: u32,
+    hi: u32,
+    axis: u8, // 2 = leaf
+    split: f64,
+    left: u32,
+    right: u32,
+}
+
+const KD_LEAF: usize = 8;
+
+impl KdTree {
+    pub fn new(pts: &[[f64; 2]]) -> KdTree {
+        let mut items: Vec<([f64; 2], u32)> = pts.iter().enumerate().map(|(i, p)| (*p, i as u32)).collect();
+        let mut nodes = Vec::with_capacity(2 * pts.len() / KD_LEAF + 2);
+        if !items.is_empty() {
+            Self::build(&mut items, 0, &mut nodes);
+        }
+        KdTree { xy: items.iter().map(|t| t.0).collect(), ids: items.iter().map(|t| t.1).collect(), nodes }
+    }
+
+    fn build(items: &mut [([f64; 2], u32)], offset: usize, nodes: &mut Vec<KdNode>) -> u32 {
+        let me = nodes.len() as u32;
+        if items.len() <= KD_LEAF {
+            nodes.push(KdNode { lo: offset as u32, hi: (offset + items.len()) as u32, axis: 2, split: 0.0, left: 0, right: 0 });
+            return me;
+        }
+        let (mut lx, mut hx, mut ly, mut hy) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for (p, _) in items.iter() {
+            lx = lx.min(p[0]);
+            hx = hx.max(p[0]);
+            ly = ly.min(p[1]);
+            hy = hy.max(p[1]);
+        }
+        let axis = if hx - lx >= hy - ly { 0 } else { 1 };
+        let mid = items.len() / 2;
+        items.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]));
+        let split = items[mid].0[axis];
+        nodes.push(KdNode { lo: 0, hi: 0, axis: axis as u8, split, left: 0, right: 0 });
+        let (l, r) = items.split_at_mut(mid);
+        let left = Self::build(l, offset, nodes);
+        let right = Self::build(r, offset + mid, nodes);
+        nodes[me as usize].left = left;
+        nodes[me as usize].right = right;
+        me
+    }
+
+    pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let mut best = f64::INFINITY;
+        let mut bi = u32::MAX;
+        let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (ni, bound) = stack[sp];
+            if bound >= best {
+                continue;
+            }
+            let node = self.nodes[ni as usize];
+            if node.axis == 2 {
+                for k in node.lo as usize..node.hi as usize {
+                    let d = d2(self.xy[k], q);
+                    if d < best {
+                        best = d;
+                        bi = self.ids[k];
+                    }
+                }
+                continue;
+            }
+            let diff = q[node.axis as usize] - node.split;
+            let (near, far) = if diff < 0.0 { (node.left, node.right) } else { (node.right, node.left) };
+            // far first on the stack so that near is popped first
+            stack[sp] = (far, diff * diff);
+            stack[sp + 1] = (near, 0.0);
+            sp += 2;
+        }
+        Some((bi, best))
+    }
+}
+
+// --------------------------------------------------------------------------------------------------- grid
+/// A uniform grid (cells in CSR layout) searched in rings of cells around the query's cell.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    x0: f64,
+    y0: f64,
+    h: f64,
+    nx: usize,
+    ny: usize,
+    start: Vec<u32>,
+    xy: Vec<[f64; 2]>,
+    ids: Vec<u32>,
+}
+
+impl Grid {
+    pub fn new(pts: &[[f64; 2]]) -> Grid {
+        let n = pts.len().max(1);
+        let (mut lx, mut hx, mut ly, mut hy) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for p in pts {
+            lx = lx.min(p[0]);
+            hx = hx.max(p[0]);
+            ly = ly.min(p[1]);
+            hy = hy.max(p[1]);
+        }
+        if pts.is_empty() {
+            return Grid { x0: 0.0, y0: 0.0, h: 1.0, nx: 1, ny: 1, start: vec![0, 0], xy: vec![], ids: vec![] };
+        }
+        let (wx, wy) = ((hx - lx).max(1e-9), (hy - ly).max(1e-9));
+        // points of a scan lie on curves: aim at about one point per occupied cell, capped at 4n cells
+        let mut h = (wx + wy) / n as f64;
+        let max_cells = 4.0 * n as f64;
+        if (wx / h + 1.0) * (wy / h + 1.0) > max_cells {
+            h = ((wx * wy) / max_cells).sqrt().max(h);
+            while (wx / h + 1.0) * (wy / h + 1.0) > max_cells {
+                h *= 1.1;
+            }
+        }
+        let nx = (wx / h) as usize + 1;
+        let ny = (wy / h) as usize + 1;
+        let cell = |p: &[f64; 2]| -> usize {
+            let cx = (((p[0] - lx) / h) as usize).min(nx - 1);
+            let cy = (((p[1] - ly) / h) as usize).min(ny - 1);
+            cy * nx + cx
+        };
+        let mut count = vec![0u32; nx * ny + 1];
+        for p in pts {
+            count[cell(p) + 1] += 1;
+        }
+        for c in 0..nx * ny {
+            count[c + 1] += count[c];
+        }
+        let mut fill = count.clone();
+        let mut xy = vec![[0.0; 2]; pts.len()];
+        let mut ids = vec![0u32; pts.len()];
+        for (i, p) in pts.iter().enumerate() {
+            let c = cell(p);
+            let k = fill[c] as usize;
+            fill[c] += 1;
+            xy[k] = *p;
+            ids[k] = i as u32;
+        }
+        Grid { x0: lx, y0: ly, h, nx, ny, start: count, xy, ids }
+    }
+
+    pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
+        if self.xy.is_empty() {
+            return None;
+        }
+        let fx = ((q[0] - self.x0) / self.h).floor();
+        let fy = ((q[1] - self.y0) / self.h).floor();
+        let cx = fx.clamp(0.0, (self.nx - 1) as f64) as i64;
+        let cy = fy.clamp(0.0, (self.ny - 1) as f64) as i64;
+        let mut best = f64::INFINITY;
+        let mut bi = u32::MAX;
+        let rmax = self.nx.max(self.ny) as i64;
+        let scan_cell = |x: i64, y: i64, best: &mut f64, bi: &mut u32| {
+            if x < 0 || y < 0 || x >= self.nx as i64 || y >= self.ny as i64 {
+                return;
+            }
+            let c = y as usize * self.nx + x as usize;
+            for k in self.start[c] as usize..self.start[c + 1] as usize {
+                let d = d2(self.xy[k], q);
+                if d < *best {
+                    *best = d;
+                    *bi = self.ids[k];
+                }
+            }
+        };
+        for r in 0..=rmax {
+            if r == 0 {
+                scan_cell(cx, cy, &mut best, &mut bi);
+            } else {
+                for x in cx - r..=cx + r {
+                    scan_cell(x, cy - r, &mut best, &mut bi);
+                    scan_cell(x, cy + r, &mut best, &mut bi);
+                }
+                for y in cy - r + 1..cy + r {
+                    scan_cell(cx - r, y, &mut best, &mut bi);
+                    scan_cell(cx + r, y, &mut best, &mut bi);
+                }
+            }
+            // everything beyond ring r is at least r*h away (the query projected into the grid lies in cell c)
+            let lb = r as f64 * self.h;
+            if best <= lb * lb {
+                break;
+            }
+        }
+        Some((bi, best))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn scan_like(n: usize, seed: u64) -> Vec<[f64; 2]> {
+        // a polygonal room-like scan with some clutter, deterministic
+        let mut s = seed;
+        let mut rnd = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64) / ((1u64 << 53) as f64)
+        };
+        (0..n)
+            .map(|j| {
+                let a = -2.0 + 4.0 * j as f64 / n as f64;
+                let r = 2.0 + 3.0 * rnd() * if j % 7 == 0 { 1.0 } else { 0.2 };
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn methods_agree_with_brute_force() {
+        for seed in 0..5 {
+            let pts = scan_like(300, seed);
+            let idx: Vec<NnIndex> =
+                [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid].iter().map(|m| NnIndex::build(&pts, *m)).collect();
+            let mut s = seed + 100;
+            for _ in 0..2000 {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let u = ((s >> 11) as f64) / ((1u64 << 53) as f64);
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let v = ((s >> 11) as f64) / ((1u64 << 53) as f64);
+                let q = [-8.0 + 16.0 * u, -8.0 + 16.0 * v];
+                let (_, bd) = brute(&pts, q).unwrap();
+                for ix in &idx {
+                    let (i, d) = ix.nearest(q).unwrap();
+                    assert!((d - bd).abs() <= 1e-12 * (1.0 + bd), "{ix:?} {q:?}");
+                    assert!((d2(pts[i as usize], q) - d).abs() <= 1e-12 * (1.0 + d));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn empty_and_origin() {
+        for m in [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid, NnMethod::Brute] {
+            assert!(NnIndex::build(&[], m).nearest([1.0, 0.0]).is_none());
+            let ix = NnIndex::build(&[[0.0, 0.0], [1.0, 1.0]], m);
+            assert_eq!(ix.nearest([0.1, 0.0]).unwrap().0, 0);
+            assert_eq!(ix.nearest([0.0, 0.0]).unwrap().0, 0);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn angular_exact_on_full_circle(n in 3usize..200, qx in -10.0f64..10.0, qy in -10.0f64..10.0, r0 in 0.5f64..5.0) {
+            let pts: Vec<[f64;2]> = (0..n).map(|j| {
+                let a = 2.0 * std::f64::consts::PI * j as f64 / n as f64;
+                let r = r0 + (j % 5) as f64 * 0.3;
+                [r * a.cos(), r * a.sin()]
+            }).collect();
+            let ix = AngularIndex::new(&pts);
+            let (_, d) = ix.nearest([qx, qy]).unwrap();
+            let (_, bd) = brute(&pts, [qx, qy]).unwrap();
+            prop_assert!((d - bd).abs() <= 1e-12 * (1.0 + bd));
+        }
+    }
+}

@@ -1,0 +1,217 @@
+//! Scan geometry: polar ranges to points in scan order, validity, resolution, surface links and normals.
+
+use crate::error::{CoreError, Result};
+
+/// The valid points of one scan, in scan order, in the scan's own (sensor) frame.
+#[derive(Clone, Debug)]
+pub struct Scan {
+    /// Valid points, in scan order.
+    pub pts: Vec<[f64; 2]>,
+    /// For each valid point, its row (beam index) in the input.
+    pub rows: Vec<u32>,
+    /// Number of input rows (beams), valid or not.
+    pub n_rows: usize,
+    /// Median distance between consecutive valid points (Zhang's data resolution D), metres; 0 if undefined.
+    pub resolution: f64,
+    /// Angular step between consecutive beams (radians, > 0), measured or given.
+    pub angle_step: f64,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let m = v.len() / 2;
+    let (_, x, _) = v.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
+    *x
+}
+
+impl Scan {
+    /// Points given as (x, y) rows in scan order; rows with a non-finite coordinate are invalid.
+    pub fn from_xy(xy: &[[f64; 2]]) -> Scan {
+        let mut pts = Vec::with_capacity(xy.len());
+        let mut rows = Vec::with_capacity(xy.len());
+        for (i, p) in xy.iter().enumerate() {
+            if p[0].is_finite() && p[1].is_finite() {
+                pts.push(*p);
+                rows.push(i as u32);
+            }
+        }
+        // angular step: median per-row angle difference of consecutive valid points
+        let mut steps: Vec<f64> = Vec::with_capacity(pts.len());
+        for k in 1..pts.len() {
+            let (a, b) = (pts[k - 1], pts[k]);
+            if a[0] == 0.0 && a[1] == 0.0 || b[0] == 0.0 && b[1] == 0.0 {
+                continue;
+            }
+            let cross = a[0] * b[1] - a[1] * b[0];
+            let dot = a[0] * b[0] + a[1] * b[1];
+            let da = cross.atan2(dot).abs();
+            let dr = (rows[k] - rows[k - 1]) as f64;
+            steps.push(da / dr);
+        }
+        let step = median(&mut steps);
+        let mut s = Scan { pts, rows, n_rows: xy.len(), resolution: 0.0, angle_step: step };
+        s.resolution = s.compute_resolution();
+        s
+    }
+
+    /// Polar ranges: beam `j` at angle `angle_min + j * angle_increment`. A range that is NaN, infinite,
+    /// `<= range_min` or `>= range_max` is invalid and never used.
+    pub fn from_polar(
+        ranges: &[f64],
+        angle_min: f64,
+        angle_increment: f64,
+        range_min: f64,
+        range_max: f64,
+    ) -> Result<Scan> {
+        if !angle_min.is_finite() || !angle_increment.is_finite() || angle_increment == 0.0 {
+            return Err(CoreError::Input(format!(
+                "scan geometry: angle_min={angle_min} and angle_increment={angle_increment} must be finite, the increment non-zero"
+            )));
+        }
+        if range_min.is_nan() || range_max.is_nan() || !(range_max > range_min) {
+            return Err(CoreError::Input(format!(
+                "scan geometry: range_max ({range_max}) must be greater than range_min ({range_min})"
+            )));
+        }
+        let mut pts = Vec::with_capacity(ranges.len());
+        let mut rows = Vec::with_capacity(ranges.len());
+        for (j, &r) in ranges.iter().enumerate() {
+            if r.is_finite() && r > range_min && r < range_max {
+                let a = angle_min + angle_increment * j as f64;
+                let (s, c) = a.sin_cos();
+                pts.push([r * c, r * s]);
+                rows.push(j as u32);
+            }
+        }
+        let mut s = Scan { pts, rows, n_rows: ranges.len(), resolution: 0.0, angle_step: angle_increment.abs() };
+        s.resolution = s.compute_resolution();
+        Ok(s)
+    }
+
+    fn compute_resolution(&self) -> f64 {
+        let mut d: Vec<f64> = self
+            .pts
+            .windows(2)
+            .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+            .collect();
+        median(&mut d)
+    }
+
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.pts.len()
+    }
+
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.pts.is_empty()
+    }
+}
+
+/// Surface structure of a model scan: which consecutive points lie on the same surface, and unit normals.
+#[derive(Clone, Debug)]
+pub struct Surfaces {
+    /// `link[k]`: points k and k+1 are on the same surface (their gap is below the jump threshold).
+    pub link: Vec<bool>,
+    /// Unit normal at each point (NaN when the point has no neighbour on its surface), pointing to the sensor.
+    pub normals: Vec<[f64; 2]>,
+}
+
+/// The jump threshold between consecutive points `a` and `b`: `max(gap_min, gap_ratio * r * angle_step)`,
+/// i.e. a multiple of the spacing a surface seen head-on would give at that range.
+#[inline]
+pub fn gap_limit(a: [f64; 2], angle_step: f64, gap_min: f64, gap_ratio: f64) -> f64 {
+    let r = (a[0] * a[0] + a[1] * a[1]).sqrt();
+    gap_min.max(gap_ratio * r * angle_step)
+}
+
+impl Surfaces {
+    pub fn new(scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) -> Surfaces {
+        let n = scan.len();
+        let p = &scan.pts;
+        let mut link = vec![false; n];
+        for k in 0..n.saturating_sub(1) {
+            let d2 = (p[k + 1][0] - p[k][0]).powi(2) + (p[k + 1][1] - p[k][1]).powi(2);
+            let lim = gap_limit(p[k], scan.angle_step, gap_min, gap_ratio)
+                .max(gap_limit(p[k + 1], scan.angle_step, gap_min, gap_ratio));
+            link[k] = d2 <= lim * lim;
+        }
+        let mut normals = vec![[f64::NAN, f64::NAN]; n];
+        for k in 0..n {
+            // grow the window along linked neighbours only
+            let mut lo = k;
+            while lo > 0 && k - lo < window && link[lo - 1] {
+                lo -= 1;
+            }
+            let mut hi = k;
+            while hi + 1 < n && hi - k < window && link[hi] {
+                hi += 1;
+            }
+            if hi == lo {
+                continue;
+            }
+            // principal axis of the window points (PCA); the normal is the minor axis
+            let m = (hi - lo + 1) as f64;
+            let (mut cx, mut cy) = (0.0, 0.0);
+            for q in &p[lo..=hi] {
+                cx += q[0];
+                cy += q[1];
+            }
+            cx /= m;
+            cy /= m;
+            let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+            for q in &p[lo..=hi] {
+                let (dx, dy) = (q[0] - cx, q[1] - cy);
+                sxx += dx * dx;
+                sxy += dx * dy;
+                syy += dy * dy;
+            }
+            // orientation of the major axis
+            let phi = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+            let mut nrm = [-phi.sin(), phi.cos()];
+            // point the normal towards the sensor
+            if nrm[0] * p[k][0] + nrm[1] * p[k][1] > 0.0 {
+                nrm = [-nrm[0], -nrm[1]];
+            }
+            normals[k] = nrm;
+        }
+        Surfaces { link, normals }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polar_validity() {
+        let r = [1.0, f64::NAN, 0.05, 30.0, f64::INFINITY, 2.0];
+        let s = Scan::from_polar(&r, 0.0, 0.1, 0.1, 30.0).unwrap();
+        assert_eq!(s.rows, vec![0, 5]);
+        assert!((s.pts[1][0] - 2.0 * 0.5f64.cos()).abs() < 1e-12);
+        assert!(Scan::from_polar(&r, 0.0, 0.0, 0.1, 30.0).is_err());
+        assert!(Scan::from_polar(&r, 0.0, 0.1, 3.0, 1.0).is_err());
+    }
+
+    #[test]
+    fn wall_normals_and_jumps() {
+        // a wall y = 2 seen from the origin, then a jump to a wall y = 5
+        let mut xy = Vec::new();
+        for j in 0..20 {
+            xy.push([-1.0 + 0.1 * j as f64, 2.0]);
+        }
+        for j in 0..20 {
+            xy.push([1.5 + 0.1 * j as f64, 5.0]);
+        }
+        let s = Scan::from_xy(&xy);
+        let surf = Surfaces::new(&s, 0.2, 3.0, 2);
+        assert!(surf.link[0] && !surf.link[19] && surf.link[20]);
+        for k in 0..40 {
+            let n = surf.normals[k];
+            assert!((n[0]).abs() < 1e-9 && (n[1] + 1.0).abs() < 1e-9, "{k}: {n:?}");
+        }
+        assert!((s.resolution - 0.1).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,63 @@
+# Type stubs of the Rust extension navscope._core (kept true by tests/test_core_stubs.py).
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_F64 = npt.NDArray[np.float64]
+
+def match_xy(
+    data: _F64,
+    model: _F64,
+    variant: str,
+    guess: tuple[float, float, float],
+    params: dict[str, Any] | None = None,
+) -> dict[str, Any]: ...
+def odometry_polar(
+    ranges: _F64,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    variant: str,
+    guesses: _F64 | None = None,
+    params: dict[str, Any] | None = None,
+) -> tuple[_F64, dict[str, Any], dict[str, np.ndarray]]: ...
+def odometry_xy(
+    scans: list[_F64],
+    variant: str,
+    guesses: _F64 | None = None,
+    params: dict[str, Any] | None = None,
+) -> tuple[_F64, dict[str, Any], dict[str, np.ndarray]]: ...
+def zhang_threshold(
+    distances: _F64,
+    dmax_prev: float,
+    resolution: float,
+    xi_bins: int = 16,
+    xi_valley_ratio: float = 0.6,
+) -> tuple[float, float, float, int, int] | None: ...
+def nearest(
+    model: _F64, queries: _F64, method: str, repeats: int = 1
+) -> tuple[npt.NDArray[np.int64], _F64, float]: ...
+
+class StreamMatcher:
+    def __init__(self, variant: str, params: dict[str, Any] | None = None) -> None: ...
+    def push_xy(self, xy: _F64, guess: tuple[float, float, float] | None = None) -> dict[str, Any] | None: ...
+    def push_polar(
+        self,
+        ranges: _F64,
+        angle_min: float,
+        angle_increment: float,
+        range_min: float,
+        range_max: float,
+        guess: tuple[float, float, float] | None = None,
+    ) -> dict[str, Any] | None: ...
+    @property
+    def pose(self) -> tuple[float, float, float]: ...
+    @property
+    def count(self) -> int: ...
+    @property
+    def variant(self) -> str: ...
+    def reset(self) -> None: ...

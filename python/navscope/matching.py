@@ -1,0 +1,344 @@
+"""Scan matching from Python: one pair (:func:`match`), a whole log (:func:`odometry`), or online
+(:class:`ScanMatcher`). The work is done in the Rust core (``navscope._core``) with the GIL released.
+
+Variants (DESIGN 3.1): ``nn-at``, ``nn-dist`` (nearest model point), ``interp-at``, ``interp-dist``
+(pseudo-point on the line through the nearest model point and its neighbour along the scan), each with
+Zhang's adaptive threshold (``at``) or a static one (``dist``), and ``plicp-at`` (Censi's point-to-line metric,
+solved exactly at every iteration).
+
+A match returns the pose ``(x, y, theta)`` that maps data points into the model frame, why it stopped
+(``converged``, ``max_iterations``, ``too_few_correspondences``, ``oscillation``, ``diverged``), the
+per-iteration trace, and diagnostics built from the model normals: the 3x3 normal matrix H (rows
+``[n^T, n^T (R p)^perp]``), its eigenvalues (ascending) and eigenvectors after scaling rotation by the RMS range
+``char_len`` of the data points, the condition number, the weak direction (unit vector in ``(x, y,
+char_len * theta)``, model frame) and the covariance ``sigma^2 H^-1`` (Bengtsson & Baerveldt 2003, with
+point-to-line residuals; for the ``nn`` variants it is an optimistic indication, see ALGORITHMS 4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from navscope import _core
+from navscope.config import IcpParams
+from navscope.dataset import Scans
+from navscope.errors import ConfigError, InputError
+
+__all__ = [
+    "VARIANTS",
+    "REASONS",
+    "DIAGNOSTIC_COLUMNS",
+    "ITERATION_COLUMNS",
+    "MatchResult",
+    "OdometryResult",
+    "ScanMatcher",
+    "Trace",
+    "ZhangUpdate",
+    "match",
+    "odometry",
+    "zhang_threshold",
+    "nearest",
+]
+
+VARIANTS: tuple[str, ...] = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
+REASONS: tuple[str, ...] = ("converged", "max_iterations", "too_few_correspondences", "oscillation", "diverged")
+DIAGNOSTIC_COLUMNS: tuple[str, ...] = (
+    "pair", "converged", "reason", "iterations", "n_points", "n_candidates", "n_valid", "valid_ratio",
+    "rejection_ratio", "residual", "dmax", "eig0", "eig1", "eig2", "condition", "weak_x", "weak_y",
+    "weak_theta", "cov_xx", "cov_xy", "cov_xt", "cov_yy", "cov_yt", "cov_tt", "dx", "dy", "dtheta",
+    "guess_dx", "guess_dy", "guess_dtheta", "time_us",
+)  # fmt: skip
+ITERATION_COLUMNS: tuple[str, ...] = (
+    "pair", "iteration", "n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "step_dx", "step_dy",
+    "step_dtheta", "x", "y", "theta",
+)  # fmt: skip
+
+
+class Trace(Mapping[str, np.ndarray]):
+    """Per-iteration columns of one match, as numpy arrays (``trace["n_valid"]``, ...)."""
+
+    def __init__(self, columns: Mapping[str, np.ndarray]):
+        self._c = {k: np.asarray(v) for k, v in columns.items() if k != "pair"}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self._c[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._c)
+
+    def __len__(self) -> int:
+        return len(self._c)
+
+    @property
+    def n_iterations(self) -> int:
+        return int(self._c["iteration"].shape[0])
+
+    def __repr__(self) -> str:
+        return f"Trace({self.n_iterations} iterations: {', '.join(self._c)})"
+
+
+@dataclass(frozen=True)
+class MatchResult:
+    """The outcome of one match (see the module doc for the meaning of the diagnostics)."""
+
+    pose: tuple[float, float, float]
+    converged: bool
+    reason: str
+    iterations: int
+    n_points: int
+    n_candidates: int
+    n_valid: int
+    residual: float
+    dmax: float
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    condition: float
+    weak_direction: np.ndarray
+    covariance: np.ndarray
+    hessian: np.ndarray
+    char_len: float
+    guess: tuple[float, float, float]
+    time_us: float
+    variant: str
+    trace: Trace = field(repr=False)
+
+    @property
+    def valid_ratio(self) -> float:
+        return self.n_valid / self.n_points if self.n_points else 0.0
+
+    @classmethod
+    def _from_core(cls, d: dict[str, Any], variant: str) -> "MatchResult":
+        return cls(
+            pose=tuple(float(v) for v in d["pose"]),  # type: ignore[arg-type]
+            converged=bool(d["converged"]),
+            reason=str(d["reason"]),
+            iterations=int(d["iterations"]),
+            n_points=int(d["n_points"]),
+            n_candidates=int(d["n_candidates"]),
+            n_valid=int(d["n_valid"]),
+            residual=float(d["residual"]),
+            dmax=float(d["dmax"]),
+            eigenvalues=d["eigenvalues"],
+            eigenvectors=d["eigenvectors"],
+            condition=float(d["condition"]),
+            weak_direction=d["weak_direction"],
+            covariance=d["covariance"],
+            hessian=d["hessian"],
+            char_len=float(d["char_len"]),
+            guess=tuple(float(v) for v in d["guess"]),  # type: ignore[arg-type]
+            time_us=float(d["time_us"]),
+            variant=variant,
+            trace=Trace(d["trace"]),
+        )
+
+
+@dataclass
+class OdometryResult:
+    """Odometry over a log: ``poses`` (N, 3) laser poses (the first at the identity), ``diagnostics`` (one
+    (N-1,) column per name of ``DIAGNOSTIC_COLUMNS``; row k-1 is the pair (k-1, k), scan k matched against
+    scan k-1) and ``iterations`` (flat columns of ``ITERATION_COLUMNS``, joined to the pairs by ``pair``)."""
+
+    poses: np.ndarray
+    diagnostics: dict[str, np.ndarray]
+    iterations: dict[str, np.ndarray]
+    variant: str
+    params: IcpParams
+
+    @property
+    def relative(self) -> np.ndarray:
+        """(N-1, 3) relative poses: scan k in the frame of scan k-1."""
+        d = self.diagnostics
+        return np.column_stack([d["dx"], d["dy"], d["dtheta"]]) if len(d["dx"]) else np.zeros((0, 3))
+
+    def __len__(self) -> int:
+        return int(self.poses.shape[0])
+
+
+class ZhangUpdate(NamedTuple):
+    """One update of Zhang's rule: the new threshold, the mean and standard deviation of the distances the
+    previous threshold kept, the branch (1: mu < D, 2: mu < 3D, 3: mu < 6D, 4: xi) and how many it kept."""
+
+    dmax: float
+    mu: float
+    sigma: float
+    branch: int
+    n_kept: int
+
+
+def _params(variant: str, params: dict[str, Any]) -> IcpParams:
+    if variant not in VARIANTS and variant != "plicp-dist":
+        raise ConfigError(f"variant: unknown {variant!r} (expected one of {', '.join(VARIANTS)})")
+    given = params.pop("params", None)
+    if given is not None:
+        if not isinstance(given, IcpParams):
+            raise ConfigError(f"params: expected an IcpParams, got {type(given).__name__}")
+        return IcpParams.make(**{**given.model_dump(), **params}) if params else given
+    if variant == "plicp-dist":
+        return IcpParams.make(**params)
+    return IcpParams.for_variant(variant, **params)
+
+
+def _xy(a: Any, what: str) -> np.ndarray:
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what}: not a numeric array ({exc})") from None
+    if arr.ndim == 2 and arr.shape[0] == 0:
+        arr = arr.reshape(0, 2) if arr.shape[1] in (0, 2) else arr
+    if arr.ndim == 1 and arr.size == 0:
+        arr = arr.reshape(0, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{what}: expected an (N, 2) array of points, got shape {arr.shape}")
+    return arr
+
+
+def _guess(g: Any, what: str = "guess") -> tuple[float, float, float]:
+    try:
+        v = np.asarray(g, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what}: expected (x, y, theta) ({exc})") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InputError(f"{what}: expected three finite numbers (x, y, theta), got {g!r}")
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _call(fn: Any, *args: Any, **kw: Any) -> Any:
+    try:
+        return fn(*args, **kw)
+    except ValueError as exc:  # the core's bad-input errors
+        raise InputError(str(exc)) from None
+
+
+def match(
+    data_xy: Any,
+    model_xy: Any,
+    variant: str = "interp-at",
+    guess: Sequence[float] = (0.0, 0.0, 0.0),
+    **params: Any,
+) -> MatchResult:
+    """Match ``data_xy`` (N, 2) against ``model_xy`` (M, 2), both in scan order (NaN rows are ignored),
+    starting from ``guess``. ``params`` are :class:`IcpParams` fields (or ``params=IcpParams(...)``)."""
+    p = _params(variant, dict(params))
+    d = _xy(data_xy, "data_xy")
+    m = _xy(model_xy, "model_xy")
+    out = _call(_core.match_xy, d, m, variant, _guess(guess), p.to_core())
+    return MatchResult._from_core(out, variant)
+
+
+def _guesses(guesses: Any, n: int) -> np.ndarray | None:
+    if guesses is None:
+        return None
+    try:
+        g = np.asarray(guesses, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"guesses: not a numeric array ({exc})") from None
+    if g.size == 0 and n <= 1:
+        return np.zeros((0, 3))
+    if g.ndim != 2 or g.shape != (max(n - 1, 0), 3):
+        raise InputError(f"guesses: expected shape ({max(n - 1, 0)}, 3) for {n} scans, got {g.shape}")
+    if not np.all(np.isfinite(g)):
+        bad = int(np.argwhere(~np.isfinite(g))[0][0])
+        raise InputError(f"guesses: row {bad} is not finite")
+    return g
+
+
+def odometry(scans: Any, variant: str = "nn-at", guesses: Any = None, **params: Any) -> OdometryResult:
+    """Scan-matching odometry over a whole log.
+
+    ``scans``: a :class:`navscope.Scans` (polar ranges; conversion and validity in the core) or a list of
+    (Ni, 2) point arrays. ``guesses`` (N-1, 3): initial relative pose of scan k in the frame of scan k-1
+    (e.g. encoder increments); zero motion when None.
+    """
+    p = _params(variant, dict(params))
+    if isinstance(scans, Scans):
+        ranges = np.ascontiguousarray(scans.ranges, dtype=float)
+        g = _guesses(guesses, ranges.shape[0])
+        poses, diag, it = _call(
+            _core.odometry_polar,
+            ranges,
+            float(scans.angle_min),
+            float(scans.angle_increment),
+            float(scans.range_min),
+            float(scans.range_max),
+            variant,
+            g,
+            p.to_core(),
+        )
+    elif isinstance(scans, (list, tuple)):
+        arrays = [_xy(s, f"scans[{k}]") for k, s in enumerate(scans)]
+        g = _guesses(guesses, len(arrays))
+        poses, diag, it = _call(_core.odometry_xy, arrays, variant, g, p.to_core())
+    else:
+        raise InputError(f"scans: expected a navscope.Scans or a list of (N, 2) arrays, got {type(scans).__name__}")
+    diag["reason"] = np.asarray(diag["reason"], dtype=object)
+    diag.pop("char_len", None)
+    return OdometryResult(poses=poses, diagnostics=diag, iterations=it, variant=variant, params=p)
+
+
+class ScanMatcher:
+    """Online odometry: push one scan at a time, get the pose of that scan and the meta-data of its match.
+
+    ``geometry`` (``angle_min, angle_increment, range_min, range_max``) lets :meth:`push` take 1-D ranges;
+    (N, 2) point arrays are always accepted. :meth:`from_scans` takes the geometry of a :class:`Scans`.
+    """
+
+    def __init__(
+        self,
+        variant: str = "nn-at",
+        geometry: tuple[float, float, float, float] | None = None,
+        **params: Any,
+    ) -> None:
+        self.params = _params(variant, dict(params))
+        self.variant = variant
+        self.geometry = None if geometry is None else tuple(float(v) for v in geometry)
+        if self.geometry is not None and len(self.geometry) != 4:
+            raise InputError("geometry: expected (angle_min, angle_increment, range_min, range_max)")
+        self._m = _call(_core.StreamMatcher, variant, self.params.to_core())
+
+    @classmethod
+    def from_scans(cls, scans: Scans, variant: str = "nn-at", **params: Any) -> "ScanMatcher":
+        return cls(variant, (scans.angle_min, scans.angle_increment, scans.range_min, scans.range_max), **params)
+
+    def push(self, scan: Any, guess: Sequence[float] | None = None) -> MatchResult | None:
+        """Add a scan (1-D ranges with ``geometry``, or (N, 2) points); its match against the previous one,
+        or None for the first scan. ``guess``: its relative pose in the previous scan's frame."""
+        g = None if guess is None else _guess(guess)
+        arr = np.asarray(scan, dtype=float)
+        if arr.ndim == 1:
+            if self.geometry is None:
+                raise InputError("scan: 1-D ranges need the ScanMatcher's geometry (or pass (N, 2) points)")
+            out = _call(self._m.push_polar, arr, *self.geometry, g)
+        else:
+            out = _call(self._m.push_xy, _xy(arr, "scan"), g)
+        return None if out is None else MatchResult._from_core(out, self.variant)
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """Pose of the latest scan in the frame of the first."""
+        return tuple(self._m.pose)  # type: ignore[return-value]
+
+    @property
+    def count(self) -> int:
+        return int(self._m.count)
+
+    def reset(self) -> None:
+        self._m.reset()
+
+
+def zhang_threshold(
+    distances: Any, dmax_prev: float, resolution: float, xi_bins: int = 16, xi_valley_ratio: float = 0.6
+) -> ZhangUpdate | None:
+    """One update of Zhang's adaptive threshold (the rule the ``at`` variants run); None when no distance
+    passes ``dmax_prev``."""
+    d = np.ascontiguousarray(distances, dtype=float).reshape(-1)
+    out = _call(_core.zhang_threshold, d, float(dmax_prev), float(resolution), int(xi_bins), float(xi_valley_ratio))
+    return None if out is None else ZhangUpdate(*out)
+
+
+def nearest(model_xy: Any, queries_xy: Any, method: str = "angular", repeats: int = 1) -> tuple[np.ndarray, np.ndarray, float]:
+    """Nearest model row for each query with one search method: (row index, distance, ns per query)."""
+    return _call(_core.nearest, _xy(model_xy, "model_xy"), _xy(queries_xy, "queries_xy"), method, int(repeats))
