@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
@@ -180,6 +181,7 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
         "seed": seed, "has_ground_truth": True, "solutions": solutions, "config": {"guess": "encoder"},
         "versions": {"navscope": "0.1.0", "python": "3"}, "timings": {s: 0.1 for s in solutions},
         "laser_mount": list(MOUNT), "events": events, "t0": float(t[0]),
+        "world": yaml.safe_dump({"name": "fixture-corridor", "walls": WALLS}),
     }, indent=1))
 
     if evaluated:
@@ -268,6 +270,7 @@ def test_report_is_self_contained_and_complete(small_run):
     assert data["dataset"]["world_name"] == "fixture-corridor"
     assert {s["name"] for s in data["dataset"]["streams"]} >= {"scans", "ground truth", "wheel encoders (odometry)"}
     assert [e["kind"] for e in data["events"]] == ["contact", "laser_fault"]
+    assert len(data["walls"]) == len(_segments())  # from the world file recorded in run.json
     assert data["events"][0]["t_start"] == pytest.approx(0.1 * int(0.75 * 300), abs=1e-6)  # relative to the first scan
     # metrics table from evaluation.json
     m = data["metrics"]

@@ -148,6 +148,16 @@ def test_slider_moves_the_robot(page):
     assert readout1 != readout0 and "t = 20.00 s" in readout1 and "scan 200" in readout1
     # the pose table follows
     assert pg.inner_text("#timeline-poses tr[data-solution='ground-truth'] td:nth-child(2)") != "–"
+    # zoomed on the robot: the view follows it (the robot stays at the centre while the slider moves)
+    pg.select_option("#timeline-zoom", "4")
+    w = int(page.attr("#timeline-map", "width"))
+    h = int(page.attr("#timeline-map", "height"))
+    for k in ("100", "300"):
+        pg.locator("#timeline-slider").fill(k)
+        assert abs(float(page.attr("#timeline-map", "data-robot-x")) - w / 2) < 2
+        assert abs(float(page.attr("#timeline-map", "data-robot-y")) - h / 2) < 2
+    assert _ink(page, "#timeline-map") > 200
+    pg.select_option("#timeline-zoom", "1")
     assert page.console_errors == []
 
 

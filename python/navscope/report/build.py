@@ -128,19 +128,27 @@ def _fmt_rate(t: np.ndarray) -> float | None:
     return float(1.0 / dt) if dt > 0 else None
 
 
-def _world_walls(world_name: str | None) -> list[list[float]] | None:
-    """Wall segments [x1, y1, x2, y2] of a built-in world, when the testbed can tell (else None)."""
-    if not world_name:
-        return None
-    try:
-        from navscope.sim import load_world  # noqa: PLC0415
+def _world_walls(world_text: str | None, world_name: str | None) -> list[list[float]] | None:
+    """Wall segments [x1, y1, x2, y2] from the world file the run recorded (or the testbed's built-in world of
+    that name); None when neither is known or readable."""
+    world: Any = None
+    if isinstance(world_text, str) and world_text.strip():
+        try:
+            import yaml  # noqa: PLC0415
 
-        world = load_world(world_name)
-    except Exception:
+            world = yaml.safe_load(world_text)
+        except Exception:
+            world = None
+    if not isinstance(world, dict) and world_name:
+        try:
+            from navscope.sim import load_world  # noqa: PLC0415
+
+            world = load_world(world_name)
+        except Exception:
+            return None
+    if world is None:
         return None
-    walls = getattr(world, "walls", None)
-    if walls is None and isinstance(world, dict):
-        walls = world.get("walls")
+    walls = world.get("walls") if isinstance(world, dict) else getattr(world, "walls", None)
     segs: list[list[float]] = []
     try:
         for wall in walls or []:
@@ -443,6 +451,8 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         from navscope.report.drill import available_variants, drill_pair  # noqa: PLC0415
 
         variants, match_fn = available_variants()
+        cfg = run.get("config") if isinstance(run.get("config"), dict) else {}
+        vo_params = cfg.get("vo_params") if isinstance(cfg.get("vo_params"), dict) else {}
         drill_note = None if match_fn is not None else (
             "the scan-matching core is not available here: the drill-downs show the run's own per-iteration records")
         by_sev = sorted(range(len(sings)), key=lambda i: -(sings[i]["severity"] or 0.0))
@@ -465,7 +475,8 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             guess = _guess_for_pair(k, t_scan, diagnostics, laser)
             drills[key] = drill_pair(k, ranges, t_rel, angles, rmin, rmax, guess, ref, variants, match_fn,
                                      {n: _shift_t(v, t0) for n, v in iterations.items()},
-                                     {n: _shift_t(v, t0) for n, v in diagnostics.items()})
+                                     {n: _shift_t(v, t0) for n, v in diagnostics.items()},
+                                     vo_params)
             drills[key]["guess_source"] = guess_source_of(k, t_scan, diagnostics, laser)
     for s in sings:
         if "k" not in s and t_scan.size:
@@ -529,7 +540,7 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         "drills": drills,
         "drill_note": drill_note,
         "figures": _figures(run_dir),
-        "walls": _world_walls(run.get("world_name")),
+        "walls": _world_walls(run.get("world"), run.get("world_name")),
     }
     return _clean(data)
 

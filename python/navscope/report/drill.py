@@ -129,6 +129,7 @@ def drill_pair(
     match_fn,
     run_iterations: dict[str, dict[str, np.ndarray]],
     run_diagnostics: dict[str, dict[str, np.ndarray]],
+    params: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Everything the page draws for the pair (k-1, k)."""
     model = scan_points(ranges[k - 1], angles, range_min, range_max)
@@ -147,7 +148,13 @@ def drill_pair(
         entry: dict[str, Any] | None = None
         if match_fn is not None:
             try:
-                r = match_fn(data, model, variant=variant, guess=tuple(guess))
+                kw = dict((params or {}).get(f"vo-{variant}") or {})
+                try:
+                    r = match_fn(data, model, variant=variant, guess=tuple(guess), **kw)
+                except (TypeError, ValueError):
+                    if not kw:
+                        raise
+                    r = match_fn(data, model, variant=variant, guess=tuple(guess))  # parameters of another version
                 cols = _trace_columns(getattr(r, "trace", None))
                 pose = [float(v) for v in r.pose]
                 entry = {
@@ -168,15 +175,20 @@ def drill_pair(
             # the run's own record of this pair for the solution vo-<variant>
             it = run_iterations.get(f"vo-{variant}")
             dg = run_diagnostics.get(f"vo-{variant}")
+            sel = None
             if it is not None and "t" in it:
-                sel = np.abs(it["t"] - t[k]) < 1e-6
+                sel = np.abs(np.asarray(it["t"], dtype=float) - t[k]) < 1e-6
+            elif it is not None and "pair" in it:
+                sel = np.asarray(it["pair"]) == k - 1
+            if sel is not None:
                 if sel.any():
                     order = np.argsort(it["iteration"][sel]) if "iteration" in it else slice(None)
                     cols = {c: it[c][sel][order] for c in TRACE_COLUMNS if c in it}
                     pose = [float(cols["x"][-1]), float(cols["y"][-1]), float(cols["theta"][-1])] if "x" in cols else guess
                     entry = {"source": "run", "pose": pose, "iterations": int(np.count_nonzero(sel))}
-                    if dg is not None and "t" in dg:
-                        row = np.flatnonzero(np.abs(dg["t"] - t[k]) < 1e-6)
+                    if dg is not None and ("t" in dg or "pair" in dg):
+                        row = (np.flatnonzero(np.abs(np.asarray(dg["t"], dtype=float) - t[k]) < 1e-6) if "t" in dg
+                               else np.flatnonzero(np.asarray(dg["pair"]) == k - 1))
                         if row.size:
                             r0 = int(row[0])
                             for c in ("converged", "reason", "n_valid", "n_points", "residual", "condition"):

@@ -647,29 +647,35 @@
       pt.append(el("tr", { "data-solution": s }, [el("td", null, [swatch(colourOf(s)), s])].concat(cells)));
       TL.rows[s] = cells;
     }
-    // map layers
+    // map layers: drawn once for the whole-run view, per frame when zoomed on the robot
     const canvas = $("timeline-map");
-    const W = canvas.width, H = canvas.height;
-    const b = GT_BOUNDS || (REF ? worldPointsBounds(REF, 3) : { x0: -1, x1: 1, y0: -1, y1: 1 });
-    TL.view = makeView(b, W, H, 0.05);
-    TL.base = offscreen(W, H);
+    TL.bounds = GT_BOUNDS || (REF ? worldPointsBounds(REF, 3) : { x0: -1, x1: 1, y0: -1, y1: 1 });
+    TL.zoom = 1;
+    TL.base = offscreen(canvas.width, canvas.height);
+    TL.counts = new Uint16Array(canvas.width * canvas.height);
+    TL.layer = offscreen(canvas.width, canvas.height);
+    setTimelineView(makeView(TL.bounds, canvas.width, canvas.height, 0.05));
+    $("timeline-zoom").addEventListener("change", (ev) => { TL.zoom = +ev.target.value || 1; if (TL.zoom === 1) setTimelineView(makeView(TL.bounds, canvas.width, canvas.height, 0.05)); render(); });
+    // meta-data lanes
+    buildSeries();
+    canvas.addEventListener("click", () => canvas.focus());
+  }
+
+  function setTimelineView(view) {
+    TL.view = view;
+    const W = view.W, H = view.H;
     const bctx = TL.base.getContext("2d");
     bctx.fillStyle = "#fff"; bctx.fillRect(0, 0, W, H);
-    drawWalls(bctx, TL.view, "#b8c0c8", 2);
+    drawWalls(bctx, view, "#b8c0c8", 2);
     if (REF && LX) {
       const counts = new Uint16Array(W * H);
-      rasterize(counts, TL.view, REF, 0, N - 1, 2);
+      rasterize(counts, view, REF, 0, N - 1, TL.zoom > 1 ? 1 : 2);
       const off = offscreen(W, H);
       off.getContext("2d").putImageData(densityImage(bctx, counts, W, H, "#9aa3ad", 0.45), 0, 0);
       bctx.drawImage(off, 0, 0);
     }
-    scaleBar(bctx, TL.view);
-    TL.counts = new Uint16Array(W * H);
+    scaleBar(bctx, view);
     TL.cumK = -1;
-    TL.layer = offscreen(W, H);
-    // meta-data lanes
-    buildSeries();
-    canvas.addEventListener("click", () => canvas.focus());
   }
 
   function buildSeries() {
@@ -709,7 +715,13 @@
     const k = state.index;
     const canvas = $("timeline-map");
     const ctx = canvas.getContext("2d");
-    const view = TL.view, W = canvas.width, H = canvas.height;
+    const W = canvas.width, H = canvas.height;
+    if (TL.zoom > 1) {   // follow the robot: a window 1/zoom of the whole run's, centred on it
+      const c = (GT && poseAt(GT, k)) || (state.solution && poseAt(state.solution, k)) || [0.5 * (TL.bounds.x0 + TL.bounds.x1), 0.5 * (TL.bounds.y0 + TL.bounds.y1)];
+      const hw = 0.5 * (TL.bounds.x1 - TL.bounds.x0) / TL.zoom, hh = 0.5 * (TL.bounds.y1 - TL.bounds.y0) / TL.zoom;
+      setTimelineView(makeView({ x0: c[0] - hw, x1: c[0] + hw, y0: c[1] - hh, y1: c[1] + hh }, W, H, 0.05));
+    }
+    const view = TL.view;
     ctx.drawImage(TL.base, 0, 0);
     // the cumulative map built so far by the chosen solution
     if (state.solution && LX) {
