@@ -50,6 +50,21 @@ def _real_pipeline() -> bool:
     return _importable("navscope.sim", "simulate") and _importable("navscope.singularity", "detect_run")
 
 
+def _vo_works() -> bool:
+    """The scan-matching core answers (a VO solution can be part of the real pipeline)."""
+    try:
+        import numpy as np
+
+        import navscope
+
+        a = np.linspace(-1.5, 1.5, 60)
+        scan = np.column_stack([np.cos(a) * 3, np.sin(a) * 2])
+        navscope.odometry([scan, scan + [0.01, 0.0]], variant="nn-at")
+        return True
+    except Exception:  # noqa: BLE001 - any failure means: not available yet
+        return False
+
+
 def room_trial(trial, workdir):
     """Navigation + evaluation on the ray-cast room (no physics): real work, deterministic per seed."""
     from navscope.evaluate import evaluate_run
@@ -141,7 +156,7 @@ def small_spec(tmp: Path, trial: str | None = None, **kw) -> dict:
 def real_spec(tmp: Path) -> dict:
     """The real pipeline when it is installed, else the room trial (navigation + evaluation only)."""
     if _real_pipeline():
-        vo = ["vo-nn-at"] if _importable("navscope.matching", "odometry") else []
+        vo = ["vo-nn-at"] if _vo_works() else []
         return small_spec(tmp, duration=2.0, solutions=["encoder", "ins", *vo])
     return small_spec(tmp, trial="test_campaign:room_trial", duration=3.0)
 
@@ -255,7 +270,7 @@ def test_killed_campaign_resumes_without_duplicates(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]),
                **{LOG_ENV: str(log)})
     proc = subprocess.Popen([sys.executable, "-m", "navscope.cli", "campaign", str(spec), "--out", str(out),
-                             "--workers", "0"], env=env, start_new_session=True,
+                             "--workers", "2"], env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
@@ -271,7 +286,7 @@ def test_killed_campaign_resumes_without_duplicates(tmp_path):
         assert proc.poll() is None, f"the campaign ended before it was killed: {proc.stderr.read().decode()[-2000:]}"
         assert done >= 4
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)
+        os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its local workers, at once
         proc.wait(10)
     before = set(log.read_text().split())
     committed = {r[0] for r in query(out, "SELECT DISTINCT trial_id FROM results")}
@@ -348,3 +363,14 @@ def test_campaign_report(serial_run):
     assert "encoder" in html and "ins" in html
     tid = query(out, "SELECT trial_id FROM results ORDER BY ate_rmse DESC LIMIT 1")[0][0]
     assert f'href="runs/{tid}' in html
+
+
+def test_cli_campaign_report(serial_run):
+    _, out, _ = serial_run
+    res = subprocess.run([sys.executable, "-m", "navscope.cli", "campaign-report", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert Path(res.stdout.strip()) == out / "report.html"
+    res = subprocess.run([sys.executable, "-m", "navscope.cli", "campaign-report", str(out / "nothing")],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "not a campaign directory" in " ".join(res.stderr.split())

@@ -6,8 +6,8 @@ Tables
   campaign file (e.g. ``"vo.dmax"``, quote it in SQL), status (``ok`` / ``failed``), error, traceback, one
   column per kept metric (``ate.rmse`` -> ``ate_rmse``), singularity counts (``sing_total`` and one
   ``sing_<cause>`` per cause, dashes as underscores, plus ``sing_other``), timings in seconds (``time_simulate``,
-  ``time_run``, ``time_solution``, ``time_evaluate``, ``time_singularities``, ``time_trial`` = the whole task on
-  the worker), worker, run_dir (relative to DIR, or NULL when the worker kept no files), finished_at (UTC),
+  ``time_run``, ``time_solution``, ``time_evaluate``, ``time_singularities``, ``time_work`` = the trial function,
+  ``time_trial`` = the whole task on the worker), worker, run_dir (relative to DIR, or NULL when the worker kept no files), finished_at (UTC),
   navscope_version.
 - ``trials``: every trial of the campaign by value (trial_id, world, seed, duration, params, world_text).
 - ``campaign``: key/value (the spec as JSON, ...).
@@ -39,7 +39,7 @@ def cause_column(cause: str) -> str:
 
 
 SING_COLUMNS = ["sing_total"] + [cause_column(c) for c in CAUSES] + ["sing_other"]
-TIMING_COLUMNS = [f"time_{s}" for s in TIMING_STAGES] + ["time_trial"]
+TIMING_COLUMNS = [f"time_{s}" for s in TIMING_STAGES] + ["time_work", "time_trial"]
 
 _BASE = [
     ("trial_id", "VARCHAR NOT NULL"),
@@ -107,6 +107,9 @@ class ResultsDB:
 
     def ensure_columns(self, metrics: Iterable[str], params: dict[str, list[Any]]) -> None:
         """Add the metric and parameter columns a campaign needs (resuming with more of them is fine)."""
+        for col, typ in _BASE:  # a database written by an older navscope
+            if col not in self.columns:
+                self.con.execute(f"ALTER TABLE results ADD COLUMN {_q(col)} {typ.replace(' NOT NULL', '')}")
         for m in metrics:
             col = metric_column(m)
             if col in BASE_COLUMNS:
@@ -177,6 +180,7 @@ class ResultsDB:
                 "finished_at": now,
                 "navscope_version": version,
                 "time_trial": result.get("time_trial"),
+                "time_work": result.get("time_work"),
             }
             if row["status"] == "ok":
                 row["sing_total"] = int(sum(sing.values()))

@@ -9,7 +9,7 @@ trial runs, parameter sweeps (the cartesian product of the listed values) and th
     solutions: [encoder, ins, vo-nn-at, vo-interp-at]
     sweep:
       vo.dmax: [0.3, 1.0]          # a field of navscope.config.IcpParams -> the VO configuration
-      laser.noise: [0.005, 0.02]   # laser.* / drive.* / floor.* -> the simulator's overrides
+      laser.noise: [0.005, 0.02]   # laser.* / drive.* / floor.* (navscope.sim.OVERRIDE_KEYS) -> the simulator
     metrics: [ate.rmse, rpe.seconds.trans.rmse, completeness]   # paths into evaluation.json
 
 A trial is one world x seed x sweep point. It is described by value (the world's YAML text, the seed, the
@@ -115,6 +115,8 @@ class CampaignSpec(BaseModel):
             if len({json.dumps(x) for x in values}) != len(values):
                 raise ValueError(f"sweep {key!r} repeats a value: {values}")
             _check_sweep_key(key)
+            if key.startswith(VO_PREFIX):
+                _check_vo_values(key, values)
         return v
 
     @field_validator("trial")
@@ -153,13 +155,30 @@ def _check_sweep_key(key: str) -> None:
             raise ValueError(f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})")
         if not name.isidentifier():
             raise ValueError(f"sweep key {key!r}: not a parameter name")
+        if name == "variant":
+            raise ValueError(f"sweep key {key!r}: the variant is chosen by the solution name (vo-<variant>)")
+        return
+    keys = _sim_keys()
+    if key in keys:
         return
     if key.startswith(SIM_PREFIXES):
-        keys = _sim_keys()
-        if key not in keys:
-            raise ValueError(f"sweep key {key!r}: the simulator overrides are {', '.join(keys)}")
+        raise ValueError(f"sweep key {key!r}: the simulator overrides are {', '.join(keys)}")
+    raise ValueError(f"sweep key {key!r}: expected vo.<IcpParams field> or one of {', '.join(keys)}")
+
+
+def _check_vo_values(key: str, values: list[Any]) -> None:
+    """Each value of a ``vo.*`` sweep must be a valid IcpParams value (checked here, not on the workers)."""
+    try:
+        from navscope.config import IcpParams  # noqa: PLC0415
+    except ImportError:
         return
-    raise ValueError(f"sweep key {key!r}: expected vo.<IcpParams field> or one of {', '.join(_sim_keys())}")
+    name = key[len(VO_PREFIX):]
+    for value in values:
+        try:
+            IcpParams(**{name: value})
+        except ValidationError as exc:
+            msg = "; ".join(e["msg"] for e in exc.errors())
+            raise ValueError(f"sweep key {key!r}: value {value!r}: {msg}") from None
 
 
 def metric_column(metric: str) -> str:
@@ -262,7 +281,8 @@ class Trial:
 
     @property
     def sim_overrides(self) -> dict[str, Any]:
-        return {k: v for k, v in self.params.items() if k.startswith(SIM_PREFIXES)}
+        """Every swept key but ``vo.*``: the simulator's overrides (laser.*, drive.*, floor.*, ...)."""
+        return {k: v for k, v in self.params.items() if not k.startswith(VO_PREFIX)}
 
     @property
     def vo_params(self) -> dict[str, Any]:
@@ -318,7 +338,10 @@ def _resolve_world(name: str, base: Path) -> tuple[str, str]:
     except ImportError:
         sim = None  # type: ignore[assignment]
     if name in builtin:
-        return name, sim.world_text(name)  # type: ignore[union-attr]
+        try:
+            return name, sim.world_text(name)  # type: ignore[union-attr]
+        except OSError as exc:
+            raise ConfigError(f"world {name!r}: the built-in world cannot be read: {exc}") from None
     path = Path(name)
     if not path.is_absolute():
         path = base / path

@@ -217,8 +217,12 @@ def failed_rows(trial: Trial, error: str, extra: dict[str, Any] | None = None) -
 
 
 def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, Any]:
-    """The Dask task: run one trial and return ``{"trial_id", "rows", "worker", "time_trial"}`` (small)."""
+    """The Dask task: run one trial and return ``{"trial_id", "rows", "worker", "time_trial", "time_work"}``.
+
+    ``time_work`` is the trial function's own time, ``time_trial`` the whole task (work folder, rows).
+    """
     t_start = time.perf_counter()
+    time_work = None
     trial = Trial.from_dict(trial_dict)
     worker = f"{socket.gethostname()}:{os.getpid()}"
     shared = _shares_filesystem(ctx.get("out"), ctx.get("token"))
@@ -235,7 +239,11 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
     extra = {"run_dir": run_dir}
     try:
         fn = resolve_function(ctx.get("trial_function") or "navscope.campaign.trial:pipeline_trial")
-        results = _call_with_timeout(lambda: fn(trial, workdir), ctx.get("timeout"))
+        t_work = time.perf_counter()
+        try:
+            results = _call_with_timeout(lambda: fn(trial, workdir), ctx.get("timeout"))
+        finally:
+            time_work = time.perf_counter() - t_work
         if not isinstance(results, (list, tuple)):
             raise TypeError(f"the trial function returned {type(results).__name__}, not a list of rows")
         by_solution = {}
@@ -263,4 +271,4 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
         if not keep:
             shutil.rmtree(workdir, ignore_errors=True)
     return {"trial_id": trial.trial_id, "rows": rows, "worker": worker,
-            "time_trial": time.perf_counter() - t_start, "error": error}
+            "time_trial": time.perf_counter() - t_start, "time_work": time_work, "error": error}

@@ -1,0 +1,152 @@
+"""Campaign engine speed: trials per minute with 1 and 2 local workers on the same grid (and the ratio), and
+the per-trial overhead of the engine against the trials' own work, for trials of about 1 s.
+
+    .venv/bin/python benchmarks/bench_campaign.py [--trials 12] [--repeats 2] [--real]
+
+Two kinds of trial:
+- ``work``: a fixed amount of CPU work calibrated to about 1 s on one core in this process (a fixed amount of
+  work, not a fixed time, so that two workers competing for the cores show in the figures);
+- ``real`` (with --real, when the testbed is installed): the whole pipeline (simulate, run, evaluate,
+  singularities) on a small built-in world, with a duration chosen so that a trial takes about 1 s.
+
+Overhead = (wall time x workers - sum of the trial functions' own time) / sum of their own time, measured from
+the first submission to the last committed row (cluster start-up is reported apart). Targets: ratio >= 1.8,
+overhead < 5 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import duckdb
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # so that workers import this module's trial function
+
+from navscope.campaign import run_campaign  # noqa: E402
+
+WORK_ENV = "NAVSCOPE_BENCH_WORK"
+WORLD = """\
+name: bench-room
+walls:
+  - [[0, 0], [8, 0], [8, 5], [0, 5], [0, 0]]
+route:
+  start: [1.0, 1.0, 0.0]
+  waypoints: [[7.0, 1.0], [7.0, 4.0]]
+  speed: 0.5
+"""
+
+
+def _burn(n: int) -> float:
+    acc = 0.0
+    for i in range(n):
+        acc += (i % 7) * 0.5
+    return acc
+
+
+def work_trial(trial, workdir):
+    """A fixed amount of CPU work (``NAVSCOPE_BENCH_WORK`` loop steps), then one row per solution."""
+    n = int(os.environ.get(WORK_ENV, "2000000"))
+    t0 = time.perf_counter()
+    acc = _burn(n)
+    t = time.perf_counter() - t0
+    return [{"solution": s, "metrics": {"ate.rmse": acc * 1e-12 + trial.seed}, "timings": {"run": t}}
+            for s in trial.solutions]
+
+
+def calibrate(target: float = 1.0) -> int:
+    n = 200_000
+    while True:
+        t0 = time.perf_counter()
+        _burn(n)
+        dt = time.perf_counter() - t0
+        if dt > 0.2:
+            return int(n * target / dt)
+        n *= 2
+
+
+def raw_parallel(n: int, trials: int, procs: int) -> float:
+    """Trials per minute of the same work in a plain process pool (no Dask, no database): the machine's own
+    parallel speed right now (the cores are shared), the baseline of the engine's speed-up."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(procs) as pool:
+        pool.map(_burn, [1000] * procs)  # start-up apart
+        t0 = time.perf_counter()
+        pool.map(_burn, [n] * trials, chunksize=1)
+        return 60.0 * trials / (time.perf_counter() - t0)
+
+
+def measure(spec: dict, workers: int, root: Path) -> dict:
+    out = root / f"w{workers}"
+    s = run_campaign(spec, out, workers=workers)
+    con = duckdb.connect(str(out / "results.duckdb"), read_only=True)
+    work, task, failed = con.execute(
+        "SELECT sum(w), sum(t), sum(f) FROM (SELECT trial_id, any_value(time_work) w, any_value(time_trial) t, "
+        "max(CASE WHEN status = 'ok' THEN 0 ELSE 1 END) f FROM results GROUP BY trial_id)"
+    ).fetchone()
+    con.close()
+    return {"workers": s.n_workers if workers else 0, "trials": s.run, "failed": int(failed or 0),
+            "elapsed": s.elapsed, "startup": s.startup, "work": work, "task": task,
+            "trials_per_min": s.trials_per_minute, "mean_trial": work / s.run,
+            "overhead": (s.elapsed * max(workers, 1) - work) / work}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=12)
+    ap.add_argument("--repeats", type=int, default=2, help="runs per mode; the best is reported")
+    ap.add_argument("--real", action="store_true", help="also the whole pipeline on a small world")
+    ap.add_argument("--real-duration", type=float, default=6.0, help="simulated seconds per real trial")
+    args = ap.parse_args()
+
+    n = calibrate(1.0)
+    os.environ[WORK_ENV] = str(n)  # inherited by the local workers
+    seeds = list(range(1, args.trials + 1))
+    root = Path(tempfile.mkdtemp(prefix="navscope-bench-campaign-"))
+    (root / "world.yaml").write_text(WORLD)
+    kinds = {"work": {"worlds": [str(root / "world.yaml")], "seeds": seeds, "solutions": ["encoder", "ins"],
+                      "trial": "bench_campaign:work_trial", "metrics": ["ate.rmse"], "keep_runs": False}}
+    if args.real:
+        kinds["real"] = {"worlds": [str(root / "world.yaml")], "seeds": seeds, "duration": args.real_duration,
+                         "solutions": ["encoder", "ins", "vo-nn-at"], "keep_runs": False}
+    results = {}
+    ok = True
+    for kind, spec in kinds.items():
+        print(f"\n== {kind} trials ({len(seeds)} trials)")
+        print(f"{'mode':>10} {'trials/min':>11} {'mean trial s':>13} {'wall s':>8} {'startup s':>10} {'overhead':>9} {'failed':>7}")
+        rows = {}
+        for w in (0, 1, 2):
+            # best of the repeats: the cores are shared, a slower repeat measures someone else's load
+            r = max((measure(spec, w, root / kind / f"r{i}") for i in range(args.repeats)),
+                    key=lambda x: x["trials_per_min"])
+            rows[w] = r
+            mode = "serial" if w == 0 else f"{w} worker" + ("s" if w > 1 else "")
+            print(f"{mode:>10} {r['trials_per_min']:11.1f} {r['mean_trial']:13.3f} {r['elapsed']:8.2f} {r['startup']:10.2f} "
+                  f"{100 * r['overhead']:8.1f}% {r['failed']:7d}")
+        ratio = rows[2]["trials_per_min"] / rows[1]["trials_per_min"]
+        ovh = rows[1]["overhead"]
+        print(f"speed-up 2 workers / 1 worker: {ratio:.2f}x (target >= 1.8x)")
+        if kind == "work":
+            raw1 = max(raw_parallel(n, len(seeds), 1) for _ in range(args.repeats))
+            raw2 = max(raw_parallel(n, len(seeds), 2) for _ in range(args.repeats))
+            print(f"baseline, a plain process pool on the same work: {raw1:.1f} / {raw2:.1f} trials/min with 1 / 2 "
+                  f"processes = {raw2 / raw1:.2f}x (what the shared cores allow now); engine efficiency "
+                  f"{ratio / (raw2 / raw1):.2f}")
+        print(f"per-trial engine overhead, 1 worker: {100 * ovh:.1f} % of {rows[1]['mean_trial']:.2f} s trials "
+              f"= {1000 * ovh * rows[1]['mean_trial']:.0f} ms per trial (target < 5 %)")
+        results[kind] = {"rows": rows, "ratio": ratio, "overhead_1": ovh}
+        if kind == "work":
+            ok = ok and ratio >= 1.8 and ovh < 0.05
+    (root / "bench.json").write_text(json.dumps(results, indent=2, default=str))
+    print(f"\nresults in {root}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
