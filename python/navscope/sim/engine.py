@@ -362,6 +362,10 @@ def simulate(
     keep = ST[:n_scans] <= t_end + 1e-9
     ns = int(keep.sum())
     ST, SDIST, SGEOM, SPOSE = ST[:ns], SDIST[:ns], SGEOM[:ns], SPOSE[:ns]
+    # the cutoff of mj_multiRay culls by bounding volumes: hits beyond the range are no return
+    far = SDIST > laser.range_max
+    SDIST[far] = -1.0
+    SGEOM[far] = -1
 
     return _assemble(
         w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,

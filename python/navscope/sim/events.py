@@ -50,7 +50,7 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
     end_t = lambda b: float(T[min(b, n - 1)]) if b < n else float(T[-1])  # noqa: E731
 
     # contact: the robot (body or wheels) against a wall, obstacle or mover
-    for a, b in runs(CF > 0, max_gap=int(0.1 / dt)):
+    for a, b in runs(CF > 0, max_gap=int(0.5 / dt)):
         seg = CF[a:b]
         touched = sorted({sm.geom_label[g] for g in CG[a:b] if g >= 0})
         parts = int(np.bitwise_or.reduce(CP[a:b].astype(np.int64)))
@@ -125,7 +125,7 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
         for i in range(len(world.movers)):
             on = hit_mover == i
             count = on.sum(axis=1)
-            for a, b in runs(count > 0, max_gap=1):
+            for a, b in runs(count > 0, max_gap=10):
                 k = int(np.searchsorted(T, ST[a]))
                 dists = SDIST[a:b][on[a:b]]
                 events.append(Event(

@@ -160,7 +160,7 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
             parts.append(
                 f'<geom name="wall{li}_{k}" type="box" size="{_f(L / 2 + half, half, WALL_HEIGHT / 2)}" '
                 f'pos="{_f((x1 + x2) / 2, (y1 + y2) / 2, WALL_HEIGHT / 2)}" euler="0 0 {yaw:.9g}" '
-                f'friction="0.5 0.005 0.0001" group="0"/>'
+                f'friction="0.3 0.005 0.0001" group="0"/>'
             )
             k += 1
     for i, ob in enumerate(world.obstacles):
@@ -175,7 +175,7 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
             c = ob.cylinder
             parts.append(
                 f'<geom name="obstacle{i}" type="cylinder" size="{_f(c.radius, c.height / 2)}" '
-                f'pos="{_f(c.center[0], c.center[1], c.height / 2)}" friction="0.5 0.005 0.0001" group="0"/>'
+                f'pos="{_f(c.center[0], c.center[1], c.height / 2)}" friction="0.3 0.005 0.0001" group="0"/>'
             )
     for i, mv in enumerate(world.movers):
         x0, y0 = mv.path[0]
