@@ -102,7 +102,7 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
     if score:
         if not rd.events and rd.run.get("world_name") is None:
             raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log)")
-        sc = score_events(events, rd.events, rd.solutions)
+        sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
     result = {"events": _clean(events), "score": _clean(sc)}
     (run_dir / "singularities.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     return result

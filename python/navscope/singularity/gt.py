@@ -9,8 +9,9 @@ per-step error is the relative-motion error
 i.e. what the solution got wrong on this step alone, not the accumulated error. Two magnitudes are watched,
 e_t = |(ex, ey)| (m per step) and e_r = |etheta| (rad per step), and the signed components ex, ey, etheta.
 
-The magnitudes are normalised by the true motion of the step, ``r_t = e_t / (min_t + |dp|)`` and
-``r_r = e_r / (min_r + |dtheta|)`` (min_t = 0.02 m, min_r = 0.02 rad): dead reckoning errs in proportion
+The magnitudes are normalised by the true motion of the step, ``r_t = e_t / (min_t + |dp| + lever
+|dtheta|)`` and ``r_r = e_r / (min_r + |dtheta|)`` (min_t = 0.02 m, min_r = 0.02 rad, lever = 0.3 m: a
+rotation moves the laser and couples into the translation estimate): dead reckoning errs in proportion
 to the motion (the INS model's heading error is 5 % of each rotation), so a fast turn is not a singularity
 while the encoder reporting 5 cm on a step where the robot did not move (r_t = 5) is.
 
@@ -24,15 +25,17 @@ Indicators:
   ``min_rel``: a sustained level change (a wall contact makes the encoder's error rise for as long as the
   wheels spin);
 * ``drift-rate-change``: the 2 s running mean of a signed component (ex, ey, etheta) away from its baseline
-  by more than ``k_drift`` times its standard error (k_drift = 4) and by ``min_drift_t`` m (``min_drift_r``
-  rad) per step, on the steps that themselves lean that way: the solution starts drifting at another rate
+  by more than ``k_drift`` (4) times both its standard error and the MAD sigma of the running mean over the
+  whole run (a biased matcher drifts at a varying rate all along: that is its normal), and by
+  ``min_drift_t`` m (``min_drift_r`` rad) per step, on the steps that themselves lean that way: the solution starts drifting at another rate
   (a slippery patch, a biased VO in a corridor).
 
 Flagged steps closer than ``gap`` s form one window; severity is the peak strength (excess over the
 threshold's excess; 1 = at the threshold). The cause comes from ground-truth kinematics first (the robot
-still while the solution moved: ``wall-contact``; the encoder wrong while the robot moved: ``wheel-slip``),
-then from the meta-data indicators of the same steps (VO), else ``large-motion`` when the true step was
-large, else ``unexplained``.
+still, neither translating more than ``still`` nor turning more than ``still_r`` per step, while the
+solution moved: ``wall-contact``; the encoder wrong while the robot moved: ``wheel-slip``),
+then from the meta-data indicators of the same steps (VO), else ``large-motion`` when a true step of the
+window exceeded ``large_t`` (0.15 m) or ``large_r`` (0.1 rad), else ``unexplained``.
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ class GtParams:
     min_t: float = 0.02
     min_r: float = 0.02
     min_rel: float = 0.25
+    lever: float = 0.3
     floor_rel: float = 0.01
     min_drift_t: float = 0.004
     min_drift_r: float = 0.004
@@ -67,9 +71,10 @@ class GtParams:
     floor_r: float = 0.001
     gap: float = 0.5
     still: float = 0.005
+    still_r: float = 0.01
     blocked_ratio: float = 0.3
-    large_t: float = 0.3
-    large_r: float = 0.25
+    large_t: float = 0.15
+    large_r: float = 0.1
 
 
 def _grid_for(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None) -> np.ndarray:
@@ -128,7 +133,7 @@ def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray 
     strength = np.zeros(n)
     kinds = np.zeros((n, 3), dtype=bool)  # spike, step, drift
     inc_g0 = s["inc_gt"]
-    r_t = np.hypot(err[:, 0], err[:, 1]) / (p.min_t + np.hypot(inc_g0[:, 0], inc_g0[:, 1]))
+    r_t = np.hypot(err[:, 0], err[:, 1]) / (p.min_t + np.hypot(inc_g0[:, 0], inc_g0[:, 1]) + p.lever * np.abs(inc_g0[:, 2]))
     r_r = np.abs(err[:, 2]) / (p.min_r + np.abs(inc_g0[:, 2]))
     s["normalised"] = np.column_stack([r_t, r_r])
     for vals, floor, amin in ((r_t, p.floor_rel, p.min_rel), (r_r, p.floor_rel, p.min_rel)):
@@ -154,7 +159,10 @@ def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray 
         v = err[:, j]
         med, sig = sliding_center_scale(v, half, p.floor_t if j < 2 else p.floor_r)
         run = _running(v - med, m, np.mean)
-        thr = np.maximum(p.k_drift * sig / math.sqrt(m), amin)
+        # the drift rate's own variability over the run (a biased matcher drifts at a varying rate all along)
+        rmed, rsig = robust_center_scale(run, 0.0)
+        run = run - rmed
+        thr = np.maximum(np.maximum(p.k_drift * sig / math.sqrt(m), p.k_drift * rsig), amin)
         st = np.abs(run) / thr
         # a centred mean spreads over half its window: keep the steps that themselves lean the same way
         own = (np.sign(v - med) == np.sign(run)) & (np.abs(v - med) >= np.maximum(sig, 0.5 * amin))
@@ -208,7 +216,8 @@ def _cause(solution, sl, inc_e, inc_g, s, meta_steps, p: GtParams):
     gt_t = np.hypot(inc_g[sl, 0], inc_g[sl, 1])
     est_t = np.hypot(inc_e[sl, 0], inc_e[sl, 1])
     moving_est = est_t > p.still
-    blocked = moving_est & ((gt_t < p.still) | (gt_t < p.blocked_ratio * est_t))
+    turning = np.abs(inc_g[sl, 2]) > p.still_r
+    blocked = moving_est & ~turning & ((gt_t < p.still) | (gt_t < p.blocked_ratio * est_t))
     votes: dict[str, float] = {}
     extra: list[str] = []
     if moving_est.any() and blocked.sum() >= max(1, 0.5 * moving_est.sum()):

@@ -16,15 +16,19 @@ Indicators (``fired`` when the strength, value over threshold, reaches 1):
 * ``rejection-spike``: rejection ratio above ``median + k * sigma`` and ``median + rejection_excess``.
 * ``iteration-cap`` / ``oscillation`` / ``match-failed``: the termination reason (``max_iterations``,
   ``oscillation``, ``too_few_correspondences`` or ``diverged``); a reason that this solution reports on
-  more than half of the recent pairs is its normal behaviour and does not fire.
+  more than half of the recent pairs is its normal behaviour and does not fire; a cap or an oscillation
+  alone opens no event unless it repeats on ``persistent`` (3) consecutive pairs or comes with large
+  motion or another indicator.
 * ``residual-jump``: residual above ``median + k * sigma`` and ``residual_rel * median``.
 * ``degenerate-geometry``: condition number above ``condition_max`` or smallest eigenvalue per valid pair
-  below ``eig_min`` (absolute: a whole corridor is degenerate, so no self-calibration); the weak direction
+  below ``eig_min`` (30 and 0.03; absolute: a whole corridor is degenerate, so no self-calibration; a
+  feature-rich room measures 4-10 and 0.08-0.19, a 2 m corridor 70-500 and 0.003-0.017); the weak direction
   is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
 * ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or below ``dropout_rel`` times its median,
   or (``frozen-scan``) the data scan equal to the previous one in every beam (a frozen sensor).
 * ``scan-plane-tilt``: tilt above ``tilt_max`` (rad), when a tilt is given.
-* ``large-motion``: the encoder (or guess) increment above ``large_t`` m or ``large_r`` rad; context only,
+* ``large-motion``: the encoder (or guess) increment above ``large_t`` (0.15 m) or ``large_r`` (0.1 rad)
+  per pair; context only,
   it names the cause of other indicators but never opens an event by itself.
 * ``disagreement-<a>-<b>``: normalised innovation between the increments of two sources,
   ``n = max(|dt| / (floor_t + rel * |motion_t|), |dtheta| / (floor_r + rel * |motion_r|))`` fired when
@@ -53,6 +57,10 @@ from navscope.singularity._common import axis_name, level_of, mean_axis, robust_
 
 __all__ = ["MonitorParams", "SingularityMonitor", "Step"]
 
+# never open an event alone: large motion names a cause; an iteration cap or an oscillation on its own is
+# benign unless it repeats on `persistent` consecutive pairs or comes with large motion
+CONTEXT = {"large-motion", "iteration-cap", "oscillation"}
+WEAK = {"iteration-cap", "oscillation"}
 FAIL_REASONS = {"too_few_correspondences": "match-failed", "diverged": "match-failed"}
 
 # cause votes per indicator (the event's cause is the cause with the largest total)
@@ -79,13 +87,13 @@ class MonitorParams:
     rejection_excess: float = 0.15
     residual_floor: float = 0.002
     residual_rel: float = 2.0
-    condition_max: float = 100.0
-    eig_min: float = 0.005
+    condition_max: float = 30.0
+    eig_min: float = 0.03
     dropout_abs: float = 0.1
     dropout_rel: float = 0.5
     tilt_max: float = 0.05
-    large_t: float = 0.3
-    large_r: float = 0.25
+    large_t: float = 0.15
+    large_r: float = 0.1
     disagree_floor_t: float = 0.01
     disagree_floor_r: float = 0.01
     disagree_rel: float = 0.2
@@ -180,6 +188,7 @@ class SingularityMonitor:
         self._h = {k: _History(n) for k in ("valid_ratio", "rejection", "residual", "points", "ve", "vi", "ei", "cap", "osc")}
         self._open: dict[str, _Open] = {}
         self._rej_run = 0
+        self._weak_run: dict[str, int] = {}
         self.last: Step | None = None
         self.steps = 0
 
@@ -405,7 +414,11 @@ class SingularityMonitor:
         sols = set(st.indicators) | set(self._open)
         for sol in sorted(sols):
             ind = st.indicators.get(sol, {})
-            active = [k for k, v in ind.items() if v >= 1 and k != "large-motion"]
+            active = [k for k, v in ind.items() if v >= 1 and k not in CONTEXT]
+            weak = [k for k, v in ind.items() if v >= 1 and k in WEAK]
+            self._weak_run[sol] = self._weak_run.get(sol, 0) + 1 if weak else 0
+            if weak and (active or self._weak_run[sol] >= self.p.persistent or ind.get("large-motion", 0) >= 1):
+                active += weak
             ev = self._open.get(sol)
             if active:
                 if ev is None:

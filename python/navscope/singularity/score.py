@@ -70,8 +70,20 @@ def _matches(d: dict, e: Event, before: float, after: float) -> bool:
     return d["t_start"] <= e.t_end + after and d["t_end"] >= e.t_start - before
 
 
+def _large_motion(truth, d: dict, large_t: float = 0.15, large_r: float = 0.1, step: float = 0.1) -> bool:
+    from navscope.trajectory import relative
+
+    t = np.arange(d["t_start"], d["t_end"] + 1e-9, step)
+    if t.size < 2:
+        t = np.array([d["t_start"], d["t_start"] + step])
+    p = truth.interpolate(t)
+    inc = relative(p[:-1], p[1:])
+    return bool(np.any(np.hypot(inc[:, 0], inc[:, 1]) >= large_t) or np.any(np.abs(inc[:, 2]) >= large_r))
+
+
 def score_events(detections: list[dict], events: list[Event], solutions: Iterable[str],
-                 before: float = BEFORE, after: float = AFTER, min_duration: float = MIN_DURATION) -> dict[str, Any]:
+                 before: float = BEFORE, after: float = AFTER, min_duration: float = MIN_DURATION,
+                 truth=None) -> dict[str, Any]:
     """Precision, recall, latency and cause accuracy per detector and solution, and pooled per detector."""
     sols = [s for s in solutions if s != "ground-truth"]
     has_degen = any(e.kind == "degenerate_view" for e in events)
@@ -94,6 +106,8 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                     n_matched += 1
                     if any(d["cause"] in ACCEPT.get(e.kind, set()) for e in m):
                         cause_ok += 1
+                elif d["cause"] == "large-motion" and truth is not None and _large_motion(truth, d):
+                    tp += 1  # confirmed by the ground truth's own motion (the log has no motion events)
             exp = [e for e in events if sol in expected_solutions(e, sols, min_duration)]
             hit = 0
             lat = []

@@ -1,0 +1,361 @@
+"""Performance analysis at the algorithm level: every VO variant on chosen scan pairs, iteration by iteration.
+
+``analyze(dataset_or_run, at=None, variants=None, out=None)`` takes a dataset (object or file) or a run
+directory. For each time T in ``at`` (or, for a run without ``at``, the peak of each VO singularity in its
+singularities.json) it takes the scan pair (k-1, k) whose data scan k is nearest T, and matches it with each
+variant from the same initial guess (the encoder's relative motion of the laser, ``guess="encoder"``; or
+``"zero"``; or ``"truth"``). It records, per iteration, the number of valid correspondences (the
+*correspondence analysis*) and the error of the current estimate to the ground-truth relative pose of the
+laser (the *convergence profile*). Output under ``out`` (default ``RUN/analysis`` or ``<dataset>-analysis``):
+
+* ``pair-<T>/iterations.csv``: variant, iteration, n_candidates, n_valid, dmax, mean_dist, median_dist,
+  x, y, theta, err_t (m), err_r (rad);
+* ``pair-<T>/correspondences.png`` and ``pair-<T>/convergence.png``;
+* ``summary.json``: per pair and variant the final pose, error, reason, iterations and the trend of the
+  valid-correspondence count (``n_valid`` of the last iteration minus the first, and the sign of its
+  least-squares slope), plus ``observation``: over all pairs, how often the count falls with the adaptive
+  threshold (``*-at``) and rises with the static threshold (``*-dist``), the study's observation.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from collections.abc import Mapping
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from navscope.errors import InputError
+from navscope.trajectory import Trajectory, compose, relative
+
+__all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
+
+DEFAULT_VARIANTS = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
+
+
+def _variants(variants) -> list[str]:
+    if variants is None:
+        try:
+            from navscope.matching import VARIANTS
+
+            return list(VARIANTS)
+        except (ImportError, AttributeError):
+            return list(DEFAULT_VARIANTS)
+    if isinstance(variants, str):
+        variants = [v.strip() for v in variants.split(",") if v.strip()]
+    return [v[3:] if v.startswith("vo-") else v for v in variants]
+
+
+class _Source:
+    """Scans, ground truth, encoder and laser mount from a dataset or a run directory."""
+
+    def __init__(self, x):
+        from navscope.dataset import Dataset
+
+        self.run_dir: Path | None = None
+        self.label = "dataset"
+        if isinstance(x, Dataset):
+            self._from_dataset(x)
+            return
+        p = Path(x)
+        if p.is_dir() and (p / "run.json").is_file():
+            self._from_run(p)
+            return
+        if not p.exists():
+            raise InputError(f"{p}: no such dataset or run directory")
+        from navscope.io import load
+
+        self._from_dataset(load(p))
+        self.label = str(p)
+        self.path = p
+
+    def _from_dataset(self, ds):
+        if ds.scans is None or len(ds.scans) < 2:
+            raise InputError("analyze: the dataset has fewer than two scans")
+        s = ds.scans
+        self.t = s.t
+        self.ranges = s.ranges
+        self.angles = s.angles
+        self.rmin, self.rmax = s.range_min, s.range_max
+        self.gt = ds.ground_truth.trajectory("ground-truth") if ds.ground_truth is not None else None
+        self.enc = ds.odom.trajectory("encoder") if ds.odom is not None else None
+        self.mount = np.asarray(ds.laser_mount, float)
+        self.path = None
+
+    def _from_run(self, p: Path):
+        from navscope.singularity._rundir import load_run
+
+        rd = load_run(p)
+        if rd.scans is None:
+            raise InputError(f"{p}: the run has no scans.npz; analyse its dataset instead")
+        self.run_dir = p
+        self.rd = rd
+        self.t = np.asarray(rd.scans["t"], float)
+        self.ranges = np.asarray(rd.scans["ranges"], float)
+        am, ai = float(rd.scans["angle_min"]), float(rd.scans["angle_increment"])
+        self.angles = am + ai * np.arange(self.ranges.shape[1])
+        self.rmin, self.rmax = float(rd.scans["range_min"]), float(rd.scans["range_max"])
+        self.gt = rd.ground_truth
+        self.enc = rd.trajectories.get("encoder")
+        self.mount = np.asarray(rd.laser_mount, float)
+        self.label = str(p)
+        self.path = p
+
+    def points(self, k: int) -> np.ndarray:
+        r = self.ranges[k]
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(r) & (r > self.rmin) & (r < self.rmax)
+        return np.column_stack([r[ok] * np.cos(self.angles[ok]), r[ok] * np.sin(self.angles[ok])])
+
+    def laser_rel(self, traj: Trajectory | None, k: int) -> np.ndarray | None:
+        if traj is None or len(traj) < 2:
+            return None
+        a, b = traj.interpolate(np.array([self.t[k - 1], self.t[k]]))
+        return relative(compose(a, self.mount), compose(b, self.mount))
+
+
+def trace_table(res) -> dict[str, np.ndarray]:
+    """The per-iteration trace of a match result as columns (iteration, n_candidates, n_valid, dmax,
+    mean_dist, median_dist, x, y, theta), whatever the binding's container."""
+    tr = None
+    for name in ("trace", "iterations_trace", "iterations"):
+        v = getattr(res, name, None)
+        if v is not None and not isinstance(v, (int, np.integer)):
+            tr = v
+            break
+    if tr is None and isinstance(res, dict):
+        tr = res.get("trace") or res.get("iterations")
+    if tr is None:
+        raise InputError("analyze: the match result carries no per-iteration trace")
+    if isinstance(tr, Mapping):
+        cols = {k: np.asarray(tr[k]) for k in tr}
+    else:
+        rows = list(tr)
+        if rows and not isinstance(rows[0], dict):
+            rows = [{k: getattr(r, k) for k in dir(r) if not k.startswith("_") and not callable(getattr(r, k))} for r in rows]
+        keys = rows[0].keys() if rows else []
+        cols = {k: np.asarray([r[k] for r in rows]) for k in keys}
+    if "x" not in cols and "pose" in cols:
+        pose = np.asarray(cols.pop("pose"), float).reshape(-1, 3)
+        cols["x"], cols["y"], cols["theta"] = pose[:, 0], pose[:, 1], pose[:, 2]
+    if "iteration" not in cols:
+        n = len(next(iter(cols.values()))) if cols else 0
+        cols["iteration"] = np.arange(1, n + 1)
+    return cols
+
+
+def _pose_of(res) -> np.ndarray:
+    p = getattr(res, "pose", None)
+    if p is None and isinstance(res, dict):
+        p = res.get("pose")
+    return np.asarray(p, float).reshape(3)
+
+
+def analyze_pair(src: _Source, k: int, variants: Sequence[str], guess: str = "encoder", params: dict | None = None) -> dict[str, Any]:
+    """Match scan pair (k-1, k) with every variant; per-iteration tables and the final outcome."""
+    import navscope
+
+    data, model = src.points(k), src.points(k - 1)
+    truth = src.laser_rel(src.gt, k)
+    if guess == "encoder":
+        g = src.laser_rel(src.enc, k)
+        g = np.zeros(3) if g is None else g
+    elif guess == "truth":
+        if truth is None:
+            raise InputError("analyze: guess='truth' needs a ground truth")
+        g = truth
+    elif guess == "zero":
+        g = np.zeros(3)
+    else:
+        raise InputError(f"analyze: unknown guess {guess!r} (encoder, zero, truth)")
+    out: dict[str, Any] = {"k": int(k), "t": float(src.t[k]), "t_prev": float(src.t[k - 1]), "guess": [float(v) for v in g],
+                           "truth": None if truth is None else [float(v) for v in truth],
+                           "n_data": int(len(data)), "n_model": int(len(model)), "variants": {}}
+    for v in variants:
+        res = navscope.match(data, model, variant=v, guess=tuple(float(x) for x in g), **(params or {}))
+        tab = trace_table(res)
+        if truth is not None and "x" in tab:
+            est = np.column_stack([tab["x"], tab["y"], tab["theta"]]).astype(float)
+            e = relative(np.broadcast_to(truth, est.shape), est)
+            tab["err_t"] = np.hypot(e[:, 0], e[:, 1])
+            tab["err_r"] = np.abs(e[:, 2])
+        nv = np.asarray(tab.get("n_valid", []), float)
+        slope = float(np.polyfit(np.arange(nv.size), nv, 1)[0]) if nv.size >= 2 else 0.0
+        pose = _pose_of(res)
+        fin = None
+        if truth is not None:
+            e = relative(truth, pose)
+            fin = {"t": float(math.hypot(e[0], e[1])), "r": float(abs(e[2]))}
+        e0 = None
+        if truth is not None:
+            e = relative(truth, g)
+            e0 = {"t": float(math.hypot(e[0], e[1])), "r": float(abs(e[2]))}
+        out["variants"][v] = {
+            "table": tab,
+            "pose": [float(x) for x in pose],
+            "converged": bool(getattr(res, "converged", True)),
+            "reason": str(getattr(res, "reason", "")),
+            "iterations": int(nv.size),
+            "n_valid_first": float(nv[0]) if nv.size else None,
+            "n_valid_last": float(nv[-1]) if nv.size else None,
+            "n_valid_change": float(nv[-1] - nv[0]) if nv.size else None,
+            "n_valid_slope": slope,
+            "trend": "falls" if nv.size >= 2 and nv[-1] < nv[0] else ("rises" if nv.size >= 2 and nv[-1] > nv[0] else "flat"),
+            "error_initial": e0,
+            "error_final": fin,
+        }
+    return out
+
+
+def _figures(pair: dict, d: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for v, r in pair["variants"].items():
+        tab = r["table"]
+        if "n_valid" in tab:
+            ax.plot(tab["iteration"], tab["n_valid"], marker="o", ms=3, label=f"{v} ({r['trend']})")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("valid correspondences")
+    ax.set_title(f"correspondence analysis, pair at t = {pair['t']:.2f} s")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    p = d / "correspondences.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    if pair["truth"] is not None:
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+        for v, r in pair["variants"].items():
+            tab = r["table"]
+            if "err_t" in tab:
+                it = np.concatenate([[0], tab["iteration"]])
+                e0 = r["error_initial"]
+                a1.semilogy(it, np.maximum(np.concatenate([[e0["t"]], tab["err_t"]]), 1e-6), marker="o", ms=3, label=v)
+                a2.semilogy(it, np.maximum(np.degrees(np.concatenate([[e0["r"]], tab["err_r"]])), 1e-5), marker="o", ms=3, label=v)
+        a1.set_xlabel("iteration")
+        a1.set_ylabel("translation error to truth [m]")
+        a2.set_xlabel("iteration")
+        a2.set_ylabel("rotation error to truth [deg]")
+        a1.legend(fontsize=7)
+        fig.suptitle(f"convergence profile, pair at t = {pair['t']:.2f} s (iteration 0 = the initial guess)")
+        fig.tight_layout()
+        p = d / "convergence.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def _write_csv(pair: dict, p: Path) -> None:
+    cols = ["iteration", "n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "x", "y", "theta", "err_t", "err_r"]
+    with open(p, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["variant"] + cols)
+        for v, r in pair["variants"].items():
+            tab = r["table"]
+            n = len(tab.get("iteration", []))
+            for i in range(n):
+                w.writerow([v] + [(_num(tab[c][i]) if c in tab else "") for c in cols])
+
+
+def _num(x):
+    x = x.item() if isinstance(x, np.generic) else x
+    return round(x, 9) if isinstance(x, float) else x
+
+
+def _times_from_run(src: _Source) -> list[float]:
+    p = src.run_dir / "singularities.json"
+    if not p.is_file():
+        from navscope.singularity.detect import detect_run
+
+        res = detect_run(src.run_dir)
+    else:
+        res = json.loads(p.read_text(encoding="utf-8"))
+    evs = res.get("events") or []
+    ts = [e["t_peak"] for e in evs if e["solution"].startswith("vo-")] or [e["t_peak"] for e in evs]
+    out: list[float] = []
+    for t in sorted(ts):
+        if not out or abs(t - out[-1]) > 0.05:
+            out.append(float(t))
+    return out
+
+
+def analyze(dataset_or_run, at: float | Iterable[float] | None = None, variants=None, out=None,
+            guess: str = "encoder", params: dict | None = None, console=None) -> Path:
+    """Run every variant on the scan pair(s) at ``at`` (or at each singularity of a run); returns ``out``."""
+    src = _Source(dataset_or_run)
+    vs = _variants(variants)
+    if at is None:
+        if src.run_dir is None:
+            raise InputError("analyze: give --at T for a dataset (or pass a run directory to analyse its singularities)")
+        times = _times_from_run(src)
+        if not times:
+            raise InputError(f"{src.run_dir}: no singularities to analyse; give --at T")
+    else:
+        times = [float(at)] if isinstance(at, (int, float)) else [float(x) for x in at]
+    if out is None:
+        out = (src.run_dir / "analysis") if src.run_dir is not None else (
+            Path(str(src.path) + "-analysis") if src.path is not None else Path("navscope-analysis"))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {"source": src.label, "variants": vs, "guess": guess, "pairs": []}
+    for T in times:
+        if T < src.t[0] - 1.0 or T > src.t[-1] + 1.0:
+            raise InputError(f"analyze: t = {T} s is outside the scans ({src.t[0]:.2f} to {src.t[-1]:.2f} s)")
+        k = int(np.clip(np.argmin(np.abs(src.t - T)), 1, len(src.t) - 1))
+        pair = analyze_pair(src, k, vs, guess=guess, params=params)
+        d = out / f"pair-{src.t[k]:.2f}"
+        d.mkdir(exist_ok=True)
+        _write_csv(pair, d / "iterations.csv")
+        figs = _figures(pair, d)
+        entry = {k2: v for k2, v in pair.items() if k2 != "variants"}
+        entry["at"] = T
+        entry["variants"] = {v: {k2: x for k2, x in r.items() if k2 != "table"} for v, r in pair["variants"].items()}
+        entry["files"] = [str(p.relative_to(out)) for p in [d / "iterations.csv", *figs]]
+        summary["pairs"].append(entry)
+    summary["observation"] = _observation(summary["pairs"])
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
+    _print(summary, console)
+    return out
+
+
+def _observation(pairs: list[dict]) -> dict[str, Any]:
+    res: dict[str, Any] = {}
+    for kind in ("at", "dist"):
+        trends = [r["trend"] for p in pairs for v, r in p["variants"].items() if v.endswith("-" + kind)]
+        n = len(trends)
+        res[kind] = {"pairs": n, "falls": trends.count("falls"), "rises": trends.count("rises"), "flat": trends.count("flat")}
+    a, s = res["at"], res["dist"]
+    res["adaptive_falls_share"] = a["falls"] / a["pairs"] if a["pairs"] else None
+    res["static_rises_share"] = s["rises"] / s["pairs"] if s["pairs"] else None
+    res["holds"] = bool(a["pairs"] and s["pairs"] and a["falls"] > a["rises"] and s["rises"] > s["falls"])
+    return res
+
+
+def _print(summary: dict, console=None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console or Console()
+    tab = Table(title=f"per-iteration analysis of {len(summary['pairs'])} scan pair(s) (guess: {summary['guess']})")
+    for c in ("t", "variant", "iters", "reason", "n_valid first->last", "trend", "err_t [m]", "err_r [deg]"):
+        tab.add_column(c)
+    for p in summary["pairs"]:
+        for v, r in p["variants"].items():
+            ef = r["error_final"]
+            tab.add_row(f"{p['t']:.2f}", v, str(r["iterations"]), r["reason"],
+                        f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
+                        r["trend"], f"{ef['t']:.4f}" if ef else "-", f"{math.degrees(ef['r']):.3f}" if ef else "-")
+    con.print(tab)
+    o = summary["observation"]
+    con.print(f"adaptive threshold: count falls in {o['at']['falls']}/{o['at']['pairs']}; "
+              f"static threshold: count rises in {o['dist']['rises']}/{o['dist']['pairs']} "
+              f"-> the study's observation {'holds' if o['holds'] else 'does not hold'} here")
