@@ -161,17 +161,26 @@ class Route(_Strict):
     tolerance: float = 0.3
     push_time: float = 4.0
 
-    @model_validator(mode="after")
-    def _check(self):
-        if len(self.waypoints) < 1:
+    @field_validator("waypoints")
+    @classmethod
+    def _wps(cls, v):
+        if len(v) < 1:
             raise ValueError("a route needs at least one waypoint")
-        if not (0 < self.speed <= 0.7):
-            raise ValueError(f"speed {self.speed} m/s is outside (0, 0.7], the P2AT's range")
-        if self.tolerance <= 0:
-            raise ValueError("tolerance must be positive")
-        if self.push_time <= 0:
-            raise ValueError("push_time must be positive")
-        return self
+        return v
+
+    @field_validator("speed")
+    @classmethod
+    def _speed(cls, v):
+        if not (0 < v <= 0.7):
+            raise ValueError(f"{v} m/s is outside (0, 0.7], the P2AT's range")
+        return v
+
+    @field_validator("tolerance", "push_time")
+    @classmethod
+    def _positive(cls, v):
+        if v <= 0:
+            raise ValueError("must be positive")
+        return v
 
 
 FAULT_KINDS = ("dropout", "freeze", "noise", "partial")
