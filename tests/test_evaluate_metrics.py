@@ -180,8 +180,13 @@ def test_completeness_counts_gaps():
     t = np.arange(0.0, 100.0 + 1e-9, 0.1)
     est = Trajectory(t, np.zeros((t.size, 3)))
     assert M.completeness(est, 0.0, 100.0) == pytest.approx(1.0)
-    est.valid[(t > 30.0) & (t < 40.0)] = False   # 30.0 and 40.0 remain: a 10 s hole
-    assert M.completeness(est, 0.0, 100.0) == pytest.approx(0.9, abs=1e-9)
+    est.valid[(t > 30.05) & (t < 39.95)] = False  # 30.0 and 40.0 remain: 30.0 holds for one period
+    assert M.completeness(est, 0.0, 100.0) == pytest.approx(1 - 9.9 / 100, abs=1e-9)
+    one = Trajectory(t, np.zeros((t.size, 3)))
+    one.valid[500] = False  # a single missing sample: one period of 0.1 s
+    assert M.completeness(one, 0.0, 100.0) == pytest.approx(1 - 0.1 / 100, abs=1e-9)
+    # the last sample holds for a period: a solution ending one period before the span still covers it
+    assert M.completeness(Trajectory(t[:-1], np.zeros((t.size - 1, 3))), 0.0, 100.0) == pytest.approx(1.0)
     late = Trajectory(t[t >= 50.0], np.zeros((np.sum(t >= 50.0), 3)))
     assert M.completeness(late, 0.0, 100.0) == pytest.approx(0.5, abs=1e-9)
 

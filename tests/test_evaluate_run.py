@@ -108,7 +108,7 @@ def test_evaluation_json_and_errors_parquet_schemas(tmp_path):
     assert r["rot_deg"]["mean"] == pytest.approx(np.degrees(0.0002), rel=1e-3)
     # completeness: 6 s missing out of 60 s
     assert res["solutions"]["offset"]["completeness"] == pytest.approx(1.0, abs=1e-6)
-    assert res["solutions"]["gappy"]["completeness"] == pytest.approx(1 - 6.2 / 60.0, abs=0.01)
+    assert res["solutions"]["gappy"]["completeness"] == pytest.approx(1 - 6.1 / 60.0, abs=0.002)
 
 
 def test_relations_with_and_without_ground_truth(tmp_path):

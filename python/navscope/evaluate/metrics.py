@@ -533,22 +533,23 @@ def relations_metric(traj: Trajectory, t1, t2, rel, tol: float = 1e-3, match: st
 def completeness(est: Trajectory, t_start: float, t_end: float, max_gap: float | None = None) -> float:
     """Share of ``[t_start, t_end]`` covered by a valid estimate.
 
-    Time between two consecutive valid estimate samples counts as covered when they are at most ``max_gap``
-    s apart (default 1.5 x the estimate's median period, so that a single missing sample leaves a gap);
-    time before the first or after the last valid sample is not covered.
+    A valid sample holds until the next one when they are at most ``max_gap`` s apart (default 1.5 x the
+    estimate's median period p), else for one period p; the last sample holds for p. So a single missing
+    sample leaves a hole of one period, and a solution at any rate that delivers every sample covers the whole
+    span; time before the first valid sample is not covered.
     """
     span = float(t_end) - float(t_start)
     tv = np.sort(est.t[est.valid])
-    if span <= 0:
-        return float(tv.size > 0)
-    if tv.size < 2:
+    if tv.size == 0:
         return 0.0
+    if span <= 0:
+        return 1.0
     d = np.diff(tv)
+    pos = d[d > 0]
+    period = float(np.median(pos)) if pos.size else 0.0
     if max_gap is None:
-        pos = d[d > 0]
-        max_gap = 1.5 * float(np.median(pos)) if pos.size else 0.0
-    # each short interval between consecutive samples, clipped to the span
-    a = np.clip(tv[:-1], t_start, t_end)
-    b = np.clip(tv[1:], t_start, t_end)
-    covered = float(np.sum((b - a)[d <= max_gap]))
-    return float(min(covered / span, 1.0))
+        max_gap = 1.5 * period
+    hold = np.append(np.where(d <= max_gap, d, min(period, max_gap)), period)
+    a = np.clip(tv, t_start, t_end)
+    b = np.clip(tv + hold, t_start, t_end)
+    return float(min(np.sum(b - a) / span, 1.0))
