@@ -288,3 +288,23 @@ def test_simulate_to_file_writes_a_dataset_that_reads_back(tmp_path):
     assert np.allclose(ds.scans.ranges, ref.scans.ranges, atol=1e-5)
     assert np.allclose(ds.ground_truth.poses, ref.ground_truth.poses, atol=1e-6)
     assert ds.meta.get("world_name") == "box-room"
+
+
+def test_cli_simulate_writes_the_file_and_refuses_bad_worlds(tmp_path):
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+
+    runner = CliRunner()
+    out = tmp_path / "c.mcap"
+    res = runner.invoke(app, ["simulate", "--world", "corridor", "--seed", "1", "--out", str(out), "--duration", "2",
+                              "--set", "laser.noise=0.01"])
+    assert res.exit_code == 0, res.output
+    assert out.exists() and out.stat().st_size > 1000
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nwalls:\n  - [[0, 0]]\nroute: {start: [1, 1, 0], waypoints: [[2, 2]]}\n")
+    res = runner.invoke(app, ["simulate", "--world", str(bad), "--out", str(tmp_path / "x.mcap")])
+    assert res.exit_code == 2
+    assert "walls[0]" in res.output and "at least 2 points" in res.output
+    res = runner.invoke(app, ["simulate", "--world", "corridor", "--out", str(tmp_path / "y.mcap"), "--set", "laser.noise"])
+    assert res.exit_code == 2 and "KEY=VALUE" in res.output

@@ -52,12 +52,27 @@ def simulate(
     out: Path = typer.Option(..., "--out", help="Output dataset (.mcap)."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Simulated seconds (default: until the route ends)."),
     rate_laser: float = typer.Option(10.0, "--rate-laser", help="Laser rate in Hz."),
+    sets: List[str] = typer.Option(
+        [], "--set", help="KEY=VALUE parameter override: laser.noise, laser.rate, drive.speed, floor.friction, ins.sigma, encoders.scale_error."
+    ),
 ) -> None:
-    """Simulate a world with the physics testbed and write a reference dataset."""
+    """Simulate a world with the physics testbed and write a reference dataset.
+
+    Built-in worlds: dm-mapping, corridor, round-room, box-room, slippery.
+    """
     try:
+        from navscope.errors import ConfigError
         from navscope.sim import simulate_to_file
 
-        path = simulate_to_file(world, seed=seed, out=out, duration=duration, rate_laser=rate_laser, progress=True)
+        overrides = {}
+        for item in sets:
+            key, sep, value = item.partition("=")
+            if not sep or not key.strip():
+                raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
+            overrides[key.strip()] = value.strip()
+        path = simulate_to_file(
+            world, seed=seed, out=out, duration=duration, rate_laser=rate_laser, progress=True, overrides=overrides or None
+        )
     except NavscopeError as exc:
         _fail(exc)
     typer.echo(str(path))
