@@ -116,34 +116,42 @@ _PRIM = {"int32": ("<i4", 4), "uint32": ("<u4", 4), "float32": ("<f4", 4), "floa
 class Layout:
     """The byte layout of one message shape: a structured dtype plus the length fields that define it."""
 
-    def __init__(self, msgtype: str, sizes: dict[str, object]):
+    def __init__(self, msgtype: str, sizes: dict[str, object], ros1: bool = False):
         self.msgtype = msgtype
         self.sizes = sizes
-        names: list[str] = ["encap"]
-        formats: list[object] = [("u1", 4)]
-        offsets: list[int] = [0]
+        self.ros1 = ros1
+        # ROS 1 serialisation: no encapsulation header, no alignment, strings without NUL, a seq in the header
+        origin = 0 if ros1 else 4
+        nul = 0 if ros1 else 1
+        names: list[str] = [] if ros1 else ["encap"]
+        formats: list[object] = [] if ros1 else [("u1", 4)]
+        offsets: list[int] = [] if ros1 else [0]
         checks: list[tuple[str, int]] = []  # (length field, expected value)
         pos = 0  # offset in the payload (after the encapsulation header)
 
         def add(name: str, fmt: object, size: int, align: int) -> None:
             nonlocal pos
-            pos = (pos + align - 1) // align * align
+            if not ros1:
+                pos = (pos + align - 1) // align * align
+            if size == 0:
+                return
             names.append(name)
             formats.append(fmt)
-            offsets.append(4 + pos)
+            offsets.append(origin + pos)
             pos += size
 
-        for field, kind in SPECS[msgtype]:
+        for field, kind in _spec(msgtype, ros1):
             if kind in _PRIM:
                 f, s = _PRIM[kind]
                 add(field, f, s, s)
             elif kind == "string":
                 n = int(sizes[field])  # characters, without the terminating NUL
                 add(field + "__len", "<u4", 4, 4)
-                checks.append((field + "__len", n + 1))
+                checks.append((field + "__len", n + nul))
                 if n:
-                    add(field, f"S{n}", n + 1, 1)
-                else:
+                    add(field, f"S{n}", n, 1)
+                    pos += nul
+                elif nul:
                     add(field + "__nul", "u1", 1, 1)
             elif kind.endswith("[]"):
                 base = kind[:-2]
@@ -153,10 +161,11 @@ class Layout:
                     checks.append((field + "__n", len(lens)))
                     for i, n in enumerate(lens):
                         add(f"{field}__{i}__len", "<u4", 4, 4)
-                        checks.append((f"{field}__{i}__len", n + 1))
+                        checks.append((f"{field}__{i}__len", n + nul))
                         if n:
-                            add(f"{field}__{i}", f"S{n}", n + 1, 1)
-                        else:
+                            add(f"{field}__{i}", f"S{n}", n, 1)
+                            pos += nul
+                        elif nul:
                             add(f"{field}__{i}__nul", "u1", 1, 1)
                 else:
                     f, s = _PRIM[base]
@@ -170,7 +179,7 @@ class Layout:
                 add(field, ("<f8", (k,)), 8 * k, 8)
             else:  # pragma: no cover - the specs above are fixed
                 raise AssertionError(kind)
-        self.itemsize = 4 + pos
+        self.itemsize = origin + pos
         self.checks = checks
         self.dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": self.itemsize})
 
@@ -178,18 +187,27 @@ class Layout:
         return (self.msgtype, tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in sorted(self.sizes.items())))
 
 
+def _spec(msgtype: str, ros1: bool) -> list[tuple[str, str]]:
+    spec = SPECS[msgtype]
+    return [("seq", "uint32")] + spec if ros1 else spec
+
+
 def layout_for_sizes(msgtype: str, **sizes: object) -> Layout:
     return Layout(msgtype, sizes)
 
 
-def layout_from_message(msgtype: str, data: bytes | memoryview) -> Layout:
+def layout_from_message(msgtype: str, data: bytes | memoryview, ros1: bool = False) -> Layout:
     """Read the string lengths and sequence counts of one message and return its layout."""
     buf = memoryview(data)
-    if len(buf) < 4:
-        raise CdrError(f"{msgtype}: message of {len(buf)} bytes is shorter than the CDR header")
-    if bytes(buf[:2]) not in (b"\x00\x01", b"\x00\x03"):
-        raise CdrError(f"{msgtype}: not little-endian CDR (encapsulation {bytes(buf[:4]).hex()})")
-    body = buf[4:]
+    if ros1:
+        body = buf
+    else:
+        if len(buf) < 4:
+            raise CdrError(f"{msgtype}: message of {len(buf)} bytes is shorter than the CDR header")
+        if bytes(buf[:2]) not in (b"\x00\x01", b"\x00\x03"):
+            raise CdrError(f"{msgtype}: not little-endian CDR (encapsulation {bytes(buf[:4]).hex()})")
+        body = buf[4:]
+    nul = 0 if ros1 else 1
     pos = 0
     sizes: dict[str, object] = {}
     total = len(body)
@@ -200,7 +218,8 @@ def layout_from_message(msgtype: str, data: bytes | memoryview) -> Layout:
 
     def align(a: int) -> None:
         nonlocal pos
-        pos = (pos + a - 1) // a * a
+        if not ros1:
+            pos = (pos + a - 1) // a * a
 
     def u32() -> int:
         nonlocal pos
@@ -210,7 +229,7 @@ def layout_from_message(msgtype: str, data: bytes | memoryview) -> Layout:
         pos += 4
         return v
 
-    for field, kind in SPECS[msgtype]:
+    for field, kind in _spec(msgtype, ros1):
         if kind in _PRIM:
             _, s = _PRIM[kind]
             align(s)
@@ -218,11 +237,11 @@ def layout_from_message(msgtype: str, data: bytes | memoryview) -> Layout:
             pos += s
         elif kind == "string":
             n = u32()
-            if n < 1:
+            if n < nul:
                 raise CdrError(f"{msgtype}: string {field} has length 0 (no terminating NUL)")
             need(n)
             pos += n
-            sizes[field] = n - 1
+            sizes[field] = n - nul
         elif kind.endswith("[]"):
             base = kind[:-2]
             cnt = u32()
@@ -232,11 +251,11 @@ def layout_from_message(msgtype: str, data: bytes | memoryview) -> Layout:
                     raise CdrError(f"{msgtype}: {field} claims {cnt} strings in {total} bytes")
                 for _ in range(cnt):
                     n = u32()
-                    if n < 1:
+                    if n < nul:
                         raise CdrError(f"{msgtype}: a string of {field} has length 0")
                     need(n)
                     pos += n
-                    lens.append(n - 1)
+                    lens.append(n - nul)
                 sizes[field] = lens
             else:
                 _, s = _PRIM[base]
@@ -254,8 +273,7 @@ def layout_from_message(msgtype: str, data: bytes | memoryview) -> Layout:
         # CDR allows trailing padding only up to the next 4/8-byte boundary
         if total - pos >= 8:
             raise CdrError(f"{msgtype}: {total - pos} unexpected trailing bytes (another message type?)")
-    lay = Layout(msgtype, sizes)
-    return lay
+    return Layout(msgtype, sizes, ros1=ros1)
 
 
 def encode(layout: Layout, n: int, values: dict[str, object]) -> np.ndarray:
@@ -283,7 +301,8 @@ def decode_many(layout: Layout, rows: np.ndarray) -> np.ndarray:
     return arr
 
 
-def group_rows(msgtype: str, buffers: Sequence[np.ndarray], starts: np.ndarray, lengths: np.ndarray, which: np.ndarray):
+def group_rows(msgtype: str, buffers: Sequence[np.ndarray], starts: np.ndarray, lengths: np.ndarray, which: np.ndarray,
+               ros1: bool = False):
     """Decode messages given by (buffer index, start, length); yields (indices, structured array) per layout."""
     order = np.arange(len(starts))
     done = np.zeros(len(starts), dtype=bool)
@@ -291,7 +310,7 @@ def group_rows(msgtype: str, buffers: Sequence[np.ndarray], starts: np.ndarray, 
         i0 = int(order[~done][0])
         buf = buffers[int(which[i0])]
         s0, l0 = int(starts[i0]), int(lengths[i0])
-        lay = layout_from_message(msgtype, buf[s0 : s0 + l0])
+        lay = layout_from_message(msgtype, buf[s0 : s0 + l0], ros1=ros1)
         cand = (~done) & (lengths == lay.itemsize)
         # messages may carry up to 7 bytes of trailing alignment padding: accept them too
         if l0 != lay.itemsize:

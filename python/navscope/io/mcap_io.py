@@ -37,7 +37,7 @@ from navscope.errors import InputError
 from navscope.io import _cdr
 from navscope.io._common import add_quirk_warnings, join_ns, log_time_ns, quat_to_rpy, rpy_to_quat, split_ns, to_json
 
-__all__ = ["write_mcap", "read_mcap", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
+__all__ = ["write_mcap", "read_mcap", "contents_to_dataset", "encode_stream", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 FORMAT_VERSION = "1"
@@ -160,7 +160,7 @@ def _encode_wheels(w: Wheels) -> np.ndarray:
     return _cdr.encode(lay, n, vals)
 
 
-def _encode_stream(name: str, stream: Any) -> np.ndarray:
+def encode_stream(name: str, stream: Any) -> np.ndarray:
     if name == "scans":
         return _encode_scans(stream)
     if name == "imu":
@@ -185,7 +185,7 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
     extra_arrays: dict[str, np.ndarray] = {}
     for sname, stream in streams.items():
         try:
-            arr = _encode_stream(sname, stream)
+            arr = encode_stream(sname, stream)
         except ValueError as exc:
             raise InputError(f"{path}: cannot write stream {sname}: {exc}") from None
         encoded[sname] = (arr.tobytes(), arr.dtype.itemsize, log_time_ns(stream.t))
@@ -480,7 +480,7 @@ def _odom_role(topic: str) -> str:
 
 
 def _decode_channel(c: _McapContents, cid: int, msgtype: str, path: Path, topic: str, lenient: bool,
-                    warnings: list[str], by_sequence: bool):
+                    warnings: list[str], by_sequence: bool, ros1: bool = False):
     rows = c.msgs.get(cid, [])
     n = len(rows)
     if n == 0:
@@ -489,7 +489,7 @@ def _decode_channel(c: _McapContents, cid: int, msgtype: str, path: Path, topic:
     which, starts, lengths, seq = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
     groups = []
     try:
-        for idx, arr in _cdr.group_rows(msgtype, c.buffers, starts, lengths, which):
+        for idx, arr in _cdr.group_rows(msgtype, c.buffers, starts, lengths, which, ros1=ros1):
             groups.append((idx, arr))
     except _cdr.CdrError as exc:
         if not lenient:
@@ -500,7 +500,7 @@ def _decode_channel(c: _McapContents, cid: int, msgtype: str, path: Path, topic:
         for i in range(n):
             buf = c.buffers[int(which[i])][int(starts[i]) : int(starts[i] + lengths[i])]
             try:
-                lay = _cdr.layout_from_message(msgtype, buf)
+                lay = _cdr.layout_from_message(msgtype, buf, ros1=ros1)
                 groups.append((np.array([i]), np.frombuffer(buf[: lay.itemsize].tobytes(), dtype=lay.dtype)))
             except _cdr.CdrError:
                 bad += 1
@@ -554,6 +554,11 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
         raise InputError(f"{path}: not an MCAP file (no MCAP magic)")
     c = _McapContents()
     _walk(memoryview(data)[8:], 8, c, path, None, lenient, top=True)
+    return contents_to_dataset(c, path, lenient=lenient, topics=topics, fmt="mcap")
+
+
+def contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any, fmt: str) -> Dataset:
+    """Streams, metadata and events from the schemas, channels, CDR messages and records of a file or bag."""
     warnings: list[str] = list(c.warnings)
 
     nav = c.metadata.get("navscope")
@@ -587,14 +592,15 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
     ds = Dataset(meta=meta, events=events)
     for sname, cid in chosen.items():
         sid, topic, enc = c.channels[cid]
-        if enc != "cdr":
-            msg = f"{path}: topic {topic} has message encoding {enc!r}; only ROS 2 CDR is read from MCAP"
+        if enc not in ("cdr", "ros1"):
+            msg = f"{path}: topic {topic} has message encoding {enc!r}; only ROS 2 CDR and ROS 1 messages are read"
             if lenient:
                 warnings.append(msg + " (skipped)")
                 continue
             raise InputError(msg)
         mt = STREAM_TYPES[sname]
-        groups, order = _decode_channel(c, cid, mt, path, topic, lenient, warnings, by_sequence=nav is not None)
+        groups, order = _decode_channel(c, cid, mt, path, topic, lenient, warnings, by_sequence=nav is not None,
+                                        ros1=enc == "ros1")
         if groups is None:
             continue
         n = len(c.msgs[cid])
@@ -626,7 +632,7 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
         raise InputError(f"{path}: no LaserScan, Odometry, Imu or JointState topic to read "
                          f"(topics: {', '.join(sorted(t for _, t, _ in c.channels.values())) or 'none'})")
     ds.meta.setdefault("source", str(path))
-    ds.meta["format"] = "mcap"
+    ds.meta["format"] = fmt
     ds.meta["path"] = str(path)
     ds.meta["topics"] = {s: c.channels[cid][1] for s, cid in chosen.items()}
     unused = sorted(t for cid, (_, t, _) in c.channels.items() if cid not in chosen.values())
