@@ -27,6 +27,7 @@ from navscope.nav.config import GUESSES, RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.solutions import (
     DEFAULT_VO,
+    EXTRA_VO_VARIANTS,
     VO_VARIANTS,
     SolutionOutput,
     VoSolution,
@@ -138,7 +139,7 @@ def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -
 
 
 def _builtin_vo_names() -> set[str]:
-    return {f"vo-{v}" for v in VO_VARIANTS}
+    return {f"vo-{v}" for v in VO_VARIANTS + EXTRA_VO_VARIANTS}
 
 
 def _why_not(sol: Any, dataset: Dataset) -> str:

@@ -45,6 +45,8 @@ ENTRY_POINT_GROUP = "navscope.solutions"
 # The VO variants the core offers (`navscope.odometry(variant=...)`), and the default set of a run.
 VO_VARIANTS = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
 DEFAULT_VO = tuple(f"vo-{v}" for v in VO_VARIANTS)
+# Further variants the core offers, run only when asked for by name.
+EXTRA_VO_VARIANTS = ("plicp-dist",)
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
@@ -205,7 +207,12 @@ class VoSolution:
             iters["t"] = scans.t[np.asarray(iters["pair"], dtype=int) + 1]
         else:
             iters["t"] = np.zeros(0)
-        return SolutionOutput(traj, diag, iters, meta={"variant": self.variant, "guess": used, "params": params})
+        from navscope.config import IcpParams
+
+        effective = IcpParams.for_variant(self.variant, **params).model_dump() if self.variant in _CORE_DEFAULTS() \
+            else IcpParams.make(**params).model_dump()
+        return SolutionOutput(traj, diag, iters, meta={"variant": self.variant, "guess": used, "params": effective,
+                                                       "overrides": params})
 
     def _chunked(self, scans, guesses, params, progress, chunk: int = 400):
         """``navscope.odometry`` over consecutive blocks of scans (sharing their boundary scan), so that the
@@ -265,13 +272,19 @@ class VoSolution:
         return laser, diag, iters
 
 
+def _CORE_DEFAULTS() -> dict[str, Any]:
+    from navscope.config import VARIANT_DEFAULTS
+
+    return VARIANT_DEFAULTS
+
+
 def builtin_solutions() -> dict[str, Any]:
     sols: dict[str, Any] = {
         "ground-truth": GroundTruthSolution(),
         "encoder": PoseStreamSolution("encoder", "odom", "encoder odometry"),
         "ins": PoseStreamSolution("ins", "ins", "INS"),
     }
-    for v in VO_VARIANTS:
+    for v in VO_VARIANTS + EXTRA_VO_VARIANTS:
         sols[f"vo-{v}"] = VoSolution(v)
     return sols
 
