@@ -186,7 +186,7 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
 
     if evaluated:
         ev = {"reference": "ground-truth", "align": "se2", "solutions": {}}
-        for name in solutions:
+        for j, name in enumerate(solutions):
             if name == "ground-truth":
                 continue
             rel_pose = relative(gt, trajs[name].poses)
@@ -198,9 +198,12 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
             e = err["err_pos"]
             stats = {"rmse": float(np.sqrt(np.mean(e ** 2))), "mean": float(e.mean()), "median": float(np.median(e)),
                      "std": float(e.std()), "min": float(e.min()), "max": float(e.max())}
-            ev["solutions"][name] = {"ate": stats, "rpe": {"trans_rmse": stats["rmse"] / 10, "rot_rmse": 0.001 * (1 + len(name))},
-                                     "kitti": {"trans_pct": 1.5, "rot_deg_per_m": 0.02}, "relations": {},
-                                     "completeness": 1.0, "errors": f"errors/{name}.parquet"}
+            rpe = {"delta": 1.0, "unit": "frames", "n": n_scans - 1,
+                   "trans": {"rmse": stats["rmse"] / 10, "mean": stats["mean"] / 10},
+                   "rot_deg": {"rmse": 0.01 * (1 + len(name)), "mean": 0.005 * (1 + len(name))}}
+            ev["solutions"][name] = {"ate": stats, "rpe": {"frames": rpe},
+                                     "kitti": {"t_err_pct": 1.5 + j, "r_err_deg_per_m": 0.02, "n_segments": 10},
+                                     "relations": {}, "completeness": 1.0, "errors": f"errors/{name}.parquet"}
         (run / "evaluation.json").write_text(json.dumps(ev, indent=1))
 
     if singularities:
@@ -273,12 +276,15 @@ def test_report_is_self_contained_and_complete(small_run):
     assert len(data["walls"]) == len(_segments())  # from the world file recorded in run.json
     assert data["events"][0]["t_start"] == pytest.approx(0.1 * int(0.75 * 300), abs=1e-6)  # relative to the first scan
     # metrics table from evaluation.json
-    m = data["metrics"]
-    assert "ate.rmse" in m["columns"] and "completeness" in m["columns"]
+    m = data["metrics"]["headline"]
+    keys = [c["key"] for c in m["columns"]]
+    assert keys == ["ate.rmse", "ate.mean", "ate.max", "rpe.frames.trans.rmse", "rpe.frames.rot_deg.rmse",
+                    "kitti.t_err_pct", "kitti.r_err_deg_per_m", "completeness"]
     assert [r["solution"] for r in m["rows"]] == ["encoder", *VO]
-    j = m["columns"].index("ate.rmse")
     ev = json.loads((small_run / "evaluation.json").read_text())
-    assert m["rows"][0]["values"][j] == pytest.approx(ev["solutions"]["encoder"]["ate"]["rmse"])
+    assert m["rows"][0]["values"][0] == pytest.approx(ev["solutions"]["encoder"]["ate"]["rmse"])
+    full = [c["key"] for c in data["metrics"]["all"]["columns"]]
+    assert "ate.std" in full and "rpe.frames.rot_deg.rmse" in full and "rpe.frames.n" not in full
     # figure embedded as a data URI
     assert data["figures"][0]["name"] == "trajectories"
     assert data["figures"][0]["src"].startswith("data:image/png;base64,")
@@ -338,9 +344,10 @@ def test_singularities_have_drilldowns_for_every_variant(small_run):
         assert "error" not in v, (name, v)
         assert len(v["trace"]["n_valid"]) == v["iterations"] >= 1
         assert len(v["err_t"]) == len(v["trace"]["n_valid"]) + 1  # iteration 0 = the guess
-        assert v["corr_final"], name  # correspondences at the final pose
-        i, qx, qy = v["corr_final"][0]
-        assert 0 <= i < 181
+        pairs = np.frombuffer(base64.b64decode(v["corr_final"]["b64"]), dtype="<i2").reshape(-1, 3)
+        assert pairs.shape[0] >= 0.5 * v["n_valid"], name  # correspondences at the final pose
+        assert np.all((pairs[:, 0] >= 0) & (pairs[:, 0] < 181))
+        assert np.all(np.abs(pairs[:, 1:]) < 2500)  # cm, inside the 20 m range and the room
     # the guess is the run's (encoder) guess for that pair
     import pyarrow.parquet as pq
 
@@ -363,7 +370,7 @@ def test_correspondences_match_the_pose():
     pairs = associate(data, model, pose, 0.01, interp=False)
     assert len(pairs) == np.isfinite(model[:, 0]).sum()
     for i, qx, qy in pairs:
-        assert abs(qx / 1000 - model[i, 0]) < 2e-3 and abs(qy / 1000 - model[i, 1]) < 2e-3
+        assert abs(qx / 100 - model[i, 0]) < 6e-3 and abs(qy / 100 - model[i, 1]) < 6e-3
     # a tight threshold at a wrong pose keeps far fewer
     assert len(associate(data, model, (0, 0, 0), 0.01, interp=False)) < len(pairs) / 2
     # the interpolating association is at least as close as the nearest point

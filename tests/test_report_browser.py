@@ -174,7 +174,7 @@ def test_choosing_a_singularity_jumps_there_and_opens_its_drilldown(page):
     assert page.attr("#drilldown", "data-singularity-id") == "vo-nn-at-1"
     assert page.attr("#drilldown", "data-pair") == f"{k - 1},{k}"
     assert page.attr("#drilldown", "data-variant") == "nn-at"
-    for fig in ("drill-before", "drill-after", "drill-corr", "drill-conv"):
+    for fig in ("drill-before", "drill-after", "drill-corr", "drill-conv", "drill-dmax"):
         assert _ink(page, f"#{fig}") > 200, fig
     assert pg.locator("#drill-table tr[data-variant]").count() == 5
     # another variant redraws the 'after' view

@@ -24,7 +24,7 @@ from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
 
 # --------------------------------------------------------------------------------------------- constants
-MAX_ERROR_SAMPLES = 3000        # per error series on the page
+MAX_ERROR_SAMPLES = 2000        # per error series on the page (a plot is ~1000 px wide)
 MAX_DRILLS = 60                 # scan pairs with a drill-down (the most severe singularities first)
 MAX_FIGURE_BYTES = 8_000_000    # total PNG bytes embedded; further figures are listed, not embedded
 SERIES_COLUMNS = (              # meta-data lanes of the timeline: (column, label, log scale)
@@ -51,7 +51,7 @@ OTHER_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#17becf", "#e377c2
 # --------------------------------------------------------------------------------------------- helpers
 def _pack(a, dtype: str = "f32") -> dict[str, Any]:
     """A numeric array as base64 of its little-endian bytes (decoded into a typed array by the page)."""
-    np_dtype = {"f32": "<f4", "f64": "<f8", "u16": "<u2", "i32": "<i4", "u8": "u1"}[dtype]
+    np_dtype = {"f32": "<f4", "f64": "<f8", "u16": "<u2", "i16": "<i2", "i32": "<i4", "u8": "u1"}[dtype]
     arr = np.ascontiguousarray(np.asarray(a).astype(np_dtype))
     return {"dtype": dtype, "shape": list(arr.shape), "b64": base64.b64encode(arr.tobytes()).decode("ascii")}
 
@@ -108,17 +108,21 @@ def _colour(name: str, i: int) -> str:
     return PALETTE.get(name) or OTHER_COLOURS[i % len(OTHER_COLOURS)]
 
 
-def _decimate_extreme(t: np.ndarray, y: np.ndarray, n_max: int) -> tuple[np.ndarray, np.ndarray]:
-    """At most ``n_max`` samples; each bin keeps its sample of largest magnitude, so spikes stay visible."""
+def _decimate_extreme(t: np.ndarray, ys: dict[str, np.ndarray], n_max: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """At most ``n_max`` samples on a common time base: each bin of consecutive samples is stamped at its
+    middle and keeps, per series, its value of largest magnitude, so spikes stay visible."""
     if t.size <= n_max:
-        return t, y
-    bins = np.array_split(np.arange(t.size), n_max)
-    idx = []
-    for b in bins:
-        yy = np.abs(np.nan_to_num(y[b], nan=-1.0))
-        idx.append(b[int(np.argmax(yy))])
-    idx = np.asarray(idx)
-    return t[idx], y[idx]
+        return t, ys
+    edges = np.linspace(0, t.size, n_max + 1).astype(int)
+    starts, ends = edges[:-1], edges[1:]
+    tt = 0.5 * (t[starts] + t[ends - 1])
+    out = {}
+    for name, y in ys.items():
+        mag = np.abs(np.nan_to_num(y, nan=-1.0))
+        # index of the largest magnitude in each bin
+        best = np.array([s + int(np.argmax(mag[s:e])) for s, e in zip(starts, ends)])
+        out[name] = y[best]
+    return tt, out
 
 
 def _fmt_rate(t: np.ndarray) -> float | None:
@@ -164,57 +168,78 @@ def _world_walls(world_text: str | None, world_name: str | None) -> list[list[fl
 
 
 # --------------------------------------------------------------------------------------------- sections
+# the headline metrics, where evaluation.json has them: (path, label); lower is better except completeness
+HEADLINE_METRICS = (
+    ("ate.rmse", "ATE rmse (m)"),
+    ("ate.mean", "ATE mean (m)"),
+    ("ate.max", "ATE max (m)"),
+    ("ate_heading_deg.rmse", "heading ATE rmse (°)"),
+    ("final_error.pos", "final error (m)"),
+    ("max_error.pos", "max error (m)"),
+    ("rpe.frames.trans.rmse", "RPE/frame trans rmse (m)"),
+    ("rpe.frames.rot_deg.rmse", "RPE/frame rot rmse (°)"),
+    ("rpe.seconds.trans.rmse", "RPE/s trans rmse (m)"),
+    ("rpe.metres.trans.rmse", "RPE/m trans rmse (m)"),
+    ("kitti.t_err_pct", "KITTI trans (%)"),
+    ("kitti.r_err_deg_per_m", "KITTI rot (°/m)"),
+    ("relations.trans.mean", "relations trans mean (m)"),
+    ("relations.rot_deg.mean", "relations rot mean (°)"),
+    ("completeness", "completeness"),
+)
+# counts and settings, not results: left out of the full table
+_NOT_RESULTS = {"delta", "n", "n_samples", "n_associated", "n_segments", "n_relations", "step", "step_seconds",
+                "all_pairs", "unit", "length", "lengths", "path_length", "errors", "transform", "mode"}
+_NOT_RESULT_GROUPS = {"alignment", "per_length"}
+
+
+def _leaf(d: Any, path: str) -> float | None:
+    v = d
+    for part in path.split("."):
+        v = v.get(part) if isinstance(v, dict) else None
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v)) else None
+
+
 def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, Any] | None:
-    """Flatten evaluation.json's per-solution metrics into columns (group.key) of numbers."""
+    """The headline metrics table, and every numeric result of evaluation.json flattened (group.key)."""
     if not evaluation or not isinstance(evaluation.get("solutions"), dict):
         return None
-    per = evaluation["solutions"]
+    per = {k: (v if isinstance(v, dict) else {}) for k, v in evaluation["solutions"].items()}
     order = [s for s in solutions if s in per] + [s for s in per if s not in solutions]
-    group_order = ["ate", "rpe", "kitti", "relations"]
-    columns: list[tuple[str, ...]] = []
-    seen = set()
+    paths: list[str] = []
+    seen: set[str] = set()
 
-    def walk(prefix: tuple[str, ...], d: Any) -> None:
-        if isinstance(d, bool):
-            return
-        if isinstance(d, (int, float)):
-            if prefix not in seen:
-                seen.add(prefix)
-                columns.append(prefix)
-            return
+    def walk(prefix: str, d: Any) -> None:
         if isinstance(d, dict):
             for k, v in d.items():
-                walk(prefix + (str(k),), v)
+                k = str(k)
+                if k in _NOT_RESULT_GROUPS or (not isinstance(v, dict) and k in _NOT_RESULTS):
+                    continue
+                walk(f"{prefix}.{k}" if prefix else k, v)
+        elif isinstance(d, (int, float)) and not isinstance(d, bool) and prefix not in seen:
+            seen.add(prefix)
+            paths.append(prefix)
 
     for s in order:
-        m = per[s] or {}
-        groups = [g for g in group_order if g in m] + [g for g in m if g not in group_order]
-        for g in groups:
-            if g == "errors":
-                continue
-            walk((g,), m[g])
+        walk("", per[s])
+    group_order = ["ate", "ate_heading_deg", "final_error", "max_error", "rpe", "kitti", "relations"]
+    first = {p: i for i, p in enumerate(paths)}
+    paths = sorted(paths, key=lambda p: (group_order.index(p.split(".")[0]) if p.split(".")[0] in group_order
+                                         else len(group_order), first[p]))
+    headline = [(p, lab) for p, lab in HEADLINE_METRICS if any(_leaf(per[s], p) is not None for s in order)]
+    if len(headline) < 3:  # an evaluation of another layout: its first columns
+        headline = [(p, p) for p in paths[:10]]
 
-    first_seen = {c: i for i, c in enumerate(columns)}
+    def table(cols):
+        return {
+            "columns": [{"key": p, "label": lab, "higher_better": p.endswith("completeness")} for p, lab in cols],
+            "rows": [{"solution": s, "values": [_leaf(per[s], p) for p, _ in cols]} for s in order],
+        }
 
-    def key_rank(c: tuple[str, ...]) -> tuple[int, int]:
-        g = c[0]
-        return (group_order.index(g) if g in group_order else len(group_order) + (g == "completeness"), first_seen[c])
-
-    columns = sorted(columns, key=key_rank)
-    rows = []
-    for s in order:
-        vals = []
-        for c in columns:
-            v: Any = per[s]
-            for part in c:
-                v = v.get(part) if isinstance(v, dict) else None
-            vals.append(float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None)
-        rows.append({"solution": s, "values": vals})
     return {
         "reference": evaluation.get("reference"),
         "align": evaluation.get("align"),
-        "columns": [".".join(c) for c in columns],
-        "rows": rows,
+        "headline": table(headline),
+        "all": table([(p, p) for p in paths]),
     }
 
 
@@ -386,14 +411,11 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         if e is None or "t" not in e:
             continue
         te = np.asarray(e["t"], dtype=float) - t0
-        cols = {}
-        for col, _label in ERROR_COLUMNS:
-            if col in e:
-                y = np.asarray(e[col], dtype=float)
-                tt, yy = _decimate_extreme(te, y, MAX_ERROR_SAMPLES)
-                cols[col] = {"t": _pack(tt, "f32"), "y": _pack(yy, "f32")}
-        if cols:
-            errors[name] = cols
+        ys = {col: np.asarray(e[col], dtype=float) for col, _label in ERROR_COLUMNS if col in e}
+        if ys and te.size:
+            order = np.argsort(te, kind="stable")
+            tt, ys = _decimate_extreme(te[order], {c: y[order] for c, y in ys.items()}, MAX_ERROR_SAMPLES)
+            errors[name] = {"t": _pack(tt, "f32"), "y": {c: _pack(y, "f32") for c, y in ys.items()}}
 
     # ---- singularities and testbed events
     sing_doc = _read_json(run_dir / "singularities.json")

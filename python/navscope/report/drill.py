@@ -16,8 +16,9 @@ from navscope.trajectory import transform_points, wrap_angle
 
 DEFAULT_VARIANTS = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
 
-# trace columns kept on the page (others are dropped to keep the page small)
+# trace columns read (the pose columns give the convergence profile) and those kept on the page
 TRACE_COLUMNS = ("n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "x", "y", "theta")
+PAGE_TRACE_COLUMNS = ("n_candidates", "n_valid", "dmax", "mean_dist")
 
 
 def scan_points(ranges: np.ndarray, angles: np.ndarray, range_min: float, range_max: float) -> np.ndarray:
@@ -45,14 +46,15 @@ def associate(data_xy: np.ndarray, model_xy: np.ndarray, pose, dmax: float, inte
 
     Nearest model point for point-to-point variants; for the interpolating ones the projection onto the
     segment from the nearest point to its neighbour along the scan (the better of the two neighbours).
-    Returns ``[[i, qx_mm, qy_mm], ...]`` with ``i`` the data beam index and q in the model frame (mm).
+    Returns an (K, 3) int array of rows ``[i, qx_cm, qy_cm]``: ``i`` the data beam index, q in the model frame
+    (centimetres).
     """
     from scipy.spatial import cKDTree  # noqa: PLC0415
 
     dv = np.flatnonzero(np.all(np.isfinite(data_xy), axis=1))
     mv = np.flatnonzero(np.all(np.isfinite(model_xy), axis=1))
     if dv.size == 0 or mv.size < 2:
-        return []
+        return np.zeros((0, 3), dtype=np.int64)
     p = transform_points(np.asarray(pose, dtype=float), data_xy[dv])
     m = model_xy[mv]
     tree = cKDTree(m)
@@ -81,8 +83,15 @@ def associate(data_xy: np.ndarray, model_xy: np.ndarray, pose, dmax: float, inte
             best[better] = d[better]
         dist = best
     keep = dist <= dmax
-    out = np.column_stack([dv[keep], np.round(q[keep] * 1000.0)]).astype(np.int64)
-    return out.tolist()
+    return np.column_stack([dv[keep], np.round(q[keep] * 100.0)]).astype(np.int64)
+
+
+def pack_pairs(pairs: np.ndarray) -> dict[str, Any]:
+    """Correspondences as base64 int16 triplets (beam index, qx cm, qy cm): a few kB per scan pair."""
+    import base64  # noqa: PLC0415
+
+    a = np.clip(np.asarray(pairs, dtype=np.int64).reshape(-1, 3), -32768, 32767).astype("<i2")
+    return {"dtype": "i16", "shape": list(a.shape), "b64": base64.b64encode(a.tobytes()).decode("ascii")}
 
 
 def _trace_columns(trace: Any) -> dict[str, np.ndarray]:
@@ -168,6 +177,9 @@ def drill_pair(
                     "residual": float(r.residual) if np.isfinite(r.residual) else None,
                     "condition": float(r.condition) if np.isfinite(getattr(r, "condition", np.nan)) else None,
                 }
+                dm = getattr(r, "dmax", None)
+                if dm is not None and np.isfinite(dm):
+                    entry["dmax"] = float(dm)
             except Exception as exc:  # a failed match is shown, not fatal
                 entry = {"source": "match", "error": f"{type(exc).__name__}: {exc}"}
                 cols = {}
@@ -202,7 +214,7 @@ def drill_pair(
             continue
         if entry.get("residual") is not None and not np.isfinite(float(entry["residual"])):
             entry["residual"] = None
-        entry["trace"] = {c: _rounded(v) for c, v in cols.items()}
+        entry["trace"] = {c: _rounded(v, 4) for c, v in cols.items() if c in PAGE_TRACE_COLUMNS}
         errs = _errors_to(reference, guess, cols)
         if errs is not None:
             entry["err_t"] = [float(f"{v:.4g}") for v in errs[0]]
@@ -211,9 +223,14 @@ def drill_pair(
             d = np.asarray(reference, dtype=float)
             entry["final_err_t"] = float(np.hypot(entry["pose"][0] - d[0], entry["pose"][1] - d[1]))
             entry["final_err_r"] = float(abs(wrap_angle(entry["pose"][2] - d[2])))
-        dmax_final = float(cols["dmax"][-1]) if "dmax" in cols and cols["dmax"].size and np.isfinite(cols["dmax"][-1]) else 0.5
+        if entry.get("dmax") is not None:
+            dmax_final = float(entry["dmax"])
+        elif "dmax" in cols and cols["dmax"].size and np.isfinite(cols["dmax"][-1]):
+            dmax_final = float(cols["dmax"][-1])
+        else:
+            dmax_final = 0.5
         dmax_first = float(cols["dmax"][0]) if "dmax" in cols and cols["dmax"].size and np.isfinite(cols["dmax"][0]) else dmax_final
-        entry["corr_final"] = associate(data, model, entry["pose"], dmax_final, interp)
-        entry["corr_first"] = associate(data, model, guess, dmax_first, interp)
+        entry["corr_final"] = pack_pairs(associate(data, model, entry["pose"], dmax_final, interp))
+        entry["corr_first"] = pack_pairs(associate(data, model, guess, dmax_first, interp))
         out["variants"][variant] = entry
     return out

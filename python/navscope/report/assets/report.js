@@ -15,6 +15,7 @@
       case "f64": return new Float64Array(u8.buffer);
       case "u16": return new Uint16Array(u8.buffer);
       case "i32": return new Int32Array(u8.buffer);
+      case "i16": return new Int16Array(u8.buffer);
       case "u8": return u8;
       default: throw new Error("unknown packed dtype " + p.dtype);
     }
@@ -367,26 +368,41 @@
     }
   }
 
+  function metricsTable(table, t, bestMarks, grouped) {
+    const groups = [];
+    for (const c of t.columns) {
+      const g = c.key.split(".")[0];
+      if (!groups.length || groups[groups.length - 1].g !== g) groups.push({ g, n: 1 }); else groups[groups.length - 1].n++;
+    }
+    if (grouped) {
+      table.append(el("tr", null, [el("th", { rowspan: 2, text: "solution" })].concat(groups.map((g) => el("th", { colspan: g.n, text: g.g })))));
+      table.append(el("tr", null, t.columns.map((c) => el("th", { text: c.key.split(".").slice(1).join(".") || c.key }))));
+    } else {
+      table.append(el("tr", null, [el("th", { text: "solution" })].concat(t.columns.map((c) => el("th", { text: c.label, "data-metric": c.key })))));
+    }
+    const best = t.columns.map((c, j) => {
+      if (!bestMarks) return null;
+      const vals = t.rows.map((r) => r.values[j]).filter((v) => v !== null && isFinite(v));
+      if (vals.length < 2) return null;
+      return c.higher_better ? Math.max(...vals) : Math.min(...vals.map(Math.abs));
+    });
+    for (const r of t.rows) {
+      table.append(el("tr", { "data-solution": r.solution }, [el("td", null, [swatch(colourOf(r.solution)), r.solution])].concat(
+        r.values.map((v, j) => el("td", { class: "num" + (best[j] !== null && v !== null && Math.abs(v) === best[j] ? " best" : ""), "data-metric": t.columns[j].key, text: fmt(v, 3) })))));
+    }
+  }
+
   function buildMetrics() {
     const m = D.metrics;
     const note = $("metrics-note");
     if (!m) { note.textContent = "This run has not been evaluated (run `navscope evaluate RUN`)."; return; }
     note.textContent = "Reference: " + (m.reference || "none") + "; alignment: " + (m.align || "–") + ". Best value per column highlighted (lowest; highest for completeness).";
-    const table = $("metrics-table");
-    const groups = [];
-    for (const c of m.columns) { const g = c.split(".")[0]; if (!groups.length || groups[groups.length - 1].g !== g) groups.push({ g, n: 1 }); else groups[groups.length - 1].n++; }
-    table.append(el("tr", null, [el("th", { rowspan: 2, text: "solution" })].concat(groups.map((g) => el("th", { colspan: g.n, text: g.g })))));
-    table.append(el("tr", null, m.columns.map((c) => el("th", { text: c.split(".").slice(1).join(".") || c }))));
-    const best = m.columns.map((c, j) => {
-      const vals = m.rows.map((r) => r.values[j]).filter((v) => v !== null && isFinite(v));
-      if (vals.length < 2) return null;
-      const hi = /completeness/.test(c);
-      return hi ? Math.max(...vals) : Math.min(...vals.map(Math.abs));
-    });
-    for (const r of m.rows) {
-      table.append(el("tr", { "data-solution": r.solution }, [el("td", null, [swatch(colourOf(r.solution)), r.solution])].concat(
-        r.values.map((v, j) => el("td", { class: "num" + (best[j] !== null && v !== null && (Math.abs(v) === best[j] || v === best[j]) ? " best" : ""), text: fmt(v, 3) })))));
-    }
+    metricsTable($("metrics-table"), m.headline, true, false);
+    const det = el("details", { id: "metrics-all" }, [el("summary", { text: "all metrics (" + m.all.columns.length + " values per solution)" })]);
+    const t = el("table", { id: "metrics-all-table", class: "grid numeric" });
+    metricsTable(t, m.all, false, true);
+    det.append(el("div", { class: "scroll" }, [t]));
+    $("section-metrics").append(det);
   }
 
   let GT_BOUNDS = null;
@@ -434,7 +450,11 @@
     const legend = $("errors-legend");
     for (const n of names) legend.append(el("span", { class: "item", "data-solution": n }, [swatch(colourOf(n)), n]));
     const cache = {};
-    for (const n of names) { cache[n] = {}; for (const c of Object.keys(D.errors[n])) cache[n][c] = { t: unpack(D.errors[n][c].t), y: unpack(D.errors[n][c].y) }; }
+    for (const n of names) {
+      cache[n] = {};
+      const tt = unpack(D.errors[n].t);
+      for (const c of Object.keys(D.errors[n].y)) cache[n][c] = { t: tt, y: unpack(D.errors[n].y[c]) };
+    }
     for (const col of D.error_columns) {
       const lines = names.filter((n) => cache[n][col.key]).map((n) => ({ x: cache[n][col.key].t, y: cache[n][col.key].y, color: colourOf(n), width: 1.3 }));
       if (!lines.length) continue;
@@ -519,7 +539,8 @@
     const py = (y) => view.py(y) + 16;
     ctx.strokeStyle = "rgba(44,160,44,0.75)"; ctx.lineWidth = 1;
     ctx.beginPath();
-    for (const c of corr || []) { const p = data[c[0]]; if (!p) continue; ctx.moveTo(view.px(p[0]), py(p[1])); ctx.lineTo(view.px(c[1] / 1000), py(c[2] / 1000)); }
+    const cr = corr ? unpack(corr) : new Int16Array(0);
+    for (let i = 0; i + 2 < cr.length; i += 3) { const p = data[cr[i]]; if (!p) continue; ctx.moveTo(view.px(p[0]), py(p[1])); ctx.lineTo(view.px(cr[i + 1] / 100), py(cr[i + 2] / 100)); }
     ctx.stroke();
     ctx.fillStyle = "#7a8794";
     for (const p of model) if (p) ctx.fillRect(view.px(p[0]) - 2.5, py(p[1]) - 2.5, 5, 5);
@@ -541,7 +562,7 @@
     if (!d) {
       box.dataset.pair = "";
       $("drill-note").textContent = "No drill-down stored for this singularity (only the most severe pairs are kept, or the run has no scans).";
-      for (const id of ["drill-before", "drill-after", "drill-corr", "drill-conv"]) { const c = $(id); c.getContext("2d").clearRect(0, 0, c.width, c.height); }
+      for (const id of ["drill-before", "drill-after", "drill-corr", "drill-conv", "drill-dmax"]) { const c = $(id); c.getContext("2d").clearRect(0, 0, c.width, c.height); }
       $("drill-variants").innerHTML = ""; $("drill-table").innerHTML = "";
       return;
     }
@@ -560,7 +581,7 @@
     currentVariant = preferred;
     drawDrill();
     // per-iteration plots of every variant
-    const corrLines = [], convLines = [];
+    const corrLines = [], convLines = [], dmaxLines = [];
     let itmax = 1;
     variants.forEach((v, i) => {
       const e = d.variants[v];
@@ -568,6 +589,8 @@
       const n = e.trace.n_valid.length; itmax = Math.max(itmax, n);
       const it = Array.from({ length: n }, (_, j) => j + 1);
       corrLines.push({ x: it, y: e.trace.n_valid, color: variantColour(v, i), width: 1.8, dots: true });
+      if (e.trace.dmax) dmaxLines.push({ x: it, y: e.trace.dmax, color: variantColour(v, i), width: 1.8, dots: true });
+      if (e.trace.mean_dist) dmaxLines.push({ x: it, y: e.trace.mean_dist, color: hexA(variantColour(v, i), 0.55), width: 1.2, dash: [5, 3] });
       if (e.trace.n_candidates) corrLines.push({ x: it, y: e.trace.n_candidates, color: hexA(variantColour(v, i), 0.45), width: 1, dash: [4, 3] });
       if (e.err_t) {
         convLines.push({ x: Array.from({ length: e.err_t.length }, (_, j) => j), y: e.err_t.map((x) => Math.max(x, 1e-6)), color: variantColour(v, i), width: 1.8, dots: true });
@@ -587,7 +610,11 @@
       vctx.fillText("No ground truth: no convergence reference for this pair.", 20, 40);
     }
     cv.dataset.drawn = "1";
+    const cd = $("drill-dmax");
+    plotRegion(cd.getContext("2d"), { x: 0, y: 0, w: cd.width, h: cd.height }, { xmin: 0, xmax: itmax + 0.5, lines: dmaxLines, log: true, title: "Dmax and mean distance (m)", xlabel: "iteration" });
+    cd.dataset.drawn = dmaxLines.length ? "1" : "0";
     legendInto(cc, variants);
+    legendInto(cd, variants);
     // per-variant summary
     const t = $("drill-table"); t.innerHTML = "";
     t.append(el("tr", null, ["variant", "source", "reason", "iterations", "valid", "residual (m)", "error t (m)", "error θ (rad)", "pose (dx, dy, dθ)"].map((h) => el("th", { text: h }))));
@@ -616,7 +643,7 @@
     const e = d.variants[currentVariant] || {};
     const model = scanLocal(d.k - 1), dataLocal = scanLocal(d.k);
     drawPair($("drill-before"), model, movePts(dataLocal, d.guess), e.corr_first, "before: guess, " + (currentVariant || "") + " first association");
-    drawPair($("drill-after"), model, movePts(dataLocal, e.pose || d.guess), e.corr_final, "after: " + (currentVariant || "") + " final pose, " + (e.corr_final ? e.corr_final.length : 0) + " pairs");
+    drawPair($("drill-after"), model, movePts(dataLocal, e.pose || d.guess), e.corr_final, "after: " + (currentVariant || "") + " final pose, " + (e.corr_final ? e.corr_final.shape[0] : 0) + " pairs");
   }
 
   // ------------------------------------------------------------------------------------------- timeline
