@@ -308,3 +308,13 @@ def test_cli_simulate_writes_the_file_and_refuses_bad_worlds(tmp_path):
     assert "walls[0]" in res.output and "at least 2 points" in res.output
     res = runner.invoke(app, ["simulate", "--world", "corridor", "--out", str(tmp_path / "y.mcap"), "--set", "laser.noise"])
     assert res.exit_code == 2 and "KEY=VALUE" in res.output
+
+
+def test_degenerate_views_of_corridor_and_round_room(box_room):
+    corridor = simulate("corridor", seed=0, duration=10.0)
+    ev = [e for e in corridor.events if e.kind == "degenerate_view"]
+    assert ev and ev[0].detail["axis"] == "x" and ev[0].t_end - ev[0].t_start > 8.0
+    room = simulate("round-room", seed=0, duration=10.0)
+    ev = [e for e in room.events if e.kind == "degenerate_view"]
+    assert ev and ev[0].detail["axis"] == "rotation"
+    assert not [e for e in box_room.events if e.kind == "degenerate_view"]

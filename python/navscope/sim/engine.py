@@ -65,8 +65,8 @@ def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderM
                 raise ConfigError(f"overrides: laser.noise must be >= 0, got {v}")
             laser.noise = v
         elif key == "laser.rate":
-            if not (0 < v <= 1.0 / TIMESTEP / 2):
-                raise ConfigError(f"overrides: laser.rate must be in (0, {1.0 / TIMESTEP / 2:g}] Hz, got {v}")
+            if not (0 < v <= CONTROL_RATE):
+                raise ConfigError(f"overrides: laser.rate must be in (0, {CONTROL_RATE:g}] Hz, got {v}")
             laser.rate = v
         elif key == "drive.speed":
             if not (0 < v <= 0.7):
@@ -146,8 +146,8 @@ def simulate(
         raise ConfigError(f"seed must be an integer, got {seed!r}") from None
     if seed < 0:
         raise ConfigError(f"seed must be >= 0, got {seed}")
-    if not (0 < rate_laser <= 1.0 / TIMESTEP / 2):
-        raise ConfigError(f"rate_laser must be in (0, {1.0 / TIMESTEP / 2:g}] Hz, got {rate_laser}")
+    if not (0 < rate_laser <= CONTROL_RATE):
+        raise ConfigError(f"rate_laser must be in (0, {CONTROL_RATE:g}] Hz (ground truth runs at {CONTROL_RATE:g} Hz), got {rate_laser}")
     robot = RobotModel()
     laser = LaserModel(rate=float(rate_laser))
     enc_model = sn.EncoderModel(rate=CONTROL_RATE)
@@ -204,6 +204,8 @@ def simulate(
     SDIST = np.zeros((n_scans_max, laser.beams))
     SGEOM = np.zeros((n_scans_max, laser.beams), dtype=np.int32)
     SPOSE = np.zeros((n_scans_max, 7))
+    SLASER = np.zeros((n_scans_max, 12))  # laser position and orientation (world) at each scan
+    SNORM = np.zeros((n_scans_max, laser.beams, 3), dtype=np.float32)  # surface normals of the hits (world)
 
     nray = laser.beams
     ang = laser.angle_min + laser.angle_increment * np.arange(nray)
@@ -212,6 +214,7 @@ def simulate(
     geomgroup[ROBOT_GROUP] = 0
     ray_gid = np.zeros(nray, dtype=np.int32)
     ray_dist = np.zeros(nray)
+    ray_normal = np.zeros(nray * 3)
     vec = np.zeros(nray * 3)
 
     robot_geom = np.zeros(m.ngeom, dtype=np.int8)
@@ -259,11 +262,14 @@ def simulate(
         pnt = d.site_xpos[site]
         R = d.site_xmat[site].reshape(3, 3)
         vec[:] = (local @ R.T).ravel()
-        mujoco.mj_multiRay(m, d, pnt, vec, geomgroup, 1, -1, ray_gid, ray_dist, None, nray, laser.range_max)
+        mujoco.mj_multiRay(m, d, pnt, vec, geomgroup, 1, -1, ray_gid, ray_dist, ray_normal, nray, laser.range_max)
         ST[n_scans] = step * TIMESTEP
         SDIST[n_scans] = ray_dist
         SGEOM[n_scans] = ray_gid
         SPOSE[n_scans] = d.qpos[qadr : qadr + 7]
+        SNORM[n_scans] = ray_normal.reshape(nray, 3)
+        SLASER[n_scans, :3] = pnt
+        SLASER[n_scans, 3:] = d.site_xmat[site]
         n_scans += 1
 
     def record(k: int) -> None:
@@ -361,7 +367,7 @@ def simulate(
     t_end = T[-1]
     keep = ST[:n_scans] <= t_end + 1e-9
     ns = int(keep.sum())
-    ST, SDIST, SGEOM, SPOSE = ST[:ns], SDIST[:ns], SGEOM[:ns], SPOSE[:ns]
+    ST, SDIST, SGEOM, SPOSE, SNORM, SLASER = ST[:ns], SDIST[:ns], SGEOM[:ns], SPOSE[:ns], SNORM[:ns], SLASER[:ns]
     # the cutoff of mj_multiRay culls by bounding volumes: hits beyond the range are no return
     far = SDIST > laser.range_max
     SDIST[far] = -1.0
@@ -369,12 +375,12 @@ def simulate(
 
     return _assemble(
         w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
-        T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, follower,
+        T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, SNORM, SLASER, follower,
     )
 
 
 def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
-              T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, follower) -> Dataset:
+              T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, SNORM, SLASER, follower) -> Dataset:
     ss = np.random.SeedSequence(seed)
     rng_laser, rng_enc, rng_imu, rng_ins, rng_fault = (np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(5))
 
@@ -446,7 +452,8 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
 
     # events from the recorded physics
     events = ev.detect_events(
-        w, sm, robot, laser, T, gt.poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans
+        w, sm, robot, laser, T, gt.poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans,
+        SNORM, SLASER,
     )
 
     models = {

@@ -2,7 +2,8 @@
 
 Each event is a :class:`navscope.Event` with its kind, interval, the ground-truth pose at its start and a
 magnitude (contact: peak normal force in N; slip: peak slip speed in m/s; bump: the bump's height in m; tilt:
-peak |roll| or |pitch| in rad; laser_fault: the fault's magnitude or 1; mover_in_view: the most beams on it).
+peak |roll| or |pitch| in rad; laser_fault: the fault's magnitude or 1; mover_in_view: the most beams on it;
+degenerate_view: 1 - the smallest condition number lambda_min / lambda_max of the scene's information matrix).
 """
 
 from __future__ import annotations
@@ -11,11 +12,13 @@ import numpy as np
 
 from navscope.dataset import Event
 
-__all__ = ["detect_events", "runs", "SLIP_THRESHOLD", "TILT_THRESHOLD"]
+__all__ = ["detect_events", "view_geometry", "runs", "SLIP_THRESHOLD", "TILT_THRESHOLD", "DEGENERATE_CONDITION"]
 
 SLIP_THRESHOLD = 0.1  # m/s between a side's wheel surface speed and its ground speed
 SLIP_MIN_DURATION = 0.3  # s
 TILT_THRESHOLD = 0.05  # rad (about 3 degrees)
+DEGENERATE_CONDITION = 0.01  # lambda_min / lambda_max of the scene's point-to-line information matrix
+FEW_RETURNS = 0.2  # fraction of beams with a return
 
 
 def runs(mask: np.ndarray, max_gap: int = 0, min_len: int = 1) -> list[tuple[int, int]]:
@@ -41,7 +44,44 @@ def _pose(poses: np.ndarray, k: int) -> tuple[float, float, float]:
     return (float(p[0]), float(p[1]), float(p[2]))
 
 
-def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans):
+def view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray, laser) -> dict[str, np.ndarray]:
+    """What the true scene lets a scan matcher observe, per scan (from the exact hits and surface normals).
+
+    The point-to-line information matrix H = sum a a^T with a = [n_x, n_y, (p x n) / L] in the laser frame
+    (L = mean range, so that rotation and translation compare), over the beams that hit something within range.
+    Returns ``condition`` (lambda_min / lambda_max), ``weak`` (unit eigenvector of lambda_min, laser frame),
+    ``weak_world`` (its translation part in the world, unit or zero), ``valid_ratio`` and ``eig`` (N, 3).
+    """
+    n_scans, nb = dist.shape
+    ang = laser.angle_min + laser.angle_increment * np.arange(nb)
+    valid = (dist > laser.range_min) & (dist <= laser.range_max)
+    R = laser_pose[:, 3:].reshape(n_scans, 3, 3)
+    # normals into the laser frame: n_l = R^T n_w
+    nl = np.einsum("nji,nbj->nbi", R, normals.astype(float))
+    nx, ny = nl[..., 0], nl[..., 1]
+    norm = np.hypot(nx, ny)
+    ok = valid & (norm > 0.3)  # a mostly vertical surface (not the floor seen by a tilted laser)
+    norm = np.where(ok, norm, 1.0)
+    nx, ny = np.where(ok, nx / norm, 0.0), np.where(ok, ny / norm, 0.0)
+    px, py = dist * np.cos(ang), dist * np.sin(ang)
+    cnt = ok.sum(axis=1)
+    L = np.where(cnt > 0, (np.where(ok, dist, 0.0)).sum(axis=1) / np.maximum(cnt, 1), 1.0)
+    rot = np.where(ok, (px * ny - py * nx) / L[:, None], 0.0)
+    A = np.stack([nx, ny, rot], axis=-1)
+    H = np.einsum("nbi,nbj->nij", A, A)
+    eig, vec = np.linalg.eigh(H)
+    cond = np.where(eig[:, 2] > 0, np.clip(eig[:, 0], 0.0, None) / np.where(eig[:, 2] > 0, eig[:, 2], 1.0), 0.0)
+    weak = vec[:, :, 0]
+    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    wx = c * weak[:, 0] - s * weak[:, 1]
+    wy = s * weak[:, 0] + c * weak[:, 1]
+    return {"condition": cond, "weak": weak, "weak_world": np.column_stack([wx, wy]), "valid_ratio": cnt / nb,
+            "eig": eig}
+
+
+def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans,
+                  SNORM=None, SLASER=None):
     events: list[Event] = []
     n = len(T)
     if n == 0:
@@ -133,5 +173,34 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
                     _pose(poses, k), float(count[a:b].max()),
                     {"mover": i, "min_range": float(dists.min()), "scans": [int(a), int(b)], "unit": "beams"},
                 ))
+    # degenerate view: the true scene does not constrain one motion of the laser (a corridor's axis, a round
+    # room's rotation) or returns too few points
+    if SNORM is not None and len(ST):
+        geo = view_geometry(SDIST, SNORM, SLASER, laser)
+        cond, weak, ww, vr = geo["condition"], geo["weak"], geo["weak_world"], geo["valid_ratio"]
+        bad = (cond < DEGENERATE_CONDITION) | (vr < FEW_RETURNS)
+        for a, b in runs(bad, max_gap=2, min_len=3):
+            k = a + int(np.argmin(cond[a:b]))
+            few = bool(vr[a:b].min() < FEW_RETURNS)
+            wv = weak[k]
+            if abs(wv[2]) > 0.7:
+                axis: object = "rotation"
+            else:
+                d = ww[k] / max(np.hypot(*ww[k]), 1e-12)
+                ang = float(np.arctan2(d[1], d[0]))
+                a_mod = (ang + np.pi / 2) % np.pi - np.pi / 2  # direction modulo 180 degrees
+                if abs(a_mod) < np.radians(15):
+                    axis = "x"
+                elif abs(abs(a_mod) - np.pi / 2) < np.radians(15):
+                    axis = "y"
+                else:
+                    axis = round(float(a_mod), 4)
+            kk = int(np.searchsorted(T, ST[a]))
+            events.append(Event(
+                "degenerate_view", float(ST[a]), float(ST[b - 1]), _pose(poses, kk), float(1.0 - cond[a:b].min()),
+                {"axis": axis, "direction_world": [float(ww[k, 0]), float(ww[k, 1])], "condition": float(cond[k]),
+                 "valid_ratio": float(vr[a:b].min()), "few_returns": few, "scans": [int(a), int(b)],
+                 "threshold": DEGENERATE_CONDITION},
+            ))
     events.sort(key=lambda e: (e.t_start, e.kind))
     return events

@@ -1,5 +1,5 @@
-# A round room (radius 4 m, 40 wall segments): near its centre every heading sees nearly the same scan, so a
-# scan matcher can hardly observe rotation there.
+# A round room (radius 4 m, 40 wall segments): a rotation about the room's centre maps its wall onto itself, so
+# from anywhere inside a scan matcher can hardly observe that motion (only the 40 corners break the symmetry).
 name: round-room
 description: A circular room of radius 4 m; the drive circles its centre and turns in place.
 walls:
