@@ -22,7 +22,8 @@ from typing import Any
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 
-__all__ = ["load", "save", "detect_format", "read_relations", "Relations", "print_info", "convert", "info_table"]
+__all__ = ["load", "save", "detect_format", "read_relations", "Relations", "print_info", "convert", "convert_report",
+           "info_table", "parse_topic_options"]
 
 _GZIP_MAGIC = b"\x1f\x8b"
 
@@ -164,3 +165,36 @@ def convert(src: str | Path, dst: str | Path, lenient: bool = False, topics: Any
     """Read ``src`` (any format ``load`` reads) and write ``dst`` (any format ``save`` writes)."""
     ds = load(src, lenient=lenient, topics=topics)
     return save(ds, dst)
+
+
+def parse_topic_options(items) -> Any:
+    """CLI ``--topic`` values to the ``topics`` argument: ``STREAM=TOPIC`` pairs give a dict, bare topics a list."""
+    items = [str(x) for x in (items or [])]
+    if not items:
+        return None
+    pairs = [x for x in items if "=" in x]
+    bare = [x for x in items if "=" not in x]
+    if pairs and bare:
+        raise InputError(f"--topic: give either STREAM=TOPIC pairs or bare topics, not both ({', '.join(items)})")
+    if bare:
+        return bare
+    out = {}
+    for x in pairs:
+        k, _, v = x.partition("=")
+        if not k or not v:
+            raise InputError(f"--topic {x!r}: expected STREAM=TOPIC")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def convert_report(src: str | Path, dst: str | Path, lenient: bool = False, topics: Any = None) -> tuple[Path, list[str]]:
+    """``convert`` plus one-line notes for the user: what was written, how many records were skipped, warnings."""
+    ds = load(src, lenient=lenient, topics=topics)
+    out = save(ds, dst)
+    counts = ", ".join(f"{len(s)} {n}" for n, s in ds.streams().items())
+    lines = [f"{src} -> {out}: {counts}; {len(ds.events)} events"]
+    bad = int(ds.meta.get("quirks", {}).get("bad_records", 0))
+    if bad:
+        lines.append(f"{bad} bad records skipped (--lenient)")
+    lines.extend(f"warning: {w}" for w in ds.meta.get("warnings", []))
+    return out, lines
