@@ -83,12 +83,13 @@ def simulate(
 def info(
     dataset: Path = typer.Argument(..., help="A dataset: .mcap, ROS 1 .bag, ROS 2 bag folder, CARMEN .clf/.log(.gz)."),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
+    topic: List[str] = typer.Option([], "--topic", help="STREAM=TOPIC (streams: scans, odom, wheels, imu, ins, ground_truth) or a bare topic; CARMEN: scans=RLASER."),
 ) -> None:
     """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
     try:
-        from navscope.io import print_info
+        from navscope.io import parse_topic_options, print_info
 
-        print_info(dataset, lenient=lenient)
+        print_info(dataset, lenient=lenient, topics=parse_topic_options(topic))
     except NavscopeError as exc:
         _fail(exc)
 
@@ -98,14 +99,18 @@ def convert(
     src: Path = typer.Argument(..., help="Input dataset."),
     dst: Path = typer.Argument(..., help="Output: .mcap, .clf (CARMEN), .tum / .kitti (trajectory), or a ROS 2 bag folder."),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
+    topic: List[str] = typer.Option([], "--topic", help="STREAM=TOPIC or a bare topic, to choose the input's topics."),
 ) -> None:
     """Convert a dataset between formats."""
     try:
-        from navscope.io import convert as _convert
+        from navscope.io import convert_report, parse_topic_options
 
-        _convert(src, dst, lenient=lenient)
+        path, lines = convert_report(src, dst, lenient=lenient, topics=parse_topic_options(topic))
+        for line in lines:
+            console.print(line, highlight=False, markup=False)
     except NavscopeError as exc:
         _fail(exc)
+    typer.echo(str(path))
 
 
 # --------------------------------------------------------------------------------------------- navigation solutions
