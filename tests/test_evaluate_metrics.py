@@ -301,3 +301,21 @@ def test_kitti_segment_starts_by_time_are_rate_independent():
     assert fast["t_err_pct"] == pytest.approx(100 * s, rel=2e-3)
     assert slow["t_err_pct"] == pytest.approx(100 * s, rel=2e-3)
     assert M.kitti_segments(est, gt.poses)["per_length"]["100"]["n"] == 1000  # every 10 samples = 0.2 s
+
+
+def test_completeness_over_reference_instants_ignores_gaps_of_the_data():
+    """A real log's scans have gaps of their own (dropped scans, keyframes): counted over the scan instants,
+    a solution that estimates every scan is complete, and each scan it misses costs one instant."""
+    rng = np.random.default_rng(4)
+    scans = np.concatenate([np.arange(0.0, 10.0, 0.1), 15.0 + np.arange(0.0, 10.0, 0.1)])  # 5 s without data
+    scans = scans + rng.uniform(0, 0.01, scans.size)
+    full = Trajectory(scans, np.zeros((scans.size, 3)))
+    assert M.completeness(full, scans[0], scans[-1], ref_t=scans) == 1.0
+    assert M.completeness(full, scans[0], scans[-1]) < 0.85  # over time, the data's gap would count
+    miss = Trajectory(scans, np.zeros((scans.size, 3)))
+    miss.valid[rng.choice(np.arange(1, scans.size), 10, replace=False)] = False
+    assert M.completeness(miss, scans[0], scans[-1], ref_t=scans) == pytest.approx(1 - 10 / scans.size)
+    # a faster solution (5x the scan rate) covers every scan instant between its own samples
+    fine = np.arange(0.0, 25.2, 0.02)
+    fast = Trajectory(fine, np.zeros((fine.size, 3)))
+    assert M.completeness(fast, scans[0], scans[-1], ref_t=scans) == 1.0

@@ -109,6 +109,12 @@ def test_evaluation_json_and_errors_parquet_schemas(tmp_path):
     # completeness: 6 s missing out of 60 s
     assert res["solutions"]["offset"]["completeness"] == pytest.approx(1.0, abs=1e-6)
     assert res["solutions"]["gappy"]["completeness"] == pytest.approx(1 - 6.1 / 60.0, abs=0.002)
+    # with the scans' times (RUN/scans.npz), the span is where both ground truth and input data exist
+    np.savez(run / "scans.npz", t=trajs["offset"].t[50:-50])
+    res = evaluate_run(run)
+    assert res["span"] == pytest.approx([trajs["offset"].t[50], trajs["offset"].t[-51]])
+    assert res["solutions"]["offset"]["completeness"] == pytest.approx(1.0)
+    assert res["solutions"]["gappy"]["completeness"] == pytest.approx(1 - 6.1 / 50.0, abs=0.002)
 
 
 def test_relations_with_and_without_ground_truth(tmp_path):
@@ -135,6 +141,15 @@ def test_relations_with_and_without_ground_truth(tmp_path):
     for s in res2["solutions"].values():
         assert s["ate"] is None and s["errors"] is None and s["relations"]["matched"] > 0
     assert not (run2 / "errors").exists()
+    # without ground truth, completeness counts the scans' instants (RUN/scans.npz), gaps of the data aside
+    n_all, n_missing = len(trajs["offset"]), len(trajs["offset"]) - len(trajs["gappy"])
+    assert n_missing > 55
+    assert res2["solutions"]["gappy"]["completeness"] == pytest.approx(1 - n_missing / n_all, abs=1e-9)
+    t_scans = trajs["offset"].t
+    np.savez(run2 / "scans.npz", t=t_scans[(t_scans < 119.0) | (t_scans > 127.0)])
+    res3 = evaluate_run(run2, relations=rel)
+    assert res3["solutions"]["gappy"]["completeness"] == pytest.approx(1.0)
+    assert res3["solutions"]["offset"]["completeness"] == pytest.approx(1.0)
     print_summary(res2)
 
 

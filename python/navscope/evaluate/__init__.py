@@ -150,6 +150,32 @@ def _load_trajectories(run_dir: Path, meta: dict) -> dict[str, Trajectory]:
     return out
 
 
+def _scan_stamps(run_dir: Path) -> np.ndarray | None:
+    """Sorted scan times from RUN/scans.npz, or None when the run has none."""
+    npz = run_dir / "scans.npz"
+    if not npz.is_file():
+        return None
+    try:
+        with np.load(npz) as z:
+            if "t" in z.files and z["t"].size:
+                return np.sort(np.asarray(z["t"], dtype=float).reshape(-1))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{npz}: not a readable scans archive ({exc})") from None
+    return None
+
+
+def _reference_stamps(gt: Trajectory | None, scans_t: np.ndarray | None,
+                      trajs: dict[str, Trajectory]) -> np.ndarray:
+    """The instants at which a complete solution has an estimate: the ground truth's stamps, else the scans'
+    (RUN/scans.npz), else every stamp of every solution."""
+    if gt is not None:
+        return np.sort(gt.t[gt.valid])
+    if scans_t is not None:
+        return scans_t
+    allt = [tr.t[tr.valid] for tr in trajs.values()]
+    return np.unique(np.concatenate(allt)) if allt else np.zeros(0)
+
+
 def _no_data_lines(path: Path) -> bool:
     with open(path, "rb") as fh:
         for line in fh:
@@ -170,10 +196,11 @@ def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None
     pq.write_table(pa.table(cols), path)
 
 
-def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tuple[float, float]) -> tuple[dict, dict]:
+def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tuple[float, float],
+                         ref_t: np.ndarray) -> tuple[dict, dict]:
     assoc = metrics.associate(est, gt, method="interpolate")
     res: dict[str, Any] = {"n_associated": len(assoc), "n_samples": int(est.valid.sum())}
-    res["completeness"] = metrics.completeness(est, *t_span)
+    res["completeness"] = metrics.completeness(est, *t_span, ref_t=ref_t)
     if len(assoc) == 0:
         nan = metrics.stats([])
         res.update({"ate": nan, "ate_heading_deg": nan, "alignment": None, "rpe": {},
@@ -230,11 +257,16 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
 
     t0 = meta.get("t0")
     t0 = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) and math.isfinite(t0) else None
+    scans_t = _scan_stamps(run_dir)
     if gt is not None:
+        # the span where both the ground truth and the input data exist
         start = float(gt.t[gt.valid].min())
+        end = float(gt.t[gt.valid].max())
         if t0 is not None:
             start = max(start, t0)
-        span = (start, float(gt.t[gt.valid].max()))
+        if scans_t is not None:
+            start, end = max(start, float(scans_t[0])), min(end, float(scans_t[-1]))
+        span = (start, end)
     else:
         others = [tr.t[tr.valid] for tr in trajs.values() if tr.valid.any()]
         if others:
@@ -243,6 +275,7 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
         else:
             start = end = t0 if t0 is not None else 0.0
         span = (start, end)
+    ref_t = _reference_stamps(gt, scans_t, trajs)
 
     result: dict[str, Any] = {
         "reference": GT if gt is not None else "relations",
@@ -263,14 +296,14 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
             continue
         entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
         if gt is not None and name != GT:
-            res, series = _evaluate_against_gt(tr, gt, align, span)
+            res, series = _evaluate_against_gt(tr, gt, align, span, ref_t)
             entry.update(res)
             rel_path = f"errors/{name}.parquet"
             _write_errors(errors_dir / f"{name}.parquet", series["t"], series)
             entry["errors"] = rel_path
         else:
             entry.update({"ate": None, "rpe": None, "kitti": None, "errors": None,
-                          "completeness": metrics.completeness(tr, *span)})
+                          "completeness": metrics.completeness(tr, *span, ref_t=ref_t)})
         if rels is not None:
             entry["relations"] = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=relations_tol,
                                                           match=relations_match)
@@ -323,7 +356,8 @@ def print_summary(result: dict, console=None) -> None:
         console.print(table)
     if rel_rows:
         span = next(iter(rel_rows.values()))["relations"].get("local_span", 10.0)
-        table = Table(title=f"relations (Kuemmerle et al.): mean error, local = span <= {span:g} s")
+        nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")
+        table = Table(title=f"relations: mean error ({nrel} relations; local: span <= {span:g} s)")
         table.add_column("solution", style="bold", no_wrap=True)
         for c in ("local m", "local deg", "n local", "all m", "all deg", "matched", "cover %"):
             table.add_column(c, justify="right")
@@ -332,7 +366,7 @@ def print_summary(result: dict, console=None) -> None:
             table.add_row(name, _fmt(_get(r, "local", "trans", "mean"), digits=4),
                           _fmt(_get(r, "local", "rot_deg", "mean"), digits=2), str(_get(r, "local", "n")),
                           _fmt(_get(r, "all", "trans", "mean")), _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
-                          f"{r.get('matched')}/{r.get('n_relations')}", _fmt(_get(s, "completeness"), 100.0, 1))
+                          str(r.get("matched")), _fmt(_get(s, "completeness"), 100.0, 1))
         console.print(table)
     if not gt_rows and not rel_rows:
         console.print("no solution could be evaluated")

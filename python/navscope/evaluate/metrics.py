@@ -530,26 +530,45 @@ def relations_metric(traj: Trajectory, t1, t2, rel, tol: float = 1e-3, match: st
 
 
 # --------------------------------------------------------------------------------------------- completeness
-def completeness(est: Trajectory, t_start: float, t_end: float, max_gap: float | None = None) -> float:
+def completeness(est: Trajectory, t_start: float, t_end: float, max_gap: float | None = None,
+                 ref_t=None) -> float:
     """Share of ``[t_start, t_end]`` covered by a valid estimate.
 
     A valid sample holds until the next one when they are at most ``max_gap`` s apart (default 1.5 x the
     estimate's median period p), else for one period p; the last sample holds for p. So a single missing
     sample leaves a hole of one period, and a solution at any rate that delivers every sample covers the whole
     span; time before the first valid sample is not covered.
+
+    With ``ref_t`` (the reference's stamps: ground truth, or the scans of a real log whose stamps have gaps of
+    their own), the share is counted over those instants in the span instead of over continuous time, so that
+    gaps of the data are not held against the solution: an instant is covered when a valid sample lies within
+    p / 2 of it or it falls between two valid samples at most ``max_gap`` apart.
     """
     span = float(t_end) - float(t_start)
     tv = np.sort(est.t[est.valid])
     if tv.size == 0:
         return 0.0
-    if span <= 0:
-        return 1.0
     d = np.diff(tv)
     pos = d[d > 0]
     period = float(np.median(pos)) if pos.size else 0.0
     if max_gap is None:
         max_gap = 1.5 * period
     hold = np.append(np.where(d <= max_gap, d, min(period, max_gap)), period)
+    if ref_t is not None:
+        q = np.asarray(ref_t, dtype=float).reshape(-1)
+        q = q[(q >= t_start) & (q <= t_end)]
+        if q.size == 0:
+            return float("nan")
+        eps = 1e-6  # stamps of about 1e9 s (Unix time) carry about 1e-7 s of rounding
+        # an instant is covered by a valid sample within half a period, or between two samples close enough
+        k = np.searchsorted(tv, q, side="right")  # tv[k-1] <= q < tv[k]
+        lo = np.clip(k - 1, 0, tv.size - 1)
+        hi = np.clip(k, 0, tv.size - 1)
+        near = np.minimum(np.abs(q - tv[lo]), np.abs(tv[hi] - q)) <= 0.5 * period + eps
+        between = (k >= 1) & (k < tv.size) & (tv[hi] - tv[lo] <= max_gap + eps)
+        return float(np.mean(near | between))
+    if span <= 0:
+        return 1.0
     a = np.clip(tv, t_start, t_end)
     b = np.clip(tv + hold, t_start, t_end)
     return float(min(np.sum(b - a) / span, 1.0))
