@@ -14,6 +14,10 @@ The definitions follow the reference tools (see ALGORITHMS.md section 7):
 - Relations (Kuemmerle et al. 2009): a relation ``(t1, t2, rel)`` is the pose at t2 in the frame at t1; its error is
   ``inverse(rel) * (inverse(P(t1)) * P(t2))``, reported as mean, std (population) and max of ``|t|`` (m) and
   ``|angle|`` (deg), over local relations (span <= 10 s) and over all.
+- KITTI lengths: 100..800 m for reference paths of at least 200 m; shorter runs use 10..50 % of the path
+  (see :func:`kitti_lengths`).
+- Completeness: the share of the reference's instants (or of time) at which a valid estimate exists (see
+  :func:`completeness`).
 
 Heading errors are wrapped to [-pi, pi).
 """
@@ -42,6 +46,9 @@ __all__ = [
     "match_stamps",
     "relations_errors",
     "relations_metric",
+    "rpe_errors",
+    "interpolate_poses",
+    "default_max_gap",
     "completeness",
     "LOCAL_SPAN",
     "KITTI_LENGTHS",
