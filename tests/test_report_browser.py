@@ -190,6 +190,28 @@ def test_choosing_a_singularity_jumps_there_and_opens_its_drilldown(page):
     assert page.console_errors == []
 
 
+def test_focus_and_filters(page):
+    pg = page.page
+    before = pg.evaluate("() => document.getElementById('errors-err_pos').toDataURL()")
+    pg.select_option("#errors-focus", "encoder")
+    assert page.attr("body", "data-focus") == "encoder"
+    assert pg.input_value("#timeline-focus") == "encoder"  # both choosers agree
+    assert pg.evaluate("() => document.getElementById('errors-err_pos').toDataURL()") != before
+    pg.select_option("#timeline-focus", "")
+    assert page.attr("body", "data-focus") == ""
+    # the singularity list: filter by solution and by cause, order by severity
+    rows = "#singularity-table tr[data-singularity-id]"
+    pg.select_option("#singularity-filter-solution", "encoder")
+    assert pg.eval_on_selector_all(rows, "els => els.map(e => e.dataset.singularityId)") == ["enc-1"]
+    pg.select_option("#singularity-filter-solution", "")
+    pg.select_option("#singularity-filter-cause", "wall-contact")
+    assert pg.locator(rows).count() == 4
+    pg.select_option("#singularity-sort", "severity")
+    sev = pg.eval_on_selector_all(rows, "els => els.map(e => parseFloat(e.children[6].textContent))")
+    assert sev == sorted(sev, reverse=True)
+    assert page.console_errors == []
+
+
 def test_arrow_keys_step_scan_by_scan_and_play_advances(page):
     pg = page.page
     pg.locator("#timeline-slider").fill("50")

@@ -436,10 +436,37 @@
     }
   }
 
-  function singularityBands(filterSolution) {
-    return (D.singularities || []).filter((s) => !filterSolution || s.solution === filterSolution).map((s) => ({
-      x0: s.t_start, x1: Math.max(s.t_end, s.t_start + 0.05), color: hexA(colourOf(s.solution), 0.16),
-    }));
+  // the solution in focus (null = all): its line drawn strong, the others faint, only its singularities shaded
+  const FOCUS = { name: null, selects: [], redraw: [] };
+  function focusSelect(id) {
+    const names = Array.from(new Set(SOLUTIONS.concat(Object.keys(D.errors || {}), Object.keys(D.series || {}))));
+    const sel = el("select", { id, "aria-label": "solution in focus" }, [el("option", { value: "", text: "all solutions" })].concat(
+      names.filter((n) => n !== GT).map((n) => el("option", { value: n, text: n }))));
+    sel.addEventListener("change", () => setFocus(sel.value || null));
+    FOCUS.selects.push(sel);
+    return el("label", null, ["focus on ", sel]);
+  }
+  function setFocus(name) {
+    FOCUS.name = name;
+    for (const s of FOCUS.selects) if (s.value !== (name || "")) s.value = name || "";
+    document.body.dataset.focus = name || "";
+    for (const f of FOCUS.redraw) f();
+    if (TL) render();
+  }
+  function lineStyle(name, width) {
+    if (!FOCUS.name || FOCUS.name === name) return { color: colourOf(name), width: FOCUS.name ? width + 0.8 : width };
+    return { color: "rgba(150,150,150,0.45)", width: 0.8 };
+  }
+  function focusedSingularities() {
+    return (D.singularities || []).filter((s) => !FOCUS.name || s.solution === FOCUS.name);
+  }
+  function singularityBands() {
+    const list = focusedSingularities();
+    const a = list.length > 40 ? 0.08 : 0.16;
+    return list.map((s) => ({ x0: s.t_start, x1: Math.max(s.t_end, s.t_start + 0.05), color: hexA(colourOf(s.solution), a) }));
+  }
+  function singularityMarkers() {
+    return focusedSingularities().map((s) => ({ x: s.t_peak, color: colourOf(s.solution) }));
   }
 
   const CURSOR_CANVASES = [];
@@ -448,6 +475,7 @@
     const names = Object.keys(D.errors || {});
     if (!names.length) { host.append(el("p", { class: "note", text: "No error series (the run has no ground truth or has not been evaluated)." })); return; }
     const legend = $("errors-legend");
+    legend.append(focusSelect("errors-focus"));
     for (const n of names) legend.append(el("span", { class: "item", "data-solution": n }, [swatch(colourOf(n)), n]));
     const cache = {};
     for (const n of names) {
@@ -456,16 +484,23 @@
       for (const c of Object.keys(D.errors[n].y)) cache[n][c] = { t: tt, y: unpack(D.errors[n].y[c]) };
     }
     for (const col of D.error_columns) {
-      const lines = names.filter((n) => cache[n][col.key]).map((n) => ({ x: cache[n][col.key].t, y: cache[n][col.key].y, color: colourOf(n), width: 1.3 }));
-      if (!lines.length) continue;
+      const have = names.filter((n) => cache[n][col.key]);
+      if (!have.length) continue;
       let xmin = TMIN, xmax = TMAX;
-      if (!N) { xmin = Math.min(...lines.map((l) => l.x[0])); xmax = Math.max(...lines.map((l) => l.x[l.x.length - 1])); }
+      if (!N) { xmin = Math.min(...have.map((n) => cache[n][col.key].t[0])); xmax = Math.max(...have.map((n) => { const t = cache[n][col.key].t; return t[t.length - 1]; })); }
       const canvas = el("canvas", { id: "errors-" + col.key, width: 1100, height: 210, "data-figure": "errors-" + col.key });
       host.append(canvas);
-      cachedCanvas(canvas, (ctx) => plotRegion(ctx, { x: 0, y: 0, w: canvas.width, h: canvas.height }, {
-        xmin, xmax, lines, bands: singularityBands(null), title: col.label, xlabel: "time (s)",
-        markers: (D.singularities || []).map((s) => ({ x: s.t_peak, color: colourOf(s.solution) })),
-      }));
+      const draw = () => {
+        // the focused solution last, on top
+        const order = have.filter((n) => n !== FOCUS.name).concat(have.filter((n) => n === FOCUS.name));
+        const lines = order.map((n) => Object.assign({ x: cache[n][col.key].t, y: cache[n][col.key].y }, lineStyle(n, 1.3)));
+        cachedCanvas(canvas, (ctx) => plotRegion(ctx, { x: 0, y: 0, w: canvas.width, h: canvas.height }, {
+          xmin, xmax, lines, bands: singularityBands(), title: col.label, xlabel: "time (s)", markers: singularityMarkers(),
+        }));
+        if (N) drawCursor(canvas, T[state.index]);
+      };
+      draw();
+      FOCUS.redraw.push(draw);
       canvas.addEventListener("click", (ev) => { const t = clickToTime(canvas, ev); if (t !== null) setIndex(indexOfTime(t)); });
       CURSOR_CANVASES.push(canvas);
     }
@@ -484,9 +519,9 @@
     else note.textContent = list.length + " singularities. Click one: the timeline jumps to it and the drill-down below shows the scan pair as every variant matches it." + (D.drill_note ? " Note: " + D.drill_note + "." : "");
     if (!list.length) return;
     const table = $("singularity-table");
-    table.append(el("tr", null, ["#", "time (s)", "window (s)", "solution", "cause", "level", "severity", "detectors", "indicators"].map((h) => el("th", { text: h }))));
-    list.forEach((s, i) => {
-      table.append(el("tr", {
+    const head = el("tr", null, ["#", "time (s)", "window (s)", "solution", "cause", "level", "severity", "detectors", "indicators"].map((h) => el("th", { text: h })));
+    table.append(head);
+    const rows = list.map((s, i) => el("tr", {
         "data-singularity-id": s.id, "data-t-peak": s.t_peak, "data-k": s.k, "data-solution": s.solution, "data-cause": s.cause,
         onclick: () => selectSingularity(s.id),
       }, [
@@ -499,7 +534,23 @@
         el("td", { text: (s.detectors || []).join(", ") }),
         el("td", { text: (s.indicators || []).join(", ") }),
       ]));
-    });
+    for (const r of rows) table.append(r);
+    // filters and order
+    const uniq = (f) => Array.from(new Set(list.map(f))).sort();
+    const fSol = el("select", { id: "singularity-filter-solution" }, [el("option", { value: "", text: "every solution" })].concat(uniq((s) => s.solution).map((v) => el("option", { value: v, text: v }))));
+    const fCause = el("select", { id: "singularity-filter-cause" }, [el("option", { value: "", text: "every cause" })].concat(uniq((s) => s.cause).map((v) => el("option", { value: v, text: v }))));
+    const fSort = el("select", { id: "singularity-sort" }, [el("option", { value: "time", text: "by time" }), el("option", { value: "severity", text: "by severity" })]);
+    const apply = () => {
+      const idx = list.map((_, i) => i).filter((i) => (!fSol.value || list[i].solution === fSol.value) && (!fCause.value || list[i].cause === fCause.value));
+      if (fSort.value === "severity") idx.sort((a, b) => (list[b].severity || 0) - (list[a].severity || 0)); else idx.sort((a, b) => list[a].t_peak - list[b].t_peak);
+      for (const r of rows) r.remove();
+      for (const i of idx) table.append(rows[i]);
+      $("singularity-count").textContent = idx.length + " shown";
+    };
+    for (const f of [fSol, fCause, fSort]) f.addEventListener("change", apply);
+    table.parentNode.before(el("div", { class: "timeline-controls", id: "singularity-filters" }, [
+      el("label", null, ["show ", fSol]), el("label", null, [fCause]), el("label", null, ["order ", fSort]), el("span", { id: "singularity-count", class: "note" })]));
+    apply();
     // the timeline's own chooser
     const sel = el("select", { id: "timeline-singularity", "aria-label": "jump to a singularity" }, [el("option", { value: "", text: "jump to a singularity…" })]);
     list.forEach((s, i) => sel.append(el("option", { value: s.id, text: (i + 1) + ". " + fmt(s.t_peak, 1) + " s " + s.solution + " " + s.cause })));
@@ -674,9 +725,12 @@
       pt.append(el("tr", { "data-solution": s }, [el("td", null, [swatch(colourOf(s)), s])].concat(cells)));
       TL.rows[s] = cells;
     }
+    document.querySelector(".timeline-controls").append(focusSelect("timeline-focus"));
     // map layers: drawn once for the whole-run view, per frame when zoomed on the robot
     const canvas = $("timeline-map");
     TL.bounds = GT_BOUNDS || (REF ? worldPointsBounds(REF, 3) : { x0: -1, x1: 1, y0: -1, y1: 1 });
+    const aspect = (TL.bounds.y1 - TL.bounds.y0) / Math.max(1e-6, TL.bounds.x1 - TL.bounds.x0);
+    canvas.height = Math.round(Math.max(320, Math.min(640, canvas.width * aspect * 1.12)));
     TL.zoom = 1;
     TL.base = offscreen(canvas.width, canvas.height);
     TL.counts = new Uint16Array(canvas.width * canvas.height);
@@ -720,13 +774,19 @@
     canvas.height = laneH * cols.length;
     const data = {};
     for (const s of vo) { data[s] = {}; for (const c of cols) if (D.series[s][c.key]) data[s][c.key] = unpack(D.series[s][c.key]); }
-    const bands = (D.events || []).map((e) => ({ x0: e.t_start, x1: Math.max(e.t_end, e.t_start + 0.1), color: "rgba(120,120,120,0.16)" })).concat(singularityBands(null));
-    const markers = (D.singularities || []).map((s) => ({ x: s.t_peak, color: colourOf(s.solution) }));
-    cachedCanvas(canvas, (ctx) => cols.map((c, i) => plotRegion(ctx, { x: 0, y: i * laneH, w: canvas.width, h: laneH }, {
-      xmin: TMIN, xmax: TMAX, log: c.log, title: c.label, xlabel: i === cols.length - 1 ? "time (s)" : null,
-      lines: vo.filter((s) => data[s][c.key]).map((s) => ({ x: T, y: data[s][c.key], color: colourOf(s), width: 1 })),
-      bands, markers,
-    })));
+    const draw = () => {
+      const bands = (D.events || []).map((e) => ({ x0: e.t_start, x1: Math.max(e.t_end, e.t_start + 0.1), color: "rgba(120,120,120,0.16)" })).concat(singularityBands());
+      const markers = singularityMarkers();
+      const order = vo.filter((s) => s !== FOCUS.name).concat(vo.filter((s) => s === FOCUS.name));
+      cachedCanvas(canvas, (ctx) => cols.map((c, i) => plotRegion(ctx, { x: 0, y: i * laneH, w: canvas.width, h: laneH }, {
+        xmin: TMIN, xmax: TMAX, log: c.log, title: c.label, xlabel: i === cols.length - 1 ? "time (s)" : null,
+        lines: order.filter((s) => data[s][c.key]).map((s) => Object.assign({ x: T, y: data[s][c.key] }, lineStyle(s, 1))),
+        bands, markers,
+      })));
+      if (N) drawCursor(canvas, T[state.index]);
+    };
+    draw();
+    FOCUS.redraw.push(draw);
     canvas.addEventListener("click", (ev) => { const t = clickToTime(canvas, ev); if (t !== null) setIndex(indexOfTime(t)); });
     CURSOR_CANVASES.push(canvas);
   }
