@@ -368,5 +368,12 @@ def print_summary(result: dict, console=None) -> None:
                           _fmt(_get(r, "all", "trans", "mean")), _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
                           str(r.get("matched")), _fmt(_get(s, "completeness"), 100.0, 1))
         console.print(table)
+        few = [n for n, s in rel_rows.items()
+               if s["relations"].get("n_relations") and s["relations"]["matched"] < 0.25 * s["relations"]["n_relations"]]
+        if few:
+            tol = next(iter(rel_rows.values()))["relations"].get("tolerance")
+            console.print(f"few relations matched a pose within {tol:g} s for {', '.join(few)}: the relations' "
+                          "clock may differ from the log's, or its stamps be approximate (try --relations-tol 0.1 "
+                          "or --relations-match interpolate)")
     if not gt_rows and not rel_rows:
         console.print("no solution could be evaluated")
