@@ -8,6 +8,7 @@ log are computed afterwards from the recorded arrays (``sensors``, ``events``).
 
 from __future__ import annotations
 
+import bisect
 import math
 from pathlib import Path
 from typing import Any
@@ -98,31 +99,29 @@ class _Movers:
     def __init__(self, world: World):
         self.paths = []
         for mv in world.movers:
-            pts = np.asarray(mv.path, dtype=float)
+            pts = [tuple(map(float, p)) for p in mv.path]
             if mv.loop:
-                pts = np.vstack([pts, pts[:1]])
-            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-            cum = np.concatenate([[0.0], np.cumsum(seg)])
-            self.paths.append((pts, cum, float(cum[-1]), mv.speed, mv.loop, mv.delay))
+                pts.append(pts[0])
+            cum = [0.0]
+            for a, b in zip(pts[:-1], pts[1:]):
+                cum.append(cum[-1] + math.hypot(b[0] - a[0], b[1] - a[1]))
+            self.paths.append((pts, cum, cum[-1], float(mv.speed), bool(mv.loop), float(mv.delay)))
 
     def at(self, i: int, t: float) -> tuple[float, float, float]:
         pts, cum, total, speed, loop, delay = self.paths[i]
         s = max(0.0, t - delay) * speed
+        sign = 1.0
         if loop:
             s = s % total
-            heading_sign = 1.0
         else:
             s = s % (2 * total)
-            heading_sign = 1.0
             if s > total:
                 s = 2 * total - s
-                heading_sign = -1.0
-        k = int(np.searchsorted(cum, s, side="right") - 1)
-        k = min(max(k, 0), len(cum) - 2)
+                sign = -1.0
+        k = min(max(bisect.bisect_right(cum, s) - 1, 0), len(cum) - 2)
+        (x1, y1), (x2, y2) = pts[k], pts[k + 1]
         u = (s - cum[k]) / max(cum[k + 1] - cum[k], 1e-12)
-        p = pts[k] + u * (pts[k + 1] - pts[k])
-        d = (pts[k + 1] - pts[k]) * heading_sign
-        return float(p[0]), float(p[1]), math.atan2(d[1], d[0])
+        return x1 + u * (x2 - x1), y1 + u * (y2 - y1), math.atan2(sign * (y2 - y1), sign * (x2 - x1))
 
 
 def simulate(
@@ -222,7 +221,15 @@ def simulate(
     robot_geom[sm.wheel_geoms] = 2
     obstacle_mask = sm.obstacle_geom_mask
     bump_index = sm.bump_geom_index
-    has_bumps = bool((bump_index >= 0).any())
+    # what a contact between two geoms means: 1 robot vs wall/obstacle/mover, 2 wheel on a bump
+    is_robot = robot_geom > 0
+    is_wheel = robot_geom == 2
+    is_bump = bump_index >= 0
+    pair_code = np.zeros((m.ngeom, m.ngeom), dtype=np.int8)
+    pair_code[np.ix_(is_robot, obstacle_mask)] = 1
+    pair_code[np.ix_(obstacle_mask, is_robot)] = 1
+    pair_code[np.ix_(is_wheel, is_bump)] = 2
+    pair_code[np.ix_(is_bump, is_wheel)] = 2
     wheel_qpos = sm.wheel_qpos
     wheel_dof = sm.wheel_dof
     site = sm.laser_site
@@ -282,30 +289,25 @@ def simulate(
         ncon = d.ncon
         if ncon:
             geom = d.contact.geom[:ncon]
-            g1 = geom[:, 0]
-            g2 = geom[:, 1]
-            rg1 = robot_geom[g1]
-            rg2 = robot_geom[g2]
-            hit = ((rg1 > 0) & obstacle_mask[g2]) | ((rg2 > 0) & obstacle_mask[g1])
-            if hit.any():
-                idx = np.flatnonzero(hit)
-                tot = 0.0
-                part = 0
-                for i in idx:
-                    mujoco.mj_contactForce(m, d, int(i), f6)
-                    tot += abs(f6[0])
-                    part |= int(rg1[i] | rg2[i])
-                CF[k] = tot
-                i0 = idx[0]
-                CG[k] = g2[i0] if rg1[i0] else g1[i0]
-                CP[k] = part
-            if has_bumps:
-                b1 = bump_index[g1]
-                b2 = bump_index[g2]
-                on = ((rg1 == 2) & (b2 >= 0)) | ((rg2 == 2) & (b1 >= 0))
-                if on.any():
-                    i0 = int(np.flatnonzero(on)[0])
-                    BU[k] = max(b1[i0], b2[i0])
+            code = pair_code[geom[:, 0], geom[:, 1]]
+            if code.any():
+                hit = np.flatnonzero(code == 1)
+                if hit.size:
+                    tot = 0.0
+                    part = 0
+                    for i in hit:
+                        mujoco.mj_contactForce(m, d, int(i), f6)
+                        tot += abs(f6[0])
+                        g1, g2 = int(geom[i, 0]), int(geom[i, 1])
+                        part |= int(robot_geom[g1] | robot_geom[g2])
+                    CF[k] = tot
+                    g1, g2 = int(geom[hit[0], 0]), int(geom[hit[0], 1])
+                    CG[k] = g2 if robot_geom[g1] else g1
+                    CP[k] = part
+                on = np.flatnonzero(code == 2)
+                if on.size:
+                    g1, g2 = int(geom[on[0], 0]), int(geom[on[0], 1])
+                    BU[k] = max(bump_index[g1], bump_index[g2])
 
     # the scan at t = 0 and the first record
     mujoco.mj_kinematics(m, d)
