@@ -279,6 +279,10 @@
         for (let i = 0; i < n; i++) { const xv = s.x ? s.x[i] : i, yv = s.y[i]; if (isFinite(yv) && (!o.log || yv > 0)) { ctx.beginPath(); ctx.arc(X(xv), Y(yv), 2.2, 0, 7); ctx.fill(); } }
       }
     }
+    if (o.empty && !o.lines.some((l) => l.y.length)) {
+      ctx.fillStyle = "#666"; ctx.font = "12px sans-serif"; ctx.textAlign = "center";
+      ctx.fillText(o.empty, (x0 + x1) / 2, (y0 + y1) / 2); ctx.textAlign = "start";
+    }
     for (const m of o.markers || []) {
       const xx = X(m.x);
       ctx.fillStyle = m.color; ctx.beginPath(); ctx.moveTo(xx, y0); ctx.lineTo(xx - 5, y0 - 0 + 9); ctx.lineTo(xx + 5, y0 + 9); ctx.closePath(); ctx.fill();
@@ -450,6 +454,8 @@
     FOCUS.name = name;
     for (const s of FOCUS.selects) if (s.value !== (name || "")) s.value = name || "";
     document.body.dataset.focus = name || "";
+    const mapSel = $("timeline-solution");
+    if (name && mapSel && LASER[name] && state.solution !== name) { mapSel.value = name; state.solution = name; if (TL) TL.cumK = -1; }
     for (const f of FOCUS.redraw) f();
     if (TL) render();
   }
@@ -621,7 +627,9 @@
     currentDrill = d;
     const variants = Object.keys(d.variants);
     const sourceNote = variants.some((v) => d.variants[v].source === "run") ? " Traces from the run's records." : " Every variant re-run on this pair.";
-    $("drill-note").textContent = "Initial guess: " + (d.guess_source || "–") + " (" + d.guess.map((v) => fmt(v, 3)).join(", ") + ")." +
+    const nValid = (k) => { let n = 0; for (let j = 0; j < B; j++) if (LX && LX[k * B + j] === LX[k * B + j]) n++; return n; };
+    const nm = nValid(d.k - 1), nd = nValid(d.k);
+    $("drill-note").textContent = "Valid returns: model scan " + nm + ", data scan " + nd + " of " + B + (nd < 3 || nm < 3 ? " (too few to match: a sensor dropout or an open space)" : "") + ". Initial guess: " + (d.guess_source || "–") + " (" + d.guess.map((v) => fmt(v, 3)).join(", ") + ")." +
       (d.reference ? " Ground-truth relative pose: (" + d.reference.map((v) => fmt(v, 3)).join(", ") + ")." : " No ground truth: no convergence reference.") + sourceNote +
       " Correspondences are re-associated at the pose shown with the iteration's threshold.";
     const vb = $("drill-variants"); vb.innerHTML = "";
@@ -650,19 +658,19 @@
     });
     const cc = $("drill-corr");
     const cctx = cc.getContext("2d");
-    plotRegion(cctx, { x: 0, y: 0, w: cc.width, h: cc.height }, { xmin: 0, xmax: itmax + 0.5, lines: corrLines, title: "valid (solid) and candidate (dashed) correspondences", xlabel: "iteration" });
+    plotRegion(cctx, { x: 0, y: 0, w: cc.width, h: cc.height }, { xmin: 0, xmax: itmax + 0.5, lines: corrLines, title: "valid (solid) and candidate (dashed) correspondences", xlabel: "iteration", empty: "no iteration ran: every variant stopped before the first" });
     cc.dataset.drawn = corrLines.length ? "1" : "0";
     const cv = $("drill-conv");
     const vctx = cv.getContext("2d");
     if (convLines.length) {
-      plotRegion(vctx, { x: 0, y: 0, w: cv.width, h: cv.height }, { xmin: 0, xmax: itmax + 0.5, lines: convLines, log: true, title: "translation (m, solid) and rotation (rad, dashed) error", xlabel: "iteration (0 = guess)" });
+      plotRegion(vctx, { x: 0, y: 0, w: cv.width, h: cv.height }, { xmin: 0, xmax: itmax + 0.5, lines: convLines, log: true, title: "translation (m, solid) and rotation (rad, dashed) error", xlabel: "iteration (0 = guess)", empty: "no iteration ran" });
     } else {
       vctx.fillStyle = "#fff"; vctx.fillRect(0, 0, cv.width, cv.height); vctx.fillStyle = "#555"; vctx.font = "13px sans-serif";
       vctx.fillText("No ground truth: no convergence reference for this pair.", 20, 40);
     }
     cv.dataset.drawn = "1";
     const cd = $("drill-dmax");
-    plotRegion(cd.getContext("2d"), { x: 0, y: 0, w: cd.width, h: cd.height }, { xmin: 0, xmax: itmax + 0.5, lines: dmaxLines, log: true, title: "Dmax and mean distance (m)", xlabel: "iteration" });
+    plotRegion(cd.getContext("2d"), { x: 0, y: 0, w: cd.width, h: cd.height }, { xmin: 0, xmax: itmax + 0.5, lines: dmaxLines, log: true, title: "Dmax and mean distance (m)", xlabel: "iteration", empty: "no iteration ran" });
     cd.dataset.drawn = dmaxLines.length ? "1" : "0";
     legendInto(cc, variants);
     legendInto(cd, variants);
