@@ -6,8 +6,8 @@ the per-trial overhead of the engine against the trials' own work, for trials of
 Two kinds of trial:
 - ``work``: a fixed amount of CPU work calibrated to about 1 s on one core in this process (a fixed amount of
   work, not a fixed time, so that two workers competing for the cores show in the figures);
-- ``real`` (with --real, when the testbed is installed): the whole pipeline (simulate, run, evaluate,
-  singularities) on a small built-in world, with a duration chosen so that a trial takes about 1 s.
+- ``real`` (with --real): the whole pipeline (simulate, run, evaluate, singularities) on a built-in world
+  (dm-mapping, 60 s simulated: about 1 s per trial), solutions encoder, ins and vo-nn-at.
 
 Overhead = (wall time x workers - sum of the trial functions' own time) / sum of their own time, measured from
 the first submission to the last committed row (cluster start-up is reported apart). Targets: ratio >= 1.8,
@@ -59,6 +59,20 @@ def work_trial(trial, workdir):
             for s in trial.solutions]
 
 
+def _vo_works() -> bool:
+    try:
+        import numpy as np
+
+        import navscope
+
+        a = np.linspace(-1.5, 1.5, 60)
+        scan = np.column_stack([np.cos(a) * 3, np.sin(a) * 2])
+        navscope.odometry([scan, scan + [0.01, 0.0]], variant="nn-at")
+        return True
+    except Exception:  # noqa: BLE001 - the core is not built with odometry
+        return False
+
+
 def calibrate(target: float = 1.0) -> int:
     n = 200_000
     while True:
@@ -102,7 +116,8 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=12)
     ap.add_argument("--repeats", type=int, default=2, help="runs per mode; the best is reported")
     ap.add_argument("--real", action="store_true", help="also the whole pipeline on a small world")
-    ap.add_argument("--real-duration", type=float, default=6.0, help="simulated seconds per real trial")
+    ap.add_argument("--real-world", default="dm-mapping", help="the world of the real trials")
+    ap.add_argument("--real-duration", type=float, default=60.0, help="simulated seconds per real trial (about 1 s of work)")
     args = ap.parse_args()
 
     n = calibrate(1.0)
@@ -113,8 +128,10 @@ def main() -> int:
     kinds = {"work": {"worlds": [str(root / "world.yaml")], "seeds": seeds, "solutions": ["encoder", "ins"],
                       "trial": "bench_campaign:work_trial", "metrics": ["ate.rmse"], "keep_runs": False}}
     if args.real:
-        kinds["real"] = {"worlds": [str(root / "world.yaml")], "seeds": seeds, "duration": args.real_duration,
-                         "solutions": ["encoder", "ins", "vo-nn-at"], "keep_runs": False}
+        solutions = ["encoder", "ins"] + (["vo-nn-at"] if _vo_works() else [])
+        kinds["real"] = {"worlds": [args.real_world], "seeds": seeds, "duration": args.real_duration,
+                         "solutions": solutions, "keep_runs": False}
+        print(f"real trials: {args.real_world}, {', '.join(solutions)}, {args.real_duration:g} s simulated each")
     results = {}
     ok = True
     for kind, spec in kinds.items():

@@ -175,6 +175,13 @@ def test_unknown_key_is_refused_with_its_name_and_line(tmp_path):
     f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  laser.noise: []\n")
     with pytest.raises(ConfigError, match="no values"):
         load_spec(f)
+    if _importable("navscope.config", "IcpParams"):
+        f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmx: [1]\n")
+        with pytest.raises(ConfigError, match=r"IcpParams has no field 'dmx'.*dmax"):
+            load_spec(f)
+        f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmax: [0.5, -1]\n")
+        with pytest.raises(ConfigError, match=r"vo\.dmax.*value -1"):
+            load_spec(f)
     f.write_text("worlds: [nowhere.yaml]\nseeds: [1]\nsolutions: [encoder]\n")
     with pytest.raises(ConfigError, match="nowhere.yaml"):
         expand(f)
@@ -218,7 +225,8 @@ def test_local_cluster_gives_the_same_rows_as_serial(serial_run, tmp_path):
     assert local.mode == "local" and local.n_workers == 2 and local.run == 4 and local.failed == 0
     a, b = rows_of(serial_out), rows_of(tmp_path / "out")
     n = 4 * len(spec["solutions"])
-    assert len(a) == n and a == b
+    assert len(a) == n
+    assert a == b, "rows differ:\n" + "\n".join(f"serial {x}\nlocal  {y}" for x, y in zip(a, b) if x != y)
     # real numbers, different per seed and noise; timings and workers recorded
     ate = query(tmp_path / "out", "SELECT count(DISTINCT ate_rmse), min(ate_rmse), count(*) FILTER (status = 'ok') FROM results")
     assert ate[0][0] >= 4 and ate[0][1] > 0 and ate[0][2] == n
@@ -332,7 +340,8 @@ def test_external_scheduler_and_worker_run_like_local(serial_run, tmp_path):
             c.wait_for_workers(1, timeout=60)
         summary = run_campaign(spec, tmp_path / "out", scheduler=addr)
         assert summary.mode == addr and summary.n_workers == 1 and summary.run == 4 and summary.failed == 0
-        assert rows_of(tmp_path / "out") == rows_of(serial_out)
+        a, b = rows_of(serial_out), rows_of(tmp_path / "out")
+        assert a == b, "rows differ:\n" + "\n".join(f"serial {x}\nremote {y}" for x, y in zip(a, b) if x != y)
     finally:
         for p in reversed(procs):
             try:
