@@ -194,3 +194,23 @@ def test_truncated_and_garbage_mcap(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(InputError, match="empty file"):
         load(empty)
+
+
+def test_lenient_reads_the_complete_part_of_a_cut_file(tmp_path):
+    ds = synthetic_dataset(2000, 360, seed=3, imu_per_scan=1)
+    p = save(ds, tmp_path / "d.mcap")
+    data = p.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.8)])
+    part = load(cut, lenient=True)
+    assert 0 < len(part.scans) < 2000
+    np.testing.assert_array_equal(part.scans.ranges, ds.scans.ranges[: len(part.scans)].astype(np.float32).astype(float))
+    assert any("truncated" in w and "rest skipped" in w for w in part.meta["warnings"])
+
+
+def test_unwritable_streams_are_named(tmp_path):
+    ds = synthetic_dataset(5, 4, seed=0)
+    ds.odom.t[2] = np.nan
+    with pytest.raises(InputError, match=r"d\.mcap: cannot write stream odom: .*1 non-finite stamps"):
+        save(ds, tmp_path / "d.mcap")
+    assert not (tmp_path / "d.mcap").exists()

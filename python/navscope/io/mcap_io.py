@@ -161,6 +161,10 @@ def _encode_wheels(w: Wheels) -> np.ndarray:
 
 
 def encode_stream(name: str, stream: Any) -> np.ndarray:
+    """One stream as a structured array of CDR messages (one row per sample)."""
+    bad = ~np.isfinite(stream.t)
+    if bad.any():
+        raise InputError(f"{int(bad.sum())} non-finite stamps (the first at sample {int(np.argmax(bad))}) cannot be written")
     if name == "scans":
         return _encode_scans(stream)
     if name == "imu":
@@ -186,7 +190,7 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
     for sname, stream in streams.items():
         try:
             arr = encode_stream(sname, stream)
-        except ValueError as exc:
+        except ValueError as exc:  # InputError included: name the file being written
             raise InputError(f"{path}: cannot write stream {sname}: {exc}") from None
         encoded[sname] = (arr.tobytes(), arr.dtype.itemsize, log_time_ns(stream.t))
         info: dict[str, Any] = {"topic": names[sname], "type": STREAM_TYPES[sname], "count": len(stream)}

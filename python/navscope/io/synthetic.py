@@ -26,14 +26,14 @@ def synthetic_dataset(n_scans: int = 200, n_beams: int = 360, seed: int = 0, imu
     th = np.cumsum(step[:, 2])
     xy = np.cumsum(np.column_stack([step[:, 0] * np.cos(th), step[:, 0] * np.sin(th)]), axis=0)
     poses = np.column_stack([xy, (th + np.pi) % (2 * np.pi) - np.pi])
-    odom = PoseStream(t, poses, frame_id="odom", extra={"vx": step[:, 0] * rate, "wz": step[:, 2] * rate})
-    gt = PoseStream(t, poses + rng.normal(0, 0.01, poses.shape), frame_id="world",
+    odom = PoseStream(t.copy(), poses, frame_id="odom", extra={"vx": step[:, 0] * rate, "wz": step[:, 2] * rate})
+    gt = PoseStream(t.copy(), poses + rng.normal(0, 0.01, poses.shape), frame_id="world",
                     extra={"z": rng.normal(0, 0.001, n_scans), "roll": rng.normal(0, 0.01, n_scans),
                            "pitch": rng.normal(0, 0.01, n_scans), "slip": rng.random(n_scans)})
-    ins = PoseStream(t, poses + rng.normal(0, 0.02, poses.shape), frame_id="world")
+    ins = PoseStream(t.copy(), poses + rng.normal(0, 0.02, poses.shape), frame_id="world")
     ti = t0 + np.arange(n_scans * imu_per_scan) / (rate * imu_per_scan)
     imu = Imu(ti, rng.normal(0, 0.1, (ti.shape[0], 3)), rng.normal([0, 0, 9.81], 0.2, (ti.shape[0], 3)))
-    wheels = Wheels(t, np.cumsum(rng.uniform(0, 0.5, (n_scans, 2)), axis=0), ["left_wheel", "right_wheel"],
+    wheels = Wheels(t.copy(), np.cumsum(rng.uniform(0, 0.5, (n_scans, 2)), axis=0), ["left_wheel", "right_wheel"],
                     velocity=rng.uniform(0, 5, (n_scans, 2)))
     dur = n_scans / rate
     events = [
