@@ -167,7 +167,12 @@ def test_slippery_floor_drifts_more_than_box_room(box_room, slippery):
     d_box = _drift(box_room)
     d_slip = _drift(slippery)
     assert d_slip[-1] > 2.0 * d_box[-1]
-    assert d_slip.mean() > 2.0 * d_box.mean()
+    # with exact encoders and the same start and speed, all of the drift is the physics' wheel slip
+    exact = {"encoders.scale_error": 0.0, "operator.variability": 0.0}
+    d_box0 = _drift(simulate("box-room", seed=0, overrides=exact))
+    d_slip0 = _drift(simulate("slippery", seed=0, overrides=exact))
+    assert d_slip0[-1] > 5.0 * d_box0[-1]
+    assert d_slip0.mean() > 3.0 * d_box0.mean()
     # and the same route was driven
     assert abs(box_room.duration() - slippery.duration()) < 5.0
 
@@ -264,6 +269,13 @@ def test_same_world_and_seed_give_identical_arrays():
                 assert np.array_equal(getattr(sa, field), getattr(sb, field)), f"{name}.{field}"
     assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events]
     assert not np.array_equal(a.scans.ranges, c.scans.ranges)
+    # seeds vary the trial (start pose, operator speed) a little; without operator variability only the sensors
+    d_gt = np.abs(a.ground_truth.poses - c.ground_truth.poses).max()
+    assert 1e-4 < d_gt < 0.5
+    a0 = simulate("dm-mapping", seed=5, duration=3.0, overrides={"operator.variability": 0})
+    c0 = simulate("dm-mapping", seed=6, duration=3.0, overrides={"operator.variability": 0})
+    assert np.array_equal(a0.ground_truth.poses, c0.ground_truth.poses)
+    assert not np.array_equal(a0.odom.poses, c0.odom.poses)
 
 
 def test_overrides_change_what_they_name():

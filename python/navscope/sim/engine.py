@@ -34,6 +34,7 @@ OVERRIDE_KEYS = {
     "floor.friction": "friction of the floor outside the world's patches",
     "ins.sigma": "INS noise factor (USARSim Sigma)",
     "encoders.scale_error": "bound of the per-run encoder scale error",
+    "operator.variability": "scale of the per-seed start-pose (1 cm, 0.5 deg) and speed (3 %) variations; 0 = none",
 }
 
 TIMESTEP = 0.004  # physics step, s
@@ -52,6 +53,7 @@ def _quat_to_rpy(q: np.ndarray) -> np.ndarray:
 def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderModel, insm: sn.InsModel):
     speed = None
     friction = None
+    operator = 1.0
     for key, value in (overrides or {}).items():
         if key not in OVERRIDE_KEYS:
             raise ConfigError(f"overrides: unknown key '{key}' (known: {', '.join(OVERRIDE_KEYS)})")
@@ -85,7 +87,11 @@ def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderM
             if not (0 <= v < 0.5):
                 raise ConfigError(f"overrides: encoders.scale_error must be in [0, 0.5), got {v}")
             enc.scale_error = v
-    return speed, friction
+        elif key == "operator.variability":
+            if not (0 <= v <= 10):
+                raise ConfigError(f"overrides: operator.variability must be in [0, 10], got {v}")
+            operator = v
+    return speed, friction, operator
 
 
 def _route_length(world: World) -> float:
@@ -152,8 +158,17 @@ def simulate(
     enc_model = sn.EncoderModel(rate=CONTROL_RATE)
     imu_model = sn.ImuModel(rate=CONTROL_RATE)
     ins_model = sn.InsModel()
-    speed_o, friction_o = _apply_overrides(overrides, laser, enc_model, ins_model)
+    speed_o, friction_o, operator_var = _apply_overrides(overrides, laser, enc_model, ins_model)
     speed = speed_o if speed_o is not None else w.route.speed
+    # the operator's variability between trials: where the robot is put down and how fast it is driven
+    rng_op = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed).spawn(6)[5]))
+    jit = rng_op.normal(0.0, 1.0, size=4) * operator_var
+    speed = float(min(0.7, speed * (1.0 + 0.03 * jit[3])))
+    start_pose = (
+        float(w.route.start[0] + 0.01 * jit[0]),
+        float(w.route.start[1] + 0.01 * jit[1]),
+        float(w.route.start[2] + math.radians(0.5) * jit[2]),
+    )
     floor_friction = friction_o if friction_o is not None else w.friction
 
     sm = compile_model(w, robot, laser, floor_friction, TIMESTEP)
@@ -161,7 +176,7 @@ def simulate(
     d = mujoco.MjData(m)
 
     # ---------------------------------------------------------------- initial state, settling
-    x0, y0, th0 = w.route.start
+    x0, y0, th0 = start_pose
     qadr = m.jnt_qposadr[0]
     d.qpos[qadr : qadr + 3] = (x0, y0, robot.wheel_radius + 0.002)
     d.qpos[qadr + 3 : qadr + 7] = (math.cos(th0 / 2), 0.0, 0.0, math.sin(th0 / 2))
@@ -241,7 +256,7 @@ def simulate(
     n_movers = len(mover_ids)
 
     follower = RouteFollower(
-        start=tuple(w.route.start),
+        start=start_pose,
         waypoints=[tuple(p) for p in w.route.waypoints],
         speed=speed,
         tolerance=w.route.tolerance,
@@ -488,7 +503,7 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
             "control_rate": CONTROL_RATE,
             "floor_friction": floor_friction,
         },
-        "route": {"speed": speed, "waypoints": follower.summary()},
+        "route": {"speed": speed, "start": [float(v) for v in follower.start], "waypoints": follower.summary()},
         "overrides": dict(overrides or {}),
         "mjcf": sm.xml,
     }
