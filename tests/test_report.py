@@ -432,3 +432,37 @@ def test_cli_report_writes_the_page(small_run):
     assert (small_run / "report.html").stat().st_size > 100_000
     res = CliRunner().invoke(app, ["report", str(small_run / "nope")])
     assert res.exit_code == 2
+
+
+@pytest.fixture(scope="module")
+def simulated_run(tmp_path_factory) -> Path:
+    """A short run of the whole pipeline (testbed, solutions, evaluation, figures, singularities)."""
+    demo = pytest.importorskip("navscope.demo", reason="the demo pipeline is not installed")
+    out = tmp_path_factory.mktemp("demo")
+    result = demo.run_demo(out, duration=20.0, seed=1, progress=False)
+    return Path(result["run"])
+
+
+def test_report_of_a_simulated_run(simulated_run):
+    """The report of a real (short) demo run: figures, metrics, singularities with drill-downs re-run by the core."""
+    from navscope.report import build_report
+
+    path = build_report(simulated_run)
+    html = path.read_text(encoding="utf-8")
+    data = _embedded_data(html)
+    run = json.loads((simulated_run / "run.json").read_text())
+    assert data["solutions"] == run["solutions"]
+    assert data["scans"]["n"] == np.load(simulated_run / "scans.npz")["t"].size
+    pngs = sorted(p.stem for p in (simulated_run / "figures").glob("*.png"))
+    assert pngs and sorted(f["name"] for f in data["figures"] if f.get("src")) == pngs
+    ev = json.loads((simulated_run / "evaluation.json").read_text())
+    assert {r["solution"] for r in data["metrics"]["headline"]["rows"]} == set(ev["solutions"])
+    sing = json.loads((simulated_run / "singularities.json").read_text())["events"]
+    assert len(data["singularities"]) == len(sing)
+    if sing:
+        assert data["drills"], "a drill-down for the singularities"
+        d = next(iter(data["drills"].values()))
+        assert set(d["variants"]) == {"nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at"}
+        assert all(v["source"] == "match" for v in d["variants"].values())
+        assert d["reference"] is not None
+    assert path.stat().st_size < 15e6

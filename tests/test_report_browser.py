@@ -273,3 +273,35 @@ def test_load_time_at_demo_scale(browser, tmp_path):
             p.page.screenshot(path=str(ARTIFACTS / "report-demo.png"), full_page=True)
     finally:
         p.close()
+
+
+def test_a_simulated_run_in_the_browser(browser, tmp_path):
+    """The whole pipeline on a short drive, then its page: no error, every figure, singularities that jump."""
+    demo = pytest.importorskip("navscope.demo", reason="the demo pipeline is not installed")
+    result = demo.run_demo(tmp_path, duration=20.0, seed=1, progress=False)
+    from navscope.report import build_report
+
+    path = build_report(Path(result["run"]))
+    p = Page(browser, path)
+    try:
+        pg = p.page
+        assert p.console_errors == [] and p.failed == [] and p.remote == []
+        imgs = pg.eval_on_selector_all("img[data-figure]", "els => els.map(e => e.naturalWidth)")
+        assert imgs and all(w > 100 for w in imgs)
+        for fig in pg.eval_on_selector_all("canvas[data-figure]", "els => els.map(e => e.dataset.figure)"):
+            if not fig.startswith("drill-"):
+                assert _ink(p, f"canvas[data-figure='{fig}']") > 100, fig
+        rows = pg.locator("#singularity-table tr[data-singularity-id]")
+        if rows.count():
+            row = rows.nth(rows.count() // 2)
+            k = int(row.get_attribute("data-k"))
+            row.click()
+            assert p.index() == k
+            assert _ink(p, "#drill-before") > 100
+        pg.locator("#timeline-slider").fill("100")
+        assert p.index() == 100
+        ARTIFACTS.mkdir(exist_ok=True)
+        pg.screenshot(path=str(ARTIFACTS / "report-simulated.png"), full_page=True)
+        assert p.console_errors == []
+    finally:
+        p.close()
