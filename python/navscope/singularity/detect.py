@@ -20,41 +20,52 @@ from navscope.singularity.score import score_events
 __all__ = ["detect_run", "detect", "print_table", "tilt_series"]
 
 
-def tilt_series(rd: RunData, window: float = 0.5) -> tuple[np.ndarray, np.ndarray] | None:
-    """Tilt of the scan plane (rad) from the IMU's gravity direction, median-filtered over ``window`` s, when
-    the run's dataset can be opened and has an IMU (robot-side meta-data, no ground truth)."""
-    src = rd.run.get("dataset")
-    if not src or not Path(src).exists():
-        return None
-    try:
-        from navscope.io import load
+def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Tilt of the scan plane (rad) from the IMU, when the dataset (given, or the run's dataset file) has one.
 
-        ds = load(src, topics=None)
-    except Exception:  # the reader is optional here: no IMU, no tilt indicator
-        return None
+    Roll and pitch are the gyro's x and y rates integrated with a leak of time constant ``tau`` (2 s), and the
+    tilt is the larger magnitude. The accelerometer is not used: on a skid-steer robot it swings by several
+    m/s^2 in every turn, which an accelerometer-based tilt takes for degrees of pitch. Measured on
+    dm-mapping: 0.05-0.1 rad on its bump field, below 0.05 rad everywhere else.
+    """
+    ds = dataset
+    if ds is None:
+        src = rd.run.get("dataset")
+        if not src or not Path(src).exists():
+            return None
+        try:
+            from navscope.io import load
+
+            ds = load(src)
+        except Exception:  # the reader is optional here: no IMU, no tilt indicator
+            return None
     imu = getattr(ds, "imu", None)
     if imu is None or len(imu) < 3:
         return None
-    a = np.asarray(imu.accel, float)
-    na = np.linalg.norm(a, axis=1)
-    ok = na > 1e-6
-    tilt = np.full(len(imu), np.nan)
-    tilt[ok] = np.arccos(np.clip(np.abs(a[ok, 2]) / na[ok], -1.0, 1.0))
     t = np.asarray(imu.t, float)
-    order = np.argsort(t)
-    t, tilt = t[order], tilt[order]
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.01
-    h = max(1, int(round(window / max(dt, 1e-4) / 2)))
-    sm = np.array([np.nanmedian(tilt[max(0, i - h): i + h + 1]) for i in range(t.size)])
-    return t, sm
+    order = np.argsort(t, kind="stable")
+    t = t[order]
+    g = np.asarray(imu.gyro, float)[order]
+    dts = np.diff(t, prepend=t[0])
+    r = p = 0.0
+    tilt = np.empty(t.size)
+    for i in range(t.size):
+        dt = dts[i] if 0 < dts[i] < 1.0 else 0.0
+        a = math.exp(-dt / tau)
+        gx, gy = g[i, 0], g[i, 1]
+        r = a * r + (gx * dt if math.isfinite(gx) else 0.0)
+        p = a * p + (gy * dt if math.isfinite(gy) else 0.0)
+        tilt[i] = max(abs(r), abs(p))
+    return t, tilt
 
 
-def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True) -> list[dict]:
-    """All fused events of a loaded run (no files written)."""
+def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None) -> list[dict]:
+    """All fused events of a loaded run (no files written). ``dataset``: the run's dataset in memory, for
+    the IMU tilt (otherwise the run's dataset file is opened when it exists)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
-    tilt = tilt_series(rd) if use_dataset else None
+    tilt = tilt_series(rd, dataset=dataset) if use_dataset else None
     events: list[dict] = []
     meta_steps: dict[str, list] = {}
     for sol in sorted(rd.diagnostics):
@@ -82,7 +93,7 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     return fused
 
 
-def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None) -> dict:
+def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None) -> dict:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing.
@@ -97,7 +108,7 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
         else:
             evaluate_run(run_dir)
     rd = load_run(run_dir)
-    events = detect(rd, params)
+    events = detect(rd, params, dataset=dataset)
     sc = None
     if score:
         if not rd.events and rd.run.get("world_name") is None:

@@ -1,6 +1,6 @@
 """Fusing the findings of the two detectors: overlapping windows of the same solution merge.
 
-Two events of one solution merge when their windows overlap or are less than ``gap`` s apart. The merged
+Two events of one solution merge when their windows overlap (see :func:`fuse` for the order). The merged
 event spans both windows, keeps the peak (time, pose) of the more severe one, the union of indicators and
 detectors, and the cause with the largest fused vote: each event's cause votes are normalised to sum 1,
 ground-truth votes weigh ``gt_weight`` (1.2: the kinematics of the truth are stronger evidence), meta-data
@@ -58,24 +58,48 @@ def _merge(a: dict, b: dict) -> dict:
     return out
 
 
+def _overlap(a: dict, b: dict) -> float:
+    return min(a["t_end"], b["t_end"]) - max(a["t_start"], b["t_start"])
+
+
+def _merge_overlapping(evs: list[dict]) -> list[dict]:
+    """Merge events whose windows truly overlap (windows that only touch stay apart)."""
+    evs = sorted(evs, key=lambda e: (e["t_start"], e["t_end"]))
+    out: list[dict] = []
+    for e in evs:
+        if out and _overlap(out[-1], e) > 1e-6:
+            out[-1] = _merge(out[-1], e)
+        else:
+            out.append(e)
+    return out
+
+
 def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
-    """Merge overlapping events per solution; returns events sorted by (t_start, solution)."""
+    """Fuse per solution; returns events sorted by (t_start, solution).
+
+    Meta-data events that overlap (the same encoder contact seen by several VO monitors) merge first; each
+    ground-truth event then merges into the meta-data event it overlaps most (windows within ``gap`` s
+    count), or stays on its own. Meta-data events that only touch keep apart: the monitor split them
+    because their causes differ (a dropout inside a long degenerate corridor).
+    """
     by: dict[str, list[dict]] = {}
     for e in events:
         by.setdefault(e["solution"], []).append(e)
     out = []
     for sol, evs in by.items():
-        evs = sorted(evs, key=lambda e: (e["t_start"], e["t_end"]))
-        cur = None
-        for e in evs:
-            if cur is not None and e["t_start"] <= cur["t_end"] + gap:
-                cur = _merge(cur, e)
+        metas = _merge_overlapping([e for e in evs if "ground-truth" not in e["detectors"]])
+        gts = _merge_overlapping([e for e in evs if "ground-truth" in e["detectors"]])
+        alone = []
+        for g in gts:
+            cand = [(i, _overlap(m, g)) for i, m in enumerate(metas)
+                    if g["t_start"] <= m["t_end"] + gap and g["t_end"] >= m["t_start"] - gap]
+            if cand:
+                i = max(cand, key=lambda x: x[1])[0]
+                metas[i] = _merge(metas[i], g)
             else:
-                if cur is not None:
-                    out.append(cur)
-                cur = e
-        if cur is not None:
-            out.append(cur)
+                alone.append(g)
+        out.extend(metas)
+        out.extend(alone)
     final = []
     for e in out:
         if "_parts" in e:

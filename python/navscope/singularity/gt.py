@@ -24,10 +24,13 @@ Indicators:
 * ``error-step``: the 5-step running median of r above baseline + ``k_step`` sigma (k_step = 3) and above
   ``min_rel``: a sustained level change (a wall contact makes the encoder's error rise for as long as the
   wheels spin);
-* ``drift-rate-change``: the 2 s running mean of a signed component (ex, ey, etheta) away from its baseline
+* ``drift-rate-change``: the 2 s running mean of a signed component (ex, ey, etheta, normalised like r_t
+  and r_r) away from its baseline
   by more than ``k_drift`` (4) times both its standard error and the MAD sigma of the running mean over the
   whole run (a biased matcher drifts at a varying rate all along: that is its normal), and by
-  ``min_drift_t`` m (``min_drift_r`` rad) per step, on the steps that themselves lean that way: the solution starts drifting at another rate
+  ``min_drift_rel`` (0.1 of the normalising motion), on the steps that themselves lean that way, for at
+  least ``drift_min_duration`` (1 s) when no spike or step comes with it: the solution starts drifting at
+  another rate
   (a slippery patch, a biased VO in a corridor).
 
 Flagged steps closer than ``gap`` s form one window; severity is the peak strength (excess over the
@@ -65,8 +68,8 @@ class GtParams:
     min_rel: float = 0.25
     lever: float = 0.3
     floor_rel: float = 0.01
-    min_drift_t: float = 0.004
-    min_drift_r: float = 0.004
+    min_drift_rel: float = 0.1
+    drift_min_duration: float = 1.0
     floor_t: float = 0.001
     floor_r: float = 0.001
     gap: float = 0.5
@@ -155,9 +158,11 @@ def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray 
         kinds[:, 1] |= hit
         strength = np.maximum(strength, np.where(hit, st, 0))
     m = max(3, int(round(p.drift_len / dt)))
-    for j, amin in ((0, p.min_drift_t), (1, p.min_drift_t), (2, p.min_drift_r)):
-        v = err[:, j]
-        med, sig = sliding_center_scale(v, half, p.floor_t if j < 2 else p.floor_r)
+    norm_t = p.min_t + np.hypot(inc_g0[:, 0], inc_g0[:, 1]) + p.lever * np.abs(inc_g0[:, 2])
+    norm_r = p.min_r + np.abs(inc_g0[:, 2])
+    for j, amin in ((0, p.min_drift_rel), (1, p.min_drift_rel), (2, p.min_drift_rel)):
+        v = err[:, j] / (norm_t if j < 2 else norm_r)
+        med, sig = sliding_center_scale(v, half, p.floor_rel)
         run = _running(v - med, m, np.mean)
         # the drift rate's own variability over the run (a biased matcher drifts at a varying rate all along)
         rmed, rsig = robust_center_scale(run, 0.0)
@@ -184,6 +189,8 @@ def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray 
     for gi in groups:
         a, b = gi[0], gi[-1]
         sl = np.arange(a, b + 1)
+        if not kinds[sl, :2].any() and (s["t1"][b] - s["t0"][a]) < p.drift_min_duration:
+            continue  # a drift-rate change must last: a short wobble of a biased solution is its normal
         ipk = int(sl[np.argmax(strength[sl])])
         sev = float(strength[ipk])
         inds = []

@@ -37,6 +37,10 @@ Indicators (``fired`` when the strength, value over threshold, reaches 1):
   ``wall-contact`` when VO says the robot is still (``< still`` m and under ``blocked_ratio`` of the
   encoder's motion) and ``wheel-slip`` otherwise.
 
+Events: the pairs where any indicator of a solution fires make one event until ``hold`` (3) quiet pairs
+follow; when another cause dominates ``hold`` consecutive pairs (a dropout inside a long degenerate
+corridor), the event closes and a new one starts, so each event has one cause.
+
 Self-calibration: every relative test uses the median and sigma = 1.4826 MAD of the last ``history``
 values of that quantity that did not fire (after ``adapt`` consecutive firing steps the values enter anyway,
 so a lasting change of regime becomes the new normal), and only after ``min_history`` values; absolute tests
@@ -166,6 +170,31 @@ class _Open:
         self.quiet = 0
         self.strength: list[float] = []
         self.poses: list[Any] = []
+        self.votes: dict[str, float] = {}
+        self.pending: list[tuple] = []
+        self.sol = ""
+
+    def add(self, st: Step, strength: float, pose, sol: str) -> None:
+        self.sol = sol
+        self.steps.append(st)
+        self.strength.append(strength)
+        self.poses.append(pose)
+        for c, w in st.votes.get(sol, {}).items():
+            self.votes[c] = self.votes.get(c, 0.0) + w
+
+    def absorb_pending(self) -> None:
+        for x in self.pending:
+            self.add(x[0], x[1], x[2], self.sol)
+        self.pending = []
+
+    def cause(self) -> str | None:
+        named = {c: w for c, w in self.votes.items() if c != "unexplained"}
+        return max(named, key=named.get) if named else None
+
+
+def _dominant(st: Step, sol: str) -> str | None:
+    v = st.votes.get(sol, {})
+    return max(v, key=v.get) if v else None
 
 
 class SingularityMonitor:
@@ -421,13 +450,32 @@ class SingularityMonitor:
                 active += weak
             ev = self._open.get(sol)
             if active:
+                strength = max(ind[k] for k in active)
+                votes = st.votes.get(sol, {})
+                cause = max(votes, key=votes.get) if votes else None
                 if ev is None:
                     ev = self._open[sol] = _Open()
                 ev.quiet = 0
-                ev.steps.append(st)
-                ev.strength.append(max(ind[k] for k in active))
-                ev.poses.append(pose)
+                if cause is None or cause == "unexplained" or not ev.steps or cause == ev.cause():
+                    ev.absorb_pending()
+                    ev.add(st, strength, pose, sol)
+                else:
+                    # another cause takes over: it becomes a new event once it has lasted `hold` pairs
+                    ev.pending.append((st, strength, pose))
+                    while ev.pending and _dominant(ev.pending[0][0], sol) != cause:
+                        x = ev.pending.pop(0)  # a mixed run: the older pairs stay with the event
+                        ev.add(x[0], x[1], x[2], sol)
+                    if len(ev.pending) >= self.p.hold and all(_dominant(x[0], sol) == cause for x in ev.pending):
+                        pend = ev.pending
+                        ev.pending = []
+                        e = self._close(sol)
+                        if e is not None:
+                            out.append(e)
+                        ev = self._open[sol] = _Open()
+                        for x in pend:
+                            ev.add(x[0], x[1], x[2], sol)
             elif ev is not None:
+                ev.absorb_pending()
                 ev.quiet += 1
                 if ev.quiet >= self.p.hold:
                     e = self._close(sol)
@@ -438,7 +486,10 @@ class SingularityMonitor:
 
     def _close(self, sol: str) -> dict | None:
         ev = self._open.get(sol)
-        if ev is None or not ev.steps:
+        if ev is None:
+            return None
+        ev.absorb_pending()
+        if not ev.steps:
             return None
         votes: dict[str, float] = {}
         inds: set[str] = set()

@@ -19,14 +19,16 @@ event kind            accepted causes                             expected in
 ====================  ==========================================  =====================================
 
 An event of an expected kind counts towards a solution's recall only when it is *significant*: contacts
-and slips that last at least ``min_duration`` s (a graze of a wall for one physics tick leaves no error),
-faults and tilts always. Matching tolerance: a detection matches an event when its window overlaps
+that last at least ``min_duration`` (0.5) s (a graze of a wall for one physics tick leaves no error),
+slips over which the wheels slid at least 0.1 m (``detail["distance"]``), faults and tilts always. Matching tolerance: a detection matches an event when its window overlaps
 ``[t_start - before, t_end + after]`` (before = 0.5 s, after = 2 s: effects show up after their cause).
 Precision counts the detections that match any logged event; detections whose cause is
 ``degenerate-geometry`` are not scored when the log has no ``degenerate_view`` events (the testbed then does
 not say where the geometry is degenerate) and are reported as ``unscored``. Latency is the onset latency
 ``max(0, detection.t_start - event.t_start)`` of the first matching detection. Cause accuracy is the share of
-matched detections whose cause is accepted for one of the events they match.
+the expected events found whose matching detections include one naming an accepted cause
+(``cause_accuracy_detections``: the share of all detections matching a logged event that name a cause
+accepted for it; long ``mover_in_view`` events make that one pessimistic).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ __all__ = ["ACCEPT", "expected_solutions", "score_events", "BEFORE", "AFTER"]
 BEFORE = 0.5
 AFTER = 2.0
 MIN_DURATION = 0.5
+MIN_SLIP_DISTANCE = 0.1
 
 ACCEPT = {
     "contact": {"wall-contact", "wheel-slip"},
@@ -59,8 +62,12 @@ def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float 
     sols = list(solutions)
     vo = [s for s in sols if s.startswith("vo-")]
     dur = ev.t_end - ev.t_start
-    if ev.kind in ("contact", "blocked", "slip"):
+    if ev.kind in ("contact", "blocked"):
         return ["encoder"] if "encoder" in sols and dur >= min_duration else []
+    if ev.kind == "slip":
+        dist = ev.detail.get("distance")
+        big = (float(dist) >= MIN_SLIP_DISTANCE) if dist is not None else dur >= min_duration
+        return ["encoder"] if "encoder" in sols and big else []
     if ev.kind in ("tilt", "laser_fault", "degenerate_view"):
         return vo
     return []
@@ -91,7 +98,7 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                            "n_events": len(events), "detectors": {}}
     for det in ("ground-truth", "meta-data", "fused"):
         per: dict[str, Any] = {}
-        pool = {"tp_det": 0, "n_det": 0, "unscored": 0, "hit": 0, "n_exp": 0, "lat": [], "cause_ok": 0, "n_matched": 0}
+        pool = {"tp_det": 0, "n_det": 0, "unscored": 0, "hit": 0, "n_exp": 0, "lat": [], "cause_ok": 0, "n_matched": 0, "named": 0}
         for sol in sols:
             D = [d for d in detections if d["solution"] == sol and (det == "fused" or det in d["detectors"])]
             scored = [d for d in D if has_degen or d["cause"] != "degenerate-geometry"]
@@ -111,22 +118,25 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
             exp = [e for e in events if sol in expected_solutions(e, sols, min_duration)]
             hit = 0
             lat = []
+            named = 0
             for e in exp:
                 m = [d for d in D if _matches(d, e, before, after)]
                 if m:
                     hit += 1
                     lat.append(max(0.0, min(d["t_start"] for d in m) - e.t_start))
-            per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched)
+                    if any(d["cause"] in ACCEPT.get(e.kind, set()) for d in m):
+                        named += 1
+            per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
             for k, v in (("tp_det", tp), ("n_det", len(scored)), ("unscored", unscored), ("hit", hit), ("n_exp", len(exp)),
-                         ("cause_ok", cause_ok), ("n_matched", n_matched)):
+                         ("cause_ok", cause_ok), ("n_matched", n_matched), ("named", named)):
                 pool[k] += v
             pool["lat"].extend(lat)
         out["detectors"][det] = {"solutions": per, "overall": _summary(pool["tp_det"], pool["n_det"], pool["unscored"], pool["hit"],
-                                                                      pool["n_exp"], pool["lat"], pool["cause_ok"], pool["n_matched"])}
+                                                                      pool["n_exp"], pool["lat"], pool["cause_ok"], pool["n_matched"], pool["named"])}
     return out
 
 
-def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched) -> dict[str, Any]:
+def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0) -> dict[str, Any]:
     return {
         "detections": int(n_det),
         "true_positives": int(tp),
@@ -137,7 +147,11 @@ def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched) -> dict[
         "recall": (hit / n_exp) if n_exp else None,
         "latency_mean": float(np.mean(lat)) if lat else None,
         "latency_median": float(np.median(lat)) if lat else None,
-        "cause_accuracy": (cause_ok / n_matched) if n_matched else None,
+        # of the expected events found: the share whose detection names an accepted cause
+        "cause_accuracy": (named / hit) if hit else None,
+        "named": int(named),
+        # of the detections that match some logged event: the share naming an accepted cause for it
+        "cause_accuracy_detections": (cause_ok / n_matched) if n_matched else None,
         # raw counts for pooling across runs
         "cause_correct": int(cause_ok),
         "matched": int(n_matched),

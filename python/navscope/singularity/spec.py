@@ -201,7 +201,7 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
             run_solutions(ds, run_dir, solutions=sc.get("solutions"), config=sc.get("config"), guess=sc.get("guess", "encoder"))
             rd = load_run(run_dir)
             if sc.get("detect"):
-                events = detect(rd, sc.get("detect"))
+                events = detect(rd, sc.get("detect"), dataset=ds)
                 import json as _json
 
                 from navscope.singularity.detect import _clean
@@ -210,7 +210,7 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
             else:
                 from navscope.singularity.detect import detect_run
 
-                events = detect_run(run_dir)["events"]
+                events = detect_run(run_dir, dataset=ds)["events"]
             for ex in sc["expect"]:
                 ok, found = check_expectation(ex, events)
                 all_ok &= ok

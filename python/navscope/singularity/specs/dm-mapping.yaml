@@ -1,0 +1,30 @@
+# The mapping world of the study, seed 1: a long corridor with a laser dropout, a bump field and the wall hit
+# at about three quarters of the run. The whole route (about 250 s simulated) takes a few seconds.
+name: dm-mapping
+world: dm-mapping
+seed: 1
+solutions: [ground-truth, encoder, ins, vo-interp-at]
+expect:
+  - description: in dm-mapping seed 1 the encoder shows the wall contact (with ground truth)
+    solution: encoder
+    cause: wall-contact
+    detector: ground-truth
+    between: [185, 205]
+  - description: in dm-mapping seed 1 the wall contact is found from meta-data alone
+    solution: encoder
+    cause: wall-contact
+    detector: meta-data
+    between: [185, 205]
+  - description: the laser dropout at 120 s is found and named
+    solution: vo-interp-at
+    cause: sensor-dropout
+    between: [119.5, 122]
+  - description: the long corridor is degenerate along its axis
+    solution: vo-interp-at
+    cause: degenerate-geometry
+    axis: x
+    between: [90, 110]
+  - description: the bump field tilts the scan plane
+    solution: vo-interp-at
+    cause: scan-plane-tilt
+    between: [170, 182]
