@@ -249,6 +249,9 @@ def test_dm_mapping_run_and_its_events(dm_mapping):
     assert len(bumps) >= 3 and max(e.detail["peak_pitch"] for e in bumps) > 0.08
     tilts = [e for e in ds.events if e.kind == "tilt"]
     assert all(any(b.t_start - 0.5 <= t.t_start <= b.t_end for b in bumps) for t in tilts)
+    # nose down, the tilted scan plane sees the floor
+    assert max(t.detail["floor_beams"] for t in tilts) > 50
+    assert min(t.detail["floor_beams"] for t in tilts) == 0
     # movers are seen by the laser
     movers = [e for e in ds.events if e.kind == "mover_in_view"]
     assert {e.detail["mover"] for e in movers} == {0, 1}

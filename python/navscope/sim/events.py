@@ -137,13 +137,16 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
 
     # tilt: pitch or roll above the threshold (the scan plane tilts with the body)
     tilt = np.maximum(np.abs(rpy[:, 0]), np.abs(rpy[:, 1]))
+    floor_geom = np.array([lbl == "floor" or lbl.startswith(("patch", "bump")) for lbl in sm.geom_label])
+    floor_beams = (np.where(SGEOM >= 0, floor_geom[np.clip(SGEOM, 0, None)], False)).sum(axis=1) if len(ST) else np.zeros(0)
     for a, b in runs(tilt > TILT_THRESHOLD, max_gap=int(0.1 / dt)):
         k = a + int(np.argmax(tilt[a:b]))
         axis = "pitch" if abs(rpy[k, 1]) >= abs(rpy[k, 0]) else "roll"
+        sa, sb = np.searchsorted(ST, [T[a], end_t(b) + 1e-9])
         events.append(Event(
             "tilt", float(T[a]), end_t(b), _pose(poses, a), float(tilt[a:b].max()),
             {"axis": axis, "roll": float(rpy[k, 0]), "pitch": float(rpy[k, 1]), "threshold": TILT_THRESHOLD,
-             "unit": "rad"},
+             "unit": "rad", "floor_beams": int(floor_beams[sa:sb].max()) if sb > sa else 0},
         ))
 
     # laser faults from the world's schedule
