@@ -214,3 +214,37 @@ def test_unwritable_streams_are_named(tmp_path):
     with pytest.raises(InputError, match=r"d\.mcap: cannot write stream odom: .*1 non-finite stamps"):
         save(ds, tmp_path / "d.mcap")
     assert not (tmp_path / "d.mcap").exists()
+
+
+_FUZZ_FILE: dict[str, bytes] = {}
+
+
+def _fuzz_bytes(tmp_dir) -> bytes:
+    if "mcap" not in _FUZZ_FILE:
+        _FUZZ_FILE["mcap"] = save(synthetic_dataset(12, 8, seed=1), tmp_dir / "fuzz_src.mcap").read_bytes()
+    return _FUZZ_FILE["mcap"]
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(flips=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=8),
+       cut=st.one_of(st.none(), st.floats(0, 1)))
+def test_damaged_mcap_gives_clean_errors_or_clean_partial_reads(tmp_path, flips, cut):
+    data = bytearray(_fuzz_bytes(tmp_path))
+    for where, value in flips:
+        data[int(where * len(data))] = value
+    if cut is not None:
+        data = data[: int(cut * len(data))]
+    p = tmp_path / "fuzz.mcap"
+    p.write_bytes(bytes(data))
+    for lenient in (False, True):
+        try:
+            ds = load(p, lenient=lenient)
+        except InputError as exc:
+            assert "fuzz.mcap" in str(exc)
+            continue
+        for s in ds.streams().values():
+            assert len(s.t) == len(s)

@@ -557,12 +557,25 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
     if not data.startswith(MCAP_MAGIC):
         raise InputError(f"{path}: not an MCAP file (no MCAP magic)")
     c = _McapContents()
-    _walk(memoryview(data)[8:], 8, c, path, None, lenient, top=True)
+    try:
+        _walk(memoryview(data)[8:], 8, c, path, None, lenient, top=True)
+    except (struct.error, IndexError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        msg = f"{path}: damaged MCAP record ({type(exc).__name__}: {exc})"
+        if not lenient:
+            raise InputError(msg) from None
+        c.warnings.append(msg + "; the rest of the file was not read")
     return contents_to_dataset(c, path, lenient=lenient, topics=topics, fmt="mcap")
 
 
 def contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any, fmt: str) -> Dataset:
     """Streams, metadata and events from the schemas, channels, CDR messages and records of a file or bag."""
+    with np.errstate(all="ignore"):  # damaged values decode to inf/NaN quietly; they are data, not errors
+        return _contents_to_dataset(c, path, lenient, topics, fmt)
+
+
+def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any, fmt: str) -> Dataset:
     warnings: list[str] = list(c.warnings)
 
     nav = c.metadata.get("navscope")
@@ -572,8 +585,14 @@ def contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any
         try:
             stream_info = json.loads(nav.get("streams", "{}"))
             meta = json.loads(nav.get("meta", "{}"))
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: metadata record 'navscope' holds invalid JSON: {exc}") from None
+            if not isinstance(stream_info, dict) or not isinstance(meta, dict):
+                raise ValueError("not a JSON object")
+        except ValueError as exc:
+            msg = f"{path}: metadata record 'navscope' holds invalid JSON: {exc}"
+            if not lenient:
+                raise InputError(msg) from None
+            warnings.append(msg + " (ignored)")
+            stream_info, meta = {}, {}
     if "world.yaml" in c.attachments:
         meta["world"] = c.attachments["world.yaml"][1].decode("utf-8", "replace")
     events: list[Event] = []
@@ -585,12 +604,22 @@ def contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any
     if ev_text:
         try:
             events = [Event.from_dict(d) for d in json.loads(ev_text)]
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"{path}: the event log (events.json) is invalid: {exc}") from None
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            msg = f"{path}: the event log (events.json) is invalid: {type(exc).__name__}: {exc}"
+            if not lenient:
+                raise InputError(msg) from None
+            warnings.append(msg + " (no events read)")
+            events = []
     extra_npz: dict[str, np.ndarray] = {}
     if "extra.npz" in c.attachments:
-        with np.load(io.BytesIO(c.attachments["extra.npz"][1])) as z:
-            extra_npz = {k: z[k] for k in z.files}
+        try:
+            with np.load(io.BytesIO(c.attachments["extra.npz"][1]), allow_pickle=False) as z:
+                extra_npz = {k: z[k] for k in z.files}
+        except Exception as exc:  # a damaged attachment (zip or npy errors)
+            msg = f"{path}: attachment extra.npz is damaged ({type(exc).__name__}: {exc})"
+            if not lenient:
+                raise InputError(msg) from None
+            warnings.append(msg + "; extra pose columns not read")
 
     chosen = _choose_channels(c, topics, stream_info if nav is not None else None, path)
     ds = Dataset(meta=meta, events=events)
@@ -605,7 +634,7 @@ def contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any
         mt = STREAM_TYPES[sname]
         groups, order = _decode_channel(c, cid, mt, path, topic, lenient, warnings, by_sequence=nav is not None,
                                         ros1=enc == "ros1")
-        if groups is None:
+        if not groups:
             continue
         n = len(c.msgs[cid])
         info = stream_info.get(sname)
@@ -649,14 +678,7 @@ def contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any
 
 def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -> Scans:
     # the beam geometry of the first message (in stream order) defines the stream
-    first = int(order[0])
-    ref = None
-    for idx, arr in groups:
-        hit = np.flatnonzero(idx == first)
-        if hit.size:
-            ref = arr[hit[0]]
-            ref_names = arr.dtype.names
-    assert ref is not None
+    ref, ref_names = _first_decoded(groups, order)
     nb = int(ref["ranges__n"])
     ni = int(ref["intensities__n"])
     amin, ainc, rmin, rmax = (float(ref[k]) for k in ("angle_min", "angle_increment", "range_min", "range_max"))
@@ -684,8 +706,6 @@ def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -
             if int(arr["intensities__n"][0]) == nb:
                 inten[idx] = arr["intensities"]
         present[idx] = True
-        if "frame_id" not in ref_names:
-            pass
     if skipped:
         warnings.append(f"{path}: topic {topic}: {skipped} scans with another beam geometry skipped")
     keep = order[present[order]]
@@ -703,20 +723,26 @@ def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -
     return Scans(t[keep], ranges[keep], amin, ainc, rmin, rmax, intensities=None if inten is None else inten[keep], frame_id=frame)
 
 
+def _first_decoded(groups, order):
+    """The first message in stream order that was decoded (it defines a stream's layout), and its field names."""
+    pos = np.full(int(max(order.max() + 1, 1)), -1)
+    for idx, _ in groups:
+        pos[idx] = 1
+    for i in order.tolist():
+        if pos[i] == 1:
+            for idx, arr in groups:
+                hit = np.flatnonzero(idx == i)
+                if hit.size:
+                    return arr[hit[0]], arr.dtype.names
+    raise InputError("no decodable message")  # pragma: no cover - callers check that groups is not empty
+
+
 def _wheels_from_groups(groups, order, n, path, topic, lenient, warnings) -> Wheels:
-    first = int(order[0])
-    names = None
-    nj = None
-    has_vel = False
-    for idx, arr in groups:
-        hit = np.flatnonzero(idx == first)
-        if hit.size:
-            ref = arr[hit[0]]
-            nj = int(ref["position__n"])
-            k = int(ref["name__n"])
-            names = [ref[f"name__{i}"].decode() if f"name__{i}" in arr.dtype.names else "" for i in range(k)]
-            has_vel = int(ref["velocity__n"]) == nj and nj > 0
-    assert nj is not None and names is not None
+    ref, ref_names = _first_decoded(groups, order)
+    nj = int(ref["position__n"])
+    k = int(ref["name__n"])
+    names = [ref[f"name__{i}"].decode("utf-8", "replace") if f"name__{i}" in ref_names else "" for i in range(k)]
+    has_vel = int(ref["velocity__n"]) == nj and nj > 0
     t = np.full(n, np.nan)
     p = np.zeros((n, nj))
     v = np.zeros((n, nj)) if has_vel else None
