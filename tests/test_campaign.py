@@ -110,8 +110,18 @@ def slow_trial(trial, workdir):
     return [{"solution": s, "metrics": {"ate.rmse": float(trial.seed)}} for s in trial.solutions]
 
 
+def workdir_trial(trial, workdir):
+    """Writes into its work folder and logs where that was."""
+    (Path(workdir) / "scratch.txt").write_text("x")
+    with open(os.environ[LOG_ENV], "a") as fh:
+        fh.write(f"{workdir}\n")
+    return [{"solution": s, "metrics": {"ate.rmse": 0.0}} for s in trial.solutions]
+
+
 def hang_trial(trial, workdir):
-    """Hangs (in Python) when seed == 2."""
+    """Hangs when seed == 2 (in Python: the timeout can stop it) or seed == 3 (in one long call: it cannot)."""
+    if trial.seed == 3:
+        time.sleep(60.0)
     end = time.monotonic() + (60.0 if trial.seed == 2 else 0.0)
     while time.monotonic() < end:
         time.sleep(0.01)
@@ -255,15 +265,38 @@ def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
     assert query(tmp_path / "out", "SELECT count(*) FROM results")[0][0] == 8
 
 
+def test_work_folder_in_dir_when_shared_else_a_temporary_one(tmp_path, monkeypatch):
+    from navscope.campaign.trial import TOKEN_FILE, execute_trial
+
+    log = tmp_path / "where.log"
+    monkeypatch.setenv(LOG_ENV, str(log))
+    trial = expand(small_spec(tmp_path))[0]
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / TOKEN_FILE).write_text("token-of-the-client")
+    ctx = {"out": str(out), "token": "token-of-the-client", "trial_function": "test_campaign:workdir_trial"}
+    res = execute_trial(trial.to_dict(), ctx)
+    assert [r["status"] for r in res["rows"]] == ["ok", "ok"], res["error"]
+    assert {r["run_dir"] for r in res["rows"]} == {f"runs/{trial.trial_id}"}
+    assert (out / "runs" / trial.trial_id / "scratch.txt").is_file()
+    # a worker that sees another folder under the same path (another machine): a temporary folder, removed
+    res = execute_trial(trial.to_dict(), dict(ctx, token="token-of-another-client"))
+    assert {r["run_dir"] for r in res["rows"]} == {None} and res["time_work"] > 0
+    elsewhere = Path(log.read_text().split()[-1])
+    assert elsewhere != out / "runs" / trial.trial_id and not elsewhere.exists()
+
+
 def test_a_trial_past_its_timeout_is_failed_and_the_others_finish(tmp_path):
-    spec = small_spec(tmp_path, trial="test_campaign:hang_trial", timeout=1.0, sweep={})
+    spec = small_spec(tmp_path, trial="test_campaign:hang_trial", timeout=1.0, sweep={}, seeds=[1, 2, 3, 4])
     t0 = time.perf_counter()
     summary = run_campaign(spec, tmp_path / "out", workers=2)
-    assert time.perf_counter() - t0 < 30
-    assert summary.failed == 1 and summary.ok == 1
-    rows = query(tmp_path / "out", "SELECT seed, status, error FROM results ORDER BY seed, solution")
-    assert rows[0][:2] == (1, "ok") and rows[2][:2] == (2, "failed")
-    assert rows[2][2].startswith("TrialTimeout: timed out after 1 s")
+    assert time.perf_counter() - t0 < 40
+    assert summary.failed == 2 and summary.ok == 2
+    rows = query(tmp_path / "out", "SELECT seed, status, error FROM results WHERE solution = 'encoder' ORDER BY seed")
+    assert [r[:2] for r in rows] == [(1, "ok"), (2, "failed"), (3, "failed"), (4, "ok")]
+    assert rows[1][2] == "TrialTimeout: timed out after 1 s"
+    # the one that could not be stopped: its worker was restarted, and the campaign went on
+    assert rows[2][2] == "TrialTimeout: timed out after 1 s (still running on the worker)"
 
 
 def test_killed_campaign_resumes_without_duplicates(tmp_path):

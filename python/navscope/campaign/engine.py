@@ -230,6 +230,8 @@ def run_campaign(
                             result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
                         del fut
                         record(trial, result)
+                        if result.get("stuck") and result.get("worker_address"):
+                            _restart_worker(client, result["worker_address"])
                     summary.elapsed = time.perf_counter() - t0
                 finally:
                     client.close()
@@ -241,3 +243,12 @@ def run_campaign(
     finally:
         db.close()
 
+
+
+def _restart_worker(client, address: str) -> None:
+    """A trial past its timeout that could not be stopped keeps its worker busy: restart that worker (its
+    nanny starts a fresh process). Workers without a nanny are left as they are."""
+    try:
+        client.restart_workers([address], timeout=60)
+    except Exception as exc:  # noqa: BLE001 - best effort; the trial is already recorded as failed
+        logging.getLogger("navscope.campaign").warning("could not restart worker %s: %s", address, exc)

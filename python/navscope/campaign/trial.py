@@ -145,6 +145,10 @@ def _raise_in_thread(thread: threading.Thread, exc_type: type[BaseException]) ->
 class TrialTimeout(Exception):
     """Raised inside a trial that ran past the campaign's timeout."""
 
+    def __init__(self, message: str, stuck: bool = False):
+        super().__init__(message)
+        self.stuck = stuck  # the trial's thread did not stop (a long call in compiled code)
+
 
 def _call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:
     if timeout is None:
@@ -162,8 +166,9 @@ def _call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:
     th.join(timeout)
     if th.is_alive():
         _raise_in_thread(th, TrialTimeout)
-        th.join(_TIMEOUT_GRACE)
-        raise TrialTimeout(f"timed out after {timeout:g} s" + ("" if not th.is_alive() else " (still running on the worker)"))
+        th.join(min(_TIMEOUT_GRACE, max(0.5, 0.5 * timeout)))
+        stuck = th.is_alive()
+        raise TrialTimeout(f"timed out after {timeout:g} s" + (" (still running on the worker)" if stuck else ""), stuck)
     if "error" in box:
         raise box["error"]
     return box.get("value")
@@ -216,6 +221,15 @@ def failed_rows(trial: Trial, error: str, extra: dict[str, Any] | None = None) -
     return [flat_row(trial, {"solution": s, "status": "failed", "error": error}, extra or {}) for s in trial.solutions]
 
 
+def _worker_address() -> str | None:
+    try:
+        from distributed import get_worker  # noqa: PLC0415
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return None  # not in a Dask worker (serial mode)
+
+
 def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, Any]:
     """The Dask task: run one trial and return ``{"trial_id", "rows", "worker", "time_trial", "time_work"}``.
 
@@ -223,6 +237,7 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
     """
     t_start = time.perf_counter()
     time_work = None
+    stuck = False
     trial = Trial.from_dict(trial_dict)
     worker = f"{socket.gethostname()}:{os.getpid()}"
     shared = _shares_filesystem(ctx.get("out"), ctx.get("token"))
@@ -231,7 +246,7 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
         workdir = Path(ctx["out"]) / "runs" / trial.trial_id
         if workdir.exists():
             shutil.rmtree(workdir, ignore_errors=True)
-        workdir.parent.mkdir(parents=True, exist_ok=True)
+        workdir.mkdir(parents=True, exist_ok=True)
         run_dir = f"runs/{trial.trial_id}"
     else:
         workdir = Path(tempfile.mkdtemp(prefix=f"navscope-trial-{trial.trial_id}-"))
@@ -263,12 +278,13 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
         error = _error_text(exc)
+        stuck = bool(getattr(exc, "stuck", False))
         rows = failed_rows(trial, error, extra)
         tb = traceback.format_exc(limit=8)
         for r in rows:
             r["traceback"] = tb
     finally:
-        if not keep:
+        if not keep and not stuck:
             shutil.rmtree(workdir, ignore_errors=True)
-    return {"trial_id": trial.trial_id, "rows": rows, "worker": worker,
+    return {"stuck": stuck, "worker_address": _worker_address(), "trial_id": trial.trial_id, "rows": rows, "worker": worker,
             "time_trial": time.perf_counter() - t_start, "time_work": time_work, "error": error}
