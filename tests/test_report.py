@@ -178,7 +178,7 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
     ]
     (run / "run.json").write_text(json.dumps({
         "dataset": str((run / "dataset.mcap").resolve()), "dataset_format": "mcap", "world_name": "fixture-corridor",
-        "seed": seed, "has_ground_truth": True, "solutions": solutions, "config": {"guess": "encoder"},
+        "seed": seed, "has_ground_truth": "ground-truth" in solutions, "solutions": solutions, "config": {"guess": "encoder"},
         "versions": {"navscope": "0.1.0", "python": "3"}, "timings": {s: 0.1 for s in solutions},
         "laser_mount": list(MOUNT), "events": events, "t0": float(t[0]),
         "world": yaml.safe_dump({"name": "fixture-corridor", "walls": WALLS}),

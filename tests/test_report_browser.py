@@ -305,3 +305,27 @@ def test_a_simulated_run_in_the_browser(browser, tmp_path):
         assert p.console_errors == []
     finally:
         p.close()
+
+
+def test_a_run_without_ground_truth(browser, tmp_path):
+    """A real log has no ground truth: the page frames itself on the encoder and says what it cannot show."""
+    from navscope.report import build_report
+
+    run = make_run(tmp_path / "nogt", n_scans=150, evaluated=False, solutions=["encoder", "vo-nn-at", "vo-interp-at"])
+    p = Page(browser, build_report(run))
+    try:
+        pg = p.page
+        assert p.console_errors == [] and p.failed == [] and p.remote == []
+        assert pg.eval_on_selector_all("#maps-grid canvas[data-map]", "els => els.map(e => e.dataset.map)") == [
+            "encoder", "vo-nn-at", "vo-interp-at"]
+        assert "not been evaluated" in pg.inner_text("#metrics-note")
+        assert "No error series" in pg.inner_text("#section-errors")
+        x0 = p.attr("#timeline-map", "data-robot-x")
+        pg.locator("#timeline-slider").fill("120")
+        assert p.attr("#timeline-map", "data-robot-x") != x0  # the robot drawn from the encoder
+        pg.click("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
+        assert "No ground truth" in pg.inner_text("#drill-note")
+        assert _ink(p, "#drill-after") > 100 and _ink(p, "#drill-corr") > 100
+        assert p.console_errors == []
+    finally:
+        p.close()
