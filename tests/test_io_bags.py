@@ -173,3 +173,18 @@ def test_hokuyo_converts_to_mcap_and_carmen(tmp_path):
     assert len(b.scans) == 360 and b.scans.n_beams == 681
     assert b.scans.angle_min == pytest.approx(a.scans.angle_min, abs=1e-6)
     np.testing.assert_array_equal(b.scans.valid_mask(), a.scans.valid_mask())
+
+
+def test_ros2_bag_with_mcap_storage(tmp_path):
+    from navscope.io.rosbag import write_ros2_bag
+
+    ds = synthetic_dataset(15, 12, seed=8)
+    out = write_ros2_bag(ds, tmp_path / "bagm", storage="mcap")
+    inner = out / "bagm.mcap"
+    assert inner.exists()
+    for p, fmt in ((out, "ros2"), (inner, "mcap")):  # the folder via rosbags, the storage file directly
+        back = load(p)
+        assert back.meta["format"] == fmt
+        np.testing.assert_array_equal(back.scans.ranges, ds.scans.ranges.astype(np.float32).astype(float))
+        assert [e.kind for e in back.events] == [e.kind for e in ds.events]  # from the folder's metadata.yaml
+        assert back.meta["world_name"] == "synthetic"

@@ -566,6 +566,11 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
         if not lenient:
             raise InputError(msg) from None
         c.warnings.append(msg + "; the rest of the file was not read")
+    if "navscope" not in c.metadata and (path.parent / "metadata.yaml").exists():
+        # the storage file of a ROS 2 bag folder: navscope keeps its metadata in the bag's metadata.yaml
+        from navscope.io.rosbag import custom_data_records
+
+        custom_data_records(path.parent, c)
     return contents_to_dataset(c, path, lenient=lenient, topics=topics, fmt="mcap")
 
 

@@ -217,7 +217,13 @@ def _read_ros2(path: Path, c: _McapContents) -> dict[str, Any]:
         for cn, t, raw in reader.messages(connections=conns):
             _add_message(c, ids[cn.id], raw, t)
         all_topics = {cn.topic: _norm_type(cn.msgtype) for cn in reader.connections}
-    custom = _custom_data(target if target.is_dir() else target.parent)
+    custom_data_records(target if target.is_dir() else target.parent, c)
+    return {"reader": "rosbags", "all_topics": all_topics}
+
+
+def custom_data_records(folder: Path, c: _McapContents) -> None:
+    """navscope's metadata, world and events from a ROS 2 bag's custom_data, as MCAP-style records in ``c``."""
+    custom = _custom_data(folder)
     if "navscope.streams" in custom:
         c.metadata["navscope"] = {"streams": custom.get("navscope.streams", "{}"), "meta": custom.get("navscope.meta", "{}")}
     if "navscope.world" in custom:
@@ -227,8 +233,10 @@ def _read_ros2(path: Path, c: _McapContents) -> dict[str, Any]:
     if "navscope.extra" in custom:
         import base64
 
-        c.attachments["extra.npz"] = ("application/x-npz", base64.b64decode(custom["navscope.extra"]))
-    return {"reader": "rosbags", "all_topics": all_topics}
+        try:
+            c.attachments["extra.npz"] = ("application/x-npz", base64.b64decode(custom["navscope.extra"]))
+        except ValueError:
+            c.warnings.append(f"{folder}: custom_data navscope.extra is not base64; extra pose columns not read")
 
 
 def _custom_data(folder: Path) -> dict[str, str]:
