@@ -96,11 +96,13 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
 def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None) -> dict:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
 
-    Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing.
+    Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
+    run has a ground truth (without one, only the meta-data detector runs).
     ``score=True`` scores the events against the testbed's event log in ``run.json["events"]``.
     """
     run_dir = Path(run_dir)
-    if (run_dir / "run.json").is_file() and not (run_dir / "evaluation.json").is_file():
+    has_gt = (run_dir / "trajectories" / "ground-truth.tum").is_file()
+    if has_gt and (run_dir / "run.json").is_file() and not (run_dir / "evaluation.json").is_file():
         try:
             from navscope.evaluate import evaluate_run
         except ImportError:

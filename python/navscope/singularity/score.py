@@ -18,7 +18,9 @@ event kind            accepted causes                             expected in
 ``degenerate_view``   degenerate-geometry                         every VO solution
 ====================  ==========================================  =====================================
 
-An event of an expected kind counts towards a solution's recall only when it is *significant*: contacts
+``laser_fault`` and ``degenerate_view`` are expected of the meta-data detector (and the fused result) only:
+a clean dropout or a degenerate view leaves no error when the matcher falls back on the encoder's guess,
+so the ground truth may rightly see nothing. An event of an expected kind counts towards a solution's recall only when it is *significant*: contacts
 that last at least ``min_duration`` (0.5) s (a graze of a wall for one physics tick leaves no error),
 slips over which the wheels slid at least 0.1 m (``detail["distance"]``), faults and tilts always. Matching tolerance: a detection matches an event when its window overlaps
 ``[t_start - before, t_end + after]`` (before = 0.5 s, after = 2 s: effects show up after their cause).
@@ -58,8 +60,16 @@ ACCEPT = {
 }
 
 
-def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float = MIN_DURATION) -> list[str]:
+# event kinds that only the meta-data detector is expected to find: a clean dropout or a degenerate view
+# leaves no error when the matcher falls back on the encoder's guess, so the ground truth may see nothing
+META_ONLY = {"laser_fault", "degenerate_view"}
+
+
+def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float = MIN_DURATION,
+                       detector: str = "fused") -> list[str]:
     sols = list(solutions)
+    if detector == "ground-truth" and ev.kind in META_ONLY:
+        return []
     vo = [s for s in sols if s.startswith("vo-")]
     dur = ev.t_end - ev.t_start
     if ev.kind in ("contact", "blocked"):
@@ -115,7 +125,7 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                         cause_ok += 1
                 elif d["cause"] == "large-motion" and truth is not None and _large_motion(truth, d):
                     tp += 1  # confirmed by the ground truth's own motion (the log has no motion events)
-            exp = [e for e in events if sol in expected_solutions(e, sols, min_duration)]
+            exp = [e for e in events if sol in expected_solutions(e, sols, min_duration, det)]
             hit = 0
             lat = []
             named = 0
