@@ -333,3 +333,58 @@ def test_degenerate_views_of_corridor_and_round_room(box_room):
     ev = [e for e in room.events if e.kind == "degenerate_view"]
     assert ev and ev[0].detail["axis"] == "rotation"
     assert not [e for e in box_room.events if e.kind == "degenerate_view"]
+
+
+FAULTS = """\
+name: faults
+walls:
+  - [[0, 0], [10, 0], [10, 6], [0, 6], [0, 0]]
+movers:
+  - {box: {size: [0.4, 0.3]}, path: [[6, 1], [8, 1], [8, 5], [6, 5]], speed: 0.6, loop: true}
+route:
+  start: [1.0, 3.0, 0.0]
+  waypoints: [[4.0, 3.0]]
+  speed: 0.3
+faults:
+  - {sensor: laser, at: 0.5, duration: 0.5, kind: dropout}
+  - {sensor: laser, at: 1.5, duration: 0.5, kind: freeze}
+  - {sensor: laser, at: 2.5, duration: 0.5, kind: noise, magnitude: 0.1}
+  - {sensor: laser, at: 3.5, duration: 0.5, kind: partial, magnitude: 0.5}
+"""
+
+
+def test_every_laser_fault_kind_and_a_looping_box_mover():
+    ds = simulate(FAULTS, seed=4, duration=5.0)
+    no_faults = FAULTS[: FAULTS.index("faults:")]
+    clean = simulate(no_faults, seed=4, duration=5.0, overrides={"laser.noise": 0.0})
+    faults = {e.detail["fault"]: e for e in ds.events if e.kind == "laser_fault"}
+    assert set(faults) == {"dropout", "freeze", "noise", "partial"}
+    r = ds.scans.ranges
+    a, b = faults["dropout"].detail["scans"]
+    assert b - a == 5 and np.all(r[a:b] == 20.0)
+    a, b = faults["freeze"].detail["scans"]
+    assert np.all(r[a:b] == r[a - 1])
+    a, b = faults["noise"].detail["scans"]
+    assert 0.07 < np.std(r[a:b] - clean.scans.ranges[a:b]) < 0.13
+    a, b = faults["partial"].detail["scans"]
+    lost = np.mean(r[a:b] == 20.0)
+    assert 0.35 < lost < 0.65
+    # outside the faults the scans are the normal noisy ones
+    assert np.std(r[12:15] - clean.scans.ranges[12:15]) < 0.01
+    movers = [e for e in ds.events if e.kind == "mover_in_view"]
+    assert movers and movers[0].detail["mover"] == 0
+
+
+def test_the_design_example_world_runs_with_every_key():
+    from test_sim_world import GOOD
+
+    ds = simulate(GOOD, seed=0, duration=42.0)
+    kinds = {e.kind for e in ds.events}
+    # the box at (5, 1) stands on the route: the robot runs into it, pushes, and the route goes on
+    contact = [e for e in ds.events if e.kind == "contact"]
+    assert contact and "obstacle0" in contact[0].detail["with"]
+    assert ds.meta["route"]["waypoints"][0]["gave_up"]
+    assert "laser_fault" in kinds
+    # both waypoints lie behind the box or a wall: the route ends and the robot stands
+    assert ds.meta["route"]["waypoints"][1]["gave_up"]
+    assert np.ptp(ds.ground_truth.poses[-500:, 0]) < 1e-3
