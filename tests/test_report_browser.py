@@ -170,6 +170,9 @@ def test_choosing_a_singularity_jumps_there_and_opens_its_drilldown(page):
     assert page.index() == k
     assert abs(float(page.attr("#timeline-map", "data-t")) - t_peak) < 0.051
     assert pg.input_value("#timeline-slider") == str(k)
+    # the meta-data at that scan: the match stopped at the iteration cap there
+    assert pg.inner_text("#timeline-poses tr[data-solution='vo-nn-at'] td:nth-child(6)") == "max_iterations"
+    assert pg.inner_text("#timeline-poses tr[data-solution='encoder'] td:nth-child(6)") == ""
     assert pg.is_visible("#drilldown")
     assert page.attr("#drilldown", "data-singularity-id") == "vo-nn-at-1"
     assert page.attr("#drilldown", "data-pair") == f"{k - 1},{k}"

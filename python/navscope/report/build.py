@@ -40,6 +40,7 @@ ERROR_COLUMNS = (
     ("err_lat", "lateral error (m)"),
     ("err_long", "longitudinal error (m)"),
 )
+REASONS = ["", "converged", "max_iterations", "too_few_correspondences", "oscillation", "diverged", "other"]
 PALETTE = {
     "ground-truth": "#111111",
     "encoder": "#e6862a",
@@ -389,9 +390,10 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
                 continue
             lanes[col] = _pack(arr, "f32")
         if "reason" in d:
-            bad = np.zeros(t_scan.size, dtype=np.uint8)
-            bad[k] = np.asarray([str(r) != "converged" for r in d["reason"]], dtype=np.uint8)
-            lanes["failed"] = _pack(bad, "u8")
+            # the termination reason of each pair, as codes into REASONS (0 = no match for that scan)
+            code = np.zeros(t_scan.size, dtype=np.uint8)
+            code[k] = [REASONS.index(str(r)) if str(r) in REASONS else len(REASONS) - 1 for r in d["reason"]]
+            lanes["reason"] = _pack(code, "u8")
         series[name] = lanes
 
     # ---- errors over time
@@ -551,6 +553,7 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         "scans": scans,
         "poses": {n: _pack(p, "f32") for n, p in poses.items()},
         "series": series,
+        "reasons": REASONS,
         "series_columns": [{"key": c, "label": lab, "log": lg} for c, lab, lg in SERIES_COLUMNS],
         "error_columns": [{"key": c, "label": lab} for c, lab in ERROR_COLUMNS],
         "errors": errors,

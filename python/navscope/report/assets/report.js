@@ -726,10 +726,11 @@
     legend.append(el("span", { class: "item" }, [swatch("#e0218a"), "current scan (at the map solution's pose)"]));
     // pose table
     const pt = $("timeline-poses");
-    pt.append(el("tr", null, ["solution", "x (m)", "y (m)", "θ (°)", "Δ to truth (m)"].map((h) => el("th", { text: h }))));
-    TL = { rows: {} };
+    pt.append(el("tr", null, ["solution", "x (m)", "y (m)", "θ (°)", "Δ to truth (m)", "match"].map((h) => el("th", { text: h }))));
+    TL = { rows: {}, reasons: {} };
+    for (const s of Object.keys(D.series || {})) if (D.series[s].reason) TL.reasons[s] = unpack(D.series[s].reason);
     for (const s of SOLUTIONS) if (POSES[s]) {
-      const cells = [el("td", { class: "num" }), el("td", { class: "num" }), el("td", { class: "num" }), el("td", { class: "num" })];
+      const cells = [el("td", { class: "num" }), el("td", { class: "num" }), el("td", { class: "num" }), el("td", { class: "num" }), el("td")];
       pt.append(el("tr", { "data-solution": s }, [el("td", null, [swatch(colourOf(s)), s])].concat(cells)));
       TL.rows[s] = cells;
     }
@@ -862,6 +863,9 @@
       cells[0].textContent = p ? p[0].toFixed(3) : "–"; cells[1].textContent = p ? p[1].toFixed(3) : "–";
       cells[2].textContent = p ? (wrap(p[2]) * 180 / Math.PI).toFixed(2) : "–";
       cells[3].textContent = p && gt ? Math.hypot(p[0] - gt[0], p[1] - gt[1]).toFixed(3) : "–";
+      const rc = TL.reasons[s] ? TL.reasons[s][k] : 0;
+      cells[4].textContent = rc ? D.reasons[rc] : "";
+      cells[4].className = rc > 1 ? "level-high" : "";
     }
     for (const c of CURSOR_CANVASES) drawCursor(c, t);
     canvas.dataset.drawn = "1";
