@@ -119,9 +119,12 @@ def test_ros1_bag_topics_by_type_and_override(tmp_path):
 
 def test_bag_without_laser_topic(tmp_path):
     p = _ros1_bag(tmp_path / "nolaser.bag", with_laser=False)
-    ds = load(p)  # odometry and IMU still read; the missing laser is said
+    with pytest.raises(InputError, match=r"nolaser\.bag: no sensor_msgs/LaserScan topic in this bag \(topics: .*/wheel/odometry \(nav_msgs/msg/Odometry\)"):
+        load(p)
+    ds = load(p, lenient=True)  # odometry and IMU still read; the missing laser is said
     assert ds.scans is None and len(ds.odom) == 6
     assert any("no LaserScan topic" in w for w in ds.meta["warnings"])
+    assert load(p, topics={"odom": "/wheel/odometry"}).scans is None  # asked for odometry only: no error
     from rosbags.rosbag1 import Writer
     from rosbags.typesys import Stores, get_typestore
 

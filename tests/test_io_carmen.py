@@ -154,6 +154,11 @@ def test_empty_binary_and_foreign_files(tmp_path):
     x.write_text("hello world\nthis is not a log\n")
     with pytest.raises(InputError, match=r"notes\.log: unknown dataset format"):
         load(x)
+    odom_only = tmp_path / "odom_only.log"
+    odom_only.write_text("ODOM 0 0 0 0 0 0 1.0 h 0\nODOM 1 0 0 0 0 0 2.0 h 1\n")
+    with pytest.raises(InputError, match=r"odom_only\.log: no laser lines .* only 2 ODOM"):
+        load(odom_only)
+    assert len(load(odom_only, lenient=True).odom) == 2
     lenient_all_bad = tmp_path / "allbad.clf"
     lenient_all_bad.write_text("FLASER 3 1 2\nFLASER x\n")
     with pytest.raises(InputError, match=r"allbad\.clf: no laser, ODOM or TRUEPOS records.*2 bad records skipped"):

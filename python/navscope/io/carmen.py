@@ -381,6 +381,12 @@ def parse_carmen_text(text: str, path: Path, lenient: bool = False, topics: Any 
         if len(tarr):
             ds.ground_truth = PoseStream(tarr[:, 6], np.column_stack([tarr[:, 0], tarr[:, 1], wrap_angle(tarr[:, 2])]), frame_id="world")
 
+    if ds.scans is None and (ds.odom is not None or ds.ground_truth is not None):
+        if not lenient:
+            raise InputError(f"{path}: no laser lines ({', '.join(LASER_TYPES)}) in this CARMEN log, only "
+                             + ", ".join(f"{c} {k}" for k, c in (("ODOM", len(odom_rows)), ("TRUEPOS", len(true_rows))) if c)
+                             + "; --lenient reads the other streams")
+        warnings.append(f"{path}: no laser lines: the dataset has no scans")
     if ds.scans is None and ds.odom is None and ds.ground_truth is None:
         what = f"; {len(bad)} bad records skipped, the first: {bad[0]}" if bad else ""
         raise InputError(f"{path}: no laser, ODOM or TRUEPOS records in this CARMEN log{what}")

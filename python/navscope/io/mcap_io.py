@@ -669,6 +669,11 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
     if ds.scans is None and not ds.streams():
         raise InputError(f"{path}: no LaserScan, Odometry, Imu or JointState topic to read "
                          f"(topics: {', '.join(sorted(t for _, t, _ in c.channels.values())) or 'none'})")
+    if ds.scans is None and topics is None and nav is None and fmt == "mcap":
+        tops = ", ".join(f"{t} ({_norm_type(c.schemas.get(sid, ('?', '', b''))[0])})" for sid, t, _ in sorted(c.channels.values(), key=lambda v: v[1])) or "none"
+        if not lenient:
+            raise InputError(f"{path}: no sensor_msgs/msg/LaserScan topic (topics: {tops}); --lenient reads the other streams")
+        warnings.append(f"{path}: no LaserScan topic: the dataset has no scans (topics: {tops})")
     ds.meta.setdefault("source", str(path))
     ds.meta["format"] = fmt
     ds.meta["path"] = str(path)

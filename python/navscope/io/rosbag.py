@@ -279,8 +279,12 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
         ds.meta.pop("unused_topics", None)
     if info.get("problems"):
         ds.meta["bag"]["problems"] = info["problems"]
-    if ds.scans is None:
-        ds.meta["warnings"].append(f"{path}: no LaserScan topic: the dataset has no scans")
+    if ds.scans is None and topics is None:
+        tops = ", ".join(f"{t} ({m})" for t, m in sorted(info.get("all_topics", {}).items())) or "none"
+        if not lenient:
+            raise InputError(f"{path}: no sensor_msgs/LaserScan topic in this bag (topics: {tops}); "
+                             "--lenient reads the other streams")
+        ds.meta["warnings"].append(f"{path}: no LaserScan topic: the dataset has no scans (topics: {tops})")
     return ds
 
 
