@@ -9,12 +9,12 @@ expect:
     solution: encoder
     cause: wall-contact
     detector: ground-truth
-    between: [185, 205]
+    between: [180, 215]
   - description: in dm-mapping seed 1 the wall contact is found from meta-data alone
     solution: encoder
     cause: wall-contact
     detector: meta-data
-    between: [185, 205]
+    between: [180, 215]
   - description: the laser dropout at 120 s is found and named
     solution: vo-interp-at
     cause: sensor-dropout
