@@ -73,6 +73,7 @@ ODOM 1.0 0.0 0.2 0.5 0.1 0.0 11.0 host 1.0
 ROBOTLASER1 0 -1.5 3.0 1.0 20.0 0.01 0 4 1.0 2.0 3.0 20.0 2 7 7 1.1 0.0 0.0 1.0 0.0 0.0 0.3 0.05 1 1 0 11.0 host 1.0
 RAWLASER1 0 -1.0 2.0 0.5 8.0 0.01 0 5 1.5 2.5 8.5 3.5 0.0 2 9 9 11.5 host 1.5
 SYNC 1 2 3
+ROBOTLASER2 0 -1.0 2.0 1.0 10.0 0.01 0 3 4.0 5.0 6.0 0 0.0 0.0 3.14 0.0 0.0 0.0 0.0 0.0 1 1 0 11.6 host 1.6
 ODOM 2.0 0.0 0.4 0.5 0.1 0.0 12.0 host 2.0
 """
 
@@ -99,6 +100,9 @@ def test_every_message_type(tmp_path):
     np.testing.assert_allclose(raw.odom.poses, [[0.5, 0.0, 0.1], [1.5, 0.0, 0.3]])
     assert raw.scans.range_max == 8.0 and not raw.scans.valid_mask()[1, 2]
     assert raw.meta["carmen"]["odometry"] == "ODOM lines interpolated to the scan times"
+    assert ds.meta["carmen"]["laser_counts"] == {"RAWLASER1": 2, "ROBOTLASER1": 1, "ROBOTLASER2": 1}
+    rear = load(p, topics={"scans": "ROBOTLASER2"})
+    assert rear.scans.n_beams == 3 and rear.laser_mount == pytest.approx((0.0, 0.0, 3.14))
     with pytest.raises(InputError, match="no RLASER lines"):
         load(p, topics={"scans": "RLASER"})
 

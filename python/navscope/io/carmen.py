@@ -5,7 +5,7 @@ Lines the reader understands (``ipc_timestamp`` is the stamp used, the clock tha
 - ``FLASER n r_1..r_n x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp``
   (``RLASER`` the same, the rear laser): beams over 180 degrees from -90 to +90 degrees unless ``PARAM
   laser_front_laser_fov`` says otherwise; ``odom_*`` is the raw odometry, ``x y theta`` the laser's pose;
-- ``ROBOTLASER1 type start_angle fov resolution max_range accuracy remission_mode n r_1..r_n m rem_1..rem_m
+- ``ROBOTLASER1`` (``ROBOTLASER2`` the rear laser) ``type start_angle fov resolution max_range accuracy remission_mode n r_1..r_n m rem_1..rem_m
   laser_x laser_y laser_theta robot_x robot_y robot_theta tv rv forward_safety side_safety turn_axis
   ipc_timestamp ipc_hostname logger_timestamp``;
 - ``RAWLASER1..4 type start_angle fov resolution max_range accuracy remission_mode n r.. m rem..
@@ -16,7 +16,8 @@ Lines the reader understands (``ipc_timestamp`` is the stamp used, the clock tha
 - ``PARAM name value ...``; lines starting with ``#`` are comments; other message types are skipped and
   counted (``meta['carmen']['skipped_types']``).
 
-The scan stream is the first laser type present among FLASER, ROBOTLASER1, RAWLASER1, RLASER, RAWLASER2-4
+The scan stream is the first laser type present among FLASER, ROBOTLASER1, RAWLASER1, RLASER, ROBOTLASER2,
+RAWLASER2-4
 (``topics={'scans': 'RLASER'}`` chooses another). File order is kept: stamps that step backwards, repeat or
 leave gaps are counted and warned about (``meta['quirks']``), never sorted. A range at or above the
 sensor's maximum means no return: ``range_max`` is the line's maximum range (ROBOTLASER1, RAWLASER), the
@@ -43,7 +44,7 @@ from navscope.trajectory import compose, relative, wrap_angle
 
 __all__ = ["read_carmen", "write_carmen", "looks_like_carmen", "parse_carmen_text", "LASER_TYPES"]
 
-LASER_TYPES = ("FLASER", "ROBOTLASER1", "RAWLASER1", "RLASER", "RAWLASER2", "RAWLASER3", "RAWLASER4")
+LASER_TYPES = ("FLASER", "ROBOTLASER1", "RAWLASER1", "RLASER", "ROBOTLASER2", "RAWLASER2", "RAWLASER3", "RAWLASER4")
 _KNOWN = set(LASER_TYPES) | {"ODOM", "TRUEPOS", "PARAM", "SYNC"}
 _WORD = re.compile(rb"^(FLASER|RLASER|ROBOTLASER\d|RAWLASER\d|ODOM|TRUEPOS|PARAM|SYNC|NMEA\w*|GPS\w*|SONAR|BUMPER|"
                    rb"SCANMARK|POSITIONLASER|ROBOTVELOCITY|VELOCITY|IMU|LASER\d*|ROBOTLASER)\b")
@@ -147,14 +148,14 @@ def _split_laser(kind: str, parts: list[str], path: Path, lineno: int) -> tuple[
                        f"({'truncated line or ' if len(parts) < need else ''}wrong beam count)")
         # ranges, x y theta odom_x odom_y odom_theta, ipc, logger
         return n, parts[2 : n + 8] + [parts[n + 8], parts[n + 10]], parts[n + 9], None
-    if kind == "ROBOTLASER1" or kind.startswith("RAWLASER"):
+    if kind in ("ROBOTLASER1", "ROBOTLASER2") or kind.startswith("RAWLASER"):
         if len(parts) < 10:
             raise _Bad(f"{path}:{lineno}: {kind}: truncated line ({len(parts)} fields)")
         n = _int(parts[8], path, lineno, kind, "beam count")
         if len(parts) < 10 + n:
             raise _Bad(f"{path}:{lineno}: {kind}: {n} beams need at least {10 + n} fields, found {len(parts)} (truncated line or wrong beam count)")
         m = _int(parts[9 + n], path, lineno, kind, "remission count")
-        tail = 14 if kind == "ROBOTLASER1" else 3
+        tail = 14 if kind.startswith("ROBOTLASER") else 3
         need = 10 + n + m + tail
         if len(parts) != need:
             raise _Bad(f"{path}:{lineno}: {kind}: {n} beams and {m} remissions need {need} fields, found {len(parts)} "
@@ -162,7 +163,7 @@ def _split_laser(kind: str, parts: list[str], path: Path, lineno: int) -> tuple[
         geo = tuple(_num(parts[i], path, lineno, kind, f) for i, f in
                     zip(range(2, 6), ("start angle", "field of view", "angular resolution", "maximum range")))
         rest = parts[10 + n + m :]
-        if kind == "ROBOTLASER1":
+        if kind.startswith("ROBOTLASER"):
             # ranges, laser pose(3), robot pose(3), tv, rv, ipc, logger
             numeric = parts[9 : 9 + n] + rest[0:8] + [rest[11], rest[13]]
             host = rest[12]
@@ -231,7 +232,7 @@ def parse_carmen_text(text: str, path: Path, lenient: bool = False, topics: Any 
             continue
         kind = parts[0]
         try:
-            if kind in ("FLASER", "RLASER", "ROBOTLASER1") or (kind.startswith("RAWLASER") and kind[-1:] in "1234" and len(kind) == 9):
+            if kind in ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2") or (kind.startswith("RAWLASER") and kind[-1:] in "1234" and len(kind) == 9):
                 n, numeric, host, geo = _split_laser(kind, parts, path, lineno)
                 las = lasers.get(kind)
                 if las is None:
@@ -325,7 +326,7 @@ def parse_carmen_text(text: str, path: Path, lenient: bool = False, topics: Any 
             amin, ainc = float(start), float(res)
             carmen["angles"] = f"{n} beams from {math.degrees(amin):g} deg every {math.degrees(ainc):g} deg (from the {kind} line)"
             rmax, rmax_src = float(maxr), f"{kind} maximum_range field"
-            if kind == "ROBOTLASER1":
+            if kind.startswith("ROBOTLASER"):
                 laser_pose = arr[:, n : n + 3]
                 odom = arr[:, n + 3 : n + 6]
                 odom_extra = {"vx": arr[:, n + 6].copy(), "wz": arr[:, n + 7].copy()}
@@ -411,7 +412,7 @@ def parse_carmen_text(text: str, path: Path, lenient: bool = False, topics: Any 
 def _convert_laser(las: _Laser, all_lines: list[str], path: Path, lenient: bool, fail) -> tuple[np.ndarray, np.ndarray]:
     """Rows of a laser stream to floats: fast-path rows (text) in one parse, the others token by token."""
     n = las.n or 0
-    width = n + {"FLASER": 8, "RLASER": 8, "ROBOTLASER1": 10}.get(las.kind, 2)
+    width = n + {"FLASER": 8, "RLASER": 8, "ROBOTLASER1": 10, "ROBOTLASER2": 10}.get(las.kind, 2)
     fast = [i for i, r in enumerate(las.tokens) if isinstance(r, str)]
     rows: list[Any] = list(las.tokens)
     if fast:
