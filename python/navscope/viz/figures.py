@@ -277,24 +277,37 @@ def _fig_errors(run, path: Path) -> Path | None:
     if not isinstance(t0, (int, float)):
         t0 = min(float(errors[n]["t"].min()) for n in names)
     col = _colours(names)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 6.8), sharex=True)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(13, 7.0), sharex=True)
     for n in names:
         e = errors[n]
         order = np.argsort(e["t"], kind="stable")
         t = e["t"][order] - t0
         a1.plot(t, e["err_long"][order], color=col[n], lw=1.1, label=n)
         a2.plot(t, np.degrees(e["err_heading"][order]), color=col[n], lw=1.1, label=n)
-    for ax in (a1, a2):
+    scaled = []
+    for ax, key, unit, lin in ((a1, "err_long", "m", 0.1), (a2, "err_heading", "deg", 2.0)):
         _shade_events(ax, meta, t0)
         ax.axhline(0.0, color="black", lw=0.6)
         ax.grid(alpha=0.3)
-    a1.set_ylabel("error in x, robot frame [m]")
-    a2.set_ylabel("heading error [deg]")
+        vals = [np.abs(errors[n][key]) * (180.0 / np.pi if unit == "deg" else 1.0) for n in names]
+        peaks = np.array([float(np.nanmax(v)) if v.size else 0.0 for v in vals])
+        # one solution lost by tens of metres would flatten all the others onto zero: a linear scale near
+        # zero and a logarithmic one beyond, when the solutions' peaks differ by more than 20x
+        if peaks.size > 1 and peaks.max() > 20.0 * max(peaks.min(), lin):
+            from matplotlib.ticker import FuncFormatter
+
+            ax.set_yscale("symlog", linthresh=lin, linscale=1.5)
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            scaled.append(f"{unit}: linear within +-{lin:g}, logarithmic beyond")
+    a1.set_ylabel("error in x, robot frame [m]" + ("\n(symlog)" if a1.get_yscale() == "symlog" else ""))
+    a2.set_ylabel("heading error [deg]" + ("\n(symlog)" if a2.get_yscale() == "symlog" else ""))
     a2.set_xlabel(f"time since first scan [s]  (t0 = {t0:.3f} s)")
     a1.set_title("Error against ground truth over time (first pose aligned); shaded: testbed events", fontsize=10)
+    if scaled:
+        a2.set_title("symlog axes: " + "; ".join(scaled), fontsize=8, loc="right")
     h, l = a1.get_legend_handles_labels()
-    a1.legend(h, l, loc="upper left", fontsize=8, ncol=min(4, len(l)))
-    fig.tight_layout()
+    fig.legend(h, l, loc="center left", bbox_to_anchor=(0.845, 0.5), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0, 0.84, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -326,9 +339,9 @@ def _fig_trajectories(run, path: Path) -> Path | None:
     if with_err:
         rows, cols = _grid(len(with_err))
         fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.3 * rows), squeeze=False)
-        vmax = max(float(np.nanpercentile(errors[n]["err_pos"], 99)) for n in with_err)
-        vmax = max(vmax, 1e-3)
         for ax, n in zip(axes.flat, with_err):
+            # each panel its own colour scale: a solution lost by metres must not hide another's centimetres
+            vmax = max(float(np.nanpercentile(errors[n]["err_pos"], 99)), 1e-3)
             draw_map(ax)
             if GT in trajs:
                 g = trajs[GT].poses
@@ -349,7 +362,7 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="position error [m]")
         for ax in list(axes.flat)[len(with_err):]:
             ax.axis("off")
-        fig.suptitle("Estimated paths over the map, coloured by position error (first pose aligned)", fontsize=11)
+        fig.suptitle("Estimated paths over the map, coloured by position error (first pose aligned; each its own scale)", fontsize=11)
     else:
         fig, ax = plt.subplots(1, 1, figsize=(8, 7))
         draw_map(ax)
