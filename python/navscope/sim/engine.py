@@ -510,9 +510,11 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
     return Dataset(scans=scans, odom=odom, wheels=wheels, imu=imu_stream, ins=ins_stream, ground_truth=gt, meta=meta, events=events)
 
 
-def simulate_to_file(world: Any, seed: int = 0, out: str | Path = "sim.mcap", duration: float | None = None,
+def simulate_to_file(world: Any, seed: int = 0, out: str | Path | None = None, duration: float | None = None,
                      rate_laser: float = 10.0, progress: bool = False, overrides: dict | None = None) -> Path:
     """Simulate and write the dataset with ``navscope.io.save`` (the format follows the extension of ``out``)."""
+    if out is None:
+        raise ConfigError("simulate_to_file: 'out' (the dataset file to write, e.g. run.mcap) is required")
     ds = simulate(world, seed=seed, duration=duration, rate_laser=rate_laser, overrides=overrides, progress=progress)
     from navscope.io import save
 
