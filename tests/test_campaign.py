@@ -286,6 +286,23 @@ def test_work_folder_in_dir_when_shared_else_a_temporary_one(tmp_path, monkeypat
     assert elsewhere != out / "runs" / trial.trial_id and not elsewhere.exists()
 
 
+def test_resume_with_another_solution_runs_only_that_one(tmp_path, monkeypatch):
+    log = tmp_path / "where.log"
+    monkeypatch.setenv(LOG_ENV, str(log))
+    spec = small_spec(tmp_path, trial="test_campaign:workdir_trial", sweep={})
+    run_campaign(spec, tmp_path / "out", workers=0)
+    first = query(tmp_path / "out", "SELECT trial_id, solution, run_dir, finished_at FROM results ORDER BY 1, 2")
+    assert len(first) == 4 and all(r[2] == f"runs/{r[0]}" for r in first)
+    summary = run_campaign(dict(spec, solutions=["encoder", "ins", "vo-nn-at"]), tmp_path / "out", workers=0)
+    assert summary.run == 2 and summary.skipped == 0
+    rows = query(tmp_path / "out", "SELECT trial_id, solution, run_dir, finished_at FROM results ORDER BY 1, 2")
+    assert [r for r in rows if r[1] != "vo-nn-at"] == first  # untouched
+    added = [r for r in rows if r[1] == "vo-nn-at"]
+    assert len(added) == 2 and all(r[2].startswith(f"runs/{r[0]}-") for r in added)
+    for tid, _, run_dir, _ in first:
+        assert (tmp_path / "out" / run_dir / "scratch.txt").is_file()  # the first run directories stay whole
+
+
 def test_a_trial_past_its_timeout_is_failed_and_the_others_finish(tmp_path):
     spec = small_spec(tmp_path, trial="test_campaign:hang_trial", timeout=1.0, sweep={}, seeds=[1, 2, 3, 4])
     t0 = time.perf_counter()

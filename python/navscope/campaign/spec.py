@@ -278,6 +278,9 @@ class Trial:
     params: dict[str, Any] = field(default_factory=dict)
     solutions: tuple[str, ...] = ()
     metrics: tuple[str, ...] = DEFAULT_METRICS
+    #: the run directory's name below DIR/runs: the trial id, or the id and a hash of the solutions when a
+    #: resumed campaign runs only some of them (so that the first run directory stays whole)
+    run_name: str | None = None
 
     @property
     def sim_overrides(self) -> dict[str, Any]:
@@ -298,6 +301,7 @@ class Trial:
             "params": dict(self.params),
             "solutions": list(self.solutions),
             "metrics": list(self.metrics),
+            "run_name": self.run_name,
         }
 
     @classmethod
@@ -311,11 +315,17 @@ class Trial:
             params=dict(d.get("params") or {}),
             solutions=tuple(d.get("solutions") or ()),
             metrics=tuple(d.get("metrics") or DEFAULT_METRICS),
+            run_name=d.get("run_name"),
         )
 
     def with_solutions(self, solutions) -> "Trial":
+        """The same trial running only ``solutions`` (a part of its own: its run directory gets its own name)."""
+        solutions = tuple(solutions)
+        run_name = self.run_name
+        if set(solutions) != set(self.solutions):
+            run_name = self.trial_id + "-" + hashlib.sha256(",".join(sorted(solutions)).encode()).hexdigest()[:6]
         return Trial(self.trial_id, self.world, self.world_text, self.seed, self.duration, dict(self.params),
-                     tuple(solutions), self.metrics)
+                     solutions, self.metrics, run_name)
 
 
 def trial_id(world_text: str, seed: int, duration: float | None, params: dict[str, Any]) -> str:

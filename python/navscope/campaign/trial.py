@@ -243,11 +243,12 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
     shared = _shares_filesystem(ctx.get("out"), ctx.get("token"))
     keep = shared and bool(ctx.get("keep_runs", True))
     if keep:
-        workdir = Path(ctx["out"]) / "runs" / trial.trial_id
+        name = trial.run_name or trial.trial_id
+        workdir = Path(ctx["out"]) / "runs" / name
         if workdir.exists():
             shutil.rmtree(workdir, ignore_errors=True)
         workdir.mkdir(parents=True, exist_ok=True)
-        run_dir = f"runs/{trial.trial_id}"
+        run_dir = f"runs/{name}"
     else:
         workdir = Path(tempfile.mkdtemp(prefix=f"navscope-trial-{trial.trial_id}-"))
         run_dir = None
