@@ -128,6 +128,8 @@ def test_every_figure_is_present(page, report):
         assert _ink(page, f"canvas[data-figure='{fig}']") > 200, fig
     imgs = pg.eval_on_selector_all("img[data-figure]", "els => els.map(e => [e.dataset.figure, e.complete, e.naturalWidth])")
     assert imgs == [["png-trajectories", True, 400]]
+    pg.click("figure[data-png='trajectories']")  # enlarges to the page's width
+    assert "wide" in pg.get_attribute("figure[data-png='trajectories']", "class")
     # tables
     assert pg.locator("#metrics-table tr[data-solution]").count() == 6
     assert pg.locator("#singularity-table tr[data-singularity-id]").count() == 5

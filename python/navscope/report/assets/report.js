@@ -919,8 +919,13 @@
     const figs = D.figures || [];
     $("figures-note").textContent = figs.length ? figs.length + " figures from RUN/figures." : "No figures in RUN/figures (run `navscope report` after the figures are made, or see the canvases above).";
     for (const f of figs) {
-      if (f.src) g.append(el("figure", { "data-png": f.name }, [el("img", { src: f.src, alt: f.name, "data-figure": "png-" + f.name }), el("figcaption", { text: f.file })]));
-      else g.append(el("figure", { "data-png": f.name }, [el("figcaption", { text: f.file + " (" + Math.round(f.bytes / 1024) + " kB, not embedded to keep the page light; beside this page in RUN)" })]));
+      if (f.src) {
+        const fig = el("figure", { "data-png": f.name }, [el("img", { src: f.src, alt: f.name, "data-figure": "png-" + f.name }), el("figcaption", { text: f.file + " (click to enlarge)" })]);
+        fig.addEventListener("click", () => fig.classList.toggle("wide"));
+        g.append(fig);
+      }
+      else g.append(el("figure", { "data-png": f.name }, [el("figcaption", null, [el("a", { href: f.file, text: f.file }),
+        " (" + Math.round(f.bytes / 1024) + " kB, not embedded to keep the page light; it is beside this page in the run directory)"])]));
     }
   }
 
