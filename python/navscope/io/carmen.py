@@ -176,6 +176,11 @@ def _split_laser(kind: str, parts: list[str], path: Path, lineno: int) -> tuple[
 
 def parse_carmen_text(text: str, path: Path, lenient: bool = False, topics: Any = None) -> Dataset:
     """Parse the text of a CARMEN log (see the module documentation)."""
+    with np.errstate(all="ignore"):  # inf / huge values in a log are data (no-return or corrupt), not warnings
+        return _parse(text, path, lenient, topics)
+
+
+def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
     lasers: dict[str, _Laser] = {}
     odom_rows: list[list[str]] = []
     odom_lines: list[int] = []
