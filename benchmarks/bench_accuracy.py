@@ -107,21 +107,22 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int) -> dict
     n_pairs = max(len(ds.scans) - 1, 1)
     print(f"\ndm-mapping (seed {seed}): {len(ds.scans)} scans, {ds.duration():.0f} s simulated in {t_sim:.1f} s; "
           f"{len(ds.events)} events; VO guess: {guess}")
-    print(_row("solution", ["RPE/s trans", "RPE/s rot", "ATE rmse", "ATE max", "final err", "ms/pair"]))
-    print(_row("", ["[cm]", "[deg]", "[m]", "[m]", "[m]", ""]))
+    print(_row("solution", ["RPE/s trans", "(median)", "RPE/s rot", "(median)", "ATE rmse", "ATE max", "ms/pair"]))
+    print(_row("", ["rmse [cm]", "[cm]", "rmse [deg]", "[deg]", "[m]", "[m]", ""]))
     out = {}
     for name, e in ev["solutions"].items():
         if e.get("ate") is None:
             continue
         rpe = e["rpe"]["seconds"]
-        rt = rpe.get("trans", {}).get("rmse", float("nan")) if isinstance(rpe.get("trans"), dict) else float("nan")
-        rr = rpe.get("rot_deg", {}).get("rmse", float("nan")) if isinstance(rpe.get("rot_deg"), dict) else float("nan")
+        tr_, rd_ = rpe.get("trans") or {}, rpe.get("rot_deg") or {}
         ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
-        out[name] = {"rpe_cm": 100 * rt, "rpe_deg": rr, "ate_rmse": e["ate"]["rmse"], "ate_max": e["ate"]["max"],
-                     "final": e.get("final_error", {}).get("pos", float("nan")), "ms_per_pair": ms}
+        out[name] = {"rpe_cm": 100 * tr_.get("rmse", np.nan), "rpe_cm_median": 100 * tr_.get("median", np.nan),
+                     "rpe_deg": rd_.get("rmse", np.nan), "rpe_deg_median": rd_.get("median", np.nan),
+                     "ate_rmse": e["ate"]["rmse"], "ate_max": e["ate"]["max"], "ms_per_pair": ms}
         r = out[name]
-        print(_row(name, [f"{r['rpe_cm']:.2f}", f"{r['rpe_deg']:.3f}", f"{r['ate_rmse']:.3f}",
-                          f"{r['ate_max']:.3f}", f"{r['final']:.3f}", "" if np.isnan(ms) else f"{ms:.2f}"]))
+        print(_row(name, [f"{r['rpe_cm']:.2f}", f"{r['rpe_cm_median']:.2f}", f"{r['rpe_deg']:.3f}",
+                          f"{r['rpe_deg_median']:.3f}", f"{r['ate_rmse']:.3f}", f"{r['ate_max']:.3f}",
+                          "" if np.isnan(ms) else f"{ms:.2f}"]))
     return out
 
 
