@@ -22,7 +22,7 @@ from navscope.errors import ConfigError
 from navscope.sim import events as ev
 from navscope.sim import sensors as sn
 from navscope.sim.controller import RouteFollower
-from navscope.sim.model import MOVER_GROUP, ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
+from navscope.sim.model import ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
 from navscope.sim.world import World, load_world
 
 __all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS"]
@@ -209,7 +209,6 @@ def simulate(
     WQ = np.zeros((n_ticks, 4))
     WV = np.zeros((n_ticks, 4))
     SD = np.zeros((n_ticks, 6))
-    CMD = np.zeros((n_ticks, 2))
     CF = np.zeros(n_ticks)  # robot vs wall/obstacle/mover: total normal force, N
     CG = np.full(n_ticks, -1, dtype=np.int32)  # the geom touched (first)
     CP = np.zeros(n_ticks, dtype=np.int8)  # which robot part: 1 body, 2 wheel, 3 both
@@ -217,7 +216,6 @@ def simulate(
     ST = np.zeros(n_scans_max)
     SDIST = np.zeros((n_scans_max, laser.beams))
     SGEOM = np.zeros((n_scans_max, laser.beams), dtype=np.int32)
-    SPOSE = np.zeros((n_scans_max, 7))
     SLASER = np.zeros((n_scans_max, 12))  # laser position and orientation (world) at each scan
     SNORM = np.zeros((n_scans_max, laser.beams, 3), dtype=np.float32)  # surface normals of the hits (world)
 
@@ -288,7 +286,6 @@ def simulate(
         ST[n_scans] = step * TIMESTEP
         SDIST[n_scans] = ray_dist
         SGEOM[n_scans] = ray_gid
-        SPOSE[n_scans] = d.qpos[qadr : qadr + 7]
         SNORM[n_scans] = ray_normal.reshape(nray, 3)
         SLASER[n_scans, :3] = pnt
         SLASER[n_scans, 3:] = d.site_xmat[site]
@@ -335,7 +332,6 @@ def simulate(
         qw, qx, qy, qz = q[qadr + 3], q[qadr + 4], q[qadr + 5], q[qadr + 6]
         yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
         v, om = follower.command(t, q[qadr], q[qadr + 1], yaw, ctrl_dt)
-        CMD[k - 1] = (v, om)
         wl = (v - om * half_b) / r
         wr = (v + om * half_b) / r
         big = max(abs(wl), abs(wr))
@@ -379,12 +375,12 @@ def simulate(
         bar.stop()
 
     # ---------------------------------------------------------------- trim
-    T, QP, QV, WQ, WV, SD, CMD = T[:k_end], QP[:k_end], QV[:k_end], WQ[:k_end], WV[:k_end], SD[:k_end], CMD[:k_end]
+    T, QP, QV, WQ, WV, SD = T[:k_end], QP[:k_end], QV[:k_end], WQ[:k_end], WV[:k_end], SD[:k_end]
     CF, CG, CP, BU = CF[:k_end], CG[:k_end], CP[:k_end], BU[:k_end]
     t_end = T[-1]
     keep = ST[:n_scans] <= t_end + 1e-9
     ns = int(keep.sum())
-    ST, SDIST, SGEOM, SPOSE, SNORM, SLASER = ST[:ns], SDIST[:ns], SGEOM[:ns], SPOSE[:ns], SNORM[:ns], SLASER[:ns]
+    ST, SDIST, SGEOM, SNORM, SLASER = ST[:ns], SDIST[:ns], SGEOM[:ns], SNORM[:ns], SLASER[:ns]
     # the cutoff of mj_multiRay culls by bounding volumes: hits beyond the range are no return
     far = SDIST > laser.range_max
     SDIST[far] = -1.0
@@ -392,12 +388,12 @@ def simulate(
 
     return _assemble(
         w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
-        T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, SNORM, SLASER, follower,
+        T, QP, QV, WQ, WV, SD, CF, CG, CP, BU, ST, SDIST, SGEOM, SNORM, SLASER, follower,
     )
 
 
 def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
-              T, QP, QV, WQ, WV, SD, CMD, CF, CG, CP, BU, ST, SDIST, SGEOM, SPOSE, SNORM, SLASER, follower) -> Dataset:
+              T, QP, QV, WQ, WV, SD, CF, CG, CP, BU, ST, SDIST, SGEOM, SNORM, SLASER, follower) -> Dataset:
     ss = np.random.SeedSequence(seed)
     rng_laser, rng_enc, rng_imu, rng_ins, rng_fault = (np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(5))
 
