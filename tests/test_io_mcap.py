@@ -248,3 +248,27 @@ def test_damaged_mcap_gives_clean_errors_or_clean_partial_reads(tmp_path, flips,
             continue
         for s in ds.streams().values():
             assert len(s.t) == len(s)
+
+
+def test_scanners_with_a_varying_beam_count(tmp_path):
+    """A stream needs one beam geometry: strict reading names the odd message, lenient keeps the usual count."""
+    from mcap_ros2.writer import Writer
+
+    from navscope.io._cdr import MSGDEFS
+
+    p = tmp_path / "vary.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        s = w.register_msgdef("sensor_msgs/msg/LaserScan", MSGDEFS["sensor_msgs/msg/LaserScan"])
+        for k, nb in enumerate([5, 4, 4, 4, 6, 4]):
+            w.write_message("/scan", s, {
+                "header": {"stamp": {"sec": k, "nanosec": 0}, "frame_id": "l"}, "angle_min": -1.0, "angle_max": 1.0,
+                "angle_increment": 0.5, "time_increment": 0.0, "scan_time": 0.1, "range_min": 0.1, "range_max": 10.0,
+                "ranges": [1.0] * nb, "intensities": []}, log_time=k * 10**9)
+        w.finish()
+    with pytest.raises(InputError, match=r"vary\.mcap: topic /scan: message 1 has 4 beams .* the first has 5"):
+        load(p)
+    ds = load(p, lenient=True)
+    assert ds.scans.n_beams == 4
+    np.testing.assert_array_equal(ds.scans.t, [1, 2, 3, 5])
+    assert any("2 scans with another beam geometry skipped" in w for w in ds.meta["warnings"])

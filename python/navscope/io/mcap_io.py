@@ -687,8 +687,17 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
 
 
 def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -> Scans:
-    # the beam geometry of the first message (in stream order) defines the stream
-    ref, ref_names = _first_decoded(groups, order)
+    # the beam geometry of the first message (in stream order) defines the stream; when lenient, the beam
+    # count that most messages have (scanners with a varying count keep their usual scans)
+    use = groups
+    if lenient and len(groups) > 1:
+        tally: dict[int, int] = {}
+        for idx, arr in groups:
+            k = int(arr["ranges__n"][0])
+            tally[k] = tally.get(k, 0) + len(idx)
+        common = max(tally, key=lambda k: (tally[k], -k))
+        use = [(idx, arr) for idx, arr in groups if int(arr["ranges__n"][0]) == common]
+    ref, ref_names = _first_decoded(use, order)
     nb = int(ref["ranges__n"])
     ni = int(ref["intensities__n"])
     amin, ainc, rmin, rmax = (float(ref[k]) for k in ("angle_min", "angle_increment", "range_min", "range_max"))
