@@ -374,3 +374,43 @@ def test_other_guesses(room, tmp_path, guess):
     tr = read_tum(run / "trajectories" / "vo-interp-at.tum")
     g = Trajectory(short.ground_truth.t, short.ground_truth.poses).interpolate(tr.t)
     assert np.hypot(tr.poses[:, 0] - g[:, 0], tr.poses[:, 1] - g[:, 1]).max() < 0.1
+
+
+def test_import_odometry_topic_of_a_bag(room, tmp_path):
+    """An MCAP recording's Odometry topic as a solution (the same reader serves ROS 1 and ROS 2 bags)."""
+    from navscope.io import save
+
+    save(room, tmp_path / "other.mcap")
+    imp = parse_import(f"ins-from-bag={tmp_path / 'other.mcap'}:/ins")
+    assert imp.kind == "bag" and imp.topic == "/ins"
+    run = run_solutions(room, tmp_path / "r", solutions="ground-truth,ins", imports=[imp.spec])
+    a = read_tum(run / "trajectories" / "ins.tum")
+    b = read_tum(run / "trajectories" / "ins-from-bag.tum")
+    np.testing.assert_allclose(b.t, a.t, atol=1e-6)
+    np.testing.assert_allclose(b.poses, a.poses, atol=1e-6)
+    with pytest.raises(InputError, match="no such file"):
+        parse_import(f"x={tmp_path / 'missing.mcap'}:/odom")
+
+
+def test_cli_run_writes_the_run_directory(room, tmp_path):
+    import subprocess
+
+    from navscope.io import save
+
+    save(room, tmp_path / "room.mcap")
+    (tmp_path / "bad.yaml").write_text("vo:\n  not_a_parameter: 1\n")
+    base = [sys.executable, "-m", "navscope.cli", "run", str(tmp_path / "room.mcap")]
+    out = subprocess.run(base + ["--out", str(tmp_path / "RUN"), "--solutions", "ground-truth,encoder"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().endswith(str(tmp_path / "RUN"))
+    meta = json.loads((tmp_path / "RUN" / "run.json").read_text())
+    assert meta["dataset"] == str((tmp_path / "room.mcap").resolve()) and meta["dataset_format"] == "mcap"
+    assert meta["solutions"] == ["ground-truth", "encoder"]
+    out = subprocess.run(base + ["--out", str(tmp_path / "RUN2"), "--config", str(tmp_path / "bad.yaml")],
+                         capture_output=True, text=True, timeout=120)
+    if HAS_CORE:
+        assert out.returncode == 2 and "not_a_parameter" in out.stderr
+    out = subprocess.run(base + ["--out", str(tmp_path / "RUN3"), "--solutions", "nope"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "unknown solution 'nope'" in out.stderr

@@ -75,8 +75,7 @@ class ImportedSolution:
     def _from_bag(self) -> Trajectory:
         from navscope.io import load
 
-        topics = [self.topic] if self.topic else None
-        ds = load(self.path, topics=topics) if topics else load(self.path)
+        ds = load(self.path, topics={"odom": self.topic}) if self.topic else load(self.path)
         candidates = [s for s in (ds.odom, ds.ins, ds.ground_truth) if s is not None and len(s)]
         if not candidates:
             what = f"topic {self.topic}" if self.topic else "an Odometry topic"
