@@ -180,12 +180,15 @@ def analyze(
     at: Optional[List[float]] = typer.Option(None, "--at", help="Time(s) of the scan pair(s) to analyse."),
     variants: Optional[str] = typer.Option(None, "--variants", help="Comma-separated VO variants (default: all)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Where to write figures and tables."),
+    guess: str = typer.Option("encoder", "--guess", help="Initial guess of every variant: encoder, zero or truth."),
+    dmax: Optional[float] = typer.Option(None, "--dmax", help="Static threshold (m) of the *-dist variants (default: their configured one)."),
 ) -> None:
     """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
     try:
         from navscope.singularity.analyze import analyze as _analyze
 
-        path = _analyze(dataset, at=at, variants=variants, out=out)
+        path = _analyze(dataset, at=at, variants=variants, out=out, guess=guess,
+                        params=({"dmax": dmax} if dmax is not None else None))
     except NavscopeError as exc:
         _fail(exc)
     typer.echo(str(path))

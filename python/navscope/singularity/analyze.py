@@ -4,7 +4,8 @@
 directory. For each time T in ``at`` (or, for a run without ``at``, the peak of each VO singularity in its
 singularities.json) it takes the scan pair (k-1, k) whose data scan k is nearest T, and matches it with each
 variant from the same initial guess (the encoder's relative motion of the laser, ``guess="encoder"``; or
-``"zero"``; or ``"truth"``). It records, per iteration, the number of valid correspondences (the
+``"zero"``; or ``"truth"``; ``params`` are IcpParams overrides, ``dmax`` going to the ``-dist`` variants
+only). It records, per iteration, the number of valid correspondences (the
 *correspondence analysis*) and the error of the current estimate to the ground-truth relative pose of the
 laser (the *convergence profile*). Output under ``out`` (default ``RUN/analysis`` or ``<dataset>-analysis``):
 
@@ -174,8 +175,19 @@ def analyze_pair(src: _Source, k: int, variants: Sequence[str], guess: str = "en
     out: dict[str, Any] = {"k": int(k), "t": float(src.t[k]), "t_prev": float(src.t[k - 1]), "guess": [float(v) for v in g],
                            "truth": None if truth is None else [float(v) for v in truth],
                            "n_data": int(len(data)), "n_model": int(len(model)), "variants": {}}
+    from navscope.errors import NavscopeError
+
     for v in variants:
-        res = navscope.match(data, model, variant=v, guess=tuple(float(x) for x in g), **(params or {}))
+        try:
+            pv = dict(params or {})
+            if not v.endswith("-dist"):
+                pv.pop("dmax", None)  # the static threshold belongs to the -dist variants
+            res = navscope.match(data, model, variant=v, guess=tuple(float(x) for x in g), **pv)
+        except NavscopeError as exc:  # e.g. a scan without returns: record why, analyse the other variants
+            out["variants"][v] = {"table": {}, "error": str(exc), "pose": None, "converged": False, "reason": "error",
+                                  "iterations": 0, "n_valid_first": None, "n_valid_last": None, "n_valid_change": None,
+                                  "n_valid_slope": 0.0, "trend": "none", "error_initial": None, "error_final": None}
+            continue
         tab = trace_table(res)
         if truth is not None and "x" in tab:
             est = np.column_stack([tab["x"], tab["y"], tab["theta"]]).astype(float)
@@ -238,6 +250,8 @@ def _figures(pair: dict, d: Path) -> list[Path]:
             if "err_t" in tab:
                 it = np.concatenate([[0], tab["iteration"]])
                 e0 = r["error_initial"]
+                if e0 is None:
+                    continue
                 a1.semilogy(it, np.maximum(np.concatenate([[e0["t"]], tab["err_t"]]), 1e-6), marker="o", ms=3, label=v)
                 a2.semilogy(it, np.maximum(np.degrees(np.concatenate([[e0["r"]], tab["err_r"]])), 1e-5), marker="o", ms=3, label=v)
         a1.set_xlabel("iteration")

@@ -1,0 +1,77 @@
+"""Per-iteration analysis of scan pairs: correspondence counts and convergence to the true relative pose."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from navscope.errors import InputError
+from navscope.nav import run_solutions
+from navscope.sim import simulate
+from navscope.singularity import detect_run
+from navscope.singularity.analyze import analyze
+
+
+@pytest.fixture(scope="module")
+def room():
+    return simulate("box-room", seed=0, duration=16.0)
+
+
+def test_tables_figures_and_convergence(room, tmp_path):
+    out = analyze(room, at=[6.0, 13.9], variants="vo-interp-at,nn-at,nn-dist,interp-dist", out=tmp_path / "a", guess="zero",
+                  params={"dmax": 0.05})
+    s = json.loads((out / "summary.json").read_text())
+    assert len(s["pairs"]) == 2 and s["variants"] == ["interp-at", "nn-at", "nn-dist", "interp-dist"]
+    for p in s["pairs"]:
+        d = out / f"pair-{p['t']:.2f}"
+        assert (d / "correspondences.png").stat().st_size > 5000 and (d / "convergence.png").stat().st_size > 5000
+        rows = list(csv.DictReader(open(d / "iterations.csv")))
+        assert {r["variant"] for r in rows} == set(s["variants"])
+        for v, r in p["variants"].items():
+            mine = [x for x in rows if x["variant"] == v]
+            assert len(mine) == r["iterations"] >= 1
+            assert [int(x["iteration"]) for x in mine] == list(range(1, len(mine) + 1))
+            assert float(mine[-1]["n_valid"]) == r["n_valid_last"]
+            # the estimate converges towards the ground-truth relative pose of the laser
+            assert r["error_final"]["t"] < 0.05
+            assert float(mine[-1]["err_t"]) == pytest.approx(r["error_final"]["t"], abs=1e-6)
+        assert p["variants"]["interp-at"]["error_final"]["t"] < p["variants"]["interp-at"]["error_initial"]["t"]
+    # the study's observation: adaptive threshold -> the count falls; a static one -> it rises
+    o = s["observation"]
+    assert o["at"]["falls"] > o["at"]["rises"] and o["dist"]["rises"] > o["dist"]["falls"] and o["holds"]
+
+
+def test_run_directory_at_its_singularities(tmp_path):
+    ds = simulate("corridor", seed=0, duration=6.0)
+    run = run_solutions(ds, tmp_path / "run", solutions=["ground-truth", "encoder", "vo-interp-at"])
+    res = detect_run(run, dataset=ds)
+    assert res["events"]
+    out = analyze(run, at=None, variants=["interp-at", "plicp-at"])
+    assert out == run / "analysis"
+    s = json.loads((out / "summary.json").read_text())
+    assert [p["at"] for p in s["pairs"]] == sorted({round(e["t_peak"], 6) for e in res["events"] if e["solution"].startswith("vo-")})
+
+
+def test_bad_times_and_inputs(room, tmp_path):
+    with pytest.raises(InputError, match="outside the scans"):
+        analyze(room, at=[999.0], variants="interp-at", out=tmp_path / "x")
+    with pytest.raises(InputError, match="--at"):
+        analyze(room, at=None, variants="interp-at", out=tmp_path / "x")
+    with pytest.raises(InputError, match="no such dataset"):
+        analyze(tmp_path / "nothing.mcap", at=[1.0])
+
+
+def test_cli_analyze(tmp_path):
+    from navscope.sim import simulate_to_file
+
+    p = simulate_to_file("box-room", seed=0, out=tmp_path / "room.mcap", duration=8.0, rate_laser=10.0, progress=False)
+    r = subprocess.run([sys.executable, "-m", "navscope.cli", "analyze", str(p), "--at", "4.0", "--variants", "interp-at,interp-dist",
+                        "--guess", "zero", "--dmax", "0.05", "--out", str(tmp_path / "an")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "an" / "summary.json").read_text())
+    assert s["guess"] == "zero" and len(s["pairs"]) == 1
+    assert s["pairs"][0]["variants"]["interp-dist"]["trend"] == "rises"
