@@ -269,12 +269,19 @@ def campaign(
 
 
 @app.command("campaign-report")
-def campaign_report(out: Path = typer.Argument(..., help="A campaign directory.")) -> None:
-    """Tables and figures across the trials of a campaign."""
+def campaign_report(
+    out: Path = typer.Argument(..., help="A campaign directory."),
+    run_reports: int = typer.Option(5, "--run-reports", help="Also build the run report of the N worst trials (0: none)."),
+) -> None:
+    """Tables and figures across the trials of a campaign: DIR/report.html and DIR/figures/*.png.
+
+    Metric distributions per solution, failure and singularity rates against each swept parameter (the
+    performance envelope) and the worst trials with links to their run directories.
+    """
     try:
         from navscope.campaign.report import build_campaign_report
 
-        path = build_campaign_report(out)
+        path = build_campaign_report(out, run_reports=run_reports)
     except NavscopeError as exc:
         _fail(exc)
     typer.echo(str(path))

@@ -83,8 +83,30 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
 
 
-def build_campaign_report(out: str | Path) -> Path:
-    """Write ``out/report.html`` and ``out/figures/*.png`` for a campaign directory; returns the page."""
+def _run_reports(out: Path, run_dirs: list[str]) -> list[str]:
+    """Build the run report (RUN/report.html) of these run directories where it is missing; returns problems."""
+    problems = []
+    try:
+        from navscope.report import build_report  # noqa: PLC0415
+    except ImportError as exc:
+        return [f"run reports: {exc}"]
+    for rd in dict.fromkeys(run_dirs):
+        path = out / rd
+        if not path.is_dir() or (path / "report.html").exists():
+            continue
+        try:
+            build_report(path)
+        except Exception as exc:  # noqa: BLE001 - a broken run directory must not stop the campaign report
+            problems.append(f"{rd}: {type(exc).__name__}: {exc}")
+    return problems
+
+
+def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
+    """Write ``out/report.html`` and ``out/figures/*.png`` for a campaign directory; returns the page.
+
+    ``run_reports``: also build the run report of the worst ``run_reports`` trials (by the first metric), so
+    that their links open a page rather than a folder.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -100,6 +122,8 @@ def build_campaign_report(out: str | Path) -> Path:
     metrics = [m for m in spec.get("metrics", []) if rows and metric_column(m) in rows[0]]
     mcols = [metric_column(m) for m in metrics]
     params = [k for k in (spec.get("sweep") or {}) if rows and k in rows[0]]
+    if len({r["world"] for r in rows}) > 1:
+        params = ["world", *params]  # the scenarios are one more axis of the envelope
     solutions = list(dict.fromkeys([s for s in spec.get("solutions", [])] + [r["solution"] for r in rows]))
     solutions = [s for s in solutions if any(r["solution"] == s for r in rows)]
     by_sol: dict[str, list[dict]] = defaultdict(list)
@@ -119,19 +143,18 @@ def build_campaign_report(out: str | Path) -> Path:
         f"Worlds: {html.escape(', '.join(spec.get('worlds', [])))}; seeds: {html.escape(str(spec.get('seeds', [])))}; "
         f"sweep: {html.escape(json.dumps(spec.get('sweep', {})))}.</p>"
     )
-    header = ["solution", "rows", "failed"] + [f"{m} median" for m in metrics] + [f"{m} mean" for m in metrics] + ["singularities / trial"]
+    header = ["solution", "rows", "failed"] + [f"{m} median (mean)" for m in metrics] + ["singularities / trial"]
     body = []
     for s in solutions:
         rs = by_sol[s]
         ok = [r for r in rs if r["status"] == "ok"]
         line = [html.escape(s), str(len(rs)), f"{100.0 * (len(rs) - len(ok)) / len(rs):.0f} %"]
-        meds, means = [], []
+        cells = []
         for c in mcols:
             vals = [v for v in (_num(r.get(c)) for r in ok) if v is not None]
-            meds.append(_fmt(float(np.median(vals))) if vals else "–")
-            means.append(_fmt(float(np.mean(vals))) if vals else "–")
+            cells.append(f"{_fmt(float(np.median(vals)))} ({_fmt(float(np.mean(vals)))})" if vals else "–")
         sing = [_num(r.get("sing_total")) or 0.0 for r in ok]
-        body.append(line + meds + means + [_fmt(float(np.mean(sing))) if sing else "–"])
+        body.append(line + cells + [_fmt(float(np.mean(sing))) if sing else "–"])
     parts.append("<h2>Per solution</h2>" + _table(header, body))
 
     # ---------------------------------------------------------------- box plots
@@ -140,9 +163,12 @@ def build_campaign_report(out: str | Path) -> Path:
         data = [[v for v in (_num(r.get(c)) for r in by_sol[s] if r["status"] == "ok") if v is not None] for s in solutions]
         if not any(data):
             continue
-        fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(solutions) + 2), 3.6))
+        fig, ax = plt.subplots(figsize=(min(6.0, max(4.0, 0.9 * len(solutions) + 1.5)), 3.4))
         keep = [(s, d) for s, d in zip(solutions, data) if d]
         ax.boxplot([d for _, d in keep], showmeans=True)
+        flat = [v for _, d in keep for v in d]
+        if min(flat) > 0 and max(flat) / min(flat) > 100:
+            ax.set_yscale("log")  # solutions orders of magnitude apart
         ax.set_xticks(range(1, len(keep) + 1), [s for s, _ in keep], rotation=20)
         ax.set_ylabel(m)
         ax.set_title(f"{m} across trials")
@@ -189,6 +215,8 @@ def build_campaign_report(out: str | Path) -> Path:
             ax.set_xticks(xs, [_fmt(v) for v in vals])
             ax.set_xlabel(p)
             ax.set_ylabel(label)
+            if key == "fail":
+                ax.set_ylim(-3, 103)
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=7)
         fig.suptitle(f"performance envelope against {p}")
@@ -217,11 +245,15 @@ def build_campaign_report(out: str | Path) -> Path:
         return f'<a href="{html.escape(target)}">{tid}</a>'
 
     def params_of(r: dict) -> str:
-        return html.escape(", ".join(f"{k}={_fmt(r.get(k))}" for k in params))
+        return html.escape(", ".join(f"{k}={_fmt(r.get(k))}" for k in params if k != "world"))
 
     if first:
         ranked = sorted((r for r in rows if r["status"] == "ok" and _num(r.get(first)) is not None),
                         key=lambda r: -(_num(r.get(first)) or 0.0))[:N_WORST]
+        if run_reports > 0:
+            problems = _run_reports(out, [r["run_dir"] for r in ranked[:run_reports] if r.get("run_dir")])
+            if problems:
+                parts.append("<p>Run reports not built: " + html.escape("; ".join(problems)) + "</p>")
         body = [[link(r), html.escape(r["solution"]), html.escape(str(r["world"])), str(r["seed"]), params_of(r),
                  _fmt(r.get(first)), _fmt(r.get("sing_total"))] for r in ranked]
         parts.append(f"<h2>Worst trials by {html.escape(metrics[0])}</h2>"
@@ -238,7 +270,8 @@ def build_campaign_report(out: str | Path) -> Path:
         f"<title>navscope campaign {html.escape(name)}</title><style>"
         "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}"
         "table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}"
-        "th{background:#f2f2f2}figure{display:inline-block;margin:0.5em}img{max-width:100%}code{font-size:12px}"
+        "th{background:#f2f2f2}figure{display:inline-block;margin:0.5em;vertical-align:top}img{max-width:100%}"
+        "code{font-size:12px}"
         f"</style></head><body><h1>Campaign {html.escape(name)}</h1>" + "".join(parts) + "</body></html>",
         encoding="utf-8",
     )
