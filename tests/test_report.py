@@ -466,3 +466,18 @@ def test_report_of_a_simulated_run(simulated_run):
         assert all(v["source"] == "match" for v in d["variants"].values())
         assert d["reference"] is not None
     assert path.stat().st_size < 15e6
+
+
+def test_figures_over_the_budget_are_linked_not_embedded(small_run, monkeypatch):
+    from navscope.report import build as report_build
+
+    monkeypatch.setattr(report_build, "MAX_FIGURE_BYTES", 10)
+    figs = report_build.collect_report_data(small_run)["figures"]
+    assert figs == [{"name": "trajectories", "file": "figures/trajectories.png",
+                     "bytes": (small_run / "figures" / "trajectories.png").stat().st_size}]
+    (small_run / "figures" / "broken.png").write_bytes(b"not a png")
+    try:
+        with pytest.raises(InputError, match="broken.png: not a PNG"):
+            report_build.collect_report_data(small_run)
+    finally:
+        (small_run / "figures" / "broken.png").unlink()

@@ -187,6 +187,15 @@ def test_choosing_a_singularity_jumps_there_and_opens_its_drilldown(page):
     pg.click("#drill-variants button[data-variant='interp-at']")
     assert page.attr("#drilldown", "data-variant") == "interp-at"
     assert pg.evaluate("() => document.getElementById('drill-after').toDataURL()") != before
+    # the strip under the slider: a click on a singularity's peak chooses it
+    pg.locator("#timeline-strip").scroll_into_view_if_needed()
+    box = pg.locator("#timeline-strip").bounding_box()
+    w = int(page.attr("#timeline-strip", "width"))
+    tmax = pg.evaluate("() => { const t = window.navscopeReport.times; return t[t.length - 1]; }")
+    x = box["x"] + (62 + 8.8 / tmax * (w - 72)) * box["width"] / w  # corr-1 peaks at 8.8 s
+    pg.mouse.click(x, box["y"] + 18)
+    assert page.attr("#drilldown", "data-singularity-id") == "corr-1"
+    pg.click("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
     # the timeline's own chooser jumps as well
     pg.select_option("#timeline-singularity", "corr-1")
     corr = pg.locator("#singularity-table tr[data-singularity-id='corr-1']")

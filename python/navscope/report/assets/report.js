@@ -746,6 +746,32 @@
     TL.layer = offscreen(canvas.width, canvas.height);
     setTimelineView(makeView(TL.bounds, canvas.width, canvas.height, 0.05));
     $("timeline-zoom").addEventListener("change", (ev) => { TL.zoom = +ev.target.value || 1; if (TL.zoom === 1) setTimelineView(makeView(TL.bounds, canvas.width, canvas.height, 0.05)); render(); });
+    // a strip of the run's singularities and events under the slider
+    const strip = $("timeline-strip");
+    const drawStrip = () => cachedCanvas(strip, (ctx) => {
+      const W = strip.width, H = strip.height, L = 62, R = 10;
+      const X = (t) => L + (t - TMIN) / Math.max(1e-9, TMAX - TMIN) * (W - L - R);
+      ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, W, H);
+      ctx.fillStyle = "#f0f2f4"; ctx.fillRect(L, 0, W - L - R, H);
+      for (const e of D.events || []) { ctx.fillStyle = "rgba(120,120,120,0.35)"; ctx.fillRect(X(e.t_start), 0, Math.max(2, X(e.t_end) - X(e.t_start)), 7); }
+      for (const s of focusedSingularities()) {
+        ctx.fillStyle = hexA(colourOf(s.solution), 0.35); ctx.fillRect(X(s.t_start), 9, Math.max(2, X(s.t_end) - X(s.t_start)), H - 9);
+        ctx.fillStyle = colourOf(s.solution); ctx.fillRect(X(s.t_peak) - 1, 9, 2, H - 9);
+      }
+      ctx.fillStyle = "#555"; ctx.font = "11px sans-serif"; ctx.fillText("events", 4, 8); ctx.fillText("singular.", 4, 21);
+      return { X, x0: L, x1: W - R, y0: 0, y1: H, xmin: TMIN, xmax: TMAX, toX: (px) => TMIN + (px - L) / (W - L - R) * (TMAX - TMIN) };
+    });
+    drawStrip();
+    FOCUS.redraw.push(drawStrip);
+    strip.addEventListener("click", (ev) => {
+      const t = clickToTime(strip, ev);
+      if (t === null) return;
+      // a click near a singularity's peak chooses it; elsewhere it moves the timeline
+      const rect = strip.getBoundingClientRect(), tol = 4 * (TMAX - TMIN) / Math.max(1, rect.width);
+      const near = focusedSingularities().filter((s) => Math.abs(s.t_peak - t) <= tol).sort((a, b) => Math.abs(a.t_peak - t) - Math.abs(b.t_peak - t));
+      if (near.length) selectSingularity(near[0].id); else setIndex(indexOfTime(t));
+    });
+    CURSOR_CANVASES.push(strip);
     // meta-data lanes
     buildSeries();
     canvas.addEventListener("click", () => canvas.focus());
