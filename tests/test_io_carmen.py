@@ -257,3 +257,21 @@ def test_random_and_mutilated_lines_give_clean_errors_or_clean_skips(lines):
         assert ds.meta["quirks"]["bad_records"] >= 0
         if not lenient:
             assert ds.meta["quirks"]["bad_records"] == 0
+
+
+@needs_intel
+def test_intel_to_mcap_keeps_file_order(tmp_path):
+    from navscope.io import convert
+
+    ds = load(INTEL)
+    back = load(convert(INTEL, tmp_path / "intel.mcap"))
+    assert len(back.scans) == 8132
+    np.testing.assert_allclose(back.scans.t, ds.scans.t, rtol=0, atol=2e-7)  # ns stamps, float64 at 1e9 s
+    np.testing.assert_array_equal(back.scans.ranges, ds.scans.ranges.astype(np.float32).astype(float))
+    assert back.meta["quirks"]["backward_stamps"] == 420
+    np.testing.assert_array_equal(back.scans.valid_mask(), ds.scans.valid_mask())
+    np.testing.assert_allclose(back.odom.poses, ds.odom.poses, atol=1e-12)
+    assert back.meta["carmen"]["hostnames"] == ds.meta["carmen"]["hostnames"]  # provenance of the stamps kept
+    assert back.meta["source_format"] == "carmen" and back.meta["format"] == "mcap"
+    assert back.meta["source_warnings"] == ds.meta["warnings"]
+    assert sum("420 backward stamps" in w for w in back.meta["warnings"]) == 1  # found again, not repeated

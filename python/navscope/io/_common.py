@@ -150,3 +150,18 @@ def log_time_ns(t: np.ndarray) -> np.ndarray:
 
 def finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
+
+
+def stored_meta(meta: dict[str, Any]) -> dict[str, Any]:
+    """The metadata a writer stores: what describes the data, not what the last reader found.
+
+    ``quirks`` and ``path`` are recomputed by every reader; the warnings of the read that produced the dataset
+    are kept as ``source_warnings`` (they say what the source file lacked or had wrong) and its format as
+    ``source_format``.
+    """
+    out = {k: v for k, v in meta.items() if k not in ("quirks", "path", "warnings", "topics", "unused_topics")}
+    if meta.get("warnings"):
+        out["source_warnings"] = list(meta.get("source_warnings", [])) + list(meta["warnings"])
+    if "format" in meta:
+        out.setdefault("source_format", meta["format"])
+    return out

@@ -35,7 +35,8 @@ import numpy as np
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
-from navscope.io._common import add_quirk_warnings, join_ns, log_time_ns, quat_to_rpy, rpy_to_quat, split_ns, to_json
+from navscope.io._common import (add_quirk_warnings, join_ns, log_time_ns, quat_to_rpy, rpy_to_quat, split_ns, stored_meta,
+                                 to_json)
 
 __all__ = ["write_mcap", "read_mcap", "contents_to_dataset", "encode_stream", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
 
@@ -205,10 +206,8 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
         encoded_names = info
         stream_info[sname] = encoded_names
 
-    meta = dict(ds.meta)
+    meta = stored_meta(ds.meta)
     world = meta.pop("world", None)
-    for transient in ("quirks", "path"):
-        meta.pop(transient, None)
     if world is not None and not isinstance(world, str):
         meta["world"] = world  # a structured world goes to JSON with the rest
         world = None

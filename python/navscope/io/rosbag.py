@@ -293,7 +293,7 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
     container; metadata, world and events go into ``custom_data`` of ``metadata.yaml``."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from navscope.io._common import log_time_ns, to_json
+    from navscope.io._common import log_time_ns, stored_meta, to_json
     from navscope.io.mcap_io import DEFAULT_TOPICS, POSE_EXTRAS
 
     path = Path(path)
@@ -326,7 +326,7 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
         merged.sort(key=lambda m: (m[0], m[1], m[2]))
         for _, _, k, conn, lt, raw, size in merged:
             w.write(conn, lt, raw[k * size : (k + 1) * size])
-        meta = {k: v for k, v in ds.meta.items() if k not in ("world", "quirks", "path")}
+        meta = {k: v for k, v in stored_meta(ds.meta).items() if k != "world"}
         w.set_custom_data("navscope.streams", to_json(info))
         w.set_custom_data("navscope.meta", to_json(meta))
         w.set_custom_data("navscope.events", to_json([e.to_dict() for e in ds.events]))
