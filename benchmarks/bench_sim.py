@@ -29,15 +29,19 @@ def main() -> None:
     args = ap.parse_args()
 
     best = None
+    best_cpu = None
     for i in range(args.repeat):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         ds = simulate(args.world, seed=i, rate_laser=args.rate_laser)
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
         sim_s = ds.duration()
         ratio = sim_s / wall
-        print(f"run {i}: {sim_s:.1f} simulated s in {wall:.2f} wall s = {ratio:.0f}x real time "
-              f"({len(ds.scans)} scans, {len(ds.events)} events)")
+        print(f"run {i}: {sim_s:.1f} simulated s in {wall:.2f} wall s = {ratio:.0f}x real time; "
+              f"{cpu:.2f} CPU s = {sim_s / cpu:.0f}x ({len(ds.scans)} scans, {len(ds.events)} events)")
         best = ratio if best is None else max(best, ratio)
+        best_cpu = sim_s / cpu if best_cpu is None else max(best_cpu, sim_s / cpu)
 
     # baseline: the physics alone on the same model, replaying the run's wheel speeds (from its encoders) at the
     # controller rate: mj_step only, no controller, laser, contact bookkeeping or sensor models
@@ -52,14 +56,16 @@ def main() -> None:
     sub = int(round((ds.wheels.t[1] - ds.wheels.t[0]) / TIMESTEP))
     n = 0
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for k in range(1, len(wheel_speed)):
         d.ctrl[:] = wheel_speed[k]
         mujoco.mj_step(m, d, nstep=sub)
         n += sub
     phys = time.perf_counter() - t0
-    print(f"baseline (mj_step only, {n} steps): {sim_s / phys:.0f}x real time")
-    print(f"testbed {args.world} @ {args.rate_laser:g} Hz laser: {best:.0f}x real time "
-          f"(target >= 100x; {best / (sim_s / phys):.2f} of the bare physics speed)")
+    phys_cpu = time.process_time() - c0
+    print(f"baseline (mj_step only, {n} steps): {sim_s / phys:.0f}x real time; {sim_s / phys_cpu:.0f}x per CPU s")
+    print(f"testbed {args.world} @ {args.rate_laser:g} Hz laser: {best:.0f}x real time, {best_cpu:.0f}x per CPU s "
+          f"(target >= 100x; {best_cpu / (sim_s / phys_cpu):.2f} of the bare physics speed per CPU s)")
 
 
 if __name__ == "__main__":

@@ -164,3 +164,9 @@ def test_bad_overrides_and_arguments():
         simulate("box-room", duration=-1.0)
     with pytest.raises(ConfigError, match="rate_laser"):
         simulate("box-room", duration=1.0, rate_laser=0.0)
+
+
+def test_a_world_built_in_code_keeps_a_yaml_text():
+    w = World.model_validate({"name": "x", "walls": [[[0, 0], [5, 0]]], "route": {"start": [1, 1, 0], "waypoints": [[2, 2]]}})
+    assert load_world(w) is w
+    assert parse_world(w.source).model_dump() == w.model_dump()

@@ -421,6 +421,8 @@ def world_text(name: str) -> str:
 def load_world(x: Any) -> World:
     """A World from a built-in name, a YAML path, YAML text or a World (returned as is)."""
     if isinstance(x, World):
+        if not x.source:  # built in code: keep a YAML text of it, so that a dataset still carries its world
+            x._source = yaml.safe_dump(x.model_dump(mode="json", exclude_defaults=True), sort_keys=False)
         return x
     if isinstance(x, Path):
         return _load_path(x)
