@@ -275,3 +275,22 @@ def test_intel_to_mcap_keeps_file_order(tmp_path):
     assert back.meta["source_format"] == "carmen" and back.meta["format"] == "mcap"
     assert back.meta["source_warnings"] == ds.meta["warnings"]
     assert sum("420 backward stamps" in w for w in back.meta["warnings"]) == 1  # found again, not repeated
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(_mutated(), min_size=1, max_size=10))
+def test_lenient_keeps_every_good_record_among_mutilated_ones(lines):
+    text = GOOD + "\n".join(lines) + "\n"
+    ds = parse_carmen_text(text, Path("anchor.clf"), lenient=True)  # never raises: the good lines are there
+    assert ds.scans.n_beams == 4 and len(ds.scans) >= 5
+    np.testing.assert_allclose(ds.scans.ranges[:5], [[1, 2, 3, 4]] * 5)
+    np.testing.assert_allclose(ds.scans.t[:5], 100 + 0.1 * np.arange(5))
+    q = ds.meta["quirks"]
+    assert len(ds.scans) - 5 + q["bad_records"] + q["skipped_records"] <= len(lines)
+    strict_ok = True
+    try:
+        parse_carmen_text(text, Path("anchor.clf"), lenient=False)
+    except InputError as exc:
+        strict_ok = False
+        assert str(exc).startswith("anchor.clf:") or "anchor.clf" in str(exc)
+    assert strict_ok == (q["bad_records"] == 0)  # strict fails exactly when lenient had to skip something
