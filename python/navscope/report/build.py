@@ -25,7 +25,7 @@ from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read
 
 # --------------------------------------------------------------------------------------------- constants
 MAX_ERROR_SAMPLES = 2000        # per error series on the page (a plot is ~1000 px wide)
-MAX_DRILLS = 60                 # scan pairs with a drill-down (the most severe singularities first)
+MAX_DRILLS = 200                # scan pairs with a drill-down (the most severe singularities first)
 MAX_FIGURE_BYTES = 8_000_000    # total PNG bytes embedded; further figures are listed, not embedded
 SERIES_COLUMNS = (              # meta-data lanes of the timeline: (column, label, log scale)
     ("n_valid", "valid correspondences", False),
