@@ -204,8 +204,9 @@ def layout_from_message(msgtype: str, data: bytes | memoryview, ros1: bool = Fal
     else:
         if len(buf) < 4:
             raise CdrError(f"{msgtype}: message of {len(buf)} bytes is shorter than the CDR header")
-        if bytes(buf[:2]) not in (b"\x00\x01", b"\x00\x03"):
-            raise CdrError(f"{msgtype}: not little-endian CDR (encapsulation {bytes(buf[:4]).hex()})")
+        if bytes(buf[:2]) != b"\x00\x01":
+            kind = {b"\x00\x00": "big-endian CDR", b"\x00\x03": "parameter-list CDR", b"\x00\x07": "XCDR2"}.get(bytes(buf[:2]), "an unknown encoding")
+            raise CdrError(f"{msgtype}: the message is {kind} (encapsulation {bytes(buf[:4]).hex()}); only little-endian CDR is read")
         body = buf[4:]
     nul = 0 if ros1 else 1
     pos = 0
