@@ -311,7 +311,10 @@ def group_rows(msgtype: str, buffers: Sequence[np.ndarray], starts: np.ndarray, 
         i0 = int(order[~done][0])
         buf = buffers[int(which[i0])]
         s0, l0 = int(starts[i0]), int(lengths[i0])
-        lay = layout_from_message(msgtype, buf[s0 : s0 + l0], ros1=ros1)
+        try:
+            lay = layout_from_message(msgtype, buf[s0 : s0 + l0], ros1=ros1)
+        except CdrError as exc:
+            raise CdrError(f"message {i0} (of {len(starts)}): {exc}") from None
         cand = (~done) & (lengths == lay.itemsize)
         # messages may carry up to 7 bytes of trailing alignment padding: accept them too
         if l0 != lay.itemsize:

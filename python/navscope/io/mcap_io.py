@@ -203,8 +203,7 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
             for k, v in stream.extra.items():
                 if k not in POSE_EXTRAS:
                     extra_arrays[f"{sname}/{k}"] = np.asarray(v)
-        encoded_names = info
-        stream_info[sname] = encoded_names
+        stream_info[sname] = info
 
     meta = stored_meta(ds.meta)
     world = meta.pop("world", None)
