@@ -272,3 +272,30 @@ def test_scanners_with_a_varying_beam_count(tmp_path):
     assert ds.scans.n_beams == 4
     np.testing.assert_array_equal(ds.scans.t, [1, 2, 3, 5])
     assert any("2 scans with another beam geometry skipped" in w for w in ds.meta["warnings"])
+
+
+def test_a_broken_message_is_named_and_skipped_when_lenient(tmp_path):
+    from mcap.writer import Writer
+
+    from navscope.io._cdr import MSGDEFS
+    from navscope.io.mcap_io import encode_stream
+
+    ds = synthetic_dataset(3, 6, seed=0)
+    arr = encode_stream("scans", ds.scans)
+    msgs = [arr[k].tobytes() for k in range(3)]
+    msgs[1] = msgs[1][:30]  # cut inside the ranges
+    p = tmp_path / "broken.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2")
+        sid = w.register_schema("sensor_msgs/msg/LaserScan", "ros2msg", MSGDEFS["sensor_msgs/msg/LaserScan"].encode())
+        cid = w.register_channel("/scan", "cdr", sid)
+        for k, m in enumerate(msgs):
+            w.add_message(cid, log_time=k, data=m, publish_time=k)
+        w.finish()
+    with pytest.raises(InputError, match=r"broken\.mcap: topic /scan: message 1 \(of 3\): sensor_msgs/msg/LaserScan: message truncated"):
+        load(p)
+    ds2 = load(p, lenient=True)
+    assert len(ds2.scans) == 2
+    np.testing.assert_array_equal(ds2.scans.ranges, ds.scans.ranges[[0, 2]].astype(np.float32).astype(float))
+    assert any("1 undecodable messages skipped" in w for w in ds2.meta["warnings"])
