@@ -414,3 +414,12 @@ def test_cli_run_writes_the_run_directory(room, tmp_path):
     out = subprocess.run(base + ["--out", str(tmp_path / "RUN3"), "--solutions", "nope"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "unknown solution 'nope'" in out.stderr
+
+
+def test_rewriting_a_run_leaves_nothing_stale(room, tmp_path):
+    run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder,ins")
+    (run / "evaluation.json").write_text("{}")
+    (run / "notes.txt").write_text("mine")  # not part of a run: kept
+    run_solutions(room, run, solutions="ground-truth,encoder")
+    assert sorted(p.name for p in (run / "trajectories").iterdir()) == ["encoder.tum", "ground-truth.tum"]
+    assert not (run / "evaluation.json").exists() and (run / "notes.txt").read_text() == "mine"

@@ -198,11 +198,13 @@ def run_solutions(
     vo_names = {n for n, s in sols_all.items() if isinstance(s, VoSolution)} | _builtin_vo_names()
     known = set(sols_all) | {imp.name for imp in imported}
     cfg: RunConfig = load_config(config, known=known, vo_names=vo_names)
+    warnings: list[str] = list(dataset.meta.get("warnings", []) or [])
     if guess == "encoder" and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
-        skipped.setdefault("guess", "no encoder odometry in the dataset: the VO starts each step from zero")
+        warnings.append("no encoder odometry in the dataset: the VO starts each step from zero motion")
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    _clear_previous_run(out)
     for sub in ("trajectories", "diagnostics", "iterations"):
         (out / sub).mkdir(exist_ok=True)
     mount = np.asarray(dataset.laser_mount, dtype=float)
@@ -290,10 +292,30 @@ def run_solutions(
         "world": dataset.meta.get("world"),
         "solution_meta": sol_meta,
         "skipped": skipped,
+        "warnings": warnings,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     (out / "run.json").write_text(json.dumps(_jsonable(run), indent=2), encoding="utf-8")
     return out
+
+
+# What a run directory holds, from this stage and the later ones: rewriting a run replaces all of it, so that
+# no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it.
+_RUN_FILES = ("run.json", "scans.npz", "evaluation.json", "singularities.json", "report.html")
+_RUN_DIRS = {"trajectories": ".tum", "diagnostics": ".parquet", "iterations": ".parquet", "errors": ".parquet",
+             "figures": ".png"}
+
+
+def _clear_previous_run(out: Path) -> None:
+    if not (out / "run.json").is_file():
+        return
+    for name in _RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    for sub, suffix in _RUN_DIRS.items():
+        d = out / sub
+        if d.is_dir():
+            for p in d.glob(f"*{suffix}"):
+                p.unlink()
 
 
 def _jsonable(x):

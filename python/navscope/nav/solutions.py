@@ -155,7 +155,8 @@ class VoSolution:
     The core estimates the laser's motion; the body pose is ``B_k = B_0 * M * L_k * inverse(M)`` with ``M``
     the laser mount. The initial guess per scan pair (in the earlier laser frame) is, by ``guess``:
     ``encoder`` the odometry increment between the scan times (interpolated, converted to the laser frame),
-    ``constant-velocity`` the previous VO increment, ``none`` zero.
+    ``constant-velocity`` the previous VO increment (per step, not per second: scaling it by the ratio of
+    the scan intervals made Intel far worse, its stamps being unreliable), ``none`` zero.
     """
 
     def __init__(self, variant: str):
