@@ -191,3 +191,23 @@ def test_ros2_bag_with_mcap_storage(tmp_path):
         np.testing.assert_array_equal(back.scans.ranges, ds.scans.ranges.astype(np.float32).astype(float))
         assert [e.kind for e in back.events] == [e.kind for e in ds.events]  # from the folder's metadata.yaml
         assert back.meta["world_name"] == "synthetic"
+
+
+def test_zero_header_stamps_fall_back_to_receive_times(tmp_path):
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    T = ts.types
+    p = tmp_path / "zero.bag"
+    with Writer(p) as w:
+        c = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
+        for k in range(4):
+            h = T["std_msgs/msg/Header"](seq=k, stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="l")
+            m = T["sensor_msgs/msg/LaserScan"](header=h, angle_min=-1.0, angle_max=1.0, angle_increment=1.0, time_increment=0.0,
+                                               scan_time=0.1, range_min=0.1, range_max=5.0,
+                                               ranges=np.ones(3, dtype=np.float32), intensities=np.array([], dtype=np.float32))
+            w.write(c, 7 * 10**9 + k * 10**8, ts.serialize_ros1(m, "sensor_msgs/msg/LaserScan"))
+    ds = load(p)
+    np.testing.assert_allclose(ds.scans.t, 7.0 + 0.1 * np.arange(4))
+    assert any("every header stamp is zero" in w for w in ds.meta["warnings"])

@@ -640,6 +640,13 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
         if not groups:
             continue
         n = len(c.msgs[cid])
+        if all(not arr["sec"].any() and not arr["nanosec"].any() for _, arr in groups) and n > 1:
+            # drivers that leave header stamps at zero: the log (receive) times are the only clock
+            lt = np.asarray([r[4] for r in c.msgs[cid]], dtype=np.int64)
+            for idx, arr in groups:
+                arr["sec"] = lt[idx] // 1_000_000_000
+                arr["nanosec"] = lt[idx] % 1_000_000_000
+            warnings.append(f"{path}: topic {topic}: every header stamp is zero; the log (receive) times are used")
         info = stream_info.get(sname)
         if sname == "scans":
             ds.scans = _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings)
