@@ -128,10 +128,17 @@
       }
     }
     if (lp) for (let k = 0; k < N; k++) if (isFinite(lp[3 * k])) { xs.push(lp[3 * k]); ys.push(lp[3 * k + 1]); }
-    if (D.walls && name === REF) for (const w of D.walls) { xs.push(w[0], w[2]); ys.push(w[1], w[3]); }
-    if (!xs.length) return { x0: -1, x1: 1, y0: -1, y1: 1 };
-    const q = (arr, f) => { const a = Float64Array.from(arr).sort(); return a[Math.min(a.length - 1, Math.max(0, Math.floor(f * (a.length - 1))))]; };
-    return { x0: q(xs, 0.003), x1: q(xs, 0.997), y0: q(ys, 0.003), y1: q(ys, 0.997) };
+    let b = null;
+    if (xs.length) {
+      const q = (arr, f) => { const a = Float64Array.from(arr).sort(); return a[Math.min(a.length - 1, Math.max(0, Math.floor(f * (a.length - 1))))]; };
+      b = { x0: q(xs, 0.003), x1: q(xs, 0.997), y0: q(ys, 0.003), y1: q(ys, 0.997) };
+    }
+    if (D.walls && D.walls.length && name === REF) {   // the world's walls are trusted whole, not trimmed
+      const wb = { x0: Infinity, x1: -Infinity, y0: Infinity, y1: -Infinity };
+      for (const w of D.walls) { wb.x0 = Math.min(wb.x0, w[0], w[2]); wb.x1 = Math.max(wb.x1, w[0], w[2]); wb.y0 = Math.min(wb.y0, w[1], w[3]); wb.y1 = Math.max(wb.y1, w[1], w[3]); }
+      b = b ? unionBounds(b, wb) : wb;
+    }
+    return b || { x0: -1, x1: 1, y0: -1, y1: 1 };
   }
   function unionBounds(a, b) {
     return { x0: Math.min(a.x0, b.x0), x1: Math.max(a.x1, b.x1), y0: Math.min(a.y0, b.y0), y1: Math.max(a.y1, b.y1) };
