@@ -37,15 +37,20 @@ def robust_center_scale(x: np.ndarray, floor: float = 0.0) -> tuple[float, float
 
 
 def sliding_center_scale(x: np.ndarray, half: int, floor: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Centred sliding-window median and MAD sigma (window 2*half+1, truncated at the ends)."""
+    """Centred sliding median (window 2*half+1, the ends padded with the nearest value) and the sliding
+    median of the absolute deviations from it, times 1.4826, at least ``floor``. NaNs count as the median."""
+    from scipy.ndimage import median_filter
+
     x = np.asarray(x, dtype=float)
-    n = x.size
-    med = np.empty(n)
-    sig = np.empty(n)
-    for i in range(n):
-        lo, hi = max(0, i - half), min(n, i + half + 1)
-        med[i], sig[i] = robust_center_scale(x[lo:hi], floor)
-    return med, sig
+    if x.size == 0:
+        return x.copy(), x.copy()
+    fin = np.isfinite(x)
+    fill = float(np.median(x[fin])) if fin.any() else 0.0
+    xf = np.where(fin, x, fill)
+    size = int(2 * half + 1)
+    med = median_filter(xf, size=size, mode="nearest")
+    sig = median_filter(np.abs(xf - med), size=size, mode="nearest") * MAD_TO_SIGMA
+    return med, np.maximum(sig, float(floor))
 
 
 def body_increment_from_laser(inc_laser: np.ndarray, mount) -> np.ndarray:

@@ -113,12 +113,14 @@ def error_increments(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None =
 
 
 def _running(x: np.ndarray, n: int, fn) -> np.ndarray:
+    """Centred running median or mean over n samples (the ends padded with the nearest value)."""
+    from scipy.ndimage import median_filter, uniform_filter1d
+
     n = max(1, int(n))
-    out = np.empty_like(x)
-    h = n // 2
-    for i in range(x.size):
-        out[i] = fn(x[max(0, i - h): i + (n - h)])
-    return out
+    x = np.asarray(x, dtype=float)
+    if fn is np.median:
+        return median_filter(x, size=n, mode="nearest")
+    return uniform_filter1d(x, size=n, mode="nearest")
 
 
 def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray | None = None,

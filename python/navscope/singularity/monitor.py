@@ -23,7 +23,8 @@ Indicators (``fired`` when the strength, value over threshold, reaches 1):
 * ``degenerate-geometry``: condition number above ``condition_max`` or smallest eigenvalue per valid pair
   below ``eig_min`` (30 and 0.03; absolute: a whole corridor is degenerate, so no self-calibration; a
   feature-rich room measures 4-10 and 0.08-0.19, a 2 m corridor 70-500 and 0.003-0.017); the weak direction
-  is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
+  is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``). Alone, it opens an event only
+  after ``persistent`` (3) consecutive pairs.
 * ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or below ``dropout_rel`` times its median,
   or (``frozen-scan``) the data scan equal to the previous one in every beam (a frozen sensor).
 * ``scan-plane-tilt``: tilt above ``tilt_max`` (rad), when a tilt is given.
@@ -218,6 +219,7 @@ class SingularityMonitor:
         self._open: dict[str, _Open] = {}
         self._rej_run = 0
         self._weak_run: dict[str, int] = {}
+        self._deg_run: dict[str, int] = {}
         self.last: Step | None = None
         self.steps = 0
 
@@ -444,6 +446,12 @@ class SingularityMonitor:
         for sol in sorted(sols):
             ind = st.indicators.get(sol, {})
             active = [k for k, v in ind.items() if v >= 1 and k not in CONTEXT]
+            # a degenerate geometry alone must last `persistent` pairs before it opens an event (no flicker at
+            # the edge of a corridor); with any other indicator it opens at once
+            self._deg_run[sol] = self._deg_run.get(sol, 0) + 1 if "degenerate-geometry" in active else 0
+            if (active == ["degenerate-geometry"] and sol not in self._open
+                    and self._deg_run[sol] < self.p.persistent):
+                active = []
             weak = [k for k, v in ind.items() if v >= 1 and k in WEAK]
             self._weak_run[sol] = self._weak_run.get(sol, 0) + 1 if weak else 0
             if weak and (active or self._weak_run[sol] >= self.p.persistent or ind.get("large-motion", 0) >= 1):
