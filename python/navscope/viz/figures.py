@@ -66,7 +66,15 @@ def load_run(run_dir: str | Path) -> dict[str, Any]:
                 errors[name] = {c: tab.column(c).to_numpy() for c in tab.column_names}
     if not errors and GT in trajs:
         errors = _errors_from_trajectories(trajs)
-    return {"dir": run_dir, "meta": meta, "trajectories": trajs, "scans": scans, "errors": errors}
+    evaluation = None
+    ep = run_dir / "evaluation.json"
+    if ep.is_file():
+        try:
+            evaluation = json.loads(ep.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{ep}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    return {"dir": run_dir, "meta": meta, "trajectories": trajs, "scans": scans, "errors": errors,
+            "evaluation": evaluation}
 
 
 def _errors_from_trajectories(trajs: dict[str, Trajectory]) -> dict[str, dict[str, np.ndarray]]:
@@ -313,6 +321,26 @@ def _fig_errors(run, path: Path) -> Path | None:
     return path
 
 
+def _best_solution(run, names: list[str]) -> str | None:
+    """The most accurate of ``names`` by the run's evaluation (local relations, else ATE), else the first
+    of the line-based VO variants, else the first name."""
+    ev = run.get("evaluation") or {}
+    scored = []
+    for n in names:
+        e = (ev.get("solutions") or {}).get(n) or {}
+        rel = ((e.get("relations") or {}).get("local") or {}).get("trans", {}).get("mean")
+        ate = (e.get("ate") or {}).get("rmse")
+        v = rel if isinstance(rel, (int, float)) else ate
+        if isinstance(v, (int, float)) and math.isfinite(v):
+            scored.append((v, n))
+    if scored:
+        return min(scored)[1]
+    for pref in ("vo-plicp-at", "vo-interp-at", "vo-interp-dist"):
+        if pref in names:
+            return pref
+    return names[0] if names else None
+
+
 def _fig_trajectories(run, path: Path) -> Path | None:
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
@@ -325,7 +353,10 @@ def _fig_trajectories(run, path: Path) -> Path | None:
     mount = meta.get("laser_mount", [0.0, 0.0, 0.0])
     background = None
     if geo is None and scans is not None:
-        ref = trajs.get(GT) or next((trajs[n] for n in sols if n.startswith("vo-")), None)
+        ref = trajs.get(GT)
+        if ref is None:
+            best = _best_solution(run, [n for n in sols if n.startswith("vo-")] or sols)
+            ref = trajs[best] if best is not None else None
         if ref is not None:
             background = (ref.name, scan_points_world(scans, _poses_at(ref, scans["t"]), mount))
 
@@ -364,16 +395,30 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             ax.axis("off")
         fig.suptitle("Estimated paths over the map, coloured by position error (first pose aligned; each its own scale)", fontsize=11)
     else:
-        fig, ax = plt.subplots(1, 1, figsize=(8, 7))
-        draw_map(ax)
-        col = _colours(sols)
-        for n in ([GT] if GT in trajs else []) + sols:
+        # no reference: each path alone over the best solution's map, coloured by time, so that one sees
+        # where a path leaves the map and when
+        names = ([GT] if GT in trajs else []) + sols
+        rows, cols = _grid(len(names))
+        fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.3 * rows), squeeze=False)
+        t0 = meta.get("t0") if isinstance(meta.get("t0"), (int, float)) else None
+        for ax, n in zip(axes.flat, names):
+            draw_map(ax)
             tr = trajs[n]
-            ax.plot(tr.poses[:, 0], tr.poses[:, 1], lw=1.0, color="black" if n == GT else col[n], label=n)
-        ax.legend(loc="best", fontsize=8)
-        _label_xy(ax)
+            tt = tr.t - (t0 if t0 is not None else float(tr.t.min()))
+            xy = tr.poses[:, :2]
+            segs = np.stack([xy[:-1], xy[1:]], axis=1)
+            lc = LineCollection(segs, cmap="plasma", norm=plt.Normalize(float(tt.min()), float(tt.max())),
+                                linewidths=1.2)
+            lc.set_array(0.5 * (tt[:-1] + tt[1:]))
+            ax.add_collection(lc)
+            ax.autoscale_view()
+            ax.set_title(n, fontsize=10)
+            _label_xy(ax)
+            fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="time since first scan [s]")
+        for ax in list(axes.flat)[len(names):]:
+            ax.axis("off")
         bg = f" over the map of {background[0]}" if background is not None else ""
-        ax.set_title(f"Estimated paths{bg} (no ground truth: no error colouring)", fontsize=10)
+        fig.suptitle(f"Estimated paths{bg}, coloured by time (no ground truth: no error colouring)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
