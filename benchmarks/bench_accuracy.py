@@ -4,7 +4,7 @@
 
 Intel and FR079 come from ../shared/data beside the repository (skipped with a note when absent): every
 solution runs on the log in file order and is scored with the relations metric of Kuemmerle et al. (2009),
-relations matched to scans within 1 ms, over local relations (spans <= 10 s) and over all relations. The
+relations matched to scans within 1 ms (FR079: 50 ms), over local relations (spans <= 10 s) and over all relations. The
 simulated dm-mapping run is scored against its ground truth: RPE per second (translation, rotation) and ATE
 after SE(2) alignment.
 
@@ -25,9 +25,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
+# log, relations, matching tolerance (s): FR079's relation stamps are partly approximate, and within 1 ms only
+# 74 of its local relations land on scans; within 50 ms 759 do, and raw odometry then gives the figures that
+# ../shared/data/README.md quotes (6.3 cm / 2.4 deg).
 REAL = {
-    "intel": (DATA / "intel-lab" / "intel.clf", DATA / "intel-lab" / "intel.relations"),
-    "fr079": (DATA / "fr079" / "fr079.clf", DATA / "fr079" / "fr079.relations"),
+    "intel": (DATA / "intel-lab" / "intel.clf", DATA / "intel-lab" / "intel.relations", 1e-3),
+    "fr079": (DATA / "fr079" / "fr079.clf", DATA / "fr079" / "fr079.relations", 5e-2),
 }
 CSM_PLICP_INTEL = (1.55, 0.28)  # cm, deg, local relations (data/README.md)
 
@@ -43,7 +46,7 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
     from navscope.nav.solutions import DEFAULT_VO
     from navscope.trajectory import read_tum
 
-    log, relp = REAL[key]
+    log, relp, tol = REAL[key]
     if not log.is_file() or not relp.is_file():
         print(f"\n{key}: skipped ({log} or {relp} not found; ../shared/data sits beside the repository)")
         return None
@@ -55,13 +58,13 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)
     print(f"\n{key}: {log.name}, {len(ds.scans)} scans x {ds.scans.n_beams} beams, loaded in {t_load:.1f} s; "
-          f"{len(rels.t1)} relations; VO guess: {guess}")
+          f"{len(rels.t1)} relations matched to scans within {1000 * tol:g} ms; VO guess: {guess}")
     print(_row("solution", ["local trans", "local rot", "all trans", "all rot", "matched", "ms/pair"]))
     print(_row("", ["[cm]", "[deg]", "[m]", "[deg]", "local/all", ""]))
     out = {}
     for name in meta["solutions"]:
         tr = read_tum(run / "trajectories" / f"{name}.tum")
-        m = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=1e-3, match="stamp")
+        m = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=tol, match="stamp")
         loc, al = m["local"], m["all"]
         ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
         out[name] = {"local_cm": 100 * loc["trans"]["mean"], "local_deg": loc["rot_deg"]["mean"],
