@@ -27,10 +27,10 @@ class IcpParams(BaseModel):
         100, ge=1, le=100_000, description="Iteration cap; stopping there gives reason 'max_iterations'."
     )
     eps_t: float = Field(
-        1e-5, gt=0.0, le=1.0, description="Convergence: stop when the translation step is below this (m)."
+        1e-4, gt=0.0, le=1.0, description="Convergence: stop when the translation step is below this (m)."
     )
     eps_theta: float = Field(
-        1e-5, gt=0.0, le=1.0, description="Convergence: and the rotation step is below this (rad)."
+        1e-4, gt=0.0, le=1.0, description="Convergence: and the rotation step is below this (rad)."
     )
     dmax: float = Field(
         0.5,
@@ -134,5 +134,5 @@ VARIANT_DEFAULTS: dict[str, dict[str, Any]] = {
     "nn-dist": {"max_iterations": 100, "dmax": 0.5},
     "interp-at": {"max_iterations": 100},
     "interp-dist": {"max_iterations": 100, "dmax": 0.5},
-    "plicp-at": {"max_iterations": 50, "eps_t": 1e-6, "eps_theta": 1e-6},
+    "plicp-at": {"max_iterations": 50, "eps_t": 1e-5, "eps_theta": 1e-5},
 }

@@ -22,7 +22,7 @@ pub struct Model {
 impl Model {
     pub fn new(scan: Scan, p: &IcpParams) -> Model {
         let surf = Surfaces::new(&scan, p.gap_min, p.gap_ratio, p.normal_window);
-        let index = NnIndex::build(&scan.pts, p.nn_search);
+        let index = NnIndex::build_with_bearings(&scan.pts, Some(&scan.bearing), p.nn_search);
         Model { scan, surf, index }
     }
 }
@@ -121,7 +121,26 @@ pub struct Workspace {
     corr: Vec<Corr>,
     dist: Vec<f64>,
     kept: Vec<f64>,
+    hints: Vec<u32>,
+    cache: Vec<NnCache>,
+    /// Searches answered from the cache / run in full (for the benchmark and tests).
+    pub cache_hits: u64,
+    pub searches: u64,
 }
+
+/// The last full nearest-neighbour search of one data point: where it was (`q`), its answer `i` at distance
+/// `d1` and the distance `s` below which no other model point lies (all in metres). By the triangle
+/// inequality the answer stays the nearest while the point moves by less than `(s - d1) / 2`, whose square
+/// is `margin2`.
+#[derive(Clone, Copy, Debug)]
+struct NnCache {
+    q: [f64; 2],
+    i: u32,
+    margin2: f64,
+    s: f64,
+}
+
+const NO_CACHE: NnCache = NnCache { q: [f64::NAN, f64::NAN], i: u32::MAX, margin2: -1.0, s: f64::NEG_INFINITY };
 
 impl Workspace {
     pub fn new() -> Self {
@@ -139,7 +158,17 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// Associate every transformed data point with the model. Returns the number of candidates.
-fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, ws: &mut Workspace) -> usize {
+///
+/// The nearest-neighbour search looks only within `gate` of the point (plus, for the segment associations,
+/// the longest segment of the model): a pair farther than that could not pass the threshold (for `interp` and
+/// `plicp`: it would extrapolate a segment by more than its own length), so it is no candidate.
+fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate: f64, ws: &mut Workspace) -> usize {
+    let radius = match assoc {
+        Association::Nn => gate,
+        _ => gate + model.surf.max_link,
+    };
+    // inclusive of the gate itself (a pair at exactly dmax is kept), also when the gate is 0
+    let r2max = if radius.is_finite() { radius * radius * (1.0 + 1e-12) + f64::MIN_POSITIVE } else { f64::INFINITY };
     let n = data.len();
     ws.tp.clear();
     ws.corr.clear();
@@ -153,7 +182,7 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, ws: &
         let q = [c * p[0] - s * p[1] + pose.x, s * p[0] + c * p[1] + pose.y];
         ws.tp.push(q);
         let mut cr = Corr::default();
-        if let Some((j, d2)) = model.index.nearest(q) {
+        if let Some((j, d2)) = cached_nearest(model, q, radius, r2max, &mut ws.cache[i], &mut ws.hints[i], &mut ws.cache_hits, &mut ws.searches) {
             let j = j as usize;
             let q1 = mp[j];
             match assoc {
@@ -201,6 +230,41 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, ws: &
         ws.corr.push(cr);
     }
     n_cand
+}
+
+/// The nearest model point within `radius` of `q`, from the cache when the triangle inequality proves the
+/// cached answer still right, else by a full search (which refreshes the cache). Exact either way.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn cached_nearest(
+    model: &Model,
+    q: [f64; 2],
+    radius: f64,
+    r2max: f64,
+    c: &mut NnCache,
+    hint: &mut u32,
+    hits: &mut u64,
+    searches: &mut u64,
+) -> Option<(u32, f64)> {
+    let delta2 = (q[0] - c.q[0]).powi(2) + (q[1] - c.q[1]).powi(2);
+    // NaN (no cache yet) fails every comparison below
+    if c.i != u32::MAX {
+        if delta2 < c.margin2 {
+            *hits += 1;
+            let m = model.scan.pts[c.i as usize];
+            let d2 = (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2);
+            return if d2 < r2max { Some((c.i, d2)) } else { None };
+        }
+    } else if c.s >= radius && delta2 <= (c.s - radius).powi(2) {
+        *hits += 1;
+        return None;
+    }
+    *searches += 1;
+    let b = model.index.nearest2(q, r2max, hint);
+    let (d1, sd) = (b.d1.sqrt(), b.d2.sqrt());
+    let half = 0.5 * (sd - d1);
+    *c = NnCache { q, i: b.i, margin2: if half > 0.0 { half * half } else { -1.0 }, s: sd };
+    b.found()
 }
 
 /// Weighted closed-form point-to-point fit (weights 0/1): the pose mapping `src` onto `dst`.
@@ -412,13 +476,17 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
     };
     let mut reason = Reason::MaxIterations;
     let min_pairs = params.min_pairs.max(3);
+    ws.hints.clear();
+    ws.hints.resize(data.len(), u32::MAX);
+    ws.cache.clear();
+    ws.cache.resize(data.len(), NO_CACHE);
     let mut history: Vec<Pose2> = Vec::with_capacity(64);
     history.push(pose);
     if data.len() < min_pairs || model.scan.len() < 2 {
         reason = Reason::TooFewCorrespondences;
     } else {
         for it in 1..=params.max_iterations as u32 {
-            let n_cand = associate(data, &pose, model, variant.assoc, ws);
+            let n_cand = associate(data, &pose, model, variant.assoc, dmax, ws);
             if variant.threshold == Threshold::At {
                 match zhang_update(&ws.dist, dmax, res, params.xi_bins, params.xi_valley_ratio) {
                     Some(u) => dmax = u.dmax,
@@ -487,7 +555,10 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
                     small(&Pose2::new(pose.x - h.x, pose.y - h.y, wrap_angle(pose.theta - h.theta)))
                 });
                 if back {
-                    reason = Reason::Oscillation;
+                    // a limit cycle (the pair set flips at the threshold): settled when its steps are tiny
+                    let tiny = (step.x * step.x + step.y * step.y).sqrt() < 100.0 * params.eps_t
+                        && step.theta.abs() < 100.0 * params.eps_theta;
+                    reason = if tiny { Reason::Converged } else { Reason::Oscillation };
                     break;
                 }
             }
@@ -506,7 +577,7 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
 
 /// The final association at `pose` and the diagnostics built from it.
 fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: f64, ws: &mut Workspace) -> MatchResult {
-    let n_cand = if data.is_empty() || model.scan.is_empty() { 0 } else { associate(data, &pose, model, variant.assoc, ws) };
+    let n_cand = if data.is_empty() || model.scan.is_empty() { 0 } else { associate(data, &pose, model, variant.assoc, dmax, ws) };
     let (n_valid, residual, _) = if n_cand > 0 { mean_median(&ws.dist, dmax, &mut ws.kept) } else { (0, f64::NAN, f64::NAN) };
     let mut h = [[0.0f64; 3]; 3];
     let (mut e, mut k, mut r2sum) = (0.0, 0usize, 0.0);

@@ -37,6 +37,40 @@ impl NnMethod {
     }
 }
 
+/// The two nearest points within a radius: `i` (u32::MAX when none) at squared distance `d1`, and `d2`, a
+/// lower bound on the squared distance of every other point (the second nearest, or the radius squared).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nn2 {
+    pub i: u32,
+    pub d1: f64,
+    pub d2: f64,
+}
+
+impl Nn2 {
+    #[inline]
+    fn empty(r2max: f64) -> Nn2 {
+        Nn2 { i: u32::MAX, d1: r2max, d2: r2max }
+    }
+    #[inline]
+    fn offer(&mut self, d: f64, i: u32) {
+        if d < self.d1 {
+            self.d2 = self.d1;
+            self.d1 = d;
+            self.i = i;
+        } else if d < self.d2 {
+            self.d2 = d;
+        }
+    }
+    #[inline]
+    pub fn found(&self) -> Option<(u32, f64)> {
+        if self.i == u32::MAX {
+            None
+        } else {
+            Some((self.i, self.d1))
+        }
+    }
+}
+
 #[inline]
 fn d2(a: [f64; 2], b: [f64; 2]) -> f64 {
     let dx = a[0] - b[0];
@@ -55,40 +89,61 @@ pub enum NnIndex {
 
 impl NnIndex {
     pub fn build(pts: &[[f64; 2]], method: NnMethod) -> NnIndex {
+        Self::build_with_bearings(pts, None, method)
+    }
+
+    /// As `build`, reusing known bearings of the points (e.g. beam angles) for the angular index.
+    pub fn build_with_bearings(pts: &[[f64; 2]], bearings: Option<&[f64]>, method: NnMethod) -> NnIndex {
         match method {
-            NnMethod::Angular => NnIndex::Angular(AngularIndex::new(pts)),
+            NnMethod::Angular => NnIndex::Angular(AngularIndex::with_bearings(pts, bearings)),
             NnMethod::KdTree => NnIndex::KdTree(KdTree::new(pts)),
             NnMethod::Grid => NnIndex::Grid(Grid::new(pts)),
             NnMethod::Brute => NnIndex::Brute(pts.to_vec()),
         }
     }
 
+    /// As `nearest`, with a hint carried between calls for the same query point (the angular index starts
+    /// its walk where the previous answer was, which saves the bearing computation). `u32::MAX`: no hint.
+    /// The nearest point strictly within squared distance `r2max` (None when there is none).
+    #[inline]
+    pub fn nearest_hint(&self, q: [f64; 2], r2max: f64, hint: &mut u32) -> Option<(u32, f64)> {
+        self.nearest2(q, r2max, hint).found()
+    }
+
+    /// The two nearest points within squared distance `r2max` (see [`Nn2`]).
+    #[inline]
+    pub fn nearest2(&self, q: [f64; 2], r2max: f64, hint: &mut u32) -> Nn2 {
+        match self {
+            NnIndex::Angular(a) => a.nearest2(q, r2max, hint),
+            NnIndex::KdTree(t) => t.nearest2(q, r2max),
+            NnIndex::Grid(g) => g.nearest2(q, r2max),
+            NnIndex::Brute(p) => brute2(p, q, r2max),
+        }
+    }
+
     #[inline]
     pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
-        match self {
-            NnIndex::Angular(a) => a.nearest(q),
-            NnIndex::KdTree(t) => t.nearest(q),
-            NnIndex::Grid(g) => g.nearest(q),
-            NnIndex::Brute(p) => brute(p, q),
-        }
+        let mut h = u32::MAX;
+        self.nearest_hint(q, f64::INFINITY, &mut h)
     }
 }
 
+#[cfg(test)]
 fn brute(p: &[[f64; 2]], q: [f64; 2]) -> Option<(u32, f64)> {
-    let mut best = f64::INFINITY;
-    let mut bi = u32::MAX;
+    brute_within(p, q, f64::INFINITY)
+}
+
+#[cfg(test)]
+fn brute_within(p: &[[f64; 2]], q: [f64; 2], r2max: f64) -> Option<(u32, f64)> {
+    brute2(p, q, r2max).found()
+}
+
+fn brute2(p: &[[f64; 2]], q: [f64; 2], r2max: f64) -> Nn2 {
+    let mut b = Nn2::empty(r2max);
     for (i, &m) in p.iter().enumerate() {
-        let d = d2(m, q);
-        if d < best {
-            best = d;
-            bi = i as u32;
-        }
+        b.offer(d2(m, q), i as u32);
     }
-    if bi == u32::MAX {
-        None
-    } else {
-        Some((bi, best))
-    }
+    b
 }
 
 // ------------------------------------------------------------------------------------------- angular order
@@ -115,13 +170,22 @@ pub struct AngularIndex {
 
 impl AngularIndex {
     pub fn new(pts: &[[f64; 2]]) -> AngularIndex {
+        Self::with_bearings(pts, None)
+    }
+
+    /// `bearings[i]` must equal `atan2(pts[i].y, pts[i].x)` up to rounding, when given.
+    pub fn with_bearings(pts: &[[f64; 2]], bearings: Option<&[f64]>) -> AngularIndex {
         let mut order: Vec<(f64, u32)> = Vec::with_capacity(pts.len());
         let mut origin = Vec::new();
         for (i, p) in pts.iter().enumerate() {
             if p[0] == 0.0 && p[1] == 0.0 {
                 origin.push(i as u32);
             } else {
-                order.push((p[1].atan2(p[0]), i as u32));
+                let b = match bearings {
+                    Some(b) if b.len() == pts.len() => b[i],
+                    _ => p[1].atan2(p[0]),
+                };
+                order.push((b, i as u32));
             }
         }
         order.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -162,41 +226,95 @@ impl AngularIndex {
     }
 
     pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
+        let mut h = u32::MAX;
+        self.nearest_from(q, f64::INFINITY, &mut h)
+    }
+
+    /// The first sorted position at or after the bearing of `q`, found by stepping from `hint` with exact
+    /// cross-product tests; None when the hint is not close (then the bearing is computed).
+    #[inline]
+    fn start_from(&self, q: [f64; 2], hint: usize) -> Option<usize> {
         let n = self.ang.len();
-        let mut best = f64::INFINITY;
-        let mut bi = u32::MAX;
-        for &i in &self.origin {
-            let d = d2(self.all[i as usize], q);
-            if d < best {
-                best = d;
-                bi = i;
+        let after = |k: usize| {
+            let u = self.unit[k];
+            q[0] * u[1] - q[1] * u[0] >= 0.0 && q[0] * u[0] + q[1] * u[1] > 0.0
+        };
+        let before = |k: usize| {
+            let u = self.unit[k];
+            q[0] * u[1] - q[1] * u[0] < 0.0 && q[0] * u[0] + q[1] * u[1] > 0.0
+        };
+        let mut k = hint;
+        if after(k) {
+            for _ in 0..16 {
+                let p = if k == 0 { n - 1 } else { k - 1 };
+                if !after(p) {
+                    return if before(p) { Some(k) } else { None };
+                }
+                k = p;
             }
+            None
+        } else if before(k) {
+            for _ in 0..16 {
+                k = if k + 1 == n { 0 } else { k + 1 };
+                if after(k) {
+                    return Some(k);
+                }
+                if !before(k) {
+                    return None;
+                }
+            }
+            None
+        } else {
+            None
+        }
+    }
+
+    /// Nearest point; `hint` (a sorted position, `u32::MAX` for none) is read as the start and updated.
+    pub fn nearest_from(&self, q: [f64; 2], r2max: f64, hint: &mut u32) -> Option<(u32, f64)> {
+        self.nearest2(q, r2max, hint).found()
+    }
+
+    /// The two nearest points within `r2max`; the walks stop on the second-nearest distance.
+    pub fn nearest2(&self, q: [f64; 2], r2max: f64, hint: &mut u32) -> Nn2 {
+        let n = self.ang.len();
+        let mut b = Nn2::empty(r2max);
+        for &i in &self.origin {
+            b.offer(d2(self.all[i as usize], q), i);
         }
         let r2 = q[0] * q[0] + q[1] * q[1];
         if n == 0 {
-            return if bi == u32::MAX { None } else { Some((bi, best)) };
+            return b;
         }
         if r2 == 0.0 {
-            return brute(&self.all, q);
+            *hint = u32::MAX;
+            return brute2(&self.all, q, r2max);
         }
-        let s = self.start(q[1].atan2(q[0]));
+        let hinted = if (*hint as usize) < n && n > 2 { self.start_from(q, *hint as usize) } else { None };
+        let s = match hinted {
+            Some(s) => s,
+            None => self.start(q[1].atan2(q[0])),
+        };
+        let tol = 1e-12 * r2.sqrt();
+        let mut bp = usize::MAX;
         // walk up in bearing: window while cross >= 0 and dot > 0
         let mut k = if s == n { 0 } else { s };
         for _ in 0..n {
             let u = self.unit[k];
             let cross = q[0] * u[1] - q[1] * u[0];
             let dot = q[0] * u[0] + q[1] * u[1];
-            if !(dot > 0.0) || cross < 0.0 {
+            // rounding can make a point at exactly the query's bearing look "below": tolerate it here
+            if !(dot > 0.0) || cross < -tol {
                 break;
             }
-            if cross * cross >= best {
+            let c = cross.max(0.0);
+            if c * c >= b.d2 {
                 break;
             }
             let d = d2(self.xy[k], q);
-            if d < best {
-                best = d;
-                bi = self.ids[k];
+            if d < b.d1 {
+                bp = k;
             }
+            b.offer(d, self.ids[k]);
             k += 1;
             if k == n {
                 k = 0;
@@ -208,24 +326,27 @@ impl AngularIndex {
             let u = self.unit[k];
             let cross = q[0] * u[1] - q[1] * u[0];
             let dot = q[0] * u[0] + q[1] * u[1];
-            if !(dot > 0.0) || cross > 0.0 {
+            if !(dot > 0.0) || cross > tol {
                 break;
             }
-            if cross * cross >= best {
+            let c = cross.min(0.0);
+            if c * c >= b.d2 {
                 break;
             }
             let d = d2(self.xy[k], q);
-            if d < best {
-                best = d;
-                bi = self.ids[k];
+            if d < b.d1 {
+                bp = k;
             }
+            b.offer(d, self.ids[k]);
             k = if k == 0 { n - 1 } else { k - 1 };
         }
-        if best > r2 {
-            // no point within |q| in the half-plane window: points behind may be nearer
-            return brute(&self.all, q);
+        if b.d2 > r2 {
+            // the half-plane window did not settle both distances below |q|: points behind may be nearer
+            *hint = u32::MAX;
+            return brute2(&self.all, q, r2max);
         }
-        Some((bi, best))
+        *hint = if bp == usize::MAX || b.i == u32::MAX { u32::MAX } else { bp as u32 };
+        b
     }
 }
 
@@ -288,27 +409,30 @@ impl KdTree {
     }
 
     pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
+        self.nearest_within(q, f64::INFINITY)
+    }
+
+    pub fn nearest_within(&self, q: [f64; 2], r2max: f64) -> Option<(u32, f64)> {
+        self.nearest2(q, r2max).found()
+    }
+
+    pub fn nearest2(&self, q: [f64; 2], r2max: f64) -> Nn2 {
+        let mut b = Nn2::empty(r2max);
         if self.nodes.is_empty() {
-            return None;
+            return b;
         }
-        let mut best = f64::INFINITY;
-        let mut bi = u32::MAX;
         let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
             let (ni, bound) = stack[sp];
-            if bound >= best {
+            if bound >= b.d2 {
                 continue;
             }
             let node = self.nodes[ni as usize];
             if node.axis == 2 {
                 for k in node.lo as usize..node.hi as usize {
-                    let d = d2(self.xy[k], q);
-                    if d < best {
-                        best = d;
-                        bi = self.ids[k];
-                    }
+                    b.offer(d2(self.xy[k], q), self.ids[k]);
                 }
                 continue;
             }
@@ -319,7 +443,7 @@ impl KdTree {
             stack[sp + 1] = (near, 0.0);
             sp += 2;
         }
-        Some((bi, best))
+        b
     }
 }
 
@@ -388,49 +512,52 @@ impl Grid {
     }
 
     pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
+        self.nearest_within(q, f64::INFINITY)
+    }
+
+    pub fn nearest_within(&self, q: [f64; 2], r2max: f64) -> Option<(u32, f64)> {
+        self.nearest2(q, r2max).found()
+    }
+
+    pub fn nearest2(&self, q: [f64; 2], r2max: f64) -> Nn2 {
+        let mut b = Nn2::empty(r2max);
         if self.xy.is_empty() {
-            return None;
+            return b;
         }
         let fx = ((q[0] - self.x0) / self.h).floor();
         let fy = ((q[1] - self.y0) / self.h).floor();
         let cx = fx.clamp(0.0, (self.nx - 1) as f64) as i64;
         let cy = fy.clamp(0.0, (self.ny - 1) as f64) as i64;
-        let mut best = f64::INFINITY;
-        let mut bi = u32::MAX;
         let rmax = self.nx.max(self.ny) as i64;
-        let scan_cell = |x: i64, y: i64, best: &mut f64, bi: &mut u32| {
+        let scan_cell = |x: i64, y: i64, b: &mut Nn2| {
             if x < 0 || y < 0 || x >= self.nx as i64 || y >= self.ny as i64 {
                 return;
             }
             let c = y as usize * self.nx + x as usize;
             for k in self.start[c] as usize..self.start[c + 1] as usize {
-                let d = d2(self.xy[k], q);
-                if d < *best {
-                    *best = d;
-                    *bi = self.ids[k];
-                }
+                b.offer(d2(self.xy[k], q), self.ids[k]);
             }
         };
         for r in 0..=rmax {
             if r == 0 {
-                scan_cell(cx, cy, &mut best, &mut bi);
+                scan_cell(cx, cy, &mut b);
             } else {
                 for x in cx - r..=cx + r {
-                    scan_cell(x, cy - r, &mut best, &mut bi);
-                    scan_cell(x, cy + r, &mut best, &mut bi);
+                    scan_cell(x, cy - r, &mut b);
+                    scan_cell(x, cy + r, &mut b);
                 }
                 for y in cy - r + 1..cy + r {
-                    scan_cell(cx - r, y, &mut best, &mut bi);
-                    scan_cell(cx + r, y, &mut best, &mut bi);
+                    scan_cell(cx - r, y, &mut b);
+                    scan_cell(cx + r, y, &mut b);
                 }
             }
             // everything beyond ring r is at least r*h away (the query projected into the grid lies in cell c)
             let lb = r as f64 * self.h;
-            if best <= lb * lb {
+            if b.d2 <= lb * lb {
                 break;
             }
         }
-        Some((bi, best))
+        b
     }
 }
 
@@ -473,6 +600,73 @@ mod tests {
                     let (i, d) = ix.nearest(q).unwrap();
                     assert!((d - bd).abs() <= 1e-12 * (1.0 + bd), "{ix:?} {q:?}");
                     assert!((d2(pts[i as usize], q) - d).abs() <= 1e-12 * (1.0 + d));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn queries_on_model_points_and_duplicates() {
+        // polar-like scan with repeated ranges (equal bearings never occur, equal points do)
+        let mut pts: Vec<[f64; 2]> = (0..180)
+            .map(|j| {
+                let a = -1.5707963267948966 + j as f64 * 0.017453292519943295;
+                let r = 1.0 + 0.01 * (j / 7) as f64;
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect();
+        pts.push(pts[10]);
+        for m in [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid] {
+            let ix = NnIndex::build(&pts, m);
+            for (k, q) in pts.iter().enumerate() {
+                let (i, d) = ix.nearest(*q).unwrap();
+                assert!(d == 0.0, "{m:?} query {k} found {i} at {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn bounded_search_and_hints() {
+        let pts = scan_like(400, 7);
+        let idx: Vec<NnIndex> = [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid, NnMethod::Brute]
+            .iter()
+            .map(|m| NnIndex::build(&pts, *m))
+            .collect();
+        let mut hints = vec![u32::MAX; pts.len()];
+        // queries: the model points shifted a little, twice (the second pass uses the hints of the first)
+        for pass in 0..3 {
+            for (k, p) in pts.iter().enumerate() {
+                let q = [p[0] + 0.03 * (pass as f64) - 0.02, p[1] - 0.05 + 0.02 * (k % 5) as f64];
+                for r in [0.01f64, 0.1, 1.0, f64::INFINITY] {
+                    let want = brute_within(&pts, q, r * r).map(|x| x.1);
+                    for ix in &idx {
+                        let got = ix.nearest_hint(q, r * r, &mut hints[k]).map(|x| x.1);
+                        match (want, got) {
+                            (None, None) => {}
+                            (Some(a), Some(b)) => assert!((a - b).abs() <= 1e-12, "{ix:?}"),
+                            _ => panic!("{want:?} vs {got:?} r={r}"),
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn second_nearest_is_a_true_bound() {
+        let pts = scan_like(300, 3);
+        for m in [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid, NnMethod::Brute] {
+            let ix = NnIndex::build(&pts, m);
+            let mut h = u32::MAX;
+            for k in 0..500 {
+                let q = [-6.0 + 0.024 * k as f64, 4.0 - 0.017 * k as f64];
+                for r2max in [0.04, 1.0, f64::INFINITY] {
+                    let b = ix.nearest2(q, r2max, &mut h);
+                    let mut ds: Vec<f64> = pts.iter().map(|p| d2(*p, q)).collect();
+                    ds.sort_by(|a, b| a.total_cmp(b));
+                    let want1 = if ds[0] < r2max { ds[0] } else { r2max };
+                    let want2 = if ds[1] < r2max { ds[1] } else { r2max };
+                    assert!((b.d1 - want1).abs() <= 1e-12 && (b.d2 - want2).abs() <= 1e-12, "{m:?} {k} {b:?}");
                 }
             }
         }

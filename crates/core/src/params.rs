@@ -87,8 +87,8 @@ impl Default for IcpParams {
     fn default() -> Self {
         IcpParams {
             max_iterations: 100,
-            eps_t: 1e-5,
-            eps_theta: 1e-5,
+            eps_t: 1e-4,
+            eps_theta: 1e-4,
             dmax: 0.5,
             dmax0_factor: 20.0,
             xi_bins: 16,

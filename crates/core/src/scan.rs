@@ -15,6 +15,8 @@ pub struct Scan {
     pub resolution: f64,
     /// Angular step between consecutive beams (radians, > 0), measured or given.
     pub angle_step: f64,
+    /// Bearing of each valid point in (-pi, pi] (its beam angle for polar scans).
+    pub bearing: Vec<f64>,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -51,7 +53,8 @@ impl Scan {
             steps.push(da / dr);
         }
         let step = median(&mut steps);
-        let mut s = Scan { pts, rows, n_rows: xy.len(), resolution: 0.0, angle_step: step };
+        let bearing = pts.iter().map(|p| p[1].atan2(p[0])).collect();
+        let mut s = Scan { pts, rows, n_rows: xy.len(), resolution: 0.0, angle_step: step, bearing };
         s.resolution = s.compute_resolution();
         s
     }
@@ -77,15 +80,24 @@ impl Scan {
         }
         let mut pts = Vec::with_capacity(ranges.len());
         let mut rows = Vec::with_capacity(ranges.len());
+        let mut bearing = Vec::with_capacity(ranges.len());
         for (j, &r) in ranges.iter().enumerate() {
             if r.is_finite() && r > range_min && r < range_max {
                 let a = angle_min + angle_increment * j as f64;
                 let (s, c) = a.sin_cos();
                 pts.push([r * c, r * s]);
                 rows.push(j as u32);
+                bearing.push(crate::se2::wrap_angle(a));
             }
         }
-        let mut s = Scan { pts, rows, n_rows: ranges.len(), resolution: 0.0, angle_step: angle_increment.abs() };
+        let mut s = Scan {
+            pts,
+            rows,
+            n_rows: ranges.len(),
+            resolution: 0.0,
+            angle_step: angle_increment.abs(),
+            bearing,
+        };
         s.resolution = s.compute_resolution();
         Ok(s)
     }
@@ -117,6 +129,8 @@ pub struct Surfaces {
     pub link: Vec<bool>,
     /// Unit normal at each point (NaN when the point has no neighbour on its surface), pointing to the sensor.
     pub normals: Vec<[f64; 2]>,
+    /// Length of the longest linked segment (m), 0 without links.
+    pub max_link: f64,
 }
 
 /// The jump threshold between consecutive points `a` and `b`: `max(gap_min, gap_ratio * r * angle_step)`,
@@ -132,11 +146,15 @@ impl Surfaces {
         let n = scan.len();
         let p = &scan.pts;
         let mut link = vec![false; n];
+        let mut max_link2 = 0.0f64;
         for k in 0..n.saturating_sub(1) {
             let d2 = (p[k + 1][0] - p[k][0]).powi(2) + (p[k + 1][1] - p[k][1]).powi(2);
             let lim = gap_limit(p[k], scan.angle_step, gap_min, gap_ratio)
                 .max(gap_limit(p[k + 1], scan.angle_step, gap_min, gap_ratio));
             link[k] = d2 <= lim * lim;
+            if link[k] {
+                max_link2 = max_link2.max(d2);
+            }
         }
         let mut normals = vec![[f64::NAN, f64::NAN]; n];
         for k in 0..n {
@@ -168,16 +186,24 @@ impl Surfaces {
                 sxy += dx * dy;
                 syy += dy * dy;
             }
-            // orientation of the major axis
-            let phi = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-            let mut nrm = [-phi.sin(), phi.cos()];
+            // minor eigenvector of the 2x2 scatter matrix, without trigonometry
+            let half = 0.5 * (sxx - syy);
+            let lmin = 0.5 * (sxx + syy) - (half * half + sxy * sxy).sqrt();
+            let (ax, ay) = (sxy, lmin - sxx);
+            let (bx, by) = (lmin - syy, sxy);
+            let (vx, vy) = if ax * ax + ay * ay >= bx * bx + by * by { (ax, ay) } else { (bx, by) };
+            let l = (vx * vx + vy * vy).sqrt();
+            if !(l > 0.0) {
+                continue;
+            }
+            let mut nrm = [vx / l, vy / l];
             // point the normal towards the sensor
             if nrm[0] * p[k][0] + nrm[1] * p[k][1] > 0.0 {
                 nrm = [-nrm[0], -nrm[1]];
             }
             normals[k] = nrm;
         }
-        Surfaces { link, normals }
+        Surfaces { link, normals, max_link: max_link2.sqrt() }
     }
 }
 

@@ -1,0 +1,260 @@
+"""Speed of the scan-matching core, per variant, against a plain numpy + scipy cKDTree point-to-point ICP.
+
+Prints, per variant, the median microseconds per scan pair and pairs per second on the real logs in
+../shared/data (Intel Research Lab: 180 beams; FR079: 360 beams) and on synthetic 1081-beam scans, all
+single-threaded, and the ratio against the baseline run in this process on the same pairs. Also compares the
+nearest-neighbour search methods of the core (angular order, kd-tree, grid, brute force).
+
+Usage: .venv/bin/python benchmarks/bench_match.py [--pairs N] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+import navscope
+from navscope.dataset import Scans
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+# Targets from the issue
+TARGET_RATIO = 20.0
+TARGET_NN_DIST_360_US = 100.0
+CSM_PLICP_MS = {"intel": 0.17, "fr079": 0.72}  # Censi's CSM, measured on the same kind of scans (361 beams)
+
+
+# ------------------------------------------------------------------------------------------------ data
+def read_flaser(path: Path, max_scans: int) -> tuple[Scans, np.ndarray]:
+    """Minimal CARMEN FLASER reader: ranges and raw odometry (beams evenly over 180 degrees from -90)."""
+    ranges, odom, t = [], [], []
+    with open(path, "r", errors="replace") as f:
+        for line in f:
+            if not line.startswith("FLASER"):
+                continue
+            tok = line.split()
+            n = int(tok[1])
+            r = np.array(tok[2 : 2 + n], dtype=float)
+            rest = tok[2 + n :]
+            odom.append([float(rest[3]), float(rest[4]), float(rest[5])])
+            t.append(float(rest[6]))
+            ranges.append(r)
+            if len(ranges) >= max_scans:
+                break
+    nb = len(ranges[0])
+    ranges = [r for r in ranges if len(r) == nb]
+    sc = Scans(
+        t=np.arange(len(ranges), dtype=float),
+        ranges=np.vstack(ranges),
+        angle_min=-math.pi / 2,
+        angle_increment=math.pi / nb,
+        range_min=0.01,
+        range_max=40.0,
+    )
+    return sc, np.array(odom[: len(ranges)])
+
+
+def odom_increments(odom: np.ndarray) -> np.ndarray:
+    """Relative pose of odometry sample k in the frame of sample k-1."""
+    a, b = odom[:-1], odom[1:]
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    dth = np.arctan2(np.sin(b[:, 2] - a[:, 2]), np.cos(b[:, 2] - a[:, 2]))
+    return np.column_stack([c * dx + s * dy, -s * dx + c * dy, dth])
+
+
+def synthetic_1081(n_scans: int, seed: int = 0) -> tuple[Scans, np.ndarray]:
+    """1081 beams over 270 degrees (a UTM-30LX-like scanner) ray-cast in a room with pillars, along a
+    gently curving path, with 1 cm range noise. Returns the scans and the true increments."""
+    rng = np.random.default_rng(seed)
+    walls = [((0, 0), (20, 0)), ((20, 0), (20, 12)), ((20, 12), (0, 12)), ((0, 12), (0, 0)),
+             ((6, 3), (8, 3)), ((8, 3), (8, 5)), ((8, 5), (6, 5)), ((6, 5), (6, 3)),
+             ((13, 7), (15, 8)), ((15, 8), (14, 10)), ((14, 10), (13, 7)), ((3, 9), (5, 9))]  # fmt: skip
+    seg = np.array([[*a, *b] for a, b in walls], dtype=float)
+    nb, fov = 1081, math.radians(270)
+    ang = -fov / 2 + np.arange(nb) * fov / (nb - 1)
+    poses = []
+    x, y, th = 3.0, 2.0, 0.2
+    for k in range(n_scans):
+        poses.append((x, y, th))
+        th += 0.02 * math.sin(0.05 * k)
+        x += 0.08 * math.cos(th)
+        y += 0.08 * math.sin(th)
+    ranges = np.empty((n_scans, nb))
+    for k, (px, py, pth) in enumerate(poses):
+        d = np.stack([np.cos(ang + pth), np.sin(ang + pth)], axis=1)  # (B, 2)
+        p, e = seg[:, :2], seg[:, 2:] - seg[:, :2]  # (S, 2)
+        den = d[:, None, 0] * (-e[None, :, 1]) - d[:, None, 1] * (-e[None, :, 0])
+        w = p[None, :, :] - np.array([px, py])[None, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tt = (w[..., 0] * (-e[None, :, 1]) - w[..., 1] * (-e[None, :, 0])) / den
+            uu = (d[:, None, 0] * w[..., 1] - d[:, None, 1] * w[..., 0]) / den
+        ok = (tt > 0) & (uu >= 0) & (uu <= 1) & np.isfinite(tt)
+        r = np.where(ok, tt, np.inf).min(axis=1)
+        ranges[k] = r + rng.normal(0, 0.01, nb)
+    sc = Scans(t=np.arange(n_scans) * 0.025, ranges=ranges, angle_min=-fov / 2, angle_increment=fov / (nb - 1),
+               range_min=0.05, range_max=30.0)  # fmt: skip
+    P = np.array(poses)
+    return sc, odom_increments(P)
+
+
+# -------------------------------------------------------------------------------------------- baseline
+def numpy_icp(data: np.ndarray, model: np.ndarray, guess: np.ndarray, dmax: float = 0.5, eps: float = 1e-5,
+              max_iter: int = 100) -> np.ndarray:  # fmt: skip
+    """Plain point-to-point ICP: cKDTree nearest neighbour, static gate, closed-form 2D fit."""
+    tree = cKDTree(model)
+    x, y, th = guess
+    for _ in range(max_iter):
+        c, s = math.cos(th), math.sin(th)
+        tp = data @ np.array([[c, s], [-s, c]]) + (x, y)
+        d, j = tree.query(tp)
+        keep = d <= dmax
+        if keep.sum() < 3:
+            break
+        p, m = data[keep], model[j[keep]]
+        pm, mm = p.mean(0), m.mean(0)
+        pc, mc = p - pm, m - mm
+        sxx, sxy = (pc[:, 0] * mc[:, 0]).sum(), (pc[:, 0] * mc[:, 1]).sum()
+        syx, syy = (pc[:, 1] * mc[:, 0]).sum(), (pc[:, 1] * mc[:, 1]).sum()
+        nth = math.atan2(sxy - syx, sxx + syy)
+        c, s = math.cos(nth), math.sin(nth)
+        nx, ny = mm[0] - (c * pm[0] - s * pm[1]), mm[1] - (s * pm[0] + c * pm[1])
+        step = math.hypot(nx - x, ny - y)
+        dth = abs(math.atan2(math.sin(nth - th), math.cos(nth - th)))
+        x, y, th = nx, ny, nth
+        if step < eps and dth < eps:
+            break
+    return np.array([x, y, th])
+
+
+def baseline_us(scans: Scans, guesses: np.ndarray, n_pairs: int) -> tuple[float, np.ndarray]:
+    pts = [scans.points(k) for k in range(n_pairs + 1)]
+    pts = [p[np.isfinite(p[:, 0])] for p in pts]
+    times, out = [], []
+    for k in range(1, n_pairs + 1):
+        t0 = time.perf_counter()
+        out.append(numpy_icp(pts[k], pts[k - 1], guesses[k - 1]))
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e6), np.array(out)
+
+
+# ------------------------------------------------------------------------------------------------ core
+def core_run(scans: Scans, guesses: np.ndarray, variant: str, **params) -> tuple[float, float, dict]:
+    """(median us per pair as the core measures it, wall-clock us per pair incl. Python, diagnostics)."""
+    t0 = time.perf_counter()
+    o = navscope.odometry(scans, variant, guesses, **params)
+    wall = (time.perf_counter() - t0) * 1e6 / max(len(scans) - 1, 1)
+    return float(np.median(o.diagnostics["time_us"])), wall, o.diagnostics
+
+
+def subset(scans: Scans, n: int) -> Scans:
+    return Scans(t=scans.t[:n], ranges=scans.ranges[:n], angle_min=scans.angle_min,
+                 angle_increment=scans.angle_increment, range_min=scans.range_min, range_max=scans.range_max)  # fmt: skip
+
+
+def run_dataset(name: str, scans: Scans, guesses: np.ndarray, n_pairs: int) -> dict:
+    n_pairs = min(n_pairs, len(scans) - 1)
+    sc = subset(scans, n_pairs + 1)
+    g = guesses[:n_pairs]
+    base, base_poses = baseline_us(sc, g, n_pairs)
+    print(f"\n== {name}: {n_pairs} pairs, {sc.n_beams} beams; numpy+cKDTree point-to-point baseline: "
+          f"{base:8.1f} us/pair ({1e6 / base:7.0f} pairs/s)")  # fmt: skip
+    print(f"  {'variant':12s} {'us/pair':>9s} {'pairs/s':>9s} {'wall us':>9s} {'x faster':>9s} "
+          f"{'iters':>6s} {'conv %':>7s} {'resid mm':>9s}")  # fmt: skip
+    res = {}
+    for v in navscope.VARIANTS:
+        med, wall, d = core_run(sc, g, v)
+        res[v] = med
+        print(f"  {v:12s} {med:9.1f} {1e6 / med:9.0f} {wall:9.1f} {base / med:9.1f} "
+              f"{np.median(d['iterations']):6.0f} {100 * np.mean(d['converged']):7.1f} "
+              f"{1000 * np.nanmedian(d['residual']):9.2f}")  # fmt: skip
+    # agreement of nn-dist with the baseline (same algorithm family): median pose difference
+    o = navscope.odometry(sc, "nn-dist", g)
+    rel = o.relative
+    dpos = np.hypot(*(rel[:, :2] - base_poses[:, :2]).T)
+    print(f"  nn-dist vs baseline: median |dt| {1000 * np.median(dpos):.3f} mm, "
+          f"median |dtheta| {np.degrees(np.median(np.abs(rel[:, 2] - base_poses[:, 2]))):.4f} deg")  # fmt: skip
+    print("  nearest-neighbour search inside nn-dist (us/pair):", end="")
+    for m in ("angular", "kdtree", "grid", "brute"):
+        med, _, _ = core_run(sc, g, "nn-dist", nn_search=m)
+        res[f"nn-dist/{m}"] = med
+        print(f"  {m} {med:.1f}", end="")
+    print()
+    res["baseline"] = base
+    return res
+
+
+def nn_micro(scans: Scans) -> None:
+    """Nearest-neighbour search alone: ns per query (index build included), one scan against the next."""
+    a = scans.points(0)
+    b = scans.points(1)
+    b = b[np.isfinite(b[:, 0])]
+    print(f"  nearest() alone, {len(b)} queries on {np.isfinite(a[:, 0]).sum()} points (ns/query, build incl.):",
+          end="")  # fmt: skip
+    ref = None
+    for m in ("angular", "kdtree", "grid", "brute"):
+        idx, dist, ns = navscope.matching.nearest(a, b, m, repeats=20)
+        if ref is None:
+            ref = dist
+        assert np.allclose(dist, ref), m
+        print(f"  {m} {ns:.0f}", end="")
+    tree_t = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        cKDTree(a[np.isfinite(a[:, 0])]).query(b)
+        tree_t.append(time.perf_counter() - t0)
+    print(f"  | scipy cKDTree {1e9 * min(tree_t) / len(b):.0f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", type=int, default=5000, help="scan pairs per dataset (default 5000: all of Intel)")
+    ap.add_argument("--quick", action="store_true", help="500 pairs per dataset")
+    args = ap.parse_args(argv)
+    n = 500 if args.quick else args.pairs
+    results = {}
+    for name, path in (("intel", DATA / "intel-lab" / "intel.clf"), ("fr079", DATA / "fr079" / "fr079.clf")):
+        if not path.exists():
+            print(f"\n== {name}: {path} not found, skipped")
+            continue
+        sc, odom = read_flaser(path, n + 1)
+        results[name] = run_dataset(name, sc, odom_increments(odom), n)
+        nn_micro(sc)
+    sc, inc = synthetic_1081(min(n, 300) + 1)
+    results["synthetic-1081"] = run_dataset("synthetic-1081 (270 deg, 1 cm noise)", sc, inc, min(n, 300))
+    nn_micro(sc)
+
+    print("\n== targets")
+    ok = True
+    for name, r in results.items():
+        worst = max(r[v] for v in navscope.VARIANTS)
+        ratio = r["baseline"] / worst
+        good = ratio >= TARGET_RATIO
+        ok &= good
+        print(f"  {name:16s} slowest variant {worst:8.1f} us -> {ratio:6.1f}x the baseline "
+              f"(target >= {TARGET_RATIO:.0f}x): {'ok' if good else 'MISSED'}")  # fmt: skip
+    if "fr079" in results:
+        v = results["fr079"]["nn-dist"]
+        good = v <= TARGET_NN_DIST_360_US
+        ok &= good
+        print(f"  nn-dist on 360 beams: {v:.1f} us/pair (target <= {TARGET_NN_DIST_360_US:.0f}): "
+              f"{'ok' if good else 'MISSED'}")  # fmt: skip
+    for name, ms in CSM_PLICP_MS.items():
+        if name in results:
+            v = results[name]["plicp-at"]
+            ratio = ms * 1000 / v
+            good = ratio >= 3.0
+            ok &= good
+            print(f"  plicp-at on {name}: {v:.1f} us vs CSM {ms * 1000:.0f} us -> {ratio:.1f}x "
+                  f"(target >= 3x): {'ok' if good else 'MISSED'}")  # fmt: skip
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,49 @@
+//! Profile helper: odometry over a text file of scans (one line per scan: gx gy gtheta r1 .. rB; beams over
+//! 180 degrees from -90). Usage: profile_odometry FILE VARIANT [REPEATS]
+use navscope_core::{match_scans, odometry, IcpParams, Model, Pose2, Scan, Variant, Workspace};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 3 {
+        eprintln!("usage: profile_odometry FILE VARIANT [REPEATS]");
+        std::process::exit(2);
+    }
+    let text = std::fs::read_to_string(&args[1]).expect("readable file");
+    let variant = Variant::parse(&args[2]).expect("variant");
+    let repeats: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let mut scans = Vec::new();
+    let mut guesses = Vec::new();
+    for line in text.lines() {
+        let v: Vec<f64> = line.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+        if v.len() < 4 {
+            continue;
+        }
+        guesses.push(Pose2::new(v[0], v[1], v[2]));
+        let r = &v[3..];
+        let inc = std::f64::consts::PI / r.len() as f64;
+        scans.push(Scan::from_polar(r, -std::f64::consts::FRAC_PI_2, inc, 0.01, 40.0).expect("scan"));
+    }
+    let mut params = IcpParams::default();
+    if let Ok(m) = std::env::var("NN") {
+        params.nn_search = navscope_core::NnMethod::parse(&m).expect("method");
+    }
+    let t0 = std::time::Instant::now();
+    let mut iters = 0u64;
+    for _ in 0..repeats {
+        let o = odometry(&scans, variant, &params, Some(&guesses[1..]));
+        iters += o.results.iter().map(|r| r.iterations as u64).sum::<u64>();
+    }
+    let pairs = (scans.len() - 1) * repeats;
+    let mut ws = Workspace::new();
+    for k in 1..scans.len() {
+        let model = Model::new(scans[k - 1].clone(), &params);
+        match_scans(&scans[k], &model, variant, &params, guesses[k], &mut ws);
+    }
+    println!("nearest-neighbour cache: {} hits, {} full searches", ws.cache_hits, ws.searches);
+    println!(
+        "{} pairs, {:.1} us/pair, {:.2} iterations/pair",
+        pairs,
+        t0.elapsed().as_secs_f64() * 1e6 / pairs as f64,
+        iters as f64 / pairs as f64
+    );
+}
