@@ -5,8 +5,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import sys
-import textwrap
-from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -266,6 +264,24 @@ def test_registered_plugin_and_bad_plugins(room, tmp_path):
             run_solutions(room, tmp_path / "r3", solutions=["broken"])
     finally:
         unregister_solution("broken")
+
+    class Gappy(Shifted):
+        name = "gappy"
+
+        def run(self, dataset, config):
+            gt = dataset.ground_truth
+            p = gt.poses.copy()
+            p[10:20] = np.nan  # a solution that lost track for a while
+            return Trajectory(gt.t, p)
+
+    register_solution(Gappy)
+    try:
+        run = run_solutions(room, tmp_path / "r4", solutions=["gappy"])
+        tr = read_tum(run / "trajectories" / "gappy.tum")
+        assert len(tr) == len(room.ground_truth) - 10
+        np.testing.assert_allclose(tr.t, np.delete(room.ground_truth.t, np.s_[10:20]))
+    finally:
+        unregister_solution("gappy")
 
 
 # ------------------------------------------------------------------------------------------ with the core

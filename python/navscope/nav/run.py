@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import platform
-import sys
 import time
 from contextlib import nullcontext
 from pathlib import Path
@@ -147,6 +146,19 @@ def _why_not(sol: Any, dataset: Dataset) -> str:
     return f(dataset) if callable(f) else "applies() is false for this dataset"
 
 
+def _checked(traj: Trajectory, name: str) -> Trajectory:
+    """A solution's trajectory as the run writes it: finite stamps required, non-finite poses invalid."""
+    t = np.asarray(traj.t, dtype=float)
+    if t.size == 0:
+        raise NavscopeError(f"solution {name!r} returned an empty trajectory")
+    if not np.all(np.isfinite(t)):
+        raise NavscopeError(f"solution {name!r}: {int((~np.isfinite(t)).sum())} non-finite timestamps")
+    valid = np.asarray(traj.valid, dtype=bool) & np.all(np.isfinite(traj.poses), axis=1)
+    if not valid.any():
+        raise NavscopeError(f"solution {name!r}: no finite pose in its trajectory")
+    return Trajectory(t, traj.poses, valid, name)
+
+
 def _anchor(traj: Trajectory, dataset: Dataset) -> Trajectory:
     if len(traj) == 0:
         return traj
@@ -246,7 +258,8 @@ def run_solutions(
                     raise
                 raise NavscopeError(f"solution {name!r} failed: {type(exc).__name__}: {exc}") from exc
             timings[name] = round(time.perf_counter() - t_start, 6)
-            traj = _anchor(Trajectory(res.trajectory.t, res.trajectory.poses, res.trajectory.valid, name), dataset)
+            traj = _checked(res.trajectory, name)
+            traj = _anchor(traj, dataset)
             write_tum(traj, out / "trajectories" / f"{name}.tum")
             meta = dict(res.meta)
             if isinstance(sol, VoSolution):
