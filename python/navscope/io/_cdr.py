@@ -332,7 +332,40 @@ def group_rows(msgtype: str, buffers: Sequence[np.ndarray], starts: np.ndarray, 
 
 
 def _gather(buffers: Sequence[np.ndarray], which: np.ndarray, starts: np.ndarray, size: int) -> np.ndarray:
+    """Copy ``size`` bytes at each (buffer, start) into an (n, size) array.
+
+    Streams written with a repeating pattern (every message of a stream the same size, the streams interleaved
+    the same way) put a stream's messages at a constant stride, or at p interleaved constant strides, in a
+    chunk: those are copied as strided views in one operation each; anything else message by message.
+    """
     out = np.empty((len(starts), size), dtype=np.uint8)
-    for i, (b, s) in enumerate(zip(which.tolist(), starts.tolist())):
-        out[i] = buffers[b][s : s + size]
+    for b in np.unique(which).tolist():
+        sel = np.flatnonzero(which == b)
+        st = starts[sel]
+        buf = buffers[b]
+        if not _gather_strided(buf, st, size, out, sel):
+            for i, s in zip(sel.tolist(), st.tolist()):
+                out[i] = buf[s : s + size]
     return out
+
+
+def _gather_strided(buf: np.ndarray, st: np.ndarray, size: int, out: np.ndarray, sel: np.ndarray) -> bool:
+    m = st.shape[0]
+    if m < 16 or size == 0:
+        return False
+    for p in range(1, 9):
+        if m < 4 * p:
+            break
+        d = st[p:] - st[:-p]
+        if d[0] < size or not (d == d[0]).all():
+            continue
+        stride = int(d[0])
+        for j in range(p):
+            ss = st[j::p]
+            first = int(ss[0])
+            if first + stride * (len(ss) - 1) + size > buf.shape[0]:
+                return False
+            view = np.lib.stride_tricks.as_strided(buf[first:], shape=(len(ss), size), strides=(stride, 1), writeable=False)
+            out[sel[j::p]] = view
+        return True
+    return False

@@ -326,14 +326,97 @@ def _decompress(comp: str, data: memoryview, size: int, path: Path, pos: int) ->
 
 
 class _McapContents:
+    """What a file or bag holds: schemas, channels, message locations (in file order), metadata, attachments.
+
+    Message locations are (buffer index, start, length, sequence, log time) rows, kept per channel as a list of
+    int64 blocks; single rows from record walks are buffered and turned into a block when a chunk ends.
+    """
+
     def __init__(self) -> None:
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
         self.channels: dict[int, tuple[int, str, str]] = {}
         self.buffers: list[np.ndarray] = []
-        self.msgs: dict[int, list[tuple[int, int, int, int, int]]] = {}  # channel -> (buf, start, len, seq, log_time)
+        self.msgs: dict[int, list[np.ndarray]] = {}
+        self._pending: dict[int, list[tuple[int, int, int, int, int]]] = {}
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: dict[str, tuple[str, bytes]] = {}
         self.warnings: list[str] = []
+
+    def add(self, cid: int, row: tuple[int, int, int, int, int]) -> None:
+        lst = self._pending.get(cid)
+        if lst is None:
+            lst = self._pending[cid] = []
+        lst.append(row)
+
+    def flush(self) -> None:
+        for cid, rows in self._pending.items():
+            if rows:
+                self.msgs.setdefault(cid, []).append(np.asarray(rows, dtype=np.int64).reshape(-1, 5))
+        self._pending = {}
+
+    def add_block(self, cid: int, block: np.ndarray) -> None:
+        self.flush()
+        self.msgs.setdefault(cid, []).append(block)
+
+    def rows(self, cid: int) -> np.ndarray:
+        self.flush()
+        parts = self.msgs.get(cid)
+        if not parts:
+            return np.zeros((0, 5), dtype=np.int64)
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def count(self, cid: int) -> int:
+        self.flush()
+        return int(sum(p.shape[0] for p in self.msgs.get(cid, ())))
+
+    def clear_messages(self) -> None:
+        self.msgs.clear()
+        self._pending = {}
+        self.buffers.clear()
+
+
+def _u(buf: np.ndarray, offs: np.ndarray, width: int, dtype: str) -> np.ndarray:
+    """Little-endian integers of ``width`` bytes at byte offsets ``offs`` of ``buf`` (vectorised)."""
+    return np.ascontiguousarray(buf[offs[:, None] + np.arange(width)]).view(dtype).reshape(-1).astype(np.int64)
+
+
+def _chunk_by_index(raw: bytes | memoryview, buf_index: int, index: list[tuple[int, np.ndarray]], out: _McapContents,
+                    path: Path, lenient: bool, base: int) -> bool:
+    """Locate a chunk's messages from its MessageIndex records, without a Python loop over messages.
+
+    The records between messages (schemas, channels) are walked as usual. Returns False (nothing added) when the
+    index does not describe the chunk exactly, so that the caller walks the chunk instead.
+    """
+    buf = out.buffers[buf_index]
+    n = buf.shape[0]
+    chans = np.concatenate([np.full(len(o), ch, dtype=np.int64) for ch, o in index])
+    offs = np.concatenate([o for _, o in index]).astype(np.int64)
+    if offs.size == 0 or offs.min() < 0 or offs.max() + 31 > n:
+        return False
+    order = np.argsort(offs, kind="stable")
+    offs, chans = offs[order], chans[order]
+    if not (buf[offs] == 0x05).all():
+        return False
+    lens = _u(buf, offs + 1, 8, "<u8")
+    ends = offs + 9 + lens
+    if (lens < 22).any() or ends.max() > n or (offs[1:] < ends[:-1]).any():
+        return False
+    if not (_u(buf, offs + 9, 2, "<u2") == chans).all():
+        return False
+    seq = _u(buf, offs + 11, 4, "<u4")
+    lt = _u(buf, offs + 15, 8, "<u8")
+    # the other records (schemas, channels) sit in the gaps between messages
+    gap_starts = np.concatenate([[0], ends])
+    gap_ends = np.concatenate([offs, [n]])
+    for a, b in zip(gap_starts[gap_ends > gap_starts].tolist(), gap_ends[gap_ends > gap_starts].tolist()):
+        _walk(memoryview(raw)[a:b], base + a, out, path, buf_index, lenient, top=False)
+        if any(out._pending.values()):  # a message the index did not list: the index is not exact
+            out._pending = {}
+            return False
+    rows = np.column_stack([np.full(offs.shape[0], buf_index, dtype=np.int64), offs + 31, lens - 22, seq, lt])
+    for ch in np.unique(chans).tolist():
+        out.add_block(int(ch), rows[chans == ch])
+    return True
 
 
 def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, buf_index: int | None, lenient: bool,
@@ -343,9 +426,25 @@ def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, b
     pos = 0
     end = len(data)
     unpack = struct.unpack_from
-    msgs = out.msgs
+    add = out.add
+    pending_chunk: tuple[bytes | memoryview, int, int] | None = None  # (records, buffer index, byte offset)
+    index: list[tuple[int, np.ndarray]] = []
+
+    def finish_chunk() -> None:
+        nonlocal pending_chunk, index
+        if pending_chunk is None:
+            return
+        raw, bi, at = pending_chunk
+        pending_chunk = None
+        idx, index = index, []
+        if idx and _chunk_by_index(raw, bi, idx, out, path, lenient, at):
+            return
+        _walk(raw, at, out, path, bi, lenient, top=False)
+        out.flush()
+
     while pos < end:
         if pos + 9 > end:
+            finish_chunk()
             msg = f"{path}: truncated record header at byte {base + pos}"
             if lenient:
                 out.warnings.append(msg + " (rest of the file skipped)")
@@ -355,24 +454,33 @@ def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, b
         body = pos + 9
         nxt = body + length
         if nxt > end:
+            finish_chunk()
             msg = f"{path}: record (opcode 0x{op:02x}) at byte {base + pos} claims {length} bytes but the {'file' if top else 'chunk'} ends first (truncated file?)"
             if lenient:
                 out.warnings.append(msg + "; rest skipped")
                 return
             raise InputError(msg)
+        if op == 0x07 and top:  # MessageIndex of the chunk just read
+            if pending_chunk is not None and length >= 6:
+                ch, rl = unpack("<HI", data, body)
+                if 6 + rl <= length and rl % 16 == 0:
+                    ent = np.frombuffer(data, dtype="<u8", count=rl // 8, offset=body + 6).reshape(-1, 2)
+                    index.append((ch, ent[:, 1]))
+            pos = nxt
+            continue
+        if top:
+            finish_chunk()
         if op == 0x05:  # Message
             if length < 22:
                 raise InputError(f"{path}: message record at byte {base + pos} is {length} bytes, shorter than its fields")
             ch, seq, lt = unpack("<HIQ", data, body)
-            lst = msgs.get(ch)
-            if lst is None:
-                lst = msgs[ch] = []
-            lst.append((buf_index if buf_index is not None else -1, body + 22, length - 22, seq, lt))
             if buf_index is None:
                 # an unchunked message: keep its bytes in a buffer of its own
                 out.buffers.append(np.frombuffer(bytes(data[body + 22 : nxt]), dtype=np.uint8))
-                lst[-1] = (len(out.buffers) - 1, 0, length - 22, seq, lt)
-        elif op == 0x06 and top:  # Chunk
+                add(ch, (len(out.buffers) - 1, 0, length - 22, seq, lt))
+            else:
+                add(ch, (buf_index, body + 22, length - 22, seq, lt))
+        elif op == 0x06 and top:  # Chunk: read now, its messages located once its MessageIndex records are seen
             if length < 32:
                 raise InputError(f"{path}: chunk at byte {base + pos} is too short")
             _, _, usize, _ = unpack("<QQQI", data, body)
@@ -382,9 +490,8 @@ def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, b
             if p + rlen > nxt:
                 raise InputError(f"{path}: chunk at byte {base + pos}: records run past the chunk")
             raw = _decompress(comp, memoryview(data)[p : p + rlen], usize, path, base + pos)
-            arr = np.frombuffer(raw, dtype=np.uint8)
-            out.buffers.append(arr)
-            _walk(raw, 0, out, path, len(out.buffers) - 1, lenient, top=False)
+            out.buffers.append(np.frombuffer(raw, dtype=np.uint8))
+            pending_chunk = (raw, len(out.buffers) - 1, 0)
         elif op == 0x03:  # Schema
             (sid,) = unpack("<H", data, body)
             name, p = b.string(body + 2)
@@ -411,6 +518,9 @@ def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, b
         elif op == 0x02 and top:  # Footer
             return
         pos = nxt
+    if top:
+        finish_chunk()
+    out.flush() if top else None
 
 
 def _norm_type(name: str) -> str:
@@ -453,7 +563,7 @@ def _choose_channels(c: _McapContents, topics: Any, nav: dict[str, Any] | None, 
             if s in STREAM_TYPES and tp in by_topic and by_topic[tp][1] == STREAM_TYPES[s]:
                 chosen[s] = by_topic[tp][0]
         return chosen
-    counts = {cid: len(c.msgs.get(cid, ())) for cid in c.channels}
+    counts = {cid: c.count(cid) for cid in c.channels}
     for s, tp in DEFAULT_TOPICS.items():
         if tp in by_topic and by_topic[tp][1] == STREAM_TYPES[s]:
             chosen[s] = by_topic[tp][0]
@@ -483,11 +593,10 @@ def _odom_role(topic: str) -> str:
 
 def _decode_channel(c: _McapContents, cid: int, msgtype: str, path: Path, topic: str, lenient: bool,
                     warnings: list[str], by_sequence: bool, ros1: bool = False):
-    rows = c.msgs.get(cid, [])
-    n = len(rows)
+    a = c.rows(cid)
+    n = a.shape[0]
     if n == 0:
         return None, np.zeros(0, dtype=int)
-    a = np.asarray(rows, dtype=np.int64)
     which, starts, lengths, seq = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
     groups = []
     try:
@@ -639,10 +748,10 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
                                         ros1=enc == "ros1")
         if not groups:
             continue
-        n = len(c.msgs[cid])
+        n = c.count(cid)
         if all(not arr["sec"].any() and not arr["nanosec"].any() for _, arr in groups) and n > 1:
             # drivers that leave header stamps at zero: the log (receive) times are the only clock
-            lt = np.asarray([r[4] for r in c.msgs[cid]], dtype=np.int64)
+            lt = c.rows(cid)[:, 4]
             for idx, arr in groups:
                 arr["sec"] = lt[idx] // 1_000_000_000
                 arr["nanosec"] = lt[idx] % 1_000_000_000

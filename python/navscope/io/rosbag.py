@@ -36,8 +36,7 @@ def _typestore(ros1: bool):
 
 def _add_message(c: _McapContents, cid: int, raw: bytes | memoryview, log_time: int) -> None:
     c.buffers.append(np.frombuffer(bytes(raw), dtype=np.uint8))
-    lst = c.msgs.setdefault(cid, [])
-    lst.append((len(c.buffers) - 1, 0, len(raw), len(lst), int(log_time)))
+    c.add(cid, (len(c.buffers) - 1, 0, len(raw), 0, int(log_time)))
 
 
 def _schema_id(c: _McapContents, msgtype: str) -> int:
@@ -172,8 +171,7 @@ def _read_ros1(path: Path, lenient: bool, c: _McapContents) -> dict[str, Any]:
     except Exception as exc:  # rosbags raises assertion and index errors on malformed bags
         reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
     c.channels.clear()
-    c.msgs.clear()
-    c.buffers.clear()
+    c.clear_messages()
     conns, msgs, problems = walk_ros1_bag(path)
     info["reader"] = f"record walk (rosbags failed: {reason})"
     info["all_topics"] = {topic: _norm_type(typ) for topic, typ in conns.values()}
@@ -194,7 +192,7 @@ def _read_ros1(path: Path, lenient: bool, c: _McapContents) -> dict[str, Any]:
     if unknown_conn:
         problems.append(f"{path}: {unknown_conn} messages of connections without a connection record were skipped")
     c.warnings.append(f"{path}: rosbags could not read this bag ({reason}); read by walking its records: "
-                      f"{sum(len(v) for v in c.msgs.values())} messages")
+                      f"{sum(c.count(cid) for cid in c.channels)} messages")
     c.warnings.extend(problems)
     info["problems"] = problems
     return info
