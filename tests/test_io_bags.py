@@ -211,3 +211,26 @@ def test_zero_header_stamps_fall_back_to_receive_times(tmp_path):
     ds = load(p)
     np.testing.assert_allclose(ds.scans.t, 7.0 + 0.1 * np.arange(4))
     assert any("every header stamp is zero" in w for w in ds.meta["warnings"])
+
+
+def test_backward_stamps_keep_acquisition_order_in_every_tool(tmp_path):
+    """Log times are made increasing, so readers that sort by log time still see the file order."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from navscope.dataset import Dataset, PoseStream, Scans
+
+    t = np.array([10.0, 10.2, 10.1, 10.1, 10.4, 10.3, 10.6])
+    r = np.arange(7 * 3, dtype=float).reshape(7, 3)
+    ds = Dataset(scans=Scans(t, r, -1.0, 1.0, 0.0, 100.0), odom=PoseStream(t.copy(), np.column_stack([np.arange(7.0), np.zeros((7, 2))])))
+    bag = save(ds, tmp_path / "bag")
+    mc = save(ds, tmp_path / "d.mcap")
+    for p in (bag, mc):
+        back = load(p)
+        np.testing.assert_allclose(back.scans.t, t, atol=1e-9)
+        np.testing.assert_array_equal(back.scans.ranges[:, 0], r[:, 0])
+        assert back.meta["quirks"]["backward_stamps"] == 2 and back.meta["quirks"]["duplicate_stamps"] == 1
+        with AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as rd:
+            conns = [c for c in rd.connections if c.topic == "/scan"]
+            firsts = [float(rd.deserialize(raw, c.msgtype).ranges[0]) for c, _, raw in rd.messages(connections=conns)]
+        assert firsts == list(r[:, 0])  # rosbags' time-ordered iteration gives the acquisition order

@@ -148,6 +148,19 @@ def log_time_ns(t: np.ndarray) -> np.ndarray:
     return np.maximum(sec * 1_000_000_000 + ns, 0).astype(np.int64)
 
 
+def receive_times_ns(t: np.ndarray) -> np.ndarray:
+    """Log (receive) times for a stream in acquisition order: the stamps in ns, made strictly increasing.
+
+    A stamp that steps back or repeats gets the previous log time + 1 ns, so that tools which order messages by
+    log time (players, rosbags, Foxglove) keep the acquisition order; the true stamps stay in the headers.
+    """
+    lt = log_time_ns(t)
+    if lt.size < 2:
+        return lt
+    k = np.arange(lt.size, dtype=np.int64)
+    return np.maximum.accumulate(lt - k) + k
+
+
 def finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 

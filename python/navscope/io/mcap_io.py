@@ -8,8 +8,10 @@ models and the whole ``Dataset.meta`` as JSON, how the streams map to topics), a
 source text), ``events.json`` (the event log) and, only where a pose stream has columns that the standard
 messages cannot carry, ``extra.npz``.
 
-Every message's sequence number is its index in its stream, so the acquisition order of a stream survives tools
-that re-sort a file by log time; log times are the header stamps (clamped at 0).
+Log times are the header stamps in ns, made strictly increasing within each stream (a stamp that steps back
+or repeats gets the previous log time + 1 ns), so players, rosbags and Foxglove, which order messages by log
+time, see the acquisition order; the header stamps keep the true times. Every message's sequence number is its
+index in its stream.
 
 Precision: the round trip Dataset -> MCAP -> Dataset is exact except where the message types are narrower than
 the in-memory arrays: stamps are rounded to the nanosecond (ROS time), ranges and intensities to float32 (the
@@ -35,8 +37,8 @@ import numpy as np
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
-from navscope.io._common import (add_quirk_warnings, join_ns, log_time_ns, quat_to_rpy, rpy_to_quat, split_ns, stored_meta,
-                                 to_json)
+from navscope.io._common import (add_quirk_warnings, join_ns, quat_to_rpy, receive_times_ns, rpy_to_quat, split_ns,
+                                 stored_meta, to_json)
 
 __all__ = ["write_mcap", "read_mcap", "contents_to_dataset", "encode_stream", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
 
@@ -193,7 +195,7 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
             arr = encode_stream(sname, stream)
         except ValueError as exc:  # InputError included: name the file being written
             raise InputError(f"{path}: cannot write stream {sname}: {exc}") from None
-        encoded[sname] = (arr.tobytes(), arr.dtype.itemsize, log_time_ns(stream.t))
+        encoded[sname] = (arr.tobytes(), arr.dtype.itemsize, receive_times_ns(stream.t))
         info: dict[str, Any] = {"topic": names[sname], "type": STREAM_TYPES[sname], "count": len(stream)}
         if sname == "scans":
             info.update(angle_min=float(stream.angle_min), angle_increment=float(stream.angle_increment),
@@ -229,7 +231,7 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
         order_names = list(encoded)
         for i, sname in enumerate(order_names):
             lt = encoded[sname][2]
-            keys.append(np.maximum.accumulate(lt) if lt.size else lt)
+            keys.append(lt)
             sids.append(np.full(lt.shape[0], i))
             idxs.append(np.arange(lt.shape[0]))
         if order_names:

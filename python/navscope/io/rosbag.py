@@ -291,7 +291,7 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
     container; metadata, world and events go into ``custom_data`` of ``metadata.yaml``."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from navscope.io._common import log_time_ns, stored_meta, to_json
+    from navscope.io._common import receive_times_ns, stored_meta, to_json
     from navscope.io.mcap_io import DEFAULT_TOPICS, POSE_EXTRAS
 
     path = Path(path)
@@ -309,8 +309,8 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
         for i, (name, st) in enumerate(streams.items()):
             arr = encode_stream(name, st)
             conn = w.add_connection(DEFAULT_TOPICS[name], STREAM_TYPES[name], typestore=ts)
-            lt = log_time_ns(st.t)
-            key = np.maximum.accumulate(lt) if lt.size else lt
+            lt = receive_times_ns(st.t)
+            key = lt
             raw = arr.tobytes()
             size = arr.dtype.itemsize
             merged.extend((int(key[k]), i, k, conn, int(lt[k]), raw, size) for k in range(len(lt)))
