@@ -118,10 +118,17 @@ def convert(
 def run(
     dataset: Path = typer.Argument(..., help="The dataset to run the solutions on."),
     out: Path = typer.Option(..., "--out", help="The run directory to write."),
-    solutions: Optional[str] = typer.Option(None, "--solutions", help="Comma-separated solution names (default: all that apply)."),
-    config: Optional[Path] = typer.Option(None, "--config", help="A YAML file of parameters."),
+    solutions: Optional[str] = typer.Option(
+        None, "--solutions",
+        help="Comma-separated solution names: ground-truth, encoder, ins, vo-nn-at, vo-nn-dist, vo-interp-at, "
+        "vo-interp-dist, vo-plicp-at (also vo-plicp-dist) and installed plug-ins (default: all that apply)."),
+    config: Optional[Path] = typer.Option(
+        None, "--config", help="A YAML file: 'vo:' and 'vo-<variant>:' IcpParams overrides, plug-in sections."),
     guess: str = typer.Option("encoder", "--guess", help="VO initial guess per step: encoder, constant-velocity or none."),
-    imports: List[str] = typer.Option([], "--import", help="NAME=FILE: add an external trajectory (TUM, KITTI, bag)."),
+    imports: List[str] = typer.Option(
+        [], "--import",
+        help="Add an external trajectory: NAME=FILE.tum, NAME=poses.txt:times.txt (KITTI) or NAME=BAG[:/topic] "
+        "(an Odometry topic). Repeatable."),
 ) -> None:
     """Run navigation solutions on a dataset and write the run directory."""
     try:
