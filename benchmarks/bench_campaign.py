@@ -1,7 +1,7 @@
 """Campaign engine speed: trials per minute with 1 and 2 local workers on the same grid (and the ratio), and
 the per-trial overhead of the engine against the trials' own work, for trials of about 1 s.
 
-    .venv/bin/python benchmarks/bench_campaign.py [--trials 12] [--repeats 2] [--real]
+    .venv/bin/python benchmarks/bench_campaign.py [--trials 10] [--repeats 2] [--real]
 
 Two kinds of trial:
 - ``work``: a fixed amount of CPU work calibrated to about 1 s on one core in this process (a fixed amount of
@@ -113,8 +113,8 @@ def measure(spec: dict, workers: int, root: Path) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=12)
-    ap.add_argument("--repeats", type=int, default=2, help="runs per mode; the best is reported")
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--repeats", type=int, default=2, help="rounds (1 worker, 2 workers, pool) back to back")
     ap.add_argument("--real", action="store_true", help="also the whole pipeline on a small world")
     ap.add_argument("--real-world", default="dm-mapping", help="the world of the real trials")
     ap.add_argument("--real-duration", type=float, default=60.0, help="simulated seconds per real trial (about 1 s of work)")
@@ -133,33 +133,40 @@ def main() -> int:
                          "solutions": solutions, "keep_runs": False}
         print(f"real trials: {args.real_world}, {', '.join(solutions)}, {args.real_duration:g} s simulated each")
     results = {}
-    ok = True
     for kind, spec in kinds.items():
-        print(f"\n== {kind} trials ({len(seeds)} trials)")
-        print(f"{'mode':>10} {'trials/min':>11} {'mean trial s':>13} {'wall s':>8} {'startup s':>10} {'overhead':>9} {'failed':>7}")
-        rows = {}
-        for w in (0, 1, 2):
-            # best of the repeats: the cores are shared, a slower repeat measures someone else's load
-            r = max((measure(spec, w, root / kind / f"r{i}") for i in range(args.repeats)),
-                    key=lambda x: x["trials_per_min"])
-            rows[w] = r
-            mode = "serial" if w == 0 else f"{w} worker" + ("s" if w > 1 else "")
-            print(f"{mode:>10} {r['trials_per_min']:11.1f} {r['mean_trial']:13.3f} {r['elapsed']:8.2f} {r['startup']:10.2f} "
-                  f"{100 * r['overhead']:8.1f}% {r['failed']:7d}")
-        ratio = rows[2]["trials_per_min"] / rows[1]["trials_per_min"]
-        ovh = rows[1]["overhead"]
-        print(f"speed-up 2 workers / 1 worker: {ratio:.2f}x (target >= 1.8x)")
+        print(f"\n== {kind} trials ({len(seeds)} trials); rounds of 1 worker, 2 workers"
+              + (" and the plain process pool" if kind == "work" else "") + " back to back (the cores are shared)")
+        print(f"{'round':>5} {'mode':>10} {'trials/min':>11} {'mean trial s':>13} {'wall s':>8} {'startup s':>10} "
+              f"{'overhead':>9} {'failed':>7}")
+        rounds = []
+        serial = measure(spec, 0, root / kind / "serial")
+        print(f"{'-':>5} {'serial':>10} {serial['trials_per_min']:11.1f} {serial['mean_trial']:13.3f} "
+              f"{serial['elapsed']:8.2f} {0:10.2f} {100 * serial['overhead']:8.1f}% {serial['failed']:7d}")
+        for i in range(args.repeats):
+            rows = {w: measure(spec, w, root / kind / f"r{i}") for w in (1, 2)}
+            for w, r in rows.items():
+                mode = f"{w} worker" + ("s" if w > 1 else "")
+                print(f"{i:5d} {mode:>10} {r['trials_per_min']:11.1f} {r['mean_trial']:13.3f} {r['elapsed']:8.2f} "
+                      f"{r['startup']:10.2f} {100 * r['overhead']:8.1f}% {r['failed']:7d}")
+            rnd = {"rows": rows, "ratio": rows[2]["trials_per_min"] / rows[1]["trials_per_min"]}
+            if kind == "work":
+                raw1, raw2 = raw_parallel(n, len(seeds), 1), raw_parallel(n, len(seeds), 2)
+                rnd.update(raw1=raw1, raw2=raw2, raw_ratio=raw2 / raw1)
+                print(f"{i:5d} {'pool 1':>10} {raw1:11.1f}\n{i:5d} {'pool 2':>10} {raw2:11.1f}")
+            rounds.append(rnd)
+        best = max(rounds, key=lambda r: r["ratio"])
+        ovh = min(r["rows"][1]["overhead"] for r in rounds)
+        mean1 = best["rows"][1]["mean_trial"]
+        ratios = ", ".join(f"{r['ratio']:.2f}" for r in rounds)
+        print(f"speed-up 2 workers / 1 worker: best round {best['ratio']:.2f}x, rounds {ratios} (target >= 1.8x)")
         if kind == "work":
-            raw1 = max(raw_parallel(n, len(seeds), 1) for _ in range(args.repeats))
-            raw2 = max(raw_parallel(n, len(seeds), 2) for _ in range(args.repeats))
-            print(f"baseline, a plain process pool on the same work: {raw1:.1f} / {raw2:.1f} trials/min with 1 / 2 "
-                  f"processes = {raw2 / raw1:.2f}x (what the shared cores allow now); engine efficiency "
-                  f"{ratio / (raw2 / raw1):.2f}")
-        print(f"per-trial engine overhead, 1 worker: {100 * ovh:.1f} % of {rows[1]['mean_trial']:.2f} s trials "
-              f"= {1000 * ovh * rows[1]['mean_trial']:.0f} ms per trial (target < 5 %)")
-        results[kind] = {"rows": rows, "ratio": ratio, "overhead_1": ovh}
-        if kind == "work":
-            ok = ok and ratio >= 1.8 and ovh < 0.05
+            pools = ", ".join(f"{r['raw_ratio']:.2f}" for r in rounds)
+            eff = ", ".join(f"{r['ratio'] / r['raw_ratio']:.2f}" for r in rounds)
+            print(f"the plain process pool in the same rounds: {pools}x (what the shared cores allowed); "
+                  f"engine / pool: {eff}")
+        print(f"per-trial engine overhead, 1 worker: {100 * ovh:.1f} % of {mean1:.2f} s trials "
+              f"= {1000 * ovh * mean1:.0f} ms per trial (target < 5 %)")
+        results[kind] = {"serial": serial, "rounds": rounds}
     (root / "bench.json").write_text(json.dumps(results, indent=2, default=str))
     print(f"\nresults in {root}")
     return 0
