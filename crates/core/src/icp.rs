@@ -11,6 +11,9 @@ use crate::scan::{Scan, Surfaces};
 use crate::se2::{wrap_angle, Pose2};
 use crate::threshold::zhang_update;
 
+/// Lower limit of the adaptive threshold (m), far below any range sensor's resolution.
+pub const DMAX_FLOOR: f64 = 1e-6;
+
 /// A model scan prepared for matching: its points, surface links, normals and nearest-neighbour index.
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -482,14 +485,16 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
     ws.cache.resize(data.len(), NO_CACHE);
     let mut history: Vec<Pose2> = Vec::with_capacity(64);
     history.push(pose);
-    if data.len() < min_pairs || model.scan.len() < 2 {
+    if data.len() < min_pairs || model.scan.len() < min_pairs {
         reason = Reason::TooFewCorrespondences;
     } else {
         for it in 1..=params.max_iterations as u32 {
             let n_cand = associate(data, &pose, model, variant.assoc, dmax, ws);
             if variant.threshold == Threshold::At {
                 match zhang_update(&ws.dist, dmax, res, params.xi_bins, params.xi_valley_ratio) {
-                    Some(u) => dmax = u.dmax,
+                    // never below a micrometre: on exactly matching points mu = sigma = 0 would otherwise
+                    // make the rule reject pairs on rounding alone
+                    Some(u) => dmax = u.dmax.max(DMAX_FLOOR),
                     None => {
                         trace.push(IterRecord {
                             iteration: it,
