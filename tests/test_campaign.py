@@ -303,6 +303,32 @@ def test_resume_with_another_solution_runs_only_that_one(tmp_path, monkeypatch):
         assert (tmp_path / "out" / run_dir / "scratch.txt").is_file()  # the first run directories stay whole
 
 
+class _BrokenSolution:
+    name = "broken-plugin"
+
+    def applies(self, dataset):
+        return True
+
+    def run(self, dataset, config):
+        raise RuntimeError("diverged on purpose")
+
+
+@pytest.mark.skipif(not _real_pipeline(), reason="the testbed (navscope.sim) is not installed")
+def test_a_failing_solution_fails_alone(tmp_path):
+    from navscope.nav import register_solution, unregister_solution
+
+    register_solution(_BrokenSolution())
+    try:
+        spec = small_spec(tmp_path, solutions=["encoder", "broken-plugin"], seeds=[1], sweep={}, duration=2.0)
+        summary = run_campaign(spec, tmp_path / "out", workers=0)  # in this process, where the plug-in is
+    finally:
+        unregister_solution("broken-plugin")
+    assert summary.run == 1 and summary.failed == 1
+    rows = query(tmp_path / "out", "SELECT solution, status, error, ate_rmse FROM results ORDER BY solution")
+    assert rows[0][:2] == ("broken-plugin", "failed") and "diverged on purpose" in rows[0][2]
+    assert rows[1][:3] == ("encoder", "ok", None) and rows[1][3] > 0
+
+
 def test_a_trial_past_its_timeout_is_failed_and_the_others_finish(tmp_path):
     spec = small_spec(tmp_path, trial="test_campaign:hang_trial", timeout=1.0, sweep={}, seeds=[1, 2, 3, 4])
     t0 = time.perf_counter()

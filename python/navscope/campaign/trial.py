@@ -94,7 +94,29 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     run_list = list(solutions)
     if dataset.ground_truth is not None and "ground-truth" not in run_list:
         run_list.append("ground-truth")  # the reference of the evaluation
-    run_dir = Path(run_solutions(dataset, workdir, solutions=run_list, config=_nav_config(trial.vo_params)))
+    config = _nav_config(trial.vo_params)
+    failed: dict[str, str] = {}
+    try:
+        run_dir = Path(run_solutions(dataset, workdir, solutions=run_list, config=config))
+    except Exception as exc:  # noqa: BLE001 - find which solution fails; the others are still results
+        if len(solutions) < 2:
+            raise
+        whole = _error_text(exc)
+        for s in solutions:
+            probe = Path(tempfile.mkdtemp(prefix="navscope-probe-"))
+            try:
+                run_solutions(dataset, probe, solutions=[s], config=config)
+            except Exception as exc_s:  # noqa: BLE001
+                failed[s] = _error_text(exc_s)
+            finally:
+                shutil.rmtree(probe, ignore_errors=True)
+        if not failed or len(failed) == len(solutions):
+            raise
+        shutil.rmtree(workdir, ignore_errors=True)
+        workdir.mkdir(parents=True, exist_ok=True)
+        run_dir = Path(run_solutions(dataset, workdir, solutions=[s for s in run_list if s not in failed],
+                                     config=config))
+        del whole
     del dataset
     t2 = time.perf_counter()
     evaluation = evaluate_run(run_dir)
@@ -102,9 +124,11 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     singular = detect_run(run_dir)
     t4 = time.perf_counter()
     try:
-        per_solution_time = json.loads((run_dir / "run.json").read_text()).get("timings", {}) or {}
+        run_meta = json.loads((run_dir / "run.json").read_text())
     except (OSError, ValueError):
-        per_solution_time = {}
+        run_meta = {}
+    per_solution_time = run_meta.get("timings", {}) or {}
+    skipped = run_meta.get("skipped", {}) or {}
 
     evaluated = (evaluation or {}).get("solutions", {}) or {}
     counts: dict[str, dict[str, int]] = {}
@@ -124,10 +148,17 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
             "status": "ok",
             "error": None,
         }
-        if res is None:
+        if s in failed:
+            row["status"], row["error"] = "failed", failed[s]
+            row["metrics"] = {}
+        elif res is None:
             row["status"] = "failed"
-            ran = s in (json.loads((run_dir / "run.json").read_text()).get("solutions", []) if (run_dir / "run.json").exists() else [])
-            row["error"] = "no evaluation for this solution" + ("" if ran else " (the run did not produce it)")
+            if s in skipped:
+                row["error"] = f"not run: {skipped[s]}"
+            elif s in (run_meta.get("solutions") or []):
+                row["error"] = "no evaluation for this solution"
+            else:
+                row["error"] = "the run did not produce this solution"
         rows.append(row)
     return rows
 
