@@ -254,3 +254,27 @@ def test_cli_singularities(tmp_path):
     assert json.loads((run / "singularities.json").read_text())["score"] is not None
     out = subprocess.run([sys.executable, "-m", "navscope.cli", "singularities", str(tmp_path / "nope")], capture_output=True, text=True)
     assert out.returncode == 2 and "run.json" in out.stderr
+
+
+def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
+    import matplotlib.image as mpimg
+
+    from navscope.singularity.figures import CAUSE_COLORS, make_singularity_figures
+
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0), degen=(20.0, 24.0))
+    res = detect_run(run)
+    paths = make_singularity_figures(run, res)
+    names = sorted(p.name for p in paths)
+    assert names == ["singularities_degeneracy.png", "singularities_errors.png", "singularities_trajectory.png"]
+
+    def has_colour(path, hex_colour, alpha):
+        img = mpimg.imread(path)[..., :3]
+        rgb = np.array([int(hex_colour[i:i + 2], 16) / 255 for i in (1, 3, 5)])
+        want = alpha * rgb + (1 - alpha) * np.ones(3)  # shaded over a white axes background
+        return bool((np.abs(img - want).max(axis=-1) < 0.03).sum() > 200)
+
+    err = run / "figures" / "singularities_errors.png"
+    assert has_colour(err, CAUSE_COLORS["wall-contact"], 0.3)  # the contact window, shaded
+    assert has_colour(err, CAUSE_COLORS["degenerate-geometry"], 0.3)
+    assert not has_colour(err, CAUSE_COLORS["sensor-dropout"], 0.3)  # no such event
+    assert has_colour(run / "figures" / "singularities_degeneracy.png", CAUSE_COLORS["degenerate-geometry"], 1.0)

@@ -170,6 +170,7 @@ def evaluate(
 def singularities(
     run_dir: Path = typer.Argument(..., help="A run directory."),
     score: bool = typer.Option(False, "--score", help="Score against the testbed's event log (simulated datasets)."),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Also draw RUN/figures/singularities_*.png."),
 ) -> None:
     """Identify performance singularities (with ground truth and from meta-data) and write singularities.json."""
     try:
@@ -177,6 +178,10 @@ def singularities(
 
         result = detect_run(run_dir, score=score)
         print_table(result)
+        if figures:
+            from navscope.singularity.figures import make_singularity_figures
+
+            make_singularity_figures(run_dir, result)
     except NavscopeError as exc:
         _fail(exc)
 

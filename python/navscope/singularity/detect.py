@@ -61,7 +61,9 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
 
 def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None) -> list[dict]:
     """All fused events of a loaded run (no files written). ``dataset``: the run's dataset in memory, for
-    the IMU tilt (otherwise the run's dataset file is opened when it exists)."""
+    the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``: ``monitor``
+    (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0: a
+    ground-truth-only event without a cause is kept only from this severity on)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
@@ -81,6 +83,11 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
             ev, _ = detect_gt(rd.trajectories[sol], gt, sol, grid=grid, params=gparams, meta_steps=meta_steps.get(sol))
             events.extend(ev)
     fused = fuse(events)
+    # an unexplained ground-truth finding that barely crosses its threshold is the solution's everyday
+    # variability (point-to-point matchers wobble all along), not a singularity
+    min_sev = float(params.get("min_severity_unexplained", 2.0))
+    fused = [e for e in fused if not (e["cause"] == "unexplained" and e["detectors"] == ["ground-truth"]
+                                      and e["severity"] < min_sev)]
     for i, e in enumerate(fused, start=1):
         if gt is not None and len(gt):
             e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]

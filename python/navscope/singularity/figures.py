@@ -95,8 +95,8 @@ def _errors(rd, events, path: Path):
             t, ep, eh = ser
             ax.plot(t, ep, color="k", lw=1.0, label="position error [m]")
             ax2 = ax.twinx()
-            ax2.plot(t, eh, color="tab:blue", lw=0.7, alpha=0.6)
-            ax2.set_ylabel("heading [deg]", fontsize=7, color="tab:blue")
+            ax2.plot(t, eh, color="k", ls=":", lw=0.8, alpha=0.7)
+            ax2.set_ylabel("heading [deg] (dotted)", fontsize=7)
             ax2.tick_params(labelsize=7)
         seen = set()
         for e in events:

@@ -21,10 +21,11 @@ Indicators (``fired`` when the strength, value over threshold, reaches 1):
   motion or another indicator.
 * ``residual-jump``: residual above ``median + k * sigma`` and ``residual_rel * median``.
 * ``degenerate-geometry``: condition number above ``condition_max`` or smallest eigenvalue per valid pair
-  below ``eig_min`` (30 and 0.03; absolute: a whole corridor is degenerate, so no self-calibration; a
-  feature-rich room measures 4-10 and 0.08-0.19, a 2 m corridor 70-500 and 0.003-0.017); the weak direction
-  is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``). Alone, it opens an event only
-  after ``persistent`` (3) consecutive pairs.
+  below ``eig_min`` (100 and 0.01, the testbed's own bar for a degenerate view). Absolute, not
+  self-calibrated: a whole corridor is degenerate. Measured: a feature-rich room 4-10 and 0.08-0.19, a 2 m
+  corridor 70-500 and 0.003-0.017, a round room 260-770 and 0.001-0.003. The weak direction is named in the
+  world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``). Alone, it opens an event only after
+  ``persistent`` (3) consecutive pairs.
 * ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or below ``dropout_rel`` times its median,
   or (``frozen-scan``) the data scan equal to the previous one in every beam (a frozen sensor).
 * ``scan-plane-tilt``: tilt above ``tilt_max`` (rad), when a tilt is given.
@@ -92,8 +93,8 @@ class MonitorParams:
     rejection_excess: float = 0.15
     residual_floor: float = 0.002
     residual_rel: float = 2.0
-    condition_max: float = 30.0
-    eig_min: float = 0.03
+    condition_max: float = 100.0
+    eig_min: float = 0.01
     dropout_abs: float = 0.1
     dropout_rel: float = 0.5
     tilt_max: float = 0.05
