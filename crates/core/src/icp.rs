@@ -131,19 +131,19 @@ pub struct Workspace {
     pub searches: u64,
 }
 
-/// The last full nearest-neighbour search of one data point: where it was (`q`), its answer `i` at distance
-/// `d1` and the distance `s` below which no other model point lies (all in metres). By the triangle
-/// inequality the answer stays the nearest while the point moves by less than `(s - d1) / 2`, whose square
-/// is `margin2`.
+/// The last full nearest-neighbour search of one data point: where it was (`q`), its two nearest model
+/// points `i1`, `i2` and the distance `s` below which no other model point lies (m). By the triangle
+/// inequality, while the point has moved by `delta` and the nearer of `i1`, `i2` is closer than
+/// `s - delta`, that one is still the nearest of all.
 #[derive(Clone, Copy, Debug)]
 struct NnCache {
     q: [f64; 2],
-    i: u32,
-    margin2: f64,
+    i1: u32,
+    i2: u32,
     s: f64,
 }
 
-const NO_CACHE: NnCache = NnCache { q: [f64::NAN, f64::NAN], i: u32::MAX, margin2: -1.0, s: f64::NEG_INFINITY };
+const NO_CACHE: NnCache = NnCache { q: [f64::NAN, f64::NAN], i1: u32::MAX, i2: u32::MAX, s: f64::NEG_INFINITY };
 
 impl Workspace {
     pub fn new() -> Self {
@@ -249,24 +249,35 @@ fn cached_nearest(
     hits: &mut u64,
     searches: &mut u64,
 ) -> Option<(u32, f64)> {
-    let delta2 = (q[0] - c.q[0]).powi(2) + (q[1] - c.q[1]).powi(2);
+    let delta = ((q[0] - c.q[0]).powi(2) + (q[1] - c.q[1]).powi(2)).sqrt();
     // NaN (no cache yet) fails every comparison below
-    if c.i != u32::MAX {
-        if delta2 < c.margin2 {
-            *hits += 1;
-            let m = model.scan.pts[c.i as usize];
-            let d2 = (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2);
-            return if d2 < r2max { Some((c.i, d2)) } else { None };
+    let lim = c.s - delta;
+    if lim > 0.0 {
+        if c.i1 == u32::MAX {
+            if radius <= lim {
+                *hits += 1;
+                return None;
+            }
+        } else {
+            let pts = &model.scan.pts;
+            let m = pts[c.i1 as usize];
+            let mut best = ((q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2), c.i1);
+            if c.i2 != u32::MAX {
+                let m = pts[c.i2 as usize];
+                let d = (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2);
+                if d < best.0 {
+                    best = (d, c.i2);
+                }
+            }
+            if best.0 < lim * lim {
+                *hits += 1;
+                return if best.0 < r2max { Some((best.1, best.0)) } else { None };
+            }
         }
-    } else if c.s >= radius && delta2 <= (c.s - radius).powi(2) {
-        *hits += 1;
-        return None;
     }
     *searches += 1;
     let b = model.index.nearest2(q, r2max, hint);
-    let (d1, sd) = (b.d1.sqrt(), b.d2.sqrt());
-    let half = 0.5 * (sd - d1);
-    *c = NnCache { q, i: b.i, margin2: if half > 0.0 { half * half } else { -1.0 }, s: sd };
+    *c = NnCache { q, i1: b.i, i2: b.i2, s: b.d3.sqrt() };
     b.found()
 }
 

@@ -37,28 +37,38 @@ impl NnMethod {
     }
 }
 
-/// The two nearest points within a radius: `i` (u32::MAX when none) at squared distance `d1`, and `d2`, a
-/// lower bound on the squared distance of every other point (the second nearest, or the radius squared).
+/// The two nearest points within a radius: `i` (u32::MAX when none) at squared distance `d1`, the second
+/// `i2` at `d2`, and `d3`, a lower bound on the squared distance of every other point (the third nearest,
+/// or the radius squared).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Nn2 {
     pub i: u32,
     pub d1: f64,
+    pub i2: u32,
     pub d2: f64,
+    pub d3: f64,
 }
 
 impl Nn2 {
     #[inline]
     fn empty(r2max: f64) -> Nn2 {
-        Nn2 { i: u32::MAX, d1: r2max, d2: r2max }
+        Nn2 { i: u32::MAX, d1: r2max, i2: u32::MAX, d2: r2max, d3: r2max }
     }
     #[inline]
     fn offer(&mut self, d: f64, i: u32) {
-        if d < self.d1 {
-            self.d2 = self.d1;
-            self.d1 = d;
-            self.i = i;
-        } else if d < self.d2 {
-            self.d2 = d;
+        if d < self.d2 {
+            self.d3 = self.d2;
+            if d < self.d1 {
+                self.d2 = self.d1;
+                self.i2 = self.i;
+                self.d1 = d;
+                self.i = i;
+            } else {
+                self.d2 = d;
+                self.i2 = i;
+            }
+        } else if d < self.d3 {
+            self.d3 = d;
         }
     }
     #[inline]
@@ -307,7 +317,7 @@ impl AngularIndex {
                 break;
             }
             let c = cross.max(0.0);
-            if c * c >= b.d2 {
+            if c * c >= b.d3 {
                 break;
             }
             let d = d2(self.xy[k], q);
@@ -330,7 +340,7 @@ impl AngularIndex {
                 break;
             }
             let c = cross.min(0.0);
-            if c * c >= b.d2 {
+            if c * c >= b.d3 {
                 break;
             }
             let d = d2(self.xy[k], q);
@@ -340,8 +350,8 @@ impl AngularIndex {
             b.offer(d, self.ids[k]);
             k = if k == 0 { n - 1 } else { k - 1 };
         }
-        if b.d2 > r2 {
-            // the half-plane window did not settle both distances below |q|: points behind may be nearer
+        if b.d3 > r2 {
+            // the half-plane window did not settle the distances below |q|: points behind may be nearer
             *hint = u32::MAX;
             return brute2(&self.all, q, r2max);
         }
@@ -426,7 +436,7 @@ impl KdTree {
         while sp > 0 {
             sp -= 1;
             let (ni, bound) = stack[sp];
-            if bound >= b.d2 {
+            if bound >= b.d3 {
                 continue;
             }
             let node = self.nodes[ni as usize];
@@ -553,7 +563,7 @@ impl Grid {
             }
             // everything beyond ring r is at least r*h away (the query projected into the grid lies in cell c)
             let lb = r as f64 * self.h;
-            if b.d2 <= lb * lb {
+            if b.d3 <= lb * lb {
                 break;
             }
         }
@@ -664,9 +674,12 @@ mod tests {
                     let b = ix.nearest2(q, r2max, &mut h);
                     let mut ds: Vec<f64> = pts.iter().map(|p| d2(*p, q)).collect();
                     ds.sort_by(|a, b| a.total_cmp(b));
-                    let want1 = if ds[0] < r2max { ds[0] } else { r2max };
-                    let want2 = if ds[1] < r2max { ds[1] } else { r2max };
-                    assert!((b.d1 - want1).abs() <= 1e-12 && (b.d2 - want2).abs() <= 1e-12, "{m:?} {k} {b:?}");
+                    let want = |k: usize| if ds[k] < r2max { ds[k] } else { r2max };
+                    assert!((b.d1 - want(0)).abs() <= 1e-12, "{m:?} {k} {b:?}");
+                    assert!((b.d2 - want(1)).abs() <= 1e-12 && (b.d3 - want(2)).abs() <= 1e-12, "{m:?} {k} {b:?}");
+                    if b.i2 != u32::MAX {
+                        assert!((d2(pts[b.i2 as usize], q) - b.d2).abs() <= 1e-12);
+                    }
                 }
             }
         }
