@@ -110,6 +110,14 @@ def slow_trial(trial, workdir):
     return [{"solution": s, "metrics": {"ate.rmse": float(trial.seed)}} for s in trial.solutions]
 
 
+def crash_trial(trial, workdir):
+    """Kills its own process (as a crash in compiled code would) when seed == 2."""
+    if trial.seed == 2:
+        os._exit(3)
+    time.sleep(0.2)
+    return [{"solution": s, "metrics": {"ate.rmse": float(trial.seed)}} for s in trial.solutions]
+
+
 def workdir_trial(trial, workdir):
     """Writes into its work folder and logs where that was."""
     (Path(workdir) / "scratch.txt").write_text("x")
@@ -301,6 +309,15 @@ def test_resume_with_another_solution_runs_only_that_one(tmp_path, monkeypatch):
     assert len(added) == 2 and all(r[2].startswith(f"runs/{r[0]}-") for r in added)
     for tid, _, run_dir, _ in first:
         assert (tmp_path / "out" / run_dir / "scratch.txt").is_file()  # the first run directories stay whole
+
+
+def test_a_trial_that_kills_its_worker_is_failed_and_the_others_finish(tmp_path):
+    spec = small_spec(tmp_path, trial="test_campaign:crash_trial", sweep={}, seeds=[1, 2, 3, 4])
+    summary = run_campaign(spec, tmp_path / "out", workers=2)
+    assert summary.run == 4 and summary.failed == 1
+    rows = query(tmp_path / "out", "SELECT seed, status, error FROM results WHERE solution = 'ins' ORDER BY seed")
+    assert [r[:2] for r in rows] == [(1, "ok"), (2, "failed"), (3, "ok"), (4, "ok")]
+    assert rows[1][2].startswith("KilledWorker:")
 
 
 class _BrokenSolution:

@@ -144,8 +144,13 @@ def _start_dask(scheduler: str | None, workers: int | None):
             raise ConfigError(f"scheduler {scheduler}: cannot connect: {exc}") from None
         return client, None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    import dask  # noqa: PLC0415
+
+    # A trial that kills its worker (a crash in compiled code) is tried once more, not three times; and each
+    # worker holds only the trial it runs, so that no waiting trial is blamed for a crash that is not its own.
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
