@@ -278,3 +278,24 @@ def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
     assert has_colour(err, CAUSE_COLORS["degenerate-geometry"], 0.3)
     assert not has_colour(err, CAUSE_COLORS["sensor-dropout"], 0.3)  # no such event
     assert has_colour(run / "figures" / "singularities_degeneracy.png", CAUSE_COLORS["degenerate-geometry"], 1.0)
+
+
+def test_relations_stand_in_for_ground_truth(tmp_path):
+    from navscope.trajectory import read_tum, relative
+    from navscope.io.relations import Relations
+
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0))
+    gt = read_tum(run / "trajectories" / "ground-truth.tum")
+    (run / "trajectories" / "ground-truth.tum").unlink()
+    info = json.loads((run / "run.json").read_text())
+    info["solutions"].remove("ground-truth")
+    info["has_ground_truth"] = False
+    (run / "run.json").write_text(json.dumps(info))
+    t = np.arange(0.5, 29.0, 0.1)
+    p = gt.interpolate(t)
+    rels = Relations(t[:-1], t[1:], relative(p[:-1], p[1:]))
+    res = detect_run(run, relations=rels)
+    enc = [e for e in res["events"] if e["solution"] == "encoder"]
+    assert len(enc) == 1 and enc[0]["cause"] == "wall-contact"
+    assert set(enc[0]["detectors"]) == {"ground-truth", "meta-data"}
+    assert enc[0]["details"]["ground-truth"]["reference"] == "relations"

@@ -171,12 +171,13 @@ def singularities(
     run_dir: Path = typer.Argument(..., help="A run directory."),
     score: bool = typer.Option(False, "--score", help="Score against the testbed's event log (simulated datasets)."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Also draw RUN/figures/singularities_*.png."),
+    relations: Optional[Path] = typer.Option(None, "--relations", help="A relations file: the reference when the run has no ground truth."),
 ) -> None:
     """Identify performance singularities (with ground truth and from meta-data) and write singularities.json."""
     try:
         from navscope.singularity import detect_run, print_table
 
-        result = detect_run(run_dir, score=score)
+        result = detect_run(run_dir, score=score, relations=relations)
         print_table(result)
         if figures:
             from navscope.singularity.figures import make_singularity_figures

@@ -59,11 +59,13 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
     return t, tilt
 
 
-def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None) -> list[dict]:
+def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None,
+           relations=None) -> list[dict]:
     """All fused events of a loaded run (no files written). ``dataset``: the run's dataset in memory, for
     the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``: ``monitor``
     (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0: a
-    ground-truth-only event without a cause is kept only from this severity on)."""
+    ground-truth-only event without a cause is kept only from this severity on). ``relations``: a relations
+    file or object, the reference of the ground-truth detector when the run has no ground truth."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
@@ -81,6 +83,22 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
             if sol == "ground-truth" or sol not in rd.trajectories:
                 continue
             ev, _ = detect_gt(rd.trajectories[sol], gt, sol, grid=grid, params=gparams, meta_steps=meta_steps.get(sol))
+            events.extend(ev)
+    elif relations is not None:
+        from navscope.singularity.gt import relation_increments
+
+        if not hasattr(relations, "rel"):
+            from navscope.io import read_relations
+
+            relations = read_relations(relations)
+        for sol in rd.solutions:
+            tr = rd.trajectories.get(sol)
+            if tr is None or len(tr) < 3:
+                continue
+            ser = relation_increments(tr, relations.t1, relations.t2, relations.rel)
+            ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser)
+            for e in ev:
+                e["details"]["reference"] = "relations"
             events.extend(ev)
     fused = fuse(events)
     # an unexplained ground-truth finding that barely crosses its threshold is the solution's everyday
@@ -100,7 +118,8 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     return fused
 
 
-def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None) -> dict:
+def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None,
+               relations=None) -> dict:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
@@ -116,8 +135,12 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
             warnings.warn(f"{run_dir}: not evaluated and navscope.evaluate is unavailable; detecting without it")
         else:
             evaluate_run(run_dir)
+    elif relations is not None and not (run_dir / "evaluation.json").is_file():
+        from navscope.evaluate import evaluate_run
+
+        evaluate_run(run_dir, relations=relations)
     rd = load_run(run_dir)
-    events = detect(rd, params, dataset=dataset)
+    events = detect(rd, params, dataset=dataset, relations=relations)
     sc = None
     if score:
         if not rd.events and rd.run.get("world_name") is None:

@@ -1,5 +1,9 @@
 """The ground-truth detector: spikes, steps and drift-rate changes in the per-step error increments.
 
+Without a ground truth, relations (pairs t1, t2 with the true relative pose, Kuemmerle et al.) give the same
+series at the relations' stamps (:func:`relation_increments`): the pose ``pose`` of an event is then the
+solution's own.
+
 For a solution with trajectory P and the ground truth G, both sampled on the scan stamps t_k (on the
 solution's own stamps when it is slower than the laser, thinned to 10 Hz when the run has no scans), the
 per-step error is the relative-motion error
@@ -25,20 +29,20 @@ Indicators:
   ``min_rel``: a sustained level change (a wall contact makes the encoder's error rise for as long as the
   wheels spin);
 * ``drift-rate-change``: the 2 s running mean of a signed component (ex, ey, etheta, normalised like r_t
-  and r_r) away from its baseline
-  by more than ``k_drift`` (4) times both its standard error and the MAD sigma of the running mean over the
-  whole run (a biased matcher drifts at a varying rate all along: that is its normal), and by
-  ``min_drift_rel`` (0.1 of the normalising motion), on the steps that themselves lean that way, for at
-  least ``drift_min_duration`` (1 s) when no spike or step comes with it: the solution starts drifting at
-  another rate
-  (a slippery patch, a biased VO in a corridor).
+  and r_r) away from its baseline by more than ``k_drift`` (4) times both its standard error and the MAD
+  sigma of the running mean over the whole run (a biased matcher drifts at a varying rate all along: that
+  is its normal), and by ``min_drift_rel`` (0.1 of the normalising motion), on the steps that themselves
+  lean that way, for at least ``drift_min_duration`` (1 s) when no spike or step comes with it: the
+  solution starts drifting at another rate (a slippery patch, a biased VO in a corridor).
 
 Flagged steps closer than ``gap`` s form one window; severity is the peak strength (excess over the
 threshold's excess; 1 = at the threshold). The cause comes from ground-truth kinematics first (the robot
 still, neither translating more than ``still`` nor turning more than ``still_r`` per step, while the
 solution moved: ``wall-contact``; the encoder wrong while the robot moved: ``wheel-slip``),
 then from the meta-data indicators of the same steps (VO), else ``large-motion`` when a true step of the
-window exceeded ``large_t`` (0.15 m) or ``large_r`` (0.1 rad), else ``unexplained``.
+window exceeded ``large_t`` (0.15 m) or ``large_r`` (0.1 rad), else ``unexplained``. (After fusion,
+:func:`navscope.singularity.detect` drops ground-truth-only ``unexplained`` events below severity 2: a
+threshold barely crossed without any cause is the solution's everyday variability.)
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ import numpy as np
 from navscope.trajectory import Trajectory, relative
 from navscope.singularity._common import level_of, robust_center_scale, sliding_center_scale
 
-__all__ = ["GtParams", "error_increments", "detect_gt"]
+__all__ = ["GtParams", "error_increments", "relation_increments", "detect_gt"]
 
 
 @dataclass
@@ -123,11 +127,28 @@ def _running(x: np.ndarray, n: int, fn) -> np.ndarray:
     return uniform_filter1d(x, size=n, mode="nearest")
 
 
-def detect_gt(traj: Trajectory, gt: Trajectory, solution: str, grid: np.ndarray | None = None,
-              params: GtParams | None = None, meta_steps: Sequence[Any] | None = None) -> tuple[list[dict], dict]:
-    """Ground-truth singularities of one solution; returns (events, the series used)."""
+def relation_increments(traj: Trajectory, t1, t2, rel) -> dict[str, np.ndarray]:
+    """The per-step error series against relations (Kuemmerle et al.): for each relation (t1, t2, rel),
+    sorted by t2 and within the trajectory's span, the error of the solution's motion from t1 to t2."""
+    t1, t2 = np.asarray(t1, float), np.asarray(t2, float)
+    rel = np.asarray(rel, float).reshape(-1, 3)
+    order = np.argsort(t2, kind="stable")
+    t1, t2, rel = t1[order], t2[order], rel[order]
+    ok = (t1 >= traj.t[0]) & (t2 <= traj.t[-1]) & (t2 > t1)
+    t1, t2, rel = t1[ok], t2[ok], rel[ok]
+    a, b = traj.interpolate(t1), traj.interpolate(t2)
+    inc_e = relative(a, b)
+    err = relative(rel, inc_e)
+    return {"t0": t1, "t1": t2, "err": err, "inc_est": inc_e, "inc_gt": rel, "gt_pose": b}
+
+
+def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.ndarray | None = None,
+              params: GtParams | None = None, meta_steps: Sequence[Any] | None = None,
+              series: dict[str, np.ndarray] | None = None) -> tuple[list[dict], dict]:
+    """Ground-truth singularities of one solution; returns (events, the series used). ``series``: a
+    precomputed error series (:func:`relation_increments`) instead of the ground truth."""
     p = params or GtParams()
-    s = error_increments(traj, gt, grid)
+    s = series if series is not None else error_increments(traj, gt, grid)
     err = s["err"]
     n = err.shape[0]
     if n < 5:
