@@ -34,6 +34,21 @@ fn main() {
         iters += o.results.iter().map(|r| r.iterations as u64).sum::<u64>();
     }
     let pairs = (scans.len() - 1) * repeats;
+    let tb = std::time::Instant::now();
+    for k in 0..scans.len() {
+        std::hint::black_box(Model::new(scans[k].clone(), &params));
+    }
+    println!("model build: {:.1} us/scan", tb.elapsed().as_secs_f64() * 1e6 / scans.len() as f64);
+    let tb = std::time::Instant::now();
+    for k in 0..scans.len() {
+        std::hint::black_box(navscope_core::Surfaces::new(&scans[k], 0.15, 6.0, 2));
+    }
+    println!("surfaces: {:.1} us/scan", tb.elapsed().as_secs_f64() * 1e6 / scans.len() as f64);
+    let tb = std::time::Instant::now();
+    for k in 0..scans.len() {
+        std::hint::black_box(navscope_core::NnIndex::build_with_bearings(&scans[k].pts, Some(&scans[k].bearing), params.nn_search));
+    }
+    println!("index: {:.1} us/scan", tb.elapsed().as_secs_f64() * 1e6 / scans.len() as f64);
     let mut ws = Workspace::new();
     for k in 1..scans.len() {
         let model = Model::new(scans[k - 1].clone(), &params);

@@ -185,6 +185,10 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
         let q = [c * p[0] - s * p[1] + pose.x, s * p[0] + c * p[1] + pose.y];
         ws.tp.push(q);
         let mut cr = Corr::default();
+        if ws.hints[i] == u32::MAX && i > 0 {
+            // no answer of its own yet: start from the previous point's, usually a neighbour in bearing
+            ws.hints[i] = ws.hints[i - 1];
+        }
         if let Some((j, d2)) = cached_nearest(model, q, radius, r2max, &mut ws.cache[i], &mut ws.hints[i], &mut ws.cache_hits, &mut ws.searches) {
             let j = j as usize;
             let q1 = mp[j];

@@ -147,11 +147,13 @@ impl Surfaces {
         let p = &scan.pts;
         let mut link = vec![false; n];
         let mut max_link2 = 0.0f64;
+        // squared form of gap_limit (no square roots): max(gap_min^2, (gap_ratio * angle_step)^2 * r^2)
+        let (g2, k2) = (gap_min * gap_min, (gap_ratio * scan.angle_step).powi(2));
         for k in 0..n.saturating_sub(1) {
             let d2 = (p[k + 1][0] - p[k][0]).powi(2) + (p[k + 1][1] - p[k][1]).powi(2);
-            let lim = gap_limit(p[k], scan.angle_step, gap_min, gap_ratio)
-                .max(gap_limit(p[k + 1], scan.angle_step, gap_min, gap_ratio));
-            link[k] = d2 <= lim * lim;
+            let r2 = (p[k][0] * p[k][0] + p[k][1] * p[k][1]).max(p[k + 1][0] * p[k + 1][0] + p[k + 1][1] * p[k + 1][1]);
+            let lim2 = g2.max(k2 * r2);
+            link[k] = d2 <= lim2;
             if link[k] {
                 max_link2 = max_link2.max(d2);
             }
@@ -170,22 +172,19 @@ impl Surfaces {
             if hi == lo {
                 continue;
             }
-            // principal axis of the window points (PCA); the normal is the minor axis
+            // scatter matrix of the window in one pass, relative to the point itself (no cancellation)
             let m = (hi - lo + 1) as f64;
-            let (mut cx, mut cy) = (0.0, 0.0);
+            let (mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
             for q in &p[lo..=hi] {
-                cx += q[0];
-                cy += q[1];
-            }
-            cx /= m;
-            cy /= m;
-            let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-            for q in &p[lo..=hi] {
-                let (dx, dy) = (q[0] - cx, q[1] - cy);
+                let (dx, dy) = (q[0] - p[k][0], q[1] - p[k][1]);
+                sx += dx;
+                sy += dy;
                 sxx += dx * dx;
                 sxy += dx * dy;
                 syy += dy * dy;
             }
+            let (cx, cy) = (sx / m, sy / m);
+            let (sxx, sxy, syy) = (sxx - m * cx * cx, sxy - m * cx * cy, syy - m * cy * cy);
             // minor eigenvector of the 2x2 scatter matrix, without trigonometry
             let half = 0.5 * (sxx - syy);
             let lmin = 0.5 * (sxx + syy) - (half * half + sxy * sxy).sqrt();
