@@ -7,7 +7,30 @@ tables and figures across trials. See :mod:`navscope.campaign.spec` for the camp
 
 from __future__ import annotations
 
-from navscope.campaign.engine import SERIAL, CampaignSummary, run_campaign
-from navscope.campaign.spec import CampaignSpec, Trial, expand, load_spec, trial_id
+import importlib
 
-__all__ = ["run_campaign", "CampaignSummary", "CampaignSpec", "Trial", "expand", "load_spec", "trial_id", "SERIAL"]
+# resolved on first access, so that a worker importing navscope.campaign.trial does not load the engine
+_LAZY = {
+    "run_campaign": "navscope.campaign.engine",
+    "CampaignSummary": "navscope.campaign.engine",
+    "SERIAL": "navscope.campaign.engine",
+    "CampaignSpec": "navscope.campaign.spec",
+    "Trial": "navscope.campaign.spec",
+    "expand": "navscope.campaign.spec",
+    "load_spec": "navscope.campaign.spec",
+    "trial_id": "navscope.campaign.spec",
+}
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'navscope.campaign' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)

@@ -82,7 +82,8 @@ class ResultsDB:
         try:
             self.con = duckdb.connect(str(self.path), read_only=read_only)
         except duckdb.Error as exc:
-            raise ConfigError(f"{self.path}: cannot open the results database: {exc}") from None
+            hint = " (is another campaign running in this folder?)" if "lock" in str(exc).lower() else ""
+            raise ConfigError(f"{self.path}: cannot open the results database{hint}: {exc}") from None
         self.columns: dict[str, str] = {}
         if not read_only:
             self._create()
@@ -136,12 +137,15 @@ class ResultsDB:
         self.con.execute("INSERT OR REPLACE INTO campaign VALUES (?, ?)", [key, json.dumps(value, default=str)])
 
     def register_trials(self, trials: list[Trial]) -> None:
+        known = {r[0] for r in self.con.execute("SELECT trial_id FROM trials").fetchall()}
+        new = [[t.trial_id, t.world, t.seed, t.duration, json.dumps(t.params, sort_keys=True), t.world_text]
+               for t in trials if t.trial_id not in known]
         self.con.execute("BEGIN TRANSACTION")
         try:
-            self.con.executemany(
-                "INSERT OR IGNORE INTO trials VALUES (?, ?, ?, ?, ?, ?)",
-                [[t.trial_id, t.world, t.seed, t.duration, json.dumps(t.params, sort_keys=True), t.world_text] for t in trials],
-            )
+            for k in range(0, len(new), 500):
+                chunk = new[k:k + 500]
+                self.con.execute("INSERT INTO trials VALUES " + ", ".join(["(?, ?, ?, ?, ?, ?)"] * len(chunk)),
+                                 [v for row in chunk for v in row])
             self.con.execute("COMMIT")
         except BaseException:
             self.con.execute("ROLLBACK")
@@ -197,11 +201,17 @@ class ResultsDB:
         if not records:
             return
         cols = list(records[0])
-        sql = f"INSERT OR REPLACE INTO results ({', '.join(_q(c) for c in cols)}) VALUES ({', '.join('?' for _ in cols)})"
-        values = [[self._value(c, rec.get(c)) for c in cols] for rec in records]
+        one = "(" + ", ".join("?" for _ in cols) + ")"
+        # one multi-row INSERT after a DELETE of the same pairs (a retried trial): several times faster in
+        # DuckDB than executemany or INSERT OR REPLACE
+        sql = f"INSERT INTO results ({', '.join(_q(c) for c in cols)}) VALUES " + ", ".join([one] * len(records))
+        values = [self._value(c, rec.get(c)) for rec in records for c in cols]
+        sols = [rec["solution"] for rec in records]
         self.con.execute("BEGIN TRANSACTION")
         try:
-            self.con.executemany(sql, values)
+            self.con.execute(f"DELETE FROM results WHERE trial_id = ? AND solution IN ({', '.join('?' for _ in sols)})",
+                             [trial.trial_id, *sols])
+            self.con.execute(sql, values)
             self.con.execute("COMMIT")
         except BaseException:
             self.con.execute("ROLLBACK")

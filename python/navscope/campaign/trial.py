@@ -19,6 +19,7 @@ import json
 import os
 import shutil
 import socket
+import sys
 import tempfile
 import threading
 import time
@@ -253,6 +254,8 @@ def failed_rows(trial: Trial, error: str, extra: dict[str, Any] | None = None) -
 
 
 def _worker_address() -> str | None:
+    if "distributed" not in sys.modules:
+        return None  # serial mode
     try:
         from distributed import get_worker  # noqa: PLC0415
 
