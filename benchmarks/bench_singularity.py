@@ -3,7 +3,9 @@
 Prints precision, recall, onset latency and cause accuracy per detector (ground-truth, meta-data, fused),
 pooled over every (world, seed) and per solution, and checks the targets: with ground truth recall >= 0.95
 and precision >= 0.9; from meta-data alone recall >= 0.8. See navscope.singularity.score for how events map
-to causes, which events each solution is expected to show and the matching tolerance.
+to causes, which events each solution is expected to show and the matching tolerance. The row
+"(all but nn-*)" pools every solution except the point-to-point matchers, whose own erratic failures (real,
+but caused by no logged event) count as false positives against the log.
 
     .venv/bin/python benchmarks/bench_singularity.py [--seeds 0 1 2] [--worlds dm-mapping corridor ...]
         [--duration S] [--solutions ground-truth,encoder,ins,vo-interp-at] [--json out.json]
@@ -91,12 +93,16 @@ def main() -> int:
           f"{'det':>5s} {'unsc.':>5s} {'found/expected':>15s}")
     summary = {}
     for det in ("ground-truth", "meta-data", "fused"):
-        rows = [("(all)", pooled.get(det, {}))] + sorted(per_sol.get(det, {}).items())
+        no_nn: dict = {}
+        for sol, acc in per_sol.get(det, {}).items():
+            if not sol.startswith("vo-nn-"):
+                _add(no_nn, acc)
+        rows = [("(all)", pooled.get(det, {})), ("(all but nn-*)", no_nn)] + sorted(per_sol.get(det, {}).items())
         summary[det] = {}
         for sol, acc in rows:
             r = _fmt(acc)
             summary[det][sol] = r
-            if sol != "(all)" and not r["detections"] and not r["expected"]:
+            if not sol.startswith("(all") and not r["detections"] and not r["expected"]:
                 continue
             print(f"{det:13s} {sol:15s} {f(r['precision']):>9s} {f(r['recall']):>7s} {f(r['latency_median']):>7s} "
                   f"{f(r['latency_p90']):>7s} {f(r['cause_accuracy']):>6s} {r['detections']:5d} {r['unscored']:5d} "

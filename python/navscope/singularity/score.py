@@ -28,7 +28,9 @@ Precision counts the detections that match any logged event; detections whose ca
 ``degenerate-geometry`` are not scored when the log has no ``degenerate_view`` events (the testbed then does
 not say where the geometry is degenerate) and are reported as ``unscored``. Latency is the onset latency
 ``max(0, detection.t_start - event.t_start)`` of the first matching detection. Cause accuracy is the share of
-the expected events found whose matching detections include one naming an accepted cause
+the expected events found whose matching detections include one naming an accepted cause (accepted for
+the event or for a logged event overlapping it: a scan plane tilted onto the floor also makes the view
+degenerate, and naming the tilt is right)
 (``cause_accuracy_detections``: the share of all detections matching a logged event that name a cause
 accepted for it; long ``mover_in_view`` events make that one pessimistic).
 """
@@ -134,7 +136,11 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                 if m:
                     hit += 1
                     lat.append(max(0.0, min(d["t_start"] for d in m) - e.t_start))
-                    if any(d["cause"] in ACCEPT.get(e.kind, set()) for d in m):
+                    ok = set(ACCEPT.get(e.kind, set()))
+                    for o in events:  # a compound situation: the view degenerates because the plane tilts
+                        if o is not e and o.t_start <= e.t_end and o.t_end >= e.t_start:
+                            ok |= ACCEPT.get(o.kind, set())
+                    if any(d["cause"] in ok for d in m):
                         named += 1
             per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
             for k, v in (("tp_det", tp), ("n_det", len(scored)), ("unscored", unscored), ("hit", hit), ("n_exp", len(exp)),
