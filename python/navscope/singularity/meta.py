@@ -2,9 +2,9 @@
 
 Inputs per scan pair: the row of ``RUN/diagnostics/<vo>.parquet``, the encoder's and the INS's body-frame
 increments over ``[t_prev, t]`` (from their trajectories), the valid-beam fraction of the data scan (from
-``RUN/scans.npz``), whether it repeats the previous scan exactly (a frozen sensor) and, when the run's
-dataset can be opened and has an IMU, the tilt of the scan plane
-from the accelerometer's gravity direction. No ground truth is used.
+``RUN/scans.npz``), whether it repeats the previous scan exactly (a frozen sensor) and, when the dataset
+(in memory, or the run's dataset file) has an IMU, the tilt of the scan plane from the gyro
+(:func:`navscope.singularity.detect.tilt_series`). No ground truth is used.
 """
 
 from __future__ import annotations
