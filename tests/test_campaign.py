@@ -346,6 +346,13 @@ def test_a_failing_solution_fails_alone(tmp_path):
     assert rows[1][:3] == ("encoder", "ok", None) and rows[1][3] > 0
 
 
+@pytest.mark.parametrize("workers", [0, 1])
+def test_a_trial_function_that_cannot_be_loaded_is_refused_once(tmp_path, workers):
+    spec = small_spec(tmp_path, trial="test_campaign:no_such_function")
+    with pytest.raises(ConfigError, match="no_such_function"):
+        run_campaign(spec, tmp_path / "out", workers=workers)
+
+
 def test_a_trial_past_its_timeout_is_failed_and_the_others_finish(tmp_path):
     spec = small_spec(tmp_path, trial="test_campaign:hang_trial", timeout=1.0, sweep={}, seeds=[1, 2, 3, 4])
     t0 = time.perf_counter()

@@ -29,7 +29,7 @@ from typing import Any
 
 from navscope.campaign.db import DB_NAME, ResultsDB
 from navscope.campaign.spec import CampaignSpec, Trial, expand, load_spec
-from navscope.campaign.trial import TOKEN_FILE, _error_text, execute_trial, failed_rows
+from navscope.campaign.trial import TOKEN_FILE, _error_text, execute_trial, failed_rows, warm_up
 from navscope.errors import ConfigError
 
 __all__ = ["run_campaign", "CampaignSummary", "SERIAL"]
@@ -200,6 +200,10 @@ def run_campaign(
 
         try:
             if serial:
+                try:
+                    warm_up(parsed.trial)
+                except ImportError as exc:
+                    raise ConfigError(f"trial function {parsed.trial!r}: {exc}") from None
                 t0 = time.perf_counter()
                 for t in todo:
                     record(t, execute_trial(t.to_dict(), ctx))
@@ -210,6 +214,11 @@ def run_campaign(
                 t_start = time.perf_counter()
                 client, cluster = _start_dask(scheduler, workers)
                 try:
+                    try:
+                        client.run(warm_up, parsed.trial)
+                    except Exception as exc:  # noqa: BLE001 - the workers lack the trial function: say so once
+                        raise ConfigError(f"trial function {parsed.trial!r}: the workers cannot load it: "
+                                          f"{_error_text(exc)}") from None
                     summary.startup = time.perf_counter() - t_start
                     summary.n_workers = len(client.scheduler_info().get("workers", {}))
                     t0 = time.perf_counter()

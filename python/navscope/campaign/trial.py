@@ -58,6 +58,19 @@ def resolve_function(name: str) -> Callable[..., Any]:
     return fn
 
 
+_PIPELINE_MODULES = ("navscope.sim", "navscope.nav", "navscope.evaluate", "navscope.singularity")
+
+
+def warm_up(name: str) -> str:
+    """Import the trial function (and, for the default pipeline, its stages) on a worker before the first
+    trial, so that start-up costs are not charged to the trials. Raises when the worker cannot import it."""
+    resolve_function(name)
+    if name.replace(":", ".") == "navscope.campaign.trial.pipeline_trial":
+        for mod in _PIPELINE_MODULES:
+            importlib.import_module(mod)
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
 # --------------------------------------------------------------------------------------------- the pipeline
 
 
