@@ -147,3 +147,23 @@ def test_online_monitor_agrees_with_offline_detector(wall_run):
     # every offline meta-data event is an online one, window and cause (fusion only adds ground-truth parts)
     key = lambda e: (e["solution"], e["cause"], round(e["t_start"], 3))  # noqa: E731
     assert sorted(map(key, online)) == sorted(map(key, offline))
+
+
+DATA = __import__("pathlib").Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.mark.skipif(not (DATA / "fr079" / "fr079.clf").is_file(), reason="real logs not present in ../shared/data")
+def test_real_log_with_relations_as_the_reference(tmp_path):
+    run = run_solutions(DATA / "fr079" / "fr079.clf", tmp_path / "fr079", solutions=["encoder", VO])
+    res = detect_run(run, relations=DATA / "fr079" / "fr079.relations")
+    evs = res["events"]
+    assert evs and res["score"] is None
+    gt = [e for e in evs if "ground-truth" in e["detectors"]]
+    meta = [e for e in evs if "meta-data" in e["detectors"]]
+    assert gt and meta
+    for e in gt:
+        d = e["details"]["ground-truth"]
+        d = d if isinstance(d, dict) else d[0]
+        assert d["reference"] == "relations"
+    # raw wheel odometry of a real robot breaks far more often than the scan matcher
+    assert len([e for e in gt if e["solution"] == "encoder"]) > len([e for e in gt if e["solution"] == VO])

@@ -4,7 +4,10 @@ Two events of one solution merge when their windows overlap (see :func:`fuse` fo
 event spans both windows, keeps the peak (time, pose) of the more severe one, the union of indicators and
 detectors, and the cause with the largest fused vote: each event's cause votes are normalised to sum 1,
 ground-truth votes weigh ``gt_weight`` (1.2: the kinematics of the truth are stronger evidence), meta-data
-votes 1. Details of both are kept under ``details["ground-truth"]`` / ``details["meta-data"]``.
+votes 1. Every event's details hold each detector's own details under ``details["ground-truth"]`` /
+``details["meta-data"]`` (a list when several windows merged), the fused cause votes, and, surfaced to the
+top, ``axis``, ``direction_world`` and ``axis_angle_deg`` of a degenerate geometry and the ``reference``
+(``relations``) of a ground-truth finding without ground truth.
 """
 
 from __future__ import annotations
@@ -105,15 +108,18 @@ def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
         if "_parts" in e:
             parts = e.pop("_parts")
             votes = e.pop("_votes")
-            details = {}
-            for k, lst in parts.items():
-                details[k] = lst if len(lst) > 1 else lst[0]
-                for d in lst:  # surface the weak direction of a degenerate geometry
-                    for key in ("axis", "direction_world", "axis_angle_deg"):
-                        if key in d and key not in details:
-                            details[key] = d[key]
-            details["fused_cause_votes"] = {k: round(v, 3) for k, v in votes.items()}
-            e["details"] = details
+        else:
+            parts = {e["detectors"][0]: [e.get("details", {})]}
+            votes = _votes(e)
+        details: dict = {}
+        for k, lst in parts.items():
+            details[k] = lst if len(lst) > 1 else lst[0]
+            for d in lst:  # surface the weak direction of a degenerate geometry and the reference
+                for key in ("axis", "direction_world", "axis_angle_deg", "reference"):
+                    if key in d and key not in details:
+                        details[key] = d[key]
+        details["fused_cause_votes"] = {k: round(v, 3) for k, v in votes.items()}
+        e["details"] = details
         final.append(e)
     final.sort(key=lambda e: (e["t_start"], e["solution"]))
     return final
