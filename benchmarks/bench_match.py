@@ -70,22 +70,23 @@ def odom_increments(odom: np.ndarray) -> np.ndarray:
 
 
 def synthetic_1081(n_scans: int, seed: int = 0) -> tuple[Scans, np.ndarray]:
-    """1081 beams over 270 degrees (a UTM-30LX-like scanner) ray-cast in a room with pillars, along a
-    gently curving path, with 1 cm range noise. Returns the scans and the true increments."""
+    """1081 beams over 270 degrees (a UTM-30LX-like scanner) ray-cast in a room with obstacles, along an
+    elliptic loop (8 cm and about 0.9 degrees per scan), with 1 cm range noise. Returns the scans and the
+    true increments."""
     rng = np.random.default_rng(seed)
     walls = [((0, 0), (20, 0)), ((20, 0), (20, 12)), ((20, 12), (0, 12)), ((0, 12), (0, 0)),
-             ((6, 3), (8, 3)), ((8, 3), (8, 5)), ((8, 5), (6, 5)), ((6, 5), (6, 3)),
-             ((13, 7), (15, 8)), ((15, 8), (14, 10)), ((14, 10), (13, 7)), ((3, 9), (5, 9))]  # fmt: skip
+             ((6, 3.5), (8, 3.5)), ((8, 3.5), (8, 5)), ((8, 5), (6, 5)), ((6, 5), (6, 3.5)),
+             ((12, 6.5), (13.5, 7)), ((13.5, 7), (12.5, 8)), ((12.5, 8), (12, 6.5)), ((3, 9), (5, 9))]  # fmt: skip
     seg = np.array([[*a, *b] for a, b in walls], dtype=float)
     nb, fov = 1081, math.radians(270)
     ang = -fov / 2 + np.arange(nb) * fov / (nb - 1)
     poses = []
-    x, y, th = 3.0, 2.0, 0.2
+    s = 0.0
     for k in range(n_scans):
+        x, y = 10 + 7 * math.cos(s), 6 + 4 * math.sin(s)
+        th = math.atan2(4 * math.cos(s), -7 * math.sin(s))
         poses.append((x, y, th))
-        th += 0.02 * math.sin(0.05 * k)
-        x += 0.08 * math.cos(th)
-        y += 0.08 * math.sin(th)
+        s += 0.08 / math.hypot(7 * math.sin(s), 4 * math.cos(s))
     ranges = np.empty((n_scans, nb))
     for k, (px, py, pth) in enumerate(poses):
         d = np.stack([np.cos(ang + pth), np.sin(ang + pth)], axis=1)  # (B, 2)
@@ -233,12 +234,12 @@ def main(argv: list[str] | None = None) -> int:
     print("\n== targets")
     ok = True
     for name, r in results.items():
-        worst = max(r[v] for v in navscope.VARIANTS)
-        ratio = r["baseline"] / worst
-        good = ratio >= TARGET_RATIO
-        ok &= good
-        print(f"  {name:16s} slowest variant {worst:8.1f} us -> {ratio:6.1f}x the baseline "
-              f"(target >= {TARGET_RATIO:.0f}x): {'ok' if good else 'MISSED'}")  # fmt: skip
+        for label, v in (("nn-dist (same algorithm)", "nn-dist"), ("slowest variant", max(navscope.VARIANTS, key=r.get))):
+            ratio = r["baseline"] / r[v]
+            good = ratio >= TARGET_RATIO
+            ok &= good
+            print(f"  {name:16s} {label:25s} {v:12s} {r[v]:8.1f} us -> {ratio:6.1f}x the baseline "
+                  f"(target >= {TARGET_RATIO:.0f}x): {'ok' if good else 'MISSED'}")  # fmt: skip
     if "fr079" in results:
         v = results["fr079"]["nn-dist"]
         good = v <= TARGET_NN_DIST_360_US

@@ -13,6 +13,16 @@ per-iteration trace, and diagnostics built from the model normals: the 3x3 norma
 ``char_len`` of the data points, the condition number, the weak direction (unit vector in ``(x, y,
 char_len * theta)``, model frame) and the covariance ``sigma^2 H^-1`` (Bengtsson & Baerveldt 2003, with
 point-to-line residuals; for the ``nn`` variants it is an optimistic indication, see ALGORITHMS 4).
+
+Counts: ``n_points`` valid data points; ``n_candidates`` those whose nearest model point lies within the
+search radius (the current threshold, plus for ``interp``/``plicp`` the longest model segment) and, for the
+segment associations, whose nearest model point has a neighbour on the same surface; ``n_valid`` the pairs
+the threshold keeps. ``n_valid <= n_candidates <= n_points`` always.
+
+Nearest-neighbour search (``nn_search``): all four methods are exact and give identical matches; chosen by
+measurement inside the full ICP loop (benchmarks/bench_match.py), the scan's angular order is the fastest
+(on FR079, 360 beams, nn-dist: angular 124 us per pair, grid 150, kd-tree 167, brute force 264), helped by
+a per-point cache that proves by the triangle inequality when the previous answer still holds.
 """
 
 from __future__ import annotations

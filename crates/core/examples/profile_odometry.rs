@@ -1,6 +1,12 @@
-//! Profile helper: odometry over a text file of scans (one line per scan: gx gy gtheta r1 .. rB; beams over
-//! 180 degrees from -90). Usage: profile_odometry FILE VARIANT [REPEATS]
-use navscope_core::{match_scans, odometry, IcpParams, Model, Pose2, Scan, Variant, Workspace};
+//! Profiling helper (for `perf record`): odometry over a text file of scans, one line per scan
+//! `gx gy gtheta r1 .. rB` (initial guess of the scan in the previous one's frame, then ranges over 180
+//! degrees from -90; 0 = no return). Prints the time per pair, the cost of preparing a model scan and
+//! how often the nearest-neighbour cache answered. Usage: `profile_odometry FILE VARIANT [REPEATS]`,
+//! environment `NN=angular|kdtree|grid|brute` chooses the search.
+use std::hint::black_box;
+use std::time::Instant;
+
+use navscope_core::{match_scans, odometry, IcpParams, Model, NnIndex, NnMethod, Pose2, Scan, Surfaces, Variant, Workspace};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -23,42 +29,47 @@ fn main() {
         let inc = std::f64::consts::PI / r.len() as f64;
         scans.push(Scan::from_polar(r, -std::f64::consts::FRAC_PI_2, inc, 0.01, 40.0).expect("scan"));
     }
+    if scans.len() < 2 {
+        eprintln!("need at least two scans");
+        std::process::exit(2);
+    }
     let mut params = IcpParams::default();
     if let Ok(m) = std::env::var("NN") {
-        params.nn_search = navscope_core::NnMethod::parse(&m).expect("method");
+        params.nn_search = NnMethod::parse(&m).expect("method");
     }
-    let t0 = std::time::Instant::now();
+    let t0 = Instant::now();
     let mut iters = 0u64;
     for _ in 0..repeats {
         let o = odometry(&scans, variant, &params, Some(&guesses[1..]));
         iters += o.results.iter().map(|r| r.iterations as u64).sum::<u64>();
     }
-    let pairs = (scans.len() - 1) * repeats;
-    let tb = std::time::Instant::now();
-    for k in 0..scans.len() {
-        std::hint::black_box(Model::new(scans[k].clone(), &params));
-    }
-    println!("model build: {:.1} us/scan", tb.elapsed().as_secs_f64() * 1e6 / scans.len() as f64);
-    let tb = std::time::Instant::now();
-    for k in 0..scans.len() {
-        std::hint::black_box(navscope_core::Surfaces::new(&scans[k], 0.15, 6.0, 2));
-    }
-    println!("surfaces: {:.1} us/scan", tb.elapsed().as_secs_f64() * 1e6 / scans.len() as f64);
-    let tb = std::time::Instant::now();
-    for k in 0..scans.len() {
-        std::hint::black_box(navscope_core::NnIndex::build_with_bearings(&scans[k].pts, Some(&scans[k].bearing), params.nn_search));
-    }
-    println!("index: {:.1} us/scan", tb.elapsed().as_secs_f64() * 1e6 / scans.len() as f64);
-    let mut ws = Workspace::new();
-    for k in 1..scans.len() {
-        let model = Model::new(scans[k - 1].clone(), &params);
-        match_scans(&scans[k], &model, variant, &params, guesses[k], &mut ws);
-    }
-    println!("nearest-neighbour cache: {} hits, {} full searches", ws.cache_hits, ws.searches);
+    let pairs = ((scans.len() - 1) * repeats).max(1);
     println!(
         "{} pairs, {:.1} us/pair, {:.2} iterations/pair",
         pairs,
         t0.elapsed().as_secs_f64() * 1e6 / pairs as f64,
         iters as f64 / pairs as f64
     );
+    let per_scan = |t: Instant| t.elapsed().as_secs_f64() * 1e6 / scans.len() as f64;
+    let tb = Instant::now();
+    for s in &scans {
+        black_box(Model::new(s.clone(), &params));
+    }
+    let model_us = per_scan(tb);
+    let tb = Instant::now();
+    for s in &scans {
+        black_box(Surfaces::new(s, params.gap_min, params.gap_ratio, params.normal_window));
+    }
+    let surf_us = per_scan(tb);
+    let tb = Instant::now();
+    for s in &scans {
+        black_box(NnIndex::build_with_bearings(&s.pts, Some(&s.bearing), params.nn_search));
+    }
+    println!("model preparation {model_us:.1} us/scan (surfaces {surf_us:.1}, index {:.1})", per_scan(tb));
+    let mut ws = Workspace::new();
+    for k in 1..scans.len() {
+        let model = Model::new(scans[k - 1].clone(), &params);
+        match_scans(&scans[k], &model, variant, &params, guesses[k], &mut ws);
+    }
+    println!("nearest-neighbour cache: {} answers, {} full searches", ws.cache_hits, ws.searches);
 }

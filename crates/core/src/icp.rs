@@ -486,7 +486,7 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
     let t0 = Instant::now();
     let guess = if guess.is_finite() { guess } else { Pose2::IDENTITY };
     let mut pose = guess;
-    let mut trace: Vec<IterRecord> = Vec::with_capacity(params.max_iterations.min(256));
+    let mut trace: Vec<IterRecord> = Vec::with_capacity(params.max_iterations.min(24));
     let res = if data.resolution > 0.0 { data.resolution } else { model.scan.resolution };
     let mut dmax = match variant.threshold {
         Threshold::Dist => params.dmax,
@@ -498,7 +498,7 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
     ws.hints.resize(data.len(), u32::MAX);
     ws.cache.clear();
     ws.cache.resize(data.len(), NO_CACHE);
-    let mut history: Vec<Pose2> = Vec::with_capacity(64);
+    let mut history: Vec<Pose2> = Vec::with_capacity(24);
     history.push(pose);
     if data.len() < min_pairs || model.scan.len() < min_pairs {
         reason = Reason::TooFewCorrespondences;
