@@ -141,10 +141,31 @@ def _trajectory(rd, events, path: Path):
         sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=np.log10(1 + sev[m]), cmap="inferno_r", s=6, zorder=2)
         cb = fig.colorbar(sc, ax=ax)
         cb.set_label("log10(1 + severity)")
+    seen = set()
     for e in events:
         x, y, _ = e["pose"]
-        ax.plot(x, y, "o", ms=6, mfc="none", color=CAUSE_COLORS.get(e["cause"], "k"), zorder=3)
-        ax.annotate(f"{e['id']} {e['solution']}\n{e['cause']}", (x, y), fontsize=5, xytext=(3, 3), textcoords="offset points")
+        c = e["cause"]
+        ax.plot(x, y, "o", ms=6, mfc="none", color=CAUSE_COLORS.get(c, "k"), zorder=3, label=c if c not in seen else None)
+        seen.add(c)
+    # label only the most severe few, so that the path stays readable
+    placed: dict = {}
+    for e in sorted(events, key=lambda e: -float(e["severity"])):
+        x, y, _ = e["pose"]
+        key = (e["cause"], round(x), round(y))
+        if key in placed:
+            placed[key].append(e["solution"])
+            continue
+        if len(placed) >= 8:
+            continue
+        placed[key] = [e["solution"]]
+    for (cause, _, _), sols in placed.items():
+        e = next(ev for ev in events if ev["cause"] == cause and ev["solution"] == sols[0])
+        x, y, _ = e["pose"]
+        who = sols[0] if len(sols) == 1 else f"{sols[0]} +{len(sols) - 1}"
+        ax.annotate(f"{cause} ({who})", (x, y), fontsize=6, xytext=(4, 4),
+                    textcoords="offset points", bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0})
+    if seen:
+        ax.legend(fontsize=6, loc="best", title="cause", title_fontsize=7)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
