@@ -267,6 +267,8 @@ def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
     assert all(err == f"RuntimeError: laser too noisy for seed {s}" and ate is None for s, _, err, ate in failed)
     ok = query(tmp_path / "out", "SELECT seed, solution, ate_rmse FROM results WHERE status = 'ok' ORDER BY 1, 2")
     assert ok == [(1, "encoder", 1.0), (1, "ins", 1.5), (2, "encoder", 2.0), (2, "ins", 2.5)]
+    # the trial gives only ate.rmse: the other kept metrics are flagged (a typo in a metric path shows)
+    assert [w.split("'")[1] for w in summary.warnings] == ["rpe.seconds.trans.rmse", "completeness"]
     # failed trials are not redone unless asked
     assert run_campaign(spec, tmp_path / "out", workers=0).run == 0
     assert run_campaign(spec, tmp_path / "out", workers=0, retry_failed=True).run == 2

@@ -278,6 +278,8 @@ def campaign(
         f"{s.trials_per_minute:.1f} trials/min on {s.n_workers} worker(s) [{s.mode}]",
         highlight=False, markup=False,
     )
+    for w in s.warnings:
+        console.print(f"[yellow]warning:[/] {w}", highlight=False)
     typer.echo(str(s.database))
 
 

@@ -129,6 +129,20 @@ class ResultsDB:
         rows = self.con.execute(f"SELECT trial_id, solution FROM results WHERE status IN ({marks})", list(statuses)).fetchall()
         return {(a, b) for a, b in rows}
 
+    def empty_metrics(self, metrics: Iterable[str]) -> list[str]:
+        """Warnings for kept metrics that no successful row has (a path that evaluation.json lacks?)."""
+        out = []
+        n_ok = int(self.con.execute("SELECT count(*) FROM results WHERE status = 'ok'").fetchone()[0])
+        if not n_ok:
+            return out
+        for m in metrics:
+            col = metric_column(m)
+            if col in self.columns and not self.con.execute(
+                    f"SELECT count({_q(col)}) FROM results WHERE status = 'ok'").fetchone()[0]:
+                out.append(f"metric {m!r}: no value in any of {n_ok} successful rows "
+                           "(is it a path of evaluation.json, e.g. ate.rmse, rpe.seconds.trans.rmse?)")
+        return out
+
     def count(self) -> int:
         return int(self.con.execute("SELECT count(*) FROM results").fetchone()[0])
 

@@ -23,7 +23,7 @@ import logging
 import os
 import time
 import uuid
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +53,7 @@ class CampaignSummary:
     startup: float  # seconds to start the cluster / connect
     mode: str
     n_workers: int
+    warnings: list = field(default_factory=list)  # e.g. a kept metric that no trial has (a typo?)
 
     @property
     def trials_per_minute(self) -> float:
@@ -253,6 +254,7 @@ def run_campaign(
                         cluster.close()
         finally:
             bar.close()
+        summary.warnings = db.empty_metrics(parsed.metrics)
         return summary
     finally:
         db.close()
