@@ -169,8 +169,8 @@ fn brute2(p: &[[f64; 2]], q: [f64; 2], r2max: f64) -> Nn2 {
 pub struct AngularIndex {
     ang: Vec<f64>,
     ids: Vec<u32>,
-    xy: Vec<[f64; 2]>,
-    unit: Vec<[f64; 2]>,
+    /// per sorted position: x, y and the unit bearing vector (one cache line holds two points)
+    pu: Vec<[f64; 4]>,
     /// bucket b (of `lut.len() - 1` over [-pi, pi]) -> first sorted position with bearing >= its lower edge
     lut: Vec<u32>,
     /// points at the origin (no bearing): always checked
@@ -201,12 +201,12 @@ impl AngularIndex {
         order.sort_by(|a, b| a.0.total_cmp(&b.0));
         let ang: Vec<f64> = order.iter().map(|o| o.0).collect();
         let ids: Vec<u32> = order.iter().map(|o| o.1).collect();
-        let xy: Vec<[f64; 2]> = ids.iter().map(|&i| pts[i as usize]).collect();
-        let unit: Vec<[f64; 2]> = xy
+        let pu: Vec<[f64; 4]> = ids
             .iter()
-            .map(|p| {
+            .map(|&i| {
+                let p = pts[i as usize];
                 let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-                [p[0] / r, p[1] / r]
+                [p[0], p[1], p[0] / r, p[1] / r]
             })
             .collect();
         let nb = (2 * ang.len()).max(1);
@@ -220,7 +220,7 @@ impl AngularIndex {
             }
             lut.push(k as u32);
         }
-        AngularIndex { ang, ids, xy, unit, lut, origin, all: pts.to_vec() }
+        AngularIndex { ang, ids, pu, lut, origin, all: pts.to_vec() }
     }
 
     #[inline]
@@ -246,12 +246,12 @@ impl AngularIndex {
     fn start_from(&self, q: [f64; 2], hint: usize) -> Option<usize> {
         let n = self.ang.len();
         let after = |k: usize| {
-            let u = self.unit[k];
-            q[0] * u[1] - q[1] * u[0] >= 0.0 && q[0] * u[0] + q[1] * u[1] > 0.0
+            let u = self.pu[k];
+            q[0] * u[3] - q[1] * u[2] >= 0.0 && q[0] * u[2] + q[1] * u[3] > 0.0
         };
         let before = |k: usize| {
-            let u = self.unit[k];
-            q[0] * u[1] - q[1] * u[0] < 0.0 && q[0] * u[0] + q[1] * u[1] > 0.0
+            let u = self.pu[k];
+            q[0] * u[3] - q[1] * u[2] < 0.0 && q[0] * u[2] + q[1] * u[3] > 0.0
         };
         let mut k = hint;
         if after(k) {
@@ -309,9 +309,9 @@ impl AngularIndex {
         // walk up in bearing: window while cross >= 0 and dot > 0
         let mut k = if s == n { 0 } else { s };
         for _ in 0..n {
-            let u = self.unit[k];
-            let cross = q[0] * u[1] - q[1] * u[0];
-            let dot = q[0] * u[0] + q[1] * u[1];
+            let u = self.pu[k];
+            let cross = q[0] * u[3] - q[1] * u[2];
+            let dot = q[0] * u[2] + q[1] * u[3];
             // rounding can make a point at exactly the query's bearing look "below": tolerate it here
             if !(dot > 0.0) || cross < -tol {
                 break;
@@ -320,7 +320,7 @@ impl AngularIndex {
             if c * c >= b.d3 {
                 break;
             }
-            let d = d2(self.xy[k], q);
+            let d = (u[0] - q[0]) * (u[0] - q[0]) + (u[1] - q[1]) * (u[1] - q[1]);
             if d < b.d1 {
                 bp = k;
             }
@@ -333,9 +333,9 @@ impl AngularIndex {
         // walk down
         let mut k = if s == 0 { n - 1 } else { s - 1 };
         for _ in 0..n {
-            let u = self.unit[k];
-            let cross = q[0] * u[1] - q[1] * u[0];
-            let dot = q[0] * u[0] + q[1] * u[1];
+            let u = self.pu[k];
+            let cross = q[0] * u[3] - q[1] * u[2];
+            let dot = q[0] * u[2] + q[1] * u[3];
             if !(dot > 0.0) || cross > tol {
                 break;
             }
@@ -343,7 +343,7 @@ impl AngularIndex {
             if c * c >= b.d3 {
                 break;
             }
-            let d = d2(self.xy[k], q);
+            let d = (u[0] - q[0]) * (u[0] - q[0]) + (u[1] - q[1]) * (u[1] - q[1]);
             if d < b.d1 {
                 bp = k;
             }
