@@ -200,6 +200,9 @@ def test_unknown_key_is_refused_with_its_name_and_line(tmp_path):
         f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmax: [0.5, -1]\n")
         with pytest.raises(ConfigError, match=r"vo\.dmax.*value -1"):
             load_spec(f)
+    f.write_text("worlds: [box-room]\nseeds: [1]\nsolutions: [encoder, vo-nn-atx]\n")
+    with pytest.raises(ConfigError, match=r"unknown solution\(s\) vo-nn-atx; known: .*vo-nn-at"):
+        expand(f)
     f.write_text("worlds: [nowhere.yaml]\nseeds: [1]\nsolutions: [encoder]\n")
     with pytest.raises(ConfigError, match="nowhere.yaml"):
         expand(f)

@@ -12,10 +12,16 @@ trial runs, parameter sweeps (the cartesian product of the listed values) and th
       laser.noise: [0.005, 0.02]   # laser.* / drive.* / floor.* (navscope.sim.OVERRIDE_KEYS) -> the simulator
     metrics: [ate.rmse, rpe.seconds.trans.rmse, completeness]   # paths into evaluation.json
 
+World files are read on the client (relative paths from the campaign file's folder). Further keys:
+``name``, ``timeout`` (seconds a trial may take before it is recorded as failed), ``keep_runs`` (keep each
+trial's run directory in DIR/runs when the worker shares the filesystem; default true) and ``trial`` (the
+function each trial runs, ``module:function``; default the whole pipeline). Any other key is refused.
+
 A trial is one world x seed x sweep point. It is described by value (the world's YAML text, the seed, the
 duration and the parameters), so that a worker needs nothing but the installed package, and it is named by a
 hash of that content (``trial_id``): the same trial has the same id in every campaign directory, which is what
-resuming relies on.
+resuming relies on. The solutions are not part of the id: adding a solution to a campaign and running it
+again runs only the new solution on the existing trials.
 """
 
 from __future__ import annotations
@@ -361,10 +367,25 @@ def _resolve_world(name: str, base: Path) -> tuple[str, str]:
     raise ConfigError(f"world {name!r}: neither a built-in world nor a file ({path} not found){known}")
 
 
+def _check_solutions(parsed: CampaignSpec) -> None:
+    """Solutions must be known here (built-in, plug-in or registered) when the default pipeline runs them."""
+    if parsed.trial != DEFAULT_TRIAL:
+        return  # another trial function decides what a solution name means
+    try:
+        from navscope.nav.solutions import available_solutions  # noqa: PLC0415
+    except ImportError:
+        return
+    known = available_solutions()
+    unknown = [s for s in parsed.solutions if s not in known]
+    if unknown:
+        raise ConfigError(f"campaign: unknown solution(s) {', '.join(unknown)}; known: {', '.join(known)}")
+
+
 def expand(spec: "CampaignSpec | dict | str | Path", base: Path | None = None) -> list[Trial]:
     """The trials of a campaign, in a stable order (world, seed, then sweep points in the file's order)."""
     parsed, spec_base = load_spec(spec)
     base = base or spec_base
+    _check_solutions(parsed)
     worlds = [_resolve_world(w, base) for w in parsed.worlds]
     keys = list(parsed.sweep)
     points = [dict(zip(keys, combo)) for combo in itertools.product(*(parsed.sweep[k] for k in keys))] if keys else [{}]
