@@ -7,7 +7,7 @@ Two kinds of trial:
 - ``work``: a fixed amount of CPU work calibrated to about 1 s on one core in this process (a fixed amount of
   work, not a fixed time, so that two workers competing for the cores show in the figures);
 - ``real`` (with --real): the whole pipeline (simulate, run, evaluate, singularities) on a built-in world
-  (dm-mapping, 60 s simulated: about 1 s per trial), solutions encoder, ins and vo-nn-at.
+  (dm-mapping, 75 s simulated: about 1 s per trial), solutions encoder, ins and vo-nn-at.
 
 Overhead = (wall time x workers - sum of the trial functions' own time) / sum of their own time, measured from
 the first submission to the last committed row (cluster start-up is reported apart). Targets: ratio >= 1.8,
@@ -117,7 +117,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=2, help="rounds (1 worker, 2 workers, pool) back to back")
     ap.add_argument("--real", action="store_true", help="also the whole pipeline on a small world")
     ap.add_argument("--real-world", default="dm-mapping", help="the world of the real trials")
-    ap.add_argument("--real-duration", type=float, default=60.0, help="simulated seconds per real trial (about 1 s of work)")
+    ap.add_argument("--real-duration", type=float, default=75.0, help="simulated seconds per real trial (about 1 s of work)")
     args = ap.parse_args()
 
     n = calibrate(1.0)
