@@ -488,3 +488,16 @@ def test_cli_campaign_report(serial_run):
     res = subprocess.run([sys.executable, "-m", "navscope.cli", "campaign-report", str(out / "nothing")],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "not a campaign directory" in " ".join(res.stderr.split())
+
+
+def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
+    spec = small_spec(tmp_path, trial="test_campaign:flaky_trial", metrics=["ate.rmse"],
+                      thresholds={"ate.rmse": 1.2}, sweep={"laser.noise": [0.003, 0.01, 0.02]})
+    run_campaign(spec, tmp_path / "out", workers=0)
+    html = build_campaign_report(tmp_path / "out").read_text()
+    # encoder: ate = seed (1, 2) -> broken for seed 2 at each noise, and every trial fails at noise 0.02
+    assert "Broken = failed, or ate.rmse &gt; 1.2" in html
+    assert "<td>encoder</td><td>6</td><td>33 %</td><td>67 %</td>" in html
+    assert "<td>encoder</td><td>0.003</td><td>50 %</td>" in html and "<td>encoder</td><td>0.02</td><td>100 %</td>" in html
+    with pytest.raises(ConfigError, match="thresholds: 'rpe.rmse' is not a kept metric"):
+        load_spec(dict(spec, thresholds={"rpe.rmse": 1.0}))

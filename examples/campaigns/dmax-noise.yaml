@@ -11,4 +11,5 @@ sweep:                        # the cartesian product of the lists
                               # it acts on the -dist variants; the -at ones choose theirs)
   laser.noise: [0.005, 0.02]  # laser.* / drive.* / floor.* -> the simulator's overrides
 metrics: [ate.rmse, ate.max, rpe.seconds.trans.rmse, kitti.t_err_pct, completeness]
+thresholds: {ate.rmse: 0.5}   # the report counts a solution past it as broken
 timeout: 600                  # seconds; a trial past it is recorded as failed

@@ -126,6 +126,14 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         params = ["world", *params]  # the scenarios are one more axis of the envelope
     solutions = list(dict.fromkeys([s for s in spec.get("solutions", [])] + [r["solution"] for r in rows]))
     solutions = [s for s in solutions if any(r["solution"] == s for r in rows)]
+    thresholds = {metric_column(m): float(v) for m, v in (spec.get("thresholds") or {}).items()}
+
+    def broken(r: dict) -> bool:
+        """Failed, or past a threshold of the campaign (where the solution breaks)."""
+        if r["status"] != "ok":
+            return True
+        return any((_num(r.get(c)) is not None and _num(r.get(c)) > v) for c, v in thresholds.items())
+
     by_sol: dict[str, list[dict]] = defaultdict(list)
     for r in rows:
         by_sol[r["solution"]].append(r)
@@ -137,18 +145,24 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
     # ---------------------------------------------------------------- summary
     name = spec.get("name") or out.name
     cpu = sum(_num(r.get("time_trial")) or 0.0 for r in {r["trial_id"]: r for r in rows}.values())
+    if thresholds:
+        parts.append("<p>Broken = failed, or " + html.escape(", ".join(
+            f"{m} > {v:g}" for m, v in (spec.get("thresholds") or {}).items())) + ".</p>")
     parts.append(
         f"<p>{trials_done} of {planned} trials recorded ({planned - trials_done} missing), "
         f"{trials_failed} with a failed solution; {len(rows)} rows; {cpu:.1f} s of trial time. "
         f"Worlds: {html.escape(', '.join(spec.get('worlds', [])))}; seeds: {html.escape(str(spec.get('seeds', [])))}; "
         f"sweep: {html.escape(json.dumps(spec.get('sweep', {})))}.</p>"
     )
-    header = ["solution", "rows", "failed"] + [f"{m} median (mean)" for m in metrics] + ["singularities / trial"]
+    header = ["solution", "rows", "failed"] + (["broken"] if thresholds else []) + \
+        [f"{m} median (mean)" for m in metrics] + ["singularities / trial"]
     body = []
     for s in solutions:
         rs = by_sol[s]
         ok = [r for r in rs if r["status"] == "ok"]
         line = [html.escape(s), str(len(rs)), f"{100.0 * (len(rs) - len(ok)) / len(rs):.0f} %"]
+        if thresholds:
+            line.append(f"{100.0 * sum(broken(r) for r in rs) / len(rs):.0f} %")
         cells = []
         for c in mcols:
             vals = [v for v in (_num(r.get(c)) for r in ok) if v is not None]
@@ -196,14 +210,16 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
             for v in vals:
                 rs = [r for r in by_sol[s] if r.get(p) == v]
                 ok = [r for r in rs if r["status"] == "ok"]
-                fr.append(100.0 * (len(rs) - len(ok)) / len(rs) if rs else None)
+                n_bad = sum(broken(r) for r in rs) if thresholds else len(rs) - len(ok)
+                fr.append(100.0 * n_bad / len(rs) if rs else None)
                 sr.append(float(np.mean([_num(r.get("sing_total")) or 0.0 for r in ok])) if ok else None)
                 mv = [x for x in (_num(r.get(first)) for r in ok) if x is not None] if first else []
                 mr.append(float(np.median(mv)) if mv else None)
                 tbody.append([html.escape(s), _fmt(v), _fmt(fr[-1], 3) + (" %" if fr[-1] is not None else ""),
                               _fmt(sr[-1], 3), _fmt(mr[-1])])
             stats[s] = {"fail": fr, "sing": sr, "metric": mr}
-        panels = [("fail", "failure rate (%)"), ("sing", "singularities per trial")]
+        panels = [("fail", "broken: failed or past a threshold (%)" if thresholds else "failure rate (%)"),
+                  ("sing", "singularities per trial")]
         if first:
             panels.append(("metric", f"median {metrics[0]}"))
         fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
@@ -226,7 +242,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         plt.close(fig)
         figures.append(fname)
         env_html.append(f"<h3>{html.escape(p)}</h3><figure><img src=\"figures/{fname}\" alt=\"envelope {html.escape(p)}\"></figure>"
-                        + _table(["solution", p, "failed", "singularities / trial", f"median {metrics[0] if metrics else ''}"], tbody))
+                        + _table(["solution", p, "broken" if thresholds else "failed", "singularities / trial", f"median {metrics[0] if metrics else ''}"], tbody))
     parts.append("<h2>Performance envelope</h2>" + ("".join(env_html) or "<p>Nothing swept.</p>"))
 
     # ---------------------------------------------------------------- singularities by cause

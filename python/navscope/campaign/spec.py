@@ -13,9 +13,11 @@ trial runs, parameter sweeps (the cartesian product of the listed values) and th
     metrics: [ate.rmse, rpe.seconds.trans.rmse, completeness]   # paths into evaluation.json
 
 World files are read on the client (relative paths from the campaign file's folder). Further keys:
-``name``, ``timeout`` (seconds a trial may take before it is recorded as failed), ``keep_runs`` (keep each
-trial's run directory in DIR/runs when the worker shares the filesystem; default true) and ``trial`` (the
-function each trial runs, ``module:function``; default the whole pipeline). Any other key is refused.
+``name``, ``thresholds`` (metric -> the value above which a solution counts as broken in the report, e.g.
+``{ate.rmse: 0.5}``), ``timeout`` (seconds a trial may take before it is recorded as failed), ``keep_runs``
+(keep each trial's run directory in DIR/runs when the worker shares the filesystem; default true) and
+``trial`` (the function each trial runs, ``module:function``; default the whole pipeline). Any other key is
+refused.
 
 A trial is one world x seed x sweep point. It is described by value (the world's YAML text, the seed, the
 duration and the parameters), so that a worker needs nothing but the installed package, and it is named by a
@@ -35,7 +37,7 @@ from pathlib import Path
 from typing import Any, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from navscope.errors import ConfigError
 
@@ -81,6 +83,9 @@ class CampaignSpec(BaseModel):
     solutions: list[str] = Field(..., min_length=1, description="The solutions every trial runs.")
     sweep: dict[str, list[Scalar]] = Field(default_factory=dict, description="Parameter -> values (cartesian product).")
     metrics: list[str] = Field(list(DEFAULT_METRICS), min_length=1, description="Evaluation metrics to keep (dotted).")
+    thresholds: dict[str, float] = Field(default_factory=dict,
+                                         description="Kept metric -> the value above which a solution counts as "
+                                                     "broken in the report (e.g. ate.rmse: 0.5).")
     timeout: float | None = Field(None, gt=0, description="Seconds a trial may take before it is recorded as failed.")
     keep_runs: bool = Field(True, description="Keep each trial's run directory in DIR/runs (shared filesystem only).")
     trial: str = Field(DEFAULT_TRIAL, description="The trial function, module:function (advanced; tests, plug-ins).")
@@ -124,6 +129,13 @@ class CampaignSpec(BaseModel):
             if key.startswith(VO_PREFIX):
                 _check_vo_values(key, values)
         return v
+
+    @model_validator(mode="after")
+    def _thresholds(self) -> "CampaignSpec":
+        for m in self.thresholds:
+            if m not in self.metrics:
+                raise ValueError(f"thresholds: {m!r} is not a kept metric (metrics: {', '.join(self.metrics)})")
+        return self
 
     @field_validator("trial")
     @classmethod

@@ -115,7 +115,6 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     except Exception as exc:  # noqa: BLE001 - find which solution fails; the others are still results
         if len(solutions) < 2:
             raise
-        whole = _error_text(exc)
         for s in solutions:
             probe = Path(tempfile.mkdtemp(prefix="navscope-probe-"))
             try:
@@ -130,7 +129,6 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
         workdir.mkdir(parents=True, exist_ok=True)
         run_dir = Path(run_solutions(dataset, workdir, solutions=[s for s in run_list if s not in failed],
                                      config=config))
-        del whole
     del dataset
     t2 = time.perf_counter()
     evaluation = evaluate_run(run_dir)
@@ -165,6 +163,8 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
         if s in failed:
             row["status"], row["error"] = "failed", failed[s]
             row["metrics"] = {}
+        elif res is not None and res.get("n_samples") == 0:
+            row["status"], row["error"] = "failed", "the solution produced no pose"
         elif res is None:
             row["status"] = "failed"
             if s in skipped:
