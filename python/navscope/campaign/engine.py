@@ -241,7 +241,12 @@ def run_campaign(
                             except Exception as exc:  # noqa: BLE001 - e.g. a result that cannot be deserialised
                                 result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
                         else:
-                            exc = fut.exception()
+                            try:
+                                exc = fut.exception()
+                            except BaseException as cancelled:  # noqa: BLE001 - e.g. cancelled by the scheduler
+                                if isinstance(cancelled, KeyboardInterrupt):
+                                    raise
+                                exc = cancelled
                             result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
                         del fut
                         record(trial, result)
