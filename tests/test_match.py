@@ -427,3 +427,18 @@ def test_gil_is_released_while_odometry_runs():
     th.join()
     # with the GIL held the spinning thread would stall for the whole call
     assert elapsed > 0.005 and c1 - c0 > 1000, (elapsed, c1 - c0)
+
+
+@pytest.mark.parametrize("variant", navscope.VARIANTS)
+def test_unmatched_points_show_in_the_rejection_ratio(variant):
+    """Data points with no counterpart (a person in view of the data scan only) are candidates that the
+    threshold rejects: the per-match rejection ratio reports them for every variant."""
+    data, model, truth = pair(P_MODEL, P_DATA)
+    person = data.copy()
+    person[100:130] *= 0.4  # 30 returns from an object 60 % nearer, absent from the model
+    clean = navscope.match(data, model, variant)
+    r = navscope.match(person, model, variant)
+    assert r.converged and err(r.pose, truth)[0] < BOUND[variant.split("-")[0]][0]
+    assert r.n_candidates - r.n_valid >= 20 > clean.n_candidates - clean.n_valid
+    d = navscope.odometry([model, person], variant).diagnostics
+    assert d["rejection_ratio"][0] == pytest.approx(1 - r.n_valid / r.n_candidates)

@@ -14,10 +14,12 @@ per-iteration trace, and diagnostics built from the model normals: the 3x3 norma
 char_len * theta)``, model frame) and the covariance ``sigma^2 H^-1`` (Bengtsson & Baerveldt 2003, with
 point-to-line residuals; for the ``nn`` variants it is an optimistic indication, see ALGORITHMS 4).
 
-Counts: ``n_points`` valid data points; ``n_candidates`` those whose nearest model point lies within the
-search radius (the current threshold, plus for ``interp``/``plicp`` the longest model segment) and, for the
-segment associations, whose nearest model point has a neighbour on the same surface; ``n_valid`` the pairs
-the threshold keeps. ``n_valid <= n_candidates <= n_points`` always.
+Counts: ``n_points`` valid data points; ``n_valid`` the pairs the threshold keeps; ``n_candidates`` the
+associated points: per match (final pose), every point with a nearest model point (for ``interp``/``plicp``:
+one with a neighbour on the same surface), so ``rejection_ratio`` is the share the final threshold rejects;
+per iteration (trace), only those within the search radius of that iteration (the threshold, plus for the
+segment associations the longest model segment), since farther pairs cannot be kept.
+``n_valid <= n_candidates <= n_points`` always.
 
 Nearest-neighbour search (``nn_search``): all four methods are exact and give identical matches; chosen by
 measurement inside the full ICP loop (benchmarks/bench_match.py), the scan's angular order is the fastest

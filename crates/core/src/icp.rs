@@ -597,7 +597,13 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
 
 /// The final association at `pose` and the diagnostics built from it.
 fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: f64, ws: &mut Workspace) -> MatchResult {
-    let n_cand = if data.is_empty() || model.scan.is_empty() { 0 } else { associate(data, &pose, model, variant.assoc, dmax, ws) };
+    // unbounded search: every point with a (same-surface) model partner is a candidate, so that the
+    // rejection ratio says how many of them the final threshold rejects, for every variant
+    let n_cand = if data.is_empty() || model.scan.is_empty() {
+        0
+    } else {
+        associate(data, &pose, model, variant.assoc, f64::INFINITY, ws)
+    };
     let (n_valid, residual, _) = if n_cand > 0 { mean_median(&ws.dist, dmax, &mut ws.kept) } else { (0, f64::NAN, f64::NAN) };
     let mut h = [[0.0f64; 3]; 3];
     let (mut e, mut k, mut r2sum) = (0.0, 0usize, 0.0);
