@@ -258,7 +258,7 @@ fn cached_nearest(
     let lim = c.s - delta;
     if lim > 0.0 {
         if c.i1 == u32::MAX {
-            if radius <= lim {
+            if radius * (1.0 + 1e-12) < lim {
                 *hits += 1;
                 return None;
             }
@@ -682,5 +682,82 @@ fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: 
         covariance,
         trace: Vec::new(),
         time_us: 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::NnMethod;
+
+    fn scan(seed: u64) -> Scan {
+        let mut st = seed;
+        let mut rnd = move || {
+            st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((st >> 11) as f64) / ((1u64 << 53) as f64)
+        };
+        let r: Vec<f64> = (0..360)
+            .map(|j| if j % 50 == 7 { f64::NAN } else { 2.0 + (j / 40) as f64 * 0.4 + 0.05 * rnd() })
+            .collect();
+        Scan::from_polar(&r, -std::f64::consts::PI, std::f64::consts::PI / 180.0, 0.0, 30.0).unwrap()
+    }
+
+    /// The cached association equals a fresh one (cache cleared) at every pose of a converging sequence,
+    /// for every association and search method, with gates that shrink and grow.
+    #[test]
+    fn cached_association_is_exact() {
+        let data = scan(1);
+        for method in [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid] {
+            let p = IcpParams { nn_search: method, ..IcpParams::default() };
+            let model = Model::new(scan(2), &p);
+            for assoc in [Association::Nn, Association::Interp, Association::Plicp] {
+                let mut ws = Workspace::new();
+                ws.hints.resize(data.len(), u32::MAX);
+                ws.cache.resize(data.len(), NO_CACHE);
+                for k in 0..40 {
+                    let f = 0.7f64.powi(k);
+                    let pose = Pose2::new(0.08 * f, -0.05 * f, 0.03 * f * (k as f64).cos());
+                    let gate = [0.3, 0.05, 0.5, 0.02, f64::INFINITY][k as usize % 5];
+                    let n1 = associate(&data, &pose, &model, assoc, gate, &mut ws);
+                    let mut fresh = Workspace::new();
+                    fresh.hints.resize(data.len(), u32::MAX);
+                    fresh.cache.resize(data.len(), NO_CACHE);
+                    let n2 = associate(&data, &pose, &model, assoc, gate, &mut fresh);
+                    assert_eq!(n1, n2, "{method:?} {assoc:?} step {k}");
+                    for (a, b) in ws.corr.iter().zip(&fresh.corr) {
+                        assert_eq!(a.ok, b.ok);
+                        if a.ok {
+                            assert_eq!(a.j, b.j, "{method:?} {assoc:?} step {k}");
+                            assert!((a.d - b.d).abs() < 1e-15);
+                        }
+                    }
+                }
+                assert!(ws.cache_hits > 0, "the cache was never used");
+            }
+        }
+    }
+
+    #[test]
+    fn point_to_line_solve_is_the_exact_minimiser() {
+        // points on three non-parallel lines, moved by a known increment: the solve returns it exactly
+        let truth = Pose2::new(0.12, -0.07, 0.2);
+        let lines = [([0.0, 3.0], [1.0, 0.0]), ([4.0, 0.0], [0.0, 1.0]), ([-2.0, -2.0], [0.6, -0.8])];
+        let mut tp = Vec::new();
+        let mut corr = Vec::new();
+        let inv = truth.inverse();
+        for (q, dir) in lines {
+            for k in -5..=5 {
+                let m = [q[0] + 0.3 * k as f64 * dir[0], q[1] + 0.3 * k as f64 * dir[1]];
+                // the data point is the model point moved back, then slid along its line
+                let p = inv.apply([m[0] + 0.05 * dir[0], m[1] + 0.05 * dir[1]]);
+                tp.push(p);
+                corr.push(Corr { ok: true, j: 0, target: m, normal: [-dir[1], dir[0]], d: 0.0 });
+            }
+        }
+        // exact up to the 1e-10 relative ridge on the translation (which the ICP loop, solving for ever
+        // smaller increments, removes)
+        let inc = solve_point_to_line(&tp, &corr, 1.0).unwrap();
+        assert!((inc.x - truth.x).abs() < 1e-9 && (inc.y - truth.y).abs() < 1e-9, "{inc:?}");
+        assert!((inc.theta - truth.theta).abs() < 1e-9);
     }
 }
