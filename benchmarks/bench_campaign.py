@@ -10,8 +10,10 @@ Two kinds of trial:
   (dm-mapping, 75 s simulated: about 1 s per trial), solutions encoder, ins and vo-nn-at.
 
 Overhead = (wall time x workers - sum of the trial functions' own time) / sum of their own time, measured from
-the first submission to the last committed row (cluster start-up is reported apart). Targets: ratio >= 1.8,
-overhead < 5 %.
+the first submission to the last committed row (cluster start-up is reported apart). The cores are shared with
+whatever else runs: the work trials report their cpu share (process time / wall time; below 1 they waited for
+a core), and a plain process pool runs the same work in the same rounds as the baseline of what the machine
+allowed. Targets: ratio >= 1.8, overhead < 5 %.
 """
 
 from __future__ import annotations
@@ -52,11 +54,12 @@ def _burn(n: int) -> float:
 def work_trial(trial, workdir):
     """A fixed amount of CPU work (``NAVSCOPE_BENCH_WORK`` loop steps), then one row per solution."""
     n = int(os.environ.get(WORK_ENV, "2000000"))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     acc = _burn(n)
-    t = time.perf_counter() - t0
-    return [{"solution": s, "metrics": {"ate.rmse": acc * 1e-12 + trial.seed}, "timings": {"run": t}}
-            for s in trial.solutions]
+    t, c = time.perf_counter() - t0, time.process_time() - c0
+    # cpu_share: the share of its wall time the trial had a core (below 1: it waited for one)
+    return [{"solution": s, "metrics": {"ate.rmse": acc * 1e-12 + trial.seed, "cpu_share": c / t},
+             "timings": {"run": t}} for s in trial.solutions]
 
 
 def _vo_works() -> bool:
@@ -100,15 +103,21 @@ def measure(spec: dict, workers: int, root: Path) -> dict:
     out = root / f"w{workers}"
     s = run_campaign(spec, out, workers=workers)
     con = duckdb.connect(str(out / "results.duckdb"), read_only=True)
-    work, task, failed = con.execute(
-        "SELECT sum(w), sum(t), sum(f) FROM (SELECT trial_id, any_value(time_work) w, any_value(time_trial) t, "
-        "max(CASE WHEN status = 'ok' THEN 0 ELSE 1 END) f FROM results GROUP BY trial_id)"
+    cpu = "any_value(cpu_share)" if "cpu_share" in spec.get("metrics", []) else "NULL"
+    work, task, failed, share = con.execute(
+        "SELECT sum(w), sum(t), sum(f), avg(c) FROM (SELECT trial_id, any_value(time_work) w, any_value(time_trial) t, "
+        f"max(CASE WHEN status = 'ok' THEN 0 ELSE 1 END) f, {cpu} c FROM results GROUP BY trial_id)"
     ).fetchone()
+    busy = [b for (b,) in con.execute(
+        "SELECT sum(t) FROM (SELECT worker, trial_id, any_value(time_trial) t FROM results GROUP BY ALL) GROUP BY worker"
+    ).fetchall()]
     con.close()
-    return {"workers": s.n_workers if workers else 0, "trials": s.run, "failed": int(failed or 0),
+    # the end of a campaign: workers that ran out of trials wait for the last ones (part of the overhead)
+    tail = (max(busy) - min(busy)) / work if workers > 1 and len(busy) > 1 else 0.0
+    return {"tail": tail, "workers": s.n_workers if workers else 0, "trials": s.run, "failed": int(failed or 0),
             "elapsed": s.elapsed, "startup": s.startup, "work": work, "task": task,
             "trials_per_min": s.trials_per_minute, "mean_trial": work / s.run,
-            "overhead": (s.elapsed * max(workers, 1) - work) / work}
+            "overhead": (s.elapsed * max(workers, 1) - work) / work, "cpu_share": share}
 
 
 def main() -> int:
@@ -126,7 +135,7 @@ def main() -> int:
     root = Path(tempfile.mkdtemp(prefix="navscope-bench-campaign-"))
     (root / "world.yaml").write_text(WORLD)
     kinds = {"work": {"worlds": [str(root / "world.yaml")], "seeds": seeds, "solutions": ["encoder", "ins"],
-                      "trial": "bench_campaign:work_trial", "metrics": ["ate.rmse"], "keep_runs": False}}
+                      "trial": "bench_campaign:work_trial", "metrics": ["ate.rmse", "cpu_share"], "keep_runs": False}}
     if args.real:
         solutions = ["encoder", "ins"] + (["vo-nn-at"] if _vo_works() else [])
         kinds["real"] = {"worlds": [args.real_world], "seeds": seeds, "duration": args.real_duration,
@@ -137,17 +146,19 @@ def main() -> int:
         print(f"\n== {kind} trials ({len(seeds)} trials); rounds of 1 worker, 2 workers"
               + (" and the plain process pool" if kind == "work" else "") + " back to back (the cores are shared)")
         print(f"{'round':>5} {'mode':>10} {'trials/min':>11} {'mean trial s':>13} {'wall s':>8} {'startup s':>10} "
-              f"{'overhead':>9} {'failed':>7}")
+              f"{'overhead':>9} {'of it tail':>10} {'failed':>7} {'cpu share':>10}")
         rounds = []
         serial = measure(spec, 0, root / kind / "serial")
         print(f"{'-':>5} {'serial':>10} {serial['trials_per_min']:11.1f} {serial['mean_trial']:13.3f} "
-              f"{serial['elapsed']:8.2f} {0:10.2f} {100 * serial['overhead']:8.1f}% {serial['failed']:7d}")
+              f"{serial['elapsed']:8.2f} {0:10.2f} {100 * serial['overhead']:8.1f}% {0:9.1f}% {serial['failed']:7d}")
         for i in range(args.repeats):
             rows = {w: measure(spec, w, root / kind / f"r{i}") for w in (1, 2)}
             for w, r in rows.items():
                 mode = f"{w} worker" + ("s" if w > 1 else "")
+                share = "-" if r["cpu_share"] is None else f"{r['cpu_share']:.2f}"
                 print(f"{i:5d} {mode:>10} {r['trials_per_min']:11.1f} {r['mean_trial']:13.3f} {r['elapsed']:8.2f} "
-                      f"{r['startup']:10.2f} {100 * r['overhead']:8.1f}% {r['failed']:7d}")
+                      f"{r['startup']:10.2f} {100 * r['overhead']:8.1f}% {100 * r['tail']:9.1f}% {r['failed']:7d} "
+                      f"{share:>10}")
             rnd = {"rows": rows, "ratio": rows[2]["trials_per_min"] / rows[1]["trials_per_min"]}
             if kind == "work":
                 raw1, raw2 = raw_parallel(n, len(seeds), 1), raw_parallel(n, len(seeds), 2)
@@ -164,6 +175,9 @@ def main() -> int:
             eff = ", ".join(f"{r['ratio'] / r['raw_ratio']:.2f}" for r in rounds)
             print(f"the plain process pool in the same rounds: {pools}x (what the shared cores allowed); "
                   f"engine / pool: {eff}")
+        limited = [2 * (1 + r["rows"][1]["overhead"]) / (1 + r["rows"][2]["overhead"]) for r in rounds]
+        print("speed-up the engine allows (2 x (1 + overhead with 1) / (1 + overhead with 2), i.e. if the trials "
+              f"kept their 1-worker time): {', '.join(f'{x:.2f}' for x in limited)}x")
         print(f"per-trial engine overhead, 1 worker: {100 * ovh:.1f} % of {mean1:.2f} s trials "
               f"= {1000 * ovh * mean1:.0f} ms per trial (target < 5 %)")
         results[kind] = {"serial": serial, "rounds": rounds}
