@@ -163,18 +163,53 @@ def test_wall_hit_gives_a_contact_and_encoder_error_grows_while_the_robot_stands
     assert wps[0]["gave_up"] and wps[1]["reached"]
 
 
+EXACT_ENCODERS = {"encoders.scale_error": 0.0, "encoders.track_error": 0.0, "encoders.diameter_ratio": 1.0}
+
+
 def test_slippery_floor_drifts_more_than_box_room(box_room, slippery):
-    d_box = _drift(box_room)
-    d_slip = _drift(slippery)
-    assert d_slip[-1] > 2.0 * d_box[-1]
-    # with exact encoders and the same start and speed, all of the drift is the physics' wheel slip
-    exact = {"encoders.scale_error": 0.0, "operator.variability": 0.0}
+    # with the default (systematically wrong) odometry both drift, by amounts of the same order as the slip's,
+    # which may add or cancel; with exact encoders and the same start and speed, all of the drift is the
+    # physics' wheel slip
+    exact = {**EXACT_ENCODERS, "operator.variability": 0.0}
     d_box0 = _drift(simulate("box-room", seed=0, overrides=exact))
     d_slip0 = _drift(simulate("slippery", seed=0, overrides=exact))
     assert d_slip0[-1] > 5.0 * d_box0[-1]
     assert d_slip0.mean() > 3.0 * d_box0.mean()
     # and the same route was driven
     assert abs(box_room.duration() - slippery.duration()) < 5.0
+
+
+def test_encoder_systematic_errors_borenstein(box_room):
+    enc = box_room.meta["models"]["encoders"]
+    # drawn per robot around the nominal values of an uncalibrated P2AT-class robot
+    assert 0.9 < enc["E_b"] < 1.0 and 1.0 < enc["E_d"] < 1.01
+    assert enc["configured_track"] == pytest.approx(enc["E_b"] * enc["effective_track"])
+    other = simulate("box-room", seed=4, duration=2.0).meta["models"]["encoders"]
+    assert other["E_b"] != enc["E_b"] and other["E_d"] != enc["E_d"]
+    base = {**EXACT_ENCODERS, "operator.variability": 0.0}
+    exact = simulate("box-room", seed=3, overrides=base)
+    e_b = -0.05
+    wide = simulate("box-room", seed=3, overrides={**base, "encoders.track_error": e_b})
+    e_d = 1.01
+    ratio = simulate("box-room", seed=3, overrides={**base, "encoders.diameter_ratio": e_d})
+    # the same physics (the odometry model does not drive the robot)
+    assert np.array_equal(exact.ground_truth.poses, wide.ground_truth.poses)
+    h0 = np.unwrap(exact.odom.poses[:, 2])
+    # E_b: the heading error grows with the amount turned, by (1 / E_b - 1) of it
+    truth = np.unwrap(exact.ground_truth.poses[:, 2]) - exact.ground_truth.poses[0, 2]
+    err0 = h0 - truth
+    err_b = np.unwrap(wide.odom.poses[:, 2]) - truth
+    turned = np.cumsum(np.abs(np.diff(truth, prepend=truth[0])))
+    assert turned[-1] > 1.5 * math.pi
+    slope = np.polyfit(truth, err_b - err0, 1)[0]
+    assert slope == pytest.approx(1.0 / (1.0 + e_b) - 1.0, rel=0.02)
+    assert abs(err_b[-1]) > 3.0 * abs(err0[-1]) and abs(err_b[-1]) > 0.03 * abs(truth[-1])
+    # E_d: a straight drive looks like a curve, 2 (E_d - 1) / (E_d + 1) / b rad per metre driven
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(exact.odom.poses[:, :2], axis=0).T))])
+    b = ratio.meta["models"]["odometry"]["configured_track"]
+    curve = np.unwrap(ratio.odom.poses[:, 2]) - h0
+    assert curve[-1] == pytest.approx(2 * (e_d - 1) / (e_d + 1) / b * s[-1], rel=0.05)
+    assert curve[-1] > 0.02
 
 
 # ------------------------------------------------------------------------------------------------ INS, encoders

@@ -14,7 +14,9 @@ robot's wheels keep turning and slip), walls and obstacles as static geoms, fric
 bumps, movers as mocap bodies. The sensors are models over what the physics produced (``sensors``): laser by
 ``mj_multiRay`` from the laser's pose on the body (it tilts with the body and sees the floor), Gaussian range
 noise and 1 cm quantisation, no return = ``range_max`` (20.0 exactly, invalid by the ``Scans`` rule); encoder
-ticks with a per-run scale error and the robot's own skid-steer odometry (effective track width); IMU with
+ticks with a per-run scale error and the robot's own skid-steer odometry with Borenstein-type systematic errors
+(a configured track width a few percent off the physics-effective one, E_b, and an unknown wheel-diameter
+ratio, E_d, drawn per robot from the seed: its heading error grows with the amount turned); IMU with
 bias and noise; the USARSim INS. The event log (``events``): ``contact``, ``slip``, ``bump``, ``tilt``,
 ``laser_fault``, ``mover_in_view``, ``degenerate_view``.
 

@@ -34,6 +34,8 @@ OVERRIDE_KEYS = {
     "floor.friction": "friction of the floor outside the world's patches",
     "ins.sigma": "INS noise factor (USARSim Sigma)",
     "encoders.scale_error": "bound of the per-run encoder scale error",
+    "encoders.track_error": "odometry's track-width error E_b - 1 (configured / physics-effective - 1), exact for every seed",
+    "encoders.diameter_ratio": "odometry's unknown right/left wheel-diameter ratio E_d, exact for every seed",
     "operator.variability": "scale of the per-seed start-pose (1 cm, 0.5 deg) and speed (3 %) variations; 0 = none",
 }
 
@@ -87,6 +89,16 @@ def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderM
             if not (0 <= v < 0.5):
                 raise ConfigError(f"overrides: encoders.scale_error must be in [0, 0.5), got {v}")
             enc.scale_error = v
+        elif key == "encoders.track_error":
+            if not (-0.5 < v < 0.5):
+                raise ConfigError(f"overrides: encoders.track_error must be in (-0.5, 0.5), got {v}")
+            enc.track_error = v
+            enc.track_error_spread = 0.0
+        elif key == "encoders.diameter_ratio":
+            if not (0.8 <= v <= 1.25):
+                raise ConfigError(f"overrides: encoders.diameter_ratio must be in [0.8, 1.25], got {v}")
+            enc.diameter_ratio = v
+            enc.diameter_ratio_spread = 0.0
         elif key == "operator.variability":
             if not (0 <= v <= 10):
                 raise ConfigError(f"overrides: operator.variability must be in [0, 10], got {v}")
@@ -441,11 +453,16 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
     if len(T) > 1:
         wvel[1:] = np.diff(pos, axis=0) / np.diff(T)[:, None]
     wheels = Wheels(T.copy(), pos, list(WHEELS), velocity=wvel)
-    odo = sn.encoder_odometry(pos, robot.wheel_radius, robot.effective_track)
-    left_v = 0.5 * (wvel[:, 0] + wvel[:, 2]) * robot.wheel_radius
-    right_v = 0.5 * (wvel[:, 1] + wvel[:, 3]) * robot.wheel_radius
+    # the robot's own odometry, with this robot's systematic errors (drawn after the tick scales, so those
+    # stay as they were)
+    e_b, e_d = enc_model.draw_systematic(rng_enc)
+    track_cfg = robot.effective_track * (1.0 + e_b)
+    odo = sn.encoder_odometry(pos, robot.wheel_radius, track_cfg, e_d)
+    r_l, r_r = sn.side_radii(robot.wheel_radius, e_d)
+    left_v = 0.5 * (wvel[:, 0] + wvel[:, 2]) * r_l
+    right_v = 0.5 * (wvel[:, 1] + wvel[:, 3]) * r_r
     odo_v = 0.5 * (left_v + right_v)
-    odo_w = (right_v - left_v) / robot.effective_track
+    odo_w = (right_v - left_v) / track_cfg
     odom = PoseStream(T.copy(), odo, frame_id="odom", extra={"vx": odo_v, "wz": odo_w})
 
     # IMU
@@ -472,11 +489,20 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
     models = {
         "robot": robot.to_dict(),
         "laser": laser.to_dict(),
-        "encoders": {**enc_model.to_dict(), "scale": scale.tolist(), "names": list(WHEELS)},
+        "encoders": {**enc_model.to_dict(), "scale": scale.tolist(), "names": list(WHEELS),
+                     "E_b": 1.0 + e_b, "E_d": e_d, "track_error_drawn": e_b, "diameter_ratio_drawn": e_d,
+                     "configured_track": track_cfg, "effective_track": robot.effective_track},
         "odometry": {
-            "model": "skid-steer: v = r (wL + wR) / 2, w = r (wR - wL) / effective_track; wL, wR side means",
+            "model": "skid-steer: v = (r_L wL + r_R wR) / 2, w = (r_R wR - r_L wL) / configured_track; wL, wR side "
+                     "means; r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1); configured_track = E_b * "
+                     "effective_track (Borenstein systematic errors, models.encoders)",
             "wheel_radius": robot.wheel_radius,
+            "wheel_radius_left": r_l,
+            "wheel_radius_right": r_r,
             "effective_track": robot.effective_track,
+            "configured_track": track_cfg,
+            "E_b": 1.0 + e_b,
+            "E_d": e_d,
             "rate": CONTROL_RATE,
             "frame": "odom (starts at the origin)",
         },

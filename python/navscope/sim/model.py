@@ -72,7 +72,7 @@ class LaserModel:
     quantization: float = 0.01
     rate: float = 10.0
     mount: tuple[float, float, float] = (0.15, 0.0, 0.0)  # x, y, yaw in the body frame
-    mount_height: float = 0.21  # above the body origin (the axle); 0.32 m above the floor
+    mount_height: float = 0.27  # above the body origin (the axle); 0.38 m above the floor, as a SICK on a P2AT's top plate
 
     @property
     def angle_min(self) -> float:

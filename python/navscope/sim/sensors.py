@@ -15,21 +15,53 @@ import numpy as np
 
 from navscope.trajectory import wrap_angle
 
-__all__ = ["EncoderModel", "ImuModel", "InsModel", "laser_ranges", "apply_laser_faults", "encoders", "encoder_odometry", "imu", "ins"]
+__all__ = ["EncoderModel", "ImuModel", "InsModel", "laser_ranges", "apply_laser_faults", "encoders", "encoder_odometry",
+           "side_radii", "imu", "ins"]
 
 
 @dataclass
 class EncoderModel:
     """USARSim ``Encoder.uc``: ticks = floor((1 + e) * spin / resolution), e ~ U(-scale_error, scale_error)
-    drawn once per run and wheel."""
+    drawn once per run and wheel; and the Borenstein-type systematic errors of the robot's own odometry
+    (ALGORITHMS 5.5), drawn once per robot (seed) around fixed nominal values:
+
+    * ``E_b`` (``track_error``): the track width the odometry is configured with differs from the
+      physics-effective one, ``b_config = (1 + track_error) * b_effective``. Every skid-steer robot has it:
+      its effective track width depends on the floor and the load, so a figure calibrated once (or the
+      manufacturer's) is a few percent off. Nominal -3 % (configured narrower: turns are over-counted by 3 %,
+      so the heading error grows with the amount turned), per robot N(-0.03, 0.01).
+    * ``E_d`` (``diameter_ratio``): the ratio of the right to the left wheel diameter the odometry does not
+      know of (worn or unequally inflated tyres), Borenstein's E_d = D_R / D_L with the mean diameter kept;
+      it makes a straight drive look like a slight curve. Nominal 1.003, per robot N(1.003, 0.001)
+      (UMBmark figures of uncalibrated robots are 1.001-1.005).
+
+    The physics (MuJoCo) keeps equal wheels and its own contact mechanics; only the odometry's kinematic
+    model is wrong, as on a real robot. ``systematic_spread = 0`` uses the nominal values exactly.
+    """
 
     resolution: float = math.radians(1.0)  # rad per tick
     scale_error: float = 0.005
     rate: float = 50.0
+    track_error: float = -0.03  # nominal E_b - 1
+    track_error_spread: float = 0.01  # sigma of the per-robot draw
+    diameter_ratio: float = 1.003  # nominal E_d = D_R / D_L
+    diameter_ratio_spread: float = 0.001  # sigma of the per-robot draw
+    systematic_spread: float = 1.0  # scale of both spreads (0: the nominal values exactly)
+
+    def draw_systematic(self, rng: np.random.Generator) -> tuple[float, float]:
+        """This robot's (track_error, diameter_ratio), drawn around the nominal values."""
+        z = rng.normal(0.0, 1.0, size=2) * self.systematic_spread
+        e_b = self.track_error + self.track_error_spread * float(z[0])
+        e_d = self.diameter_ratio + self.diameter_ratio_spread * float(z[1])
+        return float(max(e_b, -0.5)), float(max(e_d, 0.5))
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d["model"] = "ticks = floor((1 + e_wheel) * angle / resolution), e_wheel ~ U(-scale_error, scale_error) per run"
+        d["model"] = ("ticks = floor((1 + e_wheel) * angle / resolution), e_wheel ~ U(-scale_error, scale_error) per "
+                      "run; odometry with Borenstein systematic errors: configured track = (1 + e_b) * effective "
+                      "track, wheel radii r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1), "
+                      "e_b = E_b - 1 ~ N(track_error, track_error_spread), E_d ~ N(diameter_ratio, "
+                      "diameter_ratio_spread) per robot (seed)")
         return d
 
 
@@ -114,12 +146,21 @@ def encoders(angles: np.ndarray, model: EncoderModel, rng: np.random.Generator) 
     return ticks * model.resolution, e
 
 
-def encoder_odometry(positions: np.ndarray, radius: float, track: float) -> np.ndarray:
-    """Skid-steer dead reckoning from wheel positions (N, 4: fl, fr, rl, rr), starting at the origin."""
+def side_radii(radius: float, diameter_ratio: float = 1.0) -> tuple[float, float]:
+    """Left and right wheel radii of an odometry model with Borenstein's E_d = D_R / D_L (mean kept)."""
+    return 2.0 * radius / (diameter_ratio + 1.0), 2.0 * radius * diameter_ratio / (diameter_ratio + 1.0)
+
+
+def encoder_odometry(positions: np.ndarray, radius: float, track: float, diameter_ratio: float = 1.0) -> np.ndarray:
+    """Skid-steer dead reckoning from wheel positions (N, 4: fl, fr, rl, rr), starting at the origin.
+
+    ``track`` is the track width the odometry is configured with and ``diameter_ratio`` the right/left wheel
+    diameter ratio it assumes (Borenstein's E_d; 1 = equal wheels)."""
+    r_l, r_r = side_radii(radius, diameter_ratio)
     left = 0.5 * (positions[:, 0] + positions[:, 2])
     right = 0.5 * (positions[:, 1] + positions[:, 3])
-    dl = np.diff(left) * radius
-    dr = np.diff(right) * radius
+    dl = np.diff(left) * r_l
+    dr = np.diff(right) * r_r
     ds = 0.5 * (dl + dr)
     dth = (dr - dl) / track
     th = np.concatenate([[0.0], np.cumsum(dth)])
