@@ -501,3 +501,23 @@ def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
     assert "<td>encoder</td><td>0.003</td><td>50 %</td>" in html and "<td>encoder</td><td>0.02</td><td>100 %</td>" in html
     with pytest.raises(ConfigError, match="thresholds: 'rpe.rmse' is not a kept metric"):
         load_spec(dict(spec, thresholds={"rpe.rmse": 1.0}))
+
+
+@pytest.mark.skipif(not (_real_pipeline() and _vo_works()), reason="the testbed or the scan-matching core is missing")
+def test_swept_vo_parameters_reach_the_vo_and_differ(tmp_path):
+    spec = small_spec(tmp_path, solutions=["vo-nn-dist"], seeds=[1], duration=2.0, sweep={"vo.dmax": [0.05, 1.0]})
+    run_campaign(spec, tmp_path / "out", workers=0)
+    rows = query(tmp_path / "out", 'SELECT "vo.dmax", run_dir, status, ate_rmse FROM results ORDER BY 1')
+    assert [r[2] for r in rows] == ["ok", "ok"]
+    for dmax, run_dir, _, _ in rows:
+        run = json.loads((tmp_path / "out" / run_dir / "run.json").read_text())
+        assert run["config"]["vo"]["dmax"] == dmax
+    assert rows[0][3] != rows[1][3]  # a 5 cm static threshold is not the same matcher as a 1 m one
+
+
+def test_cli_campaign_refuses_a_bad_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("worlds: [box-room]\nseeds: [1]\nsolutions: [encoder]\nsweeps: {}\n")
+    res = subprocess.run([sys.executable, "-m", "navscope.cli", "campaign", str(bad), "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "unknown key 'sweeps' (line 4)" in " ".join(res.stderr.split())
