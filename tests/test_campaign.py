@@ -21,6 +21,8 @@ from navscope.campaign.report import build_campaign_report
 from navscope.errors import ConfigError
 
 HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:  # the trial functions below are found by name (test_campaign:...) in the workers
+    sys.path.insert(0, str(HERE))
 VENV_BIN = Path(sys.executable).parent
 LOG_ENV = "NAVSCOPE_TEST_TRIAL_LOG"
 
