@@ -49,9 +49,18 @@ def test_demo_end_to_end(tmp_path):
     for name in ("encoder", "vo-interp-at", "vo-plicp-at"):  # 12 s of driving: these are not lost yet
         assert ev["solutions"][name]["ate"]["rmse"] < 1.0, name
     names = sorted(p.name for p in res["figures"])
-    assert names == ["errors.png", "maps.png", "trajectories.png"]
+    expected = ["errors.png", "maps.png", "trajectories.png"]
     if importlib.util.find_spec("navscope.singularity") is not None:
         assert (run / "singularities.json").is_file()
+        # the singularity figures are in RUN/figures too (and so in the report)
+        expected += ["singularities_degeneracy.png", "singularities_errors.png", "singularities_trajectory.png"]
+    assert names == sorted(expected)
+    for p in res["figures"]:
+        assert p.parent == run / "figures" and p.stat().st_size > 1000
+    # the IMU is in the run directory, for the tilt without the dataset
+    with np.load(run / "imu.npz") as z:
+        assert z["gyro"].shape == (z["t"].shape[0], 3) and z["t"].shape[0] > 500
+    assert meta["imu"] == "imu.npz"
     if importlib.util.find_spec("navscope.report") is not None:
         assert (run / "report.html").is_file()
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from navscope.nav import run_solutions
@@ -167,3 +168,39 @@ def test_real_log_with_relations_as_the_reference(tmp_path):
         assert d["reference"] == "relations"
     # raw wheel odometry of a real robot breaks far more often than the scan matcher
     assert len([e for e in gt if e["solution"] == "encoder"]) > len([e for e in gt if e["solution"] == VO])
+
+
+BUMP_WORLD = """
+name: bump-room
+walls:
+  - [[0, 0], [9, 0], [9, 5], [0, 5], [0, 0]]
+obstacles:
+  - {box: {center: [4.0, 4.0], size: [0.6, 0.4], yaw: 0.3}}
+floor:
+  - {bump: {center: [4.0, 2.0], radius: 0.35, height: 0.03}}
+route:
+  start: [1.0, 2.0, 0.0]
+  waypoints: [[7.5, 2.0]]
+  speed: 0.5
+"""
+
+
+def test_tilt_from_the_run_directory_alone(tmp_path):
+    ds = simulate(BUMP_WORLD, seed=0, duration=14.0)
+    run = run_solutions(ds, tmp_path / "bump", solutions=["ground-truth", "encoder", VO])
+    rd = load_run(run)
+    from navscope.singularity.detect import tilt_series
+
+    # the run was made from a dataset in memory: no dataset file to reopen, the IMU comes from RUN/imu.npz
+    assert rd.run["dataset"] is None and rd.run["imu"] == "imu.npz" and rd.imu is not None
+    alone = tilt_series(rd)
+    with_ds = tilt_series(rd, dataset=ds)
+    assert alone is not None and with_ds is not None
+    assert np.array_equal(alone[0], with_ds[0]) and np.allclose(alone[1], with_ds[1])
+    bumps = [e for e in ds.events if e.kind == "bump"]
+    assert bumps
+    on = (alone[0] >= bumps[0].t_start) & (alone[0] <= bumps[0].t_end + 0.5)
+    assert alone[1][on].max() > 0.03 > alone[1][alone[0] < bumps[0].t_start - 1.0].max()
+    # without imu.npz (an older run), no dataset and no IMU: no tilt indicator rather than a failure
+    (run / "imu.npz").unlink()
+    assert tilt_series(load_run(run)) is None

@@ -30,7 +30,9 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
     """Run the whole pipeline on ``dm-mapping`` into ``out``; returns the paths and summaries it made.
 
     ``out/dm-mapping.mcap`` is the simulated dataset, ``out/run/`` the run directory (trajectories,
-    diagnostics, evaluation.json, errors/, figures/, singularities.json, report.html).
+    diagnostics, imu.npz, evaluation.json, errors/, figures/ (with the singularity figures: errors with the
+    windows shaded, the path by severity, the weak direction along the path), singularities.json,
+    report.html).
     """
     from rich.console import Console
 
@@ -78,6 +80,9 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
         singularity = importlib.import_module("navscope.singularity")
         found = singularity.detect_run(run_dir, score=True)
         singularity.print_table(found)
+        # the singularity figures land in RUN/figures beside the others, and so in the report
+        sfig = importlib.import_module("navscope.singularity.figures")
+        result["figures"] = list(result["figures"]) + list(sfig.make_singularity_figures(run_dir, result=found))
         steps["singularities"] = time.perf_counter() - t
         result["singularities"] = run_dir / "singularities.json"
     else:

@@ -6,6 +6,9 @@ RUN/trajectories/<solution>.tum     body poses, anchored at the ground-truth pos
 RUN/diagnostics/<solution>.parquet  VO: one row per scan pair (the core's columns + t, t_prev, weak_world_x/y)
 RUN/iterations/<solution>.parquet   VO: one row per scan pair and ICP iteration (+ t)
 RUN/scans.npz                       the raw scans, so that later stages need not reopen the dataset
+RUN/imu.npz                         optional, when the dataset has an IMU: t (N,), gyro (N, 3) rad/s, accel (N, 3)
+                                    m/s^2 in the body frame, so that the singularity detector's scan-plane tilt
+                                    needs no dataset either (run.json "imu": "imu.npz", else null)
 ```
 """
 
@@ -227,6 +230,13 @@ def run_solutions(
                             angle_min=np.float64(sc.angle_min), angle_increment=np.float64(sc.angle_increment),
                             range_min=np.float64(sc.range_min), range_max=np.float64(sc.range_max))
 
+    imu_file = None
+    if dataset.imu is not None and len(dataset.imu):
+        im = dataset.imu
+        np.savez_compressed(out / "imu.npz", t=np.asarray(im.t, dtype=np.float64),
+                            gyro=np.asarray(im.gyro, dtype=np.float64), accel=np.asarray(im.accel, dtype=np.float64))
+        imu_file = "imu.npz"
+
     timings: dict[str, float] = {}
     sol_meta: dict[str, Any] = {}
     written: list[str] = []
@@ -302,6 +312,7 @@ def run_solutions(
         "laser_mount": [float(v) for v in mount],
         "events": [e.to_dict() for e in dataset.events],
         "t0": float(dataset.scans.t[0]) if n_scans else None,
+        "imu": imu_file,
         "world": dataset.meta.get("world"),
         "solution_meta": sol_meta,
         "skipped": skipped,
@@ -314,7 +325,7 @@ def run_solutions(
 
 # What a run directory holds, from this stage and the later ones: rewriting a run replaces all of it, so that
 # no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it.
-_RUN_FILES = ("run.json", "scans.npz", "evaluation.json", "singularities.json", "report.html")
+_RUN_FILES = ("run.json", "scans.npz", "imu.npz", "evaluation.json", "singularities.json", "report.html")
 _RUN_DIRS = {"trajectories": ".tum", "diagnostics": ".parquet", "iterations": ".parquet", "errors": ".parquet",
              "figures": ".png"}
 

@@ -1,7 +1,7 @@
 """Reading the pieces of a run directory (DESIGN 3.4) that singularity identification needs.
 
 Everything is optional except run.json: a run without ground truth has no ``ground-truth`` trajectory, a run
-without VO has no diagnostics. Missing pieces come back as ``None``; malformed ones raise ``InputError``
+without VO has no diagnostics, a run of a dataset without IMU has no ``imu.npz``. Missing pieces come back as ``None``; malformed ones raise ``InputError``
 naming the file.
 """
 
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from navscope.dataset import Event
+from navscope.dataset import Event, Imu
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 
@@ -46,6 +46,7 @@ class RunData:
     diagnostics: dict[str, dict[str, np.ndarray]]
     scans: dict[str, np.ndarray] | None
     events: list[Event] = field(default_factory=list)
+    imu: Imu | None = None  # RUN/imu.npz (optional): gyro and accelerometer, for the scan-plane tilt
 
     @property
     def ground_truth(self) -> Trajectory | None:
@@ -118,10 +119,20 @@ def load_run(run_dir: str | Path) -> RunData:
                 scans = {k: z[k] for k in z.files}
         except Exception as exc:
             raise InputError(f"{sp}: not a readable npz archive ({exc})") from None
+    imu = None
+    ip = run_dir / "imu.npz"
+    if ip.is_file():
+        try:
+            with np.load(ip, allow_pickle=False) as z:
+                imu = Imu(z["t"], z["gyro"], z["accel"] if "accel" in z.files else np.full((len(z["t"]), 3), np.nan))
+        except Exception as exc:
+            raise InputError(f"{ip}: not a readable IMU archive (t, gyro (N, 3), accel (N, 3)): {exc}") from None
+        if imu.gyro.shape[0] != imu.t.shape[0]:
+            raise InputError(f"{ip}: {imu.t.shape[0]} stamps but {imu.gyro.shape[0]} gyro rows")
     events = []
     for i, d in enumerate(run.get("events") or []):
         try:
             events.append(Event.from_dict(d))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{rj}: events[{i}] is malformed ({exc})") from None
-    return RunData(run_dir, run, trajs, diags, scans, events)
+    return RunData(run_dir, run, trajs, diags, scans, events, imu)

@@ -21,7 +21,8 @@ __all__ = ["detect_run", "detect", "print_table", "tilt_series"]
 
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
-    """Tilt of the scan plane (rad) from the IMU, when the dataset (given, or the run's dataset file) has one.
+    """Tilt of the scan plane (rad) from the IMU: the dataset's when given, else the run directory's
+    ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one.
 
     Roll and pitch are the gyro's x and y rates integrated with a leak of time constant ``tau`` (2 s), and the
     tilt is the larger magnitude. The accelerometer is not used: on a skid-steer robot it swings by several
@@ -29,7 +30,8 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
     dm-mapping: 0.05-0.1 rad on its bump field, below 0.05 rad everywhere else.
     """
     ds = dataset
-    if ds is None:
+    imu = getattr(ds, "imu", None) if ds is not None else getattr(rd, "imu", None)
+    if imu is None and ds is None:
         src = rd.run.get("dataset")
         if not src or not Path(src).exists():
             return None
@@ -39,7 +41,7 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
             ds = load(src)
         except Exception:  # the reader is optional here: no IMU, no tilt indicator
             return None
-    imu = getattr(ds, "imu", None)
+        imu = getattr(ds, "imu", None)
     if imu is None or len(imu) < 3:
         return None
     t = np.asarray(imu.t, float)

@@ -3,7 +3,7 @@
 Inputs per scan pair: the row of ``RUN/diagnostics/<vo>.parquet``, the encoder's and the INS's body-frame
 increments over ``[t_prev, t]`` (from their trajectories), the valid-beam fraction of the data scan (from
 ``RUN/scans.npz``), whether it repeats the previous scan exactly (a frozen sensor) and, when the dataset
-(in memory, or the run's dataset file) has an IMU, the tilt of the scan plane from the gyro
+(in memory), the run directory (``RUN/imu.npz``) or the run's dataset file has an IMU, the tilt of the scan plane from the gyro
 (:func:`navscope.singularity.detect.tilt_series`). No ground truth is used.
 """
 
