@@ -400,6 +400,11 @@ def test_killed_campaign_resumes_without_duplicates(tmp_path):
             time.sleep(0.05)
         assert proc.poll() is None, f"the campaign ended before it was killed: {proc.stderr.read().decode()[-2000:]}"
         assert done >= 4
+        # the report reads a running campaign's results (from a copy: the campaign holds the database)
+        from navscope.campaign.report import load_results
+
+        rows, _, planned = load_results(out)
+        assert planned == 12 and len(rows) >= 2 * 4
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its local workers, at once
         proc.wait(10)

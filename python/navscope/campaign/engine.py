@@ -172,9 +172,9 @@ def run_campaign(
     serial = scheduler == SERIAL or (scheduler is None and workers == 0)
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "campaign.json").write_text(json.dumps(parsed.model_dump(), indent=2))
-    db = ResultsDB(out / DB_NAME)
+    db = ResultsDB(out / DB_NAME)  # first: it refuses a folder where another campaign is running
     try:
+        (out / "campaign.json").write_text(json.dumps(parsed.model_dump(), indent=2))
         db.ensure_columns(parsed.metrics, parsed.sweep)
         db.register_trials(trials)
         db.set_meta("spec", parsed.model_dump())

@@ -36,7 +36,12 @@ def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
     path = out / DB_NAME
     if not path.is_file():
         raise InputError(f"{out}: not a campaign directory (no {DB_NAME})")
-    db = ResultsDB(path, read_only=True)
+    try:
+        db = ResultsDB(path, read_only=True)
+    except InputError as exc:
+        if "lock" not in str(exc).lower():
+            raise
+        db = _snapshot(path)  # a campaign is running: report on a copy of what it has committed so far
     try:
         cur = db.con.execute("SELECT * FROM results ORDER BY trial_id, solution")
         cols = [d[0] for d in cur.description]
@@ -46,7 +51,34 @@ def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
         planned = int(db.con.execute("SELECT count(*) FROM trials").fetchone()[0])
     finally:
         db.con.close()
+        snap = getattr(db, "snapshot_dir", None)
+        if snap is not None:
+            import shutil  # noqa: PLC0415
+
+            shutil.rmtree(snap, ignore_errors=True)
     return rows, spec, planned
+
+
+def _snapshot(path: Path) -> ResultsDB:
+    """A private copy of a database that a running campaign holds (DuckDB admits one writing process)."""
+    import shutil  # noqa: PLC0415
+    import tempfile  # noqa: PLC0415
+
+    last: Exception | None = None
+    for _ in range(3):  # a copy taken during a commit may be torn: take another
+        tmp = Path(tempfile.mkdtemp(prefix="navscope-campaign-report-"))
+        try:
+            shutil.copy2(path, tmp / path.name)
+            wal = path.with_name(path.name + ".wal")
+            if wal.exists():
+                shutil.copy2(wal, tmp / wal.name)
+            db = ResultsDB(tmp / path.name)
+            db.snapshot_dir = tmp  # type: ignore[attr-defined]
+            return db
+        except Exception as exc:  # noqa: BLE001
+            shutil.rmtree(tmp, ignore_errors=True)
+            last = exc
+    raise InputError(f"{path}: cannot read the results of the running campaign: {last}")
 
 
 def _num(v: Any) -> float | None:
