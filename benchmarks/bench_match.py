@@ -106,12 +106,14 @@ def synthetic_1081(n_scans: int, seed: int = 0) -> tuple[Scans, np.ndarray]:
 
 
 # -------------------------------------------------------------------------------------------- baseline
-def numpy_icp(data: np.ndarray, model: np.ndarray, guess: np.ndarray, dmax: float = 0.5, eps: float = 1e-5,
-              max_iter: int = 100) -> np.ndarray:  # fmt: skip
-    """Plain point-to-point ICP: cKDTree nearest neighbour, static gate, closed-form 2D fit."""
+def numpy_icp(data: np.ndarray, model: np.ndarray, guess: np.ndarray, dmax: float = 0.5, eps: float = 1e-4,
+              max_iter: int = 100) -> tuple[np.ndarray, int]:  # fmt: skip
+    """Plain point-to-point ICP: cKDTree nearest neighbour, static gate, closed-form 2D fit.
+    Returns the pose and the number of iterations."""
     tree = cKDTree(model)
     x, y, th = guess
-    for _ in range(max_iter):
+    it = 0
+    for it in range(1, max_iter + 1):
         c, s = math.cos(th), math.sin(th)
         tp = data @ np.array([[c, s], [-s, c]]) + (x, y)
         d, j = tree.query(tp)
@@ -131,18 +133,21 @@ def numpy_icp(data: np.ndarray, model: np.ndarray, guess: np.ndarray, dmax: floa
         x, y, th = nx, ny, nth
         if step < eps and dth < eps:
             break
-    return np.array([x, y, th])
+    return np.array([x, y, th]), it
 
 
-def baseline_us(scans: Scans, guesses: np.ndarray, n_pairs: int) -> tuple[float, np.ndarray]:
+def baseline_us(scans: Scans, guesses: np.ndarray, n_pairs: int) -> tuple[float, np.ndarray, float]:
+    """(median us per pair, poses, median iterations) of the numpy baseline."""
     pts = [scans.points(k) for k in range(n_pairs + 1)]
     pts = [p[np.isfinite(p[:, 0])] for p in pts]
-    times, out = [], []
+    times, out, iters = [], [], []
     for k in range(1, n_pairs + 1):
         t0 = time.perf_counter()
-        out.append(numpy_icp(pts[k], pts[k - 1], guesses[k - 1]))
+        pose, it = numpy_icp(pts[k], pts[k - 1], guesses[k - 1])
         times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e6), np.array(out)
+        out.append(pose)
+        iters.append(it)
+    return float(np.median(times) * 1e6), np.array(out), float(np.median(iters))
 
 
 # ------------------------------------------------------------------------------------------------ core
@@ -163,9 +168,9 @@ def run_dataset(name: str, scans: Scans, guesses: np.ndarray, n_pairs: int) -> d
     n_pairs = min(n_pairs, len(scans) - 1)
     sc = subset(scans, n_pairs + 1)
     g = guesses[:n_pairs]
-    base, base_poses = baseline_us(sc, g, n_pairs)
-    print(f"\n== {name}: {n_pairs} pairs, {sc.n_beams} beams; numpy+cKDTree point-to-point baseline: "
-          f"{base:8.1f} us/pair ({1e6 / base:7.0f} pairs/s)")  # fmt: skip
+    base, base_poses, base_it = baseline_us(sc, g, n_pairs)
+    print(f"\n== {name}: {n_pairs} pairs, {sc.n_beams} beams; numpy+cKDTree point-to-point baseline "
+          f"(dmax 0.5 m, eps 1e-4 as nn-dist): {base:8.1f} us/pair ({1e6 / base:7.0f} pairs/s, {base_it:.0f} iterations)")  # fmt: skip
     print(f"  {'variant':12s} {'us/pair':>9s} {'pairs/s':>9s} {'wall us':>9s} {'x faster':>9s} "
           f"{'iters':>6s} {'conv %':>7s} {'resid mm':>9s}")  # fmt: skip
     res = {}
