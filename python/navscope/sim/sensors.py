@@ -28,12 +28,14 @@ class EncoderModel:
     * ``E_b`` (``track_error``): the track width the odometry is configured with differs from the
       physics-effective one, ``b_config = (1 + track_error) * b_effective``. Every skid-steer robot has it:
       its effective track width depends on the floor and the load, so a figure calibrated once (or the
-      manufacturer's) is a few percent off. Nominal -3 % (configured narrower: turns are over-counted by 3 %,
-      so the heading error grows with the amount turned), per robot N(-0.03, 0.01).
+      manufacturer's) is a few percent off. Nominal -4 % (configured narrower: turns are over-counted by about
+      4 %, so the heading error grows with the amount turned), per robot N(-0.04, 0.01). (The physics'
+      own effective track varies by about +-1.5 % with the turning speed, see ``RobotModel.effective_track``.)
     * ``E_d`` (``diameter_ratio``): the ratio of the right to the left wheel diameter the odometry does not
       know of (worn or unequally inflated tyres), Borenstein's E_d = D_R / D_L with the mean diameter kept;
-      it makes a straight drive look like a slight curve. Nominal 1.003, per robot N(1.003, 0.001)
-      (UMBmark figures of uncalibrated robots are 1.001-1.005).
+      it makes a straight drive look like a slight curve, 2 (E_d - 1) / (E_d + 1) / b rad per metre. Nominal
+      1.004, per robot N(1.004, 0.001) (UMBmark figures of uncalibrated robots are 1.001-1.005). The per-run
+      tick scale errors (``scale_error``, per wheel) add a random side ratio of about +-0.2 % on top.
 
     The physics (MuJoCo) keeps equal wheels and its own contact mechanics; only the odometry's kinematic
     model is wrong, as on a real robot. ``systematic_spread = 0`` uses the nominal values exactly.
@@ -42,9 +44,9 @@ class EncoderModel:
     resolution: float = math.radians(1.0)  # rad per tick
     scale_error: float = 0.005
     rate: float = 50.0
-    track_error: float = -0.03  # nominal E_b - 1
+    track_error: float = -0.04  # nominal E_b - 1
     track_error_spread: float = 0.01  # sigma of the per-robot draw
-    diameter_ratio: float = 1.003  # nominal E_d = D_R / D_L
+    diameter_ratio: float = 1.004  # nominal E_d = D_R / D_L
     diameter_ratio_spread: float = 0.001  # sigma of the per-robot draw
     systematic_spread: float = 1.0  # scale of both spreads (0: the nominal values exactly)
 

@@ -11,7 +11,7 @@
 #
 # The route, one singularity per section so that each stands on its own:
 #   0-60 s    a loop in the hall while a person walks across it (dynamic obstacle);
-#   66 s      a 1 s laser dropout in the hall, nobody in view, no turn;
+#   63.5 s    a 1 s laser dropout in the hall, nobody in view, driving straight;
 #   82-126 s  up through the doorway and east along the corridor: degenerate along its axis from x = 16 to
 #             x = 24 (until its east end comes within the laser's 20 m);
 #   175-187 s down into the bump room and west over the bump field: cable covers and door sills of
@@ -58,6 +58,15 @@ obstacles:
   # bump room: a few crates along the walls
   - {box: {center: [30.0, 1.0], size: [1.2, 0.8], yaw: 0.0}}
   - {box: {center: [43.0, 2.0], size: [1.0, 1.5], yaw: 0.0}}
+  # bump room: two rows of shelving units (1.2 m, gaps of 0.3 m) making the aisle of the bump field
+  - {box: {center: [34.6, 4.0], size: [1.2, 0.4], yaw: 0.0}}
+  - {box: {center: [36.1, 4.0], size: [1.2, 0.4], yaw: 0.0}}
+  - {box: {center: [37.6, 4.0], size: [1.2, 0.4], yaw: 0.0}}
+  - {box: {center: [39.1, 4.0], size: [1.2, 0.4], yaw: 0.0}}
+  - {box: {center: [34.6, 8.0], size: [1.2, 0.4], yaw: 0.0}}
+  - {box: {center: [36.1, 8.0], size: [1.2, 0.4], yaw: 0.0}}
+  - {box: {center: [37.6, 8.0], size: [1.2, 0.4], yaw: 0.0}}
+  - {box: {center: [39.1, 8.0], size: [1.2, 0.4], yaw: 0.0}}
 floor:
   # the bump field: cable covers and door sills the wheels must climb
   - {bump: {center: [38.5, 6.0], radius: 0.30, height: 0.02}}
@@ -95,4 +104,4 @@ route:
   speed: 0.55
 faults:
   # in the hall, after the person has left the laser's view and before the corridor
-  - {sensor: laser, at: 66.0, duration: 1.0, kind: dropout}
+  - {sensor: laser, at: 63.5, duration: 1.0, kind: dropout}

@@ -1,5 +1,5 @@
-# The mapping world of the study, seed 1: a long corridor with a laser dropout, a bump field and the wall hit
-# at about three quarters of the run. The whole route (about 250 s simulated) takes a few seconds.
+# The mapping world of the study, seed 1: a laser dropout in the hall, a long corridor, a bump field and the
+# wall hit at about three quarters of the run, each on its own. The whole route (about 250 s simulated) takes a few seconds.
 name: dm-mapping
 world: dm-mapping
 seed: 1
@@ -15,16 +15,16 @@ expect:
     cause: wall-contact
     detector: meta-data
     between: [180, 215]
-  - description: the laser dropout at 120 s is found and named
+  - description: the laser dropout at 63.5 s is found and named
     solution: vo-interp-at
     cause: sensor-dropout
-    between: [119.5, 122]
+    between: [63, 65.5]
   - description: the long corridor is degenerate along its axis
     solution: vo-interp-at
     cause: degenerate-geometry
     axis: x
-    between: [90, 110]
+    between: [88, 126]
   - description: the bump field tilts the scan plane
     solution: vo-interp-at
     cause: scan-plane-tilt
-    between: [170, 182]
+    between: [175, 188]
