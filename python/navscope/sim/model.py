@@ -40,9 +40,10 @@ class RobotModel:
     wheel_torque_limit: float = 6.0  # N m per wheel: above the traction limit, so blocked wheels slip
     wheel_kv: float = 10.0  # velocity servo gain, N m s / rad
     wheel_armature: float = 0.02  # reflected rotor inertia of motor and gearbox, kg m^2
-    # the robot's own odometry: skid-steer kinematics with an effective track width (calibrated on the default
-    # floor, friction 0.8, by turning in place in this model: 0.72-0.74 m for wheel surface speeds of
-    # 0.25-0.5 m/s; the geometric track is 0.40 m, so chi = 1.8 as reported for skid-steer robots)
+    # the physics-effective track width of skid-steer kinematics (measured on the default floor, friction 0.8,
+    # by turning in place in this model: 0.72-0.74 m for wheel surface speeds of 0.25-0.5 m/s; the geometric
+    # track is 0.40 m, so chi = 1.8 as reported for skid-steer robots). The controller commands the wheels
+    # with it; the robot's own odometry is configured a few percent off it (E_b, ``sensors.EncoderModel``)
     effective_track: float = 0.72
 
     @property
