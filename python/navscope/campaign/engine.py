@@ -150,7 +150,8 @@ def _start_dask(scheduler: str | None, workers: int | None):
     # A trial that kills its worker (a crash in compiled code) is tried once more, not three times; and each
     # worker holds only the trial it runs, so that no waiting trial is blamed for a crash that is not its own.
     with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        # dashboard on a free port: the default one may be taken by another cluster on this machine
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
