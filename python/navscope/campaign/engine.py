@@ -6,6 +6,15 @@ it completes (``as_completed``). A trial that raises or times out is recorded as
 worker that dies is recorded likewise once Dask gives up on the task. The campaign's progress (done, failed,
 rate, ETA) is shown with rich and kept in ``DIR/progress.json``.
 
+The campaign folder DIR::
+
+    DIR/results.duckdb     the results (tables results, trials, campaign; see navscope.campaign.db)
+    DIR/campaign.json      the campaign as last run
+    DIR/progress.json      total, todo, done, failed, rate_per_min, eta_s (rewritten after each trial)
+    DIR/runs/<trial_id>/   each trial's run directory (when its worker shares DIR and keep_runs is true)
+    DIR/report.html, DIR/figures/*.png   navscope campaign-report DIR
+    DIR/.campaign-token    how a worker tells that it sees this DIR (not another folder of the same path)
+
 Modes
 - ``scheduler=None``: a ``distributed.LocalCluster`` of ``workers`` processes (default: the number of cores),
   one thread each.
