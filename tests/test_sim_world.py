@@ -160,6 +160,10 @@ def test_bad_overrides_and_arguments():
         simulate("box-room", duration=0.1, overrides={"drive.speed": 5.0})
     with pytest.raises(ConfigError, match="laser.noise"):
         simulate("box-room", duration=0.1, overrides={"laser.noise": "loud"})
+    with pytest.raises(ConfigError, match="encoders.track_error"):
+        simulate("box-room", duration=0.1, overrides={"encoders.track_error": 0.9})
+    with pytest.raises(ConfigError, match="encoders.diameter_ratio"):
+        simulate("box-room", duration=0.1, overrides={"encoders.diameter_ratio": 0.0})
     with pytest.raises(ConfigError, match="duration"):
         simulate("box-room", duration=-1.0)
     with pytest.raises(ConfigError, match="rate_laser"):

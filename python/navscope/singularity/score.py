@@ -18,10 +18,12 @@ event kind            accepted causes                             expected in
 ``degenerate_view``   degenerate-geometry                         every VO solution
 ====================  ==========================================  =====================================
 
-``laser_fault``, ``degenerate_view`` and ``tilt`` are expected of the meta-data detector (and the fused
-result) only: a clean dropout or a degenerate view leaves no error when the matcher falls back on the
-encoder's guess, and a tilt of a few degrees none when the matcher rejects the floor returns, so the ground
-truth may rightly see nothing (its detections there still count as true positives). An event of an expected kind counts towards a solution's recall only when it is *significant*: contacts
+``laser_fault`` and ``degenerate_view`` are expected of the meta-data detector (and the fused result) only:
+a clean dropout or a degenerate view leaves no error when the matcher falls back on the encoder's guess,
+so the ground truth may rightly see nothing. Likewise a ``tilt`` whose scan plane saw the floor on fewer than
+``MIN_TILT_FLOOR_BEAMS`` (90) beams (``detail["floor_beams"]``): the matcher rejects so few floor returns and
+the tilt may leave no error; it is still expected of the meta-data detector, and ground-truth detections
+there still count as true positives. An event of an expected kind counts towards a solution's recall only when it is *significant*: contacts
 that last at least ``min_duration`` (0.5) s (a graze of a wall for one physics tick leaves no error),
 slips over which the wheels slid at least 0.1 m (``detail["distance"]``), faults and tilts always. Matching tolerance: a detection matches an event when its window overlaps
 ``[t_start - before, t_end + after]`` (before = 0.5 s, after = 2 s: effects show up after their cause).
@@ -64,10 +66,12 @@ ACCEPT = {
 
 
 # event kinds that only the meta-data detector is expected to find: a clean dropout or a degenerate view
-# leaves no error when the matcher falls back on the encoder's guess, and a scan plane tilted by a few
-# degrees (a 1.5-2 cm sill under a laser 0.38 m above the floor) may leave none when the matcher rejects the
-# floor returns, so the ground truth may see nothing
-META_ONLY = {"laser_fault", "degenerate_view", "tilt"}
+# leaves no error when the matcher falls back on the encoder's guess, so the ground truth may see nothing
+META_ONLY = {"laser_fault", "degenerate_view"}
+# a tilt is expected of the ground-truth detector only when the tilted scan plane saw the floor on at least
+# this many beams (half of a 181-beam scan): with fewer, the matcher rejects the floor returns as outliers and
+# the tilt may leave no error (a 1.5-2 cm sill under a laser 0.38 m above the floor, in an aisle)
+MIN_TILT_FLOOR_BEAMS = 90
 
 
 def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float = MIN_DURATION,
@@ -75,6 +79,10 @@ def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float 
     sols = list(solutions)
     if detector == "ground-truth" and ev.kind in META_ONLY:
         return []
+    if detector == "ground-truth" and ev.kind == "tilt":
+        fb = ev.detail.get("floor_beams")
+        if fb is not None and int(fb) < MIN_TILT_FLOOR_BEAMS:
+            return []
     vo = [s for s in sols if s.startswith("vo-")]
     dur = ev.t_end - ev.t_start
     if ev.kind in ("contact", "blocked"):
