@@ -299,3 +299,18 @@ def test_relations_stand_in_for_ground_truth(tmp_path):
     assert len(enc) == 1 and enc[0]["cause"] == "wall-contact"
     assert set(enc[0]["detectors"]) == {"ground-truth", "meta-data"}
     assert enc[0]["details"]["ground-truth"]["reference"] == "relations"
+
+
+def test_a_mild_tilt_is_expected_of_the_meta_data_detector_only():
+    from navscope.dataset import Event
+    from navscope.singularity.score import expected_solutions
+
+    sols = ["ground-truth", "encoder", "vo-interp-at", "vo-plicp-at"]
+    mild = Event("tilt", 10.0, 10.4, (0.0, 0.0, 0.0), 0.06, {"floor_beams": 47})
+    heavy = Event("tilt", 20.0, 20.4, (0.0, 0.0, 0.0), 0.09, {"floor_beams": 104})
+    assert expected_solutions(mild, sols, detector="ground-truth") == []
+    assert expected_solutions(mild, sols, detector="meta-data") == ["vo-interp-at", "vo-plicp-at"]
+    assert expected_solutions(heavy, sols, detector="ground-truth") == ["vo-interp-at", "vo-plicp-at"]
+    # a log that does not say how much floor was seen: expected as before
+    unknown = Event("tilt", 30.0, 30.4, (0.0, 0.0, 0.0), 0.09, {})
+    assert expected_solutions(unknown, sols, detector="ground-truth") == ["vo-interp-at", "vo-plicp-at"]
