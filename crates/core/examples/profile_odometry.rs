@@ -8,6 +8,13 @@ use std::time::Instant;
 
 use navscope_core::{match_scans, odometry, IcpParams, Model, NnIndex, NnMethod, Pose2, Scan, Surfaces, Variant, Workspace};
 
+/// The measured work, kept out of line so that an instruction counter can be limited to it
+/// (`valgrind --tool=callgrind --toggle-collect='profile_odometry::run*'`).
+#[inline(never)]
+fn run(scans: &[Scan], variant: Variant, params: &IcpParams, guesses: &[Pose2]) -> navscope_core::Odometry {
+    odometry(scans, variant, params, Some(guesses))
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 3 {
@@ -40,7 +47,7 @@ fn main() {
     let t0 = Instant::now();
     let mut iters = 0u64;
     for _ in 0..repeats {
-        let o = odometry(&scans, variant, &params, Some(&guesses[1..]));
+        let o = run(&scans, variant, &params, &guesses[1..]);
         iters += o.results.iter().map(|r| r.iterations as u64).sum::<u64>();
     }
     let pairs = ((scans.len() - 1) * repeats).max(1);
