@@ -9,7 +9,7 @@ use crate::nn::NnIndex;
 use crate::params::{Association, IcpParams, Threshold, Variant};
 use crate::scan::{Scan, Surfaces};
 use crate::se2::{wrap_angle, Pose2};
-use crate::threshold::zhang_update;
+use crate::threshold::zhang_update_with;
 
 /// Lower limit of the adaptive threshold (m), far below any range sensor's resolution.
 pub const DMAX_FLOOR: f64 = 1e-6;
@@ -123,7 +123,8 @@ pub struct Workspace {
     tp: Vec<[f64; 2]>,
     corr: Vec<Corr>,
     dist: Vec<f64>,
-    kept: Vec<f64>,
+    kept: Vec<u64>,
+    bins: Vec<usize>,
     hints: Vec<u32>,
     cache: Vec<NnCache>,
     /// Searches answered from the cache / run in full (for the benchmark and tests).
@@ -173,23 +174,37 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
     // inclusive of the gate itself (a pair at exactly dmax is kept), also when the gate is 0
     let r2max = if radius.is_finite() { radius * radius * (1.0 + 1e-12) + f64::MIN_POSITIVE } else { f64::INFINITY };
     let n = data.len();
-    ws.tp.clear();
-    ws.corr.clear();
-    ws.dist.clear();
+    // the buffers keep their length between calls of one match: written in place, no pushes
+    ws.tp.resize(n, [0.0; 2]);
+    ws.corr.resize(n, Corr::default());
+    ws.dist.resize(n, 0.0);
+    ws.hints.resize(n, u32::MAX);
+    ws.cache.resize(n, NO_CACHE);
     let (s, c) = pose.theta.sin_cos();
-    let mp = &model.scan.pts;
+    let mp = &model.scan.pts[..];
+    let link = &model.surf.link[..mp.len()];
     let m = mp.len();
+    let dist = &mut ws.dist[..n];
     let mut n_cand = 0;
-    for i in 0..n {
-        let p = data.pts[i];
+    let mut prev_hint = u32::MAX;
+    let (hits, searches) = (&mut ws.cache_hits, &mut ws.searches);
+    let rows = data.pts[..n]
+        .iter()
+        .zip(ws.tp[..n].iter_mut())
+        .zip(ws.corr[..n].iter_mut())
+        .zip(ws.hints[..n].iter_mut())
+        .zip(ws.cache[..n].iter_mut());
+    for ((((p, tp), corr), hint), cache) in rows {
         let q = [c * p[0] - s * p[1] + pose.x, s * p[0] + c * p[1] + pose.y];
-        ws.tp.push(q);
+        *tp = q;
         let mut cr = Corr::default();
-        if ws.hints[i] == u32::MAX && i > 0 {
+        if *hint == u32::MAX {
             // no answer of its own yet: start from the previous point's, usually a neighbour in bearing
-            ws.hints[i] = ws.hints[i - 1];
+            *hint = prev_hint;
         }
-        if let Some((j, d2)) = cached_nearest(model, q, radius, r2max, &mut ws.cache[i], &mut ws.hints[i], &mut ws.cache_hits, &mut ws.searches) {
+        let found = cached_nearest(model, q, radius, r2max, cache, hint, hits, searches);
+        prev_hint = *hint;
+        if let Some((j, d2)) = found {
             let j = j as usize;
             let q1 = mp[j];
             match assoc {
@@ -198,17 +213,19 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
                 }
                 Association::Interp | Association::Plicp => {
                     // the neighbour along the scan, on the same surface, nearer to the data point
-                    let left = if j > 0 && model.surf.link[j - 1] { Some(mp[j - 1]) } else { None };
-                    let right = if j + 1 < m && model.surf.link[j] { Some(mp[j + 1]) } else { None };
-                    let q2 = match (left, right) {
-                        (Some(a), Some(b)) => {
-                            let da = dot(sub(q, a), sub(q, a));
-                            let db = dot(sub(q, b), sub(q, b));
-                            Some(if da <= db { a } else { b })
-                        }
-                        (Some(a), None) => Some(a),
-                        (None, Some(b)) => Some(b),
-                        (None, None) => None,
+                    let left = j > 0 && link[j - 1];
+                    let right = j + 1 < m && link[j];
+                    let q2 = if left && right {
+                        let (a, b) = (mp[j - 1], mp[j + 1]);
+                        let da = dot(sub(q, a), sub(q, a));
+                        let db = dot(sub(q, b), sub(q, b));
+                        Some(if da <= db { a } else { b })
+                    } else if left {
+                        Some(mp[j - 1])
+                    } else if right {
+                        Some(mp[j + 1])
+                    } else {
+                        None
                     };
                     if let Some(q2) = q2 {
                         let e = sub(q2, q1);
@@ -231,11 +248,12 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
             }
         }
         if cr.ok {
+            dist[n_cand] = cr.d;
             n_cand += 1;
-            ws.dist.push(cr.d);
         }
-        ws.corr.push(cr);
+        *corr = cr;
     }
+    ws.dist.truncate(n_cand);
     n_cand
 }
 
@@ -458,19 +476,30 @@ fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose
     Some(Pose2::new(t[0], t[1], phi))
 }
 
-fn mean_median(d: &[f64], dmax: f64, kept: &mut Vec<f64>) -> (usize, f64, f64) {
+/// Number, mean and median of the distances `<= dmax`. The distances are non-negative (or NaN, never
+/// kept), so their bit patterns order as the values do: the median is selected on integers.
+fn mean_median(d: &[f64], dmax: f64, kept: &mut Vec<u64>) -> (usize, f64, f64) {
     kept.clear();
-    kept.extend(d.iter().copied().filter(|&x| x <= dmax));
-    let n = kept.len();
+    kept.resize(d.len(), 0);
+    let buf = &mut kept[..d.len()];
+    let (mut n, mut sum) = (0usize, -0.0f64);
+    for &x in d {
+        if x <= dmax {
+            buf[n] = x.to_bits();
+            sum += x;
+            n += 1;
+        }
+    }
     if n == 0 {
         return (0, f64::NAN, f64::NAN);
     }
-    let mean = kept.iter().sum::<f64>() / n as f64;
+    let buf = &mut buf[..n];
+    let mean = sum / n as f64;
     let m = n / 2;
-    let (_, x, _) = kept.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
-    let mut med = *x;
+    let (lower, x, _) = buf.select_nth_unstable(m);
+    let mut med = f64::from_bits(*x);
     if n % 2 == 0 {
-        let lo = kept[..m].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lo = lower.iter().copied().max().map_or(f64::NEG_INFINITY, f64::from_bits);
         med = 0.5 * (med + lo);
     }
     (n, mean, med)
@@ -506,7 +535,7 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
         for it in 1..=params.max_iterations as u32 {
             let n_cand = associate(data, &pose, model, variant.assoc, dmax, ws);
             if variant.threshold == Threshold::At {
-                match zhang_update(&ws.dist, dmax, res, params.xi_bins, params.xi_valley_ratio) {
+                match zhang_update_with(&ws.dist, dmax, res, params.xi_bins, params.xi_valley_ratio, &mut ws.bins) {
                     // never below a micrometre: on exactly matching points mu = sigma = 0 would otherwise
                     // make the rule reject pairs on rounding alone
                     Some(u) => dmax = u.dmax.max(DMAX_FLOOR),

@@ -18,20 +18,27 @@ pub struct ZhangUpdate {
 /// The valley after the peak of the histogram of `d` (`bins` bins from min to max): the lower edge of the
 /// first bin after the peak whose count is at most `ratio` times the peak count; the maximum when none is.
 pub fn xi_valley(d: &[f64], bins: usize, ratio: f64) -> f64 {
-    if d.is_empty() {
-        return 0.0;
-    }
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for &x in d {
+    xi_valley_of(d.iter().copied(), bins, ratio, &mut Vec::new())
+}
+
+/// `xi_valley` of the values `d` yields, counting in `count` (a reusable buffer).
+fn xi_valley_of<I: Iterator<Item = f64> + Clone>(d: I, bins: usize, ratio: f64, count: &mut Vec<usize>) -> f64 {
+    let (mut lo, mut hi, mut any) = (f64::INFINITY, f64::NEG_INFINITY, false);
+    for x in d.clone() {
         lo = lo.min(x);
         hi = hi.max(x);
+        any = true;
+    }
+    if !any {
+        return 0.0;
     }
     if !(hi > lo) {
         return hi;
     }
     let w = (hi - lo) / bins as f64;
-    let mut count = vec![0usize; bins];
-    for &x in d {
+    count.clear();
+    count.resize(bins, 0);
+    for x in d {
         let b = (((x - lo) / w) as usize).min(bins - 1);
         count[b] += 1;
     }
@@ -53,6 +60,18 @@ pub fn xi_valley(d: &[f64], bins: usize, ratio: f64) -> f64 {
 /// Zhang's rule: keep `d <= dmax_prev`, take their mean and standard deviation, and choose Dmax(I) by
 /// comparing the mean with the data resolution `res` (D). `None` when no distance passes `dmax_prev`.
 pub fn zhang_update(d: &[f64], dmax_prev: f64, res: f64, xi_bins: usize, xi_ratio: f64) -> Option<ZhangUpdate> {
+    zhang_update_with(d, dmax_prev, res, xi_bins, xi_ratio, &mut Vec::new())
+}
+
+/// As [`zhang_update`], with a reusable buffer for the histogram (no allocation once it is large enough).
+pub fn zhang_update_with(
+    d: &[f64],
+    dmax_prev: f64,
+    res: f64,
+    xi_bins: usize,
+    xi_ratio: f64,
+    count: &mut Vec<usize>,
+) -> Option<ZhangUpdate> {
     let (mut n, mut s) = (0usize, 0.0);
     for &x in d {
         if x <= dmax_prev {
@@ -78,8 +97,7 @@ pub fn zhang_update(d: &[f64], dmax_prev: f64, res: f64, xi_bins: usize, xi_rati
     } else if mu < 6.0 * res {
         (mu + sigma, 3)
     } else {
-        let kept: Vec<f64> = d.iter().copied().filter(|&x| x <= dmax_prev).collect();
-        (xi_valley(&kept, xi_bins, xi_ratio), 4)
+        (xi_valley_of(d.iter().copied().filter(|&x| x <= dmax_prev), xi_bins, xi_ratio, count), 4)
     };
     Some(ZhangUpdate { dmax, mu, sigma, branch, n_kept: n })
 }
