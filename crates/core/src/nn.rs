@@ -54,22 +54,23 @@ impl Nn2 {
     fn empty(r2max: f64) -> Nn2 {
         Nn2 { i: u32::MAX, d1: r2max, i2: u32::MAX, d2: r2max, d3: r2max }
     }
+    /// Insert a candidate at squared distance `d`. Written as selects, not branches: whether a point is
+    /// among the nearest three is data-dependent and mispredicts often in the walks.
     #[inline]
     fn offer(&mut self, d: f64, i: u32) {
-        if d < self.d2 {
-            self.d3 = self.d2;
-            if d < self.d1 {
-                self.d2 = self.d1;
-                self.i2 = self.i;
-                self.d1 = d;
-                self.i = i;
-            } else {
-                self.d2 = d;
-                self.i2 = i;
-            }
-        } else if d < self.d3 {
-            self.d3 = d;
-        }
+        let lt1 = d < self.d1;
+        let lt2 = d < self.d2;
+        let lt3 = d < self.d3;
+        let d3 = if lt2 { self.d2 } else if lt3 { d } else { self.d3 };
+        let d2 = if lt1 { self.d1 } else if lt2 { d } else { self.d2 };
+        let i2 = if lt1 { self.i } else if lt2 { i } else { self.i2 };
+        let d1 = if lt1 { d } else { self.d1 };
+        let i1 = if lt1 { i } else { self.i };
+        self.d3 = d3;
+        self.d2 = d2;
+        self.i2 = i2;
+        self.d1 = d1;
+        self.i = i1;
     }
     #[inline]
     pub fn found(&self) -> Option<(u32, f64)> {
@@ -321,9 +322,7 @@ impl AngularIndex {
                 break;
             }
             let d = (u[0] - q[0]) * (u[0] - q[0]) + (u[1] - q[1]) * (u[1] - q[1]);
-            if d < b.d1 {
-                bp = k;
-            }
+            bp = if d < b.d1 { k } else { bp };
             b.offer(d, self.ids[k]);
             k += 1;
             if k == n {
@@ -344,9 +343,7 @@ impl AngularIndex {
                 break;
             }
             let d = (u[0] - q[0]) * (u[0] - q[0]) + (u[1] - q[1]) * (u[1] - q[1]);
-            if d < b.d1 {
-                bp = k;
-            }
+            bp = if d < b.d1 { k } else { bp };
             b.offer(d, self.ids[k]);
             k = if k == 0 { n - 1 } else { k - 1 };
         }
