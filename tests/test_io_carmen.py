@@ -286,7 +286,9 @@ def test_lenient_keeps_every_good_record_among_mutilated_ones(lines):
     np.testing.assert_allclose(ds.scans.ranges[:5], [[1, 2, 3, 4]] * 5)
     np.testing.assert_allclose(ds.scans.t[:5], 100 + 0.1 * np.arange(5))
     q = ds.meta["quirks"]
-    assert len(ds.scans) - 5 + q["bad_records"] + q["skipped_records"] <= len(lines)
+    # a mutation may insert a newline: the reader counts records per physical line, as a CARMEN file has them
+    n_records = sum(1 for ln in "\n".join(lines).split("\n") if ln.strip())
+    assert len(ds.scans) - 5 + q["bad_records"] + q["skipped_records"] <= n_records
     strict_ok = True
     try:
         parse_carmen_text(text, Path("anchor.clf"), lenient=False)
