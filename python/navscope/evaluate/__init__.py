@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +24,10 @@ import numpy as np
 
 from navscope.errors import InputError
 from navscope.evaluate import metrics
+from navscope.io.relations import read_relations
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 
-__all__ = ["evaluate_run", "print_summary", "read_relations_file", "Relations", "metrics", "ERROR_COLUMNS",
+__all__ = ["evaluate_run", "print_summary", "read_relations_file", "metrics", "ERROR_COLUMNS",
            "ALIGN_MODES"]
 
 GT = "ground-truth"
@@ -40,50 +40,16 @@ RPE_DELTAS = (("frames", 1, "frames"), ("seconds", 1.0, "seconds"), ("metres", 1
 KITTI_STEP_SECONDS = 1.0
 
 
-@dataclass
-class Relations:
-    """Relations read by the fallback reader: ``t1``, ``t2`` (K,), ``rel`` (K, 3) = pose at t2 in the frame at t1."""
-
-    t1: np.ndarray
-    t2: np.ndarray
-    rel: np.ndarray
-    path: str = ""
-
-
 def read_relations_file(path):
-    """Read a relations file with ``navscope.io.read_relations`` when available, else with a minimal reader of
-    the same convention (``t1 t2 x y z roll pitch yaw`` per line, ``#`` comments). An object that already has
-    ``t1``, ``t2`` and ``rel`` is returned as it is."""
+    """The relations of ``path`` through ``navscope.io.read_relations`` (the one reader of the convention:
+    ``t1 t2 x y z roll pitch yaw``, pose at t2 in the frame at t1). An object that already has ``t1``, ``t2``
+    and ``rel`` is returned as it is."""
     if all(hasattr(path, a) for a in ("t1", "t2", "rel")):
         return path
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: relations file not found")
-    try:
-        from navscope.io import read_relations  # type: ignore[attr-defined]
-
-        rels = read_relations(path)
-        if all(hasattr(rels, a) for a in ("t1", "t2", "rel")):
-            return rels
-    except ImportError:
-        pass  # the dataset readers are not installed: read the same convention here
-    rows = []
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        for lineno, line in enumerate(fh, start=1):
-            s = line.strip()
-            if not s or s.startswith("#"):
-                continue
-            parts = s.split()
-            if len(parts) != 8:
-                raise InputError(f"{path}:{lineno}: expected 8 fields 't1 t2 x y z roll pitch yaw', found {len(parts)}")
-            try:
-                rows.append([float(p) for p in parts])
-            except ValueError:
-                raise InputError(f"{path}:{lineno}: non-numeric field in relation line {s[:80]!r}") from None
-    if not rows:
-        raise InputError(f"{path}: no relations in the file")
-    a = np.asarray(rows)
-    return Relations(a[:, 0], a[:, 1], a[:, [2, 3, 7]], str(path))
+    return read_relations(path)
 
 
 def _clean(x: Any) -> Any:
