@@ -5,7 +5,8 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use navscope_core::{
-    match_scans, odometry, zhang_update, CoreError, IcpParams, MatchResult, Model, NnIndex, NnMethod, Pose2, Scan,
+    match_scans, odometry, zhang_update, CoreError, IcpParams, MatchResult, Model, NnIndex, NnMethod, PolarGeometry, Pose2,
+    Scan,
     StreamMatcher, Variant, Workspace,
 };
 use numpy::ndarray::Array2;
@@ -263,9 +264,20 @@ fn odometry_polar<'py>(
     let g = parse_guesses(guesses, s[0].saturating_sub(1))?;
     let r = ranges.as_array();
     let mut scans = Vec::with_capacity(s[0]);
-    for k in 0..s[0] {
-        let row: Vec<f64> = r.row(k).iter().copied().collect();
-        scans.push(Scan::from_polar(&row, angle_min, angle_increment, range_min, range_max).map_err(core_err)?);
+    if s[0] > 0 {
+        // beam directions once for the whole log; rows read in place when contiguous
+        let geom = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, s[1]).map_err(core_err)?;
+        let mut row: Vec<f64> = Vec::new();
+        for x in r.rows() {
+            scans.push(match x.as_slice() {
+                Some(sl) => Scan::from_polar_with(sl, &geom),
+                None => {
+                    row.clear();
+                    row.extend(x.iter().copied());
+                    Scan::from_polar_with(&row, &geom)
+                }
+            });
+        }
     }
     let o = guarded(py, "odometry", move || odometry(&scans, v, &p, g.as_deref()))?;
     odo_output(py, &o)

@@ -17,7 +17,7 @@ pub use icp::{match_scans, IterRecord, MatchResult, Model, Reason, Workspace};
 pub use nn::{NnIndex, NnMethod};
 pub use odometry::{odometry, Odometry, StreamMatcher};
 pub use params::{Association, IcpParams, Threshold, Variant};
-pub use scan::{Scan, Surfaces};
+pub use scan::{PolarGeometry, Scan, Surfaces};
 pub use se2::{wrap_angle, Pose2};
 pub use threshold::{xi_valley, zhang_update, ZhangUpdate};
 

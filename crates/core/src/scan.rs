@@ -28,6 +28,45 @@ fn median(v: &mut [f64]) -> f64 {
     *x
 }
 
+/// The beam geometry of a polar scanner, with each beam's direction computed once: `(sin, cos, bearing)`
+/// of `angle_min + j * angle_increment`, bearing wrapped to (-pi, pi].
+#[derive(Clone, Debug)]
+pub struct PolarGeometry {
+    pub angle_min: f64,
+    pub angle_increment: f64,
+    pub range_min: f64,
+    pub range_max: f64,
+    dirs: Vec<[f64; 3]>,
+}
+
+impl PolarGeometry {
+    /// Checks the geometry (finite angles, non-zero increment, `range_max > range_min`).
+    pub fn new(angle_min: f64, angle_increment: f64, range_min: f64, range_max: f64, n_beams: usize) -> Result<Self> {
+        if !angle_min.is_finite() || !angle_increment.is_finite() || angle_increment == 0.0 {
+            return Err(CoreError::Input(format!(
+                "scan geometry: angle_min={angle_min} and angle_increment={angle_increment} must be finite, the increment non-zero"
+            )));
+        }
+        if range_min.is_nan() || range_max.is_nan() || !(range_max > range_min) {
+            return Err(CoreError::Input(format!(
+                "scan geometry: range_max ({range_max}) must be greater than range_min ({range_min})"
+            )));
+        }
+        let dirs = (0..n_beams)
+            .map(|j| {
+                let a = angle_min + angle_increment * j as f64;
+                let (s, c) = a.sin_cos();
+                [s, c, crate::se2::wrap_angle(a)]
+            })
+            .collect();
+        Ok(PolarGeometry { angle_min, angle_increment, range_min, range_max, dirs })
+    }
+
+    pub fn n_beams(&self) -> usize {
+        self.dirs.len()
+    }
+}
+
 impl Scan {
     /// Points given as (x, y) rows in scan order; rows with a non-finite coordinate are invalid.
     pub fn from_xy(xy: &[[f64; 2]]) -> Scan {
@@ -68,38 +107,27 @@ impl Scan {
         range_min: f64,
         range_max: f64,
     ) -> Result<Scan> {
-        if !angle_min.is_finite() || !angle_increment.is_finite() || angle_increment == 0.0 {
-            return Err(CoreError::Input(format!(
-                "scan geometry: angle_min={angle_min} and angle_increment={angle_increment} must be finite, the increment non-zero"
-            )));
-        }
-        if range_min.is_nan() || range_max.is_nan() || !(range_max > range_min) {
-            return Err(CoreError::Input(format!(
-                "scan geometry: range_max ({range_max}) must be greater than range_min ({range_min})"
-            )));
-        }
-        let mut pts = Vec::with_capacity(ranges.len());
-        let mut rows = Vec::with_capacity(ranges.len());
-        let mut bearing = Vec::with_capacity(ranges.len());
-        for (j, &r) in ranges.iter().enumerate() {
-            if r.is_finite() && r > range_min && r < range_max {
-                let a = angle_min + angle_increment * j as f64;
-                let (s, c) = a.sin_cos();
-                pts.push([r * c, r * s]);
+        let g = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, ranges.len())?;
+        Ok(Scan::from_polar_with(ranges, &g))
+    }
+
+    /// As [`Scan::from_polar`] with the beam directions computed once for a whole log (identical points).
+    /// Beams beyond the geometry's count are invalid.
+    pub fn from_polar_with(ranges: &[f64], g: &PolarGeometry) -> Scan {
+        let n = ranges.len().min(g.dirs.len());
+        let mut pts = Vec::with_capacity(n);
+        let mut rows = Vec::with_capacity(n);
+        let mut bearing = Vec::with_capacity(n);
+        for (j, (&r, d)) in ranges[..n].iter().zip(&g.dirs[..n]).enumerate() {
+            if r.is_finite() && r > g.range_min && r < g.range_max {
+                pts.push([r * d[1], r * d[0]]);
                 rows.push(j as u32);
-                bearing.push(crate::se2::wrap_angle(a));
+                bearing.push(d[2]);
             }
         }
-        let mut s = Scan {
-            pts,
-            rows,
-            n_rows: ranges.len(),
-            resolution: 0.0,
-            angle_step: angle_increment.abs(),
-            bearing,
-        };
+        let mut s = Scan { pts, rows, n_rows: ranges.len(), resolution: 0.0, angle_step: g.angle_increment.abs(), bearing };
         s.resolution = s.compute_resolution();
-        Ok(s)
+        s
     }
 
     fn compute_resolution(&self) -> f64 {
