@@ -482,13 +482,14 @@ fn mean_median(d: &[f64], dmax: f64, kept: &mut Vec<u64>) -> (usize, f64, f64) {
     kept.clear();
     kept.resize(d.len(), 0);
     let buf = &mut kept[..d.len()];
-    let (mut n, mut sum) = (0usize, -0.0f64);
+    // written without data-dependent branches: always store, advance only past a kept distance (adding
+    // +0.0 for a rejected one leaves the sum unchanged)
+    let (mut n, mut sum) = (0usize, 0.0f64);
     for &x in d {
-        if x <= dmax {
-            buf[n] = x.to_bits();
-            sum += x;
-            n += 1;
-        }
+        let keep = x <= dmax;
+        buf[n.min(buf.len() - 1)] = x.to_bits();
+        sum += if keep { x } else { 0.0 };
+        n += keep as usize;
     }
     if n == 0 {
         return (0, f64::NAN, f64::NAN);

@@ -72,12 +72,12 @@ pub fn zhang_update_with(
     xi_ratio: f64,
     count: &mut Vec<usize>,
 ) -> Option<ZhangUpdate> {
+    // sums without data-dependent branches (adding +0.0 for a rejected distance leaves a sum unchanged)
     let (mut n, mut s) = (0usize, 0.0);
     for &x in d {
-        if x <= dmax_prev {
-            n += 1;
-            s += x;
-        }
+        let keep = x <= dmax_prev;
+        n += keep as usize;
+        s += if keep { x } else { 0.0 };
     }
     if n == 0 {
         return None;
@@ -85,9 +85,8 @@ pub fn zhang_update_with(
     let mu = s / n as f64;
     let mut v = 0.0;
     for &x in d {
-        if x <= dmax_prev {
-            v += (x - mu) * (x - mu);
-        }
+        let keep = x <= dmax_prev;
+        v += if keep { (x - mu) * (x - mu) } else { 0.0 };
     }
     let sigma = (v / n as f64).sqrt();
     let (dmax, branch) = if mu < res {
