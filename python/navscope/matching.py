@@ -23,7 +23,7 @@ segment associations the longest model segment), since farther pairs cannot be k
 
 Nearest-neighbour search (``nn_search``): all four methods are exact and give identical matches; chosen by
 measurement inside the full ICP loop (benchmarks/bench_match.py), the scan's angular order is the fastest
-(on FR079, 360 beams, nn-dist: angular 116 us per pair, grid 154, kd-tree 168, brute force 272), helped by
+(on FR079, 360 beams, nn-dist: angular 81 us per pair, grid 115, kd-tree 140, brute force 235), helped by
 a per-point cache that proves by the triangle inequality when the previous answer still holds.
 """
 
