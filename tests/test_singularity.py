@@ -314,3 +314,58 @@ def test_a_mild_tilt_is_expected_of_the_meta_data_detector_only():
     # a log that does not say how much floor was seen: expected as before
     unknown = Event("tilt", 30.0, 30.4, (0.0, 0.0, 0.0), 0.09, {})
     assert expected_solutions(unknown, sols, detector="ground-truth") == ["vo-interp-at", "vo-plicp-at"]
+
+
+def _biased_matcher_pair(seed: int):
+    """A straight 0.5 m/s drive and a matcher whose lateral bias takes a new, heavy-tailed (Laplace) level
+    every 2-4 s (as a point-to-point matcher's sampling bias does with every wall that comes into view),
+    plus a real 3 s drift of 0.6 of the motion at 80 s."""
+    rng = np.random.default_rng(seed)
+    n, dt, v = 1200, 0.1, 0.5
+    t = np.arange(n) * dt
+    inc_g = np.column_stack([np.full(n - 1, v * dt), np.zeros(n - 1), np.zeros(n - 1)])
+    bias = np.zeros(n - 1)
+    k = 0
+    while k < n - 1:
+        ln = int(rng.integers(20, 40))
+        bias[k:k + ln] = rng.laplace(0.0, 0.06)
+        k += ln
+    ey = (bias + rng.normal(0.0, 0.05, n - 1)) * (0.02 + v * dt)
+    ey[(t[1:] >= 80.0) & (t[1:] < 83.0)] += 0.6 * (0.02 + v * dt)
+    inc_e = inc_g + np.column_stack([np.zeros(n - 1), ey, np.zeros(n - 1)])
+
+    def integrate(inc):
+        poses = [np.zeros(3)]
+        for d in inc:
+            poses.append(compose(poses[-1][None], d[None])[0])
+        return np.array(poses)
+
+    return Trajectory(t, integrate(inc_g), name="ground-truth"), Trajectory(t, integrate(inc_e), name="vo-x")
+
+
+def test_tail_scale_agrees_with_mad_on_gaussian_and_sees_heavy_tails():
+    from navscope.singularity.gt import tail_scale
+    from navscope.singularity._common import robust_center_scale
+
+    rng = np.random.default_rng(3)
+    g = rng.normal(0.0, 1.0, 20000)
+    assert tail_scale(g, 0.95)[1] == pytest.approx(robust_center_scale(g)[1], rel=0.05)
+    lap = rng.laplace(0.0, 1.0, 20000)  # MAD sigma 1.03, q95 / 1.96 = 1.53
+    assert tail_scale(lap, 0.95)[1] > 1.4 * robust_center_scale(lap)[1]
+    assert tail_scale(lap, 0.0)[1] == robust_center_scale(lap)[1]  # q outside (0.5, 1): the MAD alone
+
+
+def test_drift_rate_change_stands_out_of_the_solutions_own_wobble():
+    from navscope.singularity.gt import GtParams, detect_gt
+
+    wobble = {0.0: 0, 0.95: 0}
+    for seed in range(6):
+        gt, est = _biased_matcher_pair(seed)
+        for q in wobble:
+            ev, _ = detect_gt(est, gt, "vo-x", params=GtParams(tail_q=q))
+            assert any(e["t_start"] <= 83.0 and e["t_end"] >= 80.0 for e in ev)  # the real drift, always found
+            wobble[q] += sum(1 for e in ev if "drift-rate-change" in e["indicators"]
+                             and not (e["t_start"] <= 83.0 and e["t_end"] >= 80.0))
+    # with the MAD alone the matcher's everyday level changes read as drift-rate changes; against the tails
+    # of its own drift rate they do not
+    assert wobble[0.0] >= 4 and wobble[0.95] <= wobble[0.0] // 3

@@ -82,6 +82,22 @@ class GtParams:
     blocked_ratio: float = 0.3
     large_t: float = 0.15
     large_r: float = 0.1
+    tail_q: float = 0.95
+
+
+def tail_scale(x: np.ndarray, q: float = 0.95, floor: float = 0.0) -> tuple[float, float]:
+    """Median and a run-wide sigma that also sees the tails: the larger of 1.4826 MAD and the ``q``
+    quantile of the absolute deviations from the median divided by its Gaussian value (1.96 for q = 0.95).
+    For Gaussian values both agree; for a heavy-tailed one the MAD alone understates the spread."""
+    from statistics import NormalDist
+
+    med, sig = robust_center_scale(x, floor)
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size < 20 or not 0.5 < q < 1.0:
+        return med, sig
+    z = NormalDist().inv_cdf(0.5 + q / 2.0)
+    return med, max(sig, float(np.quantile(np.abs(x - med), q)) / z)
 
 
 def _grid_for(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None) -> np.ndarray:
@@ -188,7 +204,7 @@ def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.n
         med, sig = sliding_center_scale(v, half, p.floor_rel)
         run = _running(v - med, m, np.mean)
         # the drift rate's own variability over the run (a biased matcher drifts at a varying rate all along)
-        rmed, rsig = robust_center_scale(run, 0.0)
+        rmed, rsig = tail_scale(run, p.tail_q, 0.0)
         run = run - rmed
         thr = np.maximum(np.maximum(p.k_drift * sig / math.sqrt(m), p.k_drift * rsig), amin)
         st = np.abs(run) / thr
