@@ -29,11 +29,18 @@ Indicators:
   ``min_rel``: a sustained level change (a wall contact makes the encoder's error rise for as long as the
   wheels spin);
 * ``drift-rate-change``: the 2 s running mean of a signed component (ex, ey, etheta, normalised like r_t
-  and r_r) away from its baseline by more than ``k_drift`` (4) times both its standard error and the MAD
+  and r_r) away from its baseline by more than ``k_drift`` (4) times both its standard error and the
   sigma of the running mean over the whole run (a biased matcher drifts at a varying rate all along: that
   is its normal), and by ``min_drift_rel`` (0.1 of the normalising motion), on the steps that themselves
   lean that way, for at least ``drift_min_duration`` (1 s) when no spike or step comes with it: the
   solution starts drifting at another rate (a slippery patch, a biased VO in a corridor).
+  That run-wide sigma is tail-aware (:func:`tail_scale`): the larger of 1.4826 MAD and the ``tail_q``
+  (0.95) quantile of the absolute deviations over 1.96; for a Gaussian drift rate both agree. A
+  point-to-point matcher's drift rate is heavy-tailed everywhere: its sampling bias takes a new level with
+  every wall that comes into view (beams on a wall parallel to the motion pair with themselves and pull
+  towards zero motion along it), and the MAD, which sees only the central half, put its everyday level
+  changes of 2-3 s over the bar (a lateral 0.03 m per step at the same spot of dm-mapping's hall in every
+  seed; the start along box-room's south wall). ``tail_q = 0`` gives the MAD alone.
 
 Flagged steps closer than ``gap`` s form one window; severity is the peak strength (excess over the
 threshold's excess; 1 = at the threshold). The cause comes from ground-truth kinematics first (the robot
