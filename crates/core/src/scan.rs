@@ -223,12 +223,11 @@ impl Surfaces {
             if !(l > 0.0) {
                 continue;
             }
-            let mut nrm = [vx / l, vy / l];
-            // point the normal towards the sensor
-            if nrm[0] * p[k][0] + nrm[1] * p[k][1] > 0.0 {
-                nrm = [-nrm[0], -nrm[1]];
-            }
-            normals[k] = nrm;
+            let nrm = [vx / l, vy / l];
+            // point the normal towards the sensor; the eigenvector's sign is arbitrary, so a branch on it
+            // mispredicts about every other point, and late (after the square root and division)
+            let away = nrm[0] * p[k][0] + nrm[1] * p[k][1] > 0.0;
+            normals[k] = std::hint::select_unpredictable(away, [-nrm[0], -nrm[1]], nrm);
         }
         Surfaces { link, normals, max_link: max_link2.sqrt() }
     }
