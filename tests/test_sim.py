@@ -316,6 +316,14 @@ def test_same_world_and_seed_give_identical_arrays():
     assert not np.array_equal(a0.odom.poses, c0.odom.poses)
 
 
+def test_same_world_and_seed_give_the_same_file_byte_for_byte(tmp_path):
+    a = simulate_to_file("box-room", seed=3, out=tmp_path / "a.mcap", duration=4.0)
+    b = simulate_to_file("box-room", seed=3, out=tmp_path / "b.mcap", duration=4.0)
+    c = simulate_to_file("box-room", seed=4, out=tmp_path / "c.mcap", duration=4.0)
+    assert a.read_bytes() == b.read_bytes()  # nothing in the container depends on the wall clock
+    assert a.read_bytes() != c.read_bytes()
+
+
 def test_overrides_change_what_they_name():
     base = simulate("box-room", seed=0, duration=4.0)
     fast = simulate("box-room", seed=0, duration=4.0, overrides={"laser.rate": 20.0})

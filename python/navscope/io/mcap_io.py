@@ -28,7 +28,6 @@ from __future__ import annotations
 import io
 import json
 import struct
-import time
 from pathlib import Path
 from typing import Any
 
@@ -177,6 +176,12 @@ def encode_stream(name: str, stream: Any) -> np.ndarray:
     return _encode_poses(stream)
 
 
+def _first_stamp_ns(ds: Dataset) -> int:
+    """The earliest stamp of any stream, in nanoseconds (0 for a dataset without samples)."""
+    firsts = [float(np.min(st.t)) for st in ds.streams().values() if len(st.t)]
+    return max(0, int(round(min(firsts) * 1e9))) if firsts else 0
+
+
 def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = None, compression: str = "zstd") -> Path:
     """Write ``ds`` as an MCAP file of ROS 2 messages (see the module documentation)."""
     from mcap.writer import CompressionType, Writer
@@ -248,7 +253,9 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
                 size = sizes[i]
                 lt = int(lts[i][k])
                 add(channel_id=chans[i], log_time=lt, data=bufs[i][k * size : (k + 1) * size], publish_time=lt, sequence=k)
-        now = time.time_ns()
+        # attachments are stamped with the data's own first time, not the wall clock, so that the same dataset
+        # content always gives the same bytes (a simulated world and seed reproduce the file exactly)
+        now = _first_stamp_ns(ds)
         models = meta.get("models")
         record = {
             "format": "navscope-dataset",
