@@ -26,6 +26,7 @@ from navscope.errors import InputError
 from navscope.evaluate import metrics
 from navscope.io.relations import read_relations
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
+from navscope.jsonsafe import json_safe
 
 __all__ = ["evaluate_run", "print_summary", "read_relations_file", "metrics", "ERROR_COLUMNS",
            "ALIGN_MODES"]
@@ -50,24 +51,6 @@ def read_relations_file(path):
     if not path.is_file():
         raise InputError(f"{path}: relations file not found")
     return read_relations(path)
-
-
-def _clean(x: Any) -> Any:
-    """JSON-safe copy: NaN/inf -> None, numpy scalars -> Python."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return [_clean(v) for v in x.tolist()]
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 def _read_run_json(run_dir: Path) -> dict:
@@ -276,7 +259,7 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
         else:
             entry["relations"] = None
         result["solutions"][name] = entry
-    result = _clean(result)
+    result = json_safe(result)
     (run_dir / "evaluation.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
     return result
 

@@ -37,6 +37,7 @@ from navscope.nav.solutions import (
     poses_at,
 )
 from navscope.trajectory import Trajectory, compose, inverse, write_tum
+from navscope.jsonsafe import json_safe
 
 __all__ = ["run_solutions", "anchor_pose", "write_table"]
 
@@ -319,7 +320,7 @@ def run_solutions(
         "warnings": warnings,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    (out / "run.json").write_text(json.dumps(_jsonable(run), indent=2), encoding="utf-8")
+    (out / "run.json").write_text(json.dumps(json_safe(run), indent=2), encoding="utf-8")
     return out
 
 
@@ -340,22 +341,6 @@ def _clear_previous_run(out: Path) -> None:
         if d.is_dir():
             for p in d.glob(f"*{suffix}"):
                 p.unlink()
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 def _progress(enabled: bool):

@@ -22,6 +22,7 @@ import numpy as np
 
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
+from navscope.jsonsafe import json_safe
 
 # --------------------------------------------------------------------------------------------- constants
 MAX_ERROR_SAMPLES = 2000        # per error series on the page (a plot is ~1000 px wide)
@@ -55,24 +56,6 @@ def _pack(a, dtype: str = "f32") -> dict[str, Any]:
     np_dtype = {"f32": "<f4", "f64": "<f8", "u16": "<u2", "i16": "<i2", "i32": "<i4", "u8": "u1"}[dtype]
     arr = np.ascontiguousarray(np.asarray(a).astype(np_dtype))
     return {"dtype": dtype, "shape": list(arr.shape), "b64": base64.b64encode(arr.tobytes()).decode("ascii")}
-
-
-def _clean(x: Any) -> Any:
-    """JSON-safe values: NaN and inf become null, numpy scalars become Python numbers."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    return x
 
 
 def _read_json(path: Path, required: bool = False) -> Any:
@@ -567,7 +550,7 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         "figures": _figures(run_dir),
         "walls": _world_walls(run.get("world"), run.get("world_name")),
     }
-    return _clean(data)
+    return json_safe(data)
 
 
 def _shift_t(cols: dict[str, np.ndarray], t0: float) -> dict[str, np.ndarray]:

@@ -16,6 +16,7 @@ from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
 from navscope.singularity.meta import detect_meta
 from navscope.singularity.score import score_events
+from navscope.jsonsafe import json_safe
 
 __all__ = ["detect_run", "detect", "print_table", "tilt_series"]
 
@@ -148,24 +149,9 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
         if not rd.events and rd.run.get("world_name") is None:
             raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log)")
         sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
-    result = {"events": _clean(events), "score": _clean(sc)}
+    result = {"events": json_safe(events), "score": json_safe(sc)}
     (run_dir / "singularities.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     return result
-
-
-def _clean(x):
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 def print_table(result: dict, console=None) -> None:
