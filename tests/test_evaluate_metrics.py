@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from navscope.evaluate import metrics as M
-from navscope.trajectory import Trajectory, compose, inverse, relative, wrap_angle
+from navscope.trajectory import Trajectory, compose, relative, wrap_angle
 
 
 def circle(n=600, dt=0.1, v=0.5, w=0.1, t0=50.0):
@@ -216,7 +216,6 @@ def test_relations_from_ground_truth_give_zero_error_and_inverse_convention_does
 def test_relations_metric_closed_form_local_and_all():
     """An estimate whose every step has a heading error of e rad: a relation over n steps has a rotational
     error of n e, and local (<= 10 s) relations are separated from long ones."""
-    dt = 1.0
     gt = line(200.0, ds=1.0, v=1.0)
     e = 0.001
     inc = gt.increments().copy()

@@ -112,7 +112,7 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     failed: dict[str, str] = {}
     try:
         run_dir = Path(run_solutions(dataset, workdir, solutions=run_list, config=config))
-    except Exception as exc:  # noqa: BLE001 - find which solution fails; the others are still results
+    except Exception:  # noqa: BLE001 - find which solution fails; the others are still results
         if len(solutions) < 2:
             raise
         for s in solutions:

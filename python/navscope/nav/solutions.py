@@ -176,7 +176,6 @@ class VoSolution:
         return _mount_conj(mount, relative(odo[:-1], odo[1:]))
 
     def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
-        import navscope
 
         scans = dataset.scans
         params = dict(config.get("params", {}))

@@ -411,7 +411,6 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
 
     # ground truth (body origin), with z, roll, pitch and body-frame velocities
     rpy = _quat_to_rpy(QP[:, 3:7])
-    c, s = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
     # free-joint linear velocity is in the world frame, angular velocity in the body frame
     R = np.empty((len(T), 3, 3))
     qw, qx, qy, qz = QP[:, 3], QP[:, 4], QP[:, 5], QP[:, 6]
