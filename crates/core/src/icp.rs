@@ -28,6 +28,19 @@ impl Model {
         let index = NnIndex::build_with_bearings(&scan.pts, Some(&scan.bearing), p.nn_search);
         Model { scan, surf, index }
     }
+
+    /// Make this the model of `scan`, reusing the buffers of the previous one (same result as `new`).
+    pub fn rebuild(&mut self, scan: &Scan, p: &IcpParams) {
+        // field by field, so that the vectors keep their allocations (a derived clone_from would not)
+        let Scan { pts, rows, n_rows, resolution, angle_step, bearing } = scan;
+        let me = &mut self.scan;
+        me.pts.clone_from(pts);
+        me.rows.clone_from(rows);
+        me.bearing.clone_from(bearing);
+        (me.n_rows, me.resolution, me.angle_step) = (*n_rows, *resolution, *angle_step);
+        self.surf.rebuild(&self.scan, p.gap_min, p.gap_ratio, p.normal_window);
+        self.index.rebuild(&self.scan.pts, Some(&self.scan.bearing), p.nn_search);
+    }
 }
 
 /// Why the loop stopped.
@@ -763,6 +776,29 @@ mod tests {
                     }
                 }
                 assert!(ws.cache_hits > 0, "the cache was never used");
+            }
+        }
+    }
+
+    /// A model rebuilt in place over another scan's buffers is the model built afresh, bit for bit.
+    #[test]
+    fn rebuilt_model_equals_a_new_one() {
+        let p = IcpParams::default();
+        let mut m = Model::new(scan(5), &p);
+        for seed in [6u64, 7, 8] {
+            let s = scan(seed);
+            m.rebuild(&s, &p);
+            let fresh = Model::new(s.clone(), &p);
+            assert_eq!(m.scan.pts, fresh.scan.pts);
+            assert_eq!(m.scan.bearing, fresh.scan.bearing);
+            assert_eq!((m.scan.rows.clone(), m.scan.n_rows), (fresh.scan.rows.clone(), fresh.scan.n_rows));
+            assert_eq!(m.surf.link, fresh.surf.link);
+            assert_eq!(m.surf.max_link.to_bits(), fresh.surf.max_link.to_bits());
+            let bits = |v: &[[f64; 2]]| v.iter().map(|x| (x[0].to_bits(), x[1].to_bits())).collect::<Vec<_>>();
+            assert_eq!(bits(&m.surf.normals), bits(&fresh.surf.normals));
+            for k in 0..200 {
+                let q = [-3.0 + 0.03 * k as f64, 2.5 - 0.02 * k as f64];
+                assert_eq!(m.index.nearest(q), fresh.index.nearest(q));
             }
         }
     }

@@ -104,6 +104,14 @@ impl NnIndex {
     }
 
     /// As `build`, reusing known bearings of the points (e.g. beam angles) for the angular index.
+    /// As `build_with_bearings`, reusing this index's buffers when it is of the same method.
+    pub fn rebuild(&mut self, pts: &[[f64; 2]], bearings: Option<&[f64]>, method: NnMethod) {
+        match (self, method) {
+            (NnIndex::Angular(a), NnMethod::Angular) => a.rebuild(pts, bearings),
+            (me, m) => *me = Self::build_with_bearings(pts, bearings, m),
+        }
+    }
+
     pub fn build_with_bearings(pts: &[[f64; 2]], bearings: Option<&[f64]>, method: NnMethod) -> NnIndex {
         match method {
             NnMethod::Angular => NnIndex::Angular(AngularIndex::with_bearings(pts, bearings)),
@@ -177,6 +185,8 @@ pub struct AngularIndex {
     /// points at the origin (no bearing): always checked
     origin: Vec<u32>,
     all: Vec<[f64; 2]>,
+    /// scratch of the last build (bearing, point), kept for the next
+    order: Vec<(f64, u32)>,
 }
 
 impl AngularIndex {
@@ -186,11 +196,27 @@ impl AngularIndex {
 
     /// `bearings[i]` must equal `atan2(pts[i].y, pts[i].x)` up to rounding, when given.
     pub fn with_bearings(pts: &[[f64; 2]], bearings: Option<&[f64]>) -> AngularIndex {
-        let mut order: Vec<(f64, u32)> = Vec::with_capacity(pts.len());
-        let mut origin = Vec::new();
+        let mut ix = AngularIndex {
+            ang: Vec::new(),
+            ids: Vec::new(),
+            pu: Vec::new(),
+            lut: Vec::new(),
+            origin: Vec::new(),
+            all: Vec::new(),
+            order: Vec::new(),
+        };
+        ix.rebuild(pts, bearings);
+        ix
+    }
+
+    /// As `with_bearings`, in place: the buffers of a previous scan are reused.
+    pub fn rebuild(&mut self, pts: &[[f64; 2]], bearings: Option<&[f64]>) {
+        let order = &mut self.order;
+        order.clear();
+        self.origin.clear();
         for (i, p) in pts.iter().enumerate() {
             if p[0] == 0.0 && p[1] == 0.0 {
-                origin.push(i as u32);
+                self.origin.push(i as u32);
             } else {
                 let b = match bearings {
                     Some(b) if b.len() == pts.len() => b[i],
@@ -199,20 +225,26 @@ impl AngularIndex {
                 order.push((b, i as u32));
             }
         }
-        order.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let ang: Vec<f64> = order.iter().map(|o| o.0).collect();
-        let ids: Vec<u32> = order.iter().map(|o| o.1).collect();
-        let pu: Vec<[f64; 4]> = ids
-            .iter()
-            .map(|&i| {
-                let p = pts[i as usize];
-                let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-                [p[0], p[1], p[0] / r, p[1] / r]
-            })
-            .collect();
+        // a polar scan comes sorted by bearing already (a stable sort would leave it as it is)
+        if !order.is_sorted_by(|a, b| a.0.total_cmp(&b.0).is_le()) {
+            order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        self.ang.clear();
+        self.ang.extend(order.iter().map(|o| o.0));
+        self.ids.clear();
+        self.ids.extend(order.iter().map(|o| o.1));
+        self.pu.clear();
+        self.pu.extend(self.ids.iter().map(|&i| {
+            let p = pts[i as usize];
+            let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+            [p[0], p[1], p[0] / r, p[1] / r]
+        }));
+        let ang = &self.ang;
         let nb = (2 * ang.len()).max(1);
         let w = 2.0 * std::f64::consts::PI / nb as f64;
-        let mut lut = Vec::with_capacity(nb + 1);
+        let lut = &mut self.lut;
+        lut.clear();
+        lut.reserve(nb + 1);
         let mut k = 0usize;
         for b in 0..=nb {
             let lo = -std::f64::consts::PI + b as f64 * w;
@@ -221,7 +253,8 @@ impl AngularIndex {
             }
             lut.push(k as u32);
         }
-        AngularIndex { ang, ids, pu, lut, origin, all: pts.to_vec() }
+        self.all.clear();
+        self.all.extend_from_slice(pts);
     }
 
     #[inline]

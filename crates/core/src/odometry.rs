@@ -24,12 +24,20 @@ pub fn odometry(scans: &[Scan], variant: Variant, params: &IcpParams, guesses: O
         return Odometry { poses, results };
     }
     poses.push(Pose2::IDENTITY);
+    let mut model: Option<Model> = None;
     for k in 1..scans.len() {
         let t0 = Instant::now();
-        let model = Model::new(scans[k - 1].clone(), params);
+        // one model's buffers serve the whole log
+        let model = match model.as_mut() {
+            Some(m) => {
+                m.rebuild(&scans[k - 1], params);
+                m
+            }
+            None => model.insert(Model::new(scans[k - 1].clone(), params)),
+        };
         let build_us = t0.elapsed().as_secs_f64() * 1e6;
         let guess = guesses.and_then(|g| g.get(k - 1).copied()).unwrap_or(Pose2::IDENTITY);
-        let mut r = match_scans(&scans[k], &model, variant, params, guess, &mut ws);
+        let mut r = match_scans(&scans[k], model, variant, params, guess, &mut ws);
         r.time_us += build_us;
         let prev = poses[k - 1];
         poses.push(prev.compose(&r.pose));

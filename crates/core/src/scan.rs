@@ -171,9 +171,18 @@ pub fn gap_limit(a: [f64; 2], angle_step: f64, gap_min: f64, gap_ratio: f64) -> 
 
 impl Surfaces {
     pub fn new(scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) -> Surfaces {
+        let mut s = Surfaces { link: Vec::new(), normals: Vec::new(), max_link: 0.0 };
+        s.rebuild(scan, gap_min, gap_ratio, window);
+        s
+    }
+
+    /// As `new`, in place: the buffers of a previous scan are reused (a whole log allocates once).
+    pub fn rebuild(&mut self, scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) {
         let n = scan.len();
         let p = &scan.pts;
-        let mut link = vec![false; n];
+        let link = &mut self.link;
+        link.clear();
+        link.resize(n, false);
         let mut max_link2 = 0.0f64;
         // squared form of gap_limit (no square roots): max(gap_min^2, (gap_ratio * angle_step)^2 * r^2)
         let (g2, k2) = (gap_min * gap_min, (gap_ratio * scan.angle_step).powi(2));
@@ -186,7 +195,9 @@ impl Surfaces {
                 max_link2 = max_link2.max(d2);
             }
         }
-        let mut normals = vec![[f64::NAN, f64::NAN]; n];
+        let normals = &mut self.normals;
+        normals.clear();
+        normals.resize(n, [f64::NAN, f64::NAN]);
         for k in 0..n {
             // grow the window along linked neighbours only
             let mut lo = k;
@@ -229,7 +240,7 @@ impl Surfaces {
             let away = nrm[0] * p[k][0] + nrm[1] * p[k][1] > 0.0;
             normals[k] = std::hint::select_unpredictable(away, [-nrm[0], -nrm[1]], nrm);
         }
-        Surfaces { link, normals, max_link: max_link2.sqrt() }
+        self.max_link = max_link2.sqrt();
     }
 }
 
