@@ -644,6 +644,12 @@ fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: 
     // rejection ratio says how many of them the final threshold rejects, for every variant
     let n_cand = if data.is_empty() || model.scan.is_empty() {
         0
+    } else if variant.assoc == Association::Nn {
+        // every data point has a nearest model point, so all are candidates; only the pairs within dmax
+        // are used below, and those a search bounded by dmax finds exactly (the far points' searches,
+        // the costliest, are not needed)
+        associate(data, &pose, model, variant.assoc, dmax, ws);
+        data.len()
     } else {
         associate(data, &pose, model, variant.assoc, f64::INFINITY, ws)
     };
