@@ -159,6 +159,8 @@ pub struct Surfaces {
     pub normals: Vec<[f64; 2]>,
     /// Length of the longest linked segment (m), 0 without links.
     pub max_link: f64,
+    /// scratch: the centred scatter sums (xx, xy, yy) of each point's window
+    scatter: Vec<[f64; 3]>,
 }
 
 /// The jump threshold between consecutive points `a` and `b`: `max(gap_min, gap_ratio * r * angle_step)`,
@@ -171,7 +173,7 @@ pub fn gap_limit(a: [f64; 2], angle_step: f64, gap_min: f64, gap_ratio: f64) -> 
 
 impl Surfaces {
     pub fn new(scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) -> Surfaces {
-        let mut s = Surfaces { link: Vec::new(), normals: Vec::new(), max_link: 0.0 };
+        let mut s = Surfaces { link: Vec::new(), normals: Vec::new(), max_link: 0.0, scatter: Vec::new() };
         s.rebuild(scan, gap_min, gap_ratio, window);
         s
     }
@@ -195,9 +197,11 @@ impl Surfaces {
                 max_link2 = max_link2.max(d2);
             }
         }
-        let normals = &mut self.normals;
-        normals.clear();
-        normals.resize(n, [f64::NAN, f64::NAN]);
+        // two passes: the window sums (data-dependent window lengths, branchy) into a buffer, then the
+        // eigenvectors, a straight arithmetic loop whose square roots and divisions overlap across points
+        let scatter = &mut self.scatter;
+        scatter.clear();
+        scatter.resize(n, [f64::NAN; 3]);
         for k in 0..n {
             // grow the window along linked neighbours only
             let mut lo = k;
@@ -223,7 +227,13 @@ impl Surfaces {
                 syy += dy * dy;
             }
             let (cx, cy) = (sx / m, sy / m);
-            let (sxx, sxy, syy) = (sxx - m * cx * cx, sxy - m * cx * cy, syy - m * cy * cy);
+            scatter[k] = [sxx - m * cx * cx, sxy - m * cx * cy, syy - m * cy * cy];
+        }
+        let normals = &mut self.normals;
+        normals.clear();
+        normals.resize(n, [f64::NAN, f64::NAN]);
+        for ((nk, sc), pk) in normals.iter_mut().zip(scatter.iter()).zip(p.iter()) {
+            let [sxx, sxy, syy] = *sc;
             // minor eigenvector of the 2x2 scatter matrix, without trigonometry
             let half = 0.5 * (sxx - syy);
             let lmin = 0.5 * (sxx + syy) - (half * half + sxy * sxy).sqrt();
@@ -231,14 +241,13 @@ impl Surfaces {
             let (bx, by) = (lmin - syy, sxy);
             let (vx, vy) = if ax * ax + ay * ay >= bx * bx + by * by { (ax, ay) } else { (bx, by) };
             let l = (vx * vx + vy * vy).sqrt();
-            if !(l > 0.0) {
-                continue;
-            }
             let nrm = [vx / l, vy / l];
             // point the normal towards the sensor; the eigenvector's sign is arbitrary, so a branch on it
             // mispredicts about every other point, and late (after the square root and division)
-            let away = nrm[0] * p[k][0] + nrm[1] * p[k][1] > 0.0;
-            normals[k] = std::hint::select_unpredictable(away, [-nrm[0], -nrm[1]], nrm);
+            let away = nrm[0] * pk[0] + nrm[1] * pk[1] > 0.0;
+            let oriented = std::hint::select_unpredictable(away, [-nrm[0], -nrm[1]], nrm);
+            // no neighbour on its surface (NaN sums) or a degenerate window: NaN, as documented
+            *nk = std::hint::select_unpredictable(l > 0.0, oriented, [f64::NAN, f64::NAN]);
         }
         self.max_link = max_link2.sqrt();
     }
