@@ -2,7 +2,8 @@
 //! `gx gy gtheta r1 .. rB` (initial guess of the scan in the previous one's frame, then ranges over 180
 //! degrees from -90; 0 = no return). Prints the time per pair, the cost of preparing a model scan and
 //! how often the nearest-neighbour cache answered. Usage: `profile_odometry FILE VARIANT [REPEATS]`,
-//! environment `NN=angular|kdtree|grid|brute` chooses the search.
+//! environment `NN=angular|kdtree|grid|brute` chooses the search, `MAXIT=K` caps the iterations (with 1, the
+//! time per pair is the fixed part: model, first association from an empty cache, final diagnostics).
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -41,6 +42,9 @@ fn main() {
         std::process::exit(2);
     }
     let mut params = IcpParams::default();
+    if let Ok(m) = std::env::var("MAXIT") {
+        params.max_iterations = m.parse().expect("int");
+    }
     if let Ok(m) = std::env::var("NN") {
         params.nn_search = NnMethod::parse(&m).expect("method");
     }
