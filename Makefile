@@ -5,7 +5,9 @@ BIN := $(VENV)/bin
 
 .PHONY: install test demo bench cargo-test clean
 
-$(BIN)/navscope: pyproject.toml Cargo.toml $(shell find crates src python -name '*.rs' -o -name '*.py' -o -name '*.pyi' 2>/dev/null)
+# the package is installed editable: Python edits need no reinstall, a change of the Rust code or of the
+# build files rebuilds the extension
+$(BIN)/navscope: pyproject.toml Cargo.toml Cargo.lock $(shell find crates src -name '*.rs' 2>/dev/null)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip >/dev/null
 	$(BIN)/pip install -e '.[test]'
