@@ -121,8 +121,9 @@ impl NnIndex {
         }
     }
 
-    /// As `nearest`, with a hint carried between calls for the same query point (the angular index starts
-    /// its walk where the previous answer was, which saves the bearing computation). `u32::MAX`: no hint.
+    /// As `nearest`, with a hint carried between calls for the same query point or from one query to the next
+    /// in bearing (the angular index starts its walk by stepping from where the previous walk started, which
+    /// saves the bearing computation; the answer does not depend on the hint). `u32::MAX`: no hint.
     /// The nearest point strictly within squared distance `r2max` (None when there is none).
     #[inline]
     pub fn nearest_hint(&self, q: [f64; 2], r2max: f64, hint: &mut u32) -> Option<(u32, f64)> {
@@ -313,7 +314,9 @@ impl AngularIndex {
         }
     }
 
-    /// Nearest point; `hint` (a sorted position, `u32::MAX` for none) is read as the start and updated.
+    /// Nearest point; `hint` (a sorted position, `u32::MAX` for none) is read as the start and updated to this
+    /// walk's start: the next query of the same point, or of the next point in bearing, lies within a step or
+    /// two of it (a point's own nearest neighbour can lie several positions away from its bearing).
     pub fn nearest_from(&self, q: [f64; 2], r2max: f64, hint: &mut u32) -> Option<(u32, f64)> {
         self.nearest2(q, r2max, hint).found()
     }
@@ -339,7 +342,6 @@ impl AngularIndex {
             None => self.start(q[1].atan2(q[0])),
         };
         let tol = 1e-12 * r2.sqrt();
-        let mut bp = usize::MAX;
         // walk up in bearing: window while cross >= 0 and dot > 0
         let mut k = if s == n { 0 } else { s };
         for _ in 0..n {
@@ -355,7 +357,6 @@ impl AngularIndex {
                 break;
             }
             let d = (u[0] - q[0]) * (u[0] - q[0]) + (u[1] - q[1]) * (u[1] - q[1]);
-            bp = if d < b.d1 { k } else { bp };
             b.offer(d, self.ids[k]);
             k += 1;
             if k == n {
@@ -376,7 +377,6 @@ impl AngularIndex {
                 break;
             }
             let d = (u[0] - q[0]) * (u[0] - q[0]) + (u[1] - q[1]) * (u[1] - q[1]);
-            bp = if d < b.d1 { k } else { bp };
             b.offer(d, self.ids[k]);
             k = if k == 0 { n - 1 } else { k - 1 };
         }
@@ -385,7 +385,8 @@ impl AngularIndex {
             *hint = u32::MAX;
             return brute2(&self.all, q, r2max);
         }
-        *hint = if bp == usize::MAX || b.i == u32::MAX { u32::MAX } else { bp as u32 };
+        // the next search of this point, or of the next one in bearing, starts here
+        *hint = if s == n { 0 } else { s as u32 };
         b
     }
 }
