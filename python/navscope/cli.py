@@ -53,7 +53,7 @@ def simulate(
     duration: Optional[float] = typer.Option(None, "--duration", help="Simulated seconds (default: until the route ends)."),
     rate_laser: float = typer.Option(10.0, "--rate-laser", help="Laser rate in Hz."),
     sets: List[str] = typer.Option(
-        [], "--set", help="KEY=VALUE parameter override: laser.noise, laser.rate, drive.speed, floor.friction, ins.sigma, encoders.scale_error, operator.variability."
+        [], "--set", help="KEY=VALUE parameter override: laser.noise, laser.rate, drive.speed, floor.friction, ins.sigma, encoders.scale_error, encoders.track_error, encoders.diameter_ratio, operator.variability (see navscope.sim.OVERRIDE_KEYS)."
     ),
 ) -> None:
     """Simulate a world with the physics testbed and write a reference dataset.
