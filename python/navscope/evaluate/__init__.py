@@ -27,6 +27,7 @@ from navscope.evaluate import metrics
 from navscope.io.relations import read_relations
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 from navscope.jsonsafe import json_safe
+from navscope.rundir import read_run_json
 
 __all__ = ["evaluate_run", "print_summary", "read_relations_file", "metrics", "ERROR_COLUMNS",
            "ALIGN_MODES"]
@@ -51,24 +52,6 @@ def read_relations_file(path):
     if not path.is_file():
         raise InputError(f"{path}: relations file not found")
     return read_relations(path)
-
-
-def _read_run_json(run_dir: Path) -> dict:
-    rj = run_dir / "run.json"
-    if not run_dir.is_dir():
-        raise InputError(f"{run_dir}: not a run directory (no such folder)")
-    if not rj.is_file():
-        raise InputError(f"{rj}: missing; {run_dir} is not a run directory (write one with `navscope run`)")
-    try:
-        meta = json.loads(rj.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{rj}: not valid JSON ({exc})") from None
-    if not isinstance(meta, dict):
-        raise InputError(f"{rj}: expected a JSON object")
-    sols = meta.get("solutions", [])
-    if not isinstance(sols, list) or not all(isinstance(s, str) for s in sols):
-        raise InputError(f"{rj}: 'solutions' must be a list of names")
-    return meta
 
 
 def _load_trajectories(run_dir: Path, meta: dict) -> dict[str, Trajectory]:
@@ -191,7 +174,7 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
         raise InputError(f"relations matching {relations_match!r}: expected stamp or interpolate")
     if not (isinstance(relations_tol, (int, float)) and math.isfinite(relations_tol) and relations_tol >= 0):
         raise InputError(f"relations tolerance {relations_tol!r}: expected a non-negative number of seconds")
-    meta = _read_run_json(run_dir)
+    meta = read_run_json(run_dir)
     trajs = _load_trajectories(run_dir, meta)
     gt = trajs.get(GT)
     rels = read_relations_file(relations) if relations is not None else None

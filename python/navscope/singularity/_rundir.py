@@ -7,7 +7,6 @@ naming the file.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ import numpy as np
 from navscope.dataset import Event, Imu
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
+from navscope.rundir import read_run_json
 
 __all__ = ["RunData", "load_run", "read_table"]
 
@@ -85,15 +85,7 @@ class RunData:
 
 def load_run(run_dir: str | Path) -> RunData:
     run_dir = Path(run_dir)
-    rj = run_dir / "run.json"
-    if not rj.is_file():
-        raise InputError(f"{run_dir}: not a run directory (no run.json)")
-    try:
-        run = json.loads(rj.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{rj}:{exc.lineno}: invalid JSON ({exc.msg})") from None
-    if not isinstance(run, dict):
-        raise InputError(f"{rj}: expected a JSON object")
+    run = read_run_json(run_dir)
     trajs: dict[str, Trajectory] = {}
     tdir = run_dir / "trajectories"
     if tdir.is_dir():
@@ -134,5 +126,5 @@ def load_run(run_dir: str | Path) -> RunData:
         try:
             events.append(Event.from_dict(d))
         except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"{rj}: events[{i}] is malformed ({exc})") from None
+            raise InputError(f"{run_dir / 'run.json'}: events[{i}] is malformed ({exc})") from None
     return RunData(run_dir, run, trajs, diags, scans, events, imu)

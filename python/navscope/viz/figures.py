@@ -22,6 +22,7 @@ import numpy as np
 
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum
+from navscope.rundir import read_run_json
 
 __all__ = ["make_figures", "load_run", "world_geometry", "scan_points_world"]
 
@@ -34,13 +35,7 @@ _EVENT_COLOURS = {"contact": "tab:red", "slip": "tab:orange", "bump": "tab:brown
 def load_run(run_dir: str | Path) -> dict[str, Any]:
     """run.json, the trajectories, the scans and the error series of a run directory."""
     run_dir = Path(run_dir)
-    rj = run_dir / "run.json"
-    if not rj.is_file():
-        raise InputError(f"{run_dir}: not a run directory (no run.json)")
-    try:
-        meta = json.loads(rj.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{rj}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    meta = read_run_json(run_dir)
     trajs: dict[str, Trajectory] = {}
     for name in meta.get("solutions", []):
         p = run_dir / "trajectories" / f"{name}.tum"
