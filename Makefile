@@ -3,14 +3,14 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: install test demo bench cargo-test clean
+.PHONY: install test demo bench cargo-test lint format clean
 
 # the package is installed editable: Python edits need no reinstall, a change of the Rust code or of the
 # build files rebuilds the extension
 $(BIN)/navscope: pyproject.toml Cargo.toml Cargo.lock $(shell find crates src -name '*.rs' 2>/dev/null)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip >/dev/null
-	$(BIN)/pip install -e '.[test]'
+	$(BIN)/pip install -e '.[test,lint]'
 	touch $(BIN)/navscope
 
 install: $(BIN)/navscope
@@ -23,6 +23,20 @@ demo: install
 
 cargo-test:
 	cargo test -p navscope-core
+
+# the quality gates CI runs: Python lint and format, types, Rust format and lints (tests included)
+lint: install
+	$(BIN)/ruff check python tests benchmarks
+	$(BIN)/ruff format --check python tests benchmarks
+	$(BIN)/mypy
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets -- -D warnings
+
+# rewrite the Python and Rust sources in the project's format
+format: install
+	$(BIN)/ruff check --fix python tests benchmarks
+	$(BIN)/ruff format python tests benchmarks
+	cargo fmt --all
 
 bench: install
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

@@ -81,7 +81,7 @@ class Trajectory:
 
     t: np.ndarray
     poses: np.ndarray
-    valid: np.ndarray | None = None
+    valid: np.ndarray = None  # type: ignore[assignment]  # None at construction: every sample valid
     name: str = ""
     meta: dict = field(default_factory=dict)
 

@@ -131,20 +131,24 @@ class ResultsDB:
 
     def empty_metrics(self, metrics: Iterable[str]) -> list[str]:
         """Warnings for kept metrics that no successful row has (a path that evaluation.json lacks?)."""
-        out = []
-        n_ok = int(self.con.execute("SELECT count(*) FROM results WHERE status = 'ok'").fetchone()[0])
+        out: list[str] = []
+        n_ok = self.scalar("SELECT count(*) FROM results WHERE status = 'ok'")
         if not n_ok:
             return out
         for m in metrics:
             col = metric_column(m)
-            if col in self.columns and not self.con.execute(
-                    f"SELECT count({_q(col)}) FROM results WHERE status = 'ok'").fetchone()[0]:
+            if col in self.columns and not self.scalar(f"SELECT count({_q(col)}) FROM results WHERE status = 'ok'"):
                 out.append(f"metric {m!r}: no value in any of {n_ok} successful rows "
                            "(is it a path of evaluation.json, e.g. ate.rmse, rpe.seconds.trans.rmse?)")
         return out
 
     def count(self) -> int:
-        return int(self.con.execute("SELECT count(*) FROM results").fetchone()[0])
+        return self.scalar("SELECT count(*) FROM results")
+
+    def scalar(self, sql: str) -> int:
+        """The integer a one-row, one-column query gives (a count)."""
+        row = self.con.execute(sql).fetchone()
+        return int(row[0]) if row is not None else 0
 
     # ------------------------------------------------------------------ writing
     def set_meta(self, key: str, value: Any) -> None:

@@ -251,13 +251,14 @@ def run_campaign(
                             except Exception as exc:  # noqa: BLE001 - e.g. a result that cannot be deserialised
                                 result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
                         else:
+                            why: BaseException | None
                             try:
-                                exc = fut.exception()
+                                why = fut.exception()
                             except BaseException as cancelled:  # noqa: BLE001 - e.g. cancelled by the scheduler
                                 if isinstance(cancelled, KeyboardInterrupt):
                                     raise
-                                exc = cancelled
-                            result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
+                                why = cancelled
+                            result = {"rows": failed_rows(trial, _error_text(why)), "worker": None}
                         del fut
                         record(trial, result)
                         if result.get("stuck") and result.get("worker_address"):

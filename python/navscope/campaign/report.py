@@ -48,7 +48,7 @@ def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
         rows = [dict(zip(cols, r)) for r in cur.fetchall()]
         meta = dict(db.con.execute("SELECT key, value FROM campaign").fetchall())
         spec = json.loads(meta.get("spec", "{}"))
-        planned = int(db.con.execute("SELECT count(*) FROM trials").fetchone()[0])
+        planned = db.scalar("SELECT count(*) FROM trials")
     finally:
         db.con.close()
         snap = getattr(db, "snapshot_dir", None)
@@ -164,7 +164,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         """Failed, or past a threshold of the campaign (where the solution breaks)."""
         if r["status"] != "ok":
             return True
-        return any((_num(r.get(c)) is not None and _num(r.get(c)) > v) for c, v in thresholds.items())
+        return any((x := _num(r.get(c))) is not None and x > v for c, v in thresholds.items())
 
     by_sol: dict[str, list[dict]] = defaultdict(list)
     for r in rows:

@@ -147,6 +147,7 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
             )
         else:
             b = f.bump
+            assert b is not None  # the schema holds exactly one of polygon and bump
             R = (b.radius**2 + b.height**2) / (2 * b.height)
             parts.append(
                 f'<geom name="bump{i}" type="sphere" size="{R:.6g}" pos="{_f(b.center[0], b.center[1], b.height - R)}" '
@@ -166,28 +167,32 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
             k += 1
     for i, ob in enumerate(world.obstacles):
         if ob.box is not None:
-            b = ob.box
+            box = ob.box
             parts.append(
-                f'<geom name="obstacle{i}" type="box" size="{_f(b.size[0] / 2, b.size[1] / 2, b.height / 2)}" '
-                f'pos="{_f(b.center[0], b.center[1], b.height / 2)}" euler="0 0 {b.yaw:.9g}" friction="0.5 0.005 0.0001" '
+                f'<geom name="obstacle{i}" type="box" size="{_f(box.size[0] / 2, box.size[1] / 2, box.height / 2)}" '
+                f'pos="{_f(box.center[0], box.center[1], box.height / 2)}" euler="0 0 {box.yaw:.9g}" friction="0.5 0.005 0.0001" '
                 f'group="0"/>'
             )
         else:
             c = ob.cylinder
+            assert c is not None  # the schema holds exactly one of box and cylinder
             parts.append(
                 f'<geom name="obstacle{i}" type="cylinder" size="{_f(c.radius, c.height / 2)}" '
                 f'pos="{_f(c.center[0], c.center[1], c.height / 2)}" friction="0.3 0.005 0.0001" group="0"/>'
             )
     for i, mv in enumerate(world.movers):
         x0, y0 = mv.path[0]
-        if mv.cylinder is not None:
-            shape = mv.cylinder
-            g = f'type="cylinder" size="{_f(shape.radius, shape.height / 2)}"'
+        # the schema holds exactly one of cylinder (with a radius) and box (with a size)
+        if mv.cylinder is not None and mv.cylinder.radius is not None:
+            height = mv.cylinder.height
+            g = f'type="cylinder" size="{_f(mv.cylinder.radius, height / 2)}"'
+        elif mv.box is not None and mv.box.size is not None:
+            height = mv.box.height
+            g = f'type="box" size="{_f(mv.box.size[0] / 2, mv.box.size[1] / 2, height / 2)}"'
         else:
-            shape = mv.box
-            g = f'type="box" size="{_f(shape.size[0] / 2, shape.size[1] / 2, shape.height / 2)}"'
+            raise AssertionError(f"mover {i}: neither a cylinder nor a box")
         parts.append(
-            f'<body name="mover{i}" mocap="true" pos="{_f(x0, y0, shape.height / 2)}">'
+            f'<body name="mover{i}" mocap="true" pos="{_f(x0, y0, height / 2)}">'
             f'<geom name="mover{i}" {g} friction="0.5 0.005 0.0001" group="{MOVER_GROUP}"/></body>'
         )
     # the robot: body origin at the centre between the axles, at axle height
