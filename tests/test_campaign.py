@@ -3,7 +3,6 @@ the results database (failed trials, resume after a kill) and the campaign repor
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import signal
@@ -38,60 +37,6 @@ route:
 """
 
 # ----------------------------------------------------------------------------------- trial functions (by name)
-
-
-def _importable(module: str, name: str) -> bool:
-    try:
-        return hasattr(importlib.import_module(module), name)
-    except ImportError:
-        return False
-
-
-def _real_pipeline() -> bool:
-    """The testbed and the singularity stage are installed (the whole default trial can run)."""
-    return _importable("navscope.sim", "simulate") and _importable("navscope.singularity", "detect_run")
-
-
-def _vo_works() -> bool:
-    """The scan-matching core answers (a VO solution can be part of the real pipeline)."""
-    try:
-        import numpy as np
-
-        import navscope
-
-        a = np.linspace(-1.5, 1.5, 60)
-        scan = np.column_stack([np.cos(a) * 3, np.sin(a) * 2])
-        navscope.odometry([scan, scan + [0.01, 0.0]], variant="nn-at")
-        return True
-    except Exception:  # noqa: BLE001 - any failure means: not available yet
-        return False
-
-
-def room_trial(trial, workdir):
-    """Navigation + evaluation on the ray-cast room (no physics): real work, deterministic per seed."""
-    from navscope.evaluate import evaluate_run
-    from navscope.nav import run_solutions
-    from navscope.nav.synthetic import room_dataset
-
-    ds = room_dataset(duration=trial.duration or 4.0, seed=trial.seed,
-                      range_noise=float(trial.params.get("laser.noise", 0.003)),
-                      speed=float(trial.params.get("drive.speed", 0.4)))
-    t0 = time.perf_counter()
-    run = run_solutions(ds, workdir, solutions=["ground-truth", *trial.solutions])
-    t1 = time.perf_counter()
-    ev = evaluate_run(run)["solutions"]
-    t2 = time.perf_counter()
-    rows = []
-    for s in trial.solutions:
-        m = {}
-        for path in trial.metrics:
-            v = ev[s]
-            for part in path.split("."):
-                v = v.get(part) if isinstance(v, dict) else None
-            m[path] = v
-        rows.append({"solution": s, "metrics": m, "singularities": {"wheel-slip": trial.seed % 2},
-                     "timings": {"run": t1 - t0, "evaluate": t2 - t1}})
-    return rows
 
 
 def flaky_trial(trial, workdir):
@@ -174,11 +119,8 @@ def small_spec(tmp: Path, trial: str | None = None, **kw) -> dict:
 
 
 def real_spec(tmp: Path) -> dict:
-    """The real pipeline when it is installed, else the room trial (navigation + evaluation only)."""
-    if _real_pipeline():
-        vo = ["vo-nn-at"] if _vo_works() else []
-        return small_spec(tmp, duration=2.0, solutions=["encoder", "ins", *vo])
-    return small_spec(tmp, trial="test_campaign:room_trial", duration=3.0)
+    """The real pipeline: the testbed, the encoder, the INS and a VO variant."""
+    return small_spec(tmp, duration=2.0, solutions=["encoder", "ins", "vo-nn-at"])
 
 
 # ----------------------------------------------------------------------------------- the campaign file
@@ -195,13 +137,13 @@ def test_unknown_key_is_refused_with_its_name_and_line(tmp_path):
     f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  laser.noise: []\n")
     with pytest.raises(ConfigError, match="no values"):
         load_spec(f)
-    if _importable("navscope.config", "IcpParams"):
-        f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmx: [1]\n")
-        with pytest.raises(ConfigError, match=r"IcpParams has no field 'dmx'.*dmax"):
-            load_spec(f)
-        f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmax: [0.5, -1]\n")
-        with pytest.raises(ConfigError, match=r"vo\.dmax.*value -1"):
-            load_spec(f)
+    # the VO parameters are checked against navscope.config.IcpParams
+    f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmx: [1]\n")
+    with pytest.raises(ConfigError, match=r"IcpParams has no field 'dmx'.*dmax"):
+        load_spec(f)
+    f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmax: [0.5, -1]\n")
+    with pytest.raises(ConfigError, match=r"vo\.dmax.*value -1"):
+        load_spec(f)
     f.write_text("worlds: [box-room]\nseeds: [1]\nsolutions: [encoder, vo-nn-atx]\n")
     with pytest.raises(ConfigError, match=r"unknown solution\(s\) vo-nn-atx; known: .*vo-nn-at"):
         expand(f)
@@ -337,7 +279,6 @@ class _BrokenSolution:
         raise RuntimeError("diverged on purpose")
 
 
-@pytest.mark.skipif(not _real_pipeline(), reason="the testbed (navscope.sim) is not installed")
 def test_a_failing_solution_fails_alone(tmp_path):
     from navscope.nav import register_solution, unregister_solution
 
@@ -510,7 +451,6 @@ def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
         load_spec(dict(spec, thresholds={"rpe.rmse": 1.0}))
 
 
-@pytest.mark.skipif(not (_real_pipeline() and _vo_works()), reason="the testbed or the scan-matching core is missing")
 def test_swept_vo_parameters_reach_the_vo_and_differ(tmp_path):
     spec = small_spec(tmp_path, solutions=["vo-nn-dist"], seeds=[1], duration=2.0, sweep={"vo.dmax": [0.05, 1.0]})
     run_campaign(spec, tmp_path / "out", workers=0)

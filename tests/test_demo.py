@@ -2,31 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
 
 import numpy as np
-import pytest
-
-
-def _missing() -> str | None:
-    for mod, what in (("navscope.sim", "the testbed"), ("navscope.matching", "the scan-matching core"),
-                      ("navscope.io", "the dataset readers"), ("navscope.evaluate", "the evaluation")):
-        try:
-            if importlib.util.find_spec(mod) is None:
-                return f"{what} ({mod}) is not built yet"
-        except ModuleNotFoundError:
-            return f"{what} ({mod}) is not built yet"
-    try:
-        from navscope.sim import simulate_to_file  # noqa: F401
-    except ImportError as exc:
-        return f"the testbed is incomplete: {exc}"
-    return None
-
-
-pytestmark = pytest.mark.skipif(_missing() is not None, reason=_missing() or "")
 
 
 def test_demo_end_to_end(tmp_path):
@@ -50,10 +30,9 @@ def test_demo_end_to_end(tmp_path):
         assert ev["solutions"][name]["ate"]["rmse"] < 1.0, name
     names = sorted(p.name for p in res["figures"])
     expected = ["errors.png", "maps.png", "trajectories.png"]
-    if importlib.util.find_spec("navscope.singularity") is not None:
-        assert (run / "singularities.json").is_file()
-        # the singularity figures are in RUN/figures too (and so in the report)
-        expected += ["singularities_degeneracy.png", "singularities_errors.png", "singularities_trajectory.png"]
+    assert (run / "singularities.json").is_file()
+    # the singularity figures are in RUN/figures too (and so in the report)
+    expected += ["singularities_degeneracy.png", "singularities_errors.png", "singularities_trajectory.png"]
     assert names == sorted(expected)
     for p in res["figures"]:
         assert p.parent == run / "figures" and p.stat().st_size > 1000
@@ -61,8 +40,7 @@ def test_demo_end_to_end(tmp_path):
     with np.load(run / "imu.npz") as z:
         assert z["gyro"].shape == (z["t"].shape[0], 3) and z["t"].shape[0] > 500
     assert meta["imu"] == "imu.npz"
-    if importlib.util.find_spec("navscope.report") is not None:
-        assert (run / "report.html").is_file()
+    assert (run / "report.html").is_file()
 
 
 def test_demo_cli_prints_where_results_are(tmp_path):

@@ -205,16 +205,11 @@ def test_intel_raw_odometry_relations_figure(tmp_path):
     relf = DATA / "intel-lab" / "intel.relations"
     if not clf.is_file() or not relf.is_file():
         pytest.skip(f"{DATA / 'intel-lab'} not present (real datasets live beside the repository)")
-    io = pytest.importorskip("navscope.io", reason="navscope.io (the dataset readers) is not available yet")
-    if not hasattr(io, "load"):
-        pytest.skip("navscope.io.load is not available yet")
+    from navscope import io
     from navscope.evaluate import metrics as M
     from navscope.evaluate import read_relations_file
 
-    try:
-        ds = io.load(clf)
-    except ImportError as exc:
-        pytest.skip(f"the CARMEN reader is not available yet ({exc})")
+    ds = io.load(clf)
     odo = ds.odom if ds.odom is not None else None
     assert odo is not None, "the CARMEN reader gives the raw odometry as ds.odom"
     traj = odo.trajectory("odometry")
@@ -247,11 +242,9 @@ def test_fr079_raw_odometry_relations_figure():
     relf = DATA / "fr079" / "fr079.relations"
     if not clf.is_file() or not relf.is_file():
         pytest.skip(f"{DATA / 'fr079'} not present (real datasets live beside the repository)")
-    io = pytest.importorskip("navscope.io", reason="navscope.io (the dataset readers) is not available yet")
-    try:
-        ds = io.load(clf)
-    except ImportError as exc:
-        pytest.skip(f"the CARMEN reader is not available yet ({exc})")
+    from navscope import io
+
+    ds = io.load(clf)
     from navscope.evaluate import metrics as M
     from navscope.evaluate import read_relations_file
 

@@ -337,7 +337,8 @@ def test_overrides_change_what_they_name():
 
 
 def test_simulate_to_file_writes_a_dataset_that_reads_back(tmp_path):
-    io = pytest.importorskip("navscope.io")
+    from navscope import io
+
     out = simulate_to_file("box-room", seed=2, out=tmp_path / "box.mcap", duration=3.0, rate_laser=10.0, progress=False)
     assert out.exists() and out.stat().st_size > 0
     ds = io.load(out)
