@@ -94,15 +94,15 @@ def _nav_config(vo_params: dict[str, Any]) -> Any:
 
 
 def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
-    """simulate -> run -> evaluate -> singularities, in ``workdir``; one result per solution of the trial."""
-    from navscope.evaluate import evaluate_run  # noqa: PLC0415
+    """simulate -> run -> evaluate -> singularities (:mod:`navscope.pipeline`), in ``workdir``; one result per
+    solution of the trial. When the run fails, each solution is tried alone to find the failing ones, and the
+    others are run again without them: they are still results."""
     from navscope.nav import run_solutions  # noqa: PLC0415
-    from navscope.sim import simulate  # noqa: PLC0415
-    from navscope.singularity import detect_run  # noqa: PLC0415
+    from navscope.pipeline import run_pipeline, simulate_dataset  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    dataset = simulate(trial.world_text, seed=trial.seed, duration=trial.duration,
-                       overrides=trial.sim_overrides or None)
+    dataset = simulate_dataset(trial.world_text, seed=trial.seed, duration=trial.duration,
+                               overrides=trial.sim_overrides)
     t1 = time.perf_counter()
     solutions = list(trial.solutions)
     run_list = list(solutions)
@@ -111,7 +111,7 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     config = _nav_config(trial.vo_params)
     failed: dict[str, str] = {}
     try:
-        run_dir = Path(run_solutions(dataset, workdir, solutions=run_list, config=config))
+        done = run_pipeline(dataset, workdir, solutions=run_list, config=config, until="singularities")
     except Exception:  # noqa: BLE001 - find which solution fails; the others are still results
         if len(solutions) < 2:
             raise
@@ -127,14 +127,10 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
             raise
         shutil.rmtree(workdir, ignore_errors=True)
         workdir.mkdir(parents=True, exist_ok=True)
-        run_dir = Path(run_solutions(dataset, workdir, solutions=[s for s in run_list if s not in failed],
-                                     config=config))
+        done = run_pipeline(dataset, workdir, solutions=[s for s in run_list if s not in failed], config=config,
+                            until="singularities")
     del dataset
-    t2 = time.perf_counter()
-    evaluation = evaluate_run(run_dir)
-    t3 = time.perf_counter()
-    singular = detect_run(run_dir)
-    t4 = time.perf_counter()
+    run_dir, evaluation, singular = done.run_dir, done.evaluation, done.singularities
     try:
         run_meta = json.loads((run_dir / "run.json").read_text())
     except (OSError, ValueError):
@@ -148,7 +144,7 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
         c = counts.setdefault(str(ev.get("solution")), {})
         cause = str(ev.get("cause") or "unexplained")
         c[cause] = c.get(cause, 0) + 1
-    stage = {"simulate": t1 - t0, "run": t2 - t1, "evaluate": t3 - t2, "singularities": t4 - t3}
+    stage = {"simulate": t1 - t0, **done.timings}
     rows = []
     for s in solutions:
         res = evaluated.get(s)

@@ -1,0 +1,134 @@
+"""The one road through navscope: dataset -> run -> evaluate -> singularities -> figures -> report.
+
+The demo, the campaign trials and the test specifications all go through :func:`run_pipeline`; each stage reads
+what the one before it wrote into the run directory (or, for the dataset, what is handed over in memory) and
+never runs an earlier stage again. A caller stops the road early with ``until`` (a campaign trial needs no
+figures) and watches it with ``on_stage``, a callback ``(stage, index, total)`` called as each stage starts;
+nothing here prints.
+
+``simulate_dataset`` is the testbed's stage in front of the road: a world to a dataset in memory or in a file.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from navscope.dataset import Dataset
+from navscope.errors import ConfigError
+
+__all__ = ["STAGES", "PipelineResult", "StageCallback", "run_pipeline", "simulate_dataset"]
+
+#: the stages after the dataset, in the order they run
+STAGES = ("run", "evaluate", "singularities", "figures", "report")
+
+#: ``on_stage(stage, index, total)``: ``stage`` starts; ``index`` counts from 1 to ``total``
+StageCallback = Callable[[str, int, int], None]
+
+
+@dataclass
+class PipelineResult:
+    """What the road made: the run directory and what each stage that ran returned or wrote."""
+
+    run_dir: Path
+    evaluation: dict[str, Any] | None = None
+    singularities: dict[str, Any] | None = None
+    figures: list[Path] = field(default_factory=list)
+    report: Path | None = None
+    #: seconds spent in each stage that ran, in order
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def simulate_dataset(
+    world: Any,
+    seed: int = 0,
+    duration: float | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    rate_laser: float = 10.0,
+    progress: bool = False,
+) -> Dataset | Path:
+    """The testbed: ``world`` (a built-in name, a YAML path or text, a World) to a reference dataset, in memory
+    (``out`` None) or written to the ``.mcap`` file ``out`` (its path is returned)."""
+    from navscope.sim import simulate, simulate_to_file
+
+    ov = dict(overrides) if overrides else None
+    if out is None:
+        return simulate(world, seed=seed, duration=duration, rate_laser=rate_laser, overrides=ov, progress=progress)
+    return Path(simulate_to_file(world, seed=seed, out=out, duration=duration, rate_laser=rate_laser,
+                                 progress=progress, overrides=ov))
+
+
+def run_pipeline(
+    dataset: Dataset | str | Path,
+    run_dir: str | Path,
+    *,
+    solutions: Sequence[str] | None = None,
+    config: Any = None,
+    guess: str | None = None,
+    relations: str | Path | None = None,
+    score: bool = False,
+    until: str = "report",
+    on_stage: StageCallback | None = None,
+    progress: bool = False,
+) -> PipelineResult:
+    """Run the stages from ``run`` to ``until`` (one of :data:`STAGES`) on ``dataset`` into ``run_dir``.
+
+    ``solutions``, ``config`` and ``guess`` go to the navigation solutions (``navscope.nav.run_solutions``;
+    ``guess`` None keeps its default); ``relations`` (a relations file) makes the relations the reference of
+    the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log.
+    ``progress`` lets the stages that have one show their own progress bar.
+    """
+    if until not in STAGES:
+        raise ConfigError(f"until={until!r}: expected one of {', '.join(STAGES)}")
+    todo = STAGES[: STAGES.index(until) + 1]
+    from navscope.nav import run_solutions
+
+    result = PipelineResult(run_dir=Path(run_dir))
+
+    def stage(name: str) -> float:
+        if on_stage is not None:
+            on_stage(name, todo.index(name) + 1, len(todo))
+        return time.perf_counter()
+
+    t = stage("run")
+    kw: dict[str, Any] = {"solutions": list(solutions) if solutions is not None else None, "config": config}
+    if guess is not None:
+        kw["guess"] = guess
+    result.run_dir = Path(run_solutions(dataset, run_dir, progress=progress, **kw))
+    result.timings["run"] = time.perf_counter() - t
+
+    if "evaluate" in todo:
+        from navscope.evaluate import evaluate_run
+
+        t = stage("evaluate")
+        result.evaluation = evaluate_run(result.run_dir, relations=relations)
+        result.timings["evaluate"] = time.perf_counter() - t
+
+    if "singularities" in todo:
+        from navscope.singularity import detect_run
+
+        t = stage("singularities")
+        ds = dataset if isinstance(dataset, Dataset) else None
+        result.singularities = detect_run(result.run_dir, score=score, dataset=ds, relations=relations)
+        result.timings["singularities"] = time.perf_counter() - t
+
+    if "figures" in todo:
+        from navscope.singularity.figures import make_singularity_figures
+        from navscope.viz.figures import make_figures
+
+        t = stage("figures")
+        result.figures = list(make_figures(result.run_dir))
+        result.figures += list(make_singularity_figures(result.run_dir, result=result.singularities))
+        result.timings["figures"] = time.perf_counter() - t
+
+    if "report" in todo:
+        from navscope.report import build_report
+
+        t = stage("report")
+        result.report = Path(build_report(result.run_dir))
+        result.timings["report"] = time.perf_counter() - t
+    return result
