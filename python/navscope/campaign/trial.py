@@ -28,14 +28,12 @@ from pathlib import Path
 from typing import Any, Callable
 
 from navscope.campaign.spec import Trial
+from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
 __all__ = ["pipeline_trial", "execute_trial", "resolve_function", "CAUSES", "TIMING_STAGES", "TOKEN_FILE"]
 
-#: singularity causes (DESIGN: the causes vocabulary); others are counted as ``other``
-CAUSES = (
-    "wall-contact", "wheel-slip", "degenerate-geometry", "low-overlap", "outliers", "dynamic-obstacle",
-    "sensor-dropout", "scan-plane-tilt", "large-motion", "unexplained",
-)
+#: the singularity causes counted per trial (their one list, docs/architecture.md 3.1); others count as ``other``
+CAUSES = SINGULARITY_CAUSES
 TIMING_STAGES = ("simulate", "run", "solution", "evaluate", "singularities")
 #: a file the client writes into the campaign folder; a worker that reads the same token shares the filesystem
 TOKEN_FILE = ".campaign-token"
