@@ -15,8 +15,9 @@ $(BIN)/navscope: pyproject.toml Cargo.toml Cargo.lock $(shell find crates src -n
 
 install: $(BIN)/navscope
 
+# one pytest worker per core (pytest-xdist); every test is independent of the others' order and process
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 demo: install
 	$(BIN)/navscope demo --out navscope-demo
