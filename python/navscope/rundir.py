@@ -1,13 +1,25 @@
-"""Reading a run directory's run.json: the one reader every later stage uses (DESIGN 3.4)."""
+"""The run directory's one reader (docs/architecture.md 3.4): ``read_run_json`` for RUN/run.json and
+``load_run`` for everything a later stage reads (trajectories, diagnostics, scans, IMU, the event log).
+
+Everything is optional except run.json: a run without ground truth has no ``ground-truth`` trajectory, a run
+without VO has no diagnostics, a run of a dataset without IMU has no ``imu.npz``. Missing pieces come back as
+``None`` or empty; malformed ones raise ``InputError`` naming the file and what is wrong.
+"""
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+
+from navscope.dataset import Event, Imu
 from navscope.errors import InputError
+from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 
-__all__ = ["read_run_json"]
+__all__ = ["RunData", "load_run", "read_run_json", "read_table"]
 
 
 def read_run_json(run_dir: str | Path) -> dict:
@@ -30,3 +42,112 @@ def read_run_json(run_dir: str | Path) -> dict:
     if not isinstance(sols, list) or not all(isinstance(s, str) for s in sols):
         raise InputError(f"{rj}: 'solutions' must be a list of names")
     return meta
+
+
+def read_table(path: Path) -> dict[str, np.ndarray]:
+    """A parquet table as a dict of numpy column arrays."""
+    try:
+        import pyarrow.parquet as pq
+
+        tab = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises several types for a bad file
+        raise InputError(f"{path}: not a readable parquet table ({exc})") from None
+    out: dict[str, np.ndarray] = {}
+    for name in tab.column_names:
+        col = tab.column(name).to_numpy(zero_copy_only=False)
+        out[name] = np.asarray(col)
+    return out
+
+
+@dataclass
+class RunData:
+    """The parts of a run directory, loaded."""
+
+    path: Path
+    run: dict[str, Any]
+    trajectories: dict[str, Trajectory]
+    diagnostics: dict[str, dict[str, np.ndarray]]
+    scans: dict[str, np.ndarray] | None
+    events: list[Event] = field(default_factory=list)
+    imu: Imu | None = None  # RUN/imu.npz (optional): gyro and accelerometer, for the scan-plane tilt
+
+    @property
+    def ground_truth(self) -> Trajectory | None:
+        return self.trajectories.get("ground-truth")
+
+    @property
+    def solutions(self) -> list[str]:
+        names = list(self.run.get("solutions") or [])
+        for n in self.trajectories:
+            if n not in names:
+                names.append(n)
+        return [n for n in names if n in self.trajectories or n in self.diagnostics]
+
+    @property
+    def laser_mount(self) -> tuple[float, float, float]:
+        m = self.run.get("laser_mount") or (0.0, 0.0, 0.0)
+        return (float(m[0]), float(m[1]), float(m[2]))
+
+    def grid(self) -> np.ndarray | None:
+        """The scan stamps (the common time grid of the detectors), when the run has them."""
+        if self.scans is not None and "t" in self.scans:
+            return np.asarray(self.scans["t"], dtype=float)
+        return None
+
+    def valid_fraction(self) -> np.ndarray | None:
+        """Per scan, the fraction of beams with a valid return."""
+        if self.scans is None or "ranges" not in self.scans:
+            return None
+        r = np.asarray(self.scans["ranges"], dtype=float)
+        rmin = float(self.scans.get("range_min", 0.0))
+        rmax = float(self.scans.get("range_max", np.inf))
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(r) & (r > rmin) & (r < rmax)
+        return ok.mean(axis=1) if r.ndim == 2 and r.shape[1] else None
+
+
+def load_run(run_dir: str | Path) -> RunData:
+    run_dir = Path(run_dir)
+    run = read_run_json(run_dir)
+    trajs: dict[str, Trajectory] = {}
+    tdir = run_dir / "trajectories"
+    if tdir.is_dir():
+        for p in sorted(tdir.glob("*.tum")):
+            try:
+                tr = read_tum(p, name=p.stem)
+            except TrajectoryFormatError as exc:
+                raise InputError(str(exc)) from None
+            order = np.argsort(tr.t, kind="stable")
+            keep = np.concatenate([[True], np.diff(tr.t[order]) > 0]) if len(tr) else np.zeros(0, bool)
+            idx = order[keep]
+            trajs[p.stem] = Trajectory(tr.t[idx], tr.poses[idx], name=p.stem)
+    diags: dict[str, dict[str, np.ndarray]] = {}
+    ddir = run_dir / "diagnostics"
+    if ddir.is_dir():
+        for p in sorted(ddir.glob("*.parquet")):
+            diags[p.stem] = read_table(p)
+    scans = None
+    sp = run_dir / "scans.npz"
+    if sp.is_file():
+        try:
+            with np.load(sp, allow_pickle=False) as z:
+                scans = {k: z[k] for k in z.files}
+        except Exception as exc:
+            raise InputError(f"{sp}: not a readable npz archive ({exc})") from None
+    imu = None
+    ip = run_dir / "imu.npz"
+    if ip.is_file():
+        try:
+            with np.load(ip, allow_pickle=False) as z:
+                imu = Imu(z["t"], z["gyro"], z["accel"] if "accel" in z.files else np.full((len(z["t"]), 3), np.nan))
+        except Exception as exc:
+            raise InputError(f"{ip}: not a readable IMU archive (t, gyro (N, 3), accel (N, 3)): {exc}") from None
+        if imu.gyro.shape[0] != imu.t.shape[0]:
+            raise InputError(f"{ip}: {imu.t.shape[0]} stamps but {imu.gyro.shape[0]} gyro rows")
+    events = []
+    for i, d in enumerate(run.get("events") or []):
+        try:
+            events.append(Event.from_dict(d))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{run_dir / 'run.json'}: events[{i}] is malformed ({exc})") from None
+    return RunData(run_dir, run, trajs, diags, scans, events, imu)
