@@ -302,6 +302,56 @@ def campaign_report(
     typer.echo(str(path))
 
 
+# --------------------------------------------------------------------------------------------- Foxglove
+@app.command()
+def export(
+    run_dir: Path = typer.Argument(..., help="A run directory."),
+    foxglove: Path = typer.Option(..., "--foxglove", help="The MCAP file to write (OUT.layout.json goes beside it)."),
+) -> None:
+    """Write a run as one MCAP of Foxglove messages, with a Foxglove layout beside it.
+
+    Scans, every solution's pose, path and error series, the cumulative sensor maps, the incidents and the
+    testbed's events on one timeline; open OUT.mcap in Foxglove and import OUT.layout.json as its layout."""
+    from rich.progress import Progress
+
+    try:
+        from navscope.foxglove import export_foxglove
+
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("writing messages", total=None)
+            res = export_foxglove(run_dir, foxglove, progress=lambda done, total: bar.update(task, completed=done,
+                                                                                             total=total))
+    except NavscopeError as exc:
+        _fail(exc)
+    console.print(f"{sum(res.counts.values())} messages on {len(res.counts)} topics, "
+                  f"{res.t_range[0]:.3f}-{res.t_range[1]:.3f} s; layout: {res.layout}", highlight=False, markup=False)
+    typer.echo(str(res.mcap))
+
+
+@app.command()
+def view(
+    run_dir: Path = typer.Argument(..., help="A run directory."),
+    port: int = typer.Option(8765, "--port", help="The port on localhost (0: any free port)."),
+    rate: float = typer.Option(1.0, "--rate", help="Playback speed, as a multiple of the data's own speed."),
+) -> None:
+    """Serve a run live for Foxglove's "Open connection" (ws://localhost:PORT) until Ctrl-C.
+
+    The same topics as `navscope export`, played in time order from the first subscription; play, pause,
+    speed and seek from the app."""
+    try:
+        from navscope.foxglove import serve_run
+
+        def started(srv) -> None:
+            console.print(f"serving {run_dir} on ws://127.0.0.1:{srv.port} ({len(srv.streams)} topics, "
+                          f"rate {rate:g}); open it in Foxglove with \"Open connection\"; Ctrl-C ends",
+                          highlight=False, markup=False)
+
+        sent = serve_run(run_dir, port=port, rate=rate, on_start=started)
+    except NavscopeError as exc:
+        _fail(exc)
+    console.print(f"stopped after {sent} messages", highlight=False, markup=False)
+
+
 def main() -> None:
     try:
         app()

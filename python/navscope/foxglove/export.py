@@ -1,0 +1,578 @@
+"""A run directory as Foxglove messages, and the MCAP file that holds them (see :mod:`navscope.foxglove`).
+
+``load_scene(run_dir)`` reads the run (run.json, trajectories, scans.npz, errors, singularities.json);
+``streams(scene)`` gives, per topic, its Foxglove channel type and its messages in time order, each built only
+when it is needed; ``merged(scene)`` interleaves them by log time. ``export_foxglove`` writes them through
+the SDK's MCAP writer, and the live server (:mod:`navscope.foxglove.live`) plays the same streams.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from heapq import merge
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator
+
+import numpy as np
+
+from navscope.errors import InputError
+from navscope.foxglove.incidents import read_incidents
+from navscope.trajectory import Trajectory
+
+__all__ = ["Scene", "Stream", "ExportResult", "load_scene", "streams", "merged", "export_foxglove",
+           "ERROR_SCHEMA", "CAUSE_COLOURS", "EVENT_COLOURS", "frame_of", "laser_frame_of", "map_topic"]
+
+GT = "ground-truth"
+WORLD = "world"
+#: seconds between two messages of a solution's path
+PATH_PERIOD = 1.0
+#: a path keeps a pose once the solution has moved this far (m) or turned this much (rad) since the last kept
+PATH_STEP = (0.10, math.radians(5.0))
+#: cell size (m) of the cumulative sensor maps: one point per cell with at least one return
+MAP_CELL = 0.05
+#: an incident or event shorter than this (s) stays visible this long in the 3D panel
+MIN_VISIBLE = 1.0
+
+#: colour (r, g, b) of each singularity cause
+CAUSE_COLOURS: dict[str, tuple[float, float, float]] = {
+    "wall-contact": (0.84, 0.15, 0.16), "wheel-slip": (1.0, 0.50, 0.05), "degenerate-geometry": (0.58, 0.40, 0.74),
+    "low-overlap": (0.55, 0.34, 0.29), "outliers": (0.89, 0.47, 0.76), "dynamic-obstacle": (0.09, 0.75, 0.81),
+    "sensor-dropout": (0.50, 0.50, 0.50), "scan-plane-tilt": (0.74, 0.74, 0.13), "large-motion": (0.12, 0.47, 0.71),
+    "unexplained": (0.20, 0.20, 0.20),
+}
+#: colour (r, g, b) of each testbed event kind (the same hues as the figures)
+EVENT_COLOURS: dict[str, tuple[float, float, float]] = {
+    "contact": (0.84, 0.15, 0.16), "slip": (1.0, 0.50, 0.05), "bump": (0.55, 0.34, 0.29),
+    "tilt": (0.58, 0.40, 0.74), "laser_fault": (0.50, 0.50, 0.50), "mover_in_view": (0.09, 0.75, 0.81),
+    "degenerate_view": (0.74, 0.74, 0.13),
+}
+
+#: JSON schema of ``/<solution>/error``: the error series against ground truth, first pose aligned
+ERROR_SCHEMA: dict[str, Any] = {
+    "title": "navscope.PoseError",
+    "type": "object",
+    "description": "Error of a solution's pose against ground truth (first-pose aligned), at the solution's stamp",
+    "properties": {
+        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "along_track_m": {"type": "number", "description": "error along the robot's heading (robot frame x)"},
+        "cross_track_m": {"type": "number", "description": "error across the robot's heading (robot frame y)"},
+        "heading_deg": {"type": "number", "description": "heading error"},
+        "position_m": {"type": "number", "description": "position error (Euclidean)"},
+        "x_m": {"type": "number", "description": "error in world x"},
+        "y_m": {"type": "number", "description": "error in world y"},
+    },
+}
+
+
+def frame_of(solution: str) -> str:
+    """The base frame of a solution in ``/tf``."""
+    return f"{solution}/base_link"
+
+
+def laser_frame_of(solution: str) -> str:
+    """The laser frame of a solution in ``/tf`` (its base frame composed with the laser mount)."""
+    return f"{solution}/laser"
+
+
+def map_topic(solution: str) -> str:
+    """The topic of a solution's cumulative sensor map."""
+    return "/map/ground_truth" if solution == GT else f"/map/{solution}"
+
+
+# ------------------------------------------------------------------------------------------ the run
+@dataclass
+class Scene:
+    """What the Foxglove views show of one run directory."""
+
+    run_dir: Path
+    meta: dict[str, Any]
+    solutions: list[str]                          #: the run's solutions that have poses, in run.json's order
+    trajectories: dict[str, Trajectory]           #: finite poses only
+    scans: dict[str, np.ndarray] | None
+    errors: dict[str, dict[str, np.ndarray]]
+    incidents: list[dict[str, Any]]
+    events: list[dict[str, Any]]
+    mount: np.ndarray
+    reference: str                                #: the solution whose laser frame ``/scan`` is drawn in
+    ticks: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: stamps of /tf (the scans')
+    evaluation: dict[str, Any] | None = None      #: evaluation.json, when the run has one
+
+    @property
+    def t_range(self) -> tuple[float, float]:
+        """First and last stamp of everything shown (s)."""
+        ts = [self.ticks] + [tr.t for tr in self.trajectories.values()] + [e["t"] for e in self.errors.values()]
+        ts += [np.array([i["t_start"], i["t_end"]]) for i in self.incidents]
+        ts += [np.array([float(e["t_start"]), float(e["t_end"])]) for e in self.events]
+        ts = [a for a in ts if a.size]
+        return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
+
+
+def load_scene(run_dir: str | Path) -> Scene:
+    """Read a run directory; an InputError names the file and what is wrong (negative or non-finite stamps,
+    no trajectory at all, a laser mount that is not three numbers)."""
+    from navscope.viz.figures import load_run
+
+    run = load_run(run_dir)
+    run_dir = Path(run_dir)
+    meta = run["meta"]
+    trajs: dict[str, Trajectory] = {}
+    for name in meta.get("solutions", []):
+        tr = run["trajectories"].get(name)
+        if tr is None or len(tr) == 0:
+            continue
+        ok = np.isfinite(tr.t) & np.all(np.isfinite(tr.poses), axis=1) & np.asarray(tr.valid, bool)
+        if not ok.any():
+            continue
+        if np.any(tr.t[ok] < 0):
+            raise InputError(f"{run_dir / 'trajectories' / (name + '.tum')}: negative timestamps (MCAP log times "
+                             "are nanoseconds since 0)")
+        trajs[name] = Trajectory(tr.t[ok], tr.poses[ok], name=name)
+    if not trajs:
+        raise InputError(f"{run_dir}: no trajectory with poses in trajectories/ (run `navscope run` first)")
+    scans = run["scans"]
+    if scans is not None:
+        for key in ("t", "ranges", "angle_min", "angle_increment", "range_min", "range_max"):
+            if key not in scans:
+                raise InputError(f"{run_dir / 'scans.npz'}: missing array '{key}'")
+        t = np.asarray(scans["t"], float)
+        if t.size and (not np.all(np.isfinite(t)) or np.any(t < 0)):
+            raise InputError(f"{run_dir / 'scans.npz'}: scan stamps must be finite and not negative")
+        if scans["ranges"].ndim != 2 or scans["ranges"].shape[0] != t.size:
+            raise InputError(f"{run_dir / 'scans.npz'}: 'ranges' must be (scans, beams), one row per stamp")
+        if t.size == 0:
+            scans = None
+    mount = np.asarray(meta.get("laser_mount", [0.0, 0.0, 0.0]), dtype=float)
+    if mount.shape != (3,) or not np.all(np.isfinite(mount)):
+        raise InputError(f"{run_dir / 'run.json'}: 'laser_mount' must be three finite numbers [x, y, theta]")
+    names = [n for n in meta.get("solutions", []) if n in trajs]
+    reference = next((n for n in (GT, "encoder") if n in trajs), names[0])
+    ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
+    errors = {n: e for n, e in run["errors"].items() if n in trajs and len(e.get("t", [])) > 0}
+    events = [e for e in (meta.get("events") or []) if isinstance(e, dict) and "t_start" in e and "t_end" in e]
+    return Scene(run_dir=run_dir, meta=meta, solutions=names, trajectories=trajs, scans=scans, errors=errors,
+                 incidents=read_incidents(run_dir, trajs), events=events, mount=mount, reference=reference,
+                 ticks=ticks, evaluation=run["evaluation"])
+
+
+# ------------------------------------------------------------------------------------------ small builders
+def ns(t: float) -> int:
+    """Seconds as integer nanoseconds."""
+    return int(round(float(t) * 1e9))
+
+
+def log_times(t: np.ndarray) -> np.ndarray:
+    """Log times (int64 ns) of a stream's stamps in file order: the stamps, made strictly increasing where the
+    clock stood still or stepped back (each by the least amount, as the dataset MCAP does), so that players
+    keep the acquisition order. Message headers keep the true stamps."""
+    x = np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    if x.size == 0:
+        return x
+    k = np.arange(x.size, dtype=np.int64)
+    return np.maximum.accumulate(x - k) + k
+
+
+def _stamp(t_ns: int) -> Any:
+    from foxglove.messages import Timestamp
+
+    return Timestamp(int(t_ns // 1_000_000_000), int(t_ns % 1_000_000_000))
+
+
+def _pose(x: float, y: float, theta: float, z: float = 0.0) -> Any:
+    from foxglove.messages import Pose, Quaternion, Vector3
+
+    return Pose(position=Vector3(x=float(x), y=float(y), z=float(z)),
+                orientation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
+
+
+def _transform(t_ns: int, parent: str, child: str, x: float, y: float, theta: float) -> Any:
+    from foxglove.messages import FrameTransform, Quaternion, Vector3
+
+    return FrameTransform(timestamp=_stamp(t_ns), parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=float(x), y=float(y), z=0.0),
+                          rotation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
+
+
+def _colour(rgb: tuple[float, float, float], a: float) -> Any:
+    from foxglove.messages import Color
+
+    return Color(r=rgb[0], g=rgb[1], b=rgb[2], a=a)
+
+
+def _within(tr: Trajectory, t: np.ndarray) -> np.ndarray:
+    return (t >= tr.t.min() - 1e-9) & (t <= tr.t.max() + 1e-9)
+
+
+def path_indices(poses: np.ndarray, step: tuple[float, float] = PATH_STEP) -> np.ndarray:
+    """Indices of the poses a path keeps: the first, then each pose that moved ``step[0]`` m or turned
+    ``step[1]`` rad from the last kept one."""
+    keep = [0] if len(poses) else []
+    for i in range(1, len(poses)):
+        j = keep[-1]
+        d = math.hypot(poses[i, 0] - poses[j, 0], poses[i, 1] - poses[j, 1])
+        a = abs(math.remainder(poses[i, 2] - poses[j, 2], math.tau))
+        if d >= step[0] or a >= step[1]:
+            keep.append(i)
+    return np.asarray(keep, dtype=np.int64)
+
+
+def map_points(scene: Scene, solution: str, cell: float = MAP_CELL) -> np.ndarray:
+    """The cumulative sensor map of a solution: every return of every scan placed at the solution's pose at
+    the scan (:func:`navscope.viz.figures.scan_points_world`), one point per ``cell`` with its hit count,
+    as (K, 3) rows x, y, hits."""
+    from navscope.nav.solutions import poses_at
+    from navscope.viz.figures import scan_points_world
+
+    if scene.scans is None:
+        return np.zeros((0, 3))
+    tr = scene.trajectories[solution]
+    t = np.asarray(scene.scans["t"], float)
+    inside = _within(tr, t)
+    if not inside.any():
+        return np.zeros((0, 3))
+    sub = dict(scene.scans)
+    sub["ranges"] = scene.scans["ranges"][inside]
+    pts = scan_points_world(sub, poses_at(tr.t, tr.poses, t[inside]), scene.mount)
+    if pts.shape[0] == 0:
+        return np.zeros((0, 3))
+    ij = np.floor(pts / cell).astype(np.int64)
+    cells, hits = np.unique(ij, axis=0, return_counts=True)
+    return np.column_stack([(cells + 0.5) * cell, hits.astype(float)])
+
+
+# ------------------------------------------------------------------------------------------ the streams
+Item = tuple[int, int, str, Callable[[], Any]]  # (log time ns, stream order, topic, builder of the message)
+
+
+@dataclass
+class Stream:
+    """One topic: its Foxglove channel class (or ``"json"`` with a schema), and its messages."""
+
+    topic: str
+    kind: str                                     #: the message type, e.g. "LaserScan", or "json"
+    times: np.ndarray                             #: log times (ns), non-decreasing
+    build: Callable[[int], Any]                   #: the message at index k
+    schema: dict[str, Any] | None = None
+
+
+
+def _tf_stream(scene: Scene) -> Stream:
+    from navscope.nav.solutions import poses_at
+    from foxglove.messages import FrameTransforms
+
+    ticks = scene.ticks
+    times = log_times(ticks)
+    cols = {}
+    for name in scene.solutions:
+        tr = scene.trajectories[name]
+        cols[name] = (poses_at(tr.t, tr.poses, ticks), _within(tr, ticks))
+    mx, my, mth = (float(v) for v in scene.mount)
+
+    def build(k: int) -> Any:
+        t_ns = ns(ticks[k])
+        out = []
+        for name, (poses, inside) in cols.items():
+            if not inside[k]:
+                continue
+            p = poses[k]
+            out.append(_transform(t_ns, WORLD, frame_of(name), p[0], p[1], p[2]))
+            out.append(_transform(t_ns, frame_of(name), laser_frame_of(name), mx, my, mth))
+        return FrameTransforms(transforms=out)
+
+    return Stream("/tf", "FrameTransforms", times, build)
+
+
+def _scan_streams(scene: Scene) -> list[Stream]:
+    from foxglove.messages import LaserScan
+
+    sc = scene.scans
+    if sc is None:
+        return []
+    t = np.asarray(sc["t"], float)
+    times = log_times(t)
+    r = np.asarray(sc["ranges"], dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(r) & (r > float(sc["range_min"])) & (r < float(sc["range_max"]))
+    r = np.where(ok, r, np.nan)
+    a0 = float(sc["angle_min"])
+    a1 = a0 + float(sc["angle_increment"]) * (r.shape[1] - 1)
+
+    def maker(frame: str) -> Callable[[int], Any]:
+        def build(k: int) -> Any:
+            return LaserScan(timestamp=_stamp(ns(t[k])), frame_id=frame, pose=_pose(0.0, 0.0, 0.0),
+                             start_angle=a0, end_angle=a1, ranges=r[k].tolist())
+        return build
+
+    out = [Stream("/scan", "LaserScan", times, maker(laser_frame_of(scene.reference)))]
+    for name in scene.solutions:
+        if name != scene.reference:
+            out.append(Stream(f"/{name}/scan", "LaserScan", times, maker(laser_frame_of(name))))
+    return out
+
+
+def _solution_streams(scene: Scene, name: str) -> list[Stream]:
+    from foxglove.messages import Odometry, PosesInFrame
+
+    tr = scene.trajectories[name]
+    t, poses = tr.t, tr.poses
+    odo_times = log_times(t)
+
+    def odometry(k: int) -> Any:
+        p = poses[k]
+        return Odometry(timestamp=_stamp(ns(t[k])), frame_id=WORLD, body_frame_id=frame_of(name),
+                        pose=_pose(p[0], p[1], p[2]))
+
+    # the path at the ticks where the clock passes a multiple of PATH_PERIOD (and at the last tick), holding
+    # the kept poses whose stamps (running maximum, file order) are not after the tick
+    ticks = scene.ticks[_within(tr, scene.ticks)]
+    tick_log = log_times(scene.ticks)[_within(tr, scene.ticks)]
+    if ticks.size:
+        bucket = np.floor((ticks - ticks[0]) / PATH_PERIOD)
+        sel = np.flatnonzero(np.concatenate([[True], np.diff(bucket) > 0]))
+        if sel[-1] != ticks.size - 1:
+            sel = np.append(sel, ticks.size - 1)
+    else:
+        sel = np.zeros(0, dtype=np.int64)
+    keep = path_indices(poses)
+    run_max = np.maximum.accumulate(t)
+
+    def path(k: int) -> Any:
+        tk = float(ticks[sel[k]])
+        n = int(np.searchsorted(run_max, tk + 1e-9, side="right"))  # poses [0, n) are not after the tick
+        idx = keep[keep < n]
+        if n and (idx.size == 0 or idx[-1] != n - 1):
+            idx = np.append(idx, n - 1)
+        return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD,
+                            poses=[_pose(*poses[i]) for i in idx])
+
+    out = [Stream(f"/{name}/odometry", "Odometry", odo_times, odometry),
+           Stream(f"/{name}/path", "PosesInFrame", tick_log[sel], path)]
+    err = scene.errors.get(name)
+    if err is not None:
+        et = np.asarray(err["t"], float)
+
+        def col(key: str) -> np.ndarray:
+            return np.asarray(err[key], float) if key in err else np.full(et.shape, np.nan)
+
+        cols = {"along_track_m": col("err_long"), "cross_track_m": col("err_lat"),
+                "heading_deg": np.degrees(col("err_heading")), "position_m": col("err_pos"),
+                "x_m": col("err_x"), "y_m": col("err_y")}
+
+        def error(k: int) -> dict[str, Any]:
+            t_ns = ns(et[k])
+            msg: dict[str, Any] = {"timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}}
+            for key, v in cols.items():
+                if math.isfinite(v[k]):  # JSON has no NaN: a missing value is left out
+                    msg[key] = float(v[k])
+            return msg
+
+        out.append(Stream(f"/{name}/error", "json", log_times(et), error, schema=ERROR_SCHEMA))
+    return out
+
+
+def _map_streams(scene: Scene) -> list[Stream]:
+    from foxglove.messages import PackedElementField, PackedElementFieldNumericType, PointCloud
+
+    if scene.scans is None:
+        return []
+    t0 = int(log_times(scene.ticks)[0])
+    f32 = PackedElementFieldNumericType.Float32
+    fields = [PackedElementField(name=n, offset=4 * i, type=f32) for i, n in enumerate(("x", "y", "z", "hits"))]
+    out = []
+    for name in scene.solutions:
+        pts = map_points(scene, name)
+        if pts.shape[0] == 0:
+            continue
+
+        def build(k: int, pts: np.ndarray = pts) -> Any:
+            data = np.column_stack([pts[:, 0], pts[:, 1], np.zeros(len(pts)), pts[:, 2]]).astype("<f4").tobytes()
+            return PointCloud(timestamp=_stamp(t0), frame_id=WORLD, pose=_pose(0.0, 0.0, 0.0), point_stride=16,
+                              fields=fields, data=data)
+
+        out.append(Stream(map_topic(name), "PointCloud", np.array([t0], dtype=np.int64), build))
+    return out
+
+
+def _marks(items: list[dict[str, Any]], topic: str, label: Callable[[dict], str],
+           colour: Callable[[dict], tuple[float, float, float]], level: Callable[[dict], Any],
+           line: Callable[[dict], str], name: str) -> list[Stream]:
+    """A SceneUpdate stream (an entity at each item's place, alive for its window) and a Log stream."""
+    from foxglove.messages import (CylinderPrimitive, Duration, KeyValuePair, Log, SceneEntity, SceneUpdate,
+                                   TextPrimitive, Vector3)
+
+    if not items:
+        return []
+    starts = np.array([float(i["t_start"]) for i in items])
+    times = log_times(starts)
+    placed = [k for k, i in enumerate(items) if i.get("x") is not None and i.get("y") is not None]
+
+    def entity(k: int) -> Any:
+        it = items[placed[k]]
+        t_ns = ns(it["t_start"])
+        life = max(float(it["t_end"]) - float(it["t_start"]), MIN_VISIBLE)
+        x, y = float(it["x"]), float(it["y"])
+        rgb = colour(it)
+        meta = [KeyValuePair(key=key, value=str(it[key])) for key in ("id", "t_start", "t_end") if key in it]
+        return SceneUpdate(entities=[SceneEntity(
+            timestamp=_stamp(t_ns), frame_id=WORLD, id=str(it.get("id", placed[k])),
+            lifetime=Duration.from_secs(life), frame_locked=False, metadata=meta,
+            cylinders=[CylinderPrimitive(pose=_pose(x, y, 0.0, 0.05), size=Vector3(x=0.8, y=0.8, z=0.1),
+                                         bottom_scale=1.0, top_scale=1.0, color=_colour(rgb, 0.55))],
+            texts=[TextPrimitive(pose=_pose(x, y, 0.0, 0.6), billboard=True, font_size=14.0, scale_invariant=True,
+                                 color=_colour(rgb, 1.0), text=label(it))])])
+
+    def log(k: int) -> Any:
+        it = items[k]
+        return Log(timestamp=_stamp(ns(it["t_start"])), level=level(it), message=line(it), name=name)
+
+    out = [Stream(f"{topic}/log", "Log", times, log)]
+    if placed:
+        out.insert(0, Stream(topic, "SceneUpdate", times[placed], entity))
+    return out
+
+
+def severity_level(severity: float) -> Any:
+    """Log level of an incident: Info below severity 2, Warning below 4, Error from 4 on."""
+    from foxglove.messages import LogLevel
+
+    return LogLevel.Info if severity < 2.0 else LogLevel.Warning if severity < 4.0 else LogLevel.Error
+
+
+def _incident_streams(scene: Scene) -> list[Stream]:
+    def label(i: dict) -> str:
+        return f"{i['id']} {i['cause']} (severity {i['severity']:.1f})\n{', '.join(i['solutions']) or '-'}"
+
+    def line(i: dict) -> str:
+        at = f" at ({i['x']:.2f}, {i['y']:.2f}) m" if i.get("x") is not None and i.get("y") is not None else ""
+        return (f"{i['id']} {i['cause']}, severity {i['severity']:.2f}, {', '.join(i['solutions']) or '-'}: "
+                f"{i['t_start']:.3f}-{i['t_end']:.3f} s{at}")
+
+    return _marks(scene.incidents, "/incidents", label,
+                  lambda i: CAUSE_COLOURS.get(i["cause"], CAUSE_COLOURS["unexplained"]),
+                  lambda i: severity_level(i["severity"]), line, "navscope.incident")
+
+
+def _event_streams(scene: Scene) -> list[Stream]:
+    from foxglove.messages import LogLevel
+
+    items = []
+    for k, e in enumerate(scene.events, start=1):
+        pose = e.get("pose") or []
+        d = {"id": f"E{k:03d}", "kind": str(e.get("kind", "")), "t_start": float(e["t_start"]),
+             "t_end": float(e["t_end"]), "magnitude": float(e.get("magnitude", 0.0) or 0.0),
+             "detail": e.get("detail") or {}}
+        if len(pose) >= 2 and all(isinstance(v, (int, float)) for v in pose[:2]):
+            d["x"], d["y"] = float(pose[0]), float(pose[1])
+        items.append(d)
+    items.sort(key=lambda d: d["t_start"])
+
+    def line(d: dict) -> str:
+        extra = ", ".join(f"{k}={v}" for k, v in d["detail"].items()) if isinstance(d["detail"], dict) else ""
+        return (f"{d['id']} {d['kind']}: {d['t_start']:.3f}-{d['t_end']:.3f} s, magnitude {d['magnitude']:.3g}"
+                + (f" ({extra})" if extra else ""))
+
+    return _marks(items, "/events", lambda d: f"{d['id']} {d['kind']}",
+                  lambda d: EVENT_COLOURS.get(d["kind"], (0.5, 0.5, 0.5)), lambda d: LogLevel.Info, line,
+                  "navscope.testbed")
+
+
+def streams(scene: Scene) -> list[Stream]:
+    """Every topic of the run, in a fixed order (see the package's docstring); topics without a message are
+    left out."""
+    out = [_tf_stream(scene)]
+    out += _scan_streams(scene)
+    for name in scene.solutions:
+        out += _solution_streams(scene, name)
+    out += _map_streams(scene)
+    out += _incident_streams(scene)
+    out += _event_streams(scene)
+    return [s for s in out if len(s.times)]
+
+
+def merged(stream_list: Iterable[Stream], start_ns: int | None = None) -> Iterator[Item]:
+    """The messages of all streams by log time (ties in stream order), from ``start_ns`` on."""
+    its = []
+    for order, s in enumerate(stream_list):
+        k0 = 0 if start_ns is None else int(np.searchsorted(s.times, start_ns, side="left"))
+        its.append(_from(s, order, k0))
+    return merge(*its, key=lambda it: (it[0], it[1]))
+
+
+def _from(s: Stream, order: int, k0: int) -> Iterator[Item]:
+    for k in range(k0, len(s.times)):
+        yield int(s.times[k]), order, s.topic, (lambda k=k: s.build(k))
+
+
+# ------------------------------------------------------------------------------------------ channels
+def make_channels(stream_list: Iterable[Stream], context: Any = None) -> dict[str, Any]:
+    """A Foxglove channel per stream, on ``context`` (the SDK's global context when None)."""
+    import foxglove
+    from foxglove import channels as fc
+
+    out: dict[str, Any] = {}
+    for s in stream_list:
+        if s.kind == "json":
+            out[s.topic] = foxglove.Channel(s.topic, schema=s.schema, context=context)
+        else:
+            out[s.topic] = getattr(fc, f"{s.kind}Channel")(s.topic, context=context)
+    return out
+
+
+@dataclass
+class ExportResult:
+    """What ``export_foxglove`` wrote."""
+
+    mcap: Path
+    layout: Path
+    counts: dict[str, int]                        #: messages per topic
+    schemas: dict[str, str]                       #: message type (or JSON schema title) per topic
+    t_range: tuple[float, float]                  #: first and last stamp shown (s)
+
+
+def export_foxglove(run_dir: str | Path, out: str | Path, progress: Callable[[int, int], None] | None = None,
+                    overwrite: bool = True) -> ExportResult:
+    """Write the run as one MCAP file of Foxglove messages (``out``) and its layout (``out`` with
+    ``.layout.json`` in place of ``.mcap``). ``progress(done, total)`` is called as messages are written."""
+    import foxglove
+    from foxglove.mcap import MCAPWriteOptions
+
+    from navscope.foxglove.layout import layout_path, write_layout
+
+    scene = load_scene(run_dir)
+    out = Path(out)
+    if out.suffix.lower() != ".mcap":
+        raise InputError(f"{out}: the Foxglove export is an .mcap file")
+    if out.exists() and not overwrite:
+        raise InputError(f"{out}: exists")
+    if not out.parent.is_dir():
+        raise InputError(f"{out}: no such folder {out.parent}")
+    sts = streams(scene)
+    total = int(sum(len(s.times) for s in sts))
+    ctx = foxglove.Context()
+    chans = make_channels(sts, context=ctx)
+    counts = {s.topic: 0 for s in sts}
+    done = 0
+    with foxglove.open_mcap(out, allow_overwrite=True, context=ctx,
+                            writer_options=MCAPWriteOptions(compression_threads=0)) as writer:
+        writer.write_metadata("navscope", _metadata(scene))
+        for t_ns, _, topic, make in merged(sts):
+            chans[topic].log(make(), log_time=t_ns)
+            counts[topic] += 1
+            done += 1
+            if progress is not None and (done % 2000 == 0 or done == total):
+                progress(done, total)
+    lp = write_layout(layout_path(out), scene, sts)
+    return ExportResult(mcap=out, layout=lp, counts=counts,
+                        schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind
+                                 for s in sts},
+                        t_range=scene.t_range)
+
+
+def _metadata(scene: Scene) -> dict[str, str]:
+    m = scene.meta
+    out = {"run_dir": str(scene.run_dir.resolve()), "solutions": ",".join(scene.solutions),
+           "reference": scene.reference, "incidents": str(len(scene.incidents)), "events": str(len(scene.events))}
+    for key in ("dataset", "dataset_format", "world_name", "seed", "created"):
+        if m.get(key) is not None:
+            out[key] = str(m[key])
+    return out

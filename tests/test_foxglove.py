@@ -1,0 +1,502 @@
+"""A run in Foxglove: the exported MCAP read back with the mcap reader and decoded with the SDK's schemas, the
+layout, the incidents reader, the live server on loopback, and the CLI commands; on a short simulated run with
+a wall hit and, when the shared data are present, on the start of the Intel CARMEN log."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from navscope.evaluate import evaluate_run
+from navscope.foxglove import export_foxglove, load_scene, read_incidents, streams
+from navscope.foxglove.export import CAUSE_COLOURS, frame_of, laser_frame_of, log_times, map_points, map_topic
+from navscope.foxglove.incidents import incidents_from_events, reference_pose_at
+from navscope.foxglove.layout import layout_topics
+from navscope.foxglove.live import LiveServer
+from navscope.nav import run_solutions
+from navscope.sim import simulate
+from navscope.singularity import detect_run
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+INTEL = DATA / "intel-lab" / "intel.clf"
+
+WALL_WORLD = """
+name: wall-hit
+walls:
+  - [[0, 0], [8, 0], [8, 5], [0, 5], [0, 0]]
+obstacles:
+  - {box: {center: [3.0, 3.8], size: [0.6, 0.4], yaw: 0.3}}
+  - {cylinder: {center: [5.0, 1.0], radius: 0.2}}
+route:
+  start: [1.0, 2.5, 0.0]
+  waypoints: [[9.0, 2.5]]    # behind the east wall: the robot runs into it and keeps pushing
+  speed: 0.5
+  push_time: 4.0
+"""
+SIM_SOLUTIONS = ["ground-truth", "encoder", "ins", "vo-interp-at"]
+NS = 1_000_000_000
+
+
+# ------------------------------------------------------------------------------------------ fixtures
+@pytest.fixture(scope="session")
+def sim_run(tmp_path_factory) -> Path:
+    """A wall hit in a small room: simulate 16 s, run, evaluate, identify the singularities."""
+    ds = simulate(WALL_WORLD, seed=0, duration=16.0)
+    run = run_solutions(ds, tmp_path_factory.mktemp("fox") / "run", solutions=SIM_SOLUTIONS)
+    evaluate_run(run)
+    detect_run(run, dataset=ds)
+    return Path(run)
+
+
+@pytest.fixture(scope="session")
+def sim_export(sim_run, tmp_path_factory):
+    out = tmp_path_factory.mktemp("fox-out") / "run.mcap"
+    seen: list[tuple[int, int]] = []
+    res = export_foxglove(sim_run, out, progress=lambda d, t: seen.append((d, t)))
+    return res, seen
+
+
+@pytest.fixture(scope="session")
+def intel_run(tmp_path_factory) -> Path:
+    """The first 150 scans of the Intel Research Lab log (no ground truth), encoder and one VO variant."""
+    if not INTEL.is_file():
+        pytest.skip(f"real data not available: {INTEL} is absent")
+    tmp = tmp_path_factory.mktemp("fox-intel")
+    lines, n = [], 0
+    with INTEL.open(encoding="utf-8", errors="replace") as f:
+        for line in f:
+            lines.append(line)
+            n += line.startswith("FLASER")
+            if n >= 150:
+                break
+    clf = tmp / "intel-start.clf"
+    clf.write_text("".join(lines), encoding="utf-8")
+    run = run_solutions(clf, tmp / "run", solutions=["encoder", "vo-plicp-at"])
+    detect_run(run)
+    return Path(run)
+
+
+# ------------------------------------------------------------------------------------------ reading back
+def _read(path: Path) -> dict:
+    """Channels, schemas, statistics and every message decoded: protobuf through the schema stored in the
+    file (the SDK's), JSON as JSON."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    factory = DecoderFactory()
+    out: dict = {"channels": {}, "messages": {}, "log_times": {}}
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        out["statistics"] = summary.statistics
+        out["metadata"] = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        decoders = {}
+        for cid, ch in summary.channels.items():
+            sc = summary.schemas[ch.schema_id]
+            out["channels"][ch.topic] = (ch.message_encoding, sc.name, sc.encoding, sc.data)
+            decoders[cid] = (factory.decoder_for(ch.message_encoding, sc) if ch.message_encoding == "protobuf"
+                             else (lambda data: json.loads(data)))
+        for _, ch, msg in reader.iter_messages(log_time_order=False):
+            out["messages"].setdefault(ch.topic, []).append(decoders[ch.id](msg.data))
+            out["log_times"].setdefault(ch.topic, []).append(msg.log_time)
+    return out
+
+
+@pytest.fixture(scope="session")
+def sim_read(sim_export):
+    return _read(sim_export[0].mcap)
+
+
+def _sdk_schema(name: str):
+    import foxglove.messages as fm
+
+    return getattr(fm, name.split(".", 1)[1]).get_schema()
+
+
+def _stamp(m) -> int:
+    return int(m.timestamp.seconds) * NS + int(m.timestamp.nanos)
+
+
+def test_every_channel_has_its_foxglove_schema_and_encoding(sim_run, sim_read):
+    ch = sim_read["channels"]
+    expected = {"/tf": "foxglove.FrameTransforms", "/scan": "foxglove.LaserScan",
+                "/map/ground_truth": "foxglove.PointCloud", "/incidents": "foxglove.SceneUpdate",
+                "/incidents/log": "foxglove.Log", "/events": "foxglove.SceneUpdate", "/events/log": "foxglove.Log"}
+    for n in SIM_SOLUTIONS:
+        expected[f"/{n}/path"] = "foxglove.PosesInFrame"
+        expected[f"/{n}/odometry"] = "foxglove.Odometry"
+        if n != "ground-truth":
+            expected[f"/{n}/scan"] = "foxglove.LaserScan"
+            expected[f"/{n}/error"] = "navscope.PoseError"
+            expected[map_topic(n)] = "foxglove.PointCloud"
+    assert set(ch) == set(expected)
+    for topic, name in expected.items():
+        enc, sname, senc, data = ch[topic]
+        assert sname == name, topic
+        if name.startswith("foxglove."):
+            sdk = _sdk_schema(name)
+            assert (enc, senc) == ("protobuf", sdk.encoding) == ("protobuf", "protobuf"), topic
+            assert bytes(data) == bytes(sdk.data), f"{topic}: not the SDK's own schema"
+        else:
+            assert (enc, senc) == ("json", "jsonschema")
+            assert json.loads(data)["title"] == "navscope.PoseError"
+
+
+def test_counts_and_time_ranges_equal_the_runs(sim_run, sim_export, sim_read):
+    res, progress = sim_export
+    scene = load_scene(sim_run)
+    msgs, lt = sim_read["messages"], sim_read["log_times"]
+    scans = np.load(sim_run / "scans.npz")
+    t_scan = (np.rint(scans["t"] * 1e9)).astype(np.int64)
+    assert len(msgs["/scan"]) == len(msgs["/tf"]) == t_scan.size > 100
+    assert [_stamp(m) for m in msgs["/scan"]] == t_scan.tolist() == lt["/scan"]
+    import pyarrow.parquet as pq
+
+    from navscope.trajectory import read_tum
+
+    for n in SIM_SOLUTIONS:
+        tr = read_tum(sim_run / "trajectories" / f"{n}.tum")
+        assert [_stamp(m) for m in msgs[f"/{n}/odometry"]] == np.rint(tr.t * 1e9).astype(np.int64).tolist()
+        last = msgs[f"/{n}/odometry"][-1].pose.position
+        assert (last.x, last.y) == pytest.approx((tr.poses[-1, 0], tr.poses[-1, 1]), abs=1e-9)
+        # one path per second of scans, the last holding every kept pose up to the end
+        assert len(msgs[f"/{n}/path"]) == math.floor((scans["t"][-1] - scans["t"][0]) / 1.0) + 1 + (
+            (scans["t"][-1] - scans["t"][0]) % 1.0 > 0)
+        end = msgs[f"/{n}/path"][-1].poses[-1].position
+        assert (end.x, end.y) == pytest.approx((tr.poses[-1, 0], tr.poses[-1, 1]), abs=1e-9)
+        if n != "ground-truth":
+            tab = pq.read_table(sim_run / "errors" / f"{n}.parquet").to_pydict()
+            errs = msgs[f"/{n}/error"]
+            assert len(errs) == len(tab["t"])
+            k = int(np.argmax(np.abs(tab["err_heading"])))
+            assert errs[k]["heading_deg"] == pytest.approx(math.degrees(tab["err_heading"][k]), abs=1e-9)
+            assert errs[k]["along_track_m"] == pytest.approx(tab["err_long"][k], abs=1e-12)
+            assert errs[k]["cross_track_m"] == pytest.approx(tab["err_lat"][k], abs=1e-12)
+    assert len(msgs["/incidents/log"]) == len(scene.incidents) > 0
+    assert len(msgs["/events/log"]) == len(scene.meta["events"]) > 0
+    st = sim_read["statistics"]
+    t0, t1 = scene.t_range
+    assert (st.message_start_time, st.message_end_time) == (round(t0 * 1e9), round(t1 * 1e9))
+    assert st.message_count == sum(res.counts.values()) == progress[-1][0] == progress[-1][1]
+    assert {k: len(v) for k, v in msgs.items()} == res.counts
+    assert sim_read["metadata"]["navscope"]["solutions"] == ",".join(SIM_SOLUTIONS)
+
+
+def test_transforms_scans_and_maps(sim_run, sim_read):
+    scene = load_scene(sim_run)
+    msgs = sim_read["messages"]
+    tf = msgs["/tf"][len(msgs["/tf"]) // 2]
+    t = _stamp(tf.transforms[0]) / 1e9
+    assert all(_stamp(x) == _stamp(tf.transforms[0]) for x in tf.transforms)
+    by_child = {x.child_frame_id: x for x in tf.transforms}
+    for n in SIM_SOLUTIONS:
+        p = scene.trajectories[n].interpolate(np.array([t]))[0]
+        b = by_child[frame_of(n)]
+        assert b.parent_frame_id == "world"
+        assert (b.translation.x, b.translation.y) == pytest.approx((p[0], p[1]), abs=1e-6)
+        assert 2 * math.atan2(b.rotation.z, b.rotation.w) == pytest.approx(math.remainder(p[2], math.tau), abs=1e-6)
+        las = by_child[laser_frame_of(n)]
+        assert las.parent_frame_id == frame_of(n)
+        assert (las.translation.x, las.translation.y) == pytest.approx(tuple(scene.mount[:2]), abs=1e-12)
+    scans = np.load(sim_run / "scans.npz")
+    s = msgs["/scan"][7]
+    assert s.frame_id == laser_frame_of("ground-truth")
+    assert msgs["/vo-interp-at/scan"][7].frame_id == laser_frame_of("vo-interp-at")
+    r = scans["ranges"][7].astype(float)
+    ok = (r > scans["range_min"]) & (r < scans["range_max"])
+    got = np.array(s.ranges)
+    assert got.size == r.size and np.allclose(got[ok], r[ok]) and np.all(np.isnan(got[~ok]))
+    assert s.start_angle == pytest.approx(float(scans["angle_min"]))
+    assert s.end_angle == pytest.approx(float(scans["angle_min"] + scans["angle_increment"] * (r.size - 1)))
+    for n in SIM_SOLUTIONS:
+        pc = msgs[map_topic(n)][0]
+        pts = np.frombuffer(pc.data, dtype="<f4").reshape(-1, 4)
+        want = map_points(scene, n)
+        assert pc.point_stride == 16 and [f.name for f in pc.fields] == ["x", "y", "z", "hits"]
+        assert pts.shape[0] == want.shape[0] > 100
+        assert np.allclose(pts[:, [0, 1, 3]], want, atol=1e-5)
+    # the true map lies on the room's walls (0..8 x 0..5, 10 cm thick) and obstacles: most returns within
+    # 10 cm of a wall's centre line; the encoder's map is smeared by the wall hit
+    def on_walls(topic: str) -> float:
+        pts = np.frombuffer(msgs[topic][0].data, dtype="<f4").reshape(-1, 4)
+        d = np.minimum.reduce([np.abs(pts[:, 0]), np.abs(pts[:, 0] - 8), np.abs(pts[:, 1]), np.abs(pts[:, 1] - 5)])
+        return float((pts[:, 3] * (d < 0.1)).sum() / pts[:, 3].sum())
+
+    assert on_walls("/map/ground_truth") > 0.9 > on_walls("/map/encoder") + 0.05
+
+
+def test_incident_entities_sit_at_the_incidents_poses(sim_run, sim_read):
+    from navscope.trajectory import read_tum
+
+    incs = read_incidents(sim_run, {"ground-truth": read_tum(sim_run / "trajectories" / "ground-truth.tum")})
+    ents = [e for u in sim_read["messages"]["/incidents"] for e in u.entities]
+    assert [e.id for e in ents] == [i["id"] for i in incs]
+    logs = sim_read["messages"]["/incidents/log"]
+    assert any(i["cause"] == "wall-contact" and "encoder" in i["solutions"] for i in incs)
+    for e, i, lg in zip(ents, incs, logs):
+        assert _stamp(e) == round(i["t_start"] * 1e9) == _stamp(lg)
+        life = e.lifetime.seconds + e.lifetime.nanos / 1e9
+        assert life == pytest.approx(max(i["t_end"] - i["t_start"], 1.0), abs=1e-6)
+        c = e.cylinders[0]
+        assert (c.pose.position.x, c.pose.position.y) == pytest.approx((i["x"], i["y"]), abs=1e-9)
+        assert (c.color.r, c.color.g, c.color.b) == pytest.approx(CAUSE_COLOURS[i["cause"]], abs=1e-6)
+        assert i["cause"] in e.texts[0].text and f"{i['severity']:.1f}" in e.texts[0].text
+        assert all(s in e.texts[0].text for s in i["solutions"])
+        assert i["cause"] in lg.message and lg.level >= 2
+    # placed at the ground-truth pose at the incident's start (today's singularities.json has no x/y)
+    gt = read_tum(sim_run / "trajectories" / "ground-truth.tum")
+    for i in incs:
+        p = gt.interpolate(np.array([i["t_start"]]))[0]
+        assert (i["x"], i["y"]) == pytest.approx((p[0], p[1]), abs=1e-9)
+    ev = json.loads((sim_run / "run.json").read_text())["events"]
+    ents = [e for u in sim_read["messages"]["/events"] for e in u.entities]
+    got = np.array(sorted((e.cylinders[0].pose.position.x, e.cylinders[0].pose.position.y) for e in ents))
+    assert np.allclose(got, sorted((e["pose"][0], e["pose"][1]) for e in ev), atol=1e-9)
+    assert {e.texts[0].text.split()[1] for e in ents} == {e["kind"] for e in ev}
+
+
+def test_layout_has_3d_plot_and_log_panels_on_existing_topics(sim_export, sim_read):
+    res, _ = sim_export
+    assert res.layout == res.mcap.with_name("run.layout.json")
+    lay = json.loads(res.layout.read_text(encoding="utf-8"))
+    assert {"configById", "globalVariables", "userNodes", "playbackConfig", "layout"} <= set(lay)
+    kinds = {pid.split("!")[0] for pid in lay["configById"]}
+    assert kinds == {"3D", "Plot", "RosOut"}
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(lay["layout"])) == sorted(lay["configById"])
+    topics = layout_topics(lay)
+    assert topics <= set(sim_read["channels"])
+    cfg3d = lay["configById"]["3D!navscope"]
+    assert {"/scan", "/map/ground_truth", "/incidents"} <= set(cfg3d["topics"])
+    assert all(f"/{n}/path" in cfg3d["topics"] for n in SIM_SOLUTIONS)
+    assert cfg3d["followTf"] == frame_of("ground-truth")
+    plotted = [p["value"] for pid, c in lay["configById"].items() if pid.startswith("Plot") for p in c["paths"]]
+    assert "/vo-interp-at/error.heading_deg" in plotted and "/encoder/error.along_track_m" in plotted
+    assert lay["configById"]["RosOut!navscope-log"]["topicToRender"] == "/incidents/log"
+
+
+# ------------------------------------------------------------------------------------------ incidents
+def test_incidents_from_events_group_overlapping_windows_of_one_cause():
+    evs = [
+        {"id": "S001", "solution": "vo-a", "cause": "wall-contact", "t_start": 10.0, "t_end": 12.0, "severity": 2.0,
+         "detectors": ["meta-data"], "indicators": ["valid_drop"], "details": {"k": 1}},
+        {"id": "S002", "solution": "encoder", "cause": "wall-contact", "t_start": 11.5, "t_end": 14.0,
+         "severity": 3.5, "detectors": ["ground-truth"], "indicators": [], "details": {"k": 2}},
+        {"id": "S003", "solution": "vo-a", "cause": "outliers", "t_start": 11.0, "t_end": 11.2, "severity": 1.0,
+         "detectors": ["meta-data"], "indicators": ["residual"], "details": {}},
+        {"id": "S004", "solution": "vo-b", "cause": "wall-contact", "t_start": 14.5, "t_end": 15.0, "severity": 1.0,
+         "detectors": ["meta-data"], "indicators": [], "details": {}},
+    ]
+    got = incidents_from_events(evs)
+    assert [(g["cause"], g["t_start"], g["t_end"], g["solutions"]) for g in got] == [
+        ("wall-contact", 10.0, 14.0, ["encoder", "vo-a"]), ("outliers", 11.0, 11.2, ["vo-a"]),
+        ("wall-contact", 14.5, 15.0, ["vo-b"])]
+    assert got[0]["severity"] == 3.5 and got[0]["detail"] == {"k": 2}
+    assert got[0]["detectors"] == ["ground-truth", "meta-data"] and got[0]["evidence"]["events"] == ["S001", "S002"]
+    assert [g["id"] for g in got] == ["I001", "I002", "I003"]
+
+
+def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_path):
+    from navscope.errors import InputError
+    from navscope.trajectory import Trajectory
+
+    enc = Trajectory(np.array([0.0, 10.0]), np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), name="encoder")
+    doc = {"incidents": [
+        {"id": "A", "t_start": 5.0, "t_end": 6.0, "x": 1.0, "y": 2.0, "cause": "wheel-slip", "severity": 2.5,
+         "solutions": ["encoder"], "detectors": ["meta-data"], "stressors": ["floor"], "evidence": {},
+         "detail": "slip"},
+        {"id": "B", "t_start": 2.0, "t_end": 2.5, "cause": "outliers", "severity": 1.0, "solutions": ["vo-x"]}],
+        "events": [{"t_start": 0.0, "t_end": 1.0, "solution": "vo-x", "cause": "outliers"}]}
+    (tmp_path / "singularities.json").write_text(json.dumps(doc))
+    got = read_incidents(tmp_path, {"encoder": enc})
+    assert [(i["id"], i["x"], i["y"]) for i in got] == [("B", 2.0, 0.0), ("A", 1.0, 2.0)]  # encoder at t=2: x=2
+    assert got[1]["stressors"] == ["floor"] and reference_pose_at({}, 1.0) is None
+    doc["incidents"][0]["t_end"] = 1.0
+    (tmp_path / "singularities.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"singularities.json: incident 0: 't_end' \(1.0\) is before"):
+        read_incidents(tmp_path, {})
+    doc["incidents"][0]["t_end"], doc["incidents"][0]["severity"] = 6.0, "high"
+    (tmp_path / "singularities.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="incident 0: 'severity' must be a finite number"):
+        read_incidents(tmp_path, {})
+    (tmp_path / "singularities.json").write_text("{\n  \"incidents\": [,]\n}")
+    with pytest.raises(InputError, match=r"singularities.json:2: not valid JSON"):
+        read_incidents(tmp_path, {})
+
+
+def test_log_times_strictly_increase_and_keep_true_stamps_otherwise():
+    t = np.array([1.0, 2.0, 2.0, 1.5, 3.0, 3.0 + 2e-9])
+    got = log_times(t)
+    assert got.tolist() == [1 * NS, 2 * NS, 2 * NS + 1, 2 * NS + 2, 3 * NS, 3 * NS + 2]
+
+
+# ------------------------------------------------------------------------------------------ real log
+def test_real_log_run_without_ground_truth(intel_run, tmp_path):
+    res = export_foxglove(intel_run, tmp_path / "intel.mcap")
+    back = _read(res.mcap)
+    topics = set(back["channels"])
+    assert {"/tf", "/scan", "/vo-plicp-at/scan", "/encoder/path", "/vo-plicp-at/path", "/encoder/odometry",
+            "/map/encoder", "/map/vo-plicp-at"} <= topics
+    assert not any(t.endswith("/error") or t == "/map/ground_truth" or t.startswith("/events") for t in topics)
+    scans = np.load(intel_run / "scans.npz")
+    assert [_stamp(m) for m in back["messages"]["/scan"]] == np.rint(scans["t"] * 1e9).astype(np.int64).tolist()
+    assert back["messages"]["/scan"][0].frame_id == laser_frame_of("encoder")
+    lt = back["log_times"]["/scan"]
+    assert all(b > a for a, b in zip(lt, lt[1:]))
+    lay = json.loads(res.layout.read_text())
+    assert layout_topics(lay) <= topics
+    assert lay["configById"]["3D!navscope"]["followTf"] == frame_of("encoder")
+    incs = json.loads((intel_run / "singularities.json").read_text())["events"]
+    assert len(back["messages"].get("/incidents/log", [])) == len(incidents_from_events(incs))
+
+
+# ------------------------------------------------------------------------------------------ live server
+def _connect(port: int):
+    from websockets.sync.client import connect
+
+    return connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+                   open_timeout=5)
+
+
+def _until_every_channel(ws, timeout: float = 10.0):
+    """Subscribe to every channel the server advertises and collect one decoded message per channel; returns
+    (server info, channels by id, first message per channel id)."""
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory
+
+    channels: dict[int, dict] = {}
+    got: dict[int, object] = {}
+    subs: dict[int, int] = {}
+    factory = DecoderFactory()
+    deadline = time.monotonic() + timeout
+    server_info = None
+    while time.monotonic() < deadline and (not channels or len(got) < len(channels)):
+        try:
+            frame = ws.recv(timeout=max(0.01, deadline - time.monotonic()))
+        except TimeoutError:
+            break
+        if isinstance(frame, str):
+            msg = json.loads(frame)
+            if msg.get("op") == "serverInfo":
+                server_info = msg
+            elif msg.get("op") == "advertise":
+                new = []
+                for c in msg["channels"]:
+                    channels[c["id"]] = c
+                    subs[len(subs) + 1] = c["id"]
+                    new.append({"id": len(subs), "channelId": c["id"]})
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
+        elif frame[0] == 1:  # message data: opcode, subscription id (u32), log time (u64), payload
+            sub = int.from_bytes(frame[1:5], "little")
+            cid = subs[sub]
+            if cid in got:
+                continue
+            c = channels[cid]
+            if c["encoding"] == "protobuf":
+                sc = Schema(id=cid, name=c["schemaName"], encoding="protobuf", data=base64.b64decode(c["schema"]))
+                got[cid] = factory.decoder_for("protobuf", sc)(frame[13:])
+            else:
+                got[cid] = json.loads(frame[13:])
+    return server_info, channels, got
+
+
+def test_live_server_on_loopback(sim_run, sim_read):
+    from websockets.exceptions import ConnectionClosed
+
+    srv = LiveServer(sim_run, port=0, rate=50.0)
+    try:
+        assert srv.port > 0
+        with _connect(srv.port) as ws:
+            assert ws.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
+            info, channels, got = _until_every_channel(ws)
+            assert info is not None and "time" in info.get("capabilities", [])
+            topics = {c["topic"]: c for c in channels.values()}
+            assert set(topics) == set(sim_read["channels"])
+            for topic, c in topics.items():
+                assert c["schemaName"] == sim_read["channels"][topic][1]
+            missing = [channels[c]["topic"] for c in channels if c not in got]
+            assert not missing, f"no message on {missing}"
+            scan = got[topics["/scan"]["id"]]
+            assert scan.frame_id == laser_frame_of("ground-truth") and len(scan.ranges) > 100
+            # seek: the player continues from there
+            srv.seek(int(12.0 * NS))
+            deadline = time.monotonic() + 2.0
+            while srv.current_time < 12 * NS and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert srv.current_time >= 12 * NS
+            t = time.monotonic()
+            srv.stop()
+            stopped = time.monotonic() - t
+            with pytest.raises(ConnectionClosed):  # the server closed the connection
+                deadline = time.monotonic() + 1.0
+                while time.monotonic() < deadline:
+                    ws.recv(timeout=1.0)
+    finally:
+        srv.stop()
+    assert stopped < 1.0
+    assert not srv._thread.is_alive()
+
+
+def test_live_server_bad_rate_and_taken_port(sim_run):
+    from navscope.errors import InputError
+
+    with pytest.raises(InputError, match="--rate"):
+        LiveServer(sim_run, port=0, rate=0.0)
+    srv = LiveServer(sim_run, port=0, rate=1.0, autostart=False)
+    try:
+        with pytest.raises(InputError, match=f"cannot start the Foxglove server on 127.0.0.1:{srv.port}"):
+            LiveServer(sim_run, port=srv.port)
+    finally:
+        srv.stop()
+
+
+# ------------------------------------------------------------------------------------------ CLI
+def test_cli_export_and_view(sim_run, tmp_path):
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+
+    out = CliRunner().invoke(app, ["export", str(sim_run), "--foxglove", str(tmp_path / "x.mcap")])
+    assert out.exit_code == 0, out.output
+    assert (tmp_path / "x.mcap").is_file() and (tmp_path / "x.layout.json").is_file()
+    bad = CliRunner().invoke(app, ["export", str(tmp_path / "nothing"), "--foxglove", str(tmp_path / "y.mcap")])
+    assert bad.exit_code == 2 and "run.json" in bad.output
+    bad = CliRunner().invoke(app, ["export", str(sim_run), "--foxglove", str(tmp_path / "y.txt")])
+    assert bad.exit_code == 2 and ".mcap" in bad.output
+    bad = CliRunner().invoke(app, ["view", str(sim_run), "--port", "0", "--rate", "-1"])
+    assert bad.exit_code == 2 and "--rate" in bad.output
+
+
+def test_view_ends_cleanly_on_interrupt(sim_run):
+    """`navscope view` is serve_run: an interrupt (Ctrl-C) stops the server and returns."""
+    import _thread
+
+    from navscope.foxglove import serve_run
+
+    started = threading.Event()
+    servers = []
+
+    def on_start(srv):
+        servers.append(srv)
+        started.set()
+        threading.Timer(0.2, _thread.interrupt_main).start()
+
+    t = time.monotonic()
+    serve_run(sim_run, port=0, rate=10.0, on_start=on_start)
+    assert started.is_set() and time.monotonic() - t < 3.0
+    assert not servers[0]._thread.is_alive()
+
+
+def test_streams_of_a_run_leave_out_empty_topics(sim_run):
+    names = {s.topic for s in streams(load_scene(sim_run))}
+    assert "/ground-truth/error" not in names and "/map/ground_truth" in names
