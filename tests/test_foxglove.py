@@ -410,6 +410,15 @@ def _until_every_channel(ws, timeout: float = 10.0):
     return server_info, channels, got
 
 
+def _playback_request(pause: bool, seek_ns: int | None = None, speed: float = 1.0, request_id: str = "r1") -> bytes:
+    """A client playback control request (binary opcode 3): command (0 play, 1 pause), speed (f32), seek
+    flag and time (u64), request id (u32 length + UTF-8)."""
+    import struct
+
+    rid = request_id.encode()
+    return struct.pack("<BBfBQI", 3, 1 if pause else 0, speed, seek_ns is not None, seek_ns or 0, len(rid)) + rid
+
+
 def test_live_server_on_loopback(sim_run, sim_read):
     from websockets.exceptions import ConnectionClosed
 
@@ -428,12 +437,21 @@ def test_live_server_on_loopback(sim_run, sim_read):
             assert not missing, f"no message on {missing}"
             scan = got[topics["/scan"]["id"]]
             assert scan.frame_id == laser_frame_of("ground-truth") and len(scan.ranges) > 100
-            # seek: the player continues from there
-            srv.seek(int(12.0 * NS))
-            deadline = time.monotonic() + 2.0
-            while srv.current_time < 12 * NS and time.monotonic() < deadline:
-                time.sleep(0.02)
-            assert srv.current_time >= 12 * NS
+            # the app's playback control: pause, then seek to 12 s and play
+            ws.send(_playback_request(pause=True))
+            time.sleep(0.2)
+            n = srv.published
+            time.sleep(0.3)
+            assert srv.published == n, "still sending while paused"
+            ws.send(_playback_request(pause=False, seek_ns=12 * NS, speed=2.0, request_id="r2"))
+            deadline = time.monotonic() + 3.0
+            later = []
+            while time.monotonic() < deadline and not later:
+                frame = ws.recv(timeout=1.0)
+                if isinstance(frame, bytes) and frame[0] == 1:
+                    if int.from_bytes(frame[5:13], "little") >= 12 * NS:
+                        later.append(frame)
+            assert later and srv.current_time >= 12 * NS and srv._speed == 2.0
             t = time.monotonic()
             srv.stop()
             stopped = time.monotonic() - t

@@ -23,6 +23,9 @@ from navscope.foxglove.export import Stream, load_scene, make_channels, merged, 
 
 __all__ = ["LiveServer", "serve_run"]
 
+#: seconds between answering the app's seek and sending the messages at the new time
+SEEK_SETTLE = 0.03
+
 
 class LiveServer:
     """A player of a run directory's Foxglove streams on the SDK's WebSocket server (see the module)."""
@@ -45,6 +48,7 @@ class LiveServer:
         self._playing = False
         self._autostart = autostart
         self._seek: int | None = None
+        self._seek_answered = False
         self._current = self.t_start
         self._stop = False
         self._ended = False
@@ -117,20 +121,27 @@ class LiveServer:
         return None
 
     def on_playback_control_request(self, request: Any) -> Any:
+        """Play, pause, speed and seek from the app; Play at the end starts again from the beginning. The
+        answer to a seek (``did_seek``: the app clears its panels) goes out as this returns; the player then
+        moves and sends each channel's latest message a moment later, so that they arrive after it."""
         from foxglove.websocket import PlaybackCommand, PlaybackState
 
         with self._lock:
             if request.playback_speed and request.playback_speed > 0:
                 self._speed = float(request.playback_speed)
-            did_seek = request.seek_time is not None
-            if did_seek:
-                self._seek = int(min(max(int(request.seek_time), self.t_start), self.t_end))
-            self._playing = request.playback_command == PlaybackCommand.Play
+            play = request.playback_command == PlaybackCommand.Play
+            seek = request.seek_time
+            if seek is None and play and self._ended:
+                seek = self.t_start
+            now = self._current
+            if seek is not None:
+                now = self._seek = int(min(max(int(seek), self.t_start), self.t_end))
+                self._seek_answered = True
+            self._playing = play
             self._autostart = False
             self._lock.notify_all()
-            now = self._seek if did_seek else self._current
             return PlaybackState(status=self._status(), current_time=int(now), playback_speed=self._speed,
-                                 did_seek=did_seek, request_id=request.request_id)
+                                 did_seek=seek is not None, request_id=request.request_id)
 
     def _status(self) -> Any:
         from foxglove.websocket import PlaybackStatus
@@ -174,13 +185,15 @@ class LiveServer:
                     pending = next(it, None)
                     self._backfill = set(self._by_topic)
                     wall0, data0 = time.monotonic(), t
-                    seeked = True
+                    seeked, answered, self._seek_answered = True, self._seek_answered, False
                 else:
-                    seeked = False
+                    seeked = answered = False
                 backfill, self._backfill = self._backfill, set()
                 playing, speed = self._playing, self._speed
-            if seeked:
+            if seeked and not answered:
                 self._broadcast_state(did_seek=True)
+            elif seeked:
+                time.sleep(SEEK_SETTLE)
             if backfill:
                 self._send_latest(backfill, self._current - 1)
             if pending is None:
