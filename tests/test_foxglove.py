@@ -419,6 +419,16 @@ def _playback_request(pause: bool, seek_ns: int | None = None, speed: float = 1.
     return struct.pack("<BBfBQI", 3, 1 if pause else 0, speed, seek_ns is not None, seek_ns or 0, len(rid)) + rid
 
 
+def _playback_state(frame: bytes) -> dict:
+    """The server's playback state (binary opcode 5): status (0 playing, 1 paused, 2 buffering, 3 ended),
+    current time (u64), speed (f32), did-seek flag, request id (u32 length + UTF-8)."""
+    import struct
+
+    status, now, speed, did_seek, n = struct.unpack_from("<BQfBI", frame, 1)
+    return {"status": status, "current_time": now, "speed": speed, "did_seek": bool(did_seek),
+            "request_id": frame[19:19 + n].decode()}
+
+
 def test_live_server_on_loopback(sim_run, sim_read):
     from websockets.exceptions import ConnectionClosed
 
@@ -437,20 +447,30 @@ def test_live_server_on_loopback(sim_run, sim_read):
             assert not missing, f"no message on {missing}"
             scan = got[topics["/scan"]["id"]]
             assert scan.frame_id == laser_frame_of("ground-truth") and len(scan.ranges) > 100
-            # the app's playback control: pause, then seek to 12 s and play
+            # the app's playback control: pause, then seek to 12 s and play at twice the speed
             ws.send(_playback_request(pause=True))
-            time.sleep(0.2)
+            while True:  # what the server sent before the pause
+                try:
+                    ws.recv(timeout=0.3)
+                except TimeoutError:
+                    break
             n = srv.published
             time.sleep(0.3)
             assert srv.published == n, "still sending while paused"
             ws.send(_playback_request(pause=False, seek_ns=12 * NS, speed=2.0, request_id="r2"))
-            deadline = time.monotonic() + 3.0
-            later = []
+            deadline = time.monotonic() + 5.0
+            state, later = None, []
             while time.monotonic() < deadline and not later:
-                frame = ws.recv(timeout=1.0)
-                if isinstance(frame, bytes) and frame[0] == 1:
+                frame = ws.recv(timeout=2.0)
+                if isinstance(frame, bytes) and frame[0] == 5:  # playback state
+                    st = _playback_state(frame)
+                    if st["request_id"] == "r2":
+                        state = st
+                elif isinstance(frame, bytes) and frame[0] == 1 and state is not None:
                     if int.from_bytes(frame[5:13], "little") >= 12 * NS:
                         later.append(frame)
+            assert state == {"status": 0, "current_time": 12 * NS, "speed": 2.0, "did_seek": True,
+                             "request_id": "r2"}
             assert later and srv.current_time >= 12 * NS and srv._speed == 2.0
             t = time.monotonic()
             srv.stop()
@@ -518,3 +538,62 @@ def test_view_ends_cleanly_on_interrupt(sim_run):
 def test_streams_of_a_run_leave_out_empty_topics(sim_run):
     names = {s.topic for s in streams(load_scene(sim_run))}
     assert "/ground-truth/error" not in names and "/map/ground_truth" in names
+
+
+# ------------------------------------------------------------------------------------------ README, report
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_foxglove_commands_run_as_written(sim_run):
+    """The README's two commands on a run: export writes the file and the layout; view serves until Ctrl-C
+    (SIGINT) and then ends with exit code 0."""
+    import re
+    import shlex
+    import signal
+    import subprocess
+    import sys
+
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## Look at a run in Foxglove"):]
+    block = re.search(r"```bash\n(.*?)```", section, flags=re.S).group(1)
+    cmds = [shlex.split(line.split("#", 1)[0].replace("RUN", str(sim_run))) for line in block.strip().splitlines()]
+    assert [c[:2] for c in cmds] == [["navscope", "export"], ["navscope", "view"]]
+    out = CliRunner().invoke(app, cmds[0][1:])
+    assert out.exit_code == 0, out.output
+    mcap = Path(cmds[0][cmds[0].index("--foxglove") + 1])
+    assert mcap.is_file() and mcap.with_name(mcap.stem + ".layout.json").is_file()
+    argv = cmds[1][1:]
+    argv[argv.index("--port") + 1] = "0"  # any free port: the test must not depend on 8765 being free
+    proc = subprocess.Popen([sys.executable, "-m", "navscope.cli", *argv], stderr=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        line = ""
+        deadline = time.monotonic() + 20.0
+        while "serving" not in line and time.monotonic() < deadline and proc.poll() is None:
+            line = proc.stderr.readline()
+        assert "serving" in line and "ws://127.0.0.1:" in line, line
+        proc.send_signal(signal.SIGINT)
+        t = time.monotonic()
+        rc = proc.wait(timeout=5.0)
+        assert time.monotonic() - t < 2.0
+        rest = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert rc == 0 and "stopped after" in rest, rest
+
+
+def test_report_names_the_export_command(sim_run):
+    import shlex
+
+    from navscope.report.build import collect_report_data
+
+    cmd = collect_report_data(sim_run)["meta"]["foxglove_export"]
+    run = str(sim_run.resolve())
+    assert shlex.split(cmd) == ["navscope", "export", run, "--foxglove", run + ".mcap"]
+    js = (Path(__file__).resolve().parents[1] / "python" / "navscope" / "report" / "assets" / "report.js").read_text()
+    assert "D.meta.foxglove_export" in js

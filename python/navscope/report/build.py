@@ -14,6 +14,7 @@ import datetime as _dt
 import html
 import json
 import math
+import shlex
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -517,6 +518,7 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             "run_dir": str(run_dir.resolve()),
             "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "versions": run.get("versions") or {},
+            "foxglove_export": "navscope export {0} --foxglove {0}.mcap".format(shlex.quote(str(run_dir.resolve()))),
         },
         "dataset": {
             "source": run.get("dataset"),

@@ -358,6 +358,7 @@
       ["ground truth", ds.has_ground_truth ? "yes" : "no"], ["duration", fmt(ds.duration, 1) + " s"],
       ["first scan time", fmt(ds.t0, 3) + " s (times below are relative to it)"],
       ["solutions", SOLUTIONS.join(", ")],
+      ["open in Foxglove", D.meta.foxglove_export],
     ];
     const t = $("dataset-table");
     for (const [k, v] of rows) t.append(el("tr", { "data-key": k }, [el("td", { text: k }), el("td", { text: v === null || v === undefined ? "–" : String(v) })]));
