@@ -171,6 +171,11 @@ def test_counts_and_time_ranges_equal_the_runs(sim_run, sim_export, sim_read):
             (scans["t"][-1] - scans["t"][0]) % 1.0 > 0)
         end = msgs[f"/{n}/path"][-1].poses[-1].position
         assert (end.x, end.y) == pytest.approx((tr.poses[-1, 0], tr.poses[-1, 1]), abs=1e-9)
+        mid = msgs[f"/{n}/path"][len(msgs[f"/{n}/path"]) // 2]  # ends at the last pose not after its stamp
+        last = int(np.flatnonzero(tr.t <= _stamp(mid) / 1e9 + 1e-9)[-1])
+        assert (mid.poses[-1].position.x, mid.poses[-1].position.y) == pytest.approx(tuple(tr.poses[last, :2]),
+                                                                                    abs=1e-9)
+        assert 1 < len(mid.poses) < last + 1  # decimated
         if n != "ground-truth":
             tab = pq.read_table(sim_run / "errors" / f"{n}.parquet").to_pydict()
             errs = msgs[f"/{n}/error"]

@@ -339,9 +339,9 @@ def view(
     The same topics as `navscope export`, played in time order from the first subscription; play, pause,
     speed and seek from the app."""
     try:
-        from navscope.foxglove import serve_run
+        from navscope.foxglove import LiveServer, serve_run
 
-        def started(srv) -> None:
+        def started(srv: LiveServer) -> None:
             console.print(f"serving {run_dir} on ws://127.0.0.1:{srv.port} ({len(srv.streams)} topics, "
                           f"rate {rate:g}); open it in Foxglove with \"Open connection\"; Ctrl-C ends",
                           highlight=False, markup=False)

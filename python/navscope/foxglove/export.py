@@ -10,11 +10,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from heapq import merge
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
+from foxglove.messages import (Color, CylinderPrimitive, Duration, FrameTransform, FrameTransforms, KeyValuePair,
+                               LaserScan, Log, LogLevel, Odometry, PackedElementField, PackedElementFieldNumericType,
+                               PointCloud, Pose, PosesInFrame, Quaternion, SceneEntity, SceneUpdate, TextPrimitive,
+                               Timestamp, Vector3)
 
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
@@ -173,20 +178,17 @@ def log_times(t: np.ndarray) -> np.ndarray:
 
 
 def _stamp(t_ns: int) -> Any:
-    from foxglove.messages import Timestamp
 
     return Timestamp(int(t_ns // 1_000_000_000), int(t_ns % 1_000_000_000))
 
 
 def _pose(x: float, y: float, theta: float, z: float = 0.0) -> Any:
-    from foxglove.messages import Pose, Quaternion, Vector3
 
     return Pose(position=Vector3(x=float(x), y=float(y), z=float(z)),
                 orientation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
 
 
 def _transform(t_ns: int, parent: str, child: str, x: float, y: float, theta: float) -> Any:
-    from foxglove.messages import FrameTransform, Quaternion, Vector3
 
     return FrameTransform(timestamp=_stamp(t_ns), parent_frame_id=parent, child_frame_id=child,
                           translation=Vector3(x=float(x), y=float(y), z=0.0),
@@ -194,7 +196,6 @@ def _transform(t_ns: int, parent: str, child: str, x: float, y: float, theta: fl
 
 
 def _colour(rgb: tuple[float, float, float], a: float) -> Any:
-    from foxglove.messages import Color
 
     return Color(r=rgb[0], g=rgb[1], b=rgb[2], a=a)
 
@@ -236,7 +237,11 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL) -> np.ndarra
     if pts.shape[0] == 0:
         return np.zeros((0, 3))
     ij = np.floor(pts / cell).astype(np.int64)
-    cells, hits = np.unique(ij, axis=0, return_counts=True)
+    lo = ij.min(axis=0)
+    ij -= lo
+    ny = int(ij[:, 1].max()) + 1
+    keys, hits = np.unique(ij[:, 0] * ny + ij[:, 1], return_counts=True)  # one key per cell, in (i, j) order
+    cells = np.column_stack([keys // ny, keys % ny]) + lo
     return np.column_stack([(cells + 0.5) * cell, hits.astype(float)])
 
 
@@ -258,7 +263,6 @@ class Stream:
 
 def _tf_stream(scene: Scene) -> Stream:
     from navscope.nav.solutions import poses_at
-    from foxglove.messages import FrameTransforms
 
     ticks = scene.ticks
     times = log_times(ticks)
@@ -283,7 +287,6 @@ def _tf_stream(scene: Scene) -> Stream:
 
 
 def _scan_streams(scene: Scene) -> list[Stream]:
-    from foxglove.messages import LaserScan
 
     sc = scene.scans
     if sc is None:
@@ -311,7 +314,6 @@ def _scan_streams(scene: Scene) -> list[Stream]:
 
 
 def _solution_streams(scene: Scene, name: str) -> list[Stream]:
-    from foxglove.messages import Odometry, PosesInFrame
 
     tr = scene.trajectories[name]
     t, poses = tr.t, tr.poses
@@ -335,15 +337,16 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
         sel = np.zeros(0, dtype=np.int64)
     keep = path_indices(poses)
     run_max = np.maximum.accumulate(t)
+    kept = [_pose(*poses[i]) for i in keep]  # built once: every path message shares them
 
     def path(k: int) -> Any:
         tk = float(ticks[sel[k]])
         n = int(np.searchsorted(run_max, tk + 1e-9, side="right"))  # poses [0, n) are not after the tick
-        idx = keep[keep < n]
-        if n and (idx.size == 0 or idx[-1] != n - 1):
-            idx = np.append(idx, n - 1)
-        return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD,
-                            poses=[_pose(*poses[i]) for i in idx])
+        m = int(np.searchsorted(keep, n))  # the kept poses among them: a prefix of the kept ones
+        plist = kept[:m]
+        if n and (m == 0 or keep[m - 1] != n - 1):
+            plist = plist + [_pose(*poses[n - 1])]
+        return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD, poses=plist)
 
     out = [Stream(f"/{name}/odometry", "Odometry", odo_times, odometry),
            Stream(f"/{name}/path", "PosesInFrame", tick_log[sel], path)]
@@ -371,7 +374,6 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
 
 
 def _map_streams(scene: Scene) -> list[Stream]:
-    from foxglove.messages import PackedElementField, PackedElementFieldNumericType, PointCloud
 
     if scene.scans is None:
         return []
@@ -397,8 +399,6 @@ def _marks(items: list[dict[str, Any]], topic: str, label: Callable[[dict], str]
            colour: Callable[[dict], tuple[float, float, float]], level: Callable[[dict], Any],
            line: Callable[[dict], str], name: str) -> list[Stream]:
     """A SceneUpdate stream (an entity at each item's place, alive for its window) and a Log stream."""
-    from foxglove.messages import (CylinderPrimitive, Duration, KeyValuePair, Log, SceneEntity, SceneUpdate,
-                                   TextPrimitive, Vector3)
 
     if not items:
         return []
@@ -433,7 +433,6 @@ def _marks(items: list[dict[str, Any]], topic: str, label: Callable[[dict], str]
 
 def severity_level(severity: float) -> Any:
     """Log level of an incident: Info below severity 2, Warning below 4, Error from 4 on."""
-    from foxglove.messages import LogLevel
 
     return LogLevel.Info if severity < 2.0 else LogLevel.Warning if severity < 4.0 else LogLevel.Error
 
@@ -453,14 +452,13 @@ def _incident_streams(scene: Scene) -> list[Stream]:
 
 
 def _event_streams(scene: Scene) -> list[Stream]:
-    from foxglove.messages import LogLevel
 
-    items = []
+    items: list[dict[str, Any]] = []
     for k, e in enumerate(scene.events, start=1):
         pose = e.get("pose") or []
-        d = {"id": f"E{k:03d}", "kind": str(e.get("kind", "")), "t_start": float(e["t_start"]),
-             "t_end": float(e["t_end"]), "magnitude": float(e.get("magnitude", 0.0) or 0.0),
-             "detail": e.get("detail") or {}}
+        d: dict[str, Any] = {"id": f"E{k:03d}", "kind": str(e.get("kind", "")), "t_start": float(e["t_start"]),
+                             "t_end": float(e["t_end"]), "magnitude": float(e.get("magnitude", 0.0) or 0.0),
+                             "detail": e.get("detail") or {}}
         if len(pose) >= 2 and all(isinstance(v, (int, float)) for v in pose[:2]):
             d["x"], d["y"] = float(pose[0]), float(pose[1])
         items.append(d)
@@ -500,7 +498,7 @@ def merged(stream_list: Iterable[Stream], start_ns: int | None = None) -> Iterat
 
 def _from(s: Stream, order: int, k0: int) -> Iterator[Item]:
     for k in range(k0, len(s.times)):
-        yield int(s.times[k]), order, s.topic, (lambda k=k: s.build(k))
+        yield int(s.times[k]), order, s.topic, partial(s.build, k)
 
 
 # ------------------------------------------------------------------------------------------ channels

@@ -84,7 +84,7 @@ def _best(scene: "Scene") -> str | None:
     if scored:
         return min(scored)[1]
     vo = [n for n in others if n.startswith("vo-")]
-    return (vo or others or [None])[0]
+    return (vo or others)[0] if (vo or others) else None
 
 
 def build_layout(scene: "Scene", stream_list: list["Stream"]) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from foxglove.websocket import ServerListener
 
 from navscope.errors import InputError
 from navscope.foxglove.export import Stream, load_scene, make_channels, merged, streams
@@ -27,7 +28,7 @@ __all__ = ["LiveServer", "serve_run"]
 SEEK_SETTLE = 0.03
 
 
-class LiveServer:
+class LiveServer(ServerListener):
     """A player of a run directory's Foxglove streams on the SDK's WebSocket server (see the module)."""
 
     def __init__(self, run_dir: str | Path, host: str = "127.0.0.1", port: int = 8765, rate: float = 1.0,
