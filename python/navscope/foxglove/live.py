@@ -185,10 +185,12 @@ class LiveServer(ServerListener):
                     it = merged(self.streams, start_ns=t)
                     pending = next(it, None)
                     self._backfill = set(self._by_topic)
+                    upto = t - 1  # the messages at t itself are played next
                     wall0, data0 = time.monotonic(), t
                     seeked, answered, self._seek_answered = True, self._seek_answered, False
                 else:
                     seeked = answered = False
+                    upto = self._current  # may repeat a message just sent: harmless, never misses one
                 backfill, self._backfill = self._backfill, set()
                 playing, speed = self._playing, self._speed
             if seeked and not answered:
@@ -196,7 +198,7 @@ class LiveServer(ServerListener):
             elif seeked:
                 time.sleep(SEEK_SETTLE)
             if backfill:
-                self._send_latest(backfill, self._current - 1)
+                self._send_latest(backfill, upto)
             if pending is None:
                 if not self._ended:
                     self._ended = True
