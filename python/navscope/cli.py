@@ -39,8 +39,26 @@ def _root(
     """navscope: a testbed for navigation solutions and their performance singularities."""
 
 
+# what a command turns into a one-line message and exit code 2: navscope's own errors, and the operating
+# system's (no permission, a path below a file, a full disk) with the path they name
+_ERRORS = (NavscopeError, OSError)
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and not isinstance(exc, NavscopeError):
+        what = exc.strerror or type(exc).__name__
+        where = exc.filename if exc.filename is not None else "?"
+        other = f" -> {exc.filename2}" if getattr(exc, "filename2", None) is not None else ""
+        return f"{where}{other}: {what}; check the path, its folder and their permissions"
+    return str(exc)
+
+
 def _fail(exc: BaseException) -> None:
-    console.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
+    """Print ``error: <message>`` to standard error and exit with code 2; the message is printed as it is (no
+    markup: square brackets in a path or a key stay text)."""
+    from rich.text import Text
+
+    console.print(Text.assemble(("error:", "bold red"), " ", _message(exc)), highlight=False)
     raise typer.Exit(2)
 
 
@@ -73,7 +91,7 @@ def simulate(
         path = simulate_to_file(
             world, seed=seed, out=out, duration=duration, rate_laser=rate_laser, progress=True, overrides=overrides or None
         )
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))
 
@@ -90,7 +108,7 @@ def info(
         from navscope.io import parse_topic_options, print_info
 
         print_info(dataset, lenient=lenient, topics=parse_topic_options(topic))
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
 
 
@@ -108,7 +126,7 @@ def convert(
         path, lines = convert_report(src, dst, lenient=lenient, topics=parse_topic_options(topic))
         for line in lines:
             console.print(line, highlight=False, markup=False)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))
 
@@ -129,13 +147,17 @@ def run(
         [], "--import",
         help="Add an external trajectory: NAME=FILE.tum, NAME=poses.txt:times.txt (KITTI) or NAME=BAG[:/topic] "
         "(an Odometry topic). Repeatable."),
+    lenient: bool = typer.Option(False, "--lenient", help="Skip bad records of the dataset and report how many."),
 ) -> None:
-    """Run navigation solutions on a dataset and write the run directory."""
+    """Run navigation solutions on a dataset and write the run directory.
+
+    The run is written next to --out and put in place when it is complete: a failing run keeps an earlier one."""
     try:
         from navscope.nav import run_solutions
 
-        path = run_solutions(dataset, out, solutions=solutions, config=config, guess=guess, imports=imports, progress=True)
-    except NavscopeError as exc:
+        path = run_solutions(dataset, out, solutions=solutions, config=config, guess=guess, imports=imports,
+                             progress=True, lenient=lenient)
+    except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))
 
@@ -160,7 +182,7 @@ def evaluate(
         result = evaluate_run(run_dir, relations=relations, align=align, relations_tol=relations_tol,
                               relations_match=relations_match)
         print_summary(result)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(Path(run_dir) / "evaluation.json"))
 
@@ -183,7 +205,7 @@ def singularities(
             from navscope.singularity.figures import make_singularity_figures
 
             make_singularity_figures(run_dir, result)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
 
 
@@ -202,7 +224,7 @@ def analyze(
 
         path = _analyze(dataset, at=at, variants=variants, out=out, guess=guess,
                         params=({"dmax": dmax} if dmax is not None else None))
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))
 
@@ -217,7 +239,7 @@ def test_spec(
         from navscope.singularity.spec import run_spec
 
         ok = run_spec(spec, out=out)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     raise typer.Exit(0 if ok else 1)
 
@@ -230,7 +252,7 @@ def report(run_dir: Path = typer.Argument(..., help="A run directory.")) -> None
         from navscope.report import build_report
 
         path = build_report(run_dir)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))
 
@@ -246,7 +268,7 @@ def demo(
         from navscope.demo import run_demo
 
         run_demo(out, duration=duration, seed=seed)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
 
 
@@ -263,6 +285,8 @@ def campaign(
     ),
     retry_failed: bool = typer.Option(False, "--retry-failed", help="Run again the trials recorded as failed."),
 ) -> None:
+    from rich.text import Text
+
     """Run many trials (worlds x seeds x sweeps) on Dask, with a results database that survives crashes.
 
     Running again with the same --out resumes: only the trials missing from DIR/results.duckdb are run.
@@ -271,7 +295,7 @@ def campaign(
         from navscope.campaign import run_campaign
 
         s = run_campaign(spec, out, scheduler=scheduler, workers=workers, progress=True, retry_failed=retry_failed)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     console.print(
         f"{s.run} trial(s) run ({s.ok} ok, {s.failed} failed), {s.skipped} already done, "
@@ -279,7 +303,7 @@ def campaign(
         highlight=False, markup=False,
     )
     for w in s.warnings:
-        console.print(f"[yellow]warning:[/] {w}", highlight=False)
+        console.print(Text.assemble(("warning:", "yellow"), " ", str(w)), highlight=False)
     typer.echo(str(s.database))
 
 
@@ -297,7 +321,7 @@ def campaign_report(
         from navscope.campaign.report import build_campaign_report
 
         path = build_campaign_report(out, run_reports=run_reports)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))
 

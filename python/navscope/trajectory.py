@@ -156,12 +156,12 @@ def _quat_to_yaw(qx, qy, qz, qw) -> np.ndarray:
 
 def write_tum(traj: Trajectory, path: str | Path, only_valid: bool = True) -> None:
     """Write ``t x y z qx qy qz qw`` lines (z = 0), the format evo and the TUM tools read."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from navscope.atomic import atomic_path
+
     mask = traj.valid if only_valid else np.ones(len(traj), dtype=bool)
     q = _yaw_to_quat(traj.poses[mask, 2])
     data = np.column_stack([traj.t[mask], traj.poses[mask, 0], traj.poses[mask, 1], np.zeros(int(mask.sum())), q])
-    with open(path, "w", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as fh:
         fh.write("# timestamp x y z qx qy qz qw\n")
         np.savetxt(fh, data, fmt="%.9f %.9f %.9f %.9f %.12f %.12f %.12f %.12f")
 
@@ -198,15 +198,17 @@ def read_tum(path: str | Path, name: str | None = None) -> Trajectory:
 
 def write_kitti(traj: Trajectory, path: str | Path, times_path: str | Path | None = None) -> None:
     """Write KITTI 3x4 row-major pose matrices (planar: z = 0), and optionally a timestamps file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from navscope.atomic import atomic_path
+
     c, s = np.cos(traj.theta), np.sin(traj.theta)
     z = np.zeros(len(traj))
     o = np.ones(len(traj))
     m = np.column_stack([c, -s, z, traj.poses[:, 0], s, c, z, traj.poses[:, 1], z, z, o, z])
-    np.savetxt(path, m, fmt="%.9e")
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, m, fmt="%.9e")
     if times_path is not None:
-        np.savetxt(Path(times_path), traj.t, fmt="%.9f")
+        with atomic_path(times_path) as tmp:
+            np.savetxt(tmp, traj.t, fmt="%.9f")
 
 
 def read_kitti(path: str | Path, times_path: str | Path | None = None, name: str | None = None) -> Trajectory:

@@ -53,7 +53,8 @@ __all__ = [
     "DEFAULT_TRIAL",
 ]
 
-#: simulator override keys (DESIGN: the testbed's ``simulate(..., overrides=...)``)
+#: simulator override keys (DESIGN: the testbed's ``simulate(..., overrides=...)``); swept values are checked
+#: with the simulator's own bounds (``navscope.sim.engine.check_overrides``) when the file is read
 SIM_OVERRIDE_KEYS = ("laser.noise", "drive.speed", "floor.friction", "laser.rate")
 SIM_PREFIXES = ("laser.", "drive.", "floor.")
 VO_PREFIX = "vo."
@@ -115,6 +116,8 @@ class CampaignSpec(BaseModel):
                 raise ValueError(f"not a metric path (e.g. ate.rmse, rpe.seconds.trans.rmse, completeness): {m!r}")
         if len({metric_column(m) for m in v}) != len(v):
             raise ValueError(f"metrics repeat: {v}")
+        for m in v:
+            _check_metric_path(m)
         return v
 
     @field_validator("sweep")
@@ -128,6 +131,8 @@ class CampaignSpec(BaseModel):
             _check_sweep_key(key)
             if key.startswith(VO_PREFIX):
                 _check_vo_values(key, values)
+            else:
+                _check_sim_values(key, values)
         return v
 
     @model_validator(mode="after")
@@ -185,18 +190,90 @@ def _check_sweep_key(key: str) -> None:
 
 
 def _check_vo_values(key: str, values: list[Any]) -> None:
-    """Each value of a ``vo.*`` sweep must be a valid IcpParams value (checked here, not on the workers)."""
+    """Each value of a ``vo.*`` sweep must be a valid IcpParams value, as a run's configuration file would take
+    it (no boolean for a number, no NaN; checked here, not on the workers)."""
     try:
         from navscope.config import IcpParams  # noqa: PLC0415
+        from navscope.nav.config import _validate_params  # noqa: PLC0415
     except ImportError:
         return
     name = key[len(VO_PREFIX):]
     for value in values:
         try:
+            _validate_params({name: value}, f"sweep key {key!r}")
             IcpParams(**{name: value})
+        except ConfigError as exc:
+            raise ValueError(f"value {value!r}: {exc}") from None
         except ValidationError as exc:
             msg = "; ".join(e["msg"] for e in exc.errors())
             raise ValueError(f"sweep key {key!r}: value {value!r}: {msg}") from None
+
+
+def _check_sim_values(key: str, values: list[Any]) -> None:
+    """Each value of a simulator sweep must be one the simulator takes (its own checks, run here on throw-away
+    models, so that a campaign whose every trial would fail is refused before any trial runs)."""
+    try:
+        from navscope.sim.engine import check_overrides  # noqa: PLC0415
+    except ImportError:
+        return
+    for value in values:
+        if isinstance(value, bool):
+            raise ValueError(f"sweep key {key!r}: value {value!r} is a boolean; expected a number")
+        try:
+            check_overrides({key: value})
+        except ConfigError as exc:
+            raise ValueError(f"sweep key {key!r}: value {value!r}: {str(exc).removeprefix('overrides: ')}") from None
+
+
+_METRIC_PATHS: tuple[str, ...] | None = None
+
+
+def metric_paths() -> tuple[str, ...]:
+    """Every numeric path of a solution's entry in evaluation.json (``kitti.per_length.*`` for any segment
+    length), read off the evaluation of a small synthetic trajectory pair, so that the list follows the
+    evaluation's own code."""
+    global _METRIC_PATHS
+    if _METRIC_PATHS is not None:
+        return _METRIC_PATHS
+    import numpy as np  # noqa: PLC0415
+
+    from navscope.evaluate import _evaluate_against_gt, metrics  # noqa: PLC0415
+    from navscope.trajectory import Trajectory  # noqa: PLC0415
+
+    t = np.arange(0.0, 20.0, 0.1)
+    ref = np.column_stack([t, 0.1 * np.sin(t), 0.05 * t])
+    est = ref + np.column_stack([0.01 * t, 0.002 * t, 0.001 * t])
+    gt, tr = Trajectory(t, ref), Trajectory(t, est)
+    entry, _ = _evaluate_against_gt(tr, gt, "se2", (float(t[0]), float(t[-1])), t)
+    entry["errors"] = "errors/x.parquet"
+    entry["relations"] = metrics.relations_metric(tr, t[:-10], t[10:], np.zeros((t.size - 10, 3)))
+    paths: list[str] = []
+
+    def walk(d: Any, prefix: str) -> None:
+        if isinstance(d, dict):
+            for k, v in d.items():
+                key = "*" if prefix == "kitti.per_length" else str(k)
+                walk(v, f"{prefix}.{key}" if prefix else key)
+        elif isinstance(d, (bool, int, float)) and prefix not in paths:
+            paths.append(prefix)
+
+    walk(entry, "")
+    _METRIC_PATHS = tuple(paths)
+    return _METRIC_PATHS
+
+
+def _check_metric_path(m: str) -> None:
+    try:
+        known = metric_paths()
+    except ImportError:
+        return
+    parts = m.split(".")
+    for p in known:
+        q = p.split(".")
+        if len(q) == len(parts) and all(a == b or (a == "*" and b.replace("_", "").isalnum()) for a, b in zip(q, parts)):
+            return
+    near = [p for p in known if p.split(".")[0] == parts[0]] or list(known)
+    raise ValueError(f"not a metric of evaluation.json: {m!r}; known paths: {', '.join(near)}")
 
 
 def metric_column(metric: str) -> str:

@@ -16,13 +16,14 @@ else (a folder, or a path without a known suffix) becomes a ROS 2 bag folder.
 from __future__ import annotations
 
 import gzip
+import os
 from pathlib import Path
 from typing import Any
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 
-__all__ = ["load", "save", "detect_format", "read_relations", "Relations", "print_info", "convert", "convert_report",
+__all__ = ["load", "save", "detect_format", "check_not_input", "read_relations", "Relations", "print_info", "convert", "convert_report",
            "info_table", "parse_topic_options"]
 
 _GZIP_MAGIC = b"\x1f\x8b"
@@ -161,8 +162,20 @@ def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> D
     return _pi(path, lenient=lenient, topics=topics)
 
 
+def check_not_input(src: str | Path, dst: str | Path) -> None:
+    """Refuse a destination that is the source, holds it, or lies inside it (a ROS 2 bag folder): writing it
+    would destroy the input (CARMEN comments, host fields, logger stamps that the dataset does not keep)."""
+    s, d = Path(src).resolve(), Path(dst).resolve()
+    same = s == d or (d.exists() and s.exists() and os.path.samefile(s, d))
+    if same or s in d.parents or d in s.parents:
+        why = "is the input" if same else ("lies inside the input" if s in d.parents else "holds the input")
+        raise InputError(f"{dst}: the output {why} {src}; convert writes a new file, give another destination")
+
+
 def convert(src: str | Path, dst: str | Path, lenient: bool = False, topics: Any = None) -> Path:
-    """Read ``src`` (any format ``load`` reads) and write ``dst`` (any format ``save`` writes)."""
+    """Read ``src`` (any format ``load`` reads) and write ``dst`` (any format ``save`` writes); ``dst`` must not
+    be ``src`` (nor inside it, nor hold it)."""
+    check_not_input(src, dst)
     ds = load(src, lenient=lenient, topics=topics)
     return save(ds, dst)
 
@@ -189,6 +202,7 @@ def parse_topic_options(items) -> Any:
 
 def convert_report(src: str | Path, dst: str | Path, lenient: bool = False, topics: Any = None) -> tuple[Path, list[str]]:
     """``convert`` plus one-line notes for the user: what was written, how many records were skipped, warnings."""
+    check_not_input(src, dst)
     ds = load(src, lenient=lenient, topics=topics)
     out = save(ds, dst)
     counts = ", ".join(f"{len(s)} {n}" for n, s in ds.streams().items())

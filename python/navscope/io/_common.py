@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from navscope.dataset import Dataset
+from navscope.dataset import Dataset, PoseStream
 
 __all__ = ["stamp_quirks", "dataset_quirks", "to_json", "yaw_to_quat", "quat_to_rpy", "rpy_to_quat", "split_ns", "join_ns"]
 
@@ -178,3 +178,95 @@ def stored_meta(meta: dict[str, Any]) -> dict[str, Any]:
     if "format" in meta:
         out.setdefault("source_format", meta["format"])
     return out
+
+
+def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None, lenient: bool = False) -> Dataset:
+    """Refuse (or, ``lenient``, drop and count) the samples no later stage can use: a pose, velocity, IMU or
+    wheel value that is not finite, a scan range that is negative (ranges are metres >= 0; NaN and inf mean no
+    return in a LaserScan), and a scan geometry that is not finite. Every reader calls this on what it read, and
+    ``run_solutions`` on a dataset given in memory, so that nothing downstream meets a NaN pose unannounced.
+
+    ``where`` maps a stream name to how its records are named in messages (e.g. ``topic /odom``); the sample
+    index is the record's index in its stream. Errors are InputErrors naming ``source``, the record, the field
+    and the value. Returns ``ds`` (changed in place when ``lenient`` drops samples; a warning says how many).
+    """
+    from navscope.errors import InputError
+
+    where = where or {}
+    warnings = ds.meta.setdefault("warnings", [])
+    dropped: dict[str, int] = {}
+    sc = ds.scans
+    if sc is not None:
+        for name in ("angle_min", "angle_increment", "range_min"):
+            v = float(getattr(sc, name))
+            if not math.isfinite(v):
+                raise InputError(f"{source}: {where.get('scans', 'scans')}: {name} is {v}, not a finite number "
+                                 "(a damaged or wrong scan header)")
+        if float(sc.range_min) < 0 or not float(sc.range_max) > float(sc.range_min):
+            raise InputError(f"{source}: {where.get('scans', 'scans')}: range limits {sc.range_min:g} .. "
+                             f"{sc.range_max:g} m are not 0 <= range_min < range_max")
+    for name, st in ds.streams().items():
+        cols: list[tuple[str, np.ndarray]] = []
+        if name == "scans":
+            with np.errstate(invalid="ignore"):
+                neg = (st.ranges < 0).any(axis=1)
+            bad = neg
+            if bad.any():
+                k = int(np.argmax(bad))
+                j = int(np.argmax(st.ranges[k] < 0))
+                msg = (f"{source}: {where.get(name, name)} message {k}: range of beam {j} is {st.ranges[k, j]:g}; "
+                       "ranges are metres >= 0 (a damaged or wrong scan)")
+        else:
+            if isinstance(st, PoseStream):
+                cols = [("x", st.poses[:, 0]), ("y", st.poses[:, 1]), ("heading", st.poses[:, 2])]
+                cols += [(k, np.asarray(v, dtype=float)) for k, v in st.extra.items()
+                         if np.asarray(v).dtype.kind in "fiu" and np.asarray(v).shape == (len(st),)]
+            elif name == "imu":
+                cols = [(f"gyro[{i}]", st.gyro[:, i]) for i in range(3)] + [(f"accel[{i}]", st.accel[:, i]) for i in range(3)]
+            elif name == "wheels":
+                cols = [(f"position[{i}]", st.position[:, i]) for i in range(st.position.shape[1])]
+                if st.velocity is not None:
+                    v = np.asarray(st.velocity, dtype=float).reshape(len(st), -1)
+                    cols += [(f"velocity[{i}]", v[:, i]) for i in range(v.shape[1])]
+            bad = np.zeros(len(st), dtype=bool)
+            for _, c in cols:
+                bad |= ~np.isfinite(c)
+            if bad.any():
+                k = int(np.argmax(bad))
+                field, v = next((f, float(c[k])) for f, c in cols if not np.isfinite(c[k]))
+                msg = f"{source}: {where.get(name, name)} message {k}: {field} is {v}, not a finite number"
+        if not bad.any():
+            continue
+        if not lenient:
+            more = f" ({int(bad.sum())} such messages)" if int(bad.sum()) > 1 else ""
+            raise InputError(msg + more + "; --lenient skips them")
+        _drop(ds, name, ~bad)
+        dropped[name] = int(bad.sum())
+        warnings.append(msg + f"; {int(bad.sum())} such {name} samples skipped (--lenient)")
+    if dropped:
+        q = ds.meta.setdefault("quirks", {})
+        q["bad_records"] = int(q.get("bad_records", 0)) + sum(dropped.values())
+    return ds
+
+
+def _drop(ds: Dataset, name: str, keep: np.ndarray) -> None:
+    """Keep only the samples ``keep`` of stream ``name``."""
+    from dataclasses import replace
+
+    st = getattr(ds, name)
+    changes: dict[str, Any] = {"t": st.t[keep]}
+    if isinstance(st, PoseStream):
+        changes["poses"] = st.poses[keep]
+        changes["extra"] = {k: (np.asarray(v)[keep] if np.asarray(v).shape[:1] == (len(st),) else v)
+                            for k, v in st.extra.items()}
+    elif name == "scans":
+        changes["ranges"] = st.ranges[keep]
+        if st.intensities is not None:
+            changes["intensities"] = np.asarray(st.intensities)[keep]
+    elif name == "imu":
+        changes["gyro"], changes["accel"] = st.gyro[keep], st.accel[keep]
+    elif name == "wheels":
+        changes["position"] = st.position[keep]
+        if st.velocity is not None:
+            changes["velocity"] = np.asarray(st.velocity).reshape(len(st), -1)[keep]
+    setattr(ds, name, replace(st, **changes))

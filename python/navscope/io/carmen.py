@@ -39,7 +39,7 @@ import numpy as np
 
 from navscope.dataset import Dataset, Event, PoseStream, Scans
 from navscope.errors import InputError
-from navscope.io._common import add_quirk_warnings
+from navscope.io._common import add_quirk_warnings, check_streams
 from navscope.trajectory import compose, relative, wrap_angle
 
 __all__ = ["read_carmen", "write_carmen", "looks_like_carmen", "parse_carmen_text", "LASER_TYPES"]
@@ -410,6 +410,7 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
     if bad:
         meta["bad_records"] = bad[:100]
     meta["warnings"] = warnings
+    check_streams(ds, str(path), where={"scans": f"{kind} lines"}, lenient=lenient)
     add_quirk_warnings(ds, str(path))
     return ds
 
@@ -476,7 +477,55 @@ def _convert_laser(las: _Laser, all_lines: list[str], path: Path, lenient: bool,
             fail(las.kind, f"{path}:{las.lines[i]}: {las.kind}: the ipc timestamp is not finite")
         keep[idx] = False
         out = out[~badt]
-    return out, keep
+    pose_names = _POSE_FIELDS.get(las.kind, ())
+    checks = [(0, n, "range", "range")] + [(n + j, n + j + 1, name, "pose") for j, name in enumerate(pose_names)]
+    return _check_values(out, keep, las.lines, path, las.kind, checks, fail)
+
+
+# the pose fields after the ranges of each laser line type, in the order of _split_laser's numeric tokens
+_POSE_FIELDS = {
+    "FLASER": ("x", "y", "theta", "odom_x", "odom_y", "odom_theta"),
+    "RLASER": ("x", "y", "theta", "odom_x", "odom_y", "odom_theta"),
+    "ROBOTLASER1": ("laser_x", "laser_y", "laser_theta", "robot_x", "robot_y", "robot_theta", "tv", "rv"),
+    "ROBOTLASER2": ("laser_x", "laser_y", "laser_theta", "robot_x", "robot_y", "robot_theta", "tv", "rv"),
+}
+_ROW_FIELDS = {
+    "ODOM": ("x", "y", "theta", "tv", "rv", "accel"),
+    "TRUEPOS": ("true_x", "true_y", "true_theta", "odom_x", "odom_y", "odom_theta"),
+}
+
+
+def _check_values(out: np.ndarray, keep: np.ndarray, lines: list[int], path: Path, kind: str,
+                  checks: list[tuple[int, int, str, str]], fail: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Refuse rows whose values cannot be right: a range that is NaN or negative (ranges are metres >= 0,
+    0 = no reading, +inf or the maximum = no return), a pose or velocity that is not finite. Each bad row is one
+    ``fail`` naming the file, the line, the field and the value; with ``lenient`` the rows are dropped."""
+    if not len(out):
+        return out, keep
+    bad = np.zeros(len(out), dtype=bool)
+    for a, b, _, rule in checks:
+        block = out[:, a:b]
+        bad |= (np.isnan(block) | (block < 0)).any(axis=1) if rule == "range" else (~np.isfinite(block)).any(axis=1)
+    if not bad.any():
+        return out, keep
+    kept = np.flatnonzero(keep)
+    for r in np.flatnonzero(bad).tolist():
+        line = lines[int(kept[r])]
+        for a, b, name, rule in checks:
+            block = out[r, a:b]
+            wrong = (np.isnan(block) | (block < 0)) if rule == "range" else ~np.isfinite(block)
+            if wrong.any():
+                j = int(np.argmax(wrong))
+                v = float(block[j])
+                if rule == "range":
+                    what = (f"range of beam {j} is {v:g}; ranges are metres >= 0 (0 = no reading, the maximum "
+                            "range = no return)")
+                else:
+                    what = f"{name} is {v:g}, not a finite number"
+                fail(kind, f"{path}:{line}: {kind}: {what} (fix or delete the line; --lenient skips such lines)")
+                break
+    keep[kept[bad]] = False
+    return out[~bad], keep
 
 
 def _convert_rows(rows: list[list[str]], lines: list[int], path: Path, kind: str, lenient: bool, fail) -> tuple[np.ndarray, np.ndarray]:
@@ -507,7 +556,9 @@ def _convert_rows(rows: list[list[str]], lines: list[int], path: Path, kind: str
             k2 = np.flatnonzero(keep)
             keep[k2[badt]] = False
             arr = arr[~badt]
-    return arr, keep
+    names = _ROW_FIELDS.get(kind, ())
+    return _check_values(arr, keep, lines, path, kind, [(j, j + 1, nm, "pose") for j, nm in enumerate(names)],
+                         fail)
 
 
 def _param_float(params: dict[str, str], name: str) -> float | None:
@@ -654,12 +705,14 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     merged.sort(key=lambda m: (m[0], m[1], m[2]))
     lines.extend(m[3] for m in merged)
     text = "\n".join(lines) + "\n"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.name.lower().endswith(".gz"):
-        with gzip.open(path, "wt", encoding="latin-1") as fh:
-            fh.write(text)
-    else:
-        path.write_text(text, encoding="latin-1")
+    from navscope.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        if path.name.lower().endswith(".gz"):
+            with gzip.open(tmp, "wt", encoding="latin-1") as fh:
+                fh.write(text)
+        else:
+            tmp.write_text(text, encoding="latin-1")
     return path
 
 

@@ -1,4 +1,6 @@
-"""``navscope info``: what a dataset holds, as rich tables (and as a dict for programs)."""
+"""``navscope info``: what a dataset holds, as rich tables (and as a dict for programs).
+
+The tables' text is plain (printed with markup off), so a path or topic with square brackets prints as it is."""
 
 from __future__ import annotations
 
@@ -148,8 +150,10 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
         parts.append(e)
     else:
         parts.append("events: none")
+    from rich.text import Text
+
     for w in s["warnings"]:
-        parts.append(f"[yellow]warning:[/] {w}")
+        parts.append(Text.assemble(("warning:", "yellow"), " ", str(w)))
     return s, parts
 
 
@@ -158,9 +162,10 @@ def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> d
     from rich.console import Console
 
     s, parts = info_table(path, lenient=lenient, topics=topics)
-    con = Console(highlight=False)
+    # markup off: paths, topics and warnings are printed as they are (square brackets are text)
+    con = Console(highlight=False, markup=False)
     if not con.is_terminal:
-        con = Console(highlight=False, width=max(con.width, 120))
+        con = Console(highlight=False, markup=False, width=max(con.width, 120))
     for p in parts:
         con.print(p)
     return s

@@ -36,7 +36,7 @@ import numpy as np
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
-from navscope.io._common import (add_quirk_warnings, join_ns, quat_to_rpy, receive_times_ns, rpy_to_quat, split_ns,
+from navscope.io._common import (add_quirk_warnings, check_streams, join_ns, quat_to_rpy, receive_times_ns, rpy_to_quat, split_ns,
                                  stored_meta, to_json)
 
 __all__ = ["write_mcap", "read_mcap", "contents_to_dataset", "encode_stream", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
@@ -188,8 +188,9 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
 
     from navscope import __version__
 
+    from navscope.atomic import atomic_path
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     names = {**DEFAULT_TOPICS, **(topics or {})}
     streams = ds.streams()
     encoded: dict[str, tuple[bytes, int, np.ndarray]] = {}
@@ -220,8 +221,7 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
     events_json = to_json([e.to_dict() for e in ds.events])
 
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
-    tmp = path.with_name(path.name + ".partial")
-    with open(tmp, "wb") as fh:
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         w = Writer(fh, chunk_size=4 * 1024 * 1024, compression=comp)
         w.start(profile="ros2", library=f"navscope {__version__}")
         schema_ids: dict[str, int] = {}
@@ -277,7 +277,6 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
             np.savez(bio, **extra_arrays)
             w.add_attachment(now, 0, "extra.npz", "application/x-npz", bio.getvalue())
         w.finish()
-    tmp.replace(path)
     return path
 
 
@@ -350,6 +349,8 @@ class _McapContents:
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: dict[str, tuple[str, bytes]] = {}
         self.warnings: list[str] = []
+        self.header = False  # an MCAP Header record was read
+        self.complete = False  # the data section ended as it should (DataEnd or Footer)
 
     def add(self, cid: int, row: tuple[int, int, int, int, int]) -> None:
         lst = self._pending.get(cid)
@@ -523,9 +524,13 @@ def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, b
             (n,) = unpack("<Q", data, p)
             out.attachments[name] = (media, bytes(data[p + 8 : p + 8 + n]))
         elif op == 0x0F and top:  # DataEnd: the summary section repeats what we have
+            out.complete = True
             return
         elif op == 0x02 and top:  # Footer
+            out.complete = True
             return
+        elif op == 0x01 and top:  # Header
+            out.header = True
         pos = nxt
     if top:
         finish_chunk()
@@ -682,6 +687,15 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
         if not lenient:
             raise InputError(msg) from None
         c.warnings.append(msg + "; the rest of the file was not read")
+    if not c.header:
+        raise InputError(f"{path}: corrupt MCAP file: no Header record after the magic "
+                         f"({len(data)} bytes in all); the file is damaged or cut short, nothing can be read")
+    if not c.complete:
+        msg = (f"{path}: the MCAP file ends without its DataEnd and Footer records (cut short?); "
+               f"{sum(c.count(cid) for cid in c.channels)} complete messages before the cut")
+        if not lenient:
+            raise InputError(msg + "; --lenient reads them")
+        c.warnings.append(msg + " were read")
     if "navscope" not in c.metadata and (path.parent / "metadata.yaml").exists():
         # the storage file of a ROS 2 bag folder: navscope keeps its metadata in the bag's metadata.yaml
         from navscope.io.rosbag import custom_data_records
@@ -805,6 +819,7 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
     if unused:
         ds.meta["unused_topics"] = unused
     ds.meta["warnings"] = list(ds.meta.get("warnings", [])) + warnings
+    check_streams(ds, str(path), where={s: f"topic {t}" for s, t in ds.meta["topics"].items()}, lenient=lenient)
     add_quirk_warnings(ds, str(path))
     return ds
 

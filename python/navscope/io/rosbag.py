@@ -265,6 +265,9 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
         raise
     except Exception as exc:  # rosbags' reader errors on broken ROS 2 bags
         raise InputError(f"{path}: cannot read this ROS {'1' if fmt == 'ros1' else '2'} bag: {type(exc).__name__}: {exc}") from None
+    if info.get("problems") and not any(c.count(cid) for cid in c.channels):
+        raise InputError(f"{path}: corrupt ROS 1 bag: no message could be read ({info['reader']}); the first "
+                         f"problem: {info['problems'][0]}")
     if not c.channels:
         tops = ", ".join(f"{t} ({m})" for t, m in sorted(info.get("all_topics", {}).items())) or "none"
         raise InputError(f"{path}: no LaserScan, Odometry, Imu or JointState topic in this bag (topics: {tops})")
@@ -289,17 +292,22 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
 def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> Path:
     """Write ``ds`` as a ROS 2 bag folder (rosbag2 v8, SQLite3 storage by default), the topics of the MCAP
     container; metadata, world and events go into ``custom_data`` of ``metadata.yaml``."""
+    from navscope.atomic import atomic_dir
+
+    path = Path(path)
+    if path.exists() and not (path.is_dir() and not any(path.iterdir())):
+        raise InputError(f"{path}: exists already; a ROS 2 bag is written into a new (or empty) folder")
+    with atomic_dir(path, create=False, keep_name=True) as tmp:
+        _write_ros2_bag(ds, tmp, storage)
+    return path
+
+
+def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from navscope.io._common import receive_times_ns, stored_meta, to_json
     from navscope.io.mcap_io import DEFAULT_TOPICS, POSE_EXTRAS
 
-    path = Path(path)
-    if path.exists():
-        if path.is_dir() and not any(path.iterdir()):
-            path.rmdir()
-        else:
-            raise InputError(f"{path}: exists already; a ROS 2 bag is written into a new folder")
     ts = _typestore(ros1=False)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     streams = ds.streams()
@@ -339,5 +347,4 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
             bio = io.BytesIO()
             np.savez(bio, **extra)
             w.set_custom_data("navscope.extra", base64.b64encode(bio.getvalue()).decode())
-    return path
 

@@ -9,12 +9,16 @@ my-solution:           # a plug-in's own section, passed to its ``run(dataset, c
   window: 5
 ```
 
-Every key is checked: a top-level key that names no solution, or a parameter that IcpParams does not have, is
-refused with a :class:`~navscope.errors.ConfigError` that names the file, the key and what is allowed.
+Every key is checked: a top-level key that names no solution, a parameter that IcpParams does not have, a key
+in the section of a solution that takes none (``encoder``, ``ins``, ``ground-truth``, imported trajectories) or
+not among a plug-in's declared ``config_keys``, a boolean or non-finite number for a parameter, and a file that
+starts with a UTF-8 byte order mark are refused with a :class:`~navscope.errors.ConfigError` that names the
+file, the key and what is allowed.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -54,6 +58,8 @@ def _validate_params(params: Mapping[str, Any], where: str) -> dict[str, Any]:
             raise ConfigError(
                 f"{where}: unknown parameter {key!r}; IcpParams has: {', '.join(sorted(fields))}"
             )
+    for key, value in params.items():
+        _check_value(value, fields[key].annotation, f"{where}.{key}")
     if "variant" in params:
         raise ConfigError(f"{where}: 'variant' is chosen by the solution name (vo-<variant>), not in the config")
     try:
@@ -62,6 +68,18 @@ def _validate_params(params: Mapping[str, Any], where: str) -> dict[str, Any]:
         errs = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
         raise ConfigError(f"{where}: {errs}") from None
     return dict(params)
+
+
+def _check_value(value: Any, annotation: Any, where: str) -> None:
+    """What pydantic's lax mode would take but a YAML file most likely did not mean: ``true`` for a number
+    (it would be 1), a non-finite number (NaN would only fail a bound check, with a misleading message)."""
+    numeric = annotation in (int, float)
+    if numeric and isinstance(value, bool):
+        raise ConfigError(f"{where}: {str(value).lower()} is a boolean; expected a number")
+    if numeric and isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where}: {value} is not a finite number")
+    if annotation is int and isinstance(value, float) and not value.is_integer():
+        raise ConfigError(f"{where}: {value} is not an integer")
 
 
 @dataclass
@@ -90,12 +108,31 @@ class RunConfig:
                 "plugins": dict(self.plugins)}
 
 
+def _section_keys(name: str, solutions: Mapping[str, Any] | None) -> set[str] | None:
+    """The keys a solution's section may have: none for the built-in pose streams and imported trajectories,
+    a plug-in's ``config_keys`` when it declares them, else None (not checked: the plug-in reads its dict)."""
+    if name in ("ground-truth", "encoder", "ins"):
+        return set()
+    sol = (solutions or {}).get(name)
+    if sol is None:
+        return None
+    from navscope.nav.imports import ImportedSolution
+
+    if isinstance(sol, ImportedSolution):
+        return set()
+    keys = getattr(sol, "config_keys", None)
+    return {str(k) for k in keys} if keys is not None else None
+
+
 def load_config(config: str | Path | Mapping[str, Any] | RunConfig | None, known: Iterable[str],
-                vo_names: Iterable[str]) -> RunConfig:
+                vo_names: Iterable[str], solutions: Mapping[str, Any] | None = None) -> RunConfig:
     """Read and validate a run configuration.
 
     ``known`` are the solution names that may carry a section (built-in, plug-in and imported), ``vo_names``
-    those that are VO variants (their sections are IcpParams overrides).
+    those that are VO variants (their sections are IcpParams overrides). ``solutions`` (name -> solution) lets
+    the sections be checked: the built-in pose-stream solutions and imported trajectories take no keys, a
+    plug-in that has a ``config_keys`` attribute takes those; a file with a UTF-8 byte order mark, a boolean or
+    non-finite number for a parameter, or an unknown key is refused naming the file and the key.
     """
     if config is None:
         return RunConfig()
@@ -106,9 +143,15 @@ def load_config(config: str | Path | Mapping[str, Any] | RunConfig | None, known
         path = Path(config)
         where = str(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            raw = path.read_bytes()
         except OSError as exc:
             raise ConfigError(f"{path}: cannot read the configuration ({exc.strerror or exc})") from None
+        if raw.startswith(b"\xef\xbb\xbf"):
+            raise ConfigError(f"{path}: starts with a UTF-8 byte order mark (BOM); save it as UTF-8 without BOM")
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:
@@ -135,6 +178,13 @@ def load_config(config: str | Path | Mapping[str, Any] | RunConfig | None, known
         elif key in known:
             if value is not None and not isinstance(value, Mapping):
                 raise ConfigError(f"{where}: {key}: expected a mapping, found {type(value).__name__}")
+            allowed = _section_keys(key, solutions)
+            if allowed is not None:
+                for k in value or {}:
+                    if str(k) not in allowed:
+                        took = (f"takes: {', '.join(sorted(allowed))}" if allowed
+                                else "takes no configuration (remove the section or its keys)")
+                        raise ConfigError(f"{where}: {key}: unknown key {str(k)!r}; the solution {key!r} {took}")
             cfg.plugins[key] = dict(value or {})
         else:
             raise ConfigError(

@@ -15,7 +15,9 @@ RUN/imu.npz                         optional, when the dataset has an IMU: t (N,
 from __future__ import annotations
 
 import json
+import os
 import platform
+import shutil
 import time
 from contextlib import nullcontext
 from pathlib import Path
@@ -37,6 +39,7 @@ from navscope.nav.solutions import (
     poses_at,
 )
 from navscope.trajectory import Trajectory, compose, inverse, write_tum
+from navscope.atomic import temp_sibling, write_text
 from navscope.jsonsafe import json_safe
 
 __all__ = ["run_solutions", "anchor_pose", "write_table"]
@@ -70,6 +73,14 @@ def anchor_pose(dataset: Dataset, t: float) -> np.ndarray:
     return np.zeros(3)
 
 
+def savez(path: Path, **arrays: Any) -> None:
+    """``numpy.savez_compressed`` written atomically."""
+    from navscope.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **arrays)
+
+
 def write_table(columns: Mapping[str, Any], path: Path) -> None:
     """Write equal-length columns as a parquet file (object columns as strings)."""
     import pyarrow as pa
@@ -88,13 +99,18 @@ def write_table(columns: Mapping[str, Any], path: Path) -> None:
         if a.dtype.kind in "OUS":
             a = a.astype(str)
         arrays[str(k)] = pa.array(a)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.table(arrays), path)
+    from navscope.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        pq.write_table(pa.table(arrays), tmp)
 
 
-def _load(dataset_or_path) -> tuple[Dataset, str | None]:
+def _load(dataset_or_path, lenient: bool = False) -> tuple[Dataset, str | None]:
     if isinstance(dataset_or_path, Dataset):
+        from navscope.io._common import check_streams
+
         src = dataset_or_path.meta.get("source")
+        check_streams(dataset_or_path, str(src or "the dataset"))
         p = Path(src) if isinstance(src, str) and src not in ("sim", "synthetic") else None
         return dataset_or_path, (str(p.resolve()) if p is not None and p.exists() else None)
     path = Path(dataset_or_path)
@@ -102,7 +118,7 @@ def _load(dataset_or_path) -> tuple[Dataset, str | None]:
         raise InputError(f"{path}: no such dataset file or folder")
     from navscope.io import load
 
-    return load(path), str(path.resolve())
+    return load(path, lenient=lenient), str(path.resolve())
 
 
 def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -> tuple[list[Any], dict[str, str]]:
@@ -196,6 +212,7 @@ def run_solutions(
     guess: str = "encoder",
     imports: Iterable[str] = (),
     progress: bool = False,
+    lenient: bool = False,
 ) -> Path:
     """Run navigation solutions on a dataset and write the run directory ``out``; returns its path.
 
@@ -203,38 +220,59 @@ def run_solutions(
     ``encoder``, ``ins``, the default VO variants and every installed or registered plug-in. ``config``: a
     YAML file (or mapping) of IcpParams overrides per VO variant and plug-in sections (see
     :mod:`navscope.nav.config`). ``guess``: the VO's initial guess per step, ``encoder`` (default),
-    ``constant-velocity`` or ``none``. ``imports``: ``NAME=FILE`` external trajectories.
+    ``constant-velocity`` or ``none``. ``imports``: ``NAME=FILE`` external trajectories. ``lenient``: read the
+    dataset with ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings).
+
+    The run is written into a temporary folder next to ``out`` and put in place only when it is complete: a
+    run that fails leaves an earlier run in ``out`` as it was.
     """
     if guess not in GUESSES:
         raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
     imported = [parse_import(s) for s in (imports or ())]
-    dataset, dataset_path = _load(dataset_or_path)
+    dataset, dataset_path = _load(dataset_or_path, lenient=lenient)
     chosen, skipped = _select(solutions, dataset, imported)
     sols_all = available_solutions()
     vo_names = {n for n, s in sols_all.items() if isinstance(s, VoSolution)} | _builtin_vo_names()
     known = set(sols_all) | {imp.name for imp in imported}
-    cfg: RunConfig = load_config(config, known=known, vo_names=vo_names)
+    cfg: RunConfig = load_config(config, known=known, vo_names=vo_names,
+                                 solutions={**sols_all, **{imp.name: imp for imp in imported}})
     warnings: list[str] = list(dataset.meta.get("warnings", []) or [])
     if guess == "encoder" and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
         warnings.append("no encoder odometry in the dataset: the VO starts each step from zero motion")
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    _clear_previous_run(out)
+    target = _check_out(Path(out))
+    stage = temp_sibling(target, "new")
+    try:
+        stage.mkdir(parents=True)
+        _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, progress)
+        _install_run(stage, target)
+    except OSError as exc:
+        _remove_tree(stage)
+        raise InputError(f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
+                         "check the path and its permissions") from None
+    except BaseException:
+        _remove_tree(stage)
+        raise
+    return target
+
+
+def _write_run(dataset: Dataset, dataset_path: str | None, out: Path, chosen: list[Any], skipped: dict[str, str],
+               cfg: RunConfig, guess: str, warnings: list[str], progress: bool) -> None:
+    """Write a whole run into the (new, empty) folder ``out``."""
     for sub in ("trajectories", "diagnostics", "iterations"):
         (out / sub).mkdir(exist_ok=True)
     mount = np.asarray(dataset.laser_mount, dtype=float)
 
     if dataset.scans is not None and len(dataset.scans):
         sc = dataset.scans
-        np.savez_compressed(out / "scans.npz", t=sc.t, ranges=sc.ranges.astype(np.float32),
+        savez(out / "scans.npz", t=sc.t, ranges=sc.ranges.astype(np.float32),
                             angle_min=np.float64(sc.angle_min), angle_increment=np.float64(sc.angle_increment),
                             range_min=np.float64(sc.range_min), range_max=np.float64(sc.range_max))
 
     imu_file = None
     if dataset.imu is not None and len(dataset.imu):
         im = dataset.imu
-        np.savez_compressed(out / "imu.npz", t=np.asarray(im.t, dtype=np.float64),
+        savez(out / "imu.npz", t=np.asarray(im.t, dtype=np.float64),
                             gyro=np.asarray(im.gyro, dtype=np.float64), accel=np.asarray(im.accel, dtype=np.float64))
         imu_file = "imu.npz"
 
@@ -320,27 +358,71 @@ def run_solutions(
         "warnings": warnings,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    (out / "run.json").write_text(json.dumps(json_safe(run), indent=2), encoding="utf-8")
-    return out
+    write_text(out / "run.json", json.dumps(json_safe(run), indent=2))
 
 
 # What a run directory holds, from this stage and the later ones: rewriting a run replaces all of it, so that
-# no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it.
+# no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it; the earlier
+# run is replaced only once the new one is complete (a failing run leaves it as it was).
 _RUN_FILES = ("run.json", "scans.npz", "imu.npz", "evaluation.json", "singularities.json", "report.html")
-_RUN_DIRS = {"trajectories": ".tum", "diagnostics": ".parquet", "iterations": ".parquet", "errors": ".parquet",
-             "figures": ".png"}
+_RUN_DIRS = ("trajectories", "diagnostics", "iterations", "errors", "figures")
 
 
-def _clear_previous_run(out: Path) -> None:
-    if not (out / "run.json").is_file():
+def _check_out(out: Path) -> Path:
+    """The run directory to write: refused up front when it is a file or lies below one."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder; give a new or existing run directory for --out")
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{out}: {parent} is a file, not a folder; give another --out")
+            break
+    return out
+
+
+def _install_run(stage: Path, out: Path) -> None:
+    """Put the complete run in ``stage`` at ``out``.
+
+    A new ``out`` is the renamed stage. An existing one keeps what is not a run's (files of its own); the
+    earlier run's files (_RUN_FILES, _RUN_DIRS, also those of the later stages, which describe the earlier run)
+    are moved aside, the new ones moved in, and the earlier ones deleted only then; if a move fails, the
+    earlier run is put back.
+    """
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(stage, out)
         return
-    for name in _RUN_FILES:
-        (out / name).unlink(missing_ok=True)
-    for sub, suffix in _RUN_DIRS.items():
-        d = out / sub
-        if d.is_dir():
-            for p in d.glob(f"*{suffix}"):
-                p.unlink()
+    old = temp_sibling(out, "old")
+    old.mkdir()
+    moved_old: list[str] = []
+    moved_new: list[str] = []
+    try:
+        for name in list(_RUN_FILES) + list(_RUN_DIRS):
+            if os.path.lexists(out / name):
+                os.rename(out / name, old / name)
+                moved_old.append(name)
+        for p in sorted(stage.iterdir()):
+            os.rename(p, out / p.name)
+            moved_new.append(p.name)
+    except BaseException:
+        for name in moved_new:
+            _remove_tree(out / name)
+        for name in moved_old:
+            os.rename(old / name, out / name)
+        _remove_tree(old)
+        raise
+    _remove_tree(old)
+    _remove_tree(stage)
+
+
+def _remove_tree(p: Path) -> None:
+    if p.is_dir() and not p.is_symlink():
+        shutil.rmtree(p, ignore_errors=True)
+    elif os.path.lexists(p):
+        try:
+            p.unlink()
+        except OSError:
+            pass
 
 
 def _progress(enabled: bool):

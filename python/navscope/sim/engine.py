@@ -25,7 +25,7 @@ from navscope.sim.controller import RouteFollower
 from navscope.sim.model import ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
 from navscope.sim.world import World, load_world
 
-__all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS"]
+__all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS", "check_overrides"]
 
 OVERRIDE_KEYS = {
     "laser.noise": "laser range noise sigma, m",
@@ -104,6 +104,13 @@ def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderM
                 raise ConfigError(f"overrides: operator.variability must be in [0, 10], got {v}")
             operator = v
     return speed, friction, operator
+
+
+def check_overrides(overrides: dict | None) -> None:
+    """Refuse what ``simulate(..., overrides=...)`` would refuse (an unknown key, a value outside its bounds),
+    without simulating: the same checks, on throw-away models. Campaigns call it for every swept value before
+    any trial runs."""
+    _apply_overrides(overrides, LaserModel(), sn.EncoderModel(rate=CONTROL_RATE), sn.InsModel())
 
 
 def _route_length(world: World) -> float:

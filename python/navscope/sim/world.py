@@ -3,7 +3,10 @@
 A world is walls (polylines, each segment a wall 0.1 m thick), obstacles, floor patches (friction polygons and
 bumps), movers (dynamic obstacles along a path), the route a teleoperator would drive and sensor faults.
 Every error is a :class:`navscope.errors.ConfigError` whose message names the source, the key and what is
-wrong.
+wrong. Checked before the physics sees a world: every number finite and within +-1e6 (``MAX_NUMBER``), every
+coordinate and size within +-1000 m (``MAX_EXTENT``), the robot's start clear of walls and obstacles, no
+waypoint inside a wall or an obstacle (behind a wall is allowed: the operator then pushes against it), floor
+patches simple and convex polygons, faults of a positive finite duration.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ __all__ = ["World", "load_world", "BUILTIN_WORLDS", "world_text", "WALL_THICKNES
 
 WALL_THICKNESS = 0.1
 WALL_HEIGHT = 2.0
+#: every coordinate and size of a world lies within +-MAX_EXTENT metres; every number within +-MAX_NUMBER
+MAX_EXTENT = 1000.0
+MAX_NUMBER = 1e6
 
 BUILTIN_WORLDS: tuple[str, ...] = ("dm-mapping", "corridor", "round-room", "box-room", "slippery")
 
@@ -298,7 +304,11 @@ def _extra_checks(w: World) -> None:
         for j, (a, b) in enumerate(zip(m.path[:-1], m.path[1:])):
             if math.hypot(b[0] - a[0], b[1] - a[1]) < 1e-6:
                 raise ConfigError(f"movers[{i}].path: points {j} and {j + 1} coincide")
+    _check_extent(w)
     for i, f in enumerate(w.floor):
+        if f.polygon is not None and not _is_simple(f.polygon):
+            raise ConfigError(f"floor[{i}].polygon: its edges cross or touch each other (a patch is a simple "
+                              "polygon: list its corners once, in order around it)")
         if f.polygon is not None and not _is_convex(f.polygon):
             raise ConfigError(f"floor[{i}].polygon: must be convex (split a concave patch into convex ones)")
     # the robot must start free: its footprint clear of walls and obstacles
@@ -321,9 +331,95 @@ def _extra_checks(w: World) -> None:
             hit = any(math.hypot(p[0] - cy.center[0], p[1] - cy.center[1]) <= cy.radius for p in fp)
         if hit:
             raise ConfigError(f"route.start: the robot at ({start[0]:g}, {start[1]:g}) starts inside obstacles[{i}]")
+    for k, wp in enumerate(w.route.waypoints):
+        for i, line in enumerate(w.walls):
+            for a, b in zip(line[:-1], line[1:]):
+                if _seg_dist(wp, a, b) < half:
+                    raise ConfigError(f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside walls[{i}] (segment "
+                                      f"{list(a)} -> {list(b)}); move it into free space (a waypoint behind a "
+                                      "wall is allowed)")
+        for i, ob in enumerate(w.obstacles):
+            if (ob.box is not None and _inside_box(wp, ob.box)) or (
+                    ob.cylinder is not None
+                    and math.hypot(wp[0] - ob.cylinder.center[0], wp[1] - ob.cylinder.center[1]) <= ob.cylinder.radius):
+                raise ConfigError(f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside obstacles[{i}]; "
+                                  "move it into free space")
     for i, f in enumerate(w.faults):
         if w.duration is not None and f.at >= w.duration:
             raise ConfigError(f"faults[{i}].at: {f.at} s is after the world's duration {w.duration} s")
+
+
+def _check_extent(w: World) -> None:
+    """Every coordinate and size within MAX_EXTENT metres (a world is a building, not a continent: the physics
+    and the ray caster lose their precision far out)."""
+    def pts(name: str, points) -> None:
+        for j, p in enumerate(points):
+            for v in p[:2]:
+                if abs(v) > MAX_EXTENT:
+                    raise ConfigError(f"{name}[{j}]: {v:g} m is outside the +-{MAX_EXTENT:g} m a world may span")
+
+    for i, line in enumerate(w.walls):
+        pts(f"walls[{i}]", line)
+    for i, f in enumerate(w.floor):
+        if f.polygon is not None:
+            pts(f"floor[{i}].polygon", f.polygon)
+        if f.bump is not None:
+            pts(f"floor[{i}].bump.center", [f.bump.center])
+    for i, ob in enumerate(w.obstacles):
+        shape = ob.box if ob.box is not None else ob.cylinder
+        pts(f"obstacles[{i}].center", [shape.center])
+        size = list(ob.box.size) if ob.box is not None else [ob.cylinder.radius]
+        pts(f"obstacles[{i}].size", [size + [0.0]])
+    for i, m in enumerate(w.movers):
+        pts(f"movers[{i}].path", m.path)
+    pts("route.start", [w.route.start[:2]])
+    pts("route.waypoints", w.route.waypoints)
+
+
+def _check_numbers(data: Any, origin: str, where: str = "") -> None:
+    """Every number of a world is finite and within +-MAX_NUMBER (NaN start, 1e300 coordinates, a NaN fault
+    duration: refused before the model or MuJoCo sees them); booleans are not taken for numbers."""
+    if isinstance(data, dict):
+        for k, v in data.items():
+            _check_numbers(v, origin, f"{where}.{k}" if where else str(k))
+    elif isinstance(data, (list, tuple)):
+        for j, v in enumerate(data):
+            _check_numbers(v, origin, f"{where}[{j}]")
+    elif isinstance(data, float) or (isinstance(data, int) and not isinstance(data, bool)):
+        if not math.isfinite(data):
+            raise ConfigError(f"world {origin}: {where or '(top level)'}: {data} is not a finite number")
+        if abs(data) > MAX_NUMBER:
+            raise ConfigError(f"world {origin}: {where or '(top level)'}: {data:g} is out of range "
+                              f"(numbers of a world are within +-{MAX_NUMBER:g})")
+
+
+def _is_simple(poly) -> bool:
+    """No repeated corner, and no two edges that are not neighbours meet."""
+    n = len(poly)
+    if len({(float(x), float(y)) for x, y in poly}) != n:
+        return False
+    edges = [(poly[i], poly[(i + 1) % n]) for i in range(n)]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if j == i + 1 or (i == 0 and j == n - 1):
+                continue
+            if _segments_meet(*edges[i], *edges[j]):
+                return False
+    return True
+
+
+def _segments_meet(p1, p2, q1, q2) -> bool:
+    def orient(a, b, c) -> float:
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    def on(a, b, c) -> bool:
+        return min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= c[1] <= max(a[1], b[1])
+
+    d1, d2, d3, d4 = orient(q1, q2, p1), orient(q1, q2, p2), orient(p1, p2, q1), orient(p1, p2, q2)
+    if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)) and d1 and d2 and d3 and d4:
+        return True
+    return ((d1 == 0 and on(q1, q2, p1)) or (d2 == 0 and on(q1, q2, p2)) or (d3 == 0 and on(p1, p2, q1))
+            or (d4 == 0 and on(p1, p2, q2)))
 
 
 def _is_convex(poly) -> bool:
@@ -398,6 +494,7 @@ def parse_world(text: str, origin: str = "<text>") -> World:
         raise ConfigError(f"world {origin}:{where}: not valid YAML: {problem}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"world {origin}: the top level must be a mapping with 'name', 'walls', 'route', ...")
+    _check_numbers(data, origin)
     _pre_checks(data, origin)
     try:
         world = World.model_validate(data)
@@ -422,6 +519,11 @@ def load_world(x: Any) -> World:
     """A World from a built-in name, a YAML path, YAML text or a World (returned as is)."""
     if isinstance(x, World):
         if not x.source:  # built in code: keep a YAML text of it, so that a dataset still carries its world
+            _check_numbers(x.model_dump(), f"'{x.name}' (in memory)")
+            try:
+                _extra_checks(x)
+            except ConfigError as exc:
+                raise ConfigError(f"world '{x.name}' (in memory): {exc}") from None
             x._source = yaml.safe_dump(x.model_dump(mode="json", exclude_defaults=True), sort_keys=False)
         return x
     if isinstance(x, Path):
