@@ -23,7 +23,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "atomic_dir", "write_text", "write_bytes", "temp_sibling"]
+__all__ = ["atomic_path", "atomic_dir", "write_text", "write_bytes", "temp_sibling", "savefig"]
 
 
 def temp_sibling(path: str | Path, tag: str = "tmp") -> Path:
@@ -110,3 +110,12 @@ def _remove(p: Path) -> None:
             p.unlink()
     except OSError:
         pass
+
+
+def savefig(fig: "object", path: str | Path, **kwargs: object) -> Path:
+    """``fig.savefig(path, **kwargs)`` (matplotlib) written atomically; the format follows ``path``'s suffix."""
+    path = Path(path)
+    kwargs.setdefault("format", path.suffix.lstrip(".") or "png")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, **kwargs)  # type: ignore[attr-defined]
+    return path

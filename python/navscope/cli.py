@@ -220,7 +220,16 @@ def analyze(
 ) -> None:
     """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
     try:
+        import math
+
+        from navscope.errors import ConfigError
         from navscope.singularity.analyze import analyze as _analyze
+
+        for v in at or []:
+            if not math.isfinite(v):
+                raise ConfigError(f"--at {v}: not a finite number; give the time of a scan pair in seconds")
+        if dmax is not None and not (math.isfinite(dmax) and dmax > 0):
+            raise ConfigError(f"--dmax {dmax}: expected a positive finite distance in metres")
 
         path = _analyze(dataset, at=at, variants=variants, out=out, guess=guess,
                         params=({"dmax": dmax} if dmax is not None else None))

@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from navscope.atomic import write_text
 from navscope.campaign.db import DB_NAME, ResultsDB
 from navscope.campaign.spec import CampaignSpec, Trial, expand, load_spec
 from navscope.campaign.trial import TOKEN_FILE, _error_text, execute_trial, failed_rows, warm_up
@@ -125,9 +126,7 @@ class _Progress:
         state = {"total": self.total, "todo": self.todo, "done": self.done, "failed": self.failed,
                  "elapsed": time.perf_counter() - self.t0, "rate_per_min": self.rate(), "eta_s": self.eta(),
                  "updated": time.time()}
-        tmp = self.path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(state))
-        os.replace(tmp, self.path)
+        write_text(self.path, json.dumps(state))
 
     def close(self) -> None:
         if self.bar is not None:
@@ -184,14 +183,14 @@ def run_campaign(
     out.mkdir(parents=True, exist_ok=True)
     db = ResultsDB(out / DB_NAME)  # first: it refuses a folder where another campaign is running
     try:
-        (out / "campaign.json").write_text(json.dumps(parsed.model_dump(), indent=2))
+        write_text(out / "campaign.json", json.dumps(parsed.model_dump(), indent=2))
         db.ensure_columns(parsed.metrics, parsed.sweep)
         db.register_trials(trials)
         db.set_meta("spec", parsed.model_dump())
         todo = _todo(trials, db, retry_failed)
         by_id = {t.trial_id: t for t in todo}
         token = uuid.uuid4().hex
-        (out / TOKEN_FILE).write_text(token)
+        write_text(out / TOKEN_FILE, token)
         ctx = {"out": str(out), "token": token, "keep_runs": parsed.keep_runs, "timeout": parsed.timeout,
                "trial_function": parsed.trial}
         version = _version()

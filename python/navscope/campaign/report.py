@@ -19,6 +19,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from navscope.atomic import savefig, write_text
 import numpy as np
 
 from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB
@@ -221,7 +222,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         ax.grid(axis="y", alpha=0.3)
         fig.tight_layout()
         fname = f"box_{_safe(c)}.png"
-        fig.savefig(fig_dir / fname, dpi=90)
+        savefig(fig, fig_dir / fname, dpi=90)
         plt.close(fig)
         figures.append(fname)
         box_html.append(f'<figure><img src="figures/{fname}" alt="{html.escape(m)}"></figure>')
@@ -270,7 +271,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         fig.suptitle(f"performance envelope against {p}")
         fig.tight_layout()
         fname = f"envelope_{_safe(p)}.png"
-        fig.savefig(fig_dir / fname, dpi=90)
+        savefig(fig, fig_dir / fname, dpi=90)
         plt.close(fig)
         figures.append(fname)
         env_html.append(f"<h3>{html.escape(p)}</h3><figure><img src=\"figures/{fname}\" alt=\"envelope {html.escape(p)}\"></figure>"
@@ -313,7 +314,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         parts.append(f"<h2>Failed ({len(failed)} rows)</h2>" + _table(["trial", "solution", "world", "seed", "parameters", "error"], body))
 
     page = out / "report.html"
-    page.write_text(
+    write_text(page,
         "<!doctype html><html><head><meta charset=\"utf-8\">"
         f"<title>navscope campaign {html.escape(name)}</title><style>"
         "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}"

@@ -124,8 +124,10 @@ def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None
     cols = {"t": np.asarray(t, dtype=np.float64)}
     for c in ERROR_COLUMNS[1:]:
         cols[c] = np.asarray(err[c], dtype=np.float64)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.table(cols), path)
+    from navscope.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        pq.write_table(pa.table(cols), tmp)
 
 
 def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tuple[float, float],
@@ -243,7 +245,9 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
             entry["relations"] = None
         result["solutions"][name] = entry
     result = json_safe(result)
-    (run_dir / "evaluation.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
+    from navscope.atomic import write_text
+
+    write_text(run_dir / "evaluation.json", json.dumps(result, indent=2))
     return result
 
 

@@ -219,9 +219,36 @@ def _read_ros2(path: Path, c: _McapContents) -> dict[str, Any]:
     return {"reader": "rosbags", "all_topics": all_topics}
 
 
+_B64 = "base64:"
+
+
+def _encode_custom(text: str) -> str:
+    """A custom_data value as ``base64:<UTF-8 bytes in base64>``: rosbags writes metadata.yaml with a YAML
+    emitter that folds long double-quoted strings and can break a line inside an escape (a JSON ``\\n`` read
+    back as ``\\ n``), so text with backslashes, quotes or line breaks does not survive it as it is."""
+    import base64
+
+    return _B64 + base64.b64encode(text.encode("utf-8")).decode("ascii")
+
+
+def _decode_custom(value: str, folder: Path, key: str) -> str:
+    """The text of a custom_data value (base64-encoded by navscope's writer; older bags hold the text itself)."""
+    if not value.startswith(_B64):
+        return value
+    import base64
+    import binascii
+
+    try:
+        return base64.b64decode(value[len(_B64):], validate=True).decode("utf-8")
+    except (binascii.Error, UnicodeDecodeError) as exc:
+        raise InputError(f"{folder}/metadata.yaml: custom_data {key}: damaged base64 text ({exc})") from None
+
+
 def custom_data_records(folder: Path, c: _McapContents) -> None:
     """navscope's metadata, world and events from a ROS 2 bag's custom_data, as MCAP-style records in ``c``."""
     custom = _custom_data(folder)
+    custom = {k: (_decode_custom(v, folder, k) if k in ("navscope.streams", "navscope.meta", "navscope.events",
+                                                         "navscope.world") else v) for k, v in custom.items()}
     if "navscope.streams" in custom:
         c.metadata["navscope"] = {"streams": custom.get("navscope.streams", "{}"), "meta": custom.get("navscope.meta", "{}")}
     if "navscope.world" in custom:
@@ -333,11 +360,11 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
         for _, _, k, conn, lt, raw, size in merged:
             w.write(conn, lt, raw[k * size : (k + 1) * size])
         meta = {k: v for k, v in stored_meta(ds.meta).items() if k != "world"}
-        w.set_custom_data("navscope.streams", to_json(info))
-        w.set_custom_data("navscope.meta", to_json(meta))
-        w.set_custom_data("navscope.events", to_json([e.to_dict() for e in ds.events]))
+        w.set_custom_data("navscope.streams", _encode_custom(to_json(info)))
+        w.set_custom_data("navscope.meta", _encode_custom(to_json(meta)))
+        w.set_custom_data("navscope.events", _encode_custom(to_json([e.to_dict() for e in ds.events])))
         if isinstance(ds.meta.get("world"), str):
-            w.set_custom_data("navscope.world", ds.meta["world"])
+            w.set_custom_data("navscope.world", _encode_custom(ds.meta["world"]))
         extra = {f"{name}/{k}": np.asarray(v) for name, st in streams.items() if hasattr(st, "extra")
                  for k, v in st.extra.items() if k not in POSE_EXTRAS}
         if extra:

@@ -69,8 +69,14 @@ def _read_json(path: Path, required: bool = False) -> Any:
         raise InputError(f"{path}: not valid JSON ({exc})") from None
 
 
-def _read_parquet(path: Path) -> dict[str, np.ndarray] | None:
+def _read_parquet(path: Path, required: tuple[str, ...] = (), needed_by: str | None = None,
+                  numeric: tuple[str, ...] = ()) -> dict[str, np.ndarray] | None:
+    """A parquet file's columns; None when it is absent, unless ``needed_by`` says who lists it (then an
+    InputError). ``required`` columns must be present, ``numeric`` ones (when present) numbers."""
     if not path.exists():
+        if needed_by is not None:
+            raise InputError(f"{path}: missing, but {needed_by} lists it; write the run again "
+                             "(`navscope run`, then `navscope evaluate`)")
         return None
     import pyarrow.parquet as pq  # noqa: PLC0415
 
@@ -78,6 +84,17 @@ def _read_parquet(path: Path) -> dict[str, np.ndarray] | None:
         table = pq.read_table(path)
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise InputError(f"{path}: not a readable parquet file ({exc})") from None
+    missing = [c for c in required if c not in table.column_names]
+    if missing:
+        raise InputError(f"{path}: column(s) {', '.join(missing)} missing (columns: "
+                         f"{', '.join(table.column_names) or 'none'}); not a table navscope wrote, write it again")
+    import pyarrow.types as pat  # noqa: PLC0415
+
+    for c in numeric:
+        if c in table.column_names:
+            typ = table.schema.field(c).type
+            if not (pat.is_floating(typ) or pat.is_integer(typ) or pat.is_boolean(typ) or pat.is_null(typ)):
+                raise InputError(f"{path}: column {c!r} holds {typ}, not numbers; write the table again")
     out = {}
     for name in table.column_names:
         col = table.column(name)
@@ -292,14 +309,17 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     ranges = np.zeros((0, 0))
     angles = np.zeros(0)
     rmin, rmax = 0.0, 0.0
+    if not scans_path.exists() and run.get("t0") is not None:
+        raise InputError(f"{scans_path}: missing, but run.json says the run has scans (t0 {run.get('t0')}); "
+                         "write the run again with `navscope run`")
     if scans_path.exists():
         try:
-            z = np.load(scans_path)
-            t_scan = np.asarray(z["t"], dtype=float).reshape(-1)
-            ranges = np.asarray(z["ranges"], dtype=float)
-            amin, ainc = float(z["angle_min"]), float(z["angle_increment"])
-            rmin, rmax = float(z["range_min"]), float(z["range_max"])
-        except (KeyError, ValueError, OSError) as exc:
+            with np.load(scans_path, allow_pickle=False) as z:
+                t_scan = np.asarray(z["t"], dtype=float).reshape(-1)
+                ranges = np.asarray(z["ranges"], dtype=float)
+                amin, ainc = float(z["angle_min"]), float(z["angle_increment"])
+                rmin, rmax = float(z["range_min"]), float(z["range_max"])
+        except Exception as exc:  # noqa: BLE001 - a damaged archive raises zip, npy, key and value errors
             raise InputError(f"{scans_path}: not a scans archive with t, ranges, angle_min, angle_increment, "
                              f"range_min, range_max ({exc})") from None
         if ranges.ndim != 2 or ranges.shape[0] != t_scan.size:
@@ -328,6 +348,9 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     names = list(solutions) + sorted(p.stem for p in tdir.glob("*.tum") if p.stem not in solutions) if tdir.is_dir() else list(solutions)
     for name in names:
         p = tdir / f"{name}.tum"
+        if name in solutions and not p.exists():
+            raise InputError(f"{p}: missing, but run.json lists the solution {name!r}; write the run again "
+                             "with `navscope run`")
         if p.exists():
             try:
                 trajs[name] = read_tum(p, name=name)
@@ -349,12 +372,23 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     iterations: dict[str, dict[str, np.ndarray]] = {}
     series: dict[str, Any] = {}
     ddir = run_dir / "diagnostics"
-    for name in solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions) if ddir.is_dir() else []:
-        d = _read_parquet(ddir / f"{name}.parquet")
+    sol_meta = run.get("solution_meta") if isinstance(run.get("solution_meta"), dict) else {}
+    vo = {n for n, m in sol_meta.items() if isinstance(m, dict) and "variant" in m}
+    for name in sorted(vo & set(solutions)):
+        if not (ddir / f"{name}.parquet").exists():
+            raise InputError(f"{ddir / (name + '.parquet')}: missing, but run.json lists the VO solution {name!r}; "
+                             "write the run again with `navscope run`")
+    names_d = solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions) if ddir.is_dir() else []
+    for name in names_d:
+        is_vo = name in vo
+        d = _read_parquet(ddir / f"{name}.parquet",
+                          required=("t",) + (tuple(c for c, _l, _g in SERIES_COLUMNS) + ("reason",) if is_vo else ()),
+                          numeric=("t",) + tuple(c for c, _l, _g in SERIES_COLUMNS))
         if d is None:
             continue
         diagnostics[name] = d
-        it = _read_parquet(run_dir / "iterations" / f"{name}.parquet")
+        it = _read_parquet(run_dir / "iterations" / f"{name}.parquet", required=("t",) if is_vo else (),
+                           needed_by=f"run.json (VO solution {name!r})" if is_vo else None, numeric=("t",))
         if it is not None:
             iterations[name] = it
         if "t" not in d or not t_scan.size:
@@ -385,14 +419,17 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     err_names = []
     if isinstance(evaluation, dict) and isinstance(evaluation.get("solutions"), dict):
         for name, m in evaluation["solutions"].items():
-            rel = (m or {}).get("errors") or f"errors/{name}.parquet"
-            err_names.append((name, run_dir / rel))
+            listed = isinstance(m, dict) and isinstance(m.get("errors"), str)
+            rel = m["errors"] if listed else f"errors/{name}.parquet"
+            err_names.append((name, run_dir / rel, listed))
     edir = run_dir / "errors"
     if edir.is_dir():
-        known = {n for n, _ in err_names}
-        err_names += [(p.stem, p) for p in sorted(edir.glob("*.parquet")) if p.stem not in known]
-    for name, p in err_names:
-        e = _read_parquet(p)
+        known = {n for n, _, _ in err_names}
+        err_names += [(p.stem, p, False) for p in sorted(edir.glob("*.parquet")) if p.stem not in known]
+    for name, p, listed in err_names:
+        e = _read_parquet(p, required=("t",) + tuple(c for c, _l in ERROR_COLUMNS) if (listed or p.exists()) else (),
+                          needed_by="evaluation.json" if listed else None,
+                          numeric=("t",) + tuple(c for c, _l in ERROR_COLUMNS))
         if e is None or "t" not in e:
             continue
         te = np.asarray(e["t"], dtype=float) - t0
@@ -615,6 +652,6 @@ def build_report(run_dir: str | Path) -> Path:
     """Write RUN/report.html for a run directory and return its path."""
     run_dir = Path(run_dir)
     data = collect_report_data(run_dir)
-    out = run_dir / "report.html"
-    out.write_text(render_html(data), encoding="utf-8")
-    return out
+    from navscope.atomic import write_text  # noqa: PLC0415
+
+    return write_text(run_dir / "report.html", render_html(data))

@@ -18,6 +18,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from navscope.atomic import savefig
 import numpy as np
 
 from navscope.errors import InputError
@@ -251,7 +252,7 @@ def _fig_maps(run, path: Path) -> Path | None:
         ax.axis("off")
     fig.suptitle("Ground-truth map and each solution's map of raw scans (darker = more returns)", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -311,7 +312,7 @@ def _fig_errors(run, path: Path) -> Path | None:
     h, l = a1.get_legend_handles_labels()
     fig.legend(h, l, loc="center left", bbox_to_anchor=(0.845, 0.5), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0, 0.84, 1))
-    fig.savefig(path, dpi=110)
+    savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -415,7 +416,7 @@ def _fig_trajectories(run, path: Path) -> Path | None:
         bg = f" over the map of {background[0]}" if background is not None else ""
         fig.suptitle(f"Estimated paths{bg}, coloured by time (no ground truth: no error colouring)", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
