@@ -641,6 +641,11 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     path = Path(path)
     if ds.scans is None or len(ds.scans) == 0:
         raise InputError(f"{path}: a CARMEN log needs laser scans; the dataset has none")
+    for name, st in ds.streams().items():
+        bad = ~np.isfinite(st.t)
+        if bad.any() and name in ("scans", "odom", "ground_truth"):
+            raise InputError(f"{path}: cannot write stream {name}: {int(bad.sum())} non-finite stamps (the first at "
+                             f"sample {int(np.argmax(bad))})")
     s = ds.scans
     n = s.n_beams
     mount = ds.laser_mount
