@@ -55,10 +55,10 @@ def _message(exc: BaseException) -> str:
 
 def _fail(exc: BaseException) -> None:
     """Print ``error: <message>`` to standard error and exit with code 2; the message is printed as it is (no
-    markup: square brackets in a path or a key stay text)."""
+    markup: square brackets in a path or a key stay text; not wrapped, so that a path can be copied)."""
     from rich.text import Text
 
-    console.print(Text.assemble(("error:", "bold red"), " ", _message(exc)), highlight=False)
+    console.print(Text.assemble(("error:", "bold red"), " ", _message(exc)), highlight=False, soft_wrap=True)
     raise typer.Exit(2)
 
 

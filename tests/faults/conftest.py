@@ -34,7 +34,7 @@ class Cli:
         code, out = self.run(*args)
         assert code == 2, f"exit code {code}, output:\n{out}"
         assert "error:" in out and "Traceback" not in out, out
-        return " ".join(out.split())
+        return out
 
 
 @pytest.fixture(scope="session")

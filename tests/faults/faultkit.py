@@ -21,3 +21,22 @@ def flaser_index(lines: list[str], k: int = 0) -> int:
 def write_lines(path: Path, lines: list[str]) -> Path:
     path.write_text("\n".join(lines) + "\n", encoding="latin-1")
     return path
+
+
+def write_ros1_bag(path: Path, n: int = 5, beams: int = 30) -> Path:
+    """A small ROS 1 bag of LaserScan messages, written with rosbags."""
+    import numpy as np
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    LaserScan = ts.types["sensor_msgs/msg/LaserScan"]
+    Header = ts.types["std_msgs/msg/Header"]
+    Time = ts.types["builtin_interfaces/msg/Time"]
+    with Writer(path) as w:
+        conn = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
+        for k in range(n):
+            msg = LaserScan(Header(k, Time(100 + k, 0), "laser"), -1.0, 1.0, 2.0 / (beams - 1), 0.0, 0.1, 0.1, 10.0,
+                            np.full(beams, 2.0 + 0.01 * k, dtype=np.float32), np.zeros(0, dtype=np.float32))
+            w.write(conn, (100 + k) * 1_000_000_000, ts.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
+    return path
