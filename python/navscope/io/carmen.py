@@ -397,6 +397,12 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         what = f"; {len(bad)} bad records skipped, the first: {bad[0]}" if bad else ""
         raise InputError(f"{path}: no laser, ODOM or TRUEPOS records in this CARMEN log{what}")
 
+    if isinstance(nav_meta.get("models"), dict) and "models" in meta:
+        # the models the comment line kept, with what the PARAM lines say (the laser mount) on top
+        models = {k: dict(v) if isinstance(v, dict) else v for k, v in nav_meta["models"].items()}
+        for k, v in meta["models"].items():
+            models[k] = {**models[k], **v} if isinstance(models.get(k), dict) and isinstance(v, dict) else v
+        meta["models"] = models
     meta.update({k: v for k, v in nav_meta.items() if k not in meta or k in ("world_name", "seed", "version")})
     if bad:
         warnings.insert(0, f"{path}: {len(bad)} bad records skipped (" + ", ".join(f"{c} {k}" for k, c in bad_by_type.items())
@@ -632,8 +638,9 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     both interpolated to the scan times; ranges in millimetres, stamps in microseconds; invalid ranges are
     written as ``range_max`` (no return). The beam geometry and range limit go into PARAM lines
     (``laser_front_laser_fov``, ``laser_front_laser_resolution``, ``robot_front_laser_max``); tools that
-    assume the FLASER convention (180 degrees from -90) misread other geometries. Events and a few metadata
-    keys are kept in ``# navscope-...`` comment lines. A ``.gz`` name writes a gzipped log.
+    assume the FLASER convention (180 degrees from -90) misread other geometries. Events and the metadata
+    that describe the data (world, world_name, seed, version, models, source, provenance) are kept in
+    ``# navscope-...`` comment lines. A ``.gz`` name writes a gzipped log.
     """
     from navscope import __version__
     from navscope.io._common import to_json
@@ -663,7 +670,8 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     lines.append("# FLASER num_readings [range_readings] x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp")
     lines.append("# ODOM x y theta tv rv accel ipc_timestamp ipc_hostname logger_timestamp")
     lines.append("# TRUEPOS true_x true_y true_theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp")
-    keep_meta = {k: ds.meta[k] for k in ("world_name", "seed", "version", "models", "source") if k in ds.meta}
+    keep_meta = {k: ds.meta[k] for k in ("world_name", "seed", "version", "models", "source", "world", "provenance")
+                 if k in ds.meta}
     lines.append("# navscope-meta " + to_json(keep_meta))
     for e in ds.events:
         lines.append("# navscope-event " + to_json(e.to_dict()))
