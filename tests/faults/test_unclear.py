@@ -12,7 +12,9 @@ import pytest
 from navscope.errors import ConfigError, InputError
 from navscope.io import load
 
-from faultkit import clf_lines, flaser_index, write_lines, write_ros1_bag
+from faultkit import HOKUYO, INTEL, clf_lines, flaser_index, write_lines, write_ros1_bag
+
+HOKUYO_BAG = HOKUYO / "hokuyo-demo.bag"
 
 ROOT = os.geteuid() == 0 if hasattr(os, "geteuid") else False
 
@@ -299,3 +301,31 @@ def test_broken_bag_header_is_corrupt(tmp_path, cli):
     bad.write_bytes(bytes(data))
     ds = load(bad)
     assert len(ds.scans) == 5 and any("rosbags could not read this bag" in w for w in ds.meta["warnings"])
+
+
+# ------------------------------------------------------------------ the same cases on the real logs
+@pytest.mark.skipif(not INTEL.exists(), reason=f"real data not available: {INTEL} is absent")
+def test_real_intel_log_with_a_nan_odometry_row(tmp_path, cli):
+    """The catalogue's case on real data: row 69 of the Intel log's odometry NaN -> named by file and line."""
+    with open(INTEL, encoding="latin-1") as fh:
+        lines = [next(fh).rstrip("\n") for _ in range(400)]
+    i = flaser_index(lines, 69)
+    parts = lines[i].split()
+    parts[int(parts[1]) + 5] = "nan"  # odom_x
+    lines[i] = " ".join(parts)
+    bad = write_lines(tmp_path / "intel-head.clf", lines)
+    msg = cli.fails("info", bad)
+    assert f"{bad}:{i + 1}: FLASER: odom_x is nan" in msg
+    ds = load(bad, lenient=True)
+    assert len(ds.scans) == sum(1 for ln in lines if ln.startswith("FLASER")) - 1
+    assert ds.meta["quirks"]["bad_records"] == 1
+
+
+@pytest.mark.skipif(not HOKUYO_BAG.exists(), reason=f"real data not available: {HOKUYO_BAG} is absent")
+def test_real_bag_with_a_broken_header(tmp_path, cli):
+    data = bytearray(HOKUYO_BAG.read_bytes()[:200_000])
+    struct.pack_into("<I", data, 13, 0xFFFFFF)
+    bad = tmp_path / "hokuyo-broken.bag"
+    bad.write_bytes(bytes(data))
+    msg = cli.fails("info", bad)
+    assert f"{bad}: corrupt ROS 1 bag" in msg
