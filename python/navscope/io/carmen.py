@@ -39,7 +39,7 @@ import numpy as np
 
 from navscope.dataset import Dataset, Event, PoseStream, Scans
 from navscope.errors import InputError
-from navscope.io._common import add_quirk_warnings
+from navscope.io._common import add_quirk_warnings, check_streams
 from navscope.trajectory import compose, relative, wrap_angle
 
 __all__ = ["read_carmen", "write_carmen", "looks_like_carmen", "parse_carmen_text", "LASER_TYPES"]
@@ -397,6 +397,12 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         what = f"; {len(bad)} bad records skipped, the first: {bad[0]}" if bad else ""
         raise InputError(f"{path}: no laser, ODOM or TRUEPOS records in this CARMEN log{what}")
 
+    if isinstance(nav_meta.get("models"), dict) and "models" in meta:
+        # the models the comment line kept, with what the PARAM lines say (the laser mount) on top
+        models = {k: dict(v) if isinstance(v, dict) else v for k, v in nav_meta["models"].items()}
+        for k, v in meta["models"].items():
+            models[k] = {**models[k], **v} if isinstance(models.get(k), dict) and isinstance(v, dict) else v
+        meta["models"] = models
     meta.update({k: v for k, v in nav_meta.items() if k not in meta or k in ("world_name", "seed", "version")})
     if bad:
         warnings.insert(0, f"{path}: {len(bad)} bad records skipped (" + ", ".join(f"{c} {k}" for k, c in bad_by_type.items())
@@ -410,6 +416,7 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
     if bad:
         meta["bad_records"] = bad[:100]
     meta["warnings"] = warnings
+    check_streams(ds, str(path), where={"scans": f"{kind} lines"}, lenient=lenient)
     add_quirk_warnings(ds, str(path))
     return ds
 
@@ -476,7 +483,55 @@ def _convert_laser(las: _Laser, all_lines: list[str], path: Path, lenient: bool,
             fail(las.kind, f"{path}:{las.lines[i]}: {las.kind}: the ipc timestamp is not finite")
         keep[idx] = False
         out = out[~badt]
-    return out, keep
+    pose_names = _POSE_FIELDS.get(las.kind, ())
+    checks = [(0, n, "range", "range")] + [(n + j, n + j + 1, name, "pose") for j, name in enumerate(pose_names)]
+    return _check_values(out, keep, las.lines, path, las.kind, checks, fail)
+
+
+# the pose fields after the ranges of each laser line type, in the order of _split_laser's numeric tokens
+_POSE_FIELDS = {
+    "FLASER": ("x", "y", "theta", "odom_x", "odom_y", "odom_theta"),
+    "RLASER": ("x", "y", "theta", "odom_x", "odom_y", "odom_theta"),
+    "ROBOTLASER1": ("laser_x", "laser_y", "laser_theta", "robot_x", "robot_y", "robot_theta", "tv", "rv"),
+    "ROBOTLASER2": ("laser_x", "laser_y", "laser_theta", "robot_x", "robot_y", "robot_theta", "tv", "rv"),
+}
+_ROW_FIELDS = {
+    "ODOM": ("x", "y", "theta", "tv", "rv", "accel"),
+    "TRUEPOS": ("true_x", "true_y", "true_theta", "odom_x", "odom_y", "odom_theta"),
+}
+
+
+def _check_values(out: np.ndarray, keep: np.ndarray, lines: list[int], path: Path, kind: str,
+                  checks: list[tuple[int, int, str, str]], fail: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Refuse rows whose values cannot be right: a range that is NaN or negative (ranges are metres >= 0,
+    0 = no reading, +inf or the maximum = no return), a pose or velocity that is not finite. Each bad row is one
+    ``fail`` naming the file, the line, the field and the value; with ``lenient`` the rows are dropped."""
+    if not len(out):
+        return out, keep
+    bad = np.zeros(len(out), dtype=bool)
+    for a, b, _, rule in checks:
+        block = out[:, a:b]
+        bad |= (np.isnan(block) | (block < 0)).any(axis=1) if rule == "range" else (~np.isfinite(block)).any(axis=1)
+    if not bad.any():
+        return out, keep
+    kept = np.flatnonzero(keep)
+    for r in np.flatnonzero(bad).tolist():
+        line = lines[int(kept[r])]
+        for a, b, name, rule in checks:
+            block = out[r, a:b]
+            wrong = (np.isnan(block) | (block < 0)) if rule == "range" else ~np.isfinite(block)
+            if wrong.any():
+                j = int(np.argmax(wrong))
+                v = float(block[j])
+                if rule == "range":
+                    what = (f"range of beam {j} is {v:g}; ranges are metres >= 0 (0 = no reading, the maximum "
+                            "range = no return)")
+                else:
+                    what = f"{name} is {v:g}, not a finite number"
+                fail(kind, f"{path}:{line}: {kind}: {what} (fix or delete the line; --lenient skips such lines)")
+                break
+    keep[kept[bad]] = False
+    return out[~bad], keep
 
 
 def _convert_rows(rows: list[list[str]], lines: list[int], path: Path, kind: str, lenient: bool, fail) -> tuple[np.ndarray, np.ndarray]:
@@ -507,7 +562,9 @@ def _convert_rows(rows: list[list[str]], lines: list[int], path: Path, kind: str
             k2 = np.flatnonzero(keep)
             keep[k2[badt]] = False
             arr = arr[~badt]
-    return arr, keep
+    names = _ROW_FIELDS.get(kind, ())
+    return _check_values(arr, keep, lines, path, kind, [(j, j + 1, nm, "pose") for j, nm in enumerate(names)],
+                         fail)
 
 
 def _param_float(params: dict[str, str], name: str) -> float | None:
@@ -581,8 +638,9 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     both interpolated to the scan times; ranges in millimetres, stamps in microseconds; invalid ranges are
     written as ``range_max`` (no return). The beam geometry and range limit go into PARAM lines
     (``laser_front_laser_fov``, ``laser_front_laser_resolution``, ``robot_front_laser_max``); tools that
-    assume the FLASER convention (180 degrees from -90) misread other geometries. Events and a few metadata
-    keys are kept in ``# navscope-...`` comment lines. A ``.gz`` name writes a gzipped log.
+    assume the FLASER convention (180 degrees from -90) misread other geometries. Events and the metadata
+    that describe the data (world, world_name, seed, version, models, source, provenance) are kept in
+    ``# navscope-...`` comment lines. A ``.gz`` name writes a gzipped log.
     """
     from navscope import __version__
     from navscope.io._common import to_json
@@ -590,6 +648,11 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     path = Path(path)
     if ds.scans is None or len(ds.scans) == 0:
         raise InputError(f"{path}: a CARMEN log needs laser scans; the dataset has none")
+    for name, st in ds.streams().items():
+        bad = ~np.isfinite(st.t)
+        if bad.any() and name in ("scans", "odom", "ground_truth"):
+            raise InputError(f"{path}: cannot write stream {name}: {int(bad.sum())} non-finite stamps (the first at "
+                             f"sample {int(np.argmax(bad))})")
     s = ds.scans
     n = s.n_beams
     mount = ds.laser_mount
@@ -607,7 +670,8 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     lines.append("# FLASER num_readings [range_readings] x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp")
     lines.append("# ODOM x y theta tv rv accel ipc_timestamp ipc_hostname logger_timestamp")
     lines.append("# TRUEPOS true_x true_y true_theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp")
-    keep_meta = {k: ds.meta[k] for k in ("world_name", "seed", "version", "models", "source") if k in ds.meta}
+    keep_meta = {k: ds.meta[k] for k in ("world_name", "seed", "version", "models", "source", "world", "provenance")
+                 if k in ds.meta}
     lines.append("# navscope-meta " + to_json(keep_meta))
     for e in ds.events:
         lines.append("# navscope-event " + to_json(e.to_dict()))
@@ -654,12 +718,14 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     merged.sort(key=lambda m: (m[0], m[1], m[2]))
     lines.extend(m[3] for m in merged)
     text = "\n".join(lines) + "\n"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.name.lower().endswith(".gz"):
-        with gzip.open(path, "wt", encoding="latin-1") as fh:
-            fh.write(text)
-    else:
-        path.write_text(text, encoding="latin-1")
+    from navscope.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        if path.name.lower().endswith(".gz"):
+            with gzip.open(tmp, "wt", encoding="latin-1") as fh:
+                fh.write(text)
+        else:
+            tmp.write_text(text, encoding="latin-1")
     return path
 
 

@@ -219,9 +219,36 @@ def _read_ros2(path: Path, c: _McapContents) -> dict[str, Any]:
     return {"reader": "rosbags", "all_topics": all_topics}
 
 
+_B64 = "base64:"
+
+
+def _encode_custom(text: str) -> str:
+    """A custom_data value as ``base64:<UTF-8 bytes in base64>``: rosbags writes metadata.yaml with a YAML
+    emitter that folds long double-quoted strings and can break a line inside an escape (a JSON ``\\n`` read
+    back as ``\\ n``), so text with backslashes, quotes or line breaks does not survive it as it is."""
+    import base64
+
+    return _B64 + base64.b64encode(text.encode("utf-8")).decode("ascii")
+
+
+def _decode_custom(value: str, folder: Path, key: str) -> str:
+    """The text of a custom_data value (base64-encoded by navscope's writer; older bags hold the text itself)."""
+    if not value.startswith(_B64):
+        return value
+    import base64
+    import binascii
+
+    try:
+        return base64.b64decode(value[len(_B64):], validate=True).decode("utf-8")
+    except (binascii.Error, UnicodeDecodeError) as exc:
+        raise InputError(f"{folder}/metadata.yaml: custom_data {key}: damaged base64 text ({exc})") from None
+
+
 def custom_data_records(folder: Path, c: _McapContents) -> None:
     """navscope's metadata, world and events from a ROS 2 bag's custom_data, as MCAP-style records in ``c``."""
     custom = _custom_data(folder)
+    custom = {k: (_decode_custom(v, folder, k) if k in ("navscope.streams", "navscope.meta", "navscope.events",
+                                                         "navscope.world") else v) for k, v in custom.items()}
     if "navscope.streams" in custom:
         c.metadata["navscope"] = {"streams": custom.get("navscope.streams", "{}"), "meta": custom.get("navscope.meta", "{}")}
     if "navscope.world" in custom:
@@ -265,6 +292,9 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
         raise
     except Exception as exc:  # rosbags' reader errors on broken ROS 2 bags
         raise InputError(f"{path}: cannot read this ROS {'1' if fmt == 'ros1' else '2'} bag: {type(exc).__name__}: {exc}") from None
+    if info.get("problems") and not any(c.count(cid) for cid in c.channels):
+        raise InputError(f"{path}: corrupt ROS 1 bag: no message could be read ({info['reader']}); the first "
+                         f"problem: {info['problems'][0]}")
     if not c.channels:
         tops = ", ".join(f"{t} ({m})" for t, m in sorted(info.get("all_topics", {}).items())) or "none"
         raise InputError(f"{path}: no LaserScan, Odometry, Imu or JointState topic in this bag (topics: {tops})")
@@ -289,17 +319,22 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
 def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> Path:
     """Write ``ds`` as a ROS 2 bag folder (rosbag2 v8, SQLite3 storage by default), the topics of the MCAP
     container; metadata, world and events go into ``custom_data`` of ``metadata.yaml``."""
+    from navscope.atomic import atomic_dir
+
+    path = Path(path)
+    if path.exists() and not (path.is_dir() and not any(path.iterdir())):
+        raise InputError(f"{path}: exists already; a ROS 2 bag is written into a new (or empty) folder")
+    with atomic_dir(path, create=False, keep_name=True) as tmp:
+        _write_ros2_bag(ds, tmp, storage)
+    return path
+
+
+def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from navscope.io._common import receive_times_ns, stored_meta, to_json
     from navscope.io.mcap_io import DEFAULT_TOPICS, POSE_EXTRAS
 
-    path = Path(path)
-    if path.exists():
-        if path.is_dir() and not any(path.iterdir()):
-            path.rmdir()
-        else:
-            raise InputError(f"{path}: exists already; a ROS 2 bag is written into a new folder")
     ts = _typestore(ros1=False)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     streams = ds.streams()
@@ -325,11 +360,11 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
         for _, _, k, conn, lt, raw, size in merged:
             w.write(conn, lt, raw[k * size : (k + 1) * size])
         meta = {k: v for k, v in stored_meta(ds.meta).items() if k != "world"}
-        w.set_custom_data("navscope.streams", to_json(info))
-        w.set_custom_data("navscope.meta", to_json(meta))
-        w.set_custom_data("navscope.events", to_json([e.to_dict() for e in ds.events]))
+        w.set_custom_data("navscope.streams", _encode_custom(to_json(info)))
+        w.set_custom_data("navscope.meta", _encode_custom(to_json(meta)))
+        w.set_custom_data("navscope.events", _encode_custom(to_json([e.to_dict() for e in ds.events])))
         if isinstance(ds.meta.get("world"), str):
-            w.set_custom_data("navscope.world", ds.meta["world"])
+            w.set_custom_data("navscope.world", _encode_custom(ds.meta["world"]))
         extra = {f"{name}/{k}": np.asarray(v) for name, st in streams.items() if hasattr(st, "extra")
                  for k, v in st.extra.items() if k not in POSE_EXTRAS}
         if extra:
@@ -339,5 +374,4 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
             bio = io.BytesIO()
             np.savez(bio, **extra)
             w.set_custom_data("navscope.extra", base64.b64encode(bio.getvalue()).decode())
-    return path
 
