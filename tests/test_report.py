@@ -399,8 +399,14 @@ def test_incomplete_runs_still_make_a_page(tmp_path):
     data = _embedded_data(html)
     assert data["metrics"] is None and data["singularities"] == [] and data["figures"] == []
     assert data["has_singularities_file"] is False
-    # without scans: trajectories alone
+    # scans.npz lost from a run that had scans: refused, naming the file
     (run / "scans.npz").unlink()
+    with pytest.raises(InputError, match=r"scans\.npz: missing"):
+        collect_report_data(run)
+    # a run of a dataset without scans (run.json t0 null): trajectories alone
+    meta = json.loads((run / "run.json").read_text())
+    meta["t0"] = None
+    (run / "run.json").write_text(json.dumps(meta))
     data = collect_report_data(run)
     assert data["scans"] is None and len(data["poses"]["ground-truth"]["b64"]) > 0
 

@@ -270,7 +270,8 @@ def _check_metric_path(m: str) -> None:
     parts = m.split(".")
     for p in known:
         q = p.split(".")
-        if len(q) == len(parts) and all(a == b or (a == "*" and b.replace("_", "").isalnum()) for a, b in zip(q, parts)):
+        if len(q) == len(parts) and all(a == b or (a == "*" and b.replace("_", "").isalnum())
+                                        for a, b in zip(q, parts)):
             return
     near = [p for p in known if p.split(".")[0] == parts[0]] or list(known)
     raise ValueError(f"not a metric of evaluation.json: {m!r}; known paths: {', '.join(near)}")

@@ -23,8 +23,8 @@ from typing import Any
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 
-__all__ = ["load", "save", "detect_format", "check_not_input", "read_relations", "Relations", "print_info", "convert", "convert_report",
-           "info_table", "parse_topic_options"]
+__all__ = ["load", "save", "detect_format", "check_not_input", "read_relations", "Relations", "print_info", "convert",
+           "convert_report", "info_table", "parse_topic_options"]
 
 _GZIP_MAGIC = b"\x1f\x8b"
 

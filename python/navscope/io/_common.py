@@ -222,12 +222,13 @@ def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None,
                 cols += [(k, np.asarray(v, dtype=float)) for k, v in st.extra.items()
                          if np.asarray(v).dtype.kind in "fiu" and np.asarray(v).shape == (len(st),)]
             elif name == "imu":
-                cols = [(f"gyro[{i}]", st.gyro[:, i]) for i in range(3)] + [(f"accel[{i}]", st.accel[:, i]) for i in range(3)]
+                cols = [(f"gyro[{i}]", st.gyro[:, i]) for i in range(3)]
+                cols += [(f"accel[{i}]", st.accel[:, i]) for i in range(3)]
             elif name == "wheels":
                 cols = [(f"position[{i}]", st.position[:, i]) for i in range(st.position.shape[1])]
                 if st.velocity is not None:
-                    v = np.asarray(st.velocity, dtype=float).reshape(len(st), -1)
-                    cols += [(f"velocity[{i}]", v[:, i]) for i in range(v.shape[1])]
+                    vel = np.asarray(st.velocity, dtype=float).reshape(len(st), -1)
+                    cols += [(f"velocity[{i}]", vel[:, i]) for i in range(vel.shape[1])]
             bad = np.zeros(len(st), dtype=bool)
             for _, c in cols:
                 bad |= ~np.isfinite(c)

@@ -36,8 +36,8 @@ import numpy as np
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
-from navscope.io._common import (add_quirk_warnings, check_streams, join_ns, quat_to_rpy, receive_times_ns, rpy_to_quat, split_ns,
-                                 stored_meta, to_json)
+from navscope.io._common import (add_quirk_warnings, check_streams, join_ns, quat_to_rpy, receive_times_ns, rpy_to_quat,
+                                 split_ns, stored_meta, to_json)
 
 __all__ = ["write_mcap", "read_mcap", "contents_to_dataset", "encode_stream", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
 

@@ -378,7 +378,8 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         if not (ddir / f"{name}.parquet").exists():
             raise InputError(f"{ddir / (name + '.parquet')}: missing, but run.json lists the VO solution {name!r}; "
                              "write the run again with `navscope run`")
-    names_d = solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions) if ddir.is_dir() else []
+    names_d = (solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions)
+               if ddir.is_dir() else [])
     for name in names_d:
         is_vo = name in vo
         d = _read_parquet(ddir / f"{name}.parquet",

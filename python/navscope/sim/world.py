@@ -339,9 +339,9 @@ def _extra_checks(w: World) -> None:
                                       f"{list(a)} -> {list(b)}); move it into free space (a waypoint behind a "
                                       "wall is allowed)")
         for i, ob in enumerate(w.obstacles):
+            cyl = ob.cylinder
             if (ob.box is not None and _inside_box(wp, ob.box)) or (
-                    ob.cylinder is not None
-                    and math.hypot(wp[0] - ob.cylinder.center[0], wp[1] - ob.cylinder.center[1]) <= ob.cylinder.radius):
+                    cyl is not None and math.hypot(wp[0] - cyl.center[0], wp[1] - cyl.center[1]) <= cyl.radius):
                 raise ConfigError(f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside obstacles[{i}]; "
                                   "move it into free space")
     for i, f in enumerate(w.faults):
@@ -366,10 +366,12 @@ def _check_extent(w: World) -> None:
         if f.bump is not None:
             pts(f"floor[{i}].bump.center", [f.bump.center])
     for i, ob in enumerate(w.obstacles):
-        shape = ob.box if ob.box is not None else ob.cylinder
-        pts(f"obstacles[{i}].center", [shape.center])
-        size = list(ob.box.size) if ob.box is not None else [ob.cylinder.radius]
-        pts(f"obstacles[{i}].size", [size + [0.0]])
+        if ob.box is not None:
+            pts(f"obstacles[{i}].box.center", [ob.box.center])
+            pts(f"obstacles[{i}].box.size", [ob.box.size])
+        elif ob.cylinder is not None:
+            pts(f"obstacles[{i}].cylinder.center", [ob.cylinder.center])
+            pts(f"obstacles[{i}].cylinder.radius", [(ob.cylinder.radius, 0.0)])
     for i, m in enumerate(w.movers):
         pts(f"movers[{i}].path", m.path)
     pts("route.start", [w.route.start[:2]])
