@@ -86,8 +86,27 @@ from navscope.singularity.score import score_events
 VO = "vo-interp-at"
 
 
+INCIDENT_KEYS = {"id", "t_start", "t_end", "t_start_rel", "t_end_rel", "x", "y", "cause", "severity", "level", "solutions",
+                 "detectors", "evidence", "stressors", "detail"}
+
+
 def _check_schema(res):
-    assert set(res) == {"events", "score"}
+    assert set(res) == {"incidents", "events", "t0", "score"}
+    ids = [i["id"] for i in res["incidents"]]
+    assert ids == [f"I{k}" for k in range(1, len(ids) + 1)]
+    starts = [i["t_start"] for i in res["incidents"]]
+    assert starts == sorted(starts)
+    for inc in res["incidents"]:
+        assert set(inc) == INCIDENT_KEYS
+        assert inc["cause"] in CAUSES and inc["level"] in ("low", "medium", "high")
+        assert 0 <= inc["severity"] <= 10
+        assert inc["t_start_rel"] == pytest.approx(inc["t_start"] - res["t0"])
+        assert set(inc["detectors"]) <= {"ground-truth", "meta-data", "relations"} and inc["detectors"]
+        assert set(inc["stressors"]) <= {"fast-turn", "large-guess", "low-overlap", "mover-in-view"}
+        assert inc["solutions"] == sorted({d["solution"] for d in inc["detail"]})
+        for v in inc["evidence"].values():
+            assert set(v) == {"value", "baseline", "scale"}
+    assert sum(len(i["detail"]) for i in res["incidents"]) == len(res["events"])
     for e in res["events"]:
         for k in ("id", "solution", "t_start", "t_end", "t_peak", "pose", "severity", "level", "indicators", "cause",
                   "detectors", "details"):
@@ -95,7 +114,7 @@ def _check_schema(res):
         assert e["t_start"] <= e["t_peak"] + 1e-9 and e["t_peak"] <= e["t_end"] + 1e-9
         assert e["severity"] >= 0 and e["level"] in ("low", "medium", "high")
         assert e["cause"] in CAUSES
-        assert set(e["detectors"]) <= {"ground-truth", "meta-data"} and e["detectors"]
+        assert set(e["detectors"]) <= {"ground-truth", "meta-data", "relations"} and e["detectors"]
         assert len(e["pose"]) == 3
 
 
@@ -297,8 +316,20 @@ def test_relations_stand_in_for_ground_truth(tmp_path):
     res = detect_run(run, relations=rels)
     enc = [e for e in res["events"] if e["solution"] == "encoder"]
     assert len(enc) == 1 and enc[0]["cause"] == "wall-contact"
-    assert set(enc[0]["detectors"]) == {"ground-truth", "meta-data"}
-    assert enc[0]["details"]["ground-truth"]["reference"] == "relations"
+    assert set(enc[0]["detectors"]) == {"relations", "meta-data"}
+    assert enc[0]["details"]["relations"]["reference"] == "relations"
+    # without ground truth the ground-truth detector is never named, not even in an incident
+    assert all("ground-truth" not in i["detectors"] for i in res["incidents"])
+    _check_schema(res)
+    # --score on a real log scores the meta-data detector against the relations' singular spans
+    info["world_name"] = None
+    info["events"] = []
+    (run / "run.json").write_text(json.dumps(info))
+    res = detect_run(run, relations=rels, score=True)
+    sc = res["score"]
+    assert sc["reference"] == "relations" and list(sc["detectors"]) == ["meta-data"]
+    enc_sc = sc["detectors"]["meta-data"]["solutions"]["encoder"]
+    assert enc_sc["expected_events"] == 1 and enc_sc["found"] == 1 and enc_sc["precision"] == 1.0
 
 
 def test_a_mild_tilt_is_expected_of_the_meta_data_detector_only():

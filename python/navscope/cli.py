@@ -78,6 +78,30 @@ def simulate(
     typer.echo(str(path))
 
 
+# --------------------------------------------------------------------------------------------- generated worlds
+world_app = typer.Typer(help="Generated worlds for the testbed.", no_args_is_help=True)
+app.add_typer(world_app, name="world")
+
+
+@world_app.command("generate")
+def world_generate(
+    seed: int = typer.Option(..., "--seed", help="Random seed (same seed and options = the same world)."),
+    kind: str = typer.Option("office", "--kind", help="office, warehouse, maze or corridor-rich."),
+    out: Path = typer.Option(..., "--out", help="The world YAML file to write."),
+    benign: bool = typer.Option(False, "--benign", help="No contact, no faults, no slippery floor, bumps or movers."),
+    max_duration: float = typer.Option(90.0, "--max-duration", help="The route's simulated seconds at most."),
+) -> None:
+    """Write a random, valid world (walls, rooms, doorways, obstacles; unless --benign also slippery patches,
+    bumps, a mover, laser faults and a wall hit) whose route is collision-free."""
+    try:
+        from navscope.sim.generate import write_world
+
+        path = write_world(out, seed, kind, benign=benign, max_duration=max_duration)
+    except NavscopeError as exc:
+        _fail(exc)
+    typer.echo(str(path))
+
+
 # --------------------------------------------------------------------------------------------- datasets
 @app.command()
 def info(
@@ -169,16 +193,31 @@ def evaluate(
 @app.command()
 def singularities(
     run_dir: Path = typer.Argument(..., help="A run directory."),
-    score: bool = typer.Option(False, "--score", help="Score against the testbed's event log (simulated datasets)."),
+    score: bool = typer.Option(
+        False, "--score", help="Score against the testbed's event log (simulated runs) or, with --relations, the meta-data "
+        "detector against the relations' singular spans."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Also draw RUN/figures/singularities_*.png."),
     relations: Optional[Path] = typer.Option(None, "--relations", help="A relations file: the reference when the run has no ground truth."),
+    details: bool = typer.Option(False, "--details", help="Also list the per-solution singularities under the incidents."),
 ) -> None:
-    """Identify performance singularities (with ground truth and from meta-data) and write singularities.json."""
+    """Identify performance singularities (reference and meta-data detectors), grouped into incidents; writes
+    RUN/singularities.json."""
     try:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
         from navscope.singularity import detect_run, print_table
 
-        result = detect_run(run_dir, score=score, relations=relations)
-        print_table(result)
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                      TimeElapsedColumn(), console=console, transient=True) as bar:
+            tasks: dict = {}
+
+            def progress(stage: str, done: int, total: int) -> None:
+                if stage not in tasks:
+                    tasks[stage] = bar.add_task(f"singularities: {stage}", total=total)
+                bar.update(tasks[stage], completed=done, total=total)
+
+            result = detect_run(run_dir, score=score, relations=relations, progress=progress)
+        print_table(result, details=details)
         if figures:
             from navscope.singularity.figures import make_singularity_figures
 

@@ -18,9 +18,11 @@ CAUSES = (
     "dynamic-obstacle",
     "sensor-dropout",
     "scan-plane-tilt",
-    "large-motion",
+    "odometry-stall",
     "unexplained",
 )
+
+SEVERITY_CAP = 10.0
 
 MAD_TO_SIGMA = 1.4826
 
@@ -99,7 +101,8 @@ def mean_axis(dirs: np.ndarray) -> tuple[float, float]:
 
 
 def level_of(severity: float) -> str:
-    """Severity is the peak indicator strength over its threshold (1 = just at the threshold)."""
+    """Severity is the peak indicator strength over its threshold (1 = just at the threshold, capped at 10):
+    low below 2, medium from 2, high from 4."""
     if severity >= 4.0:
         return "high"
     if severity >= 2.0:

@@ -6,7 +6,7 @@ import json
 import math
 import warnings
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -15,10 +15,11 @@ from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
 from navscope.singularity.meta import detect_meta
-from navscope.singularity.score import score_events
+from navscope.singularity.incidents import build_incidents, reference_trajectory
+from navscope.singularity.score import score_against_reference, score_events
 from navscope.jsonsafe import json_safe
 
-__all__ = ["detect_run", "detect", "print_table", "tilt_series"]
+__all__ = ["detect_run", "detect", "print_table", "tilt_series", "result_document", "first_scan_time"]
 
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -62,52 +63,88 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
     return t, tilt
 
 
+def first_scan_time(rd: RunData) -> float:
+    """The clock origin of relative times: the first scan's stamp (else run.json's t0, else the first pair)."""
+    g = rd.grid()
+    if g is not None and g.size:
+        return float(np.min(g))
+    if rd.run.get("t0") is not None:
+        return float(rd.run["t0"])
+    ts = [float(np.min(d["t_prev"] if "t_prev" in d else d["t"])) for d in rd.diagnostics.values() if "t" in d and len(d["t"])]
+    if ts:
+        return min(ts)
+    starts = [float(tr.t[0]) for tr in rd.trajectories.values() if len(tr)]
+    return min(starts) if starts else 0.0
+
+
+def _load_relations(relations):
+    if relations is None or hasattr(relations, "rel"):
+        return relations
+    from navscope.io import read_relations
+
+    return read_relations(relations)
+
+
 def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None,
-           relations=None) -> list[dict]:
-    """All fused events of a loaded run (no files written). ``dataset``: the run's dataset in memory, for
-    the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``: ``monitor``
-    (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0: a
-    ground-truth-only event without a cause is kept only from this severity on). ``relations``: a relations
-    file or object, the reference of the ground-truth detector when the run has no ground truth."""
+           relations=None, progress: Callable[[str, int, int], None] | None = None) -> list[dict]:
+    """All fused per-solution singularities of a loaded run (no files written). ``dataset``: the run's dataset
+    in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
+    ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
+    a reference-only singularity without a cause is kept only from this severity on). ``relations``: a
+    relations file or object, the reference (detector ``relations``) when the run has no ground truth;
+    ``relations_max_span`` (10 s): only relations spanning at most this long are used.
+    ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
+    then one unit per solution of the reference detector)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
     tilt = tilt_series(rd, dataset=dataset) if use_dataset else None
     events: list[dict] = []
     meta_steps: dict[str, list] = {}
-    for sol in sorted(rd.diagnostics):
-        ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
+    sols = sorted(rd.diagnostics)
+    total = sum(len(rd.diagnostics[s].get("t", ())) for s in sols)
+    done = [0]
+
+    def tick(n: int) -> None:
+        done[0] += n
+        if progress is not None:
+            progress("meta-data", done[0], total)
+
+    for sol in sols:
+        ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt, progress=tick)
         events.extend(ev)
         meta_steps[sol] = steps
     gt = rd.ground_truth
+    ref_sols = [s for s in rd.solutions if s != "ground-truth" and s in rd.trajectories]
     if gt is not None and len(gt) > 2:
         grid = rd.grid()
-        for sol in rd.solutions:
-            if sol == "ground-truth" or sol not in rd.trajectories:
-                continue
+        for k, sol in enumerate(ref_sols, start=1):
             ev, _ = detect_gt(rd.trajectories[sol], gt, sol, grid=grid, params=gparams, meta_steps=meta_steps.get(sol))
             events.extend(ev)
+            if progress is not None:
+                progress("ground-truth", k, len(ref_sols))
     elif relations is not None:
         from navscope.singularity.gt import relation_increments
 
-        if not hasattr(relations, "rel"):
-            from navscope.io import read_relations
-
-            relations = read_relations(relations)
-        for sol in rd.solutions:
+        relations = _load_relations(relations)
+        t1, t2, rel = _local_relations(relations, float(params.get("relations_max_span", 10.0)))
+        for k, sol in enumerate(ref_sols, start=1):
             tr = rd.trajectories.get(sol)
             if tr is None or len(tr) < 3:
                 continue
-            ser = relation_increments(tr, relations.t1, relations.t2, relations.rel)
-            ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser)
+            ser = relation_increments(tr, t1, t2, rel)
+            ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser,
+                              detector="relations")
             for e in ev:
                 e["details"]["reference"] = "relations"
             events.extend(ev)
+            if progress is not None:
+                progress("relations", k, len(ref_sols))
     fused = fuse(events)
-    # an unexplained ground-truth finding that barely crosses its threshold is the solution's everyday
+    # an unexplained reference finding that barely crosses its threshold is the solution's everyday
     # variability (point-to-point matchers wobble all along), not a singularity
     min_sev = float(params.get("min_severity_unexplained", 2.0))
-    fused = [e for e in fused if not (e["cause"] == "unexplained" and e["detectors"] == ["ground-truth"]
+    fused = [e for e in fused if not (e["cause"] == "unexplained" and "meta-data" not in e["detectors"]
                                       and e["severity"] < min_sev)]
     for i, e in enumerate(fused, start=1):
         if gt is not None and len(gt):
@@ -121,13 +158,35 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     return fused
 
 
+def _local_relations(relations, max_span: float):
+    t1 = np.asarray(relations.t1, float)
+    t2 = np.asarray(relations.t2, float)
+    rel = np.asarray(relations.rel, float).reshape(-1, 3)
+    keep = (np.abs(t2 - t1) <= max_span) & (t2 > t1)
+    return t1[keep], t2[keep], rel[keep]
+
+
+def result_document(rd: RunData, events: list[dict], score: dict | None = None) -> dict:
+    """The ``singularities.json`` document of a run: ``incidents`` (see :mod:`navscope.singularity.incidents`),
+    the per-solution singularities under ``events``, ``t0`` (the first scan's stamp) and ``score``."""
+    t0 = first_scan_time(rd)
+    ref = reference_trajectory(rd.trajectories)
+    incidents = build_incidents(events, t0, ref, log_events=rd.events)
+    for e in events:
+        e["t_start_rel"] = e["t_start"] - t0
+        e["t_end_rel"] = e["t_end"] - t0
+    return {"incidents": json_safe(incidents), "events": json_safe(events), "t0": t0, "score": json_safe(score)}
+
+
 def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None,
-               relations=None) -> dict:
+               relations=None, progress: Callable[[str, int, int], None] | None = None) -> dict:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
-    run has a ground truth (without one, only the meta-data detector runs).
-    ``score=True`` scores the events against the testbed's event log in ``run.json["events"]``.
+    run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
+    ``relations`` is given). ``score=True`` scores the singularities against the testbed's event log in
+    ``run.json["events"]`` (simulated runs) or, with ``relations`` and no event log, the meta-data detector
+    against the singular spans of the relations (:func:`navscope.singularity.score.score_against_reference`).
     """
     run_dir = Path(run_dir)
     has_gt = (run_dir / "trajectories" / "ground-truth.tum").is_file()
@@ -143,42 +202,61 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
 
         evaluate_run(run_dir, relations=relations)
     rd = load_run(run_dir)
-    events = detect(rd, params, dataset=dataset, relations=relations)
+    relations = _load_relations(relations)
+    events = detect(rd, params, dataset=dataset, relations=relations, progress=progress)
     sc = None
     if score:
-        if not rd.events and rd.run.get("world_name") is None:
-            raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log)")
-        sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
-    result = {"events": json_safe(events), "score": json_safe(sc)}
+        simulated = bool(rd.events) or rd.run.get("world_name") is not None
+        if simulated:
+            sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
+        elif relations is not None:
+            sc = score_against_reference(events, rd.solutions, reference="relations")
+        else:
+            raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log) or --relations")
+    result = result_document(rd, events, sc)
     (run_dir / "singularities.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     return result
 
 
-def print_table(result: dict, console=None) -> None:
-    """The events (and the score, when present) as rich tables."""
+def print_table(result: dict, console=None, details: bool = False) -> None:
+    """The incidents (times relative to the first scan), the per-solution singularities when ``details``, and
+    the score when present, as rich tables."""
     from rich.console import Console
     from rich.table import Table
 
     con = console or Console()
     if console is None and not con.is_terminal:
         con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
+    inc = result.get("incidents") or []
     evs = result.get("events") or []
-    tab = Table(title=f"performance singularities ({len(evs)})")
-    for c in ("id", "solution", "t_start", "t_end", "pose", "level", "sev", "cause", "detectors", "indicators"):
-        tab.add_column(c, justify="right" if c in ("t_start", "t_end", "sev") else "left")
-    for e in evs:
+    t0 = float(result.get("t0") or 0.0)
+    tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
+    for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
+        tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")
+    for e in inc:
         cause = e["cause"]
-        ax = (e.get("details") or {}).get("axis")
+        ax = next(((d.get("details") or {}).get("axis") for d in e.get("detail") or [] if (d.get("details") or {}).get("axis")), None)
         if cause == "degenerate-geometry" and ax:
             cause += f" ({ax})"
-        x, y, th = e.get("pose") or (0, 0, 0)
-        tab.add_row(e["id"], e["solution"], f"{e['t_start']:.1f}", f"{e['t_end']:.1f}", f"{x:.2f},{y:.2f},{th:.2f}",
-                    e["level"], f"{e['severity']:.1f}", cause, "+".join(e["detectors"]), ", ".join(e["indicators"]))
+        x, y = e.get("x"), e.get("y")
+        xy = f"{x:.1f}, {y:.1f}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
+        tab.add_row(e["id"], f"{e['t_start_rel']:.1f}", f"{e['t_end'] - e['t_start']:.1f}", xy, e["level"],
+                    f"{e['severity']:.1f}", cause, ", ".join(e["solutions"]), "+".join(e["detectors"]),
+                    ", ".join(e.get("stressors") or []))
     con.print(tab)
+    if details:
+        dt = Table(title=f"per-solution singularities ({len(evs)})")
+        for c in ("id", "solution", "t_start", "t_end", "level", "sev", "cause", "detectors", "indicators"):
+            dt.add_column(c)
+        for e in evs:
+            dt.add_row(e["id"], e["solution"], f"{e['t_start'] - t0:.1f}", f"{e['t_end'] - t0:.1f}", e["level"],
+                       f"{e['severity']:.1f}", e["cause"], "+".join(e["detectors"]), ", ".join(e["indicators"]))
+        con.print(dt)
     sc = result.get("score")
     if sc:
-        st = Table(title="score against the event log")
-        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "events"):
+        ref = sc.get("reference", "the event log")
+        st = Table(title=f"score against {ref}")
+        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "reference"):
             st.add_column(c)
         f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
         for det, d in sc["detectors"].items():

@@ -30,7 +30,7 @@ CAUSE_COLORS = {
     "dynamic-obstacle": "#17becf",
     "sensor-dropout": "#1f77b4",
     "scan-plane-tilt": "#bcbd22",
-    "large-motion": "#2ca02c",
+    "odometry-stall": "#2ca02c",
     "unexplained": "#7f7f7f",
 }
 

@@ -5,8 +5,8 @@ event spans both windows, keeps the peak (time, pose) of the more severe one, th
 detectors, and the cause with the largest fused vote: each event's cause votes are normalised to sum 1,
 ground-truth votes weigh ``gt_weight`` (1.2: the kinematics of the truth are stronger evidence), meta-data
 votes 1. Every event's details hold each detector's own details under ``details["ground-truth"]`` /
-``details["meta-data"]`` (a list when several windows merged), the fused cause votes, and, surfaced to the
-top, ``axis``, ``direction_world`` and ``axis_angle_deg`` of a degenerate geometry and the ``reference``
+``details["meta-data"]`` / ``details["relations"]`` (a list when several windows merged), the fused cause
+votes, the union of the ``stressors`` and of the indicators' ``evidence``, and, surfaced to the top, ``axis``, ``direction_world`` and ``axis_angle_deg`` of a degenerate geometry and the ``reference``
 (``relations``) of a ground-truth finding without ground truth.
 """
 
@@ -19,12 +19,19 @@ from navscope.singularity._common import level_of
 __all__ = ["fuse"]
 
 
+REFERENCE = ("ground-truth", "relations")
+
+
+def _is_ref(ev: dict) -> bool:
+    return any(d in REFERENCE for d in ev.get("detectors", []))
+
+
 def _votes(ev: dict) -> dict[str, float]:
     v = dict(ev.get("details", {}).get("cause_votes") or {})
     if not v:
         v = {ev.get("cause", "unexplained"): 1.0}
     tot = sum(v.values()) or 1.0
-    w = 1.2 if "ground-truth" in ev.get("detectors", []) and "meta-data" not in ev.get("detectors", []) else 1.0
+    w = 1.2 if _is_ref(ev) and "meta-data" not in ev.get("detectors", []) else 1.0
     return {k: w * x / tot for k, x in v.items()}
 
 
@@ -55,6 +62,7 @@ def _merge(a: dict, b: dict) -> dict:
         "indicators": sorted(set(a["indicators"]) | set(b["indicators"])),
         "cause": cause,
         "detectors": det,
+        "stressors": sorted(set(a.get("stressors") or []) | set(b.get("stressors") or [])),
         "_votes": votes,
         "_parts": details,
     }
@@ -90,8 +98,8 @@ def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
         by.setdefault(e["solution"], []).append(e)
     out = []
     for sol, evs in by.items():
-        metas = _merge_overlapping([e for e in evs if "ground-truth" not in e["detectors"]])
-        gts = _merge_overlapping([e for e in evs if "ground-truth" in e["detectors"]])
+        metas = _merge_overlapping([e for e in evs if not _is_ref(e)])
+        gts = _merge_overlapping([e for e in evs if _is_ref(e)])
         alone = []
         for g in gts:
             cand = [(i, _overlap(m, g)) for i, m in enumerate(metas)
@@ -112,12 +120,17 @@ def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
             parts = {e["detectors"][0]: [e.get("details", {})]}
             votes = _votes(e)
         details: dict = {}
+        evidence: dict = {}
         for k, lst in parts.items():
             details[k] = lst if len(lst) > 1 else lst[0]
             for d in lst:  # surface the weak direction of a degenerate geometry and the reference
                 for key in ("axis", "direction_world", "axis_angle_deg", "reference"):
                     if key in d and key not in details:
                         details[key] = d[key]
+                for ind, v in (d.get("evidence") or {}).items():
+                    evidence.setdefault(ind, v)
+        details["evidence"] = evidence
+        e.setdefault("stressors", [])
         details["fused_cause_votes"] = {k: round(v, 3) for k, v in votes.items()}
         e["details"] = details
         final.append(e)

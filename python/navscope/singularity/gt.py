@@ -46,8 +46,11 @@ Flagged steps closer than ``gap`` s form one window; severity is the peak streng
 threshold's excess; 1 = at the threshold). The cause comes from ground-truth kinematics first (the robot
 still, neither translating more than ``still`` nor turning more than ``still_r`` per step, while the
 solution moved: ``wall-contact``; the encoder wrong while the robot moved: ``wheel-slip``),
-then from the meta-data indicators of the same steps (VO), else ``large-motion`` when a true step of the
-window exceeded ``large_t`` (0.15 m) or ``large_r`` (0.1 rad), else ``unexplained``. (After fusion,
+then from the meta-data indicators of the same steps (VO), else ``unexplained``. A true step of the window
+above ``large_t`` (0.15 m) or ``large_r`` (0.1 rad) is the stressor ``large-guess``, a true turn faster than
+``fast_turn`` (0.5 rad/s) the stressor ``fast-turn``: context, not a cause. Each event's
+``details["evidence"]`` holds ``error-translation`` and ``error-rotation``: the normalised error at the peak
+(``value``) against its sliding baseline (``baseline``, the median) and sigma (``scale``). (After fusion,
 :func:`navscope.singularity.detect` drops ground-truth-only ``unexplained`` events below severity 2: a
 threshold barely crossed without any cause is the solution's everyday variability.)
 """
@@ -61,7 +64,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from navscope.trajectory import Trajectory, relative
-from navscope.singularity._common import level_of, robust_center_scale, sliding_center_scale
+from navscope.singularity._common import SEVERITY_CAP, level_of, robust_center_scale, sliding_center_scale
 
 __all__ = ["GtParams", "error_increments", "relation_increments", "detect_gt"]
 
@@ -89,6 +92,7 @@ class GtParams:
     blocked_ratio: float = 0.3
     large_t: float = 0.15
     large_r: float = 0.1
+    fast_turn: float = 0.5
     tail_q: float = 0.95
 
 
@@ -167,9 +171,10 @@ def relation_increments(traj: Trajectory, t1, t2, rel) -> dict[str, np.ndarray]:
 
 def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.ndarray | None = None,
               params: GtParams | None = None, meta_steps: Sequence[Any] | None = None,
-              series: dict[str, np.ndarray] | None = None) -> tuple[list[dict], dict]:
+              series: dict[str, np.ndarray] | None = None, detector: str = "ground-truth") -> tuple[list[dict], dict]:
     """Ground-truth singularities of one solution; returns (events, the series used). ``series``: a
-    precomputed error series (:func:`relation_increments`) instead of the ground truth."""
+    precomputed error series (:func:`relation_increments`) instead of the ground truth; ``detector``: the
+    name the events carry (``relations`` for that series)."""
     p = params or GtParams()
     s = series if series is not None else error_increments(traj, gt, grid)
     err = s["err"]
@@ -185,10 +190,12 @@ def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.n
     r_t = np.hypot(err[:, 0], err[:, 1]) / (p.min_t + np.hypot(inc_g0[:, 0], inc_g0[:, 1]) + p.lever * np.abs(inc_g0[:, 2]))
     r_r = np.abs(err[:, 2]) / (p.min_r + np.abs(inc_g0[:, 2]))
     s["normalised"] = np.column_stack([r_t, r_r])
+    base: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     for vals, floor, amin in ((r_t, p.floor_rel, p.min_rel), (r_r, p.floor_rel, p.min_rel)):
         _, gsig = robust_center_scale(vals, floor)
         med, sig = sliding_center_scale(vals, half, floor)
         sig = np.maximum(sig, 0.5 * gsig)
+        base.append((vals, med, sig))
         exc = vals - med
         # spike
         thr = np.maximum(p.k_spike * sig, amin)
@@ -238,7 +245,7 @@ def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.n
         if not kinds[sl, :2].any() and (s["t1"][b] - s["t0"][a]) < p.drift_min_duration:
             continue  # a drift-rate change must last: a short wobble of a biased solution is its normal
         ipk = int(sl[np.argmax(strength[sl])])
-        sev = float(strength[ipk])
+        sev = min(float(strength[ipk]), SEVERITY_CAP)
         inds = []
         if kinds[sl, 0].any():
             inds.append("error-spike")
@@ -248,6 +255,16 @@ def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.n
             inds.append("drift-rate-change")
         cause, votes, extra = _cause(solution, sl, inc_e, inc_g, s, meta_steps, p)
         pk = err[ipk]
+        evidence = {}
+        for name, (vals, med, sig) in zip(("error-translation", "error-rotation"), base):
+            evidence[name] = {"value": round(float(vals[ipk]), 6), "baseline": round(float(med[ipk]), 6),
+                              "scale": round(float(sig[ipk]), 6)}
+        dts = np.maximum(s["t1"][sl] - s["t0"][sl], 1e-6)
+        stress = []
+        if np.any(np.abs(inc_g[sl, 2]) / dts >= p.fast_turn):
+            stress.append("fast-turn")
+        if np.any((np.hypot(inc_g[sl, 0], inc_g[sl, 1]) >= p.large_t) | (np.abs(inc_g[sl, 2]) >= p.large_r)):
+            stress.append("large-guess")
         events.append({
             "solution": solution,
             "t_start": float(s["t0"][a]),
@@ -258,8 +275,9 @@ def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.n
             "level": level_of(sev),
             "indicators": inds + extra,
             "cause": cause,
-            "detectors": ["ground-truth"],
-            "details": {"n_steps": int(b - a + 1), "cause_votes": votes,
+            "detectors": [detector],
+            "stressors": stress,
+            "details": {"n_steps": int(b - a + 1), "cause_votes": votes, "evidence": evidence,
                         "peak_error_increment": {"x": float(pk[0]), "y": float(pk[1]), "theta": float(pk[2])}},
         })
     return events, s
@@ -291,11 +309,6 @@ def _cause(solution, sl, inc_e, inc_g, s, meta_steps, p: GtParams):
             for c, w in mv.items():
                 if c != "unexplained":
                     votes[c] = votes.get(c, 0.0) + 1.5 * w / tot
-    if not votes:
-        lt = float(np.max(np.hypot(inc_g[sl, 0], inc_g[sl, 1]) / p.large_t))
-        lr = float(np.max(np.abs(inc_g[sl, 2]) / p.large_r))
-        if max(lt, lr) >= 1:
-            votes["large-motion"] = 1.0
     if not votes:
         return "unexplained", {}, extra
     cause = max(votes, key=votes.get)

@@ -4,20 +4,27 @@ Inputs per scan pair: the row of ``RUN/diagnostics/<vo>.parquet``, the encoder's
 increments over ``[t_prev, t]`` (from their trajectories), the valid-beam fraction of the data scan (from
 ``RUN/scans.npz``), whether it repeats the previous scan exactly (a frozen sensor) and, when the dataset
 (in memory), the run directory (``RUN/imu.npz``) or the run's dataset file has an IMU, the tilt of the scan plane from the gyro
-(:func:`navscope.singularity.detect.tilt_series`). No ground truth is used.
+(:func:`navscope.singularity.detect.tilt_series`). No ground truth is used. The increments are computed for
+the whole table at once (numpy); the monitor's window statistics are incremental, so a log costs time in
+proportion to its length.
 """
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from navscope.singularity._common import increments_at
+from navscope.singularity._common import body_increment_from_laser, increments_at
 from navscope.singularity._rundir import RunData
 from navscope.singularity.monitor import SingularityMonitor, Step
 
-__all__ = ["detect_meta", "monitor_inputs"]
+__all__ = ["detect_meta", "monitor_inputs", "META_COLUMNS"]
+
+# the diagnostics columns the monitor reads
+META_COLUMNS = ("t", "t_prev", "n_points", "n_valid", "valid_ratio", "rejection_ratio", "residual", "reason", "condition",
+                "eig0", "weak_world_x", "weak_world_y", "weak_theta", "dx", "dy", "dtheta", "guess_dx", "guess_dy",
+                "guess_dtheta")
 
 
 def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np.ndarray] | None = None):
@@ -52,31 +59,53 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
     if tilt_series is not None:
         tt, tv = tilt_series
         tilt = np.interp(t, tt, tv, left=np.nan, right=np.nan)
-    cols = list(tab)
-    for i in order:
-        row = {c: _scalar(tab[c][i]) for c in cols}
-        row["t_prev"] = float(t_prev[i])
+    vo = None
+    if all(c in tab for c in ("dx", "dy", "dtheta")):  # the VO's body-frame increments, for the whole table
+        lin = np.column_stack([np.asarray(tab[c], dtype=float) for c in ("dx", "dy", "dtheta")])
+        vo = body_increment_from_laser(lin, rd.laser_mount)
+    cols = [c for c in tab if c in META_COLUMNS]
+    lists = [np.asarray(tab[c]).tolist() for c in cols]
+    tprev = t_prev.tolist()
+    none = [None] * t.size
+    enc_l = enc.tolist() if enc is not None else none
+    ins_l = ins.tolist() if ins is not None else none
+    vo_l = vo.tolist() if vo is not None else none
+    vf_l = vfi.tolist() if vfi is not None else none
+    tilt_l = tilt.tolist() if tilt is not None else none
+    fr_l = frozen.tolist() if frozen is not None else none
+    pose_l = poses.tolist() if poses is not None else none
+    for i in order.tolist():
+        row = {c: _scalar(v[i]) for c, v in zip(cols, lists)}
+        row["t_prev"] = tprev[i]
         yield {
             "meta": row,
-            "encoder_inc": None if enc is None else enc[i],
-            "ins_inc": None if ins is None else ins[i],
-            "valid_fraction": None if vfi is None else float(vfi[i]),
-            "tilt": None if tilt is None else float(tilt[i]),
-            "pose": None if poses is None else poses[i],
-            "frozen": None if frozen is None else bool(frozen[i]),
+            "encoder_inc": enc_l[i],
+            "ins_inc": ins_l[i],
+            "vo_inc": vo_l[i],
+            "valid_fraction": vf_l[i],
+            "tilt": tilt_l[i],
+            "pose": pose_l[i],
+            "frozen": fr_l[i],
         }
 
 
 def detect_meta(rd: RunData, solution: str, params: Mapping[str, Any] | None = None,
-                tilt_series=None) -> tuple[list[dict], list[Step]]:
-    """Run the online monitor over ``solution``'s diagnostics; returns (events, per-step records)."""
+                tilt_series=None, progress: Callable[[int], None] | None = None) -> tuple[list[dict], list[Step]]:
+    """Run the online monitor over ``solution``'s diagnostics; returns (events, per-step records).
+    ``progress(n)``: called with the number of pairs done since the last call (every 500 pairs and at the end)."""
     mon = SingularityMonitor(solution, params=params, mount=rd.laser_mount)
     events: list[dict] = []
     steps: list[Step] = []
+    k = 0
     for kw in monitor_inputs(rd, solution, tilt_series):
         events.extend(mon.update(**kw))
-        steps.append(mon.last)
+        steps.append(mon.last)  # type: ignore[arg-type]
+        k += 1
+        if progress is not None and k % 500 == 0:
+            progress(500)
     events.extend(mon.flush())
+    if progress is not None and k % 500:
+        progress(k % 500)
     return events, steps
 
 

@@ -6,68 +6,79 @@ reason, eig0..eig2, condition, weak_*, weak_world_*, dx, dy, dtheta, guess_*`` .
 increments of the encoder and the INS over the same interval, the fraction of valid beams of the data scan
 and the tilt of the scan plane (from an IMU). It returns at once the indicators of this step
 (``monitor.last``) and, with a delay of at most ``hold`` scans, the events that have closed. The offline
-meta-data detector (:func:`detect_meta`) is this monitor run over the recorded table, so the two agree by
-construction.
+meta-data detector (:func:`detect_meta`) is this monitor run over the recorded table (its increments computed
+for the whole table at once), so the two agree by construction (tested).
 
-Indicators (``fired`` when the strength, value over threshold, reaches 1):
+Self-calibration: every indicator is judged against the solution's own running baseline, the median and
+sigma = 1.4826 MAD of the last ``history`` values of that quantity that did not fire (after ``adapt``
+consecutive firing steps the values enter anyway, so a lasting change of regime becomes the new normal),
+kept incrementally (:mod:`navscope.singularity._window`: O(log n) per update), and used after
+``min_history`` values; before that only the absolute bars apply. ``k`` = 5. A solution that always
+disagrees with the encoder by a bias has that bias as its baseline and is not flagged for being itself.
 
-* ``low-valid-ratio``: valid ratio below ``max(valid_ratio_min, valid_ratio_rel * median)`` (CSM fails
-  below 20 %).
-* ``rejection-spike``: rejection ratio above ``median + k * sigma`` and ``median + rejection_excess``.
+Indicators (``fired`` when the strength reaches 1; the strength is the value's excess over its baseline in
+units of the threshold's excess, so 1 = at the threshold):
+
+* ``low-valid-ratio``: valid ratio below ``max(valid_ratio_min, valid_ratio_rel * baseline)``.
+* ``rejection-spike``: rejection ratio above ``baseline + max(k * sigma, rejection_excess)``.
 * ``iteration-cap`` / ``oscillation`` / ``match-failed``: the termination reason (``max_iterations``,
   ``oscillation``, ``too_few_correspondences`` or ``diverged``); a reason that this solution reports on
   more than half of the recent pairs is its normal behaviour and does not fire; a cap or an oscillation
-  alone opens no event unless it repeats on ``persistent`` (3) consecutive pairs or comes with large
-  motion or another indicator.
-* ``residual-jump``: residual above ``median + k * sigma`` and ``residual_rel * median``.
-* ``degenerate-geometry``: condition number above ``condition_max`` or smallest eigenvalue per valid pair
-  below ``eig_min`` (100 and 0.01, the testbed's own bar for a degenerate view). Absolute, not
-  self-calibrated: a whole corridor is degenerate. Measured: a feature-rich room 4-10 and 0.08-0.19, a 2 m
-  corridor 70-500 and 0.003-0.017, a round room 260-770 and 0.001-0.003. The weak direction is named in the
-  world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``). Alone, it opens an event only after
-  ``persistent`` (3) consecutive pairs.
-* ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or below ``dropout_rel`` times its median,
-  or (``frozen-scan``) the data scan equal to the previous one in every beam (a frozen sensor).
-* ``scan-plane-tilt``: tilt above ``tilt_max`` (rad), when a tilt is given.
-* ``large-motion``: the encoder (or guess) increment above ``large_t`` (0.15 m) or ``large_r`` (0.1 rad)
-  per pair; context only,
-  it names the cause of other indicators but never opens an event by itself.
-* ``disagreement-<a>-<b>``: normalised innovation between the increments of two sources,
-  ``n = max(|dt| / (floor_t + rel * |motion_t|), |dtheta| / (floor_r + rel * |motion_r|))`` fired when
-  ``n > max(1, median + k * sigma)`` (self-calibrated: a noisy INS raises its own bar). The odd one out of
-  VO, encoder and INS is the solution the step is attributed to; the encoder being the odd one out is a
-  ``wall-contact`` when VO says the robot is still (``< still`` m and under ``blocked_ratio`` of the
-  encoder's motion) and ``wheel-slip`` otherwise.
+  alone opens no event unless it repeats on ``persistent`` (3) consecutive pairs.
+* ``residual-jump``: residual above ``max(baseline + k * sigma, residual_rel * baseline)``.
+* ``degenerate-geometry``: condition number above ``max(condition_max, degen_rel * baseline)`` or smallest
+  eigenvalue per valid pair below ``min(eig_min, baseline / degen_rel)`` (100, 0.01 and 3: the testbed's
+  own bar for a degenerate view, raised for a solution whose every view is poorer). Measured: a
+  feature-rich room 4-10 and 0.08-0.19, a 2 m corridor 70-500 and 0.003-0.017, a round room 260-770 and
+  0.001-0.003. The weak direction is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
+  Alone, it opens an event only after ``persistent`` (3) consecutive pairs.
+* ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or the number of points below
+  ``dropout_rel`` times its baseline, or (``frozen-scan``) the data scan equal to the previous one in every
+  beam (a frozen sensor).
+* ``scan-plane-tilt``: tilt above ``max(tilt_max, baseline + k * sigma)`` (rad), when a tilt is given.
+* ``disagreement-<a>-<b>``: between the increments of two sources, the signed error ``e = a^-1 b`` per
+  component, normalised by the motion, ``u = (ex, ey) / (floor_t + rel * |motion_t|)`` and
+  ``etheta / (floor_r + rel * |motion_r|)``; fired when a component leaves its baseline by more than
+  ``max(1, k * sigma)``. The odd one out of VO, encoder and INS is the solution the step is attributed to;
+  the encoder being the odd one out is a ``wall-contact`` when VO says the robot is still (``< still`` m and
+  under ``blocked_ratio`` of the encoder's motion) and ``wheel-slip`` otherwise.
+* ``odometry-stall``: the encoder's increment is zero (below ``stall_eps``) on ``stall_min`` (3) or more
+  consecutive pairs while VO moves (more than ``still`` m or ``still_r`` rad), and the pairs after it (the
+  jump that catches up, up to ``hold`` pairs) disagree with VO: attributed to the encoder, cause
+  ``odometry-stall``.
+
+Stressors (context, never a singularity on their own; ``Step.stressors``): ``large-guess`` (the guess, the
+encoder's increment, above ``large_t`` = 0.15 m or ``large_r`` = 0.1 rad per pair), ``fast-turn`` (the
+guess turning faster than ``fast_turn`` = 0.5 rad/s), ``low-overlap`` (the valid ratio under
+``overlap_stress`` = 0.75 times its baseline) and ``mover-in-view`` (the rejection ratio above its
+baseline by half of ``rejection_excess`` on ``persistent`` consecutive pairs).
 
 Events: the pairs where any indicator of a solution fires make one event until ``hold`` (3) quiet pairs
 follow; when another cause dominates ``hold`` consecutive pairs (a dropout inside a long degenerate
-corridor), the event closes and a new one starts, so each event has one cause.
-
-Self-calibration: every relative test uses the median and sigma = 1.4826 MAD of the last ``history``
-values of that quantity that did not fire (after ``adapt`` consecutive firing steps the values enter anyway,
-so a lasting change of regime becomes the new normal), and only after ``min_history`` values; absolute tests
-apply from the first pair. ``k`` = 5.
+corridor), the event closes and a new one starts, so each event has one cause. Each event carries the
+``evidence`` of its peak pair: for each indicator that fired, ``{value, baseline, scale}`` (the value, the
+solution's running median and sigma it was judged against).
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
-from navscope.trajectory import relative
-from navscope.singularity._common import axis_name, level_of, mean_axis, robust_center_scale
+from navscope.singularity._common import SEVERITY_CAP, axis_name, level_of, mean_axis
+from navscope.singularity._window import RateWindow, Window
 
-__all__ = ["MonitorParams", "SingularityMonitor", "Step"]
+__all__ = ["MonitorParams", "SingularityMonitor", "Step", "STRESSORS"]
 
-# never open an event alone: large motion names a cause; an iteration cap or an oscillation on its own is
-# benign unless it repeats on `persistent` consecutive pairs or comes with large motion
-CONTEXT = {"large-motion", "iteration-cap", "oscillation"}
+# never open an event alone: an iteration cap or an oscillation on its own is benign unless it repeats on
+# `persistent` consecutive pairs
+CONTEXT = {"iteration-cap", "oscillation"}
 WEAK = {"iteration-cap", "oscillation"}
 FAIL_REASONS = {"too_few_correspondences": "match-failed", "diverged": "match-failed"}
+STRESSORS = ("fast-turn", "large-guess", "low-overlap", "mover-in-view")
 
 # cause votes per indicator (the event's cause is the cause with the largest total)
 VOTES = {
@@ -78,7 +89,6 @@ VOTES = {
     "rejection-spike": ("outliers", 1.0),
     "residual-jump": ("outliers", 0.5),
 }
-
 
 @dataclass
 class MonitorParams:
@@ -95,17 +105,25 @@ class MonitorParams:
     residual_rel: float = 2.0
     condition_max: float = 100.0
     eig_min: float = 0.01
+    degen_rel: float = 3.0
     dropout_abs: float = 0.1
     dropout_rel: float = 0.5
     tilt_max: float = 0.05
+    tilt_floor: float = 0.005
     large_t: float = 0.15
     large_r: float = 0.1
+    fast_turn: float = 0.5
+    overlap_stress: float = 0.75
     disagree_floor_t: float = 0.01
     disagree_floor_r: float = 0.01
     disagree_rel: float = 0.2
+    disagree_sigma_floor: float = 0.05
     still: float = 0.01
+    still_r: float = 0.01
     blocked_ratio: float = 0.3
     persistent: int = 3
+    stall_eps: float = 1e-6
+    stall_min: int = 3
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any] | None) -> "MonitorParams":
@@ -121,13 +139,16 @@ class MonitorParams:
 
 @dataclass
 class Step:
-    """What the monitor saw on one scan pair: indicator strengths (>= 1 = fired) per solution."""
+    """What the monitor saw on one scan pair: indicator strengths (>= 1 = fired) per solution, the evidence
+    (indicator -> (value, baseline, scale)), the cause votes and the stressors present."""
 
     t: float
     t_prev: float
     indicators: dict[str, dict[str, float]] = field(default_factory=dict)
     votes: dict[str, dict[str, float]] = field(default_factory=dict)
     values: dict[str, float] = field(default_factory=dict)
+    evidence: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    stressors: tuple[str, ...] = ()
     direction_world: tuple[float, float] | None = None
     weak_theta: float = 0.0
 
@@ -136,15 +157,19 @@ class Step:
 
 
 class _History:
+    """A quantity's baseline: a robust window of the values that did not fire (see the module docstring)."""
+
+    __slots__ = ("w", "run")
+
     def __init__(self, n: int):
-        self.buf: deque = deque(maxlen=n)
+        self.w = Window(n)
         self.run = 0
 
     def stats(self, floor: float) -> tuple[float, float, int]:
-        if not self.buf:
-            return 0.0, floor, 0
-        med, sig = robust_center_scale(np.fromiter(self.buf, float), floor)
-        return med, sig, len(self.buf)
+        return self.w.stats(floor)
+
+    def median(self) -> tuple[float, int]:
+        return self.w.median(), len(self.w)
 
     def push(self, x: float, fired: bool, adapt: int) -> None:
         if not math.isfinite(x):
@@ -155,15 +180,42 @@ class _History:
                 return
         else:
             self.run = 0
-        self.buf.append(x)
+        self.w.add(x)
 
 
-def _f(meta: Mapping[str, Any], key: str, default=float("nan")) -> float:
+def _f(meta: Mapping[str, Any], key: str, default: float = float("nan")) -> float:
     v = meta.get(key, default)
+    if v is None:
+        return default
     try:
         return float(v)
     except (TypeError, ValueError):
         return default
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _relative(a, b) -> tuple[float, float, float]:
+    """``inverse(a) * b`` for two SE(2) increments, in plain floats."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return (c * dx + s * dy, -s * dx + c * dy, _wrap(b[2] - a[2]))
+
+
+def laser_to_body(inc, mount) -> tuple[float, float, float]:
+    """A laser-frame relative motion as the body-frame motion ``M * inc * M^-1`` (plain floats)."""
+    mx, my, mth = float(mount[0]), float(mount[1]), float(mount[2])
+    c, s = math.cos(mth), math.sin(mth)
+    # M * inc
+    ax = mx + c * inc[0] - s * inc[1]
+    ay = my + s * inc[0] + c * inc[1]
+    ath = mth + inc[2]
+    # (M * inc) * M^-1, with M^-1 = (-R^T m, -mth)
+    ix, iy = -(c * mx + s * my), -(-s * mx + c * my)
+    ca, sa = math.cos(ath), math.sin(ath)
+    return (ax + ca * ix - sa * iy, ay + sa * ix + ca * iy, _wrap(ath - mth))
 
 
 class _Open:
@@ -191,12 +243,24 @@ class _Open:
 
     def cause(self) -> str | None:
         named = {c: w for c, w in self.votes.items() if c != "unexplained"}
-        return max(named, key=named.get) if named else None
+        return max(named, key=named.__getitem__) if named else None
 
 
 def _dominant(st: Step, sol: str) -> str | None:
     v = st.votes.get(sol, {})
-    return max(v, key=v.get) if v else None
+    return max(v, key=v.__getitem__) if v else None
+
+
+def _inc(x) -> tuple[float, float, float] | None:
+    if x is None:
+        return None
+    try:
+        a, b, c = (float(v) for v in x)
+    except (TypeError, ValueError):
+        a, b, c = (float(v) for v in np.asarray(x, dtype=float).reshape(3))
+    if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+        return (a, b, c)
+    return None
 
 
 class SingularityMonitor:
@@ -205,7 +269,8 @@ class SingularityMonitor:
     ``update(meta, encoder_inc=None, ins_inc=None, vo_inc=None, valid_fraction=None, tilt=None, pose=None)``
     -> list of closed events (dicts in the singularities.json event form, without ``id``); ``flush()`` closes
     what is open at the end of a log. Events are attributed to ``solution`` (the VO), to ``encoder`` or to
-    ``ins`` when that source is the odd one out.
+    ``ins`` when that source is the odd one out. ``vo_inc``: the VO's body-frame increment, when the caller
+    has it (otherwise it is computed from the row's ``dx, dy, dtheta`` and the laser mount).
     """
 
     def __init__(self, solution: str = "vo", params: MonitorParams | Mapping[str, Any] | None = None,
@@ -214,11 +279,18 @@ class SingularityMonitor:
         self.encoder_name = encoder
         self.ins_name = ins
         self.p = params if isinstance(params, MonitorParams) else MonitorParams.from_mapping(params)
-        self.mount = np.asarray(mount, dtype=float)
+        self.mount = tuple(float(v) for v in np.asarray(mount, dtype=float).reshape(3))
         n = self.p.history
-        self._h = {k: _History(n) for k in ("valid_ratio", "rejection", "residual", "points", "ve", "vi", "ei", "cap", "osc")}
+        keys = ["valid_ratio", "rejection", "residual", "points", "cond", "eig", "tilt"]
+        keys += [f"{pair}{j}" for pair in ("ve", "vi", "ei") for j in range(3)]
+        self._h = {k: _History(n) for k in keys}
+        self._cap = RateWindow(n)
+        self._osc = RateWindow(n)
         self._open: dict[str, _Open] = {}
         self._rej_run = 0
+        self._mover_run = 0
+        self._stall_run = 0
+        self._after_stall = 0
         self._weak_run: dict[str, int] = {}
         self._deg_run: dict[str, int] = {}
         self.last: Step | None = None
@@ -250,17 +322,23 @@ class SingularityMonitor:
         t_prev = _f(meta, "t_prev", t)
         st = Step(t=t, t_prev=t_prev)
         ind: dict[str, float] = {}
+        ev = st.evidence
         h = self._h
+        stress: list[str] = []
+        mh = p.min_history
 
         # valid-correspondence ratio
         vr = _f(meta, "valid_ratio")
         if not math.isfinite(vr):
             nv, npnt = _f(meta, "n_valid"), _f(meta, "n_points")
             vr = nv / npnt if npnt and npnt > 0 else float("nan")
-        med, _, n = h["valid_ratio"].stats(0.0)
-        thr = p.valid_ratio_min if n < p.min_history else max(p.valid_ratio_min, p.valid_ratio_rel * med)
+        med, sig, n = h["valid_ratio"].stats(0.0)
+        thr = p.valid_ratio_min if n < mh else max(p.valid_ratio_min, p.valid_ratio_rel * med)
         s = thr / max(vr, 1e-3) if math.isfinite(vr) and vr < thr else 0.0
         ind["low-valid-ratio"] = s
+        ev["low-valid-ratio"] = (vr, med, sig)
+        if n >= mh and math.isfinite(vr) and s < 1 and vr < p.overlap_stress * med:
+            stress.append("low-overlap")
         h["valid_ratio"].push(vr, s >= 1, p.adapt)
         st.values["valid_ratio"] = vr
 
@@ -268,32 +346,35 @@ class SingularityMonitor:
         rr = _f(meta, "rejection_ratio")
         med, sig, n = h["rejection"].stats(p.rejection_floor)
         s = 0.0
-        if n >= p.min_history and math.isfinite(rr):
+        if n >= mh and math.isfinite(rr):
             thr = max(med + p.k * sig, med + p.rejection_excess)
             s = (rr - med) / (thr - med) if rr > med else 0.0
+            self._mover_run = self._mover_run + 1 if rr > med + 0.5 * p.rejection_excess else 0
+            if self._mover_run >= p.persistent:
+                stress.append("mover-in-view")
         ind["rejection-spike"] = s
+        ev["rejection-spike"] = (rr, med, sig)
         h["rejection"].push(rr, s >= 1, p.adapt)
         self._rej_run = self._rej_run + 1 if s >= 1 else 0
         st.values["rejection_ratio"] = rr
 
         # termination reason
         reason = str(meta.get("reason", "converged") or "converged")
-        osc_rate = float(np.mean(h["osc"].buf)) if h["osc"].buf else 0.0
-        cap_rate = float(np.mean(h["cap"].buf)) if h["cap"].buf else 0.0
-        ind["iteration-cap"] = 1.0 if reason == "max_iterations" and cap_rate <= 0.5 else 0.0
-        ind["oscillation"] = 1.0 if reason == "oscillation" and osc_rate <= 0.5 else 0.0
+        ind["iteration-cap"] = 1.0 if reason == "max_iterations" and self._cap.rate() <= 0.5 else 0.0
+        ind["oscillation"] = 1.0 if reason == "oscillation" and self._osc.rate() <= 0.5 else 0.0
         ind["match-failed"] = 2.0 if reason in FAIL_REASONS else 0.0
-        h["cap"].buf.append(1.0 if reason == "max_iterations" else 0.0)
-        h["osc"].buf.append(1.0 if reason == "oscillation" else 0.0)
+        self._cap.add(reason == "max_iterations")
+        self._osc.add(reason == "oscillation")
 
         # residual jump
         res = _f(meta, "residual")
         med, sig, n = h["residual"].stats(p.residual_floor)
         s = 0.0
-        if n >= p.min_history and math.isfinite(res):
+        if n >= mh and math.isfinite(res):
             thr = max(med + p.k * sig, p.residual_rel * med)
             s = (res - med) / (thr - med) if res > med and thr > med else 0.0
         ind["residual-jump"] = s
+        ev["residual-jump"] = (res, med, sig)
         h["residual"].push(res, s >= 1, p.adapt)
         st.values["residual"] = res
 
@@ -302,13 +383,21 @@ class SingularityMonitor:
         eig0 = _f(meta, "eig0")
         nval = _f(meta, "n_valid")
         e0n = eig0 / nval if math.isfinite(eig0) and nval and nval > 0 else float("nan")
+        cmed, csig, cn = h["cond"].stats(0.0)
+        emed, esig, en = h["eig"].stats(0.0)
+        cthr = p.condition_max if cn < mh else max(p.condition_max, p.degen_rel * cmed)
+        ethr = p.eig_min if en < mh else min(p.eig_min, emed / p.degen_rel)
         s = 0.0
         if math.isfinite(cond) and cond > 0:
-            s = max(s, cond / p.condition_max)
-        if math.isfinite(e0n):
-            s = max(s, p.eig_min / max(e0n, 1e-12))
+            s = max(s, cond / cthr)
+        if math.isfinite(e0n) and ethr > 0:
+            s = max(s, ethr / max(e0n, 1e-12))
         ok_geom = reason not in FAIL_REASONS and math.isfinite(cond)
-        ind["degenerate-geometry"] = s if ok_geom else 0.0
+        s = s if ok_geom else 0.0
+        ind["degenerate-geometry"] = s
+        ev["degenerate-geometry"] = (cond, cmed, csig)
+        h["cond"].push(cond, s >= 1 or not ok_geom, p.adapt)
+        h["eig"].push(e0n, s >= 1 or not ok_geom, p.adapt)
         st.values["condition"] = cond
         st.values["eig0_per_pair"] = e0n
         wx, wy = _f(meta, "weak_world_x"), _f(meta, "weak_world_y")
@@ -318,12 +407,12 @@ class SingularityMonitor:
 
         # sensor dropout (few valid beams)
         npnt = _f(meta, "n_points")
-        med, _, n = h["points"].stats(0.0)
+        med, n = h["points"].median()
         s = 0.0
         if valid_fraction is not None and math.isfinite(valid_fraction):
             s = p.dropout_abs / max(valid_fraction, 1e-3) if valid_fraction < p.dropout_abs else 0.0
             st.values["valid_fraction"] = float(valid_fraction)
-        if n >= p.min_history and math.isfinite(npnt) and med > 0:
+        if n >= mh and math.isfinite(npnt) and med > 0:
             rel = npnt / med
             if rel < p.dropout_rel:
                 s = max(s, p.dropout_rel / max(rel, 1e-3))
@@ -331,52 +420,74 @@ class SingularityMonitor:
             s = max(s, 2.0)
             ind["frozen-scan"] = 2.0
         ind["sensor-dropout"] = s
+        ev["sensor-dropout"] = (npnt, med, 0.0)
         h["points"].push(npnt, s >= 1, p.adapt)
 
         # scan-plane tilt
         if tilt is not None and math.isfinite(tilt):
-            ind["scan-plane-tilt"] = abs(tilt) / p.tilt_max
+            med, sig, n = h["tilt"].stats(p.tilt_floor)
+            thr = p.tilt_max if n < mh else max(p.tilt_max, med + p.k * sig)
+            s = abs(tilt) / thr
+            ind["scan-plane-tilt"] = s
+            ev["scan-plane-tilt"] = (abs(float(tilt)), med, sig)
+            h["tilt"].push(abs(float(tilt)), s >= 1, p.adapt)
             st.values["tilt"] = float(tilt)
 
         # increments (body frame)
+        vo = _inc(vo)
         if vo is None:
             dx, dy, dth = _f(meta, "dx"), _f(meta, "dy"), _f(meta, "dtheta")
-            if all(math.isfinite(v) for v in (dx, dy, dth)):
-                m = self.mount
-                vo = _laser_to_body((dx, dy, dth), m)
+            if math.isfinite(dx) and math.isfinite(dy) and math.isfinite(dth):
+                vo = laser_to_body((dx, dy, dth), self.mount)
         enc = _inc(enc)
         ins = _inc(ins)
-        vo = _inc(vo)
         guess = enc
         if guess is None:
             gx, gy, gt = _f(meta, "guess_dx"), _f(meta, "guess_dy"), _f(meta, "guess_dtheta")
-            if all(math.isfinite(v) for v in (gx, gy, gt)):
-                guess = _laser_to_body((gx, gy, gt), self.mount)
-        large = 0.0
+            if math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gt):
+                guess = laser_to_body((gx, gy, gt), self.mount)
         if guess is not None:
             large = max(math.hypot(guess[0], guess[1]) / p.large_t, abs(guess[2]) / p.large_r)
-        st.values["large_motion"] = large
+            st.values["large_motion"] = large
+            if large >= 1:
+                stress.append("large-guess")
+            dt = t - t_prev
+            if dt > 0 and abs(guess[2]) / dt >= p.fast_turn:
+                stress.append("fast-turn")
 
-        # disagreement between sources
-        dis = {}
+        # disagreement between sources, each component against its own baseline
+        dis: dict[str, float] = {}
         for key, a, b in (("ve", vo, enc), ("vi", vo, ins), ("ei", enc, ins)):
             if a is None or b is None:
                 continue
-            nval_ = self._innovation(a, b)
-            med, sig, n = h[key].stats(0.05)
-            thr = 1.0 if n < p.min_history else max(1.0, med + p.k * sig)
-            s = nval_ / thr
-            dis[key] = s
-            h[key].push(nval_, s >= 1, p.adapt)
-            st.values[f"innovation_{key}"] = nval_
+            u = self._innovation(a, b)
+            best = 0.0
+            sv = (0.0, 0.0, 0.0)
+            stats = []
+            for j in range(3):
+                hj = h[f"{key}{j}"]
+                med, sig, n = hj.stats(p.disagree_sigma_floor)
+                if n < mh:
+                    med, thr = 0.0, 1.0
+                else:
+                    thr = max(1.0, p.k * sig)
+                sj = abs(u[j] - med) / thr
+                stats.append((med, sig))
+                if sj > best:
+                    best, sv = sj, (u[j], med, sig)
+            for j in range(3):
+                h[f"{key}{j}"].push(u[j], best >= 1, p.adapt)
+            dis[key] = best
+            st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
+            ev[f"disagreement-{key}"] = sv
 
-        vo_ind = {k: v for k, v in ind.items()}
+        vo_ind = dict(ind)
         votes_vo: dict[str, float] = {}
         enc_ind: dict[str, float] = {}
         ins_ind: dict[str, float] = {}
         votes_enc: dict[str, float] = {}
         votes_ins: dict[str, float] = {}
-        vo_quality_bad = any(v >= 1 for k, v in ind.items())
+        vo_quality_bad = any(v >= 1 for v in ind.values())
         f = {k: v >= 1 for k, v in dis.items()}
         odd = None
         if f.get("ve") and f.get("ei") and not f.get("vi"):
@@ -386,25 +497,57 @@ class SingularityMonitor:
         elif f.get("vi") and f.get("ei") and not f.get("ve"):
             odd = "ins"
         elif f.get("ve") and f.get("vi") and f.get("ei"):
-            best = min(dis, key=dis.get)
-            odd = {"ve": "ins", "vi": "enc", "ei": "vo"}[best]
+            best_pair = min(dis, key=dis.__getitem__)
+            odd = {"ve": "ins", "vi": "enc", "ei": "vo"}[best_pair]
         elif f.get("ve") and "vi" not in dis:
             odd = "vo" if vo_quality_bad else "enc"
         elif f.get("vi") and "ve" not in dis:
             odd = "vo" if vo_quality_bad else "ins"
+
+        # odometry stall: the encoder reports no motion while VO moves, then jumps to catch up
+        stalled = False
+        if enc is not None and vo is not None:
+            et0 = math.hypot(enc[0], enc[1])
+            vmove = math.hypot(vo[0], vo[1]) > p.still or abs(vo[2]) > p.still_r
+            if et0 < p.stall_eps and abs(enc[2]) < p.stall_eps and vmove:
+                self._stall_run += 1
+                stalled = True
+            else:
+                if self._stall_run >= p.stall_min:
+                    self._after_stall = p.hold
+                elif self._after_stall > 0:
+                    self._after_stall -= 1
+                self._stall_run = 0
+        stall_ind = 0.0
+        if stalled and self._stall_run >= p.stall_min:
+            stall_ind = max(1.0, dis.get("ve", 0.0))
+        elif self._after_stall > 0 and dis.get("ve", 0.0) >= 1:
+            stall_ind = dis["ve"]
+            odd = "enc"
+        if stall_ind >= 1:
+            enc_ind["odometry-stall"] = stall_ind
+            ev["odometry-stall"] = ev.get("disagreement-ve", (0.0, 0.0, 0.0))
+            votes_enc["odometry-stall"] = 4.0
+            if odd == "vo":
+                odd = "enc"
+
         if odd == "vo":
             vo_ind["disagreement"] = max(dis.get("ve", 0.0), dis.get("vi", 0.0))
+            ev["disagreement"] = ev.get("disagreement-ve") or ev.get("disagreement-vi") or (0.0, 0.0, 0.0)
         elif odd == "enc" and vo is not None and enc is not None:
-            s = max(dis.get("ve", 0.0), dis.get("ei", 0.0))
+            s = max(dis.get("ve", 0.0), dis.get("ei", 0.0), stall_ind)
             enc_ind["disagreement-vo-encoder"] = s
-            vt, et = math.hypot(vo[0], vo[1]), math.hypot(enc[0], enc[1])
-            blocked = et > p.still and (vt < p.still or vt < p.blocked_ratio * et)
-            enc_ind["blocked" if blocked else "encoder-slip"] = s
-            votes_enc["wall-contact" if blocked else "wheel-slip"] = 2.0
+            ev["disagreement-vo-encoder"] = ev.get("disagreement-ve", (0.0, 0.0, 0.0))
+            if stall_ind < 1:
+                vt, et = math.hypot(vo[0], vo[1]), math.hypot(enc[0], enc[1])
+                blocked = et > p.still and (vt < p.still or vt < p.blocked_ratio * et)
+                enc_ind["blocked" if blocked else "encoder-slip"] = s
+                votes_enc["wall-contact" if blocked else "wheel-slip"] = 2.0
         elif odd == "ins":
             s = max(dis.get("vi", 0.0), dis.get("ei", 0.0))
             ins_ind["disagreement-vo-ins"] = s
-            votes_ins["large-motion" if large >= 1 else "unexplained"] = 1.0
+            ev["disagreement-vo-ins"] = ev.get("disagreement-vi", (0.0, 0.0, 0.0))
+            votes_ins["unexplained"] = 1.0
 
         # VO causes
         if any(v >= 1 for v in vo_ind.values()):
@@ -416,9 +559,6 @@ class SingularityMonitor:
                 votes_vo.pop("outliers", None)
             if self._rej_run >= p.persistent:
                 votes_vo["dynamic-obstacle"] = votes_vo.get("dynamic-obstacle", 0.0) + 1.2
-            if large >= 1:
-                vo_ind["large-motion"] = large
-                votes_vo["large-motion"] = votes_vo.get("large-motion", 0.0) + 1.5
             if not votes_vo:
                 votes_vo["unexplained"] = 0.1
         st.indicators[self.solution] = vo_ind
@@ -429,16 +569,16 @@ class SingularityMonitor:
         if ins_ind:
             st.indicators[self.ins_name] = ins_ind
             st.votes[self.ins_name] = votes_ins
+        st.stressors = tuple(stress)
         return st
 
-    def _innovation(self, a, b) -> float:
+    def _innovation(self, a, b) -> tuple[float, float, float]:
         p = self.p
-        e = relative(np.asarray(a, float), np.asarray(b, float))
+        e = _relative(a, b)
         mt = max(math.hypot(a[0], a[1]), math.hypot(b[0], b[1]))
         mr = max(abs(a[2]), abs(b[2]))
-        nt = math.hypot(e[0], e[1]) / (p.disagree_floor_t + p.disagree_rel * mt)
-        nr = abs(float(e[2])) / (p.disagree_floor_r + p.disagree_rel * mr)
-        return max(nt, nr)
+        nt = p.disagree_floor_t + p.disagree_rel * mt
+        return (e[0] / nt, e[1] / nt, e[2] / (p.disagree_floor_r + p.disagree_rel * mr))
 
     # ------------------------------------------------------------------------------------------ events
     def _accumulate(self, st: Step, pose) -> list[dict]:
@@ -455,13 +595,13 @@ class SingularityMonitor:
                 active = []
             weak = [k for k, v in ind.items() if v >= 1 and k in WEAK]
             self._weak_run[sol] = self._weak_run.get(sol, 0) + 1 if weak else 0
-            if weak and (active or self._weak_run[sol] >= self.p.persistent or ind.get("large-motion", 0) >= 1):
+            if weak and (active or self._weak_run[sol] >= self.p.persistent):
                 active += weak
             ev = self._open.get(sol)
             if active:
                 strength = max(ind[k] for k in active)
                 votes = st.votes.get(sol, {})
-                cause = max(votes, key=votes.get) if votes else None
+                cause = max(votes, key=votes.__getitem__) if votes else None
                 if ev is None:
                     ev = self._open[sol] = _Open()
                 ev.quiet = 0
@@ -502,18 +642,20 @@ class SingularityMonitor:
             return None
         votes: dict[str, float] = {}
         inds: set[str] = set()
+        stress: set[str] = set()
         dirs, wth = [], []
         for s in ev.steps:
             for c, w in s.votes.get(sol, {}).items():
                 votes[c] = votes.get(c, 0.0) + w
             fired = s.fired(sol)
             inds.update(fired)
+            stress.update(s.stressors)
             if "degenerate-geometry" in fired and s.direction_world is not None:
                 dirs.append(s.direction_world)
                 wth.append(abs(s.weak_theta))
         cause = max(votes, key=lambda c: (votes[c], c != "unexplained")) if votes else "unexplained"
         ipk = int(np.argmax(ev.strength))
-        sev = float(ev.strength[ipk])
+        sev = min(float(ev.strength[ipk]), SEVERITY_CAP)
         details: dict[str, Any] = {"n_steps": len(ev.steps), "cause_votes": {k: round(v, 3) for k, v in votes.items()},
                                    "monitor": self.solution}
         if dirs:
@@ -525,6 +667,7 @@ class SingularityMonitor:
                 details["axis_angle_deg"] = round(ang, 1)
         pk = ev.steps[ipk]
         details["values_at_peak"] = {k: (round(v, 6) if math.isfinite(v) else None) for k, v in pk.values.items()}
+        details["evidence"] = _evidence(pk, sol, ev.steps)
         pose = ev.poses[ipk]
         return {
             "solution": sol,
@@ -537,18 +680,31 @@ class SingularityMonitor:
             "indicators": sorted(inds),
             "cause": cause,
             "detectors": ["meta-data"],
+            "stressors": sorted(stress),
             "details": details,
         }
 
 
-def _inc(x):
-    if x is None:
-        return None
-    a = np.asarray(x, dtype=float).reshape(3)
-    return a if np.all(np.isfinite(a)) else None
+def _r(v: float) -> float | None:
+    v = float(v)
+    return round(v, 6) if math.isfinite(v) else None
 
 
-def _laser_to_body(inc, mount) -> np.ndarray:
-    from navscope.singularity._common import body_increment_from_laser
-
-    return body_increment_from_laser(np.asarray(inc, float), mount)
+def _evidence(pk: Step, sol: str, steps: list[Step]) -> dict[str, dict[str, float | None]]:
+    """For each indicator that fired in the event: value, baseline and scale at the pair where it was strongest."""
+    best: dict[str, tuple[float, Step]] = {}
+    for s in steps:
+        for k, v in s.indicators.get(sol, {}).items():
+            if v >= 1 and (k not in best or v > best[k][0]):
+                best[k] = (v, s)
+    out: dict[str, dict[str, float | None]] = {}
+    for k, (_, s) in sorted(best.items()):
+        e = s.evidence.get(k)
+        if e is None and k in ("frozen-scan",):
+            e = s.evidence.get("sensor-dropout")
+        if e is None and k in ("blocked", "encoder-slip"):
+            e = s.evidence.get("disagreement-vo-encoder")
+        if e is None:
+            continue
+        out[k] = {"value": _r(e[0]), "baseline": _r(e[1]), "scale": _r(e[2])}
+    return out

@@ -16,6 +16,7 @@ event kind            accepted causes                             expected in
                       (``noise`` faults show as outliers)
 ``mover_in_view``     dynamic-obstacle, outliers                  none (robust rejection hides a mover)
 ``degenerate_view``   degenerate-geometry                         every VO solution
+``odom_stall``        odometry-stall                              encoder (fields t_start, t_end, samples)
 ====================  ==========================================  =====================================
 
 ``laser_fault`` and ``degenerate_view`` are expected of the meta-data detector (and the fused result) only:
@@ -46,7 +47,7 @@ import numpy as np
 
 from navscope.dataset import Event
 
-__all__ = ["ACCEPT", "expected_solutions", "score_events", "BEFORE", "AFTER"]
+__all__ = ["ACCEPT", "expected_solutions", "score_events", "score_against_reference", "BEFORE", "AFTER"]
 
 BEFORE = 0.5
 AFTER = 2.0
@@ -62,6 +63,7 @@ ACCEPT = {
     "laser_fault": {"sensor-dropout", "low-overlap", "outliers"},
     "mover_in_view": {"dynamic-obstacle", "outliers"},
     "degenerate_view": {"degenerate-geometry"},
+    "odom_stall": {"odometry-stall"},
 }
 
 
@@ -87,6 +89,8 @@ def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float 
     dur = ev.t_end - ev.t_start
     if ev.kind in ("contact", "blocked"):
         return ["encoder"] if "encoder" in sols and dur >= min_duration else []
+    if ev.kind == "odom_stall":
+        return ["encoder"] if "encoder" in sols else []
     if ev.kind == "slip":
         dist = ev.detail.get("distance")
         big = (float(dist) >= MIN_SLIP_DISTANCE) if dist is not None else dur >= min_duration
@@ -98,17 +102,6 @@ def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float 
 
 def _matches(d: dict, e: Event, before: float, after: float) -> bool:
     return d["t_start"] <= e.t_end + after and d["t_end"] >= e.t_start - before
-
-
-def _large_motion(truth, d: dict, large_t: float = 0.15, large_r: float = 0.1, step: float = 0.1) -> bool:
-    from navscope.trajectory import relative
-
-    t = np.arange(d["t_start"], d["t_end"] + 1e-9, step)
-    if t.size < 2:
-        t = np.array([d["t_start"], d["t_start"] + step])
-    p = truth.interpolate(t)
-    inc = relative(p[:-1], p[1:])
-    return bool(np.any(np.hypot(inc[:, 0], inc[:, 1]) >= large_t) or np.any(np.abs(inc[:, 2]) >= large_r))
 
 
 def score_events(detections: list[dict], events: list[Event], solutions: Iterable[str],
@@ -136,8 +129,6 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                     n_matched += 1
                     if any(d["cause"] in ACCEPT.get(e.kind, set()) for e in m):
                         cause_ok += 1
-                elif d["cause"] == "large-motion" and truth is not None and _large_motion(truth, d):
-                    tp += 1  # confirmed by the ground truth's own motion (the log has no motion events)
             exp = [e for e in events if sol in expected_solutions(e, sols, min_duration, det)]
             hit = 0
             lat = []
@@ -184,3 +175,43 @@ def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0)
         "matched": int(n_matched),
         "latencies": [round(float(x), 4) for x in lat],
     }
+
+
+def score_against_reference(detections: list[dict], solutions: Iterable[str], reference: str = "relations",
+                            detector: str = "meta-data", before: float = BEFORE, after: float = AFTER) -> dict[str, Any]:
+    """Precision and recall of ``detector`` against the singular spans of a reference detector (``relations``:
+    each local relation's error judged against the solution's own distribution, see
+    :mod:`navscope.singularity.gt`), per solution and pooled, in the form of :func:`score_events`.
+
+    The spans are the windows of the (fused) singularities the reference detector is part of; a detection
+    is true when its window overlaps a span of the same solution (``before``/``after`` tolerance as for the
+    event log); a span is found when a detection overlaps it. A singularity both detectors agree on counts
+    on both sides."""
+    sols = [s for s in solutions if s != "ground-truth"]
+    per: dict[str, Any] = {}
+    pool = dict(tp=0, n=0, hit=0, exp=0)
+    lat_all: list[float] = []
+    for sol in sols:
+        spans = [d for d in detections if d["solution"] == sol and reference in d["detectors"]]
+        dets = [d for d in detections if d["solution"] == sol and detector in d["detectors"]]
+
+        def ov(d: dict, r: dict) -> bool:
+            return d["t_start"] <= r["t_end"] + after and d["t_end"] >= r["t_start"] - before
+
+        tp = sum(1 for d in dets if any(ov(d, r) for r in spans))
+        lat = []
+        hit = 0
+        for r in spans:
+            m = [d for d in dets if ov(d, r)]
+            if m:
+                hit += 1
+                lat.append(max(0.0, min(d["t_start"] for d in m) - r["t_start"]))
+        per[sol] = _summary(tp, len(dets), 0, hit, len(spans), lat, 0, 0)
+        pool["tp"] += tp
+        pool["n"] += len(dets)
+        pool["hit"] += hit
+        pool["exp"] += len(spans)
+        lat_all.extend(lat)
+    overall = _summary(pool["tp"], pool["n"], 0, pool["hit"], pool["exp"], lat_all, 0, 0)
+    return {"reference": reference, "tolerance": {"before": before, "after": after},
+            "detectors": {detector: {"solutions": per, "overall": overall}}}

@@ -201,12 +201,13 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
             run_solutions(ds, run_dir, solutions=sc.get("solutions"), config=sc.get("config"), guess=sc.get("guess", "encoder"))
             rd = load_run(run_dir)
             if sc.get("detect"):
-                events = detect(rd, sc.get("detect"), dataset=ds)
                 import json as _json
 
-                from navscope.singularity.detect import _clean
+                from navscope.singularity.detect import result_document
 
-                (run_dir / "singularities.json").write_text(_json.dumps({"events": _clean(events), "score": None}, indent=1))
+                events = detect(rd, sc.get("detect"), dataset=ds)
+                doc = result_document(rd, events)
+                (run_dir / "singularities.json").write_text(_json.dumps(doc, indent=1))
             else:
                 from navscope.singularity.detect import detect_run
 

@@ -1,0 +1,104 @@
+"""Incremental robust window statistics: the median and the MAD of the last ``n`` values in O(log n) per query.
+
+The window keeps its values in arrival order (to drop the oldest) and sorted (``bisect``). The median is read
+off the sorted list; the MAD is the median of ``|x - median|``, whose k-th smallest value is the k-th smallest
+of two sorted sequences (the deviations below the median, read from the median outward, and those above it),
+found by a binary search over how many come from each. The results equal
+:func:`navscope.singularity._common.robust_center_scale` over the same values (tested), at a few
+microseconds per update instead of a sort of the whole window.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left, insort
+from collections import deque
+
+__all__ = ["Window", "RateWindow"]
+
+MAD_TO_SIGMA = 1.4826
+
+
+class Window:
+    """The last ``n`` finite values; :meth:`stats` gives (median, 1.4826 MAD at least ``floor``, count)."""
+
+    __slots__ = ("n", "fifo", "s")
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+        self.fifo: deque[float] = deque()
+        self.s: list[float] = []
+
+    def __len__(self) -> int:
+        return len(self.s)
+
+    def add(self, x: float) -> None:
+        if not math.isfinite(x):
+            return
+        if len(self.fifo) >= self.n:
+            old = self.fifo.popleft()
+            del self.s[bisect_left(self.s, old)]
+        self.fifo.append(x)
+        insort(self.s, x)
+
+    def median(self) -> float:
+        s = self.s
+        n = len(s)
+        if n == 0:
+            return 0.0
+        h = n // 2
+        return s[h] if n % 2 else 0.5 * (s[h - 1] + s[h])
+
+    def _kth_dev(self, m: float, j: int, k: int) -> float:
+        """The k-th smallest (0-based) of |s_i - m| with s[:j] <= m <= s[j:]."""
+        s = self.s
+        na, nb = j, len(s) - j
+        lo, hi = max(0, k + 1 - nb), min(k + 1, na)
+        while lo < hi:  # the fewest a taken from below such that A[a] >= B[b - 1]
+            a = (lo + hi) // 2
+            b = k + 1 - a
+            if b > 0 and (m - s[j - 1 - a]) < (s[j + b - 1] - m):
+                lo = a + 1
+            else:
+                hi = a
+        a = lo
+        b = k + 1 - a
+        v = -math.inf
+        if a > 0:
+            v = m - s[j - a]
+        if b > 0:
+            v = max(v, s[j + b - 1] - m)
+        return v
+
+    def stats(self, floor: float = 0.0) -> tuple[float, float, int]:
+        n = len(self.s)
+        if n == 0:
+            return 0.0, float(floor), 0
+        m = self.median()
+        j = bisect_left(self.s, m)
+        h = n // 2
+        if n % 2:
+            mad = self._kth_dev(m, j, h)
+        else:
+            mad = 0.5 * (self._kth_dev(m, j, h - 1) + self._kth_dev(m, j, h))
+        return m, max(mad * MAD_TO_SIGMA, float(floor)), n
+
+
+class RateWindow:
+    """The share of true flags among the last ``n``."""
+
+    __slots__ = ("n", "fifo", "hits")
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+        self.fifo: deque[bool] = deque()
+        self.hits = 0
+
+    def add(self, flag: bool) -> None:
+        if len(self.fifo) >= self.n:
+            self.hits -= self.fifo.popleft()
+        self.fifo.append(bool(flag))
+        self.hits += bool(flag)
+
+    def rate(self) -> float:
+        return self.hits / len(self.fifo) if self.fifo else 0.0
