@@ -156,16 +156,22 @@ DATA = __import__("pathlib").Path(__file__).resolve().parents[1].parent / "share
 @pytest.mark.skipif(not (DATA / "fr079" / "fr079.clf").is_file(), reason="real logs not present in ../shared/data")
 def test_real_log_with_relations_as_the_reference(tmp_path):
     run = run_solutions(DATA / "fr079" / "fr079.clf", tmp_path / "fr079", solutions=["encoder", VO])
-    res = detect_run(run, relations=DATA / "fr079" / "fr079.relations")
+    res = detect_run(run, relations=DATA / "fr079" / "fr079.relations", score=True)
     evs = res["events"]
-    assert evs and res["score"] is None
-    gt = [e for e in evs if "ground-truth" in e["detectors"]]
+    assert evs and res["score"]["reference"] == "relations"
+    gt = [e for e in evs if "relations" in e["detectors"]]
     meta = [e for e in evs if "meta-data" in e["detectors"]]
     assert gt and meta
+    assert not [e for e in evs if "ground-truth" in e["detectors"]]  # there is no ground truth in a real log
+    assert not [i for i in res["incidents"] if "ground-truth" in i["detectors"]]
     for e in gt:
-        d = e["details"]["ground-truth"]
+        d = e["details"]["relations"]
         d = d if isinstance(d, dict) else d[0]
         assert d["reference"] == "relations"
+    # times relative to the first scan
+    assert res["incidents"] and min(i["t_start_rel"] for i in res["incidents"]) >= -1.0
+    sc = res["score"]["detectors"]["meta-data"]["overall"]
+    assert sc["expected_events"] > 0 and sc["precision"] is not None
     # raw wheel odometry of a real robot breaks far more often than the scan matcher
     assert len([e for e in gt if e["solution"] == "encoder"]) > len([e for e in gt if e["solution"] == VO])
 

@@ -45,7 +45,8 @@ Indicators:
 Flagged steps closer than ``gap`` s form one window; severity is the peak strength (excess over the
 threshold's excess; 1 = at the threshold). The cause comes from ground-truth kinematics first (the robot
 still, neither translating more than ``still`` nor turning more than ``still_r`` per step, while the
-solution moved: ``wall-contact``; the encoder wrong while the robot moved: ``wheel-slip``),
+solution moved: ``wall-contact``; the solution reporting exactly no motion while the robot moved and then
+jumping: ``odometry-stall``; the encoder wrong while the robot moved: ``wheel-slip``),
 then from the meta-data indicators of the same steps (VO), else ``unexplained``. A true step of the window
 above ``large_t`` (0.15 m) or ``large_r`` (0.1 rad) is the stressor ``large-guess``, a true turn faster than
 ``fast_turn`` (0.5 rad/s) the stressor ``fast-turn``: context, not a cause. Each event's
@@ -291,7 +292,13 @@ def _cause(solution, sl, inc_e, inc_g, s, meta_steps, p: GtParams):
     blocked = moving_est & ~turning & ((gt_t < p.still) | (gt_t < p.blocked_ratio * est_t))
     votes: dict[str, float] = {}
     extra: list[str] = []
-    if moving_est.any() and blocked.sum() >= max(1, 0.5 * moving_est.sum()):
+    # the solution reported no motion at all while the robot moved, then jumped to catch up: a stalled logger
+    stalled = (est_t < 1e-6) & (np.abs(inc_e[sl, 2]) < 1e-6) & ((gt_t > p.still) | turning)
+    jumped = est_t > 2.0 * gt_t + p.still
+    if stalled.any() and jumped.any():
+        votes["odometry-stall"] = 2.0
+        extra.append("stalled")
+    elif moving_est.any() and blocked.sum() >= max(1, 0.5 * moving_est.sum()):
         votes["wall-contact"] = 2.0
         extra.append("robot-blocked")
     elif solution == "encoder":

@@ -42,10 +42,11 @@ units of the threshold's excess, so 1 = at the threshold):
   ``max(1, k * sigma)``. The odd one out of VO, encoder and INS is the solution the step is attributed to;
   the encoder being the odd one out is a ``wall-contact`` when VO says the robot is still (``< still`` m and
   under ``blocked_ratio`` of the encoder's motion) and ``wheel-slip`` otherwise.
-* ``odometry-stall``: the encoder's increment is zero (below ``stall_eps``) on ``stall_min`` (3) or more
-  consecutive pairs while VO moves (more than ``still`` m or ``still_r`` rad), and the pairs after it (the
-  jump that catches up, up to ``hold`` pairs) disagree with VO: attributed to the encoder, cause
-  ``odometry-stall``.
+* ``odometry-stall``: the encoder's increment is exactly zero (below ``stall_eps``) while VO moves (more
+  than ``still`` m or ``still_r`` rad) and the two disagree, or so for ``stall_min`` (3) or more consecutive
+  pairs whatever the disagreement; and the pairs after such a stall (the jump that catches up, up to
+  ``hold`` pairs) that disagree with VO: attributed to the encoder, cause ``odometry-stall`` (a blocked
+  robot is the reverse: the encoder counts, VO is still).
 
 Stressors (context, never a singularity on their own; ``Step.stressors``): ``large-guess`` (the guess, the
 encoder's increment, above ``large_t`` = 0.15 m or ``large_r`` = 0.1 rad per pair), ``fast-turn`` (the
@@ -519,7 +520,7 @@ class SingularityMonitor:
                     self._after_stall -= 1
                 self._stall_run = 0
         stall_ind = 0.0
-        if stalled and self._stall_run >= p.stall_min:
+        if stalled and (self._stall_run >= p.stall_min or dis.get("ve", 0.0) >= 1):
             stall_ind = max(1.0, dis.get("ve", 0.0))
         elif self._after_stall > 0 and dis.get("ve", 0.0) >= 1:
             stall_ind = dis["ve"]

@@ -1,0 +1,216 @@
+"""The meta-data monitor's incremental baselines, its self-calibration, the odometry stall, and online == offline."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from navscope.singularity import SingularityMonitor, detect_run
+from navscope.singularity._common import robust_center_scale
+from navscope.singularity._rundir import load_run
+from navscope.singularity._window import RateWindow, Window
+from navscope.singularity.meta import detect_meta, monitor_inputs
+from navscope.trajectory import Trajectory, compose, write_tum
+from navscope.nav.run import write_table
+
+from test_singularity import make_run
+
+VO = "vo-interp-at"
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False, width=32), min_size=1, max_size=60),
+       st.integers(1, 25), st.floats(0.0, 2.0))
+def test_window_median_and_mad_equal_the_batch_statistics(xs, n, floor):
+    w = Window(n)
+    for k, x in enumerate(xs):
+        w.add(float(x))
+        last = np.asarray(xs[max(0, k + 1 - n):k + 1], dtype=float)
+        med, sig, cnt = w.stats(floor)
+        m2, s2 = robust_center_scale(last, floor)
+        assert cnt == last.size
+        assert med == pytest.approx(m2, abs=1e-9)
+        assert sig == pytest.approx(s2, abs=1e-9)
+
+
+def test_window_ignores_non_finite_values_and_rates_count_flags():
+    w = Window(3)
+    for x in (1.0, float("nan"), 2.0, float("inf"), 3.0, 10.0):
+        w.add(x)
+    assert list(w.s) == [2.0, 3.0, 10.0] and w.median() == 3.0
+    r = RateWindow(4)
+    for f in (True, False, True, True, False):
+        r.add(f)
+    assert r.rate() == pytest.approx(0.5)
+
+
+def _rows_online(rd, sol):
+    """What a live system hands the monitor: the table's rows one by one, the VO increment left for the
+    monitor to compute from dx, dy, dtheta and the laser mount."""
+    for kw in monitor_inputs(rd, sol):
+        kw = dict(kw)
+        kw.pop("vo_inc")
+        yield kw
+
+
+def test_offline_vectorised_inputs_give_the_online_monitors_events(tmp_path):
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0), dropout=(6.0, 7.0), degen=(20.0, 24.0))
+    rd = load_run(run)
+    mon = SingularityMonitor(VO, mount=rd.laser_mount)
+    online = []
+    strengths_on = []
+    for kw in _rows_online(rd, VO):
+        online += mon.update(**kw)
+        strengths_on.append(mon.last.indicators)
+    online += mon.flush()
+    offline, steps = detect_meta(rd, VO)
+    assert len(online) == len(offline) >= 3
+    for a, b in zip(online, offline):
+        assert (a["solution"], a["cause"], a["indicators"]) == (b["solution"], b["cause"], b["indicators"])
+        assert a["t_start"] == b["t_start"] and a["t_end"] == b["t_end"]
+        assert a["severity"] == pytest.approx(b["severity"], rel=1e-9)
+    for on, off in zip(strengths_on, steps):
+        for sol, ind in on.items():
+            for k, v in ind.items():
+                assert v == pytest.approx(off.indicators[sol][k], rel=1e-9, abs=1e-12)
+    causes = {e["cause"] for e in offline}
+    assert {"sensor-dropout", "degenerate-geometry", "wall-contact"} <= causes
+
+
+def _feed(mon, n, vo, enc, ins=None, t0=0.0):
+    out = []
+    for k in range(n):
+        t = t0 + 0.1 * (k + 1)
+        row = {"t": t, "t_prev": t - 0.1, "n_points": 170, "n_valid": 150, "valid_ratio": 0.88, "rejection_ratio": 0.04,
+               "residual": 0.01, "condition": 4.0, "eig0": 30.0, "reason": "converged"}
+        v, e = vo(k), enc(k)
+        out += mon.update(row, encoder_inc=e, ins_inc=None if ins is None else ins(k), vo_inc=v)
+    return out
+
+
+def test_a_solution_biased_against_the_encoder_is_not_flagged_for_being_itself():
+    rng = np.random.default_rng(3)
+    # a point-to-point matcher that under-estimates every 5 cm step by 14 mm (its sampling bias), with noise
+    vo = lambda k: (0.036 + 0.002 * rng.normal(), 0.001 * rng.normal(), 0.001 * rng.normal())  # noqa: E731
+    enc = lambda k: (0.05, 0.0, 0.0)  # noqa: E731
+    mon = SingularityMonitor("vo-nn-at")
+    out = _feed(mon, 600, vo, enc) + mon.flush()
+    assert out == []
+    # the same bias is a disagreement for the first pairs, before the baseline exists: the absolute bar
+    # of the raw innovation (1) is what it is judged against then
+    first = SingularityMonitor("vo-nn-at")
+    _feed(first, 1, lambda k: (0.02, 0.0, 0.0), enc)
+    assert first.last.values["innovation_ve"] > 1.0
+
+
+def test_a_biased_solution_still_flags_a_real_departure():
+    rng = np.random.default_rng(4)
+    enc = lambda k: (0.05, 0.0, 0.0) if not 300 <= k < 320 else (0.05, 0.0, 0.0)  # noqa: E731
+    # the VO, biased all along, sees the robot stop for 2 s (a wall) while the encoder goes on counting
+    vo = lambda k: ((0.036 if not 300 <= k < 320 else 0.0) + 0.002 * rng.normal(), 0.0, 0.0)  # noqa: E731
+    mon = SingularityMonitor("vo-nn-at")
+    out = _feed(mon, 400, vo, enc) + mon.flush()
+    assert len(out) == 1 and out[0]["solution"] == "encoder" and out[0]["cause"] == "wall-contact"
+    assert 30.0 <= out[0]["t_start"] <= 30.2 and 31.8 <= out[0]["t_end"] <= 32.4
+    ev = out[0]["details"]["evidence"]["disagreement-vo-encoder"]
+    assert ev["baseline"] > 0.3 and ev["scale"] > 0  # the bias (the encoder counts more) is the baseline
+
+
+def _stall_run(out, stall=(10.0, 11.0), T=20.0):
+    """A run table where the encoder freezes for ``stall`` (no increment at all), then jumps to catch up."""
+    rng = np.random.default_rng(0)
+    out.mkdir(parents=True, exist_ok=True)
+    ts = np.round(np.arange(0.0, T, 0.1), 6)
+    n = ts.size - 1
+    inc = np.tile([0.05, 0.0, 0.01], (n, 1))
+    P = np.zeros((ts.size, 3))
+    for k in range(n):
+        P[k + 1] = compose(P[k], inc[k])
+    gt = Trajectory(ts, P)
+    # the encoder logger: frozen inside the stall, then the whole motion at once on the first pair after it
+    E = P.copy()
+    frozen = (ts > stall[0]) & (ts <= stall[1])
+    last = None
+    for k in range(ts.size):
+        if frozen[k]:
+            if last is None:
+                last = E[k - 1].copy()
+            E[k] = last
+    enc = Trajectory(ts, E)
+    vo = inc + rng.normal(0, [0.001, 0.001, 0.0005], inc.shape)
+    V = np.zeros((ts.size, 3))
+    for k in range(n):
+        V[k + 1] = compose(V[k], vo[k])
+    diag = dict(t=ts[1:], t_prev=ts[:-1], n_points=np.full(n, 175.0), n_valid=np.full(n, 160.0),
+                valid_ratio=np.full(n, 0.9), rejection_ratio=rng.uniform(0.02, 0.06, n), residual=rng.uniform(0.008, 0.012, n),
+                reason=np.array(["converged"] * n), eig0=np.full(n, 30.0), condition=rng.uniform(3, 8, n),
+                weak_world_x=np.ones(n), weak_world_y=np.zeros(n), weak_theta=np.zeros(n),
+                dx=vo[:, 0], dy=vo[:, 1], dtheta=vo[:, 2])
+    (out / "diagnostics").mkdir(exist_ok=True)
+    write_table(diag, out / "diagnostics" / f"{VO}.parquet")
+    for name, tr in (("ground-truth", gt), ("encoder", enc), (VO, Trajectory(ts, V))):
+        write_tum(tr, out / "trajectories" / f"{name}.tum")
+    events = [dict(kind="odom_stall", t_start=stall[0], t_end=stall[1], pose=[0, 0, 0], magnitude=0.0,
+                   detail={"samples": int(frozen.sum())})]
+    run = dict(dataset=None, dataset_format="memory", world_name="test", seed=0, has_ground_truth=True,
+               solutions=["ground-truth", "encoder", VO], config={}, versions={}, timings={}, laser_mount=[0, 0, 0],
+               events=events, t0=0.0)
+    (out / "run.json").write_text(json.dumps(run))
+    (out / "evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
+    return out
+
+
+def test_odometry_stall_then_jump_is_found_named_and_scored(tmp_path):
+    run = _stall_run(tmp_path / "r")
+    rd = load_run(run)
+    meta, _ = detect_meta(rd, VO)
+    enc = [e for e in meta if e["solution"] == "encoder"]
+    assert [e["cause"] for e in enc] == ["odometry-stall"], meta
+    assert "odometry-stall" in enc[0]["indicators"]
+    assert enc[0]["t_start"] <= 10.4 and enc[0]["t_end"] >= 11.1  # through the jump that catches up
+    res = detect_run(run, score=True)
+    inc = [i for i in res["incidents"] if i["cause"] == "odometry-stall"]
+    assert len(inc) == 1 and inc[0]["solutions"] == ["encoder"]
+    assert set(inc[0]["detectors"]) >= {"meta-data"}
+    assert not [i for i in res["incidents"] if i["cause"] in ("wall-contact", "wheel-slip")]
+    s = res["score"]["detectors"]["meta-data"]["solutions"]["encoder"]
+    assert s["expected_events"] == 1 and s["found"] == 1 and s["named"] == 1 and s["precision"] == 1.0
+
+
+def test_a_robot_standing_still_is_no_stall():
+    mon = SingularityMonitor("vo")
+    out = _feed(mon, 80, lambda k: (0.0, 0.0, 0.0), lambda k: (0.0, 0.0, 0.0)) + mon.flush()
+    assert out == []
+
+
+def test_stressors_are_context_never_a_singularity():
+    # a fast turn in place on every pair, every source agreeing: stressors, and no event
+    mon = SingularityMonitor("vo")
+    turn = lambda k: (0.0, 0.0, 0.08)  # noqa: E731
+    out = _feed(mon, 60, turn, turn, turn) + mon.flush()
+    assert out == []
+    assert "fast-turn" in mon.last.stressors
+    big = SingularityMonitor("vo")
+    step = lambda k: (0.2, 0.0, 0.0)  # noqa: E731
+    assert _feed(big, 30, step, step, step) + big.flush() == []
+    assert "large-guess" in big.last.stressors
+
+
+def test_incidents_group_solutions_and_keep_the_detail(tmp_path):
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0), dropout=(6.0, 7.0))
+    res = detect_run(run)
+    causes = [i["cause"] for i in res["incidents"]]
+    assert "wall-contact" in causes and "sensor-dropout" in causes
+    wc = [i for i in res["incidents"] if i["cause"] == "wall-contact"][0]
+    assert wc["solutions"] == ["encoder"] and set(wc["detectors"]) == {"ground-truth", "meta-data"}
+    assert math.isfinite(wc["x"]) and math.isfinite(wc["y"])
+    assert wc["t_start_rel"] == pytest.approx(wc["t_start"] - 0.004)
+    assert any(k.startswith("disagreement") or k.startswith("error-") for k in wc["evidence"])
+    for inc in res["incidents"]:
+        for d in inc["detail"]:
+            assert d["cause"] in (inc["cause"], "unexplained")
