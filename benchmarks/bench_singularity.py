@@ -1,20 +1,30 @@
-"""Singularity identification scored against the testbed's event log, over the built-in worlds and seeds.
+"""Singularity identification scored against the testbed's event log on generated worlds, on real logs against
+their relations, and timed.
 
-Prints precision, recall, onset latency and cause accuracy per detector (ground-truth, meta-data, fused),
-pooled over every (world, seed) and per solution, and checks the targets: with ground truth recall >= 0.95
-and precision >= 0.9; from meta-data alone recall >= 0.8. See navscope.singularity.score for how events map
-to causes, which events each solution is expected to show and the matching tolerance. The row
-"(all but nn-*)" pools every solution except the point-to-point matchers, whose own erratic failures (real,
-but caused by no logged event) count as false positives against the log.
+Worlds: ``navscope.sim.generate`` worlds of every kind (office, warehouse, maze, corridor-rich). The detector
+thresholds were set on the five built-in worlds (dm-mapping, corridor, round-room, box-room, slippery) and on
+the generated worlds of seeds 0-5 of each kind (the development worlds); this benchmark uses seeds from 100
+on (eventful) and from 200 on (benign), which no threshold was set on.
 
-    .venv/bin/python benchmarks/bench_singularity.py [--seeds 0 1 2] [--worlds dm-mapping corridor ...]
-        [--duration S] [--solutions ground-truth,encoder,ins,vo-interp-at] [--json out.json]
+Prints, pooled over the eventful worlds: precision, recall, onset latency and cause accuracy per detector
+(ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes and which
+events each solution is expected to show); on the benign worlds (no contact, no faults), the meta-data
+alarms per 100 s per solution; with the real logs (../shared/data, skipped when absent), the meta-data
+detector's precision and recall against the relations' singular spans, the incident count with each
+incident's cause, and the time of ``detect_run`` against ``run_solutions`` on the same log; and the online
+monitor's update time per scan against the same monitor with batch window statistics (a median and MAD of
+the whole window each step, as before), measured in this run. Then the targets, met or not.
+
+    .venv/bin/python benchmarks/bench_singularity.py            # 32 eventful + 4 benign worlds, real logs
+    .venv/bin/python benchmarks/bench_singularity.py --quick    # 8 + 2 worlds of 45 s, no real logs
+        [--worlds N] [--benign N] [--max-duration S] [--no-real] [--json out.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,10 +32,14 @@ from pathlib import Path
 import numpy as np
 
 from navscope.nav import run_solutions
-from navscope.sim import BUILTIN_WORLDS, simulate
-from navscope.singularity import detect_run
+from navscope.sim import simulate
+from navscope.sim.generate import KINDS, generate_world
+from navscope.singularity import SingularityMonitor, detect_run
+from navscope.singularity._rundir import load_run
+from navscope.singularity.meta import monitor_inputs
 
 KEYS = ("true_positives", "detections", "unscored", "found", "expected_events", "named", "cause_correct", "matched")
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
 def _add(acc: dict, s: dict) -> None:
@@ -41,87 +55,211 @@ def _fmt(acc: dict) -> dict:
         "precision": tp / d if d else None,
         "recall": f / e if e else None,
         "latency_median": float(np.median(lat)) if lat else None,
-        "latency_p90": float(np.percentile(lat, 90)) if lat else None,
         "cause_accuracy": acc.get("named", 0) / f if f else None,
         "detections": d,
-        "unscored": acc.get("unscored", 0),
         "expected": e,
         "found": f,
     }
 
 
+def _worlds(n: int, base: int, benign: bool, max_duration: float) -> list:
+    out = []
+    for k in range(n):
+        kind = KINDS[k % len(KINDS)]
+        seed = base + k // len(KINDS)
+        out.append((kind, seed, generate_world(seed, kind, benign=benign, max_duration=max_duration)))
+    return out
+
+
+def _monitor_timing(run: Path, sol: str) -> dict:
+    """us per online update, incremental windows vs batch numpy statistics over the same rows."""
+    from navscope.singularity import _window
+    from navscope.singularity._common import robust_center_scale
+
+    rd = load_run(run)
+    rows = []
+    for kw in monitor_inputs(rd, sol):
+        kw = dict(kw)
+        kw.pop("vo_inc")  # a live system hands the row; the monitor computes the VO increment
+        rows.append(kw)
+
+    def timed() -> float:
+        best = float("inf")
+        for _ in range(3):
+            mon = SingularityMonitor(sol, mount=rd.laser_mount)
+            t = time.perf_counter()
+            for kw in rows:
+                mon.update(**kw)
+            best = min(best, (time.perf_counter() - t) / len(rows) * 1e6)
+        return best
+
+    inc = timed()
+    orig = _window.Window.stats
+
+    def batch(self, floor: float = 0.0):
+        if not self.s:
+            return 0.0, float(floor), 0
+        m, s = robust_center_scale(np.fromiter(self.fifo, float), floor)
+        return m, s, len(self.s)
+
+    _window.Window.stats = batch  # type: ignore[method-assign]
+    try:
+        bat = timed()
+    finally:
+        _window.Window.stats = orig  # type: ignore[method-assign]
+    return {"rows": len(rows), "incremental_us": inc, "batch_us": bat}
+
+
+def _real(name: str, tmp: Path) -> dict | None:
+    clf = {"intel": DATA / "intel-lab" / "intel.clf", "fr079": DATA / "fr079" / "fr079.clf"}[name]
+    rel = clf.with_suffix(".relations")
+    if not clf.is_file() or not rel.is_file():
+        print(f"{name}: real log not present in {DATA}, skipped")
+        return None
+    t = time.perf_counter()
+    run = run_solutions(clf, tmp / name)
+    t_run = time.perf_counter() - t
+    t = time.perf_counter()
+    res = detect_run(run, relations=rel, score=True)
+    t_det = time.perf_counter() - t
+    sc = res["score"]["detectors"]["meta-data"]
+    causes: dict[str, int] = {}
+    for i in res["incidents"]:
+        causes[i["cause"]] = causes.get(i["cause"], 0) + 1
+    row = {"run_seconds": t_run, "detect_seconds": t_det, "ratio": t_det / t_run, "incidents": len(res["incidents"]),
+           "singularities": len(res["events"]), "incident_causes": causes, "overall": _fmt(sc["overall"]),
+           "solutions": {s: _fmt(v) for s, v in sc["solutions"].items()}}
+    o = row["overall"]
+    f = lambda v: "  -  " if v is None else f"{v:5.3f}"  # noqa: E731
+    print(f"{name}: run {t_run:.1f} s, singularities {t_det:.1f} s (ratio {t_det / t_run:.2f}); "
+          f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}; "
+          f"meta-data vs relations P {f(o['precision'])} R {f(o['recall'])} ({o['found']}/{o['expected']} spans)")
+    for s, v in row["solutions"].items():
+        print(f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  spans {v['expected']:4d}")
+    row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
+    return row
+
+
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--worlds", nargs="+", default=list(BUILTIN_WORLDS))
-    ap.add_argument("--duration", type=float, default=None, help="simulated seconds per trial (default: whole route)")
-    ap.add_argument("--solutions", default=None, help="comma-separated (default: all)")
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="8 eventful + 2 benign worlds of 45 s, no real logs")
+    ap.add_argument("--worlds", type=int, default=None, help="eventful generated worlds (default 32; quick 8)")
+    ap.add_argument("--benign", type=int, default=None, help="benign generated worlds (default 4; quick 2)")
+    ap.add_argument("--max-duration", type=float, default=None, help="simulated seconds per world (default 75; quick 45)")
+    ap.add_argument("--no-real", action="store_true", help="skip the Intel and FR079 logs")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
+    nw = a.worlds if a.worlds is not None else (8 if a.quick else 32)
+    nb = a.benign if a.benign is not None else (2 if a.quick else 4)
+    dur = a.max_duration if a.max_duration is not None else (45.0 if a.quick else 75.0)
+    real = not (a.quick or a.no_real)
     pooled: dict = {}
     per_sol: dict = {}
     trials = []
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="bench-sing-") as tmp:
-        for w in a.worlds:
-            for seed in a.seeds:
-                ts = time.perf_counter()
-                ds = simulate(w, seed=seed, duration=a.duration)
-                run = run_solutions(ds, Path(tmp) / f"{w}-{seed}", solutions=a.solutions)
-                td = time.perf_counter()
-                res = detect_run(run, score=True, dataset=ds)
-                t_detect = time.perf_counter() - td
-                kinds = {}
-                for e in ds.events:
-                    kinds[e.kind] = kinds.get(e.kind, 0) + 1
-                row = {"world": w, "seed": seed, "events": kinds, "singularities": len(res["events"]),
-                       "seconds": round(time.perf_counter() - ts, 2), "detect_seconds": round(t_detect, 3)}
-                for det, d in res["score"]["detectors"].items():
-                    _add(pooled.setdefault(det, {}), d["overall"])
-                    row[det] = _fmt({**d["overall"]})
-                    for sol, s in d["solutions"].items():
-                        _add(per_sol.setdefault(det, {}).setdefault(sol, {}), s)
-                trials.append(row)
-                g, m = row["ground-truth"], row["meta-data"]
-                f = lambda v: "  -  " if v is None else f"{v:5.2f}"  # noqa: E731
-                print(f"{w:11s} seed {seed}: {len(ds.events):3d} events, {row['singularities']:3d} singularities | "
-                      f"gt P {f(g['precision'])} R {f(g['recall'])} | meta P {f(m['precision'])} R {f(m['recall'])} | "
-                      f"{row['seconds']:.1f} s (detect {t_detect:.2f} s)", flush=True)
+    benign_rows = []
+    timing = None
+    f = lambda v: "  -  " if v is None else f"{v:5.2f}"  # noqa: E731
+    with tempfile.TemporaryDirectory(prefix="bench-sing-") as tmpd:
+        tmp = Path(tmpd)
+        for kind, seed, g in _worlds(nw, 100, False, dur):
+            ts = time.perf_counter()
+            ds = simulate(g.text, seed=0)
+            run = run_solutions(ds, tmp / f"{kind}-{seed}")
+            td = time.perf_counter()
+            res = detect_run(run, score=True, dataset=ds)
+            t_detect = time.perf_counter() - td
+            if timing is None:
+                timing = _monitor_timing(run, "vo-plicp-at")
+            kinds: dict[str, int] = {}
+            for e in ds.events:
+                kinds[e.kind] = kinds.get(e.kind, 0) + 1
+            row = {"world": g.world.name, "events": kinds, "incidents": len(res["incidents"]),
+                   "singularities": len(res["events"]), "seconds": round(time.perf_counter() - ts, 2),
+                   "detect_seconds": round(t_detect, 3)}
+            for det, d in res["score"]["detectors"].items():
+                _add(pooled.setdefault(det, {}), d["overall"])
+                row[det] = _fmt({**d["overall"]})
+                for sol, s in d["solutions"].items():
+                    _add(per_sol.setdefault(det, {}).setdefault(sol, {}), s)
+            trials.append(row)
+            gg, m = row["ground-truth"], row["meta-data"]
+            print(f"{g.world.name:22s} {len(ds.events):3d} events, {row['incidents']:3d} incidents "
+                  f"({row['singularities']:3d} singularities) | gt P {f(gg['precision'])} R {f(gg['recall'])} | "
+                  f"meta P {f(m['precision'])} R {f(m['recall'])} | {row['seconds']:.1f} s (detect {t_detect:.2f} s)",
+                  flush=True)
+        for kind, seed, g in _worlds(nb, 200, True, dur):
+            ds = simulate(g.text, seed=0)
+            run = run_solutions(ds, tmp / f"benign-{kind}-{seed}")
+            res = detect_run(run, score=True, dataset=ds)
+            span = float(ds.ground_truth.t[-1] - ds.ground_truth.t[0])
+            alarms: dict[str, int] = {}
+            for e in res["events"]:
+                if "meta-data" in e["detectors"]:
+                    alarms[e["solution"]] = alarms.get(e["solution"], 0) + 1
+            contact = sum(1 for e in ds.events if e.kind == "contact")
+            benign_rows.append({"world": g.world.name, "seconds": span, "alarms": alarms, "contacts": contact,
+                                "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"]) for i in res["incidents"]]})
+            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: meta-data alarms {alarms or 'none'}", flush=True)
+        real_rows = {}
+        if real:
+            for name in ("intel", "fr079"):
+                r = _real(name, tmp)
+                if r is not None:
+                    real_rows[name] = r
     print()
-    f = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
-    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'recall':>7s} {'lat.med':>7s} {'lat.p90':>7s} {'cause':>6s} "
-          f"{'det':>5s} {'unsc.':>5s} {'found/expected':>15s}")
-    summary = {}
+    ff = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
+    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'recall':>7s} {'lat.med':>7s} {'cause':>6s} "
+          f"{'det':>5s} {'found/expected':>15s}")
+    summary: dict = {}
     for det in ("ground-truth", "meta-data", "fused"):
-        no_nn: dict = {}
-        for sol, acc in per_sol.get(det, {}).items():
-            if not sol.startswith("vo-nn-"):
-                _add(no_nn, acc)
-        rows = [("(all)", pooled.get(det, {})), ("(all but nn-*)", no_nn)] + sorted(per_sol.get(det, {}).items())
+        rows = [("(all)", pooled.get(det, {}))] + sorted(per_sol.get(det, {}).items())
         summary[det] = {}
         for sol, acc in rows:
             r = _fmt(acc)
             summary[det][sol] = r
-            if not sol.startswith("(all") and not r["detections"] and not r["expected"]:
+            if sol != "(all)" and not r["detections"] and not r["expected"]:
                 continue
-            print(f"{det:13s} {sol:15s} {f(r['precision']):>9s} {f(r['recall']):>7s} {f(r['latency_median']):>7s} "
-                  f"{f(r['latency_p90']):>7s} {f(r['cause_accuracy']):>6s} {r['detections']:5d} {r['unscored']:5d} "
-                  f"{r['found']:7d}/{r['expected']:<7d}")
-    g, m = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"]
+            print(f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['recall']):>7s} {ff(r['latency_median']):>7s} "
+                  f"{ff(r['cause_accuracy']):>6s} {r['detections']:5d} {r['found']:7d}/{r['expected']:<7d}")
+    worst = 0.0
+    per100: dict[str, float] = {}
+    tot_s = sum(b["seconds"] for b in benign_rows) or 1.0
+    for b in benign_rows:
+        for sol, n in b["alarms"].items():
+            per100[sol] = per100.get(sol, 0.0) + n
+    per100 = {s: 100.0 * n / tot_s for s, n in per100.items()}
+    worst = max(per100.values()) if per100 else 0.0
+    print(f"\nbenign worlds ({len(benign_rows)}, {tot_s:.0f} s): meta-data alarms per 100 s per solution "
+          f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none'}")
+    if timing:
+        print(f"online monitor update: {timing['incremental_us']:.1f} us per scan (batch window statistics "
+              f"{timing['batch_us']:.1f} us, {timing['batch_us'] / timing['incremental_us']:.1f}x) over {timing['rows']} rows")
+    g, m, fu = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"], summary["fused"]["(all)"]
     checks = [
-        ("ground truth: recall >= 0.95", g["recall"], 0.95),
-        ("ground truth: precision >= 0.9", g["precision"], 0.9),
-        ("meta-data alone: recall >= 0.8", m["recall"], 0.8),
+        ("ground truth: precision >= 0.9", g["precision"], 0.9, True),
+        ("ground truth: recall >= 0.95", g["recall"], 0.95, True),
+        ("meta-data alone: precision >= 0.85", m["precision"], 0.85, True),
+        ("meta-data alone: recall >= 0.8", m["recall"], 0.8, True),
+        ("cause accuracy (fused) >= 0.9", fu["cause_accuracy"], 0.9, True),
+        ("benign: <= 1 meta alarm / 100 s / solution", worst, 1.0, False),
     ]
+    if timing:
+        checks.append(("online monitor update <= 100 us", timing["incremental_us"], 100.0, False))
+    for name, r in real_rows.items():
+        checks.append((f"{name}: meta-data vs relations precision >= 0.8", r["overall"]["precision"], 0.8, True))
+        checks.append((f"{name}: meta-data vs relations recall >= 0.8", r["overall"]["recall"], 0.8, True))
+        checks.append((f"{name}: singularities <= 0.5 x run time", r["ratio"], 0.5, False))
     print()
-    for name, v, thr in checks:
-        ok = v is not None and v >= thr
-        print(f"target {name:34s} measured {f(v)}  {'met' if ok else 'NOT met'}")
-    print(f"\n{len(trials)} trials in {time.perf_counter() - t0:.1f} s")
+    for name, v, thr, higher in checks:
+        ok = v is not None and (v >= thr if higher else v <= thr)
+        print(f"target {name:48s} measured {ff(v)}  {'met' if ok else 'NOT met'}")
+    print(f"\n{len(trials)} eventful + {len(benign_rows)} benign worlds in {time.perf_counter() - t0:.1f} s")
     if a.json:
-        a.json.write_text(json.dumps({"trials": trials, "summary": summary}, indent=1, default=float))
+        a.json.write_text(json.dumps({"trials": trials, "benign": benign_rows, "summary": summary, "real": real_rows,
+                                      "monitor_timing": timing}, indent=1, default=float))
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._common import robust_center_scale
 from navscope.singularity._rundir import load_run
-from navscope.singularity._window import RateWindow, Window
+from navscope.singularity._window import RateWindow, Window, batch_stats
 from navscope.singularity.meta import detect_meta, monitor_inputs
 from navscope.trajectory import Trajectory, compose, write_tum
 from navscope.nav.run import write_table
@@ -24,18 +24,37 @@ VO = "vo-interp-at"
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False, width=32), min_size=1, max_size=60),
-       st.integers(1, 25), st.floats(0.0, 2.0))
-def test_window_median_and_mad_equal_the_batch_statistics(xs, n, floor):
-    w = Window(n)
+@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False, width=32), min_size=1, max_size=80),
+       st.integers(1, 40), st.floats(0.0, 2.0), st.sampled_from([0.0, 0.9, 0.95]))
+def test_window_median_and_sigma_equal_the_batch_statistics(xs, n, floor, q):
+    w = Window(n, tail_q=q)
     for k, x in enumerate(xs):
         w.add(float(x))
         last = np.asarray(xs[max(0, k + 1 - n):k + 1], dtype=float)
         med, sig, cnt = w.stats(floor)
-        m2, s2 = robust_center_scale(last, floor)
+        m2, s2 = batch_stats(last, floor, q)
         assert cnt == last.size
         assert med == pytest.approx(m2, abs=1e-9)
         assert sig == pytest.approx(s2, abs=1e-9)
+        if q == 0.0:
+            assert (m2, s2) == pytest.approx(robust_center_scale(last, floor), abs=1e-9)
+
+
+def test_a_refreshed_sigma_is_exact_every_refresh_values():
+    rng = np.random.default_rng(1)
+    w = Window(30, refresh=5)
+    xs = rng.standard_t(3, 200)
+    last = None
+    for k, x in enumerate(xs):
+        w.add(float(x))
+        m, s, _ = w.stats()
+        m2, s2 = batch_stats(xs[max(0, k - 29):k + 1])
+        assert m == pytest.approx(m2)  # the median is exact on every value
+        if k < 29 or (k - 28) % 5 == 0:  # filling, or `refresh` values after the last computation: afresh
+            assert s == pytest.approx(s2)
+            last = s2
+        else:  # in between, the sigma last computed
+            assert s == pytest.approx(last)
 
 
 def test_window_ignores_non_finite_values_and_rates_count_flags():

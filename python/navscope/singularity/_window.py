@@ -1,6 +1,9 @@
 """Incremental robust window statistics: the median and the MAD of the last ``n`` values in O(log n) per query.
 
-The window keeps its values in arrival order (to drop the oldest) and sorted (``bisect``). The median is read
+With ``tail_q`` (e.g. 0.95) the sigma also sees the tails: the larger of 1.4826 MAD and the ``tail_q``
+order statistic of the absolute deviations over its Gaussian value (for Gaussian values both agree; for a
+heavy-tailed quantity, a real robot's odometry against its scan matcher, the MAD alone understates the
+spread). The window keeps its values in arrival order (to drop the oldest) and sorted (``bisect``). The median is read
 off the sorted list; the MAD is the median of ``|x - median|``, whose k-th smallest value is the k-th smallest
 of two sorted sequences (the deviations below the median, read from the median outward, and those above it),
 found by a binary search over how many come from each. The results equal
@@ -17,17 +20,51 @@ from collections import deque
 __all__ = ["Window", "RateWindow"]
 
 MAD_TO_SIGMA = 1.4826
+TAIL_MIN = 20  # the tail quantile is used from this many values on
+
+
+def _tail_z(q: float) -> float:
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(0.5 + q / 2.0)
+
+
+def batch_stats(x, floor: float = 0.0, tail_q: float = 0.0) -> tuple[float, float]:
+    """The same statistics of a whole array at once: the median and the larger of 1.4826 MAD and (with
+    ``tail_q`` and at least 20 values) the ``tail_q`` order statistic of the absolute deviations over its
+    Gaussian value (1.96 for 0.95), at least ``floor``."""
+    import numpy as np
+
+    v = np.asarray(x, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return 0.0, float(floor)
+    med = float(np.median(v))
+    dev = np.sort(np.abs(v - med))
+    n = dev.size
+    sig = float(np.median(dev)) * MAD_TO_SIGMA
+    if tail_q > 0.5 and n >= TAIL_MIN:
+        k = min(n - 1, max(0, math.ceil(tail_q * n) - 1))
+        sig = max(sig, float(dev[k]) / _tail_z(tail_q))
+    return med, max(sig, float(floor))
 
 
 class Window:
-    """The last ``n`` finite values; :meth:`stats` gives (median, 1.4826 MAD at least ``floor``, count)."""
+    """The last ``n`` finite values; :meth:`stats` gives (median, 1.4826 MAD at least ``floor``, count).
 
-    __slots__ = ("n", "fifo", "s")
+    ``refresh``: the MAD is computed afresh after every ``refresh`` values added (1: on every query; more:
+    the spread of a 100-value window hardly moves with one value, and the median is always exact)."""
 
-    def __init__(self, n: int) -> None:
+    __slots__ = ("n", "fifo", "s", "refresh", "tail_q", "_mad", "_age")
+
+    def __init__(self, n: int, refresh: int = 1, tail_q: float = 0.0) -> None:
         self.n = int(n)
         self.fifo: deque[float] = deque()
         self.s: list[float] = []
+        self.refresh = max(1, int(refresh))
+        self.tail_q = float(tail_q)
+        self._mad = 0.0
+        self._age = -1  # values added since the MAD was computed (-1: never)
 
     def __len__(self) -> int:
         return len(self.s)
@@ -40,6 +77,8 @@ class Window:
             del self.s[bisect_left(self.s, old)]
         self.fifo.append(x)
         insort(self.s, x)
+        if self._age >= 0:
+            self._age += 1
 
     def median(self) -> float:
         s = self.s
@@ -75,13 +114,20 @@ class Window:
         if n == 0:
             return 0.0, float(floor), 0
         m = self.median()
-        j = bisect_left(self.s, m)
-        h = n // 2
-        if n % 2:
-            mad = self._kth_dev(m, j, h)
-        else:
-            mad = 0.5 * (self._kth_dev(m, j, h - 1) + self._kth_dev(m, j, h))
-        return m, max(mad * MAD_TO_SIGMA, float(floor)), n
+        if self._age < 0 or self._age >= self.refresh or n < self.n:
+            j = bisect_left(self.s, m)
+            h = n // 2
+            if n % 2:
+                mad = self._kth_dev(m, j, h)
+            else:
+                mad = 0.5 * (self._kth_dev(m, j, h - 1) + self._kth_dev(m, j, h))
+            sig = mad * MAD_TO_SIGMA
+            if self.tail_q > 0.5 and n >= TAIL_MIN:
+                k = min(n - 1, max(0, math.ceil(self.tail_q * n) - 1))
+                sig = max(sig, self._kth_dev(m, j, k) / _tail_z(self.tail_q))
+            self._mad = sig
+            self._age = 0
+        return m, max(self._mad, float(floor)), n
 
 
 class RateWindow:

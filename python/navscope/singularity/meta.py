@@ -63,9 +63,18 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
     if all(c in tab for c in ("dx", "dy", "dtheta")):  # the VO's body-frame increments, for the whole table
         lin = np.column_stack([np.asarray(tab[c], dtype=float) for c in ("dx", "dy", "dtheta")])
         vo = body_increment_from_laser(lin, rd.laser_mount)
-    cols = [c for c in tab if c in META_COLUMNS]
-    lists = [np.asarray(tab[c]).tolist() for c in cols]
-    tprev = t_prev.tolist()
+    cols = [c for c in tab if c in META_COLUMNS and c != "t_prev"]
+    lists = []
+    for c in cols:
+        col = np.asarray(tab[c])
+        if col.dtype.kind in "SO" and c == "reason":
+            lists.append([v.decode() if isinstance(v, bytes) else str(v) for v in col.tolist()])
+        elif col.dtype.kind in "fiub":
+            lists.append(col.astype(float).tolist())
+        else:
+            lists.append([_scalar(v) for v in col.tolist()])
+    cols.append("t_prev")
+    lists.append(t_prev.tolist())
     none = [None] * t.size
     enc_l = enc.tolist() if enc is not None else none
     ins_l = ins.tolist() if ins is not None else none
@@ -74,11 +83,10 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
     tilt_l = tilt.tolist() if tilt is not None else none
     fr_l = frozen.tolist() if frozen is not None else none
     pose_l = poses.tolist() if poses is not None else none
+    rows = list(zip(*lists))
     for i in order.tolist():
-        row = {c: _scalar(v[i]) for c, v in zip(cols, lists)}
-        row["t_prev"] = tprev[i]
         yield {
-            "meta": row,
+            "meta": dict(zip(cols, rows[i])),
             "encoder_inc": enc_l[i],
             "ins_inc": ins_l[i],
             "vo_inc": vo_l[i],

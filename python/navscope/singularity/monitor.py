@@ -10,10 +10,14 @@ meta-data detector (:func:`detect_meta`) is this monitor run over the recorded t
 for the whole table at once), so the two agree by construction (tested).
 
 Self-calibration: every indicator is judged against the solution's own running baseline, the median and
-sigma = 1.4826 MAD of the last ``history`` values of that quantity that did not fire (after ``adapt``
+a sigma of the last ``history`` values of that quantity that did not fire (after ``adapt``
 consecutive firing steps the values enter anyway, so a lasting change of regime becomes the new normal),
-kept incrementally (:mod:`navscope.singularity._window`: O(log n) per update), and used after
-``min_history`` values; before that only the absolute bars apply. ``k`` = 5. A solution that always
+kept incrementally (:mod:`navscope.singularity._window`: O(log n) per update; the sigma of a full window is
+computed afresh every ``sigma_refresh`` (10) values, the median on every one), and used after
+``min_history`` values; before that only the absolute bars apply. ``k`` = 5. The sigma is tail-aware: the
+larger of 1.4826 MAD and the ``tail_q`` (0.95) order statistic of the absolute deviations over 1.96 (equal
+for Gaussian values; a real robot's wheel odometry against its scan matcher is heavy-tailed, and the MAD
+alone put its everyday slips over the bar). A solution that always
 disagrees with the encoder by a bias has that bias as its baseline and is not flagged for being itself.
 
 Indicators (``fired`` when the strength reaches 1; the strength is the value's excess over its baseline in
@@ -125,6 +129,8 @@ class MonitorParams:
     persistent: int = 3
     stall_eps: float = 1e-6
     stall_min: int = 3
+    sigma_refresh: int = 10
+    tail_q: float = 0.95
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any] | None) -> "MonitorParams":
@@ -162,8 +168,8 @@ class _History:
 
     __slots__ = ("w", "run")
 
-    def __init__(self, n: int):
-        self.w = Window(n)
+    def __init__(self, n: int, refresh: int = 1, tail_q: float = 0.0):
+        self.w = Window(n, refresh, tail_q)
         self.run = 0
 
     def stats(self, floor: float) -> tuple[float, float, int]:
@@ -284,7 +290,7 @@ class SingularityMonitor:
         n = self.p.history
         keys = ["valid_ratio", "rejection", "residual", "points", "cond", "eig", "tilt"]
         keys += [f"{pair}{j}" for pair in ("ve", "vi", "ei") for j in range(3)]
-        self._h = {k: _History(n) for k in keys}
+        self._h = {k: _History(n, self.p.sigma_refresh, self.p.tail_q) for k in keys}
         self._cap = RateWindow(n)
         self._osc = RateWindow(n)
         self._open: dict[str, _Open] = {}
