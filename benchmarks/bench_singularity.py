@@ -9,7 +9,8 @@ on (eventful) and from 200 on (benign), which no threshold was set on.
 Prints, pooled over the eventful worlds: precision, recall, onset latency and cause accuracy per detector
 (ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes and which
 events each solution is expected to show); on the benign worlds (no contact, no faults), the meta-data
-alarms per 100 s per solution; with the real logs (../shared/data, skipped when absent), the meta-data
+false alarms (meta-data singularities the ground-truth detector does not confirm) per 100 s per solution; with the
+real logs (../shared/data, skipped when absent), the meta-data
 detector's precision and recall against the relations' singular spans, the incident count with each
 incident's cause, and the time of ``detect_run`` against ``run_solutions`` on the same log; and the online
 monitor's update time per scan against the same monitor with batch window statistics (a median and MAD of
@@ -159,6 +160,7 @@ def main() -> int:
     t0 = time.perf_counter()
     benign_rows = []
     timing = None
+    longest: tuple[int, Path] | None = None
     f = lambda v: "  -  " if v is None else f"{v:5.2f}"  # noqa: E731
     with tempfile.TemporaryDirectory(prefix="bench-sing-") as tmpd:
         tmp = Path(tmpd)
@@ -169,8 +171,9 @@ def main() -> int:
             td = time.perf_counter()
             res = detect_run(run, score=True, dataset=ds)
             t_detect = time.perf_counter() - td
-            if timing is None:
-                timing = _monitor_timing(run, "vo-plicp-at")
+            n_rows = len(load_run(run).diagnostics.get("vo-plicp-at", {}).get("t", ()))
+            if longest is None or n_rows > longest[0]:
+                longest = (n_rows, run)
             kinds: dict[str, int] = {}
             for e in ds.events:
                 kinds[e.kind] = kinds.get(e.kind, 0) + 1
@@ -194,13 +197,21 @@ def main() -> int:
             res = detect_run(run, score=True, dataset=ds)
             span = float(ds.ground_truth.t[-1] - ds.ground_truth.t[0])
             alarms: dict[str, int] = {}
+            confirmed: dict[str, int] = {}
             for e in res["events"]:
                 if "meta-data" in e["detectors"]:
-                    alarms[e["solution"]] = alarms.get(e["solution"], 0) + 1
+                    # an alarm the ground truth confirms (the solution's error departed from its own baseline)
+                    # is a real failure of that solution, not a false alarm
+                    d = confirmed if "ground-truth" in e["detectors"] else alarms
+                    d[e["solution"]] = d.get(e["solution"], 0) + 1
             contact = sum(1 for e in ds.events if e.kind == "contact")
-            benign_rows.append({"world": g.world.name, "seconds": span, "alarms": alarms, "contacts": contact,
+            benign_rows.append({"world": g.world.name, "seconds": span, "alarms": alarms, "confirmed": confirmed,
+                                "contacts": contact,
                                 "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"]) for i in res["incidents"]]})
-            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: meta-data alarms {alarms or 'none'}", flush=True)
+            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: meta-data false alarms {alarms or 'none'}, "
+                  f"confirmed by the ground truth {confirmed or 'none'}", flush=True)
+        if longest is not None:
+            timing = _monitor_timing(longest[1], "vo-plicp-at")
         real_rows = {}
         if real:
             for name in ("intel", "fr079"):
@@ -230,7 +241,8 @@ def main() -> int:
             per100[sol] = per100.get(sol, 0.0) + n
     per100 = {s: 100.0 * n / tot_s for s, n in per100.items()}
     worst = max(per100.values()) if per100 else 0.0
-    print(f"\nbenign worlds ({len(benign_rows)}, {tot_s:.0f} s): meta-data alarms per 100 s per solution "
+    print(f"\nbenign worlds ({len(benign_rows)}, {tot_s:.0f} s): meta-data false alarms (not confirmed by the ground "
+          f"truth) per 100 s per solution "
           f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none'}")
     if timing:
         print(f"online monitor update: {timing['incremental_us']:.1f} us per scan (batch window statistics "

@@ -50,7 +50,7 @@ def test_a_refreshed_sigma_is_exact_every_refresh_values():
         m, s, _ = w.stats()
         m2, s2 = batch_stats(xs[max(0, k - 29):k + 1])
         assert m == pytest.approx(m2)  # the median is exact on every value
-        if k < 29 or (k - 28) % 5 == 0:  # filling, or `refresh` values after the last computation: afresh
+        if k % 5 == 0:  # `refresh` values after the last computation: afresh
             assert s == pytest.approx(s2)
             last = s2
         else:  # in between, the sigma last computed

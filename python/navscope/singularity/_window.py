@@ -114,7 +114,7 @@ class Window:
         if n == 0:
             return 0.0, float(floor), 0
         m = self.median()
-        if self._age < 0 or self._age >= self.refresh or n < self.n:
+        if self._age < 0 or self._age >= self.refresh:
             j = bisect_left(self.s, m)
             h = n // 2
             if n % 2:

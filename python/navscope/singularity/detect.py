@@ -90,7 +90,8 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     """All fused per-solution singularities of a loaded run (no files written). ``dataset``: the run's dataset
     in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
     ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
-    a reference-only singularity without a cause is kept only from this severity on). ``relations``: a
+    a reference-only singularity without a cause is kept only from this severity on), ``min_severity_single``
+(1.5: a meta-data-only singularity of a single scan pair is kept only from this severity on). ``relations``: a
     relations file or object, the reference (detector ``relations``) when the run has no ground truth;
     ``relations_max_span`` (10 s): only relations spanning at most this long are used.
     ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
@@ -146,6 +147,10 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     min_sev = float(params.get("min_severity_unexplained", 2.0))
     fused = [e for e in fused if not (e["cause"] == "unexplained" and "meta-data" not in e["detectors"]
                                       and e["severity"] < min_sev)]
+    # one scan pair just over the bar, seen by the meta-data detector alone, is the tail of the solution's own
+    # distribution (with k = 5 over thousands of pairs a heavy tail puts a few there by chance)
+    min_single = float(params.get("min_severity_single", 1.5))
+    fused = [e for e in fused if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)]
     for i, e in enumerate(fused, start=1):
         if gt is not None and len(gt):
             e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]
@@ -156,6 +161,12 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
         ordered.update(e)
         fused[i - 1] = ordered
     return fused
+
+
+def _n_steps(e: dict) -> int:
+    d = (e.get("details") or {}).get("meta-data")
+    parts = d if isinstance(d, list) else [d or {}]
+    return sum(int(p.get("n_steps", 1)) for p in parts)
 
 
 def _local_relations(relations, max_span: float):

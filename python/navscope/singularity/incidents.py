@@ -2,7 +2,7 @@
 
 The fused per-solution singularities (:func:`navscope.singularity.fuse.fuse`) of all solutions are grouped:
 two of them belong to one incident when they name the same cause and their windows overlap or lie within
-``gap`` (1 s) of each other (one robot: the same time is the same place). A singularity whose cause is
+``gap`` (2 s) of each other (one robot: the same time is the same place). A singularity whose cause is
 ``unexplained`` joins the named incident it overlaps most, else the unexplained ones form incidents of their
 own. Each incident is a dict (the format of ``RUN/singularities.json["incidents"]``)::
 
@@ -56,7 +56,7 @@ def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
     return min(a1, b1) - max(a0, b0)
 
 
-def build_incidents(events: list[dict], t0: float, reference: Trajectory | None = None, gap: float = 1.0,
+def build_incidents(events: list[dict], t0: float, reference: Trajectory | None = None, gap: float = 2.0,
                     log_events: list[Any] | None = None) -> list[dict]:
     """Group per-solution singularities (with ``id``) into incidents (see the module docstring).
     ``log_events``: the testbed's event log (``navscope.dataset.Event``), whose ``mover_in_view`` events
