@@ -233,3 +233,21 @@ def test_incidents_group_solutions_and_keep_the_detail(tmp_path):
     for inc in res["incidents"]:
         for d in inc["detail"]:
             assert d["cause"] in (inc["cause"], "unexplained")
+
+
+def test_worker_processes_give_the_serial_result(tmp_path):
+    import shutil
+
+    from navscope.singularity.detect import detect
+
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0), dropout=(6.0, 7.0), degen=(20.0, 24.0))
+    shutil.copy(run / "diagnostics" / f"{VO}.parquet", run / "diagnostics" / "vo-plicp-at.parquet")
+    shutil.copy(run / "trajectories" / f"{VO}.tum", run / "trajectories" / "vo-plicp-at.tum")
+    rd = load_run(run)
+    seen = []
+    serial = detect(rd, workers=1)
+    forked = detect(rd, workers=2, progress=lambda stage, done, total: seen.append((stage, done, total)))
+    assert json.dumps(serial, sort_keys=True, default=str) == json.dumps(forked, sort_keys=True, default=str)
+    assert {e["solution"] for e in serial} >= {VO, "vo-plicp-at", "encoder"}
+    meta = [x for x in seen if x[0] == "meta-data"]
+    assert meta[-1][1] == meta[-1][2] == 2 * len(rd.diagnostics[VO]["t"])

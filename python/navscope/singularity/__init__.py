@@ -1,22 +1,57 @@
 """Performance singularities: where, when and why each navigation solution stops being well behaved.
 
-Two detectors, fused per solution (:mod:`navscope.singularity.fuse`):
+Detectors, fused per solution (:mod:`navscope.singularity.fuse`), then grouped into incidents
+(:mod:`navscope.singularity.incidents`):
 
-* the ground-truth detector (:mod:`navscope.singularity.gt`): spikes, steps and drift-rate changes in the
-  per-step relative-motion error, by median/MAD statistics over a sliding window, self-calibrated per run;
-* the meta-data detector (:mod:`navscope.singularity.monitor`): the matcher's real-time meta-data and the
-  disagreement of VO, encoder and INS increments, online (:class:`SingularityMonitor`) and offline (the
-  same monitor over the recorded table, :mod:`navscope.singularity.meta`).
+* ``ground-truth`` (:mod:`navscope.singularity.gt`): spikes, steps and drift-rate changes in the per-step
+  relative-motion error, each judged against the solution's own sliding baseline;
+* ``relations`` (the same detector over a relations file, Kuemmerle et al.): the reference of a real log
+  without ground truth; each local relation's error is judged against the solution's own distribution;
+* ``meta-data`` (:mod:`navscope.singularity.monitor`): the matcher's real-time meta-data and the
+  disagreement of VO, encoder and INS increments, each indicator against the solution's own running
+  baseline; online (:class:`SingularityMonitor`) and offline (the same monitor over the recorded table, with
+  the table's increments computed at once: :mod:`navscope.singularity.meta`).
 
-``detect_run(run_dir, score=False)`` writes ``RUN/singularities.json``; scoring against the testbed's event
-log is in :mod:`navscope.singularity.score`; test specifications in :mod:`navscope.singularity.spec`;
-per-iteration analysis in :mod:`navscope.singularity.analyze`; figures in :mod:`navscope.singularity.figures`.
+``detect_run(run_dir, score=False, relations=None, progress=None)`` writes ``RUN/singularities.json``::
+
+    {
+      "incidents": [ {id, t_start, t_end, t_start_rel, t_end_rel, x, y, cause, severity, level, solutions,
+                      detectors, evidence, stressors, detail}, ... ],
+      "events":    [ the per-solution singularities (the incidents' detail), with "S001"... ids ],
+      "t0":        the first scan's stamp (the origin of every *_rel time),
+      "score":     null, or the score against the event log / the relations (navscope.singularity.score)
+    }
+
+An incident is one singularity at one time and place with one cause: the solutions affected, the
+detectors that agree, the cause's evidence (indicator -> {value, baseline, scale}: the value against the
+solution's own baseline median and sigma), its severity and the stressors present. Times ``t_start``,
+``t_end`` are data stamps (the trajectories' clock), ``*_rel`` relative to the first scan; ``x, y`` the
+reference pose (ground truth, else the run's best trajectory) at ``t_start``.
+
+Severity, on one scale for every detector: the peak strength of the indicators, in multiples of the
+detection threshold (1 = at the threshold; for the self-calibrated indicators the threshold is ``k`` = 5
+sigmas of the solution's own baseline, or the absolute bar where that is higher), capped at 10. Level: low
+below 2, medium from 2, high from 4.
+
+Causes (:data:`CAUSES`): wall-contact, wheel-slip, degenerate-geometry, low-overlap, outliers,
+dynamic-obstacle, sensor-dropout, scan-plane-tilt, odometry-stall, unexplained. Stressors
+(:data:`navscope.singularity.monitor.STRESSORS`): fast-turn, large-guess, low-overlap, mover-in-view; a
+stressor is context and never an incident on its own (a fast turn the solution survives is no failure).
+
+Each per-solution record (``events``) has ``id, solution, t_start, t_end, t_start_rel, t_end_rel, t_peak,
+pose, severity, level, indicators, cause, detectors, stressors, details`` (``details`` holds each detector's
+own details, the fused cause votes and the ``evidence``); the report and ``navscope test`` specifications
+read them.
+
+Scoring against the testbed's event log is in :mod:`navscope.singularity.score`; test specifications in
+:mod:`navscope.singularity.spec`; per-iteration analysis in :mod:`navscope.singularity.analyze`; figures in
+:mod:`navscope.singularity.figures`.
 """
 
 from __future__ import annotations
 
 from navscope.singularity._common import CAUSES
 from navscope.singularity.detect import detect, detect_run, print_table
-from navscope.singularity.monitor import MonitorParams, SingularityMonitor
+from navscope.singularity.monitor import STRESSORS, MonitorParams, SingularityMonitor
 
-__all__ = ["CAUSES", "detect", "detect_run", "print_table", "SingularityMonitor", "MonitorParams"]
+__all__ = ["CAUSES", "STRESSORS", "detect", "detect_run", "print_table", "SingularityMonitor", "MonitorParams"]

@@ -24,7 +24,8 @@ __all__ = ["detect_run", "detect", "print_table", "tilt_series", "result_documen
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Tilt of the scan plane (rad) from the IMU: the dataset's when given, else the run directory's
-    ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one.
+    ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one (unless run.json
+says the dataset has no IMU).
 
     Roll and pitch are the gyro's x and y rates integrated with a leak of time constant ``tau`` (2 s), and the
     tilt is the larger magnitude. The accelerometer is not used: on a skid-steer robot it swings by several
@@ -35,6 +36,8 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
     imu = getattr(ds, "imu", None) if ds is not None else getattr(rd, "imu", None)
     if imu is None and ds is None:
         src = rd.run.get("dataset")
+        if "imu" in rd.run and rd.run["imu"] is None:
+            return None  # run_solutions found no IMU in the dataset: no need to read it again
         if not src or not Path(src).exists():
             return None
         try:
@@ -85,8 +88,35 @@ def _load_relations(relations):
     return read_relations(relations)
 
 
+_FORK_STATE: tuple | None = None
+PARALLEL_MIN_PAIRS = 5000  # below this many scan pairs in all, starting worker processes costs more than it saves
+
+
+def _workers(workers: int | None, n_solutions: int, pairs: int) -> int:
+    import os
+    import sys
+
+    if workers is not None:
+        return max(1, min(int(workers), n_solutions))
+    if pairs < PARALLEL_MIN_PAIRS or n_solutions < 2 or sys.platform != "linux":
+        return 1
+    return max(1, min(os.cpu_count() or 1, n_solutions))
+
+
+def _meta_worker(sol: str) -> tuple[list[dict], list]:
+    """The meta-data detector of one solution in a forked worker; the steps come back with their votes only
+    (what the reference detector's causes read)."""
+    from navscope.singularity.monitor import Step
+
+    assert _FORK_STATE is not None
+    rd, mparams, tilt = _FORK_STATE
+    ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
+    return ev, [Step(s.t, s.t_prev, votes={sol: s.votes.get(sol, {})}) for s in steps]
+
+
 def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None,
-           relations=None, progress: Callable[[str, int, int], None] | None = None) -> list[dict]:
+           relations=None, progress: Callable[[str, int, int], None] | None = None,
+           workers: int | None = None) -> list[dict]:
     """All fused per-solution singularities of a loaded run (no files written). ``dataset``: the run's dataset
     in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
     ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
@@ -95,7 +125,9 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     relations file or object, the reference (detector ``relations``) when the run has no ground truth;
     ``relations_max_span`` (10 s): only relations spanning at most this long are used.
     ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
-    then one unit per solution of the reference detector)."""
+    then one unit per solution of the reference detector). ``workers``: processes for the meta-data
+    detector, one solution each (default: the cores, on Linux, for logs of at least ``PARALLEL_MIN_PAIRS``
+    pairs in all; 1 = in this process); the results are the same either way (tested)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
@@ -111,10 +143,30 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
         if progress is not None:
             progress("meta-data", done[0], total)
 
-    for sol in sols:
-        ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt, progress=tick)
-        events.extend(ev)
-        meta_steps[sol] = steps
+    nproc = _workers(workers, len(sols), total)
+    if nproc > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        global _FORK_STATE
+        _FORK_STATE = (rd, mparams, tilt)  # inherited by the forked workers, never pickled
+        try:
+            with ProcessPoolExecutor(nproc, mp_context=multiprocessing.get_context("fork")) as pool:
+                futs = {pool.submit(_meta_worker, sol): sol for sol in sols}
+                got: dict[str, list[dict]] = {}
+                for fut in as_completed(futs):
+                    sol = futs[fut]
+                    got[sol], meta_steps[sol] = fut.result()
+                    tick(len(rd.diagnostics[sol].get("t", ())))
+        finally:
+            _FORK_STATE = None
+        for sol in sols:  # in the serial order, so that the fusion sees the same sequence
+            events.extend(got[sol])
+    else:
+        for sol in sols:
+            ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt, progress=tick)
+            events.extend(ev)
+            meta_steps[sol] = steps
     gt = rd.ground_truth
     ref_sols = [s for s in rd.solutions if s != "ground-truth" and s in rd.trajectories]
     if gt is not None and len(gt) > 2:
@@ -190,12 +242,13 @@ def result_document(rd: RunData, events: list[dict], score: dict | None = None) 
 
 
 def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None,
-               relations=None, progress: Callable[[str, int, int], None] | None = None) -> dict:
+               relations=None, progress: Callable[[str, int, int], None] | None = None,
+               workers: int | None = None) -> dict:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
     run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
-    ``relations`` is given). ``score=True`` scores the singularities against the testbed's event log in
+    ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``). ``score=True`` scores the singularities against the testbed's event log in
     ``run.json["events"]`` (simulated runs) or, with ``relations`` and no event log, the meta-data detector
     against the singular spans of the relations (:func:`navscope.singularity.score.score_against_reference`).
     """
@@ -208,13 +261,9 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
             warnings.warn(f"{run_dir}: not evaluated and navscope.evaluate is unavailable; detecting without it")
         else:
             evaluate_run(run_dir)
-    elif relations is not None and not (run_dir / "evaluation.json").is_file():
-        from navscope.evaluate import evaluate_run
-
-        evaluate_run(run_dir, relations=relations)
     rd = load_run(run_dir)
     relations = _load_relations(relations)
-    events = detect(rd, params, dataset=dataset, relations=relations, progress=progress)
+    events = detect(rd, params, dataset=dataset, relations=relations, progress=progress, workers=workers)
     sc = None
     if score:
         simulated = bool(rd.events) or rd.run.get("world_name") is not None

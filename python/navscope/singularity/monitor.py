@@ -14,7 +14,8 @@ a sigma of the last ``history`` values of that quantity that did not fire (after
 consecutive firing steps the values enter anyway, so a lasting change of regime becomes the new normal),
 kept incrementally (:mod:`navscope.singularity._window`: O(log n) per update; the sigma of a full window is
 computed afresh every ``sigma_refresh`` (10) values, the median on every one), and used after
-``min_history`` values; before that only the absolute bars apply. ``k`` = 5. The sigma is tail-aware: the
+``min_history`` values; before that only the absolute bars apply (the disagreement has none: it is judged
+from ``min_history`` pairs on). ``k`` = 5. The sigma is tail-aware: the
 larger of 1.4826 MAD and the ``tail_q`` (0.95) order statistic of the absolute deviations over 1.96 (equal
 for Gaussian values; a real robot's wheel odometry against its scan matcher is heavy-tailed, and the MAD
 alone put its everyday slips over the bar). A solution that always
@@ -39,7 +40,10 @@ units of the threshold's excess, so 1 = at the threshold):
 * ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or the number of points below
   ``dropout_rel`` times its baseline, or (``frozen-scan``) the data scan equal to the previous one in every
   beam (a frozen sensor).
-* ``scan-plane-tilt``: tilt above ``max(tilt_max, baseline + k * sigma)`` (rad), when a tilt is given.
+* ``scan-plane-tilt``: the tilt (rad, when a tilt is given) away from its baseline by more than ``tilt_max``
+  (0.05 rad): a sensor mounted askew or a sloped floor is the baseline (the part of the baseline median beyond
+  half the bar is subtracted; less is the gyro's noise), a bump is the departure from it (the bar stays
+  absolute: a gyro-integrated tilt is far from Gaussian and its sigma says little).
 * ``disagreement-<a>-<b>``: between the increments of two sources, the signed error ``e = a^-1 b`` per
   component, normalised by the motion, ``u = (ex, ey) / (floor_t + rel * |motion_t|)`` and
   ``etheta / (floor_r + rel * |motion_r|)``; fired when a component leaves its baseline by more than
@@ -114,7 +118,6 @@ class MonitorParams:
     dropout_abs: float = 0.1
     dropout_rel: float = 0.5
     tilt_max: float = 0.05
-    tilt_floor: float = 0.005
     large_t: float = 0.15
     large_r: float = 0.1
     fast_turn: float = 0.5
@@ -291,6 +294,7 @@ class SingularityMonitor:
         keys = ["valid_ratio", "rejection", "residual", "points", "cond", "eig", "tilt"]
         keys += [f"{pair}{j}" for pair in ("ve", "vi", "ei") for j in range(3)]
         self._h = {k: _History(n, self.p.sigma_refresh, self.p.tail_q) for k in keys}
+        self._dh = {pair: tuple(self._h[f"{pair}{j}"] for j in range(3)) for pair in ("ve", "vi", "ei")}
         self._cap = RateWindow(n)
         self._osc = RateWindow(n)
         self._open: dict[str, _Open] = {}
@@ -432,12 +436,13 @@ class SingularityMonitor:
 
         # scan-plane tilt
         if tilt is not None and math.isfinite(tilt):
-            med, sig, n = h["tilt"].stats(p.tilt_floor)
-            thr = p.tilt_max if n < mh else max(p.tilt_max, med + p.k * sig)
-            s = abs(tilt) / thr
+            med, sig, n = h["tilt"].stats(0.0)
+            med = med if n >= mh else 0.0
+            off = math.copysign(max(0.0, abs(med) - 0.5 * p.tilt_max), med)  # a baseline under half the bar is noise
+            s = abs(float(tilt) - off) / p.tilt_max
             ind["scan-plane-tilt"] = s
-            ev["scan-plane-tilt"] = (abs(float(tilt)), med, sig)
-            h["tilt"].push(abs(float(tilt)), s >= 1, p.adapt)
+            ev["scan-plane-tilt"] = (float(tilt), med, sig)
+            h["tilt"].push(float(tilt), s >= 1, p.adapt)
             st.values["tilt"] = float(tilt)
 
         # increments (body frame)
@@ -470,20 +475,16 @@ class SingularityMonitor:
             u = self._innovation(a, b)
             best = 0.0
             sv = (0.0, 0.0, 0.0)
-            stats = []
+            hs = self._dh[key]
             for j in range(3):
-                hj = h[f"{key}{j}"]
-                med, sig, n = hj.stats(p.disagree_sigma_floor)
-                if n < mh:
-                    med, thr = 0.0, 1.0
-                else:
-                    thr = max(1.0, p.k * sig)
-                sj = abs(u[j] - med) / thr
-                stats.append((med, sig))
-                if sj > best:
-                    best, sv = sj, (u[j], med, sig)
+                med, sig, n = hs[j].stats(p.disagree_sigma_floor)
+                if n >= mh:  # before that no baseline yet: no judgement (a biased solution would be flagged for its bias)
+                    sj = abs(u[j] - med) / max(1.0, p.k * sig)
+                    if sj > best:
+                        best, sv = sj, (u[j], med, sig)
+            fired_ = best >= 1
             for j in range(3):
-                h[f"{key}{j}"].push(u[j], best >= 1, p.adapt)
+                hs[j].push(u[j], fired_, p.adapt)
             dis[key] = best
             st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
             ev[f"disagreement-{key}"] = sv
