@@ -6,7 +6,7 @@ import json
 import math
 import warnings
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -15,15 +15,17 @@ from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
 from navscope.singularity.meta import detect_meta
-from navscope.singularity.score import score_events
+from navscope.singularity.incidents import build_incidents, reference_trajectory
+from navscope.singularity.score import score_against_reference, score_events
 from navscope.jsonsafe import json_safe
 
-__all__ = ["detect_run", "detect", "print_table", "tilt_series"]
+__all__ = ["detect_run", "detect", "print_table", "tilt_series", "result_document", "first_scan_time"]
 
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Tilt of the scan plane (rad) from the IMU: the dataset's when given, else the run directory's
-    ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one.
+    ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one (unless run.json
+says the dataset has no IMU).
 
     Roll and pitch are the gyro's x and y rates integrated with a leak of time constant ``tau`` (2 s), and the
     tilt is the larger magnitude. The accelerometer is not used: on a skid-steer robot it swings by several
@@ -34,6 +36,8 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
     imu = getattr(ds, "imu", None) if ds is not None else getattr(rd, "imu", None)
     if imu is None and ds is None:
         src = rd.run.get("dataset")
+        if "imu" in rd.run and rd.run["imu"] is None:
+            return None  # run_solutions found no IMU in the dataset: no need to read it again
         if not src or not Path(src).exists():
             return None
         try:
@@ -62,53 +66,143 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
     return t, tilt
 
 
+def first_scan_time(rd: RunData) -> float:
+    """The clock origin of relative times: the first scan's stamp (else run.json's t0, else the first pair)."""
+    g = rd.grid()
+    if g is not None and g.size:
+        return float(np.min(g))
+    if rd.run.get("t0") is not None:
+        return float(rd.run["t0"])
+    ts = [float(np.min(d["t_prev"] if "t_prev" in d else d["t"])) for d in rd.diagnostics.values() if "t" in d and len(d["t"])]
+    if ts:
+        return min(ts)
+    starts = [float(tr.t[0]) for tr in rd.trajectories.values() if len(tr)]
+    return min(starts) if starts else 0.0
+
+
+def _load_relations(relations):
+    if relations is None or hasattr(relations, "rel"):
+        return relations
+    from navscope.io import read_relations
+
+    return read_relations(relations)
+
+
+_FORK_STATE: tuple | None = None
+PARALLEL_MIN_PAIRS = 5000  # below this many scan pairs in all, starting worker processes costs more than it saves
+
+
+def _workers(workers: int | None, n_solutions: int, pairs: int) -> int:
+    import os
+    import sys
+
+    if workers is not None:
+        return max(1, min(int(workers), n_solutions))
+    if pairs < PARALLEL_MIN_PAIRS or n_solutions < 2 or sys.platform != "linux":
+        return 1
+    return max(1, min(os.cpu_count() or 1, n_solutions))
+
+
+def _meta_worker(sol: str) -> tuple[list[dict], list]:
+    """The meta-data detector of one solution in a forked worker; the steps come back with their votes only
+    (what the reference detector's causes read)."""
+    from navscope.singularity.monitor import Step
+
+    assert _FORK_STATE is not None
+    rd, mparams, tilt = _FORK_STATE
+    ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
+    return ev, [Step(s.t, s.t_prev, votes={sol: s.votes.get(sol, {})}) for s in steps]
+
+
 def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None,
-           relations=None) -> list[dict]:
-    """All fused events of a loaded run (no files written). ``dataset``: the run's dataset in memory, for
-    the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``: ``monitor``
-    (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0: a
-    ground-truth-only event without a cause is kept only from this severity on). ``relations``: a relations
-    file or object, the reference of the ground-truth detector when the run has no ground truth."""
+           relations=None, progress: Callable[[str, int, int], None] | None = None,
+           workers: int | None = None) -> list[dict]:
+    """All fused per-solution singularities of a loaded run (no files written). ``dataset``: the run's dataset
+    in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
+    ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
+    a reference-only singularity without a cause is kept only from this severity on), ``min_severity_single``
+(1.5: a meta-data-only singularity of a single scan pair is kept only from this severity on). ``relations``: a
+    relations file or object, the reference (detector ``relations``) when the run has no ground truth;
+    ``relations_max_span`` (10 s): only relations spanning at most this long are used.
+    ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
+    then one unit per solution of the reference detector). ``workers``: processes for the meta-data
+    detector, one solution each (default: the cores, on Linux, for logs of at least ``PARALLEL_MIN_PAIRS``
+    pairs in all; 1 = in this process); the results are the same either way (tested)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
     tilt = tilt_series(rd, dataset=dataset) if use_dataset else None
     events: list[dict] = []
     meta_steps: dict[str, list] = {}
-    for sol in sorted(rd.diagnostics):
-        ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
-        events.extend(ev)
-        meta_steps[sol] = steps
+    sols = sorted(rd.diagnostics)
+    total = sum(len(rd.diagnostics[s].get("t", ())) for s in sols)
+    done = [0]
+
+    def tick(n: int) -> None:
+        done[0] += n
+        if progress is not None:
+            progress("meta-data", done[0], total)
+
+    nproc = _workers(workers, len(sols), total)
+    if nproc > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        global _FORK_STATE
+        _FORK_STATE = (rd, mparams, tilt)  # inherited by the forked workers, never pickled
+        try:
+            with ProcessPoolExecutor(nproc, mp_context=multiprocessing.get_context("fork")) as pool:
+                futs = {pool.submit(_meta_worker, sol): sol for sol in sols}
+                got: dict[str, list[dict]] = {}
+                for fut in as_completed(futs):
+                    sol = futs[fut]
+                    got[sol], meta_steps[sol] = fut.result()
+                    tick(len(rd.diagnostics[sol].get("t", ())))
+        finally:
+            _FORK_STATE = None
+        for sol in sols:  # in the serial order, so that the fusion sees the same sequence
+            events.extend(got[sol])
+    else:
+        for sol in sols:
+            ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt, progress=tick)
+            events.extend(ev)
+            meta_steps[sol] = steps
     gt = rd.ground_truth
+    ref_sols = [s for s in rd.solutions if s != "ground-truth" and s in rd.trajectories]
     if gt is not None and len(gt) > 2:
         grid = rd.grid()
-        for sol in rd.solutions:
-            if sol == "ground-truth" or sol not in rd.trajectories:
-                continue
+        for k, sol in enumerate(ref_sols, start=1):
             ev, _ = detect_gt(rd.trajectories[sol], gt, sol, grid=grid, params=gparams, meta_steps=meta_steps.get(sol))
             events.extend(ev)
+            if progress is not None:
+                progress("ground-truth", k, len(ref_sols))
     elif relations is not None:
         from navscope.singularity.gt import relation_increments
 
-        if not hasattr(relations, "rel"):
-            from navscope.io import read_relations
-
-            relations = read_relations(relations)
-        for sol in rd.solutions:
+        relations = _load_relations(relations)
+        t1, t2, rel = _local_relations(relations, float(params.get("relations_max_span", 10.0)))
+        for k, sol in enumerate(ref_sols, start=1):
             tr = rd.trajectories.get(sol)
             if tr is None or len(tr) < 3:
                 continue
-            ser = relation_increments(tr, relations.t1, relations.t2, relations.rel)
-            ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser)
+            ser = relation_increments(tr, t1, t2, rel)
+            ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser,
+                              detector="relations")
             for e in ev:
                 e["details"]["reference"] = "relations"
             events.extend(ev)
+            if progress is not None:
+                progress("relations", k, len(ref_sols))
     fused = fuse(events)
-    # an unexplained ground-truth finding that barely crosses its threshold is the solution's everyday
+    # an unexplained reference finding that barely crosses its threshold is the solution's everyday
     # variability (point-to-point matchers wobble all along), not a singularity
     min_sev = float(params.get("min_severity_unexplained", 2.0))
-    fused = [e for e in fused if not (e["cause"] == "unexplained" and e["detectors"] == ["ground-truth"]
+    fused = [e for e in fused if not (e["cause"] == "unexplained" and "meta-data" not in e["detectors"]
                                       and e["severity"] < min_sev)]
+    # one scan pair just over the bar, seen by the meta-data detector alone, is the tail of the solution's own
+    # distribution (with k = 5 over thousands of pairs a heavy tail puts a few there by chance)
+    min_single = float(params.get("min_severity_single", 1.5))
+    fused = [e for e in fused if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)]
     for i, e in enumerate(fused, start=1):
         if gt is not None and len(gt):
             e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]
@@ -121,13 +215,42 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     return fused
 
 
+def _n_steps(e: dict) -> int:
+    d = (e.get("details") or {}).get("meta-data")
+    parts = d if isinstance(d, list) else [d or {}]
+    return sum(int(p.get("n_steps", 1)) for p in parts)
+
+
+def _local_relations(relations, max_span: float):
+    t1 = np.asarray(relations.t1, float)
+    t2 = np.asarray(relations.t2, float)
+    rel = np.asarray(relations.rel, float).reshape(-1, 3)
+    keep = (np.abs(t2 - t1) <= max_span) & (t2 > t1)
+    return t1[keep], t2[keep], rel[keep]
+
+
+def result_document(rd: RunData, events: list[dict], score: dict | None = None) -> dict:
+    """The ``singularities.json`` document of a run: ``incidents`` (see :mod:`navscope.singularity.incidents`),
+    the per-solution singularities under ``events``, ``t0`` (the first scan's stamp) and ``score``."""
+    t0 = first_scan_time(rd)
+    ref = reference_trajectory(rd.trajectories)
+    incidents = build_incidents(events, t0, ref, log_events=rd.events)
+    for e in events:
+        e["t_start_rel"] = e["t_start"] - t0
+        e["t_end_rel"] = e["t_end"] - t0
+    return {"incidents": json_safe(incidents), "events": json_safe(events), "t0": t0, "score": json_safe(score)}
+
+
 def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None,
-               relations=None) -> dict:
+               relations=None, progress: Callable[[str, int, int], None] | None = None,
+               workers: int | None = None) -> dict:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
-    run has a ground truth (without one, only the meta-data detector runs).
-    ``score=True`` scores the events against the testbed's event log in ``run.json["events"]``.
+    run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
+    ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``). ``score=True`` scores the singularities against the testbed's event log in
+    ``run.json["events"]`` (simulated runs) or, with ``relations`` and no event log, the meta-data detector
+    against the singular spans of the relations (:func:`navscope.singularity.score.score_against_reference`).
     """
     run_dir = Path(run_dir)
     has_gt = (run_dir / "trajectories" / "ground-truth.tum").is_file()
@@ -138,47 +261,62 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
             warnings.warn(f"{run_dir}: not evaluated and navscope.evaluate is unavailable; detecting without it")
         else:
             evaluate_run(run_dir)
-    elif relations is not None and not (run_dir / "evaluation.json").is_file():
-        from navscope.evaluate import evaluate_run
-
-        evaluate_run(run_dir, relations=relations)
     rd = load_run(run_dir)
-    events = detect(rd, params, dataset=dataset, relations=relations)
+    relations = _load_relations(relations)
+    events = detect(rd, params, dataset=dataset, relations=relations, progress=progress, workers=workers)
     sc = None
     if score:
-        if not rd.events and rd.run.get("world_name") is None:
-            raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log)")
-        sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
-    result = {"events": json_safe(events), "score": json_safe(sc)}
+        simulated = bool(rd.events) or rd.run.get("world_name") is not None
+        if simulated:
+            sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
+        elif relations is not None:
+            sc = score_against_reference(events, rd.solutions, reference="relations")
+        else:
+            raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log) or --relations")
+    result = result_document(rd, events, sc)
     (run_dir / "singularities.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
     return result
 
 
-def print_table(result: dict, console=None) -> None:
-    """The events (and the score, when present) as rich tables."""
+def print_table(result: dict, console=None, details: bool = False) -> None:
+    """The incidents (times relative to the first scan), the per-solution singularities when ``details``, and
+    the score when present, as rich tables."""
     from rich.console import Console
     from rich.table import Table
 
     con = console or Console()
     if console is None and not con.is_terminal:
         con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
+    inc = result.get("incidents") or []
     evs = result.get("events") or []
-    tab = Table(title=f"performance singularities ({len(evs)})")
-    for c in ("id", "solution", "t_start", "t_end", "pose", "level", "sev", "cause", "detectors", "indicators"):
-        tab.add_column(c, justify="right" if c in ("t_start", "t_end", "sev") else "left")
-    for e in evs:
+    t0 = float(result.get("t0") or 0.0)
+    tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
+    for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
+        tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")
+    for e in inc:
         cause = e["cause"]
-        ax = (e.get("details") or {}).get("axis")
+        ax = next(((d.get("details") or {}).get("axis") for d in e.get("detail") or [] if (d.get("details") or {}).get("axis")), None)
         if cause == "degenerate-geometry" and ax:
             cause += f" ({ax})"
-        x, y, th = e.get("pose") or (0, 0, 0)
-        tab.add_row(e["id"], e["solution"], f"{e['t_start']:.1f}", f"{e['t_end']:.1f}", f"{x:.2f},{y:.2f},{th:.2f}",
-                    e["level"], f"{e['severity']:.1f}", cause, "+".join(e["detectors"]), ", ".join(e["indicators"]))
+        x, y = e.get("x"), e.get("y")
+        xy = f"{x:.1f}, {y:.1f}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
+        tab.add_row(e["id"], f"{e['t_start_rel']:.1f}", f"{e['t_end'] - e['t_start']:.1f}", xy, e["level"],
+                    f"{e['severity']:.1f}", cause, ", ".join(e["solutions"]), "+".join(e["detectors"]),
+                    ", ".join(e.get("stressors") or []))
     con.print(tab)
+    if details:
+        dt = Table(title=f"per-solution singularities ({len(evs)})")
+        for c in ("id", "solution", "t_start", "t_end", "level", "sev", "cause", "detectors", "indicators"):
+            dt.add_column(c)
+        for e in evs:
+            dt.add_row(e["id"], e["solution"], f"{e['t_start'] - t0:.1f}", f"{e['t_end'] - t0:.1f}", e["level"],
+                       f"{e['severity']:.1f}", e["cause"], "+".join(e["detectors"]), ", ".join(e["indicators"]))
+        con.print(dt)
     sc = result.get("score")
     if sc:
-        st = Table(title="score against the event log")
-        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "events"):
+        ref = sc.get("reference", "the event log")
+        st = Table(title=f"score against {ref}")
+        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "reference"):
             st.add_column(c)
         f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
         for det, d in sc["detectors"].items():
