@@ -323,7 +323,10 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
             text += f", {cov['matched']} of {cov['n']} matched ({100.0 * cov['share']:.0f} %)"
     else:
         kind, text = "none", "none: no ground truth and no relations; incidents come from the meta-data alone"
-    return {"kind": kind, "text": text, "coverage": cov, "hint": relations_hint(cov)}
+    return {"kind": kind, "text": text, "coverage": cov, "hint": relations_hint(cov),
+            "verdict_rule": (f"ATE as a share of the path, lost above {100 * VERDICT_LOST_SHARE:g} %, degraded above "
+                             f"{100 * VERDICT_DEGRADED_SHARE:g} % or with a high-level incident") if has_gt
+            else "degraded with a high-level incident, else good"}
 
 
 def _path_length(p: np.ndarray | None) -> float | None:
@@ -364,14 +367,14 @@ def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list
         high = [i for i in mine if i["level"] == "high"]
         share = ate / path_length if (ate is not None and path_length) else None
         if share is not None and share > VERDICT_LOST_SHARE:
-            verdict, because = "lost", f"ATE {100.0 * share:.1f} % of the {path_length:.0f} m path"
+            verdict, because = "lost", f"ATE {100.0 * share:.1f} % of path"
         elif (share is not None and share > VERDICT_DEGRADED_SHARE) or high:
             verdict = "degraded"
-            because = (f"ATE {100.0 * share:.1f} % of the {path_length:.0f} m path" if share is not None
-                       and share > VERDICT_DEGRADED_SHARE else f"{len(high)} high-level incident(s)")
+            because = (f"ATE {100.0 * share:.1f} % of path" if share is not None and share > VERDICT_DEGRADED_SHARE
+                       else f"{len(high)} high incident" + ("s" if len(high) > 1 else ""))
         else:
             verdict = "good"
-            because = (f"ATE {100.0 * share:.1f} % of the path" if share is not None else "no high-level incident")
+            because = f"ATE {100.0 * share:.1f} % of path" if share is not None else "no high incident"
         w = None
         if worst is not None:
             own = [d for d in worst["detail"] if d.get("solution") == name]
@@ -690,8 +693,10 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             ref_d = (d.get("details") or {}).get("reference") if isinstance(d.get("details"), dict) else None
             sing_reference = sing_reference or ref_d
     reference = _reference_of(evaluation if isinstance(evaluation, dict) else None, has_gt, sing_reference)
+    path_length = _path_length(poses.get("ground-truth"))
     summary = _summary_rows(solutions, evaluation if isinstance(evaluation, dict) else None, incidents, reference,
-                            _path_length(poses.get("ground-truth")))
+                            path_length)
+    reference["path_length_m"] = path_length
 
     data = {
         "meta": {

@@ -546,16 +546,16 @@
     if (ref.hint) rp.append(el("span", { class: "hint", text: "Note: " + ref.hint + "." }));
     const rows = D.summary || [];
     const t = $("summary-table");
-    t.append(el("tr", null, ["solution", "accuracy", "verdict", "worst incident: when", "where", "why"].map((h) => el("th", { text: h }))));
+    t.append(el("tr", null, ["solution", "accuracy", "verdict", "worst incident", "where", "why"].map((h) => el("th", { text: h }))));
     for (const r of rows) {
       const w = r.worst;
       const acc = el("td", { class: "acc", title: r.accuracy.detail || "" }, [r.accuracy.text || "–"]);
       if (r.accuracy.detail) acc.append(el("div", { class: "small", text: r.accuracy.detail }));
       const cells = [el("td", { class: "sol" }, [swatch(colourOf(r.solution)), r.solution]), acc,
-        el("td", null, [el("span", { class: "verdict verdict-" + r.verdict, text: r.verdict }), el("div", { class: "small", text: r.because })])];
+        el("td", { class: "acc" }, [el("span", { class: "verdict verdict-" + r.verdict, text: r.verdict }), el("div", { class: "small", text: r.because })])];
       if (w) {
-        cells.push(el("td", { class: "inc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end), el("div", null, [levelSpan(w.level)])]),
-          el("td", { class: "inc", text: whereText(w.x, w.y) }), el("td", { class: "inc", text: w.why }));
+        cells.push(el("td", { class: "inc acc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end), el("div", { class: "small" }, [levelSpan(w.level)])]),
+          el("td", { class: "inc acc", text: whereText(w.x, w.y) }), el("td", { class: "inc", text: w.why }));
       } else cells.push(el("td", { colspan: 3, class: "small", text: r.n_incidents ? "–" : "no incident" }));
       const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-incident-id": w ? w.id : null }, cells);
       if (w) for (const c of tr.querySelectorAll("td.inc")) c.addEventListener("click", () => selectIncident(w.id, true));
@@ -563,8 +563,9 @@
     }
     const inc = D.incidents || [];
     const hi = inc.filter((i) => i.level === "high").length, me = inc.filter((i) => i.level === "medium").length;
-    $("summary-note").textContent = inc.length ? inc.length + " incidents (" + hi + " high, " + me + " medium, " + (inc.length - hi - me) + " low); times in seconds since the first scan. Click an incident (here or on the map) for its drill-down." :
-      (D.has_singularities_file ? "No incident was found in this run." : "No singularity analysis in this run (run `navscope singularities RUN`).");
+    const rule = "Verdict: " + (ref.verdict_rule || "") + (ref.path_length_m ? " (path " + fmt(ref.path_length_m) + " m)" : "") + ". ";
+    $("summary-note").textContent = rule + (inc.length ? inc.length + " incidents (" + hi + " high, " + me + " medium, " + (inc.length - hi - me) + " low); times in seconds since the first scan. Click an incident (here or on the map) for its drill-down." :
+      (D.has_singularities_file ? "No incident was found in this run." : "No singularity analysis in this run (run `navscope singularities RUN`)."));
     drawSummaryMap();
   }
 
@@ -608,8 +609,8 @@
     canvas.dataset.markers = JSON.stringify(SUMMARY_MARKERS.map((m) => ({ id: m.id, x: +m.x.toFixed(1), y: +m.y.toFixed(1) })));
     canvas.dataset.drawn = "1";
     const cap = $("summary-map-caption");
-    cap.append(GT ? el("span", { class: "item" }, [swatch(colourOf(GT)), "ground truth"]) : (frame ? "map of " + frame + "'s poses (no ground truth) · " : ""));
-    cap.append(" each solution's path in its colour · incidents: ");
+    cap.append(GT ? el("span", { class: "item" }, [swatch(colourOf(GT)), "ground truth · "]) : (frame ? "map of " + frame + "'s poses (no ground truth) · " : ""));
+    cap.append("each solution's path in its colour · incidents: ");
     for (const l of ["high", "medium", "low"]) cap.append(el("span", { class: "item" }, [swatch((D.level_colours || {})[l] || "#777"), l + " "]));
     canvas.addEventListener("click", (ev) => {
       const rect = canvas.getBoundingClientRect();
