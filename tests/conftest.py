@@ -2,8 +2,29 @@
 
 import os
 
+import pytest
 from hypothesis import settings
 
 # CI runs the property tests derandomised, so that a run is repeatable; locally they explore new examples.
 settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+
+@pytest.fixture(scope="session")
+def readme_run(tmp_path_factory):
+    """The README's step-by-step block, run as written in a directory laid out like the clone; its RUN
+    directory (the CLI's path to the demo's results) is shared by every test of the session that needs a real
+    run. The commands' output is kept in RUN/readme-stdout.txt and RUN/readme-stderr.txt."""
+    import test_readme
+
+    cwd = tmp_path_factory.mktemp("readme")
+    res = test_readme.run_block(test_readme.shell_block("navscope simulate --world dm-mapping"), cwd)
+    (cwd / "RUN" / "readme-stderr.txt").write_text(res.stderr, encoding="utf-8")
+    (cwd / "RUN" / "readme-stdout.txt").write_text(res.stdout, encoding="utf-8")
+    return cwd / "RUN"
+
+
+@pytest.fixture(scope="session")
+def simulated_run(readme_run):
+    """A short simulated run through the whole pipeline: the README's step-by-step run."""
+    return readme_run
