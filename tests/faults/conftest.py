@@ -1,5 +1,20 @@
-"""Shared inputs of the fault catalogue: small datasets made here (never committed binaries), and a CLI runner
-that fails a test on any traceback."""
+"""The fault catalogue of issue 15, kept as tests: each case is a test whose input the test makes (from a small
+synthetic or simulated dataset, or from the shared real logs, skipped when they are absent), never a committed
+binary. Every case ends in the right result or a clear error (an InputError / ConfigError, exit code 2, a
+message naming the file, the line or record and the field), never a traceback.
+
+- data lost (items 1, 2): test_data_lost.py (a failing re-run keeps the earlier run; convert onto its input;
+  the atomic writer);
+- silently wrong (items 3, 5, 6): test_silently_wrong.py (the ROS 2 bag of a simulated MCAP; world files;
+  report and analyze input);
+- unclear (items 8, 9, 10): test_unclear.py (markup; the operating system's errors; logs, configs, campaigns,
+  corrupt and cut MCAP files and bags refused up front; ``run --lenient``);
+- round trips: test_roundtrip.py (MCAP -> ROS 2 bag -> MCAP, CARMEN -> each format, as properties);
+- fuzzers: test_fuzz.py (CARMEN lines, MCAP bytes, world YAML).
+
+The scan matcher's cases (items 4 and 7: dense scans, degenerate input) are the core's and are tested there.
+
+This file holds the shared inputs and a CLI runner that fails a test on any traceback."""
 
 from __future__ import annotations
 

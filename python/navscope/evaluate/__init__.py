@@ -274,7 +274,7 @@ def print_summary(result: dict, console=None) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = console or Console()
+    console = console or Console(markup=False)  # names and paths are printed as they are
     sols = result.get("solutions", {})
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
