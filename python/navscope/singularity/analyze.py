@@ -29,6 +29,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from navscope.atomic import atomic_path, savefig, write_text
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, compose, relative
 
@@ -240,7 +241,7 @@ def _figures(pair: dict, d: Path) -> list[Path]:
     ax.legend(fontsize=7)
     fig.tight_layout()
     p = d / "correspondences.png"
-    fig.savefig(p, dpi=110)
+    savefig(fig, p, dpi=110)
     plt.close(fig)
     paths.append(p)
     if pair["truth"] is not None:
@@ -262,7 +263,7 @@ def _figures(pair: dict, d: Path) -> list[Path]:
         fig.suptitle(f"convergence profile, pair at t = {pair['t']:.2f} s (iteration 0 = the initial guess)")
         fig.tight_layout()
         p = d / "convergence.png"
-        fig.savefig(p, dpi=110)
+        savefig(fig, p, dpi=110)
         plt.close(fig)
         paths.append(p)
     return paths
@@ -270,7 +271,7 @@ def _figures(pair: dict, d: Path) -> list[Path]:
 
 def _write_csv(pair: dict, p: Path) -> None:
     cols = ["iteration", "n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "x", "y", "theta", "err_t", "err_r"]
-    with open(p, "w", newline="", encoding="utf-8") as fh:
+    with atomic_path(p) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["variant"] + cols)
         for v, r in pair["variants"].items():
@@ -336,7 +337,7 @@ def analyze(dataset_or_run, at: float | Iterable[float] | None = None, variants=
         entry["files"] = [str(p.relative_to(out)) for p in [d / "iterations.csv", *figs]]
         summary["pairs"].append(entry)
     summary["observation"] = _observation(summary["pairs"])
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
+    write_text(out / "summary.json", json.dumps(summary, indent=1, default=float))
     _print(summary, console)
     return out
 

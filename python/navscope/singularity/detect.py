@@ -10,6 +10,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from navscope.atomic import write_text
 from navscope.errors import NavscopeError
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
@@ -150,7 +151,7 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
             raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log)")
         sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
     result = {"events": json_safe(events), "score": json_safe(sc)}
-    (run_dir / "singularities.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
+    write_text(run_dir / "singularities.json", json.dumps(result, indent=1))
     return result
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from navscope.atomic import savefig
 from navscope.singularity._rundir import load_run, read_table
 from navscope.singularity.monitor import MonitorParams
 
@@ -113,7 +114,7 @@ def _errors(rd, events, path: Path):
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle("errors with singularity windows (shaded by cause)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -171,7 +172,7 @@ def _trajectory(rd, events, path: Path):
     ax.set_ylabel("y [m]")
     ax.set_title(f"{tr.name or 'path'} coloured by singularity severity")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -216,6 +217,6 @@ def _degeneracy(rd, path: Path):
         ax.set_title(f"{sol}: weak direction ({int(deg.sum())}/{len(t)} degenerate)", fontsize=8)
         ax.tick_params(labelsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    savefig(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -36,6 +36,7 @@ from typing import Any
 
 import yaml
 
+from navscope.atomic import write_text
 from navscope.errors import ConfigError
 from navscope.singularity._common import CAUSES
 
@@ -206,7 +207,7 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
 
                 from navscope.singularity.detect import _clean
 
-                (run_dir / "singularities.json").write_text(_json.dumps({"events": _clean(events), "score": None}, indent=1))
+                write_text(run_dir / "singularities.json", _json.dumps({"events": _clean(events), "score": None}, indent=1))
             else:
                 from navscope.singularity.detect import detect_run
 
