@@ -228,6 +228,7 @@ def run_solutions(
     """
     if guess not in GUESSES:
         raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
+    target = _check_out(Path(out))
     imported = [parse_import(s) for s in (imports or ())]
     dataset, dataset_path = _load(dataset_or_path, lenient=lenient)
     chosen, skipped = _select(solutions, dataset, imported)
@@ -240,7 +241,6 @@ def run_solutions(
     if guess == "encoder" and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
         warnings.append("no encoder odometry in the dataset: the VO starts each step from zero motion")
 
-    target = _check_out(Path(out))
     stage = temp_sibling(target, "new")
     try:
         stage.mkdir(parents=True)
@@ -266,14 +266,14 @@ def _write_run(dataset: Dataset, dataset_path: str | None, out: Path, chosen: li
     if dataset.scans is not None and len(dataset.scans):
         sc = dataset.scans
         savez(out / "scans.npz", t=sc.t, ranges=sc.ranges.astype(np.float32),
-                            angle_min=np.float64(sc.angle_min), angle_increment=np.float64(sc.angle_increment),
-                            range_min=np.float64(sc.range_min), range_max=np.float64(sc.range_max))
+              angle_min=np.float64(sc.angle_min), angle_increment=np.float64(sc.angle_increment),
+              range_min=np.float64(sc.range_min), range_max=np.float64(sc.range_max))
 
     imu_file = None
     if dataset.imu is not None and len(dataset.imu):
         im = dataset.imu
         savez(out / "imu.npz", t=np.asarray(im.t, dtype=np.float64),
-                            gyro=np.asarray(im.gyro, dtype=np.float64), accel=np.asarray(im.accel, dtype=np.float64))
+              gyro=np.asarray(im.gyro, dtype=np.float64), accel=np.asarray(im.accel, dtype=np.float64))
         imu_file = "imu.npz"
 
     timings: dict[str, float] = {}
