@@ -34,7 +34,7 @@ def _sound(ds, lenient: bool) -> None:  # noqa: ANN001
         sc = ds.scans
         assert sc.ranges.ndim == 2 and sc.ranges.shape[0] == len(sc.t)
         with np.errstate(invalid="ignore"):
-            assert not (sc.ranges < 0).any()
+            assert not ((sc.ranges < 0) & np.isfinite(sc.ranges)).any()
         assert math.isfinite(sc.angle_min) and math.isfinite(sc.angle_increment)
         assert 0 <= sc.range_min < sc.range_max
     if not lenient:

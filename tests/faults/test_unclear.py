@@ -7,6 +7,7 @@ import os
 import struct
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from navscope.errors import ConfigError, InputError
@@ -329,3 +330,21 @@ def test_real_bag_with_a_broken_header(tmp_path, cli):
     bad.write_bytes(bytes(data))
     msg = cli.fails("info", bad)
     assert f"{bad}: corrupt ROS 1 bag" in msg
+
+
+def test_mcap_negative_range_named_but_rep117_readings_taken(small, tmp_path, cli):
+    """A finite negative range is refused naming the topic, message and beam; -inf (closer than range_min in
+    REP 117), +inf and NaN are readings a LaserScan may hold."""
+    import copy
+
+    from navscope.io import save
+
+    ds = copy.deepcopy(small)
+    ds.scans.ranges[2, 5] = -np.inf
+    ok = save(ds, tmp_path / "ok.mcap")
+    assert not load(ok).scans.valid_mask()[2, 5]
+    ds.scans.ranges[4, 7] = -0.5
+    bad = save(ds, tmp_path / "bad.mcap")
+    msg = cli.fails("info", bad)
+    assert f"{bad}: topic /scan message 4: range of beam 7 is -0.5" in msg
+    assert len(load(bad, lenient=True).scans) == len(ds.scans) - 1

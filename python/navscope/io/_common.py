@@ -182,8 +182,9 @@ def stored_meta(meta: dict[str, Any]) -> dict[str, Any]:
 
 def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None, lenient: bool = False) -> Dataset:
     """Refuse (or, ``lenient``, drop and count) the samples no later stage can use: a pose, velocity, IMU or
-    wheel value that is not finite, a scan range that is negative (ranges are metres >= 0; NaN and inf mean no
-    return in a LaserScan), and a scan geometry that is not finite. Every reader calls this on what it read, and
+    wheel value that is not finite, a scan range that is finite and negative (ranges are metres >= 0; NaN, +inf
+    and -inf are a LaserScan's no-measurement, no-return and too-close readings), and a scan geometry that is
+    not finite. Every reader calls this on what it read, and
     ``run_solutions`` on a dataset given in memory, so that nothing downstream meets a NaN pose unannounced.
 
     ``where`` maps a stream name to how its records are named in messages (e.g. ``topic /odom``); the sample
@@ -208,12 +209,14 @@ def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None,
     for name, st in ds.streams().items():
         cols: list[tuple[str, np.ndarray]] = []
         if name == "scans":
+            # REP 117: NaN = no measurement, +inf = no return, -inf = closer than range_min; a finite negative
+            # range is none of these
             with np.errstate(invalid="ignore"):
-                neg = (st.ranges < 0).any(axis=1)
-            bad = neg
+                neg = (st.ranges < 0) & np.isfinite(st.ranges)
+            bad = neg.any(axis=1)
             if bad.any():
                 k = int(np.argmax(bad))
-                j = int(np.argmax(st.ranges[k] < 0))
+                j = int(np.argmax(neg[k]))
                 msg = (f"{source}: {where.get(name, name)} message {k}: range of beam {j} is {st.ranges[k, j]:g}; "
                        "ranges are metres >= 0 (a damaged or wrong scan)")
         else:
