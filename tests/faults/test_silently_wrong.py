@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from navscope.errors import ConfigError, InputError
-from navscope.io import convert, load
+from navscope.io import load
 from navscope.nav import run_solutions
 from navscope.sim import parse_world, world_text
 
