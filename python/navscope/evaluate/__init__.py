@@ -293,9 +293,9 @@ def print_summary(result: dict, console=None) -> None:
     from rich.table import Table
 
     if console is None:
-        console = Console()
+        console = Console(markup=False)  # names and paths are printed as they are
         if not console.is_terminal:
-            console = Console(width=150)  # a log file or a pipe: do not squeeze the columns to 80
+            console = Console(width=150, markup=False)  # a log file or a pipe: do not squeeze the columns to 80
     sols = result.get("solutions", {})
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}

@@ -10,6 +10,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from navscope.atomic import write_text
 from navscope.errors import NavscopeError
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
@@ -274,7 +275,7 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
         else:
             raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log) or --relations")
     result = result_document(rd, events, sc)
-    (run_dir / "singularities.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
+    write_text(run_dir / "singularities.json", json.dumps(result, indent=1))
     return result
 
 

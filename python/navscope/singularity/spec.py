@@ -36,6 +36,7 @@ from typing import Any
 
 import yaml
 
+from navscope.atomic import write_text
 from navscope.errors import ConfigError
 from navscope.singularity._common import CAUSES
 
@@ -207,7 +208,7 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
 
                 events = detect(rd, sc.get("detect"), dataset=ds)
                 doc = result_document(rd, events)
-                (run_dir / "singularities.json").write_text(_json.dumps(doc, indent=1))
+                write_text(run_dir / "singularities.json", _json.dumps(doc, indent=1))
             else:
                 from navscope.singularity.detect import detect_run
 
