@@ -504,7 +504,11 @@ def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
     html = build_campaign_report(tmp_path / "out").read_text()
     # encoder: ate = seed (1, 2) -> broken for seed 2 at each noise, and every trial fails at noise 0.02
     assert "Broken = failed, or ate.rmse &gt; 1.2" in html
-    assert "<td>encoder</td><td>6</td><td>33 %</td><td>67 %</td>" in html
+    from navscope.viz.palette import colour_of
+
+    # each solution in its colour, the same as in every run figure and page
+    swatch = f'<span class="swatch" style="background:{colour_of("encoder")}"></span>'
+    assert f"<td>{swatch}encoder</td><td>6</td><td>33 %</td><td>67 %</td>" in html
     assert "<td>encoder</td><td>0.003</td><td>50 %</td>" in html and "<td>encoder</td><td>0.02</td><td>100 %</td>" in html
     with pytest.raises(ConfigError, match="thresholds: 'rpe.rmse' is not a kept metric"):
         load_spec(dict(spec, thresholds={"rpe.rmse": 1.0}))

@@ -29,14 +29,11 @@ def _missing() -> str | None:
 pytestmark = pytest.mark.skipif(_missing() is not None, reason=_missing() or "")
 
 
-def test_demo_end_to_end(tmp_path):
-    from navscope.demo import run_demo
-
-    res = run_demo(tmp_path / "demo", duration=12.0, seed=1, progress=False)
-    run = res["run"]
+def test_demo_end_to_end(simulated_run):
+    run = simulated_run  # run_demo(OUT, duration=20.0, seed=1), shared by the session
     meta = json.loads((run / "run.json").read_text())
     assert meta["world_name"] == "dm-mapping" and meta["seed"] == 1 and meta["has_ground_truth"]
-    assert meta["dataset"] == str((tmp_path / "demo" / "dm-mapping.mcap").resolve())
+    assert meta["dataset"] == str((run.parent / "dm-mapping.mcap").resolve())
     for name in ("ground-truth", "encoder", "vo-nn-at", "vo-interp-at", "vo-plicp-at"):
         assert name in meta["solutions"]
         assert (run / "trajectories" / f"{name}.tum").is_file()
@@ -46,17 +43,18 @@ def test_demo_end_to_end(tmp_path):
         if name != "ground-truth":
             assert (run / ev["solutions"][name]["errors"]).is_file()
             assert np.isfinite(ev["solutions"][name]["ate"]["rmse"])
-    for name in ("encoder", "vo-interp-at", "vo-plicp-at"):  # 12 s of driving: these are not lost yet
+    for name in ("encoder", "vo-interp-at", "vo-plicp-at"):  # 20 s of driving: these are not lost yet
         assert ev["solutions"][name]["ate"]["rmse"] < 1.0, name
-    names = sorted(p.name for p in res["figures"])
+    figures = sorted((run / "figures").glob("*.png"))
+    names = sorted(p.name for p in figures)
     expected = ["errors.png", "maps.png", "trajectories.png"]
     if importlib.util.find_spec("navscope.singularity") is not None:
         assert (run / "singularities.json").is_file()
         # the singularity figures are in RUN/figures too (and so in the report)
         expected += ["singularities_degeneracy.png", "singularities_errors.png", "singularities_trajectory.png"]
     assert names == sorted(expected)
-    for p in res["figures"]:
-        assert p.parent == run / "figures" and p.stat().st_size > 1000
+    for p in figures:
+        assert p.stat().st_size > 1000
     # the IMU is in the run directory, for the tilt without the dataset
     with np.load(run / "imu.npz") as z:
         assert z["gyro"].shape == (z["t"].shape[0], 3) and z["t"].shape[0] > 500

@@ -258,15 +258,17 @@ def small_run(tmp_path_factory) -> Path:
 def test_report_is_self_contained_and_complete(small_run):
     from navscope.report import build_report
 
-    path = build_report(small_run)
+    path = build_report(small_run, figures=False)
     assert path == small_run / "report.html"
     html = path.read_text(encoding="utf-8")
     # no network: no external scripts, styles, images or fetches
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)
     assert "fetch(" not in html and "XMLHttpRequest" not in html
-    for section in ("dataset", "metrics", "maps", "errors", "singularities", "timeline", "figures"):
-        assert f'id="section-{section}"' in html
-    for elem in ("timeline-slider", "timeline-play", "timeline-map", "timeline-series", "singularity-table", "drilldown"):
+    sections = re.findall(r'<section id="section-([a-z]+)"', html)
+    # the answer first; then metrics, maps, errors, timeline, testbed events
+    assert sections == ["summary", "incidents", "metrics", "maps", "errors", "timeline", "events", "dataset", "figures"]
+    for elem in ("summary-table", "summary-map", "timeline-slider", "timeline-play", "timeline-map", "timeline-series",
+                 "incident-table", "drilldown"):
         assert f'id="{elem}"' in html
     data = _embedded_data(html)
     assert data["solutions"] == ["ground-truth", "encoder", *VO]
@@ -278,13 +280,28 @@ def test_report_is_self_contained_and_complete(small_run):
     # metrics table from evaluation.json
     m = data["metrics"]["headline"]
     keys = [c["key"] for c in m["columns"]]
-    assert keys == ["ate.rmse", "ate.mean", "ate.max", "rpe.frames.trans.rmse", "rpe.frames.rot_deg.rmse",
-                    "kitti.t_err_pct", "kitti.r_err_deg_per_m", "completeness"]
+    assert keys == ["ate.rmse", "kitti.t_err_pct", "kitti.r_err_deg_per_m", "completeness"]
+    assert all(("(m)" in c["label"]) or ("(°" in c["label"]) or ("(%)" in c["label"]) or c["key"] == "completeness"
+               for c in m["columns"])
     assert [r["solution"] for r in m["rows"]] == ["encoder", *VO]
     ev = json.loads((small_run / "evaluation.json").read_text())
     assert m["rows"][0]["values"][0] == pytest.approx(ev["solutions"]["encoder"]["ate"]["rmse"])
     full = [c["key"] for c in data["metrics"]["all"]["columns"]]
     assert "ate.std" in full and "rpe.frames.rot_deg.rmse" in full and "rpe.frames.n" not in full
+    # the reference and the first screen: one line per solution
+    assert data["reference"]["kind"] == "ground truth"
+    assert [r["solution"] for r in data["summary"]] == ["encoder", *VO]
+    worst = {r["solution"]: r["worst"] for r in data["summary"]}
+    assert worst["vo-nn-at"]["id"] == worst["encoder"]["id"]  # the wall hit: one incident for every solution
+    assert worst["vo-plicp-at"]["why"].startswith("the laser saw too little structure")  # its corridor is worse
+    assert worst["vo-nn-at"]["t_start"] == pytest.approx(0.1 * (int(0.75 * 300) - 1), abs=1e-6)
+    # heading errors in degrees
+    he = np.frombuffer(base64.b64decode(data["errors"]["encoder"]["y"]["err_heading"]["b64"]), dtype="<f4")
+    import pyarrow.parquet as pq
+
+    raw = pq.read_table(small_run / "errors" / "encoder.parquet").column("err_heading").to_numpy()
+    assert np.nanmax(np.abs(he)) == pytest.approx(np.degrees(np.nanmax(np.abs(raw))), rel=1e-4)
+    assert data["events"][0]["sentence"] == "Magnitude 35; with wall."
     # figure embedded as a data URI
     assert data["figures"][0]["name"] == "trajectories"
     assert data["figures"][0]["src"].startswith("data:image/png;base64,")
@@ -320,15 +337,20 @@ def test_scans_are_stored_as_centimetres_and_decode_back(small_run):
     np.testing.assert_array_equal(nv[1:], np.asarray(d["n_valid"], dtype=np.float32))
 
 
-def test_singularities_have_drilldowns_for_every_variant(small_run):
+def test_incidents_have_drilldowns_for_every_variant(small_run):
     from navscope.report import collect_report_data
 
     data = collect_report_data(small_run)
-    sings = data["singularities"]
-    assert len(sings) == 5
+    marks = data["singularities"]  # every solution's window of every incident
+    assert len(marks) == 5
+    incidents = data["incidents"]
+    assert [i["id"] for i in incidents] == ["I1", "I2"]
+    assert incidents[0]["cause"] == "degenerate-geometry" and incidents[0]["axis"] == "x"
+    wall = incidents[1]
     k_hit = int(0.75 * 300)
-    wall = [s for s in sings if s["cause"] == "wall-contact" and s["solution"].startswith("vo-")]
-    assert all(s["k"] == k_hit and s["drill"] == f"k{k_hit}" for s in wall)
+    assert wall["cause"] == "wall-contact" and wall["level"] == "high"
+    assert wall["solutions"] == ["encoder", "vo-interp-at", "vo-nn-at", "vo-nn-dist"]
+    assert wall["k"] == k_hit and wall["drill"] == f"k{k_hit}" and wall["worst_solution"] == "vo-interp-at"
     d = data["drills"][f"k{k_hit}"]
     assert d["k"] == k_hit
     assert set(d["variants"]) >= {"nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at"}
@@ -383,7 +405,7 @@ def test_demo_scale_page_stays_under_15_mb(tmp_path):
 
     sols = ["ground-truth", "encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
     run = make_run(tmp_path / "big", n_scans=2500, solutions=sols)
-    path = build_report(run)
+    path = build_report(run, figures=False)
     size = path.stat().st_size
     print(f"\nreport.html for 2500 scans x 181 beams, {len(sols)} solutions: {size / 1e6:.2f} MB")
     assert size < 15e6
@@ -395,9 +417,9 @@ def test_incomplete_runs_still_make_a_page(tmp_path):
     from navscope.report import build_report, collect_report_data
 
     run = make_run(tmp_path / "bare", n_scans=60, figures=False, evaluated=False, singularities=False)
-    html = build_report(run).read_text(encoding="utf-8")
+    html = build_report(run, figures=False).read_text(encoding="utf-8")
     data = _embedded_data(html)
-    assert data["metrics"] is None and data["singularities"] == [] and data["figures"] == []
+    assert data["metrics"] is None and data["incidents"] == [] and data["figures"] == []
     assert data["has_singularities_file"] is False
     # without scans: trajectories alone
     (run / "scans.npz").unlink()
@@ -416,7 +438,7 @@ def test_bad_input_names_the_file(tmp_path):
     run = make_run(tmp_path / "r", n_scans=60, figures=False)
     (run / "scans.npz").write_bytes(b"garbage")
     with pytest.raises(InputError, match="scans.npz"):
-        build_report(run)
+        build_report(run, figures=False)
     with pytest.raises(InputError, match="not a directory"):
         build_report(tmp_path / "missing")
 
@@ -426,7 +448,7 @@ def test_cli_report_writes_the_page(small_run):
 
     from navscope.cli import app
 
-    res = CliRunner().invoke(app, ["report", str(small_run)])
+    res = CliRunner().invoke(app, ["report", str(small_run), "--no-figures"])
     assert res.exit_code == 0, res.output
     assert res.output.strip().endswith("report.html")
     assert (small_run / "report.html").stat().st_size > 100_000
@@ -434,20 +456,9 @@ def test_cli_report_writes_the_page(small_run):
     assert res.exit_code == 2
 
 
-@pytest.fixture(scope="module")
-def simulated_run(tmp_path_factory) -> Path:
-    """A short run of the whole pipeline (testbed, solutions, evaluation, figures, singularities)."""
-    demo = pytest.importorskip("navscope.demo", reason="the demo pipeline is not installed")
-    out = tmp_path_factory.mktemp("demo")
-    result = demo.run_demo(out, duration=20.0, seed=1, progress=False)
-    return Path(result["run"])
-
-
 def test_report_of_a_simulated_run(simulated_run):
-    """The report of a real (short) demo run: figures, metrics, singularities with drill-downs re-run by the core."""
-    from navscope.report import build_report
-
-    path = build_report(simulated_run)
+    """The report of a real (short) demo run: figures, metrics, incidents with drill-downs re-run by the core."""
+    path = simulated_run / "report.html"
     html = path.read_text(encoding="utf-8")
     data = _embedded_data(html)
     run = json.loads((simulated_run / "run.json").read_text())
@@ -457,9 +468,14 @@ def test_report_of_a_simulated_run(simulated_run):
     assert pngs and sorted(f["name"] for f in data["figures"] if f.get("src")) == pngs
     ev = json.loads((simulated_run / "evaluation.json").read_text())
     assert {r["solution"] for r in data["metrics"]["headline"]["rows"]} == set(ev["solutions"])
-    sing = json.loads((simulated_run / "singularities.json").read_text())["events"]
-    assert len(data["singularities"]) == len(sing)
-    if sing:
+    # every figure the demo draws is on the page
+    assert {"maps", "errors", "trajectories"} <= set(pngs)
+    from navscope.report.incidents import incidents_of
+
+    incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=run["t0"])
+    assert [i["id"] for i in data["incidents"]] == [i["id"] for i in incidents]
+    assert [r["solution"] for r in data["summary"]] == [s for s in run["solutions"] if s != "ground-truth"]
+    if incidents:
         assert data["drills"], "a drill-down for the singularities"
         d = next(iter(data["drills"].values()))
         assert set(d["variants"]) == {"nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at"}

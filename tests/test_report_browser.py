@@ -1,12 +1,15 @@
 """The run report in a real browser: Debian's chromium driven by Playwright (never a downloaded browser).
 
-The page must load from file:// with no console error and no network request, draw every figure, and its
-timeline must respond to the slider, the singularity list, the play button and the arrow keys. A screenshot is
-saved under test-artifacts/ and the load time is printed (not asserted).
+The page must load from file:// with no console error and no network request, open on the answer (a summary
+line per solution and the map of the incidents, in the first 1280x800 viewport, nothing wider than the window),
+draw every figure, and its timeline must respond to the slider, the incident list, the play button and the arrow
+keys. Screenshots are saved under test-artifacts/ for a person to look at (the first screen of a simulated run:
+report-first-screen.png) and the load time is printed (not asserted).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
@@ -48,7 +51,7 @@ def report(tmp_path_factory) -> Path:
     from navscope.report import build_report
 
     run = make_run(tmp_path_factory.mktemp("browser-run"), n_scans=400)
-    return build_report(run)
+    return build_report(run, figures=False)
 
 
 class Page:
@@ -120,7 +123,8 @@ def test_every_figure_is_present(page, report):
     # maps: ground truth beside every solution's cumulative map
     maps = pg.eval_on_selector_all("#maps-grid canvas[data-map]", "els => els.map(e => e.dataset.map)")
     assert maps == ["ground-truth", "encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
-    for name in ("errors-err_pos", "errors-err_heading", "errors-err_lat", "errors-err_long", "timeline-map", "timeline-series"):
+    for name in ("summary-map", "errors-err_pos", "errors-err_heading", "errors-err_lat", "errors-err_long",
+                 "timeline-map", "timeline-series"):
         assert name in figures
     for fig in figures:
         if fig.startswith("drill-"):
@@ -132,7 +136,10 @@ def test_every_figure_is_present(page, report):
     assert "wide" in pg.get_attribute("figure[data-png='trajectories']", "class")
     # tables
     assert pg.locator("#metrics-table tr[data-solution]").count() == 6
-    assert pg.locator("#singularity-table tr[data-singularity-id]").count() == 5
+    assert pg.locator("#summary-table tr[data-solution]").count() == 6
+    # the incidents: the low-level ones are behind a switch
+    assert pg.eval_on_selector_all("#incident-table tr[data-incident-id]", "els => els.map(e => e.dataset.incidentId)") == [
+        "I1", "I2"]
     assert pg.locator("#events-table tr[data-event]").count() == 2
     assert pg.locator("#streams-table tr[data-stream]").count() >= 3
     assert "fixture-corridor" in pg.inner_text("#dataset-table")
@@ -163,9 +170,9 @@ def test_slider_moves_the_robot(page):
     assert page.console_errors == []
 
 
-def test_choosing_a_singularity_jumps_there_and_opens_its_drilldown(page):
+def test_choosing_an_incident_jumps_there_and_opens_its_drilldown(page):
     pg = page.page
-    row = pg.locator("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
+    row = pg.locator("#incident-table tr[data-incident-id='I2']")  # the wall hit, seen by four solutions
     t_peak = float(row.get_attribute("data-t-peak"))
     k = int(row.get_attribute("data-k"))
     row.click()
@@ -176,31 +183,33 @@ def test_choosing_a_singularity_jumps_there_and_opens_its_drilldown(page):
     assert pg.inner_text("#timeline-poses tr[data-solution='vo-nn-at'] td:nth-child(6)") == "max_iterations"
     assert pg.inner_text("#timeline-poses tr[data-solution='encoder'] td:nth-child(6)") == ""
     assert pg.is_visible("#drilldown")
-    assert page.attr("#drilldown", "data-singularity-id") == "vo-nn-at-1"
+    assert page.attr("#drilldown", "data-incident-id") == "I2"
     assert page.attr("#drilldown", "data-pair") == f"{k - 1},{k}"
-    assert page.attr("#drilldown", "data-variant") == "nn-at"
+    assert page.attr("#drilldown", "data-variant") == "interp-at"  # the solution it hit hardest
+    assert pg.locator("#drill-solutions tr[data-solution]").count() == 4
+    assert "pushed against a wall" in pg.inner_text("#drill-incident")
     for fig in ("drill-before", "drill-after", "drill-corr", "drill-conv", "drill-dmax"):
         assert _ink(page, f"#{fig}") > 200, fig
     assert pg.locator("#drill-table tr[data-variant]").count() == 5
     # another variant redraws the 'after' view
     before = pg.evaluate("() => document.getElementById('drill-after').toDataURL()")
-    pg.click("#drill-variants button[data-variant='interp-at']")
-    assert page.attr("#drilldown", "data-variant") == "interp-at"
+    pg.click("#drill-variants button[data-variant='nn-at']")
+    assert page.attr("#drilldown", "data-variant") == "nn-at"
     assert pg.evaluate("() => document.getElementById('drill-after').toDataURL()") != before
-    # the strip under the slider: a click on a singularity's peak chooses it
+    # the strip under the slider: a click on an incident's peak chooses it
     pg.locator("#timeline-strip").scroll_into_view_if_needed()
     box = pg.locator("#timeline-strip").bounding_box()
     w = int(page.attr("#timeline-strip", "width"))
     tmax = pg.evaluate("() => { const t = window.navscopeReport.times; return t[t.length - 1]; }")
-    x = box["x"] + (62 + 8.8 / tmax * (w - 72)) * box["width"] / w  # corr-1 peaks at 8.8 s
+    x = box["x"] + (62 + 8.8 / tmax * (w - 72)) * box["width"] / w  # the corridor incident peaks at 8.8 s
     pg.mouse.click(x, box["y"] + 18)
-    assert page.attr("#drilldown", "data-singularity-id") == "corr-1"
-    pg.click("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
+    assert page.attr("#drilldown", "data-incident-id") == "I1"
+    pg.click("#incident-table tr[data-incident-id='I2']")
     # the timeline's own chooser jumps as well
-    pg.select_option("#timeline-singularity", "corr-1")
-    corr = pg.locator("#singularity-table tr[data-singularity-id='corr-1']")
+    pg.select_option("#timeline-incident", "I1")
+    corr = pg.locator("#incident-table tr[data-incident-id='I1']")
     assert page.index() == int(corr.get_attribute("data-k"))
-    assert page.attr("#drilldown", "data-singularity-id") == "corr-1"
+    assert page.attr("#drilldown", "data-incident-id") == "I1"
     assert page.console_errors == []
 
 
@@ -213,16 +222,14 @@ def test_focus_and_filters(page):
     assert pg.evaluate("() => document.getElementById('errors-err_pos').toDataURL()") != before
     pg.select_option("#timeline-focus", "")
     assert page.attr("body", "data-focus") == ""
-    # the singularity list: filter by solution and by cause, order by severity
-    rows = "#singularity-table tr[data-singularity-id]"
-    pg.select_option("#singularity-filter-solution", "encoder")
-    assert pg.eval_on_selector_all(rows, "els => els.map(e => e.dataset.singularityId)") == ["enc-1"]
-    pg.select_option("#singularity-filter-solution", "")
-    pg.select_option("#singularity-filter-cause", "wall-contact")
-    assert pg.locator(rows).count() == 4
-    pg.select_option("#singularity-sort", "severity")
+    # the incident list: by cause, by severity
+    rows = "#incident-table tr[data-incident-id]"
+    pg.select_option("#incident-filter-cause", "wall-contact")
+    assert pg.eval_on_selector_all(rows, "els => els.map(e => e.dataset.incidentId)") == ["I2"]
+    pg.select_option("#incident-filter-cause", "")
+    pg.select_option("#incident-sort", "severity")
     sev = pg.eval_on_selector_all(rows, "els => els.map(e => parseFloat(e.children[6].textContent))")
-    assert sev == sorted(sev, reverse=True)
+    assert sev == sorted(sev, reverse=True) and len(sev) == 2
     assert page.console_errors == []
 
 
@@ -253,10 +260,10 @@ def test_arrow_keys_step_scan_by_scan_and_play_advances(page):
 def test_screenshot_for_a_person_to_look_at(page):
     ARTIFACTS.mkdir(exist_ok=True)
     pg = page.page
-    pg.click("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
+    pg.click("#incident-table tr[data-incident-id='I2']")
     pg.screenshot(path=str(ARTIFACTS / "report-full.png"), full_page=True)
     pg.locator("#section-timeline").screenshot(path=str(ARTIFACTS / "report-timeline.png"))
-    pg.locator("#section-singularities").screenshot(path=str(ARTIFACTS / "report-drilldown.png"))
+    pg.locator("#section-incidents").screenshot(path=str(ARTIFACTS / "report-drilldown.png"))
     for name in ("report-full.png", "report-timeline.png", "report-drilldown.png"):
         assert (ARTIFACTS / name).stat().st_size > 20_000
 
@@ -271,7 +278,7 @@ def test_load_time_at_demo_scale(browser, tmp_path):
         what = run
     else:
         sols = ["ground-truth", "encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
-        path = build_report(make_run(tmp_path / "demo-scale", n_scans=2500, solutions=sols))
+        path = build_report(make_run(tmp_path / "demo-scale", n_scans=2500, solutions=sols), figures=False)
         what = "2500-scan fixture"
     p = Page(browser, path)
     try:
@@ -289,55 +296,124 @@ def test_load_time_at_demo_scale(browser, tmp_path):
         p.close()
 
 
-def test_a_simulated_run_in_the_browser(browser, tmp_path):
-    """The whole pipeline on a short drive, then its page: no error, every figure, singularities that jump."""
-    demo = pytest.importorskip("navscope.demo", reason="the demo pipeline is not installed")
-    result = demo.run_demo(tmp_path, duration=20.0, seed=1, progress=False)
-    from navscope.report import build_report
+def _first_screen_checks(p: Page, solutions: list[str]) -> None:
+    """The answer at a glance: every solution's summary line inside the 1280x800 viewport, nothing wider
+    than the window."""
+    pg = p.page
+    vw, vh = pg.viewport_size["width"], pg.viewport_size["height"]
+    for s in solutions:
+        box = pg.locator(f"#summary-table tr[data-solution='{s}']").bounding_box()
+        assert box is not None and box["y"] >= 0 and box["y"] + box["height"] <= vh, (s, box)
+        assert box["x"] + box["width"] <= vw, (s, box)
+    mbox = pg.locator("#summary-map").bounding_box()
+    assert mbox["y"] < vh and mbox["x"] + mbox["width"] <= vw
+    assert "Reference:" in pg.inner_text("#summary-reference")
+    overflow = pg.evaluate("() => [document.documentElement.scrollWidth, document.documentElement.clientWidth]")
+    assert overflow[0] <= overflow[1], f"the page is wider than the window: {overflow}"
+    # and nothing sticks out of the window further down either (wide tables scroll inside their own box)
+    wide = pg.evaluate("""() => Array.from(document.querySelectorAll('section > *, section .cols > *, figure'))
+        .filter(e => e.getBoundingClientRect().right > document.documentElement.clientWidth + 1)
+        .map(e => e.tagName + '#' + e.id)""")
+    assert wide == []
 
-    path = build_report(Path(result["run"]))
-    p = Page(browser, path)
+
+def _click_map_incident(p: Page, incident_id: str | None = None) -> str:
+    """Click an incident's marker on the summary map; returns the incident's id."""
+    pg = p.page
+    markers = json.loads(pg.get_attribute("#summary-map", "data-markers"))
+    assert markers, "incidents marked on the map"
+    m = next(m for m in markers if m["id"] == incident_id) if incident_id else markers[-1]  # the most severe
+    box = pg.locator("#summary-map").bounding_box()
+    w = int(pg.get_attribute("#summary-map", "width"))
+    h = int(pg.get_attribute("#summary-map", "height"))
+    pg.mouse.click(box["x"] + m["x"] * box["width"] / w, box["y"] + m["y"] * box["height"] / h)
+    return m["id"]
+
+
+def test_the_first_screen_answers(browser, report):
+    p = Page(browser, report, viewport=(1280, 800))
+    try:
+        assert p.console_errors == [] and p.failed == [] and p.remote == []
+        _first_screen_checks(p, ["encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"])
+        pg = p.page
+        line = pg.inner_text("#summary-table tr[data-solution='vo-nn-at']")
+        assert "ATE" in line and "I2" in line and "pushed against a wall" in line and "m" in line
+        assert pg.get_attribute("#summary-table tr[data-solution='encoder']", "data-verdict") in ("good", "degraded", "lost")
+        assert "ground truth" in pg.inner_text("#summary-reference")
+        iid = _click_map_incident(p, "I2")
+        assert pg.is_visible("#drilldown") and p.attr("#drilldown", "data-incident-id") == iid
+        assert pg.locator("#drilldown").bounding_box()["y"] < 200  # scrolled to it
+        assert p.console_errors == []
+    finally:
+        p.close()
+
+
+def test_a_simulated_run_in_the_browser(browser, simulated_run):
+    """The demo pipeline on a short drive (shared by the session), then its page: the first screen answers,
+    every figure, an incident on the map opens its drill-down; the first screen is saved for a person to look at."""
+    path = simulated_run / "report.html"
+    run = json.loads((simulated_run / "run.json").read_text())
+    p = Page(browser, path, viewport=(1280, 800))
     try:
         pg = p.page
         assert p.console_errors == [] and p.failed == [] and p.remote == []
-        imgs = pg.eval_on_selector_all("img[data-figure]", "els => els.map(e => e.naturalWidth)")
-        assert imgs and all(w > 100 for w in imgs)
+        ARTIFACTS.mkdir(exist_ok=True)
+        pg.screenshot(path=str(ARTIFACTS / "report-first-screen.png"))
+        _first_screen_checks(p, [s for s in run["solutions"] if s != "ground-truth"])
+        imgs = pg.eval_on_selector_all("img[data-figure]", "els => els.map(e => [e.dataset.figure, e.naturalWidth])")
+        assert {"png-maps", "png-errors", "png-trajectories"} <= {n for n, _ in imgs} and all(w > 100 for _, w in imgs)
         for fig in pg.eval_on_selector_all("canvas[data-figure]", "els => els.map(e => e.dataset.figure)"):
             if not fig.startswith("drill-"):
                 assert _ink(p, f"canvas[data-figure='{fig}']") > 100, fig
-        rows = pg.locator("#singularity-table tr[data-singularity-id]")
-        if rows.count():
-            row = rows.nth(rows.count() // 2)
-            k = int(row.get_attribute("data-k"))
-            row.click()
-            assert p.index() == k
+        if pg.get_attribute("#summary-map", "data-markers") not in (None, "[]"):
+            iid = _click_map_incident(p)
+            assert pg.is_visible("#drilldown") and p.attr("#drilldown", "data-incident-id") == iid
             assert _ink(p, "#drill-before") > 100
         pg.locator("#timeline-slider").fill("100")
         assert p.index() == 100
-        ARTIFACTS.mkdir(exist_ok=True)
         pg.screenshot(path=str(ARTIFACTS / "report-simulated.png"), full_page=True)
+        assert (ARTIFACTS / "report-first-screen.png").stat().st_size > 20_000
         assert p.console_errors == []
     finally:
         p.close()
 
 
 def test_a_run_without_ground_truth(browser, tmp_path):
-    """A real log has no ground truth: the page frames itself on the encoder and says what it cannot show."""
+    """A real log has no ground truth: the same page, judged against the relations, saying so."""
     from navscope.report import build_report
 
-    run = make_run(tmp_path / "nogt", n_scans=150, evaluated=False, solutions=["encoder", "vo-nn-at", "vo-interp-at"])
-    p = Page(browser, build_report(run))
+    sols = ["encoder", "vo-nn-at", "vo-interp-at"]
+    run = make_run(tmp_path / "nogt", n_scans=150, evaluated=False, solutions=sols)
+    p = Page(browser, build_report(run, figures=False), viewport=(1280, 800))
+    try:
+        assert "none" in p.page.inner_text("#summary-reference") and "not been evaluated" in p.page.inner_text("#metrics-note")
+    finally:
+        p.close()
+    rel = {"n_relations": 2984, "matched": 1639, "matched_fraction": 1639 / 2984, "tolerance": 0.001, "match": "stamp",
+           "local": {"n": 1500, "trans": {"mean": 0.02, "std": 0.01, "max": 0.1}, "rot_deg": {"mean": 0.5, "std": 0.2, "max": 2.0}},
+           "all": {"n": 1639, "trans": {"mean": 1.2, "std": 0.5, "max": 3.0}, "rot_deg": {"mean": 3.0, "std": 1.0, "max": 9.0}}}
+    (run / "evaluation.json").write_text(json.dumps({
+        "reference": "relations", "align": "se2", "relations_file": "/data/intel.relations", "relations_tolerance": 0.001,
+        "relations_match": "stamp", "n_relations": 2984,
+        "solutions": {s: {"ate": None, "relations": rel, "completeness": 1.0, "errors": None} for s in sols}}))
+    p = Page(browser, build_report(run, figures=False), viewport=(1280, 800))
     try:
         pg = p.page
         assert p.console_errors == [] and p.failed == [] and p.remote == []
-        assert pg.eval_on_selector_all("#maps-grid canvas[data-map]", "els => els.map(e => e.dataset.map)") == [
-            "encoder", "vo-nn-at", "vo-interp-at"]
-        assert "not been evaluated" in pg.inner_text("#metrics-note")
+        _first_screen_checks(p, sols)
+        ref = pg.inner_text("#summary-reference")
+        assert "relations" in ref and "intel.relations" in ref and "1639 of 2984" in ref
+        assert "--relations-match interpolate" in ref  # 55 % matched: the hint
+        assert "2 cm / 0.5°" in pg.inner_text("#summary-table tr[data-solution='encoder']")
+        keys = pg.eval_on_selector_all("#metrics-table th[data-metric]", "els => els.map(e => e.dataset.metric)")
+        assert "relations.local.trans.mean" in keys and not any("matched" in k or "tolerance" in k for k in keys)
+        assert "Ground-truth" not in pg.inner_text("#section-maps")
+        assert pg.eval_on_selector_all("#maps-grid canvas[data-map]", "els => els.map(e => e.dataset.map)") == sols
         assert "No error series" in pg.inner_text("#section-errors")
         x0 = p.attr("#timeline-map", "data-robot-x")
         pg.locator("#timeline-slider").fill("120")
         assert p.attr("#timeline-map", "data-robot-x") != x0  # the robot drawn from the encoder
-        pg.click("#singularity-table tr[data-singularity-id='vo-nn-at-1']")
+        pg.click("#incident-table tr[data-incident-id='I2']")
         assert "No ground truth" in pg.inner_text("#drill-note")
         assert _ink(p, "#drill-after") > 100 and _ink(p, "#drill-corr") > 100
         assert p.console_errors == []

@@ -7,4 +7,4 @@ solutions: [encoder, ins, vo-nn-at, vo-plicp-at]
 sweep:
   floor.friction: [0.1, 0.4, 1.0]
   drive.speed: [0.3, 0.6, 1.0]
-metrics: [ate.rmse, final_error.pos, completeness]
+metrics: [ate.rmse, final_error.pos_m, completeness]

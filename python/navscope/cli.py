@@ -12,11 +12,46 @@ from typing import List, Optional
 
 import typer
 from rich.console import Console
+from typer.core import TyperGroup
 
 from navscope import __version__
 from navscope.errors import NavscopeError
 
+def _quiet_flags(cmd):  # type: ignore[no-untyped-def]
+    """On/off flags take no value: their help shows no type (typer >= 0.29 prints ``<bool>`` on each).
+    Applied to every command and sub-command as the group hands it out, so commands added later get it too."""
+    if getattr(cmd, "_navscope_quiet", False):
+        return cmd
+    get_params = cmd.get_params
+
+    def params(ctx):  # type: ignore[no-untyped-def]
+        out = get_params(ctx)
+        for p in out:
+            if getattr(p, "is_flag", False) and p.metavar is None:
+                p.metavar = ""
+        return out
+
+    cmd.get_params = params
+    if hasattr(cmd, "get_command"):
+        get_command = cmd.get_command
+
+        def command(ctx, name):  # type: ignore[no-untyped-def]
+            sub = get_command(ctx, name)
+            return _quiet_flags(sub) if sub is not None else None
+
+        cmd.get_command = command
+    cmd._navscope_quiet = True
+    return cmd
+
+
+class _Group(TyperGroup):
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        _quiet_flags(self)
+
+
 app = typer.Typer(
+    cls=_Group,
     name="navscope",
     help="Find where robot navigation solutions break: simulate, run, evaluate, identify singularities, report.",
     no_args_is_help=True,
@@ -75,6 +110,7 @@ def simulate(
         )
     except NavscopeError as exc:
         _fail(exc)
+    console.print(f"wrote the dataset {path} (see `navscope info {path}`)", highlight=False, markup=False, soft_wrap=True)
     typer.echo(str(path))
 
 
@@ -121,7 +157,8 @@ def run(
     solutions: Optional[str] = typer.Option(
         None, "--solutions",
         help="Comma-separated solution names: ground-truth, encoder, ins, vo-nn-at, vo-nn-dist, vo-interp-at, "
-        "vo-interp-dist, vo-plicp-at (also vo-plicp-dist) and installed plug-ins (default: all that apply)."),
+        "vo-interp-dist, vo-plicp-at (also vo-plicp-dist) and installed plug-ins (default: all that apply). "
+        "ground-truth is always kept where the dataset has it: it is the reference of evaluate and singularities."),
     config: Optional[Path] = typer.Option(
         None, "--config", help="A YAML file: 'vo:' and 'vo-<variant>:' IcpParams overrides, plug-in sections."),
     guess: str = typer.Option("encoder", "--guess", help="VO initial guess per step: encoder, constant-velocity or none."),
@@ -134,9 +171,15 @@ def run(
     try:
         from navscope.nav import run_solutions
 
+        if solutions is not None:
+            names = [n.strip() for n in solutions.split(",") if n.strip()]
+            if names and "ground-truth" not in names:  # the reference stays: evaluate needs it
+                names.insert(0, "ground-truth")
+            solutions = ",".join(names)
         path = run_solutions(dataset, out, solutions=solutions, config=config, guess=guess, imports=imports, progress=True)
     except NavscopeError as exc:
         _fail(exc)
+    console.print(f"wrote the run directory {path} (next: `navscope evaluate {path}`)", highlight=False, markup=False, soft_wrap=True)
     typer.echo(str(path))
 
 
@@ -157,11 +200,16 @@ def evaluate(
     try:
         from navscope.evaluate import evaluate_run, print_summary
 
-        result = evaluate_run(run_dir, relations=relations, align=align, relations_tol=relations_tol,
-                              relations_match=relations_match)
+        with console.status("evaluating every solution", spinner="dots"):
+            result = evaluate_run(run_dir, relations=relations, align=align, relations_tol=relations_tol,
+                                  relations_match=relations_match)
         print_summary(result)
     except NavscopeError as exc:
         _fail(exc)
+    n_err = sum(1 for s in result.get("solutions", {}).values() if isinstance(s, dict) and s.get("errors"))
+    console.print(f"wrote {Path(run_dir) / 'evaluation.json'}"
+                  + (f" and {n_err} error series in {Path(run_dir) / 'errors'}" if n_err else ""),
+                  highlight=False, markup=False, soft_wrap=True)
     typer.echo(str(Path(run_dir) / "evaluation.json"))
 
 
@@ -175,16 +223,26 @@ def singularities(
 ) -> None:
     """Identify performance singularities (with ground truth and from meta-data) and write singularities.json."""
     try:
-        from navscope.singularity import detect_run, print_table
+        from navscope.report.incidents import incidents_of, print_incidents
+        from navscope.rundir import read_run_json
+        from navscope.singularity import detect_run
 
-        result = detect_run(run_dir, score=score, relations=relations)
-        print_table(result)
+        t0 = read_run_json(run_dir).get("t0")
+        with console.status("both detectors over every solution (ground truth or relations, and meta-data)",
+                            spinner="dots"):
+            result = detect_run(run_dir, score=score, relations=relations)
+        print_incidents(incidents_of(result, t0=float(t0) if isinstance(t0, (int, float)) else 0.0),
+                        score=result.get("score"))
+        wrote = [str(Path(run_dir) / "singularities.json")]
         if figures:
             from navscope.singularity.figures import make_singularity_figures
 
-            make_singularity_figures(run_dir, result)
+            with console.status("drawing the singularity figures", spinner="dots"):
+                wrote += [str(p) for p in make_singularity_figures(run_dir, result)]
     except NavscopeError as exc:
         _fail(exc)
+    console.print("wrote " + ", ".join(wrote) + " (times above in seconds since the first scan)",
+                  highlight=False, markup=False, soft_wrap=True)
 
 
 @app.command()
@@ -193,17 +251,31 @@ def analyze(
     at: Optional[List[float]] = typer.Option(None, "--at", help="Time(s) of the scan pair(s) to analyse."),
     variants: Optional[str] = typer.Option(None, "--variants", help="Comma-separated VO variants (default: all)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Where to write figures and tables."),
-    guess: str = typer.Option("encoder", "--guess", help="Initial guess of every variant: encoder, zero or truth."),
+    guess: str = typer.Option(
+        "encoder", "--guess",
+        help="Initial guess of every variant, named as in `run --guess`: encoder, none (zero motion), or truth "
+        "(the ground-truth increment). constant-velocity needs the previous match and is refused here."),
     dmax: Optional[float] = typer.Option(None, "--dmax", help="Static threshold (m) of the *-dist variants (default: their configured one)."),
 ) -> None:
     """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
     try:
+        from navscope.errors import InputError
         from navscope.singularity.analyze import analyze as _analyze
 
-        path = _analyze(dataset, at=at, variants=variants, out=out, guess=guess,
+        names = {"encoder": "encoder", "none": "zero", "zero": "zero", "truth": "truth"}
+        if guess == "constant-velocity":
+            raise InputError("analyze --guess constant-velocity: a scan pair on its own has no previous match to "
+                             "extrapolate; use encoder, none or truth")
+        if guess not in names:
+            raise InputError(f"analyze --guess {guess!r}: expected encoder, none or truth")
+        path = _analyze(dataset, at=at, variants=variants, out=out, guess=names[guess],
                         params=({"dmax": dmax} if dmax is not None else None))
     except NavscopeError as exc:
         _fail(exc)
+    console.print("(the study's observation: with the adaptive threshold, *-at, the valid correspondences fall over "
+                  "the iterations; with a static one, *-dist, they rise when the initial error is comparable to Dmax)",
+                  highlight=False, markup=False, soft_wrap=True)
+    console.print(f"wrote the per-iteration tables and figures in {path}", highlight=False, markup=False, soft_wrap=True)
     typer.echo(str(path))
 
 
@@ -224,14 +296,23 @@ def test_spec(
 
 # --------------------------------------------------------------------------------------------- report, demo
 @app.command()
-def report(run_dir: Path = typer.Argument(..., help="A run directory.")) -> None:
-    """Write RUN/report.html, a self-contained page with figures, singularities and a timeline."""
+def report(
+    run_dir: Path = typer.Argument(..., help="A run directory."),
+    figures: bool = typer.Option(True, "--figures/--no-figures",
+                                 help="Draw every figure of the run first (RUN/figures/*.png), as the demo does."),
+) -> None:
+    """Write RUN/report.html: the answer at a glance (where, when and why each solution broke), then metrics,
+    maps, errors, incidents with drill-downs, a timeline and every figure, in one self-contained page."""
     try:
         from navscope.report import build_report
 
-        path = build_report(run_dir)
+        with console.status("report", spinner="dots") as status:
+            path = build_report(run_dir, figures=figures, progress=lambda what: status.update(what))
     except NavscopeError as exc:
         _fail(exc)
+    n_fig = len(list((Path(run_dir) / "figures").glob("*.png")))
+    console.print(f"wrote {path} (open it in a browser) and {n_fig} figures in {Path(run_dir) / 'figures'}",
+                  highlight=False, markup=False, soft_wrap=True)
     typer.echo(str(path))
 
 
@@ -241,7 +322,7 @@ def demo(
     duration: Optional[float] = typer.Option(None, "--duration", help="Simulated seconds (default: the whole route)."),
     seed: int = typer.Option(1, "--seed", help="Random seed."),
 ) -> None:
-    """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, report."""
+    """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
         from navscope.demo import run_demo
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -30,15 +31,13 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
     """Run the whole pipeline on ``dm-mapping`` into ``out``; returns the paths and summaries it made.
 
     ``out/dm-mapping.mcap`` is the simulated dataset, ``out/run/`` the run directory (trajectories,
-    diagnostics, imu.npz, evaluation.json, errors/, figures/ (with the singularity figures: errors with the
-    windows shaded, the path by severity, the weak direction along the path), singularities.json,
-    report.html).
+    diagnostics, imu.npz, evaluation.json, errors/, singularities.json, figures/ and report.html). The figures
+    and the page come from :func:`navscope.report.build_report`, as with ``navscope report RUN``.
     """
     from rich.console import Console
 
     from navscope.nav import run_solutions
     from navscope.sim import simulate_to_file
-    from navscope.viz.figures import make_figures
 
     console = Console(stderr=True)
     out = Path(out)
@@ -47,7 +46,7 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
     result: dict[str, Any] = {"out": out}
 
     t = time.perf_counter()
-    console.print(f"[bold]1/6[/] simulating [cyan]{WORLD}[/] (seed {seed}"
+    console.print(f"[bold]1/5[/] simulating [cyan]{WORLD}[/] (seed {seed}"
                   + (f", {duration:g} s" if duration is not None else ", the whole route") + ")")
     dataset = simulate_to_file(WORLD, seed=seed, out=out / f"{WORLD}.mcap", duration=duration, rate_laser=10.0,
                                progress=progress)
@@ -55,13 +54,13 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
     result["dataset"] = Path(dataset)
 
     t = time.perf_counter()
-    console.print("[bold]2/6[/] running the navigation solutions")
+    console.print("[bold]2/5[/] running the navigation solutions")
     run_dir = run_solutions(dataset, out / "run", progress=progress)
     steps["run"] = time.perf_counter() - t
     result["run"] = run_dir
 
     t = time.perf_counter()
-    console.print("[bold]3/6[/] evaluating against ground truth")
+    console.print("[bold]3/5[/] evaluating against ground truth")
     from navscope.evaluate import evaluate_run, print_summary
 
     evaluation = evaluate_run(run_dir)
@@ -69,33 +68,30 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
     steps["evaluate"] = time.perf_counter() - t
     result["evaluation"] = run_dir / "evaluation.json"
 
-    t = time.perf_counter()
-    console.print("[bold]4/6[/] drawing the figures")
-    result["figures"] = make_figures(run_dir)
-    steps["figures"] = time.perf_counter() - t
-
     if _present("navscope.singularity"):
         t = time.perf_counter()
-        console.print("[bold]5/6[/] identifying performance singularities")
+        console.print("[bold]4/5[/] identifying performance singularities")
         singularity = importlib.import_module("navscope.singularity")
-        found = singularity.detect_run(run_dir, score=True)
-        singularity.print_table(found)
-        # the singularity figures land in RUN/figures beside the others, and so in the report
-        sfig = importlib.import_module("navscope.singularity.figures")
-        result["figures"] = list(result["figures"]) + list(sfig.make_singularity_figures(run_dir, result=found))
+        with console.status("both detectors over every solution", spinner="dots"):
+            found = singularity.detect_run(run_dir, score=True)
+        from navscope.report.incidents import incidents_of, print_incidents
+
+        t0 = json.loads((run_dir / "run.json").read_text(encoding="utf-8")).get("t0") or 0.0
+        print_incidents(incidents_of(found, t0=float(t0)), score=found.get("score"))
         steps["singularities"] = time.perf_counter() - t
         result["singularities"] = run_dir / "singularities.json"
     else:
-        console.print("[bold]5/6[/] singularities: [yellow]navscope.singularity is not installed; skipped[/]")
+        console.print("[bold]4/5[/] singularities: [yellow]navscope.singularity is not installed; skipped[/]")
 
-    if _present("navscope.report"):
-        t = time.perf_counter()
-        console.print("[bold]6/6[/] writing the report")
-        report = importlib.import_module("navscope.report")
-        result["report"] = Path(report.build_report(run_dir))
-        steps["report"] = time.perf_counter() - t
-    else:
-        console.print("[bold]6/6[/] report: [yellow]navscope.report is not installed; skipped[/]")
+    # the figures and the page, by the same function as `navscope report RUN`
+    t = time.perf_counter()
+    console.print("[bold]5/5[/] drawing the figures and writing the report")
+    from navscope.report import build_report
+
+    with console.status("figures", spinner="dots") as status:
+        result["report"] = Path(build_report(run_dir, progress=lambda what: status.update(what)))
+    result["figures"] = sorted((run_dir / "figures").glob("*.png"))
+    steps["report"] = time.perf_counter() - t
 
     result["timings"] = steps
     total = sum(steps.values())
@@ -105,8 +101,7 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
     lines += [("figure", p) for p in result["figures"]]
     if "singularities" in result:
         lines.append(("singularities", result["singularities"]))
-    if "report" in result:
-        lines.append(("report (open in a browser)", result["report"]))
+    lines.append(("report (open in a browser)", result["report"]))
     for what, p in lines:
         print(f"{what:>28}: {Path(p).resolve()}")
     return result

@@ -24,6 +24,7 @@ import numpy as np
 from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB
 from navscope.campaign.spec import metric_column
 from navscope.errors import InputError
+from navscope.viz.palette import colour_of
 
 __all__ = ["build_campaign_report", "load_results"]
 
@@ -192,7 +193,8 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
     for s in solutions:
         rs = by_sol[s]
         ok = [r for r in rs if r["status"] == "ok"]
-        line = [html.escape(s), str(len(rs)), f"{100.0 * (len(rs) - len(ok)) / len(rs):.0f} %"]
+        swatch = f'<span class="swatch" style="background:{colour_of(s)}"></span>'
+        line = [swatch + html.escape(s), str(len(rs)), f"{100.0 * (len(rs) - len(ok)) / len(rs):.0f} %"]
         if thresholds:
             line.append(f"{100.0 * sum(broken(r) for r in rs) / len(rs):.0f} %")
         cells = []
@@ -211,7 +213,11 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
             continue
         fig, ax = plt.subplots(figsize=(min(6.0, max(4.0, 0.9 * len(solutions) + 1.5)), 3.4))
         keep = [(s, d) for s, d in zip(solutions, data) if d]
-        ax.boxplot([d for _, d in keep], showmeans=True)
+        box = ax.boxplot([d for _, d in keep], showmeans=True, patch_artist=True)
+        for patch, (s, _) in zip(box["boxes"], keep):  # each solution in its colour, as in every run figure
+            patch.set_facecolor(colour_of(s))
+            patch.set_alpha(0.45)
+            patch.set_edgecolor(colour_of(s))
         flat = [v for _, d in keep for v in d]
         if min(flat) > 0 and max(flat) / min(flat) > 100:
             ax.set_yscale("log")  # solutions orders of magnitude apart
@@ -259,7 +265,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         for ax, (key, label) in zip(axes[0], panels):
             for s in solutions:
                 y = np.array([np.nan if v is None else v for v in stats[s][key]], dtype=float)
-                ax.plot(xs, y, marker="o", label=s)
+                ax.plot(xs, y, marker="o", label=s, color=colour_of(s))
             ax.set_xticks(xs, [_fmt(v) for v in vals])
             ax.set_xlabel(p)
             ax.set_ylabel(label)
@@ -320,6 +326,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         "table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}"
         "th{background:#f2f2f2}figure{display:inline-block;margin:0.5em;vertical-align:top}img{max-width:100%}"
         "code{font-size:12px}"
+        ".swatch{display:inline-block;width:11px;height:11px;border-radius:2px;margin-right:5px;vertical-align:-1px}"
         f"</style></head><body><h1>Campaign {html.escape(name)}</h1>" + "".join(parts) + "</body></html>",
         encoding="utf-8",
     )

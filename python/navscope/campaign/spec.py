@@ -60,7 +60,7 @@ VO_PREFIX = "vo."
 
 DEFAULT_METRICS = (
     "ate.rmse", "ate.max", "ate_heading_deg.rmse", "rpe.seconds.trans.rmse", "rpe.seconds.rot_deg.rmse",
-    "kitti.t_err_pct", "final_error.pos", "completeness",
+    "kitti.t_err_pct", "final_error.pos_m", "completeness",
 )
 #: the function each trial runs, as ``module:function`` (or ``module.function``)
 DEFAULT_TRIAL = "navscope.campaign.trial:pipeline_trial"

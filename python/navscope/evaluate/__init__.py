@@ -40,6 +40,11 @@ ATE_KEYS = ("rmse", "mean", "median", "std", "min", "max")
 RPE_DELTAS = (("frames", 1, "frames"), ("seconds", 1.0, "seconds"), ("metres", 1.0, "metres"))
 #: KITTI segments start every this many seconds (the devkit's 10 frames at 10 Hz), whatever a solution's rate
 KITTI_STEP_SECONDS = 1.0
+#: an ATE alignment that rotates the estimate by more than this (deg) is reported as such: the estimate's
+#: shape no longer matches the reference's, and the positions-only fit turns it to wherever fits best
+ALIGN_ROTATION_LIMIT_DEG = 30.0
+#: below this share of matched relations the summary says so and suggests another matching
+RELATIONS_COVERAGE_HINT = 0.9
 
 
 def read_relations_file(path):
@@ -142,11 +147,15 @@ def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tu
     a = metrics.ate(assoc, align)
     res["ate"] = {k: a["trans"][k] for k in ATE_KEYS}
     res["ate_heading_deg"] = a["rot_deg"]
-    res["alignment"] = {"mode": align, "transform": a["transform"]}
+    rot_deg = abs(math.degrees(float(a["transform"][2])))
+    res["alignment"] = {"mode": align, "transform": a["transform"], "rotation_deg": rot_deg,
+                        "rotation_limit_deg": ALIGN_ROTATION_LIMIT_DEG,
+                        "exceeds_limit": bool(align == "se2" and rot_deg > ALIGN_ROTATION_LIMIT_DEG)}
     first, _ = metrics.align(assoc, "first")
     err = metrics.error_series(first.est, first.ref)
-    res["final_error"] = {"pos": float(err["err_pos"][-1]), "heading_deg": float(np.degrees(err["err_heading"][-1]))}
-    res["max_error"] = {"pos": float(err["err_pos"].max()),
+    res["final_error"] = {"pos_m": float(err["err_pos"][-1]),
+                          "heading_deg": float(np.degrees(err["err_heading"][-1]))}
+    res["max_error"] = {"pos_m": float(err["err_pos"].max()),
                         "heading_deg": float(np.degrees(np.abs(err["err_heading"]).max()))}
     rpe = {}
     for key, delta, unit in RPE_DELTAS:
@@ -270,42 +279,58 @@ def print_summary(result: dict, console=None) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = console or Console()
+    if console is None:
+        console = Console()
+        if not console.is_terminal:
+            console = Console(width=150)  # a log file or a pipe: do not squeeze the columns to 80
     sols = result.get("solutions", {})
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
     if gt_rows:
         table = Table(title=f"against ground truth (ATE after {result.get('align')} alignment)")
         table.add_column("solution", style="bold", no_wrap=True)
-        for c in ("ATE rmse m", "ATE max m", "RPE 1s m", "RPE 1s deg", "KITTI %", "KITTI deg/m", "cover %"):
+        for c in ("ATE rmse m", "heading deg", "ATE max m", "RPE 1s m", "RPE 1s deg", "KITTI %", "KITTI deg/m",
+                  "cover %"):
             table.add_column(c, justify="right")
+        flagged = []
         for name, s in gt_rows.items():
-            table.add_row(name, _fmt(_get(s, "ate", "rmse")), _fmt(_get(s, "ate", "max")),
+            al = _get(s, "alignment") or {}
+            mark = " *" if al.get("exceeds_limit") else ""
+            if mark:
+                flagged.append(f"{name} ({al.get('rotation_deg'):.0f} deg)")
+            table.add_row(name, _fmt(_get(s, "ate", "rmse")) + mark, _fmt(_get(s, "ate_heading_deg", "rmse"), digits=2)
+                          + mark, _fmt(_get(s, "ate", "max")),
                           _fmt(_get(s, "rpe", "seconds", "trans", "rmse")),
                           _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
                           _fmt(_get(s, "kitti", "t_err_pct"), digits=2), _fmt(_get(s, "kitti", "r_err_deg_per_m")),
                           _fmt(_get(s, "completeness"), 100.0, 1))
         console.print(table)
+        if flagged:
+            console.print(f"* the se2 alignment rotates {', '.join(flagged)}, more than {ALIGN_ROTATION_LIMIT_DEG:g} deg: "
+                          "that path's shape is lost, and its ATE is the best fit of a wrong shape", highlight=False)
     if rel_rows:
         span = next(iter(rel_rows.values()))["relations"].get("local_span", 10.0)
         nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")
         table = Table(title=f"relations: mean error ({nrel} relations; local: span <= {span:g} s)")
         table.add_column("solution", style="bold", no_wrap=True)
-        for c in ("local m", "local deg", "n local", "all m", "all deg", "matched", "cover %"):
+        for c in ("local m", "local deg", "n local", "all m", "all deg", "matched", "matched %"):
             table.add_column(c, justify="right")
         for name, s in rel_rows.items():
             r = s["relations"]
             table.add_row(name, _fmt(_get(r, "local", "trans", "mean"), digits=4),
                           _fmt(_get(r, "local", "rot_deg", "mean"), digits=2), str(_get(r, "local", "n")),
                           _fmt(_get(r, "all", "trans", "mean")), _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
-                          str(r.get("matched")), _fmt(_get(s, "completeness"), 100.0, 1))
+                          f"{r.get('matched')}/{r.get('n_relations')}", _fmt(r.get("matched_fraction"), 100.0, 1))
         console.print(table)
         few = [n for n, s in rel_rows.items()
-               if s["relations"].get("n_relations") and s["relations"]["matched"] < 0.25 * s["relations"]["n_relations"]]
+               if s["relations"].get("n_relations") and s["relations"]["matched_fraction"] < RELATIONS_COVERAGE_HINT]
         if few:
-            tol = next(iter(rel_rows.values()))["relations"].get("tolerance")
-            console.print(f"few relations matched a pose within {tol:g} s for {', '.join(few)}: the relations' "
-                          "clock may differ from the log's, or its stamps be approximate (try --relations-tol 0.1 "
-                          "or --relations-match interpolate)")
+            r0 = next(iter(rel_rows.values()))["relations"]
+            tol, match = r0.get("tolerance"), r0.get("match")
+            try_ = ("a larger --relations-tol, e.g. 0.05" if match == "interpolate"
+                    else "--relations-match interpolate, or a larger --relations-tol")
+            console.print(f"fewer than {100 * RELATIONS_COVERAGE_HINT:.0f} % of the relations matched a pose within "
+                          f"{tol:g} s for {', '.join(few)}: the relations' stamps may not fall on the log's scans or "
+                          f"their clock differ (try {try_})", highlight=False)
     if not gt_rows and not rel_rows:
         console.print("no solution could be evaluated")

@@ -521,8 +521,9 @@ def relations_metric(traj: Trajectory, t1, t2, rel, tol: float = 1e-3, match: st
     and the mean squared errors (m^2, deg^2)."""
     r = relations_errors(traj, t1, t2, rel, tol=tol, match=match, max_gap=max_gap)
     ok = r["matched"]
-    out = {"n_relations": int(ok.size), "matched": int(ok.sum()), "tolerance": float(tol), "match": match,
-           "local_span": float(local_span)}
+    out = {"n_relations": int(ok.size), "matched": int(ok.sum()),
+           "matched_fraction": float(ok.sum() / ok.size) if ok.size else float("nan"), "tolerance": float(tol),
+           "match": match, "local_span": float(local_span)}
     for name, sel in (("local", ok & (np.abs(r["span"]) <= local_span)), ("all", ok)):
         tr = r["trans"][sel]
         rd = np.degrees(r["rot"][sel])

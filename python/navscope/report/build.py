@@ -16,13 +16,15 @@ import json
 import math
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
 from navscope.jsonsafe import json_safe
+from navscope.report.incidents import incidents_of, why, worst_incident
+from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
 # --------------------------------------------------------------------------------------------- constants
 MAX_ERROR_SAMPLES = 2000        # per error series on the page (a plot is ~1000 px wide)
@@ -37,17 +39,11 @@ SERIES_COLUMNS = (              # meta-data lanes of the timeline: (column, labe
 )
 ERROR_COLUMNS = (
     ("err_pos", "position error (m)"),
-    ("err_heading", "heading error (rad)"),
+    ("err_heading", "heading error (°)"),
     ("err_lat", "lateral error (m)"),
     ("err_long", "longitudinal error (m)"),
 )
 REASONS = ["", "converged", "max_iterations", "too_few_correspondences", "oscillation", "diverged", "other"]
-PALETTE = {
-    "ground-truth": "#111111",
-    "encoder": "#e6862a",
-    "ins": "#8c564b",
-}
-OTHER_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#17becf", "#e377c2", "#bcbd22", "#7f7f7f", "#393b79", "#ad494a"]
 
 
 # --------------------------------------------------------------------------------------------- helpers
@@ -86,10 +82,6 @@ def _read_parquet(path: Path) -> dict[str, np.ndarray] | None:
         except Exception:
             out[name] = np.asarray(col.to_pylist(), dtype=object)
     return out
-
-
-def _colour(name: str, i: int) -> str:
-    return PALETTE.get(name) or OTHER_COLOURS[i % len(OTHER_COLOURS)]
 
 
 def _decimate_extreme(t: np.ndarray, ys: dict[str, np.ndarray], n_max: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -155,24 +147,23 @@ def _world_walls(world_text: str | None, world_name: str | None) -> list[list[fl
 # the headline metrics, where evaluation.json has them: (path, label); lower is better except completeness
 HEADLINE_METRICS = (
     ("ate.rmse", "ATE rmse (m)"),
-    ("ate.mean", "ATE mean (m)"),
-    ("ate.max", "ATE max (m)"),
     ("ate_heading_deg.rmse", "heading ATE rmse (°)"),
-    ("final_error.pos", "final error (m)"),
-    ("max_error.pos", "max error (m)"),
-    ("rpe.frames.trans.rmse", "RPE/frame trans rmse (m)"),
-    ("rpe.frames.rot_deg.rmse", "RPE/frame rot rmse (°)"),
-    ("rpe.seconds.trans.rmse", "RPE/s trans rmse (m)"),
-    ("rpe.metres.trans.rmse", "RPE/m trans rmse (m)"),
-    ("kitti.t_err_pct", "KITTI trans (%)"),
-    ("kitti.r_err_deg_per_m", "KITTI rot (°/m)"),
-    ("relations.trans.mean", "relations trans mean (m)"),
-    ("relations.rot_deg.mean", "relations rot mean (°)"),
+    ("final_error.pos_m", "final error (m)"),
+    ("max_error.pos_m", "max error (m)"),
+    ("rpe.seconds.trans.rmse", "RPE per s (m)"),
+    ("rpe.seconds.rot_deg.rmse", "RPE per s (°)"),
+    ("kitti.t_err_pct", "KITTI (%)"),
+    ("kitti.r_err_deg_per_m", "KITTI (°/m)"),
+    ("relations.local.trans.mean", "local relations (m)"),
+    ("relations.local.rot_deg.mean", "local relations (°)"),
+    ("relations.all.trans.mean", "all relations (m)"),
+    ("relations.all.rot_deg.mean", "all relations (°)"),
     ("completeness", "completeness"),
 )
-# counts and settings, not results: left out of the full table
+# counts and settings, not results: left out of the tables
 _NOT_RESULTS = {"delta", "n", "n_samples", "n_associated", "n_segments", "n_relations", "step", "step_seconds",
-                "all_pairs", "unit", "length", "lengths", "path_length", "errors", "transform", "mode"}
+                "all_pairs", "unit", "length", "lengths", "path_length", "errors", "transform", "mode", "matched",
+                "tolerance", "local_span", "match", "matched_fraction", "rotation_deg", "rotation_limit_deg"}
 _NOT_RESULT_GROUPS = {"alignment", "per_length"}
 
 
@@ -219,9 +210,17 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
             "rows": [{"solution": s, "values": [_leaf(per[s], p) for p, _ in cols]} for s in order],
         }
 
+    notes = []
+    for s in order:
+        al = per[s].get("alignment") if isinstance(per[s].get("alignment"), dict) else {}
+        if al.get("exceeds_limit"):
+            notes.append(f"{s}: the {al.get('mode', '')} alignment rotates the path by {_sig(al.get('rotation_deg'))}° "
+                         f"(more than {_sig(al.get('rotation_limit_deg'))}°): the path's shape is lost, so its ATE and "
+                         "heading ATE measure a best fit of a wrong shape")
     return {
         "reference": evaluation.get("reference"),
         "align": evaluation.get("align"),
+        "notes": notes,
         "headline": table(headline),
         "all": table([(p, p) for p in paths]),
     }
@@ -272,6 +271,177 @@ def _relative_time_fix(times: list[float], t0: float, t_end: float) -> float:
     absolute = sum(t0 - 1.0 <= v <= t_end + 1.0 for v in ts)
     rel = sum(-1.0 <= v <= span + 1.0 for v in ts)
     return 0.0 if (absolute == 0 and rel > 0) else t0
+
+
+# --------------------------------------------------------------------------------------------- first screen
+#: verdict bars on the ATE as a share of the path length (with ground truth)
+VERDICT_DEGRADED_SHARE = 0.015
+VERDICT_LOST_SHARE = 0.05
+
+
+def _relations_coverage(evaluation: dict | None) -> dict[str, Any] | None:
+    """How many relations matched a pose, per solution, and the lowest share."""
+    if not isinstance(evaluation, dict) or not isinstance(evaluation.get("solutions"), dict):
+        return None
+    per = {}
+    for name, m in evaluation["solutions"].items():
+        r = (m or {}).get("relations") if isinstance(m, dict) else None
+        if isinstance(r, dict) and r.get("n_relations"):
+            per[name] = (int(r.get("matched") or 0), int(r["n_relations"]))
+    if not per:
+        return None
+    lowest = min(per, key=lambda n: per[n][0] / per[n][1])
+    matched, n = per[lowest]
+    return {"matched": matched, "n": n, "share": matched / n, "solution": lowest,
+            "tolerance_s": evaluation.get("relations_tolerance"), "match": evaluation.get("relations_match")}
+
+
+def relations_hint(coverage: dict[str, Any] | None) -> str | None:
+    """A hint when fewer than 90 % of the relations matched a pose (the evaluation's clock or matching)."""
+    if not coverage or coverage["share"] >= 0.9:
+        return None
+    tol = coverage.get("tolerance_s")
+    within = f" within {tol:g} s" if isinstance(tol, (int, float)) else ""
+    if coverage.get("match") == "interpolate":
+        what = "try a larger --relations-tol (e.g. 0.05)"
+    else:
+        what = "try --relations-match interpolate (or a larger --relations-tol)"
+    return (f"only {coverage['matched']} of {coverage['n']} relations ({100.0 * coverage['share']:.0f} %) matched a "
+            f"pose{within}: the relations' stamps may not fall on scans; {what}")
+
+
+def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: str | None) -> dict[str, Any]:
+    """What the page judges the solutions against, in a sentence."""
+    cov = _relations_coverage(evaluation)
+    rel_file = evaluation.get("relations_file") if isinstance(evaluation, dict) else None
+    if has_gt:
+        kind, text = "ground truth", "ground truth (the simulator's true poses)"
+    elif cov is not None or incidents_reference == "relations":
+        kind = "relations"
+        text = "relations (Kuemmerle et al.)" + (f" from {Path(str(rel_file)).name}" if rel_file else "")
+        if cov is not None:
+            text += f", {cov['matched']} of {cov['n']} matched ({100.0 * cov['share']:.0f} %)"
+    else:
+        kind, text = "none", "none: no ground truth and no relations; incidents come from the meta-data alone"
+    return {"kind": kind, "text": text, "coverage": cov, "hint": relations_hint(cov),
+            "verdict_rule": (f"ATE as a share of the path, lost above {100 * VERDICT_LOST_SHARE:g} %, degraded above "
+                             f"{100 * VERDICT_DEGRADED_SHARE:g} % or with a high-level incident") if has_gt
+            else "degraded with a high-level incident, else good"}
+
+
+def _path_length(p: np.ndarray | None) -> float | None:
+    if p is None:
+        return None
+    xy = p[np.all(np.isfinite(p[:, :2]), axis=1), :2]
+    if xy.shape[0] < 2:
+        return None
+    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+
+
+def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list[dict[str, Any]],
+                  reference: dict[str, Any], path_length: float | None) -> list[dict[str, Any]]:
+    """One line per solution: its accuracy figure, a verdict and its worst incident (when, where, why).
+
+    Verdict: ``lost`` when the ATE exceeds 5 % of the path length; ``degraded`` when it exceeds 1.5 % or the
+    solution has a high-level incident; else ``good``. Without ground truth only the incidents speak.
+    """
+    per = (evaluation or {}).get("solutions") if isinstance(evaluation, dict) else None
+    per = per if isinstance(per, dict) else {}
+    rows = []
+    for name in solutions:
+        if name == "ground-truth":
+            continue
+        m = per.get(name) if isinstance(per.get(name), dict) else {}
+        acc: dict[str, Any] = {"text": "–", "value": None, "key": None}
+        ate = _leaf(m, "ate.rmse")
+        rel_t = _leaf(m, "relations.local.trans.mean")
+        rel_r = _leaf(m, "relations.local.rot_deg.mean")
+        if ate is not None:
+            acc = {"key": "ate.rmse", "value": ate, "text": f"ATE {_sig(ate)} m",
+                   "detail": f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"}
+        elif rel_t is not None:
+            acc = {"key": "relations.local.trans.mean", "value": rel_t, "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°",
+                   "detail": "mean error of the local relations"}
+        mine = [i for i in incidents if name in i["solutions"]]
+        worst = worst_incident(incidents, name)
+        high = [i for i in mine if i["level"] == "high"]
+        share = ate / path_length if (ate is not None and path_length) else None
+        if share is not None and share > VERDICT_LOST_SHARE:
+            verdict, because = "lost", f"ATE {100.0 * share:.1f} % of path"
+        elif (share is not None and share > VERDICT_DEGRADED_SHARE) or high:
+            verdict = "degraded"
+            because = (f"ATE {100.0 * share:.1f} % of path" if share is not None and share > VERDICT_DEGRADED_SHARE
+                       else f"{len(high)} high incident" + ("s" if len(high) > 1 else ""))
+        else:
+            verdict = "good"
+            because = f"ATE {100.0 * share:.1f} % of path" if share is not None else "no high incident"
+        w = None
+        if worst is not None:
+            own = [d for d in worst["detail"] if d.get("solution") == name]
+            d = max(own, key=lambda r: r.get("severity") or 0.0) if own else None
+            w = {"id": worst["id"], "t_start": (d or worst)["t_start_rel"], "t_end": (d or worst)["t_end_rel"],
+                 "x": worst["x_m"], "y": worst["y_m"], "level": (d or worst)["level"], "why": why(worst),
+                 "cause": worst["cause"]}
+        rows.append({"solution": name, "accuracy": acc, "verdict": verdict, "because": because,
+                     "n_incidents": len(mine), "n_high": len(high), "worst": w})
+    return rows
+
+
+def _sig(v: float | None, digits: int = 4) -> str:
+    """At most ``digits`` significant digits, no exponent for everyday magnitudes."""
+    if v is None or not math.isfinite(v):
+        return "–"
+    if v == 0:
+        return "0"
+    a = abs(v)
+    if a >= 10 ** digits or a < 1e-3:
+        return f"{v:.{digits - 1}e}"
+    d = max(0, digits - 1 - int(math.floor(math.log10(a))))
+    return f"{v:.{d}f}".rstrip("0").rstrip(".") if d > 0 else f"{v:.0f}"
+
+
+def event_sentence(e: dict[str, Any]) -> str:
+    """A testbed event's detail as a readable sentence (units, at most 4 significant digits)."""
+    d = e.get("detail") if isinstance(e.get("detail"), dict) else {}
+    parts = []
+    for k, v in d.items():
+        label = str(k).replace("_", " ")
+        if isinstance(v, bool):
+            parts.append(f"{label}: {'yes' if v else 'no'}")
+        elif isinstance(v, (int, float)):
+            unit = _unit_of(str(k))
+            x = float(v)
+            if unit == "°" and str(k).endswith(("_rad", "tilt", "angle", "heading", "yaw", "pitch", "roll")):
+                x = math.degrees(x)
+            label = label.removesuffix(" rad").removesuffix(" deg").removesuffix(" m").removesuffix(" s")
+            parts.append(f"{label} {_sig(x)}{(' ' + unit) if unit and unit != '°' else unit}")
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) for x in v):
+            if "direction" in str(k) and len(v) >= 2:
+                parts.append(f"{label} {math.degrees(math.atan2(float(v[1]), float(v[0]))):.0f}° in the world frame")
+            else:
+                parts.append(f"{label} (" + ", ".join(_sig(float(x)) for x in v[:4]) + ")")
+        elif v is not None and not isinstance(v, (dict, list)):
+            parts.append(f"{label} {v}")
+    mag = e.get("magnitude")
+    if isinstance(mag, (int, float)) and not isinstance(mag, bool):
+        parts.insert(0, f"magnitude {_sig(float(mag))}")
+    text = "; ".join(parts)
+    return (text[:1].upper() + text[1:] + ".") if text else ""
+
+
+def _unit_of(key: str) -> str:
+    k = key.lower()
+    if k.endswith(("_m", "range", "distance", "dist")) or k in ("min_range", "max_range", "depth", "height"):
+        return "m"
+    if k.endswith(("_rad", "_deg")) or k in ("tilt", "angle", "heading", "yaw", "pitch", "roll"):
+        return "°"
+    if k.endswith(("_s", "duration")):
+        return "s"
+    if k.endswith(("_n", "force")):
+        return "N"
+    if k.endswith(("_hz", "rate")):
+        return "Hz"
+    return ""
 
 
 # --------------------------------------------------------------------------------------------- main
@@ -397,46 +567,48 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             continue
         te = np.asarray(e["t"], dtype=float) - t0
         ys = {col: np.asarray(e[col], dtype=float) for col, _label in ERROR_COLUMNS if col in e}
+        if "err_heading" in ys:  # headings are shown in degrees everywhere
+            ys["err_heading"] = np.degrees(ys["err_heading"])
         if ys and te.size:
             order = np.argsort(te, kind="stable")
             tt, ys = _decimate_extreme(te[order], {c: y[order] for c, y in ys.items()}, MAX_ERROR_SAMPLES)
             errors[name] = {"t": _pack(tt, "f32"), "y": {c: _pack(y, "f32") for c, y in ys.items()}}
 
-    # ---- singularities and testbed events
+    # ---- incidents (through the one adapter) and testbed events
     sing_doc = _read_json(run_dir / "singularities.json")
-    sing_events = []
-    if isinstance(sing_doc, dict):
-        sing_events = list(sing_doc.get("events") or [])
-    elif isinstance(sing_doc, list):
-        sing_events = sing_doc
+    incidents = incidents_of(sing_doc, t0=t0, t_end=t_end)
     events = list(run.get("events") or [])
-    off_s = _relative_time_fix([e.get("t_peak", e.get("t_start")) for e in sing_events if isinstance(e, dict)], t0, t_end)
     off_e = _relative_time_fix([e.get("t_start") for e in events if isinstance(e, dict)], t0, t_end)
 
     def rel_t(v, off):
         return None if v is None else float(v) - off
 
+    # the per-solution windows of every incident: the bands and marks of the error plots and the timeline
     sings = []
-    for i, e in enumerate(sing_events):
-        if not isinstance(e, dict):
-            continue
-        ts, te_ = e.get("t_start"), e.get("t_end")
-        tp = e.get("t_peak", ts)
-        if tp is None:
-            continue
-        sings.append({
-            "id": str(e.get("id", f"s{i}")),
-            "solution": str(e.get("solution", "")),
-            "t_start": rel_t(ts if ts is not None else tp, off_s),
-            "t_end": rel_t(te_ if te_ is not None else tp, off_s),
-            "t_peak": rel_t(tp, off_s),
-            "pose": e.get("pose"),
-            "severity": e.get("severity"),
-            "level": e.get("level"),
-            "cause": e.get("cause"),
-            "indicators": e.get("indicators") or [],
-            "detectors": e.get("detectors") or [],
-            "details": e.get("details") or {},
+    for inc in incidents:
+        for j, d in enumerate(inc["detail"]):
+            if d.get("t_peak_rel") is None:
+                continue
+            sings.append({
+                "id": f"{inc['id']}.{j + 1}", "incident": inc["id"], "solution": d["solution"],
+                "t_start": d["t_start_rel"], "t_end": d["t_end_rel"], "t_peak": d["t_peak_rel"],
+                "severity": d.get("severity"), "level": d.get("level"), "cause": d.get("cause"),
+            })
+    page_incidents = []
+    for inc in incidents:
+        worst = max(inc["detail"], key=lambda d: d.get("severity") or 0.0) if inc["detail"] else None
+        page_incidents.append({
+            "id": inc["id"], "t_start": inc["t_start_rel"], "t_end": inc["t_end_rel"], "t_peak": inc["t_peak_rel"],
+            "x": inc["x_m"], "y": inc["y_m"], "cause": inc["cause"], "why": why(inc),
+            "severity": inc["severity"], "level": inc["level"], "solutions": inc["solutions"],
+            "detectors": inc["detectors"], "evidence": inc["evidence"], "stressors": inc["stressors"],
+            "worst_solution": worst["solution"] if worst else None,
+            "axis": next(((d.get("details") or {}).get("axis") for d in inc["detail"]
+                          if isinstance(d.get("details"), dict) and (d.get("details") or {}).get("axis")), None),
+            "per_solution": [{"solution": d["solution"], "t_start": d["t_start_rel"], "t_end": d["t_end_rel"],
+                              "severity": d.get("severity"), "level": d.get("level"), "cause": d.get("cause"),
+                              "indicators": d.get("indicators") or [], "detectors": d.get("detectors") or []}
+                             for d in inc["detail"]],
         })
     testbed_events = []
     for e in events:
@@ -448,13 +620,13 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             "t_end": rel_t(e.get("t_end", e.get("t_start")), off_e),
             "pose": e.get("pose"),
             "magnitude": e.get("magnitude"),
-            "detail": e.get("detail") or {},
+            "sentence": event_sentence(e),
         })
 
-    # ---- drill-downs: every variant on the scan pair of each singularity
+    # ---- drill-downs: every variant on the scan pair at the peak of each incident (the most severe first)
     drills: dict[str, Any] = {}
     drill_note = None
-    if scans is not None and t_scan.size >= 2 and sings:
+    if scans is not None and t_scan.size >= 2 and page_incidents:
         from navscope.report.drill import available_variants, drill_pair  # noqa: PLC0415
 
         variants, match_fn = available_variants()
@@ -462,12 +634,11 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         vo_params = cfg.get("vo_params") if isinstance(cfg.get("vo_params"), dict) else {}
         drill_note = None if match_fn is not None else (
             "the scan-matching core is not available here: the drill-downs show the run's own per-iteration records")
-        by_sev = sorted(range(len(sings)), key=lambda i: -(sings[i]["severity"] or 0.0))
+        by_sev = sorted(range(len(page_incidents)), key=lambda i: -(page_incidents[i]["severity"] or 0.0))
         laser = {n: compose(p, mount) for n, p in poses.items()}
         for i in by_sev:
-            s = sings[i]
-            k = int(np.argmin(np.abs(t_rel - s["t_peak"])))
-            k = max(1, k)
+            s = page_incidents[i]
+            k = max(1, int(np.argmin(np.abs(t_rel - s["t_peak"]))))
             key = f"k{k}"
             s["drill"] = key
             s["k"] = k
@@ -485,9 +656,17 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
                                      {n: _shift_t(v, t0) for n, v in diagnostics.items()},
                                      vo_params)
             drills[key]["guess_source"] = guess_source_of(k, t_scan, diagnostics, laser)
-    for s in sings:
+    for s in page_incidents + sings:
         if "k" not in s and t_scan.size:
             s["k"] = int(np.argmin(np.abs(t_rel - s["t_peak"])))
+    # an incident without a map position (a file without poses): where the reference was at its peak
+    ref_name = "ground-truth" if has_gt else (solutions[0] if solutions else None)
+    for s in page_incidents:
+        if (s["x"] is None or s["y"] is None) and ref_name in poses and "k" in s:
+            p = poses[ref_name][s["k"]]
+            if np.all(np.isfinite(p[:2])):
+                s["x"], s["y"] = float(p[0]), float(p[1])
+
 
     # ---- dataset section
     streams = []
@@ -506,10 +685,18 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     all_t = [t_scan] + [tr.t for tr in trajs.values()]
     duration = float(max(a.max() for a in all_t if a.size) - min(a.min() for a in all_t if a.size))
 
-    colours = {name: _colour(name, i) for i, name in enumerate([n for n in solutions if n not in PALETTE])}
-    colours.update({n: PALETTE[n] for n in solutions if n in PALETTE})
-    for s in set(s["solution"] for s in sings) | set(errors) | set(series):
-        colours.setdefault(s, OTHER_COLOURS[len(colours) % len(OTHER_COLOURS)])
+    names_all = set(solutions) | {x["solution"] for x in sings} | set(errors) | set(series)
+    colours = {n: colour_of(n) for n in sorted(names_all)}
+    sing_reference = None
+    for inc in incidents:
+        for d in inc["detail"]:
+            ref_d = (d.get("details") or {}).get("reference") if isinstance(d.get("details"), dict) else None
+            sing_reference = sing_reference or ref_d
+    reference = _reference_of(evaluation if isinstance(evaluation, dict) else None, has_gt, sing_reference)
+    path_length = _path_length(poses.get("ground-truth"))
+    summary = _summary_rows(solutions, evaluation if isinstance(evaluation, dict) else None, incidents, reference,
+                            path_length)
+    reference["path_length_m"] = path_length
 
     data = {
         "meta": {
@@ -542,6 +729,11 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         "errors": errors,
         "metrics": _metrics_table(evaluation, solutions),
         "singularities": sings,
+        "incidents": page_incidents,
+        "summary": summary,
+        "reference": reference,
+        "level_colours": LEVEL_COLOURS,
+        "event_colours": EVENT_COLOURS,
         "singularity_score": sing_doc.get("score") if isinstance(sing_doc, dict) else None,
         "has_singularities_file": sing_doc is not None,
         "events": testbed_events,
@@ -611,10 +803,41 @@ def render_html(data: dict[str, Any]) -> str:
     return page
 
 
-def build_report(run_dir: str | Path) -> Path:
-    """Write RUN/report.html for a run directory and return its path."""
+def draw_figures(run_dir: str | Path) -> list[Path]:
+    """Every figure of a run directory, as the demo draws them: RUN/figures/maps.png, errors.png,
+    trajectories.png and, when the run has singularities.json, the singularity figures."""
+    from navscope.viz.figures import make_figures  # noqa: PLC0415
+
     run_dir = Path(run_dir)
+    paths = list(make_figures(run_dir))
+    sing = _read_json(run_dir / "singularities.json")
+    if isinstance(sing, dict):
+        try:
+            from navscope.singularity.figures import make_singularity_figures  # noqa: PLC0415
+        except ImportError:  # the singularity part is optional
+            return paths
+        paths += list(make_singularity_figures(run_dir, result=sing))
+    return paths
+
+
+def build_report(run_dir: str | Path, figures: bool = True, progress: Callable[[str], None] | None = None) -> Path:
+    """Write RUN/report.html for a run directory and return its path.
+
+    ``figures=True`` (the default) first draws every figure of the run (:func:`draw_figures`), so that the page
+    shows the same figures whether it comes from ``navscope demo`` or ``navscope report RUN``. ``progress`` is
+    called with a short description before each step."""
+    run_dir = Path(run_dir)
+    if figures:
+        if not run_dir.is_dir():
+            raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
+        if progress:
+            progress("drawing the figures")
+        draw_figures(run_dir)
+    if progress:
+        progress("collecting the report's data (drill-downs re-run every variant on each incident's scan pair)")
     data = collect_report_data(run_dir)
+    if progress:
+        progress("writing the page")
     out = run_dir / "report.html"
     out.write_text(render_html(data), encoding="utf-8")
     return out

@@ -383,7 +383,8 @@ def simulate(
                 k_end = k + 1
                 break
     if bar is not None:
-        bar.update(task, completed=(k_end - 1) * ctrl_dt)
+        # the route may end before the time cap: the run is complete, so the bar ends full at the route's end
+        bar.update(task, completed=(k_end - 1) * ctrl_dt, total=max((k_end - 1) * ctrl_dt, 1e-9))
         bar.stop()
 
     # ---------------------------------------------------------------- trim

@@ -23,12 +23,12 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum
 from navscope.rundir import read_run_json
+from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
 
 __all__ = ["make_figures", "load_run", "world_geometry", "scan_points_world"]
 
 GT = "ground-truth"
-_EVENT_COLOURS = {"contact": "tab:red", "slip": "tab:orange", "bump": "tab:brown", "tilt": "tab:purple",
-                  "laser_fault": "tab:gray", "mover_in_view": "tab:cyan", "degenerate_view": "tab:olive"}
+_EVENT_COLOURS = EVENT_COLOURS
 
 
 # ------------------------------------------------------------------------------------------ reading a run
@@ -198,19 +198,8 @@ def _solutions(run) -> list[str]:
 
 
 def _colours(names: list[str]) -> dict[str, Any]:
-    import matplotlib
-
-    fixed = {"encoder": "tab:red", "ins": "tab:orange"}
-    cyc = [c for c in matplotlib.colormaps["tab10"].colors if c not in ()]
-    out, k = {}, 0
-    palette = ["tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
-    for n in names:
-        if n in fixed:
-            out[n] = fixed[n]
-        else:
-            out[n] = palette[k % len(palette)] if k < len(palette) else cyc[k % len(cyc)]
-            k += 1
-    return out
+    """Each solution's colour from the one palette (:mod:`navscope.viz.palette`): the same as in the report."""
+    return colours_for(names)
 
 
 def _fig_maps(run, path: Path) -> Path | None:
@@ -220,36 +209,37 @@ def _fig_maps(run, path: Path) -> Path | None:
     mount = meta.get("laser_mount", [0.0, 0.0, 0.0])
     geo = world_geometry(meta.get("world"))
     sols = _solutions(run)
-    panels: list[tuple[str, Any]] = []
+    panels: list[tuple[str, Any, str]] = []
     if geo is not None:
-        panels.append(("ground truth: world walls", ("world", None)))
+        panels.append(("ground truth: world walls" if GT in trajs else "the world's walls", ("world", None), GT))
     elif GT in trajs and scans is not None:
-        panels.append(("ground truth: scans at true poses", ("scans", trajs[GT])))
+        panels.append(("ground truth: scans at true poses", ("scans", trajs[GT]), GT))
     if scans is not None:
-        panels += [(f"{n}: cumulative scans", ("scans", trajs[n])) for n in sols]
+        panels += [(f"{n}: cumulative scans", ("scans", trajs[n]), n) for n in sols]
     if not panels:
         return None
     rows, cols = _grid(len(panels))
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.2 * rows), squeeze=False)
     ref_extent = _world_extent(geo) if geo is not None else None
-    for ax, (title, (kind, traj)) in zip(axes.flat, panels):
+    for ax, (title, (kind, traj), who) in zip(axes.flat, panels):
         if kind == "world":
             _draw_world(ax, geo)
             ax.set_xlim(ref_extent[0], ref_extent[1])
             ax.set_ylim(ref_extent[2], ref_extent[3])
             if GT in trajs:
-                ax.plot(trajs[GT].poses[:, 0], trajs[GT].poses[:, 1], color="tab:green", lw=0.8, label="true path")
+                ax.plot(trajs[GT].poses[:, 0], trajs[GT].poses[:, 1], color=colour_of(GT), lw=0.8, label="true path")
                 ax.legend(loc="best", fontsize=7)
         else:
             pts = scan_points_world(scans, _poses_at(traj, scans["t"]), mount)
             ext = _density(ax, pts)
             if ref_extent is None and traj.name == GT:
                 ref_extent = ext
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, fontsize=10, color=colour_of(who))
         _label_xy(ax)
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
-    fig.suptitle("Ground-truth map and each solution's map of raw scans (darker = more returns)", fontsize=11)
+    head = "Ground-truth map and each" if GT in trajs else "Each"
+    fig.suptitle(f"{head} solution's map of raw scans (darker = more returns)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -260,7 +250,7 @@ def _shade_events(ax, meta, t0) -> None:
     seen = set()
     for ev in meta.get("events", []) or []:
         kind = ev.get("kind", "")
-        c = _EVENT_COLOURS.get(kind, "tab:gray")
+        c = _EVENT_COLOURS.get(kind, "#7f7f7f")
         a, b = float(ev.get("t_start", 0.0)) - t0, float(ev.get("t_end", 0.0)) - t0
         if b - a < 0.2:
             a, b = a - 0.1, b + 0.1
@@ -382,7 +372,7 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             lc.set_array(0.5 * (err[:-1] + err[1:]))
             ax.add_collection(lc)
             ax.autoscale_view()
-            ax.set_title(f"{n}", fontsize=10)
+            ax.set_title(f"{n}", fontsize=10, color=colour_of(n))
             ax.legend(loc="best", fontsize=7)
             _label_xy(ax)
             fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="position error [m]")
@@ -407,7 +397,7 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             lc.set_array(0.5 * (tt[:-1] + tt[1:]))
             ax.add_collection(lc)
             ax.autoscale_view()
-            ax.set_title(n, fontsize=10)
+            ax.set_title(n, fontsize=10, color=colour_of(n))
             _label_xy(ax)
             fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="time since first scan [s]")
         for ax in list(axes.flat)[len(names):]:

@@ -35,14 +35,17 @@
     if (children) for (const c of children) if (c !== null && c !== undefined) e.append(c);
     return e;
   }
-  function fmt(v, d) {
+  // every number on the page: at most 4 significant digits (an exponent only for extreme magnitudes)
+  function fmt(v) {
     if (v === null || v === undefined || (typeof v === "number" && !isFinite(v))) return "–";
     if (typeof v !== "number") return String(v);
+    if (v === 0) return "0";
     const a = Math.abs(v);
-    if (d === undefined) d = 3;
-    if (a !== 0 && (a < 1e-3 || a >= 1e5)) return v.toExponential(2);
-    return v.toFixed(d);
+    if (a < 1e-3 || a >= 1e6) return v.toExponential(2);
+    const d = Math.max(0, 3 - Math.floor(Math.log10(a)));
+    return String(+v.toFixed(d));
   }
+  const DEG = 180 / Math.PI;
   function swatch(c) { return el("span", { class: "swatch", style: "background:" + c }); }
   function colourOf(name) { return (D.colours && D.colours[name]) || "#555"; }
   function hexA(hex, a) {
@@ -355,28 +358,30 @@
     const ds = D.dataset;
     const rows = [
       ["source", ds.source || "(in memory)"], ["format", ds.format], ["world", ds.world_name], ["seed", ds.seed],
-      ["ground truth", ds.has_ground_truth ? "yes" : "no"], ["duration", fmt(ds.duration, 1) + " s"],
-      ["first scan time", fmt(ds.t0, 3) + " s (times below are relative to it)"],
+      ["ground truth", ds.has_ground_truth ? "yes" : "no"], ["duration", fmt(ds.duration) + " s"],
+      ["first scan stamp", (typeof ds.t0 === "number" ? ds.t0.toFixed(3) : "–") + " s (every time on this page is relative to it)"],
       ["solutions", SOLUTIONS.join(", ")],
     ];
     const t = $("dataset-table");
     for (const [k, v] of rows) t.append(el("tr", { "data-key": k }, [el("td", { text: k }), el("td", { text: v === null || v === undefined ? "–" : String(v) })]));
     const st = $("streams-table");
     st.append(el("tr", null, [el("th", { text: "stream" }), el("th", { text: "samples" }), el("th", { text: "rate (Hz)" }), el("th", { text: "detail" })]));
-    for (const s of ds.streams || []) st.append(el("tr", { "data-stream": s.name }, [el("td", { text: s.name }), el("td", { class: "num", text: s.count }), el("td", { class: "num", text: fmt(s.rate_hz, 1) }), el("td", { text: s.detail || "" })]));
+    for (const s of ds.streams || []) st.append(el("tr", { "data-stream": s.name }, [el("td", { text: s.name }), el("td", { class: "num", text: s.count }), el("td", { class: "num", text: fmt(s.rate_hz) }), el("td", { text: s.detail || "" })]));
+  }
+
+  function buildEvents() {
     const ev = D.events || [];
-    $("events-note").textContent = ev.length ? ev.length + " events recorded by the testbed (click one to move the timeline there)." : "No testbed events (not a simulated dataset, or nothing happened).";
+    $("events-note").textContent = ev.length ? ev.length + " events recorded by the testbed (click one to move the timeline there). Times in seconds since the first scan, poses in metres and degrees." : "No testbed events (not a simulated dataset, or nothing happened).";
     const et = $("events-table");
-    if (ev.length) {
-      et.append(el("tr", null, ["kind", "start (s)", "end (s)", "pose (x, y, θ)", "magnitude", "detail"].map((h) => el("th", { text: h }))));
-      ev.forEach((e, i) => {
-        et.append(el("tr", { "data-event": i, "data-t-start": e.t_start, style: "cursor:pointer", onclick: () => setIndex(indexOfTime(e.t_start)) }, [
-          el("td", { text: e.kind }), el("td", { class: "num", text: fmt(e.t_start, 2) }), el("td", { class: "num", text: fmt(e.t_end, 2) }),
-          el("td", { text: e.pose ? e.pose.map((v) => fmt(v, 2)).join(", ") : "–" }), el("td", { class: "num", text: fmt(e.magnitude, 3) }),
-          el("td", { text: Object.entries(e.detail || {}).map(([k, v]) => k + "=" + (typeof v === "object" ? JSON.stringify(v) : v)).join(" ") }),
-        ]));
-      });
-    }
+    if (!ev.length) return;
+    et.append(el("tr", null, ["kind", "start (s)", "end (s)", "where (x, y m; θ °)", "detail"].map((h) => el("th", { text: h }))));
+    ev.forEach((e, i) => {
+      const pose = e.pose ? fmt(e.pose[0]) + ", " + fmt(e.pose[1]) + (e.pose.length > 2 ? "; " + fmt(e.pose[2] * DEG) + "°" : "") : "–";
+      et.append(el("tr", { "data-event": i, "data-t-start": e.t_start, style: "cursor:pointer", onclick: () => setIndex(indexOfTime(e.t_start)) }, [
+        el("td", null, [swatch((D.event_colours || {})[e.kind] || "#7f7f7f"), e.kind]), el("td", { class: "num", text: fmt(e.t_start) }), el("td", { class: "num", text: fmt(e.t_end) }),
+        el("td", { text: pose }), el("td", { class: "sentence", text: e.sentence || "" }),
+      ]));
+    });
   }
 
   function metricsTable(table, t, bestMarks, grouped) {
@@ -399,7 +404,7 @@
     });
     for (const r of t.rows) {
       table.append(el("tr", { "data-solution": r.solution }, [el("td", null, [swatch(colourOf(r.solution)), r.solution])].concat(
-        r.values.map((v, j) => el("td", { class: "num" + (best[j] !== null && v !== null && Math.abs(v) === best[j] ? " best" : ""), "data-metric": t.columns[j].key, text: fmt(v, 3) })))));
+        r.values.map((v, j) => el("td", { class: "num" + (best[j] !== null && v !== null && Math.abs(v) === best[j] ? " best" : ""), "data-metric": t.columns[j].key, text: fmt(v) })))));
     }
   }
 
@@ -407,7 +412,8 @@
     const m = D.metrics;
     const note = $("metrics-note");
     if (!m) { note.textContent = "This run has not been evaluated (run `navscope evaluate RUN`)."; return; }
-    note.textContent = "Reference: " + (m.reference || "none") + "; alignment: " + (m.align || "–") + ". Best value per column highlighted (lowest; highest for completeness).";
+    note.textContent = "Reference: " + ((D.reference && D.reference.text) || m.reference || "none") + "; ATE after " + (m.align || "–") + " alignment. Lengths in metres, angles in degrees. Best value per column highlighted (lowest; highest for completeness)." + (D.reference && D.reference.hint ? " Note: " + D.reference.hint + "." : "");
+    for (const n of m.notes || []) $("section-metrics").insertBefore(el("p", { class: "note hint", "data-note": "alignment", text: n + "." }), note.nextSibling);
     metricsTable($("metrics-table"), m.headline, true, false);
     const det = el("details", { id: "metrics-all" }, [el("summary", { text: "all metrics (" + m.all.columns.length + " values per solution)" })]);
     const t = el("table", { id: "metrics-all-table", class: "grid numeric" });
@@ -422,6 +428,8 @@
     const names = [];
     if (GT) names.push(GT);
     for (const s of SOLUTIONS) if (s !== GT && LASER[s]) names.push(s);
+    if (GT) { $("maps-title").textContent = "Ground-truth map and cumulative sensor maps"; $("maps-note").textContent = "Every scan placed at the pose each solution estimated (the map that solution would build), beside the map from ground truth. Darker = more returns in the cell."; }
+    else $("maps-note").textContent = "No ground truth: every scan placed at the pose each solution estimated (the map that solution would build); the sharper the walls, the better the poses. Darker = more returns in the cell.";
     if (!LX || !names.length) { grid.append(el("p", { class: "note", text: "No scans in this run: no maps to draw." })); return; }
     GT_BOUNDS = worldPointsBounds(REF, 3);
     for (const name of names) {
@@ -524,63 +532,162 @@
   function variantColour(v, i) { return (D.colours && D.colours["vo-" + v]) || VARIANT_COLOURS[i % VARIANT_COLOURS.length]; }
   let currentDrill = null, currentVariant = null;
 
-  function buildSingularities() {
-    const list = D.singularities || [];
-    const note = $("singularities-note");
-    if (!D.has_singularities_file) note.textContent = "No singularity analysis in this run (run `navscope singularities RUN`).";
-    else if (!list.length) note.textContent = "No singularity was found in this run.";
-    else note.textContent = list.length + " singularities. Click one: the timeline jumps to it and the drill-down below shows the scan pair as every variant matches it." + (D.drill_note ? " Note: " + D.drill_note + "." : "");
-    if (!list.length) return;
-    const table = $("singularity-table");
-    const head = el("tr", null, ["#", "time (s)", "window (s)", "solution", "cause", "level", "severity", "detectors", "indicators"].map((h) => el("th", { text: h })));
-    table.append(head);
-    const rows = list.map((s, i) => el("tr", {
-        "data-singularity-id": s.id, "data-t-peak": s.t_peak, "data-k": s.k, "data-solution": s.solution, "data-cause": s.cause,
-        onclick: () => selectSingularity(s.id),
-      }, [
-        el("td", { class: "num", text: i + 1 }), el("td", { class: "num", text: fmt(s.t_peak, 2) }),
-        el("td", { text: fmt(s.t_start, 2) + " – " + fmt(s.t_end, 2) }),
-        el("td", null, [swatch(colourOf(s.solution)), s.solution]),
-        el("td", { text: s.cause + (s.details && s.details.axis ? " (" + s.details.axis + ")" : "") }),
-        el("td", { class: "level-" + s.level, text: s.level || "–" }),
-        el("td", { class: "num", text: fmt(s.severity, 2) }),
-        el("td", { text: (s.detectors || []).join(", ") }),
-        el("td", { text: (s.indicators || []).join(", ") }),
-      ]));
-    for (const r of rows) table.append(r);
-    // filters and order
-    const uniq = (f) => Array.from(new Set(list.map(f))).sort();
-    const fSol = el("select", { id: "singularity-filter-solution" }, [el("option", { value: "", text: "every solution" })].concat(uniq((s) => s.solution).map((v) => el("option", { value: v, text: v }))));
-    const fCause = el("select", { id: "singularity-filter-cause" }, [el("option", { value: "", text: "every cause" })].concat(uniq((s) => s.cause).map((v) => el("option", { value: v, text: v }))));
-    const fSort = el("select", { id: "singularity-sort" }, [el("option", { value: "time", text: "by time" }), el("option", { value: "severity", text: "by severity" })]);
-    const apply = () => {
-      const idx = list.map((_, i) => i).filter((i) => (!fSol.value || list[i].solution === fSol.value) && (!fCause.value || list[i].cause === fCause.value));
-      if (fSort.value === "severity") idx.sort((a, b) => (list[b].severity || 0) - (list[a].severity || 0)); else idx.sort((a, b) => list[a].t_peak - list[b].t_peak);
-      for (const r of rows) r.remove();
-      for (const i of idx) table.append(rows[i]);
-      $("singularity-count").textContent = idx.length + " shown";
-    };
-    for (const f of [fSol, fCause, fSort]) f.addEventListener("change", apply);
-    table.parentNode.before(el("div", { class: "timeline-controls", id: "singularity-filters" }, [
-      el("label", null, ["show ", fSol]), el("label", null, [fCause]), el("label", null, ["order ", fSort]), el("span", { id: "singularity-count", class: "note" })]));
-    apply();
-    // the timeline's own chooser
-    const sel = el("select", { id: "timeline-singularity", "aria-label": "jump to a singularity" }, [el("option", { value: "", text: "jump to a singularity…" })]);
-    list.forEach((s, i) => sel.append(el("option", { value: s.id, text: (i + 1) + ". " + fmt(s.t_peak, 1) + " s " + s.solution + " " + s.cause })));
-    sel.addEventListener("change", () => { if (sel.value) selectSingularity(sel.value); });
-    document.querySelector(".timeline-controls").append(el("label", null, [sel]));
+  function levelSpan(level) { return el("span", { class: "level-" + (level || "low"), text: level || "–" }); }
+  function incidentById(id) { return (D.incidents || []).find((x) => x.id === id) || null; }
+  function whereText(x, y) { return x === null || x === undefined || y === null || y === undefined ? "–" : "(" + fmt(x) + ", " + fmt(y) + ") m"; }
+  function whenText(a, b) { return a === null || a === undefined ? "–" : fmt(a) + (b !== undefined && b !== null && b - a >= 0.05 ? "–" + fmt(b) : "") + " s"; }
+
+  // ------------------------------------------------------------------------------------------- summary (first screen)
+  function buildSummary() {
+    const ref = D.reference || { text: "none" };
+    const rp = $("summary-reference");
+    rp.dataset.reference = ref.kind || "none";
+    rp.append(el("b", { text: "Reference: " }), ref.text + ". ");
+    if (ref.hint) rp.append(el("span", { class: "hint", text: "Note: " + ref.hint + "." }));
+    const rows = D.summary || [];
+    const t = $("summary-table");
+    t.append(el("tr", null, ["solution", "accuracy", "verdict", "worst incident", "where", "why"].map((h) => el("th", { text: h }))));
+    for (const r of rows) {
+      const w = r.worst;
+      const acc = el("td", { class: "acc", title: r.accuracy.detail || "" }, [r.accuracy.text || "–"]);
+      if (r.accuracy.detail) acc.append(el("div", { class: "small", text: r.accuracy.detail }));
+      const cells = [el("td", { class: "sol" }, [swatch(colourOf(r.solution)), r.solution]), acc,
+        el("td", { class: "acc" }, [el("span", { class: "verdict verdict-" + r.verdict, text: r.verdict }), el("div", { class: "small", text: r.because })])];
+      if (w) {
+        cells.push(el("td", { class: "inc acc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end), el("div", { class: "small" }, [levelSpan(w.level)])]),
+          el("td", { class: "inc acc", text: whereText(w.x, w.y) }), el("td", { class: "inc", text: w.why }));
+      } else cells.push(el("td", { colspan: 3, class: "small", text: r.n_incidents ? "–" : "no incident" }));
+      const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-incident-id": w ? w.id : null }, cells);
+      if (w) for (const c of tr.querySelectorAll("td.inc")) c.addEventListener("click", () => selectIncident(w.id, true));
+      t.append(tr);
+    }
+    const inc = D.incidents || [];
+    const hi = inc.filter((i) => i.level === "high").length, me = inc.filter((i) => i.level === "medium").length;
+    const rule = "Verdict: " + (ref.verdict_rule || "") + (ref.path_length_m ? " (path " + fmt(ref.path_length_m) + " m)" : "") + ". ";
+    $("summary-note").textContent = rule + (inc.length ? inc.length + " incidents (" + hi + " high, " + me + " medium, " + (inc.length - hi - me) + " low); times in seconds since the first scan. Click an incident (here or on the map) for its drill-down." :
+      (D.has_singularities_file ? "No incident was found in this run." : "No singularity analysis in this run (run `navscope singularities RUN`)."));
+    drawSummaryMap();
   }
 
-  function selectSingularity(id) {
-    const s = (D.singularities || []).find((x) => x.id === id);
+  let SUMMARY_MARKERS = [];
+  function drawSummaryMap() {
+    const canvas = $("summary-map");
+    const ctx = canvas.getContext("2d");
+    const names = SOLUTIONS.filter((s) => POSES[s]);
+    let b = null;
+    const addB = (x, y) => { if (!isFinite(x) || !isFinite(y)) return; if (!b) b = { x0: x, x1: x, y0: y, y1: y }; else { b.x0 = Math.min(b.x0, x); b.x1 = Math.max(b.x1, x); b.y0 = Math.min(b.y0, y); b.y1 = Math.max(b.y1, y); } };
+    const frame = GT || REF;
+    if (D.walls && D.walls.length) for (const w of D.walls) { addB(w[0], w[1]); addB(w[2], w[3]); }
+    if (frame) { const p = POSES[frame]; for (let k = 0; k < N; k++) addB(p[3 * k], p[3 * k + 1]); }
+    for (const i of D.incidents || []) addB(i.x, i.y);
+    if (!b) b = { x0: -1, x1: 1, y0: -1, y1: 1 };
+    const aspect = (b.y1 - b.y0) / Math.max(1e-6, b.x1 - b.x0);
+    canvas.height = Math.round(Math.max(260, Math.min(470, canvas.width * aspect * 1.08)));
+    const view = makeView(b, canvas.width, canvas.height, 0.06);
+    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, canvas.width, canvas.height);
+    if (D.walls) drawWalls(ctx, view, "#b8c0c8", 1.5);
+    else if (frame && LX) {   // no world file: the map the reference solution builds
+      const counts = new Uint16Array(canvas.width * canvas.height);
+      rasterize(counts, view, frame, 0, N - 1, 2);
+      ctx.putImageData(densityImage(ctx, counts, canvas.width, canvas.height, "#9aa3ad", 0.5), 0, 0);
+    }
+    for (const s of names) if (s !== GT) drawPath(ctx, view, s, N - 1, hexA(colourOf(s), 0.85), 1.4);
+    if (GT) drawPath(ctx, view, GT, N - 1, colourOf(GT), 2.4);
+    SUMMARY_MARKERS = [];
+    const inc = (D.incidents || []).slice().sort((a, c) => (a.severity || 0) - (c.severity || 0));
+    for (const i of inc) {
+      if (i.x === null || i.y === null || i.x === undefined) continue;
+      const x = view.px(i.x), y = view.py(i.y);
+      const r = i.level === "high" ? 7 : i.level === "medium" ? 5.5 : 4;
+      ctx.beginPath(); ctx.arc(x, y, r, 0, 7);
+      ctx.fillStyle = hexA((D.level_colours || {})[i.level] || "#5b7083", i.level === "low" ? 0.55 : 0.9); ctx.fill();
+      ctx.strokeStyle = "#fff"; ctx.lineWidth = 1.5; ctx.stroke();
+      if (i.level !== "low") { ctx.fillStyle = "#222"; ctx.font = "600 11px sans-serif"; ctx.fillText(i.id, x + r + 2, y - r); }
+      SUMMARY_MARKERS.push({ id: i.id, x, y, r });
+    }
+    scaleBar(ctx, view);
+    canvas.dataset.markers = JSON.stringify(SUMMARY_MARKERS.map((m) => ({ id: m.id, x: +m.x.toFixed(1), y: +m.y.toFixed(1) })));
+    canvas.dataset.drawn = "1";
+    const cap = $("summary-map-caption");
+    cap.append(GT ? el("span", { class: "item" }, [swatch(colourOf(GT)), "ground truth · "]) : (frame ? "map of " + frame + "'s poses (no ground truth) · " : ""));
+    cap.append("each solution's path in its colour · incidents: ");
+    for (const l of ["high", "medium", "low"]) cap.append(el("span", { class: "item" }, [swatch((D.level_colours || {})[l] || "#777"), l + " "]));
+    canvas.addEventListener("click", (ev) => {
+      const rect = canvas.getBoundingClientRect();
+      const px = (ev.clientX - rect.left) * canvas.width / rect.width, py = (ev.clientY - rect.top) * canvas.height / rect.height;
+      let best = null, bd = 14;
+      for (const m of SUMMARY_MARKERS) { const d = Math.hypot(m.x - px, m.y - py) - m.r; if (d < bd) { bd = d; best = m; } }
+      if (best) selectIncident(best.id, true);
+    });
+    canvas.addEventListener("mousemove", (ev) => {
+      const rect = canvas.getBoundingClientRect();
+      const px = (ev.clientX - rect.left) * canvas.width / rect.width, py = (ev.clientY - rect.top) * canvas.height / rect.height;
+      const hit = SUMMARY_MARKERS.find((m) => Math.hypot(m.x - px, m.y - py) <= m.r + 6);
+      const i = hit ? incidentById(hit.id) : null;
+      canvas.title = i ? i.id + " at " + whenText(i.t_start, i.t_end) + ", " + i.cause + ": " + i.why + " (" + i.solutions.join(", ") + ")" : "";
+    });
+  }
+
+  // ------------------------------------------------------------------------------------------- incidents
+  function buildIncidents() {
+    const list = D.incidents || [];
+    const note = $("incidents-note");
+    if (!D.has_singularities_file) { note.textContent = "No singularity analysis in this run (run `navscope singularities RUN`)."; return; }
+    if (!list.length) { note.textContent = "No incident was found in this run."; return; }
+    const nLow = list.filter((i) => i.level === "low").length;
+    note.textContent = list.length + " incidents: windows in which one or more solutions broke, merged across solutions. Click one: the timeline jumps to it and the drill-down below shows its scan pair as every variant matches it." + (D.drill_note ? " Note: " + D.drill_note + "." : "");
+    const table = $("incident-table");
+    table.append(el("tr", null, ["id", "when (s)", "where (x, y m)", "cause", "why", "level", "severity", "solutions", "detectors"].map((h) => el("th", { text: h }))));
+    const rows = list.map((s) => el("tr", {
+        "data-incident-id": s.id, "data-t-peak": s.t_peak, "data-k": s.k, "data-level": s.level, "data-cause": s.cause,
+        onclick: () => selectIncident(s.id, false),
+      }, [
+        el("td", { text: s.id }), el("td", { class: "num", text: whenText(s.t_start, s.t_end).replace(" s", "") }),
+        el("td", { text: whereText(s.x, s.y).replace(" m", "") }),
+        el("td", { text: s.cause + (s.axis ? " (" + s.axis + ")" : "") }), el("td", { class: "why", text: s.why }),
+        el("td", null, [levelSpan(s.level)]), el("td", { class: "num", text: fmt(s.severity) }),
+        el("td", null, s.solutions.map((n) => el("span", { class: "item", title: n }, [swatch(colourOf(n)), n + " "]))),
+        el("td", { text: (s.detectors || []).join(", ") }),
+      ]));
+    const fLow = el("input", { type: "checkbox", id: "incident-show-low" });
+    const fCause = el("select", { id: "incident-filter-cause" }, [el("option", { value: "", text: "every cause" })].concat(Array.from(new Set(list.map((s) => s.cause))).sort().map((v) => el("option", { value: v, text: v }))));
+    const fSort = el("select", { id: "incident-sort" }, [el("option", { value: "time", text: "by time" }), el("option", { value: "severity", text: "by severity" })]);
+    const apply = () => {
+      const idx = list.map((_, i) => i).filter((i) => (fLow.checked || list[i].level !== "low" || list[i].id === state.incident) && (!fCause.value || list[i].cause === fCause.value));
+      if (fSort.value === "severity") idx.sort((a, b) => (list[b].severity || 0) - (list[a].severity || 0)); else idx.sort((a, b) => list[a].t_start - list[b].t_start);
+      for (const r of rows) r.remove();
+      for (const i of idx) table.append(rows[i]);
+      $("incident-count").textContent = idx.length + " of " + list.length + " shown";
+    };
+    INCIDENT_FILTER.apply = apply;
+    for (const f of [fLow, fCause, fSort]) f.addEventListener("change", apply);
+    table.parentNode.before(el("div", { class: "timeline-controls", id: "incident-filters" }, [
+      el("label", null, [fLow, " show the " + nLow + " low-level incidents"]), el("label", null, [fCause]), el("label", null, ["order ", fSort]), el("span", { id: "incident-count", class: "note" })]));
+    if (nLow === list.length) fLow.checked = true;
+    apply();
+    const sel = el("select", { id: "timeline-incident", "aria-label": "jump to an incident" }, [el("option", { value: "", text: "jump to an incident…" })]);
+    list.forEach((s) => sel.append(el("option", { value: s.id, text: s.id + " " + fmt(s.t_start) + " s " + s.cause + " (" + s.level + ")" })));
+    sel.addEventListener("change", () => { if (sel.value) selectIncident(sel.value, false); });
+    document.querySelector(".timeline-controls").append(el("label", null, [sel]));
+  }
+  const INCIDENT_FILTER = { apply: null };
+
+  function selectIncident(id, scroll) {
+    const s = incidentById(id);
     if (!s) return;
-    for (const tr of document.querySelectorAll("#singularity-table tr.selected")) tr.classList.remove("selected");
-    const row = document.querySelector('#singularity-table tr[data-singularity-id="' + CSS.escape(id) + '"]');
+    state.incident = id;
+    if (INCIDENT_FILTER.apply) INCIDENT_FILTER.apply();
+    for (const tr of document.querySelectorAll("#incident-table tr.selected")) tr.classList.remove("selected");
+    const row = document.querySelector('#incident-table tr[data-incident-id="' + CSS.escape(id) + '"]');
     if (row) row.classList.add("selected");
-    const sel = $("timeline-singularity"); if (sel && sel.value !== id) sel.value = id;
-    state.singularity = id;
+    const sel = $("timeline-incident"); if (sel && sel.value !== id) sel.value = id;
     setIndex(s.k !== undefined ? s.k : indexOfTime(s.t_peak));
     showDrill(s);
+    if (scroll) $("drilldown").scrollIntoView({ block: "start" });
+  }
+  function selectMark(markId) {
+    const m = (D.singularities || []).find((x) => x.id === markId);
+    if (m) selectIncident(m.incident, false);
   }
 
   function scanLocal(k) {
@@ -620,12 +727,25 @@
   function showDrill(s) {
     const box = $("drilldown");
     box.hidden = false;
-    box.dataset.singularityId = s.id;
+    box.dataset.incidentId = s.id;
     const d = s.drill ? D.drills[s.drill] : null;
-    $("drill-title").textContent = "Drill-down: " + s.solution + ", " + s.cause + " at " + fmt(s.t_peak, 2) + " s" + (d ? " — scan pair (" + (d.k - 1) + ", " + d.k + ")" : "");
+    $("drill-title").textContent = "Drill-down: " + s.id + ", " + s.cause + " at " + whenText(s.t_start, s.t_end) + ", " + whereText(s.x, s.y) + (d ? " — scan pair (" + (d.k - 1) + ", " + d.k + ")" : "");
+    $("drill-incident").textContent = "Why: " + s.why + ". Level " + s.level + ", severity " + fmt(s.severity) + "; seen by " + s.solutions.join(", ") + " (" + (s.detectors || []).join(", ") + ")." +
+      (s.stressors && s.stressors.length ? " Stressors: " + s.stressors.map((x) => typeof x === "string" ? x : JSON.stringify(x)).join(", ") + "." : "");
+    const ds = $("drill-solutions"); ds.innerHTML = "";
+    const ev = s.evidence || {};
+    const evKeys = Object.keys(ev);
+    ds.append(el("tr", null, ["solution", "window (s)", "level", "severity", "cause", "indicators"].map((h) => el("th", { text: h }))));
+    for (const r of s.per_solution || []) ds.append(el("tr", { "data-solution": r.solution }, [el("td", null, [swatch(colourOf(r.solution)), r.solution]),
+      el("td", { class: "num", text: whenText(r.t_start, r.t_end).replace(" s", "") }), el("td", null, [levelSpan(r.level)]), el("td", { class: "num", text: fmt(r.severity) }),
+      el("td", { text: r.cause }), el("td", { text: (r.indicators || []).join(", ") })]));
+    if (evKeys.length) {
+      ds.append(el("tr", null, [el("th", { text: "evidence" }), el("th", { text: "value" }), el("th", { text: "baseline" }), el("th", { text: "scale" }), el("th", { colspan: 2, text: "" })]));
+      for (const k of evKeys) { const e = ev[k] || {}; ds.append(el("tr", { "data-evidence": k }, [el("td", { text: k }), el("td", { class: "num", text: fmt(e.value) }), el("td", { class: "num", text: fmt(e.baseline) }), el("td", { class: "num", text: fmt(e.scale) }), el("td", { colspan: 2 })])); }
+    }
     if (!d) {
       box.dataset.pair = "";
-      $("drill-note").textContent = "No drill-down stored for this singularity (only the most severe pairs are kept, or the run has no scans).";
+      $("drill-note").textContent = "No drill-down stored for this incident (only the most severe pairs are kept, or the run has no scans).";
       for (const id of ["drill-before", "drill-after", "drill-corr", "drill-conv", "drill-dmax"]) { const c = $(id); c.getContext("2d").clearRect(0, 0, c.width, c.height); }
       $("drill-variants").innerHTML = ""; $("drill-table").innerHTML = "";
       return;
@@ -636,11 +756,13 @@
     const sourceNote = variants.some((v) => d.variants[v].source === "run") ? " Traces from the run's records." : " Every variant re-run on this pair.";
     const nValid = (k) => { let n = 0; for (let j = 0; j < B; j++) if (LX && LX[k * B + j] === LX[k * B + j]) n++; return n; };
     const nm = nValid(d.k - 1), nd = nValid(d.k);
-    $("drill-note").textContent = "Valid returns: model scan " + nm + ", data scan " + nd + " of " + B + (nd < 3 || nm < 3 ? " (too few to match: a sensor dropout or an open space)" : "") + ". Initial guess: " + (d.guess_source || "–") + " (" + d.guess.map((v) => fmt(v, 3)).join(", ") + ")." +
-      (d.reference ? " Ground-truth relative pose: (" + d.reference.map((v) => fmt(v, 3)).join(", ") + ")." : " No ground truth: no convergence reference.") + sourceNote +
+    const poseText = (p) => fmt(p[0]) + " m, " + fmt(p[1]) + " m, " + fmt(p[2] * DEG) + "°";
+    $("drill-note").textContent = "Valid returns: model scan " + nm + ", data scan " + nd + " of " + B + (nd < 3 || nm < 3 ? " (too few to match: a sensor dropout or an open space)" : "") + ". Initial guess: " + (d.guess_source || "–") + " (" + poseText(d.guess) + ")." +
+      (d.reference ? " Ground-truth relative pose: (" + poseText(d.reference) + ")." : " No ground truth: no convergence reference.") + sourceNote +
       " Correspondences are re-associated at the pose shown with the iteration's threshold.";
     const vb = $("drill-variants"); vb.innerHTML = "";
-    const preferred = s.solution.startsWith("vo-") && d.variants[s.solution.slice(3)] ? s.solution.slice(3) : variants.find((v) => d.variants[v].pose);
+    const ws = s.worst_solution || "";
+    const preferred = ws.startsWith("vo-") && d.variants[ws.slice(3)] ? ws.slice(3) : variants.find((v) => d.variants[v].pose);
     variants.forEach((v, i) => {
       vb.append(el("button", { type: "button", "data-variant": v, style: "border-left: 4px solid " + variantColour(v, i), onclick: () => { currentVariant = v; drawDrill(); } , text: v }));
     });
@@ -660,7 +782,7 @@
       if (e.trace.n_candidates) corrLines.push({ x: it, y: e.trace.n_candidates, color: hexA(variantColour(v, i), 0.45), width: 1, dash: [4, 3] });
       if (e.err_t) {
         convLines.push({ x: Array.from({ length: e.err_t.length }, (_, j) => j), y: e.err_t.map((x) => Math.max(x, 1e-6)), color: variantColour(v, i), width: 1.8, dots: true });
-        convLines.push({ x: Array.from({ length: e.err_r.length }, (_, j) => j), y: e.err_r.map((x) => Math.max(x, 1e-6)), color: hexA(variantColour(v, i), 0.55), width: 1.2, dash: [5, 3] });
+        convLines.push({ x: Array.from({ length: e.err_r.length }, (_, j) => j), y: e.err_r.map((x) => Math.max(x * DEG, 1e-6)), color: hexA(variantColour(v, i), 0.55), width: 1.2, dash: [5, 3] });
       }
     });
     const cc = $("drill-corr");
@@ -670,7 +792,7 @@
     const cv = $("drill-conv");
     const vctx = cv.getContext("2d");
     if (convLines.length) {
-      plotRegion(vctx, { x: 0, y: 0, w: cv.width, h: cv.height }, { xmin: 0, xmax: itmax + 0.5, lines: convLines, log: true, title: "translation (m, solid) and rotation (rad, dashed) error", xlabel: "iteration (0 = guess)", empty: "no iteration ran" });
+      plotRegion(vctx, { x: 0, y: 0, w: cv.width, h: cv.height }, { xmin: 0, xmax: itmax + 0.5, lines: convLines, log: true, title: "translation (m, solid) and rotation (°, dashed) error", xlabel: "iteration (0 = guess)", empty: "no iteration ran" });
     } else {
       vctx.fillStyle = "#fff"; vctx.fillRect(0, 0, cv.width, cv.height); vctx.fillStyle = "#555"; vctx.font = "13px sans-serif";
       vctx.fillText("No ground truth: no convergence reference for this pair.", 20, 40);
@@ -683,15 +805,15 @@
     legendInto(cd, variants);
     // per-variant summary
     const t = $("drill-table"); t.innerHTML = "";
-    t.append(el("tr", null, ["variant", "source", "reason", "iterations", "valid", "residual (m)", "error t (m)", "error θ (rad)", "pose (dx, dy, dθ)"].map((h) => el("th", { text: h }))));
+    t.append(el("tr", null, ["variant", "source", "reason", "iterations", "valid", "residual (m)", "error t (m)", "error θ (°)", "pose (dx m, dy m, dθ °)"].map((h) => el("th", { text: h }))));
     variants.forEach((v, i) => {
       const e = d.variants[v];
       t.append(el("tr", { "data-variant": v }, [
         el("td", null, [swatch(variantColour(v, i)), v]), el("td", { text: e.source || "–" }),
         el("td", { text: e.error ? e.error : (e.reason || "–") }), el("td", { class: "num", text: e.iterations === undefined ? "–" : e.iterations }),
-        el("td", { class: "num", text: e.n_valid === undefined ? "–" : e.n_valid }), el("td", { class: "num", text: fmt(e.residual, 4) }),
-        el("td", { class: "num", text: fmt(e.final_err_t, 4) }), el("td", { class: "num", text: fmt(e.final_err_r, 4) }),
-        el("td", { text: e.pose ? e.pose.map((x) => fmt(x, 4)).join(", ") : "–" }),
+        el("td", { class: "num", text: e.n_valid === undefined ? "–" : e.n_valid }), el("td", { class: "num", text: fmt(e.residual) }),
+        el("td", { class: "num", text: fmt(e.final_err_t) }), el("td", { class: "num", text: e.final_err_r === undefined || e.final_err_r === null ? "–" : fmt(e.final_err_r * DEG) }),
+        el("td", { text: e.pose ? [fmt(e.pose[0]), fmt(e.pose[1]), fmt(e.pose[2] * DEG)].join(", ") : "–" }),
       ]));
     });
   }
@@ -713,7 +835,7 @@
   }
 
   // ------------------------------------------------------------------------------------------- timeline
-  const state = { index: 0, playing: false, solution: null, singularity: null };
+  const state = { index: 0, playing: false, solution: null, incident: null };
   let TL = null;   // timeline map view and layers
 
   function buildTimeline() {
@@ -765,7 +887,7 @@
         ctx.fillStyle = hexA(colourOf(s.solution), 0.35); ctx.fillRect(X(s.t_start), 9, Math.max(2, X(s.t_end) - X(s.t_start)), H - 9);
         ctx.fillStyle = colourOf(s.solution); ctx.fillRect(X(s.t_peak) - 1, 9, 2, H - 9);
       }
-      ctx.fillStyle = "#555"; ctx.font = "11px sans-serif"; ctx.fillText("events", 4, 8); ctx.fillText("singular.", 4, 21);
+      ctx.fillStyle = "#555"; ctx.font = "11px sans-serif"; ctx.fillText("events", 4, 8); ctx.fillText("incidents", 4, 21);
       return { X, x0: L, x1: W - R, y0: 0, y1: H, xmin: TMIN, xmax: TMAX, toX: (px) => TMIN + (px - L) / (W - L - R) * (TMAX - TMIN) };
     });
     drawStrip();
@@ -776,7 +898,7 @@
       // a click near a singularity's peak chooses it; elsewhere it moves the timeline
       const rect = strip.getBoundingClientRect(), tol = 4 * (TMAX - TMIN) / Math.max(1, rect.width);
       const near = focusedSingularities().filter((s) => Math.abs(s.t_peak - t) <= tol).sort((a, b) => Math.abs(a.t_peak - t) - Math.abs(b.t_peak - t));
-      if (near.length) selectSingularity(near[0].id); else setIndex(indexOfTime(t));
+      if (near.length) selectMark(near[0].id); else setIndex(indexOfTime(t));
     });
     CURSOR_CANVASES.push(strip);
     // meta-data lanes
@@ -884,11 +1006,11 @@
     const t = N ? T[k] : 0;
     canvas.dataset.index = k; canvas.dataset.t = t.toFixed(3);
     if (robot) { canvas.dataset.robotX = view.px(robot[0]).toFixed(1); canvas.dataset.robotY = view.py(robot[1]).toFixed(1); }
-    const sing = (D.singularities || []).filter((s) => t >= s.t_start - 0.05 && t <= s.t_end + 0.05);
+    const sing = (D.incidents || []).filter((s) => t >= s.t_start - 0.05 && t <= s.t_end + 0.05);
     const ev = (D.events || []).filter((e) => t >= e.t_start - 0.05 && t <= e.t_end + 0.05);
     $("timeline-readout").textContent = "t = " + t.toFixed(2) + " s · scan " + k + " / " + Math.max(0, N - 1) +
       (robot ? " · robot at (" + robot[0].toFixed(2) + ", " + robot[1].toFixed(2) + ") m, " + (robot[2] * 180 / Math.PI).toFixed(1) + "°" : "") +
-      (sing.length ? " · singularity: " + sing.map((s) => s.solution + " " + s.cause).join(", ") : "") +
+      (sing.length ? " · incident: " + sing.map((s) => s.id + " " + s.cause).join(", ") : "") +
       (ev.length ? " · testbed: " + ev.map((e) => e.kind).join(", ") : "");
     const gt = GT ? poseAt(GT, k) : null;
     for (const s of Object.keys(TL.rows)) {
@@ -964,15 +1086,17 @@
 
   // ------------------------------------------------------------------------------------------- start
   guarded("header", buildHeader);
+  guarded("summary", buildSummary);
   guarded("dataset", buildDataset);
+  guarded("events", buildEvents);
   guarded("metrics", buildMetrics);
   guarded("maps", buildMaps);
   guarded("errors", buildErrors);
   guarded("timeline", buildTimeline);
-  guarded("singularities", buildSingularities);
+  guarded("incidents", buildIncidents);
   guarded("figures", buildFigures);
   guarded("timeline", () => setIndex(0));
-  window.navscopeReport = { setIndex, selectSingularity, state, indexOfTime, times: T };
+  window.navscopeReport = { setIndex, selectIncident, state, indexOfTime, times: T };
   const ms = performance.now() - T_START;
   document.body.dataset.scriptMs = ms.toFixed(1);
   document.body.dataset.ready = "1";

@@ -1,0 +1,265 @@
+"""The one reader of ``RUN/singularities.json`` for the report and the command line: a list of incidents.
+
+An incident is one thing that happened to the robot, seen by one or more solutions: the wall hit that stalls the
+encoder and throws every VO variant off is one incident, not seven singularities. ``singularities.json`` holds
+them under a top-level ``"incidents"`` list; a file from before that holds per-solution ``"events"`` only, and
+:func:`incidents_of` then groups those events into incidents by time overlap across solutions. Either way the
+records returned have the same keys:
+
+``id`` ("I1", ...), ``t_start``, ``t_end`` (data stamps, s), ``t_start_rel``, ``t_end_rel``, ``t_peak_rel`` (s
+since the first scan), ``x_m``, ``y_m`` (world frame), ``cause``, ``severity``, ``level`` (low / medium / high),
+``solutions``, ``detectors``, ``evidence`` (indicator -> {value, baseline, scale}), ``stressors`` and ``detail``
+(the per-solution records, each with ``solution``, ``t_start_rel``, ``t_end_rel``, ``t_peak_rel``, ``severity``,
+``level``, ``cause``, ``indicators``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable
+
+__all__ = ["incidents_of", "worst_incident", "CAUSE_SENTENCES", "why"]
+
+#: a plain sentence per cause, for a person who has not read the detector's documentation
+CAUSE_SENTENCES: dict[str, str] = {
+    "wall-contact": "the robot pushed against a wall or an obstacle",
+    "wheel-slip": "the wheels slipped on the floor",
+    "degenerate-geometry": "the laser saw too little structure to fix the motion",
+    "low-overlap": "consecutive scans overlapped too little",
+    "outliers": "many laser returns did not match the previous scan",
+    "dynamic-obstacle": "something moving was in the laser's view",
+    "sensor-dropout": "the laser returned few or no valid ranges",
+    "scan-plane-tilt": "the robot tilted and the laser plane hit the floor",
+    "large-motion": "the robot moved too far between two scans",
+    "unexplained": "the error grew with no cause in the meta-data",
+}
+
+
+def why(incident: dict[str, Any]) -> str:
+    """The cause of an incident as a short sentence (with the weak axis of a degenerate geometry)."""
+    cause = str(incident.get("cause") or "unexplained")
+    text = CAUSE_SENTENCES.get(cause, cause.replace("-", " "))
+    axis = None
+    for d in incident.get("detail") or []:
+        axis = axis or ((d.get("details") or {}).get("axis") if isinstance(d, dict) else None)
+    if cause == "degenerate-geometry" and axis:
+        text += f" (weak along {axis})"
+    return text
+
+
+def _num(v: Any) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _level(severity: float | None, given: Any) -> str:
+    if isinstance(given, str) and given in ("low", "medium", "high"):
+        return given
+    if severity is None:
+        return "low"
+    return "high" if severity >= 4.0 else "medium" if severity >= 2.0 else "low"  # the detectors' scale
+
+
+def _rel(v: Any, t0: float) -> float | None:
+    x = _num(v)
+    return None if x is None else x - t0
+
+
+def _time_offset(values: Iterable[Any], t0: float, t_end: float | None) -> float:
+    """What to subtract from the file's stamps to get time since the first scan: ``t0``, unless the stamps
+    are clearly relative already (every one inside [0, span] and none inside [t0, t_end])."""
+    ts = [x for x in (_num(v) for v in values) if x is not None]
+    if not ts or t0 == 0.0 or t_end is None:
+        return t0
+    span = t_end - t0
+    absolute = sum(t0 - 1.0 <= v <= t_end + 1.0 for v in ts)
+    relative = sum(-1.0 <= v <= span + 1.0 for v in ts)
+    return 0.0 if (absolute == 0 and relative > 0) else t0
+
+
+def _detail_record(e: dict[str, Any], off: float) -> dict[str, Any]:
+    ts = _num(e.get("t_start"))
+    te = _num(e.get("t_end"))
+    tp = _num(e.get("t_peak"))
+    ts = ts if ts is not None else tp
+    te = te if te is not None else (tp if tp is not None else ts)
+    tp = tp if tp is not None else (0.5 * (ts + te) if ts is not None and te is not None else ts)
+    sev = _num(e.get("severity"))
+    out = dict(e)
+    out.update({
+        "solution": str(e.get("solution", "")),
+        "t_start_rel": None if ts is None else ts - off,
+        "t_end_rel": None if te is None else te - off,
+        "t_peak_rel": None if tp is None else tp - off,
+        "severity": sev,
+        "level": _level(sev, e.get("level")),
+        "cause": str(e.get("cause") or "unexplained"),
+        "indicators": [str(i) for i in (e.get("indicators") or [])],
+        "detectors": [str(d) for d in (e.get("detectors") or [])],
+    })
+    return out
+
+
+def _group(events: list[dict[str, Any]], gap: float) -> list[list[dict[str, Any]]]:
+    """Events whose windows overlap (or come within ``gap`` s), across solutions, as groups in time order."""
+    evs = sorted((e for e in events if e["t_start_rel"] is not None),
+                 key=lambda e: (e["t_start_rel"], e["t_end_rel"]))
+    groups: list[list[dict[str, Any]]] = []
+    end = -math.inf
+    for e in evs:
+        if groups and e["t_start_rel"] <= end + gap:
+            groups[-1].append(e)
+            end = max(end, e["t_end_rel"])
+        else:
+            groups.append([e])
+            end = e["t_end_rel"]
+    return groups
+
+
+def _from_events(events: list[dict[str, Any]], t0: float, gap: float) -> list[dict[str, Any]]:
+    out = []
+    for i, grp in enumerate(_group(events, gap), start=1):
+        worst = max(grp, key=lambda e: e["severity"] or 0.0)
+        named = [e for e in grp if e["cause"] != "unexplained"]
+        cause_src = max(named, key=lambda e: e["severity"] or 0.0) if named else worst
+        pose = worst.get("pose") if isinstance(worst.get("pose"), (list, tuple)) else None
+        sev = worst["severity"]
+        out.append({
+            "id": f"I{i}",
+            "t_start": min(e["t_start_rel"] for e in grp) + t0,
+            "t_end": max(e["t_end_rel"] for e in grp) + t0,
+            "t_start_rel": min(e["t_start_rel"] for e in grp),
+            "t_end_rel": max(e["t_end_rel"] for e in grp),
+            "t_peak_rel": worst["t_peak_rel"],
+            "x_m": _num(pose[0]) if pose and len(pose) >= 2 else None,
+            "y_m": _num(pose[1]) if pose and len(pose) >= 2 else None,
+            "cause": cause_src["cause"],
+            "severity": sev,
+            "level": _level(sev, worst.get("level")),
+            "solutions": sorted({e["solution"] for e in grp}),
+            "detectors": sorted({d for e in grp for d in e["detectors"]}),
+            "evidence": {},
+            "stressors": [],
+            "detail": sorted(grp, key=lambda e: (e["solution"], e["t_start_rel"])),
+        })
+    return out
+
+
+def _from_incidents(incidents: list[Any], t0: float, t_end: float | None) -> list[dict[str, Any]]:
+    off = _time_offset([r.get("t_start") for r in incidents if isinstance(r, dict)], t0, t_end)
+    out = []
+    for i, r in enumerate(incidents, start=1):
+        if not isinstance(r, dict):
+            continue
+        detail = [_detail_record(d, off) for d in (r.get("detail") or []) if isinstance(d, dict)]
+        ts_rel = _num(r.get("t_start_rel"))
+        te_rel = _num(r.get("t_end_rel"))
+        ts_rel = ts_rel if ts_rel is not None else _rel(r.get("t_start"), off)
+        te_rel = te_rel if te_rel is not None else _rel(r.get("t_end"), off)
+        if ts_rel is None:
+            continue
+        te_rel = te_rel if te_rel is not None else ts_rel
+        sev = _num(r.get("severity"))
+        peaks = [d for d in detail if d["t_peak_rel"] is not None]
+        t_peak = (max(peaks, key=lambda d: d["severity"] or 0.0)["t_peak_rel"] if peaks else 0.5 * (ts_rel + te_rel))
+        sols = [str(s) for s in (r.get("solutions") or sorted({d["solution"] for d in detail}))]
+        for d in detail:  # a record without its own window spans the incident's
+            if d["t_start_rel"] is None:
+                d.update(t_start_rel=ts_rel, t_end_rel=te_rel, t_peak_rel=t_peak)
+        out.append({
+            "id": str(r.get("id") or f"I{i}"),
+            "t_start": _num(r.get("t_start")),
+            "t_end": _num(r.get("t_end")),
+            "t_start_rel": ts_rel,
+            "t_end_rel": te_rel,
+            "t_peak_rel": t_peak,
+            "x_m": _num(r.get("x_m", r.get("x"))),
+            "y_m": _num(r.get("y_m", r.get("y"))),
+            "cause": str(r.get("cause") or "unexplained"),
+            "severity": sev,
+            "level": _level(sev, r.get("level")),
+            "solutions": sols,
+            "detectors": [str(d) for d in (r.get("detectors") or [])],
+            "evidence": r.get("evidence") if isinstance(r.get("evidence"), dict) else {},
+            "stressors": list(r.get("stressors") or []),
+            "detail": detail,
+        })
+    return out
+
+
+def incidents_of(doc: Any, t0: float = 0.0, t_end: float | None = None, gap: float = 0.5) -> list[dict[str, Any]]:
+    """The incidents of a ``singularities.json`` document (``None`` or an empty file: no incidents).
+
+    ``t0``: the first scan's stamp (times are returned relative to it as ``*_rel``); ``t_end``: the last
+    scan's, to recognise a file whose stamps are already relative. With a top-level ``"incidents"`` list
+    that list is used; otherwise the per-solution ``"events"`` are grouped: events of any solution whose
+    windows overlap or come within ``gap`` seconds form one incident, at the pose, peak and severity of its
+    most severe event, with the cause of its most severe event that names one.
+    """
+    if doc is None:
+        return []
+    if isinstance(doc, dict) and isinstance(doc.get("incidents"), list):
+        return _from_incidents(doc["incidents"], t0, t_end)
+    events = doc.get("events") if isinstance(doc, dict) else doc
+    if not isinstance(events, list):
+        return []
+    raw = [e for e in events if isinstance(e, dict)]
+    off = _time_offset([e.get("t_peak", e.get("t_start")) for e in raw], t0, t_end)
+    recs = [_detail_record(e, off) for e in raw]
+    return _from_events(recs, off, gap)
+
+
+def worst_incident(incidents: list[dict[str, Any]], solution: str) -> dict[str, Any] | None:
+    """The most severe incident that involves ``solution`` (None when it has none)."""
+    mine = [i for i in incidents if solution in i["solutions"]]
+    if not mine:
+        return None
+
+    def sev(i: dict[str, Any]) -> float:
+        own = [d["severity"] or 0.0 for d in i["detail"] if d.get("solution") == solution]
+        return max(own) if own else (i["severity"] or 0.0)
+
+    return max(mine, key=sev)
+
+
+def print_incidents(incidents: list[dict[str, Any]], console: Any = None, score: dict | None = None,
+                    limit: int = 25) -> None:
+    """The incidents as a table (times in seconds since the first scan, positions in metres), the most
+    severe ``limit`` of them in time order, and the score against the testbed's event log when given."""
+    from rich.console import Console  # noqa: PLC0415
+    from rich.table import Table  # noqa: PLC0415
+
+    con = console
+    if con is None:
+        con = Console()
+        if not con.is_terminal:
+            con = Console(width=150)  # a log file or a pipe: do not squeeze the columns to 80
+    shown = sorted(sorted(incidents, key=lambda i: -(i["severity"] or 0.0))[:limit], key=lambda i: i["t_start_rel"])
+    levels = {lv: sum(i["level"] == lv for i in incidents) for lv in ("high", "medium", "low")}
+    title = (f"{len(incidents)} incidents ({levels['high']} high, {levels['medium']} medium, {levels['low']} low)"
+             + (f"; the {len(shown)} most severe" if len(shown) < len(incidents) else ""))
+    tab = Table(title=title)
+    for c in ("id", "when s", "where x, y m", "level", "severity", "cause", "solutions"):
+        tab.add_column(c, justify="right" if c in ("when s", "severity") else "left")
+    for i in shown:
+        when = f"{i['t_start_rel']:.1f}-{i['t_end_rel']:.1f}"
+        where = "-" if i["x_m"] is None or i["y_m"] is None else f"{i['x_m']:.2f}, {i['y_m']:.2f}"
+        sev = "-" if i["severity"] is None else f"{i['severity']:.3g}"
+        tab.add_row(i["id"], when, where, i["level"], sev, i["cause"], ", ".join(i["solutions"]))
+    con.print(tab)
+    if score:
+        st = Table(title="score against the testbed's event log")
+        for c in ("detector", "solution", "precision", "recall", "cause accuracy", "detections", "events"):
+            st.add_column(c, justify="left" if c in ("detector", "solution") else "right")
+
+        def f(v: Any) -> str:
+            return "-" if v is None else f"{v:.2f}"
+
+        for det, d in (score.get("detectors") or {}).items():
+            rows = [("(all)", d.get("overall") or {})]
+            for sol, s in rows:
+                st.add_row(det, sol, f(s.get("precision")), f(s.get("recall")), f(s.get("cause_accuracy")),
+                           str(s.get("detections", "-")), str(s.get("expected_events", "-")))
+        con.print(st)
