@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: install test demo bench cargo-test clean
+.PHONY: install test demo bench cargo-test clean navscope
 
 # the package is installed editable: Python edits need no reinstall, a change of the Rust code or of the
 # build files rebuilds the extension
@@ -20,6 +20,10 @@ test: install
 
 demo: install
 	$(BIN)/navscope demo --out navscope-demo
+
+# any navscope command through the venv, e.g. make navscope ARGS="report navscope-demo/run"
+navscope: install
+	$(BIN)/navscope $(ARGS)
 
 cargo-test:
 	cargo test -p navscope-core

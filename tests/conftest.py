@@ -2,6 +2,7 @@
 
 import os
 
+import pytest
 from hypothesis import settings
 
 # CI runs the property tests derandomised, so that a run is repeatable; locally they explore new examples.
@@ -9,19 +10,21 @@ settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
-import pytest  # noqa: E402
+@pytest.fixture(scope="session")
+def readme_run(tmp_path_factory):
+    """The README's step-by-step block, run as written in a directory laid out like the clone; its RUN
+    directory (the CLI's path to the demo's results) is shared by every test of the session that needs a real
+    run. The commands' output is kept in RUN/readme-stdout.txt and RUN/readme-stderr.txt."""
+    import test_readme
+
+    cwd = tmp_path_factory.mktemp("readme")
+    res = test_readme.run_block(test_readme.shell_block("navscope simulate --world dm-mapping"), cwd)
+    (cwd / "RUN" / "readme-stderr.txt").write_text(res.stderr, encoding="utf-8")
+    (cwd / "RUN" / "readme-stdout.txt").write_text(res.stdout, encoding="utf-8")
+    return cwd / "RUN"
 
 
 @pytest.fixture(scope="session")
-def simulated_run(tmp_path_factory):
-    """One short run of the whole demo pipeline (testbed, solutions, evaluation, singularities, figures, report)
-    shared by every test of the session that needs a real run."""
-    demo = pytest.importorskip("navscope.demo", reason="the demo pipeline is not installed")
-    try:
-        from navscope.sim import simulate_to_file  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - a partial build
-        pytest.skip(f"the testbed is not available: {exc}")
-    out = tmp_path_factory.mktemp("demo")
-    result = demo.run_demo(out, duration=20.0, seed=1, progress=False)
-    result["run"].joinpath("demo-result.txt").write_text(repr(result["timings"]), encoding="utf-8")
-    return result["run"]
+def simulated_run(readme_run):
+    """A short simulated run through the whole pipeline: the README's step-by-step run."""
+    return readme_run

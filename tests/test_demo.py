@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 import subprocess
 import sys
 
@@ -29,11 +30,22 @@ def _missing() -> str | None:
 pytestmark = pytest.mark.skipif(_missing() is not None, reason=_missing() or "")
 
 
-def test_demo_end_to_end(simulated_run):
-    run = simulated_run  # run_demo(OUT, duration=20.0, seed=1), shared by the session
+@pytest.fixture(scope="module")
+def demo_cli(tmp_path_factory):
+    """`navscope demo --out D --duration 12` as a user runs it (the demo's own code path: run_demo)."""
+    d = tmp_path_factory.mktemp("demo") / "d"
+    out = subprocess.run([sys.executable, "-m", "navscope.cli", "demo", "--out", str(d), "--duration", "12"],
+                         capture_output=True, text=True, timeout=600)
+    return d, out
+
+
+def test_demo_end_to_end(demo_cli):
+    d, out = demo_cli
+    assert out.returncode == 0, out.stderr[-2000:]
+    run = d / "run"
     meta = json.loads((run / "run.json").read_text())
     assert meta["world_name"] == "dm-mapping" and meta["seed"] == 1 and meta["has_ground_truth"]
-    assert meta["dataset"] == str((run.parent / "dm-mapping.mcap").resolve())
+    assert meta["dataset"] == str((d / "dm-mapping.mcap").resolve())
     for name in ("ground-truth", "encoder", "vo-nn-at", "vo-interp-at", "vo-plicp-at"):
         assert name in meta["solutions"]
         assert (run / "trajectories" / f"{name}.tum").is_file()
@@ -43,7 +55,7 @@ def test_demo_end_to_end(simulated_run):
         if name != "ground-truth":
             assert (run / ev["solutions"][name]["errors"]).is_file()
             assert np.isfinite(ev["solutions"][name]["ate"]["rmse"])
-    for name in ("encoder", "vo-interp-at", "vo-plicp-at"):  # 20 s of driving: these are not lost yet
+    for name in ("encoder", "vo-interp-at", "vo-plicp-at"):  # 12 s of driving: these are not lost yet
         assert ev["solutions"][name]["ate"]["rmse"] < 1.0, name
     figures = sorted((run / "figures").glob("*.png"))
     names = sorted(p.name for p in figures)
@@ -63,9 +75,10 @@ def test_demo_end_to_end(simulated_run):
         assert (run / "report.html").is_file()
 
 
-def test_demo_cli_prints_where_results_are(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "navscope.cli", "demo", "--out", str(tmp_path / "d"),
-                          "--duration", "5"], capture_output=True, text=True, timeout=300)
+def test_demo_cli_prints_where_results_are(demo_cli):
+    d, out = demo_cli
     assert out.returncode == 0, out.stderr[-2000:]
-    assert str((tmp_path / "d" / "run").resolve()) in out.stdout
-    assert "maps.png" in out.stdout
+    assert str((d / "run").resolve()) in out.stdout
+    assert "maps.png" in out.stdout and "report.html" in out.stdout
+    assert "incidents" in out.stdout  # the incidents, times relative to the first scan
+    assert re.search(r"done in [0-9.]+ s", out.stderr)

@@ -1,11 +1,43 @@
-"""The README's Python API example runs as written and says what it prints."""
+"""Every code block of the README runs as written: the Python ones here, the shell ones in a directory laid
+out like a fresh clone (the project's .venv and examples/ beside the commands), with the real logs linked in
+when /work/shared/data (or NAVSCOPE_DATA) has them."""
 
+from __future__ import annotations
+
+import json
+import os
 import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DATA = Path(os.environ.get("NAVSCOPE_DATA", "/work/shared/data"))
+
+
+def blocks(lang: str) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", README.read_text(encoding="utf-8"), flags=re.S)
+
+
+def shell_block(first_command: str) -> str:
+    found = [b for b in blocks("bash") if first_command in b.splitlines()[0] or first_command in b]
+    assert len(found) == 1, f"one README shell block with {first_command!r}"
+    return found[0]
+
+
+def run_block(block: str, cwd: Path, timeout: float = 900) -> subprocess.CompletedProcess:
+    """Run a README shell block with bash, stopping at the first failing command."""
+    (cwd / ".venv").exists() or (cwd / ".venv").symlink_to(ROOT / ".venv")
+    (cwd / "examples").exists() or (cwd / "examples").symlink_to(ROOT / "examples")
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV",)}
+    env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep) if ".venv" not in p)
+    res = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block], cwd=cwd, capture_output=True, text=True,
+                         timeout=timeout, env=env)
+    assert res.returncode == 0, f"README block failed:\n{block}\n--- stderr ---\n{res.stderr[-3000:]}"
+    return res
 
 
 def test_python_api_example_runs_and_recovers_the_motion():
@@ -19,3 +51,48 @@ def test_python_api_example_runs_and_recovers_the_motion():
     r = navscope.match(env["data_xy"], env["model_xy"], variant="plicp-at")
     np.testing.assert_allclose(r.pose, (0.10, 0.03, np.deg2rad(2.0)), atol=1e-4)
     assert env["o"].poses.shape == (2, 3)
+
+
+def test_plugin_example_runs_and_calibration_helps(tmp_path, monkeypatch):
+    """The plug-in class and the in-process registration, run one after the other as a reader would."""
+    plugin, register = [b for b in blocks("python") if "CalibratedEncoder" in b]
+    monkeypatch.chdir(tmp_path)
+    env: dict = {}
+    exec(compile(plugin + "\n" + register, str(README), "exec"), env)  # noqa: S102
+    ate = {n: env["ev"]["solutions"][n]["ate"]["rmse"] for n in ("encoder", "encoder-calibrated")}
+    assert ate["encoder-calibrated"] < 0.5 * ate["encoder"]
+
+
+def test_step_by_step_equals_the_demo(readme_run):
+    """`navscope report RUN` after the step-by-step commands leaves every figure the demo draws."""
+    run = readme_run
+    names = sorted(p.name for p in (run / "figures").glob("*.png"))
+    assert names == sorted(["errors.png", "maps.png", "trajectories.png", "singularities_degeneracy.png",
+                            "singularities_errors.png", "singularities_trajectory.png"])
+    for f in ("run.json", "evaluation.json", "singularities.json", "report.html"):
+        assert (run / f).is_file(), f
+    assert any((run / "analysis").glob("pair-*/iterations.csv"))
+    out = (run / "readme-stderr.txt").read_text(encoding="utf-8")
+    for wrote in ("wrote the dataset dm.mcap", "wrote the run directory RUN", "wrote RUN/evaluation.json",
+                  "wrote RUN/singularities.json", "wrote RUN/report.html"):
+        assert wrote in out, wrote
+    both = out + (run / "readme-stdout.txt").read_text(encoding="utf-8")
+    assert "20/20 s" in both  # the simulation's progress bar ends full
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (DATA / "intel-lab" / "intel.clf").is_file(), reason=f"no Intel log under {DATA}")
+def test_real_log_block_runs_as_written(tmp_path):
+    (tmp_path / "intel.clf").symlink_to(DATA / "intel-lab" / "intel.clf")
+    (tmp_path / "intel.relations").symlink_to(DATA / "intel-lab" / "intel.relations")
+    res = run_block(shell_block("navscope run intel.clf"), tmp_path, timeout=1800)
+    ev = json.loads((tmp_path / "RUN-intel" / "evaluation.json").read_text())
+    assert ev["reference"] == "relations"
+    page = (tmp_path / "RUN-intel" / "report.html").read_text(encoding="utf-8")
+    assert '"kind":"relations"' in page and "Ground-truth map" not in res.stderr
+
+
+@pytest.mark.slow
+def test_campaign_block_runs_as_written(tmp_path):
+    run_block(shell_block("navscope campaign examples"), tmp_path, timeout=900)
+    assert (tmp_path / "CAMPAIGN" / "report.html").is_file()

@@ -357,8 +357,11 @@ def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list
         rel_t = _leaf(m, "relations.local.trans.mean")
         rel_r = _leaf(m, "relations.local.rot_deg.mean")
         if ate is not None:
-            acc = {"key": "ate.rmse", "value": ate, "text": f"ATE {_sig(ate)} m",
-                   "detail": f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"}
+            al = m.get("alignment") if isinstance(m.get("alignment"), dict) else {}
+            detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
+            if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
+                detail += f" (fit turned {_sig(al.get('rotation_deg'), 3)}°)"
+            acc = {"key": "ate.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
         elif rel_t is not None:
             acc = {"key": "relations.local.trans.mean", "value": rel_t, "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°",
                    "detail": "mean error of the local relations"}

@@ -546,7 +546,7 @@
     if (ref.hint) rp.append(el("span", { class: "hint", text: "Note: " + ref.hint + "." }));
     const rows = D.summary || [];
     const t = $("summary-table");
-    t.append(el("tr", null, ["solution", "accuracy", "verdict", "worst incident", "where", "why"].map((h) => el("th", { text: h }))));
+    t.append(el("tr", null, ["solution", "accuracy", "verdict", "worst incident: when, where", "why"].map((h) => el("th", { text: h }))));
     for (const r of rows) {
       const w = r.worst;
       const acc = el("td", { class: "acc", title: r.accuracy.detail || "" }, [r.accuracy.text || "–"]);
@@ -554,9 +554,10 @@
       const cells = [el("td", { class: "sol" }, [swatch(colourOf(r.solution)), r.solution]), acc,
         el("td", { class: "acc" }, [el("span", { class: "verdict verdict-" + r.verdict, text: r.verdict }), el("div", { class: "small", text: r.because })])];
       if (w) {
-        cells.push(el("td", { class: "inc acc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end), el("div", { class: "small" }, [levelSpan(w.level)])]),
-          el("td", { class: "inc acc", text: whereText(w.x, w.y) }), el("td", { class: "inc", text: w.why }));
-      } else cells.push(el("td", { colspan: 3, class: "small", text: r.n_incidents ? "–" : "no incident" }));
+        cells.push(el("td", { class: "inc acc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end),
+          el("div", { class: "small" }, [levelSpan(w.level), " at " + whereText(w.x, w.y)])]),
+          el("td", { class: "inc why" }, [w.why]));
+      } else cells.push(el("td", { colspan: 2, class: "small", text: r.n_incidents ? "–" : "no incident" }));
       const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-incident-id": w ? w.id : null }, cells);
       if (w) for (const c of tr.querySelectorAll("td.inc")) c.addEventListener("click", () => selectIncident(w.id, true));
       t.append(tr);
@@ -646,7 +647,7 @@
         el("td", { text: whereText(s.x, s.y).replace(" m", "") }),
         el("td", { text: s.cause + (s.axis ? " (" + s.axis + ")" : "") }), el("td", { class: "why", text: s.why }),
         el("td", null, [levelSpan(s.level)]), el("td", { class: "num", text: fmt(s.severity) }),
-        el("td", null, s.solutions.map((n) => el("span", { class: "item", title: n }, [swatch(colourOf(n)), n + " "]))),
+        el("td", { class: "sols" }, s.solutions.map((n) => el("span", { class: "item", title: n }, [swatch(colourOf(n)), n + " "]))),
         el("td", { text: (s.detectors || []).join(", ") }),
       ]));
     const fLow = el("input", { type: "checkbox", id: "incident-show-low" });
