@@ -34,6 +34,9 @@ def run_block(block: str, cwd: Path, timeout: float = 900) -> subprocess.Complet
     (cwd / "examples").exists() or (cwd / "examples").symlink_to(ROOT / "examples")
     env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV",)}
     env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep) if ".venv" not in p)
+    if "source .venv/bin/activate" not in block:
+        # the later blocks continue the reader's shell, where the first one activated the venv
+        block = "source .venv/bin/activate\n" + block
     res = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block], cwd=cwd, capture_output=True, text=True,
                          timeout=timeout, env=env)
     assert res.returncode == 0, f"README block failed:\n{block}\n--- stderr ---\n{res.stderr[-3000:]}"

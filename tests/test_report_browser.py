@@ -138,8 +138,8 @@ def test_every_figure_is_present(page, report):
     assert pg.locator("#metrics-table tr[data-solution]").count() == 6
     assert pg.locator("#summary-table tr[data-solution]").count() == 6
     # the incidents: the low-level ones are behind a switch
-    assert pg.eval_on_selector_all("#incident-table tr[data-incident-id]", "els => els.map(e => e.dataset.incidentId)") == [
-        "I1", "I2"]
+    ids = pg.eval_on_selector_all("#incident-table tr[data-incident-id]", "els => els.map(e => e.dataset.incidentId)")
+    assert ids == ["I1", "I2"]
     assert pg.locator("#events-table tr[data-event]").count() == 2
     assert pg.locator("#streams-table tr[data-stream]").count() >= 3
     assert "fixture-corridor" in pg.inner_text("#dataset-table")
@@ -338,7 +338,8 @@ def test_the_first_screen_answers(browser, report):
         pg = p.page
         line = pg.inner_text("#summary-table tr[data-solution='vo-nn-at']")
         assert "ATE" in line and "I2" in line and "pushed against a wall" in line and "m" in line
-        assert pg.get_attribute("#summary-table tr[data-solution='encoder']", "data-verdict") in ("good", "degraded", "lost")
+        verdict = pg.get_attribute("#summary-table tr[data-solution='encoder']", "data-verdict")
+        assert verdict in ("good", "degraded", "lost")
         assert "ground truth" in pg.inner_text("#summary-reference")
         iid = _click_map_incident(p, "I2")
         assert pg.is_visible("#drilldown") and p.attr("#drilldown", "data-incident-id") == iid
@@ -386,15 +387,18 @@ def test_a_run_without_ground_truth(browser, tmp_path):
     run = make_run(tmp_path / "nogt", n_scans=150, evaluated=False, solutions=sols)
     p = Page(browser, build_report(run, figures=False), viewport=(1280, 800))
     try:
-        assert "none" in p.page.inner_text("#summary-reference") and "not been evaluated" in p.page.inner_text("#metrics-note")
+        assert "none" in p.page.inner_text("#summary-reference")
+        assert "not been evaluated" in p.page.inner_text("#metrics-note")
     finally:
         p.close()
     rel = {"n_relations": 2984, "matched": 1639, "matched_fraction": 1639 / 2984, "tolerance": 0.001, "match": "stamp",
-           "local": {"n": 1500, "trans": {"mean": 0.02, "std": 0.01, "max": 0.1}, "rot_deg": {"mean": 0.5, "std": 0.2, "max": 2.0}},
-           "all": {"n": 1639, "trans": {"mean": 1.2, "std": 0.5, "max": 3.0}, "rot_deg": {"mean": 3.0, "std": 1.0, "max": 9.0}}}
+           "local": {"n": 1500, "trans": {"mean": 0.02, "std": 0.01, "max": 0.1},
+                     "rot_deg": {"mean": 0.5, "std": 0.2, "max": 2.0}},
+           "all": {"n": 1639, "trans": {"mean": 1.2, "std": 0.5, "max": 3.0},
+                   "rot_deg": {"mean": 3.0, "std": 1.0, "max": 9.0}}}
     (run / "evaluation.json").write_text(json.dumps({
-        "reference": "relations", "align": "se2", "relations_file": "/data/intel.relations", "relations_tolerance": 0.001,
-        "relations_match": "stamp", "n_relations": 2984,
+        "reference": "relations", "align": "se2", "relations_file": "/data/intel.relations",
+        "relations_tolerance": 0.001, "relations_match": "stamp", "n_relations": 2984,
         "solutions": {s: {"ate": None, "relations": rel, "completeness": 1.0, "errors": None} for s in sols}}))
     p = Page(browser, build_report(run, figures=False), viewport=(1280, 800))
     try:

@@ -48,7 +48,8 @@ def test_the_incidents_list_is_used_when_present():
         "cause": "sensor-dropout", "severity": 6.5, "level": "high", "solutions": ["vo-interp-at", "vo-nn-at"],
         "detectors": ["meta-data"], "evidence": {"valid_ratio": {"value": 0.02, "baseline": 0.9, "scale": 0.05}},
         "stressors": ["laser_fault"],
-        "detail": [_ev("vo-interp-at", 5.0, 6.0, 6.5, "sensor-dropout"), _ev("vo-nn-at", 5.5, 7.0, 2.0, "sensor-dropout")],
+        "detail": [_ev("vo-interp-at", 5.0, 6.0, 6.5, "sensor-dropout"),
+                   _ev("vo-nn-at", 5.5, 7.0, 2.0, "sensor-dropout")],
     }], "events": [_ev("vo-nn-at", 40.0, 41.0, 9.0)]}
     (i,) = incidents_of(doc, t0=T0, t_end=T0 + 60.0)  # the events list is not read beside incidents
     assert i["id"] == "I1" and (i["x_m"], i["y_m"]) == (1.5, -2.0)

@@ -44,6 +44,11 @@ def _quiet_flags(cmd):  # type: ignore[no-untyped-def]
     return cmd
 
 
+def _say(message: str) -> None:
+    """A plain line on stderr (what a command did, where it wrote), never wrapped into the middle of a path."""
+    console.print(message, highlight=False, markup=False, soft_wrap=True)
+
+
 class _Group(TyperGroup):
     def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
         super().__init__(*args, **kwargs)
@@ -110,7 +115,7 @@ def simulate(
         )
     except NavscopeError as exc:
         _fail(exc)
-    console.print(f"wrote the dataset {path} (see `navscope info {path}`)", highlight=False, markup=False, soft_wrap=True)
+    _say(f"wrote the dataset {path} (see `navscope info {path}`)")
     typer.echo(str(path))
 
 
@@ -179,7 +184,7 @@ def run(
         path = run_solutions(dataset, out, solutions=solutions, config=config, guess=guess, imports=imports, progress=True)
     except NavscopeError as exc:
         _fail(exc)
-    console.print(f"wrote the run directory {path} (next: `navscope evaluate {path}`)", highlight=False, markup=False, soft_wrap=True)
+    _say(f"wrote the run directory {path} (next: `navscope evaluate {path}`)")
     typer.echo(str(path))
 
 
@@ -275,7 +280,7 @@ def analyze(
     console.print("(the study's observation: with the adaptive threshold, *-at, the valid correspondences fall over "
                   "the iterations; with a static one, *-dist, they rise when the initial error is comparable to Dmax)",
                   highlight=False, markup=False, soft_wrap=True)
-    console.print(f"wrote the per-iteration tables and figures in {path}", highlight=False, markup=False, soft_wrap=True)
+    _say(f"wrote the per-iteration tables and figures in {path}")
     typer.echo(str(path))
 
 

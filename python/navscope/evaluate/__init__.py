@@ -306,8 +306,9 @@ def print_summary(result: dict, console=None) -> None:
                           _fmt(_get(s, "completeness"), 100.0, 1))
         console.print(table)
         if flagged:
-            console.print(f"* the se2 alignment rotates {', '.join(flagged)}, more than {ALIGN_ROTATION_LIMIT_DEG:g} deg: "
-                          "that path's shape is lost, and its ATE is the best fit of a wrong shape", highlight=False)
+            console.print(f"* the se2 alignment rotates {', '.join(flagged)}, more than "
+                          f"{ALIGN_ROTATION_LIMIT_DEG:g} deg: that path's shape is lost, and its ATE is the best fit "
+                          "of a wrong shape", highlight=False)
     if rel_rows:
         span = next(iter(rel_rows.values()))["relations"].get("local_span", 10.0)
         nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")

@@ -214,9 +214,9 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
     for s in order:
         al = per[s].get("alignment") if isinstance(per[s].get("alignment"), dict) else {}
         if al.get("exceeds_limit"):
-            notes.append(f"{s}: the {al.get('mode', '')} alignment rotates the path by {_sig(al.get('rotation_deg'))}° "
-                         f"(more than {_sig(al.get('rotation_limit_deg'))}°): the path's shape is lost, so its ATE and "
-                         "heading ATE measure a best fit of a wrong shape")
+            notes.append(f"{s}: the {al.get('mode', '')} alignment rotates the path by "
+                         f"{_sig(al.get('rotation_deg'))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
+                         "path's shape is lost, so its ATE and heading ATE measure a best fit of a wrong shape")
     return {
         "reference": evaluation.get("reference"),
         "align": evaluation.get("align"),
@@ -363,8 +363,8 @@ def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list
                 detail += f" (fit turned {_sig(al.get('rotation_deg'), 3)}°)"
             acc = {"key": "ate.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
         elif rel_t is not None:
-            acc = {"key": "relations.local.trans.mean", "value": rel_t, "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°",
-                   "detail": "mean error of the local relations"}
+            acc = {"key": "relations.local.trans.mean", "value": rel_t,
+                   "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°", "detail": "mean error of the local relations"}
         mine = [i for i in incidents if name in i["solutions"]]
         worst = worst_incident(incidents, name)
         high = [i for i in mine if i["level"] == "high"]
