@@ -16,6 +16,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 DATA = Path(os.environ.get("NAVSCOPE_DATA", "/work/shared/data"))
+#: the real-log and campaign blocks take minutes (the whole Intel log; a Dask cluster): NAVSCOPE_SLOW_TESTS=1
+SLOW = pytest.mark.skipif(os.environ.get("NAVSCOPE_SLOW_TESTS") != "1",
+                          reason="minutes long: NAVSCOPE_SLOW_TESTS=1 runs the README's real-log and campaign blocks")
 
 
 def blocks(lang: str) -> list[str]:
@@ -84,6 +87,7 @@ def test_step_by_step_equals_the_demo(readme_run):
 
 
 @pytest.mark.slow
+@SLOW
 @pytest.mark.skipif(not (DATA / "intel-lab" / "intel.clf").is_file(), reason=f"no Intel log under {DATA}")
 def test_real_log_block_runs_as_written(tmp_path):
     (tmp_path / "intel.clf").symlink_to(DATA / "intel-lab" / "intel.clf")
@@ -96,6 +100,7 @@ def test_real_log_block_runs_as_written(tmp_path):
 
 
 @pytest.mark.slow
+@SLOW
 def test_campaign_block_runs_as_written(tmp_path):
     run_block(shell_block("navscope campaign examples"), tmp_path, timeout=900)
     assert (tmp_path / "CAMPAIGN" / "report.html").is_file()

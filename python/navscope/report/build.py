@@ -212,7 +212,7 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
 
     notes = []
     for s in order:
-        al = per[s].get("alignment") if isinstance(per[s].get("alignment"), dict) else {}
+        al: dict[str, Any] = per[s]["alignment"] if isinstance(per[s].get("alignment"), dict) else {}
         if al.get("exceeds_limit"):
             notes.append(f"{s}: the {al.get('mode', '')} alignment rotates the path by "
                          f"{_sig(al.get('rotation_deg'))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
@@ -345,19 +345,19 @@ def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list
     Verdict: ``lost`` when the ATE exceeds 5 % of the path length; ``degraded`` when it exceeds 1.5 % or the
     solution has a high-level incident; else ``good``. Without ground truth only the incidents speak.
     """
-    per = (evaluation or {}).get("solutions") if isinstance(evaluation, dict) else None
-    per = per if isinstance(per, dict) else {}
+    raw = evaluation.get("solutions") if isinstance(evaluation, dict) else None
+    per: dict[str, Any] = raw if isinstance(raw, dict) else {}
     rows = []
     for name in solutions:
         if name == "ground-truth":
             continue
-        m = per.get(name) if isinstance(per.get(name), dict) else {}
+        m: dict[str, Any] = per[name] if isinstance(per.get(name), dict) else {}
         acc: dict[str, Any] = {"text": "–", "value": None, "key": None}
         ate = _leaf(m, "ate.rmse")
         rel_t = _leaf(m, "relations.local.trans.mean")
         rel_r = _leaf(m, "relations.local.rot_deg.mean")
         if ate is not None:
-            al = m.get("alignment") if isinstance(m.get("alignment"), dict) else {}
+            al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
             detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
             if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
                 detail += f" (fit turned {_sig(al.get('rotation_deg'), 3)}°)"
@@ -403,31 +403,47 @@ def _sig(v: float | None, digits: int = 4) -> str:
     return f"{v:.{d}f}".rstrip("0").rstrip(".") if d > 0 else f"{v:.0f}"
 
 
+_ANGLE_KEYS = ("pitch", "roll", "yaw", "tilt", "angle", "heading")
+
+
 def event_sentence(e: dict[str, Any]) -> str:
-    """A testbed event's detail as a readable sentence (units, at most 4 significant digits)."""
-    d = e.get("detail") if isinstance(e.get("detail"), dict) else {}
+    """A testbed event's detail as a readable sentence: units (angles in degrees), at most 4 significant
+    digits, lists of names and scan ranges written out."""
+    raw = e.get("detail")
+    d: dict[str, Any] = dict(raw) if isinstance(raw, dict) else {}
+    unit = str(d.pop("unit", "") or "")
+    angles = unit == "rad"
     parts = []
+    mag = e.get("magnitude")
+    if isinstance(mag, (int, float)) and not isinstance(mag, bool):
+        if angles:
+            parts.append(f"magnitude {_sig(math.degrees(float(mag)))}°")
+        else:
+            parts.append(f"magnitude {_sig(float(mag))}" + (f" {unit}" if unit else ""))
     for k, v in d.items():
-        label = str(k).replace("_", " ")
+        key = str(k)
+        label = key.replace("_", " ")
+        is_angle = angles or any(a in key for a in _ANGLE_KEYS)
         if isinstance(v, bool):
             parts.append(f"{label}: {'yes' if v else 'no'}")
         elif isinstance(v, (int, float)):
-            unit = _unit_of(str(k))
             x = float(v)
-            if unit == "°" and str(k).endswith(("_rad", "tilt", "angle", "heading", "yaw", "pitch", "roll")):
-                x = math.degrees(x)
-            label = label.removesuffix(" rad").removesuffix(" deg").removesuffix(" m").removesuffix(" s")
-            parts.append(f"{label} {_sig(x)}{(' ' + unit) if unit and unit != '°' else unit}")
-        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) for x in v):
-            if "direction" in str(k) and len(v) >= 2:
-                parts.append(f"{label} {math.degrees(math.atan2(float(v[1]), float(v[0]))):.0f}° in the world frame")
+            if is_angle and not isinstance(v, int):
+                parts.append(f"{label} {_sig(math.degrees(x))}°")
             else:
-                parts.append(f"{label} (" + ", ".join(_sig(float(x)) for x in v[:4]) + ")")
-        elif v is not None and not isinstance(v, (dict, list)):
+                u = _unit_of(key)
+                parts.append(f"{label} {_sig(x)}" + (f" {u}" if u else ""))
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, str) for x in v):
+            parts.append(f"{label} {', '.join(v)}")
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) for x in v):
+            if "direction" in key and len(v) >= 2:
+                parts.append(f"{label} {math.degrees(math.atan2(float(v[1]), float(v[0]))):.0f}° in the world frame")
+            elif key == "scans" and len(v) == 2:
+                parts.append(f"scans {int(v[0])}–{int(v[1])}")
+            else:
+                parts.append(f"{label} " + ", ".join(_sig(float(x)) for x in v[:4]))
+        elif v is not None and not isinstance(v, (dict, list, tuple)):
             parts.append(f"{label} {v}")
-    mag = e.get("magnitude")
-    if isinstance(mag, (int, float)) and not isinstance(mag, bool):
-        parts.insert(0, f"magnitude {_sig(float(mag))}")
     text = "; ".join(parts)
     return (text[:1].upper() + text[1:] + ".") if text else ""
 
@@ -641,24 +657,24 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         laser = {n: compose(p, mount) for n, p in poses.items()}
         for i in by_sev:
             s = page_incidents[i]
-            k = max(1, int(np.argmin(np.abs(t_rel - s["t_peak"]))))
-            key = f"k{k}"
+            kk = max(1, int(np.argmin(np.abs(t_rel - s["t_peak"]))))
+            key = f"k{kk}"
             s["drill"] = key
-            s["k"] = k
+            s["k"] = kk
             if key in drills:
                 continue
             if len(drills) >= MAX_DRILLS:
                 s["drill"] = None
                 continue
             ref = None
-            if has_gt and np.all(np.isfinite(laser["ground-truth"][[k - 1, k]])):
-                ref = relative(laser["ground-truth"][k - 1], laser["ground-truth"][k])
-            guess = _guess_for_pair(k, t_scan, diagnostics, laser)
-            drills[key] = drill_pair(k, ranges, t_rel, angles, rmin, rmax, guess, ref, variants, match_fn,
+            if has_gt and np.all(np.isfinite(laser["ground-truth"][[kk - 1, kk]])):
+                ref = relative(laser["ground-truth"][kk - 1], laser["ground-truth"][kk])
+            guess = _guess_for_pair(kk, t_scan, diagnostics, laser)
+            drills[key] = drill_pair(kk, ranges, t_rel, angles, rmin, rmax, guess, ref, variants, match_fn,
                                      {n: _shift_t(v, t0) for n, v in iterations.items()},
                                      {n: _shift_t(v, t0) for n, v in diagnostics.items()},
                                      vo_params)
-            drills[key]["guess_source"] = guess_source_of(k, t_scan, diagnostics, laser)
+            drills[key]["guess_source"] = guess_source_of(kk, t_scan, diagnostics, laser)
     for s in page_incidents + sings:
         if "k" not in s and t_scan.size:
             s["k"] = int(np.argmin(np.abs(t_rel - s["t_peak"])))

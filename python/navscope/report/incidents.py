@@ -119,7 +119,7 @@ def _group(events: list[dict[str, Any]], gap: float) -> list[list[dict[str, Any]
 
 
 def _from_events(events: list[dict[str, Any]], t0: float, gap: float) -> list[dict[str, Any]]:
-    out = []
+    out: list[dict[str, Any]] = []
     for i, grp in enumerate(_group(events, gap), start=1):
         worst = max(grp, key=lambda e: e["severity"] or 0.0)
         named = [e for e in grp if e["cause"] != "unexplained"]
@@ -149,7 +149,7 @@ def _from_events(events: list[dict[str, Any]], t0: float, gap: float) -> list[di
 
 def _from_incidents(incidents: list[Any], t0: float, t_end: float | None) -> list[dict[str, Any]]:
     off = _time_offset([r.get("t_start") for r in incidents if isinstance(r, dict)], t0, t_end)
-    out = []
+    out: list[dict[str, Any]] = []
     for i, r in enumerate(incidents, start=1):
         if not isinstance(r, dict):
             continue
