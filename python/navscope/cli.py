@@ -273,8 +273,9 @@ def analyze(
                              "extrapolate; use encoder, none or truth")
         if guess not in names:
             raise InputError(f"analyze --guess {guess!r}: expected encoder, none or truth")
-        path = _analyze(dataset, at=at, variants=variants, out=out, guess=names[guess],
-                        params=({"dmax": dmax} if dmax is not None else None))
+        with console.status("matching the scan pair(s) with every variant", spinner="dots"):
+            path = _analyze(dataset, at=at, variants=variants, out=out, guess=names[guess],
+                            params=({"dmax": dmax} if dmax is not None else None))
     except NavscopeError as exc:
         _fail(exc)
     console.print("(the study's observation: with the adaptive threshold, *-at, the valid correspondences fall over "
@@ -293,9 +294,11 @@ def test_spec(
     try:
         from navscope.singularity.spec import run_spec
 
-        ok = run_spec(spec, out=out)
+        with console.status(f"running the scenarios of {spec} (simulate, run, detect)", spinner="dots"):
+            ok = run_spec(spec, out=out)
     except NavscopeError as exc:
         _fail(exc)
+    _say(f"kept the runs in {out}" if out is not None else "the runs were temporary (--out DIR keeps them)")
     raise typer.Exit(0 if ok else 1)
 
 
