@@ -11,6 +11,15 @@ evaluates every solution and writes ``RUN/evaluation.json`` and ``RUN/errors/<so
   and all relations, relations matched to trajectory stamps within ``relations_tol`` (1 ms by default).
 
 The metric definitions are in :mod:`navscope.evaluate.metrics`.
+
+Units in evaluation.json: lengths in metres (fields ending ``_m``, and the ``ate`` and ``trans`` groups, which
+hold position errors only), angles in degrees (fields ending ``_deg``, the ``ate_heading_deg`` and ``rot_deg``
+groups), times in seconds. ``alignment.rotation_deg`` is the rotation the ATE alignment applied; above
+``ALIGN_ROTATION_LIMIT_DEG`` (30) ``alignment.exceeds_limit`` is true: the estimate's shape is lost and its ATE
+(and heading ATE, the heading error after the same alignment) measure the best fit of a wrong shape. With
+relations, ``relations.matched_fraction`` is the share of relations matched to the trajectory's stamps (the
+summary suggests another matching below 90 %). The error series (``errors/*.parquet``) keep the headings in
+radians, as every pose of the run directory; figures, tables and the report show them in degrees.
 """
 
 from __future__ import annotations
