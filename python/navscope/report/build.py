@@ -329,6 +329,23 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
             else "degraded with a high-level incident, else good"}
 
 
+def _map_solution(names: list[str], evaluation: dict | None) -> str | None:
+    """The solution whose poses frame the maps when there is no ground truth: the lowest mean error over the
+    local relations, else the first of the line-based VO variants, else the first solution."""
+    per = evaluation.get("solutions") if isinstance(evaluation, dict) else None
+    scored = []
+    for n in names:
+        v = _leaf(per.get(n), "relations.local.trans.mean") if isinstance(per, dict) else None
+        if v is not None:
+            scored.append((v, n))
+    if scored:
+        return min(scored)[1]
+    for pref in ("vo-plicp-at", "vo-interp-at", "vo-interp-dist"):
+        if pref in names:
+            return pref
+    return names[0] if names else None
+
+
 def _path_length(p: np.ndarray | None) -> float | None:
     if p is None:
         return None
@@ -678,10 +695,13 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     for s in page_incidents + sings:
         if "k" not in s and t_scan.size:
             s["k"] = int(np.argmin(np.abs(t_rel - s["t_peak"])))
-    # an incident without a map position (a file without poses): where the reference was at its peak
-    ref_name = "ground-truth" if has_gt else (solutions[0] if solutions else None)
+    # the frame of the maps: ground truth, else the most accurate solution by the relations (else a VO one);
+    # without ground truth every incident is placed where that solution was at its peak, so that the markers
+    # sit on the map drawn (each solution's own pose may be metres away from it)
+    ref_name = "ground-truth" if has_gt else _map_solution(
+        [n for n in solutions if n in poses], evaluation if isinstance(evaluation, dict) else None)
     for s in page_incidents:
-        if (s["x"] is None or s["y"] is None) and ref_name in poses and "k" in s:
+        if (not has_gt or s["x"] is None or s["y"] is None) and ref_name in poses and "k" in s:
             p = poses[ref_name][s["k"]]
             if np.all(np.isfinite(p[:2])):
                 s["x"], s["y"] = float(p[0]), float(p[1])
@@ -716,6 +736,11 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     summary = _summary_rows(solutions, evaluation if isinstance(evaluation, dict) else None, incidents, reference,
                             path_length)
     reference["path_length_m"] = path_length
+    reference["map_solution"] = ref_name
+    where = {i["id"]: (i["x"], i["y"]) for i in page_incidents}
+    for row in summary:  # the worst incident where the map shows it
+        if row["worst"] is not None and row["worst"]["id"] in where:
+            row["worst"]["x"], row["worst"]["y"] = where[row["worst"]["id"]]
 
     data = {
         "meta": {

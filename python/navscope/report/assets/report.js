@@ -87,7 +87,8 @@
     LASER[name] = l;
   }
   const GT = POSES["ground-truth"] ? "ground-truth" : null;
-  const REF = GT || SOLUTIONS.find((s) => POSES[s]) || null;   // the pose stream that frames the views
+  // the pose stream that frames the views: ground truth, else the solution the report chose (the most accurate)
+  const REF = GT || ((D.reference && POSES[D.reference.map_solution]) ? D.reference.map_solution : null) || SOLUTIONS.find((s) => POSES[s]) || null;
 
   // scans as local (laser frame) points; NaN where the beam had no valid return
   let B = 0, LX = null, LY = null, CM = null;
@@ -590,10 +591,12 @@
     else if (frame && LX) {   // no world file: the map the reference solution builds
       const counts = new Uint16Array(canvas.width * canvas.height);
       rasterize(counts, view, frame, 0, N - 1, 2);
-      ctx.putImageData(densityImage(ctx, counts, canvas.width, canvas.height, "#9aa3ad", 0.5), 0, 0);
+      ctx.putImageData(densityImage(ctx, counts, canvas.width, canvas.height, "#5b6570", 0.75), 0, 0);
     }
-    for (const s of names) if (s !== GT) drawPath(ctx, view, s, N - 1, hexA(colourOf(s), 0.85), 1.4);
+    // with ground truth every path in its colour over it; without, the frame's own path stands out
+    for (const s of names) if (s !== GT && (GT || s !== frame)) drawPath(ctx, view, s, N - 1, hexA(colourOf(s), GT ? 0.85 : 0.3), GT ? 1.4 : 0.9);
     if (GT) drawPath(ctx, view, GT, N - 1, colourOf(GT), 2.4);
+    else if (frame) drawPath(ctx, view, frame, N - 1, colourOf(frame), 1.8);
     SUMMARY_MARKERS = [];
     const inc = (D.incidents || []).slice().sort((a, c) => (a.severity || 0) - (c.severity || 0));
     for (const i of inc) {
@@ -610,7 +613,7 @@
     canvas.dataset.markers = JSON.stringify(SUMMARY_MARKERS.map((m) => ({ id: m.id, x: +m.x.toFixed(1), y: +m.y.toFixed(1) })));
     canvas.dataset.drawn = "1";
     const cap = $("summary-map-caption");
-    cap.append(GT ? el("span", { class: "item" }, [swatch(colourOf(GT)), "ground truth · "]) : (frame ? "map of " + frame + "'s poses (no ground truth) · " : ""));
+    cap.append(GT ? el("span", { class: "item" }, [swatch(colourOf(GT)), "ground truth · "]) : (frame ? "no ground truth: the map of " + frame + "'s poses, the most accurate by the reference · " : ""));
     cap.append("each solution's path in its colour · incidents: ");
     for (const l of ["high", "medium", "low"]) cap.append(el("span", { class: "item" }, [swatch((D.level_colours || {})[l] || "#777"), l + " "]));
     canvas.addEventListener("click", (ev) => {
