@@ -454,7 +454,8 @@ def event_sentence(e: dict[str, Any]) -> str:
             parts.append(f"{label} {', '.join(v)}")
         elif isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) for x in v):
             if "direction" in key and len(v) >= 2:
-                parts.append(f"{label} {math.degrees(math.atan2(float(v[1]), float(v[0]))):.0f}° in the world frame")
+                deg = round(math.degrees(math.atan2(float(v[1]), float(v[0])))) + 0  # + 0: never "-0"
+                parts.append(f"direction {deg}° in the world frame")
             elif key == "scans" and len(v) == 2:
                 parts.append(f"scans {int(v[0])}–{int(v[1])}")
             else:
