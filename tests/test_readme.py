@@ -104,3 +104,22 @@ def test_real_log_block_runs_as_written(tmp_path):
 def test_campaign_block_runs_as_written(tmp_path):
     run_block(shell_block("navscope campaign examples"), tmp_path, timeout=900)
     assert (tmp_path / "CAMPAIGN" / "report.html").is_file()
+
+
+def test_config_and_plugin_files_are_valid(tmp_path):
+    """The YAML configuration block is a valid `--config` file and the TOML block a valid entry-point table."""
+    import tomllib
+
+    import yaml
+
+    from navscope.nav.config import load_config
+
+    (vo_block,) = [b for b in blocks("yaml") if b.lstrip().startswith("vo:")]
+    path = tmp_path / "config.yaml"
+    path.write_text(vo_block, encoding="utf-8")
+    cfg = load_config(path, known=["vo-interp-dist"], vo_names=["vo-interp-dist", "vo-nn-at"])
+    assert cfg.vo["max_iterations"] == 50 and cfg.variants["vo-interp-dist"]["dmax"] == 0.3
+    assert yaml.safe_load(vo_block)["vo"]["max_iterations"] == 50
+    (toml_block,) = blocks("toml")
+    eps = tomllib.loads(toml_block)["project"]["entry-points"]["navscope.solutions"]
+    assert eps == {"encoder-calibrated": "my_nav.solution:CalibratedEncoder"}
