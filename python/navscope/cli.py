@@ -297,7 +297,8 @@ def singularities(
         if figures:
             from navscope.singularity.figures import make_singularity_figures
 
-            wrote += [str(p) for p in make_singularity_figures(run_dir, result)]
+            with console.status("drawing the singularity figures", spinner="dots"):
+                wrote += [str(p) for p in make_singularity_figures(run_dir, result)]
     except _ERRORS as exc:
         _fail(exc)
     console.print("wrote " + ", ".join(wrote) + " (times above in seconds since the first scan)",
