@@ -133,6 +133,7 @@ def simulate(
         )
     except _ERRORS as exc:
         _fail(exc)
+    _say(f"wrote the dataset {path} (see `navscope info {path}`)")
     typer.echo(str(path))
 
 
@@ -155,9 +156,9 @@ def world_generate(
         from navscope.sim.generate import write_world
 
         path = write_world(out, seed, kind, benign=benign, max_duration=max_duration)
-    except NavscopeError as exc:
+    except _ERRORS as exc:
         _fail(exc)
-    _say(f"wrote the dataset {path} (see `navscope info {path}`)")
+    _say(f"wrote the world {path} (next: `navscope simulate --world {path} --out W.mcap`)")
     typer.echo(str(path))
 
 
@@ -495,9 +496,8 @@ def view(
         from navscope.foxglove import LiveServer, serve_run
 
         def started(srv: LiveServer) -> None:
-            console.print(f"serving {run_dir} on ws://127.0.0.1:{srv.port} ({len(srv.streams)} topics, "
-                          f"rate {rate:g}); open it in Foxglove with \"Open connection\"; Ctrl-C ends",
-                          highlight=False, markup=False)
+            _say(f"serving {run_dir} on ws://127.0.0.1:{srv.port} ({len(srv.streams)} topics, rate {rate:g}); "
+                 "open it in Foxglove with \"Open connection\"; Ctrl-C ends")
 
         sent = serve_run(run_dir, port=port, rate=rate, on_start=started)
     except NavscopeError as exc:

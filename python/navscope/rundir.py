@@ -19,7 +19,7 @@ from navscope.dataset import Event, Imu
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 
-__all__ = ["RunData", "load_run", "read_run_json", "read_table"]
+__all__ = ["RunData", "load_run", "read_npz", "read_run_json", "read_table"]
 
 
 def read_run_json(run_dir: str | Path) -> dict:
@@ -44,19 +44,44 @@ def read_run_json(run_dir: str | Path) -> dict:
     return meta
 
 
-def read_table(path: Path) -> dict[str, np.ndarray]:
-    """A parquet table as a dict of numpy column arrays."""
-    try:
-        import pyarrow.parquet as pq
+def read_table(path: Path, required: tuple[str, ...] = (), numeric: tuple[str, ...] | str = ()) -> dict[str, np.ndarray]:
+    """A Parquet table of the run directory as a dict of numpy column arrays: the one Parquet reader.
 
+    ``required`` columns must be present; ``numeric`` ones (when present; ``"all"`` for every column) must hold
+    numbers. An InputError names the file and what is wrong (missing, unreadable, a column missing or of the
+    wrong type)."""
+    if not Path(path).is_file():
+        raise InputError(f"{path}: missing; write the run again (`navscope run`, then `navscope evaluate`)")
+    import pyarrow.parquet as pq
+    import pyarrow.types as pat
+
+    try:
         tab = pq.read_table(path)
     except Exception as exc:  # pyarrow raises several types for a bad file
-        raise InputError(f"{path}: not a readable parquet table ({exc})") from None
+        raise InputError(f"{path}: not a readable parquet file ({exc})") from None
+    missing = [c for c in required if c not in tab.column_names]
+    if missing:
+        raise InputError(f"{path}: column(s) {', '.join(missing)} missing (columns: "
+                         f"{', '.join(tab.column_names) or 'none'}); not a table navscope wrote, write it again")
+    for c in tab.column_names if numeric == "all" else numeric:
+        if c in tab.column_names:
+            typ = tab.schema.field(c).type
+            if not (pat.is_floating(typ) or pat.is_integer(typ) or pat.is_boolean(typ) or pat.is_null(typ)):
+                raise InputError(f"{path}: column {c!r} holds {typ}, not numbers; write the table again")
     out: dict[str, np.ndarray] = {}
     for name in tab.column_names:
         col = tab.column(name).to_numpy(zero_copy_only=False)
         out[name] = np.asarray(col)
     return out
+
+
+def read_npz(path: Path, what: str = "npz archive") -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file of the run directory (scans.npz, imu.npz); an InputError names the file."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as exc:  # numpy raises several types for a bad archive
+        raise InputError(f"{path}: not a {what} ({exc})") from None
 
 
 @dataclass
@@ -129,11 +154,7 @@ def load_run(run_dir: str | Path) -> RunData:
     scans = None
     sp = run_dir / "scans.npz"
     if sp.is_file():
-        try:
-            with np.load(sp, allow_pickle=False) as z:
-                scans = {k: z[k] for k in z.files}
-        except Exception as exc:
-            raise InputError(f"{sp}: not a readable npz archive ({exc})") from None
+        scans = read_npz(sp, "scans archive")
     imu = None
     ip = run_dir / "imu.npz"
     if ip.is_file():

@@ -36,7 +36,7 @@ from navscope.evaluate import metrics
 from navscope.io.relations import read_relations
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 from navscope.jsonsafe import json_safe
-from navscope.rundir import read_run_json
+from navscope.rundir import read_npz, read_run_json
 
 __all__ = ["evaluate_run", "print_summary", "read_relations_file", "metrics", "ERROR_COLUMNS",
            "ALIGN_MODES"]
@@ -101,12 +101,9 @@ def _scan_stamps(run_dir: Path) -> np.ndarray | None:
     npz = run_dir / "scans.npz"
     if not npz.is_file():
         return None
-    try:
-        with np.load(npz) as z:
-            if "t" in z.files and z["t"].size:
-                return np.sort(np.asarray(z["t"], dtype=float).reshape(-1))
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{npz}: not a readable scans archive ({exc})") from None
+    z = read_npz(npz, "scans archive")
+    if "t" in z and z["t"].size:
+        return np.sort(np.asarray(z["t"], dtype=float).reshape(-1))
     return None
 
 

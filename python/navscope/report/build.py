@@ -24,6 +24,7 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
 from navscope.jsonsafe import json_safe
+from navscope.rundir import read_table
 from navscope.report.incidents import incidents_of, why, worst_incident
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
@@ -68,38 +69,14 @@ def _read_json(path: Path, required: bool = False) -> Any:
 
 def _read_parquet(path: Path, required: tuple[str, ...] = (), needed_by: str | None = None,
                   numeric: tuple[str, ...] = ()) -> dict[str, np.ndarray] | None:
-    """A parquet file's columns; None when it is absent, unless ``needed_by`` says who lists it (then an
-    InputError). ``required`` columns must be present, ``numeric`` ones (when present) numbers."""
+    """A parquet file's columns (:func:`navscope.rundir.read_table`); None when it is absent, unless
+    ``needed_by`` says who lists it (then an InputError)."""
     if not path.exists():
         if needed_by is not None:
             raise InputError(f"{path}: missing, but {needed_by} lists it; write the run again "
                              "(`navscope run`, then `navscope evaluate`)")
         return None
-    import pyarrow.parquet as pq  # noqa: PLC0415
-
-    try:
-        table = pq.read_table(path)
-    except Exception as exc:  # pyarrow raises several types for a bad file
-        raise InputError(f"{path}: not a readable parquet file ({exc})") from None
-    missing = [c for c in required if c not in table.column_names]
-    if missing:
-        raise InputError(f"{path}: column(s) {', '.join(missing)} missing (columns: "
-                         f"{', '.join(table.column_names) or 'none'}); not a table navscope wrote, write it again")
-    import pyarrow.types as pat  # noqa: PLC0415
-
-    for c in numeric:
-        if c in table.column_names:
-            typ = table.schema.field(c).type
-            if not (pat.is_floating(typ) or pat.is_integer(typ) or pat.is_boolean(typ) or pat.is_null(typ)):
-                raise InputError(f"{path}: column {c!r} holds {typ}, not numbers; write the table again")
-    out = {}
-    for name in table.column_names:
-        col = table.column(name)
-        try:
-            out[name] = col.to_numpy()
-        except Exception:
-            out[name] = np.asarray(col.to_pylist(), dtype=object)
-    return out
+    return read_table(path, required=required, numeric=numeric)
 
 
 def _decimate_extreme(t: np.ndarray, ys: dict[str, np.ndarray], n_max: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:

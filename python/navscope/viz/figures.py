@@ -23,7 +23,7 @@ import numpy as np
 
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum
-from navscope.rundir import read_run_json
+from navscope.rundir import read_npz, read_run_json, read_table
 from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
 
 __all__ = ["make_figures", "load_run", "world_geometry", "scan_points_world"]
@@ -48,18 +48,14 @@ def load_run(run_dir: str | Path) -> dict[str, Any]:
     scans = None
     sp = run_dir / "scans.npz"
     if sp.is_file():
-        with np.load(sp) as z:
-            scans = {k: z[k] for k in z.files}
+        scans = read_npz(sp, "scans archive")
     errors: dict[str, dict[str, np.ndarray]] = {}
     edir = run_dir / "errors"
     if edir.is_dir():
-        import pyarrow.parquet as pq
-
         for name in trajs:
             p = edir / f"{name}.parquet"
             if p.is_file():
-                tab = pq.read_table(p)
-                errors[name] = {c: tab.column(c).to_numpy() for c in tab.column_names}
+                errors[name] = read_table(p, required=("t",), numeric="all")
     if not errors and GT in trajs:
         errors = _errors_from_trajectories(trajs)
     evaluation = None
