@@ -132,7 +132,7 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int) -> dict
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", default="intel,fr079,dm-mapping", help="comma-separated: intel, fr079, dm-mapping")
-    ap.add_argument("--guess", default="encoder", choices=["encoder", "constant-velocity", "none"])
+    ap.add_argument("--guess", default="robust", choices=["robust", "encoder", "constant-velocity", "none"])
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds of dm-mapping (default: all)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", type=Path, default=None, help="also write the figures as JSON here")

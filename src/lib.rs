@@ -5,9 +5,8 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use navscope_core::{
-    match_scans, odometry, zhang_update, CoreError, IcpParams, MatchResult, Model, NnIndex, NnMethod, PolarGeometry, Pose2,
-    Scan,
-    StreamMatcher, Variant, Workspace,
+    match_scans, odometry_with, zhang_update, CoreError, GuessPolicy, IcpParams, MatchResult, Model, NnIndex, NnMethod,
+    PolarGeometry, Pose2, Scan, StreamMatcher, Variant, Workspace,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -55,6 +54,18 @@ fn parse_params(d: Option<&Bound<'_, PyDict>>) -> PyResult<IcpParams> {
                     let s: String = v.extract().map_err(bad)?;
                     p.nn_search = NnMethod::parse(&s).map_err(core_err)?
                 }
+                "sweeps" => p.sweeps = v.extract::<usize>().map_err(bad)?,
+                "min_valid_ratio" => p.min_valid_ratio = v.extract().map_err(bad)?,
+                "max_condition" => p.max_condition = v.extract().map_err(bad)?,
+                "dmax0_min" => p.dmax0_min = v.extract().map_err(bad)?,
+                "guess_policy" => {
+                    let s: String = v.extract().map_err(bad)?;
+                    p.guess_policy = GuessPolicy::parse(&s).map_err(core_err)?
+                }
+                "hypothesis_t" => p.hypothesis_t = v.extract().map_err(bad)?,
+                "hypothesis_theta" => p.hypothesis_theta = v.extract().map_err(bad)?,
+                "inlier_radius" => p.inlier_radius = v.extract().map_err(bad)?,
+                "hypothesis_margin" => p.hypothesis_margin = v.extract().map_err(bad)?,
                 _ => return Err(PyValueError::new_err(format!("{key}: unknown parameter"))),
             }
         }
@@ -133,6 +144,12 @@ fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, P
         flts(&|r| if r.n_candidates > 0 { 1.0 - r.n_valid as f64 / r.n_candidates as f64 } else { 1.0 }),
     )?;
     d.set_item("residual", flts(&|r| r.residual))?;
+    d.set_item("inliers", ints(&|r| r.inliers as i64))?;
+    d.set_item("inlier_ratio", flts(&|r| if r.n_points > 0 { r.inliers as f64 / r.n_points as f64 } else { 0.0 }))?;
+    d.set_item("hypothesis", PyList::new(py, rs.iter().map(|r| r.hypothesis.name()))?)?;
+    d.set_item("hypotheses", ints(&|r| r.hypotheses as i64))?;
+    d.set_item("spread_t", flts(&|r| r.spread_t))?;
+    d.set_item("spread_theta", flts(&|r| r.spread_theta))?;
     d.set_item("dmax", flts(&|r| r.dmax))?;
     d.set_item("eig0", flts(&|r| r.eigenvalues[0]))?;
     d.set_item("eig1", flts(&|r| r.eigenvalues[1]))?;
@@ -169,6 +186,11 @@ fn result_dict<'py>(py: Python<'py>, r: &MatchResult) -> PyResult<Bound<'py, PyD
     d.set_item("n_candidates", r.n_candidates)?;
     d.set_item("n_valid", r.n_valid)?;
     d.set_item("residual", r.residual)?;
+    d.set_item("inliers", r.inliers)?;
+    d.set_item("hypothesis", r.hypothesis.name())?;
+    d.set_item("hypotheses", r.hypotheses)?;
+    d.set_item("spread_t", r.spread_t)?;
+    d.set_item("spread_theta", r.spread_theta)?;
     d.set_item("dmax", r.dmax)?;
     d.set_item("hessian", m3(py, &r.hessian))?;
     d.set_item("char_len", r.char_len)?;
@@ -203,6 +225,14 @@ fn parse_guesses(g: Option<PyReadonlyArray2<'_, f64>>, n_pairs: usize) -> PyResu
         return Err(PyValueError::new_err(format!("guesses: row {i} is not finite")));
     }
     Ok(Some(out))
+}
+
+fn parse_previous(p: Option<(f64, f64, f64)>) -> PyResult<Option<Pose2>> {
+    let p = p.map(pose3);
+    if p.is_some_and(|g| !g.is_finite()) {
+        return Err(PyValueError::new_err("previous: must be three finite numbers"));
+    }
+    Ok(p)
 }
 
 type OdoOut<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyDict>, Bound<'py, PyDict>);
@@ -245,7 +275,7 @@ fn match_xy<'py>(
 
 /// Odometry over padded polar scans (N, B). Returns (poses (N, 3), diagnostics dict, iterations dict).
 #[pyfunction]
-#[pyo3(signature = (ranges, angle_min, angle_increment, range_min, range_max, variant, guesses=None, params=None))]
+#[pyo3(signature = (ranges, angle_min, angle_increment, range_min, range_max, variant, guesses=None, params=None, previous=None))]
 #[allow(clippy::too_many_arguments)]
 fn odometry_polar<'py>(
     py: Python<'py>,
@@ -257,9 +287,11 @@ fn odometry_polar<'py>(
     variant: &str,
     guesses: Option<PyReadonlyArray2<'py, f64>>,
     params: Option<&Bound<'py, PyDict>>,
+    previous: Option<(f64, f64, f64)>,
 ) -> PyResult<OdoOut<'py>> {
     let v = Variant::parse(variant).map_err(core_err)?;
     let p = parse_params(params)?;
+    let prev = parse_previous(previous)?;
     let s = ranges.shape();
     let g = parse_guesses(guesses, s[0].saturating_sub(1))?;
     let r = ranges.as_array();
@@ -279,22 +311,24 @@ fn odometry_polar<'py>(
             });
         }
     }
-    let o = guarded(py, "odometry", move || odometry(&scans, v, &p, g.as_deref()))?;
+    let o = guarded(py, "odometry", move || odometry_with(&scans, v, &p, g.as_deref(), prev))?;
     odo_output(py, &o)
 }
 
 /// Odometry over a list of (Ni, 2) point arrays. Returns (poses, diagnostics dict, iterations dict).
 #[pyfunction]
-#[pyo3(signature = (scans, variant, guesses=None, params=None))]
+#[pyo3(signature = (scans, variant, guesses=None, params=None, previous=None))]
 fn odometry_xy<'py>(
     py: Python<'py>,
     scans: Vec<PyReadonlyArray2<'py, f64>>,
     variant: &str,
     guesses: Option<PyReadonlyArray2<'py, f64>>,
     params: Option<&Bound<'py, PyDict>>,
+    previous: Option<(f64, f64, f64)>,
 ) -> PyResult<OdoOut<'py>> {
     let v = Variant::parse(variant).map_err(core_err)?;
     let p = parse_params(params)?;
+    let prev = parse_previous(previous)?;
     let g = parse_guesses(guesses, scans.len().saturating_sub(1))?;
     let mut pts = Vec::with_capacity(scans.len());
     for (k, a) in scans.iter().enumerate() {
@@ -302,7 +336,7 @@ fn odometry_xy<'py>(
     }
     let o = guarded(py, "odometry", move || {
         let sc: Vec<Scan> = pts.iter().map(|x| Scan::from_xy(x)).collect();
-        odometry(&sc, v, &p, g.as_deref())
+        odometry_with(&sc, v, &p, g.as_deref(), prev)
     })?;
     odo_output(py, &o)
 }

@@ -53,8 +53,10 @@ def test_unknown_parameter_and_variant():
 
 def test_per_variant_defaults():
     assert set(VARIANT_DEFAULTS) == set(navscope.VARIANTS)
+    # one iteration cap and epsilon for every variant (chosen by measurement); the static threshold differs
     pl, nn = IcpParams.for_variant("plicp-at"), IcpParams.for_variant("nn-dist")
-    assert pl.eps_t < nn.eps_t and pl.max_iterations < nn.max_iterations
+    assert (pl.eps_t, pl.max_iterations) == (nn.eps_t, nn.max_iterations)
+    assert IcpParams.for_variant("interp-dist").dmax == 0.1 and nn.dmax == 0.5
     assert IcpParams.for_variant("nn-dist", dmax=0.3).dmax == 0.3
     # a params object and keyword overrides combine
     xy = np.column_stack([np.linspace(-2, 2, 50), np.full(50, 1.5)])

@@ -303,7 +303,7 @@ def test_trace_invariants(variant):
     last = math.hypot(t["step_dx"][-1], t["step_dy"][-1])
     assert r.reason != "converged" or (last < 1e-4 or variant == "plicp-at")
     if variant.endswith("-dist"):
-        assert np.all(t["dmax"] == 0.5)
+        assert np.all(t["dmax"] == navscope.IcpParams.for_variant(variant).dmax)
 
 
 @pytest.mark.parametrize("variant", ["nn-at"])

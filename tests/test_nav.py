@@ -333,7 +333,7 @@ def test_full_run_directory(full_run, room):
         for c in ITER_CORE + ["t"]:
             assert c in it.column_names, (name, c)
         assert it.num_rows >= n - 1
-        assert meta["solution_meta"][name]["guess"] == "encoder"
+        assert meta["solution_meta"][name]["guess"] == "robust"
 
 
 @needs_core

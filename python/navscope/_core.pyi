@@ -24,12 +24,14 @@ def odometry_polar(
     variant: str,
     guesses: _F64 | None = None,
     params: dict[str, Any] | None = None,
+    previous: tuple[float, float, float] | None = None,
 ) -> tuple[_F64, dict[str, Any], dict[str, np.ndarray]]: ...
 def odometry_xy(
     scans: list[_F64],
     variant: str,
     guesses: _F64 | None = None,
     params: dict[str, Any] | None = None,
+    previous: tuple[float, float, float] | None = None,
 ) -> tuple[_F64, dict[str, Any], dict[str, np.ndarray]]: ...
 def zhang_threshold(
     distances: _F64,

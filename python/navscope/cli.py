@@ -124,7 +124,8 @@ def run(
         "vo-interp-dist, vo-plicp-at (also vo-plicp-dist) and installed plug-ins (default: all that apply)."),
     config: Optional[Path] = typer.Option(
         None, "--config", help="A YAML file: 'vo:' and 'vo-<variant>:' IcpParams overrides, plug-in sections."),
-    guess: str = typer.Option("encoder", "--guess", help="VO initial guess per step: encoder, constant-velocity or none."),
+    guess: str = typer.Option("robust", "--guess", help="VO first guess per step: robust (the encoder, checked "
+                              "against constant velocity), encoder, constant-velocity or none."),
     imports: List[str] = typer.Option(
         [], "--import",
         help="Add an external trajectory: NAME=FILE.tum, NAME=poses.txt:times.txt (KITTI) or NAME=BAG[:/topic] "

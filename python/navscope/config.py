@@ -1,8 +1,13 @@
 """Parameters of the scan matcher (pydantic): every parameter has a doc, a default and bounds.
 
-``IcpParams()`` gives the general defaults; ``IcpParams.for_variant(variant, **overrides)`` the defaults tuned
-for one variant (see ``VARIANT_DEFAULTS``) with overrides applied. A bad value is refused with a
-:class:`navscope.errors.ConfigError` that names the parameter.
+There is one set of defaults per variant, the same for the Python API (``navscope.match``, ``navscope.odometry``,
+``ScanMatcher``) and the CLI (``navscope run``): ``IcpParams.for_variant(variant, **overrides)``, i.e. the field
+defaults below with the few per-variant differences of ``VARIANT_DEFAULTS``. An ``IcpParams(...)`` passed to the
+API as ``params=`` keeps the fields it sets and takes the variant's defaults for the others. A bad value is
+refused with a :class:`navscope.errors.ConfigError` that names the parameter.
+
+How the defaults were chosen (benchmarks/bench_accuracy.py on Intel, FR079 and the simulated worlds): see the
+README's "Scan matching defaults" section.
 """
 
 from __future__ import annotations
@@ -13,9 +18,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from navscope.errors import ConfigError
 
-__all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS"]
+__all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS", "GUESS_POLICIES"]
 
 NN_METHODS = ("angular", "kdtree", "grid", "brute")
+GUESS_POLICIES = ("robust", "encoder", "constant-velocity", "none")
 
 
 class IcpParams(BaseModel):
@@ -97,6 +103,70 @@ class IcpParams(BaseModel):
         description="Nearest-neighbour search: the scan's angular order (fastest, measured), a kd-tree, a "
         "uniform grid or brute force; all exact.",
     )
+    sweeps: int = Field(
+        1,
+        ge=1,
+        le=8,
+        description="Interleaved sweeps of the scanner (1: not interlaced; 2: e.g. a SICK LMS at 0.5 deg, two "
+        "1-degree sweeps taken one after the other). With 2 or more, the segment and normal neighbours of a "
+        "model point come from its own sweep (beam index modulo sweeps). The VO solutions set it from the "
+        "log's interlace estimate (navscope.nav.interlace).",
+    )
+    min_valid_ratio: float = Field(
+        0.1,
+        ge=0.0,
+        le=1.0,
+        description="A match that settles keeping fewer than this fraction of its valid data points is not "
+        "converged: reason 'too_few_correspondences'.",
+    )
+    max_condition: float = Field(
+        1e6,
+        ge=1.0,
+        le=1e300,
+        description="A match that settles with a normal-matrix condition number above this (the geometry does "
+        "not fix the pose: identical or collinear points) is not converged: reason 'degenerate'.",
+    )
+    dmax0_min: float = Field(
+        0.05,
+        ge=0.0,
+        le=1000.0,
+        description="'at' variants: floor of Zhang's Dmax(0) (m), so that dense point sets (a resolution of "
+        "micrometres) start from a physical distance.",
+    )
+    guess_policy: Literal["robust", "encoder", "constant-velocity", "none"] = Field(
+        "robust",
+        description="First guess of each pair in odometry and ScanMatcher: 'encoder' the guess given, "
+        "'constant-velocity' the previous pair's estimate, 'none' zero motion, 'robust' the guess given, and "
+        "when it and the constant-velocity prediction differ by more than hypothesis_t or hypothesis_theta "
+        "also the prediction and zero motion, keeping a converged result with the most data points within "
+        "inlier_radius of the model (by hypothesis_margin over the given guess's; then the smaller residual). Without given guesses 'robust' is "
+        "'constant-velocity'. A single match (navscope.match) uses its guess.",
+    )
+    hypothesis_t: float = Field(
+        0.15,
+        ge=0.0,
+        le=1e6,
+        description="'robust': when the given guess and the constant-velocity prediction are farther apart than "
+        "this (m), or than hypothesis_theta in rotation, all hypotheses are matched (about 5 % of the pairs of "
+        "Intel, 2 % of FR079); otherwise only the given guess.",
+    )
+    hypothesis_theta: float = Field(
+        0.15, ge=0.0, le=10.0, description="'robust': the same in rotation (rad)."
+    )
+    hypothesis_margin: float = Field(
+        0.02,
+        ge=0.0,
+        le=1.0,
+        description="'robust': the given guess's result is kept unless another converged one has more inliers "
+        "by more than this fraction of the data points.",
+    )
+    inlier_radius: float = Field(
+        0.05,
+        gt=0.0,
+        le=1000.0,
+        description="'robust': a data point is an inlier when it lies within this (m) of the model at the "
+        "final pose (point-to-point for nn, to the segment for interp, to the line for plicp).",
+    )
 
     @classmethod
     def for_variant(cls, variant: str, **overrides: Any) -> "IcpParams":
@@ -127,12 +197,15 @@ class IcpParams(BaseModel):
         return self.model_dump()
 
 
-# Per-variant defaults (only the differences from IcpParams' own defaults). Point-to-point converges
-# linearly, so it gets more iterations; PLICP converges in a few steps and can afford a tighter epsilon.
+# Per-variant defaults: only the differences from the field defaults above, which every variant shares
+# (iteration cap and epsilon included, chosen by measurement: see the README's "Scan matching defaults").
+# interp-dist: a 0.1 m static threshold instead of 0.5 m, since the encoder guess is good to a few cm per step
+# (local rotational error on Intel 0.48 -> 0.33 deg, on FR079 1.66 -> 0.66 deg); nn-dist gets worse with a
+# tighter threshold on both logs and keeps 0.5 m.
 VARIANT_DEFAULTS: dict[str, dict[str, Any]] = {
-    "nn-at": {"max_iterations": 100},
-    "nn-dist": {"max_iterations": 100, "dmax": 0.5},
-    "interp-at": {"max_iterations": 100},
-    "interp-dist": {"max_iterations": 100, "dmax": 0.5},
-    "plicp-at": {"max_iterations": 50, "eps_t": 1e-5, "eps_theta": 1e-5},
+    "nn-at": {},
+    "nn-dist": {},
+    "interp-at": {},
+    "interp-dist": {"dmax": 0.1},
+    "plicp-at": {},
 }

@@ -7,7 +7,8 @@ Zhang's adaptive threshold (``at``) or a static one (``dist``), and ``plicp-at``
 solved exactly at every iteration).
 
 A match returns the pose ``(x, y, theta)`` that maps data points into the model frame, why it stopped
-(``converged``, ``max_iterations``, ``too_few_correspondences``, ``oscillation``, ``diverged``), the
+(``converged``, ``max_iterations``, ``too_few_correspondences``, ``oscillation``, ``diverged``,
+``degenerate``), the
 per-iteration trace, and diagnostics built from the model normals: the 3x3 normal matrix H (rows
 ``[n^T, n^T (R p)^perp]``), its eigenvalues (ascending) and eigenvectors after scaling rotation by the RMS range
 ``char_len`` of the data points, the condition number, the weak direction (unit vector in ``(x, y,
@@ -19,7 +20,15 @@ associated points: per match (final pose), every point with a nearest model poin
 one with a neighbour on the same surface), so ``rejection_ratio`` is the share the final threshold rejects;
 per iteration (trace), only those within the search radius of that iteration (the threshold, plus for the
 segment associations the longest model segment), since farther pairs cannot be kept.
-``n_valid <= n_candidates <= n_points`` always.
+``n_valid <= n_candidates <= n_points`` always. ``inliers``: data points within ``inlier_radius`` of the model
+at the final pose (the robust guess policy's criterion).
+
+Never a convergence it has not reached: a match that settles is reported ``converged`` only when it keeps at
+least ``min_valid_ratio`` of its data points (else ``too_few_correspondences``) and its normal matrix's condition
+number is at most ``max_condition`` (else ``degenerate``: identical or collinear points). Zhang's initial
+threshold is floored at ``dmax0_min``, so that dense point sets (10^5-10^6 points, a resolution of micrometres)
+are matched from a physical distance; the cost grows about linearly with the points (the README's "Dense
+point sets" gives time and memory at 10^6 points).
 
 Nearest-neighbour search (``nn_search``): all four methods are exact and give identical matches; chosen by
 measurement inside the full ICP loop (benchmarks/bench_match.py), the scan's angular order is the fastest
@@ -43,6 +52,7 @@ from navscope.errors import ConfigError, InputError
 __all__ = [
     "VARIANTS",
     "REASONS",
+    "HYPOTHESES",
     "DIAGNOSTIC_COLUMNS",
     "ITERATION_COLUMNS",
     "MatchResult",
@@ -57,10 +67,14 @@ __all__ = [
 ]
 
 VARIANTS: tuple[str, ...] = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
-REASONS: tuple[str, ...] = ("converged", "max_iterations", "too_few_correspondences", "oscillation", "diverged")
+REASONS: tuple[str, ...] = (
+    "converged", "max_iterations", "too_few_correspondences", "oscillation", "diverged", "degenerate",
+)  # fmt: skip
+HYPOTHESES: tuple[str, ...] = ("encoder", "constant-velocity", "zero")
 DIAGNOSTIC_COLUMNS: tuple[str, ...] = (
     "pair", "converged", "reason", "iterations", "n_points", "n_candidates", "n_valid", "valid_ratio",
-    "rejection_ratio", "residual", "dmax", "eig0", "eig1", "eig2", "condition", "weak_x", "weak_y",
+    "rejection_ratio", "residual", "inliers", "inlier_ratio", "hypothesis", "hypotheses", "spread_t",
+    "spread_theta", "dmax", "eig0", "eig1", "eig2", "condition", "weak_x", "weak_y",
     "weak_theta", "cov_xx", "cov_xy", "cov_xt", "cov_yy", "cov_yt", "cov_tt", "dx", "dy", "dtheta",
     "guess_dx", "guess_dy", "guess_dtheta", "time_us",
 )  # fmt: skip
@@ -117,10 +131,18 @@ class MatchResult:
     time_us: float
     variant: str
     trace: Trace = field(repr=False)
+    inliers: int = 0
+    hypothesis: str = "encoder"
+    hypotheses: int = 1
+    spread: tuple[float, float] = (0.0, 0.0)
 
     @property
     def valid_ratio(self) -> float:
         return self.n_valid / self.n_points if self.n_points else 0.0
+
+    @property
+    def inlier_ratio(self) -> float:
+        return self.inliers / self.n_points if self.n_points else 0.0
 
     @classmethod
     def _from_core(cls, d: dict[str, Any], variant: str) -> "MatchResult":
@@ -145,6 +167,10 @@ class MatchResult:
             time_us=float(d["time_us"]),
             variant=variant,
             trace=Trace(d["trace"]),
+            inliers=int(d["inliers"]),
+            hypothesis=str(d["hypothesis"]),
+            hypotheses=int(d["hypotheses"]),
+            spread=(float(d["spread_t"]), float(d["spread_theta"])),
         )
 
 
@@ -182,16 +208,46 @@ class ZhangUpdate(NamedTuple):
 
 
 def _params(variant: str, params: dict[str, Any]) -> IcpParams:
+    """The parameters of a call: the variant's defaults, then the fields an ``IcpParams`` given as
+    ``params=`` sets explicitly, then keyword overrides (one set of defaults for the API and the CLI)."""
     if variant not in VARIANTS and variant != "plicp-dist":
         raise ConfigError(f"variant: unknown {variant!r} (expected one of {', '.join(VARIANTS)})")
     given = params.pop("params", None)
     if given is not None:
         if not isinstance(given, IcpParams):
             raise ConfigError(f"params: expected an IcpParams, got {type(given).__name__}")
-        return IcpParams.make(**{**given.model_dump(), **params}) if params else given
-    if variant == "plicp-dist":
-        return IcpParams.make(**params)
-    return IcpParams.for_variant(variant, **params)
+        params = {**given.model_dump(include=set(given.model_fields_set)), **params}
+    key = (variant, tuple(sorted(params.items(), key=lambda kv: kv[0])))
+    try:
+        hit = _PARAMS_CACHE.get(key)
+    except TypeError:  # an unhashable value: validation will say what is wrong with it
+        hit = None
+    if hit is not None:
+        return hit
+    p = IcpParams.make(**params) if variant == "plicp-dist" else IcpParams.for_variant(variant, **params)
+    if len(_PARAMS_CACHE) < 256:
+        try:
+            _PARAMS_CACHE[key] = p
+        except TypeError:
+            pass
+    return p
+
+
+# validated parameters by (variant, overrides): IcpParams is frozen, and validating costs more than a small match
+_PARAMS_CACHE: dict[tuple[Any, ...], IcpParams] = {}
+_CORE_DICTS: dict[int, tuple[IcpParams, dict[str, Any]]] = {}
+
+
+def _core_params(p: IcpParams) -> dict[str, Any]:
+    """``p.to_core()``, remembered for the parameters of recent calls."""
+    hit = _CORE_DICTS.get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[1]
+    d = p.to_core()
+    if len(_CORE_DICTS) >= 256:
+        _CORE_DICTS.clear()
+    _CORE_DICTS[id(p)] = (p, d)
+    return d
 
 
 def _xy(a: Any, what: str) -> np.ndarray:
@@ -237,7 +293,7 @@ def match(
     p = _params(variant, dict(params))
     d = _xy(data_xy, "data_xy")
     m = _xy(model_xy, "model_xy")
-    out = _call(_core.match_xy, d, m, variant, _guess(guess), p.to_core())
+    out = _call(_core.match_xy, d, m, variant, _guess(guess), _core_params(p))
     return MatchResult._from_core(out, variant)
 
 
@@ -258,14 +314,22 @@ def _guesses(guesses: Any, n: int) -> np.ndarray | None:
     return g
 
 
-def odometry(scans: Any, variant: str = "nn-at", guesses: Any = None, **params: Any) -> OdometryResult:
+def odometry(
+    scans: Any, variant: str = "nn-at", guesses: Any = None, previous: Sequence[float] | None = None, **params: Any
+) -> OdometryResult:
     """Scan-matching odometry over a whole log.
 
     ``scans``: a :class:`navscope.Scans` (polar ranges; conversion and validity in the core) or a list of
-    (Ni, 2) point arrays. ``guesses`` (N-1, 3): initial relative pose of scan k in the frame of scan k-1
-    (e.g. encoder increments); zero motion when None.
+    (Ni, 2) point arrays. ``guesses`` (N-1, 3): the given relative pose of scan k in the frame of scan k-1
+    (e.g. encoder increments); zero motion when None. What each pair is matched from follows
+    ``guess_policy`` (default ``robust``, see :class:`navscope.config.IcpParams`); the diagnostics say per
+    pair which hypothesis won (``hypothesis``), how many were matched (``hypotheses``) and how far apart the
+    given guess and the constant-velocity prediction were (``spread_t`` m, ``spread_theta`` rad).
+    ``previous``: the estimate of the pair before the first (a log matched in blocks keeps its
+    constant-velocity prediction across blocks).
     """
     p = _params(variant, dict(params))
+    prev = None if previous is None else _guess(previous, "previous")
     if isinstance(scans, Scans):
         ranges = np.ascontiguousarray(scans.ranges, dtype=float)
         g = _guesses(guesses, ranges.shape[0])
@@ -278,15 +342,17 @@ def odometry(scans: Any, variant: str = "nn-at", guesses: Any = None, **params: 
             float(scans.range_max),
             variant,
             g,
-            p.to_core(),
+            _core_params(p),
+            prev,
         )
     elif isinstance(scans, (list, tuple)):
         arrays = [_xy(s, f"scans[{k}]") for k, s in enumerate(scans)]
         g = _guesses(guesses, len(arrays))
-        poses, diag, it = _call(_core.odometry_xy, arrays, variant, g, p.to_core())
+        poses, diag, it = _call(_core.odometry_xy, arrays, variant, g, _core_params(p), prev)
     else:
         raise InputError(f"scans: expected a navscope.Scans or a list of (N, 2) arrays, got {type(scans).__name__}")
     diag["reason"] = np.asarray(diag["reason"], dtype=object)
+    diag["hypothesis"] = np.asarray(diag["hypothesis"], dtype=object)
     diag.pop("char_len", None)
     return OdometryResult(poses=poses, diagnostics=diag, iterations=it, variant=variant, params=p)
 
@@ -309,7 +375,7 @@ class ScanMatcher:
         self.geometry = None if geometry is None else tuple(float(v) for v in geometry)
         if self.geometry is not None and len(self.geometry) != 4:
             raise InputError("geometry: expected (angle_min, angle_increment, range_min, range_max)")
-        self._m = _call(_core.StreamMatcher, variant, self.params.to_core())
+        self._m = _call(_core.StreamMatcher, variant, _core_params(self.params))
 
     @classmethod
     def from_scans(cls, scans: Scans, variant: str = "nn-at", **params: Any) -> "ScanMatcher":

@@ -23,14 +23,29 @@ pub struct Model {
 }
 
 impl Model {
+    /// With `p.sweeps > 1` the model's points are held sweep by sweep ([`Scan::by_sweep_into`]), so that
+    /// the segment and normal neighbours of a point come from its own sweep.
     pub fn new(scan: Scan, p: &IcpParams) -> Model {
-        let surf = Surfaces::new(&scan, p.gap_min, p.gap_ratio, p.normal_window);
+        let scan = if p.sweeps > 1 {
+            let mut s = Scan { pts: Vec::new(), rows: Vec::new(), n_rows: 0, resolution: 0.0, angle_step: 0.0, bearing: Vec::new() };
+            scan.by_sweep_into(p.sweeps, &mut s);
+            s
+        } else {
+            scan
+        };
+        let surf = Surfaces::new_swept(&scan, p.gap_min, p.gap_ratio, p.normal_window, p.sweeps);
         let index = NnIndex::build_with_bearings(&scan.pts, Some(&scan.bearing), p.nn_search);
         Model { scan, surf, index }
     }
 
     /// Make this the model of `scan`, reusing the buffers of the previous one (same result as `new`).
     pub fn rebuild(&mut self, scan: &Scan, p: &IcpParams) {
+        if p.sweeps > 1 {
+            scan.by_sweep_into(p.sweeps, &mut self.scan);
+            self.surf.rebuild_swept(&self.scan, p.gap_min, p.gap_ratio, p.normal_window, p.sweeps);
+            self.index.rebuild(&self.scan.pts, Some(&self.scan.bearing), p.nn_search);
+            return;
+        }
         // field by field, so that the vectors keep their allocations (a derived clone_from would not)
         let Scan { pts, rows, n_rows, resolution, angle_step, bearing } = scan;
         let me = &mut self.scan;
@@ -51,6 +66,9 @@ pub enum Reason {
     TooFewCorrespondences,
     Oscillation,
     Diverged,
+    /// The loop settled, but the geometry does not fix the pose: the normal matrix's condition number is
+    /// above `max_condition` (e.g. all points identical or on one line).
+    Degenerate,
 }
 
 impl Reason {
@@ -61,6 +79,7 @@ impl Reason {
             Reason::TooFewCorrespondences => "too_few_correspondences",
             Reason::Oscillation => "oscillation",
             Reason::Diverged => "diverged",
+            Reason::Degenerate => "degenerate",
         }
     }
 }
@@ -101,6 +120,9 @@ pub struct MatchResult {
     pub n_valid: u32,
     /// Mean distance of the kept pairs at the final pose (m); NaN without pairs.
     pub residual: f64,
+    /// Data points within `inlier_radius` of the model at the final pose (point-to-point for `nn`, to the
+    /// segment for `interp`, to the line for `plicp`): the robust policy's criterion.
+    pub inliers: u32,
     /// Final threshold (m).
     pub dmax: f64,
     /// H = sum a^T a with rows a = [n^T, n^T (R p)^perp] over the kept pairs, physical units.
@@ -119,6 +141,33 @@ pub struct MatchResult {
     pub trace: Vec<IterRecord>,
     /// Wall time of the match (and of preparing its model, when counted by the caller), microseconds.
     pub time_us: f64,
+    /// Which first guess this result was matched from, how many were matched, and how far apart the given
+    /// guess and the constant-velocity prediction were (m, rad; 0 when only one was available).
+    pub hypothesis: Hypothesis,
+    pub hypotheses: u32,
+    pub spread_t: f64,
+    pub spread_theta: f64,
+}
+
+/// The first guess a pair was matched from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hypothesis {
+    /// The guess given (encoder increment, or the pose passed to a single match).
+    Given,
+    /// The previous pair's estimate.
+    ConstantVelocity,
+    /// No motion.
+    Zero,
+}
+
+impl Hypothesis {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Hypothesis::Given => "encoder",
+            Hypothesis::ConstantVelocity => "constant-velocity",
+            Hypothesis::Zero => "zero",
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -224,7 +273,31 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
                 Association::Nn => {
                     cr = Corr { ok: true, j: j as u32, target: q1, normal: [0.0; 2], d: d2.sqrt() };
                 }
-                Association::Interp | Association::Plicp => {
+                Association::Interp => {
+                    // the closest point of the model polyline at j: the projection onto each linked segment
+                    // (j-1, j) and (j, j+1), clamped to the segment, the nearer of the two
+                    let mut best: Option<([f64; 2], f64)> = None;
+                    for (ok, q2) in [(j > 0 && link[j - 1], j.wrapping_sub(1)), (j + 1 < m && link[j], j + 1)] {
+                        if !ok {
+                            continue;
+                        }
+                        let e = sub(mp[q2], q1);
+                        let ee = dot(e, e);
+                        if ee > 0.0 {
+                            let t = (dot(sub(q, q1), e) / ee).clamp(0.0, 1.0);
+                            let qc = [q1[0] + t * e[0], q1[1] + t * e[1]];
+                            let r = sub(q, qc);
+                            let d2 = dot(r, r);
+                            if best.is_none_or(|b| d2 < b.1) {
+                                best = Some((qc, d2));
+                            }
+                        }
+                    }
+                    if let Some((qc, d2)) = best {
+                        cr = Corr { ok: true, j: j as u32, target: qc, normal: [0.0; 2], d: d2.sqrt() };
+                    }
+                }
+                Association::Plicp => {
                     // the neighbour along the scan, on the same surface, nearer to the data point
                     let left = j > 0 && link[j - 1];
                     let right = j + 1 < m && link[j];
@@ -245,16 +318,9 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
                         let ee = dot(e, e);
                         if ee > 0.0 {
                             let w = sub(q, q1);
-                            if assoc == Association::Interp {
-                                let t = dot(w, e) / ee;
-                                let qc = [q1[0] + t * e[0], q1[1] + t * e[1]];
-                                let r = sub(q, qc);
-                                cr = Corr { ok: true, j: j as u32, target: qc, normal: [0.0; 2], d: dot(r, r).sqrt() };
-                            } else {
-                                let l = ee.sqrt();
-                                let nrm = [-e[1] / l, e[0] / l];
-                                cr = Corr { ok: true, j: j as u32, target: q1, normal: nrm, d: dot(nrm, w).abs() };
-                            }
+                            let l = ee.sqrt();
+                            let nrm = [-e[1] / l, e[0] / l];
+                            cr = Corr { ok: true, j: j as u32, target: q1, normal: nrm, d: dot(nrm, w).abs() };
                         }
                     }
                 }
@@ -533,7 +599,7 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
     let res = if data.resolution > 0.0 { data.resolution } else { model.scan.resolution };
     let mut dmax = match variant.threshold {
         Threshold::Dist => params.dmax,
-        Threshold::At => params.dmax0_factor * res,
+        Threshold::At => (params.dmax0_factor * res).max(params.dmax0_min),
     };
     let mut reason = Reason::MaxIterations;
     let min_pairs = params.min_pairs.max(3);
@@ -628,7 +694,15 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
             history.push(pose);
         }
     }
-    let mut out = diagnostics(data, model, variant, pose, dmax, ws);
+    let mut out = diagnostics(data, model, variant, pose, dmax, params.inlier_radius, ws);
+    if reason == Reason::Converged {
+        // settled is not enough: enough of the data must be used, and the geometry must fix the pose
+        if (out.n_valid as f64) < params.min_valid_ratio * out.n_points as f64 {
+            reason = Reason::TooFewCorrespondences;
+        } else if !(out.condition <= params.max_condition) {
+            reason = Reason::Degenerate;
+        }
+    }
     out.guess = guess;
     out.converged = reason == Reason::Converged;
     out.reason = reason;
@@ -639,7 +713,15 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
 }
 
 /// The final association at `pose` and the diagnostics built from it.
-fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: f64, ws: &mut Workspace) -> MatchResult {
+fn diagnostics(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    pose: Pose2,
+    dmax: f64,
+    inlier_radius: f64,
+    ws: &mut Workspace,
+) -> MatchResult {
     // unbounded search: every point with a (same-surface) model partner is a candidate, so that the
     // rejection ratio says how many of them the final threshold rejects, for every variant
     let n_cand = if data.is_empty() || model.scan.is_empty() {
@@ -648,12 +730,13 @@ fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: 
         // every data point has a nearest model point, so all are candidates; only the pairs within dmax
         // are used below, and those a search bounded by dmax finds exactly (the far points' searches,
         // the costliest, are not needed)
-        associate(data, &pose, model, variant.assoc, dmax, ws);
+        associate(data, &pose, model, variant.assoc, dmax.max(inlier_radius), ws);
         data.len()
     } else {
         associate(data, &pose, model, variant.assoc, f64::INFINITY, ws)
     };
     let (n_valid, residual, _) = if n_cand > 0 { mean_median(&ws.dist, dmax, &mut ws.kept) } else { (0, f64::NAN, f64::NAN) };
+    let inliers = if n_cand > 0 { ws.dist.iter().map(|&d| (d <= inlier_radius) as u32).sum() } else { 0 };
     let mut h = [[0.0f64; 3]; 3];
     let (mut e, mut k, mut r2sum) = (0.0, 0usize, 0.0);
     if n_cand > 0 {
@@ -721,6 +804,7 @@ fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: 
         n_candidates: n_cand as u32,
         n_valid: n_valid as u32,
         residual,
+        inliers,
         dmax,
         hessian: h,
         char_len: l,
@@ -731,6 +815,10 @@ fn diagnostics(data: &Scan, model: &Model, variant: Variant, pose: Pose2, dmax: 
         covariance,
         trace: Vec::new(),
         time_us: 0.0,
+        hypothesis: Hypothesis::Given,
+        hypotheses: 1,
+        spread_t: 0.0,
+        spread_theta: 0.0,
     }
 }
 

@@ -1,11 +1,21 @@
 //! Odometry over a whole log (scan k matched against scan k-1), and the streaming matcher for online use.
+//!
+//! The first guess of each pair follows `IcpParams::guess_policy`: the given guess (`encoder`), the previous
+//! pair's estimate (`constant-velocity`), zero motion (`none`), or `robust`: the given guess, and only when
+//! it and the constant-velocity prediction differ by more than `hypothesis_t` (m) or `hypothesis_theta`
+//! (rad), also the prediction and zero motion (a given increment that disagrees with the prediction is
+//! suspect: logged odometry that stalls, then jumps). Of the hypotheses matched, the result kept is a
+//! converged one if any, the one with the most data points within `inlier_radius` of the model (the given
+//! guess's result is kept unless another has more than `hypothesis_margin` of the data points more), then
+//! the smaller residual. A pair where none converged keeps `converged = false` with its reason (failed).
+//! Without given guesses, `robust` is `constant-velocity` (there is no given increment to check).
 
 use std::time::Instant;
 
-use crate::icp::{match_scans, MatchResult, Model, Workspace};
-use crate::params::{IcpParams, Variant};
+use crate::icp::{match_scans, Hypothesis, MatchResult, Model, Workspace};
+use crate::params::{GuessPolicy, IcpParams, Variant};
 use crate::scan::Scan;
-use crate::se2::Pose2;
+use crate::se2::{wrap_angle, Pose2};
 
 /// Poses of every scan (the first at the identity) and the result of every pair (k-1, k).
 #[derive(Clone, Debug)]
@@ -14,12 +24,111 @@ pub struct Odometry {
     pub results: Vec<MatchResult>,
 }
 
-/// Match every scan against the one before it. `guesses[k-1]` is the initial relative pose of scan k in
-/// the frame of scan k-1 (identity when absent). `time_us` of a pair includes preparing its model scan.
+/// Whether `a` is better than `b` by the robust policy's criterion: converged first; then more inliers,
+/// by more than `margin` data points when `b` is the given guess's result (it is kept unless clearly beaten);
+/// then the smaller residual.
+fn better(a: &MatchResult, b: &MatchResult, margin: f64) -> bool {
+    if a.converged != b.converged {
+        return a.converged;
+    }
+    let m = if b.hypothesis == Hypothesis::Given { margin } else { 0.0 };
+    let (ai, bi) = (a.inliers as f64, b.inliers as f64);
+    if ai > bi + m {
+        return true;
+    }
+    if b.hypothesis == Hypothesis::Given || ai < bi {
+        return false;
+    }
+    // NaN residuals (no pairs) lose
+    a.residual < b.residual || (b.residual.is_nan() && !a.residual.is_nan())
+}
+
+fn close(a: &Pose2, b: &Pose2, p: &IcpParams) -> bool {
+    ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt() <= p.hypothesis_t
+        && wrap_angle(a.theta - b.theta).abs() <= p.hypothesis_theta
+}
+
+/// Match one pair by the guess policy: `given` the pair's own guess (None: zero motion), `prev` the previous
+/// pair's estimate (None for the first pair).
+pub fn match_pair(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    params: &IcpParams,
+    given: Option<Pose2>,
+    prev: Option<Pose2>,
+    ws: &mut Workspace,
+) -> MatchResult {
+    let prev = prev.filter(|g| g.is_finite());
+    let policy = match (params.guess_policy, given) {
+        // nothing given to check: the prediction is the only informed guess
+        (GuessPolicy::Robust, None) => GuessPolicy::ConstantVelocity,
+        (p, _) => p,
+    };
+    let given = given.filter(|g| g.is_finite()).unwrap_or(Pose2::IDENTITY);
+    let spread = |a: &Pose2, b: &Pose2| (((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt(), wrap_angle(a.theta - b.theta).abs());
+    let (st, sth) = prev.map_or((0.0, 0.0), |c| spread(&given, &c));
+    let one = |g: Pose2, h: Hypothesis, ws: &mut Workspace| {
+        let mut r = match_scans(data, model, variant, params, g, ws);
+        r.hypothesis = h;
+        (r.spread_t, r.spread_theta) = (st, sth);
+        r
+    };
+    match policy {
+        GuessPolicy::Encoder => one(given, Hypothesis::Given, ws),
+        GuessPolicy::None => one(Pose2::IDENTITY, Hypothesis::Zero, ws),
+        GuessPolicy::ConstantVelocity => match prev {
+            Some(c) => one(c, Hypothesis::ConstantVelocity, ws),
+            None if policy == params.guess_policy => one(given, Hypothesis::Given, ws),
+            None => one(given, Hypothesis::Zero, ws),
+        },
+        GuessPolicy::Robust => {
+            let Some(cv) = prev.filter(|c| !close(&given, c, params)) else {
+                return one(given, Hypothesis::Given, ws);
+            };
+            let mut best = one(given, Hypothesis::Given, ws);
+            let mut total = best.time_us;
+            let mut tried = 1;
+            let zero = Pose2::IDENTITY;
+            let zero_new = !close(&zero, &given, params) && !close(&zero, &cv, params);
+            let extra = [(cv, Hypothesis::ConstantVelocity, true), (zero, Hypothesis::Zero, zero_new)];
+            for (g, h, go) in extra {
+                if !go {
+                    continue;
+                }
+                let r = one(g, h, ws);
+                total += r.time_us;
+                tried += 1;
+                if better(&r, &best, params.hypothesis_margin * r.n_points as f64) {
+                    best = r;
+                }
+            }
+            best.hypotheses = tried;
+            best.time_us = total;
+            best
+        }
+    }
+}
+
+/// Match every scan against the one before it. `guesses[k-1]` is the given guess of scan k in the frame
+/// of scan k-1 (identity when absent); the guess policy of `params` decides what is matched from (see the
+/// module doc). `time_us` of a pair includes preparing its model scan.
 pub fn odometry(scans: &[Scan], variant: Variant, params: &IcpParams, guesses: Option<&[Pose2]>) -> Odometry {
+    odometry_with(scans, variant, params, guesses, None)
+}
+
+/// As [`odometry`], with `previous` the estimate of the pair before the first (a log matched in blocks
+/// keeps its constant-velocity prediction across block boundaries).
+pub fn odometry_with(
+    scans: &[Scan],
+    variant: Variant,
+    params: &IcpParams,
+    guesses: Option<&[Pose2]>,
+    previous: Option<Pose2>,
+) -> Odometry {
     let mut ws = Workspace::new();
     let mut poses = Vec::with_capacity(scans.len());
-    let mut results = Vec::with_capacity(scans.len().saturating_sub(1));
+    let mut results: Vec<MatchResult> = Vec::with_capacity(scans.len().saturating_sub(1));
     if scans.is_empty() {
         return Odometry { poses, results };
     }
@@ -36,11 +145,12 @@ pub fn odometry(scans: &[Scan], variant: Variant, params: &IcpParams, guesses: O
             None => model.insert(Model::new(scans[k - 1].clone(), params)),
         };
         let build_us = t0.elapsed().as_secs_f64() * 1e6;
-        let guess = guesses.and_then(|g| g.get(k - 1).copied()).unwrap_or(Pose2::IDENTITY);
-        let mut r = match_scans(&scans[k], model, variant, params, guess, &mut ws);
+        let given = guesses.and_then(|g| g.get(k - 1).copied());
+        let prev = results.last().map(|r| r.pose).or(previous);
+        let mut r = match_pair(&scans[k], model, variant, params, given, prev, &mut ws);
         r.time_us += build_us;
-        let prev = poses[k - 1];
-        poses.push(prev.compose(&r.pose));
+        let last = poses[k - 1];
+        poses.push(last.compose(&r.pose));
         results.push(r);
     }
     Odometry { poses, results }
@@ -53,21 +163,24 @@ pub struct StreamMatcher {
     pub params: IcpParams,
     prev: Option<Model>,
     pose: Pose2,
+    last: Option<Pose2>,
     count: usize,
     ws: Workspace,
 }
 
 impl StreamMatcher {
     pub fn new(variant: Variant, params: IcpParams) -> StreamMatcher {
-        StreamMatcher { variant, params, prev: None, pose: Pose2::IDENTITY, count: 0, ws: Workspace::new() }
+        StreamMatcher { variant, params, prev: None, pose: Pose2::IDENTITY, last: None, count: 0, ws: Workspace::new() }
     }
 
-    /// Add a scan; returns its match against the previous scan (None for the first scan).
+    /// Add a scan; returns its match against the previous scan (None for the first scan). The guess policy
+    /// applies as in [`odometry`].
     pub fn push(&mut self, scan: Scan, guess: Option<Pose2>) -> Option<MatchResult> {
         let t0 = Instant::now();
         let out = self.prev.as_ref().map(|model| {
-            let mut r = match_scans(&scan, model, self.variant, &self.params, guess.unwrap_or(Pose2::IDENTITY), &mut self.ws);
+            let mut r = match_pair(&scan, model, self.variant, &self.params, guess, self.last, &mut self.ws);
             self.pose = self.pose.compose(&r.pose);
+            self.last = Some(r.pose);
             r.time_us = 0.0;
             r
         });
@@ -93,6 +206,7 @@ impl StreamMatcher {
     pub fn reset(&mut self) {
         self.prev = None;
         self.pose = Pose2::IDENTITY;
+        self.last = None;
         self.count = 0;
     }
 }

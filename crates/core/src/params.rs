@@ -9,8 +9,9 @@ use crate::nn::NnMethod;
 pub enum Association {
     /// The nearest model point (point-to-point).
     Nn,
-    /// The pseudo-point: projection onto the line through the nearest model point and its neighbour along
-    /// the scan, then the point-to-point closed form.
+    /// The pseudo-point: the closest point of the model's polyline at the nearest model point (the
+    /// projection onto each of its two segments along the scan, clamped to the segment, the nearer of the
+    /// two), then the point-to-point closed form.
     Interp,
     /// Point-to-line metric (Censi's PLICP) with the same segment, solved exactly.
     Plicp,
@@ -64,6 +65,46 @@ impl Variant {
     }
 }
 
+/// Where the first guess of each pair of an odometry run comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GuessPolicy {
+    /// The guesses given (e.g. encoder increments; zero motion when none are given).
+    Encoder,
+    /// The previous pair's estimate.
+    ConstantVelocity,
+    /// Zero motion.
+    None,
+    /// The given guess, and when it and the constant-velocity prediction differ by more than
+    /// `hypothesis_t` / `hypothesis_theta`, also the prediction and zero motion; the best match is kept
+    /// (see `odometry`).
+    Robust,
+}
+
+impl GuessPolicy {
+    pub fn parse(s: &str) -> Result<GuessPolicy> {
+        Ok(match s {
+            "encoder" => GuessPolicy::Encoder,
+            "constant-velocity" => GuessPolicy::ConstantVelocity,
+            "none" => GuessPolicy::None,
+            "robust" => GuessPolicy::Robust,
+            _ => {
+                return Err(CoreError::Param(format!(
+                    "guess_policy: unknown {s:?} (expected robust, encoder, constant-velocity, none)"
+                )))
+            }
+        })
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            GuessPolicy::Encoder => "encoder",
+            GuessPolicy::ConstantVelocity => "constant-velocity",
+            GuessPolicy::None => "none",
+            GuessPolicy::Robust => "robust",
+        }
+    }
+}
+
 /// All parameters of one match. See `python/navscope/config.py` for the documentation of each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IcpParams {
@@ -81,6 +122,22 @@ pub struct IcpParams {
     pub max_correction_t: f64,
     pub max_correction_theta: f64,
     pub nn_search: NnMethod,
+    /// Interleaved sweeps of the scanner (1: none); segment and normal neighbours come from one sweep.
+    pub sweeps: usize,
+    /// A converged match keeping fewer than this fraction of its data points is `too_few_correspondences`.
+    pub min_valid_ratio: f64,
+    /// A match whose normal matrix has a larger condition number is `degenerate`, not converged.
+    pub max_condition: f64,
+    /// Floor of Zhang's initial threshold (m), so that dense point sets start from a physical distance.
+    pub dmax0_min: f64,
+    pub guess_policy: GuessPolicy,
+    /// Robust policy: hypotheses farther apart than this (m, rad) are all matched.
+    pub hypothesis_t: f64,
+    pub hypothesis_theta: f64,
+    /// Inlier radius of the robust policy's criterion (m).
+    pub inlier_radius: f64,
+    /// Fraction of the data points by which another hypothesis must beat the given guess's inliers.
+    pub hypothesis_margin: f64,
 }
 
 impl Default for IcpParams {
@@ -100,6 +157,15 @@ impl Default for IcpParams {
             max_correction_t: 2.0,
             max_correction_theta: 1.0,
             nn_search: NnMethod::Angular,
+            sweeps: 1,
+            min_valid_ratio: 0.1,
+            max_condition: 1e6,
+            dmax0_min: 0.05,
+            guess_policy: GuessPolicy::Robust,
+            hypothesis_t: 0.15,
+            hypothesis_theta: 0.15,
+            inlier_radius: 0.05,
+            hypothesis_margin: 0.02,
         }
     }
 }
@@ -138,6 +204,14 @@ impl IcpParams {
         check_u("min_pairs", self.min_pairs, 3, 1_000_000)?;
         check_f("max_correction_t", self.max_correction_t, 0.0, 1e6, true)?;
         check_f("max_correction_theta", self.max_correction_theta, 0.0, 10.0, true)?;
+        check_u("sweeps", self.sweeps, 1, 8)?;
+        check_f("min_valid_ratio", self.min_valid_ratio, 0.0, 1.0, false)?;
+        check_f("max_condition", self.max_condition, 1.0, 1e300, false)?;
+        check_f("dmax0_min", self.dmax0_min, 0.0, 1000.0, false)?;
+        check_f("hypothesis_t", self.hypothesis_t, 0.0, 1e6, false)?;
+        check_f("hypothesis_theta", self.hypothesis_theta, 0.0, 10.0, false)?;
+        check_f("inlier_radius", self.inlier_radius, 0.0, 1000.0, true)?;
+        check_f("hypothesis_margin", self.hypothesis_margin, 0.0, 1.0, false)?;
         Ok(())
     }
 }

@@ -130,6 +130,26 @@ impl Scan {
         s
     }
 
+    /// The points reordered sweep by sweep for a scanner of `sweeps` interleaved sweeps: all beams with
+    /// `row % sweeps == 0` in order, then those with `row % sweeps == 1`, ...; consecutive points of one
+    /// sweep are then neighbours. Resolution and angle step stay those of the whole scan.
+    pub fn by_sweep_into(&self, sweeps: usize, out: &mut Scan) {
+        let s = sweeps.max(1);
+        out.pts.clear();
+        out.rows.clear();
+        out.bearing.clear();
+        for r in 0..s {
+            for (k, &row) in self.rows.iter().enumerate() {
+                if row as usize % s == r {
+                    out.pts.push(self.pts[k]);
+                    out.rows.push(row);
+                    out.bearing.push(self.bearing[k]);
+                }
+            }
+        }
+        (out.n_rows, out.resolution, out.angle_step) = (self.n_rows, self.resolution, self.angle_step);
+    }
+
     fn compute_resolution(&self) -> f64 {
         let mut d: Vec<f64> = self
             .pts
@@ -173,13 +193,26 @@ pub fn gap_limit(a: [f64; 2], angle_step: f64, gap_min: f64, gap_ratio: f64) -> 
 
 impl Surfaces {
     pub fn new(scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) -> Surfaces {
+        Self::new_swept(scan, gap_min, gap_ratio, window, 1)
+    }
+
+    /// As `new` for a scanner of `sweeps` interleaved sweeps, the points ordered sweep by sweep (see
+    /// [`Scan::by_sweep`]): points of different sweeps are never linked, and the head-on spacing of one
+    /// sweep is `sweeps` beam steps.
+    pub fn new_swept(scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize, sweeps: usize) -> Surfaces {
         let mut s = Surfaces { link: Vec::new(), normals: Vec::new(), max_link: 0.0, scatter: Vec::new() };
-        s.rebuild(scan, gap_min, gap_ratio, window);
+        s.rebuild_swept(scan, gap_min, gap_ratio, window, sweeps);
         s
     }
 
     /// As `new`, in place: the buffers of a previous scan are reused (a whole log allocates once).
     pub fn rebuild(&mut self, scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) {
+        self.rebuild_swept(scan, gap_min, gap_ratio, window, 1)
+    }
+
+    /// As `new_swept`, in place.
+    pub fn rebuild_swept(&mut self, scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize, sweeps: usize) {
+        let sweeps = sweeps.max(1);
         let n = scan.len();
         let p = &scan.pts;
         let link = &mut self.link;
@@ -187,12 +220,14 @@ impl Surfaces {
         link.resize(n, false);
         let mut max_link2 = 0.0f64;
         // squared form of gap_limit (no square roots): max(gap_min^2, (gap_ratio * angle_step)^2 * r^2)
-        let (g2, k2) = (gap_min * gap_min, (gap_ratio * scan.angle_step).powi(2));
+        let step = if sweeps > 1 { scan.angle_step * sweeps as f64 } else { scan.angle_step };
+        let (g2, k2) = (gap_min * gap_min, (gap_ratio * step).powi(2));
+        let rows = &scan.rows;
         for k in 0..n.saturating_sub(1) {
             let d2 = (p[k + 1][0] - p[k][0]).powi(2) + (p[k + 1][1] - p[k][1]).powi(2);
             let r2 = (p[k][0] * p[k][0] + p[k][1] * p[k][1]).max(p[k + 1][0] * p[k + 1][0] + p[k + 1][1] * p[k + 1][1]);
             let lim2 = g2.max(k2 * r2);
-            link[k] = d2 <= lim2;
+            link[k] = d2 <= lim2 && (sweeps == 1 || rows[k] as usize % sweeps == rows[k + 1] as usize % sweeps);
             if link[k] {
                 max_link2 = max_link2.max(d2);
             }

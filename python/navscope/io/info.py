@@ -61,6 +61,9 @@ def summarize(ds: Dataset) -> dict[str, Any]:
             "frame_id": sc.frame_id,
             "intensities": sc.intensities is not None,
         }
+        from navscope.nav.interlace import estimate_interlace
+
+        out["scans"]["interlace"] = estimate_interlace(ds)
     q = ds.meta.get("quirks", {})
     out["bad_records"] = int(q.get("bad_records", 0))
     out["skipped_records"] = int(q.get("skipped_records", 0))
@@ -134,6 +137,13 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
         parts.append(g)
         if sc.get("range_max_source"):
             parts.append(f"range_max from {sc['range_max_source']}")
+        il = sc["interlace"]
+        if il["offset_s"] is None:
+            parts.append(f"interlace: not estimated ({il['note']})")
+        else:
+            parts.append(f"interlace: {'yes, 2 sweeps' if il['interlaced'] else 'no'} (sweep offset "
+                         f"{1000 * il['offset_s']:.2f} +- {1000 * il['offset_std_s']:.2f} ms from {il['n_scans']} "
+                         "turning scans)")
 
     if s["events"]:
         e = Table(title="events", title_justify="left", box=box.SIMPLE_HEAD)

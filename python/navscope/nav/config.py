@@ -25,13 +25,12 @@ from navscope.errors import ConfigError
 
 __all__ = ["RunConfig", "load_config", "VO_DEFAULTS", "GUESSES"]
 
-GUESSES = ("encoder", "constant-velocity", "none")
+GUESSES = ("robust", "encoder", "constant-velocity", "none")
 
-# Defaults of the VO solutions on top of the core's per-variant defaults (navscope.config.VARIANT_DEFAULTS),
-# measured with benchmarks/bench_accuracy.py. interp-dist: a 0.1 m static threshold instead of 0.5 m, since the
-# encoder guess is good to a few cm per step; local rotational error on Intel 0.48 -> 0.33 deg, on FR079
-# 1.66 -> 0.66 deg. (nn-dist gets worse with a tighter threshold on both logs: it keeps the core's 0.5 m.)
-VO_DEFAULTS: dict[str, dict[str, Any]] = {"interp-dist": {"dmax": 0.1}}
+# Defaults of the VO solutions on top of the core's per-variant defaults: none. The per-variant defaults live in
+# one place (navscope.config.VARIANT_DEFAULTS), so that the API and `navscope run` match with the same
+# parameters.
+VO_DEFAULTS: dict[str, dict[str, Any]] = {}
 
 
 def _icp_fields() -> dict[str, Any]:

@@ -193,7 +193,7 @@ def run_solutions(
     out,
     solutions=None,
     config=None,
-    guess: str = "encoder",
+    guess: str = "robust",
     imports: Iterable[str] = (),
     progress: bool = False,
 ) -> Path:
@@ -202,8 +202,8 @@ def run_solutions(
     ``solutions``: names (a list or a comma-separated string); default all that apply: ``ground-truth``,
     ``encoder``, ``ins``, the default VO variants and every installed or registered plug-in. ``config``: a
     YAML file (or mapping) of IcpParams overrides per VO variant and plug-in sections (see
-    :mod:`navscope.nav.config`). ``guess``: the VO's initial guess per step, ``encoder`` (default),
-    ``constant-velocity`` or ``none``. ``imports``: ``NAME=FILE`` external trajectories.
+    :mod:`navscope.nav.config`). ``guess``: the VO's first guess per step, ``robust`` (default: the
+    encoder, checked against the constant-velocity prediction), ``encoder``, ``constant-velocity`` or ``none``. ``imports``: ``NAME=FILE`` external trajectories.
     """
     if guess not in GUESSES:
         raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
@@ -215,8 +215,9 @@ def run_solutions(
     known = set(sols_all) | {imp.name for imp in imported}
     cfg: RunConfig = load_config(config, known=known, vo_names=vo_names)
     warnings: list[str] = list(dataset.meta.get("warnings", []) or [])
-    if guess == "encoder" and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
-        warnings.append("no encoder odometry in the dataset: the VO starts each step from zero motion")
+    if guess in ("encoder", "robust") and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
+        warnings.append("no encoder odometry in the dataset: the VO starts each step from its constant-velocity "
+                        "prediction (robust) or from zero motion (encoder)")
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -149,14 +149,38 @@ def _mount_conj(mount: np.ndarray, inc_body: np.ndarray) -> np.ndarray:
     return compose(compose(inverse(mount), inc_body), mount)
 
 
+_INTERLACE_CACHE: dict[int, tuple[Any, dict[str, Any]]] = {}
+
+
+def interlace_of(dataset: Dataset) -> dict[str, Any]:
+    """The interlace estimate of a dataset (:func:`navscope.nav.interlace.estimate_interlace`), computed once
+    per dataset object (every VO variant of a run uses the same)."""
+    from navscope.nav.interlace import estimate_interlace
+
+    hit = _INTERLACE_CACHE.get(id(dataset))
+    if hit is not None and hit[0] is dataset.scans:
+        return hit[1]
+    est = estimate_interlace(dataset)
+    if len(_INTERLACE_CACHE) > 8:
+        _INTERLACE_CACHE.clear()
+    _INTERLACE_CACHE[id(dataset)] = (dataset.scans, est)
+    return est
+
+
 class VoSolution:
     """Laser scan-matching odometry through the Rust core (``navscope.odometry``) in one ICP variant.
 
     The core estimates the laser's motion; the body pose is ``B_k = B_0 * M * L_k * inverse(M)`` with ``M``
-    the laser mount. The initial guess per scan pair (in the earlier laser frame) is, by ``guess``:
-    ``encoder`` the odometry increment between the scan times (interpolated, converted to the laser frame),
-    ``constant-velocity`` the previous VO increment (per step, not per second: scaling it by the ratio of
-    the scan intervals made Intel far worse, its stamps being unreliable), ``none`` zero.
+    the laser mount. The first guess per scan pair (in the earlier laser frame) is, by ``guess``: ``robust``
+    (default) the encoder increment, and where it disagrees with the constant-velocity prediction also that
+    and zero motion, the best match kept (``IcpParams.guess_policy``); ``encoder`` the odometry increment
+    between the scan times (interpolated, converted to the laser frame); ``constant-velocity`` the previous
+    VO increment (per step, not per second: scaling it by the ratio of the scan intervals made Intel far
+    worse, its stamps being unreliable); ``none`` zero. Without encoder odometry, ``robust`` and ``encoder``
+    fall back to ``constant-velocity`` and ``none``.
+
+    The log's interlace estimate (:mod:`navscope.nav.interlace`) sets ``sweeps`` unless the configuration
+    does; it is written to run.json with the effective parameters and the count of each stop reason.
     """
 
     def __init__(self, variant: str):
@@ -179,25 +203,27 @@ class VoSolution:
 
         scans = dataset.scans
         params = dict(config.get("params", {}))
-        guess = config.get("guess", "encoder")
+        guess = config.get("guess", "robust")
         progress: Callable[[int], None] | None = config.get("progress")
         mount = np.asarray(dataset.laser_mount, dtype=float)
-        n = len(scans)
-        if guess == "encoder" and dataset.odom is not None and len(dataset.odom) > 0:
+        has_odom = dataset.odom is not None and len(dataset.odom) > 0
+        if guess not in ("robust", "encoder", "constant-velocity", "none"):
+            raise InputError(f"unknown guess {guess!r}; use robust, encoder, constant-velocity or none")
+        guesses = None
+        if guess in ("robust", "encoder") and has_odom:
             guesses = self.encoder_guesses(dataset)
-            used = "encoder"
-        elif guess in ("encoder", "none"):
-            guesses = np.zeros((n - 1, 3))
-            used = "none"
-        elif guess == "constant-velocity":
-            guesses = None
+            used = guess
+        elif guess == "robust":
             used = "constant-velocity"
+        elif guess == "encoder":
+            used = "none"
         else:
-            raise InputError(f"unknown guess {guess!r}; use encoder, constant-velocity or none")
-        if guesses is not None:
-            laser, diag, iters = self._chunked(scans, guesses, params, progress)
-        else:
-            laser, diag, iters = self._constant_velocity(scans, params, progress)
+            used = guess
+        params["guess_policy"] = used
+        interlace = interlace_of(dataset)
+        if "sweeps" not in params:
+            params["sweeps"] = int(interlace["sweeps"])
+        laser, diag, iters = self._chunked(scans, guesses, params, progress)
         # laser poses L_k (first = identity) -> body poses in the first body frame: M * L_k * inverse(M)
         body = compose(compose(mount, laser), inverse(mount))
         traj = Trajectory(scans.t.copy(), body, name=self.name)
@@ -211,8 +237,17 @@ class VoSolution:
 
         effective = IcpParams.for_variant(self.variant, **params).model_dump() if self.variant in _CORE_DEFAULTS() \
             else IcpParams.make(**params).model_dump()
-        return SolutionOutput(traj, diag, iters, meta={"variant": self.variant, "guess": used, "params": effective,
-                                                       "overrides": params})
+        reasons = {str(k): int(v) for k, v in zip(*np.unique(np.asarray(diag["reason"], dtype=str),
+                                                             return_counts=True))}
+        hyp = {str(k): int(v) for k, v in zip(*np.unique(np.asarray(diag["hypothesis"], dtype=str),
+                                                         return_counts=True))}
+        meta = {"variant": self.variant, "guess": used, "params": effective, "overrides": params,
+                "interlace": interlace, "reasons": reasons,
+                "max_iterations_pairs": reasons.get("max_iterations", 0),
+                "failed_pairs": int(np.sum(~np.asarray(diag["converged"], dtype=bool))),
+                "hypotheses": {"winners": hyp,
+                               "pairs_matched_more_than_once": int(np.sum(np.asarray(diag["hypotheses"]) > 1))}}
+        return SolutionOutput(traj, diag, iters, meta=meta)
 
     def _chunked(self, scans, guesses, params, progress, chunk: int = 400):
         """``navscope.odometry`` over consecutive blocks of scans (sharing their boundary scan), so that the
@@ -224,11 +259,15 @@ class VoSolution:
         laser = np.zeros((n, 3))
         diag_parts: dict[str, list] = {}
         iter_parts: dict[str, list] = {}
+        previous = None
         for a in range(0, n - 1, chunk):
             b = min(a + chunk, n - 1)  # pairs a .. b-1, scans a .. b
             block = Scans(scans.t[a:b + 1], scans.ranges[a:b + 1], scans.angle_min, scans.angle_increment,
                           scans.range_min, scans.range_max)
-            res = navscope.odometry(block, variant=self.variant, guesses=guesses[a:b], **params)
+            res = navscope.odometry(block, variant=self.variant, guesses=None if guesses is None else guesses[a:b],
+                                    previous=previous, **params)
+            if len(res.relative):
+                previous = tuple(float(v) for v in res.relative[-1])
             p = np.asarray(res.poses, dtype=float)
             laser[a:b + 1] = compose(laser[a], p)
             for key, v in res.diagnostics.items():
@@ -241,34 +280,6 @@ class VoSolution:
                 progress(b - a)
         diag = {k: np.concatenate(v) for k, v in diag_parts.items()}
         iters = {k: np.concatenate(v) for k, v in iter_parts.items()}
-        return laser, diag, iters
-
-    def _constant_velocity(self, scans, params, progress):
-        """Pairwise matching, each guess the previous VO increment (the core's streaming use)."""
-        import navscope
-
-        n = len(scans)
-        laser = np.zeros((n, 3))
-        prev = np.zeros(3)
-        diag_rows: dict[str, list] = {}
-        iter_rows: dict[str, list] = {}
-        step = max(1, (n - 1) // 100)
-        for k in range(1, n):
-            res = navscope.odometry([scans.points(k - 1), scans.points(k)], variant=self.variant,
-                                    guesses=prev.reshape(1, 3), **params)
-            inc = relative(np.asarray(res.poses[0], dtype=float), np.asarray(res.poses[1], dtype=float))
-            laser[k] = compose(laser[k - 1], inc)
-            prev = inc
-            for key, v in res.diagnostics.items():
-                v = np.asarray(v)
-                diag_rows.setdefault(key, []).append(np.full(v.shape, k - 1) if key == "pair" else v)
-            for key, v in res.iterations.items():
-                v = np.asarray(v)
-                iter_rows.setdefault(key, []).append(np.full(v.shape, k - 1) if key == "pair" else v)
-            if progress and (k % step == 0 or k == n - 1):
-                progress(step if k % step == 0 else (k % step))
-        diag = {k: np.concatenate(v) for k, v in diag_rows.items()}
-        iters = {k: np.concatenate(v) for k, v in iter_rows.items()}
         return laser, diag, iters
 
 

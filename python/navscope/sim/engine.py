@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 import navscope
-from navscope.dataset import Dataset, Imu, PoseStream, Scans, Wheels
+from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import ConfigError
 from navscope.sim import events as ev
 from navscope.sim import sensors as sn
@@ -213,6 +213,9 @@ def simulate(
     n_ticks = int(math.floor(duration_cap * CONTROL_RATE + 1e-9)) + 1
     total_steps = (n_ticks - 1) * sub
     scan_period_steps = 1.0 / (laser.rate * TIMESTEP)
+    # an interlaced scanner: the odd beams of each scan are cast this many physics steps after the even ones
+    odd_steps = int(round(w.quirks.laser.interlace / TIMESTEP))
+    pending_odd: list[tuple[int, int]] = []  # (physics step, scan index) of odd sweeps still to cast
     n_scans_max = int(math.floor(total_steps / scan_period_steps + 1e-9)) + 1
 
     T = np.zeros(n_ticks)
@@ -301,7 +304,20 @@ def simulate(
         SNORM[n_scans] = ray_normal.reshape(nray, 3)
         SLASER[n_scans, :3] = pnt
         SLASER[n_scans, 3:] = d.site_xmat[site]
+        if odd_steps:
+            pending_odd.append((step + odd_steps, n_scans))
         n_scans += 1
+
+    def odd_sweep(i: int) -> None:
+        # the second sweep of scan i, from where the laser is now: its odd beams replace the first cast's
+        mujoco.mj_kinematics(m, d)
+        pnt = d.site_xpos[site]
+        R = d.site_xmat[site].reshape(3, 3)
+        vec[:] = (local @ R.T).ravel()
+        mujoco.mj_multiRay(m, d, pnt, vec, geomgroup, 1, -1, ray_gid, ray_dist, ray_normal, nray, laser.range_max)
+        SDIST[i, 1::2] = ray_dist[1::2]
+        SGEOM[i, 1::2] = ray_gid[1::2]
+        SNORM[i, 1::2] = ray_normal.reshape(nray, 3)[1::2]
 
     def record(k: int) -> None:
         T[k] = step * TIMESTEP
@@ -363,8 +379,17 @@ def simulate(
         target = step + sub
         while True:
             s_step = int(round(next_scan * scan_period_steps))
-            if s_step > target or n_scans >= n_scans_max:
+            scan_due = s_step <= target and n_scans < n_scans_max
+            odd_due = bool(pending_odd) and pending_odd[0][0] <= target
+            if not (scan_due or odd_due):
                 break
+            if odd_due and (not scan_due or pending_odd[0][0] <= s_step):
+                o_step, i = pending_odd.pop(0)
+                if o_step > step:
+                    mujoco.mj_step(m, d, nstep=o_step - step)
+                    step = o_step
+                odd_sweep(i)
+                continue
             if s_step > step:
                 mujoco.mj_step(m, d, nstep=s_step - step)
                 step = s_step
@@ -462,6 +487,8 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
     right_v = 0.5 * (wvel[:, 1] + wvel[:, 3]) * r_r
     odo_v = 0.5 * (left_v + right_v)
     odo_w = (right_v - left_v) / track_cfg
+    oq = w.quirks.odometry
+    odo, odo_v, odo_w, stalls = sn.odometry_quirks(T, odo, odo_v, odo_w, oq)
     odom = PoseStream(T.copy(), odo, frame_id="odom", extra={"vx": odo_v, "wz": odo_w})
 
     # IMU
@@ -484,10 +511,22 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
         w, sm, robot, laser, T, gt.poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans,
         SNORM, SLASER,
     )
+    # odometry stalls: a logging artefact, an event of its own (not wheel slip)
+    for a, b, jump in stalls:
+        events.append(Event("odom_stall", float(T[a]), float(T[b]), tuple(float(v) for v in gt.poses[a]),
+                            float(b - a), {"samples": int(b - a), "released": jump, "latency": oq.latency,
+                                           "unit": "samples"}))
+    events.sort(key=lambda e: (e.t_start, e.kind))
+    laser_meta = laser.to_dict()
+    odd_steps = int(round(w.quirks.laser.interlace / TIMESTEP))
+    laser_meta["interlace"] = {"sweeps": 2 if odd_steps else 1, "offset": odd_steps * TIMESTEP,
+                               "later": "odd beams" if odd_steps else None,
+                               "model": "each scan is two interleaved sweeps: the even beams at the scan's stamp, "
+                                        "the odd beams cast 'offset' s later from where the laser is then"}
 
     models = {
         "robot": robot.to_dict(),
-        "laser": laser.to_dict(),
+        "laser": laser_meta,
         "encoders": {**enc_model.to_dict(), "scale": scale.tolist(), "names": list(WHEELS),
                      "E_b": 1.0 + e_b, "E_d": e_d, "track_error_drawn": e_b, "diameter_ratio_drawn": e_d,
                      "configured_track": track_cfg, "effective_track": robot.effective_track},
@@ -504,6 +543,9 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
             "E_d": e_d,
             "rate": CONTROL_RATE,
             "frame": "odom (starts at the origin)",
+            "latency": oq.latency,
+            "stalls": {"at": list(oq.stall_at), "every": oq.stall_every, "samples": oq.stall_samples,
+                       "count": len(stalls)},
         },
         "imu": {**imu_model.to_dict(), **imu_bias},
         "ins": {**ins_model.to_dict(), **ins_bias, "frame": "world (starts at the true pose)"},

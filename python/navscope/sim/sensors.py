@@ -16,7 +16,7 @@ import numpy as np
 from navscope.trajectory import wrap_angle
 
 __all__ = ["EncoderModel", "ImuModel", "InsModel", "laser_ranges", "apply_laser_faults", "encoders", "encoder_odometry",
-           "side_radii", "imu", "ins"]
+           "side_radii", "imu", "ins", "odometry_quirks", "stall_starts"]
 
 
 @dataclass
@@ -197,3 +197,50 @@ def ins(pos: np.ndarray, rpy: np.ndarray, model: InsModel, rng: np.random.Genera
     ang = np.vstack([rpy[:1], rpy[:1] + np.cumsum(d_ang + d_ang * n_rot, axis=0)])
     p = np.vstack([pos[:1], pos[:1] + np.cumsum(d_pos + s * n_pos, axis=0)])
     return p, wrap_angle(ang), {"mu_rot": mu_rot.tolist(), "mu_pos": mu_pos.tolist()}
+
+
+def stall_starts(quirks, t_end: float) -> list[float]:
+    """Start times of the odometry stalls of ``quirks`` (a world's ``quirks.odometry``) up to ``t_end``."""
+    starts = [float(t) for t in quirks.stall_at if t <= t_end]
+    if quirks.stall_every is not None:
+        k = 1
+        while k * quirks.stall_every <= t_end:
+            starts.append(k * quirks.stall_every)
+            k += 1
+    return sorted(set(starts))
+
+
+def odometry_quirks(T: np.ndarray, odo: np.ndarray, vx: np.ndarray, wz: np.ndarray, quirks
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[int, int, list[float]]]]:
+    """The logged odometry of a robot with ``quirks`` (a world's ``quirks.odometry``): poses (N, 3) and
+    velocities at the stamps ``T``, delayed by ``latency`` and frozen during each stall (the pose of the
+    sample before, velocities 0) until the release, where the accumulated motion comes in one step.
+
+    Returns the poses, velocities and, per stall, (first frozen sample, release sample, the released jump
+    (dx, dy, dtheta) in the frozen pose's frame)."""
+    odo = np.asarray(odo, dtype=float).copy()
+    vx, wz = np.asarray(vx, dtype=float).copy(), np.asarray(wz, dtype=float).copy()
+    n = len(T)
+    if quirks.latency > 0 and n > 1:
+        tq = np.clip(T - quirks.latency, T[0], T[-1])
+        th = np.unwrap(odo[:, 2])
+        odo = np.column_stack([np.interp(tq, T, odo[:, 0]), np.interp(tq, T, odo[:, 1]),
+                               wrap_angle(np.interp(tq, T, th))])
+        vx, wz = np.interp(tq, T, vx), np.interp(tq, T, wz)
+    stalls: list[tuple[int, int, list[float]]] = []
+    if n < 2:
+        return odo, vx, wz, stalls
+    for t0 in stall_starts(quirks, float(T[-1])):
+        a = int(np.searchsorted(T, t0 - 1e-9))
+        if a < 1 or a >= n - 1 or (stalls and a < stalls[-1][1]):
+            continue  # no sample before it to freeze at, none after it to release at, or inside the last one
+        b = min(a + quirks.stall_samples, n - 1)
+        held = odo[a - 1].copy()
+        odo[a:b] = held
+        vx[a:b] = 0.0
+        wz[a:b] = 0.0
+        c, sn = math.cos(held[2]), math.sin(held[2])
+        d = odo[b] - held
+        jump = [c * d[0] + sn * d[1], -sn * d[0] + c * d[1], float(wrap_angle(np.array([d[2]]))[0])]
+        stalls.append((a, b, [float(v) for v in jump]))
+    return odo, vx, wz, stalls

@@ -23,7 +23,7 @@ __all__ = ["World", "load_world", "BUILTIN_WORLDS", "world_text", "WALL_THICKNES
 WALL_THICKNESS = 0.1
 WALL_HEIGHT = 2.0
 
-BUILTIN_WORLDS: tuple[str, ...] = ("dm-mapping", "corridor", "round-room", "box-room", "slippery")
+BUILTIN_WORLDS: tuple[str, ...] = ("dm-mapping", "corridor", "round-room", "box-room", "slippery", "real-quirks")
 
 Point = tuple[float, float]
 
@@ -206,6 +206,56 @@ class Fault(_Strict):
         return self
 
 
+class OdometryQuirks(_Strict):
+    """Logging artefacts of the robot's own odometry (real robots have them; off by default).
+
+    ``latency``: the logged odometry lags the motion by this many seconds (the pose stamped t is the one at
+    t - latency). A stall freezes the logged pose for ``stall_samples`` odometry samples (50 Hz), then releases
+    the accumulated motion in one jump; stalls start at the times ``stall_at`` and, with ``stall_every``, every
+    that many seconds from ``stall_every`` on. Each stall is an ``odom_stall`` event.
+    """
+
+    latency: float = 0.0
+    stall_at: list[float] = Field(default_factory=list)
+    stall_every: Optional[float] = None
+    stall_samples: int = 0
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not (math.isfinite(self.latency) and 0.0 <= self.latency <= 1.0):
+            raise ValueError("odometry.latency must be in [0, 1] s")
+        if any(not (math.isfinite(t) and t >= 0.0) for t in self.stall_at):
+            raise ValueError("odometry.stall_at: every time must be finite and >= 0")
+        if self.stall_every is not None and not (math.isfinite(self.stall_every) and 0.1 <= self.stall_every <= 1e5):
+            raise ValueError("odometry.stall_every must be in [0.1, 1e5] s")
+        stalls = bool(self.stall_at) or self.stall_every is not None
+        if stalls and not (1 <= self.stall_samples <= 500):
+            raise ValueError("odometry.stall_samples must be in [1, 500] when stalls are set")
+        if not stalls and self.stall_samples:
+            raise ValueError("odometry.stall_samples needs stall_at or stall_every")
+        return self
+
+
+class LaserQuirks(_Strict):
+    """``interlace``: the scanner takes each scan as two interleaved sweeps, the odd beams this many seconds
+    after the even ones (0: one sweep; a SICK LMS at 0.5 deg: about 0.013 s), while the robot moves."""
+
+    interlace: float = 0.0
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not (math.isfinite(self.interlace) and 0.0 <= self.interlace <= 0.05):
+            raise ValueError("laser.interlace must be in [0, 0.05] s")
+        return self
+
+
+class Quirks(_Strict):
+    """Sensor quirks of real robots, for testing where the truth is known (all off by default)."""
+
+    odometry: OdometryQuirks = Field(default_factory=OdometryQuirks)
+    laser: LaserQuirks = Field(default_factory=LaserQuirks)
+
+
 class World(_Strict):
     """A validated world (DESIGN 3.3). ``source`` is the YAML text it came from."""
 
@@ -219,6 +269,7 @@ class World(_Strict):
     route: Route
     faults: list[Fault] = Field(default_factory=list)
     duration: Optional[float] = None
+    quirks: Quirks = Field(default_factory=Quirks)
 
     @field_validator("friction")
     @classmethod
