@@ -1,12 +1,16 @@
-"""Accuracy of every navigation solution on real logs (relations metric) and on the simulated dm-mapping.
+"""Accuracy of every navigation solution on real logs (relations metric) and on simulated worlds.
 
-    .venv/bin/python benchmarks/bench_accuracy.py [--only intel,fr079,dm-mapping] [--guess encoder]
+    .venv/bin/python benchmarks/bench_accuracy.py [--only intel,fr079,dm-mapping,real-quirks] [--guess robust]
 
 Intel and FR079 come from ../shared/data beside the repository (skipped with a note when absent): every
 solution runs on the log in file order and is scored with the relations metric of Kuemmerle et al. (2009),
 relations matched to scans within 1 ms (FR079: 50 ms), over local relations (spans <= 10 s) and over all relations. The
-simulated dm-mapping run is scored against its ground truth: RPE per second (translation, rotation) and ATE
-after SE(2) alignment.
+simulated worlds (dm-mapping; real-quirks: odometry that stalls and lags, an interlaced laser) are scored against
+their ground truth: RPE per second (translation, rotation) and ATE after SE(2) alignment.
+
+Targets (issue 12): the best VO variant on Intel <= 1.5 cm / 0.27 deg locally and <= 0.80 m over all relations;
+on FR079 <= 2.6 cm / 0.37 deg and <= 0.60 m; every variant no worse than before. Figures quoted by the issue for
+CSM on a 361-beam log: PLICP 2.99 cm / 0.51 deg, 0.49 m; point-to-segment ICP 2.81 cm / 0.36 deg, 0.20 m.
 
 Targets (issue 5): on Intel the best VO variant at least as accurate as Censi's CSM with PLICP locally
 (1.55 cm / 0.28 deg), and every VO variant's local rotational error at most 0.3x that of raw odometry.
@@ -92,23 +96,26 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
     return out
 
 
-def bench_sim(work: Path, guess: str, duration: float | None, seed: int) -> dict | None:
+SIM_WORLDS = ("dm-mapping", "real-quirks")
+
+
+def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: str = "dm-mapping") -> dict | None:
     try:
         from navscope.sim import simulate
     except ImportError as exc:
-        print(f"\ndm-mapping: skipped (the testbed navscope.sim is not available: {exc})")
+        print(f"\n{world}: skipped (the testbed navscope.sim is not available: {exc})")
         return None
     from navscope.evaluate import evaluate_run
     from navscope.nav import run_solutions
 
     t = time.perf_counter()
-    ds = simulate("dm-mapping", seed=seed, duration=duration)
+    ds = simulate(world, seed=seed, duration=duration)
     t_sim = time.perf_counter() - t
-    run = run_solutions(ds, work / "dm-mapping", guess=guess)
+    run = run_solutions(ds, work / world, guess=guess)
     ev = evaluate_run(run)
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)
-    print(f"\ndm-mapping (seed {seed}): {len(ds.scans)} scans, {ds.duration():.0f} s simulated in {t_sim:.1f} s; "
+    print(f"\n{world} (seed {seed}): {len(ds.scans)} scans, {ds.duration():.0f} s simulated in {t_sim:.1f} s; "
           f"{len(ds.events)} events; VO guess: {guess}")
     print(_row("solution", ["RPE/s trans", "(median)", "RPE/s rot", "(median)", "ATE rmse", "ATE max", "ms/pair"]))
     print(_row("", ["rmse [cm]", "[cm]", "rmse [deg]", "[deg]", "[m]", "[m]", ""]))
@@ -131,7 +138,8 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int) -> dict
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", default="intel,fr079,dm-mapping", help="comma-separated: intel, fr079, dm-mapping")
+    ap.add_argument("--only", default="intel,fr079,dm-mapping,real-quirks",
+                    help="comma-separated: intel, fr079, dm-mapping, real-quirks")
     ap.add_argument("--guess", default="robust", choices=["robust", "encoder", "constant-velocity", "none"])
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds of dm-mapping (default: all)")
     ap.add_argument("--seed", type=int, default=1)
@@ -146,8 +154,8 @@ def main(argv=None) -> int:
         for w in which:
             if w in REAL:
                 results[w] = bench_real(w, work, args.guess)
-            elif w == "dm-mapping":
-                results[w] = bench_sim(work, args.guess, args.duration, args.seed)
+            elif w in SIM_WORLDS:
+                results[w] = bench_sim(work, args.guess, args.duration, args.seed, w)
             else:
                 print(f"unknown benchmark {w!r}", file=sys.stderr)
                 return 2

@@ -5,6 +5,11 @@ Prints, per variant, the median microseconds per scan pair and pairs per second 
 single-threaded, and the ratio against the baseline run in this process on the same pairs. Also compares the
 nearest-neighbour search methods of the core (angular order, kd-tree, grid, brute force).
 
+Also, per real log: the robust guess policy's cost against the encoder policy on the same pairs (all pairs, and
+the pairs where its hypotheses agree and one match is made), and ``navscope.match`` on one pair from Python
+against the same pair inside ``navscope.odometry`` (medians of the per-call wall time and of the core's per-pair
+time, which includes preparing the model scan). Speed ratios are measured in this process, alternating.
+
 Usage: .venv/bin/python benchmarks/bench_match.py [--pairs N] [--quick]
 """
 
@@ -26,6 +31,8 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 # Targets from the issue
 TARGET_RATIO = 20.0
+TARGET_ROBUST_COST = 1.3  # robust policy per pair vs encoder policy, where the hypotheses agree
+TARGET_MATCH_COST = 1.3  # navscope.match per pair vs the same pair inside odometry
 TARGET_NN_DIST_360_US = 100.0
 CSM_PLICP_MS = {"intel": 0.17, "fr079": 0.72}  # Censi's CSM, measured on the same kind of scans (361 beams)
 
@@ -196,6 +203,42 @@ def run_dataset(name: str, scans: Scans, guesses: np.ndarray, n_pairs: int) -> d
     return res
 
 
+def policy_and_api(name: str, scans: Scans, guesses: np.ndarray, n_pairs: int, rounds: int = 3) -> dict:
+    """Robust vs encoder policy per pair, and navscope.match vs the same pair inside odometry."""
+    n_pairs = min(n_pairs, len(scans) - 1)
+    sc = subset(scans, n_pairs + 1)
+    g = guesses[:n_pairs]
+    pts = [np.ascontiguousarray(sc.points(k)) for k in range(n_pairs + 1)]
+    out: dict = {}
+    print(f"  guess policy and API cost ({n_pairs} pairs, median of per-pair core times, min over {rounds} rounds):")
+    for v in ("plicp-at", "nn-dist"):
+        enc_t, rob_t, agree_t, enc_agree_t, match_t = [], [], [], [], []
+        for _ in range(rounds):
+            e = navscope.odometry(sc, v, g, guess_policy="encoder").diagnostics
+            r = navscope.odometry(sc, v, g, guess_policy="robust").diagnostics
+            one = np.asarray(r["hypotheses"]) == 1
+            enc_t.append(np.median(e["time_us"]))
+            rob_t.append(np.median(r["time_us"]))
+            agree_t.append(np.median(np.asarray(r["time_us"])[one]))
+            enc_agree_t.append(np.median(np.asarray(e["time_us"])[one]))
+            walls = []
+            for k in range(1, n_pairs + 1):
+                t0 = time.perf_counter()
+                navscope.match(pts[k], pts[k - 1], v, guess=g[k - 1])
+                walls.append(time.perf_counter() - t0)
+            match_t.append(np.median(walls) * 1e6)
+        multi = float(np.mean(~one))
+        rob_all = min(rob_t) / min(enc_t)
+        rob_agree = min(agree_t) / min(enc_agree_t)
+        api = min(match_t) / min(enc_t)
+        out[v] = {"robust_all": rob_all, "robust_agree": rob_agree, "match_vs_odometry": api, "multi": multi}
+        print(f"    {v:9s} robust / encoder: {rob_all:.2f}x over all pairs ({100 * multi:.1f} % matched more than "
+              f"once), {rob_agree:.2f}x where they agree (target <= {TARGET_ROBUST_COST}); navscope.match "
+              f"{min(match_t):.1f} us vs {min(enc_t):.1f} us inside odometry: {api:.2f}x (target <= "
+              f"{TARGET_MATCH_COST})")  # fmt: skip
+    return out
+
+
 def nn_micro(scans: Scans) -> None:
     """Nearest-neighbour search alone: ns per query (index build included), one scan against the next."""
     a = scans.points(0)
@@ -232,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
         sc, odom = read_flaser(path, n + 1)
         results[name] = run_dataset(name, sc, odom_increments(odom), n)
         nn_micro(sc)
+        results[name]["policy"] = policy_and_api(name, sc, odom_increments(odom), min(n, 500))
     sc, inc = synthetic_1081(min(n, 300) + 1)
     results["synthetic-1081"] = run_dataset("synthetic-1081 (270 deg, 1 cm noise)", sc, inc, min(n, 300))
     nn_micro(sc)
@@ -239,12 +283,19 @@ def main(argv: list[str] | None = None) -> int:
     print("\n== targets")
     ok = True
     for name, r in results.items():
-        for label, v in (("nn-dist (same algorithm)", "nn-dist"), ("slowest variant", max(navscope.VARIANTS, key=r.get))):
+        slowest = max(navscope.VARIANTS, key=lambda k: r[k])
+        for label, v in (("nn-dist (same algorithm)", "nn-dist"), ("slowest variant", slowest)):
             ratio = r["baseline"] / r[v]
             good = ratio >= TARGET_RATIO
             ok &= good
             print(f"  {name:16s} {label:25s} {v:12s} {r[v]:8.1f} us -> {ratio:6.1f}x the baseline "
                   f"(target >= {TARGET_RATIO:.0f}x): {'ok' if good else 'MISSED'}")  # fmt: skip
+    for name, r in results.items():
+        for v, c in r.get("policy", {}).items():
+            good = c["robust_agree"] <= TARGET_ROBUST_COST and c["match_vs_odometry"] <= TARGET_MATCH_COST
+            ok &= good
+            print(f"  {name:16s} {v:9s} robust policy {c['robust_agree']:.2f}x where hypotheses agree, navscope.match "
+                  f"{c['match_vs_odometry']:.2f}x odometry's per pair (targets <= 1.3x): {'ok' if good else 'MISSED'}")
     if "fr079" in results:
         v = results["fr079"]["nn-dist"]
         good = v <= TARGET_NN_DIST_360_US

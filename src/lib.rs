@@ -235,6 +235,11 @@ fn parse_previous(p: Option<(f64, f64, f64)>) -> PyResult<Option<Pose2>> {
     Ok(p)
 }
 
+/// (dmax, mu, sigma, branch, n_kept) of one Zhang update.
+type ZhangOut = (f64, f64, f64, u8, usize);
+/// (row index, distance, ns per query) of `nearest`.
+type NearestOut<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64);
+
 type OdoOut<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyDict>, Bound<'py, PyDict>);
 
 fn odo_output<'py>(py: Python<'py>, o: &navscope_core::Odometry) -> PyResult<OdoOut<'py>> {
@@ -350,7 +355,7 @@ fn zhang_threshold(
     resolution: f64,
     xi_bins: usize,
     xi_valley_ratio: f64,
-) -> PyResult<Option<(f64, f64, f64, u8, usize)>> {
+) -> PyResult<Option<ZhangOut>> {
     if xi_bins < 2 {
         return Err(PyValueError::new_err("xi_bins: must be at least 2"));
     }
@@ -372,7 +377,7 @@ fn nearest<'py>(
     queries: PyReadonlyArray2<'py, f64>,
     method: &str,
     repeats: usize,
-) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64)> {
+) -> PyResult<NearestOut<'py>> {
     let m = NnMethod::parse(method).map_err(core_err)?;
     let mp = xy_rows(&model, "model")?;
     let q = xy_rows(&queries, "queries")?;

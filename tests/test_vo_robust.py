@@ -141,6 +141,10 @@ def test_interlacing_is_in_the_laser_metadata_and_found(quirky):
     est = estimate_interlace(quirky)
     assert est["interlaced"] and est["sweeps"] == 2
     assert est["offset_s"] == pytest.approx(0.012, abs=0.002)
+    # `navscope info` says it
+    from navscope.io.info import summarize
+
+    assert summarize(quirky)["scans"]["interlace"]["interlaced"]
 
 
 def test_plain_worlds_keep_their_behaviour():

@@ -38,6 +38,7 @@ a per-point cache that proves by the triangle inequality when the previous answe
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -88,7 +89,9 @@ class Trace(Mapping[str, np.ndarray]):
     """Per-iteration columns of one match, as numpy arrays (``trace["n_valid"]``, ...)."""
 
     def __init__(self, columns: Mapping[str, np.ndarray]):
-        self._c = {k: np.asarray(v) for k, v in columns.items() if k != "pair"}
+        c = dict(columns)
+        c.pop("pair", None)
+        self._c = c
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self._c[key]
@@ -146,31 +149,12 @@ class MatchResult:
 
     @classmethod
     def _from_core(cls, d: dict[str, Any], variant: str) -> "MatchResult":
+        # the core's dict holds Python floats, ints, bools, strings, tuples and numpy arrays already
         return cls(
-            pose=tuple(float(v) for v in d["pose"]),  # type: ignore[arg-type]
-            converged=bool(d["converged"]),
-            reason=str(d["reason"]),
-            iterations=int(d["iterations"]),
-            n_points=int(d["n_points"]),
-            n_candidates=int(d["n_candidates"]),
-            n_valid=int(d["n_valid"]),
-            residual=float(d["residual"]),
-            dmax=float(d["dmax"]),
-            eigenvalues=d["eigenvalues"],
-            eigenvectors=d["eigenvectors"],
-            condition=float(d["condition"]),
-            weak_direction=d["weak_direction"],
-            covariance=d["covariance"],
-            hessian=d["hessian"],
-            char_len=float(d["char_len"]),
-            guess=tuple(float(v) for v in d["guess"]),  # type: ignore[arg-type]
-            time_us=float(d["time_us"]),
-            variant=variant,
-            trace=Trace(d["trace"]),
-            inliers=int(d["inliers"]),
-            hypothesis=str(d["hypothesis"]),
-            hypotheses=int(d["hypotheses"]),
-            spread=(float(d["spread_t"]), float(d["spread_theta"])),
+            d["pose"], d["converged"], d["reason"], d["iterations"], d["n_points"], d["n_candidates"],
+            d["n_valid"], d["residual"], d["dmax"], d["eigenvalues"], d["eigenvectors"], d["condition"],
+            d["weak_direction"], d["covariance"], d["hessian"], d["char_len"], d["guess"], d["time_us"], variant,
+            Trace(d["trace"]), d["inliers"], d["hypothesis"], d["hypotheses"], (d["spread_t"], d["spread_theta"]),
         )
 
 
@@ -251,6 +235,8 @@ def _core_params(p: IcpParams) -> dict[str, Any]:
 
 
 def _xy(a: Any, what: str) -> np.ndarray:
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 2 and a.shape[1] == 2:
+        return a
     try:
         arr = np.asarray(a, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -265,6 +251,13 @@ def _xy(a: Any, what: str) -> np.ndarray:
 
 
 def _guess(g: Any, what: str = "guess") -> tuple[float, float, float]:
+    if (isinstance(g, (tuple, list)) or (isinstance(g, np.ndarray) and g.ndim == 1)) and len(g) == 3:
+        try:  # the common case, without building arrays
+            x, y, t = float(g[0]), float(g[1]), float(g[2])
+            if math.isfinite(x) and math.isfinite(y) and math.isfinite(t):
+                return (x, y, t)
+        except (TypeError, ValueError):
+            pass
     try:
         v = np.asarray(g, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:

@@ -424,6 +424,7 @@ fn solve_point_to_point(data: &Scan, corr: &[Corr], dmax: f64) -> Option<Pose2> 
 /// quadratic with a Lagrange multiplier and a quartic). Here t is eliminated in closed form, which leaves
 /// a trigonometric polynomial of degree 2 in phi on the unit circle; its global minimum is bracketed by
 /// sampling and polished by Newton's method to machine precision.
+#[allow(clippy::needless_range_loop)] // index loops over a 4x4 matrix read as the algebra does
 fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose2> {
     let mut mm = [[0.0f64; 4]; 4];
     let mut v = [0.0f64; 4];
@@ -456,7 +457,7 @@ fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose
     let ridge = 1e-10 * (mm[0][0] + mm[1][1]).max(1e-300);
     let a = [[mm[0][0] + ridge, mm[0][1]], [mm[1][0], mm[1][1] + ridge]];
     let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-    if !(det > 0.0) {
+    if det.is_nan() || det <= 0.0 {
         return None;
     }
     let ai = [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]];
@@ -507,7 +508,7 @@ fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose
         let (s2, c2) = (2.0 * sn * c, c * c - sn * sn);
         let d1 = (s[1][1] - s[0][0]) * s2 + 2.0 * s01 * c2 - h[0] * sn + h[1] * c;
         let d2 = 2.0 * (s[1][1] - s[0][0]) * c2 - 4.0 * s01 * s2 - h[0] * c - h[1] * sn;
-        if !(d2 > 0.0) {
+        if d2.is_nan() || d2 <= 0.0 {
             break;
         }
         let next = phi - d1 / d2;
@@ -699,7 +700,7 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
         // settled is not enough: enough of the data must be used, and the geometry must fix the pose
         if (out.n_valid as f64) < params.min_valid_ratio * out.n_points as f64 {
             reason = Reason::TooFewCorrespondences;
-        } else if !(out.condition <= params.max_condition) {
+        } else if out.condition.is_nan() || out.condition > params.max_condition {
             reason = Reason::Degenerate;
         }
     }

@@ -5,6 +5,7 @@ pub type M3 = [[f64; 3]; 3];
 /// Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations.
 /// Returns eigenvalues in ascending order and the matching unit eigenvectors as the columns of `V`
 /// (`vecs[i][k]` = component i of eigenvector k).
+#[allow(clippy::needless_range_loop)] // Jacobi rotations index rows and columns as the algebra does
 pub fn sym_eig3(a: &M3) -> ([f64; 3], M3) {
     let mut m = *a;
     let mut v: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];

@@ -349,7 +349,7 @@ impl AngularIndex {
             let cross = q[0] * u[3] - q[1] * u[2];
             let dot = q[0] * u[2] + q[1] * u[3];
             // rounding can make a point at exactly the query's bearing look "below": tolerate it here
-            if !(dot > 0.0) || cross < -tol {
+            if dot.is_nan() || dot <= 0.0 || cross < -tol {
                 break;
             }
             let c = cross.max(0.0);
@@ -369,7 +369,7 @@ impl AngularIndex {
             let u = self.pu[k];
             let cross = q[0] * u[3] - q[1] * u[2];
             let dot = q[0] * u[2] + q[1] * u[3];
-            if !(dot > 0.0) || cross > tol {
+            if dot.is_nan() || dot <= 0.0 || cross > tol {
                 break;
             }
             let c = cross.min(0.0);

@@ -8,7 +8,10 @@
 //! converged one if any, the one with the most data points within `inlier_radius` of the model (the given
 //! guess's result is kept unless another has more than `hypothesis_margin` of the data points more), then
 //! the smaller residual. A pair where none converged keeps `converged = false` with its reason (failed).
-//! Without given guesses, `robust` is `constant-velocity` (there is no given increment to check).
+//! Without given guesses, `robust` is `constant-velocity` (there is no given increment to check). Its
+//! prediction is the previous pair's estimate when that pair converged with at least half of its data points
+//! within `inlier_radius` of the model; after a pair that did not, there is none (the given guess, or zero
+//! motion, is used alone).
 
 use std::time::Instant;
 
@@ -46,6 +49,13 @@ fn better(a: &MatchResult, b: &MatchResult, margin: f64) -> bool {
 fn close(a: &Pose2, b: &Pose2, p: &IcpParams) -> bool {
     ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt() <= p.hypothesis_t
         && wrap_angle(a.theta - b.theta).abs() <= p.hypothesis_theta
+}
+
+/// Whether a pair's estimate may predict the next under the robust policy: it converged with at least half of
+/// its data points within `inlier_radius` of the model. A prediction from a wrong match would carry its error
+/// into the next pair.
+fn trusted(r: &MatchResult) -> bool {
+    r.converged && 2 * r.inliers >= r.n_points
 }
 
 /// Match one pair by the guess policy: `given` the pair's own guess (None: zero motion), `prev` the previous
@@ -146,7 +156,10 @@ pub fn odometry_with(
         };
         let build_us = t0.elapsed().as_secs_f64() * 1e6;
         let given = guesses.and_then(|g| g.get(k - 1).copied());
-        let prev = results.last().map(|r| r.pose).or(previous);
+        let prev = match results.last() {
+            Some(r) => (params.guess_policy != GuessPolicy::Robust || trusted(r)).then_some(r.pose),
+            None => previous,
+        };
         let mut r = match_pair(&scans[k], model, variant, params, given, prev, &mut ws);
         r.time_us += build_us;
         let last = poses[k - 1];
@@ -180,7 +193,7 @@ impl StreamMatcher {
         let out = self.prev.as_ref().map(|model| {
             let mut r = match_pair(&scan, model, self.variant, &self.params, guess, self.last, &mut self.ws);
             self.pose = self.pose.compose(&r.pose);
-            self.last = Some(r.pose);
+            self.last = (self.params.guess_policy != GuessPolicy::Robust || trusted(&r)).then_some(r.pose);
             r.time_us = 0.0;
             r
         });

@@ -47,7 +47,7 @@ impl PolarGeometry {
                 "scan geometry: angle_min={angle_min} and angle_increment={angle_increment} must be finite, the increment non-zero"
             )));
         }
-        if range_min.is_nan() || range_max.is_nan() || !(range_max > range_min) {
+        if range_min.is_nan() || range_max.is_nan() || range_max <= range_min {
             return Err(CoreError::Input(format!(
                 "scan geometry: range_max ({range_max}) must be greater than range_min ({range_min})"
             )));
@@ -78,21 +78,20 @@ impl Scan {
                 rows.push(i as u32);
             }
         }
-        // angular step: median per-row angle difference of consecutive valid points
+        // bearings once; the angular step is the median per-row bearing difference of consecutive valid
+        // points (a point at the origin has no bearing and is left out)
+        let bearing: Vec<f64> = pts.iter().map(|p| p[1].atan2(p[0])).collect();
         let mut steps: Vec<f64> = Vec::with_capacity(pts.len());
         for k in 1..pts.len() {
             let (a, b) = (pts[k - 1], pts[k]);
             if a[0] == 0.0 && a[1] == 0.0 || b[0] == 0.0 && b[1] == 0.0 {
                 continue;
             }
-            let cross = a[0] * b[1] - a[1] * b[0];
-            let dot = a[0] * b[0] + a[1] * b[1];
-            let da = cross.atan2(dot).abs();
+            let da = crate::se2::wrap_angle(bearing[k] - bearing[k - 1]).abs();
             let dr = (rows[k] - rows[k - 1]) as f64;
             steps.push(da / dr);
         }
         let step = median(&mut steps);
-        let bearing = pts.iter().map(|p| p[1].atan2(p[0])).collect();
         let mut s = Scan { pts, rows, n_rows: xy.len(), resolution: 0.0, angle_step: step, bearing };
         s.resolution = s.compute_resolution();
         s

@@ -32,7 +32,7 @@ fn xi_valley_of<I: Iterator<Item = f64> + Clone>(d: I, bins: usize, ratio: f64, 
     if !any {
         return 0.0;
     }
-    if !(hi > lo) {
+    if hi.is_nan() || lo.is_nan() || hi <= lo {
         return hi;
     }
     let w = (hi - lo) / bins as f64;
