@@ -5,8 +5,8 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use navscope_core::{
-    match_scans, odometry_with, zhang_update, CoreError, GuessPolicy, IcpParams, MatchResult, Model, NnIndex, NnMethod,
-    PolarGeometry, Pose2, Scan, StreamMatcher, Variant, Workspace,
+    match_scans, odometry_with, zhang_update, CoreError, GuessPolicy, IcpParams, MatchResult,
+    Model, NnIndex, NnMethod, PolarGeometry, Pose2, Scan, StreamMatcher, Variant, Workspace,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -20,14 +20,15 @@ fn core_err(e: CoreError) -> PyErr {
 
 /// Run `f` without the GIL and without letting a panic escape.
 fn guarded<T: Send, F: FnOnce() -> T + Send>(py: Python<'_>, what: &str, f: F) -> PyResult<T> {
-    py.detach(|| catch_unwind(AssertUnwindSafe(f))).map_err(|e| {
-        let msg = e
-            .downcast_ref::<String>()
-            .cloned()
-            .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
-            .unwrap_or_else(|| "unknown panic".into());
-        PyRuntimeError::new_err(format!("internal error in navscope core ({what}): {msg}"))
-    })
+    py.detach(|| catch_unwind(AssertUnwindSafe(f)))
+        .map_err(|e| {
+            let msg = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            PyRuntimeError::new_err(format!("internal error in navscope core ({what}): {msg}"))
+        })
 }
 
 fn parse_params(d: Option<&Bound<'_, PyDict>>) -> PyResult<IcpParams> {
@@ -77,17 +78,26 @@ fn parse_params(d: Option<&Bound<'_, PyDict>>) -> PyResult<IcpParams> {
 fn xy_rows(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 2]>> {
     let s = a.shape();
     if s[1] != 2 {
-        return Err(PyValueError::new_err(format!("{what}: expected an (N, 2) array, got shape ({}, {})", s[0], s[1])));
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected an (N, 2) array, got shape ({}, {})",
+            s[0], s[1]
+        )));
     }
     let v = a.as_array();
     Ok((0..s[0]).map(|i| [v[[i, 0]], v[[i, 1]]]).collect())
 }
 
 fn m3<'py>(py: Python<'py>, m: &[[f64; 3]; 3]) -> Bound<'py, numpy::PyArray2<f64>> {
-    Array2::from_shape_vec((3, 3), m.iter().flatten().copied().collect()).expect("3x3").into_pyarray(py)
+    Array2::from_shape_vec((3, 3), m.iter().flatten().copied().collect())
+        .expect("3x3")
+        .into_pyarray(py)
 }
 
-fn trace_dict<'py>(py: Python<'py>, rs: &[&MatchResult], pair_base: usize) -> PyResult<Bound<'py, PyDict>> {
+fn trace_dict<'py>(
+    py: Python<'py>,
+    rs: &[&MatchResult],
+    pair_base: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let n: usize = rs.iter().map(|r| r.trace.len()).sum();
     let mut pair = Vec::with_capacity(n);
     let mut it = Vec::with_capacity(n);
@@ -120,7 +130,17 @@ fn trace_dict<'py>(py: Python<'py>, rs: &[&MatchResult], pair_base: usize) -> Py
     d.set_item("iteration", PyArray1::from_vec(py, it))?;
     d.set_item("n_candidates", PyArray1::from_vec(py, nc))?;
     d.set_item("n_valid", PyArray1::from_vec(py, nv))?;
-    let names = ["dmax", "mean_dist", "median_dist", "step_dx", "step_dy", "step_dtheta", "x", "y", "theta"];
+    let names = [
+        "dmax",
+        "mean_dist",
+        "median_dist",
+        "step_dx",
+        "step_dy",
+        "step_dtheta",
+        "x",
+        "y",
+        "theta",
+    ];
     for (name, c) in names.iter().zip(cols) {
         d.set_item(*name, PyArray1::from_vec(py, c))?;
     }
@@ -129,24 +149,62 @@ fn trace_dict<'py>(py: Python<'py>, rs: &[&MatchResult], pair_base: usize) -> Py
 
 fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let ints = |f: &dyn Fn(&MatchResult) -> i64| PyArray1::from_vec(py, rs.iter().map(|r| f(r)).collect());
-    let flts = |f: &dyn Fn(&MatchResult) -> f64| PyArray1::from_vec(py, rs.iter().map(|r| f(r)).collect());
-    d.set_item("pair", PyArray1::from_vec(py, (0..rs.len() as i64).collect()))?;
-    d.set_item("converged", PyArray1::from_vec(py, rs.iter().map(|r| r.converged).collect()))?;
-    d.set_item("reason", PyList::new(py, rs.iter().map(|r| r.reason.name()))?)?;
+    let ints =
+        |f: &dyn Fn(&MatchResult) -> i64| PyArray1::from_vec(py, rs.iter().map(|r| f(r)).collect());
+    let flts =
+        |f: &dyn Fn(&MatchResult) -> f64| PyArray1::from_vec(py, rs.iter().map(|r| f(r)).collect());
+    d.set_item(
+        "pair",
+        PyArray1::from_vec(py, (0..rs.len() as i64).collect()),
+    )?;
+    d.set_item(
+        "converged",
+        PyArray1::from_vec(py, rs.iter().map(|r| r.converged).collect()),
+    )?;
+    d.set_item(
+        "reason",
+        PyList::new(py, rs.iter().map(|r| r.reason.name()))?,
+    )?;
     d.set_item("iterations", ints(&|r| r.iterations as i64))?;
     d.set_item("n_points", ints(&|r| r.n_points as i64))?;
     d.set_item("n_candidates", ints(&|r| r.n_candidates as i64))?;
     d.set_item("n_valid", ints(&|r| r.n_valid as i64))?;
-    d.set_item("valid_ratio", flts(&|r| if r.n_points > 0 { r.n_valid as f64 / r.n_points as f64 } else { 0.0 }))?;
+    d.set_item(
+        "valid_ratio",
+        flts(&|r| {
+            if r.n_points > 0 {
+                r.n_valid as f64 / r.n_points as f64
+            } else {
+                0.0
+            }
+        }),
+    )?;
     d.set_item(
         "rejection_ratio",
-        flts(&|r| if r.n_candidates > 0 { 1.0 - r.n_valid as f64 / r.n_candidates as f64 } else { 1.0 }),
+        flts(&|r| {
+            if r.n_candidates > 0 {
+                1.0 - r.n_valid as f64 / r.n_candidates as f64
+            } else {
+                1.0
+            }
+        }),
     )?;
     d.set_item("residual", flts(&|r| r.residual))?;
     d.set_item("inliers", ints(&|r| r.inliers as i64))?;
-    d.set_item("inlier_ratio", flts(&|r| if r.n_points > 0 { r.inliers as f64 / r.n_points as f64 } else { 0.0 }))?;
-    d.set_item("hypothesis", PyList::new(py, rs.iter().map(|r| r.hypothesis.name()))?)?;
+    d.set_item(
+        "inlier_ratio",
+        flts(&|r| {
+            if r.n_points > 0 {
+                r.inliers as f64 / r.n_points as f64
+            } else {
+                0.0
+            }
+        }),
+    )?;
+    d.set_item(
+        "hypothesis",
+        PyList::new(py, rs.iter().map(|r| r.hypothesis.name()))?,
+    )?;
     d.set_item("hypotheses", ints(&|r| r.hypotheses as i64))?;
     d.set_item("spread_t", flts(&|r| r.spread_t))?;
     d.set_item("spread_theta", flts(&|r| r.spread_theta))?;
@@ -194,7 +252,10 @@ fn result_dict<'py>(py: Python<'py>, r: &MatchResult) -> PyResult<Bound<'py, PyD
     d.set_item("dmax", r.dmax)?;
     d.set_item("hessian", m3(py, &r.hessian))?;
     d.set_item("char_len", r.char_len)?;
-    d.set_item("eigenvalues", PyArray1::from_vec(py, r.eigenvalues.to_vec()))?;
+    d.set_item(
+        "eigenvalues",
+        PyArray1::from_vec(py, r.eigenvalues.to_vec()),
+    )?;
     d.set_item("eigenvectors", m3(py, &r.eigenvectors))?;
     d.set_item("condition", r.condition)?;
     d.set_item("weak_direction", PyArray1::from_vec(py, r.weak.to_vec()))?;
@@ -208,7 +269,10 @@ fn pose3(g: (f64, f64, f64)) -> Pose2 {
     Pose2::new(g.0, g.1, g.2)
 }
 
-fn parse_guesses(g: Option<PyReadonlyArray2<'_, f64>>, n_pairs: usize) -> PyResult<Option<Vec<Pose2>>> {
+fn parse_guesses(
+    g: Option<PyReadonlyArray2<'_, f64>>,
+    n_pairs: usize,
+) -> PyResult<Option<Vec<Pose2>>> {
     let Some(g) = g else { return Ok(None) };
     let s = g.shape();
     if s[1] != 3 || s[0] != n_pairs {
@@ -220,9 +284,13 @@ fn parse_guesses(g: Option<PyReadonlyArray2<'_, f64>>, n_pairs: usize) -> PyResu
         )));
     }
     let v = g.as_array();
-    let out: Vec<Pose2> = (0..s[0]).map(|i| Pose2::new(v[[i, 0]], v[[i, 1]], v[[i, 2]])).collect();
+    let out: Vec<Pose2> = (0..s[0])
+        .map(|i| Pose2::new(v[[i, 0]], v[[i, 1]], v[[i, 2]]))
+        .collect();
     if let Some(i) = out.iter().position(|p| !p.is_finite()) {
-        return Err(PyValueError::new_err(format!("guesses: row {i} is not finite")));
+        return Err(PyValueError::new_err(format!(
+            "guesses: row {i} is not finite"
+        )));
     }
     Ok(Some(out))
 }
@@ -230,7 +298,9 @@ fn parse_guesses(g: Option<PyReadonlyArray2<'_, f64>>, n_pairs: usize) -> PyResu
 fn parse_previous(p: Option<(f64, f64, f64)>) -> PyResult<Option<Pose2>> {
     let p = p.map(pose3);
     if p.is_some_and(|g| !g.is_finite()) {
-        return Err(PyValueError::new_err("previous: must be three finite numbers"));
+        return Err(PyValueError::new_err(
+            "previous: must be three finite numbers",
+        ));
     }
     Ok(p)
 }
@@ -240,12 +310,19 @@ type ZhangOut = (f64, f64, f64, u8, usize);
 /// (row index, distance, ns per query) of `nearest`.
 type NearestOut<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64);
 
-type OdoOut<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyDict>, Bound<'py, PyDict>);
+type OdoOut<'py> = (
+    Bound<'py, numpy::PyArray2<f64>>,
+    Bound<'py, PyDict>,
+    Bound<'py, PyDict>,
+);
 
 fn odo_output<'py>(py: Python<'py>, o: &navscope_core::Odometry) -> PyResult<OdoOut<'py>> {
-    let poses = Array2::from_shape_vec((o.poses.len(), 3), o.poses.iter().flat_map(|p| [p.x, p.y, p.theta]).collect())
-        .expect("N x 3")
-        .into_pyarray(py);
+    let poses = Array2::from_shape_vec(
+        (o.poses.len(), 3),
+        o.poses.iter().flat_map(|p| [p.x, p.y, p.theta]).collect(),
+    )
+    .expect("N x 3")
+    .into_pyarray(py);
     let rs: Vec<&MatchResult> = o.results.iter().collect();
     Ok((poses, diag_dict(py, &rs)?, trace_dict(py, &rs, 0)?))
 }
@@ -303,7 +380,8 @@ fn odometry_polar<'py>(
     let mut scans = Vec::with_capacity(s[0]);
     if s[0] > 0 {
         // beam directions once for the whole log; rows read in place when contiguous
-        let geom = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, s[1]).map_err(core_err)?;
+        let geom = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, s[1])
+            .map_err(core_err)?;
         let mut row: Vec<f64> = Vec::new();
         for x in r.rows() {
             scans.push(match x.as_slice() {
@@ -316,7 +394,9 @@ fn odometry_polar<'py>(
             });
         }
     }
-    let o = guarded(py, "odometry", move || odometry_with(&scans, v, &p, g.as_deref(), prev))?;
+    let o = guarded(py, "odometry", move || {
+        odometry_with(&scans, v, &p, g.as_deref(), prev)
+    })?;
     odo_output(py, &o)
 }
 
@@ -361,10 +441,15 @@ fn zhang_threshold(
     }
     let d = distances.as_array();
     if d.iter().any(|x| !x.is_finite() || *x < 0.0) {
-        return Err(PyValueError::new_err("distances: must be finite and non-negative"));
+        return Err(PyValueError::new_err(
+            "distances: must be finite and non-negative",
+        ));
     }
     let v: Vec<f64> = d.iter().copied().collect();
-    Ok(zhang_update(&v, dmax_prev, resolution, xi_bins, xi_valley_ratio).map(|u| (u.dmax, u.mu, u.sigma, u.branch, u.n_kept)))
+    Ok(
+        zhang_update(&v, dmax_prev, resolution, xi_bins, xi_valley_ratio)
+            .map(|u| (u.dmax, u.mu, u.sigma, u.branch, u.n_kept)),
+    )
 }
 
 /// Nearest model point of every query with one search method, and the time it took (ns per query, best
@@ -399,7 +484,11 @@ fn nearest<'py>(
         }
         (idx, dist, best)
     })?;
-    Ok((PyArray1::from_vec(py, idx), PyArray1::from_vec(py, dist), ns))
+    Ok((
+        PyArray1::from_vec(py, idx),
+        PyArray1::from_vec(py, dist),
+        ns,
+    ))
 }
 
 /// Streaming matcher: one scan in, its pose and the meta-data of its match out.
@@ -415,7 +504,9 @@ impl PyStreamMatcher {
     fn new(variant: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let v = Variant::parse(variant).map_err(core_err)?;
         let p = parse_params(params)?;
-        Ok(PyStreamMatcher { inner: StreamMatcher::new(v, p) })
+        Ok(PyStreamMatcher {
+            inner: StreamMatcher::new(v, p),
+        })
     }
 
     /// Add a scan as (N, 2) points; returns the match dict against the previous scan, or None for the first.
@@ -450,7 +541,8 @@ impl PyStreamMatcher {
         guess: Option<(f64, f64, f64)>,
     ) -> PyResult<Option<Bound<'py, PyDict>>> {
         let row: Vec<f64> = ranges.as_array().iter().copied().collect();
-        let scan = Scan::from_polar(&row, angle_min, angle_increment, range_min, range_max).map_err(core_err)?;
+        let scan = Scan::from_polar(&row, angle_min, angle_increment, range_min, range_max)
+            .map_err(core_err)?;
         let g = guess.map(pose3);
         if g.is_some_and(|g| !g.is_finite()) {
             return Err(PyValueError::new_err("guess: must be three finite numbers"));

@@ -7,12 +7,20 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use navscope_core::{match_scans, odometry, IcpParams, Model, NnIndex, NnMethod, Pose2, Scan, Surfaces, Variant, Workspace};
+use navscope_core::{
+    match_scans, odometry, IcpParams, Model, NnIndex, NnMethod, Pose2, Scan, Surfaces, Variant,
+    Workspace,
+};
 
 /// The measured work, kept out of line so that an instruction counter can be limited to it
 /// (`valgrind --tool=callgrind --toggle-collect='profile_odometry::run*'`).
 #[inline(never)]
-fn run(scans: &[Scan], variant: Variant, params: &IcpParams, guesses: &[Pose2]) -> navscope_core::Odometry {
+fn run(
+    scans: &[Scan],
+    variant: Variant,
+    params: &IcpParams,
+    guesses: &[Pose2],
+) -> navscope_core::Odometry {
     odometry(scans, variant, params, Some(guesses))
 }
 
@@ -28,14 +36,19 @@ fn main() {
     let mut scans = Vec::new();
     let mut guesses = Vec::new();
     for line in text.lines() {
-        let v: Vec<f64> = line.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect();
         if v.len() < 4 {
             continue;
         }
         guesses.push(Pose2::new(v[0], v[1], v[2]));
         let r = &v[3..];
         let inc = std::f64::consts::PI / r.len() as f64;
-        scans.push(Scan::from_polar(r, -std::f64::consts::FRAC_PI_2, inc, 0.01, 40.0).expect("scan"));
+        scans.push(
+            Scan::from_polar(r, -std::f64::consts::FRAC_PI_2, inc, 0.01, 40.0).expect("scan"),
+        );
     }
     if scans.len() < 2 {
         eprintln!("need at least two scans");
@@ -69,18 +82,33 @@ fn main() {
     let model_us = per_scan(tb);
     let tb = Instant::now();
     for s in &scans {
-        black_box(Surfaces::new(s, params.gap_min, params.gap_ratio, params.normal_window));
+        black_box(Surfaces::new(
+            s,
+            params.gap_min,
+            params.gap_ratio,
+            params.normal_window,
+        ));
     }
     let surf_us = per_scan(tb);
     let tb = Instant::now();
     for s in &scans {
-        black_box(NnIndex::build_with_bearings(&s.pts, Some(&s.bearing), params.nn_search));
+        black_box(NnIndex::build_with_bearings(
+            &s.pts,
+            Some(&s.bearing),
+            params.nn_search,
+        ));
     }
-    println!("model preparation {model_us:.1} us/scan (surfaces {surf_us:.1}, index {:.1})", per_scan(tb));
+    println!(
+        "model preparation {model_us:.1} us/scan (surfaces {surf_us:.1}, index {:.1})",
+        per_scan(tb)
+    );
     let mut ws = Workspace::new();
     for k in 1..scans.len() {
         let model = Model::new(scans[k - 1].clone(), &params);
         match_scans(&scans[k], &model, variant, &params, guesses[k], &mut ws);
     }
-    println!("nearest-neighbour cache: {} answers, {} full searches", ws.cache_hits, ws.searches);
+    println!(
+        "nearest-neighbour cache: {} answers, {} full searches",
+        ws.cache_hits, ws.searches
+    );
 }

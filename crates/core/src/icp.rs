@@ -27,7 +27,14 @@ impl Model {
     /// the segment and normal neighbours of a point come from its own sweep.
     pub fn new(scan: Scan, p: &IcpParams) -> Model {
         let scan = if p.sweeps > 1 {
-            let mut s = Scan { pts: Vec::new(), rows: Vec::new(), n_rows: 0, resolution: 0.0, angle_step: 0.0, bearing: Vec::new() };
+            let mut s = Scan {
+                pts: Vec::new(),
+                rows: Vec::new(),
+                n_rows: 0,
+                resolution: 0.0,
+                angle_step: 0.0,
+                bearing: Vec::new(),
+            };
             scan.by_sweep_into(p.sweeps, &mut s);
             s
         } else {
@@ -42,19 +49,35 @@ impl Model {
     pub fn rebuild(&mut self, scan: &Scan, p: &IcpParams) {
         if p.sweeps > 1 {
             scan.by_sweep_into(p.sweeps, &mut self.scan);
-            self.surf.rebuild_swept(&self.scan, p.gap_min, p.gap_ratio, p.normal_window, p.sweeps);
-            self.index.rebuild(&self.scan.pts, Some(&self.scan.bearing), p.nn_search);
+            self.surf.rebuild_swept(
+                &self.scan,
+                p.gap_min,
+                p.gap_ratio,
+                p.normal_window,
+                p.sweeps,
+            );
+            self.index
+                .rebuild(&self.scan.pts, Some(&self.scan.bearing), p.nn_search);
             return;
         }
         // field by field, so that the vectors keep their allocations (a derived clone_from would not)
-        let Scan { pts, rows, n_rows, resolution, angle_step, bearing } = scan;
+        let Scan {
+            pts,
+            rows,
+            n_rows,
+            resolution,
+            angle_step,
+            bearing,
+        } = scan;
         let me = &mut self.scan;
         me.pts.clone_from(pts);
         me.rows.clone_from(rows);
         me.bearing.clone_from(bearing);
         (me.n_rows, me.resolution, me.angle_step) = (*n_rows, *resolution, *angle_step);
-        self.surf.rebuild(&self.scan, p.gap_min, p.gap_ratio, p.normal_window);
-        self.index.rebuild(&self.scan.pts, Some(&self.scan.bearing), p.nn_search);
+        self.surf
+            .rebuild(&self.scan, p.gap_min, p.gap_ratio, p.normal_window);
+        self.index
+            .rebuild(&self.scan.pts, Some(&self.scan.bearing), p.nn_search);
     }
 }
 
@@ -206,7 +229,12 @@ struct NnCache {
     s: f64,
 }
 
-const NO_CACHE: NnCache = NnCache { q: [f64::NAN, f64::NAN], i1: u32::MAX, i2: u32::MAX, s: f64::NEG_INFINITY };
+const NO_CACHE: NnCache = NnCache {
+    q: [f64::NAN, f64::NAN],
+    i1: u32::MAX,
+    i2: u32::MAX,
+    s: f64::NEG_INFINITY,
+};
 
 impl Workspace {
     pub fn new() -> Self {
@@ -228,13 +256,24 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// The nearest-neighbour search looks only within `gate` of the point (plus, for the segment associations,
 /// the longest segment of the model): a pair farther than that could not pass the threshold (for `interp` and
 /// `plicp`: it would extrapolate a segment by more than its own length), so it is no candidate.
-fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate: f64, ws: &mut Workspace) -> usize {
+fn associate(
+    data: &Scan,
+    pose: &Pose2,
+    model: &Model,
+    assoc: Association,
+    gate: f64,
+    ws: &mut Workspace,
+) -> usize {
     let radius = match assoc {
         Association::Nn => gate,
         _ => gate + model.surf.max_link,
     };
     // inclusive of the gate itself (a pair at exactly dmax is kept), also when the gate is 0
-    let r2max = if radius.is_finite() { radius * radius * (1.0 + 1e-12) + f64::MIN_POSITIVE } else { f64::INFINITY };
+    let r2max = if radius.is_finite() {
+        radius * radius * (1.0 + 1e-12) + f64::MIN_POSITIVE
+    } else {
+        f64::INFINITY
+    };
     let n = data.len();
     // the buffers keep their length between calls of one match: written in place, no pushes
     ws.tp.resize(n, [0.0; 2]);
@@ -271,13 +310,22 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
             let q1 = mp[j];
             match assoc {
                 Association::Nn => {
-                    cr = Corr { ok: true, j: j as u32, target: q1, normal: [0.0; 2], d: d2.sqrt() };
+                    cr = Corr {
+                        ok: true,
+                        j: j as u32,
+                        target: q1,
+                        normal: [0.0; 2],
+                        d: d2.sqrt(),
+                    };
                 }
                 Association::Interp => {
                     // the closest point of the model polyline at j: the projection onto each linked segment
                     // (j-1, j) and (j, j+1), clamped to the segment, the nearer of the two
                     let mut best: Option<([f64; 2], f64)> = None;
-                    for (ok, q2) in [(j > 0 && link[j - 1], j.wrapping_sub(1)), (j + 1 < m && link[j], j + 1)] {
+                    for (ok, q2) in [
+                        (j > 0 && link[j - 1], j.wrapping_sub(1)),
+                        (j + 1 < m && link[j], j + 1),
+                    ] {
                         if !ok {
                             continue;
                         }
@@ -294,7 +342,13 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
                         }
                     }
                     if let Some((qc, d2)) = best {
-                        cr = Corr { ok: true, j: j as u32, target: qc, normal: [0.0; 2], d: d2.sqrt() };
+                        cr = Corr {
+                            ok: true,
+                            j: j as u32,
+                            target: qc,
+                            normal: [0.0; 2],
+                            d: d2.sqrt(),
+                        };
                     }
                 }
                 Association::Plicp => {
@@ -320,7 +374,13 @@ fn associate(data: &Scan, pose: &Pose2, model: &Model, assoc: Association, gate:
                             let w = sub(q, q1);
                             let l = ee.sqrt();
                             let nrm = [-e[1] / l, e[0] / l];
-                            cr = Corr { ok: true, j: j as u32, target: q1, normal: nrm, d: dot(nrm, w).abs() };
+                            cr = Corr {
+                                ok: true,
+                                j: j as u32,
+                                target: q1,
+                                normal: nrm,
+                                d: dot(nrm, w).abs(),
+                            };
                         }
                     }
                 }
@@ -372,13 +432,22 @@ fn cached_nearest(
             }
             if best.0 < lim * lim {
                 *hits += 1;
-                return if best.0 < r2max { Some((best.1, best.0)) } else { None };
+                return if best.0 < r2max {
+                    Some((best.1, best.0))
+                } else {
+                    None
+                };
             }
         }
     }
     *searches += 1;
     let b = model.index.nearest2(q, r2max, hint);
-    *c = NnCache { q, i1: b.i, i2: b.i2, s: b.d3.sqrt() };
+    *c = NnCache {
+        q,
+        i1: b.i,
+        i2: b.i2,
+        s: b.d3.sqrt(),
+    };
     b.found()
 }
 
@@ -416,7 +485,11 @@ fn solve_point_to_point(data: &Scan, corr: &[Corr], dmax: f64) -> Option<Pose2> 
     }
     let theta = (sxy - syx).atan2(sxx + syy);
     let (s, co) = theta.sin_cos();
-    Some(Pose2::new(mx - (co * px - s * py), my - (s * px + co * py), theta))
+    Some(Pose2::new(
+        mx - (co * px - s * py),
+        my - (s * px + co * py),
+        theta,
+    ))
 }
 
 /// Exact minimiser of the point-to-line cost sum (n^T (R p' + t - q))^2 for fixed segments, over the
@@ -435,7 +508,12 @@ fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose
         }
         let p = tp[i];
         let nr = c.normal;
-        let a = [nr[0], nr[1], nr[0] * p[0] + nr[1] * p[1], -nr[0] * p[1] + nr[1] * p[0]];
+        let a = [
+            nr[0],
+            nr[1],
+            nr[0] * p[0] + nr[1] * p[1],
+            -nr[0] * p[1] + nr[1] * p[0],
+        ];
         let b = dot(nr, c.target);
         for r in 0..4 {
             for k in r..4 {
@@ -460,7 +538,10 @@ fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose
     if det.is_nan() || det <= 0.0 {
         return None;
     }
-    let ai = [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]];
+    let ai = [
+        [a[1][1] / det, -a[0][1] / det],
+        [-a[1][0] / det, a[0][0] / det],
+    ];
     let b = [[mm[0][2], mm[0][3]], [mm[1][2], mm[1][3]]];
     let d = [[mm[2][2], mm[2][3]], [mm[3][2], mm[3][3]]];
     let g1 = [-2.0 * v[0], -2.0 * v[1]];
@@ -478,11 +559,19 @@ fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose
             s[r][k] = d[r][k] - (b[0][r] * aib[0][k] + b[1][r] * aib[1][k]);
         }
     }
-    let aig1 = [ai[0][0] * g1[0] + ai[0][1] * g1[1], ai[1][0] * g1[0] + ai[1][1] * g1[1]];
-    let h = [g2[0] - (b[0][0] * aig1[0] + b[1][0] * aig1[1]), g2[1] - (b[0][1] * aig1[0] + b[1][1] * aig1[1])];
+    let aig1 = [
+        ai[0][0] * g1[0] + ai[0][1] * g1[1],
+        ai[1][0] * g1[0] + ai[1][1] * g1[1],
+    ];
+    let h = [
+        g2[0] - (b[0][0] * aig1[0] + b[1][0] * aig1[1]),
+        g2[1] - (b[0][1] * aig1[0] + b[1][1] * aig1[1]),
+    ];
     let s01 = 0.5 * (s[0][1] + s[1][0]);
     // f(phi) = s00 c^2 + 2 s01 c s + s11 s^2 + h0 c + h1 s
-    let f = |c: f64, sn: f64| s[0][0] * c * c + 2.0 * s01 * c * sn + s[1][1] * sn * sn + h[0] * c + h[1] * sn;
+    let f = |c: f64, sn: f64| {
+        s[0][0] * c * c + 2.0 * s01 * c * sn + s[1][1] * sn * sn + h[0] * c + h[1] * sn
+    };
     const NS: usize = 48;
     let mut best_k = 0;
     let mut best_f = f64::INFINITY;
@@ -551,8 +640,14 @@ fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose
         phi = 0.5 * (a + bb);
     }
     let (sn, c) = phi.sin_cos();
-    let rhs = [b[0][0] * c + b[0][1] * sn + 0.5 * g1[0], b[1][0] * c + b[1][1] * sn + 0.5 * g1[1]];
-    let t = [-(ai[0][0] * rhs[0] + ai[0][1] * rhs[1]), -(ai[1][0] * rhs[0] + ai[1][1] * rhs[1])];
+    let rhs = [
+        b[0][0] * c + b[0][1] * sn + 0.5 * g1[0],
+        b[1][0] * c + b[1][1] * sn + 0.5 * g1[1],
+    ];
+    let t = [
+        -(ai[0][0] * rhs[0] + ai[0][1] * rhs[1]),
+        -(ai[1][0] * rhs[0] + ai[1][1] * rhs[1]),
+    ];
     Some(Pose2::new(t[0], t[1], phi))
 }
 
@@ -580,7 +675,11 @@ fn mean_median(d: &[f64], dmax: f64, kept: &mut Vec<u64>) -> (usize, f64, f64) {
     let (lower, x, _) = buf.select_nth_unstable(m);
     let mut med = f64::from_bits(*x);
     if n % 2 == 0 {
-        let lo = lower.iter().copied().max().map_or(f64::NEG_INFINITY, f64::from_bits);
+        let lo = lower
+            .iter()
+            .copied()
+            .max()
+            .map_or(f64::NEG_INFINITY, f64::from_bits);
         med = 0.5 * (med + lo);
     }
     (n, mean, med)
@@ -592,12 +691,27 @@ fn nan3() -> M3 {
 
 /// Match `data` against `model` from `guess`. Never panics on finite or non-finite input; a match that
 /// cannot be made returns `converged = false` with its reason and a finite pose (the guess or last estimate).
-pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpParams, guess: Pose2, ws: &mut Workspace) -> MatchResult {
+pub fn match_scans(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    params: &IcpParams,
+    guess: Pose2,
+    ws: &mut Workspace,
+) -> MatchResult {
     let t0 = Instant::now();
-    let guess = if guess.is_finite() { guess } else { Pose2::IDENTITY };
+    let guess = if guess.is_finite() {
+        guess
+    } else {
+        Pose2::IDENTITY
+    };
     let mut pose = guess;
     let mut trace: Vec<IterRecord> = Vec::with_capacity(params.max_iterations.min(24));
-    let res = if data.resolution > 0.0 { data.resolution } else { model.scan.resolution };
+    let res = if data.resolution > 0.0 {
+        data.resolution
+    } else {
+        model.scan.resolution
+    };
     let mut dmax = match variant.threshold {
         Threshold::Dist => params.dmax,
         Threshold::At => (params.dmax0_factor * res).max(params.dmax0_min),
@@ -616,7 +730,14 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
         for it in 1..=params.max_iterations as u32 {
             let n_cand = associate(data, &pose, model, variant.assoc, dmax, ws);
             if variant.threshold == Threshold::At {
-                match zhang_update_with(&ws.dist, dmax, res, params.xi_bins, params.xi_valley_ratio, &mut ws.bins) {
+                match zhang_update_with(
+                    &ws.dist,
+                    dmax,
+                    res,
+                    params.xi_bins,
+                    params.xi_valley_ratio,
+                    &mut ws.bins,
+                ) {
                     // never below a micrometre: on exactly matching points mu = sigma = 0 would otherwise
                     // make the rule reject pairs on rounding alone
                     Some(u) => dmax = u.dmax.max(DMAX_FLOOR),
@@ -654,26 +775,37 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
             }
             let new_pose = match variant.assoc {
                 Association::Nn | Association::Interp => solve_point_to_point(data, &ws.corr, dmax),
-                Association::Plicp => solve_point_to_line(&ws.tp, &ws.corr, dmax).map(|inc| inc.compose(&pose)),
+                Association::Plicp => {
+                    solve_point_to_line(&ws.tp, &ws.corr, dmax).map(|inc| inc.compose(&pose))
+                }
             };
             let Some(new_pose) = new_pose else {
                 trace.push(rec);
                 reason = Reason::TooFewCorrespondences;
                 break;
             };
-            let step = Pose2::new(new_pose.x - pose.x, new_pose.y - pose.y, wrap_angle(new_pose.theta - pose.theta));
+            let step = Pose2::new(
+                new_pose.x - pose.x,
+                new_pose.y - pose.y,
+                wrap_angle(new_pose.theta - pose.theta),
+            );
             rec.step = step;
             rec.pose = new_pose;
             trace.push(rec);
             let off_t = ((new_pose.x - guess.x).powi(2) + (new_pose.y - guess.y).powi(2)).sqrt();
             let off_r = wrap_angle(new_pose.theta - guess.theta).abs();
-            if !new_pose.is_finite() || off_t > params.max_correction_t || off_r > params.max_correction_theta {
+            if !new_pose.is_finite()
+                || off_t > params.max_correction_t
+                || off_r > params.max_correction_theta
+            {
                 reason = Reason::Diverged;
                 pose = guess;
                 break;
             }
             pose = new_pose;
-            let small = |s: &Pose2| (s.x * s.x + s.y * s.y).sqrt() < params.eps_t && s.theta.abs() < params.eps_theta;
+            let small = |s: &Pose2| {
+                (s.x * s.x + s.y * s.y).sqrt() < params.eps_t && s.theta.abs() < params.eps_theta
+            };
             if small(&step) {
                 reason = Reason::Converged;
                 break;
@@ -682,13 +814,21 @@ pub fn match_scans(data: &Scan, model: &Model, variant: Variant, params: &IcpPar
             let hl = history.len();
             if hl >= 2 {
                 let back = history[..hl - 1].iter().any(|h| {
-                    small(&Pose2::new(pose.x - h.x, pose.y - h.y, wrap_angle(pose.theta - h.theta)))
+                    small(&Pose2::new(
+                        pose.x - h.x,
+                        pose.y - h.y,
+                        wrap_angle(pose.theta - h.theta),
+                    ))
                 });
                 if back {
                     // a limit cycle (the pair set flips at the threshold): settled when its steps are tiny
                     let tiny = (step.x * step.x + step.y * step.y).sqrt() < 100.0 * params.eps_t
                         && step.theta.abs() < 100.0 * params.eps_theta;
-                    reason = if tiny { Reason::Converged } else { Reason::Oscillation };
+                    reason = if tiny {
+                        Reason::Converged
+                    } else {
+                        Reason::Oscillation
+                    };
                     break;
                 }
             }
@@ -731,13 +871,28 @@ fn diagnostics(
         // every data point has a nearest model point, so all are candidates; only the pairs within dmax
         // are used below, and those a search bounded by dmax finds exactly (the far points' searches,
         // the costliest, are not needed)
-        associate(data, &pose, model, variant.assoc, dmax.max(inlier_radius), ws);
+        associate(
+            data,
+            &pose,
+            model,
+            variant.assoc,
+            dmax.max(inlier_radius),
+            ws,
+        );
         data.len()
     } else {
         associate(data, &pose, model, variant.assoc, f64::INFINITY, ws)
     };
-    let (n_valid, residual, _) = if n_cand > 0 { mean_median(&ws.dist, dmax, &mut ws.kept) } else { (0, f64::NAN, f64::NAN) };
-    let inliers = if n_cand > 0 { ws.dist.iter().map(|&d| (d <= inlier_radius) as u32).sum() } else { 0 };
+    let (n_valid, residual, _) = if n_cand > 0 {
+        mean_median(&ws.dist, dmax, &mut ws.kept)
+    } else {
+        (0, f64::NAN, f64::NAN)
+    };
+    let inliers = if n_cand > 0 {
+        ws.dist.iter().map(|&d| (d <= inlier_radius) as u32).sum()
+    } else {
+        0
+    };
     let mut h = [[0.0f64; 3]; 3];
     let (mut e, mut k, mut r2sum) = (0.0, 0usize, 0.0);
     if n_cand > 0 {
@@ -764,7 +919,11 @@ fn diagnostics(
             k += 1;
         }
     }
-    let l = if k > 0 && r2sum > 0.0 { (r2sum / k as f64).sqrt() } else { 1.0 };
+    let l = if k > 0 && r2sum > 0.0 {
+        (r2sum / k as f64).sqrt()
+    } else {
+        1.0
+    };
     let sc = [1.0, 1.0, 1.0 / l];
     let mut hs = h;
     for r in 0..3 {
@@ -774,11 +933,17 @@ fn diagnostics(
     }
     let (w, v) = sym_eig3(&hs);
     let mut weak = [v[0][0], v[1][0], v[2][0]];
-    let imax = (0..3).max_by(|&a, &b| weak[a].abs().total_cmp(&weak[b].abs())).unwrap_or(0);
+    let imax = (0..3)
+        .max_by(|&a, &b| weak[a].abs().total_cmp(&weak[b].abs()))
+        .unwrap_or(0);
     if weak[imax] < 0.0 {
         weak = [-weak[0], -weak[1], -weak[2]];
     }
-    let condition = if w[0] > 0.0 { w[2] / w[0] } else { f64::INFINITY };
+    let condition = if w[0] > 0.0 {
+        w[2] / w[0]
+    } else {
+        f64::INFINITY
+    };
     let covariance = if k > 3 && w[0] > 0.0 {
         let sigma2 = e / (k - 3) as f64;
         let mut cv = [[0.0; 3]; 3];
@@ -831,13 +996,28 @@ mod tests {
     fn scan(seed: u64) -> Scan {
         let mut st = seed;
         let mut rnd = move || {
-            st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((st >> 11) as f64) / ((1u64 << 53) as f64)
         };
         let r: Vec<f64> = (0..360)
-            .map(|j| if j % 50 == 7 { f64::NAN } else { 2.0 + (j / 40) as f64 * 0.4 + 0.05 * rnd() })
+            .map(|j| {
+                if j % 50 == 7 {
+                    f64::NAN
+                } else {
+                    2.0 + (j / 40) as f64 * 0.4 + 0.05 * rnd()
+                }
+            })
             .collect();
-        Scan::from_polar(&r, -std::f64::consts::PI, std::f64::consts::PI / 180.0, 0.0, 30.0).unwrap()
+        Scan::from_polar(
+            &r,
+            -std::f64::consts::PI,
+            std::f64::consts::PI / 180.0,
+            0.0,
+            30.0,
+        )
+        .unwrap()
     }
 
     /// The cached association equals a fresh one (cache cleared) at every pose of a converging sequence,
@@ -846,7 +1026,10 @@ mod tests {
     fn cached_association_is_exact() {
         let data = scan(1);
         for method in [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid] {
-            let p = IcpParams { nn_search: method, ..IcpParams::default() };
+            let p = IcpParams {
+                nn_search: method,
+                ..IcpParams::default()
+            };
             let model = Model::new(scan(2), &p);
             for assoc in [Association::Nn, Association::Interp, Association::Plicp] {
                 let mut ws = Workspace::new();
@@ -886,10 +1069,17 @@ mod tests {
             let fresh = Model::new(s.clone(), &p);
             assert_eq!(m.scan.pts, fresh.scan.pts);
             assert_eq!(m.scan.bearing, fresh.scan.bearing);
-            assert_eq!((m.scan.rows.clone(), m.scan.n_rows), (fresh.scan.rows.clone(), fresh.scan.n_rows));
+            assert_eq!(
+                (m.scan.rows.clone(), m.scan.n_rows),
+                (fresh.scan.rows.clone(), fresh.scan.n_rows)
+            );
             assert_eq!(m.surf.link, fresh.surf.link);
             assert_eq!(m.surf.max_link.to_bits(), fresh.surf.max_link.to_bits());
-            let bits = |v: &[[f64; 2]]| v.iter().map(|x| (x[0].to_bits(), x[1].to_bits())).collect::<Vec<_>>();
+            let bits = |v: &[[f64; 2]]| {
+                v.iter()
+                    .map(|x| (x[0].to_bits(), x[1].to_bits()))
+                    .collect::<Vec<_>>()
+            };
             assert_eq!(bits(&m.surf.normals), bits(&fresh.surf.normals));
             for k in 0..200 {
                 let q = [-3.0 + 0.03 * k as f64, 2.5 - 0.02 * k as f64];
@@ -902,23 +1092,39 @@ mod tests {
     fn point_to_line_solve_is_the_exact_minimiser() {
         // points on three non-parallel lines, moved by a known increment: the solve returns it exactly
         let truth = Pose2::new(0.12, -0.07, 0.2);
-        let lines = [([0.0, 3.0], [1.0, 0.0]), ([4.0, 0.0], [0.0, 1.0]), ([-2.0, -2.0], [0.6, -0.8])];
+        let lines = [
+            ([0.0, 3.0], [1.0, 0.0]),
+            ([4.0, 0.0], [0.0, 1.0]),
+            ([-2.0, -2.0], [0.6, -0.8]),
+        ];
         let mut tp = Vec::new();
         let mut corr = Vec::new();
         let inv = truth.inverse();
         for (q, dir) in lines {
             for k in -5..=5 {
-                let m = [q[0] + 0.3 * k as f64 * dir[0], q[1] + 0.3 * k as f64 * dir[1]];
+                let m = [
+                    q[0] + 0.3 * k as f64 * dir[0],
+                    q[1] + 0.3 * k as f64 * dir[1],
+                ];
                 // the data point is the model point moved back, then slid along its line
                 let p = inv.apply([m[0] + 0.05 * dir[0], m[1] + 0.05 * dir[1]]);
                 tp.push(p);
-                corr.push(Corr { ok: true, j: 0, target: m, normal: [-dir[1], dir[0]], d: 0.0 });
+                corr.push(Corr {
+                    ok: true,
+                    j: 0,
+                    target: m,
+                    normal: [-dir[1], dir[0]],
+                    d: 0.0,
+                });
             }
         }
         // exact up to the 1e-10 relative ridge on the translation (which the ICP loop, solving for ever
         // smaller increments, removes)
         let inc = solve_point_to_line(&tp, &corr, 1.0).unwrap();
-        assert!((inc.x - truth.x).abs() < 1e-9 && (inc.y - truth.y).abs() < 1e-9, "{inc:?}");
+        assert!(
+            (inc.x - truth.x).abs() < 1e-9 && (inc.y - truth.y).abs() < 1e-9,
+            "{inc:?}"
+        );
         assert!((inc.theta - truth.theta).abs() < 1e-9);
     }
 }

@@ -65,7 +65,10 @@ pub fn solve2(a: [[f64; 2]; 2], b: [f64; 2]) -> Option<[f64; 2]> {
     if det == 0.0 || !det.is_finite() {
         return None;
     }
-    Some([(a[1][1] * b[0] - a[0][1] * b[1]) / det, (-a[1][0] * b[0] + a[0][0] * b[1]) / det])
+    Some([
+        (a[1][1] * b[0] - a[0][1] * b[1]) / det,
+        (-a[1][0] * b[0] + a[0][0] * b[1]) / det,
+    ])
 }
 
 #[cfg(test)]

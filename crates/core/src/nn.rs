@@ -52,7 +52,13 @@ pub struct Nn2 {
 impl Nn2 {
     #[inline]
     fn empty(r2max: f64) -> Nn2 {
-        Nn2 { i: u32::MAX, d1: r2max, i2: u32::MAX, d2: r2max, d3: r2max }
+        Nn2 {
+            i: u32::MAX,
+            d1: r2max,
+            i2: u32::MAX,
+            d2: r2max,
+            d3: r2max,
+        }
     }
     /// Insert a candidate at squared distance `d`. Written as selects, not branches: whether a point is
     /// among the nearest three is data-dependent and mispredicts often in the walks.
@@ -61,9 +67,27 @@ impl Nn2 {
         let lt1 = d < self.d1;
         let lt2 = d < self.d2;
         let lt3 = d < self.d3;
-        let d3 = if lt2 { self.d2 } else if lt3 { d } else { self.d3 };
-        let d2 = if lt1 { self.d1 } else if lt2 { d } else { self.d2 };
-        let i2 = if lt1 { self.i } else if lt2 { i } else { self.i2 };
+        let d3 = if lt2 {
+            self.d2
+        } else if lt3 {
+            d
+        } else {
+            self.d3
+        };
+        let d2 = if lt1 {
+            self.d1
+        } else if lt2 {
+            d
+        } else {
+            self.d2
+        };
+        let i2 = if lt1 {
+            self.i
+        } else if lt2 {
+            i
+        } else {
+            self.i2
+        };
         let d1 = if lt1 { d } else { self.d1 };
         let i1 = if lt1 { i } else { self.i };
         self.d3 = d3;
@@ -112,7 +136,11 @@ impl NnIndex {
         }
     }
 
-    pub fn build_with_bearings(pts: &[[f64; 2]], bearings: Option<&[f64]>, method: NnMethod) -> NnIndex {
+    pub fn build_with_bearings(
+        pts: &[[f64; 2]],
+        bearings: Option<&[f64]>,
+        method: NnMethod,
+    ) -> NnIndex {
         match method {
             NnMethod::Angular => NnIndex::Angular(AngularIndex::with_bearings(pts, bearings)),
             NnMethod::KdTree => NnIndex::KdTree(KdTree::new(pts)),
@@ -336,7 +364,11 @@ impl AngularIndex {
             *hint = u32::MAX;
             return brute2(&self.all, q, r2max);
         }
-        let hinted = if (*hint as usize) < n && n > 2 { self.start_from(q, *hint as usize) } else { None };
+        let hinted = if (*hint as usize) < n && n > 2 {
+            self.start_from(q, *hint as usize)
+        } else {
+            None
+        };
         let s = match hinted {
             Some(s) => s,
             None => self.start(q[1].atan2(q[0])),
@@ -415,21 +447,41 @@ const KD_LEAF: usize = 8;
 
 impl KdTree {
     pub fn new(pts: &[[f64; 2]]) -> KdTree {
-        let mut items: Vec<([f64; 2], u32)> = pts.iter().enumerate().map(|(i, p)| (*p, i as u32)).collect();
+        let mut items: Vec<([f64; 2], u32)> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (*p, i as u32))
+            .collect();
         let mut nodes = Vec::with_capacity(2 * pts.len() / KD_LEAF + 2);
         if !items.is_empty() {
             Self::build(&mut items, 0, &mut nodes);
         }
-        KdTree { xy: items.iter().map(|t| t.0).collect(), ids: items.iter().map(|t| t.1).collect(), nodes }
+        KdTree {
+            xy: items.iter().map(|t| t.0).collect(),
+            ids: items.iter().map(|t| t.1).collect(),
+            nodes,
+        }
     }
 
     fn build(items: &mut [([f64; 2], u32)], offset: usize, nodes: &mut Vec<KdNode>) -> u32 {
         let me = nodes.len() as u32;
         if items.len() <= KD_LEAF {
-            nodes.push(KdNode { lo: offset as u32, hi: (offset + items.len()) as u32, axis: 2, split: 0.0, left: 0, right: 0 });
+            nodes.push(KdNode {
+                lo: offset as u32,
+                hi: (offset + items.len()) as u32,
+                axis: 2,
+                split: 0.0,
+                left: 0,
+                right: 0,
+            });
             return me;
         }
-        let (mut lx, mut hx, mut ly, mut hy) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut lx, mut hx, mut ly, mut hy) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for (p, _) in items.iter() {
             lx = lx.min(p[0]);
             hx = hx.max(p[0]);
@@ -440,7 +492,14 @@ impl KdTree {
         let mid = items.len() / 2;
         items.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]));
         let split = items[mid].0[axis];
-        nodes.push(KdNode { lo: 0, hi: 0, axis: axis as u8, split, left: 0, right: 0 });
+        nodes.push(KdNode {
+            lo: 0,
+            hi: 0,
+            axis: axis as u8,
+            split,
+            left: 0,
+            right: 0,
+        });
         let (l, r) = items.split_at_mut(mid);
         let left = Self::build(l, offset, nodes);
         let right = Self::build(r, offset + mid, nodes);
@@ -478,7 +537,11 @@ impl KdTree {
                 continue;
             }
             let diff = q[node.axis as usize] - node.split;
-            let (near, far) = if diff < 0.0 { (node.left, node.right) } else { (node.right, node.left) };
+            let (near, far) = if diff < 0.0 {
+                (node.left, node.right)
+            } else {
+                (node.right, node.left)
+            };
             // far first on the stack so that near is popped first
             stack[sp] = (far, diff * diff);
             stack[sp + 1] = (near, 0.0);
@@ -505,7 +568,12 @@ pub struct Grid {
 impl Grid {
     pub fn new(pts: &[[f64; 2]]) -> Grid {
         let n = pts.len().max(1);
-        let (mut lx, mut hx, mut ly, mut hy) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut lx, mut hx, mut ly, mut hy) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for p in pts {
             lx = lx.min(p[0]);
             hx = hx.max(p[0]);
@@ -513,7 +581,16 @@ impl Grid {
             hy = hy.max(p[1]);
         }
         if pts.is_empty() {
-            return Grid { x0: 0.0, y0: 0.0, h: 1.0, nx: 1, ny: 1, start: vec![0, 0], xy: vec![], ids: vec![] };
+            return Grid {
+                x0: 0.0,
+                y0: 0.0,
+                h: 1.0,
+                nx: 1,
+                ny: 1,
+                start: vec![0, 0],
+                xy: vec![],
+                ids: vec![],
+            };
         }
         let (wx, wy) = ((hx - lx).max(1e-9), (hy - ly).max(1e-9));
         // points of a scan lie on curves: aim at about one point per occupied cell, capped at 4n cells
@@ -549,7 +626,16 @@ impl Grid {
             xy[k] = *p;
             ids[k] = i as u32;
         }
-        Grid { x0: lx, y0: ly, h, nx, ny, start: count, xy, ids }
+        Grid {
+            x0: lx,
+            y0: ly,
+            h,
+            nx,
+            ny,
+            start: count,
+            xy,
+            ids,
+        }
     }
 
     pub fn nearest(&self, q: [f64; 2]) -> Option<(u32, f64)> {
@@ -611,7 +697,9 @@ mod tests {
         // a polygonal room-like scan with some clutter, deterministic
         let mut s = seed;
         let mut rnd = move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 11) as f64) / ((1u64 << 53) as f64)
         };
         (0..n)
@@ -627,13 +715,19 @@ mod tests {
     fn methods_agree_with_brute_force() {
         for seed in 0..5 {
             let pts = scan_like(300, seed);
-            let idx: Vec<NnIndex> =
-                [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid].iter().map(|m| NnIndex::build(&pts, *m)).collect();
+            let idx: Vec<NnIndex> = [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid]
+                .iter()
+                .map(|m| NnIndex::build(&pts, *m))
+                .collect();
             let mut s = seed + 100;
             for _ in 0..2000 {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let u = ((s >> 11) as f64) / ((1u64 << 53) as f64);
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let v = ((s >> 11) as f64) / ((1u64 << 53) as f64);
                 let q = [-8.0 + 16.0 * u, -8.0 + 16.0 * v];
                 let (_, bd) = brute(&pts, q).unwrap();
@@ -669,15 +763,23 @@ mod tests {
     #[test]
     fn bounded_search_and_hints() {
         let pts = scan_like(400, 7);
-        let idx: Vec<NnIndex> = [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid, NnMethod::Brute]
-            .iter()
-            .map(|m| NnIndex::build(&pts, *m))
-            .collect();
+        let idx: Vec<NnIndex> = [
+            NnMethod::Angular,
+            NnMethod::KdTree,
+            NnMethod::Grid,
+            NnMethod::Brute,
+        ]
+        .iter()
+        .map(|m| NnIndex::build(&pts, *m))
+        .collect();
         let mut hints = vec![u32::MAX; pts.len()];
         // queries: the model points shifted a little, twice (the second pass uses the hints of the first)
         for pass in 0..3 {
             for (k, p) in pts.iter().enumerate() {
-                let q = [p[0] + 0.03 * (pass as f64) - 0.02, p[1] - 0.05 + 0.02 * (k % 5) as f64];
+                let q = [
+                    p[0] + 0.03 * (pass as f64) - 0.02,
+                    p[1] - 0.05 + 0.02 * (k % 5) as f64,
+                ];
                 for r in [0.01f64, 0.1, 1.0, f64::INFINITY] {
                     let want = brute_within(&pts, q, r * r).map(|x| x.1);
                     for ix in &idx {
@@ -696,7 +798,12 @@ mod tests {
     #[test]
     fn second_nearest_is_a_true_bound() {
         let pts = scan_like(300, 3);
-        for m in [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid, NnMethod::Brute] {
+        for m in [
+            NnMethod::Angular,
+            NnMethod::KdTree,
+            NnMethod::Grid,
+            NnMethod::Brute,
+        ] {
             let ix = NnIndex::build(&pts, m);
             let mut h = u32::MAX;
             for k in 0..500 {
@@ -707,7 +814,10 @@ mod tests {
                     ds.sort_by(|a, b| a.total_cmp(b));
                     let want = |k: usize| if ds[k] < r2max { ds[k] } else { r2max };
                     assert!((b.d1 - want(0)).abs() <= 1e-12, "{m:?} {k} {b:?}");
-                    assert!((b.d2 - want(1)).abs() <= 1e-12 && (b.d3 - want(2)).abs() <= 1e-12, "{m:?} {k} {b:?}");
+                    assert!(
+                        (b.d2 - want(1)).abs() <= 1e-12 && (b.d3 - want(2)).abs() <= 1e-12,
+                        "{m:?} {k} {b:?}"
+                    );
                     if b.i2 != u32::MAX {
                         assert!((d2(pts[b.i2 as usize], q) - b.d2).abs() <= 1e-12);
                     }
@@ -718,7 +828,12 @@ mod tests {
 
     #[test]
     fn empty_and_origin() {
-        for m in [NnMethod::Angular, NnMethod::KdTree, NnMethod::Grid, NnMethod::Brute] {
+        for m in [
+            NnMethod::Angular,
+            NnMethod::KdTree,
+            NnMethod::Grid,
+            NnMethod::Brute,
+        ] {
             assert!(NnIndex::build(&[], m).nearest([1.0, 0.0]).is_none());
             let ix = NnIndex::build(&[[0.0, 0.0], [1.0, 1.0]], m);
             assert_eq!(ix.nearest([0.1, 0.0]).unwrap().0, 0);

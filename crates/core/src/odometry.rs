@@ -34,7 +34,11 @@ fn better(a: &MatchResult, b: &MatchResult, margin: f64) -> bool {
     if a.converged != b.converged {
         return a.converged;
     }
-    let m = if b.hypothesis == Hypothesis::Given { margin } else { 0.0 };
+    let m = if b.hypothesis == Hypothesis::Given {
+        margin
+    } else {
+        0.0
+    };
     let (ai, bi) = (a.inliers as f64, b.inliers as f64);
     if ai > bi + m {
         return true;
@@ -76,7 +80,12 @@ pub fn match_pair(
         (p, _) => p,
     };
     let given = given.filter(|g| g.is_finite()).unwrap_or(Pose2::IDENTITY);
-    let spread = |a: &Pose2, b: &Pose2| (((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt(), wrap_angle(a.theta - b.theta).abs());
+    let spread = |a: &Pose2, b: &Pose2| {
+        (
+            ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt(),
+            wrap_angle(a.theta - b.theta).abs(),
+        )
+    };
     let (st, sth) = prev.map_or((0.0, 0.0), |c| spread(&given, &c));
     let one = |g: Pose2, h: Hypothesis, ws: &mut Workspace| {
         let mut r = match_scans(data, model, variant, params, g, ws);
@@ -101,7 +110,10 @@ pub fn match_pair(
             let mut tried = 1;
             let zero = Pose2::IDENTITY;
             let zero_new = !close(&zero, &given, params) && !close(&zero, &cv, params);
-            let extra = [(cv, Hypothesis::ConstantVelocity, true), (zero, Hypothesis::Zero, zero_new)];
+            let extra = [
+                (cv, Hypothesis::ConstantVelocity, true),
+                (zero, Hypothesis::Zero, zero_new),
+            ];
             for (g, h, go) in extra {
                 if !go {
                     continue;
@@ -123,7 +135,12 @@ pub fn match_pair(
 /// Match every scan against the one before it. `guesses[k-1]` is the given guess of scan k in the frame
 /// of scan k-1 (identity when absent); the guess policy of `params` decides what is matched from (see the
 /// module doc). `time_us` of a pair includes preparing its model scan.
-pub fn odometry(scans: &[Scan], variant: Variant, params: &IcpParams, guesses: Option<&[Pose2]>) -> Odometry {
+pub fn odometry(
+    scans: &[Scan],
+    variant: Variant,
+    params: &IcpParams,
+    guesses: Option<&[Pose2]>,
+) -> Odometry {
     odometry_with(scans, variant, params, guesses, None)
 }
 
@@ -183,7 +200,15 @@ pub struct StreamMatcher {
 
 impl StreamMatcher {
     pub fn new(variant: Variant, params: IcpParams) -> StreamMatcher {
-        StreamMatcher { variant, params, prev: None, pose: Pose2::IDENTITY, last: None, count: 0, ws: Workspace::new() }
+        StreamMatcher {
+            variant,
+            params,
+            prev: None,
+            pose: Pose2::IDENTITY,
+            last: None,
+            count: 0,
+            ws: Workspace::new(),
+        }
     }
 
     /// Add a scan; returns its match against the previous scan (None for the first scan). The guess policy
@@ -191,9 +216,18 @@ impl StreamMatcher {
     pub fn push(&mut self, scan: Scan, guess: Option<Pose2>) -> Option<MatchResult> {
         let t0 = Instant::now();
         let out = self.prev.as_ref().map(|model| {
-            let mut r = match_pair(&scan, model, self.variant, &self.params, guess, self.last, &mut self.ws);
+            let mut r = match_pair(
+                &scan,
+                model,
+                self.variant,
+                &self.params,
+                guess,
+                self.last,
+                &mut self.ws,
+            );
             self.pose = self.pose.compose(&r.pose);
-            self.last = (self.params.guess_policy != GuessPolicy::Robust || trusted(&r)).then_some(r.pose);
+            self.last =
+                (self.params.guess_policy != GuessPolicy::Robust || trusted(&r)).then_some(r.pose);
             r.time_us = 0.0;
             r
         });

@@ -41,12 +41,20 @@ impl Variant {
             "nn" => Association::Nn,
             "interp" => Association::Interp,
             "plicp" => Association::Plicp,
-            _ => return Err(CoreError::Param(format!("variant: unknown association {a:?} in {s:?} (nn, interp, plicp)"))),
+            _ => {
+                return Err(CoreError::Param(format!(
+                    "variant: unknown association {a:?} in {s:?} (nn, interp, plicp)"
+                )))
+            }
         };
         let threshold = match t {
             "at" => Threshold::At,
             "dist" => Threshold::Dist,
-            _ => return Err(CoreError::Param(format!("variant: unknown threshold {t:?} in {s:?} (at, dist)"))),
+            _ => {
+                return Err(CoreError::Param(format!(
+                    "variant: unknown threshold {t:?} in {s:?} (at, dist)"
+                )))
+            }
         };
         Ok(Variant { assoc, threshold })
     }
@@ -89,8 +97,8 @@ impl GuessPolicy {
             "robust" => GuessPolicy::Robust,
             _ => {
                 return Err(CoreError::Param(format!(
-                    "guess_policy: unknown {s:?} (expected robust, encoder, constant-velocity, none)"
-                )))
+                "guess_policy: unknown {s:?} (expected robust, encoder, constant-velocity, none)"
+            )))
             }
         })
     }
@@ -176,7 +184,9 @@ fn check_f(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<()> {
         Ok(())
     } else {
         let l = if lo_open { "(" } else { "[" };
-        Err(CoreError::Param(format!("{name}: {v} is outside {l}{lo}, {hi}]")))
+        Err(CoreError::Param(format!(
+            "{name}: {v} is outside {l}{lo}, {hi}]"
+        )))
     }
 }
 
@@ -184,7 +194,9 @@ fn check_u(name: &str, v: usize, lo: usize, hi: usize) -> Result<()> {
     if v >= lo && v <= hi {
         Ok(())
     } else {
-        Err(CoreError::Param(format!("{name}: {v} is outside [{lo}, {hi}]")))
+        Err(CoreError::Param(format!(
+            "{name}: {v} is outside [{lo}, {hi}]"
+        )))
     }
 }
 
@@ -203,7 +215,13 @@ impl IcpParams {
         check_u("normal_window", self.normal_window, 1, 50)?;
         check_u("min_pairs", self.min_pairs, 3, 1_000_000)?;
         check_f("max_correction_t", self.max_correction_t, 0.0, 1e6, true)?;
-        check_f("max_correction_theta", self.max_correction_theta, 0.0, 10.0, true)?;
+        check_f(
+            "max_correction_theta",
+            self.max_correction_theta,
+            0.0,
+            10.0,
+            true,
+        )?;
         check_u("sweeps", self.sweeps, 1, 8)?;
         check_f("min_valid_ratio", self.min_valid_ratio, 0.0, 1.0, false)?;
         check_f("max_condition", self.max_condition, 1.0, 1e300, false)?;

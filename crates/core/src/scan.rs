@@ -41,7 +41,13 @@ pub struct PolarGeometry {
 
 impl PolarGeometry {
     /// Checks the geometry (finite angles, non-zero increment, `range_max > range_min`).
-    pub fn new(angle_min: f64, angle_increment: f64, range_min: f64, range_max: f64, n_beams: usize) -> Result<Self> {
+    pub fn new(
+        angle_min: f64,
+        angle_increment: f64,
+        range_min: f64,
+        range_max: f64,
+        n_beams: usize,
+    ) -> Result<Self> {
         if !angle_min.is_finite() || !angle_increment.is_finite() || angle_increment == 0.0 {
             return Err(CoreError::Input(format!(
                 "scan geometry: angle_min={angle_min} and angle_increment={angle_increment} must be finite, the increment non-zero"
@@ -59,7 +65,13 @@ impl PolarGeometry {
                 [s, c, crate::se2::wrap_angle(a)]
             })
             .collect();
-        Ok(PolarGeometry { angle_min, angle_increment, range_min, range_max, dirs })
+        Ok(PolarGeometry {
+            angle_min,
+            angle_increment,
+            range_min,
+            range_max,
+            dirs,
+        })
     }
 
     pub fn n_beams(&self) -> usize {
@@ -92,7 +104,14 @@ impl Scan {
             steps.push(da / dr);
         }
         let step = median(&mut steps);
-        let mut s = Scan { pts, rows, n_rows: xy.len(), resolution: 0.0, angle_step: step, bearing };
+        let mut s = Scan {
+            pts,
+            rows,
+            n_rows: xy.len(),
+            resolution: 0.0,
+            angle_step: step,
+            bearing,
+        };
         s.resolution = s.compute_resolution();
         s
     }
@@ -106,7 +125,13 @@ impl Scan {
         range_min: f64,
         range_max: f64,
     ) -> Result<Scan> {
-        let g = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, ranges.len())?;
+        let g = PolarGeometry::new(
+            angle_min,
+            angle_increment,
+            range_min,
+            range_max,
+            ranges.len(),
+        )?;
         Ok(Scan::from_polar_with(ranges, &g))
     }
 
@@ -124,7 +149,14 @@ impl Scan {
                 bearing.push(d[2]);
             }
         }
-        let mut s = Scan { pts, rows, n_rows: ranges.len(), resolution: 0.0, angle_step: g.angle_increment.abs(), bearing };
+        let mut s = Scan {
+            pts,
+            rows,
+            n_rows: ranges.len(),
+            resolution: 0.0,
+            angle_step: g.angle_increment.abs(),
+            bearing,
+        };
         s.resolution = s.compute_resolution();
         s
     }
@@ -146,7 +178,8 @@ impl Scan {
                 }
             }
         }
-        (out.n_rows, out.resolution, out.angle_step) = (self.n_rows, self.resolution, self.angle_step);
+        (out.n_rows, out.resolution, out.angle_step) =
+            (self.n_rows, self.resolution, self.angle_step);
     }
 
     fn compute_resolution(&self) -> f64 {
@@ -198,8 +231,19 @@ impl Surfaces {
     /// As `new` for a scanner of `sweeps` interleaved sweeps, the points ordered sweep by sweep (see
     /// [`Scan::by_sweep`]): points of different sweeps are never linked, and the head-on spacing of one
     /// sweep is `sweeps` beam steps.
-    pub fn new_swept(scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize, sweeps: usize) -> Surfaces {
-        let mut s = Surfaces { link: Vec::new(), normals: Vec::new(), max_link: 0.0, scatter: Vec::new() };
+    pub fn new_swept(
+        scan: &Scan,
+        gap_min: f64,
+        gap_ratio: f64,
+        window: usize,
+        sweeps: usize,
+    ) -> Surfaces {
+        let mut s = Surfaces {
+            link: Vec::new(),
+            normals: Vec::new(),
+            max_link: 0.0,
+            scatter: Vec::new(),
+        };
         s.rebuild_swept(scan, gap_min, gap_ratio, window, sweeps);
         s
     }
@@ -210,7 +254,14 @@ impl Surfaces {
     }
 
     /// As `new_swept`, in place.
-    pub fn rebuild_swept(&mut self, scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize, sweeps: usize) {
+    pub fn rebuild_swept(
+        &mut self,
+        scan: &Scan,
+        gap_min: f64,
+        gap_ratio: f64,
+        window: usize,
+        sweeps: usize,
+    ) {
         let sweeps = sweeps.max(1);
         let n = scan.len();
         let p = &scan.pts;
@@ -219,14 +270,20 @@ impl Surfaces {
         link.resize(n, false);
         let mut max_link2 = 0.0f64;
         // squared form of gap_limit (no square roots): max(gap_min^2, (gap_ratio * angle_step)^2 * r^2)
-        let step = if sweeps > 1 { scan.angle_step * sweeps as f64 } else { scan.angle_step };
+        let step = if sweeps > 1 {
+            scan.angle_step * sweeps as f64
+        } else {
+            scan.angle_step
+        };
         let (g2, k2) = (gap_min * gap_min, (gap_ratio * step).powi(2));
         let rows = &scan.rows;
         for k in 0..n.saturating_sub(1) {
             let d2 = (p[k + 1][0] - p[k][0]).powi(2) + (p[k + 1][1] - p[k][1]).powi(2);
-            let r2 = (p[k][0] * p[k][0] + p[k][1] * p[k][1]).max(p[k + 1][0] * p[k + 1][0] + p[k + 1][1] * p[k + 1][1]);
+            let r2 = (p[k][0] * p[k][0] + p[k][1] * p[k][1])
+                .max(p[k + 1][0] * p[k + 1][0] + p[k + 1][1] * p[k + 1][1]);
             let lim2 = g2.max(k2 * r2);
-            link[k] = d2 <= lim2 && (sweeps == 1 || rows[k] as usize % sweeps == rows[k + 1] as usize % sweeps);
+            link[k] = d2 <= lim2
+                && (sweeps == 1 || rows[k] as usize % sweeps == rows[k + 1] as usize % sweeps);
             if link[k] {
                 max_link2 = max_link2.max(d2);
             }
@@ -273,7 +330,11 @@ impl Surfaces {
             let lmin = 0.5 * (sxx + syy) - (half * half + sxy * sxy).sqrt();
             let (ax, ay) = (sxy, lmin - sxx);
             let (bx, by) = (lmin - syy, sxy);
-            let (vx, vy) = if ax * ax + ay * ay >= bx * bx + by * by { (ax, ay) } else { (bx, by) };
+            let (vx, vy) = if ax * ax + ay * ay >= bx * bx + by * by {
+                (ax, ay)
+            } else {
+                (bx, by)
+            };
             let l = (vx * vx + vy * vy).sqrt();
             let nrm = [vx / l, vy / l];
             // point the normal towards the sensor; the eigenvector's sign is arbitrary, so a branch on it
@@ -316,7 +377,10 @@ mod tests {
         assert!(surf.link[0] && !surf.link[19] && surf.link[20]);
         for k in 0..40 {
             let n = surf.normals[k];
-            assert!((n[0]).abs() < 1e-9 && (n[1] + 1.0).abs() < 1e-9, "{k}: {n:?}");
+            assert!(
+                (n[0]).abs() < 1e-9 && (n[1] + 1.0).abs() < 1e-9,
+                "{k}: {n:?}"
+            );
         }
         assert!((s.resolution - 0.1).abs() < 1e-9);
     }

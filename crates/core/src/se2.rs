@@ -23,7 +23,11 @@ pub fn wrap_angle(a: f64) -> f64 {
 }
 
 impl Pose2 {
-    pub const IDENTITY: Pose2 = Pose2 { x: 0.0, y: 0.0, theta: 0.0 };
+    pub const IDENTITY: Pose2 = Pose2 {
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+    };
 
     #[inline]
     pub fn new(x: f64, y: f64, theta: f64) -> Self {
@@ -41,13 +45,21 @@ impl Pose2 {
     #[inline]
     pub fn compose(&self, other: &Pose2) -> Pose2 {
         let t = self.apply([other.x, other.y]);
-        Pose2 { x: t[0], y: t[1], theta: wrap_angle(self.theta + other.theta) }
+        Pose2 {
+            x: t[0],
+            y: t[1],
+            theta: wrap_angle(self.theta + other.theta),
+        }
     }
 
     #[inline]
     pub fn inverse(&self) -> Pose2 {
         let (s, c) = self.theta.sin_cos();
-        Pose2 { x: -(c * self.x + s * self.y), y: -(-s * self.x + c * self.y), theta: wrap_angle(-self.theta) }
+        Pose2 {
+            x: -(c * self.x + s * self.y),
+            y: -(-s * self.x + c * self.y),
+            theta: wrap_angle(-self.theta),
+        }
     }
 
     #[inline]

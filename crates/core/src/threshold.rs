@@ -22,7 +22,12 @@ pub fn xi_valley(d: &[f64], bins: usize, ratio: f64) -> f64 {
 }
 
 /// `xi_valley` of the values `d` yields, counting in `count` (a reusable buffer).
-fn xi_valley_of<I: Iterator<Item = f64> + Clone>(d: I, bins: usize, ratio: f64, count: &mut Vec<usize>) -> f64 {
+fn xi_valley_of<I: Iterator<Item = f64> + Clone>(
+    d: I,
+    bins: usize,
+    ratio: f64,
+    count: &mut Vec<usize>,
+) -> f64 {
     let (mut lo, mut hi, mut any) = (f64::INFINITY, f64::NEG_INFINITY, false);
     for x in d.clone() {
         lo = lo.min(x);
@@ -59,7 +64,13 @@ fn xi_valley_of<I: Iterator<Item = f64> + Clone>(d: I, bins: usize, ratio: f64, 
 
 /// Zhang's rule: keep `d <= dmax_prev`, take their mean and standard deviation, and choose Dmax(I) by
 /// comparing the mean with the data resolution `res` (D). `None` when no distance passes `dmax_prev`.
-pub fn zhang_update(d: &[f64], dmax_prev: f64, res: f64, xi_bins: usize, xi_ratio: f64) -> Option<ZhangUpdate> {
+pub fn zhang_update(
+    d: &[f64],
+    dmax_prev: f64,
+    res: f64,
+    xi_bins: usize,
+    xi_ratio: f64,
+) -> Option<ZhangUpdate> {
     zhang_update_with(d, dmax_prev, res, xi_bins, xi_ratio, &mut Vec::new())
 }
 
@@ -96,9 +107,23 @@ pub fn zhang_update_with(
     } else if mu < 6.0 * res {
         (mu + sigma, 3)
     } else {
-        (xi_valley_of(d.iter().copied().filter(|&x| x <= dmax_prev), xi_bins, xi_ratio, count), 4)
+        (
+            xi_valley_of(
+                d.iter().copied().filter(|&x| x <= dmax_prev),
+                xi_bins,
+                xi_ratio,
+                count,
+            ),
+            4,
+        )
     };
-    Some(ZhangUpdate { dmax, mu, sigma, branch, n_kept: n })
+    Some(ZhangUpdate {
+        dmax,
+        mu,
+        sigma,
+        branch,
+        n_kept: n,
+    })
 }
 
 #[cfg(test)]

@@ -5,7 +5,8 @@
 use std::f64::consts::PI;
 
 use navscope_core::{
-    match_scans, odometry, GuessPolicy, Hypothesis, IcpParams, Model, Pose2, Reason, Scan, Variant, Workspace,
+    match_scans, odometry, GuessPolicy, Hypothesis, IcpParams, Model, Pose2, Reason, Scan, Variant,
+    Workspace,
 };
 
 // (proptest keeps failing cases in proptest-regressions/ beside the sources)
@@ -15,7 +16,13 @@ const VARIANTS: [&str; 5] = ["nn-at", "nn-dist", "interp-at", "interp-dist", "pl
 
 /// Ray-cast the segments from `pose`, beam j at `a0 + j * inc` (robot frame); `sweep_pose(j)` may move the
 /// sensor for some beams (an interlaced scanner's later sweep).
-fn cast(segs: &[[f64; 4]], n: usize, a0: f64, inc: f64, pose_of: impl Fn(usize) -> Pose2) -> Vec<f64> {
+fn cast(
+    segs: &[[f64; 4]],
+    n: usize,
+    a0: f64,
+    inc: f64,
+    pose_of: impl Fn(usize) -> Pose2,
+) -> Vec<f64> {
     (0..n)
         .map(|j| {
             let pose = pose_of(j);
@@ -42,7 +49,16 @@ fn cast(segs: &[[f64; 4]], n: usize, a0: f64, inc: f64, pose_of: impl Fn(usize) 
 
 fn room() -> Vec<[f64; 4]> {
     let poly = |p: &[[f64; 2]]| -> Vec<[f64; 4]> {
-        (0..p.len()).map(|k| [p[k][0], p[k][1], p[(k + 1) % p.len()][0], p[(k + 1) % p.len()][1]]).collect()
+        (0..p.len())
+            .map(|k| {
+                [
+                    p[k][0],
+                    p[k][1],
+                    p[(k + 1) % p.len()][0],
+                    p[(k + 1) % p.len()][1],
+                ]
+            })
+            .collect()
     };
     let mut s = poly(&[[0.0, 0.0], [9.0, 0.0], [9.0, 6.0], [0.0, 6.0]]);
     s.extend(poly(&[[5.0, 1.0], [6.0, 1.0], [6.0, 2.0], [5.0, 2.0]]));
@@ -52,7 +68,10 @@ fn room() -> Vec<[f64; 4]> {
 }
 
 fn err(a: &Pose2, b: &Pose2) -> (f64, f64) {
-    (((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt(), navscope_core::wrap_angle(a.theta - b.theta).abs())
+    (
+        ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt(),
+        navscope_core::wrap_angle(a.theta - b.theta).abs(),
+    )
 }
 
 /// A path of `n` poses turning at `w` rad per step while moving `v` m per step, and its 181-beam scans.
@@ -67,7 +86,16 @@ fn path_scans(n: usize, v: f64, w: f64) -> (Vec<Pose2>, Vec<Scan>) {
     let inc = PI / 180.0;
     let scans = path
         .iter()
-        .map(|q| Scan::from_polar(&cast(&segs, 181, -PI / 2.0, inc, |_| *q), -PI / 2.0, inc, 0.0, 30.0).unwrap())
+        .map(|q| {
+            Scan::from_polar(
+                &cast(&segs, 181, -PI / 2.0, inc, |_| *q),
+                -PI / 2.0,
+                inc,
+                0.0,
+                30.0,
+            )
+            .unwrap()
+        })
         .collect();
     (path, scans)
 }
@@ -109,13 +137,29 @@ proptest! {
 #[test]
 fn agreeing_hypotheses_are_matched_once() {
     let (path, scans) = path_scans(6, 0.05, 0.03);
-    let truth: Vec<Pose2> = path.windows(2).map(|p| p[0].inverse().compose(&p[1])).collect();
-    let o = odometry(&scans, Variant::parse("plicp-at").unwrap(), &IcpParams::default(), Some(&truth));
+    let truth: Vec<Pose2> = path
+        .windows(2)
+        .map(|p| p[0].inverse().compose(&p[1]))
+        .collect();
+    let o = odometry(
+        &scans,
+        Variant::parse("plicp-at").unwrap(),
+        &IcpParams::default(),
+        Some(&truth),
+    );
     for r in &o.results {
         assert_eq!((r.hypotheses, r.hypothesis), (1, Hypothesis::Given));
     }
-    let enc = IcpParams { guess_policy: GuessPolicy::Encoder, ..IcpParams::default() };
-    let e = odometry(&scans, Variant::parse("plicp-at").unwrap(), &enc, Some(&truth));
+    let enc = IcpParams {
+        guess_policy: GuessPolicy::Encoder,
+        ..IcpParams::default()
+    };
+    let e = odometry(
+        &scans,
+        Variant::parse("plicp-at").unwrap(),
+        &enc,
+        Some(&truth),
+    );
     for (a, b) in o.results.iter().zip(&e.results) {
         assert_eq!(a.pose, b.pose);
     }
@@ -124,9 +168,19 @@ fn agreeing_hypotheses_are_matched_once() {
 /// Scan of an interlaced scanner at `pose` moving by `motion` per second: the even beams at the pose, the
 /// odd ones `offset` seconds later. 0.5-degree beams, as a SICK LMS.
 fn interlaced(pose: Pose2, motion: Pose2, offset: f64) -> Scan {
-    let later = pose.compose(&Pose2::new(motion.x * offset, motion.y * offset, motion.theta * offset));
+    let later = pose.compose(&Pose2::new(
+        motion.x * offset,
+        motion.y * offset,
+        motion.theta * offset,
+    ));
     let inc = PI / 360.0;
-    let r = cast(&room(), 361, -PI / 2.0, inc, |j| if j % 2 == 1 { later } else { pose });
+    let r = cast(&room(), 361, -PI / 2.0, inc, |j| {
+        if j % 2 == 1 {
+            later
+        } else {
+            pose
+        }
+    });
     Scan::from_polar(&r, -PI / 2.0, inc, 0.0, 30.0).unwrap()
 }
 
@@ -141,7 +195,12 @@ fn an_interlaced_pair_is_recovered_as_well_as_a_plain_one() {
     let truth = p0.inverse().compose(&p1);
     let v = Variant::parse("plicp-at").unwrap();
     let solve = |a: &Scan, b: &Scan, sweeps: usize| {
-        let p = IcpParams { sweeps, eps_t: 1e-6, eps_theta: 1e-6, ..IcpParams::default() };
+        let p = IcpParams {
+            sweeps,
+            eps_t: 1e-6,
+            eps_theta: 1e-6,
+            ..IcpParams::default()
+        };
         let m = Model::new(a.clone(), &p);
         let r = match_scans(b, &m, v, &p, Pose2::IDENTITY, &mut Workspace::new());
         eprintln!("sweeps {sweeps}: {:?} {:?} vs {truth:?}", r.reason, r.pose);
@@ -155,7 +214,10 @@ fn an_interlaced_pair_is_recovered_as_well_as_a_plain_one() {
     assert!(ok);
     // the rotation of an interlaced pair with same-sweep neighbours is as good as the plain pair's (the
     // odd sweep's own 15.6 mrad offset averages out between the two scans), and better than mixed segments
-    assert!(swept.1 <= plain.1.max(2e-4) * 1.5, "swept {swept:?} plain {plain:?} mixed {mixed:?}");
+    assert!(
+        swept.1 <= plain.1.max(2e-4) * 1.5,
+        "swept {swept:?} plain {plain:?} mixed {mixed:?}"
+    );
     assert!(swept.1 < mixed.1, "swept {swept:?} mixed {mixed:?}");
 }
 
@@ -163,15 +225,28 @@ fn an_interlaced_pair_is_recovered_as_well_as_a_plain_one() {
 #[test]
 fn degenerate_point_sets_are_never_converged() {
     let same = Scan::from_xy(&[[1.0, 2.0]; 200]);
-    let line: Vec<[f64; 2]> = (0..200).map(|k| [0.5 + 0.02 * k as f64, 1.0 + 0.01 * k as f64]).collect();
+    let line: Vec<[f64; 2]> = (0..200)
+        .map(|k| [0.5 + 0.02 * k as f64, 1.0 + 0.01 * k as f64])
+        .collect();
     let line = Scan::from_xy(&line);
     for v in VARIANTS {
         let p = IcpParams::default();
         for s in [&same, &line] {
             let m = Model::new(s.clone(), &p);
-            let r = match_scans(s, &m, Variant::parse(v).unwrap(), &p, Pose2::new(0.01, 0.0, 0.0), &mut Workspace::new());
+            let r = match_scans(
+                s,
+                &m,
+                Variant::parse(v).unwrap(),
+                &p,
+                Pose2::new(0.01, 0.0, 0.0),
+                &mut Workspace::new(),
+            );
             assert!(!r.converged, "{v}: {:?} cond {}", r.reason, r.condition);
-            assert!(matches!(r.reason, Reason::Degenerate | Reason::TooFewCorrespondences), "{v}: {:?}", r.reason);
+            assert!(
+                matches!(r.reason, Reason::Degenerate | Reason::TooFewCorrespondences),
+                "{v}: {:?}",
+                r.reason
+            );
             assert!(r.pose.is_finite());
         }
     }
@@ -198,10 +273,25 @@ fn dense_point_sets_are_matched() {
     for v in VARIANTS {
         let p = IcpParams::default();
         let m = Model::new(model.clone(), &p);
-        let r = match_scans(&data, &m, Variant::parse(v).unwrap(), &p, Pose2::IDENTITY, &mut Workspace::new());
+        let r = match_scans(
+            &data,
+            &m,
+            Variant::parse(v).unwrap(),
+            &p,
+            Pose2::IDENTITY,
+            &mut Workspace::new(),
+        );
         assert!(r.converged, "{v}: {:?}", r.reason);
         let tol = if v.starts_with("nn") { 3e-3 } else { 1e-3 };
-        assert!((r.pose.x - 0.01).abs() < tol && r.pose.y.abs() < 1e-3 && r.pose.theta.abs() < 1e-3, "{v}: {:?}", r.pose);
-        assert!(r.n_valid as f64 >= p.min_valid_ratio * n as f64, "{v}: {} valid", r.n_valid);
+        assert!(
+            (r.pose.x - 0.01).abs() < tol && r.pose.y.abs() < 1e-3 && r.pose.theta.abs() < 1e-3,
+            "{v}: {:?}",
+            r.pose
+        );
+        assert!(
+            r.n_valid as f64 >= p.min_valid_ratio * n as f64,
+            "{v}: {} valid",
+            r.n_valid
+        );
     }
 }
