@@ -513,7 +513,8 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
     )
     # odometry stalls: a logging artefact, an event of its own (not wheel slip)
     for a, b, jump in stalls:
-        events.append(Event("odom_stall", float(T[a]), float(T[b]), tuple(float(v) for v in gt.poses[a]),
+        at = (float(gt.poses[a, 0]), float(gt.poses[a, 1]), float(gt.poses[a, 2]))
+        events.append(Event("odom_stall", float(T[a]), float(T[b]), at,
                             float(b - a), {"samples": int(b - a), "released": jump, "latency": oq.latency,
                                            "unit": "samples"}))
     events.sort(key=lambda e: (e.t_start, e.kind))
