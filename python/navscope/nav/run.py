@@ -209,7 +209,7 @@ def run_solutions(
     out,
     solutions=None,
     config=None,
-    guess: str = "encoder",
+    guess: str = "robust",
     imports: Iterable[str] = (),
     progress: bool = False,
     lenient: bool = False,
@@ -219,9 +219,10 @@ def run_solutions(
     ``solutions``: names (a list or a comma-separated string); default all that apply: ``ground-truth``,
     ``encoder``, ``ins``, the default VO variants and every installed or registered plug-in. ``config``: a
     YAML file (or mapping) of IcpParams overrides per VO variant and plug-in sections (see
-    :mod:`navscope.nav.config`). ``guess``: the VO's initial guess per step, ``encoder`` (default),
-    ``constant-velocity`` or ``none``. ``imports``: ``NAME=FILE`` external trajectories. ``lenient``: read the
-    dataset with ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings).
+    :mod:`navscope.nav.config`). ``guess``: the VO's first guess per step, ``robust`` (default: the
+    encoder, checked against the constant-velocity prediction), ``encoder``, ``constant-velocity`` or ``none``.
+    ``imports``: ``NAME=FILE`` external trajectories. ``lenient``: read the dataset with
+    ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings).
 
     The run is written into a temporary folder next to ``out`` and put in place only when it is complete: a
     run that fails leaves an earlier run in ``out`` as it was.
@@ -238,8 +239,9 @@ def run_solutions(
     cfg: RunConfig = load_config(config, known=known, vo_names=vo_names,
                                  solutions={**sols_all, **{imp.name: imp for imp in imported}})
     warnings: list[str] = list(dataset.meta.get("warnings", []) or [])
-    if guess == "encoder" and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
-        warnings.append("no encoder odometry in the dataset: the VO starts each step from zero motion")
+    if guess in ("encoder", "robust") and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
+        warnings.append("no encoder odometry in the dataset: the VO starts each step from its constant-velocity "
+                        "prediction (robust) or from zero motion (encoder)")
 
     stage = temp_sibling(target, "new")
     try:

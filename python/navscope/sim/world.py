@@ -30,6 +30,10 @@ MAX_EXTENT = 1000.0
 MAX_NUMBER = 1e6
 
 BUILTIN_WORLDS: tuple[str, ...] = ("dm-mapping", "corridor", "round-room", "box-room", "slippery")
+# Shipped worlds that load by name like the built-in ones but have no `navscope test` spec yet: real-quirks
+# (odometry stalls and an interlaced laser) gets its spec with the detectors' odometry-stall cause, and then
+# joins BUILTIN_WORLDS.
+EXTRA_WORLDS: tuple[str, ...] = ("real-quirks",)
 
 Point = tuple[float, float]
 
@@ -212,6 +216,56 @@ class Fault(_Strict):
         return self
 
 
+class OdometryQuirks(_Strict):
+    """Logging artefacts of the robot's own odometry (real robots have them; off by default).
+
+    ``latency``: the logged odometry lags the motion by this many seconds (the pose stamped t is the one at
+    t - latency). A stall freezes the logged pose for ``stall_samples`` odometry samples (50 Hz), then releases
+    the accumulated motion in one jump; stalls start at the times ``stall_at`` and, with ``stall_every``, every
+    that many seconds from ``stall_every`` on. Each stall is an ``odom_stall`` event.
+    """
+
+    latency: float = 0.0
+    stall_at: list[float] = Field(default_factory=list)
+    stall_every: Optional[float] = None
+    stall_samples: int = 0
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not (math.isfinite(self.latency) and 0.0 <= self.latency <= 1.0):
+            raise ValueError("odometry.latency must be in [0, 1] s")
+        if any(not (math.isfinite(t) and t >= 0.0) for t in self.stall_at):
+            raise ValueError("odometry.stall_at: every time must be finite and >= 0")
+        if self.stall_every is not None and not (math.isfinite(self.stall_every) and 0.1 <= self.stall_every <= 1e5):
+            raise ValueError("odometry.stall_every must be in [0.1, 1e5] s")
+        stalls = bool(self.stall_at) or self.stall_every is not None
+        if stalls and not (1 <= self.stall_samples <= 500):
+            raise ValueError("odometry.stall_samples must be in [1, 500] when stalls are set")
+        if not stalls and self.stall_samples:
+            raise ValueError("odometry.stall_samples needs stall_at or stall_every")
+        return self
+
+
+class LaserQuirks(_Strict):
+    """``interlace``: the scanner takes each scan as two interleaved sweeps, the odd beams this many seconds
+    after the even ones (0: one sweep; a SICK LMS at 0.5 deg: about 0.013 s), while the robot moves."""
+
+    interlace: float = 0.0
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not (math.isfinite(self.interlace) and 0.0 <= self.interlace <= 0.05):
+            raise ValueError("laser.interlace must be in [0, 0.05] s")
+        return self
+
+
+class Quirks(_Strict):
+    """Sensor quirks of real robots, for testing where the truth is known (all off by default)."""
+
+    odometry: OdometryQuirks = Field(default_factory=OdometryQuirks)
+    laser: LaserQuirks = Field(default_factory=LaserQuirks)
+
+
 class World(_Strict):
     """A validated world (DESIGN 3.3). ``source`` is the YAML text it came from."""
 
@@ -225,6 +279,7 @@ class World(_Strict):
     route: Route
     faults: list[Fault] = Field(default_factory=list)
     duration: Optional[float] = None
+    quirks: Quirks = Field(default_factory=Quirks)
 
     @field_validator("friction")
     @classmethod
@@ -511,8 +566,8 @@ def parse_world(text: str, origin: str = "<text>") -> World:
 
 
 def world_text(name: str) -> str:
-    """The YAML text of a built-in world."""
-    if name not in BUILTIN_WORLDS:
+    """The YAML text of a built-in (or extra shipped) world."""
+    if name not in BUILTIN_WORLDS + EXTRA_WORLDS:
         raise ConfigError(f"unknown built-in world '{name}' (built-in: {', '.join(BUILTIN_WORLDS)})")
     return resources.files("navscope.sim").joinpath("worlds", f"{name}.yaml").read_text(encoding="utf-8")
 
@@ -532,7 +587,7 @@ def load_world(x: Any) -> World:
         return _load_path(x)
     if not isinstance(x, str):
         raise ConfigError(f"world: expected a built-in name, a YAML path or YAML text, got {type(x).__name__}")
-    if x in BUILTIN_WORLDS:
+    if x in BUILTIN_WORLDS + EXTRA_WORLDS:
         return parse_world(world_text(x), origin=f"'{x}' (built-in)")
     if "\n" not in x and (x.endswith((".yaml", ".yml")) or Path(x).exists()):
         return _load_path(Path(x))
