@@ -745,7 +745,7 @@ mod tests {
         // polar-like scan with repeated ranges (equal bearings never occur, equal points do)
         let mut pts: Vec<[f64; 2]> = (0..180)
             .map(|j| {
-                let a = -1.5707963267948966 + j as f64 * 0.017453292519943295;
+                let a = -std::f64::consts::FRAC_PI_2 + j as f64 * 1f64.to_radians();
                 let r = 1.0 + 0.01 * (j / 7) as f64;
                 [r * a.cos(), r * a.sin()]
             })
