@@ -5,14 +5,16 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use navscope_core::{
-    match_scans, odometry_with, zhang_update, CoreError, GuessPolicy, IcpParams, MatchResult,
-    Model, NnIndex, NnMethod, PolarGeometry, Pose2, Scan, StreamMatcher, Variant, Workspace,
+    match_scans, odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MatchResult,
+    Model, NnIndex, NnMethod, PolarGeometry, Pose2, Scan, StreamMatcher, Value, Variant, Workspace,
+    DIAGNOSTIC_COLUMNS, EXTRA_VARIANTS, HYPOTHESES, ITERATION_COLUMNS, PARAMETERS, REASONS,
+    VARIANTS,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyTuple};
 
 fn core_err(e: CoreError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -31,48 +33,73 @@ fn guarded<T: Send, F: FnOnce() -> T + Send>(py: Python<'_>, what: &str, f: F) -
         })
 }
 
+/// The parameters of a call: the core's defaults, then each entry of `d` by its `PARAMETERS` entry (any
+/// parameter the table lists is accepted, of the type it declares), then the table's bounds.
 fn parse_params(d: Option<&Bound<'_, PyDict>>) -> PyResult<IcpParams> {
     let mut p = IcpParams::default();
     if let Some(d) = d {
         for (k, v) in d.iter() {
             let key: String = k.extract()?;
             let bad = |_: PyErr| PyValueError::new_err(format!("{key}: bad value {v}"));
-            match key.as_str() {
-                "max_iterations" => p.max_iterations = v.extract::<usize>().map_err(bad)?,
-                "eps_t" => p.eps_t = v.extract().map_err(bad)?,
-                "eps_theta" => p.eps_theta = v.extract().map_err(bad)?,
-                "dmax" => p.dmax = v.extract().map_err(bad)?,
-                "dmax0_factor" => p.dmax0_factor = v.extract().map_err(bad)?,
-                "xi_bins" => p.xi_bins = v.extract::<usize>().map_err(bad)?,
-                "xi_valley_ratio" => p.xi_valley_ratio = v.extract().map_err(bad)?,
-                "gap_min" => p.gap_min = v.extract().map_err(bad)?,
-                "gap_ratio" => p.gap_ratio = v.extract().map_err(bad)?,
-                "normal_window" => p.normal_window = v.extract::<usize>().map_err(bad)?,
-                "min_pairs" => p.min_pairs = v.extract::<usize>().map_err(bad)?,
-                "max_correction_t" => p.max_correction_t = v.extract().map_err(bad)?,
-                "max_correction_theta" => p.max_correction_theta = v.extract().map_err(bad)?,
-                "nn_search" => {
-                    let s: String = v.extract().map_err(bad)?;
-                    p.nn_search = NnMethod::parse(&s).map_err(core_err)?
+            let Some(spec) = param(&key) else {
+                return Err(PyValueError::new_err(format!("{key}: unknown parameter")));
+            };
+            let name: String;
+            let value = match spec.kind {
+                Kind::Int => Value::Int(v.extract::<usize>().map_err(bad)?),
+                Kind::Float => Value::Float(v.extract::<f64>().map_err(bad)?),
+                Kind::Enum(_) => {
+                    name = v.extract().map_err(bad)?;
+                    Value::Name(&name)
                 }
-                "sweeps" => p.sweeps = v.extract::<usize>().map_err(bad)?,
-                "min_valid_ratio" => p.min_valid_ratio = v.extract().map_err(bad)?,
-                "max_condition" => p.max_condition = v.extract().map_err(bad)?,
-                "dmax0_min" => p.dmax0_min = v.extract().map_err(bad)?,
-                "guess_policy" => {
-                    let s: String = v.extract().map_err(bad)?;
-                    p.guess_policy = GuessPolicy::parse(&s).map_err(core_err)?
-                }
-                "hypothesis_t" => p.hypothesis_t = v.extract().map_err(bad)?,
-                "hypothesis_theta" => p.hypothesis_theta = v.extract().map_err(bad)?,
-                "inlier_radius" => p.inlier_radius = v.extract().map_err(bad)?,
-                "hypothesis_margin" => p.hypothesis_margin = v.extract().map_err(bad)?,
-                _ => return Err(PyValueError::new_err(format!("{key}: unknown parameter"))),
-            }
+            };
+            p.set(&key, value).map_err(core_err)?;
         }
     }
     p.validate().map_err(core_err)?;
     Ok(p)
+}
+
+fn value_py<'py>(py: Python<'py>, v: Value<'_>) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Int(u) => u.into_pyobject(py)?.into_any(),
+        Value::Float(x) => x.into_pyobject(py)?.into_any(),
+        Value::Name(s) => s.into_pyobject(py)?.into_any(),
+    })
+}
+
+/// `PARAMETERS` as a tuple of dicts: name, kind ("int", "float", "enum"), default, min, max (None for an
+/// enum; integers for an int), min_exclusive, choices (a tuple for an enum, else None), doc.
+fn parameters_py<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+    let mut out = Vec::with_capacity(PARAMETERS.len());
+    for spec in PARAMETERS {
+        let d = PyDict::new(py);
+        d.set_item("name", spec.name)?;
+        d.set_item("kind", spec.kind.name())?;
+        d.set_item("default", value_py(py, spec.default)?)?;
+        match spec.kind {
+            Kind::Int => {
+                d.set_item("min", spec.min as usize)?;
+                d.set_item("max", spec.max as usize)?;
+            }
+            Kind::Float => {
+                d.set_item("min", spec.min)?;
+                d.set_item("max", spec.max)?;
+            }
+            Kind::Enum(_) => {
+                d.set_item("min", py.None())?;
+                d.set_item("max", py.None())?;
+            }
+        }
+        d.set_item("min_exclusive", spec.min_exclusive)?;
+        match spec.kind {
+            Kind::Enum(choices) => d.set_item("choices", PyTuple::new(py, choices)?)?,
+            _ => d.set_item("choices", py.None())?,
+        }
+        d.set_item("doc", spec.doc)?;
+        out.push(d);
+    }
+    PyTuple::new(py, out)
 }
 
 fn xy_rows(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 2]>> {
@@ -130,18 +157,8 @@ fn trace_dict<'py>(
     d.set_item("iteration", PyArray1::from_vec(py, it))?;
     d.set_item("n_candidates", PyArray1::from_vec(py, nc))?;
     d.set_item("n_valid", PyArray1::from_vec(py, nv))?;
-    let names = [
-        "dmax",
-        "mean_dist",
-        "median_dist",
-        "step_dx",
-        "step_dy",
-        "step_dtheta",
-        "x",
-        "y",
-        "theta",
-    ];
-    for (name, c) in names.iter().zip(cols) {
+    // the float columns, in ITERATION_COLUMNS' order after pair, iteration and the two counts
+    for (name, c) in ITERATION_COLUMNS[4..].iter().zip(cols) {
         d.set_item(*name, PyArray1::from_vec(py, c))?;
     }
     Ok(d)
@@ -577,6 +594,14 @@ impl PyStreamMatcher {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", navscope_core::version())?;
+    let py = m.py();
+    m.add("VARIANTS", PyTuple::new(py, VARIANTS)?)?;
+    m.add("EXTRA_VARIANTS", PyTuple::new(py, EXTRA_VARIANTS)?)?;
+    m.add("REASONS", PyTuple::new(py, REASONS)?)?;
+    m.add("HYPOTHESES", PyTuple::new(py, HYPOTHESES)?)?;
+    m.add("DIAGNOSTIC_COLUMNS", PyTuple::new(py, DIAGNOSTIC_COLUMNS)?)?;
+    m.add("ITERATION_COLUMNS", PyTuple::new(py, ITERATION_COLUMNS)?)?;
+    m.add("PARAMETERS", parameters_py(py)?)?;
     m.add_function(wrap_pyfunction!(match_xy, m)?)?;
     m.add_function(wrap_pyfunction!(odometry_polar, m)?)?;
     m.add_function(wrap_pyfunction!(odometry_xy, m)?)?;

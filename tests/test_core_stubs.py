@@ -74,3 +74,22 @@ def test_class_members_match():
             stub = {i.name for i in node.body if isinstance(i, ast.FunctionDef) and i.name != "__init__"}
             runtime = {n for n in vars(cls) if not n.startswith("_")}
             assert stub == runtime, node.name
+
+
+def test_stub_constants_match_the_extension():
+    # every module-level constant of the stubs has the declared type at runtime
+    for node in _stub_tree().body:
+        if not (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)):
+            continue
+        name, ann = node.target.id, ast.unparse(node.annotation)
+        value = getattr(_core, name)
+        if ann == "str":
+            assert isinstance(value, str), name
+        elif ann == "tuple[str, ...]":
+            assert isinstance(value, tuple) and value and all(isinstance(v, str) for v in value), name
+        elif ann == "tuple[dict[str, Any], ...]":
+            assert isinstance(value, tuple) and value and all(isinstance(v, dict) for v in value), name
+            keys = {"name", "kind", "default", "min", "max", "min_exclusive", "choices", "doc"}
+            assert all(set(v) == keys for v in value), name
+        else:
+            pytest.fail(f"{name}: no runtime check for the stub type {ann}")

@@ -6,6 +6,17 @@ import numpy.typing as npt
 
 __version__: str
 
+# the core's lists of names (crates/core/src/params.rs and icp.rs)
+VARIANTS: tuple[str, ...]
+EXTRA_VARIANTS: tuple[str, ...]
+REASONS: tuple[str, ...]
+HYPOTHESES: tuple[str, ...]
+DIAGNOSTIC_COLUMNS: tuple[str, ...]
+ITERATION_COLUMNS: tuple[str, ...]
+# the parameter table: one dict per parameter with name, kind ("int", "float", "enum"), default, min, max
+# (None for an enum), min_exclusive, choices (a tuple of names for an enum, else None) and doc
+PARAMETERS: tuple[dict[str, Any], ...]
+
 _F64 = npt.NDArray[np.float64]
 
 def match_xy(

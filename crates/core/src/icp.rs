@@ -95,7 +95,17 @@ pub enum Reason {
 }
 
 impl Reason {
-    pub fn name(&self) -> &'static str {
+    /// Every reason, in the enum's order.
+    pub const ALL: [Reason; 6] = [
+        Reason::Converged,
+        Reason::MaxIterations,
+        Reason::TooFewCorrespondences,
+        Reason::Oscillation,
+        Reason::Diverged,
+        Reason::Degenerate,
+    ];
+
+    pub const fn name(&self) -> &'static str {
         match self {
             Reason::Converged => "converged",
             Reason::MaxIterations => "max_iterations",
@@ -184,7 +194,14 @@ pub enum Hypothesis {
 }
 
 impl Hypothesis {
-    pub fn name(&self) -> &'static str {
+    /// Every hypothesis, in the enum's order.
+    pub const ALL: [Hypothesis; 3] = [
+        Hypothesis::Given,
+        Hypothesis::ConstantVelocity,
+        Hypothesis::Zero,
+    ];
+
+    pub const fn name(&self) -> &'static str {
         match self {
             Hypothesis::Given => "encoder",
             Hypothesis::ConstantVelocity => "constant-velocity",
@@ -192,6 +209,88 @@ impl Hypothesis {
         }
     }
 }
+
+/// The names of the stop reasons (`Reason::ALL`), in the termination enum's order.
+pub const REASONS: [&str; 6] = {
+    let mut out = [""; 6];
+    let mut i = 0;
+    while i < Reason::ALL.len() {
+        out[i] = Reason::ALL[i].name();
+        i += 1;
+    }
+    out
+};
+
+/// The names of the hypotheses a pair can be matched from (`Hypothesis::ALL`).
+pub const HYPOTHESES: [&str; 3] = {
+    let mut out = [""; 3];
+    let mut i = 0;
+    while i < Hypothesis::ALL.len() {
+        out[i] = Hypothesis::ALL[i].name();
+        i += 1;
+    }
+    out
+};
+
+/// The columns of an odometry's per-pair diagnostics table, in order (one row per `MatchResult`; the
+/// bindings write them, `valid_ratio`, `rejection_ratio` and `inlier_ratio` derived from the counts, the
+/// 3-vectors and the symmetric covariance spread over one column per component).
+pub const DIAGNOSTIC_COLUMNS: [&str; 37] = [
+    "pair",
+    "converged",
+    "reason",
+    "iterations",
+    "n_points",
+    "n_candidates",
+    "n_valid",
+    "valid_ratio",
+    "rejection_ratio",
+    "residual",
+    "inliers",
+    "inlier_ratio",
+    "hypothesis",
+    "hypotheses",
+    "spread_t",
+    "spread_theta",
+    "dmax",
+    "eig0",
+    "eig1",
+    "eig2",
+    "condition",
+    "weak_x",
+    "weak_y",
+    "weak_theta",
+    "cov_xx",
+    "cov_xy",
+    "cov_xt",
+    "cov_yy",
+    "cov_yt",
+    "cov_tt",
+    "dx",
+    "dy",
+    "dtheta",
+    "guess_dx",
+    "guess_dy",
+    "guess_dtheta",
+    "time_us",
+];
+
+/// The columns of the per-iteration table (`IterRecord`s joined to their pair by `pair`), in order.
+pub const ITERATION_COLUMNS: [&str; 13] = [
+    "pair",
+    "iteration",
+    "n_candidates",
+    "n_valid",
+    "dmax",
+    "mean_dist",
+    "median_dist",
+    "step_dx",
+    "step_dy",
+    "step_dtheta",
+    "x",
+    "y",
+    "theta",
+];
 
 #[derive(Clone, Copy, Debug, Default)]
 struct Corr {
@@ -992,6 +1091,38 @@ fn diagnostics(
 mod tests {
     use super::*;
     use crate::nn::NnMethod;
+
+    /// A reason or hypothesis added to its enum must be added to `ALL` (the match has no wildcard), and
+    /// `ALL` keeps the enum's order.
+    #[test]
+    fn name_lists_follow_the_enums() {
+        for (i, r) in Reason::ALL.iter().enumerate() {
+            let idx = match r {
+                Reason::Converged
+                | Reason::MaxIterations
+                | Reason::TooFewCorrespondences
+                | Reason::Oscillation
+                | Reason::Diverged
+                | Reason::Degenerate => *r as usize,
+            };
+            assert_eq!(idx, i);
+            assert_eq!(REASONS[i], r.name());
+        }
+        for (i, h) in Hypothesis::ALL.iter().enumerate() {
+            let idx = match h {
+                Hypothesis::Given | Hypothesis::ConstantVelocity | Hypothesis::Zero => *h as usize,
+            };
+            assert_eq!(idx, i);
+            assert_eq!(HYPOTHESES[i], h.name());
+        }
+        assert_eq!(REASONS[5], "degenerate");
+        for cols in [&DIAGNOSTIC_COLUMNS[..], &ITERATION_COLUMNS[..]] {
+            let mut c = cols.to_vec();
+            c.sort_unstable();
+            c.dedup();
+            assert_eq!(c.len(), cols.len());
+        }
+    }
 
     fn scan(seed: u64) -> Scan {
         let mut st = seed;

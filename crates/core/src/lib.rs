@@ -13,10 +13,16 @@ pub mod se2;
 pub mod threshold;
 
 pub use error::{CoreError, Result};
-pub use icp::{match_scans, Hypothesis, IterRecord, MatchResult, Model, Reason, Workspace};
+pub use icp::{
+    match_scans, Hypothesis, IterRecord, MatchResult, Model, Reason, Workspace, DIAGNOSTIC_COLUMNS,
+    HYPOTHESES, ITERATION_COLUMNS, REASONS,
+};
 pub use nn::{NnIndex, NnMethod};
 pub use odometry::{match_pair, odometry, odometry_with, Odometry, StreamMatcher};
-pub use params::{Association, GuessPolicy, IcpParams, Threshold, Variant};
+pub use params::{
+    param, Association, GuessPolicy, IcpParams, Kind, ParamSpec, Threshold, Value, Variant,
+    EXTRA_VARIANTS, GUESS_POLICIES, NN_METHODS, PARAMETERS, VARIANTS,
+};
 pub use scan::{PolarGeometry, Scan, Surfaces};
 pub use se2::{wrap_angle, Pose2};
 pub use threshold::{xi_valley, zhang_update, ZhangUpdate};

@@ -1,5 +1,6 @@
-//! Variants and parameters of the matcher. The Python package documents each parameter (pydantic); the
-//! core checks the same bounds again so that no value can make it misbehave.
+//! Variants and parameters of the matcher. `PARAMETERS` is the one table of the parameters (name, type,
+//! default, bounds, documentation): `IcpParams::default()` and `IcpParams::validate` read it, the bindings
+//! export it, and the Python package builds its pydantic model from it.
 
 use crate::error::{CoreError, Result};
 use crate::nn::NnMethod;
@@ -113,7 +114,7 @@ impl GuessPolicy {
     }
 }
 
-/// All parameters of one match. See `python/navscope/config.py` for the documentation of each.
+/// All parameters of one match; `PARAMETERS` documents each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IcpParams {
     pub max_iterations: usize,
@@ -148,9 +149,505 @@ pub struct IcpParams {
     pub hypothesis_margin: f64,
 }
 
+/// The variants of the project, in the order the package and the report list them.
+pub const VARIANTS: [&str; 5] = ["nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at"];
+/// Further variants `Variant::parse` accepts, run only when asked for by name.
+pub const EXTRA_VARIANTS: [&str; 1] = ["plicp-dist"];
+
+/// The names `nn_search` takes (`NnMethod::parse`).
+pub const NN_METHODS: &[&str] = &["angular", "kdtree", "grid", "brute"];
+/// The names `guess_policy` takes (`GuessPolicy::parse`).
+pub const GUESS_POLICIES: &[&str] = &["robust", "encoder", "constant-velocity", "none"];
+
+/// The type of a parameter's value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kind {
+    /// A non-negative integer.
+    Int,
+    Float,
+    /// One of these names.
+    Enum(&'static [&'static str]),
+}
+
+impl Kind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Kind::Int => "int",
+            Kind::Float => "float",
+            Kind::Enum(_) => "enum",
+        }
+    }
+}
+
+/// A parameter's value, as set by name.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Value<'a> {
+    Int(usize),
+    Float(f64),
+    Name(&'a str),
+}
+
+/// One parameter of the matcher: its name, type, default, bounds and documentation. Numeric values must
+/// lie in `[min, max]`, or `(min, max]` when `min_exclusive`; an enum has no bounds (NaN).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamSpec {
+    pub name: &'static str,
+    pub kind: Kind,
+    pub default: Value<'static>,
+    pub min: f64,
+    pub min_exclusive: bool,
+    pub max: f64,
+    pub doc: &'static str,
+}
+
+const fn int(
+    name: &'static str,
+    default: usize,
+    min: usize,
+    max: usize,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        kind: Kind::Int,
+        default: Value::Int(default),
+        min: min as f64,
+        min_exclusive: false,
+        max: max as f64,
+        doc,
+    }
+}
+
+/// A float in `[min, max]`.
+const fn float(
+    name: &'static str,
+    default: f64,
+    min: f64,
+    max: f64,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        kind: Kind::Float,
+        default: Value::Float(default),
+        min,
+        min_exclusive: false,
+        max,
+        doc,
+    }
+}
+
+/// A float in `(min, max]`.
+const fn float_gt(
+    name: &'static str,
+    default: f64,
+    min: f64,
+    max: f64,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        min_exclusive: true,
+        ..float(name, default, min, max, doc)
+    }
+}
+
+const fn names(
+    name: &'static str,
+    choices: &'static [&'static str],
+    default: &'static str,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        kind: Kind::Enum(choices),
+        default: Value::Name(default),
+        min: f64::NAN,
+        min_exclusive: false,
+        max: f64::NAN,
+        doc,
+    }
+}
+
+/// Every parameter of `IcpParams`: the one source of their defaults, bounds and documentation (the Python
+/// package's `IcpParams` is built from it). Distances in metres, angles in radians.
+pub const PARAMETERS: &[ParamSpec] = &[
+    int(
+        "max_iterations",
+        100,
+        1,
+        100_000,
+        "Iteration cap; stopping there gives reason 'max_iterations'.",
+    ),
+    float_gt(
+        "eps_t",
+        1e-4,
+        0.0,
+        1.0,
+        "Convergence: stop when the translation step is below this (m).",
+    ),
+    float_gt(
+        "eps_theta",
+        1e-4,
+        0.0,
+        1.0,
+        "Convergence: and the rotation step is below this (rad).",
+    ),
+    float_gt(
+        "dmax",
+        0.5,
+        0.0,
+        1000.0,
+        "Static threshold of the 'dist' variants: pairs farther than this (m) get weight 0.",
+    ),
+    float_gt(
+        "dmax0_factor",
+        20.0,
+        0.0,
+        10_000.0,
+        "'at' variants: Dmax(0) = dmax0_factor * D, D the data resolution (median spacing of \
+         consecutive points of the data scan), as in Zhang (1994).",
+    ),
+    int(
+        "xi_bins",
+        16,
+        2,
+        4096,
+        "'at' variants: bins of the distance histogram whose valley gives xi.",
+    ),
+    float_gt(
+        "xi_valley_ratio",
+        0.6,
+        0.0,
+        1.0,
+        "'at' variants: the valley is the first bin after the peak whose count is at most this \
+         fraction of the peak count.",
+    ),
+    float(
+        "gap_min",
+        0.15,
+        0.0,
+        100.0,
+        "Surface jump (interp, plicp, normals): consecutive model points farther apart than \
+         max(gap_min, gap_ratio * range * angle_step) are on different surfaces (m).",
+    ),
+    float(
+        "gap_ratio",
+        6.0,
+        0.0,
+        1000.0,
+        "Surface jump: multiple of the head-on beam spacing (range * angle_step) allowed \
+         between consecutive points of one surface (6 allows incidence up to about 80 degrees).",
+    ),
+    int(
+        "normal_window",
+        2,
+        1,
+        50,
+        "Model normals (for H and the covariance): principal axis of up to this many linked \
+         neighbours on each side.",
+    ),
+    int(
+        "min_pairs",
+        10,
+        3,
+        1_000_000,
+        "Fewer kept pairs than this is a failed match with reason 'too_few_correspondences'.",
+    ),
+    float_gt(
+        "max_correction_t",
+        2.0,
+        0.0,
+        1e6,
+        "Divergence: the estimate moving farther than this from the guess (m) stops the match \
+         with reason 'diverged' (the pose returned is then the guess).",
+    ),
+    float_gt(
+        "max_correction_theta",
+        1.0,
+        0.0,
+        10.0,
+        "Divergence: the same for rotation (rad).",
+    ),
+    names(
+        "nn_search",
+        NN_METHODS,
+        "angular",
+        "Nearest-neighbour search: the scan's angular order (fastest, measured), a kd-tree, a \
+         uniform grid or brute force; all exact.",
+    ),
+    int(
+        "sweeps",
+        1,
+        1,
+        8,
+        "Interleaved sweeps of the scanner (1: not interlaced; 2: e.g. a SICK LMS at 0.5 deg, two \
+         1-degree sweeps taken one after the other). With 2 or more, the segment and normal neighbours of a \
+         model point come from its own sweep (beam index modulo sweeps). The VO solutions set it from the \
+         log's interlace estimate (navscope.nav.interlace).",
+    ),
+    float(
+        "min_valid_ratio",
+        0.1,
+        0.0,
+        1.0,
+        "A match that settles keeping fewer than this fraction of its valid data points is not \
+         converged: reason 'too_few_correspondences'.",
+    ),
+    float(
+        "max_condition",
+        1e6,
+        1.0,
+        1e300,
+        "A match that settles with a normal-matrix condition number above this (the geometry does \
+         not fix the pose: identical or collinear points) is not converged: reason 'degenerate'.",
+    ),
+    float(
+        "dmax0_min",
+        0.05,
+        0.0,
+        1000.0,
+        "'at' variants: floor of Zhang's Dmax(0) (m), so that dense point sets (a resolution of \
+         micrometres) start from a physical distance.",
+    ),
+    names(
+        "guess_policy",
+        GUESS_POLICIES,
+        "robust",
+        "First guess of each pair in odometry and ScanMatcher: 'encoder' the guess given, \
+         'constant-velocity' the previous pair's estimate, 'none' zero motion, 'robust' the guess given, and \
+         when it and the constant-velocity prediction differ by more than hypothesis_t or hypothesis_theta \
+         also the prediction and zero motion, keeping a converged result with the most data points within \
+         inlier_radius of the model (by hypothesis_margin over the given guess's; then the smaller residual). \
+         Without given guesses 'robust' is 'constant-velocity'. A single match (navscope.match) uses its guess.",
+    ),
+    float(
+        "hypothesis_t",
+        0.15,
+        0.0,
+        1e6,
+        "'robust': when the given guess and the constant-velocity prediction are farther apart than \
+         this (m), or than hypothesis_theta in rotation, all hypotheses are matched (about 5 % of the pairs of \
+         Intel, 2 % of FR079); otherwise only the given guess.",
+    ),
+    float(
+        "hypothesis_theta",
+        0.15,
+        0.0,
+        10.0,
+        "'robust': the same in rotation (rad).",
+    ),
+    float(
+        "hypothesis_margin",
+        0.02,
+        0.0,
+        1.0,
+        "'robust': the given guess's result is kept unless another converged one has more inliers \
+         by more than this fraction of the data points.",
+    ),
+    float_gt(
+        "inlier_radius",
+        0.05,
+        0.0,
+        1000.0,
+        "'robust': a data point is an inlier when it lies within this (m) of the model at the \
+         final pose (point-to-point for nn, to the segment for interp, to the line for plicp).",
+    ),
+];
+
+/// The entry of `PARAMETERS` named `name`.
+pub fn param(name: &str) -> Option<&'static ParamSpec> {
+    PARAMETERS.iter().find(|p| p.name == name)
+}
+
+fn unknown(name: &str) -> CoreError {
+    CoreError::Param(format!("{name}: unknown parameter"))
+}
+
+fn wrong_type(name: &str, v: &Value<'_>) -> CoreError {
+    CoreError::Param(format!("{name}: bad value {v:?}"))
+}
+
 impl Default for IcpParams {
+    /// The defaults of `PARAMETERS`.
     fn default() -> Self {
-        IcpParams {
+        let mut p = IcpParams {
+            max_iterations: 0,
+            eps_t: 0.0,
+            eps_theta: 0.0,
+            dmax: 0.0,
+            dmax0_factor: 0.0,
+            xi_bins: 0,
+            xi_valley_ratio: 0.0,
+            gap_min: 0.0,
+            gap_ratio: 0.0,
+            normal_window: 0,
+            min_pairs: 0,
+            max_correction_t: 0.0,
+            max_correction_theta: 0.0,
+            nn_search: NnMethod::Angular,
+            sweeps: 0,
+            min_valid_ratio: 0.0,
+            max_condition: 0.0,
+            dmax0_min: 0.0,
+            guess_policy: GuessPolicy::Robust,
+            hypothesis_t: 0.0,
+            hypothesis_theta: 0.0,
+            inlier_radius: 0.0,
+            hypothesis_margin: 0.0,
+        };
+        for spec in PARAMETERS {
+            // every entry names a field of the kind it declares (tests::table_and_fields_agree)
+            let _ = p.set(spec.name, spec.default);
+        }
+        p
+    }
+}
+
+fn check_f(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<()> {
+    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+    if ok {
+        Ok(())
+    } else {
+        let l = if lo_open { "(" } else { "[" };
+        Err(CoreError::Param(format!(
+            "{name}: {v} is outside {l}{lo}, {hi}]"
+        )))
+    }
+}
+
+fn check_u(name: &str, v: usize, lo: f64, hi: f64) -> Result<()> {
+    if v as f64 >= lo && v as f64 <= hi {
+        Ok(())
+    } else {
+        Err(CoreError::Param(format!(
+            "{name}: {v} is outside [{lo}, {hi}]"
+        )))
+    }
+}
+
+impl IcpParams {
+    /// Set the parameter `name` (its value checked by `validate`, a name of an enum here).
+    pub fn set(&mut self, name: &str, v: Value<'_>) -> Result<()> {
+        let bad = || wrong_type(name, &v);
+        let u = |v: Value<'_>| match v {
+            Value::Int(u) => Ok(u),
+            _ => Err(bad()),
+        };
+        let f = |v: Value<'_>| match v {
+            Value::Float(x) => Ok(x),
+            Value::Int(u) => Ok(u as f64),
+            _ => Err(bad()),
+        };
+        let s = |v: Value<'_>| match v {
+            Value::Name(s) => Ok(s.to_string()),
+            _ => Err(bad()),
+        };
+        match name {
+            "max_iterations" => self.max_iterations = u(v)?,
+            "eps_t" => self.eps_t = f(v)?,
+            "eps_theta" => self.eps_theta = f(v)?,
+            "dmax" => self.dmax = f(v)?,
+            "dmax0_factor" => self.dmax0_factor = f(v)?,
+            "xi_bins" => self.xi_bins = u(v)?,
+            "xi_valley_ratio" => self.xi_valley_ratio = f(v)?,
+            "gap_min" => self.gap_min = f(v)?,
+            "gap_ratio" => self.gap_ratio = f(v)?,
+            "normal_window" => self.normal_window = u(v)?,
+            "min_pairs" => self.min_pairs = u(v)?,
+            "max_correction_t" => self.max_correction_t = f(v)?,
+            "max_correction_theta" => self.max_correction_theta = f(v)?,
+            "nn_search" => self.nn_search = NnMethod::parse(&s(v)?)?,
+            "sweeps" => self.sweeps = u(v)?,
+            "min_valid_ratio" => self.min_valid_ratio = f(v)?,
+            "max_condition" => self.max_condition = f(v)?,
+            "dmax0_min" => self.dmax0_min = f(v)?,
+            "guess_policy" => self.guess_policy = GuessPolicy::parse(&s(v)?)?,
+            "hypothesis_t" => self.hypothesis_t = f(v)?,
+            "hypothesis_theta" => self.hypothesis_theta = f(v)?,
+            "inlier_radius" => self.inlier_radius = f(v)?,
+            "hypothesis_margin" => self.hypothesis_margin = f(v)?,
+            _ => return Err(unknown(name)),
+        }
+        Ok(())
+    }
+
+    /// The value of the parameter `name`.
+    pub fn get(&self, name: &str) -> Result<Value<'static>> {
+        Ok(match name {
+            "max_iterations" => Value::Int(self.max_iterations),
+            "eps_t" => Value::Float(self.eps_t),
+            "eps_theta" => Value::Float(self.eps_theta),
+            "dmax" => Value::Float(self.dmax),
+            "dmax0_factor" => Value::Float(self.dmax0_factor),
+            "xi_bins" => Value::Int(self.xi_bins),
+            "xi_valley_ratio" => Value::Float(self.xi_valley_ratio),
+            "gap_min" => Value::Float(self.gap_min),
+            "gap_ratio" => Value::Float(self.gap_ratio),
+            "normal_window" => Value::Int(self.normal_window),
+            "min_pairs" => Value::Int(self.min_pairs),
+            "max_correction_t" => Value::Float(self.max_correction_t),
+            "max_correction_theta" => Value::Float(self.max_correction_theta),
+            "nn_search" => Value::Name(self.nn_search.name()),
+            "sweeps" => Value::Int(self.sweeps),
+            "min_valid_ratio" => Value::Float(self.min_valid_ratio),
+            "max_condition" => Value::Float(self.max_condition),
+            "dmax0_min" => Value::Float(self.dmax0_min),
+            "guess_policy" => Value::Name(self.guess_policy.name()),
+            "hypothesis_t" => Value::Float(self.hypothesis_t),
+            "hypothesis_theta" => Value::Float(self.hypothesis_theta),
+            "inlier_radius" => Value::Float(self.inlier_radius),
+            "hypothesis_margin" => Value::Float(self.hypothesis_margin),
+            _ => return Err(unknown(name)),
+        })
+    }
+
+    /// Check every bound of `PARAMETERS`; the message names the parameter.
+    pub fn validate(&self) -> Result<()> {
+        for spec in PARAMETERS {
+            match self.get(spec.name)? {
+                Value::Int(v) => check_u(spec.name, v, spec.min, spec.max)?,
+                Value::Float(v) => check_f(spec.name, v, spec.min, spec.max, spec.min_exclusive)?,
+                // parsed when set: always one of the names
+                Value::Name(_) => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_and_fields_agree() {
+        let mut p = IcpParams::default();
+        for spec in PARAMETERS {
+            let v = p.get(spec.name).expect(spec.name);
+            assert_eq!(v, spec.default, "{}", spec.name);
+            match (spec.kind, v) {
+                (Kind::Int, Value::Int(_)) | (Kind::Float, Value::Float(_)) => {
+                    assert!(spec.min <= spec.max, "{}", spec.name);
+                }
+                (Kind::Enum(choices), Value::Name(n)) => {
+                    assert!(choices.contains(&n), "{}", spec.name)
+                }
+                _ => panic!("{}: kind {:?} but value {v:?}", spec.name, spec.kind),
+            }
+            assert!(spec.doc.len() > 20, "{}", spec.name);
+            p.set(spec.name, spec.default).expect(spec.name);
+        }
+        let mut names: Vec<&str> = PARAMETERS.iter().map(|s| s.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), PARAMETERS.len(), "a name twice");
+        assert!(p.get("no_such").is_err() && p.set("no_such", Value::Int(1)).is_err());
+    }
+
+    #[test]
+    fn defaults_are_the_documented_ones() {
+        let d = IcpParams::default();
+        let expected = IcpParams {
             max_iterations: 100,
             eps_t: 1e-4,
             eps_theta: 1e-4,
@@ -174,62 +671,92 @@ impl Default for IcpParams {
             hypothesis_theta: 0.15,
             inlier_radius: 0.05,
             hypothesis_margin: 0.02,
+        };
+        assert_eq!(d, expected);
+        d.validate().unwrap();
+    }
+
+    fn with(spec: &ParamSpec, v: Value<'_>) -> Result<()> {
+        let mut p = IcpParams::default();
+        p.set(spec.name, v)?;
+        p.validate()
+    }
+
+    #[test]
+    fn validation_follows_the_bounds() {
+        for spec in PARAMETERS {
+            match spec.kind {
+                Kind::Int => {
+                    let (lo, hi) = (spec.min as usize, spec.max as usize);
+                    assert!(with(spec, Value::Int(lo)).is_ok(), "{} at {lo}", spec.name);
+                    assert!(with(spec, Value::Int(hi)).is_ok(), "{} at {hi}", spec.name);
+                    assert!(
+                        with(spec, Value::Int(hi + 1)).is_err(),
+                        "{} above",
+                        spec.name
+                    );
+                    if lo > 0 {
+                        let e = with(spec, Value::Int(lo - 1)).unwrap_err().to_string();
+                        assert!(e.contains(spec.name), "{e}");
+                    }
+                }
+                Kind::Float => {
+                    let (lo, hi) = (spec.min, spec.max);
+                    let below = if lo == 0.0 { -1e-9 } else { lo * (1.0 - 1e-12) };
+                    assert!(
+                        with(spec, Value::Float(hi)).is_ok(),
+                        "{} at {hi}",
+                        spec.name
+                    );
+                    assert!(
+                        with(spec, Value::Float(hi * (1.0 + 1e-12))).is_err(),
+                        "{} above",
+                        spec.name
+                    );
+                    assert!(
+                        with(spec, Value::Float(below)).is_err(),
+                        "{} below",
+                        spec.name
+                    );
+                    assert_eq!(
+                        with(spec, Value::Float(lo)).is_err(),
+                        spec.min_exclusive,
+                        "{} at {lo}",
+                        spec.name
+                    );
+                    let inside = if spec.min_exclusive {
+                        lo + (hi - lo) * 1e-9
+                    } else {
+                        lo
+                    };
+                    assert!(
+                        with(spec, Value::Float(inside)).is_ok(),
+                        "{} just inside",
+                        spec.name
+                    );
+                    let e = with(spec, Value::Float(f64::NAN)).unwrap_err().to_string();
+                    assert!(e.starts_with(&format!("{}:", spec.name)), "{e}");
+                }
+                Kind::Enum(choices) => {
+                    for c in choices {
+                        assert!(with(spec, Value::Name(c)).is_ok(), "{} {c}", spec.name);
+                    }
+                    assert!(with(spec, Value::Name("no-such")).is_err(), "{}", spec.name);
+                }
+            }
         }
     }
-}
 
-fn check_f(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<()> {
-    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
-    if ok {
-        Ok(())
-    } else {
-        let l = if lo_open { "(" } else { "[" };
-        Err(CoreError::Param(format!(
-            "{name}: {v} is outside {l}{lo}, {hi}]"
-        )))
-    }
-}
-
-fn check_u(name: &str, v: usize, lo: usize, hi: usize) -> Result<()> {
-    if v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(CoreError::Param(format!(
-            "{name}: {v} is outside [{lo}, {hi}]"
-        )))
-    }
-}
-
-impl IcpParams {
-    /// Check every bound; the message names the parameter.
-    pub fn validate(&self) -> Result<()> {
-        check_u("max_iterations", self.max_iterations, 1, 100_000)?;
-        check_f("eps_t", self.eps_t, 0.0, 1.0, true)?;
-        check_f("eps_theta", self.eps_theta, 0.0, 1.0, true)?;
-        check_f("dmax", self.dmax, 0.0, 1000.0, true)?;
-        check_f("dmax0_factor", self.dmax0_factor, 0.0, 10_000.0, true)?;
-        check_u("xi_bins", self.xi_bins, 2, 4096)?;
-        check_f("xi_valley_ratio", self.xi_valley_ratio, 0.0, 1.0, true)?;
-        check_f("gap_min", self.gap_min, 0.0, 100.0, false)?;
-        check_f("gap_ratio", self.gap_ratio, 0.0, 1000.0, false)?;
-        check_u("normal_window", self.normal_window, 1, 50)?;
-        check_u("min_pairs", self.min_pairs, 3, 1_000_000)?;
-        check_f("max_correction_t", self.max_correction_t, 0.0, 1e6, true)?;
-        check_f(
-            "max_correction_theta",
-            self.max_correction_theta,
-            0.0,
-            10.0,
-            true,
-        )?;
-        check_u("sweeps", self.sweeps, 1, 8)?;
-        check_f("min_valid_ratio", self.min_valid_ratio, 0.0, 1.0, false)?;
-        check_f("max_condition", self.max_condition, 1.0, 1e300, false)?;
-        check_f("dmax0_min", self.dmax0_min, 0.0, 1000.0, false)?;
-        check_f("hypothesis_t", self.hypothesis_t, 0.0, 1e6, false)?;
-        check_f("hypothesis_theta", self.hypothesis_theta, 0.0, 10.0, false)?;
-        check_f("inlier_radius", self.inlier_radius, 0.0, 1000.0, true)?;
-        check_f("hypothesis_margin", self.hypothesis_margin, 0.0, 1.0, false)?;
-        Ok(())
+    #[test]
+    fn enum_choices_are_the_parsers() {
+        for n in NN_METHODS {
+            assert_eq!(NnMethod::parse(n).unwrap().name(), *n);
+        }
+        for n in GUESS_POLICIES {
+            assert_eq!(GuessPolicy::parse(n).unwrap().name(), *n);
+        }
+        for v in VARIANTS.iter().chain(&EXTRA_VARIANTS) {
+            assert_eq!(Variant::parse(v).unwrap().name(), *v);
+        }
     }
 }
