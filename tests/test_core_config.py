@@ -3,12 +3,15 @@ per-variant defaults; what the core receives."""
 
 from __future__ import annotations
 
+from typing import Literal, get_args, get_origin
+
 import numpy as np
 import pytest
 from pydantic import BaseModel
 
 import navscope
-from navscope.config import VARIANT_DEFAULTS, IcpParams
+from navscope import _core
+from navscope.config import _VARIANT_OVERRIDES, GUESS_POLICIES, NN_METHODS, VARIANT_DEFAULTS, IcpParams
 from navscope.errors import ConfigError
 
 
@@ -19,6 +22,50 @@ def test_every_parameter_has_a_doc_a_default_and_bounds():
         if f.annotation in (int, float):
             kinds = {type(m).__name__ for m in f.metadata}
             assert kinds & {"Ge", "Gt"} and kinds & {"Le", "Lt"}, (name, kinds)
+
+
+def test_fields_are_the_cores_parameter_table():
+    # the core's table is the one source: the same names in the same order, of the declared kind, with its
+    # default, bounds and doc
+    table = {p["name"]: p for p in _core.PARAMETERS}
+    assert list(IcpParams.model_fields) == [p["name"] for p in _core.PARAMETERS]
+    for name, f in IcpParams.model_fields.items():
+        spec = table[name]
+        assert f.default == spec["default"] and type(f.default) is type(spec["default"]), name
+        assert f.description == spec["doc"], name
+        bounds = {type(m).__name__: getattr(m, type(m).__name__.lower()) for m in f.metadata}
+        if spec["kind"] == "enum":
+            assert get_origin(f.annotation) is Literal and get_args(f.annotation) == spec["choices"], name
+            assert bounds == {}, name
+        else:
+            assert f.annotation is {"int": int, "float": float}[spec["kind"]], name
+            low = "Gt" if spec["min_exclusive"] else "Ge"
+            assert bounds == {low: spec["min"], "Le": spec["max"]}, name
+    assert table["nn_search"]["choices"] == NN_METHODS and table["guess_policy"]["choices"] == GUESS_POLICIES
+    assert IcpParams().to_core() == {p["name"]: p["default"] for p in _core.PARAMETERS}
+
+
+def test_each_bound_is_the_cores():
+    # a value at each bound is accepted by pydantic and by the core, one just beyond is refused by both
+    xy = np.column_stack([np.linspace(-2, 2, 50), np.full(50, 1.5)])
+    for spec in _core.PARAMETERS:
+        name = spec["name"]
+        if spec["kind"] == "enum":
+            continue
+        lo, hi = spec["min"], spec["max"]
+        step = 1 if spec["kind"] == "int" else max(abs(hi), 1.0) * 1e-9
+        inside = [hi] + ([] if spec["min_exclusive"] else [lo])
+        outside = [hi + step] + ([lo] if spec["min_exclusive"] else [lo - (1 if spec["kind"] == "int" else 1e-9)])
+        for v in inside:
+            IcpParams.make(**{name: v})
+            _core.match_xy(xy, xy, "nn-at", (0.0, 0.0, 0.0), {name: v, "max_iterations": 2} if name != "max_iterations"
+                           else {name: v})
+        for v in outside:
+            with pytest.raises(ConfigError, match=name):
+                IcpParams.make(**{name: v})
+            if not (spec["kind"] == "int" and v < 0):
+                with pytest.raises(ValueError, match=name):
+                    _core.match_xy(xy, xy, "nn-at", (0.0, 0.0, 0.0), {name: v})
 
 
 def test_defaults_pass_the_cores_own_checks():
@@ -52,7 +99,8 @@ def test_unknown_parameter_and_variant():
 
 
 def test_per_variant_defaults():
-    assert set(VARIANT_DEFAULTS) == set(navscope.VARIANTS)
+    assert list(VARIANT_DEFAULTS) == list(navscope.VARIANTS) == list(_core.VARIANTS)
+    assert set(_VARIANT_OVERRIDES) <= set(VARIANT_DEFAULTS)
     # one iteration cap and epsilon for every variant (chosen by measurement); the static threshold differs
     pl, nn = IcpParams.for_variant("plicp-at"), IcpParams.for_variant("nn-dist")
     assert (pl.eps_t, pl.max_iterations) == (nn.eps_t, nn.max_iterations)

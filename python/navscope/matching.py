@@ -52,6 +52,7 @@ from navscope.errors import ConfigError, InputError
 
 __all__ = [
     "VARIANTS",
+    "EXTRA_VARIANTS",
     "REASONS",
     "HYPOTHESES",
     "DIAGNOSTIC_COLUMNS",
@@ -67,23 +68,15 @@ __all__ = [
     "nearest",
 ]
 
-VARIANTS: tuple[str, ...] = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
-REASONS: tuple[str, ...] = (
-    "converged", "max_iterations", "too_few_correspondences", "oscillation", "diverged", "degenerate",
-)  # fmt: skip
-HYPOTHESES: tuple[str, ...] = ("encoder", "constant-velocity", "zero")
-DIAGNOSTIC_COLUMNS: tuple[str, ...] = (
-    "pair", "converged", "reason", "iterations", "n_points", "n_candidates", "n_valid", "valid_ratio",
-    "rejection_ratio", "residual", "inliers", "inlier_ratio", "hypothesis", "hypotheses", "spread_t",
-    "spread_theta", "dmax", "eig0", "eig1", "eig2", "condition", "weak_x", "weak_y",
-    "weak_theta", "cov_xx", "cov_xy", "cov_xt", "cov_yy", "cov_yt", "cov_tt", "dx", "dy", "dtheta",
-    "guess_dx", "guess_dy", "guess_dtheta", "time_us",
-)  # fmt: skip
-ITERATION_COLUMNS: tuple[str, ...] = (
-    "pair", "iteration", "n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "step_dx", "step_dy",
-    "step_dtheta", "x", "y", "theta",
-)  # fmt: skip
-
+# the names of the core, the one source for the package (crates/core/src: params.rs VARIANTS and
+# EXTRA_VARIANTS; icp.rs REASONS in the termination enum's order, HYPOTHESES, DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS)
+VARIANTS: tuple[str, ...] = tuple(_core.VARIANTS)
+# further variants the core runs when asked for by name (with the field defaults of IcpParams)
+EXTRA_VARIANTS: tuple[str, ...] = tuple(_core.EXTRA_VARIANTS)
+REASONS: tuple[str, ...] = tuple(_core.REASONS)
+HYPOTHESES: tuple[str, ...] = tuple(_core.HYPOTHESES)
+DIAGNOSTIC_COLUMNS: tuple[str, ...] = tuple(_core.DIAGNOSTIC_COLUMNS)
+ITERATION_COLUMNS: tuple[str, ...] = tuple(_core.ITERATION_COLUMNS)
 
 class Trace(Mapping[str, np.ndarray]):
     """Per-iteration columns of one match, as numpy arrays (``trace["n_valid"]``, ...)."""
@@ -194,7 +187,7 @@ class ZhangUpdate(NamedTuple):
 def _params(variant: str, params: dict[str, Any]) -> IcpParams:
     """The parameters of a call: the variant's defaults, then the fields an ``IcpParams`` given as
     ``params=`` sets explicitly, then keyword overrides (one set of defaults for the API and the CLI)."""
-    if variant not in VARIANTS and variant != "plicp-dist":
+    if variant not in VARIANTS and variant not in EXTRA_VARIANTS:
         raise ConfigError(f"variant: unknown {variant!r} (expected one of {', '.join(VARIANTS)})")
     given = params.pop("params", None)
     if given is not None:
@@ -208,7 +201,7 @@ def _params(variant: str, params: dict[str, Any]) -> IcpParams:
         hit = None
     if hit is not None:
         return hit
-    p = IcpParams.make(**params) if variant == "plicp-dist" else IcpParams.for_variant(variant, **params)
+    p = IcpParams.make(**params) if variant in EXTRA_VARIANTS else IcpParams.for_variant(variant, **params)
     if len(_PARAMS_CACHE) < 256:
         try:
             _PARAMS_CACHE[key] = p
