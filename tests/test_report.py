@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from navscope.errors import InputError
+from navscope.matching import REASONS
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 
 WALLS = [  # a corridor (x 0..20, y 0..2) opening into a room (x 20..30, y -4..8)
@@ -138,6 +139,8 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
         cols["n_valid"][k_hit - 1] = 40
         cols["reason"][k_hit - 1] = "max_iterations"
         cols["converged"][k_hit - 1] = False
+        cols["reason"][5] = "degenerate"  # a reason the report once showed as "other"
+        cols["converged"][5] = False
         cols["valid_ratio"] = cols["n_valid"] / beams
         cols["rejection_ratio"] = 1 - cols["valid_ratio"]
         cols["residual"] = np.abs(rng.normal(0.01, 0.002, m))
@@ -335,6 +338,11 @@ def test_scans_are_stored_as_centimetres_and_decode_back(small_run):
     d = pq.read_table(small_run / "diagnostics" / "vo-nn-at.parquet").to_pydict()
     assert np.isnan(nv[0])
     np.testing.assert_array_equal(nv[1:], np.asarray(d["n_valid"], dtype=np.float32))
+    # the reasons, packed as codes into data["reasons"], decode to the run's: every reason of the core
+    # (degenerate included) has its own code, 0 is "no pair"
+    code = np.frombuffer(base64.b64decode(data["series"]["vo-nn-at"]["reason"]["b64"]), dtype="<u1")
+    assert code[0] == 0 and [data["reasons"][c] for c in code[1:]] == d["reason"]
+    assert "degenerate" in d["reason"] and data["reasons"][1:-1] == list(REASONS)
 
 
 def test_incidents_have_drilldowns_for_every_variant(small_run):

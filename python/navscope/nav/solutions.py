@@ -23,6 +23,7 @@ import numpy as np
 
 from navscope.dataset import Dataset, PoseStream
 from navscope.errors import InputError, NavscopeError
+from navscope.matching import EXTRA_VARIANTS, VARIANTS
 from navscope.trajectory import Trajectory, compose, inverse, relative
 
 __all__ = [
@@ -43,10 +44,10 @@ __all__ = [
 
 ENTRY_POINT_GROUP = "navscope.solutions"
 # The VO variants the core offers (`navscope.odometry(variant=...)`), and the default set of a run.
-VO_VARIANTS = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
+VO_VARIANTS = VARIANTS
 DEFAULT_VO = tuple(f"vo-{v}" for v in VO_VARIANTS)
 # Further variants the core offers, run only when asked for by name.
-EXTRA_VO_VARIANTS = ("plicp-dist",)
+EXTRA_VO_VARIANTS = EXTRA_VARIANTS
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 

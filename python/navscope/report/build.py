@@ -24,6 +24,7 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
 from navscope.jsonsafe import json_safe
+from navscope.matching import REASONS as REASONS_OF_CORE
 from navscope.rundir import read_table
 from navscope.report.incidents import incidents_of, why, worst_incident
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
@@ -45,7 +46,9 @@ ERROR_COLUMNS = (
     ("err_lat", "lateral error (m)"),
     ("err_long", "longitudinal error (m)"),
 )
-REASONS = ["", "converged", "max_iterations", "too_few_correspondences", "oscillation", "diverged", "other"]
+# the codes of the packed per-pair termination reasons: 0 no match for that scan, then the core's reasons in
+# their order, the last any name the core does not give (an older run); report.js reads this list from the data
+REASONS = ["", *REASONS_OF_CORE, "other"]
 
 
 # --------------------------------------------------------------------------------------------- helpers

@@ -2,8 +2,8 @@
 correspondences and its convergence towards the ground-truth relative pose.
 
 The pair is (k-1, k): scan k is the data scan, scan k-1 the model; a pose maps data points into the model's
-(laser) frame, as ``navscope.match`` returns it. When the core cannot be imported, the run's own per-iteration
-table (RUN/iterations/vo-<variant>.parquet) for that pair is used instead, and the page says so.
+(laser) frame, as ``navscope.match`` returns it. When a variant's match fails, the run's own per-iteration table
+(RUN/iterations/vo-<variant>.parquet) for that pair is shown instead.
 """
 
 from __future__ import annotations
@@ -12,9 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from navscope import matching
 from navscope.trajectory import transform_points, wrap_angle
-
-DEFAULT_VARIANTS = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
 
 # trace columns read (the pose columns give the convergence profile) and those kept on the page
 TRACE_COLUMNS = ("n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "x", "y", "theta")
@@ -31,14 +30,8 @@ def scan_points(ranges: np.ndarray, angles: np.ndarray, range_min: float, range_
 
 
 def available_variants() -> tuple[list[str], Any]:
-    """The core's variant names and its ``match`` function, or the defaults and None without the core."""
-    try:
-        from navscope import matching  # noqa: PLC0415
-
-        names = list(getattr(matching, "VARIANTS", DEFAULT_VARIANTS))
-        return [str(n) for n in names], matching.match
-    except Exception:  # the core is optional for the report: fall back to the run's tables
-        return list(DEFAULT_VARIANTS), None
+    """The core's variant names and its ``match`` function."""
+    return list(matching.VARIANTS), matching.match
 
 
 def associate(data_xy: np.ndarray, model_xy: np.ndarray, pose, dmax: float, interp: bool) -> list[list[int]]:

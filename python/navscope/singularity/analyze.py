@@ -31,21 +31,18 @@ import numpy as np
 
 from navscope.atomic import atomic_path, savefig, write_text
 from navscope.errors import InputError
+from navscope.matching import VARIANTS
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
 
-DEFAULT_VARIANTS = ("nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at")
+# the variants analysed when none are named: the core's (navscope.matching.VARIANTS)
+DEFAULT_VARIANTS = VARIANTS
 
 
 def _variants(variants) -> list[str]:
     if variants is None:
-        try:
-            from navscope.matching import VARIANTS
-
-            return list(VARIANTS)
-        except (ImportError, AttributeError):
-            return list(DEFAULT_VARIANTS)
+        return list(DEFAULT_VARIANTS)
     if isinstance(variants, str):
         variants = [v.strip() for v in variants.split(",") if v.strip()]
     return [v[3:] if v.startswith("vo-") else v for v in variants]
