@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+import navscope.matching
 from navscope import _core
 
 STUB = Path(__file__).resolve().parents[1] / "python" / "navscope" / "_core.pyi"
@@ -93,3 +94,12 @@ def test_stub_constants_match_the_extension():
             assert all(set(v) == keys for v in value), name
         else:
             pytest.fail(f"{name}: no runtime check for the stub type {ann}")
+
+
+def test_binding_defaults_are_the_parameter_tables():
+    # zhang_threshold's keyword defaults (a literal in the binding's signature) are the table's
+    table = {p["name"]: p["default"] for p in _core.PARAMETERS}
+    for fn in (_core.zhang_threshold, navscope.matching.zhang_threshold):
+        sig = inspect.signature(fn).parameters
+        for name in ("xi_bins", "xi_valley_ratio"):
+            assert sig[name].default == table[name], (fn, name)

@@ -393,8 +393,15 @@ class ScanMatcher:
         self._m.reset()
 
 
+_DEFAULTS = IcpParams()
+
+
 def zhang_threshold(
-    distances: Any, dmax_prev: float, resolution: float, xi_bins: int = 16, xi_valley_ratio: float = 0.6
+    distances: Any,
+    dmax_prev: float,
+    resolution: float,
+    xi_bins: int = _DEFAULTS.xi_bins,
+    xi_valley_ratio: float = _DEFAULTS.xi_valley_ratio,
 ) -> ZhangUpdate | None:
     """One update of Zhang's adaptive threshold (the rule the ``at`` variants run); None when no distance
     passes ``dmax_prev``."""

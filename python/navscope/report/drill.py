@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from navscope import matching
+from navscope.config import IcpParams
 from navscope.trajectory import transform_points, wrap_angle
 
 # trace columns read (the pose columns give the convergence profile) and those kept on the page
@@ -220,8 +221,8 @@ def drill_pair(
             dmax_final = float(entry["dmax"])
         elif "dmax" in cols and cols["dmax"].size and np.isfinite(cols["dmax"][-1]):
             dmax_final = float(cols["dmax"][-1])
-        else:
-            dmax_final = 0.5
+        else:  # no threshold recorded: the core's default static threshold
+            dmax_final = float(IcpParams.model_fields["dmax"].default)
         dmax_first = float(cols["dmax"][0]) if "dmax" in cols and cols["dmax"].size and np.isfinite(cols["dmax"][0]) else dmax_final
         entry["corr_final"] = pack_pairs(associate(data, model, entry["pose"], dmax_final, interp))
         entry["corr_first"] = pack_pairs(associate(data, model, guess, dmax_first, interp))
