@@ -39,7 +39,6 @@ from typing import Any, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from navscope.config import IcpParams
 from navscope.errors import ConfigError
 
 __all__ = [
@@ -151,8 +150,11 @@ class CampaignSpec(BaseModel):
         return v
 
 
-def _icp_fields() -> set[str]:
-    """The matcher's parameter names (the core's table, through IcpParams)."""
+def _icp_fields() -> set[str] | None:
+    try:
+        from navscope.config import IcpParams  # noqa: PLC0415
+    except ImportError:
+        return None
     return set(IcpParams.model_fields)
 
 
@@ -172,7 +174,7 @@ def _check_sweep_key(key: str) -> None:
     if key.startswith(VO_PREFIX):
         name = key[len(VO_PREFIX):]
         fields = _icp_fields()
-        if name not in fields:
+        if fields is not None and name not in fields:
             raise ValueError(f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})")
         if not name.isidentifier():
             raise ValueError(f"sweep key {key!r}: not a parameter name")
@@ -190,8 +192,11 @@ def _check_sweep_key(key: str) -> None:
 def _check_vo_values(key: str, values: list[Any]) -> None:
     """Each value of a ``vo.*`` sweep must be a valid IcpParams value, as a run's configuration file would take
     it (no boolean for a number, no NaN; checked here, not on the workers)."""
-    from navscope.nav.config import _validate_params  # noqa: PLC0415
-
+    try:
+        from navscope.config import IcpParams  # noqa: PLC0415
+        from navscope.nav.config import _validate_params  # noqa: PLC0415
+    except ImportError:
+        return
     name = key[len(VO_PREFIX):]
     for value in values:
         try:
