@@ -98,14 +98,14 @@ def _errors(rd, events, path: Path):
             ax2.plot(t, eh, color="k", ls=":", lw=0.8, alpha=0.7)
             ax2.set_ylabel("heading [deg] (dotted)", fontsize=7)
             ax2.tick_params(labelsize=7)
-        seen = set()
+        spans: dict[str, list[tuple[float, float]]] = {}
         for e in events:
-            if e["solution"] != sol:
-                continue
-            c = e["cause"]
-            ax.axvspan(e["t_start"], e["t_end"], color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3,
-                       label=c if c not in seen else None)
-            seen.add(c)
+            if e["solution"] == sol:
+                spans.setdefault(e["cause"], []).append((e["t_start"], max(e["t_end"] - e["t_start"], 1e-3)))
+        seen = set(spans)
+        for c, sp in spans.items():  # one collection per cause: a long log has hundreds of windows
+            ax.broken_barh(sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"),
+                           alpha=0.3, label=c)
         ax.set_ylabel(sol, fontsize=8)
         ax.tick_params(labelsize=7)
         if seen:
@@ -141,12 +141,13 @@ def _trajectory(rd, events, path: Path):
         sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=np.log10(1 + sev[m]), cmap="inferno_r", s=6, zorder=2)
         cb = fig.colorbar(sc, ax=ax)
         cb.set_label("log10(1 + severity)")
-    seen = set()
+    by_cause: dict[str, list] = {}
     for e in events:
-        x, y, _ = e["pose"]
-        c = e["cause"]
-        ax.plot(x, y, "o", ms=6, mfc="none", color=CAUSE_COLORS.get(c, "k"), zorder=3, label=c if c not in seen else None)
-        seen.add(c)
+        by_cause.setdefault(e["cause"], []).append(e["pose"][:2])
+    seen = set(by_cause)
+    for c, pts in by_cause.items():
+        a = np.asarray(pts, dtype=float)
+        ax.scatter(a[:, 0], a[:, 1], s=36, facecolors="none", edgecolors=CAUSE_COLORS.get(c, "k"), zorder=3, label=c)
     # label only the most severe few, so that the path stays readable
     placed: dict = {}
     for e in sorted(events, key=lambda e: -float(e["severity"])):
@@ -178,6 +179,8 @@ def _trajectory(rd, events, path: Path):
 
 def _degeneracy(rd, path: Path):
     plt = _plt()
+    from matplotlib.collections import LineCollection
+
     sols = sorted(rd.diagnostics)[:6]
     base = _path_of(rd)
     p = MonitorParams()
@@ -201,13 +204,15 @@ def _degeneracy(rd, path: Path):
         span = max(np.ptp(src.xy[:, 0]), np.ptp(src.xy[:, 1]), 1.0)
         L = 0.02 * span * np.clip(np.log10(np.maximum(cond, 1.0)), 0.2, 6.0)
         step = max(1, len(t) // 250)
-        for i in range(0, len(t), step):
-            if not np.isfinite(wx[i]) or wth[i] >= 0.7:
-                continue
-            n = np.hypot(wx[i], wy[i]) or 1.0
-            d = np.array([wx[i], wy[i]]) / n * L[i]
-            col, lw = ("#9467bd", 1.6) if deg[i] else ("0.55", 0.6)
-            ax.plot([xy[i, 0] - d[0], xy[i, 0] + d[0]], [xy[i, 1] - d[1], xy[i, 1] + d[1]], color=col, lw=lw)
+        idx = np.arange(0, len(t), step)
+        idx = idx[np.isfinite(wx[idx]) & np.isfinite(wy[idx]) & (wth[idx] < 0.7)]
+        nrm = np.hypot(wx[idx], wy[idx])
+        nrm[nrm == 0] = 1.0
+        d = np.column_stack([wx[idx], wy[idx]]) / nrm[:, None] * L[idx, None]
+        segs = np.stack([xy[idx] - d, xy[idx] + d], axis=1)
+        for mask, col, lw in ((~deg[idx], "0.55", 0.6), (deg[idx], "#9467bd", 1.6)):  # one collection each
+            if mask.any():
+                ax.add_collection(LineCollection(segs[mask], colors=col, linewidths=lw))
         rot = deg & (wth >= 0.7)
         if rot.any():
             ax.scatter(xy[rot, 0], xy[rot, 1], s=12, facecolors="none", edgecolors="#9467bd", label="rotation weak")
