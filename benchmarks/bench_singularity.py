@@ -7,8 +7,9 @@ the generated worlds of seeds 0-5 of each kind (the development worlds); this be
 on (eventful) and from 200 on (benign), which no threshold was set on.
 
 Prints, pooled over the eventful worlds: precision, recall, onset latency and cause accuracy per detector
-(ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes and which
-events each solution is expected to show); on the benign worlds (no contact, no faults), the meta-data
+(ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes, which
+events each solution is expected to show, and the ground-truth detections a motion stressor explains, left
+out of the "strict" precision); on the benign worlds (no contact, no faults), the meta-data
 false alarms (meta-data singularities the ground-truth detector does not confirm) per 100 s per solution; with the
 real logs (../shared/data, skipped when absent), the meta-data
 detector's precision and recall against the relations' singular spans, the incident count with each
@@ -39,7 +40,8 @@ from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._rundir import load_run
 from navscope.singularity.meta import monitor_inputs
 
-KEYS = ("true_positives", "detections", "unscored", "found", "expected_events", "named", "cause_correct", "matched")
+KEYS = ("true_positives", "detections", "unscored", "found", "expected_events", "named", "cause_correct", "matched",
+        "stressor_explained")
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
@@ -54,6 +56,8 @@ def _fmt(acc: dict) -> dict:
     lat = acc.get("latencies") or []
     return {
         "precision": tp / d if d else None,
+        # strict: without the ground-truth detections explained only by a motion stressor the truth confirms
+        "precision_strict": (tp - acc.get("stressor_explained", 0)) / d if d else None,
         "recall": f / e if e else None,
         "latency_median": float(np.median(lat)) if lat else None,
         "cause_accuracy": acc.get("named", 0) / f if f else None,
@@ -220,7 +224,7 @@ def main() -> int:
                     real_rows[name] = r
     print()
     ff = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
-    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'recall':>7s} {'lat.med':>7s} {'cause':>6s} "
+    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} {'cause':>6s} "
           f"{'det':>5s} {'found/expected':>15s}")
     summary: dict = {}
     for det in ("ground-truth", "meta-data", "fused"):
@@ -231,7 +235,8 @@ def main() -> int:
             summary[det][sol] = r
             if sol != "(all)" and not r["detections"] and not r["expected"]:
                 continue
-            print(f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['recall']):>7s} {ff(r['latency_median']):>7s} "
+            print(f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['precision_strict']):>7s} {ff(r['recall']):>7s} "
+                  f"{ff(r['latency_median']):>7s} "
                   f"{ff(r['cause_accuracy']):>6s} {r['detections']:5d} {r['found']:7d}/{r['expected']:<7d}")
     worst = 0.0
     per100: dict[str, float] = {}
@@ -250,6 +255,7 @@ def main() -> int:
     g, m, fu = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"], summary["fused"]["(all)"]
     checks = [
         ("ground truth: precision >= 0.9", g["precision"], 0.9, True),
+        ("ground truth: strict precision >= 0.9", g["precision_strict"], 0.9, True),
         ("ground truth: recall >= 0.95", g["recall"], 0.95, True),
         ("meta-data alone: precision >= 0.85", m["precision"], 0.85, True),
         ("meta-data alone: recall >= 0.8", m["recall"], 0.8, True),

@@ -72,7 +72,7 @@ solution's running median and sigma it was judged against).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -147,20 +147,24 @@ class MonitorParams:
         return p
 
 
-@dataclass
 class Step:
     """What the monitor saw on one scan pair: indicator strengths (>= 1 = fired) per solution, the evidence
     (indicator -> (value, baseline, scale)), the cause votes and the stressors present."""
 
-    t: float
-    t_prev: float
-    indicators: dict[str, dict[str, float]] = field(default_factory=dict)
-    votes: dict[str, dict[str, float]] = field(default_factory=dict)
-    values: dict[str, float] = field(default_factory=dict)
-    evidence: dict[str, tuple[float, float, float]] = field(default_factory=dict)
-    stressors: tuple[str, ...] = ()
-    direction_world: tuple[float, float] | None = None
-    weak_theta: float = 0.0
+    __slots__ = ("t", "t_prev", "indicators", "votes", "values", "evidence", "stressors", "direction_world",
+                 "weak_theta")
+
+    def __init__(self, t: float, t_prev: float, indicators: dict[str, dict[str, float]] | None = None,
+                 votes: dict[str, dict[str, float]] | None = None) -> None:
+        self.t = t
+        self.t_prev = t_prev
+        self.indicators: dict[str, dict[str, float]] = indicators if indicators is not None else {}
+        self.votes: dict[str, dict[str, float]] = votes if votes is not None else {}
+        self.values: dict[str, float] = {}
+        self.evidence: dict[str, tuple[float, float, float]] = {}
+        self.stressors: tuple[str, ...] = ()
+        self.direction_world: tuple[float, float] | None = None
+        self.weak_theta = 0.0
 
     def fired(self, solution: str) -> list[str]:
         return sorted(k for k, v in self.indicators.get(solution, {}).items() if v >= 1.0)
@@ -195,6 +199,8 @@ class _History:
 
 def _f(meta: Mapping[str, Any], key: str, default: float = float("nan")) -> float:
     v = meta.get(key, default)
+    if type(v) is float:  # the common case, offline and online
+        return v
     if v is None:
         return default
     try:

@@ -28,7 +28,10 @@ there still count as true positives. An event of an expected kind counts towards
 that last at least ``min_duration`` (0.5) s (a graze of a wall for one physics tick leaves no error),
 slips over which the wheels slid at least 0.1 m (``detail["distance"]``), faults and tilts always. Matching tolerance: a detection matches an event when its window overlaps
 ``[t_start - before, t_end + after]`` (before = 0.5 s, after = 2 s: effects show up after their cause).
-Precision counts the detections that match any logged event; detections whose cause is
+Precision counts the detections that match any logged event, and those of the ground-truth detector that
+match none but carry a motion stressor (``fast-turn``, ``large-guess``) the truth's own motion confirms: the
+solution's error departed from its baseline in a fast turn or a large step, which the log has no event for
+(``stressor_explained`` counts them, so that a strict precision can be given too); detections whose cause is
 ``degenerate-geometry`` are not scored when the log has no ``degenerate_view`` events (the testbed then does
 not say where the geometry is degenerate) and are reported as ``unscored``. Latency is the onset latency
 ``max(0, detection.t_start - event.t_start)`` of the first matching detection. Cause accuracy is the share of
@@ -122,6 +125,7 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
             tp = 0
             cause_ok = 0
             n_matched = 0
+            stressed = 0
             for d in scored:
                 m = [e for e in events if _matches(d, e, before, after)]
                 if m:
@@ -129,6 +133,10 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                     n_matched += 1
                     if any(d["cause"] in ACCEPT.get(e.kind, set()) for e in m):
                         cause_ok += 1
+                elif ("ground-truth" in d["detectors"] and truth is not None
+                      and set(d.get("stressors") or ()) & MOTION_STRESSORS and _motion_stress(truth, d)):
+                    tp += 1  # the error departed in a fast turn or a large step: the truth's own motion is the event
+                    stressed += 1
             exp = [e for e in events if sol in expected_solutions(e, sols, min_duration, det)]
             hit = 0
             lat = []
@@ -145,13 +153,34 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                     if any(d["cause"] in ok for d in m):
                         named += 1
             per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
+            per[sol]["stressor_explained"] = stressed
             for k, v in (("tp_det", tp), ("n_det", len(scored)), ("unscored", unscored), ("hit", hit), ("n_exp", len(exp)),
-                         ("cause_ok", cause_ok), ("n_matched", n_matched), ("named", named)):
-                pool[k] += v
+                         ("cause_ok", cause_ok), ("n_matched", n_matched), ("named", named), ("stressed", stressed)):
+                pool[k] = pool.get(k, 0) + v
             pool["lat"].extend(lat)
-        out["detectors"][det] = {"solutions": per, "overall": _summary(pool["tp_det"], pool["n_det"], pool["unscored"], pool["hit"],
-                                                                      pool["n_exp"], pool["lat"], pool["cause_ok"], pool["n_matched"], pool["named"])}
+        overall = _summary(pool["tp_det"], pool["n_det"], pool["unscored"], pool["hit"], pool["n_exp"], pool["lat"],
+                           pool["cause_ok"], pool["n_matched"], pool["named"])
+        overall["stressor_explained"] = pool.get("stressed", 0)
+        out["detectors"][det] = {"solutions": per, "overall": overall}
     return out
+
+
+MOTION_STRESSORS = {"fast-turn", "large-guess"}
+
+
+def _motion_stress(truth, d: dict, large_t: float = 0.15, large_r: float = 0.1, fast_turn: float = 0.5,
+                   step: float = 0.1) -> bool:
+    """Whether the true motion over the detection's window has a step above ``large_t`` / ``large_r`` or turns
+    faster than ``fast_turn`` rad/s (the motion stressors, confirmed by the truth itself)."""
+    from navscope.trajectory import relative
+
+    t = np.arange(d["t_start"], d["t_end"] + 1e-9, step)
+    if t.size < 2:
+        t = np.array([d["t_start"], d["t_start"] + step])
+    p = truth.interpolate(t)
+    inc = relative(p[:-1], p[1:])
+    return bool(np.any(np.hypot(inc[:, 0], inc[:, 1]) >= large_t) or np.any(np.abs(inc[:, 2]) >= large_r)
+                or np.any(np.abs(inc[:, 2]) / step >= fast_turn))
 
 
 def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0) -> dict[str, Any]:
