@@ -52,7 +52,8 @@ def _add(acc: dict, s: dict) -> None:
 
 
 def _fmt(acc: dict) -> dict:
-    d, tp, f, e = acc.get("detections", 0), acc.get("true_positives", 0), acc.get("found", 0), acc.get("expected_events", 0)
+    d, tp = acc.get("detections", 0), acc.get("true_positives", 0)
+    f, e = acc.get("found", 0), acc.get("expected_events", 0)
     lat = acc.get("latencies") or []
     return {
         "precision": tp / d if d else None,
@@ -140,7 +141,8 @@ def _real(name: str, tmp: Path) -> dict | None:
           f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}; "
           f"meta-data vs relations P {f(o['precision'])} R {f(o['recall'])} ({o['found']}/{o['expected']} spans)")
     for s, v in row["solutions"].items():
-        print(f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  spans {v['expected']:4d}")
+        print(f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  "
+              f"spans {v['expected']:4d}")
     row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
     return row
 
@@ -150,7 +152,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="8 eventful + 2 benign worlds of 45 s, no real logs")
     ap.add_argument("--worlds", type=int, default=None, help="eventful generated worlds (default 32; quick 8)")
     ap.add_argument("--benign", type=int, default=None, help="benign generated worlds (default 4; quick 2)")
-    ap.add_argument("--max-duration", type=float, default=None, help="simulated seconds per world (default 75; quick 45)")
+    ap.add_argument("--max-duration", type=float, default=None,
+                    help="simulated seconds per world (default 75; quick 45)")
     ap.add_argument("--no-real", action="store_true", help="skip the Intel and FR079 logs")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
@@ -211,8 +214,10 @@ def main() -> int:
             contact = sum(1 for e in ds.events if e.kind == "contact")
             benign_rows.append({"world": g.world.name, "seconds": span, "alarms": alarms, "confirmed": confirmed,
                                 "contacts": contact,
-                                "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"]) for i in res["incidents"]]})
-            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: meta-data false alarms {alarms or 'none'}, "
+                                "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"])
+                                              for i in res["incidents"]]})
+            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: "
+                  f"meta-data false alarms {alarms or 'none'}, "
                   f"confirmed by the ground truth {confirmed or 'none'}", flush=True)
         if longest is not None:
             timing = _monitor_timing(longest[1], "vo-plicp-at")
@@ -224,8 +229,8 @@ def main() -> int:
                     real_rows[name] = r
     print()
     ff = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
-    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} {'cause':>6s} "
-          f"{'det':>5s} {'found/expected':>15s}")
+    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} "
+          f"{'cause':>6s} {'det':>5s} {'found/expected':>15s}")
     summary: dict = {}
     for det in ("ground-truth", "meta-data", "fused"):
         rows = [("(all)", pooled.get(det, {}))] + sorted(per_sol.get(det, {}).items())
@@ -251,7 +256,8 @@ def main() -> int:
           f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none'}")
     if timing:
         print(f"online monitor update: {timing['incremental_us']:.1f} us per scan (batch window statistics "
-              f"{timing['batch_us']:.1f} us, {timing['batch_us'] / timing['incremental_us']:.1f}x) over {timing['rows']} rows")
+              f"{timing['batch_us']:.1f} us, {timing['batch_us'] / timing['incremental_us']:.1f}x) "
+              f"over {timing['rows']} rows")
     g, m, fu = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"], summary["fused"]["(all)"]
     checks = [
         ("ground truth: precision >= 0.9", g["precision"], 0.9, True),

@@ -145,9 +145,15 @@ def test_online_monitor_agrees_with_offline_detector(wall_run):
     online += mon.flush()
     assert last_t is not None and online
     offline = [e for e in res["events"] if "meta-data" in e["detectors"]]
-    # every offline meta-data event is an online one, window and cause (fusion only adds ground-truth parts)
+    # every offline meta-data event is an online one, window and cause (fusion only adds ground-truth parts);
+    # the online ones missing offline are single pairs just over the bar that fusion joined to no other
+    # detector's finding, which detect() leaves out (min_severity_single)
     key = lambda e: (e["solution"], e["cause"], round(e["t_start"], 3))  # noqa: E731
-    assert sorted(map(key, online)) == sorted(map(key, offline))
+    off = set(map(key, offline))
+    assert off <= set(map(key, online))
+    for e in online:
+        if key(e) not in off:
+            assert e["details"]["n_steps"] == 1 and e["severity"] < 1.5, e
 
 
 DATA = __import__("pathlib").Path(__file__).resolve().parents[1].parent / "shared" / "data"

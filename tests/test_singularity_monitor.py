@@ -166,7 +166,8 @@ def _stall_run(out, stall=(10.0, 11.0), T=20.0):
     for k in range(n):
         V[k + 1] = compose(V[k], vo[k])
     diag = dict(t=ts[1:], t_prev=ts[:-1], n_points=np.full(n, 175.0), n_valid=np.full(n, 160.0),
-                valid_ratio=np.full(n, 0.9), rejection_ratio=rng.uniform(0.02, 0.06, n), residual=rng.uniform(0.008, 0.012, n),
+                valid_ratio=np.full(n, 0.9), rejection_ratio=rng.uniform(0.02, 0.06, n),
+                residual=rng.uniform(0.008, 0.012, n),
                 reason=np.array(["converged"] * n), eig0=np.full(n, 30.0), condition=rng.uniform(3, 8, n),
                 weak_world_x=np.ones(n), weak_world_y=np.zeros(n), weak_theta=np.zeros(n),
                 dx=vo[:, 0], dy=vo[:, 1], dtheta=vo[:, 2])

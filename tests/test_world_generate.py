@@ -63,7 +63,8 @@ def test_clearance_sees_a_route_through_an_obstacle():
     data = yaml.safe_load(g.text)
     a = data["route"]["start"]
     b = data["route"]["waypoints"][0]
-    data.setdefault("obstacles", []).append({"cylinder": {"center": [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2], "radius": 0.2}})
+    mid = [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2]
+    data.setdefault("obstacles", []).append({"cylinder": {"center": mid, "radius": 0.2}})
     w = load_world(yaml.safe_dump(data))
     cl, what = route_clearance(w)
     assert cl < 0 and "route segment 0" in what and "obstacles" in what

@@ -194,11 +194,13 @@ def evaluate(
 def singularities(
     run_dir: Path = typer.Argument(..., help="A run directory."),
     score: bool = typer.Option(
-        False, "--score", help="Score against the testbed's event log (simulated runs) or, with --relations, the meta-data "
-        "detector against the relations' singular spans."),
+        False, "--score", help="Score against the testbed's event log (simulated runs) or, with --relations, the "
+        "meta-data detector against the relations' singular spans."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Also draw RUN/figures/singularities_*.png."),
-    relations: Optional[Path] = typer.Option(None, "--relations", help="A relations file: the reference when the run has no ground truth."),
-    details: bool = typer.Option(False, "--details", help="Also list the per-solution singularities under the incidents."),
+    relations: Optional[Path] = typer.Option(
+        None, "--relations", help="A relations file: the reference when the run has no ground truth."),
+    details: bool = typer.Option(
+        False, "--details", help="Also list the per-solution singularities under the incidents."),
 ) -> None:
     """Identify performance singularities (reference and meta-data detectors), grouped into incidents; writes
     RUN/singularities.json."""

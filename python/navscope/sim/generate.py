@@ -82,7 +82,8 @@ def _pt_seg(p: Pt, a: Pt, b: Pt) -> float:
 def _box_corners(center: Pt, size: tuple[float, float], yaw: float) -> list[Pt]:
     c, s = math.cos(yaw), math.sin(yaw)
     hx, hy = size[0] / 2, size[1] / 2
-    return [(center[0] + c * x - s * y, center[1] + s * x + c * y) for x, y in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
+    return [(center[0] + c * x - s * y, center[1] + s * x + c * y)
+            for x, y in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
 
 
 def _inside_poly(p: Pt, poly: list[Pt]) -> bool:
@@ -384,7 +385,8 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
             nxv, nyv = -(b[1] - a[1]) / L, (b[0] - a[0]) / L
             half = 1.0
             movers.append({"cylinder": {"radius": 0.2, "height": 1.7},
-                           "path": [[_r(m[0] - nxv * half), _r(m[1] - nyv * half)], [_r(m[0] + nxv * half), _r(m[1] + nyv * half)]],
+                           "path": [[_r(m[0] - nxv * half), _r(m[1] - nyv * half)],
+                                    [_r(m[0] + nxv * half), _r(m[1] + nyv * half)]],
                            "speed": _r(rng.uniform(0.3, 0.5)), "loop": True})
         if "faults" in chosen:
             for _ in range(rng.randint(1, 2)):

@@ -73,7 +73,8 @@ def first_scan_time(rd: RunData) -> float:
         return float(np.min(g))
     if rd.run.get("t0") is not None:
         return float(rd.run["t0"])
-    ts = [float(np.min(d["t_prev"] if "t_prev" in d else d["t"])) for d in rd.diagnostics.values() if "t" in d and len(d["t"])]
+    ts = [float(np.min(d["t_prev"] if "t_prev" in d else d["t"])) for d in rd.diagnostics.values()
+          if "t" in d and len(d["t"])]
     if ts:
         return min(ts)
     starts = [float(tr.t[0]) for tr in rd.trajectories.values() if len(tr)]
@@ -202,13 +203,15 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     # one scan pair just over the bar, seen by the meta-data detector alone, is the tail of the solution's own
     # distribution (with k = 5 over thousands of pairs a heavy tail puts a few there by chance)
     min_single = float(params.get("min_severity_single", 1.5))
-    fused = [e for e in fused if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)]
+    fused = [e for e in fused
+             if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)]
     for i, e in enumerate(fused, start=1):
         if gt is not None and len(gt):
             e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]
         elif e.get("pose") is None:
             tr = rd.trajectories.get(e["solution"])
-            e["pose"] = [float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None else [0.0, 0.0, 0.0]
+            e["pose"] = ([float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None
+                         else [0.0, 0.0, 0.0])
         ordered = {"id": f"S{i:03d}"}
         ordered.update(e)
         fused[i - 1] = ordered
@@ -248,8 +251,9 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
     run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
-    ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``). ``score=True`` scores the singularities against the testbed's event log in
-    ``run.json["events"]`` (simulated runs) or, with ``relations`` and no event log, the meta-data detector
+    ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``).
+    ``score=True`` scores the singularities against the testbed's event log in ``run.json["events"]``
+    (simulated runs) or, with ``relations`` and no event log, the meta-data detector
     against the singular spans of the relations (:func:`navscope.singularity.score.score_against_reference`).
     """
     run_dir = Path(run_dir)

@@ -94,7 +94,8 @@ def build_incidents(events: list[dict], t0: float, reference: Trajectory | None 
         else:
             cur = {"cause": "unexplained", "t_start": e["t_start"], "t_end": e["t_end"], "items": [e]}
             groups.append(cur)
-    movers = [(float(x.t_start), float(x.t_end)) for x in (log_events or []) if getattr(x, "kind", "") == "mover_in_view"]
+    movers = [(float(x.t_start), float(x.t_end)) for x in (log_events or [])
+              if getattr(x, "kind", "") == "mover_in_view"]
     groups.sort(key=lambda g: (g["t_start"], g["t_end"], g["cause"]))
     out = []
     for i, g in enumerate(groups, start=1):

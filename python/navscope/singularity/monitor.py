@@ -484,7 +484,7 @@ class SingularityMonitor:
             hs = self._dh[key]
             for j in range(3):
                 med, sig, n = hs[j].stats(p.disagree_sigma_floor)
-                if n >= mh:  # before that no baseline yet: no judgement (a biased solution would be flagged for its bias)
+                if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
                     sj = abs(u[j] - med) / max(1.0, p.k * sig)
                     if sj > best:
                         best, sv = sj, (u[j], med, sig)

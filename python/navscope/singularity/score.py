@@ -207,7 +207,8 @@ def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0)
 
 
 def score_against_reference(detections: list[dict], solutions: Iterable[str], reference: str = "relations",
-                            detector: str = "meta-data", before: float = BEFORE, after: float = AFTER) -> dict[str, Any]:
+                            detector: str = "meta-data", before: float = BEFORE,
+                            after: float = AFTER) -> dict[str, Any]:
     """Precision and recall of ``detector`` against the singular spans of a reference detector (``relations``:
     each local relation's error judged against the solution's own distribution, see
     :mod:`navscope.singularity.gt`), per solution and pooled, in the form of :func:`score_events`.
