@@ -252,3 +252,20 @@ def test_worker_processes_give_the_serial_result(tmp_path):
     assert {e["solution"] for e in serial} >= {VO, "vo-plicp-at", "encoder"}
     meta = [x for x in seen if x[0] == "meta-data"]
     assert meta[-1][1] == meta[-1][2] == 2 * len(rd.diagnostics[VO]["t"])
+
+
+def test_a_log_whose_stamps_step_backwards_keeps_its_file_order(tmp_path):
+    # a real log (Intel) may step back in time where the robot stood; sorted by time its poses would interleave
+    run = make_run(tmp_path / "r", contact=None)
+    t = np.array([0.0, 0.1, 0.2, 0.15, 0.4, 0.5])
+    P = np.column_stack([np.arange(6) * 0.1, np.zeros(6), np.zeros(6)])  # 10 cm per scan, in file order
+    write_tum(Trajectory(t, P), run / "trajectories" / "encoder.tum")
+    rd = load_run(run)
+    assert list(rd.file_order) == ["encoder"]  # the others are in time order already
+    got = rd.poses_at_stamps("encoder", np.array([0.15, 0.2, 0.4, 0.45]))
+    assert got[0, 0] == pytest.approx(0.3) and got[1, 0] == pytest.approx(0.2) and got[2, 0] == pytest.approx(0.4)
+    assert got[3, 0] == pytest.approx(rd.trajectories["encoder"].interpolate(np.array([0.45]))[0, 0])  # no stamp
+    from navscope.singularity.meta import _increments
+
+    inc = _increments(rd, "encoder", np.array([0.2, 0.15]), np.array([0.15, 0.4]))
+    assert inc[:, 0] == pytest.approx([0.1, 0.1])  # the file's own steps, not a step back in time

@@ -47,6 +47,28 @@ class RunData:
     scans: dict[str, np.ndarray] | None
     events: list[Event] = field(default_factory=list)
     imu: Imu | None = None  # RUN/imu.npz (optional): gyro and accelerometer, for the scan-plane tilt
+    # the trajectories in file order (acquisition order), when that is not time order: a real log's stamps may
+    # step backwards (Intel: 420 times), and sorted by time its poses would interleave
+    file_order: dict[str, Trajectory] = field(default_factory=dict)
+
+    def poses_at_stamps(self, name: str, stamps: np.ndarray, tol: float = 1e-3) -> np.ndarray | None:
+        """The poses of trajectory ``name`` at ``stamps``: the file-order pose at the nearest stamp within
+        ``tol`` s, else interpolated in time order; None when there is no such trajectory."""
+        tr = self.trajectories.get(name)
+        if tr is None or not len(tr):
+            return None
+        stamps = np.asarray(stamps, dtype=float)
+        out = tr.interpolate(stamps)
+        raw = self.file_order.get(name)
+        if raw is None:
+            return out
+        order = np.argsort(raw.t, kind="stable")
+        st = raw.t[order]
+        j = np.clip(np.searchsorted(st, stamps), 1, st.size - 1)
+        j = np.where(np.abs(st[j - 1] - stamps) <= np.abs(st[j] - stamps), j - 1, j)
+        ok = np.abs(st[j] - stamps) <= tol
+        out[ok] = raw.poses[order[j[ok]]]
+        return out
 
     @property
     def ground_truth(self) -> Trajectory | None:
@@ -87,6 +109,7 @@ def load_run(run_dir: str | Path) -> RunData:
     run_dir = Path(run_dir)
     run = read_run_json(run_dir)
     trajs: dict[str, Trajectory] = {}
+    file_order: dict[str, Trajectory] = {}
     tdir = run_dir / "trajectories"
     if tdir.is_dir():
         for p in sorted(tdir.glob("*.tum")):
@@ -98,6 +121,8 @@ def load_run(run_dir: str | Path) -> RunData:
             keep = np.concatenate([[True], np.diff(tr.t[order]) > 0]) if len(tr) else np.zeros(0, bool)
             idx = order[keep]
             trajs[p.stem] = Trajectory(tr.t[idx], tr.poses[idx], name=p.stem)
+            if len(tr) > 1 and np.any(np.diff(tr.t) < 0):
+                file_order[p.stem] = tr
     diags: dict[str, dict[str, np.ndarray]] = {}
     ddir = run_dir / "diagnostics"
     if ddir.is_dir():
@@ -127,4 +152,4 @@ def load_run(run_dir: str | Path) -> RunData:
             events.append(Event.from_dict(d))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{run_dir / 'run.json'}: events[{i}] is malformed ({exc})") from None
-    return RunData(run_dir, run, trajs, diags, scans, events, imu)
+    return RunData(run_dir, run, trajs, diags, scans, events, imu, file_order)

@@ -186,7 +186,7 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
             tr = rd.trajectories.get(sol)
             if tr is None or len(tr) < 3:
                 continue
-            ser = relation_increments(tr, t1, t2, rel)
+            ser = relation_increments(tr, t1, t2, rel, poses_at=lambda st, _s=sol: rd.poses_at_stamps(_s, st))
             ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser,
                               detector="relations")
             for e in ev:

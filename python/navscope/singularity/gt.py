@@ -155,16 +155,18 @@ def _running(x: np.ndarray, n: int, fn) -> np.ndarray:
     return uniform_filter1d(x, size=n, mode="nearest")
 
 
-def relation_increments(traj: Trajectory, t1, t2, rel) -> dict[str, np.ndarray]:
+def relation_increments(traj: Trajectory, t1, t2, rel, poses_at=None) -> dict[str, np.ndarray]:
     """The per-step error series against relations (Kuemmerle et al.): for each relation (t1, t2, rel),
-    sorted by t2 and within the trajectory's span, the error of the solution's motion from t1 to t2."""
+    sorted by t2 and within the trajectory's span, the error of the solution's motion from t1 to t2.
+    ``poses_at(stamps)``: the solution's poses at given stamps (default: interpolated in time order)."""
     t1, t2 = np.asarray(t1, float), np.asarray(t2, float)
     rel = np.asarray(rel, float).reshape(-1, 3)
     order = np.argsort(t2, kind="stable")
     t1, t2, rel = t1[order], t2[order], rel[order]
     ok = (t1 >= traj.t[0]) & (t2 <= traj.t[-1]) & (t2 > t1)
     t1, t2, rel = t1[ok], t2[ok], rel[ok]
-    a, b = traj.interpolate(t1), traj.interpolate(t2)
+    at = poses_at or traj.interpolate
+    a, b = at(t1), at(t2)
     inc_e = relative(a, b)
     err = relative(rel, inc_e)
     return {"t0": t1, "t1": t2, "err": err, "inc_est": inc_e, "inc_gt": rel, "gt_pose": b}

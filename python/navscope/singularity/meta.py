@@ -17,6 +17,7 @@ import numpy as np
 
 from navscope.singularity._common import body_increment_from_laser, increments_at
 from navscope.singularity._rundir import RunData
+from navscope.trajectory import relative
 from navscope.singularity.monitor import SingularityMonitor, Step
 
 __all__ = ["detect_meta", "monitor_inputs", "META_COLUMNS"]
@@ -27,6 +28,16 @@ META_COLUMNS = ("t", "t_prev", "n_points", "n_valid", "valid_ratio", "rejection_
                 "guess_dtheta")
 
 
+def _increments(rd: RunData, name: str, t0: np.ndarray, t1: np.ndarray) -> np.ndarray | None:
+    """Body-frame increments of trajectory ``name`` over [t0, t1]: between its file-order poses at those stamps
+    when it has them (a log whose stamps step backwards), else interpolated in time order."""
+    if name in rd.file_order:
+        a, b = rd.poses_at_stamps(name, t0), rd.poses_at_stamps(name, t1)
+        if a is not None and b is not None:
+            return relative(a, b)
+    return increments_at(rd.trajectories.get(name), t0, t1)
+
+
 def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np.ndarray] | None = None):
     """Yield, per recorded scan pair of ``solution``, the keyword arguments of ``SingularityMonitor.update``."""
     tab = rd.diagnostics[solution]
@@ -35,10 +46,9 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
     t = np.asarray(tab["t"], dtype=float)
     order = np.argsort(t, kind="stable")
     t_prev = np.asarray(tab.get("t_prev", np.concatenate([[t[0]], t[:-1]]) if t.size else t), dtype=float)
-    enc = increments_at(rd.trajectories.get("encoder"), t_prev, t)
-    ins = increments_at(rd.trajectories.get("ins"), t_prev, t)
-    own = rd.trajectories.get(solution)
-    poses = own.interpolate(t) if own is not None and len(own) else None
+    enc = _increments(rd, "encoder", t_prev, t)
+    ins = _increments(rd, "ins", t_prev, t)
+    poses = rd.poses_at_stamps(solution, t)
     vf = rd.valid_fraction()
     grid = rd.grid()
     vfi = None
