@@ -14,8 +14,9 @@ false alarms (meta-data singularities the ground-truth detector does not confirm
 real logs (../shared/data, skipped when absent), the meta-data
 detector's precision and recall against the relations' singular spans, the incident count with each
 incident's cause, and the time of ``detect_run`` against ``run_solutions`` on the same log; and the online
-monitor's update time per scan against the same monitor with batch window statistics (a median and MAD of
-the whole window each step, as before), measured in this run. Then the targets, met or not.
+monitor's update time per scan (wall and CPU time: on a shared machine the wall time also counts the waits
+for a core) against the same monitor with batch window statistics (a median and MAD of the whole window each
+step, as before), measured in this run. Then the targets, met or not.
 
     .venv/bin/python benchmarks/bench_singularity.py            # 32 eventful + 4 benign worlds, real logs
     .venv/bin/python benchmarks/bench_singularity.py --quick    # 8 + 2 worlds of 45 s, no real logs
@@ -89,17 +90,18 @@ def _monitor_timing(run: Path, sol: str) -> dict:
         kw.pop("vo_inc")  # a live system hands the row; the monitor computes the VO increment
         rows.append(kw)
 
-    def timed() -> float:
-        best = float("inf")
+    def timed() -> tuple[float, float]:
+        best, best_cpu = float("inf"), float("inf")
         for _ in range(3):
             mon = SingularityMonitor(sol, mount=rd.laser_mount)
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             for kw in rows:
                 mon.update(**kw)
             best = min(best, (time.perf_counter() - t) / len(rows) * 1e6)
-        return best
+            best_cpu = min(best_cpu, (time.process_time() - c) / len(rows) * 1e6)
+        return best, best_cpu
 
-    inc = timed()
+    inc, inc_cpu = timed()
     orig = _window.Window.stats
 
     def batch(self, floor: float = 0.0):
@@ -110,10 +112,19 @@ def _monitor_timing(run: Path, sol: str) -> dict:
 
     _window.Window.stats = batch  # type: ignore[method-assign]
     try:
-        bat = timed()
+        bat, bat_cpu = timed()
     finally:
         _window.Window.stats = orig  # type: ignore[method-assign]
-    return {"rows": len(rows), "incremental_us": inc, "batch_us": bat}
+    return {"rows": len(rows), "incremental_us": inc, "batch_us": bat, "incremental_cpu_us": inc_cpu,
+            "batch_cpu_us": bat_cpu}
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (worker processes), all threads."""
+    import resource
+
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
 def _real(name: str, tmp: Path) -> dict | None:
@@ -122,22 +133,24 @@ def _real(name: str, tmp: Path) -> dict | None:
     if not clf.is_file() or not rel.is_file():
         print(f"{name}: real log not present in {DATA}, skipped")
         return None
-    t = time.perf_counter()
+    t, c = time.perf_counter(), _cpu()
     run = run_solutions(clf, tmp / name)
-    t_run = time.perf_counter() - t
-    t = time.perf_counter()
+    t_run, c_run = time.perf_counter() - t, _cpu() - c
+    t, c = time.perf_counter(), _cpu()
     res = detect_run(run, relations=rel, score=True)
-    t_det = time.perf_counter() - t
+    t_det, c_det = time.perf_counter() - t, _cpu() - c
     sc = res["score"]["detectors"]["meta-data"]
     causes: dict[str, int] = {}
     for i in res["incidents"]:
         causes[i["cause"]] = causes.get(i["cause"], 0) + 1
-    row = {"run_seconds": t_run, "detect_seconds": t_det, "ratio": t_det / t_run, "incidents": len(res["incidents"]),
+    row = {"run_seconds": t_run, "detect_seconds": t_det, "ratio": t_det / t_run, "run_cpu": c_run, "detect_cpu": c_det,
+           "cpu_ratio": c_det / c_run, "incidents": len(res["incidents"]),
            "singularities": len(res["events"]), "incident_causes": causes, "overall": _fmt(sc["overall"]),
            "solutions": {s: _fmt(v) for s, v in sc["solutions"].items()}}
     o = row["overall"]
     f = lambda v: "  -  " if v is None else f"{v:5.3f}"  # noqa: E731
-    print(f"{name}: run {t_run:.1f} s, singularities {t_det:.1f} s (ratio {t_det / t_run:.2f}); "
+    print(f"{name}: run {t_run:.1f} s ({c_run:.1f} CPU s), singularities {t_det:.1f} s ({c_det:.1f} CPU s; ratio "
+          f"{t_det / t_run:.2f}, CPU {c_det / c_run:.2f}); "
           f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}; "
           f"meta-data vs relations P {f(o['precision'])} R {f(o['recall'])} ({o['found']}/{o['expected']} spans)")
     for s, v in row["solutions"].items():
@@ -255,9 +268,9 @@ def main() -> int:
           f"truth) per 100 s per solution "
           f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none'}")
     if timing:
-        print(f"online monitor update: {timing['incremental_us']:.1f} us per scan (batch window statistics "
-              f"{timing['batch_us']:.1f} us, {timing['batch_us'] / timing['incremental_us']:.1f}x) "
-              f"over {timing['rows']} rows")
+        print(f"online monitor update: {timing['incremental_us']:.1f} us per scan, {timing['incremental_cpu_us']:.1f} "
+              f"CPU us (batch window statistics {timing['batch_us']:.1f} us, "
+              f"{timing['batch_us'] / timing['incremental_us']:.1f}x) over {timing['rows']} rows")
     g, m, fu = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"], summary["fused"]["(all)"]
     checks = [
         ("ground truth: precision >= 0.9", g["precision"], 0.9, True),
@@ -269,11 +282,13 @@ def main() -> int:
         ("benign: <= 1 meta alarm / 100 s / solution", worst, 1.0, False),
     ]
     if timing:
-        checks.append(("online monitor update <= 100 us", timing["incremental_us"], 100.0, False))
+        checks.append(("online monitor update <= 100 us (wall)", timing["incremental_us"], 100.0, False))
+        checks.append(("online monitor update <= 100 us (CPU)", timing["incremental_cpu_us"], 100.0, False))
     for name, r in real_rows.items():
         checks.append((f"{name}: meta-data vs relations precision >= 0.8", r["overall"]["precision"], 0.8, True))
         checks.append((f"{name}: meta-data vs relations recall >= 0.8", r["overall"]["recall"], 0.8, True))
-        checks.append((f"{name}: singularities <= 0.5 x run time", r["ratio"], 0.5, False))
+        checks.append((f"{name}: singularities <= 0.5 x run time (wall)", r["ratio"], 0.5, False))
+        checks.append((f"{name}: singularities <= 0.5 x run time (CPU)", r["cpu_ratio"], 0.5, False))
     print()
     for name, v, thr, higher in checks:
         ok = v is not None and (v >= thr if higher else v <= thr)
