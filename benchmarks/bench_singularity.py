@@ -156,7 +156,9 @@ def _real(name: str, tmp: Path) -> dict | None:
     for s, v in row["solutions"].items():
         print(f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  "
               f"spans {v['expected']:4d}")
-    row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
+    mt = row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
+    print(f"    online monitor update on {name}: {mt['incremental_us']:.1f} us per scan, "
+          f"{mt['incremental_cpu_us']:.1f} CPU us (batch window statistics {mt['batch_us']:.1f} us, {mt['batch_cpu_us']:.1f} CPU us)")
     return row
 
 
@@ -292,7 +294,8 @@ def main() -> int:
     print()
     for name, v, thr, higher in checks:
         ok = v is not None and (v >= thr if higher else v <= thr)
-        print(f"target {name:48s} measured {ff(v)}  {'met' if ok else 'NOT met'}")
+        verdict = "not measured" if v is None else ("met" if ok else "NOT met")
+        print(f"target {name:48s} measured {ff(v)}  {verdict}")
     print(f"\n{len(trials)} eventful + {len(benign_rows)} benign worlds in {time.perf_counter() - t0:.1f} s")
     if a.json:
         a.json.write_text(json.dumps({"trials": trials, "benign": benign_rows, "summary": summary, "real": real_rows,
