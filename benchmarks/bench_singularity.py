@@ -158,7 +158,8 @@ def _real(name: str, tmp: Path) -> dict | None:
               f"spans {v['expected']:4d}")
     mt = row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
     print(f"    online monitor update on {name}: {mt['incremental_us']:.1f} us per scan, "
-          f"{mt['incremental_cpu_us']:.1f} CPU us (batch window statistics {mt['batch_us']:.1f} us, {mt['batch_cpu_us']:.1f} CPU us)")
+          f"{mt['incremental_cpu_us']:.1f} CPU us (batch window statistics {mt['batch_us']:.1f} us, "
+          f"{mt['batch_cpu_us']:.1f} CPU us)")
     return row
 
 
