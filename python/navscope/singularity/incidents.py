@@ -19,7 +19,8 @@ own. Each incident is a dict (the format of ``RUN/singularities.json["incidents"
     detectors     the detectors that agree: ground-truth, meta-data, relations
     evidence      indicator -> {value, baseline, scale}: the value against the solution's own baseline
                   (median) and sigma, from the most severe singularity that has the indicator
-    stressors     context conditions present: fast-turn, large-guess, low-overlap, mover-in-view
+    stressors     context conditions present: fast-turn, large-guess, low-overlap (from the detectors),
+                  mover-in-view (from the testbed's event log: a simulated run)
     detail        the per-solution singularities under it (the records of ``events``)
 
 A stressor is never a singularity: it only ever appears as the context of one.

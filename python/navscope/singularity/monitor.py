@@ -58,9 +58,10 @@ units of the threshold's excess, so 1 = at the threshold):
 
 Stressors (context, never a singularity on their own; ``Step.stressors``): ``large-guess`` (the guess, the
 encoder's increment, above ``large_t`` = 0.15 m or ``large_r`` = 0.1 rad per pair), ``fast-turn`` (the
-guess turning faster than ``fast_turn`` = 0.5 rad/s), ``low-overlap`` (the valid ratio under
-``overlap_stress`` = 0.75 times its baseline) and ``mover-in-view`` (the rejection ratio above its
-baseline by half of ``rejection_excess`` on ``persistent`` consecutive pairs).
+guess turning faster than ``fast_turn`` = 0.5 rad/s) and ``low-overlap`` (the valid ratio under
+``overlap_stress`` = 0.75 times its baseline). ``mover-in-view`` is not told from the meta-data (a raised
+rejection ratio is as often the floor seen in a tilt or a wall at arm's length): the incidents take it from
+the testbed's event log (:mod:`navscope.singularity.incidents`).
 
 Events: the pairs where any indicator of a solution fires make one event until ``hold`` (3) quiet pairs
 follow; when another cause dominates ``hold`` consecutive pairs (a dropout inside a long degenerate
@@ -305,7 +306,6 @@ class SingularityMonitor:
         self._osc = RateWindow(n)
         self._open: dict[str, _Open] = {}
         self._rej_run = 0
-        self._mover_run = 0
         self._stall_run = 0
         self._after_stall = 0
         self._weak_run: dict[str, int] = {}
@@ -366,9 +366,6 @@ class SingularityMonitor:
         if n >= mh and math.isfinite(rr):
             thr = max(med + p.k * sig, med + p.rejection_excess)
             s = (rr - med) / (thr - med) if rr > med else 0.0
-            self._mover_run = self._mover_run + 1 if rr > med + 0.5 * p.rejection_excess else 0
-            if self._mover_run >= p.persistent:
-                stress.append("mover-in-view")
         ind["rejection-spike"] = s
         ev["rejection-spike"] = (rr, med, sig)
         h["rejection"].push(rr, s >= 1, p.adapt)
