@@ -2,9 +2,12 @@
 their relations, and timed.
 
 Worlds: ``navscope.sim.generate`` worlds of every kind (office, warehouse, maze, corridor-rich). The detector
-thresholds were set on the five built-in worlds (dm-mapping, corridor, round-room, box-room, slippery) and on
-the generated worlds of seeds 0-5 of each kind (the development worlds); this benchmark uses seeds from 100
-on (eventful) and from 200 on (benign), which no threshold was set on.
+thresholds (their numeric values: k, the bars, the windows) were set on the five built-in worlds
+(dm-mapping, corridor, round-room, box-room, slippery) in earlier rounds and left as they were; the generated
+worlds of seeds 0-5 of each kind served to develop the generator. This benchmark uses seeds from 100 on
+(eventful) and from 200 on (benign). No threshold value was tuned on them; a few of them (corridor-rich 101
+and 104, warehouse 200, maze 200) were looked at while the rules were written (a baseline must exist before
+the disagreement is judged; a single pair just over the bar is no singularity), so they are not blind.
 
 Prints, pooled over the eventful worlds: precision, recall, onset latency and cause accuracy per detector
 (ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes, which
