@@ -97,11 +97,13 @@ def _workers(workers: int | None, n_solutions: int, pairs: int) -> int:
     import os
     import sys
 
-    if workers is not None:
-        return max(1, min(int(workers), n_solutions))
-    if pairs < PARALLEL_MIN_PAIRS or n_solutions < 2 or sys.platform != "linux":
+    if workers is None:  # measured on a shared 2-core machine: no gain on Intel (5-11 s either way), so serial
         return 1
-    return max(1, min(os.cpu_count() or 1, n_solutions))
+    if int(workers) <= 0:  # 0: the cores, for a long enough log on Linux
+        if pairs < PARALLEL_MIN_PAIRS or n_solutions < 2 or sys.platform != "linux":
+            return 1
+        return max(1, min(os.cpu_count() or 1, n_solutions))
+    return max(1, min(int(workers), n_solutions))
 
 
 def _meta_worker(sol: str) -> tuple[list[dict], list]:
@@ -112,7 +114,8 @@ def _meta_worker(sol: str) -> tuple[list[dict], list]:
     assert _FORK_STATE is not None
     rd, mparams, tilt = _FORK_STATE
     ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
-    return ev, [Step(s.t, s.t_prev, votes={sol: s.votes.get(sol, {})}) for s in steps]
+    # a step without votes adds nothing to a cause: only the voting ones travel back
+    return ev, [Step(s.t, s.t_prev, votes={sol: v}) for s in steps if (v := s.votes.get(sol))]
 
 
 def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None,
@@ -127,8 +130,8 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     ``relations_max_span`` (10 s): only relations spanning at most this long are used.
     ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
     then one unit per solution of the reference detector). ``workers``: processes for the meta-data
-    detector, one solution each (default: the cores, on Linux, for logs of at least ``PARALLEL_MIN_PAIRS``
-    pairs in all; 1 = in this process); the results are the same either way (tested)."""
+    detector, one solution each (default 1: in this process; 0: the cores, on Linux, for logs of at least
+    ``PARALLEL_MIN_PAIRS`` pairs in all); the results are the same either way (tested)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
