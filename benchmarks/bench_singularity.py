@@ -2,19 +2,24 @@
 their relations, and timed.
 
 Worlds: ``navscope.sim.generate`` worlds of every kind (office, warehouse, maze, corridor-rich). The detector
-thresholds were set on the five built-in worlds (dm-mapping, corridor, round-room, box-room, slippery) and on
-the generated worlds of seeds 0-5 of each kind (the development worlds); this benchmark uses seeds from 100
-on (eventful) and from 200 on (benign), which no threshold was set on.
+thresholds (their numeric values: k, the bars, the windows) were set on the five built-in worlds
+(dm-mapping, corridor, round-room, box-room, slippery) in earlier rounds and left as they were; the generated
+worlds of seeds 0-5 of each kind served to develop the generator. This benchmark uses seeds from 100 on
+(eventful) and from 200 on (benign). No threshold value was tuned on them; a few of them (corridor-rich 101
+and 104, warehouse 200, maze 200) were looked at while the rules were written (a baseline must exist before
+the disagreement is judged; a single pair just over the bar is no singularity), so they are not blind.
 
 Prints, pooled over the eventful worlds: precision, recall, onset latency and cause accuracy per detector
-(ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes and which
-events each solution is expected to show); on the benign worlds (no contact, no faults), the meta-data
+(ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes, which
+events each solution is expected to show, and the ground-truth detections a motion stressor explains, left
+out of the "strict" precision); on the benign worlds (no contact, no faults), the meta-data
 false alarms (meta-data singularities the ground-truth detector does not confirm) per 100 s per solution; with the
 real logs (../shared/data, skipped when absent), the meta-data
 detector's precision and recall against the relations' singular spans, the incident count with each
 incident's cause, and the time of ``detect_run`` against ``run_solutions`` on the same log; and the online
-monitor's update time per scan against the same monitor with batch window statistics (a median and MAD of
-the whole window each step, as before), measured in this run. Then the targets, met or not.
+monitor's update time per scan (wall and CPU time: on a shared machine the wall time also counts the waits
+for a core) against the same monitor with batch window statistics (a median and MAD of the whole window each
+step, as before), measured in this run. Then the targets, met or not.
 
     .venv/bin/python benchmarks/bench_singularity.py            # 32 eventful + 4 benign worlds, real logs
     .venv/bin/python benchmarks/bench_singularity.py --quick    # 8 + 2 worlds of 45 s, no real logs
@@ -39,7 +44,8 @@ from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._rundir import load_run
 from navscope.singularity.meta import monitor_inputs
 
-KEYS = ("true_positives", "detections", "unscored", "found", "expected_events", "named", "cause_correct", "matched")
+KEYS = ("true_positives", "detections", "unscored", "found", "expected_events", "named", "cause_correct", "matched",
+        "stressor_explained")
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
@@ -50,10 +56,13 @@ def _add(acc: dict, s: dict) -> None:
 
 
 def _fmt(acc: dict) -> dict:
-    d, tp, f, e = acc.get("detections", 0), acc.get("true_positives", 0), acc.get("found", 0), acc.get("expected_events", 0)
+    d, tp = acc.get("detections", 0), acc.get("true_positives", 0)
+    f, e = acc.get("found", 0), acc.get("expected_events", 0)
     lat = acc.get("latencies") or []
     return {
         "precision": tp / d if d else None,
+        # strict: without the ground-truth detections explained only by a motion stressor the truth confirms
+        "precision_strict": (tp - acc.get("stressor_explained", 0)) / d if d else None,
         "recall": f / e if e else None,
         "latency_median": float(np.median(lat)) if lat else None,
         "cause_accuracy": acc.get("named", 0) / f if f else None,
@@ -84,17 +93,18 @@ def _monitor_timing(run: Path, sol: str) -> dict:
         kw.pop("vo_inc")  # a live system hands the row; the monitor computes the VO increment
         rows.append(kw)
 
-    def timed() -> float:
-        best = float("inf")
+    def timed() -> tuple[float, float]:
+        best, best_cpu = float("inf"), float("inf")
         for _ in range(3):
             mon = SingularityMonitor(sol, mount=rd.laser_mount)
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             for kw in rows:
                 mon.update(**kw)
             best = min(best, (time.perf_counter() - t) / len(rows) * 1e6)
-        return best
+            best_cpu = min(best_cpu, (time.process_time() - c) / len(rows) * 1e6)
+        return best, best_cpu
 
-    inc = timed()
+    inc, inc_cpu = timed()
     orig = _window.Window.stats
 
     def batch(self, floor: float = 0.0):
@@ -105,10 +115,19 @@ def _monitor_timing(run: Path, sol: str) -> dict:
 
     _window.Window.stats = batch  # type: ignore[method-assign]
     try:
-        bat = timed()
+        bat, bat_cpu = timed()
     finally:
         _window.Window.stats = orig  # type: ignore[method-assign]
-    return {"rows": len(rows), "incremental_us": inc, "batch_us": bat}
+    return {"rows": len(rows), "incremental_us": inc, "batch_us": bat, "incremental_cpu_us": inc_cpu,
+            "batch_cpu_us": bat_cpu}
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (worker processes), all threads."""
+    import resource
+
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
 def _real(name: str, tmp: Path) -> dict | None:
@@ -117,27 +136,33 @@ def _real(name: str, tmp: Path) -> dict | None:
     if not clf.is_file() or not rel.is_file():
         print(f"{name}: real log not present in {DATA}, skipped")
         return None
-    t = time.perf_counter()
+    t, c = time.perf_counter(), _cpu()
     run = run_solutions(clf, tmp / name)
-    t_run = time.perf_counter() - t
-    t = time.perf_counter()
+    t_run, c_run = time.perf_counter() - t, _cpu() - c
+    t, c = time.perf_counter(), _cpu()
     res = detect_run(run, relations=rel, score=True)
-    t_det = time.perf_counter() - t
+    t_det, c_det = time.perf_counter() - t, _cpu() - c
     sc = res["score"]["detectors"]["meta-data"]
     causes: dict[str, int] = {}
     for i in res["incidents"]:
         causes[i["cause"]] = causes.get(i["cause"], 0) + 1
-    row = {"run_seconds": t_run, "detect_seconds": t_det, "ratio": t_det / t_run, "incidents": len(res["incidents"]),
+    row = {"run_seconds": t_run, "detect_seconds": t_det, "ratio": t_det / t_run, "run_cpu": c_run, "detect_cpu": c_det,
+           "cpu_ratio": c_det / c_run, "incidents": len(res["incidents"]),
            "singularities": len(res["events"]), "incident_causes": causes, "overall": _fmt(sc["overall"]),
            "solutions": {s: _fmt(v) for s, v in sc["solutions"].items()}}
     o = row["overall"]
     f = lambda v: "  -  " if v is None else f"{v:5.3f}"  # noqa: E731
-    print(f"{name}: run {t_run:.1f} s, singularities {t_det:.1f} s (ratio {t_det / t_run:.2f}); "
+    print(f"{name}: run {t_run:.1f} s ({c_run:.1f} CPU s), singularities {t_det:.1f} s ({c_det:.1f} CPU s; ratio "
+          f"{t_det / t_run:.2f}, CPU {c_det / c_run:.2f}); "
           f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}; "
           f"meta-data vs relations P {f(o['precision'])} R {f(o['recall'])} ({o['found']}/{o['expected']} spans)")
     for s, v in row["solutions"].items():
-        print(f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  spans {v['expected']:4d}")
-    row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
+        print(f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  "
+              f"spans {v['expected']:4d}")
+    mt = row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
+    print(f"    online monitor update on {name}: {mt['incremental_us']:.1f} us per scan, "
+          f"{mt['incremental_cpu_us']:.1f} CPU us (batch window statistics {mt['batch_us']:.1f} us, "
+          f"{mt['batch_cpu_us']:.1f} CPU us)")
     return row
 
 
@@ -146,7 +171,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="8 eventful + 2 benign worlds of 45 s, no real logs")
     ap.add_argument("--worlds", type=int, default=None, help="eventful generated worlds (default 32; quick 8)")
     ap.add_argument("--benign", type=int, default=None, help="benign generated worlds (default 4; quick 2)")
-    ap.add_argument("--max-duration", type=float, default=None, help="simulated seconds per world (default 75; quick 45)")
+    ap.add_argument("--max-duration", type=float, default=None,
+                    help="simulated seconds per world (default 75; quick 45)")
     ap.add_argument("--no-real", action="store_true", help="skip the Intel and FR079 logs")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
@@ -207,8 +233,10 @@ def main() -> int:
             contact = sum(1 for e in ds.events if e.kind == "contact")
             benign_rows.append({"world": g.world.name, "seconds": span, "alarms": alarms, "confirmed": confirmed,
                                 "contacts": contact,
-                                "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"]) for i in res["incidents"]]})
-            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: meta-data false alarms {alarms or 'none'}, "
+                                "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"])
+                                              for i in res["incidents"]]})
+            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: "
+                  f"meta-data false alarms {alarms or 'none'}, "
                   f"confirmed by the ground truth {confirmed or 'none'}", flush=True)
         if longest is not None:
             timing = _monitor_timing(longest[1], "vo-plicp-at")
@@ -220,8 +248,8 @@ def main() -> int:
                     real_rows[name] = r
     print()
     ff = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
-    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'recall':>7s} {'lat.med':>7s} {'cause':>6s} "
-          f"{'det':>5s} {'found/expected':>15s}")
+    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} "
+          f"{'cause':>6s} {'det':>5s} {'found/expected':>15s}")
     summary: dict = {}
     for det in ("ground-truth", "meta-data", "fused"):
         rows = [("(all)", pooled.get(det, {}))] + sorted(per_sol.get(det, {}).items())
@@ -231,7 +259,8 @@ def main() -> int:
             summary[det][sol] = r
             if sol != "(all)" and not r["detections"] and not r["expected"]:
                 continue
-            print(f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['recall']):>7s} {ff(r['latency_median']):>7s} "
+            print(f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['precision_strict']):>7s} {ff(r['recall']):>7s} "
+                  f"{ff(r['latency_median']):>7s} "
                   f"{ff(r['cause_accuracy']):>6s} {r['detections']:5d} {r['found']:7d}/{r['expected']:<7d}")
     worst = 0.0
     per100: dict[str, float] = {}
@@ -245,11 +274,13 @@ def main() -> int:
           f"truth) per 100 s per solution "
           f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none'}")
     if timing:
-        print(f"online monitor update: {timing['incremental_us']:.1f} us per scan (batch window statistics "
-              f"{timing['batch_us']:.1f} us, {timing['batch_us'] / timing['incremental_us']:.1f}x) over {timing['rows']} rows")
+        print(f"online monitor update: {timing['incremental_us']:.1f} us per scan, {timing['incremental_cpu_us']:.1f} "
+              f"CPU us (batch window statistics {timing['batch_us']:.1f} us, "
+              f"{timing['batch_us'] / timing['incremental_us']:.1f}x) over {timing['rows']} rows")
     g, m, fu = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"], summary["fused"]["(all)"]
     checks = [
         ("ground truth: precision >= 0.9", g["precision"], 0.9, True),
+        ("ground truth: strict precision >= 0.9", g["precision_strict"], 0.9, True),
         ("ground truth: recall >= 0.95", g["recall"], 0.95, True),
         ("meta-data alone: precision >= 0.85", m["precision"], 0.85, True),
         ("meta-data alone: recall >= 0.8", m["recall"], 0.8, True),
@@ -257,15 +288,18 @@ def main() -> int:
         ("benign: <= 1 meta alarm / 100 s / solution", worst, 1.0, False),
     ]
     if timing:
-        checks.append(("online monitor update <= 100 us", timing["incremental_us"], 100.0, False))
+        checks.append(("online monitor update <= 100 us (wall)", timing["incremental_us"], 100.0, False))
+        checks.append(("online monitor update <= 100 us (CPU)", timing["incremental_cpu_us"], 100.0, False))
     for name, r in real_rows.items():
         checks.append((f"{name}: meta-data vs relations precision >= 0.8", r["overall"]["precision"], 0.8, True))
         checks.append((f"{name}: meta-data vs relations recall >= 0.8", r["overall"]["recall"], 0.8, True))
-        checks.append((f"{name}: singularities <= 0.5 x run time", r["ratio"], 0.5, False))
+        checks.append((f"{name}: singularities <= 0.5 x run time (wall)", r["ratio"], 0.5, False))
+        checks.append((f"{name}: singularities <= 0.5 x run time (CPU)", r["cpu_ratio"], 0.5, False))
     print()
     for name, v, thr, higher in checks:
         ok = v is not None and (v >= thr if higher else v <= thr)
-        print(f"target {name:48s} measured {ff(v)}  {'met' if ok else 'NOT met'}")
+        verdict = "not measured" if v is None else ("met" if ok else "NOT met")
+        print(f"target {name:48s} measured {ff(v)}  {verdict}")
     print(f"\n{len(trials)} eventful + {len(benign_rows)} benign worlds in {time.perf_counter() - t0:.1f} s")
     if a.json:
         a.json.write_text(json.dumps({"trials": trials, "benign": benign_rows, "summary": summary, "real": real_rows,

@@ -74,7 +74,8 @@ def first_scan_time(rd: RunData) -> float:
         return float(np.min(g))
     if rd.run.get("t0") is not None:
         return float(rd.run["t0"])
-    ts = [float(np.min(d["t_prev"] if "t_prev" in d else d["t"])) for d in rd.diagnostics.values() if "t" in d and len(d["t"])]
+    ts = [float(np.min(d["t_prev"] if "t_prev" in d else d["t"])) for d in rd.diagnostics.values()
+          if "t" in d and len(d["t"])]
     if ts:
         return min(ts)
     starts = [float(tr.t[0]) for tr in rd.trajectories.values() if len(tr)]
@@ -97,11 +98,13 @@ def _workers(workers: int | None, n_solutions: int, pairs: int) -> int:
     import os
     import sys
 
-    if workers is not None:
-        return max(1, min(int(workers), n_solutions))
-    if pairs < PARALLEL_MIN_PAIRS or n_solutions < 2 or sys.platform != "linux":
+    if workers is None:  # measured on a shared 2-core machine: no gain on Intel (5-11 s either way), so serial
         return 1
-    return max(1, min(os.cpu_count() or 1, n_solutions))
+    if int(workers) <= 0:  # 0: the cores, for a long enough log on Linux
+        if pairs < PARALLEL_MIN_PAIRS or n_solutions < 2 or sys.platform != "linux":
+            return 1
+        return max(1, min(os.cpu_count() or 1, n_solutions))
+    return max(1, min(int(workers), n_solutions))
 
 
 def _meta_worker(sol: str) -> tuple[list[dict], list]:
@@ -112,7 +115,8 @@ def _meta_worker(sol: str) -> tuple[list[dict], list]:
     assert _FORK_STATE is not None
     rd, mparams, tilt = _FORK_STATE
     ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
-    return ev, [Step(s.t, s.t_prev, votes={sol: s.votes.get(sol, {})}) for s in steps]
+    # a step without votes adds nothing to a cause: only the voting ones travel back
+    return ev, [Step(s.t, s.t_prev, votes={sol: v}) for s in steps if (v := s.votes.get(sol))]
 
 
 def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None,
@@ -127,8 +131,8 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     ``relations_max_span`` (10 s): only relations spanning at most this long are used.
     ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
     then one unit per solution of the reference detector). ``workers``: processes for the meta-data
-    detector, one solution each (default: the cores, on Linux, for logs of at least ``PARALLEL_MIN_PAIRS``
-    pairs in all; 1 = in this process); the results are the same either way (tested)."""
+    detector, one solution each (default 1: in this process; 0: the cores, on Linux, for logs of at least
+    ``PARALLEL_MIN_PAIRS`` pairs in all); the results are the same either way (tested)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
@@ -186,7 +190,7 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
             tr = rd.trajectories.get(sol)
             if tr is None or len(tr) < 3:
                 continue
-            ser = relation_increments(tr, t1, t2, rel)
+            ser = relation_increments(tr, t1, t2, rel, poses_at=lambda st, _s=sol: rd.poses_at_stamps(_s, st))
             ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser,
                               detector="relations")
             for e in ev:
@@ -203,13 +207,15 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     # one scan pair just over the bar, seen by the meta-data detector alone, is the tail of the solution's own
     # distribution (with k = 5 over thousands of pairs a heavy tail puts a few there by chance)
     min_single = float(params.get("min_severity_single", 1.5))
-    fused = [e for e in fused if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)]
+    fused = [e for e in fused
+             if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)]
     for i, e in enumerate(fused, start=1):
         if gt is not None and len(gt):
             e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]
         elif e.get("pose") is None:
             tr = rd.trajectories.get(e["solution"])
-            e["pose"] = [float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None else [0.0, 0.0, 0.0]
+            e["pose"] = ([float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None
+                         else [0.0, 0.0, 0.0])
         ordered = {"id": f"S{i:03d}"}
         ordered.update(e)
         fused[i - 1] = ordered
@@ -249,8 +255,9 @@ def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, An
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
     run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
-    ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``). ``score=True`` scores the singularities against the testbed's event log in
-    ``run.json["events"]`` (simulated runs) or, with ``relations`` and no event log, the meta-data detector
+    ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``).
+    ``score=True`` scores the singularities against the testbed's event log in ``run.json["events"]``
+    (simulated runs) or, with ``relations`` and no event log, the meta-data detector
     against the singular spans of the relations (:func:`navscope.singularity.score.score_against_reference`).
     """
     run_dir = Path(run_dir)

@@ -19,7 +19,8 @@ own. Each incident is a dict (the format of ``RUN/singularities.json["incidents"
     detectors     the detectors that agree: ground-truth, meta-data, relations
     evidence      indicator -> {value, baseline, scale}: the value against the solution's own baseline
                   (median) and sigma, from the most severe singularity that has the indicator
-    stressors     context conditions present: fast-turn, large-guess, low-overlap, mover-in-view
+    stressors     context conditions present: fast-turn, large-guess, low-overlap (from the detectors),
+                  mover-in-view (from the testbed's event log: a simulated run)
     detail        the per-solution singularities under it (the records of ``events``)
 
 A stressor is never a singularity: it only ever appears as the context of one.
@@ -94,7 +95,8 @@ def build_incidents(events: list[dict], t0: float, reference: Trajectory | None 
         else:
             cur = {"cause": "unexplained", "t_start": e["t_start"], "t_end": e["t_end"], "items": [e]}
             groups.append(cur)
-    movers = [(float(x.t_start), float(x.t_end)) for x in (log_events or []) if getattr(x, "kind", "") == "mover_in_view"]
+    movers = [(float(x.t_start), float(x.t_end)) for x in (log_events or [])
+              if getattr(x, "kind", "") == "mover_in_view"]
     groups.sort(key=lambda g: (g["t_start"], g["t_end"], g["cause"]))
     out = []
     for i, g in enumerate(groups, start=1):

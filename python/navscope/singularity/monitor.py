@@ -58,9 +58,10 @@ units of the threshold's excess, so 1 = at the threshold):
 
 Stressors (context, never a singularity on their own; ``Step.stressors``): ``large-guess`` (the guess, the
 encoder's increment, above ``large_t`` = 0.15 m or ``large_r`` = 0.1 rad per pair), ``fast-turn`` (the
-guess turning faster than ``fast_turn`` = 0.5 rad/s), ``low-overlap`` (the valid ratio under
-``overlap_stress`` = 0.75 times its baseline) and ``mover-in-view`` (the rejection ratio above its
-baseline by half of ``rejection_excess`` on ``persistent`` consecutive pairs).
+guess turning faster than ``fast_turn`` = 0.5 rad/s) and ``low-overlap`` (the valid ratio under
+``overlap_stress`` = 0.75 times its baseline). ``mover-in-view`` is not told from the meta-data (a raised
+rejection ratio is as often the floor seen in a tilt or a wall at arm's length): the incidents take it from
+the testbed's event log (:mod:`navscope.singularity.incidents`).
 
 Events: the pairs where any indicator of a solution fires make one event until ``hold`` (3) quiet pairs
 follow; when another cause dominates ``hold`` consecutive pairs (a dropout inside a long degenerate
@@ -72,7 +73,7 @@ solution's running median and sigma it was judged against).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -147,20 +148,24 @@ class MonitorParams:
         return p
 
 
-@dataclass
 class Step:
     """What the monitor saw on one scan pair: indicator strengths (>= 1 = fired) per solution, the evidence
     (indicator -> (value, baseline, scale)), the cause votes and the stressors present."""
 
-    t: float
-    t_prev: float
-    indicators: dict[str, dict[str, float]] = field(default_factory=dict)
-    votes: dict[str, dict[str, float]] = field(default_factory=dict)
-    values: dict[str, float] = field(default_factory=dict)
-    evidence: dict[str, tuple[float, float, float]] = field(default_factory=dict)
-    stressors: tuple[str, ...] = ()
-    direction_world: tuple[float, float] | None = None
-    weak_theta: float = 0.0
+    __slots__ = ("t", "t_prev", "indicators", "votes", "values", "evidence", "stressors", "direction_world",
+                 "weak_theta")
+
+    def __init__(self, t: float, t_prev: float, indicators: dict[str, dict[str, float]] | None = None,
+                 votes: dict[str, dict[str, float]] | None = None) -> None:
+        self.t = t
+        self.t_prev = t_prev
+        self.indicators: dict[str, dict[str, float]] = indicators if indicators is not None else {}
+        self.votes: dict[str, dict[str, float]] = votes if votes is not None else {}
+        self.values: dict[str, float] = {}
+        self.evidence: dict[str, tuple[float, float, float]] = {}
+        self.stressors: tuple[str, ...] = ()
+        self.direction_world: tuple[float, float] | None = None
+        self.weak_theta = 0.0
 
     def fired(self, solution: str) -> list[str]:
         return sorted(k for k, v in self.indicators.get(solution, {}).items() if v >= 1.0)
@@ -195,6 +200,8 @@ class _History:
 
 def _f(meta: Mapping[str, Any], key: str, default: float = float("nan")) -> float:
     v = meta.get(key, default)
+    if type(v) is float:  # the common case, offline and online
+        return v
     if v is None:
         return default
     try:
@@ -299,7 +306,6 @@ class SingularityMonitor:
         self._osc = RateWindow(n)
         self._open: dict[str, _Open] = {}
         self._rej_run = 0
-        self._mover_run = 0
         self._stall_run = 0
         self._after_stall = 0
         self._weak_run: dict[str, int] = {}
@@ -360,9 +366,6 @@ class SingularityMonitor:
         if n >= mh and math.isfinite(rr):
             thr = max(med + p.k * sig, med + p.rejection_excess)
             s = (rr - med) / (thr - med) if rr > med else 0.0
-            self._mover_run = self._mover_run + 1 if rr > med + 0.5 * p.rejection_excess else 0
-            if self._mover_run >= p.persistent:
-                stress.append("mover-in-view")
         ind["rejection-spike"] = s
         ev["rejection-spike"] = (rr, med, sig)
         h["rejection"].push(rr, s >= 1, p.adapt)
@@ -478,7 +481,7 @@ class SingularityMonitor:
             hs = self._dh[key]
             for j in range(3):
                 med, sig, n = hs[j].stats(p.disagree_sigma_floor)
-                if n >= mh:  # before that no baseline yet: no judgement (a biased solution would be flagged for its bias)
+                if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
                     sj = abs(u[j] - med) / max(1.0, p.k * sig)
                     if sj > best:
                         best, sv = sj, (u[j], med, sig)
