@@ -116,7 +116,7 @@ def simulate(
 ) -> None:
     """Simulate a world with the physics testbed and write a reference dataset.
 
-    Built-in worlds: dm-mapping, corridor, round-room, box-room, slippery.
+    Built-in worlds: dm-mapping, corridor, round-room, box-room, slippery, real-quirks (odometry stalls and an interlaced laser).
     """
     try:
         from navscope.errors import ConfigError

@@ -71,6 +71,7 @@ def run_pipeline(
     guess: str | None = None,
     relations: str | Path | None = None,
     score: bool = False,
+    detect_params: Mapping[str, Any] | None = None,
     until: str = "report",
     on_stage: StageCallback | None = None,
     progress: bool = False,
@@ -79,7 +80,8 @@ def run_pipeline(
 
     ``solutions``, ``config`` and ``guess`` go to the navigation solutions (``navscope.nav.run_solutions``;
     ``guess`` None keeps its default); ``relations`` (a relations file) makes the relations the reference of
-    the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log.
+    the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log;
+    ``detect_params`` are the detectors' parameters (``navscope.singularity.detect``).
     ``progress`` lets the stages that have one show their own progress bar.
     """
     if until not in STAGES:
@@ -113,7 +115,8 @@ def run_pipeline(
 
         t = stage("singularities")
         ds = dataset if isinstance(dataset, Dataset) else None
-        result.singularities = detect_run(result.run_dir, score=score, dataset=ds, relations=relations)
+        result.singularities = detect_run(result.run_dir, score=score, params=detect_params, dataset=ds,
+                                          relations=relations)
         result.timings["singularities"] = time.perf_counter() - t
 
     if "figures" in todo:

@@ -29,11 +29,8 @@ WALL_HEIGHT = 2.0
 MAX_EXTENT = 1000.0
 MAX_NUMBER = 1e6
 
-BUILTIN_WORLDS: tuple[str, ...] = ("dm-mapping", "corridor", "round-room", "box-room", "slippery")
-# Shipped worlds that load by name like the built-in ones but have no `navscope test` spec yet: real-quirks
-# (odometry stalls and an interlaced laser) gets its spec with the detectors' odometry-stall cause, and then
-# joins BUILTIN_WORLDS.
-EXTRA_WORLDS: tuple[str, ...] = ("real-quirks",)
+#: the shipped worlds (python/navscope/sim/worlds/), each with its `navscope test` spec
+BUILTIN_WORLDS: tuple[str, ...] = ("dm-mapping", "corridor", "round-room", "box-room", "slippery", "real-quirks")
 
 Point = tuple[float, float]
 
@@ -567,7 +564,7 @@ def parse_world(text: str, origin: str = "<text>") -> World:
 
 def world_text(name: str) -> str:
     """The YAML text of a built-in (or extra shipped) world."""
-    if name not in BUILTIN_WORLDS + EXTRA_WORLDS:
+    if name not in BUILTIN_WORLDS:
         raise ConfigError(f"unknown built-in world '{name}' (built-in: {', '.join(BUILTIN_WORLDS)})")
     return resources.files("navscope.sim").joinpath("worlds", f"{name}.yaml").read_text(encoding="utf-8")
 
@@ -587,7 +584,7 @@ def load_world(x: Any) -> World:
         return _load_path(x)
     if not isinstance(x, str):
         raise ConfigError(f"world: expected a built-in name, a YAML path or YAML text, got {type(x).__name__}")
-    if x in BUILTIN_WORLDS + EXTRA_WORLDS:
+    if x in BUILTIN_WORLDS:
         return parse_world(world_text(x), origin=f"'{x}' (built-in)")
     if "\n" not in x and (x.endswith((".yaml", ".yml")) or Path(x).exists()):
         return _load_path(Path(x))

@@ -20,6 +20,10 @@ A spec file (YAML) holds one scenario at the top level or a list under ``scenari
         min_severity: 1.0                # optional
         present: true                    # true: at least min_count (1) such events; false: none
         max_count: 3                     # optional upper bound
+      - description: vo-plicp-at stays accurate   # an accuracy expectation, against evaluation.json
+        solution: vo-plicp-at            # one name
+        metric: ate.rmse                 # a dotted path of the solution's evaluation (metres, degrees as named)
+        max: 0.25                        # and/or min
 
 ``run_spec(path, out=None)`` simulates each scenario, runs the solutions, identifies the singularities and
 prints a pass/fail table; it returns ``True`` when every expectation holds. Runs are kept under ``out``
@@ -36,7 +40,6 @@ from typing import Any
 
 import yaml
 
-from navscope.atomic import write_text
 from navscope.errors import ConfigError
 from navscope.singularity._common import CAUSES
 
@@ -44,7 +47,9 @@ __all__ = ["load_spec", "run_spec", "check_expectation"]
 
 SCENARIO_KEYS = {"name", "world", "seed", "duration", "solutions", "config", "detect", "expect", "rate_laser", "guess"}
 EXPECT_KEYS = {"description", "solution", "cause", "axis", "detector", "indicator", "between", "min_severity", "present",
-               "min_count", "max_count"}
+               "min_count", "max_count", "metric", "max", "min"}
+#: the keys an accuracy expectation (one with ``metric``) may have
+METRIC_KEYS = {"description", "solution", "metric", "max", "min"}
 
 
 def _err(path, msg):
@@ -87,6 +92,19 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
             bad = set(ex) - EXPECT_KEYS
             if bad:
                 raise _err(path, f"{w}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(EXPECT_KEYS))})")
+            if "metric" in ex:
+                bad = set(ex) - METRIC_KEYS
+                if bad:
+                    raise _err(path, f"{w}: an accuracy expectation takes {', '.join(sorted(METRIC_KEYS))}, "
+                                     f"not {', '.join(sorted(bad))}")
+                if not isinstance(ex.get("solution"), str) or any(ch in ex["solution"] for ch in "*?["):
+                    raise _err(path, f"{w}: an accuracy expectation names one solution")
+                if not isinstance(ex["metric"], str) or not ex["metric"]:
+                    raise _err(path, f"{w}: 'metric' must be a dotted path of evaluation.json, e.g. ate.rmse")
+                bounds = [ex.get(k) for k in ("min", "max") if k in ex]
+                if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds):
+                    raise _err(path, f"{w}: an accuracy expectation needs a numeric 'max' and/or 'min'")
+                continue
             causes = ex.get("cause")
             for c in ([causes] if isinstance(causes, str) else (causes or [])):
                 if c not in CAUSES:
@@ -157,9 +175,23 @@ def check_expectation(ex: dict[str, Any], events: list[dict]) -> tuple[bool, str
     return ok, (found or "none")
 
 
+def check_metric(ex: dict[str, Any], evaluation: dict[str, Any] | None) -> tuple[bool, str]:
+    """Whether an accuracy expectation (``metric`` within ``min``/``max``) holds; and the value, in words."""
+    value: Any = ((evaluation or {}).get("solutions") or {}).get(ex["solution"])
+    for part in str(ex["metric"]).split("."):
+        value = value.get(part) if isinstance(value, dict) else None
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False, f"{ex['solution']} has no {ex['metric']} in evaluation.json"
+    ok = ("max" not in ex or value <= float(ex["max"])) and ("min" not in ex or value >= float(ex["min"]))
+    return ok, f"{ex['solution']} {ex['metric']} = {value:.4g}"
+
+
 def _describe(ex: dict[str, Any]) -> str:
     if ex.get("description"):
         return str(ex["description"])
+    if "metric" in ex:
+        lim = " and ".join(f"{'<=' if k == 'max' else '>='} {ex[k]:g}" for k in ("max", "min") if k in ex)
+        return f"{ex['solution']} {ex['metric']} {lim}"
     parts = [f"{ex.get('solution', '*')}", "flags" if ex.get("present", True) else "never flags", str(ex.get("cause", "anything"))]
     if ex.get("axis"):
         parts.append(f"along {ex['axis']}")
@@ -173,10 +205,8 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
     from rich.console import Console
     from rich.table import Table
 
-    from navscope.nav import run_solutions
-    from navscope.sim import simulate
-    from navscope.singularity.detect import detect, print_table  # noqa: F401
-    from navscope.singularity._rundir import load_run
+    from navscope.dataset import Dataset
+    from navscope.pipeline import run_pipeline, simulate_dataset
 
     scenarios = load_spec(path)
     con = console or Console()
@@ -197,24 +227,18 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
         for i, sc in enumerate(scenarios):
             name = str(sc["name"])
             run_dir = base / f"{i:02d}-{name}"
-            ds = simulate(sc["world"], seed=int(sc.get("seed", 0)), duration=sc.get("duration"),
-                          rate_laser=float(sc.get("rate_laser", 10.0)))
-            run_solutions(ds, run_dir, solutions=sc.get("solutions"), config=sc.get("config"), guess=sc.get("guess", "encoder"))
-            rd = load_run(run_dir)
-            if sc.get("detect"):
-                import json as _json
-
-                from navscope.singularity.detect import result_document
-
-                events = detect(rd, sc.get("detect"), dataset=ds)
-                doc = result_document(rd, events)
-                write_text(run_dir / "singularities.json", _json.dumps(doc, indent=1))
-            else:
-                from navscope.singularity.detect import detect_run
-
-                events = detect_run(run_dir, dataset=ds)["events"]
+            ds = simulate_dataset(sc["world"], seed=int(sc.get("seed", 0)), duration=sc.get("duration"),
+                                  rate_laser=float(sc.get("rate_laser", 10.0)))
+            assert isinstance(ds, Dataset)
+            sols = sc.get("solutions")
+            if sols is not None and ds.ground_truth is not None and "ground-truth" not in sols:
+                sols = ["ground-truth", *sols]  # the reference of the evaluation and of the detectors
+            done = run_pipeline(ds, run_dir, solutions=sols, config=sc.get("config"),
+                                guess=sc.get("guess", "encoder"), detect_params=sc.get("detect"),
+                                until="singularities")
+            events = (done.singularities or {}).get("events") or []
             for ex in sc["expect"]:
-                ok, found = check_expectation(ex, events)
+                ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events)
                 all_ok &= ok
                 table.add_row(f"{name} (seed {sc.get('seed', 0)})", _describe(ex), "[green]pass[/]" if ok else "[bold red]FAIL[/]", found)
     finally:
