@@ -30,7 +30,7 @@ import duckdb
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # so that workers import this module's trial function
 
-from navscope.campaign import run_campaign  # noqa: E402
+from navscope.campaign import run_campaign
 
 WORK_ENV = "NAVSCOPE_BENCH_WORK"
 WORLD = """\
@@ -72,7 +72,7 @@ def _vo_works() -> bool:
         scan = np.column_stack([np.cos(a) * 3, np.sin(a) * 2])
         navscope.odometry([scan, scan + [0.01, 0.0]], variant="nn-at")
         return True
-    except Exception:  # noqa: BLE001 - the core is not built with odometry
+    except Exception:  # the core is not built with odometry
         return False
 
 

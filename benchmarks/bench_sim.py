@@ -14,11 +14,11 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import mujoco  # noqa: E402
+import mujoco
 
-from navscope.sim import load_world, simulate  # noqa: E402
-from navscope.sim.engine import TIMESTEP  # noqa: E402
-from navscope.sim.model import LaserModel, RobotModel, compile_model  # noqa: E402
+from navscope.sim import load_world, simulate
+from navscope.sim.engine import TIMESTEP
+from navscope.sim.model import LaserModel, RobotModel, compile_model
 
 
 def main() -> None:

@@ -3,6 +3,7 @@ the results database (failed trials, resume after a kill) and the campaign repor
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -256,7 +257,7 @@ def test_resume_with_another_solution_runs_only_that_one(tmp_path, monkeypatch):
     assert [r for r in rows if r[1] != "vo-nn-at"] == first  # untouched
     added = [r for r in rows if r[1] == "vo-nn-at"]
     assert len(added) == 2 and all(r[2].startswith(f"runs/{r[0]}-") for r in added)
-    for tid, _, run_dir, _ in first:
+    for _, _, run_dir, _ in first:
         assert (tmp_path / "out" / run_dir / "scratch.txt").is_file()  # the first run directories stay whole
 
 
@@ -397,10 +398,8 @@ def test_external_scheduler_and_worker_run_like_local(serial_run, tmp_path):
         assert a == b, "rows differ:\n" + "\n".join(f"serial {x}\nremote {y}" for x, y in zip(a, b) if x != y)
     finally:
         for p in reversed(procs):
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(p.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
         for p in procs:
             try:
                 p.wait(15)

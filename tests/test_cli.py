@@ -52,8 +52,8 @@ def test_run_keeps_the_reference_when_solutions_are_chosen(tmp_path):
     from typer.testing import CliRunner
 
     from navscope.cli import app
-    from navscope.nav.synthetic import room_dataset
     from navscope.io import save
+    from navscope.nav.synthetic import room_dataset
 
     ds = save(room_dataset(duration=6.0), tmp_path / "room.mcap")
     runner = CliRunner()

@@ -471,9 +471,9 @@ def test_live_server_on_loopback(sim_run, sim_read):
                     st = _playback_state(frame)
                     if st["request_id"] == "r2":
                         state = st
-                elif isinstance(frame, bytes) and frame[0] == 1 and state is not None:
-                    if int.from_bytes(frame[5:13], "little") >= 12 * NS:
-                        later.append(frame)
+                elif (isinstance(frame, bytes) and frame[0] == 1 and state is not None
+                      and int.from_bytes(frame[5:13], "little") >= 12 * NS):
+                    later.append(frame)
             assert state == {"status": 0, "current_time": 12 * NS, "speed": 2.0, "did_seek": True,
                              "request_id": "r2"}
             assert later and srv.current_time >= 12 * NS and srv._speed == 2.0

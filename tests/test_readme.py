@@ -51,7 +51,7 @@ def test_python_api_example_runs_and_recovers_the_motion():
     section = text[text.index("## Python API"):]
     code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
     env: dict = {}
-    exec(compile(code, str(README), "exec"), env)  # noqa: S102 - our own documentation
+    exec(compile(code, str(README), "exec"), env)  # our own documentation
     import navscope
 
     r = navscope.match(env["data_xy"], env["model_xy"], variant="plicp-at")
@@ -64,7 +64,7 @@ def test_plugin_example_runs_and_calibration_helps(tmp_path, monkeypatch):
     plugin, register = [b for b in blocks("python") if "CalibratedEncoder" in b]
     monkeypatch.chdir(tmp_path)
     env: dict = {}
-    exec(compile(plugin + "\n" + register, str(README), "exec"), env)  # noqa: S102
+    exec(compile(plugin + "\n" + register, str(README), "exec"), env)
     ate = {n: env["ev"]["solutions"][n]["ate"]["rmse"] for n in ("encoder", "encoder-calibrated")}
     assert ate["encoder-calibrated"] < 0.5 * ate["encoder"]
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from navscope import Dataset
-from navscope.sim import simulate, simulate_to_file
 from navscope.sim import sensors as sn
+from navscope.sim import simulate, simulate_to_file
 from navscope.trajectory import compose, wrap_angle
 
 EMPTY_ROOM = """\

@@ -1,8 +1,19 @@
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
-from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, inverse, read_kitti, read_tum, relative, write_kitti, write_tum
+from navscope.trajectory import (
+    Trajectory,
+    TrajectoryFormatError,
+    compose,
+    inverse,
+    read_kitti,
+    read_tum,
+    relative,
+    write_kitti,
+    write_tum,
+)
 
 poses = st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi - 1e-9))
 

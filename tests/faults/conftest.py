@@ -28,7 +28,6 @@ from navscope.io import save
 from navscope.io.synthetic import synthetic_dataset
 
 
-
 class Cli:
     """``navscope ...`` in-process; ``run`` returns (exit code, everything printed)."""
 
@@ -58,7 +57,7 @@ def cli() -> Cli:
 
 
 @pytest.fixture(scope="session")
-def small() -> "object":
+def small() -> object:
     """A small synthetic dataset with every stream, metadata, world text and events."""
     return synthetic_dataset(n_scans=30, n_beams=61, seed=4)
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faultkit import clf_lines, flaser_index
 
 from navscope.atomic import atomic_dir, atomic_path, write_text
 from navscope.errors import InputError, NavscopeError
@@ -14,8 +15,6 @@ from navscope.io import convert, load
 from navscope.nav import run_solutions
 from navscope.nav.solutions import register_solution, unregister_solution
 from navscope.rundir import read_run_json
-
-from faultkit import clf_lines, flaser_index
 
 
 def _nan_odometry_copy(src: Path, dst: Path) -> Path:
@@ -49,10 +48,10 @@ class _Boom:
 
     name = "boom-after-encoder"
 
-    def applies(self, dataset):  # noqa: ANN001, ANN201
+    def applies(self, dataset):
         return True
 
-    def run(self, dataset, config):  # noqa: ANN001, ANN201
+    def run(self, dataset, config):
         raise RuntimeError("disk on fire")
 
 
@@ -110,16 +109,14 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
     """The one atomic writer: a failure half way leaves the old content and no temporary behind."""
     target = tmp_path / "x.json"
     write_text(target, "old")
-    with pytest.raises(RuntimeError):
-        with atomic_path(target) as tmp:
-            tmp.write_text("half")
-            raise RuntimeError("interrupted")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("interrupted")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
-    with pytest.raises(RuntimeError):
-        with atomic_dir(tmp_path / "bag", keep_name=True) as d:
-            (d / "f").write_text("x")
-            raise RuntimeError("interrupted")
+    with pytest.raises(RuntimeError), atomic_dir(tmp_path / "bag", keep_name=True) as d:
+        (d / "f").write_text("x")
+        raise RuntimeError("interrupted")
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
 
 
@@ -137,7 +134,7 @@ def test_dataset_writers_replace_atomically(small, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.clf", "d.mcap"]
 
 
-def synthetic_dataset_with_nan_stamp(ds):  # noqa: ANN001, ANN201
+def synthetic_dataset_with_nan_stamp(ds):
     import copy
 
     bad = copy.deepcopy(ds)

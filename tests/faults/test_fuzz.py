@@ -23,7 +23,7 @@ FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthChe
                                                                       HealthCheck.function_scoped_fixture])
 
 
-def _sound(ds, lenient: bool) -> None:  # noqa: ANN001
+def _sound(ds, lenient: bool) -> None:
     """What every dataset a reader returns satisfies."""
     assert ds.streams(), "a dataset with no stream is an error, not a result"
     for name, s in ds.streams().items():
@@ -49,7 +49,7 @@ _TOKENS = st.one_of(st.sampled_from(["nan", "-nan", "inf", "-inf", "-1", "-0", "
 
 
 @st.composite
-def mutated_carmen(draw):  # noqa: ANN001, ANN201
+def mutated_carmen(draw):
     with tempfile.TemporaryDirectory() as d:
         text = save(_BASE, Path(d) / "b.clf").read_text(encoding="latin-1")
     lines = text.splitlines()
@@ -102,7 +102,7 @@ _MCAP = {c: _mcap_bytes(c) for c in ("none", "zstd")}
 
 
 @st.composite
-def mutated_mcap(draw):  # noqa: ANN001, ANN201
+def mutated_mcap(draw):
     data = bytearray(_MCAP[draw(st.sampled_from(sorted(_MCAP)))])
     for _ in range(draw(st.integers(1, 6))):
         what = draw(st.sampled_from(["flip", "byte", "cut", "delete", "insert"]))
@@ -142,7 +142,7 @@ _VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(
                     st.text(max_size=4))
 
 
-def _leaves(node, path=()):  # noqa: ANN001, ANN201
+def _leaves(node, path=()):
     if isinstance(node, dict):
         for k, v in node.items():
             yield from _leaves(v, path + (k,))
@@ -153,7 +153,7 @@ def _leaves(node, path=()):  # noqa: ANN001, ANN201
 
 
 @st.composite
-def mutated_world(draw):  # noqa: ANN001, ANN201
+def mutated_world(draw):
     import copy
 
     doc = copy.deepcopy(_WORLD)
@@ -182,7 +182,7 @@ def test_fuzz_world_yaml(text):
         assert str(exc).startswith("world fuzz.yaml")
         return
     # accepted: every number finite and in range, the start free; the physics model builds
-    def numbers(x):  # noqa: ANN001, ANN202
+    def numbers(x):
         if isinstance(x, dict):
             for v in x.values():
                 yield from numbers(v)

@@ -24,7 +24,7 @@ SETTINGS = settings(max_examples=8, deadline=None, suppress_health_check=[Health
 
 
 @st.composite
-def datasets(draw):  # noqa: ANN001, ANN201
+def datasets(draw):
     ds = synthetic_dataset(n_scans=draw(st.integers(2, 12)), n_beams=draw(st.integers(3, 40)),
                            seed=draw(st.integers(0, 10_000)), imu_per_scan=draw(st.integers(1, 3)),
                            t0=draw(st.sampled_from([0.0, 1.5, 976052857.337530])))
@@ -36,7 +36,7 @@ def datasets(draw):  # noqa: ANN001, ANN201
     return ds
 
 
-def _same_streams(a, b, ranges_atol: float = 0.0, t_atol: float = 0.0, pose_atol: float = 1e-12,  # noqa: ANN001
+def _same_streams(a, b, ranges_atol: float = 0.0, t_atol: float = 0.0, pose_atol: float = 1e-12,
                   names=None) -> None:
     for name in names or a.streams():
         sa, sb = getattr(a, name), getattr(b, name)
@@ -52,7 +52,7 @@ def _same_streams(a, b, ranges_atol: float = 0.0, t_atol: float = 0.0, pose_atol
             np.testing.assert_allclose(sb.poses, sa.poses, rtol=0, atol=pose_atol, err_msg=name)
 
 
-def _same_description(a, b) -> None:  # noqa: ANN001
+def _same_description(a, b) -> None:
     assert b.meta.get("world") == a.meta.get("world")
     for k in ("world_name", "seed", "models", "provenance"):
         assert b.meta.get(k) == a.meta.get(k), k

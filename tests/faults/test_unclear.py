@@ -9,11 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faultkit import HOKUYO, INTEL, clf_lines, flaser_index, write_lines, write_ros1_bag
 
 from navscope.errors import ConfigError, InputError
 from navscope.io import load
-
-from faultkit import HOKUYO, INTEL, clf_lines, flaser_index, write_lines, write_ros1_bag
 
 HOKUYO_BAG = HOKUYO / "hokuyo-demo.bag"
 
