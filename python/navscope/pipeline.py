@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from navscope.dataset import Dataset
 from navscope.errors import ConfigError
@@ -40,6 +40,31 @@ class PipelineResult:
     report: Path | None = None
     #: seconds spent in each stage that ran, in order
     timings: dict[str, float] = field(default_factory=dict)
+
+
+@overload
+def simulate_dataset(
+    world: Any,
+    seed: int = ...,
+    duration: float | None = ...,
+    overrides: Mapping[str, Any] | None = ...,
+    out: None = ...,
+    rate_laser: float = ...,
+    progress: bool = ...,
+) -> Dataset: ...
+
+
+@overload
+def simulate_dataset(
+    world: Any,
+    seed: int = ...,
+    duration: float | None = ...,
+    overrides: Mapping[str, Any] | None = ...,
+    *,
+    out: str | Path,
+    rate_laser: float = ...,
+    progress: bool = ...,
+) -> Path: ...
 
 
 def simulate_dataset(

@@ -156,7 +156,7 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
     return _it(path, lenient=lenient, topics=topics)
 
 
-def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:
+def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> dict[str, Any]:
     from navscope.io.info import print_info as _pi
 
     return _pi(path, lenient=lenient, topics=topics)

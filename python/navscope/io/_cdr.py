@@ -13,7 +13,7 @@ Field specifications follow the ROS 2 ``.msg`` definitions of ``sensor_msgs/msg/
 from __future__ import annotations
 
 import struct
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -112,11 +112,30 @@ MSGDEFS: dict[str, str] = {
 
 _PRIM = {"int32": ("<i4", 4), "uint32": ("<u4", 4), "float32": ("<f4", 4), "float64": ("<f8", 8)}
 
+# what defines a layout: per string its length, per sequence its count, per string sequence the lengths
+Sizes = dict[str, int | Sequence[int]]
+
+
+def _count(sizes: Sizes, field: str) -> int:
+    """The length or count ``sizes`` gives for ``field`` (a number)."""
+    v = sizes[field]
+    if isinstance(v, Sequence):
+        raise TypeError(f"{field}: a length or count is a number, not {v!r}")
+    return int(v)
+
+
+def _lengths(sizes: Sizes, field: str) -> list[int]:
+    """The string lengths ``sizes`` gives for the string sequence ``field``."""
+    v = sizes[field]
+    if isinstance(v, int):
+        raise TypeError(f"{field}: the lengths of a string sequence are a list, not {v!r}")
+    return list(v)
+
 
 class Layout:
     """The byte layout of one message shape: a structured dtype plus the length fields that define it."""
 
-    def __init__(self, msgtype: str, sizes: dict[str, object], ros1: bool = False):
+    def __init__(self, msgtype: str, sizes: Sizes, ros1: bool = False):
         self.msgtype = msgtype
         self.sizes = sizes
         self.ros1 = ros1
@@ -145,7 +164,7 @@ class Layout:
                 f, s = _PRIM[kind]
                 add(field, f, s, s)
             elif kind == "string":
-                n = int(sizes[field])  # characters, without the terminating NUL
+                n = _count(sizes, field)  # characters, without the terminating NUL
                 add(field + "__len", "<u4", 4, 4)
                 checks.append((field + "__len", n + nul))
                 if n:
@@ -156,7 +175,7 @@ class Layout:
             elif kind.endswith("[]"):
                 base = kind[:-2]
                 if base == "string":
-                    lens = list(sizes[field])  # type: ignore[arg-type]
+                    lens = _lengths(sizes, field)
                     add(field + "__n", "<u4", 4, 4)
                     checks.append((field + "__n", len(lens)))
                     for i, n in enumerate(lens):
@@ -169,7 +188,7 @@ class Layout:
                             add(f"{field}__{i}__nul", "u1", 1, 1)
                 else:
                     f, s = _PRIM[base]
-                    n = int(sizes[field])
+                    n = _count(sizes, field)
                     add(field + "__n", "<u4", 4, 4)
                     checks.append((field + "__n", n))
                     if n:
@@ -192,7 +211,7 @@ def _spec(msgtype: str, ros1: bool) -> list[tuple[str, str]]:
     return [("seq", "uint32")] + spec if ros1 else spec
 
 
-def layout_for_sizes(msgtype: str, **sizes: object) -> Layout:
+def layout_for_sizes(msgtype: str, **sizes: int | Sequence[int]) -> Layout:
     return Layout(msgtype, sizes)
 
 
@@ -210,7 +229,7 @@ def layout_from_message(msgtype: str, data: bytes | memoryview, ros1: bool = Fal
         body = buf[4:]
     nul = 0 if ros1 else 1
     pos = 0
-    sizes: dict[str, object] = {}
+    sizes: Sizes = {}
     total = len(body)
 
     def need(n: int) -> None:
@@ -270,10 +289,9 @@ def layout_from_message(msgtype: str, data: bytes | memoryview, ros1: bool = Fal
             align(8)
             need(8 * k)
             pos += 8 * k
-    if pos != total:
-        # CDR allows trailing padding only up to the next 4/8-byte boundary
-        if total - pos >= 8:
-            raise CdrError(f"{msgtype}: {total - pos} unexpected trailing bytes (another message type?)")
+    # CDR allows trailing padding only up to the next 4/8-byte boundary
+    if pos != total and total - pos >= 8:
+        raise CdrError(f"{msgtype}: {total - pos} unexpected trailing bytes (another message type?)")
     return Layout(msgtype, sizes, ros1=ros1)
 
 
@@ -286,8 +304,9 @@ def encode(layout: Layout, n: int, values: dict[str, object]) -> np.ndarray:
     arr["encap"] = np.frombuffer(ENCAPSULATION_LE, dtype="u1")
     for name, expected in layout.checks:
         arr[name] = expected
+    fields = layout.dtype.names or ()  # a structured dtype: never None
     for name, v in values.items():
-        if name in layout.dtype.names:
+        if name in fields:
             arr[name] = v
     return arr
 
@@ -312,7 +331,7 @@ def group_rows(msgtype: str, buffers: Sequence[np.ndarray], starts: np.ndarray, 
         buf = buffers[int(which[i0])]
         s0, l0 = int(starts[i0]), int(lengths[i0])
         try:
-            lay = layout_from_message(msgtype, buf[s0 : s0 + l0], ros1=ros1)
+            lay = layout_from_message(msgtype, buf[s0 : s0 + l0].data, ros1=ros1)
         except CdrError as exc:
             raise CdrError(f"message {i0} (of {len(starts)}): {exc}") from None
         cand = (~done) & (lengths == lay.itemsize)

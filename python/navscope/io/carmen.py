@@ -130,7 +130,8 @@ class _Laser:
     def __init__(self, kind: str):
         self.kind = kind
         self.lines: list[int] = []
-        self.tokens: list[list[str]] = []  # per line: the numeric tokens in a fixed order (see _split_laser)
+        # per line: its numeric text (fast path, converted in bulk) or its numeric tokens in a fixed order (see _split_laser)
+        self.tokens: list[str | list[str]] = []
         self.hosts: dict[str, int] = {}
         self.n: int | None = None
         self.geometry: tuple | None = None
@@ -193,6 +194,7 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
     comments = 0
     events: list[Event] = []
     nav_meta: dict[str, Any] = {}
+    kind: str | None  # a line's message type while reading; then the laser message of the scans (None: none)
 
     def fail(kind: str, msg: str) -> None:
         if not lenient:
@@ -312,6 +314,8 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         t = arr[:, -2]
         carmen["hostnames"] = las.hosts
         carmen["first_line"] = int(lines_kept[0]) if len(lines_kept) else None
+        laser_pose: np.ndarray | None  # where a line type records them
+        odom: np.ndarray | None
         if kind in ("FLASER", "RLASER"):
             side = "front" if kind == "FLASER" else "rear"
             fov = _param_float(params, f"laser_{side}_laser_fov")
@@ -426,6 +430,7 @@ def _convert_laser(las: _Laser, all_lines: list[str], path: Path, lenient: bool,
     n = las.n or 0
     width = n + {"FLASER": 8, "RLASER": 8, "ROBOTLASER1": 10, "ROBOTLASER2": 10}.get(las.kind, 2)
     fast = [i for i, r in enumerate(las.tokens) if isinstance(r, str)]
+    fast_text = [r for r in las.tokens if isinstance(r, str)]  # the text of those rows, in the same order
     rows: list[Any] = list(las.tokens)
     if fast:
         flat = None
@@ -434,12 +439,12 @@ def _convert_laser(las: _Laser, all_lines: list[str], path: Path, lenient: bool,
         with _w.catch_warnings():
             _w.simplefilter("error")
             try:
-                flat = np.fromstring(" ".join(las.tokens[i] for i in fast), sep=" ")  # type: ignore[misc]
+                flat = np.fromstring(" ".join(fast_text), sep=" ")
             except (ValueError, DeprecationWarning):
                 flat = None
         ok = flat is not None and flat.size == len(fast) * (width + 1)
-        if ok:
-            block = flat.reshape(len(fast), width + 1)  # type: ignore[union-attr]
+        if ok and flat is not None:
+            block = flat.reshape(len(fast), width + 1)
             ok = bool(np.all(block[:, 0] == n))
         if ok:
             for j, i in enumerate(fast):
@@ -689,7 +694,7 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
 
     records: list[tuple[float, int, str]] = []  # (time, kind order, line); kept stable per kind
     rows = np.column_stack([r, laser, odom])
-    fmt = "FLASER %d " % n + " ".join(["%.3f"] * n) + " %.6f %.6f %.6f %.6f %.6f %.6f"
+    fmt = f"FLASER {n:d} " + " ".join(["%.3f"] * n) + " %.6f %.6f %.6f %.6f %.6f %.6f"
     for k in range(len(s)):
         records.append((float(s.t[k]), 2, (fmt % tuple(rows[k])) + " " + stamp(float(s.t[k]))))
     if ds.odom is not None:
@@ -711,7 +716,7 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     for kind in (0, 1, 2):
         ts = np.array([rec[0] for rec in records if rec[1] == kind])
         keys.append(np.maximum.accumulate(ts) if ts.size else ts)
-    merged = []
+    merged: list[tuple[float, int, int, str]] = []
     for kind in (0, 1, 2):
         sub = [rec for rec in records if rec[1] == kind]
         merged.extend((keys[kind][i], kind, i, sub[i][2]) for i in range(len(sub)))

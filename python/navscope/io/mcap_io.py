@@ -36,8 +36,17 @@ import numpy as np
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
-from navscope.io._common import (add_quirk_warnings, check_streams, join_ns, quat_to_rpy, receive_times_ns, rpy_to_quat,
-                                 split_ns, stored_meta, to_json)
+from navscope.io._common import (
+    add_quirk_warnings,
+    check_streams,
+    join_ns,
+    quat_to_rpy,
+    receive_times_ns,
+    rpy_to_quat,
+    split_ns,
+    stored_meta,
+    to_json,
+)
 
 __all__ = ["write_mcap", "read_mcap", "contents_to_dataset", "encode_stream", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
 
@@ -187,7 +196,6 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
     from mcap.writer import CompressionType, Writer
 
     from navscope import __version__
-
     from navscope.atomic import atomic_path
 
     path = Path(path)
@@ -251,8 +259,8 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
             add = w.add_message
             for i, k in zip(sid[order].tolist(), idx[order].tolist()):
                 size = sizes[i]
-                lt = int(lts[i][k])
-                add(channel_id=chans[i], log_time=lt, data=bufs[i][k * size : (k + 1) * size], publish_time=lt, sequence=k)
+                t_ns = int(lts[i][k])
+                add(channel_id=chans[i], log_time=t_ns, data=bufs[i][k * size : (k + 1) * size], publish_time=t_ns, sequence=k)
         # attachments are stamped with the data's own first time, not the wall clock, so that the same dataset
         # content always gives the same bytes (a simulated world and seed reproduce the file exactly)
         now = _first_stamp_ns(ds)
@@ -274,7 +282,8 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
         w.add_attachment(now, 0, "events.json", "application/json", events_json.encode())
         if extra_arrays:
             bio = io.BytesIO()
-            np.savez(bio, **extra_arrays)
+            # mypy matches ** against savez's allow_pickle: bool; the keys are 'stream/field', never a savez option
+            np.savez(bio, **extra_arrays)  # type: ignore[arg-type]
             w.add_attachment(now, 0, "extra.npz", "application/x-npz", bio.getvalue())
         w.finish()
     return path
@@ -523,10 +532,7 @@ def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, b
             media, p = b.string(p)
             (n,) = unpack("<Q", data, p)
             out.attachments[name] = (media, bytes(data[p + 8 : p + 8 + n]))
-        elif op == 0x0F and top:  # DataEnd: the summary section repeats what we have
-            out.complete = True
-            return
-        elif op == 0x02 and top:  # Footer
+        elif op in (0x0F, 0x02) and top:  # DataEnd (the summary section repeats what we have) or Footer
             out.complete = True
             return
         elif op == 0x01 and top:  # Header
@@ -625,7 +631,7 @@ def _decode_channel(c: _McapContents, cid: int, msgtype: str, path: Path, topic:
         for i in range(n):
             buf = c.buffers[int(which[i])][int(starts[i]) : int(starts[i] + lengths[i])]
             try:
-                lay = _cdr.layout_from_message(msgtype, buf, ros1=ros1)
+                lay = _cdr.layout_from_message(msgtype, buf.data, ros1=ros1)
                 groups.append((np.array([i]), np.frombuffer(buf[: lay.itemsize].tobytes(), dtype=lay.dtype)))
             except _cdr.CdrError:
                 bad += 1
@@ -859,9 +865,8 @@ def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -
         t[idx] = join_ns(arr["sec"], arr["nanosec"])
         if nb:
             ranges[idx] = arr["ranges"]
-        if inten is not None:
-            if int(arr["intensities__n"][0]) == nb:
-                inten[idx] = arr["intensities"]
+        if inten is not None and int(arr["intensities__n"][0]) == nb:
+            inten[idx] = arr["intensities"]
         present[idx] = True
     if skipped:
         warnings.append(f"{path}: topic {topic}: {skipped} scans with another beam geometry skipped")

@@ -15,13 +15,16 @@ from __future__ import annotations
 import bz2
 import struct
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 from navscope.io.mcap_io import STREAM_TYPES, _McapContents, _norm_type, contents_to_dataset, encode_stream
+
+if TYPE_CHECKING:
+    from rosbags.interfaces import Connection
 
 __all__ = ["read_bag", "write_ros2_bag", "walk_ros1_bag"]
 
@@ -158,12 +161,12 @@ def _read_ros1(path: Path, lenient: bool, c: _McapContents) -> dict[str, Any]:
         from rosbags.rosbag1 import Reader
 
         with Reader(path) as reader:
-            conns = [cn for cn in reader.connections if _norm_type(cn.msgtype) in _WANTED]
+            wanted = [cn for cn in reader.connections if _norm_type(cn.msgtype) in _WANTED]
             ids = {}
-            for cn in conns:
+            for cn in wanted:
                 ids[cn.id] = len(c.channels) + 1
                 c.channels[ids[cn.id]] = (_schema_id(c, _norm_type(cn.msgtype)), cn.topic, "ros1")
-            for cn, t, raw in reader.messages(connections=conns):
+            for cn, t, raw in reader.messages(connections=wanted):
                 _add_message(c, ids[cn.id], raw, t)
             info["reader"] = "rosbags"
             info["all_topics"] = {cn.topic: _norm_type(cn.msgtype) for cn in reader.connections}
@@ -340,7 +343,8 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
     streams = ds.streams()
     info: dict[str, Any] = {}
     with Writer(path, version=8, storage_plugin=plugin) as w:
-        merged = []
+        # (time key, stream, index, connection, log time, the stream's messages, message size)
+        merged: list[tuple[int, int, int, Connection, int, bytes, int]] = []
         for i, (name, st) in enumerate(streams.items()):
             arr = encode_stream(name, st)
             conn = w.add_connection(DEFAULT_TOPICS[name], STREAM_TYPES[name], typestore=ts)
@@ -357,8 +361,8 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
                 entry["extra"] = sorted(k for k in st.extra if k in POSE_EXTRAS)
             info[name] = entry
         merged.sort(key=lambda m: (m[0], m[1], m[2]))
-        for _, _, k, conn, lt, raw, size in merged:
-            w.write(conn, lt, raw[k * size : (k + 1) * size])
+        for _, _, k, conn, t_ns, raw, size in merged:
+            w.write(conn, t_ns, raw[k * size : (k + 1) * size])
         meta = {k: v for k, v in stored_meta(ds.meta).items() if k != "world"}
         w.set_custom_data("navscope.streams", _encode_custom(to_json(info)))
         w.set_custom_data("navscope.meta", _encode_custom(to_json(meta)))
@@ -372,6 +376,7 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
             import io
 
             bio = io.BytesIO()
-            np.savez(bio, **extra)
+            # mypy matches ** against savez's allow_pickle: bool; the keys are 'stream/field', never a savez option
+            np.savez(bio, **extra)  # type: ignore[arg-type]
             w.set_custom_data("navscope.extra", base64.b64encode(bio.getvalue()).decode())
 
