@@ -19,9 +19,9 @@ from __future__ import annotations
 import os
 import secrets
 import shutil
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 __all__ = ["atomic_path", "atomic_dir", "write_text", "write_bytes", "temp_sibling", "savefig"]
 
@@ -112,7 +112,7 @@ def _remove(p: Path) -> None:
         pass
 
 
-def savefig(fig: "object", path: str | Path, **kwargs: object) -> Path:
+def savefig(fig: object, path: str | Path, **kwargs: object) -> Path:
     """``fig.savefig(path, **kwargs)`` (matplotlib) written atomically; the format follows ``path``'s suffix."""
     path = Path(path)
     kwargs.setdefault("format", path.suffix.lstrip(".") or "png")

@@ -152,7 +152,7 @@ class Event:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Event":
+    def from_dict(cls, d: dict[str, Any]) -> Event:
         return cls(
             kind=str(d["kind"]),
             t_start=float(d["t_start"]),

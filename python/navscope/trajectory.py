@@ -127,12 +127,12 @@ class Trajectory:
         a = np.interp(t, self.t, th)
         return np.stack([x, y, wrap_angle(a)], axis=-1)
 
-    def transformed(self, pose) -> "Trajectory":
+    def transformed(self, pose) -> Trajectory:
         """The trajectory with every pose left-multiplied by ``pose`` (a change of world frame)."""
         return Trajectory(self.t.copy(), compose(np.asarray(pose, dtype=float), self.poses), self.valid.copy(), self.name, dict(self.meta))
 
     @classmethod
-    def from_increments(cls, t, increments, start=(0.0, 0.0, 0.0), name: str = "") -> "Trajectory":
+    def from_increments(cls, t, increments, start=(0.0, 0.0, 0.0), name: str = "") -> Trajectory:
         """Chain relative motions (N-1, 3) from ``start`` into a trajectory of N poses."""
         inc = np.asarray(increments, dtype=float).reshape(-1, 3)
         poses = np.empty((inc.shape[0] + 1, 3))

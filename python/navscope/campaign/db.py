@@ -18,10 +18,12 @@ most the trials that were running.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import duckdb
 
@@ -104,7 +106,7 @@ class ResultsDB:
             "SELECT column_name, data_type FROM information_schema.columns WHERE table_name = 'results' "
             "ORDER BY ordinal_position"
         ).fetchall()
-        self.columns = {name: typ for name, typ in rows}
+        self.columns = dict(rows)
 
     def ensure_columns(self, metrics: Iterable[str], params: dict[str, list[Any]]) -> None:
         """Add the metric and parameter columns a campaign needs (resuming with more of them is fine)."""
@@ -236,8 +238,6 @@ class ResultsDB:
             raise
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(duckdb.Error):
             self.con.execute("CHECKPOINT")
-        except duckdb.Error:
-            pass
         self.con.close()

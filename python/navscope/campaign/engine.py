@@ -77,7 +77,7 @@ class CampaignSummary:
 
 
 def _version() -> str:
-    from navscope import __version__  # noqa: PLC0415
+    from navscope import __version__
 
     return __version__
 
@@ -92,8 +92,8 @@ class _Progress:
         self.t0 = time.perf_counter()
         self.bar = None
         if show:
-            from rich.console import Console  # noqa: PLC0415
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: PLC0415
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
             self.bar = Progress(
                 TextColumn("[bold]campaign[/]"), BarColumn(), MofNCompleteColumn(),
@@ -144,7 +144,7 @@ def _todo(trials: list[Trial], db: ResultsDB, retry_failed: bool) -> list[Trial]
 
 
 def _start_dask(scheduler: str | None, workers: int | None):
-    from distributed import Client, LocalCluster  # noqa: PLC0415
+    from distributed import Client, LocalCluster
 
     if scheduler:
         try:
@@ -153,7 +153,7 @@ def _start_dask(scheduler: str | None, workers: int | None):
             raise ConfigError(f"scheduler {scheduler}: cannot connect: {exc}") from None
         return client, None
     n = workers or os.cpu_count() or 1
-    import dask  # noqa: PLC0415
+    import dask
 
     # A trial that kills its worker (a crash in compiled code) is tried once more, not three times; and each
     # worker holds only the trial it runs, so that no waiting trial is blamed for a crash that is not its own.
@@ -165,8 +165,8 @@ def _start_dask(scheduler: str | None, workers: int | None):
 
 
 def run_campaign(
-    spec: "CampaignSpec | dict | str | Path",
-    out: "str | Path",
+    spec: CampaignSpec | dict | str | Path,
+    out: str | Path,
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = False,
@@ -219,14 +219,14 @@ def run_campaign(
                     record(t, execute_trial(t.to_dict(), ctx))
                 summary.elapsed = time.perf_counter() - t0
             else:
-                from distributed import as_completed  # noqa: PLC0415
+                from distributed import as_completed
 
                 t_start = time.perf_counter()
                 client, cluster = _start_dask(scheduler, workers)
                 try:
                     try:
                         client.run(warm_up, parsed.trial)
-                    except Exception as exc:  # noqa: BLE001 - the workers lack the trial function: say so once
+                    except Exception as exc:  # the workers lack the trial function: say so once
                         raise ConfigError(f"trial function {parsed.trial!r}: the workers cannot load it: "
                                           f"{_error_text(exc)}") from None
                     summary.startup = time.perf_counter() - t_start
@@ -247,13 +247,13 @@ def run_campaign(
                         if fut.status == "finished":
                             try:
                                 result = fut.result()
-                            except Exception as exc:  # noqa: BLE001 - e.g. a result that cannot be deserialised
+                            except Exception as exc:  # e.g. a result that cannot be deserialised
                                 result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
                         else:
                             why: BaseException | None
                             try:
                                 why = fut.exception()
-                            except BaseException as cancelled:  # noqa: BLE001 - e.g. cancelled by the scheduler
+                            except BaseException as cancelled:  # e.g. cancelled by the scheduler
                                 if isinstance(cancelled, KeyboardInterrupt):
                                     raise
                                 why = cancelled
@@ -281,5 +281,5 @@ def _restart_worker(client, address: str) -> None:
     nanny starts a fresh process). Workers without a nanny are left as they are."""
     try:
         client.restart_workers([address], timeout=60)
-    except Exception as exc:  # noqa: BLE001 - best effort; the trial is already recorded as failed
+    except Exception as exc:  # best effort; the trial is already recorded as failed
         logging.getLogger("navscope.campaign").warning("could not restart worker %s: %s", address, exc)

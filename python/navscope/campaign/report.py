@@ -19,9 +19,9 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from navscope.atomic import savefig, write_text
 import numpy as np
 
+from navscope.atomic import savefig, write_text
 from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB
 from navscope.campaign.spec import metric_column
 from navscope.errors import InputError
@@ -55,7 +55,7 @@ def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
         db.con.close()
         snap = getattr(db, "snapshot_dir", None)
         if snap is not None:
-            import shutil  # noqa: PLC0415
+            import shutil
 
             shutil.rmtree(snap, ignore_errors=True)
     return rows, spec, planned
@@ -63,8 +63,8 @@ def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
 
 def _snapshot(path: Path) -> ResultsDB:
     """A private copy of a database that a running campaign holds (DuckDB admits one writing process)."""
-    import shutil  # noqa: PLC0415
-    import tempfile  # noqa: PLC0415
+    import shutil
+    import tempfile
 
     last: Exception | None = None
     for _ in range(3):  # a copy taken during a commit may be torn: take another
@@ -77,7 +77,7 @@ def _snapshot(path: Path) -> ResultsDB:
             db = ResultsDB(tmp / path.name)
             db.snapshot_dir = tmp  # type: ignore[attr-defined]
             return db
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             shutil.rmtree(tmp, ignore_errors=True)
             last = exc
     raise InputError(f"{path}: cannot read the results of the running campaign: {last}")
@@ -121,7 +121,7 @@ def _run_reports(out: Path, run_dirs: list[str]) -> list[str]:
     """Build the run report (RUN/report.html) of these run directories where it is missing; returns problems."""
     problems = []
     try:
-        from navscope.report import build_report  # noqa: PLC0415
+        from navscope.report import build_report
     except ImportError as exc:
         return [f"run reports: {exc}"]
     for rd in dict.fromkeys(run_dirs):
@@ -130,7 +130,7 @@ def _run_reports(out: Path, run_dirs: list[str]) -> list[str]:
             continue
         try:
             build_report(path)
-        except Exception as exc:  # noqa: BLE001 - a broken run directory must not stop the campaign report
+        except Exception as exc:  # a broken run directory must not stop the campaign report
             problems.append(f"{rd}: {type(exc).__name__}: {exc}")
     return problems
 
@@ -158,7 +158,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
     params = [k for k in (spec.get("sweep") or {}) if rows and k in rows[0]]
     if len({r["world"] for r in rows}) > 1:
         params = ["world", *params]  # the scenarios are one more axis of the envelope
-    solutions = list(dict.fromkeys([s for s in spec.get("solutions", [])] + [r["solution"] for r in rows]))
+    solutions = list(dict.fromkeys(list(spec.get("solutions", [])) + [r["solution"] for r in rows]))
     solutions = [s for s in solutions if any(r["solution"] == s for r in rows)]
     thresholds = {metric_column(m): float(v) for m, v in (spec.get("thresholds") or {}).items()}
 

@@ -34,7 +34,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -69,7 +69,7 @@ DEFAULT_TRIAL = "navscope.campaign.trial:pipeline_trial"
 _METRIC_RE = re.compile(r"^[a-z][a-z0-9_]*(\.[a-z0-9_]+)*$")
 _SOLUTION_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
-Scalar = Union[bool, int, float, str]
+Scalar = bool | int | float | str
 
 
 class CampaignSpec(BaseModel):
@@ -136,7 +136,7 @@ class CampaignSpec(BaseModel):
         return v
 
     @model_validator(mode="after")
-    def _thresholds(self) -> "CampaignSpec":
+    def _thresholds(self) -> CampaignSpec:
         for m in self.thresholds:
             if m not in self.metrics:
                 raise ValueError(f"thresholds: {m!r} is not a kept metric (metrics: {', '.join(self.metrics)})")
@@ -152,7 +152,7 @@ class CampaignSpec(BaseModel):
 
 def _icp_fields() -> set[str] | None:
     try:
-        from navscope.config import IcpParams  # noqa: PLC0415
+        from navscope.config import IcpParams
     except ImportError:
         return None
     return set(IcpParams.model_fields)
@@ -160,7 +160,7 @@ def _icp_fields() -> set[str] | None:
 
 def _sim_keys() -> tuple[str, ...]:
     try:
-        import navscope.sim as sim  # noqa: PLC0415
+        import navscope.sim as sim
 
         keys = getattr(sim, "OVERRIDE_KEYS", None)
         if keys:
@@ -193,8 +193,8 @@ def _check_vo_values(key: str, values: list[Any]) -> None:
     """Each value of a ``vo.*`` sweep must be a valid IcpParams value, as a run's configuration file would take
     it (no boolean for a number, no NaN; checked here, not on the workers)."""
     try:
-        from navscope.config import IcpParams  # noqa: PLC0415
-        from navscope.nav.config import _validate_params  # noqa: PLC0415
+        from navscope.config import IcpParams
+        from navscope.nav.config import _validate_params
     except ImportError:
         return
     name = key[len(VO_PREFIX):]
@@ -213,7 +213,7 @@ def _check_sim_values(key: str, values: list[Any]) -> None:
     """Each value of a simulator sweep must be one the simulator takes (its own checks, run here on throw-away
     models, so that a campaign whose every trial would fail is refused before any trial runs)."""
     try:
-        from navscope.sim.engine import check_overrides  # noqa: PLC0415
+        from navscope.sim.engine import check_overrides
     except ImportError:
         return
     for value in values:
@@ -235,10 +235,10 @@ def metric_paths() -> tuple[str, ...]:
     global _METRIC_PATHS
     if _METRIC_PATHS is not None:
         return _METRIC_PATHS
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
-    from navscope.evaluate import _evaluate_against_gt, metrics  # noqa: PLC0415
-    from navscope.trajectory import Trajectory  # noqa: PLC0415
+    from navscope.evaluate import _evaluate_against_gt, metrics
+    from navscope.trajectory import Trajectory
 
     t = np.arange(0.0, 20.0, 0.1)
     ref = np.column_stack([t, 0.1 * np.sin(t), 0.05 * t])
@@ -325,7 +325,7 @@ def _format_error(source: str, err: ValidationError, lines: dict[str, int]) -> s
     return f"{source}: " + "; ".join(parts)
 
 
-def load_spec(spec: "CampaignSpec | dict | str | Path") -> tuple[CampaignSpec, Path]:
+def load_spec(spec: CampaignSpec | dict | str | Path) -> tuple[CampaignSpec, Path]:
     """Read a campaign (a path, YAML text, a dict or a spec) -> (spec, base folder for relative world files)."""
     if isinstance(spec, CampaignSpec):
         return spec, Path.cwd()
@@ -401,7 +401,7 @@ class Trial:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Trial":
+    def from_dict(cls, d: dict[str, Any]) -> Trial:
         return cls(
             trial_id=d["trial_id"],
             world=d["world"],
@@ -414,7 +414,7 @@ class Trial:
             run_name=d.get("run_name"),
         )
 
-    def with_solutions(self, solutions) -> "Trial":
+    def with_solutions(self, solutions) -> Trial:
         """The same trial running only ``solutions`` (a part of its own: its run directory gets its own name)."""
         solutions = tuple(solutions)
         run_name = self.run_name
@@ -438,14 +438,14 @@ def _resolve_world(name: str, base: Path) -> tuple[str, str]:
     """(label, YAML text) of a world given by built-in name or file (read here, on the client)."""
     builtin: tuple[str, ...] = ()
     try:
-        import navscope.sim as sim  # noqa: PLC0415
+        import navscope.sim as sim
 
         builtin = tuple(getattr(sim, "BUILTIN_WORLDS", ()))
     except ImportError:
-        sim = None  # type: ignore[assignment]
+        pass  # no built-in worlds: ``sim`` is used only for a built-in name
     if name in builtin:
         try:
-            return name, sim.world_text(name)  # type: ignore[union-attr]
+            return name, sim.world_text(name)
         except OSError as exc:
             raise ConfigError(f"world {name!r}: the built-in world cannot be read: {exc}") from None
     path = Path(name)
@@ -462,7 +462,7 @@ def _check_solutions(parsed: CampaignSpec) -> None:
     if parsed.trial != DEFAULT_TRIAL:
         return  # another trial function decides what a solution name means
     try:
-        from navscope.nav.solutions import available_solutions  # noqa: PLC0415
+        from navscope.nav.solutions import available_solutions
     except ImportError:
         return
     known = available_solutions()
@@ -471,7 +471,7 @@ def _check_solutions(parsed: CampaignSpec) -> None:
         raise ConfigError(f"campaign: unknown solution(s) {', '.join(unknown)}; known: {', '.join(known)}")
 
 
-def expand(spec: "CampaignSpec | dict | str | Path", base: Path | None = None) -> list[Trial]:
+def expand(spec: CampaignSpec | dict | str | Path, base: Path | None = None) -> list[Trial]:
     """The trials of a campaign, in a stable order (world, seed, then sweep points in the file's order)."""
     parsed, spec_base = load_spec(spec)
     base = base or spec_base

@@ -24,8 +24,9 @@ import tempfile
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from navscope.campaign.spec import Trial
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
@@ -95,8 +96,8 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     """simulate -> run -> evaluate -> singularities (:mod:`navscope.pipeline`), in ``workdir``; one result per
     solution of the trial. When the run fails, each solution is tried alone to find the failing ones, and the
     others are run again without them: they are still results."""
-    from navscope.nav import run_solutions  # noqa: PLC0415
-    from navscope.pipeline import run_pipeline, simulate_dataset  # noqa: PLC0415
+    from navscope.nav import run_solutions
+    from navscope.pipeline import run_pipeline, simulate_dataset
 
     t0 = time.perf_counter()
     dataset = simulate_dataset(trial.world_text, seed=trial.seed, duration=trial.duration,
@@ -110,14 +111,14 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     failed: dict[str, str] = {}
     try:
         done = run_pipeline(dataset, workdir, solutions=run_list, config=config, until="singularities")
-    except Exception:  # noqa: BLE001 - find which solution fails; the others are still results
+    except Exception:  # find which solution fails; the others are still results
         if len(solutions) < 2:
             raise
         for s in solutions:
             probe = Path(tempfile.mkdtemp(prefix="navscope-probe-"))
             try:
                 run_solutions(dataset, probe, solutions=[s], config=config)
-            except Exception as exc_s:  # noqa: BLE001
+            except Exception as exc_s:
                 failed[s] = _error_text(exc_s)
             finally:
                 shutil.rmtree(probe, ignore_errors=True)
@@ -197,7 +198,7 @@ def _call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:
     def target() -> None:
         try:
             box["value"] = fn()
-        except BaseException as exc:  # noqa: BLE001 - handed back to the caller
+        except BaseException as exc:  # handed back to the caller
             box["error"] = exc
 
     th = threading.Thread(target=target, name="navscope-trial", daemon=True)
@@ -243,7 +244,7 @@ def flat_row(trial: Trial, result: dict[str, Any], extra: dict[str, Any]) -> dic
         v = metrics.get(m)
         row[m] = None if v is None else float(v)
     other = 0
-    counts = {c: 0 for c in CAUSES}
+    counts = dict.fromkeys(CAUSES, 0)
     for cause, n in sing.items():
         if cause in counts:
             counts[cause] += int(n)
@@ -264,7 +265,7 @@ def _worker_address() -> str | None:
     if "distributed" not in sys.modules:
         return None  # serial mode
     try:
-        from distributed import get_worker  # noqa: PLC0415
+        from distributed import get_worker
 
         return get_worker().address
     except (ImportError, ValueError):
@@ -316,7 +317,7 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
                 rows.append(flat_row(trial, {"solution": s, "status": "failed",
                                              "error": "the trial returned no result for this solution"}, extra))
         error = None
-    except BaseException as exc:  # noqa: BLE001 - a failing trial is a result, not a crash of the campaign
+    except BaseException as exc:  # a failing trial is a result, not a crash of the campaign
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
         error = _error_text(exc)

@@ -9,17 +9,37 @@ the SDK's MCAP writer, and the live server (:mod:`navscope.foxglove.live`) plays
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import partial
 from heapq import merge
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 import numpy as np
-from foxglove.messages import (Color, CylinderPrimitive, Duration, FrameTransform, FrameTransforms, KeyValuePair,
-                               LaserScan, Log, LogLevel, Odometry, PackedElementField, PackedElementFieldNumericType,
-                               PointCloud, Pose, PosesInFrame, Quaternion, SceneEntity, SceneUpdate, TextPrimitive,
-                               Timestamp, Vector3)
+from foxglove.messages import (
+    Color,
+    CylinderPrimitive,
+    Duration,
+    FrameTransform,
+    FrameTransforms,
+    KeyValuePair,
+    LaserScan,
+    Log,
+    LogLevel,
+    Odometry,
+    PackedElementField,
+    PackedElementFieldNumericType,
+    PointCloud,
+    Pose,
+    PosesInFrame,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    TextPrimitive,
+    Timestamp,
+    Vector3,
+)
 
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents

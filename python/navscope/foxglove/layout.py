@@ -72,7 +72,7 @@ def _cfg(obj: Any, title: str) -> dict[str, Any]:
     return d
 
 
-def _best(scene: "Scene") -> str | None:
+def _best(scene: Scene) -> str | None:
     """The most accurate non-reference solution by ATE (else the first VO solution, else the first other)."""
     ev = (scene.evaluation or {}).get("solutions") or {}
     others = [n for n in scene.solutions if n != scene.reference]
@@ -87,7 +87,7 @@ def _best(scene: "Scene") -> str | None:
     return (vo or others)[0] if (vo or others) else None
 
 
-def build_layout(scene: "Scene", stream_list: list["Stream"]) -> dict[str, Any]:
+def build_layout(scene: Scene, stream_list: list[Stream]) -> dict[str, Any]:
     """The layout (a dict) for the topics of ``stream_list``; every topic it names is one of them."""
     import foxglove.layouts as fl
 
@@ -176,7 +176,7 @@ def layout_topics(layout: dict[str, Any]) -> set[str]:
     """Every topic a layout names: the 3D panel's topics, the plots' series (the part before the field path)
     and the Log panel's topic."""
     out: set[str] = set()
-    for pid, cfg in layout["configById"].items():
+    for cfg in layout["configById"].values():
         out.update((cfg.get("topics") or {}).keys())
         for p in cfg.get("paths") or []:
             out.add(path_topic(p.get("value", "")))
@@ -185,7 +185,7 @@ def layout_topics(layout: dict[str, Any]) -> set[str]:
     return out
 
 
-def write_layout(path: str | Path, scene: "Scene", stream_list: list["Stream"]) -> Path:
+def write_layout(path: str | Path, scene: Scene, stream_list: list[Stream]) -> Path:
     """Write :func:`build_layout` to ``path`` and return it."""
     path = Path(path)
     try:

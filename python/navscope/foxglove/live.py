@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from foxglove.websocket import ServerListener
@@ -103,7 +104,7 @@ class LiveServer(ServerListener):
         self._thread.join(timeout)
         self.server.stop()
 
-    def __enter__(self) -> "LiveServer":
+    def __enter__(self) -> LiveServer:
         return self
 
     def __exit__(self, *exc: Any) -> None:
