@@ -22,6 +22,7 @@ import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any, Protocol
 
 __all__ = ["atomic_path", "atomic_dir", "write_text", "write_bytes", "temp_sibling", "savefig"]
 
@@ -112,10 +113,16 @@ def _remove(p: Path) -> None:
         pass
 
 
-def savefig(fig: object, path: str | Path, **kwargs: object) -> Path:
+class _Figure(Protocol):
+    """What :func:`savefig` needs of a figure (a matplotlib ``Figure``)."""
+
+    def savefig(self, fname: Any, **kwargs: Any) -> Any: ...
+
+
+def savefig(fig: _Figure, path: str | Path, **kwargs: object) -> Path:
     """``fig.savefig(path, **kwargs)`` (matplotlib) written atomically; the format follows ``path``'s suffix."""
     path = Path(path)
     kwargs.setdefault("format", path.suffix.lstrip(".") or "png")
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, **kwargs)  # type: ignore[attr-defined]
+        fig.savefig(tmp, **kwargs)
     return path

@@ -87,6 +87,8 @@ class ResultsDB:
             hint = " (is another campaign running in this folder?)" if "lock" in str(exc).lower() else ""
             raise ConfigError(f"{self.path}: cannot open the results database{hint}: {exc}") from None
         self.columns: dict[str, str] = {}
+        #: the folder of a private copy (campaign.report reads a running campaign from one), removed after reading
+        self.snapshot_dir: Path | None = None
         if not read_only:
             self._create()
         self._load_columns()

@@ -53,7 +53,7 @@ def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
         planned = db.scalar("SELECT count(*) FROM trials")
     finally:
         db.con.close()
-        snap = getattr(db, "snapshot_dir", None)
+        snap = db.snapshot_dir
         if snap is not None:
             import shutil
 
@@ -75,7 +75,7 @@ def _snapshot(path: Path) -> ResultsDB:
             if wal.exists():
                 shutil.copy2(wal, tmp / wal.name)
             db = ResultsDB(tmp / path.name)
-            db.snapshot_dir = tmp  # type: ignore[attr-defined]
+            db.snapshot_dir = tmp
             return db
         except Exception as exc:
             shutil.rmtree(tmp, ignore_errors=True)
