@@ -61,8 +61,10 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
     run = run_solutions(ds, work / key, solutions=["encoder", *DEFAULT_VO], guess=guess)
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)
-    print(f"\n{key}: {log.name}, {len(ds.scans)} scans x {ds.scans.n_beams} beams, loaded in {t_load:.1f} s; "
-          f"{len(rels.t1)} relations matched to scans within {1000 * tol:g} ms; VO guess: {guess}")
+    print(
+        f"\n{key}: {log.name}, {len(ds.scans)} scans x {ds.scans.n_beams} beams, loaded in {t_load:.1f} s; "
+        f"{len(rels.t1)} relations matched to scans within {1000 * tol:g} ms; VO guess: {guess}"
+    )
     print(_row("solution", ["local trans", "local rot", "all trans", "all rot", "matched", "ms/pair"]))
     print(_row("", ["[cm]", "[deg]", "[m]", "[deg]", "local/all", ""]))
     out = {}
@@ -71,28 +73,49 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
         m = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=tol, match="stamp")
         loc, al = m["local"], m["all"]
         ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
-        out[name] = {"local_cm": 100 * loc["trans"]["mean"], "local_deg": loc["rot_deg"]["mean"],
-                     "all_m": al["trans"]["mean"], "all_deg": al["rot_deg"]["mean"], "n_local": loc["n"],
-                     "n_all": al["n"], "ms_per_pair": ms,
-                     "local_cm_std": 100 * loc["trans"]["std"], "local_deg_std": loc["rot_deg"]["std"]}
+        out[name] = {
+            "local_cm": 100 * loc["trans"]["mean"],
+            "local_deg": loc["rot_deg"]["mean"],
+            "all_m": al["trans"]["mean"],
+            "all_deg": al["rot_deg"]["mean"],
+            "n_local": loc["n"],
+            "n_all": al["n"],
+            "ms_per_pair": ms,
+            "local_cm_std": 100 * loc["trans"]["std"],
+            "local_deg_std": loc["rot_deg"]["std"],
+        }
         r = out[name]
-        print(_row(name, [f"{r['local_cm']:.2f}", f"{r['local_deg']:.3f}", f"{r['all_m']:.3f}",
-                          f"{r['all_deg']:.2f}", f"{loc['n']}/{al['n']}",
-                          "" if np.isnan(ms) else f"{ms:.2f}"]))
+        print(
+            _row(
+                name,
+                [
+                    f"{r['local_cm']:.2f}",
+                    f"{r['local_deg']:.3f}",
+                    f"{r['all_m']:.3f}",
+                    f"{r['all_deg']:.2f}",
+                    f"{loc['n']}/{al['n']}",
+                    "" if np.isnan(ms) else f"{ms:.2f}",
+                ],
+            )
+        )
     vo = {k: v for k, v in out.items() if k.startswith("vo-")}
     if vo and "encoder" in out:
         best_t = min(vo, key=lambda k: vo[k]["local_cm"])
         best_r = min(vo, key=lambda k: vo[k]["local_deg"])
         odo_rot = out["encoder"]["local_deg"]
         worst_ratio = max(v["local_deg"] / odo_rot for v in vo.values())
-        print(f"  best VO locally: {best_t} {vo[best_t]['local_cm']:.2f} cm, {best_r} {vo[best_r]['local_deg']:.3f} deg;"
-              f" worst VO rotation / raw odometry = {worst_ratio:.2f} (target <= 0.30)")
+        print(
+            f"  best VO locally: {best_t} {vo[best_t]['local_cm']:.2f} cm, {best_r} {vo[best_r]['local_deg']:.3f} deg;"
+            f" worst VO rotation / raw odometry = {worst_ratio:.2f} (target <= 0.30)"
+        )
         if key == "intel":
             ok_t = vo[best_t]["local_cm"] <= CSM_PLICP_INTEL[0]
             ok_r = vo[best_r]["local_deg"] <= CSM_PLICP_INTEL[1]
-            print(f"  vs CSM PLICP {CSM_PLICP_INTEL[0]} cm / {CSM_PLICP_INTEL[1]} deg: translation "
-                  f"{'met' if ok_t else 'NOT met'}, rotation {'met' if ok_r else 'NOT met'}; "
-                  f"rotation ratio {'met' if worst_ratio <= 0.3 else 'NOT met'}")
+            print(
+                f"  vs CSM PLICP {CSM_PLICP_INTEL[0]} cm / {CSM_PLICP_INTEL[1]} deg: translation "
+                f"{'met' if ok_t else 'NOT met'}, rotation {'met' if ok_r else 'NOT met'}; "
+                f"rotation ratio {'met' if worst_ratio <= 0.3 else 'NOT met'}"
+            )
     return out
 
 
@@ -115,8 +138,10 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
     ev = evaluate_run(run)
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)
-    print(f"\n{world} (seed {seed}): {len(ds.scans)} scans, {ds.duration():.0f} s simulated in {t_sim:.1f} s; "
-          f"{len(ds.events)} events; VO guess: {guess}")
+    print(
+        f"\n{world} (seed {seed}): {len(ds.scans)} scans, {ds.duration():.0f} s simulated in {t_sim:.1f} s; "
+        f"{len(ds.events)} events; VO guess: {guess}"
+    )
     print(_row("solution", ["RPE/s trans", "(median)", "RPE/s rot", "(median)", "ATE rmse", "ATE max", "ms/pair"]))
     print(_row("", ["rmse [cm]", "[cm]", "rmse [deg]", "[deg]", "[m]", "[m]", ""]))
     out = {}
@@ -126,20 +151,40 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
         rpe = e["rpe"]["seconds"]
         tr_, rd_ = rpe.get("trans") or {}, rpe.get("rot_deg") or {}
         ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
-        out[name] = {"rpe_cm": 100 * tr_.get("rmse", np.nan), "rpe_cm_median": 100 * tr_.get("median", np.nan),
-                     "rpe_deg": rd_.get("rmse", np.nan), "rpe_deg_median": rd_.get("median", np.nan),
-                     "ate_rmse": e["ate"]["rmse"], "ate_max": e["ate"]["max"], "ms_per_pair": ms}
+        out[name] = {
+            "rpe_cm": 100 * tr_.get("rmse", np.nan),
+            "rpe_cm_median": 100 * tr_.get("median", np.nan),
+            "rpe_deg": rd_.get("rmse", np.nan),
+            "rpe_deg_median": rd_.get("median", np.nan),
+            "ate_rmse": e["ate"]["rmse"],
+            "ate_max": e["ate"]["max"],
+            "ms_per_pair": ms,
+        }
         r = out[name]
-        print(_row(name, [f"{r['rpe_cm']:.2f}", f"{r['rpe_cm_median']:.2f}", f"{r['rpe_deg']:.3f}",
-                          f"{r['rpe_deg_median']:.3f}", f"{r['ate_rmse']:.3f}", f"{r['ate_max']:.3f}",
-                          "" if np.isnan(ms) else f"{ms:.2f}"]))
+        print(
+            _row(
+                name,
+                [
+                    f"{r['rpe_cm']:.2f}",
+                    f"{r['rpe_cm_median']:.2f}",
+                    f"{r['rpe_deg']:.3f}",
+                    f"{r['rpe_deg_median']:.3f}",
+                    f"{r['ate_rmse']:.3f}",
+                    f"{r['ate_max']:.3f}",
+                    "" if np.isnan(ms) else f"{ms:.2f}",
+                ],
+            )
+        )
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", default="intel,fr079,dm-mapping,real-quirks",
-                    help="comma-separated: intel, fr079, dm-mapping, real-quirks")
+    ap.add_argument(
+        "--only",
+        default="intel,fr079,dm-mapping,real-quirks",
+        help="comma-separated: intel, fr079, dm-mapping, real-quirks",
+    )
     ap.add_argument("--guess", default="robust", choices=["robust", "encoder", "constant-velocity", "none"])
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds of dm-mapping (default: all)")
     ap.add_argument("--seed", type=int, default=1)

@@ -58,8 +58,10 @@ def work_trial(trial, workdir):
     acc = _burn(n)
     t, c = time.perf_counter() - t0, time.process_time() - c0
     # cpu_share: the share of its wall time the trial had a core (below 1: it waited for one)
-    return [{"solution": s, "metrics": {"ate.rmse": acc * 1e-12 + trial.seed, "cpu_share": c / t},
-             "timings": {"run": t}} for s in trial.solutions]
+    return [
+        {"solution": s, "metrics": {"ate.rmse": acc * 1e-12 + trial.seed, "cpu_share": c / t}, "timings": {"run": t}}
+        for s in trial.solutions
+    ]
 
 
 def _vo_works() -> bool:
@@ -108,16 +110,29 @@ def measure(spec: dict, workers: int, root: Path) -> dict:
         "SELECT sum(w), sum(t), sum(f), avg(c) FROM (SELECT trial_id, any_value(time_work) w, any_value(time_trial) t, "
         f"max(CASE WHEN status = 'ok' THEN 0 ELSE 1 END) f, {cpu} c FROM results GROUP BY trial_id)"
     ).fetchone()
-    busy = [b for (b,) in con.execute(
-        "SELECT sum(t) FROM (SELECT worker, trial_id, any_value(time_trial) t FROM results GROUP BY ALL) GROUP BY worker"
-    ).fetchall()]
+    busy = [
+        b
+        for (b,) in con.execute(
+            "SELECT sum(t) FROM (SELECT worker, trial_id, any_value(time_trial) t FROM results GROUP BY ALL) GROUP BY worker"
+        ).fetchall()
+    ]
     con.close()
     # the end of a campaign: workers that ran out of trials wait for the last ones (part of the overhead)
     tail = (max(busy) - min(busy)) / work if workers > 1 and len(busy) > 1 else 0.0
-    return {"tail": tail, "workers": s.n_workers if workers else 0, "trials": s.run, "failed": int(failed or 0),
-            "elapsed": s.elapsed, "startup": s.startup, "work": work, "task": task,
-            "trials_per_min": s.trials_per_minute, "mean_trial": work / s.run,
-            "overhead": (s.elapsed * max(workers, 1) - work) / work, "cpu_share": share}
+    return {
+        "tail": tail,
+        "workers": s.n_workers if workers else 0,
+        "trials": s.run,
+        "failed": int(failed or 0),
+        "elapsed": s.elapsed,
+        "startup": s.startup,
+        "work": work,
+        "task": task,
+        "trials_per_min": s.trials_per_minute,
+        "mean_trial": work / s.run,
+        "overhead": (s.elapsed * max(workers, 1) - work) / work,
+        "cpu_share": share,
+    }
 
 
 def main() -> int:
@@ -126,7 +141,9 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=2, help="rounds (1 worker, 2 workers, pool) back to back")
     ap.add_argument("--real", action="store_true", help="also the whole pipeline on a small world")
     ap.add_argument("--real-world", default="dm-mapping", help="the world of the real trials")
-    ap.add_argument("--real-duration", type=float, default=75.0, help="simulated seconds per real trial (about 1 s of work)")
+    ap.add_argument(
+        "--real-duration", type=float, default=75.0, help="simulated seconds per real trial (about 1 s of work)"
+    )
     args = ap.parse_args()
 
     n = calibrate(1.0)
@@ -134,31 +151,53 @@ def main() -> int:
     seeds = list(range(1, args.trials + 1))
     root = Path(tempfile.mkdtemp(prefix="navscope-bench-campaign-"))
     (root / "world.yaml").write_text(WORLD)
-    kinds = {"work": {"worlds": [str(root / "world.yaml")], "seeds": seeds, "solutions": ["encoder", "ins"],
-                      "trial": "bench_campaign:work_trial", "metrics": ["ate.rmse", "cpu_share"], "keep_runs": False}}
+    kinds = {
+        "work": {
+            "worlds": [str(root / "world.yaml")],
+            "seeds": seeds,
+            "solutions": ["encoder", "ins"],
+            "trial": "bench_campaign:work_trial",
+            "metrics": ["ate.rmse", "cpu_share"],
+            "keep_runs": False,
+        }
+    }
     if args.real:
         solutions = ["encoder", "ins"] + (["vo-nn-at"] if _vo_works() else [])
-        kinds["real"] = {"worlds": [args.real_world], "seeds": seeds, "duration": args.real_duration,
-                         "solutions": solutions, "keep_runs": False}
+        kinds["real"] = {
+            "worlds": [args.real_world],
+            "seeds": seeds,
+            "duration": args.real_duration,
+            "solutions": solutions,
+            "keep_runs": False,
+        }
         print(f"real trials: {args.real_world}, {', '.join(solutions)}, {args.real_duration:g} s simulated each")
     results = {}
     for kind, spec in kinds.items():
-        print(f"\n== {kind} trials ({len(seeds)} trials); rounds of 1 worker, 2 workers"
-              + (" and the plain process pool" if kind == "work" else "") + " back to back (the cores are shared)")
-        print(f"{'round':>5} {'mode':>10} {'trials/min':>11} {'mean trial s':>13} {'wall s':>8} {'startup s':>10} "
-              f"{'overhead':>9} {'of it tail':>10} {'failed':>7} {'cpu share':>10}")
+        print(
+            f"\n== {kind} trials ({len(seeds)} trials); rounds of 1 worker, 2 workers"
+            + (" and the plain process pool" if kind == "work" else "")
+            + " back to back (the cores are shared)"
+        )
+        print(
+            f"{'round':>5} {'mode':>10} {'trials/min':>11} {'mean trial s':>13} {'wall s':>8} {'startup s':>10} "
+            f"{'overhead':>9} {'of it tail':>10} {'failed':>7} {'cpu share':>10}"
+        )
         rounds = []
         serial = measure(spec, 0, root / kind / "serial")
-        print(f"{'-':>5} {'serial':>10} {serial['trials_per_min']:11.1f} {serial['mean_trial']:13.3f} "
-              f"{serial['elapsed']:8.2f} {0:10.2f} {100 * serial['overhead']:8.1f}% {0:9.1f}% {serial['failed']:7d}")
+        print(
+            f"{'-':>5} {'serial':>10} {serial['trials_per_min']:11.1f} {serial['mean_trial']:13.3f} "
+            f"{serial['elapsed']:8.2f} {0:10.2f} {100 * serial['overhead']:8.1f}% {0:9.1f}% {serial['failed']:7d}"
+        )
         for i in range(args.repeats):
             rows = {w: measure(spec, w, root / kind / f"r{i}") for w in (1, 2)}
             for w, r in rows.items():
                 mode = f"{w} worker" + ("s" if w > 1 else "")
                 share = "-" if r["cpu_share"] is None else f"{r['cpu_share']:.2f}"
-                print(f"{i:5d} {mode:>10} {r['trials_per_min']:11.1f} {r['mean_trial']:13.3f} {r['elapsed']:8.2f} "
-                      f"{r['startup']:10.2f} {100 * r['overhead']:8.1f}% {100 * r['tail']:9.1f}% {r['failed']:7d} "
-                      f"{share:>10}")
+                print(
+                    f"{i:5d} {mode:>10} {r['trials_per_min']:11.1f} {r['mean_trial']:13.3f} {r['elapsed']:8.2f} "
+                    f"{r['startup']:10.2f} {100 * r['overhead']:8.1f}% {100 * r['tail']:9.1f}% {r['failed']:7d} "
+                    f"{share:>10}"
+                )
             rnd = {"rows": rows, "ratio": rows[2]["trials_per_min"] / rows[1]["trials_per_min"]}
             if kind == "work":
                 raw1, raw2 = raw_parallel(n, len(seeds), 1), raw_parallel(n, len(seeds), 2)
@@ -173,13 +212,19 @@ def main() -> int:
         if kind == "work":
             pools = ", ".join(f"{r['raw_ratio']:.2f}" for r in rounds)
             eff = ", ".join(f"{r['ratio'] / r['raw_ratio']:.2f}" for r in rounds)
-            print(f"the plain process pool in the same rounds: {pools}x (what the shared cores allowed); "
-                  f"engine / pool: {eff}")
+            print(
+                f"the plain process pool in the same rounds: {pools}x (what the shared cores allowed); "
+                f"engine / pool: {eff}"
+            )
         limited = [2 * (1 + r["rows"][1]["overhead"]) / (1 + r["rows"][2]["overhead"]) for r in rounds]
-        print("speed-up the engine allows (2 x (1 + overhead with 1) / (1 + overhead with 2), i.e. if the trials "
-              f"kept their 1-worker time): {', '.join(f'{x:.2f}' for x in limited)}x")
-        print(f"per-trial engine overhead, 1 worker: {100 * ovh:.1f} % of {mean1:.2f} s trials "
-              f"= {1000 * ovh * mean1:.0f} ms per trial (target < 5 %)")
+        print(
+            "speed-up the engine allows (2 x (1 + overhead with 1) / (1 + overhead with 2), i.e. if the trials "
+            f"kept their 1-worker time): {', '.join(f'{x:.2f}' for x in limited)}x"
+        )
+        print(
+            f"per-trial engine overhead, 1 worker: {100 * ovh:.1f} % of {mean1:.2f} s trials "
+            f"= {1000 * ovh * mean1:.0f} ms per trial (target < 5 %)"
+        )
         results[kind] = {"serial": serial, "rounds": rounds}
     (root / "bench.json").write_text(json.dumps(results, indent=2, default=str))
     print(f"\nresults in {root}")

@@ -63,9 +63,11 @@ def main() -> None:
         n = len(load(INTEL).scans)
         mbs = size / t
         ok &= mbs >= 20
-        print(f"CARMEN Intel ({size:.1f} MB, {n} scans): {t * 1e3:.0f} ms = {mbs:.1f} MB/s, {n / t:,.0f} scans/s "
-              f"(target >= 20 MB/s: {'met' if mbs >= 20 else 'NOT met'}); "
-              f"plain Python parser (split + float, ranges only, no checks) {size / tb:.1f} MB/s -> ours {tb / t:.1f}x")
+        print(
+            f"CARMEN Intel ({size:.1f} MB, {n} scans): {t * 1e3:.0f} ms = {mbs:.1f} MB/s, {n / t:,.0f} scans/s "
+            f"(target >= 20 MB/s: {'met' if mbs >= 20 else 'NOT met'}); "
+            f"plain Python parser (split + float, ranges only, no checks) {size / tb:.1f} MB/s -> ours {tb / t:.1f}x"
+        )
     else:
         print(f"CARMEN: skipped ({INTEL} is absent)")
 
@@ -75,14 +77,18 @@ def main() -> None:
         tw = best(lambda: save(ds, path), 1)
         size = path.stat().st_size / 1e6
         nmsg = sum(len(s) for s in ds.streams().values())
-        print(f"MCAP write ({a.scans} scans x {a.beams} beams, {nmsg} messages in all streams, {size:.1f} MB): "
-              f"{tw * 1e3:.0f} ms = {a.scans / tw:,.0f} scans/s, {nmsg / tw:,.0f} messages/s")
+        print(
+            f"MCAP write ({a.scans} scans x {a.beams} beams, {nmsg} messages in all streams, {size:.1f} MB): "
+            f"{tw * 1e3:.0f} ms = {a.scans / tw:,.0f} scans/s, {nmsg / tw:,.0f} messages/s"
+        )
         load(path)
         tr = best(lambda: load(path), a.repeat)
         sps = a.scans / tr
         ok &= sps >= 20000
-        print(f"MCAP read (every stream): {tr * 1e3:.0f} ms = {sps:,.0f} scans/s, {nmsg / tr:,.0f} messages/s, "
-              f"{size / tr:.0f} MB/s (target >= 20,000 scans/s: {'met' if sps >= 20000 else 'NOT met'})")
+        print(
+            f"MCAP read (every stream): {tr * 1e3:.0f} ms = {sps:,.0f} scans/s, {nmsg / tr:,.0f} messages/s, "
+            f"{size / tr:.0f} MB/s (target >= 20,000 scans/s: {'met' if sps >= 20000 else 'NOT met'})"
+        )
         tr_scan = best(lambda: load(path, topics={"scans": "/scan"}), a.repeat)
         print(f"MCAP read (/scan only): {tr_scan * 1e3:.0f} ms = {a.scans / tr_scan:,.0f} scans/s")
 
@@ -116,8 +122,10 @@ def main() -> None:
 
         tb2 = best(rosbags_read, 1)
         ours = a.scans / tr_scan
-        print(f"baselines on /scan ({k} messages): mcap-ros2-support {k / tb1:,.0f} scans/s ({ours / (k / tb1):.0f}x slower than ours), "
-              f"rosbags {k / tb2:,.0f} scans/s ({ours / (k / tb2):.0f}x)")
+        print(
+            f"baselines on /scan ({k} messages): mcap-ros2-support {k / tb1:,.0f} scans/s ({ours / (k / tb1):.0f}x slower than ours), "
+            f"rosbags {k / tb2:,.0f} scans/s ({ours / (k / tb2):.0f}x)"
+        )
     print("all targets met" if ok else "some targets NOT met")
 
 

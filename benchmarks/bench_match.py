@@ -41,7 +41,7 @@ CSM_PLICP_MS = {"intel": 0.17, "fr079": 0.72}  # Censi's CSM, measured on the sa
 def read_flaser(path: Path, max_scans: int) -> tuple[Scans, np.ndarray]:
     """Minimal CARMEN FLASER reader: ranges and raw odometry (beams evenly over 180 degrees from -90)."""
     ranges, odom, t = [], [], []
-    with open(path, "r", errors="replace") as f:
+    with open(path, errors="replace") as f:
         for line in f:
             if not line.startswith("FLASER"):
                 continue
@@ -294,8 +294,10 @@ def main(argv: list[str] | None = None) -> int:
         for v, c in r.get("policy", {}).items():
             good = c["robust_agree"] <= TARGET_ROBUST_COST and c["match_vs_odometry"] <= TARGET_MATCH_COST
             ok &= good
-            print(f"  {name:16s} {v:9s} robust policy {c['robust_agree']:.2f}x where hypotheses agree, navscope.match "
-                  f"{c['match_vs_odometry']:.2f}x odometry's per pair (targets <= 1.3x): {'ok' if good else 'MISSED'}")
+            print(
+                f"  {name:16s} {v:9s} robust policy {c['robust_agree']:.2f}x where hypotheses agree, navscope.match "
+                f"{c['match_vs_odometry']:.2f}x odometry's per pair (targets <= 1.3x): {'ok' if good else 'MISSED'}"
+            )
     if "fr079" in results:
         v = results["fr079"]["nn-dist"]
         good = v <= TARGET_NN_DIST_360_US

@@ -38,8 +38,10 @@ def main() -> None:
         cpu = time.process_time() - c0
         sim_s = ds.duration()
         ratio = sim_s / wall
-        print(f"run {i}: {sim_s:.1f} simulated s in {wall:.2f} wall s = {ratio:.0f}x real time; "
-              f"{cpu:.2f} CPU s = {sim_s / cpu:.0f}x ({len(ds.scans)} scans, {len(ds.events)} events)")
+        print(
+            f"run {i}: {sim_s:.1f} simulated s in {wall:.2f} wall s = {ratio:.0f}x real time; "
+            f"{cpu:.2f} CPU s = {sim_s / cpu:.0f}x ({len(ds.scans)} scans, {len(ds.events)} events)"
+        )
         best = ratio if best is None else max(best, ratio)
         best_cpu = sim_s / cpu if best_cpu is None else max(best_cpu, sim_s / cpu)
 
@@ -64,8 +66,10 @@ def main() -> None:
     phys = time.perf_counter() - t0
     phys_cpu = time.process_time() - c0
     print(f"baseline (mj_step only, {n} steps): {sim_s / phys:.0f}x real time; {sim_s / phys_cpu:.0f}x per CPU s")
-    print(f"testbed {args.world} @ {args.rate_laser:g} Hz laser: {best:.0f}x real time, {best_cpu:.0f}x per CPU s "
-          f"(target >= 100x; {best_cpu / (sim_s / phys_cpu):.2f} of the bare physics speed per CPU s)")
+    print(
+        f"testbed {args.world} @ {args.rate_laser:g} Hz laser: {best:.0f}x real time, {best_cpu:.0f}x per CPU s "
+        f"(target >= 100x; {best_cpu / (sim_s / phys_cpu):.2f} of the bare physics speed per CPU s)"
+    )
 
 
 if __name__ == "__main__":

@@ -44,8 +44,17 @@ from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._rundir import load_run
 from navscope.singularity.meta import monitor_inputs
 
-KEYS = ("true_positives", "detections", "unscored", "found", "expected_events", "named", "cause_correct", "matched",
-        "stressor_explained")
+KEYS = (
+    "true_positives",
+    "detections",
+    "unscored",
+    "found",
+    "expected_events",
+    "named",
+    "cause_correct",
+    "matched",
+    "stressor_explained",
+)
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
@@ -118,8 +127,13 @@ def _monitor_timing(run: Path, sol: str) -> dict:
         bat, bat_cpu = timed()
     finally:
         _window.Window.stats = orig  # type: ignore[method-assign]
-    return {"rows": len(rows), "incremental_us": inc, "batch_us": bat, "incremental_cpu_us": inc_cpu,
-            "batch_cpu_us": bat_cpu}
+    return {
+        "rows": len(rows),
+        "incremental_us": inc,
+        "batch_us": bat,
+        "incremental_cpu_us": inc_cpu,
+        "batch_cpu_us": bat_cpu,
+    }
 
 
 def _cpu() -> float:
@@ -146,23 +160,37 @@ def _real(name: str, tmp: Path) -> dict | None:
     causes: dict[str, int] = {}
     for i in res["incidents"]:
         causes[i["cause"]] = causes.get(i["cause"], 0) + 1
-    row = {"run_seconds": t_run, "detect_seconds": t_det, "ratio": t_det / t_run, "run_cpu": c_run, "detect_cpu": c_det,
-           "cpu_ratio": c_det / c_run, "incidents": len(res["incidents"]),
-           "singularities": len(res["events"]), "incident_causes": causes, "overall": _fmt(sc["overall"]),
-           "solutions": {s: _fmt(v) for s, v in sc["solutions"].items()}}
+    row = {
+        "run_seconds": t_run,
+        "detect_seconds": t_det,
+        "ratio": t_det / t_run,
+        "run_cpu": c_run,
+        "detect_cpu": c_det,
+        "cpu_ratio": c_det / c_run,
+        "incidents": len(res["incidents"]),
+        "singularities": len(res["events"]),
+        "incident_causes": causes,
+        "overall": _fmt(sc["overall"]),
+        "solutions": {s: _fmt(v) for s, v in sc["solutions"].items()},
+    }
     o = row["overall"]
     f = lambda v: "  -  " if v is None else f"{v:5.3f}"  # noqa: E731
-    print(f"{name}: run {t_run:.1f} s ({c_run:.1f} CPU s), singularities {t_det:.1f} s ({c_det:.1f} CPU s; ratio "
-          f"{t_det / t_run:.2f}, CPU {c_det / c_run:.2f}); "
-          f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}; "
-          f"meta-data vs relations P {f(o['precision'])} R {f(o['recall'])} ({o['found']}/{o['expected']} spans)")
+    print(
+        f"{name}: run {t_run:.1f} s ({c_run:.1f} CPU s), singularities {t_det:.1f} s ({c_det:.1f} CPU s; ratio "
+        f"{t_det / t_run:.2f}, CPU {c_det / c_run:.2f}); "
+        f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}; "
+        f"meta-data vs relations P {f(o['precision'])} R {f(o['recall'])} ({o['found']}/{o['expected']} spans)"
+    )
     for s, v in row["solutions"].items():
-        print(f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  "
-              f"spans {v['expected']:4d}")
+        print(
+            f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  spans {v['expected']:4d}"
+        )
     mt = row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
-    print(f"    online monitor update on {name}: {mt['incremental_us']:.1f} us per scan, "
-          f"{mt['incremental_cpu_us']:.1f} CPU us (batch window statistics {mt['batch_us']:.1f} us, "
-          f"{mt['batch_cpu_us']:.1f} CPU us)")
+    print(
+        f"    online monitor update on {name}: {mt['incremental_us']:.1f} us per scan, "
+        f"{mt['incremental_cpu_us']:.1f} CPU us (batch window statistics {mt['batch_us']:.1f} us, "
+        f"{mt['batch_cpu_us']:.1f} CPU us)"
+    )
     return row
 
 
@@ -171,8 +199,9 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="8 eventful + 2 benign worlds of 45 s, no real logs")
     ap.add_argument("--worlds", type=int, default=None, help="eventful generated worlds (default 32; quick 8)")
     ap.add_argument("--benign", type=int, default=None, help="benign generated worlds (default 4; quick 2)")
-    ap.add_argument("--max-duration", type=float, default=None,
-                    help="simulated seconds per world (default 75; quick 45)")
+    ap.add_argument(
+        "--max-duration", type=float, default=None, help="simulated seconds per world (default 75; quick 45)"
+    )
     ap.add_argument("--no-real", action="store_true", help="skip the Intel and FR079 logs")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
@@ -203,9 +232,14 @@ def main() -> int:
             kinds: dict[str, int] = {}
             for e in ds.events:
                 kinds[e.kind] = kinds.get(e.kind, 0) + 1
-            row = {"world": g.world.name, "events": kinds, "incidents": len(res["incidents"]),
-                   "singularities": len(res["events"]), "seconds": round(time.perf_counter() - ts, 2),
-                   "detect_seconds": round(t_detect, 3)}
+            row = {
+                "world": g.world.name,
+                "events": kinds,
+                "incidents": len(res["incidents"]),
+                "singularities": len(res["events"]),
+                "seconds": round(time.perf_counter() - ts, 2),
+                "detect_seconds": round(t_detect, 3),
+            }
             for det, d in res["score"]["detectors"].items():
                 _add(pooled.setdefault(det, {}), d["overall"])
                 row[det] = _fmt({**d["overall"]})
@@ -213,10 +247,12 @@ def main() -> int:
                     _add(per_sol.setdefault(det, {}).setdefault(sol, {}), s)
             trials.append(row)
             gg, m = row["ground-truth"], row["meta-data"]
-            print(f"{g.world.name:22s} {len(ds.events):3d} events, {row['incidents']:3d} incidents "
-                  f"({row['singularities']:3d} singularities) | gt P {f(gg['precision'])} R {f(gg['recall'])} | "
-                  f"meta P {f(m['precision'])} R {f(m['recall'])} | {row['seconds']:.1f} s (detect {t_detect:.2f} s)",
-                  flush=True)
+            print(
+                f"{g.world.name:22s} {len(ds.events):3d} events, {row['incidents']:3d} incidents "
+                f"({row['singularities']:3d} singularities) | gt P {f(gg['precision'])} R {f(gg['recall'])} | "
+                f"meta P {f(m['precision'])} R {f(m['recall'])} | {row['seconds']:.1f} s (detect {t_detect:.2f} s)",
+                flush=True,
+            )
         for kind, seed, g in _worlds(nb, 200, True, dur):
             ds = simulate(g.text, seed=0)
             run = run_solutions(ds, tmp / f"benign-{kind}-{seed}")
@@ -231,13 +267,22 @@ def main() -> int:
                     d = confirmed if "ground-truth" in e["detectors"] else alarms
                     d[e["solution"]] = d.get(e["solution"], 0) + 1
             contact = sum(1 for e in ds.events if e.kind == "contact")
-            benign_rows.append({"world": g.world.name, "seconds": span, "alarms": alarms, "confirmed": confirmed,
-                                "contacts": contact,
-                                "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"])
-                                              for i in res["incidents"]]})
-            print(f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: "
-                  f"meta-data false alarms {alarms or 'none'}, "
-                  f"confirmed by the ground truth {confirmed or 'none'}", flush=True)
+            benign_rows.append(
+                {
+                    "world": g.world.name,
+                    "seconds": span,
+                    "alarms": alarms,
+                    "confirmed": confirmed,
+                    "contacts": contact,
+                    "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"]) for i in res["incidents"]],
+                }
+            )
+            print(
+                f"{g.world.name:22s} benign {span:.0f} s, {contact} contacts: "
+                f"meta-data false alarms {alarms or 'none'}, "
+                f"confirmed by the ground truth {confirmed or 'none'}",
+                flush=True,
+            )
         if longest is not None:
             timing = _monitor_timing(longest[1], "vo-plicp-at")
         real_rows = {}
@@ -248,8 +293,10 @@ def main() -> int:
                     real_rows[name] = r
     print()
     ff = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
-    print(f"{'detector':13s} {'solution':15s} {'precision':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} "
-          f"{'cause':>6s} {'det':>5s} {'found/expected':>15s}")
+    print(
+        f"{'detector':13s} {'solution':15s} {'precision':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} "
+        f"{'cause':>6s} {'det':>5s} {'found/expected':>15s}"
+    )
     summary: dict = {}
     for det in ("ground-truth", "meta-data", "fused"):
         rows = [("(all)", pooled.get(det, {}))] + sorted(per_sol.get(det, {}).items())
@@ -259,9 +306,11 @@ def main() -> int:
             summary[det][sol] = r
             if sol != "(all)" and not r["detections"] and not r["expected"]:
                 continue
-            print(f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['precision_strict']):>7s} {ff(r['recall']):>7s} "
-                  f"{ff(r['latency_median']):>7s} "
-                  f"{ff(r['cause_accuracy']):>6s} {r['detections']:5d} {r['found']:7d}/{r['expected']:<7d}")
+            print(
+                f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['precision_strict']):>7s} {ff(r['recall']):>7s} "
+                f"{ff(r['latency_median']):>7s} "
+                f"{ff(r['cause_accuracy']):>6s} {r['detections']:5d} {r['found']:7d}/{r['expected']:<7d}"
+            )
     worst = 0.0
     per100: dict[str, float] = {}
     tot_s = sum(b["seconds"] for b in benign_rows) or 1.0
@@ -270,13 +319,17 @@ def main() -> int:
             per100[sol] = per100.get(sol, 0.0) + n
     per100 = {s: 100.0 * n / tot_s for s, n in per100.items()}
     worst = max(per100.values()) if per100 else 0.0
-    print(f"\nbenign worlds ({len(benign_rows)}, {tot_s:.0f} s): meta-data false alarms (not confirmed by the ground "
-          f"truth) per 100 s per solution "
-          f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none'}")
+    print(
+        f"\nbenign worlds ({len(benign_rows)}, {tot_s:.0f} s): meta-data false alarms (not confirmed by the ground "
+        f"truth) per 100 s per solution "
+        f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none' }"
+    )
     if timing:
-        print(f"online monitor update: {timing['incremental_us']:.1f} us per scan, {timing['incremental_cpu_us']:.1f} "
-              f"CPU us (batch window statistics {timing['batch_us']:.1f} us, "
-              f"{timing['batch_us'] / timing['incremental_us']:.1f}x) over {timing['rows']} rows")
+        print(
+            f"online monitor update: {timing['incremental_us']:.1f} us per scan, {timing['incremental_cpu_us']:.1f} "
+            f"CPU us (batch window statistics {timing['batch_us']:.1f} us, "
+            f"{timing['batch_us'] / timing['incremental_us']:.1f}x) over {timing['rows']} rows"
+        )
     g, m, fu = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"], summary["fused"]["(all)"]
     checks = [
         ("ground truth: precision >= 0.9", g["precision"], 0.9, True),
@@ -302,8 +355,19 @@ def main() -> int:
         print(f"target {name:48s} measured {ff(v)}  {verdict}")
     print(f"\n{len(trials)} eventful + {len(benign_rows)} benign worlds in {time.perf_counter() - t0:.1f} s")
     if a.json:
-        a.json.write_text(json.dumps({"trials": trials, "benign": benign_rows, "summary": summary, "real": real_rows,
-                                      "monitor_timing": timing}, indent=1, default=float))
+        a.json.write_text(
+            json.dumps(
+                {
+                    "trials": trials,
+                    "benign": benign_rows,
+                    "summary": summary,
+                    "real": real_rows,
+                    "monitor_timing": timing,
+                },
+                indent=1,
+                default=float,
+            )
+        )
     return 0
 
 

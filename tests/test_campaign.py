@@ -110,9 +110,14 @@ def query(out: Path, sql: str):
 
 def small_spec(tmp: Path, trial: str | None = None, **kw) -> dict:
     (tmp / "tiny.yaml").write_text(WORLD)
-    spec = {"worlds": [str(tmp / "tiny.yaml")], "seeds": [1, 2], "duration": 3.0,
-            "solutions": ["encoder", "ins"], "sweep": {"laser.noise": [0.003, 0.02]},
-            "metrics": ["ate.rmse", "rpe.seconds.trans.rmse", "completeness"]}
+    spec = {
+        "worlds": [str(tmp / "tiny.yaml")],
+        "seeds": [1, 2],
+        "duration": 3.0,
+        "solutions": ["encoder", "ins"],
+        "sweep": {"laser.noise": [0.003, 0.02]},
+        "metrics": ["ate.rmse", "rpe.seconds.trans.rmse", "completeness"],
+    }
     if trial:
         spec["trial"] = trial
     spec.update(kw)
@@ -167,8 +172,11 @@ def test_trials_are_by_value_with_stable_ids(tmp_path):
     other = tmp_path / "elsewhere"
     other.mkdir()
     (other / "copy.yaml").write_text(WORLD)
-    spec2 = dict(spec, worlds=[str(other / "copy.yaml")],
-                 sweep={"drive.speed": [0.4], "laser.noise": [0.005, 0.02], "vo.dmax": [0.3, 1.0]})
+    spec2 = dict(
+        spec,
+        worlds=[str(other / "copy.yaml")],
+        sweep={"drive.speed": [0.4], "laser.noise": [0.005, 0.02], "vo.dmax": [0.3, 1.0]},
+    )
     assert {x.trial_id for x in expand(spec2)} == {x.trial_id for x in trials}
     assert expand(dict(spec, seeds=[1, 3]))[-1].trial_id not in {x.trial_id for x in trials}
 
@@ -194,7 +202,9 @@ def test_local_cluster_gives_the_same_rows_as_serial(serial_run, tmp_path):
     assert len(a) == n
     assert a == b, "rows differ:\n" + "\n".join(f"serial {x}\nlocal  {y}" for x, y in zip(a, b) if x != y)
     # real numbers, different per seed and noise; timings and workers recorded
-    ate = query(tmp_path / "out", "SELECT count(DISTINCT ate_rmse), min(ate_rmse), count(*) FILTER (status = 'ok') FROM results")
+    ate = query(
+        tmp_path / "out", "SELECT count(DISTINCT ate_rmse), min(ate_rmse), count(*) FILTER (status = 'ok') FROM results"
+    )
     assert ate[0][0] >= 4 and ate[0][1] > 0 and ate[0][2] == n
     workers = query(tmp_path / "out", "SELECT count(DISTINCT worker), min(time_trial) FROM results")
     assert workers[0][0] >= 1 and workers[0][1] > 0
@@ -210,7 +220,9 @@ def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
     spec = small_spec(tmp_path, trial="test_campaign:flaky_trial")
     summary = run_campaign(spec, tmp_path / "out", workers=0)
     assert summary.run == 4 and summary.failed == 2 and summary.ok == 2
-    failed = query(tmp_path / "out", "SELECT seed, solution, error, ate_rmse FROM results WHERE status = 'failed' ORDER BY 1, 2")
+    failed = query(
+        tmp_path / "out", "SELECT seed, solution, error, ate_rmse FROM results WHERE status = 'failed' ORDER BY 1, 2"
+    )
     assert [(s, sol) for s, sol, _, _ in failed] == [(1, "encoder"), (1, "ins"), (2, "encoder"), (2, "ins")]
     assert all(err == f"RuntimeError: laser too noisy for seed {s}" and ate is None for s, _, err, ate in failed)
     ok = query(tmp_path / "out", "SELECT seed, solution, ate_rmse FROM results WHERE status = 'ok' ORDER BY 1, 2")
@@ -324,11 +336,16 @@ def test_killed_campaign_resumes_without_duplicates(tmp_path):
     )
     out = tmp_path / "out"
     log = tmp_path / "calls.log"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]),
-               **{LOG_ENV: str(log)})
-    proc = subprocess.Popen([sys.executable, "-m", "navscope.cli", "campaign", str(spec), "--out", str(out),
-                             "--workers", "2"], env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]), **{LOG_ENV: str(log)}
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "navscope.cli", "campaign", str(spec), "--out", str(out), "--workers", "2"],
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     try:
         deadline = time.monotonic() + 60
         done = 0
@@ -381,13 +398,35 @@ def test_external_scheduler_and_worker_run_like_local(serial_run, tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
     procs = []
     try:
-        procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL, start_new_session=True))
-        procs.append(subprocess.Popen([str(dask), "worker", addr, "--nworkers", "1", "--nthreads", "1",
-                                       "--no-dashboard", "--host", "127.0.0.1"], env=env,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                      start_new_session=True))
+        procs.append(
+            subprocess.Popen(
+                [str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
+        procs.append(
+            subprocess.Popen(
+                [
+                    str(dask),
+                    "worker",
+                    addr,
+                    "--nworkers",
+                    "1",
+                    "--nthreads",
+                    "1",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
         from distributed import Client
 
         with Client(addr, timeout="30s") as c:
@@ -428,18 +467,28 @@ def test_campaign_report(serial_run):
 
 def test_cli_campaign_report(serial_run):
     _, out, _ = serial_run
-    res = subprocess.run([sys.executable, "-m", "navscope.cli", "campaign-report", str(out)],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "campaign-report", str(out)], capture_output=True, text=True, timeout=120
+    )
     assert res.returncode == 0, res.stderr
     assert Path(res.stdout.strip()) == out / "report.html"
-    res = subprocess.run([sys.executable, "-m", "navscope.cli", "campaign-report", str(out / "nothing")],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "campaign-report", str(out / "nothing")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2 and "not a campaign directory" in " ".join(res.stderr.split())
 
 
 def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
-    spec = small_spec(tmp_path, trial="test_campaign:flaky_trial", metrics=["ate.rmse"],
-                      thresholds={"ate.rmse": 1.2}, sweep={"laser.noise": [0.003, 0.01, 0.02]})
+    spec = small_spec(
+        tmp_path,
+        trial="test_campaign:flaky_trial",
+        metrics=["ate.rmse"],
+        thresholds={"ate.rmse": 1.2},
+        sweep={"laser.noise": [0.003, 0.01, 0.02]},
+    )
     run_campaign(spec, tmp_path / "out", workers=0)
     html = build_campaign_report(tmp_path / "out").read_text()
     # encoder: ate = seed (1, 2) -> broken for seed 2 at each noise, and every trial fails at noise 0.02
@@ -449,7 +498,9 @@ def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
     # each solution in its colour, the same as in every run figure and page
     swatch = f'<span class="swatch" style="background:{colour_of("encoder")}"></span>'
     assert f"<td>{swatch}encoder</td><td>6</td><td>33 %</td><td>67 %</td>" in html
-    assert "<td>encoder</td><td>0.003</td><td>50 %</td>" in html and "<td>encoder</td><td>0.02</td><td>100 %</td>" in html
+    assert (
+        "<td>encoder</td><td>0.003</td><td>50 %</td>" in html and "<td>encoder</td><td>0.02</td><td>100 %</td>" in html
+    )
     with pytest.raises(ConfigError, match="thresholds: 'rpe.rmse' is not a kept metric"):
         load_spec(dict(spec, thresholds={"rpe.rmse": 1.0}))
 
@@ -468,6 +519,10 @@ def test_swept_vo_parameters_reach_the_vo_and_differ(tmp_path):
 def test_cli_campaign_refuses_a_bad_file(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("worlds: [box-room]\nseeds: [1]\nsolutions: [encoder]\nsweeps: {}\n")
-    res = subprocess.run([sys.executable, "-m", "navscope.cli", "campaign", str(bad), "--out", str(tmp_path / "o")],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "campaign", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2 and "unknown key 'sweeps' (line 4)" in " ".join(res.stderr.split())

@@ -5,10 +5,24 @@ import navscope
 
 
 def test_version_and_help():
-    out = subprocess.run([sys.executable, "-m", "navscope.cli", "--version"], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "--version"], capture_output=True, text=True, check=True
+    )
     assert out.stdout.strip() == f"navscope {navscope.__version__}"
     out = subprocess.run([sys.executable, "-m", "navscope.cli", "--help"], capture_output=True, text=True, check=True)
-    for cmd in ["simulate", "run", "evaluate", "singularities", "analyze", "report", "demo", "convert", "campaign", "info", "test"]:
+    for cmd in [
+        "simulate",
+        "run",
+        "evaluate",
+        "singularities",
+        "analyze",
+        "report",
+        "demo",
+        "convert",
+        "campaign",
+        "info",
+        "test",
+    ]:
         assert cmd in out.stdout
 
 
@@ -25,8 +39,18 @@ def _help(*args: str) -> str:
 def test_help_shows_no_type_on_flags():
     """An on/off flag takes no value: its help line shows no `<bool>` (typer >= 0.29 would print one)."""
     assert "<bool>" not in _help()
-    for cmd in ("simulate", "info", "run", "evaluate", "singularities", "analyze", "report", "demo", "campaign",
-                "campaign-report"):
+    for cmd in (
+        "simulate",
+        "info",
+        "run",
+        "evaluate",
+        "singularities",
+        "analyze",
+        "report",
+        "demo",
+        "campaign",
+        "campaign-report",
+    ):
         text = _help(cmd)
         assert "<bool>" not in text, cmd
         assert "--help" in text
@@ -62,8 +86,11 @@ def test_run_keeps_the_reference_when_solutions_are_chosen(tmp_path):
     import json
 
     meta = json.loads((tmp_path / "RUN" / "run.json").read_text())
-    assert meta["solutions"][0] == "ground-truth" and set(meta["solutions"]) == {"ground-truth", "encoder",
-                                                                                 "vo-interp-dist"}
+    assert meta["solutions"][0] == "ground-truth" and set(meta["solutions"]) == {
+        "ground-truth",
+        "encoder",
+        "vo-interp-dist",
+    }
     res = runner.invoke(app, ["evaluate", str(tmp_path / "RUN")])
     assert res.exit_code == 0, res.output
     assert "wrote" in res.output and "evaluation.json" in res.output

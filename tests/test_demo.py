@@ -15,8 +15,12 @@ import pytest
 def demo_cli(tmp_path_factory):
     """`navscope demo --out D --duration 12` as a user runs it (the demo's own code path: run_demo)."""
     d = tmp_path_factory.mktemp("demo") / "d"
-    out = subprocess.run([sys.executable, "-m", "navscope.cli", "demo", "--out", str(d), "--duration", "12"],
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "demo", "--out", str(d), "--duration", "12"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     return d, out
 
 

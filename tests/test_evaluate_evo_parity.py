@@ -25,8 +25,13 @@ def _make_pair(tmp_path, n=400, seed=3):
     """A curvy reference and an estimate with drift, noise and a rigid offset of its world frame."""
     rng = np.random.default_rng(seed)
     t = 1000.0 + 0.1 * np.arange(n)
-    inc = np.column_stack([0.08 + 0.02 * np.sin(0.05 * np.arange(n - 1)), 0.003 * np.cos(0.03 * np.arange(n - 1)),
-                           0.02 * np.sin(0.02 * np.arange(n - 1))])
+    inc = np.column_stack(
+        [
+            0.08 + 0.02 * np.sin(0.05 * np.arange(n - 1)),
+            0.003 * np.cos(0.03 * np.arange(n - 1)),
+            0.02 * np.sin(0.02 * np.arange(n - 1)),
+        ]
+    )
     ref = Trajectory.from_increments(t, inc, start=(1.0, -2.0, 0.4), name="ref")
     noisy = inc * (1.03, 1.0, 0.97) + rng.normal(0, [0.004, 0.002, 0.003], inc.shape)
     est = Trajectory.from_increments(t, noisy, start=(1.0, -2.0, 0.4), name="est")
@@ -70,15 +75,19 @@ def test_ape_translation_equals_evo(tmp_path, align):
         assert ours["rmse"] < 0.6 * M.ate(a, "none")["trans"]["rmse"]
 
 
-@pytest.mark.parametrize("delta,unit,all_pairs", [(1, "frames", False), (7, "frames", False), (5, "frames", True),
-                                                  (2.0, "metres", False), (2.0, "metres", True)])
+@pytest.mark.parametrize(
+    "delta,unit,all_pairs",
+    [(1, "frames", False), (7, "frames", False), (5, "frames", True), (2.0, "metres", False), (2.0, "metres", True)],
+)
 def test_rpe_translation_and_rotation_equal_evo(tmp_path, delta, unit, all_pairs):
     pr, pe = _make_pair(tmp_path, n=300)
     ref, est = _evo(pr, pe)
     evo_unit = evo_metrics.Unit.frames if unit == "frames" else evo_metrics.Unit.meters
     a = _ours(pr, pe)
-    for relation, key, scale in ((evo_metrics.PoseRelation.translation_part, "trans", 1.0),
-                                 (evo_metrics.PoseRelation.rotation_angle_deg, "rot_deg", 1.0)):
+    for relation, key, scale in (
+        (evo_metrics.PoseRelation.translation_part, "trans", 1.0),
+        (evo_metrics.PoseRelation.rotation_angle_deg, "rot_deg", 1.0),
+    ):
         rpe = evo_metrics.RPE(relation, delta=delta, delta_unit=evo_unit, all_pairs=all_pairs)
         rpe.process_data((ref, est))
         theirs = rpe.get_all_statistics()
@@ -115,8 +124,13 @@ def test_interpolated_association_equals_evo_interpolation(tmp_path):
     ref = Trajectory(t_ref, np.column_stack([np.cumsum(0.01 * np.cos(th)), np.cumsum(0.01 * np.sin(th)), th]))
     t_est = 10.0 + np.arange(0.0, 30.0, 0.1) + 0.0037
     t_est = t_est[t_est <= t_ref[-1]]
-    est = Trajectory(t_est, compose(M.interpolate_poses(ref.t, ref.poses, t_est) * (1.02, 0.98, 1.0),
-                                    np.column_stack([rng.normal(0, 0.01, (t_est.size, 2)), rng.normal(0, 0.01, t_est.size)])))
+    est = Trajectory(
+        t_est,
+        compose(
+            M.interpolate_poses(ref.t, ref.poses, t_est) * (1.02, 0.98, 1.0),
+            np.column_stack([rng.normal(0, 0.01, (t_est.size, 2)), rng.normal(0, 0.01, t_est.size)]),
+        ),
+    )
     write_tum(ref, tmp_path / "r.tum")
     write_tum(est, tmp_path / "e.tum")
     r = file_interface.read_tum_trajectory_file(str(tmp_path / "r.tum"))

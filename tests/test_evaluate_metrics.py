@@ -108,7 +108,7 @@ def test_heading_bias_growing_linearly():
     assert r["rot_deg"]["mean"] == pytest.approx(np.degrees(k * dt), rel=1e-9)
     assert r["rot_deg"]["std"] == pytest.approx(0.0, abs=1e-9)
     expected = 2 * v * dt * np.abs(np.sin(k * gt.t[:-1] / 2))
-    assert r["trans"]["rmse"] == pytest.approx(np.sqrt(np.mean(expected ** 2)), rel=1e-9)
+    assert r["trans"]["rmse"] == pytest.approx(np.sqrt(np.mean(expected**2)), rel=1e-9)
     assert r["trans"]["max"] == pytest.approx(expected.max(), rel=1e-9)
     # seconds delta = 1 s = 10 frames here: rotation error 10 k dt
     r1 = M.rpe(a.est, a.ref, a.t, delta=1.0, unit="seconds")
@@ -206,7 +206,9 @@ def test_relations_from_ground_truth_give_zero_error_and_inverse_convention_does
     assert m["matched"] == len(t1)
     assert m["all"]["trans"]["max"] < 1e-9 and m["all"]["rot_deg"]["max"] < 1e-7
     # the inverse convention (pose at t1 in the frame at t2) is wrong: large errors
-    bad = M.relations_metric(gt, t1, t2, relative(gt.poses[np.searchsorted(gt.t, t2)], gt.poses[np.searchsorted(gt.t, t1)]))
+    bad = M.relations_metric(
+        gt, t1, t2, relative(gt.poses[np.searchsorted(gt.t, t2)], gt.poses[np.searchsorted(gt.t, t1)])
+    )
     assert bad["all"]["trans"]["mean"] > 1.0
     # swapping t1 and t2 in the file without inverting rel is also an error
     swapped = M.relations_metric(gt, t2, t1, rel)
@@ -229,10 +231,12 @@ def test_relations_metric_closed_form_local_and_all():
     assert m["local"]["n"] == 2 and m["all"]["n"] == 4
     np.testing.assert_allclose(m["local"]["rot_deg"]["mean"], np.degrees(e * 7.5), rtol=1e-9)
     np.testing.assert_allclose(m["all"]["rot_deg"]["max"], np.degrees(e * 100), rtol=1e-9)
+
     # translational error of n steps of 1 m with heading k e: |sum_k (cos ke - 1, sin ke)|
     def trans(n):
         a = e * np.arange(n)
         return np.hypot(np.sum(np.cos(a)) - n, np.sum(np.sin(a)))
+
     np.testing.assert_allclose(m["local"]["trans"]["max"], trans(10), rtol=1e-9)
     r = M.relations_errors(est, t1, t2, rel)
     np.testing.assert_allclose(r["trans"], [trans(5), trans(10), trans(100), trans(80)], rtol=1e-9)

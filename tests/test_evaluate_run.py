@@ -30,9 +30,18 @@ def _gt(t0=100.0, duration=60.0, rate=50.0):
 
 def _run_json(solutions, has_gt=True, t0=100.0):
     return {
-        "dataset": None, "dataset_format": "synthetic", "world_name": "test", "seed": 0,
-        "has_ground_truth": has_gt, "solutions": solutions, "config": {}, "versions": {"navscope": "test"},
-        "timings": dict.fromkeys(solutions, 0.0), "laser_mount": [0.0, 0.0, 0.0], "events": [], "t0": t0,
+        "dataset": None,
+        "dataset_format": "synthetic",
+        "world_name": "test",
+        "seed": 0,
+        "has_ground_truth": has_gt,
+        "solutions": solutions,
+        "config": {},
+        "versions": {"navscope": "test"},
+        "timings": dict.fromkeys(solutions, 0.0),
+        "laser_mount": [0.0, 0.0, 0.0],
+        "events": [],
+        "t0": t0,
     }
 
 

@@ -29,12 +29,19 @@ def test_an_alignment_that_turns_a_lost_path_is_reported(tmp_path):
     c, s = np.cos(phi), np.sin(phi)
     p = gt.poses.copy()
     xy = p[:, :2] - p[0, :2]
-    turned = np.column_stack([p[0, 0] + c * xy[:, 0] - s * xy[:, 1], p[0, 1] + s * xy[:, 0] + c * xy[:, 1],
-                              wrap_angle(p[:, 2] + phi)])
+    turned = np.column_stack(
+        [p[0, 0] + c * xy[:, 0] - s * xy[:, 1], p[0, 1] + s * xy[:, 0] + c * xy[:, 1], wrap_angle(p[:, 2] + phi)]
+    )
     # 'good': the truth with a small position noise
     good = gt.poses + np.random.default_rng(0).normal(0, [0.01, 0.01, 0.0], gt.poses.shape)
-    run = _write(tmp_path / "run", {"ground-truth": gt, "turned": Trajectory(gt.t, turned, name="turned"),
-                                    "good": Trajectory(gt.t, good, name="good")})
+    run = _write(
+        tmp_path / "run",
+        {
+            "ground-truth": gt,
+            "turned": Trajectory(gt.t, turned, name="turned"),
+            "good": Trajectory(gt.t, good, name="good"),
+        },
+    )
     ev = evaluate_run(run)
     al = ev["solutions"]["turned"]["alignment"]
     assert al["rotation_deg"] == pytest.approx(120.0, abs=1e-6) and al["exceeds_limit"] is True

@@ -101,8 +101,11 @@ def _read(path: Path) -> dict:
         for cid, ch in summary.channels.items():
             sc = summary.schemas[ch.schema_id]
             out["channels"][ch.topic] = (ch.message_encoding, sc.name, sc.encoding, sc.data)
-            decoders[cid] = (factory.decoder_for(ch.message_encoding, sc) if ch.message_encoding == "protobuf"
-                             else (lambda data: json.loads(data)))
+            decoders[cid] = (
+                factory.decoder_for(ch.message_encoding, sc)
+                if ch.message_encoding == "protobuf"
+                else (lambda data: json.loads(data))
+            )
         for _, ch, msg in reader.iter_messages(log_time_order=False):
             out["messages"].setdefault(ch.topic, []).append(decoders[ch.id](msg.data))
             out["log_times"].setdefault(ch.topic, []).append(msg.log_time)
@@ -126,9 +129,15 @@ def _stamp(m) -> int:
 
 def test_every_channel_has_its_foxglove_schema_and_encoding(sim_run, sim_read):
     ch = sim_read["channels"]
-    expected = {"/tf": "foxglove.FrameTransforms", "/scan": "foxglove.LaserScan",
-                "/map/ground_truth": "foxglove.PointCloud", "/incidents": "foxglove.SceneUpdate",
-                "/incidents/log": "foxglove.Log", "/events": "foxglove.SceneUpdate", "/events/log": "foxglove.Log"}
+    expected = {
+        "/tf": "foxglove.FrameTransforms",
+        "/scan": "foxglove.LaserScan",
+        "/map/ground_truth": "foxglove.PointCloud",
+        "/incidents": "foxglove.SceneUpdate",
+        "/incidents/log": "foxglove.Log",
+        "/events": "foxglove.SceneUpdate",
+        "/events/log": "foxglove.Log",
+    }
     for n in SIM_SOLUTIONS:
         expected[f"/{n}/path"] = "foxglove.PosesInFrame"
         expected[f"/{n}/odometry"] = "foxglove.Odometry"
@@ -168,13 +177,15 @@ def test_counts_and_time_ranges_equal_the_runs(sim_run, sim_export, sim_read):
         assert (last.x, last.y) == pytest.approx((tr.poses[-1, 0], tr.poses[-1, 1]), abs=1e-9)
         # one path per second of scans, the last holding every kept pose up to the end
         assert len(msgs[f"/{n}/path"]) == math.floor((scans["t"][-1] - scans["t"][0]) / 1.0) + 1 + (
-            (scans["t"][-1] - scans["t"][0]) % 1.0 > 0)
+            (scans["t"][-1] - scans["t"][0]) % 1.0 > 0
+        )
         end = msgs[f"/{n}/path"][-1].poses[-1].position
         assert (end.x, end.y) == pytest.approx((tr.poses[-1, 0], tr.poses[-1, 1]), abs=1e-9)
         mid = msgs[f"/{n}/path"][len(msgs[f"/{n}/path"]) // 2]  # ends at the last pose not after its stamp
         last = int(np.flatnonzero(tr.t <= _stamp(mid) / 1e9 + 1e-9)[-1])
-        assert (mid.poses[-1].position.x, mid.poses[-1].position.y) == pytest.approx(tuple(tr.poses[last, :2]),
-                                                                                    abs=1e-9)
+        assert (mid.poses[-1].position.x, mid.poses[-1].position.y) == pytest.approx(
+            tuple(tr.poses[last, :2]), abs=1e-9
+        )
         assert 1 < len(mid.poses) < last + 1  # decimated
         if n != "ground-truth":
             tab = pq.read_table(sim_run / "errors" / f"{n}.parquet").to_pydict()
@@ -227,6 +238,7 @@ def test_transforms_scans_and_maps(sim_run, sim_read):
         assert pc.point_stride == 16 and [f.name for f in pc.fields] == ["x", "y", "z", "hits"]
         assert pts.shape[0] == want.shape[0] > 100
         assert np.allclose(pts[:, [0, 1, 3]], want, atol=1e-5)
+
     # the true map lies on the room's walls (0..8 x 0..5, 10 cm thick) and obstacles: most returns within
     # 10 cm of a wall's centre line; the encoder's map is smeared by the wall hit
     def on_walls(topic: str) -> float:
@@ -293,19 +305,57 @@ def test_layout_has_3d_plot_and_log_panels_on_existing_topics(sim_export, sim_re
 # ------------------------------------------------------------------------------------------ incidents
 def test_incidents_from_events_group_overlapping_windows_of_one_cause():
     evs = [
-        {"id": "S001", "solution": "vo-a", "cause": "wall-contact", "t_start": 10.0, "t_end": 12.0, "severity": 2.0,
-         "detectors": ["meta-data"], "indicators": ["valid_drop"], "details": {"k": 1}},
-        {"id": "S002", "solution": "encoder", "cause": "wall-contact", "t_start": 11.5, "t_end": 14.0,
-         "severity": 3.5, "detectors": ["ground-truth"], "indicators": [], "details": {"k": 2}},
-        {"id": "S003", "solution": "vo-a", "cause": "outliers", "t_start": 11.0, "t_end": 11.2, "severity": 1.0,
-         "detectors": ["meta-data"], "indicators": ["residual"], "details": {}},
-        {"id": "S004", "solution": "vo-b", "cause": "wall-contact", "t_start": 14.5, "t_end": 15.0, "severity": 1.0,
-         "detectors": ["meta-data"], "indicators": [], "details": {}},
+        {
+            "id": "S001",
+            "solution": "vo-a",
+            "cause": "wall-contact",
+            "t_start": 10.0,
+            "t_end": 12.0,
+            "severity": 2.0,
+            "detectors": ["meta-data"],
+            "indicators": ["valid_drop"],
+            "details": {"k": 1},
+        },
+        {
+            "id": "S002",
+            "solution": "encoder",
+            "cause": "wall-contact",
+            "t_start": 11.5,
+            "t_end": 14.0,
+            "severity": 3.5,
+            "detectors": ["ground-truth"],
+            "indicators": [],
+            "details": {"k": 2},
+        },
+        {
+            "id": "S003",
+            "solution": "vo-a",
+            "cause": "outliers",
+            "t_start": 11.0,
+            "t_end": 11.2,
+            "severity": 1.0,
+            "detectors": ["meta-data"],
+            "indicators": ["residual"],
+            "details": {},
+        },
+        {
+            "id": "S004",
+            "solution": "vo-b",
+            "cause": "wall-contact",
+            "t_start": 14.5,
+            "t_end": 15.0,
+            "severity": 1.0,
+            "detectors": ["meta-data"],
+            "indicators": [],
+            "details": {},
+        },
     ]
     got = incidents_from_events(evs)
     assert [(g["cause"], g["t_start"], g["t_end"], g["solutions"]) for g in got] == [
-        ("wall-contact", 10.0, 14.0, ["encoder", "vo-a"]), ("outliers", 11.0, 11.2, ["vo-a"]),
-        ("wall-contact", 14.5, 15.0, ["vo-b"])]
+        ("wall-contact", 10.0, 14.0, ["encoder", "vo-a"]),
+        ("outliers", 11.0, 11.2, ["vo-a"]),
+        ("wall-contact", 14.5, 15.0, ["vo-b"]),
+    ]
     assert got[0]["severity"] == 3.5 and got[0]["detail"] == {"k": 2}
     assert got[0]["detectors"] == ["ground-truth", "meta-data"] and got[0]["evidence"]["events"] == ["S001", "S002"]
     assert [g["id"] for g in got] == ["I001", "I002", "I003"]
@@ -316,12 +366,26 @@ def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_pat
     from navscope.trajectory import Trajectory
 
     enc = Trajectory(np.array([0.0, 10.0]), np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), name="encoder")
-    doc = {"incidents": [
-        {"id": "A", "t_start": 5.0, "t_end": 6.0, "x": 1.0, "y": 2.0, "cause": "wheel-slip", "severity": 2.5,
-         "solutions": ["encoder"], "detectors": ["meta-data"], "stressors": ["floor"], "evidence": {},
-         "detail": "slip"},
-        {"id": "B", "t_start": 2.0, "t_end": 2.5, "cause": "outliers", "severity": 1.0, "solutions": ["vo-x"]}],
-        "events": [{"t_start": 0.0, "t_end": 1.0, "solution": "vo-x", "cause": "outliers"}]}
+    doc = {
+        "incidents": [
+            {
+                "id": "A",
+                "t_start": 5.0,
+                "t_end": 6.0,
+                "x": 1.0,
+                "y": 2.0,
+                "cause": "wheel-slip",
+                "severity": 2.5,
+                "solutions": ["encoder"],
+                "detectors": ["meta-data"],
+                "stressors": ["floor"],
+                "evidence": {},
+                "detail": "slip",
+            },
+            {"id": "B", "t_start": 2.0, "t_end": 2.5, "cause": "outliers", "severity": 1.0, "solutions": ["vo-x"]},
+        ],
+        "events": [{"t_start": 0.0, "t_end": 1.0, "solution": "vo-x", "cause": "outliers"}],
+    }
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     got = read_incidents(tmp_path, {"encoder": enc})
     assert [(i["id"], i["x"], i["y"]) for i in got] == [("B", 2.0, 0.0), ("A", 1.0, 2.0)]  # encoder at t=2: x=2
@@ -334,7 +398,7 @@ def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_pat
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match="incident 0: 'severity' must be a finite number"):
         read_incidents(tmp_path, {})
-    (tmp_path / "singularities.json").write_text("{\n  \"incidents\": [,]\n}")
+    (tmp_path / "singularities.json").write_text('{\n  "incidents": [,]\n}')
     with pytest.raises(InputError, match=r"singularities.json:2: not valid JSON"):
         read_incidents(tmp_path, {})
 
@@ -350,8 +414,16 @@ def test_real_log_run_without_ground_truth(intel_run, tmp_path):
     res = export_foxglove(intel_run, tmp_path / "intel.mcap")
     back = _read(res.mcap)
     topics = set(back["channels"])
-    assert {"/tf", "/scan", "/vo-plicp-at/scan", "/encoder/path", "/vo-plicp-at/path", "/encoder/odometry",
-            "/map/encoder", "/map/vo-plicp-at"} <= topics
+    assert {
+        "/tf",
+        "/scan",
+        "/vo-plicp-at/scan",
+        "/encoder/path",
+        "/vo-plicp-at/path",
+        "/encoder/odometry",
+        "/map/encoder",
+        "/map/vo-plicp-at",
+    } <= topics
     assert not any(t.endswith("/error") or t == "/map/ground_truth" or t.startswith("/events") for t in topics)
     scans = np.load(intel_run / "scans.npz")
     assert [_stamp(m) for m in back["messages"]["/scan"]] == np.rint(scans["t"] * 1e9).astype(np.int64).tolist()
@@ -369,8 +441,7 @@ def test_real_log_run_without_ground_truth(intel_run, tmp_path):
 def _connect(port: int):
     from websockets.sync.client import connect
 
-    return connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-                   open_timeout=5)
+    return connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"], open_timeout=5)
 
 
 def _until_every_channel(ws, timeout: float = 10.0):
@@ -430,8 +501,13 @@ def _playback_state(frame: bytes) -> dict:
     import struct
 
     status, now, speed, did_seek, n = struct.unpack_from("<BQfBI", frame, 1)
-    return {"status": status, "current_time": now, "speed": speed, "did_seek": bool(did_seek),
-            "request_id": frame[19:19 + n].decode()}
+    return {
+        "status": status,
+        "current_time": now,
+        "speed": speed,
+        "did_seek": bool(did_seek),
+        "request_id": frame[19 : 19 + n].decode(),
+    }
 
 
 def test_live_server_on_loopback(sim_run, sim_read):
@@ -471,11 +547,14 @@ def test_live_server_on_loopback(sim_run, sim_read):
                     st = _playback_state(frame)
                     if st["request_id"] == "r2":
                         state = st
-                elif (isinstance(frame, bytes) and frame[0] == 1 and state is not None
-                      and int.from_bytes(frame[5:13], "little") >= 12 * NS):
+                elif (
+                    isinstance(frame, bytes)
+                    and frame[0] == 1
+                    and state is not None
+                    and int.from_bytes(frame[5:13], "little") >= 12 * NS
+                ):
                     later.append(frame)
-            assert state == {"status": 0, "current_time": 12 * NS, "speed": 2.0, "did_seek": True,
-                             "request_id": "r2"}
+            assert state == {"status": 0, "current_time": 12 * NS, "speed": 2.0, "did_seek": True, "request_id": "r2"}
             assert later and srv.current_time >= 12 * NS and srv._speed == 2.0
             t = time.monotonic()
             srv.stop()
@@ -563,7 +642,7 @@ def test_readme_foxglove_commands_run_as_written(sim_run):
     from navscope.cli import app
 
     text = README.read_text(encoding="utf-8")
-    section = text[text.index("## Look at a run in Foxglove"):]
+    section = text[text.index("## Look at a run in Foxglove") :]
     block = re.search(r"```bash\n(.*?)```", section, flags=re.S).group(1)
     cmds = [shlex.split(line.split("#", 1)[0].replace("RUN", str(sim_run))) for line in block.strip().splitlines()]
     assert [c[:2] for c in cmds] == [["navscope", "export"], ["navscope", "view"]]
@@ -573,8 +652,9 @@ def test_readme_foxglove_commands_run_as_written(sim_run):
     assert mcap.is_file() and mcap.with_name(mcap.stem + ".layout.json").is_file()
     argv = cmds[1][1:]
     argv[argv.index("--port") + 1] = "0"  # any free port: the test must not depend on 8765 being free
-    proc = subprocess.Popen([sys.executable, "-m", "navscope.cli", *argv], stderr=subprocess.PIPE,
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "navscope.cli", *argv], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     try:
         line = ""
         deadline = time.monotonic() + 20.0

@@ -18,8 +18,18 @@ def _modules() -> list[str]:
 
 def test_the_package_has_its_parts():
     names = set(_modules())
-    for part in ("navscope.sim", "navscope.io", "navscope.nav", "navscope.evaluate", "navscope.singularity",
-                 "navscope.report", "navscope.campaign", "navscope.viz", "navscope._core", "navscope.cli"):
+    for part in (
+        "navscope.sim",
+        "navscope.io",
+        "navscope.nav",
+        "navscope.evaluate",
+        "navscope.singularity",
+        "navscope.report",
+        "navscope.campaign",
+        "navscope.viz",
+        "navscope._core",
+        "navscope.cli",
+    ):
         assert part in names, part
 
 
@@ -30,8 +40,10 @@ def test_module_imports(name):
 
 def test_cli_help_is_fast_to_reach():
     """`navscope --help` imports no library stage (the CLI imports them inside each command)."""
-    code = ("import sys, navscope.cli; heavy = [m for m in ('navscope.sim', 'navscope.singularity', 'navscope.report',"
-            " 'mujoco', 'matplotlib', 'dask') if m in sys.modules]; print(','.join(heavy))")
+    code = (
+        "import sys, navscope.cli; heavy = [m for m in ('navscope.sim', 'navscope.singularity', 'navscope.report',"
+        " 'mujoco', 'matplotlib', 'dask') if m in sys.modules]; print(','.join(heavy))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "", f"imported at CLI start-up: {out.stdout.strip()}"

@@ -74,23 +74,43 @@ def _ros1_bag(path: Path, with_laser: bool = True) -> Path:
             h = Header(seq=k, stamp=stamp, frame_id="base_laser")
             if c_scan is not None:
                 scan = T["sensor_msgs/msg/LaserScan"](
-                    header=h, angle_min=-1.0, angle_max=1.0, angle_increment=0.5, time_increment=0.0, scan_time=0.1,
-                    range_min=0.1, range_max=4.0, ranges=np.array([1.0, 2.0, 3.0, 4.0, k + 0.5], dtype=np.float32),
-                    intensities=np.array([], dtype=np.float32))
+                    header=h,
+                    angle_min=-1.0,
+                    angle_max=1.0,
+                    angle_increment=0.5,
+                    time_increment=0.0,
+                    scan_time=0.1,
+                    range_min=0.1,
+                    range_max=4.0,
+                    ranges=np.array([1.0, 2.0, 3.0, 4.0, k + 0.5], dtype=np.float32),
+                    intensities=np.array([], dtype=np.float32),
+                )
                 w.write(c_scan, ns, ts.serialize_ros1(scan, "sensor_msgs/msg/LaserScan"))
             for conn, x in ((c_odom, k * 0.1), (c_gt, k * 0.2)):
                 pose = T["geometry_msgs/msg/PoseWithCovariance"](
-                    pose=T["geometry_msgs/msg/Pose"](position=P(x=x, y=0.0, z=0.0), orientation=Q(x=0.0, y=0.0, z=np.sin(0.05 * k), w=np.cos(0.05 * k))),
-                    covariance=np.zeros(36))
+                    pose=T["geometry_msgs/msg/Pose"](
+                        position=P(x=x, y=0.0, z=0.0),
+                        orientation=Q(x=0.0, y=0.0, z=np.sin(0.05 * k), w=np.cos(0.05 * k)),
+                    ),
+                    covariance=np.zeros(36),
+                )
                 tw = T["geometry_msgs/msg/TwistWithCovariance"](
-                    twist=T["geometry_msgs/msg/Twist"](linear=V(x=1.0, y=0.0, z=0.0), angular=V(x=0.0, y=0.0, z=0.1)), covariance=np.zeros(36))
-                od = T["nav_msgs/msg/Odometry"](header=Header(seq=k, stamp=stamp, frame_id="odom"), child_frame_id="base", pose=pose, twist=tw)
+                    twist=T["geometry_msgs/msg/Twist"](linear=V(x=1.0, y=0.0, z=0.0), angular=V(x=0.0, y=0.0, z=0.1)),
+                    covariance=np.zeros(36),
+                )
+                od = T["nav_msgs/msg/Odometry"](
+                    header=Header(seq=k, stamp=stamp, frame_id="odom"), child_frame_id="base", pose=pose, twist=tw
+                )
                 w.write(conn, ns, ts.serialize_ros1(od, "nav_msgs/msg/Odometry"))
             imu = T["sensor_msgs/msg/Imu"](
-                header=Header(seq=k, stamp=stamp, frame_id="imu"), orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0),
-                orientation_covariance=np.zeros(9), angular_velocity=V(x=0.0, y=0.0, z=0.01 * k),
-                angular_velocity_covariance=np.zeros(9), linear_acceleration=V(x=0.0, y=0.0, z=9.8),
-                linear_acceleration_covariance=np.zeros(9))
+                header=Header(seq=k, stamp=stamp, frame_id="imu"),
+                orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0),
+                orientation_covariance=np.zeros(9),
+                angular_velocity=V(x=0.0, y=0.0, z=0.01 * k),
+                angular_velocity_covariance=np.zeros(9),
+                linear_acceleration=V(x=0.0, y=0.0, z=9.8),
+                linear_acceleration_covariance=np.zeros(9),
+            )
             w.write(c_imu, ns, ts.serialize_ros1(imu, "sensor_msgs/msg/Imu"))
             w.write(c_str, ns, ts.serialize_ros1(T["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
     return path
@@ -119,7 +139,10 @@ def test_ros1_bag_topics_by_type_and_override(tmp_path):
 
 def test_bag_without_laser_topic(tmp_path):
     p = _ros1_bag(tmp_path / "nolaser.bag", with_laser=False)
-    with pytest.raises(InputError, match=r"nolaser\.bag: no sensor_msgs/LaserScan topic in this bag \(topics: .*/wheel/odometry \(nav_msgs/msg/Odometry\)"):
+    with pytest.raises(
+        InputError,
+        match=r"nolaser\.bag: no sensor_msgs/LaserScan topic in this bag \(topics: .*/wheel/odometry \(nav_msgs/msg/Odometry\)",
+    ):
         load(p)
     ds = load(p, lenient=True)  # odometry and IMU still read; the missing laser is said
     assert ds.scans is None and len(ds.odom) == 6
@@ -133,7 +156,10 @@ def test_bag_without_laser_topic(tmp_path):
     with Writer(only) as w:
         c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
         w.write(c, 1, ts.serialize_ros1(ts.types["std_msgs/msg/String"](data="x"), "std_msgs/msg/String"))
-    with pytest.raises(InputError, match=r"chatter\.bag: no LaserScan, Odometry, Imu or JointState topic .*/chatter \(std_msgs/msg/String\)"):
+    with pytest.raises(
+        InputError,
+        match=r"chatter\.bag: no LaserScan, Odometry, Imu or JointState topic .*/chatter \(std_msgs/msg/String\)",
+    ):
         load(only)
 
 
@@ -204,9 +230,18 @@ def test_zero_header_stamps_fall_back_to_receive_times(tmp_path):
         c = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
         for k in range(4):
             h = T["std_msgs/msg/Header"](seq=k, stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="l")
-            m = T["sensor_msgs/msg/LaserScan"](header=h, angle_min=-1.0, angle_max=1.0, angle_increment=1.0, time_increment=0.0,
-                                               scan_time=0.1, range_min=0.1, range_max=5.0,
-                                               ranges=np.ones(3, dtype=np.float32), intensities=np.array([], dtype=np.float32))
+            m = T["sensor_msgs/msg/LaserScan"](
+                header=h,
+                angle_min=-1.0,
+                angle_max=1.0,
+                angle_increment=1.0,
+                time_increment=0.0,
+                scan_time=0.1,
+                range_min=0.1,
+                range_max=5.0,
+                ranges=np.ones(3, dtype=np.float32),
+                intensities=np.array([], dtype=np.float32),
+            )
             w.write(c, 7 * 10**9 + k * 10**8, ts.serialize_ros1(m, "sensor_msgs/msg/LaserScan"))
     ds = load(p)
     np.testing.assert_allclose(ds.scans.t, 7.0 + 0.1 * np.arange(4))
@@ -222,7 +257,10 @@ def test_backward_stamps_keep_acquisition_order_in_every_tool(tmp_path):
 
     t = np.array([10.0, 10.2, 10.1, 10.1, 10.4, 10.3, 10.6])
     r = np.arange(7 * 3, dtype=float).reshape(7, 3)
-    ds = Dataset(scans=Scans(t, r, -1.0, 1.0, 0.0, 100.0), odom=PoseStream(t.copy(), np.column_stack([np.arange(7.0), np.zeros((7, 2))])))
+    ds = Dataset(
+        scans=Scans(t, r, -1.0, 1.0, 0.0, 100.0),
+        odom=PoseStream(t.copy(), np.column_stack([np.arange(7.0), np.zeros((7, 2))])),
+    )
     bag = save(ds, tmp_path / "bag")
     mc = save(ds, tmp_path / "d.mcap")
     for p in (bag, mc):

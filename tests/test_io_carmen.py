@@ -118,7 +118,10 @@ GOOD = "\n".join(_flaser(t=100.0 + 0.1 * k) for k in range(5)) + "\n"
 @pytest.mark.parametrize(
     "bad_line, message",
     [
-        (" ".join(_flaser().split()[:-4]), r"bad\.clf:3: FLASER: 4 beams need 15 fields, found 11 \(truncated line or wrong beam count\)"),
+        (
+            " ".join(_flaser().split()[:-4]),
+            r"bad\.clf:3: FLASER: 4 beams need 15 fields, found 11 \(truncated line or wrong beam count\)",
+        ),
         (_flaser().replace("FLASER 4", "FLASER 5"), r"bad\.clf:3: FLASER: 5 beams need 16 fields, found 15"),
         (_flaser().replace(" 2.00 ", " 2.0x "), r"bad\.clf:3: FLASER: field 3 \('2.0x'\) is not a number"),
         (_flaser().replace("FLASER 4", "FLASER four"), r"bad\.clf:3: FLASER: beam count 'four' is not an integer"),

@@ -60,11 +60,16 @@ def test_round_trip_every_stream_meta_and_events(tmp_path):
 
     def payloads(path):
         with open(path, "rb") as fh:
-            return [(c.topic, m.sequence, m.log_time, m.data) for _, c, m in make_reader(fh).iter_messages(log_time_order=False)]
+            return [
+                (c.topic, m.sequence, m.log_time, m.data)
+                for _, c, m in make_reader(fh).iter_messages(log_time_order=False)
+            ]
 
     a, b = payloads(p), payloads(p2)
     assert [x[:3] for x in a] == [x[:3] for x in b]
-    assert [x for x in a if x[0] in ("/scan", "/wheels", "/imu")] == [x for x in b if x[0] in ("/scan", "/wheels", "/imu")]
+    assert [x for x in a if x[0] in ("/scan", "/wheels", "/imu")] == [
+        x for x in b if x[0] in ("/scan", "/wheels", "/imu")
+    ]
 
 
 def test_rosbags_reads_our_file(tmp_path):
@@ -80,8 +85,12 @@ def test_rosbags_reads_our_file(tmp_path):
     with AnyReader([Path(p)], default_typestore=typestore) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
         assert types == {
-            "/scan": "sensor_msgs/msg/LaserScan", "/odom": "nav_msgs/msg/Odometry", "/wheels": "sensor_msgs/msg/JointState",
-            "/imu": "sensor_msgs/msg/Imu", "/ins": "nav_msgs/msg/Odometry", "/ground_truth": "nav_msgs/msg/Odometry",
+            "/scan": "sensor_msgs/msg/LaserScan",
+            "/odom": "nav_msgs/msg/Odometry",
+            "/wheels": "sensor_msgs/msg/JointState",
+            "/imu": "sensor_msgs/msg/Imu",
+            "/ins": "nav_msgs/msg/Odometry",
+            "/ground_truth": "nav_msgs/msg/Odometry",
         }
         for conn, _, raw in reader.messages():
             seen.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
@@ -152,17 +161,47 @@ def test_foreign_mcap_topics_by_type_and_override(tmp_path):
         odom_s = w.register_msgdef("nav_msgs/msg/Odometry", MSGDEFS["nav_msgs/msg/Odometry"])
         for k in range(5):
             stamp = {"sec": 100 + k, "nanosec": 5000}
-            w.write_message("/front/scan", scan_s, {
-                "header": {"stamp": stamp, "frame_id": "front_laser" if k % 2 else "fl"}, "angle_min": -1.0, "angle_max": 1.0,
-                "angle_increment": 0.5, "time_increment": 0.0, "scan_time": 0.1, "range_min": 0.1, "range_max": 10.0,
-                "ranges": [1.0 + k, 2.0, 3.0, 4.0, 5.0], "intensities": []}, log_time=(100 + k) * 10**9)
+            w.write_message(
+                "/front/scan",
+                scan_s,
+                {
+                    "header": {"stamp": stamp, "frame_id": "front_laser" if k % 2 else "fl"},
+                    "angle_min": -1.0,
+                    "angle_max": 1.0,
+                    "angle_increment": 0.5,
+                    "time_increment": 0.0,
+                    "scan_time": 0.1,
+                    "range_min": 0.1,
+                    "range_max": 10.0,
+                    "ranges": [1.0 + k, 2.0, 3.0, 4.0, 5.0],
+                    "intensities": [],
+                },
+                log_time=(100 + k) * 10**9,
+            )
             for topic, x in (("/wheel_odom", k), ("/sim/ground_truth", 10 * k)):
-                w.write_message(topic, odom_s, {
-                    "header": {"stamp": stamp, "frame_id": "odom"}, "child_frame_id": "base",
-                    "pose": {"pose": {"position": {"x": float(x), "y": 0.0, "z": 0.0},
-                                      "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}, "covariance": [0.0] * 36},
-                    "twist": {"twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
-                              "covariance": [0.0] * 36}}, log_time=(100 + k) * 10**9)
+                w.write_message(
+                    topic,
+                    odom_s,
+                    {
+                        "header": {"stamp": stamp, "frame_id": "odom"},
+                        "child_frame_id": "base",
+                        "pose": {
+                            "pose": {
+                                "position": {"x": float(x), "y": 0.0, "z": 0.0},
+                                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                            },
+                            "covariance": [0.0] * 36,
+                        },
+                        "twist": {
+                            "twist": {
+                                "linear": {"x": 0.0, "y": 0.0, "z": 0.0},
+                                "angular": {"x": 0.0, "y": 0.0, "z": 0.0},
+                            },
+                            "covariance": [0.0] * 36,
+                        },
+                    },
+                    log_time=(100 + k) * 10**9,
+                )
         w.finish()
     ds = load(p)
     assert len(ds.scans) == 5 and ds.scans.n_beams == 5  # variable frame_id lengths: two layouts, one stream
@@ -204,7 +243,9 @@ def test_lenient_reads_the_complete_part_of_a_cut_file(tmp_path):
     cut.write_bytes(data[: int(len(data) * 0.8)])
     part = load(cut, lenient=True)
     assert 0 < len(part.scans) < 2000
-    np.testing.assert_array_equal(part.scans.ranges, ds.scans.ranges[: len(part.scans)].astype(np.float32).astype(float))
+    np.testing.assert_array_equal(
+        part.scans.ranges, ds.scans.ranges[: len(part.scans)].astype(np.float32).astype(float)
+    )
     assert any("truncated" in w and "rest skipped" in w for w in part.meta["warnings"])
 
 
@@ -229,9 +270,13 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(flips=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=8),
-       cut=st.one_of(st.none(), st.floats(0, 1)))
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
+@given(
+    flips=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=8),
+    cut=st.one_of(st.none(), st.floats(0, 1)),
+)
 def test_damaged_mcap_gives_clean_errors_or_clean_partial_reads(tmp_path, flips, cut):
     data = bytearray(_fuzz_bytes(tmp_path))
     for where, value in flips:
@@ -261,10 +306,23 @@ def test_scanners_with_a_varying_beam_count(tmp_path):
         w = Writer(fh)
         s = w.register_msgdef("sensor_msgs/msg/LaserScan", MSGDEFS["sensor_msgs/msg/LaserScan"])
         for k, nb in enumerate([5, 4, 4, 4, 6, 4]):
-            w.write_message("/scan", s, {
-                "header": {"stamp": {"sec": k, "nanosec": 0}, "frame_id": "l"}, "angle_min": -1.0, "angle_max": 1.0,
-                "angle_increment": 0.5, "time_increment": 0.0, "scan_time": 0.1, "range_min": 0.1, "range_max": 10.0,
-                "ranges": [1.0] * nb, "intensities": []}, log_time=k * 10**9)
+            w.write_message(
+                "/scan",
+                s,
+                {
+                    "header": {"stamp": {"sec": k, "nanosec": 0}, "frame_id": "l"},
+                    "angle_min": -1.0,
+                    "angle_max": 1.0,
+                    "angle_increment": 0.5,
+                    "time_increment": 0.0,
+                    "scan_time": 0.1,
+                    "range_min": 0.1,
+                    "range_max": 10.0,
+                    "ranges": [1.0] * nb,
+                    "intensities": [],
+                },
+                log_time=k * 10**9,
+            )
         w.finish()
     with pytest.raises(InputError, match=r"vary\.mcap: topic /scan: message 1 has 4 beams .* the first has 5"):
         load(p)
@@ -293,7 +351,9 @@ def test_a_broken_message_is_named_and_skipped_when_lenient(tmp_path):
         for k, m in enumerate(msgs):
             w.add_message(cid, log_time=k, data=m, publish_time=k)
         w.finish()
-    with pytest.raises(InputError, match=r"broken\.mcap: topic /scan: message 1 \(of 3\): sensor_msgs/msg/LaserScan: message truncated"):
+    with pytest.raises(
+        InputError, match=r"broken\.mcap: topic /scan: message 1 \(of 3\): sensor_msgs/msg/LaserScan: message truncated"
+    ):
         load(p)
     ds2 = load(p, lenient=True)
     assert len(ds2.scans) == 2

@@ -17,7 +17,9 @@ from navscope.trajectory import read_kitti, read_tum, relative
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 INTEL = DATA / "intel-lab"
-needs_intel = pytest.mark.skipif(not (INTEL / "intel.clf").exists(), reason=f"real data not available: {INTEL} is absent")
+needs_intel = pytest.mark.skipif(
+    not (INTEL / "intel.clf").exists(), reason=f"real data not available: {INTEL} is absent"
+)
 
 
 @needs_intel
@@ -100,7 +102,17 @@ def test_cli_info_and_convert(tmp_path):
     src = save(ds, tmp_path / "d.mcap")
     res = runner.invoke(app, ["info", str(src)])
     assert res.exit_code == 0, res.output
-    for word in ("scans", "/scan", "ground_truth", "181", "270.00 deg", "contact", "laser_fault", "synthetic", "0.050 .. 30.000"):
+    for word in (
+        "scans",
+        "/scan",
+        "ground_truth",
+        "181",
+        "270.00 deg",
+        "contact",
+        "laser_fault",
+        "synthetic",
+        "0.050 .. 30.000",
+    ):
         assert word in res.output, word
     out = tmp_path / "d.clf"
     res = runner.invoke(app, ["convert", str(src), str(out)])
@@ -108,7 +120,9 @@ def test_cli_info_and_convert(tmp_path):
     assert out.exists() and load(out).scans.n_beams == 181
     # bad input: exit code 2 and a message naming the file and line
     bad = tmp_path / "bad.clf"
-    bad.write_text("FLASER 3 1.0 2.0 3.0 0 0 0 0 0 0 1.0 h 0\nFLASER 3 1.0 2.0\nFLASER 3 1.0 2.0 3.0 0 0 0 0 0 0 2.0 h 0\n")
+    bad.write_text(
+        "FLASER 3 1.0 2.0 3.0 0 0 0 0 0 0 1.0 h 0\nFLASER 3 1.0 2.0\nFLASER 3 1.0 2.0 3.0 0 0 0 0 0 0 2.0 h 0\n"
+    )
     res = runner.invoke(app, ["info", str(bad)])
     assert res.exit_code == 2
     assert "bad.clf:2" in res.output and "truncated line" in res.output

@@ -18,8 +18,12 @@ def room():
 
 def test_the_road_runs_every_stage_in_order(room, tmp_path):
     seen: list[tuple[str, int, int]] = []
-    res = run_pipeline(room, tmp_path / "run", solutions=["ground-truth", "encoder", "vo-plicp-at"],
-                       on_stage=lambda s, i, n: seen.append((s, i, n)))
+    res = run_pipeline(
+        room,
+        tmp_path / "run",
+        solutions=["ground-truth", "encoder", "vo-plicp-at"],
+        on_stage=lambda s, i, n: seen.append((s, i, n)),
+    )
     assert [s for s, _, _ in seen] == list(STAGES)
     assert [(i, n) for _, i, n in seen] == [(k + 1, len(STAGES)) for k in range(len(STAGES))]
     assert list(res.timings) == list(STAGES) and all(v >= 0 for v in res.timings.values())

@@ -17,8 +17,10 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 DATA = Path(os.environ.get("NAVSCOPE_DATA", "/work/shared/data"))
 #: the real-log and campaign blocks take minutes (the whole Intel log; a Dask cluster): NAVSCOPE_SLOW_TESTS=1
-SLOW = pytest.mark.skipif(os.environ.get("NAVSCOPE_SLOW_TESTS") != "1",
-                          reason="minutes long: NAVSCOPE_SLOW_TESTS=1 runs the README's real-log and campaign blocks")
+SLOW = pytest.mark.skipif(
+    os.environ.get("NAVSCOPE_SLOW_TESTS") != "1",
+    reason="minutes long: NAVSCOPE_SLOW_TESTS=1 runs the README's real-log and campaign blocks",
+)
 
 
 def blocks(lang: str) -> list[str]:
@@ -40,15 +42,16 @@ def run_block(block: str, cwd: Path, timeout: float = 900) -> subprocess.Complet
     if "source .venv/bin/activate" not in block:
         # the later blocks continue the reader's shell, where the first one activated the venv
         block = "source .venv/bin/activate\n" + block
-    res = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block], cwd=cwd, capture_output=True, text=True,
-                         timeout=timeout, env=env)
+    res = subprocess.run(
+        ["bash", "-e", "-o", "pipefail", "-c", block], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env
+    )
     assert res.returncode == 0, f"README block failed:\n{block}\n--- stderr ---\n{res.stderr[-3000:]}"
     return res
 
 
 def test_python_api_example_runs_and_recovers_the_motion():
     text = README.read_text(encoding="utf-8")
-    section = text[text.index("## Python API"):]
+    section = text[text.index("## Python API") :]
     code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
     env: dict = {}
     exec(compile(code, str(README), "exec"), env)  # our own documentation
@@ -73,14 +76,27 @@ def test_step_by_step_equals_the_demo(readme_run):
     """`navscope report RUN` after the step-by-step commands leaves every figure the demo draws."""
     run = readme_run
     names = sorted(p.name for p in (run / "figures").glob("*.png"))
-    assert names == sorted(["errors.png", "maps.png", "trajectories.png", "singularities_degeneracy.png",
-                            "singularities_errors.png", "singularities_trajectory.png"])
+    assert names == sorted(
+        [
+            "errors.png",
+            "maps.png",
+            "trajectories.png",
+            "singularities_degeneracy.png",
+            "singularities_errors.png",
+            "singularities_trajectory.png",
+        ]
+    )
     for f in ("run.json", "evaluation.json", "singularities.json", "report.html"):
         assert (run / f).is_file(), f
     assert any((run / "analysis").glob("pair-*/iterations.csv"))
     out = (run / "readme-stderr.txt").read_text(encoding="utf-8")
-    for wrote in ("wrote the dataset dm.mcap", "wrote the run directory RUN", "wrote RUN/evaluation.json",
-                  "wrote RUN/singularities.json", "wrote RUN/report.html"):
+    for wrote in (
+        "wrote the dataset dm.mcap",
+        "wrote the run directory RUN",
+        "wrote RUN/evaluation.json",
+        "wrote RUN/singularities.json",
+        "wrote RUN/report.html",
+    ):
         assert wrote in out, wrote
     both = out + (run / "readme-stdout.txt").read_text(encoding="utf-8")
     assert "20/20 s" in both  # the simulation's progress bar ends full
@@ -109,7 +125,6 @@ def test_campaign_block_runs_as_written(tmp_path):
 def test_config_and_plugin_files_are_valid(tmp_path):
     """The YAML configuration block is a valid `--config` file and the TOML block a valid entry-point table."""
     import tomllib
-
     import yaml
 
     from navscope.nav.config import load_config

@@ -21,14 +21,23 @@ from test_report import make_run
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
 LAUNCH_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
 ]
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed at /usr/bin/chromium "
-                                                     "(apt-get install chromium); the browser tests need it"),
+    pytest.mark.skipif(
+        not CHROMIUM.exists(),
+        reason="Debian's chromium is not installed at /usr/bin/chromium "
+        "(apt-get install chromium); the browser tests need it",
+    ),
 ]
 
 
@@ -104,7 +113,9 @@ def _ink(page, selector: str) -> int:
         """sel => { const c = document.querySelector(sel); const d = c.getContext('2d')
                .getImageData(0, 0, c.width, c.height).data; let n = 0;
                for (let i = 0; i < d.length; i += 4) if (d[i+3] > 0 && (d[i] < 245 || d[i+1] < 245 || d[i+2] < 245)) n++;
-               return n; }""", selector)
+               return n; }""",
+        selector,
+    )
 
 
 def test_loads_from_disk_with_no_error_and_no_network(page):
@@ -113,8 +124,12 @@ def test_loads_from_disk_with_no_error_and_no_network(page):
     assert page.remote == []
     assert page.page.title().startswith("navscope report")
     script_ms = float(page.attr("body", "data-script-ms"))
-    nav = page.page.evaluate("() => { const e = performance.getEntriesByType('navigation')[0]; return e.loadEventEnd || e.duration; }")
-    print(f"\nreport load (400 scans): {page.wall_s * 1000:.0f} ms to ready, load event {nav:.0f} ms, script {script_ms:.0f} ms")
+    nav = page.page.evaluate(
+        "() => { const e = performance.getEntriesByType('navigation')[0]; return e.loadEventEnd || e.duration; }"
+    )
+    print(
+        f"\nreport load (400 scans): {page.wall_s * 1000:.0f} ms to ready, load event {nav:.0f} ms, script {script_ms:.0f} ms"
+    )
 
 
 def test_every_figure_is_present(page, report):
@@ -122,15 +137,32 @@ def test_every_figure_is_present(page, report):
     figures = pg.eval_on_selector_all("canvas[data-figure]", "els => els.map(e => e.dataset.figure)")
     # maps: ground truth beside every solution's cumulative map
     maps = pg.eval_on_selector_all("#maps-grid canvas[data-map]", "els => els.map(e => e.dataset.map)")
-    assert maps == ["ground-truth", "encoder", "vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
-    for name in ("summary-map", "errors-err_pos", "errors-err_heading", "errors-err_lat", "errors-err_long",
-                 "timeline-map", "timeline-series"):
+    assert maps == [
+        "ground-truth",
+        "encoder",
+        "vo-nn-at",
+        "vo-nn-dist",
+        "vo-interp-at",
+        "vo-interp-dist",
+        "vo-plicp-at",
+    ]
+    for name in (
+        "summary-map",
+        "errors-err_pos",
+        "errors-err_heading",
+        "errors-err_lat",
+        "errors-err_long",
+        "timeline-map",
+        "timeline-series",
+    ):
         assert name in figures
     for fig in figures:
         if fig.startswith("drill-"):
             continue  # drawn when a singularity is chosen (next test)
         assert _ink(page, f"canvas[data-figure='{fig}']") > 200, fig
-    imgs = pg.eval_on_selector_all("img[data-figure]", "els => els.map(e => [e.dataset.figure, e.complete, e.naturalWidth])")
+    imgs = pg.eval_on_selector_all(
+        "img[data-figure]", "els => els.map(e => [e.dataset.figure, e.complete, e.naturalWidth])"
+    )
     assert imgs == [["png-trajectories", True, 400]]
     pg.click("figure[data-png='trajectories']")  # enlarges to the page's width
     assert "wide" in pg.get_attribute("figure[data-png='trajectories']", "class")
@@ -284,9 +316,13 @@ def test_load_time_at_demo_scale(browser, tmp_path):
     try:
         assert p.console_errors == [] and p.failed == [] and p.remote == []
         script_ms = float(p.attr("body", "data-script-ms"))
-        nav = p.page.evaluate("() => { const e = performance.getEntriesByType('navigation')[0]; return e.loadEventEnd || e.duration; }")
-        print(f"\nreport load ({what}, {path.stat().st_size / 1e6:.2f} MB): {p.wall_s * 1000:.0f} ms to ready, "
-              f"load event {nav:.0f} ms, script {script_ms:.0f} ms")
+        nav = p.page.evaluate(
+            "() => { const e = performance.getEntriesByType('navigation')[0]; return e.loadEventEnd || e.duration; }"
+        )
+        print(
+            f"\nreport load ({what}, {path.stat().st_size / 1e6:.2f} MB): {p.wall_s * 1000:.0f} ms to ready, "
+            f"load event {nav:.0f} ms, script {script_ms:.0f} ms"
+        )
         p.page.locator("#timeline-slider").fill("2000" if not run else "100")
         assert p.index() > 0
         if run:
@@ -391,15 +427,36 @@ def test_a_run_without_ground_truth(browser, tmp_path):
         assert "not been evaluated" in p.page.inner_text("#metrics-note")
     finally:
         p.close()
-    rel = {"n_relations": 2984, "matched": 1639, "matched_fraction": 1639 / 2984, "tolerance": 0.001, "match": "stamp",
-           "local": {"n": 1500, "trans": {"mean": 0.02, "std": 0.01, "max": 0.1},
-                     "rot_deg": {"mean": 0.5, "std": 0.2, "max": 2.0}},
-           "all": {"n": 1639, "trans": {"mean": 1.2, "std": 0.5, "max": 3.0},
-                   "rot_deg": {"mean": 3.0, "std": 1.0, "max": 9.0}}}
-    (run / "evaluation.json").write_text(json.dumps({
-        "reference": "relations", "align": "se2", "relations_file": "/data/intel.relations",
-        "relations_tolerance": 0.001, "relations_match": "stamp", "n_relations": 2984,
-        "solutions": {s: {"ate": None, "relations": rel, "completeness": 1.0, "errors": None} for s in sols}}))
+    rel = {
+        "n_relations": 2984,
+        "matched": 1639,
+        "matched_fraction": 1639 / 2984,
+        "tolerance": 0.001,
+        "match": "stamp",
+        "local": {
+            "n": 1500,
+            "trans": {"mean": 0.02, "std": 0.01, "max": 0.1},
+            "rot_deg": {"mean": 0.5, "std": 0.2, "max": 2.0},
+        },
+        "all": {
+            "n": 1639,
+            "trans": {"mean": 1.2, "std": 0.5, "max": 3.0},
+            "rot_deg": {"mean": 3.0, "std": 1.0, "max": 9.0},
+        },
+    }
+    (run / "evaluation.json").write_text(
+        json.dumps(
+            {
+                "reference": "relations",
+                "align": "se2",
+                "relations_file": "/data/intel.relations",
+                "relations_tolerance": 0.001,
+                "relations_match": "stamp",
+                "n_relations": 2984,
+                "solutions": {s: {"ate": None, "relations": rel, "completeness": 1.0, "errors": None} for s in sols},
+            }
+        )
+    )
     p = Page(browser, build_report(run, figures=False), viewport=(1280, 800))
     try:
         pg = p.page

@@ -12,20 +12,34 @@ T0 = 1000.0
 
 
 def _ev(sol: str, ts: float, te: float, sev: float, cause: str = "unexplained", **kw) -> dict:
-    e = {"id": f"{sol}-{ts}", "solution": sol, "t_start": T0 + ts, "t_end": T0 + te, "t_peak": T0 + 0.5 * (ts + te),
-         "pose": [ts, 2.0 * ts, 0.0], "severity": sev, "level": "high" if sev >= 4 else "low", "cause": cause,
-         "indicators": ["error_spike"], "detectors": ["ground-truth"], "details": {}}
+    e = {
+        "id": f"{sol}-{ts}",
+        "solution": sol,
+        "t_start": T0 + ts,
+        "t_end": T0 + te,
+        "t_peak": T0 + 0.5 * (ts + te),
+        "pose": [ts, 2.0 * ts, 0.0],
+        "severity": sev,
+        "level": "high" if sev >= 4 else "low",
+        "cause": cause,
+        "indicators": ["error_spike"],
+        "detectors": ["ground-truth"],
+        "details": {},
+    }
     e.update(kw)
     return e
 
 
 def test_events_overlapping_across_solutions_are_one_incident():
-    doc = {"events": [
-        _ev("vo-nn-at", 10.0, 12.0, 5.0, "unexplained"),
-        _ev("encoder", 11.5, 14.0, 3.0, "wall-contact", details={"axis": None}),
-        _ev("vo-plicp-at", 14.3, 15.0, 1.0, "wheel-slip"),   # within the 0.5 s gap of the encoder's window
-        _ev("vo-nn-at", 30.0, 31.0, 1.5, "degenerate-geometry", details={"axis": "x"}),
-    ], "score": None}
+    doc = {
+        "events": [
+            _ev("vo-nn-at", 10.0, 12.0, 5.0, "unexplained"),
+            _ev("encoder", 11.5, 14.0, 3.0, "wall-contact", details={"axis": None}),
+            _ev("vo-plicp-at", 14.3, 15.0, 1.0, "wheel-slip"),  # within the 0.5 s gap of the encoder's window
+            _ev("vo-nn-at", 30.0, 31.0, 1.5, "degenerate-geometry", details={"axis": "x"}),
+        ],
+        "score": None,
+    }
     inc = incidents_of(doc, t0=T0, t_end=T0 + 60.0)
     assert [i["id"] for i in inc] == ["I1", "I2"]
     a, b = inc
@@ -43,14 +57,31 @@ def test_events_overlapping_across_solutions_are_one_incident():
 
 
 def test_the_incidents_list_is_used_when_present():
-    doc = {"incidents": [{
-        "id": "I1", "t_start": T0 + 5.0, "t_end": T0 + 7.0, "t_start_rel": 5.0, "t_end_rel": 7.0, "x": 1.5, "y": -2.0,
-        "cause": "sensor-dropout", "severity": 6.5, "level": "high", "solutions": ["vo-interp-at", "vo-nn-at"],
-        "detectors": ["meta-data"], "evidence": {"valid_ratio": {"value": 0.02, "baseline": 0.9, "scale": 0.05}},
-        "stressors": ["laser_fault"],
-        "detail": [_ev("vo-interp-at", 5.0, 6.0, 6.5, "sensor-dropout"),
-                   _ev("vo-nn-at", 5.5, 7.0, 2.0, "sensor-dropout")],
-    }], "events": [_ev("vo-nn-at", 40.0, 41.0, 9.0)]}
+    doc = {
+        "incidents": [
+            {
+                "id": "I1",
+                "t_start": T0 + 5.0,
+                "t_end": T0 + 7.0,
+                "t_start_rel": 5.0,
+                "t_end_rel": 7.0,
+                "x": 1.5,
+                "y": -2.0,
+                "cause": "sensor-dropout",
+                "severity": 6.5,
+                "level": "high",
+                "solutions": ["vo-interp-at", "vo-nn-at"],
+                "detectors": ["meta-data"],
+                "evidence": {"valid_ratio": {"value": 0.02, "baseline": 0.9, "scale": 0.05}},
+                "stressors": ["laser_fault"],
+                "detail": [
+                    _ev("vo-interp-at", 5.0, 6.0, 6.5, "sensor-dropout"),
+                    _ev("vo-nn-at", 5.5, 7.0, 2.0, "sensor-dropout"),
+                ],
+            }
+        ],
+        "events": [_ev("vo-nn-at", 40.0, 41.0, 9.0)],
+    }
     (i,) = incidents_of(doc, t0=T0, t_end=T0 + 60.0)  # the events list is not read beside incidents
     assert i["id"] == "I1" and (i["x_m"], i["y_m"]) == (1.5, -2.0)
     assert i["t_start_rel"] == 5.0 and i["t_end_rel"] == 7.0 and i["t_peak_rel"] == pytest.approx(5.5)
@@ -71,8 +102,13 @@ def test_no_file_no_incidents_and_relative_stamps_are_recognised():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.sampled_from(["a", "b", "c"]), st.floats(0, 100), st.floats(0, 5),
-                          st.floats(0.1, 20)), min_size=1, max_size=25))
+@given(
+    st.lists(
+        st.tuples(st.sampled_from(["a", "b", "c"]), st.floats(0, 100), st.floats(0, 5), st.floats(0.1, 20)),
+        min_size=1,
+        max_size=25,
+    )
+)
 def test_every_event_is_in_exactly_one_incident_and_incidents_keep_apart(raw):
     events = [_ev(s, ts, ts + d, sev) for s, ts, d, sev in raw]
     inc = incidents_of({"events": events}, t0=T0, t_end=T0 + 200.0)
@@ -81,5 +117,6 @@ def test_every_event_is_in_exactly_one_incident_and_incidents_keep_apart(raw):
         assert b["t_start_rel"] > a["t_end_rel"] + 0.5 - 1e-9  # separated by more than the gap
     for i in inc:
         assert i["severity"] == max(d["severity"] for d in i["detail"])
-        assert all(i["t_start_rel"] - 1e-9 <= d["t_start_rel"] <= d["t_end_rel"] <= i["t_end_rel"] + 1e-9
-                   for d in i["detail"])
+        assert all(
+            i["t_start_rel"] - 1e-9 <= d["t_start_rel"] <= d["t_end_rel"] <= i["t_end_rel"] + 1e-9 for d in i["detail"]
+        )

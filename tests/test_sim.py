@@ -356,8 +356,22 @@ def test_cli_simulate_writes_the_file_and_refuses_bad_worlds(tmp_path):
 
     runner = CliRunner()
     out = tmp_path / "c.mcap"
-    res = runner.invoke(app, ["simulate", "--world", "corridor", "--seed", "1", "--out", str(out), "--duration", "2",
-                              "--set", "laser.noise=0.01"])
+    res = runner.invoke(
+        app,
+        [
+            "simulate",
+            "--world",
+            "corridor",
+            "--seed",
+            "1",
+            "--out",
+            str(out),
+            "--duration",
+            "2",
+            "--set",
+            "laser.noise=0.01",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert out.exists() and out.stat().st_size > 1000
     bad = tmp_path / "bad.yaml"
@@ -365,7 +379,9 @@ def test_cli_simulate_writes_the_file_and_refuses_bad_worlds(tmp_path):
     res = runner.invoke(app, ["simulate", "--world", str(bad), "--out", str(tmp_path / "x.mcap")])
     assert res.exit_code == 2
     assert "walls[0]" in res.output and "at least 2 points" in res.output
-    res = runner.invoke(app, ["simulate", "--world", "corridor", "--out", str(tmp_path / "y.mcap"), "--set", "laser.noise"])
+    res = runner.invoke(
+        app, ["simulate", "--world", "corridor", "--out", str(tmp_path / "y.mcap"), "--set", "laser.noise"]
+    )
     assert res.exit_code == 2 and "KEY=VALUE" in res.output
 
 

@@ -103,7 +103,7 @@ def test_route_starting_inside_an_obstacle():
 
 
 def test_missing_route_and_missing_name():
-    text = GOOD[: GOOD.index("route:")] + GOOD[GOOD.index("faults:"):]
+    text = GOOD[: GOOD.index("route:")] + GOOD[GOOD.index("faults:") :]
     assert "missing required key 'route'" in _bad(text)
     assert "missing required key 'name'" in _bad(GOOD.replace("name: corridor-and-room\n", ""))
 
@@ -112,7 +112,9 @@ def test_bad_values_are_named():
     msg = _bad(GOOD.replace("speed: 0.5", "speed: 3.0"))
     assert "route.speed" in msg and "0.7" in msg
     assert "route.waypoints" in _bad(GOOD.replace("waypoints: [[28, 1], [29, 10]]", "waypoints: []"))
-    msg = _bad(GOOD.replace("{cylinder: {center: [8, 1.5], radius: 0.15}}", "{cylinder: {center: [8, 1.5], radius: -1}}"))
+    msg = _bad(
+        GOOD.replace("{cylinder: {center: [8, 1.5], radius: 0.15}}", "{cylinder: {center: [8, 1.5], radius: -1}}")
+    )
     assert "obstacles[1].cylinder.radius" in msg
     msg = _bad(GOOD.replace("kind: dropout", "kind: melt"))
     assert "faults[0].kind" in msg
@@ -122,7 +124,12 @@ def test_bad_values_are_named():
     assert "movers[0]" in msg and "at least 2 points" in msg
     msg = _bad(GOOD.replace("height: 0.04", "height: 0.25"))
     assert "floor[1].bump" in msg and "climb" in msg
-    msg = _bad(GOOD.replace("{box: {center: [5, 1], size: [0.3, 0.3], yaw: 0.0}}", "{box: {center: [5, 1], size: [0.3, 0.3]}, cylinder: {center: [6, 1], radius: 0.1}}"))
+    msg = _bad(
+        GOOD.replace(
+            "{box: {center: [5, 1], size: [0.3, 0.3], yaw: 0.0}}",
+            "{box: {center: [5, 1], size: [0.3, 0.3]}, cylinder: {center: [6, 1], radius: 0.1}}",
+        )
+    )
     assert "obstacles[0]" in msg and "exactly one" in msg
 
 
@@ -171,6 +178,8 @@ def test_bad_overrides_and_arguments():
 
 
 def test_a_world_built_in_code_keeps_a_yaml_text():
-    w = World.model_validate({"name": "x", "walls": [[[0, 0], [5, 0]]], "route": {"start": [1, 1, 0], "waypoints": [[2, 2]]}})
+    w = World.model_validate(
+        {"name": "x", "walls": [[[0, 0], [5, 0]]], "route": {"start": [1, 1, 0], "waypoints": [[2, 2]]}}
+    )
     assert load_world(w) is w
     assert parse_world(w.source).model_dump() == w.model_dump()

@@ -5,89 +5,186 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from pathlib import Path
-from navscope.trajectory import Trajectory, write_tum, compose, relative
+
 from navscope.nav.run import write_table
+from navscope.trajectory import Trajectory, compose, relative, write_tum
+
 
 def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0, rate=10.0):
     rng = np.random.default_rng(seed)
-    out = Path(out); out.mkdir(parents=True, exist_ok=True)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     tf = np.arange(0, T + 1e-9, 0.02)
     v = np.full(tf.size, 0.5)
-    w = 0.15*np.sin(tf/4)
+    w = 0.15 * np.sin(tf / 4)
     blocked = (tf >= contact[0]) & (tf < contact[1]) if contact else np.zeros(tf.size, bool)
+
     def integrate(v, w, noise=0.0):
         P = np.zeros((tf.size, 3))
         for i in range(1, tf.size):
-            dt = tf[i]-tf[i-1]
-            inc = np.array([v[i]*dt*(1+noise*rng.normal()), 0, w[i]*dt*(1+noise*rng.normal())])
-            P[i] = compose(P[i-1], inc)
+            dt = tf[i] - tf[i - 1]
+            inc = np.array([v[i] * dt * (1 + noise * rng.normal()), 0, w[i] * dt * (1 + noise * rng.normal())])
+            P[i] = compose(P[i - 1], inc)
         return P
+
     G = integrate(np.where(blocked, 0, v), np.where(blocked, 0, w))
-    E = integrate(v*1.02, w*1.03, 0.01)
-    I = integrate(np.where(blocked, 0, v)*0.99, np.where(blocked, 0, w), 0.03)
-    ts = np.arange(0.004, T-0.01, 1/rate)
-    gt = Trajectory(tf, G); 
+    E = integrate(v * 1.02, w * 1.03, 0.01)
+    I = integrate(np.where(blocked, 0, v) * 0.99, np.where(blocked, 0, w), 0.03)
+    ts = np.arange(0.004, T - 0.01, 1 / rate)
+    gt = Trajectory(tf, G)
     Gs = gt.interpolate(ts)
     inc_true = relative(Gs[:-1], Gs[1:])
     vo_inc = inc_true + rng.normal(0, [0.002, 0.002, 0.001], inc_true.shape)
     n = ts.size - 1
-    cond = rng.uniform(3, 8, n); eig0 = rng.uniform(20, 40, n); nval = rng.integers(150, 170, n).astype(float)
-    npts = np.full(n, 175.0); rej = rng.uniform(0.02, 0.06, n); res = rng.uniform(0.008, 0.012, n)
-    reason = np.array(["converged"]*n, dtype=object); wwx = np.ones(n); wwy = np.zeros(n); wth = np.zeros(n)
+    cond = rng.uniform(3, 8, n)
+    eig0 = rng.uniform(20, 40, n)
+    nval = rng.integers(150, 170, n).astype(float)
+    npts = np.full(n, 175.0)
+    rej = rng.uniform(0.02, 0.06, n)
+    res = rng.uniform(0.008, 0.012, n)
+    reason = np.array(["converged"] * n, dtype=object)
+    wwx = np.ones(n)
+    wwy = np.zeros(n)
+    wth = np.zeros(n)
     if degen:
         m = (ts[1:] >= degen[0]) & (ts[1:] < degen[1])
-        cond[m] = 5000; eig0[m] = 0.01; wwx[m] = np.cos(0.3); wwy[m] = np.sin(0.3)
+        cond[m] = 5000
+        eig0[m] = 0.01
+        wwx[m] = np.cos(0.3)
+        wwy[m] = np.sin(0.3)
         vo_inc[m, 0] += 0.02
     if dropout:
         m = (ts[1:] >= dropout[0]) & (ts[1:] < dropout[1])
-        npts[m] = 3; nval[m] = 0; reason[m] = "too_few_correspondences"; 
+        npts[m] = 3
+        nval[m] = 0
+        reason[m] = "too_few_correspondences"
     # encoder guess at scan pairs
-    Et = Trajectory(tf, E).interpolate(ts); enc_inc = relative(Et[:-1], Et[1:])
+    Et = Trajectory(tf, E).interpolate(ts)
+    enc_inc = relative(Et[:-1], Et[1:])
     if dropout:
         vo_inc[m] = enc_inc[m]
-    V = np.zeros((ts.size, 3)); V[0] = Gs[0]
-    for k in range(n): V[k+1] = compose(V[k], vo_inc[k])
-    diag = dict(pair=np.arange(1, n+1), converged=reason=="converged", reason=reason.astype(str), iterations=np.full(n, 8),
-                n_points=npts, n_candidates=npts, n_valid=nval, valid_ratio=nval/np.maximum(npts,1), rejection_ratio=rej,
-                residual=res, dmax=np.full(n,0.1), eig0=eig0, eig1=eig0*2, eig2=eig0*cond, condition=cond,
-                weak_x=wwx, weak_y=wwy, weak_theta=wth, dx=vo_inc[:,0], dy=vo_inc[:,1], dtheta=vo_inc[:,2],
-                guess_dx=enc_inc[:,0], guess_dy=enc_inc[:,1], guess_dtheta=enc_inc[:,2], t=ts[1:], t_prev=ts[:-1],
-                weak_world_x=wwx, weak_world_y=wwy)
-    (out/"diagnostics").mkdir(exist_ok=True)
-    write_table(diag, out/"diagnostics"/"vo-interp-at.parquet")
-    for name, tr in (("ground-truth", gt), ("encoder", Trajectory(tf, E)), ("ins", Trajectory(tf, I)), ("vo-interp-at", Trajectory(ts, V))):
-        write_tum(tr, out/"trajectories"/f"{name}.tum")
+    V = np.zeros((ts.size, 3))
+    V[0] = Gs[0]
+    for k in range(n):
+        V[k + 1] = compose(V[k], vo_inc[k])
+    diag = dict(
+        pair=np.arange(1, n + 1),
+        converged=reason == "converged",
+        reason=reason.astype(str),
+        iterations=np.full(n, 8),
+        n_points=npts,
+        n_candidates=npts,
+        n_valid=nval,
+        valid_ratio=nval / np.maximum(npts, 1),
+        rejection_ratio=rej,
+        residual=res,
+        dmax=np.full(n, 0.1),
+        eig0=eig0,
+        eig1=eig0 * 2,
+        eig2=eig0 * cond,
+        condition=cond,
+        weak_x=wwx,
+        weak_y=wwy,
+        weak_theta=wth,
+        dx=vo_inc[:, 0],
+        dy=vo_inc[:, 1],
+        dtheta=vo_inc[:, 2],
+        guess_dx=enc_inc[:, 0],
+        guess_dy=enc_inc[:, 1],
+        guess_dtheta=enc_inc[:, 2],
+        t=ts[1:],
+        t_prev=ts[:-1],
+        weak_world_x=wwx,
+        weak_world_y=wwy,
+    )
+    (out / "diagnostics").mkdir(exist_ok=True)
+    write_table(diag, out / "diagnostics" / "vo-interp-at.parquet")
+    for name, tr in (
+        ("ground-truth", gt),
+        ("encoder", Trajectory(tf, E)),
+        ("ins", Trajectory(tf, I)),
+        ("vo-interp-at", Trajectory(ts, V)),
+    ):
+        write_tum(tr, out / "trajectories" / f"{name}.tum")
     ranges = np.round(5.0 + rng.normal(0, 0.005, (ts.size, 181)), 2).astype(np.float32)
     if dropout:
         ranges[(ts >= dropout[0]) & (ts < dropout[1])] = 20.0
-    np.savez_compressed(out/"scans.npz", t=ts, ranges=ranges, angle_min=-np.pi/2, angle_increment=np.pi/180, range_min=0.02, range_max=20.0)
+    np.savez_compressed(
+        out / "scans.npz",
+        t=ts,
+        ranges=ranges,
+        angle_min=-np.pi / 2,
+        angle_increment=np.pi / 180,
+        range_min=0.02,
+        range_max=20.0,
+    )
     events = []
-    if contact: events.append(dict(kind="contact", t_start=contact[0], t_end=contact[1], pose=[0,0,0], magnitude=1.0, detail={}))
-    if dropout: events.append(dict(kind="laser_fault", t_start=dropout[0], t_end=dropout[1], pose=[0,0,0], magnitude=1.0, detail={"fault":"dropout"}))
-    run = dict(dataset=None, dataset_format="memory", world_name="test", seed=seed, has_ground_truth=True,
-               solutions=["ground-truth","encoder","ins","vo-interp-at"], config={}, versions={}, timings={},
-               laser_mount=[0.1,0,0], events=events, t0=float(ts[0]))
-    (out/"run.json").write_text(json.dumps(run))
-    (out/"evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
+    if contact:
+        events.append(
+            dict(kind="contact", t_start=contact[0], t_end=contact[1], pose=[0, 0, 0], magnitude=1.0, detail={})
+        )
+    if dropout:
+        events.append(
+            dict(
+                kind="laser_fault",
+                t_start=dropout[0],
+                t_end=dropout[1],
+                pose=[0, 0, 0],
+                magnitude=1.0,
+                detail={"fault": "dropout"},
+            )
+        )
+    run = dict(
+        dataset=None,
+        dataset_format="memory",
+        world_name="test",
+        seed=seed,
+        has_ground_truth=True,
+        solutions=["ground-truth", "encoder", "ins", "vo-interp-at"],
+        config={},
+        versions={},
+        timings={},
+        laser_mount=[0.1, 0, 0],
+        events=events,
+        t0=float(ts[0]),
+    )
+    (out / "run.json").write_text(json.dumps(run))
+    (out / "evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
     return out
 
+
+from navscope.dataset import Event
 from navscope.singularity import CAUSES, SingularityMonitor, detect_run
 from navscope.singularity._common import axis_name, mean_axis
 from navscope.singularity._rundir import load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.meta import monitor_inputs
-from navscope.dataset import Event
 from navscope.singularity.score import score_events
 
 VO = "vo-interp-at"
 
 
-INCIDENT_KEYS = {"id", "t_start", "t_end", "t_start_rel", "t_end_rel", "x", "y", "cause", "severity", "level", "solutions",
-                 "detectors", "evidence", "stressors", "detail"}
+INCIDENT_KEYS = {
+    "id",
+    "t_start",
+    "t_end",
+    "t_start_rel",
+    "t_end_rel",
+    "x",
+    "y",
+    "cause",
+    "severity",
+    "level",
+    "solutions",
+    "detectors",
+    "evidence",
+    "stressors",
+    "detail",
+}
 
 
 def _check_schema(res):
@@ -108,8 +205,20 @@ def _check_schema(res):
             assert set(v) == {"value", "baseline", "scale"}
     assert sum(len(i["detail"]) for i in res["incidents"]) == len(res["events"])
     for e in res["events"]:
-        for k in ("id", "solution", "t_start", "t_end", "t_peak", "pose", "severity", "level", "indicators", "cause",
-                  "detectors", "details"):
+        for k in (
+            "id",
+            "solution",
+            "t_start",
+            "t_end",
+            "t_peak",
+            "pose",
+            "severity",
+            "level",
+            "indicators",
+            "cause",
+            "detectors",
+            "details",
+        ):
             assert k in e, k
         assert e["t_start"] <= e["t_peak"] + 1e-9 and e["t_peak"] <= e["t_end"] + 1e-9
         assert e["severity"] >= 0 and e["level"] in ("low", "medium", "high")
@@ -155,6 +264,7 @@ def test_wheel_slip_when_vo_moves(tmp_path):
     # the encoder over-reports motion by 60 % for 2 s while VO and INS agree: slip, not contact
     run = make_run(tmp_path / "r", contact=None)
     from navscope.trajectory import read_tum
+
     enc = read_tum(run / "trajectories" / "encoder.tum")
     inc = enc.increments()
     m = (enc.t[1:] >= 8) & (enc.t[1:] < 10)
@@ -213,9 +323,21 @@ def test_monitor_streaming_without_encoder_or_ins():
     out = []
     for k in range(60):
         bad = 30 <= k < 33
-        row = {"t": 0.1 * (k + 1), "t_prev": 0.1 * k, "n_points": 3 if bad else 170, "n_valid": 0 if bad else 150,
-               "valid_ratio": 0.0 if bad else 0.88, "rejection_ratio": 0.04, "residual": 0.01, "condition": 4.0,
-               "eig0": 30.0, "reason": "too_few_correspondences" if bad else "converged", "dx": 0.05, "dy": 0.0, "dtheta": 0.0}
+        row = {
+            "t": 0.1 * (k + 1),
+            "t_prev": 0.1 * k,
+            "n_points": 3 if bad else 170,
+            "n_valid": 0 if bad else 150,
+            "valid_ratio": 0.0 if bad else 0.88,
+            "rejection_ratio": 0.04,
+            "residual": 0.01,
+            "condition": 4.0,
+            "eig0": 30.0,
+            "reason": "too_few_correspondences" if bad else "converged",
+            "dx": 0.05,
+            "dy": 0.0,
+            "dtheta": 0.0,
+        }
         out += mon.update(row, valid_fraction=0.02 if bad else 0.95)
         if bad:
             assert "sensor-dropout" in mon.last.fired("vo")
@@ -233,10 +355,29 @@ def test_axis_names():
 
 
 def test_fuse_merges_overlapping_windows():
-    a = {"solution": "encoder", "t_start": 1.0, "t_end": 3.0, "t_peak": 2.0, "pose": [0, 0, 0], "severity": 2.0, "level": "medium",
-         "indicators": ["error-step"], "cause": "wall-contact", "detectors": ["ground-truth"], "details": {"cause_votes": {"wall-contact": 2}}}
-    b = dict(a, t_start=2.5, t_end=4.0, t_peak=3.5, severity=5.0, indicators=["blocked"], detectors=["meta-data"],
-             details={"cause_votes": {"wall-contact": 4}})
+    a = {
+        "solution": "encoder",
+        "t_start": 1.0,
+        "t_end": 3.0,
+        "t_peak": 2.0,
+        "pose": [0, 0, 0],
+        "severity": 2.0,
+        "level": "medium",
+        "indicators": ["error-step"],
+        "cause": "wall-contact",
+        "detectors": ["ground-truth"],
+        "details": {"cause_votes": {"wall-contact": 2}},
+    }
+    b = dict(
+        a,
+        t_start=2.5,
+        t_end=4.0,
+        t_peak=3.5,
+        severity=5.0,
+        indicators=["blocked"],
+        detectors=["meta-data"],
+        details={"cause_votes": {"wall-contact": 4}},
+    )
     c = dict(a, t_start=10.0, t_end=11.0, solution="encoder")
     d = dict(a, solution="ins")
     out = fuse([a, b, c, d])
@@ -254,7 +395,13 @@ def test_score_counts_false_positives_and_misses():
         {"solution": "encoder", "t_start": 10.3, "t_end": 12.5, "cause": "wall-contact", "detectors": ["ground-truth"]},
         {"solution": "encoder", "t_start": 70.0, "t_end": 71.0, "cause": "wheel-slip", "detectors": ["ground-truth"]},
         {"solution": "vo-nn-at", "t_start": 50.1, "t_end": 50.9, "cause": "wheel-slip", "detectors": ["meta-data"]},
-        {"solution": "vo-nn-at", "t_start": 80.0, "t_end": 90.0, "cause": "degenerate-geometry", "detectors": ["meta-data"]},
+        {
+            "solution": "vo-nn-at",
+            "t_start": 80.0,
+            "t_end": 90.0,
+            "cause": "degenerate-geometry",
+            "detectors": ["meta-data"],
+        },
     ]
     sc = score_events(det, evs, ["ground-truth", "encoder", "vo-nn-at"])
     g = sc["detectors"]["ground-truth"]["solutions"]["encoder"]
@@ -267,11 +414,15 @@ def test_score_counts_false_positives_and_misses():
 
 def test_cli_singularities(tmp_path):
     run = make_run(tmp_path / "r", contact=(12.0, 14.0))
-    out = subprocess.run([sys.executable, "-m", "navscope.cli", "singularities", str(run), "--score"], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "singularities", str(run), "--score"], capture_output=True, text=True
+    )
     assert out.returncode == 0, out.stderr
     assert "wall-contact" in out.stdout
     assert json.loads((run / "singularities.json").read_text())["score"] is not None
-    out = subprocess.run([sys.executable, "-m", "navscope.cli", "singularities", str(tmp_path / "nope")], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "singularities", str(tmp_path / "nope")], capture_output=True, text=True
+    )
     assert out.returncode == 2 and "run.json" in out.stderr
 
 
@@ -288,7 +439,7 @@ def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
 
     def has_colour(path, hex_colour, alpha):
         img = mpimg.imread(path)[..., :3]
-        rgb = np.array([int(hex_colour[i:i + 2], 16) / 255 for i in (1, 3, 5)])
+        rgb = np.array([int(hex_colour[i : i + 2], 16) / 255 for i in (1, 3, 5)])
         want = alpha * rgb + (1 - alpha) * np.ones(3)  # shaded over a white axes background
         return bool((np.abs(img - want).max(axis=-1) < 0.03).sum() > 200)
 
@@ -300,8 +451,8 @@ def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
 
 
 def test_relations_stand_in_for_ground_truth(tmp_path):
-    from navscope.trajectory import read_tum, relative
     from navscope.io.relations import Relations
+    from navscope.trajectory import read_tum, relative
 
     run = make_run(tmp_path / "r", contact=(12.0, 14.0))
     gt = read_tum(run / "trajectories" / "ground-truth.tum")
@@ -359,7 +510,7 @@ def _biased_matcher_pair(seed: int):
     k = 0
     while k < n - 1:
         ln = int(rng.integers(20, 40))
-        bias[k:k + ln] = rng.laplace(0.0, 0.06)
+        bias[k : k + ln] = rng.laplace(0.0, 0.06)
         k += ln
     ey = (bias + rng.normal(0.0, 0.05, n - 1)) * (0.02 + v * dt)
     ey[(t[1:] >= 80.0) & (t[1:] < 83.0)] += 0.6 * (0.02 + v * dt)
@@ -375,8 +526,8 @@ def _biased_matcher_pair(seed: int):
 
 
 def test_tail_scale_agrees_with_mad_on_gaussian_and_sees_heavy_tails():
-    from navscope.singularity.gt import tail_scale
     from navscope.singularity._common import robust_center_scale
+    from navscope.singularity.gt import tail_scale
 
     rng = np.random.default_rng(3)
     g = rng.normal(0.0, 1.0, 20000)
@@ -395,8 +546,11 @@ def test_drift_rate_change_stands_out_of_the_solutions_own_wobble():
         for q in wobble:
             ev, _ = detect_gt(est, gt, "vo-x", params=GtParams(tail_q=q))
             assert any(e["t_start"] <= 83.0 and e["t_end"] >= 80.0 for e in ev)  # the real drift, always found
-            wobble[q] += sum(1 for e in ev if "drift-rate-change" in e["indicators"]
-                             and not (e["t_start"] <= 83.0 and e["t_end"] >= 80.0))
+            wobble[q] += sum(
+                1
+                for e in ev
+                if "drift-rate-change" in e["indicators"] and not (e["t_start"] <= 83.0 and e["t_end"] >= 80.0)
+            )
     # with the MAD alone the matcher's everyday level changes read as drift-rate changes; against the tails
     # of its own drift rate they do not
     assert wobble[0.0] >= 4 and wobble[0.95] <= wobble[0.0] // 3

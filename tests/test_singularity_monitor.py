@@ -10,27 +10,30 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from navscope.nav.run import write_table
 from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._common import robust_center_scale
 from navscope.singularity._rundir import load_run
 from navscope.singularity._window import RateWindow, Window, batch_stats
 from navscope.singularity.meta import detect_meta, monitor_inputs
 from navscope.trajectory import Trajectory, compose, write_tum
-from navscope.nav.run import write_table
-
 from test_singularity import make_run
 
 VO = "vo-interp-at"
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False, width=32), min_size=1, max_size=80),
-       st.integers(1, 40), st.floats(0.0, 2.0), st.sampled_from([0.0, 0.9, 0.95]))
+@given(
+    st.lists(st.floats(-1e3, 1e3, allow_nan=False, width=32), min_size=1, max_size=80),
+    st.integers(1, 40),
+    st.floats(0.0, 2.0),
+    st.sampled_from([0.0, 0.9, 0.95]),
+)
 def test_window_median_and_sigma_equal_the_batch_statistics(xs, n, floor, q):
     w = Window(n, tail_q=q)
     for k, x in enumerate(xs):
         w.add(float(x))
-        last = np.asarray(xs[max(0, k + 1 - n):k + 1], dtype=float)
+        last = np.asarray(xs[max(0, k + 1 - n) : k + 1], dtype=float)
         med, sig, cnt = w.stats(floor)
         m2, s2 = batch_stats(last, floor, q)
         assert cnt == last.size
@@ -48,7 +51,7 @@ def test_a_refreshed_sigma_is_exact_every_refresh_values():
     for k, x in enumerate(xs):
         w.add(float(x))
         m, s, _ = w.stats()
-        m2, s2 = batch_stats(xs[max(0, k - 29):k + 1])
+        m2, s2 = batch_stats(xs[max(0, k - 29) : k + 1])
         assert m == pytest.approx(m2)  # the median is exact on every value
         if k % 5 == 0:  # `refresh` values after the last computation: afresh
             assert s == pytest.approx(s2)
@@ -105,8 +108,18 @@ def _feed(mon, n, vo, enc, ins=None, t0=0.0):
     out = []
     for k in range(n):
         t = t0 + 0.1 * (k + 1)
-        row = {"t": t, "t_prev": t - 0.1, "n_points": 170, "n_valid": 150, "valid_ratio": 0.88, "rejection_ratio": 0.04,
-               "residual": 0.01, "condition": 4.0, "eig0": 30.0, "reason": "converged"}
+        row = {
+            "t": t,
+            "t_prev": t - 0.1,
+            "n_points": 170,
+            "n_valid": 150,
+            "valid_ratio": 0.88,
+            "rejection_ratio": 0.04,
+            "residual": 0.01,
+            "condition": 4.0,
+            "eig0": 30.0,
+            "reason": "converged",
+        }
         v, e = vo(k), enc(k)
         out += mon.update(row, encoder_inc=e, ins_inc=None if ins is None else ins(k), vo_inc=v)
     return out
@@ -165,21 +178,52 @@ def _stall_run(out, stall=(10.0, 11.0), T=20.0):
     V = np.zeros((ts.size, 3))
     for k in range(n):
         V[k + 1] = compose(V[k], vo[k])
-    diag = dict(t=ts[1:], t_prev=ts[:-1], n_points=np.full(n, 175.0), n_valid=np.full(n, 160.0),
-                valid_ratio=np.full(n, 0.9), rejection_ratio=rng.uniform(0.02, 0.06, n),
-                residual=rng.uniform(0.008, 0.012, n),
-                reason=np.array(["converged"] * n), eig0=np.full(n, 30.0), condition=rng.uniform(3, 8, n),
-                weak_world_x=np.ones(n), weak_world_y=np.zeros(n), weak_theta=np.zeros(n),
-                dx=vo[:, 0], dy=vo[:, 1], dtheta=vo[:, 2])
+    diag = dict(
+        t=ts[1:],
+        t_prev=ts[:-1],
+        n_points=np.full(n, 175.0),
+        n_valid=np.full(n, 160.0),
+        valid_ratio=np.full(n, 0.9),
+        rejection_ratio=rng.uniform(0.02, 0.06, n),
+        residual=rng.uniform(0.008, 0.012, n),
+        reason=np.array(["converged"] * n),
+        eig0=np.full(n, 30.0),
+        condition=rng.uniform(3, 8, n),
+        weak_world_x=np.ones(n),
+        weak_world_y=np.zeros(n),
+        weak_theta=np.zeros(n),
+        dx=vo[:, 0],
+        dy=vo[:, 1],
+        dtheta=vo[:, 2],
+    )
     (out / "diagnostics").mkdir(exist_ok=True)
     write_table(diag, out / "diagnostics" / f"{VO}.parquet")
     for name, tr in (("ground-truth", gt), ("encoder", enc), (VO, Trajectory(ts, V))):
         write_tum(tr, out / "trajectories" / f"{name}.tum")
-    events = [dict(kind="odom_stall", t_start=stall[0], t_end=stall[1], pose=[0, 0, 0], magnitude=0.0,
-                   detail={"samples": int(frozen.sum())})]
-    run = dict(dataset=None, dataset_format="memory", world_name="test", seed=0, has_ground_truth=True,
-               solutions=["ground-truth", "encoder", VO], config={}, versions={}, timings={}, laser_mount=[0, 0, 0],
-               events=events, t0=0.0)
+    events = [
+        dict(
+            kind="odom_stall",
+            t_start=stall[0],
+            t_end=stall[1],
+            pose=[0, 0, 0],
+            magnitude=0.0,
+            detail={"samples": int(frozen.sum())},
+        )
+    ]
+    run = dict(
+        dataset=None,
+        dataset_format="memory",
+        world_name="test",
+        seed=0,
+        has_ground_truth=True,
+        solutions=["ground-truth", "encoder", VO],
+        config={},
+        versions={},
+        timings={},
+        laser_mount=[0, 0, 0],
+        events=events,
+        t0=0.0,
+    )
     (out / "run.json").write_text(json.dumps(run))
     (out / "evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
     return out

@@ -12,7 +12,9 @@ import pytest
 from navscope.errors import ConfigError
 from navscope.singularity.spec import check_expectation, load_spec, run_spec
 
-SPECS = sorted(p.name for p in resources.files("navscope.singularity").joinpath("specs").iterdir() if p.name.endswith(".yaml"))
+SPECS = sorted(
+    p.name for p in resources.files("navscope.singularity").joinpath("specs").iterdir() if p.name.endswith(".yaml")
+)
 
 
 def _spec_path(name: str) -> Path:
@@ -34,11 +36,15 @@ def test_shipped_spec_holds(name, tmp_path):
 
 def test_cli_test_exit_codes(tmp_path):
     good = tmp_path / "good.yaml"
-    good.write_text("world: box-room\nseed: 0\nduration: 8\nsolutions: [ground-truth, encoder, vo-interp-at]\n"
-                    "expect:\n  - {solution: vo-interp-at, cause: degenerate-geometry, present: false}\n")
+    good.write_text(
+        "world: box-room\nseed: 0\nduration: 8\nsolutions: [ground-truth, encoder, vo-interp-at]\n"
+        "expect:\n  - {solution: vo-interp-at, cause: degenerate-geometry, present: false}\n"
+    )
     bad = tmp_path / "bad.yaml"
-    bad.write_text("world: box-room\nseed: 0\nduration: 8\nsolutions: [ground-truth, encoder, vo-interp-at]\n"
-                   "expect:\n  - {description: a wall contact that never happens, solution: encoder, cause: wall-contact}\n")
+    bad.write_text(
+        "world: box-room\nseed: 0\nduration: 8\nsolutions: [ground-truth, encoder, vo-interp-at]\n"
+        "expect:\n  - {description: a wall contact that never happens, solution: encoder, cause: wall-contact}\n"
+    )
     r = subprocess.run([sys.executable, "-m", "navscope.cli", "test", str(good)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "pass" in r.stdout
@@ -65,8 +71,19 @@ def test_bad_specs_are_named(tmp_path):
 
 
 def test_check_expectation_filters():
-    evs = [{"id": "S001", "solution": "vo-interp-at", "t_start": 5.0, "t_end": 9.0, "cause": "degenerate-geometry",
-            "detectors": ["meta-data"], "indicators": ["degenerate-geometry"], "severity": 3.0, "details": {"axis": "x"}}]
+    evs = [
+        {
+            "id": "S001",
+            "solution": "vo-interp-at",
+            "t_start": 5.0,
+            "t_end": 9.0,
+            "cause": "degenerate-geometry",
+            "detectors": ["meta-data"],
+            "indicators": ["degenerate-geometry"],
+            "severity": 3.0,
+            "details": {"axis": "x"},
+        }
+    ]
     assert check_expectation({"solution": "vo-*", "cause": "degenerate-geometry", "axis": "x"}, evs)[0]
     assert not check_expectation({"solution": "vo-*", "cause": "degenerate-geometry", "axis": "y"}, evs)[0]
     assert not check_expectation({"solution": "vo-interp-at", "between": [10, 20]}, evs)[0]

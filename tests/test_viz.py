@@ -46,8 +46,10 @@ def test_scans_at_true_poses_lie_on_the_walls(room, tmp_path):
 
 
 def test_world_geometry_reads_walls_and_obstacles():
-    text = ("name: w\nwalls:\n  - [[0, 0], [4, 0], [4, 3]]\nobstacles:\n"
-            "  - {box: {center: [1, 1], size: [0.4, 0.2], yaw: 0.0}}\n  - {cylinder: {center: [2, 2], radius: 0.5}}\n")
+    text = (
+        "name: w\nwalls:\n  - [[0, 0], [4, 0], [4, 3]]\nobstacles:\n"
+        "  - {box: {center: [1, 1], size: [0.4, 0.2], yaw: 0.0}}\n  - {cylinder: {center: [2, 2], radius: 0.5}}\n"
+    )
     g = world_geometry(text)
     assert len(g["walls"]) == 1 and g["walls"][0].shape == (3, 2)
     box, cyl = g["obstacles"]

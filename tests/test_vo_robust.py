@@ -29,8 +29,17 @@ def test_one_set_of_defaults_for_the_api_and_the_cli():
     assert VARIANT_DEFAULTS["interp-dist"]["dmax"] == 0.1
 
 
-@pytest.mark.parametrize("name,value", [("guess_policy", "imu"), ("sweeps", 0), ("min_valid_ratio", 1.5),
-                                        ("max_condition", 0.5), ("inlier_radius", 0.0), ("hypothesis_t", -1.0)])
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("guess_policy", "imu"),
+        ("sweeps", 0),
+        ("min_valid_ratio", 1.5),
+        ("max_condition", 0.5),
+        ("inlier_radius", 0.0),
+        ("hypothesis_t", -1.0),
+    ],
+)
 def test_new_parameters_are_checked(name, value):
     with pytest.raises(ConfigError, match=name):
         IcpParams.make(**{name: value})
@@ -49,8 +58,17 @@ def test_degenerate_input_never_converges():
 
 def _room_scans(n: int = 8, turn: float = 0.06) -> tuple[list[np.ndarray], np.ndarray]:
     """Ray-cast 181-beam scans of a 9 x 6 m room with a box, along a turning path; (scans, true increments)."""
-    segs = [((0, 0), (9, 0)), ((9, 0), (9, 6)), ((9, 6), (0, 6)), ((0, 6), (0, 0)),
-            ((5, 1), (6, 1)), ((6, 1), (6, 2)), ((6, 2), (5, 2)), ((5, 2), (5, 1)), ((1, 1), (2.5, 0.4))]
+    segs = [
+        ((0, 0), (9, 0)),
+        ((9, 0), (9, 6)),
+        ((9, 6), (0, 6)),
+        ((0, 6), (0, 0)),
+        ((5, 1), (6, 1)),
+        ((6, 1), (6, 2)),
+        ((6, 2), (5, 2)),
+        ((5, 2), (5, 1)),
+        ((1, 1), (2.5, 0.4)),
+    ]
     a = np.radians(np.arange(-90, 91, 1.0))
     poses = [np.array([3.0, 3.0, 0.2])]
     for _ in range(n - 1):
@@ -158,10 +176,15 @@ def test_plain_worlds_keep_their_behaviour():
     assert not estimate_interlace(ds)["interlaced"]
 
 
-@pytest.mark.parametrize("quirks,key", [({"odometry": {"latency": -0.1}}, "latency"),
-                                        ({"odometry": {"stall_every": 5.0}}, "stall_samples"),
-                                        ({"laser": {"interlace": 0.5}}, "interlace"),
-                                        ({"laser": {"sweeps": 2}}, "sweeps")])
+@pytest.mark.parametrize(
+    "quirks,key",
+    [
+        ({"odometry": {"latency": -0.1}}, "latency"),
+        ({"odometry": {"stall_every": 5.0}}, "stall_samples"),
+        ({"laser": {"interlace": 0.5}}, "interlace"),
+        ({"laser": {"sweeps": 2}}, "sweeps"),
+    ],
+)
 def test_bad_quirks_are_refused(quirks, key):
     import yaml
 

@@ -89,13 +89,43 @@ def test_a_generated_benign_world_drives_without_contact():
 
 def test_cli_world_generate(tmp_path):
     out = tmp_path / "w.yaml"
-    r = subprocess.run([sys.executable, "-m", "navscope.cli", "world", "generate", "--seed", "3", "--kind", "warehouse",
-                        "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "navscope.cli",
+            "world",
+            "generate",
+            "--seed",
+            "3",
+            "--kind",
+            "warehouse",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == str(out)
     assert load_world(out).name == "gen-warehouse-3"
     assert out.read_text() == generate_world(3, "warehouse").text
-    r = subprocess.run([sys.executable, "-m", "navscope.cli", "world", "generate", "--seed", "3", "--kind", "castle",
-                        "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "navscope.cli",
+            "world",
+            "generate",
+            "--seed",
+            "3",
+            "--kind",
+            "castle",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and "unknown kind" in r.stderr
     assert write_world(tmp_path / "x.yaml", 0, "maze").is_file()

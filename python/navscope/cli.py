@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 from rich.console import Console
@@ -16,6 +15,7 @@ from typer.core import TyperGroup
 
 from navscope import __version__
 from navscope.errors import NavscopeError
+
 
 def _quiet_flags(cmd):  # type: ignore[no-untyped-def]
     """On/off flags take no value: their help shows no type (typer >= 0.29 prints ``<bool>`` on each).
@@ -74,7 +74,9 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
 ) -> None:
     """navscope: a testbed for navigation solutions and their performance singularities."""
 
@@ -108,10 +110,14 @@ def simulate(
     world: str = typer.Option(..., "--world", help="A built-in world name or a world YAML file."),
     seed: int = typer.Option(0, "--seed", help="Random seed (same world + seed = same dataset, bit for bit)."),
     out: Path = typer.Option(..., "--out", help="Output dataset (.mcap)."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Simulated seconds (default: until the route ends)."),
+    duration: float | None = typer.Option(
+        None, "--duration", help="Simulated seconds (default: until the route ends)."
+    ),
     rate_laser: float = typer.Option(10.0, "--rate-laser", help="Laser rate in Hz."),
-    sets: List[str] = typer.Option(
-        [], "--set", help="KEY=VALUE parameter override: laser.noise, laser.rate, drive.speed, floor.friction, ins.sigma, encoders.scale_error, encoders.track_error, encoders.diameter_ratio, operator.variability (see navscope.sim.OVERRIDE_KEYS)."
+    sets: list[str] = typer.Option(
+        [],
+        "--set",
+        help="KEY=VALUE parameter override: laser.noise, laser.rate, drive.speed, floor.friction, ins.sigma, encoders.scale_error, encoders.track_error, encoders.diameter_ratio, operator.variability (see navscope.sim.OVERRIDE_KEYS).",
     ),
 ) -> None:
     """Simulate a world with the physics testbed and write a reference dataset.
@@ -129,7 +135,13 @@ def simulate(
                 raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
             overrides[key.strip()] = value.strip()
         path = simulate_to_file(
-            world, seed=seed, out=out, duration=duration, rate_laser=rate_laser, progress=True, overrides=overrides or None
+            world,
+            seed=seed,
+            out=out,
+            duration=duration,
+            rate_laser=rate_laser,
+            progress=True,
+            overrides=overrides or None,
         )
     except _ERRORS as exc:
         _fail(exc)
@@ -167,7 +179,11 @@ def world_generate(
 def info(
     dataset: Path = typer.Argument(..., help="A dataset: .mcap, ROS 1 .bag, ROS 2 bag folder, CARMEN .clf/.log(.gz)."),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
-    topic: List[str] = typer.Option([], "--topic", help="STREAM=TOPIC (streams: scans, odom, wheels, imu, ins, ground_truth) or a bare topic; CARMEN: scans=RLASER."),
+    topic: list[str] = typer.Option(
+        [],
+        "--topic",
+        help="STREAM=TOPIC (streams: scans, odom, wheels, imu, ins, ground_truth) or a bare topic; CARMEN: scans=RLASER.",
+    ),
 ) -> None:
     """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
     try:
@@ -181,9 +197,11 @@ def info(
 @app.command()
 def convert(
     src: Path = typer.Argument(..., help="Input dataset."),
-    dst: Path = typer.Argument(..., help="Output: .mcap, .clf (CARMEN), .tum / .kitti (trajectory), or a ROS 2 bag folder."),
+    dst: Path = typer.Argument(
+        ..., help="Output: .mcap, .clf (CARMEN), .tum / .kitti (trajectory), or a ROS 2 bag folder."
+    ),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
-    topic: List[str] = typer.Option([], "--topic", help="STREAM=TOPIC or a bare topic, to choose the input's topics."),
+    topic: list[str] = typer.Option([], "--topic", help="STREAM=TOPIC or a bare topic, to choose the input's topics."),
 ) -> None:
     """Convert a dataset between formats."""
     try:
@@ -202,19 +220,28 @@ def convert(
 def run(
     dataset: Path = typer.Argument(..., help="The dataset to run the solutions on."),
     out: Path = typer.Option(..., "--out", help="The run directory to write."),
-    solutions: Optional[str] = typer.Option(
-        None, "--solutions",
+    solutions: str | None = typer.Option(
+        None,
+        "--solutions",
         help="Comma-separated solution names: ground-truth, encoder, ins, vo-nn-at, vo-nn-dist, vo-interp-at, "
         "vo-interp-dist, vo-plicp-at (also vo-plicp-dist) and installed plug-ins (default: all that apply). "
-        "ground-truth is always kept where the dataset has it: it is the reference of evaluate and singularities."),
-    config: Optional[Path] = typer.Option(
-        None, "--config", help="A YAML file: 'vo:' and 'vo-<variant>:' IcpParams overrides, plug-in sections."),
-    guess: str = typer.Option("robust", "--guess", help="VO first guess per step: robust (the encoder, checked "
-                              "against constant velocity), encoder, constant-velocity or none."),
-    imports: List[str] = typer.Option(
-        [], "--import",
+        "ground-truth is always kept where the dataset has it: it is the reference of evaluate and singularities.",
+    ),
+    config: Path | None = typer.Option(
+        None, "--config", help="A YAML file: 'vo:' and 'vo-<variant>:' IcpParams overrides, plug-in sections."
+    ),
+    guess: str = typer.Option(
+        "robust",
+        "--guess",
+        help="VO first guess per step: robust (the encoder, checked "
+        "against constant velocity), encoder, constant-velocity or none.",
+    ),
+    imports: list[str] = typer.Option(
+        [],
+        "--import",
         help="Add an external trajectory: NAME=FILE.tum, NAME=poses.txt:times.txt (KITTI) or NAME=BAG[:/topic] "
-        "(an Odometry topic). Repeatable."),
+        "(an Odometry topic). Repeatable.",
+    ),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records of the dataset and report how many."),
 ) -> None:
     """Run navigation solutions on a dataset and write the run directory.
@@ -228,8 +255,16 @@ def run(
             if names and "ground-truth" not in names:  # the reference stays: evaluate needs it
                 names.insert(0, "ground-truth")
             solutions = ",".join(names)
-        path = run_solutions(dataset, out, solutions=solutions, config=config, guess=guess, imports=imports,
-                             progress=True, lenient=lenient)
+        path = run_solutions(
+            dataset,
+            out,
+            solutions=solutions,
+            config=config,
+            guess=guess,
+            imports=imports,
+            progress=True,
+            lenient=lenient,
+        )
     except _ERRORS as exc:
         _fail(exc)
     _say(f"wrote the run directory {path} (next: `navscope evaluate {path}`)")
@@ -239,13 +274,16 @@ def run(
 @app.command()
 def evaluate(
     run_dir: Path = typer.Argument(..., help="A run directory."),
-    relations: Optional[Path] = typer.Option(None, "--relations", help="A relations file (Kuemmerle et al.)."),
+    relations: Path | None = typer.Option(None, "--relations", help="A relations file (Kuemmerle et al.)."),
     align: str = typer.Option("se2", "--align", help="Alignment for ATE: none, first or se2."),
     relations_tol: float = typer.Option(
-        0.001, "--relations-tol", help="Match relation times to trajectory stamps within this many seconds."),
+        0.001, "--relations-tol", help="Match relation times to trajectory stamps within this many seconds."
+    ),
     relations_match: str = typer.Option(
-        "stamp", "--relations-match",
-        help="stamp: the pose at the nearest stamp within --relations-tol; interpolate: between samples."),
+        "stamp",
+        "--relations-match",
+        help="stamp: the pose at the nearest stamp within --relations-tol; interpolate: between samples.",
+    ),
 ) -> None:
     """Evaluate every solution of a run against ground truth and/or relations.
 
@@ -254,15 +292,20 @@ def evaluate(
         from navscope.evaluate import evaluate_run, print_summary
 
         with console.status("evaluating every solution", spinner="dots"):
-            result = evaluate_run(run_dir, relations=relations, align=align, relations_tol=relations_tol,
-                                  relations_match=relations_match)
+            result = evaluate_run(
+                run_dir, relations=relations, align=align, relations_tol=relations_tol, relations_match=relations_match
+            )
         print_summary(result)
     except _ERRORS as exc:
         _fail(exc)
     n_err = sum(1 for s in result.get("solutions", {}).values() if isinstance(s, dict) and s.get("errors"))
-    console.print(f"wrote {Path(run_dir) / 'evaluation.json'}"
-                  + (f" and {n_err} error series in {Path(run_dir) / 'errors'}" if n_err else ""),
-                  highlight=False, markup=False, soft_wrap=True)
+    console.print(
+        f"wrote {Path(run_dir) / 'evaluation.json'}"
+        + (f" and {n_err} error series in {Path(run_dir) / 'errors'}" if n_err else ""),
+        highlight=False,
+        markup=False,
+        soft_wrap=True,
+    )
     typer.echo(str(Path(run_dir) / "evaluation.json"))
 
 
@@ -271,13 +314,18 @@ def evaluate(
 def singularities(
     run_dir: Path = typer.Argument(..., help="A run directory."),
     score: bool = typer.Option(
-        False, "--score", help="Score against the testbed's event log (simulated runs) or, with --relations, the "
-        "meta-data detector against the relations' singular spans."),
+        False,
+        "--score",
+        help="Score against the testbed's event log (simulated runs) or, with --relations, the "
+        "meta-data detector against the relations' singular spans.",
+    ),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Also draw RUN/figures/singularities_*.png."),
-    relations: Optional[Path] = typer.Option(
-        None, "--relations", help="A relations file: the reference when the run has no ground truth."),
+    relations: Path | None = typer.Option(
+        None, "--relations", help="A relations file: the reference when the run has no ground truth."
+    ),
     details: bool = typer.Option(
-        False, "--details", help="Also list the per-solution singularities under the incidents."),
+        False, "--details", help="Also list the per-solution singularities under the incidents."
+    ),
 ) -> None:
     """Identify performance singularities (reference and meta-data detectors), grouped into incidents; writes
     RUN/singularities.json."""
@@ -286,8 +334,14 @@ def singularities(
 
         from navscope.singularity import detect_run, print_table
 
-        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                      TimeElapsedColumn(), console=console, transient=True) as bar:
+        with Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+        ) as bar:
             tasks: dict = {}
 
             def progress(stage: str, done: int, total: int) -> None:
@@ -305,21 +359,29 @@ def singularities(
                 wrote += [str(p) for p in make_singularity_figures(run_dir, result)]
     except _ERRORS as exc:
         _fail(exc)
-    console.print("wrote " + ", ".join(wrote) + " (times above in seconds since the first scan)",
-                  highlight=False, markup=False, soft_wrap=True)
+    console.print(
+        "wrote " + ", ".join(wrote) + " (times above in seconds since the first scan)",
+        highlight=False,
+        markup=False,
+        soft_wrap=True,
+    )
 
 
 @app.command()
 def analyze(
     dataset: Path = typer.Argument(..., help="A dataset or a run directory."),
-    at: Optional[List[float]] = typer.Option(None, "--at", help="Time(s) of the scan pair(s) to analyse."),
-    variants: Optional[str] = typer.Option(None, "--variants", help="Comma-separated VO variants (default: all)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Where to write figures and tables."),
+    at: list[float] | None = typer.Option(None, "--at", help="Time(s) of the scan pair(s) to analyse."),
+    variants: str | None = typer.Option(None, "--variants", help="Comma-separated VO variants (default: all)."),
+    out: Path | None = typer.Option(None, "--out", help="Where to write figures and tables."),
     guess: str = typer.Option(
-        "encoder", "--guess",
+        "encoder",
+        "--guess",
         help="Initial guess of every variant, named as in `run --guess`: encoder, none (zero motion), or truth "
-        "(the ground-truth increment). constant-velocity needs the previous match and is refused here."),
-    dmax: Optional[float] = typer.Option(None, "--dmax", help="Static threshold (m) of the *-dist variants (default: their configured one)."),
+        "(the ground-truth increment). constant-velocity needs the previous match and is refused here.",
+    ),
+    dmax: float | None = typer.Option(
+        None, "--dmax", help="Static threshold (m) of the *-dist variants (default: their configured one)."
+    ),
 ) -> None:
     """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
     try:
@@ -335,18 +397,30 @@ def analyze(
             raise ConfigError(f"--dmax {dmax}: expected a positive finite distance in metres")
         names = {"encoder": "encoder", "none": "zero", "zero": "zero", "truth": "truth"}
         if guess == "constant-velocity":
-            raise InputError("analyze --guess constant-velocity: a scan pair on its own has no previous match to "
-                             "extrapolate; use encoder, none or truth")
+            raise InputError(
+                "analyze --guess constant-velocity: a scan pair on its own has no previous match to "
+                "extrapolate; use encoder, none or truth"
+            )
         if guess not in names:
             raise InputError(f"analyze --guess {guess!r}: expected encoder, none or truth")
         with console.status("matching the scan pair(s) with every variant", spinner="dots"):
-            path = _analyze(dataset, at=at, variants=variants, out=out, guess=names[guess],
-                            params=({"dmax": dmax} if dmax is not None else None))
+            path = _analyze(
+                dataset,
+                at=at,
+                variants=variants,
+                out=out,
+                guess=names[guess],
+                params=({"dmax": dmax} if dmax is not None else None),
+            )
     except _ERRORS as exc:
         _fail(exc)
-    console.print("(the study's observation: with the adaptive threshold, *-at, the valid correspondences fall over "
-                  "the iterations; with a static one, *-dist, they rise when the initial error is comparable to Dmax)",
-                  highlight=False, markup=False, soft_wrap=True)
+    console.print(
+        "(the study's observation: with the adaptive threshold, *-at, the valid correspondences fall over "
+        "the iterations; with a static one, *-dist, they rise when the initial error is comparable to Dmax)",
+        highlight=False,
+        markup=False,
+        soft_wrap=True,
+    )
     _say(f"wrote the per-iteration tables and figures in {path}")
     typer.echo(str(path))
 
@@ -354,7 +428,7 @@ def analyze(
 @app.command("test")
 def test_spec(
     spec: Path = typer.Argument(..., help="A test specification (YAML)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Where to keep the runs."),
+    out: Path | None = typer.Option(None, "--out", help="Where to keep the runs."),
 ) -> None:
     """Run a test specification (simulate, run, detect) and report pass or fail with the exit code."""
     try:
@@ -372,8 +446,9 @@ def test_spec(
 @app.command()
 def report(
     run_dir: Path = typer.Argument(..., help="A run directory."),
-    figures: bool = typer.Option(True, "--figures/--no-figures",
-                                 help="Draw every figure of the run first (RUN/figures/*.png), as the demo does."),
+    figures: bool = typer.Option(
+        True, "--figures/--no-figures", help="Draw every figure of the run first (RUN/figures/*.png), as the demo does."
+    ),
 ) -> None:
     """Write RUN/report.html: the answer at a glance (where, when and why each solution broke), then metrics,
     maps, errors, incidents with drill-downs, a timeline and every figure, in one self-contained page."""
@@ -385,15 +460,19 @@ def report(
     except _ERRORS as exc:
         _fail(exc)
     n_fig = len(list((Path(run_dir) / "figures").glob("*.png")))
-    console.print(f"wrote {path} (open it in a browser) and {n_fig} figures in {Path(run_dir) / 'figures'}",
-                  highlight=False, markup=False, soft_wrap=True)
+    console.print(
+        f"wrote {path} (open it in a browser) and {n_fig} figures in {Path(run_dir) / 'figures'}",
+        highlight=False,
+        markup=False,
+        soft_wrap=True,
+    )
     typer.echo(str(path))
 
 
 @app.command()
 def demo(
     out: Path = typer.Option(Path("navscope-demo"), "--out", help="Output folder."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Simulated seconds (default: the whole route)."),
+    duration: float | None = typer.Option(None, "--duration", help="Simulated seconds (default: the whole route)."),
     seed: int = typer.Option(1, "--seed", help="Random seed."),
 ) -> None:
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
@@ -410,10 +489,12 @@ def demo(
 def campaign(
     spec: Path = typer.Argument(..., help="A campaign file (YAML)."),
     out: Path = typer.Option(..., "--out", help="The campaign directory (results.duckdb, runs)."),
-    scheduler: Optional[str] = typer.Option(
-        None, "--scheduler", help="A Dask scheduler address, e.g. tcp://HOST:8786 (default: a local cluster); 'serial' = no Dask."
+    scheduler: str | None = typer.Option(
+        None,
+        "--scheduler",
+        help="A Dask scheduler address, e.g. tcp://HOST:8786 (default: a local cluster); 'serial' = no Dask.",
     ),
-    workers: Optional[int] = typer.Option(
+    workers: int | None = typer.Option(
         None, "--workers", help="Local workers (default: the number of cores); 0 = serial, in this process."
     ),
     retry_failed: bool = typer.Option(False, "--retry-failed", help="Run again the trials recorded as failed."),
@@ -433,7 +514,8 @@ def campaign(
     console.print(
         f"{s.run} trial(s) run ({s.ok} ok, {s.failed} failed), {s.skipped} already done, "
         f"{s.trials_per_minute:.1f} trials/min on {s.n_workers} worker(s) [{s.mode}]",
-        highlight=False, markup=False,
+        highlight=False,
+        markup=False,
     )
     for w in s.warnings:
         console.print(Text.assemble(("warning:", "yellow"), " ", str(w)), highlight=False)
@@ -443,7 +525,9 @@ def campaign(
 @app.command("campaign-report")
 def campaign_report(
     out: Path = typer.Argument(..., help="A campaign directory."),
-    run_reports: int = typer.Option(5, "--run-reports", help="Also build the run report of the N worst trials (0: none)."),
+    run_reports: int = typer.Option(
+        5, "--run-reports", help="Also build the run report of the N worst trials (0: none)."
+    ),
 ) -> None:
     """Tables and figures across the trials of a campaign: DIR/report.html and DIR/figures/*.png.
 
@@ -476,12 +560,17 @@ def export(
 
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task("writing messages", total=None)
-            res = export_foxglove(run_dir, foxglove, progress=lambda done, total: bar.update(task, completed=done,
-                                                                                             total=total))
+            res = export_foxglove(
+                run_dir, foxglove, progress=lambda done, total: bar.update(task, completed=done, total=total)
+            )
     except NavscopeError as exc:
         _fail(exc)
-    console.print(f"{sum(res.counts.values())} messages on {len(res.counts)} topics, "
-                  f"{res.t_range[0]:.3f}-{res.t_range[1]:.3f} s; layout: {res.layout}", highlight=False, markup=False)
+    console.print(
+        f"{sum(res.counts.values())} messages on {len(res.counts)} topics, "
+        f"{res.t_range[0]:.3f}-{res.t_range[1]:.3f} s; layout: {res.layout}",
+        highlight=False,
+        markup=False,
+    )
     typer.echo(str(res.mcap))
 
 
@@ -499,8 +588,10 @@ def view(
         from navscope.foxglove import LiveServer, serve_run
 
         def started(srv: LiveServer) -> None:
-            _say(f"serving {run_dir} on ws://127.0.0.1:{srv.port} ({len(srv.streams)} topics, rate {rate:g}); "
-                 "open it in Foxglove with \"Open connection\"; Ctrl-C ends")
+            _say(
+                f"serving {run_dir} on ws://127.0.0.1:{srv.port} ({len(srv.streams)} topics, rate {rate:g}); "
+                'open it in Foxglove with "Open connection"; Ctrl-C ends'
+            )
 
         sent = serve_run(run_dir, port=port, rate=rate, on_start=started)
     except NavscopeError as exc:

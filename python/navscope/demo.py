@@ -46,10 +46,14 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
     result: dict[str, Any] = {"out": out}
 
     t = time.perf_counter()
-    console.print(f"[bold]1/5[/] simulating [cyan]{WORLD}[/] (seed {seed}"
-                  + (f", {duration:g} s" if duration is not None else ", the whole route") + ")")
-    dataset = simulate_to_file(WORLD, seed=seed, out=out / f"{WORLD}.mcap", duration=duration, rate_laser=10.0,
-                               progress=progress)
+    console.print(
+        f"[bold]1/5[/] simulating [cyan]{WORLD}[/] (seed {seed}"
+        + (f", {duration:g} s" if duration is not None else ", the whole route")
+        + ")"
+    )
+    dataset = simulate_to_file(
+        WORLD, seed=seed, out=out / f"{WORLD}.mcap", duration=duration, rate_laser=10.0, progress=progress
+    )
     steps["simulate"] = time.perf_counter() - t
     result["dataset"] = Path(dataset)
 
@@ -95,8 +99,9 @@ def run_demo(out, duration: float | None = None, seed: int = 1, progress: bool =
 
     result["timings"] = steps
     total = sum(steps.values())
-    console.print(f"\n[bold green]done[/] in {total:.1f} s ("
-                  + ", ".join(f"{k} {v:.1f} s" for k, v in steps.items()) + ")")
+    console.print(
+        f"\n[bold green]done[/] in {total:.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in steps.items()) + ")"
+    )
     lines = [("dataset", result["dataset"]), ("run directory", run_dir), ("evaluation", result["evaluation"])]
     lines += [("figure", p) for p in result["figures"]]
     if "singularities" in result:

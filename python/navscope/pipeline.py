@@ -83,8 +83,11 @@ def simulate_dataset(
     ov = dict(overrides) if overrides else None
     if out is None:
         return simulate(world, seed=seed, duration=duration, rate_laser=rate_laser, overrides=ov, progress=progress)
-    return Path(simulate_to_file(world, seed=seed, out=out, duration=duration, rate_laser=rate_laser,
-                                 progress=progress, overrides=ov))
+    return Path(
+        simulate_to_file(
+            world, seed=seed, out=out, duration=duration, rate_laser=rate_laser, progress=progress, overrides=ov
+        )
+    )
 
 
 def run_pipeline(
@@ -140,8 +143,9 @@ def run_pipeline(
 
         t = stage("singularities")
         ds = dataset if isinstance(dataset, Dataset) else None
-        result.singularities = detect_run(result.run_dir, score=score, params=detect_params, dataset=ds,
-                                          relations=relations)
+        result.singularities = detect_run(
+            result.run_dir, score=score, params=detect_params, dataset=ds, relations=relations
+        )
         result.timings["singularities"] = time.perf_counter() - t
 
     if "figures" in todo:

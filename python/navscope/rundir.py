@@ -44,7 +44,9 @@ def read_run_json(run_dir: str | Path) -> dict:
     return meta
 
 
-def read_table(path: Path, required: tuple[str, ...] = (), numeric: tuple[str, ...] | str = ()) -> dict[str, np.ndarray]:
+def read_table(
+    path: Path, required: tuple[str, ...] = (), numeric: tuple[str, ...] | str = ()
+) -> dict[str, np.ndarray]:
     """A Parquet table of the run directory as a dict of numpy column arrays: the one Parquet reader.
 
     ``required`` columns must be present; ``numeric`` ones (when present; ``"all"`` for every column) must hold
@@ -61,8 +63,10 @@ def read_table(path: Path, required: tuple[str, ...] = (), numeric: tuple[str, .
         raise InputError(f"{path}: not a readable parquet file ({exc})") from None
     missing = [c for c in required if c not in tab.column_names]
     if missing:
-        raise InputError(f"{path}: column(s) {', '.join(missing)} missing (columns: "
-                         f"{', '.join(tab.column_names) or 'none'}); not a table navscope wrote, write it again")
+        raise InputError(
+            f"{path}: column(s) {', '.join(missing)} missing (columns: "
+            f"{', '.join(tab.column_names) or 'none'}); not a table navscope wrote, write it again"
+        )
     for c in tab.column_names if numeric == "all" else numeric:
         if c in tab.column_names:
             typ = tab.schema.field(c).type

@@ -129,7 +129,13 @@ class Trajectory:
 
     def transformed(self, pose) -> Trajectory:
         """The trajectory with every pose left-multiplied by ``pose`` (a change of world frame)."""
-        return Trajectory(self.t.copy(), compose(np.asarray(pose, dtype=float), self.poses), self.valid.copy(), self.name, dict(self.meta))
+        return Trajectory(
+            self.t.copy(),
+            compose(np.asarray(pose, dtype=float), self.poses),
+            self.valid.copy(),
+            self.name,
+            dict(self.meta),
+        )
 
     @classmethod
     def from_increments(cls, t, increments, start=(0.0, 0.0, 0.0), name: str = "") -> Trajectory:

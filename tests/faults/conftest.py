@@ -73,4 +73,3 @@ def sim_mcap(tmp_path_factory) -> Path:
     from navscope.sim import simulate_to_file
 
     return simulate_to_file("box-room", seed=2, duration=2.0, out=tmp_path_factory.mktemp("sim") / "sim.mcap")
-

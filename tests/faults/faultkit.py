@@ -36,7 +36,17 @@ def write_ros1_bag(path: Path, n: int = 5, beams: int = 30) -> Path:
     with Writer(path) as w:
         conn = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
         for k in range(n):
-            msg = LaserScan(Header(k, Time(100 + k, 0), "laser"), -1.0, 1.0, 2.0 / (beams - 1), 0.0, 0.1, 0.1, 10.0,
-                            np.full(beams, 2.0 + 0.01 * k, dtype=np.float32), np.zeros(0, dtype=np.float32))
+            msg = LaserScan(
+                Header(k, Time(100 + k, 0), "laser"),
+                -1.0,
+                1.0,
+                2.0 / (beams - 1),
+                0.0,
+                0.1,
+                0.1,
+                10.0,
+                np.full(beams, 2.0 + 0.01 * k, dtype=np.float32),
+                np.zeros(0, dtype=np.float32),
+            )
             w.write(conn, (100 + k) * 1_000_000_000, ts.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
     return path

@@ -19,8 +19,9 @@ from navscope.io import load, save
 from navscope.io.synthetic import synthetic_dataset
 from navscope.sim import parse_world, world_text
 
-FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                      HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 
 
 def _sound(ds, lenient: bool) -> None:
@@ -43,9 +44,35 @@ def _sound(ds, lenient: bool) -> None:
 
 # ------------------------------------------------------------------ CARMEN lines
 _BASE = synthetic_dataset(n_scans=6, n_beams=8, seed=1)
-_TOKENS = st.one_of(st.sampled_from(["nan", "-nan", "inf", "-inf", "-1", "-0", "0", "1e400", "1e-400", "", "x",
-                                     "0x1p3", "1_000", "FLASER", "ODOM", "#", "\t", "8", "9", "\x00", "é"]),
-                    st.text(max_size=6), st.floats(allow_nan=True, allow_infinity=True).map(repr))
+_TOKENS = st.one_of(
+    st.sampled_from(
+        [
+            "nan",
+            "-nan",
+            "inf",
+            "-inf",
+            "-1",
+            "-0",
+            "0",
+            "1e400",
+            "1e-400",
+            "",
+            "x",
+            "0x1p3",
+            "1_000",
+            "FLASER",
+            "ODOM",
+            "#",
+            "\t",
+            "8",
+            "9",
+            "\x00",
+            "é",
+        ]
+    ),
+    st.text(max_size=6),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+)
 
 
 @st.composite
@@ -94,8 +121,9 @@ def _mcap_bytes(compression: str) -> bytes:
     from navscope.io.mcap_io import write_mcap
 
     with tempfile.TemporaryDirectory() as d:
-        return write_mcap(synthetic_dataset(n_scans=5, n_beams=6, seed=2, imu_per_scan=1), Path(d) / "m.mcap",
-                          compression=compression).read_bytes()
+        return write_mcap(
+            synthetic_dataset(n_scans=5, n_beams=6, seed=2, imu_per_scan=1), Path(d) / "m.mcap", compression=compression
+        ).read_bytes()
 
 
 _MCAP = {c: _mcap_bytes(c) for c in ("none", "zstd")}
@@ -114,7 +142,7 @@ def mutated_mcap(draw):
         elif what == "cut":
             del data[i:]
         elif what == "delete":
-            del data[i: i + draw(st.integers(1, 16))]
+            del data[i : i + draw(st.integers(1, 16))]
         else:
             data[i:i] = draw(st.binary(min_size=1, max_size=16))
         if not data:
@@ -137,9 +165,12 @@ def test_fuzz_mcap_bytes(tmp_path_factory, data, lenient):
 
 # ------------------------------------------------------------------ world YAML
 _WORLD = yaml.safe_load(world_text("box-room"))
-_VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
-                    st.sampled_from([1e300, -1e300, 0, -1, True, None, "x", [], {}, [1], [1, 2, 3]]),
-                    st.text(max_size=4))
+_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.sampled_from([1e300, -1e300, 0, -1, True, None, "x", [], {}, [1], [1, 2, 3]]),
+    st.text(max_size=4),
+)
 
 
 def _leaves(node, path=()):
@@ -181,6 +212,7 @@ def test_fuzz_world_yaml(text):
     except ConfigError as exc:
         assert str(exc).startswith("world fuzz.yaml")
         return
+
     # accepted: every number finite and in range, the start free; the physics model builds
     def numbers(x):
         if isinstance(x, dict):
@@ -191,6 +223,7 @@ def test_fuzz_world_yaml(text):
                 yield from numbers(v)
         elif isinstance(x, (int, float)) and not isinstance(x, bool):
             yield x
+
     assert all(math.isfinite(v) and abs(v) <= 1e6 for v in numbers(w.model_dump()))
     from navscope.sim.engine import TIMESTEP
     from navscope.sim.model import LaserModel, RobotModel, compile_model

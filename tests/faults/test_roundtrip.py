@@ -17,27 +17,35 @@ from navscope.io.synthetic import synthetic_dataset
 from navscope.trajectory import read_tum
 
 # text that JSON and YAML writers must escape: backslashes, quotes, line breaks, tabs, non-ASCII
-TRICKY = st.text(alphabet=st.sampled_from(list('ab \\"\'\n\t:#{}[]-é€\u2028')), max_size=40)
+TRICKY = st.text(alphabet=st.sampled_from(list("ab \\\"'\n\t:#{}[]-é€\u2028")), max_size=40)
 # few examples (each writes and reads four files); no shrinking, which would take minutes on these inputs
-SETTINGS = settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow],
-                    phases=[Phase.explicit, Phase.reuse, Phase.generate])
+SETTINGS = settings(
+    max_examples=8,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    phases=[Phase.explicit, Phase.reuse, Phase.generate],
+)
 
 
 @st.composite
 def datasets(draw):
-    ds = synthetic_dataset(n_scans=draw(st.integers(2, 12)), n_beams=draw(st.integers(3, 40)),
-                           seed=draw(st.integers(0, 10_000)), imu_per_scan=draw(st.integers(1, 3)),
-                           t0=draw(st.sampled_from([0.0, 1.5, 976052857.337530])))
+    ds = synthetic_dataset(
+        n_scans=draw(st.integers(2, 12)),
+        n_beams=draw(st.integers(3, 40)),
+        seed=draw(st.integers(0, 10_000)),
+        imu_per_scan=draw(st.integers(1, 3)),
+        t0=draw(st.sampled_from([0.0, 1.5, 976052857.337530])),
+    )
     ds.meta["world"] = "name: w\n# " + draw(TRICKY) + "\nwalls: []\n"
     ds.meta["world_name"] = "w" + draw(TRICKY)
     ds.meta["provenance"] = {"note": draw(TRICKY), "list": [draw(TRICKY), 1, 2.5, None, True]}
-    ds.events.append(Event("contact", float(ds.scans.t[0]), float(ds.scans.t[-1]), (1.0, -2.0, 0.25), 1.5,
-                           {"body": draw(TRICKY)}))
+    ds.events.append(
+        Event("contact", float(ds.scans.t[0]), float(ds.scans.t[-1]), (1.0, -2.0, 0.25), 1.5, {"body": draw(TRICKY)})
+    )
     return ds
 
 
-def _same_streams(a, b, ranges_atol: float = 0.0, t_atol: float = 0.0, pose_atol: float = 1e-12,
-                  names=None) -> None:
+def _same_streams(a, b, ranges_atol: float = 0.0, t_atol: float = 0.0, pose_atol: float = 1e-12, names=None) -> None:
     for name in names or a.streams():
         sa, sb = getattr(a, name), getattr(b, name)
         assert sb is not None, name
@@ -86,8 +94,14 @@ def test_carmen_to_each_format(ds):
             _same_description(a, b)
             assert b.meta["warnings"] == [], name
             carmen = name.startswith("b.clf")
-            _same_streams(a, b, ranges_atol=5e-4 if carmen else 4e-6, t_atol=1e-6 if carmen else 1e-9,
-                          pose_atol=1e-6 if carmen else 1e-12, names=("scans", "odom", "ground_truth"))
+            _same_streams(
+                a,
+                b,
+                ranges_atol=5e-4 if carmen else 4e-6,
+                t_atol=1e-6 if carmen else 1e-9,
+                pose_atol=1e-6 if carmen else 1e-12,
+                names=("scans", "odom", "ground_truth"),
+            )
         tum = read_tum(save(a, d / "b.tum"))
         np.testing.assert_allclose(tum.t, a.ground_truth.t, rtol=0, atol=1e-9)
         np.testing.assert_allclose(tum.poses, a.ground_truth.poses, rtol=0, atol=1e-9)

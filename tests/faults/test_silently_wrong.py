@@ -46,22 +46,37 @@ def _world(**changes) -> str:
     return yaml.safe_dump(doc, sort_keys=False)
 
 
-@pytest.mark.parametrize("changes, expect", [
-    ({"route.start": [float("nan"), 1.0, 0.0]}, r"route\.start\[0\]: nan is not a finite number"),
-    ({"route.start": [1.0, 1.0, float("inf")]}, r"route\.start\[2\]: inf is not a finite number"),
-    ({"walls.0": [[0, 0], [1e300, 0], [8, 6]]}, r"walls\[0\]\[1\]\[0\]: 1e\+300 is out of range"),
-    ({"route.waypoints": [[4.5, float("nan")]]}, r"route\.waypoints\[0\]\[1\]: nan is not a finite number"),
-    ({"faults": [{"sensor": "laser", "at": 1.0, "duration": float("nan")}]}, r"faults\[0\]\.duration: nan"),
-    # a pentagram: every turn has the same sign, so a turn-sign convexity check alone takes it
-    ({"floor": [{"polygon": [[4.0, 4.0], [3.412, 2.191], [4.951, 3.309], [3.049, 3.309], [4.588, 2.191]],
-                 "friction": 0.5}]}, r"floor\[0\]\.polygon: its edges cross"),
-    ({"floor": [{"polygon": [[0, 0], [2, 0], [1, 2], [0, 0.5], [2, 0.5]], "friction": 0.5}]}, r"floor\[0\]\.polygon"),
-    ({"route.waypoints": [[4.0, 3.0]]}, r"route\.waypoints\[0\]: \(4, 3\) is inside obstacles\[0\]"),
-    ({"route.waypoints": [[8.0, 3.0]]}, r"route\.waypoints\[0\]: \(8, 3\) is inside walls\[0\]"),
-    ({"route.start": [1.0, 0.02, 0.0]}, r"route\.start: the robot .* starts inside or against walls\[0\]"),
-    ({"route.start": [6.0, 1.5, 0.0]}, r"route\.start: .* starts inside obstacles\[1\]"),
-    ({"walls.0": [[0, 0], [5000, 0], [8, 6]]}, r"walls\[0\]\[1\]: 5000 m is outside"),
-])
+@pytest.mark.parametrize(
+    "changes, expect",
+    [
+        ({"route.start": [float("nan"), 1.0, 0.0]}, r"route\.start\[0\]: nan is not a finite number"),
+        ({"route.start": [1.0, 1.0, float("inf")]}, r"route\.start\[2\]: inf is not a finite number"),
+        ({"walls.0": [[0, 0], [1e300, 0], [8, 6]]}, r"walls\[0\]\[1\]\[0\]: 1e\+300 is out of range"),
+        ({"route.waypoints": [[4.5, float("nan")]]}, r"route\.waypoints\[0\]\[1\]: nan is not a finite number"),
+        ({"faults": [{"sensor": "laser", "at": 1.0, "duration": float("nan")}]}, r"faults\[0\]\.duration: nan"),
+        # a pentagram: every turn has the same sign, so a turn-sign convexity check alone takes it
+        (
+            {
+                "floor": [
+                    {
+                        "polygon": [[4.0, 4.0], [3.412, 2.191], [4.951, 3.309], [3.049, 3.309], [4.588, 2.191]],
+                        "friction": 0.5,
+                    }
+                ]
+            },
+            r"floor\[0\]\.polygon: its edges cross",
+        ),
+        (
+            {"floor": [{"polygon": [[0, 0], [2, 0], [1, 2], [0, 0.5], [2, 0.5]], "friction": 0.5}]},
+            r"floor\[0\]\.polygon",
+        ),
+        ({"route.waypoints": [[4.0, 3.0]]}, r"route\.waypoints\[0\]: \(4, 3\) is inside obstacles\[0\]"),
+        ({"route.waypoints": [[8.0, 3.0]]}, r"route\.waypoints\[0\]: \(8, 3\) is inside walls\[0\]"),
+        ({"route.start": [1.0, 0.02, 0.0]}, r"route\.start: the robot .* starts inside or against walls\[0\]"),
+        ({"route.start": [6.0, 1.5, 0.0]}, r"route\.start: .* starts inside obstacles\[1\]"),
+        ({"walls.0": [[0, 0], [5000, 0], [8, 6]]}, r"walls\[0\]\[1\]: 5000 m is outside"),
+    ],
+)
 def test_bad_world_refused_before_the_physics(changes, expect, tmp_path, cli):
     text = _world(**changes)
     with pytest.raises(ConfigError, match=expect):
@@ -113,20 +128,29 @@ def test_report_builds_on_a_whole_run(vo_run, tmp_path, cli):
     assert code == 0 and (run / "report.html").is_file(), out
 
 
-@pytest.mark.parametrize("damage, expect", [
-    (lambda r: (r / "diagnostics" / "vo-plicp-at.parquet").unlink(), r"diagnostics/vo-plicp-at\.parquet: missing"),
-    (lambda r: (r / "iterations" / "vo-plicp-at.parquet").unlink(), r"iterations/vo-plicp-at\.parquet: missing"),
-    (lambda r: (r / "errors" / "encoder.parquet").unlink(), r"errors/encoder\.parquet: missing, but evaluation"),
-    (lambda r: (r / "trajectories" / "encoder.tum").unlink(), r"trajectories/encoder\.tum: missing"),
-    (lambda r: (r / "scans.npz").unlink(), r"scans\.npz: missing"),
-    (lambda r: (r / "scans.npz").write_bytes(b"PK\x03\x04 not a zip"), r"scans\.npz: not a scans archive"),
-    (lambda r: pq.write_table(pa.table({"x": [1.0]}), r / "diagnostics" / "vo-plicp-at.parquet"),
-     r"vo-plicp-at\.parquet: column\(s\) t, n_valid"),
-    (lambda r: pq.write_table(pa.table({"t": ["a"], "err_pos": ["b"], "err_heading": [1.0], "err_lat": [1.0],
-                                        "err_long": [1.0]}), r / "errors" / "encoder.parquet"),
-     r"errors/encoder\.parquet: column 't' holds string"),
-    (lambda r: (r / "errors" / "encoder.parquet").write_bytes(b"PAR1garbage"), r"not a readable parquet file"),
-])
+@pytest.mark.parametrize(
+    "damage, expect",
+    [
+        (lambda r: (r / "diagnostics" / "vo-plicp-at.parquet").unlink(), r"diagnostics/vo-plicp-at\.parquet: missing"),
+        (lambda r: (r / "iterations" / "vo-plicp-at.parquet").unlink(), r"iterations/vo-plicp-at\.parquet: missing"),
+        (lambda r: (r / "errors" / "encoder.parquet").unlink(), r"errors/encoder\.parquet: missing, but evaluation"),
+        (lambda r: (r / "trajectories" / "encoder.tum").unlink(), r"trajectories/encoder\.tum: missing"),
+        (lambda r: (r / "scans.npz").unlink(), r"scans\.npz: missing"),
+        (lambda r: (r / "scans.npz").write_bytes(b"PK\x03\x04 not a zip"), r"scans\.npz: not a scans archive"),
+        (
+            lambda r: pq.write_table(pa.table({"x": [1.0]}), r / "diagnostics" / "vo-plicp-at.parquet"),
+            r"vo-plicp-at\.parquet: column\(s\) t, n_valid",
+        ),
+        (
+            lambda r: pq.write_table(
+                pa.table({"t": ["a"], "err_pos": ["b"], "err_heading": [1.0], "err_lat": [1.0], "err_long": [1.0]}),
+                r / "errors" / "encoder.parquet",
+            ),
+            r"errors/encoder\.parquet: column 't' holds string",
+        ),
+        (lambda r: (r / "errors" / "encoder.parquet").write_bytes(b"PAR1garbage"), r"not a readable parquet file"),
+    ],
+)
 def test_report_refuses_missing_or_malformed_files(vo_run, tmp_path, cli, damage, expect):
     run = _copy(vo_run, tmp_path)
     damage(run)

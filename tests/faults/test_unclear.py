@@ -95,9 +95,11 @@ def test_permission_denied_is_a_message(small_clf, tmp_path, cli):
     if ro is None:
         pytest.skip("no unwritable folder on this machine")
     try:
-        for args in (("run", small_clf, "--out", ro / "navscope-R", "--solutions", "encoder"),
-                     ("convert", small_clf, ro / "navscope-x.mcap"),
-                     ("simulate", "--world", "box-room", "--duration", "0.5", "--out", ro / "navscope-o.mcap")):
+        for args in (
+            ("run", small_clf, "--out", ro / "navscope-R", "--solutions", "encoder"),
+            ("convert", small_clf, ro / "navscope-x.mcap"),
+            ("simulate", "--world", "box-room", "--duration", "0.5", "--out", ro / "navscope-o.mcap"),
+        ):
             msg = cli.fails(*args)
             assert str(ro) in msg and ("ermission" in msg or "not permitted" in msg), msg
     finally:
@@ -166,15 +168,18 @@ solutions: [encoder]
 """
 
 
-@pytest.mark.parametrize("extra, expect", [
-    ("sweep: {drive.speed: [0.3, 1.0]}", r"sweep\.drive\.speed.*value 1\.0: drive\.speed must be in \(0, 0\.7\]"),
-    ("sweep: {floor.friction: [0.0]}", r"floor\.friction must be in \(0, 5\]"),
-    ("sweep: {laser.rate: [.nan]}", r"laser\.rate must be finite"),
-    ("sweep: {vo.dmax: [.nan]}", r"vo\.dmax.*not a finite number"),
-    ("sweep: {vo.max_iterations: [true]}", r"vo\.max_iterations.*boolean"),
-    ("metrics: [ate.rmse, ate.rsme]", r"not a metric of evaluation\.json: 'ate\.rsme'.*ate\.rmse"),
-    ("metrics: [rpe.second.trans.rmse]", r"not a metric of evaluation\.json"),
-])
+@pytest.mark.parametrize(
+    "extra, expect",
+    [
+        ("sweep: {drive.speed: [0.3, 1.0]}", r"sweep\.drive\.speed.*value 1\.0: drive\.speed must be in \(0, 0\.7\]"),
+        ("sweep: {floor.friction: [0.0]}", r"floor\.friction must be in \(0, 5\]"),
+        ("sweep: {laser.rate: [.nan]}", r"laser\.rate must be finite"),
+        ("sweep: {vo.dmax: [.nan]}", r"vo\.dmax.*not a finite number"),
+        ("sweep: {vo.max_iterations: [true]}", r"vo\.max_iterations.*boolean"),
+        ("metrics: [ate.rmse, ate.rsme]", r"not a metric of evaluation\.json: 'ate\.rsme'.*ate\.rmse"),
+        ("metrics: [rpe.second.trans.rmse]", r"not a metric of evaluation\.json"),
+    ],
+)
 def test_campaign_values_refused_before_any_trial(extra, expect, tmp_path, cli):
     from navscope.campaign.spec import load_spec
 
@@ -190,9 +195,14 @@ def test_campaign_values_refused_before_any_trial(extra, expect, tmp_path, cli):
 def test_campaign_metric_paths_that_exist_are_taken():
     from navscope.campaign.spec import load_spec
 
-    spec, _ = load_spec({"worlds": ["box-room"], "seeds": [1], "solutions": ["encoder"],
-                         "metrics": ["ate.rmse", "kitti.per_length.100.t_err_pct", "relations.local.trans.mean",
-                                     "completeness"]})
+    spec, _ = load_spec(
+        {
+            "worlds": ["box-room"],
+            "seeds": [1],
+            "solutions": ["encoder"],
+            "metrics": ["ate.rmse", "kitti.per_length.100.t_err_pct", "relations.local.trans.mean", "completeness"],
+        }
+    )
     assert len(spec.metrics) == 4
 
 
@@ -204,13 +214,16 @@ def test_shipped_campaigns_are_valid():
         assert expand(f), f
 
 
-@pytest.mark.parametrize("text, expect", [
-    ("vo-interp-dist:\n  dmax: .nan\n", r"vo-interp-dist\.dmax: nan is not a finite number"),
-    ("vo:\n  max_iterations: true\n", r"vo\.max_iterations: true is a boolean; expected a number"),
-    ("vo:\n  max_iterations: 2.5\n", r"vo\.max_iterations: 2\.5 is not an integer"),
-    ("encoder:\n  window: 3\n", r"encoder: unknown key 'window'; the solution 'encoder' takes no configuration"),
-    ("\ufeffvo:\n  dmax: 0.3\n", r"UTF-8 byte order mark"),
-])
+@pytest.mark.parametrize(
+    "text, expect",
+    [
+        ("vo-interp-dist:\n  dmax: .nan\n", r"vo-interp-dist\.dmax: nan is not a finite number"),
+        ("vo:\n  max_iterations: true\n", r"vo\.max_iterations: true is a boolean; expected a number"),
+        ("vo:\n  max_iterations: 2.5\n", r"vo\.max_iterations: 2\.5 is not an integer"),
+        ("encoder:\n  window: 3\n", r"encoder: unknown key 'window'; the solution 'encoder' takes no configuration"),
+        ("\ufeffvo:\n  dmax: 0.3\n", r"UTF-8 byte order mark"),
+    ],
+)
 def test_run_config_refused_naming_the_key(small_clf, tmp_path, cli, text, expect):
     cfg = tmp_path / "cfg.yaml"
     cfg.write_text(text, encoding="utf-8")
@@ -297,7 +310,7 @@ def test_broken_bag_header_is_corrupt(tmp_path, cli):
     msg = cli.fails("info", bad)
     assert f"{bad}: corrupt ROS 1 bag" in msg
     data = bytearray(good.read_bytes())
-    data[13 + 4 + 4: 13 + 4 + 7] = b"xx="  # "op=" of the bag header: rosbags fails, the record walk recovers
+    data[13 + 4 + 4 : 13 + 4 + 7] = b"xx="  # "op=" of the bag header: rosbags fails, the record walk recovers
     bad.write_bytes(bytes(data))
     ds = load(bad)
     assert len(ds.scans) == 5 and any("rosbags could not read this bag" in w for w in ds.meta["warnings"])

@@ -130,7 +130,9 @@ class ResultsDB:
     def done(self, statuses: tuple[str, ...] = ("ok", "failed")) -> set[tuple[str, str]]:
         """(trial_id, solution) pairs already recorded with one of ``statuses``."""
         marks = ", ".join("?" for _ in statuses)
-        rows = self.con.execute(f"SELECT trial_id, solution FROM results WHERE status IN ({marks})", list(statuses)).fetchall()
+        rows = self.con.execute(
+            f"SELECT trial_id, solution FROM results WHERE status IN ({marks})", list(statuses)
+        ).fetchall()
         return {(a, b) for a, b in rows}
 
     def empty_metrics(self, metrics: Iterable[str]) -> list[str]:
@@ -142,8 +144,10 @@ class ResultsDB:
         for m in metrics:
             col = metric_column(m)
             if col in self.columns and not self.scalar(f"SELECT count({_q(col)}) FROM results WHERE status = 'ok'"):
-                out.append(f"metric {m!r}: no value in any of {n_ok} successful rows "
-                           "(is it a path of evaluation.json, e.g. ate.rmse, rpe.seconds.trans.rmse?)")
+                out.append(
+                    f"metric {m!r}: no value in any of {n_ok} successful rows "
+                    "(is it a path of evaluation.json, e.g. ate.rmse, rpe.seconds.trans.rmse?)"
+                )
         return out
 
     def count(self) -> int:
@@ -160,14 +164,19 @@ class ResultsDB:
 
     def register_trials(self, trials: list[Trial]) -> None:
         known = {r[0] for r in self.con.execute("SELECT trial_id FROM trials").fetchall()}
-        new = [[t.trial_id, t.world, t.seed, t.duration, json.dumps(t.params, sort_keys=True), t.world_text]
-               for t in trials if t.trial_id not in known]
+        new = [
+            [t.trial_id, t.world, t.seed, t.duration, json.dumps(t.params, sort_keys=True), t.world_text]
+            for t in trials
+            if t.trial_id not in known
+        ]
         self.con.execute("BEGIN TRANSACTION")
         try:
             for k in range(0, len(new), 500):
-                chunk = new[k:k + 500]
-                self.con.execute("INSERT INTO trials VALUES " + ", ".join(["(?, ?, ?, ?, ?, ?)"] * len(chunk)),
-                                 [v for row in chunk for v in row])
+                chunk = new[k : k + 500]
+                self.con.execute(
+                    "INSERT INTO trials VALUES " + ", ".join(["(?, ?, ?, ?, ?, ?)"] * len(chunk)),
+                    [v for row in chunk for v in row],
+                )
             self.con.execute("COMMIT")
         except BaseException:
             self.con.execute("ROLLBACK")
@@ -231,8 +240,10 @@ class ResultsDB:
         sols = [rec["solution"] for rec in records]
         self.con.execute("BEGIN TRANSACTION")
         try:
-            self.con.execute(f"DELETE FROM results WHERE trial_id = ? AND solution IN ({', '.join('?' for _ in sols)})",
-                             [trial.trial_id, *sols])
+            self.con.execute(
+                f"DELETE FROM results WHERE trial_id = ? AND solution IN ({', '.join('?' for _ in sols)})",
+                [trial.trial_id, *sols],
+            )
             self.con.execute(sql, values)
             self.con.execute("COMMIT")
         except BaseException:

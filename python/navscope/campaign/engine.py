@@ -96,10 +96,15 @@ class _Progress:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
             self.bar = Progress(
-                TextColumn("[bold]campaign[/]"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("failed [red]{task.fields[failed]}[/]"), TextColumn("{task.fields[rate]}"),
-                TextColumn("ETA {task.fields[eta]}"), TimeElapsedColumn(),
-                console=Console(stderr=True), transient=False,
+                TextColumn("[bold]campaign[/]"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("failed [red]{task.fields[failed]}[/]"),
+                TextColumn("{task.fields[rate]}"),
+                TextColumn("ETA {task.fields[eta]}"),
+                TimeElapsedColumn(),
+                console=Console(stderr=True),
+                transient=False,
             )
             self.task = self.bar.add_task("trials", total=todo, failed=0, rate="-", eta="-")
             self.bar.start()
@@ -118,14 +123,26 @@ class _Progress:
         self.failed += int(failed)
         if self.bar is not None:
             eta = self.eta()
-            self.bar.update(self.task, advance=1, failed=self.failed, rate=f"{self.rate():.1f} trials/min",
-                            eta="-" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta)))
+            self.bar.update(
+                self.task,
+                advance=1,
+                failed=self.failed,
+                rate=f"{self.rate():.1f} trials/min",
+                eta="-" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta)),
+            )
         self.write()
 
     def write(self) -> None:
-        state = {"total": self.total, "todo": self.todo, "done": self.done, "failed": self.failed,
-                 "elapsed": time.perf_counter() - self.t0, "rate_per_min": self.rate(), "eta_s": self.eta(),
-                 "updated": time.time()}
+        state = {
+            "total": self.total,
+            "todo": self.todo,
+            "done": self.done,
+            "failed": self.failed,
+            "elapsed": time.perf_counter() - self.t0,
+            "rate_per_min": self.rate(),
+            "eta_s": self.eta(),
+            "updated": time.time(),
+        }
         write_text(self.path, json.dumps(state))
 
     def close(self) -> None:
@@ -159,8 +176,9 @@ def _start_dask(scheduler: str | None, workers: int | None):
     # worker holds only the trial it runs, so that no waiting trial is blamed for a crash that is not its own.
     with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}):
         # dashboard on a free port: the default one may be taken by another cluster on this machine
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
+        )
     return Client(cluster), cluster
 
 
@@ -191,11 +209,27 @@ def run_campaign(
         by_id = {t.trial_id: t for t in todo}
         token = uuid.uuid4().hex
         write_text(out / TOKEN_FILE, token)
-        ctx = {"out": str(out), "token": token, "keep_runs": parsed.keep_runs, "timeout": parsed.timeout,
-               "trial_function": parsed.trial}
+        ctx = {
+            "out": str(out),
+            "token": token,
+            "keep_runs": parsed.keep_runs,
+            "timeout": parsed.timeout,
+            "trial_function": parsed.trial,
+        }
         version = _version()
-        summary = CampaignSummary(out, out / DB_NAME, len(trials), len(trials) - len(todo), 0, 0, 0, 0.0, 0.0,
-                                  SERIAL if serial else (scheduler or "local"), 1 if serial else 0)
+        summary = CampaignSummary(
+            out,
+            out / DB_NAME,
+            len(trials),
+            len(trials) - len(todo),
+            0,
+            0,
+            0,
+            0.0,
+            0.0,
+            SERIAL if serial else (scheduler or "local"),
+            1 if serial else 0,
+        )
         if not todo:
             return summary
         bar = _Progress(out, len(trials), len(todo), progress)
@@ -227,16 +261,23 @@ def run_campaign(
                     try:
                         client.run(warm_up, parsed.trial)
                     except Exception as exc:  # the workers lack the trial function: say so once
-                        raise ConfigError(f"trial function {parsed.trial!r}: the workers cannot load it: "
-                                          f"{_error_text(exc)}") from None
+                        raise ConfigError(
+                            f"trial function {parsed.trial!r}: the workers cannot load it: {_error_text(exc)}"
+                        ) from None
                     summary.startup = time.perf_counter() - t_start
                     summary.n_workers = len(client.scheduler_info().get("workers", {}))
                     t0 = time.perf_counter()
                     bar.t0 = t0
                     run_key = uuid.uuid4().hex[:8]
                     futures = [
-                        client.submit(execute_trial, t.to_dict(), ctx, key=f"navscope-trial-{t.trial_id}-{run_key}",
-                                      pure=False, retries=0)
+                        client.submit(
+                            execute_trial,
+                            t.to_dict(),
+                            ctx,
+                            key=f"navscope-trial-{t.trial_id}-{run_key}",
+                            pure=False,
+                            retries=0,
+                        )
                         for t in todo
                     ]
                     ids = {f.key: t.trial_id for f, t in zip(futures, todo)}
@@ -273,7 +314,6 @@ def run_campaign(
         return summary
     finally:
         db.close()
-
 
 
 def _restart_worker(client, address: str) -> None:

@@ -180,16 +180,23 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
     name = spec.get("name") or out.name
     cpu = sum(_num(r.get("time_trial")) or 0.0 for r in {r["trial_id"]: r for r in rows}.values())
     if thresholds:
-        parts.append("<p>Broken = failed, or " + html.escape(", ".join(
-            f"{m} > {v:g}" for m, v in (spec.get("thresholds") or {}).items())) + ".</p>")
+        parts.append(
+            "<p>Broken = failed, or "
+            + html.escape(", ".join(f"{m} > {v:g}" for m, v in (spec.get("thresholds") or {}).items()))
+            + ".</p>"
+        )
     parts.append(
         f"<p>{trials_done} of {planned} trials recorded ({planned - trials_done} missing), "
         f"{trials_failed} with a failed solution; {len(rows)} rows; {cpu:.1f} s of trial time. "
         f"Worlds: {html.escape(', '.join(spec.get('worlds', [])))}; seeds: {html.escape(str(spec.get('seeds', [])))}; "
         f"sweep: {html.escape(json.dumps(spec.get('sweep', {})))}.</p>"
     )
-    header = ["solution", "rows", "failed"] + (["broken"] if thresholds else []) + \
-        [f"{m} median (mean)" for m in metrics] + ["singularities / trial"]
+    header = (
+        ["solution", "rows", "failed"]
+        + (["broken"] if thresholds else [])
+        + [f"{m} median (mean)" for m in metrics]
+        + ["singularities / trial"]
+    )
     body = []
     for s in solutions:
         rs = by_sol[s]
@@ -209,7 +216,9 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
     # ---------------------------------------------------------------- box plots
     box_html = []
     for m, c in zip(metrics, mcols):
-        data = [[v for v in (_num(r.get(c)) for r in by_sol[s] if r["status"] == "ok") if v is not None] for s in solutions]
+        data = [
+            [v for v in (_num(r.get(c)) for r in by_sol[s] if r["status"] == "ok") if v is not None] for s in solutions
+        ]
         if not any(data):
             continue
         fig, ax = plt.subplots(figsize=(min(6.0, max(4.0, 0.9 * len(solutions) + 1.5)), 3.4))
@@ -238,7 +247,9 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
     env_html = []
     first = mcols[0] if mcols else None
     for p in params:
-        values = sorted({json.dumps(r.get(p)) for r in rows if r.get(p) is not None}, key=lambda x: _value_key(json.loads(x)))
+        values = sorted(
+            {json.dumps(r.get(p)) for r in rows if r.get(p) is not None}, key=lambda x: _value_key(json.loads(x))
+        )
         vals = [json.loads(v) for v in values]
         if not vals:
             continue
@@ -254,11 +265,20 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
                 sr.append(float(np.mean([_num(r.get("sing_total")) or 0.0 for r in ok])) if ok else None)
                 mv = [x for x in (_num(r.get(first)) for r in ok) if x is not None] if first else []
                 mr.append(float(np.median(mv)) if mv else None)
-                tbody.append([html.escape(s), _fmt(v), _fmt(fr[-1], 3) + (" %" if fr[-1] is not None else ""),
-                              _fmt(sr[-1], 3), _fmt(mr[-1])])
+                tbody.append(
+                    [
+                        html.escape(s),
+                        _fmt(v),
+                        _fmt(fr[-1], 3) + (" %" if fr[-1] is not None else ""),
+                        _fmt(sr[-1], 3),
+                        _fmt(mr[-1]),
+                    ]
+                )
             stats[s] = {"fail": fr, "sing": sr, "metric": mr}
-        panels = [("fail", "broken: failed or past a threshold (%)" if thresholds else "failure rate (%)"),
-                  ("sing", "singularities per trial")]
+        panels = [
+            ("fail", "broken: failed or past a threshold (%)" if thresholds else "failure rate (%)"),
+            ("sing", "singularities per trial"),
+        ]
         if first:
             panels.append(("metric", f"median {metrics[0]}"))
         fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
@@ -280,15 +300,30 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         savefig(fig, fig_dir / fname, dpi=90)
         plt.close(fig)
         figures.append(fname)
-        env_html.append(f"<h3>{html.escape(p)}</h3><figure><img src=\"figures/{fname}\" alt=\"envelope {html.escape(p)}\"></figure>"
-                        + _table(["solution", p, "broken" if thresholds else "failed", "singularities / trial", f"median {metrics[0] if metrics else ''}"], tbody))
+        env_html.append(
+            f'<h3>{html.escape(p)}</h3><figure><img src="figures/{fname}" alt="envelope {html.escape(p)}"></figure>'
+            + _table(
+                [
+                    "solution",
+                    p,
+                    "broken" if thresholds else "failed",
+                    "singularities / trial",
+                    f"median {metrics[0] if metrics else ''}",
+                ],
+                tbody,
+            )
+        )
     parts.append("<h2>Performance envelope</h2>" + ("".join(env_html) or "<p>Nothing swept.</p>"))
 
     # ---------------------------------------------------------------- singularities by cause
     causes = [c for c in SING_COLUMNS[1:] if any((_num(r.get(c)) or 0) > 0 for r in rows)]
     if causes:
-        body = [[html.escape(s)] + [_fmt(sum(_num(r.get(c)) or 0 for r in by_sol[s]), 3) for c in causes] for s in solutions]
-        parts.append("<h2>Singularities by cause</h2>" + _table(["solution"] + [c[5:].replace("_", "-") for c in causes], body))
+        body = [
+            [html.escape(s)] + [_fmt(sum(_num(r.get(c)) or 0 for r in by_sol[s]), 3) for c in causes] for s in solutions
+        ]
+        parts.append(
+            "<h2>Singularities by cause</h2>" + _table(["solution"] + [c[5:].replace("_", "-") for c in causes], body)
+        )
 
     # ---------------------------------------------------------------- worst and failed trials
     def link(r: dict) -> str:
@@ -303,25 +338,52 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
         return html.escape(", ".join(f"{k}={_fmt(r.get(k))}" for k in params if k != "world"))
 
     if first:
-        ranked = sorted((r for r in rows if r["status"] == "ok" and _num(r.get(first)) is not None),
-                        key=lambda r: -(_num(r.get(first)) or 0.0))[:N_WORST]
+        ranked = sorted(
+            (r for r in rows if r["status"] == "ok" and _num(r.get(first)) is not None),
+            key=lambda r: -(_num(r.get(first)) or 0.0),
+        )[:N_WORST]
         if run_reports > 0:
             problems = _run_reports(out, [r["run_dir"] for r in ranked[:run_reports] if r.get("run_dir")])
             if problems:
                 parts.append("<p>Run reports not built: " + html.escape("; ".join(problems)) + "</p>")
-        body = [[link(r), html.escape(r["solution"]), html.escape(str(r["world"])), str(r["seed"]), params_of(r),
-                 _fmt(r.get(first)), _fmt(r.get("sing_total"))] for r in ranked]
-        parts.append(f"<h2>Worst trials by {html.escape(metrics[0])}</h2>"
-                     + _table(["trial", "solution", "world", "seed", "parameters", metrics[0], "singularities"], body))
+        body = [
+            [
+                link(r),
+                html.escape(r["solution"]),
+                html.escape(str(r["world"])),
+                str(r["seed"]),
+                params_of(r),
+                _fmt(r.get(first)),
+                _fmt(r.get("sing_total")),
+            ]
+            for r in ranked
+        ]
+        parts.append(
+            f"<h2>Worst trials by {html.escape(metrics[0])}</h2>"
+            + _table(["trial", "solution", "world", "seed", "parameters", metrics[0], "singularities"], body)
+        )
     failed = [r for r in rows if r["status"] != "ok"]
     if failed:
-        body = [[link(r), html.escape(r["solution"]), html.escape(str(r["world"])), str(r["seed"]), params_of(r),
-                 f"<code>{html.escape(str(r.get('error') or ''))[:400]}</code>"] for r in failed[:50]]
-        parts.append(f"<h2>Failed ({len(failed)} rows)</h2>" + _table(["trial", "solution", "world", "seed", "parameters", "error"], body))
+        body = [
+            [
+                link(r),
+                html.escape(r["solution"]),
+                html.escape(str(r["world"])),
+                str(r["seed"]),
+                params_of(r),
+                f"<code>{html.escape(str(r.get('error') or ''))[:400]}</code>",
+            ]
+            for r in failed[:50]
+        ]
+        parts.append(
+            f"<h2>Failed ({len(failed)} rows)</h2>"
+            + _table(["trial", "solution", "world", "seed", "parameters", "error"], body)
+        )
 
     page = out / "report.html"
-    write_text(page,
-        "<!doctype html><html><head><meta charset=\"utf-8\">"
+    write_text(
+        page,
+        '<!doctype html><html><head><meta charset="utf-8">'
         f"<title>navscope campaign {html.escape(name)}</title><style>"
         "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}"
         "table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}"

@@ -60,8 +60,14 @@ SIM_PREFIXES = ("laser.", "drive.", "floor.")
 VO_PREFIX = "vo."
 
 DEFAULT_METRICS = (
-    "ate.rmse", "ate.max", "ate_heading_deg.rmse", "rpe.seconds.trans.rmse", "rpe.seconds.rot_deg.rmse",
-    "kitti.t_err_pct", "final_error.pos_m", "completeness",
+    "ate.rmse",
+    "ate.max",
+    "ate_heading_deg.rmse",
+    "rpe.seconds.trans.rmse",
+    "rpe.seconds.rot_deg.rmse",
+    "kitti.t_err_pct",
+    "final_error.pos_m",
+    "completeness",
 )
 #: the function each trial runs, as ``module:function`` (or ``module.function``)
 DEFAULT_TRIAL = "navscope.campaign.trial:pipeline_trial"
@@ -84,9 +90,11 @@ class CampaignSpec(BaseModel):
     solutions: list[str] = Field(..., min_length=1, description="The solutions every trial runs.")
     sweep: dict[str, list[Scalar]] = Field(default_factory=dict, description="Parameter -> values (cartesian product).")
     metrics: list[str] = Field(list(DEFAULT_METRICS), min_length=1, description="Evaluation metrics to keep (dotted).")
-    thresholds: dict[str, float] = Field(default_factory=dict,
-                                         description="Kept metric -> the value above which a solution counts as "
-                                                     "broken in the report (e.g. ate.rmse: 0.5).")
+    thresholds: dict[str, float] = Field(
+        default_factory=dict,
+        description="Kept metric -> the value above which a solution counts as "
+        "broken in the report (e.g. ate.rmse: 0.5).",
+    )
     timeout: float | None = Field(None, gt=0, description="Seconds a trial may take before it is recorded as failed.")
     keep_runs: bool = Field(True, description="Keep each trial's run directory in DIR/runs (shared filesystem only).")
     trial: str = Field(DEFAULT_TRIAL, description="The trial function, module:function (advanced; tests, plug-ins).")
@@ -172,10 +180,12 @@ def _sim_keys() -> tuple[str, ...]:
 
 def _check_sweep_key(key: str) -> None:
     if key.startswith(VO_PREFIX):
-        name = key[len(VO_PREFIX):]
+        name = key[len(VO_PREFIX) :]
         fields = _icp_fields()
         if fields is not None and name not in fields:
-            raise ValueError(f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})")
+            raise ValueError(
+                f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})"
+            )
         if not name.isidentifier():
             raise ValueError(f"sweep key {key!r}: not a parameter name")
         if name == "variant":
@@ -197,7 +207,7 @@ def _check_vo_values(key: str, values: list[Any]) -> None:
         from navscope.nav.config import _validate_params
     except ImportError:
         return
-    name = key[len(VO_PREFIX):]
+    name = key[len(VO_PREFIX) :]
     for value in values:
         try:
             _validate_params({name: value}, f"sweep key {key!r}")
@@ -270,8 +280,9 @@ def _check_metric_path(m: str) -> None:
     parts = m.split(".")
     for p in known:
         q = p.split(".")
-        if len(q) == len(parts) and all(a == b or (a == "*" and b.replace("_", "").isalnum())
-                                        for a, b in zip(q, parts)):
+        if len(q) == len(parts) and all(
+            a == b or (a == "*" and b.replace("_", "").isalnum()) for a, b in zip(q, parts)
+        ):
             return
     near = [p for p in known if p.split(".")[0] == parts[0]] or list(known)
     raise ValueError(f"not a metric of evaluation.json: {m!r}; known paths: {', '.join(near)}")
@@ -351,7 +362,9 @@ def load_spec(spec: CampaignSpec | dict | str | Path) -> tuple[CampaignSpec, Pat
             line = f" line {mark.line + 1}" if mark is not None else ""
             raise ConfigError(f"{source}:{line} not valid YAML: {getattr(exc, 'problem', exc)}") from None
         if not isinstance(data, dict):
-            raise ConfigError(f"{source}: a campaign file is a mapping (worlds, seeds, solutions, ...), got {type(data).__name__}")
+            raise ConfigError(
+                f"{source}: a campaign file is a mapping (worlds, seeds, solutions, ...), got {type(data).__name__}"
+            )
     try:
         parsed = CampaignSpec.model_validate(data)
     except ValidationError as exc:
@@ -385,7 +398,7 @@ class Trial:
 
     @property
     def vo_params(self) -> dict[str, Any]:
-        return {k[len(VO_PREFIX):]: v for k, v in self.params.items() if k.startswith(VO_PREFIX)}
+        return {k[len(VO_PREFIX) :]: v for k, v in self.params.items() if k.startswith(VO_PREFIX)}
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -420,16 +433,30 @@ class Trial:
         run_name = self.run_name
         if set(solutions) != set(self.solutions):
             run_name = self.trial_id + "-" + hashlib.sha256(",".join(sorted(solutions)).encode()).hexdigest()[:6]
-        return Trial(self.trial_id, self.world, self.world_text, self.seed, self.duration, dict(self.params),
-                     solutions, self.metrics, run_name)
+        return Trial(
+            self.trial_id,
+            self.world,
+            self.world_text,
+            self.seed,
+            self.duration,
+            dict(self.params),
+            solutions,
+            self.metrics,
+            run_name,
+        )
 
 
 def trial_id(world_text: str, seed: int, duration: float | None, params: dict[str, Any]) -> str:
     """A stable id from the trial's content (not from where its files are, nor from the solutions it runs)."""
     content = json.dumps(
-        {"world": world_text, "seed": int(seed), "duration": None if duration is None else float(duration),
-         "params": {k: params[k] for k in sorted(params)}},
-        sort_keys=True, separators=(",", ":"),
+        {
+            "world": world_text,
+            "seed": int(seed),
+            "duration": None if duration is None else float(duration),
+            "params": {k: params[k] for k in sorted(params)},
+        },
+        sort_keys=True,
+        separators=(",", ":"),
     )
     return hashlib.sha256(content.encode("utf-8")).hexdigest()[:16]
 
@@ -486,8 +513,20 @@ def expand(spec: CampaignSpec | dict | str | Path, base: Path | None = None) -> 
             for point in points:
                 tid = trial_id(text, seed, parsed.duration, point)
                 if tid in seen:
-                    raise ConfigError(f"campaign: trial {label} seed {seed} {point} is listed twice (same world twice?)")
+                    raise ConfigError(
+                        f"campaign: trial {label} seed {seed} {point} is listed twice (same world twice?)"
+                    )
                 seen.add(tid)
-                trials.append(Trial(tid, label, text, int(seed), parsed.duration, point,
-                                    tuple(parsed.solutions), tuple(parsed.metrics)))
+                trials.append(
+                    Trial(
+                        tid,
+                        label,
+                        text,
+                        int(seed),
+                        parsed.duration,
+                        point,
+                        tuple(parsed.solutions),
+                        tuple(parsed.metrics),
+                    )
+                )
     return trials

@@ -100,8 +100,9 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     from navscope.pipeline import run_pipeline, simulate_dataset
 
     t0 = time.perf_counter()
-    dataset = simulate_dataset(trial.world_text, seed=trial.seed, duration=trial.duration,
-                               overrides=trial.sim_overrides)
+    dataset = simulate_dataset(
+        trial.world_text, seed=trial.seed, duration=trial.duration, overrides=trial.sim_overrides
+    )
     t1 = time.perf_counter()
     solutions = list(trial.solutions)
     run_list = list(solutions)
@@ -126,8 +127,9 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
             raise
         shutil.rmtree(workdir, ignore_errors=True)
         workdir.mkdir(parents=True, exist_ok=True)
-        done = run_pipeline(dataset, workdir, solutions=[s for s in run_list if s not in failed], config=config,
-                            until="singularities")
+        done = run_pipeline(
+            dataset, workdir, solutions=[s for s in run_list if s not in failed], config=config, until="singularities"
+        )
     del dataset
     run_dir, evaluation, singular = done.run_dir, done.evaluation, done.singularities
     try:
@@ -208,7 +210,9 @@ def _call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:
         _raise_in_thread(th, TrialTimeout)
         th.join(min(_TIMEOUT_GRACE, max(0.5, 0.5 * timeout)))
         stuck = th.is_alive()
-        raise TrialTimeout(f"timed out after {timeout:g} s" + (" (still running on the worker)" if stuck else ""), stuck)
+        raise TrialTimeout(
+            f"timed out after {timeout:g} s" + (" (still running on the worker)" if stuck else ""), stuck
+        )
     if "error" in box:
         raise box["error"]
     return box.get("value")
@@ -314,8 +318,13 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
             if s in by_solution:
                 rows.append(flat_row(trial, by_solution[s], extra))
             else:
-                rows.append(flat_row(trial, {"solution": s, "status": "failed",
-                                             "error": "the trial returned no result for this solution"}, extra))
+                rows.append(
+                    flat_row(
+                        trial,
+                        {"solution": s, "status": "failed", "error": "the trial returned no result for this solution"},
+                        extra,
+                    )
+                )
         error = None
     except BaseException as exc:  # a failing trial is a result, not a crash of the campaign
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
@@ -329,5 +338,13 @@ def execute_trial(trial_dict: dict[str, Any], ctx: dict[str, Any]) -> dict[str, 
     finally:
         if not keep and not stuck:
             shutil.rmtree(workdir, ignore_errors=True)
-    return {"stuck": stuck, "worker_address": _worker_address(), "trial_id": trial.trial_id, "rows": rows, "worker": worker,
-            "time_trial": time.perf_counter() - t_start, "time_work": time_work, "error": error}
+    return {
+        "stuck": stuck,
+        "worker_address": _worker_address(),
+        "trial_id": trial.trial_id,
+        "rows": rows,
+        "worker": worker,
+        "time_trial": time.perf_counter() - t_start,
+        "time_work": time_work,
+        "error": error,
+    }

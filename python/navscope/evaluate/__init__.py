@@ -34,12 +34,11 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.evaluate import metrics
 from navscope.io.relations import read_relations
-from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 from navscope.jsonsafe import json_safe
 from navscope.rundir import read_npz, read_run_json
+from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 
-__all__ = ["evaluate_run", "print_summary", "read_relations_file", "metrics", "ERROR_COLUMNS",
-           "ALIGN_MODES"]
+__all__ = ["evaluate_run", "print_summary", "read_relations_file", "metrics", "ERROR_COLUMNS", "ALIGN_MODES"]
 
 GT = "ground-truth"
 ALIGN_MODES = ("none", "first", "se2")
@@ -107,8 +106,7 @@ def _scan_stamps(run_dir: Path) -> np.ndarray | None:
     return None
 
 
-def _reference_stamps(gt: Trajectory | None, scans_t: np.ndarray | None,
-                      trajs: dict[str, Trajectory]) -> np.ndarray:
+def _reference_stamps(gt: Trajectory | None, scans_t: np.ndarray | None, trajs: dict[str, Trajectory]) -> np.ndarray:
     """The instants at which a complete solution has an estimate: the ground truth's stamps, else the scans'
     (RUN/scans.npz), else every stamp of every solution."""
     if gt is not None:
@@ -141,30 +139,43 @@ def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None
         pq.write_table(pa.table(cols), tmp)
 
 
-def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tuple[float, float],
-                         ref_t: np.ndarray) -> tuple[dict, dict]:
+def _evaluate_against_gt(
+    est: Trajectory, gt: Trajectory, align: str, t_span: tuple[float, float], ref_t: np.ndarray
+) -> tuple[dict, dict]:
     assoc = metrics.associate(est, gt, method="interpolate")
     res: dict[str, Any] = {"n_associated": len(assoc), "n_samples": int(est.valid.sum())}
     res["completeness"] = metrics.completeness(est, *t_span, ref_t=ref_t)
     if len(assoc) == 0:
         nan = metrics.stats([])
-        res.update({"ate": nan, "ate_heading_deg": nan, "alignment": None, "rpe": {},
-                    "kitti": metrics.kitti_segments(np.zeros((0, 3)), np.zeros((0, 3)), lengths=[]),
-                    "note": "no estimate sample within the ground truth's span"})
+        res.update(
+            {
+                "ate": nan,
+                "ate_heading_deg": nan,
+                "alignment": None,
+                "rpe": {},
+                "kitti": metrics.kitti_segments(np.zeros((0, 3)), np.zeros((0, 3)), lengths=[]),
+                "note": "no estimate sample within the ground truth's span",
+            }
+        )
         return res, {"t": np.zeros(0), **{c: np.zeros(0) for c in ERROR_COLUMNS[1:]}}
     a = metrics.ate(assoc, align)
     res["ate"] = {k: a["trans"][k] for k in ATE_KEYS}
     res["ate_heading_deg"] = a["rot_deg"]
     rot_deg = abs(math.degrees(float(a["transform"][2])))
-    res["alignment"] = {"mode": align, "transform": a["transform"], "rotation_deg": rot_deg,
-                        "rotation_limit_deg": ALIGN_ROTATION_LIMIT_DEG,
-                        "exceeds_limit": bool(align == "se2" and rot_deg > ALIGN_ROTATION_LIMIT_DEG)}
+    res["alignment"] = {
+        "mode": align,
+        "transform": a["transform"],
+        "rotation_deg": rot_deg,
+        "rotation_limit_deg": ALIGN_ROTATION_LIMIT_DEG,
+        "exceeds_limit": bool(align == "se2" and rot_deg > ALIGN_ROTATION_LIMIT_DEG),
+    }
     first, _ = metrics.align(assoc, "first")
     err = metrics.error_series(first.est, first.ref)
-    res["final_error"] = {"pos_m": float(err["err_pos"][-1]),
-                          "heading_deg": float(np.degrees(err["err_heading"][-1]))}
-    res["max_error"] = {"pos_m": float(err["err_pos"].max()),
-                        "heading_deg": float(np.degrees(np.abs(err["err_heading"]).max()))}
+    res["final_error"] = {"pos_m": float(err["err_pos"][-1]), "heading_deg": float(np.degrees(err["err_heading"][-1]))}
+    res["max_error"] = {
+        "pos_m": float(err["err_pos"].max()),
+        "heading_deg": float(np.degrees(np.abs(err["err_heading"]).max())),
+    }
     rpe = {}
     for key, delta, unit in RPE_DELTAS:
         try:
@@ -176,8 +187,13 @@ def _evaluate_against_gt(est: Trajectory, gt: Trajectory, align: str, t_span: tu
     return res, {"t": assoc.t, **err}
 
 
-def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align: str = "se2",
-                 relations_tol: float = 1e-3, relations_match: str = "stamp") -> dict:
+def evaluate_run(
+    run_dir: str | Path,
+    relations: str | Path | None = None,
+    align: str = "se2",
+    relations_tol: float = 1e-3,
+    relations_match: str = "stamp",
+) -> dict:
     """Evaluate every solution of a run directory; write evaluation.json and errors/*.parquet; return the dict.
 
     The reference is ``ground-truth`` when the run has its trajectory, and/or the relations file. Raises
@@ -198,7 +214,8 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
     if gt is None and rels is None:
         raise InputError(
             f"{run_dir}: nothing to evaluate against: no trajectories/{GT}.tum in the run and no relations file "
-            "(pass --relations FILE)")
+            "(pass --relations FILE)"
+        )
     if not trajs:
         raise InputError(f"{run_dir / 'trajectories'}: no trajectories to evaluate")
     if gt is not None and not gt.valid.any():
@@ -230,8 +247,11 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
         "reference": GT if gt is not None else "relations",
         "align": align,
         "errors_align": "first",
-        "relations_file": (str(Path(relations).resolve()) if isinstance(relations, (str, Path))
-                           else getattr(relations, "path", None) or None),
+        "relations_file": (
+            str(Path(relations).resolve())
+            if isinstance(relations, (str, Path))
+            else getattr(relations, "path", None) or None
+        ),
         "span": [span[0], span[1]],
         "solutions": {},
     }
@@ -251,11 +271,19 @@ def evaluate_run(run_dir: str | Path, relations: str | Path | None = None, align
             _write_errors(errors_dir / f"{name}.parquet", series["t"], series)
             entry["errors"] = rel_path
         else:
-            entry.update({"ate": None, "rpe": None, "kitti": None, "errors": None,
-                          "completeness": metrics.completeness(tr, *span, ref_t=ref_t)})
+            entry.update(
+                {
+                    "ate": None,
+                    "rpe": None,
+                    "kitti": None,
+                    "errors": None,
+                    "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
+                }
+            )
         if rels is not None:
-            entry["relations"] = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=relations_tol,
-                                                          match=relations_match)
+            entry["relations"] = metrics.relations_metric(
+                tr, rels.t1, rels.t2, rels.rel, tol=relations_tol, match=relations_match
+            )
         else:
             entry["relations"] = None
         result["solutions"][name] = entry
@@ -299,8 +327,16 @@ def print_summary(result: dict, console=None) -> None:
     if gt_rows:
         table = Table(title=f"against ground truth (ATE after {result.get('align')} alignment)")
         table.add_column("solution", style="bold", no_wrap=True)
-        for c in ("ATE rmse m", "heading deg", "ATE max m", "RPE 1s m", "RPE 1s deg", "KITTI %", "KITTI deg/m",
-                  "cover %"):
+        for c in (
+            "ATE rmse m",
+            "heading deg",
+            "ATE max m",
+            "RPE 1s m",
+            "RPE 1s deg",
+            "KITTI %",
+            "KITTI deg/m",
+            "cover %",
+        ):
             table.add_column(c, justify="right")
         flagged = []
         for name, s in gt_rows.items():
@@ -308,17 +344,25 @@ def print_summary(result: dict, console=None) -> None:
             mark = " *" if al.get("exceeds_limit") else ""
             if mark:
                 flagged.append(f"{name} ({al.get('rotation_deg'):.0f} deg)")
-            table.add_row(name, _fmt(_get(s, "ate", "rmse")) + mark, _fmt(_get(s, "ate_heading_deg", "rmse"), digits=2)
-                          + mark, _fmt(_get(s, "ate", "max")),
-                          _fmt(_get(s, "rpe", "seconds", "trans", "rmse")),
-                          _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
-                          _fmt(_get(s, "kitti", "t_err_pct"), digits=2), _fmt(_get(s, "kitti", "r_err_deg_per_m")),
-                          _fmt(_get(s, "completeness"), 100.0, 1))
+            table.add_row(
+                name,
+                _fmt(_get(s, "ate", "rmse")) + mark,
+                _fmt(_get(s, "ate_heading_deg", "rmse"), digits=2) + mark,
+                _fmt(_get(s, "ate", "max")),
+                _fmt(_get(s, "rpe", "seconds", "trans", "rmse")),
+                _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
+                _fmt(_get(s, "kitti", "t_err_pct"), digits=2),
+                _fmt(_get(s, "kitti", "r_err_deg_per_m")),
+                _fmt(_get(s, "completeness"), 100.0, 1),
+            )
         console.print(table)
         if flagged:
-            console.print(f"* the se2 alignment rotates {', '.join(flagged)}, more than "
-                          f"{ALIGN_ROTATION_LIMIT_DEG:g} deg: that path's shape is lost, and its ATE is the best fit "
-                          "of a wrong shape", highlight=False)
+            console.print(
+                f"* the se2 alignment rotates {', '.join(flagged)}, more than "
+                f"{ALIGN_ROTATION_LIMIT_DEG:g} deg: that path's shape is lost, and its ATE is the best fit "
+                "of a wrong shape",
+                highlight=False,
+            )
     if rel_rows:
         span = next(iter(rel_rows.values()))["relations"].get("local_span", 10.0)
         nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")
@@ -328,20 +372,35 @@ def print_summary(result: dict, console=None) -> None:
             table.add_column(c, justify="right")
         for name, s in rel_rows.items():
             r = s["relations"]
-            table.add_row(name, _fmt(_get(r, "local", "trans", "mean"), digits=4),
-                          _fmt(_get(r, "local", "rot_deg", "mean"), digits=2), str(_get(r, "local", "n")),
-                          _fmt(_get(r, "all", "trans", "mean")), _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
-                          f"{r.get('matched')}/{r.get('n_relations')}", _fmt(r.get("matched_fraction"), 100.0, 1))
+            table.add_row(
+                name,
+                _fmt(_get(r, "local", "trans", "mean"), digits=4),
+                _fmt(_get(r, "local", "rot_deg", "mean"), digits=2),
+                str(_get(r, "local", "n")),
+                _fmt(_get(r, "all", "trans", "mean")),
+                _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
+                f"{r.get('matched')}/{r.get('n_relations')}",
+                _fmt(r.get("matched_fraction"), 100.0, 1),
+            )
         console.print(table)
-        few = [n for n, s in rel_rows.items()
-               if s["relations"].get("n_relations") and s["relations"]["matched_fraction"] < RELATIONS_COVERAGE_HINT]
+        few = [
+            n
+            for n, s in rel_rows.items()
+            if s["relations"].get("n_relations") and s["relations"]["matched_fraction"] < RELATIONS_COVERAGE_HINT
+        ]
         if few:
             r0 = next(iter(rel_rows.values()))["relations"]
             tol, match = r0.get("tolerance"), r0.get("match")
-            try_ = ("a larger --relations-tol, e.g. 0.05" if match == "interpolate"
-                    else "--relations-match interpolate, or a larger --relations-tol")
-            console.print(f"fewer than {100 * RELATIONS_COVERAGE_HINT:.0f} % of the relations matched a pose within "
-                          f"{tol:g} s for {', '.join(few)}: the relations' stamps may not fall on the log's scans or "
-                          f"their clock differ (try {try_})", highlight=False)
+            try_ = (
+                "a larger --relations-tol, e.g. 0.05"
+                if match == "interpolate"
+                else "--relations-match interpolate, or a larger --relations-tol"
+            )
+            console.print(
+                f"fewer than {100 * RELATIONS_COVERAGE_HINT:.0f} % of the relations matched a pose within "
+                f"{tol:g} s for {', '.join(few)}: the relations' stamps may not fall on the log's scans or "
+                f"their clock differ (try {try_})",
+                highlight=False,
+            )
     if not gt_rows and not rel_rows:
         console.print("no solution could be evaluated")

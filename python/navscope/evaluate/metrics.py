@@ -81,8 +81,10 @@ class Association:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
-    def with_est(self, est: np.ndarray) -> "Association":
-        return Association(self.t, np.asarray(est, dtype=float), self.ref, self.est_index, self.method, self.n_candidates)
+    def with_est(self, est: np.ndarray) -> Association:
+        return Association(
+            self.t, np.asarray(est, dtype=float), self.ref, self.est_index, self.method, self.n_candidates
+        )
 
 
 def _sorted_unique(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
@@ -270,12 +272,20 @@ def ate(assoc: Association, align_mode: str = "se2") -> dict:
 
 
 # --------------------------------------------------------------------------------------------- RPE
-_UNITS = {"f": "frames", "frames": "frames", "m": "metres", "metres": "metres", "meters": "metres",
-          "s": "seconds", "seconds": "seconds"}
+_UNITS = {
+    "f": "frames",
+    "frames": "frames",
+    "m": "metres",
+    "metres": "metres",
+    "meters": "metres",
+    "s": "seconds",
+    "seconds": "seconds",
+}
 
 
-def rpe_pairs(poses: np.ndarray, t: np.ndarray, delta: float, unit: str = "frames", all_pairs: bool = False,
-              rel_tol: float = 0.1) -> np.ndarray:
+def rpe_pairs(
+    poses: np.ndarray, t: np.ndarray, delta: float, unit: str = "frames", all_pairs: bool = False, rel_tol: float = 0.1
+) -> np.ndarray:
     """Index pairs (K, 2) as evo's ``id_pairs_from_delta``.
 
     frames: consecutive ``(0, d), (d, 2d), ...``; all pairs ``(i, i + d)``. metres / seconds: consecutive mode
@@ -308,7 +318,7 @@ def rpe_pairs(poses: np.ndarray, t: np.ndarray, delta: float, unit: str = "frame
         tol = delta * rel_tol
         out = []
         for i in range(n - 1):
-            rest = acc[i + 1:] - acc[i]
+            rest = acc[i + 1 :] - acc[i]
             k = int(np.argmin(np.abs(rest - delta)))
             if abs(rest[k] - delta) <= tol:
                 out.append((i, i + 1 + k))
@@ -324,8 +334,16 @@ def rpe_pairs(poses: np.ndarray, t: np.ndarray, delta: float, unit: str = "frame
     return np.column_stack([ids[:-1], ids[1:]]).astype(int)
 
 
-def rpe(est: np.ndarray, ref: np.ndarray, t: np.ndarray, delta: float = 1, unit: str = "frames",
-        all_pairs: bool = False, rel_tol: float = 0.1, pairs_from: str = "estimate") -> dict:
+def rpe(
+    est: np.ndarray,
+    ref: np.ndarray,
+    t: np.ndarray,
+    delta: float = 1,
+    unit: str = "frames",
+    all_pairs: bool = False,
+    rel_tol: float = 0.1,
+    pairs_from: str = "estimate",
+) -> dict:
     """Relative pose error (evo): stats of ``||t(E_ij)||`` (m) and ``|angle(E_ij)|`` (deg) with
     ``E_ij = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)`` over the pairs of :func:`rpe_pairs` (chosen on the estimate by
     default, as evo does; ``pairs_from="reference"`` chooses them on the reference)."""
@@ -371,8 +389,9 @@ def kitti_lengths(path_length: float) -> list[float]:
     return sorted({max(round(p * L, 1), 0.1) for p in (0.1, 0.2, 0.3, 0.4, 0.5)})
 
 
-def kitti_segments(est: np.ndarray, ref: np.ndarray, lengths=None, step: int = 10, t=None,
-                   step_seconds: float | None = None) -> dict:
+def kitti_segments(
+    est: np.ndarray, ref: np.ndarray, lengths=None, step: int = 10, t=None, step_seconds: float | None = None
+) -> dict:
     """KITTI-style segment errors (devkit ``calcSequenceErrors``, no alignment).
 
     Segments start every ``step`` samples (the devkit's 10 frames = 1 s at 10 Hz) or, with ``t`` and
@@ -409,8 +428,12 @@ def kitti_segments(est: np.ndarray, ref: np.ndarray, lengths=None, step: int = 1
         re = np.abs(e[:, 2]) / L
         t_all.append(te)
         r_all.append(re)
-        per[_len_key(L)] = {"length": L, "n": int(f.size), "t_err_pct": float(100.0 * te.mean()),
-                            "r_err_deg_per_m": float(np.degrees(re.mean()))}
+        per[_len_key(L)] = {
+            "length": L,
+            "n": int(f.size),
+            "t_err_pct": float(100.0 * te.mean()),
+            "r_err_deg_per_m": float(np.degrees(re.mean())),
+        }
     te = np.concatenate(t_all) if t_all else np.zeros(0)
     re = np.concatenate(r_all) if r_all else np.zeros(0)
     return {
@@ -460,8 +483,9 @@ def match_stamps(t: np.ndarray, query: np.ndarray, tol: float = 1e-3) -> np.ndar
     return out
 
 
-def relations_errors(traj: Trajectory, t1, t2, rel, tol: float = 1e-3, match: str = "stamp",
-                     max_gap: float | None = None) -> dict[str, np.ndarray]:
+def relations_errors(
+    traj: Trajectory, t1, t2, rel, tol: float = 1e-3, match: str = "stamp", max_gap: float | None = None
+) -> dict[str, np.ndarray]:
     """Per-relation errors of a trajectory: ``inverse(rel) * (inverse(P(t1)) * P(t2))``.
 
     ``match="stamp"``: ``P(t)`` is the valid pose whose stamp is within ``tol`` s of ``t`` (nearest; any stamp
@@ -514,16 +538,29 @@ def _mean_std_max(v: np.ndarray) -> dict[str, float]:
     return {"mean": float(v.mean()), "std": float(v.std()), "max": float(v.max())}
 
 
-def relations_metric(traj: Trajectory, t1, t2, rel, tol: float = 1e-3, match: str = "stamp",
-                     local_span: float = LOCAL_SPAN, max_gap: float | None = None) -> dict:
+def relations_metric(
+    traj: Trajectory,
+    t1,
+    t2,
+    rel,
+    tol: float = 1e-3,
+    match: str = "stamp",
+    local_span: float = LOCAL_SPAN,
+    max_gap: float | None = None,
+) -> dict:
     """The relations metric of Kuemmerle et al. (2009) over local relations (``|t2 - t1| <= local_span``) and
     all relations: counts, mean / std (population) / max of the translational (m) and rotational (deg) error,
     and the mean squared errors (m^2, deg^2)."""
     r = relations_errors(traj, t1, t2, rel, tol=tol, match=match, max_gap=max_gap)
     ok = r["matched"]
-    out = {"n_relations": int(ok.size), "matched": int(ok.sum()),
-           "matched_fraction": float(ok.sum() / ok.size) if ok.size else float("nan"), "tolerance": float(tol),
-           "match": match, "local_span": float(local_span)}
+    out = {
+        "n_relations": int(ok.size),
+        "matched": int(ok.sum()),
+        "matched_fraction": float(ok.sum() / ok.size) if ok.size else float("nan"),
+        "tolerance": float(tol),
+        "match": match,
+        "local_span": float(local_span),
+    }
     for name, sel in (("local", ok & (np.abs(r["span"]) <= local_span)), ("all", ok)):
         tr = r["trans"][sel]
         rd = np.degrees(r["rot"][sel])
@@ -538,8 +575,7 @@ def relations_metric(traj: Trajectory, t1, t2, rel, tol: float = 1e-3, match: st
 
 
 # --------------------------------------------------------------------------------------------- completeness
-def completeness(est: Trajectory, t_start: float, t_end: float, max_gap: float | None = None,
-                 ref_t=None) -> float:
+def completeness(est: Trajectory, t_start: float, t_end: float, max_gap: float | None = None, ref_t=None) -> float:
     """Share of ``[t_start, t_end]`` covered by a valid estimate.
 
     A valid sample holds until the next one when they are at most ``max_gap`` s apart (default 1.5 x the

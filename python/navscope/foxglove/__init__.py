@@ -42,5 +42,14 @@ from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import build_layout, layout_path
 from navscope.foxglove.live import LiveServer, serve_run
 
-__all__ = ["export_foxglove", "ExportResult", "load_scene", "streams", "read_incidents", "build_layout",
-           "layout_path", "LiveServer", "serve_run"]
+__all__ = [
+    "export_foxglove",
+    "ExportResult",
+    "load_scene",
+    "streams",
+    "read_incidents",
+    "build_layout",
+    "layout_path",
+    "LiveServer",
+    "serve_run",
+]

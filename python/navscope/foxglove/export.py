@@ -45,8 +45,21 @@ from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.trajectory import Trajectory
 
-__all__ = ["Scene", "Stream", "ExportResult", "load_scene", "streams", "merged", "export_foxglove",
-           "ERROR_SCHEMA", "CAUSE_COLOURS", "EVENT_COLOURS", "frame_of", "laser_frame_of", "map_topic"]
+__all__ = [
+    "Scene",
+    "Stream",
+    "ExportResult",
+    "load_scene",
+    "streams",
+    "merged",
+    "export_foxglove",
+    "ERROR_SCHEMA",
+    "CAUSE_COLOURS",
+    "EVENT_COLOURS",
+    "frame_of",
+    "laser_frame_of",
+    "map_topic",
+]
 
 GT = "ground-truth"
 WORLD = "world"
@@ -61,15 +74,25 @@ MIN_VISIBLE = 1.0
 
 #: colour (r, g, b) of each singularity cause
 CAUSE_COLOURS: dict[str, tuple[float, float, float]] = {
-    "wall-contact": (0.84, 0.15, 0.16), "wheel-slip": (1.0, 0.50, 0.05), "degenerate-geometry": (0.58, 0.40, 0.74),
-    "low-overlap": (0.55, 0.34, 0.29), "outliers": (0.89, 0.47, 0.76), "dynamic-obstacle": (0.09, 0.75, 0.81),
-    "sensor-dropout": (0.50, 0.50, 0.50), "scan-plane-tilt": (0.74, 0.74, 0.13), "large-motion": (0.12, 0.47, 0.71),
+    "wall-contact": (0.84, 0.15, 0.16),
+    "wheel-slip": (1.0, 0.50, 0.05),
+    "degenerate-geometry": (0.58, 0.40, 0.74),
+    "low-overlap": (0.55, 0.34, 0.29),
+    "outliers": (0.89, 0.47, 0.76),
+    "dynamic-obstacle": (0.09, 0.75, 0.81),
+    "sensor-dropout": (0.50, 0.50, 0.50),
+    "scan-plane-tilt": (0.74, 0.74, 0.13),
+    "large-motion": (0.12, 0.47, 0.71),
     "unexplained": (0.20, 0.20, 0.20),
 }
 #: colour (r, g, b) of each testbed event kind (the same hues as the figures)
 EVENT_COLOURS: dict[str, tuple[float, float, float]] = {
-    "contact": (0.84, 0.15, 0.16), "slip": (1.0, 0.50, 0.05), "bump": (0.55, 0.34, 0.29),
-    "tilt": (0.58, 0.40, 0.74), "laser_fault": (0.50, 0.50, 0.50), "mover_in_view": (0.09, 0.75, 0.81),
+    "contact": (0.84, 0.15, 0.16),
+    "slip": (1.0, 0.50, 0.05),
+    "bump": (0.55, 0.34, 0.29),
+    "tilt": (0.58, 0.40, 0.74),
+    "laser_fault": (0.50, 0.50, 0.50),
+    "mover_in_view": (0.09, 0.75, 0.81),
     "degenerate_view": (0.74, 0.74, 0.13),
 }
 
@@ -112,16 +135,16 @@ class Scene:
 
     run_dir: Path
     meta: dict[str, Any]
-    solutions: list[str]                          #: the run's solutions that have poses, in run.json's order
-    trajectories: dict[str, Trajectory]           #: finite poses only
+    solutions: list[str]  #: the run's solutions that have poses, in run.json's order
+    trajectories: dict[str, Trajectory]  #: finite poses only
     scans: dict[str, np.ndarray] | None
     errors: dict[str, dict[str, np.ndarray]]
     incidents: list[dict[str, Any]]
     events: list[dict[str, Any]]
     mount: np.ndarray
-    reference: str                                #: the solution whose laser frame ``/scan`` is drawn in
+    reference: str  #: the solution whose laser frame ``/scan`` is drawn in
     ticks: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: stamps of /tf (the scans')
-    evaluation: dict[str, Any] | None = None      #: evaluation.json, when the run has one
+    evaluation: dict[str, Any] | None = None  #: evaluation.json, when the run has one
 
     @property
     def t_range(self) -> tuple[float, float]:
@@ -150,8 +173,10 @@ def load_scene(run_dir: str | Path) -> Scene:
         if not ok.any():
             continue
         if np.any(tr.t[ok] < 0):
-            raise InputError(f"{run_dir / 'trajectories' / (name + '.tum')}: negative timestamps (MCAP log times "
-                             "are nanoseconds since 0)")
+            raise InputError(
+                f"{run_dir / 'trajectories' / (name + '.tum')}: negative timestamps (MCAP log times "
+                "are nanoseconds since 0)"
+            )
         trajs[name] = Trajectory(tr.t[ok], tr.poses[ok], name=name)
     if not trajs:
         raise InputError(f"{run_dir}: no trajectory with poses in trajectories/ (run `navscope run` first)")
@@ -175,9 +200,20 @@ def load_scene(run_dir: str | Path) -> Scene:
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
     errors = {n: e for n, e in run["errors"].items() if n in trajs and len(e.get("t", [])) > 0}
     events = [e for e in (meta.get("events") or []) if isinstance(e, dict) and "t_start" in e and "t_end" in e]
-    return Scene(run_dir=run_dir, meta=meta, solutions=names, trajectories=trajs, scans=scans, errors=errors,
-                 incidents=read_incidents(run_dir, trajs), events=events, mount=mount, reference=reference,
-                 ticks=ticks, evaluation=run["evaluation"])
+    return Scene(
+        run_dir=run_dir,
+        meta=meta,
+        solutions=names,
+        trajectories=trajs,
+        scans=scans,
+        errors=errors,
+        incidents=read_incidents(run_dir, trajs),
+        events=events,
+        mount=mount,
+        reference=reference,
+        ticks=ticks,
+        evaluation=run["evaluation"],
+    )
 
 
 # ------------------------------------------------------------------------------------------ small builders
@@ -204,15 +240,21 @@ def _stamp(t_ns: int) -> Any:
 
 def _pose(x: float, y: float, theta: float, z: float = 0.0) -> Any:
 
-    return Pose(position=Vector3(x=float(x), y=float(y), z=float(z)),
-                orientation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
+    return Pose(
+        position=Vector3(x=float(x), y=float(y), z=float(z)),
+        orientation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)),
+    )
 
 
 def _transform(t_ns: int, parent: str, child: str, x: float, y: float, theta: float) -> Any:
 
-    return FrameTransform(timestamp=_stamp(t_ns), parent_frame_id=parent, child_frame_id=child,
-                          translation=Vector3(x=float(x), y=float(y), z=0.0),
-                          rotation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
+    return FrameTransform(
+        timestamp=_stamp(t_ns),
+        parent_frame_id=parent,
+        child_frame_id=child,
+        translation=Vector3(x=float(x), y=float(y), z=0.0),
+        rotation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)),
+    )
 
 
 def _colour(rgb: tuple[float, float, float], a: float) -> Any:
@@ -274,11 +316,10 @@ class Stream:
     """One topic: its Foxglove channel class (or ``"json"`` with a schema), and its messages."""
 
     topic: str
-    kind: str                                     #: the message type, e.g. "LaserScan", or "json"
-    times: np.ndarray                             #: log times (ns), non-decreasing
-    build: Callable[[int], Any]                   #: the message at index k
+    kind: str  #: the message type, e.g. "LaserScan", or "json"
+    times: np.ndarray  #: log times (ns), non-decreasing
+    build: Callable[[int], Any]  #: the message at index k
     schema: dict[str, Any] | None = None
-
 
 
 def _tf_stream(scene: Scene) -> Stream:
@@ -322,8 +363,15 @@ def _scan_streams(scene: Scene) -> list[Stream]:
 
     def maker(frame: str) -> Callable[[int], Any]:
         def build(k: int) -> Any:
-            return LaserScan(timestamp=_stamp(ns(t[k])), frame_id=frame, pose=_pose(0.0, 0.0, 0.0),
-                             start_angle=a0, end_angle=a1, ranges=r[k].tolist())
+            return LaserScan(
+                timestamp=_stamp(ns(t[k])),
+                frame_id=frame,
+                pose=_pose(0.0, 0.0, 0.0),
+                start_angle=a0,
+                end_angle=a1,
+                ranges=r[k].tolist(),
+            )
+
         return build
 
     out = [Stream("/scan", "LaserScan", times, maker(laser_frame_of(scene.reference)))]
@@ -341,8 +389,9 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
 
     def odometry(k: int) -> Any:
         p = poses[k]
-        return Odometry(timestamp=_stamp(ns(t[k])), frame_id=WORLD, body_frame_id=frame_of(name),
-                        pose=_pose(p[0], p[1], p[2]))
+        return Odometry(
+            timestamp=_stamp(ns(t[k])), frame_id=WORLD, body_frame_id=frame_of(name), pose=_pose(p[0], p[1], p[2])
+        )
 
     # the path at the ticks where the clock passes a multiple of PATH_PERIOD (and at the last tick), holding
     # the kept poses whose stamps (running maximum, file order) are not after the tick
@@ -368,8 +417,10 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
             plist = plist + [_pose(*poses[n - 1])]
         return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD, poses=plist)
 
-    out = [Stream(f"/{name}/odometry", "Odometry", odo_times, odometry),
-           Stream(f"/{name}/path", "PosesInFrame", tick_log[sel], path)]
+    out = [
+        Stream(f"/{name}/odometry", "Odometry", odo_times, odometry),
+        Stream(f"/{name}/path", "PosesInFrame", tick_log[sel], path),
+    ]
     err = scene.errors.get(name)
     if err is not None:
         et = np.asarray(err["t"], float)
@@ -377,9 +428,14 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
         def col(key: str) -> np.ndarray:
             return np.asarray(err[key], float) if key in err else np.full(et.shape, np.nan)
 
-        cols = {"along_track_m": col("err_long"), "cross_track_m": col("err_lat"),
-                "heading_deg": np.degrees(col("err_heading")), "position_m": col("err_pos"),
-                "x_m": col("err_x"), "y_m": col("err_y")}
+        cols = {
+            "along_track_m": col("err_long"),
+            "cross_track_m": col("err_lat"),
+            "heading_deg": np.degrees(col("err_heading")),
+            "position_m": col("err_pos"),
+            "x_m": col("err_x"),
+            "y_m": col("err_y"),
+        }
 
         def error(k: int) -> dict[str, Any]:
             t_ns = ns(et[k])
@@ -408,16 +464,28 @@ def _map_streams(scene: Scene) -> list[Stream]:
 
         def build(k: int, pts: np.ndarray = pts) -> Any:
             data = np.column_stack([pts[:, 0], pts[:, 1], np.zeros(len(pts)), pts[:, 2]]).astype("<f4").tobytes()
-            return PointCloud(timestamp=_stamp(t0), frame_id=WORLD, pose=_pose(0.0, 0.0, 0.0), point_stride=16,
-                              fields=fields, data=data)
+            return PointCloud(
+                timestamp=_stamp(t0),
+                frame_id=WORLD,
+                pose=_pose(0.0, 0.0, 0.0),
+                point_stride=16,
+                fields=fields,
+                data=data,
+            )
 
         out.append(Stream(map_topic(name), "PointCloud", np.array([t0], dtype=np.int64), build))
     return out
 
 
-def _marks(items: list[dict[str, Any]], topic: str, label: Callable[[dict], str],
-           colour: Callable[[dict], tuple[float, float, float]], level: Callable[[dict], Any],
-           line: Callable[[dict], str], name: str) -> list[Stream]:
+def _marks(
+    items: list[dict[str, Any]],
+    topic: str,
+    label: Callable[[dict], str],
+    colour: Callable[[dict], tuple[float, float, float]],
+    level: Callable[[dict], Any],
+    line: Callable[[dict], str],
+    name: str,
+) -> list[Stream]:
     """A SceneUpdate stream (an entity at each item's place, alive for its window) and a Log stream."""
 
     if not items:
@@ -433,13 +501,37 @@ def _marks(items: list[dict[str, Any]], topic: str, label: Callable[[dict], str]
         x, y = float(it["x"]), float(it["y"])
         rgb = colour(it)
         meta = [KeyValuePair(key=key, value=str(it[key])) for key in ("id", "t_start", "t_end") if key in it]
-        return SceneUpdate(entities=[SceneEntity(
-            timestamp=_stamp(t_ns), frame_id=WORLD, id=str(it.get("id", placed[k])),
-            lifetime=Duration.from_secs(life), frame_locked=False, metadata=meta,
-            cylinders=[CylinderPrimitive(pose=_pose(x, y, 0.0, 0.05), size=Vector3(x=0.8, y=0.8, z=0.1),
-                                         bottom_scale=1.0, top_scale=1.0, color=_colour(rgb, 0.55))],
-            texts=[TextPrimitive(pose=_pose(x, y, 0.0, 0.6), billboard=True, font_size=14.0, scale_invariant=True,
-                                 color=_colour(rgb, 1.0), text=label(it))])])
+        return SceneUpdate(
+            entities=[
+                SceneEntity(
+                    timestamp=_stamp(t_ns),
+                    frame_id=WORLD,
+                    id=str(it.get("id", placed[k])),
+                    lifetime=Duration.from_secs(life),
+                    frame_locked=False,
+                    metadata=meta,
+                    cylinders=[
+                        CylinderPrimitive(
+                            pose=_pose(x, y, 0.0, 0.05),
+                            size=Vector3(x=0.8, y=0.8, z=0.1),
+                            bottom_scale=1.0,
+                            top_scale=1.0,
+                            color=_colour(rgb, 0.55),
+                        )
+                    ],
+                    texts=[
+                        TextPrimitive(
+                            pose=_pose(x, y, 0.0, 0.6),
+                            billboard=True,
+                            font_size=14.0,
+                            scale_invariant=True,
+                            color=_colour(rgb, 1.0),
+                            text=label(it),
+                        )
+                    ],
+                )
+            ]
+        )
 
     def log(k: int) -> Any:
         it = items[k]
@@ -463,12 +555,20 @@ def _incident_streams(scene: Scene) -> list[Stream]:
 
     def line(i: dict) -> str:
         at = f" at ({i['x']:.2f}, {i['y']:.2f}) m" if i.get("x") is not None and i.get("y") is not None else ""
-        return (f"{i['id']} {i['cause']}, severity {i['severity']:.2f}, {', '.join(i['solutions']) or '-'}: "
-                f"{i['t_start']:.3f}-{i['t_end']:.3f} s{at}")
+        return (
+            f"{i['id']} {i['cause']}, severity {i['severity']:.2f}, {', '.join(i['solutions']) or '-'}: "
+            f"{i['t_start']:.3f}-{i['t_end']:.3f} s{at}"
+        )
 
-    return _marks(scene.incidents, "/incidents", label,
-                  lambda i: CAUSE_COLOURS.get(i["cause"], CAUSE_COLOURS["unexplained"]),
-                  lambda i: severity_level(i["severity"]), line, "navscope.incident")
+    return _marks(
+        scene.incidents,
+        "/incidents",
+        label,
+        lambda i: CAUSE_COLOURS.get(i["cause"], CAUSE_COLOURS["unexplained"]),
+        lambda i: severity_level(i["severity"]),
+        line,
+        "navscope.incident",
+    )
 
 
 def _event_streams(scene: Scene) -> list[Stream]:
@@ -476,9 +576,14 @@ def _event_streams(scene: Scene) -> list[Stream]:
     items: list[dict[str, Any]] = []
     for k, e in enumerate(scene.events, start=1):
         pose = e.get("pose") or []
-        d: dict[str, Any] = {"id": f"E{k:03d}", "kind": str(e.get("kind", "")), "t_start": float(e["t_start"]),
-                             "t_end": float(e["t_end"]), "magnitude": float(e.get("magnitude", 0.0) or 0.0),
-                             "detail": e.get("detail") or {}}
+        d: dict[str, Any] = {
+            "id": f"E{k:03d}",
+            "kind": str(e.get("kind", "")),
+            "t_start": float(e["t_start"]),
+            "t_end": float(e["t_end"]),
+            "magnitude": float(e.get("magnitude", 0.0) or 0.0),
+            "detail": e.get("detail") or {},
+        }
         if len(pose) >= 2 and all(isinstance(v, (int, float)) for v in pose[:2]):
             d["x"], d["y"] = float(pose[0]), float(pose[1])
         items.append(d)
@@ -486,12 +591,19 @@ def _event_streams(scene: Scene) -> list[Stream]:
 
     def line(d: dict) -> str:
         extra = ", ".join(f"{k}={v}" for k, v in d["detail"].items()) if isinstance(d["detail"], dict) else ""
-        return (f"{d['id']} {d['kind']}: {d['t_start']:.3f}-{d['t_end']:.3f} s, magnitude {d['magnitude']:.3g}"
-                + (f" ({extra})" if extra else ""))
+        return f"{d['id']} {d['kind']}: {d['t_start']:.3f}-{d['t_end']:.3f} s, magnitude {d['magnitude']:.3g}" + (
+            f" ({extra})" if extra else ""
+        )
 
-    return _marks(items, "/events", lambda d: f"{d['id']} {d['kind']}",
-                  lambda d: EVENT_COLOURS.get(d["kind"], (0.5, 0.5, 0.5)), lambda d: LogLevel.Info, line,
-                  "navscope.testbed")
+    return _marks(
+        items,
+        "/events",
+        lambda d: f"{d['id']} {d['kind']}",
+        lambda d: EVENT_COLOURS.get(d["kind"], (0.5, 0.5, 0.5)),
+        lambda d: LogLevel.Info,
+        line,
+        "navscope.testbed",
+    )
 
 
 def streams(scene: Scene) -> list[Stream]:
@@ -542,13 +654,14 @@ class ExportResult:
 
     mcap: Path
     layout: Path
-    counts: dict[str, int]                        #: messages per topic
-    schemas: dict[str, str]                       #: message type (or JSON schema title) per topic
-    t_range: tuple[float, float]                  #: first and last stamp shown (s)
+    counts: dict[str, int]  #: messages per topic
+    schemas: dict[str, str]  #: message type (or JSON schema title) per topic
+    t_range: tuple[float, float]  #: first and last stamp shown (s)
 
 
-def export_foxglove(run_dir: str | Path, out: str | Path, progress: Callable[[int, int], None] | None = None,
-                    overwrite: bool = True) -> ExportResult:
+def export_foxglove(
+    run_dir: str | Path, out: str | Path, progress: Callable[[int, int], None] | None = None, overwrite: bool = True
+) -> ExportResult:
     """Write the run as one MCAP file of Foxglove messages (``out``) and its layout (``out`` with
     ``.layout.json`` in place of ``.mcap``). ``progress(done, total)`` is called as messages are written."""
     import foxglove
@@ -570,8 +683,9 @@ def export_foxglove(run_dir: str | Path, out: str | Path, progress: Callable[[in
     chans = make_channels(sts, context=ctx)
     counts = {s.topic: 0 for s in sts}
     done = 0
-    with foxglove.open_mcap(out, allow_overwrite=True, context=ctx,
-                            writer_options=MCAPWriteOptions(compression_threads=0)) as writer:
+    with foxglove.open_mcap(
+        out, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
+    ) as writer:
         writer.write_metadata("navscope", _metadata(scene))
         for t_ns, _, topic, make in merged(sts):
             chans[topic].log(make(), log_time=t_ns)
@@ -580,16 +694,24 @@ def export_foxglove(run_dir: str | Path, out: str | Path, progress: Callable[[in
             if progress is not None and (done % 2000 == 0 or done == total):
                 progress(done, total)
     lp = write_layout(layout_path(out), scene, sts)
-    return ExportResult(mcap=out, layout=lp, counts=counts,
-                        schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind
-                                 for s in sts},
-                        t_range=scene.t_range)
+    return ExportResult(
+        mcap=out,
+        layout=lp,
+        counts=counts,
+        schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind for s in sts},
+        t_range=scene.t_range,
+    )
 
 
 def _metadata(scene: Scene) -> dict[str, str]:
     m = scene.meta
-    out = {"run_dir": str(scene.run_dir.resolve()), "solutions": ",".join(scene.solutions),
-           "reference": scene.reference, "incidents": str(len(scene.incidents)), "events": str(len(scene.events))}
+    out = {
+        "run_dir": str(scene.run_dir.resolve()),
+        "solutions": ",".join(scene.solutions),
+        "reference": scene.reference,
+        "incidents": str(len(scene.incidents)),
+        "events": str(len(scene.events)),
+    }
     for key in ("dataset", "dataset_format", "world_name", "seed", "created"):
         if m.get(key) is not None:
             out[key] = str(m[key])

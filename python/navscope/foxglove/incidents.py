@@ -116,19 +116,23 @@ def incidents_from_events(events: list[dict], gap: float = 0.0) -> list[dict[str
     out = []
     for k, (cause, evs) in enumerate(groups, start=1):
         top = max(evs, key=lambda e: float(e.get("severity", 0.0)))
-        out.append({
-            "id": f"I{k:03d}",
-            "t_start": min(float(e["t_start"]) for e in evs),
-            "t_end": max(float(e["t_end"]) for e in evs),
-            "cause": cause,
-            "severity": float(top.get("severity", 0.0)),
-            "solutions": sorted({str(e["solution"]) for e in evs if e.get("solution") is not None}),
-            "detectors": sorted({d for e in evs for d in (e.get("detectors") or [])}),
-            "stressors": [],
-            "evidence": {"events": [e.get("id") for e in evs],
-                         "indicators": sorted({i for e in evs for i in (e.get("indicators") or [])})},
-            "detail": top.get("details"),
-        })
+        out.append(
+            {
+                "id": f"I{k:03d}",
+                "t_start": min(float(e["t_start"]) for e in evs),
+                "t_end": max(float(e["t_end"]) for e in evs),
+                "cause": cause,
+                "severity": float(top.get("severity", 0.0)),
+                "solutions": sorted({str(e["solution"]) for e in evs if e.get("solution") is not None}),
+                "detectors": sorted({d for e in evs for d in (e.get("detectors") or [])}),
+                "stressors": [],
+                "evidence": {
+                    "events": [e.get("id") for e in evs],
+                    "indicators": sorted({i for e in evs for i in (e.get("indicators") or [])}),
+                },
+                "detail": top.get("details"),
+            }
+        )
     return out
 
 

@@ -25,8 +25,15 @@ from navscope.errors import InputError
 if TYPE_CHECKING:
     from navscope.foxglove.export import Scene, Stream
 
-__all__ = ["build_layout", "write_layout", "layout_path", "layout_topics", "solution_colours", "message_path",
-           "path_topic"]
+__all__ = [
+    "build_layout",
+    "write_layout",
+    "layout_path",
+    "layout_topics",
+    "solution_colours",
+    "message_path",
+    "path_topic",
+]
 
 _FIXED = {"ground-truth": "#2ca02c", "encoder": "#d62728", "ins": "#ff7f0e"}
 _PALETTE = ["#1f77b4", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#7f7f7f", "#aec7e8", "#98df8a"]
@@ -99,53 +106,110 @@ def build_layout(scene: Scene, stream_list: list[Stream]) -> dict[str, Any]:
     shown_map = map_topic(scene.reference) if map_topic(scene.reference) in topics else None
     t3: dict[str, Any] = {}
     if "/scan" in topics:
-        t3["/scan"] = fl.BaseRendererLaserScanTopicSettings(visible=True, color_mode="flat", flat_color="#ff2020",
-                                                           point_size=4.0)
+        t3["/scan"] = fl.BaseRendererLaserScanTopicSettings(
+            visible=True, color_mode="flat", flat_color="#ff2020", point_size=4.0
+        )
     for n in scene.solutions:
         if f"/{n}/scan" in topics:
-            t3[f"/{n}/scan"] = fl.BaseRendererLaserScanTopicSettings(visible=False, color_mode="flat",
-                                                                    flat_color=colours[n], point_size=3.0)
+            t3[f"/{n}/scan"] = fl.BaseRendererLaserScanTopicSettings(
+                visible=False, color_mode="flat", flat_color=colours[n], point_size=3.0
+            )
         mt = map_topic(n)
         if mt in topics:
             t3[mt] = fl.BaseRendererPointCloudTopicSettings(
-                visible=mt == shown_map or (shown_map is None and n == best), color_mode="flat",
-                flat_color="#505050" if n == scene.reference else colours[n], point_size=2.0)
+                visible=mt == shown_map or (shown_map is None and n == best),
+                color_mode="flat",
+                flat_color="#505050" if n == scene.reference else colours[n],
+                point_size=2.0,
+            )
         if f"/{n}/path" in topics:
-            t3[f"/{n}/path"] = fl.BaseRendererPosesTopicSettings(visible=True, type="line", line_width=0.05,
-                                                                gradient=(colours[n], colours[n]))
+            t3[f"/{n}/path"] = fl.BaseRendererPosesTopicSettings(
+                visible=True, type="line", line_width=0.05, gradient=(colours[n], colours[n])
+            )
     for topic in ("/incidents", "/events"):
         if topic in topics:
             t3[topic] = fl.BaseRendererSceneUpdateTopicSettings(visible=True)
     three = fl.ThreeDeeConfig(
-        camera_state=fl.ThreeDeeCameraState(distance=30.0, perspective=False, phi=0.0, theta_offset=0.0,
-                                            target=(0.0, 0.0, 0.0), target_offset=(0.0, 0.0, 0.0),
-                                            target_orientation=(0.0, 0.0, 0.0, 1.0), fovy=45.0, near=0.5,
-                                            far=5000.0),
-        follow_tf=frame_of(scene.reference), follow_mode="follow-position", topics=t3)
+        camera_state=fl.ThreeDeeCameraState(
+            distance=30.0,
+            perspective=False,
+            phi=0.0,
+            theta_offset=0.0,
+            target=(0.0, 0.0, 0.0),
+            target_offset=(0.0, 0.0, 0.0),
+            target_orientation=(0.0, 0.0, 0.0, 1.0),
+            fovy=45.0,
+            near=0.5,
+            far=5000.0,
+        ),
+        follow_tf=frame_of(scene.reference),
+        follow_mode="follow-position",
+        topics=t3,
+    )
 
     err = [n for n in scene.solutions if f"/{n}/error" in topics]
     if err:
-        pos = [fl.PlotSeries(value=message_path(f"/{n}/error", f), enabled=True, color=colours[n], label=f"{n} {lab}",
-                             timestamp_method="receiveTime",
-                             line_style="solid" if f == "along_track_m" else "dashed")
-               for n in err for f, lab in (("along_track_m", "along track"), ("cross_track_m", "cross track"))]
-        head = [fl.PlotSeries(value=message_path(f"/{n}/error", "heading_deg"), enabled=True, color=colours[n], label=n,
-                              timestamp_method="receiveTime") for n in err]
+        pos = [
+            fl.PlotSeries(
+                value=message_path(f"/{n}/error", f),
+                enabled=True,
+                color=colours[n],
+                label=f"{n} {lab}",
+                timestamp_method="receiveTime",
+                line_style="solid" if f == "along_track_m" else "dashed",
+            )
+            for n in err
+            for f, lab in (("along_track_m", "along track"), ("cross_track_m", "cross track"))
+        ]
+        head = [
+            fl.PlotSeries(
+                value=message_path(f"/{n}/error", "heading_deg"),
+                enabled=True,
+                color=colours[n],
+                label=n,
+                timestamp_method="receiveTime",
+            )
+            for n in err
+        ]
         pos_title, head_title = "error along / across track [m]", "heading error [deg]"
     else:
-        pos = [fl.PlotSeries(value=message_path(f"/{n}/odometry", f"pose.position.{a}"), enabled=True, color=colours[n],
-                             label=f"{n} {a}", timestamp_method="receiveTime",
-                             line_style="solid" if a == "x" else "dashed")
-               for n in scene.solutions if f"/{n}/odometry" in topics for a in ("x", "y")]
+        pos = [
+            fl.PlotSeries(
+                value=message_path(f"/{n}/odometry", f"pose.position.{a}"),
+                enabled=True,
+                color=colours[n],
+                label=f"{n} {a}",
+                timestamp_method="receiveTime",
+                line_style="solid" if a == "x" else "dashed",
+            )
+            for n in scene.solutions
+            if f"/{n}/odometry" in topics
+            for a in ("x", "y")
+        ]
         head = []
         pos_title, head_title = "position [m] (no ground truth: no error series)", "heading error (no ground truth)"
-    plot_pos = fl.PlotConfig(paths=pos, show_legend=True, legend_display="top", show_x_axis_labels=True,
-                             show_y_axis_labels=True, is_synced=True, x_axis_val="timestamp")
-    plot_head = fl.PlotConfig(paths=head, show_legend=True, legend_display="top", show_x_axis_labels=True,
-                              show_y_axis_labels=True, is_synced=True, x_axis_val="timestamp")
+    plot_pos = fl.PlotConfig(
+        paths=pos,
+        show_legend=True,
+        legend_display="top",
+        show_x_axis_labels=True,
+        show_y_axis_labels=True,
+        is_synced=True,
+        x_axis_val="timestamp",
+    )
+    plot_head = fl.PlotConfig(
+        paths=head,
+        show_legend=True,
+        legend_display="top",
+        show_x_axis_labels=True,
+        show_y_axis_labels=True,
+        is_synced=True,
+        x_axis_val="timestamp",
+    )
     log_topic = next((t for t in ("/incidents/log", "/events/log") if t in topics), None)
-    log = fl.LogConfig(search_terms=[], min_log_level=1, topic_to_render=log_topic, show_level=True,
-                       show_name=True, show_time=True)
+    log = fl.LogConfig(
+        search_terms=[], min_log_level=1, topic_to_render=log_topic, show_level=True, show_name=True, show_time=True
+    )
     config = {
         "3D!navscope": _cfg(three, "map, scan, paths, incidents"),
         "Plot!navscope-position": _cfg(plot_pos, pos_title),
@@ -163,8 +227,12 @@ def build_layout(scene: Scene, stream_list: list[Stream]) -> dict[str, Any]:
             "second": {
                 "direction": "column",
                 "first": "Plot!navscope-position",
-                "second": {"direction": "column", "first": "Plot!navscope-heading", "second": "RosOut!navscope-log",
-                           "splitPercentage": 50},
+                "second": {
+                    "direction": "column",
+                    "first": "Plot!navscope-heading",
+                    "second": "RosOut!navscope-log",
+                    "splitPercentage": 50,
+                },
                 "splitPercentage": 36,
             },
             "splitPercentage": 58,

@@ -32,8 +32,9 @@ SEEK_SETTLE = 0.03
 class LiveServer(ServerListener):
     """A player of a run directory's Foxglove streams on the SDK's WebSocket server (see the module)."""
 
-    def __init__(self, run_dir: str | Path, host: str = "127.0.0.1", port: int = 8765, rate: float = 1.0,
-                 autostart: bool = True) -> None:
+    def __init__(
+        self, run_dir: str | Path, host: str = "127.0.0.1", port: int = 8765, rate: float = 1.0, autostart: bool = True
+    ) -> None:
         import foxglove
         from foxglove.websocket import Capability
 
@@ -61,9 +62,14 @@ class LiveServer(ServerListener):
         self._by_topic = {s.topic: s for s in self.streams}
         try:
             self.server = foxglove.start_server(
-                name=f"navscope {self.scene.run_dir.name}", host=host, port=int(port),
-                capabilities=[Capability.Time], server_listener=self, context=self._ctx,
-                playback_time_range=(self.t_start, self.t_end))
+                name=f"navscope {self.scene.run_dir.name}",
+                host=host,
+                port=int(port),
+                capabilities=[Capability.Time],
+                server_listener=self,
+                context=self._ctx,
+                playback_time_range=(self.t_start, self.t_end),
+            )
         except (RuntimeError, OSError) as exc:
             raise InputError(f"cannot start the Foxglove server on {host}:{port} ({exc})") from None
         self._thread = threading.Thread(target=self._play, name="navscope-foxglove-player", daemon=True)
@@ -142,8 +148,13 @@ class LiveServer(ServerListener):
             self._playing = play
             self._autostart = False
             self._lock.notify_all()
-            return PlaybackState(status=self._status(), current_time=int(now), playback_speed=self._speed,
-                                 did_seek=seek is not None, request_id=request.request_id)
+            return PlaybackState(
+                status=self._status(),
+                current_time=int(now),
+                playback_speed=self._speed,
+                did_seek=seek is not None,
+                request_id=request.request_id,
+            )
 
     def _status(self) -> Any:
         from foxglove.websocket import PlaybackStatus
@@ -155,9 +166,15 @@ class LiveServer(ServerListener):
     def _broadcast_state(self, did_seek: bool = False) -> None:
         from foxglove.websocket import PlaybackState
 
-        self.server.broadcast_playback_state(PlaybackState(status=self._status(), current_time=int(self._current),
-                                                           playback_speed=self._speed, did_seek=did_seek,
-                                                           request_id=None))
+        self.server.broadcast_playback_state(
+            PlaybackState(
+                status=self._status(),
+                current_time=int(self._current),
+                playback_speed=self._speed,
+                did_seek=did_seek,
+                request_id=None,
+            )
+        )
 
     # -------------------------------------------------------------------------------- player
     def _send_latest(self, topics: set[str], t_ns: int) -> None:
@@ -231,8 +248,14 @@ class LiveServer(ServerListener):
             pending = next(it, None)
 
 
-def serve_run(run_dir: str | Path, host: str = "127.0.0.1", port: int = 8765, rate: float = 1.0,
-              on_start: Callable[[LiveServer], None] | None = None, stop: threading.Event | None = None) -> int:
+def serve_run(
+    run_dir: str | Path,
+    host: str = "127.0.0.1",
+    port: int = 8765,
+    rate: float = 1.0,
+    on_start: Callable[[LiveServer], None] | None = None,
+    stop: threading.Event | None = None,
+) -> int:
     """Serve a run until ``stop`` is set or the process is interrupted (KeyboardInterrupt); the server is
     stopped either way. ``on_start(server)`` is called once it listens. Returns the number of messages sent."""
     srv = LiveServer(run_dir, host=host, port=port, rate=rate)

@@ -23,8 +23,19 @@ from typing import Any
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 
-__all__ = ["load", "save", "detect_format", "check_not_input", "read_relations", "Relations", "print_info", "convert",
-           "convert_report", "info_table", "parse_topic_options"]
+__all__ = [
+    "load",
+    "save",
+    "detect_format",
+    "check_not_input",
+    "read_relations",
+    "Relations",
+    "print_info",
+    "convert",
+    "convert_report",
+    "info_table",
+    "parse_topic_options",
+]
 
 _GZIP_MAGIC = b"\x1f\x8b"
 
@@ -74,7 +85,9 @@ def detect_format(path: str | Path) -> str:
         return "carmen"
     if b"\x00" in head:
         raise InputError(f"{path}: binary file of unknown format (not MCAP, ROS bag, or a CARMEN log)")
-    raise InputError(f"{path}: unknown dataset format: the first lines are not CARMEN records, and it is not MCAP or a ROS bag")
+    raise InputError(
+        f"{path}: unknown dataset format: the first lines are not CARMEN records, and it is not MCAP or a ROS bag"
+    )
 
 
 def load(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:
@@ -200,7 +213,9 @@ def parse_topic_options(items) -> Any:
     return out
 
 
-def convert_report(src: str | Path, dst: str | Path, lenient: bool = False, topics: Any = None) -> tuple[Path, list[str]]:
+def convert_report(
+    src: str | Path, dst: str | Path, lenient: bool = False, topics: Any = None
+) -> tuple[Path, list[str]]:
     """``convert`` plus one-line notes for the user: what was written, how many records were skipped, warnings."""
     check_not_input(src, dst)
     ds = load(src, lenient=lenient, topics=topics)

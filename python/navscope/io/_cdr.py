@@ -107,7 +107,8 @@ MSGDEFS: dict[str, str] = {
         ("geometry_msgs/Vector3", _VEC3),
     ),
     "sensor_msgs/msg/JointState": "std_msgs/Header header\nstring[] name\nfloat64[] position\n"
-    "float64[] velocity\nfloat64[] effort\n" + _deps(("std_msgs/Header", _HEADER_DEF), ("builtin_interfaces/Time", _TIME)),
+    "float64[] velocity\nfloat64[] effort\n"
+    + _deps(("std_msgs/Header", _HEADER_DEF), ("builtin_interfaces/Time", _TIME)),
 }
 
 _PRIM = {"int32": ("<i4", 4), "uint32": ("<u4", 4), "float32": ("<f4", 4), "float64": ("<f8", 8)}
@@ -224,8 +225,12 @@ def layout_from_message(msgtype: str, data: bytes | memoryview, ros1: bool = Fal
         if len(buf) < 4:
             raise CdrError(f"{msgtype}: message of {len(buf)} bytes is shorter than the CDR header")
         if bytes(buf[:2]) != b"\x00\x01":
-            kind = {b"\x00\x00": "big-endian CDR", b"\x00\x03": "parameter-list CDR", b"\x00\x07": "XCDR2"}.get(bytes(buf[:2]), "an unknown encoding")
-            raise CdrError(f"{msgtype}: the message is {kind} (encapsulation {bytes(buf[:4]).hex()}); only little-endian CDR is read")
+            kind = {b"\x00\x00": "big-endian CDR", b"\x00\x03": "parameter-list CDR", b"\x00\x07": "XCDR2"}.get(
+                bytes(buf[:2]), "an unknown encoding"
+            )
+            raise CdrError(
+                f"{msgtype}: the message is {kind} (encapsulation {bytes(buf[:4]).hex()}); only little-endian CDR is read"
+            )
         body = buf[4:]
     nul = 0 if ros1 else 1
     pos = 0
@@ -321,8 +326,14 @@ def decode_many(layout: Layout, rows: np.ndarray) -> np.ndarray:
     return arr
 
 
-def group_rows(msgtype: str, buffers: Sequence[np.ndarray], starts: np.ndarray, lengths: np.ndarray, which: np.ndarray,
-               ros1: bool = False):
+def group_rows(
+    msgtype: str,
+    buffers: Sequence[np.ndarray],
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    which: np.ndarray,
+    ros1: bool = False,
+):
     """Decode messages given by (buffer index, start, length); yields (indices, structured array) per layout."""
     order = np.arange(len(starts))
     done = np.zeros(len(starts), dtype=bool)
@@ -384,7 +395,9 @@ def _gather_strided(buf: np.ndarray, st: np.ndarray, size: int, out: np.ndarray,
             first = int(ss[0])
             if first + stride * (len(ss) - 1) + size > buf.shape[0]:
                 return False
-            view = np.lib.stride_tricks.as_strided(buf[first:], shape=(len(ss), size), strides=(stride, 1), writeable=False)
+            view = np.lib.stride_tricks.as_strided(
+                buf[first:], shape=(len(ss), size), strides=(stride, 1), writeable=False
+            )
             out[sel[j::p]] = view
         return True
     return False

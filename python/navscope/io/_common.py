@@ -10,7 +10,16 @@ import numpy as np
 
 from navscope.dataset import Dataset, PoseStream
 
-__all__ = ["stamp_quirks", "dataset_quirks", "to_json", "yaw_to_quat", "quat_to_rpy", "rpy_to_quat", "split_ns", "join_ns"]
+__all__ = [
+    "stamp_quirks",
+    "dataset_quirks",
+    "to_json",
+    "yaw_to_quat",
+    "quat_to_rpy",
+    "rpy_to_quat",
+    "split_ns",
+    "join_ns",
+]
 
 
 def stamp_quirks(t: np.ndarray) -> dict[str, Any]:
@@ -19,8 +28,15 @@ def stamp_quirks(t: np.ndarray) -> dict[str, Any]:
     A gap is a forward step longer than 5 times the median forward step (and longer than 0.2 s).
     """
     t = np.asarray(t, dtype=float)
-    out: dict[str, Any] = {"count": int(t.shape[0]), "backward_stamps": 0, "duplicate_stamps": 0, "gaps": 0,
-                           "max_gap": 0.0, "median_dt": None, "nonfinite_stamps": int((~np.isfinite(t)).sum())}
+    out: dict[str, Any] = {
+        "count": int(t.shape[0]),
+        "backward_stamps": 0,
+        "duplicate_stamps": 0,
+        "gaps": 0,
+        "max_gap": 0.0,
+        "median_dt": None,
+        "nonfinite_stamps": int((~np.isfinite(t)).sum()),
+    }
     if t.shape[0] < 2:
         return out
     dt = np.diff(t)
@@ -55,7 +71,12 @@ def add_quirk_warnings(ds: Dataset, source: str) -> None:
     warnings = ds.meta.setdefault("warnings", [])
     for name, sq in q.items():
         st = getattr(ds, name)
-        if name != "scans" and ds.scans is not None and st.t.shape == ds.scans.t.shape and np.array_equal(st.t, ds.scans.t):
+        if (
+            name != "scans"
+            and ds.scans is not None
+            and st.t.shape == ds.scans.t.shape
+            and np.array_equal(st.t, ds.scans.t)
+        ):
             continue  # a stream at the scan stamps (e.g. odometry from laser lines) has the scans' quirks
         parts = []
         if sq["backward_stamps"]:
@@ -107,7 +128,12 @@ def rpy_to_quat(roll, pitch, yaw) -> np.ndarray:
     cp, sp = np.cos(0.5 * np.asarray(pitch)), np.sin(0.5 * np.asarray(pitch))
     cy, sy = np.cos(0.5 * np.asarray(yaw)), np.sin(0.5 * np.asarray(yaw))
     return np.stack(
-        [sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy],
+        [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ],
         axis=-1,
     )
 
@@ -201,11 +227,15 @@ def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None,
         for name in ("angle_min", "angle_increment", "range_min"):
             v = float(getattr(sc, name))
             if not math.isfinite(v):
-                raise InputError(f"{source}: {where.get('scans', 'scans')}: {name} is {v}, not a finite number "
-                                 "(a damaged or wrong scan header)")
+                raise InputError(
+                    f"{source}: {where.get('scans', 'scans')}: {name} is {v}, not a finite number "
+                    "(a damaged or wrong scan header)"
+                )
         if float(sc.range_min) < 0 or not float(sc.range_max) > float(sc.range_min):
-            raise InputError(f"{source}: {where.get('scans', 'scans')}: range limits {sc.range_min:g} .. "
-                             f"{sc.range_max:g} m are not 0 <= range_min < range_max")
+            raise InputError(
+                f"{source}: {where.get('scans', 'scans')}: range limits {sc.range_min:g} .. "
+                f"{sc.range_max:g} m are not 0 <= range_min < range_max"
+            )
     for name, st in ds.streams().items():
         cols: list[tuple[str, np.ndarray]] = []
         if name == "scans":
@@ -217,13 +247,18 @@ def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None,
             if bad.any():
                 k = int(np.argmax(bad))
                 j = int(np.argmax(neg[k]))
-                msg = (f"{source}: {where.get(name, name)} message {k}: range of beam {j} is {st.ranges[k, j]:g}; "
-                       "ranges are metres >= 0 (a damaged or wrong scan)")
+                msg = (
+                    f"{source}: {where.get(name, name)} message {k}: range of beam {j} is {st.ranges[k, j]:g}; "
+                    "ranges are metres >= 0 (a damaged or wrong scan)"
+                )
         else:
             if isinstance(st, PoseStream):
                 cols = [("x", st.poses[:, 0]), ("y", st.poses[:, 1]), ("heading", st.poses[:, 2])]
-                cols += [(k, np.asarray(v, dtype=float)) for k, v in st.extra.items()
-                         if np.asarray(v).dtype.kind in "fiu" and np.asarray(v).shape == (len(st),)]
+                cols += [
+                    (k, np.asarray(v, dtype=float))
+                    for k, v in st.extra.items()
+                    if np.asarray(v).dtype.kind in "fiu" and np.asarray(v).shape == (len(st),)
+                ]
             elif name == "imu":
                 cols = [(f"gyro[{i}]", st.gyro[:, i]) for i in range(3)]
                 cols += [(f"accel[{i}]", st.accel[:, i]) for i in range(3)]
@@ -261,8 +296,9 @@ def _drop(ds: Dataset, name: str, keep: np.ndarray) -> None:
     changes: dict[str, Any] = {"t": st.t[keep]}
     if isinstance(st, PoseStream):
         changes["poses"] = st.poses[keep]
-        changes["extra"] = {k: (np.asarray(v)[keep] if np.asarray(v).shape[:1] == (len(st),) else v)
-                            for k, v in st.extra.items()}
+        changes["extra"] = {
+            k: (np.asarray(v)[keep] if np.asarray(v).shape[:1] == (len(st),) else v) for k, v in st.extra.items()
+        }
     elif name == "scans":
         changes["ranges"] = st.ranges[keep]
         if st.intensities is not None:

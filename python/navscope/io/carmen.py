@@ -46,8 +46,10 @@ __all__ = ["read_carmen", "write_carmen", "looks_like_carmen", "parse_carmen_tex
 
 LASER_TYPES = ("FLASER", "ROBOTLASER1", "RAWLASER1", "RLASER", "ROBOTLASER2", "RAWLASER2", "RAWLASER3", "RAWLASER4")
 _KNOWN = set(LASER_TYPES) | {"ODOM", "TRUEPOS", "PARAM", "SYNC"}
-_WORD = re.compile(rb"^(FLASER|RLASER|ROBOTLASER\d|RAWLASER\d|ODOM|TRUEPOS|PARAM|SYNC|NMEA\w*|GPS\w*|SONAR|BUMPER|"
-                   rb"SCANMARK|POSITIONLASER|ROBOTVELOCITY|VELOCITY|IMU|LASER\d*|ROBOTLASER)\b")
+_WORD = re.compile(
+    rb"^(FLASER|RLASER|ROBOTLASER\d|RAWLASER\d|ODOM|TRUEPOS|PARAM|SYNC|NMEA\w*|GPS\w*|SONAR|BUMPER|"
+    rb"SCANMARK|POSITIONLASER|ROBOTVELOCITY|VELOCITY|IMU|LASER\d*|ROBOTLASER)\b"
+)
 
 
 def looks_like_carmen(head: bytes) -> bool:
@@ -145,8 +147,10 @@ def _split_laser(kind: str, parts: list[str], path: Path, lineno: int) -> tuple[
         n = _int(parts[1], path, lineno, kind, "beam count")
         need = n + 11
         if len(parts) != need:
-            raise _Bad(f"{path}:{lineno}: {kind}: {n} beams need {need} fields, found {len(parts)} "
-                       f"({'truncated line or ' if len(parts) < need else ''}wrong beam count)")
+            raise _Bad(
+                f"{path}:{lineno}: {kind}: {n} beams need {need} fields, found {len(parts)} "
+                f"({'truncated line or ' if len(parts) < need else ''}wrong beam count)"
+            )
         # ranges, x y theta odom_x odom_y odom_theta, ipc, logger
         return n, parts[2 : n + 8] + [parts[n + 8], parts[n + 10]], parts[n + 9], None
     if kind in ("ROBOTLASER1", "ROBOTLASER2") or kind.startswith("RAWLASER"):
@@ -154,15 +158,21 @@ def _split_laser(kind: str, parts: list[str], path: Path, lineno: int) -> tuple[
             raise _Bad(f"{path}:{lineno}: {kind}: truncated line ({len(parts)} fields)")
         n = _int(parts[8], path, lineno, kind, "beam count")
         if len(parts) < 10 + n:
-            raise _Bad(f"{path}:{lineno}: {kind}: {n} beams need at least {10 + n} fields, found {len(parts)} (truncated line or wrong beam count)")
+            raise _Bad(
+                f"{path}:{lineno}: {kind}: {n} beams need at least {10 + n} fields, found {len(parts)} (truncated line or wrong beam count)"
+            )
         m = _int(parts[9 + n], path, lineno, kind, "remission count")
         tail = 14 if kind.startswith("ROBOTLASER") else 3
         need = 10 + n + m + tail
         if len(parts) != need:
-            raise _Bad(f"{path}:{lineno}: {kind}: {n} beams and {m} remissions need {need} fields, found {len(parts)} "
-                       f"({'truncated line or ' if len(parts) < need else ''}wrong beam count)")
-        geo = tuple(_num(parts[i], path, lineno, kind, f) for i, f in
-                    zip(range(2, 6), ("start angle", "field of view", "angular resolution", "maximum range")))
+            raise _Bad(
+                f"{path}:{lineno}: {kind}: {n} beams and {m} remissions need {need} fields, found {len(parts)} "
+                f"({'truncated line or ' if len(parts) < need else ''}wrong beam count)"
+            )
+        geo = tuple(
+            _num(parts[i], path, lineno, kind, f)
+            for i, f in zip(range(2, 6), ("start angle", "field of view", "angular resolution", "maximum range"))
+        )
         rest = parts[10 + n + m :]
         if kind.startswith("ROBOTLASER"):
             # ranges, laser pose(3), robot pose(3), tv, rv, ipc, logger
@@ -239,7 +249,9 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
             continue
         kind = parts[0]
         try:
-            if kind in ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2") or (kind.startswith("RAWLASER") and kind[-1:] in "1234" and len(kind) == 9):
+            if kind in ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2") or (
+                kind.startswith("RAWLASER") and kind[-1:] in "1234" and len(kind) == 9
+            ):
                 n, numeric, host, geo = _split_laser(kind, parts, path, lineno)
                 las = lasers.get(kind)
                 if las is None:
@@ -254,12 +266,16 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
                 las.hosts[host] = las.hosts.get(host, 0) + 1
             elif kind == "ODOM":
                 if len(parts) != 10:
-                    raise _Bad(f"{path}:{lineno}: ODOM needs 10 fields, found {len(parts)}{' (truncated line)' if len(parts) < 10 else ''}")
+                    raise _Bad(
+                        f"{path}:{lineno}: ODOM needs 10 fields, found {len(parts)}{' (truncated line)' if len(parts) < 10 else ''}"
+                    )
                 odom_rows.append(parts[1:7] + [parts[7]])
                 odom_lines.append(lineno)
             elif kind == "TRUEPOS":
                 if len(parts) != 10:
-                    raise _Bad(f"{path}:{lineno}: TRUEPOS needs 10 fields, found {len(parts)}{' (truncated line)' if len(parts) < 10 else ''}")
+                    raise _Bad(
+                        f"{path}:{lineno}: TRUEPOS needs 10 fields, found {len(parts)}{' (truncated line)' if len(parts) < 10 else ''}"
+                    )
                 true_rows.append(parts[1:7] + [parts[7]])
                 true_lines.append(lineno)
             elif kind == "PARAM":
@@ -323,7 +339,8 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
             amin = -0.5 * fov
             ainc = fov / (n - 1) if n > 1 else 0.0
             carmen["angles"] = f"{n} beams over {math.degrees(fov):g} deg from {math.degrees(amin):g} deg" + (
-                "" if f"laser_{side}_laser_fov" in params else " (CARMEN FLASER convention)")
+                "" if f"laser_{side}_laser_fov" in params else " (CARMEN FLASER convention)"
+            )
             laser_pose = arr[:, n : n + 3]
             odom = arr[:, n + 3 : n + 6]
             odom_extra: dict[str, np.ndarray] = {}
@@ -333,7 +350,9 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         else:
             start, fov, res, maxr = las.geometry  # type: ignore[misc]
             amin, ainc = float(start), float(res)
-            carmen["angles"] = f"{n} beams from {math.degrees(amin):g} deg every {math.degrees(ainc):g} deg (from the {kind} line)"
+            carmen["angles"] = (
+                f"{n} beams from {math.degrees(amin):g} deg every {math.degrees(ainc):g} deg (from the {kind} line)"
+            )
             rmax, rmax_src = float(maxr), f"{kind} maximum_range field"
             if kind.startswith("ROBOTLASER"):
                 laser_pose = arr[:, n : n + 3]
@@ -349,7 +368,9 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         scan_t = t
         ds.scans = Scans(t, ranges, amin, ainc, 0.0, float(rmax), frame_id="laser")
         if odom is not None:
-            ds.odom = PoseStream(t.copy(), np.column_stack([odom[:, :2], wrap_angle(odom[:, 2])]), frame_id="odom", extra=odom_extra)
+            ds.odom = PoseStream(
+                t.copy(), np.column_stack([odom[:, :2], wrap_angle(odom[:, 2])]), frame_id="odom", extra=odom_extra
+            )
             carmen["odometry"] = f"{kind} odometry fields"
             if mount is None and laser_pose is not None and len(t):
                 mount = _mount_from_poses(odom, laser_pose)
@@ -357,8 +378,11 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
             meta.setdefault("models", {}).setdefault("laser", {})["mount"] = [float(v) for v in mount]
         other = {k: len(v.lines) for k, v in lasers.items() if k != kind}
         if other:
-            warnings.append(f"{path}: laser messages not used as the scan stream: "
-                            + ", ".join(f"{c} {k}" for k, c in other.items()) + f" (the scans are {kind}; topics={{'scans': ...}} picks another)")
+            warnings.append(
+                f"{path}: laser messages not used as the scan stream: "
+                + ", ".join(f"{c} {k}" for k, c in other.items())
+                + f" (the scans are {kind}; topics={{'scans': ...}} picks another)"
+            )
 
     # ---------------------------------------------------------------- ODOM and TRUEPOS
     if odom_rows:
@@ -370,8 +394,10 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
             if scan_t is not None:
                 order = np.argsort(ot, kind="stable")
                 if np.any(np.diff(ot) < 0):
-                    warnings.append(f"{path}: ODOM stamps step backwards {int((np.diff(ot) < 0).sum())} times; "
-                                    "they are sorted for the interpolation to scan times")
+                    warnings.append(
+                        f"{path}: ODOM stamps step backwards {int((np.diff(ot) < 0).sum())} times; "
+                        "they are sorted for the interpolation to scan times"
+                    )
                 x = np.interp(scan_t, ot[order], oarr[order, 0])
                 y = np.interp(scan_t, ot[order], oarr[order, 1])
                 a = np.interp(scan_t, ot[order], th[order])
@@ -379,23 +405,35 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
                 rv = np.interp(scan_t, ot[order], oarr[order, 4])
                 outside = int(((scan_t < ot.min()) | (scan_t > ot.max())).sum())
                 if outside:
-                    warnings.append(f"{path}: {outside} scans lie outside the ODOM time span (odometry held at the ends)")
-                ds.odom = PoseStream(scan_t.copy(), np.column_stack([x, y, wrap_angle(a)]), frame_id="odom", extra={"vx": tv, "wz": rv})
+                    warnings.append(
+                        f"{path}: {outside} scans lie outside the ODOM time span (odometry held at the ends)"
+                    )
+                ds.odom = PoseStream(
+                    scan_t.copy(), np.column_stack([x, y, wrap_angle(a)]), frame_id="odom", extra={"vx": tv, "wz": rv}
+                )
                 carmen["odometry"] = "ODOM lines interpolated to the scan times"
             else:
-                ds.odom = PoseStream(ot, np.column_stack([oarr[:, 0], oarr[:, 1], wrap_angle(oarr[:, 2])]), frame_id="odom",
-                                     extra={"vx": oarr[:, 3].copy(), "wz": oarr[:, 4].copy()})
+                ds.odom = PoseStream(
+                    ot,
+                    np.column_stack([oarr[:, 0], oarr[:, 1], wrap_angle(oarr[:, 2])]),
+                    frame_id="odom",
+                    extra={"vx": oarr[:, 3].copy(), "wz": oarr[:, 4].copy()},
+                )
                 carmen["odometry"] = "ODOM lines"
     if true_rows:
         tarr, _ = _convert_rows(true_rows, true_lines, path, "TRUEPOS", lenient, fail)
         if len(tarr):
-            ds.ground_truth = PoseStream(tarr[:, 6], np.column_stack([tarr[:, 0], tarr[:, 1], wrap_angle(tarr[:, 2])]), frame_id="world")
+            ds.ground_truth = PoseStream(
+                tarr[:, 6], np.column_stack([tarr[:, 0], tarr[:, 1], wrap_angle(tarr[:, 2])]), frame_id="world"
+            )
 
     if ds.scans is None and (ds.odom is not None or ds.ground_truth is not None):
         if not lenient:
-            raise InputError(f"{path}: no laser lines ({', '.join(LASER_TYPES)}) in this CARMEN log, only "
-                             + ", ".join(f"{c} {k}" for k, c in (("ODOM", len(odom_rows)), ("TRUEPOS", len(true_rows))) if c)
-                             + "; --lenient reads the other streams")
+            raise InputError(
+                f"{path}: no laser lines ({', '.join(LASER_TYPES)}) in this CARMEN log, only "
+                + ", ".join(f"{c} {k}" for k, c in (("ODOM", len(odom_rows)), ("TRUEPOS", len(true_rows))) if c)
+                + "; --lenient reads the other streams"
+            )
         warnings.append(f"{path}: no laser lines: the dataset has no scans")
     if ds.scans is None and ds.odom is None and ds.ground_truth is None:
         what = f"; {len(bad)} bad records skipped, the first: {bad[0]}" if bad else ""
@@ -409,10 +447,16 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         meta["models"] = models
     meta.update({k: v for k, v in nav_meta.items() if k not in meta or k in ("world_name", "seed", "version")})
     if bad:
-        warnings.insert(0, f"{path}: {len(bad)} bad records skipped (" + ", ".join(f"{c} {k}" for k, c in bad_by_type.items())
-                        + f"); the first: {bad[0]}")
+        warnings.insert(
+            0,
+            f"{path}: {len(bad)} bad records skipped ("
+            + ", ".join(f"{c} {k}" for k, c in bad_by_type.items())
+            + f"); the first: {bad[0]}",
+        )
     if skipped:
-        warnings.append(f"{path}: message types not read, skipped: " + ", ".join(f"{c} {k}" for k, c in sorted(skipped.items())))
+        warnings.append(
+            f"{path}: message types not read, skipped: " + ", ".join(f"{c} {k}" for k, c in sorted(skipped.items()))
+        )
     quirks = meta.setdefault("quirks", {})
     quirks["bad_records"] = len(bad)
     quirks["bad_records_by_type"] = bad_by_type
@@ -506,8 +550,15 @@ _ROW_FIELDS = {
 }
 
 
-def _check_values(out: np.ndarray, keep: np.ndarray, lines: list[int], path: Path, kind: str,
-                  checks: list[tuple[int, int, str, str]], fail: Any) -> tuple[np.ndarray, np.ndarray]:
+def _check_values(
+    out: np.ndarray,
+    keep: np.ndarray,
+    lines: list[int],
+    path: Path,
+    kind: str,
+    checks: list[tuple[int, int, str, str]],
+    fail: Any,
+) -> tuple[np.ndarray, np.ndarray]:
     """Refuse rows whose values cannot be right: a range that is NaN or negative (ranges are metres >= 0,
     0 = no reading, +inf or the maximum = no return), a pose or velocity that is not finite. Each bad row is one
     ``fail`` naming the file, the line, the field and the value; with ``lenient`` the rows are dropped."""
@@ -529,8 +580,10 @@ def _check_values(out: np.ndarray, keep: np.ndarray, lines: list[int], path: Pat
                 j = int(np.argmax(wrong))
                 v = float(block[j])
                 if rule == "range":
-                    what = (f"range of beam {j} is {v:g}; ranges are metres >= 0 (0 = no reading, the maximum "
-                            "range = no return)")
+                    what = (
+                        f"range of beam {j} is {v:g}; ranges are metres >= 0 (0 = no reading, the maximum "
+                        "range = no return)"
+                    )
                 else:
                     what = f"{name} is {v:g}, not a finite number"
                 fail(kind, f"{path}:{line}: {kind}: {what} (fix or delete the line; --lenient skips such lines)")
@@ -539,7 +592,9 @@ def _check_values(out: np.ndarray, keep: np.ndarray, lines: list[int], path: Pat
     return out[~bad], keep
 
 
-def _convert_rows(rows: list[list[str]], lines: list[int], path: Path, kind: str, lenient: bool, fail) -> tuple[np.ndarray, np.ndarray]:
+def _convert_rows(
+    rows: list[list[str]], lines: list[int], path: Path, kind: str, lenient: bool, fail
+) -> tuple[np.ndarray, np.ndarray]:
     """Token rows (equal lengths) to a float array in one conversion; a bad row is found only when needed."""
     width = len(rows[0]) if rows else 0
     try:
@@ -568,8 +623,7 @@ def _convert_rows(rows: list[list[str]], lines: list[int], path: Path, kind: str
             keep[k2[badt]] = False
             arr = arr[~badt]
     names = _ROW_FIELDS.get(kind, ())
-    return _check_values(arr, keep, lines, path, kind, [(j, j + 1, nm, "pose") for j, nm in enumerate(names)],
-                         fail)
+    return _check_values(arr, keep, lines, path, kind, [(j, j + 1, nm, "pose") for j, nm in enumerate(names)], fail)
 
 
 def _param_float(params: dict[str, str], name: str) -> float | None:
@@ -656,8 +710,10 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     for name, st in ds.streams().items():
         bad = ~np.isfinite(st.t)
         if bad.any() and name in ("scans", "odom", "ground_truth"):
-            raise InputError(f"{path}: cannot write stream {name}: {int(bad.sum())} non-finite stamps (the first at "
-                             f"sample {int(np.argmax(bad))})")
+            raise InputError(
+                f"{path}: cannot write stream {name}: {int(bad.sum())} non-finite stamps (the first at "
+                f"sample {int(np.argmax(bad))})"
+            )
     s = ds.scans
     n = s.n_beams
     mount = ds.laser_mount
@@ -672,11 +728,18 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     r[~valid] = fill
     lines: list[str] = []
     lines.append(f"# CARMEN log written by navscope {__version__}")
-    lines.append("# FLASER num_readings [range_readings] x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp")
+    lines.append(
+        "# FLASER num_readings [range_readings] x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp"
+    )
     lines.append("# ODOM x y theta tv rv accel ipc_timestamp ipc_hostname logger_timestamp")
-    lines.append("# TRUEPOS true_x true_y true_theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp")
-    keep_meta = {k: ds.meta[k] for k in ("world_name", "seed", "version", "models", "source", "world", "provenance")
-                 if k in ds.meta}
+    lines.append(
+        "# TRUEPOS true_x true_y true_theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp"
+    )
+    keep_meta = {
+        k: ds.meta[k]
+        for k in ("world_name", "seed", "version", "models", "source", "world", "provenance")
+        if k in ds.meta
+    }
     lines.append("# navscope-meta " + to_json(keep_meta))
     for e in ds.events:
         lines.append("# navscope-event " + to_json(e.to_dict()))
@@ -703,14 +766,30 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
         rv = o.extra.get("wz", np.zeros(len(o)))
         for k in range(len(o)):
             x, y, th = o.poses[k]
-            records.append((float(o.t[k]), 0, f"ODOM {x:.6f} {y:.6f} {th:.6f} {tv[k]:.6f} {rv[k]:.6f} 0.000000 {stamp(float(o.t[k]))}"))
+            records.append(
+                (
+                    float(o.t[k]),
+                    0,
+                    f"ODOM {x:.6f} {y:.6f} {th:.6f} {tv[k]:.6f} {rv[k]:.6f} 0.000000 {stamp(float(o.t[k]))}",
+                )
+            )
     if ds.ground_truth is not None:
         g = ds.ground_truth
-        go = _interp_poses(ds.odom.t, ds.odom.poses, g.t) if ds.odom is not None and len(ds.odom) else np.zeros((len(g), 3))
+        go = (
+            _interp_poses(ds.odom.t, ds.odom.poses, g.t)
+            if ds.odom is not None and len(ds.odom)
+            else np.zeros((len(g), 3))
+        )
         for k in range(len(g)):
             x, y, th = g.poses[k]
             ox, oy, oth = go[k]
-            records.append((float(g.t[k]), 1, f"TRUEPOS {x:.6f} {y:.6f} {th:.6f} {ox:.6f} {oy:.6f} {oth:.6f} {stamp(float(g.t[k]))}"))
+            records.append(
+                (
+                    float(g.t[k]),
+                    1,
+                    f"TRUEPOS {x:.6f} {y:.6f} {th:.6f} {ox:.6f} {oy:.6f} {oth:.6f} {stamp(float(g.t[k]))}",
+                )
+            )
     # interleave by time but keep each stream's own order (a running maximum is monotone within a stream)
     keys = []
     for kind in (0, 1, 2):

@@ -108,19 +108,41 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
         if k in s:
             head.add_row(k.replace("_", " "), str(s[k]))
     if any(s["laser_mount"]):
-        head.add_row("laser mount", "x {:.3f} m, y {:.3f} m, yaw {:.2f} deg".format(s["laser_mount"][0], s["laser_mount"][1], math.degrees(s["laser_mount"][2])))
+        head.add_row(
+            "laser mount",
+            "x {:.3f} m, y {:.3f} m, yaw {:.2f} deg".format(
+                s["laser_mount"][0], s["laser_mount"][1], math.degrees(s["laser_mount"][2])
+            ),
+        )
     if s["bad_records"] or s["skipped_records"]:
         head.add_row("records", f"{s['bad_records']} bad (skipped), {s['skipped_records']} of unread types")
     parts.append(head)
 
     t = Table(title="streams", title_justify="left", box=box.SIMPLE_HEAD)
-    for col, just in (("stream", "left"), ("topic", "left"), ("count", "right"), ("span s", "right"),
-                      ("rate Hz", "right"), ("backward", "right"), ("duplicate", "right"), ("gaps", "right"), ("max gap s", "right")):
+    for col, just in (
+        ("stream", "left"),
+        ("topic", "left"),
+        ("count", "right"),
+        ("span s", "right"),
+        ("rate Hz", "right"),
+        ("backward", "right"),
+        ("duplicate", "right"),
+        ("gaps", "right"),
+        ("max gap s", "right"),
+    ):
         t.add_column(col, justify=just, no_wrap=True)  # type: ignore[arg-type]
     for name, st in s["streams"].items():
-        t.add_row(name, str(st["topic"] or "-"), str(st["count"]), _f(st["span"], ".2f"),
-                  _f(st["median_rate"], ".2f"), str(st["backward_stamps"]), str(st["duplicate_stamps"]), str(st["gaps"]),
-                  _f(st["max_gap"], ".3f"))
+        t.add_row(
+            name,
+            str(st["topic"] or "-"),
+            str(st["count"]),
+            _f(st["span"], ".2f"),
+            _f(st["median_rate"], ".2f"),
+            str(st["backward_stamps"]),
+            str(st["duplicate_stamps"]),
+            str(st["gaps"]),
+            _f(st["max_gap"], ".3f"),
+        )
     parts.append(t)
 
     if "scans" in s:
@@ -133,9 +155,15 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
         g.add_column("range limits m", justify="right")
         g.add_column("valid", justify="right")
         g.add_column("frame")
-        g.add_row(str(sc["beams"]), f"{sc['fov_deg']:.2f} deg", f"{sc['angle_min_deg']:.3f} .. {sc['angle_max_deg']:.3f}",
-                  f"{sc['increment_deg']:.4f}", f"{_f(sc['range_min'])} .. {_f(sc['range_max'])}",
-                  f"{100 * sc['valid_fraction']:.1f} %", sc["frame_id"])
+        g.add_row(
+            str(sc["beams"]),
+            f"{sc['fov_deg']:.2f} deg",
+            f"{sc['angle_min_deg']:.3f} .. {sc['angle_max_deg']:.3f}",
+            f"{sc['increment_deg']:.4f}",
+            f"{_f(sc['range_min'])} .. {_f(sc['range_max'])}",
+            f"{100 * sc['valid_fraction']:.1f} %",
+            sc["frame_id"],
+        )
         parts.append(g)
         if sc.get("range_max_source"):
             parts.append(f"range_max from {sc['range_max_source']}")
@@ -143,9 +171,11 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
         if il["offset_s"] is None:
             parts.append(f"interlace: not estimated ({il['note']})")
         else:
-            parts.append(f"interlace: {'yes, 2 sweeps' if il['interlaced'] else 'no'} (sweep offset "
-                         f"{1000 * il['offset_s']:.2f} +- {1000 * il['offset_std_s']:.2f} ms from {il['n_scans']} "
-                         "turning scans)")
+            parts.append(
+                f"interlace: {'yes, 2 sweeps' if il['interlaced'] else 'no'} (sweep offset "
+                f"{1000 * il['offset_s']:.2f} +- {1000 * il['offset_std_s']:.2f} ms from {il['n_scans']} "
+                "turning scans)"
+            )
 
     if s["events"]:
         e = Table(title="events", title_justify="left", box=box.SIMPLE_HEAD)

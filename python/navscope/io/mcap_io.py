@@ -48,7 +48,15 @@ from navscope.io._common import (
     to_json,
 )
 
-__all__ = ["write_mcap", "read_mcap", "contents_to_dataset", "encode_stream", "MCAP_MAGIC", "DEFAULT_TOPICS", "FORMAT_VERSION"]
+__all__ = [
+    "write_mcap",
+    "read_mcap",
+    "contents_to_dataset",
+    "encode_stream",
+    "MCAP_MAGIC",
+    "DEFAULT_TOPICS",
+    "FORMAT_VERSION",
+]
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 FORMAT_VERSION = "1"
@@ -70,7 +78,14 @@ STREAM_TYPES = {
 }
 # pose-stream extra columns that nav_msgs/Odometry carries
 POSE_EXTRAS = ("z", "roll", "pitch", "vx", "vy", "vz", "wx", "wy", "wz")
-_TWIST = {"vx": ("linear", 0), "vy": ("linear", 1), "vz": ("linear", 2), "wx": ("angular", 0), "wy": ("angular", 1), "wz": ("angular", 2)}
+_TWIST = {
+    "vx": ("linear", 0),
+    "vy": ("linear", 1),
+    "vz": ("linear", 2),
+    "wx": ("angular", 0),
+    "wy": ("angular", 1),
+    "wz": ("angular", 2),
+}
 _CHILD_FRAME = "base_link"
 
 
@@ -125,7 +140,13 @@ def _encode_poses(p: PoseStream) -> np.ndarray:
     position = np.column_stack([p.poses[:, 0], p.poses[:, 1], np.asarray(ex.get("z", zero), dtype=float)])
     linear = np.column_stack([np.asarray(ex.get(k, zero), dtype=float) for k in ("vx", "vy", "vz")])
     angular = np.column_stack([np.asarray(ex.get(k, zero), dtype=float) for k in ("wx", "wy", "wz")])
-    vals: dict[str, Any] = {**_stamp_fields(p.t), "position": position, "orientation": quat, "linear": linear, "angular": angular}
+    vals: dict[str, Any] = {
+        **_stamp_fields(p.t),
+        "position": position,
+        "orientation": quat,
+        "linear": linear,
+        "angular": angular,
+    }
     if frame:
         vals["frame_id"] = frame
     vals["child_frame_id"] = child
@@ -143,8 +164,14 @@ def _encode_imu(m: Imu) -> np.ndarray:
     return _cdr.encode(
         lay,
         n,
-        {**_stamp_fields(m.t), "frame_id": frame, "orientation": quat, "orientation_covariance": ocov,
-         "angular_velocity": m.gyro, "linear_acceleration": m.accel},
+        {
+            **_stamp_fields(m.t),
+            "frame_id": frame,
+            "orientation": quat,
+            "orientation_covariance": ocov,
+            "angular_velocity": m.gyro,
+            "linear_acceleration": m.accel,
+        },
     )
 
 
@@ -157,8 +184,12 @@ def _encode_wheels(w: Wheels) -> np.ndarray:
     vel = None if w.velocity is None else np.asarray(w.velocity, dtype=float).reshape(n, nj)
     frame = b"base_link"
     lay = _cdr.layout_for_sizes(
-        "sensor_msgs/msg/JointState", frame_id=len(frame), name=[len(x) for x in names], position=nj,
-        velocity=0 if vel is None else nj, effort=0,
+        "sensor_msgs/msg/JointState",
+        frame_id=len(frame),
+        name=[len(x) for x in names],
+        position=nj,
+        velocity=0 if vel is None else nj,
+        effort=0,
     )
     vals: dict[str, Any] = {**_stamp_fields(w.t), "frame_id": frame}
     for i, nm in enumerate(names):
@@ -175,7 +206,9 @@ def encode_stream(name: str, stream: Any) -> np.ndarray:
     """One stream as a structured array of CDR messages (one row per sample)."""
     bad = ~np.isfinite(stream.t)
     if bad.any():
-        raise InputError(f"{int(bad.sum())} non-finite stamps (the first at sample {int(np.argmax(bad))}) cannot be written")
+        raise InputError(
+            f"{int(bad.sum())} non-finite stamps (the first at sample {int(np.argmax(bad))}) cannot be written"
+        )
     if name == "scans":
         return _encode_scans(stream)
     if name == "imu":
@@ -212,8 +245,13 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
         encoded[sname] = (arr.tobytes(), arr.dtype.itemsize, receive_times_ns(stream.t))
         info: dict[str, Any] = {"topic": names[sname], "type": STREAM_TYPES[sname], "count": len(stream)}
         if sname == "scans":
-            info.update(angle_min=float(stream.angle_min), angle_increment=float(stream.angle_increment),
-                        range_min=float(stream.range_min), range_max=float(stream.range_max), frame_id=stream.frame_id)
+            info.update(
+                angle_min=float(stream.angle_min),
+                angle_increment=float(stream.angle_increment),
+                range_min=float(stream.range_min),
+                range_max=float(stream.range_max),
+                frame_id=stream.frame_id,
+            )
         elif isinstance(stream, PoseStream):
             info["extra"] = sorted(stream.extra)
             for k, v in stream.extra.items():
@@ -260,7 +298,13 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
             for i, k in zip(sid[order].tolist(), idx[order].tolist()):
                 size = sizes[i]
                 t_ns = int(lts[i][k])
-                add(channel_id=chans[i], log_time=t_ns, data=bufs[i][k * size : (k + 1) * size], publish_time=t_ns, sequence=k)
+                add(
+                    channel_id=chans[i],
+                    log_time=t_ns,
+                    data=bufs[i][k * size : (k + 1) * size],
+                    publish_time=t_ns,
+                    sequence=k,
+                )
         # attachments are stamped with the data's own first time, not the wall clock, so that the same dataset
         # content always gives the same bytes (a simulated world and seed reproduce the file exactly)
         now = _first_stamp_ns(ds)
@@ -399,8 +443,15 @@ def _u(buf: np.ndarray, offs: np.ndarray, width: int, dtype: str) -> np.ndarray:
     return np.ascontiguousarray(buf[offs[:, None] + np.arange(width)]).view(dtype).reshape(-1).astype(np.int64)
 
 
-def _chunk_by_index(raw: bytes | memoryview, buf_index: int, index: list[tuple[int, np.ndarray]], out: _McapContents,
-                    path: Path, lenient: bool, base: int) -> bool:
+def _chunk_by_index(
+    raw: bytes | memoryview,
+    buf_index: int,
+    index: list[tuple[int, np.ndarray]],
+    out: _McapContents,
+    path: Path,
+    lenient: bool,
+    base: int,
+) -> bool:
     """Locate a chunk's messages from its MessageIndex records, without a Python loop over messages.
 
     The records between messages (schemas, channels) are walked as usual. Returns False (nothing added) when the
@@ -438,8 +489,9 @@ def _chunk_by_index(raw: bytes | memoryview, buf_index: int, index: list[tuple[i
     return True
 
 
-def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, buf_index: int | None, lenient: bool,
-          top: bool) -> None:
+def _walk(
+    data: bytes | memoryview, base: int, out: _McapContents, path: Path, buf_index: int | None, lenient: bool, top: bool
+) -> None:
     """Walk the records of ``data`` (the file after its magic, or a chunk's records)."""
     b = _Buf(data, path, "record" if top else "chunk record")
     pos = 0
@@ -491,7 +543,9 @@ def _walk(data: bytes | memoryview, base: int, out: _McapContents, path: Path, b
             finish_chunk()
         if op == 0x05:  # Message
             if length < 22:
-                raise InputError(f"{path}: message record at byte {base + pos} is {length} bytes, shorter than its fields")
+                raise InputError(
+                    f"{path}: message record at byte {base + pos} is {length} bytes, shorter than its fields"
+                )
             ch, seq, lt = unpack("<HIQ", data, body)
             if buf_index is None:
                 # an unchunked message: keep its bytes in a buffer of its own
@@ -571,7 +625,9 @@ def _choose_channels(c: _McapContents, topics: Any, nav: dict[str, Any] | None, 
         if s not in STREAM_TYPES:
             raise InputError(f"{path}: unknown stream {s!r} in topics (streams: {', '.join(STREAM_TYPES)})")
         if tp not in by_topic:
-            raise InputError(f"{path}: no topic {tp!r} for stream {s} (topics: {', '.join(sorted(by_topic)) or 'none'})")
+            raise InputError(
+                f"{path}: no topic {tp!r} for stream {s} (topics: {', '.join(sorted(by_topic)) or 'none'})"
+            )
         if by_topic[tp][1] != STREAM_TYPES[s]:
             raise InputError(f"{path}: topic {tp!r} is {by_topic[tp][1]}, not {STREAM_TYPES[s]} as stream {s} needs")
         chosen[s] = by_topic[tp][0]
@@ -611,8 +667,17 @@ def _odom_role(topic: str) -> str:
     return "odom"
 
 
-def _decode_channel(c: _McapContents, cid: int, msgtype: str, path: Path, topic: str, lenient: bool,
-                    warnings: list[str], by_sequence: bool, ros1: bool = False):
+def _decode_channel(
+    c: _McapContents,
+    cid: int,
+    msgtype: str,
+    path: Path,
+    topic: str,
+    lenient: bool,
+    warnings: list[str],
+    by_sequence: bool,
+    ros1: bool = False,
+):
     a = c.rows(cid)
     n = a.shape[0]
     if n == 0:
@@ -694,11 +759,15 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
             raise InputError(msg) from None
         c.warnings.append(msg + "; the rest of the file was not read")
     if not c.header:
-        raise InputError(f"{path}: corrupt MCAP file: no Header record after the magic "
-                         f"({len(data)} bytes in all); the file is damaged or cut short, nothing can be read")
+        raise InputError(
+            f"{path}: corrupt MCAP file: no Header record after the magic "
+            f"({len(data)} bytes in all); the file is damaged or cut short, nothing can be read"
+        )
     if not c.complete:
-        msg = (f"{path}: the MCAP file ends without its DataEnd and Footer records (cut short?); "
-               f"{sum(c.count(cid) for cid in c.channels)} complete messages before the cut")
+        msg = (
+            f"{path}: the MCAP file ends without its DataEnd and Footer records (cut short?); "
+            f"{sum(c.count(cid) for cid in c.channels)} complete messages before the cut"
+        )
         if not lenient:
             raise InputError(msg + "; --lenient reads them")
         c.warnings.append(msg + " were read")
@@ -773,8 +842,9 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
                 continue
             raise InputError(msg)
         mt = STREAM_TYPES[sname]
-        groups, order = _decode_channel(c, cid, mt, path, topic, lenient, warnings, by_sequence=nav is not None,
-                                        ros1=enc == "ros1")
+        groups, order = _decode_channel(
+            c, cid, mt, path, topic, lenient, warnings, by_sequence=nav is not None, ros1=enc == "ros1"
+        )
         if not groups:
             continue
         n = c.count(cid)
@@ -810,12 +880,22 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
                     ps.extra[col] = arr
             setattr(ds, sname, ps)
     if ds.scans is None and not ds.streams():
-        raise InputError(f"{path}: no LaserScan, Odometry, Imu or JointState topic to read "
-                         f"(topics: {', '.join(sorted(t for _, t, _ in c.channels.values())) or 'none'})")
+        raise InputError(
+            f"{path}: no LaserScan, Odometry, Imu or JointState topic to read "
+            f"(topics: {', '.join(sorted(t for _, t, _ in c.channels.values())) or 'none'})"
+        )
     if ds.scans is None and topics is None and nav is None and fmt == "mcap":
-        tops = ", ".join(f"{t} ({_norm_type(c.schemas.get(sid, ('?', '', b''))[0])})" for sid, t, _ in sorted(c.channels.values(), key=lambda v: v[1])) or "none"
+        tops = (
+            ", ".join(
+                f"{t} ({_norm_type(c.schemas.get(sid, ('?', '', b''))[0])})"
+                for sid, t, _ in sorted(c.channels.values(), key=lambda v: v[1])
+            )
+            or "none"
+        )
         if not lenient:
-            raise InputError(f"{path}: no sensor_msgs/msg/LaserScan topic (topics: {tops}); --lenient reads the other streams")
+            raise InputError(
+                f"{path}: no sensor_msgs/msg/LaserScan topic (topics: {tops}); --lenient reads the other streams"
+            )
         warnings.append(f"{path}: no LaserScan topic: the dataset has no scans (topics: {tops})")
     ds.meta.setdefault("source", str(path))
     ds.meta["format"] = fmt
@@ -851,11 +931,17 @@ def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -
     present = np.zeros(n, dtype=bool)
     skipped = 0
     for idx, arr in groups:
-        same = (arr["ranges__n"] == nb) & np.isclose(arr["angle_min"], amin, atol=1e-6) & np.isclose(arr["angle_increment"], ainc, rtol=1e-5, atol=1e-9)
+        same = (
+            (arr["ranges__n"] == nb)
+            & np.isclose(arr["angle_min"], amin, atol=1e-6)
+            & np.isclose(arr["angle_increment"], ainc, rtol=1e-5, atol=1e-9)
+        )
         if not same.all():
             k = int(idx[np.argmax(~same)])
-            msg = (f"{path}: topic {topic}: message {k} has {int(arr['ranges__n'][np.argmax(~same)])} beams from "
-                   f"{float(arr['angle_min'][np.argmax(~same)]):.6g} rad, the first has {nb} from {amin:.6g} rad")
+            msg = (
+                f"{path}: topic {topic}: message {k} has {int(arr['ranges__n'][np.argmax(~same)])} beams from "
+                f"{float(arr['angle_min'][np.argmax(~same)]):.6g} rad, the first has {nb} from {amin:.6g} rad"
+            )
             if not lenient:
                 raise InputError(msg + " (a scan stream needs one beam geometry; --lenient skips the others)")
             skipped += int((~same).sum())
@@ -881,8 +967,22 @@ def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -
             v = float(v)
             return v if np.float32(v) == np.float32(v32) or (np.isnan(v) and np.isnan(v32)) else v32
 
-        amin, ainc, rmin, rmax = pick("angle_min", amin), pick("angle_increment", ainc), pick("range_min", rmin), pick("range_max", rmax)
-    return Scans(t[keep], ranges[keep], amin, ainc, rmin, rmax, intensities=None if inten is None else inten[keep], frame_id=frame)
+        amin, ainc, rmin, rmax = (
+            pick("angle_min", amin),
+            pick("angle_increment", ainc),
+            pick("range_min", rmin),
+            pick("range_max", rmax),
+        )
+    return Scans(
+        t[keep],
+        ranges[keep],
+        amin,
+        ainc,
+        rmin,
+        rmax,
+        intensities=None if inten is None else inten[keep],
+        frame_id=frame,
+    )
 
 
 def _first_decoded(groups, order):
@@ -913,7 +1013,9 @@ def _wheels_from_groups(groups, order, n, path, topic, lenient, warnings) -> Whe
     for idx, arr in groups:
         if int(arr["position__n"][0]) != nj:
             if not lenient:
-                raise InputError(f"{path}: topic {topic}: message {int(idx[0])} has {int(arr['position__n'][0])} joints, the first has {nj}")
+                raise InputError(
+                    f"{path}: topic {topic}: message {int(idx[0])} has {int(arr['position__n'][0])} joints, the first has {nj}"
+                )
             skipped += len(idx)
             continue
         t[idx] = join_ns(arr["sec"], arr["nanosec"])

@@ -67,7 +67,9 @@ def read_relations(path: str | Path) -> Relations:
             continue
         parts = s.split()
         if len(parts) != 8:
-            raise InputError(f"{path}:{lineno}: a relation needs 8 fields 't1 t2 x y z roll pitch yaw', found {len(parts)}")
+            raise InputError(
+                f"{path}:{lineno}: a relation needs 8 fields 't1 t2 x y z roll pitch yaw', found {len(parts)}"
+            )
         try:
             vals = [float(p) for p in parts]
         except ValueError:

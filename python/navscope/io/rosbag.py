@@ -95,7 +95,9 @@ def walk_ros1_bag(path: Path) -> tuple[dict[int, tuple[str, str]], list[tuple[in
                 return
             (hlen,) = struct.unpack_from("<I", buf, pos)
             if pos + 8 + hlen > n:
-                problems.append(f"{where}: header of {hlen} bytes runs past the {'file' if top else 'chunk'}; rest not read")
+                problems.append(
+                    f"{where}: header of {hlen} bytes runs past the {'file' if top else 'chunk'}; rest not read"
+                )
                 return
             try:
                 hdr = _parse_header(buf[pos + 4 : pos + 4 + hlen], where)
@@ -112,8 +114,10 @@ def walk_ros1_bag(path: Path) -> tuple[dict[int, tuple[str, str]], list[tuple[in
                     bad_index += 1
                     dlen = 12 * count
             if dstart + dlen > n:
-                problems.append(f"{where}: data of {dlen} bytes runs past the {'file' if top else 'chunk'} "
-                                f"({n - dstart} bytes left); rest not read")
+                problems.append(
+                    f"{where}: data of {dlen} bytes runs past the {'file' if top else 'chunk'} "
+                    f"({n - dstart} bytes left); rest not read"
+                )
                 if top and op == b"\x05" and hdr.get("compression", b"none") == b"none":
                     # a cut uncompressed chunk: its complete messages are still readable
                     records(buf[dstart:n], dstart, top=False)
@@ -140,7 +144,10 @@ def walk_ros1_bag(path: Path) -> tuple[dict[int, tuple[str, str]], list[tuple[in
                 cid = struct.unpack("<I", hdr["conn"])[0]
                 try:
                     ch = _parse_header(body, where + " (connection header)")
-                    conns[cid] = (hdr.get("topic", b"").decode("utf-8", "replace"), ch.get("type", b"").decode("latin-1"))
+                    conns[cid] = (
+                        hdr.get("topic", b"").decode("utf-8", "replace"),
+                        ch.get("type", b"").decode("latin-1"),
+                    )
                 except ValueError as exc:
                     problems.append(str(exc))
             elif op == b"\x02":
@@ -151,7 +158,9 @@ def walk_ros1_bag(path: Path) -> tuple[dict[int, tuple[str, str]], list[tuple[in
 
     records(memoryview(data)[len(magic) :], len(magic), top=True)
     if bad_index:
-        problems.insert(0, f"{path}: {bad_index} index records have a wrong data_len (ignored: the message count was used)")
+        problems.insert(
+            0, f"{path}: {bad_index} index records have a wrong data_len (ignored: the message count was used)"
+        )
     return conns, msgs, problems
 
 
@@ -194,8 +203,10 @@ def _read_ros1(path: Path, lenient: bool, c: _McapContents) -> dict[str, Any]:
     problems = list(problems)
     if unknown_conn:
         problems.append(f"{path}: {unknown_conn} messages of connections without a connection record were skipped")
-    c.warnings.append(f"{path}: rosbags could not read this bag ({reason}); read by walking its records: "
-                      f"{sum(c.count(cid) for cid in c.channels)} messages")
+    c.warnings.append(
+        f"{path}: rosbags could not read this bag ({reason}); read by walking its records: "
+        f"{sum(c.count(cid) for cid in c.channels)} messages"
+    )
     c.warnings.extend(problems)
     info["problems"] = problems
     return info
@@ -213,7 +224,11 @@ def _read_ros2(path: Path, c: _McapContents) -> dict[str, Any]:
         ids = {}
         for cn in conns:
             ids[cn.id] = len(c.channels) + 1
-            enc = "cdr" if getattr(cn, "ext", None) is None or getattr(cn.ext, "serialization_format", "cdr") == "cdr" else "other"
+            enc = (
+                "cdr"
+                if getattr(cn, "ext", None) is None or getattr(cn.ext, "serialization_format", "cdr") == "cdr"
+                else "other"
+            )
             c.channels[ids[cn.id]] = (_schema_id(c, _norm_type(cn.msgtype)), cn.topic, enc)
         for cn, t, raw in reader.messages(connections=conns):
             _add_message(c, ids[cn.id], raw, t)
@@ -242,7 +257,7 @@ def _decode_custom(value: str, folder: Path, key: str) -> str:
     import binascii
 
     try:
-        return base64.b64decode(value[len(_B64):], validate=True).decode("utf-8")
+        return base64.b64decode(value[len(_B64) :], validate=True).decode("utf-8")
     except (binascii.Error, UnicodeDecodeError) as exc:
         raise InputError(f"{folder}/metadata.yaml: custom_data {key}: damaged base64 text ({exc})") from None
 
@@ -250,10 +265,19 @@ def _decode_custom(value: str, folder: Path, key: str) -> str:
 def custom_data_records(folder: Path, c: _McapContents) -> None:
     """navscope's metadata, world and events from a ROS 2 bag's custom_data, as MCAP-style records in ``c``."""
     custom = _custom_data(folder)
-    custom = {k: (_decode_custom(v, folder, k) if k in ("navscope.streams", "navscope.meta", "navscope.events",
-                                                         "navscope.world") else v) for k, v in custom.items()}
+    custom = {
+        k: (
+            _decode_custom(v, folder, k)
+            if k in ("navscope.streams", "navscope.meta", "navscope.events", "navscope.world")
+            else v
+        )
+        for k, v in custom.items()
+    }
     if "navscope.streams" in custom:
-        c.metadata["navscope"] = {"streams": custom.get("navscope.streams", "{}"), "meta": custom.get("navscope.meta", "{}")}
+        c.metadata["navscope"] = {
+            "streams": custom.get("navscope.streams", "{}"),
+            "meta": custom.get("navscope.meta", "{}"),
+        }
     if "navscope.world" in custom:
         c.attachments["world.yaml"] = ("application/yaml", custom["navscope.world"].encode())
     if "navscope.events" in custom:
@@ -294,10 +318,14 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
     except InputError:
         raise
     except Exception as exc:  # rosbags' reader errors on broken ROS 2 bags
-        raise InputError(f"{path}: cannot read this ROS {'1' if fmt == 'ros1' else '2'} bag: {type(exc).__name__}: {exc}") from None
+        raise InputError(
+            f"{path}: cannot read this ROS {'1' if fmt == 'ros1' else '2'} bag: {type(exc).__name__}: {exc}"
+        ) from None
     if info.get("problems") and not any(c.count(cid) for cid in c.channels):
-        raise InputError(f"{path}: corrupt ROS 1 bag: no message could be read ({info['reader']}); the first "
-                         f"problem: {info['problems'][0]}")
+        raise InputError(
+            f"{path}: corrupt ROS 1 bag: no message could be read ({info['reader']}); the first "
+            f"problem: {info['problems'][0]}"
+        )
     if not c.channels:
         tops = ", ".join(f"{t} ({m})" for t, m in sorted(info.get("all_topics", {}).items())) or "none"
         raise InputError(f"{path}: no LaserScan, Odometry, Imu or JointState topic in this bag (topics: {tops})")
@@ -313,8 +341,10 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
     if ds.scans is None and topics is None:
         tops = ", ".join(f"{t} ({m})" for t, m in sorted(info.get("all_topics", {}).items())) or "none"
         if not lenient:
-            raise InputError(f"{path}: no sensor_msgs/LaserScan topic in this bag (topics: {tops}); "
-                             "--lenient reads the other streams")
+            raise InputError(
+                f"{path}: no sensor_msgs/LaserScan topic in this bag (topics: {tops}); "
+                "--lenient reads the other streams"
+            )
         ds.meta["warnings"].append(f"{path}: no LaserScan topic: the dataset has no scans (topics: {tops})")
     return ds
 
@@ -355,8 +385,12 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
             merged.extend((int(key[k]), i, k, conn, int(lt[k]), raw, size) for k in range(len(lt)))
             entry: dict[str, Any] = {"topic": DEFAULT_TOPICS[name], "type": STREAM_TYPES[name], "count": len(st)}
             if name == "scans":
-                entry.update(angle_min=float(st.angle_min), angle_increment=float(st.angle_increment),
-                             range_min=float(st.range_min), range_max=float(st.range_max))
+                entry.update(
+                    angle_min=float(st.angle_min),
+                    angle_increment=float(st.angle_increment),
+                    range_min=float(st.range_min),
+                    range_max=float(st.range_max),
+                )
             elif hasattr(st, "extra"):
                 entry["extra"] = sorted(k for k in st.extra if k in POSE_EXTRAS)
             info[name] = entry
@@ -369,8 +403,13 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
         w.set_custom_data("navscope.events", _encode_custom(to_json([e.to_dict() for e in ds.events])))
         if isinstance(ds.meta.get("world"), str):
             w.set_custom_data("navscope.world", _encode_custom(ds.meta["world"]))
-        extra = {f"{name}/{k}": np.asarray(v) for name, st in streams.items() if hasattr(st, "extra")
-                 for k, v in st.extra.items() if k not in POSE_EXTRAS}
+        extra = {
+            f"{name}/{k}": np.asarray(v)
+            for name, st in streams.items()
+            if hasattr(st, "extra")
+            for k, v in st.extra.items()
+            if k not in POSE_EXTRAS
+        }
         if extra:
             import base64
             import io
@@ -379,4 +418,3 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
             # mypy matches ** against savez's allow_pickle: bool; the keys are 'stream/field', never a savez option
             np.savez(bio, **extra)  # type: ignore[arg-type]
             w.set_custom_data("navscope.extra", base64.b64encode(bio.getvalue()).decode())
-

@@ -19,9 +19,10 @@ file, the key and what is allowed.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import yaml
 
@@ -54,9 +55,7 @@ def _validate_params(params: Mapping[str, Any], where: str) -> dict[str, Any]:
     fields = _icp_fields()
     for key in params:
         if key not in fields:
-            raise ConfigError(
-                f"{where}: unknown parameter {key!r}; IcpParams has: {', '.join(sorted(fields))}"
-            )
+            raise ConfigError(f"{where}: unknown parameter {key!r}; IcpParams has: {', '.join(sorted(fields))}")
     for key, value in params.items():
         _check_value(value, fields[key].annotation, f"{where}.{key}")
     if "variant" in params:
@@ -103,8 +102,12 @@ class RunConfig:
         return dict(self.plugins.get(solution, {}) or {})
 
     def to_dict(self) -> dict[str, Any]:
-        return {"source": self.source, "vo": dict(self.vo), "variants": {k: dict(v) for k, v in self.variants.items()},
-                "plugins": dict(self.plugins)}
+        return {
+            "source": self.source,
+            "vo": dict(self.vo),
+            "variants": {k: dict(v) for k, v in self.variants.items()},
+            "plugins": dict(self.plugins),
+        }
 
 
 def _section_keys(name: str, solutions: Mapping[str, Any] | None) -> set[str] | None:
@@ -123,8 +126,12 @@ def _section_keys(name: str, solutions: Mapping[str, Any] | None) -> set[str] | 
     return {str(k) for k in keys} if keys is not None else None
 
 
-def load_config(config: str | Path | Mapping[str, Any] | RunConfig | None, known: Iterable[str],
-                vo_names: Iterable[str], solutions: Mapping[str, Any] | None = None) -> RunConfig:
+def load_config(
+    config: str | Path | Mapping[str, Any] | RunConfig | None,
+    known: Iterable[str],
+    vo_names: Iterable[str],
+    solutions: Mapping[str, Any] | None = None,
+) -> RunConfig:
     """Read and validate a run configuration.
 
     ``known`` are the solution names that may carry a section (built-in, plug-in and imported), ``vo_names``
@@ -181,8 +188,11 @@ def load_config(config: str | Path | Mapping[str, Any] | RunConfig | None, known
             if allowed is not None:
                 for k in value or {}:
                     if str(k) not in allowed:
-                        took = (f"takes: {', '.join(sorted(allowed))}" if allowed
-                                else "takes no configuration (remove the section or its keys)")
+                        took = (
+                            f"takes: {', '.join(sorted(allowed))}"
+                            if allowed
+                            else "takes no configuration (remove the section or its keys)"
+                        )
                         raise ConfigError(f"{where}: {key}: unknown key {str(k)!r}; the solution {key!r} {took}")
             cfg.plugins[key] = dict(value or {})
         else:

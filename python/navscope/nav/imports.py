@@ -12,8 +12,9 @@ The trajectory is taken as the robot's body poses; the run anchors it like every
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +30,7 @@ _BAG_SUFFIXES = {".bag", ".mcap", ".db3"}
 
 def _count_columns(path: Path) -> int:
     try:
-        with open(path, "r", encoding="utf-8") as fh:
+        with open(path, encoding="utf-8") as fh:
             for line in fh:
                 s = line.strip()
                 if s and not s.startswith("#"):
@@ -42,8 +43,9 @@ def _count_columns(path: Path) -> int:
 class ImportedSolution:
     """A trajectory from a file, taking part in a run as a solution named ``name``."""
 
-    def __init__(self, name: str, kind: str, path: Path, times: Path | None = None, topic: str | None = None,
-                 spec: str = ""):
+    def __init__(
+        self, name: str, kind: str, path: Path, times: Path | None = None, topic: str | None = None, spec: str = ""
+    ):
         self.name = name
         self.kind = kind
         self.path = path
@@ -55,8 +57,12 @@ class ImportedSolution:
         return True
 
     def describe(self) -> dict[str, Any]:
-        return {"kind": self.kind, "path": str(self.path.resolve()),
-                "times": str(self.times.resolve()) if self.times else None, "topic": self.topic}
+        return {
+            "kind": self.kind,
+            "path": str(self.path.resolve()),
+            "times": str(self.times.resolve()) if self.times else None,
+            "topic": self.topic,
+        }
 
     def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
         try:
@@ -87,8 +93,9 @@ class ImportedSolution:
 def parse_import(spec: str) -> ImportedSolution:
     """Parse ``NAME=FILE``, ``NAME=poses.txt:times.txt`` or ``NAME=bag[:/topic]``."""
     if not isinstance(spec, str) or "=" not in spec:
-        raise InputError(f"--import {spec!r}: expected NAME=FILE (TUM), NAME=poses.txt:times.txt (KITTI) or "
-                         "NAME=BAG[:/topic]")
+        raise InputError(
+            f"--import {spec!r}: expected NAME=FILE (TUM), NAME=poses.txt:times.txt (KITTI) or NAME=BAG[:/topic]"
+        )
     name, rest = spec.split("=", 1)
     name = check_name(name.strip(), f"--import {spec}:")
     rest = rest.strip()
@@ -114,7 +121,11 @@ def parse_import(spec: str) -> ImportedSolution:
     if ncol == 8:
         return ImportedSolution(name, "tum", path, spec=spec)
     if ncol == 12:
-        raise InputError(f"--import {spec}: {path} looks like KITTI poses, which carry no time: give the "
-                         f"timestamps file too, as {name}={path}:times.txt")
-    raise InputError(f"--import {spec}: {path}: not a TUM file (8 numbers per line) nor KITTI (12), nor a bag "
-                     f"(first data line has {ncol} fields)")
+        raise InputError(
+            f"--import {spec}: {path} looks like KITTI poses, which carry no time: give the "
+            f"timestamps file too, as {name}={path}:times.txt"
+        )
+    raise InputError(
+        f"--import {spec}: {path}: not a TUM file (8 numbers per line) nor KITTI (12), nor a bag "
+        f"(first data line has {ncol} fields)"
+    )

@@ -52,8 +52,16 @@ def estimate_interlace(dataset: Dataset, max_scans: int = 300) -> dict[str, Any]
     standard error ``offset_std_s``, ``n_scans`` used and ``note`` (why it could not be estimated)."""
     import navscope
 
-    out: dict[str, Any] = {"interlaced": False, "sweeps": 1, "offset_s": None, "offset_std_s": None, "n_scans": 0,
-                           "note": None, "min_offset_s": MIN_OFFSET_S, "min_sigmas": MIN_SIGMAS}
+    out: dict[str, Any] = {
+        "interlaced": False,
+        "sweeps": 1,
+        "offset_s": None,
+        "offset_std_s": None,
+        "n_scans": 0,
+        "note": None,
+        "min_offset_s": MIN_OFFSET_S,
+        "min_sigmas": MIN_SIGMAS,
+    }
     scans = dataset.scans
     if scans is None or len(scans) < 3 or scans.n_beams < 40:
         out["note"] = "too few scans or beams"
@@ -97,6 +105,11 @@ def estimate_interlace(dataset: Dataset, max_scans: int = 300) -> dict[str, Any]
         if keep.sum() < _MIN_SCANS:
             break
     interlaced = abs(tau) >= MIN_OFFSET_S and abs(tau) >= MIN_SIGMAS * sd
-    out.update(interlaced=bool(interlaced), sweeps=2 if interlaced else 1, offset_s=tau, offset_std_s=sd,
-               n_scans=int(keep.sum()))
+    out.update(
+        interlaced=bool(interlaced),
+        sweeps=2 if interlaced else 1,
+        offset_s=tau,
+        offset_std_s=sd,
+        n_scans=int(keep.sum()),
+    )
     return out

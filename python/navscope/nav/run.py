@@ -19,14 +19,17 @@ import os
 import platform
 import shutil
 import time
+from collections.abc import Iterable, Mapping, Sequence
 from contextlib import nullcontext
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
+from navscope.atomic import temp_sibling, write_text
 from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
+from navscope.jsonsafe import json_safe
 from navscope.nav.config import GUESSES, RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.solutions import (
@@ -39,8 +42,6 @@ from navscope.nav.solutions import (
     poses_at,
 )
 from navscope.trajectory import Trajectory, compose, inverse, write_tum
-from navscope.atomic import temp_sibling, write_text
-from navscope.jsonsafe import json_safe
 
 __all__ = ["run_solutions", "anchor_pose", "write_table"]
 
@@ -48,8 +49,12 @@ __all__ = ["run_solutions", "anchor_pose", "write_table"]
 def _versions() -> dict[str, str]:
     import navscope
 
-    v = {"navscope": navscope.__version__, "python": platform.python_version(), "numpy": np.__version__,
-         "platform": platform.platform()}
+    v = {
+        "navscope": navscope.__version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+    }
     try:
         from navscope import _core
 
@@ -152,8 +157,10 @@ def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -
         else:
             skipped[n] = _why_not(s, dataset)
     if not chosen:
-        raise InputError(f"none of the solutions {', '.join(requested)} applies to this dataset: "
-                         + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+        raise InputError(
+            f"none of the solutions {', '.join(requested)} applies to this dataset: "
+            + "; ".join(f"{k}: {v}" for k, v in skipped.items())
+        )
     return chosen, skipped
 
 
@@ -236,12 +243,15 @@ def run_solutions(
     sols_all = available_solutions()
     vo_names = {n for n, s in sols_all.items() if isinstance(s, VoSolution)} | _builtin_vo_names()
     known = set(sols_all) | {imp.name for imp in imported}
-    cfg: RunConfig = load_config(config, known=known, vo_names=vo_names,
-                                 solutions={**sols_all, **{imp.name: imp for imp in imported}})
+    cfg: RunConfig = load_config(
+        config, known=known, vo_names=vo_names, solutions={**sols_all, **{imp.name: imp for imp in imported}}
+    )
     warnings: list[str] = list(dataset.meta.get("warnings", []) or [])
     if guess in ("encoder", "robust") and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
-        warnings.append("no encoder odometry in the dataset: the VO starts each step from its constant-velocity "
-                        "prediction (robust) or from zero motion (encoder)")
+        warnings.append(
+            "no encoder odometry in the dataset: the VO starts each step from its constant-velocity "
+            "prediction (robust) or from zero motion (encoder)"
+        )
 
     stage = temp_sibling(target, "new")
     try:
@@ -250,16 +260,27 @@ def run_solutions(
         _install_run(stage, target)
     except OSError as exc:
         _remove_tree(stage)
-        raise InputError(f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
-                         "check the path and its permissions") from None
+        raise InputError(
+            f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
+            "check the path and its permissions"
+        ) from None
     except BaseException:
         _remove_tree(stage)
         raise
     return target
 
 
-def _write_run(dataset: Dataset, dataset_path: str | None, out: Path, chosen: list[Any], skipped: dict[str, str],
-               cfg: RunConfig, guess: str, warnings: list[str], progress: bool) -> None:
+def _write_run(
+    dataset: Dataset,
+    dataset_path: str | None,
+    out: Path,
+    chosen: list[Any],
+    skipped: dict[str, str],
+    cfg: RunConfig,
+    guess: str,
+    warnings: list[str],
+    progress: bool,
+) -> None:
     """Write a whole run into the (new, empty) folder ``out``."""
     for sub in ("trajectories", "diagnostics", "iterations"):
         (out / sub).mkdir(exist_ok=True)
@@ -267,15 +288,25 @@ def _write_run(dataset: Dataset, dataset_path: str | None, out: Path, chosen: li
 
     if dataset.scans is not None and len(dataset.scans):
         sc = dataset.scans
-        savez(out / "scans.npz", t=sc.t, ranges=sc.ranges.astype(np.float32),
-              angle_min=np.float64(sc.angle_min), angle_increment=np.float64(sc.angle_increment),
-              range_min=np.float64(sc.range_min), range_max=np.float64(sc.range_max))
+        savez(
+            out / "scans.npz",
+            t=sc.t,
+            ranges=sc.ranges.astype(np.float32),
+            angle_min=np.float64(sc.angle_min),
+            angle_increment=np.float64(sc.angle_increment),
+            range_min=np.float64(sc.range_min),
+            range_max=np.float64(sc.range_max),
+        )
 
     imu_file = None
     if dataset.imu is not None and len(dataset.imu):
         im = dataset.imu
-        savez(out / "imu.npz", t=np.asarray(im.t, dtype=np.float64),
-              gyro=np.asarray(im.gyro, dtype=np.float64), accel=np.asarray(im.accel, dtype=np.float64))
+        savez(
+            out / "imu.npz",
+            t=np.asarray(im.t, dtype=np.float64),
+            gyro=np.asarray(im.gyro, dtype=np.float64),
+            accel=np.asarray(im.accel, dtype=np.float64),
+        )
         imu_file = "imu.npz"
 
     timings: dict[str, float] = {}
@@ -346,8 +377,11 @@ def _write_run(dataset: Dataset, dataset_path: str | None, out: Path, chosen: li
         "seed": (int(dataset.meta["seed"]) if dataset.meta.get("seed") is not None else None),
         "has_ground_truth": dataset.ground_truth is not None and len(dataset.ground_truth) > 0,
         "solutions": written,
-        "config": {"guess": guess, **cfg.to_dict(),
-                   "vo_params": {n: m.get("params", {}) for n, m in sol_meta.items() if "variant" in m}},
+        "config": {
+            "guess": guess,
+            **cfg.to_dict(),
+            "vo_params": {n: m.get("params", {}) for n, m in sol_meta.items() if "variant" in m},
+        },
         "versions": _versions(),
         "timings": timings,
         "laser_mount": [float(v) for v in mount],
@@ -433,5 +467,11 @@ def _progress(enabled: bool):
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    return Progress(TextColumn("[bold]{task.description:<16}"), BarColumn(), MofNCompleteColumn(),
-                    TimeElapsedColumn(), console=Console(stderr=True), transient=False)
+    return Progress(
+        TextColumn("[bold]{task.description:<16}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=False,
+    )

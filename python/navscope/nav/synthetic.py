@@ -19,8 +19,19 @@ __all__ = ["ROOM_WALLS", "raycast", "room_dataset"]
 # An L-shaped room with a pillar and a notch, so that every scan sees walls in two directions (no degenerate
 # geometry) and the room has no symmetry that would let a matcher lock onto the wrong pose.
 ROOM_WALLS: list[list[list[float]]] = [
-    [[0.0, 0.0], [9.0, 0.0], [9.0, 4.8], [7.8, 4.8], [7.8, 5.4], [9.0, 5.4], [9.0, 7.0], [3.5, 7.0], [3.5, 5.5],
-     [0.0, 5.5], [0.0, 0.0]],
+    [
+        [0.0, 0.0],
+        [9.0, 0.0],
+        [9.0, 4.8],
+        [7.8, 4.8],
+        [7.8, 5.4],
+        [9.0, 5.4],
+        [9.0, 7.0],
+        [3.5, 7.0],
+        [3.5, 5.5],
+        [0.0, 5.5],
+        [0.0, 0.0],
+    ],
     [[4.2, 2.6], [5.0, 2.6], [5.0, 3.3], [4.2, 3.3], [4.2, 2.6]],  # a pillar
     [[0.5, 4.4], [1.1, 5.0]],  # a board at an angle
 ]
@@ -110,13 +121,22 @@ def room_dataset(
     ranges = raycast(laser[:, :2], laser[:, 2], angles, ROOM_WALLS, rmax)
     ok = ranges < rmax
     ranges[ok] = np.round(ranges[ok] + rng.normal(0.0, range_noise, int(ok.sum())), 2)
-    scans = Scans(t_scan, ranges, angle_min=float(angles[0]), angle_increment=float(angles[1] - angles[0]),
-                  range_min=0.02, range_max=rmax)
+    scans = Scans(
+        t_scan,
+        ranges,
+        angle_min=float(angles[0]),
+        angle_increment=float(angles[1] - angles[0]),
+        range_min=0.02,
+        range_max=rmax,
+    )
     odom = _drifting(truth, odom_scale[0], odom_scale[1], 2e-4, rng)
     odom = compose(inverse(odom[0]), odom)  # the robot reports odometry from its own origin
     ins = _drifting(truth, ins_scale[0], ins_scale[1], 1e-4, rng)
-    world = {"name": "synthetic-room", "walls": ROOM_WALLS,
-             "route": {"start": [float(v) for v in truth[0]], "speed": speed}}
+    world = {
+        "name": "synthetic-room",
+        "walls": ROOM_WALLS,
+        "route": {"start": [float(v) for v in truth[0]], "speed": speed},
+    }
     meta = {
         "source": "synthetic",
         "format": "synthetic",

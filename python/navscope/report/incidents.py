@@ -16,7 +16,8 @@ since the first scan), ``x_m``, ``y_m`` (world frame), ``cause``, ``severity``, 
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 __all__ = ["incidents_of", "worst_incident", "CAUSE_SENTENCES", "why"]
 
@@ -88,24 +89,25 @@ def _detail_record(e: dict[str, Any], off: float) -> dict[str, Any]:
     tp = tp if tp is not None else (0.5 * (ts + te) if ts is not None and te is not None else ts)
     sev = _num(e.get("severity"))
     out = dict(e)
-    out.update({
-        "solution": str(e.get("solution", "")),
-        "t_start_rel": None if ts is None else ts - off,
-        "t_end_rel": None if te is None else te - off,
-        "t_peak_rel": None if tp is None else tp - off,
-        "severity": sev,
-        "level": _level(sev, e.get("level")),
-        "cause": str(e.get("cause") or "unexplained"),
-        "indicators": [str(i) for i in (e.get("indicators") or [])],
-        "detectors": [str(d) for d in (e.get("detectors") or [])],
-    })
+    out.update(
+        {
+            "solution": str(e.get("solution", "")),
+            "t_start_rel": None if ts is None else ts - off,
+            "t_end_rel": None if te is None else te - off,
+            "t_peak_rel": None if tp is None else tp - off,
+            "severity": sev,
+            "level": _level(sev, e.get("level")),
+            "cause": str(e.get("cause") or "unexplained"),
+            "indicators": [str(i) for i in (e.get("indicators") or [])],
+            "detectors": [str(d) for d in (e.get("detectors") or [])],
+        }
+    )
     return out
 
 
 def _group(events: list[dict[str, Any]], gap: float) -> list[list[dict[str, Any]]]:
     """Events whose windows overlap (or come within ``gap`` s), across solutions, as groups in time order."""
-    evs = sorted((e for e in events if e["t_start_rel"] is not None),
-                 key=lambda e: (e["t_start_rel"], e["t_end_rel"]))
+    evs = sorted((e for e in events if e["t_start_rel"] is not None), key=lambda e: (e["t_start_rel"], e["t_end_rel"]))
     groups: list[list[dict[str, Any]]] = []
     end = -math.inf
     for e in evs:
@@ -126,24 +128,26 @@ def _from_events(events: list[dict[str, Any]], t0: float, gap: float) -> list[di
         cause_src = max(named, key=lambda e: e["severity"] or 0.0) if named else worst
         pose = worst.get("pose") if isinstance(worst.get("pose"), (list, tuple)) else None
         sev = worst["severity"]
-        out.append({
-            "id": f"I{i}",
-            "t_start": min(e["t_start_rel"] for e in grp) + t0,
-            "t_end": max(e["t_end_rel"] for e in grp) + t0,
-            "t_start_rel": min(e["t_start_rel"] for e in grp),
-            "t_end_rel": max(e["t_end_rel"] for e in grp),
-            "t_peak_rel": worst["t_peak_rel"],
-            "x_m": _num(pose[0]) if pose and len(pose) >= 2 else None,
-            "y_m": _num(pose[1]) if pose and len(pose) >= 2 else None,
-            "cause": cause_src["cause"],
-            "severity": sev,
-            "level": _level(sev, worst.get("level")),
-            "solutions": sorted({e["solution"] for e in grp}),
-            "detectors": sorted({d for e in grp for d in e["detectors"]}),
-            "evidence": {},
-            "stressors": [],
-            "detail": sorted(grp, key=lambda e: (e["solution"], e["t_start_rel"])),
-        })
+        out.append(
+            {
+                "id": f"I{i}",
+                "t_start": min(e["t_start_rel"] for e in grp) + t0,
+                "t_end": max(e["t_end_rel"] for e in grp) + t0,
+                "t_start_rel": min(e["t_start_rel"] for e in grp),
+                "t_end_rel": max(e["t_end_rel"] for e in grp),
+                "t_peak_rel": worst["t_peak_rel"],
+                "x_m": _num(pose[0]) if pose and len(pose) >= 2 else None,
+                "y_m": _num(pose[1]) if pose and len(pose) >= 2 else None,
+                "cause": cause_src["cause"],
+                "severity": sev,
+                "level": _level(sev, worst.get("level")),
+                "solutions": sorted({e["solution"] for e in grp}),
+                "detectors": sorted({d for e in grp for d in e["detectors"]}),
+                "evidence": {},
+                "stressors": [],
+                "detail": sorted(grp, key=lambda e: (e["solution"], e["t_start_rel"])),
+            }
+        )
     return out
 
 
@@ -163,29 +167,31 @@ def _from_incidents(incidents: list[Any], t0: float, t_end: float | None) -> lis
         te_rel = te_rel if te_rel is not None else ts_rel
         sev = _num(r.get("severity"))
         peaks = [d for d in detail if d["t_peak_rel"] is not None]
-        t_peak = (max(peaks, key=lambda d: d["severity"] or 0.0)["t_peak_rel"] if peaks else 0.5 * (ts_rel + te_rel))
+        t_peak = max(peaks, key=lambda d: d["severity"] or 0.0)["t_peak_rel"] if peaks else 0.5 * (ts_rel + te_rel)
         sols = [str(s) for s in (r.get("solutions") or sorted({d["solution"] for d in detail}))]
         for d in detail:  # a record without its own window spans the incident's
             if d["t_start_rel"] is None:
                 d.update(t_start_rel=ts_rel, t_end_rel=te_rel, t_peak_rel=t_peak)
-        out.append({
-            "id": str(r.get("id") or f"I{i}"),
-            "t_start": _num(r.get("t_start")),
-            "t_end": _num(r.get("t_end")),
-            "t_start_rel": ts_rel,
-            "t_end_rel": te_rel,
-            "t_peak_rel": t_peak,
-            "x_m": _num(r.get("x_m", r.get("x"))),
-            "y_m": _num(r.get("y_m", r.get("y"))),
-            "cause": str(r.get("cause") or "unexplained"),
-            "severity": sev,
-            "level": _level(sev, r.get("level")),
-            "solutions": sols,
-            "detectors": [str(d) for d in (r.get("detectors") or [])],
-            "evidence": r.get("evidence") if isinstance(r.get("evidence"), dict) else {},
-            "stressors": list(r.get("stressors") or []),
-            "detail": detail,
-        })
+        out.append(
+            {
+                "id": str(r.get("id") or f"I{i}"),
+                "t_start": _num(r.get("t_start")),
+                "t_end": _num(r.get("t_end")),
+                "t_start_rel": ts_rel,
+                "t_end_rel": te_rel,
+                "t_peak_rel": t_peak,
+                "x_m": _num(r.get("x_m", r.get("x"))),
+                "y_m": _num(r.get("y_m", r.get("y"))),
+                "cause": str(r.get("cause") or "unexplained"),
+                "severity": sev,
+                "level": _level(sev, r.get("level")),
+                "solutions": sols,
+                "detectors": [str(d) for d in (r.get("detectors") or [])],
+                "evidence": r.get("evidence") if isinstance(r.get("evidence"), dict) else {},
+                "stressors": list(r.get("stressors") or []),
+                "detail": detail,
+            }
+        )
     return out
 
 
@@ -224,12 +230,13 @@ def worst_incident(incidents: list[dict[str, Any]], solution: str) -> dict[str, 
     return max(mine, key=sev)
 
 
-def print_incidents(incidents: list[dict[str, Any]], console: Any = None, score: dict | None = None,
-                    limit: int = 25) -> None:
+def print_incidents(
+    incidents: list[dict[str, Any]], console: Any = None, score: dict | None = None, limit: int = 25
+) -> None:
     """The incidents as a table (times in seconds since the first scan, positions in metres), the most
     severe ``limit`` of them in time order, and the score against the testbed's event log when given."""
-    from rich.console import Console  # noqa: PLC0415
-    from rich.table import Table  # noqa: PLC0415
+    from rich.console import Console
+    from rich.table import Table
 
     con = console
     if con is None:
@@ -238,8 +245,9 @@ def print_incidents(incidents: list[dict[str, Any]], console: Any = None, score:
             con = Console(width=150)  # a log file or a pipe: do not squeeze the columns to 80
     shown = sorted(sorted(incidents, key=lambda i: -(i["severity"] or 0.0))[:limit], key=lambda i: i["t_start_rel"])
     levels = {lv: sum(i["level"] == lv for i in incidents) for lv in ("high", "medium", "low")}
-    title = (f"{len(incidents)} incidents ({levels['high']} high, {levels['medium']} medium, {levels['low']} low)"
-             + (f"; the {len(shown)} most severe" if len(shown) < len(incidents) else ""))
+    title = f"{len(incidents)} incidents ({levels['high']} high, {levels['medium']} medium, {levels['low']} low)" + (
+        f"; the {len(shown)} most severe" if len(shown) < len(incidents) else ""
+    )
     tab = Table(title=title)
     for c in ("id", "when s", "where x, y m", "level", "severity", "cause", "solutions"):
         tab.add_column(c, justify="right" if c in ("when s", "severity") else "left")
@@ -260,6 +268,13 @@ def print_incidents(incidents: list[dict[str, Any]], console: Any = None, score:
         for det, d in (score.get("detectors") or {}).items():
             rows = [("(all)", d.get("overall") or {})]
             for sol, s in rows:
-                st.add_row(det, sol, f(s.get("precision")), f(s.get("recall")), f(s.get("cause_accuracy")),
-                           str(s.get("detections", "-")), str(s.get("expected_events", "-")))
+                st.add_row(
+                    det,
+                    sol,
+                    f(s.get("precision")),
+                    f(s.get("recall")),
+                    f(s.get("cause_accuracy")),
+                    str(s.get("detections", "-")),
+                    str(s.get("expected_events", "-")),
+                )
         con.print(st)

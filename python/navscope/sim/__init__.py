@@ -29,4 +29,13 @@ from __future__ import annotations
 from navscope.sim.engine import OVERRIDE_KEYS, simulate, simulate_to_file
 from navscope.sim.world import BUILTIN_WORLDS, World, load_world, parse_world, world_text
 
-__all__ = ["simulate", "simulate_to_file", "load_world", "parse_world", "world_text", "BUILTIN_WORLDS", "World", "OVERRIDE_KEYS"]
+__all__ = [
+    "simulate",
+    "simulate_to_file",
+    "load_world",
+    "parse_world",
+    "world_text",
+    "BUILTIN_WORLDS",
+    "World",
+    "OVERRIDE_KEYS",
+]

@@ -171,7 +171,9 @@ def simulate(
     if seed < 0:
         raise ConfigError(f"seed must be >= 0, got {seed}")
     if not (0 < rate_laser <= CONTROL_RATE):
-        raise ConfigError(f"rate_laser must be in (0, {CONTROL_RATE:g}] Hz (ground truth runs at {CONTROL_RATE:g} Hz), got {rate_laser}")
+        raise ConfigError(
+            f"rate_laser must be in (0, {CONTROL_RATE:g}] Hz (ground truth runs at {CONTROL_RATE:g} Hz), got {rate_laser}"
+        )
     robot = RobotModel()
     laser = LaserModel(rate=float(rate_laser))
     enc_model = sn.EncoderModel(rate=CONTROL_RATE)
@@ -212,7 +214,11 @@ def simulate(
     ctrl_dt = 1.0 / CONTROL_RATE
     sub = int(round(ctrl_dt / TIMESTEP))
     if duration is None:
-        duration_cap = w.duration if w.duration is not None else _route_length(w) / speed * 2.5 + 20.0 * len(w.route.waypoints) + 30.0
+        duration_cap = (
+            w.duration
+            if w.duration is not None
+            else _route_length(w) / speed * 2.5 + 20.0 * len(w.route.waypoints) + 30.0
+        )
         stop_when_done = w.duration is None
     else:
         duration_cap = float(duration)
@@ -287,7 +293,12 @@ def simulate(
     if progress:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        bar = Progress(TextColumn("simulate"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f} s"), TimeElapsedColumn())
+        bar = Progress(
+            TextColumn("simulate"),
+            BarColumn(),
+            TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
+            TimeElapsedColumn(),
+        )
         bar.start()
         task = bar.add_task("sim", total=duration_cap)
 
@@ -427,18 +438,70 @@ def simulate(
     ns = int(keep.sum())
     ST, SDIST, SGEOM, SNORM, SLASER = ST[:ns], SDIST[:ns], SGEOM[:ns], SNORM[:ns], SLASER[:ns]
     # the cutoff of mj_multiRay culls by bounding volumes: hits beyond the range are no return
-    far = SDIST > laser.range_max
+    far = laser.range_max < SDIST
     SDIST[far] = -1.0
     SGEOM[far] = -1
 
     return _assemble(
-        w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
-        T, QP, QV, WQ, WV, SD, CF, CG, CP, BU, ST, SDIST, SGEOM, SNORM, SLASER, follower,
+        w,
+        seed,
+        sm,
+        robot,
+        laser,
+        enc_model,
+        imu_model,
+        ins_model,
+        floor_friction,
+        speed,
+        overrides,
+        T,
+        QP,
+        QV,
+        WQ,
+        WV,
+        SD,
+        CF,
+        CG,
+        CP,
+        BU,
+        ST,
+        SDIST,
+        SGEOM,
+        SNORM,
+        SLASER,
+        follower,
     )
 
 
-def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_friction, speed, overrides,
-              T, QP, QV, WQ, WV, SD, CF, CG, CP, BU, ST, SDIST, SGEOM, SNORM, SLASER, follower) -> Dataset:
+def _assemble(
+    w,
+    seed,
+    sm,
+    robot,
+    laser,
+    enc_model,
+    imu_model,
+    ins_model,
+    floor_friction,
+    speed,
+    overrides,
+    T,
+    QP,
+    QV,
+    WQ,
+    WV,
+    SD,
+    CF,
+    CG,
+    CP,
+    BU,
+    ST,
+    SDIST,
+    SGEOM,
+    SNORM,
+    SLASER,
+    follower,
+) -> Dataset:
     ss = np.random.SeedSequence(seed)
     rng_laser, rng_enc, rng_imu, rng_ins, rng_fault = (np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(5))
 
@@ -516,33 +579,69 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
 
     # events from the recorded physics
     events = ev.detect_events(
-        w, sm, robot, laser, T, gt.poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans,
-        SNORM, SLASER,
+        w,
+        sm,
+        robot,
+        laser,
+        T,
+        gt.poses,
+        rpy,
+        v_body,
+        w_body,
+        WV,
+        CF,
+        CG,
+        CP,
+        BU,
+        ST,
+        SGEOM,
+        SDIST,
+        fault_spans,
+        SNORM,
+        SLASER,
     )
     # odometry stalls: a logging artefact, an event of its own (not wheel slip)
     for a, b, jump in stalls:
         at = (float(gt.poses[a, 0]), float(gt.poses[a, 1]), float(gt.poses[a, 2]))
-        events.append(Event("odom_stall", float(T[a]), float(T[b]), at,
-                            float(b - a), {"samples": int(b - a), "released": jump, "latency": oq.latency,
-                                           "unit": "samples"}))
+        events.append(
+            Event(
+                "odom_stall",
+                float(T[a]),
+                float(T[b]),
+                at,
+                float(b - a),
+                {"samples": int(b - a), "released": jump, "latency": oq.latency, "unit": "samples"},
+            )
+        )
     events.sort(key=lambda e: (e.t_start, e.kind))
     laser_meta = laser.to_dict()
     odd_steps = int(round(w.quirks.laser.interlace / TIMESTEP))
-    laser_meta["interlace"] = {"sweeps": 2 if odd_steps else 1, "offset": odd_steps * TIMESTEP,
-                               "later": "odd beams" if odd_steps else None,
-                               "model": "each scan is two interleaved sweeps: the even beams at the scan's stamp, "
-                                        "the odd beams cast 'offset' s later from where the laser is then"}
+    laser_meta["interlace"] = {
+        "sweeps": 2 if odd_steps else 1,
+        "offset": odd_steps * TIMESTEP,
+        "later": "odd beams" if odd_steps else None,
+        "model": "each scan is two interleaved sweeps: the even beams at the scan's stamp, "
+        "the odd beams cast 'offset' s later from where the laser is then",
+    }
 
     models = {
         "robot": robot.to_dict(),
         "laser": laser_meta,
-        "encoders": {**enc_model.to_dict(), "scale": scale.tolist(), "names": list(WHEELS),
-                     "E_b": 1.0 + e_b, "E_d": e_d, "track_error_drawn": e_b, "diameter_ratio_drawn": e_d,
-                     "configured_track": track_cfg, "effective_track": robot.effective_track},
+        "encoders": {
+            **enc_model.to_dict(),
+            "scale": scale.tolist(),
+            "names": list(WHEELS),
+            "E_b": 1.0 + e_b,
+            "E_d": e_d,
+            "track_error_drawn": e_b,
+            "diameter_ratio_drawn": e_d,
+            "configured_track": track_cfg,
+            "effective_track": robot.effective_track,
+        },
         "odometry": {
             "model": "skid-steer: v = (r_L wL + r_R wR) / 2, w = (r_R wR - r_L wL) / configured_track; wL, wR side "
-                     "means; r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1); configured_track = E_b * "
-                     "effective_track (Borenstein systematic errors, models.encoders)",
+            "means; r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1); configured_track = E_b * "
+            "effective_track (Borenstein systematic errors, models.encoders)",
             "wheel_radius": robot.wheel_radius,
             "wheel_radius_left": r_l,
             "wheel_radius_right": r_r,
@@ -553,12 +652,20 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
             "rate": CONTROL_RATE,
             "frame": "odom (starts at the origin)",
             "latency": oq.latency,
-            "stalls": {"at": list(oq.stall_at), "every": oq.stall_every, "samples": oq.stall_samples,
-                       "count": len(stalls)},
+            "stalls": {
+                "at": list(oq.stall_at),
+                "every": oq.stall_every,
+                "samples": oq.stall_samples,
+                "count": len(stalls),
+            },
         },
         "imu": {**imu_model.to_dict(), **imu_bias},
         "ins": {**ins_model.to_dict(), **ins_bias, "frame": "world (starts at the true pose)"},
-        "ground_truth": {"rate": CONTROL_RATE, "frame": "world", "point": "body origin, between the axles, at axle height"},
+        "ground_truth": {
+            "rate": CONTROL_RATE,
+            "frame": "world",
+            "point": "body origin, between the axles, at axle height",
+        },
     }
     meta = {
         "source": "sim",
@@ -579,11 +686,20 @@ def _assemble(w, seed, sm, robot, laser, enc_model, imu_model, ins_model, floor_
         "overrides": dict(overrides or {}),
         "mjcf": sm.xml,
     }
-    return Dataset(scans=scans, odom=odom, wheels=wheels, imu=imu_stream, ins=ins_stream, ground_truth=gt, meta=meta, events=events)
+    return Dataset(
+        scans=scans, odom=odom, wheels=wheels, imu=imu_stream, ins=ins_stream, ground_truth=gt, meta=meta, events=events
+    )
 
 
-def simulate_to_file(world: Any, seed: int = 0, out: str | Path | None = None, duration: float | None = None,
-                     rate_laser: float = 10.0, progress: bool = False, overrides: dict | None = None) -> Path:
+def simulate_to_file(
+    world: Any,
+    seed: int = 0,
+    out: str | Path | None = None,
+    duration: float | None = None,
+    rate_laser: float = 10.0,
+    progress: bool = False,
+    overrides: dict | None = None,
+) -> Path:
     """Simulate and write the dataset with ``navscope.io.save`` (the format follows the extension of ``out``)."""
     if out is None:
         raise ConfigError("simulate_to_file: 'out' (the dataset file to write, e.g. run.mcap) is required")

@@ -76,12 +76,37 @@ def view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray,
     c, s = np.cos(yaw), np.sin(yaw)
     wx = c * weak[:, 0] - s * weak[:, 1]
     wy = s * weak[:, 0] + c * weak[:, 1]
-    return {"condition": cond, "weak": weak, "weak_world": np.column_stack([wx, wy]), "valid_ratio": cnt / nb,
-            "eig": eig}
+    return {
+        "condition": cond,
+        "weak": weak,
+        "weak_world": np.column_stack([wx, wy]),
+        "valid_ratio": cnt / nb,
+        "eig": eig,
+    }
 
 
-def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF, CG, CP, BU, ST, SGEOM, SDIST, fault_spans,
-                  SNORM=None, SLASER=None):
+def detect_events(
+    world,
+    sm,
+    robot,
+    laser,
+    T,
+    poses,
+    rpy,
+    v_body,
+    w_body,
+    WV,
+    CF,
+    CG,
+    CP,
+    BU,
+    ST,
+    SGEOM,
+    SDIST,
+    fault_spans,
+    SNORM=None,
+    SLASER=None,
+):
     events: list[Event] = []
     n = len(T)
     if n == 0:
@@ -94,11 +119,21 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
         seg = CF[a:b]
         touched = sorted({sm.geom_label[g] for g in CG[a:b] if g >= 0})
         parts = int(np.bitwise_or.reduce(CP[a:b].astype(np.int64)))
-        events.append(Event(
-            "contact", float(T[a]), end_t(b), _pose(poses, a), float(seg.max()),
-            {"with": touched, "part": {1: "body", 2: "wheel", 3: "body+wheel"}.get(parts, "body"),
-             "mean_force": float(seg[seg > 0].mean()), "unit": "N"},
-        ))
+        events.append(
+            Event(
+                "contact",
+                float(T[a]),
+                end_t(b),
+                _pose(poses, a),
+                float(seg.max()),
+                {
+                    "with": touched,
+                    "part": {1: "body", 2: "wheel", 3: "body+wheel"}.get(parts, "body"),
+                    "mean_force": float(seg[seg > 0].mean()),
+                    "unit": "N",
+                },
+            )
+        )
 
     # slip: per side, wheel surface speed against the side's ground speed (skid-steer kinematics with the
     # effective track width: the ground speed of a side's contact line is vx -/+ wz * B_eff / 2)
@@ -118,36 +153,65 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
             sides.append("left")
         if np.abs(slip_r[a:b]).max() > SLIP_THRESHOLD:
             sides.append("right")
-        events.append(Event(
-            "slip", float(T[a]), end_t(b), _pose(poses, a), float(seg.max()),
-            {"sides": sides, "mean_slip": float(seg.mean()), "unit": "m/s",
-             "distance": float(np.sum(seg) * dt)},
-        ))
+        events.append(
+            Event(
+                "slip",
+                float(T[a]),
+                end_t(b),
+                _pose(poses, a),
+                float(seg.max()),
+                {"sides": sides, "mean_slip": float(seg.mean()), "unit": "m/s", "distance": float(np.sum(seg) * dt)},
+            )
+        )
 
     # bump traversal: a wheel on a bump
     bumps = [f.bump for f in world.floor]
     for a, b in runs(BU >= 0, max_gap=int(0.3 / dt)):
         ids = sorted({int(i) for i in BU[a:b] if i >= 0})
         h = max(bumps[i].height for i in ids if bumps[i] is not None)
-        events.append(Event(
-            "bump", float(T[a]), end_t(b), _pose(poses, a), float(h),
-            {"bumps": ids, "peak_pitch": float(np.abs(rpy[a:b, 1]).max()),
-             "peak_roll": float(np.abs(rpy[a:b, 0]).max()), "unit": "m"},
-        ))
+        events.append(
+            Event(
+                "bump",
+                float(T[a]),
+                end_t(b),
+                _pose(poses, a),
+                float(h),
+                {
+                    "bumps": ids,
+                    "peak_pitch": float(np.abs(rpy[a:b, 1]).max()),
+                    "peak_roll": float(np.abs(rpy[a:b, 0]).max()),
+                    "unit": "m",
+                },
+            )
+        )
 
     # tilt: pitch or roll above the threshold (the scan plane tilts with the body)
     tilt = np.maximum(np.abs(rpy[:, 0]), np.abs(rpy[:, 1]))
     floor_geom = np.array([lbl == "floor" or lbl.startswith(("patch", "bump")) for lbl in sm.geom_label])
-    floor_beams = (np.where(SGEOM >= 0, floor_geom[np.clip(SGEOM, 0, None)], False)).sum(axis=1) if len(ST) else np.zeros(0)
+    floor_beams = (
+        (np.where(SGEOM >= 0, floor_geom[np.clip(SGEOM, 0, None)], False)).sum(axis=1) if len(ST) else np.zeros(0)
+    )
     for a, b in runs(tilt > TILT_THRESHOLD, max_gap=int(0.1 / dt)):
         k = a + int(np.argmax(tilt[a:b]))
         axis = "pitch" if abs(rpy[k, 1]) >= abs(rpy[k, 0]) else "roll"
         sa, sb = np.searchsorted(ST, [T[a], end_t(b) + 1e-9])
-        events.append(Event(
-            "tilt", float(T[a]), end_t(b), _pose(poses, a), float(tilt[a:b].max()),
-            {"axis": axis, "roll": float(rpy[k, 0]), "pitch": float(rpy[k, 1]), "threshold": TILT_THRESHOLD,
-             "unit": "rad", "floor_beams": int(floor_beams[sa:sb].max()) if sb > sa else 0},
-        ))
+        events.append(
+            Event(
+                "tilt",
+                float(T[a]),
+                end_t(b),
+                _pose(poses, a),
+                float(tilt[a:b].max()),
+                {
+                    "axis": axis,
+                    "roll": float(rpy[k, 0]),
+                    "pitch": float(rpy[k, 1]),
+                    "threshold": TILT_THRESHOLD,
+                    "unit": "rad",
+                    "floor_beams": int(floor_beams[sa:sb].max()) if sb > sa else 0,
+                },
+            )
+        )
 
     # laser faults from the world's schedule
     for f, (a, b) in zip(world.faults, fault_spans):
@@ -155,10 +219,16 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
             continue
         k = int(np.searchsorted(T, ST[a]))
         mag = f.magnitude if f.magnitude is not None else 1.0
-        events.append(Event(
-            "laser_fault", float(ST[a]), float(min(f.at + f.duration, T[-1])), _pose(poses, k), float(mag),
-            {"fault": f.kind, "sensor": f.sensor, "scans": [int(a), int(b)]},
-        ))
+        events.append(
+            Event(
+                "laser_fault",
+                float(ST[a]),
+                float(min(f.at + f.duration, T[-1])),
+                _pose(poses, k),
+                float(mag),
+                {"fault": f.kind, "sensor": f.sensor, "scans": [int(a), int(b)]},
+            )
+        )
 
     # movers in the field of view: a beam's first hit is a mover
     if len(world.movers) and len(ST):
@@ -171,11 +241,16 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
             for a, b in runs(count > 0, max_gap=10):
                 k = int(np.searchsorted(T, ST[a]))
                 dists = SDIST[a:b][on[a:b]]
-                events.append(Event(
-                    "mover_in_view", float(ST[a]), float(ST[b - 1]),
-                    _pose(poses, k), float(count[a:b].max()),
-                    {"mover": i, "min_range": float(dists.min()), "scans": [int(a), int(b)], "unit": "beams"},
-                ))
+                events.append(
+                    Event(
+                        "mover_in_view",
+                        float(ST[a]),
+                        float(ST[b - 1]),
+                        _pose(poses, k),
+                        float(count[a:b].max()),
+                        {"mover": i, "min_range": float(dists.min()), "scans": [int(a), int(b)], "unit": "beams"},
+                    )
+                )
     # degenerate view: the true scene does not constrain one motion of the laser (a corridor's axis, a round
     # room's rotation) or returns too few points
     if SNORM is not None and len(ST):
@@ -199,11 +274,23 @@ def detect_events(world, sm, robot, laser, T, poses, rpy, v_body, w_body, WV, CF
                 else:
                     axis = round(float(a_mod), 4)
             kk = int(np.searchsorted(T, ST[a]))
-            events.append(Event(
-                "degenerate_view", float(ST[a]), float(ST[b - 1]), _pose(poses, kk), float(1.0 - cond[a:b].min()),
-                {"axis": axis, "direction_world": [float(ww[k, 0]), float(ww[k, 1])], "condition": float(cond[k]),
-                 "valid_ratio": float(vr[a:b].min()), "few_returns": few, "scans": [int(a), int(b)],
-                 "threshold": DEGENERATE_CONDITION},
-            ))
+            events.append(
+                Event(
+                    "degenerate_view",
+                    float(ST[a]),
+                    float(ST[b - 1]),
+                    _pose(poses, kk),
+                    float(1.0 - cond[a:b].min()),
+                    {
+                        "axis": axis,
+                        "direction_world": [float(ww[k, 0]), float(ww[k, 1])],
+                        "condition": float(cond[k]),
+                        "valid_ratio": float(vr[a:b].min()),
+                        "few_returns": few,
+                        "scans": [int(a), int(b)],
+                        "threshold": DEGENERATE_CONDITION,
+                    },
+                )
+            )
     events.sort(key=lambda e: (e.t_start, e.kind))
     return events

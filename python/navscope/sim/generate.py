@@ -39,8 +39,15 @@ import yaml
 from navscope.errors import ConfigError
 from navscope.sim.world import WALL_THICKNESS, World, parse_world
 
-__all__ = ["KINDS", "generate_world", "generate_world_text", "write_world", "route_clearance", "GeneratedWorld",
-           "ROBOT_HALF_WIDTH"]
+__all__ = [
+    "KINDS",
+    "generate_world",
+    "generate_world_text",
+    "write_world",
+    "route_clearance",
+    "GeneratedWorld",
+    "ROBOT_HALF_WIDTH",
+]
 
 KINDS = ("office", "warehouse", "maze", "corridor-rich")
 ROBOT_HALF_WIDTH = 0.245
@@ -63,6 +70,7 @@ class GeneratedWorld:
 # ------------------------------------------------------------------------------------------ geometry
 def _seg_seg(a: Pt, b: Pt, c: Pt, d: Pt) -> float:
     """Distance between segments ab and cd."""
+
     def cross(o: Pt, p: Pt, q: Pt) -> float:
         return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
 
@@ -82,8 +90,9 @@ def _pt_seg(p: Pt, a: Pt, b: Pt) -> float:
 def _box_corners(center: Pt, size: tuple[float, float], yaw: float) -> list[Pt]:
     c, s = math.cos(yaw), math.sin(yaw)
     hx, hy = size[0] / 2, size[1] / 2
-    return [(center[0] + c * x - s * y, center[1] + s * x + c * y)
-            for x, y in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
+    return [
+        (center[0] + c * x - s * y, center[1] + s * x + c * y) for x, y in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))
+    ]
 
 
 def _inside_poly(p: Pt, poly: list[Pt]) -> bool:
@@ -183,8 +192,14 @@ def _spanning_tree(rng: random.Random, nx: int, ny: int, start: tuple[int, int],
     return edges, walk
 
 
-def generate_world(seed: int, kind: str = "office", benign: bool = False, max_duration: float = 90.0,
-                   margin: float = 0.25, features: tuple[str, ...] | None = None) -> GeneratedWorld:
+def generate_world(
+    seed: int,
+    kind: str = "office",
+    benign: bool = False,
+    max_duration: float = 90.0,
+    margin: float = 0.25,
+    features: tuple[str, ...] | None = None,
+) -> GeneratedWorld:
     """A random world (see the module docstring). ``features``: which of ``FEATURES`` a non-benign world may
     get (default: all, each drawn with its own probability; a wall hit and at least one other always)."""
     if kind not in KINDS:
@@ -208,8 +223,9 @@ class _Retry(Exception):
     pass
 
 
-def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_duration: float, margin: float,
-              feats: tuple[str, ...]) -> GeneratedWorld:
+def _generate(
+    rng: random.Random, seed: int, kind: str, benign: bool, max_duration: float, margin: float, feats: tuple[str, ...]
+) -> GeneratedWorld:
     K = _KINDS[kind]
     nx, ny = rng.randint(*K.nx), rng.randint(*K.ny)
     cw = [_r(rng.uniform(*K.cw)) for _ in range(nx)]
@@ -272,8 +288,16 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
                         c0 = 0.3 + s_ * (secl + 0.3) + secl / 2
                         cx, cy = a[0] + ux * c0, a[1] + uy * c0
                         yaw = 0.0 if di == 0 else math.pi / 2
-                        obstacles.append({"box": {"center": [_r(cx), _r(cy)], "size": [_r(secl), 0.4], "yaw": _r(yaw),
-                                                  "height": 1.5}})
+                        obstacles.append(
+                            {
+                                "box": {
+                                    "center": [_r(cx), _r(cy)],
+                                    "size": [_r(secl), 0.4],
+                                    "yaw": _r(yaw),
+                                    "height": 1.5,
+                                }
+                            }
+                        )
 
     # the route: the depth-first walk, cut to fit the duration
     route_pts: list[Pt] = []
@@ -322,8 +346,12 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
         return list(zip(pts[:-1], pts[1:]))
 
     segs = seg_list()
-    n_obs = {"office": rng.randint(4, 8), "warehouse": rng.randint(2, 5), "maze": rng.randint(2, 5),
-             "corridor-rich": rng.randint(0, 2)}[kind]
+    n_obs = {
+        "office": rng.randint(4, 8),
+        "warehouse": rng.randint(2, 5),
+        "maze": rng.randint(2, 5),
+        "corridor-rich": rng.randint(0, 2),
+    }[kind]
     for _ in range(n_obs * 6):
         if n_obs <= 0:
             break
@@ -364,9 +392,17 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
             a, b = segs[k]
             m = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
             hw = rng.uniform(0.6, 1.0)
-            floor.append({"polygon": [[_r(m[0] - hw), _r(m[1] - hw)], [_r(m[0] + hw), _r(m[1] - hw)],
-                                      [_r(m[0] + hw), _r(m[1] + hw)], [_r(m[0] - hw), _r(m[1] + hw)]],
-                          "friction": _r(rng.uniform(0.15, 0.3))})
+            floor.append(
+                {
+                    "polygon": [
+                        [_r(m[0] - hw), _r(m[1] - hw)],
+                        [_r(m[0] + hw), _r(m[1] - hw)],
+                        [_r(m[0] + hw), _r(m[1] + hw)],
+                        [_r(m[0] - hw), _r(m[1] + hw)],
+                    ],
+                    "friction": _r(rng.uniform(0.15, 0.3)),
+                }
+            )
         if "bumps" in chosen and long_segs:
             k = rng.choice(long_segs)
             a, b = segs[k]
@@ -374,8 +410,15 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
             nb = rng.randint(2, 3)
             for q in range(nb):
                 f = (q + 1) / (nb + 1)
-                floor.append({"bump": {"center": [_r(a[0] + f * (b[0] - a[0])), _r(a[1] + f * (b[1] - a[1]))],
-                                       "radius": _r(rng.uniform(0.25, 0.35)), "height": _r(rng.uniform(0.015, 0.03))}})
+                floor.append(
+                    {
+                        "bump": {
+                            "center": [_r(a[0] + f * (b[0] - a[0])), _r(a[1] + f * (b[1] - a[1]))],
+                            "radius": _r(rng.uniform(0.25, 0.35)),
+                            "height": _r(rng.uniform(0.015, 0.03)),
+                        }
+                    }
+                )
             del L
         if "mover" in chosen and long_segs:
             k = rng.choice(long_segs)
@@ -384,10 +427,17 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
             L = math.dist(a, b)
             nxv, nyv = -(b[1] - a[1]) / L, (b[0] - a[0]) / L
             half = 1.0
-            movers.append({"cylinder": {"radius": 0.2, "height": 1.7},
-                           "path": [[_r(m[0] - nxv * half), _r(m[1] - nyv * half)],
-                                    [_r(m[0] + nxv * half), _r(m[1] + nyv * half)]],
-                           "speed": _r(rng.uniform(0.3, 0.5)), "loop": True})
+            movers.append(
+                {
+                    "cylinder": {"radius": 0.2, "height": 1.7},
+                    "path": [
+                        [_r(m[0] - nxv * half), _r(m[1] - nyv * half)],
+                        [_r(m[0] + nxv * half), _r(m[1] + nyv * half)],
+                    ],
+                    "speed": _r(rng.uniform(0.3, 0.5)),
+                    "loop": True,
+                }
+            )
         if "faults" in chosen:
             for _ in range(rng.randint(1, 2)):
                 at = _r(rng.uniform(8.0, max(9.0, duration - 8.0)))
@@ -407,7 +457,7 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
     data: dict[str, Any] = {
         "name": f"gen-{kind}-{seed}",
         "description": f"Generated {kind} world, seed {seed}: {nx} x {ny} cells, "
-                       + ("benign (no contact, no faults)" if benign else f"with {', '.join(chosen) or 'nothing'}"),
+        + ("benign (no contact, no faults)" if benign else f"with {', '.join(chosen) or 'nothing'}"),
         "walls": walls,
     }
     if obstacles:
@@ -416,15 +466,20 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
         data["floor"] = floor
     if movers:
         data["movers"] = movers
-    data["route"] = {"start": [start[0], start[1], _r(yaw0)], "waypoints": [[p[0], p[1]] for p in route_pts],
-                     "speed": speed}
+    data["route"] = {
+        "start": [start[0], start[1], _r(yaw0)],
+        "waypoints": [[p[0], p[1]] for p in route_pts],
+        "speed": speed,
+    }
     if faults:
         data["faults"] = sorted(faults, key=lambda f: f["at"])
     data["duration"] = duration
     header = f"# {data['description']}\n"
     if wall_hit is not None:
-        header += (f"# route.waypoints[{wall_hit}] is a deliberate wall hit (0.4 m behind a wall): the robot pushes "
-                   "against it, then goes on\n")
+        header += (
+            f"# route.waypoints[{wall_hit}] is a deliberate wall hit (0.4 m behind a wall): the robot pushes "
+            "against it, then goes on\n"
+        )
     text = header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=118)
     world = parse_world(text, origin=f"generated {kind} seed {seed}")
     skip = {wall_hit, wall_hit + 1} if wall_hit is not None else None
@@ -463,7 +518,7 @@ def _add_wall_hit(rng, route_pts, visited, xs, ys, nx, ny, edges, K, centre) -> 
         else:
             y = ys[c[1] + 1] + 0.4 if dy > 0 else ys[c[1]] - 0.4
             hit = (ctr[0], _r(y))
-        route_pts[idx + 1:idx + 1] = [hit, ctr]
+        route_pts[idx + 1 : idx + 1] = [hit, ctr]
         return idx + 1
     return None
 

@@ -73,7 +73,9 @@ class LaserModel:
     quantization: float = 0.01
     rate: float = 10.0
     mount: tuple[float, float, float] = (0.15, 0.0, 0.0)  # x, y, yaw in the body frame
-    mount_height: float = 0.27  # above the body origin (the axle); 0.38 m above the floor, as a SICK on a P2AT's top plate
+    mount_height: float = (
+        0.27  # above the body origin (the axle); 0.38 m above the floor, as a SICK on a P2AT's top plate
+    )
 
     @property
     def angle_min(self) -> float:
@@ -120,11 +122,9 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
     r = robot
     parts: list[str] = []
     parts.append(f'<mujoco model="navscope-{world.name}">')
-    parts.append(
-        f'<option timestep="{timestep}" integrator="Euler" cone="pyramidal" gravity="0 0 -9.81"/>'
-    )
+    parts.append(f'<option timestep="{timestep}" integrator="Euler" cone="pyramidal" gravity="0 0 -9.81"/>')
     parts.append('<compiler angle="radian"/>')
-    parts.append("<size memory=\"8M\"/>")
+    parts.append('<size memory="8M"/>')
     parts.append("<asset>")
     for i, f in enumerate(world.floor):
         if f.polygon is not None:
@@ -220,7 +220,9 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
     parts.append('<site name="imu" pos="0 0 0"/>')
     for name, (wx, wy) in r.wheel_offsets().items():
         parts.append(f'<body name="wheel_{name}" pos="{_f(wx, wy, 0)}">')
-        parts.append(f'<joint name="{name}" type="hinge" axis="0 1 0" damping="0.005" armature="{r.wheel_armature:.6g}"/>')
+        parts.append(
+            f'<joint name="{name}" type="hinge" axis="0 1 0" damping="0.005" armature="{r.wheel_armature:.6g}"/>'
+        )
         parts.append(
             f'<geom name="wheel_{name}" type="cylinder" size="{_f(r.wheel_radius, r.wheel_width / 2)}" '
             f'euler="{math.pi / 2:.9g} 0 0" mass="{r.wheel_mass:.6g}" condim="3" friction="1 0.001 0.0001" '
@@ -244,7 +246,9 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
     return "\n".join(parts)
 
 
-def compile_model(world: World, robot: RobotModel, laser: LaserModel, floor_friction: float, timestep: float) -> SimModel:
+def compile_model(
+    world: World, robot: RobotModel, laser: LaserModel, floor_friction: float, timestep: float
+) -> SimModel:
     xml = build_mjcf(world, robot, laser, floor_friction, timestep)
     m = mujoco.MjModel.from_xml_string(xml)
     G = m.ngeom
@@ -257,7 +261,10 @@ def compile_model(world: World, robot: RobotModel, laser: LaserModel, floor_fric
     obstacle = np.array([n.startswith(("wall", "obstacle", "mover")) for n in names])
     bump_idx = np.array([int(n[4:]) if n.startswith("bump") and n[4:].isdigit() else -1 for n in names])
     mover_idx = np.array([int(n[5:]) if n.startswith("mover") and n[5:].isdigit() else -1 for n in names])
-    mocap = [int(m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"mover{i}")]) for i in range(len(world.movers))]
+    mocap = [
+        int(m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"mover{i}")])
+        for i in range(len(world.movers))
+    ]
     return SimModel(
         model=m,
         xml=xml,

@@ -15,8 +15,20 @@ import numpy as np
 
 from navscope.trajectory import wrap_angle
 
-__all__ = ["EncoderModel", "ImuModel", "InsModel", "laser_ranges", "apply_laser_faults", "encoders", "encoder_odometry",
-           "side_radii", "imu", "ins", "odometry_quirks", "stall_starts"]
+__all__ = [
+    "EncoderModel",
+    "ImuModel",
+    "InsModel",
+    "laser_ranges",
+    "apply_laser_faults",
+    "encoders",
+    "encoder_odometry",
+    "side_radii",
+    "imu",
+    "ins",
+    "odometry_quirks",
+    "stall_starts",
+]
 
 
 @dataclass
@@ -59,11 +71,13 @@ class EncoderModel:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d["model"] = ("ticks = floor((1 + e_wheel) * angle / resolution), e_wheel ~ U(-scale_error, scale_error) per "
-                      "run; odometry with Borenstein systematic errors: configured track = (1 + e_b) * effective "
-                      "track, wheel radii r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1), "
-                      "e_b = E_b - 1 ~ N(track_error, track_error_spread), E_d ~ N(diameter_ratio, "
-                      "diameter_ratio_spread) per robot (seed)")
+        d["model"] = (
+            "ticks = floor((1 + e_wheel) * angle / resolution), e_wheel ~ U(-scale_error, scale_error) per "
+            "run; odometry with Borenstein systematic errors: configured track = (1 + e_b) * effective "
+            "track, wheel radii r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1), "
+            "e_b = E_b - 1 ~ N(track_error, track_error_spread), E_d ~ N(diameter_ratio, "
+            "diameter_ratio_spread) per robot (seed)"
+        )
         return d
 
 
@@ -99,7 +113,9 @@ class InsModel:
         return d
 
 
-def laser_ranges(dist: np.ndarray, noise: float, quantization: float, range_max: float, rng: np.random.Generator) -> np.ndarray:
+def laser_ranges(
+    dist: np.ndarray, noise: float, quantization: float, range_max: float, rng: np.random.Generator
+) -> np.ndarray:
     """Ray distances (-1 = no hit) to reported ranges: Gaussian noise, quantisation, no return = range_max."""
     r = dist.copy()
     hit = r >= 0
@@ -113,7 +129,9 @@ def laser_ranges(dist: np.ndarray, noise: float, quantization: float, range_max:
     return r
 
 
-def apply_laser_faults(t: np.ndarray, ranges: np.ndarray, faults, range_max: float, rng: np.random.Generator) -> list[tuple[int, int]]:
+def apply_laser_faults(
+    t: np.ndarray, ranges: np.ndarray, faults, range_max: float, rng: np.random.Generator
+) -> list[tuple[int, int]]:
     """Apply the world's laser faults in place; returns the (first, last+1) scan index range of each."""
     spans = []
     for f in faults:
@@ -172,7 +190,9 @@ def encoder_odometry(positions: np.ndarray, radius: float, track: float, diamete
     return np.column_stack([x, y, wrap_angle(th)])
 
 
-def imu(gyro: np.ndarray, accel: np.ndarray, model: ImuModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+def imu(
+    gyro: np.ndarray, accel: np.ndarray, model: ImuModel, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, dict]:
     bg = rng.normal(0.0, model.gyro_bias, size=3)
     ba = rng.normal(0.0, model.accel_bias, size=3)
     g = gyro + bg + rng.normal(0.0, model.gyro_noise, size=gyro.shape)
@@ -180,7 +200,9 @@ def imu(gyro: np.ndarray, accel: np.ndarray, model: ImuModel, rng: np.random.Gen
     return g, a, {"gyro_bias": bg.tolist(), "accel_bias": ba.tolist()}
 
 
-def ins(pos: np.ndarray, rpy: np.ndarray, model: InsModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+def ins(
+    pos: np.ndarray, rpy: np.ndarray, model: InsModel, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, dict]:
     """The USARSim INS over true positions (N, 3) and roll/pitch/yaw (N, 3) sampled at its ticks."""
     if model.drifting:
         mu_rot = rng.uniform(-0.5, 0.5, size=3) / model.precision**2
@@ -210,8 +232,9 @@ def stall_starts(quirks, t_end: float) -> list[float]:
     return sorted(set(starts))
 
 
-def odometry_quirks(T: np.ndarray, odo: np.ndarray, vx: np.ndarray, wz: np.ndarray, quirks
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[int, int, list[float]]]]:
+def odometry_quirks(
+    T: np.ndarray, odo: np.ndarray, vx: np.ndarray, wz: np.ndarray, quirks
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[int, int, list[float]]]]:
     """The logged odometry of a robot with ``quirks`` (a world's ``quirks.odometry``): poses (N, 3) and
     velocities at the stamps ``T``, delayed by ``latency`` and frozen during each stall (the pose of the
     sample before, velocities 0) until the release, where the accumulated motion comes in one step.
@@ -224,8 +247,9 @@ def odometry_quirks(T: np.ndarray, odo: np.ndarray, vx: np.ndarray, wz: np.ndarr
     if quirks.latency > 0 and n > 1:
         tq = np.clip(T - quirks.latency, T[0], T[-1])
         th = np.unwrap(odo[:, 2])
-        odo = np.column_stack([np.interp(tq, T, odo[:, 0]), np.interp(tq, T, odo[:, 1]),
-                               wrap_angle(np.interp(tq, T, th))])
+        odo = np.column_stack(
+            [np.interp(tq, T, odo[:, 0]), np.interp(tq, T, odo[:, 1]), wrap_angle(np.interp(tq, T, th))]
+        )
         vx, wz = np.interp(tq, T, vx), np.interp(tq, T, wz)
     stalls: list[tuple[int, int, list[float]]] = []
     if n < 2:

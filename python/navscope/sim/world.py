@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -80,8 +80,8 @@ class CylinderShape(_Strict):
 
 
 class Obstacle(_Strict):
-    box: Optional[BoxShape] = None
-    cylinder: Optional[CylinderShape] = None
+    box: BoxShape | None = None
+    cylinder: CylinderShape | None = None
 
     @model_validator(mode="after")
     def _one(self):
@@ -107,9 +107,9 @@ class Bump(_Strict):
 
 
 class FloorPatch(_Strict):
-    polygon: Optional[list[Point]] = None
-    friction: Optional[float] = None
-    bump: Optional[Bump] = None
+    polygon: list[Point] | None = None
+    friction: float | None = None
+    bump: Bump | None = None
 
     @model_validator(mode="after")
     def _kind(self):
@@ -131,14 +131,14 @@ class FloorPatch(_Strict):
 
 
 class MoverShape(_Strict):
-    radius: Optional[float] = None
-    size: Optional[tuple[float, float]] = None
+    radius: float | None = None
+    size: tuple[float, float] | None = None
     height: float = 1.7
 
 
 class Mover(_Strict):
-    cylinder: Optional[MoverShape] = None
-    box: Optional[MoverShape] = None
+    cylinder: MoverShape | None = None
+    box: MoverShape | None = None
     path: list[Point]
     speed: float
     loop: bool = False
@@ -198,7 +198,7 @@ class Fault(_Strict):
     at: float
     duration: float
     kind: Literal["dropout", "freeze", "noise", "partial"] = "dropout"
-    magnitude: Optional[float] = None
+    magnitude: float | None = None
 
     @model_validator(mode="after")
     def _check(self):
@@ -224,7 +224,7 @@ class OdometryQuirks(_Strict):
 
     latency: float = 0.0
     stall_at: list[float] = Field(default_factory=list)
-    stall_every: Optional[float] = None
+    stall_every: float | None = None
     stall_samples: int = 0
 
     @model_validator(mode="after")
@@ -275,7 +275,7 @@ class World(_Strict):
     movers: list[Mover] = Field(default_factory=list)
     route: Route
     faults: list[Fault] = Field(default_factory=list)
-    duration: Optional[float] = None
+    duration: float | None = None
     quirks: Quirks = Field(default_factory=Quirks)
 
     @field_validator("friction")
@@ -359,8 +359,10 @@ def _extra_checks(w: World) -> None:
     _check_extent(w)
     for i, f in enumerate(w.floor):
         if f.polygon is not None and not _is_simple(f.polygon):
-            raise ConfigError(f"floor[{i}].polygon: its edges cross or touch each other (a patch is a simple "
-                              "polygon: list its corners once, in order around it)")
+            raise ConfigError(
+                f"floor[{i}].polygon: its edges cross or touch each other (a patch is a simple "
+                "polygon: list its corners once, in order around it)"
+            )
         if f.polygon is not None and not _is_convex(f.polygon):
             raise ConfigError(f"floor[{i}].polygon: must be convex (split a concave patch into convex ones)")
     # the robot must start free: its footprint clear of walls and obstacles
@@ -387,15 +389,19 @@ def _extra_checks(w: World) -> None:
         for i, line in enumerate(w.walls):
             for a, b in zip(line[:-1], line[1:]):
                 if _seg_dist(wp, a, b) < half:
-                    raise ConfigError(f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside walls[{i}] (segment "
-                                      f"{list(a)} -> {list(b)}); move it into free space (a waypoint behind a "
-                                      "wall is allowed)")
+                    raise ConfigError(
+                        f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside walls[{i}] (segment "
+                        f"{list(a)} -> {list(b)}); move it into free space (a waypoint behind a "
+                        "wall is allowed)"
+                    )
         for i, ob in enumerate(w.obstacles):
             cyl = ob.cylinder
             if (ob.box is not None and _inside_box(wp, ob.box)) or (
-                    cyl is not None and math.hypot(wp[0] - cyl.center[0], wp[1] - cyl.center[1]) <= cyl.radius):
-                raise ConfigError(f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside obstacles[{i}]; "
-                                  "move it into free space")
+                cyl is not None and math.hypot(wp[0] - cyl.center[0], wp[1] - cyl.center[1]) <= cyl.radius
+            ):
+                raise ConfigError(
+                    f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside obstacles[{i}]; move it into free space"
+                )
     for i, f in enumerate(w.faults):
         if w.duration is not None and f.at >= w.duration:
             raise ConfigError(f"faults[{i}].at: {f.at} s is after the world's duration {w.duration} s")
@@ -404,6 +410,7 @@ def _extra_checks(w: World) -> None:
 def _check_extent(w: World) -> None:
     """Every coordinate and size within MAX_EXTENT metres (a world is a building, not a continent: the physics
     and the ray caster lose their precision far out)."""
+
     def pts(name: str, points) -> None:
         for j, p in enumerate(points):
             for v in p[:2]:
@@ -443,8 +450,10 @@ def _check_numbers(data: Any, origin: str, where: str = "") -> None:
         if not math.isfinite(data):
             raise ConfigError(f"world {origin}: {where or '(top level)'}: {data} is not a finite number")
         if abs(data) > MAX_NUMBER:
-            raise ConfigError(f"world {origin}: {where or '(top level)'}: {data:g} is out of range "
-                              f"(numbers of a world are within +-{MAX_NUMBER:g})")
+            raise ConfigError(
+                f"world {origin}: {where or '(top level)'}: {data:g} is out of range "
+                f"(numbers of a world are within +-{MAX_NUMBER:g})"
+            )
 
 
 def _is_simple(poly) -> bool:
@@ -472,8 +481,12 @@ def _segments_meet(p1, p2, q1, q2) -> bool:
     d1, d2, d3, d4 = orient(q1, q2, p1), orient(q1, q2, p2), orient(p1, p2, q1), orient(p1, p2, q2)
     if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)) and d1 and d2 and d3 and d4:
         return True
-    return ((d1 == 0 and on(q1, q2, p1)) or (d2 == 0 and on(q1, q2, p2)) or (d3 == 0 and on(p1, p2, q1))
-            or (d4 == 0 and on(p1, p2, q2)))
+    return (
+        (d1 == 0 and on(q1, q2, p1))
+        or (d2 == 0 and on(q1, q2, p2))
+        or (d3 == 0 and on(p1, p2, q1))
+        or (d4 == 0 and on(p1, p2, q2))
+    )
 
 
 def _is_convex(poly) -> bool:
@@ -515,7 +528,7 @@ def _format_validation(exc: ValidationError, origin: str) -> str:
         elif err["type"] == "missing":
             msg = f"missing required key '{loc[-1]}'"
         elif msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
+            msg = msg[len("Value error, ") :]
         lines.append(f"{_loc(loc)}: {msg}")
     return f"world {origin}: " + "; ".join(lines)
 

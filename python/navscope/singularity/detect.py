@@ -5,33 +5,34 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from navscope.atomic import write_text
 from navscope.errors import NavscopeError
+from navscope.jsonsafe import json_safe
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
-from navscope.singularity.meta import detect_meta
 from navscope.singularity.incidents import build_incidents, reference_trajectory
+from navscope.singularity.meta import detect_meta
 from navscope.singularity.score import score_against_reference, score_events
-from navscope.jsonsafe import json_safe
 
 __all__ = ["detect_run", "detect", "print_table", "tilt_series", "result_document", "first_scan_time"]
 
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Tilt of the scan plane (rad) from the IMU: the dataset's when given, else the run directory's
-    ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one (unless run.json
-says the dataset has no IMU).
+        ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one (unless run.json
+    says the dataset has no IMU).
 
-    Roll and pitch are the gyro's x and y rates integrated with a leak of time constant ``tau`` (2 s), and the
-    tilt is the larger magnitude. The accelerometer is not used: on a skid-steer robot it swings by several
-    m/s^2 in every turn, which an accelerometer-based tilt takes for degrees of pitch. Measured on
-    dm-mapping: 0.05-0.1 rad on its bump field, below 0.05 rad everywhere else.
+        Roll and pitch are the gyro's x and y rates integrated with a leak of time constant ``tau`` (2 s), and the
+        tilt is the larger magnitude. The accelerometer is not used: on a skid-steer robot it swings by several
+        m/s^2 in every turn, which an accelerometer-based tilt takes for degrees of pitch. Measured on
+        dm-mapping: 0.05-0.1 rad on its bump field, below 0.05 rad everywhere else.
     """
     ds = dataset
     imu = getattr(ds, "imu", None) if ds is not None else getattr(rd, "imu", None)
@@ -74,8 +75,11 @@ def first_scan_time(rd: RunData) -> float:
         return float(np.min(g))
     if rd.run.get("t0") is not None:
         return float(rd.run["t0"])
-    ts = [float(np.min(d["t_prev"] if "t_prev" in d else d["t"])) for d in rd.diagnostics.values()
-          if "t" in d and len(d["t"])]
+    ts = [
+        float(np.min(d["t_prev"] if "t_prev" in d else d["t"]))
+        for d in rd.diagnostics.values()
+        if "t" in d and len(d["t"])
+    ]
     if ts:
         return min(ts)
     starts = [float(tr.t[0]) for tr in rd.trajectories.values() if len(tr)]
@@ -119,20 +123,26 @@ def _meta_worker(sol: str) -> tuple[list[dict], list]:
     return ev, [Step(s.t, s.t_prev, votes={sol: v}) for s in steps if (v := s.votes.get(sol))]
 
 
-def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bool = True, dataset=None,
-           relations=None, progress: Callable[[str, int, int], None] | None = None,
-           workers: int | None = None) -> list[dict]:
+def detect(
+    rd: RunData,
+    params: Mapping[str, Any] | None = None,
+    use_dataset: bool = True,
+    dataset=None,
+    relations=None,
+    progress: Callable[[str, int, int], None] | None = None,
+    workers: int | None = None,
+) -> list[dict]:
     """All fused per-solution singularities of a loaded run (no files written). ``dataset``: the run's dataset
-    in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
-    ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
-    a reference-only singularity without a cause is kept only from this severity on), ``min_severity_single``
-(1.5: a meta-data-only singularity of a single scan pair is kept only from this severity on). ``relations``: a
-    relations file or object, the reference (detector ``relations``) when the run has no ground truth;
-    ``relations_max_span`` (10 s): only relations spanning at most this long are used.
-    ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
-    then one unit per solution of the reference detector). ``workers``: processes for the meta-data
-    detector, one solution each (default 1: in this process; 0: the cores, on Linux, for logs of at least
-    ``PARALLEL_MIN_PAIRS`` pairs in all); the results are the same either way (tested)."""
+        in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
+        ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
+        a reference-only singularity without a cause is kept only from this severity on), ``min_severity_single``
+    (1.5: a meta-data-only singularity of a single scan pair is kept only from this severity on). ``relations``: a
+        relations file or object, the reference (detector ``relations``) when the run has no ground truth;
+        ``relations_max_span`` (10 s): only relations spanning at most this long are used.
+        ``progress(stage, done, total)``: called as the work advances (scan pairs of the meta-data detector,
+        then one unit per solution of the reference detector). ``workers``: processes for the meta-data
+        detector, one solution each (default 1: in this process; 0: the cores, on Linux, for logs of at least
+        ``PARALLEL_MIN_PAIRS`` pairs in all); the results are the same either way (tested)."""
     params = dict(params or {})
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
@@ -191,8 +201,9 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
             if tr is None or len(tr) < 3:
                 continue
             ser = relation_increments(tr, t1, t2, rel, poses_at=lambda st, _s=sol: rd.poses_at_stamps(_s, st))
-            ev, _ = detect_gt(tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser,
-                              detector="relations")
+            ev, _ = detect_gt(
+                tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser, detector="relations"
+            )
             for e in ev:
                 e["details"]["reference"] = "relations"
             events.extend(ev)
@@ -202,20 +213,25 @@ def detect(rd: RunData, params: Mapping[str, Any] | None = None, use_dataset: bo
     # an unexplained reference finding that barely crosses its threshold is the solution's everyday
     # variability (point-to-point matchers wobble all along), not a singularity
     min_sev = float(params.get("min_severity_unexplained", 2.0))
-    fused = [e for e in fused if not (e["cause"] == "unexplained" and "meta-data" not in e["detectors"]
-                                      and e["severity"] < min_sev)]
+    fused = [
+        e
+        for e in fused
+        if not (e["cause"] == "unexplained" and "meta-data" not in e["detectors"] and e["severity"] < min_sev)
+    ]
     # one scan pair just over the bar, seen by the meta-data detector alone, is the tail of the solution's own
     # distribution (with k = 5 over thousands of pairs a heavy tail puts a few there by chance)
     min_single = float(params.get("min_severity_single", 1.5))
-    fused = [e for e in fused
-             if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)]
+    fused = [
+        e for e in fused if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)
+    ]
     for i, e in enumerate(fused, start=1):
         if gt is not None and len(gt):
             e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]
         elif e.get("pose") is None:
             tr = rd.trajectories.get(e["solution"])
-            e["pose"] = ([float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None
-                         else [0.0, 0.0, 0.0])
+            e["pose"] = (
+                [float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None else [0.0, 0.0, 0.0]
+            )
         ordered = {"id": f"S{i:03d}"}
         ordered.update(e)
         fused[i - 1] = ordered
@@ -248,9 +264,15 @@ def result_document(rd: RunData, events: list[dict], score: dict | None = None) 
     return {"incidents": json_safe(incidents), "events": json_safe(events), "t0": t0, "score": json_safe(score)}
 
 
-def detect_run(run_dir: str | Path, score: bool = False, params: Mapping[str, Any] | None = None, dataset=None,
-               relations=None, progress: Callable[[str, int, int], None] | None = None,
-               workers: int | None = None) -> dict:
+def detect_run(
+    run_dir: str | Path,
+    score: bool = False,
+    params: Mapping[str, Any] | None = None,
+    dataset=None,
+    relations=None,
+    progress: Callable[[str, int, int], None] | None = None,
+    workers: int | None = None,
+) -> dict:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
@@ -303,22 +325,47 @@ def print_table(result: dict, console=None, details: bool = False) -> None:
         tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")
     for e in inc:
         cause = e["cause"]
-        ax = next(((d.get("details") or {}).get("axis") for d in e.get("detail") or [] if (d.get("details") or {}).get("axis")), None)
+        ax = next(
+            (
+                (d.get("details") or {}).get("axis")
+                for d in e.get("detail") or []
+                if (d.get("details") or {}).get("axis")
+            ),
+            None,
+        )
         if cause == "degenerate-geometry" and ax:
             cause += f" ({ax})"
         x, y = e.get("x"), e.get("y")
         xy = f"{x:.1f}, {y:.1f}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
-        tab.add_row(e["id"], f"{e['t_start_rel']:.1f}", f"{e['t_end'] - e['t_start']:.1f}", xy, e["level"],
-                    f"{e['severity']:.1f}", cause, ", ".join(e["solutions"]), "+".join(e["detectors"]),
-                    ", ".join(e.get("stressors") or []))
+        tab.add_row(
+            e["id"],
+            f"{e['t_start_rel']:.1f}",
+            f"{e['t_end'] - e['t_start']:.1f}",
+            xy,
+            e["level"],
+            f"{e['severity']:.1f}",
+            cause,
+            ", ".join(e["solutions"]),
+            "+".join(e["detectors"]),
+            ", ".join(e.get("stressors") or []),
+        )
     con.print(tab)
     if details:
         dt = Table(title=f"per-solution singularities ({len(evs)})")
         for c in ("id", "solution", "t_start", "t_end", "level", "sev", "cause", "detectors", "indicators"):
             dt.add_column(c)
         for e in evs:
-            dt.add_row(e["id"], e["solution"], f"{e['t_start'] - t0:.1f}", f"{e['t_end'] - t0:.1f}", e["level"],
-                       f"{e['severity']:.1f}", e["cause"], "+".join(e["detectors"]), ", ".join(e["indicators"]))
+            dt.add_row(
+                e["id"],
+                e["solution"],
+                f"{e['t_start'] - t0:.1f}",
+                f"{e['t_end'] - t0:.1f}",
+                e["level"],
+                f"{e['severity']:.1f}",
+                e["cause"],
+                "+".join(e["detectors"]),
+                ", ".join(e["indicators"]),
+            )
         con.print(dt)
     sc = result.get("score")
     if sc:
@@ -332,6 +379,14 @@ def print_table(result: dict, console=None, details: bool = False) -> None:
             for sol, s in rows:
                 if not s["detections"] and not s["expected_events"] and sol != "(all)":
                     continue
-                st.add_row(det, sol, f(s["precision"]), f(s["recall"]), f(s["latency_median"]), f(s["cause_accuracy"]),
-                           str(s["detections"]), str(s["expected_events"]))
+                st.add_row(
+                    det,
+                    sol,
+                    f(s["precision"]),
+                    f(s["recall"]),
+                    f(s["latency_median"]),
+                    f(s["cause_accuracy"]),
+                    str(s["detections"]),
+                    str(s["expected_events"]),
+                )
         con.print(st)

@@ -59,7 +59,10 @@ def make_singularity_figures(run_dir, result: dict | None = None, out: Path | No
     out = Path(out) if out is not None else run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
     events = result.get("events") or []
-    paths = [_errors(rd, events, out / "singularities_errors.png"), _trajectory(rd, events, out / "singularities_trajectory.png")]
+    paths = [
+        _errors(rd, events, out / "singularities_errors.png"),
+        _trajectory(rd, events, out / "singularities_trajectory.png"),
+    ]
     if rd.diagnostics:
         paths.append(_degeneracy(rd, out / "singularities_degeneracy.png"))
     return [p for p in paths if p is not None]
@@ -105,8 +108,9 @@ def _errors(rd, events, path: Path):
                 spans.setdefault(e["cause"], []).append((e["t_start"], max(e["t_end"] - e["t_start"], 1e-3)))
         seen = set(spans)
         for c, sp in spans.items():  # one collection per cause: a long log has hundreds of windows
-            ax.broken_barh(sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"),
-                           alpha=0.3, label=c)
+            ax.broken_barh(
+                sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3, label=c
+            )
         ax.set_ylabel(sol, fontsize=8)
         ax.tick_params(labelsize=7)
         if seen:
@@ -164,8 +168,14 @@ def _trajectory(rd, events, path: Path):
         e = next(ev for ev in events if ev["cause"] == cause and ev["solution"] == sols[0])
         x, y, _ = e["pose"]
         who = sols[0] if len(sols) == 1 else f"{sols[0]} +{len(sols) - 1}"
-        ax.annotate(f"{cause} ({who})", (x, y), fontsize=6, xytext=(4, 4),
-                    textcoords="offset points", bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0})
+        ax.annotate(
+            f"{cause} ({who})",
+            (x, y),
+            fontsize=6,
+            xytext=(4, 4),
+            textcoords="offset points",
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0},
+        )
     if seen:
         ax.legend(fontsize=6, loc="best", title="cause", title_fontsize=7)
     ax.set_aspect("equal", adjustable="datalim")
@@ -200,7 +210,9 @@ def _degeneracy(rd, path: Path):
         cond = np.asarray(tab.get("condition", np.ones_like(t)), float)
         wx, wy = np.asarray(tab["weak_world_x"], float), np.asarray(tab["weak_world_y"], float)
         wth = np.abs(np.asarray(tab.get("weak_theta", np.zeros_like(t)), float))
-        e0 = np.asarray(tab.get("eig0", np.full_like(t, np.nan)), float) / np.maximum(np.asarray(tab.get("n_valid", np.ones_like(t)), float), 1)
+        e0 = np.asarray(tab.get("eig0", np.full_like(t, np.nan)), float) / np.maximum(
+            np.asarray(tab.get("n_valid", np.ones_like(t)), float), 1
+        )
         deg = (cond > p.condition_max) | (e0 < p.eig_min)
         span = max(np.ptp(src.xy[:, 0]), np.ptp(src.xy[:, 1]), 1.0)
         L = 0.02 * span * np.clip(np.log10(np.maximum(cond, 1.0)), 0.2, 6.0)

@@ -12,7 +12,7 @@ votes, the union of the ``stressors`` and of the indicators' ``evidence``, and, 
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 from navscope.singularity._common import level_of
 
@@ -102,8 +102,11 @@ def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
         gts = _merge_overlapping([e for e in evs if _is_ref(e)])
         alone = []
         for g in gts:
-            cand = [(i, _overlap(m, g)) for i, m in enumerate(metas)
-                    if g["t_start"] <= m["t_end"] + gap and g["t_end"] >= m["t_start"] - gap]
+            cand = [
+                (i, _overlap(m, g))
+                for i, m in enumerate(metas)
+                if g["t_start"] <= m["t_end"] + gap and g["t_end"] >= m["t_start"] - gap
+            ]
             if cand:
                 i = max(cand, key=lambda x: x[1])[0]
                 metas[i] = _merge(metas[i], g)

@@ -59,13 +59,14 @@ threshold barely crossed without any cause is the solution's everyday variabilit
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from navscope.trajectory import Trajectory, relative
 from navscope.singularity._common import SEVERITY_CAP, level_of, robust_center_scale, sliding_center_scale
+from navscope.trajectory import Trajectory, relative
 
 __all__ = ["GtParams", "error_increments", "relation_increments", "detect_gt"]
 
@@ -134,8 +135,13 @@ def error_increments(traj: Trajectory, gt: Trajectory, grid: np.ndarray | None =
     """Per-step relative-motion error of ``traj`` against ``gt`` on ``grid`` (see the module docstring)."""
     g = _grid_for(traj, gt, grid)
     if g.size < 3:
-        return {"t0": g[:-1], "t1": g[1:], "err": np.zeros((max(g.size - 1, 0), 3)),
-                "inc_est": np.zeros((max(g.size - 1, 0), 3)), "inc_gt": np.zeros((max(g.size - 1, 0), 3))}
+        return {
+            "t0": g[:-1],
+            "t1": g[1:],
+            "err": np.zeros((max(g.size - 1, 0), 3)),
+            "inc_est": np.zeros((max(g.size - 1, 0), 3)),
+            "inc_gt": np.zeros((max(g.size - 1, 0), 3)),
+        }
     P = traj.interpolate(g)
     G = gt.interpolate(g)
     inc_e = relative(P[:-1], P[1:])
@@ -172,9 +178,16 @@ def relation_increments(traj: Trajectory, t1, t2, rel, poses_at=None) -> dict[st
     return {"t0": t1, "t1": t2, "err": err, "inc_est": inc_e, "inc_gt": rel, "gt_pose": b}
 
 
-def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.ndarray | None = None,
-              params: GtParams | None = None, meta_steps: Sequence[Any] | None = None,
-              series: dict[str, np.ndarray] | None = None, detector: str = "ground-truth") -> tuple[list[dict], dict]:
+def detect_gt(
+    traj: Trajectory,
+    gt: Trajectory | None,
+    solution: str,
+    grid: np.ndarray | None = None,
+    params: GtParams | None = None,
+    meta_steps: Sequence[Any] | None = None,
+    series: dict[str, np.ndarray] | None = None,
+    detector: str = "ground-truth",
+) -> tuple[list[dict], dict]:
     """Ground-truth singularities of one solution; returns (events, the series used). ``series``: a
     precomputed error series (:func:`relation_increments`) instead of the ground truth; ``detector``: the
     name the events carry (``relations`` for that series)."""
@@ -190,7 +203,9 @@ def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.n
     strength = np.zeros(n)
     kinds = np.zeros((n, 3), dtype=bool)  # spike, step, drift
     inc_g0 = s["inc_gt"]
-    r_t = np.hypot(err[:, 0], err[:, 1]) / (p.min_t + np.hypot(inc_g0[:, 0], inc_g0[:, 1]) + p.lever * np.abs(inc_g0[:, 2]))
+    r_t = np.hypot(err[:, 0], err[:, 1]) / (
+        p.min_t + np.hypot(inc_g0[:, 0], inc_g0[:, 1]) + p.lever * np.abs(inc_g0[:, 2])
+    )
     r_r = np.abs(err[:, 2]) / (p.min_r + np.abs(inc_g0[:, 2]))
     s["normalised"] = np.column_stack([r_t, r_r])
     base: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
@@ -260,29 +275,38 @@ def detect_gt(traj: Trajectory, gt: Trajectory | None, solution: str, grid: np.n
         pk = err[ipk]
         evidence = {}
         for name, (vals, med, sig) in zip(("error-translation", "error-rotation"), base):
-            evidence[name] = {"value": round(float(vals[ipk]), 6), "baseline": round(float(med[ipk]), 6),
-                              "scale": round(float(sig[ipk]), 6)}
+            evidence[name] = {
+                "value": round(float(vals[ipk]), 6),
+                "baseline": round(float(med[ipk]), 6),
+                "scale": round(float(sig[ipk]), 6),
+            }
         dts = np.maximum(s["t1"][sl] - s["t0"][sl], 1e-6)
         stress = []
         if np.any(np.abs(inc_g[sl, 2]) / dts >= p.fast_turn):
             stress.append("fast-turn")
         if np.any((np.hypot(inc_g[sl, 0], inc_g[sl, 1]) >= p.large_t) | (np.abs(inc_g[sl, 2]) >= p.large_r)):
             stress.append("large-guess")
-        events.append({
-            "solution": solution,
-            "t_start": float(s["t0"][a]),
-            "t_end": float(s["t1"][b]),
-            "t_peak": float(s["t1"][ipk]),
-            "pose": [float(v) for v in s["gt_pose"][ipk]],
-            "severity": round(sev, 4),
-            "level": level_of(sev),
-            "indicators": inds + extra,
-            "cause": cause,
-            "detectors": [detector],
-            "stressors": stress,
-            "details": {"n_steps": int(b - a + 1), "cause_votes": votes, "evidence": evidence,
-                        "peak_error_increment": {"x": float(pk[0]), "y": float(pk[1]), "theta": float(pk[2])}},
-        })
+        events.append(
+            {
+                "solution": solution,
+                "t_start": float(s["t0"][a]),
+                "t_end": float(s["t1"][b]),
+                "t_peak": float(s["t1"][ipk]),
+                "pose": [float(v) for v in s["gt_pose"][ipk]],
+                "severity": round(sev, 4),
+                "level": level_of(sev),
+                "indicators": inds + extra,
+                "cause": cause,
+                "detectors": [detector],
+                "stressors": stress,
+                "details": {
+                    "n_steps": int(b - a + 1),
+                    "cause_votes": votes,
+                    "evidence": evidence,
+                    "peak_error_increment": {"x": float(pk[0]), "y": float(pk[1]), "theta": float(pk[2])},
+                },
+            }
+        )
     return events, s
 
 

@@ -37,8 +37,17 @@ from navscope.trajectory import Trajectory
 
 __all__ = ["build_incidents", "reference_trajectory", "REFERENCE_ORDER"]
 
-REFERENCE_ORDER = ("ground-truth", "ins", "vo-plicp-at", "vo-plicp-dist", "vo-interp-at", "vo-interp-dist",
-                   "vo-nn-at", "vo-nn-dist", "encoder")
+REFERENCE_ORDER = (
+    "ground-truth",
+    "ins",
+    "vo-plicp-at",
+    "vo-plicp-dist",
+    "vo-interp-at",
+    "vo-interp-dist",
+    "vo-nn-at",
+    "vo-nn-dist",
+    "encoder",
+)
 
 
 def reference_trajectory(trajectories: dict[str, Trajectory]) -> Trajectory | None:
@@ -57,8 +66,13 @@ def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
     return min(a1, b1) - max(a0, b0)
 
 
-def build_incidents(events: list[dict], t0: float, reference: Trajectory | None = None, gap: float = 2.0,
-                    log_events: list[Any] | None = None) -> list[dict]:
+def build_incidents(
+    events: list[dict],
+    t0: float,
+    reference: Trajectory | None = None,
+    gap: float = 2.0,
+    log_events: list[Any] | None = None,
+) -> list[dict]:
     """Group per-solution singularities (with ``id``) into incidents (see the module docstring).
     ``log_events``: the testbed's event log (``navscope.dataset.Event``), whose ``mover_in_view`` events
     add the stressor ``mover-in-view``."""
@@ -95,8 +109,9 @@ def build_incidents(events: list[dict], t0: float, reference: Trajectory | None 
         else:
             cur = {"cause": "unexplained", "t_start": e["t_start"], "t_end": e["t_end"], "items": [e]}
             groups.append(cur)
-    movers = [(float(x.t_start), float(x.t_end)) for x in (log_events or [])
-              if getattr(x, "kind", "") == "mover_in_view"]
+    movers = [
+        (float(x.t_start), float(x.t_end)) for x in (log_events or []) if getattr(x, "kind", "") == "mover_in_view"
+    ]
     groups.sort(key=lambda g: (g["t_start"], g["t_end"], g["cause"]))
     out = []
     for i, g in enumerate(groups, start=1):
@@ -120,21 +135,23 @@ def build_incidents(events: list[dict], t0: float, reference: Trajectory | None 
             pose = next((e.get("pose") for e in items if e.get("pose") is not None), None)
             if pose is not None:
                 x, y = float(pose[0]), float(pose[1])
-        out.append({
-            "id": f"I{i}",
-            "t_start": ts,
-            "t_end": te,
-            "t_start_rel": ts - t0,
-            "t_end_rel": te - t0,
-            "x": x,
-            "y": y,
-            "cause": g["cause"],
-            "severity": round(sev, 4),
-            "level": level_of(sev),
-            "solutions": sorted({e["solution"] for e in items}),
-            "detectors": sorted({d for e in items for d in e["detectors"]}),
-            "evidence": evidence,
-            "stressors": sorted(stress),
-            "detail": items,
-        })
+        out.append(
+            {
+                "id": f"I{i}",
+                "t_start": ts,
+                "t_end": te,
+                "t_start_rel": ts - t0,
+                "t_end_rel": te - t0,
+                "x": x,
+                "y": y,
+                "cause": g["cause"],
+                "severity": round(sev, 4),
+                "level": level_of(sev),
+                "solutions": sorted({e["solution"] for e in items}),
+                "detectors": sorted({d for e in items for d in e["detectors"]}),
+                "evidence": evidence,
+                "stressors": sorted(stress),
+                "detail": items,
+            }
+        )
     return out

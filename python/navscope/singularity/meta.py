@@ -11,21 +11,40 @@ proportion to its length.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from navscope.singularity._common import body_increment_from_laser, increments_at
 from navscope.singularity._rundir import RunData
-from navscope.trajectory import relative
 from navscope.singularity.monitor import SingularityMonitor, Step
+from navscope.trajectory import relative
 
 __all__ = ["detect_meta", "monitor_inputs", "META_COLUMNS"]
 
 # the diagnostics columns the monitor reads
-META_COLUMNS = ("t", "t_prev", "n_points", "n_valid", "valid_ratio", "rejection_ratio", "residual", "reason", "condition",
-                "eig0", "weak_world_x", "weak_world_y", "weak_theta", "dx", "dy", "dtheta", "guess_dx", "guess_dy",
-                "guess_dtheta")
+META_COLUMNS = (
+    "t",
+    "t_prev",
+    "n_points",
+    "n_valid",
+    "valid_ratio",
+    "rejection_ratio",
+    "residual",
+    "reason",
+    "condition",
+    "eig0",
+    "weak_world_x",
+    "weak_world_y",
+    "weak_theta",
+    "dx",
+    "dy",
+    "dtheta",
+    "guess_dx",
+    "guess_dy",
+    "guess_dtheta",
+)
 
 
 def _increments(rd: RunData, name: str, t0: np.ndarray, t1: np.ndarray) -> np.ndarray | None:
@@ -107,8 +126,13 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
         }
 
 
-def detect_meta(rd: RunData, solution: str, params: Mapping[str, Any] | None = None,
-                tilt_series=None, progress: Callable[[int], None] | None = None) -> tuple[list[dict], list[Step]]:
+def detect_meta(
+    rd: RunData,
+    solution: str,
+    params: Mapping[str, Any] | None = None,
+    tilt_series=None,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[list[dict], list[Step]]:
     """Run the online monitor over ``solution``'s diagnostics; returns (events, per-step records).
     ``progress(n)``: called with the number of pairs done since the last call (every 500 pairs and at the end)."""
     mon = SingularityMonitor(solution, params=params, mount=rd.laser_mount)

@@ -73,8 +73,9 @@ solution's running median and sigma it was judged against).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -99,6 +100,7 @@ VOTES = {
     "rejection-spike": ("outliers", 1.0),
     "residual-jump": ("outliers", 0.5),
 }
+
 
 @dataclass
 class MonitorParams:
@@ -137,7 +139,7 @@ class MonitorParams:
     tail_q: float = 0.95
 
     @classmethod
-    def from_mapping(cls, m: Mapping[str, Any] | None) -> "MonitorParams":
+    def from_mapping(cls, m: Mapping[str, Any] | None) -> MonitorParams:
         p = cls()
         for k, v in (m or {}).items():
             if not hasattr(p, k):
@@ -152,11 +154,25 @@ class Step:
     """What the monitor saw on one scan pair: indicator strengths (>= 1 = fired) per solution, the evidence
     (indicator -> (value, baseline, scale)), the cause votes and the stressors present."""
 
-    __slots__ = ("t", "t_prev", "indicators", "votes", "values", "evidence", "stressors", "direction_world",
-                 "weak_theta")
+    __slots__ = (
+        "t",
+        "t_prev",
+        "indicators",
+        "votes",
+        "values",
+        "evidence",
+        "stressors",
+        "direction_world",
+        "weak_theta",
+    )
 
-    def __init__(self, t: float, t_prev: float, indicators: dict[str, dict[str, float]] | None = None,
-                 votes: dict[str, dict[str, float]] | None = None) -> None:
+    def __init__(
+        self,
+        t: float,
+        t_prev: float,
+        indicators: dict[str, dict[str, float]] | None = None,
+        votes: dict[str, dict[str, float]] | None = None,
+    ) -> None:
         self.t = t
         self.t_prev = t_prev
         self.indicators: dict[str, dict[str, float]] = indicators if indicators is not None else {}
@@ -290,8 +306,14 @@ class SingularityMonitor:
     has it (otherwise it is computed from the row's ``dx, dy, dtheta`` and the laser mount).
     """
 
-    def __init__(self, solution: str = "vo", params: MonitorParams | Mapping[str, Any] | None = None,
-                 mount=(0.0, 0.0, 0.0), encoder: str = "encoder", ins: str = "ins"):
+    def __init__(
+        self,
+        solution: str = "vo",
+        params: MonitorParams | Mapping[str, Any] | None = None,
+        mount=(0.0, 0.0, 0.0),
+        encoder: str = "encoder",
+        ins: str = "ins",
+    ):
         self.solution = solution
         self.encoder_name = encoder
         self.ins_name = ins
@@ -314,9 +336,17 @@ class SingularityMonitor:
         self.steps = 0
 
     # ------------------------------------------------------------------------------------------ public
-    def update(self, meta: Mapping[str, Any], encoder_inc=None, ins_inc=None, vo_inc=None,
-               valid_fraction: float | None = None, tilt: float | None = None, pose=None,
-               frozen: bool | None = None) -> list[dict]:
+    def update(
+        self,
+        meta: Mapping[str, Any],
+        encoder_inc=None,
+        ins_inc=None,
+        vo_inc=None,
+        valid_fraction: float | None = None,
+        tilt: float | None = None,
+        pose=None,
+        frozen: bool | None = None,
+    ) -> list[dict]:
         st = self._evaluate(meta, encoder_inc, ins_inc, vo_inc, valid_fraction, tilt, frozen)
         self.last = st
         self.steps += 1
@@ -601,8 +631,7 @@ class SingularityMonitor:
             # a degenerate geometry alone must last `persistent` pairs before it opens an event (no flicker at
             # the edge of a corridor); with any other indicator it opens at once
             self._deg_run[sol] = self._deg_run.get(sol, 0) + 1 if "degenerate-geometry" in active else 0
-            if (active == ["degenerate-geometry"] and sol not in self._open
-                    and self._deg_run[sol] < self.p.persistent):
+            if active == ["degenerate-geometry"] and sol not in self._open and self._deg_run[sol] < self.p.persistent:
                 active = []
             weak = [k for k, v in ind.items() if v >= 1 and k in WEAK]
             self._weak_run[sol] = self._weak_run.get(sol, 0) + 1 if weak else 0
@@ -667,8 +696,11 @@ class SingularityMonitor:
         cause = max(votes, key=lambda c: (votes[c], c != "unexplained")) if votes else "unexplained"
         ipk = int(np.argmax(ev.strength))
         sev = min(float(ev.strength[ipk]), SEVERITY_CAP)
-        details: dict[str, Any] = {"n_steps": len(ev.steps), "cause_votes": {k: round(v, 3) for k, v in votes.items()},
-                                   "monitor": self.solution}
+        details: dict[str, Any] = {
+            "n_steps": len(ev.steps),
+            "cause_votes": {k: round(v, 3) for k, v in votes.items()},
+            "monitor": self.solution,
+        }
         if dirs:
             d = mean_axis(np.asarray(dirs))
             axis, ang = axis_name(d, float(np.median(wth)))

@@ -44,7 +44,8 @@ accepted for it; long ``mover_in_view`` events make that one pessimistic).
 
 from __future__ import annotations
 
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -79,8 +80,9 @@ META_ONLY = {"laser_fault", "degenerate_view"}
 MIN_TILT_FLOOR_BEAMS = 90
 
 
-def expected_solutions(ev: Event, solutions: Iterable[str], min_duration: float = MIN_DURATION,
-                       detector: str = "fused") -> list[str]:
+def expected_solutions(
+    ev: Event, solutions: Iterable[str], min_duration: float = MIN_DURATION, detector: str = "fused"
+) -> list[str]:
     sols = list(solutions)
     if detector == "ground-truth" and ev.kind in META_ONLY:
         return []
@@ -107,17 +109,36 @@ def _matches(d: dict, e: Event, before: float, after: float) -> bool:
     return d["t_start"] <= e.t_end + after and d["t_end"] >= e.t_start - before
 
 
-def score_events(detections: list[dict], events: list[Event], solutions: Iterable[str],
-                 before: float = BEFORE, after: float = AFTER, min_duration: float = MIN_DURATION,
-                 truth=None) -> dict[str, Any]:
+def score_events(
+    detections: list[dict],
+    events: list[Event],
+    solutions: Iterable[str],
+    before: float = BEFORE,
+    after: float = AFTER,
+    min_duration: float = MIN_DURATION,
+    truth=None,
+) -> dict[str, Any]:
     """Precision, recall, latency and cause accuracy per detector and solution, and pooled per detector."""
     sols = [s for s in solutions if s != "ground-truth"]
     has_degen = any(e.kind == "degenerate_view" for e in events)
-    out: dict[str, Any] = {"tolerance": {"before": before, "after": after, "min_duration": min_duration},
-                           "n_events": len(events), "detectors": {}}
+    out: dict[str, Any] = {
+        "tolerance": {"before": before, "after": after, "min_duration": min_duration},
+        "n_events": len(events),
+        "detectors": {},
+    }
     for det in ("ground-truth", "meta-data", "fused"):
         per: dict[str, Any] = {}
-        pool = {"tp_det": 0, "n_det": 0, "unscored": 0, "hit": 0, "n_exp": 0, "lat": [], "cause_ok": 0, "n_matched": 0, "named": 0}
+        pool = {
+            "tp_det": 0,
+            "n_det": 0,
+            "unscored": 0,
+            "hit": 0,
+            "n_exp": 0,
+            "lat": [],
+            "cause_ok": 0,
+            "n_matched": 0,
+            "named": 0,
+        }
         for sol in sols:
             D = [d for d in detections if d["solution"] == sol and (det == "fused" or det in d["detectors"])]
             scored = [d for d in D if has_degen or d["cause"] != "degenerate-geometry"]
@@ -133,8 +154,12 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                     n_matched += 1
                     if any(d["cause"] in ACCEPT.get(e.kind, set()) for e in m):
                         cause_ok += 1
-                elif ("ground-truth" in d["detectors"] and truth is not None
-                      and set(d.get("stressors") or ()) & MOTION_STRESSORS and _motion_stress(truth, d)):
+                elif (
+                    "ground-truth" in d["detectors"]
+                    and truth is not None
+                    and set(d.get("stressors") or ()) & MOTION_STRESSORS
+                    and _motion_stress(truth, d)
+                ):
                     tp += 1  # the error departed in a fast turn or a large step: the truth's own motion is the event
                     stressed += 1
             exp = [e for e in events if sol in expected_solutions(e, sols, min_duration, det)]
@@ -154,12 +179,30 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
                         named += 1
             per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
             per[sol]["stressor_explained"] = stressed
-            for k, v in (("tp_det", tp), ("n_det", len(scored)), ("unscored", unscored), ("hit", hit), ("n_exp", len(exp)),
-                         ("cause_ok", cause_ok), ("n_matched", n_matched), ("named", named), ("stressed", stressed)):
+            for k, v in (
+                ("tp_det", tp),
+                ("n_det", len(scored)),
+                ("unscored", unscored),
+                ("hit", hit),
+                ("n_exp", len(exp)),
+                ("cause_ok", cause_ok),
+                ("n_matched", n_matched),
+                ("named", named),
+                ("stressed", stressed),
+            ):
                 pool[k] = pool.get(k, 0) + v
             pool["lat"].extend(lat)
-        overall = _summary(pool["tp_det"], pool["n_det"], pool["unscored"], pool["hit"], pool["n_exp"], pool["lat"],
-                           pool["cause_ok"], pool["n_matched"], pool["named"])
+        overall = _summary(
+            pool["tp_det"],
+            pool["n_det"],
+            pool["unscored"],
+            pool["hit"],
+            pool["n_exp"],
+            pool["lat"],
+            pool["cause_ok"],
+            pool["n_matched"],
+            pool["named"],
+        )
         overall["stressor_explained"] = pool.get("stressed", 0)
         out["detectors"][det] = {"solutions": per, "overall": overall}
     return out
@@ -168,8 +211,9 @@ def score_events(detections: list[dict], events: list[Event], solutions: Iterabl
 MOTION_STRESSORS = {"fast-turn", "large-guess"}
 
 
-def _motion_stress(truth, d: dict, large_t: float = 0.15, large_r: float = 0.1, fast_turn: float = 0.5,
-                   step: float = 0.1) -> bool:
+def _motion_stress(
+    truth, d: dict, large_t: float = 0.15, large_r: float = 0.1, fast_turn: float = 0.5, step: float = 0.1
+) -> bool:
     """Whether the true motion over the detection's window has a step above ``large_t`` / ``large_r`` or turns
     faster than ``fast_turn`` rad/s (the motion stressors, confirmed by the truth itself)."""
     from navscope.trajectory import relative
@@ -179,8 +223,11 @@ def _motion_stress(truth, d: dict, large_t: float = 0.15, large_r: float = 0.1, 
         t = np.array([d["t_start"], d["t_start"] + step])
     p = truth.interpolate(t)
     inc = relative(p[:-1], p[1:])
-    return bool(np.any(np.hypot(inc[:, 0], inc[:, 1]) >= large_t) or np.any(np.abs(inc[:, 2]) >= large_r)
-                or np.any(np.abs(inc[:, 2]) / step >= fast_turn))
+    return bool(
+        np.any(np.hypot(inc[:, 0], inc[:, 1]) >= large_t)
+        or np.any(np.abs(inc[:, 2]) >= large_r)
+        or np.any(np.abs(inc[:, 2]) / step >= fast_turn)
+    )
 
 
 def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0) -> dict[str, Any]:
@@ -206,9 +253,14 @@ def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0)
     }
 
 
-def score_against_reference(detections: list[dict], solutions: Iterable[str], reference: str = "relations",
-                            detector: str = "meta-data", before: float = BEFORE,
-                            after: float = AFTER) -> dict[str, Any]:
+def score_against_reference(
+    detections: list[dict],
+    solutions: Iterable[str],
+    reference: str = "relations",
+    detector: str = "meta-data",
+    before: float = BEFORE,
+    after: float = AFTER,
+) -> dict[str, Any]:
     """Precision and recall of ``detector`` against the singular spans of a reference detector (``relations``:
     each local relation's error judged against the solution's own distribution, see
     :mod:`navscope.singularity.gt`), per solution and pooled, in the form of :func:`score_events`.
@@ -243,5 +295,8 @@ def score_against_reference(detections: list[dict], solutions: Iterable[str], re
         pool["exp"] += len(spans)
         lat_all.extend(lat)
     overall = _summary(pool["tp"], pool["n"], 0, pool["hit"], pool["exp"], lat_all, 0, 0)
-    return {"reference": reference, "tolerance": {"before": before, "after": after},
-            "detectors": {detector: {"solutions": per, "overall": overall}}}
+    return {
+        "reference": reference,
+        "tolerance": {"before": before, "after": after},
+        "detectors": {detector: {"solutions": per, "overall": overall}},
+    }

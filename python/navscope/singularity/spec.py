@@ -46,8 +46,22 @@ from navscope.singularity._common import CAUSES
 __all__ = ["load_spec", "run_spec", "check_expectation"]
 
 SCENARIO_KEYS = {"name", "world", "seed", "duration", "solutions", "config", "detect", "expect", "rate_laser", "guess"}
-EXPECT_KEYS = {"description", "solution", "cause", "axis", "detector", "indicator", "between", "min_severity", "present",
-               "min_count", "max_count", "metric", "max", "min"}
+EXPECT_KEYS = {
+    "description",
+    "solution",
+    "cause",
+    "axis",
+    "detector",
+    "indicator",
+    "between",
+    "min_severity",
+    "present",
+    "min_count",
+    "max_count",
+    "metric",
+    "max",
+    "min",
+}
 #: the keys an accuracy expectation (one with ``metric``) may have
 METRIC_KEYS = {"description", "solution", "metric", "max", "min"}
 
@@ -79,7 +93,9 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
             raise _err(path, f"{where} must be a mapping")
         bad = set(sc) - SCENARIO_KEYS
         if bad:
-            raise _err(path, f"{where}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(SCENARIO_KEYS))})")
+            raise _err(
+                path, f"{where}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(SCENARIO_KEYS))})"
+            )
         if "world" not in sc:
             raise _err(path, f"{where}: 'world' is required")
         exps = sc.get("expect") or []
@@ -91,12 +107,17 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 raise _err(path, f"{w} must be a mapping")
             bad = set(ex) - EXPECT_KEYS
             if bad:
-                raise _err(path, f"{w}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(EXPECT_KEYS))})")
+                raise _err(
+                    path, f"{w}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(EXPECT_KEYS))})"
+                )
             if "metric" in ex:
                 bad = set(ex) - METRIC_KEYS
                 if bad:
-                    raise _err(path, f"{w}: an accuracy expectation takes {', '.join(sorted(METRIC_KEYS))}, "
-                                     f"not {', '.join(sorted(bad))}")
+                    raise _err(
+                        path,
+                        f"{w}: an accuracy expectation takes {', '.join(sorted(METRIC_KEYS))}, "
+                        f"not {', '.join(sorted(bad))}",
+                    )
                 if not isinstance(ex.get("solution"), str) or any(ch in ex["solution"] for ch in "*?["):
                     raise _err(path, f"{w}: an accuracy expectation names one solution")
                 if not isinstance(ex["metric"], str) or not ex["metric"]:
@@ -106,13 +127,15 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                     raise _err(path, f"{w}: an accuracy expectation needs a numeric 'max' and/or 'min'")
                 continue
             causes = ex.get("cause")
-            for c in ([causes] if isinstance(causes, str) else (causes or [])):
+            for c in [causes] if isinstance(causes, str) else (causes or []):
                 if c not in CAUSES:
                     raise _err(path, f"{w}: unknown cause {c!r} (causes: {', '.join(CAUSES)})")
             if ex.get("detector") not in (None, "ground-truth", "meta-data"):
                 raise _err(path, f"{w}: detector must be 'ground-truth' or 'meta-data', not {ex['detector']!r}")
             b = ex.get("between")
-            if b is not None and (not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, (int, float)) for v in b)):
+            if b is not None and (
+                not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, (int, float)) for v in b)
+            ):
                 raise _err(path, f"{w}: 'between' must be [t0, t1] in seconds")
         for key in ("seed",):
             if key in sc and not isinstance(sc[key], int):
@@ -167,9 +190,12 @@ def check_expectation(ex: dict[str, Any], events: list[dict]) -> tuple[bool, str
         ok = n == 0
     if ex.get("max_count") is not None:
         ok = ok and n <= int(ex["max_count"])
-    found = ", ".join(f"{e['id']} {e['solution']} {e['cause']}"
-                      + (f"({e['details']['axis']})" if (e.get("details") or {}).get("axis") else "")
-                      + f" {e['t_start']:.1f}-{e['t_end']:.1f}s" for e in sel[:4])
+    found = ", ".join(
+        f"{e['id']} {e['solution']} {e['cause']}"
+        + (f"({e['details']['axis']})" if (e.get("details") or {}).get("axis") else "")
+        + f" {e['t_start']:.1f}-{e['t_end']:.1f}s"
+        for e in sel[:4]
+    )
     if n > 4:
         found += f" ... ({n} in all)"
     return ok, (found or "none")
@@ -192,7 +218,11 @@ def _describe(ex: dict[str, Any]) -> str:
     if "metric" in ex:
         lim = " and ".join(f"{'<=' if k == 'max' else '>='} {ex[k]:g}" for k in ("max", "min") if k in ex)
         return f"{ex['solution']} {ex['metric']} {lim}"
-    parts = [f"{ex.get('solution', '*')}", "flags" if ex.get("present", True) else "never flags", str(ex.get("cause", "anything"))]
+    parts = [
+        f"{ex.get('solution', '*')}",
+        "flags" if ex.get("present", True) else "never flags",
+        str(ex.get("cause", "anything")),
+    ]
     if ex.get("axis"):
         parts.append(f"along {ex['axis']}")
     if ex.get("between"):
@@ -227,20 +257,35 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
         for i, sc in enumerate(scenarios):
             name = str(sc["name"])
             run_dir = base / f"{i:02d}-{name}"
-            ds = simulate_dataset(sc["world"], seed=int(sc.get("seed", 0)), duration=sc.get("duration"),
-                                  rate_laser=float(sc.get("rate_laser", 10.0)))
+            ds = simulate_dataset(
+                sc["world"],
+                seed=int(sc.get("seed", 0)),
+                duration=sc.get("duration"),
+                rate_laser=float(sc.get("rate_laser", 10.0)),
+            )
             assert isinstance(ds, Dataset)
             sols = sc.get("solutions")
             if sols is not None and ds.ground_truth is not None and "ground-truth" not in sols:
                 sols = ["ground-truth", *sols]  # the reference of the evaluation and of the detectors
-            done = run_pipeline(ds, run_dir, solutions=sols, config=sc.get("config"),
-                                guess=sc.get("guess", "encoder"), detect_params=sc.get("detect"),
-                                until="singularities")
+            done = run_pipeline(
+                ds,
+                run_dir,
+                solutions=sols,
+                config=sc.get("config"),
+                guess=sc.get("guess", "encoder"),
+                detect_params=sc.get("detect"),
+                until="singularities",
+            )
             events = (done.singularities or {}).get("events") or []
             for ex in sc["expect"]:
                 ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events)
                 all_ok &= ok
-                table.add_row(f"{name} (seed {sc.get('seed', 0)})", _describe(ex), "[green]pass[/]" if ok else "[bold red]FAIL[/]", found)
+                table.add_row(
+                    f"{name} (seed {sc.get('seed', 0)})",
+                    _describe(ex),
+                    "[green]pass[/]" if ok else "[bold red]FAIL[/]",
+                    found,
+                )
     finally:
         con.print(table)
         if tmp is not None:

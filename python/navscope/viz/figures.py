@@ -18,12 +18,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from navscope.atomic import savefig
 import numpy as np
 
+from navscope.atomic import savefig
 from navscope.errors import InputError
-from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum
 from navscope.rundir import read_npz, read_run_json, read_table
+from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum
 from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
 
 __all__ = ["make_figures", "load_run", "world_geometry", "scan_points_world"]
@@ -65,8 +65,14 @@ def load_run(run_dir: str | Path) -> dict[str, Any]:
             evaluation = json.loads(ep.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise InputError(f"{ep}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-    return {"dir": run_dir, "meta": meta, "trajectories": trajs, "scans": scans, "errors": errors,
-            "evaluation": evaluation}
+    return {
+        "dir": run_dir,
+        "meta": meta,
+        "trajectories": trajs,
+        "scans": scans,
+        "errors": errors,
+        "evaluation": evaluation,
+    }
 
 
 def _errors_from_trajectories(trajs: dict[str, Trajectory]) -> dict[str, dict[str, np.ndarray]]:
@@ -112,8 +118,11 @@ def world_geometry(world_text: str | None) -> dict[str, list] | None:
             yaw = float(b.get("yaw", 0.0))
             c, s = math.cos(yaw), math.sin(yaw)
             corners = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy], [-sx, -sy]]) / 2.0
-            shapes.append(np.column_stack([cx + c * corners[:, 0] - s * corners[:, 1],
-                                           cy + s * corners[:, 0] + c * corners[:, 1]]))
+            shapes.append(
+                np.column_stack(
+                    [cx + c * corners[:, 0] - s * corners[:, 1], cy + s * corners[:, 0] + c * corners[:, 1]]
+                )
+            )
         elif "cylinder" in ob:
             cy_ = ob["cylinder"]
             cx, cy = cy_.get("center", [0, 0])[:2]
@@ -160,8 +169,16 @@ def _density(ax, pts: np.ndarray, extent=None, cmap="Greys") -> tuple[float, flo
     h, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[nx, ny], range=[[x0, x1], [y0, y1]])
     img = np.log1p(h.T)
     vmax = np.percentile(img[img > 0], 99) if np.any(img > 0) else 1.0
-    ax.imshow(img, origin="lower", extent=(x0, x1, y0, y1), cmap=cmap, vmin=0, vmax=max(vmax, 1e-9),
-              interpolation="nearest", aspect="equal")
+    ax.imshow(
+        img,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap=cmap,
+        vmin=0,
+        vmax=max(vmax, 1e-9),
+        interpolation="nearest",
+        aspect="equal",
+    )
     return extent
 
 
@@ -233,7 +250,7 @@ def _fig_maps(run, path: Path) -> Path | None:
                 ref_extent = ext
         ax.set_title(title, fontsize=10, color=colour_of(who))
         _label_xy(ax)
-    for ax in list(axes.flat)[len(panels):]:
+    for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     head = "Ground-truth map and each" if GT in trajs else "Each"
     fig.suptitle(f"{head} solution's map of raw scans (darker = more returns)", fontsize=11)
@@ -373,9 +390,12 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             ax.legend(loc="best", fontsize=7)
             _label_xy(ax)
             fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="position error [m]")
-        for ax in list(axes.flat)[len(with_err):]:
+        for ax in list(axes.flat)[len(with_err) :]:
             ax.axis("off")
-        fig.suptitle("Estimated paths over the map, coloured by position error (first pose aligned; each its own scale)", fontsize=11)
+        fig.suptitle(
+            "Estimated paths over the map, coloured by position error (first pose aligned; each its own scale)",
+            fontsize=11,
+        )
     else:
         # no reference: each path alone over the best solution's map, coloured by time, so that one sees
         # where a path leaves the map and when
@@ -389,15 +409,16 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             tt = tr.t - (t0 if t0 is not None else float(tr.t.min()))
             xy = tr.poses[:, :2]
             segs = np.stack([xy[:-1], xy[1:]], axis=1)
-            lc = LineCollection(segs, cmap="plasma", norm=plt.Normalize(float(tt.min()), float(tt.max())),
-                                linewidths=1.2)
+            lc = LineCollection(
+                segs, cmap="plasma", norm=plt.Normalize(float(tt.min()), float(tt.max())), linewidths=1.2
+            )
             lc.set_array(0.5 * (tt[:-1] + tt[1:]))
             ax.add_collection(lc)
             ax.autoscale_view()
             ax.set_title(n, fontsize=10, color=colour_of(n))
             _label_xy(ax)
             fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="time since first scan [s]")
-        for ax in list(axes.flat)[len(names):]:
+        for ax in list(axes.flat)[len(names) :]:
             ax.axis("off")
         bg = f" over the map of {background[0]}" if background is not None else ""
         fig.suptitle(f"Estimated paths{bg}, coloured by time (no ground truth: no error colouring)", fontsize=11)

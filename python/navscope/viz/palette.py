@@ -13,7 +13,7 @@ to the first scan for times (:data:`UNITS`).
 from __future__ import annotations
 
 import zlib
-from typing import Iterable
+from collections.abc import Iterable
 
 __all__ = ["SOLUTION_COLOURS", "EXTRA", "LEVEL_COLOURS", "EVENT_COLOURS", "UNITS", "colour_of", "colours_for"]
 
@@ -30,14 +30,29 @@ SOLUTION_COLOURS: dict[str, str] = {
     "vo-plicp-dist": "#7fc97f",
 }
 #: colours for every other name, picked by a stable hash of the name
-EXTRA: tuple[str, ...] = ("#9467bd", "#17becf", "#bcbd22", "#7f7f7f", "#393b79", "#ad494a", "#8c6d31", "#e377c2",
-                          "#637939", "#843c39")
+EXTRA: tuple[str, ...] = (
+    "#9467bd",
+    "#17becf",
+    "#bcbd22",
+    "#7f7f7f",
+    "#393b79",
+    "#ad494a",
+    "#8c6d31",
+    "#e377c2",
+    "#637939",
+    "#843c39",
+)
 #: incident levels
 LEVEL_COLOURS: dict[str, str] = {"high": "#b00020", "medium": "#c77700", "low": "#5b7083"}
 #: testbed event kinds (the shading of figures, the report's event marks)
 EVENT_COLOURS: dict[str, str] = {
-    "contact": "#d62728", "slip": "#ff7f0e", "bump": "#8c564b", "tilt": "#9467bd", "laser_fault": "#7f7f7f",
-    "mover_in_view": "#17becf", "degenerate_view": "#bcbd22",
+    "contact": "#d62728",
+    "slip": "#ff7f0e",
+    "bump": "#8c564b",
+    "tilt": "#9467bd",
+    "laser_fault": "#7f7f7f",
+    "mover_in_view": "#17becf",
+    "degenerate_view": "#bcbd22",
 }
 #: the one unit of each quantity in tables, figures, JSON field names and CLI prints
 UNITS: dict[str, str] = {"length": "m", "heading": "deg", "angle": "deg", "time": "s since the first scan"}
