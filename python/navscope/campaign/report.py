@@ -119,11 +119,9 @@ def _safe(name: str) -> str:
 
 def _run_reports(out: Path, run_dirs: list[str]) -> list[str]:
     """Build the run report (RUN/report.html) of these run directories where it is missing; returns problems."""
+    from navscope.report import build_report
+
     problems = []
-    try:
-        from navscope.report import build_report
-    except ImportError as exc:
-        return [f"run reports: {exc}"]
     for rd in dict.fromkeys(run_dirs):
         path = out / rd
         if not path.is_dir() or (path / "report.html").exists():

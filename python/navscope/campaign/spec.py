@@ -9,7 +9,7 @@ trial runs, parameter sweeps (the cartesian product of the listed values) and th
     solutions: [encoder, ins, vo-nn-at, vo-interp-at]
     sweep:
       vo.dmax: [0.3, 1.0]          # a field of navscope.config.IcpParams -> the VO configuration
-      laser.noise: [0.005, 0.02]   # laser.* / drive.* / floor.* (navscope.sim.OVERRIDE_KEYS) -> the simulator
+      laser.noise: [0.005, 0.02]   # a simulator override (navscope.sim.OVERRIDE_KEYS) -> the simulator
     metrics: [ate.rmse, rpe.seconds.trans.rmse, completeness]   # paths into evaluation.json
 
 World files are read on the client (relative paths from the campaign file's folder). Further keys:
@@ -48,15 +48,13 @@ __all__ = [
     "expand",
     "trial_id",
     "metric_column",
-    "SIM_OVERRIDE_KEYS",
     "DEFAULT_METRICS",
     "DEFAULT_TRIAL",
 ]
 
-#: simulator override keys (DESIGN: the testbed's ``simulate(..., overrides=...)``); swept values are checked
-#: with the simulator's own bounds (``navscope.sim.engine.check_overrides``) when the file is read
-SIM_OVERRIDE_KEYS = ("laser.noise", "drive.speed", "floor.friction", "laser.rate")
-SIM_PREFIXES = ("laser.", "drive.", "floor.")
+#: the prefix of a sweep key that sets an IcpParams field; every other key is a simulator override
+#: (navscope.sim.OVERRIDE_KEYS, docs/architecture.md 3.3), checked with the simulator's own bounds
+#: (``navscope.sim.engine.check_overrides``) when the file is read
 VO_PREFIX = "vo."
 
 DEFAULT_METRICS = (
@@ -158,31 +156,24 @@ class CampaignSpec(BaseModel):
         return v
 
 
-def _icp_fields() -> set[str] | None:
-    try:
-        from navscope.config import IcpParams
-    except ImportError:
-        return None
+def _icp_fields() -> set[str]:
+    from navscope.config import IcpParams
+
     return set(IcpParams.model_fields)
 
 
 def _sim_keys() -> tuple[str, ...]:
-    try:
-        import navscope.sim as sim
+    """The simulator's override keys (their one list: navscope.sim.OVERRIDE_KEYS)."""
+    from navscope.sim import OVERRIDE_KEYS
 
-        keys = getattr(sim, "OVERRIDE_KEYS", None)
-        if keys:
-            return tuple(keys)
-    except ImportError:
-        pass
-    return SIM_OVERRIDE_KEYS
+    return tuple(OVERRIDE_KEYS)
 
 
 def _check_sweep_key(key: str) -> None:
     if key.startswith(VO_PREFIX):
         name = key[len(VO_PREFIX) :]
         fields = _icp_fields()
-        if fields is not None and name not in fields:
+        if name not in fields:
             raise ValueError(
                 f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})"
             )
@@ -194,7 +185,7 @@ def _check_sweep_key(key: str) -> None:
     keys = _sim_keys()
     if key in keys:
         return
-    if key.startswith(SIM_PREFIXES):
+    if key.startswith(tuple({k.split(".")[0] + "." for k in keys})):
         raise ValueError(f"sweep key {key!r}: the simulator overrides are {', '.join(keys)}")
     raise ValueError(f"sweep key {key!r}: expected vo.<IcpParams field> or one of {', '.join(keys)}")
 
@@ -202,11 +193,9 @@ def _check_sweep_key(key: str) -> None:
 def _check_vo_values(key: str, values: list[Any]) -> None:
     """Each value of a ``vo.*`` sweep must be a valid IcpParams value, as a run's configuration file would take
     it (no boolean for a number, no NaN; checked here, not on the workers)."""
-    try:
-        from navscope.config import IcpParams
-        from navscope.nav.config import _validate_params
-    except ImportError:
-        return
+    from navscope.config import IcpParams
+    from navscope.nav.config import _validate_params
+
     name = key[len(VO_PREFIX) :]
     for value in values:
         try:
@@ -222,10 +211,8 @@ def _check_vo_values(key: str, values: list[Any]) -> None:
 def _check_sim_values(key: str, values: list[Any]) -> None:
     """Each value of a simulator sweep must be one the simulator takes (its own checks, run here on throw-away
     models, so that a campaign whose every trial would fail is refused before any trial runs)."""
-    try:
-        from navscope.sim.engine import check_overrides
-    except ImportError:
-        return
+    from navscope.sim.engine import check_overrides
+
     for value in values:
         if isinstance(value, bool):
             raise ValueError(f"sweep key {key!r}: value {value!r} is a boolean; expected a number")
@@ -273,10 +260,7 @@ def metric_paths() -> tuple[str, ...]:
 
 
 def _check_metric_path(m: str) -> None:
-    try:
-        known = metric_paths()
-    except ImportError:
-        return
+    known = metric_paths()
     parts = m.split(".")
     for p in known:
         q = p.split(".")
@@ -463,13 +447,9 @@ def trial_id(world_text: str, seed: int, duration: float | None, params: dict[st
 
 def _resolve_world(name: str, base: Path) -> tuple[str, str]:
     """(label, YAML text) of a world given by built-in name or file (read here, on the client)."""
-    builtin: tuple[str, ...] = ()
-    try:
-        import navscope.sim as sim
+    import navscope.sim as sim
 
-        builtin = tuple(getattr(sim, "BUILTIN_WORLDS", ()))
-    except ImportError:
-        pass  # no built-in worlds: ``sim`` is used only for a built-in name
+    builtin = tuple(sim.BUILTIN_WORLDS)
     if name in builtin:
         try:
             return name, sim.world_text(name)
@@ -488,10 +468,8 @@ def _check_solutions(parsed: CampaignSpec) -> None:
     """Solutions must be known here (built-in, plug-in or registered) when the default pipeline runs them."""
     if parsed.trial != DEFAULT_TRIAL:
         return  # another trial function decides what a solution name means
-    try:
-        from navscope.nav.solutions import available_solutions
-    except ImportError:
-        return
+    from navscope.nav.solutions import available_solutions
+
     known = available_solutions()
     unknown = [s for s in parsed.solutions if s not in known]
     if unknown:
