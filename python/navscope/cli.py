@@ -477,11 +477,38 @@ def demo(
 ) -> None:
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
-        from navscope.demo import run_demo
+        from navscope.demo import WORLD, run_demo
+        from navscope.evaluate import print_summary
+        from navscope.report.incidents import incidents_of, print_incidents
+        from navscope.rundir import read_run_json
 
-        run_demo(out, duration=duration, seed=seed)
+        what = {
+            "simulate": f"simulating {WORLD} (seed {seed}, "
+            + (f"{duration:g} s)" if duration is not None else "the whole route)"),
+            "run": "running the navigation solutions",
+            "evaluate": "evaluating against ground truth",
+            "singularities": "identifying performance singularities (both detectors over every solution)",
+            "figures": "drawing the figures",
+            "report": "writing the report",
+        }
+
+        def stage(name: str, i: int, n: int) -> None:
+            _say(f"{i}/{n} {what[name]}")
+
+        res = run_demo(out, duration=duration, seed=seed, progress=True, on_stage=stage)
+        run_dir = res["run"]
+        print_summary(res["evaluation"])
+        t0 = read_run_json(run_dir).get("t0") or 0.0
+        print_incidents(incidents_of(res["singularities"], t0=float(t0)), score=res["singularities"].get("score"))
     except _ERRORS as exc:
         _fail(exc)
+    steps = res["timings"]
+    _say(f"done in {sum(steps.values()):.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in steps.items()) + ")")
+    lines = [("dataset", res["dataset"]), ("run directory", run_dir), ("evaluation", run_dir / "evaluation.json")]
+    lines += [("figure", p) for p in res["figures"]]
+    lines += [("singularities", run_dir / "singularities.json"), ("report (open in a browser)", res["report"])]
+    for label, p in lines:
+        typer.echo(f"{label:>28}: {Path(p).resolve()}")
 
 
 # --------------------------------------------------------------------------------------------- campaigns

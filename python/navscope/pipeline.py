@@ -149,18 +149,16 @@ def run_pipeline(
         result.timings["singularities"] = time.perf_counter() - t
 
     if "figures" in todo:
-        from navscope.singularity.figures import make_singularity_figures
-        from navscope.viz.figures import make_figures
+        from navscope.report.build import draw_figures
 
         t = stage("figures")
-        result.figures = list(make_figures(result.run_dir))
-        result.figures += list(make_singularity_figures(result.run_dir, result=result.singularities))
+        result.figures = list(draw_figures(result.run_dir))
         result.timings["figures"] = time.perf_counter() - t
 
     if "report" in todo:
         from navscope.report import build_report
 
         t = stage("report")
-        result.report = Path(build_report(result.run_dir))
+        result.report = Path(build_report(result.run_dir, figures=False))
         result.timings["report"] = time.perf_counter() - t
     return result
