@@ -102,6 +102,11 @@ def load(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset
     if fmt == "mcap":
         from navscope.io.mcap_io import read_mcap
 
+        if (path.parent / "metadata.yaml").exists():
+            # the storage file of a ROS 2 bag folder: navscope's metadata is in the bag's metadata.yaml
+            from navscope.io.rosbag import custom_data_records
+
+            return read_mcap(path, lenient=lenient, topics=topics, more_records=custom_data_records)
         return read_mcap(path, lenient=lenient, topics=topics)
     if fmt.startswith("carmen"):
         from navscope.io.carmen import read_carmen

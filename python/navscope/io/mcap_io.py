@@ -28,6 +28,7 @@ from __future__ import annotations
 import io
 import json
 import struct
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -739,8 +740,17 @@ def _pose_stream(groups, order, n, frame_default: str, info: dict[str, Any] | No
     return PoseStream(t[keep], np.column_stack([pos[keep, 0], pos[keep, 1], yaw]), frame_id=frame, extra=extra)
 
 
-def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:
-    """Read an MCAP file of ROS 2 messages (ours or any tool's) into a Dataset."""
+def read_mcap(
+    path: str | Path,
+    lenient: bool = False,
+    topics: Any = None,
+    more_records: Callable[[Path, _McapContents], None] | None = None,
+) -> Dataset:
+    """Read an MCAP file of ROS 2 messages (ours or any tool's) into a Dataset.
+
+    ``more_records(folder, contents)`` adds records kept outside the file when it lacks navscope's own
+    metadata (the storage file of a ROS 2 bag: navscope keeps its metadata in the bag's metadata.yaml, which
+    the bag reader knows)."""
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -771,11 +781,8 @@ def read_mcap(path: str | Path, lenient: bool = False, topics: Any = None) -> Da
         if not lenient:
             raise InputError(msg + "; --lenient reads them")
         c.warnings.append(msg + " were read")
-    if "navscope" not in c.metadata and (path.parent / "metadata.yaml").exists():
-        # the storage file of a ROS 2 bag folder: navscope keeps its metadata in the bag's metadata.yaml
-        from navscope.io.rosbag import custom_data_records
-
-        custom_data_records(path.parent, c)
+    if "navscope" not in c.metadata and more_records is not None:
+        more_records(path.parent, c)
     return contents_to_dataset(c, path, lenient=lenient, topics=topics, fmt="mcap")
 
 
