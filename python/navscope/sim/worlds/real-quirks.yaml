@@ -2,7 +2,7 @@
 # 0.4 s, about 4 scans, then releases the accumulated motion in one jump) and lags 20 ms, and an interlaced
 # laser (each scan two interleaved sweeps, the odd beams 12 ms after the even ones, as a SICK LMS at 0.5 deg).
 name: real-quirks
-description: An 8 x 6 m room with two box obstacles, odometry that stalls and lags, and an interlaced laser.
+description: An 8 x 6 m room with a box and a cylinder, odometry that stalls and lags, and an interlaced laser.
 walls:
   - [[0, 0], [8, 0], [8, 6], [0, 6], [0, 0]]
 obstacles:
