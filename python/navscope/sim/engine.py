@@ -283,7 +283,7 @@ def simulate(
 
     follower = RouteFollower(
         start=start_pose,
-        waypoints=[tuple(p) for p in w.route.waypoints],
+        waypoints=list(w.route.waypoints),
         speed=speed,
         tolerance=w.route.tolerance,
         push_time=w.route.push_time,

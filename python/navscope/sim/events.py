@@ -262,17 +262,17 @@ def detect_events(
             few = bool(vr[a:b].min() < FEW_RETURNS)
             wv = weak[k]
             if abs(wv[2]) > 0.7:
-                axis: object = "rotation"
+                view_axis: str | float = "rotation"
             else:
                 d = ww[k] / max(np.hypot(*ww[k]), 1e-12)
                 ang = float(np.arctan2(d[1], d[0]))
                 a_mod = (ang + np.pi / 2) % np.pi - np.pi / 2  # direction modulo 180 degrees
                 if abs(a_mod) < np.radians(15):
-                    axis = "x"
+                    view_axis = "x"
                 elif abs(abs(a_mod) - np.pi / 2) < np.radians(15):
-                    axis = "y"
+                    view_axis = "y"
                 else:
-                    axis = round(float(a_mod), 4)
+                    view_axis = round(float(a_mod), 4)
             kk = int(np.searchsorted(T, ST[a]))
             events.append(
                 Event(
@@ -282,7 +282,7 @@ def detect_events(
                     _pose(poses, kk),
                     float(1.0 - cond[a:b].min()),
                     {
-                        "axis": axis,
+                        "axis": view_axis,
                         "direction_world": [float(ww[k, 0]), float(ww[k, 1])],
                         "condition": float(cond[k]),
                         "valid_ratio": float(vr[a:b].min()),

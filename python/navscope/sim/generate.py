@@ -118,14 +118,15 @@ def route_clearance(world: World, skip: set[int] | None = None) -> tuple[float, 
     """The smallest clearance (m) between the route's segments (start -> waypoints) and the walls' faces
     (wall centre line minus half the thickness) and obstacles, and what it is to. ``skip``: indices of
     segments not to check (segment i ends at waypoint i)."""
-    pts = [tuple(world.route.start[:2])] + [tuple(w) for w in world.route.waypoints]
+    start = world.route.start
+    pts: list[Pt] = [(start[0], start[1]), *world.route.waypoints]
     best, what = math.inf, "nothing"
     walls = world.wall_segments()
     for i in range(len(pts) - 1):
         if skip and i in skip:
             continue
         a, b = pts[i], pts[i + 1]
-        for k, (c, d) in enumerate(walls):
+        for c, d in walls:
             dist = _seg_seg(a, b, c, d) - WALL_THICKNESS / 2
             if dist < best:
                 best, what = dist, f"route segment {i} and wall segment {list(c)} -> {list(d)}"
@@ -134,7 +135,7 @@ def route_clearance(world: World, skip: set[int] | None = None) -> tuple[float, 
                 dist = _seg_box(a, b, _box_corners(ob.box.center, ob.box.size, ob.box.yaw))
             else:
                 assert ob.cylinder is not None
-                dist = _pt_seg(tuple(ob.cylinder.center), a, b) - ob.cylinder.radius
+                dist = _pt_seg(ob.cylinder.center, a, b) - ob.cylinder.radius
             if dist < best:
                 best, what = dist, f"route segment {i} and obstacles[{k}]"
     return best, what
@@ -211,7 +212,7 @@ def generate_world(
     if bad:
         raise ConfigError(f"world generate: unknown feature(s) {', '.join(bad)} (features: {', '.join(FEATURES)})")
     rng = random.Random(f"navscope-world-{kind}-{seed}")
-    for attempt in range(50):
+    for _ in range(50):
         try:
             return _generate(rng, seed, kind, benign, max_duration, margin, feats)
         except _Retry:
@@ -234,8 +235,8 @@ def _generate(
     for w in cw:
         xs.append(_r(xs[-1] + w))
     ys = [0.0]
-    for h in ch:
-        ys.append(_r(ys[-1] + h))
+    for cell_h in ch:
+        ys.append(_r(ys[-1] + cell_h))
     W, H = xs[-1], ys[-1]
 
     def centre(c: tuple[int, int]) -> Pt:
@@ -305,7 +306,7 @@ def _generate(
     prev_cell = walk[0]
     cur = centre(prev_cell)
     visited_cells = [prev_cell]
-    heading = None
+    heading: float | None = None
     for c in walk[1:]:
         seg: list[Pt] = []
         d = doors.get(frozenset((prev_cell, c)))
@@ -318,7 +319,7 @@ def _generate(
         seg.append(centre(c))
         dt = 0.0
         p = cur
-        h = heading
+        h: float | None = heading
         for q in seg:
             L = math.dist(p, q)
             hq = math.atan2(q[1] - p[1], q[0] - p[0])
@@ -408,12 +409,12 @@ def _generate(
             a, b = segs[k]
             L = math.dist(a, b)
             nb = rng.randint(2, 3)
-            for q in range(nb):
-                f = (q + 1) / (nb + 1)
+            for j in range(nb):
+                frac = (j + 1) / (nb + 1)
                 floor.append(
                     {
                         "bump": {
-                            "center": [_r(a[0] + f * (b[0] - a[0])), _r(a[1] + f * (b[1] - a[1]))],
+                            "center": [_r(a[0] + frac * (b[0] - a[0])), _r(a[1] + frac * (b[1] - a[1]))],
                             "radius": _r(rng.uniform(0.25, 0.35)),
                             "height": _r(rng.uniform(0.015, 0.03)),
                         }

@@ -160,7 +160,7 @@ def apply_laser_faults(
 
 def encoders(angles: np.ndarray, model: EncoderModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """True wheel angles (N, W) to reported positions (N, W, rad) and the per-wheel scale errors."""
-    e = rng.uniform(-model.scale_error, model.scale_error, size=angles.shape[1])
+    e = np.asarray(rng.uniform(-model.scale_error, model.scale_error, size=angles.shape[1]))
     rel = angles - angles[0]
     ticks = np.floor((1.0 + e) * rel / model.resolution)
     return ticks * model.resolution, e

@@ -300,10 +300,10 @@ class World(_Strict):
         return self._source
 
     def wall_segments(self) -> list[tuple[Point, Point]]:
-        segs = []
+        segs: list[tuple[Point, Point]] = []
         for line in self.walls:
             for a, b in zip(line[:-1], line[1:]):
-                segs.append((tuple(a), tuple(b)))
+                segs.append((a, b))
         return segs
 
 
@@ -382,6 +382,7 @@ def _extra_checks(w: World) -> None:
             hit = any(_inside_box(p, ob.box, pad=0.0) for p in fp)
         else:
             cy = ob.cylinder
+            assert cy is not None  # an obstacle is exactly one of box or cylinder (validated)
             hit = any(math.hypot(p[0] - cy.center[0], p[1] - cy.center[1]) <= cy.radius for p in fp)
         if hit:
             raise ConfigError(f"route.start: the robot at ({start[0]:g}, {start[1]:g}) starts inside obstacles[{i}]")
@@ -402,9 +403,9 @@ def _extra_checks(w: World) -> None:
                 raise ConfigError(
                     f"route.waypoints[{k}]: ({wp[0]:g}, {wp[1]:g}) is inside obstacles[{i}]; move it into free space"
                 )
-    for i, f in enumerate(w.faults):
-        if w.duration is not None and f.at >= w.duration:
-            raise ConfigError(f"faults[{i}].at: {f.at} s is after the world's duration {w.duration} s")
+    for i, fault in enumerate(w.faults):
+        if w.duration is not None and fault.at >= w.duration:
+            raise ConfigError(f"faults[{i}].at: {fault.at} s is after the world's duration {w.duration} s")
 
 
 def _check_extent(w: World) -> None:
@@ -579,7 +580,7 @@ def world_text(name: str) -> str:
     """The YAML text of a built-in (or extra shipped) world."""
     if name not in BUILTIN_WORLDS:
         raise ConfigError(f"unknown built-in world '{name}' (built-in: {', '.join(BUILTIN_WORLDS)})")
-    return resources.files("navscope.sim").joinpath("worlds", f"{name}.yaml").read_text(encoding="utf-8")
+    return resources.files("navscope.sim").joinpath("worlds").joinpath(f"{name}.yaml").read_text(encoding="utf-8")
 
 
 def load_world(x: Any) -> World:
