@@ -302,10 +302,10 @@ def rpe_pairs(
         if d < 1:
             raise ValueError("frames delta must be >= 1")
         if all_pairs:
-            i = np.arange(0, n - d)
-            return np.column_stack([i, i + d]).astype(int)
-        ids = np.arange(0, n, d)
-        return np.column_stack([ids[:-1], ids[1:]]).astype(int)
+            first = np.arange(0, n - d)
+            return np.column_stack([first, first + d]).astype(int)
+        every = np.arange(0, n, d)
+        return np.column_stack([every[:-1], every[1:]]).astype(int)
     if unit == "metres":
         steps = np.linalg.norm(np.diff(np.asarray(poses, dtype=float)[:, :2], axis=0), axis=1)
     elif unit == "seconds":
@@ -330,8 +330,8 @@ def rpe_pairs(
         if cur >= delta:
             ids.append(i)
             cur = 0.0
-    ids = np.asarray(ids, dtype=int)
-    return np.column_stack([ids[:-1], ids[1:]]).astype(int)
+    idx = np.asarray(ids, dtype=int)
+    return np.column_stack([idx[:-1], idx[1:]]).astype(int)
 
 
 def rpe(

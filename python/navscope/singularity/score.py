@@ -128,7 +128,7 @@ def score_events(
     }
     for det in ("ground-truth", "meta-data", "fused"):
         per: dict[str, Any] = {}
-        pool = {
+        pool: dict[str, Any] = {
             "tp_det": 0,
             "n_det": 0,
             "unscored": 0,
@@ -167,15 +167,15 @@ def score_events(
             lat = []
             named = 0
             for e in exp:
-                m = [d for d in D if _matches(d, e, before, after)]
-                if m:
+                found = [d for d in D if _matches(d, e, before, after)]
+                if found:
                     hit += 1
-                    lat.append(max(0.0, min(d["t_start"] for d in m) - e.t_start))
+                    lat.append(max(0.0, min(d["t_start"] for d in found) - e.t_start))
                     ok = set(ACCEPT.get(e.kind, set()))
                     for o in events:  # a compound situation: the view degenerates because the plane tilts
                         if o is not e and o.t_start <= e.t_end and o.t_end >= e.t_start:
                             ok |= ACCEPT.get(o.kind, set())
-                    if any(d["cause"] in ok for d in m):
+                    if any(d["cause"] in ok for d in found):
                         named += 1
             per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
             per[sol]["stressor_explained"] = stressed
