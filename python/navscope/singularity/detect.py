@@ -288,7 +288,9 @@ def detect_run(
         try:
             from navscope.evaluate import evaluate_run
         except ImportError:
-            warnings.warn(f"{run_dir}: not evaluated and navscope.evaluate is unavailable; detecting without it")
+            warnings.warn(
+                f"{run_dir}: not evaluated and navscope.evaluate is unavailable; detecting without it", stacklevel=2
+            )
         else:
             evaluate_run(run_dir)
     rd = load_run(run_dir)

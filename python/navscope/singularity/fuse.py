@@ -42,7 +42,7 @@ def _merge(a: dict, b: dict) -> dict:
     for k, x in vb.items():
         votes[k] = votes.get(k, 0.0) + x
     named = {k: x for k, x in votes.items() if k != "unexplained"}
-    cause = max(named, key=named.get) if named else "unexplained"
+    cause = max(named, key=lambda k: named[k]) if named else "unexplained"
     det = sorted(set(a["detectors"]) | set(b["detectors"]))
     details: dict = {}
     for e in (a, b):
@@ -97,7 +97,7 @@ def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
     for e in events:
         by.setdefault(e["solution"], []).append(e)
     out = []
-    for sol, evs in by.items():
+    for evs in by.values():
         metas = _merge_overlapping([e for e in evs if not _is_ref(e)])
         gts = _merge_overlapping([e for e in evs if _is_ref(e)])
         alone = []

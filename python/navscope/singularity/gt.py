@@ -192,7 +192,12 @@ def detect_gt(
     precomputed error series (:func:`relation_increments`) instead of the ground truth; ``detector``: the
     name the events carry (``relations`` for that series)."""
     p = params or GtParams()
-    s = series if series is not None else error_increments(traj, gt, grid)
+    if series is not None:
+        s = series
+    elif gt is not None:
+        s = error_increments(traj, gt, grid)
+    else:
+        raise ValueError(f"detect_gt({solution!r}): needs the ground truth 'gt' or a precomputed 'series'")
     err = s["err"]
     n = err.shape[0]
     if n < 5:
@@ -344,5 +349,5 @@ def _cause(solution, sl, inc_e, inc_g, s, meta_steps, p: GtParams):
                     votes[c] = votes.get(c, 0.0) + 1.5 * w / tot
     if not votes:
         return "unexplained", {}, extra
-    cause = max(votes, key=votes.get)
+    cause = max(votes, key=lambda k: votes[k])
     return cause, {k: round(v, 3) for k, v in votes.items()}, extra

@@ -122,7 +122,7 @@ def build_incidents(
         for e in sorted(items, key=lambda e: -float(e["severity"])):
             for k, v in ((e.get("details") or {}).get("evidence") or {}).items():
                 evidence.setdefault(k, v)
-        stress = set()
+        stress: set[str] = set()
         for e in items:
             stress.update(e.get("stressors") or [])
         if any(_overlap(ts, te, a, b) >= 0 for a, b in movers):

@@ -77,7 +77,7 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
         idx = np.where(np.abs(grid[idx0] - t) < np.abs(grid[idx] - t), idx0, idx)
         vfi = np.where(np.abs(grid[idx] - t) < 0.05, vf[idx], np.nan)
     frozen = None
-    if vfi is not None:
+    if vfi is not None and grid is not None and rd.scans is not None:  # vfi is set only when both are
         r = np.asarray(rd.scans["ranges"], dtype=float)
         same = np.zeros(r.shape[0], dtype=bool)
         if r.shape[0] > 1:

@@ -83,7 +83,7 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
         raise _err(path, f"not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
     if not isinstance(data, dict):
         raise _err(path, "the top level must be a mapping (a scenario, or 'scenarios: [...]')")
-    scen = data["scenarios"] if "scenarios" in data else [data]
+    scen = data.get("scenarios", [data])
     if not isinstance(scen, list) or not scen:
         raise _err(path, "'scenarios' must be a non-empty list")
     out = []
