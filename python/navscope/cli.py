@@ -17,14 +17,14 @@ from navscope import __version__
 from navscope.errors import NavscopeError
 
 
-def _quiet_flags(cmd):  # type: ignore[no-untyped-def]
+def _quiet_flags(cmd):
     """On/off flags take no value: their help shows no type (typer >= 0.29 prints ``<bool>`` on each).
     Applied to every command and sub-command as the group hands it out, so commands added later get it too."""
     if getattr(cmd, "_navscope_quiet", False):
         return cmd
     get_params = cmd.get_params
 
-    def params(ctx):  # type: ignore[no-untyped-def]
+    def params(ctx):
         out = get_params(ctx)
         for p in out:
             if getattr(p, "is_flag", False) and p.metavar is None:
@@ -35,7 +35,7 @@ def _quiet_flags(cmd):  # type: ignore[no-untyped-def]
     if hasattr(cmd, "get_command"):
         get_command = cmd.get_command
 
-        def command(ctx, name):  # type: ignore[no-untyped-def]
+        def command(ctx, name):
             sub = get_command(ctx, name)
             return _quiet_flags(sub) if sub is not None else None
 
@@ -50,7 +50,7 @@ def _say(message: str) -> None:
 
 
 class _Group(TyperGroup):
-    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         _quiet_flags(self)
 

@@ -20,7 +20,7 @@ import platform
 import shutil
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from contextlib import nullcontext
+from contextlib import nullcontext, suppress
 from pathlib import Path
 from typing import Any
 
@@ -386,7 +386,7 @@ def _write_run(
         "timings": timings,
         "laser_mount": [float(v) for v in mount],
         "events": [e.to_dict() for e in dataset.events],
-        "t0": float(dataset.scans.t[0]) if n_scans else None,
+        "t0": float(dataset.scans.t[0]) if dataset.scans is not None and n_scans else None,
         "imu": imu_file,
         "world": dataset.meta.get("world"),
         "solution_meta": sol_meta,
@@ -455,10 +455,8 @@ def _remove_tree(p: Path) -> None:
     if p.is_dir() and not p.is_symlink():
         shutil.rmtree(p, ignore_errors=True)
     elif os.path.lexists(p):
-        try:
+        with suppress(OSError):
             p.unlink()
-        except OSError:
-            pass
 
 
 def _progress(enabled: bool):

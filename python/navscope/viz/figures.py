@@ -237,6 +237,7 @@ def _fig_maps(run, path: Path) -> Path | None:
     ref_extent = _world_extent(geo) if geo is not None else None
     for ax, (title, (kind, traj), who) in zip(axes.flat, panels):
         if kind == "world":
+            assert geo is not None and ref_extent is not None  # the world panel exists only with a world
             _draw_world(ax, geo)
             ax.set_xlim(ref_extent[0], ref_extent[1])
             ax.set_ylim(ref_extent[2], ref_extent[3])
@@ -382,7 +383,12 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             xy = tr.poses[order, :2]
             err = np.interp(tr.t[order], np.sort(e["t"]), e["err_pos"][np.argsort(e["t"], kind="stable")])
             segs = np.stack([xy[:-1], xy[1:]], axis=1)
-            lc = LineCollection(segs, cmap="viridis", norm=plt.Normalize(0.0, vmax), linewidths=2.0)
+            lc = LineCollection(
+                segs,  # type: ignore[arg-type]  # matplotlib takes an (N, 2, 2) array; its stub asks for a Sequence
+                cmap="viridis",
+                norm=plt.Normalize(0.0, vmax),
+                linewidths=2.0,
+            )
             lc.set_array(0.5 * (err[:-1] + err[1:]))
             ax.add_collection(lc)
             ax.autoscale_view()
@@ -410,7 +416,10 @@ def _fig_trajectories(run, path: Path) -> Path | None:
             xy = tr.poses[:, :2]
             segs = np.stack([xy[:-1], xy[1:]], axis=1)
             lc = LineCollection(
-                segs, cmap="plasma", norm=plt.Normalize(float(tt.min()), float(tt.max())), linewidths=1.2
+                segs,  # type: ignore[arg-type]  # an (N, 2, 2) array of segments, as above
+                cmap="plasma",
+                norm=plt.Normalize(float(tt.min()), float(tt.max())),
+                linewidths=1.2,
             )
             lc.set_array(0.5 * (tt[:-1] + tt[1:]))
             ax.add_collection(lc)
