@@ -89,7 +89,7 @@ def synthetic_1081(n_scans: int, seed: int = 0) -> tuple[Scans, np.ndarray]:
     ang = -fov / 2 + np.arange(nb) * fov / (nb - 1)
     poses = []
     s = 0.0
-    for k in range(n_scans):
+    for _ in range(n_scans):
         x, y = 10 + 7 * math.cos(s), 6 + 4 * math.sin(s)
         th = math.atan2(4 * math.cos(s), -7 * math.sin(s))
         poses.append((x, y, th))
@@ -119,8 +119,9 @@ def numpy_icp(data: np.ndarray, model: np.ndarray, guess: np.ndarray, dmax: floa
     Returns the pose and the number of iterations."""
     tree = cKDTree(model)
     x, y, th = guess
-    it = 0
-    for it in range(1, max_iter + 1):
+    it = 0  # iterations run, the last one included (returned)
+    for _ in range(max_iter):
+        it += 1
         c, s = math.cos(th), math.sin(th)
         tp = data @ np.array([[c, s], [-s, c]]) + (x, y)
         d, j = tree.query(tp)

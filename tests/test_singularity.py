@@ -10,7 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from navscope.dataset import Event
 from navscope.nav.run import write_table
+from navscope.singularity import CAUSES, SingularityMonitor, detect_run
+from navscope.singularity._common import axis_name, mean_axis
+from navscope.singularity._rundir import load_run
+from navscope.singularity.fuse import fuse
+from navscope.singularity.meta import monitor_inputs
+from navscope.singularity.score import score_events
 from navscope.trajectory import Trajectory, compose, relative, write_tum
 
 
@@ -156,14 +163,6 @@ def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0
     (out / "evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
     return out
 
-
-from navscope.dataset import Event
-from navscope.singularity import CAUSES, SingularityMonitor, detect_run
-from navscope.singularity._common import axis_name, mean_axis
-from navscope.singularity._rundir import load_run
-from navscope.singularity.fuse import fuse
-from navscope.singularity.meta import monitor_inputs
-from navscope.singularity.score import score_events
 
 VO = "vo-interp-at"
 
