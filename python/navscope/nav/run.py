@@ -55,18 +55,12 @@ def _versions() -> dict[str, str]:
         "numpy": np.__version__,
         "platform": platform.platform(),
     }
-    try:
-        from navscope import _core
+    from navscope import _core
 
-        v["core"] = str(getattr(_core, "__version__", "unknown"))
-    except ImportError:
-        pass
-    try:
-        import pyarrow
+    v["core"] = str(_core.__version__)
+    import pyarrow
 
-        v["pyarrow"] = pyarrow.__version__
-    except ImportError:
-        pass
+    v["pyarrow"] = pyarrow.__version__
     return v
 
 

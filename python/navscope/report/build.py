@@ -874,10 +874,8 @@ def draw_figures(run_dir: str | Path) -> list[Path]:
     paths = list(make_figures(run_dir))
     sing = _read_json(run_dir / "singularities.json")
     if isinstance(sing, dict):
-        try:
-            from navscope.singularity.figures import make_singularity_figures  # noqa: PLC0415
-        except ImportError:  # the singularity part is optional
-            return paths
+        from navscope.singularity.figures import make_singularity_figures  # noqa: PLC0415
+
         paths += list(make_singularity_figures(run_dir, result=sing))
     return paths
 

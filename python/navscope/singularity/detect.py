@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -285,14 +284,9 @@ def detect_run(
     run_dir = Path(run_dir)
     has_gt = (run_dir / "trajectories" / "ground-truth.tum").is_file()
     if has_gt and (run_dir / "run.json").is_file() and not (run_dir / "evaluation.json").is_file():
-        try:
-            from navscope.evaluate import evaluate_run
-        except ImportError:
-            warnings.warn(
-                f"{run_dir}: not evaluated and navscope.evaluate is unavailable; detecting without it", stacklevel=2
-            )
-        else:
-            evaluate_run(run_dir)
+        from navscope.evaluate import evaluate_run
+
+        evaluate_run(run_dir)
     rd = load_run(run_dir)
     relations = _load_relations(relations)
     events = detect(rd, params, dataset=dataset, relations=relations, progress=progress, workers=workers)
