@@ -24,3 +24,26 @@ def test_the_figures_and_the_report_take_their_colours_from_the_palette(tmp_path
     assert data["colours"] == {n: colour_of(n) for n in data["colours"]}
     assert set(data["solutions"]) <= set(data["colours"])
     assert _colours(data["solutions"]) == colours_for(data["solutions"])
+
+
+def test_every_cause_and_event_kind_has_its_colour():
+    """One palette for causes and event kinds too: the singularity figures, the report and the Foxglove export
+    colour a cause alike, and a new cause or event kind cannot go without a colour."""
+    from navscope.foxglove.export import CAUSE_COLOURS as FOX_CAUSES
+    from navscope.singularity import CAUSES
+    from navscope.singularity.figures import CAUSE_COLORS
+    from navscope.viz.palette import CAUSE_COLOURS, EVENT_COLOURS, rgb
+
+    assert set(CAUSE_COLOURS) == set(CAUSES)
+    assert CAUSE_COLORS == CAUSE_COLOURS
+    assert {k: rgb(v) for k, v in CAUSE_COLOURS.items()} == FOX_CAUSES
+    assert rgb("#ff8000") == (1.0, 128 / 255, 0.0)
+    kinds = {"contact", "slip", "bump", "tilt", "laser_fault", "mover_in_view", "degenerate_view", "odom_stall"}
+    assert kinds <= set(EVENT_COLOURS)
+
+
+def test_every_cause_has_its_sentence():
+    from navscope.report.incidents import CAUSE_SENTENCES
+    from navscope.singularity import CAUSES
+
+    assert set(CAUSE_SENTENCES) == set(CAUSES)

@@ -44,6 +44,8 @@ from foxglove.messages import (
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.trajectory import Trajectory
+from navscope.viz import palette
+from navscope.viz.palette import rgb
 
 __all__ = [
     "Scene",
@@ -72,29 +74,9 @@ MAP_CELL = 0.05
 #: an incident or event shorter than this (s) stays visible this long in the 3D panel
 MIN_VISIBLE = 1.0
 
-#: colour (r, g, b) of each singularity cause
-CAUSE_COLOURS: dict[str, tuple[float, float, float]] = {
-    "wall-contact": (0.84, 0.15, 0.16),
-    "wheel-slip": (1.0, 0.50, 0.05),
-    "degenerate-geometry": (0.58, 0.40, 0.74),
-    "low-overlap": (0.55, 0.34, 0.29),
-    "outliers": (0.89, 0.47, 0.76),
-    "dynamic-obstacle": (0.09, 0.75, 0.81),
-    "sensor-dropout": (0.50, 0.50, 0.50),
-    "scan-plane-tilt": (0.74, 0.74, 0.13),
-    "large-motion": (0.12, 0.47, 0.71),
-    "unexplained": (0.20, 0.20, 0.20),
-}
-#: colour (r, g, b) of each testbed event kind (the same hues as the figures)
-EVENT_COLOURS: dict[str, tuple[float, float, float]] = {
-    "contact": (0.84, 0.15, 0.16),
-    "slip": (1.0, 0.50, 0.05),
-    "bump": (0.55, 0.34, 0.29),
-    "tilt": (0.58, 0.40, 0.74),
-    "laser_fault": (0.50, 0.50, 0.50),
-    "mover_in_view": (0.09, 0.75, 0.81),
-    "degenerate_view": (0.74, 0.74, 0.13),
-}
+#: colour (r, g, b) of each singularity cause and testbed event kind: the one palette (navscope.viz.palette)
+CAUSE_COLOURS: dict[str, tuple[float, float, float]] = {k: rgb(v) for k, v in palette.CAUSE_COLOURS.items()}
+EVENT_COLOURS: dict[str, tuple[float, float, float]] = {k: rgb(v) for k, v in palette.EVENT_COLOURS.items()}
 
 #: JSON schema of ``/<solution>/error``: the error series against ground truth, first pose aligned
 ERROR_SCHEMA: dict[str, Any] = {

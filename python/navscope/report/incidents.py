@@ -31,7 +31,7 @@ CAUSE_SENTENCES: dict[str, str] = {
     "dynamic-obstacle": "something moving was in the laser's view",
     "sensor-dropout": "the laser returned few or no valid ranges",
     "scan-plane-tilt": "the robot tilted and the laser plane hit the floor",
-    "large-motion": "the robot moved too far between two scans",
+    "odometry-stall": "the wheel odometry froze for a few samples, then jumped",
     "unexplained": "the error grew with no cause in the meta-data",
 }
 

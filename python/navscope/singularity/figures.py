@@ -19,21 +19,12 @@ import numpy as np
 from navscope.atomic import savefig
 from navscope.singularity._rundir import load_run, read_table
 from navscope.singularity.monitor import MonitorParams
+from navscope.viz.palette import CAUSE_COLOURS
 
 __all__ = ["make_singularity_figures", "CAUSE_COLORS"]
 
-CAUSE_COLORS = {
-    "wall-contact": "#d62728",
-    "wheel-slip": "#ff7f0e",
-    "degenerate-geometry": "#9467bd",
-    "low-overlap": "#8c564b",
-    "outliers": "#e377c2",
-    "dynamic-obstacle": "#17becf",
-    "sensor-dropout": "#1f77b4",
-    "scan-plane-tilt": "#bcbd22",
-    "odometry-stall": "#2ca02c",
-    "unexplained": "#7f7f7f",
-}
+#: the colour of each cause: the one palette (navscope.viz.palette)
+CAUSE_COLORS = CAUSE_COLOURS
 
 
 def _plt():

@@ -15,7 +15,17 @@ from __future__ import annotations
 import zlib
 from collections.abc import Iterable
 
-__all__ = ["SOLUTION_COLOURS", "EXTRA", "LEVEL_COLOURS", "EVENT_COLOURS", "UNITS", "colour_of", "colours_for"]
+__all__ = [
+    "CAUSE_COLOURS",
+    "EVENT_COLOURS",
+    "EXTRA",
+    "LEVEL_COLOURS",
+    "SOLUTION_COLOURS",
+    "UNITS",
+    "colour_of",
+    "colours_for",
+    "rgb",
+]
 
 #: fixed colours of the built-in solutions (hex, as matplotlib and CSS both read them)
 SOLUTION_COLOURS: dict[str, str] = {
@@ -44,7 +54,7 @@ EXTRA: tuple[str, ...] = (
 )
 #: incident levels
 LEVEL_COLOURS: dict[str, str] = {"high": "#b00020", "medium": "#c77700", "low": "#5b7083"}
-#: testbed event kinds (the shading of figures, the report's event marks)
+#: testbed event kinds (the shading of figures, the report's event marks, the Foxglove export)
 EVENT_COLOURS: dict[str, str] = {
     "contact": "#d62728",
     "slip": "#ff7f0e",
@@ -53,6 +63,21 @@ EVENT_COLOURS: dict[str, str] = {
     "laser_fault": "#7f7f7f",
     "mover_in_view": "#17becf",
     "degenerate_view": "#bcbd22",
+    "odom_stall": "#2ca02c",
+}
+#: singularity causes (navscope.singularity.CAUSES; a test keeps the two lists equal): the singularity
+#: figures, the Foxglove export's incident marks
+CAUSE_COLOURS: dict[str, str] = {
+    "wall-contact": "#d62728",
+    "wheel-slip": "#ff7f0e",
+    "degenerate-geometry": "#9467bd",
+    "low-overlap": "#8c564b",
+    "outliers": "#e377c2",
+    "dynamic-obstacle": "#17becf",
+    "sensor-dropout": "#1f77b4",
+    "scan-plane-tilt": "#bcbd22",
+    "odometry-stall": "#2ca02c",
+    "unexplained": "#7f7f7f",
 }
 #: the one unit of each quantity in tables, figures, JSON field names and CLI prints
 UNITS: dict[str, str] = {"length": "m", "heading": "deg", "angle": "deg", "time": "s since the first scan"}
@@ -64,6 +89,12 @@ def colour_of(name: str) -> str:
     if fixed is not None:
         return fixed
     return EXTRA[zlib.crc32(name.encode("utf-8")) % len(EXTRA)]
+
+
+def rgb(colour: str) -> tuple[float, float, float]:
+    """A ``#rrggbb`` colour as (r, g, b) in [0, 1] (for tools that take floats, such as Foxglove)."""
+    h = colour.lstrip("#")
+    return (int(h[0:2], 16) / 255.0, int(h[2:4], 16) / 255.0, int(h[4:6], 16) / 255.0)
 
 
 def colours_for(names: Iterable[str]) -> dict[str, str]:
