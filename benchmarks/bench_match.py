@@ -41,7 +41,7 @@ CSM_PLICP_MS = {"intel": 0.17, "fr079": 0.72}  # Censi's CSM, measured on the sa
 def read_flaser(path: Path, max_scans: int) -> tuple[Scans, np.ndarray]:
     """Minimal CARMEN FLASER reader: ranges and raw odometry (beams evenly over 180 degrees from -90)."""
     ranges, odom, t = [], [], []
-    with open(path, "r", errors="replace") as f:
+    with open(path, errors="replace") as f:
         for line in f:
             if not line.startswith("FLASER"):
                 continue
@@ -89,7 +89,7 @@ def synthetic_1081(n_scans: int, seed: int = 0) -> tuple[Scans, np.ndarray]:
     ang = -fov / 2 + np.arange(nb) * fov / (nb - 1)
     poses = []
     s = 0.0
-    for k in range(n_scans):
+    for _ in range(n_scans):
         x, y = 10 + 7 * math.cos(s), 6 + 4 * math.sin(s)
         th = math.atan2(4 * math.cos(s), -7 * math.sin(s))
         poses.append((x, y, th))
@@ -119,8 +119,9 @@ def numpy_icp(data: np.ndarray, model: np.ndarray, guess: np.ndarray, dmax: floa
     Returns the pose and the number of iterations."""
     tree = cKDTree(model)
     x, y, th = guess
-    it = 0
-    for it in range(1, max_iter + 1):
+    it = 0  # iterations run, the last one included (returned)
+    for _ in range(max_iter):
+        it += 1
         c, s = math.cos(th), math.sin(th)
         tp = data @ np.array([[c, s], [-s, c]]) + (x, y)
         d, j = tree.query(tp)
@@ -294,8 +295,10 @@ def main(argv: list[str] | None = None) -> int:
         for v, c in r.get("policy", {}).items():
             good = c["robust_agree"] <= TARGET_ROBUST_COST and c["match_vs_odometry"] <= TARGET_MATCH_COST
             ok &= good
-            print(f"  {name:16s} {v:9s} robust policy {c['robust_agree']:.2f}x where hypotheses agree, navscope.match "
-                  f"{c['match_vs_odometry']:.2f}x odometry's per pair (targets <= 1.3x): {'ok' if good else 'MISSED'}")
+            print(
+                f"  {name:16s} {v:9s} robust policy {c['robust_agree']:.2f}x where hypotheses agree, navscope.match "
+                f"{c['match_vs_odometry']:.2f}x odometry's per pair (targets <= 1.3x): {'ok' if good else 'MISSED'}"
+            )
     if "fr079" in results:
         v = results["fr079"]["nn-dist"]
         good = v <= TARGET_NN_DIST_360_US

@@ -63,7 +63,8 @@ def test_clearance_sees_a_route_through_an_obstacle():
     data = yaml.safe_load(g.text)
     a = data["route"]["start"]
     b = data["route"]["waypoints"][0]
-    data.setdefault("obstacles", []).append({"cylinder": {"center": [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2], "radius": 0.2}})
+    mid = [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2]
+    data.setdefault("obstacles", []).append({"cylinder": {"center": mid, "radius": 0.2}})
     w = load_world(yaml.safe_dump(data))
     cl, what = route_clearance(w)
     assert cl < 0 and "route segment 0" in what and "obstacles" in what
@@ -88,13 +89,43 @@ def test_a_generated_benign_world_drives_without_contact():
 
 def test_cli_world_generate(tmp_path):
     out = tmp_path / "w.yaml"
-    r = subprocess.run([sys.executable, "-m", "navscope.cli", "world", "generate", "--seed", "3", "--kind", "warehouse",
-                        "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "navscope.cli",
+            "world",
+            "generate",
+            "--seed",
+            "3",
+            "--kind",
+            "warehouse",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == str(out)
     assert load_world(out).name == "gen-warehouse-3"
     assert out.read_text() == generate_world(3, "warehouse").text
-    r = subprocess.run([sys.executable, "-m", "navscope.cli", "world", "generate", "--seed", "3", "--kind", "castle",
-                        "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "navscope.cli",
+            "world",
+            "generate",
+            "--seed",
+            "3",
+            "--kind",
+            "castle",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and "unknown kind" in r.stderr
     assert write_world(tmp_path / "x.yaml", 0, "maze").is_file()

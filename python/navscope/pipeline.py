@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from navscope.dataset import Dataset
 from navscope.errors import ConfigError
@@ -42,6 +42,31 @@ class PipelineResult:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+@overload
+def simulate_dataset(
+    world: Any,
+    seed: int = ...,
+    duration: float | None = ...,
+    overrides: Mapping[str, Any] | None = ...,
+    out: None = ...,
+    rate_laser: float = ...,
+    progress: bool = ...,
+) -> Dataset: ...
+
+
+@overload
+def simulate_dataset(
+    world: Any,
+    seed: int = ...,
+    duration: float | None = ...,
+    overrides: Mapping[str, Any] | None = ...,
+    *,
+    out: str | Path,
+    rate_laser: float = ...,
+    progress: bool = ...,
+) -> Path: ...
+
+
 def simulate_dataset(
     world: Any,
     seed: int = 0,
@@ -58,8 +83,11 @@ def simulate_dataset(
     ov = dict(overrides) if overrides else None
     if out is None:
         return simulate(world, seed=seed, duration=duration, rate_laser=rate_laser, overrides=ov, progress=progress)
-    return Path(simulate_to_file(world, seed=seed, out=out, duration=duration, rate_laser=rate_laser,
-                                 progress=progress, overrides=ov))
+    return Path(
+        simulate_to_file(
+            world, seed=seed, out=out, duration=duration, rate_laser=rate_laser, progress=progress, overrides=ov
+        )
+    )
 
 
 def run_pipeline(
@@ -71,6 +99,7 @@ def run_pipeline(
     guess: str | None = None,
     relations: str | Path | None = None,
     score: bool = False,
+    detect_params: Mapping[str, Any] | None = None,
     until: str = "report",
     on_stage: StageCallback | None = None,
     progress: bool = False,
@@ -79,7 +108,8 @@ def run_pipeline(
 
     ``solutions``, ``config`` and ``guess`` go to the navigation solutions (``navscope.nav.run_solutions``;
     ``guess`` None keeps its default); ``relations`` (a relations file) makes the relations the reference of
-    the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log.
+    the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log;
+    ``detect_params`` are the detectors' parameters (``navscope.singularity.detect``).
     ``progress`` lets the stages that have one show their own progress bar.
     """
     if until not in STAGES:
@@ -113,22 +143,22 @@ def run_pipeline(
 
         t = stage("singularities")
         ds = dataset if isinstance(dataset, Dataset) else None
-        result.singularities = detect_run(result.run_dir, score=score, dataset=ds, relations=relations)
+        result.singularities = detect_run(
+            result.run_dir, score=score, params=detect_params, dataset=ds, relations=relations
+        )
         result.timings["singularities"] = time.perf_counter() - t
 
     if "figures" in todo:
-        from navscope.singularity.figures import make_singularity_figures
-        from navscope.viz.figures import make_figures
+        from navscope.report.build import draw_figures
 
         t = stage("figures")
-        result.figures = list(make_figures(result.run_dir))
-        result.figures += list(make_singularity_figures(result.run_dir, result=result.singularities))
+        result.figures = list(draw_figures(result.run_dir))
         result.timings["figures"] = time.perf_counter() - t
 
     if "report" in todo:
         from navscope.report import build_report
 
         t = stage("report")
-        result.report = Path(build_report(result.run_dir))
+        result.report = Path(build_report(result.run_dir, figures=False))
         result.timings["report"] = time.perf_counter() - t
     return result

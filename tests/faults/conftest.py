@@ -28,7 +28,6 @@ from navscope.io import save
 from navscope.io.synthetic import synthetic_dataset
 
 
-
 class Cli:
     """``navscope ...`` in-process; ``run`` returns (exit code, everything printed)."""
 
@@ -58,7 +57,7 @@ def cli() -> Cli:
 
 
 @pytest.fixture(scope="session")
-def small() -> "object":
+def small() -> object:
     """A small synthetic dataset with every stream, metadata, world text and events."""
     return synthetic_dataset(n_scans=30, n_beams=61, seed=4)
 
@@ -74,4 +73,3 @@ def sim_mcap(tmp_path_factory) -> Path:
     from navscope.sim import simulate_to_file
 
     return simulate_to_file("box-room", seed=2, duration=2.0, out=tmp_path_factory.mktemp("sim") / "sim.mcap")
-

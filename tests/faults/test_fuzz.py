@@ -19,11 +19,12 @@ from navscope.io import load, save
 from navscope.io.synthetic import synthetic_dataset
 from navscope.sim import parse_world, world_text
 
-FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                      HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 
 
-def _sound(ds, lenient: bool) -> None:  # noqa: ANN001
+def _sound(ds, lenient: bool) -> None:
     """What every dataset a reader returns satisfies."""
     assert ds.streams(), "a dataset with no stream is an error, not a result"
     for name, s in ds.streams().items():
@@ -43,13 +44,39 @@ def _sound(ds, lenient: bool) -> None:  # noqa: ANN001
 
 # ------------------------------------------------------------------ CARMEN lines
 _BASE = synthetic_dataset(n_scans=6, n_beams=8, seed=1)
-_TOKENS = st.one_of(st.sampled_from(["nan", "-nan", "inf", "-inf", "-1", "-0", "0", "1e400", "1e-400", "", "x",
-                                     "0x1p3", "1_000", "FLASER", "ODOM", "#", "\t", "8", "9", "\x00", "é"]),
-                    st.text(max_size=6), st.floats(allow_nan=True, allow_infinity=True).map(repr))
+_TOKENS = st.one_of(
+    st.sampled_from(
+        [
+            "nan",
+            "-nan",
+            "inf",
+            "-inf",
+            "-1",
+            "-0",
+            "0",
+            "1e400",
+            "1e-400",
+            "",
+            "x",
+            "0x1p3",
+            "1_000",
+            "FLASER",
+            "ODOM",
+            "#",
+            "\t",
+            "8",
+            "9",
+            "\x00",
+            "é",
+        ]
+    ),
+    st.text(max_size=6),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+)
 
 
 @st.composite
-def mutated_carmen(draw):  # noqa: ANN001, ANN201
+def mutated_carmen(draw):
     with tempfile.TemporaryDirectory() as d:
         text = save(_BASE, Path(d) / "b.clf").read_text(encoding="latin-1")
     lines = text.splitlines()
@@ -94,15 +121,16 @@ def _mcap_bytes(compression: str) -> bytes:
     from navscope.io.mcap_io import write_mcap
 
     with tempfile.TemporaryDirectory() as d:
-        return write_mcap(synthetic_dataset(n_scans=5, n_beams=6, seed=2, imu_per_scan=1), Path(d) / "m.mcap",
-                          compression=compression).read_bytes()
+        return write_mcap(
+            synthetic_dataset(n_scans=5, n_beams=6, seed=2, imu_per_scan=1), Path(d) / "m.mcap", compression=compression
+        ).read_bytes()
 
 
 _MCAP = {c: _mcap_bytes(c) for c in ("none", "zstd")}
 
 
 @st.composite
-def mutated_mcap(draw):  # noqa: ANN001, ANN201
+def mutated_mcap(draw):
     data = bytearray(_MCAP[draw(st.sampled_from(sorted(_MCAP)))])
     for _ in range(draw(st.integers(1, 6))):
         what = draw(st.sampled_from(["flip", "byte", "cut", "delete", "insert"]))
@@ -114,7 +142,7 @@ def mutated_mcap(draw):  # noqa: ANN001, ANN201
         elif what == "cut":
             del data[i:]
         elif what == "delete":
-            del data[i: i + draw(st.integers(1, 16))]
+            del data[i : i + draw(st.integers(1, 16))]
         else:
             data[i:i] = draw(st.binary(min_size=1, max_size=16))
         if not data:
@@ -137,12 +165,15 @@ def test_fuzz_mcap_bytes(tmp_path_factory, data, lenient):
 
 # ------------------------------------------------------------------ world YAML
 _WORLD = yaml.safe_load(world_text("box-room"))
-_VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
-                    st.sampled_from([1e300, -1e300, 0, -1, True, None, "x", [], {}, [1], [1, 2, 3]]),
-                    st.text(max_size=4))
+_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.sampled_from([1e300, -1e300, 0, -1, True, None, "x", [], {}, [1], [1, 2, 3]]),
+    st.text(max_size=4),
+)
 
 
-def _leaves(node, path=()):  # noqa: ANN001, ANN201
+def _leaves(node, path=()):
     if isinstance(node, dict):
         for k, v in node.items():
             yield from _leaves(v, path + (k,))
@@ -153,7 +184,7 @@ def _leaves(node, path=()):  # noqa: ANN001, ANN201
 
 
 @st.composite
-def mutated_world(draw):  # noqa: ANN001, ANN201
+def mutated_world(draw):
     import copy
 
     doc = copy.deepcopy(_WORLD)
@@ -181,8 +212,9 @@ def test_fuzz_world_yaml(text):
     except ConfigError as exc:
         assert str(exc).startswith("world fuzz.yaml")
         return
+
     # accepted: every number finite and in range, the start free; the physics model builds
-    def numbers(x):  # noqa: ANN001, ANN202
+    def numbers(x):
         if isinstance(x, dict):
             for v in x.values():
                 yield from numbers(v)
@@ -191,6 +223,7 @@ def test_fuzz_world_yaml(text):
                 yield from numbers(v)
         elif isinstance(x, (int, float)) and not isinstance(x, bool):
             yield x
+
     assert all(math.isfinite(v) and abs(v) <= 1e6 for v in numbers(w.model_dump()))
     from navscope.sim.engine import TIMESTEP
     from navscope.sim.model import LaserModel, RobotModel, compile_model

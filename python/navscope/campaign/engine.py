@@ -77,7 +77,7 @@ class CampaignSummary:
 
 
 def _version() -> str:
-    from navscope import __version__  # noqa: PLC0415
+    from navscope import __version__
 
     return __version__
 
@@ -92,14 +92,19 @@ class _Progress:
         self.t0 = time.perf_counter()
         self.bar = None
         if show:
-            from rich.console import Console  # noqa: PLC0415
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: PLC0415
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
             self.bar = Progress(
-                TextColumn("[bold]campaign[/]"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("failed [red]{task.fields[failed]}[/]"), TextColumn("{task.fields[rate]}"),
-                TextColumn("ETA {task.fields[eta]}"), TimeElapsedColumn(),
-                console=Console(stderr=True), transient=False,
+                TextColumn("[bold]campaign[/]"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("failed [red]{task.fields[failed]}[/]"),
+                TextColumn("{task.fields[rate]}"),
+                TextColumn("ETA {task.fields[eta]}"),
+                TimeElapsedColumn(),
+                console=Console(stderr=True),
+                transient=False,
             )
             self.task = self.bar.add_task("trials", total=todo, failed=0, rate="-", eta="-")
             self.bar.start()
@@ -118,14 +123,26 @@ class _Progress:
         self.failed += int(failed)
         if self.bar is not None:
             eta = self.eta()
-            self.bar.update(self.task, advance=1, failed=self.failed, rate=f"{self.rate():.1f} trials/min",
-                            eta="-" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta)))
+            self.bar.update(
+                self.task,
+                advance=1,
+                failed=self.failed,
+                rate=f"{self.rate():.1f} trials/min",
+                eta="-" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta)),
+            )
         self.write()
 
     def write(self) -> None:
-        state = {"total": self.total, "todo": self.todo, "done": self.done, "failed": self.failed,
-                 "elapsed": time.perf_counter() - self.t0, "rate_per_min": self.rate(), "eta_s": self.eta(),
-                 "updated": time.time()}
+        state = {
+            "total": self.total,
+            "todo": self.todo,
+            "done": self.done,
+            "failed": self.failed,
+            "elapsed": time.perf_counter() - self.t0,
+            "rate_per_min": self.rate(),
+            "eta_s": self.eta(),
+            "updated": time.time(),
+        }
         write_text(self.path, json.dumps(state))
 
     def close(self) -> None:
@@ -144,7 +161,7 @@ def _todo(trials: list[Trial], db: ResultsDB, retry_failed: bool) -> list[Trial]
 
 
 def _start_dask(scheduler: str | None, workers: int | None):
-    from distributed import Client, LocalCluster  # noqa: PLC0415
+    from distributed import Client, LocalCluster
 
     if scheduler:
         try:
@@ -153,20 +170,21 @@ def _start_dask(scheduler: str | None, workers: int | None):
             raise ConfigError(f"scheduler {scheduler}: cannot connect: {exc}") from None
         return client, None
     n = workers or os.cpu_count() or 1
-    import dask  # noqa: PLC0415
+    import dask
 
     # A trial that kills its worker (a crash in compiled code) is tried once more, not three times; and each
     # worker holds only the trial it runs, so that no waiting trial is blamed for a crash that is not its own.
     with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}):
         # dashboard on a free port: the default one may be taken by another cluster on this machine
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
+        )
     return Client(cluster), cluster
 
 
 def run_campaign(
-    spec: "CampaignSpec | dict | str | Path",
-    out: "str | Path",
+    spec: CampaignSpec | dict | str | Path,
+    out: str | Path,
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = False,
@@ -191,11 +209,27 @@ def run_campaign(
         by_id = {t.trial_id: t for t in todo}
         token = uuid.uuid4().hex
         write_text(out / TOKEN_FILE, token)
-        ctx = {"out": str(out), "token": token, "keep_runs": parsed.keep_runs, "timeout": parsed.timeout,
-               "trial_function": parsed.trial}
+        ctx = {
+            "out": str(out),
+            "token": token,
+            "keep_runs": parsed.keep_runs,
+            "timeout": parsed.timeout,
+            "trial_function": parsed.trial,
+        }
         version = _version()
-        summary = CampaignSummary(out, out / DB_NAME, len(trials), len(trials) - len(todo), 0, 0, 0, 0.0, 0.0,
-                                  SERIAL if serial else (scheduler or "local"), 1 if serial else 0)
+        summary = CampaignSummary(
+            out,
+            out / DB_NAME,
+            len(trials),
+            len(trials) - len(todo),
+            0,
+            0,
+            0,
+            0.0,
+            0.0,
+            SERIAL if serial else (scheduler or "local"),
+            1 if serial else 0,
+        )
         if not todo:
             return summary
         bar = _Progress(out, len(trials), len(todo), progress)
@@ -219,24 +253,31 @@ def run_campaign(
                     record(t, execute_trial(t.to_dict(), ctx))
                 summary.elapsed = time.perf_counter() - t0
             else:
-                from distributed import as_completed  # noqa: PLC0415
+                from distributed import as_completed
 
                 t_start = time.perf_counter()
                 client, cluster = _start_dask(scheduler, workers)
                 try:
                     try:
                         client.run(warm_up, parsed.trial)
-                    except Exception as exc:  # noqa: BLE001 - the workers lack the trial function: say so once
-                        raise ConfigError(f"trial function {parsed.trial!r}: the workers cannot load it: "
-                                          f"{_error_text(exc)}") from None
+                    except Exception as exc:  # the workers lack the trial function: say so once
+                        raise ConfigError(
+                            f"trial function {parsed.trial!r}: the workers cannot load it: {_error_text(exc)}"
+                        ) from None
                     summary.startup = time.perf_counter() - t_start
                     summary.n_workers = len(client.scheduler_info().get("workers", {}))
                     t0 = time.perf_counter()
                     bar.t0 = t0
                     run_key = uuid.uuid4().hex[:8]
                     futures = [
-                        client.submit(execute_trial, t.to_dict(), ctx, key=f"navscope-trial-{t.trial_id}-{run_key}",
-                                      pure=False, retries=0)
+                        client.submit(
+                            execute_trial,
+                            t.to_dict(),
+                            ctx,
+                            key=f"navscope-trial-{t.trial_id}-{run_key}",
+                            pure=False,
+                            retries=0,
+                        )
                         for t in todo
                     ]
                     ids = {f.key: t.trial_id for f, t in zip(futures, todo)}
@@ -247,13 +288,13 @@ def run_campaign(
                         if fut.status == "finished":
                             try:
                                 result = fut.result()
-                            except Exception as exc:  # noqa: BLE001 - e.g. a result that cannot be deserialised
+                            except Exception as exc:  # e.g. a result that cannot be deserialised
                                 result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
                         else:
                             why: BaseException | None
                             try:
                                 why = fut.exception()
-                            except BaseException as cancelled:  # noqa: BLE001 - e.g. cancelled by the scheduler
+                            except BaseException as cancelled:  # e.g. cancelled by the scheduler
                                 if isinstance(cancelled, KeyboardInterrupt):
                                     raise
                                 why = cancelled
@@ -275,11 +316,10 @@ def run_campaign(
         db.close()
 
 
-
 def _restart_worker(client, address: str) -> None:
     """A trial past its timeout that could not be stopped keeps its worker busy: restart that worker (its
     nanny starts a fresh process). Workers without a nanny are left as they are."""
     try:
         client.restart_workers([address], timeout=60)
-    except Exception as exc:  # noqa: BLE001 - best effort; the trial is already recorded as failed
+    except Exception as exc:  # best effort; the trial is already recorded as failed
         logging.getLogger("navscope.campaign").warning("could not restart worker %s: %s", address, exc)

@@ -9,7 +9,7 @@ trial runs, parameter sweeps (the cartesian product of the listed values) and th
     solutions: [encoder, ins, vo-nn-at, vo-interp-at]
     sweep:
       vo.dmax: [0.3, 1.0]          # a field of navscope.config.IcpParams -> the VO configuration
-      laser.noise: [0.005, 0.02]   # laser.* / drive.* / floor.* (navscope.sim.OVERRIDE_KEYS) -> the simulator
+      laser.noise: [0.005, 0.02]   # a simulator override (navscope.sim.OVERRIDE_KEYS) -> the simulator
     metrics: [ate.rmse, rpe.seconds.trans.rmse, completeness]   # paths into evaluation.json
 
 World files are read on the client (relative paths from the campaign file's folder). Further keys:
@@ -34,7 +34,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -48,20 +48,24 @@ __all__ = [
     "expand",
     "trial_id",
     "metric_column",
-    "SIM_OVERRIDE_KEYS",
     "DEFAULT_METRICS",
     "DEFAULT_TRIAL",
 ]
 
-#: simulator override keys (DESIGN: the testbed's ``simulate(..., overrides=...)``); swept values are checked
-#: with the simulator's own bounds (``navscope.sim.engine.check_overrides``) when the file is read
-SIM_OVERRIDE_KEYS = ("laser.noise", "drive.speed", "floor.friction", "laser.rate")
-SIM_PREFIXES = ("laser.", "drive.", "floor.")
+#: the prefix of a sweep key that sets an IcpParams field; every other key is a simulator override
+#: (navscope.sim.OVERRIDE_KEYS, docs/architecture.md 3.3), checked with the simulator's own bounds
+#: (``navscope.sim.engine.check_overrides``) when the file is read
 VO_PREFIX = "vo."
 
 DEFAULT_METRICS = (
-    "ate.rmse", "ate.max", "ate_heading_deg.rmse", "rpe.seconds.trans.rmse", "rpe.seconds.rot_deg.rmse",
-    "kitti.t_err_pct", "final_error.pos_m", "completeness",
+    "ate.rmse",
+    "ate.max",
+    "ate_heading_deg.rmse",
+    "rpe.seconds.trans.rmse",
+    "rpe.seconds.rot_deg.rmse",
+    "kitti.t_err_pct",
+    "final_error.pos_m",
+    "completeness",
 )
 #: the function each trial runs, as ``module:function`` (or ``module.function``)
 DEFAULT_TRIAL = "navscope.campaign.trial:pipeline_trial"
@@ -69,7 +73,7 @@ DEFAULT_TRIAL = "navscope.campaign.trial:pipeline_trial"
 _METRIC_RE = re.compile(r"^[a-z][a-z0-9_]*(\.[a-z0-9_]+)*$")
 _SOLUTION_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
-Scalar = Union[bool, int, float, str]
+Scalar = bool | int | float | str
 
 
 class CampaignSpec(BaseModel):
@@ -84,9 +88,11 @@ class CampaignSpec(BaseModel):
     solutions: list[str] = Field(..., min_length=1, description="The solutions every trial runs.")
     sweep: dict[str, list[Scalar]] = Field(default_factory=dict, description="Parameter -> values (cartesian product).")
     metrics: list[str] = Field(list(DEFAULT_METRICS), min_length=1, description="Evaluation metrics to keep (dotted).")
-    thresholds: dict[str, float] = Field(default_factory=dict,
-                                         description="Kept metric -> the value above which a solution counts as "
-                                                     "broken in the report (e.g. ate.rmse: 0.5).")
+    thresholds: dict[str, float] = Field(
+        default_factory=dict,
+        description="Kept metric -> the value above which a solution counts as "
+        "broken in the report (e.g. ate.rmse: 0.5).",
+    )
     timeout: float | None = Field(None, gt=0, description="Seconds a trial may take before it is recorded as failed.")
     keep_runs: bool = Field(True, description="Keep each trial's run directory in DIR/runs (shared filesystem only).")
     trial: str = Field(DEFAULT_TRIAL, description="The trial function, module:function (advanced; tests, plug-ins).")
@@ -136,7 +142,7 @@ class CampaignSpec(BaseModel):
         return v
 
     @model_validator(mode="after")
-    def _thresholds(self) -> "CampaignSpec":
+    def _thresholds(self) -> CampaignSpec:
         for m in self.thresholds:
             if m not in self.metrics:
                 raise ValueError(f"thresholds: {m!r} is not a kept metric (metrics: {', '.join(self.metrics)})")
@@ -150,32 +156,27 @@ class CampaignSpec(BaseModel):
         return v
 
 
-def _icp_fields() -> set[str] | None:
-    try:
-        from navscope.config import IcpParams  # noqa: PLC0415
-    except ImportError:
-        return None
+def _icp_fields() -> set[str]:
+    from navscope.config import IcpParams
+
     return set(IcpParams.model_fields)
 
 
 def _sim_keys() -> tuple[str, ...]:
-    try:
-        import navscope.sim as sim  # noqa: PLC0415
+    """The simulator's override keys (their one list: navscope.sim.OVERRIDE_KEYS)."""
+    from navscope.sim import OVERRIDE_KEYS
 
-        keys = getattr(sim, "OVERRIDE_KEYS", None)
-        if keys:
-            return tuple(keys)
-    except ImportError:
-        pass
-    return SIM_OVERRIDE_KEYS
+    return tuple(OVERRIDE_KEYS)
 
 
 def _check_sweep_key(key: str) -> None:
     if key.startswith(VO_PREFIX):
-        name = key[len(VO_PREFIX):]
+        name = key[len(VO_PREFIX) :]
         fields = _icp_fields()
-        if fields is not None and name not in fields:
-            raise ValueError(f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})")
+        if name not in fields:
+            raise ValueError(
+                f"sweep key {key!r}: IcpParams has no field {name!r} (fields: {', '.join(sorted(fields))})"
+            )
         if not name.isidentifier():
             raise ValueError(f"sweep key {key!r}: not a parameter name")
         if name == "variant":
@@ -184,7 +185,7 @@ def _check_sweep_key(key: str) -> None:
     keys = _sim_keys()
     if key in keys:
         return
-    if key.startswith(SIM_PREFIXES):
+    if key.startswith(tuple({k.split(".")[0] + "." for k in keys})):
         raise ValueError(f"sweep key {key!r}: the simulator overrides are {', '.join(keys)}")
     raise ValueError(f"sweep key {key!r}: expected vo.<IcpParams field> or one of {', '.join(keys)}")
 
@@ -192,12 +193,10 @@ def _check_sweep_key(key: str) -> None:
 def _check_vo_values(key: str, values: list[Any]) -> None:
     """Each value of a ``vo.*`` sweep must be a valid IcpParams value, as a run's configuration file would take
     it (no boolean for a number, no NaN; checked here, not on the workers)."""
-    try:
-        from navscope.config import IcpParams  # noqa: PLC0415
-        from navscope.nav.config import _validate_params  # noqa: PLC0415
-    except ImportError:
-        return
-    name = key[len(VO_PREFIX):]
+    from navscope.config import IcpParams
+    from navscope.nav.config import _validate_params
+
+    name = key[len(VO_PREFIX) :]
     for value in values:
         try:
             _validate_params({name: value}, f"sweep key {key!r}")
@@ -212,10 +211,8 @@ def _check_vo_values(key: str, values: list[Any]) -> None:
 def _check_sim_values(key: str, values: list[Any]) -> None:
     """Each value of a simulator sweep must be one the simulator takes (its own checks, run here on throw-away
     models, so that a campaign whose every trial would fail is refused before any trial runs)."""
-    try:
-        from navscope.sim.engine import check_overrides  # noqa: PLC0415
-    except ImportError:
-        return
+    from navscope.sim.engine import check_overrides
+
     for value in values:
         if isinstance(value, bool):
             raise ValueError(f"sweep key {key!r}: value {value!r} is a boolean; expected a number")
@@ -235,10 +232,10 @@ def metric_paths() -> tuple[str, ...]:
     global _METRIC_PATHS
     if _METRIC_PATHS is not None:
         return _METRIC_PATHS
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
-    from navscope.evaluate import _evaluate_against_gt, metrics  # noqa: PLC0415
-    from navscope.trajectory import Trajectory  # noqa: PLC0415
+    from navscope.evaluate import _evaluate_against_gt, metrics
+    from navscope.trajectory import Trajectory
 
     t = np.arange(0.0, 20.0, 0.1)
     ref = np.column_stack([t, 0.1 * np.sin(t), 0.05 * t])
@@ -263,15 +260,13 @@ def metric_paths() -> tuple[str, ...]:
 
 
 def _check_metric_path(m: str) -> None:
-    try:
-        known = metric_paths()
-    except ImportError:
-        return
+    known = metric_paths()
     parts = m.split(".")
     for p in known:
         q = p.split(".")
-        if len(q) == len(parts) and all(a == b or (a == "*" and b.replace("_", "").isalnum())
-                                        for a, b in zip(q, parts)):
+        if len(q) == len(parts) and all(
+            a == b or (a == "*" and b.replace("_", "").isalnum()) for a, b in zip(q, parts)
+        ):
             return
     near = [p for p in known if p.split(".")[0] == parts[0]] or list(known)
     raise ValueError(f"not a metric of evaluation.json: {m!r}; known paths: {', '.join(near)}")
@@ -325,7 +320,7 @@ def _format_error(source: str, err: ValidationError, lines: dict[str, int]) -> s
     return f"{source}: " + "; ".join(parts)
 
 
-def load_spec(spec: "CampaignSpec | dict | str | Path") -> tuple[CampaignSpec, Path]:
+def load_spec(spec: CampaignSpec | dict | str | Path) -> tuple[CampaignSpec, Path]:
     """Read a campaign (a path, YAML text, a dict or a spec) -> (spec, base folder for relative world files)."""
     if isinstance(spec, CampaignSpec):
         return spec, Path.cwd()
@@ -351,7 +346,9 @@ def load_spec(spec: "CampaignSpec | dict | str | Path") -> tuple[CampaignSpec, P
             line = f" line {mark.line + 1}" if mark is not None else ""
             raise ConfigError(f"{source}:{line} not valid YAML: {getattr(exc, 'problem', exc)}") from None
         if not isinstance(data, dict):
-            raise ConfigError(f"{source}: a campaign file is a mapping (worlds, seeds, solutions, ...), got {type(data).__name__}")
+            raise ConfigError(
+                f"{source}: a campaign file is a mapping (worlds, seeds, solutions, ...), got {type(data).__name__}"
+            )
     try:
         parsed = CampaignSpec.model_validate(data)
     except ValidationError as exc:
@@ -385,7 +382,7 @@ class Trial:
 
     @property
     def vo_params(self) -> dict[str, Any]:
-        return {k[len(VO_PREFIX):]: v for k, v in self.params.items() if k.startswith(VO_PREFIX)}
+        return {k[len(VO_PREFIX) :]: v for k, v in self.params.items() if k.startswith(VO_PREFIX)}
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -401,7 +398,7 @@ class Trial:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Trial":
+    def from_dict(cls, d: dict[str, Any]) -> Trial:
         return cls(
             trial_id=d["trial_id"],
             world=d["world"],
@@ -414,38 +411,48 @@ class Trial:
             run_name=d.get("run_name"),
         )
 
-    def with_solutions(self, solutions) -> "Trial":
+    def with_solutions(self, solutions) -> Trial:
         """The same trial running only ``solutions`` (a part of its own: its run directory gets its own name)."""
         solutions = tuple(solutions)
         run_name = self.run_name
         if set(solutions) != set(self.solutions):
             run_name = self.trial_id + "-" + hashlib.sha256(",".join(sorted(solutions)).encode()).hexdigest()[:6]
-        return Trial(self.trial_id, self.world, self.world_text, self.seed, self.duration, dict(self.params),
-                     solutions, self.metrics, run_name)
+        return Trial(
+            self.trial_id,
+            self.world,
+            self.world_text,
+            self.seed,
+            self.duration,
+            dict(self.params),
+            solutions,
+            self.metrics,
+            run_name,
+        )
 
 
 def trial_id(world_text: str, seed: int, duration: float | None, params: dict[str, Any]) -> str:
     """A stable id from the trial's content (not from where its files are, nor from the solutions it runs)."""
     content = json.dumps(
-        {"world": world_text, "seed": int(seed), "duration": None if duration is None else float(duration),
-         "params": {k: params[k] for k in sorted(params)}},
-        sort_keys=True, separators=(",", ":"),
+        {
+            "world": world_text,
+            "seed": int(seed),
+            "duration": None if duration is None else float(duration),
+            "params": {k: params[k] for k in sorted(params)},
+        },
+        sort_keys=True,
+        separators=(",", ":"),
     )
     return hashlib.sha256(content.encode("utf-8")).hexdigest()[:16]
 
 
 def _resolve_world(name: str, base: Path) -> tuple[str, str]:
     """(label, YAML text) of a world given by built-in name or file (read here, on the client)."""
-    builtin: tuple[str, ...] = ()
-    try:
-        import navscope.sim as sim  # noqa: PLC0415
+    import navscope.sim as sim
 
-        builtin = tuple(getattr(sim, "BUILTIN_WORLDS", ()))
-    except ImportError:
-        sim = None  # type: ignore[assignment]
+    builtin = tuple(sim.BUILTIN_WORLDS)
     if name in builtin:
         try:
-            return name, sim.world_text(name)  # type: ignore[union-attr]
+            return name, sim.world_text(name)
         except OSError as exc:
             raise ConfigError(f"world {name!r}: the built-in world cannot be read: {exc}") from None
     path = Path(name)
@@ -461,17 +468,15 @@ def _check_solutions(parsed: CampaignSpec) -> None:
     """Solutions must be known here (built-in, plug-in or registered) when the default pipeline runs them."""
     if parsed.trial != DEFAULT_TRIAL:
         return  # another trial function decides what a solution name means
-    try:
-        from navscope.nav.solutions import available_solutions  # noqa: PLC0415
-    except ImportError:
-        return
+    from navscope.nav.solutions import available_solutions
+
     known = available_solutions()
     unknown = [s for s in parsed.solutions if s not in known]
     if unknown:
         raise ConfigError(f"campaign: unknown solution(s) {', '.join(unknown)}; known: {', '.join(known)}")
 
 
-def expand(spec: "CampaignSpec | dict | str | Path", base: Path | None = None) -> list[Trial]:
+def expand(spec: CampaignSpec | dict | str | Path, base: Path | None = None) -> list[Trial]:
     """The trials of a campaign, in a stable order (world, seed, then sweep points in the file's order)."""
     parsed, spec_base = load_spec(spec)
     base = base or spec_base
@@ -486,8 +491,20 @@ def expand(spec: "CampaignSpec | dict | str | Path", base: Path | None = None) -
             for point in points:
                 tid = trial_id(text, seed, parsed.duration, point)
                 if tid in seen:
-                    raise ConfigError(f"campaign: trial {label} seed {seed} {point} is listed twice (same world twice?)")
+                    raise ConfigError(
+                        f"campaign: trial {label} seed {seed} {point} is listed twice (same world twice?)"
+                    )
                 seen.add(tid)
-                trials.append(Trial(tid, label, text, int(seed), parsed.duration, point,
-                                    tuple(parsed.solutions), tuple(parsed.metrics)))
+                trials.append(
+                    Trial(
+                        tid,
+                        label,
+                        text,
+                        int(seed),
+                        parsed.duration,
+                        point,
+                        tuple(parsed.solutions),
+                        tuple(parsed.metrics),
+                    )
+                )
     return trials

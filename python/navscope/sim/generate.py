@@ -39,8 +39,15 @@ import yaml
 from navscope.errors import ConfigError
 from navscope.sim.world import WALL_THICKNESS, World, parse_world
 
-__all__ = ["KINDS", "generate_world", "generate_world_text", "write_world", "route_clearance", "GeneratedWorld",
-           "ROBOT_HALF_WIDTH"]
+__all__ = [
+    "KINDS",
+    "generate_world",
+    "generate_world_text",
+    "write_world",
+    "route_clearance",
+    "GeneratedWorld",
+    "ROBOT_HALF_WIDTH",
+]
 
 KINDS = ("office", "warehouse", "maze", "corridor-rich")
 ROBOT_HALF_WIDTH = 0.245
@@ -63,6 +70,7 @@ class GeneratedWorld:
 # ------------------------------------------------------------------------------------------ geometry
 def _seg_seg(a: Pt, b: Pt, c: Pt, d: Pt) -> float:
     """Distance between segments ab and cd."""
+
     def cross(o: Pt, p: Pt, q: Pt) -> float:
         return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
 
@@ -82,7 +90,9 @@ def _pt_seg(p: Pt, a: Pt, b: Pt) -> float:
 def _box_corners(center: Pt, size: tuple[float, float], yaw: float) -> list[Pt]:
     c, s = math.cos(yaw), math.sin(yaw)
     hx, hy = size[0] / 2, size[1] / 2
-    return [(center[0] + c * x - s * y, center[1] + s * x + c * y) for x, y in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
+    return [
+        (center[0] + c * x - s * y, center[1] + s * x + c * y) for x, y in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))
+    ]
 
 
 def _inside_poly(p: Pt, poly: list[Pt]) -> bool:
@@ -108,14 +118,15 @@ def route_clearance(world: World, skip: set[int] | None = None) -> tuple[float, 
     """The smallest clearance (m) between the route's segments (start -> waypoints) and the walls' faces
     (wall centre line minus half the thickness) and obstacles, and what it is to. ``skip``: indices of
     segments not to check (segment i ends at waypoint i)."""
-    pts = [tuple(world.route.start[:2])] + [tuple(w) for w in world.route.waypoints]
+    start = world.route.start
+    pts: list[Pt] = [(start[0], start[1]), *world.route.waypoints]
     best, what = math.inf, "nothing"
     walls = world.wall_segments()
     for i in range(len(pts) - 1):
         if skip and i in skip:
             continue
         a, b = pts[i], pts[i + 1]
-        for k, (c, d) in enumerate(walls):
+        for c, d in walls:
             dist = _seg_seg(a, b, c, d) - WALL_THICKNESS / 2
             if dist < best:
                 best, what = dist, f"route segment {i} and wall segment {list(c)} -> {list(d)}"
@@ -124,7 +135,7 @@ def route_clearance(world: World, skip: set[int] | None = None) -> tuple[float, 
                 dist = _seg_box(a, b, _box_corners(ob.box.center, ob.box.size, ob.box.yaw))
             else:
                 assert ob.cylinder is not None
-                dist = _pt_seg(tuple(ob.cylinder.center), a, b) - ob.cylinder.radius
+                dist = _pt_seg(ob.cylinder.center, a, b) - ob.cylinder.radius
             if dist < best:
                 best, what = dist, f"route segment {i} and obstacles[{k}]"
     return best, what
@@ -182,8 +193,14 @@ def _spanning_tree(rng: random.Random, nx: int, ny: int, start: tuple[int, int],
     return edges, walk
 
 
-def generate_world(seed: int, kind: str = "office", benign: bool = False, max_duration: float = 90.0,
-                   margin: float = 0.25, features: tuple[str, ...] | None = None) -> GeneratedWorld:
+def generate_world(
+    seed: int,
+    kind: str = "office",
+    benign: bool = False,
+    max_duration: float = 90.0,
+    margin: float = 0.25,
+    features: tuple[str, ...] | None = None,
+) -> GeneratedWorld:
     """A random world (see the module docstring). ``features``: which of ``FEATURES`` a non-benign world may
     get (default: all, each drawn with its own probability; a wall hit and at least one other always)."""
     if kind not in KINDS:
@@ -195,7 +212,7 @@ def generate_world(seed: int, kind: str = "office", benign: bool = False, max_du
     if bad:
         raise ConfigError(f"world generate: unknown feature(s) {', '.join(bad)} (features: {', '.join(FEATURES)})")
     rng = random.Random(f"navscope-world-{kind}-{seed}")
-    for attempt in range(50):
+    for _ in range(50):
         try:
             return _generate(rng, seed, kind, benign, max_duration, margin, feats)
         except _Retry:
@@ -207,8 +224,9 @@ class _Retry(Exception):
     pass
 
 
-def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_duration: float, margin: float,
-              feats: tuple[str, ...]) -> GeneratedWorld:
+def _generate(
+    rng: random.Random, seed: int, kind: str, benign: bool, max_duration: float, margin: float, feats: tuple[str, ...]
+) -> GeneratedWorld:
     K = _KINDS[kind]
     nx, ny = rng.randint(*K.nx), rng.randint(*K.ny)
     cw = [_r(rng.uniform(*K.cw)) for _ in range(nx)]
@@ -217,8 +235,8 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
     for w in cw:
         xs.append(_r(xs[-1] + w))
     ys = [0.0]
-    for h in ch:
-        ys.append(_r(ys[-1] + h))
+    for cell_h in ch:
+        ys.append(_r(ys[-1] + cell_h))
     W, H = xs[-1], ys[-1]
 
     def centre(c: tuple[int, int]) -> Pt:
@@ -271,8 +289,16 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
                         c0 = 0.3 + s_ * (secl + 0.3) + secl / 2
                         cx, cy = a[0] + ux * c0, a[1] + uy * c0
                         yaw = 0.0 if di == 0 else math.pi / 2
-                        obstacles.append({"box": {"center": [_r(cx), _r(cy)], "size": [_r(secl), 0.4], "yaw": _r(yaw),
-                                                  "height": 1.5}})
+                        obstacles.append(
+                            {
+                                "box": {
+                                    "center": [_r(cx), _r(cy)],
+                                    "size": [_r(secl), 0.4],
+                                    "yaw": _r(yaw),
+                                    "height": 1.5,
+                                }
+                            }
+                        )
 
     # the route: the depth-first walk, cut to fit the duration
     route_pts: list[Pt] = []
@@ -280,7 +306,7 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
     prev_cell = walk[0]
     cur = centre(prev_cell)
     visited_cells = [prev_cell]
-    heading = None
+    heading: float | None = None
     for c in walk[1:]:
         seg: list[Pt] = []
         d = doors.get(frozenset((prev_cell, c)))
@@ -293,7 +319,7 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
         seg.append(centre(c))
         dt = 0.0
         p = cur
-        h = heading
+        h: float | None = heading
         for q in seg:
             L = math.dist(p, q)
             hq = math.atan2(q[1] - p[1], q[0] - p[0])
@@ -321,8 +347,12 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
         return list(zip(pts[:-1], pts[1:]))
 
     segs = seg_list()
-    n_obs = {"office": rng.randint(4, 8), "warehouse": rng.randint(2, 5), "maze": rng.randint(2, 5),
-             "corridor-rich": rng.randint(0, 2)}[kind]
+    n_obs = {
+        "office": rng.randint(4, 8),
+        "warehouse": rng.randint(2, 5),
+        "maze": rng.randint(2, 5),
+        "corridor-rich": rng.randint(0, 2),
+    }[kind]
     for _ in range(n_obs * 6):
         if n_obs <= 0:
             break
@@ -363,18 +393,33 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
             a, b = segs[k]
             m = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
             hw = rng.uniform(0.6, 1.0)
-            floor.append({"polygon": [[_r(m[0] - hw), _r(m[1] - hw)], [_r(m[0] + hw), _r(m[1] - hw)],
-                                      [_r(m[0] + hw), _r(m[1] + hw)], [_r(m[0] - hw), _r(m[1] + hw)]],
-                          "friction": _r(rng.uniform(0.15, 0.3))})
+            floor.append(
+                {
+                    "polygon": [
+                        [_r(m[0] - hw), _r(m[1] - hw)],
+                        [_r(m[0] + hw), _r(m[1] - hw)],
+                        [_r(m[0] + hw), _r(m[1] + hw)],
+                        [_r(m[0] - hw), _r(m[1] + hw)],
+                    ],
+                    "friction": _r(rng.uniform(0.15, 0.3)),
+                }
+            )
         if "bumps" in chosen and long_segs:
             k = rng.choice(long_segs)
             a, b = segs[k]
             L = math.dist(a, b)
             nb = rng.randint(2, 3)
-            for q in range(nb):
-                f = (q + 1) / (nb + 1)
-                floor.append({"bump": {"center": [_r(a[0] + f * (b[0] - a[0])), _r(a[1] + f * (b[1] - a[1]))],
-                                       "radius": _r(rng.uniform(0.25, 0.35)), "height": _r(rng.uniform(0.015, 0.03))}})
+            for j in range(nb):
+                frac = (j + 1) / (nb + 1)
+                floor.append(
+                    {
+                        "bump": {
+                            "center": [_r(a[0] + frac * (b[0] - a[0])), _r(a[1] + frac * (b[1] - a[1]))],
+                            "radius": _r(rng.uniform(0.25, 0.35)),
+                            "height": _r(rng.uniform(0.015, 0.03)),
+                        }
+                    }
+                )
             del L
         if "mover" in chosen and long_segs:
             k = rng.choice(long_segs)
@@ -383,9 +428,17 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
             L = math.dist(a, b)
             nxv, nyv = -(b[1] - a[1]) / L, (b[0] - a[0]) / L
             half = 1.0
-            movers.append({"cylinder": {"radius": 0.2, "height": 1.7},
-                           "path": [[_r(m[0] - nxv * half), _r(m[1] - nyv * half)], [_r(m[0] + nxv * half), _r(m[1] + nyv * half)]],
-                           "speed": _r(rng.uniform(0.3, 0.5)), "loop": True})
+            movers.append(
+                {
+                    "cylinder": {"radius": 0.2, "height": 1.7},
+                    "path": [
+                        [_r(m[0] - nxv * half), _r(m[1] - nyv * half)],
+                        [_r(m[0] + nxv * half), _r(m[1] + nyv * half)],
+                    ],
+                    "speed": _r(rng.uniform(0.3, 0.5)),
+                    "loop": True,
+                }
+            )
         if "faults" in chosen:
             for _ in range(rng.randint(1, 2)):
                 at = _r(rng.uniform(8.0, max(9.0, duration - 8.0)))
@@ -405,7 +458,7 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
     data: dict[str, Any] = {
         "name": f"gen-{kind}-{seed}",
         "description": f"Generated {kind} world, seed {seed}: {nx} x {ny} cells, "
-                       + ("benign (no contact, no faults)" if benign else f"with {', '.join(chosen) or 'nothing'}"),
+        + ("benign (no contact, no faults)" if benign else f"with {', '.join(chosen) or 'nothing'}"),
         "walls": walls,
     }
     if obstacles:
@@ -414,15 +467,20 @@ def _generate(rng: random.Random, seed: int, kind: str, benign: bool, max_durati
         data["floor"] = floor
     if movers:
         data["movers"] = movers
-    data["route"] = {"start": [start[0], start[1], _r(yaw0)], "waypoints": [[p[0], p[1]] for p in route_pts],
-                     "speed": speed}
+    data["route"] = {
+        "start": [start[0], start[1], _r(yaw0)],
+        "waypoints": [[p[0], p[1]] for p in route_pts],
+        "speed": speed,
+    }
     if faults:
         data["faults"] = sorted(faults, key=lambda f: f["at"])
     data["duration"] = duration
     header = f"# {data['description']}\n"
     if wall_hit is not None:
-        header += (f"# route.waypoints[{wall_hit}] is a deliberate wall hit (0.4 m behind a wall): the robot pushes "
-                   "against it, then goes on\n")
+        header += (
+            f"# route.waypoints[{wall_hit}] is a deliberate wall hit (0.4 m behind a wall): the robot pushes "
+            "against it, then goes on\n"
+        )
     text = header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=118)
     world = parse_world(text, origin=f"generated {kind} seed {seed}")
     skip = {wall_hit, wall_hit + 1} if wall_hit is not None else None
@@ -461,7 +519,7 @@ def _add_wall_hit(rng, route_pts, visited, xs, ys, nx, ny, edges, K, centre) -> 
         else:
             y = ys[c[1] + 1] + 0.4 if dy > 0 else ys[c[1]] - 0.4
             hit = (ctr[0], _r(y))
-        route_pts[idx + 1:idx + 1] = [hit, ctr]
+        route_pts[idx + 1 : idx + 1] = [hit, ctr]
         return idx + 1
     return None
 

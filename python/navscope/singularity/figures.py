@@ -19,21 +19,12 @@ import numpy as np
 from navscope.atomic import savefig
 from navscope.singularity._rundir import load_run, read_table
 from navscope.singularity.monitor import MonitorParams
+from navscope.viz.palette import CAUSE_COLOURS
 
 __all__ = ["make_singularity_figures", "CAUSE_COLORS"]
 
-CAUSE_COLORS = {
-    "wall-contact": "#d62728",
-    "wheel-slip": "#ff7f0e",
-    "degenerate-geometry": "#9467bd",
-    "low-overlap": "#8c564b",
-    "outliers": "#e377c2",
-    "dynamic-obstacle": "#17becf",
-    "sensor-dropout": "#1f77b4",
-    "scan-plane-tilt": "#bcbd22",
-    "odometry-stall": "#2ca02c",
-    "unexplained": "#7f7f7f",
-}
+#: the colour of each cause: the one palette (navscope.viz.palette)
+CAUSE_COLORS = CAUSE_COLOURS
 
 
 def _plt():
@@ -59,7 +50,10 @@ def make_singularity_figures(run_dir, result: dict | None = None, out: Path | No
     out = Path(out) if out is not None else run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
     events = result.get("events") or []
-    paths = [_errors(rd, events, out / "singularities_errors.png"), _trajectory(rd, events, out / "singularities_trajectory.png")]
+    paths = [
+        _errors(rd, events, out / "singularities_errors.png"),
+        _trajectory(rd, events, out / "singularities_trajectory.png"),
+    ]
     if rd.diagnostics:
         paths.append(_degeneracy(rd, out / "singularities_degeneracy.png"))
     return [p for p in paths if p is not None]
@@ -99,14 +93,15 @@ def _errors(rd, events, path: Path):
             ax2.plot(t, eh, color="k", ls=":", lw=0.8, alpha=0.7)
             ax2.set_ylabel("heading [deg] (dotted)", fontsize=7)
             ax2.tick_params(labelsize=7)
-        seen = set()
+        spans: dict[str, list[tuple[float, float]]] = {}
         for e in events:
-            if e["solution"] != sol:
-                continue
-            c = e["cause"]
-            ax.axvspan(e["t_start"], e["t_end"], color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3,
-                       label=c if c not in seen else None)
-            seen.add(c)
+            if e["solution"] == sol:
+                spans.setdefault(e["cause"], []).append((e["t_start"], max(e["t_end"] - e["t_start"], 1e-3)))
+        seen = set(spans)
+        for c, sp in spans.items():  # one collection per cause: a long log has hundreds of windows
+            ax.broken_barh(
+                sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3, label=c
+            )
         ax.set_ylabel(sol, fontsize=8)
         ax.tick_params(labelsize=7)
         if seen:
@@ -142,12 +137,13 @@ def _trajectory(rd, events, path: Path):
         sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=np.log10(1 + sev[m]), cmap="inferno_r", s=6, zorder=2)
         cb = fig.colorbar(sc, ax=ax)
         cb.set_label("log10(1 + severity)")
-    seen = set()
+    by_cause: dict[str, list] = {}
     for e in events:
-        x, y, _ = e["pose"]
-        c = e["cause"]
-        ax.plot(x, y, "o", ms=6, mfc="none", color=CAUSE_COLORS.get(c, "k"), zorder=3, label=c if c not in seen else None)
-        seen.add(c)
+        by_cause.setdefault(e["cause"], []).append(e["pose"][:2])
+    seen = set(by_cause)
+    for c, pts in by_cause.items():
+        a = np.asarray(pts, dtype=float)
+        ax.scatter(a[:, 0], a[:, 1], s=36, facecolors="none", edgecolors=CAUSE_COLORS.get(c, "k"), zorder=3, label=c)
     # label only the most severe few, so that the path stays readable
     placed: dict = {}
     for e in sorted(events, key=lambda e: -float(e["severity"])):
@@ -163,8 +159,14 @@ def _trajectory(rd, events, path: Path):
         e = next(ev for ev in events if ev["cause"] == cause and ev["solution"] == sols[0])
         x, y, _ = e["pose"]
         who = sols[0] if len(sols) == 1 else f"{sols[0]} +{len(sols) - 1}"
-        ax.annotate(f"{cause} ({who})", (x, y), fontsize=6, xytext=(4, 4),
-                    textcoords="offset points", bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0})
+        ax.annotate(
+            f"{cause} ({who})",
+            (x, y),
+            fontsize=6,
+            xytext=(4, 4),
+            textcoords="offset points",
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0},
+        )
     if seen:
         ax.legend(fontsize=6, loc="best", title="cause", title_fontsize=7)
     ax.set_aspect("equal", adjustable="datalim")
@@ -179,6 +181,8 @@ def _trajectory(rd, events, path: Path):
 
 def _degeneracy(rd, path: Path):
     plt = _plt()
+    from matplotlib.collections import LineCollection
+
     sols = sorted(rd.diagnostics)[:6]
     base = _path_of(rd)
     p = MonitorParams()
@@ -197,18 +201,22 @@ def _degeneracy(rd, path: Path):
         cond = np.asarray(tab.get("condition", np.ones_like(t)), float)
         wx, wy = np.asarray(tab["weak_world_x"], float), np.asarray(tab["weak_world_y"], float)
         wth = np.abs(np.asarray(tab.get("weak_theta", np.zeros_like(t)), float))
-        e0 = np.asarray(tab.get("eig0", np.full_like(t, np.nan)), float) / np.maximum(np.asarray(tab.get("n_valid", np.ones_like(t)), float), 1)
+        e0 = np.asarray(tab.get("eig0", np.full_like(t, np.nan)), float) / np.maximum(
+            np.asarray(tab.get("n_valid", np.ones_like(t)), float), 1
+        )
         deg = (cond > p.condition_max) | (e0 < p.eig_min)
         span = max(np.ptp(src.xy[:, 0]), np.ptp(src.xy[:, 1]), 1.0)
         L = 0.02 * span * np.clip(np.log10(np.maximum(cond, 1.0)), 0.2, 6.0)
         step = max(1, len(t) // 250)
-        for i in range(0, len(t), step):
-            if not np.isfinite(wx[i]) or wth[i] >= 0.7:
-                continue
-            n = np.hypot(wx[i], wy[i]) or 1.0
-            d = np.array([wx[i], wy[i]]) / n * L[i]
-            col, lw = ("#9467bd", 1.6) if deg[i] else ("0.55", 0.6)
-            ax.plot([xy[i, 0] - d[0], xy[i, 0] + d[0]], [xy[i, 1] - d[1], xy[i, 1] + d[1]], color=col, lw=lw)
+        idx = np.arange(0, len(t), step)
+        idx = idx[np.isfinite(wx[idx]) & np.isfinite(wy[idx]) & (wth[idx] < 0.7)]
+        nrm = np.hypot(wx[idx], wy[idx])
+        nrm[nrm == 0] = 1.0
+        d = np.column_stack([wx[idx], wy[idx]]) / nrm[:, None] * L[idx, None]
+        segs = np.stack([xy[idx] - d, xy[idx] + d], axis=1)
+        for mask, col, lw in ((~deg[idx], "0.55", 0.6), (deg[idx], "#9467bd", 1.6)):  # one collection each
+            if mask.any():
+                ax.add_collection(LineCollection(segs[mask], colors=col, linewidths=lw))
         rot = deg & (wth >= 0.7)
         if rot.any():
             ax.scatter(xy[rot, 0], xy[rot, 1], s=12, facecolors="none", edgecolors="#9467bd", label="rotation weak")

@@ -12,7 +12,7 @@ votes, the union of the ``stressors`` and of the indicators' ``evidence``, and, 
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 from navscope.singularity._common import level_of
 
@@ -42,7 +42,7 @@ def _merge(a: dict, b: dict) -> dict:
     for k, x in vb.items():
         votes[k] = votes.get(k, 0.0) + x
     named = {k: x for k, x in votes.items() if k != "unexplained"}
-    cause = max(named, key=named.get) if named else "unexplained"
+    cause = max(named, key=lambda k: named[k]) if named else "unexplained"
     det = sorted(set(a["detectors"]) | set(b["detectors"]))
     details: dict = {}
     for e in (a, b):
@@ -97,13 +97,16 @@ def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
     for e in events:
         by.setdefault(e["solution"], []).append(e)
     out = []
-    for sol, evs in by.items():
+    for evs in by.values():
         metas = _merge_overlapping([e for e in evs if not _is_ref(e)])
         gts = _merge_overlapping([e for e in evs if _is_ref(e)])
         alone = []
         for g in gts:
-            cand = [(i, _overlap(m, g)) for i, m in enumerate(metas)
-                    if g["t_start"] <= m["t_end"] + gap and g["t_end"] >= m["t_start"] - gap]
+            cand = [
+                (i, _overlap(m, g))
+                for i, m in enumerate(metas)
+                if g["t_start"] <= m["t_end"] + gap and g["t_end"] >= m["t_start"] - gap
+            ]
             if cand:
                 i = max(cand, key=lambda x: x[1])[0]
                 metas[i] = _merge(metas[i], g)

@@ -11,20 +11,50 @@ proportion to its length.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from navscope.singularity._common import body_increment_from_laser, increments_at
 from navscope.singularity._rundir import RunData
 from navscope.singularity.monitor import SingularityMonitor, Step
+from navscope.trajectory import relative
 
 __all__ = ["detect_meta", "monitor_inputs", "META_COLUMNS"]
 
 # the diagnostics columns the monitor reads
-META_COLUMNS = ("t", "t_prev", "n_points", "n_valid", "valid_ratio", "rejection_ratio", "residual", "reason", "condition",
-                "eig0", "weak_world_x", "weak_world_y", "weak_theta", "dx", "dy", "dtheta", "guess_dx", "guess_dy",
-                "guess_dtheta")
+META_COLUMNS = (
+    "t",
+    "t_prev",
+    "n_points",
+    "n_valid",
+    "valid_ratio",
+    "rejection_ratio",
+    "residual",
+    "reason",
+    "condition",
+    "eig0",
+    "weak_world_x",
+    "weak_world_y",
+    "weak_theta",
+    "dx",
+    "dy",
+    "dtheta",
+    "guess_dx",
+    "guess_dy",
+    "guess_dtheta",
+)
+
+
+def _increments(rd: RunData, name: str, t0: np.ndarray, t1: np.ndarray) -> np.ndarray | None:
+    """Body-frame increments of trajectory ``name`` over [t0, t1]: between its file-order poses at those stamps
+    when it has them (a log whose stamps step backwards), else interpolated in time order."""
+    if name in rd.file_order:
+        a, b = rd.poses_at_stamps(name, t0), rd.poses_at_stamps(name, t1)
+        if a is not None and b is not None:
+            return relative(a, b)
+    return increments_at(rd.trajectories.get(name), t0, t1)
 
 
 def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np.ndarray] | None = None):
@@ -35,10 +65,9 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
     t = np.asarray(tab["t"], dtype=float)
     order = np.argsort(t, kind="stable")
     t_prev = np.asarray(tab.get("t_prev", np.concatenate([[t[0]], t[:-1]]) if t.size else t), dtype=float)
-    enc = increments_at(rd.trajectories.get("encoder"), t_prev, t)
-    ins = increments_at(rd.trajectories.get("ins"), t_prev, t)
-    own = rd.trajectories.get(solution)
-    poses = own.interpolate(t) if own is not None and len(own) else None
+    enc = _increments(rd, "encoder", t_prev, t)
+    ins = _increments(rd, "ins", t_prev, t)
+    poses = rd.poses_at_stamps(solution, t)
     vf = rd.valid_fraction()
     grid = rd.grid()
     vfi = None
@@ -48,7 +77,7 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
         idx = np.where(np.abs(grid[idx0] - t) < np.abs(grid[idx] - t), idx0, idx)
         vfi = np.where(np.abs(grid[idx] - t) < 0.05, vf[idx], np.nan)
     frozen = None
-    if vfi is not None:
+    if vfi is not None and grid is not None and rd.scans is not None:  # vfi is set only when both are
         r = np.asarray(rd.scans["ranges"], dtype=float)
         same = np.zeros(r.shape[0], dtype=bool)
         if r.shape[0] > 1:
@@ -97,8 +126,13 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
         }
 
 
-def detect_meta(rd: RunData, solution: str, params: Mapping[str, Any] | None = None,
-                tilt_series=None, progress: Callable[[int], None] | None = None) -> tuple[list[dict], list[Step]]:
+def detect_meta(
+    rd: RunData,
+    solution: str,
+    params: Mapping[str, Any] | None = None,
+    tilt_series=None,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[list[dict], list[Step]]:
     """Run the online monitor over ``solution``'s diagnostics; returns (events, per-step records).
     ``progress(n)``: called with the number of pairs done since the last call (every 500 pairs and at the end)."""
     mon = SingularityMonitor(solution, params=params, mount=rd.laser_mount)
