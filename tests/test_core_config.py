@@ -7,7 +7,7 @@ from typing import Literal, get_args, get_origin
 
 import numpy as np
 import pytest
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 
 import navscope
 from navscope import _core
@@ -58,8 +58,13 @@ def test_each_bound_is_the_cores():
         outside = [hi + step] + ([lo] if spec["min_exclusive"] else [lo - (1 if spec["kind"] == "int" else 1e-9)])
         for v in inside:
             IcpParams.make(**{name: v})
-            _core.match_xy(xy, xy, "nn-at", (0.0, 0.0, 0.0), {name: v, "max_iterations": 2} if name != "max_iterations"
-                           else {name: v})
+            _core.match_xy(
+                xy,
+                xy,
+                "nn-at",
+                (0.0, 0.0, 0.0),
+                {name: v, "max_iterations": 2} if name != "max_iterations" else {name: v},
+            )
         for v in outside:
             with pytest.raises(ConfigError, match=name):
                 IcpParams.make(**{name: v})
@@ -114,6 +119,6 @@ def test_per_variant_defaults():
 
 def test_frozen_and_round_trip():
     p = IcpParams()
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError, match="frozen"):
         p.dmax = 3.0  # type: ignore[misc]
     assert IcpParams(**p.to_core()) == p

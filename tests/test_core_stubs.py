@@ -40,7 +40,9 @@ def _runtime_params(obj) -> list[tuple[str, str | None]]:
 def test_stub_names_match_the_extension():
     tree = _stub_tree()
     stub_names = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
-    stub_names |= {t.id for n in tree.body if isinstance(n, ast.AnnAssign) for t in [n.target] if isinstance(t, ast.Name)}
+    stub_names |= {
+        t.id for n in tree.body if isinstance(n, ast.AnnAssign) for t in [n.target] if isinstance(t, ast.Name)
+    }
     runtime = {n for n in dir(_core) if not n.startswith("_")} | {"__version__"}
     stub_public = {n for n in stub_names if not n.startswith("_") or n == "__version__"}
     assert stub_public == runtime
@@ -56,7 +58,9 @@ def _functions():
                 if isinstance(item, ast.FunctionDef):
                     is_prop = any(isinstance(d, ast.Name) and d.id == "property" for d in item.decorator_list)
                     if is_prop:
-                        assert isinstance(inspect.getattr_static(cls, item.name), type(inspect.getattr_static(cls, "pose")))
+                        assert isinstance(
+                            inspect.getattr_static(cls, item.name), type(inspect.getattr_static(cls, "pose"))
+                        )
                         continue
                     target = cls if item.name == "__init__" else getattr(cls, item.name)
                     yield f"{node.name}.{item.name}", item, target

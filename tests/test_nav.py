@@ -20,11 +20,54 @@ from navscope.trajectory import Trajectory, compose, read_tum, relative, wrap_an
 HAS_CORE = importlib.util.find_spec("navscope.matching") is not None
 needs_core = pytest.mark.skipif(not HAS_CORE, reason="the scan-matching core (navscope.matching) is not built yet")
 
-DIAG_CORE = ("pair, converged, reason, iterations, n_points, n_candidates, n_valid, valid_ratio, rejection_ratio, "
-             "residual, dmax, eig0, eig1, eig2, condition, weak_x, weak_y, weak_theta, cov_xx, cov_xy, cov_xt, "
-             "cov_yy, cov_yt, cov_tt, dx, dy, dtheta, guess_dx, guess_dy, guess_dtheta, time_us").split(", ")
-ITER_CORE = ("pair, iteration, n_candidates, n_valid, dmax, mean_dist, median_dist, step_dx, step_dy, step_dtheta, "
-             "x, y, theta").split(", ")
+DIAG_CORE = [
+    "pair",
+    "converged",
+    "reason",
+    "iterations",
+    "n_points",
+    "n_candidates",
+    "n_valid",
+    "valid_ratio",
+    "rejection_ratio",
+    "residual",
+    "dmax",
+    "eig0",
+    "eig1",
+    "eig2",
+    "condition",
+    "weak_x",
+    "weak_y",
+    "weak_theta",
+    "cov_xx",
+    "cov_xy",
+    "cov_xt",
+    "cov_yy",
+    "cov_yt",
+    "cov_tt",
+    "dx",
+    "dy",
+    "dtheta",
+    "guess_dx",
+    "guess_dy",
+    "guess_dtheta",
+    "time_us",
+]
+ITER_CORE = [
+    "pair",
+    "iteration",
+    "n_candidates",
+    "n_valid",
+    "dmax",
+    "mean_dist",
+    "median_dist",
+    "step_dx",
+    "step_dy",
+    "step_dtheta",
+    "x",
+    "y",
+    "theta",
+]
 
 
 @pytest.fixture(scope="module")
@@ -48,8 +91,20 @@ def test_pose_streams_anchored_and_run_json(room, tmp_path):
     run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder,ins")
     meta = json.loads((run / "run.json").read_text())
     assert meta["solutions"] == ["ground-truth", "encoder", "ins"]
-    for key in ("dataset", "dataset_format", "world_name", "seed", "has_ground_truth", "solutions", "config",
-                "versions", "timings", "laser_mount", "events", "t0"):
+    for key in (
+        "dataset",
+        "dataset_format",
+        "world_name",
+        "seed",
+        "has_ground_truth",
+        "solutions",
+        "config",
+        "versions",
+        "timings",
+        "laser_mount",
+        "events",
+        "t0",
+    ):
         assert key in meta, key
     assert meta["has_ground_truth"] is True
     assert meta["world_name"] == "synthetic-room" and meta["seed"] == 3
@@ -127,9 +182,12 @@ def test_import_tum_and_kitti(room, tmp_path):
     ext = Trajectory(truth.t[::5], relative(truth.poses[0], truth.poses[::5]))
     write_tum(ext, tmp_path / "ext.tum")
     write_kitti(ext, tmp_path / "ext.txt", tmp_path / "ext_times.txt")
-    run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder",
-                        imports=[f"csm={tmp_path / 'ext.tum'}",
-                                 f"carto={tmp_path / 'ext.txt'}:{tmp_path / 'ext_times.txt'}"])
+    run = run_solutions(
+        room,
+        tmp_path / "r",
+        solutions="ground-truth,encoder",
+        imports=[f"csm={tmp_path / 'ext.tum'}", f"carto={tmp_path / 'ext.txt'}:{tmp_path / 'ext_times.txt'}"],
+    )
     meta = json.loads((run / "run.json").read_text())
     assert meta["solutions"] == ["ground-truth", "encoder", "csm", "carto"]
     assert meta["solution_meta"]["carto"]["imported"]["kind"] == "kitti"
@@ -327,8 +385,9 @@ def test_full_run_directory(full_run, room):
         dd = d.to_pydict()
         np.testing.assert_allclose(dd["t"], room.scans.t[1:])
         np.testing.assert_allclose(dd["t_prev"], room.scans.t[:-1])
-        np.testing.assert_allclose(np.hypot(dd["weak_world_x"], dd["weak_world_y"]),
-                                   np.hypot(dd["weak_x"], dd["weak_y"]), atol=1e-9)
+        np.testing.assert_allclose(
+            np.hypot(dd["weak_world_x"], dd["weak_world_y"]), np.hypot(dd["weak_x"], dd["weak_y"]), atol=1e-9
+        )
         it = pq.read_table(full_run / "iterations" / f"{name}.parquet")
         for c in ITER_CORE + ["t"]:
             assert c in it.column_names, (name, c)
@@ -353,11 +412,13 @@ def test_vo_beats_drifting_encoder(full_run, room):
         d = pq.read_table(full_run / "diagnostics" / f"{name}.parquet").to_pydict()
         step = np.column_stack([d["dx"], d["dy"], d["dtheta"]])
         # the trajectory is the chain of the core's laser increments, converted to the body
-        body_from_steps = Trajectory.from_increments(tr.t, relative(compose(tr.poses[:-1], room.laser_mount),
-                                                                    compose(tr.poses[1:], room.laser_mount)))
+        body_from_steps = Trajectory.from_increments(
+            tr.t, relative(compose(tr.poses[:-1], room.laser_mount), compose(tr.poses[1:], room.laser_mount))
+        )
         np.testing.assert_allclose(body_from_steps.increments()[:, 2], step[:, 2], atol=1e-6)
-        np.testing.assert_allclose(relative(compose(tr.poses[:-1], room.laser_mount),
-                                            compose(tr.poses[1:], room.laser_mount)), step, atol=1e-6)
+        np.testing.assert_allclose(
+            relative(compose(tr.poses[:-1], room.laser_mount), compose(tr.poses[1:], room.laser_mount)), step, atol=1e-6
+        )
         e_step = step - step_true
         g = gt.interpolate(tr.t)
         pos = np.hypot(tr.poses[:, 0] - g[:, 0], tr.poses[:, 1] - g[:, 1])
@@ -416,19 +477,28 @@ def test_cli_run_writes_the_run_directory(room, tmp_path):
     save(room, tmp_path / "room.mcap")
     (tmp_path / "bad.yaml").write_text("vo:\n  not_a_parameter: 1\n")
     base = [sys.executable, "-m", "navscope.cli", "run", str(tmp_path / "room.mcap")]
-    out = subprocess.run(base + ["--out", str(tmp_path / "RUN"), "--solutions", "ground-truth,encoder"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        base + ["--out", str(tmp_path / "RUN"), "--solutions", "ground-truth,encoder"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith(str(tmp_path / "RUN"))
     meta = json.loads((tmp_path / "RUN" / "run.json").read_text())
     assert meta["dataset"] == str((tmp_path / "room.mcap").resolve()) and meta["dataset_format"] == "mcap"
     assert meta["solutions"] == ["ground-truth", "encoder"]
-    out = subprocess.run(base + ["--out", str(tmp_path / "RUN2"), "--config", str(tmp_path / "bad.yaml")],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        base + ["--out", str(tmp_path / "RUN2"), "--config", str(tmp_path / "bad.yaml")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     if HAS_CORE:
         assert out.returncode == 2 and "not_a_parameter" in out.stderr
-    out = subprocess.run(base + ["--out", str(tmp_path / "RUN3"), "--solutions", "nope"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        base + ["--out", str(tmp_path / "RUN3"), "--solutions", "nope"], capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 2 and "unknown solution 'nope'" in out.stderr
 
 

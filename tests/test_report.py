@@ -26,10 +26,37 @@ WALLS = [  # a corridor (x 0..20, y 0..2) opening into a room (x 20..30, y -4..8
 ]
 MOUNT = (0.2, 0.0, 0.0)
 DIAG_COLUMNS = [
-    "pair", "converged", "reason", "iterations", "n_points", "n_candidates", "n_valid", "valid_ratio",
-    "rejection_ratio", "residual", "dmax", "eig0", "eig1", "eig2", "condition", "weak_x", "weak_y", "weak_theta",
-    "cov_xx", "cov_xy", "cov_xt", "cov_yy", "cov_yt", "cov_tt", "dx", "dy", "dtheta", "guess_dx", "guess_dy",
-    "guess_dtheta", "time_us",
+    "pair",
+    "converged",
+    "reason",
+    "iterations",
+    "n_points",
+    "n_candidates",
+    "n_valid",
+    "valid_ratio",
+    "rejection_ratio",
+    "residual",
+    "dmax",
+    "eig0",
+    "eig1",
+    "eig2",
+    "condition",
+    "weak_x",
+    "weak_y",
+    "weak_theta",
+    "cov_xx",
+    "cov_xy",
+    "cov_xt",
+    "cov_yy",
+    "cov_yt",
+    "cov_tt",
+    "dx",
+    "dy",
+    "dtheta",
+    "guess_dx",
+    "guess_dy",
+    "guess_dtheta",
+    "time_us",
 ]
 VO = ["vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
 
@@ -47,9 +74,9 @@ def ray_cast(laser_poses: np.ndarray, angles: np.ndarray, rmax: float, rng) -> n
     segs = _segments()
     out = np.empty((laser_poses.shape[0], angles.size))
     for i0 in range(0, laser_poses.shape[0], 200):
-        lp = laser_poses[i0:i0 + 200]
+        lp = laser_poses[i0 : i0 + 200]
         a = lp[:, 2:3] + angles[None, :]
-        dx, dy = np.cos(a)[..., None], np.sin(a)[..., None]           # (n, B, 1)
+        dx, dy = np.cos(a)[..., None], np.sin(a)[..., None]  # (n, B, 1)
         ox, oy = lp[:, 0][:, None, None], lp[:, 1][:, None, None]
         sx, sy = segs[:, 0], segs[:, 1]
         ex, ey = segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]
@@ -59,7 +86,7 @@ def ray_cast(laser_poses: np.ndarray, angles: np.ndarray, rmax: float, rng) -> n
             u = ((sx - ox) * dy - (sy - oy) * dx) / den
         hit = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
         t = np.where(hit, t, np.inf).min(axis=2)
-        out[i0:i0 + 200] = t
+        out[i0 : i0 + 200] = t
     out = out + rng.normal(0.0, 0.003, out.shape)
     out[~np.isfinite(out) | (out >= rmax)] = rmax
     return np.round(out, 2)
@@ -81,8 +108,16 @@ def ground_truth_path(n: int, dt: float) -> np.ndarray:
     return poses
 
 
-def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = True, evaluated: bool = True,
-             singularities: bool = True, solutions: list[str] | None = None, seed: int = 0) -> Path:
+def make_run(
+    root: Path,
+    n_scans: int = 300,
+    beams: int = 181,
+    figures: bool = True,
+    evaluated: bool = True,
+    singularities: bool = True,
+    solutions: list[str] | None = None,
+    seed: int = 0,
+) -> Path:
     """Write a complete run directory (DESIGN 3.4) from a synthetic drive."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -99,9 +134,16 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
     angles = np.linspace(-np.pi / 2, np.pi / 2, beams)
     ranges = ray_cast(laser_gt, angles, 20.0, rng)
     # a dropout window of no returns
-    ranges[n_scans // 3: n_scans // 3 + 3] = 20.0
-    np.savez(run / "scans.npz", t=t, ranges=ranges.astype(np.float32), angle_min=angles[0],
-             angle_increment=angles[1] - angles[0], range_min=0.05, range_max=20.0)
+    ranges[n_scans // 3 : n_scans // 3 + 3] = 20.0
+    np.savez(
+        run / "scans.npz",
+        t=t,
+        ranges=ranges.astype(np.float32),
+        angle_min=angles[0],
+        angle_increment=angles[1] - angles[0],
+        range_min=0.05,
+        range_max=20.0,
+    )
 
     solutions = solutions or ["ground-truth", "encoder", *VO]
     k_hit = int(0.75 * n_scans)  # the wall contact: VO and encoder jump there
@@ -114,7 +156,7 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
             inc = inc_gt.copy()
             if name == "encoder":
                 inc[:, 2] += 0.0015  # heading drift
-                inc[k_hit:k_hit + 10, 0] += 0.03  # wheels turn against the wall
+                inc[k_hit : k_hit + 10, 0] += 0.03  # wheels turn against the wall
             else:
                 inc += rng.normal(0, [0.002, 0.002, 0.0008], inc.shape)
                 inc[k_hit, 1] += 0.15 + 0.05 * j
@@ -158,34 +200,84 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
         cols["weak_world_x"] = np.cos(gt[1:, 2])
         cols["weak_world_y"] = np.sin(gt[1:, 2])
         pq.write_table(pa.table(cols), run / "diagnostics" / f"{name}.parquet")
-        its = {c: [] for c in ("pair", "iteration", "n_candidates", "n_valid", "dmax", "mean_dist", "median_dist",
-                                 "step_dx", "step_dy", "step_dtheta", "x", "y", "theta", "t")}
+        its = {
+            c: []
+            for c in (
+                "pair",
+                "iteration",
+                "n_candidates",
+                "n_valid",
+                "dmax",
+                "mean_dist",
+                "median_dist",
+                "step_dx",
+                "step_dy",
+                "step_dtheta",
+                "x",
+                "y",
+                "theta",
+                "t",
+            )
+        }
         for p in range(m):
             n_it = int(cols["iterations"][p])
             for i in range(n_it):
                 f = (i + 1) / n_it
                 pose = guess[p] + f * (est[p] - guess[p])
-                its["pair"].append(p); its["iteration"].append(i); its["n_candidates"].append(beams - 5)
-                its["n_valid"].append(int(cols["n_valid"][p]) - (n_it - i)); its["dmax"].append(0.5 - 0.2 * f)
-                its["mean_dist"].append(0.05 * (1 - f) + 0.01); its["median_dist"].append(0.04 * (1 - f) + 0.01)
-                its["step_dx"].append((est[p, 0] - guess[p, 0]) / n_it); its["step_dy"].append((est[p, 1] - guess[p, 1]) / n_it)
+                its["pair"].append(p)
+                its["iteration"].append(i)
+                its["n_candidates"].append(beams - 5)
+                its["n_valid"].append(int(cols["n_valid"][p]) - (n_it - i))
+                its["dmax"].append(0.5 - 0.2 * f)
+                its["mean_dist"].append(0.05 * (1 - f) + 0.01)
+                its["median_dist"].append(0.04 * (1 - f) + 0.01)
+                its["step_dx"].append((est[p, 0] - guess[p, 0]) / n_it)
+                its["step_dy"].append((est[p, 1] - guess[p, 1]) / n_it)
                 its["step_dtheta"].append((est[p, 2] - guess[p, 2]) / n_it)
-                its["x"].append(pose[0]); its["y"].append(pose[1]); its["theta"].append(pose[2]); its["t"].append(t[p + 1])
+                its["x"].append(pose[0])
+                its["y"].append(pose[1])
+                its["theta"].append(pose[2])
+                its["t"].append(t[p + 1])
         pq.write_table(pa.table(its), run / "iterations" / f"{name}.parquet")
 
     events = [
-        {"kind": "contact", "t_start": float(t[k_hit]), "t_end": float(t[k_hit + 10]), "pose": [float(v) for v in gt[k_hit]],
-         "magnitude": 35.0, "detail": {"with": "wall"}},
-        {"kind": "laser_fault", "t_start": float(t[n_scans // 3]), "t_end": float(t[n_scans // 3 + 3]),
-         "pose": [float(v) for v in gt[n_scans // 3]], "magnitude": 1.0, "detail": {"fault": "dropout"}},
+        {
+            "kind": "contact",
+            "t_start": float(t[k_hit]),
+            "t_end": float(t[k_hit + 10]),
+            "pose": [float(v) for v in gt[k_hit]],
+            "magnitude": 35.0,
+            "detail": {"with": "wall"},
+        },
+        {
+            "kind": "laser_fault",
+            "t_start": float(t[n_scans // 3]),
+            "t_end": float(t[n_scans // 3 + 3]),
+            "pose": [float(v) for v in gt[n_scans // 3]],
+            "magnitude": 1.0,
+            "detail": {"fault": "dropout"},
+        },
     ]
-    (run / "run.json").write_text(json.dumps({
-        "dataset": str((run / "dataset.mcap").resolve()), "dataset_format": "mcap", "world_name": "fixture-corridor",
-        "seed": seed, "has_ground_truth": "ground-truth" in solutions, "solutions": solutions, "config": {"guess": "encoder"},
-        "versions": {"navscope": "0.1.0", "python": "3"}, "timings": {s: 0.1 for s in solutions},
-        "laser_mount": list(MOUNT), "events": events, "t0": float(t[0]),
-        "world": yaml.safe_dump({"name": "fixture-corridor", "walls": WALLS}),
-    }, indent=1))
+    (run / "run.json").write_text(
+        json.dumps(
+            {
+                "dataset": str((run / "dataset.mcap").resolve()),
+                "dataset_format": "mcap",
+                "world_name": "fixture-corridor",
+                "seed": seed,
+                "has_ground_truth": "ground-truth" in solutions,
+                "solutions": solutions,
+                "config": {"guess": "encoder"},
+                "versions": {"navscope": "0.1.0", "python": "3"},
+                "timings": dict.fromkeys(solutions, 0.1),
+                "laser_mount": list(MOUNT),
+                "events": events,
+                "t0": float(t[0]),
+                "world": yaml.safe_dump({"name": "fixture-corridor", "walls": WALLS}),
+            },
+            indent=1,
+        )
+    )
 
     if evaluated:
         ev = {"reference": "ground-truth", "align": "se2", "solutions": {}}
@@ -195,39 +287,97 @@ def make_run(root: Path, n_scans: int = 300, beams: int = 181, figures: bool = T
             rel_pose = relative(gt, trajs[name].poses)
             c, s = np.cos(gt[:, 2]), np.sin(gt[:, 2])
             ex, ey = trajs[name].poses[:, 0] - gt[:, 0], trajs[name].poses[:, 1] - gt[:, 1]
-            err = {"t": t, "err_long": c * ex + s * ey, "err_lat": -s * ex + c * ey, "err_x": ex, "err_y": ey,
-                   "err_pos": np.hypot(ex, ey), "err_heading": wrap_angle(rel_pose[:, 2])}
+            err = {
+                "t": t,
+                "err_long": c * ex + s * ey,
+                "err_lat": -s * ex + c * ey,
+                "err_x": ex,
+                "err_y": ey,
+                "err_pos": np.hypot(ex, ey),
+                "err_heading": wrap_angle(rel_pose[:, 2]),
+            }
             pq.write_table(pa.table(err), run / "errors" / f"{name}.parquet")
             e = err["err_pos"]
-            stats = {"rmse": float(np.sqrt(np.mean(e ** 2))), "mean": float(e.mean()), "median": float(np.median(e)),
-                     "std": float(e.std()), "min": float(e.min()), "max": float(e.max())}
-            rpe = {"delta": 1.0, "unit": "frames", "n": n_scans - 1,
-                   "trans": {"rmse": stats["rmse"] / 10, "mean": stats["mean"] / 10},
-                   "rot_deg": {"rmse": 0.01 * (1 + len(name)), "mean": 0.005 * (1 + len(name))}}
-            ev["solutions"][name] = {"ate": stats, "rpe": {"frames": rpe},
-                                     "kitti": {"t_err_pct": 1.5 + j, "r_err_deg_per_m": 0.02, "n_segments": 10},
-                                     "relations": {}, "completeness": 1.0, "errors": f"errors/{name}.parquet"}
+            stats = {
+                "rmse": float(np.sqrt(np.mean(e**2))),
+                "mean": float(e.mean()),
+                "median": float(np.median(e)),
+                "std": float(e.std()),
+                "min": float(e.min()),
+                "max": float(e.max()),
+            }
+            rpe = {
+                "delta": 1.0,
+                "unit": "frames",
+                "n": n_scans - 1,
+                "trans": {"rmse": stats["rmse"] / 10, "mean": stats["mean"] / 10},
+                "rot_deg": {"rmse": 0.01 * (1 + len(name)), "mean": 0.005 * (1 + len(name))},
+            }
+            ev["solutions"][name] = {
+                "ate": stats,
+                "rpe": {"frames": rpe},
+                "kitti": {"t_err_pct": 1.5 + j, "r_err_deg_per_m": 0.02, "n_segments": 10},
+                "relations": {},
+                "completeness": 1.0,
+                "errors": f"errors/{name}.parquet",
+            }
         (run / "evaluation.json").write_text(json.dumps(ev, indent=1))
 
     if singularities:
         sing = []
         vo_names = [s for s in solutions if s.startswith("vo-")]
         for j, name in enumerate(vo_names[:3]):
-            sing.append({"id": f"{name}-1", "solution": name, "t_start": float(t[k_hit - 1]), "t_end": float(t[k_hit + 2]),
-                         "t_peak": float(t[k_hit]), "pose": [float(v) for v in gt[k_hit]], "severity": 3.0 + j,
-                         "level": "high", "indicators": ["error_spike", "low_valid_ratio"], "cause": "wall-contact",
-                         "detectors": ["ground-truth", "meta-data"], "details": {}})
+            sing.append(
+                {
+                    "id": f"{name}-1",
+                    "solution": name,
+                    "t_start": float(t[k_hit - 1]),
+                    "t_end": float(t[k_hit + 2]),
+                    "t_peak": float(t[k_hit]),
+                    "pose": [float(v) for v in gt[k_hit]],
+                    "severity": 3.0 + j,
+                    "level": "high",
+                    "indicators": ["error_spike", "low_valid_ratio"],
+                    "cause": "wall-contact",
+                    "detectors": ["ground-truth", "meta-data"],
+                    "details": {},
+                }
+            )
         if vo_names:
             k_c = n_scans // 5
-            sing.append({"id": "corr-1", "solution": vo_names[-1], "t_start": float(t[k_c]), "t_end": float(t[k_c + 20]),
-                         "t_peak": float(t[k_c + 8]), "pose": [float(v) for v in gt[k_c]], "severity": 1.2, "level": "medium",
-                         "indicators": ["condition"], "cause": "degenerate-geometry", "detectors": ["meta-data"],
-                         "details": {"axis": "x", "direction_world": [1.0, 0.0]}})
+            sing.append(
+                {
+                    "id": "corr-1",
+                    "solution": vo_names[-1],
+                    "t_start": float(t[k_c]),
+                    "t_end": float(t[k_c + 20]),
+                    "t_peak": float(t[k_c + 8]),
+                    "pose": [float(v) for v in gt[k_c]],
+                    "severity": 1.2,
+                    "level": "medium",
+                    "indicators": ["condition"],
+                    "cause": "degenerate-geometry",
+                    "detectors": ["meta-data"],
+                    "details": {"axis": "x", "direction_world": [1.0, 0.0]},
+                }
+            )
         if "encoder" in solutions:
-            sing.append({"id": "enc-1", "solution": "encoder", "t_start": float(t[k_hit]), "t_end": float(t[k_hit + 10]),
-                         "t_peak": float(t[k_hit + 5]), "pose": [float(v) for v in gt[k_hit]], "severity": 0.7,
-                         "level": "low", "indicators": ["error_step"], "cause": "wall-contact", "detectors": ["ground-truth"],
-                         "details": {}})
+            sing.append(
+                {
+                    "id": "enc-1",
+                    "solution": "encoder",
+                    "t_start": float(t[k_hit]),
+                    "t_end": float(t[k_hit + 10]),
+                    "t_peak": float(t[k_hit + 5]),
+                    "pose": [float(v) for v in gt[k_hit]],
+                    "severity": 0.7,
+                    "level": "low",
+                    "indicators": ["error_step"],
+                    "cause": "wall-contact",
+                    "detectors": ["ground-truth"],
+                    "details": {},
+                }
+            )
         (run / "singularities.json").write_text(json.dumps({"events": sing, "score": None}, indent=1))
 
     if figures:
@@ -270,8 +420,16 @@ def test_report_is_self_contained_and_complete(small_run):
     sections = re.findall(r'<section id="section-([a-z]+)"', html)
     # the answer first; then metrics, maps, errors, timeline, testbed events
     assert sections == ["summary", "incidents", "metrics", "maps", "errors", "timeline", "events", "dataset", "figures"]
-    for elem in ("summary-table", "summary-map", "timeline-slider", "timeline-play", "timeline-map", "timeline-series",
-                 "incident-table", "drilldown"):
+    for elem in (
+        "summary-table",
+        "summary-map",
+        "timeline-slider",
+        "timeline-play",
+        "timeline-map",
+        "timeline-series",
+        "incident-table",
+        "drilldown",
+    ):
         assert f'id="{elem}"' in html
     data = _embedded_data(html)
     assert data["solutions"] == ["ground-truth", "encoder", *VO]
@@ -284,8 +442,10 @@ def test_report_is_self_contained_and_complete(small_run):
     m = data["metrics"]["headline"]
     keys = [c["key"] for c in m["columns"]]
     assert keys == ["ate.rmse", "kitti.t_err_pct", "kitti.r_err_deg_per_m", "completeness"]
-    assert all(("(m)" in c["label"]) or ("(°" in c["label"]) or ("(%)" in c["label"]) or c["key"] == "completeness"
-               for c in m["columns"])
+    assert all(
+        ("(m)" in c["label"]) or ("(°" in c["label"]) or ("(%)" in c["label"]) or c["key"] == "completeness"
+        for c in m["columns"]
+    )
     assert [r["solution"] for r in m["rows"]] == ["encoder", *VO]
     ev = json.loads((small_run / "evaluation.json").read_text())
     assert m["rows"][0]["values"][0] == pytest.approx(ev["solutions"]["encoder"]["ate"]["rmse"])
@@ -382,7 +542,9 @@ def test_incidents_have_drilldowns_for_every_variant(small_run):
     import pyarrow.parquet as pq
 
     dg = pq.read_table(small_run / "diagnostics" / "vo-nn-at.parquet").to_pydict()
-    np.testing.assert_allclose(d["guess"], [dg["guess_dx"][k_hit - 1], dg["guess_dy"][k_hit - 1], dg["guess_dtheta"][k_hit - 1]])
+    np.testing.assert_allclose(
+        d["guess"], [dg["guess_dx"][k_hit - 1], dg["guess_dy"][k_hit - 1], dg["guess_dtheta"][k_hit - 1]]
+    )
 
 
 def test_correspondences_match_the_pose():
@@ -503,8 +665,13 @@ def test_figures_over_the_budget_are_linked_not_embedded(small_run, monkeypatch)
 
     monkeypatch.setattr(report_build, "MAX_FIGURE_BYTES", 10)
     figs = report_build.collect_report_data(small_run)["figures"]
-    assert figs == [{"name": "trajectories", "file": "figures/trajectories.png",
-                     "bytes": (small_run / "figures" / "trajectories.png").stat().st_size}]
+    assert figs == [
+        {
+            "name": "trajectories",
+            "file": "figures/trajectories.png",
+            "bytes": (small_run / "figures" / "trajectories.png").stat().st_size,
+        }
+    ]
     (small_run / "figures" / "broken.png").write_bytes(b"not a png")
     try:
         with pytest.raises(InputError, match="broken.png: not a PNG"):

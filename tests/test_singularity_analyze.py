@@ -22,14 +22,21 @@ def room():
 
 
 def test_tables_figures_and_convergence(room, tmp_path):
-    out = analyze(room, at=[6.0, 13.9], variants="vo-interp-at,nn-at,nn-dist,interp-dist", out=tmp_path / "a", guess="zero",
-                  params={"dmax": 0.05})
+    out = analyze(
+        room,
+        at=[6.0, 13.9],
+        variants="vo-interp-at,nn-at,nn-dist,interp-dist",
+        out=tmp_path / "a",
+        guess="zero",
+        params={"dmax": 0.05},
+    )
     s = json.loads((out / "summary.json").read_text())
     assert len(s["pairs"]) == 2 and s["variants"] == ["interp-at", "nn-at", "nn-dist", "interp-dist"]
     for p in s["pairs"]:
         d = out / f"pair-{p['t']:.2f}"
         assert (d / "correspondences.png").stat().st_size > 5000 and (d / "convergence.png").stat().st_size > 5000
-        rows = list(csv.DictReader(open(d / "iterations.csv")))
+        with open(d / "iterations.csv", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
         assert {r["variant"] for r in rows} == set(s["variants"])
         for v, r in p["variants"].items():
             mine = [x for x in rows if x["variant"] == v]
@@ -53,7 +60,9 @@ def test_run_directory_at_its_singularities(tmp_path):
     out = analyze(run, at=None, variants=["interp-at", "plicp-at"])
     assert out == run / "analysis"
     s = json.loads((out / "summary.json").read_text())
-    assert [p["at"] for p in s["pairs"]] == sorted({round(e["t_peak"], 6) for e in res["events"] if e["solution"].startswith("vo-")})
+    assert [p["at"] for p in s["pairs"]] == sorted(
+        {round(e["t_peak"], 6) for e in res["events"] if e["solution"].startswith("vo-")}
+    )
 
 
 def test_bad_times_and_inputs(room, tmp_path):
@@ -69,8 +78,27 @@ def test_cli_analyze(tmp_path):
     from navscope.sim import simulate_to_file
 
     p = simulate_to_file("box-room", seed=0, out=tmp_path / "room.mcap", duration=8.0, rate_laser=10.0, progress=False)
-    r = subprocess.run([sys.executable, "-m", "navscope.cli", "analyze", str(p), "--at", "4.0", "--variants", "interp-at,interp-dist",
-                        "--guess", "zero", "--dmax", "0.05", "--out", str(tmp_path / "an")], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "navscope.cli",
+            "analyze",
+            str(p),
+            "--at",
+            "4.0",
+            "--variants",
+            "interp-at,interp-dist",
+            "--guess",
+            "zero",
+            "--dmax",
+            "0.05",
+            "--out",
+            str(tmp_path / "an"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "an" / "summary.json").read_text())
     assert s["guess"] == "zero" and len(s["pairs"]) == 1

@@ -22,6 +22,7 @@ from navscope.errors import ConfigError
 
 __all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS", "GUESS_POLICIES"]
 
+
 def _spec(name: str) -> dict[str, Any]:
     for spec in _core.PARAMETERS:
         if spec["name"] == name:
@@ -81,16 +82,14 @@ class IcpParams(BaseModel):
     inlier_radius: float = _field("inlier_radius")
 
     @classmethod
-    def for_variant(cls, variant: str, **overrides: Any) -> "IcpParams":
+    def for_variant(cls, variant: str, **overrides: Any) -> IcpParams:
         """The defaults of ``variant`` with ``overrides``; ConfigError naming a bad parameter."""
         if variant not in VARIANT_DEFAULTS:
-            raise ConfigError(
-                f"variant: unknown {variant!r} (expected one of {', '.join(VARIANT_DEFAULTS)})"
-            )
+            raise ConfigError(f"variant: unknown {variant!r} (expected one of {', '.join(VARIANT_DEFAULTS)})")
         return cls.make(**{**VARIANT_DEFAULTS[variant], **overrides})
 
     @classmethod
-    def make(cls, **values: Any) -> "IcpParams":
+    def make(cls, **values: Any) -> IcpParams:
         """Validate ``values``; a bad one raises ConfigError with the parameter's name and bounds."""
         try:
             return cls(**values)

@@ -38,6 +38,7 @@ a per-point cache that proves by the triangle inequality when the previous answe
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -77,6 +78,7 @@ REASONS: tuple[str, ...] = tuple(_core.REASONS)
 HYPOTHESES: tuple[str, ...] = tuple(_core.HYPOTHESES)
 DIAGNOSTIC_COLUMNS: tuple[str, ...] = tuple(_core.DIAGNOSTIC_COLUMNS)
 ITERATION_COLUMNS: tuple[str, ...] = tuple(_core.ITERATION_COLUMNS)
+
 
 class Trace(Mapping[str, np.ndarray]):
     """Per-iteration columns of one match, as numpy arrays (``trace["n_valid"]``, ...)."""
@@ -141,13 +143,33 @@ class MatchResult:
         return self.inliers / self.n_points if self.n_points else 0.0
 
     @classmethod
-    def _from_core(cls, d: dict[str, Any], variant: str) -> "MatchResult":
+    def _from_core(cls, d: dict[str, Any], variant: str) -> MatchResult:
         # the core's dict holds Python floats, ints, bools, strings, tuples and numpy arrays already
         return cls(
-            d["pose"], d["converged"], d["reason"], d["iterations"], d["n_points"], d["n_candidates"],
-            d["n_valid"], d["residual"], d["dmax"], d["eigenvalues"], d["eigenvectors"], d["condition"],
-            d["weak_direction"], d["covariance"], d["hessian"], d["char_len"], d["guess"], d["time_us"], variant,
-            Trace(d["trace"]), d["inliers"], d["hypothesis"], d["hypotheses"], (d["spread_t"], d["spread_theta"]),
+            d["pose"],
+            d["converged"],
+            d["reason"],
+            d["iterations"],
+            d["n_points"],
+            d["n_candidates"],
+            d["n_valid"],
+            d["residual"],
+            d["dmax"],
+            d["eigenvalues"],
+            d["eigenvectors"],
+            d["condition"],
+            d["weak_direction"],
+            d["covariance"],
+            d["hessian"],
+            d["char_len"],
+            d["guess"],
+            d["time_us"],
+            variant,
+            Trace(d["trace"]),
+            d["inliers"],
+            d["hypothesis"],
+            d["hypotheses"],
+            (d["spread_t"], d["spread_theta"]),
         )
 
 
@@ -203,10 +225,8 @@ def _params(variant: str, params: dict[str, Any]) -> IcpParams:
         return hit
     p = IcpParams.make(**params) if variant in EXTRA_VARIANTS else IcpParams.for_variant(variant, **params)
     if len(_PARAMS_CACHE) < 256:
-        try:
+        with contextlib.suppress(TypeError):
             _PARAMS_CACHE[key] = p
-        except TypeError:
-            pass
     return p
 
 
@@ -364,7 +384,7 @@ class ScanMatcher:
         self._m = _call(_core.StreamMatcher, variant, _core_params(self.params))
 
     @classmethod
-    def from_scans(cls, scans: Scans, variant: str = "nn-at", **params: Any) -> "ScanMatcher":
+    def from_scans(cls, scans: Scans, variant: str = "nn-at", **params: Any) -> ScanMatcher:
         return cls(variant, (scans.angle_min, scans.angle_increment, scans.range_min, scans.range_max), **params)
 
     def push(self, scan: Any, guess: Sequence[float] | None = None) -> MatchResult | None:
@@ -383,7 +403,8 @@ class ScanMatcher:
     @property
     def pose(self) -> tuple[float, float, float]:
         """Pose of the latest scan in the frame of the first."""
-        return tuple(self._m.pose)  # type: ignore[return-value]
+        x, y, theta = self._m.pose
+        return (float(x), float(y), float(theta))
 
     @property
     def count(self) -> int:
@@ -410,6 +431,8 @@ def zhang_threshold(
     return None if out is None else ZhangUpdate(*out)
 
 
-def nearest(model_xy: Any, queries_xy: Any, method: str = "angular", repeats: int = 1) -> tuple[np.ndarray, np.ndarray, float]:
+def nearest(
+    model_xy: Any, queries_xy: Any, method: str = "angular", repeats: int = 1
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Nearest model row for each query with one search method: (row index, distance, ns per query)."""
     return _call(_core.nearest, _xy(model_xy, "model_xy"), _xy(queries_xy, "queries_xy"), method, int(repeats))

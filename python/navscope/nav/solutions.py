@@ -15,9 +15,10 @@ factory function or an instance) or registered in-process with :func:`register_s
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -76,7 +77,7 @@ class SolutionOutput:
     meta: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def coerce(cls, value: Any, name: str) -> "SolutionOutput":
+    def coerce(cls, value: Any, name: str) -> SolutionOutput:
         if isinstance(value, SolutionOutput):
             return value
         if isinstance(value, Trajectory):
@@ -136,8 +137,9 @@ class PoseStreamSolution:
 
     def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
         s: PoseStream = getattr(dataset, self.stream)
-        return SolutionOutput(Trajectory(s.t.copy(), s.poses.copy(), name=self.name),
-                              meta={"stream": self.stream, "frame_id": s.frame_id})
+        return SolutionOutput(
+            Trajectory(s.t.copy(), s.poses.copy(), name=self.name), meta={"stream": self.stream, "frame_id": s.frame_id}
+        )
 
 
 class GroundTruthSolution(PoseStreamSolution):
@@ -196,13 +198,15 @@ class VoSolution:
 
     def encoder_guesses(self, dataset: Dataset) -> np.ndarray:
         scans = dataset.scans
+        assert scans is not None and dataset.odom is not None  # applies() and run() checked them
         mount = np.asarray(dataset.laser_mount, dtype=float)
         odo = poses_at(dataset.odom.t, dataset.odom.poses, scans.t)
         return _mount_conj(mount, relative(odo[:-1], odo[1:]))
 
     def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
-
         scans = dataset.scans
+        if scans is None:
+            raise InputError(f"{self.name}: {self.why_not(dataset)}")
         params = dict(config.get("params", {}))
         guess = config.get("guess", "robust")
         progress: Callable[[int], None] | None = config.get("progress")
@@ -236,18 +240,31 @@ class VoSolution:
             iters["t"] = np.zeros(0)
         from navscope.config import IcpParams
 
-        effective = IcpParams.for_variant(self.variant, **params).model_dump() if self.variant in _CORE_DEFAULTS() \
+        effective = (
+            IcpParams.for_variant(self.variant, **params).model_dump()
+            if self.variant in _CORE_DEFAULTS()
             else IcpParams.make(**params).model_dump()
-        reasons = {str(k): int(v) for k, v in zip(*np.unique(np.asarray(diag["reason"], dtype=str),
-                                                             return_counts=True))}
-        hyp = {str(k): int(v) for k, v in zip(*np.unique(np.asarray(diag["hypothesis"], dtype=str),
-                                                         return_counts=True))}
-        meta = {"variant": self.variant, "guess": used, "params": effective, "overrides": params,
-                "interlace": interlace, "reasons": reasons,
-                "max_iterations_pairs": reasons.get("max_iterations", 0),
-                "failed_pairs": int(np.sum(~np.asarray(diag["converged"], dtype=bool))),
-                "hypotheses": {"winners": hyp,
-                               "pairs_matched_more_than_once": int(np.sum(np.asarray(diag["hypotheses"]) > 1))}}
+        )
+        reasons = {
+            str(k): int(v) for k, v in zip(*np.unique(np.asarray(diag["reason"], dtype=str), return_counts=True))
+        }
+        hyp = {
+            str(k): int(v) for k, v in zip(*np.unique(np.asarray(diag["hypothesis"], dtype=str), return_counts=True))
+        }
+        meta = {
+            "variant": self.variant,
+            "guess": used,
+            "params": effective,
+            "overrides": params,
+            "interlace": interlace,
+            "reasons": reasons,
+            "max_iterations_pairs": reasons.get("max_iterations", 0),
+            "failed_pairs": int(np.sum(~np.asarray(diag["converged"], dtype=bool))),
+            "hypotheses": {
+                "winners": hyp,
+                "pairs_matched_more_than_once": int(np.sum(np.asarray(diag["hypotheses"]) > 1)),
+            },
+        }
         return SolutionOutput(traj, diag, iters, meta=meta)
 
     def _chunked(self, scans, guesses, params, progress, chunk: int = 400):
@@ -263,14 +280,25 @@ class VoSolution:
         previous = None
         for a in range(0, n - 1, chunk):
             b = min(a + chunk, n - 1)  # pairs a .. b-1, scans a .. b
-            block = Scans(scans.t[a:b + 1], scans.ranges[a:b + 1], scans.angle_min, scans.angle_increment,
-                          scans.range_min, scans.range_max)
-            res = navscope.odometry(block, variant=self.variant, guesses=None if guesses is None else guesses[a:b],
-                                    previous=previous, **params)
+            block = Scans(
+                scans.t[a : b + 1],
+                scans.ranges[a : b + 1],
+                scans.angle_min,
+                scans.angle_increment,
+                scans.range_min,
+                scans.range_max,
+            )
+            res = navscope.odometry(
+                block,
+                variant=self.variant,
+                guesses=None if guesses is None else guesses[a:b],
+                previous=previous,
+                **params,
+            )
             if len(res.relative):
                 previous = tuple(float(v) for v in res.relative[-1])
             p = np.asarray(res.poses, dtype=float)
-            laser[a:b + 1] = compose(laser[a], p)
+            laser[a : b + 1] = compose(laser[a], p)
             for key, v in res.diagnostics.items():
                 v = np.asarray(v)
                 diag_parts.setdefault(key, []).append(v + a if key == "pair" else v)
@@ -344,8 +372,10 @@ def _entry_point_solutions() -> dict[str, Any]:
         try:
             obj = ep.load()
         except Exception as exc:
-            raise NavscopeError(f"plug-in {origin} (entry point group {ENTRY_POINT_GROUP}): "
-                                f"cannot be loaded: {type(exc).__name__}: {exc}") from exc
+            raise NavscopeError(
+                f"plug-in {origin} (entry point group {ENTRY_POINT_GROUP}): "
+                f"cannot be loaded: {type(exc).__name__}: {exc}"
+            ) from exc
         inst = _instantiate(obj, origin)
         if inst.name in builtin_solutions():
             raise NavscopeError(f"plug-in {origin}: name {inst.name!r} is a built-in solution's")

@@ -15,25 +15,26 @@ import html
 import json
 import math
 import shlex
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from navscope.errors import InputError
-from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
-from navscope.rundir import read_table
 from navscope.report.incidents import incidents_of, why, worst_incident
+from navscope.rundir import read_table
+from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
 # --------------------------------------------------------------------------------------------- constants
-MAX_ERROR_SAMPLES = 2000        # per error series on the page (a plot is ~1000 px wide)
-MAX_DRILLS = 200                # scan pairs with a drill-down (the most severe singularities first)
-MAX_FIGURE_BYTES = 8_000_000    # total PNG bytes embedded; further figures are listed, not embedded
-SERIES_COLUMNS = (              # meta-data lanes of the timeline: (column, label, log scale)
+MAX_ERROR_SAMPLES = 2000  # per error series on the page (a plot is ~1000 px wide)
+MAX_DRILLS = 200  # scan pairs with a drill-down (the most severe singularities first)
+MAX_FIGURE_BYTES = 8_000_000  # total PNG bytes embedded; further figures are listed, not embedded
+SERIES_COLUMNS = (  # meta-data lanes of the timeline: (column, label, log scale)
     ("n_valid", "valid correspondences", False),
     ("valid_ratio", "valid ratio", False),
     ("residual", "residual (m)", False),
@@ -70,14 +71,17 @@ def _read_json(path: Path, required: bool = False) -> Any:
         raise InputError(f"{path}: not valid JSON ({exc})") from None
 
 
-def _read_parquet(path: Path, required: tuple[str, ...] = (), needed_by: str | None = None,
-                  numeric: tuple[str, ...] = ()) -> dict[str, np.ndarray] | None:
+def _read_parquet(
+    path: Path, required: tuple[str, ...] = (), needed_by: str | None = None, numeric: tuple[str, ...] = ()
+) -> dict[str, np.ndarray] | None:
     """A parquet file's columns (:func:`navscope.rundir.read_table`); None when it is absent, unless
     ``needed_by`` says who lists it (then an InputError)."""
     if not path.exists():
         if needed_by is not None:
-            raise InputError(f"{path}: missing, but {needed_by} lists it; write the run again "
-                             "(`navscope run`, then `navscope evaluate`)")
+            raise InputError(
+                f"{path}: missing, but {needed_by} lists it; write the run again "
+                "(`navscope run`, then `navscope evaluate`)"
+            )
         return None
     return read_table(path, required=required, numeric=numeric)
 
@@ -112,14 +116,14 @@ def _world_walls(world_text: str | None, world_name: str | None) -> list[list[fl
     world: Any = None
     if isinstance(world_text, str) and world_text.strip():
         try:
-            import yaml  # noqa: PLC0415
+            import yaml
 
             world = yaml.safe_load(world_text)
         except Exception:
             world = None
     if not isinstance(world, dict) and world_name:
         try:
-            from navscope.sim import load_world  # noqa: PLC0415
+            from navscope.sim import load_world
 
             world = load_world(world_name)
         except Exception:
@@ -135,7 +139,9 @@ def _world_walls(world_text: str | None, world_name: str | None) -> list[list[fl
                 pts = pts.get("points") or pts.get("polyline") or []
             pts = np.asarray(pts, dtype=float).reshape(-1, 2)
             for a, b in zip(pts[:-1], pts[1:]):
-                segs.append([round(float(a[0]), 3), round(float(a[1]), 3), round(float(b[0]), 3), round(float(b[1]), 3)])
+                segs.append(
+                    [round(float(a[0]), 3), round(float(a[1]), 3), round(float(b[0]), 3), round(float(b[1]), 3)]
+                )
     except (TypeError, ValueError):
         return None
     return segs or None
@@ -159,9 +165,31 @@ HEADLINE_METRICS = (
     ("completeness", "completeness"),
 )
 # counts and settings, not results: left out of the tables
-_NOT_RESULTS = {"delta", "n", "n_samples", "n_associated", "n_segments", "n_relations", "step", "step_seconds",
-                "all_pairs", "unit", "length", "lengths", "path_length", "errors", "transform", "mode", "matched",
-                "tolerance", "local_span", "match", "matched_fraction", "rotation_deg", "rotation_limit_deg"}
+_NOT_RESULTS = {
+    "delta",
+    "n",
+    "n_samples",
+    "n_associated",
+    "n_segments",
+    "n_relations",
+    "step",
+    "step_seconds",
+    "all_pairs",
+    "unit",
+    "length",
+    "lengths",
+    "path_length",
+    "errors",
+    "transform",
+    "mode",
+    "matched",
+    "tolerance",
+    "local_span",
+    "match",
+    "matched_fraction",
+    "rotation_deg",
+    "rotation_limit_deg",
+}
 _NOT_RESULT_GROUPS = {"alignment", "per_length"}
 
 
@@ -196,8 +224,13 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
         walk("", per[s])
     group_order = ["ate", "ate_heading_deg", "final_error", "max_error", "rpe", "kitti", "relations"]
     first = {p: i for i, p in enumerate(paths)}
-    paths = sorted(paths, key=lambda p: (group_order.index(p.split(".")[0]) if p.split(".")[0] in group_order
-                                         else len(group_order), first[p]))
+    paths = sorted(
+        paths,
+        key=lambda p: (
+            group_order.index(p.split(".")[0]) if p.split(".")[0] in group_order else len(group_order),
+            first[p],
+        ),
+    )
     headline = [(p, lab) for p, lab in HEADLINE_METRICS if any(_leaf(per[s], p) is not None for s in order)]
     if len(headline) < 3:  # an evaluation of another layout: its first columns
         headline = [(p, p) for p in paths[:10]]
@@ -212,9 +245,11 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
     for s in order:
         al: dict[str, Any] = per[s]["alignment"] if isinstance(per[s].get("alignment"), dict) else {}
         if al.get("exceeds_limit"):
-            notes.append(f"{s}: the {al.get('mode', '')} alignment rotates the path by "
-                         f"{_sig(al.get('rotation_deg'))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
-                         "path's shape is lost, so its ATE and heading ATE measure a best fit of a wrong shape")
+            notes.append(
+                f"{s}: the {al.get('mode', '')} alignment rotates the path by "
+                f"{_sig(al.get('rotation_deg'))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
+                "path's shape is lost, so its ATE and heading ATE measure a best fit of a wrong shape"
+            )
     return {
         "reference": evaluation.get("reference"),
         "align": evaluation.get("align"),
@@ -260,7 +295,7 @@ def _poses_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def _relative_time_fix(times: list[float], t0: float, t_end: float) -> float:
+def _relative_time_fix(times: list[float | None], t0: float, t_end: float) -> float:
     """Offset to subtract from event/singularity times: t0, unless they are clearly already relative."""
     ts = [v for v in times if v is not None and math.isfinite(v)]
     if not ts or t0 == 0.0:
@@ -290,8 +325,14 @@ def _relations_coverage(evaluation: dict | None) -> dict[str, Any] | None:
         return None
     lowest = min(per, key=lambda n: per[n][0] / per[n][1])
     matched, n = per[lowest]
-    return {"matched": matched, "n": n, "share": matched / n, "solution": lowest,
-            "tolerance_s": evaluation.get("relations_tolerance"), "match": evaluation.get("relations_match")}
+    return {
+        "matched": matched,
+        "n": n,
+        "share": matched / n,
+        "solution": lowest,
+        "tolerance_s": evaluation.get("relations_tolerance"),
+        "match": evaluation.get("relations_match"),
+    }
 
 
 def relations_hint(coverage: dict[str, Any] | None) -> str | None:
@@ -304,8 +345,10 @@ def relations_hint(coverage: dict[str, Any] | None) -> str | None:
         what = "try a larger --relations-tol (e.g. 0.05)"
     else:
         what = "try --relations-match interpolate (or a larger --relations-tol)"
-    return (f"only {coverage['matched']} of {coverage['n']} relations ({100.0 * coverage['share']:.0f} %) matched a "
-            f"pose{within}: the relations' stamps may not fall on scans; {what}")
+    return (
+        f"only {coverage['matched']} of {coverage['n']} relations ({100.0 * coverage['share']:.0f} %) matched a "
+        f"pose{within}: the relations' stamps may not fall on scans; {what}"
+    )
 
 
 def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: str | None) -> dict[str, Any]:
@@ -321,10 +364,18 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
             text += f", {cov['matched']} of {cov['n']} matched ({100.0 * cov['share']:.0f} %)"
     else:
         kind, text = "none", "none: no ground truth and no relations; incidents come from the meta-data alone"
-    return {"kind": kind, "text": text, "coverage": cov, "hint": relations_hint(cov),
-            "verdict_rule": (f"ATE as a share of the path, lost above {100 * VERDICT_LOST_SHARE:g} %, degraded above "
-                             f"{100 * VERDICT_DEGRADED_SHARE:g} % or with a high-level incident") if has_gt
-            else "degraded with a high-level incident, else good"}
+    return {
+        "kind": kind,
+        "text": text,
+        "coverage": cov,
+        "hint": relations_hint(cov),
+        "verdict_rule": (
+            f"ATE as a share of the path, lost above {100 * VERDICT_LOST_SHARE:g} %, degraded above "
+            f"{100 * VERDICT_DEGRADED_SHARE:g} % or with a high-level incident"
+        )
+        if has_gt
+        else "degraded with a high-level incident, else good",
+    }
 
 
 def _map_solution(names: list[str], evaluation: dict | None) -> str | None:
@@ -353,8 +404,13 @@ def _path_length(p: np.ndarray | None) -> float | None:
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
 
 
-def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list[dict[str, Any]],
-                  reference: dict[str, Any], path_length: float | None) -> list[dict[str, Any]]:
+def _summary_rows(
+    solutions: list[str],
+    evaluation: dict | None,
+    incidents: list[dict[str, Any]],
+    reference: dict[str, Any],
+    path_length: float | None,
+) -> list[dict[str, Any]]:
     """One line per solution: its accuracy figure, a verdict and its worst incident (when, where, why).
 
     Verdict: ``lost`` when the ATE exceeds 5 % of the path length; ``degraded`` when it exceeds 1.5 % or the
@@ -378,8 +434,12 @@ def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list
                 detail += f" (fit turned {_sig(al.get('rotation_deg'), 3)}°)"
             acc = {"key": "ate.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
         elif rel_t is not None:
-            acc = {"key": "relations.local.trans.mean", "value": rel_t,
-                   "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°", "detail": "mean error of the local relations"}
+            acc = {
+                "key": "relations.local.trans.mean",
+                "value": rel_t,
+                "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°",
+                "detail": "mean error of the local relations",
+            }
         mine = [i for i in incidents if name in i["solutions"]]
         worst = worst_incident(incidents, name)
         high = [i for i in mine if i["level"] == "high"]
@@ -388,8 +448,11 @@ def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list
             verdict, because = "lost", f"ATE {100.0 * share:.1f} % of path"
         elif (share is not None and share > VERDICT_DEGRADED_SHARE) or high:
             verdict = "degraded"
-            because = (f"ATE {100.0 * share:.1f} % of path" if share is not None and share > VERDICT_DEGRADED_SHARE
-                       else f"{len(high)} high incident" + ("s" if len(high) > 1 else ""))
+            because = (
+                f"ATE {100.0 * share:.1f} % of path"
+                if share is not None and share > VERDICT_DEGRADED_SHARE
+                else f"{len(high)} high incident" + ("s" if len(high) > 1 else "")
+            )
         else:
             verdict = "good"
             because = f"ATE {100.0 * share:.1f} % of path" if share is not None else "no high incident"
@@ -397,11 +460,27 @@ def _summary_rows(solutions: list[str], evaluation: dict | None, incidents: list
         if worst is not None:
             own = [d for d in worst["detail"] if d.get("solution") == name]
             d = max(own, key=lambda r: r.get("severity") or 0.0) if own else None
-            w = {"id": worst["id"], "t_start": (d or worst)["t_start_rel"], "t_end": (d or worst)["t_end_rel"],
-                 "x": worst["x_m"], "y": worst["y_m"], "level": (d or worst)["level"], "why": why(worst),
-                 "cause": worst["cause"]}
-        rows.append({"solution": name, "accuracy": acc, "verdict": verdict, "because": because,
-                     "n_incidents": len(mine), "n_high": len(high), "worst": w})
+            w = {
+                "id": worst["id"],
+                "t_start": (d or worst)["t_start_rel"],
+                "t_end": (d or worst)["t_end_rel"],
+                "x": worst["x_m"],
+                "y": worst["y_m"],
+                "level": (d or worst)["level"],
+                "why": why(worst),
+                "cause": worst["cause"],
+            }
+        rows.append(
+            {
+                "solution": name,
+                "accuracy": acc,
+                "verdict": verdict,
+                "because": because,
+                "n_incidents": len(mine),
+                "n_high": len(high),
+                "worst": w,
+            }
+        )
     return rows
 
 
@@ -412,7 +491,7 @@ def _sig(v: float | None, digits: int = 4) -> str:
     if v == 0:
         return "0"
     a = abs(v)
-    if a >= 10 ** digits or a < 1e-3:
+    if a >= 10**digits or a < 1e-3:
         return f"{v:.{digits - 1}e}"
     d = max(0, digits - 1 - int(math.floor(math.log10(a))))
     return f"{v:.{d}f}".rstrip("0").rstrip(".") if d > 0 else f"{v:.0f}"
@@ -493,13 +572,15 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     # ---- scans
     scans_path = run_dir / "scans.npz"
     scans: dict[str, Any] | None = None
-    t_scan = np.zeros(0)
+    t_scan: np.ndarray = np.zeros(0)
     ranges = np.zeros((0, 0))
-    angles = np.zeros(0)
+    angles: np.ndarray = np.zeros(0)
     rmin, rmax = 0.0, 0.0
     if not scans_path.exists() and run.get("t0") is not None:
-        raise InputError(f"{scans_path}: missing, but run.json says the run has scans (t0 {run.get('t0')}); "
-                         "write the run again with `navscope run`")
+        raise InputError(
+            f"{scans_path}: missing, but run.json says the run has scans (t0 {run.get('t0')}); "
+            "write the run again with `navscope run`"
+        )
     if scans_path.exists():
         try:
             with np.load(scans_path, allow_pickle=False) as z:
@@ -507,9 +588,11 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
                 ranges = np.asarray(z["ranges"], dtype=float)
                 amin, ainc = float(z["angle_min"]), float(z["angle_increment"])
                 rmin, rmax = float(z["range_min"]), float(z["range_max"])
-        except Exception as exc:  # noqa: BLE001 - a damaged archive raises zip, npy, key and value errors
-            raise InputError(f"{scans_path}: not a scans archive with t, ranges, angle_min, angle_increment, "
-                             f"range_min, range_max ({exc})") from None
+        except Exception as exc:
+            raise InputError(
+                f"{scans_path}: not a scans archive with t, ranges, angle_min, angle_increment, "
+                f"range_min, range_max ({exc})"
+            ) from None
         if ranges.ndim != 2 or ranges.shape[0] != t_scan.size:
             raise InputError(f"{scans_path}: ranges of shape {ranges.shape} do not match {t_scan.size} stamps")
         angles = amin + ainc * np.arange(ranges.shape[1])
@@ -527,18 +610,24 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             "ranges_cm": _pack(cm, "u16"),
         }
 
-    t0 = float(run.get("t0") if run.get("t0") is not None else (t_scan[0] if t_scan.size else 0.0))
+    t0_run = run.get("t0")
+    t0 = float(t0_run) if t0_run is not None else (float(t_scan[0]) if t_scan.size else 0.0)
 
     # ---- trajectories (the timeline's clock is the scans; without scans, the densest trajectory)
     solutions = [str(s) for s in (run.get("solutions") or [])]
     trajs: dict[str, Trajectory] = {}
     tdir = run_dir / "trajectories"
-    names = list(solutions) + sorted(p.stem for p in tdir.glob("*.tum") if p.stem not in solutions) if tdir.is_dir() else list(solutions)
+    names = (
+        list(solutions) + sorted(p.stem for p in tdir.glob("*.tum") if p.stem not in solutions)
+        if tdir.is_dir()
+        else list(solutions)
+    )
     for name in names:
         p = tdir / f"{name}.tum"
         if name in solutions and not p.exists():
-            raise InputError(f"{p}: missing, but run.json lists the solution {name!r}; write the run again "
-                             "with `navscope run`")
+            raise InputError(
+                f"{p}: missing, but run.json lists the solution {name!r}; write the run again with `navscope run`"
+            )
         if p.exists():
             try:
                 trajs[name] = read_tum(p, name=name)
@@ -560,24 +649,33 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     iterations: dict[str, dict[str, np.ndarray]] = {}
     series: dict[str, Any] = {}
     ddir = run_dir / "diagnostics"
-    sol_meta = run.get("solution_meta") if isinstance(run.get("solution_meta"), dict) else {}
+    sol_meta: dict[str, Any] = run["solution_meta"] if isinstance(run.get("solution_meta"), dict) else {}
     vo = {n for n, m in sol_meta.items() if isinstance(m, dict) and "variant" in m}
     for name in sorted(vo & set(solutions)):
         if not (ddir / f"{name}.parquet").exists():
-            raise InputError(f"{ddir / (name + '.parquet')}: missing, but run.json lists the VO solution {name!r}; "
-                             "write the run again with `navscope run`")
-    names_d = (solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions)
-               if ddir.is_dir() else [])
+            raise InputError(
+                f"{ddir / (name + '.parquet')}: missing, but run.json lists the VO solution {name!r}; "
+                "write the run again with `navscope run`"
+            )
+    names_d = (
+        solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions) if ddir.is_dir() else []
+    )
     for name in names_d:
         is_vo = name in vo
-        d = _read_parquet(ddir / f"{name}.parquet",
-                          required=("t",) + (tuple(c for c, _l, _g in SERIES_COLUMNS) + ("reason",) if is_vo else ()),
-                          numeric=("t",) + tuple(c for c, _l, _g in SERIES_COLUMNS))
+        d = _read_parquet(
+            ddir / f"{name}.parquet",
+            required=("t",) + (tuple(c for c, _l, _g in SERIES_COLUMNS) + ("reason",) if is_vo else ()),
+            numeric=("t",) + tuple(c for c, _l, _g in SERIES_COLUMNS),
+        )
         if d is None:
             continue
         diagnostics[name] = d
-        it = _read_parquet(run_dir / "iterations" / f"{name}.parquet", required=("t",) if is_vo else (),
-                           needed_by=f"run.json (VO solution {name!r})" if is_vo else None, numeric=("t",))
+        it = _read_parquet(
+            run_dir / "iterations" / f"{name}.parquet",
+            required=("t",) if is_vo else (),
+            needed_by=f"run.json (VO solution {name!r})" if is_vo else None,
+            numeric=("t",),
+        )
         if it is not None:
             iterations[name] = it
         if "t" not in d or not t_scan.size:
@@ -616,9 +714,12 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         known = {n for n, _, _ in err_names}
         err_names += [(p.stem, p, False) for p in sorted(edir.glob("*.parquet")) if p.stem not in known]
     for name, p, listed in err_names:
-        e = _read_parquet(p, required=("t",) + tuple(c for c, _l in ERROR_COLUMNS) if (listed or p.exists()) else (),
-                          needed_by="evaluation.json" if listed else None,
-                          numeric=("t",) + tuple(c for c, _l in ERROR_COLUMNS))
+        e = _read_parquet(
+            p,
+            required=("t",) + tuple(c for c, _l in ERROR_COLUMNS) if (listed or p.exists()) else (),
+            needed_by="evaluation.json" if listed else None,
+            numeric=("t",) + tuple(c for c, _l in ERROR_COLUMNS),
+        )
         if e is None or "t" not in e:
             continue
         te = np.asarray(e["t"], dtype=float) - t0
@@ -645,51 +746,93 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         for j, d in enumerate(inc["detail"]):
             if d.get("t_peak_rel") is None:
                 continue
-            sings.append({
-                "id": f"{inc['id']}.{j + 1}", "incident": inc["id"], "solution": d["solution"],
-                "t_start": d["t_start_rel"], "t_end": d["t_end_rel"], "t_peak": d["t_peak_rel"],
-                "severity": d.get("severity"), "level": d.get("level"), "cause": d.get("cause"),
-            })
+            sings.append(
+                {
+                    "id": f"{inc['id']}.{j + 1}",
+                    "incident": inc["id"],
+                    "solution": d["solution"],
+                    "t_start": d["t_start_rel"],
+                    "t_end": d["t_end_rel"],
+                    "t_peak": d["t_peak_rel"],
+                    "severity": d.get("severity"),
+                    "level": d.get("level"),
+                    "cause": d.get("cause"),
+                }
+            )
     page_incidents = []
     for inc in incidents:
         worst = max(inc["detail"], key=lambda d: d.get("severity") or 0.0) if inc["detail"] else None
-        page_incidents.append({
-            "id": inc["id"], "t_start": inc["t_start_rel"], "t_end": inc["t_end_rel"], "t_peak": inc["t_peak_rel"],
-            "x": inc["x_m"], "y": inc["y_m"], "cause": inc["cause"], "why": why(inc),
-            "severity": inc["severity"], "level": inc["level"], "solutions": inc["solutions"],
-            "detectors": inc["detectors"], "evidence": inc["evidence"], "stressors": inc["stressors"],
-            "worst_solution": worst["solution"] if worst else None,
-            "axis": next(((d.get("details") or {}).get("axis") for d in inc["detail"]
-                          if isinstance(d.get("details"), dict) and (d.get("details") or {}).get("axis")), None),
-            "per_solution": [{"solution": d["solution"], "t_start": d["t_start_rel"], "t_end": d["t_end_rel"],
-                              "severity": d.get("severity"), "level": d.get("level"), "cause": d.get("cause"),
-                              "indicators": d.get("indicators") or [], "detectors": d.get("detectors") or []}
-                             for d in inc["detail"]],
-        })
+        page_incidents.append(
+            {
+                "id": inc["id"],
+                "t_start": inc["t_start_rel"],
+                "t_end": inc["t_end_rel"],
+                "t_peak": inc["t_peak_rel"],
+                "x": inc["x_m"],
+                "y": inc["y_m"],
+                "cause": inc["cause"],
+                "why": why(inc),
+                "severity": inc["severity"],
+                "level": inc["level"],
+                "solutions": inc["solutions"],
+                "detectors": inc["detectors"],
+                "evidence": inc["evidence"],
+                "stressors": inc["stressors"],
+                "worst_solution": worst["solution"] if worst else None,
+                "axis": next(
+                    (
+                        (d.get("details") or {}).get("axis")
+                        for d in inc["detail"]
+                        if isinstance(d.get("details"), dict) and (d.get("details") or {}).get("axis")
+                    ),
+                    None,
+                ),
+                "per_solution": [
+                    {
+                        "solution": d["solution"],
+                        "t_start": d["t_start_rel"],
+                        "t_end": d["t_end_rel"],
+                        "severity": d.get("severity"),
+                        "level": d.get("level"),
+                        "cause": d.get("cause"),
+                        "indicators": d.get("indicators") or [],
+                        "detectors": d.get("detectors") or [],
+                    }
+                    for d in inc["detail"]
+                ],
+            }
+        )
     testbed_events = []
     for e in events:
         if not isinstance(e, dict) or e.get("t_start") is None:
             continue
-        testbed_events.append({
-            "kind": e.get("kind"),
-            "t_start": rel_t(e.get("t_start"), off_e),
-            "t_end": rel_t(e.get("t_end", e.get("t_start")), off_e),
-            "pose": e.get("pose"),
-            "magnitude": e.get("magnitude"),
-            "sentence": event_sentence(e),
-        })
+        testbed_events.append(
+            {
+                "kind": e.get("kind"),
+                "t_start": rel_t(e.get("t_start"), off_e),
+                "t_end": rel_t(e.get("t_end", e.get("t_start")), off_e),
+                "pose": e.get("pose"),
+                "magnitude": e.get("magnitude"),
+                "sentence": event_sentence(e),
+            }
+        )
 
     # ---- drill-downs: every variant on the scan pair at the peak of each incident (the most severe first)
     drills: dict[str, Any] = {}
     drill_note = None
     if scans is not None and t_scan.size >= 2 and page_incidents:
-        from navscope.report.drill import available_variants, drill_pair  # noqa: PLC0415
+        from navscope.report.drill import available_variants, drill_pair
 
         variants, match_fn = available_variants()
-        cfg = run.get("config") if isinstance(run.get("config"), dict) else {}
+        cfg: dict[str, Any] = run["config"] if isinstance(run.get("config"), dict) else {}
         vo_params = cfg.get("vo_params") if isinstance(cfg.get("vo_params"), dict) else {}
-        drill_note = None if match_fn is not None else (
-            "the scan-matching core is not available here: the drill-downs show the run's own per-iteration records")
+        drill_note = (
+            None
+            if match_fn is not None
+            else (
+                "the scan-matching core is not available here: the drill-downs show the run's own per-iteration records"
+            )
+        )
         by_sev = sorted(range(len(page_incidents)), key=lambda i: -(page_incidents[i]["severity"] or 0.0))
         laser = {n: compose(p, mount) for n, p in poses.items()}
         for i in by_sev:
@@ -707,10 +850,21 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             if has_gt and np.all(np.isfinite(laser["ground-truth"][[kk - 1, kk]])):
                 ref = relative(laser["ground-truth"][kk - 1], laser["ground-truth"][kk])
             guess = _guess_for_pair(kk, t_scan, diagnostics, laser)
-            drills[key] = drill_pair(kk, ranges, t_rel, angles, rmin, rmax, guess, ref, variants, match_fn,
-                                     {n: _shift_t(v, t0) for n, v in iterations.items()},
-                                     {n: _shift_t(v, t0) for n, v in diagnostics.items()},
-                                     vo_params)
+            drills[key] = drill_pair(
+                kk,
+                ranges,
+                t_rel,
+                angles,
+                rmin,
+                rmax,
+                guess,
+                ref,
+                variants,
+                match_fn,
+                {n: _shift_t(v, t0) for n, v in iterations.items()},
+                {n: _shift_t(v, t0) for n, v in diagnostics.items()},
+                vo_params,
+            )
             drills[key]["guess_source"] = guess_source_of(kk, t_scan, diagnostics, laser)
     for s in page_incidents + sings:
         if "k" not in s and t_scan.size:
@@ -718,26 +872,36 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     # the frame of the maps: ground truth, else the most accurate solution by the relations (else a VO one);
     # without ground truth every incident is placed where that solution was at its peak, so that the markers
     # sit on the map drawn (each solution's own pose may be metres away from it)
-    ref_name = "ground-truth" if has_gt else _map_solution(
-        [n for n in solutions if n in poses], evaluation if isinstance(evaluation, dict) else None)
+    ref_name = (
+        "ground-truth"
+        if has_gt
+        else _map_solution([n for n in solutions if n in poses], evaluation if isinstance(evaluation, dict) else None)
+    )
     for s in page_incidents:
         if (not has_gt or s["x"] is None or s["y"] is None) and ref_name in poses and "k" in s:
             p = poses[ref_name][s["k"]]
             if np.all(np.isfinite(p[:2])):
                 s["x"], s["y"] = float(p[0]), float(p[1])
 
-
     # ---- dataset section
     streams = []
     if scans is not None:
-        streams.append({"name": "scans", "count": int(t_scan.size), "rate_hz": _fmt_rate(t_scan),
-                        "detail": f"{ranges.shape[1]} beams over {math.degrees(angles[-1] - angles[0]) if angles.size else 0:.0f}°, "
-                                  f"range {rmin:g}–{rmax:g} m"})
+        streams.append(
+            {
+                "name": "scans",
+                "count": int(t_scan.size),
+                "rate_hz": _fmt_rate(t_scan),
+                "detail": f"{ranges.shape[1]} beams over {math.degrees(angles[-1] - angles[0]) if angles.size else 0:.0f}°, "
+                f"range {rmin:g}–{rmax:g} m",
+            }
+        )
     stream_of = {"ground-truth": "ground truth", "encoder": "wheel encoders (odometry)", "ins": "INS"}
     for name, label in stream_of.items():
         if name in trajs:
             tr = trajs[name]
-            streams.append({"name": label, "count": len(tr), "rate_hz": _fmt_rate(tr.t), "detail": f"trajectories/{name}.tum"})
+            streams.append(
+                {"name": label, "count": len(tr), "rate_hz": _fmt_rate(tr.t), "detail": f"trajectories/{name}.tum"}
+            )
     for extra in run.get("streams") or []:  # richer stream list where the run records one
         if isinstance(extra, dict) and extra.get("name") not in {s["name"] for s in streams}:
             streams.append({k: extra.get(k) for k in ("name", "count", "rate_hz", "detail")})
@@ -753,8 +917,9 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
             sing_reference = sing_reference or ref_d
     reference = _reference_of(evaluation if isinstance(evaluation, dict) else None, has_gt, sing_reference)
     path_length = _path_length(poses.get("ground-truth"))
-    summary = _summary_rows(solutions, evaluation if isinstance(evaluation, dict) else None, incidents, reference,
-                            path_length)
+    summary = _summary_rows(
+        solutions, evaluation if isinstance(evaluation, dict) else None, incidents, reference, path_length
+    )
     reference["path_length_m"] = path_length
     reference["map_solution"] = ref_name
     where = {i["id"]: (i["x"], i["y"]) for i in page_incidents}
@@ -821,7 +986,7 @@ def _shift_t(cols: dict[str, np.ndarray], t0: float) -> dict[str, np.ndarray]:
 def _guess_for_pair(k, t_scan, diagnostics, laser):
     """The run's initial guess for the pair (k-1, k): a VO solution's recorded guess, else the encoder's
     relative laser motion, else no motion."""
-    for name, d in diagnostics.items():
+    for _name, d in diagnostics.items():
         if "t" in d and all(c in d for c in ("guess_dx", "guess_dy", "guess_dtheta")):
             row = np.flatnonzero(np.abs(np.asarray(d["t"], dtype=float) - t_scan[k]) < 1e-6)
             if row.size:
@@ -836,9 +1001,9 @@ def _guess_for_pair(k, t_scan, diagnostics, laser):
 
 def guess_source_of(k, t_scan, diagnostics, laser) -> str:
     for d in diagnostics.values():
-        if "t" in d and all(c in d for c in ("guess_dx", "guess_dy", "guess_dtheta")):
-            if np.any(np.abs(np.asarray(d["t"], dtype=float) - t_scan[k]) < 1e-6):
-                return "the run's guess"
+        has_guess = "t" in d and all(c in d for c in ("guess_dx", "guess_dy", "guess_dtheta"))
+        if has_guess and np.any(np.abs(np.asarray(d["t"], dtype=float) - t_scan[k]) < 1e-6):
+            return "the run's guess"
     enc = laser.get("encoder")
     if enc is not None and np.all(np.isfinite(enc[[k - 1, k]])):
         return "encoder increment"
@@ -846,7 +1011,7 @@ def guess_source_of(k, t_scan, diagnostics, laser) -> str:
 
 
 def _asset(name: str) -> str:
-    return resources.files("navscope.report").joinpath("assets", name).read_text(encoding="utf-8")
+    return resources.files("navscope.report").joinpath("assets").joinpath(name).read_text(encoding="utf-8")
 
 
 def render_html(data: dict[str, Any]) -> str:
@@ -871,13 +1036,13 @@ def render_html(data: dict[str, Any]) -> str:
 def draw_figures(run_dir: str | Path) -> list[Path]:
     """Every figure of a run directory, as the demo draws them: RUN/figures/maps.png, errors.png,
     trajectories.png and, when the run has singularities.json, the singularity figures."""
-    from navscope.viz.figures import make_figures  # noqa: PLC0415
+    from navscope.viz.figures import make_figures
 
     run_dir = Path(run_dir)
     paths = list(make_figures(run_dir))
     sing = _read_json(run_dir / "singularities.json")
     if isinstance(sing, dict):
-        from navscope.singularity.figures import make_singularity_figures  # noqa: PLC0415
+        from navscope.singularity.figures import make_singularity_figures
 
         paths += list(make_singularity_figures(run_dir, result=sing))
     return paths
@@ -899,7 +1064,7 @@ def build_report(run_dir: str | Path, figures: bool = True, progress: Callable[[
     if progress:
         progress("collecting the report's data (drill-downs re-run every variant on each incident's scan pair)")
     data = collect_report_data(run_dir)
-    from navscope.atomic import write_text  # noqa: PLC0415
+    from navscope.atomic import write_text
 
     if progress:
         progress("writing the page")

@@ -35,7 +35,7 @@ def available_variants() -> tuple[list[str], Any]:
     return list(matching.VARIANTS), matching.match
 
 
-def associate(data_xy: np.ndarray, model_xy: np.ndarray, pose, dmax: float, interp: bool) -> list[list[int]]:
+def associate(data_xy: np.ndarray, model_xy: np.ndarray, pose, dmax: float, interp: bool) -> np.ndarray:
     """Correspondences of the data points (moved by ``pose``) with the model, kept when within ``dmax``.
 
     Nearest model point for point-to-point variants; for the interpolating ones the projection onto the
@@ -43,7 +43,7 @@ def associate(data_xy: np.ndarray, model_xy: np.ndarray, pose, dmax: float, inte
     Returns an (K, 3) int array of rows ``[i, qx_cm, qy_cm]``: ``i`` the data beam index, q in the model frame
     (centimetres).
     """
-    from scipy.spatial import cKDTree  # noqa: PLC0415
+    from scipy.spatial import cKDTree
 
     dv = np.flatnonzero(np.all(np.isfinite(data_xy), axis=1))
     mv = np.flatnonzero(np.all(np.isfinite(model_xy), axis=1))
@@ -82,7 +82,7 @@ def associate(data_xy: np.ndarray, model_xy: np.ndarray, pose, dmax: float, inte
 
 def pack_pairs(pairs: np.ndarray) -> dict[str, Any]:
     """Correspondences as base64 int16 triplets (beam index, qx cm, qy cm): a few kB per scan pair."""
-    import base64  # noqa: PLC0415
+    import base64
 
     a = np.clip(np.asarray(pairs, dtype=np.int64).reshape(-1, 3), -32768, 32767).astype("<i2")
     return {"dtype": "i16", "shape": list(a.shape), "b64": base64.b64encode(a.tobytes()).decode("ascii")}
@@ -186,23 +186,25 @@ def drill_pair(
                 sel = np.abs(np.asarray(it["t"], dtype=float) - t[k]) < 1e-6
             elif it is not None and "pair" in it:
                 sel = np.asarray(it["pair"]) == k - 1
-            if sel is not None:
-                if sel.any():
-                    order = np.argsort(it["iteration"][sel]) if "iteration" in it else slice(None)
-                    cols = {c: it[c][sel][order] for c in TRACE_COLUMNS if c in it}
-                    pose = [float(cols["x"][-1]), float(cols["y"][-1]), float(cols["theta"][-1])] if "x" in cols else guess
-                    entry = {"source": "run", "pose": pose, "iterations": int(np.count_nonzero(sel))}
-                    if dg is not None and ("t" in dg or "pair" in dg):
-                        row = (np.flatnonzero(np.abs(np.asarray(dg["t"], dtype=float) - t[k]) < 1e-6) if "t" in dg
-                               else np.flatnonzero(np.asarray(dg["pair"]) == k - 1))
-                        if row.size:
-                            r0 = int(row[0])
-                            for c in ("converged", "reason", "n_valid", "n_points", "residual", "condition"):
-                                if c in dg:
-                                    v = dg[c][r0]
-                                    entry[c] = v.item() if hasattr(v, "item") else v
-                            if all(c in dg for c in ("dx", "dy", "dtheta")):
-                                entry["pose"] = [float(dg["dx"][r0]), float(dg["dy"][r0]), float(dg["dtheta"][r0])]
+            if it is not None and sel is not None and sel.any():
+                order = np.argsort(it["iteration"][sel]) if "iteration" in it else slice(None)
+                cols = {c: it[c][sel][order] for c in TRACE_COLUMNS if c in it}
+                pose = [float(cols["x"][-1]), float(cols["y"][-1]), float(cols["theta"][-1])] if "x" in cols else guess
+                entry = {"source": "run", "pose": pose, "iterations": int(np.count_nonzero(sel))}
+                if dg is not None and ("t" in dg or "pair" in dg):
+                    row = (
+                        np.flatnonzero(np.abs(np.asarray(dg["t"], dtype=float) - t[k]) < 1e-6)
+                        if "t" in dg
+                        else np.flatnonzero(np.asarray(dg["pair"]) == k - 1)
+                    )
+                    if row.size:
+                        r0 = int(row[0])
+                        for c in ("converged", "reason", "n_valid", "n_points", "residual", "condition"):
+                            if c in dg:
+                                v = dg[c][r0]
+                                entry[c] = v.item() if hasattr(v, "item") else v
+                        if all(c in dg for c in ("dx", "dy", "dtheta")):
+                            entry["pose"] = [float(dg["dx"][r0]), float(dg["dy"][r0]), float(dg["dtheta"][r0])]
         if entry is None or "pose" not in entry:
             out["variants"][variant] = entry or {"source": "none", "error": "no core and no run record for this pair"}
             continue
@@ -223,7 +225,11 @@ def drill_pair(
             dmax_final = float(cols["dmax"][-1])
         else:  # no threshold recorded: the core's default static threshold
             dmax_final = float(IcpParams.model_fields["dmax"].default)
-        dmax_first = float(cols["dmax"][0]) if "dmax" in cols and cols["dmax"].size and np.isfinite(cols["dmax"][0]) else dmax_final
+        dmax_first = (
+            float(cols["dmax"][0])
+            if "dmax" in cols and cols["dmax"].size and np.isfinite(cols["dmax"][0])
+            else dmax_final
+        )
         entry["corr_final"] = pack_pairs(associate(data, model, entry["pose"], dmax_final, interp))
         entry["corr_first"] = pack_pairs(associate(data, model, guess, dmax_first, interp))
         out["variants"][variant] = entry

@@ -23,9 +23,9 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from collections.abc import Mapping
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +55,7 @@ class _Source:
         from navscope.dataset import Dataset
 
         self.run_dir: Path | None = None
+        self.path: Path | None = None
         self.label = "dataset"
         if isinstance(x, Dataset):
             self._from_dataset(x)
@@ -134,7 +135,10 @@ def trace_table(res) -> dict[str, np.ndarray]:
     else:
         rows = list(tr)
         if rows and not isinstance(rows[0], dict):
-            rows = [{k: getattr(r, k) for k in dir(r) if not k.startswith("_") and not callable(getattr(r, k))} for r in rows]
+            rows = [
+                {k: getattr(r, k) for k in dir(r) if not k.startswith("_") and not callable(getattr(r, k))}
+                for r in rows
+            ]
         keys = rows[0].keys() if rows else []
         cols = {k: np.asarray([r[k] for r in rows]) for k in keys}
     if "x" not in cols and "pose" in cols:
@@ -153,7 +157,9 @@ def _pose_of(res) -> np.ndarray:
     return np.asarray(p, float).reshape(3)
 
 
-def analyze_pair(src: _Source, k: int, variants: Sequence[str], guess: str = "encoder", params: dict | None = None) -> dict[str, Any]:
+def analyze_pair(
+    src: _Source, k: int, variants: Sequence[str], guess: str = "encoder", params: dict | None = None
+) -> dict[str, Any]:
     """Match scan pair (k-1, k) with every variant; per-iteration tables and the final outcome."""
     import navscope
 
@@ -170,9 +176,16 @@ def analyze_pair(src: _Source, k: int, variants: Sequence[str], guess: str = "en
         g = np.zeros(3)
     else:
         raise InputError(f"analyze: unknown guess {guess!r} (encoder, zero, truth)")
-    out: dict[str, Any] = {"k": int(k), "t": float(src.t[k]), "t_prev": float(src.t[k - 1]), "guess": [float(v) for v in g],
-                           "truth": None if truth is None else [float(v) for v in truth],
-                           "n_data": int(len(data)), "n_model": int(len(model)), "variants": {}}
+    out: dict[str, Any] = {
+        "k": int(k),
+        "t": float(src.t[k]),
+        "t_prev": float(src.t[k - 1]),
+        "guess": [float(v) for v in g],
+        "truth": None if truth is None else [float(v) for v in truth],
+        "n_data": int(len(data)),
+        "n_model": int(len(model)),
+        "variants": {},
+    }
     from navscope.errors import NavscopeError
 
     for v in variants:
@@ -182,9 +195,21 @@ def analyze_pair(src: _Source, k: int, variants: Sequence[str], guess: str = "en
                 pv.pop("dmax", None)  # the static threshold belongs to the -dist variants
             res = navscope.match(data, model, variant=v, guess=tuple(float(x) for x in g), **pv)
         except NavscopeError as exc:  # e.g. a scan without returns: record why, analyse the other variants
-            out["variants"][v] = {"table": {}, "error": str(exc), "pose": None, "converged": False, "reason": "error",
-                                  "iterations": 0, "n_valid_first": None, "n_valid_last": None, "n_valid_change": None,
-                                  "n_valid_slope": 0.0, "trend": "none", "error_initial": None, "error_final": None}
+            out["variants"][v] = {
+                "table": {},
+                "error": str(exc),
+                "pose": None,
+                "converged": False,
+                "reason": "error",
+                "iterations": 0,
+                "n_valid_first": None,
+                "n_valid_last": None,
+                "n_valid_change": None,
+                "n_valid_slope": 0.0,
+                "trend": "none",
+                "error_initial": None,
+                "error_final": None,
+            }
             continue
         tab = trace_table(res)
         if truth is not None and "x" in tab:
@@ -213,7 +238,9 @@ def analyze_pair(src: _Source, k: int, variants: Sequence[str], guess: str = "en
             "n_valid_last": float(nv[-1]) if nv.size else None,
             "n_valid_change": float(nv[-1] - nv[0]) if nv.size else None,
             "n_valid_slope": slope,
-            "trend": "falls" if nv.size >= 2 and nv[-1] < nv[0] else ("rises" if nv.size >= 2 and nv[-1] > nv[0] else "flat"),
+            "trend": "falls"
+            if nv.size >= 2 and nv[-1] < nv[0]
+            else ("rises" if nv.size >= 2 and nv[-1] > nv[0] else "flat"),
             "error_initial": e0,
             "error_final": fin,
         }
@@ -251,7 +278,13 @@ def _figures(pair: dict, d: Path) -> list[Path]:
                 if e0 is None:
                     continue
                 a1.semilogy(it, np.maximum(np.concatenate([[e0["t"]], tab["err_t"]]), 1e-6), marker="o", ms=3, label=v)
-                a2.semilogy(it, np.maximum(np.degrees(np.concatenate([[e0["r"]], tab["err_r"]])), 1e-5), marker="o", ms=3, label=v)
+                a2.semilogy(
+                    it,
+                    np.maximum(np.degrees(np.concatenate([[e0["r"]], tab["err_r"]])), 1e-5),
+                    marker="o",
+                    ms=3,
+                    label=v,
+                )
         a1.set_xlabel("iteration")
         a1.set_ylabel("translation error to truth [m]")
         a2.set_xlabel("iteration")
@@ -267,7 +300,19 @@ def _figures(pair: dict, d: Path) -> list[Path]:
 
 
 def _write_csv(pair: dict, p: Path) -> None:
-    cols = ["iteration", "n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "x", "y", "theta", "err_t", "err_r"]
+    cols = [
+        "iteration",
+        "n_candidates",
+        "n_valid",
+        "dmax",
+        "mean_dist",
+        "median_dist",
+        "x",
+        "y",
+        "theta",
+        "err_t",
+        "err_r",
+    ]
     with atomic_path(p) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["variant"] + cols)
@@ -284,6 +329,7 @@ def _num(x):
 
 
 def _times_from_run(src: _Source) -> list[float]:
+    assert src.run_dir is not None  # only asked of a run directory
     p = src.run_dir / "singularities.json"
     if not p.is_file():
         from navscope.singularity.detect import detect_run
@@ -300,27 +346,39 @@ def _times_from_run(src: _Source) -> list[float]:
     return out
 
 
-def analyze(dataset_or_run, at: float | Iterable[float] | None = None, variants=None, out=None,
-            guess: str = "encoder", params: dict | None = None, console=None) -> Path:
+def analyze(
+    dataset_or_run,
+    at: float | Iterable[float] | None = None,
+    variants=None,
+    out=None,
+    guess: str = "encoder",
+    params: dict | None = None,
+    console=None,
+) -> Path:
     """Run every variant on the scan pair(s) at ``at`` (or at each singularity of a run); returns ``out``."""
     src = _Source(dataset_or_run)
     vs = _variants(variants)
     if at is None:
         if src.run_dir is None:
-            raise InputError("analyze: give --at T for a dataset (or pass a run directory to analyse its singularities)")
+            raise InputError(
+                "analyze: give --at T for a dataset (or pass a run directory to analyse its singularities)"
+            )
         times = _times_from_run(src)
         if not times:
             raise InputError(f"{src.run_dir}: no singularities to analyse; give --at T")
     else:
         times = [float(at)] if isinstance(at, (int, float)) else [float(x) for x in at]
     if out is None:
-        out = (src.run_dir / "analysis") if src.run_dir is not None else (
-            Path(str(src.path) + "-analysis") if src.path is not None else Path("navscope-analysis"))
+        out = (
+            (src.run_dir / "analysis")
+            if src.run_dir is not None
+            else (Path(str(src.path) + "-analysis") if src.path is not None else Path("navscope-analysis"))
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {"source": src.label, "variants": vs, "guess": guess, "pairs": []}
     for T in times:
-        if T < src.t[0] - 1.0 or T > src.t[-1] + 1.0:
+        if src.t[0] - 1.0 > T or src.t[-1] + 1.0 < T:
             raise InputError(f"analyze: t = {T} s is outside the scans ({src.t[0]:.2f} to {src.t[-1]:.2f} s)")
         k = int(np.clip(np.argmin(np.abs(src.t - T)), 1, len(src.t) - 1))
         pair = analyze_pair(src, k, vs, guess=guess, params=params)
@@ -344,7 +402,12 @@ def _observation(pairs: list[dict]) -> dict[str, Any]:
     for kind in ("at", "dist"):
         trends = [r["trend"] for p in pairs for v, r in p["variants"].items() if v.endswith("-" + kind)]
         n = len(trends)
-        res[kind] = {"pairs": n, "falls": trends.count("falls"), "rises": trends.count("rises"), "flat": trends.count("flat")}
+        res[kind] = {
+            "pairs": n,
+            "falls": trends.count("falls"),
+            "rises": trends.count("rises"),
+            "flat": trends.count("flat"),
+        }
     a, s = res["at"], res["dist"]
     res["adaptive_falls_share"] = a["falls"] / a["pairs"] if a["pairs"] else None
     res["static_rises_share"] = s["rises"] / s["pairs"] if s["pairs"] else None
@@ -363,11 +426,20 @@ def _print(summary: dict, console=None) -> None:
     for p in summary["pairs"]:
         for v, r in p["variants"].items():
             ef = r["error_final"]
-            tab.add_row(f"{p['t']:.2f}", v, str(r["iterations"]), r["reason"],
-                        f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
-                        r["trend"], f"{ef['t']:.4f}" if ef else "-", f"{math.degrees(ef['r']):.3f}" if ef else "-")
+            tab.add_row(
+                f"{p['t']:.2f}",
+                v,
+                str(r["iterations"]),
+                r["reason"],
+                f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
+                r["trend"],
+                f"{ef['t']:.4f}" if ef else "-",
+                f"{math.degrees(ef['r']):.3f}" if ef else "-",
+            )
     con.print(tab)
     o = summary["observation"]
-    con.print(f"adaptive threshold: count falls in {o['at']['falls']}/{o['at']['pairs']}; "
-              f"static threshold: count rises in {o['dist']['rises']}/{o['dist']['pairs']} "
-              f"-> the study's observation {'holds' if o['holds'] else 'does not hold'} here")
+    con.print(
+        f"adaptive threshold: count falls in {o['at']['falls']}/{o['at']['pairs']}; "
+        f"static threshold: count rises in {o['dist']['rises']}/{o['dist']['pairs']} "
+        f"-> the study's observation {'holds' if o['holds'] else 'does not hold'} here"
+    )
