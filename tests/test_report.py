@@ -1,6 +1,6 @@
 """The run report (navscope.report): its content, its size, and its behaviour on incomplete runs.
 
-The fixture writes a run directory exactly per the contract (DESIGN 3.4) from a synthetic drive through a
+The fixture writes a run directory exactly per the contract (docs/architecture.md 3.4) from a synthetic drive through a
 corridor and a room: ray-cast laser scans, trajectories of ground truth, encoder and VO solutions, the core's
 diagnostics and iteration tables, errors, evaluation.json, singularities.json and a figure.
 """
@@ -118,7 +118,7 @@ def make_run(
     solutions: list[str] | None = None,
     seed: int = 0,
 ) -> Path:
-    """Write a complete run directory (DESIGN 3.4) from a synthetic drive."""
+    """Write a complete run directory (docs/architecture.md 3.4) from a synthetic drive."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 

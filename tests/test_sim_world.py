@@ -1,4 +1,4 @@
-"""World files: the schema of DESIGN 3.3, the built-in worlds, and a clear message for every error."""
+"""World files: the schema of docs/architecture.md 3.3, the built-in worlds, and a clear message for every error."""
 
 from __future__ import annotations
 

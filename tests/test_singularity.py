@@ -1,4 +1,4 @@
-"""Singularity identification on constructed run directories (the contract of DESIGN 3.4), detector by detector."""
+"""Singularity identification on constructed run directories (the contract of docs/architecture.md 3.4), detector by detector."""
 
 from __future__ import annotations
 

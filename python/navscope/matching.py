@@ -1,7 +1,7 @@
 """Scan matching from Python: one pair (:func:`match`), a whole log (:func:`odometry`), or online
 (:class:`ScanMatcher`). The work is done in the Rust core (``navscope._core``) with the GIL released.
 
-Variants (DESIGN 3.1): ``nn-at``, ``nn-dist`` (nearest model point), ``interp-at``, ``interp-dist``
+Variants (docs/architecture.md 3.1): ``nn-at``, ``nn-dist`` (nearest model point), ``interp-at``, ``interp-dist``
 (pseudo-point on the line through the nearest model point and its neighbour along the scan), each with
 Zhang's adaptive threshold (``at``) or a static one (``dist``), and ``plicp-at`` (Censi's point-to-line metric,
 solved exactly at every iteration).
@@ -13,7 +13,7 @@ per-iteration trace, and diagnostics built from the model normals: the 3x3 norma
 ``[n^T, n^T (R p)^perp]``), its eigenvalues (ascending) and eigenvectors after scaling rotation by the RMS range
 ``char_len`` of the data points, the condition number, the weak direction (unit vector in ``(x, y,
 char_len * theta)``, model frame) and the covariance ``sigma^2 H^-1`` (Bengtsson & Baerveldt 2003, with
-point-to-line residuals; for the ``nn`` variants it is an optimistic indication, see ALGORITHMS 4).
+point-to-line residuals; for the ``nn`` variants it is an optimistic indication, see docs/algorithms.md 4.4).
 
 Counts: ``n_points`` valid data points; ``n_valid`` the pairs the threshold keeps; ``n_candidates`` the
 associated points: per match (final pose), every point with a nearest model point (for ``interp``/``plicp``:

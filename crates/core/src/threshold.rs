@@ -1,4 +1,4 @@
-//! Zhang's (1994) adaptive distance threshold, exactly as DESIGN section 4 states it.
+//! Zhang's (1994) adaptive distance threshold (docs/algorithms.md 3.5, where its three refinements of the published rule are stated).
 
 /// One update of the rule.
 #[derive(Clone, Copy, Debug, PartialEq)]

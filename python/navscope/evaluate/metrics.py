@@ -1,7 +1,7 @@
 """Trajectory metrics: association, alignment, error series, ATE, RPE, KITTI segments, relations, completeness.
 
 Pure functions on :class:`navscope.trajectory.Trajectory` and on (N, 3) arrays of SE(2) poses ``(x, y, theta)``.
-The definitions follow the reference tools (see ALGORITHMS.md section 7):
+The definitions follow the reference tools (see docs/algorithms.md 7):
 
 - APE / ATE (evo, TUM): after alignment, ``e_i = ||p_est,i - p_ref,i||``; statistics rmse, mean, median,
   population std (ddof 0), min, max.

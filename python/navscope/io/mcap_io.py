@@ -1,4 +1,4 @@
-"""The reference container (DESIGN 3.2): one MCAP file of ROS 2 messages (CDR) with standard schemas.
+"""The reference container (docs/architecture.md 3.2.2): one MCAP file of ROS 2 messages (CDR) with standard schemas.
 
 Topics: ``/scan`` sensor_msgs/msg/LaserScan, ``/odom`` nav_msgs/msg/Odometry, ``/wheels``
 sensor_msgs/msg/JointState, ``/imu`` sensor_msgs/msg/Imu, ``/ins`` and ``/ground_truth`` nav_msgs/msg/Odometry.

@@ -3,7 +3,7 @@
 ``simulate(world, seed)`` drives a world's route and returns a :class:`navscope.Dataset` with ground truth and
 the event log read off the physics; ``simulate_to_file`` writes it (``navscope.io.save``).
 
-World files (DESIGN 3.3) take, besides the minimum there: ``description``, ``friction`` (the floor outside the
+World files (docs/architecture.md 3.3) take, besides the minimum there: ``description``, ``friction`` (the floor outside the
 patches, default 0.8), ``duration`` (s), obstacle ``height``, ``route.tolerance`` (m, default 0.3) and
 ``route.push_time`` (s a blocked robot keeps pushing, default 4), mover ``box: {size}``, ``loop`` and ``delay``,
 and fault kinds ``dropout`` (no return on every beam), ``freeze`` (the last scan repeated), ``noise``

@@ -24,7 +24,7 @@ MOVER_GROUP = 1
 
 @dataclass
 class RobotModel:
-    """Pioneer P2AT proportions (ALGORITHMS 5.2): about 0.50 x 0.49 m, 12-14 kg, wheel radius 0.11 m."""
+    """Pioneer P2AT proportions (docs/algorithms.md 6.2): about 0.50 x 0.49 m, 12-14 kg, wheel radius 0.11 m."""
 
     length: float = 0.50  # bumper to bumper
     chassis_width: float = 0.29  # between the wheels
@@ -63,7 +63,7 @@ class RobotModel:
 
 @dataclass
 class LaserModel:
-    """A SICK LMS200 as USARSim modelled it (ALGORITHMS 5.3), with Gaussian range noise."""
+    """A SICK LMS200 as USARSim modelled it (docs/algorithms.md 6.4), with Gaussian range noise."""
 
     beams: int = 181
     fov: float = math.pi

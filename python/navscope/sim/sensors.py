@@ -1,5 +1,5 @@
 """Sensor models applied to what the physics produced: laser noise and faults, wheel encoders and the robot's
-encoder odometry, IMU noise and bias, and the USARSim INS (ALGORITHMS 5.3-5.5).
+encoder odometry, IMU noise and bias, and the USARSim INS (docs/algorithms.md 6.4-6.7).
 
 The physics loop records the exact quantities (ray distances, wheel angles, true poses, MuJoCo's gyro and
 accelerometer); the models here corrupt them, vectorised, each from its own random stream, so that a change
@@ -35,7 +35,7 @@ __all__ = [
 class EncoderModel:
     """USARSim ``Encoder.uc``: ticks = floor((1 + e) * spin / resolution), e ~ U(-scale_error, scale_error)
     drawn once per run and wheel; and the Borenstein-type systematic errors of the robot's own odometry
-    (ALGORITHMS 5.5), drawn once per robot (seed) around fixed nominal values:
+    (docs/algorithms.md 6.5), drawn once per robot (seed) around fixed nominal values:
 
     * ``E_b`` (``track_error``): the track width the odometry is configured with differs from the
       physics-effective one, ``b_config = (1 + track_error) * b_effective``. Every skid-steer robot has it:

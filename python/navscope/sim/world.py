@@ -1,4 +1,4 @@
-"""World files (DESIGN 3.3): the YAML schema, its validation and the built-in worlds.
+"""World files (docs/architecture.md 3.3): the YAML schema, its validation and the built-in worlds.
 
 A world is walls (polylines, each segment a wall 0.1 m thick), obstacles, floor patches (friction polygons and
 bumps), movers (dynamic obstacles along a path), the route a teleoperator would drive and sensor faults.
@@ -264,7 +264,7 @@ class Quirks(_Strict):
 
 
 class World(_Strict):
-    """A validated world (DESIGN 3.3). ``source`` is the YAML text it came from."""
+    """A validated world (docs/architecture.md 3.3). ``source`` is the YAML text it came from."""
 
     name: str
     description: str = ""
