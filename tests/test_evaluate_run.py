@@ -12,7 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from navscope.errors import InputError
-from navscope.evaluate import ERROR_COLUMNS, evaluate_run, print_summary
+from navscope.evaluate import ERROR_COLUMNS, evaluate_run
+from navscope.present import print_summary
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"

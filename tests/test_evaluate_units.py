@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, evaluate_run, print_summary
+from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, evaluate_run
+from navscope.present import print_summary
 from navscope.trajectory import Trajectory, wrap_angle, write_tum
 from test_evaluate_run import _gt, _run_json
 

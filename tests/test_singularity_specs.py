@@ -30,7 +30,9 @@ def test_specs_shipped_for_the_builtin_worlds():
 
 @pytest.mark.parametrize("name", SPECS)
 def test_shipped_spec_holds(name, tmp_path):
-    assert run_spec(_spec_path(name), out=tmp_path) is True
+    outcome = run_spec(_spec_path(name), out=tmp_path)
+    assert outcome.ok is True, [r for r in outcome.rows if not r[2]]
+    assert outcome.rows and all(r[2] for r in outcome.rows)
     assert list(tmp_path.glob("*/singularities.json"))
 
 

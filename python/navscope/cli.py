@@ -187,7 +187,8 @@ def info(
 ) -> None:
     """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
     try:
-        from navscope.io import parse_topic_options, print_info
+        from navscope.io import parse_topic_options
+        from navscope.present import print_info
 
         print_info(dataset, lenient=lenient, topics=parse_topic_options(topic))
     except _ERRORS as exc:
@@ -289,7 +290,8 @@ def evaluate(
 
     Writes RUN/evaluation.json and RUN/errors/<solution>.parquet (error series against ground truth)."""
     try:
-        from navscope.evaluate import evaluate_run, print_summary
+        from navscope.evaluate import evaluate_run
+        from navscope.present import print_summary
 
         with console.status("evaluating every solution", spinner="dots"):
             result = evaluate_run(
@@ -332,7 +334,8 @@ def singularities(
     try:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        from navscope.singularity import detect_run, print_table
+        from navscope.present import print_singularities
+        from navscope.singularity import detect_run
 
         with Progress(
             TextColumn("{task.description}"),
@@ -350,7 +353,7 @@ def singularities(
                 bar.update(tasks[stage], completed=done, total=total)
 
             result = detect_run(run_dir, score=score, relations=relations, progress=progress)
-        print_table(result, details=details)
+        print_singularities(result, details=details)
         wrote = [str(Path(run_dir) / "singularities.json")]
         if figures:
             from navscope.singularity.figures import make_singularity_figures
@@ -412,6 +415,11 @@ def analyze(
                 guess=names[guess],
                 params=({"dmax": dmax} if dmax is not None else None),
             )
+        import json
+
+        from navscope.present import print_analysis
+
+        print_analysis(json.loads((path / "summary.json").read_text(encoding="utf-8")))
     except _ERRORS as exc:
         _fail(exc)
     console.print(
@@ -432,10 +440,13 @@ def test_spec(
 ) -> None:
     """Run a test specification (simulate, run, detect) and report pass or fail with the exit code."""
     try:
+        from navscope.present import print_spec
         from navscope.singularity.spec import run_spec
 
         with console.status(f"running the scenarios of {spec} (simulate, run, detect)", spinner="dots"):
-            ok = run_spec(spec, out=out)
+            outcome = run_spec(spec, out=out)
+        print_spec(outcome)
+        ok = outcome.ok
     except _ERRORS as exc:
         _fail(exc)
     _say(f"kept the runs in {out}" if out is not None else "the runs were temporary (--out DIR keeps them)")
@@ -478,8 +489,8 @@ def demo(
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
         from navscope.demo import WORLD, run_demo
-        from navscope.evaluate import print_summary
-        from navscope.report.incidents import incidents_of, print_incidents
+        from navscope.present import print_incidents, print_summary
+        from navscope.report.incidents import incidents_of
         from navscope.rundir import read_run_json
 
         what = {

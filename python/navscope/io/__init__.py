@@ -30,7 +30,6 @@ __all__ = [
     "check_not_input",
     "read_relations",
     "Relations",
-    "print_info",
     "convert",
     "convert_report",
     "info_table",
@@ -172,12 +171,6 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
     from navscope.io.info import info_table as _it
 
     return _it(path, lenient=lenient, topics=topics)
-
-
-def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> dict[str, Any]:
-    from navscope.io.info import print_info as _pi
-
-    return _pi(path, lenient=lenient, topics=topics)
 
 
 def check_not_input(src: str | Path, dst: str | Path) -> None:

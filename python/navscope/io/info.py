@@ -14,7 +14,7 @@ import numpy as np
 from navscope.dataset import Dataset
 from navscope.io._common import stamp_quirks
 
-__all__ = ["summarize", "info_table", "print_info"]
+__all__ = ["summarize", "info_table"]
 
 
 def summarize(ds: Dataset) -> dict[str, Any]:
@@ -195,17 +195,3 @@ def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
     for w in s["warnings"]:
         parts.append(Text.assemble(("warning:", "yellow"), " ", str(w)))
     return s, parts
-
-
-def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> dict[str, Any]:
-    """Print the tables of ``info_table`` to standard output; return the summary dict."""
-    from rich.console import Console
-
-    s, parts = info_table(path, lenient=lenient, topics=topics)
-    # markup off: paths, topics and warnings are printed as they are (square brackets are text)
-    con = Console(highlight=False, markup=False)
-    if not con.is_terminal:
-        con = Console(highlight=False, markup=False, width=max(con.width, 120))
-    for p in parts:
-        con.print(p)
-    return s

@@ -51,7 +51,7 @@ Scoring against the testbed's event log is in :mod:`navscope.singularity.score`;
 from __future__ import annotations
 
 from navscope.singularity._common import CAUSES
-from navscope.singularity.detect import detect, detect_run, print_table
+from navscope.singularity.detect import detect, detect_run
 from navscope.singularity.monitor import STRESSORS, MonitorParams, SingularityMonitor
 
-__all__ = ["CAUSES", "STRESSORS", "detect", "detect_run", "print_table", "SingularityMonitor", "MonitorParams"]
+__all__ = ["CAUSES", "STRESSORS", "detect", "detect_run", "SingularityMonitor", "MonitorParams"]

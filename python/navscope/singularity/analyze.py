@@ -353,7 +353,6 @@ def analyze(
     out=None,
     guess: str = "encoder",
     params: dict | None = None,
-    console=None,
 ) -> Path:
     """Run every variant on the scan pair(s) at ``at`` (or at each singularity of a run); returns ``out``."""
     src = _Source(dataset_or_run)
@@ -393,7 +392,6 @@ def analyze(
         summary["pairs"].append(entry)
     summary["observation"] = _observation(summary["pairs"])
     write_text(out / "summary.json", json.dumps(summary, indent=1, default=float))
-    _print(summary, console)
     return out
 
 
@@ -413,33 +411,3 @@ def _observation(pairs: list[dict]) -> dict[str, Any]:
     res["static_rises_share"] = s["rises"] / s["pairs"] if s["pairs"] else None
     res["holds"] = bool(a["pairs"] and s["pairs"] and a["falls"] > a["rises"] and s["rises"] > s["falls"])
     return res
-
-
-def _print(summary: dict, console=None) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    con = console or Console()
-    tab = Table(title=f"per-iteration analysis of {len(summary['pairs'])} scan pair(s) (guess: {summary['guess']})")
-    for c in ("t", "variant", "iters", "reason", "n_valid first->last", "trend", "err_t [m]", "err_r [deg]"):
-        tab.add_column(c)
-    for p in summary["pairs"]:
-        for v, r in p["variants"].items():
-            ef = r["error_final"]
-            tab.add_row(
-                f"{p['t']:.2f}",
-                v,
-                str(r["iterations"]),
-                r["reason"],
-                f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
-                r["trend"],
-                f"{ef['t']:.4f}" if ef else "-",
-                f"{math.degrees(ef['r']):.3f}" if ef else "-",
-            )
-    con.print(tab)
-    o = summary["observation"]
-    con.print(
-        f"adaptive threshold: count falls in {o['at']['falls']}/{o['at']['pairs']}; "
-        f"static threshold: count rises in {o['dist']['rises']}/{o['dist']['pairs']} "
-        f"-> the study's observation {'holds' if o['holds'] else 'does not hold'} here"
-    )

@@ -20,7 +20,7 @@ from navscope.singularity.incidents import build_incidents, reference_trajectory
 from navscope.singularity.meta import detect_meta
 from navscope.singularity.score import score_against_reference, score_events
 
-__all__ = ["detect_run", "detect", "print_table", "tilt_series", "result_document", "first_scan_time"]
+__all__ = ["detect_run", "detect", "tilt_series", "result_document", "first_scan_time"]
 
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -302,87 +302,3 @@ def detect_run(
     result = result_document(rd, events, sc)
     write_text(run_dir / "singularities.json", json.dumps(result, indent=1))
     return result
-
-
-def print_table(result: dict, console=None, details: bool = False) -> None:
-    """The incidents (times relative to the first scan), the per-solution singularities when ``details``, and
-    the score when present, as rich tables."""
-    from rich.console import Console
-    from rich.table import Table
-
-    con = console or Console()
-    if console is None and not con.is_terminal:
-        con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
-    inc = result.get("incidents") or []
-    evs = result.get("events") or []
-    t0 = float(result.get("t0") or 0.0)
-    tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
-    for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
-        tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")
-    for e in inc:
-        cause = e["cause"]
-        ax = next(
-            (
-                (d.get("details") or {}).get("axis")
-                for d in e.get("detail") or []
-                if (d.get("details") or {}).get("axis")
-            ),
-            None,
-        )
-        if cause == "degenerate-geometry" and ax:
-            cause += f" ({ax})"
-        x, y = e.get("x"), e.get("y")
-        xy = f"{x:.1f}, {y:.1f}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
-        tab.add_row(
-            e["id"],
-            f"{e['t_start_rel']:.1f}",
-            f"{e['t_end'] - e['t_start']:.1f}",
-            xy,
-            e["level"],
-            f"{e['severity']:.1f}",
-            cause,
-            ", ".join(e["solutions"]),
-            "+".join(e["detectors"]),
-            ", ".join(e.get("stressors") or []),
-        )
-    con.print(tab)
-    if details:
-        dt = Table(title=f"per-solution singularities ({len(evs)})")
-        for c in ("id", "solution", "t_start", "t_end", "level", "sev", "cause", "detectors", "indicators"):
-            dt.add_column(c)
-        for e in evs:
-            dt.add_row(
-                e["id"],
-                e["solution"],
-                f"{e['t_start'] - t0:.1f}",
-                f"{e['t_end'] - t0:.1f}",
-                e["level"],
-                f"{e['severity']:.1f}",
-                e["cause"],
-                "+".join(e["detectors"]),
-                ", ".join(e["indicators"]),
-            )
-        con.print(dt)
-    sc = result.get("score")
-    if sc:
-        ref = sc.get("reference", "the event log")
-        st = Table(title=f"score against {ref}")
-        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "reference"):
-            st.add_column(c)
-        f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
-        for det, d in sc["detectors"].items():
-            rows = list(d["solutions"].items()) + [("(all)", d["overall"])]
-            for sol, s in rows:
-                if not s["detections"] and not s["expected_events"] and sol != "(all)":
-                    continue
-                st.add_row(
-                    det,
-                    sol,
-                    f(s["precision"]),
-                    f(s["recall"]),
-                    f(s["latency_median"]),
-                    f(s["cause_accuracy"]),
-                    str(s["detections"]),
-                    str(s["expected_events"]),
-                )
-        con.print(st)

@@ -26,7 +26,8 @@ A spec file (YAML) holds one scenario at the top level or a list under ``scenari
         max: 0.25                        # and/or min
 
 ``run_spec(path, out=None)`` simulates each scenario, runs the solutions, identifies the singularities and
-prints a pass/fail table; it returns ``True`` when every expectation holds. Runs are kept under ``out``
+returns a :class:`SpecResult` (``ok`` when every expectation holds, one row per expectation; ``navscope test``
+prints it). Runs are kept under ``out``
 (default: a temporary folder that is removed afterwards).
 """
 
@@ -35,6 +36,7 @@ from __future__ import annotations
 import fnmatch
 import shutil
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +45,7 @@ import yaml
 from navscope.errors import ConfigError
 from navscope.singularity._common import CAUSES
 
-__all__ = ["load_spec", "run_spec", "check_expectation"]
+__all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
 
 SCENARIO_KEYS = {"name", "world", "seed", "duration", "solutions", "config", "detect", "expect", "rate_laser", "guess"}
 EXPECT_KEYS = {
@@ -230,18 +232,23 @@ def _describe(ex: dict[str, Any]) -> str:
     return " ".join(parts)
 
 
-def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> bool:
-    """Run every scenario of the spec (simulate, run, detect); print pass/fail; True when all pass."""
-    from rich.console import Console
-    from rich.table import Table
+@dataclass
+class SpecResult:
+    """The outcome of a spec: ``ok`` when every expectation holds; ``rows`` one per expectation:
+    (scenario, expectation in words, holds, what was found)."""
 
+    name: str
+    ok: bool
+    rows: list[tuple[str, str, bool, str]] = field(default_factory=list)
+
+
+def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
+    """Run every scenario of the spec (simulate, run, evaluate, detect: :mod:`navscope.pipeline`) and check its
+    expectations. Runs are kept under ``out`` (default: a temporary folder that is removed afterwards)."""
     from navscope.dataset import Dataset
     from navscope.pipeline import run_pipeline, simulate_dataset
 
     scenarios = load_spec(path)
-    con = console or Console()
-    if console is None and not con.is_terminal:
-        con = Console(width=170)
     tmp = None
     if out is None:
         tmp = tempfile.mkdtemp(prefix="navscope-test-")
@@ -249,10 +256,7 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
     else:
         base = Path(out)
         base.mkdir(parents=True, exist_ok=True)
-    table = Table(title=f"navscope test {Path(path).name}")
-    for c in ("scenario", "expectation", "result", "found"):
-        table.add_column(c)
-    all_ok = True
+    result = SpecResult(name=Path(path).name, ok=True)
     try:
         for i, sc in enumerate(scenarios):
             name = str(sc["name"])
@@ -279,16 +283,9 @@ def run_spec(path: str | Path, out: str | Path | None = None, console=None) -> b
             events = (done.singularities or {}).get("events") or []
             for ex in sc["expect"]:
                 ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events)
-                all_ok &= ok
-                table.add_row(
-                    f"{name} (seed {sc.get('seed', 0)})",
-                    _describe(ex),
-                    "[green]pass[/]" if ok else "[bold red]FAIL[/]",
-                    found,
-                )
+                result.ok &= ok
+                result.rows.append((f"{name} (seed {sc.get('seed', 0)})", _describe(ex), ok, found))
     finally:
-        con.print(table)
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
-    con.print("[green]all expectations hold[/]" if all_ok else "[bold red]some expectations failed[/]")
-    return all_ok
+    return result

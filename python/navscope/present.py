@@ -1,0 +1,323 @@
+"""What the command line prints: every table and summary navscope shows a person, in one place.
+
+The library returns data (dicts, dataclasses, paths) and never prints; :mod:`navscope.cli` calls these
+functions to show it. Each takes an optional rich ``console`` (tests pass one that records).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT
+from navscope.io.info import info_table
+
+__all__ = ["print_analysis", "print_incidents", "print_info", "print_singularities", "print_spec", "print_summary"]
+
+
+def _fmt(v, scale: float = 1.0, digits: int = 3) -> str:
+    if v is None:
+        return "-"
+    try:
+        return f"{float(v) * scale:.{digits}f}"
+    except (TypeError, ValueError):
+        return "-"
+
+
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict):
+            return None
+        d = d.get(k)
+    return d
+
+
+def print_summary(result: dict, console=None) -> None:
+    """Print the evaluation as tables: against ground truth (ATE, RPE per second, KITTI, completeness) and
+    against relations (local and all: mean translational and rotational error, matched relations)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    if console is None:
+        console = Console(markup=False)  # names and paths are printed as they are
+        if not console.is_terminal:
+            console = Console(width=150, markup=False)  # a log file or a pipe: do not squeeze the columns to 80
+    sols = result.get("solutions", {})
+    gt_rows = {n: s for n, s in sols.items() if _get(s, "ate")}
+    rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
+    if gt_rows:
+        table = Table(title=f"against ground truth (ATE after {result.get('align')} alignment)")
+        table.add_column("solution", style="bold", no_wrap=True)
+        for c in (
+            "ATE rmse m",
+            "heading deg",
+            "ATE max m",
+            "RPE 1s m",
+            "RPE 1s deg",
+            "KITTI %",
+            "KITTI deg/m",
+            "cover %",
+        ):
+            table.add_column(c, justify="right")
+        flagged = []
+        for name, s in gt_rows.items():
+            al = _get(s, "alignment") or {}
+            mark = " *" if al.get("exceeds_limit") else ""
+            if mark:
+                flagged.append(f"{name} ({al.get('rotation_deg'):.0f} deg)")
+            table.add_row(
+                name,
+                _fmt(_get(s, "ate", "rmse")) + mark,
+                _fmt(_get(s, "ate_heading_deg", "rmse"), digits=2) + mark,
+                _fmt(_get(s, "ate", "max")),
+                _fmt(_get(s, "rpe", "seconds", "trans", "rmse")),
+                _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
+                _fmt(_get(s, "kitti", "t_err_pct"), digits=2),
+                _fmt(_get(s, "kitti", "r_err_deg_per_m")),
+                _fmt(_get(s, "completeness"), 100.0, 1),
+            )
+        console.print(table)
+        if flagged:
+            console.print(
+                f"* the se2 alignment rotates {', '.join(flagged)}, more than "
+                f"{ALIGN_ROTATION_LIMIT_DEG:g} deg: that path's shape is lost, and its ATE is the best fit "
+                "of a wrong shape",
+                highlight=False,
+            )
+    if rel_rows:
+        span = next(iter(rel_rows.values()))["relations"].get("local_span", 10.0)
+        nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")
+        table = Table(title=f"relations: mean error ({nrel} relations; local: span <= {span:g} s)")
+        table.add_column("solution", style="bold", no_wrap=True)
+        for c in ("local m", "local deg", "n local", "all m", "all deg", "matched", "matched %"):
+            table.add_column(c, justify="right")
+        for name, s in rel_rows.items():
+            r = s["relations"]
+            table.add_row(
+                name,
+                _fmt(_get(r, "local", "trans", "mean"), digits=4),
+                _fmt(_get(r, "local", "rot_deg", "mean"), digits=2),
+                str(_get(r, "local", "n")),
+                _fmt(_get(r, "all", "trans", "mean")),
+                _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
+                f"{r.get('matched')}/{r.get('n_relations')}",
+                _fmt(r.get("matched_fraction"), 100.0, 1),
+            )
+        console.print(table)
+        few = [
+            n
+            for n, s in rel_rows.items()
+            if s["relations"].get("n_relations") and s["relations"]["matched_fraction"] < RELATIONS_COVERAGE_HINT
+        ]
+        if few:
+            r0 = next(iter(rel_rows.values()))["relations"]
+            tol, match = r0.get("tolerance"), r0.get("match")
+            try_ = (
+                "a larger --relations-tol, e.g. 0.05"
+                if match == "interpolate"
+                else "--relations-match interpolate, or a larger --relations-tol"
+            )
+            console.print(
+                f"fewer than {100 * RELATIONS_COVERAGE_HINT:.0f} % of the relations matched a pose within "
+                f"{tol:g} s for {', '.join(few)}: the relations' stamps may not fall on the log's scans or "
+                f"their clock differ (try {try_})",
+                highlight=False,
+            )
+    if not gt_rows and not rel_rows:
+        console.print("no solution could be evaluated")
+
+
+def print_singularities(result: dict, console=None, details: bool = False) -> None:
+    """The incidents (times relative to the first scan), the per-solution singularities when ``details``, and
+    the score when present, as rich tables."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console or Console()
+    if console is None and not con.is_terminal:
+        con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
+    inc = result.get("incidents") or []
+    evs = result.get("events") or []
+    t0 = float(result.get("t0") or 0.0)
+    tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
+    for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
+        tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")
+    for e in inc:
+        cause = e["cause"]
+        ax = next(
+            (
+                (d.get("details") or {}).get("axis")
+                for d in e.get("detail") or []
+                if (d.get("details") or {}).get("axis")
+            ),
+            None,
+        )
+        if cause == "degenerate-geometry" and ax:
+            cause += f" ({ax})"
+        x, y = e.get("x"), e.get("y")
+        xy = f"{x:.1f}, {y:.1f}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
+        tab.add_row(
+            e["id"],
+            f"{e['t_start_rel']:.1f}",
+            f"{e['t_end'] - e['t_start']:.1f}",
+            xy,
+            e["level"],
+            f"{e['severity']:.1f}",
+            cause,
+            ", ".join(e["solutions"]),
+            "+".join(e["detectors"]),
+            ", ".join(e.get("stressors") or []),
+        )
+    con.print(tab)
+    if details:
+        dt = Table(title=f"per-solution singularities ({len(evs)})")
+        for c in ("id", "solution", "t_start", "t_end", "level", "sev", "cause", "detectors", "indicators"):
+            dt.add_column(c)
+        for e in evs:
+            dt.add_row(
+                e["id"],
+                e["solution"],
+                f"{e['t_start'] - t0:.1f}",
+                f"{e['t_end'] - t0:.1f}",
+                e["level"],
+                f"{e['severity']:.1f}",
+                e["cause"],
+                "+".join(e["detectors"]),
+                ", ".join(e["indicators"]),
+            )
+        con.print(dt)
+    sc = result.get("score")
+    if sc:
+        ref = sc.get("reference", "the event log")
+        st = Table(title=f"score against {ref}")
+        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "reference"):
+            st.add_column(c)
+        f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+        for det, d in sc["detectors"].items():
+            rows = list(d["solutions"].items()) + [("(all)", d["overall"])]
+            for sol, s in rows:
+                if not s["detections"] and not s["expected_events"] and sol != "(all)":
+                    continue
+                st.add_row(
+                    det,
+                    sol,
+                    f(s["precision"]),
+                    f(s["recall"]),
+                    f(s["latency_median"]),
+                    f(s["cause_accuracy"]),
+                    str(s["detections"]),
+                    str(s["expected_events"]),
+                )
+        con.print(st)
+
+
+def print_incidents(
+    incidents: list[dict[str, Any]], console: Any = None, score: dict | None = None, limit: int = 25
+) -> None:
+    """The incidents as a table (times in seconds since the first scan, positions in metres), the most
+    severe ``limit`` of them in time order, and the score against the testbed's event log when given."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console
+    if con is None:
+        con = Console()
+        if not con.is_terminal:
+            con = Console(width=150)  # a log file or a pipe: do not squeeze the columns to 80
+    shown = sorted(sorted(incidents, key=lambda i: -(i["severity"] or 0.0))[:limit], key=lambda i: i["t_start_rel"])
+    levels = {lv: sum(i["level"] == lv for i in incidents) for lv in ("high", "medium", "low")}
+    title = f"{len(incidents)} incidents ({levels['high']} high, {levels['medium']} medium, {levels['low']} low)" + (
+        f"; the {len(shown)} most severe" if len(shown) < len(incidents) else ""
+    )
+    tab = Table(title=title)
+    for c in ("id", "when s", "where x, y m", "level", "severity", "cause", "solutions"):
+        tab.add_column(c, justify="right" if c in ("when s", "severity") else "left")
+    for i in shown:
+        when = f"{i['t_start_rel']:.1f}-{i['t_end_rel']:.1f}"
+        where = "-" if i["x_m"] is None or i["y_m"] is None else f"{i['x_m']:.2f}, {i['y_m']:.2f}"
+        sev = "-" if i["severity"] is None else f"{i['severity']:.3g}"
+        tab.add_row(i["id"], when, where, i["level"], sev, i["cause"], ", ".join(i["solutions"]))
+    con.print(tab)
+    if score:
+        st = Table(title="score against the testbed's event log")
+        for c in ("detector", "solution", "precision", "recall", "cause accuracy", "detections", "events"):
+            st.add_column(c, justify="left" if c in ("detector", "solution") else "right")
+
+        def f(v: Any) -> str:
+            return "-" if v is None else f"{v:.2f}"
+
+        for det, d in (score.get("detectors") or {}).items():
+            rows = [("(all)", d.get("overall") or {})]
+            for sol, s in rows:
+                st.add_row(
+                    det,
+                    sol,
+                    f(s.get("precision")),
+                    f(s.get("recall")),
+                    f(s.get("cause_accuracy")),
+                    str(s.get("detections", "-")),
+                    str(s.get("expected_events", "-")),
+                )
+        con.print(st)
+
+
+def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> dict[str, Any]:
+    """Print the tables of ``info_table`` to standard output; return the summary dict."""
+    from rich.console import Console
+
+    s, parts = info_table(path, lenient=lenient, topics=topics)
+    # markup off: paths, topics and warnings are printed as they are (square brackets are text)
+    con = Console(highlight=False, markup=False)
+    if not con.is_terminal:
+        con = Console(highlight=False, markup=False, width=max(con.width, 120))
+    for p in parts:
+        con.print(p)
+    return s
+
+
+def print_analysis(summary: dict, console=None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console or Console()
+    tab = Table(title=f"per-iteration analysis of {len(summary['pairs'])} scan pair(s) (guess: {summary['guess']})")
+    for c in ("t", "variant", "iters", "reason", "n_valid first->last", "trend", "err_t [m]", "err_r [deg]"):
+        tab.add_column(c)
+    for p in summary["pairs"]:
+        for v, r in p["variants"].items():
+            ef = r["error_final"]
+            tab.add_row(
+                f"{p['t']:.2f}",
+                v,
+                str(r["iterations"]),
+                r["reason"],
+                f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
+                r["trend"],
+                f"{ef['t']:.4f}" if ef else "-",
+                f"{math.degrees(ef['r']):.3f}" if ef else "-",
+            )
+    con.print(tab)
+    o = summary["observation"]
+    con.print(
+        f"adaptive threshold: count falls in {o['at']['falls']}/{o['at']['pairs']}; "
+        f"static threshold: count rises in {o['dist']['rises']}/{o['dist']['pairs']} "
+        f"-> the study's observation {'holds' if o['holds'] else 'does not hold'} here"
+    )
+
+
+def print_spec(result: Any, console: Any = None) -> None:
+    """A spec's outcome (:class:`navscope.singularity.spec.SpecResult`) as a pass/fail table."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console or Console()
+    if console is None and not con.is_terminal:
+        con = Console(width=170)
+    table = Table(title=f"navscope test {result.name}")
+    for c in ("scenario", "expectation", "result", "found"):
+        table.add_column(c)
+    for scenario, expectation, ok, found in result.rows:
+        table.add_row(scenario, expectation, "[green]pass[/]" if ok else "[bold red]FAIL[/]", found)
+    con.print(table)
+    con.print("[green]all expectations hold[/]" if result.ok else "[bold red]some expectations failed[/]")
