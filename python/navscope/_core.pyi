@@ -6,7 +6,7 @@ import numpy.typing as npt
 
 __version__: str
 
-# the core's lists of names (crates/core/src/params.rs and icp.rs)
+# the core's lists of names (crates/core/src/params.rs and icp/)
 VARIANTS: tuple[str, ...]
 EXTRA_VARIANTS: tuple[str, ...]
 REASONS: tuple[str, ...]

@@ -70,7 +70,7 @@ __all__ = [
 ]
 
 # the names of the core, the one source for the package (crates/core/src: params.rs VARIANTS and
-# EXTRA_VARIANTS; icp.rs REASONS in the termination enum's order, HYPOTHESES, DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS)
+# EXTRA_VARIANTS; icp/ REASONS in the termination enum's order, HYPOTHESES, DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS)
 VARIANTS: tuple[str, ...] = tuple(_core.VARIANTS)
 # further variants the core runs when asked for by name (with the field defaults of IcpParams)
 EXTRA_VARIANTS: tuple[str, ...] = tuple(_core.EXTRA_VARIANTS)

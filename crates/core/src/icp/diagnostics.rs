@@ -1,0 +1,312 @@
+//! The per-match diagnostics (docs/algorithms.md section 4): the final association at the estimated pose,
+//! the counts and residual (4.1), the normal matrix H from the model normals (4.2), its eigen-decomposition,
+//! condition number and weak direction (4.3), the covariance (4.4); [`MatchResult`] that carries them with
+//! the other meta-data (4.5), [`Hypothesis`] (the first guess a pair was matched from, 5.4) and the column
+//! names of the per-pair diagnostics table.
+
+use super::associate::{associate, dot, sub};
+use super::{IterRecord, Model, Reason, Workspace};
+use crate::linalg::{sym_eig3, M3};
+use crate::params::{Association, Variant};
+use crate::scan::Scan;
+use crate::se2::Pose2;
+
+/// The outcome of one match, with its diagnostics.
+#[derive(Clone, Debug)]
+pub struct MatchResult {
+    /// Maps data points into the model frame.
+    pub pose: Pose2,
+    pub guess: Pose2,
+    pub converged: bool,
+    pub reason: Reason,
+    pub iterations: u32,
+    /// Valid data points.
+    pub n_points: u32,
+    /// At the final pose: associated pairs and the pairs the final threshold keeps.
+    pub n_candidates: u32,
+    pub n_valid: u32,
+    /// Mean distance of the kept pairs at the final pose (m); NaN without pairs.
+    pub residual: f64,
+    /// Data points within `inlier_radius` of the model at the final pose (point-to-point for `nn`, to the
+    /// segment for `interp`, to the line for `plicp`): the robust policy's criterion.
+    pub inliers: u32,
+    /// Final threshold (m).
+    pub dmax: f64,
+    /// H = sum a^T a with rows a = [n^T, n^T (R p)^perp] over the kept pairs, physical units.
+    pub hessian: M3,
+    /// Characteristic length L (RMS range of the kept data points) that scales rotation for the eigen-analysis.
+    pub char_len: f64,
+    /// Eigenvalues (ascending) and eigenvectors (columns) of diag(1,1,1/L) H diag(1,1,1/L).
+    pub eigenvalues: [f64; 3],
+    pub eigenvectors: M3,
+    /// eig2 / eig0 (infinite when eig0 <= 0).
+    pub condition: f64,
+    /// The eigenvector of the smallest eigenvalue, in (x, y, L theta), model frame; largest component > 0.
+    pub weak: [f64; 3],
+    /// sigma^2 H^-1 with sigma^2 = sum r^2 / (K - 3) over point-to-line residuals (Bengtsson & Baerveldt).
+    pub covariance: M3,
+    pub trace: Vec<IterRecord>,
+    /// Wall time of the match (and of preparing its model, when counted by the caller), microseconds.
+    pub time_us: f64,
+    /// Which first guess this result was matched from, how many were matched, and how far apart the given
+    /// guess and the constant-velocity prediction were (m, rad; 0 when only one was available).
+    pub hypothesis: Hypothesis,
+    pub hypotheses: u32,
+    pub spread_t: f64,
+    pub spread_theta: f64,
+}
+
+/// The first guess a pair was matched from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hypothesis {
+    /// The guess given (encoder increment, or the pose passed to a single match).
+    Given,
+    /// The previous pair's estimate.
+    ConstantVelocity,
+    /// No motion.
+    Zero,
+}
+
+impl Hypothesis {
+    /// Every hypothesis, in the enum's order.
+    pub const ALL: [Hypothesis; 3] = [
+        Hypothesis::Given,
+        Hypothesis::ConstantVelocity,
+        Hypothesis::Zero,
+    ];
+
+    pub const fn name(&self) -> &'static str {
+        match self {
+            Hypothesis::Given => "encoder",
+            Hypothesis::ConstantVelocity => "constant-velocity",
+            Hypothesis::Zero => "zero",
+        }
+    }
+}
+
+/// The names of the hypotheses a pair can be matched from (`Hypothesis::ALL`).
+pub const HYPOTHESES: [&str; 3] = {
+    let mut out = [""; 3];
+    let mut i = 0;
+    while i < Hypothesis::ALL.len() {
+        out[i] = Hypothesis::ALL[i].name();
+        i += 1;
+    }
+    out
+};
+
+/// The columns of an odometry's per-pair diagnostics table, in order (one row per `MatchResult`; the
+/// bindings write them, `valid_ratio`, `rejection_ratio` and `inlier_ratio` derived from the counts, the
+/// 3-vectors and the symmetric covariance spread over one column per component).
+pub const DIAGNOSTIC_COLUMNS: [&str; 37] = [
+    "pair",
+    "converged",
+    "reason",
+    "iterations",
+    "n_points",
+    "n_candidates",
+    "n_valid",
+    "valid_ratio",
+    "rejection_ratio",
+    "residual",
+    "inliers",
+    "inlier_ratio",
+    "hypothesis",
+    "hypotheses",
+    "spread_t",
+    "spread_theta",
+    "dmax",
+    "eig0",
+    "eig1",
+    "eig2",
+    "condition",
+    "weak_x",
+    "weak_y",
+    "weak_theta",
+    "cov_xx",
+    "cov_xy",
+    "cov_xt",
+    "cov_yy",
+    "cov_yt",
+    "cov_tt",
+    "dx",
+    "dy",
+    "dtheta",
+    "guess_dx",
+    "guess_dy",
+    "guess_dtheta",
+    "time_us",
+];
+
+/// Number, mean and median of the distances `<= dmax`. The distances are non-negative (or NaN, never
+/// kept), so their bit patterns order as the values do: the median is selected on integers.
+pub(super) fn mean_median(d: &[f64], dmax: f64, kept: &mut Vec<u64>) -> (usize, f64, f64) {
+    kept.clear();
+    kept.resize(d.len(), 0);
+    let buf = &mut kept[..d.len()];
+    // written without data-dependent branches: always store, advance only past a kept distance (adding
+    // +0.0 for a rejected one leaves the sum unchanged)
+    let (mut n, mut sum) = (0usize, 0.0f64);
+    for &x in d {
+        let keep = x <= dmax;
+        buf[n.min(buf.len() - 1)] = x.to_bits();
+        sum += if keep { x } else { 0.0 };
+        n += keep as usize;
+    }
+    if n == 0 {
+        return (0, f64::NAN, f64::NAN);
+    }
+    let buf = &mut buf[..n];
+    let mean = sum / n as f64;
+    let m = n / 2;
+    let (lower, x, _) = buf.select_nth_unstable(m);
+    let mut med = f64::from_bits(*x);
+    if n % 2 == 0 {
+        let lo = lower
+            .iter()
+            .copied()
+            .max()
+            .map_or(f64::NEG_INFINITY, f64::from_bits);
+        med = 0.5 * (med + lo);
+    }
+    (n, mean, med)
+}
+
+fn nan3() -> M3 {
+    [[f64::NAN; 3]; 3]
+}
+
+/// The final association at `pose` and the diagnostics built from it.
+pub(super) fn diagnostics(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    pose: Pose2,
+    dmax: f64,
+    inlier_radius: f64,
+    ws: &mut Workspace,
+) -> MatchResult {
+    // unbounded search: every point with a (same-surface) model partner is a candidate, so that the
+    // rejection ratio says how many of them the final threshold rejects, for every variant
+    let n_cand = if data.is_empty() || model.scan.is_empty() {
+        0
+    } else if variant.assoc == Association::Nn {
+        // every data point has a nearest model point, so all are candidates; only the pairs within dmax
+        // are used below, and those a search bounded by dmax finds exactly (the far points' searches,
+        // the costliest, are not needed)
+        associate(
+            data,
+            &pose,
+            model,
+            variant.assoc,
+            dmax.max(inlier_radius),
+            ws,
+        );
+        data.len()
+    } else {
+        associate(data, &pose, model, variant.assoc, f64::INFINITY, ws)
+    };
+    let (n_valid, residual, _) = if n_cand > 0 {
+        mean_median(&ws.dist, dmax, &mut ws.kept)
+    } else {
+        (0, f64::NAN, f64::NAN)
+    };
+    let inliers = if n_cand > 0 {
+        ws.dist.iter().map(|&d| (d <= inlier_radius) as u32).sum()
+    } else {
+        0
+    };
+    let mut h = [[0.0f64; 3]; 3];
+    let (mut e, mut k, mut r2sum) = (0.0, 0usize, 0.0);
+    if n_cand > 0 {
+        let (sn, c) = pose.theta.sin_cos();
+        for (i, cr) in ws.corr.iter().enumerate() {
+            if !(cr.ok && cr.d <= dmax) {
+                continue;
+            }
+            let nrm = model.surf.normals[cr.j as usize];
+            if !nrm[0].is_finite() {
+                continue;
+            }
+            let p = data.pts[i];
+            let rp = [c * p[0] - sn * p[1], sn * p[0] + c * p[1]];
+            let a = [nrm[0], nrm[1], nrm[0] * (-rp[1]) + nrm[1] * rp[0]];
+            for r in 0..3 {
+                for q in 0..3 {
+                    h[r][q] += a[r] * a[q];
+                }
+            }
+            let res = dot(nrm, sub(ws.tp[i], model.scan.pts[cr.j as usize]));
+            e += res * res;
+            r2sum += dot(rp, rp);
+            k += 1;
+        }
+    }
+    let l = if k > 0 && r2sum > 0.0 {
+        (r2sum / k as f64).sqrt()
+    } else {
+        1.0
+    };
+    let sc = [1.0, 1.0, 1.0 / l];
+    let mut hs = h;
+    for r in 0..3 {
+        for q in 0..3 {
+            hs[r][q] *= sc[r] * sc[q];
+        }
+    }
+    let (w, v) = sym_eig3(&hs);
+    let mut weak = [v[0][0], v[1][0], v[2][0]];
+    let imax = (0..3)
+        .max_by(|&a, &b| weak[a].abs().total_cmp(&weak[b].abs()))
+        .unwrap_or(0);
+    if weak[imax] < 0.0 {
+        weak = [-weak[0], -weak[1], -weak[2]];
+    }
+    let condition = if w[0] > 0.0 {
+        w[2] / w[0]
+    } else {
+        f64::INFINITY
+    };
+    let covariance = if k > 3 && w[0] > 0.0 {
+        let sigma2 = e / (k - 3) as f64;
+        let mut cv = [[0.0; 3]; 3];
+        for r in 0..3 {
+            for q in 0..3 {
+                let mut acc = 0.0;
+                for j in 0..3 {
+                    acc += v[r][j] * v[q][j] / w[j];
+                }
+                cv[r][q] = sigma2 * acc * sc[r] * sc[q];
+            }
+        }
+        cv
+    } else {
+        nan3()
+    };
+    MatchResult {
+        pose,
+        guess: Pose2::IDENTITY,
+        converged: false,
+        reason: Reason::MaxIterations,
+        iterations: 0,
+        n_points: data.len() as u32,
+        n_candidates: n_cand as u32,
+        n_valid: n_valid as u32,
+        residual,
+        inliers,
+        dmax,
+        hessian: h,
+        char_len: l,
+        eigenvalues: w,
+        eigenvectors: v,
+        condition,
+        weak,
+        covariance,
+        trace: Vec::new(),
+        time_us: 0.0,
+        hypothesis: Hypothesis::Given,
+        hypotheses: 1,
+        spread_t: 0.0,
+        spread_theta: 0.0,
+    }
+}
