@@ -229,7 +229,7 @@ impl Surfaces {
     }
 
     /// As `new` for a scanner of `sweeps` interleaved sweeps, the points ordered sweep by sweep (see
-    /// [`Scan::by_sweep`]): points of different sweeps are never linked, and the head-on spacing of one
+    /// [`Scan::by_sweep_into`]): points of different sweeps are never linked, and the head-on spacing of one
     /// sweep is `sweeps` beam steps.
     pub fn new_swept(
         scan: &Scan,
