@@ -21,6 +21,11 @@ for Gaussian values; a real robot's wheel odometry against its scan matcher is h
 alone put its everyday slips over the bar). A solution that always
 disagrees with the encoder by a bias has that bias as its baseline and is not flagged for being itself.
 
+The indicators are a table, ``INDICATORS``: each :class:`Indicator` has its name, what it reads, the
+``MonitorParams`` fields it uses, the indicator names it sets and the cause votes it casts; ``_evaluate`` runs
+them in order over one shared step state (``_Ctx``) and ``_attribute`` then names the odd one out of the
+disagreeing sources (with the odometry stall) and casts the step's votes.
+
 Indicators (``fired`` when the strength reaches 1; the strength is the value's excess over its baseline in
 units of the threshold's excess, so 1 = at the threshold):
 
@@ -73,7 +78,7 @@ solution's running median and sigma it was judged against).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -82,7 +87,7 @@ import numpy as np
 from navscope.singularity._common import SEVERITY_CAP, axis_name, level_of, mean_axis
 from navscope.singularity._window import RateWindow, Window
 
-__all__ = ["MonitorParams", "SingularityMonitor", "Step", "STRESSORS"]
+__all__ = ["INDICATORS", "Indicator", "MonitorParams", "SingularityMonitor", "Step", "STRESSORS"]
 
 # never open an event alone: an iteration cap or an oscillation on its own is benign unless it repeats on
 # `persistent` consecutive pairs
@@ -90,16 +95,6 @@ CONTEXT = {"iteration-cap", "oscillation"}
 WEAK = {"iteration-cap", "oscillation"}
 FAIL_REASONS = {"too_few_correspondences": "match-failed", "diverged": "match-failed"}
 STRESSORS = ("fast-turn", "large-guess", "low-overlap", "mover-in-view")
-
-# cause votes per indicator (the event's cause is the cause with the largest total)
-VOTES = {
-    "sensor-dropout": ("sensor-dropout", 3.0),
-    "scan-plane-tilt": ("scan-plane-tilt", 3.0),
-    "degenerate-geometry": ("degenerate-geometry", 2.0),
-    "low-valid-ratio": ("low-overlap", 1.5),
-    "rejection-spike": ("outliers", 1.0),
-    "residual-jump": ("outliers", 0.5),
-}
 
 
 @dataclass
@@ -364,253 +359,12 @@ class SingularityMonitor:
 
     # ------------------------------------------------------------------------------------------ one step
     def _evaluate(self, meta, enc, ins, vo, valid_fraction, tilt, frozen=None) -> Step:
-        p = self.p
         t = _f(meta, "t", 0.0)
-        t_prev = _f(meta, "t_prev", t)
-        st = Step(t=t, t_prev=t_prev)
-        ind: dict[str, float] = {}
-        ev = st.evidence
-        h = self._h
-        stress: list[str] = []
-        mh = p.min_history
-
-        # valid-correspondence ratio
-        vr = _f(meta, "valid_ratio")
-        if not math.isfinite(vr):
-            nv, npnt = _f(meta, "n_valid"), _f(meta, "n_points")
-            vr = nv / npnt if npnt and npnt > 0 else float("nan")
-        med, sig, n = h["valid_ratio"].stats(0.0)
-        thr = p.valid_ratio_min if n < mh else max(p.valid_ratio_min, p.valid_ratio_rel * med)
-        s = thr / max(vr, 1e-3) if math.isfinite(vr) and vr < thr else 0.0
-        ind["low-valid-ratio"] = s
-        ev["low-valid-ratio"] = (vr, med, sig)
-        if n >= mh and math.isfinite(vr) and s < 1 and vr < p.overlap_stress * med:
-            stress.append("low-overlap")
-        h["valid_ratio"].push(vr, s >= 1, p.adapt)
-        st.values["valid_ratio"] = vr
-
-        # rejection-rate spike
-        rr = _f(meta, "rejection_ratio")
-        med, sig, n = h["rejection"].stats(p.rejection_floor)
-        s = 0.0
-        if n >= mh and math.isfinite(rr):
-            thr = max(med + p.k * sig, med + p.rejection_excess)
-            s = (rr - med) / (thr - med) if rr > med else 0.0
-        ind["rejection-spike"] = s
-        ev["rejection-spike"] = (rr, med, sig)
-        h["rejection"].push(rr, s >= 1, p.adapt)
-        self._rej_run = self._rej_run + 1 if s >= 1 else 0
-        st.values["rejection_ratio"] = rr
-
-        # termination reason
-        reason = str(meta.get("reason", "converged") or "converged")
-        ind["iteration-cap"] = 1.0 if reason == "max_iterations" and self._cap.rate() <= 0.5 else 0.0
-        ind["oscillation"] = 1.0 if reason == "oscillation" and self._osc.rate() <= 0.5 else 0.0
-        ind["match-failed"] = 2.0 if reason in FAIL_REASONS else 0.0
-        self._cap.add(reason == "max_iterations")
-        self._osc.add(reason == "oscillation")
-
-        # residual jump
-        res = _f(meta, "residual")
-        med, sig, n = h["residual"].stats(p.residual_floor)
-        s = 0.0
-        if n >= mh and math.isfinite(res):
-            thr = max(med + p.k * sig, p.residual_rel * med)
-            s = (res - med) / (thr - med) if res > med and thr > med else 0.0
-        ind["residual-jump"] = s
-        ev["residual-jump"] = (res, med, sig)
-        h["residual"].push(res, s >= 1, p.adapt)
-        st.values["residual"] = res
-
-        # degenerate geometry
-        cond = _f(meta, "condition")
-        eig0 = _f(meta, "eig0")
-        nval = _f(meta, "n_valid")
-        e0n = eig0 / nval if math.isfinite(eig0) and nval and nval > 0 else float("nan")
-        cmed, csig, cn = h["cond"].stats(0.0)
-        emed, esig, en = h["eig"].stats(0.0)
-        cthr = p.condition_max if cn < mh else max(p.condition_max, p.degen_rel * cmed)
-        ethr = p.eig_min if en < mh else min(p.eig_min, emed / p.degen_rel)
-        s = 0.0
-        if math.isfinite(cond) and cond > 0:
-            s = max(s, cond / cthr)
-        if math.isfinite(e0n) and ethr > 0:
-            s = max(s, ethr / max(e0n, 1e-12))
-        ok_geom = reason not in FAIL_REASONS and math.isfinite(cond)
-        s = s if ok_geom else 0.0
-        ind["degenerate-geometry"] = s
-        ev["degenerate-geometry"] = (cond, cmed, csig)
-        h["cond"].push(cond, s >= 1 or not ok_geom, p.adapt)
-        h["eig"].push(e0n, s >= 1 or not ok_geom, p.adapt)
-        st.values["condition"] = cond
-        st.values["eig0_per_pair"] = e0n
-        wx, wy = _f(meta, "weak_world_x"), _f(meta, "weak_world_y")
-        if math.isfinite(wx) and math.isfinite(wy):
-            st.direction_world = (wx, wy)
-        st.weak_theta = _f(meta, "weak_theta", 0.0)
-
-        # sensor dropout (few valid beams)
-        npnt = _f(meta, "n_points")
-        med, n = h["points"].median()
-        s = 0.0
-        if valid_fraction is not None and math.isfinite(valid_fraction):
-            s = p.dropout_abs / max(valid_fraction, 1e-3) if valid_fraction < p.dropout_abs else 0.0
-            st.values["valid_fraction"] = float(valid_fraction)
-        if n >= mh and math.isfinite(npnt) and med > 0:
-            rel = npnt / med
-            if rel < p.dropout_rel:
-                s = max(s, p.dropout_rel / max(rel, 1e-3))
-        if frozen:  # the data scan repeats the model scan bit for bit: a frozen sensor, no noise at all
-            s = max(s, 2.0)
-            ind["frozen-scan"] = 2.0
-        ind["sensor-dropout"] = s
-        ev["sensor-dropout"] = (npnt, med, 0.0)
-        h["points"].push(npnt, s >= 1, p.adapt)
-
-        # scan-plane tilt
-        if tilt is not None and math.isfinite(tilt):
-            med, sig, n = h["tilt"].stats(0.0)
-            med = med if n >= mh else 0.0
-            off = math.copysign(max(0.0, abs(med) - 0.5 * p.tilt_max), med)  # a baseline under half the bar is noise
-            s = abs(float(tilt) - off) / p.tilt_max
-            ind["scan-plane-tilt"] = s
-            ev["scan-plane-tilt"] = (float(tilt), med, sig)
-            h["tilt"].push(float(tilt), s >= 1, p.adapt)
-            st.values["tilt"] = float(tilt)
-
-        # increments (body frame)
-        vo = _inc(vo)
-        if vo is None:
-            dx, dy, dth = _f(meta, "dx"), _f(meta, "dy"), _f(meta, "dtheta")
-            if math.isfinite(dx) and math.isfinite(dy) and math.isfinite(dth):
-                vo = laser_to_body((dx, dy, dth), self.mount)
-        enc = _inc(enc)
-        ins = _inc(ins)
-        guess = enc
-        if guess is None:
-            gx, gy, gt = _f(meta, "guess_dx"), _f(meta, "guess_dy"), _f(meta, "guess_dtheta")
-            if math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gt):
-                guess = laser_to_body((gx, gy, gt), self.mount)
-        if guess is not None:
-            large = max(math.hypot(guess[0], guess[1]) / p.large_t, abs(guess[2]) / p.large_r)
-            st.values["large_motion"] = large
-            if large >= 1:
-                stress.append("large-guess")
-            dt = t - t_prev
-            if dt > 0 and abs(guess[2]) / dt >= p.fast_turn:
-                stress.append("fast-turn")
-
-        # disagreement between sources, each component against its own baseline
-        dis: dict[str, float] = {}
-        for key, a, b in (("ve", vo, enc), ("vi", vo, ins), ("ei", enc, ins)):
-            if a is None or b is None:
-                continue
-            u = self._innovation(a, b)
-            best = 0.0
-            sv = (0.0, 0.0, 0.0)
-            hs = self._dh[key]
-            for j in range(3):
-                med, sig, n = hs[j].stats(p.disagree_sigma_floor)
-                if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
-                    sj = abs(u[j] - med) / max(1.0, p.k * sig)
-                    if sj > best:
-                        best, sv = sj, (u[j], med, sig)
-            fired_ = best >= 1
-            for j in range(3):
-                hs[j].push(u[j], fired_, p.adapt)
-            dis[key] = best
-            st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
-            ev[f"disagreement-{key}"] = sv
-
-        vo_ind = dict(ind)
-        votes_vo: dict[str, float] = {}
-        enc_ind: dict[str, float] = {}
-        ins_ind: dict[str, float] = {}
-        votes_enc: dict[str, float] = {}
-        votes_ins: dict[str, float] = {}
-        vo_quality_bad = any(v >= 1 for v in ind.values())
-        f = {k: v >= 1 for k, v in dis.items()}
-        odd = None
-        if f.get("ve") and f.get("ei") and not f.get("vi"):
-            odd = "enc"
-        elif f.get("ve") and f.get("vi") and not f.get("ei"):
-            odd = "vo"
-        elif f.get("vi") and f.get("ei") and not f.get("ve"):
-            odd = "ins"
-        elif f.get("ve") and f.get("vi") and f.get("ei"):
-            best_pair = min(dis, key=dis.__getitem__)
-            odd = {"ve": "ins", "vi": "enc", "ei": "vo"}[best_pair]
-        elif f.get("ve") and "vi" not in dis:
-            odd = "vo" if vo_quality_bad else "enc"
-        elif f.get("vi") and "ve" not in dis:
-            odd = "vo" if vo_quality_bad else "ins"
-
-        # odometry stall: the encoder reports no motion while VO moves, then jumps to catch up
-        stalled = False
-        if enc is not None and vo is not None:
-            et0 = math.hypot(enc[0], enc[1])
-            vmove = math.hypot(vo[0], vo[1]) > p.still or abs(vo[2]) > p.still_r
-            if et0 < p.stall_eps and abs(enc[2]) < p.stall_eps and vmove:
-                self._stall_run += 1
-                stalled = True
-            else:
-                if self._stall_run >= p.stall_min:
-                    self._after_stall = p.hold
-                elif self._after_stall > 0:
-                    self._after_stall -= 1
-                self._stall_run = 0
-        stall_ind = 0.0
-        if stalled and (self._stall_run >= p.stall_min or dis.get("ve", 0.0) >= 1):
-            stall_ind = max(1.0, dis.get("ve", 0.0))
-        elif self._after_stall > 0 and dis.get("ve", 0.0) >= 1:
-            stall_ind = dis["ve"]
-            odd = "enc"
-        if stall_ind >= 1:
-            enc_ind["odometry-stall"] = stall_ind
-            ev["odometry-stall"] = ev.get("disagreement-ve", (0.0, 0.0, 0.0))
-            votes_enc["odometry-stall"] = 4.0
-            if odd == "vo":
-                odd = "enc"
-
-        if odd == "vo":
-            vo_ind["disagreement"] = max(dis.get("ve", 0.0), dis.get("vi", 0.0))
-            ev["disagreement"] = ev.get("disagreement-ve") or ev.get("disagreement-vi") or (0.0, 0.0, 0.0)
-        elif odd == "enc" and vo is not None and enc is not None:
-            s = max(dis.get("ve", 0.0), dis.get("ei", 0.0), stall_ind)
-            enc_ind["disagreement-vo-encoder"] = s
-            ev["disagreement-vo-encoder"] = ev.get("disagreement-ve", (0.0, 0.0, 0.0))
-            if stall_ind < 1:
-                vt, et = math.hypot(vo[0], vo[1]), math.hypot(enc[0], enc[1])
-                blocked = et > p.still and (vt < p.still or vt < p.blocked_ratio * et)
-                enc_ind["blocked" if blocked else "encoder-slip"] = s
-                votes_enc["wall-contact" if blocked else "wheel-slip"] = 2.0
-        elif odd == "ins":
-            s = max(dis.get("vi", 0.0), dis.get("ei", 0.0))
-            ins_ind["disagreement-vo-ins"] = s
-            ev["disagreement-vo-ins"] = ev.get("disagreement-vi", (0.0, 0.0, 0.0))
-            votes_ins["unexplained"] = 1.0
-
-        # VO causes
-        if any(v >= 1 for v in vo_ind.values()):
-            for name, (cause, w) in VOTES.items():
-                if vo_ind.get(name, 0.0) >= 1:
-                    votes_vo[cause] = votes_vo.get(cause, 0.0) + w
-            if vo_ind.get("sensor-dropout", 0) >= 1 or vo_ind.get("frozen-scan", 0) >= 1:
-                votes_vo.pop("low-overlap", None)
-                votes_vo.pop("outliers", None)
-            if self._rej_run >= p.persistent:
-                votes_vo["dynamic-obstacle"] = votes_vo.get("dynamic-obstacle", 0.0) + 1.2
-            if not votes_vo:
-                votes_vo["unexplained"] = 0.1
-        st.indicators[self.solution] = vo_ind
-        st.votes[self.solution] = votes_vo
-        if enc_ind:
-            st.indicators[self.encoder_name] = enc_ind
-            st.votes[self.encoder_name] = votes_enc
-        if ins_ind:
-            st.indicators[self.ins_name] = ins_ind
-            st.votes[self.ins_name] = votes_ins
-        st.stressors = tuple(stress)
+        st = Step(t=t, t_prev=_f(meta, "t_prev", t))
+        c = _Ctx(self, meta, st, enc, ins, vo, valid_fraction, tilt, frozen)
+        for indicator in INDICATORS:
+            indicator.evaluate(c)
+        _attribute(c)
         return st
 
     def _innovation(self, a, b) -> tuple[float, float, float]:
@@ -726,6 +480,426 @@ class SingularityMonitor:
             "stressors": sorted(stress),
             "details": details,
         }
+
+
+# ---------------------------------------------------------------------------------------------- the indicators
+class _Ctx:
+    """One step's working state, shared by the indicators in table order: the inputs, the VO's indicator
+    strengths and evidence so far, the stressors, the body-frame increments and the disagreements."""
+
+    __slots__ = (
+        "m",
+        "p",
+        "h",
+        "meta",
+        "st",
+        "ind",
+        "ev",
+        "stress",
+        "enc",
+        "ins",
+        "vo",
+        "valid_fraction",
+        "tilt",
+        "frozen",
+        "reason",
+        "dis",
+    )
+
+    def __init__(self, m: SingularityMonitor, meta, st: Step, enc, ins, vo, valid_fraction, tilt, frozen) -> None:
+        self.m = m
+        self.p = m.p
+        self.h = m._h
+        self.meta = meta
+        self.st = st
+        self.ind: dict[str, float] = {}
+        self.ev = st.evidence
+        self.stress: list[str] = []
+        self.enc = enc
+        self.ins = ins
+        self.vo = vo
+        self.valid_fraction = valid_fraction
+        self.tilt = tilt
+        self.frozen = frozen
+        self.reason = "converged"
+        self.dis: dict[str, float] = {}
+
+
+@dataclass(frozen=True)
+class Indicator:
+    """One named entry of the monitor's table: what it reads, the ``MonitorParams`` fields it uses, the
+    indicator names it sets on a step (``emits``) and the cause votes a firing casts (``votes``, cause and
+    weight; the odd-one-out attribution casts the disagreement's votes, see ``_attribute``)."""
+
+    name: str
+    reads: tuple[str, ...]
+    params: tuple[str, ...]
+    emits: tuple[str, ...]
+    votes: tuple[tuple[str, float], ...]
+    evaluate: Callable[[_Ctx], None]
+
+
+def _valid_ratio(c: _Ctx) -> None:
+    p, meta, mh = c.p, c.meta, c.p.min_history
+    vr = _f(meta, "valid_ratio")
+    if not math.isfinite(vr):
+        nv, npnt = _f(meta, "n_valid"), _f(meta, "n_points")
+        vr = nv / npnt if npnt and npnt > 0 else float("nan")
+    med, sig, n = c.h["valid_ratio"].stats(0.0)
+    thr = p.valid_ratio_min if n < mh else max(p.valid_ratio_min, p.valid_ratio_rel * med)
+    s = thr / max(vr, 1e-3) if math.isfinite(vr) and vr < thr else 0.0
+    c.ind["low-valid-ratio"] = s
+    c.ev["low-valid-ratio"] = (vr, med, sig)
+    if n >= mh and math.isfinite(vr) and s < 1 and vr < p.overlap_stress * med:
+        c.stress.append("low-overlap")
+    c.h["valid_ratio"].push(vr, s >= 1, p.adapt)
+    c.st.values["valid_ratio"] = vr
+
+
+def _rejection(c: _Ctx) -> None:
+    p, m = c.p, c.m
+    rr = _f(c.meta, "rejection_ratio")
+    med, sig, n = c.h["rejection"].stats(p.rejection_floor)
+    s = 0.0
+    if n >= p.min_history and math.isfinite(rr):
+        thr = max(med + p.k * sig, med + p.rejection_excess)
+        s = (rr - med) / (thr - med) if rr > med else 0.0
+    c.ind["rejection-spike"] = s
+    c.ev["rejection-spike"] = (rr, med, sig)
+    c.h["rejection"].push(rr, s >= 1, p.adapt)
+    m._rej_run = m._rej_run + 1 if s >= 1 else 0
+    c.st.values["rejection_ratio"] = rr
+
+
+def _termination(c: _Ctx) -> None:
+    m = c.m
+    reason = c.reason = str(c.meta.get("reason", "converged") or "converged")
+    c.ind["iteration-cap"] = 1.0 if reason == "max_iterations" and m._cap.rate() <= 0.5 else 0.0
+    c.ind["oscillation"] = 1.0 if reason == "oscillation" and m._osc.rate() <= 0.5 else 0.0
+    c.ind["match-failed"] = 2.0 if reason in FAIL_REASONS else 0.0
+    m._cap.add(reason == "max_iterations")
+    m._osc.add(reason == "oscillation")
+
+
+def _residual(c: _Ctx) -> None:
+    p = c.p
+    res = _f(c.meta, "residual")
+    med, sig, n = c.h["residual"].stats(p.residual_floor)
+    s = 0.0
+    if n >= p.min_history and math.isfinite(res):
+        thr = max(med + p.k * sig, p.residual_rel * med)
+        s = (res - med) / (thr - med) if res > med and thr > med else 0.0
+    c.ind["residual-jump"] = s
+    c.ev["residual-jump"] = (res, med, sig)
+    c.h["residual"].push(res, s >= 1, p.adapt)
+    c.st.values["residual"] = res
+
+
+def _degenerate(c: _Ctx) -> None:
+    p, meta, h, st, mh = c.p, c.meta, c.h, c.st, c.p.min_history
+    cond = _f(meta, "condition")
+    eig0 = _f(meta, "eig0")
+    nval = _f(meta, "n_valid")
+    e0n = eig0 / nval if math.isfinite(eig0) and nval and nval > 0 else float("nan")
+    cmed, csig, cn = h["cond"].stats(0.0)
+    emed, esig, en = h["eig"].stats(0.0)
+    cthr = p.condition_max if cn < mh else max(p.condition_max, p.degen_rel * cmed)
+    ethr = p.eig_min if en < mh else min(p.eig_min, emed / p.degen_rel)
+    s = 0.0
+    if math.isfinite(cond) and cond > 0:
+        s = max(s, cond / cthr)
+    if math.isfinite(e0n) and ethr > 0:
+        s = max(s, ethr / max(e0n, 1e-12))
+    ok_geom = c.reason not in FAIL_REASONS and math.isfinite(cond)
+    s = s if ok_geom else 0.0
+    c.ind["degenerate-geometry"] = s
+    c.ev["degenerate-geometry"] = (cond, cmed, csig)
+    h["cond"].push(cond, s >= 1 or not ok_geom, p.adapt)
+    h["eig"].push(e0n, s >= 1 or not ok_geom, p.adapt)
+    st.values["condition"] = cond
+    st.values["eig0_per_pair"] = e0n
+    wx, wy = _f(meta, "weak_world_x"), _f(meta, "weak_world_y")
+    if math.isfinite(wx) and math.isfinite(wy):
+        st.direction_world = (wx, wy)
+    st.weak_theta = _f(meta, "weak_theta", 0.0)
+
+
+def _dropout(c: _Ctx) -> None:
+    p, vf = c.p, c.valid_fraction
+    npnt = _f(c.meta, "n_points")
+    med, n = c.h["points"].median()
+    s = 0.0
+    if vf is not None and math.isfinite(vf):
+        s = p.dropout_abs / max(vf, 1e-3) if vf < p.dropout_abs else 0.0
+        c.st.values["valid_fraction"] = float(vf)
+    if n >= p.min_history and math.isfinite(npnt) and med > 0:
+        rel = npnt / med
+        if rel < p.dropout_rel:
+            s = max(s, p.dropout_rel / max(rel, 1e-3))
+    if c.frozen:  # the data scan repeats the model scan bit for bit: a frozen sensor, no noise at all
+        s = max(s, 2.0)
+        c.ind["frozen-scan"] = 2.0
+    c.ind["sensor-dropout"] = s
+    c.ev["sensor-dropout"] = (npnt, med, 0.0)
+    c.h["points"].push(npnt, s >= 1, p.adapt)
+
+
+def _tilt(c: _Ctx) -> None:
+    p, tilt = c.p, c.tilt
+    if tilt is None or not math.isfinite(tilt):
+        return
+    med, sig, n = c.h["tilt"].stats(0.0)
+    med = med if n >= p.min_history else 0.0
+    off = math.copysign(max(0.0, abs(med) - 0.5 * p.tilt_max), med)  # a baseline under half the bar is noise
+    s = abs(float(tilt) - off) / p.tilt_max
+    c.ind["scan-plane-tilt"] = s
+    c.ev["scan-plane-tilt"] = (float(tilt), med, sig)
+    c.h["tilt"].push(float(tilt), s >= 1, p.adapt)
+    c.st.values["tilt"] = float(tilt)
+
+
+def _motion(c: _Ctx) -> None:
+    """The body-frame increments (VO from the row when not given) and the motion stressors of the guess."""
+    p, meta, mount = c.p, c.meta, c.m.mount
+    vo = _inc(c.vo)
+    if vo is None:
+        dx, dy, dth = _f(meta, "dx"), _f(meta, "dy"), _f(meta, "dtheta")
+        if math.isfinite(dx) and math.isfinite(dy) and math.isfinite(dth):
+            vo = laser_to_body((dx, dy, dth), mount)
+    c.vo = vo
+    c.enc = guess = _inc(c.enc)
+    c.ins = _inc(c.ins)
+    if guess is None:
+        gx, gy, gt = _f(meta, "guess_dx"), _f(meta, "guess_dy"), _f(meta, "guess_dtheta")
+        if math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gt):
+            guess = laser_to_body((gx, gy, gt), mount)
+    if guess is not None:
+        large = max(math.hypot(guess[0], guess[1]) / p.large_t, abs(guess[2]) / p.large_r)
+        c.st.values["large_motion"] = large
+        if large >= 1:
+            c.stress.append("large-guess")
+        dt = c.st.t - c.st.t_prev
+        if dt > 0 and abs(guess[2]) / dt >= p.fast_turn:
+            c.stress.append("fast-turn")
+
+
+def _disagreement(c: _Ctx) -> None:
+    """Each pair of sources, each component of the normalised error against its own baseline."""
+    p, m, st, mh = c.p, c.m, c.st, c.p.min_history
+    for key, a, b in (("ve", c.vo, c.enc), ("vi", c.vo, c.ins), ("ei", c.enc, c.ins)):
+        if a is None or b is None:
+            continue
+        u = m._innovation(a, b)
+        best = 0.0
+        sv = (0.0, 0.0, 0.0)
+        hs = m._dh[key]
+        for j in range(3):
+            med, sig, n = hs[j].stats(p.disagree_sigma_floor)
+            if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
+                sj = abs(u[j] - med) / max(1.0, p.k * sig)
+                if sj > best:
+                    best, sv = sj, (u[j], med, sig)
+        fired_ = best >= 1
+        for j in range(3):
+            hs[j].push(u[j], fired_, p.adapt)
+        c.dis[key] = best
+        st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
+        c.ev[f"disagreement-{key}"] = sv
+
+
+# The monitor's indicators, evaluated in this order on every scan pair (the order matters: the degenerate
+# geometry reads the termination reason, the disagreement the increments of "motion"). "motion" and
+# "disagreement" set no VO indicator of their own: `_attribute` turns the disagreements into the odd one
+# out's indicators and votes (``disagreement``, ``disagreement-vo-encoder``, ``blocked``, ``encoder-slip``,
+# ``disagreement-vo-ins``, ``odometry-stall``).
+INDICATORS: tuple[Indicator, ...] = (
+    Indicator(
+        "low-valid-ratio",
+        ("valid_ratio", "n_valid", "n_points"),
+        ("valid_ratio_min", "valid_ratio_rel", "overlap_stress"),
+        ("low-valid-ratio",),
+        (("low-overlap", 1.5),),
+        _valid_ratio,
+    ),
+    Indicator(
+        "rejection-spike",
+        ("rejection_ratio",),
+        ("rejection_floor", "rejection_excess", "k", "persistent"),
+        ("rejection-spike",),
+        (("outliers", 1.0), ("dynamic-obstacle", 1.2)),
+        _rejection,
+    ),
+    Indicator(
+        "termination-reason",
+        ("reason",),
+        ("persistent",),
+        ("iteration-cap", "oscillation", "match-failed"),
+        (),
+        _termination,
+    ),
+    Indicator(
+        "residual-jump",
+        ("residual",),
+        ("residual_floor", "residual_rel", "k"),
+        ("residual-jump",),
+        (("outliers", 0.5),),
+        _residual,
+    ),
+    Indicator(
+        "degenerate-geometry",
+        ("condition", "eig0", "n_valid", "reason", "weak_world_x", "weak_world_y", "weak_theta"),
+        ("condition_max", "eig_min", "degen_rel", "persistent"),
+        ("degenerate-geometry",),
+        (("degenerate-geometry", 2.0),),
+        _degenerate,
+    ),
+    Indicator(
+        "sensor-dropout",
+        ("n_points", "valid_fraction", "frozen"),
+        ("dropout_abs", "dropout_rel"),
+        ("sensor-dropout", "frozen-scan"),
+        (("sensor-dropout", 3.0),),
+        _dropout,
+    ),
+    Indicator(
+        "scan-plane-tilt",
+        ("tilt",),
+        ("tilt_max",),
+        ("scan-plane-tilt",),
+        (("scan-plane-tilt", 3.0),),
+        _tilt,
+    ),
+    Indicator(
+        "motion",
+        ("dx", "dy", "dtheta", "guess_dx", "guess_dy", "guess_dtheta", "vo_inc", "encoder_inc", "ins_inc"),
+        ("large_t", "large_r", "fast_turn"),
+        (),
+        (),
+        _motion,
+    ),
+    Indicator(
+        "disagreement",
+        ("vo_inc", "encoder_inc", "ins_inc"),
+        ("disagree_floor_t", "disagree_floor_r", "disagree_rel", "disagree_sigma_floor", "k"),
+        ("disagreement", "disagreement-vo-encoder", "blocked", "encoder-slip", "disagreement-vo-ins"),
+        (("wall-contact", 2.0), ("wheel-slip", 2.0), ("unexplained", 1.0)),
+        _disagreement,
+    ),
+    Indicator(
+        "odometry-stall",
+        ("vo_inc", "encoder_inc"),
+        ("still", "still_r", "stall_eps", "stall_min", "hold"),
+        ("odometry-stall",),
+        (("odometry-stall", 4.0),),
+        lambda c: None,  # judged in `_attribute`: it reads the disagreement and overrides the odd one out
+    ),
+)
+
+# cause votes per VO indicator (the event's cause is the cause with the largest total), taken from the table;
+# this order is the order the votes are cast in, and so breaks a tie between two causes
+VOTE_ORDER = (
+    "sensor-dropout",
+    "scan-plane-tilt",
+    "degenerate-geometry",
+    "low-valid-ratio",
+    "rejection-spike",
+    "residual-jump",
+)
+VOTES = {i.name: i.votes[0] for n in VOTE_ORDER for i in INDICATORS if i.name == n}
+
+
+def _attribute(c: _Ctx) -> None:
+    """The odd one out of VO, encoder and INS (with the odometry stall), and the cause votes of the step."""
+    p, m, st, dis, ev, ind, vo, enc = c.p, c.m, c.st, c.dis, c.ev, c.ind, c.vo, c.enc
+    vo_ind = dict(ind)
+    votes_vo: dict[str, float] = {}
+    enc_ind: dict[str, float] = {}
+    ins_ind: dict[str, float] = {}
+    votes_enc: dict[str, float] = {}
+    votes_ins: dict[str, float] = {}
+    vo_quality_bad = any(v >= 1 for v in ind.values())
+    f = {k: v >= 1 for k, v in dis.items()}
+    odd = None
+    if f.get("ve") and f.get("ei") and not f.get("vi"):
+        odd = "enc"
+    elif f.get("ve") and f.get("vi") and not f.get("ei"):
+        odd = "vo"
+    elif f.get("vi") and f.get("ei") and not f.get("ve"):
+        odd = "ins"
+    elif f.get("ve") and f.get("vi") and f.get("ei"):
+        best_pair = min(dis, key=dis.__getitem__)
+        odd = {"ve": "ins", "vi": "enc", "ei": "vo"}[best_pair]
+    elif f.get("ve") and "vi" not in dis:
+        odd = "vo" if vo_quality_bad else "enc"
+    elif f.get("vi") and "ve" not in dis:
+        odd = "vo" if vo_quality_bad else "ins"
+
+    # odometry stall: the encoder reports no motion while VO moves, then jumps to catch up
+    stalled = False
+    if enc is not None and vo is not None:
+        et0 = math.hypot(enc[0], enc[1])
+        vmove = math.hypot(vo[0], vo[1]) > p.still or abs(vo[2]) > p.still_r
+        if et0 < p.stall_eps and abs(enc[2]) < p.stall_eps and vmove:
+            m._stall_run += 1
+            stalled = True
+        else:
+            if m._stall_run >= p.stall_min:
+                m._after_stall = p.hold
+            elif m._after_stall > 0:
+                m._after_stall -= 1
+            m._stall_run = 0
+    stall_ind = 0.0
+    if stalled and (m._stall_run >= p.stall_min or dis.get("ve", 0.0) >= 1):
+        stall_ind = max(1.0, dis.get("ve", 0.0))
+    elif m._after_stall > 0 and dis.get("ve", 0.0) >= 1:
+        stall_ind = dis["ve"]
+        odd = "enc"
+    if stall_ind >= 1:
+        enc_ind["odometry-stall"] = stall_ind
+        ev["odometry-stall"] = ev.get("disagreement-ve", (0.0, 0.0, 0.0))
+        votes_enc["odometry-stall"] = 4.0
+        if odd == "vo":
+            odd = "enc"
+
+    if odd == "vo":
+        vo_ind["disagreement"] = max(dis.get("ve", 0.0), dis.get("vi", 0.0))
+        ev["disagreement"] = ev.get("disagreement-ve") or ev.get("disagreement-vi") or (0.0, 0.0, 0.0)
+    elif odd == "enc" and vo is not None and enc is not None:
+        s = max(dis.get("ve", 0.0), dis.get("ei", 0.0), stall_ind)
+        enc_ind["disagreement-vo-encoder"] = s
+        ev["disagreement-vo-encoder"] = ev.get("disagreement-ve", (0.0, 0.0, 0.0))
+        if stall_ind < 1:
+            vt, et = math.hypot(vo[0], vo[1]), math.hypot(enc[0], enc[1])
+            blocked = et > p.still and (vt < p.still or vt < p.blocked_ratio * et)
+            enc_ind["blocked" if blocked else "encoder-slip"] = s
+            votes_enc["wall-contact" if blocked else "wheel-slip"] = 2.0
+    elif odd == "ins":
+        s = max(dis.get("vi", 0.0), dis.get("ei", 0.0))
+        ins_ind["disagreement-vo-ins"] = s
+        ev["disagreement-vo-ins"] = ev.get("disagreement-vi", (0.0, 0.0, 0.0))
+        votes_ins["unexplained"] = 1.0
+
+    # VO causes
+    if any(v >= 1 for v in vo_ind.values()):
+        for name, (cause, w) in VOTES.items():
+            if vo_ind.get(name, 0.0) >= 1:
+                votes_vo[cause] = votes_vo.get(cause, 0.0) + w
+        if vo_ind.get("sensor-dropout", 0) >= 1 or vo_ind.get("frozen-scan", 0) >= 1:
+            votes_vo.pop("low-overlap", None)
+            votes_vo.pop("outliers", None)
+        if m._rej_run >= p.persistent:
+            votes_vo["dynamic-obstacle"] = votes_vo.get("dynamic-obstacle", 0.0) + 1.2
+        if not votes_vo:
+            votes_vo["unexplained"] = 0.1
+    st.indicators[m.solution] = vo_ind
+    st.votes[m.solution] = votes_vo
+    if enc_ind:
+        st.indicators[m.encoder_name] = enc_ind
+        st.votes[m.encoder_name] = votes_enc
+    if ins_ind:
+        st.indicators[m.ins_name] = ins_ind
+        st.votes[m.ins_name] = votes_ins
+    st.stressors = tuple(c.stress)
 
 
 def _r(v: float) -> float | None:
