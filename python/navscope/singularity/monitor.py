@@ -362,8 +362,8 @@ class SingularityMonitor:
         t = _f(meta, "t", 0.0)
         st = Step(t=t, t_prev=_f(meta, "t_prev", t))
         c = _Ctx(self, meta, st, enc, ins, vo, valid_fraction, tilt, frozen)
-        for indicator in INDICATORS:
-            indicator.evaluate(c)
+        for evaluate in _EVALUATE:
+            evaluate(c)
         _attribute(c)
         return st
 
@@ -529,14 +529,15 @@ class _Ctx:
 class Indicator:
     """One named entry of the monitor's table: what it reads, the ``MonitorParams`` fields it uses, the
     indicator names it sets on a step (``emits``) and the cause votes a firing casts (``votes``, cause and
-    weight; the odd-one-out attribution casts the disagreement's votes, see ``_attribute``)."""
+    weight; the odd-one-out attribution casts the disagreement's votes, see ``_attribute``); ``evaluate`` is None
+    for the odometry stall, which ``_attribute`` judges from the disagreement)."""
 
     name: str
     reads: tuple[str, ...]
     params: tuple[str, ...]
     emits: tuple[str, ...]
     votes: tuple[tuple[str, float], ...]
-    evaluate: Callable[[_Ctx], None]
+    evaluate: Callable[[_Ctx], None] | None
 
 
 def _valid_ratio(c: _Ctx) -> None:
@@ -791,9 +792,10 @@ INDICATORS: tuple[Indicator, ...] = (
         ("still", "still_r", "stall_eps", "stall_min", "hold"),
         ("odometry-stall",),
         (("odometry-stall", 4.0),),
-        lambda c: None,  # judged in `_attribute`: it reads the disagreement and overrides the odd one out
+        None,  # judged in `_attribute`: it reads the disagreement and overrides the odd one out
     ),
 )
+_EVALUATE = tuple(i.evaluate for i in INDICATORS if i.evaluate is not None)
 
 # cause votes per VO indicator (the event's cause is the cause with the largest total), taken from the table;
 # this order is the order the votes are cast in, and so breaks a tie between two causes
