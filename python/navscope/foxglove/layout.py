@@ -121,7 +121,10 @@ def build_layout(scene: "Scene", stream_list: list["Stream"]) -> dict[str, Any]:
                                             target=(0.0, 0.0, 0.0), target_offset=(0.0, 0.0, 0.0),
                                             target_orientation=(0.0, 0.0, 0.0, 1.0), fovy=45.0, near=0.5,
                                             far=5000.0),
-        follow_tf=frame_of(scene.reference), follow_mode="follow-position", topics=t3)
+        follow_tf=frame_of(scene.reference), follow_mode="follow-position", topics=t3,
+        # the frames' axes stay, small and unlabelled: two per solution would hide the paths
+        scene=fl.BaseRendererSceneSettings(transforms=fl.BaseRendererTransforms(show_label=False, axis_size=0.3,
+                                                                                 enable_preloading=True)))
 
     err = [n for n in scene.solutions if f"/{n}/error" in topics]
     if err:
