@@ -145,6 +145,10 @@ def build_layout(scene: Scene, stream_list: list[Stream]) -> dict[str, Any]:
         follow_tf=frame_of(scene.reference),
         follow_mode="follow-position",
         topics=t3,
+        # the frames' axes stay, small and unlabelled: two per solution would hide the paths
+        scene=fl.BaseRendererSceneSettings(
+            transforms=fl.BaseRendererTransforms(show_label=False, axis_size=0.3, enable_preloading=True)
+        ),
     )
 
     err = [n for n in scene.solutions if f"/{n}/error" in topics]
