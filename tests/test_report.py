@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from navscope.errors import InputError
-from navscope.matching import REASONS
+from navscope.matching import ITERATION_COLUMNS, REASONS, VARIANTS
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 
 WALLS = [  # a corridor (x 0..20, y 0..2) opening into a room (x 20..30, y -4..8)
@@ -58,7 +58,7 @@ DIAG_COLUMNS = [
     "guess_dtheta",
     "time_us",
 ]
-VO = ["vo-nn-at", "vo-nn-dist", "vo-interp-at", "vo-interp-dist", "vo-plicp-at"]
+VO = [f"vo-{v}" for v in VARIANTS]
 
 
 def _segments() -> np.ndarray:
@@ -200,25 +200,7 @@ def make_run(
         cols["weak_world_x"] = np.cos(gt[1:, 2])
         cols["weak_world_y"] = np.sin(gt[1:, 2])
         pq.write_table(pa.table(cols), run / "diagnostics" / f"{name}.parquet")
-        its = {
-            c: []
-            for c in (
-                "pair",
-                "iteration",
-                "n_candidates",
-                "n_valid",
-                "dmax",
-                "mean_dist",
-                "median_dist",
-                "step_dx",
-                "step_dy",
-                "step_dtheta",
-                "x",
-                "y",
-                "theta",
-                "t",
-            )
-        }
+        its: dict[str, list] = {c: [] for c in (*ITERATION_COLUMNS, "t")}
         for p in range(m):
             n_it = int(cols["iterations"][p])
             for i in range(n_it):
