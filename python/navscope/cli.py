@@ -188,9 +188,10 @@ def info(
     """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
     try:
         from navscope.io import parse_topic_options
+        from navscope.io.info import describe
         from navscope.present import print_info
 
-        print_info(dataset, lenient=lenient, topics=parse_topic_options(topic))
+        print_info(describe(dataset, lenient=lenient, topics=parse_topic_options(topic)))
     except _ERRORS as exc:
         _fail(exc)
 

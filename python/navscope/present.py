@@ -7,13 +7,19 @@ functions to show it. Each takes an optional rich ``console`` (tests pass one th
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT
-from navscope.io.info import info_table
 
-__all__ = ["print_analysis", "print_incidents", "print_info", "print_singularities", "print_spec", "print_summary"]
+__all__ = [
+    "info_renderables",
+    "print_analysis",
+    "print_incidents",
+    "print_info",
+    "print_singularities",
+    "print_spec",
+    "print_summary",
+]
 
 
 def _fmt(v, scale: float = 1.0, digits: int = 3) -> str:
@@ -262,18 +268,132 @@ def print_incidents(
         con.print(st)
 
 
-def print_info(path: str | Path, lenient: bool = False, topics: Any = None) -> dict[str, Any]:
-    """Print the tables of ``info_table`` to standard output; return the summary dict."""
+def _num(v: Any, fmt: str = ".3f") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    return format(v, fmt)
+
+
+def info_renderables(s: dict[str, Any]) -> list[Any]:
+    """The tables and lines that show a dataset's summary (:func:`navscope.io.info.describe`), in order."""
+    from rich import box
+    from rich.table import Table
+    from rich.text import Text
+
+    parts: list[Any] = []
+    head = Table.grid(padding=(0, 2))
+    head.add_column(style="bold")
+    head.add_column()
+    head.add_row("dataset", str(s.get("path", s.get("source"))))
+    head.add_row("format", str(s["format"]) + (f" ({s['reader']})" if s.get("reader") else ""))
+    head.add_row("duration", f"{s['duration']:.3f} s")
+    starts = [st["start"] for st in s["streams"].values() if st["start"] is not None]
+    ends = [st["end"] for st in s["streams"].values() if st["end"] is not None]
+    if starts:
+        head.add_row("stamps", f"{min(starts):.6f} .. {max(ends):.6f}")
+    for k in ("world_name", "seed", "version"):
+        if k in s:
+            head.add_row(k.replace("_", " "), str(s[k]))
+    if any(s["laser_mount"]):
+        head.add_row(
+            "laser mount",
+            "x {:.3f} m, y {:.3f} m, yaw {:.2f} deg".format(
+                s["laser_mount"][0], s["laser_mount"][1], math.degrees(s["laser_mount"][2])
+            ),
+        )
+    if s["bad_records"] or s["skipped_records"]:
+        head.add_row("records", f"{s['bad_records']} bad (skipped), {s['skipped_records']} of unread types")
+    parts.append(head)
+
+    t = Table(title="streams", title_justify="left", box=box.SIMPLE_HEAD)
+    for col, just in (
+        ("stream", "left"),
+        ("topic", "left"),
+        ("count", "right"),
+        ("span s", "right"),
+        ("rate Hz", "right"),
+        ("backward", "right"),
+        ("duplicate", "right"),
+        ("gaps", "right"),
+        ("max gap s", "right"),
+    ):
+        t.add_column(col, justify=just, no_wrap=True)  # type: ignore[arg-type]
+    for name, st in s["streams"].items():
+        t.add_row(
+            name,
+            str(st["topic"] or "-"),
+            str(st["count"]),
+            _num(st["span"], ".2f"),
+            _num(st["median_rate"], ".2f"),
+            str(st["backward_stamps"]),
+            str(st["duplicate_stamps"]),
+            str(st["gaps"]),
+            _num(st["max_gap"], ".3f"),
+        )
+    parts.append(t)
+
+    if "scans" in s:
+        sc = s["scans"]
+        g = Table(title="laser", title_justify="left", box=box.SIMPLE_HEAD)
+        g.add_column("beams", justify="right")
+        g.add_column("field of view", justify="right")
+        g.add_column("angles deg", justify="right")
+        g.add_column("increment deg", justify="right")
+        g.add_column("range limits m", justify="right")
+        g.add_column("valid", justify="right")
+        g.add_column("frame")
+        g.add_row(
+            str(sc["beams"]),
+            f"{sc['fov_deg']:.2f} deg",
+            f"{sc['angle_min_deg']:.3f} .. {sc['angle_max_deg']:.3f}",
+            f"{sc['increment_deg']:.4f}",
+            f"{_num(sc['range_min'])} .. {_num(sc['range_max'])}",
+            f"{100 * sc['valid_fraction']:.1f} %",
+            sc["frame_id"],
+        )
+        parts.append(g)
+        if sc.get("range_max_source"):
+            parts.append(f"range_max from {sc['range_max_source']}")
+        il = sc["interlace"]
+        if il["offset_s"] is None:
+            parts.append(f"interlace: not estimated ({il['note']})")
+        else:
+            parts.append(
+                f"interlace: {'yes, 2 sweeps' if il['interlaced'] else 'no'} (sweep offset "
+                f"{1000 * il['offset_s']:.2f} +- {1000 * il['offset_std_s']:.2f} ms from {il['n_scans']} "
+                "turning scans)"
+            )
+
+    if s["events"]:
+        e = Table(title="events", title_justify="left", box=box.SIMPLE_HEAD)
+        e.add_column("kind")
+        e.add_column("count", justify="right")
+        e.add_column("first at s", justify="right")
+        first = s.get("events_first") or {}
+        for k, c in sorted(s["events"].items()):
+            e.add_row(k, str(c), _num(first.get(k)))
+        parts.append(e)
+    else:
+        parts.append("events: none")
+    for w in s["warnings"]:
+        parts.append(Text.assemble(("warning:", "yellow"), " ", str(w)))
+    return parts
+
+
+def print_info(summary: dict[str, Any], console: Any = None) -> None:
+    """Show a dataset's summary (:func:`navscope.io.info.describe`) as tables on standard output."""
     from rich.console import Console
 
-    s, parts = info_table(path, lenient=lenient, topics=topics)
     # markup off: paths, topics and warnings are printed as they are (square brackets are text)
-    con = Console(highlight=False, markup=False)
-    if not con.is_terminal:
-        con = Console(highlight=False, markup=False, width=max(con.width, 120))
-    for p in parts:
+    con = console
+    if con is None:
+        con = Console(highlight=False, markup=False)
+        if not con.is_terminal:
+            con = Console(highlight=False, markup=False, width=max(con.width, 120))
+    for p in info_renderables(summary):
         con.print(p)
-    return s
 
 
 def print_analysis(summary: dict, console=None) -> None:

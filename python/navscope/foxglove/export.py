@@ -43,6 +43,7 @@ from foxglove.messages import (
 
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
+from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
 from navscope.viz.palette import rgb
@@ -63,7 +64,6 @@ __all__ = [
     "map_topic",
 ]
 
-GT = "ground-truth"
 WORLD = "world"
 #: seconds between two messages of a solution's path
 PATH_PERIOD = 1.0
@@ -93,21 +93,6 @@ ERROR_SCHEMA: dict[str, Any] = {
         "y_m": {"type": "number", "description": "error in world y"},
     },
 }
-
-
-def frame_of(solution: str) -> str:
-    """The base frame of a solution in ``/tf``."""
-    return f"{solution}/base_link"
-
-
-def laser_frame_of(solution: str) -> str:
-    """The laser frame of a solution in ``/tf`` (its base frame composed with the laser mount)."""
-    return f"{solution}/laser"
-
-
-def map_topic(solution: str) -> str:
-    """The topic of a solution's cumulative sensor map."""
-    return "/map/ground_truth" if solution == GT else f"/map/{solution}"
 
 
 # ------------------------------------------------------------------------------------------ the run
@@ -648,8 +633,6 @@ def export_foxglove(
     ``.layout.json`` in place of ``.mcap``). ``progress(done, total)`` is called as messages are written."""
     import foxglove
     from foxglove.mcap import MCAPWriteOptions
-
-    from navscope.foxglove.layout import layout_path, write_layout
 
     scene = load_scene(run_dir)
     out = Path(out)

@@ -11,21 +11,26 @@ The file is a layout as the app exports it (``configById``, ``globalVariables``,
   solutions' positions;
 - Plot (middle right): the heading error in degrees (with ground truth), else nothing;
 - Log (bottom right): the incidents' log lines (else the testbed's events').
+
+The names of the frames and topics that both the export and the layout use (``frame_of``, ``laser_frame_of``,
+``map_topic``) are defined here, below the export, which imports them: the layout reads a scene and its
+streams only through the small protocols ``SceneLike`` and ``StreamLike``.
 """
 
 from __future__ import annotations
 
 import json
 import re
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from navscope.errors import InputError
 
-if TYPE_CHECKING:
-    from navscope.foxglove.export import Scene, Stream
-
 __all__ = [
+    "frame_of",
+    "laser_frame_of",
+    "map_topic",
     "build_layout",
     "write_layout",
     "layout_path",
@@ -34,6 +39,42 @@ __all__ = [
     "message_path",
     "path_topic",
 ]
+
+GT = "ground-truth"
+
+
+def frame_of(solution: str) -> str:
+    """The base frame of a solution in ``/tf``."""
+    return f"{solution}/base_link"
+
+
+def laser_frame_of(solution: str) -> str:
+    """The laser frame of a solution in ``/tf`` (its base frame composed with the laser mount)."""
+    return f"{solution}/laser"
+
+
+def map_topic(solution: str) -> str:
+    """The topic of a solution's cumulative sensor map."""
+    return "/map/ground_truth" if solution == GT else f"/map/{solution}"
+
+
+class SceneLike(Protocol):
+    """What the layout reads of a run's scene (a :class:`navscope.foxglove.export.Scene`)."""
+
+    @property
+    def solutions(self) -> list[str]: ...
+    @property
+    def reference(self) -> str: ...
+    @property
+    def evaluation(self) -> dict[str, Any] | None: ...
+
+
+class StreamLike(Protocol):
+    """What the layout reads of a topic (a :class:`navscope.foxglove.export.Stream`)."""
+
+    @property
+    def topic(self) -> str: ...
+
 
 _FIXED = {"ground-truth": "#2ca02c", "encoder": "#d62728", "ins": "#ff7f0e"}
 _PALETTE = ["#1f77b4", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#7f7f7f", "#aec7e8", "#98df8a"]
@@ -79,7 +120,7 @@ def _cfg(obj: Any, title: str) -> dict[str, Any]:
     return d
 
 
-def _best(scene: Scene) -> str | None:
+def _best(scene: SceneLike) -> str | None:
     """The most accurate non-reference solution by ATE (else the first VO solution, else the first other)."""
     ev = (scene.evaluation or {}).get("solutions") or {}
     others = [n for n in scene.solutions if n != scene.reference]
@@ -94,11 +135,9 @@ def _best(scene: Scene) -> str | None:
     return (vo or others)[0] if (vo or others) else None
 
 
-def build_layout(scene: Scene, stream_list: list[Stream]) -> dict[str, Any]:
+def build_layout(scene: SceneLike, stream_list: Sequence[StreamLike]) -> dict[str, Any]:
     """The layout (a dict) for the topics of ``stream_list``; every topic it names is one of them."""
     import foxglove.layouts as fl
-
-    from navscope.foxglove.export import frame_of, map_topic
 
     topics = {s.topic for s in stream_list}
     colours = solution_colours(scene.solutions)
@@ -257,7 +296,7 @@ def layout_topics(layout: dict[str, Any]) -> set[str]:
     return out
 
 
-def write_layout(path: str | Path, scene: Scene, stream_list: list[Stream]) -> Path:
+def write_layout(path: str | Path, scene: SceneLike, stream_list: Sequence[StreamLike]) -> Path:
     """Write :func:`build_layout` to ``path`` and return it."""
     path = Path(path)
     try:

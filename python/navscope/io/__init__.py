@@ -15,13 +15,13 @@ else (a folder, or a path without a known suffix) becomes a ROS 2 bag folder.
 
 from __future__ import annotations
 
-import gzip
 import os
 from pathlib import Path
 from typing import Any
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
+from navscope.io.formats import detect_format
 
 __all__ = [
     "load",
@@ -32,61 +32,8 @@ __all__ = [
     "Relations",
     "convert",
     "convert_report",
-    "info_table",
     "parse_topic_options",
 ]
-
-_GZIP_MAGIC = b"\x1f\x8b"
-
-
-def _head(path: Path, n: int = 4096) -> bytes:
-    with open(path, "rb") as fh:
-        return fh.read(n)
-
-
-def detect_format(path: str | Path) -> str:
-    """``mcap``, ``ros1``, ``ros2``, ``carmen`` or ``carmen.gz`` from the content; InputError otherwise."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file or folder")
-    if path.is_dir():
-        if (path / "metadata.yaml").exists() or any(path.glob("*.db3")) or any(path.glob("*.mcap")):
-            return "ros2"
-        raise InputError(f"{path}: a folder that is not a ROS 2 bag (no metadata.yaml, .db3 or .mcap inside)")
-    try:
-        head = _head(path)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    if not head:
-        raise InputError(f"{path}: empty file")
-    if head.startswith(b"\x89MCAP"):
-        return "mcap"
-    if head.startswith(b"#ROSBAG V2"):
-        return "ros1"
-    if head.startswith(b"#ROSBAG"):
-        raise InputError(f"{path}: ROS bag version {head[:12]!r} is not supported (only V2.0)")
-    if head.startswith(b"SQLite format 3\x00"):
-        return "ros2"
-    if head.startswith(_GZIP_MAGIC):
-        try:
-            with gzip.open(path, "rb") as fh:
-                inner = fh.read(4096)
-        except (OSError, EOFError) as exc:
-            raise InputError(f"{path}: corrupt gzip file: {exc}") from None
-        from navscope.io.carmen import looks_like_carmen
-
-        if looks_like_carmen(inner):
-            return "carmen.gz"
-        raise InputError(f"{path}: gzip file whose content is not a CARMEN log")
-    from navscope.io.carmen import looks_like_carmen
-
-    if looks_like_carmen(head):
-        return "carmen"
-    if b"\x00" in head:
-        raise InputError(f"{path}: binary file of unknown format (not MCAP, ROS bag, or a CARMEN log)")
-    raise InputError(
-        f"{path}: unknown dataset format: the first lines are not CARMEN records, and it is not MCAP or a ROS bag"
-    )
 
 
 def load(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:
@@ -165,12 +112,6 @@ def __getattr__(name: str):
 
         return Relations
     raise AttributeError(f"module 'navscope.io' has no attribute {name!r}")
-
-
-def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
-    from navscope.io.info import info_table as _it
-
-    return _it(path, lenient=lenient, topics=topics)
 
 
 def check_not_input(src: str | Path, dst: str | Path) -> None:

@@ -1,6 +1,6 @@
-"""``navscope info``: what a dataset holds, as rich tables (and as a dict for programs).
+"""``navscope info``: what a dataset holds, as data: :func:`describe` (a file) and :func:`summarize` (a dataset).
 
-The tables' text is plain (printed with markup off), so a path or topic with square brackets prints as it is."""
+Both return plain dicts and print nothing; ``navscope.present.print_info`` shows them as tables."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 from navscope.dataset import Dataset
 from navscope.io._common import stamp_quirks
 
-__all__ = ["summarize", "info_table"]
+__all__ = ["describe", "summarize"]
 
 
 def summarize(ds: Dataset) -> dict[str, Any]:
@@ -76,122 +76,17 @@ def summarize(ds: Dataset) -> dict[str, Any]:
     return out
 
 
-def _f(v: Any, fmt: str = ".3f") -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float) and not math.isfinite(v):
-        return str(v)
-    return format(v, fmt)
-
-
-def info_table(path: str | Path, lenient: bool = False, topics: Any = None):
-    """(summary dict, list of rich renderables) for the dataset at ``path``."""
-    from rich import box
-    from rich.table import Table
-
+def describe(path: str | Path, lenient: bool = False, topics: Any = None) -> dict[str, Any]:
+    """What the dataset at ``path`` holds: :func:`summarize` of it, and ``path`` (as given), ``reader`` (the
+    bag reader that read it, else None) and ``events_first`` (the first start time of each event kind)."""
     from navscope.io import load
 
     ds = load(path, lenient=lenient, topics=topics)
     s = summarize(ds)
-    parts: list[Any] = []
-    head = Table.grid(padding=(0, 2))
-    head.add_column(style="bold")
-    head.add_column()
-    head.add_row("dataset", str(path))
-    head.add_row("format", str(s["format"]) + (f" ({ds.meta['bag']['reader']})" if "bag" in ds.meta else ""))
-    head.add_row("duration", f"{s['duration']:.3f} s")
-    starts = [st["start"] for st in s["streams"].values() if st["start"] is not None]
-    ends = [st["end"] for st in s["streams"].values() if st["end"] is not None]
-    if starts:
-        head.add_row("stamps", f"{min(starts):.6f} .. {max(ends):.6f}")
-    for k in ("world_name", "seed", "version"):
-        if k in s:
-            head.add_row(k.replace("_", " "), str(s[k]))
-    if any(s["laser_mount"]):
-        head.add_row(
-            "laser mount",
-            "x {:.3f} m, y {:.3f} m, yaw {:.2f} deg".format(
-                s["laser_mount"][0], s["laser_mount"][1], math.degrees(s["laser_mount"][2])
-            ),
-        )
-    if s["bad_records"] or s["skipped_records"]:
-        head.add_row("records", f"{s['bad_records']} bad (skipped), {s['skipped_records']} of unread types")
-    parts.append(head)
-
-    t = Table(title="streams", title_justify="left", box=box.SIMPLE_HEAD)
-    for col, just in (
-        ("stream", "left"),
-        ("topic", "left"),
-        ("count", "right"),
-        ("span s", "right"),
-        ("rate Hz", "right"),
-        ("backward", "right"),
-        ("duplicate", "right"),
-        ("gaps", "right"),
-        ("max gap s", "right"),
-    ):
-        t.add_column(col, justify=just, no_wrap=True)  # type: ignore[arg-type]
-    for name, st in s["streams"].items():
-        t.add_row(
-            name,
-            str(st["topic"] or "-"),
-            str(st["count"]),
-            _f(st["span"], ".2f"),
-            _f(st["median_rate"], ".2f"),
-            str(st["backward_stamps"]),
-            str(st["duplicate_stamps"]),
-            str(st["gaps"]),
-            _f(st["max_gap"], ".3f"),
-        )
-    parts.append(t)
-
-    if "scans" in s:
-        sc = s["scans"]
-        g = Table(title="laser", title_justify="left", box=box.SIMPLE_HEAD)
-        g.add_column("beams", justify="right")
-        g.add_column("field of view", justify="right")
-        g.add_column("angles deg", justify="right")
-        g.add_column("increment deg", justify="right")
-        g.add_column("range limits m", justify="right")
-        g.add_column("valid", justify="right")
-        g.add_column("frame")
-        g.add_row(
-            str(sc["beams"]),
-            f"{sc['fov_deg']:.2f} deg",
-            f"{sc['angle_min_deg']:.3f} .. {sc['angle_max_deg']:.3f}",
-            f"{sc['increment_deg']:.4f}",
-            f"{_f(sc['range_min'])} .. {_f(sc['range_max'])}",
-            f"{100 * sc['valid_fraction']:.1f} %",
-            sc["frame_id"],
-        )
-        parts.append(g)
-        if sc.get("range_max_source"):
-            parts.append(f"range_max from {sc['range_max_source']}")
-        il = sc["interlace"]
-        if il["offset_s"] is None:
-            parts.append(f"interlace: not estimated ({il['note']})")
-        else:
-            parts.append(
-                f"interlace: {'yes, 2 sweeps' if il['interlaced'] else 'no'} (sweep offset "
-                f"{1000 * il['offset_s']:.2f} +- {1000 * il['offset_std_s']:.2f} ms from {il['n_scans']} "
-                "turning scans)"
-            )
-
-    if s["events"]:
-        e = Table(title="events", title_justify="left", box=box.SIMPLE_HEAD)
-        e.add_column("kind")
-        e.add_column("count", justify="right")
-        e.add_column("first at s", justify="right")
-        first: dict[str, float] = {}
-        for ev in ds.events:
-            first.setdefault(ev.kind, ev.t_start)
-        for k, c in sorted(s["events"].items()):
-            e.add_row(k, str(c), f"{first[k]:.3f}")
-        parts.append(e)
-    else:
-        parts.append("events: none")
-    from rich.text import Text
-
-    for w in s["warnings"]:
-        parts.append(Text.assemble(("warning:", "yellow"), " ", str(w)))
-    return s, parts
+    s["path"] = str(path)
+    s["reader"] = ds.meta["bag"]["reader"] if "bag" in ds.meta else None
+    first: dict[str, float] = {}
+    for ev in ds.events:
+        first.setdefault(ev.kind, float(ev.t_start))
+    s["events_first"] = first
+    return s

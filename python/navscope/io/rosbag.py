@@ -308,7 +308,7 @@ def _custom_data(folder: Path) -> dict[str, str]:
 
 def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: str | None = None) -> Dataset:
     """Read a ROS 1 bag (``fmt='ros1'``) or a ROS 2 bag folder / .db3 (``fmt='ros2'``)."""
-    from navscope.io import detect_format
+    from navscope.io.formats import detect_format
 
     path = Path(path)
     fmt = fmt or detect_format(path)

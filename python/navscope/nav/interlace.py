@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from navscope.dataset import Dataset, Scans
+from navscope.nav.poses import poses_at
 
 __all__ = ["estimate_interlace", "MIN_OFFSET_S", "MIN_SIGMAS", "MIN_TURN_RATE"]
 
@@ -32,8 +33,6 @@ _MIN_SCANS = 12
 
 def _turn_rates(dataset: Dataset, scans: Scans) -> np.ndarray | None:
     """Encoder turn rate at each scan (rad/s; NaN where unknown), by central differences of the heading."""
-    from navscope.nav.solutions import poses_at
-
     odom = dataset.odom
     if odom is None or len(odom) < 3:
         return None

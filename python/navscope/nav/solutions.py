@@ -25,6 +25,8 @@ import numpy as np
 from navscope.dataset import Dataset, PoseStream
 from navscope.errors import InputError, NavscopeError
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
+from navscope.nav.interlace import estimate_interlace
+from navscope.nav.poses import poses_at
 from navscope.trajectory import Trajectory, compose, inverse, relative
 
 __all__ = [
@@ -97,28 +99,6 @@ def check_name(name: str, what: str = "solution") -> str:
 
 
 # ------------------------------------------------------------------------------------------ pose helpers
-def poses_at(t_stream: np.ndarray, poses: np.ndarray, t_query: np.ndarray) -> np.ndarray:
-    """Poses of a stream at times ``t_query``.
-
-    When the stream has one sample per query at the same stamps (a CARMEN log's odometry, which comes with
-    each scan), its poses are used as they are, in file order; this keeps logs whose clock steps backwards
-    usable. Otherwise by linear interpolation of position and unwrapped heading over the stream sorted by time
-    (clamped at the ends).
-    """
-    t_stream = np.asarray(t_stream, dtype=float)
-    t_query = np.asarray(t_query, dtype=float)
-    if t_stream.shape == t_query.shape and np.allclose(t_stream, t_query, rtol=0.0, atol=1e-6):
-        return np.asarray(poses, dtype=float).copy()
-    order = np.argsort(t_stream, kind="stable")
-    ts = t_stream[order]
-    ps = np.asarray(poses, dtype=float)[order]
-    keep = np.concatenate([[True], np.diff(ts) > 0])
-    ts, ps = ts[keep], ps[keep]
-    if ts.shape[0] == 1:
-        return np.repeat(ps, t_query.shape[0], axis=0)
-    return Trajectory(ts, ps).interpolate(t_query)
-
-
 # ------------------------------------------------------------------------------------------ built-ins
 class PoseStreamSolution:
     """A solution that is a pose stream of the dataset: ``encoder`` (odom), ``ins``, ``ground-truth``."""
@@ -158,8 +138,6 @@ _INTERLACE_CACHE: dict[int, tuple[Any, dict[str, Any]]] = {}
 def interlace_of(dataset: Dataset) -> dict[str, Any]:
     """The interlace estimate of a dataset (:func:`navscope.nav.interlace.estimate_interlace`), computed once
     per dataset object (every VO variant of a run uses the same)."""
-    from navscope.nav.interlace import estimate_interlace
-
     hit = _INTERLACE_CACHE.get(id(dataset))
     if hit is not None and hit[0] is dataset.scans:
         return hit[1]

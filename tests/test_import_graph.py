@@ -1,0 +1,81 @@
+"""The package's import graph has no cycle, counting every import: at module level, inside functions and under
+``if TYPE_CHECKING:`` (docs/architecture.md: each module imports only modules below it)."""
+
+from __future__ import annotations
+
+import ast
+import graphlib
+from pathlib import Path
+
+import pytest
+
+import navscope
+
+PACKAGE = Path(navscope.__file__).parent
+
+
+def _modules() -> dict[str, tuple[Path, bool]]:
+    """Every module of the package by dotted name: (file, is a package's ``__init__``)."""
+    out: dict[str, tuple[Path, bool]] = {}
+    for p in sorted(PACKAGE.rglob("*.py")):
+        parts = list(p.relative_to(PACKAGE.parent).with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        if is_pkg:
+            parts = parts[:-1]
+        out[".".join(parts)] = (p, is_pkg)
+    return out
+
+
+def _resolve(name: str, modules: dict[str, tuple[Path, bool]]) -> str | None:
+    """The deepest module of the package that ``name`` names (``navscope.a.b.func`` -> ``navscope.a.b``)."""
+    while name and name not in modules:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def import_graph() -> dict[str, dict[str, int]]:
+    """module -> {imported module of the package: line of the first such import}."""
+    modules = _modules()
+    graph: dict[str, dict[str, int]] = {}
+    for mod, (path, is_pkg) in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        package = mod if is_pkg else mod.rpartition(".")[0]
+        edges: dict[str, int] = {}
+        for node in ast.walk(tree):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                    full = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    full = node.module or ""
+                # ``from a import b``: the submodule a.b when there is one, else the module a
+                targets = [f"{full}.{a.name}" if f"{full}.{a.name}" in modules else full for a in node.names]
+            for t in targets:
+                if t.split(".")[0] != "navscope":
+                    continue
+                r = _resolve(t, modules)
+                if r is not None and r != mod:
+                    edges.setdefault(r, node.lineno)
+        graph[mod] = edges
+    return graph
+
+
+def test_the_graph_sees_imports_inside_functions():
+    """The walk is not limited to module-level imports: lazy imports in functions are edges too."""
+    g = import_graph()
+    # navscope.cli imports every command's library inside the command's function
+    assert "navscope.nav" in g["navscope.cli"] and "navscope.sim" in g["navscope.cli"]
+    assert len(g) > 60
+
+
+def test_no_import_cycle():
+    g = import_graph()
+    try:
+        graphlib.TopologicalSorter({m: set(e) for m, e in g.items()}).prepare()
+    except graphlib.CycleError as exc:
+        cycle = exc.args[1]
+        where = ", ".join(f"{a} imports {b} at line {g[a][b]}" for a, b in zip(cycle[:-1], cycle[1:]))
+        pytest.fail(f"import cycle {' -> '.join(cycle)} ({where})")
