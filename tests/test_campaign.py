@@ -235,6 +235,17 @@ def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
     assert query(tmp_path / "out", "SELECT count(*) FROM results")[0][0] == 8
 
 
+def test_progress_reports_trials_and_failures_and_ends_full(tmp_path):
+    spec = small_spec(tmp_path, trial="test_campaign:flaky_trial")
+    calls: list[tuple[str, int, int]] = []
+    run_campaign(spec, tmp_path / "out", workers=0, progress=lambda *a: calls.append(a))
+    trials = [(d, t) for s, d, t in calls if s == "trials"]
+    failed = [(d, t) for s, d, t in calls if s == "failed"]
+    assert trials == [(0, 4), (1, 4), (2, 4), (3, 4), (4, 4)]
+    assert failed[0] == (0, 4) and failed[-1] == (2, 4)
+    assert json.loads((tmp_path / "out" / "progress.json").read_text())["failed"] == 2
+
+
 def test_work_folder_in_dir_when_shared_else_a_temporary_one(tmp_path, monkeypatch):
     from navscope.campaign.trial import TOKEN_FILE, execute_trial
 

@@ -79,3 +79,17 @@ def test_no_import_cycle():
         cycle = exc.args[1]
         where = ", ".join(f"{a} imports {b} at line {g[a][b]}" for a, b in zip(cycle[:-1], cycle[1:]))
         pytest.fail(f"import cycle {' -> '.join(cycle)} ({where})")
+
+
+def test_only_the_command_line_imports_rich():
+    """Presentation in one place: the library reports progress and returns data; cli.py and present.py draw."""
+    allowed = {"navscope.cli", "navscope.present"}
+    found = []
+    for mod, (path, _) in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and not node.level:
+                names = [node.module or ""]
+            if any(n.split(".")[0] == "rich" for n in names) and mod not in allowed:
+                found.append(f"{mod}:{node.lineno}")
+    assert not found, f"rich imported outside the command line: {', '.join(found)}"

@@ -126,6 +126,7 @@ def simulate(
     """
     try:
         from navscope.errors import ConfigError
+        from navscope.present import ProgressBars
         from navscope.sim import simulate_to_file
 
         overrides = {}
@@ -134,15 +135,16 @@ def simulate(
             if not sep or not key.strip():
                 raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
             overrides[key.strip()] = value.strip()
-        path = simulate_to_file(
-            world,
-            seed=seed,
-            out=out,
-            duration=duration,
-            rate_laser=rate_laser,
-            progress=True,
-            overrides=overrides or None,
-        )
+        with ProgressBars(console, units={"simulate": "s"}) as bars:
+            path = simulate_to_file(
+                world,
+                seed=seed,
+                out=out,
+                duration=duration,
+                rate_laser=rate_laser,
+                progress=bars,
+                overrides=overrides or None,
+            )
     except _ERRORS as exc:
         _fail(exc)
     _say(f"wrote the dataset {path} (see `navscope info {path}`)")
@@ -251,22 +253,24 @@ def run(
     The run is written next to --out and put in place when it is complete: a failing run keeps an earlier one."""
     try:
         from navscope.nav import run_solutions
+        from navscope.present import ProgressBars
 
         if solutions is not None:
             names = [n.strip() for n in solutions.split(",") if n.strip()]
             if names and "ground-truth" not in names:  # the reference stays: evaluate needs it
                 names.insert(0, "ground-truth")
             solutions = ",".join(names)
-        path = run_solutions(
-            dataset,
-            out,
-            solutions=solutions,
-            config=config,
-            guess=guess,
-            imports=imports,
-            progress=True,
-            lenient=lenient,
-        )
+        with ProgressBars(console) as bars:
+            path = run_solutions(
+                dataset,
+                out,
+                solutions=solutions,
+                config=config,
+                guess=guess,
+                imports=imports,
+                progress=bars,
+                lenient=lenient,
+            )
     except _ERRORS as exc:
         _fail(exc)
     _say(f"wrote the run directory {path} (next: `navscope evaluate {path}`)")
@@ -333,27 +337,11 @@ def singularities(
     """Identify performance singularities (reference and meta-data detectors), grouped into incidents; writes
     RUN/singularities.json."""
     try:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-        from navscope.present import print_singularities
+        from navscope.present import ProgressBars, print_singularities
         from navscope.singularity import detect_run
 
-        with Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total}"),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-        ) as bar:
-            tasks: dict = {}
-
-            def progress(stage: str, done: int, total: int) -> None:
-                if stage not in tasks:
-                    tasks[stage] = bar.add_task(f"singularities: {stage}", total=total)
-                bar.update(tasks[stage], completed=done, total=total)
-
-            result = detect_run(run_dir, score=score, relations=relations, progress=progress)
+        with ProgressBars(console, prefix="singularities: ", transient=True) as bars:
+            result = detect_run(run_dir, score=score, relations=relations, progress=bars)
         print_singularities(result, details=details)
         wrote = [str(Path(run_dir) / "singularities.json")]
         if figures:
@@ -490,7 +478,7 @@ def demo(
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
         from navscope.demo import WORLD, run_demo
-        from navscope.present import print_incidents, print_summary
+        from navscope.present import ProgressBars, print_incidents, print_summary
         from navscope.report.incidents import incidents_of
         from navscope.rundir import read_run_json
 
@@ -504,10 +492,15 @@ def demo(
             "report": "writing the report",
         }
 
-        def stage(name: str, i: int, n: int) -> None:
-            _say(f"{i}/{n} {what[name]}")
+        with ProgressBars(console, units={"simulate": "s"}) as bars:
 
-        res = run_demo(out, duration=duration, seed=seed, progress=True, on_stage=stage)
+            def stage(name: str, i: int, n: int) -> None:
+                # each stage's bars under its line; the detectors' stages are named like solutions (ground-truth)
+                bars.section()
+                _say(f"{i}/{n} {what[name]}")
+                bars.prefix = "singularities: " if name == "singularities" else ""
+
+            res = run_demo(out, duration=duration, seed=seed, progress=bars, on_stage=stage)
         run_dir = res["run"]
         print_summary(res["evaluation"])
         t0 = read_run_json(run_dir).get("t0") or 0.0
@@ -546,8 +539,10 @@ def campaign(
     """
     try:
         from navscope.campaign import run_campaign
+        from navscope.present import CampaignBar
 
-        s = run_campaign(spec, out, scheduler=scheduler, workers=workers, progress=True, retry_failed=retry_failed)
+        with CampaignBar(console) as bar:
+            s = run_campaign(spec, out, scheduler=scheduler, workers=workers, progress=bar, retry_failed=retry_failed)
     except _ERRORS as exc:
         _fail(exc)
     console.print(

@@ -11,6 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from navscope.progress import Progress
+
 __all__ = ["DEMO_STAGES", "WORLD", "run_demo"]
 
 WORLD = "dm-mapping"
@@ -22,7 +24,7 @@ def run_demo(
     out: str | Path,
     duration: float | None = None,
     seed: int = 1,
-    progress: bool = False,
+    progress: Progress | None = None,
     on_stage: Callable[[str, int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Run the whole pipeline on ``dm-mapping`` into ``out``; returns the paths and summaries it made.
@@ -30,7 +32,8 @@ def run_demo(
     ``out/dm-mapping.mcap`` is the simulated dataset, ``out/run/`` the run directory (trajectories,
     diagnostics, imu.npz, evaluation.json, errors/, singularities.json scored against the testbed's event log,
     figures/ and report.html), as the step-by-step CLI path makes it. ``on_stage(stage, index, total)`` is
-    called as each of :data:`DEMO_STAGES` starts; ``progress`` lets the long stages show their progress bars.
+    called as each of :data:`DEMO_STAGES` starts; ``progress(stage, done, total)`` (:mod:`navscope.progress`)
+    is handed to the stages that report their progress (simulate, the solutions, the singularity detectors).
     Returns ``out``, ``dataset``, ``run``, ``evaluation`` (the dict), ``singularities`` (the dict),
     ``figures``, ``report`` and ``timings`` (seconds per stage).
     """

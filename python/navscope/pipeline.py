@@ -19,6 +19,7 @@ from typing import Any, overload
 
 from navscope.dataset import Dataset
 from navscope.errors import ConfigError
+from navscope.progress import Progress, checked_progress
 
 __all__ = ["STAGES", "PipelineResult", "StageCallback", "run_pipeline", "simulate_dataset"]
 
@@ -50,7 +51,7 @@ def simulate_dataset(
     overrides: Mapping[str, Any] | None = ...,
     out: None = ...,
     rate_laser: float = ...,
-    progress: bool = ...,
+    progress: Progress | None = ...,
 ) -> Dataset: ...
 
 
@@ -63,7 +64,7 @@ def simulate_dataset(
     *,
     out: str | Path,
     rate_laser: float = ...,
-    progress: bool = ...,
+    progress: Progress | None = ...,
 ) -> Path: ...
 
 
@@ -74,10 +75,11 @@ def simulate_dataset(
     overrides: Mapping[str, Any] | None = None,
     out: str | Path | None = None,
     rate_laser: float = 10.0,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> Dataset | Path:
     """The testbed: ``world`` (a built-in name, a YAML path or text, a World) to a reference dataset, in memory
-    (``out`` None) or written to the ``.mcap`` file ``out`` (its path is returned)."""
+    (``out`` None) or written to the ``.mcap`` file ``out`` (its path is returned). ``progress``: see
+    :func:`navscope.sim.simulate`."""
     from navscope.sim import simulate, simulate_to_file
 
     ov = dict(overrides) if overrides else None
@@ -102,7 +104,7 @@ def run_pipeline(
     detect_params: Mapping[str, Any] | None = None,
     until: str = "report",
     on_stage: StageCallback | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> PipelineResult:
     """Run the stages from ``run`` to ``until`` (one of :data:`STAGES`) on ``dataset`` into ``run_dir``.
 
@@ -110,11 +112,14 @@ def run_pipeline(
     ``guess`` None keeps its default); ``relations`` (a relations file) makes the relations the reference of
     the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log;
     ``detect_params`` are the detectors' parameters (``navscope.singularity.detect``).
-    ``progress`` lets the stages that have one show their own progress bar.
+    ``progress(stage, done, total)`` (:mod:`navscope.progress`) is handed to the stages that report their
+    progress: the solutions (one stage per solution) and the singularity detectors (``meta-data``,
+    ``ground-truth`` or ``relations``); ``on_stage`` tells which pipeline stage the calls belong to.
     """
     if until not in STAGES:
         raise ConfigError(f"until={until!r}: expected one of {', '.join(STAGES)}")
     todo = STAGES[: STAGES.index(until) + 1]
+    progress = checked_progress(progress, "run_pipeline")
     from navscope.nav import run_solutions
 
     result = PipelineResult(run_dir=Path(run_dir))
@@ -144,7 +149,7 @@ def run_pipeline(
         t = stage("singularities")
         ds = dataset if isinstance(dataset, Dataset) else None
         result.singularities = detect_run(
-            result.run_dir, score=score, params=detect_params, dataset=ds, relations=relations
+            result.run_dir, score=score, params=detect_params, dataset=ds, relations=relations, progress=progress
         )
         result.timings["singularities"] = time.perf_counter() - t
 

@@ -1,7 +1,8 @@
 """What the command line prints: every table and summary navscope shows a person, in one place.
 
 The library returns data (dicts, dataclasses, paths) and never prints; :mod:`navscope.cli` calls these
-functions to show it. Each takes an optional rich ``console`` (tests pass one that records).
+functions to show it. Each takes an optional rich ``console`` (tests pass one that records). The library's
+progress callbacks (:mod:`navscope.progress`) become bars here too: :class:`ProgressBars`, :class:`CampaignBar`.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from typing import Any
 from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT
 
 __all__ = [
+    "CampaignBar",
+    "ProgressBars",
     "info_renderables",
     "print_analysis",
     "print_incidents",
@@ -394,6 +397,118 @@ def print_info(summary: dict[str, Any], console: Any = None) -> None:
             con = Console(highlight=False, markup=False, width=max(con.width, 120))
     for p in info_renderables(summary):
         con.print(p)
+
+
+class ProgressBars:
+    """rich progress bars driven by the package's ``progress(stage, done, total)`` callbacks
+    (:mod:`navscope.progress`): one bar per stage, added when the stage first reports, moved to ``done`` of
+    ``total`` at each call (so a stage that finished ends full). Use as a context manager and pass the object
+    as the ``progress`` argument.
+
+    ``units`` maps a stage to the unit shown after its counts (``{"simulate": "s"}``); ``prefix`` is put before
+    the stages' names. :meth:`section` closes the bars shown so far and starts a new group (a pipeline's next
+    stage, whose own stages may be named like earlier ones: the detectors' ``ground-truth``).
+    """
+
+    def __init__(
+        self, console: Any = None, *, units: dict[str, str] | None = None, prefix: str = "", transient: bool = False
+    ) -> None:
+        self.console = console
+        self.units = dict(units or {})
+        self.prefix = prefix
+        self.transient = transient
+        self._tasks: dict[str, Any] = {}
+        self.bars = self._new()
+        self._live = False
+
+    def _new(self) -> Any:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        return Progress(
+            TextColumn("[bold]{task.description:<16}"),
+            BarColumn(),
+            TextColumn("{task.completed:.0f}/{task.total:.0f}{task.fields[unit]}"),
+            TimeElapsedColumn(),
+            console=self.console,
+            transient=self.transient,
+        )
+
+    def __enter__(self) -> ProgressBars:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._live:  # the display starts with the first bar: a group without bars prints nothing
+            self.bars.stop()
+            self._live = False
+
+    def section(self, prefix: str = "") -> None:
+        """End the bars shown so far (they stay on screen unless transient) and start an empty group."""
+        self.__exit__()
+        self.prefix = prefix
+        self._tasks = {}
+        self.bars = self._new()
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        key = f"{self.prefix}{stage}"
+        task = self._tasks.get(key)
+        if task is None:
+            if not self._live:
+                self.bars.start()
+                self._live = True
+            unit = self.units.get(stage, "")
+            task = self._tasks[key] = self.bars.add_task(key, total=total, unit=f" {unit}" if unit else "")
+        self.bars.update(task, completed=done, total=total)
+
+
+class CampaignBar:
+    """The campaign's bar, driven by ``run_campaign``'s progress callback: trials done of those to run (stage
+    ``trials``), the failed ones (stage ``failed``), the rate and the estimated time left."""
+
+    def __init__(self, console: Any = None) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.bars = Progress(
+            TextColumn("[bold]campaign[/]"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("failed [red]{task.fields[failed]}[/]"),
+            TextColumn("{task.fields[rate]}"),
+            TextColumn("ETA {task.fields[eta]}"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=False,
+        )
+        self._task: Any = None
+        self._failed = 0
+
+    def __enter__(self) -> CampaignBar:
+        self.bars.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bars.stop()
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        import time
+
+        if self._task is None:
+            self._task = self.bars.add_task("trials", total=total, failed=0, rate="-", eta="-")
+        if stage == "failed":
+            self._failed = done
+            self.bars.update(self._task, failed=done)
+            return
+        task = self.bars.tasks[0]
+        elapsed = task.elapsed or 0.0
+        rate = 60.0 * done / elapsed if elapsed > 0 and done else 0.0
+        eta = (total - done) / rate * 60.0 if rate > 0 else None
+        self.bars.update(
+            self._task,
+            completed=done,
+            total=total,
+            failed=self._failed,
+            rate=f"{rate:.1f} trials/min" if rate > 0 else "-",
+            eta="-" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta)),
+        )
 
 
 def print_analysis(summary: dict, console=None) -> None:

@@ -1,6 +1,6 @@
 """Campaigns: many trials (worlds x seeds x parameter sweeps) on Dask, with a results database (DuckDB).
 
-``run_campaign(spec, out, scheduler=None, workers=None, progress=False)`` runs or resumes a campaign into the
+``run_campaign(spec, out, scheduler=None, workers=None, progress=None)`` runs or resumes a campaign into the
 folder ``out`` (``out/results.duckdb``); ``navscope.campaign.report.build_campaign_report(out)`` writes the
 tables and figures across trials. See :mod:`navscope.campaign.spec` for the campaign file.
 """

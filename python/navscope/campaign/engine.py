@@ -4,7 +4,9 @@
 ``DIR/results.duckdb`` (resume), submits one task per remaining trial and writes each trial's rows as soon as
 it completes (``as_completed``). A trial that raises or times out is recorded as failed with its message; a
 worker that dies is recorded likewise once Dask gives up on the task. The campaign's progress (done, failed,
-rate, ETA) is shown with rich and kept in ``DIR/progress.json``.
+rate, ETA) is kept in ``DIR/progress.json`` and reported to the optional ``progress`` callback
+(:mod:`navscope.progress`): ``progress("trials", done, todo)`` after each trial (the last call has
+``done == todo``) and ``progress("failed", failed, todo)`` when a trial fails.
 
 The campaign folder DIR::
 
@@ -41,6 +43,7 @@ from navscope.campaign.db import DB_NAME, ResultsDB
 from navscope.campaign.spec import CampaignSpec, Trial, expand, load_spec
 from navscope.campaign.trial import TOKEN_FILE, _error_text, execute_trial, failed_rows, warm_up
 from navscope.errors import ConfigError
+from navscope.progress import Progress, checked_progress
 
 __all__ = ["run_campaign", "CampaignSummary", "SERIAL"]
 
@@ -83,31 +86,17 @@ def _version() -> str:
 
 
 class _Progress:
-    """Counts, rate and ETA, shown with rich (optional) and written to DIR/progress.json."""
+    """Counts, rate and ETA, written to DIR/progress.json and reported to the ``progress`` callback."""
 
-    def __init__(self, out: Path, total: int, todo: int, show: bool):
+    def __init__(self, out: Path, total: int, todo: int, report: Progress | None):
         self.path = out / PROGRESS_FILE
         self.total, self.todo = total, todo
         self.done = self.failed = 0
         self.t0 = time.perf_counter()
-        self.bar = None
-        if show:
-            from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self.bar = Progress(
-                TextColumn("[bold]campaign[/]"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("failed [red]{task.fields[failed]}[/]"),
-                TextColumn("{task.fields[rate]}"),
-                TextColumn("ETA {task.fields[eta]}"),
-                TimeElapsedColumn(),
-                console=Console(stderr=True),
-                transient=False,
-            )
-            self.task = self.bar.add_task("trials", total=todo, failed=0, rate="-", eta="-")
-            self.bar.start()
+        self.report = report
+        if report is not None:
+            report("trials", 0, todo)
+            report("failed", 0, todo)
         self.write()
 
     def rate(self) -> float:
@@ -121,15 +110,10 @@ class _Progress:
     def step(self, failed: bool) -> None:
         self.done += 1
         self.failed += int(failed)
-        if self.bar is not None:
-            eta = self.eta()
-            self.bar.update(
-                self.task,
-                advance=1,
-                failed=self.failed,
-                rate=f"{self.rate():.1f} trials/min",
-                eta="-" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta)),
-            )
+        if self.report is not None:
+            if failed:
+                self.report("failed", self.failed, self.todo)
+            self.report("trials", self.done, self.todo)
         self.write()
 
     def write(self) -> None:
@@ -144,10 +128,6 @@ class _Progress:
             "updated": time.time(),
         }
         write_text(self.path, json.dumps(state))
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
 
 
 def _todo(trials: list[Trial], db: ResultsDB, retry_failed: bool) -> list[Trial]:
@@ -187,11 +167,12 @@ def run_campaign(
     out: str | Path,
     scheduler: str | None = None,
     workers: int | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
     *,
     retry_failed: bool = False,
 ) -> CampaignSummary:
     """Run (or resume) a campaign into ``out``; see the module doc. Returns what this call did."""
+    report = checked_progress(progress, "run_campaign")
     parsed, base = load_spec(spec)
     trials = expand(parsed, base)
     if workers is not None and workers < 0:
@@ -232,7 +213,7 @@ def run_campaign(
         )
         if not todo:
             return summary
-        bar = _Progress(out, len(trials), len(todo), progress)
+        tally = _Progress(out, len(trials), len(todo), report)
 
         def record(trial: Trial, result: dict[str, Any]) -> None:
             db.record(trial, result, version)
@@ -240,76 +221,73 @@ def run_campaign(
             summary.run += 1
             summary.failed += int(failed)
             summary.ok += int(not failed)
-            bar.step(failed)
+            tally.step(failed)
 
-        try:
-            if serial:
+        if serial:
+            try:
+                warm_up(parsed.trial)
+            except ImportError as exc:
+                raise ConfigError(f"trial function {parsed.trial!r}: {exc}") from None
+            t0 = time.perf_counter()
+            for t in todo:
+                record(t, execute_trial(t.to_dict(), ctx))
+            summary.elapsed = time.perf_counter() - t0
+        else:
+            from distributed import as_completed
+
+            t_start = time.perf_counter()
+            client, cluster = _start_dask(scheduler, workers)
+            try:
                 try:
-                    warm_up(parsed.trial)
-                except ImportError as exc:
-                    raise ConfigError(f"trial function {parsed.trial!r}: {exc}") from None
+                    client.run(warm_up, parsed.trial)
+                except Exception as exc:  # the workers lack the trial function: say so once
+                    raise ConfigError(
+                        f"trial function {parsed.trial!r}: the workers cannot load it: {_error_text(exc)}"
+                    ) from None
+                summary.startup = time.perf_counter() - t_start
+                summary.n_workers = len(client.scheduler_info().get("workers", {}))
                 t0 = time.perf_counter()
-                for t in todo:
-                    record(t, execute_trial(t.to_dict(), ctx))
+                tally.t0 = t0
+                run_key = uuid.uuid4().hex[:8]
+                futures = [
+                    client.submit(
+                        execute_trial,
+                        t.to_dict(),
+                        ctx,
+                        key=f"navscope-trial-{t.trial_id}-{run_key}",
+                        pure=False,
+                        retries=0,
+                    )
+                    for t in todo
+                ]
+                ids = {f.key: t.trial_id for f, t in zip(futures, todo)}
+                completed = as_completed(futures)
+                del futures  # as_completed holds them; each is dropped once it is recorded
+                for fut in completed:
+                    trial = by_id[ids[fut.key]]
+                    if fut.status == "finished":
+                        try:
+                            result = fut.result()
+                        except Exception as exc:  # e.g. a result that cannot be deserialised
+                            result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
+                    else:
+                        why: BaseException | None
+                        try:
+                            why = fut.exception()
+                        except BaseException as cancelled:  # e.g. cancelled by the scheduler
+                            if isinstance(cancelled, KeyboardInterrupt):
+                                raise
+                            why = cancelled
+                        result = {"rows": failed_rows(trial, _error_text(why)), "worker": None}
+                    del fut
+                    record(trial, result)
+                    if result.get("stuck") and result.get("worker_address"):
+                        _restart_worker(client, result["worker_address"])
                 summary.elapsed = time.perf_counter() - t0
-            else:
-                from distributed import as_completed
-
-                t_start = time.perf_counter()
-                client, cluster = _start_dask(scheduler, workers)
-                try:
-                    try:
-                        client.run(warm_up, parsed.trial)
-                    except Exception as exc:  # the workers lack the trial function: say so once
-                        raise ConfigError(
-                            f"trial function {parsed.trial!r}: the workers cannot load it: {_error_text(exc)}"
-                        ) from None
-                    summary.startup = time.perf_counter() - t_start
-                    summary.n_workers = len(client.scheduler_info().get("workers", {}))
-                    t0 = time.perf_counter()
-                    bar.t0 = t0
-                    run_key = uuid.uuid4().hex[:8]
-                    futures = [
-                        client.submit(
-                            execute_trial,
-                            t.to_dict(),
-                            ctx,
-                            key=f"navscope-trial-{t.trial_id}-{run_key}",
-                            pure=False,
-                            retries=0,
-                        )
-                        for t in todo
-                    ]
-                    ids = {f.key: t.trial_id for f, t in zip(futures, todo)}
-                    completed = as_completed(futures)
-                    del futures  # as_completed holds them; each is dropped once it is recorded
-                    for fut in completed:
-                        trial = by_id[ids[fut.key]]
-                        if fut.status == "finished":
-                            try:
-                                result = fut.result()
-                            except Exception as exc:  # e.g. a result that cannot be deserialised
-                                result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
-                        else:
-                            why: BaseException | None
-                            try:
-                                why = fut.exception()
-                            except BaseException as cancelled:  # e.g. cancelled by the scheduler
-                                if isinstance(cancelled, KeyboardInterrupt):
-                                    raise
-                                why = cancelled
-                            result = {"rows": failed_rows(trial, _error_text(why)), "worker": None}
-                        del fut
-                        record(trial, result)
-                        if result.get("stuck") and result.get("worker_address"):
-                            _restart_worker(client, result["worker_address"])
-                    summary.elapsed = time.perf_counter() - t0
-                finally:
-                    client.close()
-                    if cluster is not None:
-                        cluster.close()
-        finally:
-            bar.close()
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
         summary.warnings = db.empty_metrics(parsed.metrics)
         return summary
     finally:

@@ -19,8 +19,8 @@ import os
 import platform
 import shutil
 import time
-from collections.abc import Iterable, Mapping, Sequence
-from contextlib import nullcontext, suppress
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,7 @@ from navscope.nav.solutions import (
     available_solutions,
     poses_at,
 )
+from navscope.progress import Progress, checked_progress
 from navscope.trajectory import Trajectory, compose, inverse, write_tum
 
 __all__ = ["run_solutions", "anchor_pose", "write_table"]
@@ -212,7 +213,7 @@ def run_solutions(
     config=None,
     guess: str = "robust",
     imports: Iterable[str] = (),
-    progress: bool = False,
+    progress: Progress | None = None,
     lenient: bool = False,
 ) -> Path:
     """Run navigation solutions on a dataset and write the run directory ``out``; returns its path.
@@ -224,12 +225,15 @@ def run_solutions(
     encoder, checked against the constant-velocity prediction), ``encoder``, ``constant-velocity`` or ``none``.
     ``imports``: ``NAME=FILE`` external trajectories. ``lenient``: read the dataset with
     ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings).
+    ``progress(solution, done, total)`` (:mod:`navscope.progress`): each solution is a stage, counted in scan
+    pairs for a VO solution and as one step for any other; a solution that finished ends with ``done == total``.
 
     The run is written into a temporary folder next to ``out`` and put in place only when it is complete: a
     run that fails leaves an earlier run in ``out`` as it was.
     """
     if guess not in GUESSES:
         raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
+    report = checked_progress(progress, "run_solutions")
     target = _check_out(Path(out))
     imported = [parse_import(s) for s in (imports or ())]
     dataset, dataset_path = _load(dataset_or_path, lenient=lenient)
@@ -250,7 +254,7 @@ def run_solutions(
     stage = temp_sibling(target, "new")
     try:
         stage.mkdir(parents=True)
-        _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, progress)
+        _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report)
         _install_run(stage, target)
     except OSError as exc:
         _remove_tree(stage)
@@ -273,7 +277,7 @@ def _write_run(
     cfg: RunConfig,
     guess: str,
     warnings: list[str],
-    progress: bool,
+    progress: Progress | None,
 ) -> None:
     """Write a whole run into the (new, empty) folder ``out``."""
     for sub in ("trajectories", "diagnostics", "iterations"):
@@ -308,58 +312,53 @@ def _write_run(
     written: list[str] = []
     n_scans = len(dataset.scans) if dataset.scans is not None else 0
 
-    bar = _progress(progress)
-    with bar if bar is not None else nullcontext():
-        task = None
-        if bar is not None:
-            total = sum(max(n_scans - 1, 1) if isinstance(s, VoSolution) else 1 for s in chosen)
-            task = bar.add_task("solutions", total=total)
-        for sol in chosen:
-            name = sol.name
-            if bar is not None:
-                bar.update(task, description=f"{name}")
-            if isinstance(sol, VoSolution):
-                sconf: dict[str, Any] = {"params": cfg.icp_params(name), "guess": guess}
-                if bar is not None:
-                    sconf["progress"] = lambda k, _t=task: bar.advance(_t, k)
-            else:
-                sconf = cfg.section(name)
-            t_start = time.perf_counter()
-            try:
-                res = SolutionOutput.coerce(sol.run(dataset, sconf), name)
-            except NavscopeError:
+    for sol in chosen:
+        name = sol.name
+        steps = max(n_scans - 1, 1) if isinstance(sol, VoSolution) else 1
+        if progress is not None:
+            progress(name, 0, steps)
+        if isinstance(sol, VoSolution):
+            sconf: dict[str, Any] = {"params": cfg.icp_params(name), "guess": guess}
+            if progress is not None:
+                sconf["progress"] = _pair_counter(progress, name, steps)
+        else:
+            sconf = cfg.section(name)
+        t_start = time.perf_counter()
+        try:
+            res = SolutionOutput.coerce(sol.run(dataset, sconf), name)
+        except NavscopeError:
+            raise
+        except Exception as exc:
+            if isinstance(sol, (VoSolution, ImportedSolution)) or name in ("ground-truth", "encoder", "ins"):
                 raise
-            except Exception as exc:
-                if isinstance(sol, (VoSolution, ImportedSolution)) or name in ("ground-truth", "encoder", "ins"):
-                    raise
-                raise NavscopeError(f"solution {name!r} failed: {type(exc).__name__}: {exc}") from exc
-            timings[name] = round(time.perf_counter() - t_start, 6)
-            traj = _checked(res.trajectory, name)
-            traj = _anchor(traj, dataset)
-            write_tum(traj, out / "trajectories" / f"{name}.tum")
-            meta = dict(res.meta)
-            if isinstance(sol, VoSolution):
-                diag, iters = _vo_tables(res, traj, mount)
-                write_table(diag, out / "diagnostics" / f"{name}.parquet")
-                write_table(iters, out / "iterations" / f"{name}.parquet")
-                conv = np.asarray(diag.get("converged", []), dtype=bool)
-                if conv.size:
-                    meta["converged_ratio"] = float(conv.mean())
-                meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)
-            else:
-                if res.diagnostics:
-                    write_table(res.diagnostics, out / "diagnostics" / f"{name}.parquet")
-                if res.iterations:
-                    write_table(res.iterations, out / "iterations" / f"{name}.parquet")
-            if isinstance(sol, ImportedSolution):
-                meta.setdefault("imported", sol.describe())
-            elif not isinstance(sol, VoSolution) and name not in ("ground-truth", "encoder", "ins"):
-                meta["plugin"] = f"{type(sol).__module__}.{type(sol).__qualname__}"
-            meta["n_poses"] = int(len(traj))
-            sol_meta[name] = meta
-            written.append(name)
-            if bar is not None and not isinstance(sol, VoSolution):
-                bar.advance(task, 1)
+            raise NavscopeError(f"solution {name!r} failed: {type(exc).__name__}: {exc}") from exc
+        timings[name] = round(time.perf_counter() - t_start, 6)
+        traj = _checked(res.trajectory, name)
+        traj = _anchor(traj, dataset)
+        write_tum(traj, out / "trajectories" / f"{name}.tum")
+        meta = dict(res.meta)
+        if isinstance(sol, VoSolution):
+            diag, iters = _vo_tables(res, traj, mount)
+            write_table(diag, out / "diagnostics" / f"{name}.parquet")
+            write_table(iters, out / "iterations" / f"{name}.parquet")
+            conv = np.asarray(diag.get("converged", []), dtype=bool)
+            if conv.size:
+                meta["converged_ratio"] = float(conv.mean())
+            meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)
+        else:
+            if res.diagnostics:
+                write_table(res.diagnostics, out / "diagnostics" / f"{name}.parquet")
+            if res.iterations:
+                write_table(res.iterations, out / "iterations" / f"{name}.parquet")
+        if isinstance(sol, ImportedSolution):
+            meta.setdefault("imported", sol.describe())
+        elif not isinstance(sol, VoSolution) and name not in ("ground-truth", "encoder", "ins"):
+            meta["plugin"] = f"{type(sol).__module__}.{type(sol).__qualname__}"
+        meta["n_poses"] = int(len(traj))
+        sol_meta[name] = meta
+        written.append(name)
+        if progress is not None:
+            progress(name, steps, steps)
 
     fmt = dataset.meta.get("format")
     if fmt is None and dataset_path is not None:
@@ -453,17 +452,12 @@ def _remove_tree(p: Path) -> None:
             p.unlink()
 
 
-def _progress(enabled: bool):
-    if not enabled:
-        return None
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+def _pair_counter(progress: Progress, name: str, total: int) -> Callable[[int], None]:
+    """The VO's ``progress(n)`` (n more scan pairs matched) as calls of ``progress(name, done, total)``."""
+    done = [0]
 
-    return Progress(
-        TextColumn("[bold]{task.description:<16}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=Console(stderr=True),
-        transient=False,
-    )
+    def advance(n: int) -> None:
+        done[0] = min(done[0] + int(n), total)
+        progress(name, done[0], total)
+
+    return advance

@@ -19,6 +19,7 @@ import numpy as np
 import navscope
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import ConfigError
+from navscope.progress import Progress, checked_progress
 from navscope.sim import events as ev
 from navscope.sim import sensors as sn
 from navscope.sim.controller import RouteFollower
@@ -155,12 +156,15 @@ def simulate(
     duration: float | None = None,
     rate_laser: float = 10.0,
     overrides: dict | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> Dataset:
     """Simulate ``world`` (a built-in name, a YAML path, YAML text or a World) and return the reference dataset.
 
-    The same world, seed and parameters give the same arrays, bit for bit.
+    The same world, seed and parameters give the same arrays, bit for bit. ``progress("simulate", done,
+    total)`` (:mod:`navscope.progress`) is called every simulated second, in whole simulated seconds; its
+    last call, when the run ends (at the time cap or 2 s after the route's end), has ``done == total``.
     """
+    report = checked_progress(progress, "simulate")
     w = load_world(world)
     if duration is not None and not (duration > 0 and math.isfinite(duration)):
         raise ConfigError(f"duration must be a positive number of seconds, got {duration}")
@@ -289,18 +293,9 @@ def simulate(
         push_time=w.route.push_time,
     )
 
-    bar = None
-    if progress:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-        bar = Progress(
-            TextColumn("simulate"),
-            BarColumn(),
-            TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
-            TimeElapsedColumn(),
-        )
-        bar.start()
-        task = bar.add_task("sim", total=duration_cap)
+    cap_s = int(round(duration_cap))
+    if report is not None:
+        report("simulate", 0, cap_s)
 
     step = 0
     next_scan = 0
@@ -417,18 +412,18 @@ def simulate(
             mujoco.mj_step(m, d, nstep=target - step)
             step = target
         record(k)
-        if bar is not None and k % 50 == 0:
-            bar.update(task, completed=k * ctrl_dt)
+        if report is not None and k % int(CONTROL_RATE) == 0:
+            report("simulate", min(int(round(k * ctrl_dt)), cap_s), cap_s)
         if stop_when_done and follower.done:
             if done_at is None:
                 done_at = k
             elif k - done_at >= int(2.0 * CONTROL_RATE):
                 k_end = k + 1
                 break
-    if bar is not None:
-        # the route may end before the time cap: the run is complete, so the bar ends full at the route's end
-        bar.update(task, completed=(k_end - 1) * ctrl_dt, total=max((k_end - 1) * ctrl_dt, 1e-9))
-        bar.stop()
+    if report is not None:
+        # the route may end before the time cap: the run is complete, so its progress ends full at its end
+        end_s = int(round((k_end - 1) * ctrl_dt))
+        report("simulate", end_s, end_s)
 
     # ---------------------------------------------------------------- trim
     T, QP, QV, WQ, WV, SD = T[:k_end], QP[:k_end], QV[:k_end], WQ[:k_end], WV[:k_end], SD[:k_end]
@@ -697,7 +692,7 @@ def simulate_to_file(
     out: str | Path | None = None,
     duration: float | None = None,
     rate_laser: float = 10.0,
-    progress: bool = False,
+    progress: Progress | None = None,
     overrides: dict | None = None,
 ) -> Path:
     """Simulate and write the dataset with ``navscope.io.save`` (the format follows the extension of ``out``)."""
