@@ -1,5 +1,22 @@
-"""The run directory's one reader (docs/architecture.md 3.4): ``read_run_json`` for RUN/run.json and
-``load_run`` for everything a later stage reads (trajectories, diagnostics, scans, IMU, the event log).
+"""The run directory (docs/architecture.md 3.4): the names of its files, its one writer and its one reader.
+
+```
+RUN/run.json                        what ran: dataset, config, versions, timings, laser mount, events, t0
+RUN/trajectories/<solution>.tum     body poses, anchored at the ground-truth pose at each solution's first stamp
+RUN/diagnostics/<solution>.parquet  VO: one row per scan pair (the core's columns + t, t_prev, weak_world_x/y)
+RUN/iterations/<solution>.parquet   VO: one row per scan pair and ICP iteration (+ t)
+RUN/scans.npz                       the raw scans, so that later stages need not reopen the dataset
+RUN/imu.npz                         optional, when the dataset has an IMU: t (N,), gyro (N, 3) rad/s, accel (N, 3)
+                                    m/s^2 in the body frame, so that the singularity detector's scan-plane tilt
+                                    needs no dataset either (run.json "imu": "imu.npz", else null)
+RUN/evaluation.json, RUN/errors/    navscope evaluate;  RUN/singularities.json  navscope singularities
+RUN/figures/, RUN/report.html       navscope report
+```
+
+Writing: :class:`RunWriter` writes the parts of a new run into a staging folder (``navscope.nav.run_solutions``
+drives it) and :func:`install_run` puts the complete run in place of an earlier one; :func:`write_table` is the
+one Parquet writer. Reading: ``read_run_json`` for RUN/run.json and ``load_run`` for everything a later stage
+reads (trajectories, diagnostics, scans, IMU, the event log).
 
 Everything is optional except run.json: a run without ground truth has no ``ground-truth`` trajectory, a run
 without VO has no diagnostics, a run of a dataset without IMU has no ``imu.npz``. Missing pieces come back as
@@ -9,17 +26,177 @@ without VO has no diagnostics, a run of a dataset without IMU has no ``imu.npz``
 from __future__ import annotations
 
 import json
+import os
+import shutil
+from collections.abc import Mapping
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from navscope.dataset import Event, Imu
-from navscope.errors import InputError
-from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
+from navscope.atomic import atomic_path, temp_sibling, write_text
+from navscope.dataset import Event, Imu, Scans
+from navscope.errors import InputError, NavscopeError
+from navscope.jsonsafe import json_safe
+from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum, write_tum
 
-__all__ = ["RunData", "load_run", "read_npz", "read_run_json", "read_table"]
+__all__ = [
+    "DIAGNOSTICS",
+    "IMU",
+    "ITERATIONS",
+    "RUN_DIRS",
+    "RUN_FILES",
+    "RUN_JSON",
+    "SCANS",
+    "TRAJECTORIES",
+    "RunData",
+    "RunWriter",
+    "install_run",
+    "load_run",
+    "read_npz",
+    "read_run_json",
+    "read_table",
+    "remove_tree",
+    "savez",
+    "write_table",
+]
+
+# ------------------------------------------------------------------------------------------ names
+RUN_JSON = "run.json"
+TRAJECTORIES = "trajectories"  #: <solution>.tum
+DIAGNOSTICS = "diagnostics"  #: <solution>.parquet
+ITERATIONS = "iterations"  #: <solution>.parquet
+SCANS = "scans.npz"
+IMU = "imu.npz"
+# What a run directory holds, from the run and the later stages: rewriting a run replaces all of it, so that
+# no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it.
+RUN_FILES = (RUN_JSON, SCANS, IMU, "evaluation.json", "singularities.json", "report.html")
+RUN_DIRS = (TRAJECTORIES, DIAGNOSTICS, ITERATIONS, "errors", "figures")
+
+
+# ------------------------------------------------------------------------------------------ writer
+def savez(path: Path, **arrays: Any) -> None:
+    """``numpy.savez_compressed`` written atomically."""
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **arrays)
+
+
+def write_table(columns: Mapping[str, Any], path: Path) -> None:
+    """Write equal-length columns as a parquet file (object columns as strings): the one Parquet writer."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = {}
+    n = None
+    for k, v in columns.items():
+        a = np.asarray(v)
+        if a.ndim != 1:
+            raise NavscopeError(f"{path.name}: column {k!r} is not one-dimensional (shape {a.shape})")
+        if n is None:
+            n = a.shape[0]
+        elif a.shape[0] != n:
+            raise NavscopeError(f"{path.name}: column {k!r} has {a.shape[0]} rows, others {n}")
+        if a.dtype.kind in "OUS":
+            a = a.astype(str)
+        arrays[str(k)] = pa.array(a)
+    with atomic_path(path) as tmp:
+        pq.write_table(pa.table(arrays), tmp)
+
+
+class RunWriter:
+    """Writes the parts of a run into ``root``, a new folder (the staging folder of :func:`install_run`)."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        for sub in (TRAJECTORIES, DIAGNOSTICS, ITERATIONS):
+            (self.root / sub).mkdir(parents=True, exist_ok=True)
+
+    def scans(self, sc: Scans) -> None:
+        """RUN/scans.npz: stamps, ranges (float32) and the scan geometry."""
+        savez(
+            self.root / SCANS,
+            t=sc.t,
+            ranges=sc.ranges.astype(np.float32),
+            angle_min=np.float64(sc.angle_min),
+            angle_increment=np.float64(sc.angle_increment),
+            range_min=np.float64(sc.range_min),
+            range_max=np.float64(sc.range_max),
+        )
+
+    def imu(self, im: Imu) -> str:
+        """RUN/imu.npz; returns its name, for run.json's ``imu``."""
+        savez(
+            self.root / IMU,
+            t=np.asarray(im.t, dtype=np.float64),
+            gyro=np.asarray(im.gyro, dtype=np.float64),
+            accel=np.asarray(im.accel, dtype=np.float64),
+        )
+        return IMU
+
+    def trajectory(self, traj: Trajectory, name: str) -> None:
+        """RUN/trajectories/<name>.tum."""
+        write_tum(traj, self.root / TRAJECTORIES / f"{name}.tum")
+
+    def diagnostics(self, name: str, columns: Mapping[str, Any]) -> None:
+        """RUN/diagnostics/<name>.parquet: one row per step."""
+        write_table(columns, self.root / DIAGNOSTICS / f"{name}.parquet")
+
+    def iterations(self, name: str, columns: Mapping[str, Any]) -> None:
+        """RUN/iterations/<name>.parquet: one row per step and iteration."""
+        write_table(columns, self.root / ITERATIONS / f"{name}.parquet")
+
+    def run_json(self, run: Mapping[str, Any]) -> None:
+        """RUN/run.json (written last: a run directory with run.json is complete)."""
+        write_text(self.root / RUN_JSON, json.dumps(json_safe(dict(run)), indent=2))
+
+
+def install_run(stage: Path, out: Path) -> None:
+    """Put the complete run in ``stage`` at ``out``.
+
+    A new ``out`` is the renamed stage. An existing one keeps what is not a run's (files of its own); the
+    earlier run's files (RUN_FILES, RUN_DIRS, also those of the later stages, which describe the earlier run)
+    are moved aside, the new ones moved in, and the earlier ones deleted only then; if a move fails, the
+    earlier run is put back.
+    """
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(stage, out)
+        return
+    old = temp_sibling(out, "old")
+    old.mkdir()
+    moved_old: list[str] = []
+    moved_new: list[str] = []
+    try:
+        for name in list(RUN_FILES) + list(RUN_DIRS):
+            if os.path.lexists(out / name):
+                os.rename(out / name, old / name)
+                moved_old.append(name)
+        for p in sorted(stage.iterdir()):
+            os.rename(p, out / p.name)
+            moved_new.append(p.name)
+    except BaseException:
+        for name in moved_new:
+            remove_tree(out / name)
+        for name in moved_old:
+            os.rename(old / name, out / name)
+        remove_tree(old)
+        raise
+    remove_tree(old)
+    remove_tree(stage)
+
+
+def remove_tree(p: Path) -> None:
+    """Remove a folder or a file, quietly (a staging folder, an earlier run moved aside)."""
+    if p.is_dir() and not p.is_symlink():
+        shutil.rmtree(p, ignore_errors=True)
+    elif os.path.lexists(p):
+        with suppress(OSError):
+            p.unlink()
+
+
+# ------------------------------------------------------------------------------------------ reader
 
 
 def read_run_json(run_dir: str | Path) -> dict:

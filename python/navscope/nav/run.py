@@ -1,35 +1,22 @@
 """``run_solutions``: every navigation solution on one dataset, written as a run directory.
 
-```
-RUN/run.json                        what ran: dataset, config, versions, timings, laser mount, events, t0
-RUN/trajectories/<solution>.tum     body poses, anchored at the ground-truth pose at each solution's first stamp
-RUN/diagnostics/<solution>.parquet  VO: one row per scan pair (the core's columns + t, t_prev, weak_world_x/y)
-RUN/iterations/<solution>.parquet   VO: one row per scan pair and ICP iteration (+ t)
-RUN/scans.npz                       the raw scans, so that later stages need not reopen the dataset
-RUN/imu.npz                         optional, when the dataset has an IMU: t (N,), gyro (N, 3) rad/s, accel (N, 3)
-                                    m/s^2 in the body frame, so that the singularity detector's scan-plane tilt
-                                    needs no dataset either (run.json "imu": "imu.npz", else null)
-```
+The run directory's layout, its writer (``RunWriter``) and its atomic installation (``install_run``) belong to
+:mod:`navscope.rundir`; this module chooses and runs the solutions and hands their results to that writer.
 """
 
 from __future__ import annotations
 
-import json
-import os
 import platform
-import shutil
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from contextlib import suppress
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from navscope.atomic import temp_sibling, write_text
+from navscope.atomic import temp_sibling
 from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
-from navscope.jsonsafe import json_safe
 from navscope.nav.config import GUESSES, RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.solutions import (
@@ -42,9 +29,10 @@ from navscope.nav.solutions import (
     poses_at,
 )
 from navscope.progress import Progress, checked_progress
-from navscope.trajectory import Trajectory, compose, inverse, write_tum
+from navscope.rundir import RunWriter, install_run, remove_tree, write_table
+from navscope.trajectory import Trajectory, compose, inverse
 
-__all__ = ["run_solutions", "anchor_pose", "write_table"]
+__all__ = ["run_solutions", "anchor_pose", "write_table"]  # write_table: navscope.rundir's, kept here too
 
 
 def _versions() -> dict[str, str]:
@@ -71,38 +59,6 @@ def anchor_pose(dataset: Dataset, t: float) -> np.ndarray:
         if stream is not None and len(stream) > 0:
             return poses_at(stream.t, stream.poses, np.array([t]))[0]
     return np.zeros(3)
-
-
-def savez(path: Path, **arrays: Any) -> None:
-    """``numpy.savez_compressed`` written atomically."""
-    from navscope.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        np.savez_compressed(tmp, **arrays)
-
-
-def write_table(columns: Mapping[str, Any], path: Path) -> None:
-    """Write equal-length columns as a parquet file (object columns as strings)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    arrays = {}
-    n = None
-    for k, v in columns.items():
-        a = np.asarray(v)
-        if a.ndim != 1:
-            raise NavscopeError(f"{path.name}: column {k!r} is not one-dimensional (shape {a.shape})")
-        if n is None:
-            n = a.shape[0]
-        elif a.shape[0] != n:
-            raise NavscopeError(f"{path.name}: column {k!r} has {a.shape[0]} rows, others {n}")
-        if a.dtype.kind in "OUS":
-            a = a.astype(str)
-        arrays[str(k)] = pa.array(a)
-    from navscope.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        pq.write_table(pa.table(arrays), tmp)
 
 
 def _load(dataset_or_path, lenient: bool = False) -> tuple[Dataset, str | None]:
@@ -255,15 +211,15 @@ def run_solutions(
     try:
         stage.mkdir(parents=True)
         _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report)
-        _install_run(stage, target)
+        install_run(stage, target)
     except OSError as exc:
-        _remove_tree(stage)
+        remove_tree(stage)
         raise InputError(
             f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
             "check the path and its permissions"
         ) from None
     except BaseException:
-        _remove_tree(stage)
+        remove_tree(stage)
         raise
     return target
 
@@ -280,32 +236,12 @@ def _write_run(
     progress: Progress | None,
 ) -> None:
     """Write a whole run into the (new, empty) folder ``out``."""
-    for sub in ("trajectories", "diagnostics", "iterations"):
-        (out / sub).mkdir(exist_ok=True)
+    writer = RunWriter(out)
     mount = np.asarray(dataset.laser_mount, dtype=float)
 
     if dataset.scans is not None and len(dataset.scans):
-        sc = dataset.scans
-        savez(
-            out / "scans.npz",
-            t=sc.t,
-            ranges=sc.ranges.astype(np.float32),
-            angle_min=np.float64(sc.angle_min),
-            angle_increment=np.float64(sc.angle_increment),
-            range_min=np.float64(sc.range_min),
-            range_max=np.float64(sc.range_max),
-        )
-
-    imu_file = None
-    if dataset.imu is not None and len(dataset.imu):
-        im = dataset.imu
-        savez(
-            out / "imu.npz",
-            t=np.asarray(im.t, dtype=np.float64),
-            gyro=np.asarray(im.gyro, dtype=np.float64),
-            accel=np.asarray(im.accel, dtype=np.float64),
-        )
-        imu_file = "imu.npz"
+        writer.scans(dataset.scans)
+    imu_file = writer.imu(dataset.imu) if dataset.imu is not None and len(dataset.imu) else None
 
     timings: dict[str, float] = {}
     sol_meta: dict[str, Any] = {}
@@ -335,21 +271,21 @@ def _write_run(
         timings[name] = round(time.perf_counter() - t_start, 6)
         traj = _checked(res.trajectory, name)
         traj = _anchor(traj, dataset)
-        write_tum(traj, out / "trajectories" / f"{name}.tum")
+        writer.trajectory(traj, name)
         meta = dict(res.meta)
         if isinstance(sol, VoSolution):
             diag, iters = _vo_tables(res, traj, mount)
-            write_table(diag, out / "diagnostics" / f"{name}.parquet")
-            write_table(iters, out / "iterations" / f"{name}.parquet")
+            writer.diagnostics(name, diag)
+            writer.iterations(name, iters)
             conv = np.asarray(diag.get("converged", []), dtype=bool)
             if conv.size:
                 meta["converged_ratio"] = float(conv.mean())
             meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)
         else:
             if res.diagnostics:
-                write_table(res.diagnostics, out / "diagnostics" / f"{name}.parquet")
+                writer.diagnostics(name, res.diagnostics)
             if res.iterations:
-                write_table(res.iterations, out / "iterations" / f"{name}.parquet")
+                writer.iterations(name, res.iterations)
         if isinstance(sol, ImportedSolution):
             meta.setdefault("imported", sol.describe())
         elif not isinstance(sol, VoSolution) and name not in ("ground-truth", "encoder", "ins"):
@@ -387,14 +323,7 @@ def _write_run(
         "warnings": warnings,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    write_text(out / "run.json", json.dumps(json_safe(run), indent=2))
-
-
-# What a run directory holds, from this stage and the later ones: rewriting a run replaces all of it, so that
-# no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it; the earlier
-# run is replaced only once the new one is complete (a failing run leaves it as it was).
-_RUN_FILES = ("run.json", "scans.npz", "imu.npz", "evaluation.json", "singularities.json", "report.html")
-_RUN_DIRS = ("trajectories", "diagnostics", "iterations", "errors", "figures")
+    writer.run_json(run)
 
 
 def _check_out(out: Path) -> Path:
@@ -407,49 +336,6 @@ def _check_out(out: Path) -> Path:
                 raise InputError(f"{out}: {parent} is a file, not a folder; give another --out")
             break
     return out
-
-
-def _install_run(stage: Path, out: Path) -> None:
-    """Put the complete run in ``stage`` at ``out``.
-
-    A new ``out`` is the renamed stage. An existing one keeps what is not a run's (files of its own); the
-    earlier run's files (_RUN_FILES, _RUN_DIRS, also those of the later stages, which describe the earlier run)
-    are moved aside, the new ones moved in, and the earlier ones deleted only then; if a move fails, the
-    earlier run is put back.
-    """
-    if not out.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        os.rename(stage, out)
-        return
-    old = temp_sibling(out, "old")
-    old.mkdir()
-    moved_old: list[str] = []
-    moved_new: list[str] = []
-    try:
-        for name in list(_RUN_FILES) + list(_RUN_DIRS):
-            if os.path.lexists(out / name):
-                os.rename(out / name, old / name)
-                moved_old.append(name)
-        for p in sorted(stage.iterdir()):
-            os.rename(p, out / p.name)
-            moved_new.append(p.name)
-    except BaseException:
-        for name in moved_new:
-            _remove_tree(out / name)
-        for name in moved_old:
-            os.rename(old / name, out / name)
-        _remove_tree(old)
-        raise
-    _remove_tree(old)
-    _remove_tree(stage)
-
-
-def _remove_tree(p: Path) -> None:
-    if p.is_dir() and not p.is_symlink():
-        shutil.rmtree(p, ignore_errors=True)
-    elif os.path.lexists(p):
-        with suppress(OSError):
-            p.unlink()
 
 
 def _pair_counter(progress: Progress, name: str, total: int) -> Callable[[int], None]:
