@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -150,21 +151,28 @@ class _Movers:
         return x1 + u * (x2 - x1), y1 + u * (y2 - y1), math.atan2(sign * (y2 - y1), sign * (x2 - x1))
 
 
-def simulate(
-    world: Any,
-    seed: int = 0,
-    duration: float | None = None,
-    rate_laser: float = 10.0,
-    overrides: dict | None = None,
-    progress: Progress | None = None,
-) -> Dataset:
-    """Simulate ``world`` (a built-in name, a YAML path, YAML text or a World) and return the reference dataset.
+@dataclass
+class _Trial:
+    """One simulation's settings: the world, the seed, the models (with the overrides applied) and the
+    operator's draws (start pose, speed), and how long to run."""
 
-    The same world, seed and parameters give the same arrays, bit for bit. ``progress("simulate", done,
-    total)`` (:mod:`navscope.progress`) is called every simulated second, in whole simulated seconds; its
-    last call, when the run ends (at the time cap or 2 s after the route's end), has ``done == total``.
-    """
-    report = checked_progress(progress, "simulate")
+    world: World
+    seed: int
+    overrides: dict | None
+    robot: RobotModel
+    laser: LaserModel
+    encoders: sn.EncoderModel
+    imu: sn.ImuModel
+    ins: sn.InsModel
+    speed: float
+    start_pose: tuple[float, float, float]
+    floor_friction: float
+    duration_cap: float  #: simulated seconds at most
+    stop_when_done: bool  #: end 2 s after the route's end (no duration given and none in the world)
+
+
+def _trial(world: Any, seed: Any, duration: float | None, rate_laser: float, overrides: dict | None) -> _Trial:
+    """Check the arguments and draw what varies between trials of the same world."""
     w = load_world(world)
     if duration is not None and not (duration > 0 and math.isfinite(duration)):
         raise ConfigError(f"duration must be a positive number of seconds, got {duration}")
@@ -194,29 +202,6 @@ def simulate(
         float(w.route.start[1] + 0.01 * jit[1]),
         float(w.route.start[2] + math.radians(0.5) * jit[2]),
     )
-    floor_friction = friction_o if friction_o is not None else w.friction
-
-    sm = compile_model(w, robot, laser, floor_friction, TIMESTEP)
-    m = sm.model
-    d = mujoco.MjData(m)
-
-    # ---------------------------------------------------------------- initial state, settling
-    x0, y0, th0 = start_pose
-    qadr = m.jnt_qposadr[0]
-    d.qpos[qadr : qadr + 3] = (x0, y0, robot.wheel_radius + 0.002)
-    d.qpos[qadr + 3 : qadr + 7] = (math.cos(th0 / 2), 0.0, 0.0, math.sin(th0 / 2))
-    movers = _Movers(w)
-    for i, mid in enumerate(sm.mover_mocap):
-        mx, my, myaw = movers.at(i, 0.0)
-        d.mocap_pos[mid, :2] = (mx, my)
-        d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
-    mujoco.mj_forward(m, d)
-    mujoco.mj_step(m, d, nstep=int(round(SETTLE / TIMESTEP)))
-    d.time = 0.0
-
-    # ---------------------------------------------------------------- schedule and buffers
-    ctrl_dt = 1.0 / CONTROL_RATE
-    sub = int(round(ctrl_dt / TIMESTEP))
     if duration is None:
         duration_cap = (
             w.duration
@@ -227,152 +212,257 @@ def simulate(
     else:
         duration_cap = float(duration)
         stop_when_done = False
-    n_ticks = int(math.floor(duration_cap * CONTROL_RATE + 1e-9)) + 1
-    total_steps = (n_ticks - 1) * sub
-    scan_period_steps = 1.0 / (laser.rate * TIMESTEP)
-    # an interlaced scanner: the odd beams of each scan are cast this many physics steps after the even ones
-    odd_steps = int(round(w.quirks.laser.interlace / TIMESTEP))
-    pending_odd: list[tuple[int, int]] = []  # (physics step, scan index) of odd sweeps still to cast
-    n_scans_max = int(math.floor(total_steps / scan_period_steps + 1e-9)) + 1
-
-    T = np.zeros(n_ticks)
-    QP = np.zeros((n_ticks, 7))
-    QV = np.zeros((n_ticks, 6))
-    WQ = np.zeros((n_ticks, 4))
-    WV = np.zeros((n_ticks, 4))
-    SD = np.zeros((n_ticks, 6))
-    CF = np.zeros(n_ticks)  # robot vs wall/obstacle/mover: total normal force, N
-    CG = np.full(n_ticks, -1, dtype=np.int32)  # the geom touched (first)
-    CP = np.zeros(n_ticks, dtype=np.int8)  # which robot part: 1 body, 2 wheel, 3 both
-    BU = np.full(n_ticks, -1, dtype=np.int32)  # bump under a wheel
-    ST = np.zeros(n_scans_max)
-    SDIST = np.zeros((n_scans_max, laser.beams))
-    SGEOM = np.zeros((n_scans_max, laser.beams), dtype=np.int32)
-    SLASER = np.zeros((n_scans_max, 12))  # laser position and orientation (world) at each scan
-    SNORM = np.zeros((n_scans_max, laser.beams, 3), dtype=np.float32)  # surface normals of the hits (world)
-
-    nray = laser.beams
-    ang = laser.angle_min + laser.angle_increment * np.arange(nray)
-    local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(nray)])
-    geomgroup = np.ones(6, dtype=np.uint8)
-    geomgroup[ROBOT_GROUP] = 0
-    ray_gid = np.zeros(nray, dtype=np.int32)
-    ray_dist = np.zeros(nray)
-    ray_normal = np.zeros(nray * 3)
-    vec = np.zeros(nray * 3)
-
-    robot_geom = np.zeros(m.ngeom, dtype=np.int8)
-    robot_geom[sm.chassis_geoms] = 1
-    robot_geom[sm.wheel_geoms] = 2
-    obstacle_mask = sm.obstacle_geom_mask
-    bump_index = sm.bump_geom_index
-    # what a contact between two geoms means: 1 robot vs wall/obstacle/mover, 2 wheel on a bump
-    is_robot = robot_geom > 0
-    is_wheel = robot_geom == 2
-    is_bump = bump_index >= 0
-    pair_code = np.zeros((m.ngeom, m.ngeom), dtype=np.int8)
-    pair_code[np.ix_(is_robot, obstacle_mask)] = 1
-    pair_code[np.ix_(obstacle_mask, is_robot)] = 1
-    pair_code[np.ix_(is_wheel, is_bump)] = 2
-    pair_code[np.ix_(is_bump, is_wheel)] = 2
-    wheel_qpos = sm.wheel_qpos
-    wheel_dof = sm.wheel_dof
-    site = sm.laser_site
-    r = robot.wheel_radius
-    half_b = robot.effective_track / 2
-    wmax = robot.top_speed / r
-    f6 = np.zeros(6)
-    mover_ids = sm.mover_mocap
-    n_movers = len(mover_ids)
-
-    follower = RouteFollower(
-        start=start_pose,
-        waypoints=list(w.route.waypoints),
+    return _Trial(
+        world=w,
+        seed=seed,
+        overrides=overrides,
+        robot=robot,
+        laser=laser,
+        encoders=enc_model,
+        imu=imu_model,
+        ins=ins_model,
         speed=speed,
-        tolerance=w.route.tolerance,
-        push_time=w.route.push_time,
+        start_pose=start_pose,
+        floor_friction=friction_o if friction_o is not None else w.friction,
+        duration_cap=duration_cap,
+        stop_when_done=stop_when_done,
     )
 
-    cap_s = int(round(duration_cap))
-    if report is not None:
-        report("simulate", 0, cap_s)
 
-    step = 0
-    next_scan = 0
-    n_scans = 0
-    done_at = None
-    k_end = n_ticks
-    qv0 = m.jnt_dofadr[0]
+@dataclass
+class _Recording:
+    """What the physics loop records: per control tick (50 Hz) and per scan."""
 
-    def scan() -> None:
-        nonlocal n_scans
+    t: np.ndarray  #: (n,) tick stamps, s
+    qpos: np.ndarray  #: (n, 7) the free joint: position and quaternion (w, x, y, z)
+    qvel: np.ndarray  #: (n, 6) the free joint: linear velocity (world frame), angular velocity (body frame)
+    wheel_pos: np.ndarray  #: (n, 4) wheel angles, rad
+    wheel_vel: np.ndarray  #: (n, 4) wheel rates, rad/s
+    imu_raw: np.ndarray  #: (n, 6) the gyro and accelerometer sensors
+    contact_force: np.ndarray  #: (n,) robot vs wall/obstacle/mover: total normal force, N
+    contact_geom: np.ndarray  #: (n,) the geom touched (first), -1 none
+    contact_part: np.ndarray  #: (n,) which robot part: 1 body, 2 wheel, 3 both
+    bump: np.ndarray  #: (n,) the bump under a wheel, -1 none
+    scan_t: np.ndarray  #: (s,) scan stamps
+    scan_dist: np.ndarray  #: (s, beams) ray distances, -1 no return
+    scan_geom: np.ndarray  #: (s, beams) the geom each ray hit, -1 none
+    scan_normal: np.ndarray  #: (s, beams, 3) surface normals of the hits (world)
+    scan_laser: np.ndarray  #: (s, 12) laser position and orientation (world) at each scan
+
+    @classmethod
+    def empty(cls, n_ticks: int, n_scans: int, beams: int) -> _Recording:
+        return cls(
+            t=np.zeros(n_ticks),
+            qpos=np.zeros((n_ticks, 7)),
+            qvel=np.zeros((n_ticks, 6)),
+            wheel_pos=np.zeros((n_ticks, 4)),
+            wheel_vel=np.zeros((n_ticks, 4)),
+            imu_raw=np.zeros((n_ticks, 6)),
+            contact_force=np.zeros(n_ticks),
+            contact_geom=np.full(n_ticks, -1, dtype=np.int32),
+            contact_part=np.zeros(n_ticks, dtype=np.int8),
+            bump=np.full(n_ticks, -1, dtype=np.int32),
+            scan_t=np.zeros(n_scans),
+            scan_dist=np.zeros((n_scans, beams)),
+            scan_geom=np.zeros((n_scans, beams), dtype=np.int32),
+            scan_normal=np.zeros((n_scans, beams, 3), dtype=np.float32),
+            scan_laser=np.zeros((n_scans, 12)),
+        )
+
+    def trimmed(self, n_ticks: int, n_scans: int, range_max: float) -> _Recording:
+        """The first ``n_ticks`` ticks and the scans taken by the last of them; hits beyond the laser's range
+        (mj_multiRay culls by bounding volumes only) become no return."""
+        t = self.t[:n_ticks]
+        keep = self.scan_t[:n_scans] <= t[-1] + 1e-9
+        ns = int(keep.sum())
+        out = _Recording(
+            t,
+            self.qpos[:n_ticks],
+            self.qvel[:n_ticks],
+            self.wheel_pos[:n_ticks],
+            self.wheel_vel[:n_ticks],
+            self.imu_raw[:n_ticks],
+            self.contact_force[:n_ticks],
+            self.contact_geom[:n_ticks],
+            self.contact_part[:n_ticks],
+            self.bump[:n_ticks],
+            self.scan_t[:ns],
+            self.scan_dist[:ns],
+            self.scan_geom[:ns],
+            self.scan_normal[:ns],
+            self.scan_laser[:ns],
+        )
+        far = range_max < out.scan_dist
+        out.scan_dist[far] = -1.0
+        out.scan_geom[far] = -1
+        return out
+
+
+class _Physics:
+    """The MuJoCo model of a trial, settled on its wheels, and the loop that drives and records it."""
+
+    def __init__(self, trial: _Trial) -> None:
+        w, robot, laser = trial.world, trial.robot, trial.laser
+        self.trial = trial
+        self.sm = sm = compile_model(w, robot, laser, trial.floor_friction, TIMESTEP)
+        self.m = m = sm.model
+        self.d = d = mujoco.MjData(m)
+
+        # initial state, settling
+        x0, y0, th0 = trial.start_pose
+        self.qadr = qadr = m.jnt_qposadr[0]
+        self.qv0 = m.jnt_dofadr[0]
+        d.qpos[qadr : qadr + 3] = (x0, y0, robot.wheel_radius + 0.002)
+        d.qpos[qadr + 3 : qadr + 7] = (math.cos(th0 / 2), 0.0, 0.0, math.sin(th0 / 2))
+        self.movers = _Movers(w)
+        for i, mid in enumerate(sm.mover_mocap):
+            mx, my, myaw = self.movers.at(i, 0.0)
+            d.mocap_pos[mid, :2] = (mx, my)
+            d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
+        mujoco.mj_forward(m, d)
+        mujoco.mj_step(m, d, nstep=int(round(SETTLE / TIMESTEP)))
+        d.time = 0.0
+
+        # schedule and buffers
+        self.ctrl_dt = 1.0 / CONTROL_RATE
+        self.sub = int(round(self.ctrl_dt / TIMESTEP))
+        self.n_ticks = int(math.floor(trial.duration_cap * CONTROL_RATE + 1e-9)) + 1
+        total_steps = (self.n_ticks - 1) * self.sub
+        self.scan_period_steps = 1.0 / (laser.rate * TIMESTEP)
+        # an interlaced scanner: the odd beams of each scan are cast this many physics steps after the even ones
+        self.odd_steps = int(round(w.quirks.laser.interlace / TIMESTEP))
+        self.pending_odd: list[tuple[int, int]] = []  # (physics step, scan index) of odd sweeps still to cast
+        self.n_scans_max = int(math.floor(total_steps / self.scan_period_steps + 1e-9)) + 1
+        self.rec = _Recording.empty(self.n_ticks, self.n_scans_max, laser.beams)
+
+        # the rays, in the laser's frame
+        nray = self.nray = laser.beams
+        ang = laser.angle_min + laser.angle_increment * np.arange(nray)
+        self.local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(nray)])
+        self.geomgroup = np.ones(6, dtype=np.uint8)
+        self.geomgroup[ROBOT_GROUP] = 0
+        self.ray_gid = np.zeros(nray, dtype=np.int32)
+        self.ray_dist = np.zeros(nray)
+        self.ray_normal = np.zeros(nray * 3)
+        self.vec = np.zeros(nray * 3)
+
+        # what a contact between two geoms means: 1 robot vs wall/obstacle/mover, 2 wheel on a bump
+        self.robot_geom = robot_geom = np.zeros(m.ngeom, dtype=np.int8)
+        robot_geom[sm.chassis_geoms] = 1
+        robot_geom[sm.wheel_geoms] = 2
+        self.bump_index = bump_index = sm.bump_geom_index
+        obstacle_mask = sm.obstacle_geom_mask
+        is_robot = robot_geom > 0
+        is_wheel = robot_geom == 2
+        is_bump = bump_index >= 0
+        self.pair_code = pair_code = np.zeros((m.ngeom, m.ngeom), dtype=np.int8)
+        pair_code[np.ix_(is_robot, obstacle_mask)] = 1
+        pair_code[np.ix_(obstacle_mask, is_robot)] = 1
+        pair_code[np.ix_(is_wheel, is_bump)] = 2
+        pair_code[np.ix_(is_bump, is_wheel)] = 2
+        self.f6 = np.zeros(6)
+
+        self.follower = RouteFollower(
+            start=trial.start_pose,
+            waypoints=list(w.route.waypoints),
+            speed=trial.speed,
+            tolerance=w.route.tolerance,
+            push_time=w.route.push_time,
+        )
+        self.step = 0
+        self.next_scan = 0
+        self.n_scans = 0
+
+    def _cast(self) -> None:
+        """One batched ray cast from where the laser is now (into the ray buffers)."""
+        m, d, site = self.m, self.d, self.sm.laser_site
         mujoco.mj_kinematics(m, d)
         pnt = d.site_xpos[site]
         R = d.site_xmat[site].reshape(3, 3)
-        vec[:] = (local @ R.T).ravel()
-        mujoco.mj_multiRay(m, d, pnt, vec, geomgroup, 1, -1, ray_gid, ray_dist, ray_normal, nray, laser.range_max)
-        ST[n_scans] = step * TIMESTEP
-        SDIST[n_scans] = ray_dist
-        SGEOM[n_scans] = ray_gid
-        SNORM[n_scans] = ray_normal.reshape(nray, 3)
-        SLASER[n_scans, :3] = pnt
-        SLASER[n_scans, 3:] = d.site_xmat[site]
-        if odd_steps:
-            pending_odd.append((step + odd_steps, n_scans))
-        n_scans += 1
+        self.vec[:] = (self.local @ R.T).ravel()
+        mujoco.mj_multiRay(
+            m,
+            d,
+            pnt,
+            self.vec,
+            self.geomgroup,
+            1,
+            -1,
+            self.ray_gid,
+            self.ray_dist,
+            self.ray_normal,
+            self.nray,
+            self.trial.laser.range_max,
+        )
 
-    def odd_sweep(i: int) -> None:
-        # the second sweep of scan i, from where the laser is now: its odd beams replace the first cast's
-        mujoco.mj_kinematics(m, d)
-        pnt = d.site_xpos[site]
-        R = d.site_xmat[site].reshape(3, 3)
-        vec[:] = (local @ R.T).ravel()
-        mujoco.mj_multiRay(m, d, pnt, vec, geomgroup, 1, -1, ray_gid, ray_dist, ray_normal, nray, laser.range_max)
-        SDIST[i, 1::2] = ray_dist[1::2]
-        SGEOM[i, 1::2] = ray_gid[1::2]
-        SNORM[i, 1::2] = ray_normal.reshape(nray, 3)[1::2]
+    def scan(self) -> None:
+        """A scan at the current physics step (its even beams only, for an interlaced scanner)."""
+        self._cast()
+        rec, n, d, site = self.rec, self.n_scans, self.d, self.sm.laser_site
+        rec.scan_t[n] = self.step * TIMESTEP
+        rec.scan_dist[n] = self.ray_dist
+        rec.scan_geom[n] = self.ray_gid
+        rec.scan_normal[n] = self.ray_normal.reshape(self.nray, 3)
+        rec.scan_laser[n, :3] = d.site_xpos[site]
+        rec.scan_laser[n, 3:] = d.site_xmat[site]
+        if self.odd_steps:
+            self.pending_odd.append((self.step + self.odd_steps, n))
+        self.n_scans += 1
 
-    def record(k: int) -> None:
-        T[k] = step * TIMESTEP
-        QP[k] = d.qpos[qadr : qadr + 7]
-        QV[k] = d.qvel[qv0 : qv0 + 6]
-        WQ[k] = d.qpos[wheel_qpos]
-        WV[k] = d.qvel[wheel_dof]
-        SD[k] = d.sensordata[:6]
+    def odd_sweep(self, i: int) -> None:
+        """The second sweep of scan i, from where the laser is now: its odd beams replace the first cast's."""
+        self._cast()
+        rec = self.rec
+        rec.scan_dist[i, 1::2] = self.ray_dist[1::2]
+        rec.scan_geom[i, 1::2] = self.ray_gid[1::2]
+        rec.scan_normal[i, 1::2] = self.ray_normal.reshape(self.nray, 3)[1::2]
+
+    def record(self, k: int) -> None:
+        """Tick k: the state, the wheels, the IMU sensors and the robot's contacts."""
+        m, d, rec, qadr, qv0 = self.m, self.d, self.rec, self.qadr, self.qv0
+        rec.t[k] = self.step * TIMESTEP
+        rec.qpos[k] = d.qpos[qadr : qadr + 7]
+        rec.qvel[k] = d.qvel[qv0 : qv0 + 6]
+        rec.wheel_pos[k] = d.qpos[self.sm.wheel_qpos]
+        rec.wheel_vel[k] = d.qvel[self.sm.wheel_dof]
+        rec.imu_raw[k] = d.sensordata[:6]
         ncon = d.ncon
-        if ncon:
-            geom = d.contact.geom[:ncon]
-            code = pair_code[geom[:, 0], geom[:, 1]]
-            if code.any():
-                hit = np.flatnonzero(code == 1)
-                if hit.size:
-                    tot = 0.0
-                    part = 0
-                    for i in hit:
-                        mujoco.mj_contactForce(m, d, int(i), f6)
-                        tot += abs(f6[0])
-                        g1, g2 = int(geom[i, 0]), int(geom[i, 1])
-                        part |= int(robot_geom[g1] | robot_geom[g2])
-                    CF[k] = tot
-                    g1, g2 = int(geom[hit[0], 0]), int(geom[hit[0], 1])
-                    CG[k] = g2 if robot_geom[g1] else g1
-                    CP[k] = part
-                on = np.flatnonzero(code == 2)
-                if on.size:
-                    g1, g2 = int(geom[on[0], 0]), int(geom[on[0], 1])
-                    BU[k] = max(bump_index[g1], bump_index[g2])
+        if not ncon:
+            return
+        geom = d.contact.geom[:ncon]
+        code = self.pair_code[geom[:, 0], geom[:, 1]]
+        if not code.any():
+            return
+        robot_geom = self.robot_geom
+        hit = np.flatnonzero(code == 1)
+        if hit.size:
+            tot = 0.0
+            part = 0
+            for i in hit:
+                mujoco.mj_contactForce(m, d, int(i), self.f6)
+                tot += abs(self.f6[0])
+                g1, g2 = int(geom[i, 0]), int(geom[i, 1])
+                part |= int(robot_geom[g1] | robot_geom[g2])
+            rec.contact_force[k] = tot
+            g1, g2 = int(geom[hit[0], 0]), int(geom[hit[0], 1])
+            rec.contact_geom[k] = g2 if robot_geom[g1] else g1
+            rec.contact_part[k] = part
+        on = np.flatnonzero(code == 2)
+        if on.size:
+            g1, g2 = int(geom[on[0], 0]), int(geom[on[0], 1])
+            rec.bump[k] = max(self.bump_index[g1], self.bump_index[g2])
 
-    # the scan at t = 0 and the first record
-    mujoco.mj_kinematics(m, d)
-    scan()
-    next_scan = 1
-    record(0)
-    for k in range(1, n_ticks):
+    def drive(self, k: int) -> None:
+        """The controls for the ticks k-1 -> k: the route follower's wheel speeds, the movers' next poses."""
+        d, qadr, ctrl_dt, robot = self.d, self.qadr, self.ctrl_dt, self.trial.robot
         t = (k - 1) * ctrl_dt
         q = d.qpos
         qw, qx, qy, qz = q[qadr + 3], q[qadr + 4], q[qadr + 5], q[qadr + 6]
         yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        v, om = follower.command(t, q[qadr], q[qadr + 1], yaw, ctrl_dt)
+        v, om = self.follower.command(t, q[qadr], q[qadr + 1], yaw, ctrl_dt)
+        r = robot.wheel_radius
+        half_b = robot.effective_track / 2
+        wmax = robot.top_speed / r
         wl = (v - om * half_b) / r
         wr = (v + om * half_b) / r
         big = max(abs(wl), abs(wr))
@@ -383,124 +473,95 @@ def simulate(
         d.ctrl[1] = wr
         d.ctrl[2] = wl
         d.ctrl[3] = wr
-        for i in range(n_movers):
-            mx, my, myaw = movers.at(i, t + ctrl_dt)
-            mid = mover_ids[i]
+        for i, mid in enumerate(self.sm.mover_mocap):
+            mx, my, myaw = self.movers.at(i, t + ctrl_dt)
             d.mocap_pos[mid, 0] = mx
             d.mocap_pos[mid, 1] = my
             d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
-        target = step + sub
+
+    def advance(self, target: int) -> None:
+        """Step the physics to step ``target``, casting each scan and odd sweep due on the way at its step."""
+        m, d = self.m, self.d
+        pending = self.pending_odd
         while True:
-            s_step = int(round(next_scan * scan_period_steps))
-            scan_due = s_step <= target and n_scans < n_scans_max
-            odd_due = bool(pending_odd) and pending_odd[0][0] <= target
+            s_step = int(round(self.next_scan * self.scan_period_steps))
+            scan_due = s_step <= target and self.n_scans < self.n_scans_max
+            odd_due = bool(pending) and pending[0][0] <= target
             if not (scan_due or odd_due):
                 break
-            if odd_due and (not scan_due or pending_odd[0][0] <= s_step):
-                o_step, i = pending_odd.pop(0)
-                if o_step > step:
-                    mujoco.mj_step(m, d, nstep=o_step - step)
-                    step = o_step
-                odd_sweep(i)
+            if odd_due and (not scan_due or pending[0][0] <= s_step):
+                o_step, i = pending.pop(0)
+                if o_step > self.step:
+                    mujoco.mj_step(m, d, nstep=o_step - self.step)
+                    self.step = o_step
+                self.odd_sweep(i)
                 continue
-            if s_step > step:
-                mujoco.mj_step(m, d, nstep=s_step - step)
-                step = s_step
-            scan()
-            next_scan += 1
-        if target > step:
-            mujoco.mj_step(m, d, nstep=target - step)
-            step = target
-        record(k)
-        if report is not None and k % int(CONTROL_RATE) == 0:
-            report("simulate", min(int(round(k * ctrl_dt)), cap_s), cap_s)
-        if stop_when_done and follower.done:
-            if done_at is None:
-                done_at = k
-            elif k - done_at >= int(2.0 * CONTROL_RATE):
-                k_end = k + 1
-                break
-    if report is not None:
-        # the route may end before the time cap: the run is complete, so its progress ends full at its end
-        end_s = int(round((k_end - 1) * ctrl_dt))
-        report("simulate", end_s, end_s)
+            if s_step > self.step:
+                mujoco.mj_step(m, d, nstep=s_step - self.step)
+                self.step = s_step
+            self.scan()
+            self.next_scan += 1
+        if target > self.step:
+            mujoco.mj_step(m, d, nstep=target - self.step)
+            self.step = target
 
-    # ---------------------------------------------------------------- trim
-    T, QP, QV, WQ, WV, SD = T[:k_end], QP[:k_end], QV[:k_end], WQ[:k_end], WV[:k_end], SD[:k_end]
-    CF, CG, CP, BU = CF[:k_end], CG[:k_end], CP[:k_end], BU[:k_end]
-    t_end = T[-1]
-    keep = ST[:n_scans] <= t_end + 1e-9
-    ns = int(keep.sum())
-    ST, SDIST, SGEOM, SNORM, SLASER = ST[:ns], SDIST[:ns], SGEOM[:ns], SNORM[:ns], SLASER[:ns]
-    # the cutoff of mj_multiRay culls by bounding volumes: hits beyond the range are no return
-    far = laser.range_max < SDIST
-    SDIST[far] = -1.0
-    SGEOM[far] = -1
-
-    return _assemble(
-        w,
-        seed,
-        sm,
-        robot,
-        laser,
-        enc_model,
-        imu_model,
-        ins_model,
-        floor_friction,
-        speed,
-        overrides,
-        T,
-        QP,
-        QV,
-        WQ,
-        WV,
-        SD,
-        CF,
-        CG,
-        CP,
-        BU,
-        ST,
-        SDIST,
-        SGEOM,
-        SNORM,
-        SLASER,
-        follower,
-    )
+    def run(self, report: Progress | None) -> _Recording:
+        """Drive the route (to the time cap, or 2 s past the route's end) and return what was recorded."""
+        cap_s = int(round(self.trial.duration_cap))
+        if report is not None:
+            report("simulate", 0, cap_s)
+        # the scan at t = 0 and the first record
+        mujoco.mj_kinematics(self.m, self.d)
+        self.scan()
+        self.next_scan = 1
+        self.record(0)
+        done_at = None
+        k_end = self.n_ticks
+        follower = self.follower
+        for k in range(1, self.n_ticks):
+            self.drive(k)
+            self.advance(self.step + self.sub)
+            self.record(k)
+            if report is not None and k % int(CONTROL_RATE) == 0:
+                report("simulate", min(int(round(k * self.ctrl_dt)), cap_s), cap_s)
+            if self.trial.stop_when_done and follower.done:
+                if done_at is None:
+                    done_at = k
+                elif k - done_at >= int(2.0 * CONTROL_RATE):
+                    k_end = k + 1
+                    break
+        if report is not None:
+            # the route may end before the time cap: the run is complete, so its progress ends full at its end
+            end_s = int(round((k_end - 1) * self.ctrl_dt))
+            report("simulate", end_s, end_s)
+        return self.rec.trimmed(k_end, self.n_scans, self.trial.laser.range_max)
 
 
-def _assemble(
-    w,
-    seed,
-    sm,
-    robot,
-    laser,
-    enc_model,
-    imu_model,
-    ins_model,
-    floor_friction,
-    speed,
-    overrides,
-    T,
-    QP,
-    QV,
-    WQ,
-    WV,
-    SD,
-    CF,
-    CG,
-    CP,
-    BU,
-    ST,
-    SDIST,
-    SGEOM,
-    SNORM,
-    SLASER,
-    follower,
+def simulate(
+    world: Any,
+    seed: int = 0,
+    duration: float | None = None,
+    rate_laser: float = 10.0,
+    overrides: dict | None = None,
+    progress: Progress | None = None,
 ) -> Dataset:
-    ss = np.random.SeedSequence(seed)
-    rng_laser, rng_enc, rng_imu, rng_ins, rng_fault = (np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(5))
+    """Simulate ``world`` (a built-in name, a YAML path, YAML text or a World) and return the reference dataset.
 
-    # ground truth (body origin), with z, roll, pitch and body-frame velocities
+    The same world, seed and parameters give the same arrays, bit for bit. ``progress("simulate", done,
+    total)`` (:mod:`navscope.progress`) is called every simulated second, in whole simulated seconds; its
+    last call, when the run ends (at the time cap or 2 s after the route's end), has ``done == total``.
+    """
+    report = checked_progress(progress, "simulate")
+    trial = _trial(world, seed, duration, rate_laser, overrides)
+    physics = _Physics(trial)
+    rec = physics.run(report)
+    return _assemble(trial, physics.sm, physics.follower, rec)
+
+
+def _ground_truth(rec: _Recording) -> tuple[PoseStream, np.ndarray, np.ndarray, np.ndarray]:
+    """Ground truth (the body origin) with z, roll, pitch and body-frame velocities; also (roll, pitch, yaw),
+    the body-frame linear and angular velocities."""
+    QP, QV, T = rec.qpos, rec.qvel, rec.t
     rpy = _quat_to_rpy(QP[:, 3:7])
     # free-joint linear velocity is in the world frame, angular velocity in the body frame
     R = np.empty((len(T), 3, 3))
@@ -529,23 +590,22 @@ def _assemble(
             "wz": w_body[:, 2].copy(),
         },
     )
+    return gt, rpy, v_body, w_body
 
-    # laser
-    ranges = sn.laser_ranges(SDIST, laser.noise, laser.quantization, laser.range_max, rng_laser)
-    fault_spans = sn.apply_laser_faults(ST, ranges, w.faults, laser.range_max, rng_fault)
-    scans = Scans(
-        ST.copy(), ranges, laser.angle_min, laser.angle_increment, laser.range_min, laser.range_max, frame_id="laser"
-    )
 
-    # encoders and the robot's own odometry
-    pos, scale = sn.encoders(WQ, enc_model, rng_enc)
+def _encoders_and_odometry(
+    trial: _Trial, rec: _Recording, rng: np.random.Generator
+) -> tuple[Wheels, PoseStream, list, dict[str, Any], dict[str, Any]]:
+    """The wheel encoders and the robot's own odometry with this robot's systematic errors: (wheels, odom,
+    stalls, models["encoders"], models["odometry"])."""
+    T, robot, enc_model = rec.t, trial.robot, trial.encoders
+    pos, scale = sn.encoders(rec.wheel_pos, enc_model, rng)
     wvel = np.zeros_like(pos)
     if len(T) > 1:
         wvel[1:] = np.diff(pos, axis=0) / np.diff(T)[:, None]
     wheels = Wheels(T.copy(), pos, list(WHEELS), velocity=wvel)
-    # the robot's own odometry, with this robot's systematic errors (drawn after the tick scales, so those
-    # stay as they were)
-    e_b, e_d = enc_model.draw_systematic(rng_enc)
+    # drawn after the tick scales, so those stay as they were
+    e_b, e_d = enc_model.draw_systematic(rng)
     track_cfg = robot.effective_track * (1.0 + e_b)
     odo = sn.encoder_odometry(pos, robot.wheel_radius, track_cfg, e_d)
     r_l, r_r = sn.side_radii(robot.wheel_radius, e_d)
@@ -553,49 +613,97 @@ def _assemble(
     right_v = 0.5 * (wvel[:, 1] + wvel[:, 3]) * r_r
     odo_v = 0.5 * (left_v + right_v)
     odo_w = (right_v - left_v) / track_cfg
-    oq = w.quirks.odometry
+    oq = trial.world.quirks.odometry
     odo, odo_v, odo_w, stalls = sn.odometry_quirks(T, odo, odo_v, odo_w, oq)
     odom = PoseStream(T.copy(), odo, frame_id="odom", extra={"vx": odo_v, "wz": odo_w})
+    encoders_meta = {
+        **enc_model.to_dict(),
+        "scale": scale.tolist(),
+        "names": list(WHEELS),
+        "E_b": 1.0 + e_b,
+        "E_d": e_d,
+        "track_error_drawn": e_b,
+        "diameter_ratio_drawn": e_d,
+        "configured_track": track_cfg,
+        "effective_track": robot.effective_track,
+    }
+    odometry_meta = {
+        "model": "skid-steer: v = (r_L wL + r_R wR) / 2, w = (r_R wR - r_L wL) / configured_track; wL, wR side "
+        "means; r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1); configured_track = E_b * "
+        "effective_track (Borenstein systematic errors, models.encoders)",
+        "wheel_radius": robot.wheel_radius,
+        "wheel_radius_left": r_l,
+        "wheel_radius_right": r_r,
+        "effective_track": robot.effective_track,
+        "configured_track": track_cfg,
+        "E_b": 1.0 + e_b,
+        "E_d": e_d,
+        "rate": CONTROL_RATE,
+        "frame": "odom (starts at the origin)",
+        "latency": oq.latency,
+        "stalls": {
+            "at": list(oq.stall_at),
+            "every": oq.stall_every,
+            "samples": oq.stall_samples,
+            "count": len(stalls),
+        },
+    }
+    return wheels, odom, stalls, encoders_meta, odometry_meta
 
-    # IMU
-    gyro, accel, imu_bias = sn.imu(SD[:, 0:3], SD[:, 3:6], imu_model, rng_imu)
-    imu_stream = Imu(T.copy(), gyro, accel)
 
-    # INS at its own ticks, from the true pose
+def _ins(
+    trial: _Trial, rec: _Recording, rpy: np.ndarray, rng: np.random.Generator
+) -> tuple[PoseStream, dict[str, Any]]:
+    """The INS at its own ticks, from the true pose; and its drawn biases."""
+    T, QP, ins_model = rec.t, rec.qpos, trial.ins
     every = max(1, int(round(CONTROL_RATE / ins_model.rate)))
     idx = np.arange(0, len(T), every)
-    ins_p, ins_a, ins_bias = sn.ins(QP[idx, 0:3], rpy[idx], ins_model, rng_ins)
-    ins_stream = PoseStream(
+    ins_p, ins_a, ins_bias = sn.ins(QP[idx, 0:3], rpy[idx], ins_model, rng)
+    stream = PoseStream(
         T[idx].copy(),
         np.column_stack([ins_p[:, 0], ins_p[:, 1], ins_a[:, 2]]),
         frame_id="world",
         extra={"z": ins_p[:, 2], "roll": ins_a[:, 0], "pitch": ins_a[:, 1]},
     )
+    return stream, ins_bias
 
-    # events from the recorded physics
+
+def _events(
+    trial: _Trial,
+    sm: Any,
+    rec: _Recording,
+    gt: PoseStream,
+    motion: tuple[np.ndarray, np.ndarray, np.ndarray],
+    fault_spans: Any,
+    stalls: list,
+) -> list[Event]:
+    """The event log, from the recorded physics (motion: rpy, body-frame linear and angular velocity), and
+    the odometry's stalls (a logging artefact, an event of its own, not wheel slip), in time order."""
+    rpy, v_body, w_body = motion
+    T = rec.t
     events = ev.detect_events(
-        w,
+        trial.world,
         sm,
-        robot,
-        laser,
+        trial.robot,
+        trial.laser,
         T,
         gt.poses,
         rpy,
         v_body,
         w_body,
-        WV,
-        CF,
-        CG,
-        CP,
-        BU,
-        ST,
-        SGEOM,
-        SDIST,
+        rec.wheel_vel,
+        rec.contact_force,
+        rec.contact_geom,
+        rec.contact_part,
+        rec.bump,
+        rec.scan_t,
+        rec.scan_geom,
+        rec.scan_dist,
         fault_spans,
-        SNORM,
-        SLASER,
+        rec.scan_normal,
+        rec.scan_laser,
     )
-    # odometry stalls: a logging artefact, an event of its own (not wheel slip)
+    oq = trial.world.quirks.odometry
     for a, b, jump in stalls:
         at = (float(gt.poses[a, 0]), float(gt.poses[a, 1]), float(gt.poses[a, 2]))
         events.append(
@@ -609,8 +717,12 @@ def _assemble(
             )
         )
     events.sort(key=lambda e: (e.t_start, e.kind))
-    laser_meta = laser.to_dict()
-    odd_steps = int(round(w.quirks.laser.interlace / TIMESTEP))
+    return events
+
+
+def _laser_meta(trial: _Trial) -> dict[str, Any]:
+    laser_meta = trial.laser.to_dict()
+    odd_steps = int(round(trial.world.quirks.laser.interlace / TIMESTEP))
     laser_meta["interlace"] = {
         "sweeps": 2 if odd_steps else 1,
         "offset": odd_steps * TIMESTEP,
@@ -618,44 +730,41 @@ def _assemble(
         "model": "each scan is two interleaved sweeps: the even beams at the scan's stamp, "
         "the odd beams cast 'offset' s later from where the laser is then",
     }
+    return laser_meta
+
+
+def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) -> Dataset:
+    """The dataset of a trial from what its physics recorded: the sensor models, the events and the meta-data."""
+    w, laser = trial.world, trial.laser
+    ss = np.random.SeedSequence(trial.seed)
+    rng_laser, rng_enc, rng_imu, rng_ins, rng_fault = (np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(5))
+
+    gt, rpy, v_body, w_body = _ground_truth(rec)
+
+    ranges = sn.laser_ranges(rec.scan_dist, laser.noise, laser.quantization, laser.range_max, rng_laser)
+    fault_spans = sn.apply_laser_faults(rec.scan_t, ranges, w.faults, laser.range_max, rng_fault)
+    scans = Scans(
+        rec.scan_t.copy(),
+        ranges,
+        laser.angle_min,
+        laser.angle_increment,
+        laser.range_min,
+        laser.range_max,
+        frame_id="laser",
+    )
+    wheels, odom, stalls, encoders_meta, odometry_meta = _encoders_and_odometry(trial, rec, rng_enc)
+    gyro, accel, imu_bias = sn.imu(rec.imu_raw[:, 0:3], rec.imu_raw[:, 3:6], trial.imu, rng_imu)
+    imu_stream = Imu(rec.t.copy(), gyro, accel)
+    ins_stream, ins_bias = _ins(trial, rec, rpy, rng_ins)
+    events = _events(trial, sm, rec, gt, (rpy, v_body, w_body), fault_spans, stalls)
 
     models = {
-        "robot": robot.to_dict(),
-        "laser": laser_meta,
-        "encoders": {
-            **enc_model.to_dict(),
-            "scale": scale.tolist(),
-            "names": list(WHEELS),
-            "E_b": 1.0 + e_b,
-            "E_d": e_d,
-            "track_error_drawn": e_b,
-            "diameter_ratio_drawn": e_d,
-            "configured_track": track_cfg,
-            "effective_track": robot.effective_track,
-        },
-        "odometry": {
-            "model": "skid-steer: v = (r_L wL + r_R wR) / 2, w = (r_R wR - r_L wL) / configured_track; wL, wR side "
-            "means; r_L = 2 r / (E_d + 1), r_R = 2 r E_d / (E_d + 1); configured_track = E_b * "
-            "effective_track (Borenstein systematic errors, models.encoders)",
-            "wheel_radius": robot.wheel_radius,
-            "wheel_radius_left": r_l,
-            "wheel_radius_right": r_r,
-            "effective_track": robot.effective_track,
-            "configured_track": track_cfg,
-            "E_b": 1.0 + e_b,
-            "E_d": e_d,
-            "rate": CONTROL_RATE,
-            "frame": "odom (starts at the origin)",
-            "latency": oq.latency,
-            "stalls": {
-                "at": list(oq.stall_at),
-                "every": oq.stall_every,
-                "samples": oq.stall_samples,
-                "count": len(stalls),
-            },
-        },
-        "imu": {**imu_model.to_dict(), **imu_bias},
-        "ins": {**ins_model.to_dict(), **ins_bias, "frame": "world (starts at the true pose)"},
+        "robot": trial.robot.to_dict(),
+        "laser": _laser_meta(trial),
+        "encoders": encoders_meta,
+        "odometry": odometry_meta,
+        "imu": {**trial.imu.to_dict(), **imu_bias},
+        "ins": {**trial.ins.to_dict(), **ins_bias, "frame": "world (starts at the true pose)"},
         "ground_truth": {
             "rate": CONTROL_RATE,
             "frame": "world",
@@ -667,7 +776,7 @@ def _assemble(
         "format": "sim",
         "world": w.source,
         "world_name": w.name,
-        "seed": int(seed),
+        "seed": int(trial.seed),
         "version": navscope.__version__,
         "models": models,
         "physics": {
@@ -675,10 +784,10 @@ def _assemble(
             "mujoco_version": mujoco.__version__,
             "timestep": TIMESTEP,
             "control_rate": CONTROL_RATE,
-            "floor_friction": floor_friction,
+            "floor_friction": trial.floor_friction,
         },
-        "route": {"speed": speed, "start": [float(v) for v in follower.start], "waypoints": follower.summary()},
-        "overrides": dict(overrides or {}),
+        "route": {"speed": trial.speed, "start": [float(v) for v in follower.start], "waypoints": follower.summary()},
+        "overrides": dict(trial.overrides or {}),
         "mjcf": sm.xml,
     }
     return Dataset(
