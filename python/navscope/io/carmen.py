@@ -32,6 +32,7 @@ import gzip
 import json
 import math
 import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -192,104 +193,170 @@ def parse_carmen_text(text: str, path: Path, lenient: bool = False, topics: Any 
 
 
 def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
-    lasers: dict[str, _Laser] = {}
-    odom_rows: list[list[str]] = []
-    odom_lines: list[int] = []
-    true_rows: list[list[str]] = []
-    true_lines: list[int] = []
-    params: dict[str, str] = {}
-    skipped: dict[str, int] = {}
-    bad: list[str] = []
-    bad_by_type: dict[str, int] = {}
-    comments = 0
-    events: list[Event] = []
-    nav_meta: dict[str, Any] = {}
-    kind: str | None  # a line's message type while reading; then the laser message of the scans (None: none)
-
-    def fail(kind: str, msg: str) -> None:
-        if not lenient:
-            raise InputError(msg)
-        bad.append(msg)
-        bad_by_type[kind] = bad_by_type.get(kind, 0) + 1
-
+    """The line pass (:class:`_Records`), then each stream converted in bulk."""
     all_lines = text.split("\n")
-    for lineno, line in enumerate(all_lines, start=1):
-        if not line:
-            continue
-        c0 = line[0]
-        if c0 == "#":
-            comments += 1
-            if line.startswith("# navscope-"):
-                _navscope_comment(line, events, nav_meta)
-            continue
-        if c0 == "F" or c0 == "R":
-            # fast path for single-space separated FLASER / RLASER lines: validated by counting separators,
-            # converted later in one call for the whole stream (any doubt falls through to the full parse)
-            ln = line.rstrip("\r")
-            kind = ln[:6]
-            if (kind == "FLASER" or kind == "RLASER") and ln[6:7] == " ":
-                sp = ln.find(" ", 7)
-                nb = ln[7:sp]
-                if sp > 0 and nb.isdigit():
-                    n = int(nb)
-                    if ln.count(" ") == n + 10 and "\t" not in ln:
-                        body, host, logger = ln.rsplit(" ", 2)
-                        las = lasers.get(kind)
-                        if las is None:
-                            las = lasers[kind] = _Laser(kind)
-                        if las.n is None:
-                            las.n = n
-                        if n == las.n:
-                            las.lines.append(lineno)
-                            las.tokens.append(body[7:] + " " + logger)
-                            las.hosts[host] = las.hosts.get(host, 0) + 1
-                            continue
-        parts = line.split()
-        if not parts:
-            continue
-        kind = parts[0]
-        try:
-            if kind in ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2") or (
-                kind.startswith("RAWLASER") and kind[-1:] in "1234" and len(kind) == 9
-            ):
-                n, numeric, host, geo = _split_laser(kind, parts, path, lineno)
-                las = lasers.get(kind)
-                if las is None:
-                    las = lasers[kind] = _Laser(kind)
-                if las.n is None:
-                    las.n = n
-                    las.geometry = geo
-                elif n != las.n:
-                    raise _Bad(f"{path}:{lineno}: {kind}: {n} beams, but the earlier {kind} lines have {las.n}")
-                las.lines.append(lineno)
-                las.tokens.append(numeric)
-                las.hosts[host] = las.hosts.get(host, 0) + 1
-            elif kind == "ODOM":
-                if len(parts) != 10:
-                    raise _Bad(
-                        f"{path}:{lineno}: ODOM needs 10 fields, found {len(parts)}{' (truncated line)' if len(parts) < 10 else ''}"
-                    )
-                odom_rows.append(parts[1:7] + [parts[7]])
-                odom_lines.append(lineno)
-            elif kind == "TRUEPOS":
-                if len(parts) != 10:
-                    raise _Bad(
-                        f"{path}:{lineno}: TRUEPOS needs 10 fields, found {len(parts)}{' (truncated line)' if len(parts) < 10 else ''}"
-                    )
-                true_rows.append(parts[1:7] + [parts[7]])
-                true_lines.append(lineno)
-            elif kind == "PARAM":
-                if len(parts) < 3:
-                    raise _Bad(f"{path}:{lineno}: PARAM without a value")
-                params[parts[1]] = parts[2]
-            else:
-                if not kind.isprintable() or "\ufffd" in kind:
-                    raise _Bad(f"{path}:{lineno}: not a CARMEN record (unprintable characters)")
-                skipped[kind[:40]] = skipped.get(kind[:40], 0) + 1
-        except _Bad as exc:
-            fail(kind if kind in _KNOWN else "other", str(exc))
+    rec = _Records(path, lenient)
+    rec.read(all_lines)
+    kind = _scan_kind(rec, topics)
+    meta: dict[str, Any] = {"source": str(path), "format": "carmen", "path": str(path)}
+    carmen: dict[str, Any] = {
+        "laser_message": kind,
+        "comments": rec.comments,
+        "params": rec.params,
+        "skipped_types": rec.skipped,
+        "laser_counts": {k: len(v.lines) for k, v in rec.lasers.items()},
+        "odom_lines": len(rec.odom_rows),
+        "truepos_lines": len(rec.true_rows),
+    }
+    meta["carmen"] = carmen
+    ds = Dataset(meta=meta, events=rec.events)
+    warnings: list[str] = []
+    scan_t = _laser_stream(rec, kind, all_lines, ds, warnings) if kind is not None else None
+    if rec.odom_rows:
+        _odom_stream(rec, ds, scan_t, warnings)
+    if rec.true_rows:
+        _truepos_stream(rec, ds)
+    _finish(rec, ds, kind, warnings)
+    return ds
 
-    # ---------------------------------------------------------------- the scan stream
+
+class _Records:
+    """The line pass over a CARMEN log: each line goes to the parser of its record type, which checks its
+    structure and keeps its fields as text (converted to numbers in bulk, per stream, afterwards). A bad
+    record raises InputError naming the file and line, or with ``lenient`` is counted and skipped."""
+
+    def __init__(self, path: Path, lenient: bool) -> None:
+        self.path = path
+        self.lenient = lenient
+        self.lasers: dict[str, _Laser] = {}
+        self.odom_rows: list[list[str]] = []
+        self.odom_lines: list[int] = []
+        self.true_rows: list[list[str]] = []
+        self.true_lines: list[int] = []
+        self.params: dict[str, str] = {}
+        self.skipped: dict[str, int] = {}
+        self.bad: list[str] = []
+        self.bad_by_type: dict[str, int] = {}
+        self.comments = 0
+        self.events: list[Event] = []
+        self.nav_meta: dict[str, Any] = {}
+
+    def fail(self, kind: str, msg: str) -> None:
+        if not self.lenient:
+            raise InputError(msg)
+        self.bad.append(msg)
+        self.bad_by_type[kind] = self.bad_by_type.get(kind, 0) + 1
+
+    def read(self, all_lines: list[str]) -> None:
+        parsers = _RECORD_PARSERS
+        for lineno, line in enumerate(all_lines, start=1):
+            if not line:
+                continue
+            c0 = line[0]
+            if c0 == "#":
+                self.comment(line)
+                continue
+            if (c0 == "F" or c0 == "R") and self.laser_fast(line, lineno):
+                continue
+            parts = line.split()
+            if not parts:
+                continue
+            kind = parts[0]
+            try:
+                parsers.get(kind, _Records.other)(self, kind, parts, lineno)
+            except _Bad as exc:
+                self.fail(kind if kind in _KNOWN else "other", str(exc))
+
+    # ------------------------------------------------------------------ one parser per record type
+    def comment(self, line: str) -> None:
+        """``# ...``: counted; navscope's own comment lines carry the events and the dataset's meta-data."""
+        self.comments += 1
+        if line.startswith("# navscope-"):
+            _navscope_comment(line, self.events, self.nav_meta)
+
+    def laser_fast(self, line: str, lineno: int) -> bool:
+        """A single-space separated FLASER / RLASER line, validated by counting separators and converted later
+        in one call for the whole stream; False when in any doubt (the line then takes the full parse)."""
+        ln = line.rstrip("\r")
+        kind = ln[:6]
+        if not ((kind == "FLASER" or kind == "RLASER") and ln[6:7] == " "):
+            return False
+        sp = ln.find(" ", 7)
+        nb = ln[7:sp]
+        if not (sp > 0 and nb.isdigit()):
+            return False
+        n = int(nb)
+        if ln.count(" ") != n + 10 or "\t" in ln:
+            return False
+        body, host, logger = ln.rsplit(" ", 2)
+        las = self.lasers.get(kind)
+        if las is None:
+            las = self.lasers[kind] = _Laser(kind)
+        if las.n is None:
+            las.n = n
+        if n != las.n:
+            return False
+        las.lines.append(lineno)
+        las.tokens.append(body[7:] + " " + logger)
+        las.hosts[host] = las.hosts.get(host, 0) + 1
+        return True
+
+    def laser(self, kind: str, parts: list[str], lineno: int) -> None:
+        """FLASER, RLASER, ROBOTLASER1/2, RAWLASER1-4 (see :func:`_split_laser`)."""
+        n, numeric, host, geo = _split_laser(kind, parts, self.path, lineno)
+        las = self.lasers.get(kind)
+        if las is None:
+            las = self.lasers[kind] = _Laser(kind)
+        if las.n is None:
+            las.n = n
+            las.geometry = geo
+        elif n != las.n:
+            raise _Bad(f"{self.path}:{lineno}: {kind}: {n} beams, but the earlier {kind} lines have {las.n}")
+        las.lines.append(lineno)
+        las.tokens.append(numeric)
+        las.hosts[host] = las.hosts.get(host, 0) + 1
+
+    def odom(self, kind: str, parts: list[str], lineno: int) -> None:
+        """``ODOM x y theta tv rv accel ipc_timestamp ipc_hostname logger_timestamp``."""
+        self.odom_rows.append(self._pose_fields(kind, parts, lineno))
+        self.odom_lines.append(lineno)
+
+    def truepos(self, kind: str, parts: list[str], lineno: int) -> None:
+        """``TRUEPOS true_x true_y true_theta odom_x odom_y odom_theta ipc_timestamp ...``."""
+        self.true_rows.append(self._pose_fields(kind, parts, lineno))
+        self.true_lines.append(lineno)
+
+    def _pose_fields(self, kind: str, parts: list[str], lineno: int) -> list[str]:
+        if len(parts) != 10:
+            raise _Bad(
+                f"{self.path}:{lineno}: {kind} needs 10 fields, found {len(parts)}"
+                f"{' (truncated line)' if len(parts) < 10 else ''}"
+            )
+        return parts[1:7] + [parts[7]]
+
+    def param(self, kind: str, parts: list[str], lineno: int) -> None:
+        """``PARAM name value``: the last value of a name wins."""
+        if len(parts) < 3:
+            raise _Bad(f"{self.path}:{lineno}: PARAM without a value")
+        self.params[parts[1]] = parts[2]
+
+    def other(self, kind: str, parts: list[str], lineno: int) -> None:
+        """Any other message type: counted as skipped (unless it is not text at all)."""
+        if not kind.isprintable() or "\ufffd" in kind:
+            raise _Bad(f"{self.path}:{lineno}: not a CARMEN record (unprintable characters)")
+        self.skipped[kind[:40]] = self.skipped.get(kind[:40], 0) + 1
+
+
+_RECORD_PARSERS: dict[str, Callable[[_Records, str, list[str], int], None]] = {
+    **dict.fromkeys(LASER_TYPES, _Records.laser),
+    "ODOM": _Records.odom,
+    "TRUEPOS": _Records.truepos,
+    "PARAM": _Records.param,
+}
+
+
+def _scan_kind(rec: _Records, topics: Any) -> str | None:
+    """The laser message that is the scan stream: the one ``topics`` names, else the first present."""
     want = None
     if isinstance(topics, dict):
         want = topics.get("scans")
@@ -298,140 +365,137 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         want = cand[0] if cand else None
     if want is not None:
         if want not in LASER_TYPES:
-            raise InputError(f"{path}: unknown CARMEN laser message {want!r} (one of {', '.join(LASER_TYPES)})")
-        if want not in lasers:
-            raise InputError(f"{path}: no {want} lines (laser lines: {', '.join(lasers) or 'none'})")
-        kind = want
+            raise InputError(f"{rec.path}: unknown CARMEN laser message {want!r} (one of {', '.join(LASER_TYPES)})")
+        if want not in rec.lasers:
+            raise InputError(f"{rec.path}: no {want} lines (laser lines: {', '.join(rec.lasers) or 'none'})")
+        return want
+    present = [k for k in LASER_TYPES if k in rec.lasers]
+    return present[0] if present else None
+
+
+def _laser_stream(rec: _Records, kind: str, all_lines: list[str], ds: Dataset, warnings: list[str]) -> np.ndarray:
+    """The scans (and, where the laser lines carry it, the odometry and the laser mount) from the ``kind``
+    lines; returns the scan stamps."""
+    path, params, carmen, meta = rec.path, rec.params, ds.meta["carmen"], ds.meta
+    las = rec.lasers[kind]
+    arr, keep = _convert_laser(las, all_lines, path, rec.lenient, rec.fail)
+    lines_kept = np.asarray(las.lines)[keep]
+    n = las.n or 0
+    ranges = arr[:, :n]
+    t = arr[:, -2]
+    carmen["hostnames"] = las.hosts
+    carmen["first_line"] = int(lines_kept[0]) if len(lines_kept) else None
+    laser_pose: np.ndarray | None  # where a line type records them
+    odom: np.ndarray | None
+    if kind in ("FLASER", "RLASER"):
+        side = "front" if kind == "FLASER" else "rear"
+        fov = _param_float(params, f"laser_{side}_laser_fov")
+        fov = math.radians(fov) if fov is not None else math.pi
+        amin = -0.5 * fov
+        ainc = fov / (n - 1) if n > 1 else 0.0
+        carmen["angles"] = f"{n} beams over {math.degrees(fov):g} deg from {math.degrees(amin):g} deg" + (
+            "" if f"laser_{side}_laser_fov" in params else " (CARMEN FLASER convention)"
+        )
+        laser_pose = arr[:, n : n + 3]
+        odom = arr[:, n + 3 : n + 6]
+        odom_extra: dict[str, np.ndarray] = {}
+        pmax = _param_float(params, f"robot_{side}_laser_max")
+        rmax, rmax_src = (pmax, f"PARAM robot_{side}_laser_max") if pmax is not None else _saturation(ranges)
+        mount = _mount_from_params(params, side)
     else:
-        present = [k for k in LASER_TYPES if k in lasers]
-        kind = present[0] if present else None
-
-    meta: dict[str, Any] = {"source": str(path), "format": "carmen", "path": str(path)}
-    carmen: dict[str, Any] = {
-        "laser_message": kind,
-        "comments": comments,
-        "params": params,
-        "skipped_types": skipped,
-        "laser_counts": {k: len(v.lines) for k, v in lasers.items()},
-        "odom_lines": len(odom_rows),
-        "truepos_lines": len(true_rows),
-    }
-    meta["carmen"] = carmen
-    ds = Dataset(meta=meta, events=events)
-    warnings: list[str] = []
-
-    scan_t = None
-    if kind is not None:
-        las = lasers[kind]
-        arr, keep = _convert_laser(las, all_lines, path, lenient, fail)
-        lines_kept = np.asarray(las.lines)[keep]
-        n = las.n or 0
-        ranges = arr[:, :n]
-        t = arr[:, -2]
-        carmen["hostnames"] = las.hosts
-        carmen["first_line"] = int(lines_kept[0]) if len(lines_kept) else None
-        laser_pose: np.ndarray | None  # where a line type records them
-        odom: np.ndarray | None
-        if kind in ("FLASER", "RLASER"):
-            side = "front" if kind == "FLASER" else "rear"
-            fov = _param_float(params, f"laser_{side}_laser_fov")
-            fov = math.radians(fov) if fov is not None else math.pi
-            amin = -0.5 * fov
-            ainc = fov / (n - 1) if n > 1 else 0.0
-            carmen["angles"] = f"{n} beams over {math.degrees(fov):g} deg from {math.degrees(amin):g} deg" + (
-                "" if f"laser_{side}_laser_fov" in params else " (CARMEN FLASER convention)"
-            )
+        start, fov, res, maxr = las.geometry  # type: ignore[misc]
+        amin, ainc = float(start), float(res)
+        carmen["angles"] = (
+            f"{n} beams from {math.degrees(amin):g} deg every {math.degrees(ainc):g} deg (from the {kind} line)"
+        )
+        rmax, rmax_src = float(maxr), f"{kind} maximum_range field"
+        if kind.startswith("ROBOTLASER"):
             laser_pose = arr[:, n : n + 3]
             odom = arr[:, n + 3 : n + 6]
-            odom_extra: dict[str, np.ndarray] = {}
-            pmax = _param_float(params, f"robot_{side}_laser_max")
-            rmax, rmax_src = (pmax, f"PARAM robot_{side}_laser_max") if pmax is not None else _saturation(ranges)
-            mount = _mount_from_params(params, side)
+            odom_extra = {"vx": arr[:, n + 6].copy(), "wz": arr[:, n + 7].copy()}
         else:
-            start, fov, res, maxr = las.geometry  # type: ignore[misc]
-            amin, ainc = float(start), float(res)
-            carmen["angles"] = (
-                f"{n} beams from {math.degrees(amin):g} deg every {math.degrees(ainc):g} deg (from the {kind} line)"
-            )
-            rmax, rmax_src = float(maxr), f"{kind} maximum_range field"
-            if kind.startswith("ROBOTLASER"):
-                laser_pose = arr[:, n : n + 3]
-                odom = arr[:, n + 3 : n + 6]
-                odom_extra = {"vx": arr[:, n + 6].copy(), "wz": arr[:, n + 7].copy()}
-            else:
-                laser_pose = odom = None
-                odom_extra = {}
-            mount = None
-        if not np.isfinite(rmax) or rmax <= 0:
-            rmax, rmax_src = _saturation(ranges)
-        carmen["range_max_source"] = rmax_src
-        scan_t = t
-        ds.scans = Scans(t, ranges, amin, ainc, 0.0, float(rmax), frame_id="laser")
-        if odom is not None:
-            ds.odom = PoseStream(
-                t.copy(), np.column_stack([odom[:, :2], wrap_angle(odom[:, 2])]), frame_id="odom", extra=odom_extra
-            )
-            carmen["odometry"] = f"{kind} odometry fields"
-            if mount is None and laser_pose is not None and len(t):
-                mount = _mount_from_poses(odom, laser_pose)
-        if mount is not None:
-            meta.setdefault("models", {}).setdefault("laser", {})["mount"] = [float(v) for v in mount]
-        other = {k: len(v.lines) for k, v in lasers.items() if k != kind}
-        if other:
-            warnings.append(
-                f"{path}: laser messages not used as the scan stream: "
-                + ", ".join(f"{c} {k}" for k, c in other.items())
-                + f" (the scans are {kind}; topics={{'scans': ...}} picks another)"
-            )
+            laser_pose = odom = None
+            odom_extra = {}
+        mount = None
+    if not np.isfinite(rmax) or rmax <= 0:
+        rmax, rmax_src = _saturation(ranges)
+    carmen["range_max_source"] = rmax_src
+    ds.scans = Scans(t, ranges, amin, ainc, 0.0, float(rmax), frame_id="laser")
+    if odom is not None:
+        ds.odom = PoseStream(
+            t.copy(), np.column_stack([odom[:, :2], wrap_angle(odom[:, 2])]), frame_id="odom", extra=odom_extra
+        )
+        carmen["odometry"] = f"{kind} odometry fields"
+        if mount is None and laser_pose is not None and len(t):
+            mount = _mount_from_poses(odom, laser_pose)
+    if mount is not None:
+        meta.setdefault("models", {}).setdefault("laser", {})["mount"] = [float(v) for v in mount]
+    other = {k: len(v.lines) for k, v in rec.lasers.items() if k != kind}
+    if other:
+        warnings.append(
+            f"{path}: laser messages not used as the scan stream: "
+            + ", ".join(f"{c} {k}" for k, c in other.items())
+            + f" (the scans are {kind}; topics={{'scans': ...}} picks another)"
+        )
+    return t
 
-    # ---------------------------------------------------------------- ODOM and TRUEPOS
-    if odom_rows:
-        oarr, okeep = _convert_rows(odom_rows, odom_lines, path, "ODOM", lenient, fail)
-        carmen["odom_lines"] = int(len(oarr))
-        if ds.odom is None and len(oarr):
-            ot = oarr[:, 6]
-            th = np.unwrap(oarr[:, 2])
-            if scan_t is not None:
-                order = np.argsort(ot, kind="stable")
-                if np.any(np.diff(ot) < 0):
-                    warnings.append(
-                        f"{path}: ODOM stamps step backwards {int((np.diff(ot) < 0).sum())} times; "
-                        "they are sorted for the interpolation to scan times"
-                    )
-                x = np.interp(scan_t, ot[order], oarr[order, 0])
-                y = np.interp(scan_t, ot[order], oarr[order, 1])
-                a = np.interp(scan_t, ot[order], th[order])
-                tv = np.interp(scan_t, ot[order], oarr[order, 3])
-                rv = np.interp(scan_t, ot[order], oarr[order, 4])
-                outside = int(((scan_t < ot.min()) | (scan_t > ot.max())).sum())
-                if outside:
-                    warnings.append(
-                        f"{path}: {outside} scans lie outside the ODOM time span (odometry held at the ends)"
-                    )
-                ds.odom = PoseStream(
-                    scan_t.copy(), np.column_stack([x, y, wrap_angle(a)]), frame_id="odom", extra={"vx": tv, "wz": rv}
-                )
-                carmen["odometry"] = "ODOM lines interpolated to the scan times"
-            else:
-                ds.odom = PoseStream(
-                    ot,
-                    np.column_stack([oarr[:, 0], oarr[:, 1], wrap_angle(oarr[:, 2])]),
-                    frame_id="odom",
-                    extra={"vx": oarr[:, 3].copy(), "wz": oarr[:, 4].copy()},
-                )
-                carmen["odometry"] = "ODOM lines"
-    if true_rows:
-        tarr, _ = _convert_rows(true_rows, true_lines, path, "TRUEPOS", lenient, fail)
-        if len(tarr):
-            ds.ground_truth = PoseStream(
-                tarr[:, 6], np.column_stack([tarr[:, 0], tarr[:, 1], wrap_angle(tarr[:, 2])]), frame_id="world"
-            )
 
+def _odom_stream(rec: _Records, ds: Dataset, scan_t: np.ndarray | None, warnings: list[str]) -> None:
+    """The ODOM lines: the odometry when the laser lines carry none, interpolated to the scan times."""
+    path, carmen = rec.path, ds.meta["carmen"]
+    oarr, _ = _convert_rows(rec.odom_rows, rec.odom_lines, path, "ODOM", rec.lenient, rec.fail)
+    carmen["odom_lines"] = int(len(oarr))
+    if ds.odom is not None or not len(oarr):
+        return
+    ot = oarr[:, 6]
+    th = np.unwrap(oarr[:, 2])
+    if scan_t is None:
+        ds.odom = PoseStream(
+            ot,
+            np.column_stack([oarr[:, 0], oarr[:, 1], wrap_angle(oarr[:, 2])]),
+            frame_id="odom",
+            extra={"vx": oarr[:, 3].copy(), "wz": oarr[:, 4].copy()},
+        )
+        carmen["odometry"] = "ODOM lines"
+        return
+    order = np.argsort(ot, kind="stable")
+    if np.any(np.diff(ot) < 0):
+        warnings.append(
+            f"{path}: ODOM stamps step backwards {int((np.diff(ot) < 0).sum())} times; "
+            "they are sorted for the interpolation to scan times"
+        )
+    x = np.interp(scan_t, ot[order], oarr[order, 0])
+    y = np.interp(scan_t, ot[order], oarr[order, 1])
+    a = np.interp(scan_t, ot[order], th[order])
+    tv = np.interp(scan_t, ot[order], oarr[order, 3])
+    rv = np.interp(scan_t, ot[order], oarr[order, 4])
+    outside = int(((scan_t < ot.min()) | (scan_t > ot.max())).sum())
+    if outside:
+        warnings.append(f"{path}: {outside} scans lie outside the ODOM time span (odometry held at the ends)")
+    ds.odom = PoseStream(
+        scan_t.copy(), np.column_stack([x, y, wrap_angle(a)]), frame_id="odom", extra={"vx": tv, "wz": rv}
+    )
+    carmen["odometry"] = "ODOM lines interpolated to the scan times"
+
+
+def _truepos_stream(rec: _Records, ds: Dataset) -> None:
+    """The TRUEPOS lines: the ground truth, at its own stamps."""
+    tarr, _ = _convert_rows(rec.true_rows, rec.true_lines, rec.path, "TRUEPOS", rec.lenient, rec.fail)
+    if len(tarr):
+        ds.ground_truth = PoseStream(
+            tarr[:, 6], np.column_stack([tarr[:, 0], tarr[:, 1], wrap_angle(tarr[:, 2])]), frame_id="world"
+        )
+
+
+def _finish(rec: _Records, ds: Dataset, kind: str | None, warnings: list[str]) -> None:
+    """Refuse a log without the streams asked for; merge navscope's own meta-data; the warnings and quirks;
+    the one input check of every reader."""
+    path, meta, bad = rec.path, ds.meta, rec.bad
     if ds.scans is None and (ds.odom is not None or ds.ground_truth is not None):
-        if not lenient:
+        if not rec.lenient:
             raise InputError(
                 f"{path}: no laser lines ({', '.join(LASER_TYPES)}) in this CARMEN log, only "
-                + ", ".join(f"{c} {k}" for k, c in (("ODOM", len(odom_rows)), ("TRUEPOS", len(true_rows))) if c)
+                + ", ".join(f"{c} {k}" for k, c in (("ODOM", len(rec.odom_rows)), ("TRUEPOS", len(rec.true_rows))) if c)
                 + "; --lenient reads the other streams"
             )
         warnings.append(f"{path}: no laser lines: the dataset has no scans")
@@ -439,6 +503,7 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         what = f"; {len(bad)} bad records skipped, the first: {bad[0]}" if bad else ""
         raise InputError(f"{path}: no laser, ODOM or TRUEPOS records in this CARMEN log{what}")
 
+    nav_meta = rec.nav_meta
     if isinstance(nav_meta.get("models"), dict) and "models" in meta:
         # the models the comment line kept, with what the PARAM lines say (the laser mount) on top
         models = {k: dict(v) if isinstance(v, dict) else v for k, v in nav_meta["models"].items()}
@@ -450,23 +515,22 @@ def _parse(text: str, path: Path, lenient: bool, topics: Any) -> Dataset:
         warnings.insert(
             0,
             f"{path}: {len(bad)} bad records skipped ("
-            + ", ".join(f"{c} {k}" for k, c in bad_by_type.items())
+            + ", ".join(f"{c} {k}" for k, c in rec.bad_by_type.items())
             + f"); the first: {bad[0]}",
         )
-    if skipped:
+    if rec.skipped:
         warnings.append(
-            f"{path}: message types not read, skipped: " + ", ".join(f"{c} {k}" for k, c in sorted(skipped.items()))
+            f"{path}: message types not read, skipped: " + ", ".join(f"{c} {k}" for k, c in sorted(rec.skipped.items()))
         )
     quirks = meta.setdefault("quirks", {})
     quirks["bad_records"] = len(bad)
-    quirks["bad_records_by_type"] = bad_by_type
-    quirks["skipped_records"] = int(sum(skipped.values()))
+    quirks["bad_records_by_type"] = rec.bad_by_type
+    quirks["skipped_records"] = int(sum(rec.skipped.values()))
     if bad:
         meta["bad_records"] = bad[:100]
     meta["warnings"] = warnings
-    check_streams(ds, str(path), where={"scans": f"{kind} lines"}, lenient=lenient)
+    check_streams(ds, str(path), where={"scans": f"{kind} lines"}, lenient=rec.lenient)
     add_quirk_warnings(ds, str(path))
-    return ds
 
 
 def _convert_laser(las: _Laser, all_lines: list[str], path: Path, lenient: bool, fail) -> tuple[np.ndarray, np.ndarray]:
