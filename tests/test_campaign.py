@@ -220,6 +220,12 @@ def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
     spec = small_spec(tmp_path, trial="test_campaign:flaky_trial")
     summary = run_campaign(spec, tmp_path / "out", workers=0)
     assert summary.run == 4 and summary.failed == 2 and summary.ok == 2
+    assert not summary.ok_overall and not summary.failed_earlier
+    assert sorted((f["seed"], f["params"]["laser.noise"], tuple(f["solutions"])) for f in summary.failures) == [
+        (1, 0.02, ("encoder", "ins")),
+        (2, 0.02, ("encoder", "ins")),
+    ]
+    assert all(f["error"] == f"RuntimeError: laser too noisy for seed {f['seed']}" for f in summary.failures)
     failed = query(
         tmp_path / "out", "SELECT seed, solution, error, ate_rmse FROM results WHERE status = 'failed' ORDER BY 1, 2"
     )
@@ -229,8 +235,10 @@ def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
     assert ok == [(1, "encoder", 1.0), (1, "ins", 1.5), (2, "encoder", 2.0), (2, "ins", 2.5)]
     # the trial gives only ate.rmse: the other kept metrics are flagged (a typo in a metric path shows)
     assert [w.split("'")[1] for w in summary.warnings] == ["rpe.seconds.trans.rmse", "completeness"]
-    # failed trials are not redone unless asked
-    assert run_campaign(spec, tmp_path / "out", workers=0).run == 0
+    # failed trials are not redone unless asked, and still count against the campaign
+    again = run_campaign(spec, tmp_path / "out", workers=0)
+    assert again.run == 0 and not again.ok_overall
+    assert sorted(f["trial_id"] for f in again.failed_earlier) == sorted(f["trial_id"] for f in summary.failures)
     assert run_campaign(spec, tmp_path / "out", workers=0, retry_failed=True).run == 2
     assert query(tmp_path / "out", "SELECT count(*) FROM results")[0][0] == 8
 
@@ -525,6 +533,23 @@ def test_swept_vo_parameters_reach_the_vo_and_differ(tmp_path):
         run = json.loads((tmp_path / "out" / run_dir / "run.json").read_text())
         assert run["config"]["vo"]["dmax"] == dmax
     assert rows[0][3] != rows[1][3]  # a 5 cm static threshold is not the same matcher as a 1 m one
+
+
+def test_cli_campaign_exits_1_naming_the_failed_trials_and_keeps_the_others(tmp_path):
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+
+    (tmp_path / "spec.yaml").write_text(json.dumps(small_spec(tmp_path, trial="test_campaign:flaky_trial")))
+    args = ["campaign", str(tmp_path / "spec.yaml"), "--out", str(tmp_path / "out"), "--workers", "0"]
+    res = CliRunner().invoke(app, args)
+    text = " ".join(res.output.split())
+    assert res.exit_code == 1, res.output
+    assert "4 trial(s) run (2 ok, 2 failed)" in text and text.count("failed: trial ") == 2
+    assert "laser.noise=0.02" in text and "RuntimeError: laser too noisy for seed 1" in text
+    assert query(tmp_path / "out", "SELECT count(*) FROM results WHERE status = 'ok'")[0][0] == 4
+    res = CliRunner().invoke(app, args)  # resumed: nothing to run, the earlier failures still fail it
+    assert res.exit_code == 1 and "2 trial(s) recorded as failed earlier" in " ".join(res.output.split())
 
 
 def test_cli_campaign_refuses_a_bad_file(tmp_path):

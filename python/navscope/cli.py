@@ -1,6 +1,7 @@
 """The ``navscope`` command: each command is a thin shell over a library function.
 
-Exit codes: 0 success, 1 a check failed (e.g. ``navscope test``), 2 bad input or usage.
+Exit codes: 0 success, 1 a check failed (``navscope test``) or trials of a campaign failed (``navscope
+campaign``, which keeps every finished trial's results), 2 bad input or usage.
 Library modules are imported inside the commands so that ``navscope --help`` stays fast.
 """
 
@@ -531,12 +532,13 @@ def campaign(
     ),
     retry_failed: bool = typer.Option(False, "--retry-failed", help="Run again the trials recorded as failed."),
 ) -> None:
-    from rich.text import Text
-
     """Run many trials (worlds x seeds x sweeps) on Dask, with a results database that survives crashes.
 
     Running again with the same --out resumes: only the trials missing from DIR/results.duckdb are run.
+    Exits with code 1, naming them, when trials failed (every finished trial's results are kept).
     """
+    from rich.text import Text
+
     try:
         from navscope.campaign import run_campaign
         from navscope.present import CampaignBar
@@ -554,6 +556,32 @@ def campaign(
     for w in s.warnings:
         console.print(Text.assemble(("warning:", "yellow"), " ", str(w)), highlight=False)
     typer.echo(str(s.database))
+    if s.ok_overall:
+        return
+    shown = 20
+    for f in s.failures[:shown]:
+        where = f"{f['world']}, seed {f['seed']}" + "".join(f", {k}={v}" for k, v in sorted(f["params"].items()))
+        console.print(
+            Text.assemble(
+                ("failed:", "bold red"), f" trial {f['trial_id']} ({where}) {', '.join(f['solutions'])}: {f['error']}"
+            ),
+            highlight=False,
+            soft_wrap=True,
+        )
+    if len(s.failures) > shown:
+        _say(f"... and {len(s.failures) - shown} more failed trials")
+    if s.failed_earlier:
+        ids = [f["trial_id"] for f in s.failed_earlier]
+        _say(
+            f"{len(ids)} trial(s) recorded as failed earlier and not run again: "
+            + ", ".join(ids[:shown])
+            + (" ..." if len(ids) > shown else "")
+        )
+    _say(
+        f"the finished trials' results are in {s.database}; run again with --retry-failed to retry the failed ones "
+        "(their errors and tracebacks are in the results table, status 'failed')"
+    )
+    raise typer.Exit(1)
 
 
 @app.command("campaign-report")

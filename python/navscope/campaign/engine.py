@@ -7,6 +7,9 @@ worker that dies is recorded likewise once Dask gives up on the task. The campai
 rate, ETA) is kept in ``DIR/progress.json`` and reported to the optional ``progress`` callback
 (:mod:`navscope.progress`): ``progress("trials", done, todo)`` after each trial (the last call has
 ``done == todo``) and ``progress("failed", failed, todo)`` when a trial fails.
+The returned summary names the trials that failed (``failures``; ``failed_earlier``: recorded as failed by an
+earlier call and not run again), after every finished trial's rows are in the database; ``navscope campaign``
+then exits with code 1.
 
 The campaign folder DIR::
 
@@ -67,6 +70,15 @@ class CampaignSummary:
     mode: str
     n_workers: int
     warnings: list = field(default_factory=list)  # e.g. a kept metric that no trial has (a typo?)
+    #: the trials of this call that failed: trial_id, world, seed, params, the failed solutions and the error
+    failures: list[dict[str, Any]] = field(default_factory=list)
+    #: trials recorded as failed by an earlier call and not run again (no ``retry_failed``): trial_id, solutions
+    failed_earlier: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def ok_overall(self) -> bool:
+        """Every trial of the campaign that has rows has them all ``ok`` (none failed now or earlier)."""
+        return not self.failures and not self.failed_earlier
 
     @property
     def trials_per_minute(self) -> float:
@@ -188,6 +200,12 @@ def run_campaign(
         db.set_meta("spec", parsed.model_dump())
         todo = _todo(trials, db, retry_failed)
         by_id = {t.trial_id: t for t in todo}
+        rerun = {(t.trial_id, s) for t in todo for s in t.solutions}
+        campaign_ids = {t.trial_id for t in trials}
+        earlier: dict[str, list[str]] = {}
+        for tid, sol in sorted(db.done(("failed",))):
+            if tid in campaign_ids and (tid, sol) not in rerun:
+                earlier.setdefault(tid, []).append(sol)
         token = uuid.uuid4().hex
         write_text(out / TOKEN_FILE, token)
         ctx = {
@@ -210,6 +228,7 @@ def run_campaign(
             0.0,
             SERIAL if serial else (scheduler or "local"),
             1 if serial else 0,
+            failed_earlier=[{"trial_id": tid, "solutions": sols} for tid, sols in earlier.items()],
         )
         if not todo:
             return summary
@@ -217,7 +236,19 @@ def run_campaign(
 
         def record(trial: Trial, result: dict[str, Any]) -> None:
             db.record(trial, result, version)
-            failed = any(r.get("status") != "ok" for r in result["rows"])
+            bad = [r for r in result["rows"] if r.get("status") != "ok"]
+            failed = bool(bad)
+            if failed:
+                summary.failures.append(
+                    {
+                        "trial_id": trial.trial_id,
+                        "world": trial.world,
+                        "seed": trial.seed,
+                        "params": dict(trial.params),
+                        "solutions": [r.get("solution") for r in bad],
+                        "error": bad[0].get("error"),
+                    }
+                )
             summary.run += 1
             summary.failed += int(failed)
             summary.ok += int(not failed)
