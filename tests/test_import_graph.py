@@ -1,5 +1,5 @@
 """The package's import graph has no cycle, counting every import: at module level, inside functions and under
-``if TYPE_CHECKING:`` (docs/architecture.md: each module imports only modules below it)."""
+``if TYPE_CHECKING:`` (docs/architecture.md 2.3: a piece two modules share lives in the lower one)."""
 
 from __future__ import annotations
 
