@@ -266,7 +266,7 @@ def _fuzz_bytes(tmp_dir) -> bytes:
     return _FUZZ_FILE["mcap"]
 
 
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
@@ -277,6 +277,8 @@ from hypothesis import strategies as st  # noqa: E402
     flips=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=8),
     cut=st.one_of(st.none(), st.floats(0, 1)),
 )
+# a flip that leaves one message decoded on its own (read-only) in a stream whose header stamps are all zero
+@example(flips=[(0.5947645260681169, 0)], cut=None)
 def test_damaged_mcap_gives_clean_errors_or_clean_partial_reads(tmp_path, flips, cut):
     data = bytearray(_fuzz_bytes(tmp_path))
     for where, value in flips:

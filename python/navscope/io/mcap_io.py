@@ -858,7 +858,10 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
         if all(not arr["sec"].any() and not arr["nanosec"].any() for _, arr in groups) and n > 1:
             # drivers that leave header stamps at zero: the log (receive) times are the only clock
             lt = c.rows(cid)[:, 4]
-            for idx, arr in groups:
+            for j, (idx, arr) in enumerate(groups):
+                if not arr.flags.writeable:  # a message decoded on its own is a view of the file's bytes
+                    arr = arr.copy()
+                    groups[j] = (idx, arr)
                 arr["sec"] = lt[idx] // 1_000_000_000
                 arr["nanosec"] = lt[idx] % 1_000_000_000
             warnings.append(f"{path}: topic {topic}: every header stamp is zero; the log (receive) times are used")
