@@ -104,7 +104,7 @@ def test_wall_contact_from_meta_data_alone(wall_run, tmp_path):
     (blind / "trajectories" / "ground-truth.tum").unlink()
     for p in (blind / "errors").glob("*"):
         p.unlink()
-    (blind / "evaluation.json").unlink()
+    (blind / "evaluation.json").unlink(missing_ok=True)  # written only when another test evaluated the run
     info = json.loads((blind / "run.json").read_text())
     info["has_ground_truth"] = False
     info["solutions"] = [s for s in info["solutions"] if s != "ground-truth"]

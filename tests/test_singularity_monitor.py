@@ -80,28 +80,89 @@ def _rows_online(rd, sol):
         yield kw
 
 
-def test_offline_vectorised_inputs_give_the_online_monitors_events(tmp_path):
+def _online(rd, sol, tilt=None, with_vo=True):
+    """The online monitor over the table's rows, one update at a time: its events and every step."""
+    mon = SingularityMonitor(sol, mount=rd.laser_mount)
+    events, steps = [], []
+    for kw in monitor_inputs(rd, sol, tilt):
+        if not with_vo:
+            kw = dict(kw)
+            kw.pop("vo_inc")
+        events += mon.update(**kw)
+        steps.append(mon.last)
+    return events + mon.flush(), steps
+
+
+def _assert_same_as_online(rd, sol, tilt=None):
+    online, on_steps = _online(rd, sol, tilt)
+    offline, off_steps = detect_meta(rd, sol, tilt_series=tilt)
+    # the whole event, evidence and values included, in the same order
+    assert json.dumps(offline, sort_keys=True) == json.dumps(online, sort_keys=True)
+    # the steps the vectorised detector returns are the online steps where something fired or was voted
+    by_t = {s.t: s for s in on_steps}
+    busy = [s for s in on_steps if any(s.fired(x) for x in s.indicators) or any(s.votes.values())]
+    assert {s.t for s in busy} <= {s.t for s in off_steps}
+    for off in off_steps:
+        on = by_t[off.t]
+        assert off.votes == on.votes and off.stressors == on.stressors
+        for x in set(on.indicators) | set(off.indicators):
+            assert off.fired(x) == on.fired(x)
+            for k, v in on.indicators.get(x, {}).items():
+                assert off.indicators[x].get(k, 0.0) == pytest.approx(v, rel=1e-12, abs=1e-15)
+    return online
+
+
+def test_vectorised_detector_gives_the_online_monitors_events_on_a_saved_run(tmp_path):
     run = make_run(tmp_path / "r", contact=(12.0, 14.0), dropout=(6.0, 7.0), degen=(20.0, 24.0))
     rd = load_run(run)
-    mon = SingularityMonitor(VO, mount=rd.laser_mount)
-    online = []
-    strengths_on = []
-    for kw in _rows_online(rd, VO):
-        online += mon.update(**kw)
-        strengths_on.append(mon.last.indicators)
-    online += mon.flush()
-    offline, steps = detect_meta(rd, VO)
-    assert len(online) == len(offline) >= 3
-    for a, b in zip(online, offline):
-        assert (a["solution"], a["cause"], a["indicators"]) == (b["solution"], b["cause"], b["indicators"])
-        assert a["t_start"] == b["t_start"] and a["t_end"] == b["t_end"]
-        assert a["severity"] == pytest.approx(b["severity"], rel=1e-9)
-    for on, off in zip(strengths_on, steps):
-        for sol, ind in on.items():
-            for k, v in ind.items():
-                assert v == pytest.approx(off.indicators[sol][k], rel=1e-9, abs=1e-12)
-    causes = {e["cause"] for e in offline}
-    assert {"sensor-dropout", "degenerate-geometry", "wall-contact"} <= causes
+    online = _assert_same_as_online(rd, VO)
+    assert {"sensor-dropout", "degenerate-geometry", "wall-contact"} <= {e["cause"] for e in online}
+    # a live system hands the rows without the VO increment: the monitor computes it (equal to rounding)
+    live, _ = _online(rd, VO, with_vo=False)
+    assert [(e["t_start"], e["t_end"], e["cause"], e["indicators"]) for e in live] == [
+        (e["t_start"], e["t_end"], e["cause"], e["indicators"]) for e in online
+    ]
+
+
+@pytest.fixture(scope="module")
+def generated_run(tmp_path_factory):
+    from navscope.nav import run_solutions
+    from navscope.sim import simulate
+    from navscope.sim.generate import generate_world
+
+    g = generate_world(7, "corridor-rich", max_duration=30.0)
+    ds = simulate(g.text, seed=0)
+    return run_solutions(ds, tmp_path_factory.mktemp("gen") / "run"), ds
+
+
+def test_vectorised_detector_gives_the_online_monitors_events_on_a_generated_world(generated_run):
+    from navscope.singularity.detect import tilt_series
+
+    run, ds = generated_run
+    rd = load_run(run)
+    tilt = tilt_series(rd, dataset=ds)
+    assert tilt is not None
+    n = 0
+    for sol in sorted(rd.diagnostics):
+        n += len(_assert_same_as_online(rd, sol, tilt))
+    assert n >= 3  # the world has a wall hit and more: the comparison is not of empty lists
+
+
+def test_vectorised_baselines_equal_the_window_on_heavy_tailed_values():
+    from navscope.singularity._batch import _Baseline, _fixed_point
+    from navscope.singularity.monitor import MonitorParams, _History
+
+    rng = np.random.default_rng(3)
+    x = rng.standard_t(2, 3000)
+    x[rng.random(3000) < 0.02] = np.nan
+    x[1000:1200] += 40.0  # a lasting change of regime: enters after `adapt` fired values
+    p = MonitorParams(adapt=150)
+    ((med, sig, cnt),) = _fixed_point([_Baseline(x, p, 0.05)], lambda st: np.abs(x - st[0][0]) > 5 * st[0][1])
+    h = _History(p.history, p.sigma_refresh, p.tail_q)
+    for i, v in enumerate(x.tolist()):
+        m, s, n = h.stats(0.05)
+        assert (m, s, n) == (med[i], sig[i], cnt[i])
+        h.push(v, abs(v - m) > 5 * s, p.adapt)
 
 
 def _feed(mon, n, vo, enc, ins=None, t0=0.0):

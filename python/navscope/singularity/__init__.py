@@ -9,8 +9,8 @@ Detectors, fused per solution (:mod:`navscope.singularity.fuse`), then grouped i
   without ground truth; each local relation's error is judged against the solution's own distribution;
 * ``meta-data`` (:mod:`navscope.singularity.monitor`): the matcher's real-time meta-data and the
   disagreement of VO, encoder and INS increments, each indicator against the solution's own running
-  baseline; online (:class:`SingularityMonitor`) and offline (the same monitor over the recorded table, with
-  the table's increments computed at once: :mod:`navscope.singularity.meta`).
+  baseline; online (:class:`SingularityMonitor`) and offline (the same baselines and rules over the whole
+  recorded table at once, vectorised, with the same events: :mod:`navscope.singularity.meta`).
 
 ``detect_run(run_dir, score=False, relations=None, progress=None)`` writes ``RUN/singularities.json``::
 

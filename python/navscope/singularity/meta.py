@@ -1,12 +1,14 @@
-"""The offline meta-data detector: :class:`SingularityMonitor` run over a recorded diagnostics table.
+"""The offline meta-data detector: the :class:`SingularityMonitor`'s events over a recorded diagnostics table.
 
 Inputs per scan pair: the row of ``RUN/diagnostics/<vo>.parquet``, the encoder's and the INS's body-frame
 increments over ``[t_prev, t]`` (from their trajectories), the valid-beam fraction of the data scan (from
 ``RUN/scans.npz``), whether it repeats the previous scan exactly (a frozen sensor) and, when the dataset
-(in memory), the run directory (``RUN/imu.npz``) or the run's dataset file has an IMU, the tilt of the scan plane from the gyro
-(:func:`navscope.singularity.detect.tilt_series`). No ground truth is used. The increments are computed for
-the whole table at once (numpy); the monitor's window statistics are incremental, so a log costs time in
-proportion to its length.
+(in memory), the run directory (``RUN/imu.npz``) or the run's dataset file has an IMU, the tilt of the scan
+plane from the gyro (:func:`navscope.singularity.detect.tilt_series`). No ground truth is used.
+:func:`monitor_arrays` gathers them for the whole table at once; :func:`detect_meta` runs the vectorised
+detector over them (:mod:`navscope.singularity._batch`: every baseline of the whole log in a few numpy passes,
+the monitor's own attribution and event logic only on the pairs where something fired), whose events are
+those of the online monitor fed :func:`monitor_inputs` row by row (tested).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 
 from navscope.singularity._common import body_increment_from_laser, increments_at
 from navscope.singularity._rundir import RunData
-from navscope.singularity.monitor import SingularityMonitor, Step
+from navscope.singularity.monitor import Step
 from navscope.trajectory import relative
 
 __all__ = ["detect_meta", "monitor_inputs", "META_COLUMNS"]
@@ -57,11 +59,14 @@ def _increments(rd: RunData, name: str, t0: np.ndarray, t1: np.ndarray) -> np.nd
     return increments_at(rd.trajectories.get(name), t0, t1)
 
 
-def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np.ndarray] | None = None):
-    """Yield, per recorded scan pair of ``solution``, the keyword arguments of ``SingularityMonitor.update``."""
+def monitor_arrays(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np.ndarray] | None = None) -> dict | None:
+    """The monitor's inputs for every recorded scan pair of ``solution``, as arrays in processing (time) order:
+    the diagnostics columns the monitor reads (``reason`` as a list of strings), ``t_prev`` and, (K, 3) or
+    (K,) or None, ``encoder_inc``, ``ins_inc``, ``vo_inc``, ``valid_fraction``, ``tilt``, ``pose``, ``frozen``.
+    None when the table has no ``t``."""
     tab = rd.diagnostics[solution]
     if "t" not in tab:
-        return
+        return None
     t = np.asarray(tab["t"], dtype=float)
     order = np.argsort(t, kind="stable")
     t_prev = np.asarray(tab.get("t_prev", np.concatenate([[t[0]], t[:-1]]) if t.size else t), dtype=float)
@@ -92,38 +97,50 @@ def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np
     if all(c in tab for c in ("dx", "dy", "dtheta")):  # the VO's body-frame increments, for the whole table
         lin = np.column_stack([np.asarray(tab[c], dtype=float) for c in ("dx", "dy", "dtheta")])
         vo = body_increment_from_laser(lin, rd.laser_mount)
-    cols = [c for c in tab if c in META_COLUMNS and c != "t_prev"]
-    lists = []
-    for c in cols:
+    out: dict[str, Any] = {}
+    for c in tab:
+        if c not in META_COLUMNS or c == "t_prev":
+            continue
         col = np.asarray(tab[c])
-        if col.dtype.kind in "SO" and c == "reason":
-            lists.append([v.decode() if isinstance(v, bytes) else str(v) for v in col.tolist()])
+        if c == "reason":
+            out[c] = [str(_scalar(v)) for v in col[order].tolist()]
         elif col.dtype.kind in "fiub":
-            lists.append(col.astype(float).tolist())
+            out[c] = col.astype(float)[order]
         else:
-            lists.append([_scalar(v) for v in col.tolist()])
-    cols.append("t_prev")
-    lists.append(t_prev.tolist())
-    none = [None] * t.size
-    enc_l = enc.tolist() if enc is not None else none
-    ins_l = ins.tolist() if ins is not None else none
-    vo_l = vo.tolist() if vo is not None else none
-    vf_l = vfi.tolist() if vfi is not None else none
-    tilt_l = tilt.tolist() if tilt is not None else none
-    fr_l = frozen.tolist() if frozen is not None else none
-    pose_l = poses.tolist() if poses is not None else none
+            out[c] = np.array([_scalar(v) for v in col.tolist()], dtype=object)[order]
+    out["t_prev"] = t_prev[order]
+    for k, v in (
+        ("encoder_inc", enc),
+        ("ins_inc", ins),
+        ("vo_inc", vo),
+        ("valid_fraction", vfi),
+        ("tilt", tilt),
+        ("pose", poses),
+        ("frozen", frozen),
+    ):
+        out[k] = v[order] if v is not None else None
+    return out
+
+
+INPUTS = ("encoder_inc", "ins_inc", "vo_inc", "valid_fraction", "tilt", "pose", "frozen")
+
+
+def monitor_inputs(rd: RunData, solution: str, tilt_series: tuple[np.ndarray, np.ndarray] | None = None):
+    """Yield, per recorded scan pair of ``solution`` in time order, the keyword arguments of
+    ``SingularityMonitor.update`` (what a live system would hand the monitor, with the VO increment)."""
+    cols = monitor_arrays(rd, solution, tilt_series)
+    if cols is None:
+        return
+    n = len(cols["t"])
+    meta_keys = [k for k in cols if k not in INPUTS]
+    lists = [cols[k].tolist() if isinstance(cols[k], np.ndarray) else list(cols[k]) for k in meta_keys]
     rows = list(zip(*lists))
-    for i in order.tolist():
-        yield {
-            "meta": dict(zip(cols, rows[i])),
-            "encoder_inc": enc_l[i],
-            "ins_inc": ins_l[i],
-            "vo_inc": vo_l[i],
-            "valid_fraction": vf_l[i],
-            "tilt": tilt_l[i],
-            "pose": pose_l[i],
-            "frozen": fr_l[i],
-        }
+    extra = {k: (cols[k].tolist() if cols[k] is not None else [None] * n) for k in INPUTS}
+    for i in range(n):
+        kw: dict[str, Any] = {"meta": dict(zip(meta_keys, rows[i]))}
+        for k in INPUTS:
+            kw[k] = extra[k][i]
+        yield kw
 
 
 def detect_meta(
@@ -133,21 +150,18 @@ def detect_meta(
     tilt_series=None,
     progress: Callable[[int], None] | None = None,
 ) -> tuple[list[dict], list[Step]]:
-    """Run the online monitor over ``solution``'s diagnostics; returns (events, per-step records).
-    ``progress(n)``: called with the number of pairs done since the last call (every 500 pairs and at the end)."""
-    mon = SingularityMonitor(solution, params=params, mount=rd.laser_mount)
-    events: list[dict] = []
-    steps: list[Step] = []
-    k = 0
-    for kw in monitor_inputs(rd, solution, tilt_series):
-        events.extend(mon.update(**kw))
-        steps.append(mon.last)  # type: ignore[arg-type]
-        k += 1
-        if progress is not None and k % 500 == 0:
-            progress(500)
-    events.extend(mon.flush())
-    if progress is not None and k % 500:
-        progress(k % 500)
+    """The meta-data detector over ``solution``'s whole table at once (:mod:`navscope.singularity._batch`): the
+    events the online monitor emits over the same rows, in the same order (tested), and the Steps of the pairs
+    where an indicator reached its threshold or a cause was voted (the others carry neither).
+    ``progress(n)``: called once with the number of pairs done."""
+    from navscope.singularity._batch import detect_meta_arrays
+
+    cols = monitor_arrays(rd, solution, tilt_series)
+    if cols is None:
+        return [], []
+    events, steps = detect_meta_arrays(cols, solution, params=params, mount=rd.laser_mount)
+    if progress is not None:
+        progress(len(cols["t"]))
     return events, steps
 
 

@@ -6,8 +6,9 @@ reason, eig0..eig2, condition, weak_*, weak_world_*, dx, dy, dtheta, guess_*`` .
 increments of the encoder and the INS over the same interval, the fraction of valid beams of the data scan
 and the tilt of the scan plane (from an IMU). It returns at once the indicators of this step
 (``monitor.last``) and, with a delay of at most ``hold`` scans, the events that have closed. The offline
-meta-data detector (:func:`detect_meta`) is this monitor run over the recorded table (its increments computed
-for the whole table at once), so the two agree by construction (tested).
+meta-data detector (:func:`navscope.singularity.meta.detect_meta`) computes the same baselines and strengths for
+the whole recorded table at once (:mod:`navscope.singularity._batch`) and runs this monitor's attribution and
+event logic on the pairs where something fired; its events equal this monitor's over the same rows (tested).
 
 Self-calibration: every indicator is judged against the solution's own running baseline, the median and
 a sigma of the last ``history`` values of that quantity that did not fire (after ``adapt``
