@@ -11,8 +11,9 @@ the disagreement is judged; a single pair just over the bar is no singularity), 
 
 Prints, pooled over the eventful worlds: precision, recall, onset latency and cause accuracy per detector
 (ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes, which
-events each solution is expected to show, and the ground-truth detections a motion stressor explains, left
-out of the "strict" precision); on the benign worlds (no contact, no faults), the meta-data
+events each solution is expected to show, and the ground-truth detections a motion stressor explains). Precision
+is shown both ways, side by side: "lenient" counts a detection in a fast turn or under a large guess that the
+true motion confirms as explained, "strict" counts it as a false positive; on the benign worlds (no contact, no faults), the meta-data
 false alarms (meta-data singularities the ground-truth detector does not confirm) per 100 s per solution; with the
 real logs (../shared/data, skipped when absent), the meta-data
 detector's precision and recall against the relations' singular spans, the incident count with each
@@ -203,6 +204,18 @@ def main() -> int:
         "--max-duration", type=float, default=None, help="simulated seconds per world (default 75; quick 45)"
     )
     ap.add_argument("--no-real", action="store_true", help="skip the Intel and FR079 logs")
+    ap.add_argument(
+        "--eventful-seed",
+        type=int,
+        default=100,
+        help="first seed of the eventful worlds (default 100: the scoring worlds; 300 on: development worlds)",
+    )
+    ap.add_argument(
+        "--benign-seed",
+        type=int,
+        default=200,
+        help="first seed of the benign worlds (default 200: the scoring worlds; 300 on: development worlds)",
+    )
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     nw = a.worlds if a.worlds is not None else (8 if a.quick else 32)
@@ -219,7 +232,7 @@ def main() -> int:
     f = lambda v: "  -  " if v is None else f"{v:5.2f}"  # noqa: E731
     with tempfile.TemporaryDirectory(prefix="bench-sing-") as tmpd:
         tmp = Path(tmpd)
-        for kind, seed, g in _worlds(nw, 100, False, dur):
+        for kind, seed, g in _worlds(nw, a.eventful_seed, False, dur):
             ts = time.perf_counter()
             ds = simulate(g.text, seed=0)
             run = run_solutions(ds, tmp / f"{kind}-{seed}")
@@ -249,11 +262,12 @@ def main() -> int:
             gg, m = row["ground-truth"], row["meta-data"]
             print(
                 f"{g.world.name:22s} {len(ds.events):3d} events, {row['incidents']:3d} incidents "
-                f"({row['singularities']:3d} singularities) | gt P {f(gg['precision'])} R {f(gg['recall'])} | "
+                f"({row['singularities']:3d} singularities) | gt P {f(gg['precision'])} (strict "
+                f"{f(gg['precision_strict'])}) R {f(gg['recall'])} | "
                 f"meta P {f(m['precision'])} R {f(m['recall'])} | {row['seconds']:.1f} s (detect {t_detect:.2f} s)",
                 flush=True,
             )
-        for kind, seed, g in _worlds(nb, 200, True, dur):
+        for kind, seed, g in _worlds(nb, a.benign_seed, True, dur):
             ds = simulate(g.text, seed=0)
             run = run_solutions(ds, tmp / f"benign-{kind}-{seed}")
             res = detect_run(run, score=True, dataset=ds)
@@ -294,7 +308,7 @@ def main() -> int:
     print()
     ff = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
     print(
-        f"{'detector':13s} {'solution':15s} {'precision':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} "
+        f"{'detector':13s} {'solution':15s} {'P lenient':>9s} {'strict':>7s} {'recall':>7s} {'lat.med':>7s} "
         f"{'cause':>6s} {'det':>5s} {'found/expected':>15s}"
     )
     summary: dict = {}
@@ -332,8 +346,8 @@ def main() -> int:
         )
     g, m, fu = summary["ground-truth"]["(all)"], summary["meta-data"]["(all)"], summary["fused"]["(all)"]
     checks = [
-        ("ground truth: precision >= 0.9", g["precision"], 0.9, True),
-        ("ground truth: strict precision >= 0.9", g["precision_strict"], 0.9, True),
+        ("ground truth: precision (lenient) >= 0.9", g["precision"], 0.9, True),
+        ("ground truth: precision (strict) >= 0.9", g["precision_strict"], 0.9, True),
         ("ground truth: recall >= 0.95", g["recall"], 0.95, True),
         ("meta-data alone: precision >= 0.85", m["precision"], 0.85, True),
         ("meta-data alone: recall >= 0.8", m["recall"], 0.8, True),

@@ -2,7 +2,9 @@
 the events carry, each entry's parameters exist, and the table-driven monitor gives, scan for scan, what the
 monitor gave before its indicators became a table (tests/data/monitor_expected.json, saved from the monitor
 with every indicator written inline in ``_evaluate``, over the deterministic sequence of
-tests/_monitor_sequence.py)."""
+tests/_monitor_sequence.py). Saved again after one deliberate change: a disagreement moving towards agreement
+is no departure (``monitor.away_from_agreement``); over this sequence it changed one event's severity (3.0727 ->
+3.0705) and the per-step disagreement strengths, no event's times, indicators or cause."""
 
 from __future__ import annotations
 

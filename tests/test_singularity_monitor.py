@@ -214,6 +214,29 @@ def test_a_biased_solution_still_flags_a_real_departure():
     assert ev["baseline"] > 0.3 and ev["scale"] > 0  # the bias (the encoder counts more) is the baseline
 
 
+def test_agreeing_better_than_the_baseline_is_no_departure():
+    from navscope.singularity.monitor import away_from_agreement
+
+    assert away_from_agreement(1.5, 0.5) == 1.0  # away from agreement: the whole departure
+    assert away_from_agreement(0.2, 0.5) == 0.0  # between the baseline and agreement: none
+    assert away_from_agreement(-0.5, 0.5) == 0.5  # across agreement: the part beyond it
+    assert away_from_agreement(-0.3, 0.0) == 0.3
+    rng = np.random.default_rng(5)
+
+    # the VO's estimate fading to zero over 6 s while the robot drives on (a slow failure that the baseline
+    # absorbs), then the robot stops at 25 s: VO and encoder agree again, which is no singularity of either
+    def vo(k: int) -> tuple[float, float, float]:
+        x = 0.042 * max(0.0, 1.0 - max(0, k - 100) / 60.0) if k < 250 else 0.0
+        return (x + 0.002 * rng.normal(), 0.001 * rng.normal(), 0.0005 * rng.normal())
+
+    def enc(k: int) -> tuple[float, float, float]:
+        return (0.042, 0.0, 0.0) if k < 250 else (0.0, 0.0, 0.0)
+
+    mon = SingularityMonitor("vo-nn-at")
+    out = _feed(mon, 400, vo, enc) + mon.flush()
+    assert all(e["t_end"] <= 25.5 for e in out), [(e["t_start"], e["t_end"], e["solution"]) for e in out]
+
+
 def _stall_run(out, stall=(10.0, 11.0), T=20.0):
     """A run table where the encoder freezes for ``stall`` (no increment at all), then jumps to catch up."""
     rng = np.random.default_rng(0)

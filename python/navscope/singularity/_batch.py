@@ -215,6 +215,12 @@ def _innovation(a: np.ndarray, b: np.ndarray, p: MonitorParams) -> np.ndarray:
     return np.column_stack([(c * dx + s * dy) / nt, (-s * dx + c * dy) / nt, _wrap(b[:, 2] - a[:, 2]) / nr])
 
 
+def _away(u: np.ndarray, med: np.ndarray) -> np.ndarray:
+    """:func:`navscope.singularity.monitor.away_from_agreement`, elementwise."""
+    d = u - med
+    return np.where(d * med >= 0.0, np.abs(d), np.where(u * med < 0.0, np.abs(u), 0.0))
+
+
 def _laser_to_body(inc: np.ndarray, mount: tuple[float, float, float]) -> np.ndarray:
     mx, my, mth = mount
     c, s = math.cos(mth), math.sin(mth)
@@ -432,7 +438,7 @@ class _Table:
                     arg = np.full(u.shape[0], -1)
                     for j in range(3):
                         med, sig, n = st[j]
-                        sj = np.where(n >= mh, np.abs(u[:, j] - med) / np.maximum(1.0, p.k * sig), 0.0)
+                        sj = np.where(n >= mh, _away(u[:, j], med) / np.maximum(1.0, p.k * sig), 0.0)
                         up = sj > best
                         best = np.where(up, sj, best)
                         arg = np.where(up, j, arg)

@@ -53,7 +53,9 @@ units of the threshold's excess, so 1 = at the threshold):
 * ``disagreement-<a>-<b>``: between the increments of two sources, the signed error ``e = a^-1 b`` per
   component, normalised by the motion, ``u = (ex, ey) / (floor_t + rel * |motion_t|)`` and
   ``etheta / (floor_r + rel * |motion_r|)``; fired when a component leaves its baseline by more than
-  ``max(1, k * sigma)``. The odd one out of VO, encoder and INS is the solution the step is attributed to;
+  ``max(1, k * sigma)`` away from agreement (:func:`away_from_agreement`: a value between the baseline and 0,
+  the sources agreeing better than usual, is no departure; a solution whose baseline drifted with a slow
+  failure would otherwise be flagged for recovering). The odd one out of VO, encoder and INS is the solution the step is attributed to;
   the encoder being the odd one out is a ``wall-contact`` when VO says the robot is still (``< still`` m and
   under ``blocked_ratio`` of the encoder's motion) and ``wheel-slip`` otherwise.
 * ``odometry-stall``: the encoder's increment is exactly zero (below ``stall_eps``) while VO moves (more
@@ -685,6 +687,17 @@ def _motion(c: _Ctx) -> None:
             c.stress.append("fast-turn")
 
 
+def away_from_agreement(u: float, med: float) -> float:
+    """How far a normalised disagreement ``u`` departs from its baseline ``med`` away from agreement (0): the
+    whole departure when it moves away from 0 (or the baseline is 0), none when it lies between the baseline and
+    0 (the two sources agree better than usual: no evidence that either failed), and only the part beyond 0 when
+    it crosses to the other side."""
+    d = u - med
+    if d * med >= 0.0:
+        return abs(d)
+    return abs(u) if u * med < 0.0 else 0.0
+
+
 def _disagreement(c: _Ctx) -> None:
     """Each pair of sources, each component of the normalised error against its own baseline."""
     p, m, st, mh = c.p, c.m, c.st, c.p.min_history
@@ -698,7 +711,7 @@ def _disagreement(c: _Ctx) -> None:
         for j in range(3):
             med, sig, n = hs[j].stats(p.disagree_sigma_floor)
             if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
-                sj = abs(u[j] - med) / max(1.0, p.k * sig)
+                sj = away_from_agreement(u[j], med) / max(1.0, p.k * sig)
                 if sj > best:
                     best, sv = sj, (u[j], med, sig)
         fired_ = best >= 1
