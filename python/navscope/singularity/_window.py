@@ -55,7 +55,7 @@ class Window:
     ``refresh``: the MAD is computed afresh after every ``refresh`` values added (1: on every query; more:
     the spread of a 100-value window hardly moves with one value, and the median is always exact)."""
 
-    __slots__ = ("n", "fifo", "s", "refresh", "tail_q", "_mad", "_age")
+    __slots__ = ("n", "fifo", "s", "refresh", "tail_q", "_mad", "_age", "_tz")
 
     def __init__(self, n: int, refresh: int = 1, tail_q: float = 0.0) -> None:
         self.n = int(n)
@@ -65,6 +65,7 @@ class Window:
         self.tail_q = float(tail_q)
         self._mad = 0.0
         self._age = -1  # values added since the MAD was computed (-1: never)
+        self._tz = _tail_z(self.tail_q) if self.tail_q > 0.5 else 1.0
 
     def __len__(self) -> int:
         return len(self.s)
@@ -124,7 +125,7 @@ class Window:
             sig = mad * MAD_TO_SIGMA
             if self.tail_q > 0.5 and n >= TAIL_MIN:
                 k = min(n - 1, max(0, math.ceil(self.tail_q * n) - 1))
-                sig = max(sig, self._kth_dev(m, j, k) / _tail_z(self.tail_q))
+                sig = max(sig, self._kth_dev(m, j, k) / self._tz)
             self._mad = sig
             self._age = 0
         return m, max(self._mad, float(floor)), n

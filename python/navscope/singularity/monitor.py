@@ -188,14 +188,12 @@ class Step:
 class _History:
     """A quantity's baseline: a robust window of the values that did not fire (see the module docstring)."""
 
-    __slots__ = ("w", "run")
+    __slots__ = ("w", "run", "stats")
 
     def __init__(self, n: int, refresh: int = 1, tail_q: float = 0.0):
         self.w = Window(n, refresh, tail_q)
         self.run = 0
-
-    def stats(self, floor: float) -> tuple[float, float, int]:
-        return self.w.stats(floor)
+        self.stats = self.w.stats  # (floor) -> (median, sigma, count): the window's own, without a wrapper
 
     def median(self) -> tuple[float, int]:
         return self.w.median(), len(self.w)
@@ -701,6 +699,7 @@ def away_from_agreement(u: float, med: float) -> float:
 def _disagreement(c: _Ctx) -> None:
     """Each pair of sources, each component of the normalised error against its own baseline."""
     p, m, st, mh = c.p, c.m, c.st, c.p.min_history
+    k, floor, adapt = p.k, p.disagree_sigma_floor, p.adapt
     for key, a, b in (("ve", c.vo, c.enc), ("vi", c.vo, c.ins), ("ei", c.enc, c.ins)):
         if a is None or b is None:
             continue
@@ -709,14 +708,17 @@ def _disagreement(c: _Ctx) -> None:
         sv = (0.0, 0.0, 0.0)
         hs = m._dh[key]
         for j in range(3):
-            med, sig, n = hs[j].stats(p.disagree_sigma_floor)
+            med, sig, n = hs[j].stats(floor)
             if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
-                sj = away_from_agreement(u[j], med) / max(1.0, p.k * sig)
+                uj = u[j]
+                d = uj - med  # away_from_agreement(uj, med), inline: this runs 9 times per scan pair
+                dev = (d if d >= 0 else -d) if d * med >= 0.0 else ((uj if uj >= 0 else -uj) if uj * med < 0 else 0.0)
+                sj = dev / (k * sig if k * sig > 1.0 else 1.0)
                 if sj > best:
-                    best, sv = sj, (u[j], med, sig)
+                    best, sv = sj, (uj, med, sig)
         fired_ = best >= 1
         for j in range(3):
-            hs[j].push(u[j], fired_, p.adapt)
+            hs[j].push(u[j], fired_, adapt)
         c.dis[key] = best
         st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
         c.ev[f"disagreement-{key}"] = sv
