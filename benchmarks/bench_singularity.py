@@ -7,7 +7,9 @@ thresholds (their numeric values: k, the bars, the windows) were set on the five
 worlds of seeds 0-5 of each kind served to develop the generator. This benchmark uses seeds from 100 on
 (eventful) and from 200 on (benign). No threshold value was tuned on them; a few of them (corridor-rich 101
 and 104, warehouse 200, maze 200) were looked at while the rules were written (a baseline must exist before
-the disagreement is judged; a single pair just over the bar is no singularity), so they are not blind.
+the disagreement is judged; a single pair just over the bar is no singularity), so they are not blind. The
+rule that a disagreement moving towards agreement is no departure was found and checked on development worlds
+(``--eventful-seed 300 --benign-seed 300 --worlds 8 --benign 8``: seeds 300-301 of each kind), never on these.
 
 Prints, pooled over the eventful worlds: precision, recall, onset latency and cause accuracy per detector
 (ground-truth, meta-data, fused; see navscope.singularity.score for how events map to causes, which
