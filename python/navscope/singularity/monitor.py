@@ -6,8 +6,9 @@ reason, eig0..eig2, condition, weak_*, weak_world_*, dx, dy, dtheta, guess_*`` .
 increments of the encoder and the INS over the same interval, the fraction of valid beams of the data scan
 and the tilt of the scan plane (from an IMU). It returns at once the indicators of this step
 (``monitor.last``) and, with a delay of at most ``hold`` scans, the events that have closed. The offline
-meta-data detector (:func:`detect_meta`) is this monitor run over the recorded table (its increments computed
-for the whole table at once), so the two agree by construction (tested).
+meta-data detector (:func:`navscope.singularity.meta.detect_meta`) computes the same baselines and strengths for
+the whole recorded table at once (:mod:`navscope.singularity._batch`) and runs this monitor's attribution and
+event logic on the pairs where something fired; its events equal this monitor's over the same rows (tested).
 
 Self-calibration: every indicator is judged against the solution's own running baseline, the median and
 a sigma of the last ``history`` values of that quantity that did not fire (after ``adapt``
@@ -52,7 +53,9 @@ units of the threshold's excess, so 1 = at the threshold):
 * ``disagreement-<a>-<b>``: between the increments of two sources, the signed error ``e = a^-1 b`` per
   component, normalised by the motion, ``u = (ex, ey) / (floor_t + rel * |motion_t|)`` and
   ``etheta / (floor_r + rel * |motion_r|)``; fired when a component leaves its baseline by more than
-  ``max(1, k * sigma)``. The odd one out of VO, encoder and INS is the solution the step is attributed to;
+  ``max(1, k * sigma)`` away from agreement (:func:`away_from_agreement`: a value between the baseline and 0,
+  the sources agreeing better than usual, is no departure; a solution whose baseline drifted with a slow
+  failure would otherwise be flagged for recovering). The odd one out of VO, encoder and INS is the solution the step is attributed to;
   the encoder being the odd one out is a ``wall-contact`` when VO says the robot is still (``< still`` m and
   under ``blocked_ratio`` of the encoder's motion) and ``wheel-slip`` otherwise.
 * ``odometry-stall``: the encoder's increment is exactly zero (below ``stall_eps``) while VO moves (more
@@ -185,14 +188,12 @@ class Step:
 class _History:
     """A quantity's baseline: a robust window of the values that did not fire (see the module docstring)."""
 
-    __slots__ = ("w", "run")
+    __slots__ = ("w", "run", "stats")
 
     def __init__(self, n: int, refresh: int = 1, tail_q: float = 0.0):
         self.w = Window(n, refresh, tail_q)
         self.run = 0
-
-    def stats(self, floor: float) -> tuple[float, float, int]:
-        return self.w.stats(floor)
+        self.stats = self.w.stats  # (floor) -> (median, sigma, count): the window's own, without a wrapper
 
     def median(self) -> tuple[float, int]:
         return self.w.median(), len(self.w)
@@ -684,9 +685,21 @@ def _motion(c: _Ctx) -> None:
             c.stress.append("fast-turn")
 
 
+def away_from_agreement(u: float, med: float) -> float:
+    """How far a normalised disagreement ``u`` departs from its baseline ``med`` away from agreement (0): the
+    whole departure when it moves away from 0 (or the baseline is 0), none when it lies between the baseline and
+    0 (the two sources agree better than usual: no evidence that either failed), and only the part beyond 0 when
+    it crosses to the other side."""
+    d = u - med
+    if d * med >= 0.0:
+        return abs(d)
+    return abs(u) if u * med < 0.0 else 0.0
+
+
 def _disagreement(c: _Ctx) -> None:
     """Each pair of sources, each component of the normalised error against its own baseline."""
     p, m, st, mh = c.p, c.m, c.st, c.p.min_history
+    k, floor, adapt = p.k, p.disagree_sigma_floor, p.adapt
     for key, a, b in (("ve", c.vo, c.enc), ("vi", c.vo, c.ins), ("ei", c.enc, c.ins)):
         if a is None or b is None:
             continue
@@ -695,14 +708,17 @@ def _disagreement(c: _Ctx) -> None:
         sv = (0.0, 0.0, 0.0)
         hs = m._dh[key]
         for j in range(3):
-            med, sig, n = hs[j].stats(p.disagree_sigma_floor)
+            med, sig, n = hs[j].stats(floor)
             if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
-                sj = abs(u[j] - med) / max(1.0, p.k * sig)
+                uj = u[j]
+                d = uj - med  # away_from_agreement(uj, med), inline: this runs 9 times per scan pair
+                dev = (d if d >= 0 else -d) if d * med >= 0.0 else ((uj if uj >= 0 else -uj) if uj * med < 0 else 0.0)
+                sj = dev / (k * sig if k * sig > 1.0 else 1.0)
                 if sj > best:
-                    best, sv = sj, (u[j], med, sig)
+                    best, sv = sj, (uj, med, sig)
         fired_ = best >= 1
         for j in range(3):
-            hs[j].push(u[j], fired_, p.adapt)
+            hs[j].push(u[j], fired_, adapt)
         c.dis[key] = best
         st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
         c.ev[f"disagreement-{key}"] = sv
