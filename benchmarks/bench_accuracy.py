@@ -74,14 +74,14 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
         loc, al = m["local"], m["all"]
         ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
         out[name] = {
-            "local_cm": 100 * loc["trans"]["mean"],
+            "local_cm": 100 * loc["trans_m"]["mean"],
             "local_deg": loc["rot_deg"]["mean"],
-            "all_m": al["trans"]["mean"],
+            "all_m": al["trans_m"]["mean"],
             "all_deg": al["rot_deg"]["mean"],
             "n_local": loc["n"],
             "n_all": al["n"],
             "ms_per_pair": ms,
-            "local_cm_std": 100 * loc["trans"]["std"],
+            "local_cm_std": 100 * loc["trans_m"]["std"],
             "local_deg_std": loc["rot_deg"]["std"],
         }
         r = out[name]
@@ -146,18 +146,18 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
     print(_row("", ["rmse [cm]", "[cm]", "rmse [deg]", "[deg]", "[m]", "[m]", ""]))
     out = {}
     for name, e in ev["solutions"].items():
-        if e.get("ate") is None:
+        if e.get("ate_m") is None:
             continue
         rpe = e["rpe"]["seconds"]
-        tr_, rd_ = rpe.get("trans") or {}, rpe.get("rot_deg") or {}
+        tr_, rd_ = rpe.get("trans_m") or {}, rpe.get("rot_deg") or {}
         ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
         out[name] = {
             "rpe_cm": 100 * tr_.get("rmse", np.nan),
             "rpe_cm_median": 100 * tr_.get("median", np.nan),
             "rpe_deg": rd_.get("rmse", np.nan),
             "rpe_deg_median": rd_.get("median", np.nan),
-            "ate_rmse": e["ate"]["rmse"],
-            "ate_max": e["ate"]["max"],
+            "ate_rmse": e["ate_m"]["rmse"],
+            "ate_max": e["ate_m"]["max"],
             "ms_per_pair": ms,
         }
         r = out[name]

@@ -59,7 +59,7 @@ def work_trial(trial, workdir):
     t, c = time.perf_counter() - t0, time.process_time() - c0
     # cpu_share: the share of its wall time the trial had a core (below 1: it waited for one)
     return [
-        {"solution": s, "metrics": {"ate.rmse": acc * 1e-12 + trial.seed, "cpu_share": c / t}, "timings": {"run": t}}
+        {"solution": s, "metrics": {"ate_m.rmse": acc * 1e-12 + trial.seed, "cpu_share": c / t}, "timings": {"run": t}}
         for s in trial.solutions
     ]
 
@@ -107,13 +107,13 @@ def measure(spec: dict, workers: int, root: Path) -> dict:
     con = duckdb.connect(str(out / "results.duckdb"), read_only=True)
     cpu = "any_value(cpu_share)" if "cpu_share" in spec.get("metrics", []) else "NULL"
     work, task, failed, share = con.execute(
-        "SELECT sum(w), sum(t), sum(f), avg(c) FROM (SELECT trial_id, any_value(time_work) w, any_value(time_trial) t, "
+        "SELECT sum(w), sum(t), sum(f), avg(c) FROM (SELECT trial_id, any_value(time_work_s) w, any_value(time_trial_s) t, "
         f"max(CASE WHEN status = 'ok' THEN 0 ELSE 1 END) f, {cpu} c FROM results GROUP BY trial_id)"
     ).fetchone()
     busy = [
         b
         for (b,) in con.execute(
-            "SELECT sum(t) FROM (SELECT worker, trial_id, any_value(time_trial) t FROM results GROUP BY ALL) GROUP BY worker"
+            "SELECT sum(t) FROM (SELECT worker, trial_id, any_value(time_trial_s) t FROM results GROUP BY ALL) GROUP BY worker"
         ).fetchall()
     ]
     con.close()
@@ -157,7 +157,7 @@ def main() -> int:
             "seeds": seeds,
             "solutions": ["encoder", "ins"],
             "trial": "bench_campaign:work_trial",
-            "metrics": ["ate.rmse", "cpu_share"],
+            "metrics": ["ate_m.rmse", "cpu_share"],
             "keep_runs": False,
         }
     }

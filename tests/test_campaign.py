@@ -45,7 +45,7 @@ def flaky_trial(trial, workdir):
     time.sleep(0.05)
     if trial.params.get("laser.noise") == 0.02:
         raise RuntimeError(f"laser too noisy for seed {trial.seed}")
-    return [{"solution": s, "metrics": {"ate.rmse": trial.seed + 0.5 * i}} for i, s in enumerate(trial.solutions)]
+    return [{"solution": s, "metrics": {"ate_m.rmse": trial.seed + 0.5 * i}} for i, s in enumerate(trial.solutions)]
 
 
 def slow_trial(trial, workdir):
@@ -55,7 +55,7 @@ def slow_trial(trial, workdir):
         with open(log, "a") as fh:
             fh.write(f"{trial.trial_id}\n")
     time.sleep(0.4)
-    return [{"solution": s, "metrics": {"ate.rmse": float(trial.seed)}} for s in trial.solutions]
+    return [{"solution": s, "metrics": {"ate_m.rmse": float(trial.seed)}} for s in trial.solutions]
 
 
 def crash_trial(trial, workdir):
@@ -63,7 +63,7 @@ def crash_trial(trial, workdir):
     if trial.seed == 2:
         os._exit(3)
     time.sleep(0.2)
-    return [{"solution": s, "metrics": {"ate.rmse": float(trial.seed)}} for s in trial.solutions]
+    return [{"solution": s, "metrics": {"ate_m.rmse": float(trial.seed)}} for s in trial.solutions]
 
 
 def workdir_trial(trial, workdir):
@@ -71,7 +71,7 @@ def workdir_trial(trial, workdir):
     (Path(workdir) / "scratch.txt").write_text("x")
     with open(os.environ[LOG_ENV], "a") as fh:
         fh.write(f"{workdir}\n")
-    return [{"solution": s, "metrics": {"ate.rmse": 0.0}} for s in trial.solutions]
+    return [{"solution": s, "metrics": {"ate_m.rmse": 0.0}} for s in trial.solutions]
 
 
 def hang_trial(trial, workdir):
@@ -81,7 +81,7 @@ def hang_trial(trial, workdir):
     end = time.monotonic() + (60.0 if trial.seed == 2 else 0.0)
     while time.monotonic() < end:
         time.sleep(0.01)
-    return [{"solution": s, "metrics": {"ate.rmse": 1.0}} for s in trial.solutions]
+    return [{"solution": s, "metrics": {"ate_m.rmse": 1.0}} for s in trial.solutions]
 
 
 # ----------------------------------------------------------------------------------- helpers
@@ -116,7 +116,7 @@ def small_spec(tmp: Path, trial: str | None = None, **kw) -> dict:
         "duration": 3.0,
         "solutions": ["encoder", "ins"],
         "sweep": {"laser.noise": [0.003, 0.02]},
-        "metrics": ["ate.rmse", "rpe.seconds.trans.rmse", "completeness"],
+        "metrics": ["ate_m.rmse", "rpe.seconds.trans_m.rmse", "completeness"],
     }
     if trial:
         spec["trial"] = trial
@@ -203,10 +203,11 @@ def test_local_cluster_gives_the_same_rows_as_serial(serial_run, tmp_path):
     assert a == b, "rows differ:\n" + "\n".join(f"serial {x}\nlocal  {y}" for x, y in zip(a, b) if x != y)
     # real numbers, different per seed and noise; timings and workers recorded
     ate = query(
-        tmp_path / "out", "SELECT count(DISTINCT ate_rmse), min(ate_rmse), count(*) FILTER (status = 'ok') FROM results"
+        tmp_path / "out",
+        "SELECT count(DISTINCT ate_m_rmse), min(ate_m_rmse), count(*) FILTER (status = 'ok') FROM results",
     )
     assert ate[0][0] >= 4 and ate[0][1] > 0 and ate[0][2] == n
-    workers = query(tmp_path / "out", "SELECT count(DISTINCT worker), min(time_trial) FROM results")
+    workers = query(tmp_path / "out", "SELECT count(DISTINCT worker), min(time_trial_s) FROM results")
     assert workers[0][0] >= 1 and workers[0][1] > 0
     assert query(tmp_path / "out", "SELECT count(*) FROM results WHERE run_dir IS NOT NULL")[0][0] == n
     tid = query(tmp_path / "out", "SELECT trial_id FROM results LIMIT 1")[0][0]
@@ -221,14 +222,14 @@ def test_a_trial_that_raises_is_recorded_as_failed(tmp_path):
     summary = run_campaign(spec, tmp_path / "out", workers=0)
     assert summary.run == 4 and summary.failed == 2 and summary.ok == 2
     failed = query(
-        tmp_path / "out", "SELECT seed, solution, error, ate_rmse FROM results WHERE status = 'failed' ORDER BY 1, 2"
+        tmp_path / "out", "SELECT seed, solution, error, ate_m_rmse FROM results WHERE status = 'failed' ORDER BY 1, 2"
     )
     assert [(s, sol) for s, sol, _, _ in failed] == [(1, "encoder"), (1, "ins"), (2, "encoder"), (2, "ins")]
     assert all(err == f"RuntimeError: laser too noisy for seed {s}" and ate is None for s, _, err, ate in failed)
-    ok = query(tmp_path / "out", "SELECT seed, solution, ate_rmse FROM results WHERE status = 'ok' ORDER BY 1, 2")
+    ok = query(tmp_path / "out", "SELECT seed, solution, ate_m_rmse FROM results WHERE status = 'ok' ORDER BY 1, 2")
     assert ok == [(1, "encoder", 1.0), (1, "ins", 1.5), (2, "encoder", 2.0), (2, "ins", 2.5)]
-    # the trial gives only ate.rmse: the other kept metrics are flagged (a typo in a metric path shows)
-    assert [w.split("'")[1] for w in summary.warnings] == ["rpe.seconds.trans.rmse", "completeness"]
+    # the trial gives only ate_m.rmse: the other kept metrics are flagged (a typo in a metric path shows)
+    assert [w.split("'")[1] for w in summary.warnings] == ["rpe.seconds.trans_m.rmse", "completeness"]
     # failed trials are not redone unless asked
     assert run_campaign(spec, tmp_path / "out", workers=0).run == 0
     assert run_campaign(spec, tmp_path / "out", workers=0, retry_failed=True).run == 2
@@ -302,7 +303,7 @@ def test_a_failing_solution_fails_alone(tmp_path):
     finally:
         unregister_solution("broken-plugin")
     assert summary.run == 1 and summary.failed == 1
-    rows = query(tmp_path / "out", "SELECT solution, status, error, ate_rmse FROM results ORDER BY solution")
+    rows = query(tmp_path / "out", "SELECT solution, status, error, ate_m_rmse FROM results ORDER BY solution")
     assert rows[0][:2] == ("broken-plugin", "failed") and "diverged on purpose" in rows[0][2]
     assert rows[1][:3] == ("encoder", "ok", None) and rows[1][3] > 0
 
@@ -332,7 +333,7 @@ def test_killed_campaign_resumes_without_duplicates(tmp_path):
     spec = tmp_path / "campaign.yaml"
     spec.write_text(
         "worlds: [tiny.yaml]\nseeds: [1, 2, 3, 4, 5, 6]\nduration: 2\nsolutions: [encoder, ins]\n"
-        "sweep:\n  laser.noise: [0.003, 0.01]\ntrial: test_campaign:slow_trial\nmetrics: [ate.rmse]\n"
+        "sweep:\n  laser.noise: [0.003, 0.01]\ntrial: test_campaign:slow_trial\nmetrics: [ate_m.rmse]\n"
     )
     out = tmp_path / "out"
     log = tmp_path / "calls.log"
@@ -457,11 +458,11 @@ def test_campaign_report(serial_run):
     assert page.parent == out and page.suffix == ".html"
     pngs = sorted((out / "figures").glob("*.png"))
     names = {p.name for p in pngs}
-    assert "box_ate_rmse.png" in names and "envelope_laser.noise.png" in names
+    assert "box_ate_m_rmse.png" in names and "envelope_laser.noise.png" in names
     for p in pngs:
         assert p.stat().st_size > 1000 and f"figures/{p.name}" in html
     assert "encoder" in html and "ins" in html
-    tid = query(out, "SELECT trial_id FROM results ORDER BY ate_rmse DESC LIMIT 1")[0][0]
+    tid = query(out, "SELECT trial_id FROM results ORDER BY ate_m_rmse DESC LIMIT 1")[0][0]
     assert f'href="runs/{tid}' in html
 
 
@@ -485,14 +486,14 @@ def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
     spec = small_spec(
         tmp_path,
         trial="test_campaign:flaky_trial",
-        metrics=["ate.rmse"],
-        thresholds={"ate.rmse": 1.2},
+        metrics=["ate_m.rmse"],
+        thresholds={"ate_m.rmse": 1.2},
         sweep={"laser.noise": [0.003, 0.01, 0.02]},
     )
     run_campaign(spec, tmp_path / "out", workers=0)
     html = build_campaign_report(tmp_path / "out").read_text()
     # encoder: ate = seed (1, 2) -> broken for seed 2 at each noise, and every trial fails at noise 0.02
-    assert "Broken = failed, or ate.rmse &gt; 1.2" in html
+    assert "Broken = failed, or ate_m.rmse &gt; 1.2" in html
     from navscope.viz.palette import colour_of
 
     # each solution in its colour, the same as in every run figure and page
@@ -508,7 +509,7 @@ def test_report_counts_trials_past_a_threshold_as_broken(tmp_path):
 def test_swept_vo_parameters_reach_the_vo_and_differ(tmp_path):
     spec = small_spec(tmp_path, solutions=["vo-nn-dist"], seeds=[1], duration=2.0, sweep={"vo.dmax": [0.05, 1.0]})
     run_campaign(spec, tmp_path / "out", workers=0)
-    rows = query(tmp_path / "out", 'SELECT "vo.dmax", run_dir, status, ate_rmse FROM results ORDER BY 1')
+    rows = query(tmp_path / "out", 'SELECT "vo.dmax", run_dir, status, ate_m_rmse FROM results ORDER BY 1')
     assert [r[2] for r in rows] == ["ok", "ok"]
     for dmax, run_dir, _, _ in rows:
         run = json.loads((tmp_path / "out" / run_dir / "run.json").read_text())

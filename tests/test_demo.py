@@ -39,9 +39,9 @@ def test_demo_end_to_end(demo_cli):
     for name in meta["solutions"]:
         if name != "ground-truth":
             assert (run / ev["solutions"][name]["errors"]).is_file()
-            assert np.isfinite(ev["solutions"][name]["ate"]["rmse"])
+            assert np.isfinite(ev["solutions"][name]["ate_m"]["rmse"])
     for name in ("encoder", "vo-interp-at", "vo-plicp-at"):  # 12 s of driving: these are not lost yet
-        assert ev["solutions"][name]["ate"]["rmse"] < 1.0, name
+        assert ev["solutions"][name]["ate_m"]["rmse"] < 1.0, name
     figures = sorted((run / "figures").glob("*.png"))
     names = sorted(p.name for p in figures)
     expected = ["errors.png", "maps.png", "trajectories.png"]

@@ -68,11 +68,11 @@ def test_ape_translation_equals_evo(tmp_path, align):
 
     a = _ours(pr, pe)
     assert len(a) == ref.num_poses
-    ours = M.ate(a, align)["trans"]
+    ours = M.ate(a, align)["trans_m"]
     for k in ("rmse", "mean", "median", "std", "min", "max"):
         _close(ours[k], theirs[k])
     if align != "none":
-        assert ours["rmse"] < 0.6 * M.ate(a, "none")["trans"]["rmse"]
+        assert ours["rmse"] < 0.6 * M.ate(a, "none")["trans_m"]["rmse"]
 
 
 @pytest.mark.parametrize(
@@ -85,7 +85,7 @@ def test_rpe_translation_and_rotation_equal_evo(tmp_path, delta, unit, all_pairs
     evo_unit = evo_metrics.Unit.frames if unit == "frames" else evo_metrics.Unit.meters
     a = _ours(pr, pe)
     for relation, key, scale in (
-        (evo_metrics.PoseRelation.translation_part, "trans", 1.0),
+        (evo_metrics.PoseRelation.translation_part, "trans_m", 1.0),
         (evo_metrics.PoseRelation.rotation_angle_deg, "rot_deg", 1.0),
     ):
         rpe = evo_metrics.RPE(relation, delta=delta, delta_unit=evo_unit, all_pairs=all_pairs)
@@ -112,7 +112,7 @@ def test_nearest_association_equals_evo_with_offset_stamps(tmp_path):
     np.testing.assert_allclose(a.est[:, :2], est_e.positions_xyz[:, :2], rtol=0, atol=1e-12)
     ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
     ape.process_data((ref_e, est_e))
-    _close(M.ate(a, "none")["trans"]["rmse"], ape.get_statistic(evo_metrics.StatisticsType.rmse))
+    _close(M.ate(a, "none")["trans_m"]["rmse"], ape.get_statistic(evo_metrics.StatisticsType.rmse))
 
 
 def test_interpolated_association_equals_evo_interpolation(tmp_path):
@@ -140,11 +140,11 @@ def test_interpolated_association_equals_evo_interpolation(tmp_path):
     assert len(a) == r.num_poses == t_est.size
     rpe = evo_metrics.RPE(evo_metrics.PoseRelation.translation_part, delta=1, delta_unit=evo_metrics.Unit.frames)
     rpe.process_data((r, e))
-    ours_rpe = M.rpe(a.est, a.ref, a.t, delta=1, unit="frames")["trans"]
+    ours_rpe = M.rpe(a.est, a.ref, a.t, delta=1, unit="frames")["trans_m"]
     e.align(r, correct_scale=False)
     ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
     ape.process_data((r, e))
-    ours_ape = M.ate(a, "se2")["trans"]
+    ours_ape = M.ate(a, "se2")["trans_m"]
     for k in ("rmse", "mean", "median", "std", "max"):
         _close(ours_ape[k], ape.get_all_statistics()[k])
         _close(ours_rpe[k], rpe.get_all_statistics()[k])

@@ -34,14 +34,14 @@ def test_constant_lateral_offset_in_robot_frame():
     a = exact(est, gt)
     assert len(a) == len(gt)
     e = M.error_series(a.est, a.ref)
-    np.testing.assert_allclose(e["err_lat"], 0.3, atol=1e-12)
-    np.testing.assert_allclose(e["err_long"], 0.0, atol=1e-12)
-    np.testing.assert_allclose(e["err_pos"], 0.3, atol=1e-12)
-    np.testing.assert_allclose(e["err_heading"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(e["err_lat_m"], 0.3, atol=1e-12)
+    np.testing.assert_allclose(e["err_long_m"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(e["err_pos_m"], 0.3, atol=1e-12)
+    np.testing.assert_allclose(e["err_heading_deg"], 0.0, atol=1e-12)
     # world-frame components rotate with the heading: (-0.3 sin th, 0.3 cos th)
-    np.testing.assert_allclose(e["err_x"], -0.3 * np.sin(gt.theta), atol=1e-12)
-    np.testing.assert_allclose(e["err_y"], 0.3 * np.cos(gt.theta), atol=1e-12)
-    s = M.ate(a, "none")["trans"]
+    np.testing.assert_allclose(e["err_x_m"], -0.3 * np.sin(gt.theta), atol=1e-12)
+    np.testing.assert_allclose(e["err_y_m"], 0.3 * np.cos(gt.theta), atol=1e-12)
+    s = M.ate(a, "none")["trans_m"]
     assert s["rmse"] == pytest.approx(0.3, abs=1e-12) and s["max"] == pytest.approx(0.3, abs=1e-12)
     assert s["std"] == pytest.approx(0.0, abs=1e-12)
 
@@ -50,16 +50,16 @@ def test_longitudinal_offset_and_heading_bias():
     gt = circle()
     est = Trajectory(gt.t, compose(gt.poses, (-0.2, 0.0, 0.05)))
     e = M.error_series(est.poses, gt.poses)
-    np.testing.assert_allclose(e["err_long"], -0.2, atol=1e-12)
-    np.testing.assert_allclose(e["err_lat"], 0.0, atol=1e-12)
-    np.testing.assert_allclose(e["err_heading"], 0.05, atol=1e-12)
+    np.testing.assert_allclose(e["err_long_m"], -0.2, atol=1e-12)
+    np.testing.assert_allclose(e["err_lat_m"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(e["err_heading_deg"], np.degrees(0.05), atol=1e-12)
 
 
 def test_heading_error_is_wrapped():
     gt = Trajectory([0, 1], [[0, 0, np.pi - 0.01], [1, 0, -np.pi + 0.01]])
     est = Trajectory([0, 1], [[0, 0, -np.pi + 0.01], [1, 0, np.pi - 0.01]])
     e = M.error_series(est.poses, gt.poses)
-    np.testing.assert_allclose(e["err_heading"], [0.02, -0.02], atol=1e-12)
+    np.testing.assert_allclose(e["err_heading_deg"], np.degrees([0.02, -0.02]), atol=1e-12)
 
 
 def test_rigid_world_offset_is_removed_by_alignment():
@@ -67,11 +67,11 @@ def test_rigid_world_offset_is_removed_by_alignment():
     T = np.array([2.0, -1.0, 0.7])
     est = gt.transformed(T)
     a = exact(est, gt)
-    raw = M.ate(a, "none")["trans"]["rmse"]
+    raw = M.ate(a, "none")["trans_m"]["rmse"]
     assert raw > 1.0
     for mode in ("se2", "first"):
         res = M.ate(a, mode)
-        assert res["trans"]["rmse"] < 1e-9
+        assert res["trans_m"]["rmse"] < 1e-9
         assert res["rot_deg"]["max"] < 1e-7
         np.testing.assert_allclose(compose(res["transform"], T), 0.0, atol=1e-9)
 
@@ -102,14 +102,14 @@ def test_heading_bias_growing_linearly():
     est = Trajectory(gt.t, np.column_stack([gt.poses[:, :2], k * gt.t]))
     a = exact(est, gt)
     e = M.error_series(a.est, a.ref)
-    np.testing.assert_allclose(e["err_heading"], k * gt.t, atol=1e-12)
+    np.testing.assert_allclose(e["err_heading_deg"], np.degrees(k * gt.t), atol=1e-12)
     r = M.rpe(a.est, a.ref, a.t, delta=1, unit="frames")
     assert r["n"] == len(gt) - 1
     assert r["rot_deg"]["mean"] == pytest.approx(np.degrees(k * dt), rel=1e-9)
     assert r["rot_deg"]["std"] == pytest.approx(0.0, abs=1e-9)
     expected = 2 * v * dt * np.abs(np.sin(k * gt.t[:-1] / 2))
-    assert r["trans"]["rmse"] == pytest.approx(np.sqrt(np.mean(expected**2)), rel=1e-9)
-    assert r["trans"]["max"] == pytest.approx(expected.max(), rel=1e-9)
+    assert r["trans_m"]["rmse"] == pytest.approx(np.sqrt(np.mean(expected**2)), rel=1e-9)
+    assert r["trans_m"]["max"] == pytest.approx(expected.max(), rel=1e-9)
     # seconds delta = 1 s = 10 frames here: rotation error 10 k dt
     r1 = M.rpe(a.est, a.ref, a.t, delta=1.0, unit="seconds")
     assert r1["rot_deg"]["mean"] == pytest.approx(np.degrees(k * 1.0), rel=1e-6)
@@ -122,10 +122,10 @@ def test_kitti_scale_drift_is_its_percentage():
     est = Trajectory(gt.t, np.column_stack([(1 + s) * gt.poses[:, 0], gt.poses[:, 1:]]))
     a = exact(est, gt)
     k = M.kitti_segments(a.est, a.ref)
-    assert k["lengths"] == [100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0]
+    assert k["lengths_m"] == [100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0]
     # the segment ends at the first sample beyond L: the error is s (L + 0.5) / L
     per = k["per_length"]
-    for L in k["lengths"]:
+    for L in k["lengths_m"]:
         assert per[f"{L:g}"]["t_err_pct"] == pytest.approx(100 * s * (L + 0.5) / L, rel=1e-9)
         assert per[f"{L:g}"]["r_err_deg_per_m"] == pytest.approx(0.0, abs=1e-12)
     assert k["t_err_pct"] == pytest.approx(100 * s, rel=0.01)
@@ -138,7 +138,7 @@ def test_kitti_short_run_uses_scaled_lengths_and_rotation_drift():
     kr = 0.01  # rad per metre of heading drift
     est = Trajectory(gt.t, np.column_stack([gt.poses[:, :2], kr * gt.poses[:, 0]]))
     k = M.kitti_segments(est.poses, gt.poses)
-    assert k["lengths"] == [5.0, 10.0, 15.0, 20.0, 25.0]
+    assert k["lengths_m"] == [5.0, 10.0, 15.0, 20.0, 25.0]
     assert k["r_err_deg_per_m"] == pytest.approx(np.degrees(kr), rel=0.02)
     assert M.kitti_lengths(5000.0) == list(M.KITTI_LENGTHS)
     assert M.kitti_lengths(350.0) == [100.0, 200.0, 300.0]
@@ -204,15 +204,15 @@ def test_relations_from_ground_truth_give_zero_error_and_inverse_convention_does
     t1, t2, rel = _relations_from(gt, rng)
     m = M.relations_metric(gt, t1, t2, rel)
     assert m["matched"] == len(t1)
-    assert m["all"]["trans"]["max"] < 1e-9 and m["all"]["rot_deg"]["max"] < 1e-7
+    assert m["all"]["trans_m"]["max"] < 1e-9 and m["all"]["rot_deg"]["max"] < 1e-7
     # the inverse convention (pose at t1 in the frame at t2) is wrong: large errors
     bad = M.relations_metric(
         gt, t1, t2, relative(gt.poses[np.searchsorted(gt.t, t2)], gt.poses[np.searchsorted(gt.t, t1)])
     )
-    assert bad["all"]["trans"]["mean"] > 1.0
+    assert bad["all"]["trans_m"]["mean"] > 1.0
     # swapping t1 and t2 in the file without inverting rel is also an error
     swapped = M.relations_metric(gt, t2, t1, rel)
-    assert swapped["all"]["trans"]["mean"] > 1.0
+    assert swapped["all"]["trans_m"]["mean"] > 1.0
 
 
 def test_relations_metric_closed_form_local_and_all():
@@ -237,10 +237,10 @@ def test_relations_metric_closed_form_local_and_all():
         a = e * np.arange(n)
         return np.hypot(np.sum(np.cos(a)) - n, np.sum(np.sin(a)))
 
-    np.testing.assert_allclose(m["local"]["trans"]["max"], trans(10), rtol=1e-9)
+    np.testing.assert_allclose(m["local"]["trans_m"]["max"], trans(10), rtol=1e-9)
     r = M.relations_errors(est, t1, t2, rel)
     np.testing.assert_allclose(r["trans"], [trans(5), trans(10), trans(100), trans(80)], rtol=1e-9)
-    np.testing.assert_allclose(m["all"]["trans"]["std"], np.std(r["trans"]), rtol=1e-12)
+    np.testing.assert_allclose(m["all"]["trans_m"]["std"], np.std(r["trans"]), rtol=1e-12)
 
 
 def test_relations_stamp_tolerance_and_file_order():
@@ -280,17 +280,19 @@ def test_world_frame_changes_do_not_change_aligned_ate_rpe_or_relations(T, seed)
     est = Trajectory.from_increments(t, inc + rng.normal(0, [0.01, 0.005, 0.01], inc.shape))
     moved = est.transformed(T)
     a, b = M.associate(est, gt), M.associate(moved, gt)
-    assert M.ate(b, "se2")["trans"]["rmse"] == pytest.approx(M.ate(a, "se2")["trans"]["rmse"], rel=1e-7, abs=1e-9)
-    assert M.ate(b, "first")["trans"]["rmse"] == pytest.approx(M.ate(a, "first")["trans"]["rmse"], rel=1e-7, abs=1e-9)
+    assert M.ate(b, "se2")["trans_m"]["rmse"] == pytest.approx(M.ate(a, "se2")["trans_m"]["rmse"], rel=1e-7, abs=1e-9)
+    assert M.ate(b, "first")["trans_m"]["rmse"] == pytest.approx(
+        M.ate(a, "first")["trans_m"]["rmse"], rel=1e-7, abs=1e-9
+    )
     ra, rb = M.rpe(a.est, a.ref, a.t, 3), M.rpe(b.est, b.ref, b.t, 3)
-    assert rb["trans"]["rmse"] == pytest.approx(ra["trans"]["rmse"], rel=1e-7, abs=1e-10)
+    assert rb["trans_m"]["rmse"] == pytest.approx(ra["trans_m"]["rmse"], rel=1e-7, abs=1e-10)
     i = np.arange(0, n - 5, 3)
     rel = relative(gt.poses[i], gt.poses[i + 5])
     m1 = M.relations_metric(est, t[i], t[i + 5], rel)
     m2 = M.relations_metric(moved, t[i], t[i + 5], rel)
-    assert m2["all"]["trans"]["mean"] == pytest.approx(m1["all"]["trans"]["mean"], rel=1e-7, abs=1e-10)
+    assert m2["all"]["trans_m"]["mean"] == pytest.approx(m1["all"]["trans_m"]["mean"], rel=1e-7, abs=1e-10)
     # se2 alignment is optimal: never worse than first-pose alignment
-    assert M.ate(a, "se2")["trans"]["rmse"] <= M.ate(a, "first")["trans"]["rmse"] + 1e-12
+    assert M.ate(a, "se2")["trans_m"]["rmse"] <= M.ate(a, "first")["trans_m"]["rmse"] + 1e-12
 
 
 def test_kitti_segment_starts_by_time_are_rate_independent():

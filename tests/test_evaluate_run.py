@@ -86,9 +86,9 @@ def test_evaluation_json_and_errors_parquet_schemas(tmp_path):
     assert res["reference"] == "ground-truth" and res["align"] == "se2"
     assert set(res["solutions"]) == {"offset", "drift", "gappy"}  # the reference is not evaluated against itself
     for name, s in res["solutions"].items():
-        assert set(s["ate"]) == {"rmse", "mean", "median", "std", "min", "max"}
+        assert set(s["ate_m"]) == {"rmse", "mean", "median", "std", "min", "max"}
         assert {"frames", "seconds", "metres"} <= set(s["rpe"])
-        assert {"t_err_pct", "r_err_deg_per_m", "n_segments", "lengths"} <= set(s["kitti"])
+        assert {"t_err_pct", "r_err_deg_per_m", "n_segments", "lengths_m"} <= set(s["kitti"])
         assert s["relations"] is None
         assert 0.0 <= s["completeness"] <= 1.0
         assert s["errors"] == f"errors/{name}.parquet"
@@ -99,21 +99,21 @@ def test_evaluation_json_and_errors_parquet_schemas(tmp_path):
     # closed form: lateral offset of 0.25 m in the robot frame from t = 110 s on, nothing before
     e = {k: np.asarray(v) for k, v in pq.read_table(run / "errors" / "offset.parquet").to_pydict().items()}
     after = e["t"] >= 110.0 - 1e-9
-    np.testing.assert_allclose(e["err_lat"], np.where(after, 0.25, 0.0), atol=1e-6)
-    np.testing.assert_allclose(e["err_long"], 0.0, atol=1e-6)
-    np.testing.assert_allclose(e["err_pos"], np.where(after, 0.25, 0.0), atol=1e-6)
-    np.testing.assert_allclose(e["err_heading"], 0.0, atol=1e-6)
-    np.testing.assert_allclose(np.hypot(e["err_x"], e["err_y"]), e["err_pos"], atol=1e-9)
+    np.testing.assert_allclose(e["err_lat_m"], np.where(after, 0.25, 0.0), atol=1e-6)
+    np.testing.assert_allclose(e["err_long_m"], 0.0, atol=1e-6)
+    np.testing.assert_allclose(e["err_pos_m"], np.where(after, 0.25, 0.0), atol=1e-6)
+    np.testing.assert_allclose(e["err_heading_deg"], 0.0, atol=1e-6)
+    np.testing.assert_allclose(np.hypot(e["err_x_m"], e["err_y_m"]), e["err_pos_m"], atol=1e-9)
     np.testing.assert_allclose(e["t"], trajs["offset"].t, atol=1e-9)
     share = after.mean()
-    ate = evaluate_run(run, align="none")["solutions"]["offset"]["ate"]
+    ate = evaluate_run(run, align="none")["solutions"]["offset"]["ate_m"]
     assert ate["rmse"] == pytest.approx(0.25 * np.sqrt(share), abs=1e-6)
     assert ate["max"] == pytest.approx(0.25, abs=1e-6) and ate["min"] == pytest.approx(0.0, abs=1e-6)
     # least-squares alignment spreads the jump over the whole run: a lower rmse, a non-zero min
-    assert res["solutions"]["offset"]["ate"]["rmse"] < ate["rmse"]
+    assert res["solutions"]["offset"]["ate_m"]["rmse"] < ate["rmse"]
     # heading error of the drifting solution grows 0.002 rad/s
     d = pq.read_table(run / "errors" / "drift.parquet").to_pydict()
-    np.testing.assert_allclose(d["err_heading"], 0.002 * (np.asarray(d["t"]) - 100.0), atol=1e-6)
+    np.testing.assert_allclose(d["err_heading_deg"], np.degrees(0.002 * (np.asarray(d["t"]) - 100.0)), atol=1e-6)
     r = res["solutions"]["drift"]["rpe"]["frames"]
     assert r["rot_deg"]["mean"] == pytest.approx(np.degrees(0.0002), rel=1e-3)
     # completeness: 6 s missing out of 60 s
@@ -122,7 +122,7 @@ def test_evaluation_json_and_errors_parquet_schemas(tmp_path):
     # with the scans' times (RUN/scans.npz), the span is where both ground truth and input data exist
     np.savez(run / "scans.npz", t=trajs["offset"].t[50:-50])
     res = evaluate_run(run)
-    assert res["span"] == pytest.approx([trajs["offset"].t[50], trajs["offset"].t[-51]])
+    assert res["span_s"] == pytest.approx([trajs["offset"].t[50], trajs["offset"].t[-51]])
     assert res["solutions"]["offset"]["completeness"] == pytest.approx(1.0)
     assert res["solutions"]["gappy"]["completeness"] == pytest.approx(1 - 6.1 / 50.0, abs=0.002)
 
@@ -136,12 +136,12 @@ def test_relations_with_and_without_ground_truth(tmp_path):
     assert res["reference"] == "ground-truth"
     g = res["solutions"]["ground-truth"]["relations"]  # with relations the reference is evaluated too
     assert g["matched"] == g["n_relations"] == len(pairs)
-    assert g["all"]["trans"]["max"] < 1e-5 and g["all"]["rot_deg"]["max"] < 1e-4
+    assert g["all"]["trans_m"]["max"] < 1e-5 and g["all"]["rot_deg"]["max"] < 1e-4
     assert g["local"]["n"] == 3 * len(range(0, 550, 7))  # spans 0.1, 0.5, 3 s are local; 30 s and 58 s are not
     o = res["solutions"]["offset"]["relations"]
-    assert o["matched"] == len(pairs) and o["all"]["trans"]["mean"] > 0.001
+    assert o["matched"] == len(pairs) and o["all"]["trans_m"]["mean"] > 0.001
     # only relations that straddle the jump at 110 s see it; their error is the 0.25 m sideways step
-    assert o["all"]["trans"]["max"] == pytest.approx(0.25, abs=1e-3) and o["all"]["rot_deg"]["max"] < 1e-4
+    assert o["all"]["trans_m"]["max"] == pytest.approx(0.25, abs=1e-3) and o["all"]["rot_deg"]["max"] < 1e-4
     gp = res["solutions"]["gappy"]["relations"]
     assert gp["matched"] < len(pairs)  # relations touching the 6 s hole find no pose
 
@@ -149,7 +149,7 @@ def test_relations_with_and_without_ground_truth(tmp_path):
     res2 = evaluate_run(run2, relations=rel)
     assert res2["reference"] == "relations"
     for s in res2["solutions"].values():
-        assert s["ate"] is None and s["errors"] is None and s["relations"]["matched"] > 0
+        assert s["ate_m"] is None and s["errors"] is None and s["relations"]["matched"] > 0
     assert not (run2 / "errors").exists()
     # without ground truth, completeness counts the scans' instants (RUN/scans.npz), gaps of the data aside
     n_all, n_missing = len(trajs["offset"]), len(trajs["offset"]) - len(trajs["gappy"])
@@ -227,7 +227,7 @@ def test_intel_raw_odometry_relations_figure(tmp_path):
     rel = read_relations_file(relf)
     m = M.relations_metric(traj, rel.t1, rel.t2, rel.rel, tol=1e-3)
     assert m["local"]["n"] == 975
-    assert m["local"]["trans"]["mean"] == pytest.approx(0.0224, abs=0.0005)
+    assert m["local"]["trans_m"]["mean"] == pytest.approx(0.0224, abs=0.0005)
     assert m["local"]["rot_deg"]["mean"] == pytest.approx(1.49, abs=0.01)
     # the same through a run directory (TUM files in file order, as `navscope run` writes them)
     run = tmp_path / "intel-run"
@@ -236,12 +236,12 @@ def test_intel_raw_odometry_relations_figure(tmp_path):
     res = evaluate_run(run, relations=relf)
     r = res["solutions"]["encoder"]["relations"]
     assert res["reference"] == "relations" and r["local"]["n"] == 975
-    assert r["local"]["trans"]["mean"] == pytest.approx(m["local"]["trans"]["mean"], rel=1e-6)
+    assert r["local"]["trans_m"]["mean"] == pytest.approx(m["local"]["trans_m"]["mean"], rel=1e-6)
     assert r["local"]["rot_deg"]["mean"] == pytest.approx(m["local"]["rot_deg"]["mean"], rel=1e-6)
     m10 = M.relations_metric(traj, rel.t1, rel.t2, rel.rel, tol=1e-2)
-    assert m10["local"]["trans"]["mean"] == pytest.approx(0.028, abs=0.001)
+    assert m10["local"]["trans_m"]["mean"] == pytest.approx(0.028, abs=0.001)
     assert m10["local"]["rot_deg"]["mean"] == pytest.approx(1.6, abs=0.1)
-    assert m10["all"]["trans"]["mean"] == pytest.approx(6.57, abs=0.05)
+    assert m10["all"]["trans_m"]["mean"] == pytest.approx(6.57, abs=0.05)
     assert m10["all"]["rot_deg"]["mean"] == pytest.approx(41.0, abs=1.0)
 
 
@@ -262,9 +262,9 @@ def test_fr079_raw_odometry_relations_figure():
     rel = read_relations_file(relf)
     m = M.relations_metric(ds.odom.trajectory("odometry"), rel.t1, rel.t2, rel.rel, tol=0.1)
     assert m["matched"] >= 1600
-    assert m["local"]["trans"]["mean"] == pytest.approx(0.063, abs=0.002)
+    assert m["local"]["trans_m"]["mean"] == pytest.approx(0.063, abs=0.002)
     assert m["local"]["rot_deg"]["mean"] == pytest.approx(2.4, abs=0.1)
-    assert m["all"]["trans"]["mean"] == pytest.approx(6.64, abs=0.05)
+    assert m["all"]["trans_m"]["mean"] == pytest.approx(6.64, abs=0.05)
     assert m["all"]["rot_deg"]["mean"] == pytest.approx(31.0, abs=1.0)
 
 
@@ -279,6 +279,6 @@ def test_a_solution_without_any_pose_is_evaluated_as_empty(tmp_path):
     res = evaluate_run(run, relations=rels)
     d = res["solutions"]["dead"]
     assert d["completeness"] == 0.0 and d["n_associated"] == 0
-    assert d["ate"]["rmse"] is None and d["relations"]["matched"] == 0
+    assert d["ate_m"]["rmse"] is None and d["relations"]["matched"] == 0
     assert pq.read_table(run / d["errors"]).num_rows == 0
     assert res["solutions"]["offset"]["relations"]["matched"] == 2

@@ -14,13 +14,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from navscope.errors import InputError
 from navscope.evaluate import evaluate_run
 from navscope.foxglove import export_foxglove, load_scene, read_incidents, streams
 from navscope.foxglove.export import CAUSE_COLOURS, frame_of, laser_frame_of, log_times, map_points, map_topic
-from navscope.foxglove.incidents import incidents_from_events, reference_pose_at
+from navscope.foxglove.incidents import reference_pose_at
 from navscope.foxglove.layout import layout_topics
 from navscope.foxglove.live import LiveServer
 from navscope.nav import run_solutions
+from navscope.rundir import incidents_of_document
 from navscope.sim import simulate
 from navscope.singularity import detect_run
 
@@ -191,10 +193,10 @@ def test_counts_and_time_ranges_equal_the_runs(sim_run, sim_export, sim_read):
             tab = pq.read_table(sim_run / "errors" / f"{n}.parquet").to_pydict()
             errs = msgs[f"/{n}/error"]
             assert len(errs) == len(tab["t"])
-            k = int(np.argmax(np.abs(tab["err_heading"])))
-            assert errs[k]["heading_deg"] == pytest.approx(math.degrees(tab["err_heading"][k]), abs=1e-9)
-            assert errs[k]["along_track_m"] == pytest.approx(tab["err_long"][k], abs=1e-12)
-            assert errs[k]["cross_track_m"] == pytest.approx(tab["err_lat"][k], abs=1e-12)
+            k = int(np.argmax(np.abs(tab["err_heading_deg"])))
+            assert errs[k]["heading_deg"] == pytest.approx(tab["err_heading_deg"][k], abs=1e-9)
+            assert errs[k]["along_track_m"] == pytest.approx(tab["err_long_m"][k], abs=1e-12)
+            assert errs[k]["cross_track_m"] == pytest.approx(tab["err_lat_m"][k], abs=1e-12)
     assert len(msgs["/incidents/log"]) == len(scene.incidents) > 0
     assert len(msgs["/events/log"]) == len(scene.meta["events"]) > 0
     st = sim_read["statistics"]
@@ -303,66 +305,41 @@ def test_layout_has_3d_plot_and_log_panels_on_existing_topics(sim_export, sim_re
 
 
 # ------------------------------------------------------------------------------------------ incidents
-def test_incidents_from_events_group_overlapping_windows_of_one_cause():
+def test_an_older_file_of_events_is_grouped_by_the_detectors_own_rule(tmp_path):
+    """A singularities.json with per-solution events only: read through the run directory's one reader of
+    incidents, grouped as the detector groups them (same cause within its gap), placed at the reference."""
+    from navscope.singularity.incidents import build_incidents
+    from navscope.trajectory import Trajectory
+
+    def ev(i, sol, cause, ts, te, sev):
+        return {"id": f"S00{i}", "solution": sol, "cause": cause, "t_start": ts, "t_end": te, "severity": sev,
+                "detectors": ["meta-data"], "indicators": [], "details": {"k": i}}  # fmt: skip
+
     evs = [
-        {
-            "id": "S001",
-            "solution": "vo-a",
-            "cause": "wall-contact",
-            "t_start": 10.0,
-            "t_end": 12.0,
-            "severity": 2.0,
-            "detectors": ["meta-data"],
-            "indicators": ["valid_drop"],
-            "details": {"k": 1},
-        },
-        {
-            "id": "S002",
-            "solution": "encoder",
-            "cause": "wall-contact",
-            "t_start": 11.5,
-            "t_end": 14.0,
-            "severity": 3.5,
-            "detectors": ["ground-truth"],
-            "indicators": [],
-            "details": {"k": 2},
-        },
-        {
-            "id": "S003",
-            "solution": "vo-a",
-            "cause": "outliers",
-            "t_start": 11.0,
-            "t_end": 11.2,
-            "severity": 1.0,
-            "detectors": ["meta-data"],
-            "indicators": ["residual"],
-            "details": {},
-        },
-        {
-            "id": "S004",
-            "solution": "vo-b",
-            "cause": "wall-contact",
-            "t_start": 14.5,
-            "t_end": 15.0,
-            "severity": 1.0,
-            "detectors": ["meta-data"],
-            "indicators": [],
-            "details": {},
-        },
+        ev(1, "vo-a", "wall-contact", 10.0, 12.0, 2.0),
+        ev(2, "encoder", "wall-contact", 11.5, 14.0, 3.5),
+        ev(3, "vo-a", "outliers", 30.0, 30.2, 1.0),
+        ev(4, "vo-b", "wall-contact", 15.5, 16.0, 1.0),  # 1.5 s after the wall hit: within the detector's gap
     ]
-    got = incidents_from_events(evs)
+    (tmp_path / "singularities.json").write_text(json.dumps({"events": evs, "score": None}))
+    enc = Trajectory(np.array([0.0, 40.0]), np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0]]), name="encoder")
+    got = read_incidents(tmp_path, {"encoder": enc})
     assert [(g["cause"], g["t_start"], g["t_end"], g["solutions"]) for g in got] == [
-        ("wall-contact", 10.0, 14.0, ["encoder", "vo-a"]),
-        ("outliers", 11.0, 11.2, ["vo-a"]),
-        ("wall-contact", 14.5, 15.0, ["vo-b"]),
+        ("wall-contact", 10.0, 16.0, ["encoder", "vo-a", "vo-b"]),
+        ("outliers", 30.0, 30.2, ["vo-a"]),
     ]
-    assert got[0]["severity"] == 3.5 and got[0]["detail"] == {"k": 2}
-    assert got[0]["detectors"] == ["ground-truth", "meta-data"] and got[0]["evidence"]["events"] == ["S001", "S002"]
-    assert [g["id"] for g in got] == ["I001", "I002", "I003"]
+    assert got[0]["severity"] == 3.5 and (got[0]["x"], got[0]["y"]) == (10.0, 0.0)
+    # the same grouping as the detector's own (its default gap, never a copy)
+    own = build_incidents([dict(e) for e in evs], 0.0)
+    assert [(i["t_start"], i["t_end"], i["solutions"]) for i in own] == [
+        (g["t_start"], g["t_end"], g["solutions"]) for g in got
+    ]
+    (tmp_path / "singularities.json").write_text(json.dumps({"events": [{"solution": "x", "t_end": 1.0}]}))
+    with pytest.raises(InputError, match=r"singularities\.json: event 0: expected an object with numbers 't_start'"):
+        read_incidents(tmp_path, {})
 
 
 def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_path):
-    from navscope.errors import InputError
     from navscope.trajectory import Trajectory
 
     enc = Trajectory(np.array([0.0, 10.0]), np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), name="encoder")
@@ -433,8 +410,9 @@ def test_real_log_run_without_ground_truth(intel_run, tmp_path):
     lay = json.loads(res.layout.read_text())
     assert layout_topics(lay) <= topics
     assert lay["configById"]["3D!navscope"]["followTf"] == frame_of("encoder")
-    incs = json.loads((intel_run / "singularities.json").read_text())["events"]
-    assert len(back["messages"].get("/incidents/log", [])) == len(incidents_from_events(incs))
+    doc = json.loads((intel_run / "singularities.json").read_text())
+    t0 = json.loads((intel_run / "run.json").read_text())["t0"]
+    assert len(back["messages"].get("/incidents/log", [])) == len(incidents_of_document(doc, t0))
 
 
 # ------------------------------------------------------------------------------------------ live server

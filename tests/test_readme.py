@@ -68,7 +68,7 @@ def test_plugin_example_runs_and_calibration_helps(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     env: dict = {}
     exec(compile(plugin + "\n" + register, str(README), "exec"), env)
-    ate = {n: env["ev"]["solutions"][n]["ate"]["rmse"] for n in ("encoder", "encoder-calibrated")}
+    ate = {n: env["ev"]["solutions"][n]["ate_m"]["rmse"] for n in ("encoder", "encoder-calibrated")}
     assert ate["encoder-calibrated"] < 0.5 * ate["encoder"]
 
 

@@ -271,15 +271,15 @@ def make_run(
             ex, ey = trajs[name].poses[:, 0] - gt[:, 0], trajs[name].poses[:, 1] - gt[:, 1]
             err = {
                 "t": t,
-                "err_long": c * ex + s * ey,
-                "err_lat": -s * ex + c * ey,
-                "err_x": ex,
-                "err_y": ey,
-                "err_pos": np.hypot(ex, ey),
-                "err_heading": wrap_angle(rel_pose[:, 2]),
+                "err_long_m": c * ex + s * ey,
+                "err_lat_m": -s * ex + c * ey,
+                "err_x_m": ex,
+                "err_y_m": ey,
+                "err_pos_m": np.hypot(ex, ey),
+                "err_heading_deg": np.degrees(wrap_angle(rel_pose[:, 2])),
             }
             pq.write_table(pa.table(err), run / "errors" / f"{name}.parquet")
-            e = err["err_pos"]
+            e = err["err_pos_m"]
             stats = {
                 "rmse": float(np.sqrt(np.mean(e**2))),
                 "mean": float(e.mean()),
@@ -289,14 +289,14 @@ def make_run(
                 "max": float(e.max()),
             }
             rpe = {
-                "delta": 1.0,
+                "delta_frames": 1,
                 "unit": "frames",
                 "n": n_scans - 1,
-                "trans": {"rmse": stats["rmse"] / 10, "mean": stats["mean"] / 10},
+                "trans_m": {"rmse": stats["rmse"] / 10, "mean": stats["mean"] / 10},
                 "rot_deg": {"rmse": 0.01 * (1 + len(name)), "mean": 0.005 * (1 + len(name))},
             }
             ev["solutions"][name] = {
-                "ate": stats,
+                "ate_m": stats,
                 "rpe": {"frames": rpe},
                 "kitti": {"t_err_pct": 1.5 + j, "r_err_deg_per_m": 0.02, "n_segments": 10},
                 "relations": {},
@@ -335,7 +335,7 @@ def make_run(
                     "t_end": float(t[k_c + 20]),
                     "t_peak": float(t[k_c + 8]),
                     "pose": [float(v) for v in gt[k_c]],
-                    "severity": 1.2,
+                    "severity": 2.4,  # medium on the detectors' scale (2 to 4)
                     "level": "medium",
                     "indicators": ["condition"],
                     "cause": "degenerate-geometry",
@@ -423,16 +423,16 @@ def test_report_is_self_contained_and_complete(small_run):
     # metrics table from evaluation.json
     m = data["metrics"]["headline"]
     keys = [c["key"] for c in m["columns"]]
-    assert keys == ["ate.rmse", "kitti.t_err_pct", "kitti.r_err_deg_per_m", "completeness"]
+    assert keys == ["ate_m.rmse", "kitti.t_err_pct", "kitti.r_err_deg_per_m", "completeness"]
     assert all(
         ("(m)" in c["label"]) or ("(°" in c["label"]) or ("(%)" in c["label"]) or c["key"] == "completeness"
         for c in m["columns"]
     )
     assert [r["solution"] for r in m["rows"]] == ["encoder", *VO]
     ev = json.loads((small_run / "evaluation.json").read_text())
-    assert m["rows"][0]["values"][0] == pytest.approx(ev["solutions"]["encoder"]["ate"]["rmse"])
+    assert m["rows"][0]["values"][0] == pytest.approx(ev["solutions"]["encoder"]["ate_m"]["rmse"])
     full = [c["key"] for c in data["metrics"]["all"]["columns"]]
-    assert "ate.std" in full and "rpe.frames.rot_deg.rmse" in full and "rpe.frames.n" not in full
+    assert "ate_m.std" in full and "rpe.frames.rot_deg.rmse" in full and "rpe.frames.n" not in full
     # the reference and the first screen: one line per solution
     assert data["reference"]["kind"] == "ground truth"
     assert [r["solution"] for r in data["summary"]] == ["encoder", *VO]
@@ -440,12 +440,12 @@ def test_report_is_self_contained_and_complete(small_run):
     assert worst["vo-nn-at"]["id"] == worst["encoder"]["id"]  # the wall hit: one incident for every solution
     assert worst["vo-plicp-at"]["why"].startswith("the laser saw too little structure")  # its corridor is worse
     assert worst["vo-nn-at"]["t_start"] == pytest.approx(0.1 * (int(0.75 * 300) - 1), abs=1e-6)
-    # heading errors in degrees
-    he = np.frombuffer(base64.b64decode(data["errors"]["encoder"]["y"]["err_heading"]["b64"]), dtype="<f4")
+    # heading errors in degrees, as the error table has them
+    he = np.frombuffer(base64.b64decode(data["errors"]["encoder"]["y"]["err_heading_deg"]["b64"]), dtype="<f4")
     import pyarrow.parquet as pq
 
-    raw = pq.read_table(small_run / "errors" / "encoder.parquet").column("err_heading").to_numpy()
-    assert np.nanmax(np.abs(he)) == pytest.approx(np.degrees(np.nanmax(np.abs(raw))), rel=1e-4)
+    raw = pq.read_table(small_run / "errors" / "encoder.parquet").column("err_heading_deg").to_numpy()
+    assert np.nanmax(np.abs(he)) == pytest.approx(np.nanmax(np.abs(raw)), rel=1e-4)
     assert data["events"][0]["sentence"] == "Magnitude 35; with wall."
     # figure embedded as a data URI
     assert data["figures"][0]["name"] == "trajectories"

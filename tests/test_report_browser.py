@@ -148,10 +148,10 @@ def test_every_figure_is_present(page, report):
     ]
     for name in (
         "summary-map",
-        "errors-err_pos",
-        "errors-err_heading",
-        "errors-err_lat",
-        "errors-err_long",
+        "errors-err_pos_m",
+        "errors-err_heading_deg",
+        "errors-err_lat_m",
+        "errors-err_long_m",
         "timeline-map",
         "timeline-series",
     ):
@@ -247,11 +247,11 @@ def test_choosing_an_incident_jumps_there_and_opens_its_drilldown(page):
 
 def test_focus_and_filters(page):
     pg = page.page
-    before = pg.evaluate("() => document.getElementById('errors-err_pos').toDataURL()")
+    before = pg.evaluate("() => document.getElementById('errors-err_pos_m').toDataURL()")
     pg.select_option("#errors-focus", "encoder")
     assert page.attr("body", "data-focus") == "encoder"
     assert pg.input_value("#timeline-focus") == "encoder"  # both choosers agree
-    assert pg.evaluate("() => document.getElementById('errors-err_pos').toDataURL()") != before
+    assert pg.evaluate("() => document.getElementById('errors-err_pos_m').toDataURL()") != before
     pg.select_option("#timeline-focus", "")
     assert page.attr("body", "data-focus") == ""
     # the incident list: by cause, by severity
@@ -431,16 +431,16 @@ def test_a_run_without_ground_truth(browser, tmp_path):
         "n_relations": 2984,
         "matched": 1639,
         "matched_fraction": 1639 / 2984,
-        "tolerance": 0.001,
+        "tolerance_s": 0.001,
         "match": "stamp",
         "local": {
             "n": 1500,
-            "trans": {"mean": 0.02, "std": 0.01, "max": 0.1},
+            "trans_m": {"mean": 0.02, "std": 0.01, "max": 0.1},
             "rot_deg": {"mean": 0.5, "std": 0.2, "max": 2.0},
         },
         "all": {
             "n": 1639,
-            "trans": {"mean": 1.2, "std": 0.5, "max": 3.0},
+            "trans_m": {"mean": 1.2, "std": 0.5, "max": 3.0},
             "rot_deg": {"mean": 3.0, "std": 1.0, "max": 9.0},
         },
     }
@@ -450,10 +450,10 @@ def test_a_run_without_ground_truth(browser, tmp_path):
                 "reference": "relations",
                 "align": "se2",
                 "relations_file": "/data/intel.relations",
-                "relations_tolerance": 0.001,
+                "relations_tolerance_s": 0.001,
                 "relations_match": "stamp",
                 "n_relations": 2984,
-                "solutions": {s: {"ate": None, "relations": rel, "completeness": 1.0, "errors": None} for s in sols},
+                "solutions": {s: {"ate_m": None, "relations": rel, "completeness": 1.0, "errors": None} for s in sols},
             }
         )
     )
@@ -467,7 +467,7 @@ def test_a_run_without_ground_truth(browser, tmp_path):
         assert "--relations-match interpolate" in ref  # 55 % matched: the hint
         assert "2 cm / 0.5°" in pg.inner_text("#summary-table tr[data-solution='encoder']")
         keys = pg.eval_on_selector_all("#metrics-table th[data-metric]", "els => els.map(e => e.dataset.metric)")
-        assert "relations.local.trans.mean" in keys and not any("matched" in k or "tolerance" in k for k in keys)
+        assert "relations.local.trans_m.mean" in keys and not any("matched" in k or "tolerance" in k for k in keys)
         assert "Ground-truth" not in pg.inner_text("#section-maps")
         assert pg.eval_on_selector_all("#maps-grid canvas[data-map]", "els => els.map(e => e.dataset.map)") == sols
         assert "No error series" in pg.inner_text("#section-errors")

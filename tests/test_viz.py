@@ -10,7 +10,8 @@ import pytest
 
 from navscope.nav import run_solutions
 from navscope.nav.synthetic import ROOM_WALLS, room_dataset
-from navscope.viz.figures import load_run, make_figures, scan_points_world, world_geometry
+from navscope.rundir import load_run
+from navscope.viz.figures import make_figures, scan_points_world, world_geometry
 
 
 def _dist_to_walls(pts, walls):
@@ -33,15 +34,15 @@ def room():
 def test_scans_at_true_poses_lie_on_the_walls(room, tmp_path):
     run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder")
     r = load_run(run)
-    gt = r["trajectories"]["ground-truth"]
+    gt = r.trajectories["ground-truth"]
     from navscope.nav.solutions import poses_at
 
-    pts = scan_points_world(r["scans"], poses_at(gt.t, gt.poses, r["scans"]["t"]), r["meta"]["laser_mount"])
+    pts = scan_points_world(r.scans, poses_at(gt.t, gt.poses, r.scans["t"]), r.laser_mount)
     d = _dist_to_walls(pts, ROOM_WALLS)
     assert pts.shape[0] > 0.9 * room.scans.ranges.size
     assert np.percentile(d, 99) < 0.02  # noise 3 mm + 1 cm quantisation
     # without the mount the map would be smeared by its lever arm
-    bad = scan_points_world(r["scans"], poses_at(gt.t, gt.poses, r["scans"]["t"]), [0, 0, 0])
+    bad = scan_points_world(r.scans, poses_at(gt.t, gt.poses, r.scans["t"]), [0, 0, 0])
     assert np.median(_dist_to_walls(bad, ROOM_WALLS)) > 0.03
 
 

@@ -209,4 +209,4 @@ def test_vo_run_on_the_quirky_world(quirky, tmp_path):
     assert vo["hypotheses"]["pairs_matched_more_than_once"] >= 1
     ev = evaluate_run(run)["solutions"]
     # the robust VO stays far ahead of the stalling odometry
-    assert ev["vo-plicp-at"]["ate"]["rmse"] < 0.5 * ev["encoder"]["ate"]["rmse"]
+    assert ev["vo-plicp-at"]["ate_m"]["rmse"] < 0.5 * ev["encoder"]["ate_m"]["rmse"]

@@ -10,6 +10,6 @@ sweep:                        # the cartesian product of the lists
   vo.dmax: [0.3, 1.0]         # a navscope.config.IcpParams field -> the VO configuration (static Dmax:
                               # it acts on the -dist variants; the -at ones choose theirs)
   laser.noise: [0.005, 0.02]  # laser.* / drive.* / floor.* -> the simulator's overrides
-metrics: [ate.rmse, ate.max, rpe.seconds.trans.rmse, kitti.t_err_pct, completeness]
-thresholds: {ate.rmse: 0.5}   # the report counts a solution past it as broken
+metrics: [ate_m.rmse, ate_m.max, rpe.seconds.trans_m.rmse, kitti.t_err_pct, completeness]
+thresholds: {ate_m.rmse: 0.5}   # the report counts a solution past it as broken
 timeout: 600                  # seconds; a trial past it is recorded as failed

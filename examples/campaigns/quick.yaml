@@ -9,5 +9,5 @@ duration: 6
 solutions: [encoder, vo-interp-dist]
 sweep:
   vo.dmax: [0.3, 1.0]
-metrics: [ate.rmse, final_error.pos_m, completeness]
-thresholds: {ate.rmse: 0.5}
+metrics: [ate_m.rmse, final_error.pos_m, completeness]
+thresholds: {ate_m.rmse: 0.5}

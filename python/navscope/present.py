@@ -44,7 +44,7 @@ def print_summary(result: dict, console=None) -> None:
         if not console.is_terminal:
             console = Console(width=150, markup=False)  # a log file or a pipe: do not squeeze the columns to 80
     sols = result.get("solutions", {})
-    gt_rows = {n: s for n, s in sols.items() if _get(s, "ate")}
+    gt_rows = {n: s for n, s in sols.items() if _get(s, "ate_m")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
     if gt_rows:
         table = Table(title=f"against ground truth (ATE after {result.get('align')} alignment)")
@@ -65,13 +65,13 @@ def print_summary(result: dict, console=None) -> None:
             al = _get(s, "alignment") or {}
             mark = " *" if al.get("exceeds_limit") else ""
             if mark:
-                flagged.append(f"{name} ({al.get('rotation_deg'):.0f} deg)")
+                flagged.append(f"{name} ({abs(al.get('rotation_deg') or 0.0):.0f} deg)")
             table.add_row(
                 name,
-                _fmt(_get(s, "ate", "rmse")) + mark,
+                _fmt(_get(s, "ate_m", "rmse")) + mark,
                 _fmt(_get(s, "ate_heading_deg", "rmse"), digits=2) + mark,
-                _fmt(_get(s, "ate", "max")),
-                _fmt(_get(s, "rpe", "seconds", "trans", "rmse")),
+                _fmt(_get(s, "ate_m", "max")),
+                _fmt(_get(s, "rpe", "seconds", "trans_m", "rmse")),
                 _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
                 _fmt(_get(s, "kitti", "t_err_pct"), digits=2),
                 _fmt(_get(s, "kitti", "r_err_deg_per_m")),
@@ -86,7 +86,7 @@ def print_summary(result: dict, console=None) -> None:
                 highlight=False,
             )
     if rel_rows:
-        span = next(iter(rel_rows.values()))["relations"].get("local_span", 10.0)
+        span = next(iter(rel_rows.values()))["relations"].get("local_span_s", 10.0)
         nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")
         table = Table(title=f"relations: mean error ({nrel} relations; local: span <= {span:g} s)")
         table.add_column("solution", style="bold", no_wrap=True)
@@ -96,10 +96,10 @@ def print_summary(result: dict, console=None) -> None:
             r = s["relations"]
             table.add_row(
                 name,
-                _fmt(_get(r, "local", "trans", "mean"), digits=4),
+                _fmt(_get(r, "local", "trans_m", "mean"), digits=4),
                 _fmt(_get(r, "local", "rot_deg", "mean"), digits=2),
                 str(_get(r, "local", "n")),
-                _fmt(_get(r, "all", "trans", "mean")),
+                _fmt(_get(r, "all", "trans_m", "mean")),
                 _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
                 f"{r.get('matched')}/{r.get('n_relations')}",
                 _fmt(r.get("matched_fraction"), 100.0, 1),
@@ -112,7 +112,7 @@ def print_summary(result: dict, console=None) -> None:
         ]
         if few:
             r0 = next(iter(rel_rows.values()))["relations"]
-            tol, match = r0.get("tolerance"), r0.get("match")
+            tol, match = r0.get("tolerance_s"), r0.get("match")
             try_ = (
                 "a larger --relations-tol, e.g. 0.05"
                 if match == "interpolate"

@@ -201,3 +201,137 @@ def load_run(run_dir: str | Path) -> RunData:
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{run_dir / 'run.json'}: events[{i}] is malformed ({exc})") from None
     return RunData(run_dir, run, trajs, diags, scans, events, imu, file_order)
+
+
+# --------------------------------------------------------------------------------------------- later stages
+# The files the later stages write (evaluation.json, errors/*.parquet, singularities.json), read once for every
+# stage that shows them (figures, report, Foxglove export). Each is optional: None or empty when absent.
+__all__ += ["read_json_file", "read_evaluation", "read_errors", "read_singularities", "incidents_of_document"]
+
+
+def read_json_file(path: Path, what: str) -> Any:
+    """A JSON file of the run directory (None when it is absent); an InputError names the file, the line and
+    what is wrong (invalid JSON, not UTF-8, not an object)."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg}); write the {what} again") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON (not UTF-8 text: {exc.reason})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: expected a JSON object (the {what})")
+    return doc
+
+
+def read_evaluation(run_dir: str | Path) -> dict | None:
+    """``RUN/evaluation.json`` (docs/architecture.md 3.4.7), or None when the run has not been evaluated."""
+    return read_json_file(Path(run_dir) / "evaluation.json", "evaluation (`navscope evaluate`)")
+
+
+def read_errors(run_dir: str | Path, evaluation: dict | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """The error series ``RUN/errors/<solution>.parquet`` (docs/architecture.md 3.4.8), per solution: every
+    file evaluation.json lists (an InputError when one is missing), then any other file of the folder.
+
+    Each table must have the columns ``navscope.evaluate.ERROR_COLUMNS`` as numbers (``t`` in data stamps,
+    lengths ``_m``, the heading ``_deg``); a table written before the units were in the column names
+    (``err_pos``, ``err_heading`` in radians) is refused with the command that writes it again."""
+    from navscope.evaluate import ERROR_COLUMNS
+
+    run_dir = Path(run_dir)
+    files: list[tuple[str, Path, bool]] = []
+    sols = evaluation.get("solutions") if isinstance(evaluation, dict) else None
+    for name, m in (sols or {}).items():
+        if isinstance(m, dict) and isinstance(m.get("errors"), str):
+            files.append((str(name), run_dir / m["errors"], True))
+    edir = run_dir / "errors"
+    if edir.is_dir():
+        known = {p for _, p, _ in files}
+        files += [(p.stem, p, False) for p in sorted(edir.glob("*.parquet")) if p not in known]
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for name, p, listed in files:
+        if not p.is_file():
+            if listed:
+                raise InputError(
+                    f"{p}: missing, but evaluation.json lists it; evaluate the run again "
+                    f"(`navscope evaluate {run_dir}`)"
+                )
+            continue
+        import pyarrow.parquet as pq
+
+        try:
+            cols = pq.read_schema(p).names
+        except Exception:  # read_table gives the file's own error below
+            cols = []
+        if "err_pos" in cols and "err_pos_m" not in cols:
+            raise InputError(
+                f"{p}: an error table of an older navscope (columns {', '.join(cols)}; now "
+                f"{', '.join(ERROR_COLUMNS)}, heading in degrees); evaluate the run again "
+                f"(`navscope evaluate {run_dir}`)"
+            )
+        out[name] = read_table(p, required=ERROR_COLUMNS, numeric="all")
+    return out
+
+
+def read_singularities(run_dir: str | Path) -> dict | None:
+    """``RUN/singularities.json`` (docs/architecture.md 3.4.9), or None when the run has none."""
+    return read_json_file(Path(run_dir) / "singularities.json", "singularities (`navscope singularities`)")
+
+
+def incidents_of_document(
+    doc: dict | None,
+    t0: float,
+    reference: Trajectory | None = None,
+    log_events: list[Any] | None = None,
+    source: str | Path = "singularities.json",
+) -> list[dict[str, Any]]:
+    """The incidents of a ``singularities.json`` document: its ``"incidents"`` list as written; for a file
+    that holds only the per-solution ``"events"`` (written before incidents existed), those events grouped by
+    the detector's own rule and gap (:func:`navscope.singularity.incidents.build_incidents`), placed at
+    ``reference`` (the run's pose reference, :func:`navscope.singularity.incidents.reference_trajectory`),
+    with ``*_rel`` times relative to ``t0``.
+
+    The one reader of incidents: the report and the Foxglove export both take them from here. Records are
+    returned as the file has them (``t_start``/``t_end`` data stamps, ``x``/``y`` metres or None, ...); a
+    malformed list or event is an InputError naming ``source`` and the record."""
+    if doc is None:
+        return []
+    if "incidents" in doc:
+        if not isinstance(doc["incidents"], list):
+            raise InputError(f"{source}: 'incidents' must be a list (got {type(doc['incidents']).__name__})")
+        return [dict(r) for r in doc["incidents"]]
+    events = doc.get("events") or []
+    if not isinstance(events, list):
+        raise InputError(f"{source}: 'events' must be a list (got {type(events).__name__})")
+    from navscope.singularity.incidents import build_incidents
+
+    recs = []
+    for i, e in enumerate(events):
+        if not isinstance(e, dict):
+            raise InputError(f"{source}: event {i}: expected an object")
+        try:
+            ts = float(e["t_start"])
+            te = float(e["t_end"])
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"{source}: event {i}: expected an object with numbers 't_start' and 't_end'") from None
+        sev = e.get("severity")
+        recs.append(
+            {
+                **e,
+                "id": str(e.get("id") or f"S{i + 1:03d}"),
+                "t_start": ts,
+                "t_end": max(te, ts),
+                "solution": str(e.get("solution", "")),
+                "cause": str(e.get("cause") or "unexplained"),
+                "severity": float(sev) if isinstance(sev, (int, float)) and not isinstance(sev, bool) else 0.0,
+                "detectors": [str(d) for d in (e.get("detectors") or [])],
+            }
+        )
+    out = build_incidents(recs, float(t0), reference=reference, log_events=log_events)
+    for inc in out:  # a place unknown is None, as in the file (NaN is written as null)
+        for k in ("x", "y"):
+            if not (isinstance(inc.get(k), float) and np.isfinite(inc[k])):
+                inc[k] = None
+    return out

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from navscope.errors import ConfigError, InputError
+from navscope.evaluate import ERROR_COLUMNS
 from navscope.io import load
 from navscope.nav import run_solutions
 from navscope.sim import parse_world, world_text
@@ -143,7 +144,7 @@ def test_report_builds_on_a_whole_run(vo_run, tmp_path, cli):
         ),
         (
             lambda r: pq.write_table(
-                pa.table({"t": ["a"], "err_pos": ["b"], "err_heading": [1.0], "err_lat": [1.0], "err_long": [1.0]}),
+                pa.table({"t": ["a"], **{c: [1.0] for c in ERROR_COLUMNS[1:]}}),
                 r / "errors" / "encoder.parquet",
             ),
             r"errors/encoder\.parquet: column 't' holds string",

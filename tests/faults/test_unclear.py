@@ -176,8 +176,9 @@ solutions: [encoder]
         ("sweep: {laser.rate: [.nan]}", r"laser\.rate must be finite"),
         ("sweep: {vo.dmax: [.nan]}", r"vo\.dmax.*not a finite number"),
         ("sweep: {vo.max_iterations: [true]}", r"vo\.max_iterations.*boolean"),
-        ("metrics: [ate.rmse, ate.rsme]", r"not a metric of evaluation\.json: 'ate\.rsme'.*ate\.rmse"),
-        ("metrics: [rpe.second.trans.rmse]", r"not a metric of evaluation\.json"),
+        ("metrics: [ate_m.rmse, ate_m.rsme]", r"not a metric of evaluation\.json: 'ate_m\.rsme'.*ate_m\.rmse"),
+        ("metrics: [rpe.second.trans_m.rmse]", r"not a metric of evaluation\.json"),
+        ("metrics: [ate.rmse]", r"c\.yaml: metrics \(line \d+\): 'ate\.rmse' is the old name of 'ate_m\.rmse'"),
     ],
 )
 def test_campaign_values_refused_before_any_trial(extra, expect, tmp_path, cli):
@@ -200,7 +201,12 @@ def test_campaign_metric_paths_that_exist_are_taken():
             "worlds": ["box-room"],
             "seeds": [1],
             "solutions": ["encoder"],
-            "metrics": ["ate.rmse", "kitti.per_length.100.t_err_pct", "relations.local.trans.mean", "completeness"],
+            "metrics": [
+                "ate_m.rmse",
+                "kitti.per_length.100.t_err_pct",
+                "relations.local.trans_m.mean",
+                "completeness",
+            ],
         }
     )
     assert len(spec.metrics) == 4

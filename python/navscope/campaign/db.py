@@ -2,14 +2,14 @@
 
 Tables
 - ``results``: one row per trial and solution, primary key ``(trial_id, solution)``. Columns: trial_id,
-  solution, world, seed, duration, params (JSON of the swept values), one column per swept key named as in the
+  solution, world, seed, duration_s (the simulated seconds), params (JSON of the swept values), one column per swept key named as in the
   campaign file (e.g. ``"vo.dmax"``, quote it in SQL), status (``ok`` / ``failed``), error, traceback, one
-  column per kept metric (``ate.rmse`` -> ``ate_rmse``), singularity counts (``sing_total`` and one
-  ``sing_<cause>`` per cause, dashes as underscores, plus ``sing_other``), timings in seconds (``time_simulate``,
-  ``time_run``, ``time_solution``, ``time_evaluate``, ``time_singularities``, ``time_work`` = the trial function,
-  ``time_trial`` = the whole task on the worker), worker, run_dir (relative to DIR, or NULL when the worker kept no files), finished_at (UTC),
+  column per kept metric (``ate_m.rmse`` -> ``ate_m_rmse``), singularity counts (``sing_total`` and one
+  ``sing_<cause>`` per cause, dashes as underscores, plus ``sing_other``), timings in seconds (``time_simulate_s``,
+  ``time_run_s``, ``time_solution_s``, ``time_evaluate_s``, ``time_singularities_s``, ``time_work_s`` = the trial
+  function, ``time_trial_s`` = the whole task on the worker), worker, run_dir (relative to DIR, or NULL when the worker kept no files), finished_at (UTC),
   navscope_version.
-- ``trials``: every trial of the campaign by value (trial_id, world, seed, duration, params, world_text).
+- ``trials``: every trial of the campaign by value (trial_id, world, seed, duration_s, params, world_text).
 - ``campaign``: key/value (the spec as JSON, ...).
 
 Each trial's rows are written in one transaction as soon as the trial finishes, so a killed campaign loses at
@@ -31,7 +31,7 @@ from navscope.campaign.spec import Trial, metric_column
 from navscope.campaign.trial import CAUSES, TIMING_STAGES
 from navscope.errors import ConfigError
 
-__all__ = ["ResultsDB", "DB_NAME", "cause_column", "TIMING_COLUMNS", "SING_COLUMNS"]
+__all__ = ["ResultsDB", "DB_NAME", "cause_column", "timing_column", "TIMING_COLUMNS", "SING_COLUMNS"]
 
 DB_NAME = "results.duckdb"
 
@@ -40,15 +40,20 @@ def cause_column(cause: str) -> str:
     return "sing_" + cause.replace("-", "_")
 
 
+def timing_column(stage: str) -> str:
+    """The results column of a stage's wall time: ``run`` -> ``time_run_s``."""
+    return f"time_{stage}_s"
+
+
 SING_COLUMNS = ["sing_total"] + [cause_column(c) for c in CAUSES] + ["sing_other"]
-TIMING_COLUMNS = [f"time_{s}" for s in TIMING_STAGES] + ["time_work", "time_trial"]
+TIMING_COLUMNS = [timing_column(s) for s in (*TIMING_STAGES, "work", "trial")]
 
 _BASE = [
     ("trial_id", "VARCHAR NOT NULL"),
     ("solution", "VARCHAR NOT NULL"),
     ("world", "VARCHAR"),
     ("seed", "BIGINT"),
-    ("duration", "DOUBLE"),
+    ("duration_s", "DOUBLE"),
     ("params", "VARCHAR"),
     ("status", "VARCHAR NOT NULL"),
     ("error", "VARCHAR"),
@@ -99,7 +104,7 @@ class ResultsDB:
         self.con.execute(f"CREATE TABLE IF NOT EXISTS results ({cols}, PRIMARY KEY (trial_id, solution))")
         self.con.execute(
             "CREATE TABLE IF NOT EXISTS trials (trial_id VARCHAR PRIMARY KEY, world VARCHAR, seed BIGINT, "
-            "duration DOUBLE, params VARCHAR, world_text VARCHAR)"
+            "duration_s DOUBLE, params VARCHAR, world_text VARCHAR)"
         )
         self.con.execute("CREATE TABLE IF NOT EXISTS campaign (key VARCHAR PRIMARY KEY, value VARCHAR)")
 
@@ -146,7 +151,7 @@ class ResultsDB:
             if col in self.columns and not self.scalar(f"SELECT count({_q(col)}) FROM results WHERE status = 'ok'"):
                 out.append(
                     f"metric {m!r}: no value in any of {n_ok} successful rows "
-                    "(is it a path of evaluation.json, e.g. ate.rmse, rpe.seconds.trans.rmse?)"
+                    "(is it a path of evaluation.json, e.g. ate_m.rmse, rpe.seconds.trans_m.rmse?)"
                 )
         return out
 
@@ -205,7 +210,7 @@ class ResultsDB:
                 "solution": r["solution"],
                 "world": trial.world,
                 "seed": trial.seed,
-                "duration": trial.duration,
+                "duration_s": trial.duration,
                 "params": params_json,
                 "status": r.get("status") or "ok",
                 "error": r.get("error"),
@@ -214,8 +219,8 @@ class ResultsDB:
                 "run_dir": r.get("run_dir"),
                 "finished_at": now,
                 "navscope_version": version,
-                "time_trial": result.get("time_trial"),
-                "time_work": result.get("time_work"),
+                timing_column("trial"): result.get("time_trial"),
+                timing_column("work"): result.get("time_work"),
             }
             if row["status"] == "ok":
                 row["sing_total"] = int(sum(sing.values()))
@@ -223,7 +228,7 @@ class ResultsDB:
                     row[cause_column(c)] = int(sing.get(c, 0))
                 row["sing_other"] = int(sing.get("other", 0))
             for s in TIMING_STAGES:
-                row[f"time_{s}"] = timings.get(s)
+                row[timing_column(s)] = timings.get(s)
             for m in trial.metrics:
                 row[metric_column(m)] = r.get(m)
             for k, v in trial.params.items():

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from navscope.atomic import savefig, write_text
-from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB
+from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB, timing_column
 from navscope.campaign.spec import metric_column
 from navscope.errors import InputError
 from navscope.viz.palette import colour_of
@@ -176,7 +176,7 @@ def build_campaign_report(out: str | Path, run_reports: int = 0) -> Path:
 
     # ---------------------------------------------------------------- summary
     name = spec.get("name") or out.name
-    cpu = sum(_num(r.get("time_trial")) or 0.0 for r in {r["trial_id"]: r for r in rows}.values())
+    cpu = sum(_num(r.get(timing_column("trial"))) or 0.0 for r in {r["trial_id"]: r for r in rows}.values())
     if thresholds:
         parts.append(
             "<p>Broken = failed, or "

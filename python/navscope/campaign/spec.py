@@ -10,14 +10,15 @@ trial runs, parameter sweeps (the cartesian product of the listed values) and th
     sweep:
       vo.dmax: [0.3, 1.0]          # a field of navscope.config.IcpParams -> the VO configuration
       laser.noise: [0.005, 0.02]   # a simulator override (navscope.sim.OVERRIDE_KEYS) -> the simulator
-    metrics: [ate.rmse, rpe.seconds.trans.rmse, completeness]   # paths into evaluation.json
+    metrics: [ate_m.rmse, rpe.seconds.trans_m.rmse, completeness]   # paths into evaluation.json
 
 World files are read on the client (relative paths from the campaign file's folder). Further keys:
 ``name``, ``thresholds`` (metric -> the value above which a solution counts as broken in the report, e.g.
-``{ate.rmse: 0.5}``), ``timeout`` (seconds a trial may take before it is recorded as failed), ``keep_runs``
+``{ate_m.rmse: 0.5}``), ``timeout`` (seconds a trial may take before it is recorded as failed), ``keep_runs``
 (keep each trial's run directory in DIR/runs when the worker shares the filesystem; default true) and
 ``trial`` (the function each trial runs, ``module:function``; default the whole pipeline). Any other key is
-refused.
+refused. A metric path of evaluation.json from before its fields carried their units (``ate.rmse``, now
+``ate_m.rmse``) is refused with its new name (:func:`navscope.evaluate.renamed_metric`).
 
 A trial is one world x seed x sweep point. It is described by value (the world's YAML text, the seed, the
 duration and the parameters), so that a worker needs nothing but the installed package, and it is named by a
@@ -58,10 +59,10 @@ __all__ = [
 VO_PREFIX = "vo."
 
 DEFAULT_METRICS = (
-    "ate.rmse",
-    "ate.max",
+    "ate_m.rmse",
+    "ate_m.max",
     "ate_heading_deg.rmse",
-    "rpe.seconds.trans.rmse",
+    "rpe.seconds.trans_m.rmse",
     "rpe.seconds.rot_deg.rmse",
     "kitti.t_err_pct",
     "final_error.pos_m",
@@ -91,7 +92,7 @@ class CampaignSpec(BaseModel):
     thresholds: dict[str, float] = Field(
         default_factory=dict,
         description="Kept metric -> the value above which a solution counts as "
-        "broken in the report (e.g. ate.rmse: 0.5).",
+        "broken in the report (e.g. ate_m.rmse: 0.5).",
     )
     timeout: float | None = Field(None, gt=0, description="Seconds a trial may take before it is recorded as failed.")
     keep_runs: bool = Field(True, description="Keep each trial's run directory in DIR/runs (shared filesystem only).")
@@ -118,8 +119,9 @@ class CampaignSpec(BaseModel):
     @classmethod
     def _metrics(cls, v: list[str]) -> list[str]:
         for m in v:
+            _refuse_old_name(m)
             if not _METRIC_RE.match(m):
-                raise ValueError(f"not a metric path (e.g. ate.rmse, rpe.seconds.trans.rmse, completeness): {m!r}")
+                raise ValueError(f"not a metric path (e.g. ate_m.rmse, rpe.seconds.trans_m.rmse, completeness): {m!r}")
         if len({metric_column(m) for m in v}) != len(v):
             raise ValueError(f"metrics repeat: {v}")
         for m in v:
@@ -144,6 +146,7 @@ class CampaignSpec(BaseModel):
     @model_validator(mode="after")
     def _thresholds(self) -> CampaignSpec:
         for m in self.thresholds:
+            _refuse_old_name(m, "thresholds: ")
             if m not in self.metrics:
                 raise ValueError(f"thresholds: {m!r} is not a kept metric (metrics: {', '.join(self.metrics)})")
         return self
@@ -259,6 +262,16 @@ def metric_paths() -> tuple[str, ...]:
     return _METRIC_PATHS
 
 
+def _refuse_old_name(m: str, where: str = "") -> None:
+    """A metric path from before evaluation.json's fields carried their units is refused with its new name
+    (never accepted beside it: one name per quantity)."""
+    from navscope.evaluate import renamed_metric
+
+    new = renamed_metric(m)
+    if new is not None:
+        raise ValueError(f"{where}{m!r} is the old name of {new!r} (evaluation.json's fields carry their units)")
+
+
 def _check_metric_path(m: str) -> None:
     known = metric_paths()
     parts = m.split(".")
@@ -273,7 +286,7 @@ def _check_metric_path(m: str) -> None:
 
 
 def metric_column(metric: str) -> str:
-    """The results column of a dotted metric path: ``ate.rmse`` -> ``ate_rmse``."""
+    """The results column of a dotted metric path: ``ate_m.rmse`` -> ``ate_m_rmse``."""
     return metric.replace(".", "_")
 
 

@@ -6,7 +6,7 @@ simulator overrides) -> run the solutions (VO parameters from the sweep) -> eval
 A trial function is ``fn(trial: Trial, workdir: Path) -> list[dict]``; each dict is one solution's result::
 
     {"solution": "vo-nn-at", "status": "ok", "error": None,
-     "metrics": {"ate.rmse": 0.12, ...},          # dotted metric paths (those not given are NULL)
+     "metrics": {"ate_m.rmse": 0.12, ...},          # dotted metric paths (those not given are NULL)
      "singularities": {"wall-contact": 2, ...},   # event counts by cause
      "timings": {"simulate": 0.8, "run": 0.3, "solution": 0.1, "evaluate": 0.05, "singularities": 0.02}}
 """

@@ -12,14 +12,21 @@ evaluates every solution and writes ``RUN/evaluation.json`` and ``RUN/errors/<so
 
 The metric definitions are in :mod:`navscope.evaluate.metrics`.
 
-Units in evaluation.json: lengths in metres (fields ending ``_m``, and the ``ate`` and ``trans`` groups, which
-hold position errors only), angles in degrees (fields ending ``_deg``, the ``ate_heading_deg`` and ``rot_deg``
-groups), times in seconds. ``alignment.rotation_deg`` is the rotation the ATE alignment applied; above
+Every field with a physical unit names it: ``_m`` (metres), ``_deg`` (degrees), ``_s`` (seconds), ``_m2`` and
+``_deg2`` (their squares), ``_pct`` (percent), ``_deg_per_m``; counts and fractions (``n_*``, ``matched``,
+``completeness``, ``matched_fraction``) carry none. So ``ate_m`` holds the ATE statistics in metres,
+``ate_heading_deg`` in degrees, ``rpe.<key>.trans_m`` and ``relations.{local,all}.trans_m`` the translational
+errors, ``span_s`` the evaluated span (data stamps). ``alignment`` gives the ATE alignment as
+``translation_m`` [x, y] and ``rotation_deg`` (signed); when an se2 alignment rotates by more than
 ``ALIGN_ROTATION_LIMIT_DEG`` (30) ``alignment.exceeds_limit`` is true: the estimate's shape is lost and its ATE
 (and heading ATE, the heading error after the same alignment) measure the best fit of a wrong shape. With
 relations, ``relations.matched_fraction`` is the share of relations matched to the trajectory's stamps (the
-summary suggests another matching below 90 %). The error series (``errors/*.parquet``) keep the headings in
-radians, as every pose of the run directory; figures, tables and the report show them in degrees.
+summary suggests another matching below 90 %). The error series (``errors/<solution>.parquet``) have the
+columns ``ERROR_COLUMNS``: ``t`` (the data stamp, s, as in every table of the run directory), ``err_long_m``,
+``err_lat_m``, ``err_x_m``, ``err_y_m``, ``err_pos_m`` and ``err_heading_deg``.
+
+A metric path written before the units were in the names (``ate.rmse``) is refused by the campaign and test
+spec readers with its new name: :func:`renamed_metric` is the one table of those renames.
 """
 
 from __future__ import annotations
@@ -38,11 +45,11 @@ from navscope.jsonsafe import json_safe
 from navscope.rundir import read_npz, read_run_json
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 
-__all__ = ["evaluate_run", "read_relations_file", "metrics", "ERROR_COLUMNS", "ALIGN_MODES"]
+__all__ = ["evaluate_run", "read_relations_file", "metrics", "renamed_metric", "ERROR_COLUMNS", "ALIGN_MODES"]
 
 GT = "ground-truth"
 ALIGN_MODES = ("none", "first", "se2")
-ERROR_COLUMNS = ("t", "err_long", "err_lat", "err_x", "err_y", "err_pos", "err_heading")
+ERROR_COLUMNS = ("t", "err_long_m", "err_lat_m", "err_x_m", "err_y_m", "err_pos_m", "err_heading_deg")
 ATE_KEYS = ("rmse", "mean", "median", "std", "min", "max")
 #: RPE deltas computed for every solution: (name, delta, unit)
 RPE_DELTAS = (("frames", 1, "frames"), ("seconds", 1.0, "seconds"), ("metres", 1.0, "metres"))
@@ -53,6 +60,41 @@ KITTI_STEP_SECONDS = 1.0
 ALIGN_ROTATION_LIMIT_DEG = 30.0
 #: below this share of matched relations the summary says so and suggests another matching
 RELATIONS_COVERAGE_HINT = 0.9
+
+#: the renames of evaluation.json's fields when the units went into their names: (old path, new path), each
+#: matched on whole dotted parts at the start of a metric path ("*" = any one part)
+_RENAMES = (
+    ("ate", "ate_m"),
+    ("rpe.*.trans", "rpe.*.trans_m"),
+    ("rpe.*.delta", None),
+    ("relations.*.trans", "relations.*.trans_m"),
+    ("relations.*.trans_sq_mean", "relations.*.trans_sq_mean_m2"),
+    ("relations.*.rot_deg_sq_mean", "relations.*.rot_sq_mean_deg2"),
+    ("relations.tolerance", "relations.tolerance_s"),
+    ("relations.local_span", "relations.local_span_s"),
+    ("kitti.lengths", "kitti.lengths_m"),
+    ("kitti.path_length", "kitti.path_length_m"),
+    ("kitti.step_seconds", "kitti.step_s"),
+    ("kitti.per_length.*.length", "kitti.per_length.*.length_m"),
+    ("alignment.transform", "alignment.translation_m"),
+)
+
+
+def renamed_metric(path: str) -> str | None:
+    """The new name of a metric path written before evaluation.json's fields carried their units
+    (``ate.rmse`` -> ``ate_m.rmse``, ``rpe.seconds.trans.rmse`` -> ``rpe.seconds.trans_m.rmse``), or None when
+    ``path`` is not an old name. ``rpe.<key>.delta`` became ``delta_frames``, ``delta_s`` or ``delta_m``."""
+    parts = path.split(".")
+    for old, new in _RENAMES:
+        q = old.split(".")
+        if len(parts) < len(q) or not all(a == "*" or a == b for a, b in zip(q, parts)):
+            continue
+        if new is None:  # the spacing of RPE pairs: its key follows the unit
+            key = {"frames": "delta_frames", "seconds": "delta_s", "metres": "delta_m"}.get(parts[1], "delta_frames")
+            return ".".join([*parts[:2], key, *parts[3:]])
+        n = new.split(".")
+        return ".".join([b if a == "*" else a for a, b in zip(n, parts)] + parts[len(q) :])
+    return None
 
 
 def read_relations_file(path):
@@ -149,7 +191,7 @@ def _evaluate_against_gt(
         nan = metrics.stats([])
         res.update(
             {
-                "ate": nan,
+                "ate_m": nan,
                 "ate_heading_deg": nan,
                 "alignment": None,
                 "rpe": {},
@@ -159,22 +201,22 @@ def _evaluate_against_gt(
         )
         return res, {"t": np.zeros(0), **{c: np.zeros(0) for c in ERROR_COLUMNS[1:]}}
     a = metrics.ate(assoc, align)
-    res["ate"] = {k: a["trans"][k] for k in ATE_KEYS}
+    res["ate_m"] = {k: a["trans_m"][k] for k in ATE_KEYS}
     res["ate_heading_deg"] = a["rot_deg"]
-    rot_deg = abs(math.degrees(float(a["transform"][2])))
+    rot_deg = math.degrees(float(a["transform"][2]))
     res["alignment"] = {
         "mode": align,
-        "transform": a["transform"],
+        "translation_m": [float(a["transform"][0]), float(a["transform"][1])],
         "rotation_deg": rot_deg,
         "rotation_limit_deg": ALIGN_ROTATION_LIMIT_DEG,
-        "exceeds_limit": bool(align == "se2" and rot_deg > ALIGN_ROTATION_LIMIT_DEG),
+        "exceeds_limit": bool(align == "se2" and abs(rot_deg) > ALIGN_ROTATION_LIMIT_DEG),
     }
     first, _ = metrics.align(assoc, "first")
     err = metrics.error_series(first.est, first.ref)
-    res["final_error"] = {"pos_m": float(err["err_pos"][-1]), "heading_deg": float(np.degrees(err["err_heading"][-1]))}
+    res["final_error"] = {"pos_m": float(err["err_pos_m"][-1]), "heading_deg": float(err["err_heading_deg"][-1])}
     res["max_error"] = {
-        "pos_m": float(err["err_pos"].max()),
-        "heading_deg": float(np.degrees(np.abs(err["err_heading"]).max())),
+        "pos_m": float(err["err_pos_m"].max()),
+        "heading_deg": float(np.abs(err["err_heading_deg"]).max()),
     }
     rpe = {}
     for key, delta, unit in RPE_DELTAS:
@@ -252,11 +294,11 @@ def evaluate_run(
             if isinstance(relations, (str, Path))
             else getattr(relations, "path", None) or None
         ),
-        "span": [span[0], span[1]],
+        "span_s": [span[0], span[1]],
         "solutions": {},
     }
     if rels is not None:
-        result["relations_tolerance"] = float(relations_tol)
+        result["relations_tolerance_s"] = float(relations_tol)
         result["relations_match"] = relations_match
         result["n_relations"] = int(np.asarray(rels.t1).shape[0])
     errors_dir = run_dir / "errors"
@@ -273,7 +315,7 @@ def evaluate_run(
         else:
             entry.update(
                 {
-                    "ate": None,
+                    "ate_m": None,
                     "rpe": None,
                     "kitti": None,
                     "errors": None,

@@ -14,6 +14,8 @@ The definitions follow the reference tools (see docs/algorithms.md 7):
 - Relations (Kuemmerle et al. 2009): a relation ``(t1, t2, rel)`` is the pose at t2 in the frame at t1; its error is
   ``inverse(rel) * (inverse(P(t1)) * P(t2))``, reported as mean, std (population) and max of ``|t|`` (m) and
   ``|angle|`` (deg), over local relations (span <= 10 s) and over all.
+- Field names carry their unit (``_m``, ``_deg``, ``_s``, ``_m2``, ``_deg2``, ``_pct``, ``_deg_per_m``);
+  counts and fractions carry none.
 - KITTI lengths: 100..800 m for reference paths of at least 200 m; shorter runs use 10..50 % of the path
   (see :func:`kitti_lengths`).
 - Completeness: the share of the reference's instants (or of time) at which a valid estimate exists (see
@@ -223,9 +225,9 @@ def align(assoc: Association, mode: str = "se2") -> tuple[Association, np.ndarra
 def error_series(est: np.ndarray, ref: np.ndarray) -> dict[str, np.ndarray]:
     """Per-sample errors of ``est`` against ``ref`` (both (M, 3)).
 
-    ``err_long``, ``err_lat``: translation of ``inverse(ref) * est`` (along and across the reference robot's
-    heading); ``err_x``, ``err_y``: ``est - ref`` in the world; ``err_pos``: their norm; ``err_heading``:
-    ``wrap(theta_est - theta_ref)`` (rad).
+    ``err_long_m``, ``err_lat_m``: translation of ``inverse(ref) * est`` (along and across the reference robot's
+    heading); ``err_x_m``, ``err_y_m``: ``est - ref`` in the world; ``err_pos_m``: their norm; ``err_heading_deg``:
+    ``wrap(theta_est - theta_ref)`` in degrees (the columns of ``errors/<solution>.parquet``).
     """
     est = np.asarray(est, dtype=float).reshape(-1, 3)
     ref = np.asarray(ref, dtype=float).reshape(-1, 3)
@@ -233,12 +235,12 @@ def error_series(est: np.ndarray, ref: np.ndarray) -> dict[str, np.ndarray]:
     dx = est[:, 0] - ref[:, 0]
     dy = est[:, 1] - ref[:, 1]
     return {
-        "err_long": rel[:, 0],
-        "err_lat": rel[:, 1],
-        "err_x": dx,
-        "err_y": dy,
-        "err_pos": np.hypot(dx, dy),
-        "err_heading": wrap_angle(est[:, 2] - ref[:, 2]),
+        "err_long_m": rel[:, 0],
+        "err_lat_m": rel[:, 1],
+        "err_x_m": dx,
+        "err_y_m": dy,
+        "err_pos_m": np.hypot(dx, dy),
+        "err_heading_deg": np.degrees(wrap_angle(est[:, 2] - ref[:, 2])),
     }
 
 
@@ -258,13 +260,14 @@ def stats(values) -> dict[str, float]:
 
 
 def ate(assoc: Association, align_mode: str = "se2") -> dict:
-    """Absolute trajectory error after alignment: stats of the position error (m), of |heading error| (deg),
-    the alignment used and the number of associated samples."""
+    """Absolute trajectory error after alignment: stats of the position error (``trans_m``), of |heading error|
+    (``rot_deg``), the alignment used, its ``transform`` (x m, y m, phi rad: an SE(2) pose, for
+    :func:`navscope.trajectory.compose`) and the number of associated samples."""
     aligned, T = align(assoc, align_mode)
     e = error_series(aligned.est, aligned.ref)
     return {
-        "trans": stats(e["err_pos"]),
-        "rot_deg": stats(np.degrees(np.abs(e["err_heading"]))),
+        "trans_m": stats(e["err_pos_m"]),
+        "rot_deg": stats(np.abs(e["err_heading_deg"])),
         "align": align_mode,
         "transform": [float(v) for v in T],
         "n": len(assoc),
@@ -281,6 +284,10 @@ _UNITS = {
     "s": "seconds",
     "seconds": "seconds",
 }
+
+
+#: the key of an RPE result's pair spacing, by unit (the key names the unit)
+_DELTA_KEYS = {"frames": "delta_frames", "seconds": "delta_s", "metres": "delta_m"}
 
 
 def rpe_pairs(
@@ -344,20 +351,22 @@ def rpe(
     rel_tol: float = 0.1,
     pairs_from: str = "estimate",
 ) -> dict:
-    """Relative pose error (evo): stats of ``||t(E_ij)||`` (m) and ``|angle(E_ij)|`` (deg) with
+    """Relative pose error (evo): stats of ``||t(E_ij)||`` (``trans_m``) and ``|angle(E_ij)|`` (``rot_deg``) with
     ``E_ij = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)`` over the pairs of :func:`rpe_pairs` (chosen on the estimate by
-    default, as evo does; ``pairs_from="reference"`` chooses them on the reference)."""
+    default, as evo does; ``pairs_from="reference"`` chooses them on the reference). The pair spacing is
+    ``delta_frames``, ``delta_s`` or ``delta_m`` by ``unit``."""
     est = np.asarray(est, dtype=float).reshape(-1, 3)
     ref = np.asarray(ref, dtype=float).reshape(-1, 3)
     base = est if pairs_from == "estimate" else ref
     pairs = rpe_pairs(base, t, delta, unit, all_pairs, rel_tol)
     trans, rot = rpe_errors(est, ref, pairs)
+    unit = _UNITS.get(unit, unit)
     return {
-        "delta": float(delta),
-        "unit": _UNITS.get(unit, unit),
+        _DELTA_KEYS.get(unit, "delta"): int(delta) if unit == "frames" else float(delta),
+        "unit": unit,
         "all_pairs": bool(all_pairs),
         "n": int(pairs.shape[0]),
-        "trans": stats(trans),
+        "trans_m": stats(trans),
         "rot_deg": stats(np.degrees(rot)),
     }
 
@@ -419,7 +428,7 @@ def kitti_segments(
         ok = last < d.size
         f, l = firsts[ok], last[ok]
         if f.size == 0:
-            per[_len_key(L)] = {"length": L, "n": 0, "t_err_pct": float("nan"), "r_err_deg_per_m": float("nan")}
+            per[_len_key(L)] = {"length_m": L, "n": 0, "t_err_pct": float("nan"), "r_err_deg_per_m": float("nan")}
             continue
         dq = relative(ref[f], ref[l])
         dp = relative(est[f], est[l])
@@ -429,7 +438,7 @@ def kitti_segments(
         t_all.append(te)
         r_all.append(re)
         per[_len_key(L)] = {
-            "length": L,
+            "length_m": L,
             "n": int(f.size),
             "t_err_pct": float(100.0 * te.mean()),
             "r_err_deg_per_m": float(np.degrees(re.mean())),
@@ -440,10 +449,10 @@ def kitti_segments(
         "t_err_pct": float(100.0 * te.mean()) if te.size else float("nan"),
         "r_err_deg_per_m": float(np.degrees(re.mean())) if re.size else float("nan"),
         "n_segments": int(te.size),
-        "lengths": lens,
-        "path_length": total,
+        "lengths_m": lens,
+        "path_length_m": total,
         "step": int(step) if step_seconds is None or t is None else None,
-        "step_seconds": float(step_seconds) if step_seconds is not None and t is not None else None,
+        "step_s": float(step_seconds) if step_seconds is not None and t is not None else None,
         "per_length": per,
     }
 
@@ -549,27 +558,28 @@ def relations_metric(
     max_gap: float | None = None,
 ) -> dict:
     """The relations metric of Kuemmerle et al. (2009) over local relations (``|t2 - t1| <= local_span``) and
-    all relations: counts, mean / std (population) / max of the translational (m) and rotational (deg) error,
-    and the mean squared errors (m^2, deg^2)."""
+    all relations: counts, mean / std (population) / max of the translational (``trans_m``) and rotational
+    (``rot_deg``) error, and the mean squared errors (``trans_sq_mean_m2``, ``rot_sq_mean_deg2``); the matching
+    tolerance ``tolerance_s`` and the ``local_span_s``."""
     r = relations_errors(traj, t1, t2, rel, tol=tol, match=match, max_gap=max_gap)
     ok = r["matched"]
     out = {
         "n_relations": int(ok.size),
         "matched": int(ok.sum()),
         "matched_fraction": float(ok.sum() / ok.size) if ok.size else float("nan"),
-        "tolerance": float(tol),
+        "tolerance_s": float(tol),
         "match": match,
-        "local_span": float(local_span),
+        "local_span_s": float(local_span),
     }
     for name, sel in (("local", ok & (np.abs(r["span"]) <= local_span)), ("all", ok)):
         tr = r["trans"][sel]
         rd = np.degrees(r["rot"][sel])
         out[name] = {
             "n": int(sel.sum()),
-            "trans": _mean_std_max(tr),
+            "trans_m": _mean_std_max(tr),
             "rot_deg": _mean_std_max(rd),
-            "trans_sq_mean": float(np.mean(tr * tr)) if tr.size else float("nan"),
-            "rot_deg_sq_mean": float(np.mean(rd * rd)) if rd.size else float("nan"),
+            "trans_sq_mean_m2": float(np.mean(tr * tr)) if tr.size else float("nan"),
+            "rot_sq_mean_deg2": float(np.mean(rd * rd)) if rd.size else float("nan"),
         }
     return out
 

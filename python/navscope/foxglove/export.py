@@ -141,14 +141,16 @@ class Scene:
 def load_scene(run_dir: str | Path) -> Scene:
     """Read a run directory; an InputError names the file and what is wrong (negative or non-finite stamps,
     no trajectory at all, a laser mount that is not three numbers)."""
-    from navscope.viz.figures import load_run
+    from navscope.rundir import load_run, read_evaluation
+    from navscope.viz.figures import run_errors
 
-    run = load_run(run_dir)
+    rd = load_run(run_dir)
+    evaluation = read_evaluation(rd.path)
     run_dir = Path(run_dir)
-    meta = run["meta"]
+    meta = rd.run
     trajs: dict[str, Trajectory] = {}
     for name in meta.get("solutions", []):
-        tr = run["trajectories"].get(name)
+        tr = rd.file_order.get(name) or rd.trajectories.get(name)
         if tr is None or len(tr) == 0:
             continue
         ok = np.isfinite(tr.t) & np.all(np.isfinite(tr.poses), axis=1) & np.asarray(tr.valid, bool)
@@ -162,7 +164,7 @@ def load_scene(run_dir: str | Path) -> Scene:
         trajs[name] = Trajectory(tr.t[ok], tr.poses[ok], name=name)
     if not trajs:
         raise InputError(f"{run_dir}: no trajectory with poses in trajectories/ (run `navscope run` first)")
-    scans = run["scans"]
+    scans = rd.scans
     if scans is not None:
         for key in ("t", "ranges", "angle_min", "angle_increment", "range_min", "range_max"):
             if key not in scans:
@@ -180,7 +182,7 @@ def load_scene(run_dir: str | Path) -> Scene:
     names = [n for n in meta.get("solutions", []) if n in trajs]
     reference = next((n for n in (GT, "encoder") if n in trajs), names[0])
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
-    errors = {n: e for n, e in run["errors"].items() if n in trajs and len(e.get("t", [])) > 0}
+    errors = {n: e for n, e in run_errors(rd, evaluation).items() if n in trajs and len(e.get("t", [])) > 0}
     events = [e for e in (meta.get("events") or []) if isinstance(e, dict) and "t_start" in e and "t_end" in e]
     return Scene(
         run_dir=run_dir,
@@ -194,7 +196,7 @@ def load_scene(run_dir: str | Path) -> Scene:
         mount=mount,
         reference=reference,
         ticks=ticks,
-        evaluation=run["evaluation"],
+        evaluation=evaluation,
     )
 
 
@@ -411,12 +413,12 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
             return np.asarray(err[key], float) if key in err else np.full(et.shape, np.nan)
 
         cols = {
-            "along_track_m": col("err_long"),
-            "cross_track_m": col("err_lat"),
-            "heading_deg": np.degrees(col("err_heading")),
-            "position_m": col("err_pos"),
-            "x_m": col("err_x"),
-            "y_m": col("err_y"),
+            "along_track_m": col("err_long_m"),
+            "cross_track_m": col("err_lat_m"),
+            "heading_deg": col("err_heading_deg"),
+            "position_m": col("err_pos_m"),
+            "x_m": col("err_x_m"),
+            "y_m": col("err_y_m"),
         }
 
         def error(k: int) -> dict[str, Any]:

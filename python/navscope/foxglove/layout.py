@@ -85,7 +85,7 @@ def _best(scene: Scene) -> str | None:
     others = [n for n in scene.solutions if n != scene.reference]
     scored = []
     for n in others:
-        v = ((ev.get(n) or {}).get("ate") or {}).get("rmse")
+        v = ((ev.get(n) or {}).get("ate_m") or {}).get("rmse")
         if isinstance(v, (int, float)):
             scored.append((float(v), n))
     if scored:

@@ -16,6 +16,7 @@ import json
 import math
 import shlex
 from collections.abc import Callable
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -26,8 +27,9 @@ from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
 from navscope.report.incidents import incidents_of, why, worst_incident
-from navscope.rundir import read_table
-from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum, relative
+from navscope.rundir import RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
+from navscope.singularity.incidents import reference_trajectory
+from navscope.trajectory import Trajectory, compose, relative
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
 # --------------------------------------------------------------------------------------------- constants
@@ -41,11 +43,11 @@ SERIES_COLUMNS = (  # meta-data lanes of the timeline: (column, label, log scale
     ("condition", "condition number", True),
     ("iterations", "iterations", False),
 )
-ERROR_COLUMNS = (
-    ("err_pos", "position error (m)"),
-    ("err_heading", "heading error (°)"),
-    ("err_lat", "lateral error (m)"),
-    ("err_long", "longitudinal error (m)"),
+ERROR_COLUMNS = (  # columns of errors/<solution>.parquet shown: (column, label)
+    ("err_pos_m", "position error (m)"),
+    ("err_heading_deg", "heading error (°)"),
+    ("err_lat_m", "lateral error (m)"),
+    ("err_long_m", "longitudinal error (m)"),
 )
 # the codes of the packed per-pair termination reasons: 0 no match for that scan, then the core's reasons in
 # their order, the last any name the core does not give (an older run); report.js reads this list from the data
@@ -58,32 +60,6 @@ def _pack(a, dtype: str = "f32") -> dict[str, Any]:
     np_dtype = {"f32": "<f4", "f64": "<f8", "u16": "<u2", "i16": "<i2", "i32": "<i4", "u8": "u1"}[dtype]
     arr = np.ascontiguousarray(np.asarray(a).astype(np_dtype))
     return {"dtype": dtype, "shape": list(arr.shape), "b64": base64.b64encode(arr.tobytes()).decode("ascii")}
-
-
-def _read_json(path: Path, required: bool = False) -> Any:
-    if not path.exists():
-        if required:
-            raise InputError(f"{path}: missing (is this a run directory written by `navscope run`?)")
-        return None
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
-
-
-def _read_parquet(
-    path: Path, required: tuple[str, ...] = (), needed_by: str | None = None, numeric: tuple[str, ...] = ()
-) -> dict[str, np.ndarray] | None:
-    """A parquet file's columns (:func:`navscope.rundir.read_table`); None when it is absent, unless
-    ``needed_by`` says who lists it (then an InputError)."""
-    if not path.exists():
-        if needed_by is not None:
-            raise InputError(
-                f"{path}: missing, but {needed_by} lists it; write the run again "
-                "(`navscope run`, then `navscope evaluate`)"
-            )
-        return None
-    return read_table(path, required=required, numeric=numeric)
 
 
 def _decimate_extreme(t: np.ndarray, ys: dict[str, np.ndarray], n_max: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -150,41 +126,43 @@ def _world_walls(world_text: str | None, world_name: str | None) -> list[list[fl
 # --------------------------------------------------------------------------------------------- sections
 # the headline metrics, where evaluation.json has them: (path, label); lower is better except completeness
 HEADLINE_METRICS = (
-    ("ate.rmse", "ATE rmse (m)"),
+    ("ate_m.rmse", "ATE rmse (m)"),
     ("ate_heading_deg.rmse", "heading ATE rmse (°)"),
     ("final_error.pos_m", "final error (m)"),
     ("max_error.pos_m", "max error (m)"),
-    ("rpe.seconds.trans.rmse", "RPE per s (m)"),
+    ("rpe.seconds.trans_m.rmse", "RPE per s (m)"),
     ("rpe.seconds.rot_deg.rmse", "RPE per s (°)"),
     ("kitti.t_err_pct", "KITTI (%)"),
     ("kitti.r_err_deg_per_m", "KITTI (°/m)"),
-    ("relations.local.trans.mean", "local relations (m)"),
+    ("relations.local.trans_m.mean", "local relations (m)"),
     ("relations.local.rot_deg.mean", "local relations (°)"),
-    ("relations.all.trans.mean", "all relations (m)"),
+    ("relations.all.trans_m.mean", "all relations (m)"),
     ("relations.all.rot_deg.mean", "all relations (°)"),
     ("completeness", "completeness"),
 )
 # counts and settings, not results: left out of the tables
 _NOT_RESULTS = {
-    "delta",
+    "delta_frames",
+    "delta_s",
+    "delta_m",
     "n",
     "n_samples",
     "n_associated",
     "n_segments",
     "n_relations",
     "step",
-    "step_seconds",
+    "step_s",
     "all_pairs",
     "unit",
-    "length",
-    "lengths",
-    "path_length",
+    "length_m",
+    "lengths_m",
+    "path_length_m",
     "errors",
-    "transform",
+    "translation_m",
     "mode",
     "matched",
-    "tolerance",
-    "local_span",
+    "tolerance_s",
+    "local_span_s",
     "match",
     "matched_fraction",
     "rotation_deg",
@@ -222,7 +200,7 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
 
     for s in order:
         walk("", per[s])
-    group_order = ["ate", "ate_heading_deg", "final_error", "max_error", "rpe", "kitti", "relations"]
+    group_order = ["ate_m", "ate_heading_deg", "final_error", "max_error", "rpe", "kitti", "relations"]
     first = {p: i for i, p in enumerate(paths)}
     paths = sorted(
         paths,
@@ -247,7 +225,7 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
         if al.get("exceeds_limit"):
             notes.append(
                 f"{s}: the {al.get('mode', '')} alignment rotates the path by "
-                f"{_sig(al.get('rotation_deg'))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
+                f"{_sig(abs(al.get('rotation_deg') or 0.0))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
                 "path's shape is lost, so its ATE and heading ATE measure a best fit of a wrong shape"
             )
     return {
@@ -330,7 +308,7 @@ def _relations_coverage(evaluation: dict | None) -> dict[str, Any] | None:
         "n": n,
         "share": matched / n,
         "solution": lowest,
-        "tolerance_s": evaluation.get("relations_tolerance"),
+        "tolerance_s": evaluation.get("relations_tolerance_s"),
         "match": evaluation.get("relations_match"),
     }
 
@@ -384,7 +362,7 @@ def _map_solution(names: list[str], evaluation: dict | None) -> str | None:
     per = evaluation.get("solutions") if isinstance(evaluation, dict) else None
     scored = []
     for n in names:
-        v = _leaf(per.get(n), "relations.local.trans.mean") if isinstance(per, dict) else None
+        v = _leaf(per.get(n), "relations.local.trans_m.mean") if isinstance(per, dict) else None
         if v is not None:
             scored.append((v, n))
     if scored:
@@ -424,18 +402,18 @@ def _summary_rows(
             continue
         m: dict[str, Any] = per[name] if isinstance(per.get(name), dict) else {}
         acc: dict[str, Any] = {"text": "–", "value": None, "key": None}
-        ate = _leaf(m, "ate.rmse")
-        rel_t = _leaf(m, "relations.local.trans.mean")
+        ate = _leaf(m, "ate_m.rmse")
+        rel_t = _leaf(m, "relations.local.trans_m.mean")
         rel_r = _leaf(m, "relations.local.rot_deg.mean")
         if ate is not None:
             al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
             detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
             if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
-                detail += f" (fit turned {_sig(al.get('rotation_deg'), 3)}°)"
-            acc = {"key": "ate.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
+                detail += f" (fit turned {_sig(abs(al.get('rotation_deg') or 0.0), 3)}°)"
+            acc = {"key": "ate_m.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
         elif rel_t is not None:
             acc = {
-                "key": "relations.local.trans.mean",
+                "key": "relations.local.trans_m.mean",
                 "value": rel_t,
                 "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°",
                 "detail": "mean error of the local relations",
@@ -559,188 +537,195 @@ def _unit_of(key: str) -> str:
 
 
 # --------------------------------------------------------------------------------------------- main
-def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
-    """Everything the page shows, as one JSON-ready dict (large arrays base64-packed)."""
-    run_dir = Path(run_dir)
+@dataclass
+class _Basis:
+    """What every section of the page is built on: the run (through :mod:`navscope.rundir`), its clock (the
+    scans; without scans, the densest trajectory) and each trajectory sampled on it."""
+
+    rd: RunData
+    solutions: list[str]
+    trajs: dict[str, Trajectory]
+    t_scan: np.ndarray
+    t0: float
+    t_end: float
+    poses: dict[str, np.ndarray]
+    ranges: np.ndarray
+    angles: np.ndarray
+    rmin: float
+    rmax: float
+    scans: dict[str, Any] | None  # the page's scans section (ranges packed as centimetres)
+
+    @property
+    def t_rel(self) -> np.ndarray:
+        return self.t_scan - self.t0
+
+    @property
+    def has_gt(self) -> bool:
+        return "ground-truth" in self.poses
+
+    @property
+    def mount(self) -> np.ndarray:
+        return np.asarray(self.rd.laser_mount, dtype=float)
+
+
+def _check_columns(
+    path: Path, cols: dict[str, np.ndarray], required: tuple[str, ...], numeric: tuple[str, ...]
+) -> None:
+    """The columns a page section needs, in a table :func:`navscope.rundir.load_run` read (its wording)."""
+    missing = [c for c in required if c not in cols]
+    if missing:
+        raise InputError(
+            f"{path}: column(s) {', '.join(missing)} missing (columns: {', '.join(cols) or 'none'}); not a table "
+            "navscope wrote, write it again"
+        )
+    for c in numeric:
+        if c in cols and np.asarray(cols[c]).dtype.kind not in "biuf":
+            raise InputError(f"{path}: column {c!r} holds {np.asarray(cols[c]).dtype}, not numbers; write it again")
+
+
+def _scans_section(rd: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, dict[str, Any] | None]:
+    """The scans (stamps, ranges, beam angles, range limits) and the page's packed copy of them."""
+    path = rd.path / "scans.npz"
+    if rd.scans is None:
+        if rd.run.get("t0") is not None:
+            raise InputError(
+                f"{path}: missing, but run.json says the run has scans (t0 {rd.run.get('t0')}); "
+                "write the run again with `navscope run`"
+            )
+        return np.zeros(0), np.zeros((0, 0)), np.zeros(0), 0.0, 0.0, None
+    z = rd.scans
+    try:
+        t_scan = np.asarray(z["t"], dtype=float).reshape(-1)
+        ranges = np.asarray(z["ranges"], dtype=float)
+        amin, ainc = float(z["angle_min"]), float(z["angle_increment"])
+        rmin, rmax = float(z["range_min"]), float(z["range_max"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(
+            f"{path}: not a scans archive with t, ranges, angle_min, angle_increment, range_min, range_max ({exc})"
+        ) from None
+    if ranges.ndim != 2 or ranges.shape[0] != t_scan.size:
+        raise InputError(f"{path}: ranges of shape {ranges.shape} do not match {t_scan.size} stamps")
+    angles = amin + ainc * np.arange(ranges.shape[1])
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(ranges) & (ranges > rmin) & (ranges < rmax)
+    cm = np.clip(np.where(valid, np.round(np.nan_to_num(ranges) * 100.0), 0), 0, 65535).astype(np.uint16)
+    page = {
+        "n": int(t_scan.size),
+        "beams": int(ranges.shape[1]),
+        "angle_min": amin,
+        "angle_increment": ainc,
+        "range_min": rmin,
+        "range_max": rmax,
+        "ranges_cm": _pack(cm, "u16"),
+    }
+    return t_scan, ranges, angles, rmin, rmax, page
+
+
+def _basis(run_dir: Path) -> _Basis:
+    """The run read through :func:`navscope.rundir.load_run`, with the page's own checks: every listed
+    solution has its trajectory, every VO solution its diagnostics, the scans are whole."""
     if not run_dir.is_dir():
         raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
-    run = _read_json(run_dir / "run.json", required=True)
-    if not isinstance(run, dict):
-        raise InputError(f"{run_dir / 'run.json'}: expected a JSON object")
-    mount = np.asarray(run.get("laser_mount") or [0.0, 0.0, 0.0], dtype=float).reshape(3)
-
-    # ---- scans
-    scans_path = run_dir / "scans.npz"
-    scans: dict[str, Any] | None = None
-    t_scan: np.ndarray = np.zeros(0)
-    ranges = np.zeros((0, 0))
-    angles: np.ndarray = np.zeros(0)
-    rmin, rmax = 0.0, 0.0
-    if not scans_path.exists() and run.get("t0") is not None:
-        raise InputError(
-            f"{scans_path}: missing, but run.json says the run has scans (t0 {run.get('t0')}); "
-            "write the run again with `navscope run`"
-        )
-    if scans_path.exists():
-        try:
-            with np.load(scans_path, allow_pickle=False) as z:
-                t_scan = np.asarray(z["t"], dtype=float).reshape(-1)
-                ranges = np.asarray(z["ranges"], dtype=float)
-                amin, ainc = float(z["angle_min"]), float(z["angle_increment"])
-                rmin, rmax = float(z["range_min"]), float(z["range_max"])
-        except Exception as exc:
+    rd = load_run(run_dir)
+    t_scan, ranges, angles, rmin, rmax, scans = _scans_section(rd)
+    listed = [str(s) for s in (rd.run.get("solutions") or [])]
+    for name in listed:
+        if name not in rd.trajectories:
             raise InputError(
-                f"{scans_path}: not a scans archive with t, ranges, angle_min, angle_increment, "
-                f"range_min, range_max ({exc})"
-            ) from None
-        if ranges.ndim != 2 or ranges.shape[0] != t_scan.size:
-            raise InputError(f"{scans_path}: ranges of shape {ranges.shape} do not match {t_scan.size} stamps")
-        angles = amin + ainc * np.arange(ranges.shape[1])
-        with np.errstate(invalid="ignore"):
-            valid = np.isfinite(ranges) & (ranges > rmin) & (ranges < rmax)
-        cm = np.where(valid, np.round(np.nan_to_num(ranges) * 100.0), 0)
-        cm = np.clip(cm, 0, 65535).astype(np.uint16)
-        scans = {
-            "n": int(t_scan.size),
-            "beams": int(ranges.shape[1]),
-            "angle_min": amin,
-            "angle_increment": ainc,
-            "range_min": rmin,
-            "range_max": rmax,
-            "ranges_cm": _pack(cm, "u16"),
-        }
-
-    t0_run = run.get("t0")
-    t0 = float(t0_run) if t0_run is not None else (float(t_scan[0]) if t_scan.size else 0.0)
-
-    # ---- trajectories (the timeline's clock is the scans; without scans, the densest trajectory)
-    solutions = [str(s) for s in (run.get("solutions") or [])]
-    trajs: dict[str, Trajectory] = {}
-    tdir = run_dir / "trajectories"
-    names = (
-        list(solutions) + sorted(p.stem for p in tdir.glob("*.tum") if p.stem not in solutions)
-        if tdir.is_dir()
-        else list(solutions)
-    )
-    for name in names:
-        p = tdir / f"{name}.tum"
-        if name in solutions and not p.exists():
-            raise InputError(
-                f"{p}: missing, but run.json lists the solution {name!r}; write the run again with `navscope run`"
+                f"{run_dir / 'trajectories' / (name + '.tum')}: missing, but run.json lists the solution {name!r}; "
+                "write the run again with `navscope run`"
             )
-        if p.exists():
-            try:
-                trajs[name] = read_tum(p, name=name)
-            except TrajectoryFormatError as exc:
-                raise InputError(str(exc)) from None
-    solutions = [n for n in names if n in trajs]
+    solutions = listed + sorted(n for n in rd.trajectories if n not in listed)
+    trajs = {n: rd.file_order.get(n) or rd.trajectories[n] for n in solutions}
+    t0_run = rd.run.get("t0")
+    t0 = float(t0_run) if t0_run is not None else (float(t_scan[0]) if t_scan.size else 0.0)
     if not t_scan.size:
         if not trajs:
             raise InputError(f"{run_dir}: neither scans.npz nor any trajectories/*.tum to report on")
         t_scan = max(trajs.values(), key=len).t.copy()
     t_end = float(t_scan[-1]) if t_scan.size else t0
-    t_rel = t_scan - t0
-
     poses = {name: _poses_at(tr, t_scan) for name, tr in trajs.items()}
-    has_gt = "ground-truth" in poses
+    return _Basis(rd, solutions, trajs, t_scan, t0, t_end, poses, ranges, angles, rmin, rmax, scans)
 
-    # ---- meta-data series aligned with the scans (row of pair (k-1, k) at index k)
-    diagnostics: dict[str, dict[str, np.ndarray]] = {}
-    iterations: dict[str, dict[str, np.ndarray]] = {}
-    series: dict[str, Any] = {}
-    ddir = run_dir / "diagnostics"
-    sol_meta: dict[str, Any] = run["solution_meta"] if isinstance(run.get("solution_meta"), dict) else {}
-    vo = {n for n, m in sol_meta.items() if isinstance(m, dict) and "variant" in m}
-    for name in sorted(vo & set(solutions)):
-        if not (ddir / f"{name}.parquet").exists():
+
+def _vo_solutions(b: _Basis) -> set[str]:
+    meta = b.rd.run.get("solution_meta")
+    return {n for n, m in (meta if isinstance(meta, dict) else {}).items() if isinstance(m, dict) and "variant" in m}
+
+
+def _meta_series(b: _Basis) -> tuple[dict[str, Any], dict[str, dict], dict[str, dict]]:
+    """The timeline's meta-data lanes aligned with the scans (pair (k-1, k) at index k), and the diagnostics
+    and per-iteration tables they come from."""
+    ddir = b.rd.path / "diagnostics"
+    vo = _vo_solutions(b)
+    for name in sorted(vo & set(b.solutions)):
+        if name not in b.rd.diagnostics:
             raise InputError(
                 f"{ddir / (name + '.parquet')}: missing, but run.json lists the VO solution {name!r}; "
                 "write the run again with `navscope run`"
             )
-    names_d = (
-        solutions + sorted(p.stem for p in ddir.glob("*.parquet") if p.stem not in solutions) if ddir.is_dir() else []
+    lane_cols = tuple(c for c, _l, _g in SERIES_COLUMNS)
+    names = [n for n in b.solutions if n in b.rd.diagnostics] + sorted(
+        n for n in b.rd.diagnostics if n not in b.solutions
     )
-    for name in names_d:
+    diagnostics: dict[str, dict] = {}
+    iterations: dict[str, dict] = {}
+    series: dict[str, Any] = {}
+    for name in names:
+        d = b.rd.diagnostics[name]
         is_vo = name in vo
-        d = _read_parquet(
-            ddir / f"{name}.parquet",
-            required=("t",) + (tuple(c for c, _l, _g in SERIES_COLUMNS) + ("reason",) if is_vo else ()),
-            numeric=("t",) + tuple(c for c, _l, _g in SERIES_COLUMNS),
-        )
-        if d is None:
-            continue
+        _check_columns(ddir / f"{name}.parquet", d, ("t", *lane_cols, "reason") if is_vo else ("t",), ("t", *lane_cols))
         diagnostics[name] = d
-        it = _read_parquet(
-            run_dir / "iterations" / f"{name}.parquet",
-            required=("t",) if is_vo else (),
-            needed_by=f"run.json (VO solution {name!r})" if is_vo else None,
-            numeric=("t",),
-        )
-        if it is not None:
-            iterations[name] = it
-        if "t" not in d or not t_scan.size:
-            continue
-        td = np.asarray(d["t"], dtype=float)
-        k = np.clip(np.searchsorted(t_scan, td), 0, t_scan.size - 1)
-        k = np.where((k > 0) & (np.abs(t_scan[k - 1] - td) < np.abs(t_scan[k] - td)), k - 1, k)
-        lanes = {}
-        for col, _label, _log in SERIES_COLUMNS:
-            if col not in d:
-                continue
-            arr = np.full(t_scan.size, np.nan, dtype=float)
-            try:
-                arr[k] = np.asarray(d[col], dtype=float)
-            except (TypeError, ValueError):
-                continue
-            lanes[col] = _pack(arr, "f32")
-        if "reason" in d:
-            # the termination reason of each pair, as codes into REASONS (0 = no match for that scan)
-            code = np.zeros(t_scan.size, dtype=np.uint8)
-            code[k] = [REASONS.index(str(r)) if str(r) in REASONS else len(REASONS) - 1 for r in d["reason"]]
-            lanes["reason"] = _pack(code, "u8")
-        series[name] = lanes
+        ip = b.rd.path / "iterations" / f"{name}.parquet"
+        if is_vo and not ip.is_file():
+            raise InputError(
+                f"{ip}: missing, but run.json (VO solution {name!r}) lists it; write the run again "
+                "(`navscope run`, then `navscope evaluate`)"
+            )
+        if ip.is_file():
+            iterations[name] = read_table(ip, required=("t",) if is_vo else (), numeric=("t",))
+        if b.t_scan.size:
+            series[name] = _lanes(b.t_scan, d)
+    return series, diagnostics, iterations
 
-    # ---- errors over time
-    evaluation = _read_json(run_dir / "evaluation.json")
-    errors: dict[str, Any] = {}
-    err_names = []
-    if isinstance(evaluation, dict) and isinstance(evaluation.get("solutions"), dict):
-        for name, m in evaluation["solutions"].items():
-            listed = isinstance(m, dict) and isinstance(m.get("errors"), str)
-            rel = m["errors"] if listed else f"errors/{name}.parquet"
-            err_names.append((name, run_dir / rel, listed))
-    edir = run_dir / "errors"
-    if edir.is_dir():
-        known = {n for n, _, _ in err_names}
-        err_names += [(p.stem, p, False) for p in sorted(edir.glob("*.parquet")) if p.stem not in known]
-    for name, p, listed in err_names:
-        e = _read_parquet(
-            p,
-            required=("t",) + tuple(c for c, _l in ERROR_COLUMNS) if (listed or p.exists()) else (),
-            needed_by="evaluation.json" if listed else None,
-            numeric=("t",) + tuple(c for c, _l in ERROR_COLUMNS),
-        )
-        if e is None or "t" not in e:
+
+def _lanes(t_scan: np.ndarray, d: dict[str, np.ndarray]) -> dict[str, Any]:
+    td = np.asarray(d["t"], dtype=float)
+    k = np.clip(np.searchsorted(t_scan, td), 0, t_scan.size - 1)
+    k = np.where((k > 0) & (np.abs(t_scan[k - 1] - td) < np.abs(t_scan[k] - td)), k - 1, k)
+    lanes = {}
+    for col, _label, _log in SERIES_COLUMNS:
+        if col not in d:
             continue
-        te = np.asarray(e["t"], dtype=float) - t0
-        ys = {col: np.asarray(e[col], dtype=float) for col, _label in ERROR_COLUMNS if col in e}
-        if "err_heading" in ys:  # headings are shown in degrees everywhere
-            ys["err_heading"] = np.degrees(ys["err_heading"])
-        if ys and te.size:
+        arr = np.full(t_scan.size, np.nan, dtype=float)
+        try:
+            arr[k] = np.asarray(d[col], dtype=float)
+        except (TypeError, ValueError):
+            continue
+        lanes[col] = _pack(arr, "f32")
+    if "reason" in d:
+        # the termination reason of each pair, as codes into REASONS (0 = no match for that scan)
+        code = np.zeros(t_scan.size, dtype=np.uint8)
+        code[k] = [REASONS.index(str(r)) if str(r) in REASONS else len(REASONS) - 1 for r in d["reason"]]
+        lanes["reason"] = _pack(code, "u8")
+    return lanes
+
+
+def _errors_section(b: _Basis, evaluation: dict | None) -> dict[str, Any]:
+    """The error series (:func:`navscope.rundir.read_errors`) against time since the first scan, decimated."""
+    errors: dict[str, Any] = {}
+    for name, e in read_errors(b.rd.path, evaluation).items():
+        te = np.asarray(e["t"], dtype=float) - b.t0
+        ys = {col: np.asarray(e[col], dtype=float) for col, _label in ERROR_COLUMNS}
+        if te.size:
             order = np.argsort(te, kind="stable")
             tt, ys = _decimate_extreme(te[order], {c: y[order] for c, y in ys.items()}, MAX_ERROR_SAMPLES)
             errors[name] = {"t": _pack(tt, "f32"), "y": {c: _pack(y, "f32") for c, y in ys.items()}}
+    return errors
 
-    # ---- incidents (through the one adapter) and testbed events
-    sing_doc = _read_json(run_dir / "singularities.json")
-    incidents = incidents_of(sing_doc, t0=t0, t_end=t_end)
-    events = list(run.get("events") or [])
-    off_e = _relative_time_fix([e.get("t_start") for e in events if isinstance(e, dict)], t0, t_end)
 
-    def rel_t(v, off):
-        return None if v is None else float(v) - off
-
-    # the per-solution windows of every incident: the bands and marks of the error plots and the timeline
+def _singularity_windows(incidents: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The per-solution windows of every incident: the bands and marks of the error plots and the timeline."""
     sings = []
     for inc in incidents:
         for j, d in enumerate(inc["detail"]):
@@ -759,205 +744,246 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
                     "cause": d.get("cause"),
                 }
             )
-    page_incidents = []
-    for inc in incidents:
-        worst = max(inc["detail"], key=lambda d: d.get("severity") or 0.0) if inc["detail"] else None
-        page_incidents.append(
+    return sings
+
+
+def _axis_of(inc: dict[str, Any]) -> str | None:
+    for d in inc["detail"]:
+        det = d.get("details")
+        if isinstance(det, dict) and det.get("axis"):
+            return det["axis"]
+    return None
+
+
+def _page_incident(inc: dict[str, Any]) -> dict[str, Any]:
+    """An incident as the page lists it (times since the first scan)."""
+    worst = max(inc["detail"], key=lambda d: d.get("severity") or 0.0) if inc["detail"] else None
+    return {
+        "id": inc["id"],
+        "t_start": inc["t_start_rel"],
+        "t_end": inc["t_end_rel"],
+        "t_peak": inc["t_peak_rel"],
+        "x": inc["x_m"],
+        "y": inc["y_m"],
+        "cause": inc["cause"],
+        "why": why(inc),
+        "severity": inc["severity"],
+        "level": inc["level"],
+        "solutions": inc["solutions"],
+        "detectors": inc["detectors"],
+        "evidence": inc["evidence"],
+        "stressors": inc["stressors"],
+        "worst_solution": worst["solution"] if worst else None,
+        "axis": _axis_of(inc),
+        "per_solution": [
             {
-                "id": inc["id"],
-                "t_start": inc["t_start_rel"],
-                "t_end": inc["t_end_rel"],
-                "t_peak": inc["t_peak_rel"],
-                "x": inc["x_m"],
-                "y": inc["y_m"],
-                "cause": inc["cause"],
-                "why": why(inc),
-                "severity": inc["severity"],
-                "level": inc["level"],
-                "solutions": inc["solutions"],
-                "detectors": inc["detectors"],
-                "evidence": inc["evidence"],
-                "stressors": inc["stressors"],
-                "worst_solution": worst["solution"] if worst else None,
-                "axis": next(
-                    (
-                        (d.get("details") or {}).get("axis")
-                        for d in inc["detail"]
-                        if isinstance(d.get("details"), dict) and (d.get("details") or {}).get("axis")
-                    ),
-                    None,
-                ),
-                "per_solution": [
-                    {
-                        "solution": d["solution"],
-                        "t_start": d["t_start_rel"],
-                        "t_end": d["t_end_rel"],
-                        "severity": d.get("severity"),
-                        "level": d.get("level"),
-                        "cause": d.get("cause"),
-                        "indicators": d.get("indicators") or [],
-                        "detectors": d.get("detectors") or [],
-                    }
-                    for d in inc["detail"]
-                ],
+                "solution": d["solution"],
+                "t_start": d["t_start_rel"],
+                "t_end": d["t_end_rel"],
+                "severity": d.get("severity"),
+                "level": d.get("level"),
+                "cause": d.get("cause"),
+                "indicators": d.get("indicators") or [],
+                "detectors": d.get("detectors") or [],
             }
-        )
-    testbed_events = []
+            for d in inc["detail"]
+        ],
+    }
+
+
+def _testbed_events(b: _Basis) -> list[dict[str, Any]]:
+    """The testbed's event log, times since the first scan, each detail as a sentence."""
+    events = [e for e in (b.rd.run.get("events") or []) if isinstance(e, dict)]
+    off = _relative_time_fix([e.get("t_start") for e in events], b.t0, b.t_end)
+    out = []
     for e in events:
-        if not isinstance(e, dict) or e.get("t_start") is None:
+        if e.get("t_start") is None:
             continue
-        testbed_events.append(
+        te = e.get("t_end", e.get("t_start"))
+        out.append(
             {
                 "kind": e.get("kind"),
-                "t_start": rel_t(e.get("t_start"), off_e),
-                "t_end": rel_t(e.get("t_end", e.get("t_start")), off_e),
+                "t_start": float(e["t_start"]) - off,
+                "t_end": None if te is None else float(te) - off,
                 "pose": e.get("pose"),
                 "magnitude": e.get("magnitude"),
                 "sentence": event_sentence(e),
             }
         )
+    return out
 
-    # ---- drill-downs: every variant on the scan pair at the peak of each incident (the most severe first)
+
+def _drills(
+    b: _Basis, page_incidents: list[dict[str, Any]], diagnostics: dict[str, dict], iterations: dict[str, dict]
+) -> tuple[dict[str, Any], str | None]:
+    """Every variant re-run on the scan pair at the peak of each incident (the most severe first, at most
+    ``MAX_DRILLS`` pairs); each incident gets its pair (``k``) and drill key."""
     drills: dict[str, Any] = {}
-    drill_note = None
-    if scans is not None and t_scan.size >= 2 and page_incidents:
-        from navscope.report.drill import available_variants, drill_pair
+    if b.scans is None or b.t_scan.size < 2 or not page_incidents:
+        return drills, None
+    from navscope.report.drill import available_variants, drill_pair
 
-        variants, match_fn = available_variants()
-        cfg: dict[str, Any] = run["config"] if isinstance(run.get("config"), dict) else {}
-        vo_params = cfg.get("vo_params") if isinstance(cfg.get("vo_params"), dict) else {}
-        drill_note = (
-            None
-            if match_fn is not None
-            else (
-                "the scan-matching core is not available here: the drill-downs show the run's own per-iteration records"
-            )
-        )
-        by_sev = sorted(range(len(page_incidents)), key=lambda i: -(page_incidents[i]["severity"] or 0.0))
-        laser = {n: compose(p, mount) for n, p in poses.items()}
-        for i in by_sev:
-            s = page_incidents[i]
-            kk = max(1, int(np.argmin(np.abs(t_rel - s["t_peak"]))))
-            key = f"k{kk}"
-            s["drill"] = key
-            s["k"] = kk
-            if key in drills:
-                continue
-            if len(drills) >= MAX_DRILLS:
-                s["drill"] = None
-                continue
-            ref = None
-            if has_gt and np.all(np.isfinite(laser["ground-truth"][[kk - 1, kk]])):
-                ref = relative(laser["ground-truth"][kk - 1], laser["ground-truth"][kk])
-            guess = _guess_for_pair(kk, t_scan, diagnostics, laser)
-            drills[key] = drill_pair(
-                kk,
-                ranges,
-                t_rel,
-                angles,
-                rmin,
-                rmax,
-                guess,
-                ref,
-                variants,
-                match_fn,
-                {n: _shift_t(v, t0) for n, v in iterations.items()},
-                {n: _shift_t(v, t0) for n, v in diagnostics.items()},
-                vo_params,
-            )
-            drills[key]["guess_source"] = guess_source_of(kk, t_scan, diagnostics, laser)
-    for s in page_incidents + sings:
-        if "k" not in s and t_scan.size:
-            s["k"] = int(np.argmin(np.abs(t_rel - s["t_peak"])))
-    # the frame of the maps: ground truth, else the most accurate solution by the relations (else a VO one);
-    # without ground truth every incident is placed where that solution was at its peak, so that the markers
-    # sit on the map drawn (each solution's own pose may be metres away from it)
-    ref_name = (
-        "ground-truth"
-        if has_gt
-        else _map_solution([n for n in solutions if n in poses], evaluation if isinstance(evaluation, dict) else None)
+    variants, match_fn = available_variants()
+    cfg: dict[str, Any] = b.rd.run["config"] if isinstance(b.rd.run.get("config"), dict) else {}
+    vo_params = cfg.get("vo_params") if isinstance(cfg.get("vo_params"), dict) else {}
+    note = (
+        None
+        if match_fn is not None
+        else "the scan-matching core is not available here: the drill-downs show the run's own per-iteration records"
     )
+    t_rel = b.t_rel
+    laser = {n: compose(p, b.mount) for n, p in b.poses.items()}
+    shifted_it = {n: _shift_t(v, b.t0) for n, v in iterations.items()}
+    shifted_d = {n: _shift_t(v, b.t0) for n, v in diagnostics.items()}
+    for s in sorted(page_incidents, key=lambda s: -(s["severity"] or 0.0)):
+        kk = max(1, int(np.argmin(np.abs(t_rel - s["t_peak"]))))
+        key = f"k{kk}"
+        s["drill"], s["k"] = key, kk
+        if key in drills:
+            continue
+        if len(drills) >= MAX_DRILLS:
+            s["drill"] = None
+            continue
+        ref = None
+        if b.has_gt and np.all(np.isfinite(laser["ground-truth"][[kk - 1, kk]])):
+            ref = relative(laser["ground-truth"][kk - 1], laser["ground-truth"][kk])
+        guess = _guess_for_pair(kk, b.t_scan, diagnostics, laser)
+        drills[key] = drill_pair(
+            kk,
+            b.ranges,
+            t_rel,
+            b.angles,
+            b.rmin,
+            b.rmax,
+            guess,
+            ref,
+            variants,
+            match_fn,
+            shifted_it,
+            shifted_d,
+            vo_params,
+        )
+        drills[key]["guess_source"] = guess_source_of(kk, b.t_scan, diagnostics, laser)
+    return drills, note
+
+
+def _place_incidents(b: _Basis, page_incidents: list[dict], sings: list[dict], evaluation: dict | None) -> str | None:
+    """Give every incident and window its scan index, and place the incidents on the map's frame: ground
+    truth, else the most accurate solution by the relations (else a VO one); without ground truth every
+    incident is placed where that solution was at its peak, so that the markers sit on the map drawn (each
+    solution's own pose may be metres away from it). Returns the map's solution."""
+    for s in page_incidents + sings:
+        if "k" not in s and b.t_scan.size:
+            s["k"] = int(np.argmin(np.abs(b.t_rel - s["t_peak"])))
+    ref_name = "ground-truth" if b.has_gt else _map_solution([n for n in b.solutions if n in b.poses], evaluation)
     for s in page_incidents:
-        if (not has_gt or s["x"] is None or s["y"] is None) and ref_name in poses and "k" in s:
-            p = poses[ref_name][s["k"]]
+        if (not b.has_gt or s["x"] is None or s["y"] is None) and ref_name in b.poses and "k" in s:
+            p = b.poses[ref_name][s["k"]]
             if np.all(np.isfinite(p[:2])):
                 s["x"], s["y"] = float(p[0]), float(p[1])
+    return ref_name
 
-    # ---- dataset section
+
+def _dataset_section(b: _Basis) -> dict[str, Any]:
+    """Where the data came from: source, format, world, streams with their rates, duration, timings."""
+    run = b.rd.run
     streams = []
-    if scans is not None:
+    if b.scans is not None:
+        fov = math.degrees(b.angles[-1] - b.angles[0]) if b.angles.size else 0
         streams.append(
             {
                 "name": "scans",
-                "count": int(t_scan.size),
-                "rate_hz": _fmt_rate(t_scan),
-                "detail": f"{ranges.shape[1]} beams over {math.degrees(angles[-1] - angles[0]) if angles.size else 0:.0f}°, "
-                f"range {rmin:g}–{rmax:g} m",
+                "count": int(b.t_scan.size),
+                "rate_hz": _fmt_rate(b.t_scan),
+                "detail": f"{b.ranges.shape[1]} beams over {fov:.0f}°, range {b.rmin:g}–{b.rmax:g} m",
             }
         )
     stream_of = {"ground-truth": "ground truth", "encoder": "wheel encoders (odometry)", "ins": "INS"}
     for name, label in stream_of.items():
-        if name in trajs:
-            tr = trajs[name]
+        if name in b.trajs:
+            tr = b.trajs[name]
             streams.append(
                 {"name": label, "count": len(tr), "rate_hz": _fmt_rate(tr.t), "detail": f"trajectories/{name}.tum"}
             )
     for extra in run.get("streams") or []:  # richer stream list where the run records one
         if isinstance(extra, dict) and extra.get("name") not in {s["name"] for s in streams}:
             streams.append({k: extra.get(k) for k in ("name", "count", "rate_hz", "detail")})
-    all_t = [t_scan] + [tr.t for tr in trajs.values()]
-    duration = float(max(a.max() for a in all_t if a.size) - min(a.min() for a in all_t if a.size))
+    all_t = [a for a in [b.t_scan] + [tr.t for tr in b.trajs.values()] if a.size]
+    return {
+        "source": run.get("dataset"),
+        "format": run.get("dataset_format"),
+        "world_name": run.get("world_name"),
+        "seed": run.get("seed"),
+        "has_ground_truth": bool(run.get("has_ground_truth", b.has_gt)),
+        "t0": b.t0,
+        "duration": float(max(a.max() for a in all_t) - min(a.min() for a in all_t)),
+        "streams": streams,
+        "timings": run.get("timings") or {},
+    }
 
-    names_all = set(solutions) | {x["solution"] for x in sings} | set(errors) | set(series)
-    colours = {n: colour_of(n) for n in sorted(names_all)}
+
+def _summary_section(
+    b: _Basis, evaluation: dict | None, incidents: list[dict], page_incidents: list[dict], map_solution: str | None
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The first screen: one line per solution, and what the page judges the solutions against."""
     sing_reference = None
     for inc in incidents:
         for d in inc["detail"]:
             ref_d = (d.get("details") or {}).get("reference") if isinstance(d.get("details"), dict) else None
             sing_reference = sing_reference or ref_d
-    reference = _reference_of(evaluation if isinstance(evaluation, dict) else None, has_gt, sing_reference)
-    path_length = _path_length(poses.get("ground-truth"))
-    summary = _summary_rows(
-        solutions, evaluation if isinstance(evaluation, dict) else None, incidents, reference, path_length
-    )
+    reference = _reference_of(evaluation, b.has_gt, sing_reference)
+    path_length = _path_length(b.poses.get("ground-truth"))
+    summary = _summary_rows(b.solutions, evaluation, incidents, reference, path_length)
     reference["path_length_m"] = path_length
-    reference["map_solution"] = ref_name
+    reference["map_solution"] = map_solution
     where = {i["id"]: (i["x"], i["y"]) for i in page_incidents}
     for row in summary:  # the worst incident where the map shows it
         if row["worst"] is not None and row["worst"]["id"] in where:
             row["worst"]["x"], row["worst"]["y"] = where[row["worst"]["id"]]
+    return summary, reference
 
+
+def _meta_section(b: _Basis) -> dict[str, Any]:
+    run, run_dir = b.rd.run, b.rd.path
+    return {
+        "title": f"navscope report: {run.get('world_name') or Path(str(run.get('dataset') or run_dir)).name}",
+        "run_dir": str(run_dir.resolve()),
+        "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "versions": run.get("versions") or {},
+        "foxglove_export": "navscope export {0} --foxglove {0}.mcap".format(shlex.quote(str(run_dir.resolve()))),
+    }
+
+
+def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
+    """Everything the page shows, as one JSON-ready dict (large arrays base64-packed), built section by
+    section from the run directory as :mod:`navscope.rundir` reads it."""
+    b = _basis(Path(run_dir))
+    evaluation = read_evaluation(b.rd.path)
+    series, diagnostics, iterations = _meta_series(b)
+    errors = _errors_section(b, evaluation)
+    sing_doc = read_singularities(b.rd.path)
+    incidents = incidents_of(sing_doc, t0=b.t0, t_end=b.t_end, reference=reference_trajectory(b.rd.trajectories))
+    sings = _singularity_windows(incidents)
+    page_incidents = [_page_incident(inc) for inc in incidents]
+    drills, drill_note = _drills(b, page_incidents, diagnostics, iterations)
+    map_solution = _place_incidents(b, page_incidents, sings, evaluation)
+    summary, reference = _summary_section(b, evaluation, incidents, page_incidents, map_solution)
+    names_all = set(b.solutions) | {x["solution"] for x in sings} | set(errors) | set(series)
     data = {
-        "meta": {
-            "title": f"navscope report: {run.get('world_name') or Path(str(run.get('dataset') or run_dir)).name}",
-            "run_dir": str(run_dir.resolve()),
-            "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            "versions": run.get("versions") or {},
-            "foxglove_export": "navscope export {0} --foxglove {0}.mcap".format(shlex.quote(str(run_dir.resolve()))),
-        },
-        "dataset": {
-            "source": run.get("dataset"),
-            "format": run.get("dataset_format"),
-            "world_name": run.get("world_name"),
-            "seed": run.get("seed"),
-            "has_ground_truth": bool(run.get("has_ground_truth", has_gt)),
-            "t0": t0,
-            "duration": duration,
-            "streams": streams,
-            "timings": run.get("timings") or {},
-        },
-        "laser_mount": [float(v) for v in mount],
-        "solutions": solutions,
-        "colours": colours,
-        "t": _pack(t_rel, "f32"),
-        "scans": scans,
-        "poses": {n: _pack(p, "f32") for n, p in poses.items()},
+        "meta": _meta_section(b),
+        "dataset": _dataset_section(b),
+        "laser_mount": [float(v) for v in b.mount],
+        "solutions": b.solutions,
+        "colours": {n: colour_of(n) for n in sorted(names_all)},
+        "t": _pack(b.t_rel, "f32"),
+        "scans": b.scans,
+        "poses": {n: _pack(p, "f32") for n, p in b.poses.items()},
         "series": series,
         "reasons": REASONS,
         "series_columns": [{"key": c, "label": lab, "log": lg} for c, lab, lg in SERIES_COLUMNS],
         "error_columns": [{"key": c, "label": lab} for c, lab in ERROR_COLUMNS],
         "errors": errors,
-        "metrics": _metrics_table(evaluation, solutions),
+        "metrics": _metrics_table(evaluation, b.solutions),
         "singularities": sings,
         "incidents": page_incidents,
         "summary": summary,
@@ -966,11 +992,11 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
         "event_colours": EVENT_COLOURS,
         "singularity_score": sing_doc.get("score") if isinstance(sing_doc, dict) else None,
         "has_singularities_file": sing_doc is not None,
-        "events": testbed_events,
+        "events": _testbed_events(b),
         "drills": drills,
         "drill_note": drill_note,
-        "figures": _figures(run_dir),
-        "walls": _world_walls(run.get("world"), run.get("world_name")),
+        "figures": _figures(b.rd.path),
+        "walls": _world_walls(b.rd.run.get("world"), b.rd.run.get("world_name")),
     }
     return json_safe(data)
 
@@ -1040,8 +1066,8 @@ def draw_figures(run_dir: str | Path) -> list[Path]:
 
     run_dir = Path(run_dir)
     paths = list(make_figures(run_dir))
-    sing = _read_json(run_dir / "singularities.json")
-    if isinstance(sing, dict):
+    sing = read_singularities(run_dir)
+    if sing is not None:
         from navscope.singularity.figures import make_singularity_figures
 
         paths += list(make_singularity_figures(run_dir, result=sing))

@@ -1,10 +1,11 @@
-"""The one reader of ``RUN/singularities.json`` for the report and the command line: a list of incidents.
+"""The incidents of ``RUN/singularities.json`` as the report and the command line show them.
 
 An incident is one thing that happened to the robot, seen by one or more solutions: the wall hit that stalls the
-encoder and throws every VO variant off is one incident, not seven singularities. ``singularities.json`` holds
-them under a top-level ``"incidents"`` list; a file from before that holds per-solution ``"events"`` only, and
-:func:`incidents_of` then groups those events into incidents by time overlap across solutions. Either way the
-records returned have the same keys:
+encoder and throws every VO variant off is one incident, not seven singularities. They come from the run
+directory's one reader of incidents (:func:`navscope.rundir.incidents_of_document`: the file's ``"incidents"``
+list, or, for a file from before incidents that holds per-solution ``"events"`` only, those events grouped by
+the detector's own rule and gap); :func:`incidents_of` adds what a page shows. The records returned have these
+keys:
 
 ``id`` ("I1", ...), ``t_start``, ``t_end`` (data stamps, s), ``t_start_rel``, ``t_end_rel``, ``t_peak_rel`` (s
 since the first scan), ``x_m``, ``y_m`` (world frame), ``cause``, ``severity``, ``level`` (low / medium / high),
@@ -18,6 +19,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from typing import Any
+
+from navscope.rundir import incidents_of_document
+from navscope.trajectory import Trajectory
 
 __all__ = ["incidents_of", "worst_incident", "CAUSE_SENTENCES", "why"]
 
@@ -105,52 +109,6 @@ def _detail_record(e: dict[str, Any], off: float) -> dict[str, Any]:
     return out
 
 
-def _group(events: list[dict[str, Any]], gap: float) -> list[list[dict[str, Any]]]:
-    """Events whose windows overlap (or come within ``gap`` s), across solutions, as groups in time order."""
-    evs = sorted((e for e in events if e["t_start_rel"] is not None), key=lambda e: (e["t_start_rel"], e["t_end_rel"]))
-    groups: list[list[dict[str, Any]]] = []
-    end = -math.inf
-    for e in evs:
-        if groups and e["t_start_rel"] <= end + gap:
-            groups[-1].append(e)
-            end = max(end, e["t_end_rel"])
-        else:
-            groups.append([e])
-            end = e["t_end_rel"]
-    return groups
-
-
-def _from_events(events: list[dict[str, Any]], t0: float, gap: float) -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = []
-    for i, grp in enumerate(_group(events, gap), start=1):
-        worst = max(grp, key=lambda e: e["severity"] or 0.0)
-        named = [e for e in grp if e["cause"] != "unexplained"]
-        cause_src = max(named, key=lambda e: e["severity"] or 0.0) if named else worst
-        pose = worst.get("pose") if isinstance(worst.get("pose"), (list, tuple)) else None
-        sev = worst["severity"]
-        out.append(
-            {
-                "id": f"I{i}",
-                "t_start": min(e["t_start_rel"] for e in grp) + t0,
-                "t_end": max(e["t_end_rel"] for e in grp) + t0,
-                "t_start_rel": min(e["t_start_rel"] for e in grp),
-                "t_end_rel": max(e["t_end_rel"] for e in grp),
-                "t_peak_rel": worst["t_peak_rel"],
-                "x_m": _num(pose[0]) if pose and len(pose) >= 2 else None,
-                "y_m": _num(pose[1]) if pose and len(pose) >= 2 else None,
-                "cause": cause_src["cause"],
-                "severity": sev,
-                "level": _level(sev, worst.get("level")),
-                "solutions": sorted({e["solution"] for e in grp}),
-                "detectors": sorted({d for e in grp for d in e["detectors"]}),
-                "evidence": {},
-                "stressors": [],
-                "detail": sorted(grp, key=lambda e: (e["solution"], e["t_start_rel"])),
-            }
-        )
-    return out
-
-
 def _from_incidents(incidents: list[Any], t0: float, t_end: float | None) -> list[dict[str, Any]]:
     off = _time_offset([r.get("t_start") for r in incidents if isinstance(r, dict)], t0, t_end)
     out: list[dict[str, Any]] = []
@@ -195,26 +153,22 @@ def _from_incidents(incidents: list[Any], t0: float, t_end: float | None) -> lis
     return out
 
 
-def incidents_of(doc: Any, t0: float = 0.0, t_end: float | None = None, gap: float = 0.5) -> list[dict[str, Any]]:
+def incidents_of(
+    doc: Any, t0: float = 0.0, t_end: float | None = None, reference: Trajectory | None = None
+) -> list[dict[str, Any]]:
     """The incidents of a ``singularities.json`` document (``None`` or an empty file: no incidents).
 
     ``t0``: the first scan's stamp (times are returned relative to it as ``*_rel``); ``t_end``: the last
-    scan's, to recognise a file whose stamps are already relative. With a top-level ``"incidents"`` list
-    that list is used; otherwise the per-solution ``"events"`` are grouped: events of any solution whose
-    windows overlap or come within ``gap`` seconds form one incident, at the pose, peak and severity of its
-    most severe event, with the cause of its most severe event that names one.
+    scan's, to recognise a file whose stamps are already relative. ``reference``: the run's pose reference,
+    which places the incidents grouped from an older file's events (:func:`navscope.rundir.incidents_of_document`).
     """
-    if doc is None:
+    if not isinstance(doc, dict):
         return []
-    if isinstance(doc, dict) and isinstance(doc.get("incidents"), list):
-        return _from_incidents(doc["incidents"], t0, t_end)
-    events = doc.get("events") if isinstance(doc, dict) else doc
-    if not isinstance(events, list):
-        return []
-    raw = [e for e in events if isinstance(e, dict)]
-    off = _time_offset([e.get("t_peak", e.get("t_start")) for e in raw], t0, t_end)
-    recs = [_detail_record(e, off) for e in raw]
-    return _from_events(recs, off, gap)
+    if "incidents" not in doc:
+        raw = [e for e in (doc.get("events") or []) if isinstance(e, dict)]
+        off = _time_offset([e.get("t_peak", e.get("t_start")) for e in raw], t0, t_end)
+        return _from_incidents(incidents_of_document(doc, off, reference=reference), off, None)
+    return _from_incidents(incidents_of_document(doc, t0), t0, t_end)
 
 
 def worst_incident(incidents: list[dict[str, Any]], solution: str) -> dict[str, Any] | None:

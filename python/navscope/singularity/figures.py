@@ -1,7 +1,7 @@
 """Figures of the singularities of a run (written to ``RUN/figures/``).
 
-* ``singularities_errors.png``: each solution's position and heading error over time with its singularity
-  windows shaded, coloured by cause;
+* ``singularities_errors.png``: each solution's position and heading error (``RUN/errors/``, else computed from
+  the trajectories) over time since the first scan, with its singularity windows shaded, coloured by cause;
 * ``singularities_trajectory.png``: the (ground-truth) path coloured by the highest severity of the events
   covering each point, event poses marked;
 * ``singularities_degeneracy.png``: the weak direction of each VO solution's geometry drawn along the path,
@@ -11,13 +11,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from navscope.atomic import savefig
-from navscope.singularity._rundir import load_run, read_table
+from navscope.rundir import read_errors, read_evaluation, read_singularities
+from navscope.singularity._rundir import load_run
 from navscope.singularity.monitor import MonitorParams
 from navscope.viz.palette import CAUSE_COLOURS
 
@@ -39,13 +39,11 @@ def _plt():
 def make_singularity_figures(run_dir, result: dict | None = None, out: Path | None = None) -> list[Path]:
     run_dir = Path(run_dir)
     if result is None:
-        p = run_dir / "singularities.json"
-        if not p.is_file():
-            from navscope.singularity.detect import detect_run
+        result = read_singularities(run_dir)
+    if result is None:
+        from navscope.singularity.detect import detect_run
 
-            result = detect_run(run_dir)
-        else:
-            result = json.loads(p.read_text(encoding="utf-8"))
+        result = detect_run(run_dir)
     rd = load_run(run_dir)
     out = Path(out) if out is not None else run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
@@ -59,12 +57,10 @@ def make_singularity_figures(run_dir, result: dict | None = None, out: Path | No
     return [p for p in paths if p is not None]
 
 
-def _error_series(rd, sol):
-    p = rd.path / "errors" / f"{sol}.parquet"
-    if p.is_file():
-        tab = read_table(p)
-        if "t" in tab and "err_pos" in tab:
-            return tab["t"], tab["err_pos"], np.degrees(np.abs(tab.get("err_heading", np.zeros_like(tab["t"]))))
+def _error_series(rd, sol, errors):
+    tab = errors.get(sol)
+    if tab is not None:
+        return tab["t"], tab["err_pos_m"], np.abs(tab["err_heading_deg"])
     gt, tr = rd.ground_truth, rd.trajectories.get(sol)
     if gt is None or tr is None:
         return None
@@ -83,11 +79,14 @@ def _errors(rd, events, path: Path):
     sols = [s for s in sols if s in with_ev or rd.ground_truth is not None][:8]
     if not sols:
         return None
+    errors = read_errors(rd.path, read_evaluation(rd.path))
+    t0 = _t0(rd)
     fig, axes = plt.subplots(len(sols), 1, figsize=(10, 1.9 * len(sols) + 0.6), sharex=True, squeeze=False)
     for ax, sol in zip(axes[:, 0], sols):
-        ser = _error_series(rd, sol)
+        ser = _error_series(rd, sol, errors)
         if ser is not None:
             t, ep, eh = ser
+            t = np.asarray(t, dtype=float) - t0
             ax.plot(t, ep, color="k", lw=1.0, label="position error [m]")
             ax2 = ax.twinx()
             ax2.plot(t, eh, color="k", ls=":", lw=0.8, alpha=0.7)
@@ -96,7 +95,7 @@ def _errors(rd, events, path: Path):
         spans: dict[str, list[tuple[float, float]]] = {}
         for e in events:
             if e["solution"] == sol:
-                spans.setdefault(e["cause"], []).append((e["t_start"], max(e["t_end"] - e["t_start"], 1e-3)))
+                spans.setdefault(e["cause"], []).append((e["t_start"] - t0, max(e["t_end"] - e["t_start"], 1e-3)))
         seen = set(spans)
         for c, sp in spans.items():  # one collection per cause: a long log has hundreds of windows
             ax.broken_barh(
@@ -106,12 +105,24 @@ def _errors(rd, events, path: Path):
         ax.tick_params(labelsize=7)
         if seen:
             ax.legend(loc="upper left", fontsize=6, ncol=4)
-    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 0].set_xlabel(f"time since first scan [s]  (t0 = {t0:.3f} s)")
     fig.suptitle("errors with singularity windows (shaded by cause)", fontsize=10)
     fig.tight_layout()
     savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _t0(rd) -> float:
+    """The first scan's stamp (the origin of the times shown), else the earliest pose's."""
+    t0 = rd.run.get("t0")
+    if isinstance(t0, (int, float)) and not isinstance(t0, bool):
+        return float(t0)
+    grid = rd.grid()
+    if grid is not None and grid.size:
+        return float(grid.min())
+    starts = [float(tr.t.min()) for tr in rd.trajectories.values() if len(tr)]
+    return min(starts) if starts else 0.0
 
 
 def _path_of(rd):

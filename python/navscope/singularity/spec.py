@@ -22,13 +22,14 @@ A spec file (YAML) holds one scenario at the top level or a list under ``scenari
         max_count: 3                     # optional upper bound
       - description: vo-plicp-at stays accurate   # an accuracy expectation, against evaluation.json
         solution: vo-plicp-at            # one name
-        metric: ate.rmse                 # a dotted path of the solution's evaluation (metres, degrees as named)
+        metric: ate_m.rmse               # a dotted path of the solution's evaluation (units as named: _m, _deg)
         max: 0.25                        # and/or min
 
 ``run_spec(path, out=None)`` simulates each scenario, runs the solutions, identifies the singularities and
 returns a :class:`SpecResult` (``ok`` when every expectation holds, one row per expectation; ``navscope test``
 prints it). Runs are kept under ``out``
-(default: a temporary folder that is removed afterwards).
+(default: a temporary folder that is removed afterwards). A ``metric`` from before evaluation.json's fields
+carried their units (``ate.rmse``, now ``ate_m.rmse``) is refused with its new name.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from typing import Any
 import yaml
 
 from navscope.errors import ConfigError
+from navscope.evaluate import renamed_metric
 from navscope.singularity._common import CAUSES
 
 __all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
@@ -123,7 +125,14 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 if not isinstance(ex.get("solution"), str) or any(ch in ex["solution"] for ch in "*?["):
                     raise _err(path, f"{w}: an accuracy expectation names one solution")
                 if not isinstance(ex["metric"], str) or not ex["metric"]:
-                    raise _err(path, f"{w}: 'metric' must be a dotted path of evaluation.json, e.g. ate.rmse")
+                    raise _err(path, f"{w}: 'metric' must be a dotted path of evaluation.json, e.g. ate_m.rmse")
+                new = renamed_metric(ex["metric"])
+                if new is not None:
+                    raise _err(
+                        path,
+                        f"{w}: metric {ex['metric']!r} is the old name of {new!r} (evaluation.json's fields "
+                        "carry their units)",
+                    )
                 bounds = [ex.get(k) for k in ("min", "max") if k in ex]
                 if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds):
                     raise _err(path, f"{w}: an accuracy expectation needs a numeric 'max' and/or 'min'")

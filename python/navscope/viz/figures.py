@@ -1,6 +1,7 @@
 """Figures of a run directory (matplotlib, Agg, PNG): maps, errors over time, trajectories coloured by error.
 
-``make_figures(run_dir)`` writes RUN/figures/:
+``make_figures(run_dir)`` reads the run through :mod:`navscope.rundir` (``load_run``, ``read_evaluation``,
+``read_errors``) and writes RUN/figures/:
 
 - ``maps.png``: the ground-truth map (the world's walls when the dataset was simulated, else the scans placed
   at the ground-truth poses) beside the cumulative sensor map of each solution: every raw scan placed at the
@@ -13,7 +14,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -21,58 +21,24 @@ from typing import Any
 import numpy as np
 
 from navscope.atomic import savefig
-from navscope.errors import InputError
-from navscope.rundir import read_npz, read_run_json, read_table
-from navscope.trajectory import Trajectory, TrajectoryFormatError, compose, read_tum
+from navscope.rundir import RunData, load_run, read_errors, read_evaluation
+from navscope.trajectory import Trajectory, compose
 from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
 
-__all__ = ["make_figures", "load_run", "world_geometry", "scan_points_world"]
+__all__ = ["make_figures", "run_errors", "world_geometry", "scan_points_world"]
 
 GT = "ground-truth"
 _EVENT_COLOURS = EVENT_COLOURS
 
 
 # ------------------------------------------------------------------------------------------ reading a run
-def load_run(run_dir: str | Path) -> dict[str, Any]:
-    """run.json, the trajectories, the scans and the error series of a run directory."""
-    run_dir = Path(run_dir)
-    meta = read_run_json(run_dir)
-    trajs: dict[str, Trajectory] = {}
-    for name in meta.get("solutions", []):
-        p = run_dir / "trajectories" / f"{name}.tum"
-        if p.is_file():
-            try:
-                trajs[name] = read_tum(p, name=name)
-            except TrajectoryFormatError as exc:
-                raise InputError(str(exc)) from None
-    scans = None
-    sp = run_dir / "scans.npz"
-    if sp.is_file():
-        scans = read_npz(sp, "scans archive")
-    errors: dict[str, dict[str, np.ndarray]] = {}
-    edir = run_dir / "errors"
-    if edir.is_dir():
-        for name in trajs:
-            p = edir / f"{name}.parquet"
-            if p.is_file():
-                errors[name] = read_table(p, required=("t",), numeric="all")
-    if not errors and GT in trajs:
-        errors = _errors_from_trajectories(trajs)
-    evaluation = None
-    ep = run_dir / "evaluation.json"
-    if ep.is_file():
-        try:
-            evaluation = json.loads(ep.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{ep}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-    return {
-        "dir": run_dir,
-        "meta": meta,
-        "trajectories": trajs,
-        "scans": scans,
-        "errors": errors,
-        "evaluation": evaluation,
-    }
+def run_errors(rd: RunData, evaluation: dict | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """The error series of a run: ``RUN/errors/*.parquet`` (:func:`navscope.rundir.read_errors`), else, for a
+    run with ground truth that has not been evaluated yet, the same series computed from its trajectories."""
+    errors = read_errors(rd.path, evaluation)
+    if not errors and GT in rd.trajectories:
+        errors = _errors_from_trajectories(rd.trajectories)
+    return errors
 
 
 def _errors_from_trajectories(trajs: dict[str, Trajectory]) -> dict[str, dict[str, np.ndarray]]:
@@ -207,8 +173,14 @@ def _grid(n: int) -> tuple[int, int]:
     return int(math.ceil(n / cols)), cols
 
 
-def _solutions(run) -> list[str]:
-    return [n for n in run["meta"].get("solutions", []) if n in run["trajectories"] and n != GT]
+def _solutions(rd: RunData) -> list[str]:
+    return [n for n in rd.run.get("solutions", []) if n in rd.trajectories and n != GT]
+
+
+def _drawn(rd: RunData, name: str) -> Trajectory:
+    """A trajectory as a path is drawn: in file order (a real log's stamps may step back; sorted by time its
+    poses would interleave)."""
+    return rd.file_order.get(name) or rd.trajectories[name]
 
 
 def _colours(names: list[str]) -> dict[str, Any]:
@@ -216,13 +188,13 @@ def _colours(names: list[str]) -> dict[str, Any]:
     return colours_for(names)
 
 
-def _fig_maps(run, path: Path) -> Path | None:
+def _fig_maps(rd: RunData, path: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
-    meta, trajs, scans = run["meta"], run["trajectories"], run["scans"]
-    mount = meta.get("laser_mount", [0.0, 0.0, 0.0])
-    geo = world_geometry(meta.get("world"))
-    sols = _solutions(run)
+    trajs, scans = rd.trajectories, rd.scans
+    mount = rd.laser_mount
+    geo = world_geometry(rd.run.get("world"))
+    sols = _solutions(rd)
     panels: list[tuple[str, Any, str]] = []
     if geo is not None:
         panels.append(("ground truth: world walls" if GT in trajs else "the world's walls", ("world", None), GT))
@@ -242,9 +214,11 @@ def _fig_maps(run, path: Path) -> Path | None:
             ax.set_xlim(ref_extent[0], ref_extent[1])
             ax.set_ylim(ref_extent[2], ref_extent[3])
             if GT in trajs:
-                ax.plot(trajs[GT].poses[:, 0], trajs[GT].poses[:, 1], color=colour_of(GT), lw=0.8, label="true path")
+                g = _drawn(rd, GT).poses
+                ax.plot(g[:, 0], g[:, 1], color=colour_of(GT), lw=0.8, label="true path")
                 ax.legend(loc="best", fontsize=7)
         else:
+            assert scans is not None  # scan panels exist only with scans
             pts = scan_points_world(scans, _poses_at(traj, scans["t"]), mount)
             ext = _density(ax, pts)
             if ref_extent is None and traj.name == GT:
@@ -261,9 +235,9 @@ def _fig_maps(run, path: Path) -> Path | None:
     return path
 
 
-def _shade_events(ax, meta, t0) -> None:
+def _shade_events(ax, rd: RunData, t0: float) -> None:
     seen = set()
-    for ev in meta.get("events", []) or []:
+    for ev in rd.run.get("events", []) or []:
         kind = ev.get("kind", "")
         c = _EVENT_COLOURS.get(kind, "#7f7f7f")
         a, b = float(ev.get("t_start", 0.0)) - t0, float(ev.get("t_end", 0.0)) - t0
@@ -273,15 +247,13 @@ def _shade_events(ax, meta, t0) -> None:
         seen.add(kind)
 
 
-def _fig_errors(run, path: Path) -> Path | None:
+def _fig_errors(rd: RunData, errors: dict[str, dict[str, np.ndarray]], path: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
-    errors = run["errors"]
-    names = [n for n in _solutions(run) if n in errors and len(errors[n]["t"])]
+    names = [n for n in _solutions(rd) if n in errors and len(errors[n]["t"])]
     if not names:
         return None
-    meta = run["meta"]
-    t0 = meta.get("t0")
+    t0 = rd.run.get("t0")
     if not isinstance(t0, (int, float)):
         t0 = min(float(errors[n]["t"].min()) for n in names)
     col = _colours(names)
@@ -290,14 +262,14 @@ def _fig_errors(run, path: Path) -> Path | None:
         e = errors[n]
         order = np.argsort(e["t"], kind="stable")
         t = e["t"][order] - t0
-        a1.plot(t, e["err_long"][order], color=col[n], lw=1.1, label=n)
-        a2.plot(t, np.degrees(e["err_heading"][order]), color=col[n], lw=1.1, label=n)
+        a1.plot(t, e["err_long_m"][order], color=col[n], lw=1.1, label=n)
+        a2.plot(t, e["err_heading_deg"][order], color=col[n], lw=1.1, label=n)
     scaled = []
-    for ax, key, unit, lin in ((a1, "err_long", "m", 0.1), (a2, "err_heading", "deg", 2.0)):
-        _shade_events(ax, meta, t0)
+    for ax, key, unit, lin in ((a1, "err_long_m", "m", 0.1), (a2, "err_heading_deg", "deg", 2.0)):
+        _shade_events(ax, rd, t0)
         ax.axhline(0.0, color="black", lw=0.6)
         ax.grid(alpha=0.3)
-        vals = [np.abs(errors[n][key]) * (180.0 / np.pi if unit == "deg" else 1.0) for n in names]
+        vals = [np.abs(errors[n][key]) for n in names]
         peaks = np.array([float(np.nanmax(v)) if v.size else 0.0 for v in vals])
         # one solution lost by tens of metres would flatten all the others onto zero: a linear scale near
         # zero and a logarithmic one beyond, when the solutions' peaks differ by more than 20x
@@ -321,15 +293,15 @@ def _fig_errors(run, path: Path) -> Path | None:
     return path
 
 
-def _best_solution(run, names: list[str]) -> str | None:
+def _best_solution(evaluation: dict | None, names: list[str]) -> str | None:
     """The most accurate of ``names`` by the run's evaluation (local relations, else ATE), else the first
     of the line-based VO variants, else the first name."""
-    ev = run.get("evaluation") or {}
+    ev = evaluation or {}
     scored = []
     for n in names:
         e = (ev.get("solutions") or {}).get(n) or {}
-        rel = ((e.get("relations") or {}).get("local") or {}).get("trans", {}).get("mean")
-        ate = (e.get("ate") or {}).get("rmse")
+        rel = ((e.get("relations") or {}).get("local") or {}).get("trans_m", {}).get("mean")
+        ate = (e.get("ate_m") or {}).get("rmse")
         v = rel if isinstance(rel, (int, float)) else ate
         if isinstance(v, (int, float)) and math.isfinite(v):
             scored.append((v, n))
@@ -341,21 +313,23 @@ def _best_solution(run, names: list[str]) -> str | None:
     return names[0] if names else None
 
 
-def _fig_trajectories(run, path: Path) -> Path | None:
+def _fig_trajectories(
+    rd: RunData, errors: dict[str, dict[str, np.ndarray]], evaluation: dict | None, path: Path
+) -> Path | None:
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
-    meta, trajs, errors, scans = run["meta"], run["trajectories"], run["errors"], run["scans"]
-    sols = _solutions(run)
+    trajs, scans = rd.trajectories, rd.scans
+    sols = _solutions(rd)
     if not sols and GT not in trajs:
         return None
-    geo = world_geometry(meta.get("world"))
-    mount = meta.get("laser_mount", [0.0, 0.0, 0.0])
+    geo = world_geometry(rd.run.get("world"))
+    mount = rd.laser_mount
     background = None
     if geo is None and scans is not None:
         ref = trajs.get(GT)
         if ref is None:
-            best = _best_solution(run, [n for n in sols if n.startswith("vo-")] or sols)
+            best = _best_solution(evaluation, [n for n in sols if n.startswith("vo-")] or sols)
             ref = trajs[best] if best is not None else None
         if ref is not None:
             background = (ref.name, scan_points_world(scans, _poses_at(ref, scans["t"]), mount))
@@ -372,16 +346,16 @@ def _fig_trajectories(run, path: Path) -> Path | None:
         fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.3 * rows), squeeze=False)
         for ax, n in zip(axes.flat, with_err):
             # each panel its own colour scale: a solution lost by metres must not hide another's centimetres
-            vmax = max(float(np.nanpercentile(errors[n]["err_pos"], 99)), 1e-3)
+            vmax = max(float(np.nanpercentile(errors[n]["err_pos_m"], 99)), 1e-3)
             draw_map(ax)
             if GT in trajs:
-                g = trajs[GT].poses
+                g = _drawn(rd, GT).poses
                 ax.plot(g[:, 0], g[:, 1], color="black", lw=0.8, ls="--", label="ground truth")
             tr = trajs[n]
             e = errors[n]
             order = np.argsort(tr.t, kind="stable")
             xy = tr.poses[order, :2]
-            err = np.interp(tr.t[order], np.sort(e["t"]), e["err_pos"][np.argsort(e["t"], kind="stable")])
+            err = np.interp(tr.t[order], np.sort(e["t"]), e["err_pos_m"][np.argsort(e["t"], kind="stable")])
             segs = np.stack([xy[:-1], xy[1:]], axis=1)
             lc = LineCollection(
                 segs,  # type: ignore[arg-type]  # matplotlib takes an (N, 2, 2) array; its stub asks for a Sequence
@@ -408,10 +382,10 @@ def _fig_trajectories(run, path: Path) -> Path | None:
         names = ([GT] if GT in trajs else []) + sols
         rows, cols = _grid(len(names))
         fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.3 * rows), squeeze=False)
-        t0 = meta.get("t0") if isinstance(meta.get("t0"), (int, float)) else None
+        t0 = rd.run.get("t0") if isinstance(rd.run.get("t0"), (int, float)) else None
         for ax, n in zip(axes.flat, names):
             draw_map(ax)
-            tr = trajs[n]
+            tr = _drawn(rd, n)
             tt = tr.t - (t0 if t0 is not None else float(tr.t.min()))
             xy = tr.poses[:, :2]
             segs = np.stack([xy[:-1], xy[1:]], axis=1)
@@ -442,12 +416,14 @@ def make_figures(run_dir: str | Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg", force=True)
-    run = load_run(run_dir)
-    fig_dir = Path(run_dir) / "figures"
+    rd = load_run(run_dir)
+    evaluation = read_evaluation(rd.path)
+    errors = run_errors(rd, evaluation)
+    fig_dir = rd.path / "figures"
     fig_dir.mkdir(exist_ok=True)
-    out = []
-    for fn, name in ((_fig_maps, "maps.png"), (_fig_errors, "errors.png"), (_fig_trajectories, "trajectories.png")):
-        p = fn(run, fig_dir / name)
-        if p is not None:
-            out.append(p)
-    return out
+    drawn = (
+        _fig_maps(rd, fig_dir / "maps.png"),
+        _fig_errors(rd, errors, fig_dir / "errors.png"),
+        _fig_trajectories(rd, errors, evaluation, fig_dir / "trajectories.png"),
+    )
+    return [p for p in drawn if p is not None]

@@ -19,9 +19,9 @@ expect:
     present: false
   - description: in real-quirks, vo-plicp-at stays accurate through the stalls (ATE rmse <= 0.15 m)
     solution: vo-plicp-at
-    metric: ate.rmse
+    metric: ate_m.rmse
     max: 0.15
   - description: in real-quirks, vo-interp-at stays accurate through the stalls (ATE rmse <= 0.15 m)
     solution: vo-interp-at
-    metric: ate.rmse
+    metric: ate_m.rmse
     max: 0.15
