@@ -382,6 +382,58 @@ def _path_length(p: np.ndarray | None) -> float | None:
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
 
 
+def _accuracy(m: dict[str, Any]) -> dict[str, Any]:
+    """A solution's accuracy figure: the ATE with ground truth, else the local relations' mean error."""
+    ate = _leaf(m, "ate_m.rmse")
+    rel_t = _leaf(m, "relations.local.trans_m.mean")
+    if ate is not None:
+        al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
+        detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
+        if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
+            detail += f" (fit turned {_sig(abs(al.get('rotation_deg') or 0.0), 3)}°)"
+        return {"key": "ate_m.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
+    if rel_t is not None:
+        return {
+            "key": "relations.local.trans_m.mean",
+            "value": rel_t,
+            "text": f"{_sig(100.0 * rel_t)} cm / {_sig(_leaf(m, 'relations.local.rot_deg.mean'))}°",
+            "detail": "mean error of the local relations",
+        }
+    return {"text": "–", "value": None, "key": None}
+
+
+def _verdict(ate: float | None, path_length: float | None, n_high: int) -> tuple[str, str]:
+    """``lost`` when the ATE exceeds 5 % of the path length; ``degraded`` when it exceeds 1.5 % or the
+    solution has a high-level incident; else ``good``; and why, in a few words."""
+    share = ate / path_length if (ate is not None and path_length) else None
+    if share is not None and share > VERDICT_LOST_SHARE:
+        return "lost", f"ATE {100.0 * share:.1f} % of path"
+    if share is not None and share > VERDICT_DEGRADED_SHARE:
+        return "degraded", f"ATE {100.0 * share:.1f} % of path"
+    if n_high:
+        return "degraded", f"{n_high} high incident" + ("s" if n_high > 1 else "")
+    return "good", f"ATE {100.0 * share:.1f} % of path" if share is not None else "no high incident"
+
+
+def _worst_of(incidents: list[dict[str, Any]], name: str) -> dict[str, Any] | None:
+    """The solution's worst incident: when (its own window in it), where, why."""
+    worst = worst_incident(incidents, name)
+    if worst is None:
+        return None
+    own = [d for d in worst["detail"] if d.get("solution") == name]
+    d = max(own, key=lambda r: r.get("severity") or 0.0) if own else None
+    return {
+        "id": worst["id"],
+        "t_start": (d or worst)["t_start_rel"],
+        "t_end": (d or worst)["t_end_rel"],
+        "x": worst["x_m"],
+        "y": worst["y_m"],
+        "level": (d or worst)["level"],
+        "why": why(worst),
+        "cause": worst["cause"],
+    }
+
+
 def _summary_rows(
     solutions: list[str],
     evaluation: dict | None,
@@ -389,11 +441,8 @@ def _summary_rows(
     reference: dict[str, Any],
     path_length: float | None,
 ) -> list[dict[str, Any]]:
-    """One line per solution: its accuracy figure, a verdict and its worst incident (when, where, why).
-
-    Verdict: ``lost`` when the ATE exceeds 5 % of the path length; ``degraded`` when it exceeds 1.5 % or the
-    solution has a high-level incident; else ``good``. Without ground truth only the incidents speak.
-    """
+    """One line per solution: its accuracy figure, a verdict (:func:`_verdict`; without ground truth only the
+    incidents speak) and its worst incident (when, where, why)."""
     raw = evaluation.get("solutions") if isinstance(evaluation, dict) else None
     per: dict[str, Any] = raw if isinstance(raw, dict) else {}
     rows = []
@@ -401,62 +450,18 @@ def _summary_rows(
         if name == "ground-truth":
             continue
         m: dict[str, Any] = per[name] if isinstance(per.get(name), dict) else {}
-        acc: dict[str, Any] = {"text": "–", "value": None, "key": None}
-        ate = _leaf(m, "ate_m.rmse")
-        rel_t = _leaf(m, "relations.local.trans_m.mean")
-        rel_r = _leaf(m, "relations.local.rot_deg.mean")
-        if ate is not None:
-            al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
-            detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
-            if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
-                detail += f" (fit turned {_sig(abs(al.get('rotation_deg') or 0.0), 3)}°)"
-            acc = {"key": "ate_m.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
-        elif rel_t is not None:
-            acc = {
-                "key": "relations.local.trans_m.mean",
-                "value": rel_t,
-                "text": f"{_sig(100.0 * rel_t)} cm / {_sig(rel_r)}°",
-                "detail": "mean error of the local relations",
-            }
         mine = [i for i in incidents if name in i["solutions"]]
-        worst = worst_incident(incidents, name)
-        high = [i for i in mine if i["level"] == "high"]
-        share = ate / path_length if (ate is not None and path_length) else None
-        if share is not None and share > VERDICT_LOST_SHARE:
-            verdict, because = "lost", f"ATE {100.0 * share:.1f} % of path"
-        elif (share is not None and share > VERDICT_DEGRADED_SHARE) or high:
-            verdict = "degraded"
-            because = (
-                f"ATE {100.0 * share:.1f} % of path"
-                if share is not None and share > VERDICT_DEGRADED_SHARE
-                else f"{len(high)} high incident" + ("s" if len(high) > 1 else "")
-            )
-        else:
-            verdict = "good"
-            because = f"ATE {100.0 * share:.1f} % of path" if share is not None else "no high incident"
-        w = None
-        if worst is not None:
-            own = [d for d in worst["detail"] if d.get("solution") == name]
-            d = max(own, key=lambda r: r.get("severity") or 0.0) if own else None
-            w = {
-                "id": worst["id"],
-                "t_start": (d or worst)["t_start_rel"],
-                "t_end": (d or worst)["t_end_rel"],
-                "x": worst["x_m"],
-                "y": worst["y_m"],
-                "level": (d or worst)["level"],
-                "why": why(worst),
-                "cause": worst["cause"],
-            }
+        n_high = sum(i["level"] == "high" for i in mine)
+        verdict, because = _verdict(_leaf(m, "ate_m.rmse"), path_length, n_high)
         rows.append(
             {
                 "solution": name,
-                "accuracy": acc,
+                "accuracy": _accuracy(m),
                 "verdict": verdict,
                 "because": because,
                 "n_incidents": len(mine),
-                "n_high": len(high),
-                "worst": w,
+                "n_high": n_high,
+                "worst": _worst_of(incidents, name),
             }
         )
     return rows
