@@ -1,5 +1,11 @@
 """Collect a run directory into the report's data and write RUN/report.html.
 
+``collect_report_data`` reads the run only through :mod:`navscope.rundir` (``load_run``, ``read_evaluation``,
+``read_errors``, ``read_singularities``, ``read_table`` for the per-iteration tables) and builds the page's data
+section by section: the basis (scans, trajectories on the scans' clock), the meta-data lanes, the error
+series, the incidents and their windows, the testbed's events, the drill-downs, the incidents' places on the
+map, the dataset, the first screen's summary.
+
 Page weight is kept down where a person cannot see the difference: laser ranges are stored as centimetre
 integers (the sensor's own quantisation), poses and series as float32, error series longer than a few thousand
 samples are decimated keeping each bin's extreme value (spikes survive), and all of it is base64-packed typed
