@@ -375,6 +375,12 @@ def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_pat
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match="incident 0: 'severity' must be a finite number"):
         read_incidents(tmp_path, {})
+    (tmp_path / "singularities.json").write_text(json.dumps({"incidents": ["not an object"]}))
+    with pytest.raises(InputError, match=r"singularities.json: incident 0: expected an object"):
+        read_incidents(tmp_path, {})
+    (tmp_path / "singularities.json").write_text(json.dumps({"incidents": {"I1": {}}}))
+    with pytest.raises(InputError, match=r"singularities.json: 'incidents' must be a list \(got dict\)"):
+        read_incidents(tmp_path, {})
     (tmp_path / "singularities.json").write_text('{\n  "incidents": [,]\n}')
     with pytest.raises(InputError, match=r"singularities.json:2: not valid JSON"):
         read_incidents(tmp_path, {})

@@ -301,7 +301,7 @@ def incidents_of_document(
     if "incidents" in doc:
         if not isinstance(doc["incidents"], list):
             raise InputError(f"{source}: 'incidents' must be a list (got {type(doc['incidents']).__name__})")
-        return [dict(r) for r in doc["incidents"]]
+        return [dict(r) if isinstance(r, dict) else r for r in doc["incidents"]]  # the callers check each
     events = doc.get("events") or []
     if not isinstance(events, list):
         raise InputError(f"{source}: 'events' must be a list (got {type(events).__name__})")
