@@ -527,3 +527,33 @@ def test_cli_campaign_refuses_a_bad_file(tmp_path):
         timeout=120,
     )
     assert res.returncode == 2 and "unknown key 'sweeps' (line 4)" in " ".join(res.stderr.split())
+
+
+def test_a_database_of_the_names_before_the_units_is_renamed_in_place(tmp_path):
+    """A results database written before the units were in the column names: opened for a campaign, its
+    columns take the new names with their values (resuming continues the same columns)."""
+    from navscope.campaign.db import ResultsDB
+
+    path = tmp_path / "results.duckdb"
+    db = ResultsDB(path)
+    db.ensure_columns(["ate_m.rmse"], {})
+    # what an older navscope wrote: the same table under the old names, its spec with the old metric path
+    for new, old in (("duration_s", "duration"), ("time_trial_s", "time_trial"), ("ate_m_rmse", "ate_rmse")):
+        db.con.execute(f'ALTER TABLE results RENAME COLUMN "{new}" TO "{old}"')
+    db.con.execute('ALTER TABLE trials RENAME COLUMN "duration_s" TO "duration"')
+    db.con.execute(
+        "INSERT INTO results (trial_id, solution, status, duration, time_trial, ate_rmse) "
+        "VALUES ('t1', 'encoder', 'ok', 3.0, 1.5, 0.25)"
+    )
+    db.set_meta("spec", {"metrics": ["ate.rmse", "completeness"]})
+    db.close()
+    db = ResultsDB(path)
+    try:
+        assert {"duration_s", "time_trial_s", "ate_m_rmse"} <= set(db.columns)
+        assert not {"duration", "time_trial", "ate_rmse"} & set(db.columns)
+        row = db.con.execute("SELECT duration_s, time_trial_s, ate_m_rmse FROM results").fetchone()
+        assert row == (3.0, 1.5, 0.25)
+        trial_cols = {r[0] for r in db.con.execute("DESCRIBE trials").fetchall()}
+        assert "duration_s" in trial_cols and "duration" not in trial_cols
+    finally:
+        db.close()

@@ -96,6 +96,7 @@ class ResultsDB:
         self.snapshot_dir: Path | None = None
         if not read_only:
             self._create()
+            self._rename_old_columns()
         self._load_columns()
 
     # ------------------------------------------------------------------ schema
@@ -107,6 +108,37 @@ class ResultsDB:
             "duration_s DOUBLE, params VARCHAR, world_text VARCHAR)"
         )
         self.con.execute("CREATE TABLE IF NOT EXISTS campaign (key VARCHAR PRIMARY KEY, value VARCHAR)")
+
+    def _rename_old_columns(self) -> None:
+        """A database of a navscope from before the units were in the names: its columns renamed in place
+        (``duration`` -> ``duration_s``, ``time_run`` -> ``time_run_s``, ``ate_rmse`` -> ``ate_m_rmse`` for the
+        metrics its recorded campaign kept), so that resuming it continues the same columns rather than leaving
+        the earlier trials' values in columns the report no longer reads."""
+        from navscope.evaluate import renamed_metric
+
+        def columns(table: str) -> set[str]:
+            rows = self.con.execute(
+                "SELECT column_name FROM information_schema.columns WHERE table_name = ?", [table]
+            ).fetchall()
+            return {r[0] for r in rows}
+
+        renames = {"duration": "duration_s"} | {
+            f"time_{s}": timing_column(s) for s in (*TIMING_STAGES, "work", "trial")
+        }
+        row = self.con.execute("SELECT value FROM campaign WHERE key = 'spec'").fetchone()
+        try:
+            old_metrics = json.loads(row[0]).get("metrics") or [] if row else []
+        except (ValueError, AttributeError):
+            old_metrics = []
+        for m in old_metrics:
+            new = renamed_metric(str(m))
+            if new is not None:
+                renames[metric_column(str(m))] = metric_column(new)
+        for table, names in (("results", renames), ("trials", {"duration": "duration_s"})):
+            have = columns(table)
+            for old, new in names.items():
+                if old in have and new not in have:
+                    self.con.execute(f"ALTER TABLE {table} RENAME COLUMN {_q(old)} TO {_q(new)}")
 
     def _load_columns(self) -> None:
         rows = self.con.execute(
