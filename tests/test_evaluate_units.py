@@ -183,3 +183,26 @@ def test_campaign_and_test_spec_files_refuse_an_old_metric_path(tmp_path):
         r"of 'rpe\.seconds\.trans_m\.rmse'",
     ):
         load_test_spec(s)
+
+
+def test_files_of_the_names_before_the_units_are_refused_with_the_command_that_rewrites_them(tmp_path):
+    from navscope.errors import InputError
+    from navscope.viz import make_figures
+
+    gt = _gt(duration=10.0)
+    run = _write(tmp_path / "run", {"ground-truth": gt, "est": Trajectory(gt.t, gt.poses + 0.01, name="est")})
+    evaluate_run(run)
+    ev = json.loads((run / "evaluation.json").read_text())
+    ev["span"] = ev.pop("span_s")
+    (run / "evaluation.json").write_text(json.dumps(ev))
+    with pytest.raises(InputError, match=r"evaluation\.json: an evaluation of an older navscope.*navscope evaluate"):
+        make_figures(run)  # the figures, the report and the Foxglove export read it through rundir.read_evaluation
+    evaluate_run(run)  # the error table of an older navscope: heading in radians, no units in the names
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tab = pq.read_table(run / "errors" / "est.parquet").to_pydict()
+    old = {"t": tab["t"], "err_pos": tab["err_pos_m"], "err_heading": np.radians(tab["err_heading_deg"])}
+    pq.write_table(pa.table(old), run / "errors" / "est.parquet")
+    with pytest.raises(InputError, match=r"est\.parquet: an error table of an older navscope.*navscope evaluate"):
+        make_figures(run)

@@ -227,8 +227,17 @@ def read_json_file(path: Path, what: str) -> Any:
 
 
 def read_evaluation(run_dir: str | Path) -> dict | None:
-    """``RUN/evaluation.json`` (docs/architecture.md 3.4.7), or None when the run has not been evaluated."""
-    return read_json_file(Path(run_dir) / "evaluation.json", "evaluation (`navscope evaluate`)")
+    """``RUN/evaluation.json`` (docs/architecture.md 3.4.7), or None when the run has not been evaluated. An
+    evaluation of an older navscope, whose field names do not carry their units (``span``, ``ate``), is refused
+    with the command that writes it again: its numbers would otherwise be silently missing from every table."""
+    path = Path(run_dir) / "evaluation.json"
+    doc = read_json_file(path, "evaluation (`navscope evaluate`)")
+    if doc is not None and "span" in doc and "span_s" not in doc:
+        raise InputError(
+            f"{path}: an evaluation of an older navscope (fields such as 'span' and 'ate', now 'span_s' and "
+            f"'ate_m'); evaluate the run again (`navscope evaluate {Path(run_dir)}`)"
+        )
+    return doc
 
 
 def read_errors(run_dir: str | Path, evaluation: dict | None = None) -> dict[str, dict[str, np.ndarray]]:
