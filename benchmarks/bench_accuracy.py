@@ -156,8 +156,8 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
             "rpe_cm_median": 100 * tr_.get("median", np.nan),
             "rpe_deg": rd_.get("rmse", np.nan),
             "rpe_deg_median": rd_.get("median", np.nan),
-            "ate_rmse": e["ate_m"]["rmse"],
-            "ate_max": e["ate_m"]["max"],
+            "ate_m": e["ate_m"]["rmse"],
+            "ate_max_m": e["ate_m"]["max"],
             "ms_per_pair": ms,
         }
         r = out[name]
@@ -169,8 +169,8 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
                     f"{r['rpe_cm_median']:.2f}",
                     f"{r['rpe_deg']:.3f}",
                     f"{r['rpe_deg_median']:.3f}",
-                    f"{r['ate_rmse']:.3f}",
-                    f"{r['ate_max']:.3f}",
+                    f"{r['ate_m']:.3f}",
+                    f"{r['ate_max_m']:.3f}",
                     "" if np.isnan(ms) else f"{ms:.2f}",
                 ],
             )
