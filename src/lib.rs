@@ -60,6 +60,41 @@ fn parse_params(d: Option<&Bound<'_, PyDict>>) -> PyResult<IcpParams> {
     Ok(p)
 }
 
+/// Validated parameters, parsed once: a caller that matches many pairs passes the same `Params` to every
+/// call instead of a dict that each call would parse and check again.
+#[pyclass(name = "Params", module = "navscope._core", frozen)]
+struct PyParams {
+    p: IcpParams,
+}
+
+#[pymethods]
+impl PyParams {
+    #[new]
+    #[pyo3(signature = (params=None))]
+    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        Ok(PyParams {
+            p: parse_params(params)?,
+        })
+    }
+}
+
+/// The parameters of a call given as None (the defaults), a dict (parsed and checked) or a `Params`.
+fn params_of(obj: Option<&Bound<'_, PyAny>>) -> PyResult<IcpParams> {
+    let Some(o) = obj.filter(|o| !o.is_none()) else {
+        return parse_params(None);
+    };
+    if let Ok(p) = o.cast::<PyParams>() {
+        return Ok(p.get().p.clone());
+    }
+    match o.cast::<PyDict>() {
+        Ok(d) => parse_params(Some(d)),
+        Err(_) => Err(PyValueError::new_err(format!(
+            "params: expected a dict or a Params, got {}",
+            o.get_type().name()?
+        ))),
+    }
+}
+
 fn value_py<'py>(py: Python<'py>, v: Value<'_>) -> PyResult<Bound<'py, PyAny>> {
     Ok(match v {
         Value::Int(u) => u.into_pyobject(py)?.into_any(),
@@ -250,36 +285,111 @@ fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, P
     Ok(d)
 }
 
-fn result_dict<'py>(py: Python<'py>, r: &MatchResult) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("pose", (r.pose.x, r.pose.y, r.pose.theta))?;
-    d.set_item("guess", (r.guess.x, r.guess.y, r.guess.theta))?;
-    d.set_item("converged", r.converged)?;
-    d.set_item("reason", r.reason.name())?;
-    d.set_item("iterations", r.iterations)?;
-    d.set_item("n_points", r.n_points)?;
-    d.set_item("n_candidates", r.n_candidates)?;
-    d.set_item("n_valid", r.n_valid)?;
-    d.set_item("residual", r.residual)?;
-    d.set_item("inliers", r.inliers)?;
-    d.set_item("hypothesis", r.hypothesis.name())?;
-    d.set_item("hypotheses", r.hypotheses)?;
-    d.set_item("spread_t", r.spread_t)?;
-    d.set_item("spread_theta", r.spread_theta)?;
-    d.set_item("dmax", r.dmax)?;
-    d.set_item("hessian", m3(py, &r.hessian))?;
-    d.set_item("char_len", r.char_len)?;
-    d.set_item(
-        "eigenvalues",
-        PyArray1::from_vec(py, r.eigenvalues.to_vec()),
-    )?;
-    d.set_item("eigenvectors", m3(py, &r.eigenvectors))?;
-    d.set_item("condition", r.condition)?;
-    d.set_item("weak_direction", PyArray1::from_vec(py, r.weak.to_vec()))?;
-    d.set_item("covariance", m3(py, &r.covariance))?;
-    d.set_item("time_us", r.time_us)?;
-    d.set_item("trace", trace_dict(py, &[r], 0)?)?;
-    Ok(d)
+/// The outcome of one match, held by the core: the scalars are read on demand, and the arrays and the
+/// trace are built only when asked for (`navscope.MatchResult` keeps what it has read), so that a match
+/// from Python costs little more than the same match inside `odometry`.
+#[pyclass(name = "Match", module = "navscope._core", frozen)]
+struct PyMatch {
+    r: MatchResult,
+}
+
+fn py_match(py: Python<'_>, r: MatchResult) -> PyResult<Bound<'_, PyMatch>> {
+    Bound::new(py, PyMatch { r })
+}
+
+#[pymethods]
+impl PyMatch {
+    #[getter]
+    fn pose(&self) -> (f64, f64, f64) {
+        let p = self.r.pose;
+        (p.x, p.y, p.theta)
+    }
+    #[getter]
+    fn guess(&self) -> (f64, f64, f64) {
+        let p = self.r.guess;
+        (p.x, p.y, p.theta)
+    }
+    #[getter]
+    fn converged(&self) -> bool {
+        self.r.converged
+    }
+    #[getter]
+    fn reason(&self) -> &'static str {
+        self.r.reason.name()
+    }
+    #[getter]
+    fn iterations(&self) -> u32 {
+        self.r.iterations
+    }
+    #[getter]
+    fn n_points(&self) -> u32 {
+        self.r.n_points
+    }
+    #[getter]
+    fn n_candidates(&self) -> u32 {
+        self.r.n_candidates
+    }
+    #[getter]
+    fn n_valid(&self) -> u32 {
+        self.r.n_valid
+    }
+    #[getter]
+    fn residual(&self) -> f64 {
+        self.r.residual
+    }
+    #[getter]
+    fn inliers(&self) -> u32 {
+        self.r.inliers
+    }
+    #[getter]
+    fn hypothesis(&self) -> &'static str {
+        self.r.hypothesis.name()
+    }
+    #[getter]
+    fn hypotheses(&self) -> u32 {
+        self.r.hypotheses
+    }
+    /// (m, rad) between the given guess and the constant-velocity prediction.
+    #[getter]
+    fn spread(&self) -> (f64, f64) {
+        (self.r.spread_t, self.r.spread_theta)
+    }
+    #[getter]
+    fn dmax(&self) -> f64 {
+        self.r.dmax
+    }
+    #[getter]
+    fn char_len(&self) -> f64 {
+        self.r.char_len
+    }
+    #[getter]
+    fn condition(&self) -> f64 {
+        self.r.condition
+    }
+    #[getter]
+    fn time_us(&self) -> f64 {
+        self.r.time_us
+    }
+    /// A new (3, 3) array on every call.
+    fn hessian<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        m3(py, &self.r.hessian)
+    }
+    fn eigenvalues<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.r.eigenvalues)
+    }
+    fn eigenvectors<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        m3(py, &self.r.eigenvectors)
+    }
+    fn weak_direction<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.r.weak)
+    }
+    fn covariance<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        m3(py, &self.r.covariance)
+    }
+    /// The per-iteration columns (ITERATION_COLUMNS, `pair` all 0), new arrays on every call.
+    fn trace<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        trace_dict(py, &[&self.r], 0)
+    }
 }
 
 fn pose3(g: (f64, f64, f64)) -> Pose2 {
@@ -344,7 +454,7 @@ fn odo_output<'py>(py: Python<'py>, o: &navscope_core::Odometry) -> PyResult<Odo
     Ok((poses, diag_dict(py, &rs)?, trace_dict(py, &rs, 0)?))
 }
 
-/// Match two point sets (N, 2), (M, 2) in scan order; NaN rows are ignored. Returns a dict.
+/// Match two point sets (N, 2), (M, 2) in scan order; NaN rows are ignored. Returns a `Match`.
 #[pyfunction]
 #[pyo3(signature = (data, model, variant, guess, params=None))]
 fn match_xy<'py>(
@@ -353,10 +463,10 @@ fn match_xy<'py>(
     model: PyReadonlyArray2<'py, f64>,
     variant: &str,
     guess: (f64, f64, f64),
-    params: Option<&Bound<'py, PyDict>>,
-) -> PyResult<Bound<'py, PyDict>> {
+    params: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyMatch>> {
     let v = Variant::parse(variant).map_err(core_err)?;
-    let p = parse_params(params)?;
+    let p = params_of(params)?;
     let d = xy_rows(&data, "data_xy")?;
     let m = xy_rows(&model, "model_xy")?;
     let g = pose3(guess);
@@ -364,12 +474,13 @@ fn match_xy<'py>(
         return Err(PyValueError::new_err("guess: must be three finite numbers"));
     }
     let r = guarded(py, "match", move || {
-        let ds = Scan::from_xy(&d);
+        // the data scan is never a model: its bearings are not needed
+        let ds = Scan::data_from_xy(&d);
         let model = Model::new(Scan::from_xy(&m), &p);
         let mut ws = Workspace::new();
         match_scans(&ds, &model, v, &p, g, &mut ws)
     })?;
-    result_dict(py, &r)
+    py_match(py, r)
 }
 
 /// Odometry over padded polar scans (N, B). Returns (poses (N, 3), diagnostics dict, iterations dict).
@@ -385,11 +496,11 @@ fn odometry_polar<'py>(
     range_max: f64,
     variant: &str,
     guesses: Option<PyReadonlyArray2<'py, f64>>,
-    params: Option<&Bound<'py, PyDict>>,
+    params: Option<&Bound<'py, PyAny>>,
     previous: Option<(f64, f64, f64)>,
 ) -> PyResult<OdoOut<'py>> {
     let v = Variant::parse(variant).map_err(core_err)?;
-    let p = parse_params(params)?;
+    let p = params_of(params)?;
     let prev = parse_previous(previous)?;
     let s = ranges.shape();
     let g = parse_guesses(guesses, s[0].saturating_sub(1))?;
@@ -425,11 +536,11 @@ fn odometry_xy<'py>(
     scans: Vec<PyReadonlyArray2<'py, f64>>,
     variant: &str,
     guesses: Option<PyReadonlyArray2<'py, f64>>,
-    params: Option<&Bound<'py, PyDict>>,
+    params: Option<&Bound<'py, PyAny>>,
     previous: Option<(f64, f64, f64)>,
 ) -> PyResult<OdoOut<'py>> {
     let v = Variant::parse(variant).map_err(core_err)?;
-    let p = parse_params(params)?;
+    let p = params_of(params)?;
     let prev = parse_previous(previous)?;
     let g = parse_guesses(guesses, scans.len().saturating_sub(1))?;
     let mut pts = Vec::with_capacity(scans.len());
@@ -518,9 +629,9 @@ struct PyStreamMatcher {
 impl PyStreamMatcher {
     #[new]
     #[pyo3(signature = (variant, params=None))]
-    fn new(variant: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    fn new(variant: &str, params: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let v = Variant::parse(variant).map_err(core_err)?;
-        let p = parse_params(params)?;
+        let p = params_of(params)?;
         Ok(PyStreamMatcher {
             inner: StreamMatcher::new(v, p),
         })
@@ -533,7 +644,7 @@ impl PyStreamMatcher {
         py: Python<'py>,
         xy: PyReadonlyArray2<'py, f64>,
         guess: Option<(f64, f64, f64)>,
-    ) -> PyResult<Option<Bound<'py, PyDict>>> {
+    ) -> PyResult<Option<Bound<'py, PyMatch>>> {
         let pts = xy_rows(&xy, "xy")?;
         let g = guess.map(pose3);
         if g.is_some_and(|g| !g.is_finite()) {
@@ -541,7 +652,7 @@ impl PyStreamMatcher {
         }
         let inner = &mut self.inner;
         let r = guarded(py, "push", move || inner.push(Scan::from_xy(&pts), g))?;
-        r.map(|r| result_dict(py, &r)).transpose()
+        r.map(|r| py_match(py, r)).transpose()
     }
 
     /// Add a scan as polar ranges.
@@ -556,7 +667,7 @@ impl PyStreamMatcher {
         range_min: f64,
         range_max: f64,
         guess: Option<(f64, f64, f64)>,
-    ) -> PyResult<Option<Bound<'py, PyDict>>> {
+    ) -> PyResult<Option<Bound<'py, PyMatch>>> {
         let row: Vec<f64> = ranges.as_array().iter().copied().collect();
         let scan = Scan::from_polar(&row, angle_min, angle_increment, range_min, range_max)
             .map_err(core_err)?;
@@ -566,7 +677,7 @@ impl PyStreamMatcher {
         }
         let inner = &mut self.inner;
         let r = guarded(py, "push", move || inner.push(scan, g))?;
-        r.map(|r| result_dict(py, &r)).transpose()
+        r.map(|r| py_match(py, r)).transpose()
     }
 
     /// Pose of the latest scan in the frame of the first.
@@ -608,5 +719,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(zhang_threshold, m)?)?;
     m.add_function(wrap_pyfunction!(nearest, m)?)?;
     m.add_class::<PyStreamMatcher>()?;
+    m.add_class::<PyMatch>()?;
+    m.add_class::<PyParams>()?;
     Ok(())
 }

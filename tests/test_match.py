@@ -381,6 +381,32 @@ def test_odometry_from_point_lists_and_guesses_equals_polar():
         navscope.odometry([pts[0], np.zeros((4, 3))], "nn-at")
 
 
+@pytest.mark.parametrize("variant", navscope.VARIANTS)
+def test_match_equals_the_same_pair_inside_odometry(variant):
+    # navscope.match (prepared parameters, a lean data scan, its result read lazily) gives what odometry gives
+    # for the same pair, bit for bit: pose, counts, every array and the whole trace
+    scans, poses = _log(n=3)
+    pts = [scans.points(k) for k in range(3)]
+    for k in (1, 2):
+        g = relative(poses[k - 1], poses[k]) + [0.02, -0.01, 0.01]
+        o = navscope.odometry([pts[k - 1], pts[k]], variant, g[None, :], guess_policy="encoder")
+        r = navscope.match(pts[k], pts[k - 1], variant, guess=g)
+        d = o.diagnostics
+        assert r.pose == (d["dx"][0], d["dy"][0], d["dtheta"][0])
+        assert (r.reason, r.iterations, r.n_valid, r.inliers) == (d["reason"][0], d["iterations"][0],
+                                                                  d["n_valid"][0], d["inliers"][0])  # fmt: skip
+        assert np.array_equal(r.eigenvalues, [d["eig0"][0], d["eig1"][0], d["eig2"][0]], equal_nan=True)
+        assert np.array_equal(r.covariance[0], [d["cov_xx"][0], d["cov_xy"][0], d["cov_xt"][0]], equal_nan=True)
+        assert np.array_equal(r.weak_direction, [d["weak_x"][0], d["weak_y"][0], d["weak_theta"][0]], equal_nan=True)
+        assert set(r.trace) == set(o.iterations) - {"pair"}
+        for c in r.trace:
+            assert np.array_equal(r.trace[c], o.iterations[c], equal_nan=True), c
+        # an array is built once and kept; the fields are read-only
+        assert r.hessian is r.hessian and r.trace is r.trace
+        with pytest.raises(AttributeError):
+            r.pose = (0.0, 0.0, 0.0)  # type: ignore[misc]
+
+
 def test_odometry_of_one_or_no_scan():
     scans, _ = _log(n=1)
     o = navscope.odometry(scans, "nn-at")

@@ -41,7 +41,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -105,34 +105,122 @@ class Trace(Mapping[str, np.ndarray]):
         return f"Trace({self.n_iterations} iterations: {', '.join(self._c)})"
 
 
-@dataclass(frozen=True)
 class MatchResult:
-    """The outcome of one match (see the module doc for the meaning of the diagnostics)."""
+    """The outcome of one match (see the module doc for the meaning of the diagnostics). The core holds
+    it (its fields are read-only properties), and each array (``hessian``, ``eigenvalues``, ``eigenvectors``, ``weak_direction``,
+    ``covariance``) and the ``trace`` is built the first time it is read, then kept."""
 
-    pose: tuple[float, float, float]
-    converged: bool
-    reason: str
-    iterations: int
-    n_points: int
-    n_candidates: int
-    n_valid: int
-    residual: float
-    dmax: float
-    eigenvalues: np.ndarray
-    eigenvectors: np.ndarray
-    condition: float
-    weak_direction: np.ndarray
-    covariance: np.ndarray
-    hessian: np.ndarray
-    char_len: float
-    guess: tuple[float, float, float]
-    time_us: float
-    variant: str
-    trace: Trace = field(repr=False)
-    inliers: int = 0
-    hypothesis: str = "encoder"
-    hypotheses: int = 1
-    spread: tuple[float, float] = (0.0, 0.0)
+    __slots__ = ("_c", "_memo", "variant")
+
+    def __init__(self, core: _core.Match, variant: str) -> None:
+        self._c = core
+        self.variant = variant
+        self._memo: dict[str, Any] = {}
+
+    def _array(self, name: str) -> np.ndarray:
+        a = self._memo.get(name)
+        if a is None:
+            a = self._memo[name] = getattr(self._c, name)()
+        return a
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x, y, theta) that maps data points into the model frame."""
+        return self._c.pose
+
+    @property
+    def guess(self) -> tuple[float, float, float]:
+        """The first guess the match started from."""
+        return self._c.guess
+
+    @property
+    def converged(self) -> bool:
+        return self._c.converged
+
+    @property
+    def reason(self) -> str:
+        """Why it stopped (one of ``REASONS``)."""
+        return self._c.reason
+
+    @property
+    def iterations(self) -> int:
+        return self._c.iterations
+
+    @property
+    def n_points(self) -> int:
+        return self._c.n_points
+
+    @property
+    def n_candidates(self) -> int:
+        return self._c.n_candidates
+
+    @property
+    def n_valid(self) -> int:
+        return self._c.n_valid
+
+    @property
+    def residual(self) -> float:
+        return self._c.residual
+
+    @property
+    def inliers(self) -> int:
+        return self._c.inliers
+
+    @property
+    def hypothesis(self) -> str:
+        return self._c.hypothesis
+
+    @property
+    def hypotheses(self) -> int:
+        return self._c.hypotheses
+
+    @property
+    def spread(self) -> tuple[float, float]:
+        """(m, rad) between the given guess and the constant-velocity prediction."""
+        return self._c.spread
+
+    @property
+    def dmax(self) -> float:
+        return self._c.dmax
+
+    @property
+    def char_len(self) -> float:
+        return self._c.char_len
+
+    @property
+    def condition(self) -> float:
+        return self._c.condition
+
+    @property
+    def time_us(self) -> float:
+        return self._c.time_us
+
+    @property
+    def hessian(self) -> np.ndarray:
+        return self._array("hessian")
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        return self._array("eigenvalues")
+
+    @property
+    def eigenvectors(self) -> np.ndarray:
+        return self._array("eigenvectors")
+
+    @property
+    def weak_direction(self) -> np.ndarray:
+        return self._array("weak_direction")
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return self._array("covariance")
+
+    @property
+    def trace(self) -> Trace:
+        t = self._memo.get("trace")
+        if t is None:
+            t = self._memo["trace"] = Trace(self._c.trace())
+        return t
 
     @property
     def valid_ratio(self) -> float:
@@ -142,34 +230,12 @@ class MatchResult:
     def inlier_ratio(self) -> float:
         return self.inliers / self.n_points if self.n_points else 0.0
 
-    @classmethod
-    def _from_core(cls, d: dict[str, Any], variant: str) -> MatchResult:
-        # the core's dict holds Python floats, ints, bools, strings, tuples and numpy arrays already
-        return cls(
-            d["pose"],
-            d["converged"],
-            d["reason"],
-            d["iterations"],
-            d["n_points"],
-            d["n_candidates"],
-            d["n_valid"],
-            d["residual"],
-            d["dmax"],
-            d["eigenvalues"],
-            d["eigenvectors"],
-            d["condition"],
-            d["weak_direction"],
-            d["covariance"],
-            d["hessian"],
-            d["char_len"],
-            d["guess"],
-            d["time_us"],
-            variant,
-            Trace(d["trace"]),
-            d["inliers"],
-            d["hypothesis"],
-            d["hypotheses"],
-            (d["spread_t"], d["spread_theta"]),
+    def __repr__(self) -> str:
+        x, y, t = self.pose
+        return (
+            f"MatchResult(variant={self.variant!r}, pose=({x:.6g}, {y:.6g}, {t:.6g}), reason={self.reason!r}, "
+            f"iterations={self.iterations}, n_points={self.n_points}, n_valid={self.n_valid}, "
+            f"residual={self.residual:.4g}, condition={self.condition:.4g})"
         )
 
 
@@ -232,19 +298,19 @@ def _params(variant: str, params: dict[str, Any]) -> IcpParams:
 
 # validated parameters by (variant, overrides): IcpParams is frozen, and validating costs more than a small match
 _PARAMS_CACHE: dict[tuple[Any, ...], IcpParams] = {}
-_CORE_DICTS: dict[int, tuple[IcpParams, dict[str, Any]]] = {}
+_PREPARED: dict[int, tuple[IcpParams, _core.Params]] = {}
 
 
-def _core_params(p: IcpParams) -> dict[str, Any]:
-    """``p.to_core()``, remembered for the parameters of recent calls."""
-    hit = _CORE_DICTS.get(id(p))
+def _prepared(p: IcpParams) -> _core.Params:
+    """``p`` parsed and checked by the core once, remembered for the parameters of recent calls."""
+    hit = _PREPARED.get(id(p))
     if hit is not None and hit[0] is p:
         return hit[1]
-    d = p.to_core()
-    if len(_CORE_DICTS) >= 256:
-        _CORE_DICTS.clear()
-    _CORE_DICTS[id(p)] = (p, d)
-    return d
+    c = _call(_core.Params, p.to_core())
+    if len(_PREPARED) >= 256:
+        _PREPARED.clear()
+    _PREPARED[id(p)] = (p, c)
+    return c
 
 
 def _xy(a: Any, what: str) -> np.ndarray:
@@ -296,11 +362,12 @@ def match(
 ) -> MatchResult:
     """Match ``data_xy`` (N, 2) against ``model_xy`` (M, 2), both in scan order (NaN rows are ignored),
     starting from ``guess``. ``params`` are :class:`IcpParams` fields (or ``params=IcpParams(...)``)."""
-    p = _params(variant, dict(params))
+    hit = None if params else _PARAMS_CACHE.get((variant, ()))  # the variant's defaults, validated before
+    p = hit if hit is not None else _params(variant, dict(params))
     d = _xy(data_xy, "data_xy")
     m = _xy(model_xy, "model_xy")
-    out = _call(_core.match_xy, d, m, variant, _guess(guess), _core_params(p))
-    return MatchResult._from_core(out, variant)
+    out = _call(_core.match_xy, d, m, variant, _guess(guess), _prepared(p))
+    return MatchResult(out, variant)
 
 
 def _guesses(guesses: Any, n: int) -> np.ndarray | None:
@@ -348,13 +415,13 @@ def odometry(
             float(scans.range_max),
             variant,
             g,
-            _core_params(p),
+            _prepared(p),
             prev,
         )
     elif isinstance(scans, (list, tuple)):
         arrays = [_xy(s, f"scans[{k}]") for k, s in enumerate(scans)]
         g = _guesses(guesses, len(arrays))
-        poses, diag, it = _call(_core.odometry_xy, arrays, variant, g, _core_params(p), prev)
+        poses, diag, it = _call(_core.odometry_xy, arrays, variant, g, _prepared(p), prev)
     else:
         raise InputError(f"scans: expected a navscope.Scans or a list of (N, 2) arrays, got {type(scans).__name__}")
     diag["reason"] = np.asarray(diag["reason"], dtype=object)
@@ -381,7 +448,7 @@ class ScanMatcher:
         self.geometry = None if geometry is None else tuple(float(v) for v in geometry)
         if self.geometry is not None and len(self.geometry) != 4:
             raise InputError("geometry: expected (angle_min, angle_increment, range_min, range_max)")
-        self._m = _call(_core.StreamMatcher, variant, _core_params(self.params))
+        self._m = _call(_core.StreamMatcher, variant, _prepared(self.params))
 
     @classmethod
     def from_scans(cls, scans: Scans, variant: str = "nn-at", **params: Any) -> ScanMatcher:
@@ -398,7 +465,7 @@ class ScanMatcher:
             out = _call(self._m.push_polar, arr, *self.geometry, g)
         else:
             out = _call(self._m.push_xy, _xy(arr, "scan"), g)
-        return None if out is None else MatchResult._from_core(out, self.variant)
+        return None if out is None else MatchResult(out, self.variant)
 
     @property
     def pose(self) -> tuple[float, float, float]:

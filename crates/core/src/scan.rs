@@ -116,6 +116,31 @@ impl Scan {
         s
     }
 
+    /// As [`Scan::from_xy`] for a scan matched only as the data of a match, never prepared as a model
+    /// ([`crate::icp::Model`]): the same points, rows and resolution, without the bearings and the angular
+    /// step, which only a model's surfaces and search index read (`bearing` is empty, `angle_step` 0). A
+    /// match from it equals the match from `from_xy` bit for bit, at a fraction of the conversion's cost.
+    pub fn data_from_xy(xy: &[[f64; 2]]) -> Scan {
+        let mut pts = Vec::with_capacity(xy.len());
+        let mut rows = Vec::with_capacity(xy.len());
+        for (i, p) in xy.iter().enumerate() {
+            if p[0].is_finite() && p[1].is_finite() {
+                pts.push(*p);
+                rows.push(i as u32);
+            }
+        }
+        let mut s = Scan {
+            pts,
+            rows,
+            n_rows: xy.len(),
+            resolution: 0.0,
+            angle_step: 0.0,
+            bearing: Vec::new(),
+        };
+        s.resolution = s.compute_resolution();
+        s
+    }
+
     /// Polar ranges: beam `j` at angle `angle_min + j * angle_increment`. A range that is NaN, infinite,
     /// `<= range_min` or `>= range_max` is invalid and never used.
     pub fn from_polar(

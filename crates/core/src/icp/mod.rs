@@ -347,6 +347,49 @@ mod tests {
         .unwrap()
     }
 
+    /// A data scan converted without bearings ([`Scan::data_from_xy`]) gives the match of the full
+    /// conversion, bit for bit, for every variant (also with NaN rows and interlaced models).
+    #[test]
+    fn data_scan_without_bearings_matches_identically() {
+        let xy = |s: &Scan| {
+            let mut v = vec![[f64::NAN; 2]; s.n_rows];
+            for (p, &r) in s.pts.iter().zip(&s.rows) {
+                v[r as usize] = *p;
+            }
+            v
+        };
+        for sweeps in [1, 2] {
+            let p = IcpParams {
+                sweeps,
+                ..IcpParams::default()
+            };
+            let model = Model::new(Scan::from_xy(&xy(&scan(3))), &p);
+            let d = xy(&scan(4));
+            let (full, lean) = (Scan::from_xy(&d), Scan::data_from_xy(&d));
+            assert_eq!((&full.pts, &full.rows), (&lean.pts, &lean.rows));
+            assert_eq!(full.resolution.to_bits(), lean.resolution.to_bits());
+            for v in crate::params::VARIANTS {
+                let v = Variant::parse(v).unwrap();
+                let g = Pose2::new(0.03, -0.02, 0.01);
+                let a = match_scans(&full, &model, v, &p, g, &mut Workspace::new());
+                let b = match_scans(&lean, &model, v, &p, g, &mut Workspace::new());
+                let bits = |r: &MatchResult| {
+                    let q = r.pose;
+                    (
+                        q.x.to_bits(),
+                        q.y.to_bits(),
+                        q.theta.to_bits(),
+                        r.iterations,
+                        r.n_valid,
+                    )
+                };
+                assert_eq!(bits(&a), bits(&b), "{v:?} sweeps {sweeps}");
+                assert_eq!(a.reason, b.reason);
+                assert_eq!(a.covariance, b.covariance);
+            }
+        }
+    }
+
     /// A model rebuilt in place over another scan's buffers is the model built afresh, bit for bit.
     #[test]
     fn rebuilt_model_equals_a_new_one() {
