@@ -108,6 +108,22 @@ def test_point_to_point_is_biased_by_the_sampling():
     assert all(errs[n]["plicp-at"][0] < 1e-5 and errs[n]["plicp-at"][1] < 1e-4 for n in errs)
 
 
+def test_points_past_a_surface_end_pull_a_static_threshold_unless_rejected():
+    # a corridor closed behind the robot, seen to 4 m: the side walls' far ends move ahead with the robot, so
+    # the data sees the walls past the model's end points; clamped onto those end points (within interp-dist's
+    # 0.1 m) they pull the estimate back; rejected (interp_ends="reject", interp-dist's default) they do not
+    walls = [(-1, -1, 30, -1), (-1, 1, 30, 1), (-1, -1, -1, 1), (1.5, 0.6, 1.8, 0.6), (1.8, 0.6, 1.8, 1.0)]
+    fov = 2 * math.pi * 359 / 360
+    for step in (0.05, 0.1):
+        a, rm = raycast(walls, (0.0, 0.0, 0.0), 361, fov, max_range=4.0)
+        _, rd = raycast(walls, (step, 0.0, 0.0), 361, fov, max_range=4.0)
+        truth = np.array([step, 0.0, 0.0])
+        clamped = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", interp_ends="clamp").pose, truth)
+        default = navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist")
+        rejected = err(default.pose, truth)
+        assert default.converged and rejected[0] < 0.0005 and clamped[0] > 5 * rejected[0], (step, clamped, rejected)
+
+
 def test_pseudo_point_converges_linearly_and_slower_than_plicp():
     """The pseudo-point variant is a fixed-point iteration on the point-to-line cost: its steps shrink by a
     roughly constant factor (linear convergence), so it needs many more iterations than PLICP, which

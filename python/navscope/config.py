@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from navscope import _core
 from navscope.errors import ConfigError
 
-__all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS", "GUESS_POLICIES"]
+__all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS", "GUESS_POLICIES", "INTERP_ENDS"]
 
 
 def _spec(name: str) -> dict[str, Any]:
@@ -36,6 +36,7 @@ def _choices(name: str) -> tuple[str, ...]:
 
 NN_METHODS: tuple[str, ...] = _choices("nn_search")
 GUESS_POLICIES: tuple[str, ...] = _choices("guess_policy")
+INTERP_ENDS: tuple[str, ...] = _choices("interp_ends")
 
 
 def _field(name: str) -> Any:
@@ -80,6 +81,7 @@ class IcpParams(BaseModel):
     hypothesis_theta: float = _field("hypothesis_theta")
     hypothesis_margin: float = _field("hypothesis_margin")
     inlier_radius: float = _field("inlier_radius")
+    interp_ends: Literal["clamp", "reject"] = _field("interp_ends")
 
     @classmethod
     def for_variant(cls, variant: str, **overrides: Any) -> IcpParams:
@@ -112,6 +114,9 @@ class IcpParams(BaseModel):
 # (iteration cap and epsilon included, chosen by measurement: see the README's "Scan matching defaults").
 # interp-dist: a 0.1 m static threshold instead of 0.5 m, since the encoder guess is good to a few cm per step
 # (local rotational error on Intel 0.48 -> 0.33 deg, on FR079 1.66 -> 0.66 deg); nn-dist gets worse with a
-# tighter threshold on both logs and keeps 0.5 m.
-_VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {"interp-dist": {"dmax": 0.1}}
+# tighter threshold on both logs and keeps 0.5 m. interp-dist also rejects the data points past a model
+# surface's free end (interp_ends): within the static threshold they are pulled onto the end point, which holds
+# the estimate back along walls that grow into view (dm-mapping ATE 6.2 -> 1.8 m; Intel all relations 1.77 ->
+# 1.25 m, FR079 1.66 -> 0.60 m); interp-at keeps the clamp (rejecting made it worse on FR079 and dm-mapping).
+_VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {"interp-dist": {"dmax": 0.1, "interp_ends": "reject"}}
 VARIANT_DEFAULTS: dict[str, dict[str, Any]] = {v: dict(_VARIANT_OVERRIDES.get(v, {})) for v in _core.VARIANTS}

@@ -20,8 +20,8 @@ pub use icp::{
 pub use nn::{NnIndex, NnMethod};
 pub use odometry::{match_pair, odometry, odometry_with, Odometry, StreamMatcher};
 pub use params::{
-    param, Association, GuessPolicy, IcpParams, Kind, ParamSpec, Threshold, Value, Variant,
-    EXTRA_VARIANTS, GUESS_POLICIES, NN_METHODS, PARAMETERS, VARIANTS,
+    param, Association, GuessPolicy, IcpParams, InterpEnds, Kind, ParamSpec, Threshold, Value,
+    Variant, EXTRA_VARIANTS, GUESS_POLICIES, INTERP_ENDS, NN_METHODS, PARAMETERS, VARIANTS,
 };
 pub use scan::{PolarGeometry, Scan, Surfaces};
 pub use se2::{wrap_angle, Pose2};

@@ -114,6 +114,35 @@ impl GuessPolicy {
     }
 }
 
+/// What `interp` does with a data point whose projection falls past the free end of a model surface (the
+/// nearest model point is linked to a neighbour on one side only, and the point lies beyond it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InterpEnds {
+    /// Pair it with the end point: the closest point of the polyline.
+    Clamp,
+    /// Leave it unassociated: it sees what the model scan did not (a wall beyond the model's visible end).
+    Reject,
+}
+
+impl InterpEnds {
+    pub fn parse(s: &str) -> Result<InterpEnds> {
+        match s {
+            "clamp" => Ok(InterpEnds::Clamp),
+            "reject" => Ok(InterpEnds::Reject),
+            _ => Err(CoreError::Param(format!(
+                "interp_ends: unknown {s:?} (expected clamp, reject)"
+            ))),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            InterpEnds::Clamp => "clamp",
+            InterpEnds::Reject => "reject",
+        }
+    }
+}
+
 /// All parameters of one match; `PARAMETERS` documents each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IcpParams {
@@ -147,6 +176,8 @@ pub struct IcpParams {
     pub inlier_radius: f64,
     /// Fraction of the data points by which another hypothesis must beat the given guess's inliers.
     pub hypothesis_margin: f64,
+    /// `interp`: a data point past the free end of a model surface is clamped to it or rejected.
+    pub interp_ends: InterpEnds,
 }
 
 /// The variants of the project, in the order the package and the report list them.
@@ -158,6 +189,8 @@ pub const EXTRA_VARIANTS: [&str; 1] = ["plicp-dist"];
 pub const NN_METHODS: &[&str] = &["angular", "kdtree", "grid", "brute"];
 /// The names `guess_policy` takes (`GuessPolicy::parse`).
 pub const GUESS_POLICIES: &[&str] = &["robust", "encoder", "constant-velocity", "none"];
+/// The names `interp_ends` takes (`InterpEnds::parse`).
+pub const INTERP_ENDS: &[&str] = &["clamp", "reject"];
 
 /// The type of a parameter's value.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -452,6 +485,17 @@ pub const PARAMETERS: &[ParamSpec] = &[
         "'robust': a data point is an inlier when it lies within this (m) of the model at the \
          final pose (point-to-point for nn, to the segment for interp, to the line for plicp).",
     ),
+    names(
+        "interp_ends",
+        INTERP_ENDS,
+        "clamp",
+        "'interp': a data point whose projection falls past the free end of a model surface (its nearest \
+         model point is linked on one side only, and it lies beyond that point): 'clamp' pairs it with the end \
+         point (the closest point of the polyline), 'reject' leaves it unassociated, as it sees what the model \
+         scan did not (a wall beyond the model's visible end, the far side of an occlusion). interp-dist \
+         defaults to 'reject' (chosen by measurement: a static threshold keeps such points and they pull the \
+         estimate back along walls that grow into view).",
+    ),
 ];
 
 /// The entry of `PARAMETERS` named `name`.
@@ -494,6 +538,7 @@ impl Default for IcpParams {
             hypothesis_theta: 0.0,
             inlier_radius: 0.0,
             hypothesis_margin: 0.0,
+            interp_ends: InterpEnds::Clamp,
         };
         for spec in PARAMETERS {
             // every entry names a field of the kind it declares (tests::table_and_fields_agree)
@@ -562,6 +607,7 @@ impl IcpParams {
             "max_condition" => self.max_condition = f(v)?,
             "dmax0_min" => self.dmax0_min = f(v)?,
             "guess_policy" => self.guess_policy = GuessPolicy::parse(&s(v)?)?,
+            "interp_ends" => self.interp_ends = InterpEnds::parse(&s(v)?)?,
             "hypothesis_t" => self.hypothesis_t = f(v)?,
             "hypothesis_theta" => self.hypothesis_theta = f(v)?,
             "inlier_radius" => self.inlier_radius = f(v)?,
@@ -593,6 +639,7 @@ impl IcpParams {
             "max_condition" => Value::Float(self.max_condition),
             "dmax0_min" => Value::Float(self.dmax0_min),
             "guess_policy" => Value::Name(self.guess_policy.name()),
+            "interp_ends" => Value::Name(self.interp_ends.name()),
             "hypothesis_t" => Value::Float(self.hypothesis_t),
             "hypothesis_theta" => Value::Float(self.hypothesis_theta),
             "inlier_radius" => Value::Float(self.inlier_radius),
@@ -671,6 +718,7 @@ mod tests {
             hypothesis_theta: 0.15,
             inlier_radius: 0.05,
             hypothesis_margin: 0.02,
+            interp_ends: InterpEnds::Clamp,
         };
         assert_eq!(d, expected);
         d.validate().unwrap();

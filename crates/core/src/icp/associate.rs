@@ -5,7 +5,7 @@
 //! the triangle inequality proves the cached answer still right.
 
 use super::{Model, Workspace};
-use crate::params::Association;
+use crate::params::{Association, InterpEnds};
 use crate::scan::Scan;
 use crate::se2::Pose2;
 
@@ -50,12 +50,14 @@ pub(super) fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 ///
 /// The nearest-neighbour search looks only within `gate` of the point (plus, for the segment associations,
 /// the longest segment of the model): a pair farther than that could not pass the threshold (for `interp` and
-/// `plicp`: it would extrapolate a segment by more than its own length), so it is no candidate.
+/// `plicp`: it would extrapolate a segment by more than its own length), so it is no candidate. For `interp`,
+/// `ends` says what becomes of a point whose projection falls past the free end of a model surface.
 pub(super) fn associate(
     data: &Scan,
     pose: &Pose2,
     model: &Model,
     assoc: Association,
+    ends: InterpEnds,
     gate: f64,
     ws: &mut Workspace,
 ) -> usize {
@@ -117,17 +119,20 @@ pub(super) fn associate(
                     // the closest point of the model polyline at j: the projection onto each linked segment
                     // (j-1, j) and (j, j+1), clamped to the segment, the nearer of the two
                     let mut best: Option<([f64; 2], f64)> = None;
-                    for (ok, q2) in [
-                        (j > 0 && link[j - 1], j.wrapping_sub(1)),
-                        (j + 1 < m && link[j], j + 1),
-                    ] {
+                    let left = j > 0 && link[j - 1];
+                    let right = j + 1 < m && link[j];
+                    // j is a free end of its surface (linked on one side only) and the point lies past it
+                    let mut past_end = false;
+                    for (ok, q2) in [(left, j.wrapping_sub(1)), (right, j + 1)] {
                         if !ok {
                             continue;
                         }
                         let e = sub(mp[q2], q1);
                         let ee = dot(e, e);
                         if ee > 0.0 {
-                            let t = (dot(sub(q, q1), e) / ee).clamp(0.0, 1.0);
+                            let t = dot(sub(q, q1), e) / ee;
+                            past_end |= t < 0.0 && left != right;
+                            let t = t.clamp(0.0, 1.0);
                             let qc = [q1[0] + t * e[0], q1[1] + t * e[1]];
                             let r = sub(q, qc);
                             let d2 = dot(r, r);
@@ -135,6 +140,9 @@ pub(super) fn associate(
                                 best = Some((qc, d2));
                             }
                         }
+                    }
+                    if past_end && ends == InterpEnds::Reject {
+                        best = None;
                     }
                     if let Some((qc, d2)) = best {
                         cr = Corr {
@@ -253,6 +261,46 @@ mod tests {
     use crate::nn::NnMethod;
     use crate::params::IcpParams;
 
+    /// `interp`: a point past the free end of a model surface is paired with the end point (clamp) or left
+    /// out (reject); a point over the surface, or past an end that continues on another linked segment
+    /// (a corner), is the same either way.
+    #[test]
+    fn interp_ends_clamp_or_reject_the_points_past_a_free_end() {
+        let wall: Vec<[f64; 2]> = (0..21).map(|k| [-1.0 + 0.1 * k as f64, 2.0]).collect();
+        let mut corner = wall.clone();
+        corner.extend((1..10).map(|k| [1.0, 2.0 - 0.1 * k as f64]));
+        let p = IcpParams::default();
+        let data = Scan::from_xy(&[[0.33, 1.98], [1.08, 2.03], [-1.05, 2.01]]);
+        for (pts, past) in [(wall, [false, true, true]), (corner, [false, false, true])] {
+            let model = Model::new(Scan::from_xy(&pts), &p);
+            for ends in [InterpEnds::Clamp, InterpEnds::Reject] {
+                let mut ws = Workspace::new();
+                associate(
+                    &data,
+                    &Pose2::IDENTITY,
+                    &model,
+                    Association::Interp,
+                    ends,
+                    1.0,
+                    &mut ws,
+                );
+                for (k, c) in ws.corr.iter().enumerate() {
+                    assert_eq!(
+                        c.ok,
+                        !(past[k] && ends == InterpEnds::Reject),
+                        "{ends:?} point {k}"
+                    );
+                }
+                // clamped: the end point (1, 2) is the target of the point past it, at its distance
+                let c = ws.corr[1];
+                if c.ok && past[1] {
+                    assert_eq!(c.target, [1.0, 2.0]);
+                    assert!((c.d - (0.08f64.powi(2) + 0.03f64.powi(2)).sqrt()).abs() < 1e-12);
+                }
+            }
+        }
+    }
+
     /// The cached association equals a fresh one (cache cleared) at every pose of a converging sequence,
     /// for every association and search method, with gates that shrink and grow.
     #[test]
@@ -272,11 +320,27 @@ mod tests {
                     let f = 0.7f64.powi(k);
                     let pose = Pose2::new(0.08 * f, -0.05 * f, 0.03 * f * (k as f64).cos());
                     let gate = [0.3, 0.05, 0.5, 0.02, f64::INFINITY][k as usize % 5];
-                    let n1 = associate(&data, &pose, &model, assoc, gate, &mut ws);
+                    let n1 = associate(
+                        &data,
+                        &pose,
+                        &model,
+                        assoc,
+                        InterpEnds::Clamp,
+                        gate,
+                        &mut ws,
+                    );
                     let mut fresh = Workspace::new();
                     fresh.hints.resize(data.len(), u32::MAX);
                     fresh.cache.resize(data.len(), NO_CACHE);
-                    let n2 = associate(&data, &pose, &model, assoc, gate, &mut fresh);
+                    let n2 = associate(
+                        &data,
+                        &pose,
+                        &model,
+                        assoc,
+                        InterpEnds::Clamp,
+                        gate,
+                        &mut fresh,
+                    );
                     assert_eq!(n1, n2, "{method:?} {assoc:?} step {k}");
                     for (a, b) in ws.corr.iter().zip(&fresh.corr) {
                         assert_eq!(a.ok, b.ok);

@@ -7,7 +7,7 @@
 use super::associate::{associate, dot, sub};
 use super::{IterRecord, Model, Reason, Workspace};
 use crate::linalg::{sym_eig3, M3};
-use crate::params::{Association, Variant};
+use crate::params::{Association, IcpParams, Variant};
 use crate::scan::Scan;
 use crate::se2::Pose2;
 
@@ -181,11 +181,12 @@ pub(super) fn diagnostics(
     data: &Scan,
     model: &Model,
     variant: Variant,
+    params: &IcpParams,
     pose: Pose2,
     dmax: f64,
-    inlier_radius: f64,
     ws: &mut Workspace,
 ) -> MatchResult {
+    let (ends, inlier_radius) = (params.interp_ends, params.inlier_radius);
     // unbounded search: every point with a (same-surface) model partner is a candidate, so that the
     // rejection ratio says how many of them the final threshold rejects, for every variant
     let n_cand = if data.is_empty() || model.scan.is_empty() {
@@ -199,12 +200,13 @@ pub(super) fn diagnostics(
             &pose,
             model,
             variant.assoc,
+            ends,
             dmax.max(inlier_radius),
             ws,
         );
         data.len()
     } else {
-        associate(data, &pose, model, variant.assoc, f64::INFINITY, ws)
+        associate(data, &pose, model, variant.assoc, ends, f64::INFINITY, ws)
     };
     let (n_valid, residual, _) = if n_cand > 0 {
         mean_median(&ws.dist, dmax, &mut ws.kept)

@@ -160,7 +160,15 @@ pub fn match_scans(
         reason = Reason::TooFewCorrespondences;
     } else {
         for it in 1..=params.max_iterations as u32 {
-            let n_cand = associate(data, &pose, model, variant.assoc, dmax, ws);
+            let n_cand = associate(
+                data,
+                &pose,
+                model,
+                variant.assoc,
+                params.interp_ends,
+                dmax,
+                ws,
+            );
             if variant.threshold == Threshold::At {
                 match zhang_update_with(
                     &ws.dist,
@@ -267,7 +275,7 @@ pub fn match_scans(
             history.push(pose);
         }
     }
-    let mut out = diagnostics(data, model, variant, pose, dmax, params.inlier_radius, ws);
+    let mut out = diagnostics(data, model, variant, params, pose, dmax, ws);
     if reason == Reason::Converged {
         // settled is not enough: enough of the data must be used, and the geometry must fix the pose
         if (out.n_valid as f64) < params.min_valid_ratio * out.n_points as f64 {
