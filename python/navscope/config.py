@@ -118,5 +118,15 @@ class IcpParams(BaseModel):
 # surface's free end (interp_ends): within the static threshold they are pulled onto the end point, which holds
 # the estimate back along walls that grow into view (dm-mapping ATE 6.2 -> 1.8 m; Intel all relations 1.77 ->
 # 1.25 m, FR079 1.66 -> 0.60 m); interp-at keeps the clamp (rejecting made it worse on FR079 and dm-mapping).
-_VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {"interp-dist": {"dmax": 0.1, "interp_ends": "reject"}}
+# plicp-at and interp-at: surfaces cut at a larger jump (gap_ratio 8, gap_min 0.1 m instead of 6 and 0.15 m),
+# so that segments on walls seen at a slant are kept. plicp-at: Intel 0.276 -> 0.272 deg, all relations
+# 1.22 -> 1.18 m; FR079 0.632 -> 0.548 m at 0.373 -> 0.374 deg; dm-mapping ATE 0.613 -> 0.616 m; real-quirks
+# unchanged. interp-at: Intel 0.296 -> 0.292 deg, 0.94 -> 0.83 m; FR079 1.14 -> 1.03 m at 0.399 -> 0.402 deg;
+# dm-mapping ATE 0.82 -> 0.76 m; real-quirks unchanged. interp-dist keeps 6 / 0.15 m (dm-mapping ATE 1.8 -> 2.0 m).
+_WIDE_GAPS: dict[str, Any] = {"gap_ratio": 8.0, "gap_min": 0.1}
+_VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
+    "interp-at": dict(_WIDE_GAPS),
+    "interp-dist": {"dmax": 0.1, "interp_ends": "reject"},
+    "plicp-at": dict(_WIDE_GAPS),
+}
 VARIANT_DEFAULTS: dict[str, dict[str, Any]] = {v: dict(_VARIANT_OVERRIDES.get(v, {})) for v in _core.VARIANTS}
