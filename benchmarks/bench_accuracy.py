@@ -37,6 +37,8 @@ REAL = {
     "fr079": (DATA / "fr079" / "fr079.clf", DATA / "fr079" / "fr079.relations", 5e-2),
 }
 CSM_PLICP_INTEL = (1.55, 0.28)  # cm, deg, local relations (data/README.md)
+# issue 12: the best VO variant, each figure on its own: local cm, local deg, all relations m
+TARGETS_12 = {"intel": (1.5, 0.27, 0.80), "fr079": (2.6, 0.37, 0.60)}
 
 
 def _row(name, cells):
@@ -108,6 +110,15 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
             f"  best VO locally: {best_t} {vo[best_t]['local_cm']:.2f} cm, {best_r} {vo[best_r]['local_deg']:.3f} deg;"
             f" worst VO rotation / raw odometry = {worst_ratio:.2f} (target <= 0.30)"
         )
+        if key in TARGETS_12:
+            parts = []
+            for (label, col, unit), lim in zip(
+                (("local", "local_cm", "cm"), ("local", "local_deg", "deg"), ("all", "all_m", "m")), TARGETS_12[key]
+            ):
+                best = min(vo, key=lambda k: vo[k][col])
+                met = "met" if vo[best][col] <= lim else "NOT met"
+                parts.append(f"{label} {vo[best][col]:.3g} {unit} ({best}) <= {lim}: {met}")
+            print("  issue 12 targets, best VO: " + "; ".join(parts))
         if key == "intel":
             ok_t = vo[best_t]["local_cm"] <= CSM_PLICP_INTEL[0]
             ok_r = vo[best_r]["local_deg"] <= CSM_PLICP_INTEL[1]

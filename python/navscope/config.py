@@ -123,6 +123,8 @@ class IcpParams(BaseModel):
 # 1.22 -> 1.18 m; FR079 0.632 -> 0.548 m at 0.373 -> 0.374 deg; dm-mapping ATE 0.613 -> 0.616 m; real-quirks
 # unchanged. interp-at: Intel 0.296 -> 0.292 deg, 0.94 -> 0.83 m; FR079 1.14 -> 1.03 m at 0.399 -> 0.402 deg;
 # dm-mapping ATE 0.82 -> 0.76 m; real-quirks unchanged. interp-dist keeps 6 / 0.15 m (dm-mapping ATE 1.8 -> 2.0 m).
+# Not larger: gap_ratio 9 gave interp-at Intel 0.79 m, but links the two walls of a 2.2 m corridor at 20 m range
+# (tests/test_match.py, condition number 203 instead of 1e15: the corridor's weak direction hidden).
 _WIDE_GAPS: dict[str, Any] = {"gap_ratio": 8.0, "gap_min": 0.1}
 _VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
     "interp-at": dict(_WIDE_GAPS),
