@@ -108,6 +108,22 @@ def test_point_to_point_is_biased_by_the_sampling():
     assert all(errs[n]["plicp-at"][0] < 1e-5 and errs[n]["plicp-at"][1] < 1e-4 for n in errs)
 
 
+def test_points_past_a_surface_end_pull_a_static_threshold_unless_rejected():
+    # a corridor closed behind the robot, seen to 4 m: the side walls' far ends move ahead with the robot, so
+    # the data sees the walls past the model's end points; clamped onto those end points (within interp-dist's
+    # 0.1 m) they pull the estimate back; rejected (interp_ends="reject", interp-dist's default) they do not
+    walls = [(-1, -1, 30, -1), (-1, 1, 30, 1), (-1, -1, -1, 1), (1.5, 0.6, 1.8, 0.6), (1.8, 0.6, 1.8, 1.0)]
+    fov = 2 * math.pi * 359 / 360
+    for step in (0.05, 0.1):
+        a, rm = raycast(walls, (0.0, 0.0, 0.0), 361, fov, max_range=4.0)
+        _, rd = raycast(walls, (step, 0.0, 0.0), 361, fov, max_range=4.0)
+        truth = np.array([step, 0.0, 0.0])
+        clamped = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", interp_ends="clamp").pose, truth)
+        default = navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist")
+        rejected = err(default.pose, truth)
+        assert default.converged and rejected[0] < 0.0005 and clamped[0] > 5 * rejected[0], (step, clamped, rejected)
+
+
 def test_pseudo_point_converges_linearly_and_slower_than_plicp():
     """The pseudo-point variant is a fixed-point iteration on the point-to-line cost: its steps shrink by a
     roughly constant factor (linear convergence), so it needs many more iterations than PLICP, which
@@ -379,6 +395,32 @@ def test_odometry_from_point_lists_and_guesses_equals_polar():
         navscope.odometry("scans.clf", "nn-at")
     with pytest.raises(InputError, match=r"scans\[1\]"):
         navscope.odometry([pts[0], np.zeros((4, 3))], "nn-at")
+
+
+@pytest.mark.parametrize("variant", navscope.VARIANTS)
+def test_match_equals_the_same_pair_inside_odometry(variant):
+    # navscope.match (prepared parameters, a lean data scan, its result read lazily) gives what odometry gives
+    # for the same pair, bit for bit: pose, counts, every array and the whole trace
+    scans, poses = _log(n=3)
+    pts = [scans.points(k) for k in range(3)]
+    for k in (1, 2):
+        g = relative(poses[k - 1], poses[k]) + [0.02, -0.01, 0.01]
+        o = navscope.odometry([pts[k - 1], pts[k]], variant, g[None, :], guess_policy="encoder")
+        r = navscope.match(pts[k], pts[k - 1], variant, guess=g)
+        d = o.diagnostics
+        assert r.pose == (d["dx"][0], d["dy"][0], d["dtheta"][0])
+        assert (r.reason, r.iterations, r.n_valid, r.inliers) == (d["reason"][0], d["iterations"][0],
+                                                                  d["n_valid"][0], d["inliers"][0])  # fmt: skip
+        assert np.array_equal(r.eigenvalues, [d["eig0"][0], d["eig1"][0], d["eig2"][0]], equal_nan=True)
+        assert np.array_equal(r.covariance[0], [d["cov_xx"][0], d["cov_xy"][0], d["cov_xt"][0]], equal_nan=True)
+        assert np.array_equal(r.weak_direction, [d["weak_x"][0], d["weak_y"][0], d["weak_theta"][0]], equal_nan=True)
+        assert set(r.trace) == set(o.iterations) - {"pair"}
+        for c in r.trace:
+            assert np.array_equal(r.trace[c], o.iterations[c], equal_nan=True), c
+        # an array is built once and kept; the fields are read-only
+        assert r.hessian is r.hessian and r.trace is r.trace
+        with pytest.raises(AttributeError):
+            r.pose = (0.0, 0.0, 0.0)  # type: ignore[misc]
 
 
 def test_odometry_of_one_or_no_scan():
