@@ -60,8 +60,8 @@ def sim_run(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def sim_export(sim_run, tmp_path_factory):
     out = tmp_path_factory.mktemp("fox-out") / "run.mcap"
-    seen: list[tuple[int, int]] = []
-    res = export_foxglove(sim_run, out, progress=lambda d, t: seen.append((d, t)))
+    seen: list[tuple[str, int, int]] = []
+    res = export_foxglove(sim_run, out, progress=lambda stage, d, t: seen.append((stage, d, t)))
     return res, seen
 
 
@@ -202,7 +202,8 @@ def test_counts_and_time_ranges_equal_the_runs(sim_run, sim_export, sim_read):
     st = sim_read["statistics"]
     t0, t1 = scene.t_range
     assert (st.message_start_time, st.message_end_time) == (round(t0 * 1e9), round(t1 * 1e9))
-    assert st.message_count == sum(res.counts.values()) == progress[-1][0] == progress[-1][1]
+    assert st.message_count == sum(res.counts.values()) == progress[-1][1] == progress[-1][2]
+    assert progress[0] == ("messages", 0, progress[-1][2]) and {p[0] for p in progress} == {"messages"}
     assert {k: len(v) for k, v in msgs.items()} == res.counts
     assert sim_read["metadata"]["navscope"]["solutions"] == ",".join(SIM_SOLUTIONS)
 

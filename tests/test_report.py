@@ -393,8 +393,16 @@ def small_run(tmp_path_factory) -> Path:
 def test_report_is_self_contained_and_complete(small_run):
     from navscope.report import build_report
 
-    path = build_report(small_run, figures=False)
+    calls: list[tuple[str, int, int]] = []
+    path = build_report(small_run, figures=False, progress=lambda *a: calls.append(a))
     assert path == small_run / "report.html"
+    # the package's one progress signature: stages named, each ends with done == total
+    stages = [c[0] for c in calls]
+    assert sorted(set(stages), key=stages.index) == ["drill-downs", "page"]
+    for stage in ("drill-downs", "page"):
+        last = [c for c in calls if c[0] == stage][-1]
+        assert last[1] == last[2]
+    assert calls[-1] == ("page", 1, 1) and max(c[2] for c in calls if c[0] == "drill-downs") > 0
     html = path.read_text(encoding="utf-8")
     # no network: no external scripts, styles, images or fetches
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)

@@ -454,10 +454,11 @@ def report(
     """Write RUN/report.html: the answer at a glance (where, when and why each solution broke), then metrics,
     maps, errors, incidents with drill-downs, a timeline and every figure, in one self-contained page."""
     try:
+        from navscope.present import ProgressBars
         from navscope.report import build_report
 
-        with console.status("report", spinner="dots") as status:
-            path = build_report(run_dir, figures=figures, progress=lambda what: status.update(what))
+        with ProgressBars(console, prefix="report: ", units={"drill-downs": "pairs"}) as bars:
+            path = build_report(run_dir, figures=figures, progress=bars)
     except _ERRORS as exc:
         _fail(exc)
     n_fig = len(list((Path(run_dir) / "figures").glob("*.png")))
@@ -615,16 +616,12 @@ def export(
 
     Scans, every solution's pose, path and error series, the cumulative sensor maps, the incidents and the
     testbed's events on one timeline; open OUT.mcap in Foxglove and import OUT.layout.json as its layout."""
-    from rich.progress import Progress
-
     try:
         from navscope.foxglove import export_foxglove
+        from navscope.present import ProgressBars
 
-        with Progress(console=console, transient=True) as bar:
-            task = bar.add_task("writing messages", total=None)
-            res = export_foxglove(
-                run_dir, foxglove, progress=lambda done, total: bar.update(task, completed=done, total=total)
-            )
+        with ProgressBars(console, prefix="export: ", transient=True) as bars:
+            res = export_foxglove(run_dir, foxglove, progress=bars)
     except NavscopeError as exc:
         _fail(exc)
     console.print(

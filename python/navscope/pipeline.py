@@ -113,8 +113,8 @@ def run_pipeline(
     the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log;
     ``detect_params`` are the detectors' parameters (``navscope.singularity.detect``).
     ``progress(stage, done, total)`` (:mod:`navscope.progress`) is handed to the stages that report their
-    progress: the solutions (one stage per solution) and the singularity detectors (``meta-data``,
-    ``ground-truth`` or ``relations``); ``on_stage`` tells which pipeline stage the calls belong to.
+    progress: the solutions (one stage per solution), the singularity detectors (``meta-data``,
+    ``ground-truth`` or ``relations``) and the report (``drill-downs``, ``page``); ``on_stage`` tells which pipeline stage the calls belong to.
     """
     if until not in STAGES:
         raise ConfigError(f"until={until!r}: expected one of {', '.join(STAGES)}")
@@ -164,6 +164,6 @@ def run_pipeline(
         from navscope.report import build_report
 
         t = stage("report")
-        result.report = Path(build_report(result.run_dir, figures=False))
+        result.report = Path(build_report(result.run_dir, figures=False, progress=progress))
         result.timings["report"] = time.perf_counter() - t
     return result

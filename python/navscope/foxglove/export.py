@@ -44,6 +44,7 @@ from foxglove.messages import (
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
+from navscope.progress import Progress, checked_progress
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
 from navscope.viz.palette import rgb
@@ -629,10 +630,13 @@ class ExportResult:
 
 
 def export_foxglove(
-    run_dir: str | Path, out: str | Path, progress: Callable[[int, int], None] | None = None, overwrite: bool = True
+    run_dir: str | Path, out: str | Path, progress: Progress | None = None, overwrite: bool = True
 ) -> ExportResult:
     """Write the run as one MCAP file of Foxglove messages (``out``) and its layout (``out`` with
-    ``.layout.json`` in place of ``.mcap``). ``progress(done, total)`` is called as messages are written."""
+    ``.layout.json`` in place of ``.mcap``). ``progress(stage, done, total)`` (:mod:`navscope.progress`) is
+    called for the stage ``messages`` as they are written (0 of all at the start, ``done == total`` at the
+    end)."""
+    progress = checked_progress(progress, "export_foxglove")
     import foxglove
     from foxglove.mcap import MCAPWriteOptions
 
@@ -650,6 +654,8 @@ def export_foxglove(
     chans = make_channels(sts, context=ctx)
     counts = {s.topic: 0 for s in sts}
     done = 0
+    if progress is not None:
+        progress("messages", 0, total)
     with foxglove.open_mcap(
         out, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
     ) as writer:
@@ -659,7 +665,7 @@ def export_foxglove(
             counts[topic] += 1
             done += 1
             if progress is not None and (done % 2000 == 0 or done == total):
-                progress(done, total)
+                progress("messages", done, total)
     lp = write_layout(layout_path(out), scene, sts)
     return ExportResult(
         mcap=out,

@@ -21,7 +21,6 @@ import html
 import json
 import math
 import shlex
-from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -32,6 +31,7 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
+from navscope.progress import Progress, checked_progress
 from navscope.report.incidents import incidents_of, why, worst_incident
 from navscope.rundir import RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
 from navscope.singularity.incidents import reference_trajectory
@@ -825,12 +825,19 @@ def _testbed_events(b: _Basis) -> list[dict[str, Any]]:
 
 
 def _drills(
-    b: _Basis, page_incidents: list[dict[str, Any]], diagnostics: dict[str, dict], iterations: dict[str, dict]
+    b: _Basis,
+    page_incidents: list[dict[str, Any]],
+    diagnostics: dict[str, dict],
+    iterations: dict[str, dict],
+    progress: Progress | None = None,
 ) -> tuple[dict[str, Any], str | None]:
     """Every variant re-run on the scan pair at the peak of each incident (the most severe first, at most
-    ``MAX_DRILLS`` pairs); each incident gets its pair (``k``) and drill key."""
+    ``MAX_DRILLS`` pairs); each incident gets its pair (``k``) and drill key. ``progress("drill-downs", done,
+    total)`` counts the pairs re-run."""
     drills: dict[str, Any] = {}
     if b.scans is None or b.t_scan.size < 2 or not page_incidents:
+        if progress:
+            progress("drill-downs", 0, 0)
         return drills, None
     from navscope.report.drill import available_variants, drill_pair
 
@@ -846,8 +853,12 @@ def _drills(
     laser = {n: compose(p, b.mount) for n, p in b.poses.items()}
     shifted_it = {n: _shift_t(v, b.t0) for n, v in iterations.items()}
     shifted_d = {n: _shift_t(v, b.t0) for n, v in diagnostics.items()}
-    for s in sorted(page_incidents, key=lambda s: -(s["severity"] or 0.0)):
-        kk = max(1, int(np.argmin(np.abs(t_rel - s["t_peak"]))))
+    ordered = sorted(page_incidents, key=lambda s: -(s["severity"] or 0.0))
+    pair_of = [max(1, int(np.argmin(np.abs(t_rel - s["t_peak"])))) for s in ordered]
+    total = min(MAX_DRILLS, len(set(pair_of)))
+    if progress:
+        progress("drill-downs", 0, total)
+    for s, kk in zip(ordered, pair_of, strict=True):
         key = f"k{kk}"
         s["drill"], s["k"] = key, kk
         if key in drills:
@@ -875,6 +886,8 @@ def _drills(
             vo_params,
         )
         drills[key]["guess_source"] = guess_source_of(kk, b.t_scan, diagnostics, laser)
+        if progress:
+            progress("drill-downs", len(drills), total)
     return drills, note
 
 
@@ -965,9 +978,12 @@ def _meta_section(b: _Basis) -> dict[str, Any]:
     }
 
 
-def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
+def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -> dict[str, Any]:
     """Everything the page shows, as one JSON-ready dict (large arrays base64-packed), built section by
-    section from the run directory as :mod:`navscope.rundir` reads it."""
+    section from the run directory as :mod:`navscope.rundir` reads it. ``progress(stage, done, total)`` is
+    called for the stage ``drill-downs`` (one step per incident's scan pair re-run, ``done == total`` at the
+    end, 0 of 0 when there is none)."""
+    progress = checked_progress(progress, "collect_report_data")
     b = _basis(Path(run_dir))
     evaluation = read_evaluation(b.rd.path)
     series, diagnostics, iterations = _meta_series(b)
@@ -976,7 +992,7 @@ def collect_report_data(run_dir: str | Path) -> dict[str, Any]:
     incidents = incidents_of(sing_doc, t0=b.t0, t_end=b.t_end, reference=reference_trajectory(b.rd.trajectories))
     sings = _singularity_windows(incidents)
     page_incidents = [_page_incident(inc) for inc in incidents]
-    drills, drill_note = _drills(b, page_incidents, diagnostics, iterations)
+    drills, drill_note = _drills(b, page_incidents, diagnostics, iterations, progress)
     map_solution = _place_incidents(b, page_incidents, sings, evaluation)
     summary, reference = _summary_section(b, evaluation, incidents, page_incidents, map_solution)
     names_all = set(b.solutions) | {x["solution"] for x in sings} | set(errors) | set(series)
@@ -1085,24 +1101,34 @@ def draw_figures(run_dir: str | Path) -> list[Path]:
     return paths
 
 
-def build_report(run_dir: str | Path, figures: bool = True, progress: Callable[[str], None] | None = None) -> Path:
+#: The stages ``build_report`` reports to its ``progress(stage, done, total)`` callback, in order.
+REPORT_STAGES = ("figures", "drill-downs", "page")
+
+
+def build_report(run_dir: str | Path, figures: bool = True, progress: Progress | None = None) -> Path:
     """Write RUN/report.html for a run directory and return its path.
 
     ``figures=True`` (the default) first draws every figure of the run (:func:`draw_figures`), so that the page
-    shows the same figures whether it comes from ``navscope demo`` or ``navscope report RUN``. ``progress`` is
-    called with a short description before each step."""
+    shows the same figures whether it comes from ``navscope demo`` or ``navscope report RUN``.
+    ``progress(stage, done, total)`` (:mod:`navscope.progress`) is called for each of :data:`REPORT_STAGES`
+    it goes through: ``figures`` (0 of 1, then 1 of 1), ``drill-downs`` (the incidents' scan pairs re-run, one
+    step per pair) and ``page`` (0 of 1, then 1 of 1 once report.html is written)."""
+    progress = checked_progress(progress, "build_report")
     run_dir = Path(run_dir)
     if figures:
         if not run_dir.is_dir():
             raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
         if progress:
-            progress("drawing the figures")
+            progress("figures", 0, 1)
         draw_figures(run_dir)
-    if progress:
-        progress("collecting the report's data (drill-downs re-run every variant on each incident's scan pair)")
-    data = collect_report_data(run_dir)
+        if progress:
+            progress("figures", 1, 1)
+    data = collect_report_data(run_dir, progress=progress)
     from navscope.atomic import write_text
 
     if progress:
-        progress("writing the page")
-    return write_text(run_dir / "report.html", render_html(data))
+        progress("page", 0, 1)
+    path = write_text(run_dir / "report.html", render_html(data))
+    if progress:
+        progress("page", 1, 1)
+    return path
