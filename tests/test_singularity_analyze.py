@@ -33,7 +33,7 @@ def test_tables_figures_and_convergence(room, tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert len(s["pairs"]) == 2 and s["variants"] == ["interp-at", "nn-at", "nn-dist", "interp-dist"]
     for p in s["pairs"]:
-        d = out / f"pair-{p['t']:.2f}"
+        d = out / f"pair-{p['t_s']:.2f}"
         assert (d / "correspondences.png").stat().st_size > 5000 and (d / "convergence.png").stat().st_size > 5000
         with open(d / "iterations.csv", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
@@ -44,9 +44,13 @@ def test_tables_figures_and_convergence(room, tmp_path):
             assert [int(x["iteration"]) for x in mine] == list(range(1, len(mine) + 1))
             assert float(mine[-1]["n_valid"]) == r["n_valid_last"]
             # the estimate converges towards the ground-truth relative pose of the laser
-            assert r["error_final"]["t"] < 0.05
-            assert float(mine[-1]["err_t"]) == pytest.approx(r["error_final"]["t"], abs=1e-6)
-        assert p["variants"]["interp-at"]["error_final"]["t"] < p["variants"]["interp-at"]["error_initial"]["t"]
+            assert r["error_final"]["t_m"] < 0.05
+            assert float(mine[-1]["err_t_m"]) == pytest.approx(r["error_final"]["t_m"], abs=1e-6)
+            # headings in degrees, in the table and in the summary alike
+            assert float(mine[-1]["err_r_deg"]) == pytest.approx(r["error_final"]["r_deg"], abs=1e-6)
+            assert float(mine[-1]["theta_deg"]) == pytest.approx(r["pose"]["theta_deg"], abs=1e-6)
+            assert set(r["pose"]) == {"x_m", "y_m", "theta_deg"} and "err_r" not in mine[-1]
+        assert p["variants"]["interp-at"]["error_final"]["t_m"] < p["variants"]["interp-at"]["error_initial"]["t_m"]
     # the study's observation: adaptive threshold -> the count falls; a static one -> it rises
     o = s["observation"]
     assert o["at"]["falls"] > o["at"]["rises"] and o["dist"]["rises"] > o["dist"]["falls"] and o["holds"]
@@ -60,7 +64,7 @@ def test_run_directory_at_its_singularities(tmp_path):
     out = analyze(run, at=None, variants=["interp-at", "plicp-at"])
     assert out == run / "analysis"
     s = json.loads((out / "summary.json").read_text())
-    assert [p["at"] for p in s["pairs"]] == sorted(
+    assert [p["at_s"] for p in s["pairs"]] == sorted(
         {round(e["t_peak"], 6) for e in res["events"] if e["solution"].startswith("vo-")}
     )
 

@@ -517,20 +517,20 @@ def print_analysis(summary: dict, console=None) -> None:
 
     con = console or Console()
     tab = Table(title=f"per-iteration analysis of {len(summary['pairs'])} scan pair(s) (guess: {summary['guess']})")
-    for c in ("t", "variant", "iters", "reason", "n_valid first->last", "trend", "err_t [m]", "err_r [deg]"):
+    for c in ("t [s]", "variant", "iters", "reason", "n_valid first->last", "trend", "err_t [m]", "err_r [deg]"):
         tab.add_column(c)
     for p in summary["pairs"]:
         for v, r in p["variants"].items():
             ef = r["error_final"]
             tab.add_row(
-                f"{p['t']:.2f}",
+                f"{p['t_s']:.2f}",
                 v,
                 str(r["iterations"]),
                 r["reason"],
                 f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
                 r["trend"],
-                f"{ef['t']:.4f}" if ef else "-",
-                f"{math.degrees(ef['r']):.3f}" if ef else "-",
+                f"{ef['t_m']:.4f}" if ef else "-",
+                f"{ef['r_deg']:.3f}" if ef else "-",
             )
     con.print(tab)
     o = summary["observation"]

@@ -9,10 +9,12 @@ only). It records, per iteration, the number of valid correspondences (the
 *correspondence analysis*) and the error of the current estimate to the ground-truth relative pose of the
 laser (the *convergence profile*). Output under ``out`` (default ``RUN/analysis`` or ``<dataset>-analysis``):
 
-* ``pair-<T>/iterations.csv``: variant, iteration, n_candidates, n_valid, dmax, mean_dist, median_dist,
-  x, y, theta, err_t (m), err_r (rad);
+* ``pair-<T>/iterations.csv``: variant, iteration, n_candidates, n_valid, dmax_m, mean_dist_m, median_dist_m,
+  x_m, y_m, theta_deg, err_t_m, err_r_deg (every field names its unit: metres, degrees);
 * ``pair-<T>/correspondences.png`` and ``pair-<T>/convergence.png``;
-* ``summary.json``: per pair and variant the final pose, error, reason, iterations and the trend of the
+* ``summary.json``: per pair (``t_s``, ``t_prev_s``: the data stamps of its scans; ``at_s``: the time asked;
+  ``guess`` and ``truth`` as ``{x_m, y_m, theta_deg}``) and variant the final ``pose`` (``{x_m, y_m,
+  theta_deg}``), the ``error_initial``/``error_final`` (``{t_m, r_deg}``), reason, iterations and the trend of the
   valid-correspondence count (``n_valid`` of the last iteration minus the first, and the sign of its
   least-squares slope), plus ``observation``: over all pairs, how often the count falls with the adaptive
   threshold (``*-at``) and rises with the static threshold (``*-dist``), the study's observation.
@@ -178,10 +180,10 @@ def analyze_pair(
         raise InputError(f"analyze: unknown guess {guess!r} (encoder, zero, truth)")
     out: dict[str, Any] = {
         "k": int(k),
-        "t": float(src.t[k]),
-        "t_prev": float(src.t[k - 1]),
-        "guess": [float(v) for v in g],
-        "truth": None if truth is None else [float(v) for v in truth],
+        "t_s": float(src.t[k]),
+        "t_prev_s": float(src.t[k - 1]),
+        "guess": _pose_doc(g),
+        "truth": None if truth is None else _pose_doc(truth),
         "n_data": int(len(data)),
         "n_model": int(len(model)),
         "variants": {},
@@ -215,22 +217,22 @@ def analyze_pair(
         if truth is not None and "x" in tab:
             est = np.column_stack([tab["x"], tab["y"], tab["theta"]]).astype(float)
             e = relative(np.broadcast_to(truth, est.shape), est)
-            tab["err_t"] = np.hypot(e[:, 0], e[:, 1])
-            tab["err_r"] = np.abs(e[:, 2])
+            tab["err_t_m"] = np.hypot(e[:, 0], e[:, 1])
+            tab["err_r_deg"] = np.degrees(np.abs(e[:, 2]))
         nv = np.asarray(tab.get("n_valid", []), float)
         slope = float(np.polyfit(np.arange(nv.size), nv, 1)[0]) if nv.size >= 2 else 0.0
         pose = _pose_of(res)
         fin = None
         if truth is not None:
             e = relative(truth, pose)
-            fin = {"t": float(math.hypot(e[0], e[1])), "r": float(abs(e[2]))}
+            fin = _error_doc(e)
         e0 = None
         if truth is not None:
             e = relative(truth, g)
-            e0 = {"t": float(math.hypot(e[0], e[1])), "r": float(abs(e[2]))}
+            e0 = _error_doc(e)
         out["variants"][v] = {
             "table": tab,
-            "pose": [float(x) for x in pose],
+            "pose": _pose_doc(pose),
             "converged": bool(getattr(res, "converged", True)),
             "reason": str(getattr(res, "reason", "")),
             "iterations": int(nv.size),
@@ -261,7 +263,7 @@ def _figures(pair: dict, d: Path) -> list[Path]:
             ax.plot(tab["iteration"], tab["n_valid"], marker="o", ms=3, label=f"{v} ({r['trend']})")
     ax.set_xlabel("iteration")
     ax.set_ylabel("valid correspondences")
-    ax.set_title(f"correspondence analysis, pair at t = {pair['t']:.2f} s")
+    ax.set_title(f"correspondence analysis, pair at t = {pair['t_s']:.2f} s")
     ax.legend(fontsize=7)
     fig.tight_layout()
     p = d / "correspondences.png"
@@ -272,15 +274,17 @@ def _figures(pair: dict, d: Path) -> list[Path]:
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
         for v, r in pair["variants"].items():
             tab = r["table"]
-            if "err_t" in tab:
+            if "err_t_m" in tab:
                 it = np.concatenate([[0], tab["iteration"]])
                 e0 = r["error_initial"]
                 if e0 is None:
                     continue
-                a1.semilogy(it, np.maximum(np.concatenate([[e0["t"]], tab["err_t"]]), 1e-6), marker="o", ms=3, label=v)
+                a1.semilogy(
+                    it, np.maximum(np.concatenate([[e0["t_m"]], tab["err_t_m"]]), 1e-6), marker="o", ms=3, label=v
+                )
                 a2.semilogy(
                     it,
-                    np.maximum(np.degrees(np.concatenate([[e0["r"]], tab["err_r"]])), 1e-5),
+                    np.maximum(np.concatenate([[e0["r_deg"]], tab["err_r_deg"]]), 1e-5),
                     marker="o",
                     ms=3,
                     label=v,
@@ -290,7 +294,7 @@ def _figures(pair: dict, d: Path) -> list[Path]:
         a2.set_xlabel("iteration")
         a2.set_ylabel("rotation error to truth [deg]")
         a1.legend(fontsize=7)
-        fig.suptitle(f"convergence profile, pair at t = {pair['t']:.2f} s (iteration 0 = the initial guess)")
+        fig.suptitle(f"convergence profile, pair at t = {pair['t_s']:.2f} s (iteration 0 = the initial guess)")
         fig.tight_layout()
         p = d / "convergence.png"
         savefig(fig, p, dpi=110)
@@ -299,28 +303,48 @@ def _figures(pair: dict, d: Path) -> list[Path]:
     return paths
 
 
+#: The columns of ``iterations.csv`` after ``variant``: (column, the trace table's column, factor to the unit)
+CSV_COLUMNS: tuple[tuple[str, str, float], ...] = (
+    ("iteration", "iteration", 1.0),
+    ("n_candidates", "n_candidates", 1.0),
+    ("n_valid", "n_valid", 1.0),
+    ("dmax_m", "dmax", 1.0),
+    ("mean_dist_m", "mean_dist", 1.0),
+    ("median_dist_m", "median_dist", 1.0),
+    ("x_m", "x", 1.0),
+    ("y_m", "y", 1.0),
+    ("theta_deg", "theta", 180.0 / math.pi),
+    ("err_t_m", "err_t_m", 1.0),
+    ("err_r_deg", "err_r_deg", 1.0),
+)
+
+
+def _pose_doc(p: Any) -> dict[str, float]:
+    """A planar pose (x, y in metres, theta in radians) as summary.json writes it: units in the names."""
+    x, y, th = (float(v) for v in np.asarray(p, float).reshape(3))
+    return {"x_m": x, "y_m": y, "theta_deg": math.degrees(th)}
+
+
+def _error_doc(e: Any) -> dict[str, float]:
+    """The error of a relative pose ``e`` to the truth: translation (m) and rotation (degrees, absolute)."""
+    return {"t_m": float(math.hypot(e[0], e[1])), "r_deg": math.degrees(abs(float(e[2])))}
+
+
 def _write_csv(pair: dict, p: Path) -> None:
-    cols = [
-        "iteration",
-        "n_candidates",
-        "n_valid",
-        "dmax",
-        "mean_dist",
-        "median_dist",
-        "x",
-        "y",
-        "theta",
-        "err_t",
-        "err_r",
-    ]
     with atomic_path(p) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["variant"] + cols)
+        w.writerow(["variant"] + [c for c, _, _ in CSV_COLUMNS])
         for v, r in pair["variants"].items():
             tab = r["table"]
             n = len(tab.get("iteration", []))
             for i in range(n):
-                w.writerow([v] + [(_num(tab[c][i]) if c in tab else "") for c in cols])
+                w.writerow(
+                    [v]
+                    + [
+                        (_num(tab[src][i] * f if f != 1.0 else tab[src][i]) if src in tab else "")
+                        for _, src, f in CSV_COLUMNS
+                    ]
+                )
 
 
 def _num(x):
@@ -386,7 +410,7 @@ def analyze(
         _write_csv(pair, d / "iterations.csv")
         figs = _figures(pair, d)
         entry = {k2: v for k2, v in pair.items() if k2 != "variants"}
-        entry["at"] = T
+        entry["at_s"] = T
         entry["variants"] = {v: {k2: x for k2, x in r.items() if k2 != "table"} for v, r in pair["variants"].items()}
         entry["files"] = [str(p.relative_to(out)) for p in [d / "iterations.csv", *figs]]
         summary["pairs"].append(entry)
