@@ -114,6 +114,16 @@ def test_cli_info_and_convert(tmp_path):
         "0.050 .. 30.000",
     ):
         assert word in res.output, word
+    # the summary's fields name their units (seconds, hertz, metres, degrees), the values being those printed
+    from navscope.io.info import describe
+
+    s = describe(src)
+    st = s["streams"]["scans"]
+    assert st["span_s"] == pytest.approx(st["end_s"] - st["start_s"]) and st["span_s"] > 0
+    assert st["rate_hz"] == pytest.approx((st["count"] - 1) / st["span_s"]) and st["max_gap_s"] >= 0
+    assert not {"span", "rate", "start", "end", "max_gap", "median_rate"} & set(st)
+    assert (s["scans"]["range_min_m"], s["scans"]["range_max_m"]) == (0.05, 30.0) and s["duration_s"] > 0
+    assert set(s["laser_mount"]) == {"x_m", "y_m", "yaw_deg"}
     out = tmp_path / "d.clf"
     res = runner.invoke(app, ["convert", str(src), str(out)])
     assert res.exit_code == 0, res.output

@@ -291,21 +291,17 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
     head.add_column()
     head.add_row("dataset", str(s.get("path", s.get("source"))))
     head.add_row("format", str(s["format"]) + (f" ({s['reader']})" if s.get("reader") else ""))
-    head.add_row("duration", f"{s['duration']:.3f} s")
-    starts = [st["start"] for st in s["streams"].values() if st["start"] is not None]
-    ends = [st["end"] for st in s["streams"].values() if st["end"] is not None]
+    head.add_row("duration", f"{s['duration_s']:.3f} s")
+    starts = [st["start_s"] for st in s["streams"].values() if st["start_s"] is not None]
+    ends = [st["end_s"] for st in s["streams"].values() if st["end_s"] is not None]
     if starts:
-        head.add_row("stamps", f"{min(starts):.6f} .. {max(ends):.6f}")
+        head.add_row("stamps", f"{min(starts):.6f} .. {max(ends):.6f} s")
     for k in ("world_name", "seed", "version"):
         if k in s:
             head.add_row(k.replace("_", " "), str(s[k]))
-    if any(s["laser_mount"]):
-        head.add_row(
-            "laser mount",
-            "x {:.3f} m, y {:.3f} m, yaw {:.2f} deg".format(
-                s["laser_mount"][0], s["laser_mount"][1], math.degrees(s["laser_mount"][2])
-            ),
-        )
+    lm = s["laser_mount"]
+    if any(lm.values()):
+        head.add_row("laser mount", f"x {lm['x_m']:.3f} m, y {lm['y_m']:.3f} m, yaw {lm['yaw_deg']:.2f} deg")
     if s["bad_records"] or s["skipped_records"]:
         head.add_row("records", f"{s['bad_records']} bad (skipped), {s['skipped_records']} of unread types")
     parts.append(head)
@@ -328,12 +324,12 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
             name,
             str(st["topic"] or "-"),
             str(st["count"]),
-            _num(st["span"], ".2f"),
-            _num(st["median_rate"], ".2f"),
+            _num(st["span_s"], ".2f"),
+            _num(st["median_rate_hz"], ".2f"),
             str(st["backward_stamps"]),
             str(st["duplicate_stamps"]),
             str(st["gaps"]),
-            _num(st["max_gap"], ".3f"),
+            _num(st["max_gap_s"], ".3f"),
         )
     parts.append(t)
 
@@ -352,7 +348,7 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
             f"{sc['fov_deg']:.2f} deg",
             f"{sc['angle_min_deg']:.3f} .. {sc['angle_max_deg']:.3f}",
             f"{sc['increment_deg']:.4f}",
-            f"{_num(sc['range_min'])} .. {_num(sc['range_max'])}",
+            f"{_num(sc['range_min_m'])} .. {_num(sc['range_max_m'])}",
             f"{100 * sc['valid_fraction']:.1f} %",
             sc["frame_id"],
         )
@@ -374,7 +370,7 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
         e.add_column("kind")
         e.add_column("count", justify="right")
         e.add_column("first at s", justify="right")
-        first = s.get("events_first") or {}
+        first = s.get("events_first_s") or {}
         for k, c in sorted(s["events"].items()):
             e.add_row(k, str(c), _num(first.get(k)))
         parts.append(e)
