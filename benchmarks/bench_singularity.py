@@ -64,19 +64,19 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 def _add(acc: dict, s: dict) -> None:
     for k in KEYS:
         acc[k] = acc.get(k, 0) + int(s.get(k) or 0)
-    acc.setdefault("latencies", []).extend(s.get("latencies") or [])
+    acc.setdefault("latencies_s", []).extend(s.get("latencies_s") or [])
 
 
 def _fmt(acc: dict) -> dict:
     d, tp = acc.get("detections", 0), acc.get("true_positives", 0)
     f, e = acc.get("found", 0), acc.get("expected_events", 0)
-    lat = acc.get("latencies") or []
+    lat = acc.get("latencies_s") or []
     return {
         "precision": tp / d if d else None,
         # strict: without the ground-truth detections explained only by a motion stressor the truth confirms
         "precision_strict": (tp - acc.get("stressor_explained", 0)) / d if d else None,
         "recall": f / e if e else None,
-        "latency_median": float(np.median(lat)) if lat else None,
+        "latency_median_s": float(np.median(lat)) if lat else None,
         "cause_accuracy": acc.get("named", 0) / f if f else None,
         "detections": d,
         "expected": e,
@@ -324,7 +324,7 @@ def main() -> int:
                 continue
             print(
                 f"{det:13s} {sol:15s} {ff(r['precision']):>9s} {ff(r['precision_strict']):>7s} {ff(r['recall']):>7s} "
-                f"{ff(r['latency_median']):>7s} "
+                f"{ff(r['latency_median_s']):>7s} "
                 f"{ff(r['cause_accuracy']):>6s} {r['detections']:5d} {r['found']:7d}/{r['expected']:<7d}"
             )
     worst = 0.0

@@ -404,11 +404,35 @@ def test_score_counts_false_positives_and_misses():
     ]
     sc = score_events(det, evs, ["ground-truth", "encoder", "vo-nn-at"])
     g = sc["detectors"]["ground-truth"]["solutions"]["encoder"]
-    assert g["precision"] == 0.5 and g["recall"] == 0.5 and g["latency_median"] == pytest.approx(0.3)
+    assert g["precision"] == 0.5 and g["recall"] == 0.5 and g["latency_median_s"] == pytest.approx(0.3)
     assert g["cause_accuracy"] == 1.0
     m = sc["detectors"]["meta-data"]["solutions"]["vo-nn-at"]
     assert m["precision"] == 1.0 and m["unscored"] == 1 and m["recall"] == 1.0 and m["cause_accuracy"] == 0.0
     assert sc["detectors"]["fused"]["overall"]["detections"] == 3
+
+
+def test_score_names_its_units_and_an_older_score_is_refused_with_the_command(tmp_path):
+    from navscope.errors import InputError
+    from navscope.rundir import read_singularities
+
+    evs = [Event("contact", 10.0, 12.0)]
+    det = [{"solution": "encoder", "t_start": 10.3, "t_end": 12.5, "cause": "wall-contact", "detectors": ["meta-data"]}]
+    sc = score_events(det, evs, ["encoder"])
+    assert sc["tolerance"] == {"before_s": 0.5, "after_s": 2.0, "min_duration_s": 0.5}
+    g = sc["detectors"]["meta-data"]["solutions"]["encoder"]
+    assert g["latency_mean_s"] == g["latency_median_s"] == pytest.approx(0.3) and g["latencies_s"] == [0.3]
+    assert not {"latency_mean", "latency_median", "latencies"} & set(g)
+    run = tmp_path / "run"
+    run.mkdir()
+    doc = {"incidents": [], "events": [], "t0": 0.0, "score": sc}
+    (run / "singularities.json").write_text(json.dumps(doc))
+    assert read_singularities(run)["score"] == sc
+    sc["tolerance"] = {"before": 0.5, "after": 2.0, "min_duration": 0.5}  # as an older navscope wrote it
+    (run / "singularities.json").write_text(json.dumps(doc))
+    with pytest.raises(
+        InputError, match=r"singularities\.json: singularities of an older navscope.*`navscope singularities .*--score`"
+    ):
+        read_singularities(run)
 
 
 def test_cli_singularities(tmp_path):

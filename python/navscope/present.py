@@ -213,7 +213,7 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
                     sol,
                     f(s["precision"]),
                     f(s["recall"]),
-                    f(s["latency_median"]),
+                    f(s["latency_median_s"]),
                     f(s["cause_accuracy"]),
                     str(s["detections"]),
                     str(s["expected_events"]),

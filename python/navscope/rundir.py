@@ -464,8 +464,22 @@ def read_errors(run_dir: str | Path, evaluation: dict | None = None) -> dict[str
 
 
 def read_singularities(run_dir: str | Path) -> dict | None:
-    """``RUN/singularities.json`` (docs/architecture.md 3.4.9), or None when the run has none."""
-    return read_json_file(Path(run_dir) / "singularities.json", "singularities (`navscope singularities`)")
+    """``RUN/singularities.json`` (docs/architecture.md 3.4.9), or None when the run has none. A document of an
+    older navscope whose score does not name its units (``tolerance.before``, ``latency_median``; now
+    ``before_s``, ``latency_median_s``) is refused with the command that writes it again: its latencies would
+    otherwise be silently missing from every table."""
+    path = Path(run_dir) / "singularities.json"
+    doc = read_json_file(path, "singularities (`navscope singularities`)")
+    score = doc.get("score") if doc is not None else None
+    tol = score.get("tolerance") if isinstance(score, dict) else None
+    if isinstance(tol, dict) and "before" in tol and "before_s" not in tol:
+        again = "--score" if isinstance(score, dict) and "n_events" in score else "--score --relations RELATIONS"
+        raise InputError(
+            f"{path}: singularities of an older navscope (score fields such as 'tolerance.before' and "
+            f"'latency_median', now 'tolerance.before_s' and 'latency_median_s'); identify them again "
+            f"(`navscope singularities {Path(run_dir)} {again}`)"
+        )
+    return doc
 
 
 def incidents_of_document(

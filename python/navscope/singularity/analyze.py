@@ -354,13 +354,13 @@ def _num(x):
 
 def _times_from_run(src: _Source) -> list[float]:
     assert src.run_dir is not None  # only asked of a run directory
-    p = src.run_dir / "singularities.json"
-    if not p.is_file():
+    from navscope.rundir import read_singularities
+
+    res = read_singularities(src.run_dir)
+    if res is None:
         from navscope.singularity.detect import detect_run
 
         res = detect_run(src.run_dir)
-    else:
-        res = json.loads(p.read_text(encoding="utf-8"))
     evs = res.get("events") or []
     ts = [e["t_peak"] for e in evs if e["solution"].startswith("vo-")] or [e["t_peak"] for e in evs]
     out: list[float] = []

@@ -34,7 +34,9 @@ solution's error departed from its baseline in a fast turn or a large step, whic
 (``stressor_explained`` counts them, so that a strict precision can be given too); detections whose cause is
 ``degenerate-geometry`` are not scored when the log has no ``degenerate_view`` events (the testbed then does
 not say where the geometry is degenerate) and are reported as ``unscored``. Latency is the onset latency
-``max(0, detection.t_start - event.t_start)`` of the first matching detection. Cause accuracy is the share of
+``max(0, detection.t_start - event.t_start)`` of the first matching detection (``latency_mean_s``,
+``latency_median_s``, ``latencies_s``; the tolerances are ``tolerance.before_s``, ``after_s``,
+``min_duration_s``: every field of the score names its unit). Cause accuracy is the share of
 the expected events found whose matching detections include one naming an accepted cause (accepted for
 the event or for a logged event overlapping it: a scan plane tilted onto the floor also makes the view
 degenerate, and naming the tilt is right)
@@ -122,7 +124,7 @@ def score_events(
     sols = [s for s in solutions if s != "ground-truth"]
     has_degen = any(e.kind == "degenerate_view" for e in events)
     out: dict[str, Any] = {
-        "tolerance": {"before": before, "after": after, "min_duration": min_duration},
+        "tolerance": {"before_s": before, "after_s": after, "min_duration_s": min_duration},
         "n_events": len(events),
         "detectors": {},
     }
@@ -239,8 +241,8 @@ def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0)
         "expected_events": int(n_exp),
         "found": int(hit),
         "recall": (hit / n_exp) if n_exp else None,
-        "latency_mean": float(np.mean(lat)) if lat else None,
-        "latency_median": float(np.median(lat)) if lat else None,
+        "latency_mean_s": float(np.mean(lat)) if lat else None,
+        "latency_median_s": float(np.median(lat)) if lat else None,
         # of the expected events found: the share whose detection names an accepted cause
         "cause_accuracy": (named / hit) if hit else None,
         "named": int(named),
@@ -249,7 +251,7 @@ def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0)
         # raw counts for pooling across runs
         "cause_correct": int(cause_ok),
         "matched": int(n_matched),
-        "latencies": [round(float(x), 4) for x in lat],
+        "latencies_s": [round(float(x), 4) for x in lat],
     }
 
 
@@ -297,6 +299,6 @@ def score_against_reference(
     overall = _summary(pool["tp"], pool["n"], 0, pool["hit"], pool["exp"], lat_all, 0, 0)
     return {
         "reference": reference,
-        "tolerance": {"before": before, "after": after},
+        "tolerance": {"before_s": before, "after_s": after},
         "detectors": {detector: {"solutions": per, "overall": overall}},
     }
