@@ -39,10 +39,10 @@ def _run_json(solutions, has_gt=True, t0=100.0):
         "solutions": solutions,
         "config": {},
         "versions": {"navscope": "test"},
-        "timings": dict.fromkeys(solutions, 0.0),
-        "laser_mount": [0.0, 0.0, 0.0],
+        "timings_s": dict.fromkeys(solutions, 0.0),
+        "laser_mount": {"x_m": 0.0, "y_m": 0.0, "yaw_deg": 0.0},
         "events": [],
-        "t0": t0,
+        "t0_s": t0,
     }
 
 

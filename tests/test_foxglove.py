@@ -418,7 +418,7 @@ def test_real_log_run_without_ground_truth(intel_run, tmp_path):
     assert layout_topics(lay) <= topics
     assert lay["configById"]["3D!navscope"]["followTf"] == frame_of("encoder")
     doc = json.loads((intel_run / "singularities.json").read_text())
-    t0 = json.loads((intel_run / "run.json").read_text())["t0"]
+    t0 = json.loads((intel_run / "run.json").read_text())["t0_s"]
     assert len(back["messages"].get("/incidents/log", [])) == len(incidents_of_document(doc, t0))
 
 

@@ -100,17 +100,19 @@ def test_pose_streams_anchored_and_run_json(room, tmp_path):
         "solutions",
         "config",
         "versions",
-        "timings",
+        "timings_s",
         "laser_mount",
         "events",
-        "t0",
+        "t0_s",
     ):
         assert key in meta, key
     assert meta["has_ground_truth"] is True
     assert meta["world_name"] == "synthetic-room" and meta["seed"] == 3
-    assert meta["laser_mount"] == pytest.approx([0.12, -0.03, 0.05])
-    assert meta["t0"] == pytest.approx(room.scans.t[0])
-    assert set(meta["timings"]) == {"ground-truth", "encoder", "ins"}
+    # every field names its unit: the mount's yaw in degrees, the first scan's stamp and the timings in seconds
+    assert meta["laser_mount"] == pytest.approx({"x_m": 0.12, "y_m": -0.03, "yaw_deg": np.degrees(0.05)})
+    assert meta["t0_s"] == pytest.approx(room.scans.t[0])
+    assert set(meta["timings_s"]) == {"ground-truth", "encoder", "ins"}
+    assert not {"t0", "timings"} & set(meta)
     assert {"navscope", "python"} <= set(meta["versions"])
     for name in ("encoder", "ins"):
         tr = read_tum(run / "trajectories" / f"{name}.tum")
@@ -260,7 +262,7 @@ def test_entry_point_plugin_runs_like_a_builtin(room, tmp_path, plugin_dist):
     run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder,smooth-encoder", config=cfg)
     meta = json.loads((run / "run.json").read_text())
     assert meta["solutions"] == ["ground-truth", "encoder", "smooth-encoder"]
-    assert "smooth-encoder" in meta["timings"]
+    assert "smooth-encoder" in meta["timings_s"]
     assert meta["solution_meta"]["smooth-encoder"]["plugin"].endswith("SmoothedEncoder")
     tr = read_tum(run / "trajectories" / "smooth-encoder.tum")
     enc = read_tum(run / "trajectories" / "encoder.tum")
@@ -372,7 +374,7 @@ def test_config_validation(room, tmp_path):
 def test_full_run_directory(full_run, room):
     meta = json.loads((full_run / "run.json").read_text())
     assert meta["solutions"] == ["ground-truth", "encoder", "ins", *DEFAULT_VO]
-    assert set(meta["timings"]) == set(meta["solutions"])
+    assert set(meta["timings_s"]) == set(meta["solutions"])
     n = len(room.scans)
     for name in DEFAULT_VO:
         tr = read_tum(full_run / "trajectories" / f"{name}.tum")

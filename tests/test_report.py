@@ -251,10 +251,10 @@ def make_run(
                 "solutions": solutions,
                 "config": {"guess": "encoder"},
                 "versions": {"navscope": "0.1.0", "python": "3"},
-                "timings": dict.fromkeys(solutions, 0.1),
-                "laser_mount": list(MOUNT),
+                "timings_s": dict.fromkeys(solutions, 0.1),
+                "laser_mount": {"x_m": MOUNT[0], "y_m": MOUNT[1], "yaw_deg": float(np.degrees(MOUNT[2]))},
                 "events": events,
-                "t0": float(t[0]),
+                "t0_s": float(t[0]),
                 "world": yaml.safe_dump({"name": "fixture-corridor", "walls": WALLS}),
             },
             indent=1,
@@ -585,9 +585,9 @@ def test_incomplete_runs_still_make_a_page(tmp_path):
     (run / "scans.npz").unlink()
     with pytest.raises(InputError, match=r"scans\.npz: missing"):
         collect_report_data(run)
-    # a run of a dataset without scans (run.json t0 null): trajectories alone
+    # a run of a dataset without scans (run.json t0_s null): trajectories alone
     meta = json.loads((run / "run.json").read_text())
-    meta["t0"] = None
+    meta["t0_s"] = None
     (run / "run.json").write_text(json.dumps(meta))
     data = collect_report_data(run)
     assert data["scans"] is None and len(data["poses"]["ground-truth"]["b64"]) > 0
@@ -638,7 +638,7 @@ def test_report_of_a_simulated_run(simulated_run):
     assert {"maps", "errors", "trajectories"} <= set(pngs)
     from navscope.report.incidents import incidents_of
 
-    incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=run["t0"])
+    incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=run["t0_s"])
     assert [i["id"] for i in data["incidents"]] == [i["id"] for i in incidents]
     assert [r["solution"] for r in data["summary"]] == [s for s in run["solutions"] if s != "ground-truth"]
     if incidents:

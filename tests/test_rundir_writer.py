@@ -3,12 +3,14 @@ an earlier run's files and keeps the folder's own."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from navscope import rundir
 from navscope.dataset import Imu, Scans
-from navscope.errors import NavscopeError
+from navscope.errors import InputError, NavscopeError
 from navscope.rundir import RunWriter, install_run, load_run
 from navscope.trajectory import Trajectory
 
@@ -22,7 +24,7 @@ def _write(root, n: int = 6) -> dict:
     w.trajectory(Trajectory(t, np.column_stack([t, t, 0 * t])), "vo-x")
     w.diagnostics("vo-x", {"t": t[1:], "n_valid": np.arange(n - 1), "reason": ["converged"] * (n - 1)})
     w.iterations("vo-x", {"t": np.repeat(t[1:], 2), "iteration": np.tile([0, 1], n - 1)})
-    run = {"solutions": ["ground-truth", "vo-x"], "imu": imu_name, "t0": 0.0, "events": [], "note": np.float32(1.5)}
+    run = {"solutions": ["ground-truth", "vo-x"], "imu": imu_name, "t0_s": 0.0, "events": [], "note": np.float32(1.5)}
     w.run_json(run)
     return run
 
@@ -64,3 +66,23 @@ def test_install_replaces_the_earlier_run_and_keeps_the_folders_own_files(tmp_pa
         "trajectories",
     ]
     assert load_run(out).solutions == [] and not stage.exists()
+
+
+def test_run_json_names_its_units_and_an_older_one_is_refused_with_the_command(tmp_path):
+    out = tmp_path / "RUN"
+    _write(out)
+    meta = json.loads((out / rundir.RUN_JSON).read_text())
+    meta["laser_mount"] = rundir.mount_document((0.1, -0.2, np.pi / 2))
+    assert meta["laser_mount"] == pytest.approx({"x_m": 0.1, "y_m": -0.2, "yaw_deg": 90.0})
+    (out / rundir.RUN_JSON).write_text(json.dumps(meta))
+    assert load_run(out).laser_mount == pytest.approx((0.1, -0.2, np.pi / 2))
+    meta["dataset"] = "dm.mcap"
+    for old in ({"t0": 0.0}, {"timings": {}}, {"laser_mount": [0.1, -0.2, 1.5]}):
+        bad = {k: v for k, v in meta.items() if k not in ("t0_s", "timings_s")} | old
+        (out / rundir.RUN_JSON).write_text(json.dumps(bad))
+        with pytest.raises(InputError, match=r"run\.json: a run of an older navscope.*`navscope run dm\.mcap --out "):
+            load_run(out)
+    meta["laser_mount"] = {"x_m": 0.1, "y_m": "far"}
+    (out / rundir.RUN_JSON).write_text(json.dumps(meta))
+    with pytest.raises(InputError, match=r"run\.json: 'laser_mount' must be \{x_m, y_m, yaw_deg\}"):
+        _ = load_run(out).laser_mount

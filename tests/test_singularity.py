@@ -154,10 +154,10 @@ def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0
         solutions=["ground-truth", "encoder", "ins", "vo-interp-at"],
         config={},
         versions={},
-        timings={},
-        laser_mount=[0.1, 0, 0],
+        timings_s={},
+        laser_mount={"x_m": 0.1, "y_m": 0.0, "yaw_deg": 0.0},
         events=events,
-        t0=float(ts[0]),
+        t0_s=float(ts[0]),
     )
     (out / "run.json").write_text(json.dumps(run))
     (out / "evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
@@ -187,7 +187,7 @@ INCIDENT_KEYS = {
 
 
 def _check_schema(res):
-    assert set(res) == {"incidents", "events", "t0", "score"}
+    assert set(res) == {"incidents", "events", "t0_s", "score"}
     ids = [i["id"] for i in res["incidents"]]
     assert ids == [f"I{k}" for k in range(1, len(ids) + 1)]
     starts = [i["t_start"] for i in res["incidents"]]
@@ -196,7 +196,7 @@ def _check_schema(res):
         assert set(inc) == INCIDENT_KEYS
         assert inc["cause"] in CAUSES and inc["level"] in ("low", "medium", "high")
         assert 0 <= inc["severity"] <= 10
-        assert inc["t_start_rel"] == pytest.approx(inc["t_start"] - res["t0"])
+        assert inc["t_start_rel"] == pytest.approx(inc["t_start"] - res["t0_s"])
         assert set(inc["detectors"]) <= {"ground-truth", "meta-data", "relations"} and inc["detectors"]
         assert set(inc["stressors"]) <= {"fast-turn", "large-guess", "low-overlap", "mover-in-view"}
         assert inc["solutions"] == sorted({d["solution"] for d in inc["detail"]})
@@ -424,7 +424,7 @@ def test_score_names_its_units_and_an_older_score_is_refused_with_the_command(tm
     assert not {"latency_mean", "latency_median", "latencies"} & set(g)
     run = tmp_path / "run"
     run.mkdir()
-    doc = {"incidents": [], "events": [], "t0": 0.0, "score": sc}
+    doc = {"incidents": [], "events": [], "t0_s": 0.0, "score": sc}
     (run / "singularities.json").write_text(json.dumps(doc))
     assert read_singularities(run)["score"] == sc
     sc["tolerance"] = {"before": 0.5, "after": 2.0, "min_duration": 0.5}  # as an older navscope wrote it
@@ -432,6 +432,9 @@ def test_score_names_its_units_and_an_older_score_is_refused_with_the_command(tm
     with pytest.raises(
         InputError, match=r"singularities\.json: singularities of an older navscope.*`navscope singularities .*--score`"
     ):
+        read_singularities(run)
+    (run / "singularities.json").write_text(json.dumps({"incidents": [], "events": [], "t0": 0.0, "score": None}))
+    with pytest.raises(InputError, match=r"older navscope.*'t0_s'.*`navscope singularities \S+run`"):
         read_singularities(run)
 
 

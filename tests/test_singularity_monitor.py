@@ -303,10 +303,10 @@ def _stall_run(out, stall=(10.0, 11.0), T=20.0):
         solutions=["ground-truth", "encoder", VO],
         config={},
         versions={},
-        timings={},
-        laser_mount=[0, 0, 0],
+        timings_s={},
+        laser_mount={"x_m": 0.0, "y_m": 0.0, "yaw_deg": 0.0},
         events=events,
-        t0=0.0,
+        t0_s=0.0,
     )
     (out / "run.json").write_text(json.dumps(run))
     (out / "evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))

@@ -505,7 +505,7 @@ def demo(
             res = run_demo(out, duration=duration, seed=seed, progress=bars, on_stage=stage)
         run_dir = res["run"]
         print_summary(res["evaluation"])
-        t0 = read_run_json(run_dir).get("t0") or 0.0
+        t0 = read_run_json(run_dir).get("t0_s") or 0.0
         print_incidents(incidents_of(res["singularities"], t0=float(t0)), score=res["singularities"].get("score"))
     except _ERRORS as exc:
         _fail(exc)

@@ -148,7 +148,7 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
         con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
     inc = result.get("incidents") or []
     evs = result.get("events") or []
-    t0 = float(result.get("t0") or 0.0)
+    t0 = float(result.get("t0_s") or 0.0)
     tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
     for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
         tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")

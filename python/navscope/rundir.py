@@ -1,7 +1,7 @@
 """The run directory (docs/architecture.md 3.4): the names of its files, its one writer and its one reader.
 
 ```
-RUN/run.json                        what ran: dataset, config, versions, timings, laser mount, events, t0
+RUN/run.json                        what ran: dataset, config, versions, timings_s, laser_mount, events, t0_s
 RUN/trajectories/<solution>.tum     body poses, anchored at the ground-truth pose at each solution's first stamp
 RUN/diagnostics/<solution>.parquet  VO: one row per scan pair (the core's columns + t, t_prev, weak_world_x/y)
 RUN/iterations/<solution>.parquet   VO: one row per scan pair and ICP iteration (+ t)
@@ -57,6 +57,8 @@ __all__ = [
     "install_run",
     "load_run",
     "read_npz",
+    "mount_document",
+    "mount_of",
     "read_run_json",
     "read_table",
     "remove_tree",
@@ -203,9 +205,41 @@ def remove_tree(p: Path) -> None:
 # ------------------------------------------------------------------------------------------ reader
 
 
+def mount_document(mount: Any) -> dict[str, float]:
+    """A laser mount (x m, y m, yaw rad) as run.json writes it: ``{x_m, y_m, yaw_deg}``."""
+    x, y, yaw = (float(v) for v in np.asarray(mount, dtype=float).reshape(3))
+    return {"x_m": x, "y_m": y, "yaw_deg": float(np.degrees(yaw))}
+
+
+def mount_of(run: Mapping[str, Any], source: str | Path = RUN_JSON) -> tuple[float, float, float]:
+    """run.json's ``laser_mount`` ``{x_m, y_m, yaw_deg}`` as (x m, y m, yaw rad), (0, 0, 0) when absent; an
+    InputError names ``source`` when it is not three finite numbers."""
+    m = run.get("laser_mount")
+    if m is None:
+        return (0.0, 0.0, 0.0)
+    try:
+        if not isinstance(m, Mapping):
+            raise TypeError
+        x, y, yaw_deg = (float(m[k]) for k in ("x_m", "y_m", "yaw_deg"))
+    except (KeyError, TypeError, ValueError):
+        raise InputError(
+            f"{source}: 'laser_mount' must be {{x_m, y_m, yaw_deg}} of finite numbers (got {m!r})"
+        ) from None
+    if not all(np.isfinite((x, y, yaw_deg))):
+        raise InputError(f"{source}: 'laser_mount' must be {{x_m, y_m, yaw_deg}} of finite numbers (got {m!r})")
+    return (x, y, float(np.radians(yaw_deg)))
+
+
+#: run.json fields an older navscope wrote without their units, and their names now
+RUN_JSON_RENAMED = {"t0": "t0_s", "timings": "timings_s"}
+
+
 def read_run_json(run_dir: str | Path) -> dict:
     """``RUN/run.json`` as a dict; an InputError names the file and what is wrong (no such folder, no run.json,
-    invalid JSON with its line, not an object, ``solutions`` not a list of names)."""
+    invalid JSON with its line, not an object, ``solutions`` not a list of names). A run.json of an older
+    navscope, whose fields do not name their units (``t0``, ``timings``, ``laser_mount`` as a list with the
+    yaw in radians; now ``t0_s``, ``timings_s``, ``laser_mount`` ``{x_m, y_m, yaw_deg}``), is refused with the
+    command that writes the run again: every later stage would otherwise misread its clock or mount."""
     run_dir = Path(run_dir)
     rj = run_dir / "run.json"
     if not rj.is_file():
@@ -222,6 +256,16 @@ def read_run_json(run_dir: str | Path) -> dict:
     sols = meta.get("solutions", [])
     if not isinstance(sols, list) or not all(isinstance(s, str) for s in sols):
         raise InputError(f"{rj}: 'solutions' must be a list of names")
+    old = [k for k, new in RUN_JSON_RENAMED.items() if k in meta and new not in meta]
+    if isinstance(meta.get("laser_mount"), list):
+        old.append("laser_mount")
+    if old:
+        ds = meta.get("dataset") if isinstance(meta.get("dataset"), str) else "DATASET"
+        raise InputError(
+            f"{rj}: a run of an older navscope (fields {', '.join(repr(k) for k in old)} without their units; now "
+            f"'t0_s', 'timings_s', 'laser_mount' {{x_m, y_m, yaw_deg}}); write the run again "
+            f"(`navscope run {ds} --out {run_dir}`)"
+        )
     return meta
 
 
@@ -317,8 +361,8 @@ class RunData:
 
     @property
     def laser_mount(self) -> tuple[float, float, float]:
-        m = self.run.get("laser_mount") or (0.0, 0.0, 0.0)
-        return (float(m[0]), float(m[1]), float(m[2]))
+        """The laser's pose in the body frame, (x m, y m, yaw rad), from run.json's ``laser_mount``."""
+        return mount_of(self.run, self.path / RUN_JSON)
 
     def grid(self) -> np.ndarray | None:
         """The scan stamps (the common time grid of the detectors), when the run has them."""
@@ -465,19 +509,24 @@ def read_errors(run_dir: str | Path, evaluation: dict | None = None) -> dict[str
 
 def read_singularities(run_dir: str | Path) -> dict | None:
     """``RUN/singularities.json`` (docs/architecture.md 3.4.9), or None when the run has none. A document of an
-    older navscope whose score does not name its units (``tolerance.before``, ``latency_median``; now
-    ``before_s``, ``latency_median_s``) is refused with the command that writes it again: its latencies would
-    otherwise be silently missing from every table."""
+    older navscope whose fields do not name their units (``t0``; the score's ``tolerance.before``,
+    ``latency_median``; now ``t0_s``, ``tolerance.before_s``, ``latency_median_s``) is refused with the
+    command that writes it again: its clock and latencies would otherwise be silently missing."""
     path = Path(run_dir) / "singularities.json"
     doc = read_json_file(path, "singularities (`navscope singularities`)")
-    score = doc.get("score") if doc is not None else None
+    if doc is None:
+        return None
+    score = doc.get("score")
     tol = score.get("tolerance") if isinstance(score, dict) else None
-    if isinstance(tol, dict) and "before" in tol and "before_s" not in tol:
-        again = "--score" if isinstance(score, dict) and "n_events" in score else "--score --relations RELATIONS"
+    old_t0 = "t0" in doc and "t0_s" not in doc
+    if old_t0 or (isinstance(tol, dict) and "before" in tol and "before_s" not in tol):
+        again = ""
+        if isinstance(score, dict):
+            again = " --score" if "n_events" in score else " --score --relations RELATIONS"
         raise InputError(
-            f"{path}: singularities of an older navscope (score fields such as 'tolerance.before' and "
-            f"'latency_median', now 'tolerance.before_s' and 'latency_median_s'); identify them again "
-            f"(`navscope singularities {Path(run_dir)} {again}`)"
+            f"{path}: singularities of an older navscope (fields such as 't0' and the score's 'tolerance.before' "
+            f"and 'latency_median', now 't0_s', 'tolerance.before_s' and 'latency_median_s'); identify them "
+            f"again (`navscope singularities {Path(run_dir)}{again}`)"
         )
     return doc
 

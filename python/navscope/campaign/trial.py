@@ -136,7 +136,7 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
         run_meta = json.loads((run_dir / "run.json").read_text())
     except (OSError, ValueError):
         run_meta = {}
-    per_solution_time = run_meta.get("timings", {}) or {}
+    per_solution_time = run_meta.get("timings_s", {}) or {}
     skipped = run_meta.get("skipped", {}) or {}
 
     evaluated = (evaluation or {}).get("solutions", {}) or {}

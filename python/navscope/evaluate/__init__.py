@@ -262,7 +262,7 @@ def evaluate_run(
     if gt is not None and not gt.valid.any():
         raise InputError(f"{run_dir / 'trajectories' / (GT + '.tum')}: the ground truth has no pose")
 
-    t0 = meta.get("t0")
+    t0 = meta.get("t0_s")
     t0 = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) and math.isfinite(t0) else None
     scans_t = _scan_stamps(run_dir)
     if gt is not None:

@@ -45,6 +45,7 @@ from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.progress import Progress, checked_progress
+from navscope.rundir import mount_of
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
 from navscope.viz.palette import rgb
@@ -162,9 +163,7 @@ def load_scene(run_dir: str | Path) -> Scene:
             raise InputError(f"{run_dir / 'scans.npz'}: 'ranges' must be (scans, beams), one row per stamp")
         if t.size == 0:
             scans = None
-    mount = np.asarray(meta.get("laser_mount", [0.0, 0.0, 0.0]), dtype=float)
-    if mount.shape != (3,) or not np.all(np.isfinite(mount)):
-        raise InputError(f"{run_dir / 'run.json'}: 'laser_mount' must be three finite numbers [x, y, theta]")
+    mount = np.asarray(mount_of(meta, run_dir / "run.json"), dtype=float)
     names = [n for n in meta.get("solutions", []) if n in trajs]
     reference = next((n for n in (GT, "encoder") if n in trajs), names[0])
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()

@@ -92,7 +92,7 @@ def read_incidents(run_dir: str | Path, trajectories: Mapping[str, Trajectory]) 
     doc = read_singularities(run_dir)
     if doc is None:
         return []
-    t0 = read_run_json(run_dir).get("t0") if (run_dir / "run.json").is_file() else None
+    t0 = read_run_json(run_dir).get("t0_s") if (run_dir / "run.json").is_file() else None
     t0 = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) else 0.0
     raw = incidents_of_document(doc, t0, reference=reference_trajectory(dict(trajectories)), source=path)
     out = [_check(inc, path, i) for i, inc in enumerate(raw)]

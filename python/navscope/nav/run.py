@@ -29,7 +29,7 @@ from navscope.nav.solutions import (
     poses_at,
 )
 from navscope.progress import Progress, checked_progress
-from navscope.rundir import RunWriter, install_run, remove_tree, write_table
+from navscope.rundir import RunWriter, install_run, mount_document, remove_tree, write_table
 from navscope.trajectory import Trajectory, compose, inverse
 
 __all__ = ["run_solutions", "anchor_pose", "write_table"]  # write_table: navscope.rundir's, kept here too
@@ -312,10 +312,10 @@ def _write_run(
             "vo_params": {n: m.get("params", {}) for n, m in sol_meta.items() if "variant" in m},
         },
         "versions": _versions(),
-        "timings": timings,
-        "laser_mount": [float(v) for v in mount],
+        "timings_s": timings,
+        "laser_mount": mount_document(mount),
         "events": [e.to_dict() for e in dataset.events],
-        "t0": float(dataset.scans.t[0]) if dataset.scans is not None and n_scans else None,
+        "t0_s": float(dataset.scans.t[0]) if dataset.scans is not None and n_scans else None,
         "imu": imu_file,
         "world": dataset.meta.get("world"),
         "solution_meta": sol_meta,

@@ -598,9 +598,9 @@ def _scans_section(rd: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, flo
     """The scans (stamps, ranges, beam angles, range limits) and the page's packed copy of them."""
     path = rd.path / "scans.npz"
     if rd.scans is None:
-        if rd.run.get("t0") is not None:
+        if rd.run.get("t0_s") is not None:
             raise InputError(
-                f"{path}: missing, but run.json says the run has scans (t0 {rd.run.get('t0')}); "
+                f"{path}: missing, but run.json says the run has scans (t0_s {rd.run.get('t0_s')}); "
                 "write the run again with `navscope run`"
             )
         return np.zeros(0), np.zeros((0, 0)), np.zeros(0), 0.0, 0.0, None
@@ -648,7 +648,7 @@ def _basis(run_dir: Path) -> _Basis:
             )
     solutions = listed + sorted(n for n in rd.trajectories if n not in listed)
     trajs = {n: rd.file_order.get(n) or rd.trajectories[n] for n in solutions}
-    t0_run = rd.run.get("t0")
+    t0_run = rd.run.get("t0_s")
     t0 = float(t0_run) if t0_run is not None else (float(t_scan[0]) if t_scan.size else 0.0)
     if not t_scan.size:
         if not trajs:
@@ -942,7 +942,7 @@ def _dataset_section(b: _Basis) -> dict[str, Any]:
         "t0": b.t0,
         "duration": float(max(a.max() for a in all_t) - min(a.min() for a in all_t)),
         "streams": streams,
-        "timings": run.get("timings") or {},
+        "timings": run.get("timings_s") or {},
     }
 
 

@@ -18,7 +18,7 @@ Detectors, fused per solution (:mod:`navscope.singularity.fuse`), then grouped i
       "incidents": [ {id, t_start, t_end, t_start_rel, t_end_rel, x, y, cause, severity, level, solutions,
                       detectors, evidence, stressors, detail}, ... ],
       "events":    [ the per-solution singularities (the incidents' detail), with "S001"... ids ],
-      "t0":        the first scan's stamp (the origin of every *_rel time),
+      "t0_s":      the first scan's stamp (the origin of every *_rel time),
       "score":     null, or the score against the event log / the relations (navscope.singularity.score)
     }
 

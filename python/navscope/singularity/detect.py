@@ -72,8 +72,8 @@ def first_scan_time(rd: RunData) -> float:
     g = rd.grid()
     if g is not None and g.size:
         return float(np.min(g))
-    if rd.run.get("t0") is not None:
-        return float(rd.run["t0"])
+    if rd.run.get("t0_s") is not None:
+        return float(rd.run["t0_s"])
     ts = [
         float(np.min(d["t_prev"] if "t_prev" in d else d["t"]))
         for d in rd.diagnostics.values()
@@ -253,14 +253,14 @@ def _local_relations(relations, max_span: float):
 
 def result_document(rd: RunData, events: list[dict], score: dict | None = None) -> dict:
     """The ``singularities.json`` document of a run: ``incidents`` (see :mod:`navscope.singularity.incidents`),
-    the per-solution singularities under ``events``, ``t0`` (the first scan's stamp) and ``score``."""
+    the per-solution singularities under ``events``, ``t0_s`` (the first scan's stamp) and ``score``."""
     t0 = first_scan_time(rd)
     ref = reference_trajectory(rd.trajectories)
     incidents = build_incidents(events, t0, ref, log_events=rd.events)
     for e in events:
         e["t_start_rel"] = e["t_start"] - t0
         e["t_end_rel"] = e["t_end"] - t0
-    return {"incidents": json_safe(incidents), "events": json_safe(events), "t0": t0, "score": json_safe(score)}
+    return {"incidents": json_safe(incidents), "events": json_safe(events), "t0_s": t0, "score": json_safe(score)}
 
 
 def detect_run(

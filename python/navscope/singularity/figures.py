@@ -115,7 +115,7 @@ def _errors(rd, events, path: Path):
 
 def _t0(rd) -> float:
     """The first scan's stamp (the origin of the times shown), else the earliest pose's."""
-    t0 = rd.run.get("t0")
+    t0 = rd.run.get("t0_s")
     if isinstance(t0, (int, float)) and not isinstance(t0, bool):
         return float(t0)
     grid = rd.grid()

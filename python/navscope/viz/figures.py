@@ -253,7 +253,7 @@ def _fig_errors(rd: RunData, errors: dict[str, dict[str, np.ndarray]], path: Pat
     names = [n for n in _solutions(rd) if n in errors and len(errors[n]["t"])]
     if not names:
         return None
-    t0 = rd.run.get("t0")
+    t0 = rd.run.get("t0_s")
     if not isinstance(t0, (int, float)):
         t0 = min(float(errors[n]["t"].min()) for n in names)
     col = _colours(names)
@@ -382,7 +382,7 @@ def _fig_trajectories(
         names = ([GT] if GT in trajs else []) + sols
         rows, cols = _grid(len(names))
         fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.3 * rows), squeeze=False)
-        t0 = rd.run.get("t0") if isinstance(rd.run.get("t0"), (int, float)) else None
+        t0 = rd.run.get("t0_s") if isinstance(rd.run.get("t0_s"), (int, float)) else None
         for ax, n in zip(axes.flat, names):
             draw_map(ax)
             tr = _drawn(rd, n)
