@@ -251,10 +251,10 @@ def make_run(
                 "solutions": solutions,
                 "config": {"guess": "encoder"},
                 "versions": {"navscope": "0.1.0", "python": "3"},
-                "timings": dict.fromkeys(solutions, 0.1),
-                "laser_mount": list(MOUNT),
+                "timings_s": dict.fromkeys(solutions, 0.1),
+                "laser_mount": {"x_m": MOUNT[0], "y_m": MOUNT[1], "yaw_deg": float(np.degrees(MOUNT[2]))},
                 "events": events,
-                "t0": float(t[0]),
+                "t0_s": float(t[0]),
                 "world": yaml.safe_dump({"name": "fixture-corridor", "walls": WALLS}),
             },
             indent=1,
@@ -393,8 +393,16 @@ def small_run(tmp_path_factory) -> Path:
 def test_report_is_self_contained_and_complete(small_run):
     from navscope.report import build_report
 
-    path = build_report(small_run, figures=False)
+    calls: list[tuple[str, int, int]] = []
+    path = build_report(small_run, figures=False, progress=lambda *a: calls.append(a))
     assert path == small_run / "report.html"
+    # the package's one progress signature: stages named, each ends with done == total
+    stages = [c[0] for c in calls]
+    assert sorted(set(stages), key=stages.index) == ["drill-downs", "page"]
+    for stage in ("drill-downs", "page"):
+        last = [c for c in calls if c[0] == stage][-1]
+        assert last[1] == last[2]
+    assert calls[-1] == ("page", 1, 1) and max(c[2] for c in calls if c[0] == "drill-downs") > 0
     html = path.read_text(encoding="utf-8")
     # no network: no external scripts, styles, images or fetches
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)
@@ -577,9 +585,9 @@ def test_incomplete_runs_still_make_a_page(tmp_path):
     (run / "scans.npz").unlink()
     with pytest.raises(InputError, match=r"scans\.npz: missing"):
         collect_report_data(run)
-    # a run of a dataset without scans (run.json t0 null): trajectories alone
+    # a run of a dataset without scans (run.json t0_s null): trajectories alone
     meta = json.loads((run / "run.json").read_text())
-    meta["t0"] = None
+    meta["t0_s"] = None
     (run / "run.json").write_text(json.dumps(meta))
     data = collect_report_data(run)
     assert data["scans"] is None and len(data["poses"]["ground-truth"]["b64"]) > 0
@@ -630,7 +638,7 @@ def test_report_of_a_simulated_run(simulated_run):
     assert {"maps", "errors", "trajectories"} <= set(pngs)
     from navscope.report.incidents import incidents_of
 
-    incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=run["t0"])
+    incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=run["t0_s"])
     assert [i["id"] for i in data["incidents"]] == [i["id"] for i in incidents]
     assert [r["solution"] for r in data["summary"]] == [s for s in run["solutions"] if s != "ground-truth"]
     if incidents:

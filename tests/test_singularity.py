@@ -154,10 +154,10 @@ def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0
         solutions=["ground-truth", "encoder", "ins", "vo-interp-at"],
         config={},
         versions={},
-        timings={},
-        laser_mount=[0.1, 0, 0],
+        timings_s={},
+        laser_mount={"x_m": 0.1, "y_m": 0.0, "yaw_deg": 0.0},
         events=events,
-        t0=float(ts[0]),
+        t0_s=float(ts[0]),
     )
     (out / "run.json").write_text(json.dumps(run))
     (out / "evaluation.json").write_text(json.dumps({"reference": "ground-truth", "align": "se2", "solutions": {}}))
@@ -187,7 +187,7 @@ INCIDENT_KEYS = {
 
 
 def _check_schema(res):
-    assert set(res) == {"incidents", "events", "t0", "score"}
+    assert set(res) == {"incidents", "events", "t0_s", "score"}
     ids = [i["id"] for i in res["incidents"]]
     assert ids == [f"I{k}" for k in range(1, len(ids) + 1)]
     starts = [i["t_start"] for i in res["incidents"]]
@@ -196,7 +196,7 @@ def _check_schema(res):
         assert set(inc) == INCIDENT_KEYS
         assert inc["cause"] in CAUSES and inc["level"] in ("low", "medium", "high")
         assert 0 <= inc["severity"] <= 10
-        assert inc["t_start_rel"] == pytest.approx(inc["t_start"] - res["t0"])
+        assert inc["t_start_rel"] == pytest.approx(inc["t_start"] - res["t0_s"])
         assert set(inc["detectors"]) <= {"ground-truth", "meta-data", "relations"} and inc["detectors"]
         assert set(inc["stressors"]) <= {"fast-turn", "large-guess", "low-overlap", "mover-in-view"}
         assert inc["solutions"] == sorted({d["solution"] for d in inc["detail"]})
@@ -404,11 +404,38 @@ def test_score_counts_false_positives_and_misses():
     ]
     sc = score_events(det, evs, ["ground-truth", "encoder", "vo-nn-at"])
     g = sc["detectors"]["ground-truth"]["solutions"]["encoder"]
-    assert g["precision"] == 0.5 and g["recall"] == 0.5 and g["latency_median"] == pytest.approx(0.3)
+    assert g["precision"] == 0.5 and g["recall"] == 0.5 and g["latency_median_s"] == pytest.approx(0.3)
     assert g["cause_accuracy"] == 1.0
     m = sc["detectors"]["meta-data"]["solutions"]["vo-nn-at"]
     assert m["precision"] == 1.0 and m["unscored"] == 1 and m["recall"] == 1.0 and m["cause_accuracy"] == 0.0
     assert sc["detectors"]["fused"]["overall"]["detections"] == 3
+
+
+def test_score_names_its_units_and_an_older_score_is_refused_with_the_command(tmp_path):
+    from navscope.errors import InputError
+    from navscope.rundir import read_singularities
+
+    evs = [Event("contact", 10.0, 12.0)]
+    det = [{"solution": "encoder", "t_start": 10.3, "t_end": 12.5, "cause": "wall-contact", "detectors": ["meta-data"]}]
+    sc = score_events(det, evs, ["encoder"])
+    assert sc["tolerance"] == {"before_s": 0.5, "after_s": 2.0, "min_duration_s": 0.5}
+    g = sc["detectors"]["meta-data"]["solutions"]["encoder"]
+    assert g["latency_mean_s"] == g["latency_median_s"] == pytest.approx(0.3) and g["latencies_s"] == [0.3]
+    assert not {"latency_mean", "latency_median", "latencies"} & set(g)
+    run = tmp_path / "run"
+    run.mkdir()
+    doc = {"incidents": [], "events": [], "t0_s": 0.0, "score": sc}
+    (run / "singularities.json").write_text(json.dumps(doc))
+    assert read_singularities(run)["score"] == sc
+    sc["tolerance"] = {"before": 0.5, "after": 2.0, "min_duration": 0.5}  # as an older navscope wrote it
+    (run / "singularities.json").write_text(json.dumps(doc))
+    with pytest.raises(
+        InputError, match=r"singularities\.json: singularities of an older navscope.*`navscope singularities .*--score`"
+    ):
+        read_singularities(run)
+    (run / "singularities.json").write_text(json.dumps({"incidents": [], "events": [], "t0": 0.0, "score": None}))
+    with pytest.raises(InputError, match=r"older navscope.*'t0_s'.*`navscope singularities \S+run`"):
+        read_singularities(run)
 
 
 def test_cli_singularities(tmp_path):

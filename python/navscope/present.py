@@ -148,7 +148,7 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
         con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
     inc = result.get("incidents") or []
     evs = result.get("events") or []
-    t0 = float(result.get("t0") or 0.0)
+    t0 = float(result.get("t0_s") or 0.0)
     tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
     for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
         tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")
@@ -213,7 +213,7 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
                     sol,
                     f(s["precision"]),
                     f(s["recall"]),
-                    f(s["latency_median"]),
+                    f(s["latency_median_s"]),
                     f(s["cause_accuracy"]),
                     str(s["detections"]),
                     str(s["expected_events"]),
@@ -291,21 +291,17 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
     head.add_column()
     head.add_row("dataset", str(s.get("path", s.get("source"))))
     head.add_row("format", str(s["format"]) + (f" ({s['reader']})" if s.get("reader") else ""))
-    head.add_row("duration", f"{s['duration']:.3f} s")
-    starts = [st["start"] for st in s["streams"].values() if st["start"] is not None]
-    ends = [st["end"] for st in s["streams"].values() if st["end"] is not None]
+    head.add_row("duration", f"{s['duration_s']:.3f} s")
+    starts = [st["start_s"] for st in s["streams"].values() if st["start_s"] is not None]
+    ends = [st["end_s"] for st in s["streams"].values() if st["end_s"] is not None]
     if starts:
-        head.add_row("stamps", f"{min(starts):.6f} .. {max(ends):.6f}")
+        head.add_row("stamps", f"{min(starts):.6f} .. {max(ends):.6f} s")
     for k in ("world_name", "seed", "version"):
         if k in s:
             head.add_row(k.replace("_", " "), str(s[k]))
-    if any(s["laser_mount"]):
-        head.add_row(
-            "laser mount",
-            "x {:.3f} m, y {:.3f} m, yaw {:.2f} deg".format(
-                s["laser_mount"][0], s["laser_mount"][1], math.degrees(s["laser_mount"][2])
-            ),
-        )
+    lm = s["laser_mount"]
+    if any(lm.values()):
+        head.add_row("laser mount", f"x {lm['x_m']:.3f} m, y {lm['y_m']:.3f} m, yaw {lm['yaw_deg']:.2f} deg")
     if s["bad_records"] or s["skipped_records"]:
         head.add_row("records", f"{s['bad_records']} bad (skipped), {s['skipped_records']} of unread types")
     parts.append(head)
@@ -328,12 +324,12 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
             name,
             str(st["topic"] or "-"),
             str(st["count"]),
-            _num(st["span"], ".2f"),
-            _num(st["median_rate"], ".2f"),
+            _num(st["span_s"], ".2f"),
+            _num(st["median_rate_hz"], ".2f"),
             str(st["backward_stamps"]),
             str(st["duplicate_stamps"]),
             str(st["gaps"]),
-            _num(st["max_gap"], ".3f"),
+            _num(st["max_gap_s"], ".3f"),
         )
     parts.append(t)
 
@@ -352,7 +348,7 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
             f"{sc['fov_deg']:.2f} deg",
             f"{sc['angle_min_deg']:.3f} .. {sc['angle_max_deg']:.3f}",
             f"{sc['increment_deg']:.4f}",
-            f"{_num(sc['range_min'])} .. {_num(sc['range_max'])}",
+            f"{_num(sc['range_min_m'])} .. {_num(sc['range_max_m'])}",
             f"{100 * sc['valid_fraction']:.1f} %",
             sc["frame_id"],
         )
@@ -374,7 +370,7 @@ def info_renderables(s: dict[str, Any]) -> list[Any]:
         e.add_column("kind")
         e.add_column("count", justify="right")
         e.add_column("first at s", justify="right")
-        first = s.get("events_first") or {}
+        first = s.get("events_first_s") or {}
         for k, c in sorted(s["events"].items()):
             e.add_row(k, str(c), _num(first.get(k)))
         parts.append(e)
@@ -517,20 +513,20 @@ def print_analysis(summary: dict, console=None) -> None:
 
     con = console or Console()
     tab = Table(title=f"per-iteration analysis of {len(summary['pairs'])} scan pair(s) (guess: {summary['guess']})")
-    for c in ("t", "variant", "iters", "reason", "n_valid first->last", "trend", "err_t [m]", "err_r [deg]"):
+    for c in ("t [s]", "variant", "iters", "reason", "n_valid first->last", "trend", "err_t [m]", "err_r [deg]"):
         tab.add_column(c)
     for p in summary["pairs"]:
         for v, r in p["variants"].items():
             ef = r["error_final"]
             tab.add_row(
-                f"{p['t']:.2f}",
+                f"{p['t_s']:.2f}",
                 v,
                 str(r["iterations"]),
                 r["reason"],
                 f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
                 r["trend"],
-                f"{ef['t']:.4f}" if ef else "-",
-                f"{math.degrees(ef['r']):.3f}" if ef else "-",
+                f"{ef['t_m']:.4f}" if ef else "-",
+                f"{ef['r_deg']:.3f}" if ef else "-",
             )
     con.print(tab)
     o = summary["observation"]

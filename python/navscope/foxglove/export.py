@@ -44,6 +44,8 @@ from foxglove.messages import (
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
+from navscope.progress import Progress, checked_progress
+from navscope.rundir import mount_of
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
 from navscope.viz.palette import rgb
@@ -161,9 +163,7 @@ def load_scene(run_dir: str | Path) -> Scene:
             raise InputError(f"{run_dir / 'scans.npz'}: 'ranges' must be (scans, beams), one row per stamp")
         if t.size == 0:
             scans = None
-    mount = np.asarray(meta.get("laser_mount", [0.0, 0.0, 0.0]), dtype=float)
-    if mount.shape != (3,) or not np.all(np.isfinite(mount)):
-        raise InputError(f"{run_dir / 'run.json'}: 'laser_mount' must be three finite numbers [x, y, theta]")
+    mount = np.asarray(mount_of(meta, run_dir / "run.json"), dtype=float)
     names = [n for n in meta.get("solutions", []) if n in trajs]
     reference = next((n for n in (GT, "encoder") if n in trajs), names[0])
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
@@ -629,10 +629,13 @@ class ExportResult:
 
 
 def export_foxglove(
-    run_dir: str | Path, out: str | Path, progress: Callable[[int, int], None] | None = None, overwrite: bool = True
+    run_dir: str | Path, out: str | Path, progress: Progress | None = None, overwrite: bool = True
 ) -> ExportResult:
     """Write the run as one MCAP file of Foxglove messages (``out``) and its layout (``out`` with
-    ``.layout.json`` in place of ``.mcap``). ``progress(done, total)`` is called as messages are written."""
+    ``.layout.json`` in place of ``.mcap``). ``progress(stage, done, total)`` (:mod:`navscope.progress`) is
+    called for the stage ``messages`` as they are written (0 of all at the start, ``done == total`` at the
+    end)."""
+    progress = checked_progress(progress, "export_foxglove")
     import foxglove
     from foxglove.mcap import MCAPWriteOptions
 
@@ -650,6 +653,8 @@ def export_foxglove(
     chans = make_channels(sts, context=ctx)
     counts = {s.topic: 0 for s in sts}
     done = 0
+    if progress is not None:
+        progress("messages", 0, total)
     with foxglove.open_mcap(
         out, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
     ) as writer:
@@ -659,7 +664,7 @@ def export_foxglove(
             counts[topic] += 1
             done += 1
             if progress is not None and (done % 2000 == 0 or done == total):
-                progress(done, total)
+                progress("messages", done, total)
     lp = write_layout(layout_path(out), scene, sts)
     return ExportResult(
         mcap=out,
