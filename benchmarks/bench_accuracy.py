@@ -74,7 +74,7 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
         tr = read_tum(run / "trajectories" / f"{name}.tum")
         m = metrics.relations_metric(tr, rels.t1, rels.t2, rels.rel, tol=tol, match="stamp")
         loc, al = m["local"], m["all"]
-        ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
+        ms = 1000.0 * meta["timings_s"][name] / n_pairs if name.startswith("vo-") else float("nan")
         out[name] = {
             "local_cm": 100 * loc["trans_m"]["mean"],
             "local_deg": loc["rot_deg"]["mean"],
@@ -161,7 +161,7 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
             continue
         rpe = e["rpe"]["seconds"]
         tr_, rd_ = rpe.get("trans_m") or {}, rpe.get("rot_deg") or {}
-        ms = 1000.0 * meta["timings"][name] / n_pairs if name.startswith("vo-") else float("nan")
+        ms = 1000.0 * meta["timings_s"][name] / n_pairs if name.startswith("vo-") else float("nan")
         out[name] = {
             "rpe_cm": 100 * tr_.get("rmse", np.nan),
             "rpe_cm_median": 100 * tr_.get("median", np.nan),

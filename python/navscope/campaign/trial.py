@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import ctypes
 import importlib
-import json
 import os
 import shutil
 import socket
@@ -29,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from navscope.campaign.spec import Trial
+from navscope.rundir import read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
 __all__ = ["pipeline_trial", "execute_trial", "resolve_function", "CAUSES", "TIMING_STAGES", "TOKEN_FILE"]
@@ -132,10 +132,7 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
         )
     del dataset
     run_dir, evaluation, singular = done.run_dir, done.evaluation, done.singularities
-    try:
-        run_meta = json.loads((run_dir / "run.json").read_text())
-    except (OSError, ValueError):
-        run_meta = {}
+    run_meta = read_run_json(run_dir)  # the pipeline just wrote it: a malformed file fails the trial, named
     per_solution_time = run_meta.get("timings_s", {}) or {}
     skipped = run_meta.get("skipped", {}) or {}
 
