@@ -22,7 +22,7 @@ from navscope.foxglove.incidents import reference_pose_at
 from navscope.foxglove.layout import layout_topics
 from navscope.foxglove.live import LiveServer
 from navscope.nav import run_solutions
-from navscope.rundir import incidents_of_document
+from navscope.rundir import events_of_document, incidents_of_document
 from navscope.sim import simulate
 from navscope.singularity import detect_run
 
@@ -313,7 +313,7 @@ def test_an_older_file_of_events_is_grouped_by_the_detectors_own_rule(tmp_path):
     from navscope.trajectory import Trajectory
 
     def ev(i, sol, cause, ts, te, sev):
-        return {"id": f"S00{i}", "solution": sol, "cause": cause, "t_start": ts, "t_end": te, "severity": sev,
+        return {"id": f"S00{i}", "solution": sol, "cause": cause, "t_start_s": ts, "t_end_s": te, "severity": sev,
                 "detectors": ["meta-data"], "indicators": [], "details": {"k": i}}  # fmt: skip
 
     evs = [
@@ -331,12 +331,12 @@ def test_an_older_file_of_events_is_grouped_by_the_detectors_own_rule(tmp_path):
     ]
     assert got[0]["severity"] == 3.5 and (got[0]["x"], got[0]["y"]) == (10.0, 0.0)
     # the same grouping as the detector's own (its default gap, never a copy)
-    own = build_incidents([dict(e) for e in evs], 0.0)
+    own = build_incidents(events_of_document({"events": evs}), 0.0)  # the records the detector holds
     assert [(i["t_start"], i["t_end"], i["solutions"]) for i in own] == [
         (g["t_start"], g["t_end"], g["solutions"]) for g in got
     ]
-    (tmp_path / "singularities.json").write_text(json.dumps({"events": [{"solution": "x", "t_end": 1.0}]}))
-    with pytest.raises(InputError, match=r"singularities\.json: event 0: expected an object with numbers 't_start'"):
+    (tmp_path / "singularities.json").write_text(json.dumps({"events": [{"solution": "x", "t_end_s": 1.0}]}))
+    with pytest.raises(InputError, match=r"singularities\.json: event 0: expected an object with numbers 't_start_s'"):
         read_incidents(tmp_path, {})
 
 
@@ -348,10 +348,10 @@ def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_pat
         "incidents": [
             {
                 "id": "A",
-                "t_start": 5.0,
-                "t_end": 6.0,
-                "x": 1.0,
-                "y": 2.0,
+                "t_start_s": 5.0,
+                "t_end_s": 6.0,
+                "x_m": 1.0,
+                "y_m": 2.0,
                 "cause": "wheel-slip",
                 "severity": 2.5,
                 "solutions": ["encoder"],
@@ -360,19 +360,19 @@ def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_pat
                 "evidence": {},
                 "detail": "slip",
             },
-            {"id": "B", "t_start": 2.0, "t_end": 2.5, "cause": "outliers", "severity": 1.0, "solutions": ["vo-x"]},
+            {"id": "B", "t_start_s": 2.0, "t_end_s": 2.5, "cause": "outliers", "severity": 1.0, "solutions": ["vo-x"]},
         ],
-        "events": [{"t_start": 0.0, "t_end": 1.0, "solution": "vo-x", "cause": "outliers"}],
+        "events": [{"t_start_s": 0.0, "t_end_s": 1.0, "solution": "vo-x", "cause": "outliers"}],
     }
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     got = read_incidents(tmp_path, {"encoder": enc})
     assert [(i["id"], i["x"], i["y"]) for i in got] == [("B", 2.0, 0.0), ("A", 1.0, 2.0)]  # encoder at t=2: x=2
     assert got[1]["stressors"] == ["floor"] and reference_pose_at({}, 1.0) is None
-    doc["incidents"][0]["t_end"] = 1.0
+    doc["incidents"][0]["t_end_s"] = 1.0
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
-    with pytest.raises(InputError, match=r"singularities.json: incident 0: 't_end' \(1.0\) is before"):
+    with pytest.raises(InputError, match=r"singularities.json: incident 0: 't_end_s' \(1.0\) is before"):
         read_incidents(tmp_path, {})
-    doc["incidents"][0]["t_end"], doc["incidents"][0]["severity"] = 6.0, "high"
+    doc["incidents"][0]["t_end_s"], doc["incidents"][0]["severity"] = 6.0, "high"
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match="incident 0: 'severity' must be a finite number"):
         read_incidents(tmp_path, {})

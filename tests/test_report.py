@@ -360,7 +360,10 @@ def make_run(
                     "details": {},
                 }
             )
-        (run / "singularities.json").write_text(json.dumps({"events": sing, "score": None}, indent=1))
+        from navscope.rundir import event_document
+
+        doc = {"events": [event_document(e) for e in sing], "score": None}  # the file names the units
+        (run / "singularities.json").write_text(json.dumps(doc, indent=1))
 
     if figures:
         import matplotlib

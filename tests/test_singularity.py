@@ -12,6 +12,7 @@ import pytest
 
 from navscope.dataset import Event
 from navscope.nav.run import write_table
+from navscope.rundir import events_of_document
 from navscope.singularity import CAUSES, SingularityMonitor, detect_run
 from navscope.singularity._common import axis_name, mean_axis
 from navscope.singularity._rundir import load_run
@@ -169,12 +170,12 @@ VO = "vo-interp-at"
 
 INCIDENT_KEYS = {
     "id",
-    "t_start",
-    "t_end",
-    "t_start_rel",
-    "t_end_rel",
-    "x",
-    "y",
+    "t_start_s",
+    "t_end_s",
+    "t_start_rel_s",
+    "t_end_rel_s",
+    "x_m",
+    "y_m",
     "cause",
     "severity",
     "level",
@@ -187,29 +188,32 @@ INCIDENT_KEYS = {
 
 
 def _check_schema(res):
+    """The file form of singularities.json: every field names its unit (docs/architecture.md 3.4.9)."""
     assert set(res) == {"incidents", "events", "t0_s", "score"}
     ids = [i["id"] for i in res["incidents"]]
     assert ids == [f"I{k}" for k in range(1, len(ids) + 1)]
-    starts = [i["t_start"] for i in res["incidents"]]
+    starts = [i["t_start_s"] for i in res["incidents"]]
     assert starts == sorted(starts)
     for inc in res["incidents"]:
         assert set(inc) == INCIDENT_KEYS
         assert inc["cause"] in CAUSES and inc["level"] in ("low", "medium", "high")
         assert 0 <= inc["severity"] <= 10
-        assert inc["t_start_rel"] == pytest.approx(inc["t_start"] - res["t0_s"])
+        assert inc["t_start_rel_s"] == pytest.approx(inc["t_start_s"] - res["t0_s"])
         assert set(inc["detectors"]) <= {"ground-truth", "meta-data", "relations"} and inc["detectors"]
         assert set(inc["stressors"]) <= {"fast-turn", "large-guess", "low-overlap", "mover-in-view"}
         assert inc["solutions"] == sorted({d["solution"] for d in inc["detail"]})
         for v in inc["evidence"].values():
-            assert set(v) == {"value", "baseline", "scale"}
+            assert set(v) == {"value", "baseline", "scale", "unit"}
     assert sum(len(i["detail"]) for i in res["incidents"]) == len(res["events"])
     for e in res["events"]:
         for k in (
             "id",
             "solution",
-            "t_start",
-            "t_end",
-            "t_peak",
+            "t_start_s",
+            "t_end_s",
+            "t_peak_s",
+            "t_start_rel_s",
+            "t_end_rel_s",
             "pose",
             "severity",
             "level",
@@ -219,24 +223,38 @@ def _check_schema(res):
             "details",
         ):
             assert k in e, k
-        assert e["t_start"] <= e["t_peak"] + 1e-9 and e["t_peak"] <= e["t_end"] + 1e-9
+        assert not {"t_start", "t_end", "t_peak", "t_start_rel", "t_end_rel"} & set(e)
+        assert e["t_start_s"] <= e["t_peak_s"] + 1e-9 and e["t_peak_s"] <= e["t_end_s"] + 1e-9
         assert e["severity"] >= 0 and e["level"] in ("low", "medium", "high")
         assert e["cause"] in CAUSES
         assert set(e["detectors"]) <= {"ground-truth", "meta-data", "relations"} and e["detectors"]
-        assert len(e["pose"]) == 3
+        assert set(e["pose"]) == {"x_m", "y_m", "theta_deg"}
+        for det in ("ground-truth", "relations"):
+            for d in _parts(e["details"].get(det)):
+                assert set(d.get("peak_error_increment", {"x_m": 0, "y_m": 0, "theta_deg": 0})) == {
+                    "x_m",
+                    "y_m",
+                    "theta_deg",
+                }
+        for d in _parts(e["details"].get("meta-data")):
+            assert not {"tilt", "residual"} & set(d.get("values_at_peak") or {})
+
+
+def _parts(d):
+    return d if isinstance(d, list) else ([d] if isinstance(d, dict) else [])
 
 
 def test_clean_run_has_no_singularity(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=None), score=True)
     _check_schema(res)
-    assert res["events"] == []
+    assert events_of_document(res) == []
     assert json.loads((tmp_path / "r" / "singularities.json").read_text()) == res
 
 
 def test_wall_contact_found_by_both_detectors(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=(12.0, 14.0)), score=True)
     _check_schema(res)
-    enc = [e for e in res["events"] if e["solution"] == "encoder"]
+    enc = [e for e in events_of_document(res) if e["solution"] == "encoder"]
     assert len(enc) == 1
     e = enc[0]
     assert e["cause"] == "wall-contact"
@@ -244,7 +262,7 @@ def test_wall_contact_found_by_both_detectors(tmp_path):
     assert 11.0 <= e["t_start"] <= 12.5 and 13.8 <= e["t_end"] <= 15.5
     assert "blocked" in e["indicators"] and "error-step" in e["indicators"]
     # the blocked robot does not disturb the scan matcher
-    assert not [x for x in res["events"] if x["solution"] == VO]
+    assert not [x for x in events_of_document(res) if x["solution"] == VO]
     sc = res["score"]["detectors"]
     for det in ("ground-truth", "meta-data"):
         s = sc[det]["solutions"]["encoder"]
@@ -255,7 +273,7 @@ def test_wall_contact_from_meta_data_alone(tmp_path):
     run = make_run(tmp_path / "r", contact=(12.0, 14.0))
     (run / "trajectories" / "ground-truth.tum").unlink()
     res = detect_run(run)
-    enc = [e for e in res["events"] if e["solution"] == "encoder"]
+    enc = [e for e in events_of_document(res) if e["solution"] == "encoder"]
     assert len(enc) == 1 and enc[0]["cause"] == "wall-contact" and enc[0]["detectors"] == ["meta-data"]
 
 
@@ -270,14 +288,14 @@ def test_wheel_slip_when_vo_moves(tmp_path):
     inc[m, 0] *= 1.6
     write_tum(Trajectory.from_increments(enc.t, inc, start=enc.poses[0]), run / "trajectories" / "encoder.tum")
     res = detect_run(run)
-    ev = [e for e in res["events"] if e["solution"] == "encoder"]
+    ev = [e for e in events_of_document(res) if e["solution"] == "encoder"]
     assert len(ev) == 1 and ev[0]["cause"] == "wheel-slip"
     assert 7.5 <= ev[0]["t_start"] <= 8.5
 
 
 def test_sensor_dropout_named(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=None, dropout=(6.0, 7.0)), score=True)
-    vo = [e for e in res["events"] if e["solution"] == VO]
+    vo = [e for e in events_of_document(res) if e["solution"] == VO]
     assert len(vo) == 1
     assert vo[0]["cause"] == "sensor-dropout" and "sensor-dropout" in vo[0]["indicators"]
     assert 5.8 <= vo[0]["t_start"] <= 6.2 and vo[0]["t_end"] <= 7.3
@@ -286,7 +304,7 @@ def test_sensor_dropout_named(tmp_path):
 
 def test_degenerate_geometry_axis_named(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=None, degen=(20.0, 24.0)))
-    vo = [e for e in res["events"] if e["solution"] == VO]
+    vo = [e for e in events_of_document(res) if e["solution"] == VO]
     assert len(vo) == 1
     e = vo[0]
     assert e["cause"] == "degenerate-geometry" and set(e["detectors"]) == {"ground-truth", "meta-data"}
@@ -306,7 +324,7 @@ def test_monitor_online_equals_offline(tmp_path):
             emitted_at.append(kw["meta"]["t"])
     online.extend(mon.flush())
     res = detect_run(run)
-    offline = [e for e in res["events"] if "meta-data" in e["detectors"]]
+    offline = [e for e in events_of_document(res) if "meta-data" in e["detectors"]]
     key = lambda e: (e["solution"], e["cause"])  # noqa: E731
     assert sorted(map(key, online)) == sorted(map(key, offline))
     for on in online:
@@ -491,7 +509,7 @@ def test_relations_stand_in_for_ground_truth(tmp_path):
     p = gt.interpolate(t)
     rels = Relations(t[:-1], t[1:], relative(p[:-1], p[1:]))
     res = detect_run(run, relations=rels)
-    enc = [e for e in res["events"] if e["solution"] == "encoder"]
+    enc = [e for e in events_of_document(res) if e["solution"] == "encoder"]
     assert len(enc) == 1 and enc[0]["cause"] == "wall-contact"
     assert set(enc[0]["detectors"]) == {"relations", "meta-data"}
     assert enc[0]["details"]["relations"]["reference"] == "relations"
@@ -580,3 +598,116 @@ def test_drift_rate_change_stands_out_of_the_solutions_own_wobble():
     # with the MAD alone the matcher's everyday level changes read as drift-rate changes; against the tails
     # of its own drift rate they do not
     assert wobble[0.0] >= 4 and wobble[0.95] <= wobble[0.0] // 3
+
+
+def _same(a, b, path="") -> None:
+    """Equal, floats converted rad -> deg -> rad to within rounding (1e-12 relative), everything else exactly."""
+    if isinstance(a, float) and isinstance(b, float):
+        assert b == pytest.approx(a, rel=1e-12, abs=1e-15), path
+    elif isinstance(a, dict) and isinstance(b, dict):
+        assert list(a) == list(b), path
+        for k in a:
+            _same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list) and isinstance(b, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{path}[{i}]")
+    else:
+        assert a == b and type(a) is type(b), path
+
+
+def test_the_file_form_reads_back_as_the_detectors_records(tmp_path):
+    """singularities.json names every unit; its one reader gives back the detectors' in-memory records."""
+    from navscope.jsonsafe import json_safe
+    from navscope.rundir import events_of_document, incidents_of_document
+    from navscope.singularity import detect
+    from navscope.singularity.detect import first_scan_time, result_document
+    from navscope.singularity.incidents import build_incidents, reference_trajectory
+
+    rd = load_run(make_run(tmp_path / "r", contact=(12.0, 14.0)))
+    events = detect(rd)
+    assert any("peak_error_increment" in (e["details"].get("ground-truth") or {}) for e in events)
+    doc = json.loads(json.dumps(result_document(rd, events)))
+    _check_schema(doc)
+    _same(json_safe(events), events_of_document(doc))
+    t0 = first_scan_time(rd)
+    own = build_incidents(events, t0, reference_trajectory(rd.trajectories), log_events=rd.events)
+    _same(json_safe(own), incidents_of_document(doc, t0))
+    e = next(e for e in doc["events"] if "ground-truth" in e["details"])
+    m = next(x for x in events if x["id"] == e["id"])
+    assert e["pose"]["theta_deg"] == pytest.approx(np.degrees(m["pose"][2]))
+
+
+def test_every_unit_of_a_record_is_converted_both_ways():
+    """Headings and tilts in degrees in the file, metres and seconds named; the record comes back the same."""
+    from navscope.rundir import event_document, events_of_document, incident_document, incidents_of_document
+
+    ev = {
+        "id": "S001",
+        "solution": "vo-x",
+        "t_start": 100.25,
+        "t_end": 101.5,
+        "t_peak": 101.0,
+        "t_start_rel": 0.25,
+        "t_end_rel": 1.5,
+        "pose": [1.5, -2.0, 0.3],
+        "severity": 3.2,
+        "cause": "scan-plane-tilt",
+        "details": {
+            "meta-data": {
+                "values_at_peak": {"tilt": 0.12, "residual": 0.031, "valid_ratio": 0.9, "condition": None},
+                "evidence": {"scan-plane-tilt": {"value": 0.12, "baseline": 0.01, "scale": 0.02}},
+                "direction_world": [1.0, 0.0],
+            },
+            "ground-truth": [
+                {"peak_error_increment": {"x": 0.05, "y": -0.01, "theta": -0.2}, "evidence": {}},
+                {"peak_error_increment": {"x": 0.0, "y": 0.0, "theta": 0.0}},
+            ],
+            "evidence": {
+                "scan-plane-tilt": {"value": 0.12, "baseline": 0.01, "scale": 0.02},
+                "residual-jump": {"value": 0.031, "baseline": 0.01, "scale": 0.004},
+                "error-rotation": {"value": 4.5, "baseline": 0.3, "scale": 0.2},
+            },
+        },
+    }
+    f = json.loads(json.dumps(event_document(ev)))
+    assert (f["t_start_s"], f["t_peak_s"], f["t_end_rel_s"]) == (100.25, 101.0, 1.5)
+    assert f["pose"] == {"x_m": 1.5, "y_m": -2.0, "theta_deg": pytest.approx(np.degrees(0.3))}
+    md = f["details"]["meta-data"]
+    assert md["values_at_peak"] == {
+        "tilt_deg": pytest.approx(np.degrees(0.12)),
+        "residual_m": 0.031,
+        "valid_ratio": 0.9,
+        "condition": None,
+    }
+    assert md["evidence"]["scan-plane-tilt"]["unit"] == "deg"
+    assert md["evidence"]["scan-plane-tilt"]["value"] == pytest.approx(np.degrees(0.12))
+    assert md["direction_world"] == [1.0, 0.0]  # a unit vector: no unit
+    gt = f["details"]["ground-truth"][0]["peak_error_increment"]
+    assert gt == {"x_m": 0.05, "y_m": -0.01, "theta_deg": pytest.approx(np.degrees(-0.2))}
+    top = f["details"]["evidence"]
+    assert (top["residual-jump"]["unit"], top["error-rotation"]["unit"]) == ("m", "1")
+    assert top["error-rotation"]["value"] == 4.5  # a normalised error: the same number
+    (back,) = events_of_document({"events": [f]})
+    _same(ev, back)
+    inc = {"id": "I1", "t_start": 100.25, "t_end": 101.5, "x": 1.5, "y": None, "evidence": ev["details"]["evidence"]}
+    inc["detail"] = [ev]
+    fi = json.loads(json.dumps(incident_document(inc)))
+    assert (fi["t_start_s"], fi["x_m"], fi["y_m"]) == (100.25, 1.5, None)
+    (ib,) = incidents_of_document({"incidents": [fi]}, 100.0)
+    _same(inc, ib)
+
+
+def test_an_older_file_of_events_is_refused_with_the_command(tmp_path):
+    from navscope.errors import InputError
+    from navscope.rundir import read_singularities
+
+    run = tmp_path / "run"
+    run.mkdir()
+    old = {"t_start": 1.0, "t_end": 2.0, "t_peak": 1.5, "pose": [0.0, 0.0, 0.1], "solution": "encoder"}
+    doc = {"incidents": [], "events": [old], "t0_s": 0.0, "score": None}
+    (run / "singularities.json").write_text(json.dumps(doc))
+    with pytest.raises(
+        InputError, match=r"singularities\.json: .*older navscope.*'t_start_s'.*`navscope singularities"
+    ):
+        read_singularities(run)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from navscope.nav import run_solutions
+from navscope.rundir import events_of_document
 from navscope.sim import simulate
 from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._rundir import load_run
@@ -60,14 +61,14 @@ def wall_run(tmp_path_factory):
 
 
 def _of(res, sol, cause=None):
-    return [e for e in res["events"] if e["solution"] == sol and (cause is None or e["cause"] == cause)]
+    return [e for e in events_of_document(res) if e["solution"] == sol and (cause is None or e["cause"] == cause)]
 
 
 def test_corridor_weak_direction_along_its_axis(tmp_path):
     ds, run = _run(tmp_path, "corridor", 15.0, "corridor")
     res = detect_run(run, dataset=ds)
     deg = _of(res, VO, "degenerate-geometry")
-    assert deg, res["events"]
+    assert deg, events_of_document(res)
     e = max(deg, key=lambda e: e["t_end"] - e["t_start"])
     assert e["details"]["axis"] == "x" and "meta-data" in e["detectors"]
     assert abs(e["details"]["direction_world"][0]) > 0.97
@@ -77,8 +78,8 @@ def test_corridor_weak_direction_along_its_axis(tmp_path):
 def test_feature_rich_room_nothing(tmp_path):
     ds, run = _run(tmp_path, "box-room", 20.0, "room", solutions=["ground-truth", "encoder", "ins", VO, "vo-plicp-at"])
     res = detect_run(run, dataset=ds)
-    assert not [e for e in res["events"] if e["solution"].startswith("vo-")], res["events"]
-    assert not [e for e in res["events"] if e["cause"] == "unexplained"]
+    assert not [e for e in events_of_document(res) if e["solution"].startswith("vo-")], events_of_document(res)
+    assert not [e for e in events_of_document(res) if e["cause"] == "unexplained"]
 
 
 def test_wall_contact_with_ground_truth(wall_run):
@@ -144,7 +145,7 @@ def test_online_monitor_agrees_with_offline_detector(wall_run):
         last_t = kw["meta"]["t"]
     online += mon.flush()
     assert last_t is not None and online
-    offline = [e for e in res["events"] if "meta-data" in e["detectors"]]
+    offline = [e for e in events_of_document(res) if "meta-data" in e["detectors"]]
     # every offline meta-data event is an online one, window and cause (fusion only adds ground-truth parts);
     # the online ones missing offline are single pairs just over the bar that fusion joined to no other
     # detector's finding, which detect() leaves out (min_severity_single)
@@ -163,7 +164,7 @@ DATA = __import__("pathlib").Path(__file__).resolve().parents[1].parent / "share
 def test_real_log_with_relations_as_the_reference(tmp_path):
     run = run_solutions(DATA / "fr079" / "fr079.clf", tmp_path / "fr079", solutions=["encoder", VO])
     res = detect_run(run, relations=DATA / "fr079" / "fr079.relations", score=True)
-    evs = res["events"]
+    evs = events_of_document(res)
     assert evs and res["score"]["reference"] == "relations"
     gt = [e for e in evs if "relations" in e["detectors"]]
     meta = [e for e in evs if "meta-data" in e["detectors"]]
@@ -175,7 +176,7 @@ def test_real_log_with_relations_as_the_reference(tmp_path):
         d = d if isinstance(d, dict) else d[0]
         assert d["reference"] == "relations"
     # times relative to the first scan
-    assert res["incidents"] and min(i["t_start_rel"] for i in res["incidents"]) >= -1.0
+    assert res["incidents"] and min(i["t_start_rel_s"] for i in res["incidents"]) >= -1.0
     sc = res["score"]["detectors"]["meta-data"]["overall"]
     assert sc["expected_events"] > 0 and sc["precision"] is not None
     # raw wheel odometry of a real robot breaks far more often than the scan matcher

@@ -356,8 +356,8 @@ def test_incidents_group_solutions_and_keep_the_detail(tmp_path):
     assert "wall-contact" in causes and "sensor-dropout" in causes
     wc = [i for i in res["incidents"] if i["cause"] == "wall-contact"][0]
     assert wc["solutions"] == ["encoder"] and set(wc["detectors"]) == {"ground-truth", "meta-data"}
-    assert math.isfinite(wc["x"]) and math.isfinite(wc["y"])
-    assert wc["t_start_rel"] == pytest.approx(wc["t_start"] - 0.004)
+    assert math.isfinite(wc["x_m"]) and math.isfinite(wc["y_m"])  # the file names the units
+    assert wc["t_start_rel_s"] == pytest.approx(wc["t_start_s"] - 0.004)
     assert any(k.startswith("disagreement") or k.startswith("error-") for k in wc["evidence"])
     for inc in res["incidents"]:
         for d in inc["detail"]:

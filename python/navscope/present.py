@@ -146,9 +146,11 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
     con = console or Console()
     if console is None and not con.is_terminal:
         con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
-    inc = result.get("incidents") or []
-    evs = result.get("events") or []
+    from navscope.rundir import events_of_document, incidents_of_document
+
     t0 = float(result.get("t0_s") or 0.0)
+    inc = incidents_of_document(result, t0)  # the file names its units; these are the in-memory records
+    evs = events_of_document(result)
     tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
     for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
         tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")

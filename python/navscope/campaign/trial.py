@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from navscope.campaign.spec import Trial
-from navscope.rundir import read_run_json
+from navscope.rundir import events_of_document, read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
 __all__ = ["pipeline_trial", "execute_trial", "resolve_function", "CAUSES", "TIMING_STAGES", "TOKEN_FILE"]
@@ -138,7 +138,7 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
 
     evaluated = (evaluation or {}).get("solutions", {}) or {}
     counts: dict[str, dict[str, int]] = {}
-    for ev in (singular or {}).get("events", []) or []:
+    for ev in events_of_document(singular):
         c = counts.setdefault(str(ev.get("solution")), {})
         cause = str(ev.get("cause") or "unexplained")
         c[cause] = c.get(cause, 0) + 1

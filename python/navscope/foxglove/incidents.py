@@ -61,17 +61,18 @@ def _names(v: Any, path: Path, i: int, key: str) -> list[str]:
 def _check(inc: Any, path: Path, i: int) -> dict[str, Any]:
     if not isinstance(inc, dict):
         raise InputError(f"{path}: incident {i}: expected an object")
+    # the records are in memory (rundir.incidents_of_document); a message names the field as the file has it
     for key in ("t_start", "t_end"):
         if key not in inc:
-            raise InputError(f"{path}: incident {i}: missing '{key}'")
+            raise InputError(f"{path}: incident {i}: missing '{key}_s'")
     out = dict(inc)
     out["id"] = str(inc.get("id") or f"I{i + 1:03d}")
-    out["t_start"] = _num(inc["t_start"], path, i, "t_start")
-    out["t_end"] = _num(inc["t_end"], path, i, "t_end")
+    out["t_start"] = _num(inc["t_start"], path, i, "t_start_s")
+    out["t_end"] = _num(inc["t_end"], path, i, "t_end_s")
     if out["t_end"] < out["t_start"]:
-        raise InputError(f"{path}: incident {i}: 't_end' ({out['t_end']}) is before 't_start' ({out['t_start']})")
-    out["x"] = _num(inc.get("x"), path, i, "x", required=False)
-    out["y"] = _num(inc.get("y"), path, i, "y", required=False)
+        raise InputError(f"{path}: incident {i}: 't_end_s' ({out['t_end']}) is before 't_start_s' ({out['t_start']})")
+    out["x"] = _num(inc.get("x"), path, i, "x_m", required=False)
+    out["y"] = _num(inc.get("y"), path, i, "y_m", required=False)
     out["severity"] = _num(inc.get("severity", 0.0), path, i, "severity")
     out["cause"] = str(inc.get("cause") or "unexplained")
     for key in ("solutions", "detectors", "stressors"):

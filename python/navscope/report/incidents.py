@@ -20,7 +20,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-from navscope.rundir import incidents_of_document
+from navscope.rundir import events_of_document, incidents_of_document
 from navscope.trajectory import Trajectory
 
 __all__ = ["incidents_of", "worst_incident", "CAUSE_SENTENCES", "why"]
@@ -165,7 +165,7 @@ def incidents_of(
     if not isinstance(doc, dict):
         return []
     if "incidents" not in doc:
-        raw = [e for e in (doc.get("events") or []) if isinstance(e, dict)]
+        raw = events_of_document(doc)
         off = _time_offset([e.get("t_peak", e.get("t_start")) for e in raw], t0, t_end)
         return _from_incidents(incidents_of_document(doc, off, reference=reference), off, None)
     return _from_incidents(incidents_of_document(doc, t0), t0, t_end)

@@ -354,14 +354,14 @@ def _num(x):
 
 def _times_from_run(src: _Source) -> list[float]:
     assert src.run_dir is not None  # only asked of a run directory
-    from navscope.rundir import read_singularities
+    from navscope.rundir import events_of_document, read_singularities
 
     res = read_singularities(src.run_dir)
     if res is None:
         from navscope.singularity.detect import detect_run
 
         res = detect_run(src.run_dir)
-    evs = res.get("events") or []
+    evs = events_of_document(res, src.run_dir / "singularities.json")
     ts = [e["t_peak"] for e in evs if e["solution"].startswith("vo-")] or [e["t_peak"] for e in evs]
     out: list[float] = []
     for t in sorted(ts):

@@ -13,6 +13,7 @@ import numpy as np
 from navscope.atomic import write_text
 from navscope.errors import NavscopeError
 from navscope.jsonsafe import json_safe
+from navscope.rundir import event_document, incident_document
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
@@ -253,14 +254,25 @@ def _local_relations(relations, max_span: float):
 
 def result_document(rd: RunData, events: list[dict], score: dict | None = None) -> dict:
     """The ``singularities.json`` document of a run: ``incidents`` (see :mod:`navscope.singularity.incidents`),
-    the per-solution singularities under ``events``, ``t0_s`` (the first scan's stamp) and ``score``."""
+    the per-solution singularities under ``events``, ``t0_s`` (the first scan's stamp) and ``score``.
+
+    ``events`` are the detectors' in-memory records (they gain ``t_start_rel``/``t_end_rel``); the document
+    holds them, and the incidents, in the file form that names every unit (``t_start_s``, ``pose``
+    {x_m, y_m, theta_deg}, ...: :func:`navscope.rundir.event_document`), converted here and nowhere else;
+    :func:`navscope.rundir.events_of_document` and :func:`navscope.rundir.incidents_of_document` give the
+    in-memory records back."""
     t0 = first_scan_time(rd)
     ref = reference_trajectory(rd.trajectories)
     incidents = build_incidents(events, t0, ref, log_events=rd.events)
     for e in events:
         e["t_start_rel"] = e["t_start"] - t0
         e["t_end_rel"] = e["t_end"] - t0
-    return {"incidents": json_safe(incidents), "events": json_safe(events), "t0_s": t0, "score": json_safe(score)}
+    return {
+        "incidents": json_safe([incident_document(i) for i in incidents]),
+        "events": json_safe([event_document(e) for e in events]),
+        "t0_s": t0,
+        "score": json_safe(score),
+    }
 
 
 def detect_run(

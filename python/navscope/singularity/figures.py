@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from navscope.atomic import savefig
-from navscope.rundir import read_errors, read_evaluation, read_singularities
+from navscope.rundir import events_of_document, read_errors, read_evaluation, read_singularities
 from navscope.singularity._rundir import load_run
 from navscope.singularity.monitor import MonitorParams
 from navscope.viz.palette import CAUSE_COLOURS
@@ -47,7 +47,7 @@ def make_singularity_figures(run_dir, result: dict | None = None, out: Path | No
     rd = load_run(run_dir)
     out = Path(out) if out is not None else run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
-    events = result.get("events") or []
+    events = events_of_document(result, run_dir / "singularities.json")
     paths = [
         _errors(rd, events, out / "singularities_errors.png"),
         _trajectory(rd, events, out / "singularities_trajectory.png"),

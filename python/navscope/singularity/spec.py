@@ -45,6 +45,7 @@ import yaml
 
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
+from navscope.rundir import events_of_document
 from navscope.singularity._common import CAUSES
 
 __all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
@@ -289,7 +290,7 @@ def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
                 detect_params=sc.get("detect"),
                 until="singularities",
             )
-            events = (done.singularities or {}).get("events") or []
+            events = events_of_document(done.singularities)
             for ex in sc["expect"]:
                 ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events)
                 result.ok &= ok
