@@ -290,7 +290,7 @@ def main() -> int:
                     "alarms": alarms,
                     "confirmed": confirmed,
                     "contacts": contact,
-                    "incidents": [(i["cause"], round(i["t_start_rel"], 1), i["solutions"]) for i in res["incidents"]],
+                    "incidents": [(i["cause"], round(i["t_start_rel_s"], 1), i["solutions"]) for i in res["incidents"]],
                 }
             )
             print(

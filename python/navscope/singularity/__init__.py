@@ -15,18 +15,18 @@ Detectors, fused per solution (:mod:`navscope.singularity.fuse`), then grouped i
 ``detect_run(run_dir, score=False, relations=None, progress=None)`` writes ``RUN/singularities.json``::
 
     {
-      "incidents": [ {id, t_start, t_end, t_start_rel, t_end_rel, x, y, cause, severity, level, solutions,
-                      detectors, evidence, stressors, detail}, ... ],
+      "incidents": [ {id, t_start_s, t_end_s, t_start_rel_s, t_end_rel_s, x_m, y_m, cause, severity, level,
+                      solutions, detectors, evidence, stressors, detail}, ... ],
       "events":    [ the per-solution singularities (the incidents' detail), with "S001"... ids ],
       "t0_s":      the first scan's stamp (the origin of every *_rel time),
       "score":     null, or the score against the event log / the relations (navscope.singularity.score)
     }
 
 An incident is one singularity at one time and place with one cause: the solutions affected, the
-detectors that agree, the cause's evidence (indicator -> {value, baseline, scale}: the value against the
-solution's own baseline median and sigma), its severity and the stressors present. Times ``t_start``,
-``t_end`` are data stamps (the trajectories' clock), ``*_rel`` relative to the first scan; ``x, y`` the
-reference pose (ground truth, else the run's best trajectory) at ``t_start``.
+detectors that agree, the cause's evidence (indicator -> {value, baseline, scale, unit}: the value against the
+solution's own baseline median and sigma), its severity and the stressors present. Times ``t_start_s``,
+``t_end_s`` are data stamps (the trajectories' clock), ``*_rel_s`` relative to the first scan; ``x_m, y_m`` the
+reference pose (ground truth, else the run's best trajectory) at ``t_start_s``.
 
 Severity, on one scale for every detector: the peak strength of the indicators, in multiples of the
 detection threshold (1 = at the threshold; for the self-calibrated indicators the threshold is ``k`` = 5
@@ -38,10 +38,13 @@ dynamic-obstacle, sensor-dropout, scan-plane-tilt, odometry-stall, unexplained. 
 (:data:`navscope.singularity.monitor.STRESSORS`): fast-turn, large-guess, low-overlap, mover-in-view; a
 stressor is context and never an incident on its own (a fast turn the solution survives is no failure).
 
-Each per-solution record (``events``) has ``id, solution, t_start, t_end, t_start_rel, t_end_rel, t_peak,
-pose, severity, level, indicators, cause, detectors, stressors, details`` (``details`` holds each detector's
-own details, the fused cause votes and the ``evidence``); the report and ``navscope test`` specifications
-read them.
+Each per-solution record (``events``) has ``id, solution, t_start_s, t_end_s, t_start_rel_s, t_end_rel_s,
+t_peak_s, pose {x_m, y_m, theta_deg}, severity, level, indicators, cause, detectors, stressors, details``
+(``details`` holds each detector's own details, the fused cause votes and the ``evidence``); the report and
+``navscope test`` specifications read them. The file names every unit; the detectors' in-memory records
+(``t_start``, ``pose`` [x, y, theta] in rad, ...) are converted when the document is written and back when
+it is read (:func:`navscope.rundir.events_of_document`, :func:`navscope.rundir.incidents_of_document`:
+docs/architecture.md 3.4.9).
 
 Scoring against the testbed's event log is in :mod:`navscope.singularity.score`; test specifications in
 :mod:`navscope.singularity.spec`; per-iteration analysis in :mod:`navscope.singularity.analyze`; figures in

@@ -4,7 +4,8 @@ The fused per-solution singularities (:func:`navscope.singularity.fuse.fuse`) of
 two of them belong to one incident when they name the same cause and their windows overlap or lie within
 ``gap`` (2 s) of each other (one robot: the same time is the same place). A singularity whose cause is
 ``unexplained`` joins the named incident it overlaps most, else the unexplained ones form incidents of their
-own. Each incident is a dict (the format of ``RUN/singularities.json["incidents"]``)::
+own. Each incident is a dict (in memory; ``RUN/singularities.json["incidents"]`` holds the same with the
+units in the field names, ``t_start_s``, ``x_m``, ...: :func:`navscope.rundir.incident_document`)::
 
     id            "I1", "I2", ... in time order
     t_start/t_end seconds, data stamps (the clock of the trajectories)
