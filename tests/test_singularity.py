@@ -687,6 +687,9 @@ def test_every_unit_of_a_record_is_converted_both_ways():
     assert gt == {"x_m": 0.05, "y_m": -0.01, "theta_deg": pytest.approx(np.degrees(-0.2))}
     top = f["details"]["evidence"]
     assert (top["residual-jump"]["unit"], top["error-rotation"]["unit"]) == ("m", "1")
+    assert event_document({"details": {"evidence": {"frozen-scan": {"value": 3.0}}}})["details"]["evidence"] == {
+        "frozen-scan": {"value": 3.0, "unit": "points"}
+    }
     assert top["error-rotation"]["value"] == 4.5  # a normalised error: the same number
     (back,) = events_of_document({"events": [f]})
     _same(ev, back)

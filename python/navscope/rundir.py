@@ -604,7 +604,12 @@ _PEAK_VALUES = {"tilt": ("tilt_deg", True), "residual": ("residual_m", False)}
 #: every indicator not listed is a pure number, "1": a fraction (low-valid-ratio, rejection-spike), a
 #: condition number (degenerate-geometry) or an error normalised by its own motion (error-translation,
 #: error-rotation: the per-step error over the step's true motion, gt.py; the disagreement-* of two sources).
-EVIDENCE_UNITS = {"scan-plane-tilt": "deg", "residual-jump": "m", "sensor-dropout": "points"}
+EVIDENCE_UNITS = {
+    "scan-plane-tilt": "deg",
+    "residual-jump": "m",
+    "sensor-dropout": "points",
+    "frozen-scan": "points",  # the monitor gives a frozen scan the dropout's evidence: the scan's valid points
+}
 
 
 def _deg(v: Any) -> Any:
