@@ -223,6 +223,19 @@ def test_corridor_weak_direction_is_the_axis():
         assert res.eigenvalues[0] <= res.eigenvalues[1] <= res.eigenvalues[2]
 
 
+def test_surfaces_are_not_joined_across_the_beams_down_a_corridor():
+    """At interp-at's gap_ratio 9 the last points on the two walls of a 2.2 m corridor seen to 20 m are within
+    the incidence allowance (9 head-on spacings), across 8 beams that returned nothing: linked, they hide the
+    corridor's weak direction; interp-at's gap_holes 1 keeps them apart."""
+    corridor = [(-40, -1.0, 40, -1.0), (-40, 1.2, 40, 1.2)]
+    a, r = raycast(corridor, (0.0, 0.0, 0.3), 361, math.radians(270))
+    xy = to_xy(a, r)
+    assert np.diff(np.flatnonzero(np.isfinite(r))).max() == 9
+    assert navscope.IcpParams.for_variant("interp-at").gap_holes == 1
+    assert navscope.match(xy, xy, "interp-at").condition > 1e12
+    assert navscope.match(xy, xy, "interp-at", gap_holes=1000).condition < 1e3
+
+
 def test_round_room_weak_direction_is_rotation():
     k = np.arange(721)
     circle = [(5 * math.cos(a), 5 * math.sin(a), 5 * math.cos(b), 5 * math.sin(b))

@@ -67,6 +67,7 @@ class IcpParams(BaseModel):
     xi_valley_ratio: float = _field("xi_valley_ratio")
     gap_min: float = _field("gap_min")
     gap_ratio: float = _field("gap_ratio")
+    gap_holes: int = _field("gap_holes")
     normal_window: int = _field("normal_window")
     min_pairs: int = _field("min_pairs")
     max_correction_t: float = _field("max_correction_t")
@@ -123,11 +124,18 @@ class IcpParams(BaseModel):
 # 1.22 -> 1.18 m; FR079 0.632 -> 0.548 m at 0.373 -> 0.374 deg; dm-mapping ATE 0.613 -> 0.616 m; real-quirks
 # unchanged. interp-at: Intel 0.296 -> 0.292 deg, 0.94 -> 0.83 m; FR079 1.14 -> 1.03 m at 0.399 -> 0.402 deg;
 # dm-mapping ATE 0.82 -> 0.76 m; real-quirks unchanged. interp-dist keeps 6 / 0.15 m (dm-mapping ATE 1.8 -> 2.0 m).
-# Not larger: gap_ratio 9 gave interp-at Intel 0.79 m, but links the two walls of a 2.2 m corridor at 20 m range
-# (tests/test_match.py, condition number 203 instead of 1e15: the corridor's weak direction hidden).
+# interp-at: gap_ratio 9 alone linked the two walls of a 2.2 m corridor at 20 m range across the beams down the
+# corridor that return nothing (tests/test_match.py, condition number 203 instead of 1e15: the weak direction
+# hidden). A beam without a return passed where a surface joining its neighbours would be, so interp-at keeps the
+# incidence allowance across at most one such beam (gap_holes 1; a single dropout on a wall) and links across
+# longer holes within gap_min only; with that, gap_ratio 9: Intel 0.828 -> 0.794 m at 0.292 -> 0.291 deg; FR079
+# 1.033 -> 1.029 m at 0.402 -> 0.401 deg; dm-mapping ATE 0.757 -> 0.753 m; real-quirks ATE unchanged (RPE rot
+# 0.250 -> 0.251 deg). Measured and not kept: plicp-at with gap_holes 1 (dm-mapping ATE 0.616 -> 0.631 m, FR079
+# 0.548 -> 0.551 m) or gap_ratio 9 (FR079 0.548 -> 0.606 m, 0.374 -> 0.383 deg); interp-dist with gap_holes 1
+# (dm-mapping ATE 1.81 -> 0.43 m, but Intel 0.331 -> 0.332 deg, 1.252 -> 1.253 m).
 _WIDE_GAPS: dict[str, Any] = {"gap_ratio": 8.0, "gap_min": 0.1}
 _VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
-    "interp-at": dict(_WIDE_GAPS),
+    "interp-at": {**_WIDE_GAPS, "gap_ratio": 9.0, "gap_holes": 1},
     "interp-dist": {"dmax": 0.1, "interp_ends": "reject"},
     "plicp-at": dict(_WIDE_GAPS),
 }

@@ -86,6 +86,7 @@ fn main() {
             s,
             params.gap_min,
             params.gap_ratio,
+            params.gap_holes,
             params.normal_window,
         ));
     }

@@ -155,6 +155,8 @@ pub struct IcpParams {
     pub xi_valley_ratio: f64,
     pub gap_min: f64,
     pub gap_ratio: f64,
+    /// Surface jump across beams without a return: `gap_ratio` holds across at most this many of them.
+    pub gap_holes: usize,
     pub normal_window: usize,
     pub min_pairs: usize,
     pub max_correction_t: f64,
@@ -372,6 +374,15 @@ pub const PARAMETERS: &[ParamSpec] = &[
          between consecutive points of one surface (6 allows incidence up to about 80 degrees).",
     ),
     int(
+        "gap_holes",
+        1000,
+        0,
+        100_000,
+        "Surface jump across beams without a return: the gap_ratio allowance holds across at most this \
+         many consecutive such beams; across more, only gap_min links (a beam that returned nothing passed \
+         where a surface joining the two points would be).",
+    ),
+    int(
         "normal_window",
         2,
         1,
@@ -524,6 +535,7 @@ impl Default for IcpParams {
             xi_valley_ratio: 0.0,
             gap_min: 0.0,
             gap_ratio: 0.0,
+            gap_holes: 0,
             normal_window: 0,
             min_pairs: 0,
             max_correction_t: 0.0,
@@ -597,6 +609,7 @@ impl IcpParams {
             "xi_valley_ratio" => self.xi_valley_ratio = f(v)?,
             "gap_min" => self.gap_min = f(v)?,
             "gap_ratio" => self.gap_ratio = f(v)?,
+            "gap_holes" => self.gap_holes = u(v)?,
             "normal_window" => self.normal_window = u(v)?,
             "min_pairs" => self.min_pairs = u(v)?,
             "max_correction_t" => self.max_correction_t = f(v)?,
@@ -629,6 +642,7 @@ impl IcpParams {
             "xi_valley_ratio" => Value::Float(self.xi_valley_ratio),
             "gap_min" => Value::Float(self.gap_min),
             "gap_ratio" => Value::Float(self.gap_ratio),
+            "gap_holes" => Value::Int(self.gap_holes),
             "normal_window" => Value::Int(self.normal_window),
             "min_pairs" => Value::Int(self.min_pairs),
             "max_correction_t" => Value::Float(self.max_correction_t),
@@ -704,6 +718,7 @@ mod tests {
             xi_valley_ratio: 0.6,
             gap_min: 0.15,
             gap_ratio: 6.0,
+            gap_holes: 1000,
             normal_window: 2,
             min_pairs: 10,
             max_correction_t: 2.0,

@@ -240,8 +240,10 @@ pub struct Surfaces {
     scatter: Vec<[f64; 3]>,
 }
 
-/// The jump threshold between consecutive points `a` and `b`: `max(gap_min, gap_ratio * r * angle_step)`,
-/// i.e. a multiple of the spacing a surface seen head-on would give at that range.
+/// The jump threshold between consecutive points `a` and `b` of adjacent beams:
+/// `max(gap_min, gap_ratio * r * angle_step)`, i.e. a multiple of the spacing a surface seen head-on would give
+/// at that range. Across more than `gap_holes` beams without a return it is `gap_min` alone
+/// (`Surfaces::rebuild_swept`).
 #[inline]
 pub fn gap_limit(a: [f64; 2], angle_step: f64, gap_min: f64, gap_ratio: f64) -> f64 {
     let r = (a[0] * a[0] + a[1] * a[1]).sqrt();
@@ -249,8 +251,14 @@ pub fn gap_limit(a: [f64; 2], angle_step: f64, gap_min: f64, gap_ratio: f64) -> 
 }
 
 impl Surfaces {
-    pub fn new(scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) -> Surfaces {
-        Self::new_swept(scan, gap_min, gap_ratio, window, 1)
+    pub fn new(
+        scan: &Scan,
+        gap_min: f64,
+        gap_ratio: f64,
+        gap_holes: usize,
+        window: usize,
+    ) -> Surfaces {
+        Self::new_swept(scan, gap_min, gap_ratio, gap_holes, window, 1)
     }
 
     /// As `new` for a scanner of `sweeps` interleaved sweeps, the points ordered sweep by sweep (see
@@ -260,6 +268,7 @@ impl Surfaces {
         scan: &Scan,
         gap_min: f64,
         gap_ratio: f64,
+        gap_holes: usize,
         window: usize,
         sweeps: usize,
     ) -> Surfaces {
@@ -269,13 +278,20 @@ impl Surfaces {
             max_link: 0.0,
             scatter: Vec::new(),
         };
-        s.rebuild_swept(scan, gap_min, gap_ratio, window, sweeps);
+        s.rebuild_swept(scan, gap_min, gap_ratio, gap_holes, window, sweeps);
         s
     }
 
     /// As `new`, in place: the buffers of a previous scan are reused (a whole log allocates once).
-    pub fn rebuild(&mut self, scan: &Scan, gap_min: f64, gap_ratio: f64, window: usize) {
-        self.rebuild_swept(scan, gap_min, gap_ratio, window, 1)
+    pub fn rebuild(
+        &mut self,
+        scan: &Scan,
+        gap_min: f64,
+        gap_ratio: f64,
+        gap_holes: usize,
+        window: usize,
+    ) {
+        self.rebuild_swept(scan, gap_min, gap_ratio, gap_holes, window, 1)
     }
 
     /// As `new_swept`, in place.
@@ -284,6 +300,7 @@ impl Surfaces {
         scan: &Scan,
         gap_min: f64,
         gap_ratio: f64,
+        gap_holes: usize,
         window: usize,
         sweeps: usize,
     ) {
@@ -306,7 +323,12 @@ impl Surfaces {
             let d2 = (p[k + 1][0] - p[k][0]).powi(2) + (p[k + 1][1] - p[k][1]).powi(2);
             let r2 = (p[k][0] * p[k][0] + p[k][1] * p[k][1])
                 .max(p[k + 1][0] * p[k + 1][0] + p[k + 1][1] * p[k + 1][1]);
-            let lim2 = g2.max(k2 * r2);
+            // the incidence allowance holds across at most gap_holes beams of the sweep without a return: a
+            // beam between the two points that returned nothing passed where a surface joining them would be
+            // (the two walls of a corridor at the end of the range), so across longer holes only gap_min links
+            let near =
+                rows[k + 1] as usize <= rows[k] as usize + sweeps * gap_holes.saturating_add(1);
+            let lim2 = if near { g2.max(k2 * r2) } else { g2 };
             link[k] = d2 <= lim2
                 && (sweeps == 1 || rows[k] as usize % sweeps == rows[k + 1] as usize % sweeps);
             if link[k] {
@@ -398,7 +420,7 @@ mod tests {
             xy.push([1.5 + 0.1 * j as f64, 5.0]);
         }
         let s = Scan::from_xy(&xy);
-        let surf = Surfaces::new(&s, 0.2, 3.0, 2);
+        let surf = Surfaces::new(&s, 0.2, 3.0, 1000, 2);
         assert!(surf.link[0] && !surf.link[19] && surf.link[20]);
         for k in 0..40 {
             let n = surf.normals[k];
@@ -408,5 +430,34 @@ mod tests {
             );
         }
         assert!((s.resolution - 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn no_incidence_allowance_across_long_holes() {
+        // the two walls of a 2.2 m corridor seen to 20 m: the 8 beams down the corridor return nothing, and the
+        // last point on one wall and the first on the other (2.2 m apart, within 9 head-on spacings of
+        // 0.35 m) are not one surface unless holes that long are allowed
+        let step = 1f64.to_radians();
+        let r = 20.0;
+        let mut ranges = vec![f64::NAN; 10];
+        ranges[0] = r;
+        ranges[9] = r;
+        let s = Scan::from_polar(&ranges, 0.0, step, 0.1, 80.0).unwrap();
+        let gap =
+            ((s.pts[1][0] - s.pts[0][0]).powi(2) + (s.pts[1][1] - s.pts[0][1]).powi(2)).sqrt();
+        assert!(gap < 9.0 * r * step, "{gap}");
+        assert!(!Surfaces::new(&s, 0.1, 9.0, 1, 2).link[0]);
+        assert!(!Surfaces::new(&s, 0.1, 9.0, 7, 2).link[0]);
+        assert!(Surfaces::new(&s, 0.1, 9.0, 8, 2).link[0]);
+        // adjacent beams, one 2.2 m farther than the other (a wall at about 84 degrees of incidence): linked
+        let s = Scan::from_polar(&[r, r + 2.2], 0.0, step, 0.1, 80.0).unwrap();
+        assert!(Surfaces::new(&s, 0.1, 9.0, 0, 2).link[0]);
+        // the same slanted wall with one dropout: linked when single holes are allowed, else not
+        let s = Scan::from_polar(&[r, f64::NAN, r + 2.2], 0.0, step, 0.1, 80.0).unwrap();
+        assert!(Surfaces::new(&s, 0.1, 9.0, 1, 2).link[0]);
+        assert!(!Surfaces::new(&s, 0.1, 9.0, 0, 2).link[0]);
+        // a small gap across a hole stays within gap_min and is always linked
+        let s = Scan::from_polar(&[1.5, f64::NAN, f64::NAN, 1.5], 0.0, step, 0.1, 80.0).unwrap();
+        assert!(Surfaces::new(&s, 0.1, 9.0, 0, 2).link[0]);
     }
 }

@@ -59,7 +59,14 @@ impl Model {
         } else {
             scan
         };
-        let surf = Surfaces::new_swept(&scan, p.gap_min, p.gap_ratio, p.normal_window, p.sweeps);
+        let surf = Surfaces::new_swept(
+            &scan,
+            p.gap_min,
+            p.gap_ratio,
+            p.gap_holes,
+            p.normal_window,
+            p.sweeps,
+        );
         let index = NnIndex::build_with_bearings(&scan.pts, Some(&scan.bearing), p.nn_search);
         Model { scan, surf, index }
     }
@@ -72,6 +79,7 @@ impl Model {
                 &self.scan,
                 p.gap_min,
                 p.gap_ratio,
+                p.gap_holes,
                 p.normal_window,
                 p.sweeps,
             );
@@ -93,8 +101,13 @@ impl Model {
         me.rows.clone_from(rows);
         me.bearing.clone_from(bearing);
         (me.n_rows, me.resolution, me.angle_step) = (*n_rows, *resolution, *angle_step);
-        self.surf
-            .rebuild(&self.scan, p.gap_min, p.gap_ratio, p.normal_window);
+        self.surf.rebuild(
+            &self.scan,
+            p.gap_min,
+            p.gap_ratio,
+            p.gap_holes,
+            p.normal_window,
+        );
         self.index
             .rebuild(&self.scan.pts, Some(&self.scan.bearing), p.nn_search);
     }
