@@ -118,10 +118,14 @@ def test_points_past_a_surface_end_pull_a_static_threshold_unless_rejected():
         a, rm = raycast(walls, (0.0, 0.0, 0.0), 361, fov, max_range=4.0)
         _, rd = raycast(walls, (step, 0.0, 0.0), 361, fov, max_range=4.0)
         truth = np.array([step, 0.0, 0.0])
-        clamped = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", interp_ends="clamp").pose, truth)
+        # the surfaces cut as by the default jump rule (gap_ratio 6, gap_min 0.15 m), where the effect is largest
+        cut = {"gap_ratio": 6.0, "gap_min": 0.15}
+        clamped = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", interp_ends="clamp", **cut).pose, truth)
+        rejected = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", **cut).pose, truth)
+        assert rejected[0] < 0.0005 and clamped[0] > 5 * rejected[0], (step, clamped, rejected)
+        # interp-dist's own defaults (gap_ratio 8.5, gap_min 0.1 m, rejected ends)
         default = navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist")
-        rejected = err(default.pose, truth)
-        assert default.converged and rejected[0] < 0.0005 and clamped[0] > 5 * rejected[0], (step, clamped, rejected)
+        assert default.converged and err(default.pose, truth)[0] < 0.0005, (step, err(default.pose, truth))
 
 
 def test_pseudo_point_converges_linearly_and_slower_than_plicp():

@@ -131,12 +131,16 @@ class IcpParams(BaseModel):
 # longer holes within gap_min only; with that, gap_ratio 9: Intel 0.828 -> 0.794 m at 0.292 -> 0.291 deg; FR079
 # 1.033 -> 1.029 m at 0.402 -> 0.401 deg; dm-mapping ATE 0.757 -> 0.753 m; real-quirks ATE unchanged (RPE rot
 # 0.250 -> 0.251 deg). Measured and not kept: plicp-at with gap_holes 1 (dm-mapping ATE 0.616 -> 0.631 m, FR079
-# 0.548 -> 0.551 m) or gap_ratio 9 (FR079 0.548 -> 0.606 m, 0.374 -> 0.383 deg); interp-dist with gap_holes 1
-# (dm-mapping ATE 1.81 -> 0.43 m, but Intel 0.331 -> 0.332 deg, 1.252 -> 1.253 m).
+# 0.548 -> 0.551 m) or gap_ratio 9 (FR079 0.548 -> 0.606 m, 0.374 -> 0.383 deg).
+# interp-dist: gap_ratio 8.5, gap_min 0.1 m, gap_holes 1 (instead of 6, 0.15 m and any hole): Intel 1.465 -> 1.459
+# cm, 0.3314 -> 0.3314 deg, all relations 1.252 -> 1.061 m; FR079 2.83 -> 2.74 cm, 0.411 -> 0.408 deg, 0.598 ->
+# 0.554 m; dm-mapping ATE 1.81 -> 0.41 m (the longest holes: beams past the corridor's range); real-quirks ATE
+# 0.1455 -> 0.1457 m. Neighbours of it measured: gap_holes 1 at 6 / 0.15 m (Intel 0.332 deg); 8 / 0.1 m with gap_holes
+# 0, 1 or 2 (Intel 0.332-0.334 deg); 9 / 0.1 m (FR079 2.84 cm, 0.413 deg).
 _WIDE_GAPS: dict[str, Any] = {"gap_ratio": 8.0, "gap_min": 0.1}
 _VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
     "interp-at": {**_WIDE_GAPS, "gap_ratio": 9.0, "gap_holes": 1},
-    "interp-dist": {"dmax": 0.1, "interp_ends": "reject"},
+    "interp-dist": {"dmax": 0.1, "interp_ends": "reject", "gap_ratio": 8.5, "gap_min": 0.1, "gap_holes": 1},
     "plicp-at": dict(_WIDE_GAPS),
 }
 VARIANT_DEFAULTS: dict[str, dict[str, Any]] = {v: dict(_VARIANT_OVERRIDES.get(v, {})) for v in _core.VARIANTS}
