@@ -118,10 +118,14 @@ def test_points_past_a_surface_end_pull_a_static_threshold_unless_rejected():
         a, rm = raycast(walls, (0.0, 0.0, 0.0), 361, fov, max_range=4.0)
         _, rd = raycast(walls, (step, 0.0, 0.0), 361, fov, max_range=4.0)
         truth = np.array([step, 0.0, 0.0])
-        clamped = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", interp_ends="clamp").pose, truth)
+        # the surfaces cut as by the default jump rule (gap_ratio 6, gap_min 0.15 m), where the effect is largest
+        cut = {"gap_ratio": 6.0, "gap_min": 0.15}
+        clamped = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", interp_ends="clamp", **cut).pose, truth)
+        rejected = err(navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist", **cut).pose, truth)
+        assert rejected[0] < 0.0005 and clamped[0] > 5 * rejected[0], (step, clamped, rejected)
+        # interp-dist's own defaults (gap_ratio 8.5, gap_min 0.1 m, rejected ends)
         default = navscope.match(to_xy(a, rd), to_xy(a, rm), "interp-dist")
-        rejected = err(default.pose, truth)
-        assert default.converged and rejected[0] < 0.0005 and clamped[0] > 5 * rejected[0], (step, clamped, rejected)
+        assert default.converged and err(default.pose, truth)[0] < 0.0005, (step, err(default.pose, truth))
 
 
 def test_pseudo_point_converges_linearly_and_slower_than_plicp():
@@ -221,6 +225,19 @@ def test_corridor_weak_direction_is_the_axis():
         assert abs(res.weak_direction @ axis) > 0.99, (v, res.weak_direction)
         assert res.condition > 1e3
         assert res.eigenvalues[0] <= res.eigenvalues[1] <= res.eigenvalues[2]
+
+
+def test_surfaces_are_not_joined_across_the_beams_down_a_corridor():
+    """At interp-at's gap_ratio 9 the last points on the two walls of a 2.2 m corridor seen to 20 m are within
+    the incidence allowance (9 head-on spacings), across 8 beams that returned nothing: linked, they hide the
+    corridor's weak direction; interp-at's gap_holes 1 keeps them apart."""
+    corridor = [(-40, -1.0, 40, -1.0), (-40, 1.2, 40, 1.2)]
+    a, r = raycast(corridor, (0.0, 0.0, 0.3), 361, math.radians(270))
+    xy = to_xy(a, r)
+    assert np.diff(np.flatnonzero(np.isfinite(r))).max() == 9
+    assert navscope.IcpParams.for_variant("interp-at").gap_holes == 1
+    assert navscope.match(xy, xy, "interp-at").condition > 1e12
+    assert navscope.match(xy, xy, "interp-at", gap_holes=1000).condition < 1e3
 
 
 def test_round_room_weak_direction_is_rotation():
