@@ -278,7 +278,7 @@ def test_incident_entities_sit_at_the_incidents_poses(sim_run, sim_read):
     ev = json.loads((sim_run / "run.json").read_text())["events"]
     ents = [e for u in sim_read["messages"]["/events"] for e in u.entities]
     got = np.array(sorted((e.cylinders[0].pose.position.x, e.cylinders[0].pose.position.y) for e in ents))
-    assert np.allclose(got, sorted((e["pose"][0], e["pose"][1]) for e in ev), atol=1e-9)
+    assert np.allclose(got, sorted((e["pose"]["x_m"], e["pose"]["y_m"]) for e in ev), atol=1e-9)
     assert {e.texts[0].text.split()[1] for e in ents} == {e["kind"] for e in ev}
 
 

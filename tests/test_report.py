@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
+from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.matching import ITERATION_COLUMNS, REASONS, VARIANTS
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
@@ -223,22 +224,15 @@ def make_run(
         pq.write_table(pa.table(its), run / "iterations" / f"{name}.parquet")
 
     events = [
-        {
-            "kind": "contact",
-            "t_start": float(t[k_hit]),
-            "t_end": float(t[k_hit + 10]),
-            "pose": [float(v) for v in gt[k_hit]],
-            "magnitude": 35.0,
-            "detail": {"with": "wall"},
-        },
-        {
-            "kind": "laser_fault",
-            "t_start": float(t[n_scans // 3]),
-            "t_end": float(t[n_scans // 3 + 3]),
-            "pose": [float(v) for v in gt[n_scans // 3]],
-            "magnitude": 1.0,
-            "detail": {"fault": "dropout"},
-        },
+        Event("contact", float(t[k_hit]), float(t[k_hit + 10]), tuple(gt[k_hit]), 35.0, {"with": "wall", "unit": "N"}),
+        Event(
+            "laser_fault",
+            float(t[n_scans // 3]),
+            float(t[n_scans // 3 + 3]),
+            tuple(gt[n_scans // 3]),
+            1.0,
+            {"fault": "dropout"},
+        ),
     ]
     (run / "run.json").write_text(
         json.dumps(
@@ -253,7 +247,7 @@ def make_run(
                 "versions": {"navscope": "0.1.0", "python": "3"},
                 "timings_s": dict.fromkeys(solutions, 0.1),
                 "laser_mount": {"x_m": MOUNT[0], "y_m": MOUNT[1], "yaw_deg": float(np.degrees(MOUNT[2]))},
-                "events": events,
+                "events": [e.to_dict() for e in events],
                 "t0_s": float(t[0]),
                 "world": yaml.safe_dump({"name": "fixture-corridor", "walls": WALLS}),
             },
@@ -457,7 +451,7 @@ def test_report_is_self_contained_and_complete(small_run):
 
     raw = pq.read_table(small_run / "errors" / "encoder.parquet").column("err_heading_deg").to_numpy()
     assert np.nanmax(np.abs(he)) == pytest.approx(np.nanmax(np.abs(raw)), rel=1e-4)
-    assert data["events"][0]["sentence"] == "Magnitude 35; with wall."
+    assert data["events"][0]["sentence"] == "Magnitude 35 N; with wall."
     # figure embedded as a data URI
     assert data["figures"][0]["name"] == "trajectories"
     assert data["figures"][0]["src"].startswith("data:image/png;base64,")

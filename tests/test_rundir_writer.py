@@ -77,7 +77,8 @@ def test_run_json_names_its_units_and_an_older_one_is_refused_with_the_command(t
     (out / rundir.RUN_JSON).write_text(json.dumps(meta))
     assert load_run(out).laser_mount == pytest.approx((0.1, -0.2, np.pi / 2))
     meta["dataset"] = "dm.mcap"
-    for old in ({"t0": 0.0}, {"timings": {}}, {"laser_mount": [0.1, -0.2, 1.5]}):
+    old_event = {"kind": "slip", "t_start": 1.0, "t_end": 1.5, "pose": [0.0, 0.0, 0.1], "magnitude": 0.3, "detail": {}}
+    for old in ({"t0": 0.0}, {"timings": {}}, {"laser_mount": [0.1, -0.2, 1.5]}, {"events": [old_event]}):
         bad = {k: v for k, v in meta.items() if k not in ("t0_s", "timings_s")} | old
         (out / rundir.RUN_JSON).write_text(json.dumps(bad))
         with pytest.raises(InputError, match=r"run\.json: a run of an older navscope.*`navscope run dm\.mcap --out "):

@@ -6,7 +6,8 @@ source's own clock; arrays keep acquisition (file) order, which is not always ti
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -130,13 +131,93 @@ class Imu:
         return int(self.t.shape[0])
 
 
+def _ident(v: Any) -> Any:
+    return v
+
+
+def _to_deg(v: Any) -> Any:
+    return math.degrees(float(v))
+
+
+def _to_rad(v: Any) -> Any:
+    return math.radians(float(v))
+
+
+def _pose_out(v: Any) -> dict[str, float]:
+    return {"x_m": float(v[0]), "y_m": float(v[1]), "theta_deg": math.degrees(float(v[2]))}
+
+
+def _pose_in(v: Any) -> Any:
+    if isinstance(v, dict):
+        return [float(v["x_m"]), float(v["y_m"]), math.radians(float(v["theta_deg"]))]
+    raise TypeError(f"a pose must be {{x_m, y_m, theta_deg}}, not {type(v).__name__}")
+
+
+def _axis_out(v: Any) -> Any:
+    return v if isinstance(v, str) else math.degrees(float(v))
+
+
+# The serialised form of each kind's magnitude: (unit as written, in-memory -> written, written -> in-memory,
+# the in-memory ``detail["unit"]`` the simulator sets for the kind, or None when it sets none).
+_MAGNITUDE: dict[str, tuple[str, Any, Any, str | None]] = {
+    "contact": ("N", _ident, _ident, "N"),
+    "slip": ("m/s", _ident, _ident, "m/s"),
+    "bump": ("m", _ident, _ident, "m"),
+    "tilt": ("deg", _to_deg, _to_rad, "rad"),
+    "mover_in_view": ("beams", _ident, _ident, "beams"),
+    "odom_stall": ("samples", _ident, _ident, "samples"),
+    "degenerate_view": ("1", _ident, _ident, None),
+}
+# a laser fault's magnitude is its schedule's: a range sigma for ``noise``, the fraction of beams lost for
+# ``partial``, a plain 1 for ``dropout`` and ``freeze``
+_FAULT_MAGNITUDE_UNIT = {"noise": "m", "partial": "fraction of beams"}
+
+# Detail keys that carry a unit, per kind: in-memory key -> (written key, in-memory -> written, back).
+_DETAIL: dict[str, dict[str, tuple[str, Any, Any]]] = {
+    "contact": {"mean_force": ("mean_force_N", _ident, _ident)},
+    "slip": {"mean_slip": ("mean_slip_m_per_s", _ident, _ident), "distance": ("distance_m", _ident, _ident)},
+    "bump": {"peak_pitch": ("peak_pitch_deg", _to_deg, _to_rad), "peak_roll": ("peak_roll_deg", _to_deg, _to_rad)},
+    "tilt": {
+        "roll": ("roll_deg", _to_deg, _to_rad),
+        "pitch": ("pitch_deg", _to_deg, _to_rad),
+        "threshold": ("threshold_deg", _to_deg, _to_rad),
+    },
+    "mover_in_view": {"min_range": ("min_range_m", _ident, _ident)},
+    "odom_stall": {"latency": ("latency_s", _ident, _ident), "released": ("released", _pose_out, _pose_in)},
+}
+
+
+def _magnitude_unit(kind: str, detail: dict[str, Any]) -> str:
+    if kind == "laser_fault":
+        return _FAULT_MAGNITUDE_UNIT.get(str(detail.get("fault", "")), "1")
+    if kind in _MAGNITUDE:
+        return _MAGNITUDE[kind][0]
+    return str(detail.get("unit", "unspecified"))
+
+
 @dataclass
 class Event:
     """Something that happened in a trial, from the testbed's physics or fault schedule.
 
     ``kind`` is one of: ``contact`` (robot body against a wall or obstacle), ``slip``, ``bump``, ``tilt``
     (pitch or roll above a threshold), ``laser_fault`` (with ``detail['fault']``, e.g. ``dropout``),
-    ``mover_in_view``, ``blocked`` ... ``pose`` is the ground-truth (x, y, theta) at ``t_start``.
+    ``mover_in_view``, ``degenerate_view``, ``odom_stall`` ... ``pose`` is the ground-truth (x, y, theta) at
+    ``t_start``. In memory, times are seconds, lengths metres and angles radians (``pose[2]``, a tilt's
+    ``magnitude``, its ``detail`` ``roll``/``pitch``/``threshold``, a bump's ``peak_pitch``/``peak_roll``, a
+    degenerate view's numeric ``axis``); ``detail['unit']`` names the unit of ``magnitude`` where the
+    simulator sets one.
+
+    The serialised form (:meth:`to_dict`, in ``run.json["events"]`` and the dataset containers) names its
+    units: ``t_start_s``, ``t_end_s``, ``pose`` ``{x_m, y_m, theta_deg}``, ``magnitude`` with
+    ``magnitude_unit`` (``N`` contact force, ``m/s`` slip speed, ``m`` bump height, ``deg`` tilt, ``beams``
+    mover, ``samples`` odometry stall, ``1`` degenerate view (1 - condition); a laser fault's is ``m`` for
+    ``noise``, ``fraction of beams`` for ``partial``, ``1`` otherwise), and the detail keys with a unit carry
+    it (``mean_force_N``, ``mean_slip_m_per_s``, ``distance_m``, ``peak_pitch_deg``, ``peak_roll_deg``,
+    ``roll_deg``, ``pitch_deg``, ``threshold_deg``, ``min_range_m``, ``latency_s``, ``released``
+    ``{x_m, y_m, theta_deg}``, a degenerate view's numeric axis as ``axis_deg``); the in-memory
+    ``detail['unit']`` is not written (``magnitude_unit`` says it). :meth:`from_dict` reads that form and
+    the older one (``t_start``, ``pose`` ``[x, y, theta]`` in rad, detail angles in rad) that dataset files
+    written before still hold.
     """
 
     kind: str
@@ -147,19 +228,66 @@ class Event:
     detail: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["pose"] = [float(v) for v in self.pose]
-        return d
+        """The serialised form, every field naming its unit (see the class docstring)."""
+        kind = str(self.kind)
+        mag_spec = _MAGNITUDE.get(kind)
+        keys = _DETAIL.get(kind, {})
+        detail: dict[str, Any] = {}
+        for k, v in self.detail.items():
+            if k == "unit" and mag_spec is not None and mag_spec[3] is not None and v == mag_spec[3]:
+                continue  # said by magnitude_unit
+            if k in keys:
+                name, out, _ = keys[k]
+                detail[name] = out(v)
+            elif kind == "degenerate_view" and k == "axis" and not isinstance(v, str):
+                detail["axis_deg"] = _axis_out(v)
+            else:
+                detail[k] = v
+        return {
+            "kind": kind,
+            "t_start_s": float(self.t_start),
+            "t_end_s": float(self.t_end),
+            "pose": _pose_out(self.pose),
+            "magnitude": float(mag_spec[1](self.magnitude) if mag_spec else self.magnitude),
+            "magnitude_unit": _magnitude_unit(kind, self.detail),
+            "detail": detail,
+        }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Event:
+        """An event from its serialised form, or from the older form without units in the names (the dataset
+        files written before keep it); raises KeyError/TypeError/ValueError on a malformed record."""
+        if "t_start_s" not in d and "t_start" in d:
+            return cls(
+                kind=str(d["kind"]),
+                t_start=float(d["t_start"]),
+                t_end=float(d["t_end"]),
+                pose=tuple(float(v) for v in d.get("pose", (0.0, 0.0, 0.0))),  # type: ignore[arg-type]
+                magnitude=float(d.get("magnitude", 0.0)),
+                detail=dict(d.get("detail", {})),
+            )
+        kind = str(d["kind"])
+        mag_spec = _MAGNITUDE.get(kind)
+        back = {name: (k, inv) for k, (name, _, inv) in _DETAIL.get(kind, {}).items()}
+        detail: dict[str, Any] = {}
+        for k, v in dict(d.get("detail", {})).items():
+            if k in back:
+                name, inv = back[k]
+                detail[name] = inv(v)
+            elif kind == "degenerate_view" and k == "axis_deg":
+                detail["axis"] = _to_rad(v)
+            else:
+                detail[k] = v
+        if mag_spec is not None and mag_spec[3] is not None:
+            detail["unit"] = mag_spec[3]
+        pose = d.get("pose")
         return cls(
-            kind=str(d["kind"]),
-            t_start=float(d["t_start"]),
-            t_end=float(d["t_end"]),
-            pose=tuple(float(v) for v in d.get("pose", (0.0, 0.0, 0.0))),  # type: ignore[arg-type]
-            magnitude=float(d.get("magnitude", 0.0)),
-            detail=dict(d.get("detail", {})),
+            kind=kind,
+            t_start=float(d["t_start_s"]),
+            t_end=float(d["t_end_s"]),
+            pose=tuple(_pose_in(pose)) if pose is not None else (0.0, 0.0, 0.0),
+            magnitude=float(mag_spec[2](d.get("magnitude", 0.0)) if mag_spec else d.get("magnitude", 0.0)),
+            detail=detail,
         )
 
 

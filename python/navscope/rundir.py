@@ -238,8 +238,10 @@ def read_run_json(run_dir: str | Path) -> dict:
     """``RUN/run.json`` as a dict; an InputError names the file and what is wrong (no such folder, no run.json,
     invalid JSON with its line, not an object, ``solutions`` not a list of names). A run.json of an older
     navscope, whose fields do not name their units (``t0``, ``timings``, ``laser_mount`` as a list with the
-    yaw in radians; now ``t0_s``, ``timings_s``, ``laser_mount`` ``{x_m, y_m, yaw_deg}``), is refused with the
-    command that writes the run again: every later stage would otherwise misread its clock or mount."""
+    yaw in radians, ``events`` with ``t_start``/``t_end`` and the pose in radians; now ``t0_s``, ``timings_s``,
+    ``laser_mount`` ``{x_m, y_m, yaw_deg}``, events as :meth:`navscope.dataset.Event.to_dict` writes them), is
+    refused with the command that writes the run again: every later stage would otherwise misread its clock,
+    mount or events. (A dataset file's events of the older form are still read: datasets outlive a version.)"""
     run_dir = Path(run_dir)
     rj = run_dir / "run.json"
     if not rj.is_file():
@@ -259,11 +261,15 @@ def read_run_json(run_dir: str | Path) -> dict:
     old = [k for k, new in RUN_JSON_RENAMED.items() if k in meta and new not in meta]
     if isinstance(meta.get("laser_mount"), list):
         old.append("laser_mount")
+    evs = meta.get("events")
+    if isinstance(evs, list) and any(isinstance(e, dict) and "t_start" in e and "t_start_s" not in e for e in evs):
+        old.append("events")
     if old:
         ds = meta.get("dataset") if isinstance(meta.get("dataset"), str) else "DATASET"
         raise InputError(
             f"{rj}: a run of an older navscope (fields {', '.join(repr(k) for k in old)} without their units; now "
-            f"'t0_s', 'timings_s', 'laser_mount' {{x_m, y_m, yaw_deg}}); write the run again "
+            f"'t0_s', 'timings_s', 'laser_mount' {{x_m, y_m, yaw_deg}}, events with 't_start_s', 't_end_s', 'pose' "
+            f"{{x_m, y_m, theta_deg}}, 'magnitude_unit'); write the run again "
             f"(`navscope run {ds} --out {run_dir}`)"
         )
     return meta

@@ -41,6 +41,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
@@ -109,7 +110,7 @@ class Scene:
     scans: dict[str, np.ndarray] | None
     errors: dict[str, dict[str, np.ndarray]]
     incidents: list[dict[str, Any]]
-    events: list[dict[str, Any]]
+    events: list[Event]  #: the testbed's event log, as navscope.rundir.load_run read it
     mount: np.ndarray
     reference: str  #: the solution whose laser frame ``/scan`` is drawn in
     ticks: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: stamps of /tf (the scans')
@@ -120,7 +121,7 @@ class Scene:
         """First and last stamp of everything shown (s)."""
         ts = [self.ticks] + [tr.t for tr in self.trajectories.values()] + [e["t"] for e in self.errors.values()]
         ts += [np.array([i["t_start"], i["t_end"]]) for i in self.incidents]
-        ts += [np.array([float(e["t_start"]), float(e["t_end"])]) for e in self.events]
+        ts += [np.array([float(e.t_start), float(e.t_end)]) for e in self.events]
         ts = [a for a in ts if a.size]
         return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
 
@@ -168,7 +169,7 @@ def load_scene(run_dir: str | Path) -> Scene:
     reference = next((n for n in (GT, "encoder") if n in trajs), names[0])
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
     errors = {n: e for n, e in run_errors(rd, evaluation).items() if n in trajs and len(e.get("t", [])) > 0}
-    events = [e for e in (meta.get("events") or []) if isinstance(e, dict) and "t_start" in e and "t_end" in e]
+    events = list(rd.events)
     return Scene(
         run_dir=run_dir,
         meta=meta,
@@ -544,24 +545,27 @@ def _event_streams(scene: Scene) -> list[Stream]:
 
     items: list[dict[str, Any]] = []
     for k, e in enumerate(scene.events, start=1):
-        pose = e.get("pose") or []
+        ser = e.to_dict()  # the log line shows the serialised form: its field names carry the units
+        unit = ser["magnitude_unit"]
         d: dict[str, Any] = {
             "id": f"E{k:03d}",
-            "kind": str(e.get("kind", "")),
-            "t_start": float(e["t_start"]),
-            "t_end": float(e["t_end"]),
-            "magnitude": float(e.get("magnitude", 0.0) or 0.0),
-            "detail": e.get("detail") or {},
+            "kind": e.kind,
+            "t_start": float(e.t_start),
+            "t_end": float(e.t_end),
+            "magnitude": float(ser["magnitude"]),
+            "unit": "" if unit in ("1", "unspecified") else f" {unit}",
+            "detail": ser["detail"],
+            "x": float(e.pose[0]),
+            "y": float(e.pose[1]),
         }
-        if len(pose) >= 2 and all(isinstance(v, (int, float)) for v in pose[:2]):
-            d["x"], d["y"] = float(pose[0]), float(pose[1])
         items.append(d)
     items.sort(key=lambda d: d["t_start"])
 
     def line(d: dict) -> str:
         extra = ", ".join(f"{k}={v}" for k, v in d["detail"].items()) if isinstance(d["detail"], dict) else ""
-        return f"{d['id']} {d['kind']}: {d['t_start']:.3f}-{d['t_end']:.3f} s, magnitude {d['magnitude']:.3g}" + (
-            f" ({extra})" if extra else ""
+        return (
+            f"{d['id']} {d['kind']}: {d['t_start']:.3f}-{d['t_end']:.3f} s, magnitude {d['magnitude']:.3g}{d['unit']}"
+            + (f" ({extra})" if extra else "")
         )
 
     return _marks(

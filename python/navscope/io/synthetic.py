@@ -52,9 +52,9 @@ def synthetic_dataset(
     )
     dur = n_scans / rate
     events = [
-        Event("contact", 0.2 * dur + t0, 0.25 * dur + t0, (1.0, 2.0, 0.5), 3.5, {"body": "wall_3"}),
+        Event("contact", 0.2 * dur + t0, 0.25 * dur + t0, (1.0, 2.0, 0.5), 3.5, {"body": "wall_3", "unit": "N"}),
         Event("laser_fault", 0.5 * dur + t0, 0.55 * dur + t0, (2.0, 1.0, -0.5), 1.0, {"fault": "dropout"}),
-        Event("slip", 0.7 * dur + t0, 0.72 * dur + t0, (0.0, 0.0, 0.0), 0.3, {}),
+        Event("slip", 0.7 * dur + t0, 0.72 * dur + t0, (0.0, 0.0, 0.0), 0.3, {"unit": "m/s"}),
     ]
     meta = {
         "source": "synthetic",

@@ -486,36 +486,48 @@ def _sig(v: float | None, digits: int = 4) -> str:
     return f"{v:.{d}f}".rstrip("0").rstrip(".") if d > 0 else f"{v:.0f}"
 
 
-_ANGLE_KEYS = ("pitch", "roll", "yaw", "tilt", "angle", "heading")
+# the unit a serialised event's detail key names (navscope.dataset.Event.to_dict), longest suffix first
+_KEY_UNITS = (("_m_per_s", "m/s"), ("_deg", "°"), ("_m", "m"), ("_s", "s"), ("_N", "N"))
+_MAGNITUDE_UNITS = {"deg": "°", "1": "", "unspecified": ""}
+
+
+def _split_unit(key: str) -> tuple[str, str]:
+    """A serialised field name as (label, unit): ``min_range_m`` -> ("min range", "m")."""
+    for suffix, unit in _KEY_UNITS:
+        if key.endswith(suffix) and len(key) > len(suffix):
+            return key[: -len(suffix)].replace("_", " "), unit
+    return key.replace("_", " "), ""
+
+
+def _with_unit(x: float, unit: str) -> str:
+    return _sig(x) + ("°" if unit == "°" else (f" {unit}" if unit else ""))
 
 
 def event_sentence(e: dict[str, Any]) -> str:
-    """A testbed event's detail as a readable sentence: units (angles in degrees), at most 4 significant
-    digits, lists of names and scan ranges written out."""
+    """A testbed event's detail as a readable sentence, from its serialised form
+    (:meth:`navscope.dataset.Event.to_dict`, whose field names carry the units): units (angles in degrees), at
+    most 4 significant digits, lists of names and scan ranges written out."""
     raw = e.get("detail")
     d: dict[str, Any] = dict(raw) if isinstance(raw, dict) else {}
-    unit = str(d.pop("unit", "") or "")
-    angles = unit == "rad"
+    unit_raw = str(e.get("magnitude_unit", "") or "")
+    unit = _MAGNITUDE_UNITS.get(unit_raw, unit_raw)
     parts = []
     mag = e.get("magnitude")
     if isinstance(mag, (int, float)) and not isinstance(mag, bool):
-        if angles:
-            parts.append(f"magnitude {_sig(math.degrees(float(mag)))}°")
-        else:
-            parts.append(f"magnitude {_sig(float(mag))}" + (f" {unit}" if unit else ""))
+        parts.append("magnitude " + _with_unit(float(mag), unit))
     for k, v in d.items():
         key = str(k)
-        label = key.replace("_", " ")
-        is_angle = angles or any(a in key for a in _ANGLE_KEYS)
+        label, u = _split_unit(key)
         if isinstance(v, bool):
             parts.append(f"{label}: {'yes' if v else 'no'}")
         elif isinstance(v, (int, float)):
-            x = float(v)
-            if is_angle and not isinstance(v, int):
-                parts.append(f"{label} {_sig(math.degrees(x))}°")
-            else:
-                u = _unit_of(key)
-                parts.append(f"{label} {_sig(x)}" + (f" {u}" if u else ""))
+            parts.append(f"{label} " + _with_unit(float(v), u))
+        elif isinstance(v, dict) and v and all(isinstance(x, (int, float)) for x in v.values()):
+            inner = ", ".join(
+                f"{_split_unit(str(kk))[0]} " + _with_unit(float(x), _split_unit(str(kk))[1])
+                for kk, x in list(v.items())[:4]
+            )
+            parts.append(f"{label} {inner}")
         elif isinstance(v, (list, tuple)) and v and all(isinstance(x, str) for x in v):
             parts.append(f"{label} {', '.join(v)}")
         elif isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) for x in v):
@@ -530,21 +542,6 @@ def event_sentence(e: dict[str, Any]) -> str:
             parts.append(f"{label} {v}")
     text = "; ".join(parts)
     return (text[:1].upper() + text[1:] + ".") if text else ""
-
-
-def _unit_of(key: str) -> str:
-    k = key.lower()
-    if k.endswith(("_m", "range", "distance", "dist")) or k in ("min_range", "max_range", "depth", "height"):
-        return "m"
-    if k.endswith(("_rad", "_deg")) or k in ("tilt", "angle", "heading", "yaw", "pitch", "roll"):
-        return "°"
-    if k.endswith(("_s", "duration")):
-        return "s"
-    if k.endswith(("_n", "force")):
-        return "N"
-    if k.endswith(("_hz", "rate")):
-        return "Hz"
-    return ""
 
 
 # --------------------------------------------------------------------------------------------- main
@@ -803,25 +800,21 @@ def _page_incident(inc: dict[str, Any]) -> dict[str, Any]:
 
 
 def _testbed_events(b: _Basis) -> list[dict[str, Any]]:
-    """The testbed's event log, times since the first scan, each detail as a sentence."""
-    events = [e for e in (b.rd.run.get("events") or []) if isinstance(e, dict)]
-    off = _relative_time_fix([e.get("t_start") for e in events], b.t0, b.t_end)
-    out = []
-    for e in events:
-        if e.get("t_start") is None:
-            continue
-        te = e.get("t_end", e.get("t_start"))
-        out.append(
-            {
-                "kind": e.get("kind"),
-                "t_start": float(e["t_start"]) - off,
-                "t_end": None if te is None else float(te) - off,
-                "pose": e.get("pose"),
-                "magnitude": e.get("magnitude"),
-                "sentence": event_sentence(e),
-            }
-        )
-    return out
+    """The testbed's event log (read once by :func:`navscope.rundir.load_run`), times since the first scan, each
+    detail as a sentence; pose and magnitude as in memory (metres, radians), the page converts them."""
+    events = b.rd.events
+    off = _relative_time_fix([e.t_start for e in events], b.t0, b.t_end)
+    return [
+        {
+            "kind": e.kind,
+            "t_start": float(e.t_start) - off,
+            "t_end": float(e.t_end) - off,
+            "pose": [float(v) for v in e.pose],
+            "magnitude": float(e.magnitude),
+            "sentence": event_sentence(e.to_dict()),
+        }
+        for e in events
+    ]
 
 
 def _drills(

@@ -237,10 +237,10 @@ def _fig_maps(rd: RunData, path: Path) -> Path | None:
 
 def _shade_events(ax, rd: RunData, t0: float) -> None:
     seen = set()
-    for ev in rd.run.get("events", []) or []:
-        kind = ev.get("kind", "")
+    for ev in rd.events:  # the event log as navscope.rundir.load_run read it (in memory: seconds)
+        kind = ev.kind
         c = _EVENT_COLOURS.get(kind, "#7f7f7f")
-        a, b = float(ev.get("t_start", 0.0)) - t0, float(ev.get("t_end", 0.0)) - t0
+        a, b = float(ev.t_start) - t0, float(ev.t_end) - t0
         if b - a < 0.2:
             a, b = a - 0.1, b + 0.1
         ax.axvspan(a, b, color=c, alpha=0.12, lw=0, label=kind if kind not in seen else None)
