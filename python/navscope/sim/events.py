@@ -4,6 +4,9 @@ Each event is a :class:`navscope.Event` with its kind, interval, the ground-trut
 magnitude (contact: peak normal force in N; slip: peak slip speed in m/s; bump: the bump's height in m; tilt:
 peak |roll| or |pitch| in rad; laser_fault: the fault's magnitude or 1; mover_in_view: the most beams on it;
 degenerate_view: 1 - the smallest condition number lambda_min / lambda_max of the scene's information matrix).
+The events are built here in memory units (s, m, rad); their written form, whose field names carry the units
+(``t_start_s``, ``pose`` ``{x_m, y_m, theta_deg}``, ``magnitude_unit``, ``pitch_deg``, ``min_range_m`` ...),
+is made in one place, :meth:`navscope.dataset.Event.to_dict`: a new detail key with a unit is added there.
 """
 
 from __future__ import annotations
