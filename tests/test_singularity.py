@@ -132,19 +132,10 @@ def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0
     )
     events = []
     if contact:
-        events.append(
-            dict(kind="contact", t_start=contact[0], t_end=contact[1], pose=[0, 0, 0], magnitude=1.0, detail={})
-        )
+        events.append(Event("contact", contact[0], contact[1], (0.0, 0.0, 0.0), 1.0, {"unit": "N"}).to_dict())
     if dropout:
         events.append(
-            dict(
-                kind="laser_fault",
-                t_start=dropout[0],
-                t_end=dropout[1],
-                pose=[0, 0, 0],
-                magnitude=1.0,
-                detail={"fault": "dropout"},
-            )
+            Event("laser_fault", dropout[0], dropout[1], (0.0, 0.0, 0.0), 1.0, {"fault": "dropout"}).to_dict()
         )
     run = dict(
         dataset=None,

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from navscope.dataset import Event
 from navscope.nav.run import write_table
 from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._common import robust_center_scale
@@ -284,16 +285,8 @@ def _stall_run(out, stall=(10.0, 11.0), T=20.0):
     write_table(diag, out / "diagnostics" / f"{VO}.parquet")
     for name, tr in (("ground-truth", gt), ("encoder", enc), (VO, Trajectory(ts, V))):
         write_tum(tr, out / "trajectories" / f"{name}.tum")
-    events = [
-        dict(
-            kind="odom_stall",
-            t_start=stall[0],
-            t_end=stall[1],
-            pose=[0, 0, 0],
-            magnitude=0.0,
-            detail={"samples": int(frozen.sum())},
-        )
-    ]
+    stall_event = Event("odom_stall", stall[0], stall[1], (0.0, 0.0, 0.0), 0.0, {"samples": int(frozen.sum())})
+    events = [stall_event.to_dict()]
     run = dict(
         dataset=None,
         dataset_format="memory",
