@@ -487,11 +487,16 @@ def test_campaign_report(serial_run):
 
 def test_cli_campaign_report(serial_run):
     _, out, _ = serial_run
+    # one run report is enough to test the option's road (each one draws every run figure)
     res = subprocess.run(
-        [sys.executable, "-m", "navscope.cli", "campaign-report", str(out)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "navscope.cli", "campaign-report", str(out), "--run-reports", "1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert res.returncode == 0, res.stderr
     assert Path(res.stdout.strip()) == out / "report.html"
+    assert len([p for p in out.rglob("report.html") if p != out / "report.html"]) == 1
     res = subprocess.run(
         [sys.executable, "-m", "navscope.cli", "campaign-report", str(out / "nothing")],
         capture_output=True,
