@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import signal
 import threading
 import time
 from pathlib import Path
@@ -592,16 +593,28 @@ def test_view_ends_cleanly_on_interrupt(sim_run):
 
     started = threading.Event()
     servers = []
+    backstop = threading.Event()  # ends the serve loop if the interrupt were lost, so the test fails, not hangs
+    backstop_timer = threading.Timer(10.0, backstop.set)
+    backstop_timer.daemon = True
 
     def on_start(srv):
         servers.append(srv)
         started.set()
         threading.Timer(0.2, _thread.interrupt_main).start()
+        backstop_timer.start()
 
-    t = time.monotonic()
-    serve_run(sim_run, port=0, rate=10.0, on_start=on_start)
+    # the handler a fresh `navscope view` process has (a library loaded earlier in this worker, an asyncio
+    # runner for one, may have left another one installed)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        t = time.monotonic()
+        serve_run(sim_run, port=0, rate=10.0, on_start=on_start, stop=backstop)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert not backstop.is_set(), "the interrupt did not stop the server"
     assert started.is_set() and time.monotonic() - t < 3.0
     assert not servers[0]._thread.is_alive()
+    backstop_timer.cancel()
 
 
 def test_streams_of_a_run_leave_out_empty_topics(sim_run):
@@ -637,8 +650,14 @@ def test_readme_foxglove_commands_run_as_written(sim_run):
     assert mcap.is_file() and mcap.with_name(mcap.stem + ".layout.json").is_file()
     argv = cmds[1][1:]
     argv[argv.index("--port") + 1] = "0"  # any free port: the test must not depend on 8765 being free
+    # Ctrl-C's default disposition in the child, as in a terminal (a test runner started in the background of a
+    # non-interactive shell has SIGINT ignored, and a child would inherit that)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "navscope.cli", *argv], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        [sys.executable, "-m", "navscope.cli", *argv],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         line = ""
