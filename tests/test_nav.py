@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 
@@ -11,63 +10,16 @@ import pyarrow.parquet as pq
 import pytest
 
 from navscope.errors import ConfigError, InputError
+from navscope.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS
 from navscope.nav import anchor_pose, register_solution, run_solutions, unregister_solution
 from navscope.nav.imports import parse_import
 from navscope.nav.solutions import DEFAULT_VO, VoSolution, poses_at
 from navscope.nav.synthetic import room_dataset
 from navscope.trajectory import Trajectory, compose, read_tum, relative, wrap_angle, write_kitti, write_tum
 
-HAS_CORE = importlib.util.find_spec("navscope.matching") is not None
-needs_core = pytest.mark.skipif(not HAS_CORE, reason="the scan-matching core (navscope.matching) is not built yet")
-
-DIAG_CORE = [
-    "pair",
-    "converged",
-    "reason",
-    "iterations",
-    "n_points",
-    "n_candidates",
-    "n_valid",
-    "valid_ratio",
-    "rejection_ratio",
-    "residual",
-    "dmax",
-    "eig0",
-    "eig1",
-    "eig2",
-    "condition",
-    "weak_x",
-    "weak_y",
-    "weak_theta",
-    "cov_xx",
-    "cov_xy",
-    "cov_xt",
-    "cov_yy",
-    "cov_yt",
-    "cov_tt",
-    "dx",
-    "dy",
-    "dtheta",
-    "guess_dx",
-    "guess_dy",
-    "guess_dtheta",
-    "time_us",
-]
-ITER_CORE = [
-    "pair",
-    "iteration",
-    "n_candidates",
-    "n_valid",
-    "dmax",
-    "mean_dist",
-    "median_dist",
-    "step_dx",
-    "step_dy",
-    "step_dtheta",
-    "x",
-    "y",
-    "theta",
-]
+# the core's own column lists: a run's tables must carry every column the core exports
+DIAG_CORE = list(DIAGNOSTIC_COLUMNS)
+ITER_CORE = list(ITERATION_COLUMNS)
 
 
 @pytest.fixture(scope="module")
@@ -77,8 +29,6 @@ def room():
 
 @pytest.fixture(scope="module")
 def full_run(room, tmp_path_factory):
-    if not HAS_CORE:
-        pytest.skip("the scan-matching core (navscope.matching) is not built yet")
     return run_solutions(room, tmp_path_factory.mktemp("run") / "RUN")
 
 
@@ -274,9 +224,8 @@ def test_entry_point_plugin_runs_like_a_builtin(room, tmp_path, plugin_dist):
     d = pq.read_table(run / "diagnostics" / "smooth-encoder.parquet").to_pydict()
     assert d["gain"][0] == 2.5 and len(d["t"]) == len(room.scans)
     # found by default too, on every dataset where it applies
-    run2 = run_solutions(room, tmp_path / "r2", solutions=None) if HAS_CORE else None
-    if run2 is not None:
-        assert "smooth-encoder" in json.loads((run2 / "run.json").read_text())["solutions"]
+    run2 = run_solutions(room, tmp_path / "r2", solutions=None)
+    assert "smooth-encoder" in json.loads((run2 / "run.json").read_text())["solutions"]
 
 
 def test_registered_plugin_and_bad_plugins(room, tmp_path):
@@ -345,7 +294,6 @@ def test_registered_plugin_and_bad_plugins(room, tmp_path):
 
 
 # ------------------------------------------------------------------------------------------ with the core
-@needs_core
 def test_config_validation(room, tmp_path):
     good = tmp_path / "good.yaml"
     good.write_text("vo:\n  max_iterations: 30\n")
@@ -370,7 +318,6 @@ def test_config_validation(room, tmp_path):
         run_solutions(room, tmp_path / "r", solutions="vo-nn-at", config=bad_yaml)
 
 
-@needs_core
 def test_full_run_directory(full_run, room):
     meta = json.loads((full_run / "run.json").read_text())
     assert meta["solutions"] == ["ground-truth", "encoder", "ins", *DEFAULT_VO]
@@ -397,7 +344,6 @@ def test_full_run_directory(full_run, room):
         assert meta["solution_meta"][name]["guess"] == "robust"
 
 
-@needs_core
 def test_vo_beats_drifting_encoder(full_run, room):
     """In a room with walls in every direction, the line-based VO variants must follow the truth far better
     than the encoder, whose increments carry a 3 % distance and 6 % rotation scale error. Point-to-point
@@ -434,7 +380,6 @@ def test_vo_beats_drifting_encoder(full_run, room):
             assert pos[-1] < 0.5 * err_enc, name
 
 
-@needs_core
 @pytest.mark.parametrize("guess", ["constant-velocity", "none"])
 def test_other_guesses(room, tmp_path, guess):
     short = room_dataset(duration=6.0, seed=3)
@@ -496,8 +441,7 @@ def test_cli_run_writes_the_run_directory(room, tmp_path):
         text=True,
         timeout=120,
     )
-    if HAS_CORE:
-        assert out.returncode == 2 and "not_a_parameter" in out.stderr
+    assert out.returncode == 2 and "not_a_parameter" in out.stderr
     out = subprocess.run(
         base + ["--out", str(tmp_path / "RUN3"), "--solutions", "nope"], capture_output=True, text=True, timeout=120
     )

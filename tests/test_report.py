@@ -18,7 +18,7 @@ import yaml
 
 from navscope.dataset import Event
 from navscope.errors import InputError
-from navscope.matching import ITERATION_COLUMNS, REASONS, VARIANTS
+from navscope.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS, REASONS, VARIANTS
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 
 WALLS = [  # a corridor (x 0..20, y 0..2) opening into a room (x 20..30, y -4..8)
@@ -26,39 +26,7 @@ WALLS = [  # a corridor (x 0..20, y 0..2) opening into a room (x 20..30, y -4..8
     [[24, 2], [25, 2], [25, 3], [24, 3], [24, 2]],  # a pillar
 ]
 MOUNT = (0.2, 0.0, 0.0)
-DIAG_COLUMNS = [
-    "pair",
-    "converged",
-    "reason",
-    "iterations",
-    "n_points",
-    "n_candidates",
-    "n_valid",
-    "valid_ratio",
-    "rejection_ratio",
-    "residual",
-    "dmax",
-    "eig0",
-    "eig1",
-    "eig2",
-    "condition",
-    "weak_x",
-    "weak_y",
-    "weak_theta",
-    "cov_xx",
-    "cov_xy",
-    "cov_xt",
-    "cov_yy",
-    "cov_yt",
-    "cov_tt",
-    "dx",
-    "dy",
-    "dtheta",
-    "guess_dx",
-    "guess_dy",
-    "guess_dtheta",
-    "time_us",
-]
+DIAG_COLUMNS = list(DIAGNOSTIC_COLUMNS)  # a fixture run's tables carry the core's columns
 VO = [f"vo-{v}" for v in VARIANTS]
 
 
