@@ -4,6 +4,8 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+mod reference;
+
 use navscope_core::{
     match_scans, odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MatchResult,
     Model, NnIndex, NnMethod, PolarGeometry, Pose2, Scan, StreamMatcher, Value, Variant, Workspace,
@@ -16,12 +18,16 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
-fn core_err(e: CoreError) -> PyErr {
+pub(crate) fn core_err(e: CoreError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
 /// Run `f` without the GIL and without letting a panic escape.
-fn guarded<T: Send, F: FnOnce() -> T + Send>(py: Python<'_>, what: &str, f: F) -> PyResult<T> {
+pub(crate) fn guarded<T: Send, F: FnOnce() -> T + Send>(
+    py: Python<'_>,
+    what: &str,
+    f: F,
+) -> PyResult<T> {
     py.detach(|| catch_unwind(AssertUnwindSafe(f)))
         .map_err(|e| {
             let msg = e
@@ -79,7 +85,7 @@ impl PyParams {
 }
 
 /// The parameters of a call given as None (the defaults), a dict (parsed and checked) or a `Params`.
-fn params_of(obj: Option<&Bound<'_, PyAny>>) -> PyResult<IcpParams> {
+pub(crate) fn params_of(obj: Option<&Bound<'_, PyAny>>) -> PyResult<IcpParams> {
     let Some(o) = obj.filter(|o| !o.is_none()) else {
         return parse_params(None);
     };
@@ -483,6 +489,35 @@ fn match_xy<'py>(
     py_match(py, r)
 }
 
+/// Padded polar scans (N, B) as the core's scans: beam directions once for the whole log, rows read in
+/// place when contiguous.
+pub(crate) fn polar_scans(
+    ranges: &PyReadonlyArray2<'_, f64>,
+    angle_min: f64,
+    angle_increment: f64,
+    range_min: f64,
+    range_max: f64,
+) -> PyResult<Vec<Scan>> {
+    let s = ranges.shape();
+    let mut scans = Vec::with_capacity(s[0]);
+    if s[0] > 0 {
+        let geom = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, s[1])
+            .map_err(core_err)?;
+        let mut row: Vec<f64> = Vec::new();
+        for x in ranges.as_array().rows() {
+            scans.push(match x.as_slice() {
+                Some(sl) => Scan::from_polar_with(sl, &geom),
+                None => {
+                    row.clear();
+                    row.extend(x.iter().copied());
+                    Scan::from_polar_with(&row, &geom)
+                }
+            });
+        }
+    }
+    Ok(scans)
+}
+
 /// Odometry over padded polar scans (N, B). Returns (poses (N, 3), diagnostics dict, iterations dict).
 #[pyfunction]
 #[pyo3(signature = (ranges, angle_min, angle_increment, range_min, range_max, variant, guesses=None, params=None, previous=None))]
@@ -502,26 +537,8 @@ fn odometry_polar<'py>(
     let v = Variant::parse(variant).map_err(core_err)?;
     let p = params_of(params)?;
     let prev = parse_previous(previous)?;
-    let s = ranges.shape();
-    let g = parse_guesses(guesses, s[0].saturating_sub(1))?;
-    let r = ranges.as_array();
-    let mut scans = Vec::with_capacity(s[0]);
-    if s[0] > 0 {
-        // beam directions once for the whole log; rows read in place when contiguous
-        let geom = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, s[1])
-            .map_err(core_err)?;
-        let mut row: Vec<f64> = Vec::new();
-        for x in r.rows() {
-            scans.push(match x.as_slice() {
-                Some(sl) => Scan::from_polar_with(sl, &geom),
-                None => {
-                    row.clear();
-                    row.extend(x.iter().copied());
-                    Scan::from_polar_with(&row, &geom)
-                }
-            });
-        }
-    }
+    let g = parse_guesses(guesses, ranges.shape()[0].saturating_sub(1))?;
+    let scans = polar_scans(&ranges, angle_min, angle_increment, range_min, range_max)?;
     let o = guarded(py, "odometry", move || {
         odometry_with(&scans, v, &p, g.as_deref(), prev)
     })?;
@@ -718,6 +735,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(odometry_xy, m)?)?;
     m.add_function(wrap_pyfunction!(zhang_threshold, m)?)?;
     m.add_function(wrap_pyfunction!(nearest, m)?)?;
+    reference::register(m)?;
     m.add_class::<PyStreamMatcher>()?;
     m.add_class::<PyMatch>()?;
     m.add_class::<PyParams>()?;

@@ -53,6 +53,45 @@ def zhang_threshold(
 ) -> tuple[float, float, float, int, int] | None: ...
 def nearest(model: _F64, queries: _F64, method: str, repeats: int = 1) -> tuple[npt.NDArray[np.int64], _F64, float]: ...
 
+# the multi-scan reference (crates/core/src/reference.rs): edge statuses in the enum's order
+EDGE_STATUSES: tuple[str, ...]
+
+def reference_pairs(stamps: _F64, neighbours: int, window: float) -> npt.NDArray[np.int64]: ...
+def reference_edges(
+    ranges: _F64,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    poses: _F64,
+    pairs: npt.NDArray[np.int64],
+    variant: str,
+    params: dict[str, Any] | Params | None = None,
+    options: dict[str, Any] | None = None,
+) -> dict[str, Any]: ...
+def reference_fit(
+    ranges: _F64,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    pairs: npt.NDArray[np.int64],
+    rel: _F64,
+    variant: str,
+    radius: float,
+    params: dict[str, Any] | Params | None = None,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
+def solve_pose_graph(
+    init: _F64,
+    ij: npt.NDArray[np.int64],
+    z: _F64,
+    info: _F64,
+    robust: npt.NDArray[np.bool_],
+    cauchy: float = 2.0,
+    max_iterations: int = 30,
+    tol: float = 1e-7,
+) -> dict[str, Any]: ...
+
 class Params:
     """Matcher parameters parsed and checked once (from a dict of PARAMETERS names), reused by many calls."""
 

@@ -15,7 +15,7 @@ from rich.console import Console
 from typer.core import TyperGroup
 
 from navscope import __version__
-from navscope.errors import NavscopeError
+from navscope.errors import InputError, NavscopeError
 
 
 def _quiet_flags(cmd):
@@ -248,6 +248,12 @@ def run(
         "(an Odometry topic). Repeatable.",
     ),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records of the dataset and report how many."),
+    build_ref: bool = typer.Option(
+        False, "--reference", help="Also build the per-pair reference from the scans (as `navscope reference`)."
+    ),
+    relations: Path | None = typer.Option(
+        None, "--relations", help="With --reference: a relations file checked against the scans."
+    ),
 ) -> None:
     """Run navigation solutions on a dataset and write the run directory.
 
@@ -256,6 +262,8 @@ def run(
         from navscope.nav import run_solutions
         from navscope.present import ProgressBars
 
+        if relations is not None and not build_ref:
+            raise InputError("--relations: only with --reference (evaluate takes its own --relations)")
         if solutions is not None:
             names = [n.strip() for n in solutions.split(",") if n.strip()]
             if names and "ground-truth" not in names:  # the reference stays: evaluate needs it
@@ -272,10 +280,42 @@ def run(
                 progress=bars,
                 lenient=lenient,
             )
+        if build_ref:
+            from navscope.present import print_reference
+            from navscope.reference import build_reference
+
+            with ProgressBars(console) as bars:
+                summary = build_reference(path, relations=relations, progress=bars)
+            print_reference(summary, console)
     except _ERRORS as exc:
         _fail(exc)
     _say(f"wrote the run directory {path} (next: `navscope evaluate {path}`)")
     typer.echo(str(path))
+
+
+@app.command()
+def reference(
+    run_dir: Path = typer.Argument(..., help="A run directory (of a dataset with laser scans)."),
+    relations: Path | None = typer.Option(
+        None, "--relations", help="A relations file: checked against the scans, its sound local relations used."
+    ),
+    neighbours: int = typer.Option(10, "--neighbours", help="Each scan is matched against this many next scans."),
+    window: float = typer.Option(3.0, "--window", help="... within this many seconds."),
+) -> None:
+    """Build a per-pair reference from the run's own scans: RUN/reference/ (a multi-scan graph, its twin with a
+    second matcher, the relations check). `navscope evaluate` and `navscope singularities --score` then use it."""
+    try:
+        from navscope.present import ProgressBars, print_reference
+        from navscope.reference import ReferenceOptions, build_reference
+
+        opts = ReferenceOptions(neighbours=neighbours, window_s=window)
+        with ProgressBars(console) as bars:
+            summary = build_reference(run_dir, relations=relations, options=opts, progress=bars)
+        print_reference(summary, console)
+    except _ERRORS as exc:
+        _fail(exc)
+    _say(f"wrote {Path(run_dir) / 'reference'} (next: `navscope evaluate {run_dir}`)")
+    typer.echo(str(Path(run_dir) / "reference"))
 
 
 @app.command()

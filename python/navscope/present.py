@@ -199,7 +199,9 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
             )
         con.print(dt)
     sc = result.get("score")
-    if sc:
+    if sc and sc.get("reference") == "scans":
+        print_pair_score(sc, con)
+    elif sc:
         ref = sc.get("reference", "the event log")
         st = Table(title=f"score against {ref}")
         for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "reference"):
@@ -554,3 +556,100 @@ def print_spec(result: Any, console: Any = None) -> None:
         table.add_row(scenario, expectation, "[green]pass[/]" if ok else "[bold red]FAIL[/]", found)
     con.print(table)
     con.print("[green]all expectations hold[/]" if result.ok else "[bold red]some expectations failed[/]")
+
+
+def print_reference(summary, console=None) -> None:
+    """The reference built from the scans (:class:`navscope.reference.ReferenceSummary`): its headline, why
+    pairs are not scored, the relations check and the held-out relations against their floor."""
+    from rich.console import Console
+    from rich.table import Table
+
+    if console is None:
+        console = Console(markup=False)
+    console.print(summary.headline(), highlight=False, markup=False, soft_wrap=True)
+    table = Table(title=f"pairs not scored ({summary.n_pairs - summary.n_scored} of {summary.n_pairs})")
+    table.add_column("why not", style="bold")
+    table.add_column("pairs", justify="right")
+    table.add_column("%", justify="right")
+    for why, n in summary.why_not.items():
+        table.add_row(why, str(n), f"{100.0 * n / max(summary.n_pairs, 1):.1f}")
+    console.print(table)
+    r = summary.relations
+    if r is not None:
+        console.print(
+            f"relations: {r.n_checked} of {r.n_local} local relations matched directly on their end scans; "
+            f"relation vs match median {r.floor_median_mm:.1f} mm / {r.floor_median_deg:.2f} deg; points within "
+            f"{1000 * summary.options.fit_radius_m:.0f} mm: {r.fit_at_relation_median:.2f} at the relation, "
+            f"{r.fit_at_match_median:.2f} at the match; {r.n_contradicted} contradicted by their own scans",
+            highlight=False,
+            markup=False,
+            soft_wrap=True,
+        )
+    h = summary.held_out
+    if h is not None:
+        console.print(
+            f"held-out relations ({h.folds}-fold, {h.n_relations}): the graph without them is "
+            f"{h.median_mm:.1f} mm / {h.median_deg:.2f} deg from them (median); their direct-match floor "
+            f"{h.floor_median_mm:.1f} mm / {h.floor_median_deg:.2f} deg",
+            highlight=False,
+            markup=False,
+            soft_wrap=True,
+        )
+    console.print(
+        f"built in {summary.time_s.get('total', float('nan')):.1f} s; abnormal-pair floor "
+        f"{100 * summary.floor_m:.1f} cm / {summary.floor_deg:.2f} deg",
+        highlight=False,
+        markup=False,
+    )
+
+
+def print_pair_score(sc: dict, console: Any = None) -> None:
+    """The score against the per-pair reference built from the scans (:mod:`navscope.singularity.pairs`): what
+    the reference is and what "abnormal" means, then precision beside its chance level, recall (all spans and
+    gross ones), per solution; "-" where a figure has no meaning."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console or Console(markup=False)
+
+    def f(v: Any) -> str:
+        return "-" if v is None else f"{v:.2f}"
+
+    con.print(sc.get("reference_headline", ""), highlight=False, markup=False, soft_wrap=True)
+    con.print(f"abnormal: {sc.get('abnormal', '')}", highlight=False, markup=False, soft_wrap=True)
+    tol = sc.get("tolerance", {})
+    st = Table(
+        title=f"score against the reference built from the scans (tolerance -{tol.get('before_s', 0):g} / "
+        f"+{tol.get('after_s', 0):g} s; chance: the same detections at random places)"
+    )
+    for c in (
+        "detector",
+        "solution",
+        "judged by",
+        "precision",
+        "chance",
+        "recall",
+        "gross recall",
+        "latency s",
+        "detections",
+        "spans",
+        "gross",
+    ):
+        st.add_column(c, justify="left" if c in ("detector", "solution", "judged by") else "right")
+    for det, d in sc["detectors"].items():
+        rows = list(d["solutions"].items()) + [("(all)", d["overall"])]
+        for sol, r in rows:
+            st.add_row(
+                det,
+                sol,
+                r.get("judged_by_matcher", "-") if sol != "(all)" else "-",
+                f(r.get("precision")),
+                f(r.get("chance_precision")),
+                f(r.get("recall")),
+                f(r.get("gross_recall")),
+                f(r.get("latency_median_s")),
+                str(r.get("detections", 0)),
+                str(r.get("spans", 0)),
+                str(r.get("gross_spans", 0)),
+            )
+    con.print(st)

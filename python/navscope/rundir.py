@@ -40,7 +40,7 @@ from navscope.atomic import atomic_path, temp_sibling, write_text
 from navscope.dataset import Event, Imu, Scans
 from navscope.errors import InputError, NavscopeError
 from navscope.jsonsafe import json_safe
-from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum, write_tum
+from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stamps, read_tum, write_tum
 
 __all__ = [
     "DIAGNOSTICS",
@@ -335,23 +335,12 @@ class RunData:
     file_order: dict[str, Trajectory] = field(default_factory=dict)
 
     def poses_at_stamps(self, name: str, stamps: np.ndarray, tol: float = 1e-3) -> np.ndarray | None:
-        """The poses of trajectory ``name`` at ``stamps``: the file-order pose at the nearest stamp within
-        ``tol`` s, else interpolated in time order; None when there is no such trajectory."""
-        tr = self.trajectories.get(name)
+        """The poses of trajectory ``name`` at ``stamps`` (:func:`navscope.trajectory.poses_at_stamps` on the
+        file-order trajectory); None when there is no such trajectory."""
+        tr = self.file_order.get(name) or self.trajectories.get(name)
         if tr is None or not len(tr):
             return None
-        stamps = np.asarray(stamps, dtype=float)
-        out = tr.interpolate(stamps)
-        raw = self.file_order.get(name)
-        if raw is None:
-            return out
-        order = np.argsort(raw.t, kind="stable")
-        st = raw.t[order]
-        j = np.clip(np.searchsorted(st, stamps), 1, st.size - 1)
-        j = np.where(np.abs(st[j - 1] - stamps) <= np.abs(st[j] - stamps), j - 1, j)
-        ok = np.abs(st[j] - stamps) <= tol
-        out[ok] = raw.poses[order[j[ok]]]
-        return out
+        return poses_at_stamps(tr, stamps, tol)
 
     @property
     def ground_truth(self) -> Trajectory | None:

@@ -148,6 +148,24 @@ class Trajectory:
         return cls(t, poses, name=name)
 
 
+def poses_at_stamps(tr: Trajectory, stamps, tol: float = 1e-3) -> np.ndarray:
+    """The poses of ``tr`` (in file order: a real log's stamps may step back) at ``stamps``: the first pose in
+    file order at the nearest stamp within ``tol`` s, else interpolated over the time-sorted distinct stamps."""
+    stamps = np.asarray(stamps, dtype=float).reshape(-1)
+    order = np.argsort(tr.t, kind="stable")
+    st = tr.t[order]
+    keep = np.concatenate([[True], np.diff(st) > 0]) if st.size else np.zeros(0, bool)
+    out = Trajectory(st[keep], tr.poses[order[keep]]).interpolate(stamps)
+    if st.size > 1:
+        j = np.clip(np.searchsorted(st, stamps), 1, st.size - 1)
+        j = np.where(np.abs(st[j - 1] - stamps) <= np.abs(st[j] - stamps), j - 1, j)
+        # the first of equal stamps in file order
+        j = np.searchsorted(st, st[j], side="left")
+        ok = np.abs(st[j] - stamps) <= tol
+        out[ok] = tr.poses[order[j[ok]]]
+    return out
+
+
 def _yaw_to_quat(theta: np.ndarray) -> np.ndarray:
     half = 0.5 * np.asarray(theta, dtype=float)
     q = np.zeros(half.shape + (4,))

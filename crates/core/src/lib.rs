@@ -8,20 +8,25 @@ pub mod linalg;
 pub mod nn;
 pub mod odometry;
 pub mod params;
+pub mod reference;
 pub mod scan;
 pub mod se2;
 pub mod threshold;
 
 pub use error::{CoreError, Result};
 pub use icp::{
-    match_scans, Hypothesis, IterRecord, MatchResult, Model, Reason, Workspace, DIAGNOSTIC_COLUMNS,
-    HYPOTHESES, ITERATION_COLUMNS, REASONS,
+    diagnostics_at, match_scans, Hypothesis, IterRecord, MatchResult, Model, Reason, Workspace,
+    DIAGNOSTIC_COLUMNS, HYPOTHESES, ITERATION_COLUMNS, REASONS,
 };
 pub use nn::{NnIndex, NnMethod};
 pub use odometry::{match_pair, odometry, odometry_with, Odometry, StreamMatcher};
 pub use params::{
     param, Association, GuessPolicy, IcpParams, InterpEnds, Kind, ParamSpec, Threshold, Value,
     Variant, EXTRA_VARIANTS, GUESS_POLICIES, INTERP_ENDS, NN_METHODS, PARAMETERS, VARIANTS,
+};
+pub use reference::{
+    fit_shares, match_edges, neighbour_pairs, solve_graph, EdgeMatch, EdgeOptions, EdgeStatus,
+    GraphEdge, GraphOptions, GraphSolution, EDGE_STATUSES,
 };
 pub use scan::{PolarGeometry, Scan, Surfaces};
 pub use se2::{wrap_angle, Pose2};

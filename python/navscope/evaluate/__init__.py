@@ -42,8 +42,9 @@ from navscope.errors import InputError
 from navscope.evaluate import metrics
 from navscope.io.relations import read_relations
 from navscope.jsonsafe import json_safe
+from navscope.reference.read import Reference, judge_of, read_reference
 from navscope.rundir import ERROR_COLUMNS, read_npz, read_run_json
-from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
+from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stamps, read_tum, relative
 
 __all__ = ["evaluate_run", "read_relations_file", "metrics", "renamed_metric", "ERROR_COLUMNS", "ALIGN_MODES"]
 
@@ -171,9 +172,11 @@ def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    cols = {"t": np.asarray(t, dtype=np.float64)}
+    cols: dict[str, np.ndarray] = {"t": np.asarray(t, dtype=np.float64)}
     for c in ERROR_COLUMNS[1:]:
         cols[c] = np.asarray(err[c], dtype=np.float64)
+    if "scored" in err:  # per pair against the reference built from the scans: whether the pair counts
+        cols["scored"] = np.asarray(err["scored"], dtype=bool)
     from navscope.atomic import atomic_path
 
     with atomic_path(path) as tmp:
@@ -228,6 +231,60 @@ def _evaluate_against_gt(
     return res, {"t": assoc.t, **err}
 
 
+def _evaluate_against_reference(
+    est: Trajectory, ref: Reference, variant: str | None, name: str
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Per-pair errors of ``est`` against the reference built from the scans (the graph that is not its own:
+    :func:`navscope.reference.judge_of`), over the scored pairs; RPE over windows of scored pairs only."""
+    which = judge_of(name, variant, ref.summary)
+    t = ref.trajectory.t
+    p = poses_at_stamps(est, t) if len(est) else np.full((len(t), 3), np.nan)
+    est_rel = relative(p[:-1], p[1:])
+    ref_rel = ref.relative(which)
+    err = metrics.pair_errors(est_rel, ref_rel)
+    scored = np.asarray(ref.pairs["scored"], dtype=bool) & np.all(np.isfinite(est_rel), axis=1)
+    res: dict[str, Any] = {
+        "judged_by": which,
+        "judged_by_matcher": ref.matcher(which),
+        "n_pairs": int(len(scored)),
+        "n_scored": int(scored.sum()),
+        "trans_m": metrics.percentile_stats(err["err_pos_m"][scored]),
+        "along_m": metrics.percentile_stats(np.abs(err["err_long_m"][scored])),
+        "across_m": metrics.percentile_stats(np.abs(err["err_lat_m"][scored])),
+        "heading_deg": metrics.percentile_stats(np.abs(err["err_heading_deg"][scored])),
+    }
+    # RPE over windows whose every pair is scored; elapsed time in the log's order (its stamps may step back)
+    ref_poses = ref.trajectory.poses if which == "primary" else ref.twin.poses
+    elapsed = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(t)))])
+    bad = np.concatenate([[0], np.cumsum(~scored)])
+    rpe: dict[str, Any] = {}
+    for key, delta, unit in RPE_DELTAS:
+        pairs = metrics.rpe_pairs(ref_poses, elapsed, delta, unit)
+        ok = bad[pairs[:, 1]] - bad[pairs[:, 0]] == 0 if len(pairs) else np.zeros(0, bool)
+        trans, rot = metrics.rpe_errors(p, ref_poses, pairs[ok])
+        rpe[key] = {
+            {"frames": "delta_frames", "seconds": "delta_s", "metres": "delta_m"}[unit]: delta,
+            "unit": unit,
+            "n": int(ok.sum()),
+            "trans_m": metrics.stats(trans),
+            "rot_deg": metrics.stats(np.degrees(rot)),
+        }
+    res["rpe"] = rpe
+    # the series: one row per pair, at the later scan's stamp; x/y of the error in the world frame
+    c, s_ = np.cos(p[:-1, 2]), np.sin(p[:-1, 2])
+    series = {
+        "t": t[1:],
+        "err_long_m": err["err_long_m"],
+        "err_lat_m": err["err_lat_m"],
+        "err_x_m": c * err["err_long_m"] - s_ * err["err_lat_m"],
+        "err_y_m": s_ * err["err_long_m"] + c * err["err_lat_m"],
+        "err_pos_m": err["err_pos_m"],
+        "err_heading_deg": err["err_heading_deg"],
+        "scored": scored,
+    }
+    return res, series
+
+
 def evaluate_run(
     run_dir: str | Path,
     relations: str | Path | None = None,
@@ -252,10 +309,11 @@ def evaluate_run(
     trajs = _load_trajectories(run_dir, meta)
     gt = trajs.get(GT)
     rels = read_relations_file(relations) if relations is not None else None
-    if gt is None and rels is None:
+    scan_ref = read_reference(run_dir)
+    if gt is None and rels is None and scan_ref is None:
         raise InputError(
-            f"{run_dir}: nothing to evaluate against: no trajectories/{GT}.tum in the run and no relations file "
-            "(pass --relations FILE)"
+            f"{run_dir}: nothing to evaluate against: no trajectories/{GT}.tum in the run, no reference built from "
+            f"its scans (`navscope reference {run_dir}`) and no relations file (pass --relations FILE)"
         )
     if not trajs:
         raise InputError(f"{run_dir / 'trajectories'}: no trajectories to evaluate")
@@ -285,9 +343,12 @@ def evaluate_run(
     ref_t = _reference_stamps(gt, scans_t, trajs)
 
     result: dict[str, Any] = {
-        "reference": GT if gt is not None else "relations",
+        "reference": GT if gt is not None else ("scans" if scan_ref is not None else "relations"),
         "align": align,
-        "errors_align": "first",
+        # the error series: against the ground truth after first-pose alignment, else per scan pair against the
+        # reference built from the scans
+        "errors_align": "first" if gt is not None else "per-pair",
+        "errors_kind": "accumulated" if gt is not None else ("per-pair" if scan_ref is not None else None),
         "relations_file": (
             str(Path(relations).resolve())
             if isinstance(relations, (str, Path))
@@ -296,6 +357,18 @@ def evaluate_run(
         "span_s": [span[0], span[1]],
         "solutions": {},
     }
+    if scan_ref is not None:
+        sm = scan_ref.summary
+        result["scan_reference"] = {
+            "path": "reference",
+            "headline": sm.headline(),
+            "primary": sm.options.primary,
+            "twin": sm.options.twin,
+            "n_pairs": sm.n_pairs,
+            "n_scored": sm.n_scored,
+            "floor_m": sm.floor_m,
+            "floor_deg": sm.floor_deg,
+        }
     if rels is not None:
         result["relations_tolerance_s"] = float(relations_tol)
         result["relations_match"] = relations_match
@@ -321,6 +394,16 @@ def evaluate_run(
                     "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
                 }
             )
+        if scan_ref is not None and name != GT:
+            variant = ((meta.get("solution_meta") or {}).get(name) or {}).get("variant")
+            pres, pseries = _evaluate_against_reference(tr, scan_ref, variant, name)
+            entry["pairs"] = pres
+            if gt is None:
+                entry["rpe"] = pres["rpe"]
+                _write_errors(errors_dir / f"{name}.parquet", pseries["t"], pseries)
+                entry["errors"] = f"errors/{name}.parquet"
+        else:
+            entry["pairs"] = None
         if rels is not None:
             entry["relations"] = metrics.relations_metric(
                 tr, rels.t1, rels.t2, rels.rel, tol=relations_tol, match=relations_match

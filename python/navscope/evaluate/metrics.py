@@ -259,6 +259,27 @@ def stats(values) -> dict[str, float]:
     }
 
 
+def pair_errors(est_rel: np.ndarray, ref_rel: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-pair errors of relative motions (K, 3) against reference ones, in the earlier pose's frame:
+    ``E = ref^-1 est``; ``err_long_m`` (along track, E's x), ``err_lat_m`` (across track, E's y), ``err_pos_m``
+    (their norm) and ``err_heading_deg``."""
+    e = relative(np.asarray(ref_rel, dtype=float).reshape(-1, 3), np.asarray(est_rel, dtype=float).reshape(-1, 3))
+    return {
+        "err_long_m": e[:, 0],
+        "err_lat_m": e[:, 1],
+        "err_pos_m": np.hypot(e[:, 0], e[:, 1]),
+        "err_heading_deg": np.degrees(e[:, 2]),
+    }
+
+
+def percentile_stats(values) -> dict[str, float]:
+    """:func:`stats` plus p90 and p99 (NaN for an empty series)."""
+    v = np.asarray(values, dtype=float).reshape(-1)
+    out = stats(v)
+    out["p90"], out["p99"] = (float(x) for x in np.percentile(v, [90, 99])) if v.size else (float("nan"),) * 2
+    return out
+
+
 def ate(assoc: Association, align_mode: str = "se2") -> dict:
     """Absolute trajectory error after alignment: stats of the position error (``trans_m``), of |heading error|
     (``rot_deg``), the alignment used, its ``transform`` (x m, y m, phi rad: an SE(2) pose, for

@@ -13,12 +13,14 @@ import numpy as np
 from navscope.atomic import write_text
 from navscope.errors import NavscopeError
 from navscope.jsonsafe import json_safe
+from navscope.reference.read import read_reference
 from navscope.rundir import event_document, incident_document
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
 from navscope.singularity.incidents import build_incidents, reference_trajectory
 from navscope.singularity.meta import detect_meta
+from navscope.singularity.pairs import score_against_pairs
 from navscope.singularity.score import score_against_reference, score_events
 
 __all__ = ["detect_run", "detect", "tilt_series", "result_document", "first_scan_time"]
@@ -290,8 +292,10 @@ def detect_run(
     run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
     ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``).
     ``score=True`` scores the singularities against the testbed's event log in ``run.json["events"]``
-    (simulated runs) or, with ``relations`` and no event log, the meta-data detector
-    against the singular spans of the relations (:func:`navscope.singularity.score.score_against_reference`).
+    (simulated runs); without one, the meta-data detector against the abnormal spans of the per-pair reference
+    built from the scans when the run has one (``RUN/reference/``, :mod:`navscope.singularity.pairs`), else, with
+    ``relations``, against the singular spans of the relations
+    (:func:`navscope.singularity.score.score_against_reference`).
     """
     run_dir = Path(run_dir)
     has_gt = (run_dir / "trajectories" / "ground-truth.tum").is_file()
@@ -307,10 +311,15 @@ def detect_run(
         simulated = bool(rd.events) or rd.run.get("world_name") is not None
         if simulated:
             sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
+        elif (scan_ref := read_reference(run_dir)) is not None:
+            sc = score_against_pairs(events, rd, scan_ref)
         elif relations is not None:
             sc = score_against_reference(events, rd.solutions, reference="relations")
         else:
-            raise NavscopeError(f"{run_dir}: --score needs a simulated run (run.json has no event log) or --relations")
+            raise NavscopeError(
+                f"{run_dir}: --score needs a simulated run (run.json has no event log), a reference built from "
+                f"the scans (`navscope reference {run_dir}`) or --relations"
+            )
     result = result_document(rd, events, sc)
     write_text(run_dir / "singularities.json", json.dumps(result, indent=1))
     return result

@@ -134,6 +134,37 @@ impl Workspace {
     }
 }
 
+/// The diagnostics of `data` against `model` at `pose`, without iterating (the final association of a match
+/// that ended there): counts, residual, inliers within `params.inlier_radius`, the normal matrix and its
+/// covariance. `converged` is false and `iterations` 0.
+pub fn diagnostics_at(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    params: &IcpParams,
+    pose: Pose2,
+    ws: &mut Workspace,
+) -> MatchResult {
+    let res = if data.resolution > 0.0 {
+        data.resolution
+    } else {
+        model.scan.resolution
+    };
+    let dmax = match variant.threshold {
+        Threshold::Dist => params.dmax,
+        Threshold::At => (params.dmax0_factor * res).max(params.dmax0_min),
+    };
+    ws.hints.clear();
+    ws.hints.resize(data.len(), u32::MAX);
+    ws.cache.clear();
+    ws.cache.resize(data.len(), NO_CACHE);
+    let mut out = diagnostics(data, model, variant, params, pose, dmax, ws);
+    out.guess = pose;
+    out.converged = false;
+    out.reason = Reason::MaxIterations;
+    out
+}
+
 /// Match `data` against `model` from `guess`. Never panics on finite or non-finite input; a match that
 /// cannot be made returns `converged = false` with its reason and a finite pose (the guess or last estimate).
 pub fn match_scans(

@@ -1,0 +1,209 @@
+"""Scoring detections against the per-pair reference built from the scans (``RUN/reference/``).
+
+For each solution, its per-pair error against the graph that is not built from its own matcher
+(:func:`navscope.reference.judge_of`: the twin judges the primary's variant, the primary every other solution),
+over the pairs the reference scores. A pair is **abnormal** for a solution when its translational error exceeds
+``max(5 x sigma_t, floor_m)`` or its heading error ``max(5 x sigma_r, floor_deg)``, where the sigmas are the
+solution's own tail-aware robust spread (the larger of the median's and the 90th percentile's estimate under a
+Gaussian: a heavy-tailed solution gets the bar its tail sets) and the floor is the reference's
+(``max(1 cm / 0.5 deg, 3 x the twins' p99 disagreement)``). Abnormal pairs less than ``merge_s`` (0.5 s) apart
+make one span; a span's ``peak`` is its largest error in multiples of the bar (a span is *gross* from 3).
+
+A detection is true when its window overlaps a span of the same solution within the tolerances (``before_s``
+0.5, ``after_s`` 2: effects show after their cause); one whose window holds no scored pair is unscored; a span is
+found when a detection overlaps it. The chance precision places the same detections (same durations) at random
+over the log (fixed seed, ``CHANCE_DRAWS`` draws) and scores them the same way: a precision means something only
+against it. Figures without meaning are None (printed "-"): precision without detections, recall without spans,
+cause accuracy always (the reference names no causes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from navscope.evaluate.metrics import pair_errors
+from navscope.reference.read import Reference, judge_of
+from navscope.rundir import RunData
+from navscope.singularity.score import AFTER, BEFORE
+from navscope.trajectory import poses_at_stamps, relative
+
+__all__ = ["score_against_pairs", "abnormal_spans", "tail_sigma", "K_SIGMA", "MERGE_S", "GROSS", "CHANCE_DRAWS"]
+
+K_SIGMA = 5.0
+MERGE_S = 0.5
+GROSS = 3.0
+CHANCE_DRAWS = 200
+_SEED = 21
+
+
+def tail_sigma(values: np.ndarray, signed: bool) -> float:
+    """A robust spread that follows the tail: the larger of the median's and the 90th percentile's estimate of
+    a Gaussian sigma (of |x| for a signed quantity; of a 2-D norm, Rayleigh, otherwise)."""
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return float("nan")
+    med, p90 = np.percentile(v, [50, 90])
+    if signed:  # |N(0, s)|: median 0.6745 s, p90 1.6449 s
+        return float(max(med / 0.6745, p90 / 1.6449))
+    return float(max(med / 1.1774, p90 / 2.1460))  # Rayleigh(s): median 1.1774 s, p90 2.1460 s
+
+
+def abnormal_spans(
+    t: np.ndarray, t_prev: np.ndarray, ratio: np.ndarray, scored: np.ndarray, merge_s: float = MERGE_S
+) -> list[dict[str, float]]:
+    """Spans of abnormal pairs (``ratio`` > 1 on scored pairs), pairs less than ``merge_s`` apart merged."""
+    idx = np.flatnonzero(scored & (ratio > 1.0))
+    spans: list[dict[str, float]] = []
+    for k in idx:
+        lo, hi = float(min(t_prev[k], t[k])), float(max(t_prev[k], t[k]))
+        if spans and lo - spans[-1]["t_end"] < merge_s and hi >= spans[-1]["t_start"] - merge_s:
+            s = spans[-1]
+            s["t_start"], s["t_end"] = min(s["t_start"], lo), max(s["t_end"], hi)
+            s["peak"] = max(s["peak"], float(ratio[k]))
+            s["n_pairs"] += 1
+        else:
+            spans.append({"t_start": lo, "t_end": hi, "peak": float(ratio[k]), "n_pairs": 1})
+    return spans
+
+
+def _overlaps(a0: np.ndarray, a1: np.ndarray, spans: list[dict[str, float]], before: float, after: float) -> np.ndarray:
+    """For windows [a0, a1] (arrays): whether each overlaps some span within the tolerances."""
+    if not spans or not len(a0):
+        return np.zeros(len(a0), bool)
+    s0 = np.array([s["t_start"] for s in spans])
+    s1 = np.array([s["t_end"] for s in spans])
+    return np.any((a0[:, None] <= s1[None, :] + after) & (a1[:, None] >= s0[None, :] - before), axis=1)
+
+
+def _ratio(d: float | None, n: float) -> float | None:
+    return None if not n else d / n  # type: ignore[operator]
+
+
+def score_against_pairs(
+    detections: list[dict],
+    rd: RunData,
+    ref: Reference,
+    solutions: Iterable[str] | None = None,
+    detector: str = "meta-data",
+    before: float = BEFORE,
+    after: float = AFTER,
+) -> dict[str, Any]:
+    """Precision (with its chance level) and recall of ``detector`` against each solution's abnormal spans."""
+    sm = ref.summary
+    t = ref.trajectory.t
+    t_prev = np.asarray(ref.pairs["t_prev_s"], dtype=float)
+    t_now = np.asarray(ref.pairs["t_s"], dtype=float)
+    scored_ref = np.asarray(ref.pairs["scored"], dtype=bool)
+    lo_t, hi_t = float(np.min(t)), float(np.max(t))
+    rng = np.random.default_rng(_SEED)
+    sols = [s for s in (solutions if solutions is not None else rd.solutions) if s != "ground-truth"]
+    meta = rd.run.get("solution_meta") or {}
+    per: dict[str, Any] = {}
+    pool = {"tp": 0, "n": 0, "hit": 0, "exp": 0, "gross": 0, "gross_hit": 0, "chance_tp": 0.0, "unscored": 0}
+    for sol in sols:
+        tr = rd.file_order.get(sol) or rd.trajectories.get(sol)
+        if tr is None or len(tr) < 2:
+            continue
+        which = judge_of(sol, (meta.get(sol) or {}).get("variant"), sm)
+        p = poses_at_stamps(tr, t)
+        err = pair_errors(relative(p[:-1], p[1:]), ref.relative(which))
+        scored = scored_ref & np.isfinite(err["err_pos_m"])
+        sig_t = tail_sigma(err["err_pos_m"][scored], signed=False)
+        sig_r = tail_sigma(err["err_heading_deg"][scored], signed=True)
+        bar_t = max(K_SIGMA * sig_t, sm.floor_m)
+        bar_r = max(K_SIGMA * sig_r, sm.floor_deg)
+        ratio = np.maximum(err["err_pos_m"] / bar_t, np.abs(err["err_heading_deg"]) / bar_r)
+        spans = abnormal_spans(t_now, t_prev, np.nan_to_num(ratio), scored)
+        dets = [d for d in detections if d.get("solution") == sol and detector in (d.get("detectors") or [])]
+        d0 = np.array([float(d["t_start"]) for d in dets])
+        d1 = np.array([float(d["t_end"]) for d in dets])
+        # a detection whose window (with the tolerances) holds no scored pair cannot be judged
+        sc_t = t_now[scored]
+        judged = (
+            np.array([np.any((sc_t >= a - before) & (sc_t <= b + after)) for a, b in zip(d0, d1)], dtype=bool)
+            if len(dets)
+            else np.zeros(0, bool)
+        )
+        tp_mask = _overlaps(d0, d1, spans, before, after) & judged
+        n_det = int(judged.sum())
+        tp = int(tp_mask.sum())
+        hit = 0
+        gross = gross_hit = 0
+        lat = []
+        for s in spans:
+            m = (d0 <= s["t_end"] + after) & (d1 >= s["t_start"] - before) if len(dets) else np.zeros(0, bool)
+            found = bool(np.any(m))
+            hit += found
+            if s["peak"] >= GROSS:
+                gross += 1
+                gross_hit += found
+            if found:
+                lat.append(max(0.0, float(np.min(d0[m])) - s["t_start"]))
+        # chance: the same windows at random places over the log
+        chance = None
+        if n_det:
+            dur = (d1 - d0)[judged]
+            tps = 0.0
+            for _ in range(CHANCE_DRAWS):
+                a0 = rng.uniform(lo_t, np.maximum(hi_t - dur, lo_t))
+                tps += _overlaps(a0, a0 + dur, spans, before, after).sum()
+            chance = tps / (CHANCE_DRAWS * n_det)
+            pool["chance_tp"] += tps / CHANCE_DRAWS
+        per[sol] = {
+            "judged_by": which,
+            "judged_by_matcher": ref.matcher(which),
+            "sigma_t_m": sig_t,
+            "sigma_r_deg": sig_r,
+            "bar_t_m": bar_t,
+            "bar_r_deg": bar_r,
+            "abnormal_pairs": int((scored & (ratio > 1.0)).sum()),
+            "spans": len(spans),
+            "gross_spans": gross,
+            "detections": n_det,
+            "unscored": len(dets) - n_det,
+            "true_positives": tp,
+            "precision": _ratio(tp, n_det),
+            "chance_precision": chance,
+            "found": hit,
+            "recall": _ratio(hit, len(spans)),
+            "gross_found": gross_hit,
+            "gross_recall": _ratio(gross_hit, gross),
+            "latency_median_s": float(np.median(lat)) if lat else None,
+            "cause_accuracy": None,
+        }
+        pool["tp"] += tp
+        pool["n"] += n_det
+        pool["hit"] += hit
+        pool["exp"] += len(spans)
+        pool["gross"] += gross
+        pool["gross_hit"] += gross_hit
+        pool["unscored"] += len(dets) - n_det
+    overall = {
+        "detections": pool["n"],
+        "unscored": pool["unscored"],
+        "true_positives": pool["tp"],
+        "precision": _ratio(pool["tp"], pool["n"]),
+        "chance_precision": _ratio(pool["chance_tp"], pool["n"]),
+        "spans": pool["exp"],
+        "found": pool["hit"],
+        "recall": _ratio(pool["hit"], pool["exp"]),
+        "gross_spans": pool["gross"],
+        "gross_recall": _ratio(pool["gross_hit"], pool["gross"]),
+        "cause_accuracy": None,
+    }
+    return {
+        "reference": "scans",
+        "reference_headline": sm.headline(),
+        "abnormal": (
+            f"a pair's error above max({K_SIGMA:g} x the solution's tail-aware robust sigma, "
+            f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg), scored pairs only; pairs < {MERGE_S:g} s apart "
+            "make one span"
+        ),
+        "tolerance": {"before_s": before, "after_s": after},
+        "chance_draws": CHANCE_DRAWS,
+        "detectors": {detector: {"solutions": per, "overall": overall}},
+    }
