@@ -219,7 +219,7 @@ fn reference_fit<'py>(
 /// (E, 3, 3), `robust` (E,) whether the Cauchy weight applies. Returns a dict: poses (N, 3), weights (E,),
 /// chi2 (E,), pair_covariance (N-1, 3, 3), iterations, converged.
 #[pyfunction]
-#[pyo3(signature = (init, ij, z, info, robust, cauchy=2.0, max_iterations=30, tol=1e-7))]
+#[pyo3(signature = (init, ij, z, info, robust, cauchy=2.0, max_iterations=20, tol=1e-5))]
 #[allow(clippy::too_many_arguments)]
 fn solve_pose_graph<'py>(
     py: Python<'py>,
@@ -274,6 +274,7 @@ fn solve_pose_graph<'py>(
         cauchy,
         max_iterations,
         tol,
+        ..GraphOptions::default()
     };
     let sol =
         guarded(py, "pose graph", move || solve_graph(&x0, &edges, &opts))?.map_err(core_err)?;

@@ -88,8 +88,8 @@ def solve_pose_graph(
     info: _F64,
     robust: npt.NDArray[np.bool_],
     cauchy: float = 2.0,
-    max_iterations: int = 30,
-    tol: float = 1e-7,
+    max_iterations: int = 20,
+    tol: float = 1e-5,
 ) -> dict[str, Any]: ...
 
 class Params:

@@ -377,7 +377,10 @@ pub struct GraphOptions {
     /// Cauchy scale in units of the edge's own standard deviation (Mahalanobis); <= 0: plain least squares.
     pub cauchy: f64,
     pub max_iterations: usize,
-    /// Stop when no pose moves by more than this (m, and rad).
+    /// Iterations that update the robust weights (then held for the rest of the solve).
+    pub reweight: usize,
+    /// Stop when at most one in a thousand consecutive pairs' relative poses moves by more than this (m, and
+    /// rad) in an iteration.
     pub tol: f64,
 }
 
@@ -385,8 +388,9 @@ impl Default for GraphOptions {
     fn default() -> Self {
         GraphOptions {
             cauchy: 2.0,
-            max_iterations: 30,
-            tol: 1e-7,
+            max_iterations: 20,
+            reweight: 5,
+            tol: 1e-5,
         }
     }
 }
@@ -599,61 +603,64 @@ pub fn solve_graph(
     let mut converged = false;
     // the gauge: the first pose held by a stiff prior (its covariance does not enter the pairs')
     let anchor = 1e12;
-    let build = |x: &[Pose2], weights: &mut [f64], with_b: bool| -> (Band, Vec<f64>) {
-        let mut h = Band::new(dim, w);
-        let mut b = vec![0.0; if with_b { dim } else { 0 }];
-        for (k, e) in edges.iter().enumerate() {
-            let (r, ja, jb) = linearise(&x[e.i], &x[e.j], &e.z);
-            let s2 = mahalanobis(&r, &e.info);
-            let wt = if e.robust && opts.cauchy > 0.0 {
-                1.0 / (1.0 + s2 / (opts.cauchy * opts.cauchy))
-            } else {
-                1.0
-            };
-            weights[k] = wt;
-            let mut om = e.info;
-            for row in om.iter_mut() {
-                for v in row.iter_mut() {
-                    *v *= wt;
+    let build =
+        |x: &[Pose2], weights: &mut [f64], with_b: bool, reweight: bool| -> (Band, Vec<f64>) {
+            let mut h = Band::new(dim, w);
+            let mut b = vec![0.0; if with_b { dim } else { 0 }];
+            for (k, e) in edges.iter().enumerate() {
+                let (r, ja, jb) = linearise(&x[e.i], &x[e.j], &e.z);
+                if reweight {
+                    let s2 = mahalanobis(&r, &e.info);
+                    weights[k] = if e.robust && opts.cauchy > 0.0 {
+                        1.0 / (1.0 + s2 / (opts.cauchy * opts.cauchy))
+                    } else {
+                        1.0
+                    };
                 }
-            }
-            let blocks = [
-                (e.i, e.i, at_m_b(&ja, &om, &ja)),
-                (e.j, e.j, at_m_b(&jb, &om, &jb)),
-                (e.j, e.i, at_m_b(&jb, &om, &ja)),
-            ];
-            for (p, q, m) in blocks {
-                for (rr, row) in m.iter().enumerate() {
-                    for (cc, v) in row.iter().enumerate() {
-                        let (gr, gc) = (3 * p + rr, 3 * q + cc);
-                        if gr >= gc {
-                            *h.at(gr, gc) += v;
-                        } else if p != q {
-                            // the block lies above the diagonal (i > j): its transpose is the lower one
-                            *h.at(gc, gr) += v;
-                        }
+                let wt = weights[k];
+                let mut om = e.info;
+                for row in om.iter_mut() {
+                    for v in row.iter_mut() {
+                        *v *= wt;
                     }
                 }
-            }
-            if with_b {
-                for (blk, jac) in [(e.i, &ja), (e.j, &jb)] {
-                    for c in 0..3 {
-                        let mut s = 0.0;
-                        for p in 0..3 {
-                            for q in 0..3 {
-                                s += jac[p][c] * om[p][q] * r[q];
+                let blocks = [
+                    (e.i, e.i, at_m_b(&ja, &om, &ja)),
+                    (e.j, e.j, at_m_b(&jb, &om, &jb)),
+                    (e.j, e.i, at_m_b(&jb, &om, &ja)),
+                ];
+                for (p, q, m) in blocks {
+                    for (rr, row) in m.iter().enumerate() {
+                        for (cc, v) in row.iter().enumerate() {
+                            let (gr, gc) = (3 * p + rr, 3 * q + cc);
+                            if gr >= gc {
+                                *h.at(gr, gc) += v;
+                            } else if p != q {
+                                // the block lies above the diagonal (i > j): its transpose is the lower one
+                                *h.at(gc, gr) += v;
                             }
                         }
-                        b[3 * blk + c] += s;
+                    }
+                }
+                if with_b {
+                    for (blk, jac) in [(e.i, &ja), (e.j, &jb)] {
+                        for c in 0..3 {
+                            let mut s = 0.0;
+                            for p in 0..3 {
+                                for q in 0..3 {
+                                    s += jac[p][c] * om[p][q] * r[q];
+                                }
+                            }
+                            b[3 * blk + c] += s;
+                        }
                     }
                 }
             }
-        }
-        for d in 0..3 {
-            *h.at(d, d) += anchor;
-        }
-        (h, b)
-    };
+            for d in 0..3 {
+                *h.at(d, d) += anchor;
+            }
+            (h, b)
+        };
     let not_connected = |row: usize| {
         CoreError::Input(format!(
             "graph: pose {} is not tied to the first pose by any chain of edges (the normal matrix is \
@@ -663,29 +670,50 @@ pub fn solve_graph(
     };
     for it in 0..opts.max_iterations {
         iterations = it + 1;
-        let (mut h, mut b) = build(&x, &mut weights, true);
+        // iteratively reweighted for the first `reweight` iterations, then Gauss-Newton with the weights held,
+        // which converges in a few steps where reweighting to the end creeps
+        let (mut h, mut b) = build(&x, &mut weights, true, it < opts.reweight);
         h.cholesky().map_err(not_connected)?;
         h.solve(&mut b);
-        let mut biggest: f64 = 0.0;
+        let before: Vec<Pose2> = x
+            .windows(2)
+            .map(|w| w[0].inverse().compose(&w[1]))
+            .collect();
         for (k, p) in x.iter_mut().enumerate() {
-            let (dx, dy, dt) = (-b[3 * k], -b[3 * k + 1], -b[3 * k + 2]);
-            p.x += dx;
-            p.y += dy;
-            p.theta = wrap_angle(p.theta + dt);
-            biggest = biggest.max(dx.abs()).max(dy.abs()).max(dt.abs());
+            p.x -= b[3 * k];
+            p.y -= b[3 * k + 1];
+            p.theta = wrap_angle(p.theta - b[3 * k + 2]);
         }
-        if !biggest.is_finite() {
+        // converged when (all but one in a thousand of) the consecutive pairs' relative poses stay: far along
+        // a long log the absolute poses keep drifting by what the robust weights change, which says nothing
+        // about the pairs, and the few pairs the scans barely tie settle slowly as their weights flip
+        let mut moving = 0usize;
+        let mut finite = b.iter().all(|v| v.is_finite());
+        for (k, w) in x.windows(2).enumerate() {
+            let r = w[0].inverse().compose(&w[1]);
+            let o = &before[k];
+            let d = (r.x - o.x)
+                .abs()
+                .max((r.y - o.y).abs())
+                .max(wrap_angle(r.theta - o.theta).abs());
+            finite &= d.is_finite();
+            moving += (d > opts.tol) as usize;
+        }
+        if n == 1 {
+            moving = b.iter().any(|v| v.abs() > opts.tol) as usize;
+        }
+        if !finite {
             return Err(CoreError::Input(
                 "graph: the solve diverged (non-finite step)".into(),
             ));
         }
-        if biggest < opts.tol {
+        if moving <= (n - 1) / 1000 {
             converged = true;
             break;
         }
     }
     // the covariance at the solution, with the final weights
-    let (mut h, _) = build(&x, &mut weights, false);
+    let (mut h, _) = build(&x, &mut weights, false, false);
     h.cholesky().map_err(not_connected)?;
     let cov = h.inverse_band();
     let mut chi2 = Vec::with_capacity(edges.len());

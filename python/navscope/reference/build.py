@@ -179,8 +179,6 @@ class _Graph:
             np.ascontiguousarray(np.concatenate(info), dtype=float),
             np.ascontiguousarray(np.concatenate(robust)),
             cauchy=float(o.cauchy),
-            max_iterations=20,
-            tol=1e-6,
         )
         return np.asarray(self.solution["poses"], dtype=float)
 

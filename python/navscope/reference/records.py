@@ -18,6 +18,12 @@ __all__ = ["FORMAT_VERSION", "ReferenceOptions", "Percentiles", "RelationsCheck"
 #: the version of RUN/reference/reference.json and pairs.parquet's columns
 FORMAT_VERSION = 1
 
+
+def _num(v: Any) -> float:
+    """A figure read back: JSON writes NaN (no figure) as null."""
+    return math.nan if v is None else float(v)
+
+
 #: why a pair is not scored, in the order the rules are applied (the first that applies is named)
 WHY_NOT = ("gap", "no-returns", "frozen-scan", "no-edges", "degenerate", "twins-disagree")
 
@@ -60,7 +66,7 @@ class ReferenceOptions:
     relation_sigma_m: float = 0.008
     relation_sigma_deg: float = 0.2
     relations_local_s: float = 10.0
-    relations_max_span: int = 20
+    relations_max_span: int = 10
     relations_tol_s: float = 1e-3
     contradiction_m: float = 0.05
     contradiction_deg: float = 1.0
@@ -124,7 +130,7 @@ class Percentiles:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Percentiles:
-        return cls(float(d["p50"]), float(d["p90"]), float(d["p99"]))
+        return cls(_num(d["p50"]), _num(d["p90"]), _num(d["p99"]))
 
 
 @dataclass(frozen=True)
@@ -154,6 +160,8 @@ class RelationsCheck:
     def from_dict(cls, d: dict[str, Any]) -> RelationsCheck:
         d = dict(d)
         d["contradicted"] = tuple((float(r["t1_s"]), float(r["t2_s"])) for r in d.get("contradicted", ()))
+        for k in ("floor_median_mm", "floor_median_deg", "fit_at_relation_median", "fit_at_match_median"):
+            d[k] = _num(d.get(k))
         return cls(**d)
 
 
@@ -174,6 +182,9 @@ class HeldOut:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> HeldOut:
+        d = dict(d)
+        for k in ("median_mm", "median_deg", "floor_median_mm", "floor_median_deg"):
+            d[k] = _num(d.get(k))
         return cls(**d)
 
 
@@ -251,12 +262,12 @@ class ReferenceSummary:
                 twin_deg=Percentiles.from_dict(d["twin_deg"]),
                 sigma_mm=Percentiles.from_dict(d["sigma_mm"]),
                 sigma_deg=Percentiles.from_dict(d["sigma_deg"]),
-                floor_m=float(d["floor_m"]),
-                floor_deg=float(d["floor_deg"]),
+                floor_m=_num(d["floor_m"]),
+                floor_deg=_num(d["floor_deg"]),
                 edges={str(k): {str(a): int(b) for a, b in v.items()} for k, v in d["edges"].items()},
                 relations=None if d.get("relations") is None else RelationsCheck.from_dict(d["relations"]),
                 held_out=None if d.get("held_out") is None else HeldOut.from_dict(d["held_out"]),
-                time_s={str(k): float(x) for k, x in d["time_s"].items()},
+                time_s={str(k): _num(x) for k, x in d["time_s"].items()},
                 laser_mount={str(k): float(x) for k, x in d["laser_mount"].items()},
                 method=str(d.get("method", "multi-scan graph")),
                 notes=tuple(str(n) for n in d.get("notes", ())),
@@ -266,9 +277,13 @@ class ReferenceSummary:
 
     def headline(self) -> str:
         """The one line the first screen shows."""
+
+        def mm(v: float) -> str:
+            return f"{v:.1f}" if math.isfinite(v) else "-"
+
         s = (
-            f"reference: built from the scans, {self.twin_mm.p50:.1f} / {self.twin_mm.p90:.1f} / "
-            f"{self.twin_mm.p99:.1f} mm per pair (p50/p90/p99 twin agreement), "
+            f"reference: built from the scans, {mm(self.twin_mm.p50)} / {mm(self.twin_mm.p90)} / "
+            f"{mm(self.twin_mm.p99)} mm per pair (p50/p90/p99 twin agreement), "
             f"{100.0 * self.share_unscored:.1f} % of pairs not scored"
         )
         if self.relations is not None:
