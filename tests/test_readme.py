@@ -110,9 +110,11 @@ def test_real_log_block_runs_as_written(tmp_path):
     (tmp_path / "intel.relations").symlink_to(DATA / "intel-lab" / "intel.relations")
     res = run_block(shell_block("navscope run intel.clf"), tmp_path, timeout=1800)
     ev = json.loads((tmp_path / "RUN-intel" / "evaluation.json").read_text())
-    assert ev["reference"] == "relations"
+    assert ev["reference"] == "scans" and ev["solutions"]["vo-plicp-at"]["relations"]
+    assert ev["solutions"]["vo-plicp-at"]["pairs"]["judged_by_matcher"] == "interp-at"
     page = (tmp_path / "RUN-intel" / "report.html").read_text(encoding="utf-8")
-    assert '"kind":"relations"' in page and "Ground-truth map" not in res.stderr
+    assert '"kind":"scans"' in page and "Ground-truth map" not in res.stderr
+    assert "relations contradicted by their scans" in page
 
 
 @pytest.mark.slow

@@ -1,6 +1,6 @@
 """A per-pair reference built from a run's own scans (``navscope reference RUN``), for logs without ground truth.
 
-A multi-scan graph (docs/algorithms.md 6): each scan matched against its next scans within a time window (a
+A multi-scan graph (docs/algorithms.md 9): each scan matched against its next scans within a time window (a
 sliding local map written as pairwise edges), solved as a robust SE(2) least squares in the core, twice; a twin
 built the same way with a second matcher; the relations file, when given, checked against the scans (each local
 relation against a direct match of its own end scans) and its uncontradicted local relations used as soft

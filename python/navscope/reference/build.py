@@ -3,7 +3,7 @@
 The matching and the robust solve run in the Rust core (``navscope._core.reference_edges``,
 ``solve_pose_graph``), batch over all edges and in parallel; this module chooses the edges, converts between
 the laser frame (where the scans are matched) and the body frame (where solutions and relations live), checks
-the relations file against the scans, and decides which pairs are scored (docs/algorithms.md 6).
+the relations file against the scans, and decides which pairs are scored (docs/algorithms.md 9).
 """
 
 from __future__ import annotations

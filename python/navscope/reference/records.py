@@ -30,7 +30,7 @@ WHY_NOT = ("gap", "no-returns", "frozen-scan", "no-edges", "degenerate", "twins-
 
 @dataclass(frozen=True)
 class ReferenceOptions:
-    """How the reference is built and when a pair is scored (docs/algorithms.md 6).
+    """How the reference is built and when a pair is scored (docs/algorithms.md 9).
 
     Graph: each scan matched against its next ``neighbours`` scans within ``window_s``, ``rounds`` times (each
     round from the previous round's solution); an edge dropped when its match did not converge, kept less than

@@ -339,8 +339,15 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
     """What the page judges the solutions against, in a sentence."""
     cov = _relations_coverage(evaluation)
     rel_file = evaluation.get("relations_file") if isinstance(evaluation, dict) else None
+    scan_ref = evaluation.get("scan_reference") if isinstance(evaluation, dict) else None
     if has_gt:
         kind, text = "ground truth", "ground truth (the simulator's true poses)"
+    elif isinstance(scan_ref, dict) and scan_ref.get("headline"):
+        # the per-pair reference built from the scans; the relations, when evaluated, stay a coarse check
+        kind = "scans"
+        text = str(scan_ref["headline"]).removeprefix("reference: ")
+        if cov is not None:
+            text += f"; relations {cov['matched']} of {cov['n']} matched, a coarse check"
     elif cov is not None or incidents_reference == "relations":
         kind = "relations"
         text = "relations (Kuemmerle et al.)" + (f" from {Path(str(rel_file)).name}" if rel_file else "")
@@ -368,7 +375,10 @@ def _map_solution(names: list[str], evaluation: dict | None) -> str | None:
     per = evaluation.get("solutions") if isinstance(evaluation, dict) else None
     scored = []
     for n in names:
-        v = _leaf(per.get(n), "relations.local.trans_m.mean") if isinstance(per, dict) else None
+        m = per.get(n) if isinstance(per, dict) else None
+        v = _leaf(m, "pairs.trans_m.median")
+        if v is None:
+            v = _leaf(m, "relations.local.trans_m.mean")
         if v is not None:
             scored.append((v, n))
     if scored:
@@ -392,6 +402,15 @@ def _accuracy(m: dict[str, Any]) -> dict[str, Any]:
     """A solution's accuracy figure: the ATE with ground truth, else the local relations' mean error."""
     ate = _leaf(m, "ate_m.rmse")
     rel_t = _leaf(m, "relations.local.trans_m.mean")
+    pair_t = _leaf(m, "pairs.trans_m.median")
+    if ate is None and pair_t is not None:
+        return {
+            "key": "pairs.trans_m.median",
+            "value": pair_t,
+            "text": f"{1000.0 * pair_t:.1f} mm / {_leaf(m, 'pairs.heading_deg.median') or 0.0:.3f}° per pair",
+            "detail": f"median error per scan pair against the reference built from the scans "
+            f"(judged by the {(m.get('pairs') or {}).get('judged_by_matcher', '?')} graph)",
+        }
     if ate is not None:
         al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
         detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
