@@ -272,3 +272,11 @@ def test_intel_excerpt_against_its_relations(tmp_path):
     assert s.held_out is not None
     assert abs(s.held_out.median_mm - s.held_out.floor_median_mm) < 2.0
     assert s.twin_mm.p50 < 1.5
+
+
+def test_a_new_run_leaves_no_reference_of_the_earlier_one(tmp_path, box_run):
+    rd = tmp_path / "RUN"
+    shutil.copytree(box_run, rd)
+    assert read_reference(rd) is not None
+    run_solutions(simulate_dataset("box-room", seed=2, duration=3.0), rd, solutions="ground-truth,encoder")
+    assert not (rd / "reference").exists()
