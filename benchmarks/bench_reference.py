@@ -9,7 +9,8 @@ degenerate (a corridor's axis, a round room's rotation): most of their pairs are
 5 % share is stated without them as well.
 
 Real logs (../shared/data, skipped when absent): Intel and FR079 with their relations: the twins' agreement, the
-share not scored and why, the relations checked against their own end scans (median relation-vs-match floor,
+share not scored and why, the relations checked against their own end scans (FR079's stamps matched to scans
+within 0.1 s: they are approximate, a median 34 ms from the nearest scan) (median relation-vs-match floor,
 contradicted), the 5-fold held-out relations against that floor (target: within 0.5 mm), and the time of
 ``build_reference`` against ``run_solutions`` on the same log in this process (target: at most 3x).
 
@@ -31,7 +32,7 @@ import numpy as np
 
 from navscope.io import load
 from navscope.nav import run_solutions
-from navscope.reference import build_reference, read_reference
+from navscope.reference import ReferenceOptions, build_reference, read_reference
 from navscope.rundir import load_run
 from navscope.sim import simulate
 from navscope.sim.generate import KINDS, generate_world
@@ -71,7 +72,7 @@ def _simulated(name: str, world, tmp: Path, duration: float | None) -> dict:
     }
 
 
-def _real(name: str, log: Path, relations: Path, tmp: Path) -> dict | None:
+def _real(name: str, log: Path, relations: Path, tmp: Path, tol: float) -> dict | None:
     if not log.is_file():
         return None
     ds = load(log)
@@ -79,7 +80,9 @@ def _real(name: str, log: Path, relations: Path, tmp: Path) -> dict | None:
     rd = run_solutions(ds, tmp / f"RUN-{name}")
     t_run = time.perf_counter() - t0
     t0 = time.perf_counter()
-    s = build_reference(rd, relations=relations if relations.is_file() else None)
+    s = build_reference(
+        rd, relations=relations if relations.is_file() else None, options=ReferenceOptions(relations_tol_s=tol)
+    )
     t_ref = time.perf_counter() - t0
     out = {
         "log": name,
@@ -128,11 +131,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  simulated {name}", file=sys.stderr, flush=True)
         real = []
         if not a.no_real and not a.quick:
-            for name, log, rel in (
-                ("intel", DATA / "intel-lab" / "intel.clf", DATA / "intel-lab" / "intel.relations"),
-                ("fr079", DATA / "fr079" / "fr079.clf", DATA / "fr079" / "fr079.relations"),
+            # FR079's relation stamps are approximate (its README): a median 34 ms from the nearest scan
+            for name, log, rel, tol in (
+                ("intel", DATA / "intel-lab" / "intel.clf", DATA / "intel-lab" / "intel.relations", 1e-3),
+                ("fr079", DATA / "fr079" / "fr079.clf", DATA / "fr079" / "fr079.relations", 0.1),
             ):
-                r = _real(name, log, rel, tmp)
+                r = _real(name, log, rel, tmp, tol)
                 if r is None:
                     print(f"  {name}: {log} absent, skipped", file=sys.stderr)
                 else:

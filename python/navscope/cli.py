@@ -301,6 +301,11 @@ def reference(
     ),
     neighbours: int = typer.Option(10, "--neighbours", help="Each scan is matched against this many next scans."),
     window: float = typer.Option(3.0, "--window", help="... within this many seconds."),
+    relations_tol: float = typer.Option(
+        0.001,
+        "--relations-tol",
+        help="A relation's stamps name the scans within this many seconds (FR079's are approximate: 0.1).",
+    ),
 ) -> None:
     """Build a per-pair reference from the run's own scans: RUN/reference/ (a multi-scan graph, its twin with a
     second matcher, the relations check). `navscope evaluate` and `navscope singularities --score` then use it."""
@@ -308,7 +313,7 @@ def reference(
         from navscope.present import ProgressBars, print_reference
         from navscope.reference import ReferenceOptions, build_reference
 
-        opts = ReferenceOptions(neighbours=neighbours, window_s=window)
+        opts = ReferenceOptions(neighbours=neighbours, window_s=window, relations_tol_s=relations_tol)
         with ProgressBars(console) as bars:
             summary = build_reference(run_dir, relations=relations, options=opts, progress=bars)
         print_reference(summary, console)

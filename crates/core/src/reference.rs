@@ -1,4 +1,4 @@
-//! A per-pair reference built from the scans themselves (docs/algorithms.md section 6): a multi-scan graph.
+//! A per-pair reference built from the scans themselves (docs/algorithms.md section 9): a multi-scan graph.
 //!
 //! Each scan is matched against each of its next `neighbours` scans within `window` seconds ([`match_edges`],
 //! batch over all edges, in parallel: one model per earlier scan serves all its later neighbours), and the

@@ -491,11 +491,13 @@ def build_reference(
             g.match(poses, pairs)
             poses = g.solve(poses, chain, cons)
             if variant == opts.primary and r == 0 and rel_path is not None:
+                # checked from the first round's solution; the sound relations join the graph from the next solve
                 tr = time.perf_counter()
                 edges_round = g.edges
                 check, rel_table, cons = _relations_check(rel_path, t, poses, mount, g, opts)
                 g.edges = edges_round
-                poses = g.solve(poses, chain, cons)
+                if opts.rounds == 1:
+                    poses = g.solve(poses, chain, cons)
                 timings["relations"] = round(time.perf_counter() - tr, 3)
                 step("relations")
             step(f"{variant} round {r + 1}")
@@ -506,8 +508,9 @@ def build_reference(
     held = None
     if cons is not None:
         th = time.perf_counter()
+        full = primary.solution
         held = _held_out(primary, finals[opts.primary], chains[opts.primary], cons, mount, int(opts.folds))
-        primary.solve(finals[opts.primary], chains[opts.primary], cons)  # leave the full solution in place
+        primary.solution = full  # the folds' solutions are not the reference
         timings["held_out"] = round(time.perf_counter() - th, 3)
         step("held-out")
     table = _pair_table(t, scans, finals[opts.primary], finals[opts.twin], cov, primary.spanned(n), mount, opts)

@@ -1022,6 +1022,8 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
         "series_columns": [{"key": c, "label": lab, "log": lg} for c, lab, lg in SERIES_COLUMNS],
         "error_columns": [{"key": c, "label": lab} for c, lab in ERROR_COLUMNS],
         "errors": errors,
+        # accumulated against ground truth, or per scan pair against the reference built from the scans
+        "errors_kind": evaluation.get("errors_kind") if isinstance(evaluation, dict) else None,
         "metrics": _metrics_table(evaluation, b.solutions),
         "singularities": sings,
         "incidents": page_incidents,

@@ -495,6 +495,10 @@
   const CURSOR_CANVASES = [];
   function buildErrors() {
     const host = $("errors-plots");
+    if (D.errors_kind === "per-pair") {
+      const note = document.querySelector("#section-errors .note");
+      if (note) note.textContent = "Errors per scan pair against the reference built from the scans: each solution's motion between two consecutive scans against the reference's (along and across its heading; the reference's own uncertainty and the pairs it does not score are in RUN/reference/pairs.parquet). Shaded bands are the incidents' windows. Times in seconds since the first scan. Click a plot to move the timeline there.";
+    }
     const names = Object.keys(D.errors || {});
     if (!names.length) { host.append(el("p", { class: "note", text: "No error series (the run has no ground truth or has not been evaluated)." })); return; }
     const legend = $("errors-legend");
