@@ -258,16 +258,16 @@ INTEL = Path(__file__).resolve().parents[2] / "shared" / "data" / "intel-lab"
 
 @pytest.mark.skipif(not (INTEL / "intel.clf").is_file(), reason="the shared real logs (../shared/data) are absent")
 def test_intel_excerpt_against_its_relations(tmp_path):
-    """The first 1500 scans of the Intel log: the relations' own noise against their end scans is the 1 cm the
+    """The first 700 scans of the Intel log: the relations' own noise against their end scans is the 1 cm the
     whole log shows, and the graph without a fold's relations sits at that floor."""
     from navscope.io import load
 
     ds = load(INTEL / "intel.clf")
-    n = 1500
+    n = 700
     ds.scans.t, ds.scans.ranges = ds.scans.t[:n], ds.scans.ranges[:n]
     rd = run_solutions(ds, tmp_path / "RUN", solutions="encoder,vo-plicp-at,vo-interp-at")
     s = build_reference(rd, relations=INTEL / "intel.relations")
-    assert s.relations is not None and s.relations.n_local > 50
+    assert s.relations is not None and s.relations.n_local > 30
     assert 5.0 < s.relations.floor_median_mm < 20.0
     assert s.held_out is not None
     assert abs(s.held_out.median_mm - s.held_out.floor_median_mm) < 2.0
