@@ -408,7 +408,11 @@ def test_report_is_self_contained_and_complete(small_run):
     assert "ate_m.std" in full and "rpe.frames.rot_deg.rmse" in full and "rpe.frames.n" not in full
     # the reference and the first screen: one line per solution
     assert data["reference"]["kind"] == "ground truth"
-    assert [r["solution"] for r in data["summary"]] == ["encoder", *VO]
+    # best first: sorted by the ATE, the best one named and marked
+    ates = {n: ev["solutions"][n]["ate_m"]["rmse"] for n in ["encoder", *VO]}
+    assert [r["solution"] for r in data["summary"]] == sorted(ates, key=ates.get)
+    assert data["reference"]["best_solution"] == min(ates, key=ates.get) == data["summary"][0]["solution"]
+    assert [r["best"] for r in data["summary"]] == [True] + [False] * len(VO)
     worst = {r["solution"]: r["worst"] for r in data["summary"]}
     assert worst["vo-nn-at"]["id"] == worst["encoder"]["id"]  # the wall hit: one incident for every solution
     assert worst["vo-plicp-at"]["why"].startswith("the laser saw too little structure")  # its corridor is worse
@@ -605,7 +609,10 @@ def test_report_of_a_simulated_run(simulated_run):
 
     incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=run["t0_s"])
     assert [i["id"] for i in data["incidents"]] == [i["id"] for i in incidents]
-    assert [r["solution"] for r in data["summary"]] == [s for s in run["solutions"] if s != "ground-truth"]
+    rows = data["summary"]
+    assert {r["solution"] for r in rows} == {s for s in run["solutions"] if s != "ground-truth"}
+    values = [r["accuracy"]["value"] for r in rows]
+    assert values == sorted(values)  # best first
     if incidents:
         assert data["drills"], "a drill-down for the singularities"
         d = next(iter(data["drills"].values()))

@@ -31,8 +31,11 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
+from navscope.numbers import DECIMALS, SYMBOLS
 from navscope.progress import Progress, checked_progress
-from navscope.report.incidents import incidents_of, why, worst_incident
+from navscope.report.cost import cost_sources
+from navscope.report.incidents import incidents_of, why
+from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relations, summary_rows, verdict_rule
 from navscope.rundir import RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
 from navscope.singularity.incidents import reference_trajectory
 from navscope.trajectory import Trajectory, compose, relative
@@ -291,9 +294,9 @@ def _relative_time_fix(times: list[float | None], t0: float, t_end: float) -> fl
 
 
 # --------------------------------------------------------------------------------------------- first screen
-#: verdict bars on the ATE as a share of the path length (with ground truth)
-VERDICT_DEGRADED_SHARE = 0.015
-VERDICT_LOST_SHARE = 0.05
+#: verdict bars on the ATE as a share of the path length (with ground truth): navscope.report.summary's
+VERDICT_DEGRADED_SHARE = DEGRADED_SHARE
+VERDICT_LOST_SHARE = LOST_SHARE
 
 
 def _relations_coverage(evaluation: dict | None) -> dict[str, Any] | None:
@@ -353,26 +356,16 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
         "text": text,
         "coverage": cov,
         "hint": relations_hint(cov),
-        "verdict_rule": (
-            f"ATE as a share of the path, lost above {100 * VERDICT_LOST_SHARE:g} %, degraded above "
-            f"{100 * VERDICT_DEGRADED_SHARE:g} % or with a high-level incident"
-        )
-        if has_gt
-        else "degraded with a high-level incident, else good",
+        "verdict_rule": verdict_rule(kind),
     }
 
 
 def _map_solution(names: list[str], evaluation: dict | None) -> str | None:
-    """The solution whose poses frame the maps when there is no ground truth: the lowest mean error over the
-    local relations, else the first of the line-based VO variants, else the first solution."""
-    per = evaluation.get("solutions") if isinstance(evaluation, dict) else None
-    scored = []
-    for n in names:
-        v = _leaf(per.get(n), "relations.local.trans_m.mean") if isinstance(per, dict) else None
-        if v is not None:
-            scored.append((v, n))
-    if scored:
-        return min(scored)[1]
+    """The solution whose poses frame the maps when there is no ground truth: the best by the local relations
+    (:func:`navscope.report.summary.best_by_relations`, the first screen's best), else the first of the line-based VO variants, else the first solution."""
+    best = best_by_relations(names, evaluation)
+    if best is not None:
+        return best
     for pref in ("vo-plicp-at", "vo-interp-at", "vo-interp-dist"):
         if pref in names:
             return pref
@@ -386,91 +379,6 @@ def _path_length(p: np.ndarray | None) -> float | None:
     if xy.shape[0] < 2:
         return None
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
-
-
-def _accuracy(m: dict[str, Any]) -> dict[str, Any]:
-    """A solution's accuracy figure: the ATE with ground truth, else the local relations' mean error."""
-    ate = _leaf(m, "ate_m.rmse")
-    rel_t = _leaf(m, "relations.local.trans_m.mean")
-    if ate is not None:
-        al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
-        detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
-        if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
-            detail += f" (fit turned {_sig(abs(al.get('rotation_deg') or 0.0), 3)}°)"
-        return {"key": "ate_m.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
-    if rel_t is not None:
-        return {
-            "key": "relations.local.trans_m.mean",
-            "value": rel_t,
-            "text": f"{_sig(100.0 * rel_t)} cm / {_sig(_leaf(m, 'relations.local.rot_deg.mean'))}°",
-            "detail": "mean error of the local relations",
-        }
-    return {"text": "–", "value": None, "key": None}
-
-
-def _verdict(ate: float | None, path_length: float | None, n_high: int) -> tuple[str, str]:
-    """``lost`` when the ATE exceeds 5 % of the path length; ``degraded`` when it exceeds 1.5 % or the
-    solution has a high-level incident; else ``good``; and why, in a few words."""
-    share = ate / path_length if (ate is not None and path_length) else None
-    if share is not None and share > VERDICT_LOST_SHARE:
-        return "lost", f"ATE {100.0 * share:.1f} % of path"
-    if share is not None and share > VERDICT_DEGRADED_SHARE:
-        return "degraded", f"ATE {100.0 * share:.1f} % of path"
-    if n_high:
-        return "degraded", f"{n_high} high incident" + ("s" if n_high > 1 else "")
-    return "good", f"ATE {100.0 * share:.1f} % of path" if share is not None else "no high incident"
-
-
-def _worst_of(incidents: list[dict[str, Any]], name: str) -> dict[str, Any] | None:
-    """The solution's worst incident: when (its own window in it), where, why."""
-    worst = worst_incident(incidents, name)
-    if worst is None:
-        return None
-    own = [d for d in worst["detail"] if d.get("solution") == name]
-    d = max(own, key=lambda r: r.get("severity") or 0.0) if own else None
-    return {
-        "id": worst["id"],
-        "t_start": (d or worst)["t_start_rel"],
-        "t_end": (d or worst)["t_end_rel"],
-        "x": worst["x_m"],
-        "y": worst["y_m"],
-        "level": (d or worst)["level"],
-        "why": why(worst),
-        "cause": worst["cause"],
-    }
-
-
-def _summary_rows(
-    solutions: list[str],
-    evaluation: dict | None,
-    incidents: list[dict[str, Any]],
-    reference: dict[str, Any],
-    path_length: float | None,
-) -> list[dict[str, Any]]:
-    """One line per solution: its accuracy figure, a verdict (:func:`_verdict`; without ground truth only the
-    incidents speak) and its worst incident (when, where, why)."""
-    raw = evaluation.get("solutions") if isinstance(evaluation, dict) else None
-    per: dict[str, Any] = raw if isinstance(raw, dict) else {}
-    rows = []
-    for name in solutions:
-        if name == "ground-truth":
-            continue
-        m: dict[str, Any] = per[name] if isinstance(per.get(name), dict) else {}
-        mine = [i for i in incidents if name in i["solutions"]]
-        n_high = sum(i["level"] == "high" for i in mine)
-        verdict, because = _verdict(_leaf(m, "ate_m.rmse"), path_length, n_high)
-        rows.append(
-            {
-                "solution": name,
-                "accuracy": _accuracy(m),
-                "verdict": verdict,
-                "because": because,
-                "n_incidents": len(mine),
-                "n_high": n_high,
-                "worst": _worst_of(incidents, name),
-            }
-        )
-    return rows
 
 
 def _sig(v: float | None, digits: int = 4) -> str:
@@ -950,9 +858,12 @@ def _summary_section(
             sing_reference = sing_reference or ref_d
     reference = _reference_of(evaluation, b.has_gt, sing_reference)
     path_length = _path_length(b.poses.get("ground-truth"))
-    summary = _summary_rows(b.solutions, evaluation, incidents, reference, path_length)
+    sources = cost_sources(b.rd.path, evaluation, b.trajs, b.solutions)
+    summary, best = summary_rows(b.solutions, evaluation, incidents, path_length, sources, b.t0)
     reference["path_length_m"] = path_length
     reference["map_solution"] = map_solution
+    reference["best_solution"] = best
+    reference["cost_kinds"] = sorted({s.kind for s in sources.values()})
     where = {i["id"]: (i["x"], i["y"]) for i in page_incidents}
     for row in summary:  # the worst incident where the map shows it
         if row["worst"] is not None and row["worst"]["id"] in where:
@@ -1008,6 +919,8 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
         "incidents": page_incidents,
         "summary": summary,
         "reference": reference,
+        "decimals": DECIMALS,
+        "unit_symbols": SYMBOLS,
         "level_colours": LEVEL_COLOURS,
         "event_colours": EVENT_COLOURS,
         "singularity_score": sing_doc.get("score") if isinstance(sing_doc, dict) else None,

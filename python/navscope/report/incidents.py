@@ -23,7 +23,7 @@ from typing import Any
 from navscope.rundir import events_of_document, incidents_of_document
 from navscope.trajectory import Trajectory
 
-__all__ = ["incidents_of", "worst_incident", "CAUSE_SENTENCES", "why"]
+__all__ = ["incidents_of", "worst_incident", "own_finding", "own_records", "own_why", "CAUSE_SENTENCES", "why"]
 
 #: a plain sentence per cause, for a person who has not read the detector's documentation
 CAUSE_SENTENCES: dict[str, str] = {
@@ -171,14 +171,70 @@ def incidents_of(
     return _from_incidents(incidents_of_document(doc, t0), t0, t_end)
 
 
-def worst_incident(incidents: list[dict[str, Any]], solution: str) -> dict[str, Any] | None:
-    """The most severe incident that involves ``solution`` (None when it has none)."""
+def own_records(incident: dict[str, Any], solution: str) -> list[dict[str, Any]]:
+    """The per-solution records of ``solution`` under an incident (its own findings)."""
+    return [d for d in incident.get("detail") or [] if d.get("solution") == solution]
+
+
+def own_finding(incident: dict[str, Any], solution: str) -> dict[str, Any]:
+    """What ``solution`` itself found in an incident: its window (``t_start_rel``, ``t_end_rel``,
+    ``t_start``, ``t_end``), ``severity``, ``level`` and ``cause`` from its own records (the most severe of
+    them; its cause the most severe named one, ``unexplained`` only when all of its records are), the
+    incident's where it has none."""
+    own = own_records(incident, solution)
+    if not own:
+        return {
+            "t_start_rel": incident["t_start_rel"],
+            "t_end_rel": incident["t_end_rel"],
+            "t_start": incident.get("t_start"),
+            "t_end": incident.get("t_end"),
+            "severity": incident.get("severity"),
+            "level": incident.get("level") or "low",
+            "cause": incident.get("cause") or "unexplained",
+        }
+    top = max(own, key=lambda d: d.get("severity") or 0.0)
+    named = [d for d in own if d.get("cause") and d["cause"] != "unexplained"]
+    cause = max(named, key=lambda d: d.get("severity") or 0.0)["cause"] if named else "unexplained"
+    starts = [d["t_start_rel"] for d in own if d.get("t_start_rel") is not None]
+    ends = [d["t_end_rel"] for d in own if d.get("t_end_rel") is not None]
+    abs_s = [_num(d.get("t_start")) for d in own]
+    abs_e = [_num(d.get("t_end")) for d in own]
+    return {
+        "t_start_rel": min(starts) if starts else incident["t_start_rel"],
+        "t_end_rel": max(ends) if ends else incident["t_end_rel"],
+        "t_start": min((v for v in abs_s if v is not None), default=incident.get("t_start")),
+        "t_end": max((v for v in abs_e if v is not None), default=incident.get("t_end")),
+        "severity": top.get("severity"),
+        "level": top.get("level") or "low",
+        "cause": cause,
+    }
+
+
+def own_why(incident: dict[str, Any], solution: str) -> str:
+    """The cause of an incident as ``solution`` found it, in a sentence; when the incident's cause (another
+    solution's finding) differs, it follows: "unexplained: the error grew ..., while encoder found wheel-slip
+    (the wheels slipped on the floor)"."""
+    mine = own_finding(incident, solution)["cause"]
+    inc_cause = str(incident.get("cause") or "unexplained")
+    if mine == inc_cause:
+        return why(incident)
+    text = f"{mine}: " + CAUSE_SENTENCES.get(mine, mine.replace("-", " "))
+    others = sorted({str(d.get("solution")) for d in incident.get("detail") or [] if d.get("cause") == inc_cause})
+    who = ", ".join(others) if others else "another solution"
+    return text + f", while {who} found {inc_cause} ({why(incident)})"
+
+
+def worst_incident(
+    incidents: list[dict[str, Any]], solution: str, costs: dict[str, Any] | None = None
+) -> dict[str, Any] | None:
+    """The incident that cost ``solution`` most (None when it has none). ``costs``: incident id ->
+    :class:`navscope.report.cost.Cost` for this solution (see :func:`navscope.report.cost.cost_key`): the
+    largest error added wins, ties (and incidents without a cost) go to the higher own severity; without
+    any cost, the most severe of its own findings."""
+    from navscope.report.cost import cost_key
+
     mine = [i for i in incidents if solution in i["solutions"]]
     if not mine:
         return None
-
-    def sev(i: dict[str, Any]) -> float:
-        own = [d["severity"] or 0.0 for d in i["detail"] if d.get("solution") == solution]
-        return max(own) if own else (i["severity"] or 0.0)
-
-    return max(mine, key=sev)
+    costs = costs or {}
+    return max(mine, key=lambda i: cost_key(costs.get(i["id"]), own_finding(i, solution)["severity"]))

@@ -35,15 +35,42 @@
     if (children) for (const c of children) if (c !== null && c !== undefined) e.append(c);
     return e;
   }
-  // every number on the page: at most 4 significant digits (an exponent only for extreme magnitudes)
-  function fmt(v) {
-    if (v === null || v === undefined || (typeof v === "number" && !isFinite(v))) return "–";
-    if (typeof v !== "number") return String(v);
-    if (v === 0) return "0";
-    const a = Math.abs(v);
-    if (a < 1e-3 || a >= 1e6) return v.toExponential(2);
-    const d = Math.max(0, 3 - Math.floor(Math.log10(a)));
-    return String(+v.toFixed(d));
+  // the one rule of navscope.numbers: fixed decimals per unit (m 3, cm 1, deg 2, s 1, severity 1, ...)
+  const DECIMALS = D.decimals || { m: 3, cm: 1, deg: 2, s: 1, severity: 1, "%": 1, "": 3 };
+  const SYMBOLS = D.unit_symbols || { deg: "°", severity: "", "": "" };
+  function fixedU(v, unit, signed) {
+    if (v === null || v === undefined || typeof v !== "number" || !isFinite(v)) return "–";
+    const d = DECIMALS[unit] !== undefined ? DECIMALS[unit] : DECIMALS[""];
+    let t = v.toFixed(d);
+    if (+t === 0) t = (0).toFixed(d);
+    return (signed && +t >= 0 ? "+" : "") + t;
+  }
+  function fmtU(v, unit, signed) {
+    const t = fixedU(v, unit, signed);
+    if (t === "–") return t;
+    const sym = SYMBOLS[unit] !== undefined ? SYMBOLS[unit] : " " + unit;
+    return t + sym;
+  }
+  // the unit a metric's path names (evaluation.json's field names carry them)
+  function unitOfKey(key) {
+    const parts = String(key).split(".");
+    for (let i = parts.length - 1; i >= 0; i--) {
+      const p = parts[i];
+      if (p === "completeness" || p.endsWith("_pct") || p === "matched_fraction") return "%";
+      if (p.endsWith("_deg_per_m")) return "deg/m";
+      if (p.endsWith("_deg") || p.endsWith("_deg2")) return "deg";
+      if (p.endsWith("_m") || p.endsWith("_m2")) return "m";
+      if (p.endsWith("_s")) return "s";
+    }
+    return "";
+  }
+  // a metric's value shown by its unit (completeness, a fraction, as a percentage)
+  function fmtMetric(v, key) {
+    const u = unitOfKey(key);
+    const last = String(key).split(".").pop();
+    if (u === "%" && (last === "completeness" || last === "matched_fraction") && typeof v === "number") return fixedU(100 * v, "%");
+    if (/^n(_|$)/.test(last) || last === "matched") return v === null || v === undefined ? "–" : String(v);
+    return fixedU(v, u);
   }
   const DEG = 180 / Math.PI;
   function swatch(c) { return el("span", { class: "swatch", style: "background:" + c }); }
@@ -359,7 +386,7 @@
     const ds = D.dataset;
     const rows = [
       ["source", ds.source || "(in memory)"], ["format", ds.format], ["world", ds.world_name], ["seed", ds.seed],
-      ["ground truth", ds.has_ground_truth ? "yes" : "no"], ["duration", fmt(ds.duration) + " s"],
+      ["ground truth", ds.has_ground_truth ? "yes" : "no"], ["duration", fmtU(ds.duration, "s")],
       ["first scan stamp", (typeof ds.t0 === "number" ? ds.t0.toFixed(3) : "–") + " s (every time on this page is relative to it)"],
       ["solutions", SOLUTIONS.join(", ")],
       ["open in Foxglove", D.meta.foxglove_export],
@@ -368,7 +395,7 @@
     for (const [k, v] of rows) t.append(el("tr", { "data-key": k }, [el("td", { text: k }), el("td", { text: v === null || v === undefined ? "–" : String(v) })]));
     const st = $("streams-table");
     st.append(el("tr", null, [el("th", { text: "stream" }), el("th", { text: "samples" }), el("th", { text: "rate (Hz)" }), el("th", { text: "detail" })]));
-    for (const s of ds.streams || []) st.append(el("tr", { "data-stream": s.name }, [el("td", { text: s.name }), el("td", { class: "num", text: s.count }), el("td", { class: "num", text: fmt(s.rate_hz) }), el("td", { text: s.detail || "" })]));
+    for (const s of ds.streams || []) st.append(el("tr", { "data-stream": s.name }, [el("td", { text: s.name }), el("td", { class: "num", text: s.count }), el("td", { class: "num", text: fixedU(s.rate_hz, "Hz") }), el("td", { text: s.detail || "" })]));
   }
 
   function buildEvents() {
@@ -378,9 +405,9 @@
     if (!ev.length) return;
     et.append(el("tr", null, ["kind", "start (s)", "end (s)", "where (x, y m; θ °)", "detail"].map((h) => el("th", { text: h }))));
     ev.forEach((e, i) => {
-      const pose = e.pose ? fmt(e.pose[0]) + ", " + fmt(e.pose[1]) + (e.pose.length > 2 ? "; " + fmt(e.pose[2] * DEG) + "°" : "") : "–";
+      const pose = e.pose ? fmtU(e.pose[0], "m") + ", " + fmtU(e.pose[1], "m") + (e.pose.length > 2 ? "; " + fmtU(e.pose[2] * DEG, "deg") : "") : "–";
       et.append(el("tr", { "data-event": i, "data-t-start": e.t_start, style: "cursor:pointer", onclick: () => setIndex(indexOfTime(e.t_start)) }, [
-        el("td", null, [swatch((D.event_colours || {})[e.kind] || "#7f7f7f"), e.kind]), el("td", { class: "num", text: fmt(e.t_start) }), el("td", { class: "num", text: fmt(e.t_end) }),
+        el("td", null, [swatch((D.event_colours || {})[e.kind] || "#7f7f7f"), e.kind]), el("td", { class: "num", text: fixedU(e.t_start, "s") }), el("td", { class: "num", text: fixedU(e.t_end, "s") }),
         el("td", { text: pose }), el("td", { class: "sentence", text: e.sentence || "" }),
       ]));
     });
@@ -406,7 +433,7 @@
     });
     for (const r of t.rows) {
       table.append(el("tr", { "data-solution": r.solution }, [el("td", null, [swatch(colourOf(r.solution)), r.solution])].concat(
-        r.values.map((v, j) => el("td", { class: "num" + (best[j] !== null && v !== null && Math.abs(v) === best[j] ? " best" : ""), "data-metric": t.columns[j].key, text: fmt(v) })))));
+        r.values.map((v, j) => el("td", { class: "num" + (best[j] !== null && v !== null && Math.abs(v) === best[j] ? " best" : ""), "data-metric": t.columns[j].key, text: fmtMetric(v, t.columns[j].key) })))));
     }
   }
 
@@ -536,8 +563,8 @@
 
   function levelSpan(level) { return el("span", { class: "level-" + (level || "low"), text: level || "–" }); }
   function incidentById(id) { return (D.incidents || []).find((x) => x.id === id) || null; }
-  function whereText(x, y) { return x === null || x === undefined || y === null || y === undefined ? "–" : "(" + fmt(x) + ", " + fmt(y) + ") m"; }
-  function whenText(a, b) { return a === null || a === undefined ? "–" : fmt(a) + (b !== undefined && b !== null && b - a >= 0.05 ? "–" + fmt(b) : "") + " s"; }
+  function whereText(x, y) { return x === null || x === undefined || y === null || y === undefined ? "–" : "(" + fixedU(x, "m") + ", " + fixedU(y, "m") + ") m"; }
+  function whenText(a, b) { return a === null || a === undefined ? "–" : fixedU(a, "s") + (b !== undefined && b !== null && b - a >= 0.05 ? "–" + fixedU(b, "s") : "") + " s"; }
 
   // ------------------------------------------------------------------------------------------- summary (first screen)
   function buildSummary() {
@@ -553,20 +580,28 @@
       const w = r.worst;
       const acc = el("td", { class: "acc", title: r.accuracy.detail || "" }, [r.accuracy.text || "–"]);
       if (r.accuracy.detail) acc.append(el("div", { class: "small", text: r.accuracy.detail }));
-      const cells = [el("td", { class: "sol" }, [swatch(colourOf(r.solution)), r.solution]), acc,
+      const solCell = el("td", { class: "sol" }, [swatch(colourOf(r.solution)), r.solution]);
+      if (r.best) solCell.append(el("div", { class: "small best-mark", text: "best on this run" }));
+      const counts = r.n_incidents ? r.n_incidents + " incident" + (r.n_incidents > 1 ? "s" : "") + " (" + r.n_high + " high, " + r.n_medium + " medium, " + r.n_low + " low)" : "";
+      const cells = [solCell, acc,
         el("td", { class: "acc" }, [el("span", { class: "verdict verdict-" + r.verdict, text: r.verdict }), el("div", { class: "small", text: r.because })])];
       if (w) {
-        cells.push(el("td", { class: "inc acc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end),
-          el("div", { class: "small" }, [levelSpan(w.level), " at " + whereText(w.x, w.y)])]),
-          el("td", { class: "inc why" }, [w.why]));
+        const incCell = el("td", { class: "inc acc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end),
+          el("div", { class: "small" }, [levelSpan(w.level), " at " + whereText(w.x, w.y)])]);
+        if (w.cost_text) incCell.append(el("div", { class: "small cost", "data-cost": w.cost ? w.cost.pos_m : null, text: w.cost_text }));
+        if (counts) incCell.append(el("div", { class: "small counts", text: counts }));
+        cells.push(incCell, el("td", { class: "inc why", "data-cause": w.cause }, [w.why]));
       } else cells.push(el("td", { colspan: 2, class: "small", text: r.n_incidents ? "–" : "no incident" }));
-      const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-incident-id": w ? w.id : null }, cells);
+      const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-best": r.best ? "1" : null, "data-incident-id": w ? w.id : null }, cells);
       if (w) for (const c of tr.querySelectorAll("td.inc")) c.addEventListener("click", () => selectIncident(w.id, true));
       t.append(tr);
     }
     const inc = D.incidents || [];
     const hi = inc.filter((i) => i.level === "high").length, me = inc.filter((i) => i.level === "medium").length;
-    const rule = "Verdict: " + (ref.verdict_rule || "") + (ref.path_length_m ? " (path " + fmt(ref.path_length_m) + " m)" : "") + ". ";
+    const best = rows.find((r) => r.best);
+    const costKinds = ref.cost_kinds || [];
+    const rule = (best ? "Best on this run: " + best.solution + " (" + best.accuracy.text + "). " : "") + "Rows best first. Verdict " + (ref.verdict_rule || "") + (ref.path_length_m ? " (path " + fmtU(ref.path_length_m, "m") + ")" : "") + ". " +
+      "Each solution's worst incident is the one that cost it most" + (costKinds.length ? " (the error it added against the " + costKinds.join(" or ") + ")" : " (no reference: the most severe of its own findings)") + ", with its own cause and level. ";
     $("summary-note").textContent = rule + (inc.length ? inc.length + " incidents (" + hi + " high, " + me + " medium, " + (inc.length - hi - me) + " low); times in seconds since the first scan. Click an incident (here or on the map) for its drill-down." :
       (D.has_singularities_file ? "No incident was found in this run." : "No singularity analysis in this run (run `navscope singularities RUN`)."));
     drawSummaryMap();
@@ -650,7 +685,7 @@
         el("td", { text: s.id }), el("td", { class: "num", text: whenText(s.t_start, s.t_end).replace(" s", "") }),
         el("td", { text: whereText(s.x, s.y).replace(" m", "") }),
         el("td", { text: s.cause + (s.axis ? " (" + s.axis + ")" : "") }), el("td", { class: "why", text: s.why }),
-        el("td", null, [levelSpan(s.level)]), el("td", { class: "num", text: fmt(s.severity) }),
+        el("td", null, [levelSpan(s.level)]), el("td", { class: "num", text: fixedU(s.severity, "severity") }),
         el("td", { class: "sols" }, s.solutions.map((n) => el("span", { class: "item", title: n }, [swatch(colourOf(n)), n + " "]))),
         el("td", { text: (s.detectors || []).join(", ") }),
       ]));
@@ -671,7 +706,7 @@
     if (nLow === list.length) fLow.checked = true;
     apply();
     const sel = el("select", { id: "timeline-incident", "aria-label": "jump to an incident" }, [el("option", { value: "", text: "jump to an incident…" })]);
-    list.forEach((s) => sel.append(el("option", { value: s.id, text: s.id + " " + fmt(s.t_start) + " s " + s.cause + " (" + s.level + ")" })));
+    list.forEach((s) => sel.append(el("option", { value: s.id, text: s.id + " " + fmtU(s.t_start, "s") + " " + s.cause + " (" + s.level + ")" })));
     sel.addEventListener("change", () => { if (sel.value) selectIncident(sel.value, false); });
     document.querySelector(".timeline-controls").append(el("label", null, [sel]));
   }
@@ -735,18 +770,18 @@
     box.dataset.incidentId = s.id;
     const d = s.drill ? D.drills[s.drill] : null;
     $("drill-title").textContent = "Drill-down: " + s.id + ", " + s.cause + " at " + whenText(s.t_start, s.t_end) + ", " + whereText(s.x, s.y) + (d ? " — scan pair (" + (d.k - 1) + ", " + d.k + ")" : "");
-    $("drill-incident").textContent = "Why: " + s.why + ". Level " + s.level + ", severity " + fmt(s.severity) + "; seen by " + s.solutions.join(", ") + " (" + (s.detectors || []).join(", ") + ")." +
+    $("drill-incident").textContent = "Why: " + s.why + ". Level " + s.level + ", severity " + fixedU(s.severity, "severity") + "; seen by " + s.solutions.join(", ") + " (" + (s.detectors || []).join(", ") + ")." +
       (s.stressors && s.stressors.length ? " Stressors: " + s.stressors.map((x) => typeof x === "string" ? x : JSON.stringify(x)).join(", ") + "." : "");
     const ds = $("drill-solutions"); ds.innerHTML = "";
     const ev = s.evidence || {};
     const evKeys = Object.keys(ev);
     ds.append(el("tr", null, ["solution", "window (s)", "level", "severity", "cause", "indicators"].map((h) => el("th", { text: h }))));
     for (const r of s.per_solution || []) ds.append(el("tr", { "data-solution": r.solution }, [el("td", null, [swatch(colourOf(r.solution)), r.solution]),
-      el("td", { class: "num", text: whenText(r.t_start, r.t_end).replace(" s", "") }), el("td", null, [levelSpan(r.level)]), el("td", { class: "num", text: fmt(r.severity) }),
+      el("td", { class: "num", text: whenText(r.t_start, r.t_end).replace(" s", "") }), el("td", null, [levelSpan(r.level)]), el("td", { class: "num", text: fixedU(r.severity, "severity") }),
       el("td", { text: r.cause }), el("td", { text: (r.indicators || []).join(", ") })]));
     if (evKeys.length) {
       ds.append(el("tr", null, [el("th", { text: "evidence" }), el("th", { text: "value" }), el("th", { text: "baseline" }), el("th", { text: "scale" }), el("th", { colspan: 2, text: "" })]));
-      for (const k of evKeys) { const e = ev[k] || {}; ds.append(el("tr", { "data-evidence": k }, [el("td", { text: k }), el("td", { class: "num", text: fmt(e.value) }), el("td", { class: "num", text: fmt(e.baseline) }), el("td", { class: "num", text: fmt(e.scale) }), el("td", { colspan: 2 })])); }
+      for (const k of evKeys) { const e = ev[k] || {}; ds.append(el("tr", { "data-evidence": k }, [el("td", { text: k }), el("td", { class: "num", text: fixedU(e.value, "") }), el("td", { class: "num", text: fixedU(e.baseline, "") }), el("td", { class: "num", text: fixedU(e.scale, "") }), el("td", { colspan: 2 })])); }
     }
     if (!d) {
       box.dataset.pair = "";
@@ -761,7 +796,7 @@
     const sourceNote = variants.some((v) => d.variants[v].source === "run") ? " Traces from the run's records." : " Every variant re-run on this pair.";
     const nValid = (k) => { let n = 0; for (let j = 0; j < B; j++) if (LX && LX[k * B + j] === LX[k * B + j]) n++; return n; };
     const nm = nValid(d.k - 1), nd = nValid(d.k);
-    const poseText = (p) => fmt(p[0]) + " m, " + fmt(p[1]) + " m, " + fmt(p[2] * DEG) + "°";
+    const poseText = (p) => fmtU(p[0], "m") + ", " + fmtU(p[1], "m") + ", " + fmtU(p[2] * DEG, "deg");
     $("drill-note").textContent = "Valid returns: model scan " + nm + ", data scan " + nd + " of " + B + (nd < 3 || nm < 3 ? " (too few to match: a sensor dropout or an open space)" : "") + ". Initial guess: " + (d.guess_source || "–") + " (" + poseText(d.guess) + ")." +
       (d.reference ? " Ground-truth relative pose: (" + poseText(d.reference) + ")." : " No ground truth: no convergence reference.") + sourceNote +
       " Correspondences are re-associated at the pose shown with the iteration's threshold.";
@@ -816,9 +851,9 @@
       t.append(el("tr", { "data-variant": v }, [
         el("td", null, [swatch(variantColour(v, i)), v]), el("td", { text: e.source || "–" }),
         el("td", { text: e.error ? e.error : (e.reason || "–") }), el("td", { class: "num", text: e.iterations === undefined ? "–" : e.iterations }),
-        el("td", { class: "num", text: e.n_valid === undefined ? "–" : e.n_valid }), el("td", { class: "num", text: fmt(e.residual) }),
-        el("td", { class: "num", text: fmt(e.final_err_t) }), el("td", { class: "num", text: e.final_err_r === undefined || e.final_err_r === null ? "–" : fmt(e.final_err_r * DEG) }),
-        el("td", { text: e.pose ? [fmt(e.pose[0]), fmt(e.pose[1]), fmt(e.pose[2] * DEG)].join(", ") : "–" }),
+        el("td", { class: "num", text: e.n_valid === undefined ? "–" : e.n_valid }), el("td", { class: "num", text: fixedU(e.residual, "m") }),
+        el("td", { class: "num", text: fixedU(e.final_err_t, "m") }), el("td", { class: "num", text: e.final_err_r === undefined || e.final_err_r === null ? "–" : fixedU(e.final_err_r * DEG, "deg") }),
+        el("td", { text: e.pose ? [fixedU(e.pose[0], "m"), fixedU(e.pose[1], "m"), fixedU(e.pose[2] * DEG, "deg")].join(", ") : "–" }),
       ]));
     });
   }
@@ -849,8 +884,10 @@
     const sel = $("timeline-solution");
     const mapNames = SOLUTIONS.filter((s) => LASER[s]);
     for (const s of mapNames) sel.append(el("option", { value: s, text: s }));
+    // the timeline opens on the best solution's map (the first screen's first row)
+    const best = D.reference && D.reference.best_solution;
     const firstVo = mapNames.find((s) => s.startsWith("vo-"));
-    state.solution = firstVo || mapNames[0] || null;
+    state.solution = (best && LASER[best] ? best : null) || firstVo || mapNames[0] || null;
     if (state.solution) sel.value = state.solution;
     sel.addEventListener("change", () => { state.solution = sel.value; TL.cumK = -1; render(); });
     slider.addEventListener("input", () => setIndex(+slider.value));
@@ -1013,16 +1050,16 @@
     if (robot) { canvas.dataset.robotX = view.px(robot[0]).toFixed(1); canvas.dataset.robotY = view.py(robot[1]).toFixed(1); }
     const sing = (D.incidents || []).filter((s) => t >= s.t_start - 0.05 && t <= s.t_end + 0.05);
     const ev = (D.events || []).filter((e) => t >= e.t_start - 0.05 && t <= e.t_end + 0.05);
-    $("timeline-readout").textContent = "t = " + t.toFixed(2) + " s · scan " + k + " / " + Math.max(0, N - 1) +
-      (robot ? " · robot at (" + robot[0].toFixed(2) + ", " + robot[1].toFixed(2) + ") m, " + (robot[2] * 180 / Math.PI).toFixed(1) + "°" : "") +
+    $("timeline-readout").textContent = "t = " + fmtU(t, "s") + " · scan " + k + " / " + Math.max(0, N - 1) +
+      (robot ? " · robot at (" + fixedU(robot[0], "m") + ", " + fixedU(robot[1], "m") + ") m, " + fmtU(robot[2] * 180 / Math.PI, "deg") : "") +
       (sing.length ? " · incident: " + sing.map((s) => s.id + " " + s.cause).join(", ") : "") +
       (ev.length ? " · testbed: " + ev.map((e) => e.kind).join(", ") : "");
     const gt = GT ? poseAt(GT, k) : null;
     for (const s of Object.keys(TL.rows)) {
       const p = poseAt(s, k), cells = TL.rows[s];
-      cells[0].textContent = p ? p[0].toFixed(3) : "–"; cells[1].textContent = p ? p[1].toFixed(3) : "–";
-      cells[2].textContent = p ? (wrap(p[2]) * 180 / Math.PI).toFixed(2) : "–";
-      cells[3].textContent = p && gt ? Math.hypot(p[0] - gt[0], p[1] - gt[1]).toFixed(3) : "–";
+      cells[0].textContent = p ? fixedU(p[0], "m") : "–"; cells[1].textContent = p ? fixedU(p[1], "m") : "–";
+      cells[2].textContent = p ? fixedU(wrap(p[2]) * 180 / Math.PI, "deg") : "–";
+      cells[3].textContent = p && gt ? fixedU(Math.hypot(p[0] - gt[0], p[1] - gt[1]), "m") : "–";
       const rc = TL.reasons[s] ? TL.reasons[s][k] : 0;
       cells[4].textContent = rc ? D.reasons[rc] : "";
       cells[4].className = rc > 1 ? "level-high" : "";
