@@ -168,6 +168,6 @@ def test_the_report_sentence_takes_its_units_from_the_field_names() -> None:
     from navscope.report.build import event_sentence
 
     tilt = event_sentence(_written("tilt", 4.0))
-    assert tilt.startswith("Magnitude 4.985°;") and "pitch 4.985°" in tilt and "threshold 2.865°" in tilt
+    assert tilt.startswith("Magnitude 4.98°;") and "pitch 4.98°" in tilt and "threshold 2.86°" in tilt
     assert "min range 2.438 m" in event_sentence(_written("mover_in_view", 9.0))
-    assert "released x 0.05 m, y -0.01 m, theta 1.146°; latency 0.04 s" in event_sentence(_written("odom_stall", 13.0))
+    assert "released x 0.050 m, y -0.010 m, theta 1.15°; latency 40 ms" in event_sentence(_written("odom_stall", 13.0))

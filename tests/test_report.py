@@ -260,7 +260,13 @@ def make_run(
             ev["solutions"][name] = {
                 "ate_m": stats,
                 "rpe": {"frames": rpe},
-                "kitti": {"t_err_pct": 1.5 + j, "r_err_deg_per_m": 0.02, "n_segments": 10},
+                "kitti": {
+                    "t_err_pct": 1.5 + j,
+                    "r_err_deg_per_m": 0.02,
+                    "n_segments": 10,
+                    "lengths_m": [2.0, 4.0, 6.0, 8.0, 10.0],
+                    "path_length_m": 20.0,
+                },
                 "relations": {},
                 "completeness": 1.0,
                 "errors": f"errors/{name}.parquet",
@@ -397,10 +403,11 @@ def test_report_is_self_contained_and_complete(small_run):
     m = data["metrics"]["headline"]
     keys = [c["key"] for c in m["columns"]]
     assert keys == ["ate_m.rmse", "kitti.t_err_pct", "kitti.r_err_deg_per_m", "completeness"]
-    assert all(
-        ("(m)" in c["label"]) or ("(°" in c["label"]) or ("(%)" in c["label"]) or c["key"] == "completeness"
-        for c in m["columns"]
-    )
+    labels = {c["key"]: c["label"] for c in m["columns"]}
+    assert labels["ate_m.rmse"] == "ATE rmse (m, se2 aligned)"  # the alignment said where the metric is shown
+    assert labels["completeness"] == "completeness (%)"
+    # KITTI over the lengths actually used: a short path's segments, labelled as such
+    assert labels["kitti.t_err_pct"] == "KITTI (%, 2-10 m segments: the path is 20.0 m, KITTI's are 100-800 m)"
     assert [r["solution"] for r in m["rows"]] == ["encoder", *VO]
     ev = json.loads((small_run / "evaluation.json").read_text())
     assert m["rows"][0]["values"][0] == pytest.approx(ev["solutions"]["encoder"]["ate_m"]["rmse"])
@@ -423,7 +430,7 @@ def test_report_is_self_contained_and_complete(small_run):
 
     raw = pq.read_table(small_run / "errors" / "encoder.parquet").column("err_heading_deg").to_numpy()
     assert np.nanmax(np.abs(he)) == pytest.approx(np.nanmax(np.abs(raw)), rel=1e-4)
-    assert data["events"][0]["sentence"] == "Magnitude 35 N; with wall."
+    assert data["events"][0]["sentence"] == "Magnitude 35.0 N; with wall."
     # figure embedded as a data URI
     assert data["figures"][0]["name"] == "trajectories"
     assert data["figures"][0]["src"].startswith("data:image/png;base64,")

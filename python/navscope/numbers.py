@@ -9,6 +9,7 @@ m          3         ``0.055 m``
 cm         1         ``5.5 cm``
 deg        2         ``4.30°`` (``4.30 deg`` where only ASCII fits)
 s          1         ``63.4 s``
+ms         0         ``40 ms`` (a duration under a second inside a sentence)
 severity   1         ``2.9`` (multiples of the detection threshold)
 %          1         ``1.2 %``
 deg/m      3         ``0.012 °/m``
@@ -27,7 +28,18 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["DECIMALS", "SYMBOLS", "fixed", "with_unit", "metres", "centimetres", "degrees", "seconds", "severity"]
+__all__ = [
+    "DECIMALS",
+    "SYMBOLS",
+    "fixed",
+    "with_unit",
+    "metres",
+    "centimetres",
+    "degrees",
+    "seconds",
+    "severity",
+    "segment_lengths_text",
+]
 
 #: decimals per unit
 DECIMALS: dict[str, int] = {
@@ -35,6 +47,7 @@ DECIMALS: dict[str, int] = {
     "cm": 1,
     "deg": 2,
     "s": 1,
+    "ms": 0,
     "severity": 1,
     "%": 1,
     "deg/m": 3,
@@ -101,3 +114,21 @@ def seconds(v: Any) -> str:
 
 def severity(v: Any) -> str:
     return fixed(v, "severity")
+
+
+def segment_lengths_text(lengths_m: Any, path_length_m: Any = None) -> str:
+    """The segment lengths a KITTI figure was computed over, as a label: "100-800 m" for the devkit's own,
+    "2.1-10.4 m segments: the path is 20.8 m, KITTI's are 100-800 m" for a path shorter than KITTI's."""
+    try:
+        lens = sorted(float(x) for x in (lengths_m or []))
+    except (TypeError, ValueError):
+        lens = []
+    if not lens:
+        return "no segment fits the path"
+    lo, hi = lens[0], lens[-1]
+    span = f"{lo:g} m" if lo == hi else f"{lo:g}-{hi:g} m"
+    if lo >= 100.0:
+        return f"KITTI's {span} segments"
+    path = _value(path_length_m)
+    where = f"the path is {path:.1f} m" if path is not None else "a short path"
+    return f"{span} segments: {where}, KITTI's are 100-800 m"

@@ -11,6 +11,7 @@ import math
 from typing import Any
 
 from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT
+from navscope.numbers import fixed, segment_lengths_text
 
 __all__ = [
     "CampaignBar",
@@ -25,13 +26,15 @@ __all__ = [
 ]
 
 
-def _fmt(v, scale: float = 1.0, digits: int = 3) -> str:
-    if v is None:
+def _fmt(v, unit: str = "", scale: float = 1.0) -> str:
+    """A value with its unit's decimals (:mod:`navscope.numbers`, the rule of the page and the figures too)."""
+    if v is None or isinstance(v, bool):
         return "-"
     try:
-        return f"{float(v) * scale:.{digits}f}"
+        x = float(v) * scale
     except (TypeError, ValueError):
         return "-"
+    return fixed(x, unit, none="-")
 
 
 def _get(d, *keys):
@@ -56,7 +59,10 @@ def print_summary(result: dict, console=None) -> None:
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate_m")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
     if gt_rows:
-        table = Table(title=f"against ground truth (ATE after {result.get('align')} alignment)")
+        table = Table(
+            title=f"against ground truth (ATE rmse, heading and max after {result.get('align')} alignment; RPE "
+            "and KITTI on relative motion, no alignment)"
+        )
         table.add_column("solution", style="bold", no_wrap=True)
         for c in (
             "ATE rmse m",
@@ -66,7 +72,7 @@ def print_summary(result: dict, console=None) -> None:
             "RPE 1s deg",
             "KITTI %",
             "KITTI deg/m",
-            "cover %",
+            "completeness %",
         ):
             table.add_column(c, justify="right")
         flagged = []
@@ -77,16 +83,22 @@ def print_summary(result: dict, console=None) -> None:
                 flagged.append(f"{name} ({abs(al.get('rotation_deg') or 0.0):.0f} deg)")
             table.add_row(
                 name,
-                _fmt(_get(s, "ate_m", "rmse")) + mark,
-                _fmt(_get(s, "ate_heading_deg", "rmse"), digits=2) + mark,
-                _fmt(_get(s, "ate_m", "max")),
-                _fmt(_get(s, "rpe", "seconds", "trans_m", "rmse")),
-                _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), digits=2),
-                _fmt(_get(s, "kitti", "t_err_pct"), digits=2),
-                _fmt(_get(s, "kitti", "r_err_deg_per_m")),
-                _fmt(_get(s, "completeness"), 100.0, 1),
+                _fmt(_get(s, "ate_m", "rmse"), "m") + mark,
+                _fmt(_get(s, "ate_heading_deg", "rmse"), "deg") + mark,
+                _fmt(_get(s, "ate_m", "max"), "m"),
+                _fmt(_get(s, "rpe", "seconds", "trans_m", "rmse"), "m"),
+                _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), "deg"),
+                _fmt(_get(s, "kitti", "t_err_pct"), "%"),
+                _fmt(_get(s, "kitti", "r_err_deg_per_m"), "deg/m"),
+                _fmt(_get(s, "completeness"), "%", 100.0),
             )
         console.print(table)
+        kitti = next((_get(s, "kitti") for s in gt_rows.values() if isinstance(_get(s, "kitti"), dict)), None)
+        if kitti:
+            console.print(
+                "KITTI: " + segment_lengths_text(kitti.get("lengths_m"), kitti.get("path_length_m")),
+                highlight=False,
+            )
         if flagged:
             console.print(
                 f"* the se2 alignment rotates {', '.join(flagged)}, more than "
@@ -105,13 +117,13 @@ def print_summary(result: dict, console=None) -> None:
             r = s["relations"]
             table.add_row(
                 name,
-                _fmt(_get(r, "local", "trans_m", "mean"), digits=4),
-                _fmt(_get(r, "local", "rot_deg", "mean"), digits=2),
+                _fmt(_get(r, "local", "trans_m", "mean"), "m"),
+                _fmt(_get(r, "local", "rot_deg", "mean"), "deg"),
                 str(_get(r, "local", "n")),
-                _fmt(_get(r, "all", "trans_m", "mean")),
-                _fmt(_get(r, "all", "rot_deg", "mean"), digits=2),
+                _fmt(_get(r, "all", "trans_m", "mean"), "m"),
+                _fmt(_get(r, "all", "rot_deg", "mean"), "deg"),
                 f"{r.get('matched')}/{r.get('n_relations')}",
-                _fmt(r.get("matched_fraction"), 100.0, 1),
+                _fmt(r.get("matched_fraction"), "%", 100.0),
             )
         console.print(table)
         few = [
@@ -167,14 +179,14 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
         if cause == "degenerate-geometry" and ax:
             cause += f" ({ax})"
         x, y = e.get("x"), e.get("y")
-        xy = f"{x:.1f}, {y:.1f}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
+        xy = f"{_fmt(x, 'm')}, {_fmt(y, 'm')}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
         tab.add_row(
             e["id"],
-            f"{e['t_start_rel']:.1f}",
-            f"{e['t_end'] - e['t_start']:.1f}",
+            _fmt(e["t_start_rel"], "s"),
+            _fmt(e["t_end"] - e["t_start"], "s"),
             xy,
             e["level"],
-            f"{e['severity']:.1f}",
+            _fmt(e["severity"], "severity"),
             cause,
             ", ".join(e["solutions"]),
             "+".join(e["detectors"]),
@@ -189,10 +201,10 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
             dt.add_row(
                 e["id"],
                 e["solution"],
-                f"{e['t_start'] - t0:.1f}",
-                f"{e['t_end'] - t0:.1f}",
+                _fmt(e["t_start"] - t0, "s"),
+                _fmt(e["t_end"] - t0, "s"),
                 e["level"],
-                f"{e['severity']:.1f}",
+                _fmt(e["severity"], "severity"),
                 e["cause"],
                 "+".join(e["detectors"]),
                 ", ".join(e["indicators"]),
@@ -245,9 +257,9 @@ def print_incidents(
     for c in ("id", "when s", "where x, y m", "level", "severity", "cause", "solutions"):
         tab.add_column(c, justify="right" if c in ("when s", "severity") else "left")
     for i in shown:
-        when = f"{i['t_start_rel']:.1f}-{i['t_end_rel']:.1f}"
-        where = "-" if i["x_m"] is None or i["y_m"] is None else f"{i['x_m']:.2f}, {i['y_m']:.2f}"
-        sev = "-" if i["severity"] is None else f"{i['severity']:.3g}"
+        when = f"{_fmt(i['t_start_rel'], 's')}-{_fmt(i['t_end_rel'], 's')}"
+        where = "-" if i["x_m"] is None or i["y_m"] is None else f"{_fmt(i['x_m'], 'm')}, {_fmt(i['y_m'], 'm')}"
+        sev = _fmt(i["severity"], "severity")
         tab.add_row(i["id"], when, where, i["level"], sev, i["cause"], ", ".join(i["solutions"]))
     con.print(tab)
     if score:
@@ -527,8 +539,8 @@ def print_analysis(summary: dict, console=None) -> None:
                 r["reason"],
                 f"{r['n_valid_first']:.0f}->{r['n_valid_last']:.0f}" if r["n_valid_first"] is not None else "-",
                 r["trend"],
-                f"{ef['t_m']:.4f}" if ef else "-",
-                f"{ef['r_deg']:.3f}" if ef else "-",
+                _fmt(ef["t_m"], "m") if ef else "-",
+                _fmt(ef["r_deg"], "deg") if ef else "-",
             )
     con.print(tab)
     o = summary["observation"]

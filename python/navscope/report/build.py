@@ -31,7 +31,7 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
-from navscope.numbers import DECIMALS, SYMBOLS
+from navscope.numbers import DECIMALS, SYMBOLS, segment_lengths_text, with_unit
 from navscope.progress import Progress, checked_progress
 from navscope.report.cost import cost_sources
 from navscope.report.incidents import incidents_of, why
@@ -147,7 +147,7 @@ HEADLINE_METRICS = (
     ("relations.local.rot_deg.mean", "local relations (°)"),
     ("relations.all.trans_m.mean", "all relations (m)"),
     ("relations.all.rot_deg.mean", "all relations (°)"),
-    ("completeness", "completeness"),
+    ("completeness", "completeness (%)"),
 )
 # counts and settings, not results: left out of the tables
 _NOT_RESULTS = {
@@ -187,6 +187,21 @@ def _leaf(d: Any, path: str) -> float | None:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v)) else None
 
 
+def _headline_label(path: str, label: str, evaluation: dict, per: list[dict]) -> str:
+    """A headline column's label with the alignment its metric was computed after (one per named metric)
+    and, for KITTI, the segment lengths actually used."""
+    group = path.split(".")[0]
+    if group in ("ate_m", "ate_heading_deg"):
+        return label.replace(")", f", {evaluation.get('align') or 'se2'} aligned)")
+    if group in ("final_error", "max_error"):
+        return label.replace(")", ", first pose aligned)")
+    if group == "kitti":
+        k = next((m["kitti"] for m in per if isinstance(m.get("kitti"), dict) and m["kitti"].get("lengths_m")), None)
+        if k is not None:
+            return label.replace(")", f", {segment_lengths_text(k.get('lengths_m'), k.get('path_length_m'))})")
+    return label
+
+
 def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, Any] | None:
     """The headline metrics table, and every numeric result of evaluation.json flattened (group.key)."""
     if not evaluation or not isinstance(evaluation.get("solutions"), dict):
@@ -218,7 +233,11 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
             first[p],
         ),
     )
-    headline = [(p, lab) for p, lab in HEADLINE_METRICS if any(_leaf(per[s], p) is not None for s in order)]
+    headline = [
+        (p, _headline_label(p, lab, evaluation, [per[s] for s in order]))
+        for p, lab in HEADLINE_METRICS
+        if any(_leaf(per[s], p) is not None for s in order)
+    ]
     if len(headline) < 3:  # an evaluation of another layout: its first columns
         headline = [(p, p) for p in paths[:10]]
 
@@ -234,7 +253,8 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
         if al.get("exceeds_limit"):
             notes.append(
                 f"{s}: the {al.get('mode', '')} alignment rotates the path by "
-                f"{_sig(abs(al.get('rotation_deg') or 0.0))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
+                f"{with_unit(abs(al.get('rotation_deg') or 0.0), 'deg')} (more than "
+                f"{with_unit(al.get('rotation_limit_deg'), 'deg')}): the "
                 "path's shape is lost, so its ATE and heading ATE measure a best fit of a wrong shape"
             )
     return {
@@ -381,22 +401,9 @@ def _path_length(p: np.ndarray | None) -> float | None:
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
 
 
-def _sig(v: float | None, digits: int = 4) -> str:
-    """At most ``digits`` significant digits, no exponent for everyday magnitudes."""
-    if v is None or not math.isfinite(v):
-        return "–"
-    if v == 0:
-        return "0"
-    a = abs(v)
-    if a >= 10**digits or a < 1e-3:
-        return f"{v:.{digits - 1}e}"
-    d = max(0, digits - 1 - int(math.floor(math.log10(a))))
-    return f"{v:.{d}f}".rstrip("0").rstrip(".") if d > 0 else f"{v:.0f}"
-
-
 # the unit a serialised event's detail key names (navscope.dataset.Event.to_dict), longest suffix first
-_KEY_UNITS = (("_m_per_s", "m/s"), ("_deg", "°"), ("_m", "m"), ("_s", "s"), ("_N", "N"))
-_MAGNITUDE_UNITS = {"deg": "°", "1": "", "unspecified": ""}
+_KEY_UNITS = (("_m_per_s", "m/s"), ("_deg", "deg"), ("_m", "m"), ("_s", "s"), ("_N", "N"))
+_MAGNITUDE_UNITS = {"deg": "deg", "1": "", "unspecified": ""}
 
 
 def _split_unit(key: str) -> tuple[str, str]:
@@ -408,13 +415,18 @@ def _split_unit(key: str) -> tuple[str, str]:
 
 
 def _with_unit(x: float, unit: str) -> str:
-    return _sig(x) + ("°" if unit == "°" else (f" {unit}" if unit else ""))
+    """A value by the one rule of :mod:`navscope.numbers` (a whole count without a unit stays whole)."""
+    if not unit and float(x).is_integer():
+        return str(int(x))
+    if unit == "s" and abs(x) < 1.0:  # a latency, a stall: 0.04 s would show as 0.0 s
+        return with_unit(1000.0 * x, "ms")
+    return with_unit(x, unit)
 
 
 def event_sentence(e: dict[str, Any]) -> str:
     """A testbed event's detail as a readable sentence, from its serialised form
-    (:meth:`navscope.dataset.Event.to_dict`, whose field names carry the units): units (angles in degrees), at
-    most 4 significant digits, lists of names and scan ranges written out."""
+    (:meth:`navscope.dataset.Event.to_dict`, whose field names carry the units): units (angles in degrees),
+    the fixed decimals of :mod:`navscope.numbers`, lists of names and scan ranges written out."""
     raw = e.get("detail")
     d: dict[str, Any] = dict(raw) if isinstance(raw, dict) else {}
     unit_raw = str(e.get("magnitude_unit", "") or "")
@@ -445,7 +457,7 @@ def event_sentence(e: dict[str, Any]) -> str:
             elif key == "scans" and len(v) == 2:
                 parts.append(f"scans {int(v[0])}–{int(v[1])}")
             else:
-                parts.append(f"{label} " + ", ".join(_sig(float(x)) for x in v[:4]))
+                parts.append(f"{label} " + ", ".join(_with_unit(float(x), "") for x in v[:4]))
         elif v is not None and not isinstance(v, (dict, list, tuple)):
             parts.append(f"{label} {v}")
     text = "; ".join(parts)
