@@ -90,3 +90,70 @@ def test_figures_refuse_a_non_run(tmp_path):
 
     with pytest.raises(InputError, match="not a run directory"):
         make_figures(tmp_path)
+
+
+# ------------------------------------------------------------------------------------------ formats, real logs
+def test_figures_in_every_format_asked_and_the_dpi_asked(room, tmp_path):
+    from navscope.errors import ConfigError
+    from navscope.evaluate import evaluate_run
+    from navscope.viz.output import figure_output
+
+    run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder")
+    evaluate_run(run)
+    paths = make_figures(run, figure_output("png,svg", 60))
+    assert [p.name for p in paths] == ["maps.png", "errors.png", "trajectories.png"]
+    for p in paths:
+        assert p.with_suffix(".svg").read_bytes().lstrip().startswith(b"<?xml")
+    small = mpimg.imread(run / "figures" / "errors.png").shape
+    make_figures(run, figure_output("png", 120))
+    assert mpimg.imread(run / "figures" / "errors.png").shape[0] == pytest.approx(2 * small[0], rel=0.02)
+    for bad, dpi in (("gif", 100), ("", 100), ("png", 5), ("png", 5000)):
+        with pytest.raises(ConfigError):
+            figure_output(bad, dpi)
+
+
+INTEL = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "data" / "intel-lab"
+
+
+@pytest.fixture(scope="module")
+def intel_excerpt(tmp_path_factory):
+    """The first 400 scans of the Intel log, encoder and one VO variant, evaluated with the relations and
+    with its singularities (no ground truth)."""
+    clf, rel = INTEL / "intel.clf", INTEL / "intel.relations"
+    if not clf.is_file() or not rel.is_file():
+        pytest.skip(f"real data not available: {INTEL} is absent")
+    from navscope.evaluate import evaluate_run
+    from navscope.singularity import detect_run
+
+    tmp = tmp_path_factory.mktemp("intel-fig")
+    lines, n = [], 0
+    with clf.open(encoding="utf-8", errors="replace") as f:
+        for line in f:
+            lines.append(line)
+            n += line.startswith("FLASER")
+            if n >= 400:
+                break
+    (tmp / "intel.clf").write_text("".join(lines), encoding="utf-8")
+    run = run_solutions(tmp / "intel.clf", tmp / "run", solutions=["encoder", "vo-plicp-at"])
+    evaluate_run(run, relations=rel)
+    detect_run(run, relations=rel)
+    return run
+
+
+def test_every_figure_works_on_a_real_log_with_relations(intel_excerpt):
+    """Intel: the error figures show the local relations' errors (no ground truth), the trajectory figure each
+    solution's own path; nothing is an empty panel."""
+    from navscope.singularity.figures import make_singularity_figures
+    from navscope.viz.figures import relation_errors
+
+    rd = load_run(intel_excerpt)
+    ev = json.loads((intel_excerpt / "evaluation.json").read_text())
+    rel = relation_errors(rd, ev)
+    assert set(rel) == {"encoder", "vo-plicp-at"} and all(r["t"].size > 10 for r in rel.values())
+    paths = make_figures(intel_excerpt) + make_singularity_figures(intel_excerpt)
+    names = [p.name for p in paths]
+    assert names[:3] == ["maps.png", "errors.png", "trajectories.png"]
+    assert "singularities_errors.png" in names and "singularities_trajectory.png" in names
+    for p in paths:
+        img = mpimg.imread(p)
+        assert np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0] > 20

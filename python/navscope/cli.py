@@ -450,25 +450,38 @@ def report(
     figures: bool = typer.Option(
         True, "--figures/--no-figures", help="Draw every figure of the run first (RUN/figures/*.png), as the demo does."
     ),
+    fmt: str = typer.Option(
+        "png", "--format", metavar="FORMATS", help="The figures' formats, comma-separated: png, svg, pdf (e.g. png,svg)."
+    ),
+    dpi: int = typer.Option(110, "--dpi", help="Resolution of the raster figures (dots per inch, 30-1200)."),
+    open_page: bool = typer.Option(False, "--open", help="Open the page in the default browser when it is written."),
 ) -> None:
     """Write RUN/report.html: the answer at a glance (where, when and why each solution broke), then metrics,
     maps, errors, incidents with drill-downs, a timeline and every figure, in one self-contained page."""
     try:
         from navscope.present import ProgressBars
         from navscope.report import build_report
+        from navscope.viz.output import figure_output
 
+        output = figure_output(fmt, dpi)
         with ProgressBars(console, prefix="report: ", units={"drill-downs": "pairs"}) as bars:
-            path = build_report(run_dir, figures=figures, progress=bars)
+            path = build_report(run_dir, figures=figures, progress=bars, output=output)
     except _ERRORS as exc:
         _fail(exc)
-    n_fig = len(list((Path(run_dir) / "figures").glob("*.png")))
+    fig_dir = Path(run_dir) / "figures"
+    n_fig = len({p.stem for f in output.formats for p in fig_dir.glob(f"*.{f}")})
     console.print(
-        f"wrote {path} (open it in a browser) and {n_fig} figures in {Path(run_dir) / 'figures'}",
+        f"wrote {path} (open it in a browser) and {n_fig} figures ({', '.join(output.formats)}) in {fig_dir}",
         highlight=False,
         markup=False,
         soft_wrap=True,
     )
     typer.echo(str(path))
+    if open_page:
+        import webbrowser
+
+        if not webbrowser.open(Path(path).resolve().as_uri()):
+            _say(f"no browser could be started here; open {Path(path).resolve()} yourself")
 
 
 @app.command()

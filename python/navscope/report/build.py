@@ -39,6 +39,7 @@ from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relation
 from navscope.rundir import RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
 from navscope.singularity.incidents import reference_trajectory
 from navscope.trajectory import Trajectory, compose, relative
+from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
 # --------------------------------------------------------------------------------------------- constants
@@ -269,13 +270,18 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
 def _figures(run_dir: Path) -> list[dict[str, Any]]:
     figs = []
     total = 0
-    for p in sorted((run_dir / "figures").glob("*.png")):
+    pngs = sorted((run_dir / "figures").glob("*.png"))
+    svgs = [p for p in sorted((run_dir / "figures").glob("*.svg")) if p.with_suffix(".png") not in pngs]
+    for p in sorted(pngs + svgs, key=lambda q: q.name):
         data = p.read_bytes()
-        if not data.startswith(b"\x89PNG"):
+        if p.suffix == ".png" and not data.startswith(b"\x89PNG"):
             raise InputError(f"{p}: not a PNG file")
+        if p.suffix == ".svg" and b"<svg" not in data[:4096]:
+            raise InputError(f"{p}: not an SVG file")
         entry: dict[str, Any] = {"name": p.stem, "file": f"figures/{p.name}", "bytes": len(data)}
         if total + len(data) <= MAX_FIGURE_BYTES:
-            entry["src"] = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+            mime = "image/png" if p.suffix == ".png" else "image/svg+xml"
+            entry["src"] = f"data:{mime};base64," + base64.b64encode(data).decode("ascii")
             total += len(data)
         figs.append(entry)
     return figs
@@ -1004,18 +1010,19 @@ def render_html(data: dict[str, Any]) -> str:
     return page
 
 
-def draw_figures(run_dir: str | Path) -> list[Path]:
+def draw_figures(run_dir: str | Path, output: FigureOutput | None = None) -> list[Path]:
     """Every figure of a run directory, as the demo draws them: RUN/figures/maps.png, errors.png,
-    trajectories.png and, when the run has singularities.json, the singularity figures."""
+    trajectories.png and, when the run has singularities.json, the singularity figures; ``output``: the
+    formats and dpi (:mod:`navscope.viz.output`; PNG at 110 dpi by default)."""
     from navscope.viz.figures import make_figures
 
     run_dir = Path(run_dir)
-    paths = list(make_figures(run_dir))
+    paths = list(make_figures(run_dir, output))
     sing = read_singularities(run_dir)
     if sing is not None:
         from navscope.singularity.figures import make_singularity_figures
 
-        paths += list(make_singularity_figures(run_dir, result=sing))
+        paths += list(make_singularity_figures(run_dir, result=sing, output=output))
     return paths
 
 
@@ -1023,14 +1030,18 @@ def draw_figures(run_dir: str | Path) -> list[Path]:
 REPORT_STAGES = ("figures", "drill-downs", "page")
 
 
-def build_report(run_dir: str | Path, figures: bool = True, progress: Progress | None = None) -> Path:
+def build_report(
+    run_dir: str | Path, figures: bool = True, progress: Progress | None = None, output: FigureOutput | None = None
+) -> Path:
     """Write RUN/report.html for a run directory and return its path.
 
     ``figures=True`` (the default) first draws every figure of the run (:func:`draw_figures`), so that the page
     shows the same figures whether it comes from ``navscope demo`` or ``navscope report RUN``.
     ``progress(stage, done, total)`` (:mod:`navscope.progress`) is called for each of :data:`REPORT_STAGES`
     it goes through: ``figures`` (0 of 1, then 1 of 1), ``drill-downs`` (the incidents' scan pairs re-run, one
-    step per pair) and ``page`` (0 of 1, then 1 of 1 once report.html is written)."""
+    step per pair) and ``page`` (0 of 1, then 1 of 1 once report.html is written). ``output``: the figures'
+    formats and dpi (:class:`navscope.viz.output.FigureOutput`); the page embeds the PNGs, and an SVG where a
+    figure has no PNG."""
     progress = checked_progress(progress, "build_report")
     run_dir = Path(run_dir)
     if figures:
@@ -1038,7 +1049,7 @@ def build_report(run_dir: str | Path, figures: bool = True, progress: Progress |
             raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
         if progress:
             progress("figures", 0, 1)
-        draw_figures(run_dir)
+        draw_figures(run_dir, output)
         if progress:
             progress("figures", 1, 1)
     data = collect_report_data(run_dir, progress=progress)

@@ -1,9 +1,11 @@
-"""Figures of the singularities of a run (written to ``RUN/figures/``).
+"""Figures of the singularities of a run (written to ``RUN/figures/``, in the formats of
+:class:`navscope.viz.output.FigureOutput`).
 
 * ``singularities_errors.png``: each solution's position and heading error (``RUN/errors/``, else computed from
-  the trajectories) over time since the first scan, with its singularity windows shaded, coloured by cause;
-* ``singularities_trajectory.png``: the (ground-truth) path coloured by the highest severity of the events
-  covering each point, event poses marked;
+  the trajectories; on a real log with relations only, its local relations' errors) over time since the first
+  scan, one panel and scale per solution, with its singularity windows shaded, coloured by cause;
+* ``singularities_trajectory.png``: each solution's own path (ground truth dashed beneath), coloured by the
+  severity of its own windows, its singularities marked where it was, by cause;
 * ``singularities_degeneracy.png``: the weak direction of each VO solution's geometry drawn along the path,
   as a segment through each scan position whose length grows with log10 of the condition number (highlighted
   where the monitor calls the geometry degenerate).
@@ -15,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navscope.atomic import savefig
+from navscope.viz.output import FigureOutput
 from navscope.rundir import events_of_document, read_errors, read_evaluation, read_singularities
 from navscope.singularity._rundir import load_run
 from navscope.singularity.monitor import MonitorParams
@@ -36,7 +38,12 @@ def _plt():
     return plt
 
 
-def make_singularity_figures(run_dir, result: dict | None = None, out: Path | None = None) -> list[Path]:
+def make_singularity_figures(
+    run_dir, result: dict | None = None, out: Path | None = None, output: FigureOutput | None = None
+) -> list[Path]:
+    """Write the singularity figures of a run (``output``: formats and dpi, PNG at 110 dpi by default) and
+    return their paths (the first format's)."""
+    output = output or FigureOutput()
     run_dir = Path(run_dir)
     if result is None:
         result = read_singularities(run_dir)
@@ -49,11 +56,11 @@ def make_singularity_figures(run_dir, result: dict | None = None, out: Path | No
     out.mkdir(parents=True, exist_ok=True)
     events = events_of_document(result, run_dir / "singularities.json")
     paths = [
-        _errors(rd, events, out / "singularities_errors.png"),
-        _trajectory(rd, events, out / "singularities_trajectory.png"),
+        _errors(rd, events, out / "singularities_errors.png", output),
+        _trajectory(rd, events, out / "singularities_trajectory.png", output),
     ]
     if rd.diagnostics:
-        paths.append(_degeneracy(rd, out / "singularities_degeneracy.png"))
+        paths.append(_degeneracy(rd, out / "singularities_degeneracy.png", output))
     return [p for p in paths if p is not None]
 
 
@@ -72,43 +79,73 @@ def _error_series(rd, sol, errors):
     return tr.t, np.hypot(e[:, 0], e[:, 1]), np.degrees(np.abs(e[:, 2]))
 
 
-def _errors(rd, events, path: Path):
+def _errors(rd, events, path: Path, output: FigureOutput):
+    """One panel per solution (its own scale): its error against the reference with its singularity windows
+    shaded by cause; on a real log with relations only, its local relations' errors; without either, the
+    windows alone on a time axis (said in the panel)."""
     plt = _plt()
+    from matplotlib.patches import Patch
+
+    from navscope.viz.figures import relation_errors
+
+    evaluation = read_evaluation(rd.path)
     sols = [s for s in rd.solutions if s != "ground-truth"]
     with_ev = {e["solution"] for e in events}
-    sols = [s for s in sols if s in with_ev or rd.ground_truth is not None][:8]
+    errors = read_errors(rd.path, evaluation)
+    rel = relation_errors(rd, evaluation) if not errors else {}
+    has_ref = rd.ground_truth is not None or bool(errors) or bool(rel)
+    sols = [s for s in sols if s in with_ev or has_ref][:8]
     if not sols:
         return None
-    errors = read_errors(rd.path, read_evaluation(rd.path))
     t0 = _t0(rd)
-    fig, axes = plt.subplots(len(sols), 1, figsize=(10, 1.9 * len(sols) + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(sols), 1, figsize=(10, 1.9 * len(sols) + 0.9), sharex=True, squeeze=False)
+    causes_seen: set[str] = set()
     for ax, sol in zip(axes[:, 0], sols):
         ser = _error_series(rd, sol, errors)
         if ser is not None:
             t, ep, eh = ser
             t = np.asarray(t, dtype=float) - t0
-            ax.plot(t, ep, color="k", lw=1.0, label="position error [m]")
+            ax.plot(t, ep, color="k", lw=1.0)
             ax2 = ax.twinx()
-            ax2.plot(t, eh, color="k", ls=":", lw=0.8, alpha=0.7)
-            ax2.set_ylabel("heading [deg] (dotted)", fontsize=7)
+            ax2.plot(t, eh, color="0.45", ls=":", lw=0.9)
+            ax2.set_ylabel("heading [deg]", fontsize=7, color="0.35")
             ax2.tick_params(labelsize=7)
+            ax.set_ylabel(f"{sol}\nposition [m]", fontsize=8)
+        elif sol in rel:
+            r = rel[sol]
+            ax.plot(r["t"] - t0, r["trans_m"], ".", ms=3, color="k")
+            ax2 = ax.twinx()
+            ax2.plot(r["t"] - t0, r["rot_deg"], ".", ms=2, color="0.5", alpha=0.8)
+            ax2.set_ylabel("relation [deg]", fontsize=7, color="0.35")
+            ax2.tick_params(labelsize=7)
+            ax.set_ylabel(f"{sol}\nrelation [m]", fontsize=8)
+        else:
+            ax.set_yticks([])
+            ax.set_ylabel(sol, fontsize=8)
+            ax.text(0.99, 0.9, "no reference: windows only", ha="right", va="top", fontsize=7, transform=ax.transAxes)
         spans: dict[str, list[tuple[float, float]]] = {}
         for e in events:
             if e["solution"] == sol:
                 spans.setdefault(e["cause"], []).append((e["t_start"] - t0, max(e["t_end"] - e["t_start"], 1e-3)))
-        seen = set(spans)
         for c, sp in spans.items():  # one collection per cause: a long log has hundreds of windows
-            ax.broken_barh(
-                sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3, label=c
-            )
-        ax.set_ylabel(sol, fontsize=8)
+            ax.broken_barh(sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3)
+        causes_seen |= set(spans)
         ax.tick_params(labelsize=7)
-        if seen:
-            ax.legend(loc="upper left", fontsize=6, ncol=4)
+        ax.grid(alpha=0.25)
     axes[-1, 0].set_xlabel(f"time since first scan [s]  (t0 = {t0:.3f} s)")
-    fig.suptitle("errors with singularity windows (shaded by cause)", fontsize=10)
-    fig.tight_layout()
-    savefig(fig, path, dpi=110)
+    what = (
+        "error against the reference (black: position, grey dotted: heading)"
+        if (rd.ground_truth is not None or errors)
+        else "local relation errors (black: translation, grey: rotation)"
+        if rel
+        else "singularity windows"
+    )
+    fig.suptitle(f"Each solution's {what}, its own scale; shaded: its singularity windows by cause", fontsize=10)
+    handles = [Patch(color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.4, label=c) for c in sorted(causes_seen)]
+    if handles:
+        fig.legend(handles=handles, loc="lower center", ncol=min(5, len(handles)), fontsize=7, frameon=False, title="cause")
+    fig.tight_layout(rect=(0, 0.06 if handles else 0, 1, 1))
+    path = output.save(fig, path)
     plt.close(fig)
     return path
 
@@ -132,65 +169,72 @@ def _path_of(rd):
     return next(iter(rd.trajectories.values()), None)
 
 
-def _trajectory(rd, events, path: Path):
+def _trajectory(rd, events, path: Path, output: FigureOutput):
+    """One panel per solution with singularities: its own path (ground truth dashed beneath, where the run
+    has it), coloured by the severity of its own windows, its singularities marked where it was, by cause."""
     plt = _plt()
-    tr = _path_of(rd)
-    if tr is None:
-        return None
-    sev = np.zeros(len(tr))
-    for e in events:
-        m = (tr.t >= e["t_start"]) & (tr.t <= e["t_end"])
-        sev[m] = np.maximum(sev[m], float(e["severity"]))
-    fig, ax = plt.subplots(figsize=(7, 6))
-    ax.plot(tr.xy[:, 0], tr.xy[:, 1], color="0.8", lw=2, zorder=1)
-    m = sev > 0
-    if m.any():
-        sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=np.log10(1 + sev[m]), cmap="inferno_r", s=6, zorder=2)
-        cb = fig.colorbar(sc, ax=ax)
-        cb.set_label("log10(1 + severity)")
-    by_cause: dict[str, list] = {}
-    for e in events:
-        by_cause.setdefault(e["cause"], []).append(e["pose"][:2])
-    seen = set(by_cause)
-    for c, pts in by_cause.items():
-        a = np.asarray(pts, dtype=float)
-        ax.scatter(a[:, 0], a[:, 1], s=36, facecolors="none", edgecolors=CAUSE_COLORS.get(c, "k"), zorder=3, label=c)
-    # label only the most severe few, so that the path stays readable
-    placed: dict = {}
-    for e in sorted(events, key=lambda e: -float(e["severity"])):
-        x, y, _ = e["pose"]
-        key = (e["cause"], round(x), round(y))
-        if key in placed:
-            placed[key].append(e["solution"])
-            continue
-        if len(placed) >= 8:
-            continue
-        placed[key] = [e["solution"]]
-    for (cause, _, _), sols in placed.items():
-        e = next(ev for ev in events if ev["cause"] == cause and ev["solution"] == sols[0])
-        x, y, _ = e["pose"]
-        who = sols[0] if len(sols) == 1 else f"{sols[0]} +{len(sols) - 1}"
-        ax.annotate(
-            f"{cause} ({who})",
-            (x, y),
-            fontsize=6,
-            xytext=(4, 4),
-            textcoords="offset points",
-            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0},
-        )
-    if seen:
-        ax.legend(fontsize=6, loc="best", title="cause", title_fontsize=7)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"{tr.name or 'path'} coloured by singularity severity")
-    fig.tight_layout()
-    savefig(fig, path, dpi=110)
+    from matplotlib.lines import Line2D
+
+    names = [s for s in rd.solutions if s != "ground-truth" and s in rd.trajectories]
+    mine = {s: [e for e in events if e["solution"] == s] for s in names}
+    names = [s for s in names if mine[s]][:8]
+    if not names:
+        tr = _path_of(rd)
+        if tr is None:
+            return None
+        names = [tr.name or next(iter(rd.trajectories))]
+        mine = {names[0]: []}
+    cols = min(len(names), 3 if len(names) <= 6 else 4)
+    rows = int(np.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.9 * cols, 4.4 * rows + 0.6), squeeze=False)
+    gt = rd.ground_truth
+    causes_seen: set[str] = set()
+    sc = None
+    vmax = max([float(e["severity"]) for e in events] + [1.0])
+    for ax, sol in zip(axes.flat, names):
+        tr = rd.file_order.get(sol) or rd.trajectories[sol]
+        if gt is not None and sol != "ground-truth":
+            ax.plot(gt.xy[:, 0], gt.xy[:, 1], color="0.55", lw=0.8, ls="--", zorder=1)
+        ax.plot(tr.xy[:, 0], tr.xy[:, 1], color="0.8", lw=2, zorder=1)
+        sev = np.zeros(len(tr))
+        for e in mine[sol]:
+            m = (tr.t >= e["t_start"]) & (tr.t <= e["t_end"])
+            sev[m] = np.maximum(sev[m], float(e["severity"]))
+        m = sev > 0
+        if m.any():
+            sc = ax.scatter(
+                tr.xy[m, 0], tr.xy[m, 1], c=sev[m], cmap="inferno_r", vmin=0.0, vmax=vmax, s=6, zorder=2
+            )
+        for e in mine[sol]:  # each singularity where this solution itself was at its peak
+            p = tr.interpolate(np.array([float(e.get("t_peak", e["t_start"]))]))[0]
+            c = CAUSE_COLORS.get(e["cause"], "k")
+            ax.scatter([p[0]], [p[1]], s=40, facecolors="none", edgecolors=c, linewidths=1.2, zorder=3)
+            causes_seen.add(e["cause"])
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x [m]", fontsize=8)
+        ax.set_ylabel("y [m]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_title(f"{sol}: {len(mine[sol])} singularities", fontsize=9)
+    for ax in list(axes.flat)[len(names) :]:
+        ax.axis("off")
+    handles = [Line2D([], [], color="0.8", lw=2, label="the solution's own path")]
+    if gt is not None:
+        handles.append(Line2D([], [], color="0.55", lw=0.8, ls="--", label="ground truth"))
+    handles += [
+        Line2D([], [], marker="o", ls="", markerfacecolor="none", markeredgecolor=CAUSE_COLORS.get(c, "k"), label=c)
+        for c in sorted(causes_seen)
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=min(6, len(handles)), fontsize=7, frameon=False)
+    if sc is not None:
+        fig.colorbar(sc, ax=list(axes.flat), fraction=0.02, pad=0.02, label="severity (x the detection threshold)")
+    fig.suptitle("Each solution's own path, coloured by the severity of its own singularities", fontsize=10)
+    fig.subplots_adjust(bottom=0.12 if rows == 1 else 0.07)
+    path = output.save(fig, path)
     plt.close(fig)
     return path
 
 
-def _degeneracy(rd, path: Path):
+def _degeneracy(rd, path: Path, output: FigureOutput):
     plt = _plt()
     from matplotlib.collections import LineCollection
 
@@ -230,12 +274,23 @@ def _degeneracy(rd, path: Path):
                 ax.add_collection(LineCollection(segs[mask], colors=col, linewidths=lw))
         rot = deg & (wth >= 0.7)
         if rot.any():
-            ax.scatter(xy[rot, 0], xy[rot, 1], s=12, facecolors="none", edgecolors="#9467bd", label="rotation weak")
-            ax.legend(fontsize=6)
+            ax.scatter(xy[rot, 0], xy[rot, 1], s=12, facecolors="none", edgecolors="#9467bd")
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(f"{sol}: weak direction ({int(deg.sum())}/{len(t)} degenerate)", fontsize=8)
+        ax.set_xlabel("x [m]", fontsize=8)
+        ax.set_ylabel("y [m]", fontsize=8)
         ax.tick_params(labelsize=7)
-    fig.tight_layout()
-    savefig(fig, path, dpi=110)
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], color="0.85", lw=1.5, label=f"path ({base.name if base is not None else 'the solution'})"),
+        Line2D([], [], color="0.55", lw=0.6, label="weak direction; length ~ log10(condition number)"),
+        Line2D([], [], color="#9467bd", lw=1.6, label="degenerate (the monitor's bar)"),
+        Line2D([], [], marker="o", ls="", markerfacecolor="none", markeredgecolor="#9467bd", label="rotation weak"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.suptitle("The scan geometry's weakest direction along the path, per VO solution", fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    path = output.save(fig, path)
     plt.close(fig)
     return path

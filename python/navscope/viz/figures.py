@@ -1,4 +1,4 @@
-"""Figures of a run directory (matplotlib, Agg, PNG): maps, errors over time, trajectories coloured by error.
+"""Figures of a run directory (matplotlib, Agg; PNG, SVG or PDF through :mod:`navscope.viz.output`): maps, errors over time, trajectories coloured by error.
 
 ``make_figures(run_dir)`` reads the run through :mod:`navscope.rundir` (``load_run``, ``read_evaluation``,
 ``read_errors``) and writes RUN/figures/:
@@ -6,8 +6,10 @@
 - ``maps.png``: the ground-truth map (the world's walls when the dataset was simulated, else the scans placed
   at the ground-truth poses) beside the cumulative sensor map of each solution: every raw scan placed at the
   solution's estimated pose composed with the laser mount, no filtering, drawn as a hit-density image;
-- ``errors.png`` (with ground truth): error along the robot's heading (x in the robot frame, m) and heading
-  error (deg) against time, one line per solution, the testbed's events shaded;
+- ``errors.png``: position error (m) and heading error (deg) against time, one line per solution (with ground
+  truth, or any reference whose error series the run has), the testbed's events shaded, a legend of the
+  solutions beside one of the event kinds, a symlog axis when one solution's error dwarfs the others'; on a
+  real log with relations only, the error of each local relation at its later stamp;
 - ``trajectories.png``: each solution's path over the map, coloured by its position error (with ground truth);
   without ground truth, all paths over the map of the first VO solution.
 """
@@ -20,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from navscope.atomic import savefig
+from navscope.viz.output import FigureOutput
 from navscope.rundir import RunData, load_run, read_errors, read_evaluation
 from navscope.trajectory import Trajectory, compose
 from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
@@ -188,7 +190,7 @@ def _colours(names: list[str]) -> dict[str, Any]:
     return colours_for(names)
 
 
-def _fig_maps(rd: RunData, path: Path) -> Path | None:
+def _fig_maps(rd: RunData, path: Path, output: FigureOutput) -> Path | None:
     import matplotlib.pyplot as plt
 
     trajs, scans = rd.trajectories, rd.scans
@@ -230,7 +232,7 @@ def _fig_maps(rd: RunData, path: Path) -> Path | None:
     head = "Ground-truth map and each" if GT in trajs else "Each"
     fig.suptitle(f"{head} solution's map of raw scans (darker = more returns)", fontsize=11)
     fig.tight_layout()
-    savefig(fig, path, dpi=110)
+    path = output.save(fig, path)
     plt.close(fig)
     return path
 
@@ -247,48 +249,106 @@ def _shade_events(ax, rd: RunData, t0: float) -> None:
         seen.add(kind)
 
 
-def _fig_errors(rd: RunData, errors: dict[str, dict[str, np.ndarray]], path: Path) -> Path | None:
+def relation_errors(rd: RunData, evaluation: dict | None) -> dict[str, dict[str, np.ndarray]]:
+    """On a run evaluated with relations: each solution's local relation errors (``t`` the later stamp,
+    ``trans_m``, ``rot_deg``), matched as the evaluation matched them; empty when the relations file is gone."""
+    from navscope.report.cost import RelationErrors, cost_sources
+
+    if not isinstance(evaluation, dict) or not evaluation.get("relations_file"):
+        return {}
+    names = _solutions(rd)
+    ev = {k: v for k, v in evaluation.items() if k != "solutions"} | {
+        "solutions": {n: m for n, m in (evaluation.get("solutions") or {}).items() if not (m or {}).get("errors")}
+    }
+    out = {}
+    for n, src in cost_sources(rd.path, ev, rd.trajectories, names).items():
+        if isinstance(src, RelationErrors) and src.t2.size:
+            order = np.argsort(src.t2, kind="stable")
+            out[n] = {"t": src.t2[order], "trans_m": src.trans[order], "rot_deg": src.rot[order]}
+    return out
+
+
+def _symlog_if_spread(ax, series: list[np.ndarray], lin: float, unit: str) -> str | None:
+    """One solution lost by tens of metres would flatten the others onto zero: a linear scale near zero and a
+    logarithmic one beyond when the solutions' peaks differ by more than 20x. Returns the note to show."""
+    peaks = np.array([float(np.nanmax(np.abs(v))) if v.size and np.isfinite(v).any() else 0.0 for v in series])
+    if peaks.size > 1 and peaks.max() > 20.0 * max(peaks.min(), lin):
+        from matplotlib.ticker import FuncFormatter
+
+        ax.set_yscale("symlog", linthresh=lin, linscale=1.5)
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        return f"{unit}: linear within ±{lin:g}, logarithmic beyond"
+    return None
+
+
+def _fig_errors(
+    rd: RunData, errors: dict[str, dict[str, np.ndarray]], path: Path, output: FigureOutput, evaluation: dict | None = None
+) -> Path | None:
+    """Position and heading error against time, one line per solution (with ground truth or any reference
+    whose error series the run has); on a real log with relations only, the local relations' errors."""
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     names = [n for n in _solutions(rd) if n in errors and len(errors[n]["t"])]
-    if not names:
+    rel = relation_errors(rd, evaluation) if not names else {}
+    rel_names = [n for n in _solutions(rd) if n in rel]
+    if not names and not rel_names:
         return None
     t0 = rd.run.get("t0_s")
     if not isinstance(t0, (int, float)):
-        t0 = min(float(errors[n]["t"].min()) for n in names)
-    col = _colours(names)
+        firsts = [float(errors[n]["t"].min()) for n in names] + [float(rel[n]["t"].min()) for n in rel_names]
+        t0 = min(firsts)
+    col = _colours(names or rel_names)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(13, 7.0), sharex=True)
-    for n in names:
-        e = errors[n]
-        order = np.argsort(e["t"], kind="stable")
-        t = e["t"][order] - t0
-        a1.plot(t, e["err_long_m"][order], color=col[n], lw=1.1, label=n)
-        a2.plot(t, e["err_heading_deg"][order], color=col[n], lw=1.1, label=n)
     scaled = []
-    for ax, key, unit, lin in ((a1, "err_long_m", "m", 0.1), (a2, "err_heading_deg", "deg", 2.0)):
+    if names:
+        pos, head = [], []
+        for n in names:
+            e = errors[n]
+            order = np.argsort(e["t"], kind="stable")
+            t = e["t"][order] - t0
+            a1.plot(t, e["err_pos_m"][order], color=col[n], lw=1.1)
+            a2.plot(t, e["err_heading_deg"][order], color=col[n], lw=1.1)
+            pos.append(e["err_pos_m"])
+            head.append(e["err_heading_deg"])
+        a1.set_ylabel("position error [m]")
+        a2.set_ylabel("heading error [deg]")
+        title = "Error against the reference over time (first pose aligned)"
+        shown = names
+    else:
+        pos, head = [], []
+        for n in rel_names:
+            r = rel[n]
+            t = r["t"] - t0
+            a1.plot(t, r["trans_m"], ".", ms=3, color=col[n])
+            a2.plot(t, r["rot_deg"], ".", ms=3, color=col[n])
+            pos.append(r["trans_m"])
+            head.append(r["rot_deg"])
+        a1.set_ylabel("local relation error,\ntranslation [m]")
+        a2.set_ylabel("local relation error,\nrotation [deg]")
+        title = "Error of each local relation (span ≤ 10 s) at its later stamp: no ground truth on this log"
+        shown = rel_names
+    for ax, series, lin, unit in ((a1, pos, 0.1, "m"), (a2, head, 2.0, "deg")):
         _shade_events(ax, rd, t0)
         ax.axhline(0.0, color="black", lw=0.6)
         ax.grid(alpha=0.3)
-        vals = [np.abs(errors[n][key]) for n in names]
-        peaks = np.array([float(np.nanmax(v)) if v.size else 0.0 for v in vals])
-        # one solution lost by tens of metres would flatten all the others onto zero: a linear scale near
-        # zero and a logarithmic one beyond, when the solutions' peaks differ by more than 20x
-        if peaks.size > 1 and peaks.max() > 20.0 * max(peaks.min(), lin):
-            from matplotlib.ticker import FuncFormatter
-
-            ax.set_yscale("symlog", linthresh=lin, linscale=1.5)
-            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-            scaled.append(f"{unit}: linear within +-{lin:g}, logarithmic beyond")
-    a1.set_ylabel("error in x, robot frame [m]" + ("\n(symlog)" if a1.get_yscale() == "symlog" else ""))
-    a2.set_ylabel("heading error [deg]" + ("\n(symlog)" if a2.get_yscale() == "symlog" else ""))
+        note = _symlog_if_spread(ax, series, lin, unit)
+        if note:
+            scaled.append(note)
+            ax.set_ylabel(ax.get_ylabel() + " (symlog)")
+    a1.set_ylim(bottom=0.0)  # a position error is never negative
     a2.set_xlabel(f"time since first scan [s]  (t0 = {t0:.3f} s)")
-    a1.set_title("Error against ground truth over time (first pose aligned); shaded: testbed events", fontsize=10)
+    a1.set_title(title + ("; shaded: testbed events" if rd.events else ""), fontsize=10)
     if scaled:
         a2.set_title("symlog axes: " + "; ".join(scaled), fontsize=8, loc="right")
-    h, l = a1.get_legend_handles_labels()
-    fig.legend(h, l, loc="center left", bbox_to_anchor=(0.845, 0.5), fontsize=8, frameon=False)
+    # two legends: the solutions beside the plots, the testbed's event kinds inside the lower panel
+    handles = [Line2D([], [], color=col[n], lw=1.6) for n in shown]
+    fig.legend(handles, shown, loc="center left", bbox_to_anchor=(0.845, 0.5), fontsize=8, frameon=False, title="solution")
+    h, lab = a1.get_legend_handles_labels()
+    if h:
+        a2.legend(h, lab, loc="upper left", fontsize=7, title="testbed events", title_fontsize=7)
     fig.tight_layout(rect=(0, 0, 0.84, 1))
-    savefig(fig, path, dpi=110)
+    path = output.save(fig, path)
     plt.close(fig)
     return path
 
@@ -314,7 +374,7 @@ def _best_solution(evaluation: dict | None, names: list[str]) -> str | None:
 
 
 def _fig_trajectories(
-    rd: RunData, errors: dict[str, dict[str, np.ndarray]], evaluation: dict | None, path: Path
+    rd: RunData, errors: dict[str, dict[str, np.ndarray]], evaluation: dict | None, path: Path, output: FigureOutput
 ) -> Path | None:
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
@@ -406,13 +466,15 @@ def _fig_trajectories(
         bg = f" over the map of {background[0]}" if background is not None else ""
         fig.suptitle(f"Estimated paths{bg}, coloured by time (no ground truth: no error colouring)", fontsize=11)
     fig.tight_layout()
-    savefig(fig, path, dpi=110)
+    path = output.save(fig, path)
     plt.close(fig)
     return path
 
 
-def make_figures(run_dir: str | Path) -> list[Path]:
-    """Write the figures of a run directory into RUN/figures/ and return their paths."""
+def make_figures(run_dir: str | Path, output: FigureOutput | None = None) -> list[Path]:
+    """Write the figures of a run directory into RUN/figures/ and return their paths (the first format's, when
+    ``output`` asks for several: :class:`navscope.viz.output.FigureOutput`, PNG at 110 dpi by default)."""
+    output = output or FigureOutput()
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -422,8 +484,8 @@ def make_figures(run_dir: str | Path) -> list[Path]:
     fig_dir = rd.path / "figures"
     fig_dir.mkdir(exist_ok=True)
     drawn = (
-        _fig_maps(rd, fig_dir / "maps.png"),
-        _fig_errors(rd, errors, fig_dir / "errors.png"),
-        _fig_trajectories(rd, errors, evaluation, fig_dir / "trajectories.png"),
+        _fig_maps(rd, fig_dir / "maps.png", output),
+        _fig_errors(rd, errors, fig_dir / "errors.png", output, evaluation),
+        _fig_trajectories(rd, errors, evaluation, fig_dir / "trajectories.png", output),
     )
     return [p for p in drawn if p is not None]

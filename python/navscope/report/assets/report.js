@@ -400,6 +400,11 @@
 
   function buildEvents() {
     const ev = D.events || [];
+    if (!ev.length && !(D.dataset && D.dataset.world_name)) {   // a real log: no testbed, no section
+      $("section-events").hidden = true;
+      const link = document.querySelector('#toc a[href="#section-events"]'); if (link) link.hidden = true;
+      return;
+    }
     $("events-note").textContent = ev.length ? ev.length + " events recorded by the testbed (click one to move the timeline there). Times in seconds since the first scan, poses in metres and degrees." : "No testbed events (not a simulated dataset, or nothing happened).";
     const et = $("events-table");
     if (!ev.length) return;
@@ -523,7 +528,12 @@
   function buildErrors() {
     const host = $("errors-plots");
     const names = Object.keys(D.errors || {});
-    if (!names.length) { host.append(el("p", { class: "note", text: "No error series (the run has no ground truth or has not been evaluated)." })); return; }
+    if (!names.length) {
+      const rel = D.reference && D.reference.kind === "relations";
+      const fig = (D.figures || []).some((f) => f.name === "errors");
+      host.append(el("p", { class: "note", text: rel ? "No error series over time: this log has no ground truth, only relations (pairs of stamps)." + (fig ? " The error of each local relation over time is the figure errors under Figures." : "") : "No error series (the run has no ground truth or has not been evaluated)." }));
+      return;
+    }
     const legend = $("errors-legend");
     legend.append(focusSelect("errors-focus"));
     for (const n of names) legend.append(el("span", { class: "item", "data-solution": n }, [swatch(colourOf(n)), n]));
