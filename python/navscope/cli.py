@@ -105,12 +105,45 @@ def _fail(exc: BaseException) -> None:
     raise typer.Exit(2)
 
 
+def _refuse_existing(path: Path, force: bool, what: str) -> None:
+    """Outputs are never overwritten without --force: an existing file, or a folder that is not empty."""
+    from navscope.errors import InputError
+
+    if force or not path.exists():
+        return
+    if path.is_dir() and not any(path.iterdir()):
+        return
+    raise InputError(f"{path}: exists already; give another {what} or add --force to replace it")
+
+
+def _print_json(data) -> None:
+    """A command's result as strict JSON on standard output (NaN and infinity as null), for scripts and CI."""
+    import json
+
+    from navscope.jsonsafe import json_safe
+
+    typer.echo(json.dumps(json_safe(data), indent=2, default=str))
+
+
+#: one default for the same option in every command
+DEFAULT_SEED = 1
+JSON_HELP = "Print the result as JSON on standard output (the tables go away; messages stay on standard error)."
+FORCE_HELP = "Replace an existing output."
+
+
 # --------------------------------------------------------------------------------------------- testbed
 @app.command()
 def simulate(
     world: str = typer.Option(..., "--world", help="A built-in world name or a world YAML file."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (same world + seed = same dataset, bit for bit)."),
-    out: Path = typer.Option(..., "--out", help="Output dataset (.mcap)."),
+    seed: int = typer.Option(
+        DEFAULT_SEED, "--seed", help="Random seed (same world + seed = same dataset, bit for bit)."
+    ),
+    out: Path = typer.Option(
+        ...,
+        "--out",
+        help="Output dataset, its format from the name: .mcap, .clf (CARMEN), or a folder name for a ROS 2 bag "
+        "(.bag, a ROS 1 bag, is refused).",
+    ),
     duration: float | None = typer.Option(
         None, "--duration", help="Simulated seconds (default: until the route ends)."
     ),
@@ -118,8 +151,10 @@ def simulate(
     sets: list[str] = typer.Option(
         [],
         "--set",
+        metavar="KEY=VALUE",
         help="KEY=VALUE parameter override: laser.noise, laser.rate, drive.speed, floor.friction, ins.sigma, encoders.scale_error, encoders.track_error, encoders.diameter_ratio, operator.variability (see navscope.sim.OVERRIDE_KEYS).",
     ),
+    force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ) -> None:
     """Simulate a world with the physics testbed and write a reference dataset.
 
@@ -130,6 +165,7 @@ def simulate(
         from navscope.present import ProgressBars
         from navscope.sim import simulate_to_file
 
+        _refuse_existing(out, force, "--out")
         overrides = {}
         for item in sets:
             key, sep, value = item.partition("=")
@@ -159,17 +195,24 @@ app.add_typer(world_app, name="world")
 
 @world_app.command("generate")
 def world_generate(
-    seed: int = typer.Option(..., "--seed", help="Random seed (same seed and options = the same world)."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Random seed (same seed and options = the same world)."),
     kind: str = typer.Option("office", "--kind", help="office, warehouse, maze or corridor-rich."),
     out: Path = typer.Option(..., "--out", help="The world YAML file to write."),
     benign: bool = typer.Option(False, "--benign", help="No contact, no faults, no slippery floor, bumps or movers."),
-    max_duration: float = typer.Option(90.0, "--max-duration", help="The route's simulated seconds at most."),
+    max_duration: float = typer.Option(
+        90.0, "--duration", "--max-duration", help="The route's simulated seconds at most (--max-duration: the old name)."
+    ),
+    force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ) -> None:
     """Write a random, valid world (walls, rooms, doorways, obstacles; unless --benign also slippery patches,
     bumps, a mover, laser faults and a wall hit) whose route is collision-free."""
     try:
-        from navscope.sim.generate import write_world
+        from navscope.errors import ConfigError
+        from navscope.sim.generate import KINDS, write_world
 
+        if kind not in KINDS:  # the arguments first, then whether the output may be written
+            raise ConfigError(f"--kind {kind!r}: unknown kind; expected one of {', '.join(KINDS)}")
+        _refuse_existing(out, force, "--out")
         path = write_world(out, seed, kind, benign=benign, max_duration=max_duration)
     except _ERRORS as exc:
         _fail(exc)
@@ -185,8 +228,10 @@ def info(
     topic: list[str] = typer.Option(
         [],
         "--topic",
+        metavar="STREAM=TOPIC",
         help="STREAM=TOPIC (streams: scans, odom, wheels, imu, ins, ground_truth) or a bare topic; CARMEN: scans=RLASER.",
     ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
     try:
@@ -194,7 +239,11 @@ def info(
         from navscope.io.info import describe
         from navscope.present import print_info
 
-        print_info(describe(dataset, lenient=lenient, topics=parse_topic_options(topic)))
+        summary = describe(dataset, lenient=lenient, topics=parse_topic_options(topic))
+        if as_json:
+            _print_json(summary)
+        else:
+            print_info(summary)
     except _ERRORS as exc:
         _fail(exc)
 
@@ -206,7 +255,9 @@ def convert(
         ..., help="Output: .mcap, .clf (CARMEN), .tum / .kitti (trajectory), or a ROS 2 bag folder."
     ),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
-    topic: list[str] = typer.Option([], "--topic", help="STREAM=TOPIC or a bare topic, to choose the input's topics."),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the input's topics."
+    ),
 ) -> None:
     """Convert a dataset between formats."""
     try:
@@ -244,18 +295,25 @@ def run(
     imports: list[str] = typer.Option(
         [],
         "--import",
+        metavar="NAME=FILE",
         help="Add an external trajectory: NAME=FILE.tum, NAME=poses.txt:times.txt (KITTI) or NAME=BAG[:/topic] "
         "(an Odometry topic). Repeatable.",
     ),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records of the dataset and report how many."),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the dataset's topics."
+    ),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --out (a run directory is replaced whole)."),
 ) -> None:
     """Run navigation solutions on a dataset and write the run directory.
 
     The run is written next to --out and put in place when it is complete: a failing run keeps an earlier one."""
     try:
+        from navscope.io import parse_topic_options
         from navscope.nav import run_solutions
         from navscope.present import ProgressBars
 
+        _refuse_existing(out, force, "--out")
         if solutions is not None:
             names = [n.strip() for n in solutions.split(",") if n.strip()]
             if names and "ground-truth" not in names:  # the reference stays: evaluate needs it
@@ -271,6 +329,7 @@ def run(
                 imports=imports,
                 progress=bars,
                 lenient=lenient,
+                topics=parse_topic_options(topic) if topic else None,
             )
     except _ERRORS as exc:
         _fail(exc)
@@ -291,6 +350,7 @@ def evaluate(
         "--relations-match",
         help="stamp: the pose at the nearest stamp within --relations-tol; interpolate: between samples.",
     ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Evaluate every solution of a run against ground truth and/or relations.
 
@@ -303,7 +363,8 @@ def evaluate(
             result = evaluate_run(
                 run_dir, relations=relations, align=align, relations_tol=relations_tol, relations_match=relations_match
             )
-        print_summary(result)
+        if not as_json:
+            print_summary(result)
     except _ERRORS as exc:
         _fail(exc)
     n_err = sum(1 for s in result.get("solutions", {}).values() if isinstance(s, dict) and s.get("errors"))
@@ -314,10 +375,25 @@ def evaluate(
         markup=False,
         soft_wrap=True,
     )
-    typer.echo(str(Path(run_dir) / "evaluation.json"))
+    if as_json:
+        _print_json(result)
+    else:
+        typer.echo(str(Path(run_dir) / "evaluation.json"))
 
 
 # --------------------------------------------------------------------------------------------- singularities
+def _evaluated_relations(run_dir: Path) -> Path | None:
+    """The relations file ``RUN/evaluation.json`` names, when it is still there."""
+    from navscope.rundir import read_evaluation
+
+    try:
+        ev = read_evaluation(Path(run_dir))
+    except _ERRORS:
+        return None
+    rel = ev.get("relations_file") if isinstance(ev, dict) else None
+    return Path(rel) if isinstance(rel, str) and Path(rel).is_file() else None
+
+
 @app.command()
 def singularities(
     run_dir: Path = typer.Argument(..., help="A run directory."),
@@ -329,11 +405,15 @@ def singularities(
     ),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Also draw RUN/figures/singularities_*.png."),
     relations: Path | None = typer.Option(
-        None, "--relations", help="A relations file: the reference when the run has no ground truth."
+        None,
+        "--relations",
+        help="A relations file: the reference when the run has no ground truth (default: the one the run was "
+        "evaluated with).",
     ),
     details: bool = typer.Option(
         False, "--details", help="Also list the per-solution singularities under the incidents."
     ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Identify performance singularities (reference and meta-data detectors), grouped into incidents; writes
     RUN/singularities.json."""
@@ -341,9 +421,14 @@ def singularities(
         from navscope.present import ProgressBars, print_singularities
         from navscope.singularity import detect_run
 
+        if relations is None:  # the relations the run was evaluated with: given once, to evaluate
+            relations = _evaluated_relations(run_dir)
+            if relations is not None:
+                _say(f"relations: {relations} (from {Path(run_dir) / 'evaluation.json'})")
         with ProgressBars(console, prefix="singularities: ", transient=True) as bars:
             result = detect_run(run_dir, score=score, relations=relations, progress=bars)
-        print_singularities(result, details=details)
+        if not as_json:
+            print_singularities(result, details=details)
         wrote = [str(Path(run_dir) / "singularities.json")]
         if figures:
             from navscope.singularity.figures import make_singularity_figures
@@ -353,28 +438,39 @@ def singularities(
     except _ERRORS as exc:
         _fail(exc)
     console.print(
-        "wrote " + ", ".join(wrote) + " (times above in seconds since the first scan)",
+        "wrote " + ", ".join(wrote) + ("" if as_json else " (times above in seconds since the first scan)"),
         highlight=False,
         markup=False,
         soft_wrap=True,
     )
+    if as_json:
+        _print_json(result)
 
 
 @app.command()
 def analyze(
     dataset: Path = typer.Argument(..., help="A dataset or a run directory."),
-    at: list[float] | None = typer.Option(None, "--at", help="Time(s) of the scan pair(s) to analyse."),
-    variants: str | None = typer.Option(None, "--variants", help="Comma-separated VO variants (default: all)."),
+    at: list[float] | None = typer.Option(None, "--at", metavar="T", help="Time(s) of the scan pair(s) to analyse."),
+    variants: str | None = typer.Option(
+        None,
+        "--variants",
+        "--solutions",
+        help="Comma-separated VO solutions or variants, named as in `run --solutions` (vo-plicp-at or plicp-at; "
+        "default: all).",
+    ),
     out: Path | None = typer.Option(None, "--out", help="Where to write figures and tables."),
     guess: str = typer.Option(
-        "encoder",
+        "robust",
         "--guess",
-        help="Initial guess of every variant, named as in `run --guess`: encoder, none (zero motion), or truth "
-        "(the ground-truth increment). constant-velocity needs the previous match and is refused here.",
+        help="Initial guess of every variant, named as in `run --guess`: robust (the default, as in run: on a "
+        "pair alone the encoder's increment, there being no previous match to check it against), encoder, none "
+        "(zero motion), or truth (the ground-truth increment). constant-velocity needs the previous match and "
+        "is refused here.",
     ),
     dmax: float | None = typer.Option(
         None, "--dmax", help="Static threshold (m) of the *-dist variants (default: their configured one)."
     ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
     try:
@@ -388,14 +484,14 @@ def analyze(
                 raise ConfigError(f"--at {v}: not a finite number; give the time of a scan pair in seconds")
         if dmax is not None and not (math.isfinite(dmax) and dmax > 0):
             raise ConfigError(f"--dmax {dmax}: expected a positive finite distance in metres")
-        names = {"encoder": "encoder", "none": "zero", "zero": "zero", "truth": "truth"}
+        names = {"robust": "encoder", "encoder": "encoder", "none": "zero", "zero": "zero", "truth": "truth"}
         if guess == "constant-velocity":
             raise InputError(
                 "analyze --guess constant-velocity: a scan pair on its own has no previous match to "
                 "extrapolate; use encoder, none or truth"
             )
         if guess not in names:
-            raise InputError(f"analyze --guess {guess!r}: expected encoder, none or truth")
+            raise InputError(f"analyze --guess {guess!r}: expected robust, encoder, none or truth")
         with console.status("matching the scan pair(s) with every variant", spinner="dots"):
             path = _analyze(
                 dataset,
@@ -409,9 +505,15 @@ def analyze(
 
         from navscope.present import print_analysis
 
-        print_analysis(json.loads((path / "summary.json").read_text(encoding="utf-8")))
+        summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+        if as_json:
+            _print_json(summary)
+        else:
+            print_analysis(summary)
     except _ERRORS as exc:
         _fail(exc)
+    if as_json:
+        return
     console.print(
         "(the study's observation: with the adaptive threshold, *-at, the valid correspondences fall over "
         "the iterations; with a static one, *-dist, they rise when the initial error is comparable to Dmax)",
@@ -488,7 +590,7 @@ def report(
 def demo(
     out: Path = typer.Option(Path("navscope-demo"), "--out", help="Output folder."),
     duration: float | None = typer.Option(None, "--duration", help="Simulated seconds (default: the whole route)."),
-    seed: int = typer.Option(1, "--seed", help="Random seed."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Random seed."),
 ) -> None:
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
@@ -600,7 +702,7 @@ def campaign(
 
 @app.command("campaign-report")
 def campaign_report(
-    out: Path = typer.Argument(..., help="A campaign directory."),
+    campaign_dir: Path = typer.Argument(..., metavar="DIR", help="A campaign directory (`navscope campaign --out DIR`)."),
     run_reports: int = typer.Option(
         5, "--run-reports", help="Also build the run report of the N worst trials (0: none)."
     ),
@@ -613,7 +715,7 @@ def campaign_report(
     try:
         from navscope.campaign.report import build_campaign_report
 
-        path = build_campaign_report(out, run_reports=run_reports)
+        path = build_campaign_report(campaign_dir, run_reports=run_reports)
     except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))

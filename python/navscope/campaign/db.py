@@ -195,6 +195,11 @@ class ResultsDB:
         row = self.con.execute(sql).fetchone()
         return int(row[0]) if row is not None else 0
 
+    def get_meta(self, key: str) -> Any:
+        """A value :meth:`set_meta` stored (None when there is none)."""
+        row = self.con.execute("SELECT value FROM campaign WHERE key = ?", [key]).fetchone()
+        return json.loads(row[0]) if row is not None else None
+
     # ------------------------------------------------------------------ writing
     def set_meta(self, key: str, value: Any) -> None:
         self.con.execute("INSERT OR REPLACE INTO campaign VALUES (?, ?)", [key, json.dumps(value, default=str)])

@@ -174,6 +174,35 @@ def _start_dask(scheduler: str | None, workers: int | None):
     return Client(cluster), cluster
 
 
+#: what makes a campaign another one; seeds, solutions, sweep values, metrics, thresholds, timeout and
+#: keep_runs may grow or change between runs of one campaign (a resume runs only what is new)
+SPEC_IDENTITY = ("name", "worlds", "duration", "trial", "sweep parameters")
+
+
+def _identity(spec: dict[str, Any]) -> dict[str, Any]:
+    out = {k: spec.get(k) for k in SPEC_IDENTITY[:-1]}
+    out["sweep parameters"] = sorted((spec.get("sweep") or {}).keys())
+    return out
+
+
+def _check_same_spec(db: ResultsDB, parsed: CampaignSpec, out: Path) -> None:
+    """A campaign folder holds one campaign: a campaign file that extends it (more seeds, solutions or sweep
+    values) resumes it; another campaign (other worlds, duration, trial function, sweep parameters or name) is
+    refused, or its results would mix with the folder's ("26 of 26 trials" of two campaigns)."""
+    stored = db.get_meta("spec")
+    if not isinstance(stored, dict):
+        return
+    was = _identity(stored)
+    now = _identity(json.loads(json.dumps(parsed.model_dump(), default=str)))
+    keys = [k for k in SPEC_IDENTITY if was.get(k) != now.get(k)]
+    if keys:
+        diff = "; ".join(f"{k}: {was.get(k)!r} there, {now.get(k)!r} here" for k in keys)
+        raise ConfigError(
+            f"{out}: holds the results of another campaign ({diff}); give a new --out, or a campaign file that "
+            "only adds seeds, solutions or sweep values to resume this one"
+        )
+
+
 def run_campaign(
     spec: CampaignSpec | dict | str | Path,
     out: str | Path,
@@ -194,6 +223,7 @@ def run_campaign(
     out.mkdir(parents=True, exist_ok=True)
     db = ResultsDB(out / DB_NAME)  # first: it refuses a folder where another campaign is running
     try:
+        _check_same_spec(db, parsed, out)
         write_text(out / "campaign.json", json.dumps(parsed.model_dump(), indent=2))
         db.ensure_columns(parsed.metrics, parsed.sweep)
         db.register_trials(trials)

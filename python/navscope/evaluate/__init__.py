@@ -301,6 +301,7 @@ def evaluate_run(
         result["relations_match"] = relations_match
         result["n_relations"] = int(np.asarray(rels.t1).shape[0])
     errors_dir = run_dir / "errors"
+    pending: list[tuple[Path, dict]] = []  # the error series, written once nothing can fail any more
     for name, tr in trajs.items():
         if name == GT and rels is None:
             continue
@@ -309,7 +310,7 @@ def evaluate_run(
             res, series = _evaluate_against_gt(tr, gt, align, span, ref_t)
             entry.update(res)
             rel_path = f"errors/{name}.parquet"
-            _write_errors(errors_dir / f"{name}.parquet", series["t"], series)
+            pending.append((errors_dir / f"{name}.parquet", series))
             entry["errors"] = rel_path
         else:
             entry.update(
@@ -328,8 +329,20 @@ def evaluate_run(
         else:
             entry["relations"] = None
         result["solutions"][name] = entry
+    if rels is not None and len(rels):
+        matched = {n: int((e.get("relations") or {}).get("matched") or 0) for n, e in result["solutions"].items()}
+        if matched and not any(matched.values()):
+            raise InputError(
+                f"{result['relations_file'] or relations}: none of its {len(rels)} relations matched a pose of any "
+                f"solution within {relations_tol:g} s ({relations_match} matching): a relations file of another "
+                "log, or another clock; the run's earlier evaluation.json is kept (try --relations-match "
+                "interpolate or a larger --relations-tol if it is this log's file)"
+            )
     result = json_safe(result)
     from navscope.atomic import write_text
+
+    for path, series in pending:
+        _write_errors(path, series["t"], series)
 
     write_text(run_dir / "evaluation.json", json.dumps(result, indent=2))
     return result

@@ -9,8 +9,9 @@
 - text whose records are CARMEN message lines (FLASER, ROBOTLASER1, ODOM, PARAM ...): ``navscope.io.carmen``.
 
 ``save`` writes by the destination's name: ``.mcap``; ``.clf`` / ``.log`` (CARMEN, ``.gz`` compressed);
-``.tum`` / ``.kitti`` (the trajectory of the best pose stream: ground truth, else INS, else odometry); anything
-else (a folder, or a path without a known suffix) becomes a ROS 2 bag folder.
+``.tum`` / ``.kitti`` (the trajectory of the best pose stream: ground truth, else INS, else odometry); a folder
+name without a suffix (or an existing empty folder) becomes a ROS 2 bag folder. ``.bag`` (a ROS 1 bag, which
+navscope does not write) and any other suffix are refused with the formats it writes.
 """
 
 from __future__ import annotations
@@ -93,11 +94,30 @@ def save(dataset: Dataset, path: str | Path) -> Path:
 
         write_kitti(_best_trajectory(dataset), path, times_path=path.with_suffix(".times.txt"))
         return path
-    if name.endswith(".db3"):
-        raise InputError(f"{path}: give the ROS 2 bag's folder, not a .db3 file name")
+    check_output_format(path)
     from navscope.io.rosbag import write_ros2_bag
 
     return write_ros2_bag(dataset, path)
+
+
+def check_output_format(path: str | Path) -> None:
+    """Refuse, before any work, a destination whose name asks for a format :func:`save` does not write."""
+    path = Path(path)
+    name = path.name.lower()
+    if name.endswith((".mcap", ".clf", ".log", ".clf.gz", ".log.gz", ".tum", ".kitti")):
+        return
+    if name.endswith(".db3"):
+        raise InputError(f"{path}: give the ROS 2 bag's folder, not a .db3 file name")
+    if name.endswith(".bag"):
+        raise InputError(
+            f"{path}: a .bag name asks for a ROS 1 bag, which navscope does not write; write .mcap (the reference "
+            "container, read by ROS 2 and Foxglove), .clf (CARMEN) or a folder name without a suffix (a ROS 2 bag)"
+        )
+    if path.suffix and not path.is_dir():
+        raise InputError(
+            f"{path}: unknown output format {path.suffix!r}; write .mcap, .clf/.log(.gz) (CARMEN), .tum or .kitti "
+            "(a trajectory), or a folder name without a suffix (a ROS 2 bag)"
+        )
 
 
 def read_relations(path: str | Path):

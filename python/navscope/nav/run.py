@@ -19,6 +19,7 @@ from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
 from navscope.nav.config import GUESSES, RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
+from navscope.names import canonical_solution
 from navscope.nav.solutions import (
     DEFAULT_VO,
     EXTRA_VO_VARIANTS,
@@ -61,7 +62,7 @@ def anchor_pose(dataset: Dataset, t: float) -> np.ndarray:
     return np.zeros(3)
 
 
-def _load(dataset_or_path, lenient: bool = False) -> tuple[Dataset, str | None]:
+def _load(dataset_or_path, lenient: bool = False, topics=None) -> tuple[Dataset, str | None]:
     if isinstance(dataset_or_path, Dataset):
         from navscope.io._common import check_streams
 
@@ -74,7 +75,7 @@ def _load(dataset_or_path, lenient: bool = False) -> tuple[Dataset, str | None]:
         raise InputError(f"{path}: no such dataset file or folder")
     from navscope.io import load
 
-    return load(path, lenient=lenient), str(path.resolve())
+    return load(path, lenient=lenient, topics=topics), str(path.resolve())
 
 
 def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -> tuple[list[Any], dict[str, str]]:
@@ -98,9 +99,8 @@ def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -
         requested = [r.strip() for r in requested.split(",") if r.strip()]
     requested = list(requested) + [imp.name for imp in imported if imp.name not in requested]
     chosen = []
-    for n in requested:
-        if n not in sols:
-            raise InputError(f"unknown solution {n!r}; known: {', '.join(sols)}")
+    for given in requested:
+        n = canonical_solution(given, sols)  # one name per solution: aliases accepted, "did you mean" on a typo
         s = sols[n]
         if s.applies(dataset):
             if s not in chosen:
@@ -171,6 +171,7 @@ def run_solutions(
     imports: Iterable[str] = (),
     progress: Progress | None = None,
     lenient: bool = False,
+    topics=None,
 ) -> Path:
     """Run navigation solutions on a dataset and write the run directory ``out``; returns its path.
 
@@ -180,7 +181,8 @@ def run_solutions(
     :mod:`navscope.nav.config`). ``guess``: the VO's first guess per step, ``robust`` (default: the
     encoder, checked against the constant-velocity prediction), ``encoder``, ``constant-velocity`` or ``none``.
     ``imports``: ``NAME=FILE`` external trajectories. ``lenient``: read the dataset with
-    ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings).
+    ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings); ``topics``: the
+    dataset's topics, as ``navscope.io.load`` takes them (``navscope run --topic``).
     ``progress(solution, done, total)`` (:mod:`navscope.progress`): each solution is a stage, counted in scan
     pairs for a VO solution and as one step for any other; a solution that finished ends with ``done == total``.
 
@@ -192,7 +194,7 @@ def run_solutions(
     report = checked_progress(progress, "run_solutions")
     target = _check_out(Path(out))
     imported = [parse_import(s) for s in (imports or ())]
-    dataset, dataset_path = _load(dataset_or_path, lenient=lenient)
+    dataset, dataset_path = _load(dataset_or_path, lenient=lenient, topics=topics)
     chosen, skipped = _select(solutions, dataset, imported)
     sols_all = available_solutions()
     vo_names = {n for n, s in sols_all.items() if isinstance(s, VoSolution)} | _builtin_vo_names()

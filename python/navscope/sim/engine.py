@@ -807,6 +807,9 @@ def simulate_to_file(
     """Simulate and write the dataset with ``navscope.io.save`` (the format follows the extension of ``out``)."""
     if out is None:
         raise ConfigError("simulate_to_file: 'out' (the dataset file to write, e.g. run.mcap) is required")
+    from navscope.io import check_output_format
+
+    check_output_format(out)  # a format navscope does not write is refused before the simulation, not after
     ds = simulate(world, seed=seed, duration=duration, rate_laser=rate_laser, overrides=overrides, progress=progress)
     from navscope.io import save
 

@@ -47,7 +47,10 @@ def _variants(variants) -> list[str]:
         return list(DEFAULT_VARIANTS)
     if isinstance(variants, str):
         variants = [v.strip() for v in variants.split(",") if v.strip()]
-    return [v[3:] if v.startswith("vo-") else v for v in variants]
+    from navscope.matching import EXTRA_VARIANTS
+    from navscope.names import canonical_variant
+
+    return [canonical_variant(v, [*VARIANTS, *EXTRA_VARIANTS]) for v in variants]
 
 
 class _Source:
