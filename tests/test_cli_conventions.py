@@ -49,7 +49,9 @@ def test_one_name_per_solution_and_its_aliases(room_run):
 
 
 def test_run_and_analyze_take_the_same_names(room_run, tmp_path):
-    a = _cli("analyze", str(room_run), "--at", "103.0", "--solutions", "vo-plicp-at", "--json", "--out", str(tmp_path / "a"))
+    a = _cli(
+        "analyze", str(room_run), "--at", "103.0", "--solutions", "vo-plicp-at", "--json", "--out", str(tmp_path / "a")
+    )
     assert a.returncode == 0, a.stderr
     assert json.loads(a.stdout)["variants"] == ["plicp-at"]
     bad = _cli("analyze", str(room_run), "--at", "103.0", "--variants", "plicp-atx")
@@ -128,9 +130,8 @@ def test_relations_that_match_nothing_are_an_error_that_keeps_the_evaluation(roo
 
 
 def test_a_campaign_folder_holds_one_campaign(tmp_path):
-    from test_campaign import small_spec
-
     from navscope.campaign import run_campaign
+    from test_campaign import small_spec
 
     spec = small_spec(tmp_path, trial="test_campaign:workdir_trial", sweep={}, seeds=[1])
     run_campaign(spec, tmp_path / "out", workers=0)

@@ -30,7 +30,7 @@ def test_fixed_decimals_per_unit():
 def test_every_value_has_exactly_its_units_decimals(v, unit):
     text = fixed(v, unit)
     d = DECIMALS[unit]
-    assert re.fullmatch(r"-?\d+" + (r"\.\d{%d}" % d if d else ""), text), text
+    assert re.fullmatch(r"-?\d+" + (rf"\.\d{{{d}}}" if d else ""), text), text
     assert abs(float(text) - v) <= 0.5 * 10**-d + 1e-9 * max(1.0, abs(v))
 
 

@@ -200,7 +200,10 @@ def world_generate(
     out: Path = typer.Option(..., "--out", help="The world YAML file to write."),
     benign: bool = typer.Option(False, "--benign", help="No contact, no faults, no slippery floor, bumps or movers."),
     max_duration: float = typer.Option(
-        90.0, "--duration", "--max-duration", help="The route's simulated seconds at most (--max-duration: the old name)."
+        90.0,
+        "--duration",
+        "--max-duration",
+        help="The route's simulated seconds at most (--max-duration: the old name).",
     ),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ) -> None:
@@ -553,7 +556,10 @@ def report(
         True, "--figures/--no-figures", help="Draw every figure of the run first (RUN/figures/*.png), as the demo does."
     ),
     fmt: str = typer.Option(
-        "png", "--format", metavar="FORMATS", help="The figures' formats, comma-separated: png, svg, pdf (e.g. png,svg)."
+        "png",
+        "--format",
+        metavar="FORMATS",
+        help="The figures' formats, comma-separated: png, svg, pdf (e.g. png,svg).",
     ),
     dpi: int = typer.Option(110, "--dpi", help="Resolution of the raster figures (dots per inch, 30-1200)."),
     open_page: bool = typer.Option(False, "--open", help="Open the page in the default browser when it is written."),
@@ -702,7 +708,9 @@ def campaign(
 
 @app.command("campaign-report")
 def campaign_report(
-    campaign_dir: Path = typer.Argument(..., metavar="DIR", help="A campaign directory (`navscope campaign --out DIR`)."),
+    campaign_dir: Path = typer.Argument(
+        ..., metavar="DIR", help="A campaign directory (`navscope campaign --out DIR`)."
+    ),
     run_reports: int = typer.Option(
         5, "--run-reports", help="Also build the run report of the N worst trials (0: none)."
     ),

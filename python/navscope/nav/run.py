@@ -17,9 +17,9 @@ import numpy as np
 from navscope.atomic import temp_sibling
 from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
+from navscope.names import canonical_solution
 from navscope.nav.config import GUESSES, RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
-from navscope.names import canonical_solution
 from navscope.nav.solutions import (
     DEFAULT_VO,
     EXTRA_VO_VARIANTS,

@@ -142,14 +142,18 @@ def _relation_sources(
         return {}
     tol = evaluation.get("relations_tolerance_s")
     tol = float(tol) if isinstance(tol, (int, float)) and math.isfinite(tol) else 1e-3
-    match = evaluation.get("relations_match") if evaluation.get("relations_match") in ("stamp", "interpolate") else "stamp"
-    per = evaluation.get("solutions") if isinstance(evaluation.get("solutions"), dict) else {}
+    match = (
+        evaluation.get("relations_match") if evaluation.get("relations_match") in ("stamp", "interpolate") else "stamp"
+    )
+    raw = evaluation.get("solutions")
+    per: dict[str, Any] = raw if isinstance(raw, dict) else {}
     out: dict[str, RelationErrors] = {}
     for name in names:
         tr = trajectories.get(name)
         if tr is None or not len(tr):
             continue
-        r = (per.get(name) or {}).get("relations") if isinstance(per.get(name), dict) else None
+        m = per.get(name)
+        r = m.get("relations") if isinstance(m, dict) else None
         span = r.get("local_span_s") if isinstance(r, dict) else None
         span = float(span) if isinstance(span, (int, float)) and math.isfinite(span) else 10.0
         e = metrics.relations_errors(tr, rels.t1, rels.t2, rels.rel, tol=tol, match=str(match))

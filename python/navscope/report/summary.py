@@ -126,9 +126,7 @@ def _cost_text(c: Cost | None) -> str | None:
     return f"{verb} {with_unit(c.pos_m, 'm', signed=signed)}, {with_unit(c.heading_deg, 'deg', signed=signed)}"
 
 
-def _worst_row(
-    incidents: list[dict[str, Any]], name: str, costs: dict[str, Cost]
-) -> dict[str, Any] | None:
+def _worst_row(incidents: list[dict[str, Any]], name: str, costs: dict[str, Cost]) -> dict[str, Any] | None:
     worst = worst_incident(incidents, name, costs)
     if worst is None:
         return None
@@ -150,9 +148,7 @@ def _worst_row(
     }
 
 
-def incident_costs(
-    incidents: list[dict[str, Any]], name: str, source: CostSource | None, t0: float
-) -> dict[str, Cost]:
+def incident_costs(incidents: list[dict[str, Any]], name: str, source: CostSource | None, t0: float) -> dict[str, Cost]:
     """Incident id -> what it cost ``name`` over its own window (``t0``: the first scan's stamp, which turns
     the windows' times since the first scan back into data stamps)."""
     if source is None:
@@ -222,7 +218,7 @@ def summary_rows(
     high incidents), and the best solution's name (None without an accuracy figure)."""
     raw = evaluation.get("solutions") if isinstance(evaluation, dict) else None
     per: dict[str, Any] = raw if isinstance(raw, dict) else {}
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in solutions:
         if name == "ground-truth":
             continue

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from navscope.viz.output import FigureOutput
 from navscope.rundir import events_of_document, read_errors, read_evaluation, read_singularities
 from navscope.singularity._rundir import load_run
 from navscope.singularity.monitor import MonitorParams
+from navscope.viz.output import FigureOutput
 from navscope.viz.palette import CAUSE_COLOURS
 
 __all__ = ["make_singularity_figures", "CAUSE_COLORS"]
@@ -128,7 +128,9 @@ def _errors(rd, events, path: Path, output: FigureOutput):
             if e["solution"] == sol:
                 spans.setdefault(e["cause"], []).append((e["t_start"] - t0, max(e["t_end"] - e["t_start"], 1e-3)))
         for c, sp in spans.items():  # one collection per cause: a long log has hundreds of windows
-            ax.broken_barh(sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3)
+            ax.broken_barh(
+                sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3
+            )
         causes_seen |= set(spans)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.25)
@@ -143,7 +145,9 @@ def _errors(rd, events, path: Path, output: FigureOutput):
     fig.suptitle(f"Each solution's {what}, its own scale; shaded: its singularity windows by cause", fontsize=10)
     handles = [Patch(color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.4, label=c) for c in sorted(causes_seen)]
     if handles:
-        fig.legend(handles=handles, loc="lower center", ncol=min(5, len(handles)), fontsize=7, frameon=False, title="cause")
+        fig.legend(
+            handles=handles, loc="lower center", ncol=min(5, len(handles)), fontsize=7, frameon=False, title="cause"
+        )
     fig.tight_layout(rect=(0, 0.06 if handles else 0, 1, 1))
     path = output.save(fig, path)
     plt.close(fig)
@@ -202,9 +206,7 @@ def _trajectory(rd, events, path: Path, output: FigureOutput):
             sev[m] = np.maximum(sev[m], float(e["severity"]))
         m = sev > 0
         if m.any():
-            sc = ax.scatter(
-                tr.xy[m, 0], tr.xy[m, 1], c=sev[m], cmap="inferno_r", vmin=0.0, vmax=vmax, s=6, zorder=2
-            )
+            sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=sev[m], cmap="inferno_r", vmin=0.0, vmax=vmax, s=6, zorder=2)
         for e in mine[sol]:  # each singularity where this solution itself was at its peak
             p = tr.interpolate(np.array([float(e.get("t_peak", e["t_start"]))]))[0]
             c = CAUSE_COLORS.get(e["cause"], "k")

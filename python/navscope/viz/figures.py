@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from navscope.viz.output import FigureOutput
 from navscope.rundir import RunData, load_run, read_errors, read_evaluation
 from navscope.trajectory import Trajectory, compose
+from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
 
 __all__ = ["make_figures", "run_errors", "world_geometry", "scan_points_world"]
@@ -282,7 +282,11 @@ def _symlog_if_spread(ax, series: list[np.ndarray], lin: float, unit: str) -> st
 
 
 def _fig_errors(
-    rd: RunData, errors: dict[str, dict[str, np.ndarray]], path: Path, output: FigureOutput, evaluation: dict | None = None
+    rd: RunData,
+    errors: dict[str, dict[str, np.ndarray]],
+    path: Path,
+    output: FigureOutput,
+    evaluation: dict | None = None,
 ) -> Path | None:
     """Position and heading error against time, one line per solution (with ground truth or any reference
     whose error series the run has); on a real log with relations only, the local relations' errors."""
@@ -343,7 +347,9 @@ def _fig_errors(
         a2.set_title("symlog axes: " + "; ".join(scaled), fontsize=8, loc="right")
     # two legends: the solutions beside the plots, the testbed's event kinds inside the lower panel
     handles = [Line2D([], [], color=col[n], lw=1.6) for n in shown]
-    fig.legend(handles, shown, loc="center left", bbox_to_anchor=(0.845, 0.5), fontsize=8, frameon=False, title="solution")
+    fig.legend(
+        handles, shown, loc="center left", bbox_to_anchor=(0.845, 0.5), fontsize=8, frameon=False, title="solution"
+    )
     h, lab = a1.get_legend_handles_labels()
     if h:
         a2.legend(h, lab, loc="upper left", fontsize=7, title="testbed events", title_fontsize=7)
