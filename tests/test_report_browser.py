@@ -465,7 +465,7 @@ def test_a_run_without_ground_truth(browser, tmp_path):
         ref = pg.inner_text("#summary-reference")
         assert "relations" in ref and "intel.relations" in ref and "1639 of 2984" in ref
         assert "--relations-match interpolate" in ref  # 55 % matched: the hint
-        assert "2 cm / 0.5°" in pg.inner_text("#summary-table tr[data-solution='encoder']")
+        assert "0.020 m / 0.50°" in pg.inner_text("#summary-table tr[data-solution='encoder']")
         keys = pg.eval_on_selector_all("#metrics-table th[data-metric]", "els => els.map(e => e.dataset.metric)")
         assert "relations.local.trans_m.mean" in keys and not any("matched" in k or "tolerance" in k for k in keys)
         assert "Ground-truth" not in pg.inner_text("#section-maps")
@@ -478,5 +478,113 @@ def test_a_run_without_ground_truth(browser, tmp_path):
         assert "No ground truth" in pg.inner_text("#drill-note")
         assert _ink(p, "#drill-after") > 100 and _ink(p, "#drill-corr") > 100
         assert p.console_errors == []
+    finally:
+        p.close()
+
+
+# ------------------------------------------------------------------------------------------ the first screen's content
+_INTEL = Path(__file__).resolve().parents[2] / "shared" / "data" / "intel-lab"
+VIEWPORTS = [(1280, 800), (1920, 1080)]
+
+
+@pytest.fixture(scope="module")
+def intel_page_run(tmp_path_factory) -> Path:
+    """The first 400 scans of the Intel log (no ground truth), evaluated with its relations, its singularities
+    and every figure, then its page."""
+    clf, rel = _INTEL / "intel.clf", _INTEL / "intel.relations"
+    if not clf.is_file() or not rel.is_file():
+        pytest.skip(f"real data not available: {_INTEL} is absent")
+    from navscope.evaluate import evaluate_run
+    from navscope.nav import run_solutions
+    from navscope.report import build_report
+    from navscope.singularity import detect_run
+
+    tmp = tmp_path_factory.mktemp("browser-intel")
+    lines, n = [], 0
+    with clf.open(encoding="utf-8", errors="replace") as f:
+        for line in f:
+            lines.append(line)
+            n += line.startswith("FLASER")
+            if n >= 400:
+                break
+    (tmp / "intel.clf").write_text("".join(lines), encoding="utf-8")
+    run = Path(run_solutions(tmp / "intel.clf", tmp / "run", solutions=["encoder", "vo-nn-at", "vo-plicp-at"]))
+    evaluate_run(run, relations=rel)
+    detect_run(run, relations=rel)
+    build_report(run)
+    return run
+
+
+_FIXED = {  # the one rule of navscope.numbers, as the first screen prints it
+    "m": r"-?\d+\.\d{3} m",
+    "deg": r"-?\d+\.\d{2}°",
+}
+
+
+def _content_checks(p: Page, run: Path) -> None:
+    """Items 1-4 of the first screen: the best first and named, each row's worst the incident that cost it most
+    with its own cause and level, numbers by the one rule, the timeline on the best solution's map."""
+    import re
+
+    from navscope.report.build import collect_report_data
+
+    data = collect_report_data(run)
+    pg = p.page
+    rows = pg.eval_on_selector_all("#summary-table tr[data-solution]", "els => els.map(e => e.dataset.solution)")
+    assert rows == [r["solution"] for r in data["summary"]]  # best first, as the data ranks them
+    best = data["reference"]["best_solution"]
+    assert best == rows[0] and pg.get_attribute(f"#summary-table tr[data-solution='{best}']", "data-best") == "1"
+    note = pg.inner_text("#summary-note")
+    assert f"Best on this run: {best}" in note and "cost it most" in note
+    assert pg.input_value("#timeline-solution") == best  # the timeline opens on the best solution's map
+    for r in data["summary"]:
+        line = pg.inner_text(f"#summary-table tr[data-solution='{r['solution']}']")
+        assert r["verdict"] in line
+        for m in re.findall(r"-?\d+\.\d+ m\b", line):
+            assert re.fullmatch(_FIXED["m"], m), (r["solution"], m)
+        for d in re.findall(r"-?\d+\.\d+°", line):
+            assert re.fullmatch(_FIXED["deg"], d), (r["solution"], d)
+        w = r["worst"]
+        if w is None:
+            continue
+        assert w["id"] in line and w["level"] in line
+        if w["cost_text"]:
+            assert w["cost_text"] in line
+        cause_cell = pg.get_attribute(f"#summary-table tr[data-solution='{r['solution']}'] td.why", "data-cause")
+        assert cause_cell == w["cause"]  # the solution's own finding, not the merged incident's
+    verdicts = {r["verdict"] for r in data["summary"]}
+    if len(data["summary"]) > 2 and data["reference"]["kind"] != "none":
+        assert len(verdicts) > 1 or verdicts == {"good"}, verdicts  # the verdict tells solutions apart
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=["1280x800", "1920x1080"])
+def test_the_first_screen_of_a_simulated_run(browser, simulated_run, viewport):
+    p = Page(browser, simulated_run / "report.html", viewport=viewport)
+    try:
+        assert p.console_errors == []
+        run = json.loads((simulated_run / "run.json").read_text())
+        _first_screen_checks(p, [s for s in run["solutions"] if s != "ground-truth"])
+        _content_checks(p, simulated_run)
+    finally:
+        p.close()
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=["1280x800", "1920x1080"])
+def test_the_first_screen_of_a_real_log(browser, intel_page_run, viewport):
+    """Intel: judged against the relations; the error section points at the relations' figure; no testbed
+    section; each row's cause is its own; every figure embedded and drawn."""
+    p = Page(browser, intel_page_run / "report.html", viewport=viewport)
+    try:
+        pg = p.page
+        assert p.console_errors == [] and p.remote == []
+        _first_screen_checks(p, ["encoder", "vo-nn-at", "vo-plicp-at"])
+        _content_checks(p, intel_page_run)
+        assert "relations" in pg.inner_text("#summary-reference")
+        assert not pg.is_visible("#section-events")
+        assert "relations" in pg.inner_text("#section-errors")
+        imgs = pg.eval_on_selector_all("img[data-figure]", "els => els.map(e => [e.dataset.figure, e.naturalWidth])")
+        names = {n for n, _ in imgs}
+        assert {"png-errors", "png-singularities_errors", "png-singularities_trajectory"} <= names
+        assert all(w > 100 for _, w in imgs)
     finally:
         p.close()
