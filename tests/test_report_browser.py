@@ -186,7 +186,7 @@ def test_slider_moves_the_robot(page):
     x1, y1 = float(page.attr("#timeline-map", "data-robot-x")), float(page.attr("#timeline-map", "data-robot-y"))
     assert abs(x1 - x0) + abs(y1 - y0) > 20  # 10 m along the corridor
     readout1 = pg.inner_text("#timeline-readout")
-    assert readout1 != readout0 and "t = 20.00 s" in readout1 and "scan 200" in readout1
+    assert readout1 != readout0 and "t = 20.0 s" in readout1 and "scan 200" in readout1
     # the pose table follows
     assert pg.inner_text("#timeline-poses tr[data-solution='ground-truth'] td:nth-child(2)") != "–"
     # zoomed on the robot: the view follows it (the robot stays at the centre while the slider moves)

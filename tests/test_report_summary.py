@@ -144,7 +144,7 @@ def test_the_verdict_tells_solutions_apart_and_rows_are_best_first():
         "vo-nn-at": "degraded",  # 1.5 % of the path, 27x the best
         "encoder": "lost",  # 6 % of the path
     }
-    assert rows[0]["because"] == "ATE 0.1 % of the path, 1.0× the best"
+    assert rows[0]["because"] == "0.1 % of the path, the best"
     assert all(r["n_high"] == 1 for r in rows)  # a high incident alone degrades nobody
 
 

@@ -60,16 +60,22 @@ def accuracy(m: dict[str, Any]) -> dict[str, Any]:
     if ate is not None:
         al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
         mode = al.get("mode") or "se2"
-        detail = f"heading {with_unit(_leaf(m, 'ate_heading_deg.rmse'), 'deg')}, after {mode} alignment"
+        detail = f"heading {with_unit(_leaf(m, 'ate_heading_deg.rmse'), 'deg')}"
         if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
-            detail += f" (fit turned {with_unit(abs(al.get('rotation_deg') or 0.0), 'deg')})"
-        return {"key": "ate_m.rmse", "value": ate, "text": f"ATE {with_unit(ate, 'm')}", "detail": detail}
+            detail += f", the fit turned {with_unit(abs(al.get('rotation_deg') or 0.0), 'deg')}"
+        return {
+            "key": "ate_m.rmse",
+            "value": ate,
+            "text": f"ATE {with_unit(ate, 'm')}",
+            "detail": detail,
+            "alignment": mode,
+        }
     if rel_t is not None:
         return {
             "key": "relations.local.trans_m.mean",
             "value": rel_t,
             "text": f"{with_unit(rel_t, 'm')} / {with_unit(_leaf(m, 'relations.local.rot_deg.mean'), 'deg')}",
-            "detail": "mean error of the local relations (no alignment)",
+            "detail": "",
         }
     return {"text": "–", "value": None, "key": None}
 
@@ -81,9 +87,10 @@ def verdict(
     accuracy figure; ``kind``: that figure's key; ``ratio``: the figure against the best solution's (with
     relations, the larger of the translational and the rotational ratio)."""
     rel = f"{ratio:.1f}× the best" if ratio is not None else None
+    rel = "the best" if ratio is not None and ratio <= 1.0 else rel
     if kind == "ate_m.rmse" and value is not None:
         share = value / path_length if path_length else None
-        pct = f"ATE {with_unit(100.0 * share, '%')} of the path" if share is not None else None
+        pct = f"{with_unit(100.0 * share, '%')} of the path" if share is not None else None
         because = ", ".join(p for p in (pct, rel) if p)
         if share is not None and share > LOST_SHARE:
             return "lost", because

@@ -585,21 +585,23 @@
     if (ref.hint) rp.append(el("span", { class: "hint", text: "Note: " + ref.hint + "." }));
     const rows = D.summary || [];
     const t = $("summary-table");
-    t.append(el("tr", null, ["solution", "accuracy", "verdict", "worst incident: when, where", "why"].map((h) => el("th", { text: h }))));
+    const al = rows.map((r) => r.accuracy && r.accuracy.alignment).find((a) => a);
+    const accHead = al ? "accuracy (" + al + " aligned)" : (rows.some((r) => r.accuracy && r.accuracy.key === "relations.local.trans_m.mean") ? "accuracy (local relations, no alignment)" : "accuracy");
+    t.append(el("tr", null, ["solution", accHead, "verdict", "worst incident: when, where", "why"].map((h) => el("th", { text: h }))));
     for (const r of rows) {
       const w = r.worst;
-      const acc = el("td", { class: "acc", title: r.accuracy.detail || "" }, [r.accuracy.text || "–"]);
+      const acc = el("td", { class: "acc wrap", title: r.accuracy.detail || "" }, [r.accuracy.text || "–"]);
       if (r.accuracy.detail) acc.append(el("div", { class: "small", text: r.accuracy.detail }));
       const solCell = el("td", { class: "sol" }, [swatch(colourOf(r.solution)), r.solution]);
       if (r.best) solCell.append(el("div", { class: "small best-mark", text: "best on this run" }));
-      const counts = r.n_incidents ? r.n_incidents + " incident" + (r.n_incidents > 1 ? "s" : "") + " (" + r.n_high + " high, " + r.n_medium + " medium, " + r.n_low + " low)" : "";
+      const counts = r.n_incidents ? r.n_incidents + " incident" + (r.n_incidents > 1 ? "s" : "") + ": " + r.n_high + " high, " + r.n_medium + " med., " + r.n_low + " low" : "";
       const cells = [solCell, acc,
-        el("td", { class: "acc" }, [el("span", { class: "verdict verdict-" + r.verdict, text: r.verdict }), el("div", { class: "small", text: r.because })])];
+        el("td", { class: "acc" }, [el("span", { class: "verdict verdict-" + r.verdict, text: r.verdict }), el("div", { class: "small", text: r.because }),
+          counts ? el("div", { class: "small counts", text: counts }) : null])];
       if (w) {
-        const incCell = el("td", { class: "inc acc" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end),
-          el("div", { class: "small" }, [levelSpan(w.level), " at " + whereText(w.x, w.y)])]);
+        const incCell = el("td", { class: "inc acc", title: w.cost ? w.cost.how + ", against the " + w.cost.kind : "" }, [el("b", { text: w.id + " " }), whenText(w.t_start, w.t_end),
+          el("div", { class: "small" }, [levelSpan(w.level), " " + whereText(w.x, w.y)])]);
         if (w.cost_text) incCell.append(el("div", { class: "small cost", "data-cost": w.cost ? w.cost.pos_m : null, text: w.cost_text }));
-        if (counts) incCell.append(el("div", { class: "small counts", text: counts }));
         cells.push(incCell, el("td", { class: "inc why", "data-cause": w.cause }, [w.why]));
       } else cells.push(el("td", { colspan: 2, class: "small", text: r.n_incidents ? "–" : "no incident" }));
       const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-best": r.best ? "1" : null, "data-incident-id": w ? w.id : null }, cells);
