@@ -193,3 +193,49 @@ def test_on_a_simulated_run_each_worst_is_the_incident_that_cost_most(simulated_
         assert abs(row["worst"]["cost"]["pos_m"]) == pytest.approx(max(costs))
         levels = [own_finding(i, name)["level"] for i in mine]
         assert row["n_high"] == levels.count("high") and row["worst"]["level"] in levels
+
+
+def test_per_pair_errors_plug_in_as_another_source():
+    """A per-pair reference's error table (one row per scan pair, a ``scored`` column) is read as increments:
+    what a window cost is the sum of its scored pairs' errors."""
+    from navscope.report.cost import PairErrors, series_source
+
+    t = T0 + np.arange(0.0, 20.0, 0.1)
+    pos = np.full(t.size, 0.001)
+    pos[100:105] = 0.2  # five bad pairs at 10.0-10.4 s
+    head = np.zeros(t.size)
+    head[100:105] = -0.5
+    scored = np.ones(t.size, dtype=bool)
+    scored[102] = False  # a pair the reference does not score
+    src = series_source({"t": t, "err_pos_m": pos, "err_heading_deg": head, "scored": scored}, None, "ground truth")
+    assert isinstance(src, PairErrors) and src.kind == "reference built from the scans"
+    c = src.added(T0 + 10.0, T0 + 10.4)
+    n_quiet = int(np.sum((t >= T0 + 9.5) & (t <= T0 + 10.9))) - 5
+    assert c is not None and c.pos_m == pytest.approx(4 * 0.2 + n_quiet * 0.001)
+    assert c.heading_deg == pytest.approx(-2.0) and not c.signed and c.label == "pair errors"
+    assert src.added(T0 + 50.0, T0 + 51.0) is None
+    acc = series_source({"t": t, "err_pos_m": pos, "err_heading_deg": head}, {"ate_m": {"rmse": 1.0}}, "ground truth")
+    assert isinstance(acc, ErrorSeries)
+
+
+def test_a_per_pair_reference_ranks_a_real_log_before_the_relations():
+    def entry(t, r, lt, lr):
+        return {
+            "pairs": {"trans_m": {"median": t}, "heading_deg": {"median": r}, "judged_by_matcher": "plicp-at"},
+            "relations": {"local": {"trans_m": {"mean": lt}, "rot_deg": {"mean": lr}}},
+        }
+
+    per = {
+        "encoder": entry(0.004, 0.30, 0.016, 1.28),
+        "vo-plicp-at": entry(0.0011, 0.02, 0.017, 0.17),
+        "vo-nn-at": entry(0.006, 0.05, 0.038, 0.81),
+    }
+    ev = {"reference": "relations", "solutions": per}
+    rows, best = summary_rows(list(per), ev, [], None, {}, T0)
+    assert best == "vo-plicp-at" == best_by_relations(list(per), ev)
+    assert rows[0]["accuracy"]["text"] == "0.1 cm / 0.02° per pair"
+    assert {r["solution"]: r["verdict"] for r in rows} == {
+        "vo-plicp-at": "good",
+        "vo-nn-at": "degraded",
+        "encoder": "lost",
+    }

@@ -8,6 +8,8 @@ by :data:`PAD_S` on each side, so that an error that jumps on the window's first
   read through :func:`navscope.rundir.read_errors`: against the ground truth in a simulated run, and against
   any other reference whose error series the evaluation writes there). The cost is the change of the
   position error over the window (signed, metres) and of the heading error (signed, wrapped, degrees).
+* :class:`PairErrors`: per-pair errors against a per-pair reference (a table with a ``scored`` column): the
+  sum of the scored pairs' errors across the window;
 * :class:`RelationErrors`: on a real log, the relations file the run was evaluated with
   (``evaluation.json["relations_file"]``), matched as the evaluation matched it: the local relations
   (spanning at most ``local_span_s``, 10 s) that overlap the window, and the cost is the largest
@@ -38,6 +40,8 @@ __all__ = [
     "CostSource",
     "ErrorSeries",
     "RelationErrors",
+    "PairErrors",
+    "series_source",
     "cost_sources",
     "cost_key",
 ]
@@ -50,15 +54,25 @@ PAD_S = 0.5
 class Cost:
     """The error an incident added to one solution: ``pos_m`` (metres) and ``heading_deg`` (degrees), signed
     for an error series (the change of the error over the window), unsigned for relations (the error of the
-    relation); ``kind`` names the reference ("ground truth", "relations", ...), ``how`` says how it was read."""
+    relation) and per-pair errors (their sum); ``kind`` names the reference ("ground truth", "relations",
+    ...), ``how`` says how it was read, ``label`` is the words the page puts before the numbers."""
 
     pos_m: float
     heading_deg: float
     kind: str
     how: str
+    label: str = "added"
+    signed: bool = True
 
     def to_dict(self) -> dict[str, Any]:
-        return {"pos_m": self.pos_m, "heading_deg": self.heading_deg, "kind": self.kind, "how": self.how}
+        return {
+            "pos_m": self.pos_m,
+            "heading_deg": self.heading_deg,
+            "kind": self.kind,
+            "how": self.how,
+            "label": self.label,
+            "signed": self.signed,
+        }
 
 
 class CostSource(Protocol):
@@ -121,7 +135,36 @@ class RelationErrors:
         if not hit.size:
             return None
         j = hit[int(np.argmax(self.trans[hit]))]
-        return Cost(float(self.trans[j]), float(self.rot[j]), self.kind, self.how)
+        return Cost(float(self.trans[j]), float(self.rot[j]), self.kind, self.how, "relation error up to", False)
+
+
+class PairErrors:
+    """Per-pair errors of one solution: one row per scan pair at the later scan's stamp, the error of the
+    pair's relative motion against a per-pair reference (``t``, ``err_pos_m``, ``err_heading_deg``, and
+    ``scored``: whether the pair counts). What a window cost is the sum of its scored pairs' errors: the
+    translational magnitudes (an upper bound of the drift the window added) and the signed heading errors."""
+
+    how = "sum of the per-pair errors across the window"
+
+    def __init__(
+        self, t: Any, err_pos_m: Any, err_heading_deg: Any, scored: Any = None, kind: str = "reference"
+    ) -> None:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        pos = np.asarray(err_pos_m, dtype=float).reshape(-1)
+        head = np.asarray(err_heading_deg, dtype=float).reshape(-1)
+        ok = np.isfinite(t) & np.isfinite(pos) & np.isfinite(head)
+        if scored is not None:
+            ok &= np.asarray(scored, dtype=bool).reshape(-1)
+        self.t, self.pos, self.head = t[ok], pos[ok], head[ok]
+        self.kind = kind
+
+    def added(self, t_start: float, t_end: float) -> Cost | None:
+        m = (self.t >= t_start - PAD_S) & (self.t <= t_end + PAD_S)
+        if not m.any():
+            return None
+        return Cost(
+            float(np.sum(np.abs(self.pos[m]))), float(np.sum(self.head[m])), self.kind, self.how, "pair errors", False
+        )
 
 
 def _relation_sources(
@@ -179,13 +222,27 @@ def cost_sources(
     ref = str(evaluation.get("reference") or "ground-truth") if isinstance(evaluation, dict) else "ground-truth"
     kind = "ground truth" if ref == "ground-truth" else ref
     if isinstance(evaluation, dict):
+        per = evaluation.get("solutions") if isinstance(evaluation.get("solutions"), dict) else {}
         for name, e in read_errors(Path(run_dir), evaluation).items():
             if name in names and name not in out and "err_pos_m" in e and "err_heading_deg" in e:
-                out[name] = ErrorSeries(e["t"], e["err_pos_m"], e["err_heading_deg"], kind=kind)
+                out[name] = series_source(e, per.get(name), kind)
         missing = [n for n in names if n not in out]
         if missing and evaluation.get("relations_file"):
             out.update(_relation_sources(trajectories, evaluation, missing))
     return out
+
+
+def series_source(table: dict[str, Any], entry: Any, kind: str) -> CostSource:
+    """The source of one error table: per-pair errors (a table with a ``scored`` column, or an evaluation
+    entry with ``pairs`` and no ATE: a per-pair reference built from the scans) or an accumulated error
+    series (against the ground truth)."""
+    per_pair = "scored" in table or (
+        isinstance(entry, dict) and isinstance(entry.get("pairs"), dict) and not entry.get("ate_m")
+    )
+    if per_pair:
+        kind = "reference built from the scans" if kind in ("ground truth", "ground-truth") else kind
+        return PairErrors(table["t"], table["err_pos_m"], table["err_heading_deg"], table.get("scored"), kind=kind)
+    return ErrorSeries(table["t"], table["err_pos_m"], table["err_heading_deg"], kind=kind)
 
 
 def cost_key(cost: Cost | None, severity: float | None) -> tuple[float, float, float, float]:

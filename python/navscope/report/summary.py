@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from navscope.numbers import with_unit
+from navscope.numbers import centimetres, with_unit
 from navscope.report.cost import Cost, CostSource
 from navscope.report.incidents import own_finding, own_why, worst_incident
 
@@ -57,6 +57,15 @@ def accuracy(m: dict[str, Any]) -> dict[str, Any]:
     """A solution's accuracy figure: the ATE with ground truth, else the local relations' mean error."""
     ate = _leaf(m, "ate_m.rmse")
     rel_t = _leaf(m, "relations.local.trans_m.mean")
+    pair_t = _leaf(m, "pairs.trans_m.median")
+    if ate is None and pair_t is not None:  # the per-pair reference built from the scans (a real log)
+        judge = (m.get("pairs") or {}).get("judged_by_matcher") if isinstance(m.get("pairs"), dict) else None
+        return {
+            "key": "pairs.trans_m.median",
+            "value": pair_t,
+            "text": f"{centimetres(pair_t)} / {with_unit(_leaf(m, 'pairs.heading_deg.median'), 'deg')} per pair",
+            "detail": f"judged by the {judge} graph" if judge else "",
+        }
     if ate is not None:
         al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
         mode = al.get("mode") or "se2"
@@ -97,7 +106,7 @@ def verdict(
         if (share is not None and share > DEGRADED_SHARE) or (ratio is not None and ratio > DEGRADED_RATIO):
             return "degraded", because
         return "good", because
-    if kind == "relations.local.trans_m.mean" and value is not None:
+    if kind in ("relations.local.trans_m.mean", "pairs.trans_m.median") and value is not None:
         because = rel or "the only solution with relations"
         if ratio is not None and ratio > LOST_RATIO:
             return "lost", because
@@ -117,6 +126,12 @@ def verdict_rule(kind: str) -> str:
             f"the path; degraded above {100 * DEGRADED_SHARE:g} % of the path or {DEGRADED_RATIO:g}× the best "
             "solution's ATE; else good"
         )
+    if kind == "scans":
+        return (
+            "by the median per-pair errors against the reference built from the scans, against the best "
+            f"solution's (the larger of the translational and the rotational ratio): lost above {LOST_RATIO:g}×, "
+            f"degraded above {DEGRADED_RATIO:g}×; else good"
+        )
     if kind == "relations":
         return (
             "by the mean local relation errors against the best solution's (the larger of the translational "
@@ -128,9 +143,7 @@ def verdict_rule(kind: str) -> str:
 def _cost_text(c: Cost | None) -> str | None:
     if c is None:
         return None
-    signed = c.kind != "relations"
-    verb = "added" if signed else "relation error up to"
-    return f"{verb} {with_unit(c.pos_m, 'm', signed=signed)}, {with_unit(c.heading_deg, 'deg', signed=signed)}"
+    return f"{c.label} {with_unit(c.pos_m, 'm', signed=c.signed)}, {with_unit(c.heading_deg, 'deg', signed=c.signed)}"
 
 
 def _worst_row(incidents: list[dict[str, Any]], name: str, costs: dict[str, Cost]) -> dict[str, Any] | None:
@@ -185,7 +198,11 @@ def _ratios(rows: list[dict[str, Any]], per: dict[str, Any], kind: str | None) -
     if kind is None:
         return {}
     names = [r["solution"] for r in rows if r["accuracy"]["key"] == kind and r["accuracy"]["value"] is not None]
-    paths = [kind] if kind == "ate_m.rmse" else [kind, "relations.local.rot_deg.mean"]
+    paths = {
+        "ate_m.rmse": ["ate_m.rmse"],
+        "relations.local.trans_m.mean": [kind, "relations.local.rot_deg.mean"],
+        "pairs.trans_m.median": [kind, "pairs.heading_deg.median"],
+    }.get(kind, [kind])
     out: dict[str, float] = {}
     for path in paths:
         vals = {n: _leaf(per.get(n), path) for n in names}
@@ -199,18 +216,22 @@ def _ratios(rows: list[dict[str, Any]], per: dict[str, Any], kind: str | None) -
 
 
 def best_by_relations(names: list[str], evaluation: dict | None) -> str | None:
-    """The solution with the best local relations (the lowest of the larger of its translational and
-    rotational ratios to the best), as the first screen ranks them; None without relations."""
+    """Without ground truth, the solution the first screen ranks best: by the per-pair reference built from
+    the scans where the evaluation has it, else by the local relations (the lowest of the larger of its
+    translational and rotational ratios to the best); None with neither."""
     per = evaluation.get("solutions") if isinstance(evaluation, dict) else None
     if not isinstance(per, dict):
         return None
-    rows = [
-        {"solution": n, "accuracy": {"key": "relations.local.trans_m.mean", "value": v}}
-        for n in names
-        if (v := _leaf(per.get(n), "relations.local.trans_m.mean")) is not None
-    ]
-    ratios = _ratios(rows, per, "relations.local.trans_m.mean")
-    return min(ratios, key=lambda n: (ratios[n], names.index(n))) if ratios else None
+    for key in ("pairs.trans_m.median", "relations.local.trans_m.mean"):
+        rows = [
+            {"solution": n, "accuracy": {"key": key, "value": v}}
+            for n in names
+            if (v := _leaf(per.get(n), key)) is not None
+        ]
+        ratios = _ratios(rows, per, key)
+        if ratios:
+            return min(ratios, key=lambda n: (ratios[n], names.index(n)))
+    return None
 
 
 def summary_rows(
