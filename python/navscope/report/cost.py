@@ -222,7 +222,8 @@ def cost_sources(
     ref = str(evaluation.get("reference") or "ground-truth") if isinstance(evaluation, dict) else "ground-truth"
     kind = "ground truth" if ref == "ground-truth" else ref
     if isinstance(evaluation, dict):
-        per = evaluation.get("solutions") if isinstance(evaluation.get("solutions"), dict) else {}
+        raw = evaluation.get("solutions")
+        per: dict[str, Any] = raw if isinstance(raw, dict) else {}
         for name, e in read_errors(Path(run_dir), evaluation).items():
             if name in names and name not in out and "err_pos_m" in e and "err_heading_deg" in e:
                 out[name] = series_source(e, per.get(name), kind)
