@@ -537,6 +537,7 @@ def analyze(
 def test_spec(
     spec: Path = typer.Argument(..., help="A test specification (YAML)."),
     out: Path | None = typer.Option(None, "--out", help="Where to keep the runs."),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Run a test specification (simulate, run, detect) and report pass or fail with the exit code."""
     try:
@@ -545,7 +546,19 @@ def test_spec(
 
         with console.status(f"running the scenarios of {spec} (simulate, run, detect)", spinner="dots"):
             outcome = run_spec(spec, out=out)
-        print_spec(outcome)
+        if as_json:
+            _print_json(
+                {
+                    "name": outcome.name,
+                    "ok": outcome.ok,
+                    "expectations": [
+                        {"scenario": sc, "expectation": ex, "holds": bool(h), "found": fd}
+                        for sc, ex, h, fd in outcome.rows
+                    ],
+                }
+            )
+        else:
+            print_spec(outcome)
         ok = outcome.ok
     except _ERRORS as exc:
         _fail(exc)
@@ -602,6 +615,7 @@ def demo(
     out: Path = typer.Option(Path("navscope-demo"), "--out", help="Output folder."),
     duration: float | None = typer.Option(None, "--duration", help="Simulated seconds (default: the whole route)."),
     seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Random seed."),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
@@ -630,11 +644,29 @@ def demo(
 
             res = run_demo(out, duration=duration, seed=seed, progress=bars, on_stage=stage)
         run_dir = res["run"]
-        print_summary(res["evaluation"])
         t0 = read_run_json(run_dir).get("t0_s") or 0.0
-        print_incidents(incidents_of(res["singularities"], t0=float(t0)), score=res["singularities"].get("score"))
+        incidents = incidents_of(res["singularities"], t0=float(t0))
+        if not as_json:
+            print_summary(res["evaluation"])
+            print_incidents(incidents, score=res["singularities"].get("score"))
     except _ERRORS as exc:
         _fail(exc)
+    if as_json:
+        _print_json(
+            {
+                "evaluation": res["evaluation"],
+                "incidents": incidents,
+                "score": res["singularities"].get("score"),
+                "timings_s": res["timings"],
+                "paths": {
+                    "dataset": str(Path(res["dataset"]).resolve()),
+                    "run": str(Path(run_dir).resolve()),
+                    "report": str(Path(res["report"]).resolve()),
+                    "figures": [str(Path(p).resolve()) for p in res["figures"]],
+                },
+            }
+        )
+        return
     steps = res["timings"]
     _say(f"done in {sum(steps.values()):.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in steps.items()) + ")")
     lines = [("dataset", res["dataset"]), ("run directory", run_dir), ("evaluation", run_dir / "evaluation.json")]
