@@ -483,36 +483,16 @@ def test_a_run_without_ground_truth(browser, tmp_path):
 
 
 # ------------------------------------------------------------------------------------------ the first screen's content
-_INTEL = Path(__file__).resolve().parents[2] / "shared" / "data" / "intel-lab"
 VIEWPORTS = [(1280, 800), (1920, 1080)]
 
 
 @pytest.fixture(scope="module")
-def intel_page_run(tmp_path_factory) -> Path:
-    """The first 400 scans of the Intel log (no ground truth), evaluated with its relations, its singularities
-    and every figure, then its page."""
-    clf, rel = _INTEL / "intel.clf", _INTEL / "intel.relations"
-    if not clf.is_file() or not rel.is_file():
-        pytest.skip(f"real data not available: {_INTEL} is absent")
-    from navscope.evaluate import evaluate_run
-    from navscope.nav import run_solutions
+def intel_page_run(intel_excerpt) -> Path:
+    """The page of the Intel excerpt (conftest: no ground truth, evaluated with its relations), every figure."""
     from navscope.report import build_report
-    from navscope.singularity import detect_run
 
-    tmp = tmp_path_factory.mktemp("browser-intel")
-    lines, n = [], 0
-    with clf.open(encoding="utf-8", errors="replace") as f:
-        for line in f:
-            lines.append(line)
-            n += line.startswith("FLASER")
-            if n >= 400:
-                break
-    (tmp / "intel.clf").write_text("".join(lines), encoding="utf-8")
-    run = Path(run_solutions(tmp / "intel.clf", tmp / "run", solutions=["encoder", "vo-nn-at", "vo-plicp-at"]))
-    evaluate_run(run, relations=rel)
-    detect_run(run, relations=rel)
-    build_report(run)
-    return run
+    build_report(intel_excerpt)
+    return intel_excerpt
 
 
 _FIXED = {  # the one rule of navscope.numbers, as the first screen prints it

@@ -112,34 +112,6 @@ def test_figures_in_every_format_asked_and_the_dpi_asked(room, tmp_path):
             figure_output(bad, dpi)
 
 
-INTEL = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "data" / "intel-lab"
-
-
-@pytest.fixture(scope="module")
-def intel_excerpt(tmp_path_factory):
-    """The first 400 scans of the Intel log, encoder and one VO variant, evaluated with the relations and
-    with its singularities (no ground truth)."""
-    clf, rel = INTEL / "intel.clf", INTEL / "intel.relations"
-    if not clf.is_file() or not rel.is_file():
-        pytest.skip(f"real data not available: {INTEL} is absent")
-    from navscope.evaluate import evaluate_run
-    from navscope.singularity import detect_run
-
-    tmp = tmp_path_factory.mktemp("intel-fig")
-    lines, n = [], 0
-    with clf.open(encoding="utf-8", errors="replace") as f:
-        for line in f:
-            lines.append(line)
-            n += line.startswith("FLASER")
-            if n >= 400:
-                break
-    (tmp / "intel.clf").write_text("".join(lines), encoding="utf-8")
-    run = run_solutions(tmp / "intel.clf", tmp / "run", solutions=["encoder", "vo-plicp-at"])
-    evaluate_run(run, relations=rel)
-    detect_run(run, relations=rel)
-    return run
-
-
 def test_every_figure_works_on_a_real_log_with_relations(intel_excerpt):
     """Intel: the error figures show the local relations' errors (no ground truth), the trajectory figure each
     solution's own path; nothing is an empty panel."""
@@ -149,7 +121,7 @@ def test_every_figure_works_on_a_real_log_with_relations(intel_excerpt):
     rd = load_run(intel_excerpt)
     ev = json.loads((intel_excerpt / "evaluation.json").read_text())
     rel = relation_errors(rd, ev)
-    assert set(rel) == {"encoder", "vo-plicp-at"} and all(r["t"].size > 10 for r in rel.values())
+    assert set(rel) == {"encoder", "vo-nn-at", "vo-plicp-at"} and all(r["t"].size > 10 for r in rel.values())
     paths = make_figures(intel_excerpt) + make_singularity_figures(intel_excerpt)
     names = [p.name for p in paths]
     assert names[:3] == ["maps.png", "errors.png", "trajectories.png"]
