@@ -37,7 +37,7 @@ def test_every_value_has_exactly_its_units_decimals(v, unit):
 def test_kitti_segments_are_labelled_with_the_lengths_used():
     assert segment_lengths_text([100.0, 200.0, 800.0], 1200.0) == "KITTI's 100-800 m segments"
     short = segment_lengths_text([1.0, 2.1, 3.1, 4.2, 5.2], 10.4)
-    assert short == "1-5.2 m segments: the path is 10.4 m, KITTI's are 100-800 m"
+    assert short == "1-5.2 m segments: the path is 10.400 m, KITTI's are 100-800 m"
     assert segment_lengths_text([], 0.2) == "no segment fits the path"
 
 

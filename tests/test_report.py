@@ -407,7 +407,7 @@ def test_report_is_self_contained_and_complete(small_run):
     assert labels["ate_m.rmse"] == "ATE rmse (m, se2 aligned)"  # the alignment said where the metric is shown
     assert labels["completeness"] == "completeness (%)"
     # KITTI over the lengths actually used: a short path's segments, labelled as such
-    assert labels["kitti.t_err_pct"] == "KITTI (%, 2-10 m segments: the path is 20.0 m, KITTI's are 100-800 m)"
+    assert labels["kitti.t_err_pct"] == "KITTI (%, 2-10 m segments: the path is 20.000 m, KITTI's are 100-800 m)"
     assert [r["solution"] for r in m["rows"]] == ["encoder", *VO]
     ev = json.loads((small_run / "evaluation.json").read_text())
     assert m["rows"][0]["values"][0] == pytest.approx(ev["solutions"]["encoder"]["ate_m"]["rmse"])

@@ -239,3 +239,24 @@ def test_a_per_pair_reference_ranks_a_real_log_before_the_relations():
         "vo-nn-at": "degraded",
         "encoder": "lost",
     }
+
+
+@pytest.mark.skipif(
+    __import__("os").environ.get("NAVSCOPE_SLOW_TESTS") != "1",
+    reason="minutes long: NAVSCOPE_SLOW_TESTS=1 runs the whole demo",
+)
+def test_the_demo_names_the_tilt_not_the_dropout(tmp_path):
+    """The demo (dm-mapping, seed 1, the whole route): the 1 s laser dropout at 63 s and the scan-plane tilt
+    on the bump field (177-186 s) both reach the severity cap for vo-plicp-at; the tilt added about a metre
+    and four degrees, the dropout centimetres: the first screen names the tilt."""
+    from navscope.demo import run_demo
+    from navscope.report.build import collect_report_data
+
+    res = run_demo(tmp_path / "demo")
+    data = collect_report_data(res["run"])
+    by = {r["solution"]: r for r in data["summary"]}
+    for name in ("vo-plicp-at", "vo-interp-at"):
+        w = by[name]["worst"]
+        assert w["cause"] == "scan-plane-tilt" and 170.0 <= w["t_start"] <= 186.0, (name, w)
+        assert abs(w["cost"]["pos_m"]) > 0.5
+    assert data["summary"][0]["best"] and len({r["verdict"] for r in data["summary"]}) >= 2

@@ -118,7 +118,7 @@ def severity(v: Any) -> str:
 
 def segment_lengths_text(lengths_m: Any, path_length_m: Any = None) -> str:
     """The segment lengths a KITTI figure was computed over, as a label: "100-800 m" for the devkit's own,
-    "2.1-10.4 m segments: the path is 20.8 m, KITTI's are 100-800 m" for a path shorter than KITTI's."""
+    "2.1-10.4 m segments: the path is 20.812 m, KITTI's are 100-800 m" for a path shorter than KITTI's."""
     try:
         lens = sorted(float(x) for x in (lengths_m or []))
     except (TypeError, ValueError):
@@ -130,5 +130,5 @@ def segment_lengths_text(lengths_m: Any, path_length_m: Any = None) -> str:
     if lo >= 100.0:
         return f"KITTI's {span} segments"
     path = _value(path_length_m)
-    where = f"the path is {path:.1f} m" if path is not None else "a short path"
+    where = f"the path is {with_unit(path, 'm')}" if path is not None else "a short path"
     return f"{span} segments: {where}, KITTI's are 100-800 m"
