@@ -478,6 +478,9 @@ def analyze(
     dmax: float | None = typer.Option(
         None, "--dmax", help="Static threshold (m) of the *-dist variants (default: their configured one)."
     ),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the dataset's topics."
+    ),
     as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
@@ -485,6 +488,7 @@ def analyze(
         import math
 
         from navscope.errors import ConfigError, InputError
+        from navscope.io import parse_topic_options
         from navscope.singularity.analyze import analyze as _analyze
 
         for v in at or []:
@@ -508,6 +512,7 @@ def analyze(
                 out=out,
                 guess=names[guess],
                 params=({"dmax": dmax} if dmax is not None else None),
+                topics=parse_topic_options(topic) if topic else None,
             )
         import json
 

@@ -56,7 +56,7 @@ def _variants(variants) -> list[str]:
 class _Source:
     """Scans, ground truth, encoder and laser mount from a dataset or a run directory."""
 
-    def __init__(self, x):
+    def __init__(self, x, topics=None):
         from navscope.dataset import Dataset
 
         self.run_dir: Path | None = None
@@ -73,7 +73,7 @@ class _Source:
             raise InputError(f"{p}: no such dataset or run directory")
         from navscope.io import load
 
-        self._from_dataset(load(p))
+        self._from_dataset(load(p, topics=topics))
         self.label = str(p)
         self.path = p
 
@@ -380,9 +380,11 @@ def analyze(
     out=None,
     guess: str = "encoder",
     params: dict | None = None,
+    topics=None,
 ) -> Path:
-    """Run every variant on the scan pair(s) at ``at`` (or at each singularity of a run); returns ``out``."""
-    src = _Source(dataset_or_run)
+    """Run every variant on the scan pair(s) at ``at`` (or at each singularity of a run); returns ``out``.
+    ``topics``: a dataset file's topics, as :func:`navscope.io.load` takes them (``analyze --topic``)."""
+    src = _Source(dataset_or_run, topics=topics)
     vs = _variants(variants)
     if at is None:
         if src.run_dir is None:
