@@ -110,7 +110,8 @@ def _errors(rd, events, path: Path, output: FigureOutput):
             ax2.plot(t, eh, color="0.45", ls=":", lw=0.9)
             ax2.set_ylabel("heading [deg]", fontsize=7, color="0.35")
             ax2.tick_params(labelsize=7)
-            ax.set_ylabel(f"{sol}\nposition [m]", fontsize=8)
+            per_pair = "scored" in (errors.get(sol) or {})
+            ax.set_ylabel(f"{sol}\n{'per-pair error' if per_pair else 'position'} [m]", fontsize=8)
         elif sol in rel:
             r = rel[sol]
             ax.plot(r["t"] - t0, r["trans_m"], ".", ms=3, color="k")

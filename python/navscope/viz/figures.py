@@ -315,9 +315,14 @@ def _fig_errors(
             a2.plot(t, e["err_heading_deg"][order], color=col[n], lw=1.1)
             pos.append(e["err_pos_m"])
             head.append(e["err_heading_deg"])
-        a1.set_ylabel("position error [m]")
-        a2.set_ylabel("heading error [deg]")
-        title = "Error against the reference over time (first pose aligned)"
+        per_pair = any("scored" in errors[n] for n in names)  # a per-pair reference: each row one scan pair
+        a1.set_ylabel("per-pair position error [m]" if per_pair else "position error [m]")
+        a2.set_ylabel("per-pair heading error [deg]" if per_pair else "heading error [deg]")
+        title = (
+            "Error of each scan pair against the reference built from the scans"
+            if per_pair
+            else "Error against the reference over time (first pose aligned)"
+        )
         shown = names
     else:
         pos, head = [], []
