@@ -227,11 +227,20 @@ def _trajectory(rd, events, path: Path, output: FigureOutput):
         Line2D([], [], marker="o", ls="", markerfacecolor="none", markeredgecolor=CAUSE_COLORS.get(c, "k"), label=c)
         for c in sorted(causes_seen)
     ]
-    fig.legend(handles=handles, loc="lower center", ncol=min(6, len(handles)), fontsize=7, frameon=False)
-    if sc is not None:
-        fig.colorbar(sc, ax=list(axes.flat), fraction=0.02, pad=0.02, label="severity (x the detection threshold)")
+    bottom = 0.2 if rows == 1 else 0.12
+    fig.subplots_adjust(left=0.06, right=0.87, top=0.9, bottom=bottom, hspace=0.35, wspace=0.3)
+    fig.legend(
+        handles=handles,
+        loc="lower center",
+        bbox_to_anchor=(0.46, 0.0),
+        ncol=min(6, len(handles)),
+        fontsize=7,
+        frameon=False,
+    )
+    if sc is not None:  # the colour scale in its own column, beside the panels
+        cax = fig.add_axes((0.9, bottom + 0.05, 0.012, 0.9 - bottom - 0.1))
+        fig.colorbar(sc, cax=cax, label="severity (x the detection threshold)")
     fig.suptitle("Each solution's own path, coloured by the severity of its own singularities", fontsize=10)
-    fig.subplots_adjust(bottom=0.12 if rows == 1 else 0.07)
     path = output.save(fig, path)
     plt.close(fig)
     return path
