@@ -105,12 +105,45 @@ def _fail(exc: BaseException) -> None:
     raise typer.Exit(2)
 
 
+def _refuse_existing(path: Path, force: bool, what: str) -> None:
+    """Outputs are never overwritten without --force: an existing file, or a folder that is not empty."""
+    from navscope.errors import InputError
+
+    if force or not path.exists():
+        return
+    if path.is_dir() and not any(path.iterdir()):
+        return
+    raise InputError(f"{path}: exists already; give another {what} or add --force to replace it")
+
+
+def _print_json(data) -> None:
+    """A command's result as strict JSON on standard output (NaN and infinity as null), for scripts and CI."""
+    import json
+
+    from navscope.jsonsafe import json_safe
+
+    typer.echo(json.dumps(json_safe(data), indent=2, default=str))
+
+
+#: one default for the same option in every command
+DEFAULT_SEED = 1
+JSON_HELP = "Print the result as JSON on standard output (the tables go away; messages stay on standard error)."
+FORCE_HELP = "Replace an existing output."
+
+
 # --------------------------------------------------------------------------------------------- testbed
 @app.command()
 def simulate(
     world: str = typer.Option(..., "--world", help="A built-in world name or a world YAML file."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (same world + seed = same dataset, bit for bit)."),
-    out: Path = typer.Option(..., "--out", help="Output dataset (.mcap)."),
+    seed: int = typer.Option(
+        DEFAULT_SEED, "--seed", help="Random seed (same world + seed = same dataset, bit for bit)."
+    ),
+    out: Path = typer.Option(
+        ...,
+        "--out",
+        help="Output dataset, its format from the name: .mcap, .clf (CARMEN), or a folder name for a ROS 2 bag "
+        "(.bag, a ROS 1 bag, is refused).",
+    ),
     duration: float | None = typer.Option(
         None, "--duration", help="Simulated seconds (default: until the route ends)."
     ),
@@ -118,8 +151,10 @@ def simulate(
     sets: list[str] = typer.Option(
         [],
         "--set",
+        metavar="KEY=VALUE",
         help="KEY=VALUE parameter override: laser.noise, laser.rate, drive.speed, floor.friction, ins.sigma, encoders.scale_error, encoders.track_error, encoders.diameter_ratio, operator.variability (see navscope.sim.OVERRIDE_KEYS).",
     ),
+    force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ) -> None:
     """Simulate a world with the physics testbed and write a reference dataset.
 
@@ -130,6 +165,7 @@ def simulate(
         from navscope.present import ProgressBars
         from navscope.sim import simulate_to_file
 
+        _refuse_existing(out, force, "--out")
         overrides = {}
         for item in sets:
             key, sep, value = item.partition("=")
@@ -159,17 +195,27 @@ app.add_typer(world_app, name="world")
 
 @world_app.command("generate")
 def world_generate(
-    seed: int = typer.Option(..., "--seed", help="Random seed (same seed and options = the same world)."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Random seed (same seed and options = the same world)."),
     kind: str = typer.Option("office", "--kind", help="office, warehouse, maze or corridor-rich."),
     out: Path = typer.Option(..., "--out", help="The world YAML file to write."),
     benign: bool = typer.Option(False, "--benign", help="No contact, no faults, no slippery floor, bumps or movers."),
-    max_duration: float = typer.Option(90.0, "--max-duration", help="The route's simulated seconds at most."),
+    max_duration: float = typer.Option(
+        90.0,
+        "--duration",
+        "--max-duration",
+        help="The route's simulated seconds at most (--max-duration: the old name).",
+    ),
+    force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ) -> None:
     """Write a random, valid world (walls, rooms, doorways, obstacles; unless --benign also slippery patches,
     bumps, a mover, laser faults and a wall hit) whose route is collision-free."""
     try:
-        from navscope.sim.generate import write_world
+        from navscope.errors import ConfigError
+        from navscope.sim.generate import KINDS, write_world
 
+        if kind not in KINDS:  # the arguments first, then whether the output may be written
+            raise ConfigError(f"--kind {kind!r}: unknown kind; expected one of {', '.join(KINDS)}")
+        _refuse_existing(out, force, "--out")
         path = write_world(out, seed, kind, benign=benign, max_duration=max_duration)
     except _ERRORS as exc:
         _fail(exc)
@@ -185,8 +231,10 @@ def info(
     topic: list[str] = typer.Option(
         [],
         "--topic",
+        metavar="STREAM=TOPIC",
         help="STREAM=TOPIC (streams: scans, odom, wheels, imu, ins, ground_truth) or a bare topic; CARMEN: scans=RLASER.",
     ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
     try:
@@ -194,7 +242,11 @@ def info(
         from navscope.io.info import describe
         from navscope.present import print_info
 
-        print_info(describe(dataset, lenient=lenient, topics=parse_topic_options(topic)))
+        summary = describe(dataset, lenient=lenient, topics=parse_topic_options(topic))
+        if as_json:
+            _print_json(summary)
+        else:
+            print_info(summary)
     except _ERRORS as exc:
         _fail(exc)
 
@@ -206,7 +258,9 @@ def convert(
         ..., help="Output: .mcap, .clf (CARMEN), .tum / .kitti (trajectory), or a ROS 2 bag folder."
     ),
     lenient: bool = typer.Option(False, "--lenient", help="Skip bad records and report how many."),
-    topic: list[str] = typer.Option([], "--topic", help="STREAM=TOPIC or a bare topic, to choose the input's topics."),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the input's topics."
+    ),
 ) -> None:
     """Convert a dataset between formats."""
     try:
@@ -244,6 +298,7 @@ def run(
     imports: list[str] = typer.Option(
         [],
         "--import",
+        metavar="NAME=FILE",
         help="Add an external trajectory: NAME=FILE.tum, NAME=poses.txt:times.txt (KITTI) or NAME=BAG[:/topic] "
         "(an Odometry topic). Repeatable.",
     ),
@@ -254,16 +309,27 @@ def run(
     relations: Path | None = typer.Option(
         None, "--relations", help="With --reference: a relations file checked against the scans."
     ),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the dataset's topics."
+    ),
+    force: bool = typer.Option(
+        False,
+        "--force",
+        help="Replace an existing --out folder that is not a run directory (a run directory is replaced whole).",
+    ),
 ) -> None:
     """Run navigation solutions on a dataset and write the run directory.
 
     The run is written next to --out and put in place when it is complete: a failing run keeps an earlier one."""
     try:
+        from navscope.io import parse_topic_options
         from navscope.nav import run_solutions
         from navscope.present import ProgressBars
 
         if relations is not None and not build_ref:
             raise InputError("--relations: only with --reference (evaluate takes its own --relations)")
+        if out.is_dir() and not (out / "run.json").is_file():  # a run directory of navscope's is replaced whole
+            _refuse_existing(out, force, "--out (a folder that is not a run directory)")
         if solutions is not None:
             names = [n.strip() for n in solutions.split(",") if n.strip()]
             if names and "ground-truth" not in names:  # the reference stays: evaluate needs it
@@ -279,6 +345,7 @@ def run(
                 imports=imports,
                 progress=bars,
                 lenient=lenient,
+                topics=parse_topic_options(topic) if topic else None,
             )
         if build_ref:
             from navscope.present import print_reference
@@ -336,6 +403,7 @@ def evaluate(
         "--relations-match",
         help="stamp: the pose at the nearest stamp within --relations-tol; interpolate: between samples.",
     ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Evaluate every solution of a run against ground truth and/or relations.
 
@@ -348,7 +416,8 @@ def evaluate(
             result = evaluate_run(
                 run_dir, relations=relations, align=align, relations_tol=relations_tol, relations_match=relations_match
             )
-        print_summary(result)
+        if not as_json:
+            print_summary(result)
     except _ERRORS as exc:
         _fail(exc)
     n_err = sum(1 for s in result.get("solutions", {}).values() if isinstance(s, dict) and s.get("errors"))
@@ -359,10 +428,25 @@ def evaluate(
         markup=False,
         soft_wrap=True,
     )
-    typer.echo(str(Path(run_dir) / "evaluation.json"))
+    if as_json:
+        _print_json(result)
+    else:
+        typer.echo(str(Path(run_dir) / "evaluation.json"))
 
 
 # --------------------------------------------------------------------------------------------- singularities
+def _evaluated_relations(run_dir: Path) -> Path | None:
+    """The relations file ``RUN/evaluation.json`` names, when it is still there."""
+    from navscope.rundir import read_evaluation
+
+    try:
+        ev = read_evaluation(Path(run_dir))
+    except _ERRORS:
+        return None
+    rel = ev.get("relations_file") if isinstance(ev, dict) else None
+    return Path(rel) if isinstance(rel, str) and Path(rel).is_file() else None
+
+
 @app.command()
 def singularities(
     run_dir: Path = typer.Argument(..., help="A run directory."),
@@ -374,11 +458,15 @@ def singularities(
     ),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Also draw RUN/figures/singularities_*.png."),
     relations: Path | None = typer.Option(
-        None, "--relations", help="A relations file: the reference when the run has no ground truth."
+        None,
+        "--relations",
+        help="A relations file: the reference when the run has no ground truth (default: the one the run was "
+        "evaluated with).",
     ),
     details: bool = typer.Option(
         False, "--details", help="Also list the per-solution singularities under the incidents."
     ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Identify performance singularities (reference and meta-data detectors), grouped into incidents; writes
     RUN/singularities.json."""
@@ -386,9 +474,14 @@ def singularities(
         from navscope.present import ProgressBars, print_singularities
         from navscope.singularity import detect_run
 
+        if relations is None:  # the relations the run was evaluated with: given once, to evaluate
+            relations = _evaluated_relations(run_dir)
+            if relations is not None:
+                _say(f"relations: {relations} (from {Path(run_dir) / 'evaluation.json'})")
         with ProgressBars(console, prefix="singularities: ", transient=True) as bars:
             result = detect_run(run_dir, score=score, relations=relations, progress=bars)
-        print_singularities(result, details=details)
+        if not as_json:
+            print_singularities(result, details=details)
         wrote = [str(Path(run_dir) / "singularities.json")]
         if figures:
             from navscope.singularity.figures import make_singularity_figures
@@ -398,34 +491,49 @@ def singularities(
     except _ERRORS as exc:
         _fail(exc)
     console.print(
-        "wrote " + ", ".join(wrote) + " (times above in seconds since the first scan)",
+        "wrote " + ", ".join(wrote) + ("" if as_json else " (times above in seconds since the first scan)"),
         highlight=False,
         markup=False,
         soft_wrap=True,
     )
+    if as_json:
+        _print_json(result)
 
 
 @app.command()
 def analyze(
     dataset: Path = typer.Argument(..., help="A dataset or a run directory."),
-    at: list[float] | None = typer.Option(None, "--at", help="Time(s) of the scan pair(s) to analyse."),
-    variants: str | None = typer.Option(None, "--variants", help="Comma-separated VO variants (default: all)."),
+    at: list[float] | None = typer.Option(None, "--at", metavar="T", help="Time(s) of the scan pair(s) to analyse."),
+    variants: str | None = typer.Option(
+        None,
+        "--variants",
+        "--solutions",
+        help="Comma-separated VO solutions or variants, named as in `run --solutions` (vo-plicp-at or plicp-at; "
+        "default: all).",
+    ),
     out: Path | None = typer.Option(None, "--out", help="Where to write figures and tables."),
     guess: str = typer.Option(
-        "encoder",
+        "robust",
         "--guess",
-        help="Initial guess of every variant, named as in `run --guess`: encoder, none (zero motion), or truth "
-        "(the ground-truth increment). constant-velocity needs the previous match and is refused here.",
+        help="Initial guess of every variant, named as in `run --guess`: robust (the default, as in run: on a "
+        "pair alone the encoder's increment, there being no previous match to check it against), encoder, none "
+        "(zero motion), or truth (the ground-truth increment). constant-velocity needs the previous match and "
+        "is refused here.",
     ),
     dmax: float | None = typer.Option(
         None, "--dmax", help="Static threshold (m) of the *-dist variants (default: their configured one)."
     ),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the dataset's topics."
+    ),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Per-iteration analysis of chosen scan pairs: correspondences and convergence of every variant."""
     try:
         import math
 
         from navscope.errors import ConfigError, InputError
+        from navscope.io import parse_topic_options
         from navscope.singularity.analyze import analyze as _analyze
 
         for v in at or []:
@@ -433,14 +541,14 @@ def analyze(
                 raise ConfigError(f"--at {v}: not a finite number; give the time of a scan pair in seconds")
         if dmax is not None and not (math.isfinite(dmax) and dmax > 0):
             raise ConfigError(f"--dmax {dmax}: expected a positive finite distance in metres")
-        names = {"encoder": "encoder", "none": "zero", "zero": "zero", "truth": "truth"}
+        names = {"robust": "encoder", "encoder": "encoder", "none": "zero", "zero": "zero", "truth": "truth"}
         if guess == "constant-velocity":
             raise InputError(
                 "analyze --guess constant-velocity: a scan pair on its own has no previous match to "
                 "extrapolate; use encoder, none or truth"
             )
         if guess not in names:
-            raise InputError(f"analyze --guess {guess!r}: expected encoder, none or truth")
+            raise InputError(f"analyze --guess {guess!r}: expected robust, encoder, none or truth")
         with console.status("matching the scan pair(s) with every variant", spinner="dots"):
             path = _analyze(
                 dataset,
@@ -449,14 +557,21 @@ def analyze(
                 out=out,
                 guess=names[guess],
                 params=({"dmax": dmax} if dmax is not None else None),
+                topics=parse_topic_options(topic) if topic else None,
             )
         import json
 
         from navscope.present import print_analysis
 
-        print_analysis(json.loads((path / "summary.json").read_text(encoding="utf-8")))
+        summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+        if as_json:
+            _print_json(summary)
+        else:
+            print_analysis(summary)
     except _ERRORS as exc:
         _fail(exc)
+    if as_json:
+        return
     console.print(
         "(the study's observation: with the adaptive threshold, *-at, the valid correspondences fall over "
         "the iterations; with a static one, *-dist, they rise when the initial error is comparable to Dmax)",
@@ -472,6 +587,7 @@ def analyze(
 def test_spec(
     spec: Path = typer.Argument(..., help="A test specification (YAML)."),
     out: Path | None = typer.Option(None, "--out", help="Where to keep the runs."),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Run a test specification (simulate, run, detect) and report pass or fail with the exit code."""
     try:
@@ -480,7 +596,19 @@ def test_spec(
 
         with console.status(f"running the scenarios of {spec} (simulate, run, detect)", spinner="dots"):
             outcome = run_spec(spec, out=out)
-        print_spec(outcome)
+        if as_json:
+            _print_json(
+                {
+                    "name": outcome.name,
+                    "ok": outcome.ok,
+                    "expectations": [
+                        {"scenario": sc, "expectation": ex, "holds": bool(h), "found": fd}
+                        for sc, ex, h, fd in outcome.rows
+                    ],
+                }
+            )
+        else:
+            print_spec(outcome)
         ok = outcome.ok
     except _ERRORS as exc:
         _fail(exc)
@@ -495,32 +623,49 @@ def report(
     figures: bool = typer.Option(
         True, "--figures/--no-figures", help="Draw every figure of the run first (RUN/figures/*.png), as the demo does."
     ),
+    fmt: str = typer.Option(
+        "png",
+        "--format",
+        metavar="FORMATS",
+        help="The figures' formats, comma-separated: png, svg, pdf (e.g. png,svg).",
+    ),
+    dpi: int = typer.Option(110, "--dpi", help="Resolution of the raster figures (dots per inch, 30-1200)."),
+    open_page: bool = typer.Option(False, "--open", help="Open the page in the default browser when it is written."),
 ) -> None:
     """Write RUN/report.html: the answer at a glance (where, when and why each solution broke), then metrics,
     maps, errors, incidents with drill-downs, a timeline and every figure, in one self-contained page."""
     try:
         from navscope.present import ProgressBars
         from navscope.report import build_report
+        from navscope.viz.output import figure_output
 
+        output = figure_output(fmt, dpi)
         with ProgressBars(console, prefix="report: ", units={"drill-downs": "pairs"}) as bars:
-            path = build_report(run_dir, figures=figures, progress=bars)
+            path = build_report(run_dir, figures=figures, progress=bars, output=output)
     except _ERRORS as exc:
         _fail(exc)
-    n_fig = len(list((Path(run_dir) / "figures").glob("*.png")))
+    fig_dir = Path(run_dir) / "figures"
+    n_fig = len({p.stem for f in output.formats for p in fig_dir.glob(f"*.{f}")})
     console.print(
-        f"wrote {path} (open it in a browser) and {n_fig} figures in {Path(run_dir) / 'figures'}",
+        f"wrote {path} (open it in a browser) and {n_fig} figures ({', '.join(output.formats)}) in {fig_dir}",
         highlight=False,
         markup=False,
         soft_wrap=True,
     )
     typer.echo(str(path))
+    if open_page:
+        import webbrowser
+
+        if not webbrowser.open(Path(path).resolve().as_uri()):
+            _say(f"no browser could be started here; open {Path(path).resolve()} yourself")
 
 
 @app.command()
 def demo(
     out: Path = typer.Option(Path("navscope-demo"), "--out", help="Output folder."),
     duration: float | None = typer.Option(None, "--duration", help="Simulated seconds (default: the whole route)."),
-    seed: int = typer.Option(1, "--seed", help="Random seed."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Random seed."),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
@@ -549,11 +694,29 @@ def demo(
 
             res = run_demo(out, duration=duration, seed=seed, progress=bars, on_stage=stage)
         run_dir = res["run"]
-        print_summary(res["evaluation"])
         t0 = read_run_json(run_dir).get("t0_s") or 0.0
-        print_incidents(incidents_of(res["singularities"], t0=float(t0)), score=res["singularities"].get("score"))
+        incidents = incidents_of(res["singularities"], t0=float(t0))
+        if not as_json:
+            print_summary(res["evaluation"])
+            print_incidents(incidents, score=res["singularities"].get("score"))
     except _ERRORS as exc:
         _fail(exc)
+    if as_json:
+        _print_json(
+            {
+                "evaluation": res["evaluation"],
+                "incidents": incidents,
+                "score": res["singularities"].get("score"),
+                "timings_s": res["timings"],
+                "paths": {
+                    "dataset": str(Path(res["dataset"]).resolve()),
+                    "run": str(Path(run_dir).resolve()),
+                    "report": str(Path(res["report"]).resolve()),
+                    "figures": [str(Path(p).resolve()) for p in res["figures"]],
+                },
+            }
+        )
+        return
     steps = res["timings"]
     _say(f"done in {sum(steps.values()):.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in steps.items()) + ")")
     lines = [("dataset", res["dataset"]), ("run directory", run_dir), ("evaluation", run_dir / "evaluation.json")]
@@ -632,7 +795,9 @@ def campaign(
 
 @app.command("campaign-report")
 def campaign_report(
-    out: Path = typer.Argument(..., help="A campaign directory."),
+    campaign_dir: Path = typer.Argument(
+        ..., metavar="DIR", help="A campaign directory (`navscope campaign --out DIR`)."
+    ),
     run_reports: int = typer.Option(
         5, "--run-reports", help="Also build the run report of the N worst trials (0: none)."
     ),
@@ -645,7 +810,7 @@ def campaign_report(
     try:
         from navscope.campaign.report import build_campaign_report
 
-        path = build_campaign_report(out, run_reports=run_reports)
+        path = build_campaign_report(campaign_dir, run_reports=run_reports)
     except _ERRORS as exc:
         _fail(exc)
     typer.echo(str(path))

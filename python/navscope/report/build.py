@@ -31,11 +31,15 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
+from navscope.numbers import DECIMALS, SYMBOLS, segment_lengths_text, with_unit
 from navscope.progress import Progress, checked_progress
-from navscope.report.incidents import incidents_of, why, worst_incident
+from navscope.report.cost import cost_sources
+from navscope.report.incidents import incidents_of, why
+from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relations, summary_rows, verdict_rule
 from navscope.rundir import RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
 from navscope.singularity.incidents import reference_trajectory
 from navscope.trajectory import Trajectory, compose, relative
+from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
 # --------------------------------------------------------------------------------------------- constants
@@ -144,7 +148,7 @@ HEADLINE_METRICS = (
     ("relations.local.rot_deg.mean", "local relations (°)"),
     ("relations.all.trans_m.mean", "all relations (m)"),
     ("relations.all.rot_deg.mean", "all relations (°)"),
-    ("completeness", "completeness"),
+    ("completeness", "completeness (%)"),
 )
 # counts and settings, not results: left out of the tables
 _NOT_RESULTS = {
@@ -184,6 +188,21 @@ def _leaf(d: Any, path: str) -> float | None:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v)) else None
 
 
+def _headline_label(path: str, label: str, evaluation: dict, per: list[dict]) -> str:
+    """A headline column's label with the alignment its metric was computed after (one per named metric)
+    and, for KITTI, the segment lengths actually used."""
+    group = path.split(".")[0]
+    if group in ("ate_m", "ate_heading_deg"):
+        return label.replace(")", f", {evaluation.get('align') or 'se2'} aligned)")
+    if group in ("final_error", "max_error"):
+        return label.replace(")", ", first pose aligned)")
+    if group == "kitti":
+        k = next((m["kitti"] for m in per if isinstance(m.get("kitti"), dict) and m["kitti"].get("lengths_m")), None)
+        if k is not None:
+            return label.replace(")", f", {segment_lengths_text(k.get('lengths_m'), k.get('path_length_m'))})")
+    return label
+
+
 def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, Any] | None:
     """The headline metrics table, and every numeric result of evaluation.json flattened (group.key)."""
     if not evaluation or not isinstance(evaluation.get("solutions"), dict):
@@ -215,7 +234,11 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
             first[p],
         ),
     )
-    headline = [(p, lab) for p, lab in HEADLINE_METRICS if any(_leaf(per[s], p) is not None for s in order)]
+    headline = [
+        (p, _headline_label(p, lab, evaluation, [per[s] for s in order]))
+        for p, lab in HEADLINE_METRICS
+        if any(_leaf(per[s], p) is not None for s in order)
+    ]
     if len(headline) < 3:  # an evaluation of another layout: its first columns
         headline = [(p, p) for p in paths[:10]]
 
@@ -231,7 +254,8 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
         if al.get("exceeds_limit"):
             notes.append(
                 f"{s}: the {al.get('mode', '')} alignment rotates the path by "
-                f"{_sig(abs(al.get('rotation_deg') or 0.0))}° (more than {_sig(al.get('rotation_limit_deg'))}°): the "
+                f"{with_unit(abs(al.get('rotation_deg') or 0.0), 'deg')} (more than "
+                f"{with_unit(al.get('rotation_limit_deg'), 'deg')}): the "
                 "path's shape is lost, so its ATE and heading ATE measure a best fit of a wrong shape"
             )
     return {
@@ -246,13 +270,18 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
 def _figures(run_dir: Path) -> list[dict[str, Any]]:
     figs = []
     total = 0
-    for p in sorted((run_dir / "figures").glob("*.png")):
+    pngs = sorted((run_dir / "figures").glob("*.png"))
+    svgs = [p for p in sorted((run_dir / "figures").glob("*.svg")) if p.with_suffix(".png") not in pngs]
+    for p in sorted(pngs + svgs, key=lambda q: q.name):
         data = p.read_bytes()
-        if not data.startswith(b"\x89PNG"):
+        if p.suffix == ".png" and not data.startswith(b"\x89PNG"):
             raise InputError(f"{p}: not a PNG file")
+        if p.suffix == ".svg" and b"<svg" not in data[:4096]:
+            raise InputError(f"{p}: not an SVG file")
         entry: dict[str, Any] = {"name": p.stem, "file": f"figures/{p.name}", "bytes": len(data)}
         if total + len(data) <= MAX_FIGURE_BYTES:
-            entry["src"] = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+            mime = "image/png" if p.suffix == ".png" else "image/svg+xml"
+            entry["src"] = f"data:{mime};base64," + base64.b64encode(data).decode("ascii")
             total += len(data)
         figs.append(entry)
     return figs
@@ -291,9 +320,9 @@ def _relative_time_fix(times: list[float | None], t0: float, t_end: float) -> fl
 
 
 # --------------------------------------------------------------------------------------------- first screen
-#: verdict bars on the ATE as a share of the path length (with ground truth)
-VERDICT_DEGRADED_SHARE = 0.015
-VERDICT_LOST_SHARE = 0.05
+#: verdict bars on the ATE as a share of the path length (with ground truth): navscope.report.summary's
+VERDICT_DEGRADED_SHARE = DEGRADED_SHARE
+VERDICT_LOST_SHARE = LOST_SHARE
 
 
 def _relations_coverage(evaluation: dict | None) -> dict[str, Any] | None:
@@ -360,29 +389,16 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
         "text": text,
         "coverage": cov,
         "hint": relations_hint(cov),
-        "verdict_rule": (
-            f"ATE as a share of the path, lost above {100 * VERDICT_LOST_SHARE:g} %, degraded above "
-            f"{100 * VERDICT_DEGRADED_SHARE:g} % or with a high-level incident"
-        )
-        if has_gt
-        else "degraded with a high-level incident, else good",
+        "verdict_rule": verdict_rule(kind),
     }
 
 
 def _map_solution(names: list[str], evaluation: dict | None) -> str | None:
-    """The solution whose poses frame the maps when there is no ground truth: the lowest mean error over the
-    local relations, else the first of the line-based VO variants, else the first solution."""
-    per = evaluation.get("solutions") if isinstance(evaluation, dict) else None
-    scored = []
-    for n in names:
-        m = per.get(n) if isinstance(per, dict) else None
-        v = _leaf(m, "pairs.trans_m.median")
-        if v is None:
-            v = _leaf(m, "relations.local.trans_m.mean")
-        if v is not None:
-            scored.append((v, n))
-    if scored:
-        return min(scored)[1]
+    """The solution whose poses frame the maps when there is no ground truth: the best by the local relations
+    (:func:`navscope.report.summary.best_by_relations`, the first screen's best), else the first of the line-based VO variants, else the first solution."""
+    best = best_by_relations(names, evaluation)
+    if best is not None:
+        return best
     for pref in ("vo-plicp-at", "vo-interp-at", "vo-interp-dist"):
         if pref in names:
             return pref
@@ -398,116 +414,9 @@ def _path_length(p: np.ndarray | None) -> float | None:
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
 
 
-def _accuracy(m: dict[str, Any]) -> dict[str, Any]:
-    """A solution's accuracy figure: the ATE with ground truth, else the local relations' mean error."""
-    ate = _leaf(m, "ate_m.rmse")
-    rel_t = _leaf(m, "relations.local.trans_m.mean")
-    pair_t = _leaf(m, "pairs.trans_m.median")
-    if ate is None and pair_t is not None:
-        return {
-            "key": "pairs.trans_m.median",
-            "value": pair_t,
-            "text": f"{1000.0 * pair_t:.1f} mm / {_leaf(m, 'pairs.heading_deg.median') or 0.0:.3f}° per pair",
-            "detail": f"median error per scan pair against the reference built from the scans "
-            f"(judged by the {(m.get('pairs') or {}).get('judged_by_matcher', '?')} graph)",
-        }
-    if ate is not None:
-        al: dict[str, Any] = m["alignment"] if isinstance(m.get("alignment"), dict) else {}
-        detail = f"heading {_sig(_leaf(m, 'ate_heading_deg.rmse'))}°"
-        if al.get("exceeds_limit"):  # the se2 fit turned a lost path: its heading ATE measures the turn
-            detail += f" (fit turned {_sig(abs(al.get('rotation_deg') or 0.0), 3)}°)"
-        return {"key": "ate_m.rmse", "value": ate, "text": f"ATE {_sig(ate)} m", "detail": detail}
-    if rel_t is not None:
-        return {
-            "key": "relations.local.trans_m.mean",
-            "value": rel_t,
-            "text": f"{_sig(100.0 * rel_t)} cm / {_sig(_leaf(m, 'relations.local.rot_deg.mean'))}°",
-            "detail": "mean error of the local relations",
-        }
-    return {"text": "–", "value": None, "key": None}
-
-
-def _verdict(ate: float | None, path_length: float | None, n_high: int) -> tuple[str, str]:
-    """``lost`` when the ATE exceeds 5 % of the path length; ``degraded`` when it exceeds 1.5 % or the
-    solution has a high-level incident; else ``good``; and why, in a few words."""
-    share = ate / path_length if (ate is not None and path_length) else None
-    if share is not None and share > VERDICT_LOST_SHARE:
-        return "lost", f"ATE {100.0 * share:.1f} % of path"
-    if share is not None and share > VERDICT_DEGRADED_SHARE:
-        return "degraded", f"ATE {100.0 * share:.1f} % of path"
-    if n_high:
-        return "degraded", f"{n_high} high incident" + ("s" if n_high > 1 else "")
-    return "good", f"ATE {100.0 * share:.1f} % of path" if share is not None else "no high incident"
-
-
-def _worst_of(incidents: list[dict[str, Any]], name: str) -> dict[str, Any] | None:
-    """The solution's worst incident: when (its own window in it), where, why."""
-    worst = worst_incident(incidents, name)
-    if worst is None:
-        return None
-    own = [d for d in worst["detail"] if d.get("solution") == name]
-    d = max(own, key=lambda r: r.get("severity") or 0.0) if own else None
-    return {
-        "id": worst["id"],
-        "t_start": (d or worst)["t_start_rel"],
-        "t_end": (d or worst)["t_end_rel"],
-        "x": worst["x_m"],
-        "y": worst["y_m"],
-        "level": (d or worst)["level"],
-        "why": why(worst),
-        "cause": worst["cause"],
-    }
-
-
-def _summary_rows(
-    solutions: list[str],
-    evaluation: dict | None,
-    incidents: list[dict[str, Any]],
-    reference: dict[str, Any],
-    path_length: float | None,
-) -> list[dict[str, Any]]:
-    """One line per solution: its accuracy figure, a verdict (:func:`_verdict`; without ground truth only the
-    incidents speak) and its worst incident (when, where, why)."""
-    raw = evaluation.get("solutions") if isinstance(evaluation, dict) else None
-    per: dict[str, Any] = raw if isinstance(raw, dict) else {}
-    rows = []
-    for name in solutions:
-        if name == "ground-truth":
-            continue
-        m: dict[str, Any] = per[name] if isinstance(per.get(name), dict) else {}
-        mine = [i for i in incidents if name in i["solutions"]]
-        n_high = sum(i["level"] == "high" for i in mine)
-        verdict, because = _verdict(_leaf(m, "ate_m.rmse"), path_length, n_high)
-        rows.append(
-            {
-                "solution": name,
-                "accuracy": _accuracy(m),
-                "verdict": verdict,
-                "because": because,
-                "n_incidents": len(mine),
-                "n_high": n_high,
-                "worst": _worst_of(incidents, name),
-            }
-        )
-    return rows
-
-
-def _sig(v: float | None, digits: int = 4) -> str:
-    """At most ``digits`` significant digits, no exponent for everyday magnitudes."""
-    if v is None or not math.isfinite(v):
-        return "–"
-    if v == 0:
-        return "0"
-    a = abs(v)
-    if a >= 10**digits or a < 1e-3:
-        return f"{v:.{digits - 1}e}"
-    d = max(0, digits - 1 - int(math.floor(math.log10(a))))
-    return f"{v:.{d}f}".rstrip("0").rstrip(".") if d > 0 else f"{v:.0f}"
-
-
 # the unit a serialised event's detail key names (navscope.dataset.Event.to_dict), longest suffix first
-_KEY_UNITS = (("_m_per_s", "m/s"), ("_deg", "°"), ("_m", "m"), ("_s", "s"), ("_N", "N"))
-_MAGNITUDE_UNITS = {"deg": "°", "1": "", "unspecified": ""}
+_KEY_UNITS = (("_m_per_s", "m/s"), ("_deg", "deg"), ("_m", "m"), ("_s", "s"), ("_N", "N"))
+_MAGNITUDE_UNITS = {"deg": "deg", "1": "", "unspecified": ""}
 
 
 def _split_unit(key: str) -> tuple[str, str]:
@@ -519,13 +428,18 @@ def _split_unit(key: str) -> tuple[str, str]:
 
 
 def _with_unit(x: float, unit: str) -> str:
-    return _sig(x) + ("°" if unit == "°" else (f" {unit}" if unit else ""))
+    """A value by the one rule of :mod:`navscope.numbers` (a whole count without a unit stays whole)."""
+    if not unit and float(x).is_integer():
+        return str(int(x))
+    if unit == "s" and abs(x) < 1.0:  # a latency, a stall: 0.04 s would show as 0.0 s
+        return with_unit(1000.0 * x, "ms")
+    return with_unit(x, unit)
 
 
 def event_sentence(e: dict[str, Any]) -> str:
     """A testbed event's detail as a readable sentence, from its serialised form
-    (:meth:`navscope.dataset.Event.to_dict`, whose field names carry the units): units (angles in degrees), at
-    most 4 significant digits, lists of names and scan ranges written out."""
+    (:meth:`navscope.dataset.Event.to_dict`, whose field names carry the units): units (angles in degrees),
+    the fixed decimals of :mod:`navscope.numbers`, lists of names and scan ranges written out."""
     raw = e.get("detail")
     d: dict[str, Any] = dict(raw) if isinstance(raw, dict) else {}
     unit_raw = str(e.get("magnitude_unit", "") or "")
@@ -556,7 +470,7 @@ def event_sentence(e: dict[str, Any]) -> str:
             elif key == "scans" and len(v) == 2:
                 parts.append(f"scans {int(v[0])}–{int(v[1])}")
             else:
-                parts.append(f"{label} " + ", ".join(_sig(float(x)) for x in v[:4]))
+                parts.append(f"{label} " + ", ".join(_with_unit(float(x), "") for x in v[:4]))
         elif v is not None and not isinstance(v, (dict, list, tuple)):
             parts.append(f"{label} {v}")
     text = "; ".join(parts)
@@ -969,9 +883,12 @@ def _summary_section(
             sing_reference = sing_reference or ref_d
     reference = _reference_of(evaluation, b.has_gt, sing_reference)
     path_length = _path_length(b.poses.get("ground-truth"))
-    summary = _summary_rows(b.solutions, evaluation, incidents, reference, path_length)
+    sources = cost_sources(b.rd.path, evaluation, b.trajs, b.solutions)
+    summary, best = summary_rows(b.solutions, evaluation, incidents, path_length, sources, b.t0)
     reference["path_length_m"] = path_length
     reference["map_solution"] = map_solution
+    reference["best_solution"] = best
+    reference["cost_kinds"] = sorted({s.kind for s in sources.values()})
     where = {i["id"]: (i["x"], i["y"]) for i in page_incidents}
     for row in summary:  # the worst incident where the map shows it
         if row["worst"] is not None and row["worst"]["id"] in where:
@@ -1029,6 +946,8 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
         "incidents": page_incidents,
         "summary": summary,
         "reference": reference,
+        "decimals": DECIMALS,
+        "unit_symbols": SYMBOLS,
         "level_colours": LEVEL_COLOURS,
         "event_colours": EVENT_COLOURS,
         "singularity_score": sing_doc.get("score") if isinstance(sing_doc, dict) else None,
@@ -1100,18 +1019,19 @@ def render_html(data: dict[str, Any]) -> str:
     return page
 
 
-def draw_figures(run_dir: str | Path) -> list[Path]:
+def draw_figures(run_dir: str | Path, output: FigureOutput | None = None) -> list[Path]:
     """Every figure of a run directory, as the demo draws them: RUN/figures/maps.png, errors.png,
-    trajectories.png and, when the run has singularities.json, the singularity figures."""
+    trajectories.png and, when the run has singularities.json, the singularity figures; ``output``: the
+    formats and dpi (:mod:`navscope.viz.output`; PNG at 110 dpi by default)."""
     from navscope.viz.figures import make_figures
 
     run_dir = Path(run_dir)
-    paths = list(make_figures(run_dir))
+    paths = list(make_figures(run_dir, output))
     sing = read_singularities(run_dir)
     if sing is not None:
         from navscope.singularity.figures import make_singularity_figures
 
-        paths += list(make_singularity_figures(run_dir, result=sing))
+        paths += list(make_singularity_figures(run_dir, result=sing, output=output))
     return paths
 
 
@@ -1119,14 +1039,18 @@ def draw_figures(run_dir: str | Path) -> list[Path]:
 REPORT_STAGES = ("figures", "drill-downs", "page")
 
 
-def build_report(run_dir: str | Path, figures: bool = True, progress: Progress | None = None) -> Path:
+def build_report(
+    run_dir: str | Path, figures: bool = True, progress: Progress | None = None, output: FigureOutput | None = None
+) -> Path:
     """Write RUN/report.html for a run directory and return its path.
 
     ``figures=True`` (the default) first draws every figure of the run (:func:`draw_figures`), so that the page
     shows the same figures whether it comes from ``navscope demo`` or ``navscope report RUN``.
     ``progress(stage, done, total)`` (:mod:`navscope.progress`) is called for each of :data:`REPORT_STAGES`
     it goes through: ``figures`` (0 of 1, then 1 of 1), ``drill-downs`` (the incidents' scan pairs re-run, one
-    step per pair) and ``page`` (0 of 1, then 1 of 1 once report.html is written)."""
+    step per pair) and ``page`` (0 of 1, then 1 of 1 once report.html is written). ``output``: the figures'
+    formats and dpi (:class:`navscope.viz.output.FigureOutput`); the page embeds the PNGs, and an SVG where a
+    figure has no PNG."""
     progress = checked_progress(progress, "build_report")
     run_dir = Path(run_dir)
     if figures:
@@ -1134,7 +1058,7 @@ def build_report(run_dir: str | Path, figures: bool = True, progress: Progress |
             raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
         if progress:
             progress("figures", 0, 1)
-        draw_figures(run_dir)
+        draw_figures(run_dir, output)
         if progress:
             progress("figures", 1, 1)
     data = collect_report_data(run_dir, progress=progress)
