@@ -95,6 +95,9 @@ UNITLESS = {
     "rpe", "frames", "seconds", "metres", "unit", "all_pairs", "n", "delta_frames", "kitti", "n_segments", "step",
     "per_length", "errors", "relations", "matched", "matched_fraction", "match", "local", "all", "note",
     "rmse", "mean", "median", "std", "min", "max",
+    # the per-pair reference built from the scans (its figures name their units in their groups: trans_m ...)
+    "errors_kind", "pairs", "scan_reference", "headline", "path", "primary", "twin", "judged_by",
+    "judged_by_matcher", "n_pairs", "n_scored", "p90", "p99",
 }  # fmt: skip
 UNIT_SUFFIXES = ("_m", "_deg", "_s", "_m2", "_deg2", "_pct", "_deg_per_m")
 
