@@ -16,7 +16,7 @@ contradicted), the 5-fold held-out relations against that floor (target: within 
 
     .venv/bin/python benchmarks/bench_reference.py              # built-in + 12 generated worlds, real logs
     .venv/bin/python benchmarks/bench_reference.py --quick      # 3 built-in + 4 generated worlds of 40 s, no real logs
-        [--worlds N] [--max-duration S] [--no-real] [--json out.json]
+        [--worlds N] [--max-duration S] [--no-real] [--no-sim] [--json out.json]
 """
 
 from __future__ import annotations
@@ -104,12 +104,17 @@ def _real(name: str, log: Path, relations: Path, tmp: Path, tol: float) -> dict 
     return out
 
 
+def _mm(v: np.ndarray, q: float) -> str:
+    return f"{1e3 * np.percentile(v, q):.2f}" if v.size else "-"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--worlds", type=int, default=None, help="generated worlds (default 12; quick 4)")
     ap.add_argument("--max-duration", type=float, default=None)
     ap.add_argument("--no-real", action="store_true")
+    ap.add_argument("--no-sim", action="store_true", help="only the real logs")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args(argv)
     n_gen = a.worlds if a.worlds is not None else (4 if a.quick else 12)
@@ -118,10 +123,10 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmpd:
         tmp = Path(tmpd)
-        for w in builtin:
+        for w in () if a.no_sim else builtin:
             rows.append(_simulated(w, w, tmp, dur if a.quick else None))
             print(f"  simulated {w}", file=sys.stderr, flush=True)
-        for k in range(n_gen):
+        for k in range(0 if a.no_sim else n_gen):
             kind = KINDS[k % len(KINDS)]
             benign = (k // len(KINDS)) % 2 == 1
             seed = 400 + k
@@ -152,16 +157,15 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['world']:28s} {r['pairs']:6d} {r['p50_mm']:7.2f} {r['p90_mm']:7.2f} {r['p99_mm']:7.2f} "
             f"{r['scored_p99_mm']:10.2f} {100 * r['unscored']:7.1f}% {r['bad']:6d} {r['bad_caught']:6.2f}"
         )
-    err = np.concatenate([r["err"] for r in rows])
-    sc = np.concatenate([r["scored"] for r in rows])
-    nd = np.concatenate([np.full(r["pairs"], r["world"] not in DEGENERATE) for r in rows])
+    err = np.concatenate([r["err"] for r in rows] or [np.zeros(0)])
+    sc = np.concatenate([r["scored"] for r in rows] or [np.zeros(0, bool)])
+    nd = np.concatenate([np.full(r["pairs"], r["world"] not in DEGENERATE) for r in rows] or [np.zeros(0, bool)])
     bad = err > BAD_M
     caught = float((~sc[bad]).mean()) if bad.any() else float("nan")
-    share_all = float(1 - sc.mean())
-    share_nd = float(1 - sc[nd].mean())
+    share_all = float(1 - sc.mean()) if sc.size else float("nan")
+    share_nd = float(1 - sc[nd].mean()) if nd.any() else float("nan")
     print(
-        f"pooled: {err.size} pairs, p50/p90/p99 {1e3 * np.percentile(err, 50):.2f} / {1e3 * np.percentile(err, 90):.2f}"
-        f" / {1e3 * np.percentile(err, 99):.2f} mm; pairs > 5 mm marked not scored {caught:.3f} (target >= 0.80); "
+        f"pooled: {err.size} pairs, p50/p90/p99 {_mm(err, 50)} / {_mm(err, 90)} / {_mm(err, 99)} mm; pairs > 5 mm marked not scored {caught:.3f} (target >= 0.80); "
         f"pairs not scored {share_all:.3f} of all, {share_nd:.3f} without the corridor and the round room "
         "(target <= 0.05)"
     )
