@@ -5,8 +5,9 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use navscope_core::{
-    match_scans, odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MatchResult,
-    Model, NnIndex, NnMethod, PolarGeometry, Pose2, Scan, StreamMatcher, Value, Variant, Workspace,
+    match_scans, odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MapMatcher,
+    MapPolicy, MatchResult, Model, NnIndex, NnMethod, Odometry, PolarGeometry, Pose2, Scan,
+    StreamMatcher, Value, Variant, Workspace,
     DIAGNOSTIC_COLUMNS, EXTRA_VARIANTS, HYPOTHESES, ITERATION_COLUMNS, PARAMETERS, REASONS,
     VARIANTS,
 };
@@ -702,6 +703,118 @@ impl PyStreamMatcher {
     }
 }
 
+/// Odometry against a local map (`map = "local"`), block by block: the map, the pose and the guess policy's
+/// prediction carry over from one block of scans to the next, so a log matched in blocks gives the poses of
+/// one call over the whole log.
+#[pyclass(name = "MapOdometry", module = "navscope._core")]
+struct PyMapOdometry {
+    inner: MapMatcher,
+    ws: Workspace,
+}
+
+#[pymethods]
+impl PyMapOdometry {
+    #[new]
+    #[pyo3(signature = (variant, params=None, previous=None))]
+    fn new(
+        variant: &str,
+        params: Option<&Bound<'_, PyAny>>,
+        previous: Option<(f64, f64, f64)>,
+    ) -> PyResult<Self> {
+        let v = Variant::parse(variant).map_err(core_err)?;
+        let p = params_of(params)?;
+        if p.map != MapPolicy::Local {
+            return Err(PyValueError::new_err(
+                "map: MapOdometry matches against a local map; set map='local'",
+            ));
+        }
+        let prev = parse_previous(previous)?;
+        Ok(PyMapOdometry {
+            inner: MapMatcher::with_previous(v, p, prev),
+            ws: Workspace::new(),
+        })
+    }
+
+    /// Push padded polar scans (N, B); `guesses` (N, 3): row i the given increment into scan i from the scan
+    /// before it (the row of the very first scan is not used). Returns (poses (N, 3) in the frame of the first
+    /// scan ever pushed, diagnostics dict, iterations dict), pair 0 being this block's first match.
+    #[pyo3(signature = (ranges, angle_min, angle_increment, range_min, range_max, guesses=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn extend_polar<'py>(
+        &mut self,
+        py: Python<'py>,
+        ranges: PyReadonlyArray2<'py, f64>,
+        angle_min: f64,
+        angle_increment: f64,
+        range_min: f64,
+        range_max: f64,
+        guesses: Option<PyReadonlyArray2<'py, f64>>,
+    ) -> PyResult<OdoOut<'py>> {
+        let s = ranges.shape();
+        let g = match guesses {
+            None => None,
+            Some(g) => {
+                if g.shape()[0] != s[0] || g.shape()[1] != 3 {
+                    return Err(PyValueError::new_err(format!(
+                        "guesses: expected shape ({}, 3), one row per scan, got ({}, {})",
+                        s[0],
+                        g.shape()[0],
+                        g.shape()[1]
+                    )));
+                }
+                let v = g.as_array();
+                let out: Vec<Pose2> = (0..s[0])
+                    .map(|i| Pose2::new(v[[i, 0]], v[[i, 1]], v[[i, 2]]))
+                    .collect();
+                if let Some(i) = out.iter().position(|p| !p.is_finite()) {
+                    return Err(PyValueError::new_err(format!(
+                        "guesses: row {i} is not finite"
+                    )));
+                }
+                Some(out)
+            }
+        };
+        let geom = PolarGeometry::new(angle_min, angle_increment, range_min, range_max, s[1])
+            .map_err(core_err)?;
+        let r = ranges.as_array();
+        let scans: Vec<Scan> = r
+            .rows()
+            .into_iter()
+            .map(|x| Scan::from_polar_with(&x.iter().copied().collect::<Vec<f64>>(), &geom))
+            .collect();
+        let (inner, ws) = (&mut self.inner, &mut self.ws);
+        let o = guarded(py, "odometry", move || {
+            let mut o = Odometry {
+                poses: Vec::with_capacity(scans.len()),
+                results: Vec::with_capacity(scans.len()),
+            };
+            for (k, sc) in scans.iter().enumerate() {
+                if let Some(r) = inner.push(sc, g.as_ref().map(|g| g[k]), ws) {
+                    o.results.push(r);
+                }
+                o.poses.push(inner.pose());
+            }
+            o
+        })?;
+        odo_output(py, &o)
+    }
+
+    /// Scans pushed so far.
+    #[getter]
+    fn count(&self) -> usize {
+        self.inner.count()
+    }
+
+    /// Keyframes stored, and the scan indices of the current model's keyframes (nearest first).
+    #[getter]
+    fn keyframes(&self) -> (Vec<usize>, Vec<usize>) {
+        (
+            self.inner.map.keyframes().iter().map(|k| k.scan).collect(),
+            self.inner.map.active_scans(),
+        )
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", navscope_core::version())?;
@@ -719,6 +832,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(zhang_threshold, m)?)?;
     m.add_function(wrap_pyfunction!(nearest, m)?)?;
     m.add_class::<PyStreamMatcher>()?;
+    m.add_class::<PyMapOdometry>()?;
     m.add_class::<PyMatch>()?;
     m.add_class::<PyParams>()?;
     Ok(())

@@ -121,3 +121,26 @@ class StreamMatcher:
     @property
     def variant(self) -> str: ...
     def reset(self) -> None: ...
+
+class MapOdometry:
+    """Odometry against a local map (map='local'), block by block: map, pose and prediction carry over."""
+
+    def __init__(
+        self,
+        variant: str,
+        params: dict[str, Any] | Params | None = None,
+        previous: tuple[float, float, float] | None = None,
+    ) -> None: ...
+    def extend_polar(
+        self,
+        ranges: _F64,
+        angle_min: float,
+        angle_increment: float,
+        range_min: float,
+        range_max: float,
+        guesses: _F64 | None = None,
+    ) -> tuple[_F64, dict[str, Any], dict[str, Any]]: ...
+    @property
+    def count(self) -> int: ...
+    @property
+    def keyframes(self) -> tuple[list[int], list[int]]: ...

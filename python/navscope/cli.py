@@ -229,7 +229,8 @@ def run(
         None,
         "--solutions",
         help="Comma-separated solution names: ground-truth, encoder, ins, vo-nn-at, vo-nn-dist, vo-interp-at, "
-        "vo-interp-dist, vo-plicp-at (also vo-plicp-dist) and installed plug-ins (default: all that apply). "
+        "vo-interp-dist, vo-plicp-at (also vo-plicp-dist, and vo-plicp-map: plicp-at against a local map) and "
+        "installed plug-ins (default: all that apply). "
         "ground-truth is always kept where the dataset has it: it is the reference of evaluate and singularities.",
     ),
     config: Path | None = typer.Option(
@@ -240,6 +241,13 @@ def run(
         "--guess",
         help="VO first guess per step: robust (the encoder, checked "
         "against constant velocity), encoder, constant-velocity or none.",
+    ),
+    map_policy: str | None = typer.Option(
+        None,
+        "--map",
+        help="What every VO solution matches each scan against: none (the scan before it) or local (a local map "
+        "of keyframes near the robot; parameters keyframe_distance, keyframe_angle, map_radius, map_keyframes, "
+        "map_capacity). Default: each solution's own (vo-plicp-map: local, the others: none).",
     ),
     imports: list[str] = typer.Option(
         [],
@@ -271,6 +279,7 @@ def run(
                 imports=imports,
                 progress=bars,
                 lenient=lenient,
+                map_policy=map_policy,
             )
     except _ERRORS as exc:
         _fail(exc)

@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from navscope import _core
 from navscope.errors import ConfigError
 
-__all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS", "GUESS_POLICIES", "INTERP_ENDS"]
+__all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS", "GUESS_POLICIES", "INTERP_ENDS", "MAP_POLICIES"]
 
 
 def _spec(name: str) -> dict[str, Any]:
@@ -37,6 +37,7 @@ def _choices(name: str) -> tuple[str, ...]:
 NN_METHODS: tuple[str, ...] = _choices("nn_search")
 GUESS_POLICIES: tuple[str, ...] = _choices("guess_policy")
 INTERP_ENDS: tuple[str, ...] = _choices("interp_ends")
+MAP_POLICIES: tuple[str, ...] = _choices("map")
 
 
 def _field(name: str) -> Any:
@@ -83,6 +84,12 @@ class IcpParams(BaseModel):
     hypothesis_margin: float = _field("hypothesis_margin")
     inlier_radius: float = _field("inlier_radius")
     interp_ends: Literal["clamp", "reject"] = _field("interp_ends")
+    map: Literal["none", "local"] = _field("map")
+    keyframe_distance: float = _field("keyframe_distance")
+    keyframe_angle: float = _field("keyframe_angle")
+    map_radius: float = _field("map_radius")
+    map_keyframes: int = _field("map_keyframes")
+    map_capacity: int = _field("map_capacity")
 
     @classmethod
     def for_variant(cls, variant: str, **overrides: Any) -> IcpParams:

@@ -1,10 +1,12 @@
 //! navscope-core: pure-Rust 2D laser scan matching (the ICP variants `nn`/`interp`/`plicp` x `at`/`dist`)
-//! with per-iteration meta-data and per-match diagnostics. No Python here: the bindings live in the
+//! with per-iteration meta-data and per-match diagnostics, chained scan to scan or against a local map of
+//! keyframes (`localmap`). No Python here: the bindings live in the
 //! workspace root crate.
 
 pub mod error;
 pub mod icp;
 pub mod linalg;
+pub mod localmap;
 pub mod nn;
 pub mod odometry;
 pub mod params;
@@ -17,11 +19,13 @@ pub use icp::{
     match_scans, Hypothesis, IterRecord, MatchResult, Model, Reason, Workspace, DIAGNOSTIC_COLUMNS,
     HYPOTHESES, ITERATION_COLUMNS, REASONS,
 };
+pub use localmap::{LocalMap, MapMatcher};
 pub use nn::{NnIndex, NnMethod};
-pub use odometry::{match_pair, odometry, odometry_with, Odometry, StreamMatcher};
+pub use odometry::{match_pair, match_pair_in, odometry, odometry_with, Odometry, StreamMatcher};
 pub use params::{
-    param, Association, GuessPolicy, IcpParams, InterpEnds, Kind, ParamSpec, Threshold, Value,
-    Variant, EXTRA_VARIANTS, GUESS_POLICIES, INTERP_ENDS, NN_METHODS, PARAMETERS, VARIANTS,
+    param, Association, GuessPolicy, IcpParams, InterpEnds, Kind, MapPolicy, ParamSpec, Threshold,
+    Value, Variant, EXTRA_VARIANTS, GUESS_POLICIES, INTERP_ENDS, MAP_POLICIES, NN_METHODS,
+    PARAMETERS, VARIANTS,
 };
 pub use scan::{PolarGeometry, Scan, Surfaces};
 pub use se2::{wrap_angle, Pose2};

@@ -16,7 +16,8 @@
 use std::time::Instant;
 
 use crate::icp::{match_scans, Hypothesis, MatchResult, Model, Workspace};
-use crate::params::{GuessPolicy, IcpParams, Variant};
+use crate::localmap::MapMatcher;
+use crate::params::{GuessPolicy, IcpParams, MapPolicy, Variant};
 use crate::scan::Scan;
 use crate::se2::{wrap_angle, Pose2};
 
@@ -58,7 +59,7 @@ fn close(a: &Pose2, b: &Pose2, p: &IcpParams) -> bool {
 /// Whether a pair's estimate may predict the next under the robust policy: it converged with at least half of
 /// its data points within `inlier_radius` of the model. A prediction from a wrong match would carry its error
 /// into the next pair.
-fn trusted(r: &MatchResult) -> bool {
+pub(crate) fn trusted(r: &MatchResult) -> bool {
     r.converged && 2 * r.inliers >= r.n_points
 }
 
@@ -71,6 +72,25 @@ pub fn match_pair(
     params: &IcpParams,
     given: Option<Pose2>,
     prev: Option<Pose2>,
+    ws: &mut Workspace,
+) -> MatchResult {
+    match_pair_in(data, model, variant, params, given, prev, None, ws)
+}
+
+/// As [`match_pair`] against a model held in another frame than the previous scan's: `base` is the pose of
+/// the previous scan in the model's frame (None: the model is the previous scan). Every hypothesis is an
+/// increment from the previous scan, matched from `base * hypothesis`, and the result is expressed as the
+/// increment again ([`crate::localmap::to_increment`]): pose, guess, trace, H, eigenvectors, weak direction
+/// and covariance in the previous scan's frame, as for a chained pair.
+#[allow(clippy::too_many_arguments)]
+pub fn match_pair_in(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    params: &IcpParams,
+    given: Option<Pose2>,
+    prev: Option<Pose2>,
+    base: Option<Pose2>,
     ws: &mut Workspace,
 ) -> MatchResult {
     let prev = prev.filter(|g| g.is_finite());
@@ -88,7 +108,14 @@ pub fn match_pair(
     };
     let (st, sth) = prev.map_or((0.0, 0.0), |c| spread(&given, &c));
     let one = |g: Pose2, h: Hypothesis, ws: &mut Workspace| {
-        let mut r = match_scans(data, model, variant, params, g, ws);
+        let mut r = match base {
+            None => match_scans(data, model, variant, params, g, ws),
+            Some(b) => {
+                let mut r = match_scans(data, model, variant, params, b.compose(&g), ws);
+                crate::localmap::to_increment(&mut r, &b);
+                r
+            }
+        };
         r.hypothesis = h;
         (r.spread_t, r.spread_theta) = (st, sth);
         r
@@ -159,6 +186,21 @@ pub fn odometry_with(
     if scans.is_empty() {
         return Odometry { poses, results };
     }
+    if params.map == MapPolicy::Local {
+        let mut m = MapMatcher::with_previous(variant, params.clone(), previous);
+        for (k, s) in scans.iter().enumerate() {
+            let given = if k == 0 {
+                None
+            } else {
+                guesses.and_then(|g| g.get(k - 1).copied())
+            };
+            if let Some(r) = m.push(s, given, &mut ws) {
+                results.push(r);
+            }
+            poses.push(m.pose());
+        }
+        return Odometry { poses, results };
+    }
     poses.push(Pose2::IDENTITY);
     let mut model: Option<Model> = None;
     for k in 1..scans.len() {
@@ -191,6 +233,8 @@ pub fn odometry_with(
 pub struct StreamMatcher {
     pub variant: Variant,
     pub params: IcpParams,
+    /// With `map = "local"`: the map matcher every scan goes to.
+    map: Option<MapMatcher>,
     prev: Option<Model>,
     pose: Pose2,
     last: Option<Pose2>,
@@ -200,9 +244,12 @@ pub struct StreamMatcher {
 
 impl StreamMatcher {
     pub fn new(variant: Variant, params: IcpParams) -> StreamMatcher {
+        let map =
+            (params.map == MapPolicy::Local).then(|| MapMatcher::new(variant, params.clone()));
         StreamMatcher {
             variant,
             params,
+            map,
             prev: None,
             pose: Pose2::IDENTITY,
             last: None,
@@ -211,9 +258,14 @@ impl StreamMatcher {
         }
     }
 
-    /// Add a scan; returns its match against the previous scan (None for the first scan). The guess policy
-    /// applies as in [`odometry`].
+    /// Add a scan; returns its match against the previous scan, or against the local map with
+    /// `map = "local"` (None for the first scan). The guess policy applies as in [`odometry`].
     pub fn push(&mut self, scan: Scan, guess: Option<Pose2>) -> Option<MatchResult> {
+        if let Some(m) = self.map.as_mut() {
+            let r = m.push(&scan, guess, &mut self.ws);
+            (self.pose, self.count) = (m.pose(), m.count());
+            return r;
+        }
         let t0 = Instant::now();
         let out = self.prev.as_ref().map(|model| {
             let mut r = match_pair(
@@ -249,8 +301,11 @@ impl StreamMatcher {
         self.count
     }
 
-    /// Forget the previous scan and restart at the identity.
+    /// Forget the previous scan (or the map) and restart at the identity.
     pub fn reset(&mut self) {
+        if let Some(m) = self.map.as_mut() {
+            m.reset();
+        }
         self.prev = None;
         self.pose = Pose2::IDENTITY;
         self.last = None;

@@ -143,6 +143,34 @@ impl InterpEnds {
     }
 }
 
+/// What each scan of an odometry run is matched against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapPolicy {
+    /// The scan before it (chained scan-to-scan odometry).
+    None,
+    /// A local map of keyframes near the robot ([`crate::localmap`]).
+    Local,
+}
+
+impl MapPolicy {
+    pub fn parse(s: &str) -> Result<MapPolicy> {
+        match s {
+            "none" => Ok(MapPolicy::None),
+            "local" => Ok(MapPolicy::Local),
+            _ => Err(CoreError::Param(format!(
+                "map: unknown {s:?} (expected none, local)"
+            ))),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            MapPolicy::None => "none",
+            MapPolicy::Local => "local",
+        }
+    }
+}
+
 /// All parameters of one match; `PARAMETERS` documents each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IcpParams {
@@ -180,6 +208,17 @@ pub struct IcpParams {
     pub hypothesis_margin: f64,
     /// `interp`: a data point past the free end of a model surface is clamped to it or rejected.
     pub interp_ends: InterpEnds,
+    /// Odometry: match each scan against the previous one (`None`) or a local map of keyframes (`Local`).
+    pub map: MapPolicy,
+    /// Local map: a keyframe when the robot has moved this far (m) or turned this much (rad) since the last.
+    pub keyframe_distance: f64,
+    pub keyframe_angle: f64,
+    /// Local map: the model holds the keyframes within this distance of the robot (m) ...
+    pub map_radius: f64,
+    /// ... at most this many of them (the nearest), ...
+    pub map_keyframes: usize,
+    /// ... and at most this many keyframes are stored (the farthest from the robot dropped first).
+    pub map_capacity: usize,
 }
 
 /// The variants of the project, in the order the package and the report list them.
@@ -193,6 +232,8 @@ pub const NN_METHODS: &[&str] = &["angular", "kdtree", "grid", "brute"];
 pub const GUESS_POLICIES: &[&str] = &["robust", "encoder", "constant-velocity", "none"];
 /// The names `interp_ends` takes (`InterpEnds::parse`).
 pub const INTERP_ENDS: &[&str] = &["clamp", "reject"];
+/// The names `map` takes (`MapPolicy::parse`).
+pub const MAP_POLICIES: &[&str] = &["none", "local"];
 
 /// The type of a parameter's value.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -507,6 +548,57 @@ pub const PARAMETERS: &[ParamSpec] = &[
          defaults to 'reject' (chosen by measurement: a static threshold keeps such points and they pull the \
          estimate back along walls that grow into view).",
     ),
+    names(
+        "map",
+        MAP_POLICIES,
+        "none",
+        "Odometry and ScanMatcher: what each scan is matched against. 'none' the scan before it (chained \
+         scan-to-scan odometry); 'local' a local map: the keyframes (scans taken when the robot has moved \
+         keyframe_distance or turned keyframe_angle since the last keyframe) within map_radius of the robot, \
+         wherever and whenever they were taken (a robot coming back matches against what it mapped there \
+         before), each keyframe's points with the surfaces and normals of its own scan, merged in the frame of \
+         the newest keyframe. The estimate and diagnostics of a match are expressed as for a chained pair (the \
+         motion from the previous scan, in that scan's frame). A single match (navscope.match) ignores it.",
+    ),
+    float_gt(
+        "keyframe_distance",
+        0.3,
+        0.0,
+        1e6,
+        "'local' map: a scan becomes a keyframe when the robot has moved farther than this (m) since the \
+         last keyframe, or turned more than keyframe_angle.",
+    ),
+    float_gt(
+        "keyframe_angle",
+        0.25,
+        0.0,
+        10.0,
+        "'local' map: ... or turned more than this (rad) since the last keyframe.",
+    ),
+    float_gt(
+        "map_radius",
+        10.0,
+        0.0,
+        1e6,
+        "'local' map: the model is made of the stored keyframes whose pose lies within this distance (m) of \
+         the robot's, chosen again at every new keyframe.",
+    ),
+    int(
+        "map_keyframes",
+        40,
+        1,
+        100_000,
+        "'local' map: at most this many keyframes in the model (the nearest to the robot within \
+         map_radius, the newest kept), which bounds the cost of a match.",
+    ),
+    int(
+        "map_capacity",
+        5000,
+        1,
+        10_000_000,
+        "'local' map: at most this many keyframes are stored (the memory bound: about 16 bytes per point); \
+         beyond it the keyframe farthest from the robot is dropped.",
+    ),
 ];
 
 /// The entry of `PARAMETERS` named `name`.
@@ -551,6 +643,12 @@ impl Default for IcpParams {
             inlier_radius: 0.0,
             hypothesis_margin: 0.0,
             interp_ends: InterpEnds::Clamp,
+            map: MapPolicy::None,
+            keyframe_distance: 0.0,
+            keyframe_angle: 0.0,
+            map_radius: 0.0,
+            map_keyframes: 0,
+            map_capacity: 0,
         };
         for spec in PARAMETERS {
             // every entry names a field of the kind it declares (tests::table_and_fields_agree)
@@ -625,6 +723,12 @@ impl IcpParams {
             "hypothesis_theta" => self.hypothesis_theta = f(v)?,
             "inlier_radius" => self.inlier_radius = f(v)?,
             "hypothesis_margin" => self.hypothesis_margin = f(v)?,
+            "map" => self.map = MapPolicy::parse(&s(v)?)?,
+            "keyframe_distance" => self.keyframe_distance = f(v)?,
+            "keyframe_angle" => self.keyframe_angle = f(v)?,
+            "map_radius" => self.map_radius = f(v)?,
+            "map_keyframes" => self.map_keyframes = u(v)?,
+            "map_capacity" => self.map_capacity = u(v)?,
             _ => return Err(unknown(name)),
         }
         Ok(())
@@ -658,6 +762,12 @@ impl IcpParams {
             "hypothesis_theta" => Value::Float(self.hypothesis_theta),
             "inlier_radius" => Value::Float(self.inlier_radius),
             "hypothesis_margin" => Value::Float(self.hypothesis_margin),
+            "map" => Value::Name(self.map.name()),
+            "keyframe_distance" => Value::Float(self.keyframe_distance),
+            "keyframe_angle" => Value::Float(self.keyframe_angle),
+            "map_radius" => Value::Float(self.map_radius),
+            "map_keyframes" => Value::Int(self.map_keyframes),
+            "map_capacity" => Value::Int(self.map_capacity),
             _ => return Err(unknown(name)),
         })
     }
@@ -734,6 +844,12 @@ mod tests {
             inlier_radius: 0.05,
             hypothesis_margin: 0.02,
             interp_ends: InterpEnds::Clamp,
+            map: MapPolicy::None,
+            keyframe_distance: 0.3,
+            keyframe_angle: 0.25,
+            map_radius: 10.0,
+            map_keyframes: 40,
+            map_capacity: 5000,
         };
         assert_eq!(d, expected);
         d.validate().unwrap();
@@ -814,6 +930,9 @@ mod tests {
     fn enum_choices_are_the_parsers() {
         for n in NN_METHODS {
             assert_eq!(NnMethod::parse(n).unwrap().name(), *n);
+        }
+        for n in MAP_POLICIES {
+            assert_eq!(MapPolicy::parse(n).unwrap().name(), *n);
         }
         for n in GUESS_POLICIES {
             assert_eq!(GuessPolicy::parse(n).unwrap().name(), *n);

@@ -282,6 +282,17 @@ impl Surfaces {
         s
     }
 
+    /// Surfaces given by their parts (e.g. several scans' surfaces laid end to end, each cut from the next:
+    /// [`crate::localmap`]). `link` and `normals` must have one entry per point.
+    pub fn from_parts(link: Vec<bool>, normals: Vec<[f64; 2]>, max_link: f64) -> Surfaces {
+        Surfaces {
+            link,
+            normals,
+            max_link,
+            scatter: Vec::new(),
+        }
+    }
+
     /// As `new`, in place: the buffers of a previous scan are reused (a whole log allocates once).
     pub fn rebuild(
         &mut self,

@@ -22,6 +22,7 @@ from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.solutions import (
     DEFAULT_VO,
     EXTRA_VO_VARIANTS,
+    MAP_VO,
     VO_VARIANTS,
     SolutionOutput,
     VoSolution,
@@ -116,7 +117,7 @@ def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -
 
 
 def _builtin_vo_names() -> set[str]:
-    return {f"vo-{v}" for v in VO_VARIANTS + EXTRA_VO_VARIANTS}
+    return {f"vo-{v}" for v in VO_VARIANTS + EXTRA_VO_VARIANTS} | set(MAP_VO)
 
 
 def _why_not(sol: Any, dataset: Dataset) -> str:
@@ -171,6 +172,7 @@ def run_solutions(
     imports: Iterable[str] = (),
     progress: Progress | None = None,
     lenient: bool = False,
+    map_policy: str | None = None,
 ) -> Path:
     """Run navigation solutions on a dataset and write the run directory ``out``; returns its path.
 
@@ -180,7 +182,9 @@ def run_solutions(
     :mod:`navscope.nav.config`). ``guess``: the VO's first guess per step, ``robust`` (default: the
     encoder, checked against the constant-velocity prediction), ``encoder``, ``constant-velocity`` or ``none``.
     ``imports``: ``NAME=FILE`` external trajectories. ``lenient``: read the dataset with
-    ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings).
+    ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings). ``map_policy``:
+    what every VO solution matches each scan against, ``none`` (the scan before it) or ``local`` (a local map of
+    keyframes, :mod:`navscope.nav.solutions` ``MAP_VO``); None keeps each solution's own.
     ``progress(solution, done, total)`` (:mod:`navscope.progress`): each solution is a stage, counted in scan
     pairs for a VO solution and as one step for any other; a solution that finished ends with ``done == total``.
 
@@ -189,6 +193,10 @@ def run_solutions(
     """
     if guess not in GUESSES:
         raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
+    from navscope.config import MAP_POLICIES
+
+    if map_policy is not None and map_policy not in MAP_POLICIES:
+        raise InputError(f"unknown map {map_policy!r}; use one of: {', '.join(MAP_POLICIES)}")
     report = checked_progress(progress, "run_solutions")
     target = _check_out(Path(out))
     imported = [parse_import(s) for s in (imports or ())]
@@ -210,7 +218,7 @@ def run_solutions(
     stage = temp_sibling(target, "new")
     try:
         stage.mkdir(parents=True)
-        _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report)
+        _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report, map_policy)
         install_run(stage, target)
     except OSError as exc:
         remove_tree(stage)
@@ -234,6 +242,7 @@ def _write_run(
     guess: str,
     warnings: list[str],
     progress: Progress | None,
+    map_policy: str | None = None,
 ) -> None:
     """Write a whole run into the (new, empty) folder ``out``."""
     writer = RunWriter(out)
@@ -254,7 +263,7 @@ def _write_run(
         if progress is not None:
             progress(name, 0, steps)
         if isinstance(sol, VoSolution):
-            sconf: dict[str, Any] = {"params": cfg.icp_params(name), "guess": guess}
+            sconf: dict[str, Any] = {"params": cfg.icp_params(name), "guess": guess, "map": map_policy}
             if progress is not None:
                 sconf["progress"] = _pair_counter(progress, name, steps)
         else:

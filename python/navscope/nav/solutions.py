@@ -35,6 +35,7 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "VO_VARIANTS",
     "DEFAULT_VO",
+    "MAP_VO",
     "register_solution",
     "unregister_solution",
     "available_solutions",
@@ -51,6 +52,12 @@ VO_VARIANTS = VARIANTS
 DEFAULT_VO = tuple(f"vo-{v}" for v in VO_VARIANTS)
 # Further variants the core offers, run only when asked for by name.
 EXTRA_VO_VARIANTS = EXTRA_VARIANTS
+# VO solutions matched against a local map of keyframes (IcpParams.map = "local"), run only when asked for by
+# name: solution name -> (variant, parameter defaults on top of the variant's). Any VO solution takes the same
+# policy with ``map: local`` in its configuration (``navscope run --map local``).
+MAP_VO: dict[str, tuple[str, dict[str, Any]]] = {
+    "vo-plicp-map": ("plicp-at", {"map": "local"}),
+}
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
@@ -164,9 +171,11 @@ class VoSolution:
     does; it is written to run.json with the effective parameters and the count of each stop reason.
     """
 
-    def __init__(self, variant: str):
+    def __init__(self, variant: str, name: str | None = None, defaults: Mapping[str, Any] | None = None):
         self.variant = variant
-        self.name = f"vo-{variant}"
+        self.name = name or f"vo-{variant}"
+        # parameters of this solution on top of the variant's defaults (a local-map solution's map policy)
+        self.defaults = dict(defaults or {})
 
     def applies(self, dataset: Dataset) -> bool:
         return dataset.scans is not None and len(dataset.scans) >= 2
@@ -185,7 +194,9 @@ class VoSolution:
         scans = dataset.scans
         if scans is None:
             raise InputError(f"{self.name}: {self.why_not(dataset)}")
-        params = dict(config.get("params", {}))
+        params = {**self.defaults, **config.get("params", {})}
+        if config.get("map") is not None:
+            params["map"] = config["map"]
         guess = config.get("guess", "robust")
         progress: Callable[[int], None] | None = config.get("progress")
         mount = np.asarray(dataset.laser_mount, dtype=float)
@@ -206,7 +217,11 @@ class VoSolution:
         interlace = interlace_of(dataset)
         if "sweeps" not in params:
             params["sweeps"] = int(interlace["sweeps"])
-        laser, diag, iters = self._chunked(scans, guesses, params, progress)
+        local_map: dict[str, Any] | None = None
+        if params.get("map", "none") == "local":
+            laser, diag, iters, local_map = self._mapped(scans, guesses, params, progress)
+        else:
+            laser, diag, iters = self._chunked(scans, guesses, params, progress)
         # laser poses L_k (first = identity) -> body poses in the first body frame: M * L_k * inverse(M)
         body = compose(compose(mount, laser), inverse(mount))
         traj = Trajectory(scans.t.copy(), body, name=self.name)
@@ -243,7 +258,48 @@ class VoSolution:
                 "pairs_matched_more_than_once": int(np.sum(np.asarray(diag["hypotheses"]) > 1)),
             },
         }
+        if local_map is not None:
+            meta["local_map"] = local_map
         return SolutionOutput(traj, diag, iters, meta=meta)
+
+    def _mapped(self, scans, guesses, params, progress, chunk: int = 400):
+        """Odometry against a local map (``navscope._core.MapOdometry``), in blocks of scans so that the
+        progress bar moves; the map carries over from block to block (the result of one call)."""
+        from navscope import _core
+        from navscope.config import IcpParams
+
+        n = len(scans)
+        p = IcpParams.for_variant(self.variant, **params).to_core()
+        m = _core.MapOdometry(self.variant, p)
+        laser = np.zeros((n, 3))
+        diag_parts: dict[str, list] = {}
+        iter_parts: dict[str, list] = {}
+        rows = None
+        if guesses is not None:
+            # one row per scan: the increment into it from the scan before (the first scan's row unused)
+            rows = np.vstack([np.zeros((1, 3)), np.asarray(guesses, dtype=float)])
+        for a in range(0, n, chunk):
+            b = min(a + chunk, n)
+            ranges = np.ascontiguousarray(scans.ranges[a:b], dtype=float)
+            g = None if rows is None else np.ascontiguousarray(rows[a:b])
+            poses, d, it = m.extend_polar(
+                ranges, scans.angle_min, scans.angle_increment, scans.range_min, scans.range_max, g
+            )
+            laser[a:b] = np.asarray(poses, dtype=float)
+            base = max(a - 1, 0)  # this block's first match is pair a - 1 (scan a - 1 -> a), pair 0 in the first
+            for key, v in d.items():
+                v = np.asarray(v)
+                diag_parts.setdefault(key, []).append(v + base if key == "pair" else v)
+            for key, v in it.items():
+                v = np.asarray(v)
+                iter_parts.setdefault(key, []).append(v + base if key == "pair" else v)
+            if progress:
+                progress(b - a - (1 if a == 0 else 0))
+        diag = {k: np.concatenate(v) for k, v in diag_parts.items()}
+        iters = {k: np.concatenate(v) for k, v in iter_parts.items()}
+        stored, active = m.keyframes
+        info = {"keyframes_stored": len(stored), "keyframes_in_model_at_end": len(active)}
+        return laser, diag, iters, info
 
     def _chunked(self, scans, guesses, params, progress, chunk: int = 400):
         """``navscope.odometry`` over consecutive blocks of scans (sharing their boundary scan), so that the
@@ -304,6 +360,8 @@ def builtin_solutions() -> dict[str, Any]:
     }
     for v in VO_VARIANTS + EXTRA_VO_VARIANTS:
         sols[f"vo-{v}"] = VoSolution(v)
+    for name, (v, defaults) in MAP_VO.items():
+        sols[name] = VoSolution(v, name, defaults)
     return sols
 
 
