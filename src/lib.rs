@@ -7,9 +7,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use navscope_core::{
     match_scans, odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MapMatcher,
     MapPolicy, MatchResult, Model, NnIndex, NnMethod, Odometry, PolarGeometry, Pose2, Scan,
-    StreamMatcher, Value, Variant, Workspace,
-    DIAGNOSTIC_COLUMNS, EXTRA_VARIANTS, HYPOTHESES, ITERATION_COLUMNS, PARAMETERS, REASONS,
-    VARIANTS,
+    StreamMatcher, Value, Variant, Workspace, DIAGNOSTIC_COLUMNS, EXTRA_VARIANTS, HYPOTHESES,
+    ITERATION_COLUMNS, PARAMETERS, REASONS, VARIANTS,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};

@@ -90,6 +90,9 @@ class IcpParams(BaseModel):
     map_radius: float = _field("map_radius")
     map_keyframes: int = _field("map_keyframes")
     map_capacity: int = _field("map_capacity")
+    map_spacing: float = _field("map_spacing")
+    map_gate_t: float = _field("map_gate_t")
+    map_gate_theta: float = _field("map_gate_theta")
 
     @classmethod
     def for_variant(cls, variant: str, **overrides: Any) -> IcpParams:

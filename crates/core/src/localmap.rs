@@ -23,7 +23,7 @@ use std::time::Instant;
 use crate::icp::{MatchResult, Model, Workspace};
 use crate::linalg::M3;
 use crate::nn::{NnIndex, NnMethod};
-use crate::odometry::{match_pair_in, trusted};
+use crate::odometry::{close, match_pair, match_pair_in, trusted};
 use crate::params::{GuessPolicy, IcpParams, Variant};
 use crate::scan::{Scan, Surfaces};
 use crate::se2::{wrap_angle, Pose2};
@@ -98,6 +98,54 @@ pub fn map_search(p: &IcpParams) -> NnMethod {
     match p.nn_search {
         NnMethod::Angular => NnMethod::Grid,
         m => m,
+    }
+}
+
+/// The cells of `map_spacing` (m) over the model's points (none when it is 0): a cell holding points of one
+/// keyframe takes none of a keyframe after it (farther from the robot). At most 4 million cells (coarser
+/// beyond).
+struct Thinning {
+    x0: f64,
+    y0: f64,
+    h: f64,
+    nx: usize,
+    ny: usize,
+}
+
+impl Thinning {
+    fn new(moved: &[(usize, Vec<[f64; 2]>, f64, f64)], spacing: f64) -> Thinning {
+        let mut t = Thinning {
+            x0: f64::INFINITY,
+            y0: f64::INFINITY,
+            h: spacing,
+            nx: 0,
+            ny: 0,
+        };
+        let (mut hx, mut hy) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for q in moved.iter().flat_map(|m| m.1.iter()) {
+            t.x0 = t.x0.min(q[0]);
+            t.y0 = t.y0.min(q[1]);
+            hx = hx.max(q[0]);
+            hy = hy.max(q[1]);
+        }
+        if spacing > 0.0 && t.x0.is_finite() {
+            while ((hx - t.x0) / t.h + 1.0) * ((hy - t.y0) / t.h + 1.0) > 4e6 {
+                t.h *= 1.5;
+            }
+            t.nx = ((hx - t.x0) / t.h) as usize + 1;
+            t.ny = ((hy - t.y0) / t.h) as usize + 1;
+        }
+        t
+    }
+
+    fn cells(&self) -> usize {
+        self.nx * self.ny
+    }
+
+    fn cell(&self, q: &[f64; 2]) -> usize {
+        let cx = (((q[0] - self.x0) / self.h) as usize).min(self.nx - 1);
+        let cy = (((q[1] - self.y0) / self.h) as usize).min(self.ny - 1);
+        cy * self.nx + cx
     }
 }
 
@@ -192,28 +240,66 @@ impl LocalMap {
         let mut normals = Vec::with_capacity(n);
         let mut max_link = 0.0f64;
         let inv = self.anchor.inverse();
-        for &i in &self.active {
-            let kf = &self.keyframes[i];
-            if kf.len() == 0 {
-                continue;
+        // the keyframes' points in the model frame
+        let moved: Vec<(usize, Vec<[f64; 2]>, f64, f64)> = self
+            .active
+            .iter()
+            .map(|&i| {
+                let kf = &self.keyframes[i];
+                let t = inv.compose(&kf.pose);
+                let (s, c) = t.theta.sin_cos();
+                (i, kf.pts.iter().map(|q| t.apply(*q)).collect(), s, c)
+            })
+            .collect();
+        let thin = Thinning::new(&moved, p.map_spacing);
+        let mut occupied = vec![false; thin.cells()];
+        let mut mine: Vec<usize> = Vec::new();
+        for (i, v, s, c) in &moved {
+            let kf = &self.keyframes[*i];
+            let start = pts.len();
+            let mut prev_kept = false;
+            mine.clear();
+            for (k, q) in v.iter().enumerate() {
+                // map_spacing: a cell already holding a nearer keyframe's points takes none of this one's
+                let covered = thin.cells() > 0 && {
+                    let ci = thin.cell(q);
+                    mine.push(ci);
+                    occupied[ci]
+                };
+                if covered {
+                    // no link across a dropped point
+                    if prev_kept {
+                        if let Some(l) = link.last_mut() {
+                            *l = false;
+                        }
+                    }
+                    prev_kept = false;
+                    continue;
+                }
+                let w = kf.normals[k];
+                pts.push(*q);
+                normals.push([c * w[0] - s * w[1], s * w[0] + c * w[1]]);
+                link.push(kf.link[k]);
+                rows.push(kf.rows[k]);
+                prev_kept = true;
             }
-            let t = inv.compose(&kf.pose);
-            let (s, c) = t.theta.sin_cos();
-            pts.extend(kf.pts.iter().map(|q| t.apply(*q)));
-            normals.extend(
-                kf.normals
-                    .iter()
-                    .map(|v| [c * v[0] - s * v[1], s * v[0] + c * v[1]]),
-            );
-            link.extend_from_slice(&kf.link);
+            for &ci in &mine {
+                occupied[ci] = true;
+            }
             // one keyframe's last point is no neighbour of the next keyframe's first
-            if let Some(l) = link.last_mut() {
-                *l = false;
+            if pts.len() > start {
+                if let Some(l) = link.last_mut() {
+                    *l = false;
+                }
             }
-            rows.extend_from_slice(&kf.rows);
             max_link = max_link.max(kf.max_link);
         }
-        let bearing: Vec<f64> = pts.iter().map(|q| q[1].atan2(q[0])).collect();
+        let method = map_search(p);
+        let bearing: Vec<f64> = if method == NnMethod::Angular {
+            pts.iter().map(|q| q[1].atan2(q[0])).collect()
+        } else {
+            Vec::new()
+        };
         let newest = self.keyframes.last();
         let scan = Scan {
             n_rows: pts.len(),
@@ -223,7 +309,7 @@ impl LocalMap {
             rows,
             bearing,
         };
-        let index = NnIndex::build_with_bearings(&scan.pts, Some(&scan.bearing), map_search(p));
+        let index = NnIndex::build_with_bearings(&scan.pts, Some(&scan.bearing), method);
         self.model = Some(Model {
             scan,
             surf: Surfaces::from_parts(link, normals, max_link),
@@ -295,6 +381,9 @@ pub struct MapMatcher {
     pose: Pose2,
     last: Option<Pose2>,
     count: usize,
+    /// The previous scan, matched against when the map match is in doubt.
+    prev: Option<Scan>,
+    prev_model: Option<Model>,
 }
 
 impl MapMatcher {
@@ -306,6 +395,8 @@ impl MapMatcher {
             pose: Pose2::IDENTITY,
             last: None,
             count: 0,
+            prev: None,
+            prev_model: None,
         }
     }
 
@@ -334,19 +425,75 @@ impl MapMatcher {
         self.count += 1;
         let Some((model, anchor)) = self.map.model() else {
             self.map.insert(scan, index, self.pose, &self.params);
+            self.prev = Some(scan.clone());
             return None;
         };
         let base = anchor.inverse().compose(&self.pose);
+        let p = &self.params;
         let mut r = match_pair_in(
             scan,
             model,
             self.variant,
-            &self.params,
+            p,
             guess,
             self.last,
             Some(base),
             ws,
         );
+        // the match is in doubt when the guesses disagreed (robust policy), when it keeps fewer than half of the
+        // points within inlier_radius, or when it moved the estimate farther than map_gate_t / map_gate_theta
+        // from the first guess: the motion is then decided on the previous scan as in chained odometry (a
+        // dense map has inliers near every wall, which tells hypotheses apart less well, and a map can hold an
+        // estimate back along a corridor), and refined on the map from there; the refinement is kept when it
+        // is trusted and within hypothesis_t / hypothesis_theta of the chained estimate (within the map gate
+        // when the gate raised the doubt)
+        let gate = IcpParams {
+            hypothesis_t: p.map_gate_t,
+            hypothesis_theta: p.map_gate_theta,
+            ..p.clone()
+        };
+        let start = guess.or(self.last).unwrap_or(Pose2::IDENTITY);
+        let moved = !close(&r.pose, &start, &gate);
+        if r.hypotheses > 1 || !trusted(&r) || moved {
+            let prev = self
+                .prev
+                .as_ref()
+                .expect("a previous scan when the map has a model");
+            let pm = match self.prev_model.as_mut() {
+                Some(m) => {
+                    m.rebuild(prev, p);
+                    m
+                }
+                None => self.prev_model.insert(Model::new(prev.clone(), p)),
+            };
+            let c = match_pair(scan, pm, self.variant, p, guess, self.last, ws);
+            let single = IcpParams {
+                guess_policy: GuessPolicy::Encoder,
+                ..p.clone()
+            };
+            let mut m = match_pair_in(
+                scan,
+                model,
+                self.variant,
+                &single,
+                Some(c.pose),
+                None,
+                Some(base),
+                ws,
+            );
+            let keep_map = trusted(&m) && close(&m.pose, &c.pose, if moved { &gate } else { p });
+            let spent = r.time_us + c.time_us + m.time_us;
+            r = if keep_map {
+                m.guess = c.guess;
+                m
+            } else {
+                c.clone()
+            };
+            (r.hypothesis, r.hypotheses) = (c.hypothesis, c.hypotheses + 1);
+            (r.spread_t, r.spread_theta) = (c.spread_t, c.spread_theta);
+            r.time_us = spent;
+        }
+        self.prev = Some(scan.clone());
         self.pose = self.pose.compose(&r.pose);
         self.last =
             (self.params.guess_policy != GuessPolicy::Robust || trusted(&r)).then_some(r.pose);
@@ -373,6 +520,7 @@ impl MapMatcher {
         self.pose = Pose2::IDENTITY;
         self.last = None;
         self.count = 0;
+        self.prev = None;
     }
 }
 

@@ -51,7 +51,7 @@ fn better(a: &MatchResult, b: &MatchResult, margin: f64) -> bool {
     a.residual < b.residual || (b.residual.is_nan() && !a.residual.is_nan())
 }
 
-fn close(a: &Pose2, b: &Pose2, p: &IcpParams) -> bool {
+pub(crate) fn close(a: &Pose2, b: &Pose2, p: &IcpParams) -> bool {
     ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt() <= p.hypothesis_t
         && wrap_angle(a.theta - b.theta).abs() <= p.hypothesis_theta
 }

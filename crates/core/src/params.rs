@@ -219,6 +219,12 @@ pub struct IcpParams {
     pub map_keyframes: usize,
     /// ... and at most this many keyframes are stored (the farthest from the robot dropped first).
     pub map_capacity: usize,
+    /// Local map: cells of this size (m) take the points of one keyframe only, the nearest (0: every point).
+    pub map_spacing: f64,
+    /// Local map: a match moving the estimate farther than this from its first guess (m, rad) is checked
+    /// against the previous scan.
+    pub map_gate_t: f64,
+    pub map_gate_theta: f64,
 }
 
 /// The variants of the project, in the order the package and the report list them.
@@ -562,7 +568,7 @@ pub const PARAMETERS: &[ParamSpec] = &[
     ),
     float_gt(
         "keyframe_distance",
-        0.3,
+        0.6,
         0.0,
         1e6,
         "'local' map: a scan becomes a keyframe when the robot has moved farther than this (m) since the \
@@ -570,7 +576,7 @@ pub const PARAMETERS: &[ParamSpec] = &[
     ),
     float_gt(
         "keyframe_angle",
-        0.25,
+        0.35,
         0.0,
         10.0,
         "'local' map: ... or turned more than this (rad) since the last keyframe.",
@@ -585,7 +591,7 @@ pub const PARAMETERS: &[ParamSpec] = &[
     ),
     int(
         "map_keyframes",
-        40,
+        20,
         1,
         100_000,
         "'local' map: at most this many keyframes in the model (the nearest to the robot within \
@@ -598,6 +604,33 @@ pub const PARAMETERS: &[ParamSpec] = &[
         10_000_000,
         "'local' map: at most this many keyframes are stored (the memory bound: about 16 bytes per point); \
          beyond it the keyframe farthest from the robot is dropped.",
+    ),
+    float(
+        "map_spacing",
+        0.0,
+        0.0,
+        100.0,
+        "'local' map: thin the model over square cells of this size (m): a cell that holds points of a \
+         keyframe nearer to the robot takes none of a farther one's (the links across a dropped point cut), \
+         so that overlapping keyframes do not pile up copies of one wall; 0 keeps every point.",
+    ),
+    float_gt(
+        "map_gate_t",
+        0.05,
+        0.0,
+        1e6,
+        "'local' map: a match against the map that moves the estimate farther than this (m) from its first \
+         guess, or more than map_gate_theta in rotation, is in doubt (as one that keeps fewer than half of its \
+         points within inlier_radius, or whose guesses disagreed): the scan is then matched against the \
+         previous scan by the guess policy, the map match is made again from that estimate and kept only when \
+         it stays within this gate of it (a map can hold the estimate back along a corridor).",
+    ),
+    float_gt(
+        "map_gate_theta",
+        0.05,
+        0.0,
+        10.0,
+        "'local' map: the same gate in rotation (rad).",
     ),
 ];
 
@@ -649,6 +682,9 @@ impl Default for IcpParams {
             map_radius: 0.0,
             map_keyframes: 0,
             map_capacity: 0,
+            map_spacing: 0.0,
+            map_gate_t: 0.0,
+            map_gate_theta: 0.0,
         };
         for spec in PARAMETERS {
             // every entry names a field of the kind it declares (tests::table_and_fields_agree)
@@ -729,6 +765,9 @@ impl IcpParams {
             "map_radius" => self.map_radius = f(v)?,
             "map_keyframes" => self.map_keyframes = u(v)?,
             "map_capacity" => self.map_capacity = u(v)?,
+            "map_spacing" => self.map_spacing = f(v)?,
+            "map_gate_t" => self.map_gate_t = f(v)?,
+            "map_gate_theta" => self.map_gate_theta = f(v)?,
             _ => return Err(unknown(name)),
         }
         Ok(())
@@ -768,6 +807,9 @@ impl IcpParams {
             "map_radius" => Value::Float(self.map_radius),
             "map_keyframes" => Value::Int(self.map_keyframes),
             "map_capacity" => Value::Int(self.map_capacity),
+            "map_spacing" => Value::Float(self.map_spacing),
+            "map_gate_t" => Value::Float(self.map_gate_t),
+            "map_gate_theta" => Value::Float(self.map_gate_theta),
             _ => return Err(unknown(name)),
         })
     }
@@ -845,11 +887,14 @@ mod tests {
             hypothesis_margin: 0.02,
             interp_ends: InterpEnds::Clamp,
             map: MapPolicy::None,
-            keyframe_distance: 0.3,
-            keyframe_angle: 0.25,
+            keyframe_distance: 0.6,
+            keyframe_angle: 0.35,
             map_radius: 10.0,
-            map_keyframes: 40,
+            map_keyframes: 20,
             map_capacity: 5000,
+            map_spacing: 0.0,
+            map_gate_t: 0.05,
+            map_gate_theta: 0.05,
         };
         assert_eq!(d, expected);
         d.validate().unwrap();
