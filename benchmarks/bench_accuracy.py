@@ -14,6 +14,11 @@ CSM on a 361-beam log: PLICP 2.99 cm / 0.51 deg, 0.49 m; point-to-segment ICP 2.
 
 Targets (issue 5): on Intel the best VO variant at least as accurate as Censi's CSM with PLICP locally
 (1.55 cm / 0.28 deg), and every VO variant's local rotational error at most 0.3x that of raw odometry.
+
+Targets (issue 25), vo-plicp-map (plicp-at against a local map of keyframes) beside the chained variants: all
+relations on Intel <= 0.20 m and on FR079 <= 0.25 m (the incremental scan matcher of Kuemmerle et al. 2009: 0.220
+and 0.258 m), local relations no worse than the best chained variant; its time per pair against plicp-at's in the
+same run (benchmarks/bench_localmap.py measures it in CPU time over alternating rounds).
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ REAL = {
 CSM_PLICP_INTEL = (1.55, 0.28)  # cm, deg, local relations (data/README.md)
 # issue 12: the best VO variant, each figure on its own: local cm, local deg, all relations m
 TARGETS_12 = {"intel": (1.5, 0.27, 0.80), "fr079": (2.6, 0.37, 0.60)}
+# issue 25: vo-plicp-map over all relations (m)
+TARGETS_25 = {"intel": 0.20, "fr079": 0.25}
 
 
 def _row(name, cells):
@@ -49,7 +56,7 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
     from navscope.evaluate import metrics
     from navscope.io import load, read_relations
     from navscope.nav import run_solutions
-    from navscope.nav.solutions import DEFAULT_VO
+    from navscope.nav.solutions import DEFAULT_VO, MAP_VO
     from navscope.trajectory import read_tum
 
     log, relp, tol = REAL[key]
@@ -60,7 +67,7 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
     ds = load(log)
     t_load = time.perf_counter() - t
     rels = read_relations(relp)
-    run = run_solutions(ds, work / key, solutions=["encoder", *DEFAULT_VO], guess=guess)
+    run = run_solutions(ds, work / key, solutions=["encoder", *DEFAULT_VO, *MAP_VO], guess=guess)
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)
     print(
@@ -100,7 +107,28 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
                 ],
             )
         )
-    vo = {k: v for k, v in out.items() if k.startswith("vo-")}
+    chained = {k: v for k, v in out.items() if k.startswith("vo-") and k not in MAP_VO}
+    for name in MAP_VO:
+        if name not in out or not chained:
+            continue
+        r = out[name]
+        best_cm = min(chained, key=lambda k: chained[k]["local_cm"])
+        best_deg = min(chained, key=lambda k: chained[k]["local_deg"])
+        lim = TARGETS_25.get(key)
+        parts = [
+            f"all relations {r['all_m']:.3f} m"
+            + ("" if lim is None else f" (target <= {lim}: {'met' if r['all_m'] <= lim else 'NOT met'})"),
+            f"local {r['local_cm']:.2f} cm vs best chained {chained[best_cm]['local_cm']:.2f} ({best_cm}): "
+            + ("met" if r["local_cm"] <= chained[best_cm]["local_cm"] else "NOT met"),
+            f"{r['local_deg']:.3f} deg vs {chained[best_deg]['local_deg']:.3f} ({best_deg}): "
+            + ("met" if r["local_deg"] <= chained[best_deg]["local_deg"] else "NOT met"),
+        ]
+        if "vo-plicp-at" in out:
+            parts.append(
+                f"time per pair {r['ms_per_pair'] / out['vo-plicp-at']['ms_per_pair']:.2f}x vo-plicp-at (wall)"
+            )
+        print(f"  issue 25, {name}: " + "; ".join(parts))
+    vo = chained
     if vo and "encoder" in out:
         best_t = min(vo, key=lambda k: vo[k]["local_cm"])
         best_r = min(vo, key=lambda k: vo[k]["local_deg"])
@@ -133,6 +161,12 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
 SIM_WORLDS = ("dm-mapping", "real-quirks")
 
 
+def _default_vo() -> tuple[str, ...]:
+    from navscope.nav.solutions import DEFAULT_VO
+
+    return DEFAULT_VO
+
+
 def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: str = "dm-mapping") -> dict | None:
     try:
         from navscope.sim import simulate
@@ -140,12 +174,16 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
         print(f"\n{world}: skipped (the testbed navscope.sim is not available: {exc})")
         return None
     from navscope.evaluate import evaluate_run
-    from navscope.nav import run_solutions
+    from navscope.nav import available_solutions, run_solutions
+    from navscope.nav.solutions import MAP_VO
 
     t = time.perf_counter()
     ds = simulate(world, seed=seed, duration=duration)
     t_sim = time.perf_counter() - t
-    run = run_solutions(ds, work / world, guess=guess)
+    # every solution that applies by default, and the local-map ones beside them
+    names = [n for n, sol in available_solutions().items() if sol.applies(ds)]
+    default = [n for n in names if not n.startswith("vo-") or n in _default_vo()]
+    run = run_solutions(ds, work / world, solutions=[*default, *MAP_VO], guess=guess)
     ev = evaluate_run(run)
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)

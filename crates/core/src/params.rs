@@ -607,7 +607,7 @@ pub const PARAMETERS: &[ParamSpec] = &[
     ),
     float(
         "map_spacing",
-        0.0,
+        0.03,
         0.0,
         100.0,
         "'local' map: thin the model over square cells of this size (m): a cell that holds points of a \
@@ -892,7 +892,7 @@ mod tests {
             map_radius: 10.0,
             map_keyframes: 20,
             map_capacity: 5000,
-            map_spacing: 0.0,
+            map_spacing: 0.03,
             map_gate_t: 0.05,
             map_gate_theta: 0.05,
         };

@@ -3,7 +3,7 @@ name: box-room
 world: box-room
 seed: 0
 duration: 25
-solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-at]
+solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-at, vo-plicp-map]
 expect:
   - description: in box-room no solution has an unexplained singularity
     solution: "*"

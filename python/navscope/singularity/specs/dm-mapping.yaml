@@ -3,7 +3,7 @@
 name: dm-mapping
 world: dm-mapping
 seed: 1
-solutions: [ground-truth, encoder, ins, vo-interp-at]
+solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-map]
 expect:
   - description: in dm-mapping seed 1 the encoder shows the wall contact (with ground truth)
     solution: encoder
@@ -28,3 +28,12 @@ expect:
     solution: vo-interp-at
     cause: scan-plane-tilt
     between: [175, 188]
+  - description: the laser dropout is found on the local-map matcher too
+    solution: vo-plicp-map
+    cause: sensor-dropout
+    between: [63, 65.5]
+  - description: the long corridor is degenerate along its axis for the local-map matcher too
+    solution: vo-plicp-map
+    cause: degenerate-geometry
+    axis: x
+    between: [88, 126]

@@ -6,7 +6,7 @@ name: real-quirks
 world: real-quirks
 seed: 0
 duration: 30
-solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-at]
+solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-at, vo-plicp-map]
 guess: robust
 expect:
   - description: in real-quirks, the encoder's stalls are named odometry-stall from meta-data alone

@@ -3,7 +3,7 @@ name: round-room
 world: round-room
 seed: 0
 duration: 20
-solutions: [ground-truth, encoder, ins, vo-interp-at]
+solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-map]
 expect:
   - description: in round-room, vo-interp-at flags degenerate geometry in rotation
     solution: vo-interp-at

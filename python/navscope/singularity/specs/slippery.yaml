@@ -3,7 +3,7 @@ name: slippery
 world: slippery
 seed: 0
 duration: 30
-solutions: [ground-truth, encoder, ins, vo-interp-at]
+solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-map]
 expect:
   - description: in slippery, the encoder shows wheel slip (with ground truth)
     solution: encoder
