@@ -798,6 +798,13 @@ impl PyMapOdometry {
         odo_output(py, &o)
     }
 
+    /// Pose of the latest scan in the frame of the first.
+    #[getter]
+    fn pose(&self) -> (f64, f64, f64) {
+        let p = self.inner.pose();
+        (p.x, p.y, p.theta)
+    }
+
     /// Scans pushed so far.
     #[getter]
     fn count(&self) -> usize {

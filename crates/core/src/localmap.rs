@@ -354,9 +354,9 @@ pub fn to_increment(r: &mut MatchResult, base: &Pose2) {
     }
     r.hessian = rotate_m3(&r.hessian, s, c);
     r.covariance = rotate_m3(&r.covariance, s, c);
-    let v = r.eigenvectors;
-    for q in 0..3 {
-        let (x, y) = rot(v[0][q], v[1][q]);
+    let [v0, v1, _] = r.eigenvectors;
+    for (q, (a, b)) in v0.iter().zip(&v1).enumerate() {
+        let (x, y) = rot(*a, *b);
         r.eigenvectors[0][q] = x;
         r.eigenvectors[1][q] = y;
     }
