@@ -131,3 +131,19 @@ def test_map_policy_for_every_variant(loop, tmp_path):
     assert meta["solution_meta"]["vo-nn-at"]["params"]["map"] == "local"
     with pytest.raises(InputError, match="map"):
         run_solutions(loop, tmp_path / "bad", solutions="ground-truth,vo-nn-at", map_policy="global")
+
+
+def test_cli_map_option(tmp_path):
+    import subprocess
+    import sys
+
+    from navscope.io import save
+
+    save(room_dataset(duration=6.0, seed=2), tmp_path / "room.mcap")
+    base = [sys.executable, "-m", "navscope.cli", "run", str(tmp_path / "room.mcap"), "--solutions", "vo-plicp-at"]
+    out = subprocess.run(base + ["--out", str(tmp_path / "RUN"), "--map", "local"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    meta = json.loads((tmp_path / "RUN" / "run.json").read_text())
+    assert meta["solution_meta"]["vo-plicp-at"]["params"]["map"] == "local"
+    bad = subprocess.run(base + ["--out", str(tmp_path / "BAD"), "--map", "global"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "map" in bad.stderr and not (tmp_path / "BAD").exists()
