@@ -576,6 +576,7 @@ mod tests {
             map_radius: 1.0,
             map_keyframes: 3,
             map_capacity: 6,
+            map_spacing: 0.0,
             ..IcpParams::default()
         }
     }
@@ -651,6 +652,37 @@ mod tests {
         assert_eq!(kept, vec![4, 5, 6, 7, 8, 9]);
         // radius 1 m around x = 1.6: keyframes at 1.2 and 0.8 (and 1.6 itself); 0.4 is 1.2 m away
         assert_eq!(m.active_scans(), vec![9, 8, 7]);
+    }
+
+    /// map_spacing: overlapping keyframes leave fewer points in the model, every kept point of the newest
+    /// keyframe stays (it is the nearest), and no linked segment spans a dropped point.
+    #[test]
+    fn spacing_thins_the_overlap() {
+        let p0 = local();
+        let p = IcpParams {
+            map_spacing: 0.05,
+            ..local()
+        };
+        let (mut full, mut thin) = (LocalMap::new(), LocalMap::new());
+        for k in 0..4 {
+            let pose = Pose2::new(-2.0 + 0.2 * k as f64, -1.0, 0.05 * k as f64);
+            let s = room_scan(pose);
+            full.insert(&s, k, pose, &p0);
+            thin.insert(&s, k, pose, &p);
+        }
+        let (mf, _) = full.model().unwrap();
+        let (mt, _) = thin.model().unwrap();
+        let newest = thin.keyframes().last().unwrap().len();
+        assert!(mt.scan.len() < mf.scan.len() && mt.scan.len() >= newest);
+        assert_eq!(&mt.scan.pts[..newest], &mf.scan.pts[..newest]);
+        for (k, l) in mt.surf.link.iter().enumerate() {
+            if *l {
+                let d = ((mt.scan.pts[k + 1][0] - mt.scan.pts[k][0]).powi(2)
+                    + (mt.scan.pts[k + 1][1] - mt.scan.pts[k][1]).powi(2))
+                .sqrt();
+                assert!(d <= mt.surf.max_link + 1e-12, "link {k} spans {d} m");
+            }
+        }
     }
 
     /// A robot driving out and back: on the way back the model holds the keyframes of the way out (kept
