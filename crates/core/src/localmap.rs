@@ -430,16 +430,24 @@ impl MapMatcher {
         };
         let base = anchor.inverse().compose(&self.pose);
         let p = &self.params;
-        let mut r = match_pair_in(
-            scan,
-            model,
-            self.variant,
-            p,
-            guess,
-            self.last,
-            Some(base),
-            ws,
-        );
+        // the robust policy's guesses disagree (it would match every hypothesis): decided on the previous scan
+        // below without matching them on the map first
+        let cv = self.last.filter(|c| c.is_finite());
+        let given = guess.map(|g| if g.is_finite() { g } else { Pose2::IDENTITY });
+        let disagree = p.guess_policy == GuessPolicy::Robust
+            && given.is_some_and(|g| cv.is_some_and(|c| !close(&g, &c, p)));
+        let first = (!disagree).then(|| {
+            match_pair_in(
+                scan,
+                model,
+                self.variant,
+                p,
+                guess,
+                self.last,
+                Some(base),
+                ws,
+            )
+        });
         // the match is in doubt when the guesses disagreed (robust policy), when it keeps fewer than half of the
         // points within inlier_radius, or when it moved the estimate farther than map_gate_t / map_gate_theta
         // from the first guess: the motion is then decided on the previous scan as in chained odometry (a
@@ -453,46 +461,53 @@ impl MapMatcher {
             ..p.clone()
         };
         let start = guess.or(self.last).unwrap_or(Pose2::IDENTITY);
-        let moved = !close(&r.pose, &start, &gate);
-        if r.hypotheses > 1 || !trusted(&r) || moved {
-            let prev = self
-                .prev
-                .as_ref()
-                .expect("a previous scan when the map has a model");
-            let pm = match self.prev_model.as_mut() {
-                Some(m) => {
-                    m.rebuild(prev, p);
+        let moved = first
+            .as_ref()
+            .is_some_and(|r| !close(&r.pose, &start, &gate));
+        let mut r = match first {
+            Some(r) if trusted(&r) && !moved => r,
+            first => {
+                let prev = self
+                    .prev
+                    .as_ref()
+                    .expect("a previous scan when the map has a model");
+                let pm = match self.prev_model.as_mut() {
+                    Some(m) => {
+                        m.rebuild(prev, p);
+                        m
+                    }
+                    None => self.prev_model.insert(Model::new(prev.clone(), p)),
+                };
+                let c = match_pair(scan, pm, self.variant, p, guess, self.last, ws);
+                let single = IcpParams {
+                    guess_policy: GuessPolicy::Encoder,
+                    ..p.clone()
+                };
+                let mut m = match_pair_in(
+                    scan,
+                    model,
+                    self.variant,
+                    &single,
+                    Some(c.pose),
+                    None,
+                    Some(base),
+                    ws,
+                );
+                let keep_map =
+                    trusted(&m) && close(&m.pose, &c.pose, if moved { &gate } else { p });
+                let spent = first.map_or(0.0, |r| r.time_us) + c.time_us + m.time_us;
+                let mut r = if keep_map {
+                    m.guess = c.guess;
                     m
-                }
-                None => self.prev_model.insert(Model::new(prev.clone(), p)),
-            };
-            let c = match_pair(scan, pm, self.variant, p, guess, self.last, ws);
-            let single = IcpParams {
-                guess_policy: GuessPolicy::Encoder,
-                ..p.clone()
-            };
-            let mut m = match_pair_in(
-                scan,
-                model,
-                self.variant,
-                &single,
-                Some(c.pose),
-                None,
-                Some(base),
-                ws,
-            );
-            let keep_map = trusted(&m) && close(&m.pose, &c.pose, if moved { &gate } else { p });
-            let spent = r.time_us + c.time_us + m.time_us;
-            r = if keep_map {
-                m.guess = c.guess;
-                m
-            } else {
-                c.clone()
-            };
-            (r.hypothesis, r.hypotheses) = (c.hypothesis, c.hypotheses + 1);
-            (r.spread_t, r.spread_theta) = (c.spread_t, c.spread_theta);
-            r.time_us = spent;
-        }
+                } else {
+                    c.clone()
+                };
+                (r.hypothesis, r.hypotheses) = (c.hypothesis, c.hypotheses + 1);
+                (r.spread_t, r.spread_theta) = (c.spread_t, c.spread_theta);
+                r.time_us = spent;
+                r
+            }
+        };
         self.prev = Some(scan.clone());
         self.pose = self.pose.compose(&r.pose);
         self.last =
