@@ -40,6 +40,7 @@ from navscope.atomic import atomic_path, temp_sibling, write_text
 from navscope.dataset import Event, Imu, Scans
 from navscope.errors import InputError, NavscopeError
 from navscope.jsonsafe import json_safe
+from navscope.safepath import check_name, inside
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum, write_tum
 
 __all__ = [
@@ -258,6 +259,8 @@ def read_run_json(run_dir: str | Path) -> dict:
     sols = meta.get("solutions", [])
     if not isinstance(sols, list) or not all(isinstance(s, str) for s in sols):
         raise InputError(f"{rj}: 'solutions' must be a list of names")
+    for s in sols:  # each names files of the run (trajectories/<name>.tum, ...): never a path
+        check_name(s, "'solutions': solution", rj)
     old = [k for k, new in RUN_JSON_RENAMED.items() if k in meta and new not in meta]
     if isinstance(meta.get("laser_mount"), list):
         old.append("laser_mount")
@@ -483,7 +486,11 @@ def read_errors(run_dir: str | Path, evaluation: dict | None = None) -> dict[str
     sols = evaluation.get("solutions") if isinstance(evaluation, dict) else None
     for name, m in (sols or {}).items():
         if isinstance(m, dict) and isinstance(m.get("errors"), str):
-            files.append((str(name), run_dir / m["errors"], True))
+            check_name(name, "'solutions': solution", run_dir / "evaluation.json")
+            where = f"{run_dir / 'evaluation.json'}: solution {name!r}"
+            if Path(m["errors"]).parent != Path("errors"):
+                raise InputError(f"{where}: 'errors' {m['errors']!r} must be errors/<solution>.parquet of the run")
+            files.append((str(name), inside(run_dir, m["errors"], where, "'errors'"), True))
     edir = run_dir / "errors"
     if edir.is_dir():
         known = {p for _, p, _ in files}

@@ -26,6 +26,7 @@ from navscope.atomic import savefig, write_text
 from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB, timing_column
 from navscope.campaign.spec import metric_column
 from navscope.errors import InputError
+from navscope.safepath import check_name, inside
 from navscope.viz.palette import colour_of
 
 __all__ = ["build_campaign_report", "load_results"]
@@ -59,6 +60,15 @@ def load_results(out: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
             import shutil
 
             shutil.rmtree(snap, ignore_errors=True)
+    for r in rows:  # the report reads and writes in each kept run folder: only the campaign's own
+        rd = r.get("run_dir")
+        if rd is not None:
+            where = f"{path}: trial {r.get('trial_id')!r} ({r.get('solution')})"
+            parts = Path(str(rd)).parts
+            if len(parts) != 2 or parts[0] != "runs":
+                raise InputError(f"{where}: run_dir {rd!r} is not runs/<trial> of the campaign folder; refused")
+            check_name(parts[1], "run_dir: trial folder", where)
+            inside(out, str(rd), where, "run_dir")
     return rows, spec, planned
 
 

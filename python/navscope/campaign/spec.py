@@ -154,8 +154,14 @@ class CampaignSpec(BaseModel):
     @field_validator("trial")
     @classmethod
     def _trial(cls, v: str) -> str:
-        if not re.match(r"^[A-Za-z_][\w.]*([:.][A-Za-z_]\w*)$", v):
-            raise ValueError(f"not a function name (module:function): {v!r}")
+        if not re.match(r"^[A-Za-z_][\w.]*([:.][A-Za-z_]\w*)$", v) and not re.match(r"^[A-Za-z_][\w.-]*$", v):
+            raise ValueError(f"not a trial function name (module:function or a registered name): {v!r}")
+        from navscope.campaign.trial import trial_target
+
+        try:
+            trial_target(v)  # only navscope's own trial functions or registered entry points: nothing imported
+        except ImportError as exc:
+            raise ValueError(str(exc)) from None
         return v
 
 
@@ -479,7 +485,9 @@ def _resolve_world(name: str, base: Path) -> tuple[str, str]:
 
 def _check_solutions(parsed: CampaignSpec) -> None:
     """Solutions must be known here (built-in, plug-in or registered) when the default pipeline runs them."""
-    if parsed.trial != DEFAULT_TRIAL:
+    from navscope.campaign.trial import trial_target
+
+    if trial_target(parsed.trial).replace(":", ".") != DEFAULT_TRIAL.replace(":", "."):
         return  # another trial function decides what a solution name means
     from navscope.nav.solutions import available_solutions
 

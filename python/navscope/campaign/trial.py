@@ -31,7 +31,17 @@ from navscope.campaign.spec import Trial
 from navscope.rundir import events_of_document, read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
-__all__ = ["pipeline_trial", "execute_trial", "resolve_function", "CAUSES", "TIMING_STAGES", "TOKEN_FILE"]
+__all__ = [
+    "pipeline_trial",
+    "execute_trial",
+    "resolve_function",
+    "allowed_trials",
+    "trial_target",
+    "TRIAL_ENTRY_POINT_GROUP",
+    "CAUSES",
+    "TIMING_STAGES",
+    "TOKEN_FILE",
+]
 
 #: the singularity causes counted per trial (their one list, docs/architecture.md 3.1); others count as ``other``
 CAUSES = SINGULARITY_CAUSES
@@ -41,12 +51,51 @@ TOKEN_FILE = ".campaign-token"
 _TIMEOUT_GRACE = 5.0
 
 
+#: the entry-point group under which a package registers its own trial functions (``name = module:function``)
+TRIAL_ENTRY_POINT_GROUP = "navscope.trials"
+#: navscope's own trial functions, by name
+BUILTIN_TRIALS = {"pipeline": "navscope.campaign.trial:pipeline_trial"}
+
+
+def _dotted(target: str) -> str:
+    return target.replace(":", ".")
+
+
+def allowed_trials() -> dict[str, str]:
+    """The trial functions a campaign may run: navscope's own (:data:`BUILTIN_TRIALS`) and those installed
+    packages register as entry points of :data:`TRIAL_ENTRY_POINT_GROUP`; name -> ``module:function``."""
+    from importlib.metadata import entry_points
+
+    out = dict(BUILTIN_TRIALS)
+    for ep in entry_points(group=TRIAL_ENTRY_POINT_GROUP):
+        out.setdefault(ep.name, ep.value)
+    return out
+
+
+def trial_target(name: str) -> str:
+    """The ``module:function`` of the trial function ``name`` (a name of :func:`allowed_trials`, or the
+    ``module:function`` / ``module.function`` of one of them). Anything else raises ImportError before any
+    import: a campaign file cannot make a worker import or call an arbitrary callable."""
+    table = allowed_trials()
+    if name in table:
+        return table[name]
+    for target in table.values():
+        if _dotted(target) == _dotted(name):
+            return target
+    raise ImportError(
+        f"trial function {name!r} is neither one of navscope's own ({', '.join(BUILTIN_TRIALS)}) nor an entry "
+        f"point of the group {TRIAL_ENTRY_POINT_GROUP!r} (known: {', '.join(sorted(table))}); a package "
+        f"registers its trial functions under [project.entry-points.{TRIAL_ENTRY_POINT_GROUP!r}]"
+    )
+
+
 def resolve_function(name: str) -> Callable[..., Any]:
-    """``pkg.module:function`` or ``pkg.module.function`` -> the function (imported on the worker)."""
-    if ":" in name:
-        mod, _, attr = name.partition(":")
+    """The trial function ``name`` (see :func:`trial_target`), imported on the worker."""
+    target = trial_target(name)
+    if ":" in target:
+        mod, _, attr = target.partition(":")
     else:
-        mod, _, attr = name.rpartition(".")
+        mod, _, attr = target.rpartition(".")
     try:
         module = importlib.import_module(mod)
     except ImportError as exc:
@@ -64,7 +113,7 @@ def warm_up(name: str) -> str:
     """Import the trial function (and, for the default pipeline, its stages) on a worker before the first
     trial, so that start-up costs are not charged to the trials. Raises when the worker cannot import it."""
     resolve_function(name)
-    if name.replace(":", ".") == "navscope.campaign.trial.pipeline_trial":
+    if _dotted(trial_target(name)) == "navscope.campaign.trial.pipeline_trial":
         for mod in _PIPELINE_MODULES:
             importlib.import_module(mod)
     return f"{socket.gethostname()}:{os.getpid()}"

@@ -7,6 +7,10 @@ data's speed, starting when the first client subscribes. The server advertises t
 channel a client subscribes to later, the last message of each channel before the current time is sent
 first, so that maps, paths and transforms are there at once. At the end the player pauses (status
 ``Ended``) until a seek or ``stop``. ``serve_run`` runs one until interrupted (Ctrl-C), then stops it.
+
+The SDK's server listens on a private port of 127.0.0.1; clients connect through
+:class:`navscope.foxglove.origin.OriginGate` on ``host:port``, which refuses a browser page of any other origin
+than the Foxglove app, a file: page or a page of localhost (any web page could otherwise read the run).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from foxglove.websocket import ServerListener
 
 from navscope.errors import InputError
 from navscope.foxglove.export import Stream, load_scene, make_channels, merged, streams
+from navscope.foxglove.origin import OriginGate
 
 __all__ = ["LiveServer", "serve_run"]
 
@@ -61,25 +66,32 @@ class LiveServer(ServerListener):
         self.channels = make_channels(self.streams, context=self._ctx)
         self._by_topic = {s.topic: s for s in self.streams}
         try:
+            self.gate = OriginGate(host, int(port), ("127.0.0.1", 0))
+        except OSError as exc:
+            raise InputError(f"cannot start the Foxglove server on {host}:{port} ({exc})") from None
+        try:
+            # the SDK's server on a private local port, behind the gate that checks each browser's Origin
             self.server = foxglove.start_server(
                 name=f"navscope {self.scene.run_dir.name}",
-                host=host,
-                port=int(port),
+                host="127.0.0.1",
+                port=0,
                 capabilities=[Capability.Time],
                 server_listener=self,
                 context=self._ctx,
                 playback_time_range=(self.t_start, self.t_end),
             )
         except (RuntimeError, OSError) as exc:
+            self.gate.close()
             raise InputError(f"cannot start the Foxglove server on {host}:{port} ({exc})") from None
+        self.gate.upstream = ("127.0.0.1", int(self.server.port))
         self._thread = threading.Thread(target=self._play, name="navscope-foxglove-player", daemon=True)
         self._thread.start()
 
     # -------------------------------------------------------------------------------- state
     @property
     def port(self) -> int:
-        """The port the server listens on (the chosen one when started with port 0)."""
-        return int(self.server.port)
+        """The port the server listens on (the chosen one when started with port 0): the Origin gate's."""
+        return self.gate.port
 
     @property
     def current_time(self) -> int:
@@ -108,6 +120,7 @@ class LiveServer(ServerListener):
             self._stop = True
             self._lock.notify_all()
         self._thread.join(timeout)
+        self.gate.close()
         self.server.stop()
 
     def __enter__(self) -> LiveServer:

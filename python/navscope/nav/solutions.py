@@ -14,7 +14,6 @@ factory function or an instance) or registered in-process with :func:`register_s
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -27,6 +26,7 @@ from navscope.errors import InputError, NavscopeError
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
 from navscope.nav.interlace import estimate_interlace
 from navscope.nav.poses import poses_at
+from navscope.safepath import check_name as _check_name
 from navscope.trajectory import Trajectory, compose, inverse, relative
 
 __all__ = [
@@ -51,7 +51,6 @@ VO_VARIANTS = VARIANTS
 DEFAULT_VO = tuple(f"vo-{v}" for v in VO_VARIANTS)
 # Further variants the core offers, run only when asked for by name.
 EXTRA_VO_VARIANTS = EXTRA_VARIANTS
-_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
 @runtime_checkable
@@ -93,9 +92,8 @@ class SolutionOutput:
 
 
 def check_name(name: str, what: str = "solution") -> str:
-    if not isinstance(name, str) or not _NAME_RE.match(name):
-        raise InputError(f"{what} name {name!r} is not allowed: use letters, digits, '.', '_' and '-' only")
-    return name
+    """A solution name given on the command line or by a plug-in (:func:`navscope.safepath.check_name`)."""
+    return _check_name(name, what)
 
 
 # ------------------------------------------------------------------------------------------ pose helpers

@@ -1063,7 +1063,9 @@ def _asset(name: str) -> str:
 def render_html(data: dict[str, Any]) -> str:
     """The page: template + CSS + JS + the data as an embedded JSON block."""
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False, ensure_ascii=True)
-    payload = payload.replace("</", "<\\/")  # never close the script element early
+    # <, > and & as JSON escapes: no text of the data ("</script>", "<!--<script>") can end the script
+    # element early or open an HTML comment inside it; JSON.parse reads the same strings back
+    payload = payload.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
     page = _asset("report.html")
     parts = {
         "{{TITLE}}": html.escape(str(data["meta"]["title"])),

@@ -35,6 +35,7 @@ carried their units (``ate.rmse``, now ``ate_m.rmse``) is refused with its new n
 from __future__ import annotations
 
 import fnmatch
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -46,6 +47,7 @@ import yaml
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
 from navscope.rundir import events_of_document
+from navscope.safepath import NAME_RE, check_name
 from navscope.singularity._common import CAUSES
 
 __all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
@@ -154,6 +156,8 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 raise _err(path, f"{where}: '{key}' must be an integer")
         if "duration" in sc and sc["duration"] is not None and not isinstance(sc["duration"], (int, float)):
             raise _err(path, f"{where}: 'duration' must be a number of seconds")
+        if "name" in sc:  # the scenario's run folder is named after it: a name, never a path
+            check_name(sc["name"], "'name': scenario", f"{path}: {where}")
         sc = dict(sc)
         w = sc["world"]
         if isinstance(w, dict):
@@ -164,6 +168,8 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
             sc.setdefault("name", Path(w).stem)
         else:
             sc.setdefault("name", str(w) if "\n" not in str(w) else f"scenario-{i}")
+        if not NAME_RE.match(str(sc["name"])):  # a name taken from the world: made a safe folder name
+            sc["name"] = re.sub(r"[^A-Za-z0-9._-]", "_", str(sc["name"])).lstrip(".-")[:100] or f"scenario-{i}"
         out.append(sc)
     return out
 
