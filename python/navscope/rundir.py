@@ -25,11 +25,13 @@ without VO has no diagnostics, a run of a dataset without IMU has no ``imu.npz``
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import re
 import shutil
-from collections.abc import Mapping
-from contextlib import suppress
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,7 +57,11 @@ __all__ = [
     "TRAJECTORIES",
     "RunData",
     "RunWriter",
+    "check_run_target",
     "install_run",
+    "is_run_entry",
+    "recover_install",
+    "run_lock",
     "load_run",
     "read_npz",
     "mount_document",
@@ -159,39 +165,165 @@ class RunWriter:
         write_text(self.root / RUN_JSON, json.dumps(json_safe(dict(run)), indent=2))
 
 
-def install_run(stage: Path, out: Path) -> None:
-    """Put the complete run in ``stage`` at ``out``.
+def is_run_entry(name: str) -> bool:
+    """Whether ``name`` (an entry of a run directory) is the run's own (:data:`RUN_FILES`, :data:`RUN_DIRS`):
+    replaced as a whole when the run is written again; every other entry is the folder's own and is kept."""
+    return name in RUN_FILES or name in RUN_DIRS
 
-    A new ``out`` is the renamed stage. An existing one keeps what is not a run's (files of its own); the
-    earlier run's files (RUN_FILES, RUN_DIRS, also those of the later stages, which describe the earlier run)
-    are moved aside, the new ones moved in, and the earlier ones deleted only then; if a move fails, the
-    earlier run is put back.
-    """
-    if not out.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        os.rename(stage, out)
-        return
-    old = temp_sibling(out, "old")
-    old.mkdir()
-    moved_old: list[str] = []
-    moved_new: list[str] = []
+
+def check_run_target(out: Path) -> None:
+    """Refuse ``out`` when it is a file, lies below a file, or is a non-empty folder that is not a run (no
+    run.json): writing a run there would replace the user's own ``figures/``, ``report.html``, ... ."""
+    if os.path.lexists(out) and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder; give a new or existing run directory for --out")
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{out}: {parent} is a file, not a folder; give another --out")
+            break
+    if out.is_dir() and not (out / RUN_JSON).is_file():
+        try:
+            entries = sorted(p.name for p in out.iterdir())
+        except OSError as exc:
+            raise InputError(f"{out}: cannot list the folder ({exc.strerror or exc})") from None
+        if entries:
+            shown = ", ".join(entries[:5]) + (", ..." if len(entries) > 5 else "")
+            raise InputError(
+                f"{out}: a folder that is not a navscope run (no {RUN_JSON}; it holds {shown}); a run would "
+                "replace such files: give a new or empty folder, or an earlier run, for --out"
+            )
+
+
+def _leftovers(out: Path, tag: str) -> list[Path]:
+    """The staging (``new``) or set-aside (``old``) folders an interrupted install of ``out`` left next to it."""
+    suffix = out.suffix
+    pat = re.compile(rf"^\.{re.escape(out.name)}\.{tag}-[0-9a-f]{{8}}{re.escape(suffix)}$")
     try:
-        for name in list(RUN_FILES) + list(RUN_DIRS):
-            if os.path.lexists(out / name):
-                os.rename(out / name, old / name)
-                moved_old.append(name)
-        for p in sorted(stage.iterdir()):
-            os.rename(p, out / p.name)
-            moved_new.append(p.name)
-    except BaseException:
-        for name in moved_new:
-            remove_tree(out / name)
-        for name in moved_old:
-            os.rename(old / name, out / name)
+        return sorted(p for p in out.parent.iterdir() if pat.match(p.name) and p.is_dir() and not p.is_symlink())
+    except OSError:
+        return []
+
+
+def recover_install(out: Path) -> list[str]:
+    """Finish or undo an install of ``out`` that was interrupted (a kill, a power cut), under the run's lock;
+    returns what was done, one sentence each (the run's warnings).
+
+    - an earlier run set aside (``.OUT.old-*``) while ``out`` is missing: the interruption fell between the two
+      renames of :func:`install_run`; the earlier run is put back;
+    - an earlier run set aside while ``out`` holds the new one: its entries that are the folder's own (not
+      the run's) are moved into ``out`` (where the new run has no entry of that name), the rest is deleted;
+    - a staging folder (``.OUT.new-*``): the run that was writing it is gone; the folder's own entries an
+      install had moved into it go back into ``out``, the rest is deleted."""
+    done: list[str] = []
+    for old in _leftovers(out, "old"):
+        if not os.path.lexists(out):
+            os.rename(old, out)
+            done.append(f"{out}: restored the earlier run from {old.name}, left by an interrupted `navscope run`")
+            continue
+        kept = []
+        for p in sorted(old.iterdir()):
+            if not is_run_entry(p.name) and not os.path.lexists(out / p.name):
+                os.rename(p, out / p.name)
+                kept.append(p.name)
         remove_tree(old)
+        done.append(
+            f"{out}: finished an interrupted install (removed {old.name}"
+            + (f"; moved back the folder's own {', '.join(kept)}" if kept else "")
+            + ")"
+        )
+    for new in _leftovers(out, "new"):
+        kept = []
+        if out.is_dir():  # the folder's own files an install had moved into its stage go back first
+            for p in sorted(new.iterdir()):
+                if not is_run_entry(p.name) and not os.path.lexists(out / p.name):
+                    os.rename(p, out / p.name)
+                    kept.append(p.name)
+        remove_tree(new)
+        done.append(
+            f"{out}: removed {new.name}, the unfinished run of an interrupted `navscope run`"
+            + (f" (moved back the folder's own {', '.join(kept)})" if kept else "")
+        )
+    return done
+
+
+@contextmanager
+def run_lock(out: Path) -> Iterator[Path]:
+    """Hold the lock of run directory ``out`` (``.OUT.lock`` next to it, an exclusive ``flock``) for the whole
+    of a run: a second ``navscope run`` into the same ``out`` is refused at once (InputError) instead of
+    interleaving its install with this one's. The lock file is removed on release (a waiter that opened the
+    removed file notices it and opens the new one)."""
+    lock = out.parent / f".{out.name}.lock"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise InputError(
+                f"{out}: another `navscope run` is writing this run directory (lock {lock.name}); wait for it to "
+                "finish or give another --out"
+            ) from None
+        except OSError:
+            os.close(fd)
+            raise
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # the holder removed the file as we opened it: take the lock of the new one
+    try:
+        yield lock
+    finally:
+        with suppress(OSError):
+            os.unlink(lock)
+        os.close(fd)
+
+
+def install_run(stage: Path, out: Path) -> None:
+    """Put the complete run in ``stage`` at ``out``, with a constant number of renames; call it under
+    :func:`run_lock` after :func:`recover_install`.
+
+    A new (or empty) ``out`` is the renamed stage (one rename). Over an earlier run: (1) the entries of
+    ``out`` that are the folder's own (:func:`is_run_entry` false: notes of the user, ``analysis/``) are moved
+    into the stage, (2) the whole of ``out`` is renamed aside (``.OUT.old-*``), (3) the stage renamed to
+    ``out``, (4) what was set aside deleted. Steps 2 and 3 are the two renames that swap the runs; an
+    interruption anywhere leaves a state :func:`recover_install` finishes or undoes on the next run (the
+    earlier run whole, or the new one whole with the folder's own files); a failure in step 1 or 2 moves the
+    folder's own files back and leaves the earlier run as it was.
+
+    Which entries are the run's is :data:`RUN_FILES` and :data:`RUN_DIRS`; a new kind of run content (a
+    folder ``reference/``, say) is added there, and nothing here changes.
+    """
+    out = Path(out)
+    if not out.exists() or (out.is_dir() and not any(out.iterdir())):
+        out.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(stage, out)  # over an empty folder too
+        return
+    own = [p.name for p in sorted(out.iterdir()) if not is_run_entry(p.name) and not (stage / p.name).exists()]
+    moved: list[str] = []
+    old = temp_sibling(out, "old")
+    try:
+        for name in own:
+            os.rename(out / name, stage / name)
+            moved.append(name)
+        os.rename(out, old)
+    except BaseException:
+        for name in reversed(moved):
+            with suppress(OSError):
+                os.rename(stage / name, out / name)
+        raise
+    try:
+        os.rename(stage, out)
+    except BaseException:
+        os.rename(old, out)  # the earlier run back (the folder's own files are in the stage: move them too)
+        for name in reversed(moved):
+            with suppress(OSError):
+                os.rename(stage / name, out / name)
         raise
     remove_tree(old)
-    remove_tree(stage)
 
 
 def remove_tree(p: Path) -> None:

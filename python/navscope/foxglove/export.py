@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from heapq import merge
@@ -41,6 +42,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from navscope.atomic import atomic_path
 from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
@@ -659,16 +661,33 @@ def export_foxglove(
     done = 0
     if progress is not None:
         progress("messages", 0, total)
-    with foxglove.open_mcap(
-        out, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
-    ) as writer:
-        writer.write_metadata("navscope", _metadata(scene))
-        for t_ns, _, topic, make in merged(sts):
-            chans[topic].log(make(), log_time=t_ns)
-            counts[topic] += 1
-            done += 1
-            if progress is not None and (done % 2000 == 0 or done == total):
-                progress("messages", done, total)
+    # written under a temporary name next to ``out`` and renamed when complete: a kill, a full disk or an
+    # error half way leaves an earlier export as it was (and no temporary)
+    failed: list[str] = []
+    try:
+        with (
+            atomic_path(out) as tmp,
+            _sink_errors(failed),
+            foxglove.open_mcap(
+                tmp, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
+            ) as writer,
+        ):
+            writer.write_metadata("navscope", _metadata(scene))
+            for t_ns, _, topic, make in merged(sts):
+                chans[topic].log(make(), log_time=t_ns)
+                if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
+                    raise _WriteFailed(failed[0])
+                counts[topic] += 1
+                done += 1
+                if progress is not None and (done % 2000 == 0 or done == total):
+                    progress("messages", done, total)
+    except OSError as exc:
+        raise InputError(
+            f"{out}: cannot write the export: {exc.strerror or exc}; check the folder and its free space"
+        ) from None
+    except (_WriteFailed, RuntimeError) as exc:  # the SDK's writer: a write that failed (a full disk)
+        why = failed[0] if failed else str(exc)
+        raise InputError(f"{out}: cannot write the export: {why}; check the folder and its free space") from None
     lp = write_layout(layout_path(out), scene, sts)
     return ExportResult(
         mcap=out,
@@ -677,6 +696,31 @@ def export_foxglove(
         schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind for s in sts},
         t_range=scene.t_range,
     )
+
+
+class _WriteFailed(Exception):
+    """A write of the SDK's MCAP writer failed (it logs the error rather than raising it)."""
+
+
+@contextmanager
+def _sink_errors(got: list[str]) -> Iterator[None]:
+    """The errors the Foxglove SDK logs while writing (``foxglove.log_sink_set``: "error logging message:
+    ... No space left on device"), collected into ``got`` instead of printed once per message."""
+    import logging
+
+    class _Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            got.append(record.getMessage().removeprefix("error logging message: "))
+
+    log = logging.getLogger("foxglove.log_sink_set")
+    handler, propagate = _Collect(level=logging.WARNING), log.propagate
+    log.addHandler(handler)
+    log.propagate = False
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.propagate = propagate
 
 
 def _metadata(scene: Scene) -> dict[str, str]:

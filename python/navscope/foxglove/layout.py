@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
+from navscope.atomic import write_text
 from navscope.errors import InputError
 
 __all__ = [
@@ -300,7 +301,7 @@ def write_layout(path: str | Path, scene: SceneLike, stream_list: Sequence[Strea
     """Write :func:`build_layout` to ``path`` and return it."""
     path = Path(path)
     try:
-        path.write_text(json.dumps(build_layout(scene, stream_list), indent=1), encoding="utf-8")
+        write_text(path, json.dumps(build_layout(scene, stream_list), indent=1))
     except OSError as exc:
-        raise InputError(f"{path}: cannot write the layout ({exc.strerror})") from None
+        raise InputError(f"{path}: cannot write the layout ({exc.strerror or exc})") from None
     return path

@@ -6,9 +6,11 @@ The run directory's layout, its writer (``RunWriter``) and its atomic installati
 
 from __future__ import annotations
 
+import os
 import platform
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +31,16 @@ from navscope.nav.solutions import (
     poses_at,
 )
 from navscope.progress import Progress, checked_progress
-from navscope.rundir import RunWriter, install_run, mount_document, remove_tree, write_table
+from navscope.rundir import (
+    RunWriter,
+    check_run_target,
+    install_run,
+    mount_document,
+    recover_install,
+    remove_tree,
+    run_lock,
+    write_table,
+)
 from navscope.trajectory import Trajectory, compose, inverse
 
 __all__ = ["run_solutions", "anchor_pose", "write_table"]  # write_table: navscope.rundir's, kept here too
@@ -190,7 +201,31 @@ def run_solutions(
     if guess not in GUESSES:
         raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
     report = checked_progress(progress, "run_solutions")
-    target = _check_out(Path(out))
+    target = Path(out)
+    real = Path(os.path.realpath(target))  # a symbolic link to a run: the run it points to is replaced
+    check_run_target(real)
+    with ExitStack() as held:
+        with _writing(target):
+            held.enter_context(run_lock(real))  # held until the run is installed (or has failed)
+            recovered = recover_install(real)  # an interrupted earlier run: its state finished or undone first
+        check_run_target(real)
+        _run_locked(dataset_or_path, real, solutions, config, guess, imports, report, lenient, recovered)
+    return target
+
+
+@contextmanager
+def _writing(target: Path) -> Iterator[None]:
+    """An OSError of writing the run directory as an InputError naming the path."""
+    try:
+        yield
+    except OSError as exc:
+        raise InputError(
+            f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
+            "check the path and its permissions"
+        ) from None
+
+
+def _run_locked(dataset_or_path, real, solutions, config, guess, imports, report, lenient, recovered) -> None:
     imported = [parse_import(s) for s in (imports or ())]
     dataset, dataset_path = _load(dataset_or_path, lenient=lenient)
     chosen, skipped = _select(solutions, dataset, imported)
@@ -207,21 +242,16 @@ def run_solutions(
             "prediction (robust) or from zero motion (encoder)"
         )
 
-    stage = temp_sibling(target, "new")
-    try:
-        stage.mkdir(parents=True)
-        _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report)
-        install_run(stage, target)
-    except OSError as exc:
-        remove_tree(stage)
-        raise InputError(
-            f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
-            "check the path and its permissions"
-        ) from None
-    except BaseException:
-        remove_tree(stage)
-        raise
-    return target
+    warnings += recovered
+    stage = temp_sibling(real, "new")
+    with _writing(real):
+        try:
+            stage.mkdir(parents=True)
+            _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report)
+            install_run(stage, real)
+        except BaseException:
+            remove_tree(stage)
+            raise
 
 
 def _write_run(
@@ -324,18 +354,6 @@ def _write_run(
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     writer.run_json(run)
-
-
-def _check_out(out: Path) -> Path:
-    """The run directory to write: refused up front when it is a file or lies below one."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder; give a new or existing run directory for --out")
-    for parent in out.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise InputError(f"{out}: {parent} is a file, not a folder; give another --out")
-            break
-    return out
 
 
 def _pair_counter(progress: Progress, name: str, total: int) -> Callable[[int], None]:
