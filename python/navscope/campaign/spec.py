@@ -40,6 +40,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from navscope import yamlsafe
 from navscope.errors import ConfigError
 
 __all__ = [
@@ -156,13 +157,49 @@ class CampaignSpec(BaseModel):
     def _trial(cls, v: str) -> str:
         if not re.match(r"^[A-Za-z_][\w.]*([:.][A-Za-z_]\w*)$", v) and not re.match(r"^[A-Za-z_][\w.-]*$", v):
             raise ValueError(f"not a trial function name (module:function or a registered name): {v!r}")
-        from navscope.campaign.trial import trial_target
-
         try:
             trial_target(v)  # only navscope's own trial functions or registered entry points: nothing imported
         except ImportError as exc:
             raise ValueError(str(exc)) from None
         return v
+
+
+#: the entry-point group under which a package registers its own trial functions (``name = module:function``)
+TRIAL_ENTRY_POINT_GROUP = "navscope.trials"
+#: navscope's own trial functions, by name
+BUILTIN_TRIALS = {"pipeline": "navscope.campaign.trial:pipeline_trial"}
+
+
+def _dotted(target: str) -> str:
+    return target.replace(":", ".")
+
+
+def allowed_trials() -> dict[str, str]:
+    """The trial functions a campaign may run: navscope's own (:data:`BUILTIN_TRIALS`) and those installed
+    packages register as entry points of :data:`TRIAL_ENTRY_POINT_GROUP`; name -> ``module:function``."""
+    from importlib.metadata import entry_points
+
+    out = dict(BUILTIN_TRIALS)
+    for ep in entry_points(group=TRIAL_ENTRY_POINT_GROUP):
+        out.setdefault(ep.name, ep.value)
+    return out
+
+
+def trial_target(name: str) -> str:
+    """The ``module:function`` of the trial function ``name`` (a name of :func:`allowed_trials`, or the
+    ``module:function`` / ``module.function`` of one of them). Anything else raises ImportError before any
+    import: a campaign file cannot make a worker import or call an arbitrary callable."""
+    table = allowed_trials()
+    if name in table:
+        return table[name]
+    for target in table.values():
+        if _dotted(target) == _dotted(name):
+            return target
+    raise ImportError(
+        f"trial function {name!r} is neither one of navscope's own ({', '.join(BUILTIN_TRIALS)}) nor an entry "
+        f"point of the group {TRIAL_ENTRY_POINT_GROUP!r} (known: {', '.join(sorted(table))}); a package "
+        f"registers its trial functions under [project.entry-points.{TRIAL_ENTRY_POINT_GROUP!r}]"
+    )
 
 
 def _icp_fields() -> set[str]:
@@ -359,7 +396,7 @@ def load_spec(spec: CampaignSpec | dict | str | Path) -> tuple[CampaignSpec, Pat
         else:
             text = str(spec)
         try:
-            data = yaml.safe_load(text)
+            data = yamlsafe.safe_load(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = f" line {mark.line + 1}" if mark is not None else ""
@@ -485,8 +522,6 @@ def _resolve_world(name: str, base: Path) -> tuple[str, str]:
 
 def _check_solutions(parsed: CampaignSpec) -> None:
     """Solutions must be known here (built-in, plug-in or registered) when the default pipeline runs them."""
-    from navscope.campaign.trial import trial_target
-
     if trial_target(parsed.trial).replace(":", ".") != DEFAULT_TRIAL.replace(":", "."):
         return  # another trial function decides what a solution name means
     from navscope.nav.solutions import available_solutions

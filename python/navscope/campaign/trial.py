@@ -27,7 +27,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from navscope.campaign.spec import Trial
+from navscope.campaign.spec import (
+    TRIAL_ENTRY_POINT_GROUP,
+    Trial,
+    _dotted,
+    allowed_trials,
+    trial_target,
+)
 from navscope.rundir import events_of_document, read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
@@ -49,44 +55,6 @@ TIMING_STAGES = ("simulate", "run", "solution", "evaluate", "singularities")
 #: a file the client writes into the campaign folder; a worker that reads the same token shares the filesystem
 TOKEN_FILE = ".campaign-token"
 _TIMEOUT_GRACE = 5.0
-
-
-#: the entry-point group under which a package registers its own trial functions (``name = module:function``)
-TRIAL_ENTRY_POINT_GROUP = "navscope.trials"
-#: navscope's own trial functions, by name
-BUILTIN_TRIALS = {"pipeline": "navscope.campaign.trial:pipeline_trial"}
-
-
-def _dotted(target: str) -> str:
-    return target.replace(":", ".")
-
-
-def allowed_trials() -> dict[str, str]:
-    """The trial functions a campaign may run: navscope's own (:data:`BUILTIN_TRIALS`) and those installed
-    packages register as entry points of :data:`TRIAL_ENTRY_POINT_GROUP`; name -> ``module:function``."""
-    from importlib.metadata import entry_points
-
-    out = dict(BUILTIN_TRIALS)
-    for ep in entry_points(group=TRIAL_ENTRY_POINT_GROUP):
-        out.setdefault(ep.name, ep.value)
-    return out
-
-
-def trial_target(name: str) -> str:
-    """The ``module:function`` of the trial function ``name`` (a name of :func:`allowed_trials`, or the
-    ``module:function`` / ``module.function`` of one of them). Anything else raises ImportError before any
-    import: a campaign file cannot make a worker import or call an arbitrary callable."""
-    table = allowed_trials()
-    if name in table:
-        return table[name]
-    for target in table.values():
-        if _dotted(target) == _dotted(name):
-            return target
-    raise ImportError(
-        f"trial function {name!r} is neither one of navscope's own ({', '.join(BUILTIN_TRIALS)}) nor an entry "
-        f"point of the group {TRIAL_ENTRY_POINT_GROUP!r} (known: {', '.join(sorted(table))}); a package "
-        f"registers its trial functions under [project.entry-points.{TRIAL_ENTRY_POINT_GROUP!r}]"
-    )
 
 
 def resolve_function(name: str) -> Callable[..., Any]:

@@ -21,7 +21,7 @@ from typing import Any
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
-from navscope.io.formats import detect_format
+from navscope.io.formats import detect_format, is_stream, spooled
 
 __all__ = [
     "load",
@@ -44,6 +44,20 @@ def load(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset
     (streams ``scans``, ``odom``, ``wheels``, ``imu``, ``ins``, ``ground_truth``) or a list of topics.
     """
     path = Path(path)
+    if is_stream(path):  # a pipe (``<(cat log)``, /dev/stdin): read once into a file, then as one
+        with spooled(path) as copy:
+            try:
+                ds = _load_file(copy, lenient, topics)
+            except InputError as exc:
+                raise InputError(str(exc).replace(str(copy), str(path))) from None
+        for key in ("path", "source"):
+            if ds.meta.get(key) == str(copy):
+                ds.meta[key] = str(path)
+        return ds
+    return _load_file(path, lenient, topics)
+
+
+def _load_file(path: Path, lenient: bool, topics: Any) -> Dataset:
     fmt = detect_format(path)
     if fmt == "mcap":
         from navscope.io.mcap_io import read_mcap

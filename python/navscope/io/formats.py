@@ -7,11 +7,19 @@ that imports it.
 from __future__ import annotations
 
 import gzip
+import os
+import select
+import shutil
+import stat
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from navscope.errors import InputError
 
-__all__ = ["detect_format"]
+__all__ = ["detect_format", "is_stream", "spooled"]
 
 _GZIP_MAGIC = b"\x1f\x8b"
 
@@ -21,11 +29,82 @@ def _head(path: Path, n: int = 4096) -> bytes:
         return fh.read(n)
 
 
+def is_stream(path: str | Path) -> bool:
+    """Whether ``path`` is a named pipe, a terminal or another file that can be read only once, from the start
+    (``/dev/stdin``, ``<(cat log)``): not a regular file and not a folder."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
+#: how long a named pipe that no program has opened for writing is waited for
+STREAM_WRITER_WAIT_S = 2.0
+#: the most a stream is read into its temporary copy (a dataset larger than this is given as a file)
+MAX_STREAM_BYTES = 16 * 1024**3
+
+
+@contextmanager
+def spooled(path: str | Path) -> Iterator[Path]:
+    """A stream (:func:`is_stream`) read once, to its end, into a temporary file that the readers may sniff,
+    seek and reopen; the file is removed afterwards. A regular file or a folder is yielded as it is.
+
+    A named pipe is opened without blocking: one that no program writes to reads as empty (refused by
+    :func:`detect_format`) instead of waiting forever."""
+    path = Path(path)
+    if not is_stream(path):
+        yield path
+        return
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # a named pipe with no writer: no wait here
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    tmpdir = Path(tempfile.mkdtemp(prefix="navscope-stream-"))
+    try:
+        copy = tmpdir / (path.name or "stream")
+        n = 0
+        waited = 0.0
+        with open(copy, "wb") as dst:
+            try:
+                while True:
+                    try:
+                        chunk = os.read(fd, 1 << 20)
+                    except BlockingIOError:  # a writer is there, its data is not yet
+                        select.select([fd], [], [], 1.0)
+                        continue
+                    if chunk:
+                        n += len(chunk)
+                        if n > MAX_STREAM_BYTES:
+                            raise InputError(
+                                f"{path}: a stream of more than {MAX_STREAM_BYTES >> 30} GiB; save it as a file "
+                                "and give that"
+                            )
+                        dst.write(chunk)
+                        continue
+                    # end of data, or a pipe that no program has opened for writing yet: wait a little for one
+                    if n or waited >= STREAM_WRITER_WAIT_S or not stat.S_ISFIFO(os.fstat(fd).st_mode):
+                        break
+                    time.sleep(0.05)
+                    waited += 0.05
+            finally:
+                os.close(fd)
+        if n == 0:
+            raise InputError(
+                f"{path}: a pipe or device that gave no data (no program wrote to it within {STREAM_WRITER_WAIT_S:g} s)"
+            )
+        yield copy
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
 def detect_format(path: str | Path) -> str:
     """``mcap``, ``ros1``, ``ros2``, ``carmen`` or ``carmen.gz`` from the content; InputError otherwise."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file or folder")
+    if is_stream(path):
+        raise InputError(f"{path}: a pipe or device, read only once: give it to navscope.io.load (which copies it)")
     if path.is_dir():
         if (path / "metadata.yaml").exists() or any(path.glob("*.db3")) or any(path.glob("*.mcap")):
             return "ros2"

@@ -28,6 +28,7 @@ from __future__ import annotations
 import io
 import json
 import struct
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -225,8 +226,15 @@ def _first_stamp_ns(ds: Dataset) -> int:
     return max(0, int(round(min(firsts) * 1e9))) if firsts else 0
 
 
-def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = None, compression: str = "zstd") -> Path:
-    """Write ``ds`` as an MCAP file of ROS 2 messages (see the module documentation)."""
+def write_mcap(
+    ds: Dataset,
+    path: str | Path,
+    topics: dict[str, str] | None = None,
+    compression: str = "zstd",
+    chunk_size: int = 4 * 1024 * 1024,
+) -> Path:
+    """Write ``ds`` as an MCAP file of ROS 2 messages (see the module documentation); ``chunk_size`` bytes of
+    records per chunk (each chunk carries the CRC of its records)."""
     from mcap.writer import CompressionType, Writer
 
     from navscope import __version__
@@ -269,7 +277,7 @@ def write_mcap(ds: Dataset, path: str | Path, topics: dict[str, str] | None = No
 
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        w = Writer(fh, chunk_size=4 * 1024 * 1024, compression=comp)
+        w = Writer(fh, chunk_size=int(chunk_size), compression=comp, enable_data_crcs=True)
         w.start(profile="ros2", library=f"navscope {__version__}")
         schema_ids: dict[str, int] = {}
         channel_ids: dict[str, int] = {}
@@ -405,6 +413,8 @@ class _McapContents:
         self.warnings: list[str] = []
         self.header = False  # an MCAP Header record was read
         self.complete = False  # the data section ended as it should (DataEnd or Footer)
+        self.data_crc: tuple[int, int] | None = None  # DataEnd's data section CRC, and the record's offset
+        self.damaged_chunks = 0  # chunks whose CRC failed (skipped when lenient)
 
     def add(self, cid: int, row: tuple[int, int, int, int, int]) -> None:
         lst = self._pending.get(cid)
@@ -557,13 +567,24 @@ def _walk(
         elif op == 0x06 and top:  # Chunk: read now, its messages located once its MessageIndex records are seen
             if length < 32:
                 raise InputError(f"{path}: chunk at byte {base + pos} is too short")
-            _, _, usize, _ = unpack("<QQQI", data, body)
+            _, _, usize, ucrc = unpack("<QQQI", data, body)
             comp, p = b.string(body + 28)
             (rlen,) = unpack("<Q", data, p)
             p += 8
             if p + rlen > nxt:
                 raise InputError(f"{path}: chunk at byte {base + pos}: records run past the chunk")
             raw = _decompress(comp, memoryview(data)[p : p + rlen], usize, path, base + pos)
+            if ucrc and zlib.crc32(raw) != ucrc:  # 0: the writer computed none
+                msg = (
+                    f"{path}: chunk at byte {base + pos} is damaged (its records' CRC is 0x{zlib.crc32(raw):08x}, "
+                    f"the chunk says 0x{ucrc:08x})"
+                )
+                if not lenient:
+                    raise InputError(msg + "; --lenient skips the damaged chunk and reads the rest")
+                out.warnings.append(msg + "; its messages were skipped")
+                out.damaged_chunks += 1
+                pos = nxt
+                continue
             out.buffers.append(np.frombuffer(raw, dtype=np.uint8))
             pending_chunk = (raw, len(out.buffers) - 1, 0)
         elif op == 0x03:  # Schema
@@ -586,8 +607,20 @@ def _walk(
             name, p = b.string(p)
             media, p = b.string(p)
             (n,) = unpack("<Q", data, p)
+            if p + 8 + n + 4 <= nxt:
+                (acrc,) = unpack("<I", data, p + 8 + n)
+                if acrc and zlib.crc32(data[body : p + 8 + n]) != acrc:
+                    msg = f"{path}: attachment {name!r} at byte {base + pos} is damaged (CRC mismatch)"
+                    if not lenient:
+                        raise InputError(msg + "; --lenient skips it and reads the rest")
+                    out.warnings.append(msg + "; skipped")
+                    pos = nxt
+                    continue
             out.attachments[name] = (media, bytes(data[p + 8 : p + 8 + n]))
         elif op in (0x0F, 0x02) and top:  # DataEnd (the summary section repeats what we have) or Footer
+            if op == 0x0F and length >= 4:
+                (dcrc,) = unpack("<I", data, body)
+                out.data_crc = (dcrc, base + pos)
             out.complete = True
             return
         elif op == 0x01 and top:  # Header
@@ -768,6 +801,16 @@ def read_mcap(
         if not lenient:
             raise InputError(msg) from None
         c.warnings.append(msg + "; the rest of the file was not read")
+    if c.data_crc is not None and c.data_crc[0] and not c.damaged_chunks:
+        crc, at = c.data_crc
+        if zlib.crc32(memoryview(data)[:at]) != crc:
+            msg = (
+                f"{path}: the data section is damaged (its CRC differs from the one in the DataEnd record at "
+                f"byte {at}: a record outside the chunks, such as a schema, a channel or a chunk's header, changed)"
+            )
+            if not lenient:
+                raise InputError(msg + "; --lenient reads it as it is")
+            c.warnings.append(msg + "; read as it is")
     if not c.header:
         raise InputError(
             f"{path}: corrupt MCAP file: no Header record after the magic "

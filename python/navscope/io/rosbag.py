@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from navscope import yamlsafe
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 from navscope.io.mcap_io import STREAM_TYPES, _McapContents, _norm_type, contents_to_dataset, encode_stream
@@ -299,7 +300,7 @@ def _custom_data(folder: Path) -> dict[str, str]:
     if not meta.exists():
         return {}
     try:
-        doc = yaml.safe_load(meta.read_text(encoding="utf-8")) or {}
+        doc = yamlsafe.safe_load(meta.read_text(encoding="utf-8")) or {}
     except (yaml.YAMLError, UnicodeDecodeError):
         return {}
     custom = (doc.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}

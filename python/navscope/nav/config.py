@@ -26,6 +26,7 @@ from typing import Any
 
 import yaml
 
+from navscope import yamlsafe
 from navscope.errors import ConfigError
 
 __all__ = ["RunConfig", "load_config", "VO_DEFAULTS", "GUESSES"]
@@ -159,7 +160,7 @@ def load_config(
         except UnicodeDecodeError as exc:
             raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
         try:
-            data = yaml.safe_load(text)
+            data = yamlsafe.safe_load(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = f":{mark.line + 1}" if mark is not None else ""

@@ -19,6 +19,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from navscope import yamlsafe
 from navscope.errors import ConfigError
 
 __all__ = ["World", "load_world", "BUILTIN_WORLDS", "world_text", "WALL_THICKNESS", "WALL_HEIGHT"]
@@ -554,7 +555,7 @@ def _pre_checks(data: dict, origin: str) -> None:
 
 def parse_world(text: str, origin: str = "<text>") -> World:
     try:
-        data = yaml.safe_load(text)
+        data = yamlsafe.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

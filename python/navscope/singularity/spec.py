@@ -44,6 +44,7 @@ from typing import Any
 
 import yaml
 
+from navscope import yamlsafe
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
 from navscope.rundir import events_of_document
@@ -83,7 +84,7 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
     if not path.is_file():
         raise ConfigError(f"test spec {path}: does not exist")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yamlsafe.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
