@@ -51,9 +51,24 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         if not tmp.exists():
             raise FileNotFoundError(2, "the writer did not create its file", str(tmp))
         os.replace(tmp, path)
+    except OSError as exc:
+        _remove(tmp)
+        raise _named(exc, tmp, path) from exc
     except BaseException:
         _remove(tmp)
         raise
+
+
+def _named(exc: OSError, tmp: Path, path: Path) -> OSError:
+    """``exc`` naming the target: a full disk or a read-only folder raises without a file name from most
+    writers (numpy, pyarrow, matplotlib), or with the temporary's, which the user never sees."""
+    if exc.filename is not None and str(exc.filename) != str(tmp):
+        return exc
+    why = exc.strerror or str(exc) or type(exc).__name__
+    try:
+        return type(exc)(exc.errno, why, str(path))
+    except Exception:  # a subclass with another signature
+        return OSError(exc.errno, why, str(path))
 
 
 def write_text(path: str | Path, text: str, encoding: str = "utf-8") -> Path:

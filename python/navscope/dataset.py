@@ -256,7 +256,19 @@ class Event:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Event:
         """An event from its serialised form, or from the older form without units in the names (the dataset
-        files written before keep it); raises KeyError/TypeError/ValueError on a malformed record."""
+        files written before keep it); raises KeyError/TypeError/ValueError on a malformed record (times that
+        are not finite, an end before the start)."""
+        return cls._from_dict(d)._checked()
+
+    def _checked(self) -> Event:
+        if not (math.isfinite(self.t_start) and math.isfinite(self.t_end)):
+            raise ValueError(f"event {self.kind!r}: times must be finite (t_start {self.t_start}, t_end {self.t_end})")
+        if self.t_end < self.t_start:
+            raise ValueError(f"event {self.kind!r}: ends at {self.t_end:g} s, before it starts ({self.t_start:g} s)")
+        return self
+
+    @classmethod
+    def _from_dict(cls, d: dict[str, Any]) -> Event:
         if "t_start_s" not in d and "t_start" in d:
             return cls(
                 kind=str(d["kind"]),

@@ -172,7 +172,8 @@ def write_tum(traj: Trajectory, path: str | Path, only_valid: bool = True) -> No
         np.savetxt(fh, data, fmt="%.9f %.9f %.9f %.9f %.12f %.12f %.12f %.12f")
 
 
-def _read_numeric_table(path: Path, ncols: int, what: str) -> np.ndarray:
+def _read_numeric_table(path: Path, ncols: int, what: str, lines: list[int] | None = None) -> np.ndarray:
+    """The numbers of a whitespace (or comma) separated table; ``lines`` receives each row's line number."""
     rows = []
     try:
         text = path.read_text(encoding="utf-8")
@@ -187,6 +188,8 @@ def _read_numeric_table(path: Path, ncols: int, what: str) -> np.ndarray:
             raise TrajectoryFormatError(f"{path}:{lineno}: expected {ncols} numbers for {what}, found {len(parts)}")
         try:
             rows.append([float(p) for p in parts])
+            if lines is not None:
+                lines.append(lineno)
         except ValueError:
             raise TrajectoryFormatError(f"{path}:{lineno}: non-numeric field in {what} line: {s[:80]!r}") from None
     if not rows:
@@ -197,7 +200,15 @@ def _read_numeric_table(path: Path, ncols: int, what: str) -> np.ndarray:
 def read_tum(path: str | Path, name: str | None = None) -> Trajectory:
     """Read a TUM trajectory (``t x y z qx qy qz qw``); the heading is the yaw of the quaternion."""
     path = Path(path)
-    a = _read_numeric_table(path, 8, "TUM")
+    lines: list[int] = []
+    a = _read_numeric_table(path, 8, "TUM", lines)
+    norm = np.sqrt((a[:, 4:8] ** 2).sum(axis=1))
+    bad = np.flatnonzero(np.isfinite(norm) & (norm < 1e-6))
+    if bad.size:  # a zero quaternion has no heading (atan2(0, 0) would read it as 0)
+        raise TrajectoryFormatError(
+            f"{path}:{lines[int(bad[0])]}: qx qy qz qw are all zero (no orientation; {bad.size} such lines); "
+            "write the pose's quaternion, or NaN for a pose that is unknown"
+        )
     yaw = _quat_to_yaw(a[:, 4], a[:, 5], a[:, 6], a[:, 7])
     return Trajectory(a[:, 0], np.column_stack([a[:, 1], a[:, 2], yaw]), name=name or path.stem)
 

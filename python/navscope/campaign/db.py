@@ -29,7 +29,7 @@ import duckdb
 
 from navscope.campaign.spec import Trial, metric_column
 from navscope.campaign.trial import CAUSES, TIMING_STAGES
-from navscope.errors import ConfigError
+from navscope.errors import ConfigError, InputError
 
 __all__ = ["ResultsDB", "DB_NAME", "cause_column", "timing_column", "TIMING_COLUMNS", "SING_COLUMNS"]
 
@@ -81,13 +81,46 @@ def _param_type(values: Iterable[Any]) -> str:
     return "VARCHAR"
 
 
+class _Checked:
+    """A DuckDB connection (or a query's result) whose errors name the database file: a damaged or truncated
+    file fails on the first query that reads the missing pages, as an InputError saying what to do."""
+
+    def __init__(self, inner: Any, path: Path) -> None:
+        self._inner = inner
+        self._path = path
+
+    def _fail(self, exc: Exception) -> InputError:
+        return InputError(
+            f"{self._path}: the results database is damaged or cut short ({type(exc).__name__}: {exc}); restore it "
+            "or move it away and run the campaign again (its trials are run anew)"
+        )
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._inner, name)
+        if not callable(attr):
+            return attr
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            try:
+                out = attr(*args, **kwargs)
+            except duckdb.Error as exc:
+                if isinstance(exc, (duckdb.ConstraintException, duckdb.CatalogException)):
+                    raise
+                if "lock" in str(exc).lower():
+                    raise
+                raise self._fail(exc) from None
+            return _Checked(out, self._path) if isinstance(out, duckdb.DuckDBPyConnection) else out
+
+        return call
+
+
 class ResultsDB:
     """The campaign's DuckDB file, opened by the one process that runs the campaign."""
 
     def __init__(self, path: Path, read_only: bool = False):
         self.path = Path(path)
         try:
-            self.con = duckdb.connect(str(self.path), read_only=read_only)
+            self.con: Any = _Checked(duckdb.connect(str(self.path), read_only=read_only), self.path)
         except duckdb.Error as exc:
             hint = " (is another campaign running in this folder?)" if "lock" in str(exc).lower() else ""
             raise ConfigError(f"{self.path}: cannot open the results database{hint}: {exc}") from None

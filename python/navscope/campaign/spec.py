@@ -32,6 +32,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -144,8 +145,28 @@ class CampaignSpec(BaseModel):
                 _check_sim_values(key, values)
         return v
 
+    @field_validator("duration")
+    @classmethod
+    def _duration(cls, v: float | None) -> float | None:
+        from navscope.sim.engine import MAX_DURATION_S
+
+        if v is not None and not (math.isfinite(v) and v <= MAX_DURATION_S):
+            raise ValueError(f"{v:g} s is longer than one simulation may record ({MAX_DURATION_S:g} s)")
+        return v
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: list[int]) -> list[int]:
+        bad = [s for s in v if s < 0 or s >= 2**63]
+        if bad:
+            raise ValueError(f"seeds must be whole numbers >= 0 (got {bad[0]})")
+        return v
+
     @model_validator(mode="after")
     def _thresholds(self) -> CampaignSpec:
+        for m, value in self.thresholds.items():
+            if not math.isfinite(value):
+                raise ValueError(f"thresholds: {m}: {value} is not a finite number")
         for m in self.thresholds:
             _refuse_old_name(m, "thresholds: ")
             if m not in self.metrics:

@@ -109,6 +109,11 @@ def save(dataset: Dataset, path: str | Path) -> Path:
         return path
     if name.endswith(".db3"):
         raise InputError(f"{path}: give the ROS 2 bag's folder, not a .db3 file name")
+    if name.endswith((".bag", ".bag.gz")):
+        raise InputError(
+            f"{path}: navscope reads ROS 1 bags but does not write them; give .mcap, .clf, .log, .tum, .kitti "
+            "or a folder name (a ROS 2 bag)"
+        )
     from navscope.io.rosbag import write_ros2_bag
 
     return write_ros2_bag(dataset, path)

@@ -614,6 +614,10 @@ _ROW_FIELDS = {
 }
 
 
+#: the largest pose, odometry or velocity value a CARMEN line may hold (a float64 at 1e7 still resolves 2 nm)
+MAX_POSE_VALUE = 1e7
+
+
 def _check_values(
     out: np.ndarray,
     keep: np.ndarray,
@@ -631,7 +635,11 @@ def _check_values(
     bad = np.zeros(len(out), dtype=bool)
     for a, b, _, rule in checks:
         block = out[:, a:b]
-        bad |= (np.isnan(block) | (block < 0)).any(axis=1) if rule == "range" else (~np.isfinite(block)).any(axis=1)
+        with np.errstate(invalid="ignore"):
+            if rule == "range":
+                bad |= (np.isnan(block) | (block < 0)).any(axis=1)
+            else:
+                bad |= (~np.isfinite(block) | (np.abs(block) > MAX_POSE_VALUE)).any(axis=1)
     if not bad.any():
         return out, keep
     kept = np.flatnonzero(keep)
@@ -639,7 +647,11 @@ def _check_values(
         line = lines[int(kept[r])]
         for a, b, name, rule in checks:
             block = out[r, a:b]
-            wrong = (np.isnan(block) | (block < 0)) if rule == "range" else ~np.isfinite(block)
+            with np.errstate(invalid="ignore"):
+                if rule == "range":
+                    wrong = np.isnan(block) | (block < 0)
+                else:
+                    wrong = ~np.isfinite(block) | (np.abs(block) > MAX_POSE_VALUE)
             if wrong.any():
                 j = int(np.argmax(wrong))
                 v = float(block[j])
@@ -647,6 +659,11 @@ def _check_values(
                     what = (
                         f"range of beam {j} is {v:g}; ranges are metres >= 0 (0 = no reading, the maximum "
                         "range = no return)"
+                    )
+                elif math.isfinite(v):
+                    what = (
+                        f"{name} is {v:g}, beyond +-{MAX_POSE_VALUE:g} (metres, radians, m/s: at such a value a "
+                        "float64 cannot represent centimetre motion)"
                     )
                 else:
                     what = f"{name} is {v:g}, not a finite number"

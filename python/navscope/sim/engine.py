@@ -27,7 +27,7 @@ from navscope.sim.controller import RouteFollower
 from navscope.sim.model import ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
 from navscope.sim.world import World, load_world
 
-__all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS", "check_overrides"]
+__all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS", "check_overrides", "MAX_DURATION_S"]
 
 OVERRIDE_KEYS = {
     "laser.noise": "laser range noise sigma, m",
@@ -54,6 +54,13 @@ def _quat_to_rpy(q: np.ndarray) -> np.ndarray:
     return np.column_stack([roll, pitch, yaw])
 
 
+#: the longest drive one simulation may record (s): 4 hours, some 4 GB of recorded streams; longer ones ran
+#: for hours or failed on allocating tens of GiB
+MAX_DURATION_S = 4 * 3600.0
+#: the largest laser range noise sigma an override may set (m)
+MAX_LASER_NOISE = 1.0
+
+
 def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderModel, insm: sn.InsModel):
     speed = None
     friction = None
@@ -68,8 +75,11 @@ def _apply_overrides(overrides: dict | None, laser: LaserModel, enc: sn.EncoderM
         if not math.isfinite(v):
             raise ConfigError(f"overrides: {key} must be finite, got {value!r}")
         if key == "laser.noise":
-            if v < 0:
-                raise ConfigError(f"overrides: laser.noise must be >= 0, got {v}")
+            if not (0 <= v <= MAX_LASER_NOISE):
+                raise ConfigError(
+                    f"overrides: laser.noise must be in [0, {MAX_LASER_NOISE:g}] m (a range noise sigma; more leaves "
+                    f"no valid range), got {v:g}"
+                )
             laser.noise = v
         elif key == "laser.rate":
             if not (0 < v <= CONTROL_RATE):
@@ -212,6 +222,12 @@ def _trial(world: Any, seed: Any, duration: float | None, rate_laser: float, ove
     else:
         duration_cap = float(duration)
         stop_when_done = False
+    if duration_cap > MAX_DURATION_S:
+        given = "duration" if duration is not None else f"world {w.name!r}: duration (or its route's length)"
+        raise ConfigError(
+            f"{given}: {duration_cap:g} s is longer than one simulation may record ({MAX_DURATION_S:g} s = "
+            f"{MAX_DURATION_S / 3600:g} h); simulate shorter drives (several seeds) instead"
+        )
     return _Trial(
         world=w,
         seed=seed,
@@ -790,6 +806,14 @@ def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) 
         "overrides": dict(trial.overrides or {}),
         "mjcf": sm.xml,
     }
+    late = [
+        f"world {w.name!r}: faults[{i}] at {f.at:g} s is after the simulated {trial.duration_cap:g} s: it does not "
+        "happen in this dataset"
+        for i, f in enumerate(w.faults)
+        if f.at >= trial.duration_cap
+    ]
+    if late:  # an excerpt of a world (a short --duration) is valid; that its faults are missing is said
+        meta["warnings"] = late
     return Dataset(
         scans=scans, odom=odom, wheels=wheels, imu=imu_stream, ins=ins_stream, ground_truth=gt, meta=meta, events=events
     )

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from navscope import yamlsafe
 from navscope.errors import ConfigError
@@ -36,8 +36,28 @@ BUILTIN_WORLDS: tuple[str, ...] = ("dm-mapping", "corridor", "round-room", "box-
 Point = tuple[float, float]
 
 
+def _has_bool(v: Any) -> bool:
+    if isinstance(v, bool):
+        return True
+    return isinstance(v, (list, tuple)) and any(_has_bool(x) for x in v)
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, v: Any, info: ValidationInfo) -> Any:
+        """``friction: true`` is not 1.0: a boolean is taken only where the field is a boolean."""
+        if _has_bool(v) and info.field_name is not None:
+            ann = cls.model_fields[info.field_name].annotation
+            if "bool" not in str(ann):
+                raise ValueError(
+                    f"expected a number, got the boolean {v!r}"
+                    if isinstance(v, bool)
+                    else f"expected numbers, got a boolean in {v!r}"
+                )
+        return v
 
 
 def _finite(v: float, what: str) -> float:
@@ -151,8 +171,15 @@ class Mover(_Strict):
             raise ValueError("a mover is exactly one of 'cylinder' or 'box'")
         if self.cylinder is not None and (self.cylinder.radius is None or self.cylinder.radius <= 0):
             raise ValueError("a cylinder mover needs a positive 'radius'")
+        if self.cylinder is not None and self.cylinder.size is not None:
+            raise ValueError("a cylinder mover has a 'radius', not a 'size' (that is a box's)")
         if self.box is not None and (self.box.size is None or min(self.box.size) <= 0):
             raise ValueError("a box mover needs a positive 'size' [sx, sy]")
+        if self.box is not None and self.box.radius is not None:
+            raise ValueError("a box mover has a 'size' [sx, sy], not a 'radius' (that is a cylinder's)")
+        shape = self.cylinder or self.box
+        if shape is not None and not (0 < shape.height <= 10):
+            raise ValueError(f"a mover's height must be in (0, 10] m, got {shape.height:g}")
         if len(self.path) < 2:
             raise ValueError(f"a mover path needs at least 2 points, got {len(self.path)}")
         if self.speed <= 0:
@@ -387,6 +414,16 @@ def _extra_checks(w: World) -> None:
             hit = any(math.hypot(p[0] - cy.center[0], p[1] - cy.center[1]) <= cy.radius for p in fp)
         if hit:
             raise ConfigError(f"route.start: the robot at ({start[0]:g}, {start[1]:g}) starts inside obstacles[{i}]")
+    for i, m in enumerate(w.movers):  # a mover where the robot starts would trap it like a wall
+        mx, my = (float(v) for v in m.path[0][:2])
+        reach = m.cylinder.radius if m.cylinder is not None else math.hypot(*m.box.size) / 2  # type: ignore[union-attr,misc]
+        d = min(math.hypot(p[0] - mx, p[1] - my) for p in [*fp, start[:2]])
+        if d <= float(reach or 0.0):
+            raise ConfigError(
+                f"movers[{i}]: starts at ({mx:g}, {my:g}) on the robot at ({start[0]:g}, {start[1]:g}) "
+                f"({d:.2f} m from it, the mover reaches {float(reach or 0.0):.2f} m); start the mover elsewhere "
+                "on its path"
+            )
     for k, wp in enumerate(w.route.waypoints):
         for i, line in enumerate(w.walls):
             for a, b in zip(line[:-1], line[1:]):

@@ -33,7 +33,7 @@ import numpy as np
 
 from navscope.atomic import atomic_path, savefig, write_text
 from navscope.errors import InputError
-from navscope.matching import VARIANTS
+from navscope.matching import EXTRA_VARIANTS, VARIANTS
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
@@ -47,7 +47,15 @@ def _variants(variants) -> list[str]:
         return list(DEFAULT_VARIANTS)
     if isinstance(variants, str):
         variants = [v.strip() for v in variants.split(",") if v.strip()]
-    return [v[3:] if v.startswith("vo-") else v for v in variants]
+    out = [str(v)[3:] if str(v).startswith("vo-") else str(v) for v in variants]
+    known = tuple(VARIANTS) + tuple(EXTRA_VARIANTS)
+    unknown = [v for v in out if v not in known]
+    if unknown or not out:
+        raise InputError(
+            f"--variants: unknown VO variant(s) {', '.join(repr(v) for v in unknown) or '(none given)'} "
+            f"(variants: {', '.join(known)})"
+        )
+    return out
 
 
 class _Source:

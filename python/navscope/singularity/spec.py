@@ -35,6 +35,7 @@ carried their units (``ate.rmse``, now ``ate_m.rmse``) is refused with its new n
 from __future__ import annotations
 
 import fnmatch
+import math
 import re
 import shutil
 import tempfile
@@ -47,7 +48,7 @@ import yaml
 from navscope import yamlsafe
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
-from navscope.rundir import events_of_document
+from navscope.rundir import events_of_document, read_run_json
 from navscope.safepath import NAME_RE, check_name
 from navscope.singularity._common import CAUSES
 
@@ -141,6 +142,21 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds):
                     raise _err(path, f"{w}: an accuracy expectation needs a numeric 'max' and/or 'min'")
                 continue
+            for key in ("present",):
+                if key in ex and not isinstance(ex[key], bool):
+                    raise _err(path, f"{w}: '{key}' must be true or false, not {ex[key]!r}")
+            for key in ("min_count", "max_count"):
+                v = ex.get(key)
+                if v is not None and not (isinstance(v, int) and not isinstance(v, bool) and v >= 0):
+                    raise _err(path, f"{w}: '{key}' must be a whole number >= 0, not {v!r}")
+            v = ex.get("min_severity")
+            if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
+                raise _err(path, f"{w}: 'min_severity' must be a number, not {v!r}")
+            sol = ex.get("solution")
+            if sol is not None and not (
+                isinstance(sol, str) or (isinstance(sol, list) and sol and all(isinstance(x, str) for x in sol))
+            ):
+                raise _err(path, f"{w}: 'solution' must be a name, a glob or a list of them, not {sol!r}")
             causes = ex.get("cause")
             for c in [causes] if isinstance(causes, str) else (causes or []):
                 if c not in CAUSES:
@@ -180,8 +196,11 @@ def _sol_match(pattern, sol: str) -> bool:
     return any(fnmatch.fnmatchcase(sol, str(p)) for p in pats)
 
 
-def check_expectation(ex: dict[str, Any], events: list[dict]) -> tuple[bool, str]:
-    """Whether the expectation holds over the events; and what was found, in words."""
+def check_expectation(ex: dict[str, Any], events: list[dict], solutions: list[str] | None = None) -> tuple[bool, str]:
+    """Whether the expectation holds over the events; and what was found, in words. With the run's
+    ``solutions``, a ``solution`` pattern that matches none of them fails (it would hold vacuously)."""
+    if solutions is not None and "solution" in ex and not any(_sol_match(ex["solution"], s) for s in solutions):
+        return False, f"solution {ex['solution']!r} matches none of the run's solutions ({', '.join(solutions)})"
     causes = ex.get("cause")
     causes = [causes] if isinstance(causes, str) else causes
     sel = []
@@ -299,7 +318,8 @@ def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
             )
             events = events_of_document(done.singularities)
             for ex in sc["expect"]:
-                ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events)
+                ran = [str(x) for x in read_run_json(run_dir).get("solutions") or []]
+                ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events, ran)
                 result.ok &= ok
                 result.rows.append((f"{name} (seed {sc.get('seed', 0)})", _describe(ex), ok, found))
     finally:

@@ -1,0 +1,243 @@
+"""Catalogue, "silently wrong" and "unclear" of the second campaign (issue 26, item 1): inputs that were taken
+with a wrong meaning, or refused with a traceback, now give a clear error naming the file, the line or
+record and the field (S5-S7, S10-S16, S18, U1, U3, U8, U10)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from navscope.errors import ConfigError, InputError
+from navscope.io import load, save
+from navscope.sim import parse_world, world_text
+
+WORLD = """\
+name: t
+walls:
+  - [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]]
+route:
+  start: [1.0, 1.0, 0.0]
+  waypoints: [[5.0, 1.0]]
+  speed: 0.5
+"""
+
+
+# ------------------------------------------------------------------ S11, S12, S5: world files
+@pytest.mark.parametrize(
+    "extra,what",
+    [
+        ("friction: true\n", "friction: expected a number, got the boolean True"),
+        ("obstacles:\n  - box: {center: [3, true], size: [0.5, 0.5]}\n", "expected numbers, got a boolean"),
+        (
+            "movers:\n  - cylinder: {radius: 0.3, size: [1, 1]}\n    path: [[3, 2], [4, 2]]\n    speed: 0.3\n",
+            "a cylinder mover has a 'radius', not a 'size'",
+        ),
+        (
+            "movers:\n  - box: {size: [0.5, 0.5], radius: 1}\n    path: [[3, 2], [4, 2]]\n    speed: 0.3\n",
+            "a box mover has a 'size' [sx, sy], not a 'radius'",
+        ),
+        (
+            "movers:\n  - box: {size: [0.5, 0.5], height: 0}\n    path: [[3, 2], [4, 2]]\n    speed: 0.3\n",
+            "height must be in (0, 10] m",
+        ),
+        (
+            "movers:\n  - cylinder: {radius: 1.5}\n    path: [[1.5, 1.2], [4, 2]]\n    speed: 0.3\n",
+            "movers[0]: starts at (1.5, 1.2) on the robot",
+        ),
+    ],
+)
+def test_world_values_of_the_wrong_kind_are_refused(extra, what):
+    with pytest.raises(ConfigError) as exc:
+        parse_world(WORLD + extra, origin="w.yaml")
+    assert "w.yaml" in str(exc.value) and what in str(exc.value), str(exc.value)
+
+
+def test_a_fault_after_the_simulated_duration_is_said(tmp_path):
+    """An excerpt of a world (a short --duration) is valid, but that its fault does not happen is said: in the
+    dataset's warnings (a file keeps them as its source_warnings) and in the run made of it."""
+    from navscope.nav import run_solutions
+    from navscope.rundir import read_run_json
+    from navscope.sim import simulate, simulate_to_file
+
+    w = WORLD + "faults:\n  - {sensor: laser, at: 30.0, kind: dropout, duration: 1.0}\n"
+    ds = simulate(w, seed=0, duration=2.0)
+    assert any("faults[0] at 30 s is after the simulated 2 s" in x for x in ds.meta["warnings"])
+    run = run_solutions(ds, tmp_path / "R", solutions="encoder")
+    assert any("faults[0] at 30 s" in x for x in read_run_json(run)["warnings"])
+    f = simulate_to_file(w, seed=0, duration=2.0, out=tmp_path / "x.mcap")
+    assert any("faults[0] at 30 s" in x for x in load(f).meta["source_warnings"])  # the file keeps it
+
+
+def test_the_simulated_duration_is_bounded(cli, tmp_path):
+    from navscope.sim.engine import MAX_DURATION_S
+
+    msg = cli.fails("simulate", "--world", "box-room", "--duration", "1e7", "--out", tmp_path / "x.mcap")
+    assert f"1e+07 s is longer than one simulation may record ({MAX_DURATION_S:g} s" in msg
+    assert not (tmp_path / "x.mcap").exists()
+
+
+# ------------------------------------------------------------------ S13: overrides
+def test_a_laser_noise_that_leaves_no_valid_range_is_refused(cli, tmp_path):
+    msg = cli.fails("simulate", "--world", "box-room", "--set", "laser.noise=1e9", "--out", tmp_path / "x.mcap")
+    assert "laser.noise must be in [0, 1] m" in msg
+
+
+# ------------------------------------------------------------------ S10, U10: campaigns
+@pytest.mark.parametrize(
+    "extra,what",
+    [
+        ("thresholds: {ate_m.rmse: .nan}\n", "is not a finite number"),
+        ("duration: 1.0e+9\n", "longer than one simulation may record"),
+        ("seeds: [-1]\n", "seeds must be whole numbers >= 0"),
+        ("seeds: [1, 1]\n", "seeds repeat"),
+    ],
+)
+def test_campaign_values_every_trial_would_fail_on_are_refused_up_front(tmp_path, extra, what):
+    from navscope.campaign import load_spec
+
+    base = {"worlds": ["box-room"], "seeds": [1], "duration": 2.0, "solutions": ["encoder"], "metrics": ["ate_m.rmse"]}
+    doc = yaml.safe_load(extra)
+    c = tmp_path / "c.yaml"
+    c.write_text(yaml.safe_dump({**base, **doc}))
+    with pytest.raises(ConfigError, match="c.yaml") as exc:
+        load_spec(c)
+    assert what in str(exc.value)
+
+
+# ------------------------------------------------------------------ U1: a damaged results database
+def test_a_truncated_results_database_is_a_clear_error(tmp_path, cli):
+    from navscope.campaign import run_campaign
+
+    tests = Path(__file__).resolve().parents[1]
+    if str(tests) not in sys.path:
+        sys.path.insert(0, str(tests))
+    from test_campaign import small_spec
+
+    spec = small_spec(tmp_path, trial="test_campaign:workdir_trial", sweep={}, seeds=[1])
+    out = tmp_path / "camp"
+    run_campaign(spec, out, workers=0)
+    db = out / "results.duckdb"
+    data = db.read_bytes()
+    for n in (100, len(data) // 2):
+        cut = tmp_path / f"cut{n}"
+        cut.mkdir()
+        (cut / "results.duckdb").write_bytes(data[:n])
+        msg = cli.fails("campaign-report", cut)
+        assert str(cut / "results.duckdb") in msg and ("damaged or cut short" in msg or "cannot open" in msg), msg
+
+
+# ------------------------------------------------------------------ S6, S7: specs and analyze
+def test_spec_values_of_the_wrong_kind_are_refused(tmp_path):
+    from navscope.singularity.spec import load_spec
+
+    for bad, what in [
+        ("present: maybe", "'present' must be true or false"),
+        ("min_count: -1", "'min_count' must be a whole number >= 0"),
+        ("min_severity: .nan", "'min_severity' must be a number"),
+        ("solution: 3", "'solution' must be a name"),
+    ]:
+        s = tmp_path / "s.yaml"
+        s.write_text(f"world: box-room\nexpect:\n  - {{cause: wall-contact, {bad}}}\n")
+        with pytest.raises(ConfigError, match="s.yaml") as exc:
+            load_spec(s)
+        assert what in str(exc.value), str(exc.value)
+
+
+def test_a_solution_pattern_matching_no_solution_fails_the_expectation():
+    from navscope.singularity.spec import check_expectation
+
+    ok, found = check_expectation({"solution": "vo-nosuch*", "present": False}, [], ["encoder", "vo-nn-at"])
+    assert not ok and "matches none of the run's solutions" in found
+    assert check_expectation({"solution": "vo-*", "present": False}, [], ["encoder", "vo-nn-at"])[0]
+
+
+def test_analyze_refuses_an_unknown_variant(small_clf, cli, tmp_path):
+    msg = cli.fails("analyze", small_clf, "--variants", "foo", "--out", tmp_path / "a")
+    assert "unknown VO variant(s) 'foo'" in msg
+
+
+# ------------------------------------------------------------------ S14: CARMEN coordinates
+def test_carmen_coordinates_a_float_cannot_resolve_are_refused(small_clf, tmp_path):
+    lines = small_clf.read_text(encoding="latin-1").splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("ODOM"))
+    parts = lines[i].split()
+    parts[1] = "1e15"
+    lines[i] = " ".join(parts)
+    bad = tmp_path / "big.clf"
+    bad.write_text("\n".join(lines) + "\n", encoding="latin-1")
+    with pytest.raises(InputError, match=rf"big.clf:{i + 1}: ODOM: x is 1e\+15, beyond \+-1e\+07"):
+        load(bad)
+
+
+# ------------------------------------------------------------------ S15: no ROS 1 bag is written
+def test_convert_to_a_bag_name_is_refused(small_clf, tmp_path, cli):
+    msg = cli.fails("convert", small_clf, tmp_path / "x.bag")
+    assert "does not write them" in msg and not (tmp_path / "x.bag").exists()
+
+
+# ------------------------------------------------------------------ S16, U8: events
+@pytest.mark.parametrize(
+    "change,what",
+    [({"t_end_s": 0.5}, "before it starts"), ({"t_start_s": float("nan")}, "times must be finite")],
+)
+def test_an_event_that_ends_before_it_starts_is_refused(small, tmp_path, change, what):
+    f = save(small, tmp_path / "s.mcap")
+    ds = load(f)
+    assert ds.events, "the synthetic dataset has events"
+    run_dir = tmp_path / "R"
+    from navscope.nav import run_solutions
+
+    run_solutions(f, run_dir, solutions="encoder")
+    doc = json.loads((run_dir / "run.json").read_text())
+    doc["events"][0].update({"t_start_s": 1.0, **change})
+    (run_dir / "run.json").write_text(json.dumps(doc))
+    from navscope.rundir import load_run
+
+    with pytest.raises(InputError, match=r"run.json: events\[0\] is malformed") as exc:
+        load_run(run_dir)
+    assert what in str(exc.value)
+
+
+# ------------------------------------------------------------------ S18: TUM with zero quaternions
+def test_a_tum_pose_without_orientation_is_refused(tmp_path, small_clf):
+    from navscope.trajectory import TrajectoryFormatError, read_tum
+
+    p = tmp_path / "x.tum"
+    p.write_text("# t x y z qx qy qz qw\n0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 0\n")
+    with pytest.raises(TrajectoryFormatError, match=r"x.tum:3: qx qy qz qw are all zero"):
+        read_tum(p)
+
+
+# ------------------------------------------------------------------ U3: operating-system errors name the path
+def test_a_full_disk_names_the_file_being_written(tmp_path):
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        from navscope.atomic import write_text
+        from navscope.rundir import savez
+
+        with pytest.raises(OSError) as exc:
+            write_text(mnt / "big.json", "x" * 100_000)
+        assert exc.value.filename == str(mnt / "big.json")
+        with pytest.raises(OSError) as exc:
+            savez(mnt / "a.npz", a=np.random.default_rng(0).random(100_000))
+        assert exc.value.filename == str(mnt / "a.npz")
+        assert list(mnt.iterdir()) == []
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)
+
+
+def test_world_text_round_trips_through_the_safe_reader():
+    """The built-in worlds read through the safe YAML reader as before (no duplicate key among them)."""
+    from navscope.sim import BUILTIN_WORLDS
+
+    for name in BUILTIN_WORLDS:
+        parse_world(world_text(name), origin=name)
