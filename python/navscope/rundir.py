@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from navscope import jsonsafe
 from navscope.atomic import atomic_path, temp_sibling, write_text
 from navscope.dataset import Event, Imu, Scans
 from navscope.errors import InputError, NavscopeError
@@ -381,11 +382,13 @@ def read_run_json(run_dir: str | Path) -> dict:
         why = "write one with `navscope run`" if run_dir.is_dir() else "no such folder"
         raise InputError(f"{rj}: missing; {run_dir} is not a run directory ({why})")
     try:
-        meta = json.loads(rj.read_text(encoding="utf-8"))
+        meta = jsonsafe.loads(rj.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise InputError(f"{rj}:{exc.lineno}: not valid JSON ({exc.msg})") from None
     except UnicodeDecodeError as exc:
         raise InputError(f"{rj}: not valid JSON (not UTF-8 text: {exc.reason})") from None
+    except ValueError as exc:
+        raise InputError(f"{rj}: not a run.json navscope wrote ({exc})") from None
     if not isinstance(meta, dict):
         raise InputError(f"{rj}: expected a JSON object")
     sols = meta.get("solutions", [])
@@ -582,11 +585,13 @@ def read_json_file(path: Path, what: str) -> Any:
     if not path.is_file():
         return None
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc = jsonsafe.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg}); write the {what} again") from None
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not valid JSON (not UTF-8 text: {exc.reason})") from None
+    except ValueError as exc:
+        raise InputError(f"{path}: not the {what} navscope wrote ({exc})") from None
     if not isinstance(doc, dict):
         raise InputError(f"{path}: expected a JSON object (the {what})")
     return doc

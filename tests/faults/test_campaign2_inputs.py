@@ -241,3 +241,22 @@ def test_world_text_round_trips_through_the_safe_reader():
 
     for name in BUILTIN_WORLDS:
         parse_world(world_text(name), origin=name)
+
+
+# ------------------------------------------------------------------ U4: deeply nested JSON
+def test_deeply_nested_json_is_a_clear_error(small_clf, tmp_path, cli):
+    from navscope.nav import run_solutions
+
+    run = run_solutions(small_clf, tmp_path / "R", solutions="encoder")
+    doc = json.loads((run / "run.json").read_text())
+    for depth in (150, 5000):
+        text = json.dumps(doc)[:-1] + ', "junk": ' + "[" * depth + "]" * depth + "}"
+        (run / "run.json").write_text(text)
+        msg = cli.fails("evaluate", run)
+        assert "run.json" in msg and "nested deeper than 100 levels" in msg
+
+
+# ------------------------------------------------------------------ U9: names MuJoCo would refuse
+def test_a_world_name_with_control_characters_is_refused():
+    with pytest.raises(ConfigError, match="name: must be 1 to 200 printable characters"):
+        parse_world(WORLD.replace("name: t", 'name: "a\\x07b"'), origin="w.yaml")

@@ -5,6 +5,7 @@ answer (a NaN pose, a negative range, a record dropped without a word)."""
 from __future__ import annotations
 
 import math
+import re
 import tempfile
 from pathlib import Path
 
@@ -239,6 +240,151 @@ def test_fuzzers_see_their_seeds():
             f.write_bytes(data)
             _sound(load(f), lenient=False)
     parse_world(yaml.safe_dump(_WORLD), origin="seed")
+
+
+# ------------------------------------------------------------------ configs, campaigns, specs, events (issue 26)
+_ANY = st.recursive(
+    st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.integers(-(10**12), 10**12),
+        st.booleans(),
+        st.none(),
+        st.text(max_size=6),
+        st.sampled_from(["vo-nn-at", "encoder", "box-room", "ate_m.rmse", "*", "wall-contact", "1e999"]),
+    ),
+    lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=8), c, max_size=3),
+    max_leaves=8,
+)
+
+
+def _mutated(base: dict, keys: list[str]):
+    """``base`` with some of its keys (and some others) given arbitrary values, or removed."""
+    return st.fixed_dictionaries(
+        {},
+        optional=dict.fromkeys(keys, _ANY),
+    ).map(lambda extra: {**base, **extra}) | st.dictionaries(st.sampled_from(keys), _ANY, max_size=4)
+
+
+_CONFIG_KEYS = ["vo-nn-at", "vo-plicp-at", "encoder", "vo-nn-at.max_iterations", "junk", "defaults"]
+
+
+@FUZZ
+@given(
+    st.dictionaries(
+        st.sampled_from(_CONFIG_KEYS),
+        _ANY
+        | st.dictionaries(st.sampled_from(["max_iterations", "dmax", "min_points", "variant", "x"]), _ANY, max_size=3),
+        max_size=3,
+    )
+)
+def test_fuzz_run_configs(cfg):
+    """A run configuration (YAML of IcpParams per VO variant and plug-in sections): a clear error or a
+    configuration whose every VO parameter set the core accepts."""
+    from navscope.nav.config import load_config
+    from navscope.nav.run import _builtin_vo_names
+    from navscope.nav.solutions import available_solutions
+
+    sols = available_solutions()
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "c.yaml"
+        try:
+            f.write_text(yaml.safe_dump(cfg))
+        except yaml.YAMLError:
+            return
+        try:
+            rc = load_config(f, known=set(sols), vo_names=_builtin_vo_names(), solutions=sols)
+        except (ConfigError, InputError) as exc:
+            assert "c.yaml" in str(exc)
+            return
+    for name in _builtin_vo_names():
+        params = rc.icp_params(name)
+        assert all(not (isinstance(v, float) and not math.isfinite(v)) for v in params.values()), params
+
+
+_CAMPAIGN = {"worlds": ["box-room"], "seeds": [1], "duration": 2.0, "solutions": ["encoder"], "metrics": ["ate_m.rmse"]}
+_CAMPAIGN_KEYS = [*_CAMPAIGN, "sweep", "thresholds", "timeout", "keep_runs", "trial", "name", "junk"]
+
+
+@FUZZ
+@given(_mutated(_CAMPAIGN, _CAMPAIGN_KEYS))
+def test_fuzz_campaign_files(doc):
+    """A campaign file: a clear error up front, or a campaign whose trials are all well-formed."""
+    from navscope.campaign import expand, load_spec
+
+    try:
+        parsed, _ = load_spec(doc)
+        trials = expand(doc)
+    except (ConfigError, InputError):
+        return
+    assert parsed.trial in ("navscope.campaign.trial:pipeline_trial",) or parsed.trial
+    for t in trials:
+        assert t.seed >= 0 and (t.duration is None or (math.isfinite(t.duration) and t.duration > 0))
+    for v in parsed.thresholds.values():
+        assert math.isfinite(v)
+
+
+_SPEC = {"world": "box-room", "seed": 1, "duration": 5.0, "expect": [{"cause": "wall-contact", "present": False}]}
+_SPEC_KEYS = [*_SPEC, "name", "solutions", "config", "detect", "rate_laser", "guess", "junk"]
+_EXPECT_KEYS = [
+    "cause",
+    "present",
+    "min_count",
+    "max_count",
+    "solution",
+    "axis",
+    "detector",
+    "between",
+    "min_severity",
+    "metric",
+    "max",
+    "min",
+]
+
+
+@FUZZ
+@given(
+    _mutated(_SPEC, _SPEC_KEYS), st.lists(st.dictionaries(st.sampled_from(_EXPECT_KEYS), _ANY, max_size=4), max_size=2)
+)
+def test_fuzz_test_specs(doc, expects):
+    """A `navscope test` spec: a clear error, or scenarios whose expectations are typed as the checker needs."""
+    from navscope.singularity.spec import check_expectation, load_spec
+
+    if expects:
+        doc = {**doc, "expect": expects}
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "s.yaml"
+        f.write_text(yaml.safe_dump(doc))
+        try:
+            scenarios = load_spec(f)
+        except (ConfigError, InputError) as exc:
+            assert "s.yaml" in str(exc)
+            return
+    for sc in scenarios:
+        assert re.match(r"^[A-Za-z0-9][A-Za-z0-9._-]*$", str(sc["name"])), sc["name"]
+        for ex in sc["expect"]:
+            if "metric" not in ex:
+                ok, _ = check_expectation(ex, [], ["encoder"])  # typed: the checker runs without an exception
+                assert isinstance(ok, bool)
+
+
+_EVENT_KEYS = ["kind", "t_start_s", "t_end_s", "pose", "magnitude", "detail", "t_start", "t_end", "magnitude_unit"]
+
+
+@FUZZ
+@given(st.dictionaries(st.sampled_from(_EVENT_KEYS), _ANY, max_size=6), st.floats(0, 100), st.floats(-5, 5))
+def test_fuzz_events(d, t0, dt):
+    """An event record of a dataset or run.json: refused (KeyError, TypeError, ValueError, which each reader
+    names), or an event with finite times that does not end before it starts."""
+    from navscope.dataset import Event
+
+    if st is None:  # pragma: no cover
+        return
+    d = {"kind": "slip", "t_start_s": t0, "t_end_s": t0 + dt, **d}
+    try:
+        e = Event.from_dict(d)
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return
+    assert math.isfinite(e.t_start) and math.isfinite(e.t_end) and e.t_end >= e.t_start
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -29,7 +29,6 @@ reading (``range_min`` = 0).
 from __future__ import annotations
 
 import gzip
-import json
 import math
 import re
 from collections.abc import Callable
@@ -38,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from navscope import jsonsafe
 from navscope.dataset import Dataset, Event, PoseStream, Scans
 from navscope.errors import InputError
 from navscope.io._common import add_quirk_warnings, check_streams
@@ -752,8 +752,8 @@ def _mount_from_poses(odom: np.ndarray, laser_pose: np.ndarray) -> tuple[float, 
 def _navscope_comment(line: str, events: list[Event], meta: dict[str, Any]) -> None:
     tag, _, payload = line[2:].partition(" ")
     try:
-        obj = json.loads(payload)
-    except json.JSONDecodeError:
+        obj = jsonsafe.loads(payload)
+    except ValueError:
         return
     if tag == "navscope-event" and isinstance(obj, dict):
         try:

@@ -26,7 +26,6 @@ Reading walks the file's records directly and decodes each stream's messages as 
 from __future__ import annotations
 
 import io
-import json
 import struct
 import zlib
 from collections.abc import Callable
@@ -35,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from navscope import jsonsafe
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
@@ -843,8 +843,8 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
     meta: dict[str, Any] = {}
     if nav is not None:
         try:
-            stream_info = json.loads(nav.get("streams", "{}"))
-            meta = json.loads(nav.get("meta", "{}"))
+            stream_info = jsonsafe.loads(nav.get("streams", "{}"))
+            meta = jsonsafe.loads(nav.get("meta", "{}"))
             if not isinstance(stream_info, dict) or not isinstance(meta, dict):
                 raise ValueError("not a JSON object")
         except ValueError as exc:
@@ -863,7 +863,7 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
         ev_text = c.metadata["navscope.events"].get("events")
     if ev_text:
         try:
-            events = [Event.from_dict(d) for d in json.loads(ev_text)]
+            events = [Event.from_dict(d) for d in jsonsafe.loads(ev_text)]
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             msg = f"{path}: the event log (events.json) is invalid: {type(exc).__name__}: {exc}"
             if not lenient:

@@ -12,6 +12,7 @@ patches simple and convex polygons, faults of a positive finite duration.
 from __future__ import annotations
 
 import math
+import unicodedata
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -311,6 +312,14 @@ class World(_Strict):
     def _fr(cls, v):
         if not (0 < v <= 5):
             raise ValueError("friction must be in (0, 5]")
+        return v
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        """A world's name goes into the physics model, file metadata and pages: printable text, one line."""
+        if not v.strip() or len(v) > 200 or any(unicodedata.category(ch).startswith("C") for ch in v):
+            raise ValueError(f"must be 1 to 200 printable characters without control characters, got {v!r}")
         return v
 
     @field_validator("duration")

@@ -158,6 +158,13 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
             ):
                 raise _err(path, f"{w}: 'solution' must be a name, a glob or a list of them, not {sol!r}")
             causes = ex.get("cause")
+            if causes is not None and not (
+                isinstance(causes, str) or (isinstance(causes, list) and all(isinstance(c, str) for c in causes))
+            ):
+                raise _err(path, f"{w}: 'cause' must be a cause or a list of causes, not {causes!r}")
+            for key in ("axis", "indicator", "description"):
+                if ex.get(key) is not None and not isinstance(ex[key], str):
+                    raise _err(path, f"{w}: '{key}' must be text, not {ex[key]!r}")
             for c in [causes] if isinstance(causes, str) else (causes or []):
                 if c not in CAUSES:
                     raise _err(path, f"{w}: unknown cause {c!r} (causes: {', '.join(CAUSES)})")
@@ -165,18 +172,25 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 raise _err(path, f"{w}: detector must be 'ground-truth' or 'meta-data', not {ex['detector']!r}")
             b = ex.get("between")
             if b is not None and (
-                not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, (int, float)) for v in b)
+                not isinstance(b, list)
+                or len(b) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in b)
             ):
                 raise _err(path, f"{w}: 'between' must be [t0, t1] in seconds")
         for key in ("seed",):
-            if key in sc and not isinstance(sc[key], int):
-                raise _err(path, f"{where}: '{key}' must be an integer")
-        if "duration" in sc and sc["duration"] is not None and not isinstance(sc["duration"], (int, float)):
-            raise _err(path, f"{where}: 'duration' must be a number of seconds")
+            if key in sc and not (isinstance(sc[key], int) and not isinstance(sc[key], bool) and sc[key] >= 0):
+                raise _err(path, f"{where}: '{key}' must be a whole number >= 0")
+        d = sc.get("duration")
+        if d is not None and not (
+            isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and d > 0
+        ):
+            raise _err(path, f"{where}: 'duration' must be a positive number of seconds")
         if "name" in sc:  # the scenario's run folder is named after it: a name, never a path
             check_name(sc["name"], "'name': scenario", f"{path}: {where}")
         sc = dict(sc)
         w = sc["world"]
+        if not isinstance(w, (str, dict)) or not w:
+            raise _err(path, f"{where}: 'world' must be a built-in world's name, a YAML file or a world mapping")
         if isinstance(w, dict):
             sc["world"] = yaml.safe_dump(w, sort_keys=False)
             sc.setdefault("name", w.get("name", f"scenario-{i}"))
@@ -186,7 +200,8 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
         else:
             sc.setdefault("name", str(w) if "\n" not in str(w) else f"scenario-{i}")
         if not NAME_RE.match(str(sc["name"])):  # a name taken from the world: made a safe folder name
-            sc["name"] = re.sub(r"[^A-Za-z0-9._-]", "_", str(sc["name"])).lstrip(".-")[:100] or f"scenario-{i}"
+            safe = re.sub(r"[^A-Za-z0-9._-]", "_", str(sc["name"])).lstrip("._-")[:100]
+            sc["name"] = safe if NAME_RE.match(safe) else f"scenario-{i}"
         out.append(sc)
     return out
 
