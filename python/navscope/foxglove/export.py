@@ -72,6 +72,11 @@ __all__ = [
 WORLD = "world"
 #: seconds between two messages of a solution's path
 PATH_PERIOD = 1.0
+#: the most poses one path message holds: the last PATH_RECENT kept poses as they are, the older ones thinned
+#: to every 2^j-th (j the smallest that fits), so that each message is bounded and the export grows linearly
+#: with the log (a path of every kept pose, republished each second, grew with the square of its length)
+PATH_MAX_POSES = 160
+PATH_RECENT = 80
 #: a path keeps a pose once the solution has moved this far (m) or turned this much (rad) since the last kept
 PATH_STEP = (0.10, math.radians(5.0))
 #: cell size (m) of the cumulative sensor maps: one point per cell with at least one return
@@ -238,6 +243,19 @@ def _within(tr: Trajectory, t: np.ndarray) -> np.ndarray:
     return (t >= tr.t.min() - 1e-9) & (t <= tr.t.max() + 1e-9)
 
 
+def thinned_path(m: int, max_poses: int = PATH_MAX_POSES, recent: int = PATH_RECENT) -> list[int]:
+    """Which of the first ``m`` kept poses one path message shows: all when they fit in ``max_poses``; else
+    the last ``recent`` as they are and, before them, every ``2**j``-th pose (j the smallest power that fits,
+    the first pose always), so that the shown vertices change only when the stride doubles."""
+    if m <= max_poses:
+        return list(range(m))
+    head = m - recent
+    stride = 1
+    while head / stride > max_poses - recent:
+        stride *= 2
+    return list(range(0, head, stride)) + list(range(head, m))
+
+
 def path_indices(poses: np.ndarray, step: tuple[float, float] = PATH_STEP) -> np.ndarray:
     """Indices of the poses a path keeps: the first, then each pose that moved ``step[0]`` m or turned
     ``step[1]`` rad from the last kept one."""
@@ -384,7 +402,7 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
         tk = float(ticks[sel[k]])
         n = int(np.searchsorted(run_max, tk + 1e-9, side="right"))  # poses [0, n) are not after the tick
         m = int(np.searchsorted(keep, n))  # the kept poses among them: a prefix of the kept ones
-        plist = kept[:m]
+        plist = [kept[i] for i in thinned_path(m)]
         if n and (m == 0 or keep[m - 1] != n - 1):
             plist = plist + [_pose(*poses[n - 1])]
         return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD, poses=plist)
