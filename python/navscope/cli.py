@@ -636,23 +636,34 @@ def export(
 @app.command()
 def view(
     run_dir: Path = typer.Argument(..., help="A run directory."),
-    port: int = typer.Option(8765, "--port", help="The port on localhost (0: any free port)."),
+    port: int = typer.Option(8765, "--port", help="The port (0: any free port)."),
     rate: float = typer.Option(1.0, "--rate", help="Playback speed, as a multiple of the data's own speed."),
+    host: str = typer.Option(
+        "127.0.0.1",
+        "--host",
+        help="The address to listen on (default this machine only; 0.0.0.0: every network the machine is on).",
+    ),
 ) -> None:
     """Serve a run live for Foxglove's "Open connection" (ws://localhost:PORT) until Ctrl-C.
 
     The same topics as `navscope export`, played in time order from the first subscription; play, pause,
-    speed and seek from the app."""
+    speed and seek from the app. Browser pages of other origins than the Foxglove app, file: pages and
+    localhost are refused."""
     try:
         from navscope.foxglove import LiveServer, serve_run
 
         def started(srv: LiveServer) -> None:
+            if host not in ("127.0.0.1", "localhost", "::1"):
+                _say(
+                    f"listening on {host}: any program that can reach this machine on port {srv.port} can read "
+                    "the run (browsers are held to the allowed origins, other programs are not)"
+                )
             _say(
-                f"serving {run_dir} on ws://127.0.0.1:{srv.port} ({len(srv.streams)} topics, rate {rate:g}); "
+                f"serving {run_dir} on ws://{host}:{srv.port} ({len(srv.streams)} topics, rate {rate:g}); "
                 'open it in Foxglove with "Open connection"; Ctrl-C ends'
             )
 
-        sent = serve_run(run_dir, port=port, rate=rate, on_start=started)
+        sent = serve_run(run_dir, host=host, port=port, rate=rate, on_start=started)
     except NavscopeError as exc:
         _fail(exc)
     console.print(f"stopped after {sent} messages", highlight=False, markup=False)

@@ -194,3 +194,16 @@ def test_view_refuses_other_origins(run):
                 assert info["op"] == "serverInfo"
     finally:
         srv.stop()
+
+
+def test_view_listens_where_host_says(run):
+    from websockets.sync.client import connect
+
+    from navscope.foxglove import LiveServer
+
+    srv = LiveServer(run, host="0.0.0.0", port=0, rate=50.0, autostart=False)
+    try:
+        with connect(f"ws://127.0.0.1:{srv.port}", subprotocols=["foxglove.sdk.v1"], open_timeout=5) as ws:
+            assert json.loads(ws.recv(timeout=5))["op"] == "serverInfo"
+    finally:
+        srv.stop()
