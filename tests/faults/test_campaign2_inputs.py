@@ -260,3 +260,41 @@ def test_deeply_nested_json_is_a_clear_error(small_clf, tmp_path, cli):
 def test_a_world_name_with_control_characters_is_refused():
     with pytest.raises(ConfigError, match="name: must be 1 to 200 printable characters"):
         parse_world(WORLD.replace("name: t", 'name: "a\\x07b"'), origin="w.yaml")
+
+
+# ------------------------------------------------------------------ U5-U7: malformed dataset metadata
+@pytest.mark.parametrize(
+    "key,value,what",
+    [
+        ("seed", "abc", "metadata 'seed' must be a whole number >= 0"),
+        ("seed", -1, "metadata 'seed' must be a whole number >= 0"),
+        ("models", 5, "metadata 'models' must map each sensor"),
+        ("models", {"laser": 3}, "metadata 'models' must map each sensor"),
+        ("world", 5, "metadata 'world' must be text"),
+    ],
+)
+def test_malformed_dataset_metadata_is_refused_at_the_reader(small, tmp_path, key, value, what):
+    import copy
+
+    from navscope.nav import run_solutions
+
+    ds = copy.copy(small)
+    ds.meta = {**small.meta, key: value}
+    with pytest.raises(InputError, match=what):
+        run_solutions(ds, tmp_path / "R", solutions="encoder")
+    with pytest.raises(InputError, match=what):
+        save(ds, tmp_path / "x.clf")
+    # a file whose metadata says so: the reader names the file
+    ok = save(small, tmp_path / "ok.mcap")
+    import navscope.io._common as common
+
+    real = common.check_meta
+    common.check_meta = lambda meta, source: None  # write the bad metadata as another tool might
+    try:
+        bad = save(ds, tmp_path / "bad.mcap")
+    finally:
+        common.check_meta = real
+    with pytest.raises(InputError, match=what) as exc:
+        load(bad)
+    assert str(bad) in str(exc.value)
+    assert load(ok).meta.get("seed") == small.meta.get("seed")

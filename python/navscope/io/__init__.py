@@ -88,6 +88,9 @@ def _best_trajectory(ds: Dataset):
 def save(dataset: Dataset, path: str | Path) -> Path:
     """Write ``dataset``; the format follows the destination's name (see the module documentation)."""
     path = Path(path)
+    from navscope.io._common import check_meta
+
+    check_meta(dataset.meta, f"{path}: the dataset to write")
     name = path.name.lower()
     if name.endswith(".mcap"):
         from navscope.io.mcap_io import write_mcap

@@ -206,6 +206,29 @@ def stored_meta(meta: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def check_meta(meta: dict[str, Any], source: str) -> None:
+    """The dataset metadata later stages rely on, refused here (naming ``source`` and the field) rather than
+    failing far from the reader: ``seed`` a whole number >= 0, ``models`` a mapping of sensor -> a mapping of
+    its model's fields, ``world`` (YAML text) and ``world_name`` text."""
+    from navscope.errors import InputError
+
+    seed = meta.get("seed")
+    whole = isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0
+    if seed is not None and not whole and not (isinstance(seed, str) and seed.isdigit()):
+        raise InputError(f"{source}: metadata 'seed' must be a whole number >= 0 (got {seed!r})")
+    models = meta.get("models")
+    if "models" in meta and not (
+        isinstance(models, dict) and all(isinstance(k, str) and isinstance(v, dict) for k, v in models.items())
+    ):
+        raise InputError(
+            f"{source}: metadata 'models' must map each sensor to its model's fields (got {type(models).__name__} "
+            f"{str(models)[:60]})"
+        )
+    for key in ("world", "world_name"):
+        if meta.get(key) is not None and not isinstance(meta[key], str):
+            raise InputError(f"{source}: metadata {key!r} must be text (got {type(meta[key]).__name__})")
+
+
 def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None, lenient: bool = False) -> Dataset:
     """Refuse (or, ``lenient``, drop and count) the samples no later stage can use: a pose, velocity, IMU or
     wheel value that is not finite, a scan range that is finite and negative (ranges are metres >= 0; NaN, +inf
@@ -216,8 +239,11 @@ def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None,
     ``where`` maps a stream name to how its records are named in messages (e.g. ``topic /odom``); the sample
     index is the record's index in its stream. Errors are InputErrors naming ``source``, the record, the field
     and the value. Returns ``ds`` (changed in place when ``lenient`` drops samples; a warning says how many).
+    The metadata every later stage reads (``seed``, ``models``, ``world``, ``world_name``) is checked too.
     """
     from navscope.errors import InputError
+
+    check_meta(ds.meta, source)
 
     where = where or {}
     warnings = ds.meta.setdefault("warnings", [])
