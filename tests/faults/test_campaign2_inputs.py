@@ -298,3 +298,19 @@ def test_malformed_dataset_metadata_is_refused_at_the_reader(small, tmp_path, ke
         load(bad)
     assert str(bad) in str(exc.value)
     assert load(ok).meta.get("seed") == small.meta.get("seed")
+
+
+# ------------------------------------------------------------------ S8: a VO whose matches all failed
+def test_a_vo_whose_matches_all_failed_is_marked_failed(small, tmp_path):
+    import copy
+
+    from navscope.nav import run_solutions
+    from navscope.rundir import read_run_json
+
+    ds = copy.deepcopy(small)
+    ds.scans.ranges[:] = np.random.default_rng(0).uniform(0.5, 8.0, ds.scans.ranges.shape)  # nothing to match
+    run = run_solutions(ds, tmp_path / "R", solutions="encoder,vo-nn-at", config={"vo-nn-at": {"max_iterations": 1}})
+    doc = read_run_json(run)
+    assert doc["solution_meta"]["vo-nn-at"]["status"] == "failed"
+    assert any("vo-nn-at: all 29 scan matches failed" in w for w in doc["warnings"])
+    assert "status" not in doc["solution_meta"]["encoder"]

@@ -310,6 +310,12 @@ def _write_run(
             conv = np.asarray(diag.get("converged", []), dtype=bool)
             if conv.size:
                 meta["converged_ratio"] = float(conv.mean())
+                if not conv.any():  # its trajectory is its first guess alone: it says nothing of the VO
+                    meta["status"] = "failed"
+                    warnings.append(
+                        f"{name}: all {conv.size} scan matches failed; its trajectory is its first guess "
+                        f"({meta.get('guess', 'none')}) and says nothing of the VO's accuracy"
+                    )
             meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)
         else:
             if res.diagnostics:
