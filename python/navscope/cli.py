@@ -284,7 +284,12 @@ def evaluate(
     relations: Path | None = typer.Option(None, "--relations", help="A relations file (Kuemmerle et al.)."),
     align: str = typer.Option("se2", "--align", help="Alignment for ATE: none, first or se2."),
     relations_tol: float = typer.Option(
-        0.001, "--relations-tol", help="Match relation times to trajectory stamps within this many seconds."
+        0.001,
+        "--relations-tol",
+        min=0.0,
+        max=0.1,
+        help="Match relation times to trajectory stamps within this many seconds (at most 0.1 s: a wider "
+        "window matches a relation to a neighbouring scan).",
     ),
     relations_match: str = typer.Option(
         "stamp",

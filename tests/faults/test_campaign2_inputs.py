@@ -314,3 +314,17 @@ def test_a_vo_whose_matches_all_failed_is_marked_failed(small, tmp_path):
     assert doc["solution_meta"]["vo-nn-at"]["status"] == "failed"
     assert any("vo-nn-at: all 29 scan matches failed" in w for w in doc["warnings"])
     assert "status" not in doc["solution_meta"]["encoder"]
+
+
+# ------------------------------------------------------------------ S4: a relations tolerance that matches anything
+def test_a_relations_tolerance_wider_than_a_scan_period_is_refused(small_clf, tmp_path):
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+    from navscope.nav import run_solutions
+
+    run = run_solutions(small_clf, tmp_path / "R", solutions="encoder")
+    rel = tmp_path / "r.relations"
+    rel.write_text("0.0 0.1 0 0 0 0 0 0\n")
+    res = CliRunner().invoke(app, ["evaluate", str(run), "--relations", str(rel), "--relations-tol", "1e9"])
+    assert res.exit_code == 2 and "--relations-tol" in res.output and "0.1" in res.output
