@@ -121,51 +121,46 @@ _KILLER = textwrap.dedent(
 
 def test_a_kill_at_any_rename_of_the_install_loses_nothing(small_clf, tmp_path):
     """The earlier run (ground-truth) with the folder's own notes.txt and analysis/ is replaced by a run of
-    the encoder; a kill -9 before or after each rename of the install leaves a state that the next run
-    finishes or undoes: one whole run, the folder's own files, no hidden leftovers."""
+    the encoder; a kill -9 before each rename of the install, and after the last (a kill after rename k is
+    the state before rename k + 1), leaves a state that the next run finishes or undoes: one whole run, the
+    folder's own files, no hidden leftovers. The install has 4 renames whatever the run holds: notes.txt and
+    analysis/ into the new run, the earlier run aside, the new one in."""
     script = tmp_path / "killer.py"
     script.write_text(_KILLER)
-    env = dict(os.environ)
-    n_renames = None
-    k = 1
-    cases = 0
-    while n_renames is None or k <= n_renames:
-        for when in ("before", "after"):
-            base = tmp_path / f"k{k}{when}"
-            out = base / "R"
-            run_solutions(small_clf, out, solutions="ground-truth")
-            (out / "notes.txt").write_text("mine")
-            (out / "analysis").mkdir()
-            (out / "analysis" / "a.json").write_text("{}")
-            res = subprocess.run(
-                [sys.executable, str(script), str(small_clf), str(out), str(k), when],
-                env=env,
-                capture_output=True,
-                text=True,
-                timeout=120,
-            )
-            if res.returncode == 0:  # fewer renames than k: the install finished
-                n_renames = int(res.stdout.strip())
-                assert n_renames == 4  # notes.txt and analysis/ into the new run, the old run aside, the new in
-                break
-            assert res.returncode == -signal.SIGKILL, res.stderr
-            cases += 1
-            # the state the kill left: the earlier run or the new one is whole, or aside and restorable
-            if (out / "run.json").exists():
-                assert read_run_json(out)["solutions"] in (["ground-truth"], ["encoder"])
-            else:
-                assert any(p.name.startswith(".R.old-") for p in base.iterdir())
-            # the next run finishes or undoes it, and loses nothing of the folder's own
-            run_solutions(small_clf, out, solutions="ground-truth,encoder")
-            assert read_run_json(out)["solutions"] == ["ground-truth", "encoder"]
-            assert (out / "notes.txt").read_text() == "mine"
-            assert (out / "analysis" / "a.json").read_text() == "{}"
-            assert sorted(p.name for p in base.iterdir()) == ["R"], f"kill {when} rename {k}"
-            assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["encoder.tum", "ground-truth.tum"]
-        if n_renames is not None:
-            break
-        k += 1
-    assert n_renames == 4 and cases == 2 * n_renames
+
+    def attempt(k: int, when: str) -> tuple[Path, Path, subprocess.CompletedProcess]:
+        base = tmp_path / f"k{k}{when}"
+        out = base / "R"
+        run_solutions(small_clf, out, solutions="ground-truth")
+        (out / "notes.txt").write_text("mine")
+        (out / "analysis").mkdir()
+        (out / "analysis" / "a.json").write_text("{}")
+        res = subprocess.run(
+            [sys.executable, str(script), str(small_clf), str(out), str(k), when],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        return base, out, res
+
+    _, _, done = attempt(5, "before")  # more renames than the install makes: it finishes and counts them
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout.strip()) == 4
+    for k, when in [(1, "before"), (2, "before"), (3, "before"), (4, "before"), (4, "after")]:
+        base, out, res = attempt(k, when)
+        assert res.returncode == -signal.SIGKILL, res.stderr
+        # the state the kill left: the earlier run or the new one is whole, or aside and restorable
+        if (out / "run.json").exists():
+            assert read_run_json(out)["solutions"] in (["ground-truth"], ["encoder"])
+        else:
+            assert any(p.name.startswith(".R.old-") for p in base.iterdir())
+        # the next run finishes or undoes it, and loses nothing of the folder's own
+        run_solutions(small_clf, out, solutions="ground-truth,encoder")
+        assert read_run_json(out)["solutions"] == ["ground-truth", "encoder"]
+        assert (out / "notes.txt").read_text() == "mine"
+        assert (out / "analysis" / "a.json").read_text() == "{}"
+        assert sorted(p.name for p in base.iterdir()) == ["R"], f"kill {when} rename {k}"
+        assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["encoder.tum", "ground-truth.tum"]
 
 
 def test_an_interrupted_install_is_restored_with_a_warning(small_clf, tmp_path):
