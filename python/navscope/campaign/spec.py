@@ -32,6 +32,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +41,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from navscope import yamlsafe
 from navscope.errors import ConfigError
 
 __all__ = [
@@ -143,8 +145,28 @@ class CampaignSpec(BaseModel):
                 _check_sim_values(key, values)
         return v
 
+    @field_validator("duration")
+    @classmethod
+    def _duration(cls, v: float | None) -> float | None:
+        from navscope.sim.engine import MAX_DURATION_S
+
+        if v is not None and not (math.isfinite(v) and v <= MAX_DURATION_S):
+            raise ValueError(f"{v:g} s is longer than one simulation may record ({MAX_DURATION_S:g} s)")
+        return v
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: list[int]) -> list[int]:
+        bad = [s for s in v if s < 0 or s >= 2**63]
+        if bad:
+            raise ValueError(f"seeds must be whole numbers >= 0 (got {bad[0]})")
+        return v
+
     @model_validator(mode="after")
     def _thresholds(self) -> CampaignSpec:
+        for m, value in self.thresholds.items():
+            if not math.isfinite(value):
+                raise ValueError(f"thresholds: {m}: {value} is not a finite number")
         for m in self.thresholds:
             _refuse_old_name(m, "thresholds: ")
             if m not in self.metrics:
@@ -154,9 +176,51 @@ class CampaignSpec(BaseModel):
     @field_validator("trial")
     @classmethod
     def _trial(cls, v: str) -> str:
-        if not re.match(r"^[A-Za-z_][\w.]*([:.][A-Za-z_]\w*)$", v):
-            raise ValueError(f"not a function name (module:function): {v!r}")
+        if not re.match(r"^[A-Za-z_][\w.]*([:.][A-Za-z_]\w*)$", v) and not re.match(r"^[A-Za-z_][\w.-]*$", v):
+            raise ValueError(f"not a trial function name (module:function or a registered name): {v!r}")
+        try:
+            trial_target(v)  # only navscope's own trial functions or registered entry points: nothing imported
+        except ImportError as exc:
+            raise ValueError(str(exc)) from None
         return v
+
+
+#: the entry-point group under which a package registers its own trial functions (``name = module:function``)
+TRIAL_ENTRY_POINT_GROUP = "navscope.trials"
+#: navscope's own trial functions, by name
+BUILTIN_TRIALS = {"pipeline": "navscope.campaign.trial:pipeline_trial"}
+
+
+def _dotted(target: str) -> str:
+    return target.replace(":", ".")
+
+
+def allowed_trials() -> dict[str, str]:
+    """The trial functions a campaign may run: navscope's own (:data:`BUILTIN_TRIALS`) and those installed
+    packages register as entry points of :data:`TRIAL_ENTRY_POINT_GROUP`; name -> ``module:function``."""
+    from importlib.metadata import entry_points
+
+    out = dict(BUILTIN_TRIALS)
+    for ep in entry_points(group=TRIAL_ENTRY_POINT_GROUP):
+        out.setdefault(ep.name, ep.value)
+    return out
+
+
+def trial_target(name: str) -> str:
+    """The ``module:function`` of the trial function ``name`` (a name of :func:`allowed_trials`, or the
+    ``module:function`` / ``module.function`` of one of them). Anything else raises ImportError before any
+    import: a campaign file cannot make a worker import or call an arbitrary callable."""
+    table = allowed_trials()
+    if name in table:
+        return table[name]
+    for target in table.values():
+        if _dotted(target) == _dotted(name):
+            return target
+    raise ImportError(
+        f"trial function {name!r} is neither one of navscope's own ({', '.join(BUILTIN_TRIALS)}) nor an entry "
+        f"point of the group {TRIAL_ENTRY_POINT_GROUP!r} (known: {', '.join(sorted(table))}); a package "
+        f"registers its trial functions under [project.entry-points.{TRIAL_ENTRY_POINT_GROUP!r}]"
+    )
 
 
 def _icp_fields() -> set[str]:
@@ -353,7 +417,7 @@ def load_spec(spec: CampaignSpec | dict | str | Path) -> tuple[CampaignSpec, Pat
         else:
             text = str(spec)
         try:
-            data = yaml.safe_load(text)
+            data = yamlsafe.safe_load(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = f" line {mark.line + 1}" if mark is not None else ""
@@ -479,7 +543,7 @@ def _resolve_world(name: str, base: Path) -> tuple[str, str]:
 
 def _check_solutions(parsed: CampaignSpec) -> None:
     """Solutions must be known here (built-in, plug-in or registered) when the default pipeline runs them."""
-    if parsed.trial != DEFAULT_TRIAL:
+    if trial_target(parsed.trial).replace(":", ".") != DEFAULT_TRIAL.replace(":", "."):
         return  # another trial function decides what a solution name means
     from navscope.nav.solutions import available_solutions
 

@@ -27,11 +27,27 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from navscope.campaign.spec import Trial
+from navscope.campaign.spec import (
+    TRIAL_ENTRY_POINT_GROUP,
+    Trial,
+    _dotted,
+    allowed_trials,
+    trial_target,
+)
 from navscope.rundir import events_of_document, read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
-__all__ = ["pipeline_trial", "execute_trial", "resolve_function", "CAUSES", "TIMING_STAGES", "TOKEN_FILE"]
+__all__ = [
+    "pipeline_trial",
+    "execute_trial",
+    "resolve_function",
+    "allowed_trials",
+    "trial_target",
+    "TRIAL_ENTRY_POINT_GROUP",
+    "CAUSES",
+    "TIMING_STAGES",
+    "TOKEN_FILE",
+]
 
 #: the singularity causes counted per trial (their one list, docs/architecture.md 3.1); others count as ``other``
 CAUSES = SINGULARITY_CAUSES
@@ -42,11 +58,12 @@ _TIMEOUT_GRACE = 5.0
 
 
 def resolve_function(name: str) -> Callable[..., Any]:
-    """``pkg.module:function`` or ``pkg.module.function`` -> the function (imported on the worker)."""
-    if ":" in name:
-        mod, _, attr = name.partition(":")
+    """The trial function ``name`` (see :func:`trial_target`), imported on the worker."""
+    target = trial_target(name)
+    if ":" in target:
+        mod, _, attr = target.partition(":")
     else:
-        mod, _, attr = name.rpartition(".")
+        mod, _, attr = target.rpartition(".")
     try:
         module = importlib.import_module(mod)
     except ImportError as exc:
@@ -64,7 +81,7 @@ def warm_up(name: str) -> str:
     """Import the trial function (and, for the default pipeline, its stages) on a worker before the first
     trial, so that start-up costs are not charged to the trials. Raises when the worker cannot import it."""
     resolve_function(name)
-    if name.replace(":", ".") == "navscope.campaign.trial.pipeline_trial":
+    if _dotted(trial_target(name)) == "navscope.campaign.trial.pipeline_trial":
         for mod in _PIPELINE_MODULES:
             importlib.import_module(mod)
     return f"{socket.gethostname()}:{os.getpid()}"

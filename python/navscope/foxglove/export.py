@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from heapq import merge
@@ -41,6 +42,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from navscope.atomic import atomic_path
 from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
@@ -70,6 +72,11 @@ __all__ = [
 WORLD = "world"
 #: seconds between two messages of a solution's path
 PATH_PERIOD = 1.0
+#: the most poses one path message holds: the last PATH_RECENT kept poses as they are, the older ones thinned
+#: to every 2^j-th (j the smallest that fits), so that each message is bounded and the export grows linearly
+#: with the log (a path of every kept pose, republished each second, grew with the square of its length)
+PATH_MAX_POSES = 160
+PATH_RECENT = 80
 #: a path keeps a pose once the solution has moved this far (m) or turned this much (rad) since the last kept
 PATH_STEP = (0.10, math.radians(5.0))
 #: cell size (m) of the cumulative sensor maps: one point per cell with at least one return
@@ -236,6 +243,19 @@ def _within(tr: Trajectory, t: np.ndarray) -> np.ndarray:
     return (t >= tr.t.min() - 1e-9) & (t <= tr.t.max() + 1e-9)
 
 
+def thinned_path(m: int, max_poses: int = PATH_MAX_POSES, recent: int = PATH_RECENT) -> list[int]:
+    """Which of the first ``m`` kept poses one path message shows: all when they fit in ``max_poses``; else
+    the last ``recent`` as they are and, before them, every ``2**j``-th pose (j the smallest power that fits,
+    the first pose always), so that the shown vertices change only when the stride doubles."""
+    if m <= max_poses:
+        return list(range(m))
+    head = m - recent
+    stride = 1
+    while head / stride > max_poses - recent:
+        stride *= 2
+    return list(range(0, head, stride)) + list(range(head, m))
+
+
 def path_indices(poses: np.ndarray, step: tuple[float, float] = PATH_STEP) -> np.ndarray:
     """Indices of the poses a path keeps: the first, then each pose that moved ``step[0]`` m or turned
     ``step[1]`` rad from the last kept one."""
@@ -382,7 +402,7 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
         tk = float(ticks[sel[k]])
         n = int(np.searchsorted(run_max, tk + 1e-9, side="right"))  # poses [0, n) are not after the tick
         m = int(np.searchsorted(keep, n))  # the kept poses among them: a prefix of the kept ones
-        plist = kept[:m]
+        plist = [kept[i] for i in thinned_path(m)]
         if n and (m == 0 or keep[m - 1] != n - 1):
             plist = plist + [_pose(*poses[n - 1])]
         return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD, poses=plist)
@@ -659,16 +679,33 @@ def export_foxglove(
     done = 0
     if progress is not None:
         progress("messages", 0, total)
-    with foxglove.open_mcap(
-        out, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
-    ) as writer:
-        writer.write_metadata("navscope", _metadata(scene))
-        for t_ns, _, topic, make in merged(sts):
-            chans[topic].log(make(), log_time=t_ns)
-            counts[topic] += 1
-            done += 1
-            if progress is not None and (done % 2000 == 0 or done == total):
-                progress("messages", done, total)
+    # written under a temporary name next to ``out`` and renamed when complete: a kill, a full disk or an
+    # error half way leaves an earlier export as it was (and no temporary)
+    failed: list[str] = []
+    try:
+        with (
+            atomic_path(out) as tmp,
+            _sink_errors(failed),
+            foxglove.open_mcap(
+                tmp, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
+            ) as writer,
+        ):
+            writer.write_metadata("navscope", _metadata(scene))
+            for t_ns, _, topic, make in merged(sts):
+                chans[topic].log(make(), log_time=t_ns)
+                if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
+                    raise _WriteFailed(failed[0])
+                counts[topic] += 1
+                done += 1
+                if progress is not None and (done % 2000 == 0 or done == total):
+                    progress("messages", done, total)
+    except OSError as exc:
+        raise InputError(
+            f"{out}: cannot write the export: {exc.strerror or exc}; check the folder and its free space"
+        ) from None
+    except (_WriteFailed, RuntimeError) as exc:  # the SDK's writer: a write that failed (a full disk)
+        why = failed[0] if failed else str(exc)
+        raise InputError(f"{out}: cannot write the export: {why}; check the folder and its free space") from None
     lp = write_layout(layout_path(out), scene, sts)
     return ExportResult(
         mcap=out,
@@ -677,6 +714,31 @@ def export_foxglove(
         schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind for s in sts},
         t_range=scene.t_range,
     )
+
+
+class _WriteFailed(Exception):
+    """A write of the SDK's MCAP writer failed (it logs the error rather than raising it)."""
+
+
+@contextmanager
+def _sink_errors(got: list[str]) -> Iterator[None]:
+    """The errors the Foxglove SDK logs while writing (``foxglove.log_sink_set``: "error logging message:
+    ... No space left on device"), collected into ``got`` instead of printed once per message."""
+    import logging
+
+    class _Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            got.append(record.getMessage().removeprefix("error logging message: "))
+
+    log = logging.getLogger("foxglove.log_sink_set")
+    handler, propagate = _Collect(level=logging.WARNING), log.propagate
+    log.addHandler(handler)
+    log.propagate = False
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.propagate = propagate
 
 
 def _metadata(scene: Scene) -> dict[str, str]:

@@ -6,9 +6,11 @@ The run directory's layout, its writer (``RunWriter``) and its atomic installati
 
 from __future__ import annotations
 
+import os
 import platform
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +33,16 @@ from navscope.nav.solutions import (
     poses_at,
 )
 from navscope.progress import Progress, checked_progress
-from navscope.rundir import RunWriter, install_run, mount_document, remove_tree, write_table
+from navscope.rundir import (
+    RunWriter,
+    check_run_target,
+    install_run,
+    mount_document,
+    recover_install,
+    remove_tree,
+    run_lock,
+    write_table,
+)
 from navscope.trajectory import Trajectory, compose, inverse
 
 __all__ = ["run_solutions", "anchor_pose", "write_table"]  # write_table: navscope.rundir's, kept here too
@@ -200,7 +211,45 @@ def run_solutions(
     if map_policy is not None and map_policy not in MAP_POLICIES:
         raise InputError(f"unknown map {map_policy!r}; use one of: {', '.join(MAP_POLICIES)}")
     report = checked_progress(progress, "run_solutions")
-    target = _check_out(Path(out))
+    target = Path(out)
+    real = Path(os.path.realpath(target))  # a symbolic link to a run: the run it points to is replaced
+    check_run_target(real)
+    with ExitStack() as held:
+        with _writing(target):
+            held.enter_context(run_lock(real))  # held until the run is installed (or has failed)
+            recovered = recover_install(real)  # an interrupted earlier run: its state finished or undone first
+        check_run_target(real)
+        _run_locked(
+            dataset_or_path, real, solutions, config, guess, imports, report, lenient, recovered, topics, map_policy
+        )
+    return target
+
+
+@contextmanager
+def _writing(target: Path) -> Iterator[None]:
+    """An OSError of writing the run directory as an InputError naming the path."""
+    try:
+        yield
+    except OSError as exc:
+        raise InputError(
+            f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
+            "check the path and its permissions"
+        ) from None
+
+
+def _run_locked(
+    dataset_or_path,
+    real,
+    solutions,
+    config,
+    guess,
+    imports,
+    report,
+    lenient,
+    recovered,
+    topics=None,
+    map_policy: str | None = None,
+) -> None:
     imported = [parse_import(s) for s in (imports or ())]
     dataset, dataset_path = _load(dataset_or_path, lenient=lenient, topics=topics)
     chosen, skipped = _select(solutions, dataset, imported)
@@ -217,21 +266,16 @@ def run_solutions(
             "prediction (robust) or from zero motion (encoder)"
         )
 
-    stage = temp_sibling(target, "new")
-    try:
-        stage.mkdir(parents=True)
-        _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report, map_policy)
-        install_run(stage, target)
-    except OSError as exc:
-        remove_tree(stage)
-        raise InputError(
-            f"{exc.filename or target}: cannot write the run directory: {exc.strerror or exc}; "
-            "check the path and its permissions"
-        ) from None
-    except BaseException:
-        remove_tree(stage)
-        raise
-    return target
+    warnings += recovered
+    stage = temp_sibling(real, "new")
+    with _writing(real):
+        try:
+            stage.mkdir(parents=True)
+            _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report, map_policy)
+            install_run(stage, real)
+        except BaseException:
+            remove_tree(stage)
+            raise
 
 
 def _write_run(
@@ -291,6 +335,12 @@ def _write_run(
             conv = np.asarray(diag.get("converged", []), dtype=bool)
             if conv.size:
                 meta["converged_ratio"] = float(conv.mean())
+                if not conv.any():  # its trajectory is its first guess alone: it says nothing of the VO
+                    meta["status"] = "failed"
+                    warnings.append(
+                        f"{name}: all {conv.size} scan matches failed; its trajectory is its first guess "
+                        f"({meta.get('guess', 'none')}) and says nothing of the VO's accuracy"
+                    )
             meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)
         else:
             if res.diagnostics:
@@ -335,18 +385,6 @@ def _write_run(
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     writer.run_json(run)
-
-
-def _check_out(out: Path) -> Path:
-    """The run directory to write: refused up front when it is a file or lies below one."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder; give a new or existing run directory for --out")
-    for parent in out.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise InputError(f"{out}: {parent} is a file, not a folder; give another --out")
-            break
-    return out
 
 
 def _pair_counter(progress: Progress, name: str, total: int) -> Callable[[int], None]:

@@ -33,7 +33,7 @@ import numpy as np
 
 from navscope.atomic import atomic_path, savefig, write_text
 from navscope.errors import InputError
-from navscope.matching import VARIANTS
+from navscope.matching import EXTRA_VARIANTS, VARIANTS
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
@@ -47,7 +47,6 @@ def _variants(variants) -> list[str]:
         return list(DEFAULT_VARIANTS)
     if isinstance(variants, str):
         variants = [v.strip() for v in variants.split(",") if v.strip()]
-    from navscope.matching import EXTRA_VARIANTS
     from navscope.names import canonical_variant
 
     return [canonical_variant(v, [*VARIANTS, *EXTRA_VARIANTS]) for v in variants]

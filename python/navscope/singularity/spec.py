@@ -35,6 +35,8 @@ carried their units (``ate.rmse``, now ``ate_m.rmse``) is refused with its new n
 from __future__ import annotations
 
 import fnmatch
+import math
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -43,9 +45,11 @@ from typing import Any
 
 import yaml
 
+from navscope import yamlsafe
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
-from navscope.rundir import events_of_document
+from navscope.rundir import events_of_document, read_run_json
+from navscope.safepath import NAME_RE, check_name
 from navscope.singularity._common import CAUSES
 
 __all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
@@ -81,7 +85,7 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
     if not path.is_file():
         raise ConfigError(f"test spec {path}: does not exist")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yamlsafe.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
@@ -138,7 +142,29 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds):
                     raise _err(path, f"{w}: an accuracy expectation needs a numeric 'max' and/or 'min'")
                 continue
+            for key in ("present",):
+                if key in ex and not isinstance(ex[key], bool):
+                    raise _err(path, f"{w}: '{key}' must be true or false, not {ex[key]!r}")
+            for key in ("min_count", "max_count"):
+                v = ex.get(key)
+                if v is not None and not (isinstance(v, int) and not isinstance(v, bool) and v >= 0):
+                    raise _err(path, f"{w}: '{key}' must be a whole number >= 0, not {v!r}")
+            v = ex.get("min_severity")
+            if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
+                raise _err(path, f"{w}: 'min_severity' must be a number, not {v!r}")
+            sol = ex.get("solution")
+            if sol is not None and not (
+                isinstance(sol, str) or (isinstance(sol, list) and sol and all(isinstance(x, str) for x in sol))
+            ):
+                raise _err(path, f"{w}: 'solution' must be a name, a glob or a list of them, not {sol!r}")
             causes = ex.get("cause")
+            if causes is not None and not (
+                isinstance(causes, str) or (isinstance(causes, list) and all(isinstance(c, str) for c in causes))
+            ):
+                raise _err(path, f"{w}: 'cause' must be a cause or a list of causes, not {causes!r}")
+            for key in ("axis", "indicator", "description"):
+                if ex.get(key) is not None and not isinstance(ex[key], str):
+                    raise _err(path, f"{w}: '{key}' must be text, not {ex[key]!r}")
             for c in [causes] if isinstance(causes, str) else (causes or []):
                 if c not in CAUSES:
                     raise _err(path, f"{w}: unknown cause {c!r} (causes: {', '.join(CAUSES)})")
@@ -146,16 +172,25 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 raise _err(path, f"{w}: detector must be 'ground-truth' or 'meta-data', not {ex['detector']!r}")
             b = ex.get("between")
             if b is not None and (
-                not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, (int, float)) for v in b)
+                not isinstance(b, list)
+                or len(b) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in b)
             ):
                 raise _err(path, f"{w}: 'between' must be [t0, t1] in seconds")
         for key in ("seed",):
-            if key in sc and not isinstance(sc[key], int):
-                raise _err(path, f"{where}: '{key}' must be an integer")
-        if "duration" in sc and sc["duration"] is not None and not isinstance(sc["duration"], (int, float)):
-            raise _err(path, f"{where}: 'duration' must be a number of seconds")
+            if key in sc and not (isinstance(sc[key], int) and not isinstance(sc[key], bool) and sc[key] >= 0):
+                raise _err(path, f"{where}: '{key}' must be a whole number >= 0")
+        d = sc.get("duration")
+        if d is not None and not (
+            isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and d > 0
+        ):
+            raise _err(path, f"{where}: 'duration' must be a positive number of seconds")
+        if "name" in sc:  # the scenario's run folder is named after it: a name, never a path
+            check_name(sc["name"], "'name': scenario", f"{path}: {where}")
         sc = dict(sc)
         w = sc["world"]
+        if not isinstance(w, (str, dict)) or not w:
+            raise _err(path, f"{where}: 'world' must be a built-in world's name, a YAML file or a world mapping")
         if isinstance(w, dict):
             sc["world"] = yaml.safe_dump(w, sort_keys=False)
             sc.setdefault("name", w.get("name", f"scenario-{i}"))
@@ -164,6 +199,9 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
             sc.setdefault("name", Path(w).stem)
         else:
             sc.setdefault("name", str(w) if "\n" not in str(w) else f"scenario-{i}")
+        if not NAME_RE.match(str(sc["name"])):  # a name taken from the world: made a safe folder name
+            safe = re.sub(r"[^A-Za-z0-9._-]", "_", str(sc["name"])).lstrip("._-")[:100]
+            sc["name"] = safe if NAME_RE.match(safe) else f"scenario-{i}"
         out.append(sc)
     return out
 
@@ -173,8 +211,11 @@ def _sol_match(pattern, sol: str) -> bool:
     return any(fnmatch.fnmatchcase(sol, str(p)) for p in pats)
 
 
-def check_expectation(ex: dict[str, Any], events: list[dict]) -> tuple[bool, str]:
-    """Whether the expectation holds over the events; and what was found, in words."""
+def check_expectation(ex: dict[str, Any], events: list[dict], solutions: list[str] | None = None) -> tuple[bool, str]:
+    """Whether the expectation holds over the events; and what was found, in words. With the run's
+    ``solutions``, a ``solution`` pattern that matches none of them fails (it would hold vacuously)."""
+    if solutions is not None and "solution" in ex and not any(_sol_match(ex["solution"], s) for s in solutions):
+        return False, f"solution {ex['solution']!r} matches none of the run's solutions ({', '.join(solutions)})"
     causes = ex.get("cause")
     causes = [causes] if isinstance(causes, str) else causes
     sel = []
@@ -292,7 +333,8 @@ def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
             )
             events = events_of_document(done.singularities)
             for ex in sc["expect"]:
-                ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events)
+                ran = [str(x) for x in read_run_json(run_dir).get("solutions") or []]
+                ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events, ran)
                 result.ok &= ok
                 result.rows.append((f"{name} (seed {sc.get('seed', 0)})", _describe(ex), ok, found))
     finally:
