@@ -112,8 +112,8 @@ def test_outputs_are_not_overwritten_without_force(room_run, tmp_path):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep")
-    r = _cli("run", str(d), "--out", str(mine))  # a folder that is not a run directory is not replaced silently
-    assert r.returncode == 2 and "--force" in r.stderr and (mine / "notes.txt").read_text() == "keep"
+    r = _cli("run", str(d), "--out", str(mine))  # a folder that is not a run directory is never replaced
+    assert r.returncode == 2 and "not a navscope run" in r.stderr and (mine / "notes.txt").read_text() == "keep"
 
 
 def test_the_output_format_follows_the_extension_or_is_refused(tmp_path):

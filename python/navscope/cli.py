@@ -320,11 +320,6 @@ def run(
     topic: list[str] = typer.Option(
         [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the dataset's topics."
     ),
-    force: bool = typer.Option(
-        False,
-        "--force",
-        help="Replace an existing --out folder that is not a run directory (a run directory is replaced whole).",
-    ),
 ) -> None:
     """Run navigation solutions on a dataset and write the run directory.
 
@@ -336,8 +331,6 @@ def run(
 
         if relations is not None and not build_ref:
             raise InputError("--relations: only with --reference (evaluate takes its own --relations)")
-        if out.is_dir() and not (out / "run.json").is_file():  # a run directory of navscope's is replaced whole
-            _refuse_existing(out, force, "--out (a folder that is not a run directory)")
         if solutions is not None:
             names = [n.strip() for n in solutions.split(",") if n.strip()]
             if names and "ground-truth" not in names:  # the reference stays: evaluate needs it

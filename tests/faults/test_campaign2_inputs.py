@@ -178,7 +178,7 @@ def test_carmen_coordinates_a_float_cannot_resolve_are_refused(small_clf, tmp_pa
 # ------------------------------------------------------------------ S15: no ROS 1 bag is written
 def test_convert_to_a_bag_name_is_refused(small_clf, tmp_path, cli):
     msg = cli.fails("convert", small_clf, tmp_path / "x.bag")
-    assert "does not write them" in msg and not (tmp_path / "x.bag").exists()
+    assert "does not write" in msg and not (tmp_path / "x.bag").exists()
 
 
 # ------------------------------------------------------------------ S16, U8: events
