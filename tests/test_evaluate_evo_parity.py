@@ -148,3 +148,65 @@ def test_interpolated_association_equals_evo_interpolation(tmp_path):
     for k in ("rmse", "mean", "median", "std", "max"):
         _close(ours_ape[k], ape.get_all_statistics()[k])
         _close(ours_rpe[k], rpe.get_all_statistics()[k])
+
+
+# --------------------------------------------------------------- any trajectory as the reference (evo's CLI)
+def test_two_files_equal_evo_with_an_offset(tmp_path):
+    """``navscope evaluate EST --reference REF --t-offset S``: evo's association with an offset of the
+    estimate's clock, then APE after se2 alignment, equal to evo's."""
+    from navscope.evaluate import evaluate_files
+
+    pr, pe = _make_pair(tmp_path)
+    est = read_tum(pe)
+    shifted = Trajectory(est.t - 0.25, est.poses, name="est")  # its clock 0.25 s behind
+    ps = tmp_path / "est-late.tum"
+    write_tum(shifted, ps)
+    res = evaluate_files(pr, ps, align="se2", t_offset=0.25, t_max_diff=0.01)
+    ours = res["solutions"]["est-late"]["ate_m"]["rmse"]
+    ref = file_interface.read_tum_trajectory_file(str(pr))
+    e = file_interface.read_tum_trajectory_file(str(ps))
+    ref, e = sync.associate_trajectories(ref, e, max_diff=0.01, offset_2=0.25)
+    e.align(ref, correct_scale=False)
+    ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
+    ape.process_data((ref, e))
+    _close(ours, ape.get_statistic(evo_metrics.StatisticsType.rmse))
+    assert res["solutions"]["est-late"]["n_associated"] == ref.num_poses
+    # without the offset the clocks do not meet within 0.01 s: a clear error, not an empty result
+    from navscope.errors import InputError
+
+    with pytest.raises(InputError, match="--t-offset"):
+        evaluate_files(pr, ps, t_offset=0.0, t_max_diff=0.01)
+
+
+def test_a_run_takes_a_trajectory_file_as_its_reference(tmp_path):
+    """A run without ground truth evaluated against a mocap-like TUM file: every solution gets its ATE, with
+    the file named as the reference; the same numbers as the two-file form."""
+    import json
+
+    from navscope.evaluate import evaluate_files, evaluate_run
+    from navscope.nav import run_solutions
+    from navscope.pipeline import simulate_dataset
+
+    ds = simulate_dataset("box-room", seed=1, duration=8.0)
+    rd = run_solutions(ds, tmp_path / "RUN", solutions="ground-truth,encoder,vo-plicp-at")
+    ref_file = tmp_path / "mocap.tum"
+    (rd / "trajectories" / "ground-truth.tum").rename(ref_file)
+    meta = json.loads((rd / "run.json").read_text())
+    meta["solutions"] = [s for s in meta["solutions"] if s != "ground-truth"]
+    (rd / "run.json").write_text(json.dumps(meta))
+    ev = evaluate_run(rd, reference=ref_file)
+    assert ev["reference"] == "file" and ev["reference_file"] == str(ref_file)
+    vo = ev["solutions"]["vo-plicp-at"]["ate_m"]["rmse"]
+    assert 0 < vo < 0.2 and 0 < ev["solutions"]["encoder"]["ate_m"]["rmse"] < 0.2
+    two = evaluate_files(ref_file, rd / "trajectories" / "vo-plicp-at.tum")
+    _close(two["solutions"]["vo-plicp-at"]["ate_m"]["rmse"], vo)
+    # the command line's two-file form prints the same, writes nothing
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+
+    out = CliRunner().invoke(
+        app, ["evaluate", str(rd / "trajectories" / "vo-plicp-at.tum"), "--reference", str(ref_file), "--json"]
+    )
+    assert out.exit_code == 0, out.output
+    assert abs(json.loads(out.output)["solutions"]["vo-plicp-at"]["ate_m"]["rmse"] - vo) < 1e-12

@@ -394,7 +394,18 @@ def reference(
 
 @app.command()
 def evaluate(
-    run_dir: Path = typer.Argument(..., help="A run directory."),
+    run_dir: Path = typer.Argument(..., help="A run directory, or with --reference an estimate's trajectory file."),
+    reference: str | None = typer.Option(
+        None,
+        "--reference",
+        metavar="TRAJ",
+        help="A reference trajectory (TUM, KITTI poses.txt:times.txt, a bag's Odometry topic) in the ground "
+        "truth's place, with evo's conventions; given a trajectory file instead of RUN, that file against it.",
+    ),
+    t_offset: float = typer.Option(0.0, "--t-offset", help="With --reference: add to the estimate's stamps (s)."),
+    t_max_diff: float = typer.Option(
+        0.01, "--t-max-diff", help="With --reference: pair stamps at most this many seconds apart (evo's 0.01)."
+    ),
     relations: Path | None = typer.Option(None, "--relations", help="A relations file (Kuemmerle et al.)."),
     align: str = typer.Option("se2", "--align", help="Alignment for ATE: none, first or se2."),
     relations_tol: float = typer.Option(
@@ -416,12 +427,28 @@ def evaluate(
 
     Writes RUN/evaluation.json and RUN/errors/<solution>.parquet (error series against ground truth)."""
     try:
-        from navscope.evaluate import evaluate_run
+        from navscope.evaluate import evaluate_files, evaluate_run
         from navscope.present import print_summary
 
+        if reference is not None and not run_dir.is_dir():  # two trajectory files, as evo_ape takes them
+            if relations is not None:
+                raise InputError("--relations: relations need a run directory, not a trajectory file")
+            result = evaluate_files(reference, str(run_dir), align=align, t_offset=t_offset, t_max_diff=t_max_diff)
+            if as_json:
+                _print_json(result)
+            else:
+                print_summary(result)
+            return
         with console.status("evaluating every solution", spinner="dots"):
             result = evaluate_run(
-                run_dir, relations=relations, align=align, relations_tol=relations_tol, relations_match=relations_match
+                run_dir,
+                relations=relations,
+                align=align,
+                relations_tol=relations_tol,
+                relations_match=relations_match,
+                reference=reference,
+                t_offset=t_offset,
+                t_max_diff=t_max_diff,
             )
         if not as_json:
             print_summary(result)

@@ -59,8 +59,14 @@ def print_summary(result: dict, console=None) -> None:
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate_m")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
     if gt_rows:
+        against = "ground truth"
+        if result.get("reference") == "file":
+            against = (
+                f"{result.get('reference_file')} (nearest stamps within {result.get('t_max_diff_s')} s, "
+                f"offset {result.get('t_offset_s')} s)"
+            )
         table = Table(
-            title=f"against ground truth (ATE rmse, heading and max after {result.get('align')} alignment; RPE "
+            title=f"against {against} (ATE rmse, heading and max after {result.get('align')} alignment; RPE "
             "and KITTI on relative motion, no alignment)"
         )
         table.add_column("solution", style="bold", no_wrap=True)

@@ -46,7 +46,15 @@ from navscope.reference.read import Reference, judge_of, read_reference
 from navscope.rundir import ERROR_COLUMNS, read_npz, read_run_json
 from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stamps, read_tum, relative
 
-__all__ = ["evaluate_run", "read_relations_file", "metrics", "renamed_metric", "ERROR_COLUMNS", "ALIGN_MODES"]
+__all__ = [
+    "evaluate_run",
+    "evaluate_files",
+    "read_relations_file",
+    "metrics",
+    "renamed_metric",
+    "ERROR_COLUMNS",
+    "ALIGN_MODES",
+]
 
 GT = "ground-truth"
 ALIGN_MODES = ("none", "first", "se2")
@@ -184,9 +192,15 @@ def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None
 
 
 def _evaluate_against_gt(
-    est: Trajectory, gt: Trajectory, align: str, t_span: tuple[float, float], ref_t: np.ndarray
+    est: Trajectory,
+    gt: Trajectory,
+    align: str,
+    t_span: tuple[float, float],
+    ref_t: np.ndarray,
+    method: str = "interpolate",
+    max_diff: float = 0.01,
 ) -> tuple[dict, dict]:
-    assoc = metrics.associate(est, gt, method="interpolate")
+    assoc = metrics.associate(est, gt, method=method, max_diff=max_diff)
     res: dict[str, Any] = {"n_associated": len(assoc), "n_samples": int(est.valid.sum())}
     res["completeness"] = metrics.completeness(est, *t_span, ref_t=ref_t)
     if len(assoc) == 0:
@@ -285,18 +299,76 @@ def _evaluate_against_reference(
     return res, series
 
 
+def _check_file_reference(t_offset: float, t_max_diff: float) -> None:
+    for name, v, lo in (("--t-offset", t_offset, -math.inf), ("--t-max-diff", t_max_diff, 0.0)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
+            raise InputError(f"{name} {v!r}: expected a finite number of seconds" + (" >= 0" if lo == 0 else ""))
+
+
+def _shifted(tr: Trajectory, t_offset: float) -> Trajectory:
+    if not t_offset:
+        return tr
+    return Trajectory(tr.t + float(t_offset), tr.poses, tr.valid, tr.name, dict(tr.meta))
+
+
+def evaluate_files(
+    reference: str | Path,
+    estimate: str | Path,
+    align: str = "se2",
+    t_offset: float = 0.0,
+    t_max_diff: float = 0.01,
+) -> dict:
+    """One trajectory against another, with evo's conventions (``evo_ape tum REF EST``): the estimate's stamps
+    shifted by ``t_offset`` s, each paired with the reference's nearest stamp within ``t_max_diff`` s, ATE after
+    ``align``, RPE, KITTI segments. Either file may be TUM, KITTI ``poses.txt:times.txt`` or a bag's Odometry
+    topic (:func:`navscope.nav.imports.read_trajectory_file`). Writes nothing; returns the evaluation's form with
+    the estimate as its one solution."""
+    if align not in ALIGN_MODES:
+        raise InputError(f"--align {align!r}: expected one of {', '.join(ALIGN_MODES)}")
+    _check_file_reference(t_offset, t_max_diff)
+    from navscope.nav.imports import read_trajectory_file
+
+    gt = read_trajectory_file(reference, "--reference")
+    est = read_trajectory_file(estimate, "estimate")
+    name = Path(str(estimate).split(":")[0]).stem or "estimate"
+    span = (float(np.min(gt.t)), float(np.max(gt.t)))
+    res, _ = _evaluate_against_gt(_shifted(est, t_offset), gt, align, span, np.sort(gt.t), "nearest", t_max_diff)
+    if not res.get("n_associated"):
+        raise InputError(
+            f"{estimate}: none of its stamps lies within {t_max_diff:g} s of a stamp of {reference} (after a "
+            f"{t_offset:g} s offset): another clock? give --t-offset, or a larger --t-max-diff"
+        )
+    return json_safe(
+        {
+            "reference": "file",
+            "reference_file": str(reference),
+            "estimate_file": str(estimate),
+            "align": align,
+            "association": "nearest",
+            "t_offset_s": float(t_offset),
+            "t_max_diff_s": float(t_max_diff),
+            "solutions": {name: res},
+        }
+    )
+
+
 def evaluate_run(
     run_dir: str | Path,
     relations: str | Path | None = None,
     align: str = "se2",
     relations_tol: float = 1e-3,
     relations_match: str = "stamp",
+    reference: str | Path | None = None,
+    t_offset: float = 0.0,
+    t_max_diff: float = 0.01,
 ) -> dict:
     """Evaluate every solution of a run directory; write evaluation.json and errors/*.parquet; return the dict.
 
-    The reference is ``ground-truth`` when the run has its trajectory, and/or the relations file. Raises
-    :class:`navscope.errors.InputError` for a missing or malformed run directory, an unknown alignment, or
-    when there is no reference at all.
+    The reference is ``ground-truth`` when the run has its trajectory, and/or the relations file. ``reference``:
+    a trajectory file (TUM, KITTI ``poses.txt:times.txt``, a bag's Odometry topic; a mocap or SLAM result) that
+    takes the ground truth's place, with evo's conventions: every solution's stamps shifted by ``t_offset`` s and
+    paired with the file's nearest stamp within ``t_max_diff`` s. Raises :class:`navscope.errors.InputError` for
+    a missing or malformed run directory, an unknown alignment, or when there is no reference at all.
     """
     run_dir = Path(run_dir)
     if align not in ALIGN_MODES:
@@ -308,6 +380,14 @@ def evaluate_run(
     meta = read_run_json(run_dir)
     trajs = _load_trajectories(run_dir, meta)
     gt = trajs.get(GT)
+    method = "interpolate"
+    if reference is not None:
+        _check_file_reference(t_offset, t_max_diff)
+        from navscope.nav.imports import read_trajectory_file
+
+        gt = read_trajectory_file(reference, "--reference")
+        gt.name = "reference-file"
+        method = "nearest"
     rels = read_relations_file(relations) if relations is not None else None
     scan_ref = read_reference(run_dir)
     if gt is None and rels is None and scan_ref is None:
@@ -342,8 +422,9 @@ def evaluate_run(
         span = (start, end)
     ref_t = _reference_stamps(gt, scans_t, trajs)
 
+    kind = "file" if reference is not None else GT
     result: dict[str, Any] = {
-        "reference": GT if gt is not None else ("scans" if scan_ref is not None else "relations"),
+        "reference": kind if gt is not None else ("scans" if scan_ref is not None else "relations"),
         "align": align,
         # the error series: against the ground truth after first-pose alignment, else per scan pair against the
         # reference built from the scans
@@ -357,6 +438,13 @@ def evaluate_run(
         "span_s": [span[0], span[1]],
         "solutions": {},
     }
+    if reference is not None:
+        result.update(
+            reference_file=str(reference),
+            association="nearest",
+            t_offset_s=float(t_offset),
+            t_max_diff_s=float(t_max_diff),
+        )
     if scan_ref is not None:
         sm = scan_ref.summary
         result["scan_reference"] = {
@@ -376,11 +464,11 @@ def evaluate_run(
     errors_dir = run_dir / "errors"
     pending: list[tuple[Path, dict]] = []  # the error series, written once nothing can fail any more
     for name, tr in trajs.items():
-        if name == GT and rels is None:
+        if name == GT and rels is None and reference is None:
             continue
         entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
-        if gt is not None and name != GT:
-            res, series = _evaluate_against_gt(tr, gt, align, span, ref_t)
+        if gt is not None and (name != GT or reference is not None):
+            res, series = _evaluate_against_gt(_shifted(tr, t_offset), gt, align, span, ref_t, method, t_max_diff)
             entry.update(res)
             rel_path = f"errors/{name}.parquet"
             pending.append((errors_dir / f"{name}.parquet", series))
@@ -401,7 +489,7 @@ def evaluate_run(
             entry["pairs"] = pres
             if gt is None:
                 entry["rpe"] = pres["rpe"]
-                _write_errors(errors_dir / f"{name}.parquet", pseries["t"], pseries)
+                pending.append((errors_dir / f"{name}.parquet", pseries))
                 entry["errors"] = f"errors/{name}.parquet"
         else:
             entry["pairs"] = None

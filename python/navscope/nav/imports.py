@@ -23,7 +23,7 @@ from navscope.errors import InputError
 from navscope.nav.solutions import SolutionOutput, check_name
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_kitti, read_tum
 
-__all__ = ["ImportedSolution", "parse_import"]
+__all__ = ["ImportedSolution", "parse_import", "read_trajectory_file"]
 
 _BAG_SUFFIXES = {".bag", ".mcap", ".db3"}
 
@@ -88,6 +88,17 @@ class ImportedSolution:
             raise InputError(f"--import {self.spec}: {self.path}: no {what} with nav_msgs/Odometry messages")
         s = candidates[0]
         return Trajectory(s.t, s.poses, name=self.name)
+
+
+def read_trajectory_file(spec: str | Path, what: str = "--reference") -> Trajectory:
+    """A trajectory from ``spec`` in one of the forms of this module (a TUM file, ``poses.txt:times.txt`` KITTI,
+    a bag's Odometry topic): the reference a run or another trajectory is evaluated against. InputError names
+    ``what``, the file and what is wrong."""
+    try:
+        imp = parse_import(f"reference={spec}")
+        return imp.run(Dataset(), {}).trajectory
+    except InputError as exc:
+        raise InputError(str(exc).replace(f"--import reference={spec}", f"{what} {spec}", 1)) from None
 
 
 def parse_import(spec: str) -> ImportedSolution:

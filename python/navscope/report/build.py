@@ -369,7 +369,13 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
     cov = _relations_coverage(evaluation)
     rel_file = evaluation.get("relations_file") if isinstance(evaluation, dict) else None
     scan_ref = evaluation.get("scan_reference") if isinstance(evaluation, dict) else None
-    if has_gt:
+    if isinstance(evaluation, dict) and evaluation.get("reference") == "file":
+        kind = "file"
+        text = (
+            f"the trajectory file {Path(str(evaluation.get('reference_file'))).name} (evo's conventions: nearest "
+            f"stamps within {evaluation.get('t_max_diff_s')} s, offset {evaluation.get('t_offset_s')} s)"
+        )
+    elif has_gt:
         kind, text = "ground truth", "ground truth (the simulator's true poses)"
     elif isinstance(scan_ref, dict) and scan_ref.get("headline"):
         # the per-pair reference built from the scans; the relations, when evaluated, stay a coarse check
@@ -389,7 +395,7 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
         "text": text,
         "coverage": cov,
         "hint": relations_hint(cov),
-        "verdict_rule": verdict_rule(kind),
+        "verdict_rule": verdict_rule("ground truth" if kind == "file" else kind),
     }
 
 
