@@ -6,24 +6,29 @@ BIN := $(VENV)/bin
 .PHONY: install test demo bench cargo-test lint format clean navscope
 
 # the package is installed editable: Python edits need no reinstall, a change of the Rust code or of the
-# build files rebuilds the extension
+# build files rebuilds the extension. The demo needs the package alone; the tests and the gates add their extras
+# (pytest, evo, playwright, ruff, mypy, ...) on top (cargo finds the extension already built).
 $(BIN)/navscope: pyproject.toml Cargo.toml Cargo.lock $(shell find crates src -name '*.rs' 2>/dev/null)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip >/dev/null
-	$(BIN)/pip install -e '.[test,lint]'
+	$(BIN)/pip install -e .
 	touch $(BIN)/navscope
 
-install: $(BIN)/navscope
+$(VENV)/.dev-extras: $(BIN)/navscope pyproject.toml
+	$(BIN)/pip install -e '.[test,lint]'
+	touch $(VENV)/.dev-extras
+
+install: $(VENV)/.dev-extras
 
 # one pytest worker per core (pytest-xdist); every test is independent of the others' order and process
 test: install
 	$(BIN)/python -m pytest -n auto
 
-demo: install
+demo: $(BIN)/navscope
 	$(BIN)/navscope demo --out navscope-demo
 
 # any navscope command through the venv, e.g. make navscope ARGS="report navscope-demo/run"
-navscope: install
+navscope: $(BIN)/navscope
 	$(BIN)/navscope $(ARGS)
 
 cargo-test:
