@@ -49,6 +49,7 @@ from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stam
 __all__ = [
     "evaluate_run",
     "evaluate_files",
+    "pairs_against_reference",
     "read_relations_file",
     "metrics",
     "renamed_metric",
@@ -245,18 +246,29 @@ def _evaluate_against_gt(
     return res, {"t": assoc.t, **err}
 
 
-def _evaluate_against_reference(
-    est: Trajectory, ref: Reference, variant: str | None, name: str
-) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Per-pair errors of ``est`` against the reference built from the scans (the graph that is not its own:
-    :func:`navscope.reference.judge_of`), over the scored pairs; RPE over windows of scored pairs only."""
+def pairs_against_reference(
+    est: Trajectory, ref: Reference, name: str, variant: str | None
+) -> tuple[str, np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    """The one rule of a solution's per-pair errors against the reference built from the scans: the judging
+    graph (never one of its own matcher, :func:`navscope.reference.judge_of`), the solution's poses at the
+    reference's stamps (file order), its per-pair errors (:func:`metrics.pair_errors`) and which pairs count
+    (scored by the reference, and the solution has both poses)."""
     which = judge_of(name, variant, ref.summary)
     t = ref.trajectory.t
     p = poses_at_stamps(est, t) if len(est) else np.full((len(t), 3), np.nan)
     est_rel = relative(p[:-1], p[1:])
-    ref_rel = ref.relative(which)
-    err = metrics.pair_errors(est_rel, ref_rel)
+    err = metrics.pair_errors(est_rel, ref.relative(which))
     scored = np.asarray(ref.pairs["scored"], dtype=bool) & np.all(np.isfinite(est_rel), axis=1)
+    return which, p, err, scored
+
+
+def _evaluate_against_reference(
+    est: Trajectory, ref: Reference, variant: str | None, name: str
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Per-pair errors of ``est`` against the reference built from the scans, over the scored pairs; RPE over
+    windows of scored pairs only."""
+    which, p, err, scored = pairs_against_reference(est, ref, name, variant)
+    t = ref.trajectory.t
     res: dict[str, Any] = {
         "judged_by": which,
         "judged_by_matcher": ref.matcher(which),
@@ -277,7 +289,7 @@ def _evaluate_against_reference(
         ok = bad[pairs[:, 1]] - bad[pairs[:, 0]] == 0 if len(pairs) else np.zeros(0, bool)
         trans, rot = metrics.rpe_errors(p, ref_poses, pairs[ok])
         rpe[key] = {
-            {"frames": "delta_frames", "seconds": "delta_s", "metres": "delta_m"}[unit]: delta,
+            metrics._DELTA_KEYS[unit]: delta,
             "unit": unit,
             "n": int(ok.sum()),
             "trans_m": metrics.stats(trans),

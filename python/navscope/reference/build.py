@@ -354,13 +354,6 @@ def _frozen(ranges: np.ndarray) -> np.ndarray:
     return out
 
 
-def _valid_counts(scans: dict[str, np.ndarray]) -> np.ndarray:
-    r = np.asarray(scans["ranges"], dtype=float)
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
-    return ok.sum(axis=1)
-
-
 def _pair_table(
     t: np.ndarray,
     scans: dict[str, np.ndarray],
@@ -370,6 +363,7 @@ def _pair_table(
     spanned: dict[str, np.ndarray],
     mount: np.ndarray,
     opts: ReferenceOptions,
+    valid_fraction: np.ndarray,
 ) -> dict[str, np.ndarray]:
     rel_l = relative(primary[:-1], primary[1:])
     rel = _to_body_rel(rel_l, mount)
@@ -382,7 +376,7 @@ def _pair_table(
     twin_deg = np.degrees(np.abs(wrap_angle(d[:, 2])))
     dt = np.diff(t)
     step = float(np.median(np.abs(dt))) if dt.size else 0.0
-    valid = _valid_counts(scans)
+    valid = np.rint(valid_fraction * np.asarray(scans["ranges"]).shape[1])
     rules = {
         "gap": np.abs(dt) > max(opts.gap_factor * step, opts.window_s),
         "no-returns": (valid[:-1] < opts.min_points) | (valid[1:] < opts.min_points),
@@ -513,7 +507,9 @@ def build_reference(
         primary.solution = full  # the folds' solutions are not the reference
         timings["held_out"] = round(time.perf_counter() - th, 3)
         step("held-out")
-    table = _pair_table(t, scans, finals[opts.primary], finals[opts.twin], cov, primary.spanned(n), mount, opts)
+    valid = run.valid_fraction()
+    assert valid is not None  # the run has scans (checked above)
+    table = _pair_table(t, scans, finals[opts.primary], finals[opts.twin], cov, primary.spanned(n), mount, opts, valid)
     step("pairs")
     why = np.asarray(table["why_not"])
     counts = {w: int((why == w).sum()) for w in WHY_NOT}

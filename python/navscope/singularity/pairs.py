@@ -24,11 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from navscope.evaluate.metrics import pair_errors
-from navscope.reference.read import Reference, judge_of
+from navscope.evaluate import pairs_against_reference
+from navscope.reference.read import Reference
 from navscope.rundir import RunData
 from navscope.singularity.score import AFTER, BEFORE
-from navscope.trajectory import poses_at_stamps, relative
 
 __all__ = ["score_against_pairs", "abnormal_spans", "tail_sigma", "K_SIGMA", "MERGE_S", "GROSS", "CHANCE_DRAWS"]
 
@@ -97,7 +96,6 @@ def score_against_pairs(
     t = ref.trajectory.t
     t_prev = np.asarray(ref.pairs["t_prev_s"], dtype=float)
     t_now = np.asarray(ref.pairs["t_s"], dtype=float)
-    scored_ref = np.asarray(ref.pairs["scored"], dtype=bool)
     lo_t, hi_t = float(np.min(t)), float(np.max(t))
     rng = np.random.default_rng(_SEED)
     sols = [s for s in (solutions if solutions is not None else rd.solutions) if s != "ground-truth"]
@@ -108,10 +106,7 @@ def score_against_pairs(
         tr = rd.file_order.get(sol) or rd.trajectories.get(sol)
         if tr is None or len(tr) < 2:
             continue
-        which = judge_of(sol, (meta.get(sol) or {}).get("variant"), sm)
-        p = poses_at_stamps(tr, t)
-        err = pair_errors(relative(p[:-1], p[1:]), ref.relative(which))
-        scored = scored_ref & np.isfinite(err["err_pos_m"])
+        which, _, err, scored = pairs_against_reference(tr, ref, sol, (meta.get(sol) or {}).get("variant"))
         sig_t = tail_sigma(err["err_pos_m"][scored], signed=False)
         sig_r = tail_sigma(err["err_heading_deg"][scored], signed=True)
         bar_t = max(K_SIGMA * sig_t, sm.floor_m)
