@@ -147,7 +147,15 @@ def simulate(
     duration: float | None = typer.Option(
         None, "--duration", help="Simulated seconds (default: until the route ends)."
     ),
-    rate_laser: float = typer.Option(10.0, "--rate-laser", help="Laser rate in Hz."),
+    rate_laser: float | None = typer.Option(
+        None, "--rate-laser", help="Laser rate in Hz (default 10, or the profile's)."
+    ),
+    profile: str | None = typer.Option(
+        None,
+        "--profile",
+        help="A robot profile fitted from a real log (`navscope calibrate`), or a shipped one: intel, fr079. "
+        "Its laser, odometry and operator replace the defaults.",
+    ),
     sets: list[str] = typer.Option(
         [],
         "--set",
@@ -181,6 +189,7 @@ def simulate(
                 rate_laser=rate_laser,
                 progress=bars,
                 overrides=overrides or None,
+                profile=profile,
             )
     except _ERRORS as exc:
         _fail(exc)
@@ -390,6 +399,75 @@ def reference(
         _fail(exc)
     _say(f"wrote {Path(run_dir) / 'reference'} (next: `navscope evaluate {run_dir}`)")
     typer.echo(str(Path(run_dir) / "reference"))
+
+
+@app.command()
+def calibrate(
+    log: Path = typer.Argument(..., help="A real log (any format `navscope info` reads)."),
+    out: Path = typer.Option(..., "--out", help="The profile YAML file to write."),
+    reference_run: Path | None = typer.Option(
+        None,
+        "--reference",
+        help="The run folder of this log with its per-pair reference (`navscope reference RUN`): the truth of the "
+        "motion. Without it: the log's ground truth, else vo-plicp-at stands in (and the profile says so).",
+    ),
+    name: str | None = typer.Option(None, "--name", help="The profile's name (default: the log's file name)."),
+    force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+) -> None:
+    """Fit a profile of the robot, its sensors, its operator and its scenes from a real log: every parameter
+    with its estimate and spread. `navscope simulate --profile PROFILE.yaml` reproduces it."""
+    try:
+        from navscope.atomic import write_text as write_text_atomic
+        from navscope.calibrate import calibrate as fit
+        from navscope.present import print_profile
+
+        _refuse_existing(out, force, "--out")
+        cal = fit(log, reference=reference_run, name=name)
+        write_text_atomic(out, cal.profile.to_yaml())
+    except _ERRORS as exc:
+        _fail(exc)
+    if as_json:
+        _print_json(cal.profile.model_dump(mode="json"))
+    else:
+        print_profile(cal.profile, console)
+    _say(f"wrote the profile {out} (next: `navscope simulate --world WORLD --profile {out} --out sim.mcap`)")
+
+
+@app.command("compare-model")
+def compare_model(
+    real: Path = typer.Argument(..., help="The real log."),
+    simulated: list[Path] = typer.Argument(..., help="One or more simulated logs (pooled)."),
+    reference_run: Path | None = typer.Option(
+        None, "--reference", help="The real log's run folder with its per-pair reference (`navscope reference`)."
+    ),
+    peer: Path | None = typer.Option(
+        None, "--peer", help="Another real log of the same scanner family: its distance to REAL joins the spread."
+    ),
+    peer_reference: Path | None = typer.Option(None, "--peer-reference", help="The peer's run folder."),
+    out: Path | None = typer.Option(None, "--out", help="A folder for comparison.json and a figure per statistic."),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+) -> None:
+    """Is the testbed as hard as the robot? Every statistic of the real log against the simulated ones, with
+    its distance (KS D, log ratio or difference), the same distance between the real log's halves, and a
+    verdict per row."""
+    try:
+        from navscope.calibrate.compare import compare_model as cmp
+        from navscope.present import print_comparison
+
+        result = cmp(real, list(simulated), reference=reference_run, peer=peer, peer_reference=peer_reference)
+        if out is not None:
+            from navscope.calibrate.compare import write_comparison
+
+            write_comparison(result, out)
+    except _ERRORS as exc:
+        _fail(exc)
+    if as_json:
+        _print_json(result.to_dict())
+    else:
+        print_comparison(result, console)
+    if out is not None:
+        _say(f"wrote {out / 'comparison.json'} and its figures")
 
 
 @app.command()

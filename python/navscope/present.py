@@ -671,3 +671,52 @@ def print_pair_score(sc: dict, console: Any = None) -> None:
                 str(r.get("gross_spans", 0)),
             )
     con.print(st)
+
+
+def print_profile(profile: Any, console: Any = None) -> None:
+    """A fitted profile (:class:`navscope.calibrate.Profile`): one line per parameter, estimate and spread."""
+    from rich.console import Console
+    from rich.table import Table
+
+    if console is None:
+        console = Console(markup=False)
+    console.print(
+        f"profile {profile.name!r} from {profile.source} (truth: {profile.truth})", highlight=False, markup=False
+    )
+    table = Table()
+    for col in ("parameter", "estimate", "spread", "note"):
+        table.add_column(col, justify="right" if col in ("estimate", "spread") else "left")
+    for section in ("laser", "odometry", "operator", "scene"):
+        part = getattr(profile, section)
+        for key, value in part:
+            if not hasattr(value, "value"):
+                continue
+            table.add_row(f"{section}.{key}", _num(value.value, ".4g"), _num(value.spread, ".2g"), value.note)
+    console.print(table)
+
+
+def print_comparison(result: Any, console: Any = None) -> None:
+    """A model comparison (:class:`navscope.calibrate.compare.ModelComparison`): a row per statistic."""
+    from rich.console import Console
+    from rich.table import Table
+
+    if console is None:
+        console = Console(markup=False)
+    counts = result.counts()
+    console.print(
+        f"{result.real} against {len(result.simulated)} simulated log(s), truth: {result.truth}; "
+        + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())),
+        highlight=False,
+        markup=False,
+        soft_wrap=True,
+    )
+    table = Table()
+    for col in ("statistic", "unit", "real", "simulated", "distance", "real vs real", "verdict"):
+        table.add_column(col, justify="right" if col in ("real", "simulated", "distance", "real vs real") else "left")
+    for r in result.rows:
+        dist = "-" if r.distance is None else f"{r.distance_kind} {r.distance:.3g}"
+        verdict = r.verdict if r.factor is None or r.verdict != "off" else f"off x{r.factor:.1f}"
+        table.add_row(
+            r.label, r.unit, _num(r.real, ".4g"), _num(r.simulated, ".4g"), dist, _num(r.spread, ".3g"), verdict
+        )
+    console.print(table)

@@ -9,6 +9,7 @@ for ``push_time`` seconds, then it backs off and the route goes on.
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass, field
 
 __all__ = ["RouteFollower"]
@@ -48,6 +49,9 @@ class RouteFollower:
     turn_exit: float = math.radians(12)
     backoff_time: float = 1.5
     backoff_speed: float = 0.2
+    pause_s: float = 0.0  # the operator stops this long at each waypoint reached (a profile's stop share)
+    speed_log_sigma: float = 0.0  # each leg at speed * exp(N(0, sigma)), capped at 0.7 m/s (a profile's operator)
+    seed: int = 0
     mode: str = DRIVE
     index: int = 0
     log: list[WaypointLog] = field(default_factory=list)
@@ -60,6 +64,14 @@ class RouteFollower:
         self._t_best = 0.0
         self._t_mode = 0.0
         self._t_wp = 0.0
+        self._pause_until = -math.inf
+        self._rng = random.Random(self.seed)
+        self._leg_speed = self._draw_speed()
+
+    def _draw_speed(self) -> float:
+        if self.speed_log_sigma <= 0:
+            return self.speed
+        return max(0.05, min(0.7, self.speed * math.exp(self._rng.gauss(0.0, self.speed_log_sigma))))
 
     @property
     def done(self) -> bool:
@@ -72,6 +84,7 @@ class RouteFollower:
 
     def _advance(self, t: float) -> None:
         self.index += 1
+        self._leg_speed = self._draw_speed()
         self._best = math.inf
         self._t_best = t
         self._t_wp = t
@@ -91,6 +104,9 @@ class RouteFollower:
     def _target(self, t: float, x: float, y: float, yaw: float) -> tuple[float, float]:
         if self.mode == DONE:
             return 0.0, 0.0
+        if t < self._pause_until:
+            self._t_best = t  # a pause is not a lack of progress
+            return 0.0, 0.0
         if self.mode == BACKOFF:
             if t - self._t_mode < self.backoff_time:
                 return -self.backoff_speed, 0.0
@@ -107,6 +123,9 @@ class RouteFollower:
             wl.reached = True
             wl.t_reached = t
             self._advance(t)
+            if self.pause_s > 0 and self.mode != DONE:
+                self._pause_until = t + self.pause_s
+                return 0.0, 0.0
             if self.mode == DONE:
                 return 0.0, 0.0
             gx, gy = self.waypoints[self.index]
@@ -149,7 +168,7 @@ class RouteFollower:
             self._t_mode = t
             self._t_best = t
             return 0.0, math.copysign(self.turn_rate, alpha)
-        v = self.speed * max(0.35, math.cos(alpha))
+        v = self._leg_speed * max(0.35, math.cos(alpha))
         if self.index == len(self.waypoints) - 1:
             v = min(v, max(0.1, 0.8 * dist))
         Ld = max(0.2, math.hypot(px - x, py - y))

@@ -179,9 +179,14 @@ class _Trial:
     floor_friction: float
     duration_cap: float  #: simulated seconds at most
     stop_when_done: bool  #: end 2 s after the route's end (no duration given and none in the world)
+    laser_errors: sn.LaserErrors | None = None  #: a profile's laser errors (None: Gaussian noise alone)
+    follower: dict | None = None  #: a profile's operator (RouteFollower fields)
+    profile: dict | None = None  #: what the profile set, for the dataset's meta-data
 
 
-def _trial(world: Any, seed: Any, duration: float | None, rate_laser: float, overrides: dict | None) -> _Trial:
+def _trial(
+    world: Any, seed: Any, duration: float | None, rate_laser: float | None, overrides: dict | None, profile: Any = None
+) -> _Trial:
     """Check the arguments and draw what varies between trials of the same world."""
     w = load_world(world)
     if duration is not None and not (duration > 0 and math.isfinite(duration)):
@@ -192,17 +197,26 @@ def _trial(world: Any, seed: Any, duration: float | None, rate_laser: float, ove
         raise ConfigError(f"seed must be an integer, got {seed!r}") from None
     if seed < 0:
         raise ConfigError(f"seed must be >= 0, got {seed}")
-    if not (0 < rate_laser <= CONTROL_RATE):
+    if rate_laser is not None and not (0 < rate_laser <= CONTROL_RATE):
         raise ConfigError(
             f"rate_laser must be in (0, {CONTROL_RATE:g}] Hz (ground truth runs at {CONTROL_RATE:g} Hz), got {rate_laser}"
         )
     robot = RobotModel()
-    laser = LaserModel(rate=float(rate_laser))
+    laser = LaserModel(rate=float(rate_laser) if rate_laser is not None else 10.0)
     enc_model = sn.EncoderModel(rate=CONTROL_RATE)
     imu_model = sn.ImuModel(rate=CONTROL_RATE)
     ins_model = sn.InsModel()
+    effects = None
+    if profile is not None:
+        from navscope.calibrate.profile import load_profile
+        from navscope.sim.profiled import apply_profile
+
+        effects = apply_profile(load_profile(profile), w, laser, enc_model, robot, _route_length(w))
+        w, laser, enc_model = effects.world, effects.laser, effects.encoders
+        if rate_laser is not None:  # an explicit rate wins over the profile's
+            laser.rate = float(rate_laser)
     speed_o, friction_o, operator_var = _apply_overrides(overrides, laser, enc_model, ins_model)
-    speed = speed_o if speed_o is not None else w.route.speed
+    speed = speed_o if speed_o is not None else (effects.speed if effects and effects.speed else w.route.speed)
     # the operator's variability between trials: where the robot is put down and how fast it is driven
     rng_op = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed).spawn(6)[5]))
     jit = rng_op.normal(0.0, 1.0, size=4) * operator_var
@@ -242,6 +256,9 @@ def _trial(world: Any, seed: Any, duration: float | None, rate_laser: float, ove
         floor_friction=friction_o if friction_o is not None else w.friction,
         duration_cap=duration_cap,
         stop_when_done=stop_when_done,
+        laser_errors=effects.errors if effects else None,
+        follower=dict(effects.follower) if effects else None,
+        profile=effects.summary if effects else None,
     )
 
 
@@ -384,6 +401,8 @@ class _Physics:
             speed=trial.speed,
             tolerance=w.route.tolerance,
             push_time=w.route.push_time,
+            seed=trial.seed,
+            **(trial.follower or {}),
         )
         self.step = 0
         self.next_scan = 0
@@ -408,7 +427,7 @@ class _Physics:
             self.ray_dist,
             self.ray_normal,
             self.nray,
-            self.trial.laser.range_max,
+            self.trial.laser.cast_limit,
         )
 
     def scan(self) -> None:
@@ -550,25 +569,29 @@ class _Physics:
             # the route may end before the time cap: the run is complete, so its progress ends full at its end
             end_s = int(round((k_end - 1) * self.ctrl_dt))
             report("simulate", end_s, end_s)
-        return self.rec.trimmed(k_end, self.n_scans, self.trial.laser.range_max)
+        return self.rec.trimmed(k_end, self.n_scans, self.trial.laser.cast_limit)
 
 
 def simulate(
     world: Any,
     seed: int = 0,
     duration: float | None = None,
-    rate_laser: float = 10.0,
+    rate_laser: float | None = None,
     overrides: dict | None = None,
     progress: Progress | None = None,
+    profile: Any = None,
 ) -> Dataset:
     """Simulate ``world`` (a built-in name, a YAML path, YAML text or a World) and return the reference dataset.
 
     The same world, seed and parameters give the same arrays, bit for bit. ``progress("simulate", done,
     total)`` (:mod:`navscope.progress`) is called every simulated second, in whole simulated seconds; its
     last call, when the run ends (at the time cap or 2 s after the route's end), has ``done == total``.
+    ``rate_laser``: the scan rate (Hz; default 10, or the profile's). ``profile``: a
+    :class:`navscope.calibrate.Profile`, a profile file or the name of a shipped one (``intel``, ``fr079``):
+    the robot, sensors and operator of a real log (:mod:`navscope.sim.profiled`).
     """
     report = checked_progress(progress, "simulate")
-    trial = _trial(world, seed, duration, rate_laser, overrides)
+    trial = _trial(world, seed, duration, rate_laser, overrides, profile)
     physics = _Physics(trial)
     rec = physics.run(report)
     return _assemble(trial, physics.sm, physics.follower, rec)
@@ -623,8 +646,10 @@ def _encoders_and_odometry(
     # drawn after the tick scales, so those stay as they were
     e_b, e_d = enc_model.draw_systematic(rng)
     track_cfg = robot.effective_track * (1.0 + e_b)
-    odo = sn.encoder_odometry(pos, robot.wheel_radius, track_cfg, e_d)
-    r_l, r_r = sn.side_radii(robot.wheel_radius, e_d)
+    r_odo = robot.wheel_radius * (1.0 + enc_model.distance_scale)
+    odo = sn.encoder_odometry(pos, r_odo, track_cfg, e_d)
+    odo = sn.odometry_noise(T, odo, enc_model.heading_noise, enc_model.distance_noise, enc_model.noise_span, rng)
+    r_l, r_r = sn.side_radii(r_odo, e_d)
     left_v = 0.5 * (wvel[:, 0] + wvel[:, 2]) * r_l
     right_v = 0.5 * (wvel[:, 1] + wvel[:, 3]) * r_r
     odo_v = 0.5 * (left_v + right_v)
@@ -749,6 +774,17 @@ def _laser_meta(trial: _Trial) -> dict[str, Any]:
     return laser_meta
 
 
+def _incidence_deg(trial: _Trial, rec: _Recording) -> np.ndarray:
+    """(scans, beams) incidence of each ray on the surface it hit (deg; 0 head-on), from the hit normals."""
+    laser = trial.laser
+    ang = laser.angle_min + laser.angle_increment * np.arange(laser.beams)
+    local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(laser.beams)])
+    R = rec.scan_laser[:, 3:].reshape(-1, 3, 3)
+    dirs = np.einsum("bj,nij->nbi", local, R)
+    cos_inc = np.abs(np.sum(dirs * rec.scan_normal, axis=2))
+    return np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
+
+
 def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) -> Dataset:
     """The dataset of a trial from what its physics recorded: the sensor models, the events and the meta-data."""
     w, laser = trial.world, trial.laser
@@ -757,7 +793,11 @@ def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) 
 
     gt, rpy, v_body, w_body = _ground_truth(rec)
 
-    ranges = sn.laser_ranges(rec.scan_dist, laser.noise, laser.quantization, laser.range_max, rng_laser)
+    errors = trial.laser_errors
+    incidence = _incidence_deg(trial, rec) if errors is not None and errors.active else None
+    ranges = sn.laser_ranges(
+        rec.scan_dist, laser.noise, laser.quantization, laser.range_max, rng_laser, errors, incidence
+    )
     fault_spans = sn.apply_laser_faults(rec.scan_t, ranges, w.faults, laser.range_max, rng_fault)
     scans = Scans(
         rec.scan_t.copy(),
@@ -776,7 +816,7 @@ def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) 
 
     models = {
         "robot": trial.robot.to_dict(),
-        "laser": _laser_meta(trial),
+        "laser": {**_laser_meta(trial), **({"errors": errors.to_dict()} if errors is not None else {})},
         "encoders": encoders_meta,
         "odometry": odometry_meta,
         "imu": {**trial.imu.to_dict(), **imu_bias},
@@ -805,6 +845,7 @@ def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) 
         "route": {"speed": trial.speed, "start": [float(v) for v in follower.start], "waypoints": follower.summary()},
         "overrides": dict(trial.overrides or {}),
         "mjcf": sm.xml,
+        **({"profile": trial.profile} if trial.profile else {}),
     }
     late = [
         f"world {w.name!r}: faults[{i}] at {f.at:g} s is after the simulated {trial.duration_cap:g} s: it does not "
@@ -824,9 +865,10 @@ def simulate_to_file(
     seed: int = 0,
     out: str | Path | None = None,
     duration: float | None = None,
-    rate_laser: float = 10.0,
+    rate_laser: float | None = None,
     progress: Progress | None = None,
     overrides: dict | None = None,
+    profile: Any = None,
 ) -> Path:
     """Simulate and write the dataset with ``navscope.io.save`` (the format follows the extension of ``out``)."""
     if out is None:
@@ -834,7 +876,15 @@ def simulate_to_file(
     from navscope.io import check_output_format
 
     check_output_format(out)  # a format navscope does not write is refused before the simulation, not after
-    ds = simulate(world, seed=seed, duration=duration, rate_laser=rate_laser, overrides=overrides, progress=progress)
+    ds = simulate(
+        world,
+        seed=seed,
+        duration=duration,
+        rate_laser=rate_laser,
+        overrides=overrides,
+        progress=progress,
+        profile=profile,
+    )
     from navscope.io import save
 
     return Path(save(ds, out))

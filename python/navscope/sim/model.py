@@ -76,6 +76,11 @@ class LaserModel:
     mount_height: float = (
         0.27  # above the body origin (the axle); 0.38 m above the floor, as a SICK on a P2AT's top plate
     )
+    range_limit: float | None = None  # the farthest surface that returns (None: range_max); beyond, no return
+
+    @property
+    def cast_limit(self) -> float:
+        return self.range_max if self.range_limit is None else min(self.range_limit, self.range_max)
 
     @property
     def angle_min(self) -> float:

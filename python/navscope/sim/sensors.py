@@ -19,7 +19,9 @@ __all__ = [
     "EncoderModel",
     "ImuModel",
     "InsModel",
+    "LaserErrors",
     "laser_ranges",
+    "odometry_noise",
     "apply_laser_faults",
     "encoders",
     "encoder_odometry",
@@ -61,6 +63,10 @@ class EncoderModel:
     diameter_ratio: float = 1.004  # nominal E_d = D_R / D_L
     diameter_ratio_spread: float = 0.001  # sigma of the per-robot draw
     systematic_spread: float = 1.0  # scale of both spreads (0: the nominal values exactly)
+    distance_scale: float = 0.0  # the odometry's wheel radius is (1 + distance_scale) times the true one
+    heading_noise: float = 0.0  # random heading error per span of noise_span s (rad)
+    distance_noise: float = 0.0  # random distance error per span of noise_span s (m)
+    noise_span: float = 0.2
 
     def draw_systematic(self, rng: np.random.Generator) -> tuple[float, float]:
         """This robot's (track_error, diameter_ratio), drawn around the nominal values."""
@@ -113,13 +119,104 @@ class InsModel:
         return d
 
 
+@dataclass
+class LaserErrors:
+    """What a real scanner does beyond one Gaussian range noise (docs/algorithms.md 6.4; all off by default, a
+    profile from a real log sets them, :mod:`navscope.sim.profiled`):
+
+    * the noise is a mixture: ``tail_share`` of the readings have sigma ``tail_sigma`` instead of the core's;
+    * ``outlier_share`` of the readings are off by 5-50 cm, either way;
+    * a surface returns nothing with the probability ``dropout_share[i][j]`` of its incidence band ``i``
+      (``dropout_incidence_bands_deg``) and range band ``j`` (``dropout_range_bands_m``, None: unbounded);
+    * at a depth edge (neighbouring rays whose distances differ by more than 0.3 m), with the probability
+      ``mixed_pixel_share`` one of the two rays reads a mixture ``w d1 + (1 - w) d2``, ``w ~ U(0, 1)``.
+
+    Stamp jitter is measured by the calibration but not simulated: a stamp off the scan's true time would make
+    the ground truth at the stamp wrong, which no truth of a real log is.
+    """
+
+    tail_sigma: float = 0.0
+    tail_share: float = 0.0
+    outlier_share: float = 0.0
+    mixed_pixel_share: float = 0.0
+    dropout_incidence_bands_deg: tuple[float, ...] = ()
+    dropout_range_bands_m: tuple[float | None, ...] = ()
+    dropout_share: tuple[tuple[float | None, ...], ...] = ()
+
+    @property
+    def active(self) -> bool:
+        return bool(
+            self.tail_share > 0
+            or self.outlier_share > 0
+            or self.mixed_pixel_share > 0
+            or any(v for row in self.dropout_share for v in row)
+        )
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["model"] = (
+            "per reading: sigma = tail_sigma with probability tail_share (else the core noise); an outlier of "
+            "+-U(0.05, 0.5) m with probability outlier_share; no return with dropout_share[incidence band][range "
+            "band]; at depth edges (> 0.3 m) one ray of mixture w d1 + (1 - w) d2 with probability mixed_pixel_share"
+        )
+        return d
+
+
+def _dropout_p(errors: LaserErrors, dist: np.ndarray, incidence_deg: np.ndarray) -> np.ndarray:
+    p = np.zeros(dist.shape)
+    inc_b = np.asarray(errors.dropout_incidence_bands_deg, dtype=float)
+    rng_b = np.asarray([math.inf if v is None else v for v in errors.dropout_range_bands_m], dtype=float)
+    if inc_b.size < 2 or rng_b.size < 2:
+        return p
+    i = np.clip(np.digitize(incidence_deg, inc_b[1:-1]), 0, inc_b.size - 2)
+    j = np.clip(np.digitize(dist, rng_b[1:-1]), 0, rng_b.size - 2)
+    table = np.array([[0.0 if v is None else float(v) for v in row] for row in errors.dropout_share], dtype=float)
+    if table.shape != (inc_b.size - 1, rng_b.size - 1):
+        raise ValueError(
+            f"laser errors: dropout_share is {table.shape}, the bands make it {(inc_b.size - 1, rng_b.size - 1)}"
+        )
+    return table[i, j]
+
+
 def laser_ranges(
-    dist: np.ndarray, noise: float, quantization: float, range_max: float, rng: np.random.Generator
+    dist: np.ndarray,
+    noise: float,
+    quantization: float,
+    range_max: float,
+    rng: np.random.Generator,
+    errors: LaserErrors | None = None,
+    incidence_deg: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Ray distances (-1 = no hit) to reported ranges: Gaussian noise, quantisation, no return = range_max."""
+    """Ray distances (-1 = no hit) to reported ranges: Gaussian noise, quantisation, no return = range_max.
+    With ``errors`` (:class:`LaserErrors`, ``incidence_deg`` of each ray on what it hit), a real scanner's
+    mixed pixels, dropouts, noise mixture and outliers too; without, the draws are those of one Gaussian."""
     r = dist.copy()
     hit = r >= 0
-    if noise > 0:
+    if errors is not None and errors.active:
+        if errors.mixed_pixel_share > 0 and r.shape[1] > 1:
+            a, b = r[:, :-1], r[:, 1:]
+            edge = (a >= 0) & (b >= 0) & (np.abs(a - b) > 0.3)
+            mix = edge & (rng.random(edge.shape) < errors.mixed_pixel_share)
+            w = rng.random(edge.shape)
+            value = w * a + (1.0 - w) * b
+            first = rng.random(edge.shape) < 0.5
+            ii, jj = np.nonzero(mix)
+            col = np.where(first[ii, jj], jj, jj + 1)
+            r[ii, col] = value[ii, jj]
+        if incidence_deg is not None and any(v for row in errors.dropout_share for v in row):
+            p = _dropout_p(errors, r, incidence_deg)
+            drop = hit & (rng.random(r.shape) < p)
+            hit = hit & ~drop
+        sigma = np.full(r.shape, float(noise))
+        if errors.tail_share > 0:
+            sigma = np.where(rng.random(r.shape) < errors.tail_share, errors.tail_sigma, sigma)
+        if noise > 0 or errors.tail_share > 0:
+            r = r + rng.normal(0.0, 1.0, size=r.shape) * sigma
+        if errors.outlier_share > 0:
+            out = rng.random(r.shape) < errors.outlier_share
+            off = rng.uniform(0.05, 0.5, size=r.shape) * np.where(rng.random(r.shape) < 0.5, -1.0, 1.0)
+            r = np.where(out, r + off, r)
+    elif noise > 0:
         r = r + rng.normal(0.0, noise, size=r.shape)
     if quantization > 0:
         r = np.round(r / quantization) * quantization
@@ -127,6 +224,35 @@ def laser_ranges(
     r = np.minimum(r, range_max)
     r = np.maximum(r, 0.0)
     return r
+
+
+def odometry_noise(
+    T: np.ndarray, odo: np.ndarray, heading_sigma: float, distance_sigma: float, span: float, rng: np.random.Generator
+) -> np.ndarray:
+    """The odometry's random error: each increment in which the wheels turned gets N(0, sigma * sqrt(dt /
+    span)) on its heading and forward distance (sigmas per span of ``span`` s, as a profile states them); the
+    poses are chained again."""
+    n = len(T)
+    if n < 2 or (heading_sigma <= 0 and distance_sigma <= 0):
+        return odo
+    dt = np.maximum(np.diff(T), 0.0)
+    k = np.sqrt(dt / max(span, 1e-6))
+    p = np.asarray(odo, dtype=float)
+    d = p[1:, :2] - p[:-1, :2]
+    c, s = np.cos(p[:-1, 2]), np.sin(p[:-1, 2])
+    fx, fy = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+    dth = wrap_angle(np.diff(p[:, 2]))
+    k = k * ((np.abs(fx) + np.abs(fy) > 1e-9) | (np.abs(dth) > 1e-9))  # wheels that did not turn err not
+    fx = fx + rng.normal(0.0, 1.0, n - 1) * distance_sigma * k
+    dth = dth + rng.normal(0.0, 1.0, n - 1) * heading_sigma * k
+    th = p[0, 2] + np.concatenate([[0.0], np.cumsum(dth)])
+    c2, s2 = np.cos(th[:-1]), np.sin(th[:-1])
+    out = np.empty_like(p)
+    out[0] = p[0]
+    out[1:, 0] = p[0, 0] + np.cumsum(c2 * fx - s2 * fy)
+    out[1:, 1] = p[0, 1] + np.cumsum(s2 * fx + c2 * fy)
+    out[:, 2] = wrap_angle(th)
+    return out
 
 
 def apply_laser_faults(
@@ -244,7 +370,7 @@ def odometry_quirks(
     odo = np.asarray(odo, dtype=float).copy()
     vx, wz = np.asarray(vx, dtype=float).copy(), np.asarray(wz, dtype=float).copy()
     n = len(T)
-    if quirks.latency > 0 and n > 1:
+    if quirks.latency != 0 and n > 1:
         tq = np.clip(T - quirks.latency, T[0], T[-1])
         th = np.unwrap(odo[:, 2])
         odo = np.column_stack(

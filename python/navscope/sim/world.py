@@ -246,7 +246,7 @@ class OdometryQuirks(_Strict):
     """Logging artefacts of the robot's own odometry (real robots have them; off by default).
 
     ``latency``: the logged odometry lags the motion by this many seconds (the pose stamped t is the one at
-    t - latency). A stall freezes the logged pose for ``stall_samples`` odometry samples (50 Hz), then releases
+    t - latency; negative: it leads, as on robots whose odometry is stamped when it is received). A stall freezes the logged pose for ``stall_samples`` odometry samples (50 Hz), then releases
     the accumulated motion in one jump; stalls start at the times ``stall_at`` and, with ``stall_every``, every
     that many seconds from ``stall_every`` on. Each stall is an ``odom_stall`` event.
     """
@@ -258,8 +258,8 @@ class OdometryQuirks(_Strict):
 
     @model_validator(mode="after")
     def _check(self):
-        if not (math.isfinite(self.latency) and 0.0 <= self.latency <= 1.0):
-            raise ValueError("odometry.latency must be in [0, 1] s")
+        if not (math.isfinite(self.latency) and -1.0 <= self.latency <= 1.0):
+            raise ValueError("odometry.latency must be in [-1, 1] s (negative: the odometry leads)")
         if any(not (math.isfinite(t) and t >= 0.0) for t in self.stall_at):
             raise ValueError("odometry.stall_at: every time must be finite and >= 0")
         if self.stall_every is not None and not (math.isfinite(self.stall_every) and 0.1 <= self.stall_every <= 1e5):

@@ -1,0 +1,244 @@
+"""``navscope compare-model``: is the testbed as hard as the robot it stands for? Every statistic of
+:mod:`navscope.calibrate.stats`, a real log against simulated ones, each with a named distance set against the
+same distance between two real references (the real log's two halves, and another real log of the same
+scanner family when one is given), and a verdict per row.
+
+Distances: a statistic with a distribution (the range noise, the speed, the encoder's heading error per span,
+the straight share per scan, ...) by the Kolmogorov-Smirnov distance D of the samples; a positive scalar (a
+rate, a share) by the log ratio |ln(sim / real)|; a signed scalar (a scale error, a drift, a time offset) by the
+absolute difference in its unit. The verdict: ``agrees`` when the distance is within 1.5 times the real-vs-real
+spread (or a floor: D 0.05, 10 %, or the signed statistic's own floor), ``off`` beyond it (with the factor),
+``missing`` when the real log shows it and the simulated ones do not at all, ``-`` when either cannot measure it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navscope.calibrate.fit import load_log, split_halves
+from navscope.calibrate.stats import LogStatistics, Statistic, measure
+from navscope.calibrate.truth import truth_of
+from navscope.dataset import Dataset
+
+__all__ = ["ComparisonRow", "ModelComparison", "compare_model", "COMPARISON_FORMAT_VERSION"]
+
+COMPARISON_FORMAT_VERSION = 1
+#: signed statistics, compared by difference; the floor below which a difference does not matter
+SIGNED_FLOOR = {
+    "odometry.distance_scale": 0.5,  # %
+    "odometry.drift_deg_per_m": 0.1,
+    "odometry.turn_error": 1.0,  # %
+    "odometry.time_offset_s": 0.02,
+}
+#: geometry facts, compared by equality of value, not by spread
+EXACT = ("laser.beams", "laser.fov_deg", "laser.quantization_m")
+KS_FLOOR = 0.05
+RATIO_FLOOR = math.log(1.1)
+TOLERANCE = 1.5
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    name: str
+    label: str
+    unit: str
+    real: float | None
+    simulated: float | None
+    distance_kind: str  #: "KS D", "log ratio", "difference", "equal"
+    distance: float | None
+    spread: float | None  #: the same distance between real references
+    verdict: str  #: agrees, off, missing, -
+    factor: float | None  #: distance / allowed
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+@dataclass
+class ModelComparison:
+    format_version: int
+    real: str
+    simulated: list[str]
+    truth: str
+    rows: list[ComparisonRow] = field(default_factory=list)
+    #: the statistics compared (the real log's, the simulated ones'), for the figures
+    inputs: tuple[LogStatistics, list[LogStatistics]] | None = None
+
+    def counts(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for r in self.rows:
+            out[r.verdict] = out.get(r.verdict, 0) + 1
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format_version": self.format_version,
+            "real": self.real,
+            "simulated": self.simulated,
+            "truth": self.truth,
+            "verdicts": self.counts(),
+            "rows": [r.to_dict() for r in self.rows],
+        }
+
+
+def _finite(v: float | None) -> bool:
+    return v is not None and math.isfinite(v)
+
+
+def _ks(a: np.ndarray, b: np.ndarray) -> float:
+    from scipy.stats import ks_2samp
+
+    return float(ks_2samp(a, b).statistic)
+
+
+def _pooled(stats: list[LogStatistics], name: str) -> Statistic | None:
+    got = [
+        s.stats[name] for s in stats if name in s.stats and s.stats[name].n > 0 and math.isfinite(s.stats[name].value)
+    ]
+    if not got:
+        return None
+    samples = [g.samples for g in got if g.samples is not None]
+    if samples and len(samples) == len(got):
+        x = np.concatenate(samples)
+        first = got[0]
+        return Statistic(name, first.label, first.unit, float(np.median([g.value for g in got])), int(x.size), x)
+    return Statistic(name, got[0].label, got[0].unit, float(np.median([g.value for g in got])), sum(g.n for g in got))
+
+
+def _distance(name: str, a: Statistic, b: Statistic) -> tuple[str, float]:
+    if name in EXACT:
+        return "equal", 0.0 if abs(a.value - b.value) <= 1e-9 * max(1.0, abs(a.value)) else 1.0
+    if a.samples is not None and b.samples is not None and a.samples.size >= 5 and b.samples.size >= 5:
+        return "KS D", _ks(a.samples, b.samples)
+    if name in SIGNED_FLOOR:
+        return "difference", abs(a.value - b.value)
+    if a.value > 0 and b.value > 0:
+        return "log ratio", abs(math.log(b.value / a.value))
+    return "log ratio", math.inf if (a.value > 0) != (b.value > 0) else 0.0
+
+
+def _floor(kind: str, name: str) -> float:
+    return {"KS D": KS_FLOOR, "log ratio": RATIO_FLOOR, "difference": SIGNED_FLOOR.get(name, 0.0), "equal": 0.0}[kind]
+
+
+def _measure_log(log: str | Path | Dataset, reference: str | Path | None) -> tuple[Dataset, Any, LogStatistics, str]:
+    ds, source = load_log(log)
+    truth = truth_of(ds, reference)
+    return ds, truth, measure(ds, truth, source), source
+
+
+def compare_model(
+    real: str | Path | Dataset,
+    simulated: list[str | Path | Dataset],
+    reference: str | Path | None = None,
+    peer: str | Path | Dataset | None = None,
+    peer_reference: str | Path | None = None,
+) -> ModelComparison:
+    """Compare the statistics of ``simulated`` logs (pooled) with those of the ``real`` one (``reference``: the
+    run folder with the per-pair reference built on it). ``peer``: another real log of the same scanner family
+    (with ``peer_reference``), whose distance to ``real`` joins the halves' in the spread."""
+    if not simulated:
+        from navscope.errors import InputError
+
+        raise InputError("compare-model: give at least one simulated log to compare with the real one")
+    ds, truth, real_st, real_src = _measure_log(real, reference)
+    halves = [measure(d, t, f"{real_src} (half {i + 1})") for i, (d, t) in enumerate(split_halves(ds, truth))]
+    peer_st = _measure_log(peer, peer_reference)[2] if peer is not None else None
+    sims = []
+    names = []
+    for s in simulated:
+        _, _, st, src = _measure_log(s, None)
+        sims.append(st)
+        names.append(src)
+    out = ModelComparison(COMPARISON_FORMAT_VERSION, real_src, names, real_st.truth_kind, inputs=(real_st, sims))
+    for name, a in real_st.stats.items():
+        b = _pooled(sims, name)
+        row_real = a.value if math.isfinite(a.value) else None
+        row_sim = b.value if b is not None else None
+        if b is None or not math.isfinite(a.value) or a.n == 0:
+            out.rows.append(ComparisonRow(name, a.label, a.unit, row_real, row_sim, "-", None, None, "-", None))
+            continue
+        kind, dist = _distance(name, a, b)
+        spreads = []
+        h0, h1 = halves[0].stats.get(name), halves[1].stats.get(name)
+        if h0 is not None and h1 is not None and h0.n and h1.n and math.isfinite(h0.value) and math.isfinite(h1.value):
+            spreads.append(_distance(name, h0, h1)[1])
+        if peer_st is not None and name in peer_st.stats and peer_st.stats[name].n:
+            spreads.append(_distance(name, a, peer_st.stats[name])[1])
+        spread = max(spreads) if spreads else None
+        allowed = max(TOLERANCE * (spread if spread is not None and math.isfinite(spread) else 0.0), _floor(kind, name))
+        if kind == "equal":
+            verdict, factor = ("agrees" if dist == 0 else "off"), None
+        elif a.value > 0 and b.value == 0 and kind == "log ratio":
+            verdict, factor = "missing", None
+        else:
+            factor = dist / allowed if allowed > 0 else (0.0 if dist == 0 else math.inf)
+            verdict = "agrees" if factor <= 1.0 else "off"
+        out.rows.append(
+            ComparisonRow(
+                name,
+                a.label,
+                a.unit,
+                row_real,
+                row_sim,
+                kind,
+                dist if math.isfinite(dist) else None,
+                spread,
+                verdict,
+                factor if factor is not None and math.isfinite(factor) else None,
+            )
+        )
+    return out
+
+
+def write_comparison(result: ModelComparison, out_dir: str | Path) -> Path:
+    """``out_dir``/comparison.json (written atomically); returns its path."""
+    import json
+
+    from navscope.atomic import write_text as write_text_atomic
+    from navscope.jsonsafe import json_safe
+
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    p = d / "comparison.json"
+    write_text_atomic(p, json.dumps(json_safe(result.to_dict()), indent=2))
+    if result.inputs is not None:
+        write_figures(result.inputs, d / "figures")
+    return p
+
+
+def write_figures(comparison_inputs: tuple[LogStatistics, list[LogStatistics]], out_dir: Path) -> list[Path]:
+    """A figure per distribution statistic: the real log's histogram over the simulated ones'."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navscope.atomic import savefig
+
+    real, sims = comparison_inputs
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, a in real.stats.items():
+        b = _pooled(sims, name)
+        if a.samples is None or b is None or b.samples is None:
+            continue
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        hi = float(np.percentile(np.concatenate([a.samples, b.samples]), 99))
+        lo = float(min(a.samples.min(), b.samples.min()))
+        bins = np.linspace(lo, hi if hi > lo else lo + 1, 40).tolist()
+        ax.hist(a.samples, bins=bins, density=True, alpha=0.55, label="real")
+        ax.hist(b.samples, bins=bins, density=True, alpha=0.55, label="simulated")
+        ax.set_xlabel(f"{a.label} ({a.unit})" if a.unit else a.label)
+        ax.legend()
+        fig.tight_layout()
+        p = out_dir / f"{name}.png"
+        savefig(fig, p, dpi=100)
+        plt.close(fig)
+        paths.append(p)
+    return paths

@@ -1,0 +1,155 @@
+"""What a profile (:mod:`navscope.calibrate.profile`, fitted from a real log) changes in a simulation.
+
+The profile's estimates become the laser's geometry, rate and errors (:class:`navscope.sim.sensors.LaserErrors`),
+the odometry's systematic and random errors, stalls and time offset, and the operator's speed, turn rate,
+acceleration and pauses. A parameter the profile leaves ``null`` keeps the simulator's default; a world's own
+quirks (an interlace, stalls, a latency it sets) win over the profile's.
+
+The mapping from a measured statistic to a model parameter (docs/algorithms.md 10.3):
+
+* heading error per radian turned ``e_t`` -> configured track = effective track / (1 + e_t);
+* heading drift per metre ``d`` -> wheel diameter ratio ``E_d = (1 + d b / 2) / (1 - d b / 2)`` (b: the
+  configured track), the inverse of the drift ``2 (E_d - 1) / (E_d + 1) / b`` of docs/algorithms.md 6.5;
+* distance scale ``s`` -> the odometry's wheel radius is ``(1 + s)`` times the true one;
+* mixed pixels: the share ``m`` of edge beams the estimator sees moving is ``p / (2 - p)`` for a per-edge
+  mixing probability ``p`` (one of an edge's two triplets keeps still sides), so ``p = 2 m / (1 + m)``;
+* outliers: the estimator's share beyond 5 cm is twice the per-reading probability (either reading);
+* stalls per km ``k`` at the operator's speed ``v``: one every ``1000 / (k v)`` s;
+* speed: each leg of the route at a speed drawn log-normal with the log's median and p90 (capped at 0.7 m/s);
+* stop share ``f``: a pause of ``f / (1 - f)`` times the drive's expected duration, spread over the waypoints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+from navscope.calibrate.profile import Profile
+from navscope.sim import sensors as sn
+from navscope.sim.model import LaserModel, RobotModel
+from navscope.sim.world import World
+
+__all__ = ["ProfileEffects", "apply_profile"]
+
+CONTROL_RATE = 50.0
+
+
+@dataclass(frozen=True)
+class ProfileEffects:
+    """The settings a profile gives one trial (see the module's docstring)."""
+
+    laser: LaserModel
+    errors: sn.LaserErrors
+    encoders: sn.EncoderModel
+    world: World
+    speed: float | None
+    follower: dict[str, float]
+    summary: dict[str, Any]
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    return max(lo, min(hi, v))
+
+
+def apply_profile(
+    profile: Profile, world: World, laser: LaserModel, enc: sn.EncoderModel, robot: RobotModel, route_length: float
+) -> ProfileEffects:
+    lp, op, od = profile.laser, profile.operator, profile.odometry
+    beams = int(round(lp.beams.get(laser.beams)))
+    fov = math.radians(lp.fov_deg.get(math.degrees(laser.fov)))
+    range_max = lp.range_max_m.get(laser.range_max)
+    rate = _clamp(lp.rate_hz.get(laser.rate), 0.5, CONTROL_RATE)
+    core = lp.noise_core_m.get(laser.noise)
+    laser2 = replace(
+        laser,
+        beams=max(3, beams),
+        fov=_clamp(fov, 0.1, 2 * math.pi),
+        range_min=max(0.0, lp.range_min_m.get(laser.range_min)),
+        range_max=_clamp(range_max, 1.0, 200.0),
+        range_limit=None if lp.range_limit_m.value is None else _clamp(lp.range_limit_m.value, 1.0, 200.0),
+        noise=_clamp(core, 0.0, 0.2),
+        quantization=_clamp(lp.quantization_m.get(laser.quantization), 0.0, 0.1),
+        rate=rate,
+    )
+    mixed = lp.mixed_pixel_share.get(0.0)
+    errors = sn.LaserErrors(
+        tail_sigma=_clamp(lp.noise_tail_m.get(0.0), 0.0, 0.5),
+        tail_share=_clamp(lp.noise_tail_share.get(0.0), 0.0, 1.0),
+        outlier_share=_clamp(lp.outlier_share.get(0.0), 0.0, 0.5),
+        mixed_pixel_share=_clamp(2.0 * mixed / (1.0 + mixed), 0.0, 1.0),
+        dropout_incidence_bands_deg=tuple(lp.dropout_incidence_bands_deg),
+        dropout_range_bands_m=tuple(lp.dropout_range_bands_m),
+        dropout_share=tuple(tuple(row) for row in lp.dropout_share),
+    )
+    # the odometry: this one robot's systematic errors, no per-seed draw around them
+    turn_error = od.turn_error.value
+    drift = od.drift_rad_per_m.value
+    enc2 = replace(enc)
+    if turn_error is not None:
+        enc2 = replace(enc2, track_error=_clamp(1.0 / (1.0 + turn_error) - 1.0, -0.4, 0.4), track_error_spread=0.0)
+    track_cfg = robot.effective_track * (1.0 + enc2.track_error)
+    if drift is not None:
+        x = drift * track_cfg / 2.0
+        enc2 = replace(enc2, diameter_ratio=_clamp((1.0 + x) / (1.0 - x), 0.8, 1.25), diameter_ratio_spread=0.0)
+    enc2 = replace(
+        enc2,
+        distance_scale=_clamp(od.distance_scale.get(0.0), -0.3, 0.3),
+        heading_noise=max(0.0, od.heading_noise_rad.get(0.0)),
+        distance_noise=max(0.0, od.distance_noise_m.get(0.0)),
+        noise_span=od.span_s,
+    )
+    # the operator
+    speed = None
+    follower: dict[str, float] = {}
+    p50, p90 = op.speed_p50_mps.value, op.speed_p90_mps.value
+    if p50 is not None:
+        speed = _clamp(p50, 0.05, 0.7)
+        if p90 is not None and p90 > p50:
+            # the operator drives each leg at its own speed, log-normal with the log's median and p90
+            follower["speed_log_sigma"] = _clamp(math.log(p90 / p50) / 1.2816, 0.0, 1.5)
+    if op.turn_rate_p95_rad_s.value is not None:
+        follower["turn_rate"] = _clamp(op.turn_rate_p95_rad_s.value, 0.1, 1.5)
+        follower["max_yaw_rate"] = max(1.0, follower["turn_rate"])
+    if op.in_place_turn_rate_rad_s.value is not None and (op.turn_rate_p95_rad_s.value or 0) > 0:
+        # an operator who turns in place at the corners (the log shows such turns): the follower does too,
+        # from 20 deg off its heading on instead of 55
+        follower["turn_enter"] = math.radians(20.0)
+    if op.accel_p95_mps2.value is not None:
+        follower["accel"] = _clamp(op.accel_p95_mps2.value, 0.1, 2.0)
+    stop = op.stop_share.value
+    n_wp = max(1, len(world.route.waypoints))
+    if stop is not None and 0 < stop < 0.9:
+        v = speed if speed is not None else world.route.speed
+        drive_s = route_length / max(v, 0.05) * 1.3  # slower in the turns
+        follower["pause_s"] = _clamp(stop / (1.0 - stop) * drive_s / n_wp, 0.0, 60.0)
+    # quirks the world does not set itself
+    q = world.quirks
+    lq, oq = q.laser, q.odometry
+    inter = lp.interlace_s.get(0.0)
+    if lq.interlace == 0.0 and inter > 0:
+        lq = lq.model_copy(update={"interlace": _clamp(inter, 0.0, 0.05)})
+    if oq.latency == 0.0 and od.time_offset_s.value is not None:
+        oq = oq.model_copy(update={"latency": _clamp(od.time_offset_s.value, -1.0, 1.0)})
+    per_km, length = od.stalls_per_km.value, od.stall_length_s.value
+    if not oq.stall_at and oq.stall_every is None and per_km and length and per_km > 0:
+        v = speed if speed is not None else world.route.speed
+        every = 1000.0 / (per_km * max(0.5 * v, 0.05))  # the mean speed is about half the commanded one
+        oq = oq.model_copy(
+            update={
+                "stall_every": _clamp(every, 0.1, 1e5),
+                "stall_samples": int(_clamp(round(length * CONTROL_RATE), 1, 500)),
+            }
+        )
+    world2 = world.model_copy(update={"quirks": q.model_copy(update={"laser": lq, "odometry": oq})})
+    summary = {
+        "profile": profile.name,
+        "source": profile.source,
+        "laser_errors": errors.to_dict(),
+        "speed": speed,
+        "follower": follower,
+        "interlace": lq.interlace,
+        "latency": oq.latency,
+        "stall_every": oq.stall_every,
+    }
+    return ProfileEffects(laser2, errors, enc2, world2, speed, follower, summary)

@@ -1,0 +1,158 @@
+"""Calibration: each fitted parameter recovered from a simulated log whose profile is known, the profile file's
+contract, the shipped profiles, and compare-model's verdicts (a log against itself agrees on every row)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import navscope
+from navscope.calibrate import Profile, builtin_profiles, calibrate, load_profile
+from navscope.calibrate.compare import compare_model
+from navscope.calibrate.profile import Estimate
+from navscope.calibrate.stats import noise_pmf
+from navscope.errors import ConfigError, InputError
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+def _known() -> Profile:
+    e = Estimate
+    return Profile.model_validate(
+        {
+            "name": "known",
+            "laser": {
+                "noise_core_m": e(value=0.003).model_dump(),
+                "noise_tail_m": e(value=0.012).model_dump(),
+                "noise_tail_share": e(value=0.15).model_dump(),
+                "outlier_share": e(value=0.004).model_dump(),
+                "mixed_pixel_share": e(value=0.05).model_dump(),
+            },
+            "odometry": {
+                "distance_scale": e(value=0.02).model_dump(),
+                "drift_rad_per_m": e(value=math.radians(-1.0)).model_dump(),
+                "time_offset_s": e(value=-0.1).model_dump(),
+            },
+            "operator": {"stop_share": e(value=0.25).model_dump()},
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def simulated():
+    return navscope.simulate("box-room", seed=3, duration=45.0, profile=_known())
+
+
+@pytest.fixture(scope="module")
+def fitted(simulated):
+    return calibrate(simulated, name="refit")
+
+
+def test_the_truth_of_a_simulated_log_is_its_ground_truth(fitted):
+    assert fitted.profile.truth == "ground truth"
+
+
+def test_range_noise_mixture_recovered(fitted):
+    lp = fitted.profile.laser
+    assert lp.noise_core_m.value == pytest.approx(0.003, abs=0.001)
+    assert lp.noise_tail_m.value == pytest.approx(0.012, abs=0.004)
+    assert lp.noise_tail_share.value == pytest.approx(0.15, abs=0.08)
+    assert lp.outlier_share.value == pytest.approx(0.004, abs=0.003)
+    assert lp.quantization_m.value == pytest.approx(0.01)
+
+
+def test_mixed_pixels_recovered(fitted):
+    # the estimator sees p / (2 - p) of the edge beams move; the profile states that share
+    assert fitted.profile.laser.mixed_pixel_share.value == pytest.approx(0.05, abs=0.03)
+
+
+def test_odometry_systematic_errors_and_lead_recovered(fitted):
+    od = fitted.profile.odometry
+    assert od.distance_scale.value == pytest.approx(0.02, abs=0.008)
+    assert math.degrees(od.drift_rad_per_m.value) == pytest.approx(-1.0, abs=0.4)
+    assert od.time_offset_s.value == pytest.approx(-0.1, abs=0.03)
+
+
+def test_operator_and_geometry(fitted, simulated):
+    assert fitted.profile.operator.stop_share.value == pytest.approx(0.25, abs=0.12)
+    assert fitted.profile.laser.beams.value == simulated.scans.n_beams
+    assert fitted.profile.laser.rate_hz.value == pytest.approx(10.0, rel=0.01)
+
+
+def test_every_estimate_has_a_spread_or_says_why_not(fitted):
+    for section in ("laser", "odometry", "operator", "scene"):
+        for key, est in getattr(fitted.profile, section):
+            if isinstance(est, Estimate) and est.value is None:
+                assert est.note, f"{section}.{key} is unknown without a reason"
+
+
+def test_profile_round_trip_and_refusals(tmp_path, fitted):
+    p = tmp_path / "p.yaml"
+    p.write_text(fitted.profile.to_yaml(), encoding="utf-8")
+    assert load_profile(p) == fitted.profile
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(fitted.profile.to_yaml().replace("format_version: 1", "format_version: 9"), encoding="utf-8")
+    with pytest.raises(ConfigError, match="format_version"):
+        load_profile(bad)
+    bad.write_text("name: x\nlaser:\n  beams: {value: .nan}\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="laser.beams.value"):
+        load_profile(bad)
+    with pytest.raises(InputError, match="shipped|ship"):
+        load_profile(tmp_path / "missing.yaml")
+
+
+def test_a_log_against_itself_agrees_on_every_row(simulated):
+    c = compare_model(simulated, [simulated])
+    verdicts = {r.name: r.verdict for r in c.rows}
+    assert set(verdicts.values()) <= {"agrees", "-"}, verdicts
+    assert sum(v == "agrees" for v in verdicts.values()) >= 15
+
+
+def test_a_plain_simulation_is_off_where_the_profile_differs(simulated):
+    plain = navscope.simulate("box-room", seed=3, duration=25.0)
+    c = compare_model(simulated, [plain])
+    rows = {r.name: r for r in c.rows}
+    assert rows["odometry.distance_scale"].verdict == "off"
+    assert rows["odometry.time_offset_s"].verdict == "off"
+
+
+def test_noise_pmf_is_a_distribution():
+    k = np.arange(-30, 31)
+    p = noise_pmf(k, 0.01, (0.003, 0.02), 0.2)
+    assert p.sum() == pytest.approx(1.0, abs=1e-3)
+    assert np.all(p >= 0) and p[30] == p.max()
+
+
+def test_shipped_profiles_load_and_simulate():
+    shipped = builtin_profiles()
+    assert {"intel", "fr079"} <= set(shipped)
+    for name in shipped:
+        prof = load_profile(name)
+        assert prof.laser.beams.value and prof.truth
+    ds = navscope.simulate("box-room", seed=1, duration=3.0, profile="intel")
+    assert ds.scans.n_beams == 180
+    assert ds.meta["profile"]["profile"] == "intel"
+
+
+@pytest.mark.skipif(not (DATA / "intel-lab" / "intel.clf").is_file(), reason="../shared/data/intel-lab is absent")
+def test_intel_statistics_as_measured():
+    from navscope.calibrate.stats import measure
+    from navscope.calibrate.truth import Truth
+
+    ds = navscope.load(DATA / "intel-lab" / "intel.clf")
+    # the relations-free truth: the shipped profile's figures come from the per-pair reference; here the
+    # laser's own statistics, which need no truth beyond standing still (the odometry says when)
+    n = len(ds.scans)
+    from navscope.calibrate.truth import relative_motions
+    from navscope.nav.poses import poses_at
+
+    rel = relative_motions(poses_at(ds.odom.t, ds.odom.poses, ds.scans.t))
+    st = measure(ds, Truth(rel, np.ones(n - 1, dtype=bool), "odometry (test)", "test"))
+    assert st.value("laser.rate_hz") == pytest.approx(4.85, abs=0.1)
+    assert st.value("laser.quantization_m") == pytest.approx(0.01)
+    assert 3.0 < st.value("laser.noise.sigma_mm") < 6.0
+    assert 0.02 < st.value("laser.no_return_share") < 0.06
+    assert st.stats["odometry.time_offset_s"].n == 0  # Intel's stamps step backwards: not measured
