@@ -45,6 +45,10 @@ def _quiet_flags(cmd):
     return cmd
 
 
+def _opt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
 def _say(message: str) -> None:
     """A plain line on stderr (what a command did, where it wrote), never wrapped into the middle of a path."""
     console.print(message, highlight=False, markup=False, soft_wrap=True)
@@ -214,6 +218,12 @@ def world_generate(
         "--max-duration",
         help="The route's simulated seconds at most (--max-duration: the old name).",
     ),
+    profile: str | None = typer.Option(
+        None,
+        "--profile",
+        help="A profile (`navscope calibrate`, or intel, fr079, hokuyo): clutter and off-axis things enough for "
+        "its log's straight and off-axis share of the scans.",
+    ),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ) -> None:
     """Write a random, valid world (walls, rooms, doorways, obstacles; unless --benign also slippery patches,
@@ -225,9 +235,22 @@ def world_generate(
         if kind not in KINDS:  # the arguments first, then whether the output may be written
             raise ConfigError(f"--kind {kind!r}: unknown kind; expected one of {', '.join(KINDS)}")
         _refuse_existing(out, force, "--out")
-        path = write_world(out, seed, kind, benign=benign, max_duration=max_duration)
+        scene: dict[str, float] = {}
+        if profile is not None:
+            from navscope.calibrate import load_profile
+            from navscope.calibrate.scene import scene_options
+
+            fit = scene_options(load_profile(profile), seed, kind, benign=benign, max_duration=max_duration)
+            scene = {"clutter": fit.clutter, "off_axis": fit.off_axis}
+        path = write_world(out, seed, kind, benign=benign, max_duration=max_duration, **scene)
     except _ERRORS as exc:
         _fail(exc)
+    if profile is not None:
+        _say(
+            f"clutter {fit.clutter:g} per metre of route, {100 * fit.off_axis:.0f} % of it turned: straight share "
+            f"{fit.straight_share:.2f} (the profile's {_opt(fit.target_straight)}), off-axis share "
+            f"{fit.off_axis_share:.2f} (the profile's {_opt(fit.target_off_axis)})"
+        )
     _say(f"wrote the world {path} (next: `navscope simulate --world {path} --out W.mcap`)")
     typer.echo(str(path))
 

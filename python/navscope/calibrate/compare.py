@@ -59,6 +59,43 @@ class ComparisonRow:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
+@dataclass(frozen=True)
+class VoRow:
+    """One VO solution's per-pair errors, real (against the reference) and simulated (against the truth)."""
+
+    name: str
+    real_p50_mm: float
+    real_p90_mm: float
+    sim_p50_mm: float
+    sim_p90_mm: float
+    real_p50_deg: float
+    real_p90_deg: float
+    sim_p50_deg: float
+    sim_p90_deg: float
+    real_abnormal: float  #: share of pairs beyond the floor
+    sim_abnormal: float
+    verdict: str  #: agrees when every p50 / p90 ratio is within VO_TOLERANCE and the abnormal share within x1.5
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    def ratios(self) -> dict[str, float]:
+        def r(a: float, b: float) -> float:
+            return b / a if a > 0 else math.inf
+
+        return {
+            "p50_mm": r(self.real_p50_mm, self.sim_p50_mm),
+            "p90_mm": r(self.real_p90_mm, self.sim_p90_mm),
+            "p50_deg": r(self.real_p50_deg, self.sim_p50_deg),
+            "p90_deg": r(self.real_p90_deg, self.sim_p90_deg),
+            "abnormal": r(self.real_abnormal, self.sim_abnormal),
+        }
+
+
+VO_TOLERANCE = 1.3
+ABNORMAL_TOLERANCE = 1.5
+
+
 @dataclass
 class ModelComparison:
     format_version: int
@@ -68,6 +105,11 @@ class ModelComparison:
     rows: list[ComparisonRow] = field(default_factory=list)
     #: the statistics compared (the real log's, the simulated ones'), for the figures
     inputs: tuple[LogStatistics, list[LogStatistics]] | None = None
+    #: the VO solutions' per-pair errors (when runs were given), and whether they rank alike
+    vo_rows: list[VoRow] = field(default_factory=list)
+    vo_floor: tuple[float, float] | None = None  #: (m, deg) beyond which a pair is abnormal
+    ranking_real: list[str] = field(default_factory=list)
+    ranking_sim: list[str] = field(default_factory=list)
 
     def counts(self) -> dict[str, int]:
         out: dict[str, int] = {}
@@ -83,6 +125,13 @@ class ModelComparison:
             "truth": self.truth,
             "verdicts": self.counts(),
             "rows": [r.to_dict() for r in self.rows],
+            "vo": {
+                "floor_m_deg": list(self.vo_floor) if self.vo_floor else None,
+                "rows": [{**r.to_dict(), "ratios": r.ratios()} for r in self.vo_rows],
+                "ranking_real": self.ranking_real,
+                "ranking_sim": self.ranking_sim,
+                "ranking_same": self.ranking_real == self.ranking_sim if self.vo_rows else None,
+            },
         }
 
 
@@ -127,6 +176,12 @@ def _floor(kind: str, name: str) -> float:
 
 
 def _measure_log(log: str | Path | Dataset, reference: str | Path | None) -> tuple[Dataset, Any, LogStatistics, str]:
+    from navscope.calibrate.vo import is_run, run_dataset
+
+    if not isinstance(log, Dataset) and is_run(log):  # a run folder: its dataset, and its reference
+        if reference is None and (Path(log) / "reference").is_dir():
+            reference = log
+        log = run_dataset(log)
     ds, source = load_log(log)
     truth = truth_of(ds, reference)
     return ds, truth, measure(ds, truth, source), source
@@ -193,7 +248,62 @@ def compare_model(
                 factor if factor is not None and math.isfinite(factor) else None,
             )
         )
+    from navscope.calibrate.vo import is_run
+
+    if not isinstance(real, Dataset) and is_run(real):
+        sim_runs = [s for s in simulated if not isinstance(s, Dataset) and is_run(s)]
+        if sim_runs:
+            _compare_vo(out, Path(real), [Path(s) for s in sim_runs])
     return out
+
+
+def _compare_vo(out: ModelComparison, real_run: Path, sim_runs: list[Path]) -> None:
+    from navscope.calibrate.vo import vo_pair_errors
+    from navscope.reference.read import read_reference
+
+    ref = read_reference(real_run)
+    floor = (ref.summary.floor_m, ref.summary.floor_deg) if ref is not None else (0.01, 0.5)
+    out.vo_floor = floor
+    real = vo_pair_errors(real_run)
+    sims: dict[str, list[Any]] = {}
+    for r in sim_runs:
+        for name, e in vo_pair_errors(r).items():
+            sims.setdefault(name, []).append(e)
+
+    def abnormal(t: np.ndarray, r: np.ndarray) -> float:
+        return float(np.mean((t > floor[0]) | (r > floor[1]))) if t.size else float("nan")
+
+    for name in sorted(set(real) & set(sims)):
+        a = real[name]
+        bt = np.concatenate([e.trans_m for e in sims[name]])
+        br = np.concatenate([e.rot_deg for e in sims[name]])
+        if not a.trans_m.size or not bt.size:
+            continue
+        row = VoRow(
+            name,
+            1e3 * float(np.median(a.trans_m)),
+            1e3 * float(np.percentile(a.trans_m, 90)),
+            1e3 * float(np.median(bt)),
+            1e3 * float(np.percentile(bt, 90)),
+            float(np.median(a.rot_deg)),
+            float(np.percentile(a.rot_deg, 90)),
+            float(np.median(br)),
+            float(np.percentile(br, 90)),
+            abnormal(a.trans_m, a.rot_deg),
+            abnormal(bt, br),
+            "",
+        )
+        q = row.ratios()
+        ok = all(1 / VO_TOLERANCE <= q[k] <= VO_TOLERANCE for k in ("p50_mm", "p90_mm", "p50_deg", "p90_deg"))
+        both_clean = row.real_abnormal == 0 and row.sim_abnormal == 0
+        ok_ab = both_clean or (1 / ABNORMAL_TOLERANCE <= q["abnormal"] <= ABNORMAL_TOLERANCE)
+        out.vo_rows.append(VoRow(**{**row.to_dict(), "verdict": "agrees" if ok and ok_ab else "off"}))
+
+    def rank(key: str) -> list[str]:
+        return [r.name for r in sorted(out.vo_rows, key=lambda r: getattr(r, key))]
+
+    out.ranking_real = rank("real_p50_mm")
+    out.ranking_sim = rank("sim_p50_mm")
 
 
 def write_comparison(result: ModelComparison, out_dir: str | Path) -> Path:

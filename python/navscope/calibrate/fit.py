@@ -164,6 +164,8 @@ def calibrate(
         noise_tail_share=est("laser", "noise_tail_share"),
         outlier_share=est("laser", "outlier_share"),
         mixed_pixel_share=est("laser", "mixed_pixel_share", note=_note(whole, "laser.mixed_pixel_share")),
+        no_return_share=est("laser", "no_return_share"),
+        dropout_share_overall=est("laser", "dropout_share_overall"),
         dropout_incidence_bands_deg=[float(v) for v in table.get("incidence_bands_deg", [])],
         dropout_range_bands_m=list(table.get("range_bands_m", [])),
         dropout_share=_pooled(table),

@@ -73,6 +73,8 @@ class LaserProfile(_Strict):
     noise_tail_share: Estimate = _e()
     outlier_share: Estimate = _e()  #: a reading far off (beyond 5 cm), per beam
     mixed_pixel_share: Estimate = _e()  #: of the beams next to a depth edge
+    no_return_share: Estimate = _e()  #: of all beams
+    dropout_share_overall: Estimate = _e()  #: of the beams between two returns on one surface
     #: P(no return | a surface there) by incidence band (rows) and range band (columns)
     dropout_incidence_bands_deg: list[float] = Field(default_factory=list)
     dropout_range_bands_m: list[float | None] = Field(default_factory=list)

@@ -385,7 +385,13 @@ def _dropouts(out: LogStatistics, scans: Scans) -> None:
     by_inc = [
         float(drop[ok & (inc_b == i)].mean()) if np.any(ok & (inc_b == i)) else float("nan") for i in range(n_inc)
     ]
-    rise = by_inc[-1] / by_inc[0] if by_inc[0] > 0 else float("nan")
+    # the rise at matched range: near and far surfaces drop out differently, and a scene's ranges are its own,
+    # so the grazing band's share is set against the head-on band's range band by range band, weighted by the
+    # grazing band's counts
+    both = np.isfinite(table[0]) & np.isfinite(table[-1]) & (counts[-1] > 0)
+    w = counts[-1] * both
+    den = float(np.sum(w[both] * table[0][both]))
+    rise = float(np.sum(w[both] * table[-1][both])) / den if den > 0 else float("nan")
     out.add(
         Statistic(
             "laser.dropout_share",
@@ -398,7 +404,7 @@ def _dropouts(out: LogStatistics, scans: Scans) -> None:
     out.add(
         Statistic(
             "laser.dropout_rise",
-            "dropout share at >= 70 deg incidence over < 50 deg",
+            "dropout share at >= 70 deg incidence over < 50 deg, at matched range",
             "x",
             rise,
             int(ok.sum()),
@@ -406,7 +412,9 @@ def _dropouts(out: LogStatistics, scans: Scans) -> None:
             "by incidence band: " + ", ".join(f"{v:.4f}" for v in by_inc),
         )
     )
-    out.fit.setdefault("laser", {})["dropout_table"] = {
+    out.fit.setdefault("laser", {})["no_return_share"] = float(1.0 - valid.mean())
+    out.fit["laser"]["dropout_share_overall"] = float(drop[ok].mean()) if ok.any() else float("nan")
+    out.fit["laser"]["dropout_table"] = {
         "incidence_bands_deg": list(INCIDENCE_BANDS_DEG),
         "range_bands_m": [b if math.isfinite(b) else None for b in RANGE_BANDS_M],
         "share": [[None if not math.isfinite(v) else float(v) for v in row] for row in table],
@@ -490,17 +498,24 @@ def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
         tq = t + lag if lag else t
         return poses_at(odom.t, odom.poses, tq)
 
+    turning_spans = np.abs(true_m[:, 2]) > math.radians(1.0)
+
     def heading_err(lag: float) -> float:
         om = _span_motion(odo_at(lag), k, s)
-        return float(np.median(np.abs(wrap_angle(om[:, 2] - true_m[:, 2]))))
+        return float(np.median(np.abs(wrap_angle(om[:, 2] - true_m[:, 2]))[turning_spans]))
 
     backward = int(np.sum(np.diff(t) < 0))
     lag = 0.0
     lag_note = ""
+    lag_known = False
     if backward:
         # shifting the odometry in time needs a clock that runs forwards; the offset stays unknown
         lag_note = f"not measured: the scan stamps step backwards {backward} times"
+    elif turning_spans.sum() < 30:
+        # the offset shows only where the robot turns
+        lag_note = f"not measured: {int(turning_spans.sum())} spans turn by more than 1 deg (30 needed)"
     else:
+        lag_known = True
         lags = np.arange(-LAG_SEARCH_S, LAG_SEARCH_S + 1e-9, 0.01)
         errs = np.array([heading_err(float(x)) for x in lags])
         i = int(np.argmin(errs))
@@ -539,15 +554,16 @@ def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
             names[4][0],
             names[4][1],
             "s",
-            float("nan") if backward else lag,
-            0 if backward else int(k.size),
+            lag if lag_known else float("nan"),
+            int(k.size) if lag_known else 0,
             None,
             lag_note,
         )
     )
     # stalls: consecutive scan pairs without odometry motion while the truth moved
     o_rel = relative_motions(odo_at(lag))
-    still_o = (np.hypot(o_rel[:, 0], o_rel[:, 1]) < 1e-6) & (np.abs(o_rel[:, 2]) < 1e-6)
+    inside = (t[1:] + lag <= float(np.max(odom.t))) & (t[:-1] + lag >= float(np.min(odom.t)))
+    still_o = inside & (np.hypot(o_rel[:, 0], o_rel[:, 1]) < 1e-6) & (np.abs(o_rel[:, 2]) < 1e-6)
     moved = truth.ok & (
         (np.hypot(truth.rel[:, 0], truth.rel[:, 1]) > 0.01) | (np.abs(truth.rel[:, 2]) > math.radians(0.5))
     )
@@ -573,7 +589,7 @@ def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
     rate = 1.0 / float(np.median(dto[dto > 0])) if np.any(dto > 0) else float("nan")
     out.fit["odometry"] = {
         "rate_hz": rate,
-        "time_offset_s": float("nan") if backward else lag,
+        "time_offset_s": lag if lag_known else float("nan"),
         "distance_scale": scale,
         "drift_rad_per_m": drift,
         "turn_error": slope,

@@ -51,6 +51,8 @@ class RouteFollower:
     backoff_speed: float = 0.2
     pause_s: float = 0.0  # the operator stops this long at each waypoint reached (a profile's stop share)
     speed_log_sigma: float = 0.0  # each leg at speed * exp(N(0, sigma)), capped at 0.7 m/s (a profile's operator)
+    weave_rate: float = 0.0  # rad/s: an operator who steers as he drives (a profile's turn rate), amplitude
+    weave_period: float = 4.0  # s
     seed: int = 0
     mode: str = DRIVE
     index: int = 0
@@ -173,6 +175,8 @@ class RouteFollower:
             v = min(v, max(0.1, 0.8 * dist))
         Ld = max(0.2, math.hypot(px - x, py - y))
         w = 2.0 * v * math.sin(alpha) / Ld
+        if self.weave_rate > 0:
+            w += self.weave_rate * math.sin(2.0 * math.pi * t / self.weave_period)
         w = max(-self.max_yaw_rate, min(self.max_yaw_rate, w))
         return v, w
 

@@ -796,7 +796,7 @@ def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) 
     errors = trial.laser_errors
     incidence = _incidence_deg(trial, rec) if errors is not None and errors.active else None
     ranges = sn.laser_ranges(
-        rec.scan_dist, laser.noise, laser.quantization, laser.range_max, rng_laser, errors, incidence
+        rec.scan_dist, laser.noise, laser.quantization, laser.range_max, rng_laser, errors, incidence, rec.scan_geom
     )
     fault_spans = sn.apply_laser_faults(rec.scan_t, ranges, w.faults, laser.range_max, rng_fault)
     scans = Scans(

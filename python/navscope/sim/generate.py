@@ -14,6 +14,9 @@ long. Kinds:
 * ``corridor-rich``: 2.4 m cells whose runs keep their direction (probability 0.85): long, bare corridors
   where the geometry cannot fix the position along the axis.
 
+Any kind may get clutter (``clutter`` things per metre of route: boxes and posts within 2.5 m of it, some at
+a random yaw), which ``world generate --profile`` sets to match a real log's straight and off-axis share.
+
 Unless ``benign``, a world also gets some of: a slippery floor patch and a bump field on the route, a
 person crossing the route, laser faults (dropout, freeze, noise, partial) and a deliberate wall hit (a
 waypoint 0.4 m behind a wall of a room on the route: the robot pushes against it, then goes on). A benign
@@ -200,9 +203,17 @@ def generate_world(
     max_duration: float = 90.0,
     margin: float = 0.25,
     features: tuple[str, ...] | None = None,
+    clutter: float = 0.0,
+    off_axis: float = 0.0,
 ) -> GeneratedWorld:
     """A random world (see the module docstring). ``features``: which of ``FEATURES`` a non-benign world may
-    get (default: all, each drawn with its own probability; a wall hit and at least one other always)."""
+    get (default: all, each drawn with its own probability; a wall hit and at least one other always).
+    ``clutter``: small things standing about, per metre of route; ``off_axis``: the share of them turned at a
+    random yaw (a profile's scene, :func:`navscope.calibrate.scene.scene_options`)."""
+    if not (0.0 <= clutter <= 10.0 and math.isfinite(clutter)):
+        raise ConfigError(f"world generate: clutter {clutter} must be in [0, 10] things per metre of route")
+    if not (0.0 <= off_axis <= 1.0):
+        raise ConfigError(f"world generate: off_axis {off_axis} must be a share in [0, 1]")
     if kind not in KINDS:
         raise ConfigError(f"world generate: unknown kind {kind!r} (kinds: {', '.join(KINDS)})")
     if max_duration <= 10:
@@ -214,7 +225,7 @@ def generate_world(
     rng = random.Random(f"navscope-world-{kind}-{seed}")
     for _ in range(50):
         try:
-            return _generate(rng, seed, kind, benign, max_duration, margin, feats)
+            return _generate(rng, seed, kind, benign, max_duration, margin, feats, clutter, off_axis)
         except _Retry:
             continue
     raise ConfigError(f"world generate: no valid {kind} world for seed {seed} in 50 attempts")
@@ -224,8 +235,61 @@ class _Retry(Exception):
     pass
 
 
+def _clutter(
+    seed: int,
+    kind: str,
+    per_m: float,
+    off_axis: float,
+    segs: list[tuple[Pt, Pt]],
+    xs: list[float],
+    ys: list[float],
+    clear: float,
+) -> list[dict]:
+    """Small things standing about (chairs, bins, boxes, posts): about ``per_m`` per metre of route, within
+    2.5 m of it and clear of it, ``off_axis`` of them at a random yaw (the rest square to the walls). Drawn
+    from their own random stream, so that a world without clutter is the one it was."""
+    rng = random.Random(f"navscope-clutter-{kind}-{seed}")
+    length = sum(math.dist(a, b) for a, b in segs)
+    want = int(round(per_m * length))
+    out: list[dict] = []
+    W, H = xs[-1], ys[-1]
+    for _ in range(want * 20):
+        if len(out) >= want:
+            break
+        a, b = segs[rng.randrange(len(segs))]
+        t = rng.random()
+        px, py = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+        ang = rng.uniform(-math.pi, math.pi)
+        dist = rng.uniform(clear + 0.15, 2.5)
+        cx, cy = _r(px + dist * math.cos(ang)), _r(py + dist * math.sin(ang))
+        if not (0.2 < cx < W - 0.2 and 0.2 < cy < H - 0.2):
+            continue
+        # every draw made whatever is kept, so that the same seed puts the same things in the same places for
+        # any off_axis share (only their yaw differs)
+        is_box = rng.random() < 0.65
+        sx, sy, r = _r(rng.uniform(0.2, 0.6)), _r(rng.uniform(0.2, 0.5)), _r(rng.uniform(0.05, 0.25))
+        turned, yaw_any, yaw_square = rng.random() < off_axis, rng.uniform(-math.pi / 2, math.pi / 2), rng.random()
+        if is_box:
+            yaw = _r(yaw_any) if turned else (0.0 if yaw_square < 0.5 else _r(math.pi / 2))
+            corners = _box_corners((cx, cy), (sx, sy), yaw)
+            if all(_seg_box(p, q, corners) >= clear for p, q in segs):
+                out.append({"box": {"center": [cx, cy], "size": [sx, sy], "yaw": yaw, "height": 0.8}})
+        else:
+            if all(_pt_seg((cx, cy), p, q) - r >= clear for p, q in segs):
+                out.append({"cylinder": {"center": [cx, cy], "radius": r, "height": 0.8}})
+    return out
+
+
 def _generate(
-    rng: random.Random, seed: int, kind: str, benign: bool, max_duration: float, margin: float, feats: tuple[str, ...]
+    rng: random.Random,
+    seed: int,
+    kind: str,
+    benign: bool,
+    max_duration: float,
+    margin: float,
+    feats: tuple[str, ...],
+    clutter: float = 0.0,
+    off_axis: float = 0.0,
 ) -> GeneratedWorld:
     K = _KINDS[kind]
     nx, ny = rng.randint(*K.nx), rng.randint(*K.ny)
@@ -374,6 +438,8 @@ def _generate(
         if ok:
             obstacles.append(ob)
             n_obs -= 1
+    if clutter > 0:
+        obstacles.extend(_clutter(seed, kind, clutter, off_axis, segs, xs, ys, clear))
 
     floor: list[dict] = []
     movers: list[dict] = []

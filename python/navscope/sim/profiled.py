@@ -16,6 +16,9 @@ The mapping from a measured statistic to a model parameter (docs/algorithms.md 1
 * outliers: the estimator's share beyond 5 cm is twice the per-reading probability (either reading);
 * stalls per km ``k`` at the operator's speed ``v``: one every ``1000 / (k v)`` s;
 * speed: each leg of the route at a speed drawn log-normal with the log's median and p90 (capped at 0.7 m/s);
+* no returns ``n`` beyond the dropouts ``d``: that share ``n - d`` of the world's surfaces (geoms, drawn per
+  seed) return nothing, as glass and black surfaces do, in blocks;
+* turn rate p95 ``w``: in-place turns at ``w``, and a weave of amplitude ``0.7 w`` (period 4 s) while driving;
 * stop share ``f``: a pause of ``f / (1 - f)`` times the drive's expected duration, spread over the waypoints.
 """
 
@@ -73,11 +76,14 @@ def apply_profile(
         rate=rate,
     )
     mixed = lp.mixed_pixel_share.get(0.0)
+    # surfaces that return nothing (glass, black, too far): what the log's no returns leave after its dropouts
+    dark = max(0.0, lp.no_return_share.get(0.0) - lp.dropout_share_overall.get(0.0))
     errors = sn.LaserErrors(
         tail_sigma=_clamp(lp.noise_tail_m.get(0.0), 0.0, 0.5),
         tail_share=_clamp(lp.noise_tail_share.get(0.0), 0.0, 1.0),
         outlier_share=_clamp(lp.outlier_share.get(0.0), 0.0, 0.5),
         mixed_pixel_share=_clamp(2.0 * mixed / (1.0 + mixed), 0.0, 1.0),
+        dark_share=_clamp(dark, 0.0, 0.5),
         dropout_incidence_bands_deg=tuple(lp.dropout_incidence_bands_deg),
         dropout_range_bands_m=tuple(lp.dropout_range_bands_m),
         dropout_share=tuple(tuple(row) for row in lp.dropout_share),
@@ -111,6 +117,8 @@ def apply_profile(
     if op.turn_rate_p95_rad_s.value is not None:
         follower["turn_rate"] = _clamp(op.turn_rate_p95_rad_s.value, 0.1, 1.5)
         follower["max_yaw_rate"] = max(1.0, follower["turn_rate"])
+        # steering while driving: a sinusoid's |rate| reaches 0.7 of its amplitude 45 % of the time
+        follower["weave_rate"] = 0.7 * follower["turn_rate"]
     if op.in_place_turn_rate_rad_s.value is not None and (op.turn_rate_p95_rad_s.value or 0) > 0:
         # an operator who turns in place at the corners (the log shows such turns): the follower does too,
         # from 20 deg off its heading on instead of 55

@@ -128,6 +128,7 @@ class LaserErrors:
     * ``outlier_share`` of the readings are off by 5-50 cm, either way;
     * a surface returns nothing with the probability ``dropout_share[i][j]`` of its incidence band ``i``
       (``dropout_incidence_bands_deg``) and range band ``j`` (``dropout_range_bands_m``, None: unbounded);
+    * ``dark_share`` of the world's surfaces (geoms, drawn per seed) return nothing at all (glass, black);
     * at a depth edge (neighbouring rays whose distances differ by more than 0.3 m), with the probability
       ``mixed_pixel_share`` one of the two rays reads a mixture ``w d1 + (1 - w) d2``, ``w ~ U(0, 1)``.
 
@@ -139,6 +140,7 @@ class LaserErrors:
     tail_share: float = 0.0
     outlier_share: float = 0.0
     mixed_pixel_share: float = 0.0
+    dark_share: float = 0.0
     dropout_incidence_bands_deg: tuple[float, ...] = ()
     dropout_range_bands_m: tuple[float | None, ...] = ()
     dropout_share: tuple[tuple[float | None, ...], ...] = ()
@@ -149,6 +151,7 @@ class LaserErrors:
             self.tail_share > 0
             or self.outlier_share > 0
             or self.mixed_pixel_share > 0
+            or self.dark_share > 0
             or any(v for row in self.dropout_share for v in row)
         )
 
@@ -156,7 +159,7 @@ class LaserErrors:
         d = asdict(self)
         d["model"] = (
             "per reading: sigma = tail_sigma with probability tail_share (else the core noise); an outlier of "
-            "+-U(0.05, 0.5) m with probability outlier_share; no return with dropout_share[incidence band][range "
+            "+-U(0.05, 0.5) m with probability outlier_share; dark_share of the surfaces return nothing; no return with dropout_share[incidence band][range "
             "band]; at depth edges (> 0.3 m) one ray of mixture w d1 + (1 - w) d2 with probability mixed_pixel_share"
         )
         return d
@@ -186,6 +189,7 @@ def laser_ranges(
     rng: np.random.Generator,
     errors: LaserErrors | None = None,
     incidence_deg: np.ndarray | None = None,
+    geom: np.ndarray | None = None,
 ) -> np.ndarray:
     """Ray distances (-1 = no hit) to reported ranges: Gaussian noise, quantisation, no return = range_max.
     With ``errors`` (:class:`LaserErrors`, ``incidence_deg`` of each ray on what it hit), a real scanner's
@@ -203,6 +207,9 @@ def laser_ranges(
             ii, jj = np.nonzero(mix)
             col = np.where(first[ii, jj], jj, jj + 1)
             r[ii, col] = value[ii, jj]
+        if errors.dark_share > 0 and geom is not None and geom.size:
+            dark = rng.random(int(max(geom.max(), 0)) + 1) < errors.dark_share
+            hit = hit & ~(dark[np.maximum(geom, 0)] & (geom >= 0))
         if incidence_deg is not None and any(v for row in errors.dropout_share for v in row):
             p = _dropout_p(errors, r, incidence_deg)
             drop = hit & (rng.random(r.shape) < p)

@@ -59,6 +59,14 @@ laser:
     value: 0.0699096
     spread: 0.00369196
     note: 263 of 3762 edge beams moved
+  no_return_share:
+    value: 0.020877
+    spread: 0.00276303
+    note: ''
+  dropout_share_overall:
+    value: 0.00114196
+    spread: 0.000267591
+    note: ''
   dropout_incidence_bands_deg:
   - 0.0
   - 50.0
@@ -89,24 +97,24 @@ odometry:
     spread: 0.0113252
     note: ''
   distance_scale:
-    value: -0.0147191
-    spread: 0.00063677
+    value: -0.0147012
+    spread: 0.00071435
     note: ''
   drift_rad_per_m:
-    value: -0.0139235
-    spread: 0.0023787
+    value: -0.014214
+    spread: 0.00308865
     note: ''
   turn_error:
-    value: -0.0486711
-    spread: 0.000358599
+    value: -0.0485347
+    spread: 0.00066739
     note: ''
   heading_noise_rad:
-    value: 0.00798356
-    spread: 0.00205678
+    value: 0.00807196
+    spread: 0.00206509
     note: ''
   distance_noise_m:
-    value: 0.0150853
-    spread: 0.000349991
+    value: 0.0156239
+    spread: 0.000338864
     note: ''
   span_s: 0.22521699999970224
   stalls_per_km:
@@ -118,8 +126,8 @@ odometry:
     spread: null
     note: not measurable on this log
   time_offset_s:
-    value: -0.104295
-    spread: 0.000908101
+    value: -0.112868
+    spread: 0.014049
     note: ''
 operator:
   speed_p50_mps:

@@ -64,6 +64,14 @@ laser:
     value: null
     spread: null
     note: only 1 stationary scan pairs
+  no_return_share:
+    value: 0.0544216
+    spread: 0.0203785
+    note: ''
+  dropout_share_overall:
+    value: 0.000402471
+    spread: 2.65797e-05
+    note: ''
   dropout_incidence_bands_deg:
   - 0.0
   - 50.0

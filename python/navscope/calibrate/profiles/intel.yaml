@@ -59,6 +59,14 @@ laser:
     value: 0.0182017
     spread: 0.0105376
     note: 100 of 5494 edge beams moved
+  no_return_share:
+    value: 0.037446
+    spread: 0.00630704
+    note: ''
+  dropout_share_overall:
+    value: 0.00208144
+    spread: 0.000269945
+    note: ''
   dropout_incidence_bands_deg:
   - 0.0
   - 50.0
