@@ -30,6 +30,11 @@ def _known() -> Profile:
                 "noise_tail_share": e(value=0.15).model_dump(),
                 "outlier_share": e(value=0.004).model_dump(),
                 "mixed_pixel_share": e(value=0.05).model_dump(),
+                "no_return_share": e(value=0.04).model_dump(),
+                "dropout_share_overall": e(value=0.01).model_dump(),
+                "dropout_incidence_bands_deg": [0.0, 50.0, 70.0, 90.0],
+                "dropout_range_bands_m": [0.0, 2.0, 5.0, 10.0, None],
+                "dropout_share": [[0.003] * 4, [0.01] * 4, [0.04] * 4],
             },
             "odometry": {
                 "distance_scale": e(value=0.02).model_dump(),
@@ -62,6 +67,18 @@ def test_range_noise_mixture_recovered(fitted):
     assert lp.noise_tail_share.value == pytest.approx(0.15, abs=0.08)
     assert lp.outlier_share.value == pytest.approx(0.004, abs=0.003)
     assert lp.quantization_m.value == pytest.approx(0.01)
+
+
+def test_dropouts_by_incidence_and_dark_surfaces_recovered(fitted, simulated):
+    lp = fitted.profile.laser
+    table = np.array([[np.nan if v is None else v for v in row] for row in lp.dropout_share])
+    # the head-on band near its 0.003 (tens of thousands of candidates); a box room has few grazing beams
+    # between two returns on one surface (a few hundred), so the grazing band shows only as a rise
+    assert table[0, :2] == pytest.approx([0.003, 0.003], abs=0.0015)
+    assert table[1, :2] == pytest.approx([0.01, 0.01], abs=0.005)
+    assert fitted.whole.value("laser.dropout_rise") > 2.0
+    # 3 % of the surface (0.04 - 0.01) returns nothing, in patches: the no-return share rises by about that
+    assert 0.015 < lp.no_return_share.value < 0.08
 
 
 def test_mixed_pixels_recovered(fitted):

@@ -14,7 +14,7 @@ import numpy as np
 
 from navscope.trajectory import Trajectory
 
-__all__ = ["Scans", "PoseStream", "Wheels", "Imu", "Event", "Dataset"]
+__all__ = ["Scans", "PoseStream", "Wheels", "Imu", "Event", "Dataset", "neighbour_incidence"]
 
 
 @dataclass
@@ -69,6 +69,24 @@ class Scans:
         r[bad] = np.nan
         a = self.angles
         return np.column_stack([r * np.cos(a), r * np.sin(a)])
+
+
+def neighbour_incidence(angles: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+    """(N, B) incidence (rad; 0 head-on) of each beam on the line through its two neighbours' points, NaN where
+    undefined (the first and last beam, a neighbour without a range). The one rule of "the surface a beam
+    meets" that the calibration's dropout statistic and the simulator's dropout model share."""
+    ang = np.asarray(angles, dtype=float)
+    r = np.asarray(ranges, dtype=float)
+    c, s = np.cos(ang), np.sin(ang)
+    x, y = r * c, r * s
+    tx = x[:, 2:] - x[:, :-2]
+    ty = y[:, 2:] - y[:, :-2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # beam direction . surface tangent = sin(incidence)
+        sin_inc = np.abs(c[None, 1:-1] * tx + s[None, 1:-1] * ty) / np.hypot(tx, ty)
+    inc = np.full(r.shape, np.nan)
+    inc[:, 1:-1] = np.arcsin(np.clip(sin_inc, 0.0, 1.0))
+    return inc
 
 
 @dataclass

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from navscope.calibrate.truth import Truth, chain, relative_motions
-from navscope.dataset import Dataset, Scans
+from navscope.dataset import Dataset, Scans, neighbour_incidence
 from navscope.errors import InputError
 from navscope.nav.poses import poses_at
 from navscope.trajectory import wrap_angle
@@ -192,40 +192,34 @@ def noise_pmf(k: np.ndarray, q: float, sigmas: tuple[float, float], share: float
     """P(difference of two readings = k quanta) for one true range read twice with mixture noise
     (1 - share) N(0, s1^2) + share N(0, s2^2), each reading quantised to ``q`` (0: not quantised; then ``k`` are
     differences in units of 1 mm and the density times 1 mm is returned). The true range's offset from the
-    quantisation grid is uniform."""
-    from scipy.stats import norm
+    quantisation grid is uniform (32 offsets)."""
+    from scipy.special import ndtr
 
-    s1, s2 = sigmas
-    comps = [(1.0 - share, s1), (share, s2)]
+    k = np.asarray(k, dtype=int)
+    s1, s2 = max(sigmas[0], 1e-9), max(sigmas[1], 1e-9)
     if q <= 0:
         x = k * 1e-3
-        pdf = np.zeros_like(x, dtype=float)
-        for wa, sa in comps:
-            for wb, sb in comps:
-                pdf += wa * wb * norm.pdf(x, scale=math.hypot(sa, sb))
+        pdf = np.zeros(x.shape, dtype=float)
+        for wa, sa in ((1.0 - share, s1), (share, s2)):
+            for wb, sb in ((1.0 - share, s1), (share, s2)):
+                sd = math.hypot(sa, sb)
+                pdf += wa * wb * np.exp(-0.5 * (x / sd) ** 2) / (sd * math.sqrt(2 * math.pi))
         return pdf * 1e-3
     u = (np.arange(32) + 0.5) / 32 * q  # offset of the true range above a grid value
-    a_max = int(math.ceil(6 * max(s1, s2) / q)) + int(np.max(np.abs(k))) + 2
+    kmax = int(np.max(np.abs(k))) if k.size else 0
+    a_max = int(math.ceil(6 * max(s1, s2) / q)) + kmax + 2
     a = np.arange(-a_max, a_max + 1)
-    out = np.zeros(k.shape, dtype=float)
-    # P(reading = a q | u, sigma) for each component: (n_u, n_a)
-    pa = []
-    for w, s in comps:
-        hi = norm.cdf(((a[None, :] + 0.5) * q - u[:, None]) / max(s, 1e-9))
-        lo = norm.cdf(((a[None, :] - 0.5) * q - u[:, None]) / max(s, 1e-9))
-        pa.append((w, hi - lo))
-    for wa, pa_a in pa:
-        for wb, pb in pa:
-            for i, kk in enumerate(k):
-                # reading1 = a, reading2 = a - kk
-                shifted = np.zeros_like(pb)
-                kk = int(kk)
-                if kk >= 0:
-                    shifted[:, kk:] = pb[:, : pb.shape[1] - kk]
-                else:
-                    shifted[:, :kk] = pb[:, -kk:]
-                out[i] += wa * wb * float(np.mean(np.sum(pa_a * shifted, axis=1)))
-    return out
+    edges = (a[None, :] - 0.5) * q - u[:, None]  # (n_u, n_a): the lower edge of reading a's bin
+    # P(reading = a q | u): the mixture of both components, (n_u, n_a)
+    p = (1.0 - share) * (ndtr((edges + q) / s1) - ndtr(edges / s1)) + share * (
+        ndtr((edges + q) / s2) - ndtr(edges / s2)
+    )
+    # reading 1 = a, reading 2 = a - k: shift the second copy by k (zero outside)
+    n_a = a.size
+    src = np.arange(n_a)[None, :] - k[:, None]  # (K, n_a)
+    valid = (src >= 0) & (src < n_a)
+    shifted = np.where(valid[None, :, :], p[:, np.clip(src, 0, n_a - 1)], 0.0)  # (n_u, K, n_a)
+    return np.mean(np.sum(p[:, None, :] * shifted, axis=2), axis=0)
 
 
 def _fit_noise(d: np.ndarray, q: float) -> tuple[float, float, float, float]:
@@ -339,22 +333,6 @@ def _range_noise(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
     )
 
 
-def _incidence(scans: Scans, r: np.ndarray) -> np.ndarray:
-    """(N, B) incidence (rad) of each beam on the line through its two neighbours; NaN where undefined."""
-    ang = scans.angles
-    c, s = np.cos(ang), np.sin(ang)
-    x, y = r * c, r * s
-    tx = x[:, 2:] - x[:, :-2]
-    ty = y[:, 2:] - y[:, :-2]
-    norm_t = np.hypot(tx, ty)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        # beam direction . surface tangent = sin(incidence)
-        sin_inc = np.abs(c[None, 1:-1] * tx + s[None, 1:-1] * ty) / norm_t
-    inc = np.full(r.shape, np.nan)
-    inc[:, 1:-1] = np.arcsin(np.clip(sin_inc, 0.0, 1.0))
-    return inc
-
-
 def _dropouts(out: LogStatistics, scans: Scans) -> None:
     r = scans.ranges
     valid = scans.valid_mask()
@@ -368,7 +346,7 @@ def _dropouts(out: LogStatistics, scans: Scans) -> None:
     mid = np.full(r.shape, np.nan)
     mid[:, 1:-1] = 0.5 * (rn[:, 2:] + rn[:, :-2])
     filled = np.where(valid, rn, mid)
-    inc = np.degrees(_incidence(scans, filled))
+    inc = np.degrees(neighbour_incidence(scans.angles, filled))
     drop = cand & ~valid
     inc_b = np.digitize(inc, INCIDENCE_BANDS_DEG[1:-1])
     rng_b = np.digitize(mid, RANGE_BANDS_M[1:-1])

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 import navscope
-from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
+from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels, neighbour_incidence
 from navscope.errors import ConfigError
 from navscope.progress import Progress, checked_progress
 from navscope.sim import events as ev
@@ -774,15 +774,21 @@ def _laser_meta(trial: _Trial) -> dict[str, Any]:
     return laser_meta
 
 
-def _incidence_deg(trial: _Trial, rec: _Recording) -> np.ndarray:
-    """(scans, beams) incidence of each ray on the surface it hit (deg; 0 head-on), from the hit normals."""
+def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarray]:
+    """(scans, beams) incidence of each ray (deg; 0 head-on) on the line through its neighbours' hits, the rule
+    the calibration measures dropouts by (:func:`navscope.dataset.neighbour_incidence`; a ray whose neighbour
+    hit nothing takes the hit's normal); and (scans, beams, 2) the hit points in the world (NaN: no hit)."""
     laser = trial.laser
     ang = laser.angle_min + laser.angle_increment * np.arange(laser.beams)
     local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(laser.beams)])
     R = rec.scan_laser[:, 3:].reshape(-1, 3, 3)
     dirs = np.einsum("bj,nij->nbi", local, R)
     cos_inc = np.abs(np.sum(dirs * rec.scan_normal, axis=2))
-    return np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
+    d = np.where(rec.scan_dist >= 0, rec.scan_dist, np.nan)
+    xy = rec.scan_laser[:, None, :2] + dirs[:, :, :2] * d[:, :, None]
+    by_normal = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
+    by_neighbours = np.degrees(neighbour_incidence(ang, d))
+    return np.where(np.isfinite(by_neighbours), by_neighbours, by_normal), xy
 
 
 def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) -> Dataset:
@@ -794,9 +800,17 @@ def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) 
     gt, rpy, v_body, w_body = _ground_truth(rec)
 
     errors = trial.laser_errors
-    incidence = _incidence_deg(trial, rec) if errors is not None and errors.active else None
+    incidence, hit_xy = _hit_geometry(trial, rec) if errors is not None and errors.active else (None, None)
     ranges = sn.laser_ranges(
-        rec.scan_dist, laser.noise, laser.quantization, laser.range_max, rng_laser, errors, incidence, rec.scan_geom
+        rec.scan_dist,
+        laser.noise,
+        laser.quantization,
+        laser.range_max,
+        rng_laser,
+        errors,
+        incidence,
+        hit_xy,
+        trial.seed,
     )
     fault_spans = sn.apply_laser_faults(rec.scan_t, ranges, w.faults, laser.range_max, rng_fault)
     scans = Scans(

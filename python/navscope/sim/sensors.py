@@ -128,7 +128,9 @@ class LaserErrors:
     * ``outlier_share`` of the readings are off by 5-50 cm, either way;
     * a surface returns nothing with the probability ``dropout_share[i][j]`` of its incidence band ``i``
       (``dropout_incidence_bands_deg``) and range band ``j`` (``dropout_range_bands_m``, None: unbounded);
-    * ``dark_share`` of the world's surfaces (geoms, drawn per seed) return nothing at all (glass, black);
+    * ``dark_share`` of the world's surfaces return nothing at all (glass, black): the surface in patches of
+      ``DARK_PATCH_M`` x ``DARK_PATCH_M`` (fixed in the world, drawn per seed), so that the no returns come in
+      blocks, as a real scanner's do, whatever the world's walls are made of;
     * at a depth edge (neighbouring rays whose distances differ by more than 0.3 m), with the probability
       ``mixed_pixel_share`` one of the two rays reads a mixture ``w d1 + (1 - w) d2``, ``w ~ U(0, 1)``.
 
@@ -165,6 +167,22 @@ class LaserErrors:
         return d
 
 
+DARK_PATCH_M = 0.5
+
+
+def _patch_uniform(xy: np.ndarray, seed: int) -> np.ndarray:
+    """A uniform number in [0, 1) per world patch of DARK_PATCH_M (a hash of the patch and the seed), for each
+    point of ``xy`` (..., 2); NaN points get 1 (never dark)."""
+    ok = np.all(np.isfinite(xy), axis=-1)
+    cell = np.floor(np.where(ok[..., None], xy, 0.0) / DARK_PATCH_M).astype(np.int64)
+    h = (cell[..., 0] * 73856093) ^ (cell[..., 1] * 19349663) ^ (int(seed) * 83492791 + 12345)
+    h = (h * 2654435761) & 0xFFFFFFFF
+    h ^= h >> 16
+    h = (h * 2246822519) & 0xFFFFFFFF
+    h ^= h >> 13
+    return np.where(ok, h.astype(np.float64) / 2**32, 1.0)
+
+
 def _dropout_p(errors: LaserErrors, dist: np.ndarray, incidence_deg: np.ndarray) -> np.ndarray:
     p = np.zeros(dist.shape)
     inc_b = np.asarray(errors.dropout_incidence_bands_deg, dtype=float)
@@ -189,7 +207,8 @@ def laser_ranges(
     rng: np.random.Generator,
     errors: LaserErrors | None = None,
     incidence_deg: np.ndarray | None = None,
-    geom: np.ndarray | None = None,
+    hit_xy: np.ndarray | None = None,
+    seed: int = 0,
 ) -> np.ndarray:
     """Ray distances (-1 = no hit) to reported ranges: Gaussian noise, quantisation, no return = range_max.
     With ``errors`` (:class:`LaserErrors`, ``incidence_deg`` of each ray on what it hit), a real scanner's
@@ -207,9 +226,8 @@ def laser_ranges(
             ii, jj = np.nonzero(mix)
             col = np.where(first[ii, jj], jj, jj + 1)
             r[ii, col] = value[ii, jj]
-        if errors.dark_share > 0 and geom is not None and geom.size:
-            dark = rng.random(int(max(geom.max(), 0)) + 1) < errors.dark_share
-            hit = hit & ~(dark[np.maximum(geom, 0)] & (geom >= 0))
+        if errors.dark_share > 0 and hit_xy is not None:
+            hit = hit & ~(_patch_uniform(hit_xy, seed) < errors.dark_share)
         if incidence_deg is not None and any(v for row in errors.dropout_share for v in row):
             p = _dropout_p(errors, r, incidence_deg)
             drop = hit & (rng.random(r.shape) < p)
