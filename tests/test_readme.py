@@ -119,6 +119,19 @@ def test_real_log_block_runs_as_written(tmp_path):
 
 @pytest.mark.slow
 @SLOW
+@pytest.mark.skipif(not (DATA / "intel-lab" / "intel.clf").is_file(), reason=f"no Intel log under {DATA}")
+def test_calibrate_block_runs_as_written(tmp_path):
+    (tmp_path / "intel.clf").symlink_to(DATA / "intel-lab" / "intel.clf")
+    (tmp_path / "intel.relations").symlink_to(DATA / "intel-lab" / "intel.relations")
+    run_block(shell_block("navscope run intel.clf"), tmp_path, timeout=1800)
+    run_block(shell_block("navscope calibrate intel.clf"), tmp_path, timeout=900)
+    doc = json.loads((tmp_path / "model-intel" / "comparison.json").read_text(encoding="utf-8"))
+    assert doc["truth"].startswith("per-pair reference") and doc["vo"]["rows"]
+    assert "agrees" in doc["verdicts"]
+
+
+@pytest.mark.slow
+@SLOW
 def test_campaign_block_runs_as_written(tmp_path):
     run_block(shell_block("navscope campaign examples"), tmp_path, timeout=900)
     assert (tmp_path / "CAMPAIGN" / "report.html").is_file()

@@ -67,6 +67,7 @@ class RouteFollower:
         self._t_mode = 0.0
         self._t_wp = 0.0
         self._pause_until = -math.inf
+        self._pause_pending = False
         self._rng = random.Random(self.seed)
         self._leg_speed = self._draw_speed()
 
@@ -106,8 +107,15 @@ class RouteFollower:
     def _target(self, t: float, x: float, y: float, yaw: float) -> tuple[float, float]:
         if self.mode == DONE:
             return 0.0, 0.0
-        if t < self._pause_until:
+        if self._pause_pending:
+            # the operator stops, then waits pause_s from the moment the robot stands still
             self._t_best = t  # a pause is not a lack of progress
+            if abs(self._v) < 0.01 and abs(self._w) < 0.01:
+                self._pause_pending = False
+                self._pause_until = t + self.pause_s
+            return 0.0, 0.0
+        if t < self._pause_until:
+            self._t_best = t
             return 0.0, 0.0
         if self.mode == BACKOFF:
             if t - self._t_mode < self.backoff_time:
@@ -126,7 +134,7 @@ class RouteFollower:
             wl.t_reached = t
             self._advance(t)
             if self.pause_s > 0 and self.mode != DONE:
-                self._pause_until = t + self.pause_s
+                self._pause_pending = True
                 return 0.0, 0.0
             if self.mode == DONE:
                 return 0.0, 0.0
