@@ -173,3 +173,25 @@ def test_intel_statistics_as_measured():
     assert 3.0 < st.value("laser.noise.sigma_mm") < 6.0
     assert 0.02 < st.value("laser.no_return_share") < 0.06
     assert st.stats["odometry.time_offset_s"].n == 0  # Intel's stamps step backwards: not measured
+
+
+def test_compare_model_on_runs_reaches_the_report(tmp_path, simulated):
+    """Runs bring their VO variants' per-pair errors; written into RUN/model, the comparison is a section of
+    that run's report."""
+    from navscope.calibrate.compare import write_comparison
+    from navscope.nav import run_solutions
+    from navscope.report.build import collect_report_data
+
+    path = navscope.save(simulated, tmp_path / "sim.mcap")
+    run = run_solutions(path, tmp_path / "RUN", solutions="ground-truth,vo-plicp-at,vo-nn-at")
+    c = compare_model(run, [run])
+    assert [r.name for r in c.vo_rows] == ["vo-nn-at", "vo-plicp-at"]
+    assert all(r.verdict == "agrees" for r in c.vo_rows) and c.ranking_real == c.ranking_sim
+    write_comparison(c, run / "model")
+    assert (run / "model" / "figures").is_dir()
+    data = collect_report_data(run)
+    assert data["model"]["vo"]["ranking_same"] is True
+    assert {r["name"] for r in data["model"]["rows"]} >= {"laser.noise.sigma_mm", "odometry.distance_scale"}
+    (run / "model" / "comparison.json").write_text("{}", encoding="utf-8")
+    with pytest.raises(InputError, match="comparison.json"):
+        collect_report_data(run)

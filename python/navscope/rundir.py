@@ -52,6 +52,7 @@ __all__ = [
     "IMU",
     "ITERATIONS",
     "RUN_DIRS",
+    "MODEL",
     "RUN_FILES",
     "RUN_JSON",
     "SCANS",
@@ -84,7 +85,9 @@ IMU = "imu.npz"
 # What a run directory holds, from the run and the later stages: rewriting a run replaces all of it, so that
 # no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it.
 RUN_FILES = (RUN_JSON, SCANS, IMU, "evaluation.json", "singularities.json", "report.html")
-RUN_DIRS = (TRAJECTORIES, DIAGNOSTICS, ITERATIONS, "errors", "figures", "reference")
+#: compare-model's comparison of the run's log with a real one (``navscope compare-model ... --out RUN/model``)
+MODEL = "model"
+RUN_DIRS = (TRAJECTORIES, DIAGNOSTICS, ITERATIONS, "errors", "figures", "reference", MODEL)
 #: columns of errors/<solution>.parquet (written by the evaluation, docs/architecture.md 3.4.8): ``t`` in data
 #: stamps, lengths in metres, the heading in degrees
 ERROR_COLUMNS = ("t", "err_long_m", "err_lat_m", "err_x_m", "err_y_m", "err_pos_m", "err_heading_deg")

@@ -36,7 +36,7 @@ from navscope.progress import Progress, checked_progress
 from navscope.report.cost import cost_sources
 from navscope.report.incidents import incidents_of, why
 from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relations, summary_rows, verdict_rule
-from navscope.rundir import RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
+from navscope.rundir import MODEL, RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
 from navscope.singularity.incidents import reference_trajectory
 from navscope.trajectory import Trajectory, compose, relative
 from navscope.viz.output import FigureOutput
@@ -963,8 +963,25 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
         "drill_note": drill_note,
         "figures": _figures(b.rd.path),
         "walls": _world_walls(b.rd.run.get("world"), b.rd.run.get("world_name")),
+        "model": _model_section(b.rd.path),
     }
     return json_safe(data)
+
+
+def _model_section(run_dir: Path) -> dict[str, Any] | None:
+    """RUN/model/comparison.json (``navscope compare-model ... --out RUN/model``) as the page shows it, or None."""
+    p = Path(run_dir) / MODEL / "comparison.json"
+    if not p.is_file():
+        return None
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(
+            f"{p}: not a readable comparison ({exc}); write it again with `navscope compare-model`"
+        ) from None
+    if not isinstance(doc, dict) or doc.get("format_version") != 1 or not isinstance(doc.get("rows"), list):
+        raise InputError(f"{p}: not a comparison of format_version 1; write it again with `navscope compare-model`")
+    return {k: doc.get(k) for k in ("real", "simulated", "truth", "verdicts", "rows", "vo")}
 
 
 def _shift_t(cols: dict[str, np.ndarray], t0: float) -> dict[str, np.ndarray]:

@@ -1142,6 +1142,39 @@
     }
   }
 
+  function buildModel() {
+    const M = D.model;
+    if (!M) return;
+    $("section-model").hidden = false;
+    $("toc-model").hidden = false;
+    const v = M.verdicts || {};
+    $("model-note").textContent = "RUN/model/comparison.json (navscope compare-model): this run's log against the real log " + M.real +
+      " (its truth: " + M.truth + "). Each statistic's distance (KS D for a distribution, a log ratio or a difference for a figure) against the same distance between the real log's two halves; agrees within 1.5 times it. " +
+      Object.keys(v).sort().map((k) => v[k] + " " + k).join(", ") + ".";
+    const num = (x, d) => (x === null || x === undefined) ? "-" : (Math.abs(x) >= 1000 || (Math.abs(x) < 0.01 && x !== 0) ? x.toExponential(2) : x.toFixed(d));
+    const t = $("model-table");
+    t.append(el("tr", null, ["statistic", "unit", "real", "simulated", "distance", "real vs real", "verdict"].map((h) => el("th", { text: h }))));
+    for (const r of M.rows || []) {
+      const verdict = r.verdict === "off" && r.factor ? "off x" + r.factor.toFixed(1) : r.verdict;
+      t.append(el("tr", { "data-verdict": r.verdict }, [el("td", { text: r.label }), el("td", { text: r.unit || "" }), el("td", { text: num(r.real, 3) }),
+        el("td", { text: num(r.simulated, 3) }), el("td", { text: r.distance === null ? "-" : r.distance_kind + " " + num(r.distance, 3) }),
+        el("td", { text: num(r.spread, 3) }), el("td", { text: verdict })]));
+    }
+    const vo = (M.vo && M.vo.rows) || [];
+    if (vo.length) {
+      const tv = $("model-vo");
+      tv.append(el("tr", null, ["VO solution, real / simulated", "p50 mm", "p90 mm", "p50 deg", "p90 deg", "abnormal %", "verdict"].map((h) => el("th", { text: h }))));
+      for (const r of vo) {
+        tv.append(el("tr", { "data-verdict": r.verdict }, [el("td", { text: r.name }), el("td", { text: num(r.real_p50_mm, 2) + " / " + num(r.sim_p50_mm, 2) }),
+          el("td", { text: num(r.real_p90_mm, 2) + " / " + num(r.sim_p90_mm, 2) }), el("td", { text: num(r.real_p50_deg, 3) + " / " + num(r.sim_p50_deg, 3) }),
+          el("td", { text: num(r.real_p90_deg, 3) + " / " + num(r.sim_p90_deg, 3) }), el("td", { text: num(100 * r.real_abnormal, 1) + " / " + num(100 * r.sim_abnormal, 1) }),
+          el("td", { text: r.verdict })]));
+      }
+      $("model-ranking").textContent = "Ranked by p50 (best first): real " + M.vo.ranking_real.join(", ") + "; simulated " + M.vo.ranking_sim.join(", ") +
+        (M.vo.ranking_same ? " (the same)." : " (not the same).");
+    }
+  }
+
   // ------------------------------------------------------------------------------------------- start
   guarded("header", buildHeader);
   guarded("summary", buildSummary);
@@ -1153,6 +1186,7 @@
   guarded("timeline", buildTimeline);
   guarded("incidents", buildIncidents);
   guarded("figures", buildFigures);
+  guarded("model", buildModel);
   guarded("timeline", () => setIndex(0));
   window.navscopeReport = { setIndex, selectIncident, state, indexOfTime, times: T };
   const ms = performance.now() - T_START;
