@@ -2,8 +2,9 @@
 calibrate``, the per-pair reference as the truth), generated worlds with that profile's scene
 (``world generate --profile``), simulated with the profile (``simulate --profile``), compared with the real log
 (``compare-model``): every statistic against the real-vs-real spread (the real log's two halves), and every VO
-variant's per-pair error (simulated against the truth, real against the reference): p50 and p90 within x1.3
-of the real log's, the variants ranked alike, the share of abnormal pairs within x1.5.
+variant's per-pair error (simulated against the truth, real against the reference; and both against a
+reference built from their own scans, judged alike): p50 and p90 within x1.3 of the real log's, the variants
+ranked alike, the share of abnormal pairs within x1.5.
 
 The same worlds simulated without the profile (the testbed's defaults) are compared too: the before and the
 after of the calibration, in the same run.
@@ -63,8 +64,14 @@ def _sim_runs(profile, seeds: list[int], duration: float, kind: str, tmp: Path, 
         from navscope.io import save
 
         path = save(ds, tmp / f"{tag}-{seed}.mcap")
-        runs.append(Path(run_solutions(path, tmp / f"RUN-{tag}-{seed}", solutions="ground-truth,encoder," + VO)))
+        rd = Path(run_solutions(path, tmp / f"RUN-{tag}-{seed}", solutions="ground-truth,encoder," + VO))
+        runs.append(rd)
     return runs
+
+
+def _with_references(runs: list[Path]) -> None:
+    for rd in runs:
+        build_reference(rd)
 
 
 def _print(title: str, c: ModelComparison) -> None:
@@ -81,7 +88,7 @@ def _print(title: str, c: ModelComparison) -> None:
         print(f"{label[:52]:52s} {real:>10s} {sim:>10s} {dist:>16s} {spread:>9s}  {v}")
     if c.vo_rows:
         print(
-            f"VO per-pair, real / sim (ratio sim/real); abnormal beyond {1000 * c.vo_floor[0]:.1f} mm or {c.vo_floor[1]:.2f} deg"
+            f"VO per-pair ({c.vo_judge}), real / sim (ratio sim/real); abnormal beyond {1000 * c.vo_floor[0]:.1f} mm or {c.vo_floor[1]:.2f} deg"
         )
         for r in c.vo_rows:
             q = r.ratios()
@@ -131,12 +138,17 @@ def main() -> int:
             t_sim = time.perf_counter() - t1
             before = compare_model(real, [str(r) for r in plain_runs])
             after = compare_model(real, [str(r) for r in prof_runs])
+            # the VO errors judged alike: a reference built from the simulated scans too
+            _with_references(prof_runs)
+            alike = compare_model(real, [str(r) for r in prof_runs])
             print(f"\n#### {name}: real run + reference {t_real:.0f} s; {2 * len(seeds)} simulated runs {t_sim:.0f} s")
             _print(f"{name} against the testbed's defaults (before)", before)
             _print(f"{name} against its own profile (after)", after)
+            _print(f"{name} against its own profile, the simulated VO judged by its own per-pair reference", alike)
             out[name] = {
                 "before": before.to_dict(),
                 "after": after.to_dict(),
+                "after_alike": alike.to_dict(),
                 "profile": cal.profile.model_dump(mode="json"),
             }
     if a.json:

@@ -195,3 +195,36 @@ def test_compare_model_on_runs_reaches_the_report(tmp_path, simulated):
     (run / "model" / "comparison.json").write_text("{}", encoding="utf-8")
     with pytest.raises(InputError, match="comparison.json"):
         collect_report_data(run)
+
+
+def test_cli_calibrate_simulate_compare(tmp_path, simulated):
+    """The three commands as a user runs them: a profile written (and not overwritten without --force), a
+    simulation with it, the comparison's table and JSON; bad input is one error line and exit 2."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from navscope.cli import app
+
+    log = navscope.save(simulated, tmp_path / "real.mcap")
+    prof = tmp_path / "p.yaml"
+    r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof), "--name", "box"])
+    assert r.exit_code == 0, r.output
+    assert "noise_core_m" in r.output and load_profile(prof).name == "box"
+    r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof)])
+    assert r.exit_code == 2 and "--force" in r.output
+    sim = tmp_path / "sim.mcap"
+    r = CliRunner().invoke(
+        app, ["simulate", "--world", "box-room", "--profile", str(prof), "--duration", "20", "--out", str(sim)]
+    )
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(app, ["compare-model", str(log), str(sim), "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["format_version"] == 1 and len(doc["rows"]) >= 20
+    r = CliRunner().invoke(
+        app, ["simulate", "--world", "box-room", "--profile", "nope", "--out", str(tmp_path / "x.mcap")]
+    )
+    assert r.exit_code == 2 and "nope" in r.output and "intel" in r.output
+    r = CliRunner().invoke(app, ["compare-model", str(tmp_path / "missing.clf"), str(sim)])
+    assert r.exit_code == 2 and "missing.clf" in r.output

@@ -380,7 +380,18 @@ def test_report_is_self_contained_and_complete(small_run):
     assert "fetch(" not in html and "XMLHttpRequest" not in html
     sections = re.findall(r'<section id="section-([a-z]+)"', html)
     # the answer first; then metrics, maps, errors, timeline, testbed events
-    assert sections == ["summary", "incidents", "metrics", "maps", "errors", "timeline", "events", "dataset", "figures", "model"]
+    assert sections == [
+        "summary",
+        "incidents",
+        "metrics",
+        "maps",
+        "errors",
+        "timeline",
+        "events",
+        "dataset",
+        "figures",
+        "model",
+    ]
     for elem in (
         "summary-table",
         "summary-map",

@@ -720,3 +720,30 @@ def print_comparison(result: Any, console: Any = None) -> None:
             r.label, r.unit, _num(r.real, ".4g"), _num(r.simulated, ".4g"), dist, _num(r.spread, ".3g"), verdict
         )
     console.print(table)
+    if result.vo_rows:
+        fm, fd = result.vo_floor
+        vo = Table(
+            title=f"VO per-pair errors, real / simulated, judged by {result.vo_judge}; abnormal beyond "
+            f"{1000 * fm:.1f} mm or {fd:.2f} deg"
+        )
+        for col in ("solution", "p50 mm", "p90 mm", "p50 deg", "p90 deg", "abnormal %", "verdict"):
+            vo.add_column(col, justify="left" if col in ("solution", "verdict") else "right")
+        for r in result.vo_rows:
+            vo.add_row(
+                r.name,
+                f"{r.real_p50_mm:.2f} / {r.sim_p50_mm:.2f}",
+                f"{r.real_p90_mm:.2f} / {r.sim_p90_mm:.2f}",
+                f"{r.real_p50_deg:.3f} / {r.sim_p50_deg:.3f}",
+                f"{r.real_p90_deg:.3f} / {r.sim_p90_deg:.3f}",
+                f"{100 * r.real_abnormal:.1f} / {100 * r.sim_abnormal:.1f}",
+                r.verdict,
+            )
+        console.print(vo)
+        same = "the same" if result.ranking_real == result.ranking_sim else "not the same"
+        console.print(
+            f"ranking by p50 (best first): real {', '.join(result.ranking_real)}; simulated "
+            f"{', '.join(result.ranking_sim)} ({same})",
+            highlight=False,
+            markup=False,
+            soft_wrap=True,
+        )

@@ -108,6 +108,7 @@ class ModelComparison:
     #: the VO solutions' per-pair errors (when runs were given), and whether they rank alike
     vo_rows: list[VoRow] = field(default_factory=list)
     vo_floor: tuple[float, float] | None = None  #: (m, deg) beyond which a pair is abnormal
+    vo_judge: str = ""  #: what judged the VO errors on either side
     ranking_real: list[str] = field(default_factory=list)
     ranking_sim: list[str] = field(default_factory=list)
 
@@ -127,6 +128,7 @@ class ModelComparison:
             "rows": [r.to_dict() for r in self.rows],
             "vo": {
                 "floor_m_deg": list(self.vo_floor) if self.vo_floor else None,
+                "judge": self.vo_judge,
                 "rows": [{**r.to_dict(), "ratios": r.ratios()} for r in self.vo_rows],
                 "ranking_real": self.ranking_real,
                 "ranking_sim": self.ranking_sim,
@@ -265,9 +267,13 @@ def _compare_vo(out: ModelComparison, real_run: Path, sim_runs: list[Path]) -> N
     floor = (ref.summary.floor_m, ref.summary.floor_deg) if ref is not None else (0.01, 0.5)
     out.vo_floor = floor
     real = vo_pair_errors(real_run)
+    # judged as the real log is: against a reference built from the scans, where every simulated run has one
+    # (its own noise then counts on both sides); else against the truth
+    like = ref is not None and all((r / "reference").is_dir() for r in sim_runs)
+    out.vo_judge = "per-pair reference, both sides" if like else "reference (real) / ground truth (simulated)"
     sims: dict[str, list[Any]] = {}
     for r in sim_runs:
-        for name, e in vo_pair_errors(r).items():
+        for name, e in vo_pair_errors(r, judge="reference" if like else "truth").items():
             sims.setdefault(name, []).append(e)
 
     def abnormal(t: np.ndarray, r: np.ndarray) -> float:

@@ -45,19 +45,25 @@ def run_dataset(run_dir: str | Path) -> Path:
     return Path(ds)
 
 
-def vo_pair_errors(run_dir: str | Path) -> dict[str, VoErrors]:
-    """Per-pair errors of every ``vo-*`` solution of the run (see the module's docstring)."""
+def vo_pair_errors(run_dir: str | Path, judge: str = "truth") -> dict[str, VoErrors]:
+    """Per-pair errors of every ``vo-*`` solution of the run (see the module's docstring). ``judge``:
+    ``truth`` (the ground truth where the run has it, else the reference) or ``reference`` (the per-pair
+    reference built from the scans even where there is a ground truth: a simulated run judged exactly as a
+    real one is, the reference's own noise included)."""
     root = Path(run_dir)
     tdir = root / "trajectories"
     if not tdir.is_dir():
         raise InputError(f"{root}: no trajectories/ folder (not a run?)")
+    if judge not in ("truth", "reference"):
+        raise ValueError(f"judge: {judge!r} is neither 'truth' nor 'reference'")
     gt_path = tdir / "ground-truth.tum"
-    ref = None if gt_path.is_file() else read_reference(root)
-    if not gt_path.is_file() and ref is None:
+    use_gt = gt_path.is_file() and judge == "truth"
+    ref = None if use_gt else read_reference(root)
+    if not use_gt and ref is None:
         raise InputError(
             f"{root}: neither a ground truth nor a reference/ (build one with `navscope reference {root}`)"
         )
-    gt = read_tum(gt_path) if gt_path.is_file() else None
+    gt = read_tum(gt_path) if use_gt else None
     out: dict[str, VoErrors] = {}
     for p in sorted(tdir.glob("vo-*.tum")):
         name = p.stem
