@@ -179,7 +179,7 @@ def test_plain_worlds_keep_their_behaviour():
 @pytest.mark.parametrize(
     "quirks,key",
     [
-        ({"odometry": {"latency": -0.1}}, "latency"),
+        ({"odometry": {"latency": -1.5}}, "latency"),  # a lead is a negative latency, down to -1 s
         ({"odometry": {"stall_every": 5.0}}, "stall_samples"),
         ({"laser": {"interlace": 0.5}}, "interlace"),
         ({"laser": {"sweeps": 2}}, "sweeps"),
