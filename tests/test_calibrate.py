@@ -53,7 +53,7 @@ def simulated():
 
 @pytest.fixture(scope="module")
 def fitted(simulated):
-    return calibrate(simulated, name="refit")
+    return calibrate(simulated, name="refit", refine=False)
 
 
 def test_the_truth_of_a_simulated_log_is_its_ground_truth(fitted):
@@ -208,10 +208,10 @@ def test_cli_calibrate_simulate_compare(tmp_path, simulated):
 
     log = navscope.save(simulated, tmp_path / "real.mcap")
     prof = tmp_path / "p.yaml"
-    r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof), "--name", "box"])
+    r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof), "--name", "box", "--no-refine"])
     assert r.exit_code == 0, r.output
     assert "noise_core_m" in r.output and load_profile(prof).name == "box"
-    r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof)])
+    r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof), "--no-refine"])
     assert r.exit_code == 2 and "--force" in r.output
     sim = tmp_path / "sim.mcap"
     r = CliRunner().invoke(
@@ -228,3 +228,16 @@ def test_cli_calibrate_simulate_compare(tmp_path, simulated):
     assert r.exit_code == 2 and "nope" in r.output and "intel" in r.output
     r = CliRunner().invoke(app, ["compare-model", str(tmp_path / "missing.clf"), str(sim)])
     assert r.exit_code == 2 and "missing.clf" in r.output
+
+
+def test_refinement_brings_the_simulated_odometry_to_the_profile(fitted):
+    """The simulator's own physics adds to the odometry's turn error; the refined settings take it out: the
+    last iteration's residual is smaller than the first drive's error."""
+    from navscope.calibrate.fit import refine_simulator
+
+    once = refine_simulator(fitted.profile, iterations=1, duration=60.0)
+    twice = refine_simulator(fitted.profile, iterations=2, duration=60.0)
+    r1, r2 = once.simulator.residual, twice.simulator.residual
+    assert set(r1) >= {"turn_error", "distance_scale", "speed_p50_mps"}
+    assert abs(r2["turn_error"]) < abs(r1["turn_error"])
+    assert twice.simulator.turn_error is not None and twice.simulator.refined_on.startswith("gen-office-1")

@@ -435,6 +435,12 @@ def calibrate(
         "motion. Without it: the log's ground truth, else vo-plicp-at stands in (and the profile says so).",
     ),
     name: str | None = typer.Option(None, "--name", help="The profile's name (default: the log's file name)."),
+    refine: bool = typer.Option(
+        True,
+        "--refine/--no-refine",
+        help="Then find the simulator settings that reproduce the odometry's systematic errors and the speed "
+        "(three simulated 300 s drives; --no-refine: the measured figures as they are).",
+    ),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
     as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
@@ -446,7 +452,7 @@ def calibrate(
         from navscope.present import print_profile
 
         _refuse_existing(out, force, "--out")
-        cal = fit(log, reference=reference_run, name=name)
+        cal = fit(log, reference=reference_run, name=name, refine=refine)
         write_text_atomic(out, cal.profile.to_yaml())
     except _ERRORS as exc:
         _fail(exc)

@@ -25,7 +25,7 @@ from navscope.calibrate.stats import LogStatistics, measure
 from navscope.calibrate.truth import Truth, truth_of
 from navscope.dataset import Dataset, PoseStream
 
-__all__ = ["Calibration", "calibrate", "split_halves", "load_log"]
+__all__ = ["Calibration", "calibrate", "refine_simulator", "split_halves", "load_log"]
 
 
 class Calibration:
@@ -112,10 +112,16 @@ def _f(st: LogStatistics, section: str, key: str) -> float | None:
 
 
 def calibrate(
-    log: str | Path | Dataset, reference: str | Path | None = None, name: str | None = None, lenient: bool = False
+    log: str | Path | Dataset,
+    reference: str | Path | None = None,
+    name: str | None = None,
+    lenient: bool = False,
+    refine: bool = True,
 ) -> Calibration:
     """Fit a profile from ``log`` (a dataset or a file ``navscope.io.load`` reads). ``reference``: the run folder
-    (or its reference/) built on this log; without it the log's ground truth, else vo-plicp-at stands in."""
+    (or its reference/) built on this log; without it the log's ground truth, else vo-plicp-at stands in.
+    ``refine``: then find the simulator settings that reproduce the odometry's systematic errors and the
+    operator's speed (:func:`refine_simulator`)."""
     from navscope.nav.interlace import estimate_interlace
 
     dataset, source = load_log(log, lenient)
@@ -200,7 +206,67 @@ def calibrate(
         operator=op,
         scene=scene,
     )
+    if refine:
+        profile = refine_simulator(profile)
     return Calibration(profile, whole, halves)
+
+
+#: the figures the refinement matches: (statistic, fit key, simulator setting)
+REFINED = (
+    ("odometry", "turn_error", "turn_error"),
+    ("odometry", "drift_rad_per_m", "drift_rad_per_m"),
+    ("odometry", "distance_scale", "distance_scale"),
+)
+
+
+def refine_simulator(profile: Profile, iterations: int = 3, seed: int = 1, duration: float = 300.0) -> Profile:
+    """The simulator settings (``Profile.simulator``) that make a simulated drive show the profile's turn error,
+    drift per metre, distance scale and median speed: simulate a benign generated office with the profile
+    (its scene's clutter too), measure, correct each setting by the difference (the speed by the ratio), and
+    again. A figure the profile lacks is left alone."""
+    from navscope.calibrate.scene import scene_options
+    from navscope.calibrate.truth import truth_of
+    from navscope.sim import simulate
+    from navscope.sim.generate import generate_world
+
+    fit = scene_options(profile, seed, "office", benign=True, max_duration=duration)
+    world = generate_world(
+        seed, "office", benign=True, max_duration=duration, clutter=fit.clutter, off_axis=fit.off_axis
+    )
+    target = {key: getattr(profile.odometry, key).value for _, key, _ in REFINED}
+    speed_target = profile.operator.speed_p50_mps.value
+    settings: dict[str, Any] = {key: target[key] for key in target}
+    speed_scale = 1.0
+    residual: dict[str, float] = {}
+    for _ in range(iterations):
+        trial = profile.model_copy(
+            update={
+                "simulator": profile.simulator.model_copy(update={**settings, "speed_scale": speed_scale}),
+            }
+        )
+        ds = simulate(world.world, seed=seed, duration=duration, profile=trial)
+        st = measure(ds, truth_of(ds), "refinement drive")
+        got = st.fit.get("odometry", {})
+        residual = {}
+        for _, key, setting in REFINED:
+            t, g = target[key], got.get(key)
+            if t is None or g is None or not math.isfinite(g):
+                continue
+            residual[key] = float(g - t)
+            settings[setting] = float(settings[setting]) - (g - t)
+        g_speed = st.fit.get("operator", {}).get("speed_p50_mps")
+        if speed_target and g_speed and math.isfinite(g_speed) and g_speed > 0:
+            residual["speed_p50_mps"] = float(g_speed - speed_target)
+            speed_scale = min(4.0, max(0.25, speed_scale * speed_target / g_speed))
+    sim = profile.simulator.model_copy(
+        update={
+            **{k: (None if v is None else _round(v)) for k, v in settings.items()},
+            "speed_scale": _round(speed_scale),
+            "refined_on": f"{world.world.name}, seed {seed}, {duration:g} s, {iterations} iterations",
+            "residual": {k: _round(v) for k, v in residual.items()},
+        }
+    )
+    return profile.model_copy(update={"simulator": sim})
 
 
 def _note(st: LogStatistics, name: str) -> str:

@@ -24,6 +24,7 @@ __all__ = [
     "OdometryProfile",
     "OperatorProfile",
     "SceneProfile",
+    "SimulatorSettings",
     "Profile",
     "load_profile",
     "builtin_profiles",
@@ -108,6 +109,21 @@ class SceneProfile(_Strict):
     off_axis_share: Estimate = _e()
 
 
+class SimulatorSettings(_Strict):
+    """What the simulator must be given to reproduce the measured figures where its own physics adds to them
+    (the skid-steer's effective track in turns, the follower's slowing in turns): found by simulating a drive
+    with the profile and correcting by the difference, a fixed-point iteration (``navscope calibrate``
+    without ``--no-refine``). None: the measured figure is given as it is."""
+
+    turn_error: float | None = None
+    drift_rad_per_m: float | None = None
+    distance_scale: float | None = None
+    speed_scale: float = 1.0
+    #: the drive it was refined on, and what the last iteration measured against the profile
+    refined_on: str = ""
+    residual: dict[str, float] = Field(default_factory=dict)
+
+
 class Profile(_Strict):
     format_version: int = PROFILE_FORMAT_VERSION
     name: str
@@ -117,6 +133,7 @@ class Profile(_Strict):
     odometry: OdometryProfile = Field(default_factory=OdometryProfile)
     operator: OperatorProfile = Field(default_factory=OperatorProfile)
     scene: SceneProfile = Field(default_factory=SceneProfile)
+    simulator: SimulatorSettings = Field(default_factory=SimulatorSettings)
 
     @field_validator("format_version")
     @classmethod

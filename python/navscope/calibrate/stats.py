@@ -300,7 +300,9 @@ def _range_noise(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
             "mm",
             1e3 * sigma,
             int(d.size),
-            np.abs(d[inside]) * 1e3 / math.sqrt(2),
+            # to the micrometre: quantised readings differ by whole quanta, and float noise (1.23 - 1.2200000000000002)
+            # would otherwise split every tie of the distribution that the KS distance compares
+            np.round(np.abs(d[inside]) * 1e3 / math.sqrt(2), 3),
             note,
         )
     )

@@ -15,6 +15,8 @@ The mapping from a measured statistic to a model parameter (docs/algorithms.md 1
   mixing probability ``p`` (one of an edge's two triplets keeps still sides), so ``p = 2 m / (1 + m)``;
 * outliers: the estimator's share beyond 5 cm is twice the per-reading probability (either reading);
 * stalls per km ``k`` at the operator's speed ``v``: one every ``1000 / (k v)`` s;
+* the refined settings (``Profile.simulator``) replace the measured turn error, drift and distance scale,
+  and scale the speed, where the calibration found that the physics adds to them;
 * speed: each leg of the route at a speed drawn log-normal with the log's median and p90 (capped at 0.7 m/s);
 * no returns ``n`` beyond the dropouts ``d``: that share ``n - d`` of the world's surfaces (geoms, drawn per
   seed) return nothing, as glass and black surfaces do, in blocks;
@@ -89,8 +91,10 @@ def apply_profile(
         dropout_share=tuple(tuple(row) for row in lp.dropout_share),
     )
     # the odometry: this one robot's systematic errors, no per-seed draw around them
-    turn_error = od.turn_error.value
-    drift = od.drift_rad_per_m.value
+    sim = profile.simulator
+    turn_error = sim.turn_error if sim.turn_error is not None else od.turn_error.value
+    drift = sim.drift_rad_per_m if sim.drift_rad_per_m is not None else od.drift_rad_per_m.value
+    scale = sim.distance_scale if sim.distance_scale is not None else od.distance_scale.get(0.0)
     enc2 = replace(enc)
     if turn_error is not None:
         enc2 = replace(enc2, track_error=_clamp(1.0 / (1.0 + turn_error) - 1.0, -0.4, 0.4), track_error_spread=0.0)
@@ -100,7 +104,7 @@ def apply_profile(
         enc2 = replace(enc2, diameter_ratio=_clamp((1.0 + x) / (1.0 - x), 0.8, 1.25), diameter_ratio_spread=0.0)
     enc2 = replace(
         enc2,
-        distance_scale=_clamp(od.distance_scale.get(0.0), -0.3, 0.3),
+        distance_scale=_clamp(scale, -0.3, 0.3),
         heading_noise=max(0.0, od.heading_noise_rad.get(0.0)),
         distance_noise=max(0.0, od.distance_noise_m.get(0.0)),
         noise_span=od.span_s,
@@ -110,7 +114,7 @@ def apply_profile(
     follower: dict[str, float] = {}
     p50, p90 = op.speed_p50_mps.value, op.speed_p90_mps.value
     if p50 is not None:
-        speed = _clamp(p50, 0.05, 0.7)
+        speed = _clamp(p50 * sim.speed_scale, 0.05, 0.7)
         if p90 is not None and p90 > p50:
             # the operator drives each leg at its own speed, log-normal with the log's median and p90
             follower["speed_log_sigma"] = _clamp(math.log(p90 / p50) / 1.2816, 0.0, 1.5)

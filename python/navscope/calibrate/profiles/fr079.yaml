@@ -163,3 +163,14 @@ scene:
     value: 0.262102
     spread: 0.0179622
     note: ''
+simulator:
+  turn_error: -0.046157
+  drift_rad_per_m: -0.0114599
+  distance_scale: -0.0139657
+  speed_scale: 1.73468
+  refined_on: gen-office-1, seed 1, 300 s, 3 iterations
+  residual:
+    turn_error: 0.00354762
+    drift_rad_per_m: 0.00383091
+    distance_scale: 0.00208896
+    speed_p50_mps: -0.0299754

@@ -168,3 +168,11 @@ scene:
     value: 0.133891
     spread: 0.0141495
     note: ''
+simulator:
+  turn_error: null
+  drift_rad_per_m: null
+  distance_scale: null
+  speed_scale: 1.54237
+  refined_on: gen-office-1, seed 1, 300 s, 3 iterations
+  residual:
+    speed_p50_mps: -0.000797172

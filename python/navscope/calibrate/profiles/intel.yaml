@@ -163,3 +163,14 @@ scene:
     value: 0.0965844
     spread: 0.0272137
     note: ''
+simulator:
+  turn_error: -0.0196579
+  drift_rad_per_m: -0.0518395
+  distance_scale: 0.0232155
+  speed_scale: 2.12764
+  refined_on: gen-office-1, seed 1, 300 s, 3 iterations
+  residual:
+    turn_error: 0.0137266
+    drift_rad_per_m: 0.00737404
+    distance_scale: -0.000706152
+    speed_p50_mps: -0.000777064
