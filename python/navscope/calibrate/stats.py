@@ -450,62 +450,44 @@ def _span_motion(poses: np.ndarray, k: np.ndarray, s: int) -> np.ndarray:
     return np.column_stack([c * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + c * d[:, 1], wrap_angle(b[:, 2] - a[:, 2])])
 
 
-def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
-    scans, odom = dataset.scans, dataset.odom
-    assert scans is not None
-    names = [
-        ("odometry.heading_error_deg", "encoder guess error per 0.2 s pair, median heading", "deg"),
-        ("odometry.distance_scale", "distance scale error", "%"),
-        ("odometry.drift_deg_per_m", "heading drift on straights", "deg/m"),
-        ("odometry.turn_error", "heading error per radian of turn", "%"),
-        ("odometry.time_offset_s", "odometry vs scan stamps (positive: odometry lags)", "s"),
-        ("odometry.stalls_per_km", "odometry stalls", "per km"),
-    ]
-    if odom is None or len(odom) < 3:
-        for n, label, unit in names:
-            out.add(_nan(n, label, unit, "the log has no odometry"))
-        return
-    t = np.asarray(scans.t, dtype=float)
-    truth_poses = chain(np.where(truth.ok[:, None], truth.rel, 0.0))
-    k, s = _spans(t, truth.ok)
-    if k.size < 20:
-        for n, label, unit in names:
-            out.add(_nan(n, label, unit, f"{k.size} trusted 0.2 s spans (20 needed)"))
-        return
-    true_m = _span_motion(truth_poses, k, s)
+ODOMETRY_STATS = (
+    ("odometry.heading_error_deg", "encoder guess error per 0.2 s pair, median heading", "deg"),
+    ("odometry.distance_scale", "distance scale error", "%"),
+    ("odometry.drift_deg_per_m", "heading drift on straights", "deg/m"),
+    ("odometry.turn_error", "heading error per radian of turn", "%"),
+    ("odometry.time_offset_s", "odometry vs scan stamps (positive: odometry lags)", "s"),
+    ("odometry.stalls_per_km", "odometry stalls", "per km"),
+)
 
-    def odo_at(lag: float) -> np.ndarray:
-        tq = t + lag if lag else t
-        return poses_at(odom.t, odom.poses, tq)
 
-    turning_spans = np.abs(true_m[:, 2]) > math.radians(1.0)
+def _time_offset(t: np.ndarray, odo_at: Any, k: np.ndarray, s: int, true_m: np.ndarray) -> tuple[float | None, str]:
+    """The odometry's time offset that fits best (None and why where it cannot be measured)."""
+    backward = int(np.sum(np.diff(t) < 0))
+    if backward:  # shifting the odometry in time needs a clock that runs forwards
+        return None, f"not measured: the scan stamps step backwards {backward} times"
+    turning = np.abs(true_m[:, 2]) > math.radians(1.0)
+    if turning.sum() < 30:  # the offset shows only where the robot turns
+        return None, f"not measured: {int(turning.sum())} spans turn by more than 1 deg (30 needed)"
 
     def heading_err(lag: float) -> float:
         om = _span_motion(odo_at(lag), k, s)
-        return float(np.median(np.abs(wrap_angle(om[:, 2] - true_m[:, 2]))[turning_spans]))
+        return float(np.median(np.abs(wrap_angle(om[:, 2] - true_m[:, 2]))[turning]))
 
-    backward = int(np.sum(np.diff(t) < 0))
-    lag = 0.0
-    lag_note = ""
-    lag_known = False
-    if backward:
-        # shifting the odometry in time needs a clock that runs forwards; the offset stays unknown
-        lag_note = f"not measured: the scan stamps step backwards {backward} times"
-    elif turning_spans.sum() < 30:
-        # the offset shows only where the robot turns
-        lag_note = f"not measured: {int(turning_spans.sum())} spans turn by more than 1 deg (30 needed)"
-    else:
-        lag_known = True
-        lags = np.arange(-LAG_SEARCH_S, LAG_SEARCH_S + 1e-9, 0.01)
-        errs = np.array([heading_err(float(x)) for x in lags])
-        i = int(np.argmin(errs))
-        lag = float(lags[i])
-        if 0 < i < lags.size - 1:  # parabolic refinement
-            y0, y1, y2 = errs[i - 1], errs[i], errs[i + 1]
-            den = y0 - 2 * y1 + y2
-            if den > 0:
-                lag += 0.01 * 0.5 * (y0 - y2) / den
-    om = _span_motion(odo_at(lag), k, s)
+    lags = np.arange(-LAG_SEARCH_S, LAG_SEARCH_S + 1e-9, 0.01)
+    errs = np.array([heading_err(float(x)) for x in lags])
+    i = int(np.argmin(errs))
+    lag = float(lags[i])
+    if 0 < i < lags.size - 1:  # parabolic refinement
+        y0, y1, y2 = errs[i - 1], errs[i], errs[i + 1]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            lag += 0.01 * 0.5 * (y0 - y2) / den
+    return lag, ""
+
+
+def _systematic(om: np.ndarray, true_m: np.ndarray) -> dict[str, Any]:
+    """Distance scale, drift per metre on straights, heading error per radian turned, and the residual noise,
+    of the odometry's span motions ``om`` against the truth's ``true_m``."""
     dist_t = np.hypot(true_m[:, 0], true_m[:, 1])
     dist_o = np.hypot(om[:, 0], om[:, 1])
     eh = wrap_angle(om[:, 2] - true_m[:, 2])
@@ -514,35 +496,30 @@ def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
     straight = moving & (np.abs(true_m[:, 2]) < STRAIGHT_RAD)
     drift = float(np.sum(eh[straight]) / np.sum(dist_t[straight])) if straight.sum() > 10 else float("nan")
     turning = np.abs(true_m[:, 2]) > math.radians(2.0)
-    if turning.sum() > 10:
-        x, y = true_m[turning, 2], eh[turning]
-        slope = float(np.sum(x * y) / np.sum(x * x))
-    else:
-        slope = float("nan")
+    x, y = true_m[turning, 2], eh[turning]
+    slope = float(np.sum(x * y) / np.sum(x * x)) if turning.sum() > 10 else float("nan")
     # what is left after the systematic model: heading noise per span, distance noise per span
-    model = np.where(np.isfinite(slope), slope, 0.0) * true_m[:, 2] + np.where(np.isfinite(drift), drift, 0.0) * dist_t
+    model = (slope if math.isfinite(slope) else 0.0) * true_m[:, 2] + (drift if math.isfinite(drift) else 0.0) * dist_t
     res_h = eh - model
     res_d = dist_o - (1.0 + (scale if math.isfinite(scale) else 0.0)) * dist_t
-    sig_h = 1.4826 * float(np.median(np.abs(res_h - np.median(res_h))))
-    sig_d = 1.4826 * float(np.median(np.abs(res_d - np.median(res_d))))
-    out.add(_dist(names[0][0], names[0][1], "deg", np.degrees(np.abs(eh)), note=f"{k.size} spans of {s} scan pairs"))
-    out.add(Statistic(names[1][0], names[1][1], "%", 100 * scale, int(moving.sum())))
-    out.add(Statistic(names[2][0], names[2][1], "deg/m", math.degrees(drift), int(straight.sum())))
-    out.add(Statistic(names[3][0], names[3][1], "%", 100 * slope, int(turning.sum())))
-    out.add(
-        Statistic(
-            names[4][0],
-            names[4][1],
-            "s",
-            lag if lag_known else float("nan"),
-            int(k.size) if lag_known else 0,
-            None,
-            lag_note,
-        )
-    )
-    # stalls: consecutive scan pairs without odometry motion while the truth moved
-    o_rel = relative_motions(odo_at(lag))
-    inside = (t[1:] + lag <= float(np.max(odom.t))) & (t[:-1] + lag >= float(np.min(odom.t)))
+    return {
+        "heading_error": eh,
+        "scale": scale,
+        "drift": drift,
+        "slope": slope,
+        "n": (int(moving.sum()), int(straight.sum()), int(turning.sum())),
+        "sig_h": 1.4826 * float(np.median(np.abs(res_h - np.median(res_h)))),
+        "sig_d": 1.4826 * float(np.median(np.abs(res_d - np.median(res_d)))),
+    }
+
+
+def _stalls(
+    t: np.ndarray, odo: np.ndarray, odom_t: np.ndarray, lag: float, truth: Truth
+) -> tuple[int, np.ndarray, float]:
+    """(stalls, their lengths in s, the truth's path in km): runs of consecutive scan pairs without odometry
+    motion while the truth moved, inside the odometry's time span."""
+    o_rel = relative_motions(odo)
+    inside = (t[1:] + lag <= float(np.max(odom_t))) & (t[:-1] + lag >= float(np.min(odom_t)))
     still_o = inside & (np.hypot(o_rel[:, 0], o_rel[:, 1]) < 1e-6) & (np.abs(o_rel[:, 2]) < 1e-6)
     moved = truth.ok & (
         (np.hypot(truth.rel[:, 0], truth.rel[:, 1]) > 0.01) | (np.abs(truth.rel[:, 2]) > math.radians(0.5))
@@ -550,34 +527,76 @@ def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
     st = still_o & moved
     starts = np.flatnonzero(st & ~np.concatenate([[False], st[:-1]]))
     ends = np.flatnonzero(st & ~np.concatenate([st[1:], [False]]))
-    lengths = t[ends + 1] - t[starts]
     path_km = float(np.sum(np.hypot(truth.rel[truth.ok, 0], truth.rel[truth.ok, 1]))) / 1000.0
-    per_km = starts.size / path_km if path_km > 0.005 else float("nan")
+    return int(starts.size), t[ends + 1] - t[starts], path_km
+
+
+def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
+    scans, odom = dataset.scans, dataset.odom
+    assert scans is not None
+    names = ODOMETRY_STATS
+    if odom is None or len(odom) < 3:
+        for n, label, unit in names:
+            out.add(_nan(n, label, unit, "the log has no odometry"))
+        return
+    t = np.asarray(scans.t, dtype=float)
+    k, s = _spans(t, truth.ok)
+    if k.size < 20:
+        for n, label, unit in names:
+            out.add(_nan(n, label, unit, f"{k.size} trusted 0.2 s spans (20 needed)"))
+        return
+    true_m = _span_motion(chain(np.where(truth.ok[:, None], truth.rel, 0.0)), k, s)
+
+    def odo_at(lag: float) -> np.ndarray:
+        return poses_at(odom.t, odom.poses, t + lag if lag else t)
+
+    lag_or_none, lag_note = _time_offset(t, odo_at, k, s, true_m)
+    lag = 0.0 if lag_or_none is None else lag_or_none
+    odo = odo_at(lag)
+    sy = _systematic(_span_motion(odo, k, s), true_m)
+    n_moving, n_straight, n_turning = sy["n"]
     out.add(
-        Statistic(
-            names[5][0],
-            names[5][1],
-            "per km",
-            per_km,
-            int(truth.ok.sum()),
-            None,
-            f"{starts.size} stalls over {1000 * path_km:.0f} m"
-            + (f", median {np.median(lengths):.2f} s" if starts.size else ""),
+        _dist(
+            names[0][0],
+            names[0][1],
+            "deg",
+            np.degrees(np.abs(sy["heading_error"])),
+            note=f"{k.size} spans of {s} scan pairs",
         )
     )
+    out.add(Statistic(names[1][0], names[1][1], "%", 100 * sy["scale"], n_moving))
+    out.add(Statistic(names[2][0], names[2][1], "deg/m", math.degrees(sy["drift"]), n_straight))
+    out.add(Statistic(names[3][0], names[3][1], "%", 100 * sy["slope"], n_turning))
+    out.add(
+        Statistic(
+            names[4][0],
+            names[4][1],
+            "s",
+            float("nan") if lag_or_none is None else lag,
+            0 if lag_or_none is None else int(k.size),
+            None,
+            lag_note,
+        )
+    )
+    n_stalls, lengths, path_km = _stalls(t, odo, np.asarray(odom.t, dtype=float), lag, truth)
+    per_km = n_stalls / path_km if path_km > 0.005 else float("nan")
+    note = f"{n_stalls} stalls over {1000 * path_km:.0f} m" + (
+        f", median {np.median(lengths):.2f} s" if n_stalls else ""
+    )
+    out.add(Statistic(names[5][0], names[5][1], "per km", per_km, int(truth.ok.sum()), None, note))
     dto = np.diff(np.asarray(odom.t, dtype=float))
-    rate = 1.0 / float(np.median(dto[dto > 0])) if np.any(dto > 0) else float("nan")
+    dts = np.diff(t)
     out.fit["odometry"] = {
-        "rate_hz": rate,
-        "time_offset_s": lag if lag_known else float("nan"),
-        "distance_scale": scale,
-        "drift_rad_per_m": drift,
-        "turn_error": slope,
-        "heading_noise_rad": sig_h,
-        "distance_noise_m": sig_d,
-        "span_s": s * float(np.median(np.diff(t)[np.diff(t) > 0])),
+        "rate_hz": 1.0 / float(np.median(dto[dto > 0])) if np.any(dto > 0) else float("nan"),
+        "time_offset_s": float("nan") if lag_or_none is None else lag,
+        "distance_scale": sy["scale"],
+        "drift_rad_per_m": sy["drift"],
+        "turn_error": sy["slope"],
+        "heading_noise_rad": sy["sig_h"],
+        "distance_noise_m": sy["sig_d"],
+        "span_s": s * float(np.median(dts[dts > 0])),
         "stalls_per_km": per_km,
-        "stall_length_s": float(np.median(lengths)) if starts.size else float("nan"),
+        "stall_length_s": float(np.median(lengths)) if n_stalls else float("nan"),
         "path_m": 1000.0 * path_km,
     }
 

@@ -57,25 +57,18 @@ def _clamp(v: float, lo: float, hi: float) -> float:
     return max(lo, min(hi, v))
 
 
-def apply_profile(
-    profile: Profile, world: World, laser: LaserModel, enc: sn.EncoderModel, robot: RobotModel, route_length: float
-) -> ProfileEffects:
-    lp, op, od = profile.laser, profile.operator, profile.odometry
-    beams = int(round(lp.beams.get(laser.beams)))
-    fov = math.radians(lp.fov_deg.get(math.degrees(laser.fov)))
-    range_max = lp.range_max_m.get(laser.range_max)
-    rate = _clamp(lp.rate_hz.get(laser.rate), 0.5, CONTROL_RATE)
-    core = lp.noise_core_m.get(laser.noise)
+def _laser(profile: Profile, laser: LaserModel) -> tuple[LaserModel, sn.LaserErrors]:
+    lp = profile.laser
     laser2 = replace(
         laser,
-        beams=max(3, beams),
-        fov=_clamp(fov, 0.1, 2 * math.pi),
+        beams=max(3, int(round(lp.beams.get(laser.beams)))),
+        fov=_clamp(math.radians(lp.fov_deg.get(math.degrees(laser.fov))), 0.1, 2 * math.pi),
         range_min=max(0.0, lp.range_min_m.get(laser.range_min)),
-        range_max=_clamp(range_max, 1.0, 200.0),
+        range_max=_clamp(lp.range_max_m.get(laser.range_max), 1.0, 200.0),
         range_limit=None if lp.range_limit_m.value is None else _clamp(lp.range_limit_m.value, 1.0, 200.0),
-        noise=_clamp(core, 0.0, 0.2),
+        noise=_clamp(lp.noise_core_m.get(laser.noise), 0.0, 0.2),
         quantization=_clamp(lp.quantization_m.get(laser.quantization), 0.0, 0.1),
-        rate=rate,
+        rate=_clamp(lp.rate_hz.get(laser.rate), 0.5, CONTROL_RATE),
     )
     mixed = lp.mixed_pixel_share.get(0.0)
     # surfaces that return nothing (glass, black, too far): what the log's no returns leave after its dropouts
@@ -90,8 +83,12 @@ def apply_profile(
         dropout_range_bands_m=tuple(lp.dropout_range_bands_m),
         dropout_share=tuple(tuple(row) for row in lp.dropout_share),
     )
-    # the odometry: this one robot's systematic errors, no per-seed draw around them
-    sim = profile.simulator
+    return laser2, errors
+
+
+def _encoders(profile: Profile, enc: sn.EncoderModel, robot: RobotModel) -> sn.EncoderModel:
+    """This one robot's systematic errors (no per-seed draw around them) and its random noise."""
+    od, sim = profile.odometry, profile.simulator
     turn_error = sim.turn_error if sim.turn_error is not None else od.turn_error.value
     drift = sim.drift_rad_per_m if sim.drift_rad_per_m is not None else od.drift_rad_per_m.value
     scale = sim.distance_scale if sim.distance_scale is not None else od.distance_scale.get(0.0)
@@ -102,19 +99,23 @@ def apply_profile(
     if drift is not None:
         x = drift * track_cfg / 2.0
         enc2 = replace(enc2, diameter_ratio=_clamp((1.0 + x) / (1.0 - x), 0.8, 1.25), diameter_ratio_spread=0.0)
-    enc2 = replace(
+    return replace(
         enc2,
         distance_scale=_clamp(scale, -0.3, 0.3),
         heading_noise=max(0.0, od.heading_noise_rad.get(0.0)),
         distance_noise=max(0.0, od.distance_noise_m.get(0.0)),
         noise_span=od.span_s,
     )
-    # the operator
+
+
+def _operator(profile: Profile, world: World, route_length: float) -> tuple[float | None, dict[str, float]]:
+    """The commanded speed and the route follower's settings."""
+    op = profile.operator
     speed = None
     follower: dict[str, float] = {}
     p50, p90 = op.speed_p50_mps.value, op.speed_p90_mps.value
     if p50 is not None:
-        speed = _clamp(p50 * sim.speed_scale, 0.05, 0.7)
+        speed = _clamp(p50 * profile.simulator.speed_scale, 0.05, 0.7)
         if p90 is not None and p90 > p50:
             # the operator drives each leg at its own speed, log-normal with the log's median and p90
             follower["speed_log_sigma"] = _clamp(math.log(p90 / p50) / 1.2816, 0.0, 1.5)
@@ -130,12 +131,16 @@ def apply_profile(
     if op.accel_p95_mps2.value is not None:
         follower["accel"] = _clamp(op.accel_p95_mps2.value, 0.1, 2.0)
     stop = op.stop_share.value
-    n_wp = max(1, len(world.route.waypoints))
     if stop is not None and 0 < stop < 0.9:
         v = speed if speed is not None else world.route.speed
         drive_s = route_length / max(v, 0.05) * 1.3  # slower in the turns
-        follower["pause_s"] = _clamp(stop / (1.0 - stop) * drive_s / n_wp, 0.0, 60.0)
-    # quirks the world does not set itself
+        follower["pause_s"] = _clamp(stop / (1.0 - stop) * drive_s / max(1, len(world.route.waypoints)), 0.0, 60.0)
+    return speed, follower
+
+
+def _quirks(profile: Profile, world: World, speed: float | None) -> World:
+    """The world with the profile's interlace, odometry offset and stalls where it sets none of its own."""
+    lp, od = profile.laser, profile.odometry
     q = world.quirks
     lq, oq = q.laser, q.odometry
     inter = lp.interlace_s.get(0.0)
@@ -153,15 +158,24 @@ def apply_profile(
                 "stall_samples": int(_clamp(round(length * CONTROL_RATE), 1, 500)),
             }
         )
-    world2 = world.model_copy(update={"quirks": q.model_copy(update={"laser": lq, "odometry": oq})})
+    return world.model_copy(update={"quirks": q.model_copy(update={"laser": lq, "odometry": oq})})
+
+
+def apply_profile(
+    profile: Profile, world: World, laser: LaserModel, enc: sn.EncoderModel, robot: RobotModel, route_length: float
+) -> ProfileEffects:
+    laser2, errors = _laser(profile, laser)
+    enc2 = _encoders(profile, enc, robot)
+    speed, follower = _operator(profile, world, route_length)
+    world2 = _quirks(profile, world, speed)
     summary = {
         "profile": profile.name,
         "source": profile.source,
         "laser_errors": errors.to_dict(),
         "speed": speed,
         "follower": follower,
-        "interlace": lq.interlace,
-        "latency": oq.latency,
-        "stall_every": oq.stall_every,
+        "interlace": world2.quirks.laser.interlace,
+        "latency": world2.quirks.odometry.latency,
+        "stall_every": world2.quirks.odometry.stall_every,
     }
     return ProfileEffects(laser2, errors, enc2, world2, speed, follower, summary)
