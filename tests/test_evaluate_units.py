@@ -98,6 +98,8 @@ UNITLESS = {
     # the per-pair reference built from the scans (its figures name their units in their groups: trans_m ...)
     "errors_kind", "pairs", "scan_reference", "headline", "path", "primary", "twin", "judged_by",
     "judged_by_matcher", "n_pairs", "n_scored", "p90", "p99",
+    # how far the ground truth moved (a standstill is neither aligned by se2 nor judged by a share of the path)
+    "reference_motion", "short", "requested",
 }  # fmt: skip
 UNIT_SUFFIXES = ("_m", "_deg", "_s", "_m2", "_deg2", "_pct", "_deg_per_m")
 

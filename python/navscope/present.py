@@ -105,6 +105,11 @@ def print_summary(result: dict, console=None) -> None:
                 "KITTI: " + segment_lengths_text(kitti.get("lengths_m"), kitti.get("path_length_m")),
                 highlight=False,
             )
+        motion = result.get("reference_motion")
+        if isinstance(motion, dict) and motion.get("short") is True and result.get("align") == "se2":
+            from navscope.evaluate import short_path_note
+
+            console.print(short_path_note(motion), highlight=False)
         if flagged:
             console.print(
                 f"* the se2 alignment rotates {', '.join(flagged)}, more than "

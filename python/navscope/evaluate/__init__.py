@@ -19,7 +19,12 @@ Every field with a physical unit names it: ``_m`` (metres), ``_deg`` (degrees), 
 errors, ``span_s`` the evaluated span (data stamps). ``alignment`` gives the ATE alignment as
 ``translation_m`` [x, y] and ``rotation_deg`` (signed); when an se2 alignment rotates by more than
 ``ALIGN_ROTATION_LIMIT_DEG`` (30) ``alignment.exceeds_limit`` is true: the estimate's shape is lost and its ATE
-(and heading ATE, the heading error after the same alignment) measure the best fit of a wrong shape. With
+(and heading ATE, the heading error after the same alignment) measure the best fit of a wrong shape. A
+ground truth that barely moved (its positions within ``metrics.SHORT_EXTENT_M``, 0.25 m RMS, of their centroid:
+a robot standing still, or turning in place) fixes no rotation: se2 is replaced by first-pose alignment
+(``alignment.mode`` "first", ``alignment.requested`` "se2" and a ``note``), the errors are absolute, and
+``reference_motion`` (top level: the ground truth over the span; per solution: over its associated samples)
+gives ``path_length_m``, ``extent_m`` and ``short`` so that no summary divides by the path. With
 relations, ``relations.matched_fraction`` is the share of relations matched to the trajectory's stamps (the
 summary suggests another matching below 90 %). The error series (``errors/<solution>.parquet``) have the
 columns ``ERROR_COLUMNS``: ``t`` (the data stamp, s, as in every table of the run directory), ``err_long_m``,
@@ -55,6 +60,7 @@ __all__ = [
     "renamed_metric",
     "ERROR_COLUMNS",
     "ALIGN_MODES",
+    "short_path_note",
 ]
 
 GT = "ground-truth"
@@ -217,17 +223,25 @@ def _evaluate_against_gt(
             }
         )
         return res, {"t": np.zeros(0), **{c: np.zeros(0) for c in ERROR_COLUMNS[1:]}}
-    a = metrics.ate(assoc, align)
+    motion = metrics.reference_motion(assoc.ref)
+    res["reference_motion"] = motion
+    # a reference that barely moved fixes no rotation: the se2 fit of a point turns the estimate anywhere, so
+    # the estimate is aligned at its first pose instead and its errors are absolute
+    used = "first" if align == "se2" and motion["short"] else align
+    a = metrics.ate(assoc, used)
     res["ate_m"] = {k: a["trans_m"][k] for k in ATE_KEYS}
     res["ate_heading_deg"] = a["rot_deg"]
     rot_deg = math.degrees(float(a["transform"][2]))
     res["alignment"] = {
-        "mode": align,
+        "mode": used,
         "translation_m": [float(a["transform"][0]), float(a["transform"][1])],
         "rotation_deg": rot_deg,
         "rotation_limit_deg": ALIGN_ROTATION_LIMIT_DEG,
-        "exceeds_limit": bool(align == "se2" and abs(rot_deg) > ALIGN_ROTATION_LIMIT_DEG),
+        "exceeds_limit": bool(used == "se2" and abs(rot_deg) > ALIGN_ROTATION_LIMIT_DEG),
     }
+    if used != align:
+        res["alignment"]["requested"] = align
+        res["alignment"]["note"] = short_path_note(motion)
     first, _ = metrics.align(assoc, "first")
     err = metrics.error_series(first.est, first.ref)
     res["final_error"] = {"pos_m": float(err["err_pos_m"][-1]), "heading_deg": float(err["err_heading_deg"][-1])}
@@ -244,6 +258,15 @@ def _evaluate_against_gt(
     res["rpe"] = rpe
     res["kitti"] = metrics.kitti_segments(assoc.est, assoc.ref, t=assoc.t, step_seconds=KITTI_STEP_SECONDS)
     return res, {"t": assoc.t, **err}
+
+
+def short_path_note(motion: dict) -> str:
+    """Why a path too short to align or normalise is evaluated as it is (one sentence, for the summaries)."""
+    return (
+        f"the ground truth's positions spread {motion['extent_m']:.3f} m (RMS about their centroid, under "
+        f"{metrics.SHORT_EXTENT_M:g} m; path {motion['path_length_m']:.3f} m): too short for an se2 alignment "
+        "or a share of the path, so the errors are absolute, after first-pose alignment"
+    )
 
 
 def pairs_against_reference(
@@ -359,6 +382,7 @@ def evaluate_files(
             "association": "nearest",
             "t_offset_s": float(t_offset),
             "t_max_diff_s": float(t_max_diff),
+            "reference_motion": res.get("reference_motion"),
             "solutions": {name: res},
         }
     )
@@ -473,6 +497,9 @@ def evaluate_run(
         result["relations_tolerance_s"] = float(relations_tol)
         result["relations_match"] = relations_match
         result["n_relations"] = int(np.asarray(rels.t1).shape[0])
+    if gt is not None:
+        inside = gt.valid & (gt.t >= span[0]) & (gt.t <= span[1])
+        result["reference_motion"] = metrics.reference_motion(gt.poses[inside])
     errors_dir = run_dir / "errors"
     pending: list[tuple[Path, dict]] = []  # the error series, written once nothing can fail any more
     for name, tr in trajs.items():

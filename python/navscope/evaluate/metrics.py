@@ -44,6 +44,8 @@ __all__ = [
     "rpe_pairs",
     "rpe",
     "kitti_lengths",
+    "reference_motion",
+    "SHORT_EXTENT_M",
     "kitti_segments",
     "match_stamps",
     "relations_errors",
@@ -195,6 +197,30 @@ def umeyama_se2(src_xy: np.ndarray, dst_xy: np.ndarray) -> np.ndarray:
     c, s = np.cos(phi), np.sin(phi)
     t = md - np.array([c * ms[0] - s * ms[1], s * ms[0] + c * ms[1]])
     return np.array([t[0], t[1], phi])
+
+
+#: a reference whose positions spread less than this (m, the RMS distance from their centroid) is too short to
+#: align or to normalise: an se2 fit's rotation is fixed by the positions' spread (a fit to a point turns the
+#: estimate anywhere) and a share of the path divides by about nothing. A straight drive of 0.87 m spreads 0.25 m.
+SHORT_EXTENT_M = 0.25
+
+
+def reference_motion(ref: np.ndarray) -> dict:
+    """How far the reference poses (M, 3) moved: ``path_length_m`` (the sum of their steps), ``extent_m`` (the
+    RMS distance of their positions from their centroid) and ``short`` (``extent_m`` < :data:`SHORT_EXTENT_M`:
+    no se2 alignment and no error as a share of the path; the errors are absolute)."""
+    xy = np.asarray(ref, dtype=float).reshape(-1, 3)[:, :2]
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    if xy.shape[0] == 0:
+        return {"path_length_m": 0.0, "extent_m": 0.0, "short": True, "short_below_m": SHORT_EXTENT_M}
+    extent = float(np.sqrt(np.mean(np.sum((xy - xy.mean(axis=0)) ** 2, axis=1))))
+    path = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if xy.shape[0] > 1 else 0.0
+    return {
+        "path_length_m": path,
+        "extent_m": extent,
+        "short": extent < SHORT_EXTENT_M,
+        "short_below_m": SHORT_EXTENT_M,
+    }
 
 
 def alignment_transform(assoc: Association, mode: str = "se2") -> np.ndarray:

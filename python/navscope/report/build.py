@@ -251,6 +251,8 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
     notes = []
     for s in order:
         al: dict[str, Any] = per[s]["alignment"] if isinstance(per[s].get("alignment"), dict) else {}
+        if al.get("note") and al["note"] not in notes:  # an alignment other than the one asked for, and why
+            notes.append(al["note"])  # the reference's, the same for every solution: said once
         if al.get("exceeds_limit"):
             notes.append(
                 f"{s}: the {al.get('mode', '')} alignment rotates the path by "
@@ -390,12 +392,17 @@ def _reference_of(evaluation: dict | None, has_gt: bool, incidents_reference: st
             text += f", {cov['matched']} of {cov['n']} matched ({100.0 * cov['share']:.0f} %)"
     else:
         kind, text = "none", "none: no ground truth and no relations; incidents come from the meta-data alone"
+    rule_kind = "ground truth" if kind == "file" else kind
+    motion = evaluation.get("reference_motion") if isinstance(evaluation, dict) else None
+    if rule_kind == "ground truth" and isinstance(motion, dict) and motion.get("short") is True:
+        rule_kind = "ground truth, short"
+        text += f"; it barely moved ({motion.get('extent_m', 0.0):.2f} m spread): absolute errors"
     return {
         "kind": kind,
         "text": text,
         "coverage": cov,
         "hint": relations_hint(cov),
-        "verdict_rule": verdict_rule("ground truth" if kind == "file" else kind),
+        "verdict_rule": verdict_rule(rule_kind),
     }
 
 

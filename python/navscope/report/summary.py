@@ -8,6 +8,11 @@ same run and, with ground truth, with the path length (:func:`verdict`):
 * with ground truth: ``lost`` when the ATE exceeds :data:`LOST_SHARE` (5 %) of the path; ``degraded`` when it
   exceeds :data:`DEGRADED_SHARE` (1.5 %) of the path or :data:`DEGRADED_RATIO` (3) times the best solution's;
   else ``good``;
+* with ground truth that barely moved (the evaluation's ``reference_motion.short``: its positions within 0.25 m
+  RMS of their centroid, a robot standing still): no share of the path and no ratio to a best that may be
+  exactly zero, the absolute ATE instead: ``lost`` above :data:`SHORT_LOST_M` (0.25 m, as far as a path must
+  spread to be aligned: the estimate moved as much as a path that counts), ``degraded`` above
+  :data:`SHORT_DEGRADED_M` (0.05 m), else ``good``;
 * with relations only: ``lost`` above :data:`LOST_RATIO` (10) times the best solution's local error,
   ``degraded`` above :data:`DEGRADED_RATIO` times, else ``good``;
 * with no reference at all: ``degraded`` with a high-level incident of its own, else ``good``.
@@ -31,6 +36,8 @@ __all__ = [
     "LOST_SHARE",
     "DEGRADED_RATIO",
     "LOST_RATIO",
+    "SHORT_LOST_M",
+    "SHORT_DEGRADED_M",
     "accuracy",
     "verdict",
     "verdict_rule",
@@ -42,6 +49,8 @@ DEGRADED_SHARE = 0.015
 LOST_SHARE = 0.05
 DEGRADED_RATIO = 3.0
 LOST_RATIO = 10.0
+SHORT_LOST_M = 0.25
+SHORT_DEGRADED_M = 0.05
 
 
 def _leaf(d: Any, path: str) -> float | None:
@@ -90,13 +99,26 @@ def accuracy(m: dict[str, Any]) -> dict[str, Any]:
 
 
 def verdict(
-    value: float | None, kind: str | None, ratio: float | None, path_length: float | None, n_high: int
+    value: float | None,
+    kind: str | None,
+    ratio: float | None,
+    path_length: float | None,
+    n_high: int,
+    short: bool = False,
 ) -> tuple[str, str]:
     """The verdict of one solution and why, in a few words (see the module docstring). ``value``: its
     accuracy figure; ``kind``: that figure's key; ``ratio``: the figure against the best solution's (with
-    relations, the larger of the translational and the rotational ratio)."""
+    relations, the larger of the translational and the rotational ratio); ``short``: the ground truth barely
+    moved (absolute thresholds instead of shares of the path and ratios)."""
     rel = f"{ratio:.1f}× the best" if ratio is not None else None
     rel = "the best" if ratio is not None and ratio <= 1.0 else rel
+    if kind == "ate_m.rmse" and value is not None and short:
+        because = f"{centimetres(value)} while the robot barely moved (absolute)"
+        if value > SHORT_LOST_M:
+            return "lost", because
+        if value > SHORT_DEGRADED_M:
+            return "degraded", because
+        return "good", because
     if kind == "ate_m.rmse" and value is not None:
         share = value / path_length if path_length else None
         pct = f"{with_unit(100.0 * share, '%')} of the path" if share is not None else None
@@ -120,6 +142,11 @@ def verdict(
 
 def verdict_rule(kind: str) -> str:
     """The verdict's rule in a sentence, for the page."""
+    if kind == "ground truth, short":
+        return (
+            "by the absolute ATE (the ground truth barely moved: no share of the path, no ratio to the best): "
+            f"lost above {centimetres(SHORT_LOST_M)}, degraded above {centimetres(SHORT_DEGRADED_M)}; else good"
+        )
     if kind == "ground truth":
         return (
             f"by the ATE, against the path length and the best solution: lost above {100 * LOST_SHARE:g} % of "
@@ -268,11 +295,21 @@ def summary_rows(
     kinds = [r["accuracy"]["key"] for r in rows if r["accuracy"]["value"] is not None]
     kind = "ate_m.rmse" if "ate_m.rmse" in kinds else (kinds[0] if kinds else None)
     ratios = _ratios(rows, per, kind)
+    motion = evaluation.get("reference_motion") if isinstance(evaluation, dict) else None
+    short = kind == "ate_m.rmse" and isinstance(motion, dict) and motion.get("short") is True
     for r in rows:
         v = r["accuracy"]["value"] if r["accuracy"]["key"] == kind else None
         r["ratio_to_best"] = ratios.get(r["solution"])
-        r["verdict"], r["because"] = verdict(v, kind, r["ratio_to_best"], path_length, r["n_high"])
-    rows.sort(key=lambda r: (r["ratio_to_best"] is None, r["ratio_to_best"] or 0.0, r["n_high"]))
+        r["verdict"], r["because"] = verdict(v, kind, r["ratio_to_best"], path_length, r["n_high"], short)
+    # best first; a best of exactly zero makes every other ratio infinite, so the figure itself breaks ties
+    rows.sort(
+        key=lambda r: (
+            r["ratio_to_best"] is None,
+            r["ratio_to_best"] or 0.0,
+            r["accuracy"]["value"] if r["accuracy"]["key"] == kind and r["accuracy"]["value"] is not None else 0.0,
+            r["n_high"],
+        )
+    )
     best = rows[0]["solution"] if rows and rows[0]["ratio_to_best"] is not None else None
     for r in rows:
         r["best"] = r["solution"] == best

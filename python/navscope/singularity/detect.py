@@ -189,7 +189,15 @@ def detect(
     if gt is not None and len(gt) > 2:
         grid = rd.grid()
         for k, sol in enumerate(ref_sols, start=1):
-            ev, _ = detect_gt(rd.trajectories[sol], gt, sol, grid=grid, params=gparams, meta_steps=meta_steps.get(sol))
+            ev, _ = detect_gt(
+                rd.trajectories[sol],
+                gt,
+                sol,
+                grid=grid,
+                params=gparams,
+                meta_steps=meta_steps.get(sol),
+                wheels=rd.trajectories.get("encoder"),
+            )
             events.extend(ev)
             if progress is not None:
                 progress("ground-truth", k, len(ref_sols))

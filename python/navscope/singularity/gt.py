@@ -187,10 +187,13 @@ def detect_gt(
     meta_steps: Sequence[Any] | None = None,
     series: dict[str, np.ndarray] | None = None,
     detector: str = "ground-truth",
+    wheels: Trajectory | None = None,
 ) -> tuple[list[dict], dict]:
     """Ground-truth singularities of one solution; returns (events, the series used). ``series``: a
     precomputed error series (:func:`relation_increments`) instead of the ground truth; ``detector``: the
-    name the events carry (``relations`` for that series)."""
+    name the events carry (``relations`` for that series); ``wheels``: the run's encoder trajectory, when it
+    has one: a still robot is ``wall-contact`` only where the wheels turned (a solution drifting while the
+    robot stands still and its wheels do too is its own error, not a wall's)."""
     p = params or GtParams()
     if series is not None:
         s = series
@@ -276,7 +279,7 @@ def detect_gt(
             inds.append("error-step")
         if kinds[sl, 2].any():
             inds.append("drift-rate-change")
-        cause, votes, extra = _cause(solution, sl, inc_e, inc_g, s, meta_steps, p)
+        cause, votes, extra = _cause(solution, sl, inc_e, inc_g, s, meta_steps, p, _wheel_steps(wheels, s, sl))
         pk = err[ipk]
         evidence = {}
         for name, (vals, med, sig) in zip(("error-translation", "error-rotation"), base):
@@ -315,12 +318,23 @@ def detect_gt(
     return events, s
 
 
-def _cause(solution, sl, inc_e, inc_g, s, meta_steps, p: GtParams):
+def _wheel_steps(wheels: Trajectory | None, s: dict, sl: np.ndarray) -> np.ndarray | None:
+    """The wheels' (the encoder's) translation over the steps ``sl`` of the series ``s``, or None."""
+    if wheels is None or len(wheels) < 2:
+        return None
+    a, b = wheels.interpolate(s["t0"][sl]), wheels.interpolate(s["t1"][sl])
+    inc = relative(a, b)
+    return np.hypot(inc[:, 0], inc[:, 1])
+
+
+def _cause(solution, sl, inc_e, inc_g, s, meta_steps, p: GtParams, wheel_t: np.ndarray | None = None):
     gt_t = np.hypot(inc_g[sl, 0], inc_g[sl, 1])
     est_t = np.hypot(inc_e[sl, 0], inc_e[sl, 1])
     moving_est = est_t > p.still
     turning = np.abs(inc_g[sl, 2]) > p.still_r
     blocked = moving_est & ~turning & ((gt_t < p.still) | (gt_t < p.blocked_ratio * est_t))
+    if wheel_t is not None:  # a wall stops a robot whose wheels drive on: where they stood still, no wall
+        blocked &= np.nan_to_num(wheel_t, nan=0.0) > p.still
     votes: dict[str, float] = {}
     extra: list[str] = []
     # the solution reported no motion at all while the robot moved, then jumped to catch up: a stalled logger
