@@ -56,6 +56,7 @@ def print_summary(result: dict, console=None) -> None:
         if not console.is_terminal:
             console = Console(width=150, markup=False)  # a log file or a pipe: do not squeeze the columns to 80
     sols = result.get("solutions", {})
+    failed = {n: s for n, s in sols.items() if isinstance(s, dict) and s.get("status") == "failed"}
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate_m")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
     if gt_rows:
@@ -158,6 +159,8 @@ def print_summary(result: dict, console=None) -> None:
             )
     if not gt_rows and not rel_rows:
         console.print("no solution could be evaluated")
+    for name, s in failed.items():
+        console.print(f"{name}: failed ({s.get('failure')}): no accuracy of its own", highlight=False)
 
 
 def print_singularities(result: dict, console=None, details: bool = False) -> None:

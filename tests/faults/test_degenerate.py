@@ -112,3 +112,50 @@ def test_evaluation_json_of_a_standstill_names_its_units(still_run):
     run, _ = still_run
     doc = json.loads((run / "evaluation.json").read_text())
     assert set(doc["reference_motion"]) == {"path_length_m", "extent_m", "short", "short_below_m"}
+
+
+# ------------------------------------------------------------------ S8: a VO whose matches all failed
+@pytest.fixture(scope="module")
+def failed_vo_run(tmp_path_factory):
+    """8 s of box-room with scans of random ranges and a VO of one iteration: every match fails."""
+    from navscope.evaluate import evaluate_run
+    from navscope.nav import run_solutions
+    from navscope.sim import simulate
+
+    ds = simulate("box-room", seed=1, duration=8.0)
+    ds.scans.ranges[:] = np.random.default_rng(0).uniform(0.5, 8.0, ds.scans.ranges.shape)
+    out = tmp_path_factory.mktemp("failed") / "R"
+    run = run_solutions(ds, out, solutions="ground-truth,encoder,vo-nn-at", config={"vo-nn-at": {"max_iterations": 1}})
+    return run, evaluate_run(run)
+
+
+def test_a_failed_vo_gets_no_accuracy_and_the_real_cause(failed_vo_run, cli):
+    from navscope.rundir import read_run_json
+
+    run, ev = failed_vo_run
+    meta = read_run_json(run)["solution_meta"]["vo-nn-at"]
+    want = "all 80 scan matches failed: 80 stopped at the iteration cap (max_iterations 1)"
+    assert meta["status"] == "failed" and meta["failure"] == want
+    s = ev["solutions"]["vo-nn-at"]
+    assert (s["status"], s["failure"]) == ("failed", want)
+    assert s["ate_m"] is None and s["rpe"] is None and s["errors"] is None  # not the guess's accuracy
+    assert ev["solutions"]["encoder"]["ate_m"]["rmse"] is not None and "status" not in ev["solutions"]["encoder"]
+    assert not (run / "errors" / "vo-nn-at.parquet").exists()
+    code, out = cli.run("evaluate", run)
+    assert code == 0 and f"vo-nn-at: failed ({want})" in " ".join(out.split())
+
+
+def test_a_failed_vo_is_failed_on_the_first_screen_and_has_no_incident_of_its_own(failed_vo_run):
+    from navscope.report.summary import summary_rows
+    from navscope.rundir import events_of_document
+    from navscope.singularity import detect_run
+
+    run, ev = failed_vo_run
+    rows, best = summary_rows(["ground-truth", "encoder", "vo-nn-at"], ev, [], 3.0, {}, 0.0)
+    assert best == "encoder" and [r["solution"] for r in rows] == ["encoder", "vo-nn-at"]
+    row = rows[-1]
+    assert row["verdict"] == "failed" and row["accuracy"]["value"] is None and row["worst"] is None
+    assert "stopped at the iteration cap" in row["failure"]
+    # its trajectory is its guess: no finding of it (a 'scans overlapped too little' incident before)
+    res = detect_run(run)
+    assert not [e for e in events_of_document(res) if e["solution"] == "vo-nn-at"]

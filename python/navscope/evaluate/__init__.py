@@ -24,7 +24,10 @@ ground truth that barely moved (its positions within ``metrics.SHORT_EXTENT_M``,
 a robot standing still, or turning in place) fixes no rotation: se2 is replaced by first-pose alignment
 (``alignment.mode`` "first", ``alignment.requested`` "se2" and a ``note``), the errors are absolute, and
 ``reference_motion`` (top level: the ground truth over the span; per solution: over its associated samples)
-gives ``path_length_m``, ``extent_m`` and ``short`` so that no summary divides by the path. With
+gives ``path_length_m``, ``extent_m`` and ``short`` so that no summary divides by the path. A VO whose scan
+matches all failed (run.json's ``solution_meta.<name>.status`` "failed": its trajectory is its first guess) is
+evaluated as ``status`` "failed" with its ``failure`` (the termination reasons) and no accuracy figure at all
+(``ate_m``, ``rpe``, ``pairs``, ``relations`` null): the guess's accuracy is not the VO's. With
 relations, ``relations.matched_fraction`` is the share of relations matched to the trajectory's stamps (the
 summary suggests another matching below 90 %). The error series (``errors/<solution>.parquet``) have the
 columns ``ERROR_COLUMNS``: ``t`` (the data stamp, s, as in every table of the run directory), ``err_long_m``,
@@ -506,6 +509,25 @@ def evaluate_run(
         if name == GT and rels is None and reference is None:
             continue
         entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
+        sol_meta = (meta.get("solution_meta") or {}).get(name)
+        if isinstance(sol_meta, dict) and sol_meta.get("status") == "failed":
+            # every scan match failed: the trajectory is the first guess's, whose accuracy is not the VO's
+            why = sol_meta.get("failure")
+            entry.update(
+                {
+                    "status": "failed",
+                    "failure": why if isinstance(why, str) else "all its scan matches failed",
+                    "ate_m": None,
+                    "rpe": None,
+                    "kitti": None,
+                    "errors": None,
+                    "pairs": None,
+                    "relations": None,
+                    "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
+                }
+            )
+            result["solutions"][name] = entry
+            continue
         if gt is not None and (name != GT or reference is not None):
             res, series = _evaluate_against_gt(_shifted(tr, t_offset), gt, align, span, ref_t, method, t_max_diff)
             entry.update(res)

@@ -160,6 +160,32 @@ def _anchor(traj: Trajectory, dataset: Dataset) -> Trajectory:
     return out
 
 
+#: what each termination reason of the scan matcher means, for a failure's sentence
+_REASON_WORDS = {
+    "max_iterations": "stopped at the iteration cap (max_iterations {max_iterations})",
+    "too_few_correspondences": "kept too few correspondences (scans that overlap too little, or a dmax too tight)",
+    "oscillation": "oscillated between poses",
+    "diverged": "diverged",
+    "degenerate": "met a geometry that does not fix the pose (condition above max_condition)",
+}
+
+
+def failure_text(n: int, reasons: Any, params: Any) -> str:
+    """Why a VO's scan matches all failed, from its termination reasons (most frequent first): 'all 50 scan
+    matches failed: 50 stopped at the iteration cap (max_iterations 1)'."""
+    counts = {str(k): int(v) for k, v in (reasons or {}).items() if k != "converged" and int(v) > 0}
+    values = params if isinstance(params, dict) else {}
+    parts = []
+    for k, v in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])):
+        words = _REASON_WORDS.get(k, k.replace("_", " "))
+        try:
+            words = words.format(**values)
+        except (KeyError, IndexError, ValueError):
+            words = words.split(" (")[0]
+        parts.append(f"{v} {words}")
+    return f"all {n} scan matches failed" + (": " + ", ".join(parts) if parts else "")
+
+
 def _vo_tables(out: SolutionOutput, traj: Trajectory, mount: np.ndarray) -> tuple[dict, dict]:
     diag = dict(out.diagnostics or {})
     iters = dict(out.iterations or {})
@@ -337,8 +363,9 @@ def _write_run(
                 meta["converged_ratio"] = float(conv.mean())
                 if not conv.any():  # its trajectory is its first guess alone: it says nothing of the VO
                     meta["status"] = "failed"
+                    meta["failure"] = failure_text(int(conv.size), meta.get("reasons"), meta.get("params"))
                     warnings.append(
-                        f"{name}: all {conv.size} scan matches failed; its trajectory is its first guess "
+                        f"{name}: {meta['failure']}; its trajectory is its first guess "
                         f"({meta.get('guess', 'none')}) and says nothing of the VO's accuracy"
                     )
             meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)

@@ -15,7 +15,10 @@ same run and, with ground truth, with the path length (:func:`verdict`):
   :data:`SHORT_DEGRADED_M` (0.05 m), else ``good``;
 * with relations only: ``lost`` above :data:`LOST_RATIO` (10) times the best solution's local error,
   ``degraded`` above :data:`DEGRADED_RATIO` times, else ``good``;
-* with no reference at all: ``degraded`` with a high-level incident of its own, else ``good``.
+* with no reference at all: ``degraded`` with a high-level incident of its own, else ``good``;
+* whatever the reference: ``failed`` for a VO whose scan matches all failed (the evaluation's ``status``): its
+  trajectory is its first guess, so it gets no accuracy figure, its row names the failure (the matcher's
+  termination reasons) instead of an incident, and it comes last.
 
 An incident alone never degrades a solution that has a reference: what it cost is in the accuracy already,
 and the row names the incident that cost most (:func:`navscope.report.incidents.worst_incident` over the
@@ -278,6 +281,24 @@ def summary_rows(
         if name == "ground-truth":
             continue
         m: dict[str, Any] = per[name] if isinstance(per.get(name), dict) else {}
+        if m.get("status") == "failed":  # its matches all failed: no accuracy, and the failure is its finding
+            why = str(m.get("failure") or "all its scan matches failed")
+            rows.append(
+                {
+                    "solution": name,
+                    "accuracy": {"text": "none of its own", "value": None, "key": None, "detail": ""},
+                    "n_incidents": 0,
+                    "n_high": 0,
+                    "n_medium": 0,
+                    "n_low": 0,
+                    "worst": None,
+                    "failed": True,
+                    "failure": why,
+                    "verdict": "failed",
+                    "because": "its trajectory is its first guess",
+                }
+            )
+            continue
         mine = [i for i in incidents if name in i["solutions"]]
         levels = [own_finding(i, name)["level"] for i in mine]
         costs = incident_costs(incidents, name, sources.get(name), t0)
@@ -300,10 +321,13 @@ def summary_rows(
     for r in rows:
         v = r["accuracy"]["value"] if r["accuracy"]["key"] == kind else None
         r["ratio_to_best"] = ratios.get(r["solution"])
+        if r.get("failed"):
+            continue
         r["verdict"], r["because"] = verdict(v, kind, r["ratio_to_best"], path_length, r["n_high"], short)
     # best first; a best of exactly zero makes every other ratio infinite, so the figure itself breaks ties
     rows.sort(
         key=lambda r: (
+            bool(r.get("failed")),
             r["ratio_to_best"] is None,
             r["ratio_to_best"] or 0.0,
             r["accuracy"]["value"] if r["accuracy"]["key"] == kind and r["accuracy"]["value"] is not None else 0.0,

@@ -151,7 +151,12 @@ def detect(
     tilt = tilt_series(rd, dataset=dataset) if use_dataset else None
     events: list[dict] = []
     meta_steps: dict[str, list] = {}
-    sols = sorted(rd.diagnostics)
+    # a VO whose scan matches all failed (run.json's status) has no singularity of its own: its trajectory is
+    # its first guess, and its failure (said by run, evaluate and the report) is the finding
+    failed = {
+        n for n, m in (rd.run.get("solution_meta") or {}).items() if isinstance(m, dict) and m.get("status") == "failed"
+    }
+    sols = sorted(s for s in rd.diagnostics if s not in failed)
     total = sum(len(rd.diagnostics[s].get("t", ())) for s in sols)
     done = [0]
 
@@ -185,7 +190,7 @@ def detect(
             events.extend(ev)
             meta_steps[sol] = steps
     gt = rd.ground_truth
-    ref_sols = [s for s in rd.solutions if s != "ground-truth" and s in rd.trajectories]
+    ref_sols = [s for s in rd.solutions if s != "ground-truth" and s in rd.trajectories and s not in failed]
     if gt is not None and len(gt) > 2:
         grid = rd.grid()
         for k, sol in enumerate(ref_sols, start=1):

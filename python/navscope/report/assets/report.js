@@ -607,7 +607,8 @@
           el("div", { class: "small" }, [levelSpan(w.level), " " + whereText(w.x, w.y)])]);
         if (w.cost_text) incCell.append(el("div", { class: "small cost", "data-cost": w.cost ? w.cost.pos_m : null, text: w.cost_text }));
         cells.push(incCell, el("td", { class: "inc why", "data-cause": w.cause }, [w.why]));
-      } else cells.push(el("td", { colspan: 2, class: "small", text: r.n_incidents ? "–" : "no incident" }));
+      } else if (r.failed) cells.push(el("td", { colspan: 2, class: "inc why failure", text: r.failure }));
+      else cells.push(el("td", { colspan: 2, class: "small", text: r.n_incidents ? "–" : "no incident" }));
       const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-best": r.best ? "1" : null, "data-incident-id": w ? w.id : null }, cells);
       if (w) for (const c of tr.querySelectorAll("td.inc")) c.addEventListener("click", () => selectIncident(w.id, true));
       t.append(tr);
