@@ -271,6 +271,7 @@ fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, P
     d.set_item("eig1", flts(&|r| r.eigenvalues[1]))?;
     d.set_item("eig2", flts(&|r| r.eigenvalues[2]))?;
     d.set_item("condition", flts(&|r| r.condition))?;
+    d.set_item("rotation_condition", flts(&|r| r.rotation_condition))?;
     d.set_item("weak_x", flts(&|r| r.weak[0]))?;
     d.set_item("weak_y", flts(&|r| r.weak[1]))?;
     d.set_item("weak_theta", flts(&|r| r.weak[2]))?;
@@ -371,6 +372,10 @@ impl PyMatch {
     #[getter]
     fn condition(&self) -> f64 {
         self.r.condition
+    }
+    #[getter]
+    fn rotation_condition(&self) -> f64 {
+        self.r.rotation_condition
     }
     #[getter]
     fn time_us(&self) -> f64 {

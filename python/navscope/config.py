@@ -77,6 +77,7 @@ class IcpParams(BaseModel):
     sweeps: int = _field("sweeps")
     min_valid_ratio: float = _field("min_valid_ratio")
     max_condition: float = _field("max_condition")
+    max_rotation_condition: float = _field("max_rotation_condition")
     dmax0_min: float = _field("dmax0_min")
     guess_policy: Literal["robust", "encoder", "constant-velocity", "none"] = _field("guess_policy")
     hypothesis_t: float = _field("hypothesis_t")

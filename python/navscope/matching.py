@@ -25,7 +25,9 @@ at the final pose (the robust guess policy's criterion).
 
 Never a convergence it has not reached: a match that settles is reported ``converged`` only when it keeps at
 least ``min_valid_ratio`` of its data points (else ``too_few_correspondences``) and its normal matrix's condition
-number is at most ``max_condition`` (else ``degenerate``: identical or collinear points). Zhang's initial
+number is at most ``max_condition`` (else ``degenerate``: identical or collinear points) and its rotation's
+condition number (``rotation_condition``: the rotation against the best-fixed direction once the translation is
+free) at most ``max_rotation_condition`` (100; else ``degenerate``: a round room, whose rotation no scan fixes). Zhang's initial
 threshold is floored at ``dmax0_min``, so that dense point sets (10^5-10^6 points, a resolution of micrometres)
 are matched from a physical distance; the cost grows about linearly with the points (the README's "Dense
 point sets" gives time and memory at 10^6 points).

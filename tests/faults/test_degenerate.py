@@ -159,3 +159,27 @@ def test_a_failed_vo_is_failed_on_the_first_screen_and_has_no_incident_of_its_ow
     # its trajectory is its guess: no finding of it (a 'scans overlapped too little' incident before)
     res = detect_run(run)
     assert not [e for e in events_of_document(res) if e["solution"] == "vo-nn-at"]
+
+
+# ------------------------------------------------------------------ S17: a round room's rotation
+def test_a_round_room_is_degenerate_and_a_room_with_corners_is_not(tmp_path):
+    """In the round room every match settles with the rotation unobservable (rotation_condition in the
+    hundreds; 'converged' under the 1e6 limit of the whole before); a room with corners stays converged."""
+    import pyarrow.parquet as pq
+
+    from navscope.nav import run_solutions
+    from navscope.rundir import read_run_json
+    from navscope.sim import simulate
+
+    for world, rot_weak in (("round-room", True), ("box-room", False)):
+        run = run_solutions(simulate(world, seed=0, duration=3.0), tmp_path / world, solutions="vo-plicp-at")
+        d = pq.read_table(run / "diagnostics" / "vo-plicp-at.parquet").to_pandas()
+        meta = read_run_json(run)["solution_meta"]["vo-plicp-at"]
+        if rot_weak:
+            assert (d["reason"] == "degenerate").all() and (d["rotation_condition"] > 100).all()
+            assert (d["condition"] < 1e6).all()  # the old rule alone took them as converged
+            assert meta["status"] == "degenerate" and meta["reasons"] == {"degenerate": len(d)}
+            assert any("settled on a geometry that does not fix the pose" in w for w in read_run_json(run)["warnings"])
+        else:
+            assert d["converged"].all() and (d["rotation_condition"] < 20).all()
+            assert "status" not in meta

@@ -196,6 +196,9 @@ pub struct IcpParams {
     pub min_valid_ratio: f64,
     /// A match whose normal matrix has a larger condition number is `degenerate`, not converged.
     pub max_condition: f64,
+    /// A match whose rotation is this much less fixed than the best-fixed direction (`rotation_condition`)
+    /// is `degenerate`: the scene does not fix the heading (a round room).
+    pub max_rotation_condition: f64,
     /// Floor of Zhang's initial threshold (m), so that dense point sets start from a physical distance.
     pub dmax0_min: f64,
     pub guess_policy: GuessPolicy,
@@ -493,6 +496,15 @@ pub const PARAMETERS: &[ParamSpec] = &[
          not fix the pose: identical or collinear points) is not converged: reason 'degenerate'.",
     ),
     float(
+        "max_rotation_condition",
+        100.0,
+        1.0,
+        1e300,
+        "A match that settles with a rotation condition number above this (eig2 times the rotation's \
+         entry of the scaled normal matrix's inverse: the scene does not fix the heading once the \
+         translation is free, as in a round room) is not converged: reason 'degenerate'.",
+    ),
+    float(
         "dmax0_min",
         0.05,
         0.0,
@@ -669,6 +681,7 @@ impl Default for IcpParams {
             sweeps: 0,
             min_valid_ratio: 0.0,
             max_condition: 0.0,
+            max_rotation_condition: 0.0,
             dmax0_min: 0.0,
             guess_policy: GuessPolicy::Robust,
             hypothesis_t: 0.0,
@@ -752,6 +765,7 @@ impl IcpParams {
             "sweeps" => self.sweeps = u(v)?,
             "min_valid_ratio" => self.min_valid_ratio = f(v)?,
             "max_condition" => self.max_condition = f(v)?,
+            "max_rotation_condition" => self.max_rotation_condition = f(v)?,
             "dmax0_min" => self.dmax0_min = f(v)?,
             "guess_policy" => self.guess_policy = GuessPolicy::parse(&s(v)?)?,
             "interp_ends" => self.interp_ends = InterpEnds::parse(&s(v)?)?,
@@ -794,6 +808,7 @@ impl IcpParams {
             "sweeps" => Value::Int(self.sweeps),
             "min_valid_ratio" => Value::Float(self.min_valid_ratio),
             "max_condition" => Value::Float(self.max_condition),
+            "max_rotation_condition" => Value::Float(self.max_rotation_condition),
             "dmax0_min" => Value::Float(self.dmax0_min),
             "guess_policy" => Value::Name(self.guess_policy.name()),
             "interp_ends" => Value::Name(self.interp_ends.name()),
@@ -879,6 +894,7 @@ mod tests {
             sweeps: 1,
             min_valid_ratio: 0.1,
             max_condition: 1e6,
+            max_rotation_condition: 100.0,
             dmax0_min: 0.05,
             guess_policy: GuessPolicy::Robust,
             hypothesis_t: 0.15,

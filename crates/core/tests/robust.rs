@@ -295,3 +295,90 @@ fn dense_point_sets_are_matched() {
         );
     }
 }
+
+/// 181 beams over 180 degrees cast from `pose`, each range perturbed by up to 5 mm (a fixed pattern).
+fn noisy_scan(segs: &[[f64; 4]], pose: Pose2) -> Scan {
+    let inc = PI / 180.0;
+    let r: Vec<f64> = cast(segs, 181, -PI / 2.0, inc, |_| pose)
+        .iter()
+        .enumerate()
+        .map(|(j, d)| d + 0.005 * (j as f64 * 12.9898).sin())
+        .collect();
+    Scan::from_polar(&r, -PI / 2.0, inc, 0.0, 30.0).unwrap()
+}
+
+fn polygon(n: usize, r: f64) -> Vec<[f64; 4]> {
+    let p = |k: usize| {
+        let a = 2.0 * PI * (k % n) as f64 / n as f64;
+        [r * a.cos(), r * a.sin()]
+    };
+    (0..n)
+        .map(|k| [p(k)[0], p(k)[1], p(k + 1)[0], p(k + 1)[1]])
+        .collect()
+}
+
+/// A round room fixes no rotation about its centre: whatever the translation's condition, the rotation's
+/// (`rotation_condition`) is far above `max_rotation_condition` and the match is never converged (`degenerate`
+/// once it settles), from the centre
+/// or off it. A room with corners converges; along a corridor the weak direction is a translation, so the
+/// rotation's condition stays near 1 while the whole's is large.
+#[test]
+fn an_unobservable_rotation_is_degenerate() {
+    let p = IcpParams::default();
+    let step = Pose2::new(0.03, 0.0, 0.02);
+    let corridor = vec![[-50.0, -1.0, 50.0, -1.0], [-50.0, 1.0, 50.0, 1.0]];
+    let cases: [(&str, Vec<[f64; 4]>, Pose2, bool); 4] = [
+        (
+            "round, centre",
+            polygon(360, 4.0),
+            Pose2::new(0.1, 0.0, 0.3),
+            true,
+        ),
+        (
+            "round, off centre",
+            polygon(360, 4.0),
+            Pose2::new(0.0, -2.0, 0.0),
+            true,
+        ),
+        ("room", room(), Pose2::new(3.0, 3.0, 0.2), false),
+        ("corridor", corridor, Pose2::new(0.0, 0.0, 0.0), false),
+    ];
+    for v in VARIANTS {
+        for (name, segs, at, rot_weak) in &cases {
+            let a = noisy_scan(segs, *at);
+            let b = noisy_scan(segs, at.compose(&step));
+            let m = Model::new(a, &p);
+            let r = match_scans(
+                &b,
+                &m,
+                Variant::parse(v).unwrap(),
+                &p,
+                step,
+                &mut Workspace::new(),
+            );
+            let (rc, c) = (r.rotation_condition, r.condition);
+            assert!(
+                rc <= c * (1.0 + 1e-9),
+                "{v} {name}: rotation {rc} > whole {c}"
+            );
+            if *rot_weak {
+                assert!(rc > p.max_rotation_condition, "{v} {name}: {rc}");
+                // never converged: degenerate once settled (a loop the free rotation keeps from settling
+                // ends at the cap instead)
+                assert!(!r.converged, "{v} {name}: cond {c}, rot {rc}");
+                assert!(
+                    matches!(r.reason, Reason::Degenerate | Reason::MaxIterations),
+                    "{v} {name}: {:?}",
+                    r.reason
+                );
+            } else {
+                assert!(rc < 20.0, "{v} {name}: rotation condition {rc} (whole {c})");
+                assert_ne!(
+                    r.reason,
+                    Reason::Degenerate,
+                    "{v} {name}: cond {c}, rot {rc}"
+                );
+            }
+        }
+    }
+}

@@ -361,7 +361,16 @@ def _write_run(
             conv = np.asarray(diag.get("converged", []), dtype=bool)
             if conv.size:
                 meta["converged_ratio"] = float(conv.mean())
-                if not conv.any():  # its trajectory is its first guess alone: it says nothing of the VO
+                degenerate = np.asarray(diag.get("reason", []), dtype=str) == "degenerate"
+                if not conv.any() and degenerate.size == conv.size and degenerate.any():
+                    # settled, but on a scene that does not fix the pose: its own estimates, in a weak direction
+                    meta["status"] = "degenerate"
+                    warnings.append(
+                        f"{name}: {int(degenerate.sum())} of its {conv.size} scan matches settled on a geometry "
+                        "that does not fix the pose (degenerate: a rotation or translation the scans do not "
+                        "observe) and none converged"
+                    )
+                elif not conv.any():  # its trajectory is its first guess alone: it says nothing of the VO
                     meta["status"] = "failed"
                     meta["failure"] = failure_text(int(conv.size), meta.get("reasons"), meta.get("params"))
                     warnings.append(

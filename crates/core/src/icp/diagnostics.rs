@@ -41,6 +41,11 @@ pub struct MatchResult {
     pub eigenvectors: M3,
     /// eig2 / eig0 (infinite when eig0 <= 0).
     pub condition: f64,
+    /// The rotation's condition number against the whole: eig2 times the rotation's entry of the scaled
+    /// normal matrix's inverse (1 / its Schur complement: what the data fix of the rotation once the
+    /// translation is free). Near `condition` when the weak direction is a rotation (a round room), near 1
+    /// when it is a translation (a corridor); infinite when eig0 <= 0.
+    pub rotation_condition: f64,
     /// The eigenvector of the smallest eigenvalue, in (x, y, L theta), model frame; largest component > 0.
     pub weak: [f64; 3],
     /// sigma^2 H^-1 with sigma^2 = sum r^2 / (K - 3) over point-to-line residuals (Bengtsson & Baerveldt).
@@ -98,7 +103,7 @@ pub const HYPOTHESES: [&str; 3] = {
 /// The columns of an odometry's per-pair diagnostics table, in order (one row per `MatchResult`; the
 /// bindings write them, `valid_ratio`, `rejection_ratio` and `inlier_ratio` derived from the counts, the
 /// 3-vectors and the symmetric covariance spread over one column per component).
-pub const DIAGNOSTIC_COLUMNS: [&str; 37] = [
+pub const DIAGNOSTIC_COLUMNS: [&str; 38] = [
     "pair",
     "converged",
     "reason",
@@ -120,6 +125,7 @@ pub const DIAGNOSTIC_COLUMNS: [&str; 37] = [
     "eig1",
     "eig2",
     "condition",
+    "rotation_condition",
     "weak_x",
     "weak_y",
     "weak_theta",
@@ -269,6 +275,12 @@ pub(super) fn diagnostics(
     } else {
         f64::INFINITY
     };
+    // (hs^-1)_tt = sum_j v[2][j]^2 / w_j: the inverse of the rotation's information once x and y are free
+    let rotation_condition = if w[0] > 0.0 {
+        w[2] * (0..3).map(|j| v[2][j] * v[2][j] / w[j]).sum::<f64>()
+    } else {
+        f64::INFINITY
+    };
     let covariance = if k > 3 && w[0] > 0.0 {
         let sigma2 = e / (k - 3) as f64;
         let mut cv = [[0.0; 3]; 3];
@@ -302,6 +314,7 @@ pub(super) fn diagnostics(
         eigenvalues: w,
         eigenvectors: v,
         condition,
+        rotation_condition,
         weak,
         covariance,
         trace: Vec::new(),

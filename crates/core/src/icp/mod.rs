@@ -324,7 +324,10 @@ pub fn match_scans(
         // settled is not enough: enough of the data must be used, and the geometry must fix the pose
         if (out.n_valid as f64) < params.min_valid_ratio * out.n_points as f64 {
             reason = Reason::TooFewCorrespondences;
-        } else if out.condition.is_nan() || out.condition > params.max_condition {
+        } else if out.condition.is_nan()
+            || out.condition > params.max_condition
+            || out.rotation_condition > params.max_rotation_condition
+        {
             reason = Reason::Degenerate;
         }
     }
