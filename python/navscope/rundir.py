@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import math
 import os
 import re
 import shutil
@@ -697,6 +698,13 @@ def incidents_of_document(
     if "incidents" in doc:
         if not isinstance(doc["incidents"], list):
             raise InputError(f"{source}: 'incidents' must be a list (got {type(doc['incidents']).__name__})")
+        for i, r in enumerate(doc["incidents"]):
+            if (
+                isinstance(r, dict)
+                and isinstance(r.get("t_start_s"), (int, float))
+                and isinstance(r.get("t_end_s"), (int, float))
+            ):
+                _check_window(float(r["t_start_s"]), float(r["t_end_s"]), f"{source}: incident {i}")
         return [_incident_of_record(r) for r in doc["incidents"]]  # the callers check each
     from navscope.singularity.incidents import build_incidents
 
@@ -898,6 +906,14 @@ def _incident_of_record(r: Any) -> Any:
     return out
 
 
+def _check_window(t_start: float, t_end: float, where: str) -> None:
+    """A record's time window: finite, and not ending before it starts (an InputError naming ``where``)."""
+    if not (math.isfinite(t_start) and math.isfinite(t_end)):
+        raise InputError(f"{where}: times must be finite (t_start_s {t_start}, t_end_s {t_end})")
+    if t_end < t_start:
+        raise InputError(f"{where}: ends at {t_end:g} s, before it starts ({t_start:g} s)")
+
+
 def events_of_document(doc: Mapping[str, Any] | None, source: str | Path = "singularities.json") -> list[dict]:
     """The per-solution singularities of a ``singularities.json`` document in the detectors' in-memory form
     (``t_start``, ``t_end``, ``t_peak`` s; ``pose`` [x, y, theta] in m and rad; values in the indicators' own
@@ -913,11 +929,11 @@ def events_of_document(doc: Mapping[str, Any] | None, source: str | Path = "sing
         if not isinstance(e, dict):
             raise InputError(f"{source}: event {i}: expected an object")
         try:
-            float(e["t_start_s"])
-            float(e["t_end_s"])
+            ts, te = float(e["t_start_s"]), float(e["t_end_s"])
         except (KeyError, TypeError, ValueError):
             raise InputError(
                 f"{source}: event {i}: expected an object with numbers 't_start_s' and 't_end_s'"
             ) from None
+        _check_window(ts, te, f"{source}: event {i}")
         out.append(_event_of_record(e))
     return out

@@ -414,8 +414,9 @@ def evaluate_run(
         raise InputError(f"--align {align!r}: expected one of {', '.join(ALIGN_MODES)}")
     if relations_match not in ("stamp", "interpolate"):
         raise InputError(f"relations matching {relations_match!r}: expected stamp or interpolate")
-    if not (isinstance(relations_tol, (int, float)) and math.isfinite(relations_tol) and relations_tol >= 0):
-        raise InputError(f"relations tolerance {relations_tol!r}: expected a non-negative number of seconds")
+    from navscope.io.relations import check_tolerance
+
+    check_tolerance(relations_tol)
     meta = read_run_json(run_dir)
     trajs = _load_trajectories(run_dir, meta)
     gt = trajs.get(GT)

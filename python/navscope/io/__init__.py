@@ -92,6 +92,11 @@ def save(dataset: Dataset, path: str | Path) -> Path:
     from navscope.io._common import check_meta
 
     check_meta(dataset.meta, f"{path}: the dataset to write")
+    for i, e in enumerate(dataset.events):  # a file another reader would refuse is never written
+        try:
+            e._checked()
+        except ValueError as exc:
+            raise InputError(f"{path}: the dataset to write: events[{i}]: {exc}") from None
     name = path.name.lower()
     if name.endswith(".mcap"):
         from navscope.io.mcap_io import write_mcap

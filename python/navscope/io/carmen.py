@@ -254,7 +254,7 @@ class _Records:
                 continue
             c0 = line[0]
             if c0 == "#":
-                self.comment(line)
+                self.comment(line, lineno)
                 continue
             if (c0 == "F" or c0 == "R") and self.laser_fast(line, lineno):
                 continue
@@ -268,11 +268,14 @@ class _Records:
                 self.fail(kind if kind in _KNOWN else "other", str(exc))
 
     # ------------------------------------------------------------------ one parser per record type
-    def comment(self, line: str) -> None:
-        """``# ...``: counted; navscope's own comment lines carry the events and the dataset's meta-data."""
+    def comment(self, line: str, lineno: int = 0) -> None:
+        """``# ...``: counted; navscope's own comment lines carry the events and the dataset's meta-data (a
+        malformed event, e.g. one that ends before it starts, is a bad record of its line)."""
         self.comments += 1
         if line.startswith("# navscope-"):
-            _navscope_comment(line, self.events, self.nav_meta)
+            bad = _navscope_comment(line, self.events, self.nav_meta)
+            if bad is not None:
+                self.fail("navscope-event", f"{self.path}:{lineno}: navscope-event: {bad}")
 
     def laser_fast(self, line: str, lineno: int) -> bool:
         """A single-space separated FLASER / RLASER line, validated by counting separators and converted later
@@ -749,19 +752,24 @@ def _mount_from_poses(odom: np.ndarray, laser_pose: np.ndarray) -> tuple[float, 
     return None  # the laser pose is not the odometry plus a fixed offset (e.g. corrected poses)
 
 
-def _navscope_comment(line: str, events: list[Event], meta: dict[str, Any]) -> None:
+def _navscope_comment(line: str, events: list[Event], meta: dict[str, Any]) -> str | None:
+    """Reads one of navscope's comment lines into ``events`` or ``meta``; returns what is wrong with an event
+    that cannot be read (None otherwise: a comment of another shape is only a comment)."""
     tag, _, payload = line[2:].partition(" ")
     try:
         obj = jsonsafe.loads(payload)
     except ValueError:
-        return
+        return "not a JSON object" if tag == "navscope-event" else None
     if tag == "navscope-event" and isinstance(obj, dict):
         try:
             events.append(Event.from_dict(obj))
-        except (KeyError, TypeError, ValueError):
-            return
+        except KeyError as exc:
+            return f"missing field {exc}"
+        except (TypeError, ValueError) as exc:
+            return str(exc)
     elif tag == "navscope-meta" and isinstance(obj, dict):
         meta.update(obj)
+    return None
 
 
 def read_carmen(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset:

@@ -14,7 +14,26 @@ import numpy as np
 
 from navscope.errors import InputError
 
-__all__ = ["Relations", "read_relations", "write_relations"]
+__all__ = ["Relations", "read_relations", "write_relations", "MAX_TOLERANCE_S", "check_tolerance"]
+
+#: the widest window a relation's stamps are matched to a trajectory's or the scans' stamps within (s): FR079's
+#: approximate stamps need 0.1 s; a wider one matches a relation to a neighbouring scan (1e9 matched all 2984
+#: of Intel's relations to a 77 s excerpt)
+MAX_TOLERANCE_S = 0.1
+
+
+def check_tolerance(tol: object, name: str = "--relations-tol") -> float:
+    """``tol`` as seconds in [0, MAX_TOLERANCE_S], or an InputError naming ``name``."""
+    import math
+
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol < 0:
+        raise InputError(f"{name} {tol!r}: expected a non-negative number of seconds")
+    if tol > MAX_TOLERANCE_S:
+        raise InputError(
+            f"{name} {tol:g} s: at most {MAX_TOLERANCE_S:g} s (a wider window matches a relation to a "
+            "neighbouring scan, or to any pose at all)"
+        )
+    return float(tol)
 
 
 @dataclass

@@ -91,6 +91,9 @@ class ReferenceOptions:
             raise InputError("reference options: neighbours and rounds must be at least 1")
         if self.window_s <= 0:
             raise InputError(f"reference option window_s: {self.window_s} must be > 0 seconds")
+        from navscope.io.relations import check_tolerance
+
+        check_tolerance(self.relations_tol_s, "reference option relations_tol_s (--relations-tol)")
         if self.primary == self.twin:
             raise InputError(f"reference options: the twin must use another matcher than {self.primary!r}")
 

@@ -177,6 +177,8 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in b)
             ):
                 raise _err(path, f"{w}: 'between' must be [t0, t1] in seconds")
+            if b is not None and b[1] < b[0]:
+                raise _err(path, f"{w}: 'between' [{b[0]:g}, {b[1]:g}] ends before it starts")
         for key in ("seed",):
             if key in sc and not (isinstance(sc[key], int) and not isinstance(sc[key], bool) and sc[key] >= 0):
                 raise _err(path, f"{where}: '{key}' must be a whole number >= 0")
