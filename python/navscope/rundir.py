@@ -911,7 +911,7 @@ def _check_window(t_start: float, t_end: float, where: str) -> None:
     if not (math.isfinite(t_start) and math.isfinite(t_end)):
         raise InputError(f"{where}: times must be finite (t_start_s {t_start}, t_end_s {t_end})")
     if t_end < t_start:
-        raise InputError(f"{where}: ends at {t_end:g} s, before it starts ({t_start:g} s)")
+        raise InputError(f"{where}: 't_end_s' ({t_end}) is before 't_start_s' ({t_start}): it ends before it starts")
 
 
 def events_of_document(doc: Mapping[str, Any] | None, source: str | Path = "singularities.json") -> list[dict]:

@@ -120,15 +120,15 @@ def test_a_singularity_that_ends_before_it_starts_is_refused(small_run, cli):
     from navscope.rundir import events_of_document, incidents_of_document
 
     ev = {"t_start_s": 5.0, "t_end_s": 4.0, "solution": "encoder"}
-    with pytest.raises(InputError, match=r"s.json: event 0: ends at 4 s, before it starts \(5 s\)"):
+    with pytest.raises(InputError, match=r"s.json: event 0: 't_end_s' \(4.0\) is before 't_start_s' \(5.0\)"):
         events_of_document({"events": [ev]}, "s.json")
-    with pytest.raises(InputError, match=r"s.json: incident 0: ends at 4 s"):
+    with pytest.raises(InputError, match=r"s.json: incident 0: 't_end_s' \(4.0\) is before"):
         incidents_of_document({"incidents": [ev]}, 0.0, source="s.json")
     doc = {"incidents": [], "events": [ev], "t0_s": 0.0, "score": None}
     (small_run / "singularities.json").write_text(json.dumps(doc))
     try:
         msg = cli.fails("report", small_run)
-        assert "singularities.json: event 0: ends at 4 s, before it starts" in msg
+        assert "singularities.json: event 0: 't_end_s' (4.0) is before 't_start_s' (5.0)" in msg
     finally:
         (small_run / "singularities.json").unlink()
 

@@ -27,7 +27,7 @@ def check_tolerance(tol: object, name: str = "--relations-tol") -> float:
     import math
 
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol < 0:
-        raise InputError(f"{name} {tol!r}: expected a non-negative number of seconds")
+        raise InputError(f"{name} {tol!r}: a relations tolerance is a non-negative number of seconds")
     if tol > MAX_TOLERANCE_S:
         raise InputError(
             f"{name} {tol:g} s: at most {MAX_TOLERANCE_S:g} s (a wider window matches a relation to a "
