@@ -45,6 +45,10 @@ from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 # --------------------------------------------------------------------------------------------- constants
 MAX_ERROR_SAMPLES = 2000  # per error series on the page (a plot is ~1000 px wide)
 MAX_DRILLS = 200  # scan pairs with a drill-down (the most severe singularities first)
+#: scans on the page: a longer run shows every s-th scan (and both scans of every drill-down's pair and each
+#: incident's), its poses and meta-data lanes with them (a lane keeps each stride's extreme); the full data
+#: stays in the run folder (an hour at 10 Hz, 36001 scans, was a 35 MB page opening in 9 s)
+MAX_PAGE_SCANS = 6000
 MAX_FIGURE_BYTES = 8_000_000  # total PNG bytes embedded; further figures are listed, not embedded
 SERIES_COLUMNS = (  # meta-data lanes of the timeline: (column, label, log scale)
     ("n_valid", "valid correspondences", False),
@@ -560,9 +564,7 @@ def _scans_section(rd: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, flo
     if ranges.ndim != 2 or ranges.shape[0] != t_scan.size:
         raise InputError(f"{path}: ranges of shape {ranges.shape} do not match {t_scan.size} stamps")
     angles = amin + ainc * np.arange(ranges.shape[1])
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(ranges) & (ranges > rmin) & (ranges < rmax)
-    cm = np.clip(np.where(valid, np.round(np.nan_to_num(ranges) * 100.0), 0), 0, 65535).astype(np.uint16)
+    cm = _ranges_cm(ranges, rmin, rmax)
     page = {
         "n": int(t_scan.size),
         "beams": int(ranges.shape[1]),
@@ -573,6 +575,15 @@ def _scans_section(rd: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, flo
         "ranges_cm": _pack(cm, "u16"),
     }
     return t_scan, ranges, angles, rmin, rmax, page
+
+
+def _ranges_cm(ranges: np.ndarray, rmin: float, rmax: float) -> np.ndarray:
+    """The page's copy of the ranges: whole centimetres, 0 for a return outside the limits."""
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(ranges) & (ranges > rmin) & (ranges < rmax)
+    return np.clip(
+        np.where(valid, np.round(np.nan_to_num(ranges, posinf=0.0, neginf=0.0) * 100.0), 0), 0, 65535
+    ).astype(np.uint16)
 
 
 def _basis(run_dir: Path) -> _Basis:
@@ -656,13 +667,37 @@ def _lanes(t_scan: np.ndarray, d: dict[str, np.ndarray]) -> dict[str, Any]:
             arr[k] = np.asarray(d[col], dtype=float)
         except (TypeError, ValueError):
             continue
-        lanes[col] = _pack(arr, "f32")
+        lanes[col] = arr
     if "reason" in d:
         # the termination reason of each pair, as codes into REASONS (0 = no match for that scan)
         code = np.zeros(t_scan.size, dtype=np.uint8)
         code[k] = [REASONS.index(str(r)) if str(r) in REASONS else len(REASONS) - 1 for r in d["reason"]]
-        lanes["reason"] = _pack(code, "u8")
+        lanes["reason"] = code
     return lanes
+
+
+def page_index(n: int, must: list[int], n_max: int | None = None) -> np.ndarray:
+    """The scans the page shows: all of ``n`` up to ``n_max`` (:data:`MAX_PAGE_SCANS`), else every s-th
+    (s = ceil(n / n_max)), the last, and the indices ``must`` (the drill-downs' pairs, the incidents' peaks)."""
+    n_max = MAX_PAGE_SCANS if n_max is None else n_max
+    if n <= n_max:
+        return np.arange(n)
+    stride = -(-n // n_max)
+    keep = np.concatenate([np.arange(0, n, stride), [n - 1], np.asarray(must, dtype=int)])
+    return np.unique(keep[(keep >= 0) & (keep < n)])
+
+
+def _bin_extreme(y: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Per kept index, the value of largest magnitude from it to the next kept one (a spike stays visible);
+    NaN where the whole stretch is NaN. Reason codes (integers) keep the largest code: any failure shows."""
+    if keep.size == y.size:
+        return y
+    if np.issubdtype(y.dtype, np.integer):
+        return np.maximum.reduceat(y, keep)
+    mag = np.where(np.isfinite(y), np.abs(y), -1.0)
+    ends = np.append(keep[1:], y.size)
+    best = np.array([s + int(np.argmax(mag[s:e])) for s, e in zip(keep, ends)])
+    return y[best]
 
 
 def _errors_section(b: _Basis, evaluation: dict | None) -> dict[str, Any]:
@@ -938,16 +973,49 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
     map_solution = _place_incidents(b, page_incidents, sings, evaluation)
     summary, reference = _summary_section(b, evaluation, incidents, page_incidents, map_solution)
     names_all = set(b.solutions) | {x["solution"] for x in sings} | set(errors) | set(series)
+    # a long run's page shows a stride of its scans: both scans of every drill-down, each incident's own
+    must = [k for d in drills.values() for k in (int(d["k"]) - 1, int(d["k"]))]
+    must += [int(s["k"]) for s in page_incidents + sings if s.get("k") is not None]
+    keep = page_index(b.t_scan.size, must)
+    stride = -(-b.t_scan.size // MAX_PAGE_SCANS)
+    at = {int(k): i for i, k in enumerate(keep)}
+    if keep.size < b.t_scan.size:
+        for rec in [*drills.values(), *page_incidents, *sings]:
+            if rec.get("k") is not None:
+                rec["k"] = at[int(rec["k"])]
+    scans_page = b.scans
+    if scans_page is not None and keep.size < b.t_scan.size:
+        scans_page = {
+            **scans_page,
+            "n": int(keep.size),
+            "ranges_cm": _pack(_ranges_cm(b.ranges[keep], b.rmin, b.rmax), "u16"),
+        }
+    thinned = (
+        {
+            "n_scans": int(b.t_scan.size),
+            "n_shown": int(keep.size),
+            "stride": int(stride),
+            "note": f"the page shows {keep.size} of the run's {b.t_scan.size} scans (every "
+            f"{stride}th, and both scans of every drill-down); the timeline lanes "
+            "keep each stride's extreme; the full data is in the run folder",
+        }
+        if keep.size < b.t_scan.size
+        else None
+    )
     data = {
         "meta": _meta_section(b),
         "dataset": _dataset_section(b),
         "laser_mount": [float(v) for v in b.mount],
         "solutions": b.solutions,
         "colours": {n: colour_of(n) for n in sorted(names_all)},
-        "t": _pack(b.t_rel, "f32"),
-        "scans": b.scans,
-        "poses": {n: _pack(p, "f32") for n, p in b.poses.items()},
-        "series": series,
+        "t": _pack(b.t_rel[keep], "f32"),
+        "scans": scans_page,
+        "thinned": thinned,
+        "poses": {n: _pack(p[keep] if p.shape[0] == b.t_scan.size else p, "f32") for n, p in b.poses.items()},
+        "series": {
+            n: {c: _pack(_bin_extreme(y, keep), "u8" if c == "reason" else "f32") for c, y in lanes.items()}
+            for n, lanes in series.items()
+        },
         "reasons": REASONS,
         "series_columns": [{"key": c, "label": lab, "log": lg} for c, lab, lg in SERIES_COLUMNS],
         "error_columns": [{"key": c, "label": lab} for c, lab in ERROR_COLUMNS],

@@ -179,6 +179,26 @@ def _solutions(rd: RunData) -> list[str]:
     return [n for n in rd.run.get("solutions", []) if n in rd.trajectories and n != GT]
 
 
+#: a path is drawn with at most this many segments (a panel is a few hundred pixels wide): an hour at 50 Hz
+#: drew 180000 segments per panel; the run folder keeps every pose
+MAX_DRAWN_POSES = 4000
+
+
+def _thin(n: int, n_max: int = MAX_DRAWN_POSES) -> np.ndarray:
+    """Indices of ``n`` poses to draw: all up to ``n_max``, else every s-th and the last."""
+    if n <= n_max:
+        return np.arange(n)
+    return np.unique(np.append(np.arange(0, n, -(-n // n_max)), n - 1))
+
+
+def _segment_values(v: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Per drawn segment (keep[j] -> keep[j + 1]), the largest value along it (an error spike keeps its
+    colour); ``v`` has one value per pose."""
+    if keep.size == v.size:
+        return 0.5 * (v[:-1] + v[1:])
+    return np.fmax.reduceat(np.asarray(v, dtype=float), keep)[:-1]
+
+
 def _drawn(rd: RunData, name: str) -> Trajectory:
     """A trajectory as a path is drawn: in file order (a real log's stamps may step back; sorted by time its
     poses would interleave)."""
@@ -217,6 +237,7 @@ def _fig_maps(rd: RunData, path: Path, output: FigureOutput) -> Path | None:
             ax.set_ylim(ref_extent[2], ref_extent[3])
             if GT in trajs:
                 g = _drawn(rd, GT).poses
+                g = g[_thin(len(g))]
                 ax.plot(g[:, 0], g[:, 1], color=colour_of(GT), lw=0.8, label="true path")
                 ax.legend(loc="best", fontsize=7)
         else:
@@ -421,12 +442,14 @@ def _fig_trajectories(
             draw_map(ax)
             if GT in trajs:
                 g = _drawn(rd, GT).poses
+                g = g[_thin(len(g))]
                 ax.plot(g[:, 0], g[:, 1], color="black", lw=0.8, ls="--", label="ground truth")
             tr = trajs[n]
             e = errors[n]
             order = np.argsort(tr.t, kind="stable")
-            xy = tr.poses[order, :2]
+            keep = _thin(order.size)
             err = np.interp(tr.t[order], np.sort(e["t"]), e["err_pos_m"][np.argsort(e["t"], kind="stable")])
+            xy = tr.poses[order[keep], :2]
             segs = np.stack([xy[:-1], xy[1:]], axis=1)
             lc = LineCollection(
                 segs,  # type: ignore[arg-type]  # matplotlib takes an (N, 2, 2) array; its stub asks for a Sequence
@@ -434,7 +457,7 @@ def _fig_trajectories(
                 norm=plt.Normalize(0.0, vmax),
                 linewidths=2.0,
             )
-            lc.set_array(0.5 * (err[:-1] + err[1:]))
+            lc.set_array(_segment_values(err, keep))
             ax.add_collection(lc)
             ax.autoscale_view()
             ax.set_title(f"{n}", fontsize=10, color=colour_of(n))
@@ -457,8 +480,9 @@ def _fig_trajectories(
         for ax, n in zip(axes.flat, names):
             draw_map(ax)
             tr = _drawn(rd, n)
-            tt = tr.t - (t0 if t0 is not None else float(tr.t.min()))
-            xy = tr.poses[:, :2]
+            keep = _thin(len(tr.t))
+            tt = tr.t[keep] - (t0 if t0 is not None else float(tr.t.min()))
+            xy = tr.poses[keep, :2]
             segs = np.stack([xy[:-1], xy[1:]], axis=1)
             lc = LineCollection(
                 segs,  # type: ignore[arg-type]  # an (N, 2, 2) array of segments, as above

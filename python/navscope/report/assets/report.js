@@ -464,6 +464,7 @@
     for (const s of SOLUTIONS) if (s !== GT && LASER[s]) names.push(s);
     if (GT) { $("maps-title").textContent = "Ground-truth map and cumulative sensor maps"; $("maps-note").textContent = "Every scan placed at the pose each solution estimated (the map that solution would build), beside the map from ground truth. Darker = more returns in the cell."; }
     else $("maps-note").textContent = "No ground truth: every scan placed at the pose each solution estimated (the map that solution would build); the sharper the walls, the better the poses. Darker = more returns in the cell.";
+    if (D.thinned) $("maps-note").textContent += " Note: " + D.thinned.note + ".";
     if (!LX || !names.length) { grid.append(el("p", { class: "note", text: "No scans in this run: no maps to draw." })); return; }
     GT_BOUNDS = worldPointsBounds(REF, 3);
     for (const name of names) {
