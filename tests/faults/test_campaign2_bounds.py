@@ -116,7 +116,7 @@ def test_a_carmen_event_comment_that_ends_before_it_starts_is_a_bad_line(small, 
     assert len(load(good).events) == len(small.events)  # a good file loses none (it dropped the bad one before)
 
 
-def test_a_singularity_that_ends_before_it_starts_is_refused(small_run, cli):
+def test_a_singularity_that_ends_before_it_starts_is_refused(small_run):
     from navscope.rundir import events_of_document, incidents_of_document
 
     ev = {"t_start_s": 5.0, "t_end_s": 4.0, "solution": "encoder"}
@@ -124,11 +124,13 @@ def test_a_singularity_that_ends_before_it_starts_is_refused(small_run, cli):
         events_of_document({"events": [ev]}, "s.json")
     with pytest.raises(InputError, match=r"s.json: incident 0: 't_end_s' \(4.0\) is before"):
         incidents_of_document({"incidents": [ev]}, 0.0, source="s.json")
-    doc = {"incidents": [], "events": [ev], "t0_s": 0.0, "score": None}
+    doc = {"events": [ev], "t0_s": 0.0, "score": None}  # an older file: its incidents are built from the events
     (small_run / "singularities.json").write_text(json.dumps(doc))
-    try:
-        msg = cli.fails("report", small_run)
-        assert "singularities.json: event 0: 't_end_s' (4.0) is before 't_start_s' (5.0)" in msg
+    from navscope.report.build import collect_report_data
+
+    try:  # the page's reader (report draws its figures first: slower, the same reader)
+        with pytest.raises(InputError, match=r"singularities.json: event 0: 't_end_s' \(4.0\) is before"):
+            collect_report_data(small_run)
     finally:
         (small_run / "singularities.json").unlink()
 
