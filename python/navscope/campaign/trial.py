@@ -174,6 +174,8 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
         if s in failed:
             row["status"], row["error"] = "failed", failed[s]
             row["metrics"] = {}
+        elif res is not None and res.get("status") == "failed":  # every scan match failed: no accuracy
+            row["status"], row["error"] = "failed", str(res.get("failure") or "all its scan matches failed")
         elif res is not None and res.get("n_samples") == 0:
             row["status"], row["error"] = "failed", "the solution produced no pose"
         elif res is None:
