@@ -66,8 +66,11 @@ def print_summary(result: dict, console=None) -> None:
                 f"{result.get('reference_file')} (nearest stamps within {result.get('t_max_diff_s')} s, "
                 f"offset {result.get('t_offset_s')} s)"
             )
+        motion = result.get("reference_motion")
+        short = isinstance(motion, dict) and motion.get("short") is True and result.get("align") == "se2"
+        align = "first-pose (the ground truth barely moved)" if short else result.get("align")
         table = Table(
-            title=f"against {against} (ATE rmse, heading and max after {result.get('align')} alignment; RPE "
+            title=f"against {against} (ATE rmse, heading and max after {align} alignment; RPE "
             "and KITTI on relative motion, no alignment)"
         )
         table.add_column("solution", style="bold", no_wrap=True)
@@ -106,8 +109,7 @@ def print_summary(result: dict, console=None) -> None:
                 "KITTI: " + segment_lengths_text(kitti.get("lengths_m"), kitti.get("path_length_m")),
                 highlight=False,
             )
-        motion = result.get("reference_motion")
-        if isinstance(motion, dict) and motion.get("short") is True and result.get("align") == "se2":
+        if short and isinstance(motion, dict):
             from navscope.evaluate import short_path_note
 
             console.print(short_path_note(motion), highlight=False)
