@@ -56,6 +56,7 @@ def print_summary(result: dict, console=None) -> None:
         if not console.is_terminal:
             console = Console(width=150, markup=False)  # a log file or a pipe: do not squeeze the columns to 80
     sols = result.get("solutions", {})
+    failed = {n: s for n, s in sols.items() if isinstance(s, dict) and s.get("status") == "failed"}
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate_m")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
     if gt_rows:
@@ -65,8 +66,11 @@ def print_summary(result: dict, console=None) -> None:
                 f"{result.get('reference_file')} (nearest stamps within {result.get('t_max_diff_s')} s, "
                 f"offset {result.get('t_offset_s')} s)"
             )
+        motion = result.get("reference_motion")
+        short = isinstance(motion, dict) and motion.get("short") is True and result.get("align") == "se2"
+        align = "first-pose (the ground truth barely moved)" if short else result.get("align")
         table = Table(
-            title=f"against {against} (ATE rmse, heading and max after {result.get('align')} alignment; RPE "
+            title=f"against {against} (ATE rmse, heading and max after {align} alignment; RPE "
             "and KITTI on relative motion, no alignment)"
         )
         table.add_column("solution", style="bold", no_wrap=True)
@@ -105,6 +109,10 @@ def print_summary(result: dict, console=None) -> None:
                 "KITTI: " + segment_lengths_text(kitti.get("lengths_m"), kitti.get("path_length_m")),
                 highlight=False,
             )
+        if short and isinstance(motion, dict):
+            from navscope.evaluate import short_path_note
+
+            console.print(short_path_note(motion), highlight=False)
         if flagged:
             console.print(
                 f"* the se2 alignment rotates {', '.join(flagged)}, more than "
@@ -153,6 +161,8 @@ def print_summary(result: dict, console=None) -> None:
             )
     if not gt_rows and not rel_rows:
         console.print("no solution could be evaluated")
+    for name, s in failed.items():
+        console.print(f"{name}: failed ({s.get('failure')}): no accuracy of its own", highlight=False)
 
 
 def print_singularities(result: dict, console=None, details: bool = False) -> None:

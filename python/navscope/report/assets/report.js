@@ -464,6 +464,7 @@
     for (const s of SOLUTIONS) if (s !== GT && LASER[s]) names.push(s);
     if (GT) { $("maps-title").textContent = "Ground-truth map and cumulative sensor maps"; $("maps-note").textContent = "Every scan placed at the pose each solution estimated (the map that solution would build), beside the map from ground truth. Darker = more returns in the cell."; }
     else $("maps-note").textContent = "No ground truth: every scan placed at the pose each solution estimated (the map that solution would build); the sharper the walls, the better the poses. Darker = more returns in the cell.";
+    if (D.thinned) $("maps-note").textContent += " Note: " + D.thinned.note + ".";
     if (!LX || !names.length) { grid.append(el("p", { class: "note", text: "No scans in this run: no maps to draw." })); return; }
     GT_BOUNDS = worldPointsBounds(REF, 3);
     for (const name of names) {
@@ -607,7 +608,8 @@
           el("div", { class: "small" }, [levelSpan(w.level), " " + whereText(w.x, w.y)])]);
         if (w.cost_text) incCell.append(el("div", { class: "small cost", "data-cost": w.cost ? w.cost.pos_m : null, text: w.cost_text }));
         cells.push(incCell, el("td", { class: "inc why", "data-cause": w.cause }, [w.why]));
-      } else cells.push(el("td", { colspan: 2, class: "small", text: r.n_incidents ? "–" : "no incident" }));
+      } else if (r.failed) cells.push(el("td", { colspan: 2, class: "inc why failure", text: r.failure }));
+      else cells.push(el("td", { colspan: 2, class: "small", text: r.n_incidents ? "–" : "no incident" }));
       const tr = el("tr", { "data-solution": r.solution, "data-verdict": r.verdict, "data-best": r.best ? "1" : null, "data-incident-id": w ? w.id : null }, cells);
       if (w) for (const c of tr.querySelectorAll("td.inc")) c.addEventListener("click", () => selectIncident(w.id, true));
       t.append(tr);
