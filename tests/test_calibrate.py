@@ -30,6 +30,7 @@ def _known() -> Profile:
                 "noise_tail_share": e(value=0.15).model_dump(),
                 "outlier_share": e(value=0.004).model_dump(),
                 "mixed_pixel_share": e(value=0.05).model_dump(),
+                "sweep_time_s": e(value=0.05).model_dump(),
                 "no_return_share": e(value=0.04).model_dump(),
                 "dropout_share_overall": e(value=0.01).model_dump(),
                 "dropout_incidence_bands_deg": [0.0, 50.0, 70.0, 90.0],
@@ -91,6 +92,27 @@ def test_odometry_systematic_errors_and_lead_recovered(fitted):
     assert od.distance_scale.value == pytest.approx(0.02, abs=0.008)
     assert math.degrees(od.drift_rad_per_m.value) == pytest.approx(-1.0, abs=0.4)
     assert od.time_offset_s.value == pytest.approx(-0.1, abs=0.03)
+
+
+def test_a_sweeping_scanner_casts_its_beams_over_the_sweep(fitted, simulated):
+    assert fitted.profile.laser.sweep_time_s.value == pytest.approx(0.05, rel=1e-6)
+    assert simulated.scans.time_increment == pytest.approx(0.05 / 180)
+    # the same drive with the beams cast at once: the first beams see the same, the last ones (cast 48 ms
+    # later, from where the robot then is) do not
+    at_once = navscope.simulate("box-room", seed=3, duration=45.0, profile=_without_sweep())
+    a, b = simulated.scans.ranges, at_once.scans.ranges
+    moving = np.flatnonzero(np.abs(np.diff(simulated.ground_truth.poses[:, 2])) > 1e-3)
+    k = np.searchsorted(simulated.scans.t, simulated.ground_truth.t[moving[len(moving) // 2]])
+    first, last = slice(0, 10), slice(-10, None)
+    assert np.median(np.abs(a[k, first] - b[k, first])) < 0.02
+    assert np.median(np.abs(a[k - 5 : k + 5, last] - b[k - 5 : k + 5, last])) > np.median(
+        np.abs(a[k - 5 : k + 5, first] - b[k - 5 : k + 5, first])
+    )
+
+
+def _without_sweep() -> Profile:
+    p = _known()
+    return p.model_copy(update={"laser": p.laser.model_copy(update={"sweep_time_s": Estimate(value=0.0)})})
 
 
 def test_operator_and_geometry(fitted, simulated):
@@ -211,6 +233,8 @@ def test_cli_calibrate_simulate_compare(tmp_path, simulated):
     r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof), "--name", "box", "--no-refine"])
     assert r.exit_code == 0, r.output
     assert "noise_core_m" in r.output and load_profile(prof).name == "box"
+    # the time between beams survives the dataset file
+    assert load_profile(prof).laser.sweep_time_s.value == pytest.approx(0.05, rel=1e-5)
     r = CliRunner().invoke(app, ["calibrate", str(log), "--out", str(prof), "--no-refine"])
     assert r.exit_code == 2 and "--force" in r.output
     sim = tmp_path / "sim.mcap"

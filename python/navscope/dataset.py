@@ -34,6 +34,8 @@ class Scans:
     range_max: float
     intensities: np.ndarray | None = None
     frame_id: str = "laser"
+    #: seconds from one beam to the next within a scan (a sweeping scanner; 0: not known, or all at once)
+    time_increment: float = 0.0
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float).reshape(-1)

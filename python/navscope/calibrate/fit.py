@@ -164,6 +164,7 @@ def calibrate(
         rate_hz=est("laser", "rate_hz"),
         stamp_jitter_s=est("laser", "stamp_jitter_s"),
         interlace_s=interlace,
+        sweep_time_s=est("laser", "sweep_time_s"),
         quantization_m=est("laser", "quantization_m"),
         noise_core_m=est("laser", "noise_core_m", note=_note(whole, "laser.noise.sigma_mm")),
         noise_tail_m=est("laser", "noise_tail_m"),

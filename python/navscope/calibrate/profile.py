@@ -68,6 +68,7 @@ class LaserProfile(_Strict):
     rate_hz: Estimate = _e()
     stamp_jitter_s: Estimate = _e()
     interlace_s: Estimate = _e()  #: the odd beams' sweep this much after the even ones (0: one sweep)
+    sweep_time_s: Estimate = _e()  #: from the first beam to the last within a scan (0: all at once, or unknown)
     quantization_m: Estimate = _e()
     noise_core_m: Estimate = _e()
     noise_tail_m: Estimate = _e()

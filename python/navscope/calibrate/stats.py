@@ -144,6 +144,18 @@ def _laser_geometry(out: LogStatistics, scans: Scans) -> None:
     out.add(Statistic("laser.beams", "beams per scan", "", float(scans.n_beams), len(scans)))
     out.add(Statistic("laser.fov_deg", "field of view", "deg", math.degrees(scans.fov), len(scans)))
     out.add(Statistic("laser.rate_hz", "scan rate", "Hz", 1.0 / med, int(near.size)))
+    sweep = float(scans.time_increment) * max(scans.n_beams - 1, 0)
+    out.add(
+        Statistic(
+            "laser.sweep_time_ms",
+            "in-scan sweep time (first beam to last)",
+            "ms",
+            1e3 * sweep,
+            len(scans),
+            None,
+            "" if sweep > 0 else "the log gives no time between beams (all at once, or not known)",
+        )
+    )
     out.add(Statistic("laser.stamp_jitter_ms", "scan stamp jitter (robust sigma)", "ms", 1e3 * jitter, int(near.size)))
     valid = scans.valid_mask()
     r = scans.ranges[valid]
@@ -163,6 +175,7 @@ def _laser_geometry(out: LogStatistics, scans: Scans) -> None:
         "range_max_m": float(scans.range_max),
         "rate_hz": 1.0 / med,
         "stamp_jitter_s": jitter,
+        "sweep_time_s": sweep,
         "quantization_m": q,
         "max_range_seen_m": float(np.max(r)) if r.size else float("nan"),
     }

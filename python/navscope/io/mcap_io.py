@@ -111,7 +111,7 @@ def _encode_scans(s: Scans) -> np.ndarray:
         "angle_min": s.angle_min,
         "angle_max": s.angle_min + s.angle_increment * (nb - 1),
         "angle_increment": s.angle_increment,
-        "time_increment": 0.0,
+        "time_increment": float(s.time_increment),
         "scan_time": scan_time,
         "range_min": s.range_min,
         "range_max": s.range_max,
@@ -1026,6 +1026,7 @@ def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -
             pick("range_min", rmin),
             pick("range_max", rmax),
         )
+    tinc = float(ref["time_increment"]) if "time_increment" in ref_names else 0.0
     return Scans(
         t[keep],
         ranges[keep],
@@ -1035,6 +1036,7 @@ def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -
         rmax,
         intensities=None if inten is None else inten[keep],
         frame_id=frame,
+        time_increment=tinc if np.isfinite(tinc) and 0.0 <= tinc < 1.0 else 0.0,
     )
 
 

@@ -364,7 +364,10 @@ class _Physics:
         self.scan_period_steps = 1.0 / (laser.rate * TIMESTEP)
         # an interlaced scanner: the odd beams of each scan are cast this many physics steps after the even ones
         self.odd_steps = int(round(w.quirks.laser.interlace / TIMESTEP))
-        self.pending_odd: list[tuple[int, int]] = []  # (physics step, scan index) of odd sweeps still to cast
+        # (physics step, scan index, beams) of the later casts still to make: an interlaced scanner's odd sweep,
+        # the later parts of a scanner that sweeps its beams over sweep_time
+        self.pending_late: list[tuple[int, int, slice]] = []
+        self.sweep_parts = _sweep_parts(laser)
         self.n_scans_max = int(math.floor(total_steps / self.scan_period_steps + 1e-9)) + 1
         self.rec = _Recording.empty(self.n_ticks, self.n_scans_max, laser.beams)
 
@@ -440,17 +443,21 @@ class _Physics:
         rec.scan_normal[n] = self.ray_normal.reshape(self.nray, 3)
         rec.scan_laser[n, :3] = d.site_xpos[site]
         rec.scan_laser[n, 3:] = d.site_xmat[site]
+        late = [(self.step + off, n, part) for off, part in self.sweep_parts]
         if self.odd_steps:
-            self.pending_odd.append((self.step + self.odd_steps, n))
+            late.append((self.step + self.odd_steps, n, slice(1, None, 2)))
+        for item in late:
+            bisect.insort(self.pending_late, item, key=lambda x: (x[0], x[1]))
         self.n_scans += 1
 
-    def odd_sweep(self, i: int) -> None:
-        """The second sweep of scan i, from where the laser is now: its odd beams replace the first cast's."""
+    def late_cast(self, i: int, beams: slice) -> None:
+        """A later part of scan i, from where the laser is now: those beams replace the first cast's (the odd
+        sweep of an interlaced scanner; a part of a sweeping one)."""
         self._cast()
         rec = self.rec
-        rec.scan_dist[i, 1::2] = self.ray_dist[1::2]
-        rec.scan_geom[i, 1::2] = self.ray_gid[1::2]
-        rec.scan_normal[i, 1::2] = self.ray_normal.reshape(self.nray, 3)[1::2]
+        rec.scan_dist[i, beams] = self.ray_dist[beams]
+        rec.scan_geom[i, beams] = self.ray_gid[beams]
+        rec.scan_normal[i, beams] = self.ray_normal.reshape(self.nray, 3)[beams]
 
     def record(self, k: int) -> None:
         """Tick k: the state, the wheels, the IMU sensors and the robot's contacts."""
@@ -515,9 +522,9 @@ class _Physics:
             d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
 
     def advance(self, target: int) -> None:
-        """Step the physics to step ``target``, casting each scan and odd sweep due on the way at its step."""
+        """Step the physics to step ``target``, casting each scan and later cast due on the way at its step."""
         m, d = self.m, self.d
-        pending = self.pending_odd
+        pending = self.pending_late
         while True:
             s_step = int(round(self.next_scan * self.scan_period_steps))
             scan_due = s_step <= target and self.n_scans < self.n_scans_max
@@ -525,11 +532,11 @@ class _Physics:
             if not (scan_due or odd_due):
                 break
             if odd_due and (not scan_due or pending[0][0] <= s_step):
-                o_step, i = pending.pop(0)
+                o_step, i, beams = pending.pop(0)
                 if o_step > self.step:
                     mujoco.mj_step(m, d, nstep=o_step - self.step)
                     self.step = o_step
-                self.odd_sweep(i)
+                self.late_cast(i, beams)
                 continue
             if s_step > self.step:
                 mujoco.mj_step(m, d, nstep=s_step - self.step)
@@ -774,6 +781,20 @@ def _laser_meta(trial: _Trial) -> dict[str, Any]:
     return laser_meta
 
 
+def _sweep_parts(laser: LaserModel) -> list[tuple[int, slice]]:
+    """(physics steps after the scan's stamp, beams) of the later parts of a scanner that sweeps its beams over
+    ``laser.sweep_time``: one part per physics step of the sweep (at most one per beam), the first cast at the
+    stamp being the first part."""
+    if laser.sweep_time <= 0:
+        return []
+    n = int(min(laser.beams, max(2, round(laser.sweep_time / TIMESTEP))))
+    edges = np.linspace(0, laser.beams, n + 1).round().astype(int)
+    return [
+        (max(1, int(round(c * laser.sweep_time / n / TIMESTEP))), slice(int(edges[c]), int(edges[c + 1])))
+        for c in range(1, n)
+    ]
+
+
 def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarray]:
     """(scans, beams) incidence of each ray (deg; 0 head-on) on the line through its neighbours' hits, the rule
     the calibration measures dropouts by (:func:`navscope.dataset.neighbour_incidence`; a ray whose neighbour
@@ -821,6 +842,7 @@ def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) 
         laser.range_min,
         laser.range_max,
         frame_id="laser",
+        time_increment=laser.sweep_time / max(laser.beams - 1, 1),
     )
     wheels, odom, stalls, encoders_meta, odometry_meta = _encoders_and_odometry(trial, rec, rng_enc)
     gyro, accel, imu_bias = sn.imu(rec.imu_raw[:, 0:3], rec.imu_raw[:, 3:6], trial.imu, rng_imu)

@@ -77,6 +77,7 @@ class LaserModel:
         0.27  # above the body origin (the axle); 0.38 m above the floor, as a SICK on a P2AT's top plate
     )
     range_limit: float | None = None  # the farthest surface that returns (None: range_max); beyond, no return
+    sweep_time: float = 0.0  # s from the first beam to the last (0: all at once); a Hokuyo URG sweeps over ~0.066
 
     @property
     def cast_limit(self) -> float:

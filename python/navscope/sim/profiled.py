@@ -15,6 +15,8 @@ The mapping from a measured statistic to a model parameter (docs/algorithms.md 1
   mixing probability ``p`` (one of an edge's two triplets keeps still sides), so ``p = 2 m / (1 + m)``;
 * outliers: the estimator's share beyond 5 cm is twice the per-reading probability (either reading);
 * stalls per km ``k`` at the operator's speed ``v``: one every ``1000 / (k v)`` s;
+* the in-scan sweep time: each scan cast in parts, one per 4 ms physics step of the sweep, each from where
+  the laser then is (`LaserModel.sweep_time`), its beams' spacing in time in ``Scans.time_increment``;
 * the refined settings (``Profile.simulator``) replace the measured turn error, drift and distance scale,
   and scale the speed, where the calibration found that the physics adds to them;
 * speed: each leg of the route at a speed drawn log-normal with the log's median and p90 (capped at 0.7 m/s);
@@ -70,6 +72,8 @@ def _laser(profile: Profile, laser: LaserModel) -> tuple[LaserModel, sn.LaserErr
         quantization=_clamp(lp.quantization_m.get(laser.quantization), 0.0, 0.1),
         rate=_clamp(lp.rate_hz.get(laser.rate), 0.5, CONTROL_RATE),
     )
+    # a sweeping scanner (a Hokuyo URG: 66 ms from the first beam to the last), within one scan period
+    laser2 = replace(laser2, sweep_time=_clamp(lp.sweep_time_s.get(0.0), 0.0, 0.9 / laser2.rate))
     mixed = lp.mixed_pixel_share.get(0.0)
     # surfaces that return nothing (glass, black, too far): what the log's no returns leave after its dropouts
     dark = max(0.0, lp.no_return_share.get(0.0) - lp.dropout_share_overall.get(0.0))

@@ -35,6 +35,10 @@ laser:
     value: 0.012754180044710994
     spread: 0.0002256854977878822
     note: two interleaved sweeps
+  sweep_time_s:
+    value: 0.0
+    spread: 0.0
+    note: ''
   quantization_m:
     value: 0.01
     spread: 0.0

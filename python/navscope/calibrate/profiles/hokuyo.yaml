@@ -36,6 +36,10 @@ laser:
     value: 0.0
     spread: null
     note: no encoder odometry for the turn rate
+  sweep_time_s:
+    value: 0.0664063
+    spread: 0.0
+    note: ''
   quantization_m:
     value: 0.001
     spread: 0.0

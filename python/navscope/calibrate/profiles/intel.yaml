@@ -35,6 +35,10 @@ laser:
     value: 0.0
     spread: 3.206895364274074e-06
     note: one sweep
+  sweep_time_s:
+    value: 0.0
+    spread: 0.0
+    note: ''
   quantization_m:
     value: 0.01
     spread: 0.0
