@@ -406,6 +406,12 @@ def test_a_simulated_run_in_the_browser(browser, simulated_run):
             iid = _click_map_incident(p)
             assert pg.is_visible("#drilldown") and p.attr("#drilldown", "data-incident-id") == iid
             assert _ink(p, "#drill-before") > 100
+        # the score of `singularities --score` is explained where it is shown, "-" where a figure means nothing
+        assert pg.is_visible("#incident-score")
+        note = pg.text_content("#score-note")
+        assert "event log" in note and "Chance" in note and "seconds" in note
+        cells = pg.eval_on_selector_all("#score-table tr", "rs => rs.map(r => [...r.cells].map(c => c.textContent))")
+        assert cells[0][:5] == ["detector", "solution", "precision", "chance", "recall"] and len(cells) > 1
         pg.locator("#timeline-slider").fill("100")
         assert p.index() == 100
         pg.screenshot(path=str(ARTIFACTS / "report-simulated.png"), full_page=True)

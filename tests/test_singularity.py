@@ -239,6 +239,7 @@ def test_clean_run_has_no_singularity(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=None), score=True)
     _check_schema(res)
     assert events_of_document(res) == []
+    assert res["score"]["reference"] == "event log" and "event log" in res["score"]["reference_headline"]
     assert json.loads((tmp_path / "r" / "singularities.json").read_text()) == res
 
 
@@ -516,6 +517,24 @@ def test_relations_stand_in_for_ground_truth(tmp_path):
     assert sc["reference"] == "relations" and list(sc["detectors"]) == ["meta-data"]
     enc_sc = sc["detectors"]["meta-data"]["solutions"]["encoder"]
     assert enc_sc["expected_events"] == 1 and enc_sc["found"] == 1 and enc_sc["precision"] == 1.0
+    # the relations name no causes, and a precision is shown beside its chance level
+    assert enc_sc["cause_accuracy"] is None and 0.0 <= enc_sc["chance_precision"] < enc_sc["precision"]
+    assert "relations" in sc["reference_headline"] and "random" in sc["chance"]
+    for r in sc["detectors"]["meta-data"]["solutions"].values():
+        if not r["expected_events"]:  # no span to be right about: no precision
+            assert r["precision"] is None and r["chance_precision"] is None
+    from rich.console import Console
+
+    con = Console(record=True, width=200)
+    from navscope.present import print_score
+
+    print_score(sc, con)
+    out = con.export_text()
+    assert "abnormal:" in out and "chance" in out and "median latency (s)" in out
+    head = next(ln for ln in out.splitlines() if "cause acc." in ln)
+    row = next(ln for ln in out.splitlines() if "│ encoder" in ln)
+    col = [c.strip() for c in head.split("┃")].index("cause acc.")
+    assert [c.strip() for c in row.split("│")][col] == "-"  # printed "-", not 0.00
 
 
 def test_a_mild_tilt_is_expected_of_the_meta_data_detector_only():

@@ -217,30 +217,8 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
             )
         con.print(dt)
     sc = result.get("score")
-    if sc and sc.get("reference") == "scans":
-        print_pair_score(sc, con)
-    elif sc:
-        ref = sc.get("reference", "the event log")
-        st = Table(title=f"score against {ref}")
-        for c in ("detector", "solution", "precision", "recall", "latency [s]", "cause acc.", "det", "reference"):
-            st.add_column(c)
-        f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
-        for det, d in sc["detectors"].items():
-            rows = list(d["solutions"].items()) + [("(all)", d["overall"])]
-            for sol, s in rows:
-                if not s["detections"] and not s["expected_events"] and sol != "(all)":
-                    continue
-                st.add_row(
-                    det,
-                    sol,
-                    f(s["precision"]),
-                    f(s["recall"]),
-                    f(s["latency_median_s"]),
-                    f(s["cause_accuracy"]),
-                    str(s["detections"]),
-                    str(s["expected_events"]),
-                )
-        con.print(st)
+    if sc:
+        print_score(sc, con)
 
 
 def print_incidents(
@@ -271,26 +249,7 @@ def print_incidents(
         tab.add_row(i["id"], when, where, i["level"], sev, i["cause"], ", ".join(i["solutions"]))
     con.print(tab)
     if score:
-        st = Table(title="score against the testbed's event log")
-        for c in ("detector", "solution", "precision", "recall", "cause accuracy", "detections", "events"):
-            st.add_column(c, justify="left" if c in ("detector", "solution") else "right")
-
-        def f(v: Any) -> str:
-            return "-" if v is None else f"{v:.2f}"
-
-        for det, d in (score.get("detectors") or {}).items():
-            rows = [("(all)", d.get("overall") or {})]
-            for sol, s in rows:
-                st.add_row(
-                    det,
-                    sol,
-                    f(s.get("precision")),
-                    f(s.get("recall")),
-                    f(s.get("cause_accuracy")),
-                    str(s.get("detections", "-")),
-                    str(s.get("expected_events", "-")),
-                )
-        con.print(st)
+        print_score(score, con, pooled_only=True)
 
 
 def _num(v: Any, fmt: str = ".3f") -> str:
@@ -621,53 +580,52 @@ def print_reference(summary, console=None) -> None:
     )
 
 
-def print_pair_score(sc: dict, console: Any = None) -> None:
-    """The score against the per-pair reference built from the scans (:mod:`navscope.singularity.pairs`): what
-    the reference is and what "abnormal" means, then precision beside its chance level, recall (all spans and
-    gross ones), per solution; "-" where a figure has no meaning."""
+def print_score(sc: dict, console: Any = None, pooled_only: bool = False) -> None:
+    """A singularity score (:mod:`navscope.singularity.score`, :mod:`navscope.singularity.pairs`): what the
+    reference is, what counts as abnormal and what the chance precision is, then per detector and solution
+    (only the pooled rows with ``pooled_only``) precision beside its chance level, recall (and on gross spans
+    when the reference has them), the median onset latency in seconds and the cause accuracy; "-" where a
+    figure has no meaning (no detections, no reference spans, a reference that names no causes)."""
     from rich.console import Console
     from rich.table import Table
 
     con = console or Console(markup=False)
 
     def f(v: Any) -> str:
-        return "-" if v is None else f"{v:.2f}"
+        return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.2f}"
 
-    con.print(sc.get("reference_headline", ""), highlight=False, markup=False, soft_wrap=True)
-    con.print(f"abnormal: {sc.get('abnormal', '')}", highlight=False, markup=False, soft_wrap=True)
+    for key, lead in (("reference_headline", ""), ("abnormal", "abnormal: "), ("chance", "")):
+        if sc.get(key):
+            con.print(lead + str(sc[key]), highlight=False, markup=False, soft_wrap=True)
+    scans = sc.get("reference") == "scans"
     tol = sc.get("tolerance", {})
-    st = Table(
-        title=f"score against the reference built from the scans (tolerance -{tol.get('before_s', 0):g} / "
-        f"+{tol.get('after_s', 0):g} s; chance: the same detections at random places)"
+    what = {"scans": "the reference built from the scans", "event log": "the testbed's event log"}.get(
+        str(sc.get("reference")), f"the {sc.get('reference', 'event log')}"
     )
-    for c in (
-        "detector",
-        "solution",
-        "judged by",
-        "precision",
-        "chance",
-        "recall",
-        "gross recall",
-        "latency s",
-        "detections",
-        "spans",
-        "gross",
-    ):
+    st = Table(
+        title=f"score against {what} (tolerance -{tol.get('before_s', 0):g} / +{tol.get('after_s', 0):g} s)"
+        + (
+            "; cause accuracy: - (the reference names no causes)"
+            if sc.get("reference") != "event log"
+            else "; cause accuracy: the share of the events found whose detection names an accepted cause"
+        )
+    )
+    cols = ["detector", "solution"] + (["judged by"] if scans else [])
+    cols += ["precision", "chance", "recall"] + (["gross recall"] if scans else [])
+    cols += ["median latency (s)", "cause acc.", "detections", "spans" if scans else "expected"]
+    cols += ["gross"] if scans else []
+    for c in cols:
         st.add_column(c, justify="left" if c in ("detector", "solution", "judged by") else "right")
-    for det, d in sc["detectors"].items():
-        rows = list(d["solutions"].items()) + [("(all)", d["overall"])]
+    for det, d in (sc.get("detectors") or {}).items():
+        rows = ([] if pooled_only else list((d.get("solutions") or {}).items())) + [("(all)", d.get("overall") or {})]
         for sol, r in rows:
-            st.add_row(
-                det,
-                sol,
-                r.get("judged_by_matcher", "-") if sol != "(all)" else "-",
-                f(r.get("precision")),
-                f(r.get("chance_precision")),
-                f(r.get("recall")),
-                f(r.get("gross_recall")),
-                f(r.get("latency_median_s")),
-                str(r.get("detections", 0)),
-                str(r.get("spans", 0)),
-                str(r.get("gross_spans", 0)),
-            )
+            n_ref = r.get("spans", 0) if scans else r.get("expected_events", 0)
+            if not scans and sol != "(all)" and not r.get("detections") and not n_ref:
+                continue
+            row = [det, sol] + ([r.get("judged_by_matcher", "-") if sol != "(all)" else "-"] if scans else [])
+            row += [f(r.get("precision")), f(r.get("chance_precision")), f(r.get("recall"))]
+            row += [f(r.get("gross_recall"))] if scans else []
+            row += [f(r.get("latency_median_s")), f(r.get("cause_accuracy")), str(r.get("detections", 0)), str(n_ref)]
+            row += [str(r.get("gross_spans", 0))] if scans else []
+            st.add_row(*row)
     con.print(st)

@@ -309,12 +309,14 @@ def detect_run(
     sc = None
     if score:
         simulated = bool(rd.events) or rd.run.get("world_name") is not None
+        g = rd.grid()
+        t_range = (float(np.min(g)), float(np.max(g))) if g is not None and g.size else None
         if simulated:
-            sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth)
+            sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth, t_range=t_range)
         elif (scan_ref := read_reference(run_dir)) is not None:
             sc = score_against_pairs(events, rd, scan_ref)
         elif relations is not None:
-            sc = score_against_reference(events, rd.solutions, reference="relations")
+            sc = score_against_reference(events, rd.solutions, reference="relations", t_range=t_range)
         else:
             raise NavscopeError(
                 f"{run_dir}: --score needs a simulated run (run.json has no event log), a reference built from "

@@ -13,8 +13,8 @@ A detection is true when its window overlaps a span of the same solution within 
 0.5, ``after_s`` 2: effects show after their cause); one whose window holds no scored pair is unscored; a span is
 found when a detection overlaps it. The chance precision places the same detections (same durations) at random
 over the log (fixed seed, ``CHANCE_DRAWS`` draws) and scores them the same way: a precision means something only
-against it. Figures without meaning are None (printed "-"): precision without detections, recall without spans,
-cause accuracy always (the reference names no causes).
+against it. Figures without meaning are None (printed "-"): precision (and its chance) without detections or for a
+solution without spans, recall without spans, cause accuracy always (the reference names no causes).
 """
 
 from __future__ import annotations
@@ -27,15 +27,13 @@ import numpy as np
 from navscope.evaluate import pairs_against_reference
 from navscope.reference.read import Reference
 from navscope.rundir import RunData
-from navscope.singularity.score import AFTER, BEFORE
+from navscope.singularity.score import AFTER, BEFORE, CHANCE_DRAWS, CHANCE_SEED, CHANCE_TEXT, chance_true
 
 __all__ = ["score_against_pairs", "abnormal_spans", "tail_sigma", "K_SIGMA", "MERGE_S", "GROSS", "CHANCE_DRAWS"]
 
 K_SIGMA = 5.0
 MERGE_S = 0.5
 GROSS = 3.0
-CHANCE_DRAWS = 200
-_SEED = 21
 
 
 def tail_sigma(values: np.ndarray, signed: bool) -> float:
@@ -97,11 +95,12 @@ def score_against_pairs(
     t_prev = np.asarray(ref.pairs["t_prev_s"], dtype=float)
     t_now = np.asarray(ref.pairs["t_s"], dtype=float)
     lo_t, hi_t = float(np.min(t)), float(np.max(t))
-    rng = np.random.default_rng(_SEED)
+    rng = np.random.default_rng(CHANCE_SEED)
     sols = [s for s in (solutions if solutions is not None else rd.solutions) if s != "ground-truth"]
     meta = rd.run.get("solution_meta") or {}
     per: dict[str, Any] = {}
     pool = {"tp": 0, "n": 0, "hit": 0, "exp": 0, "gross": 0, "gross_hit": 0, "chance_tp": 0.0, "unscored": 0}
+    lat_all: list[float] = []
     for sol in sols:
         tr = rd.file_order.get(sol) or rd.trajectories.get(sol)
         if tr is None or len(tr) < 2:
@@ -141,13 +140,11 @@ def score_against_pairs(
         # chance: the same windows at random places over the log
         chance = None
         if n_det:
-            dur = (d1 - d0)[judged]
-            tps = 0.0
-            for _ in range(CHANCE_DRAWS):
-                a0 = rng.uniform(lo_t, np.maximum(hi_t - dur, lo_t))
-                tps += _overlaps(a0, a0 + dur, spans, before, after).sum()
-            chance = tps / (CHANCE_DRAWS * n_det)
-            pool["chance_tp"] += tps / CHANCE_DRAWS
+            s0 = np.array([s["t_start"] for s in spans])
+            s1 = np.array([s["t_end"] for s in spans])
+            ctp = chance_true((d1 - d0)[judged], s0, s1, (lo_t, hi_t), before, after, rng)
+            chance = ctp / n_det if spans else None
+            pool["chance_tp"] += ctp
         per[sol] = {
             "judged_by": which,
             "judged_by_matcher": ref.matcher(which),
@@ -161,7 +158,8 @@ def score_against_pairs(
             "detections": n_det,
             "unscored": len(dets) - n_det,
             "true_positives": tp,
-            "precision": _ratio(tp, n_det),
+            # no span at all: the detections cannot be told right (chance is 0 too), the figure has no meaning
+            "precision": _ratio(tp, n_det) if spans else None,
             "chance_precision": chance,
             "found": hit,
             "recall": _ratio(hit, len(spans)),
@@ -177,6 +175,7 @@ def score_against_pairs(
         pool["gross"] += gross
         pool["gross_hit"] += gross_hit
         pool["unscored"] += len(dets) - n_det
+        lat_all.extend(lat)
     overall = {
         "detections": pool["n"],
         "unscored": pool["unscored"],
@@ -188,16 +187,20 @@ def score_against_pairs(
         "recall": _ratio(pool["hit"], pool["exp"]),
         "gross_spans": pool["gross"],
         "gross_recall": _ratio(pool["gross_hit"], pool["gross"]),
+        "latency_median_s": float(np.median(lat_all)) if lat_all else None,
         "cause_accuracy": None,
     }
     return {
         "reference": "scans",
-        "reference_headline": sm.headline(),
+        "reference_headline": sm.headline()
+        + " (a multi-scan graph: each scan matched to its next neighbours, solved robustly; a solution is judged "
+        "by the graph not built from its own matcher)",
         "abnormal": (
             f"a pair's error above max({K_SIGMA:g} x the solution's tail-aware robust sigma, "
             f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg), scored pairs only; pairs < {MERGE_S:g} s apart "
             "make one span"
         ),
+        "chance": CHANCE_TEXT,
         "tolerance": {"before_s": before, "after_s": after},
         "chance_draws": CHANCE_DRAWS,
         "detectors": {detector: {"solutions": per, "overall": overall}},

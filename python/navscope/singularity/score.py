@@ -53,10 +53,62 @@ import numpy as np
 
 from navscope.dataset import Event
 
-__all__ = ["ACCEPT", "expected_solutions", "score_events", "score_against_reference", "BEFORE", "AFTER"]
+__all__ = [
+    "ACCEPT",
+    "expected_solutions",
+    "score_events",
+    "score_against_reference",
+    "chance_true",
+    "BEFORE",
+    "AFTER",
+    "CHANCE_DRAWS",
+    "CHANCE_SEED",
+    "CHANCE_TEXT",
+]
 
 BEFORE = 0.5
 AFTER = 2.0
+CHANCE_DRAWS = 200
+CHANCE_SEED = 21
+CHANCE_TEXT = (
+    "chance: the precision of the same detections (same durations) placed at random over the log "
+    f"({CHANCE_DRAWS} draws, fixed seed); a precision means something only against it"
+)
+
+
+def _overlap_any(a0: np.ndarray, a1: np.ndarray, s0: np.ndarray, s1: np.ndarray, before: float, after: float):
+    """For windows [a0, a1]: whether each overlaps some span [s0, s1] within the tolerances."""
+    if not len(s0) or not len(a0):
+        return np.zeros(len(a0), bool)
+    return np.any((a0[:, None] <= s1[None, :] + after) & (a1[:, None] >= s0[None, :] - before), axis=1)
+
+
+def chance_true(
+    durations: np.ndarray,
+    s0: np.ndarray,
+    s1: np.ndarray,
+    t_range: tuple[float, float],
+    before: float = BEFORE,
+    after: float = AFTER,
+    rng: np.random.Generator | None = None,
+    draws: int = CHANCE_DRAWS,
+) -> float:
+    """The expected number of true detections when windows of the given ``durations`` are placed uniformly at
+    random over ``t_range`` and matched to the spans ``[s0, s1]`` like the real ones (``draws`` draws)."""
+    dur = np.maximum(np.asarray(durations, dtype=float), 0.0)
+    if not dur.size or not len(s0):
+        return 0.0
+    rng = rng if rng is not None else np.random.default_rng(CHANCE_SEED)
+    lo, hi = float(t_range[0]), float(t_range[1])
+    s0 = np.asarray(s0, dtype=float)
+    s1 = np.asarray(s1, dtype=float)
+    tps = 0.0
+    for _ in range(draws):
+        a0 = rng.uniform(lo, np.maximum(hi - dur, lo))
+        tps += float(_overlap_any(a0, a0 + dur, s0, s1, before, after).sum())
+    return tps / draws
+
+
 MIN_DURATION = 0.5
 MIN_SLIP_DISTANCE = 0.1
 
@@ -119,11 +171,35 @@ def score_events(
     after: float = AFTER,
     min_duration: float = MIN_DURATION,
     truth=None,
+    t_range: tuple[float, float] | None = None,
 ) -> dict[str, Any]:
-    """Precision, recall, latency and cause accuracy per detector and solution, and pooled per detector."""
+    """Precision (beside its chance level over ``t_range``, the log's time span: by default that of the events
+    and detections), recall, latency and cause accuracy per detector and solution, and pooled per detector.
+    Precision is None (no meaning) when the log has no event at all."""
     sols = [s for s in solutions if s != "ground-truth"]
     has_degen = any(e.kind == "degenerate_view" for e in events)
+    ev0 = np.array([e.t_start for e in events], dtype=float)
+    ev1 = np.array([e.t_end for e in events], dtype=float)
+    if t_range is None:
+        ts = [float(x) for x in ev0] + [float(x) for x in ev1]
+        ts += [float(d["t_start"]) for d in detections] + [float(d["t_end"]) for d in detections]
+        t_range = (min(ts), max(ts)) if ts else (0.0, 0.0)
+    rng = np.random.default_rng(CHANCE_SEED)
+    kinds = sorted({e.kind for e in events})
     out: dict[str, Any] = {
+        "reference": "event log",
+        "reference_headline": (
+            f"reference: the testbed's event log ({len(events)} events"
+            + (f": {', '.join(kinds)}" if kinds else "")
+            + ")"
+        ),
+        "abnormal": (
+            "an event of a kind the solution is expected to show (contacts >= "
+            f"{min_duration:g} s, slips >= {MIN_SLIP_DISTANCE:g} m, tilts, laser faults and degenerate views for VO) "
+            "counts towards its recall; a detection is true when it overlaps any logged event (ground-truth "
+            "detections also when the truth's own motion has a fast turn or a large step)"
+        ),
+        "chance": CHANCE_TEXT,
         "tolerance": {"before_s": before, "after_s": after, "min_duration_s": min_duration},
         "n_events": len(events),
         "detectors": {},
@@ -140,11 +216,14 @@ def score_events(
             "cause_ok": 0,
             "n_matched": 0,
             "named": 0,
+            "chance_tp": 0.0,
         }
         for sol in sols:
             D = [d for d in detections if d["solution"] == sol and (det == "fused" or det in d["detectors"])]
             scored = [d for d in D if has_degen or d["cause"] != "degenerate-geometry"]
             unscored = len(D) - len(scored)
+            dur = np.array([float(d["t_end"]) - float(d["t_start"]) for d in scored])
+            chance_tp = chance_true(dur, ev0, ev1, t_range, before, after, rng) if events else 0.0
             tp = 0
             cause_ok = 0
             n_matched = 0
@@ -181,6 +260,10 @@ def score_events(
                         named += 1
             per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
             per[sol]["stressor_explained"] = stressed
+            per[sol]["chance_precision"] = (chance_tp / len(scored)) if scored and events else None
+            if not events:
+                per[sol]["precision"] = None  # nothing logged: no detection can be judged
+            pool["chance_tp"] += chance_tp
             for k, v in (
                 ("tp_det", tp),
                 ("n_det", len(scored)),
@@ -206,6 +289,9 @@ def score_events(
             pool["named"],
         )
         overall["stressor_explained"] = pool.get("stressed", 0)
+        overall["chance_precision"] = (pool["chance_tp"] / pool["n_det"]) if pool["n_det"] and events else None
+        if not events:
+            overall["precision"] = None
         out["detectors"][det] = {"solutions": per, "overall": overall}
     return out
 
@@ -262,18 +348,25 @@ def score_against_reference(
     detector: str = "meta-data",
     before: float = BEFORE,
     after: float = AFTER,
+    t_range: tuple[float, float] | None = None,
 ) -> dict[str, Any]:
-    """Precision and recall of ``detector`` against the singular spans of a reference detector (``relations``:
-    each local relation's error judged against the solution's own distribution, see
-    :mod:`navscope.singularity.gt`), per solution and pooled, in the form of :func:`score_events`.
+    """Precision (beside its chance level over ``t_range``, by default the span of the detections) and recall
+    of ``detector`` against the singular spans of a reference detector (``relations``: each local relation's
+    error judged against the solution's own distribution, see :mod:`navscope.singularity.gt`), per solution
+    and pooled, in the form of :func:`score_events`.
 
     The spans are the windows of the (fused) singularities the reference detector is part of; a detection
     is true when its window overlaps a span of the same solution (``before``/``after`` tolerance as for the
     event log); a span is found when a detection overlaps it. A singularity both detectors agree on counts
-    on both sides."""
+    on both sides. Figures without meaning are None: precision and chance of a solution without spans, recall
+    without spans, cause accuracy always (the relations name no causes)."""
     sols = [s for s in solutions if s != "ground-truth"]
+    if t_range is None:
+        ts = [float(d["t_start"]) for d in detections] + [float(d["t_end"]) for d in detections]
+        t_range = (min(ts), max(ts)) if ts else (0.0, 0.0)
+    rng = np.random.default_rng(CHANCE_SEED)
     per: dict[str, Any] = {}
-    pool = dict(tp=0, n=0, hit=0, exp=0)
+    pool = dict(tp=0, n=0, hit=0, exp=0, chance_tp=0.0)
     lat_all: list[float] = []
     for sol in sols:
         spans = [d for d in detections if d["solution"] == sol and reference in d["detectors"]]
@@ -290,15 +383,33 @@ def score_against_reference(
             if m:
                 hit += 1
                 lat.append(max(0.0, min(d["t_start"] for d in m) - r["t_start"]))
+        s0 = np.array([float(r["t_start"]) for r in spans])
+        s1 = np.array([float(r["t_end"]) for r in spans])
+        dur = np.array([float(d["t_end"]) - float(d["t_start"]) for d in dets])
+        ctp = chance_true(dur, s0, s1, t_range, before, after, rng)
         per[sol] = _summary(tp, len(dets), 0, hit, len(spans), lat, 0, 0)
+        per[sol]["precision"] = (tp / len(dets)) if dets and spans else None
+        per[sol]["chance_precision"] = (ctp / len(dets)) if dets and spans else None
+        per[sol]["cause_accuracy"] = per[sol]["cause_accuracy_detections"] = None
         pool["tp"] += tp
         pool["n"] += len(dets)
         pool["hit"] += hit
         pool["exp"] += len(spans)
+        pool["chance_tp"] += ctp
         lat_all.extend(lat)
     overall = _summary(pool["tp"], pool["n"], 0, pool["hit"], pool["exp"], lat_all, 0, 0)
+    overall["precision"] = (pool["tp"] / pool["n"]) if pool["n"] and pool["exp"] else None
+    overall["chance_precision"] = (pool["chance_tp"] / pool["n"]) if pool["n"] and pool["exp"] else None
+    overall["cause_accuracy"] = overall["cause_accuracy_detections"] = None
     return {
         "reference": reference,
+        "reference_headline": (
+            f"reference: the {reference}' singular spans (local relations of <= 10 s, each relation's error judged "
+            "against the solution's own distribution; their own noise is 1-2 cm, `navscope reference RUN` builds "
+            "a finer one from the scans)"
+        ),
+        "abnormal": f"a window where the {reference} detector finds the solution singular",
+        "chance": CHANCE_TEXT,
         "tolerance": {"before_s": before, "after_s": after},
         "detectors": {detector: {"solutions": per, "overall": overall}},
     }

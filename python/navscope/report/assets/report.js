@@ -1142,6 +1142,38 @@
     }
   }
 
+  // ------------------------------------------------------------------------------------------- score
+  // the singularity score of `navscope singularities --score`: what the reference is, what "abnormal" means, the
+  // chance precision, then per detector and solution; "–" where a figure has no meaning
+  function buildScore() {
+    const sc = D.singularity_score;
+    if (!sc || !sc.detectors) return;
+    $("incident-score").hidden = false;
+    const scans = sc.reference === "scans";
+    const tol = sc.tolerance || {};
+    const parts = [sc.reference_headline, sc.abnormal ? "Abnormal: " + sc.abnormal : null, sc.chance ? sc.chance[0].toUpperCase() + sc.chance.slice(1) : null,
+      "Tolerance -" + (tol.before_s || 0) + " / +" + (tol.after_s || 0) + " s around each window; latency is the median onset delay in seconds.",
+      sc.reference === "event log" ? "Cause accuracy: the share of the events found whose detection names an accepted cause." : "Cause accuracy: – (this reference names no causes)."];
+    $("score-note").textContent = parts.filter((p) => p).map((p) => p.replace(/\.?$/, ".")).join(" ");
+    const f = (v) => (v === null || v === undefined || typeof v !== "number" || !isFinite(v) ? "–" : v.toFixed(2));
+    const head = ["detector", "solution"].concat(scans ? ["judged by"] : [], ["precision", "chance", "recall"], scans ? ["gross recall"] : [],
+      ["median latency (s)", "cause accuracy", "detections", scans ? "abnormal spans" : "expected events"]);
+    const t = $("score-table");
+    t.append(el("tr", null, head.map((h) => el("th", { text: h }))));
+    for (const det in sc.detectors) {
+      const d = sc.detectors[det];
+      const rows = Object.entries(d.solutions || {}).concat([["(all)", d.overall || {}]]);
+      for (const [sol, r] of rows) {
+        const nRef = scans ? r.spans : r.expected_events;
+        if (!scans && sol !== "(all)" && !r.detections && !nRef) continue;
+        const cells = [det, sol].concat(scans ? [sol === "(all)" ? "–" : (r.judged_by_matcher || "–")] : [],
+          [f(r.precision), f(r.chance_precision), f(r.recall)], scans ? [f(r.gross_recall)] : [],
+          [f(r.latency_median_s), f(r.cause_accuracy), String(r.detections || 0), String(nRef || 0)]);
+        t.append(el("tr", { "data-detector": det, "data-solution": sol }, cells.map((c, i) => el("td", { class: i < (scans ? 3 : 2) ? "" : "num", text: c }))));
+      }
+    }
+  }
+
   // ------------------------------------------------------------------------------------------- start
   guarded("header", buildHeader);
   guarded("summary", buildSummary);
@@ -1152,6 +1184,7 @@
   guarded("errors", buildErrors);
   guarded("timeline", buildTimeline);
   guarded("incidents", buildIncidents);
+  guarded("score", buildScore);
   guarded("figures", buildFigures);
   guarded("timeline", () => setIndex(0));
   window.navscopeReport = { setIndex, selectIncident, state, indexOfTime, times: T };
