@@ -486,6 +486,22 @@ def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
     assert has_colour(run / "figures" / "singularities_degeneracy.png", CAUSE_COLORS["degenerate-geometry"], 1.0)
 
 
+
+def test_figures_drawn_in_worker_processes_come_back_in_order(tmp_path):
+    # the CLI draws each figure in its own forked process: every job runs once, its result in its place
+    import os
+    import sys
+
+    from navscope.singularity.figures import _draw
+
+    jobs = [(lambda k: (k, os.getpid()), (k,)) for k in range(3)]
+    got = _draw(jobs, workers=2)
+    assert [k for k, _ in got] == [0, 1, 2]
+    if sys.platform == "linux":
+        assert os.getpid() not in {pid for _, pid in got}
+    assert [k for k, _ in _draw(jobs, workers=None)] == [0, 1, 2]
+
+
 def test_relations_stand_in_for_ground_truth(tmp_path):
     from navscope.io.relations import Relations
     from navscope.trajectory import read_tum, relative

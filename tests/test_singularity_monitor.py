@@ -166,6 +166,28 @@ def test_vectorised_baselines_equal_the_window_on_heavy_tailed_values():
         h.push(v, abs(v - m) > 5 * s, p.adapt)
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 30), st.integers(1, 6))
+def test_baselines_carried_from_the_last_round_equal_ones_computed_afresh(seed, history, rounds):
+    # each fixed-point round computes only the windows whose values changed: the same as all windows again
+    from navscope.singularity._batch import _Baseline
+    from navscope.singularity.monitor import MonitorParams
+
+    rng = np.random.default_rng(seed)
+    x = rng.standard_t(3, 300)
+    x[rng.random(300) < 0.05] = np.nan
+    p = MonitorParams(history=history, sigma_refresh=max(1, history // 3), adapt=4)
+    carried = _Baseline(x, p, 0.01)
+    fired = rng.random(300) < 0.1
+    for _ in range(rounds):
+        flip = rng.random(300) < rng.choice([0.003, 0.02, 0.3])
+        fired = fired ^ flip
+        got = carried.stats(fired)
+        want = _Baseline(x, p, 0.01).stats(fired)
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, w)
+
+
 def _feed(mon, n, vo, enc, ins=None, t0=0.0):
     out = []
     for k in range(n):

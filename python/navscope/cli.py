@@ -506,14 +506,14 @@ def singularities(
     RUN/singularities.json."""
     try:
         from navscope.present import ProgressBars, print_singularities
-        from navscope.singularity import detect_run
+        from navscope.singularity.detect import detect_run_data
 
         if relations is None:  # the relations the run was evaluated with: given once, to evaluate
             relations = _evaluated_relations(run_dir)
             if relations is not None:
                 _say(f"relations: {relations} (from {Path(run_dir) / 'evaluation.json'})")
         with ProgressBars(console, prefix="singularities: ", transient=True) as bars:
-            result = detect_run(run_dir, score=score, relations=relations, progress=bars)
+            result, rd = detect_run_data(run_dir, score=score, relations=relations, progress=bars)
         if not as_json:
             print_singularities(result, details=details)
         wrote = [str(Path(run_dir) / "singularities.json")]
@@ -521,7 +521,7 @@ def singularities(
             from navscope.singularity.figures import make_singularity_figures
 
             with console.status("drawing the singularity figures", spinner="dots"):
-                wrote += [str(p) for p in make_singularity_figures(run_dir, result)]
+                wrote += [str(p) for p in make_singularity_figures(run_dir, result, rd=rd, workers=0)]
     except _ERRORS as exc:
         _fail(exc)
     console.print(

@@ -427,7 +427,10 @@ def read_table(
     import pyarrow.types as pat
 
     try:
-        tab = pq.read_table(path)
+        # ParquetFile, not read_table: read_table goes through pyarrow.dataset, whose import (pandas with it)
+        # costs more than reading a run's tables
+        with pq.ParquetFile(path) as pf:
+            tab = pf.read()
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise InputError(f"{path}: not a readable parquet file ({exc})") from None
     missing = [c for c in required if c not in tab.column_names]
@@ -443,9 +446,28 @@ def read_table(
                 raise InputError(f"{path}: column {c!r} holds {typ}, not numbers; write the table again")
     out: dict[str, np.ndarray] = {}
     for name in tab.column_names:
-        col = tab.column(name).to_numpy(zero_copy_only=False)
-        out[name] = np.asarray(col)
+        out[name] = _column_array(tab.column(name))
     return out
+
+
+def _column_array(col: Any) -> np.ndarray:
+    """A Parquet column as a numpy array: numbers and booleans without nulls straight from the Arrow buffers,
+    strings as an object array, anything else through pyarrow's own conversion (which imports pandas, a cost
+    larger than reading a run's tables)."""
+    import pyarrow.types as pat
+
+    arr = col.combine_chunks() if col.num_chunks != 1 else col.chunk(0)
+    typ, n, off = arr.type, len(arr), arr.offset
+    if arr.null_count == 0 and (pat.is_floating(typ) or pat.is_integer(typ)):
+        kind = "f" if pat.is_floating(typ) else ("i" if pat.is_signed_integer(typ) else "u")
+        dt = np.dtype(f"{kind}{typ.bit_width // 8}")
+        return np.frombuffer(arr.buffers()[1], dtype=dt, count=n, offset=off * dt.itemsize).copy()
+    if arr.null_count == 0 and pat.is_boolean(typ):
+        bits = np.unpackbits(np.frombuffer(arr.buffers()[1], dtype=np.uint8), bitorder="little")
+        return bits[off : off + n].astype(bool)
+    if pat.is_string(typ) or pat.is_large_string(typ):
+        return np.array(arr.to_pylist(), dtype=object)
+    return np.asarray(arr.to_numpy(zero_copy_only=False))
 
 
 def read_npz(path: Path, what: str = "npz archive") -> dict[str, np.ndarray]:

@@ -197,6 +197,18 @@ def _read_numeric_table(path: Path, ncols: int, what: str, lines: list[int] | No
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise TrajectoryFormatError(f"{path}: not a text file ({exc})") from None
+    if lines is None and "," not in text:  # numpy's parser first (a few times faster); the rows below name errors
+        import io
+        import warnings
+
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # "empty input": the rows below say it
+                a = np.loadtxt(io.StringIO(text), comments="#", ndmin=2, dtype=float)
+        except ValueError:
+            a = None
+        if a is not None and a.size and a.shape[1] == ncols:
+            return a
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
         if not s or s.startswith("#"):
@@ -218,11 +230,12 @@ def _read_numeric_table(path: Path, ncols: int, what: str, lines: list[int] | No
 def read_tum(path: str | Path, name: str | None = None) -> Trajectory:
     """Read a TUM trajectory (``t x y z qx qy qz qw``); the heading is the yaw of the quaternion."""
     path = Path(path)
-    lines: list[int] = []
-    a = _read_numeric_table(path, 8, "TUM", lines)
+    a = _read_numeric_table(path, 8, "TUM")
     norm = np.sqrt((a[:, 4:8] ** 2).sum(axis=1))
     bad = np.flatnonzero(np.isfinite(norm) & (norm < 1e-6))
     if bad.size:  # a zero quaternion has no heading (atan2(0, 0) would read it as 0)
+        lines: list[int] = []
+        _read_numeric_table(path, 8, "TUM", lines)  # again, for the line numbers
         raise TrajectoryFormatError(
             f"{path}:{lines[int(bad[0])]}: qx qy qz qw are all zero (no orientation; {bad.size} such lines); "
             "write the pose's quaternion, or NaN for a pose that is unknown"

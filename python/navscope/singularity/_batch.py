@@ -35,14 +35,11 @@ __all__ = ["detect_meta_arrays"]
 # ------------------------------------------------------------------------------------------ rolling baselines
 def _prefix_medians(y: np.ndarray, n: int, lo: int) -> np.ndarray:
     """``M[a]`` for a in [lo, len(y)]: the median of y[max(0, a - n):a] (M[0] = 0); entries below lo are 0."""
-    from scipy.ndimage import rank_filter
-
     A = y.size
     out = np.zeros(A + 1)
     lo = max(1, lo)
     if A == 0 or lo > A:
         return out
-    h = n // 2
     hi = min(n - 1, A)
     if lo <= hi:  # the first windows are shorter than n: the sorted prefixes, padded with +inf
         P = np.where(np.tri(hi, dtype=bool), y[:hi][None, :], np.inf)
@@ -53,16 +50,25 @@ def _prefix_medians(y: np.ndarray, n: int, lo: int) -> np.ndarray:
         out[lo : hi + 1] = np.where(a % 2 == 1, P[r, k], 0.5 * (P[r, np.maximum(k - 1, 0)] + P[r, k]))
     a0 = max(lo, n)
     if a0 <= A:
-        # the window y[a - n:a] is the filter's centred window at i = a - n + n // 2
-        start = max(0, a0 - n)
-        seg = y[start:]
-        if n % 2:
-            med = rank_filter(seg, h, size=n, mode="nearest")
-        else:
-            med = 0.5 * (rank_filter(seg, h - 1, size=n, mode="nearest") + rank_filter(seg, h, size=n, mode="nearest"))
-        a = np.arange(a0, A + 1)
-        out[a0:] = med[a - n + h - start]
+        out[a0:] = _window_medians(y, n, a0, A)
     return out
+
+
+def _window_medians(y: np.ndarray, n: int, a0: int, a1: int) -> np.ndarray:
+    """The medians of the full windows ``y[a - n:a]`` for a in [a0, a1] (n <= a0 <= a1 <= len(y)), by a rolling
+    rank filter over the values they cover."""
+    from scipy.ndimage import rank_filter
+
+    h = n // 2
+    # the window y[a - n:a] is the filter's centred window at i = a - n + n // 2
+    start = a0 - n
+    seg = y[start:a1]
+    if n % 2:
+        med = rank_filter(seg, h, size=n, mode="nearest")
+    else:
+        med = 0.5 * (rank_filter(seg, h - 1, size=n, mode="nearest") + rank_filter(seg, h, size=n, mode="nearest"))
+    a = np.arange(a0, a1 + 1)
+    return med[a - n + h - start]
 
 
 def _sigmas(y: np.ndarray, n: int, aa: np.ndarray, med: np.ndarray, tail_q: float) -> np.ndarray:
@@ -102,6 +108,11 @@ def _sigmas(y: np.ndarray, n: int, aa: np.ndarray, med: np.ndarray, tail_q: floa
     return out
 
 
+# runs of at least this many windows to compute again go through the rolling filter (cheaper per window, with
+# a fixed cost per call), shorter ones through one partition of their windows
+_LONG_RUN = 400
+
+
 class _Baseline:
     """One quantity's running baseline over the steps where the monitor judges it (``x``: its values there,
     NaN = not pushed). :meth:`stats` gives, for given firing flags, each step's (median, sigma, count) as the
@@ -136,17 +147,11 @@ class _Baseline:
         acc = self.accepted(fired)
         idx = np.flatnonzero(acc)
         y = self.x[idx]
-        A = idx.size
-        first = 0  # the windows up to this many accepted values are those of the last round
-        if self._idx is not None:
-            m = min(A, self._idx.size)
-            diff = np.flatnonzero(idx[:m] != self._idx[:m])
-            first = int(diff[0]) if diff.size else m
-        M = _prefix_medians(y, self.p.history, first + 1)
-        S = np.full(A + 1, np.nan)
-        if first:
-            M[: first + 1] = self._M[: first + 1]
-            S[: first + 1] = self._S[: first + 1]
+        if self._idx is None:
+            M = _prefix_medians(y, self.p.history, 1)
+            S = np.full(idx.size + 1, np.nan)
+        else:
+            M, S = self._carry(idx, y)
         self._idx, self._M, self._S = idx, M, S
         a = np.cumsum(acc) - acc  # values in the window before each step's judgement
         self._a, self._y = a, y
@@ -156,12 +161,66 @@ class _Baseline:
             return med, np.full(a.size, self.floor), cnt
         return med, self.sigma_at(a), cnt
 
+    def _carry(self, idx: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The medians (and the sigmas computed so far) of the windows over the accepted steps ``idx``, taken
+        from the last round where a window holds the same values, computed where it does not.
+
+        A window (the last ``n`` accepted values up to one step) holds the same values as the last round's
+        window ending at the same step when no step whose acceptance changed lies between its first and last
+        step and both are as long: a change before it only shifts which window it is, not what it holds. Each
+        round changes a few steps, so only the windows over them are computed again."""
+        n = self.p.history
+        old, oM, oS = self._idx, self._M, self._S
+        assert old is not None
+        A = idx.size
+        M = np.zeros(A + 1)
+        S = np.full(A + 1, np.nan)
+        if A == 0:
+            return M, S
+        changed = np.setxor1d(idx, old, assume_unique=True)
+        a = np.arange(1, A + 1)
+        lo = np.maximum(a - n, 0)
+        first_step, last_step = idx[lo], idx[a - 1]
+        inside = np.searchsorted(changed, last_step, "right") - np.searchsorted(changed, first_step, "left")
+        b = np.searchsorted(old, last_step) + 1  # the last round's window ending at the same step
+        b_ok = np.minimum(b, old.size)
+        same = (inside == 0) & (b <= old.size) & (old[b_ok - 1] == last_step) & (np.minimum(a, n) == np.minimum(b, n))
+        M[a[same]] = oM[b[same]]
+        S[a[same]] = oS[b[same]]
+        dirty = a[~same]
+        if dirty.size > A // 2:  # most windows changed: one rolling filter over the table is cheaper
+            return _prefix_medians(y, n, 1), np.full(A + 1, np.nan)
+        full = dirty[dirty >= n]
+        if full.size:  # long runs of consecutive windows by a rolling filter, the others by one partition
+            cut = np.flatnonzero(np.diff(full) > 1)
+            short = np.ones(full.size, dtype=bool)
+            for r0, r1 in zip(np.concatenate([[0], cut + 1]), np.concatenate([cut, [full.size - 1]])):
+                if r1 - r0 >= _LONG_RUN:
+                    M[full[r0] : full[r1] + 1] = _window_medians(y, n, int(full[r0]), int(full[r1]))
+                    short[r0 : r1 + 1] = False
+            rest = full[short]
+            if rest.size:
+                from numpy.lib.stride_tricks import sliding_window_view
+
+                W = sliding_window_view(y, n)[rest - n]
+                h = n // 2
+                if n % 2:
+                    M[rest] = np.partition(W, h, axis=1)[:, h]
+                else:
+                    P = np.partition(W, [h - 1, h], axis=1)
+                    M[rest] = 0.5 * (P[:, h - 1] + P[:, h])
+        for k in dirty[dirty < n]:  # the first, shorter windows
+            d = np.sort(y[:k])
+            M[k] = d[k // 2] if k % 2 else 0.5 * (d[k // 2 - 1] + d[k // 2])
+        return M, S
+
     def sigma_at(self, a: np.ndarray) -> np.ndarray:
         """The sigma at steps whose windows held ``a`` accepted values before them (of the last round)."""
         S, M, y = self._S, self._M, self._y
         r = self.p.sigma_refresh
         ra = np.where(a > 0, 1 + r * ((a - 1) // r), 0)  # where the window last refreshed its sigma
-        need = np.unique(ra[ra > 0])
+        need = ra[ra > 0]  # non-decreasing (a counts the accepted values so far): its distinct values
+        need = need[np.concatenate([[True], need[1:] != need[:-1]])] if need.size else need
         miss = need[np.isnan(S[need])]
         if miss.size:
             S[miss] = _sigmas(y, self.p.history, miss, M, self.p.tail_q)

@@ -23,7 +23,7 @@ from navscope.singularity.meta import detect_meta
 from navscope.singularity.pairs import score_against_pairs
 from navscope.singularity.score import score_against_reference, score_events
 
-__all__ = ["detect_run", "detect", "tilt_series", "result_document", "first_scan_time"]
+__all__ = ["detect_run", "detect_run_data", "detect", "tilt_series", "result_document", "first_scan_time"]
 
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -286,7 +286,22 @@ def detect_run(
     progress: Callable[[str, int, int], None] | None = None,
     workers: int | None = None,
 ) -> dict:
-    """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json``.
+    """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json`` (see
+    :func:`detect_run_data`)."""
+    return detect_run_data(run_dir, score, params, dataset, relations, progress, workers)[0]
+
+
+def detect_run_data(
+    run_dir: str | Path,
+    score: bool = False,
+    params: Mapping[str, Any] | None = None,
+    dataset=None,
+    relations=None,
+    progress: Callable[[str, int, int], None] | None = None,
+    workers: int | None = None,
+) -> tuple[dict, RunData]:
+    """Identify the performance singularities of a run; writes ``RUN/singularities.json`` and returns it with
+    the run as loaded (for the figures, so that the run is read once).
 
     Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
     run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
@@ -324,4 +339,4 @@ def detect_run(
             )
     result = result_document(rd, events, sc)
     write_text(run_dir / "singularities.json", json.dumps(result, indent=1))
-    return result
+    return result, rd

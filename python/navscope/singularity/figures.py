@@ -13,12 +13,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from navscope.rundir import events_of_document, read_errors, read_evaluation, read_singularities
-from navscope.singularity._rundir import load_run
+from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.monitor import MonitorParams
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import CAUSE_COLOURS
@@ -39,29 +40,83 @@ def _plt():
 
 
 def make_singularity_figures(
-    run_dir, result: dict | None = None, out: Path | None = None, output: FigureOutput | None = None
+    run_dir,
+    result: dict | None = None,
+    out: Path | None = None,
+    output: FigureOutput | None = None,
+    rd: RunData | None = None,
+    workers: int | None = None,
 ) -> list[Path]:
     """Write the singularity figures of a run (``output``: formats and dpi, PNG at 110 dpi by default) and
-    return their paths (the first format's)."""
+    return their paths (the first format's); ``rd``: the run already loaded (by
+    :func:`navscope.singularity.detect.detect_run_data`), else it is read again; ``workers``: processes to
+    draw them in, one figure each (default 1: in this process; 0: the cores, on Linux)."""
     output = output or FigureOutput()
     run_dir = Path(run_dir)
     if result is None:
         result = read_singularities(run_dir)
     if result is None:
-        from navscope.singularity.detect import detect_run
+        from navscope.singularity.detect import detect_run_data
 
-        result = detect_run(run_dir)
-    rd = load_run(run_dir)
+        result, rd = detect_run_data(run_dir)
+    if rd is None:
+        rd = load_run(run_dir)
     out = Path(out) if out is not None else run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
     events = events_of_document(result, run_dir / "singularities.json")
-    paths = [
-        _errors(rd, events, out / "singularities_errors.png", output),
-        _trajectory(rd, events, out / "singularities_trajectory.png", output),
+    # what the error figure reads from the run directory, read here (once, and before any fork)
+    evaluation = read_evaluation(rd.path)
+    errors = read_errors(rd.path, evaluation)
+    if not errors:
+        from navscope.viz.figures import relation_errors
+
+        rel = relation_errors(rd, evaluation)
+    else:
+        rel = {}
+    jobs: list[tuple[Callable[..., Path | None], tuple]] = [
+        (_errors, (rd, events, out / "singularities_errors.png", output, evaluation, errors, rel)),
+        (_trajectory, (rd, events, out / "singularities_trajectory.png", output)),
     ]
     if rd.diagnostics:
-        paths.append(_degeneracy(rd, out / "singularities_degeneracy.png", output))
+        jobs.append((_degeneracy, (rd, out / "singularities_degeneracy.png", output)))
+    paths = _draw(jobs, workers)
     return [p for p in paths if p is not None]
+
+
+# the figures' jobs, inherited by forked workers (never pickled)
+_FORK_JOBS: list[tuple[Callable[..., Path | None], tuple]] | None = None
+
+
+def _job(k: int) -> Path | None:
+    assert _FORK_JOBS is not None
+    fn, args = _FORK_JOBS[k]
+    return fn(*args)
+
+
+def _draw(jobs: list[tuple[Callable[..., Path | None], tuple]], workers: int | None) -> list[Path | None]:
+    """Each figure drawn by ``fn(*args)``: in this process (``workers`` None or 1), or one forked process per
+    figure up to ``workers`` (0: the cores; Linux only). matplotlib is imported before the fork, so that each
+    worker starts drawing at once; the figures are the same either way (each is its own matplotlib figure)."""
+    import os
+    import sys
+
+    n = len(jobs)
+    if workers is not None and int(workers) <= 0:
+        workers = os.cpu_count() or 1
+    nproc = 1 if workers is None or sys.platform != "linux" else max(1, min(int(workers), n))
+    if nproc <= 1:
+        return [fn(*args) for fn, args in jobs]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    _plt()
+    global _FORK_JOBS
+    _FORK_JOBS = jobs
+    try:
+        with ProcessPoolExecutor(nproc, mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_job, range(n)))
+    finally:
+        _FORK_JOBS = None
 
 
 def _error_series(rd, sol, errors):
@@ -79,20 +134,16 @@ def _error_series(rd, sol, errors):
     return tr.t, np.hypot(e[:, 0], e[:, 1]), np.degrees(np.abs(e[:, 2]))
 
 
-def _errors(rd, events, path: Path, output: FigureOutput):
-    """One panel per solution (its own scale): its error against the reference with its singularity windows
-    shaded by cause; on a real log with relations only, its local relations' errors; without either, the
-    windows alone on a time axis (said in the panel)."""
+def _errors(rd, events, path: Path, output: FigureOutput, evaluation, errors, rel):
+    """One panel per solution (its own scale): its error against the reference (``errors``, as
+    :func:`navscope.rundir.read_errors` reads them) with its singularity windows shaded by cause; on a real log
+    with relations only, its local relations' errors (``rel``); without either, the windows alone on a time
+    axis (said in the panel)."""
     plt = _plt()
     from matplotlib.patches import Patch
 
-    from navscope.viz.figures import relation_errors
-
-    evaluation = read_evaluation(rd.path)
     sols = [s for s in rd.solutions if s != "ground-truth"]
     with_ev = {e["solution"] for e in events}
-    errors = read_errors(rd.path, evaluation)
-    rel = relation_errors(rd, evaluation) if not errors else {}
     has_ref = rd.ground_truth is not None or bool(errors) or bool(rel)
     sols = [s for s in sols if s in with_ev or has_ref][:8]
     if not sols:
@@ -149,7 +200,11 @@ def _errors(rd, events, path: Path, output: FigureOutput):
         fig.legend(
             handles=handles, loc="lower center", ncol=min(5, len(handles)), fontsize=7, frameon=False, title="cause"
         )
-    fig.tight_layout(rect=(0, 0.06 if handles else 0, 1, 1))
+    # fixed margins in inches (tight_layout measures every tick label: a third of the figure's time)
+    W, H = fig.get_size_inches()
+    fig.subplots_adjust(
+        left=0.95 / W, right=1 - 0.6 / W, top=1 - 0.45 / H, bottom=(0.5 + (0.55 if handles else 0.0)) / H, hspace=0.18
+    )
     path = output.save(fig, path)
     plt.close(fig)
     return path
@@ -208,11 +263,11 @@ def _trajectory(rd, events, path: Path, output: FigureOutput):
         m = sev > 0
         if m.any():
             sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=sev[m], cmap="inferno_r", vmin=0.0, vmax=vmax, s=6, zorder=2)
-        for e in mine[sol]:  # each singularity where this solution itself was at its peak
-            p = tr.interpolate(np.array([float(e.get("t_peak", e["t_start"]))]))[0]
-            c = CAUSE_COLORS.get(e["cause"], "k")
-            ax.scatter([p[0]], [p[1]], s=40, facecolors="none", edgecolors=c, linewidths=1.2, zorder=3)
-            causes_seen.add(e["cause"])
+        if mine[sol]:  # each singularity where this solution itself was at its peak (one collection)
+            p = tr.interpolate(np.array([float(e.get("t_peak", e["t_start"])) for e in mine[sol]]))
+            c = [CAUSE_COLORS.get(e["cause"], "k") for e in mine[sol]]
+            ax.scatter(p[:, 0], p[:, 1], s=40, facecolors="none", edgecolors=c, linewidths=1.2, zorder=3)
+            causes_seen |= {e["cause"] for e in mine[sol]}
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x [m]", fontsize=8)
         ax.set_ylabel("y [m]", fontsize=8)
@@ -302,7 +357,8 @@ def _degeneracy(rd, path: Path, output: FigureOutput):
     ]
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.suptitle("The scan geometry's weakest direction along the path, per VO solution", fontsize=10)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    W, H = fig.get_size_inches()  # fixed margins (see _errors)
+    fig.subplots_adjust(left=0.6 / W, right=1 - 0.15 / W, top=1 - 0.6 / H, bottom=0.95 / H, wspace=0.9 / 4.2)
     path = output.save(fig, path)
     plt.close(fig)
     return path
