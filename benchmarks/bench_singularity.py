@@ -18,7 +18,11 @@ is shown both ways, side by side: "lenient" counts a detection in a fast turn or
 true motion confirms as explained, "strict" counts it as a false positive; on the benign worlds (no contact, no faults), the meta-data
 false alarms (meta-data singularities the ground-truth detector does not confirm) per 100 s per solution; with the
 real logs (../shared/data, skipped when absent), the meta-data
-detector's precision and recall against the relations' singular spans, the incident count with each
+detector (run without any reference) scored per solution against the per-pair reference built from the scans
+(``navscope reference``: precision beside its chance level, recall, recall on gross spans; with the tail model of
+a heavy-tailed solution's errors and without it), each indicator's ROC over the scored pairs (area, and the true
+and false positive rates at its threshold and at half of it) and, for each abnormal span no detection found, the
+indicator strongest over it; the incident count with each
 incident's cause, and the time of ``detect_run`` against ``run_solutions`` on the same log; and the online
 monitor's update time per scan (wall and CPU time: on a shared machine the wall time also counts the waits
 for a core) against the same monitor with batch window statistics (a median and MAD of the whole window each
@@ -147,7 +151,91 @@ def _cpu() -> float:
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
+def _auc(score: np.ndarray, label: np.ndarray) -> float | None:
+    """Area under the ROC curve of ``score`` for ``label`` (the Mann-Whitney statistic, ties counted half)."""
+    pos, neg = score[label], score[~label]
+    if not pos.size or not neg.size:
+        return None
+    from scipy.stats import rankdata
+
+    r = rankdata(np.concatenate([pos, neg]))
+    return float((r[: pos.size].sum() - pos.size * (pos.size + 1) / 2) / (pos.size * neg.size))
+
+
+def _indicator_roc(rd, ref, sc_sol: dict, sol: str, tilt, events: list[dict]) -> dict:
+    """Per indicator of the meta-data detector, over the solution's scored pairs: ROC area of its strength for
+    the pair being abnormal (against the per-pair reference, by the score's own bars), the share of abnormal
+    and of normal pairs where it reaches the detector's threshold (strength 1) and half of it, and, for each
+    abnormal span no detection found, the indicator strongest over the span (with the tolerances)."""
+    from navscope.evaluate import pairs_against_reference
+    from navscope.singularity._batch import _Table
+    from navscope.singularity.meta import monitor_arrays
+    from navscope.singularity.monitor import MonitorParams
+    from navscope.singularity.pairs import abnormal_spans
+
+    table_sol = sol if sol in rd.diagnostics else ("vo-plicp-at" if "vo-plicp-at" in rd.diagnostics else None)
+    tr = rd.file_order.get(sol) or rd.trajectories.get(sol)
+    if table_sol is None or tr is None:
+        return {}
+    cols = monitor_arrays(rd, table_sol, tilt)
+    if cols is None:
+        return {}
+    tb = _Table(cols, MonitorParams(), tuple(rd.laser_mount))
+    meta = (rd.run.get("solution_meta") or {}).get(sol) or {}
+    _, _, err, scored = pairs_against_reference(tr, ref, sol, meta.get("variant"))
+    ratio = np.maximum(err["err_pos_m"] / sc_sol["bar_t_m"], np.abs(err["err_heading_deg"]) / sc_sol["bar_r_deg"])
+    ratio = np.nan_to_num(ratio)
+    t_ref = np.asarray(ref.pairs["t_s"], dtype=float)
+    t_prev = np.asarray(ref.pairs["t_prev_s"], dtype=float)
+    # the table's rows are the same consecutive pairs (by the later scan's stamp)
+    k = np.searchsorted(t_ref, tb.t) if np.all(np.diff(t_ref) >= 0) else None
+    if k is None:
+        order = np.argsort(t_ref, kind="stable")
+        k = order[np.clip(np.searchsorted(t_ref[order], tb.t), 0, len(order) - 1)]
+    k = np.clip(k, 0, len(t_ref) - 1)
+    same = np.abs(t_ref[k] - tb.t) < 1e-6
+    lab = (ratio[k] > 1.0) & scored[k] & same
+    use = scored[k] & same
+    strengths = {name: np.nan_to_num(np.asarray(v, dtype=float)) for name, v in tb.ind.items()}
+    strengths.update({f"disagreement-{n}": np.nan_to_num(np.asarray(v, dtype=float)) for n, v in tb.dis.items()})
+    out: dict = {"indicators": {}, "missed_by": {}}
+    for name, st in strengths.items():
+        s, y = st[use], lab[use]
+        out["indicators"][name] = {
+            "auc": _auc(s, y),
+            "tpr_at_1": float(np.mean(s[y] >= 1.0)) if y.any() else None,
+            "fpr_at_1": float(np.mean(s[~y] >= 1.0)) if (~y).any() else None,
+            "tpr_at_half": float(np.mean(s[y] >= 0.5)) if y.any() else None,
+            "fpr_at_half": float(np.mean(s[~y] >= 0.5)) if (~y).any() else None,
+        }
+    spans = abnormal_spans(t_ref, t_prev, ratio, scored)
+    dets = [
+        (float(e["t_start"]), float(e["t_end"]))
+        for e in events
+        if e["solution"] == sol and "meta-data" in e["detectors"]
+    ]
+    for sp in spans:
+        if any(a <= sp["t_end"] + 2.0 and b >= sp["t_start"] - 0.5 for a, b in dets):
+            continue
+        m = (tb.t >= sp["t_start"] - 0.5) & (tb.t <= sp["t_end"] + 2.0)
+        if not m.any():
+            continue
+        best = max(strengths, key=lambda n: float(np.max(strengths[n][m])))
+        peak = float(np.max(strengths[best][m]))
+        key = best if peak >= 0.5 else "(none >= 0.5)"
+        out["missed_by"][key] = out["missed_by"].get(key, 0) + 1
+    return out
+
+
 def _real(name: str, tmp: Path) -> dict | None:
+    """A real log: the run, the per-pair reference built from its scans, the meta-data detector (no reference
+    given to it) scored against the reference per solution with the chance precision, with and without the
+    tail model for heavy-tailed solutions; the indicators' ROC against the same abnormal pairs; the time of
+    the detector against the run's in this process."""
+    from navscope.reference import build_reference, read_reference
+    from navscope.singularity.detect import tilt_series
+    from navscope.singularity.pairs import score_against_pairs
+
     clf = {"intel": DATA / "intel-lab" / "intel.clf", "fr079": DATA / "fr079" / "fr079.clf"}[name]
     rel = clf.with_suffix(".relations")
     if not clf.is_file() or not rel.is_file():
@@ -157,15 +245,27 @@ def _real(name: str, tmp: Path) -> dict | None:
     run = run_solutions(clf, tmp / name)
     t_run, c_run = time.perf_counter() - t, _cpu() - c
     t, c = time.perf_counter(), _cpu()
-    res = detect_run(run, relations=rel, score=True)
+    res = detect_run(run)
     t_det, c_det = time.perf_counter() - t, _cpu() - c
-    sc = res["score"]["detectors"]["meta-data"]
+    t = time.perf_counter()
+    build_reference(run, relations=rel)
+    t_ref = time.perf_counter() - t
+    ref = read_reference(run)
+    rd = load_run(run)
+    from navscope.rundir import events_of_document
+
+    events = events_of_document(res)
+    scores = {
+        "tail model": score_against_pairs(events, rd, ref, tail=True),
+        "tail-aware sigma only": score_against_pairs(events, rd, ref, tail=False),
+    }
     causes: dict[str, int] = {}
     for i in res["incidents"]:
         causes[i["cause"]] = causes.get(i["cause"], 0) + 1
-    row = {
+    row: dict = {
         "run_seconds": t_run,
         "detect_seconds": t_det,
+        "reference_seconds": t_ref,
         "ratio": t_det / t_run,
         "run_cpu": c_run,
         "detect_cpu": c_det,
@@ -173,21 +273,43 @@ def _real(name: str, tmp: Path) -> dict | None:
         "incidents": len(res["incidents"]),
         "singularities": len(res["events"]),
         "incident_causes": causes,
-        "overall": _fmt(sc["overall"]),
-        "solutions": {s: _fmt(v) for s, v in sc["solutions"].items()},
+        "reference": ref.summary.headline(),
+        "scores": {k: v["detectors"]["meta-data"] for k, v in scores.items()},
     }
-    o = row["overall"]
-    f = lambda v: "  -  " if v is None else f"{v:5.3f}"  # noqa: E731
+    f = lambda v: "  -  " if v is None else f"{v:5.2f}"  # noqa: E731
     print(
         f"{name}: run {t_run:.1f} s ({c_run:.1f} CPU s), singularities {t_det:.1f} s ({c_det:.1f} CPU s; ratio "
-        f"{t_det / t_run:.2f}, CPU {c_det / c_run:.2f}); "
-        f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}; "
-        f"meta-data vs relations P {f(o['precision'])} R {f(o['recall'])} ({o['found']}/{o['expected']} spans)"
+        f"{t_det / t_run:.2f}, CPU {c_det / c_run:.2f}); reference {t_ref:.1f} s; "
+        f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}\n    {row['reference']}"
     )
-    for s, v in row["solutions"].items():
-        print(
-            f"    {s:15s} P {f(v['precision'])} R {f(v['recall'])}  det {v['detections']:4d}  spans {v['expected']:4d}"
+    for how, d in row["scores"].items():
+        print(f"  meta-data detector against the per-pair reference ({how}):")
+        print(f"    {'solution':15s} {'judged by':10s} {'P':>5s} {'chance':>6s} {'R':>5s} {'R gross':>7s} "
+              f"{'det':>4s} {'spans':>5s} {'gross':>5s} {'bar mm':>7s} {'bar deg':>7s} heavy")  # fmt: skip
+        for sol, v in list(d["solutions"].items()) + [("(all)", d["overall"])]:
+            heavy = v.get("heavy_tailed") or {}
+            print(
+                f"    {sol:15s} {v.get('judged_by_matcher', '-'):10s} {f(v['precision'])} {f(v['chance_precision']):>6s} "
+                f"{f(v['recall'])} {f(v['gross_recall']):>7s} {v['detections']:4d} {v['spans']:5d} "
+                f"{v['gross_spans']:5d} {1000 * v.get('bar_t_m', float('nan')):7.1f} "
+                f"{v.get('bar_r_deg', float('nan')):7.2f} {'t' if heavy.get('t') else ''}{'r' if heavy.get('r') else ''}"
+            )
+    tilt = tilt_series(rd)
+    roc: dict = {}
+    per = row["scores"]["tail model"]["solutions"]
+    for sol, v in per.items():
+        roc[sol] = _indicator_roc(rd, ref, v, sol, tilt, events)
+    row["roc"] = roc
+    print("  per indicator over scored pairs (abnormal by the tail-model bars): AUC, TPR / FPR at strength 1 and 0.5")
+    for sol, r in roc.items():
+        inds = r.get("indicators") or {}
+        txt = ", ".join(
+            f"{n} {f(x['auc'])} ({f(x['tpr_at_1'])}/{f(x['fpr_at_1'])}; {f(x['tpr_at_half'])}/{f(x['fpr_at_half'])})"
+            for n, x in sorted(inds.items(), key=lambda kv: -(kv[1]["auc"] or 0))[:4]
         )
+        print(f"    {sol:15s} {txt}")
+        if r.get("missed_by"):
+            print(f"    {'':15s} spans not found, by the strongest indicator over them: {r['missed_by']}")
     mt = row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
     print(
         f"    online monitor update on {name}: {mt['incremental_us']:.1f} us per scan, "
@@ -360,10 +482,15 @@ def main() -> int:
         checks.append(("online monitor update <= 100 us (wall)", timing["incremental_us"], 100.0, False))
         checks.append(("online monitor update <= 100 us (CPU)", timing["incremental_cpu_us"], 100.0, False))
     for name, r in real_rows.items():
-        checks.append((f"{name}: meta-data vs relations precision >= 0.8", r["overall"]["precision"], 0.8, True))
-        checks.append((f"{name}: meta-data vs relations recall >= 0.8", r["overall"]["recall"], 0.8, True))
-        checks.append((f"{name}: singularities <= 0.5 x run time (wall)", r["ratio"], 0.5, False))
-        checks.append((f"{name}: singularities <= 0.5 x run time (CPU)", r["cpu_ratio"], 0.5, False))
+        per = r["scores"]["tail model"]["solutions"]
+        for sol, v in per.items():
+            if sol.startswith("vo-"):
+                checks.append((f"{name} {sol}: precision >= 0.8", v["precision"], 0.8, True))
+                checks.append((f"{name} {sol}: recall >= 0.6", v["recall"], 0.6, True))
+                checks.append((f"{name} {sol}: recall on gross spans >= 0.95", v["gross_recall"], 0.95, True))
+            elif sol in ("encoder", "ins"):
+                checks.append((f"{name} {sol}: precision >= 0.7", v["precision"], 0.7, True))
+        checks.append((f"{name}: detect_run <= 0.5 x run_solutions (wall, in-process)", r["ratio"], 0.5, False))
     print()
     for name, v, thr, higher in checks:
         ok = v is not None and (v >= thr if higher else v <= thr)

@@ -271,6 +271,9 @@ fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, P
     d.set_item("eig1", flts(&|r| r.eigenvalues[1]))?;
     d.set_item("eig2", flts(&|r| r.eigenvalues[2]))?;
     d.set_item("condition", flts(&|r| r.condition))?;
+    d.set_item("n_all", ints(&|r| r.n_all as i64))?;
+    d.set_item("residual_all", flts(&|r| r.residual_all))?;
+    d.set_item("condition_all", flts(&|r| r.condition_all))?;
     d.set_item("weak_x", flts(&|r| r.weak[0]))?;
     d.set_item("weak_y", flts(&|r| r.weak[1]))?;
     d.set_item("weak_theta", flts(&|r| r.weak[2]))?;
@@ -371,6 +374,20 @@ impl PyMatch {
     #[getter]
     fn condition(&self) -> f64 {
         self.r.condition
+    }
+    /// The pre-rejection set (the candidates within the variant's static gate): size, mean distance (m),
+    /// condition number.
+    #[getter]
+    fn n_all(&self) -> u32 {
+        self.r.n_all
+    }
+    #[getter]
+    fn residual_all(&self) -> f64 {
+        self.r.residual_all
+    }
+    #[getter]
+    fn condition_all(&self) -> f64 {
+        self.r.condition_all
     }
     #[getter]
     fn time_us(&self) -> f64 {

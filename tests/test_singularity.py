@@ -486,7 +486,6 @@ def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
     assert has_colour(run / "figures" / "singularities_degeneracy.png", CAUSE_COLORS["degenerate-geometry"], 1.0)
 
 
-
 def test_figures_drawn_in_worker_processes_come_back_in_order(tmp_path):
     # the CLI draws each figure in its own forked process: every job runs once, its result in its place
     import os

@@ -209,6 +209,34 @@ def _feed(mon, n, vo, enc, ins=None, t0=0.0):
     return out
 
 
+def test_a_degeneracy_of_the_variants_own_rejection_is_not_the_scenes():
+    # nn-at's adaptive threshold keeps one wall (kept set at 800) where the pre-rejection set is at 9: no
+    # degenerate-geometry alarm; the same kept set with a degenerate pre-rejection set (a corridor) is one,
+    # online and over the recorded table alike
+    from navscope.singularity._batch import detect_meta_arrays
+
+    def rows(cond_all):
+        out = []
+        for k in range(200):
+            deg = 100 <= k < 110
+            out.append({"t": 0.1 * (k + 1), "t_prev": 0.1 * k, "n_points": 170, "n_valid": 150,
+                        "valid_ratio": 0.88, "rejection_ratio": 0.04, "residual": 0.01,
+                        "condition": 800.0 if deg else 5.0, "condition_all": cond_all if deg else 5.0,
+                        "eig0": 0.3 if deg else 30.0, "reason": "converged"})  # fmt: skip
+        return out
+
+    enc = (0.05, 0.0, 0.0)
+    for cond_all, want in ((9.0, []), (800.0, ["degenerate-geometry"])):
+        mon = SingularityMonitor("vo-nn-at")
+        rs = rows(cond_all)
+        out = [e for r in rs for e in mon.update(r, encoder_inc=enc, vo_inc=enc)] + mon.flush()
+        assert [e["cause"] for e in out] == want, cond_all
+        cols = {k: np.array([r[k] for r in rs]) for k in rs[0]}
+        cols.update(encoder_inc=np.tile(enc, (len(rs), 1)), vo_inc=np.tile(enc, (len(rs), 1)))
+        batch, _ = detect_meta_arrays(cols, "vo-nn-at")
+        assert [e["cause"] for e in batch] == want, cond_all
+
+
 def test_a_solution_biased_against_the_encoder_is_not_flagged_for_being_itself():
     rng = np.random.default_rng(3)
     # a point-to-point matcher that under-estimates every 5 cm step by 14 mm (its sampling bias), with noise

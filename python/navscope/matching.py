@@ -192,6 +192,23 @@ class MatchResult:
         return self._c.condition
 
     @property
+    def n_all(self) -> int:
+        """Pairs of the pre-rejection set: the candidates within the variant's static gate
+        ``max(params.dmax, dmax)`` at the final pose (for a ``*-dist`` variant, the kept pairs)."""
+        return self._c.n_all
+
+    @property
+    def residual_all(self) -> float:
+        """Mean distance (m) of the pre-rejection set's pairs at the final pose."""
+        return self._c.residual_all
+
+    @property
+    def condition_all(self) -> float:
+        """Condition number of the pre-rejection set's normal matrix: far below :attr:`condition` when the
+        variant's own rejection, not the scene, left the kept pairs degenerate."""
+        return self._c.condition_all
+
+    @property
     def time_us(self) -> float:
         return self._c.time_us
 

@@ -379,6 +379,9 @@ class _Table:
         with np.errstate(invalid="ignore", divide="ignore"):
             e0n = np.where(np.isfinite(eig0) & (nv > 0), eig0 / np.where(nv > 0, nv, 1.0), np.nan)
         ok_geom = ~failed & np.isfinite(cond)
+        cond_all = _col(cols, "condition_all", N)
+        with np.errstate(invalid="ignore"):
+            self_made = np.isfinite(cond_all) & (cond_all < p.condition_max)  # the monitor's _degenerate
 
         def s_deg(st):
             (cmed, _, cn), (emed, _, en) = st
@@ -387,13 +390,17 @@ class _Table:
             with np.errstate(invalid="ignore", divide="ignore"):
                 s = np.where(np.isfinite(cond) & (cond > 0), cond / cthr, 0.0)
                 s = np.maximum(s, np.where(np.isfinite(e0n) & (ethr > 0), ethr / np.maximum(e0n, 1e-12), 0.0))
-            return np.where(ok_geom, np.maximum(s, 0.0), 0.0)
+            return np.where(ok_geom & ~self_made, np.maximum(s, 0.0), 0.0)
 
         b_c = _Baseline(cond, p, sigma=False)
-        (st_c, st_e) = _fixed_point([b_c, _Baseline(e0n, p, sigma=False)], lambda st: (s_deg(st) >= 1) | ~ok_geom)
+        (st_c, st_e) = _fixed_point(
+            [b_c, _Baseline(e0n, p, sigma=False)], lambda st: (s_deg(st) >= 1) | ~ok_geom | self_made
+        )
         s = self.ind["degenerate-geometry"] = s_deg([st_c, st_e])
         self.ev["degenerate-geometry"] = (cond, st_c[0], b_c.sigma_where(s >= 1))
         self.values["condition"] = cond
+        self.values["condition_all"] = cond_all
+        self.present["condition_all"] = np.isfinite(cond_all)
         self.values["eig0_per_pair"] = e0n
         self.wx, self.wy = _col(cols, "weak_world_x", N), _col(cols, "weak_world_y", N)
         self.weak_theta = _col(cols, "weak_theta", N, 0.0)

@@ -36,6 +36,7 @@ META_COLUMNS = (
     "residual",
     "reason",
     "condition",
+    "condition_all",
     "eig0",
     "weak_world_x",
     "weak_world_y",

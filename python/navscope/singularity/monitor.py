@@ -41,7 +41,10 @@ units of the threshold's excess, so 1 = at the threshold):
   eigenvalue per valid pair below ``min(eig_min, baseline / degen_rel)`` (100, 0.01 and 3: the testbed's
   own bar for a degenerate view, raised for a solution whose every view is poorer). Measured: a
   feature-rich room 4-10 and 0.08-0.19, a 2 m corridor 70-500 and 0.003-0.017, a round room 260-770 and
-  0.001-0.003. The weak direction is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
+  0.001-0.003. Never when the pre-rejection set (``condition_all``: the pairs within the variant's static
+  gate, before an adaptive threshold rejects any) is conditioned below ``condition_max``: the kept pairs are
+  then degenerate by the variant's own rejection (measured on benign generated worlds: nn-at's kept set at
+  400-1200 where its pre-rejection set is at 9-14), not by the scene; such pairs stay out of the baselines. The weak direction is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
   Alone, it opens an event only after ``persistent`` (3) consecutive pairs.
 * ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or the number of points below
   ``dropout_rel`` times its baseline, or (``frozen-scan``) the data scan equal to the previous one in every
@@ -600,6 +603,10 @@ def _residual(c: _Ctx) -> None:
 def _degenerate(c: _Ctx) -> None:
     p, meta, h, st, mh = c.p, c.meta, c.h, c.st, c.p.min_history
     cond = _f(meta, "condition")
+    cond_all = _f(meta, "condition_all")
+    # the pre-rejection set well conditioned: a degenerate kept set is the variant's own rejection's doing
+    # (an adaptive threshold that kept one wall), not the scene's
+    self_made = math.isfinite(cond_all) and cond_all < p.condition_max
     eig0 = _f(meta, "eig0")
     nval = _f(meta, "n_valid")
     e0n = eig0 / nval if math.isfinite(eig0) and nval and nval > 0 else float("nan")
@@ -613,12 +620,15 @@ def _degenerate(c: _Ctx) -> None:
     if math.isfinite(e0n) and ethr > 0:
         s = max(s, ethr / max(e0n, 1e-12))
     ok_geom = c.reason not in FAIL_REASONS and math.isfinite(cond)
-    s = s if ok_geom else 0.0
+    s = s if ok_geom and not self_made else 0.0
     c.ind["degenerate-geometry"] = s
     c.ev["degenerate-geometry"] = (cond, cmed, csig)
-    h["cond"].push(cond, s >= 1 or not ok_geom, p.adapt)
-    h["eig"].push(e0n, s >= 1 or not ok_geom, p.adapt)
+    keep_out = s >= 1 or not ok_geom or self_made  # a self-made degeneracy is no baseline of the scene either
+    h["cond"].push(cond, keep_out, p.adapt)
+    h["eig"].push(e0n, keep_out, p.adapt)
     st.values["condition"] = cond
+    if math.isfinite(cond_all):
+        st.values["condition_all"] = cond_all
     st.values["eig0_per_pair"] = e0n
     wx, wy = _f(meta, "weak_world_x"), _f(meta, "weak_world_y")
     if math.isfinite(wx) and math.isfinite(wy):

@@ -29,9 +29,24 @@ from navscope.reference.read import Reference
 from navscope.rundir import RunData
 from navscope.singularity.score import AFTER, BEFORE, CHANCE_DRAWS, CHANCE_SEED, CHANCE_TEXT, chance_true
 
-__all__ = ["score_against_pairs", "abnormal_spans", "tail_sigma", "K_SIGMA", "MERGE_S", "GROSS", "CHANCE_DRAWS"]
+__all__ = [
+    "score_against_pairs",
+    "abnormal_spans",
+    "tail_sigma",
+    "heavy_tailed",
+    "tail_level",
+    "K_SIGMA",
+    "MERGE_S",
+    "GROSS",
+    "CHANCE_DRAWS",
+    "TAIL_P",
+]
 
 K_SIGMA = 5.0
+# a heavy-tailed solution (p99 / p90 above 1.5 x the Gaussian law's) is judged against its own tail's model: a
+# pair abnormal only beyond the level its fitted tail gives a chance of TAIL_P (one pair in 500)
+HEAVY_FACTOR = 1.5
+TAIL_P = 0.002
 MERGE_S = 0.5
 GROSS = 3.0
 
@@ -47,6 +62,36 @@ def tail_sigma(values: np.ndarray, signed: bool) -> float:
     if signed:  # |N(0, s)|: median 0.6745 s, p90 1.6449 s
         return float(max(med / 0.6745, p90 / 1.6449))
     return float(max(med / 1.1774, p90 / 2.1460))  # Rayleigh(s): median 1.1774 s, p90 2.1460 s
+
+
+def heavy_tailed(values: np.ndarray, signed: bool, factor: float = HEAVY_FACTOR) -> bool:
+    """Whether ``values`` have a heavier tail than the Gaussian law :func:`tail_sigma` assumes: their p99 / p90
+    ratio above ``factor`` times the law's (half-normal 1.566, Rayleigh 1.414)."""
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if v.size < 100:
+        return False
+    p90, p99 = np.percentile(v, [90, 99])
+    law = 2.5758 / 1.6449 if signed else 3.0349 / 2.1460
+    return bool(p90 > 0 and p99 / p90 > factor * law)
+
+
+def tail_level(values: np.ndarray, p: float = TAIL_P) -> float:
+    """The level a value exceeds with probability ``p`` under a generalised Pareto model of the values' tail
+    (fitted by maximum likelihood to the excesses over their 90th percentile; Pickands-Balkema-de Haan): the
+    bar of what is abnormal for a solution whose errors are heavy-tailed. NaN with fewer than 50 excesses."""
+    from scipy.stats import genpareto
+
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if v.size < 500:
+        return float("nan")
+    u = float(np.percentile(v, 90))
+    exc = v[v > u] - u
+    if exc.size < 50 or not np.any(exc > 0):
+        return float("nan")
+    c, _, scale = genpareto.fit(exc, floc=0.0)
+    return float(u + genpareto.ppf(1.0 - p / 0.1, c, loc=0.0, scale=scale))
 
 
 def abnormal_spans(
@@ -88,8 +133,10 @@ def score_against_pairs(
     detector: str = "meta-data",
     before: float = BEFORE,
     after: float = AFTER,
+    tail: bool = True,
 ) -> dict[str, Any]:
-    """Precision (with its chance level) and recall of ``detector`` against each solution's abnormal spans."""
+    """Precision (with its chance level) and recall of ``detector`` against each solution's abnormal spans;
+    ``tail``: a heavy-tailed solution's bar is at least its tail model's level (:func:`tail_level`)."""
     sm = ref.summary
     t = ref.trajectory.t
     t_prev = np.asarray(ref.pairs["t_prev_s"], dtype=float)
@@ -110,6 +157,12 @@ def score_against_pairs(
         sig_r = tail_sigma(err["err_heading_deg"][scored], signed=True)
         bar_t = max(K_SIGMA * sig_t, sm.floor_m)
         bar_r = max(K_SIGMA * sig_r, sm.floor_deg)
+        heavy_t = tail and heavy_tailed(err["err_pos_m"][scored], signed=False)
+        heavy_r = tail and heavy_tailed(err["err_heading_deg"][scored], signed=True)
+        if heavy_t and np.isfinite(lv := tail_level(err["err_pos_m"][scored])):
+            bar_t = max(bar_t, lv)
+        if heavy_r and np.isfinite(lv := tail_level(err["err_heading_deg"][scored])):
+            bar_r = max(bar_r, lv)
         ratio = np.maximum(err["err_pos_m"] / bar_t, np.abs(err["err_heading_deg"]) / bar_r)
         spans = abnormal_spans(t_now, t_prev, np.nan_to_num(ratio), scored)
         dets = [d for d in detections if d.get("solution") == sol and detector in (d.get("detectors") or [])]
@@ -152,6 +205,7 @@ def score_against_pairs(
             "sigma_r_deg": sig_r,
             "bar_t_m": bar_t,
             "bar_r_deg": bar_r,
+            "heavy_tailed": {"t": heavy_t, "r": heavy_r},
             "abnormal_pairs": int((scored & (ratio > 1.0)).sum()),
             "spans": len(spans),
             "gross_spans": gross,
@@ -197,8 +251,13 @@ def score_against_pairs(
         "by the graph not built from its own matcher)",
         "abnormal": (
             f"a pair's error above max({K_SIGMA:g} x the solution's tail-aware robust sigma, "
-            f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg), scored pairs only; pairs < {MERGE_S:g} s apart "
-            "make one span"
+            f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg)"
+            + (
+                f" (for a heavy-tailed solution at least the level its fitted tail gives a chance of {TAIL_P:g})"
+                if tail
+                else ""
+            )
+            + f", scored pairs only; pairs < {MERGE_S:g} s apart make one span"
         ),
         "chance": CHANCE_TEXT,
         "tolerance": {"before_s": before, "after_s": after},

@@ -41,6 +41,14 @@ pub struct MatchResult {
     pub eigenvectors: M3,
     /// eig2 / eig0 (infinite when eig0 <= 0).
     pub condition: f64,
+    /// The pre-rejection set at the final pose: the candidate pairs within the variant's static gate
+    /// `max(params.dmax, dmax)`, before an adaptive threshold rejects any (for a `*-dist` variant, the kept
+    /// pairs). Its size, mean distance (m; NaN without pairs) and the condition number of its own normal
+    /// matrix (scaled by its own characteristic length): an inlier set much worse conditioned than this set
+    /// is degenerate by the variant's own rejection, not by the scene.
+    pub n_all: u32,
+    pub residual_all: f64,
+    pub condition_all: f64,
     /// The eigenvector of the smallest eigenvalue, in (x, y, L theta), model frame; largest component > 0.
     pub weak: [f64; 3],
     /// sigma^2 H^-1 with sigma^2 = sum r^2 / (K - 3) over point-to-line residuals (Bengtsson & Baerveldt).
@@ -98,7 +106,7 @@ pub const HYPOTHESES: [&str; 3] = {
 /// The columns of an odometry's per-pair diagnostics table, in order (one row per `MatchResult`; the
 /// bindings write them, `valid_ratio`, `rejection_ratio` and `inlier_ratio` derived from the counts, the
 /// 3-vectors and the symmetric covariance spread over one column per component).
-pub const DIAGNOSTIC_COLUMNS: [&str; 37] = [
+pub const DIAGNOSTIC_COLUMNS: [&str; 40] = [
     "pair",
     "converged",
     "reason",
@@ -120,6 +128,9 @@ pub const DIAGNOSTIC_COLUMNS: [&str; 37] = [
     "eig1",
     "eig2",
     "condition",
+    "n_all",
+    "residual_all",
+    "condition_all",
     "weak_x",
     "weak_y",
     "weak_theta",
@@ -187,6 +198,12 @@ pub(super) fn diagnostics(
     ws: &mut Workspace,
 ) -> MatchResult {
     let (ends, inlier_radius) = (params.interp_ends, params.inlier_radius);
+    // the static gate of the variant: the pre-rejection set is the candidates within it
+    let outer = if params.dmax.is_finite() && params.dmax > dmax {
+        params.dmax
+    } else {
+        dmax
+    };
     // unbounded search: every point with a (same-surface) model partner is a candidate, so that the
     // rejection ratio says how many of them the final threshold rejects, for every variant
     let n_cand = if data.is_empty() || model.scan.is_empty() {
@@ -201,7 +218,7 @@ pub(super) fn diagnostics(
             model,
             variant.assoc,
             ends,
-            dmax.max(inlier_radius),
+            outer.max(inlier_radius),
             ws,
         );
         data.len()
@@ -248,6 +265,11 @@ pub(super) fn diagnostics(
         (r2sum / k as f64).sqrt()
     } else {
         1.0
+    };
+    let (n_all, residual_all, condition_all) = if n_cand > 0 {
+        pre_rejection(data, model, pose, outer, ws)
+    } else {
+        (0, f64::NAN, f64::INFINITY)
     };
     let sc = [1.0, 1.0, 1.0 / l];
     let mut hs = h;
@@ -302,6 +324,9 @@ pub(super) fn diagnostics(
         eigenvalues: w,
         eigenvectors: v,
         condition,
+        n_all,
+        residual_all,
+        condition_all,
         weak,
         covariance,
         trace: Vec::new(),
@@ -311,4 +336,61 @@ pub(super) fn diagnostics(
         spread_t: 0.0,
         spread_theta: 0.0,
     }
+}
+
+/// Size, mean distance and condition number of the pre-rejection set: the associated pairs within `outer` at
+/// `pose` (the association in `ws`), the normal matrix built as for the kept pairs and scaled by the set's
+/// own characteristic length.
+fn pre_rejection(
+    data: &Scan,
+    model: &Model,
+    pose: Pose2,
+    outer: f64,
+    ws: &Workspace,
+) -> (u32, f64, f64) {
+    let (sn, c) = pose.theta.sin_cos();
+    let mut h = [[0.0f64; 3]; 3];
+    let (mut k, mut kh, mut dsum, mut r2sum) = (0usize, 0usize, 0.0, 0.0);
+    for (i, cr) in ws.corr.iter().enumerate().take(data.len()) {
+        if !(cr.ok && cr.d <= outer) {
+            continue;
+        }
+        dsum += cr.d;
+        k += 1;
+        let nrm = model.surf.normals[cr.j as usize];
+        if !nrm[0].is_finite() {
+            continue;
+        }
+        kh += 1;
+        let p = data.pts[i];
+        let rp = [c * p[0] - sn * p[1], sn * p[0] + c * p[1]];
+        let a = [nrm[0], nrm[1], nrm[0] * (-rp[1]) + nrm[1] * rp[0]];
+        for r in 0..3 {
+            for q in 0..3 {
+                h[r][q] += a[r] * a[q];
+            }
+        }
+        r2sum += dot(rp, rp);
+    }
+    if k == 0 {
+        return (0, f64::NAN, f64::INFINITY);
+    }
+    let l = if kh > 0 && r2sum > 0.0 {
+        (r2sum / kh as f64).sqrt()
+    } else {
+        1.0
+    };
+    let sc = [1.0, 1.0, 1.0 / l];
+    for (r, row) in h.iter_mut().enumerate() {
+        for (q, v) in row.iter_mut().enumerate() {
+            *v *= sc[r] * sc[q];
+        }
+    }
+    let (w, _) = sym_eig3(&h);
+    let cond = if w[0] > 0.0 {
+        w[2] / w[0]
+    } else {
+        f64::INFINITY
+    };
+    (k as u32, dsum / k as f64, cond)
 }

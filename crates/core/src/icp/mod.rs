@@ -372,6 +372,34 @@ mod tests {
         }
     }
 
+    /// The pre-rejection set holds the kept pairs and more: for a `*-dist` variant exactly the kept pairs
+    /// (same count, mean distance and condition); for an adaptive one at least as many pairs, none nearer.
+    #[test]
+    fn pre_rejection_set_contains_the_kept_pairs() {
+        let p = IcpParams::default();
+        let model = Model::new(scan(1), &p);
+        let data = scan(2);
+        let mut ws = Workspace::new();
+        for name in ["nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at"] {
+            let v = Variant::parse(name).unwrap();
+            let r = match_scans(&data, &model, v, &p, Pose2::new(0.03, -0.02, 0.01), &mut ws);
+            assert!(r.n_valid <= r.n_all && r.n_all <= r.n_candidates, "{name}");
+            assert!(r.residual_all >= r.residual - 1e-12, "{name}");
+            assert!(
+                r.condition_all.is_finite() && r.condition_all >= 1.0,
+                "{name}"
+            );
+            if name.ends_with("-dist") {
+                assert_eq!(r.n_all, r.n_valid, "{name}");
+                assert!((r.residual_all - r.residual).abs() < 1e-12, "{name}");
+                assert!(
+                    (r.condition_all - r.condition).abs() <= 1e-9 * r.condition,
+                    "{name}"
+                );
+            }
+        }
+    }
+
     pub(super) fn scan(seed: u64) -> Scan {
         let mut st = seed;
         let mut rnd = move || {
