@@ -256,8 +256,8 @@ def _real(name: str, tmp: Path) -> dict | None:
 
     events = events_of_document(res)
     scores = {
+        "tail-aware sigma (the default)": score_against_pairs(events, rd, ref, tail=False),
         "tail model": score_against_pairs(events, rd, ref, tail=True),
-        "tail-aware sigma only": score_against_pairs(events, rd, ref, tail=False),
     }
     causes: dict[str, int] = {}
     for i in res["incidents"]:
@@ -296,11 +296,11 @@ def _real(name: str, tmp: Path) -> dict | None:
             )
     tilt = tilt_series(rd)
     roc: dict = {}
-    per = row["scores"]["tail model"]["solutions"]
+    per = row["scores"]["tail-aware sigma (the default)"]["solutions"]
     for sol, v in per.items():
         roc[sol] = _indicator_roc(rd, ref, v, sol, tilt, events)
     row["roc"] = roc
-    print("  per indicator over scored pairs (abnormal by the tail-model bars): AUC, TPR / FPR at strength 1 and 0.5")
+    print("  per indicator over scored pairs (abnormal by the default bars): AUC, TPR / FPR at strength 1 and 0.5")
     for sol, r in roc.items():
         inds = r.get("indicators") or {}
         txt = ", ".join(
@@ -482,7 +482,7 @@ def main() -> int:
         checks.append(("online monitor update <= 100 us (wall)", timing["incremental_us"], 100.0, False))
         checks.append(("online monitor update <= 100 us (CPU)", timing["incremental_cpu_us"], 100.0, False))
     for name, r in real_rows.items():
-        per = r["scores"]["tail model"]["solutions"]
+        per = r["scores"]["tail-aware sigma (the default)"]["solutions"]
         for sol, v in per.items():
             if sol.startswith("vo-"):
                 checks.append((f"{name} {sol}: precision >= 0.8", v["precision"], 0.8, True))

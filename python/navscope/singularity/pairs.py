@@ -6,7 +6,11 @@ over the pairs the reference scores. A pair is **abnormal** for a solution when 
 ``max(5 x sigma_t, floor_m)`` or its heading error ``max(5 x sigma_r, floor_deg)``, where the sigmas are the
 solution's own tail-aware robust spread (the larger of the median's and the 90th percentile's estimate under a
 Gaussian: a heavy-tailed solution gets the bar its tail sets) and the floor is the reference's
-(``max(1 cm / 0.5 deg, 3 x the twins' p99 disagreement)``). Abnormal pairs less than ``merge_s`` (0.5 s) apart
+(``max(1 cm / 0.5 deg, 3 x the twins' p99 disagreement)``). With ``tail=True``, a solution heavier-tailed than
+that Gaussian law (:func:`heavy_tailed`) has its bar raised to at least the level a generalised Pareto model of its
+own tail gives a chance of ``TAIL_P`` (:func:`tail_level`); not the default: measured on Intel and FR079
+(benchmarks/bench_singularity.py) it calls the encoder's slips normal for it (FR079: its bar from 79 to 423 mm
+per pair, its precision from 0.50 to 0.03, chance 0.12 and 0.02). Abnormal pairs less than ``merge_s`` (0.5 s) apart
 make one span; a span's ``peak`` is its largest error in multiples of the bar (a span is *gross* from 3).
 
 A detection is true when its window overlaps a span of the same solution within the tolerances (``before_s``
@@ -133,7 +137,7 @@ def score_against_pairs(
     detector: str = "meta-data",
     before: float = BEFORE,
     after: float = AFTER,
-    tail: bool = True,
+    tail: bool = False,
 ) -> dict[str, Any]:
     """Precision (with its chance level) and recall of ``detector`` against each solution's abnormal spans;
     ``tail``: a heavy-tailed solution's bar is at least its tail model's level (:func:`tail_level`)."""
