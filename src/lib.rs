@@ -266,6 +266,8 @@ fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, P
     d.set_item("hypotheses", ints(&|r| r.hypotheses as i64))?;
     d.set_item("spread_t", flts(&|r| r.spread_t))?;
     d.set_item("spread_theta", flts(&|r| r.spread_theta))?;
+    d.set_item("hypothesis_diff_t", flts(&|r| r.hypothesis_diff_t))?;
+    d.set_item("hypothesis_diff_theta", flts(&|r| r.hypothesis_diff_theta))?;
     d.set_item("dmax", flts(&|r| r.dmax))?;
     d.set_item("eig0", flts(&|r| r.eigenvalues[0]))?;
     d.set_item("eig1", flts(&|r| r.eigenvalues[1]))?;

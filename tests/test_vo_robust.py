@@ -112,6 +112,10 @@ def test_robust_policy_recovers_from_a_stall_and_records_its_choice():
     # where the hypotheses agree only one match is made, and the result is the encoder policy's
     agree = d["hypotheses"] == 1
     assert agree.sum() >= 5
+    # one match: no other result to differ from; several: how far the kept one lies from the others (here
+    # they converge together: a room fixes the pose whatever the first guess)
+    assert np.all(d["hypothesis_diff_t"][agree] == 0) and np.all(d["hypothesis_diff_theta"][agree] == 0)
+    assert np.all(d["hypothesis_diff_t"] < 0.01) and np.all(d["hypothesis_diff_theta"] < 0.01)
     np.testing.assert_array_equal(rob.relative[agree], enc.relative[agree])
 
 

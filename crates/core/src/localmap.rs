@@ -496,6 +496,7 @@ impl MapMatcher {
                 let keep_map =
                     trusted(&m) && close(&m.pose, &c.pose, if moved { &gate } else { p });
                 let spent = first.map_or(0.0, |r| r.time_us) + c.time_us + m.time_us;
+                let m_pose = m.pose;
                 let mut r = if keep_map {
                     m.guess = c.guess;
                     m
@@ -504,6 +505,13 @@ impl MapMatcher {
                 };
                 (r.hypothesis, r.hypotheses) = (c.hypothesis, c.hypotheses + 1);
                 (r.spread_t, r.spread_theta) = (c.spread_t, c.spread_theta);
+                // the map's match is one more hypothesis: how far the kept result lies from the others
+                let (dt, dth) = (
+                    ((m_pose.x - c.pose.x).powi(2) + (m_pose.y - c.pose.y).powi(2)).sqrt(),
+                    crate::se2::wrap_angle(m_pose.theta - c.pose.theta).abs(),
+                );
+                r.hypothesis_diff_t = c.hypothesis_diff_t.max(dt);
+                r.hypothesis_diff_theta = c.hypothesis_diff_theta.max(dth);
                 r.time_us = spent;
                 r
             }

@@ -135,6 +135,7 @@ pub fn match_pair_in(
             let mut best = one(given, Hypothesis::Given, ws);
             let mut total = best.time_us;
             let mut tried = 1;
+            let mut poses = vec![best.pose];
             let zero = Pose2::IDENTITY;
             let zero_new = !close(&zero, &given, params) && !close(&zero, &cv, params);
             let extra = [
@@ -148,12 +149,18 @@ pub fn match_pair_in(
                 let r = one(g, h, ws);
                 total += r.time_us;
                 tried += 1;
+                poses.push(r.pose);
                 if better(&r, &best, params.hypothesis_margin * r.n_points as f64) {
                     best = r;
                 }
             }
             best.hypotheses = tried;
             best.time_us = total;
+            for q in &poses {
+                let (dt, dth) = spread(&best.pose, q);
+                best.hypothesis_diff_t = best.hypothesis_diff_t.max(dt);
+                best.hypothesis_diff_theta = best.hypothesis_diff_theta.max(dth);
+            }
             best
         }
     }

@@ -189,7 +189,7 @@ def score_events(
     out: dict[str, Any] = {
         "reference": "event log",
         "reference_headline": (
-            f"reference: the testbed's event log ({len(events)} events"
+            f"reference: the testbed's event log ({len(events)} event{'' if len(events) == 1 else 's'}"
             + (f": {', '.join(kinds)}" if kinds else "")
             + ")"
         ),

@@ -62,6 +62,11 @@ pub struct MatchResult {
     pub hypotheses: u32,
     pub spread_t: f64,
     pub spread_theta: f64,
+    /// How far the kept result lies from the results of the other hypotheses matched (the largest distance,
+    /// m and rad; 0 when only one was matched): hypotheses that converge to different poses mean an
+    /// ambiguous match even when the kept one looks good.
+    pub hypothesis_diff_t: f64,
+    pub hypothesis_diff_theta: f64,
 }
 
 /// The first guess a pair was matched from.
@@ -106,7 +111,7 @@ pub const HYPOTHESES: [&str; 3] = {
 /// The columns of an odometry's per-pair diagnostics table, in order (one row per `MatchResult`; the
 /// bindings write them, `valid_ratio`, `rejection_ratio` and `inlier_ratio` derived from the counts, the
 /// 3-vectors and the symmetric covariance spread over one column per component).
-pub const DIAGNOSTIC_COLUMNS: [&str; 40] = [
+pub const DIAGNOSTIC_COLUMNS: [&str; 42] = [
     "pair",
     "converged",
     "reason",
@@ -123,6 +128,8 @@ pub const DIAGNOSTIC_COLUMNS: [&str; 40] = [
     "hypotheses",
     "spread_t",
     "spread_theta",
+    "hypothesis_diff_t",
+    "hypothesis_diff_theta",
     "dmax",
     "eig0",
     "eig1",
@@ -335,6 +342,8 @@ pub(super) fn diagnostics(
         hypotheses: 1,
         spread_t: 0.0,
         spread_theta: 0.0,
+        hypothesis_diff_t: 0.0,
+        hypothesis_diff_theta: 0.0,
     }
 }
 
