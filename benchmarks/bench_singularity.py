@@ -22,7 +22,8 @@ detector (run without any reference) scored per solution against the per-pair re
 (``navscope reference``: precision beside its chance level, recall, recall on gross spans; with the tail model of
 a heavy-tailed solution's errors and without it), each indicator's ROC over the scored pairs (area, and the true
 and false positive rates at its threshold and at half of it) and, for each abnormal span no detection found, the
-indicator strongest over it; the incident count with each
+indicator strongest over it, and how many scans after a found span's first abnormal pair the first alarm over it
+came (median, per cause named); the incident count with each
 incident's cause, and the time of ``detect_run`` against ``run_solutions`` on the same log; and the online
 monitor's update time per scan (wall and CPU time: on a shared machine the wall time also counts the waits
 for a core) against the same monitor with batch window statistics (a median and MAD of the whole window each
@@ -209,11 +210,17 @@ def _indicator_roc(rd, ref, sc_sol: dict, sol: str, tilt, events: list[dict]) ->
             "fpr_at_half": float(np.mean(s[~y] >= 0.5)) if (~y).any() else None,
         }
     spans = abnormal_spans(t_ref, t_prev, ratio, scored)
-    dets = [
-        (float(e["t_start"]), float(e["t_end"]))
-        for e in events
-        if e["solution"] == sol and "meta-data" in e["detectors"]
-    ]
+    mine = [e for e in events if e["solution"] == sol and "meta-data" in e["detectors"]]
+    dets = [(float(e["t_start"]), float(e["t_end"])) for e in mine]
+    # lead time: scans from a found span's first abnormal pair to the first alarm over it, per cause named
+    dt = float(np.median(np.diff(np.sort(t_ref)))) if t_ref.size > 1 else 0.1
+    lags: dict[str, list[float]] = {}
+    for sp in spans:
+        over = [e for e in mine if e["t_start"] <= sp["t_end"] + 2.0 and e["t_end"] >= sp["t_start"] - 0.5]
+        if over:
+            first = min(over, key=lambda e: e["t_start"])
+            lags.setdefault(first["cause"], []).append((float(first["t_start"]) - sp["t_start"]) / max(dt, 1e-6))
+    out["lead_scans"] = {c: {"median": float(np.median(v)), "n": len(v), "scans": v} for c, v in lags.items()}
     for sp in spans:
         if any(a <= sp["t_end"] + 2.0 and b >= sp["t_start"] - 0.5 for a, b in dets):
             continue
@@ -310,6 +317,9 @@ def _real(name: str, tmp: Path) -> dict | None:
         print(f"    {sol:15s} {txt}")
         if r.get("missed_by"):
             print(f"    {'':15s} spans not found, by the strongest indicator over them: {r['missed_by']}")
+        if r.get("lead_scans"):
+            lead = ", ".join(f"{c} {v['median']:+.1f} ({v['n']})" for c, v in sorted(r["lead_scans"].items()))
+            print(f"    {'':15s} first alarm after a found span's first abnormal pair, median scans per cause: {lead}")
     mt = row["monitor_timing"] = _monitor_timing(run, "vo-plicp-at")
     print(
         f"    online monitor update on {name}: {mt['incremental_us']:.1f} us per scan, "
@@ -490,6 +500,9 @@ def main() -> int:
                 checks.append((f"{name} {sol}: recall on gross spans >= 0.95", v["gross_recall"], 0.95, True))
             elif sol in ("encoder", "ins"):
                 checks.append((f"{name} {sol}: precision >= 0.7", v["precision"], 0.7, True))
+        lags = [x for ro in r["roc"].values() for v in (ro.get("lead_scans") or {}).values() for x in v["scans"]]
+        if lags:
+            checks.append((f"{name}: alarm <= 1 scan after a span starts (median)", float(np.median(lags)), 1.0, False))
         checks.append((f"{name}: detect_run <= 0.5 x run_solutions (wall, in-process)", r["ratio"], 0.5, False))
     print()
     for name, v, thr, higher in checks:
