@@ -16,7 +16,8 @@ A solution is never judged against a graph built from its own matcher: :func:`ju
 primary's variant and the primary for every other solution.
 """
 
-from navscope.reference.build import REFERENCE_DIR, build_reference
+from typing import TYPE_CHECKING, Any
+
 from navscope.reference.read import Reference, judge_of, read_reference
 from navscope.reference.records import (
     FORMAT_VERSION,
@@ -42,3 +43,16 @@ __all__ = [
     "judge_of",
     "read_reference",
 ]
+
+if TYPE_CHECKING:
+    from navscope.reference.build import REFERENCE_DIR, build_reference
+
+
+def __getattr__(name: str) -> Any:
+    """``build_reference`` and ``REFERENCE_DIR`` on first use: reading a reference (evaluate, singularities)
+    does not import the builder and its configuration (pydantic), a fifth of a second at start-up."""
+    if name in ("REFERENCE_DIR", "build_reference"):
+        from navscope.reference import build
+
+        return getattr(build, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
