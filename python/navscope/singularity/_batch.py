@@ -381,7 +381,7 @@ class _Table:
         ok_geom = ~failed & np.isfinite(cond)
         cond_all = _col(cols, "condition_all", N)
         with np.errstate(invalid="ignore"):
-            self_made = np.isfinite(cond_all) & (cond_all < p.condition_max)  # the monitor's _degenerate
+            self_made = np.isfinite(cond_all) & (cond_all < p.condition_max / p.degen_rel)  # as _degenerate
 
         def s_deg(st):
             (cmed, _, cn), (emed, _, en) = st

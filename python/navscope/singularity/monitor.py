@@ -42,9 +42,10 @@ units of the threshold's excess, so 1 = at the threshold):
   own bar for a degenerate view, raised for a solution whose every view is poorer). Measured: a
   feature-rich room 4-10 and 0.08-0.19, a 2 m corridor 70-500 and 0.003-0.017, a round room 260-770 and
   0.001-0.003. Never when the pre-rejection set (``condition_all``: the pairs within the variant's static
-  gate, before an adaptive threshold rejects any) is conditioned below ``condition_max``: the kept pairs are
-  then degenerate by the variant's own rejection (measured on benign generated worlds: nn-at's kept set at
-  400-1200 where its pre-rejection set is at 9-14), not by the scene; such pairs stay out of the baselines. The weak direction is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
+  gate, before an adaptive threshold rejects any) is conditioned below ``condition_max / degen_rel`` (33): the
+  kept pairs are then degenerate by the variant's own rejection (measured on benign generated worlds: nn-at's
+  kept set at 400-1200 where its pre-rejection set is at 9-14), not by the scene (on Intel's corridors the
+  pre-rejection set is at 58-99: the scene's); such pairs stay out of the baselines. The weak direction is named in the world frame (``x``, ``y``, ``rotation`` or ``"<deg>deg"``).
   Alone, it opens an event only after ``persistent`` (3) consecutive pairs.
 * ``sensor-dropout``: valid-beam fraction below ``dropout_abs`` or the number of points below
   ``dropout_rel`` times its baseline, or (``frozen-scan``) the data scan equal to the previous one in every
@@ -604,9 +605,9 @@ def _degenerate(c: _Ctx) -> None:
     p, meta, h, st, mh = c.p, c.meta, c.h, c.st, c.p.min_history
     cond = _f(meta, "condition")
     cond_all = _f(meta, "condition_all")
-    # the pre-rejection set well conditioned: a degenerate kept set is the variant's own rejection's doing
-    # (an adaptive threshold that kept one wall), not the scene's
-    self_made = math.isfinite(cond_all) and cond_all < p.condition_max
+    # the pre-rejection set well conditioned (degen_rel times below the bar): a degenerate kept set is the
+    # variant's own rejection's doing (an adaptive threshold that kept one wall), not the scene's
+    self_made = math.isfinite(cond_all) and cond_all < p.condition_max / p.degen_rel
     eig0 = _f(meta, "eig0")
     nval = _f(meta, "n_valid")
     e0n = eig0 / nval if math.isfinite(eig0) and nval and nval > 0 else float("nan")
