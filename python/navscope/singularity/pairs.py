@@ -6,15 +6,19 @@ over the pairs the reference scores. A pair is **abnormal** for a solution when 
 ``max(5 x sigma_t, floor_m)`` or its heading error ``max(5 x sigma_r, floor_deg)``, where the sigmas are the
 solution's own tail-aware robust spread (the larger of the median's and the 90th percentile's estimate under a
 Gaussian: a heavy-tailed solution gets the bar its tail sets) and the floor is the reference's
-(``max(1 cm / 0.5 deg, 3 x the twins' p99 disagreement)``). Abnormal pairs less than ``merge_s`` (0.5 s) apart
+(``max(1 cm / 0.5 deg, 3 x the twins' p99 disagreement)``). With ``tail=True``, a solution heavier-tailed than
+that Gaussian law (:func:`heavy_tailed`) has its bar raised to at least the level a generalised Pareto model of its
+own tail gives a chance of ``TAIL_P`` (:func:`tail_level`); not the default: measured on Intel and FR079
+(benchmarks/bench_singularity.py) it calls the encoder's slips normal for it (FR079: its bar from 79 to 423 mm
+per pair, its precision from 0.50 to 0.03, chance 0.12 and 0.02). Abnormal pairs less than ``merge_s`` (0.5 s) apart
 make one span; a span's ``peak`` is its largest error in multiples of the bar (a span is *gross* from 3).
 
 A detection is true when its window overlaps a span of the same solution within the tolerances (``before_s``
 0.5, ``after_s`` 2: effects show after their cause); one whose window holds no scored pair is unscored; a span is
 found when a detection overlaps it. The chance precision places the same detections (same durations) at random
 over the log (fixed seed, ``CHANCE_DRAWS`` draws) and scores them the same way: a precision means something only
-against it. Figures without meaning are None (printed "-"): precision without detections, recall without spans,
-cause accuracy always (the reference names no causes).
+against it. Figures without meaning are None (printed "-"): precision (and its chance) without detections or for a
+solution without spans, recall without spans, cause accuracy always (the reference names no causes).
 """
 
 from __future__ import annotations
@@ -27,15 +31,28 @@ import numpy as np
 from navscope.evaluate import pairs_against_reference
 from navscope.reference.read import Reference
 from navscope.rundir import RunData
-from navscope.singularity.score import AFTER, BEFORE
+from navscope.singularity.score import AFTER, BEFORE, CHANCE_DRAWS, CHANCE_SEED, CHANCE_TEXT, chance_true
 
-__all__ = ["score_against_pairs", "abnormal_spans", "tail_sigma", "K_SIGMA", "MERGE_S", "GROSS", "CHANCE_DRAWS"]
+__all__ = [
+    "score_against_pairs",
+    "abnormal_spans",
+    "tail_sigma",
+    "heavy_tailed",
+    "tail_level",
+    "K_SIGMA",
+    "MERGE_S",
+    "GROSS",
+    "CHANCE_DRAWS",
+    "TAIL_P",
+]
 
 K_SIGMA = 5.0
+# a heavy-tailed solution (p99 / p90 above 1.5 x the Gaussian law's) is judged against its own tail's model: a
+# pair abnormal only beyond the level its fitted tail gives a chance of TAIL_P (one pair in 500)
+HEAVY_FACTOR = 1.5
+TAIL_P = 0.002
 MERGE_S = 0.5
 GROSS = 3.0
-CHANCE_DRAWS = 200
-_SEED = 21
 
 
 def tail_sigma(values: np.ndarray, signed: bool) -> float:
@@ -49,6 +66,36 @@ def tail_sigma(values: np.ndarray, signed: bool) -> float:
     if signed:  # |N(0, s)|: median 0.6745 s, p90 1.6449 s
         return float(max(med / 0.6745, p90 / 1.6449))
     return float(max(med / 1.1774, p90 / 2.1460))  # Rayleigh(s): median 1.1774 s, p90 2.1460 s
+
+
+def heavy_tailed(values: np.ndarray, signed: bool, factor: float = HEAVY_FACTOR) -> bool:
+    """Whether ``values`` have a heavier tail than the Gaussian law :func:`tail_sigma` assumes: their p99 / p90
+    ratio above ``factor`` times the law's (half-normal 1.566, Rayleigh 1.414)."""
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if v.size < 100:
+        return False
+    p90, p99 = np.percentile(v, [90, 99])
+    law = 2.5758 / 1.6449 if signed else 3.0349 / 2.1460
+    return bool(p90 > 0 and p99 / p90 > factor * law)
+
+
+def tail_level(values: np.ndarray, p: float = TAIL_P) -> float:
+    """The level a value exceeds with probability ``p`` under a generalised Pareto model of the values' tail
+    (fitted by maximum likelihood to the excesses over their 90th percentile; Pickands-Balkema-de Haan): the
+    bar of what is abnormal for a solution whose errors are heavy-tailed. NaN with fewer than 50 excesses."""
+    from scipy.stats import genpareto
+
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if v.size < 500:
+        return float("nan")
+    u = float(np.percentile(v, 90))
+    exc = v[v > u] - u
+    if exc.size < 50 or not np.any(exc > 0):
+        return float("nan")
+    c, _, scale = genpareto.fit(exc, floc=0.0)
+    return float(u + genpareto.ppf(1.0 - p / 0.1, c, loc=0.0, scale=scale))
 
 
 def abnormal_spans(
@@ -90,18 +137,21 @@ def score_against_pairs(
     detector: str = "meta-data",
     before: float = BEFORE,
     after: float = AFTER,
+    tail: bool = False,
 ) -> dict[str, Any]:
-    """Precision (with its chance level) and recall of ``detector`` against each solution's abnormal spans."""
+    """Precision (with its chance level) and recall of ``detector`` against each solution's abnormal spans;
+    ``tail``: a heavy-tailed solution's bar is at least its tail model's level (:func:`tail_level`)."""
     sm = ref.summary
     t = ref.trajectory.t
     t_prev = np.asarray(ref.pairs["t_prev_s"], dtype=float)
     t_now = np.asarray(ref.pairs["t_s"], dtype=float)
     lo_t, hi_t = float(np.min(t)), float(np.max(t))
-    rng = np.random.default_rng(_SEED)
+    rng = np.random.default_rng(CHANCE_SEED)
     sols = [s for s in (solutions if solutions is not None else rd.solutions) if s != "ground-truth"]
     meta = rd.run.get("solution_meta") or {}
     per: dict[str, Any] = {}
     pool = {"tp": 0, "n": 0, "hit": 0, "exp": 0, "gross": 0, "gross_hit": 0, "chance_tp": 0.0, "unscored": 0}
+    lat_all: list[float] = []
     for sol in sols:
         tr = rd.file_order.get(sol) or rd.trajectories.get(sol)
         if tr is None or len(tr) < 2:
@@ -111,6 +161,12 @@ def score_against_pairs(
         sig_r = tail_sigma(err["err_heading_deg"][scored], signed=True)
         bar_t = max(K_SIGMA * sig_t, sm.floor_m)
         bar_r = max(K_SIGMA * sig_r, sm.floor_deg)
+        heavy_t = tail and heavy_tailed(err["err_pos_m"][scored], signed=False)
+        heavy_r = tail and heavy_tailed(err["err_heading_deg"][scored], signed=True)
+        if heavy_t and np.isfinite(lv := tail_level(err["err_pos_m"][scored])):
+            bar_t = max(bar_t, lv)
+        if heavy_r and np.isfinite(lv := tail_level(err["err_heading_deg"][scored])):
+            bar_r = max(bar_r, lv)
         ratio = np.maximum(err["err_pos_m"] / bar_t, np.abs(err["err_heading_deg"]) / bar_r)
         spans = abnormal_spans(t_now, t_prev, np.nan_to_num(ratio), scored)
         dets = [d for d in detections if d.get("solution") == sol and detector in (d.get("detectors") or [])]
@@ -141,13 +197,11 @@ def score_against_pairs(
         # chance: the same windows at random places over the log
         chance = None
         if n_det:
-            dur = (d1 - d0)[judged]
-            tps = 0.0
-            for _ in range(CHANCE_DRAWS):
-                a0 = rng.uniform(lo_t, np.maximum(hi_t - dur, lo_t))
-                tps += _overlaps(a0, a0 + dur, spans, before, after).sum()
-            chance = tps / (CHANCE_DRAWS * n_det)
-            pool["chance_tp"] += tps / CHANCE_DRAWS
+            s0 = np.array([s["t_start"] for s in spans])
+            s1 = np.array([s["t_end"] for s in spans])
+            ctp = chance_true((d1 - d0)[judged], s0, s1, (lo_t, hi_t), before, after, rng)
+            chance = ctp / n_det if spans else None
+            pool["chance_tp"] += ctp
         per[sol] = {
             "judged_by": which,
             "judged_by_matcher": ref.matcher(which),
@@ -155,13 +209,15 @@ def score_against_pairs(
             "sigma_r_deg": sig_r,
             "bar_t_m": bar_t,
             "bar_r_deg": bar_r,
+            "heavy_tailed": {"t": heavy_t, "r": heavy_r},
             "abnormal_pairs": int((scored & (ratio > 1.0)).sum()),
             "spans": len(spans),
             "gross_spans": gross,
             "detections": n_det,
             "unscored": len(dets) - n_det,
             "true_positives": tp,
-            "precision": _ratio(tp, n_det),
+            # no span at all: the detections cannot be told right (chance is 0 too), the figure has no meaning
+            "precision": _ratio(tp, n_det) if spans else None,
             "chance_precision": chance,
             "found": hit,
             "recall": _ratio(hit, len(spans)),
@@ -177,6 +233,7 @@ def score_against_pairs(
         pool["gross"] += gross
         pool["gross_hit"] += gross_hit
         pool["unscored"] += len(dets) - n_det
+        lat_all.extend(lat)
     overall = {
         "detections": pool["n"],
         "unscored": pool["unscored"],
@@ -188,16 +245,25 @@ def score_against_pairs(
         "recall": _ratio(pool["hit"], pool["exp"]),
         "gross_spans": pool["gross"],
         "gross_recall": _ratio(pool["gross_hit"], pool["gross"]),
+        "latency_median_s": float(np.median(lat_all)) if lat_all else None,
         "cause_accuracy": None,
     }
     return {
         "reference": "scans",
-        "reference_headline": sm.headline(),
+        "reference_headline": sm.headline()
+        + " (a multi-scan graph: each scan matched to its next neighbours, solved robustly; a solution is judged "
+        "by the graph not built from its own matcher)",
         "abnormal": (
             f"a pair's error above max({K_SIGMA:g} x the solution's tail-aware robust sigma, "
-            f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg), scored pairs only; pairs < {MERGE_S:g} s apart "
-            "make one span"
+            f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg)"
+            + (
+                f" (for a heavy-tailed solution at least the level its fitted tail gives a chance of {TAIL_P:g})"
+                if tail
+                else ""
+            )
+            + f", scored pairs only; pairs < {MERGE_S:g} s apart make one span"
         ),
+        "chance": CHANCE_TEXT,
         "tolerance": {"before_s": before, "after_s": after},
         "chance_draws": CHANCE_DRAWS,
         "detectors": {detector: {"solutions": per, "overall": overall}},
