@@ -574,3 +574,32 @@ def test_the_first_screen_of_a_real_log(browser, intel_page_run, viewport):
         assert all(w > 100 for _, w in imgs)
     finally:
         p.close()
+
+
+@pytest.fixture(scope="module")
+def maze_run(tmp_path_factory) -> Path:
+    """A generated maze (the README's `world generate --seed 7 --kind maze`), 40 s through the whole road."""
+    from navscope.pipeline import run_pipeline
+    from navscope.sim import simulate
+    from navscope.sim.generate import generate_world
+
+    g = generate_world(7, "maze")
+    ds = simulate(g.world, seed=1, duration=40.0)
+    run = tmp_path_factory.mktemp("maze") / "RUN"
+    run_pipeline(ds, run, score=True)
+    return run
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=["1280x800", "1920x1080"])
+def test_the_first_screen_of_a_generated_maze(browser, maze_run, viewport):
+    """Items 1-4 of the first screen on a world nobody tuned the page on: a line per solution inside the
+    window, best first, each row's worst incident its own, verdicts that tell the solutions apart."""
+    p = Page(browser, maze_run / "report.html", viewport=viewport)
+    try:
+        assert p.console_errors == [] and p.remote == []
+        run = json.loads((maze_run / "run.json").read_text())
+        _first_screen_checks(p, [s for s in run["solutions"] if s != "ground-truth"])
+        _content_checks(p, maze_run)
+        assert "ground truth" in p.page.inner_text("#summary-reference")
+    finally:
+        p.close()
