@@ -10,7 +10,12 @@ the pairs where its hypotheses agree and one match is made), and ``navscope.matc
 against the same pair inside ``navscope.odometry`` (medians of the per-call wall time and of the core's per-pair
 time, which includes preparing the model scan). Speed ratios are measured in this process, alternating.
 
-Usage: .venv/bin/python benchmarks/bench_match.py [--pairs N] [--quick]
+With ``--csm DIR`` (a checkout of github:AndreaCensi/csm you fetched; Debian's libgsl-dev), Censi's CSM is
+built there with -O3 and run beside navscope on the same scans and first guesses in alternating rounds, its
+time and accuracy against the same relations (benchmarks/_csm.py says how); without it, nothing is said about
+CSM.
+
+Usage: .venv/bin/python benchmarks/bench_match.py [--pairs N] [--quick] [--csm DIR] [--csm-rounds N]
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ TARGET_RATIO = 20.0
 TARGET_ROBUST_COST = 1.3  # robust policy per pair vs encoder policy, where the hypotheses agree
 TARGET_MATCH_COST = 1.3  # navscope.match per pair vs the same pair inside odometry
 TARGET_NN_DIST_360_US = 100.0
-CSM_PLICP_MS = {"intel": 0.17, "fr079": 0.72}  # Censi's CSM, measured on the same kind of scans (361 beams)
+TARGET_CSM_RATIO = 3.0  # plicp-at and interp-at against CSM PLICP (-O3), measured in the same run (--csm)
 
 
 # ------------------------------------------------------------------------------------------------ data
@@ -262,10 +267,60 @@ def nn_micro(scans: Scans) -> None:
     print(f"  | scipy cKDTree {1e9 * min(tree_t) / len(b):.0f}")
 
 
+def csm_comparison(src: Path, rounds: int) -> bool:
+    """CSM PLICP and ICP beside plicp-at and interp-at on the real logs (benchmarks/_csm.py); the targets."""
+    import _csm
+
+    print(f"\n== CSM, built from {src} with {' '.join(_csm.BUILD_FLAGS)}")
+    bins = _csm.build(src)
+    ok = True
+    logs = (
+        ("intel", DATA / "intel-lab" / "intel.clf", DATA / "intel-lab" / "intel.relations", 0.001),
+        ("fr079", DATA / "fr079" / "fr079.clf", DATA / "fr079" / "fr079.relations", 0.1),
+    )
+    for name, log, rel, tol in logs:
+        if not log.exists():
+            print(f"  {name}: {log} not found, skipped")
+            continue
+        r = _csm.compare(name, log, rel, bins, rounds=rounds, tol=tol)
+        ref = r["methods"]["csm-plicp"]
+        print(
+            f"  {name}: {r['pairs']} pairs; CSM's JSON reading and writing {r['json_pipe_s']:.2f} s taken off its time"
+        )
+        print(
+            f"    {'method':10s} {'us/pair':>9s} {'CSM PLICP /':>12s} {'local cm':>9s} {'local deg':>10s} {'all m':>7s}"
+        )
+        for m, v in r["methods"].items():
+            ratio = ref["us_per_pair"] / v["us_per_pair"]
+            print(
+                f"    {m:10s} {v['us_per_pair']:9.1f} {ratio:11.2f}x {v['local_cm']:9.2f} {v['local_deg']:10.3f} "
+                f"{v['all_m']:7.3f}"
+            )
+        csm_rounds = np.asarray(ref["rounds_s"]) - r["json_pipe_s"]
+        for v in ("plicp-at", "interp-at"):
+            per_round = csm_rounds / np.asarray(r["methods"][v]["rounds_s"])
+            med = float(np.median(per_round))
+            good = med >= TARGET_CSM_RATIO
+            ok &= good
+            print(
+                f"    {v} against CSM PLICP per round: {', '.join(f'{x:.2f}x' for x in per_round)}; median {med:.2f}x "
+                f"(target >= {TARGET_CSM_RATIO:.0f}x): {'ok' if good else 'MISSED'}"
+            )
+        beats = [
+            v
+            for v in ("plicp-at", "interp-at")
+            if all(r["methods"][v][k] < ref[k] for k in ("local_cm", "local_deg", "all_m"))
+        ]
+        print(f"    a variant ahead of CSM PLICP on all three figures: {', '.join(beats) or 'none'}")
+    return ok
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=5000, help="scan pairs per dataset (default 5000: all of Intel)")
     ap.add_argument("--quick", action="store_true", help="500 pairs per dataset")
+    ap.add_argument("--csm", type=Path, default=None, help="a checkout of github:AndreaCensi/csm to build and compare")
+    ap.add_argument("--csm-rounds", type=int, default=3, help="alternating rounds of the CSM comparison")
     args = ap.parse_args(argv)
     n = 500 if args.quick else args.pairs
     results = {}
@@ -305,14 +360,10 @@ def main(argv: list[str] | None = None) -> int:
         ok &= good
         print(f"  nn-dist on 360 beams: {v:.1f} us/pair (target <= {TARGET_NN_DIST_360_US:.0f}): "
               f"{'ok' if good else 'MISSED'}")  # fmt: skip
-    for name, ms in CSM_PLICP_MS.items():
-        if name in results:
-            v = results[name]["plicp-at"]
-            ratio = ms * 1000 / v
-            good = ratio >= 3.0
-            ok &= good
-            print(f"  plicp-at on {name}: {v:.1f} us vs CSM {ms * 1000:.0f} us -> {ratio:.1f}x "
-                  f"(target >= 3x): {'ok' if good else 'MISSED'}")  # fmt: skip
+    if args.csm is None:
+        print("  CSM: not compared (give --csm DIR, a checkout of github:AndreaCensi/csm, to measure it here)")
+    else:
+        ok &= csm_comparison(args.csm, args.csm_rounds)
     return 0 if ok else 1
 
 

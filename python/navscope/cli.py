@@ -435,6 +435,9 @@ def calibrate(
         "motion. Without it: the log's ground truth, else vo-plicp-at stands in (and the profile says so).",
     ),
     name: str | None = typer.Option(None, "--name", help="The profile's name (default: the log's file name)."),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the log's topics."
+    ),
     refine: bool = typer.Option(
         True,
         "--refine/--no-refine",
@@ -452,7 +455,10 @@ def calibrate(
         from navscope.present import print_profile
 
         _refuse_existing(out, force, "--out")
-        cal = fit(log, reference=reference_run, name=name, refine=refine)
+        from navscope.io import parse_topic_options
+
+        topics = parse_topic_options(topic) if topic else None
+        cal = fit(log, reference=reference_run, name=name, refine=refine, topics=topics)
         write_text_atomic(out, cal.profile.to_yaml())
     except _ERRORS as exc:
         _fail(exc)
@@ -474,6 +480,9 @@ def compare_model(
         None, "--peer", help="Another real log of the same scanner family: its distance to REAL joins the spread."
     ),
     peer_reference: Path | None = typer.Option(None, "--peer-reference", help="The peer's run folder."),
+    topic: list[str] = typer.Option(
+        [], "--topic", metavar="STREAM=TOPIC", help="STREAM=TOPIC or a bare topic, to choose the logs' topics."
+    ),
     out: Path | None = typer.Option(None, "--out", help="A folder for comparison.json and a figure per statistic."),
     as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
@@ -482,9 +491,13 @@ def compare_model(
     verdict per row."""
     try:
         from navscope.calibrate.compare import compare_model as cmp
+        from navscope.io import parse_topic_options
         from navscope.present import print_comparison
 
-        result = cmp(real, list(simulated), reference=reference_run, peer=peer, peer_reference=peer_reference)
+        topics = parse_topic_options(topic) if topic else None
+        result = cmp(
+            real, list(simulated), reference=reference_run, peer=peer, peer_reference=peer_reference, topics=topics
+        )
         if out is not None:
             from navscope.calibrate.compare import write_comparison
 

@@ -177,14 +177,16 @@ def _floor(kind: str, name: str) -> float:
     return {"KS D": KS_FLOOR, "log ratio": RATIO_FLOOR, "difference": SIGNED_FLOOR.get(name, 0.0), "equal": 0.0}[kind]
 
 
-def _measure_log(log: str | Path | Dataset, reference: str | Path | None) -> tuple[Dataset, Any, LogStatistics, str]:
+def _measure_log(
+    log: str | Path | Dataset, reference: str | Path | None, topics: Any = None
+) -> tuple[Dataset, Any, LogStatistics, str]:
     from navscope.calibrate.vo import is_run, run_dataset
 
     if not isinstance(log, Dataset) and is_run(log):  # a run folder: its dataset, and its reference
         if reference is None and (Path(log) / "reference").is_dir():
             reference = log
         log = run_dataset(log)
-    ds, source = load_log(log)
+    ds, source = load_log(log, topics=topics)
     truth = truth_of(ds, reference)
     return ds, truth, measure(ds, truth, source), source
 
@@ -195,6 +197,7 @@ def compare_model(
     reference: str | Path | None = None,
     peer: str | Path | Dataset | None = None,
     peer_reference: str | Path | None = None,
+    topics: Any = None,
 ) -> ModelComparison:
     """Compare the statistics of ``simulated`` logs (pooled) with those of the ``real`` one (``reference``: the
     run folder with the per-pair reference built on it). ``peer``: another real log of the same scanner family
@@ -203,13 +206,13 @@ def compare_model(
         from navscope.errors import InputError
 
         raise InputError("compare-model: give at least one simulated log to compare with the real one")
-    ds, truth, real_st, real_src = _measure_log(real, reference)
+    ds, truth, real_st, real_src = _measure_log(real, reference, topics)
     halves = [measure(d, t, f"{real_src} (half {i + 1})") for i, (d, t) in enumerate(split_halves(ds, truth))]
-    peer_st = _measure_log(peer, peer_reference)[2] if peer is not None else None
+    peer_st = _measure_log(peer, peer_reference, topics)[2] if peer is not None else None
     sims = []
     names = []
     for s in simulated:
-        _, _, st, src = _measure_log(s, None)
+        _, _, st, src = _measure_log(s, None, topics)
         sims.append(st)
         names.append(src)
     out = ModelComparison(COMPARISON_FORMAT_VERSION, real_src, names, real_st.truth_kind, inputs=(real_st, sims))

@@ -37,12 +37,12 @@ class Calibration:
         self.halves = halves
 
 
-def load_log(log: str | Path | Dataset, lenient: bool = False) -> tuple[Dataset, str]:
+def load_log(log: str | Path | Dataset, lenient: bool = False, topics: Any = None) -> tuple[Dataset, str]:
     if isinstance(log, Dataset):
         return log, str(log.meta.get("source", "dataset"))
     from navscope.io import load
 
-    return load(log, lenient=lenient), str(log)
+    return load(log, lenient=lenient, topics=topics), str(log)
 
 
 def _stream_part(s: PoseStream | None, t0: float, t1: float) -> PoseStream | None:
@@ -117,14 +117,15 @@ def calibrate(
     name: str | None = None,
     lenient: bool = False,
     refine: bool = True,
+    topics: Any = None,
 ) -> Calibration:
     """Fit a profile from ``log`` (a dataset or a file ``navscope.io.load`` reads). ``reference``: the run folder
     (or its reference/) built on this log; without it the log's ground truth, else vo-plicp-at stands in.
     ``refine``: then find the simulator settings that reproduce the odometry's systematic errors and the
-    operator's speed (:func:`refine_simulator`)."""
+    operator's speed (:func:`refine_simulator`). ``lenient``, ``topics``: as ``navscope.io.load`` takes them."""
     from navscope.nav.interlace import estimate_interlace
 
-    dataset, source = load_log(log, lenient)
+    dataset, source = load_log(log, lenient, topics)
     truth = truth_of(dataset, reference)
     whole = measure(dataset, truth, source)
     h = tuple(measure(d, t, f"{source} (half {i + 1})") for i, (d, t) in enumerate(split_halves(dataset, truth)))
