@@ -214,3 +214,19 @@ def test_vo_run_on_the_quirky_world(quirky, tmp_path):
     ev = evaluate_run(run)["solutions"]
     # the robust VO stays far ahead of the stalling odometry
     assert ev["vo-plicp-at"]["ate_m"]["rmse"] < 0.5 * ev["encoder"]["ate_m"]["rmse"]
+
+
+def test_the_api_finds_an_interlaced_scanner_as_the_cli_does():
+    """navscope.odometry on Scans with guesses: the interlace estimate of navscope run sets sweeps = 2; given
+    sweeps win; without guesses it says why it did not estimate."""
+    import navscope
+    from navscope.calibrate.truth import relative_motions
+    from navscope.nav.poses import poses_at
+
+    ds = navscope.simulate("real-quirks", seed=1, duration=12.0)
+    g = relative_motions(poses_at(ds.odom.t, ds.odom.poses, ds.scans.t))
+    r = navscope.odometry(ds.scans, "plicp-at", guesses=g)
+    assert r.interlace["interlaced"] and r.params.sweeps == 2
+    assert navscope.odometry(ds.scans, "plicp-at", guesses=g, sweeps=1).params.sweeps == 1
+    bare = navscope.odometry(ds.scans, "plicp-at")
+    assert bare.params.sweeps == 1 and "no guesses" in bare.interlace["note"]

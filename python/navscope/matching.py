@@ -269,6 +269,9 @@ class OdometryResult:
     iterations: dict[str, np.ndarray]
     variant: str
     params: IcpParams
+    #: the interlace estimate that set ``params.sweeps`` (:func:`navscope.nav.interlace.estimate_interlace`,
+    #: from the scans and the guesses' turn rate), or why there is none (``sweeps`` given, no guesses, points)
+    interlace: dict[str, Any] | None = None
 
     @property
     def relative(self) -> np.ndarray:
@@ -419,12 +422,29 @@ def odometry(
     given guess and the constant-velocity prediction were (``spread_t`` m, ``spread_theta`` rad).
     ``previous``: the estimate of the pair before the first (a log matched in blocks keeps its
     constant-velocity prediction across blocks).
+
+    An interlaced scanner (two sweeps per scan, a SICK LMS at 0.5 deg) is found as ``navscope run`` finds it,
+    from the scans and the turn rate of the guesses at their stamps, and ``sweeps`` set to 2 unless it is
+    given; ``OdometryResult.interlace`` holds the estimate, or why there is none (no guesses: give ``sweeps``).
     """
-    p = _params(variant, dict(params))
-    prev = None if previous is None else _guess(previous, "previous")
+    params = dict(params)
+    interlace: dict[str, Any] | None = None
     if isinstance(scans, Scans):
         ranges = np.ascontiguousarray(scans.ranges, dtype=float)
         g = _guesses(guesses, ranges.shape[0])
+        if "sweeps" in params:
+            interlace = {"sweeps": params["sweeps"], "note": "sweeps given"}
+        elif g is None:
+            interlace = {
+                "sweeps": 1,
+                "note": "not estimated: no guesses for the turn rate (give sweeps=2 for an interlaced scanner)",
+            }
+        else:
+            interlace = _interlace_from_guesses(scans, g)
+            params["sweeps"] = int(interlace["sweeps"])
+    p = _params(variant, params)
+    prev = None if previous is None else _guess(previous, "previous")
+    if isinstance(scans, Scans):
         poses, diag, it = _call(
             _core.odometry_polar,
             ranges,
@@ -446,7 +466,19 @@ def odometry(
     diag["reason"] = np.asarray(diag["reason"], dtype=object)
     diag["hypothesis"] = np.asarray(diag["hypothesis"], dtype=object)
     diag.pop("char_len", None)
-    return OdometryResult(poses=poses, diagnostics=diag, iterations=it, variant=variant, params=p)
+    return OdometryResult(poses=poses, diagnostics=diag, iterations=it, variant=variant, params=p, interlace=interlace)
+
+
+def _interlace_from_guesses(scans: Scans, g: np.ndarray) -> dict[str, Any]:
+    """The interlace estimate of ``navscope run`` with the chained guesses standing for the encoder."""
+    from navscope.dataset import Dataset, PoseStream
+    from navscope.nav.interlace import estimate_interlace
+    from navscope.trajectory import compose
+
+    poses = np.zeros((g.shape[0] + 1, 3))
+    for k in range(g.shape[0]):
+        poses[k + 1] = compose(poses[k], g[k])
+    return estimate_interlace(Dataset(scans=scans, odom=PoseStream(scans.t.copy(), poses)))
 
 
 class ScanMatcher:
