@@ -51,8 +51,8 @@ class RouteFollower:
     backoff_speed: float = 0.2
     pause_s: float = 0.0  # the operator stops this long at each waypoint reached (a profile's stop share)
     speed_log_sigma: float = 0.0  # each leg at speed * exp(N(0, sigma)), capped at 0.7 m/s (a profile's operator)
-    weave_rate: float = 0.0  # rad/s: an operator who steers as he drives (a profile's turn rate), amplitude
-    weave_period: float = 4.0  # s
+    weave_rate: float = 0.0  # rad/s: an operator who steers as he drives (a profile's turn rate), RMS
+    weave_periods: tuple[float, ...] = (3.1, 4.7, 7.3)  # s: incommensurate, so that the sum is bell-shaped
     seed: int = 0
     mode: str = DRIVE
     index: int = 0
@@ -69,6 +69,7 @@ class RouteFollower:
         self._pause_until = -math.inf
         self._pause_pending = False
         self._rng = random.Random(self.seed)
+        self._weave_phase = [self._rng.uniform(0.0, 2.0 * math.pi) for _ in self.weave_periods]
         self._leg_speed = self._draw_speed()
 
     def _draw_speed(self) -> float:
@@ -184,7 +185,13 @@ class RouteFollower:
         Ld = max(0.2, math.hypot(px - x, py - y))
         w = 2.0 * v * math.sin(alpha) / Ld
         if self.weave_rate > 0:
-            w += self.weave_rate * math.sin(2.0 * math.pi * t / self.weave_period)
+            # a sum of sinusoids of incommensurate periods and random phases, of RMS weave_rate: near Gaussian,
+            # as a hand on a joystick is, rather than a sinusoid's arcsine spread of rates
+            amp = self.weave_rate * math.sqrt(2.0 / len(self.weave_periods))
+            w += amp * sum(
+                math.sin(2.0 * math.pi * t / period + phase)
+                for period, phase in zip(self.weave_periods, self._weave_phase)
+            )
         w = max(-self.max_yaw_rate, min(self.max_yaw_rate, w))
         return v, w
 

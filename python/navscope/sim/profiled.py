@@ -22,7 +22,8 @@ The mapping from a measured statistic to a model parameter (docs/algorithms.md 1
 * speed: each leg of the route at a speed drawn log-normal with the log's median and p90 (capped at 0.7 m/s);
 * no returns ``n`` beyond the dropouts ``d``: that share ``n - d`` of the world's surfaces (geoms, drawn per
   seed) return nothing, as glass and black surfaces do, in blocks;
-* turn rate p95 ``w``: in-place turns at ``w``, and a weave of amplitude ``0.7 w`` (period 4 s) while driving;
+* turn rate p95 ``w``: in-place turns at ``w``, and while driving a weave of RMS ``0.7 w / 1.96`` (a sum of
+  three sinusoids of periods 3.1, 4.7 and 7.3 s with random phases: near Gaussian);
 * stop share ``f``: a pause of ``f / (1 - f)`` times the drive's expected duration, spread over the waypoints.
 """
 
@@ -126,8 +127,9 @@ def _operator(profile: Profile, world: World, route_length: float) -> tuple[floa
     if op.turn_rate_p95_rad_s.value is not None:
         follower["turn_rate"] = _clamp(op.turn_rate_p95_rad_s.value, 0.1, 1.5)
         follower["max_yaw_rate"] = max(1.0, follower["turn_rate"])
-        # steering while driving: a sinusoid's |rate| reaches 0.7 of its amplitude 45 % of the time
-        follower["weave_rate"] = 0.7 * follower["turn_rate"]
+        # steering while driving: a near-Gaussian rate whose p95 (1.96 RMS) is 0.7 of the log's p95 turn rate
+        # (the in-place turns and the route's own turns make up the rest)
+        follower["weave_rate"] = 0.7 * follower["turn_rate"] / 1.96
     if op.in_place_turn_rate_rad_s.value is not None and (op.turn_rate_p95_rad_s.value or 0) > 0:
         # an operator who turns in place at the corners (the log shows such turns): the follower does too,
         # from 20 deg off its heading on instead of 55

@@ -168,13 +168,13 @@ scene:
     spread: 0.0179622
     note: ''
 simulator:
-  turn_error: -0.046157
-  drift_rad_per_m: -0.0114599
-  distance_scale: -0.0139657
-  speed_scale: 1.73468
+  turn_error: -0.0319803
+  drift_rad_per_m: -0.0118567
+  distance_scale: -0.0184984
+  speed_scale: 1.93962
   refined_on: gen-office-1, seed 1, 300 s, 3 iterations
   residual:
-    turn_error: 0.00354762
-    drift_rad_per_m: 0.00383091
-    distance_scale: 0.00208896
-    speed_p50_mps: -0.0299754
+    turn_error: -0.0096415
+    drift_rad_per_m: -0.00596884
+    distance_scale: -0.00154746
+    speed_p50_mps: -0.0617613

@@ -176,7 +176,7 @@ simulator:
   turn_error: null
   drift_rad_per_m: null
   distance_scale: null
-  speed_scale: 1.54237
+  speed_scale: 1.42286
   refined_on: gen-office-1, seed 1, 300 s, 3 iterations
   residual:
-    speed_p50_mps: -0.000797172
+    speed_p50_mps: -0.00287134

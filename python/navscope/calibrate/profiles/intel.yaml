@@ -168,13 +168,13 @@ scene:
     spread: 0.0272137
     note: ''
 simulator:
-  turn_error: -0.0196579
-  drift_rad_per_m: -0.0518395
-  distance_scale: 0.0232155
-  speed_scale: 2.12764
+  turn_error: -0.0147084
+  drift_rad_per_m: -0.0572741
+  distance_scale: 0.0183873
+  speed_scale: 1.79335
   refined_on: gen-office-1, seed 1, 300 s, 3 iterations
   residual:
-    turn_error: 0.0137266
-    drift_rad_per_m: 0.00737404
-    distance_scale: -0.000706152
-    speed_p50_mps: -0.000777064
+    turn_error: 0.000909903
+    drift_rad_per_m: -0.00256153
+    distance_scale: 0.00185044
+    speed_p50_mps: 0.000107503
