@@ -182,11 +182,16 @@ def _measure_log(
 ) -> tuple[Dataset, Any, LogStatistics, str]:
     from navscope.calibrate.vo import is_run, run_dataset
 
+    own_reference = None
     if not isinstance(log, Dataset) and is_run(log):  # a run folder: its dataset, and its reference
         if reference is None and (Path(log) / "reference").is_dir():
-            reference = log
+            own_reference = log
         log = run_dataset(log)
     ds, source = load_log(log, topics=topics)
+    # a run's own reference stands for the truth only where its dataset has none (a simulated run keeps its
+    # ground truth for the statistics; its reference judges its VO alike, _compare_vo)
+    if reference is None and own_reference is not None and ds.ground_truth is None:
+        reference = own_reference
     truth = truth_of(ds, reference)
     return ds, truth, measure(ds, truth, source), source
 
