@@ -28,7 +28,7 @@ import numpy as np
 
 import navscope
 from navscope.nav.poses import poses_at
-from navscope.trajectory import Trajectory, compose, write_tum
+from navscope.trajectory import Trajectory, relative, write_tum
 
 BUILD_FLAGS = ["-DCMAKE_BUILD_TYPE=Release", "-DCMAKE_C_FLAGS=-O3 -D_GNU_SOURCE"]
 CSM_METHODS = {
@@ -82,10 +82,7 @@ def _timed(cmd: list[str], stdin: Path | None = None, stdout: Path | None = None
 def _chain(stats: Path, t: np.ndarray) -> Trajectory:
     """CSM's per-pair results (``x``: the second scan in the first's frame) chained from the identity."""
     rel = [json.loads(line)["x"] for line in stats.read_text(encoding="utf-8").splitlines() if line.strip()]
-    poses = np.zeros((len(rel) + 1, 3))
-    for k, x in enumerate(rel):
-        poses[k + 1] = compose(poses[k], np.asarray(x, dtype=float))
-    return Trajectory(t[: len(poses)], poses)
+    return Trajectory.from_increments(t[: len(rel) + 1], np.asarray(rel, dtype=float))
 
 
 def compare(name: str, log: Path, relations: Path, bins: Path, rounds: int = 3, tol: float = 0.001) -> dict:
@@ -96,12 +93,7 @@ def compare(name: str, log: Path, relations: Path, bins: Path, rounds: int = 3, 
     ds = navscope.load(log)
     sc = ds.scans
     odo = poses_at(ds.odom.t, ds.odom.poses, sc.t)
-    inc = np.zeros((len(sc) - 1, 3))
-    c, s = np.cos(odo[:-1, 2]), np.sin(odo[:-1, 2])
-    d = odo[1:, :2] - odo[:-1, :2]
-    inc[:, 0], inc[:, 1] = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
-    inc[:, 2] = np.angle(np.exp(1j * (odo[1:, 2] - odo[:-1, 2])))
-    guesses = inc
+    guesses = relative(odo[:-1], odo[1:])
     # the sweeps `navscope run` gives an interlaced scanner (FR079's), from the same estimate
     from navscope.nav.interlace import estimate_interlace
 

@@ -165,7 +165,10 @@ def baseline_us(scans: Scans, guesses: np.ndarray, n_pairs: int) -> tuple[float,
 
 # ------------------------------------------------------------------------------------------------ core
 def core_run(scans: Scans, guesses: np.ndarray, variant: str, **params) -> tuple[float, float, dict]:
-    """(median us per pair as the core measures it, wall-clock us per pair incl. Python, diagnostics)."""
+    """(median us per pair as the core measures it, wall-clock us per pair incl. Python, diagnostics); one
+    sweep unless given, so that the wall time is the matcher's (navscope.odometry would otherwise estimate the
+    scanner's interlace from the guesses first)."""
+    params.setdefault("sweeps", 1)
     t0 = time.perf_counter()
     o = navscope.odometry(scans, variant, guesses, **params)
     wall = (time.perf_counter() - t0) * 1e6 / max(len(scans) - 1, 1)
@@ -194,7 +197,7 @@ def run_dataset(name: str, scans: Scans, guesses: np.ndarray, n_pairs: int) -> d
               f"{np.median(d['iterations']):6.0f} {100 * np.mean(d['converged']):7.1f} "
               f"{1000 * np.nanmedian(d['residual']):9.2f}")  # fmt: skip
     # agreement of nn-dist with the baseline (same algorithm family): median pose difference
-    o = navscope.odometry(sc, "nn-dist", g)
+    o = navscope.odometry(sc, "nn-dist", g, sweeps=1)
     rel = o.relative
     dpos = np.hypot(*(rel[:, :2] - base_poses[:, :2]).T)
     print(f"  nn-dist vs baseline: median |dt| {1000 * np.median(dpos):.3f} mm, "
@@ -220,8 +223,8 @@ def policy_and_api(name: str, scans: Scans, guesses: np.ndarray, n_pairs: int, r
     for v in ("plicp-at", "nn-dist"):
         enc_t, rob_t, agree_t, enc_agree_t, match_t = [], [], [], [], []
         for _ in range(rounds):
-            e = navscope.odometry(sc, v, g, guess_policy="encoder").diagnostics
-            r = navscope.odometry(sc, v, g, guess_policy="robust").diagnostics
+            e = navscope.odometry(sc, v, g, guess_policy="encoder", sweeps=1).diagnostics
+            r = navscope.odometry(sc, v, g, guess_policy="robust", sweeps=1).diagnostics
             one = np.asarray(r["hypotheses"]) == 1
             enc_t.append(np.median(e["time_us"]))
             rob_t.append(np.median(r["time_us"]))

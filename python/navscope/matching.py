@@ -473,11 +473,9 @@ def _interlace_from_guesses(scans: Scans, g: np.ndarray) -> dict[str, Any]:
     """The interlace estimate of ``navscope run`` with the chained guesses standing for the encoder."""
     from navscope.dataset import Dataset, PoseStream
     from navscope.nav.interlace import estimate_interlace
-    from navscope.trajectory import compose
+    from navscope.trajectory import Trajectory
 
-    poses = np.zeros((g.shape[0] + 1, 3))
-    for k in range(g.shape[0]):
-        poses[k + 1] = compose(poses[k], g[k])
+    poses = Trajectory.from_increments(scans.t, g).poses
     return estimate_interlace(Dataset(scans=scans, odom=PoseStream(scans.t.copy(), poses)))
 
 

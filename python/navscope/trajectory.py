@@ -139,12 +139,16 @@ class Trajectory:
 
     @classmethod
     def from_increments(cls, t, increments, start=(0.0, 0.0, 0.0), name: str = "") -> Trajectory:
-        """Chain relative motions (N-1, 3) from ``start`` into a trajectory of N poses."""
+        """Chain relative motions (N-1, 3) from ``start`` into a trajectory of N poses (vectorised: the headings
+        by a cumulative sum, each increment turned into the world by the heading before it)."""
         inc = np.asarray(increments, dtype=float).reshape(-1, 3)
+        x0, y0, th0 = (float(v) for v in start)
+        th = th0 + np.concatenate([[0.0], np.cumsum(inc[:, 2])])
+        c, s = np.cos(th[:-1]), np.sin(th[:-1])
         poses = np.empty((inc.shape[0] + 1, 3))
-        poses[0] = start
-        for k in range(inc.shape[0]):
-            poses[k + 1] = compose(poses[k], inc[k])
+        poses[:, 0] = x0 + np.concatenate([[0.0], np.cumsum(c * inc[:, 0] - s * inc[:, 1])])
+        poses[:, 1] = y0 + np.concatenate([[0.0], np.cumsum(s * inc[:, 0] + c * inc[:, 1])])
+        poses[:, 2] = wrap_angle(th)
         return cls(t, poses, name=name)
 
 

@@ -39,11 +39,11 @@ from typing import Any
 
 import numpy as np
 
-from navscope.calibrate.truth import Truth, chain, relative_motions
+from navscope.calibrate.truth import Truth, relative_motions
 from navscope.dataset import Dataset, Scans, neighbour_incidence
 from navscope.errors import InputError
 from navscope.nav.poses import poses_at
-from navscope.trajectory import wrap_angle
+from navscope.trajectory import Trajectory, relative, wrap_angle
 
 __all__ = ["Statistic", "LogStatistics", "measure", "INCIDENCE_BANDS_DEG", "RANGE_BANDS_M", "noise_pmf"]
 
@@ -457,10 +457,7 @@ def _spans(t: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def _span_motion(poses: np.ndarray, k: np.ndarray, s: int) -> np.ndarray:
-    a, b = poses[k], poses[k + s]
-    d = b[:, :2] - a[:, :2]
-    c, sn = np.cos(a[:, 2]), np.sin(a[:, 2])
-    return np.column_stack([c * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + c * d[:, 1], wrap_angle(b[:, 2] - a[:, 2])])
+    return relative(poses[k], poses[k + s])
 
 
 ODOMETRY_STATS = (
@@ -558,7 +555,13 @@ def _odometry(out: LogStatistics, dataset: Dataset, truth: Truth) -> None:
         for n, label, unit in names:
             out.add(_nan(n, label, unit, f"{k.size} trusted 0.2 s spans (20 needed)"))
         return
-    true_m = _span_motion(chain(np.where(truth.ok[:, None], truth.rel, 0.0)), k, s)
+    true_m = _span_motion(
+        Trajectory.from_increments(
+            np.arange(truth.rel.shape[0] + 1.0), np.where(truth.ok[:, None], truth.rel, 0.0)
+        ).poses,
+        k,
+        s,
+    )
 
     def odo_at(lag: float) -> np.ndarray:
         return poses_at(odom.t, odom.poses, t + lag if lag else t)

@@ -16,9 +16,9 @@ import numpy as np
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 from navscope.nav.poses import poses_at
-from navscope.trajectory import wrap_angle
+from navscope.trajectory import relative
 
-__all__ = ["Truth", "truth_of", "relative_motions", "chain"]
+__all__ = ["Truth", "truth_of", "relative_motions"]
 
 #: the kinds of truth, as the profile and the comparison name them
 GROUND_TRUTH = "ground truth"
@@ -49,21 +49,7 @@ class Truth:
 def relative_motions(poses: np.ndarray) -> np.ndarray:
     """(N-1, 3) motions between consecutive poses, in the frame of the first of each pair."""
     p = np.asarray(poses, dtype=float)
-    d = p[1:, :2] - p[:-1, :2]
-    c, s = np.cos(p[:-1, 2]), np.sin(p[:-1, 2])
-    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], wrap_angle(p[1:, 2] - p[:-1, 2])])
-
-
-def chain(rel: np.ndarray) -> np.ndarray:
-    """(N, 3) poses from the origin by composing the motions ``rel`` (N-1, 3); headings unwrapped."""
-    n = rel.shape[0] + 1
-    out = np.zeros((n, 3))
-    th = np.concatenate([[0.0], np.cumsum(rel[:, 2])])
-    c, s = np.cos(th[:-1]), np.sin(th[:-1])
-    out[1:, 0] = np.cumsum(c * rel[:, 0] - s * rel[:, 1])
-    out[1:, 1] = np.cumsum(s * rel[:, 0] + c * rel[:, 1])
-    out[:, 2] = th
-    return out
+    return relative(p[:-1], p[1:])
 
 
 def truth_of(dataset: Dataset, reference: str | Path | None = None, stand_in: bool = True) -> Truth:
