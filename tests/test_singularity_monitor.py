@@ -440,3 +440,42 @@ def test_a_log_whose_stamps_step_backwards_keeps_its_file_order(tmp_path):
 
     inc = _increments(rd, "encoder", np.array([0.2, 0.15]), np.array([0.15, 0.4]))
     assert inc[:, 0] == pytest.approx([0.1, 0.1])  # the file's own steps, not a step back in time
+
+
+def test_a_window_over_stamps_that_step_back_never_ends_before_it_starts():
+    # Intel's stamps step back in 420 of 8131 pairs: a singularity whose first pair is such a step (its earlier
+    # scan stamped after its later one) still spans every stamp it holds, so that singularities.json reads back
+    from navscope.singularity.monitor import SingularityMonitor
+
+    mon = SingularityMonitor("vo-nn-at")
+
+    def enc(k: int) -> tuple[float, float, float]:
+        return (0.04, 0.0, 0.0)
+
+    def vo(k: int) -> tuple[float, float, float]:
+        return (0.04 + (0.5 if k in (150, 151) else 0.0), 0.0, 0.0)  # VO departs from the encoder on two pairs
+
+    out = []
+    for k in range(300):
+        t = 0.1 * (k + 1)
+        t_prev = t - 0.1
+        if k == 150:
+            t_prev = t + 0.9  # the log stamped the earlier scan 0.9 s late
+        row = {
+            "t": t,
+            "t_prev": t_prev,
+            "n_points": 170,
+            "n_valid": 150,
+            "valid_ratio": 0.88,
+            "rejection_ratio": 0.04,
+            "residual": 0.01,
+            "condition": 4.0,
+            "eig0": 30.0,
+            "reason": "converged",
+        }
+        out += mon.update(row, encoder_inc=enc(k), ins_inc=None, vo_inc=vo(k))
+    out += mon.flush()
+    hit = [e for e in out if e["t_start"] <= 15.2 and e["t_end"] >= 15.0]
+    assert hit, [(e["t_start"], e["t_end"]) for e in out]
+    assert all(e["t_end"] >= e["t_start"] and e["t_start"] <= e["t_peak"] <= e["t_end"] for e in out)
+    assert any(e["t_end"] >= 15.1 + 0.9 for e in hit)  # the late stamp is inside the window

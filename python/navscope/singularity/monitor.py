@@ -473,8 +473,9 @@ class SingularityMonitor:
         pose = ev.poses[ipk]
         return {
             "solution": sol,
-            "t_start": float(ev.steps[0].t_prev),
-            "t_end": float(ev.steps[-1].t),
+            # a log's stamps may step back (Intel: 420 of 8131 pairs), so the window spans every stamp it holds
+            "t_start": float(min(min(s.t_prev, s.t) for s in ev.steps)),
+            "t_end": float(max(max(s.t_prev, s.t) for s in ev.steps)),
             "t_peak": float(pk.t),
             "pose": [float(v) for v in pose] if pose is not None else None,
             "severity": round(sev, 4),
