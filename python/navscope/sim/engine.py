@@ -727,30 +727,8 @@ def _events(
 ) -> list[Event]:
     """The event log, from the recorded physics (motion: rpy, body-frame linear and angular velocity), and
     the odometry's stalls (a logging artefact, an event of its own, not wheel slip), in time order."""
-    rpy, v_body, w_body = motion
     T = rec.t
-    events = ev.detect_events(
-        trial.world,
-        sm,
-        trial.robot,
-        trial.laser,
-        T,
-        gt.poses,
-        rpy,
-        v_body,
-        w_body,
-        rec.wheel_vel,
-        rec.contact_force,
-        rec.contact_geom,
-        rec.contact_part,
-        rec.bump,
-        rec.scan_t,
-        rec.scan_geom,
-        rec.scan_dist,
-        fault_spans,
-        rec.scan_normal,
-        rec.scan_laser,
-    )
+    events = ev.detect_events(trial.world, sm, trial.robot, trial.laser, rec, gt.poses, motion, fault_spans)
     oq = trial.world.quirks.odometry
     for a, b, jump in stalls:
         at = (float(gt.poses[a, 0]), float(gt.poses[a, 1]), float(gt.poses[a, 2]))

@@ -11,6 +11,9 @@ is made in one place, :meth:`navscope.dataset.Event.to_dict`: a new detail key w
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any, Protocol
+
 import numpy as np
 
 from navscope.dataset import Event
@@ -88,212 +91,226 @@ def view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray,
     }
 
 
+class Recording(Protocol):
+    """What the event log reads of the recorded physics (the testbed's recording, ``sim.engine``): per control
+    tick ``t``, ``wheel_vel`` (n, 4) rad/s, ``contact_force`` (n,) N, ``contact_geom`` and ``contact_part``
+    (n,), ``bump`` (n,); per scan ``scan_t``, ``scan_dist`` and ``scan_geom`` (s, beams), ``scan_normal`` (s,
+    beams, 3) and ``scan_laser`` (s, 12)."""
+
+    t: np.ndarray
+    wheel_vel: np.ndarray
+    contact_force: np.ndarray
+    contact_geom: np.ndarray
+    contact_part: np.ndarray
+    bump: np.ndarray
+    scan_t: np.ndarray
+    scan_dist: np.ndarray
+    scan_geom: np.ndarray
+    scan_normal: np.ndarray
+    scan_laser: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Ticks:
+    """The control ticks an event log is read over: stamps, the true poses and the tick period."""
+
+    t: np.ndarray
+    poses: np.ndarray
+    dt: float
+
+    def end(self, b: int) -> float:
+        """The end stamp of a run of ticks [a, b)."""
+        return float(self.t[min(b, len(self.t) - 1)])
+
+    def pose(self, k: int) -> tuple[float, float, float]:
+        return _pose(self.poses, k)
+
+
 def detect_events(
-    world,
-    sm,
-    robot,
-    laser,
-    T,
-    poses,
-    rpy,
-    v_body,
-    w_body,
-    WV,
-    CF,
-    CG,
-    CP,
-    BU,
-    ST,
-    SGEOM,
-    SDIST,
-    fault_spans,
-    SNORM=None,
-    SLASER=None,
-):
-    events: list[Event] = []
-    n = len(T)
+    world: Any,
+    sm: Any,
+    robot: Any,
+    laser: Any,
+    rec: Recording,
+    poses: np.ndarray,
+    motion: tuple[np.ndarray, np.ndarray, np.ndarray],
+    fault_spans: Any,
+) -> list[Event]:
+    """The events of one recording, in time order: ``motion`` = (rpy, body-frame linear velocity, body-frame
+    angular velocity) per tick, ``poses`` the true (x, y, theta) per tick, ``fault_spans`` the scans each of
+    the world's laser faults covers."""
+    n = len(rec.t)
     if n == 0:
-        return events
-    dt = float(T[1] - T[0]) if n > 1 else 0.02
-    end_t = lambda b: float(T[min(b, n - 1)]) if b < n else float(T[-1])  # noqa: E731
+        return []
+    rpy, v_body, w_body = motion
+    ticks = _Ticks(rec.t, poses, float(rec.t[1] - rec.t[0]) if n > 1 else 0.02)
+    events = (
+        _contacts(ticks, rec, sm)
+        + _slips(ticks, rec, robot, v_body, w_body)
+        + _bumps(ticks, rec, world, rpy)
+        + _tilts(ticks, rec, sm, rpy)
+        + _laser_faults(ticks, rec, world, fault_spans)
+        + _movers_in_view(ticks, rec, world, sm)
+        + _degenerate_views(ticks, rec, laser)
+    )
+    events.sort(key=lambda e: (e.t_start, e.kind))
+    return events
 
-    # contact: the robot (body or wheels) against a wall, obstacle or mover
-    for a, b in runs(CF > 0, max_gap=int(0.5 / dt)):
-        seg = CF[a:b]
-        touched = sorted({sm.geom_label[g] for g in CG[a:b] if g >= 0})
-        parts = int(np.bitwise_or.reduce(CP[a:b].astype(np.int64)))
-        events.append(
-            Event(
-                "contact",
-                float(T[a]),
-                end_t(b),
-                _pose(poses, a),
-                float(seg.max()),
-                {
-                    "with": touched,
-                    "part": {1: "body", 2: "wheel", 3: "body+wheel"}.get(parts, "body"),
-                    "mean_force": float(seg[seg > 0].mean()),
-                    "unit": "N",
-                },
-            )
-        )
 
-    # slip: per side, wheel surface speed against the side's ground speed (skid-steer kinematics with the
-    # effective track width: the ground speed of a side's contact line is vx -/+ wz * B_eff / 2)
+def _contacts(ticks: _Ticks, rec: Recording, sm: Any) -> list[Event]:
+    """The robot (body or wheels) against a wall, obstacle or mover."""
+    out = []
+    cf = rec.contact_force
+    for a, b in runs(cf > 0, max_gap=int(0.5 / ticks.dt)):
+        seg = cf[a:b]
+        touched = sorted({sm.geom_label[g] for g in rec.contact_geom[a:b] if g >= 0})
+        parts = int(np.bitwise_or.reduce(rec.contact_part[a:b].astype(np.int64)))
+        details = {
+            "with": touched,
+            "part": {1: "body", 2: "wheel", 3: "body+wheel"}.get(parts, "body"),
+            "mean_force": float(seg[seg > 0].mean()),
+            "unit": "N",
+        }
+        out.append(Event("contact", float(ticks.t[a]), ticks.end(b), ticks.pose(a), float(seg.max()), details))
+    return out
+
+
+def _slips(ticks: _Ticks, rec: Recording, robot: Any, v_body: np.ndarray, w_body: np.ndarray) -> list[Event]:
+    """Per side, wheel surface speed against the side's ground speed (skid-steer kinematics with the effective
+    track width: the ground speed of a side's contact line is vx -/+ wz * B_eff / 2)."""
     r = robot.wheel_radius
     half_b = robot.effective_track / 2
-    left_u = 0.5 * (WV[:, 0] + WV[:, 2]) * r
-    right_u = 0.5 * (WV[:, 1] + WV[:, 3]) * r
+    wv = rec.wheel_vel
+    left_u = 0.5 * (wv[:, 0] + wv[:, 2]) * r
+    right_u = 0.5 * (wv[:, 1] + wv[:, 3]) * r
     vx = v_body[:, 0]
     wz = w_body[:, 2]
     slip_l = left_u - (vx - wz * half_b)
     slip_r = right_u - (vx + wz * half_b)
     slip = np.maximum(np.abs(slip_l), np.abs(slip_r))
+    out = []
+    dt = ticks.dt
     for a, b in runs(slip > SLIP_THRESHOLD, max_gap=int(0.3 / dt), min_len=int(SLIP_MIN_DURATION / dt)):
         seg = slip[a:b]
-        sides = []
-        if np.abs(slip_l[a:b]).max() > SLIP_THRESHOLD:
-            sides.append("left")
-        if np.abs(slip_r[a:b]).max() > SLIP_THRESHOLD:
-            sides.append("right")
-        events.append(
-            Event(
-                "slip",
-                float(T[a]),
-                end_t(b),
-                _pose(poses, a),
-                float(seg.max()),
-                {"sides": sides, "mean_slip": float(seg.mean()), "unit": "m/s", "distance": float(np.sum(seg) * dt)},
-            )
-        )
+        sides = [n for n, s in (("left", slip_l), ("right", slip_r)) if np.abs(s[a:b]).max() > SLIP_THRESHOLD]
+        details = {"sides": sides, "mean_slip": float(seg.mean()), "unit": "m/s", "distance": float(np.sum(seg) * dt)}
+        out.append(Event("slip", float(ticks.t[a]), ticks.end(b), ticks.pose(a), float(seg.max()), details))
+    return out
 
-    # bump traversal: a wheel on a bump
+
+def _bumps(ticks: _Ticks, rec: Recording, world: Any, rpy: np.ndarray) -> list[Event]:
+    """A wheel on a bump."""
     bumps = [f.bump for f in world.floor]
-    for a, b in runs(BU >= 0, max_gap=int(0.3 / dt)):
-        ids = sorted({int(i) for i in BU[a:b] if i >= 0})
+    out = []
+    for a, b in runs(rec.bump >= 0, max_gap=int(0.3 / ticks.dt)):
+        ids = sorted({int(i) for i in rec.bump[a:b] if i >= 0})
         h = max(bumps[i].height for i in ids if bumps[i] is not None)
-        events.append(
-            Event(
-                "bump",
-                float(T[a]),
-                end_t(b),
-                _pose(poses, a),
-                float(h),
-                {
-                    "bumps": ids,
-                    "peak_pitch": float(np.abs(rpy[a:b, 1]).max()),
-                    "peak_roll": float(np.abs(rpy[a:b, 0]).max()),
-                    "unit": "m",
-                },
-            )
-        )
+        details = {
+            "bumps": ids,
+            "peak_pitch": float(np.abs(rpy[a:b, 1]).max()),
+            "peak_roll": float(np.abs(rpy[a:b, 0]).max()),
+            "unit": "m",
+        }
+        out.append(Event("bump", float(ticks.t[a]), ticks.end(b), ticks.pose(a), float(h), details))
+    return out
 
-    # tilt: pitch or roll above the threshold (the scan plane tilts with the body)
+
+def _tilts(ticks: _Ticks, rec: Recording, sm: Any, rpy: np.ndarray) -> list[Event]:
+    """Pitch or roll above the threshold (the scan plane tilts with the body), with the most floor beams of a
+    scan inside it."""
+    st, sgeom = rec.scan_t, rec.scan_geom
     tilt = np.maximum(np.abs(rpy[:, 0]), np.abs(rpy[:, 1]))
     floor_geom = np.array([lbl == "floor" or lbl.startswith(("patch", "bump")) for lbl in sm.geom_label])
     floor_beams = (
-        (np.where(SGEOM >= 0, floor_geom[np.clip(SGEOM, 0, None)], False)).sum(axis=1) if len(ST) else np.zeros(0)
+        (np.where(sgeom >= 0, floor_geom[np.clip(sgeom, 0, None)], False)).sum(axis=1) if len(st) else np.zeros(0)
     )
-    for a, b in runs(tilt > TILT_THRESHOLD, max_gap=int(0.1 / dt)):
+    out = []
+    for a, b in runs(tilt > TILT_THRESHOLD, max_gap=int(0.1 / ticks.dt)):
         k = a + int(np.argmax(tilt[a:b]))
-        axis = "pitch" if abs(rpy[k, 1]) >= abs(rpy[k, 0]) else "roll"
-        sa, sb = np.searchsorted(ST, [T[a], end_t(b) + 1e-9])
-        events.append(
-            Event(
-                "tilt",
-                float(T[a]),
-                end_t(b),
-                _pose(poses, a),
-                float(tilt[a:b].max()),
-                {
-                    "axis": axis,
-                    "roll": float(rpy[k, 0]),
-                    "pitch": float(rpy[k, 1]),
-                    "threshold": TILT_THRESHOLD,
-                    "unit": "rad",
-                    "floor_beams": int(floor_beams[sa:sb].max()) if sb > sa else 0,
-                },
-            )
-        )
+        sa, sb = np.searchsorted(st, [ticks.t[a], ticks.end(b) + 1e-9])
+        details = {
+            "axis": "pitch" if abs(rpy[k, 1]) >= abs(rpy[k, 0]) else "roll",
+            "roll": float(rpy[k, 0]),
+            "pitch": float(rpy[k, 1]),
+            "threshold": TILT_THRESHOLD,
+            "unit": "rad",
+            "floor_beams": int(floor_beams[sa:sb].max()) if sb > sa else 0,
+        }
+        out.append(Event("tilt", float(ticks.t[a]), ticks.end(b), ticks.pose(a), float(tilt[a:b].max()), details))
+    return out
 
-    # laser faults from the world's schedule
+
+def _laser_faults(ticks: _Ticks, rec: Recording, world: Any, fault_spans: Any) -> list[Event]:
+    """The laser faults of the world's schedule, over the scans they covered."""
+    out = []
     for f, (a, b) in zip(world.faults, fault_spans):
         if b <= a:
             continue
-        k = int(np.searchsorted(T, ST[a]))
+        k = int(np.searchsorted(ticks.t, rec.scan_t[a]))
         mag = f.magnitude if f.magnitude is not None else 1.0
-        events.append(
-            Event(
-                "laser_fault",
-                float(ST[a]),
-                float(min(f.at + f.duration, T[-1])),
-                _pose(poses, k),
-                float(mag),
-                {"fault": f.kind, "sensor": f.sensor, "scans": [int(a), int(b)]},
-            )
-        )
+        t_end = float(min(f.at + f.duration, ticks.t[-1]))
+        details = {"fault": f.kind, "sensor": f.sensor, "scans": [int(a), int(b)]}
+        out.append(Event("laser_fault", float(rec.scan_t[a]), t_end, ticks.pose(k), float(mag), details))
+    return out
 
-    # movers in the field of view: a beam's first hit is a mover
-    if len(world.movers) and len(ST):
-        mover_of = sm.mover_geom_index
-        g = SGEOM
-        hit_mover = np.where(g >= 0, mover_of[np.clip(g, 0, None)], -1)
-        for i in range(len(world.movers)):
-            on = hit_mover == i
-            count = on.sum(axis=1)
-            for a, b in runs(count > 0, max_gap=10):
-                k = int(np.searchsorted(T, ST[a]))
-                dists = SDIST[a:b][on[a:b]]
-                events.append(
-                    Event(
-                        "mover_in_view",
-                        float(ST[a]),
-                        float(ST[b - 1]),
-                        _pose(poses, k),
-                        float(count[a:b].max()),
-                        {"mover": i, "min_range": float(dists.min()), "scans": [int(a), int(b)], "unit": "beams"},
-                    )
-                )
-    # degenerate view: the true scene does not constrain one motion of the laser (a corridor's axis, a round
-    # room's rotation) or returns too few points
-    if SNORM is not None and len(ST):
-        geo = view_geometry(SDIST, SNORM, SLASER, laser)
-        cond, weak, ww, vr = geo["condition"], geo["weak"], geo["weak_world"], geo["valid_ratio"]
-        bad = (cond < DEGENERATE_CONDITION) | (vr < FEW_RETURNS)
-        for a, b in runs(bad, max_gap=2, min_len=3):
-            k = a + int(np.argmin(cond[a:b]))
-            few = bool(vr[a:b].min() < FEW_RETURNS)
-            wv = weak[k]
-            if abs(wv[2]) > 0.7:
-                view_axis: str | float = "rotation"
-            else:
-                d = ww[k] / max(np.hypot(*ww[k]), 1e-12)
-                ang = float(np.arctan2(d[1], d[0]))
-                a_mod = (ang + np.pi / 2) % np.pi - np.pi / 2  # direction modulo 180 degrees
-                if abs(a_mod) < np.radians(15):
-                    view_axis = "x"
-                elif abs(abs(a_mod) - np.pi / 2) < np.radians(15):
-                    view_axis = "y"
-                else:
-                    view_axis = round(float(a_mod), 4)
-            kk = int(np.searchsorted(T, ST[a]))
-            events.append(
-                Event(
-                    "degenerate_view",
-                    float(ST[a]),
-                    float(ST[b - 1]),
-                    _pose(poses, kk),
-                    float(1.0 - cond[a:b].min()),
-                    {
-                        "axis": view_axis,
-                        "direction_world": [float(ww[k, 0]), float(ww[k, 1])],
-                        "condition": float(cond[k]),
-                        "valid_ratio": float(vr[a:b].min()),
-                        "few_returns": few,
-                        "scans": [int(a), int(b)],
-                        "threshold": DEGENERATE_CONDITION,
-                    },
-                )
+
+def _movers_in_view(ticks: _Ticks, rec: Recording, world: Any, sm: Any) -> list[Event]:
+    """A mover in the field of view: a beam's first hit is a mover."""
+    st = rec.scan_t
+    if not (len(world.movers) and len(st)):
+        return []
+    g = rec.scan_geom
+    hit_mover = np.where(g >= 0, sm.mover_geom_index[np.clip(g, 0, None)], -1)
+    out = []
+    for i in range(len(world.movers)):
+        on = hit_mover == i
+        count = on.sum(axis=1)
+        for a, b in runs(count > 0, max_gap=10):
+            k = int(np.searchsorted(ticks.t, st[a]))
+            dists = rec.scan_dist[a:b][on[a:b]]
+            details = {"mover": i, "min_range": float(dists.min()), "scans": [int(a), int(b)], "unit": "beams"}
+            out.append(
+                Event("mover_in_view", float(st[a]), float(st[b - 1]), ticks.pose(k), float(count[a:b].max()), details)
             )
-    events.sort(key=lambda e: (e.t_start, e.kind))
-    return events
+    return out
+
+
+def _view_axis(weak: np.ndarray, weak_world: np.ndarray) -> str | float:
+    """The motion a degenerate view leaves free: "rotation", "x" or "y" (world axes within 15 degrees), else
+    the direction's angle modulo 180 degrees (rad)."""
+    if abs(weak[2]) > 0.7:
+        return "rotation"
+    d = weak_world / max(np.hypot(*weak_world), 1e-12)
+    a_mod = (float(np.arctan2(d[1], d[0])) + np.pi / 2) % np.pi - np.pi / 2  # direction modulo 180 degrees
+    if abs(a_mod) < np.radians(15):
+        return "x"
+    if abs(abs(a_mod) - np.pi / 2) < np.radians(15):
+        return "y"
+    return round(float(a_mod), 4)
+
+
+def _degenerate_views(ticks: _Ticks, rec: Recording, laser: Any) -> list[Event]:
+    """The true scene does not constrain one motion of the laser (a corridor's axis, a round room's rotation)
+    or returns too few points."""
+    st = rec.scan_t
+    if not len(st):
+        return []
+    geo = view_geometry(rec.scan_dist, rec.scan_normal, rec.scan_laser, laser)
+    cond, weak, ww, vr = geo["condition"], geo["weak"], geo["weak_world"], geo["valid_ratio"]
+    bad = (cond < DEGENERATE_CONDITION) | (vr < FEW_RETURNS)
+    out = []
+    for a, b in runs(bad, max_gap=2, min_len=3):
+        k = a + int(np.argmin(cond[a:b]))
+        details = {
+            "axis": _view_axis(weak[k], ww[k]),
+            "direction_world": [float(ww[k, 0]), float(ww[k, 1])],
+            "condition": float(cond[k]),
+            "valid_ratio": float(vr[a:b].min()),
+            "few_returns": bool(vr[a:b].min() < FEW_RETURNS),
+            "scans": [int(a), int(b)],
+            "threshold": DEGENERATE_CONDITION,
+        }
+        kk = int(np.searchsorted(ticks.t, st[a]))
+        mag = float(1.0 - cond[a:b].min())
+        out.append(Event("degenerate_view", float(st[a]), float(st[b - 1]), ticks.pose(kk), mag, details))
+    return out

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -280,18 +280,27 @@ def _clutter(
     return out
 
 
-def _generate(
-    rng: random.Random,
-    seed: int,
-    kind: str,
-    benign: bool,
-    max_duration: float,
-    margin: float,
-    feats: tuple[str, ...],
-    clutter: float = 0.0,
-    off_axis: float = 0.0,
-) -> GeneratedWorld:
-    K = _KINDS[kind]
+@dataclass(frozen=True)
+class _Grid:
+    """The cells of a generated world: column edges ``xs``, row edges ``ys``."""
+
+    xs: list[float]
+    ys: list[float]
+
+    @property
+    def nx(self) -> int:
+        return len(self.xs) - 1
+
+    @property
+    def ny(self) -> int:
+        return len(self.ys) - 1
+
+    def centre(self, c: tuple[int, int]) -> Pt:
+        xs, ys = self.xs, self.ys
+        return (_r((xs[c[0]] + xs[c[0] + 1]) / 2), _r((ys[c[1]] + ys[c[1] + 1]) / 2))
+
+
+def _grid(rng: random.Random, K: _Kind) -> _Grid:
     nx, ny = rng.randint(*K.nx), rng.randint(*K.ny)
     cw = [_r(rng.uniform(*K.cw)) for _ in range(nx)]
     ch = [_r(rng.uniform(*K.ch)) for _ in range(ny)]
@@ -301,75 +310,98 @@ def _generate(
     ys = [0.0]
     for cell_h in ch:
         ys.append(_r(ys[-1] + cell_h))
+    return _Grid(xs, ys)
+
+
+@dataclass
+class _Layout:
+    """What the interior sides of the cells became: wall polylines, obstacles (a warehouse's shelving) and the
+    doors' pre- and post-door waypoints, keyed by the edge of the spanning tree they open."""
+
+    walls: list[list[list[float]]]
+    obstacles: list[dict]
+    doors: dict[frozenset, tuple[Pt, Pt]]
+
+
+def _door(rng: random.Random, K: _Kind, g: _Grid, a: Pt, b: Pt, n: tuple[int, int], lay: _Layout, e: frozenset) -> None:
+    """A door in the side a-b between two cells joined by the tree: two wall pieces and its waypoints."""
+    L = math.hypot(b[0] - a[0], b[1] - a[1])
+    ux, uy = (b[0] - a[0]) / L, (b[1] - a[1]) / L
+    assert K.door is not None
+    dw = rng.uniform(*K.door)
+    off = rng.uniform(-(L / 2 - dw / 2 - 0.4), L / 2 - dw / 2 - 0.4)
+    mid = (a[0] + ux * (L / 2 + off), a[1] + uy * (L / 2 + off))
+    p1 = [_r(mid[0] - ux * dw / 2), _r(mid[1] - uy * dw / 2)]
+    p2 = [_r(mid[0] + ux * dw / 2), _r(mid[1] + uy * dw / 2)]
+    lay.walls.append([[_r(a[0]), _r(a[1])], p1])
+    lay.walls.append([p2, [_r(b[0]), _r(b[1])]])
+    nxv, nyv = uy, -ux  # normal, pointing from the lower cell towards n
+    cn = g.centre(n)
+    if (nxv * (cn[0] - mid[0]) + nyv * (cn[1] - mid[1])) < 0:
+        nxv, nyv = -nxv, -nyv
+    pre = (_r(mid[0] - nxv * 0.8), _r(mid[1] - nyv * 0.8))
+    post = (_r(mid[0] + nxv * 0.8), _r(mid[1] + nyv * 0.8))
+    lay.doors[e] = (pre, post)
+
+
+def _shelving(a: Pt, b: Pt, vertical: bool) -> list[dict]:
+    """A warehouse's shelving unit along the side a-b, in sections with gaps."""
+    L = math.hypot(b[0] - a[0], b[1] - a[1])
+    ux, uy = (b[0] - a[0]) / L, (b[1] - a[1]) / L
+    nsec = max(1, int((L - 0.6) // 1.3))
+    secl = (L - 0.6 - 0.3 * (nsec - 1)) / nsec
+    out = []
+    for s_ in range(nsec):
+        c0 = 0.3 + s_ * (secl + 0.3) + secl / 2
+        cx, cy = a[0] + ux * c0, a[1] + uy * c0
+        yaw = math.pi / 2 if vertical else 0.0
+        out.append({"box": {"center": [_r(cx), _r(cy)], "size": [_r(secl), 0.4], "yaw": _r(yaw), "height": 1.5}})
+    return out
+
+
+def _interior(rng: random.Random, K: _Kind, g: _Grid, edges: set) -> _Layout:
+    """The outer wall and every interior side: a vertical side between (i, j) and (i + 1, j), a horizontal one
+    between (i, j) and (i, j + 1); a door where the tree joins the cells, a wall (or shelving) elsewhere."""
+    xs, ys = g.xs, g.ys
     W, H = xs[-1], ys[-1]
-
-    def centre(c: tuple[int, int]) -> Pt:
-        return (_r((xs[c[0]] + xs[c[0] + 1]) / 2), _r((ys[c[1]] + ys[c[1] + 1]) / 2))
-
-    start_cell = (0, rng.randrange(ny))
-    edges, walk = _spanning_tree(rng, nx, ny, start_cell, K.straight)
-    speed = _r(rng.uniform(0.4, 0.6))
-    clear = ROBOT_HALF_WIDTH + margin
-
-    walls: list[list[list[float]]] = [[[0.0, 0.0], [W, 0.0], [W, H], [0.0, H], [0.0, 0.0]]]
-    obstacles: list[dict] = []
-    doors: dict[frozenset, tuple[Pt, Pt]] = {}  # the pre- and post-door waypoints, keyed by the edge
-    # interior sides: vertical sides between (i, j) and (i + 1, j), horizontal between (i, j) and (i, j + 1)
-    for i in range(nx):
-        for j in range(ny):
+    lay = _Layout([[[0.0, 0.0], [W, 0.0], [W, H], [0.0, H], [0.0, 0.0]]], [], {})
+    for i in range(g.nx):
+        for j in range(g.ny):
             for di, dj in ((1, 0), (0, 1)):
                 n = (i + di, j + dj)
-                if n[0] >= nx or n[1] >= ny:
+                if n[0] >= g.nx or n[1] >= g.ny:
                     continue
                 e = frozenset(((i, j), n))
                 if di:  # vertical side at x = xs[i + 1], from ys[j] to ys[j + 1]
                     a, b = (xs[i + 1], ys[j]), (xs[i + 1], ys[j + 1])
                 else:
                     a, b = (xs[i], ys[j + 1]), (xs[i + 1], ys[j + 1])
-                L = math.hypot(b[0] - a[0], b[1] - a[1])
-                ux, uy = (b[0] - a[0]) / L, (b[1] - a[1]) / L
                 if e in edges:
-                    if K.door is None or not K.walls_inside:
-                        continue
-                    dw = rng.uniform(*K.door)
-                    off = rng.uniform(-(L / 2 - dw / 2 - 0.4), L / 2 - dw / 2 - 0.4)
-                    mid = (a[0] + ux * (L / 2 + off), a[1] + uy * (L / 2 + off))
-                    p1 = [_r(mid[0] - ux * dw / 2), _r(mid[1] - uy * dw / 2)]
-                    p2 = [_r(mid[0] + ux * dw / 2), _r(mid[1] + uy * dw / 2)]
-                    walls.append([[_r(a[0]), _r(a[1])], p1])
-                    walls.append([p2, [_r(b[0]), _r(b[1])]])
-                    nxv, nyv = uy, -ux  # normal, pointing from cell (i, j) towards n
-                    if (nxv * (centre(n)[0] - mid[0]) + nyv * (centre(n)[1] - mid[1])) < 0:
-                        nxv, nyv = -nxv, -nyv
-                    pre = (_r(mid[0] - nxv * 0.8), _r(mid[1] - nyv * 0.8))
-                    post = (_r(mid[0] + nxv * 0.8), _r(mid[1] + nyv * 0.8))
-                    doors[e] = (pre, post)
+                    if K.door is not None and K.walls_inside:
+                        _door(rng, K, g, a, b, n, lay, e)
                 elif K.walls_inside:
-                    walls.append([[_r(a[0]), _r(a[1])], [_r(b[0]), _r(b[1])]])
-                else:  # warehouse: a shelving unit between the two cells, in sections with gaps
-                    nsec = max(1, int((L - 0.6) // 1.3))
-                    secl = (L - 0.6 - 0.3 * (nsec - 1)) / nsec
-                    for s_ in range(nsec):
-                        c0 = 0.3 + s_ * (secl + 0.3) + secl / 2
-                        cx, cy = a[0] + ux * c0, a[1] + uy * c0
-                        yaw = 0.0 if di == 0 else math.pi / 2
-                        obstacles.append(
-                            {
-                                "box": {
-                                    "center": [_r(cx), _r(cy)],
-                                    "size": [_r(secl), 0.4],
-                                    "yaw": _r(yaw),
-                                    "height": 1.5,
-                                }
-                            }
-                        )
+                    lay.walls.append([[_r(a[0]), _r(a[1])], [_r(b[0]), _r(b[1])]])
+                else:
+                    lay.obstacles.extend(_shelving(a, b, vertical=bool(di)))
+    return lay
 
-    # the route: the depth-first walk, cut to fit the duration
-    route_pts: list[Pt] = []
+
+@dataclass
+class _Route:
+    """The depth-first walk cut to fit the duration: its waypoints, the cells it visits and its estimated
+    time."""
+
+    points: list[Pt]
+    cells: list[tuple[int, int]]
+    t_est: float
+
+
+def _route(g: _Grid, walk: list, doors: dict, speed: float, max_duration: float) -> _Route:
+    points: list[Pt] = []
     t_est = 0.0
     prev_cell = walk[0]
-    cur = centre(prev_cell)
-    visited_cells = [prev_cell]
+    cur = g.centre(prev_cell)
+    visited = [prev_cell]
     heading: float | None = None
     for c in walk[1:]:
         seg: list[Pt] = []
@@ -377,51 +409,45 @@ def _generate(
         if d is not None:
             pre, post = d
             # the door's waypoints are stored from the lower cell towards the higher; walk either way
-            if math.dist(pre, centre(prev_cell)) > math.dist(post, centre(prev_cell)):
+            if math.dist(pre, g.centre(prev_cell)) > math.dist(post, g.centre(prev_cell)):
                 pre, post = post, pre
             seg = [pre, post]
-        seg.append(centre(c))
+        seg.append(g.centre(c))
         dt = 0.0
         p = cur
         h: float | None = heading
         for q in seg:
-            L = math.dist(p, q)
             hq = math.atan2(q[1] - p[1], q[0] - p[0])
             if h is not None:
                 dt += abs((hq - h + math.pi) % (2 * math.pi) - math.pi) / 0.6
-            dt += L / speed
+            dt += math.dist(p, q) / speed
             h = hq
             p = q
         if t_est + dt > max_duration - 12.0:
             break
         t_est += dt
         heading = h
-        route_pts.extend(seg)
-        cur = centre(c)
+        points.extend(seg)
+        cur = g.centre(c)
         prev_cell = c
-        visited_cells.append(c)
-    if len(route_pts) < 3:
-        raise _Retry()
-    start = centre(walk[0])
-    yaw0 = math.atan2(route_pts[0][1] - start[1], route_pts[0][0] - start[0])
+        visited.append(c)
+    return _Route(points, visited, t_est)
 
-    # furniture / pillars / pallets, kept clear of the route
-    def seg_list() -> list[tuple[Pt, Pt]]:
-        pts = [start] + route_pts
-        return list(zip(pts[:-1], pts[1:]))
 
-    segs = seg_list()
+def _furniture(rng: random.Random, kind: str, g: _Grid, segs: list[tuple[Pt, Pt]], clear: float) -> list[dict]:
+    """Furniture, pillars or pallets inside the cells, kept clear of the route."""
     n_obs = {
         "office": rng.randint(4, 8),
         "warehouse": rng.randint(2, 5),
         "maze": rng.randint(2, 5),
         "corridor-rich": rng.randint(0, 2),
     }[kind]
+    out: list[dict] = []
     for _ in range(n_obs * 6):
         if n_obs <= 0:
             break
-        c = (rng.randrange(nx), rng.randrange(ny))
-        x0, x1, y0, y1 = xs[c[0]], xs[c[0] + 1], ys[c[1]], ys[c[1] + 1]
+        c = (rng.randrange(g.nx), rng.randrange(g.ny))
+        x0, x1, y0, y1 = g.xs[c[0]], g.xs[c[0] + 1], g.ys[c[1]], g.ys[c[1] + 1]
         if rng.random() < 0.6:
             sx, sy = _r(rng.uniform(0.4, 1.2)), _r(rng.uniform(0.3, 0.7))
             yaw = _r(rng.choice([0.0, math.pi / 2, rng.uniform(-0.4, 0.4)]))
@@ -436,133 +462,167 @@ def _generate(
             ok = all(_pt_seg((cx, cy), a, b) - r >= clear for a, b in segs)
             ob = {"cylinder": {"center": [cx, cy], "radius": r, "height": 1.0}}
         if ok:
-            obstacles.append(ob)
+            out.append(ob)
             n_obs -= 1
+    return out
+
+
+@dataclass
+class _Features:
+    """The hazards of a world that is not benign: floor patches and bumps, movers, laser faults, the wall hit."""
+
+    chosen: list[str] = field(default_factory=list)
+    floor: list[dict] = field(default_factory=list)
+    movers: list[dict] = field(default_factory=list)
+    faults: list[dict] = field(default_factory=list)
+    wall_hit: int | None = None
+
+
+def _slippery_patch(rng: random.Random, a: Pt, b: Pt) -> dict:
+    m = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
+    hw = rng.uniform(0.6, 1.0)
+    corners = [(-hw, -hw), (hw, -hw), (hw, hw), (-hw, hw)]
+    return {"polygon": [[_r(m[0] + dx), _r(m[1] + dy)] for dx, dy in corners], "friction": _r(rng.uniform(0.15, 0.3))}
+
+
+def _bumps_on(rng: random.Random, a: Pt, b: Pt) -> list[dict]:
+    nb = rng.randint(2, 3)
+    out = []
+    for j in range(nb):
+        frac = (j + 1) / (nb + 1)
+        centre = [_r(a[0] + frac * (b[0] - a[0])), _r(a[1] + frac * (b[1] - a[1]))]
+        out.append(
+            {"bump": {"center": centre, "radius": _r(rng.uniform(0.25, 0.35)), "height": _r(rng.uniform(0.015, 0.03))}}
+        )
+    return out
+
+
+def _mover_across(rng: random.Random, a: Pt, b: Pt) -> dict:
+    """A person walking to and fro across the route segment a-b, 1 m either side of it."""
+    m = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
+    L = math.dist(a, b)
+    nxv, nyv = -(b[1] - a[1]) / L, (b[0] - a[0]) / L
+    path = [[_r(m[0] - nxv), _r(m[1] - nyv)], [_r(m[0] + nxv), _r(m[1] + nyv)]]
+    return {"cylinder": {"radius": 0.2, "height": 1.7}, "path": path, "speed": _r(rng.uniform(0.3, 0.5)), "loop": True}
+
+
+def _laser_faults(rng: random.Random, duration: float) -> list[dict]:
+    out = []
+    for _ in range(rng.randint(1, 2)):
+        at = _r(rng.uniform(8.0, max(9.0, duration - 8.0)))
+        fk = rng.choice(["dropout", "freeze", "noise", "partial"])
+        f: dict[str, Any] = {"sensor": "laser", "at": at, "duration": _r(rng.uniform(0.8, 1.5)), "kind": fk}
+        if fk == "noise":
+            f["magnitude"] = _r(rng.uniform(0.05, 0.15))
+        if fk == "partial":
+            f["magnitude"] = _r(rng.uniform(0.6, 0.9))
+        out.append(f)
+    return out
+
+
+def _features(rng: random.Random, feats: tuple[str, ...], segs: list[tuple[Pt, Pt]], duration: float) -> _Features:
+    """Each feature drawn with probability 0.6 (at least one; contact always when asked), placed on a long
+    segment of the route; the wall hit is added by the caller (it changes the route)."""
+    out = _Features()
+    others = [f for f in feats if f != "contact"]
+    out.chosen = [f for f in others if rng.random() < 0.6]
+    if not out.chosen and others:
+        out.chosen = [rng.choice(others)]
+    if "contact" in feats:
+        out.chosen.append("contact")
+    long_segs = [k for k, (a, b) in enumerate(segs) if math.dist(a, b) >= 1.6]
+    if "slippery" in out.chosen and long_segs:
+        out.floor.append(_slippery_patch(rng, *segs[rng.choice(long_segs)]))
+    if "bumps" in out.chosen and long_segs:
+        out.floor.extend(_bumps_on(rng, *segs[rng.choice(long_segs)]))
+    if "mover" in out.chosen and long_segs:
+        out.movers.append(_mover_across(rng, *segs[rng.choice(long_segs)]))
+    if "faults" in out.chosen:
+        out.faults.extend(_laser_faults(rng, duration))
+    return out
+
+
+def _generate(
+    rng: random.Random,
+    seed: int,
+    kind: str,
+    benign: bool,
+    max_duration: float,
+    margin: float,
+    feats: tuple[str, ...],
+    clutter: float = 0.0,
+    off_axis: float = 0.0,
+) -> GeneratedWorld:
+    """One draw of a world (the random draws in a fixed order, so that a seed gives one world); raises _Retry
+    when the draw does not make a drivable world."""
+    K = _KINDS[kind]
+    g = _grid(rng, K)
+    start_cell = (0, rng.randrange(g.ny))
+    edges, walk = _spanning_tree(rng, g.nx, g.ny, start_cell, K.straight)
+    speed = _r(rng.uniform(0.4, 0.6))
+    clear = ROBOT_HALF_WIDTH + margin
+    lay = _interior(rng, K, g, edges)
+    route = _route(g, walk, lay.doors, speed, max_duration)
+    if len(route.points) < 3:
+        raise _Retry()
+    start = g.centre(walk[0])
+    yaw0 = math.atan2(route.points[0][1] - start[1], route.points[0][0] - start[0])
+    pts = [start] + route.points
+    segs = list(zip(pts[:-1], pts[1:]))
+    obstacles = lay.obstacles + _furniture(rng, kind, g, segs, clear)
     if clutter > 0:
-        obstacles.extend(_clutter(seed, kind, clutter, off_axis, segs, xs, ys, clear))
-
-    floor: list[dict] = []
-    movers: list[dict] = []
-    faults: list[dict] = []
-    wall_hit = None
-    chosen: list[str] = []
-    duration = _r(min(max_duration, t_est + 8.0))
-    if not benign:
-        chosen = [f for f in feats if f != "contact" and rng.random() < 0.6]
-        if not chosen and [f for f in feats if f != "contact"]:
-            chosen = [rng.choice([f for f in feats if f != "contact"])]
-        if "contact" in feats:
-            chosen.append("contact")
-        long_segs = [k for k, (a, b) in enumerate(segs) if math.dist(a, b) >= 1.6]
-        if "slippery" in chosen and long_segs:
-            k = rng.choice(long_segs)
-            a, b = segs[k]
-            m = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
-            hw = rng.uniform(0.6, 1.0)
-            floor.append(
-                {
-                    "polygon": [
-                        [_r(m[0] - hw), _r(m[1] - hw)],
-                        [_r(m[0] + hw), _r(m[1] - hw)],
-                        [_r(m[0] + hw), _r(m[1] + hw)],
-                        [_r(m[0] - hw), _r(m[1] + hw)],
-                    ],
-                    "friction": _r(rng.uniform(0.15, 0.3)),
-                }
-            )
-        if "bumps" in chosen and long_segs:
-            k = rng.choice(long_segs)
-            a, b = segs[k]
-            L = math.dist(a, b)
-            nb = rng.randint(2, 3)
-            for j in range(nb):
-                frac = (j + 1) / (nb + 1)
-                floor.append(
-                    {
-                        "bump": {
-                            "center": [_r(a[0] + frac * (b[0] - a[0])), _r(a[1] + frac * (b[1] - a[1]))],
-                            "radius": _r(rng.uniform(0.25, 0.35)),
-                            "height": _r(rng.uniform(0.015, 0.03)),
-                        }
-                    }
-                )
-            del L
-        if "mover" in chosen and long_segs:
-            k = rng.choice(long_segs)
-            a, b = segs[k]
-            m = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
-            L = math.dist(a, b)
-            nxv, nyv = -(b[1] - a[1]) / L, (b[0] - a[0]) / L
-            half = 1.0
-            movers.append(
-                {
-                    "cylinder": {"radius": 0.2, "height": 1.7},
-                    "path": [
-                        [_r(m[0] - nxv * half), _r(m[1] - nyv * half)],
-                        [_r(m[0] + nxv * half), _r(m[1] + nyv * half)],
-                    ],
-                    "speed": _r(rng.uniform(0.3, 0.5)),
-                    "loop": True,
-                }
-            )
-        if "faults" in chosen:
-            for _ in range(rng.randint(1, 2)):
-                at = _r(rng.uniform(8.0, max(9.0, duration - 8.0)))
-                fk = rng.choice(["dropout", "freeze", "noise", "partial"])
-                f: dict[str, Any] = {"sensor": "laser", "at": at, "duration": _r(rng.uniform(0.8, 1.5)), "kind": fk}
-                if fk == "noise":
-                    f["magnitude"] = _r(rng.uniform(0.05, 0.15))
-                if fk == "partial":
-                    f["magnitude"] = _r(rng.uniform(0.6, 0.9))
-                faults.append(f)
-        if "contact" in chosen:
-            wall_hit = _add_wall_hit(rng, route_pts, visited_cells, xs, ys, nx, ny, edges, K, centre)
-            if wall_hit is None:
-                raise _Retry()
-            duration = _r(min(max_duration, duration + 10.0))
-
-    data: dict[str, Any] = {
-        "name": f"gen-{kind}-{seed}",
-        "description": f"Generated {kind} world, seed {seed}: {nx} x {ny} cells, "
-        + ("benign (no contact, no faults)" if benign else f"with {', '.join(chosen) or 'nothing'}"),
-        "walls": walls,
-    }
-    if obstacles:
-        data["obstacles"] = obstacles
-    if floor:
-        data["floor"] = floor
-    if movers:
-        data["movers"] = movers
+        obstacles.extend(_clutter(seed, kind, clutter, off_axis, segs, g.xs, g.ys, clear))
+    duration = _r(min(max_duration, route.t_est + 8.0))
+    fx = _Features() if benign else _features(rng, feats, segs, duration)
+    if "contact" in fx.chosen:
+        fx.wall_hit = _add_wall_hit(rng, route.points, route.cells, g, edges, K)
+        if fx.wall_hit is None:
+            raise _Retry()
+        duration = _r(min(max_duration, duration + 10.0))
+    desc = f"Generated {kind} world, seed {seed}: {g.nx} x {g.ny} cells, " + (
+        "benign (no contact, no faults)" if benign else f"with {', '.join(fx.chosen) or 'nothing'}"
+    )
+    data: dict[str, Any] = {"name": f"gen-{kind}-{seed}", "description": desc, "walls": lay.walls}
+    for key, items in (("obstacles", obstacles), ("floor", fx.floor), ("movers", fx.movers)):
+        if items:
+            data[key] = items
     data["route"] = {
         "start": [start[0], start[1], _r(yaw0)],
-        "waypoints": [[p[0], p[1]] for p in route_pts],
+        "waypoints": [[p[0], p[1]] for p in route.points],
         "speed": speed,
     }
-    if faults:
-        data["faults"] = sorted(faults, key=lambda f: f["at"])
+    if fx.faults:
+        data["faults"] = sorted(fx.faults, key=lambda f: f["at"])
     data["duration"] = duration
+    return _checked(data, kind, seed, fx, clear)
+
+
+def _checked(data: dict[str, Any], kind: str, seed: int, fx: _Features, clear: float) -> GeneratedWorld:
+    """The world's text and parsed form, refused (_Retry) when the route passes closer than ``clear`` to
+    anything, or a mover's path to a wall."""
     header = f"# {data['description']}\n"
-    if wall_hit is not None:
+    if fx.wall_hit is not None:
         header += (
-            f"# route.waypoints[{wall_hit}] is a deliberate wall hit (0.4 m behind a wall): the robot pushes "
+            f"# route.waypoints[{fx.wall_hit}] is a deliberate wall hit (0.4 m behind a wall): the robot pushes "
             "against it, then goes on\n"
         )
     text = header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=118)
     world = parse_world(text, origin=f"generated {kind} seed {seed}")
-    skip = {wall_hit, wall_hit + 1} if wall_hit is not None else None
-    cl, what = route_clearance(world, skip)
+    skip = {fx.wall_hit, fx.wall_hit + 1} if fx.wall_hit is not None else None
+    cl, _what = route_clearance(world, skip)
     if cl < clear:
         raise _Retry()
-    for mv in movers:  # the person walks clear of walls and obstacles too
+    for mv in fx.movers:  # the person walks clear of walls and obstacles too
         a, b = tuple(mv["path"][0]), tuple(mv["path"][1])
         if any(_seg_seg(a, b, c, d) < 0.3 for c, d in world.wall_segments()):
             raise _Retry()
-    return GeneratedWorld(data, world, text, cl, wall_hit)
+    return GeneratedWorld(data, world, text, cl, fx.wall_hit)
 
 
-def _add_wall_hit(rng, route_pts, visited, xs, ys, nx, ny, edges, K, centre) -> int | None:
+def _add_wall_hit(rng: random.Random, route_pts: list[Pt], visited: list, g: _Grid, edges: set, K: _Kind) -> int | None:
     """Insert, after the route reaches a visited cell's centre, a waypoint 0.4 m behind one of its closed
     sides and the centre again; returns the wall-hit waypoint's index."""
+    xs, ys, nx, ny, centre = g.xs, g.ys, g.nx, g.ny, g.centre
     cand = []
     for c in visited[1:]:
         for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
