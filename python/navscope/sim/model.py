@@ -125,7 +125,7 @@ class SimModel:
 
 
 def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_friction: float, timestep: float) -> str:
-    r = robot
+    """The MJCF text of a world with the robot in it."""
     parts: list[str] = []
     parts.append(f'<mujoco model="navscope-{world.name}">')
     parts.append(f'<option timestep="{timestep}" integrator="Euler" cone="pyramidal" gravity="0 0 -9.81"/>')
@@ -140,6 +140,28 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
             parts.append(f'<mesh name="patch{i}" vertex="{_f(*verts)}"/>')
     parts.append("</asset>")
     parts.append("<worldbody>")
+    parts += _floor_geoms(world, floor_friction)
+    parts += _wall_and_obstacle_geoms(world)
+    parts += _mover_bodies(world)
+    parts += _robot_body(robot, laser)
+    parts.append("</worldbody>")
+    parts.append("<actuator>")
+    for name in WHEELS:
+        parts.append(
+            f'<velocity name="{name}" joint="{name}" kv="{robot.wheel_kv:.6g}" forcelimited="true" '
+            f'forcerange="{_f(-robot.wheel_torque_limit, robot.wheel_torque_limit)}"/>'
+        )
+    parts.append("</actuator>")
+    parts.append("<sensor>")
+    parts.append('<gyro name="gyro" site="imu"/>')
+    parts.append('<accelerometer name="accel" site="imu"/>')
+    parts.append("</sensor>")
+    parts.append("</mujoco>")
+    return "\n".join(parts)
+
+
+def _floor_geoms(world: World, floor_friction: float) -> list[str]:
+    parts: list[str] = []
     # the floor: higher priority than the wheels, so that its friction is the contact's
     parts.append(
         f'<geom name="floor" type="plane" size="0 0 1" friction="{floor_friction:.6g} 0.001 0.0001" priority="1" '
@@ -159,6 +181,11 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
                 f'<geom name="bump{i}" type="sphere" size="{R:.6g}" pos="{_f(b.center[0], b.center[1], b.height - R)}" '
                 f'friction="{floor_friction:.6g} 0.001 0.0001" priority="1" condim="3" group="0"/>'
             )
+    return parts
+
+
+def _wall_and_obstacle_geoms(world: World) -> list[str]:
+    parts: list[str] = []
     k = 0
     half = WALL_THICKNESS / 2
     for li, line in enumerate(world.walls):
@@ -186,6 +213,12 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
                 f'<geom name="obstacle{i}" type="cylinder" size="{_f(c.radius, c.height / 2)}" '
                 f'pos="{_f(c.center[0], c.center[1], c.height / 2)}" friction="0.3 0.005 0.0001" group="0"/>'
             )
+    return parts
+
+
+def _mover_bodies(world: World) -> list[str]:
+    """Each mover a mocap body at the start of its path."""
+    parts: list[str] = []
     for i, mv in enumerate(world.movers):
         x0, y0 = mv.path[0]
         # the schema holds exactly one of cylinder (with a radius) and box (with a size)
@@ -201,7 +234,12 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
             f'<body name="mover{i}" mocap="true" pos="{_f(x0, y0, height / 2)}">'
             f'<geom name="mover{i}" {g} friction="0.5 0.005 0.0001" group="{MOVER_GROUP}"/></body>'
         )
-    # the robot: body origin at the centre between the axles, at axle height
+    return parts
+
+
+def _robot_body(r: RobotModel, laser: LaserModel) -> list[str]:
+    """The robot: body origin at the centre between the axles, at axle height."""
+    parts: list[str] = []
     z0 = r.wheel_radius + 0.002
     cz = r.ground_clearance + r.chassis_height / 2 - r.wheel_radius
     parts.append(f'<body name="base" pos="0 0 {z0:.6g}">')
@@ -236,20 +274,7 @@ def build_mjcf(world: World, robot: RobotModel, laser: LaserModel, floor_frictio
         )
         parts.append("</body>")
     parts.append("</body>")
-    parts.append("</worldbody>")
-    parts.append("<actuator>")
-    for name in WHEELS:
-        parts.append(
-            f'<velocity name="{name}" joint="{name}" kv="{r.wheel_kv:.6g}" forcelimited="true" '
-            f'forcerange="{_f(-r.wheel_torque_limit, r.wheel_torque_limit)}"/>'
-        )
-    parts.append("</actuator>")
-    parts.append("<sensor>")
-    parts.append('<gyro name="gyro" site="imu"/>')
-    parts.append('<accelerometer name="accel" site="imu"/>')
-    parts.append("</sensor>")
-    parts.append("</mujoco>")
-    return "\n".join(parts)
+    return parts
 
 
 def compile_model(
