@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from navscope import jsonsafe
+from navscope import __version__, jsonsafe
+from navscope.atomic import atomic_path
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
@@ -237,16 +238,32 @@ def write_mcap(
     records per chunk (each chunk carries the CRC of its records)."""
     from mcap.writer import CompressionType, Writer
 
-    from navscope import __version__
-    from navscope.atomic import atomic_path
-
     path = Path(path)
     names = {**DEFAULT_TOPICS, **(topics or {})}
-    streams = ds.streams()
-    encoded: dict[str, tuple[bytes, int, np.ndarray]] = {}
+    encoded, stream_info, extra_arrays = _encode_streams(ds, path, names)
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        w = Writer(fh, chunk_size=int(chunk_size), compression=comp, enable_data_crcs=True)
+        w.start(profile="ros2", library=f"navscope {__version__}")
+        _write_messages(w, encoded, names)
+        _write_records(w, ds, stream_info, extra_arrays)
+        w.finish()
+    return path
+
+
+#: a stream's messages: their CDR bytes end to end, the size of one, their log times (ns)
+_Encoded = dict[str, tuple[bytes, int, np.ndarray]]
+
+
+def _encode_streams(
+    ds: Dataset, path: Path, names: dict[str, str]
+) -> tuple[_Encoded, dict[str, Any], dict[str, np.ndarray]]:
+    """Every stream of ``ds`` encoded, with what the navscope metadata record says of it, and the pose
+    streams' extra arrays that have no message field (an attachment)."""
+    encoded: _Encoded = {}
     stream_info: dict[str, Any] = {}
     extra_arrays: dict[str, np.ndarray] = {}
-    for sname, stream in streams.items():
+    for sname, stream in ds.streams().items():
         try:
             arr = encode_stream(sname, stream)
         except ValueError as exc:  # InputError included: name the file being written
@@ -267,79 +284,70 @@ def write_mcap(
                 if k not in POSE_EXTRAS:
                     extra_arrays[f"{sname}/{k}"] = np.asarray(v)
         stream_info[sname] = info
+    return encoded, stream_info, extra_arrays
 
+
+def _write_messages(w: Any, encoded: _Encoded, names: dict[str, str]) -> None:
+    """The streams' schemas, channels and messages, interleaved by time for players, each stream keeping its
+    own (acquisition) order."""
+    schema_ids: dict[str, int] = {}
+    channel_ids: dict[str, int] = {}
+    for sname in encoded:
+        mt = STREAM_TYPES[sname]
+        if mt not in schema_ids:
+            schema_ids[mt] = w.register_schema(mt, "ros2msg", _cdr.MSGDEFS[mt].encode())
+        channel_ids[sname] = w.register_channel(names[sname], "cdr", schema_ids[mt])
+    order_names = list(encoded)
+    if not order_names:
+        return
+    lts = [encoded[s][2] for s in order_names]
+    key = np.concatenate(lts)
+    sid = np.concatenate([np.full(lt.shape[0], i) for i, lt in enumerate(lts)])
+    idx = np.concatenate([np.arange(lt.shape[0]) for lt in lts])
+    order = np.lexsort((idx, sid, key))
+    bufs = [encoded[s][0] for s in order_names]
+    sizes = [encoded[s][1] for s in order_names]
+    chans = [channel_ids[s] for s in order_names]
+    add = w.add_message
+    for i, k in zip(sid[order].tolist(), idx[order].tolist()):
+        size = sizes[i]
+        t_ns = int(lts[i][k])
+        add(channel_id=chans[i], log_time=t_ns, data=bufs[i][k * size : (k + 1) * size], publish_time=t_ns, sequence=k)
+
+
+def _write_records(w: Any, ds: Dataset, stream_info: dict[str, Any], extra_arrays: dict[str, np.ndarray]) -> None:
+    """The navscope metadata records (format, models, streams, meta; the events) and the attachments (the
+    world's YAML, the events, the extra arrays)."""
     meta = stored_meta(ds.meta)
     world = meta.pop("world", None)
     if world is not None and not isinstance(world, str):
         meta["world"] = world  # a structured world goes to JSON with the rest
         world = None
     events_json = to_json([e.to_dict() for e in ds.events])
-
-    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        w = Writer(fh, chunk_size=int(chunk_size), compression=comp, enable_data_crcs=True)
-        w.start(profile="ros2", library=f"navscope {__version__}")
-        schema_ids: dict[str, int] = {}
-        channel_ids: dict[str, int] = {}
-        for sname in encoded:
-            mt = STREAM_TYPES[sname]
-            if mt not in schema_ids:
-                schema_ids[mt] = w.register_schema(mt, "ros2msg", _cdr.MSGDEFS[mt].encode())
-            channel_ids[sname] = w.register_channel(names[sname], "cdr", schema_ids[mt])
-        # interleave the streams by time for players, keeping each stream's own (acquisition) order
-        keys, sids, idxs = [], [], []
-        order_names = list(encoded)
-        for i, sname in enumerate(order_names):
-            lt = encoded[sname][2]
-            keys.append(lt)
-            sids.append(np.full(lt.shape[0], i))
-            idxs.append(np.arange(lt.shape[0]))
-        if order_names:
-            key = np.concatenate(keys)
-            sid = np.concatenate(sids)
-            idx = np.concatenate(idxs)
-            order = np.lexsort((idx, sid, key))
-            bufs = [encoded[s][0] for s in order_names]
-            sizes = [encoded[s][1] for s in order_names]
-            lts = [encoded[s][2] for s in order_names]
-            chans = [channel_ids[s] for s in order_names]
-            add = w.add_message
-            for i, k in zip(sid[order].tolist(), idx[order].tolist()):
-                size = sizes[i]
-                t_ns = int(lts[i][k])
-                add(
-                    channel_id=chans[i],
-                    log_time=t_ns,
-                    data=bufs[i][k * size : (k + 1) * size],
-                    publish_time=t_ns,
-                    sequence=k,
-                )
-        # attachments are stamped with the data's own first time, not the wall clock, so that the same dataset
-        # content always gives the same bytes (a simulated world and seed reproduce the file exactly)
-        now = _first_stamp_ns(ds)
-        models = meta.get("models")
-        record = {
-            "format": "navscope-dataset",
-            "format_version": FORMAT_VERSION,
-            "navscope_version": str(__version__),
-            "world_name": str(meta.get("world_name", "")),
-            "seed": str(meta.get("seed", "")),
-            "models": to_json(models if models is not None else {}),
-            "streams": to_json(stream_info),
-            "meta": to_json(meta),
-        }
-        w.add_metadata("navscope", record)
-        w.add_metadata("navscope.events", {"count": str(len(ds.events)), "events": events_json})
-        if world is not None:
-            w.add_attachment(now, 0, "world.yaml", "application/yaml", world.encode())
-        w.add_attachment(now, 0, "events.json", "application/json", events_json.encode())
-        if extra_arrays:
-            bio = io.BytesIO()
-            # mypy matches ** against savez's allow_pickle: bool; the keys are 'stream/field', never a savez option
-            np.savez(bio, **extra_arrays)  # type: ignore[arg-type]
-            w.add_attachment(now, 0, "extra.npz", "application/x-npz", bio.getvalue())
-        w.finish()
-    return path
+    # attachments are stamped with the data's own first time, not the wall clock, so that the same dataset
+    # content always gives the same bytes (a simulated world and seed reproduce the file exactly)
+    now = _first_stamp_ns(ds)
+    models = meta.get("models")
+    record = {
+        "format": "navscope-dataset",
+        "format_version": FORMAT_VERSION,
+        "navscope_version": str(__version__),
+        "world_name": str(meta.get("world_name", "")),
+        "seed": str(meta.get("seed", "")),
+        "models": to_json(models if models is not None else {}),
+        "streams": to_json(stream_info),
+        "meta": to_json(meta),
+    }
+    w.add_metadata("navscope", record)
+    w.add_metadata("navscope.events", {"count": str(len(ds.events)), "events": events_json})
+    if world is not None:
+        w.add_attachment(now, 0, "world.yaml", "application/yaml", world.encode())
+    w.add_attachment(now, 0, "events.json", "application/json", events_json.encode())
+    if extra_arrays:
+        bio = io.BytesIO()
+        # mypy matches ** against savez's allow_pickle: bool; the keys are 'stream/field', never a savez option
+        np.savez(bio, **extra_arrays)  # type: ignore[arg-type]
+        w.add_attachment(now, 0, "extra.npz", "application/x-npz", bio.getvalue())
 
 
 # ------------------------------------------------------------------------------------------------ reading
@@ -565,58 +573,14 @@ def _walk(
             else:
                 add(ch, (buf_index, body + 22, length - 22, seq, lt))
         elif op == 0x06 and top:  # Chunk: read now, its messages located once its MessageIndex records are seen
-            if length < 32:
-                raise InputError(f"{path}: chunk at byte {base + pos} is too short")
-            _, _, usize, ucrc = unpack("<QQQI", data, body)
-            comp, p = b.string(body + 28)
-            (rlen,) = unpack("<Q", data, p)
-            p += 8
-            if p + rlen > nxt:
-                raise InputError(f"{path}: chunk at byte {base + pos}: records run past the chunk")
-            raw = _decompress(comp, memoryview(data)[p : p + rlen], usize, path, base + pos)
-            if ucrc and zlib.crc32(raw) != ucrc:  # 0: the writer computed none
-                msg = (
-                    f"{path}: chunk at byte {base + pos} is damaged (its records' CRC is 0x{zlib.crc32(raw):08x}, "
-                    f"the chunk says 0x{ucrc:08x})"
-                )
-                if not lenient:
-                    raise InputError(msg + "; --lenient skips the damaged chunk and reads the rest")
-                out.warnings.append(msg + "; its messages were skipped")
-                out.damaged_chunks += 1
-                pos = nxt
-                continue
-            out.buffers.append(np.frombuffer(raw, dtype=np.uint8))
-            pending_chunk = (raw, len(out.buffers) - 1, 0)
-        elif op == 0x03:  # Schema
-            (sid,) = unpack("<H", data, body)
-            name, p = b.string(body + 2)
-            enc, p = b.string(p)
-            (n,) = unpack("<I", data, p)
-            out.schemas[sid] = (name, enc, bytes(data[p + 4 : p + 4 + n]))
-        elif op == 0x04:  # Channel
-            cid, sid = unpack("<HH", data, body)
-            topic, p = b.string(body + 4)
-            enc, p = b.string(p)
-            out.channels[cid] = (sid, topic, enc)
-        elif op == 0x0C and top:  # Metadata
-            name, p = b.string(body)
-            m, _ = b.strmap(p)
-            out.metadata[name] = m
+            raw = _chunk_records(data, body, nxt, base + pos, b, out, path, lenient)
+            if raw is not None:
+                out.buffers.append(np.frombuffer(raw, dtype=np.uint8))
+                pending_chunk = (raw, len(out.buffers) - 1, 0)
+        elif op in (0x03, 0x04) or (op == 0x0C and top):  # Schema, Channel, Metadata
+            _definition(op, data, body, b, out)
         elif op == 0x09 and top:  # Attachment
-            p = body + 16
-            name, p = b.string(p)
-            media, p = b.string(p)
-            (n,) = unpack("<Q", data, p)
-            if p + 8 + n + 4 <= nxt:
-                (acrc,) = unpack("<I", data, p + 8 + n)
-                if acrc and zlib.crc32(data[body : p + 8 + n]) != acrc:
-                    msg = f"{path}: attachment {name!r} at byte {base + pos} is damaged (CRC mismatch)"
-                    if not lenient:
-                        raise InputError(msg + "; --lenient skips it and reads the rest")
-                    out.warnings.append(msg + "; skipped")
-                    pos = nxt
-                    continue
-            out.attachments[name] = (media, bytes(data[p + 8 : p + 8 + n]))
+            _attachment(data, body, nxt, base + pos, b, out, path, lenient)
         elif op in (0x0F, 0x02) and top:  # DataEnd (the summary section repeats what we have) or Footer
             if op == 0x0F and length >= 4:
                 (dcrc,) = unpack("<I", data, body)
@@ -629,6 +593,86 @@ def _walk(
     if top:
         finish_chunk()
     out.flush() if top else None
+
+
+def _chunk_records(
+    data: bytes | memoryview,
+    body: int,
+    nxt: int,
+    at: int,
+    b: _Buf,
+    out: _McapContents,
+    path: Path,
+    lenient: bool,
+) -> bytes | memoryview | None:
+    """A Chunk record's decompressed records, checked against its CRC; None when it is damaged and
+    ``lenient`` skips it (a warning says so)."""
+    length = nxt - body
+    if length < 32:
+        raise InputError(f"{path}: chunk at byte {at} is too short")
+    _, _, usize, ucrc = struct.unpack_from("<QQQI", data, body)
+    comp, p = b.string(body + 28)
+    (rlen,) = struct.unpack_from("<Q", data, p)
+    p += 8
+    if p + rlen > nxt:
+        raise InputError(f"{path}: chunk at byte {at}: records run past the chunk")
+    raw = _decompress(comp, memoryview(data)[p : p + rlen], usize, path, at)
+    if ucrc and zlib.crc32(raw) != ucrc:  # 0: the writer computed none
+        msg = (
+            f"{path}: chunk at byte {at} is damaged (its records' CRC is 0x{zlib.crc32(raw):08x}, "
+            f"the chunk says 0x{ucrc:08x})"
+        )
+        if not lenient:
+            raise InputError(msg + "; --lenient skips the damaged chunk and reads the rest")
+        out.warnings.append(msg + "; its messages were skipped")
+        out.damaged_chunks += 1
+        return None
+    return raw
+
+
+def _definition(op: int, data: bytes | memoryview, body: int, b: _Buf, out: _McapContents) -> None:
+    """A Schema (0x03), Channel (0x04) or Metadata (0x0C) record into ``out``."""
+    if op == 0x03:
+        (sid,) = struct.unpack_from("<H", data, body)
+        name, p = b.string(body + 2)
+        enc, p = b.string(p)
+        (n,) = struct.unpack_from("<I", data, p)
+        out.schemas[sid] = (name, enc, bytes(data[p + 4 : p + 4 + n]))
+    elif op == 0x04:
+        cid, sid = struct.unpack_from("<HH", data, body)
+        topic, p = b.string(body + 4)
+        enc, p = b.string(p)
+        out.channels[cid] = (sid, topic, enc)
+    else:
+        name, p = b.string(body)
+        m, _ = b.strmap(p)
+        out.metadata[name] = m
+
+
+def _attachment(
+    data: bytes | memoryview,
+    body: int,
+    nxt: int,
+    at: int,
+    b: _Buf,
+    out: _McapContents,
+    path: Path,
+    lenient: bool,
+) -> None:
+    """An Attachment record into ``out``, checked against its CRC (a damaged one skipped when ``lenient``)."""
+    p = body + 16
+    name, p = b.string(p)
+    media, p = b.string(p)
+    (n,) = struct.unpack_from("<Q", data, p)
+    if p + 8 + n + 4 <= nxt:
+        (acrc,) = struct.unpack_from("<I", data, p + 8 + n)
+        if acrc and zlib.crc32(data[body : p + 8 + n]) != acrc:
+            msg = f"{path}: attachment {name!r} at byte {at} is damaged (CRC mismatch)"
+            if not lenient:
+                raise InputError(msg + "; --lenient skips it and reads the rest")
+            out.warnings.append(msg + "; skipped")
+            return
+    out.attachments[name] = (media, bytes(data[p + 8 : p + 8 + n]))
 
 
 def _norm_type(name: str) -> str:
@@ -837,101 +881,16 @@ def contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any
 
 def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: Any, fmt: str) -> Dataset:
     warnings: list[str] = list(c.warnings)
-
     nav = c.metadata.get("navscope")
-    stream_info: dict[str, Any] = {}
-    meta: dict[str, Any] = {}
-    if nav is not None:
-        try:
-            stream_info = jsonsafe.loads(nav.get("streams", "{}"))
-            meta = jsonsafe.loads(nav.get("meta", "{}"))
-            if not isinstance(stream_info, dict) or not isinstance(meta, dict):
-                raise ValueError("not a JSON object")
-        except ValueError as exc:
-            msg = f"{path}: metadata record 'navscope' holds invalid JSON: {exc}"
-            if not lenient:
-                raise InputError(msg) from None
-            warnings.append(msg + " (ignored)")
-            stream_info, meta = {}, {}
+    stream_info, meta = _navscope_record(nav, path, lenient, warnings)
     if "world.yaml" in c.attachments:
         meta["world"] = c.attachments["world.yaml"][1].decode("utf-8", "replace")
-    events: list[Event] = []
-    ev_text = None
-    if "events.json" in c.attachments:
-        ev_text = c.attachments["events.json"][1].decode("utf-8", "replace")
-    elif "navscope.events" in c.metadata:
-        ev_text = c.metadata["navscope.events"].get("events")
-    if ev_text:
-        try:
-            events = [Event.from_dict(d) for d in jsonsafe.loads(ev_text)]
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            msg = f"{path}: the event log (events.json) is invalid: {type(exc).__name__}: {exc}"
-            if not lenient:
-                raise InputError(msg) from None
-            warnings.append(msg + " (no events read)")
-            events = []
-    extra_npz: dict[str, np.ndarray] = {}
-    if "extra.npz" in c.attachments:
-        try:
-            with np.load(io.BytesIO(c.attachments["extra.npz"][1]), allow_pickle=False) as z:
-                extra_npz = {k: z[k] for k in z.files}
-        except Exception as exc:  # a damaged attachment (zip or npy errors)
-            msg = f"{path}: attachment extra.npz is damaged ({type(exc).__name__}: {exc})"
-            if not lenient:
-                raise InputError(msg) from None
-            warnings.append(msg + "; extra pose columns not read")
-
+    events = _event_log(c, path, lenient, warnings)
+    extra_npz = _extra_arrays(c, path, lenient, warnings)
     chosen = _choose_channels(c, topics, stream_info if nav is not None else None, path)
     ds = Dataset(meta=meta, events=events)
     for sname, cid in chosen.items():
-        sid, topic, enc = c.channels[cid]
-        if enc not in ("cdr", "ros1"):
-            msg = f"{path}: topic {topic} has message encoding {enc!r}; only ROS 2 CDR and ROS 1 messages are read"
-            if lenient:
-                warnings.append(msg + " (skipped)")
-                continue
-            raise InputError(msg)
-        mt = STREAM_TYPES[sname]
-        groups, order = _decode_channel(
-            c, cid, mt, path, topic, lenient, warnings, by_sequence=nav is not None, ros1=enc == "ros1"
-        )
-        if not groups:
-            continue
-        n = c.count(cid)
-        if all(not arr["sec"].any() and not arr["nanosec"].any() for _, arr in groups) and n > 1:
-            # drivers that leave header stamps at zero: the log (receive) times are the only clock
-            lt = c.rows(cid)[:, 4]
-            for j, (idx, arr) in enumerate(groups):
-                if not arr.flags.writeable:  # a message decoded on its own is a view of the file's bytes
-                    arr = arr.copy()
-                    groups[j] = (idx, arr)
-                arr["sec"] = lt[idx] // 1_000_000_000
-                arr["nanosec"] = lt[idx] % 1_000_000_000
-            warnings.append(f"{path}: topic {topic}: every header stamp is zero; the log (receive) times are used")
-        info = stream_info.get(sname)
-        if sname == "scans":
-            ds.scans = _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings)
-        elif sname == "imu":
-            t = np.full(n, np.nan)
-            g = np.zeros((n, 3))
-            acc = np.zeros((n, 3))
-            present = np.zeros(n, dtype=bool)
-            for idx, arr in groups:
-                t[idx] = join_ns(arr["sec"], arr["nanosec"])
-                g[idx] = arr["angular_velocity"]
-                acc[idx] = arr["linear_acceleration"]
-                present[idx] = True
-            keep = order[present[order]]
-            ds.imu = Imu(t[keep], g[keep], acc[keep])
-        elif sname == "wheels":
-            ds.wheels = _wheels_from_groups(groups, order, n, path, topic, lenient, warnings)
-        else:
-            ps = _pose_stream(groups, order, n, "odom", info)
-            for key, arr in extra_npz.items():
-                s, _, col = key.partition("/")
-                if s == sname and arr.shape[0] == len(ps):
-                    ps.extra[col] = arr
-            setattr(ds, sname, ps)
+        _read_stream(ds, c, sname, cid, stream_info.get(sname), extra_npz, path, lenient, warnings, nav is not None)
     if ds.scans is None and not ds.streams():
         raise InputError(
             f"{path}: no LaserScan, Odometry, Imu or JointState topic to read "
@@ -961,6 +920,127 @@ def _contents_to_dataset(c: _McapContents, path: Path, lenient: bool, topics: An
     check_streams(ds, str(path), where={s: f"topic {t}" for s, t in ds.meta["topics"].items()}, lenient=lenient)
     add_quirk_warnings(ds, str(path))
     return ds
+
+
+def _navscope_record(
+    nav: dict[str, str] | None, path: Path, lenient: bool, warnings: list[str]
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The streams and meta of a navscope file's metadata record ({} and {} for another writer's file)."""
+    if nav is None:
+        return {}, {}
+    try:
+        stream_info = jsonsafe.loads(nav.get("streams", "{}"))
+        meta = jsonsafe.loads(nav.get("meta", "{}"))
+        if not isinstance(stream_info, dict) or not isinstance(meta, dict):
+            raise ValueError("not a JSON object")
+    except ValueError as exc:
+        msg = f"{path}: metadata record 'navscope' holds invalid JSON: {exc}"
+        if not lenient:
+            raise InputError(msg) from None
+        warnings.append(msg + " (ignored)")
+        return {}, {}
+    return stream_info, meta
+
+
+def _event_log(c: _McapContents, path: Path, lenient: bool, warnings: list[str]) -> list[Event]:
+    """The testbed's event log: the events.json attachment, else the navscope.events metadata record."""
+    ev_text = None
+    if "events.json" in c.attachments:
+        ev_text = c.attachments["events.json"][1].decode("utf-8", "replace")
+    elif "navscope.events" in c.metadata:
+        ev_text = c.metadata["navscope.events"].get("events")
+    if not ev_text:
+        return []
+    try:
+        return [Event.from_dict(d) for d in jsonsafe.loads(ev_text)]
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        msg = f"{path}: the event log (events.json) is invalid: {type(exc).__name__}: {exc}"
+        if not lenient:
+            raise InputError(msg) from None
+        warnings.append(msg + " (no events read)")
+        return []
+
+
+def _extra_arrays(c: _McapContents, path: Path, lenient: bool, warnings: list[str]) -> dict[str, np.ndarray]:
+    """The pose streams' extra columns of the extra.npz attachment ('stream/column' -> array)."""
+    if "extra.npz" not in c.attachments:
+        return {}
+    try:
+        with np.load(io.BytesIO(c.attachments["extra.npz"][1]), allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as exc:  # a damaged attachment (zip or npy errors)
+        msg = f"{path}: attachment extra.npz is damaged ({type(exc).__name__}: {exc})"
+        if not lenient:
+            raise InputError(msg) from None
+        warnings.append(msg + "; extra pose columns not read")
+        return {}
+
+
+def _read_stream(
+    ds: Dataset,
+    c: _McapContents,
+    sname: str,
+    cid: int,
+    info: Any,
+    extra_npz: dict[str, np.ndarray],
+    path: Path,
+    lenient: bool,
+    warnings: list[str],
+    navscope_file: bool,
+) -> None:
+    """One chosen channel decoded into its stream of ``ds`` (skipped, with a warning, when lenient and its
+    encoding is not read)."""
+    sid, topic, enc = c.channels[cid]
+    if enc not in ("cdr", "ros1"):
+        msg = f"{path}: topic {topic} has message encoding {enc!r}; only ROS 2 CDR and ROS 1 messages are read"
+        if lenient:
+            warnings.append(msg + " (skipped)")
+            return
+        raise InputError(msg)
+    mt = STREAM_TYPES[sname]
+    groups, order = _decode_channel(
+        c, cid, mt, path, topic, lenient, warnings, by_sequence=navscope_file, ros1=enc == "ros1"
+    )
+    if not groups:
+        return
+    n = c.count(cid)
+    if all(not arr["sec"].any() and not arr["nanosec"].any() for _, arr in groups) and n > 1:
+        # drivers that leave header stamps at zero: the log (receive) times are the only clock
+        lt = c.rows(cid)[:, 4]
+        for j, (idx, arr) in enumerate(groups):
+            if not arr.flags.writeable:  # a message decoded on its own is a view of the file's bytes
+                arr = arr.copy()
+                groups[j] = (idx, arr)
+            arr["sec"] = lt[idx] // 1_000_000_000
+            arr["nanosec"] = lt[idx] % 1_000_000_000
+        warnings.append(f"{path}: topic {topic}: every header stamp is zero; the log (receive) times are used")
+    if sname == "scans":
+        ds.scans = _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings)
+    elif sname == "imu":
+        ds.imu = _imu_from_groups(groups, order, n)
+    elif sname == "wheels":
+        ds.wheels = _wheels_from_groups(groups, order, n, path, topic, lenient, warnings)
+    else:
+        ps = _pose_stream(groups, order, n, "odom", info)
+        for key, arr in extra_npz.items():
+            s, _, col = key.partition("/")
+            if s == sname and arr.shape[0] == len(ps):
+                ps.extra[col] = arr
+        setattr(ds, sname, ps)
+
+
+def _imu_from_groups(groups: list, order: np.ndarray, n: int) -> Imu:
+    t = np.full(n, np.nan)
+    g = np.zeros((n, 3))
+    acc = np.zeros((n, 3))
+    present = np.zeros(n, dtype=bool)
+    for idx, arr in groups:
+        t[idx] = join_ns(arr["sec"], arr["nanosec"])
+        g[idx] = arr["angular_velocity"]
+        acc[idx] = arr["linear_acceleration"]
+        present[idx] = True
+    keep = order[present[order]]
+    return Imu(t[keep], g[keep], acc[keep])
 
 
 def _scans_from_groups(groups, order, n, info, path, topic, lenient, warnings) -> Scans:
