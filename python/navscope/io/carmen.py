@@ -37,10 +37,11 @@ from typing import Any
 
 import numpy as np
 
-from navscope import jsonsafe
+from navscope import __version__, jsonsafe
+from navscope.atomic import atomic_path
 from navscope.dataset import Dataset, Event, PoseStream, Scans
 from navscope.errors import InputError
-from navscope.io._common import add_quirk_warnings, check_streams
+from navscope.io._common import add_quirk_warnings, check_streams, to_json
 from navscope.trajectory import compose, relative, wrap_angle
 
 __all__ = ["read_carmen", "write_carmen", "looks_like_carmen", "parse_carmen_text", "LASER_TYPES"]
@@ -790,9 +791,6 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     that describe the data (world, world_name, seed, version, models, source, provenance) are kept in
     ``# navscope-...`` comment lines. A ``.gz`` name writes a gzipped log.
     """
-    from navscope import __version__
-    from navscope.io._common import to_json
-
     path = Path(path)
     if ds.scans is None or len(ds.scans) == 0:
         raise InputError(f"{path}: a CARMEN log needs laser scans; the dataset has none")
@@ -804,17 +802,23 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
                 f"sample {int(np.argmax(bad))})"
             )
     s = ds.scans
-    n = s.n_beams
-    mount = ds.laser_mount
-    if ds.odom is not None and len(ds.odom) >= 1:
-        odom = _interp_poses(ds.odom.t, ds.odom.poses, s.t)
-    else:
-        odom = np.zeros((len(s), 3))
-    laser = compose(odom, np.asarray(mount))
-    r = np.array(s.ranges, dtype=float)
-    valid = s.valid_mask()
-    fill = s.range_max if math.isfinite(s.range_max) else 0.0
-    r[~valid] = fill
+    t0 = float(s.t[0])
+    stamp = lambda t: f"{t:.6f} navscope {t - t0:.6f}"  # noqa: E731
+    lines = _carmen_header(ds, s, stamp)
+    records = _flaser_records(ds, s, stamp) + _odom_records(ds, stamp) + _truepos_records(ds, stamp)
+    lines.extend(_interleaved(records))
+    text = "\n".join(lines) + "\n"
+    with atomic_path(path) as tmp:
+        if path.name.lower().endswith(".gz"):
+            with gzip.open(tmp, "wt", encoding="latin-1") as fh:
+                fh.write(text)
+        else:
+            tmp.write_text(text, encoding="latin-1")
+    return path
+
+
+def _carmen_header(ds: Dataset, s: Scans, stamp: Callable[[float], str]) -> list[str]:
+    """The comment lines (format, navscope metadata and events) and the PARAM lines of the beam geometry."""
     lines: list[str] = []
     lines.append(f"# CARMEN log written by navscope {__version__}")
     lines.append(
@@ -832,74 +836,82 @@ def write_carmen(ds: Dataset, path: str | Path) -> Path:
     lines.append("# navscope-meta " + to_json(keep_meta))
     for e in ds.events:
         lines.append("# navscope-event " + to_json(e.to_dict()))
-    fov = s.angle_increment * (n - 1)
+    mount = ds.laser_mount
+    fov = s.angle_increment * (s.n_beams - 1)
     t0 = float(s.t[0])
-    stamp = lambda t: f"{t:.6f} navscope {t - t0:.6f}"  # noqa: E731
     lines.append(f"PARAM laser_front_laser_fov {math.degrees(fov):.9g} {stamp(t0)}")
     lines.append(f"PARAM laser_front_laser_resolution {math.degrees(s.angle_increment):.9g} {stamp(t0)}")
-    lines.append(f"PARAM robot_front_laser_max {fill:.9g} {stamp(t0)}")
+    lines.append(f"PARAM robot_front_laser_max {_fill(s):.9g} {stamp(t0)}")
     lines.append(f"PARAM robot_frontlaser_offset {mount[0]:.9g} {stamp(t0)}")
     lines.append(f"PARAM robot_frontlaser_side_offset {mount[1]:.9g} {stamp(t0)}")
     lines.append(f"PARAM robot_frontlaser_angular_offset {mount[2]:.9g} {stamp(t0)}")
     if abs(s.angle_min + 0.5 * fov) > 1e-6:
         lines.append(f"# warning: the scan is not symmetric (angle_min {s.angle_min:.9g} rad); FLASER assumes -fov/2")
+    return lines
 
-    records: list[tuple[float, int, str]] = []  # (time, kind order, line); kept stable per kind
+
+def _fill(s: Scans) -> float:
+    """What an invalid range is written as: the range limit (no return)."""
+    return s.range_max if math.isfinite(s.range_max) else 0.0
+
+
+#: (time, kind order, line): ODOM 0, TRUEPOS 1, FLASER 2 (kept stable per kind)
+_Record = tuple[float, int, str]
+
+
+def _flaser_records(ds: Dataset, s: Scans, stamp: Callable[[float], str]) -> list[_Record]:
+    n = s.n_beams
+    if ds.odom is not None and len(ds.odom) >= 1:
+        odom = _interp_poses(ds.odom.t, ds.odom.poses, s.t)
+    else:
+        odom = np.zeros((len(s), 3))
+    laser = compose(odom, np.asarray(ds.laser_mount))
+    r = np.array(s.ranges, dtype=float)
+    r[~s.valid_mask()] = _fill(s)
     rows = np.column_stack([r, laser, odom])
     fmt = f"FLASER {n:d} " + " ".join(["%.3f"] * n) + " %.6f %.6f %.6f %.6f %.6f %.6f"
-    for k in range(len(s)):
-        records.append((float(s.t[k]), 2, (fmt % tuple(rows[k])) + " " + stamp(float(s.t[k]))))
-    if ds.odom is not None:
-        o = ds.odom
-        tv = o.extra.get("vx", np.zeros(len(o)))
-        rv = o.extra.get("wz", np.zeros(len(o)))
-        for k in range(len(o)):
-            x, y, th = o.poses[k]
-            records.append(
-                (
-                    float(o.t[k]),
-                    0,
-                    f"ODOM {x:.6f} {y:.6f} {th:.6f} {tv[k]:.6f} {rv[k]:.6f} 0.000000 {stamp(float(o.t[k]))}",
-                )
-            )
-    if ds.ground_truth is not None:
-        g = ds.ground_truth
-        go = (
-            _interp_poses(ds.odom.t, ds.odom.poses, g.t)
-            if ds.odom is not None and len(ds.odom)
-            else np.zeros((len(g), 3))
-        )
-        for k in range(len(g)):
-            x, y, th = g.poses[k]
-            ox, oy, oth = go[k]
-            records.append(
-                (
-                    float(g.t[k]),
-                    1,
-                    f"TRUEPOS {x:.6f} {y:.6f} {th:.6f} {ox:.6f} {oy:.6f} {oth:.6f} {stamp(float(g.t[k]))}",
-                )
-            )
-    # interleave by time but keep each stream's own order (a running maximum is monotone within a stream)
-    keys = []
-    for kind in (0, 1, 2):
-        ts = np.array([rec[0] for rec in records if rec[1] == kind])
-        keys.append(np.maximum.accumulate(ts) if ts.size else ts)
+    return [(float(s.t[k]), 2, (fmt % tuple(rows[k])) + " " + stamp(float(s.t[k]))) for k in range(len(s))]
+
+
+def _odom_records(ds: Dataset, stamp: Callable[[float], str]) -> list[_Record]:
+    if ds.odom is None:
+        return []
+    o = ds.odom
+    tv = o.extra.get("vx", np.zeros(len(o)))
+    rv = o.extra.get("wz", np.zeros(len(o)))
+    out = []
+    for k in range(len(o)):
+        x, y, th = o.poses[k]
+        line = f"ODOM {x:.6f} {y:.6f} {th:.6f} {tv[k]:.6f} {rv[k]:.6f} 0.000000 {stamp(float(o.t[k]))}"
+        out.append((float(o.t[k]), 0, line))
+    return out
+
+
+def _truepos_records(ds: Dataset, stamp: Callable[[float], str]) -> list[_Record]:
+    if ds.ground_truth is None:
+        return []
+    g = ds.ground_truth
+    go = _interp_poses(ds.odom.t, ds.odom.poses, g.t) if ds.odom is not None and len(ds.odom) else np.zeros((len(g), 3))
+    out = []
+    for k in range(len(g)):
+        x, y, th = g.poses[k]
+        ox, oy, oth = go[k]
+        line = f"TRUEPOS {x:.6f} {y:.6f} {th:.6f} {ox:.6f} {oy:.6f} {oth:.6f} {stamp(float(g.t[k]))}"
+        out.append((float(g.t[k]), 1, line))
+    return out
+
+
+def _interleaved(records: list[_Record]) -> list[str]:
+    """The lines interleaved by time, each stream keeping its own order (a running maximum is monotone within
+    a stream)."""
     merged: list[tuple[float, int, int, str]] = []
     for kind in (0, 1, 2):
         sub = [rec for rec in records if rec[1] == kind]
-        merged.extend((keys[kind][i], kind, i, sub[i][2]) for i in range(len(sub)))
+        ts = np.array([rec[0] for rec in sub])
+        key = np.maximum.accumulate(ts) if ts.size else ts
+        merged.extend((key[i], kind, i, sub[i][2]) for i in range(len(sub)))
     merged.sort(key=lambda m: (m[0], m[1], m[2]))
-    lines.extend(m[3] for m in merged)
-    text = "\n".join(lines) + "\n"
-    from navscope.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        if path.name.lower().endswith(".gz"):
-            with gzip.open(tmp, "wt", encoding="latin-1") as fh:
-                fh.write(text)
-        else:
-            tmp.write_text(text, encoding="latin-1")
-    return path
+    return [m[3] for m in merged]
 
 
 def _interp_poses(t: np.ndarray, poses: np.ndarray, at: np.ndarray) -> np.ndarray:
