@@ -142,6 +142,44 @@ def build_layout(scene: SceneLike, stream_list: Sequence[StreamLike]) -> dict[st
 
     topics = {s.topic for s in stream_list}
     colours = solution_colours(scene.solutions)
+    pos, head, pos_title, head_title = _plot_series(fl, scene, topics, colours)
+    log_topic = next((t for t in ("/incidents/log", "/events/log") if t in topics), None)
+    log = fl.LogConfig(
+        search_terms=[], min_log_level=1, topic_to_render=log_topic, show_level=True, show_name=True, show_time=True
+    )
+    config = {
+        "3D!navscope": _cfg(_three_dee(fl, scene, topics, colours), "map, scan, paths, incidents"),
+        "Plot!navscope-position": _cfg(_plot(fl, pos), pos_title),
+        "Plot!navscope-heading": _cfg(_plot(fl, head), head_title),
+        "RosOut!navscope-log": _cfg(log, "incidents" if log_topic == "/incidents/log" else "events"),
+    }
+    return {
+        "configById": config,
+        "globalVariables": {},
+        "userNodes": {},
+        "playbackConfig": {"speed": 1.0},
+        "layout": {
+            "direction": "row",
+            "first": "3D!navscope",
+            "second": {
+                "direction": "column",
+                "first": "Plot!navscope-position",
+                "second": {
+                    "direction": "column",
+                    "first": "Plot!navscope-heading",
+                    "second": "RosOut!navscope-log",
+                    "splitPercentage": 50,
+                },
+                "splitPercentage": 36,
+            },
+            "splitPercentage": 58,
+        },
+    }
+
+
+def _three_dee(fl: Any, scene: SceneLike, topics: set[str], colours: dict[str, str]) -> Any:
+    """The 3D panel: the reference's map shown (else the best solution's), every solution's path, its own
+    scan and map hidden until asked, the incidents."""
     best = _best(scene)
     shown_map = map_topic(scene.reference) if map_topic(scene.reference) in topics else None
     t3: dict[str, Any] = {}
@@ -169,7 +207,7 @@ def build_layout(scene: SceneLike, stream_list: Sequence[StreamLike]) -> dict[st
     for topic in ("/incidents", "/events"):
         if topic in topics:
             t3[topic] = fl.BaseRendererSceneUpdateTopicSettings(visible=True)
-    three = fl.ThreeDeeConfig(
+    return fl.ThreeDeeConfig(
         camera_state=fl.ThreeDeeCameraState(
             distance=30.0,
             perspective=False,
@@ -191,32 +229,14 @@ def build_layout(scene: SceneLike, stream_list: Sequence[StreamLike]) -> dict[st
         ),
     )
 
+
+def _plot_series(
+    fl: Any, scene: SceneLike, topics: set[str], colours: dict[str, str]
+) -> tuple[list[Any], list[Any], str, str]:
+    """The two plots' series and titles: the error along / across track and in heading of every solution that
+    has an error series, else (no ground truth) the positions."""
     err = [n for n in scene.solutions if f"/{n}/error" in topics]
-    if err:
-        pos = [
-            fl.PlotSeries(
-                value=message_path(f"/{n}/error", f),
-                enabled=True,
-                color=colours[n],
-                label=f"{n} {lab}",
-                timestamp_method="receiveTime",
-                line_style="solid" if f == "along_track_m" else "dashed",
-            )
-            for n in err
-            for f, lab in (("along_track_m", "along track"), ("cross_track_m", "cross track"))
-        ]
-        head = [
-            fl.PlotSeries(
-                value=message_path(f"/{n}/error", "heading_deg"),
-                enabled=True,
-                color=colours[n],
-                label=n,
-                timestamp_method="receiveTime",
-            )
-            for n in err
-        ]
-        pos_title, head_title = "error along / across track [m]", "heading error [deg]"
-    else:
+    if not err:
         pos = [
             fl.PlotSeries(
                 value=message_path(f"/{n}/odometry", f"pose.position.{a}"),
@@ -230,10 +250,35 @@ def build_layout(scene: SceneLike, stream_list: Sequence[StreamLike]) -> dict[st
             if f"/{n}/odometry" in topics
             for a in ("x", "y")
         ]
-        head = []
-        pos_title, head_title = "position [m] (no ground truth: no error series)", "heading error (no ground truth)"
-    plot_pos = fl.PlotConfig(
-        paths=pos,
+        return pos, [], "position [m] (no ground truth: no error series)", "heading error (no ground truth)"
+    pos = [
+        fl.PlotSeries(
+            value=message_path(f"/{n}/error", f),
+            enabled=True,
+            color=colours[n],
+            label=f"{n} {lab}",
+            timestamp_method="receiveTime",
+            line_style="solid" if f == "along_track_m" else "dashed",
+        )
+        for n in err
+        for f, lab in (("along_track_m", "along track"), ("cross_track_m", "cross track"))
+    ]
+    head = [
+        fl.PlotSeries(
+            value=message_path(f"/{n}/error", "heading_deg"),
+            enabled=True,
+            color=colours[n],
+            label=n,
+            timestamp_method="receiveTime",
+        )
+        for n in err
+    ]
+    return pos, head, "error along / across track [m]", "heading error [deg]"
+
+
+def _plot(fl: Any, series: list[Any]) -> Any:
+    return fl.PlotConfig(
+        paths=series,
         show_legend=True,
         legend_display="top",
         show_x_axis_labels=True,
@@ -241,47 +286,6 @@ def build_layout(scene: SceneLike, stream_list: Sequence[StreamLike]) -> dict[st
         is_synced=True,
         x_axis_val="timestamp",
     )
-    plot_head = fl.PlotConfig(
-        paths=head,
-        show_legend=True,
-        legend_display="top",
-        show_x_axis_labels=True,
-        show_y_axis_labels=True,
-        is_synced=True,
-        x_axis_val="timestamp",
-    )
-    log_topic = next((t for t in ("/incidents/log", "/events/log") if t in topics), None)
-    log = fl.LogConfig(
-        search_terms=[], min_log_level=1, topic_to_render=log_topic, show_level=True, show_name=True, show_time=True
-    )
-    config = {
-        "3D!navscope": _cfg(three, "map, scan, paths, incidents"),
-        "Plot!navscope-position": _cfg(plot_pos, pos_title),
-        "Plot!navscope-heading": _cfg(plot_head, head_title),
-        "RosOut!navscope-log": _cfg(log, "incidents" if log_topic == "/incidents/log" else "events"),
-    }
-    return {
-        "configById": config,
-        "globalVariables": {},
-        "userNodes": {},
-        "playbackConfig": {"speed": 1.0},
-        "layout": {
-            "direction": "row",
-            "first": "3D!navscope",
-            "second": {
-                "direction": "column",
-                "first": "Plot!navscope-position",
-                "second": {
-                    "direction": "column",
-                    "first": "Plot!navscope-heading",
-                    "second": "RosOut!navscope-log",
-                    "splitPercentage": 50,
-                },
-                "splitPercentage": 36,
-            },
-            "splitPercentage": 58,
-        },
-    }
 
 
 def layout_topics(layout: dict[str, Any]) -> set[str]:
