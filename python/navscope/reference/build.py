@@ -12,6 +12,8 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -445,13 +447,6 @@ def build_reference(
         raise InputError(f"{rel_path}: no such relations file")
     t = np.asarray(scans["t"], dtype=float)
     n = t.shape[0]
-    ranges = np.ascontiguousarray(scans["ranges"], dtype=float)
-    geometry = (
-        float(scans["angle_min"]),
-        float(scans["angle_increment"]),
-        float(scans["range_min"]),
-        float(scans["range_max"]),
-    )
     mount = np.asarray(run.laser_mount, dtype=float)
     stages = ["start", *[f"{v} round {r + 1}" for v in (opts.primary, opts.twin) for r in range(opts.rounds)]]
     if rel_path is not None:
@@ -465,65 +460,115 @@ def build_reference(
         if report is not None:
             report(f"reference: {name}", done, len(stages))
 
-    timings: dict[str, float] = {}
     t_start = time.perf_counter()
-    pairs = np.asarray(_core.reference_pairs(t, int(opts.neighbours), float(opts.window_s)), dtype=np.int64)
-    graphs: dict[str, _Graph] = {}
-    finals: dict[str, np.ndarray] = {}
-    chains: dict[str, np.ndarray] = {}
-    cons: dict[str, np.ndarray] | None = None
-    check: RelationsCheck | None = None
-    rel_table: dict[str, np.ndarray] | None = None
     step("start")
+    b = _build_graphs(run, scans, mount, rel_path, opts, step)
+    primary, twin = b.graphs[opts.primary], b.graphs[opts.twin]
+    cov = np.asarray(primary.solution["pair_covariance"], dtype=float)
+    held = None
+    if b.constraints is not None:
+        th = time.perf_counter()
+        full = primary.solution
+        held = _held_out(primary, b.finals[opts.primary], b.chains[opts.primary], b.constraints, mount, int(opts.folds))
+        primary.solution = full  # the folds' solutions are not the reference
+        b.timings["held_out"] = round(time.perf_counter() - th, 3)
+        step("held-out")
+    valid = run.valid_fraction()
+    assert valid is not None  # the run has scans (checked above)
+    finals = b.finals
+    table = _pair_table(t, scans, finals[opts.primary], finals[opts.twin], cov, primary.spanned(n), mount, opts, valid)
+    step("pairs")
+    b.timings["total"] = round(time.perf_counter() - t_start, 3)
+    notes = []
+    if not run.trajectories.get(f"vo-{opts.primary}"):
+        notes.append(f"the run has no vo-{opts.primary}: its chain was computed here to start the graph")
+    summary = _summary(opts, n, table, primary, twin, b, held, mount, tuple(notes))
+    anchor = _anchor(run, float(t[0]))
+    _write(run_dir, t, finals, mount, anchor, table, b.relations_table, summary)
+    return summary
+
+
+@dataclass
+class _Built:
+    """The two graphs (primary and twin) after their rounds: each one's final poses and the chain it started
+    from, the relations check with its table and the sound relations kept as constraints, stage times."""
+
+    graphs: dict[str, _Graph] = field(default_factory=dict)
+    finals: dict[str, np.ndarray] = field(default_factory=dict)
+    chains: dict[str, np.ndarray] = field(default_factory=dict)
+    constraints: dict[str, np.ndarray] | None = None
+    check: RelationsCheck | None = None
+    relations_table: dict[str, np.ndarray] | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _build_graphs(
+    run: Any,
+    scans: dict[str, np.ndarray],
+    mount: np.ndarray,
+    rel_path: Path | None,
+    opts: ReferenceOptions,
+    step: Callable[[str], None],
+) -> _Built:
+    """Each matcher's graph: its edges matched and solved ``opts.rounds`` times, each round from the last
+    one's poses. The relations are checked against the primary's first round, and the sound ones join the
+    graphs from the next solve on."""
+    t = np.asarray(scans["t"], dtype=float)
+    ranges = np.ascontiguousarray(scans["ranges"], dtype=float)
+    geometry = (
+        float(scans["angle_min"]),
+        float(scans["angle_increment"]),
+        float(scans["range_min"]),
+        float(scans["range_max"]),
+    )
+    pairs = np.asarray(_core.reference_pairs(t, int(opts.neighbours), float(opts.window_s)), dtype=np.int64)
+    out = _Built()
     for variant in (opts.primary, opts.twin):
         t0 = time.perf_counter()
         params = _params(run, variant)
-        g = graphs[variant] = _Graph(variant, params, geometry, ranges, opts)
-        chain = chains[variant] = _chain(run, variant, scans, mount, params)
+        g = out.graphs[variant] = _Graph(variant, params, geometry, ranges, opts)
+        chain = out.chains[variant] = _chain(run, variant, scans, mount, params)
         poses = chain
         for r in range(opts.rounds):
             g.match(poses, pairs)
-            poses = g.solve(poses, chain, cons)
+            poses = g.solve(poses, chain, out.constraints)
             if variant == opts.primary and r == 0 and rel_path is not None:
                 # checked from the first round's solution; the sound relations join the graph from the next solve
                 tr = time.perf_counter()
                 edges_round = g.edges
-                check, rel_table, cons = _relations_check(rel_path, t, poses, mount, g, opts)
+                out.check, out.relations_table, out.constraints = _relations_check(rel_path, t, poses, mount, g, opts)
                 g.edges = edges_round
                 if opts.rounds == 1:
-                    poses = g.solve(poses, chain, cons)
-                timings["relations"] = round(time.perf_counter() - tr, 3)
+                    poses = g.solve(poses, chain, out.constraints)
+                out.timings["relations"] = round(time.perf_counter() - tr, 3)
                 step("relations")
             step(f"{variant} round {r + 1}")
-        finals[variant] = poses
-        timings[variant] = round(time.perf_counter() - t0, 3)
-    primary, twin = graphs[opts.primary], graphs[opts.twin]
-    cov = np.asarray(primary.solution["pair_covariance"], dtype=float)
-    held = None
-    if cons is not None:
-        th = time.perf_counter()
-        full = primary.solution
-        held = _held_out(primary, finals[opts.primary], chains[opts.primary], cons, mount, int(opts.folds))
-        primary.solution = full  # the folds' solutions are not the reference
-        timings["held_out"] = round(time.perf_counter() - th, 3)
-        step("held-out")
-    valid = run.valid_fraction()
-    assert valid is not None  # the run has scans (checked above)
-    table = _pair_table(t, scans, finals[opts.primary], finals[opts.twin], cov, primary.spanned(n), mount, opts, valid)
-    step("pairs")
+        out.finals[variant] = poses
+        out.timings[variant] = round(time.perf_counter() - t0, 3)
+    return out
+
+
+def _summary(
+    opts: ReferenceOptions,
+    n: int,
+    table: dict[str, np.ndarray],
+    primary: _Graph,
+    twin: _Graph,
+    built: _Built,
+    held: Any,
+    mount: np.ndarray,
+    notes: tuple[str, ...],
+) -> ReferenceSummary:
+    """The reference's quality: pairs scored and why not, the twins' agreement where nothing else rules a pair
+    out, the floors it gives the singularity scoring (max(1 cm / 0.5 deg, 3 x the twins' p99)), the sigmas."""
     why = np.asarray(table["why_not"])
     counts = {w: int((why == w).sum()) for w in WHY_NOT}
-    # the twins' agreement where nothing else rules a pair out
     judged = (why == "") | (why == "twins-disagree")
     twin_mm = Percentiles.of(table["twin_diff_m"][judged], 1000.0)
     twin_deg = Percentiles.of(table["twin_diff_deg"][judged])
     floor_m = max(0.01, 3.0 * twin_mm.p99 / 1000.0) if math.isfinite(twin_mm.p99) else 0.01
     floor_deg = max(0.5, 3.0 * twin_deg.p99) if math.isfinite(twin_deg.p99) else 0.5
-    timings["total"] = round(time.perf_counter() - t_start, 3)
-    notes = []
-    if not run.trajectories.get(f"vo-{opts.primary}"):
-        notes.append(f"the run has no vo-{opts.primary}: its chain was computed here to start the graph")
-    summary = ReferenceSummary(
+    return ReferenceSummary(
         options=opts,
         n_scans=n,
         n_pairs=n - 1,
@@ -536,15 +581,12 @@ def build_reference(
         floor_m=floor_m,
         floor_deg=floor_deg,
         edges={opts.primary: primary.status_counts(), opts.twin: twin.status_counts()},
-        relations=check,
+        relations=built.check,
         held_out=held,
-        time_s=timings,
+        time_s=built.timings,
         laser_mount=mount_document(mount),
-        notes=tuple(notes),
+        notes=notes,
     )
-    anchor = _anchor(run, float(t[0]))
-    _write(run_dir, t, finals, mount, anchor, table, rel_table, summary)
-    return summary
 
 
 def _write(
