@@ -386,6 +386,77 @@ pub struct MapMatcher {
     prev_model: Option<Model>,
 }
 
+/// One scan's match on the map: the map's model, the map frame's `base` (the current pose in the frame of
+/// the map's anchor), the pair's guesses.
+struct Attempt<'a> {
+    scan: &'a Scan,
+    model: &'a Model,
+    variant: Variant,
+    params: &'a IcpParams,
+    guess: Option<Pose2>,
+    last: Option<Pose2>,
+    base: Pose2,
+}
+
+impl Attempt<'_> {
+    /// The motion decided on the previous scan as in chained odometry, then refined on the map from there;
+    /// the refinement kept when it is trusted and within hypothesis_t / hypothesis_theta of the chained
+    /// estimate (within `gate` when the gate raised the doubt). `first` is the map's own match when there
+    /// was one (its time counts); the map's match is one more hypothesis of the result.
+    fn on_previous(
+        &self,
+        prev: &Scan,
+        prev_model: &mut Option<Model>,
+        first: Option<MatchResult>,
+        gate: Option<&IcpParams>,
+        ws: &mut Workspace,
+    ) -> MatchResult {
+        let p = self.params;
+        let pm = match prev_model.as_mut() {
+            Some(m) => {
+                m.rebuild(prev, p);
+                m
+            }
+            None => prev_model.insert(Model::new(prev.clone(), p)),
+        };
+        let c = match_pair(self.scan, pm, self.variant, p, self.guess, self.last, ws);
+        let single = IcpParams {
+            guess_policy: GuessPolicy::Encoder,
+            ..p.clone()
+        };
+        let mut m = match_pair_in(
+            self.scan,
+            self.model,
+            self.variant,
+            &single,
+            Some(c.pose),
+            None,
+            Some(self.base),
+            ws,
+        );
+        let keep_map = trusted(&m) && close(&m.pose, &c.pose, gate.unwrap_or(p));
+        let spent = first.map_or(0.0, |r| r.time_us) + c.time_us + m.time_us;
+        let m_pose = m.pose;
+        let mut r = if keep_map {
+            m.guess = c.guess;
+            m
+        } else {
+            c.clone()
+        };
+        (r.hypothesis, r.hypotheses) = (c.hypothesis, c.hypotheses + 1);
+        (r.spread_t, r.spread_theta) = (c.spread_t, c.spread_theta);
+        // how far the kept result lies from the others
+        let (dt, dth) = (
+            ((m_pose.x - c.pose.x).powi(2) + (m_pose.y - c.pose.y).powi(2)).sqrt(),
+            crate::se2::wrap_angle(m_pose.theta - c.pose.theta).abs(),
+        );
+        r.hypothesis_diff_t = c.hypothesis_diff_t.max(dt);
+        r.hypothesis_diff_theta = c.hypothesis_diff_theta.max(dth);
+        r.time_us = spent;
+        r
+    }
+}
+
 impl MapMatcher {
     pub fn new(variant: Variant, params: IcpParams) -> MapMatcher {
         MapMatcher {
@@ -471,49 +542,22 @@ impl MapMatcher {
                     .prev
                     .as_ref()
                     .expect("a previous scan when the map has a model");
-                let pm = match self.prev_model.as_mut() {
-                    Some(m) => {
-                        m.rebuild(prev, p);
-                        m
-                    }
-                    None => self.prev_model.insert(Model::new(prev.clone(), p)),
-                };
-                let c = match_pair(scan, pm, self.variant, p, guess, self.last, ws);
-                let single = IcpParams {
-                    guess_policy: GuessPolicy::Encoder,
-                    ..p.clone()
-                };
-                let mut m = match_pair_in(
+                let attempt = Attempt {
                     scan,
                     model,
-                    self.variant,
-                    &single,
-                    Some(c.pose),
-                    None,
-                    Some(base),
-                    ws,
-                );
-                let keep_map =
-                    trusted(&m) && close(&m.pose, &c.pose, if moved { &gate } else { p });
-                let spent = first.map_or(0.0, |r| r.time_us) + c.time_us + m.time_us;
-                let m_pose = m.pose;
-                let mut r = if keep_map {
-                    m.guess = c.guess;
-                    m
-                } else {
-                    c.clone()
+                    variant: self.variant,
+                    params: p,
+                    guess,
+                    last: self.last,
+                    base,
                 };
-                (r.hypothesis, r.hypotheses) = (c.hypothesis, c.hypotheses + 1);
-                (r.spread_t, r.spread_theta) = (c.spread_t, c.spread_theta);
-                // the map's match is one more hypothesis: how far the kept result lies from the others
-                let (dt, dth) = (
-                    ((m_pose.x - c.pose.x).powi(2) + (m_pose.y - c.pose.y).powi(2)).sqrt(),
-                    crate::se2::wrap_angle(m_pose.theta - c.pose.theta).abs(),
-                );
-                r.hypothesis_diff_t = c.hypothesis_diff_t.max(dt);
-                r.hypothesis_diff_theta = c.hypothesis_diff_theta.max(dth);
-                r.time_us = spent;
-                r
+                attempt.on_previous(
+                    prev,
+                    &mut self.prev_model,
+                    first,
+                    moved.then_some(&gate),
+                    ws,
+                )
             }
         };
         self.prev = Some(scan.clone());

@@ -215,6 +215,58 @@ pub fn match_edges(
     params: &IcpParams,
     opts: &EdgeOptions,
 ) -> Result<Vec<EdgeMatch>> {
+    check_edge_inputs(scans, poses, pairs)?;
+    let parts = chunks(pairs, worker_count(opts.threads, pairs.len()));
+    let run = |range: std::ops::Range<usize>| -> Vec<EdgeMatch> {
+        let mut ws = Workspace::new();
+        let mut model: Option<(u32, Model)> = None;
+        let mut out = Vec::with_capacity(range.len());
+        for &(i, j) in &pairs[range] {
+            match model.as_mut() {
+                Some((mi, _)) if *mi == i => {}
+                Some((mi, m)) => {
+                    m.rebuild(&scans[i as usize], params);
+                    *mi = i;
+                }
+                None => model = Some((i, Model::new(scans[i as usize].clone(), params))),
+            }
+            let m = &model.as_ref().expect("model built").1;
+            let guess = poses[i as usize].inverse().compose(&poses[j as usize]);
+            out.push(match_edge(
+                &scans[j as usize],
+                m,
+                (i, j),
+                guess,
+                variant,
+                params,
+                opts,
+                &mut ws,
+            ));
+        }
+        out
+    };
+    if parts.len() <= 1 {
+        return Ok(parts.into_iter().flat_map(run).collect());
+    }
+    let results: Vec<Vec<EdgeMatch>> = thread::scope(|s| {
+        let handles: Vec<_> = parts
+            .into_iter()
+            .map(|r| {
+                let run = &run;
+                s.spawn(move || run(r))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("an edge worker panicked"))
+            .collect()
+    });
+    Ok(results.into_iter().flatten().collect())
+}
+
+/// The inputs of `match_edges`: one finite pose per scan, pairs sorted by their first index, each of two
+/// different scans.
+fn check_edge_inputs(scans: &[Scan], poses: &[Pose2], pairs: &[(u32, u32)]) -> Result<()> {
     if poses.len() != scans.len() {
         return Err(CoreError::Input(format!(
             "poses: {} poses for {} scans",
@@ -243,76 +295,56 @@ pub fn match_edges(
             scans.len()
         )));
     }
-    let parts = chunks(pairs, worker_count(opts.threads, pairs.len()));
-    let run = |range: std::ops::Range<usize>| -> Vec<EdgeMatch> {
-        let mut ws = Workspace::new();
-        let mut model: Option<(u32, Model)> = None;
-        let mut out = Vec::with_capacity(range.len());
-        for &(i, j) in &pairs[range] {
-            let t0 = std::time::Instant::now();
-            match model.as_mut() {
-                Some((mi, _)) if *mi == i => {}
-                Some((mi, m)) => {
-                    m.rebuild(&scans[i as usize], params);
-                    *mi = i;
-                }
-                None => model = Some((i, Model::new(scans[i as usize].clone(), params))),
-            }
-            let m = &model.as_ref().expect("model built").1;
-            let guess = poses[i as usize].inverse().compose(&poses[j as usize]);
-            let r = match_scans(&scans[j as usize], m, variant, params, guess, &mut ws);
-            let moved_t = ((r.pose.x - guess.x).powi(2) + (r.pose.y - guess.y).powi(2)).sqrt();
-            let moved_r = wrap_angle(r.pose.theta - guess.theta).abs();
-            let info = edge_info(&r.covariance, opts);
-            let status = if !r.converged {
-                EdgeStatus::NotConverged
-            } else if (r.n_valid as f64) < opts.min_kept_ratio * r.n_points as f64 {
-                EdgeStatus::FewPoints
-            } else if moved_t > opts.max_move_t || moved_r > opts.max_move_theta {
-                EdgeStatus::Moved
-            } else if info.is_none() {
-                EdgeStatus::NoCovariance
-            } else {
-                EdgeStatus::Kept
-            };
-            out.push(EdgeMatch {
-                i,
-                j,
-                guess,
-                pose: r.pose,
-                reason: r.reason,
-                status,
-                n_points: r.n_points,
-                n_valid: r.n_valid,
-                residual: r.residual,
-                condition: r.condition,
-                info: if status == EdgeStatus::Kept {
-                    info.expect("kept edges have information")
-                } else {
-                    [[0.0; 3]; 3]
-                },
-                time_us: t0.elapsed().as_secs_f64() * 1e6,
-            });
-        }
-        out
+    Ok(())
+}
+
+/// One edge: scan `data` matched against the prepared `model` from `guess`, and what the graph makes of it
+/// (kept, or why not).
+#[allow(clippy::too_many_arguments)]
+fn match_edge(
+    data: &Scan,
+    model: &Model,
+    (i, j): (u32, u32),
+    guess: Pose2,
+    variant: Variant,
+    params: &IcpParams,
+    opts: &EdgeOptions,
+    ws: &mut Workspace,
+) -> EdgeMatch {
+    let t0 = std::time::Instant::now();
+    let r = match_scans(data, model, variant, params, guess, ws);
+    let moved_t = ((r.pose.x - guess.x).powi(2) + (r.pose.y - guess.y).powi(2)).sqrt();
+    let moved_r = wrap_angle(r.pose.theta - guess.theta).abs();
+    let info = edge_info(&r.covariance, opts);
+    let status = if !r.converged {
+        EdgeStatus::NotConverged
+    } else if (r.n_valid as f64) < opts.min_kept_ratio * r.n_points as f64 {
+        EdgeStatus::FewPoints
+    } else if moved_t > opts.max_move_t || moved_r > opts.max_move_theta {
+        EdgeStatus::Moved
+    } else if info.is_none() {
+        EdgeStatus::NoCovariance
+    } else {
+        EdgeStatus::Kept
     };
-    if parts.len() <= 1 {
-        return Ok(parts.into_iter().flat_map(run).collect());
+    EdgeMatch {
+        i,
+        j,
+        guess,
+        pose: r.pose,
+        reason: r.reason,
+        status,
+        n_points: r.n_points,
+        n_valid: r.n_valid,
+        residual: r.residual,
+        condition: r.condition,
+        info: if status == EdgeStatus::Kept {
+            info.expect("kept edges have information")
+        } else {
+            [[0.0; 3]; 3]
+        },
+        time_us: t0.elapsed().as_secs_f64() * 1e6,
     }
-    let results: Vec<Vec<EdgeMatch>> = thread::scope(|s| {
-        let handles: Vec<_> = parts
-            .into_iter()
-            .map(|r| {
-                let run = &run;
-                s.spawn(move || run(r))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("an edge worker panicked"))
-            .collect()
-    });
-    Ok(results.into_iter().flatten().collect())
 }
 
 /// For each `(i, j)` with its relative pose `rel[k]` (scan `j` in the frame of scan `i`): how many of scan
@@ -574,6 +606,70 @@ pub fn solve_graph(
     opts: &GraphOptions,
 ) -> Result<GraphSolution> {
     let n = init.len();
+    let span = check_graph(init, edges)?;
+    let dim = 3 * n;
+    let normal = Normal {
+        edges,
+        cauchy: opts.cauchy,
+        dim,
+        w: (3 * span + 2).min(dim.saturating_sub(1)),
+    };
+    let mut x = init.to_vec();
+    let mut weights = vec![1.0; edges.len()];
+    let mut iterations = 0;
+    let mut converged = false;
+    for it in 0..opts.max_iterations {
+        iterations = it + 1;
+        // iteratively reweighted for the first `reweight` iterations, then Gauss-Newton with the weights held,
+        // which converges in a few steps where reweighting to the end creeps
+        let (mut h, mut b) = normal.build(&x, &mut weights, true, it < opts.reweight);
+        h.cholesky().map_err(not_connected)?;
+        h.solve(&mut b);
+        let before: Vec<Pose2> = x
+            .windows(2)
+            .map(|w| w[0].inverse().compose(&w[1]))
+            .collect();
+        for (k, p) in x.iter_mut().enumerate() {
+            p.x -= b[3 * k];
+            p.y -= b[3 * k + 1];
+            p.theta = wrap_angle(p.theta - b[3 * k + 2]);
+        }
+        let (mut moving, finite) = pairs_moving(&x, &before, opts.tol);
+        if n == 1 {
+            moving = b.iter().any(|v| v.abs() > opts.tol) as usize;
+        }
+        if !(finite && b.iter().all(|v| v.is_finite())) {
+            return Err(CoreError::Input(
+                "graph: the solve diverged (non-finite step)".into(),
+            ));
+        }
+        if moving <= (n - 1) / 1000 {
+            converged = true;
+            break;
+        }
+    }
+    // the covariance at the solution, with the final weights
+    let (mut h, _) = normal.build(&x, &mut weights, false, false);
+    h.cholesky().map_err(not_connected)?;
+    let cov = h.inverse_band();
+    let chi2 = edges
+        .iter()
+        .map(|e| mahalanobis(&linearise(&x[e.i], &x[e.j], &e.z).0, &e.info))
+        .collect();
+    Ok(GraphSolution {
+        pair_covariance: pair_covariances(&x, &cov),
+        poses: x,
+        weights,
+        chi2,
+        iterations,
+        converged,
+    })
+}
+
+/// The poses are finite and every edge ties two different ones of them with finite values; returns the
+/// widest index span of an edge (the band of the normal matrix).
+fn check_graph(init: &[Pose2], edges: &[GraphEdge]) -> Result<usize> {
+    let n = init.len();
     if n == 0 {
         return Err(CoreError::Input("poses: the graph has no poses".into()));
     }
@@ -595,135 +691,126 @@ pub fn solve_graph(
         }
         span = span.max(e.i.abs_diff(e.j));
     }
-    let dim = 3 * n;
-    let w = (3 * span + 2).min(dim.saturating_sub(1));
-    let mut x = init.to_vec();
-    let mut weights = vec![1.0; edges.len()];
-    let mut iterations = 0;
-    let mut converged = false;
-    // the gauge: the first pose held by a stiff prior (its covariance does not enter the pairs')
-    let anchor = 1e12;
-    let build =
-        |x: &[Pose2], weights: &mut [f64], with_b: bool, reweight: bool| -> (Band, Vec<f64>) {
-            let mut h = Band::new(dim, w);
-            let mut b = vec![0.0; if with_b { dim } else { 0 }];
-            for (k, e) in edges.iter().enumerate() {
-                let (r, ja, jb) = linearise(&x[e.i], &x[e.j], &e.z);
-                if reweight {
-                    let s2 = mahalanobis(&r, &e.info);
-                    weights[k] = if e.robust && opts.cauchy > 0.0 {
-                        1.0 / (1.0 + s2 / (opts.cauchy * opts.cauchy))
-                    } else {
-                        1.0
-                    };
+    Ok(span)
+}
+
+fn not_connected(row: usize) -> CoreError {
+    CoreError::Input(format!(
+        "graph: pose {} is not tied to the first pose by any chain of edges (the normal matrix is \
+         singular there)",
+        row / 3
+    ))
+}
+
+/// The normal equations of the graph: `dim` unknowns in a band of half-width `w`.
+struct Normal<'a> {
+    edges: &'a [GraphEdge],
+    cauchy: f64,
+    dim: usize,
+    w: usize,
+}
+
+impl Normal<'_> {
+    /// H (lower band) and, with `with_b`, the gradient b at `x`; with `reweight` the robust weights are
+    /// computed afresh from the edges' residuals first (Cauchy, for the robust edges). The gauge: the first
+    /// pose held by a stiff prior (its covariance does not enter the pairs').
+    fn build(
+        &self,
+        x: &[Pose2],
+        weights: &mut [f64],
+        with_b: bool,
+        reweight: bool,
+    ) -> (Band, Vec<f64>) {
+        let anchor = 1e12;
+        let mut h = Band::new(self.dim, self.w);
+        let mut b = vec![0.0; if with_b { self.dim } else { 0 }];
+        for (k, e) in self.edges.iter().enumerate() {
+            let (r, ja, jb) = linearise(&x[e.i], &x[e.j], &e.z);
+            if reweight {
+                let s2 = mahalanobis(&r, &e.info);
+                weights[k] = if e.robust && self.cauchy > 0.0 {
+                    1.0 / (1.0 + s2 / (self.cauchy * self.cauchy))
+                } else {
+                    1.0
+                };
+            }
+            let wt = weights[k];
+            let mut om = e.info;
+            for row in om.iter_mut() {
+                for v in row.iter_mut() {
+                    *v *= wt;
                 }
-                let wt = weights[k];
-                let mut om = e.info;
-                for row in om.iter_mut() {
-                    for v in row.iter_mut() {
-                        *v *= wt;
-                    }
-                }
-                let blocks = [
-                    (e.i, e.i, at_m_b(&ja, &om, &ja)),
-                    (e.j, e.j, at_m_b(&jb, &om, &jb)),
-                    (e.j, e.i, at_m_b(&jb, &om, &ja)),
-                ];
-                for (p, q, m) in blocks {
-                    for (rr, row) in m.iter().enumerate() {
-                        for (cc, v) in row.iter().enumerate() {
-                            let (gr, gc) = (3 * p + rr, 3 * q + cc);
-                            if gr >= gc {
-                                *h.at(gr, gc) += v;
-                            } else if p != q {
-                                // the block lies above the diagonal (i > j): its transpose is the lower one
-                                *h.at(gc, gr) += v;
+            }
+            add_edge_blocks(&mut h, e, &ja, &jb, &om);
+            if with_b {
+                for (blk, jac) in [(e.i, &ja), (e.j, &jb)] {
+                    for c in 0..3 {
+                        let mut s = 0.0;
+                        for p in 0..3 {
+                            for q in 0..3 {
+                                s += jac[p][c] * om[p][q] * r[q];
                             }
                         }
-                    }
-                }
-                if with_b {
-                    for (blk, jac) in [(e.i, &ja), (e.j, &jb)] {
-                        for c in 0..3 {
-                            let mut s = 0.0;
-                            for p in 0..3 {
-                                for q in 0..3 {
-                                    s += jac[p][c] * om[p][q] * r[q];
-                                }
-                            }
-                            b[3 * blk + c] += s;
-                        }
+                        b[3 * blk + c] += s;
                     }
                 }
             }
-            for d in 0..3 {
-                *h.at(d, d) += anchor;
+        }
+        for d in 0..3 {
+            *h.at(d, d) += anchor;
+        }
+        (h, b)
+    }
+}
+
+/// An edge's three blocks of J^T Omega J into the lower band of H.
+fn add_edge_blocks(h: &mut Band, e: &GraphEdge, ja: &M3, jb: &M3, om: &M3) {
+    let blocks = [
+        (e.i, e.i, at_m_b(ja, om, ja)),
+        (e.j, e.j, at_m_b(jb, om, jb)),
+        (e.j, e.i, at_m_b(jb, om, ja)),
+    ];
+    for (p, q, m) in blocks {
+        for (rr, row) in m.iter().enumerate() {
+            for (cc, v) in row.iter().enumerate() {
+                let (gr, gc) = (3 * p + rr, 3 * q + cc);
+                if gr >= gc {
+                    *h.at(gr, gc) += v;
+                } else if p != q {
+                    // the block lies above the diagonal (i > j): its transpose is the lower one
+                    *h.at(gc, gr) += v;
+                }
             }
-            (h, b)
-        };
-    let not_connected = |row: usize| {
-        CoreError::Input(format!(
-            "graph: pose {} is not tied to the first pose by any chain of edges (the normal matrix is \
-             singular there)",
-            row / 3
-        ))
-    };
-    for it in 0..opts.max_iterations {
-        iterations = it + 1;
-        // iteratively reweighted for the first `reweight` iterations, then Gauss-Newton with the weights held,
-        // which converges in a few steps where reweighting to the end creeps
-        let (mut h, mut b) = build(&x, &mut weights, true, it < opts.reweight);
-        h.cholesky().map_err(not_connected)?;
-        h.solve(&mut b);
-        let before: Vec<Pose2> = x
-            .windows(2)
-            .map(|w| w[0].inverse().compose(&w[1]))
-            .collect();
-        for (k, p) in x.iter_mut().enumerate() {
-            p.x -= b[3 * k];
-            p.y -= b[3 * k + 1];
-            p.theta = wrap_angle(p.theta - b[3 * k + 2]);
-        }
-        // converged when (all but one in a thousand of) the consecutive pairs' relative poses stay: far along
-        // a long log the absolute poses keep drifting by what the robust weights change, which says nothing
-        // about the pairs, and the few pairs the scans barely tie settle slowly as their weights flip
-        let mut moving = 0usize;
-        let mut finite = b.iter().all(|v| v.is_finite());
-        for (k, w) in x.windows(2).enumerate() {
-            let r = w[0].inverse().compose(&w[1]);
-            let o = &before[k];
-            let d = (r.x - o.x)
-                .abs()
-                .max((r.y - o.y).abs())
-                .max(wrap_angle(r.theta - o.theta).abs());
-            finite &= d.is_finite();
-            moving += (d > opts.tol) as usize;
-        }
-        if n == 1 {
-            moving = b.iter().any(|v| v.abs() > opts.tol) as usize;
-        }
-        if !finite {
-            return Err(CoreError::Input(
-                "graph: the solve diverged (non-finite step)".into(),
-            ));
-        }
-        if moving <= (n - 1) / 1000 {
-            converged = true;
-            break;
         }
     }
-    // the covariance at the solution, with the final weights
-    let (mut h, _) = build(&x, &mut weights, false, false);
-    h.cholesky().map_err(not_connected)?;
-    let cov = h.inverse_band();
-    let mut chi2 = Vec::with_capacity(edges.len());
-    for e in edges {
-        let (r, _, _) = linearise(&x[e.i], &x[e.j], &e.z);
-        chi2.push(mahalanobis(&r, &e.info));
+}
+
+/// How many consecutive pairs' relative poses moved by more than `tol` from `before`, and whether all are
+/// finite. Converged when (all but one in a thousand of) the pairs stay: far along a long log the absolute
+/// poses keep drifting by what the robust weights change, which says nothing about the pairs, and the few
+/// pairs the scans barely tie settle slowly as their weights flip.
+fn pairs_moving(x: &[Pose2], before: &[Pose2], tol: f64) -> (usize, bool) {
+    let mut moving = 0usize;
+    let mut finite = true;
+    for (k, w) in x.windows(2).enumerate() {
+        let r = w[0].inverse().compose(&w[1]);
+        let o = &before[k];
+        let d = (r.x - o.x)
+            .abs()
+            .max((r.y - o.y).abs())
+            .max(wrap_angle(r.theta - o.theta).abs());
+        finite &= d.is_finite();
+        moving += (d > tol) as usize;
     }
-    let mut pair_covariance = Vec::with_capacity(n.saturating_sub(1));
+    (moving, finite)
+}
+
+/// The covariance of each consecutive pair's relative pose (k + 1 in the frame of k) from the poses'
+/// covariance: J cov J^T with the Jacobians at z = identity.
+fn pair_covariances(x: &[Pose2], cov: &Band) -> Vec<M3> {
+    let n = x.len();
+    let mut out_all = Vec::with_capacity(n.saturating_sub(1));
     for k in 0..n.saturating_sub(1) {
-        // relative pose of k+1 in the frame of k: Jacobians with z = identity
         let (_, ja, jb) = linearise(&x[k], &x[k + 1], &Pose2::IDENTITY);
         let mut j6 = [[0.0; 6]; 3];
         for r in 0..3 {
@@ -748,16 +835,9 @@ pub fn solve_graph(
                 *v = s;
             }
         }
-        pair_covariance.push(out);
+        out_all.push(out);
     }
-    Ok(GraphSolution {
-        poses: x,
-        weights,
-        chi2,
-        pair_covariance,
-        iterations,
-        converged,
-    })
+    out_all
 }
 
 #[cfg(test)]
