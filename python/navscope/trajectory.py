@@ -7,10 +7,13 @@ All functions broadcast over leading dimensions: arrays of shape ``(..., 3)``.
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from navscope.atomic import atomic_path
 
 __all__ = [
     "Trajectory",
@@ -184,7 +187,6 @@ def _quat_to_yaw(qx, qy, qz, qw) -> np.ndarray:
 
 def write_tum(traj: Trajectory, path: str | Path, only_valid: bool = True) -> None:
     """Write ``t x y z qx qy qz qw`` lines (z = 0), the format evo and the TUM tools read."""
-    from navscope.atomic import atomic_path
 
     mask = traj.valid if only_valid else np.ones(len(traj), dtype=bool)
     q = _yaw_to_quat(traj.poses[mask, 2])
@@ -202,7 +204,6 @@ def _read_numeric_table(path: Path, ncols: int, what: str, lines: list[int] | No
     except UnicodeDecodeError as exc:
         raise TrajectoryFormatError(f"{path}: not a text file ({exc})") from None
     if lines is None and "," not in text:  # numpy's parser first (a few times faster); the rows below name errors
-        import io
         import warnings
 
         try:
@@ -250,7 +251,6 @@ def read_tum(path: str | Path, name: str | None = None) -> Trajectory:
 
 def write_kitti(traj: Trajectory, path: str | Path, times_path: str | Path | None = None) -> None:
     """Write KITTI 3x4 row-major pose matrices (planar: z = 0), and optionally a timestamps file."""
-    from navscope.atomic import atomic_path
 
     c, s = np.cos(traj.theta), np.sin(traj.theta)
     z = np.zeros(len(traj))

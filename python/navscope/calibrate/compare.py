@@ -13,6 +13,7 @@ spread (or a floor: D 0.05, 10 %, or the signed statistic's own floor), ``off`` 
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,10 +21,16 @@ from typing import Any
 
 import numpy as np
 
+from navscope.atomic import savefig
+from navscope.atomic import write_text as write_text_atomic
 from navscope.calibrate.fit import load_log, split_halves
 from navscope.calibrate.stats import LogStatistics, Statistic, measure
 from navscope.calibrate.truth import truth_of
+from navscope.calibrate.vo import is_run, run_dataset, vo_pair_errors
 from navscope.dataset import Dataset
+from navscope.errors import InputError
+from navscope.jsonsafe import json_safe
+from navscope.reference.read import read_reference
 
 __all__ = ["ComparisonRow", "ModelComparison", "compare_model", "COMPARISON_FORMAT_VERSION"]
 
@@ -180,7 +187,6 @@ def _floor(kind: str, name: str) -> float:
 def _measure_log(
     log: str | Path | Dataset, reference: str | Path | None, topics: Any = None
 ) -> tuple[Dataset, Any, LogStatistics, str]:
-    from navscope.calibrate.vo import is_run, run_dataset
 
     own_reference = None
     if not isinstance(log, Dataset) and is_run(log):  # a run folder: its dataset, and its reference
@@ -208,8 +214,6 @@ def compare_model(
     run folder with the per-pair reference built on it). ``peer``: another real log of the same scanner family
     (with ``peer_reference``), whose distance to ``real`` joins the halves' in the spread."""
     if not simulated:
-        from navscope.errors import InputError
-
         raise InputError("compare-model: give at least one simulated log to compare with the real one")
     ds, truth, real_st, real_src = _measure_log(real, reference, topics)
     halves = [measure(d, t, f"{real_src} (half {i + 1})") for i, (d, t) in enumerate(split_halves(ds, truth))]
@@ -258,7 +262,6 @@ def compare_model(
                 factor if factor is not None and math.isfinite(factor) else None,
             )
         )
-    from navscope.calibrate.vo import is_run
 
     if not isinstance(real, Dataset) and is_run(real):
         sim_runs = [s for s in simulated if not isinstance(s, Dataset) and is_run(s)]
@@ -268,8 +271,6 @@ def compare_model(
 
 
 def _compare_vo(out: ModelComparison, real_run: Path, sim_runs: list[Path]) -> None:
-    from navscope.calibrate.vo import vo_pair_errors
-    from navscope.reference.read import read_reference
 
     ref = read_reference(real_run)
     floor = (ref.summary.floor_m, ref.summary.floor_deg) if ref is not None else (0.01, 0.5)
@@ -322,10 +323,6 @@ def _compare_vo(out: ModelComparison, real_run: Path, sim_runs: list[Path]) -> N
 
 def write_comparison(result: ModelComparison, out_dir: str | Path) -> Path:
     """``out_dir``/comparison.json (written atomically); returns its path."""
-    import json
-
-    from navscope.atomic import write_text as write_text_atomic
-    from navscope.jsonsafe import json_safe
 
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
@@ -342,8 +339,6 @@ def write_figures(comparison_inputs: tuple[LogStatistics, list[LogStatistics]], 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from navscope.atomic import savefig
 
     real, sims = comparison_inputs
     out_dir.mkdir(parents=True, exist_ok=True)

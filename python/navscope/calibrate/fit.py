@@ -21,9 +21,12 @@ from navscope.calibrate.profile import (
     Profile,
     SceneProfile,
 )
+from navscope.calibrate.scene import scene_options
 from navscope.calibrate.stats import LogStatistics, measure
 from navscope.calibrate.truth import Truth, truth_of
 from navscope.dataset import Dataset, PoseStream
+from navscope.io import load
+from navscope.nav.interlace import estimate_interlace
 
 __all__ = ["Calibration", "calibrate", "refine_simulator", "split_halves", "load_log"]
 
@@ -40,7 +43,6 @@ class Calibration:
 def load_log(log: str | Path | Dataset, lenient: bool = False, topics: Any = None) -> tuple[Dataset, str]:
     if isinstance(log, Dataset):
         return log, str(log.meta.get("source", "dataset"))
-    from navscope.io import load
 
     return load(log, lenient=lenient, topics=topics), str(log)
 
@@ -123,7 +125,6 @@ def calibrate(
     (or its reference/) built on this log; without it the log's ground truth, else vo-plicp-at stands in.
     ``refine``: then find the simulator settings that reproduce the odometry's systematic errors and the
     operator's speed (:func:`refine_simulator`). ``lenient``, ``topics``: as ``navscope.io.load`` takes them."""
-    from navscope.nav.interlace import estimate_interlace
 
     dataset, source = load_log(log, lenient, topics)
     truth = truth_of(dataset, reference)
@@ -226,8 +227,6 @@ def refine_simulator(profile: Profile, iterations: int = 3, seed: int = 1, durat
     drift per metre, distance scale and median speed: simulate a benign generated office with the profile
     (its scene's clutter too), measure, correct each setting by the difference (the speed by the ratio), and
     again. A figure the profile lacks is left alone."""
-    from navscope.calibrate.scene import scene_options
-    from navscope.calibrate.truth import truth_of
     from navscope.sim import simulate
     from navscope.sim.generate import generate_world
 

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view as win
 
 from navscope.calibrate.truth import Truth, relative_motions
 from navscope.dataset import Dataset, Scans, neighbour_incidence
@@ -683,7 +684,6 @@ def _scene(out: LogStatistics, scans: Scans) -> None:
         out.add(_nan("scene.straight_share", "straight-segment share of a scan", "", "too few beams"))
         out.add(_nan("scene.off_axis_share", "straight points off the scan's axes", "", "too few beams"))
         return
-    from numpy.lib.stride_tricks import sliding_window_view as win
 
     X, Y = win(x, w, axis=1), win(y, w, axis=1)  # (M, B - w + 1, w)
     step = np.hypot(np.diff(X, axis=2), np.diff(Y, axis=2))

@@ -16,6 +16,8 @@ import numpy as np
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 from navscope.nav.poses import poses_at
+from navscope.nav.solutions import VoSolution
+from navscope.reference.read import read_reference
 from navscope.trajectory import relative
 
 __all__ = ["Truth", "truth_of", "relative_motions"]
@@ -71,7 +73,6 @@ def truth_of(dataset: Dataset, reference: str | Path | None = None, stand_in: bo
             "calibrate: the log has no ground truth and no reference was given (`--reference RUN`, a run with "
             "`navscope reference RUN` built)"
         )
-    from navscope.nav.solutions import VoSolution
 
     out = VoSolution("plicp-at").run(dataset, {})  # the policy `navscope run` uses (guess, interlace)
     rel = relative_motions(np.asarray(out.trajectory.poses, dtype=float))
@@ -79,7 +80,6 @@ def truth_of(dataset: Dataset, reference: str | Path | None = None, stand_in: bo
 
 
 def _from_reference(dataset: Dataset, path: Path) -> Truth:
-    from navscope.reference.read import read_reference
 
     run = path.parent if path.name == "reference" else path
     ref = read_reference(run)

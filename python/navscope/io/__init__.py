@@ -22,7 +22,14 @@ from typing import Any
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
+from navscope.io._common import check_meta
+from navscope.io.carmen import read_carmen, write_carmen
 from navscope.io.formats import detect_format, is_stream, spooled
+from navscope.io.mcap_io import read_mcap, write_mcap
+from navscope.io.relations import Relations
+from navscope.io.relations import read_relations as _rr
+from navscope.io.rosbag import custom_data_records, read_bag, write_ros2_bag
+from navscope.trajectory import write_kitti, write_tum
 
 __all__ = [
     "load",
@@ -61,19 +68,13 @@ def load(path: str | Path, lenient: bool = False, topics: Any = None) -> Dataset
 def _load_file(path: Path, lenient: bool, topics: Any) -> Dataset:
     fmt = detect_format(path)
     if fmt == "mcap":
-        from navscope.io.mcap_io import read_mcap
-
         if (path.parent / "metadata.yaml").exists():
             # the storage file of a ROS 2 bag folder: navscope's metadata is in the bag's metadata.yaml
-            from navscope.io.rosbag import custom_data_records
 
             return read_mcap(path, lenient=lenient, topics=topics, more_records=custom_data_records)
         return read_mcap(path, lenient=lenient, topics=topics)
     if fmt.startswith("carmen"):
-        from navscope.io.carmen import read_carmen
-
         return read_carmen(path, lenient=lenient, topics=topics)
-    from navscope.io.rosbag import read_bag
 
     return read_bag(path, lenient=lenient, topics=topics, fmt=fmt)
 
@@ -89,7 +90,6 @@ def _best_trajectory(ds: Dataset):
 def save(dataset: Dataset, path: str | Path) -> Path:
     """Write ``dataset``; the format follows the destination's name (see the module documentation)."""
     path = Path(path)
-    from navscope.io._common import check_meta
 
     check_meta(dataset.meta, f"{path}: the dataset to write")
     for i, e in enumerate(dataset.events):  # a file another reader would refuse is never written
@@ -99,25 +99,16 @@ def save(dataset: Dataset, path: str | Path) -> Path:
             raise InputError(f"{path}: the dataset to write: events[{i}]: {exc}") from None
     name = path.name.lower()
     if name.endswith(".mcap"):
-        from navscope.io.mcap_io import write_mcap
-
         return write_mcap(dataset, path)
     if name.endswith((".clf", ".log", ".clf.gz", ".log.gz")):
-        from navscope.io.carmen import write_carmen
-
         return write_carmen(dataset, path)
     if name.endswith(".tum"):
-        from navscope.trajectory import write_tum
-
         write_tum(_best_trajectory(dataset), path)
         return path
     if name.endswith(".kitti"):
-        from navscope.trajectory import write_kitti
-
         write_kitti(_best_trajectory(dataset), path, times_path=path.with_suffix(".times.txt"))
         return path
     check_output_format(path)
-    from navscope.io.rosbag import write_ros2_bag
 
     return write_ros2_bag(dataset, path)
 
@@ -143,15 +134,12 @@ def check_output_format(path: str | Path) -> None:
 
 
 def read_relations(path: str | Path):
-    from navscope.io.relations import read_relations as _rr
 
     return _rr(path)
 
 
 def __getattr__(name: str):
     if name == "Relations":
-        from navscope.io.relations import Relations
-
         return Relations
     raise AttributeError(f"module 'navscope.io' has no attribute {name!r}")
 

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from navscope.dataset import Dataset, PoseStream
+from navscope.errors import InputError
 
 __all__ = [
     "stamp_quirks",
@@ -210,7 +212,6 @@ def check_meta(meta: dict[str, Any], source: str) -> None:
     """The dataset metadata later stages rely on, refused here (naming ``source`` and the field) rather than
     failing far from the reader: ``seed`` a whole number >= 0, ``models`` a mapping of sensor -> a mapping of
     its model's fields, ``world`` (YAML text) and ``world_name`` text."""
-    from navscope.errors import InputError
 
     seed = meta.get("seed")
     whole = isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0
@@ -241,7 +242,6 @@ def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None,
     and the value. Returns ``ds`` (changed in place when ``lenient`` drops samples; a warning says how many).
     The metadata every later stage reads (``seed``, ``models``, ``world``, ``world_name``) is checked too.
     """
-    from navscope.errors import InputError
 
     check_meta(ds.meta, source)
 
@@ -316,7 +316,6 @@ def check_streams(ds: Dataset, source: str, where: dict[str, str] | None = None,
 
 def _drop(ds: Dataset, name: str, keep: np.ndarray) -> None:
     """Keep only the samples ``keep`` of stream ``name``."""
-    from dataclasses import replace
 
     st = getattr(ds, name)
     changes: dict[str, Any] = {"t": st.t[keep]}

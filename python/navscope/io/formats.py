@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from navscope.errors import InputError
+from navscope.io.carmen import looks_like_carmen
 
 __all__ = ["detect_format", "is_stream", "spooled"]
 
@@ -129,12 +130,10 @@ def detect_format(path: str | Path) -> str:
                 inner = fh.read(4096)
         except (OSError, EOFError) as exc:
             raise InputError(f"{path}: corrupt gzip file: {exc}") from None
-        from navscope.io.carmen import looks_like_carmen
 
         if looks_like_carmen(inner):
             return "carmen.gz"
         raise InputError(f"{path}: gzip file whose content is not a CARMEN log")
-    from navscope.io.carmen import looks_like_carmen
 
     if looks_like_carmen(head):
         return "carmen"

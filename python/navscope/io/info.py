@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 
 from navscope.dataset import Dataset
+from navscope.io import load
 from navscope.io._common import stamp_quirks
+from navscope.nav.interlace import estimate_interlace
 
 __all__ = ["describe", "summarize"]
 
@@ -67,7 +69,6 @@ def summarize(ds: Dataset) -> dict[str, Any]:
             "frame_id": sc.frame_id,
             "intensities": sc.intensities is not None,
         }
-        from navscope.nav.interlace import estimate_interlace
 
         out["scans"]["interlace"] = estimate_interlace(ds)
     q = ds.meta.get("quirks", {})
@@ -85,7 +86,6 @@ def describe(path: str | Path, lenient: bool = False, topics: Any = None) -> dic
     """What the dataset at ``path`` holds: :func:`summarize` of it, and ``path`` (as given), ``reader`` (the
     bag reader that read it, else None) and ``events_first_s`` (the first start time of each event kind, a data
     stamp)."""
-    from navscope.io import load
 
     ds = load(path, lenient=lenient, topics=topics)
     s = summarize(ds)

@@ -7,6 +7,7 @@ on the log's ``ipc_timestamp`` clock.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +25,6 @@ MAX_TOLERANCE_S = 0.1
 
 def check_tolerance(tol: object, name: str = "--relations-tol") -> float:
     """``tol`` as seconds in [0, MAX_TOLERANCE_S], or an InputError naming ``name``."""
-    import math
 
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol < 0:
         raise InputError(f"{name} {tol!r}: a relations tolerance is a non-negative number of seconds")

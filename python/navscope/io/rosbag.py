@@ -12,7 +12,10 @@ of index records; what it could not read is listed in ``meta['warnings']``.
 
 from __future__ import annotations
 
+import base64
+import binascii
 import bz2
+import io
 import struct
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,9 +23,20 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from navscope import yamlsafe
+from navscope.atomic import atomic_dir
 from navscope.dataset import Dataset
 from navscope.errors import InputError
-from navscope.io.mcap_io import STREAM_TYPES, _McapContents, _norm_type, contents_to_dataset, encode_stream
+from navscope.io._common import receive_times_ns, stored_meta, to_json
+from navscope.io.formats import detect_format
+from navscope.io.mcap_io import (
+    DEFAULT_TOPICS,
+    POSE_EXTRAS,
+    STREAM_TYPES,
+    _McapContents,
+    _norm_type,
+    contents_to_dataset,
+    encode_stream,
+)
 
 if TYPE_CHECKING:
     from rosbags.interfaces import Connection
@@ -245,7 +259,6 @@ def _encode_custom(text: str) -> str:
     """A custom_data value as ``base64:<UTF-8 bytes in base64>``: rosbags writes metadata.yaml with a YAML
     emitter that folds long double-quoted strings and can break a line inside an escape (a JSON ``\\n`` read
     back as ``\\ n``), so text with backslashes, quotes or line breaks does not survive it as it is."""
-    import base64
 
     return _B64 + base64.b64encode(text.encode("utf-8")).decode("ascii")
 
@@ -254,8 +267,6 @@ def _decode_custom(value: str, folder: Path, key: str) -> str:
     """The text of a custom_data value (base64-encoded by navscope's writer; older bags hold the text itself)."""
     if not value.startswith(_B64):
         return value
-    import base64
-    import binascii
 
     try:
         return base64.b64decode(value[len(_B64) :], validate=True).decode("utf-8")
@@ -284,8 +295,6 @@ def custom_data_records(folder: Path, c: _McapContents) -> None:
     if "navscope.events" in custom:
         c.attachments["events.json"] = ("application/json", custom["navscope.events"].encode())
     if "navscope.extra" in custom:
-        import base64
-
         try:
             c.attachments["extra.npz"] = ("application/x-npz", base64.b64decode(custom["navscope.extra"]))
         except ValueError:
@@ -309,7 +318,6 @@ def _custom_data(folder: Path) -> dict[str, str]:
 
 def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: str | None = None) -> Dataset:
     """Read a ROS 1 bag (``fmt='ros1'``) or a ROS 2 bag folder / .db3 (``fmt='ros2'``)."""
-    from navscope.io.formats import detect_format
 
     path = Path(path)
     fmt = fmt or detect_format(path)
@@ -353,7 +361,6 @@ def read_bag(path: str | Path, lenient: bool = False, topics: Any = None, fmt: s
 def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> Path:
     """Write ``ds`` as a ROS 2 bag folder (rosbag2 v8, SQLite3 storage by default), the topics of the MCAP
     container; metadata, world and events go into ``custom_data`` of ``metadata.yaml``."""
-    from navscope.atomic import atomic_dir
 
     path = Path(path)
     if path.exists() and not (path.is_dir() and not any(path.iterdir())):
@@ -365,9 +372,6 @@ def write_ros2_bag(ds: Dataset, path: str | Path, storage: str = "sqlite3") -> P
 
 def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
-
-    from navscope.io._common import receive_times_ns, stored_meta, to_json
-    from navscope.io.mcap_io import DEFAULT_TOPICS, POSE_EXTRAS
 
     ts = _typestore(ros1=False)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
@@ -412,9 +416,6 @@ def _write_ros2_bag(ds: Dataset, path: Path, storage: str) -> None:
             if k not in POSE_EXTRAS
         }
         if extra:
-            import base64
-            import io
-
             bio = io.BytesIO()
             # mypy matches ** against savez's allow_pickle: bool; the keys are 'stream/field', never a savez option
             np.savez(bio, **extra)  # type: ignore[arg-type]
