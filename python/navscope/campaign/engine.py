@@ -223,19 +223,7 @@ def run_campaign(
     out.mkdir(parents=True, exist_ok=True)
     db = ResultsDB(out / DB_NAME)  # first: it refuses a folder where another campaign is running
     try:
-        _check_same_spec(db, parsed, out)
-        write_text(out / "campaign.json", json.dumps(parsed.model_dump(), indent=2))
-        db.ensure_columns(parsed.metrics, parsed.sweep)
-        db.register_trials(trials)
-        db.set_meta("spec", parsed.model_dump())
-        todo = _todo(trials, db, retry_failed)
-        by_id = {t.trial_id: t for t in todo}
-        rerun = {(t.trial_id, s) for t in todo for s in t.solutions}
-        campaign_ids = {t.trial_id for t in trials}
-        earlier: dict[str, list[str]] = {}
-        for tid, sol in sorted(db.done(("failed",))):
-            if tid in campaign_ids and (tid, sol) not in rerun:
-                earlier.setdefault(tid, []).append(sol)
+        todo, earlier = _prepare(db, parsed, trials, out, retry_failed)
         token = uuid.uuid4().hex
         write_text(out / TOKEN_FILE, token)
         ctx = {
@@ -245,7 +233,6 @@ def run_campaign(
             "timeout": parsed.timeout,
             "trial_function": parsed.trial,
         }
-        version = _version()
         summary = CampaignSummary(
             out,
             out / DB_NAME,
@@ -262,97 +249,145 @@ def run_campaign(
         )
         if not todo:
             return summary
-        tally = _Progress(out, len(trials), len(todo), report)
-
-        def record(trial: Trial, result: dict[str, Any]) -> None:
-            db.record(trial, result, version)
-            bad = [r for r in result["rows"] if r.get("status") != "ok"]
-            failed = bool(bad)
-            if failed:
-                summary.failures.append(
-                    {
-                        "trial_id": trial.trial_id,
-                        "world": trial.world,
-                        "seed": trial.seed,
-                        "params": dict(trial.params),
-                        "solutions": [r.get("solution") for r in bad],
-                        "error": bad[0].get("error"),
-                    }
-                )
-            summary.run += 1
-            summary.failed += int(failed)
-            summary.ok += int(not failed)
-            tally.step(failed)
-
+        rec = _Recorder(db, summary, _Progress(out, len(trials), len(todo), report), _version())
         if serial:
-            try:
-                warm_up(parsed.trial)
-            except ImportError as exc:
-                raise ConfigError(f"trial function {parsed.trial!r}: {exc}") from None
-            t0 = time.perf_counter()
-            for t in todo:
-                record(t, execute_trial(t.to_dict(), ctx))
-            summary.elapsed = time.perf_counter() - t0
+            _run_serial(parsed.trial, todo, ctx, rec)
         else:
-            from distributed import as_completed
-
-            t_start = time.perf_counter()
-            client, cluster = _start_dask(scheduler, workers)
-            try:
-                try:
-                    client.run(warm_up, parsed.trial)
-                except Exception as exc:  # the workers lack the trial function: say so once
-                    raise ConfigError(
-                        f"trial function {parsed.trial!r}: the workers cannot load it: {_error_text(exc)}"
-                    ) from None
-                summary.startup = time.perf_counter() - t_start
-                summary.n_workers = len(client.scheduler_info().get("workers", {}))
-                t0 = time.perf_counter()
-                tally.t0 = t0
-                run_key = uuid.uuid4().hex[:8]
-                futures = [
-                    client.submit(
-                        execute_trial,
-                        t.to_dict(),
-                        ctx,
-                        key=f"navscope-trial-{t.trial_id}-{run_key}",
-                        pure=False,
-                        retries=0,
-                    )
-                    for t in todo
-                ]
-                ids = {f.key: t.trial_id for f, t in zip(futures, todo)}
-                completed = as_completed(futures)
-                del futures  # as_completed holds them; each is dropped once it is recorded
-                for fut in completed:
-                    trial = by_id[ids[fut.key]]
-                    if fut.status == "finished":
-                        try:
-                            result = fut.result()
-                        except Exception as exc:  # e.g. a result that cannot be deserialised
-                            result = {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
-                    else:
-                        why: BaseException | None
-                        try:
-                            why = fut.exception()
-                        except BaseException as cancelled:  # e.g. cancelled by the scheduler
-                            if isinstance(cancelled, KeyboardInterrupt):
-                                raise
-                            why = cancelled
-                        result = {"rows": failed_rows(trial, _error_text(why)), "worker": None}
-                    del fut
-                    record(trial, result)
-                    if result.get("stuck") and result.get("worker_address"):
-                        _restart_worker(client, result["worker_address"])
-                summary.elapsed = time.perf_counter() - t0
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+            _run_on_dask(parsed.trial, todo, ctx, rec, scheduler, workers)
         summary.warnings = db.empty_metrics(parsed.metrics)
         return summary
     finally:
         db.close()
+
+
+def _prepare(
+    db: ResultsDB, parsed: CampaignSpec, trials: list[Trial], out: Path, retry_failed: bool
+) -> tuple[list[Trial], dict[str, list[str]]]:
+    """The campaign's file and its trials registered (the same campaign as before in ``out``, or a new one);
+    returns the trials still to run and, per trial left as it is, the solutions that failed in an earlier
+    call."""
+    _check_same_spec(db, parsed, out)
+    write_text(out / "campaign.json", json.dumps(parsed.model_dump(), indent=2))
+    db.ensure_columns(parsed.metrics, parsed.sweep)
+    db.register_trials(trials)
+    db.set_meta("spec", parsed.model_dump())
+    todo = _todo(trials, db, retry_failed)
+    rerun = {(t.trial_id, s) for t in todo for s in t.solutions}
+    campaign_ids = {t.trial_id for t in trials}
+    earlier: dict[str, list[str]] = {}
+    for tid, sol in sorted(db.done(("failed",))):
+        if tid in campaign_ids and (tid, sol) not in rerun:
+            earlier.setdefault(tid, []).append(sol)
+    return todo, earlier
+
+
+@dataclass
+class _Recorder:
+    """Each trial's result into the database, the summary and the progress, as it comes."""
+
+    db: ResultsDB
+    summary: CampaignSummary
+    tally: _Progress
+    version: str
+
+    def __call__(self, trial: Trial, result: dict[str, Any]) -> None:
+        self.db.record(trial, result, self.version)
+        bad = [r for r in result["rows"] if r.get("status") != "ok"]
+        failed = bool(bad)
+        if failed:
+            self.summary.failures.append(
+                {
+                    "trial_id": trial.trial_id,
+                    "world": trial.world,
+                    "seed": trial.seed,
+                    "params": dict(trial.params),
+                    "solutions": [r.get("solution") for r in bad],
+                    "error": bad[0].get("error"),
+                }
+            )
+        self.summary.run += 1
+        self.summary.failed += int(failed)
+        self.summary.ok += int(not failed)
+        self.tally.step(failed)
+
+
+def _run_serial(trial_function: str, todo: list[Trial], ctx: dict[str, Any], rec: _Recorder) -> None:
+    try:
+        warm_up(trial_function)
+    except ImportError as exc:
+        raise ConfigError(f"trial function {trial_function!r}: {exc}") from None
+    t0 = time.perf_counter()
+    for t in todo:
+        rec(t, execute_trial(t.to_dict(), ctx))
+    rec.summary.elapsed = time.perf_counter() - t0
+
+
+def _run_on_dask(
+    trial_function: str,
+    todo: list[Trial],
+    ctx: dict[str, Any],
+    rec: _Recorder,
+    scheduler: str | None,
+    workers: int | None,
+) -> None:
+    """The trials on a Dask cluster (a local one, or the scheduler's), recorded as they complete; a worker
+    whose trial overran its timeout and could not be stopped is restarted."""
+    from distributed import as_completed
+
+    summary = rec.summary
+    t_start = time.perf_counter()
+    client, cluster = _start_dask(scheduler, workers)
+    try:
+        try:
+            client.run(warm_up, trial_function)
+        except Exception as exc:  # the workers lack the trial function: say so once
+            raise ConfigError(
+                f"trial function {trial_function!r}: the workers cannot load it: {_error_text(exc)}"
+            ) from None
+        summary.startup = time.perf_counter() - t_start
+        summary.n_workers = len(client.scheduler_info().get("workers", {}))
+        t0 = time.perf_counter()
+        rec.tally.t0 = t0
+        run_key = uuid.uuid4().hex[:8]
+        by_id = {t.trial_id: t for t in todo}
+        futures = [
+            client.submit(
+                execute_trial, t.to_dict(), ctx, key=f"navscope-trial-{t.trial_id}-{run_key}", pure=False, retries=0
+            )
+            for t in todo
+        ]
+        ids = {f.key: t.trial_id for f, t in zip(futures, todo)}
+        completed = as_completed(futures)
+        del futures  # as_completed holds them; each is dropped once it is recorded
+        for fut in completed:
+            trial = by_id[ids[fut.key]]
+            result = _result_of(fut, trial)
+            del fut
+            rec(trial, result)
+            if result.get("stuck") and result.get("worker_address"):
+                _restart_worker(client, result["worker_address"])
+        summary.elapsed = time.perf_counter() - t0
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _result_of(fut: Any, trial: Trial) -> dict[str, Any]:
+    """A finished future's result, or failed rows that say why it has none."""
+    if fut.status == "finished":
+        try:
+            return dict(fut.result())
+        except Exception as exc:  # e.g. a result that cannot be deserialised
+            return {"rows": failed_rows(trial, _error_text(exc)), "worker": None}
+    why: BaseException | None
+    try:
+        why = fut.exception()
+    except BaseException as cancelled:  # e.g. cancelled by the scheduler
+        if isinstance(cancelled, KeyboardInterrupt):
+            raise
+        why = cancelled
+    return {"rows": failed_rows(trial, _error_text(why)), "worker": None}
 
 
 def _restart_worker(client, address: str) -> None:
