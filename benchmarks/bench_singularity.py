@@ -259,16 +259,14 @@ def _real(name: str, tmp: Path) -> dict | None:
     t_ref = time.perf_counter() - t
     ref = read_reference(run)
     rd = load_run(run)
-    from navscope.rundir import events_of_document
-
-    events = events_of_document(res)
+    events = list(res.events)
     scores = {
         "tail-aware sigma (the default)": score_against_pairs(events, rd, ref, tail=False),
         "tail model": score_against_pairs(events, rd, ref, tail=True),
     }
     causes: dict[str, int] = {}
-    for i in res["incidents"]:
-        causes[i["cause"]] = causes.get(i["cause"], 0) + 1
+    for i in res.incidents:
+        causes[i.cause] = causes.get(i.cause, 0) + 1
     row: dict = {
         "run_seconds": t_run,
         "detect_seconds": t_det,
@@ -277,8 +275,8 @@ def _real(name: str, tmp: Path) -> dict | None:
         "run_cpu": c_run,
         "detect_cpu": c_det,
         "cpu_ratio": c_det / c_run,
-        "incidents": len(res["incidents"]),
-        "singularities": len(res["events"]),
+        "incidents": len(res.incidents),
+        "singularities": len(res.events),
         "incident_causes": causes,
         "reference": ref.summary.headline(),
         "scores": {k: v["detectors"]["meta-data"] for k, v in scores.items()},
@@ -287,7 +285,7 @@ def _real(name: str, tmp: Path) -> dict | None:
     print(
         f"{name}: run {t_run:.1f} s ({c_run:.1f} CPU s), singularities {t_det:.1f} s ({c_det:.1f} CPU s; ratio "
         f"{t_det / t_run:.2f}, CPU {c_det / c_run:.2f}); reference {t_ref:.1f} s; "
-        f"{len(res['incidents'])} incidents from {len(res['events'])} singularities {causes}\n    {row['reference']}"
+        f"{len(res.incidents)} incidents from {len(res.events)} singularities {causes}\n    {row['reference']}"
     )
     for how, d in row["scores"].items():
         print(f"  meta-data detector against the per-pair reference ({how}):")
@@ -382,12 +380,12 @@ def main() -> int:
             row = {
                 "world": g.world.name,
                 "events": kinds,
-                "incidents": len(res["incidents"]),
-                "singularities": len(res["events"]),
+                "incidents": len(res.incidents),
+                "singularities": len(res.events),
                 "seconds": round(time.perf_counter() - ts, 2),
                 "detect_seconds": round(t_detect, 3),
             }
-            for det, d in res["score"]["detectors"].items():
+            for det, d in res.score["detectors"].items():
                 _add(pooled.setdefault(det, {}), d["overall"])
                 row[det] = _fmt({**d["overall"]})
                 for sol, s in d["solutions"].items():
@@ -408,12 +406,12 @@ def main() -> int:
             span = float(ds.ground_truth.t[-1] - ds.ground_truth.t[0])
             alarms: dict[str, int] = {}
             confirmed: dict[str, int] = {}
-            for e in res["events"]:
-                if "meta-data" in e["detectors"]:
+            for e in res.events:
+                if "meta-data" in e.detectors:
                     # an alarm the ground truth confirms (the solution's error departed from its own baseline)
                     # is a real failure of that solution, not a false alarm
-                    d = confirmed if "ground-truth" in e["detectors"] else alarms
-                    d[e["solution"]] = d.get(e["solution"], 0) + 1
+                    d = confirmed if "ground-truth" in e.detectors else alarms
+                    d[e.solution] = d.get(e.solution, 0) + 1
             contact = sum(1 for e in ds.events if e.kind == "contact")
             benign_rows.append(
                 {
@@ -422,7 +420,7 @@ def main() -> int:
                     "alarms": alarms,
                     "confirmed": confirmed,
                     "contacts": contact,
-                    "incidents": [(i["cause"], round(i["t_start_rel_s"], 1), i["solutions"]) for i in res["incidents"]],
+                    "incidents": [(i.cause, round(i.t_start_rel_s, 1), list(i.solutions)) for i in res.incidents],
                 }
             )
             print(

@@ -23,9 +23,10 @@ from navscope.foxglove.incidents import reference_pose_at
 from navscope.foxglove.layout import layout_topics
 from navscope.foxglove.live import LiveServer
 from navscope.nav import run_solutions
-from navscope.rundir import events_of_document, incidents_of_document
+from navscope.rundir import read_singularities
 from navscope.sim import simulate
 from navscope.singularity import detect_run
+from navscope.singularity.records import FORMAT_VERSION, Incident
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 INTEL = DATA / "intel-lab" / "intel.clf"
@@ -258,24 +259,24 @@ def test_incident_entities_sit_at_the_incidents_poses(sim_run, sim_read):
 
     incs = read_incidents(sim_run, {"ground-truth": read_tum(sim_run / "trajectories" / "ground-truth.tum")})
     ents = [e for u in sim_read["messages"]["/incidents"] for e in u.entities]
-    assert [e.id for e in ents] == [i["id"] for i in incs]
+    assert [e.id for e in ents] == [i.id for i in incs]
     logs = sim_read["messages"]["/incidents/log"]
-    assert any(i["cause"] == "wall-contact" and "encoder" in i["solutions"] for i in incs)
+    assert any(i.cause == "wall-contact" and "encoder" in i.solutions for i in incs)
     for e, i, lg in zip(ents, incs, logs):
-        assert _stamp(e) == round(i["t_start"] * 1e9) == _stamp(lg)
+        assert _stamp(e) == round(i.t_start_s * 1e9) == _stamp(lg)
         life = e.lifetime.seconds + e.lifetime.nanos / 1e9
-        assert life == pytest.approx(max(i["t_end"] - i["t_start"], 1.0), abs=1e-6)
+        assert life == pytest.approx(max(i.t_end_s - i.t_start_s, 1.0), abs=1e-6)
         c = e.cylinders[0]
-        assert (c.pose.position.x, c.pose.position.y) == pytest.approx((i["x"], i["y"]), abs=1e-9)
-        assert (c.color.r, c.color.g, c.color.b) == pytest.approx(CAUSE_COLOURS[i["cause"]], abs=1e-6)
-        assert i["cause"] in e.texts[0].text and f"{i['severity']:.1f}" in e.texts[0].text
-        assert all(s in e.texts[0].text for s in i["solutions"])
-        assert i["cause"] in lg.message and lg.level >= 2
-    # placed at the ground-truth pose at the incident's start (today's singularities.json has no x/y)
+        assert (c.pose.position.x, c.pose.position.y) == pytest.approx((i.x_m, i.y_m), abs=1e-9)
+        assert (c.color.r, c.color.g, c.color.b) == pytest.approx(CAUSE_COLOURS[i.cause], abs=1e-6)
+        assert i.cause in e.texts[0].text and f"{i.severity:.1f}" in e.texts[0].text
+        assert all(s in e.texts[0].text for s in i.solutions)
+        assert i.cause in lg.message and lg.level >= 2
+    # placed at the ground-truth pose at the incident's start
     gt = read_tum(sim_run / "trajectories" / "ground-truth.tum")
     for i in incs:
-        p = gt.interpolate(np.array([i["t_start"]]))[0]
-        assert (i["x"], i["y"]) == pytest.approx((p[0], p[1]), abs=1e-9)
+        p = gt.interpolate(np.array([i.t_start_s]))[0]
+        assert (i.x_m, i.y_m) == pytest.approx((p[0], p[1]), abs=1e-9)
     ev = json.loads((sim_run / "run.json").read_text())["events"]
     ents = [e for u in sim_read["messages"]["/events"] for e in u.entities]
     got = np.array(sorted((e.cylinders[0].pose.position.x, e.cylinders[0].pose.position.y) for e in ents))
@@ -307,68 +308,28 @@ def test_layout_has_3d_plot_and_log_panels_on_existing_topics(sim_export, sim_re
 
 
 # ------------------------------------------------------------------------------------------ incidents
-def test_an_older_file_of_events_is_grouped_by_the_detectors_own_rule(tmp_path):
-    """A singularities.json with per-solution events only: read through the run directory's one reader of
-    incidents, grouped as the detector groups them (same cause within its gap), placed at the reference."""
-    from navscope.singularity.incidents import build_incidents
-    from navscope.trajectory import Trajectory
-
-    def ev(i, sol, cause, ts, te, sev):
-        return {"id": f"S00{i}", "solution": sol, "cause": cause, "t_start_s": ts, "t_end_s": te, "severity": sev,
-                "detectors": ["meta-data"], "indicators": [], "details": {"k": i}}  # fmt: skip
-
-    evs = [
-        ev(1, "vo-a", "wall-contact", 10.0, 12.0, 2.0),
-        ev(2, "encoder", "wall-contact", 11.5, 14.0, 3.5),
-        ev(3, "vo-a", "outliers", 30.0, 30.2, 1.0),
-        ev(4, "vo-b", "wall-contact", 15.5, 16.0, 1.0),  # 1.5 s after the wall hit: within the detector's gap
-    ]
+def test_an_older_file_of_events_is_refused_with_the_command(tmp_path):
+    """A singularities.json of an older navscope (per-solution events only, no format_version) is not guessed
+    at: the export stops and names the command that writes it again."""
+    evs = [{"id": "S001", "solution": "vo-a", "cause": "wall-contact", "t_start_s": 10.0, "t_end_s": 12.0}]
     (tmp_path / "singularities.json").write_text(json.dumps({"events": evs, "score": None}))
-    enc = Trajectory(np.array([0.0, 40.0]), np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0]]), name="encoder")
-    got = read_incidents(tmp_path, {"encoder": enc})
-    assert [(g["cause"], g["t_start"], g["t_end"], g["solutions"]) for g in got] == [
-        ("wall-contact", 10.0, 16.0, ["encoder", "vo-a", "vo-b"]),
-        ("outliers", 30.0, 30.2, ["vo-a"]),
-    ]
-    assert got[0]["severity"] == 3.5 and (got[0]["x"], got[0]["y"]) == (10.0, 0.0)
-    # the same grouping as the detector's own (its default gap, never a copy)
-    own = build_incidents(events_of_document({"events": evs}), 0.0)  # the records the detector holds
-    assert [(i["t_start"], i["t_end"], i["solutions"]) for i in own] == [
-        (g["t_start"], g["t_end"], g["solutions"]) for g in got
-    ]
-    (tmp_path / "singularities.json").write_text(json.dumps({"events": [{"solution": "x", "t_end_s": 1.0}]}))
-    with pytest.raises(InputError, match=r"singularities\.json: event 0: expected an object with numbers 't_start_s'"):
+    with pytest.raises(InputError, match=r"singularities\.json: singularities of an older navscope.*`navscope sing"):
         read_incidents(tmp_path, {})
 
 
-def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_path):
+def test_incidents_are_read_typed_and_placed_by_the_reference(tmp_path):
     from navscope.trajectory import Trajectory
 
     enc = Trajectory(np.array([0.0, 10.0]), np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), name="encoder")
-    doc = {
-        "incidents": [
-            {
-                "id": "A",
-                "t_start_s": 5.0,
-                "t_end_s": 6.0,
-                "x_m": 1.0,
-                "y_m": 2.0,
-                "cause": "wheel-slip",
-                "severity": 2.5,
-                "solutions": ["encoder"],
-                "detectors": ["meta-data"],
-                "stressors": ["floor"],
-                "evidence": {},
-                "detail": "slip",
-            },
-            {"id": "B", "t_start_s": 2.0, "t_end_s": 2.5, "cause": "outliers", "severity": 1.0, "solutions": ["vo-x"]},
-        ],
-        "events": [{"t_start_s": 0.0, "t_end_s": 1.0, "solution": "vo-x", "cause": "outliers"}],
-    }
+    a = Incident(
+        "A", 5.0, 6.0, 5.0, 6.0, 1.0, 2.0, "wheel-slip", 2.5, ("encoder",), ("meta-data",), stressors=("floor",)
+    )
+    b = Incident("B", 2.0, 2.5, 2.0, 2.5, None, None, "outliers", 1.0, ("vo-x",), ("meta-data",))
+    doc = {"format_version": FORMAT_VERSION, "incidents": [a.to_dict(), b.to_dict()], "events": [], "t0_s": 0.0}
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     got = read_incidents(tmp_path, {"encoder": enc})
-    assert [(i["id"], i["x"], i["y"]) for i in got] == [("B", 2.0, 0.0), ("A", 1.0, 2.0)]  # encoder at t=2: x=2
-    assert got[1]["stressors"] == ["floor"] and reference_pose_at({}, 1.0) is None
+    assert [(i.id, i.x_m, i.y_m) for i in got] == [("B", 2.0, 0.0), ("A", 1.0, 2.0)]  # encoder at t=2: x=2
+    assert got[1] == a and got[1].stressors == ("floor",) and reference_pose_at({}, 1.0) is None
     doc["incidents"][0]["t_end_s"] = 1.0
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match=r"singularities.json: incident 0: 't_end_s' \(1.0\) is before"):
@@ -377,12 +338,13 @@ def test_incidents_list_is_used_when_present_and_placed_by_the_reference(tmp_pat
     (tmp_path / "singularities.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match="incident 0: 'severity' must be a finite number"):
         read_incidents(tmp_path, {})
-    (tmp_path / "singularities.json").write_text(json.dumps({"incidents": ["not an object"]}))
-    with pytest.raises(InputError, match=r"singularities.json: incident 0: expected an object"):
-        read_incidents(tmp_path, {})
-    (tmp_path / "singularities.json").write_text(json.dumps({"incidents": {"I1": {}}}))
-    with pytest.raises(InputError, match=r"singularities.json: 'incidents' must be a list \(got dict\)"):
-        read_incidents(tmp_path, {})
+    for bad, msg in (
+        (["not an object"], r"singularities.json: incident 0: expected an object"),
+        ({"I1": {}}, r"singularities.json: 'incidents' must be a list \(got dict\)"),
+    ):
+        (tmp_path / "singularities.json").write_text(json.dumps({**doc, "incidents": bad}))
+        with pytest.raises(InputError, match=msg):
+            read_incidents(tmp_path, {})
     (tmp_path / "singularities.json").write_text('{\n  "incidents": [,]\n}')
     with pytest.raises(InputError, match=r"singularities.json:2: not valid JSON"):
         read_incidents(tmp_path, {})
@@ -418,9 +380,7 @@ def test_real_log_run_without_ground_truth(intel_run, tmp_path):
     lay = json.loads(res.layout.read_text())
     assert layout_topics(lay) <= topics
     assert lay["configById"]["3D!navscope"]["followTf"] == frame_of("encoder")
-    doc = json.loads((intel_run / "singularities.json").read_text())
-    t0 = json.loads((intel_run / "run.json").read_text())["t0_s"]
-    assert len(back["messages"].get("/incidents/log", [])) == len(incidents_of_document(doc, t0))
+    assert len(back["messages"].get("/incidents/log", [])) == len(read_singularities(intel_run).incidents)
 
 
 # ------------------------------------------------------------------------------------------ live server

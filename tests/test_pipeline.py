@@ -9,6 +9,7 @@ import pytest
 from navscope.errors import ConfigError
 from navscope.nav.synthetic import room_dataset
 from navscope.pipeline import STAGES, run_pipeline
+from navscope.rundir import read_singularities
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,7 @@ def test_the_road_runs_every_stage_in_order(room, tmp_path):
     run = res.run_dir
     assert json.loads((run / "evaluation.json").read_text())["reference"] == "ground-truth"
     assert res.evaluation is not None and set(res.evaluation["solutions"]) >= {"encoder", "vo-plicp-at"}
-    assert res.singularities == json.loads((run / "singularities.json").read_text())
+    assert res.singularities == read_singularities(run)  # the document written, in memory as on disk
     names = {p.name for p in res.figures}
     assert {"maps.png", "errors.png", "trajectories.png"} <= names
     assert all(p.parent == run / "figures" and p.is_file() for p in res.figures)

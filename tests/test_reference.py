@@ -199,7 +199,7 @@ def test_evaluate_judges_per_pair_without_ground_truth(real_like_run):
 
 def test_singularities_score_against_the_reference(real_like_run):
     res = detect_run(real_like_run, score=True)
-    sc = res["score"]
+    sc = res.score
     assert sc["reference"] == "scans"
     assert "tail-aware robust sigma" in sc["abnormal"]
     per = sc["detectors"]["meta-data"]["solutions"]

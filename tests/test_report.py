@@ -328,10 +328,32 @@ def make_run(
                     "details": {},
                 }
             )
-        from navscope.rundir import event_document
+        from navscope.jsonsafe import json_safe
+        from navscope.singularity.incidents import build_incidents
+        from navscope.singularity.records import Pose, Singularities, Singularity
 
-        doc = {"events": [event_document(e) for e in sing], "score": None}  # the file names the units
-        (run / "singularities.json").write_text(json.dumps(doc, indent=1))
+        t0 = float(t[0])
+        recs = [
+            Singularity(
+                id=e["id"],
+                solution=e["solution"],
+                t_start_s=e["t_start"],
+                t_end_s=e["t_end"],
+                t_peak_s=e["t_peak"],
+                pose=Pose(e["pose"][0], e["pose"][1], float(np.degrees(e["pose"][2]))),
+                severity=e["severity"],
+                indicators=tuple(e["indicators"]),
+                cause=e["cause"],
+                detectors=tuple(e["detectors"]),
+                details=e["details"],
+                t_start_rel_s=e["t_start"] - t0,
+                t_end_rel_s=e["t_end"] - t0,
+            )
+            for e in sing
+        ]
+        incidents = build_incidents(recs, t0, Trajectory(t, gt))
+        doc = Singularities(tuple(incidents), tuple(recs), t0)
+        (run / "singularities.json").write_text(json.dumps(json_safe(doc.to_dict()), indent=1))
 
     if figures:
         import matplotlib
@@ -624,8 +646,9 @@ def test_report_of_a_simulated_run(simulated_run):
     # every figure the demo draws is on the page
     assert {"maps", "errors", "trajectories"} <= set(pngs)
     from navscope.report.incidents import incidents_of
+    from navscope.rundir import read_singularities
 
-    incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=run["t0_s"])
+    incidents = incidents_of(read_singularities(simulated_run), t0=run["t0_s"])
     assert [i["id"] for i in data["incidents"]] == [i["id"] for i in incidents]
     rows = data["summary"]
     assert {r["solution"] for r in rows} == {s for s in run["solutions"] if s != "ground-truth"}

@@ -11,32 +11,31 @@ import pytest
 from navscope.report.cost import Cost, ErrorSeries, RelationErrors, cost_key, cost_sources
 from navscope.report.incidents import incidents_of, own_finding, own_why, worst_incident
 from navscope.report.summary import best_by_relations, summary_rows, verdict
-from navscope.rundir import event_document
+from navscope.rundir import read_singularities
+from navscope.singularity.incidents import build_incidents
+from navscope.singularity.records import Pose, Singularities, Singularity
 
 T0 = 1000.0
 
 
-def _ev(sol: str, ts: float, te: float, sev: float, cause: str = "unexplained") -> dict:
-    return event_document(
-        {
-            "id": f"{sol}-{ts}",
-            "solution": sol,
-            "t_start": T0 + ts,
-            "t_end": T0 + te,
-            "t_peak": T0 + 0.5 * (ts + te),
-            "pose": [ts, 0.0, 0.0],
-            "severity": sev,
-            "level": "high" if sev >= 4 else "medium" if sev >= 2 else "low",
-            "cause": cause,
-            "indicators": ["error_spike"],
-            "detectors": ["ground-truth"],
-            "details": {},
-        }
+def _ev(sol: str, ts: float, te: float, sev: float, cause: str = "unexplained") -> Singularity:
+    return Singularity(
+        id=f"{sol}-{ts}",
+        solution=sol,
+        t_start_s=T0 + ts,
+        t_end_s=T0 + te,
+        t_peak_s=T0 + 0.5 * (ts + te),
+        pose=Pose(ts, 0.0, 0.0),
+        severity=sev,
+        cause=cause,
+        indicators=("error_spike",),
+        detectors=("ground-truth",),
     )
 
 
-def _incidents(events: list[dict]) -> list[dict]:
-    return incidents_of({"events": events, "score": None}, t0=T0, t_end=T0 + 300.0)
+def _incidents(events: list[Singularity]) -> list[dict]:
+    doc = Singularities(tuple(build_incidents(events, T0)), tuple(events), T0)
+    return incidents_of(doc, t0=T0, t_end=T0 + 300.0)
 
 
 # ------------------------------------------------------------------------------------------ sources of errors
@@ -176,7 +175,7 @@ def test_on_a_simulated_run_each_worst_is_the_incident_that_cost_most(simulated_
     ev = json.loads((simulated_run / "evaluation.json").read_text())
     rd = load_run(simulated_run)
     t0 = float(rd.run["t0_s"])
-    incidents = incidents_of(json.loads((simulated_run / "singularities.json").read_text()), t0=t0)
+    incidents = incidents_of(read_singularities(simulated_run), t0=t0)
     sources = cost_sources(simulated_run, ev, rd.trajectories, list(rd.trajectories))
     assert data["reference"]["cost_kinds"] == ["ground truth"]
     for row in data["summary"]:

@@ -5,19 +5,21 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from navscope.dataset import Event
+from navscope.jsonsafe import json_safe
 from navscope.nav.run import write_table
-from navscope.rundir import events_of_document
 from navscope.singularity import CAUSES, SingularityMonitor, detect_run
 from navscope.singularity._common import axis_name, mean_axis
 from navscope.singularity._rundir import load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.meta import monitor_inputs
+from navscope.singularity.records import FORMAT_VERSION, Evidence, Pose, Singularities, Singularity
 from navscope.singularity.score import score_events
 from navscope.trajectory import Trajectory, compose, relative, write_tum
 
@@ -180,7 +182,10 @@ INCIDENT_KEYS = {
 
 def _check_schema(res):
     """The file form of singularities.json: every field names its unit (docs/architecture.md 3.4.9)."""
-    assert set(res) == {"incidents", "events", "t0_s", "score"}
+    if isinstance(res, Singularities):
+        res = json.loads(json.dumps(json_safe(res.to_dict())))
+    assert set(res) == {"format_version", "incidents", "events", "t0_s", "score"}
+    assert res["format_version"] == FORMAT_VERSION
     ids = [i["id"] for i in res["incidents"]]
     assert ids == [f"I{k}" for k in range(1, len(ids) + 1)]
     starts = [i["t_start_s"] for i in res["incidents"]]
@@ -238,24 +243,25 @@ def _parts(d):
 def test_clean_run_has_no_singularity(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=None), score=True)
     _check_schema(res)
-    assert events_of_document(res) == []
-    assert res["score"]["reference"] == "event log" and "event log" in res["score"]["reference_headline"]
-    assert json.loads((tmp_path / "r" / "singularities.json").read_text()) == res
+    assert res.events == ()
+    assert res.score["reference"] == "event log" and "event log" in res.score["reference_headline"]
+    path = tmp_path / "r" / "singularities.json"
+    assert Singularities.from_dict(json.loads(path.read_text()), path) == res  # in memory exactly as on disk
 
 
 def test_wall_contact_found_by_both_detectors(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=(12.0, 14.0)), score=True)
     _check_schema(res)
-    enc = [e for e in events_of_document(res) if e["solution"] == "encoder"]
+    enc = [e for e in res.events if e.solution == "encoder"]
     assert len(enc) == 1
     e = enc[0]
-    assert e["cause"] == "wall-contact"
-    assert set(e["detectors"]) == {"ground-truth", "meta-data"}
-    assert 11.0 <= e["t_start"] <= 12.5 and 13.8 <= e["t_end"] <= 15.5
-    assert "blocked" in e["indicators"] and "error-step" in e["indicators"]
+    assert e.cause == "wall-contact"
+    assert set(e.detectors) == {"ground-truth", "meta-data"}
+    assert 11.0 <= e.t_start_s <= 12.5 and 13.8 <= e.t_end_s <= 15.5
+    assert "blocked" in e.indicators and "error-step" in e.indicators
     # the blocked robot does not disturb the scan matcher
-    assert not [x for x in events_of_document(res) if x["solution"] == VO]
-    sc = res["score"]["detectors"]
+    assert not [x for x in res.events if x.solution == VO]
+    sc = res.score["detectors"]
     for det in ("ground-truth", "meta-data"):
         s = sc[det]["solutions"]["encoder"]
         assert s["recall"] == 1.0 and s["precision"] == 1.0 and s["cause_accuracy"] == 1.0
@@ -265,8 +271,8 @@ def test_wall_contact_from_meta_data_alone(tmp_path):
     run = make_run(tmp_path / "r", contact=(12.0, 14.0))
     (run / "trajectories" / "ground-truth.tum").unlink()
     res = detect_run(run)
-    enc = [e for e in events_of_document(res) if e["solution"] == "encoder"]
-    assert len(enc) == 1 and enc[0]["cause"] == "wall-contact" and enc[0]["detectors"] == ["meta-data"]
+    enc = [e for e in res.events if e.solution == "encoder"]
+    assert len(enc) == 1 and enc[0].cause == "wall-contact" and enc[0].detectors == ("meta-data",)
 
 
 def test_wheel_slip_when_vo_moves(tmp_path):
@@ -280,28 +286,28 @@ def test_wheel_slip_when_vo_moves(tmp_path):
     inc[m, 0] *= 1.6
     write_tum(Trajectory.from_increments(enc.t, inc, start=enc.poses[0]), run / "trajectories" / "encoder.tum")
     res = detect_run(run)
-    ev = [e for e in events_of_document(res) if e["solution"] == "encoder"]
-    assert len(ev) == 1 and ev[0]["cause"] == "wheel-slip"
-    assert 7.5 <= ev[0]["t_start"] <= 8.5
+    ev = [e for e in res.events if e.solution == "encoder"]
+    assert len(ev) == 1 and ev[0].cause == "wheel-slip"
+    assert 7.5 <= ev[0].t_start_s <= 8.5
 
 
 def test_sensor_dropout_named(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=None, dropout=(6.0, 7.0)), score=True)
-    vo = [e for e in events_of_document(res) if e["solution"] == VO]
+    vo = [e for e in res.events if e.solution == VO]
     assert len(vo) == 1
-    assert vo[0]["cause"] == "sensor-dropout" and "sensor-dropout" in vo[0]["indicators"]
-    assert 5.8 <= vo[0]["t_start"] <= 6.2 and vo[0]["t_end"] <= 7.3
-    assert res["score"]["detectors"]["meta-data"]["solutions"][VO]["recall"] == 1.0
+    assert vo[0].cause == "sensor-dropout" and "sensor-dropout" in vo[0].indicators
+    assert 5.8 <= vo[0].t_start_s <= 6.2 and vo[0].t_end_s <= 7.3
+    assert res.score["detectors"]["meta-data"]["solutions"][VO]["recall"] == 1.0
 
 
 def test_degenerate_geometry_axis_named(tmp_path):
     res = detect_run(make_run(tmp_path / "r", contact=None, degen=(20.0, 24.0)))
-    vo = [e for e in events_of_document(res) if e["solution"] == VO]
+    vo = [e for e in res.events if e.solution == VO]
     assert len(vo) == 1
     e = vo[0]
-    assert e["cause"] == "degenerate-geometry" and set(e["detectors"]) == {"ground-truth", "meta-data"}
-    assert e["details"]["axis"] == "17deg"  # the constructed weak direction is 0.3 rad from the x axis
-    assert abs(e["details"]["axis_angle_deg"] - 17.2) < 0.5
+    assert e.cause == "degenerate-geometry" and set(e.detectors) == {"ground-truth", "meta-data"}
+    assert e.details["axis"] == "17deg"  # the constructed weak direction is 0.3 rad from the x axis
+    assert abs(e.details["axis_angle_deg"] - 17.2) < 0.5
 
 
 def test_monitor_online_equals_offline(tmp_path):
@@ -316,12 +322,11 @@ def test_monitor_online_equals_offline(tmp_path):
             emitted_at.append(kw["meta"]["t"])
     online.extend(mon.flush())
     res = detect_run(run)
-    offline = [e for e in events_of_document(res) if "meta-data" in e["detectors"]]
-    key = lambda e: (e["solution"], e["cause"])  # noqa: E731
-    assert sorted(map(key, online)) == sorted(map(key, offline))
+    offline = [e for e in res.events if "meta-data" in e.detectors]
+    assert sorted((e["solution"], e["cause"]) for e in online) == sorted((e.solution, e.cause) for e in offline)
     for on in online:
-        off = [e for e in offline if key(e) == key(on)][0]
-        assert off["t_start"] <= on["t_start"] + 1e-9 and on["t_end"] <= off["t_end"] + 1e-9
+        off = [e for e in offline if (e.solution, e.cause) == (on["solution"], on["cause"])][0]
+        assert off.t_start_s <= on["t_start"] + 1e-9 and on["t_end"] <= off.t_end_s + 1e-9
     # a short window of delay: each event leaves the monitor at most `hold` scans after its last active one
     for ev, t in zip(online, emitted_at):
         assert t - ev["t_end"] <= mon.delay * 0.1 + 1e-6
@@ -364,53 +369,57 @@ def test_axis_names():
 
 
 def test_fuse_merges_overlapping_windows():
-    a = {
-        "solution": "encoder",
-        "t_start": 1.0,
-        "t_end": 3.0,
-        "t_peak": 2.0,
-        "pose": [0, 0, 0],
-        "severity": 2.0,
-        "level": "medium",
-        "indicators": ["error-step"],
-        "cause": "wall-contact",
-        "detectors": ["ground-truth"],
-        "details": {"cause_votes": {"wall-contact": 2}},
-    }
-    b = dict(
+    a = Singularity(
+        solution="encoder",
+        t_start_s=1.0,
+        t_end_s=3.0,
+        t_peak_s=2.0,
+        pose=Pose(0.0, 0.0, 0.0),
+        severity=2.0,
+        indicators=("error-step",),
+        cause="wall-contact",
+        detectors=("ground-truth",),
+        evidence={"error-translation": Evidence(3.0, 0.1, 0.2)},
+        details={"cause_votes": {"wall-contact": 2}},
+    )
+    b = replace(
         a,
-        t_start=2.5,
-        t_end=4.0,
-        t_peak=3.5,
+        t_start_s=2.5,
+        t_end_s=4.0,
+        t_peak_s=3.5,
         severity=5.0,
-        indicators=["blocked"],
-        detectors=["meta-data"],
+        indicators=("blocked",),
+        detectors=("meta-data",),
+        evidence={},
         details={"cause_votes": {"wall-contact": 4}},
     )
-    c = dict(a, t_start=10.0, t_end=11.0, solution="encoder")
-    d = dict(a, solution="ins")
+    c = replace(a, t_start_s=10.0, t_end_s=11.0, t_peak_s=10.5)
+    d = replace(a, solution="ins")
     out = fuse([a, b, c, d])
-    enc = [e for e in out if e["solution"] == "encoder"]
+    enc = [e for e in out if e.solution == "encoder"]
     assert len(enc) == 2 and len(out) == 3
     m = enc[0]
-    assert (m["t_start"], m["t_end"], m["t_peak"], m["severity"]) == (1.0, 4.0, 3.5, 5.0)
-    assert m["detectors"] == ["ground-truth", "meta-data"] and m["indicators"] == ["blocked", "error-step"]
-    assert m["level"] == "high" and m["cause"] == "wall-contact"
+    assert (m.t_start_s, m.t_end_s, m.t_peak_s, m.severity) == (1.0, 4.0, 3.5, 5.0)
+    assert m.detectors == ("ground-truth", "meta-data") and m.indicators == ("blocked", "error-step")
+    assert m.level == "high" and m.cause == "wall-contact"
+    # each detector's own details, with their evidence; the union of the evidence on the fused record
+    assert m.details["ground-truth"]["evidence"]["error-translation"]["unit"] == "1"
+    assert m.evidence == {"error-translation": Evidence(3.0, 0.1, 0.2, "1")}
+    assert set(m.details["fused_cause_votes"]) == {"wall-contact"}
+
+
+def _det(solution, t_start, t_end, cause, detectors):
+    """A detection for the scores: only its solution, window, cause and detectors count."""
+    return Singularity(solution, t_start, t_end, t_start, None, 1.0, (), cause, tuple(detectors))
 
 
 def test_score_counts_false_positives_and_misses():
     evs = [Event("contact", 10.0, 12.0), Event("contact", 30.0, 31.0), Event("laser_fault", 50.0, 51.0)]
     det = [
-        {"solution": "encoder", "t_start": 10.3, "t_end": 12.5, "cause": "wall-contact", "detectors": ["ground-truth"]},
-        {"solution": "encoder", "t_start": 70.0, "t_end": 71.0, "cause": "wheel-slip", "detectors": ["ground-truth"]},
-        {"solution": "vo-nn-at", "t_start": 50.1, "t_end": 50.9, "cause": "wheel-slip", "detectors": ["meta-data"]},
-        {
-            "solution": "vo-nn-at",
-            "t_start": 80.0,
-            "t_end": 90.0,
-            "cause": "degenerate-geometry",
-            "detectors": ["meta-data"],
-        },
+        _det("encoder", 10.3, 12.5, "wall-contact", ["ground-truth"]),
+        _det("encoder", 70.0, 71.0, "wheel-slip", ["ground-truth"]),
+        _det("vo-nn-at", 50.1, 50.9, "wheel-slip", ["meta-data"]),
+        _det("vo-nn-at", 80.0, 90.0, "degenerate-geometry", ["meta-data"]),
     ]
     sc = score_events(det, evs, ["ground-truth", "encoder", "vo-nn-at"])
     g = sc["detectors"]["ground-truth"]["solutions"]["encoder"]
@@ -426,7 +435,7 @@ def test_score_names_its_units_and_an_older_score_is_refused_with_the_command(tm
     from navscope.rundir import read_singularities
 
     evs = [Event("contact", 10.0, 12.0)]
-    det = [{"solution": "encoder", "t_start": 10.3, "t_end": 12.5, "cause": "wall-contact", "detectors": ["meta-data"]}]
+    det = [_det("encoder", 10.3, 12.5, "wall-contact", ["meta-data"])]
     sc = score_events(det, evs, ["encoder"])
     assert sc["tolerance"] == {"before_s": 0.5, "after_s": 2.0, "min_duration_s": 0.5}
     g = sc["detectors"]["meta-data"]["solutions"]["encoder"]
@@ -434,17 +443,18 @@ def test_score_names_its_units_and_an_older_score_is_refused_with_the_command(tm
     assert not {"latency_mean", "latency_median", "latencies"} & set(g)
     run = tmp_path / "run"
     run.mkdir()
-    doc = {"incidents": [], "events": [], "t0_s": 0.0, "score": sc}
+    doc = {"format_version": FORMAT_VERSION, "incidents": [], "events": [], "t0_s": 0.0, "score": sc}
     (run / "singularities.json").write_text(json.dumps(doc))
-    assert read_singularities(run)["score"] == sc
+    assert read_singularities(run).score == sc
     sc["tolerance"] = {"before": 0.5, "after": 2.0, "min_duration": 0.5}  # as an older navscope wrote it
+    del doc["format_version"]
     (run / "singularities.json").write_text(json.dumps(doc))
     with pytest.raises(
         InputError, match=r"singularities\.json: singularities of an older navscope.*`navscope singularities .*--score`"
     ):
         read_singularities(run)
     (run / "singularities.json").write_text(json.dumps({"incidents": [], "events": [], "t0": 0.0, "score": None}))
-    with pytest.raises(InputError, match=r"older navscope.*'t0_s'.*`navscope singularities \S+run`"):
+    with pytest.raises(InputError, match=r"older navscope.*'format_version'.*`navscope singularities \S+run`"):
         read_singularities(run)
 
 
@@ -516,19 +526,19 @@ def test_relations_stand_in_for_ground_truth(tmp_path):
     p = gt.interpolate(t)
     rels = Relations(t[:-1], t[1:], relative(p[:-1], p[1:]))
     res = detect_run(run, relations=rels)
-    enc = [e for e in events_of_document(res) if e["solution"] == "encoder"]
-    assert len(enc) == 1 and enc[0]["cause"] == "wall-contact"
-    assert set(enc[0]["detectors"]) == {"relations", "meta-data"}
-    assert enc[0]["details"]["relations"]["reference"] == "relations"
+    enc = [e for e in res.events if e.solution == "encoder"]
+    assert len(enc) == 1 and enc[0].cause == "wall-contact"
+    assert set(enc[0].detectors) == {"relations", "meta-data"}
+    assert enc[0].details["relations"]["reference"] == "relations"
     # without ground truth the ground-truth detector is never named, not even in an incident
-    assert all("ground-truth" not in i["detectors"] for i in res["incidents"])
+    assert all("ground-truth" not in i.detectors for i in res.incidents)
     _check_schema(res)
     # --score on a real log scores the meta-data detector against the relations' singular spans
     info["world_name"] = None
     info["events"] = []
     (run / "run.json").write_text(json.dumps(info))
     res = detect_run(run, relations=rels, score=True)
-    sc = res["score"]
+    sc = res.score
     assert sc["reference"] == "relations" and list(sc["detectors"]) == ["meta-data"]
     enc_sc = sc["detectors"]["meta-data"]["solutions"]["encoder"]
     assert enc_sc["expected_events"] == 1 and enc_sc["found"] == 1 and enc_sc["precision"] == 1.0
@@ -614,116 +624,104 @@ def test_drift_rate_change_stands_out_of_the_solutions_own_wobble():
         gt, est = _biased_matcher_pair(seed)
         for q in wobble:
             ev, _ = detect_gt(est, gt, "vo-x", params=GtParams(tail_q=q))
-            assert any(e["t_start"] <= 83.0 and e["t_end"] >= 80.0 for e in ev)  # the real drift, always found
+            assert any(e.t_start_s <= 83.0 and e.t_end_s >= 80.0 for e in ev)  # the real drift, always found
             wobble[q] += sum(
-                1
-                for e in ev
-                if "drift-rate-change" in e["indicators"] and not (e["t_start"] <= 83.0 and e["t_end"] >= 80.0)
+                1 for e in ev if "drift-rate-change" in e.indicators and not (e.t_start_s <= 83.0 and e.t_end_s >= 80.0)
             )
     # with the MAD alone the matcher's everyday level changes read as drift-rate changes; against the tails
     # of its own drift rate they do not
     assert wobble[0.0] >= 4 and wobble[0.95] <= wobble[0.0] // 3
 
 
-def _same(a, b, path="") -> None:
-    """Equal, floats converted rad -> deg -> rad to within rounding (1e-12 relative), everything else exactly."""
-    if isinstance(a, float) and isinstance(b, float):
-        assert b == pytest.approx(a, rel=1e-12, abs=1e-15), path
-    elif isinstance(a, dict) and isinstance(b, dict):
-        assert list(a) == list(b), path
-        for k in a:
-            _same(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, list) and isinstance(b, list):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
-            _same(x, y, f"{path}[{i}]")
-    else:
-        assert a == b and type(a) is type(b), path
-
-
 def test_the_file_form_reads_back_as_the_detectors_records(tmp_path):
-    """singularities.json names every unit; its one reader gives back the detectors' in-memory records."""
-    from navscope.jsonsafe import json_safe
-    from navscope.rundir import events_of_document, incidents_of_document
-    from navscope.singularity import detect
-    from navscope.singularity.detect import first_scan_time, result_document
+    """singularities.json names every unit; its one reader gives back exactly the records the detectors built."""
+    from navscope.singularity.detect import detect, first_scan_time, result_document
     from navscope.singularity.incidents import build_incidents, reference_trajectory
 
     rd = load_run(make_run(tmp_path / "r", contact=(12.0, 14.0)))
     events = detect(rd)
-    assert any("peak_error_increment" in (e["details"].get("ground-truth") or {}) for e in events)
-    doc = json.loads(json.dumps(result_document(rd, events)))
-    _check_schema(doc)
-    _same(json_safe(events), events_of_document(doc))
+    assert any("peak_error_increment" in (e.details.get("ground-truth") or {}) for e in events)
+    doc = result_document(rd, events)
+    text = json.loads(json.dumps(json_safe(doc.to_dict())))
+    _check_schema(text)
+    back = Singularities.from_dict(text, "singularities.json")
+    assert back == doc
     t0 = first_scan_time(rd)
-    own = build_incidents(events, t0, reference_trajectory(rd.trajectories), log_events=rd.events)
-    _same(json_safe(own), incidents_of_document(doc, t0))
-    e = next(e for e in doc["events"] if "ground-truth" in e["details"])
-    m = next(x for x in events if x["id"] == e["id"])
-    assert e["pose"]["theta_deg"] == pytest.approx(np.degrees(m["pose"][2]))
+    own = build_incidents(list(doc.events), t0, reference_trajectory(rd.trajectories), log_events=rd.events)
+    assert tuple(own) == back.incidents
+    e = next(e for e in back.events if "ground-truth" in e.details)
+    assert -180.0 <= e.pose.theta_deg <= 180.0
+    p = rd.ground_truth.interpolate(np.array([e.t_peak_s]))[0]
+    assert e.pose.theta_deg == pytest.approx(np.degrees(p[2]))
 
 
-def test_every_unit_of_a_record_is_converted_both_ways():
-    """Headings and tilts in degrees in the file, metres and seconds named; the record comes back the same."""
-    from navscope.rundir import event_document, events_of_document, incident_document, incidents_of_document
+def test_the_monitor_events_become_records_with_their_units():
+    """The online monitor's own form (pose in rad, the tilt in rad) becomes a Singularity at one place: headings
+    and tilts in degrees, each evidence with its unit; the record survives the file unchanged."""
+    from navscope.singularity.meta import singularity_of_monitor
 
     ev = {
-        "id": "S001",
         "solution": "vo-x",
         "t_start": 100.25,
         "t_end": 101.5,
         "t_peak": 101.0,
-        "t_start_rel": 0.25,
-        "t_end_rel": 1.5,
         "pose": [1.5, -2.0, 0.3],
         "severity": 3.2,
+        "level": "medium",
+        "indicators": ["scan-plane-tilt", "residual-jump", "frozen-scan"],
         "cause": "scan-plane-tilt",
+        "detectors": ["meta-data"],
+        "stressors": [],
         "details": {
-            "meta-data": {
-                "values_at_peak": {"tilt": 0.12, "residual": 0.031, "valid_ratio": 0.9, "condition": None},
-                "evidence": {"scan-plane-tilt": {"value": 0.12, "baseline": 0.01, "scale": 0.02}},
-                "direction_world": [1.0, 0.0],
-            },
-            "ground-truth": [
-                {"peak_error_increment": {"x": 0.05, "y": -0.01, "theta": -0.2}, "evidence": {}},
-                {"peak_error_increment": {"x": 0.0, "y": 0.0, "theta": 0.0}},
-            ],
+            "n_steps": 3,
+            "values_at_peak": {"tilt": 0.12, "residual": 0.031, "valid_ratio": 0.9, "condition": None},
             "evidence": {
                 "scan-plane-tilt": {"value": 0.12, "baseline": 0.01, "scale": 0.02},
                 "residual-jump": {"value": 0.031, "baseline": 0.01, "scale": 0.004},
-                "error-rotation": {"value": 4.5, "baseline": 0.3, "scale": 0.2},
+                "frozen-scan": {"value": 3.0, "baseline": None, "scale": None},
+                "low-valid-ratio": {"value": 0.2, "baseline": 0.9, "scale": 0.05},
             },
+            "direction_world": [1.0, 0.0],
         },
     }
-    f = json.loads(json.dumps(event_document(ev)))
-    assert (f["t_start_s"], f["t_peak_s"], f["t_end_rel_s"]) == (100.25, 101.0, 1.5)
-    assert f["pose"] == {"x_m": 1.5, "y_m": -2.0, "theta_deg": pytest.approx(np.degrees(0.3))}
-    md = f["details"]["meta-data"]
-    assert md["values_at_peak"] == {
+    r = singularity_of_monitor(ev)
+    assert (r.t_start_s, r.t_peak_s, r.t_end_s) == (100.25, 101.0, 101.5)
+    assert r.pose == Pose(1.5, -2.0, pytest.approx(np.degrees(0.3)))
+    assert r.details["values_at_peak"] == {
         "tilt_deg": pytest.approx(np.degrees(0.12)),
         "residual_m": 0.031,
         "valid_ratio": 0.9,
         "condition": None,
     }
-    assert md["evidence"]["scan-plane-tilt"]["unit"] == "deg"
-    assert md["evidence"]["scan-plane-tilt"]["value"] == pytest.approx(np.degrees(0.12))
-    assert md["direction_world"] == [1.0, 0.0]  # a unit vector: no unit
-    gt = f["details"]["ground-truth"][0]["peak_error_increment"]
-    assert gt == {"x_m": 0.05, "y_m": -0.01, "theta_deg": pytest.approx(np.degrees(-0.2))}
-    top = f["details"]["evidence"]
-    assert (top["residual-jump"]["unit"], top["error-rotation"]["unit"]) == ("m", "1")
-    assert event_document({"details": {"evidence": {"frozen-scan": {"value": 3.0}}}})["details"]["evidence"] == {
-        "frozen-scan": {"value": 3.0, "unit": "points"}
-    }
-    assert top["error-rotation"]["value"] == 4.5  # a normalised error: the same number
-    (back,) = events_of_document({"events": [f]})
-    _same(ev, back)
-    inc = {"id": "I1", "t_start": 100.25, "t_end": 101.5, "x": 1.5, "y": None, "evidence": ev["details"]["evidence"]}
-    inc["detail"] = [ev]
-    fi = json.loads(json.dumps(incident_document(inc)))
-    assert (fi["t_start_s"], fi["x_m"], fi["y_m"]) == (100.25, 1.5, None)
-    (ib,) = incidents_of_document({"incidents": [fi]}, 100.0)
-    _same(inc, ib)
+    assert r.evidence["scan-plane-tilt"].unit == "deg"
+    assert r.evidence["scan-plane-tilt"].value == pytest.approx(np.degrees(0.12))
+    assert r.evidence["scan-plane-tilt"].scale == pytest.approx(np.degrees(0.02))
+    assert (r.evidence["residual-jump"].unit, r.evidence["residual-jump"].value) == ("m", 0.031)
+    assert r.evidence["frozen-scan"] == Evidence(3.0, None, None, "points")
+    assert r.evidence["low-valid-ratio"].unit == "1"  # a fraction: the same number
+    assert r.details["direction_world"] == [1.0, 0.0]  # a unit vector: no unit
+    assert r.level == "medium" and "evidence" not in r.details
+    f = json.loads(json.dumps(r.to_dict()))
+    assert f["details"]["evidence"]["scan-plane-tilt"]["unit"] == "deg"
+    assert Singularity.from_dict(f, "event 0") == r
+
+
+def test_a_record_that_is_not_what_the_file_holds_is_refused_naming_it():
+    from navscope.errors import InputError
+
+    ok = Singularity("encoder", 1.0, 2.0, 1.5, Pose(0.0, 0.0, 5.0), 2.0, ("blocked",), "wall-contact", ("meta-data",))
+    doc = {"format_version": FORMAT_VERSION, "incidents": [], "events": [ok.to_dict()], "t0_s": 0.0, "score": None}
+    assert Singularities.from_dict(doc, "s.json").events == (ok,)
+    doc["events"][0]["t_end_s"] = 0.5
+    with pytest.raises(InputError, match=r"s\.json: event 0: 't_end_s' \(0\.5\) is before 't_start_s'"):
+        Singularities.from_dict(doc, "s.json")
+    doc["events"][0].update(t_end_s=2.0, pose={"x_m": 0.0, "y_m": 0.0})
+    with pytest.raises(InputError, match=r"s\.json: event 0: 'pose': 'theta_deg' must be a finite number"):
+        Singularities.from_dict(doc, "s.json")
+    doc["events"] = []
+    doc["incidents"] = [{"id": "I1", "t_start_s": 1.0, "t_end_s": float("nan")}]
+    with pytest.raises(InputError, match=r"s\.json: incident 0: 't_end_s' must be a finite number"):
+        Singularities.from_dict(doc, "s.json")
 
 
 def test_an_older_file_of_events_is_refused_with_the_command(tmp_path):
@@ -736,6 +734,10 @@ def test_an_older_file_of_events_is_refused_with_the_command(tmp_path):
     doc = {"incidents": [], "events": [old], "t0_s": 0.0, "score": None}
     (run / "singularities.json").write_text(json.dumps(doc))
     with pytest.raises(
-        InputError, match=r"singularities\.json: .*older navscope.*'t_start_s'.*`navscope singularities"
+        InputError, match=r"singularities\.json: singularities of an older navscope.*`navscope singularities \S+run`"
     ):
+        read_singularities(run)
+    doc["format_version"] = FORMAT_VERSION + 1
+    (run / "singularities.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"of format 2; this navscope reads format 1"):
         read_singularities(run)

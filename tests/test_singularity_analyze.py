@@ -11,7 +11,6 @@ import pytest
 
 from navscope.errors import InputError
 from navscope.nav import run_solutions
-from navscope.rundir import events_of_document
 from navscope.sim import simulate
 from navscope.singularity import detect_run
 from navscope.singularity.analyze import analyze
@@ -61,12 +60,12 @@ def test_run_directory_at_its_singularities(tmp_path):
     ds = simulate("corridor", seed=0, duration=6.0)
     run = run_solutions(ds, tmp_path / "run", solutions=["ground-truth", "encoder", "vo-interp-at"])
     res = detect_run(run, dataset=ds)
-    assert events_of_document(res)
+    assert res.events
     out = analyze(run, at=None, variants=["interp-at", "plicp-at"])
     assert out == run / "analysis"
     s = json.loads((out / "summary.json").read_text())
     assert [p["at_s"] for p in s["pairs"]] == sorted(
-        {round(e["t_peak"], 6) for e in events_of_document(res) if e["solution"].startswith("vo-")}
+        {round(e.t_peak_s, 6) for e in res.events if e.solution.startswith("vo-")}
     )
 
 

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from navscope.nav import run_solutions
-from navscope.rundir import events_of_document
 from navscope.sim import simulate
 from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._rundir import load_run
@@ -61,25 +60,25 @@ def wall_run(tmp_path_factory):
 
 
 def _of(res, sol, cause=None):
-    return [e for e in events_of_document(res) if e["solution"] == sol and (cause is None or e["cause"] == cause)]
+    return [e for e in res.events if e.solution == sol and (cause is None or e.cause == cause)]
 
 
 def test_corridor_weak_direction_along_its_axis(tmp_path):
     ds, run = _run(tmp_path, "corridor", 15.0, "corridor")
     res = detect_run(run, dataset=ds)
     deg = _of(res, VO, "degenerate-geometry")
-    assert deg, events_of_document(res)
-    e = max(deg, key=lambda e: e["t_end"] - e["t_start"])
-    assert e["details"]["axis"] == "x" and "meta-data" in e["detectors"]
-    assert abs(e["details"]["direction_world"][0]) > 0.97
-    assert e["t_end"] - e["t_start"] > 8.0  # flagged for most of the drive down the corridor
+    assert deg, res.events
+    e = max(deg, key=lambda e: e.t_end_s - e.t_start_s)
+    assert e.details["axis"] == "x" and "meta-data" in e.detectors
+    assert abs(e.details["direction_world"][0]) > 0.97
+    assert e.t_end_s - e.t_start_s > 8.0  # flagged for most of the drive down the corridor
 
 
 def test_feature_rich_room_nothing(tmp_path):
     ds, run = _run(tmp_path, "box-room", 20.0, "room", solutions=["ground-truth", "encoder", "ins", VO, "vo-plicp-at"])
     res = detect_run(run, dataset=ds)
-    assert not [e for e in events_of_document(res) if e["solution"].startswith("vo-")], events_of_document(res)
-    assert not [e for e in events_of_document(res) if e["cause"] == "unexplained"]
+    assert not [e for e in res.events if e.solution.startswith("vo-")], res.events
+    assert not [e for e in res.events if e.cause == "unexplained"]
 
 
 def test_wall_contact_with_ground_truth(wall_run):
@@ -90,11 +89,11 @@ def test_wall_contact_with_ground_truth(wall_run):
     enc = _of(res, "encoder", "wall-contact")
     assert len(enc) == 1
     e = enc[0]
-    assert "ground-truth" in e["detectors"] and "meta-data" in e["detectors"]
+    assert "ground-truth" in e.detectors and "meta-data" in e.detectors
     c = contact[0]
-    assert c.t_start - 0.5 <= e["t_start"] <= c.t_start + 1.0
-    assert abs(e["pose"][0] - 7.6) < 0.4  # against the east wall (x = 8 minus half the robot)
-    s = res["score"]["detectors"]["ground-truth"]["solutions"]["encoder"]
+    assert c.t_start - 0.5 <= e.t_start_s <= c.t_start + 1.0
+    assert abs(e.pose.x_m - 7.6) < 0.4  # against the east wall (x = 8 minus half the robot)
+    s = res.score["detectors"]["ground-truth"]["solutions"]["encoder"]
     assert s["recall"] == 1.0 and s["precision"] == 1.0 and s["cause_accuracy"] == 1.0
 
 
@@ -112,8 +111,8 @@ def test_wall_contact_from_meta_data_alone(wall_run, tmp_path):
     (blind / "run.json").write_text(json.dumps(info))
     res = detect_run(blind)
     enc = _of(res, "encoder")
-    assert len(enc) == 1 and enc[0]["cause"] == "wall-contact" and enc[0]["detectors"] == ["meta-data"]
-    assert "blocked" in enc[0]["indicators"]
+    assert len(enc) == 1 and enc[0].cause == "wall-contact" and enc[0].detectors == ("meta-data",)
+    assert "blocked" in enc[0].indicators
 
 
 def test_laser_dropout_from_world_file_found_and_named(tmp_path):
@@ -123,9 +122,9 @@ def test_laser_dropout_from_world_file_found_and_named(tmp_path):
     res = detect_run(run, score=True, dataset=ds)
     drop = _of(res, VO, "sensor-dropout")
     assert len(drop) == 1
-    assert 5.8 <= drop[0]["t_start"] <= 6.2 and 6.8 <= drop[0]["t_end"] <= 7.4
-    assert "sensor-dropout" in drop[0]["indicators"]
-    assert res["score"]["detectors"]["meta-data"]["solutions"][VO]["recall"] == 1.0
+    assert 5.8 <= drop[0].t_start_s <= 6.2 and 6.8 <= drop[0].t_end_s <= 7.4
+    assert "sensor-dropout" in drop[0].indicators
+    assert res.score["detectors"]["meta-data"]["solutions"][VO]["recall"] == 1.0
 
 
 def test_online_monitor_agrees_with_offline_detector(wall_run):
@@ -145,12 +144,12 @@ def test_online_monitor_agrees_with_offline_detector(wall_run):
         last_t = kw["meta"]["t"]
     online += mon.flush()
     assert last_t is not None and online
-    offline = [e for e in events_of_document(res) if "meta-data" in e["detectors"]]
+    offline = [e for e in res.events if "meta-data" in e.detectors]
     # every offline meta-data event is an online one, window and cause (fusion only adds ground-truth parts);
     # the online ones missing offline are single pairs just over the bar that fusion joined to no other
     # detector's finding, which detect() leaves out (min_severity_single)
     key = lambda e: (e["solution"], e["cause"], round(e["t_start"], 3))  # noqa: E731
-    off = set(map(key, offline))
+    off = {(e.solution, e.cause, round(e.t_start_s, 3)) for e in offline}
     assert off <= set(map(key, online))
     for e in online:
         if key(e) not in off:
@@ -164,23 +163,23 @@ DATA = __import__("pathlib").Path(__file__).resolve().parents[1].parent / "share
 def test_real_log_with_relations_as_the_reference(tmp_path):
     run = run_solutions(DATA / "fr079" / "fr079.clf", tmp_path / "fr079", solutions=["encoder", VO])
     res = detect_run(run, relations=DATA / "fr079" / "fr079.relations", score=True)
-    evs = events_of_document(res)
-    assert evs and res["score"]["reference"] == "relations"
-    gt = [e for e in evs if "relations" in e["detectors"]]
-    meta = [e for e in evs if "meta-data" in e["detectors"]]
+    evs = res.events
+    assert evs and res.score["reference"] == "relations"
+    gt = [e for e in evs if "relations" in e.detectors]
+    meta = [e for e in evs if "meta-data" in e.detectors]
     assert gt and meta
-    assert not [e for e in evs if "ground-truth" in e["detectors"]]  # there is no ground truth in a real log
-    assert not [i for i in res["incidents"] if "ground-truth" in i["detectors"]]
+    assert not [e for e in evs if "ground-truth" in e.detectors]  # there is no ground truth in a real log
+    assert not [i for i in res.incidents if "ground-truth" in i.detectors]
     for e in gt:
-        d = e["details"]["relations"]
+        d = e.details["relations"]
         d = d if isinstance(d, dict) else d[0]
         assert d["reference"] == "relations"
     # times relative to the first scan
-    assert res["incidents"] and min(i["t_start_rel_s"] for i in res["incidents"]) >= -1.0
-    sc = res["score"]["detectors"]["meta-data"]["overall"]
+    assert res.incidents and min(i.t_start_rel_s for i in res.incidents) >= -1.0
+    sc = res.score["detectors"]["meta-data"]["overall"]
     assert sc["expected_events"] > 0 and sc["precision"] is not None
     # raw wheel odometry of a real robot breaks far more often than the scan matcher
-    assert len([e for e in gt if e["solution"] == "encoder"]) > len([e for e in gt if e["solution"] == VO])
+    assert len([e for e in gt if e.solution == "encoder"]) > len([e for e in gt if e.solution == VO])
 
 
 BUMP_WORLD = """

@@ -16,7 +16,7 @@ from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._common import robust_center_scale
 from navscope.singularity._rundir import load_run
 from navscope.singularity._window import RateWindow, Window, batch_stats
-from navscope.singularity.meta import detect_meta, monitor_inputs
+from navscope.singularity.meta import detect_meta, monitor_inputs, singularity_of_monitor
 from navscope.trajectory import Trajectory, compose, write_tum
 from test_singularity import make_run
 
@@ -97,8 +97,10 @@ def _online(rd, sol, tilt=None, with_vo=True):
 def _assert_same_as_online(rd, sol, tilt=None):
     online, on_steps = _online(rd, sol, tilt)
     offline, off_steps = detect_meta(rd, sol, tilt_series=tilt)
-    # the whole event, evidence and values included, in the same order
-    assert json.dumps(offline, sort_keys=True) == json.dumps(online, sort_keys=True)
+    # the whole event, evidence and values included, in the same order (the online monitor's own form made
+    # a record as detect_meta makes it)
+    mine = [singularity_of_monitor(e).to_dict() for e in online]
+    assert json.dumps([e.to_dict() for e in offline], sort_keys=True) == json.dumps(mine, sort_keys=True)
     # the steps the vectorised detector returns are the online steps where something fired or was voted
     by_t = {s.t: s for s in on_steps}
     busy = [s for s in on_steps if any(s.fired(x) for x in s.indicators) or any(s.votes.values())]
@@ -360,16 +362,16 @@ def test_odometry_stall_then_jump_is_found_named_and_scored(tmp_path):
     run = _stall_run(tmp_path / "r")
     rd = load_run(run)
     meta, _ = detect_meta(rd, VO)
-    enc = [e for e in meta if e["solution"] == "encoder"]
-    assert [e["cause"] for e in enc] == ["odometry-stall"], meta
-    assert "odometry-stall" in enc[0]["indicators"]
-    assert enc[0]["t_start"] <= 10.4 and enc[0]["t_end"] >= 11.1  # through the jump that catches up
+    enc = [e for e in meta if e.solution == "encoder"]
+    assert [e.cause for e in enc] == ["odometry-stall"], meta
+    assert "odometry-stall" in enc[0].indicators
+    assert enc[0].t_start_s <= 10.4 and enc[0].t_end_s >= 11.1  # through the jump that catches up
     res = detect_run(run, score=True)
-    inc = [i for i in res["incidents"] if i["cause"] == "odometry-stall"]
-    assert len(inc) == 1 and inc[0]["solutions"] == ["encoder"]
-    assert set(inc[0]["detectors"]) >= {"meta-data"}
-    assert not [i for i in res["incidents"] if i["cause"] in ("wall-contact", "wheel-slip")]
-    s = res["score"]["detectors"]["meta-data"]["solutions"]["encoder"]
+    inc = [i for i in res.incidents if i.cause == "odometry-stall"]
+    assert len(inc) == 1 and inc[0].solutions == ("encoder",)
+    assert set(inc[0].detectors) >= {"meta-data"}
+    assert not [i for i in res.incidents if i.cause in ("wall-contact", "wheel-slip")]
+    s = res.score["detectors"]["meta-data"]["solutions"]["encoder"]
     assert s["expected_events"] == 1 and s["found"] == 1 and s["named"] == 1 and s["precision"] == 1.0
 
 
@@ -395,16 +397,16 @@ def test_stressors_are_context_never_a_singularity():
 def test_incidents_group_solutions_and_keep_the_detail(tmp_path):
     run = make_run(tmp_path / "r", contact=(12.0, 14.0), dropout=(6.0, 7.0))
     res = detect_run(run)
-    causes = [i["cause"] for i in res["incidents"]]
+    causes = [i.cause for i in res.incidents]
     assert "wall-contact" in causes and "sensor-dropout" in causes
-    wc = [i for i in res["incidents"] if i["cause"] == "wall-contact"][0]
-    assert wc["solutions"] == ["encoder"] and set(wc["detectors"]) == {"ground-truth", "meta-data"}
-    assert math.isfinite(wc["x_m"]) and math.isfinite(wc["y_m"])  # the file names the units
-    assert wc["t_start_rel_s"] == pytest.approx(wc["t_start_s"] - 0.004)
-    assert any(k.startswith("disagreement") or k.startswith("error-") for k in wc["evidence"])
-    for inc in res["incidents"]:
-        for d in inc["detail"]:
-            assert d["cause"] in (inc["cause"], "unexplained")
+    wc = [i for i in res.incidents if i.cause == "wall-contact"][0]
+    assert wc.solutions == ("encoder",) and set(wc.detectors) == {"ground-truth", "meta-data"}
+    assert wc.x_m is not None and math.isfinite(wc.x_m) and wc.y_m is not None and math.isfinite(wc.y_m)
+    assert wc.t_start_rel_s == pytest.approx(wc.t_start_s - 0.004)
+    assert any(k.startswith("disagreement") or k.startswith("error-") for k in wc.evidence)
+    for inc in res.incidents:
+        for d in inc.detail:
+            assert d.cause in (inc.cause, "unexplained")
 
 
 def test_worker_processes_give_the_serial_result(tmp_path):
@@ -420,7 +422,7 @@ def test_worker_processes_give_the_serial_result(tmp_path):
     serial = detect(rd, workers=1)
     forked = detect(rd, workers=2, progress=lambda stage, done, total: seen.append((stage, done, total)))
     assert json.dumps(serial, sort_keys=True, default=str) == json.dumps(forked, sort_keys=True, default=str)
-    assert {e["solution"] for e in serial} >= {VO, "vo-plicp-at", "encoder"}
+    assert {e.solution for e in serial} >= {VO, "vo-plicp-at", "encoder"}
     meta = [x for x in seen if x[0] == "meta-data"]
     assert meta[-1][1] == meta[-1][2] == 2 * len(rd.diagnostics[VO]["t"])
 

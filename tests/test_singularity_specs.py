@@ -73,18 +73,22 @@ def test_bad_specs_are_named(tmp_path):
 
 
 def test_check_expectation_filters():
+    from navscope.singularity.records import Singularity
+
     evs = [
-        {
-            "id": "S001",
-            "solution": "vo-interp-at",
-            "t_start": 5.0,
-            "t_end": 9.0,
-            "cause": "degenerate-geometry",
-            "detectors": ["meta-data"],
-            "indicators": ["degenerate-geometry"],
-            "severity": 3.0,
-            "details": {"axis": "x"},
-        }
+        Singularity(
+            id="S001",
+            solution="vo-interp-at",
+            t_start_s=5.0,
+            t_end_s=9.0,
+            t_peak_s=7.0,
+            pose=None,
+            cause="degenerate-geometry",
+            detectors=("meta-data",),
+            indicators=("degenerate-geometry",),
+            severity=3.0,
+            details={"axis": "x"},
+        )
     ]
     assert check_expectation({"solution": "vo-*", "cause": "degenerate-geometry", "axis": "x"}, evs)[0]
     assert not check_expectation({"solution": "vo-*", "cause": "degenerate-geometry", "axis": "y"}, evs)[0]

@@ -651,7 +651,7 @@ def singularities(
         soft_wrap=True,
     )
     if as_json:
-        _print_json(result)
+        _print_json(result.to_dict())
 
 
 @app.command()
@@ -849,10 +849,12 @@ def demo(
             res = run_demo(out, duration=duration, seed=seed, progress=bars, on_stage=stage)
         run_dir = res["run"]
         t0 = read_run_json(run_dir).get("t0_s") or 0.0
-        incidents = incidents_of(res["singularities"], t0=float(t0))
+        sing = res["singularities"]
+        incidents = incidents_of(sing, t0=float(t0))
+        score = dict(sing.score) if sing is not None and sing.score is not None else None
         if not as_json:
             print_summary(res["evaluation"])
-            print_incidents(incidents, score=res["singularities"].get("score"))
+            print_incidents(incidents, score=score)
     except _ERRORS as exc:
         _fail(exc)
     if as_json:
@@ -860,7 +862,7 @@ def demo(
             {
                 "evaluation": res["evaluation"],
                 "incidents": incidents,
-                "score": res["singularities"].get("score"),
+                "score": score,
                 "timings_s": res["timings"],
                 "paths": {
                     "dataset": str(Path(res["dataset"]).resolve()),

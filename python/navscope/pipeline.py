@@ -20,6 +20,7 @@ from typing import Any, overload
 from navscope.dataset import Dataset
 from navscope.errors import ConfigError
 from navscope.progress import Progress, checked_progress
+from navscope.singularity.records import Singularities
 
 __all__ = ["STAGES", "PipelineResult", "StageCallback", "run_pipeline", "simulate_dataset"]
 
@@ -36,7 +37,7 @@ class PipelineResult:
 
     run_dir: Path
     evaluation: dict[str, Any] | None = None
-    singularities: dict[str, Any] | None = None
+    singularities: Singularities | None = None
     figures: list[Path] = field(default_factory=list)
     report: Path | None = None
     #: seconds spent in each stage that ran, in order

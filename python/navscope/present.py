@@ -12,6 +12,7 @@ from typing import Any
 
 from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT
 from navscope.numbers import fixed, segment_lengths_text
+from navscope.singularity.records import Singularities
 
 __all__ = [
     "CampaignBar",
@@ -165,7 +166,7 @@ def print_summary(result: dict, console=None) -> None:
         console.print(f"{name}: failed ({s.get('failure')}): no accuracy of its own", highlight=False)
 
 
-def print_singularities(result: dict, console=None, details: bool = False) -> None:
+def print_singularities(result: Singularities, console=None, details: bool = False) -> None:
     """The incidents (times relative to the first scan), the per-solution singularities when ``details``, and
     the score when present, as rich tables."""
     from rich.console import Console
@@ -174,61 +175,48 @@ def print_singularities(result: dict, console=None, details: bool = False) -> No
     con = console or Console()
     if console is None and not con.is_terminal:
         con = Console(width=170)  # a log file or a pipe: do not squeeze the columns to 80
-    from navscope.rundir import events_of_document, incidents_of_document
-
-    t0 = float(result.get("t0_s") or 0.0)
-    inc = incidents_of_document(result, t0)  # the file names its units; these are the in-memory records
-    evs = events_of_document(result)
+    t0 = result.t0_s
+    inc, evs = result.incidents, result.events
     tab = Table(title=f"incidents ({len(inc)}, from {len(evs)} per-solution singularities; times from the first scan)")
     for c in ("id", "t [s]", "dur [s]", "x, y [m]", "level", "sev", "cause", "solutions", "detectors", "stressors"):
         tab.add_column(c, justify="right" if c in ("t [s]", "dur [s]", "sev") else "left")
     for e in inc:
-        cause = e["cause"]
-        ax = next(
-            (
-                (d.get("details") or {}).get("axis")
-                for d in e.get("detail") or []
-                if (d.get("details") or {}).get("axis")
-            ),
-            None,
-        )
-        if cause == "degenerate-geometry" and ax:
-            cause += f" ({ax})"
-        x, y = e.get("x"), e.get("y")
-        xy = f"{_fmt(x, 'm')}, {_fmt(y, 'm')}" if isinstance(x, (int, float)) and math.isfinite(x) else "-"
+        cause = e.cause
+        if cause == "degenerate-geometry" and e.axis:
+            cause += f" ({e.axis})"
+        xy = f"{_fmt(e.x_m, 'm')}, {_fmt(e.y_m, 'm')}" if e.x_m is not None else "-"
         tab.add_row(
-            e["id"],
-            _fmt(e["t_start_rel"], "s"),
-            _fmt(e["t_end"] - e["t_start"], "s"),
+            e.id,
+            _fmt(e.t_start_rel_s, "s"),
+            _fmt(e.t_end_s - e.t_start_s, "s"),
             xy,
-            e["level"],
-            _fmt(e["severity"], "severity"),
+            e.level,
+            _fmt(e.severity, "severity"),
             cause,
-            ", ".join(e["solutions"]),
-            "+".join(e["detectors"]),
-            ", ".join(e.get("stressors") or []),
+            ", ".join(e.solutions),
+            "+".join(e.detectors),
+            ", ".join(e.stressors),
         )
     con.print(tab)
     if details:
         dt = Table(title=f"per-solution singularities ({len(evs)})")
         for c in ("id", "solution", "t_start", "t_end", "level", "sev", "cause", "detectors", "indicators"):
             dt.add_column(c)
-        for e in evs:
+        for d in evs:
             dt.add_row(
-                e["id"],
-                e["solution"],
-                _fmt(e["t_start"] - t0, "s"),
-                _fmt(e["t_end"] - t0, "s"),
-                e["level"],
-                _fmt(e["severity"], "severity"),
-                e["cause"],
-                "+".join(e["detectors"]),
-                ", ".join(e["indicators"]),
+                d.id,
+                d.solution,
+                _fmt(d.t_start_s - t0, "s"),
+                _fmt(d.t_end_s - t0, "s"),
+                d.level,
+                _fmt(d.severity, "severity"),
+                d.cause,
+                "+".join(d.detectors),
+                ", ".join(d.indicators),
             )
         con.print(dt)
-    sc = result.get("score")
-    if sc:
-        print_score(sc, con)
+    if result.score:
+        print_score(dict(result.score), con)
 
 
 def print_incidents(

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import fcntl
 import json
-import math
 import os
 import re
 import shutil
@@ -45,6 +44,7 @@ from navscope.dataset import Event, Imu, Scans
 from navscope.errors import InputError, NavscopeError
 from navscope.jsonsafe import json_safe
 from navscope.safepath import check_name, inside
+from navscope.singularity.records import Singularities
 from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stamps, read_tum, write_tum
 
 __all__ = [
@@ -590,7 +590,7 @@ def load_run(run_dir: str | Path) -> RunData:
 # --------------------------------------------------------------------------------------------- later stages
 # The files the later stages write (evaluation.json, errors/*.parquet, singularities.json), read once for every
 # stage that shows them (figures, report, Foxglove export). Each is optional: None or empty when absent.
-__all__ += ["read_json_file", "read_evaluation", "read_errors", "read_singularities", "incidents_of_document"]
+__all__ += ["read_json_file", "read_evaluation", "read_errors", "read_singularities"]
 
 
 def read_json_file(path: Path, what: str) -> Any:
@@ -672,293 +672,13 @@ def read_errors(run_dir: str | Path, evaluation: dict | None = None) -> dict[str
     return out
 
 
-def read_singularities(run_dir: str | Path) -> dict | None:
-    """``RUN/singularities.json`` (docs/architecture.md 3.4.9), or None when the run has none. A document of an
-    older navscope whose fields do not name their units (``t0``; the score's ``tolerance.before``,
-    ``latency_median``; the events' and incidents' ``t_start``, ``pose``, ``x``; now ``t0_s``,
-    ``tolerance.before_s``, ``latency_median_s``, ``t_start_s``, ``pose`` {x_m, y_m, theta_deg}, ``x_m``) is
-    refused with the command that writes it again: its clock, latencies and places would otherwise be silently
-    missing (or a heading in rad read as degrees)."""
+def read_singularities(run_dir: str | Path) -> Singularities | None:
+    """``RUN/singularities.json`` (docs/architecture.md 3.4.9) as its typed document
+    (:class:`navscope.singularity.records.Singularities`), or None when the run has none. A document of an
+    older navscope (without ``format_version``) or a malformed record is an InputError naming the file and the
+    record; an older one's names the command that writes it again."""
     path = Path(run_dir) / "singularities.json"
     doc = read_json_file(path, "singularities (`navscope singularities`)")
     if doc is None:
         return None
-    score = doc.get("score")
-    tol = score.get("tolerance") if isinstance(score, dict) else None
-    old_t0 = "t0" in doc and "t0_s" not in doc
-    records = [r for k in ("events", "incidents") if isinstance(doc.get(k), list) for r in doc[k]]
-    old_records = any(isinstance(r, dict) and "t_start" in r and "t_start_s" not in r for r in records)
-    if old_t0 or old_records or (isinstance(tol, dict) and "before" in tol and "before_s" not in tol):
-        again = ""
-        if isinstance(score, dict):
-            again = " --score" if "n_events" in score else " --score --relations RELATIONS"
-        raise InputError(
-            f"{path}: singularities of an older navscope (fields such as 't0', the events' 't_start' and 'pose' "
-            f"and the score's 'tolerance.before', now 't0_s', 't_start_s', 'pose' {{x_m, y_m, theta_deg}} and "
-            f"'tolerance.before_s'); identify them "
-            f"again (`navscope singularities {Path(run_dir)}{again}`)"
-        )
-    return doc
-
-
-def incidents_of_document(
-    doc: dict | None,
-    t0: float,
-    reference: Trajectory | None = None,
-    log_events: list[Any] | None = None,
-    source: str | Path = "singularities.json",
-) -> list[dict[str, Any]]:
-    """The incidents of a ``singularities.json`` document: its ``"incidents"`` list as written; for a file
-    that holds only the per-solution ``"events"`` (written before incidents existed), those events grouped by
-    the detector's own rule and gap (:func:`navscope.singularity.incidents.build_incidents`), placed at
-    ``reference`` (the run's pose reference, :func:`navscope.singularity.incidents.reference_trajectory`),
-    with ``*_rel`` times relative to ``t0``.
-
-    The one reader of incidents: the report and the Foxglove export both take them from here. Records are
-    returned in the in-memory form (``t_start``/``t_end`` data stamps in s, ``x``/``y`` metres or None, the
-    ``detail`` records as :func:`events_of_document` gives them; the file's ``t_start_s``, ``x_m``, ... are
-    the same numbers); a malformed list or event is an InputError naming ``source`` and the record."""
-    if doc is None:
-        return []
-    if "incidents" in doc:
-        if not isinstance(doc["incidents"], list):
-            raise InputError(f"{source}: 'incidents' must be a list (got {type(doc['incidents']).__name__})")
-        for i, r in enumerate(doc["incidents"]):
-            if (
-                isinstance(r, dict)
-                and isinstance(r.get("t_start_s"), (int, float))
-                and isinstance(r.get("t_end_s"), (int, float))
-            ):
-                _check_window(float(r["t_start_s"]), float(r["t_end_s"]), f"{source}: incident {i}")
-        return [_incident_of_record(r) for r in doc["incidents"]]  # the callers check each
-    from navscope.singularity.incidents import build_incidents
-
-    recs = []
-    for i, e in enumerate(events_of_document(doc, source)):
-        ts = float(e["t_start"])
-        te = float(e["t_end"])
-        sev = e.get("severity")
-        recs.append(
-            {
-                **e,
-                "id": str(e.get("id") or f"S{i + 1:03d}"),
-                "t_start": ts,
-                "t_end": max(te, ts),
-                "solution": str(e.get("solution", "")),
-                "cause": str(e.get("cause") or "unexplained"),
-                "severity": float(sev) if isinstance(sev, (int, float)) and not isinstance(sev, bool) else 0.0,
-                "detectors": [str(d) for d in (e.get("detectors") or [])],
-            }
-        )
-    out = build_incidents(recs, float(t0), reference=reference, log_events=log_events)
-    for inc in out:  # a place unknown is None, as in the file (NaN is written as null)
-        for k in ("x", "y"):
-            if not (isinstance(inc.get(k), float) and np.isfinite(inc[k])):
-                inc[k] = None
-    return out
-
-
-# singularities.json's per-solution singularities (``events``) and incidents, as the file holds them and as the
-# detectors and readers hold them in memory. The file names the unit of every quantity (docs/architecture.md
-# 3.4.9); in memory the detectors keep their own form (times t_start, t_end, t_peak ... in s, a pose
-# [x, y, theta] with theta in rad, x/y in m, values in the indicators' own units). ``event_document`` and
-# ``incident_document`` are the one way to the file form (``singularity.detect.result_document`` writes with
-# them); ``events_of_document`` and ``incidents_of_document`` the one way back.
-__all__ += ["event_document", "incident_document", "events_of_document", "EVIDENCE_UNITS"]
-
-#: the times of an event or an incident (seconds: data stamps, ``*_rel`` relative to the first scan)
-_TIMES = ("t_start", "t_end", "t_peak", "t_start_rel", "t_end_rel", "t_peak_rel")
-#: ``values_at_peak`` entries that carry a unit: in-memory name -> (file name, converted rad -> deg)
-_PEAK_VALUES = {"tilt": ("tilt_deg", True), "residual": ("residual_m", False)}
-#: the unit of an indicator's evidence (value, baseline, scale) in the file. The indicator set is open (each
-#: detector adds its own), so each evidence entry says its unit in a ``unit`` field rather than in three
-#: renamed keys: a reader sees at once what the numbers are. Angles are in degrees (the tilt is converted);
-#: every indicator not listed is a pure number, "1": a fraction (low-valid-ratio, rejection-spike), a
-#: condition number (degenerate-geometry) or an error normalised by its own motion (error-translation,
-#: error-rotation: the per-step error over the step's true motion, gt.py; the disagreement-* of two sources).
-EVIDENCE_UNITS = {
-    "scan-plane-tilt": "deg",
-    "residual-jump": "m",
-    "sensor-dropout": "points",
-    "frozen-scan": "points",  # the monitor gives a frozen scan the dropout's evidence: the scan's valid points
-}
-
-
-def _deg(v: Any) -> Any:
-    return float(np.degrees(v)) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
-
-
-def _rad(v: Any) -> Any:
-    return float(np.radians(v)) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
-
-
-def _evidence_doc(ev: Any) -> Any:
-    if not isinstance(ev, dict):
-        return ev
-    out = {}
-    for k, v in ev.items():
-        unit = EVIDENCE_UNITS.get(k, "1")
-        if isinstance(v, dict):
-            v = {f: (_deg(x) if unit == "deg" and f in ("value", "baseline", "scale") else x) for f, x in v.items()}
-            v["unit"] = unit
-        out[k] = v
-    return out
-
-
-def _evidence_mem(ev: Any) -> Any:
-    if not isinstance(ev, dict):
-        return ev
-    out = {}
-    for k, v in ev.items():
-        if isinstance(v, dict):
-            v = dict(v)
-            deg = v.pop("unit", None) == "deg"
-            v = {f: (_rad(x) if deg and f in ("value", "baseline", "scale") else x) for f, x in v.items()}
-        out[k] = v
-    return out
-
-
-def _details_doc(d: Any) -> Any:
-    """A detector's details in the file form: ``peak_error_increment`` {x_m, y_m, theta_deg}, the
-    ``values_at_peak`` with units (tilt_deg, residual_m), each ``evidence`` entry with its unit; nested
-    detectors' details (a list of them when several singularities were fused) alike."""
-    if isinstance(d, list):
-        return [_details_doc(x) for x in d]
-    if not isinstance(d, dict):
-        return d
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if k == "peak_error_increment" and isinstance(v, dict):
-            v = {"x_m": v.get("x"), "y_m": v.get("y"), "theta_deg": _deg(v.get("theta"))}
-        elif k == "values_at_peak" and isinstance(v, dict):
-            v = {
-                _PEAK_VALUES.get(n, (n, False))[0]: (_deg(x) if _PEAK_VALUES.get(n, (n, False))[1] else x)
-                for n, x in v.items()
-            }
-        elif k == "evidence":
-            v = _evidence_doc(v)
-        elif isinstance(v, (dict, list)):
-            v = _details_doc(v)
-        out[k] = v
-    return out
-
-
-_PEAK_BACK = {new: (old, deg) for old, (new, deg) in _PEAK_VALUES.items()}
-
-
-def _details_mem(d: Any) -> Any:
-    if isinstance(d, list):
-        return [_details_mem(x) for x in d]
-    if not isinstance(d, dict):
-        return d
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if k == "peak_error_increment" and isinstance(v, dict):
-            v = {"x": v.get("x_m"), "y": v.get("y_m"), "theta": _rad(v.get("theta_deg"))}
-        elif k == "values_at_peak" and isinstance(v, dict):
-            v = {
-                _PEAK_BACK.get(n, (n, False))[0]: (_rad(x) if _PEAK_BACK.get(n, (n, False))[1] else x)
-                for n, x in v.items()
-            }
-        elif k == "evidence":
-            v = _evidence_mem(v)
-        elif isinstance(v, (dict, list)):
-            v = _details_mem(v)
-        out[k] = v
-    return out
-
-
-def event_document(e: Mapping[str, Any]) -> dict[str, Any]:
-    """A per-solution singularity in the file form: ``t_start_s``, ``t_end_s``, ``t_peak_s`` (data stamps),
-    ``t_start_rel_s``, ``t_end_rel_s``; ``pose`` {x_m, y_m, theta_deg} (or null); the details as
-    :func:`_details_doc` says. Every other field as it is."""
-    out: dict[str, Any] = {}
-    for k, v in e.items():
-        if k in _TIMES:
-            k = f"{k}_s"
-        elif k == "pose" and isinstance(v, (list, tuple)) and len(v) == 3:
-            v = {"x_m": v[0], "y_m": v[1], "theta_deg": _deg(v[2])}
-        elif k == "details":
-            v = _details_doc(v)
-        out[k] = v
-    return out
-
-
-def _event_of_record(r: Any) -> Any:
-    if not isinstance(r, dict):
-        return r
-    out: dict[str, Any] = {}
-    for k, v in r.items():
-        if k.endswith("_s") and k[:-2] in _TIMES:
-            k = k[:-2]
-        elif k == "pose" and isinstance(v, dict):
-            v = [v.get("x_m"), v.get("y_m"), _rad(v.get("theta_deg"))]
-        elif k == "details":
-            v = _details_mem(v)
-        out[k] = v
-    return out
-
-
-def incident_document(inc: Mapping[str, Any]) -> dict[str, Any]:
-    """An incident in the file form: its times with ``_s`` as an event's, ``x_m``, ``y_m``, each ``evidence``
-    entry with its unit and its ``detail`` records as :func:`event_document` writes them."""
-    out: dict[str, Any] = {}
-    for k, v in inc.items():
-        if k in _TIMES:
-            k = f"{k}_s"
-        elif k in ("x", "y"):
-            k = f"{k}_m"
-        elif k == "evidence":
-            v = _evidence_doc(v)
-        elif k == "detail" and isinstance(v, list):
-            v = [event_document(d) if isinstance(d, Mapping) else d for d in v]
-        out[k] = v
-    return out
-
-
-def _incident_of_record(r: Any) -> Any:
-    if not isinstance(r, dict):
-        return r
-    out: dict[str, Any] = {}
-    for k, v in r.items():
-        if k.endswith("_s") and k[:-2] in _TIMES or k in ("x_m", "y_m"):
-            k = k[:-2]
-        elif k == "evidence":
-            v = _evidence_mem(v)
-        elif k == "detail" and isinstance(v, list):
-            v = [_event_of_record(d) for d in v]
-        out[k] = v
-    return out
-
-
-def _check_window(t_start: float, t_end: float, where: str) -> None:
-    """A record's time window: finite, and not ending before it starts (an InputError naming ``where``)."""
-    if not (math.isfinite(t_start) and math.isfinite(t_end)):
-        raise InputError(f"{where}: times must be finite (t_start_s {t_start}, t_end_s {t_end})")
-    if t_end < t_start:
-        raise InputError(f"{where}: 't_end_s' ({t_end}) is before 't_start_s' ({t_start}): it ends before it starts")
-
-
-def events_of_document(doc: Mapping[str, Any] | None, source: str | Path = "singularities.json") -> list[dict]:
-    """The per-solution singularities of a ``singularities.json`` document in the detectors' in-memory form
-    (``t_start``, ``t_end``, ``t_peak`` s; ``pose`` [x, y, theta] in m and rad; values in the indicators' own
-    units): the inverse of :func:`event_document`. A list or a record that is not what the file holds is an
-    InputError naming ``source`` and the record."""
-    if doc is None:
-        return []
-    events = doc.get("events") or []
-    if not isinstance(events, list):
-        raise InputError(f"{source}: 'events' must be a list (got {type(events).__name__})")
-    out = []
-    for i, e in enumerate(events):
-        if not isinstance(e, dict):
-            raise InputError(f"{source}: event {i}: expected an object")
-        try:
-            ts, te = float(e["t_start_s"]), float(e["t_end_s"])
-        except (KeyError, TypeError, ValueError):
-            raise InputError(
-                f"{source}: event {i}: expected an object with numbers 't_start_s' and 't_end_s'"
-            ) from None
-        _check_window(ts, te, f"{source}: event {i}")
-        out.append(_event_of_record(e))
-    return out
+    return Singularities.from_dict(doc, path, run_dir)

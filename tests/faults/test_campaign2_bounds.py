@@ -117,14 +117,14 @@ def test_a_carmen_event_comment_that_ends_before_it_starts_is_a_bad_line(small, 
 
 
 def test_a_singularity_that_ends_before_it_starts_is_refused(small_run):
-    from navscope.rundir import events_of_document, incidents_of_document
+    from navscope.singularity.records import FORMAT_VERSION, Singularities
 
     ev = {"t_start_s": 5.0, "t_end_s": 4.0, "solution": "encoder"}
+    doc = {"format_version": FORMAT_VERSION, "events": [ev], "t0_s": 0.0, "score": None}
     with pytest.raises(InputError, match=r"s.json: event 0: 't_end_s' \(4.0\) is before 't_start_s' \(5.0\)"):
-        events_of_document({"events": [ev]}, "s.json")
+        Singularities.from_dict(doc, "s.json")
     with pytest.raises(InputError, match=r"s.json: incident 0: 't_end_s' \(4.0\) is before"):
-        incidents_of_document({"incidents": [ev]}, 0.0, source="s.json")
-    doc = {"events": [ev], "t0_s": 0.0, "score": None}  # an older file: its incidents are built from the events
+        Singularities.from_dict({**doc, "events": [], "incidents": [ev]}, "s.json")
     (small_run / "singularities.json").write_text(json.dumps(doc))
     from navscope.report.build import collect_report_data
 

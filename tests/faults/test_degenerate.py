@@ -103,9 +103,9 @@ def test_a_drifting_solution_of_a_still_robot_is_not_blamed_on_a_wall():
 
     ev_still, _ = detect_gt(vo, gt, "vo", wheels=wheels_still)
     ev_push, _ = detect_gt(vo, gt, "vo", wheels=wheels_driving)
-    at = [e for e in ev_still if e["t_start"] < 33.0 and e["t_end"] > 30.0]
-    assert at and all(e["cause"] != "wall-contact" and "robot-blocked" not in e["indicators"] for e in at)
-    assert any(e["cause"] == "wall-contact" for e in ev_push if e["t_start"] < 33.0 and e["t_end"] > 30.0)
+    at = [e for e in ev_still if e.t_start_s < 33.0 and e.t_end_s > 30.0]
+    assert at and all(e.cause != "wall-contact" and "robot-blocked" not in e.indicators for e in at)
+    assert any(e.cause == "wall-contact" for e in ev_push if e.t_start_s < 33.0 and e.t_end_s > 30.0)
 
 
 def test_evaluation_json_of_a_standstill_names_its_units(still_run):
@@ -147,7 +147,6 @@ def test_a_failed_vo_gets_no_accuracy_and_the_real_cause(failed_vo_run, cli):
 
 def test_a_failed_vo_is_failed_on_the_first_screen_and_has_no_incident_of_its_own(failed_vo_run):
     from navscope.report.summary import summary_rows
-    from navscope.rundir import events_of_document
     from navscope.singularity import detect_run
 
     run, ev = failed_vo_run
@@ -158,7 +157,7 @@ def test_a_failed_vo_is_failed_on_the_first_screen_and_has_no_incident_of_its_ow
     assert "stopped at the iteration cap" in row["failure"]
     # its trajectory is its guess: no finding of it (a 'scans overlapped too little' incident before)
     res = detect_run(run)
-    assert not [e for e in events_of_document(res) if e["solution"] == "vo-nn-at"]
+    assert not [e for e in res.events if e.solution == "vo-nn-at"]
 
 
 # ------------------------------------------------------------------ S17: a round room's rotation

@@ -34,7 +34,7 @@ from navscope.campaign.spec import (
     allowed_trials,
     trial_target,
 )
-from navscope.rundir import events_of_document, read_run_json
+from navscope.rundir import read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
 __all__ = [
@@ -155,10 +155,9 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
 
     evaluated = (evaluation or {}).get("solutions", {}) or {}
     counts: dict[str, dict[str, int]] = {}
-    for ev in events_of_document(singular):
-        c = counts.setdefault(str(ev.get("solution")), {})
-        cause = str(ev.get("cause") or "unexplained")
-        c[cause] = c.get(cause, 0) + 1
+    for ev in singular.events if singular is not None else ():
+        c = counts.setdefault(ev.solution, {})
+        c[ev.cause] = c.get(ev.cause, 0) + 1
     stage = {"simulate": t1 - t0, **done.timings}
     rows = []
     for s in solutions:

@@ -49,6 +49,7 @@ from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.progress import Progress, checked_progress
 from navscope.rundir import mount_of
+from navscope.singularity.records import Incident
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
 from navscope.viz.palette import rgb
@@ -116,7 +117,7 @@ class Scene:
     trajectories: dict[str, Trajectory]  #: finite poses only
     scans: dict[str, np.ndarray] | None
     errors: dict[str, dict[str, np.ndarray]]
-    incidents: list[dict[str, Any]]
+    incidents: list[Incident]
     events: list[Event]  #: the testbed's event log, as navscope.rundir.load_run read it
     mount: np.ndarray
     reference: str  #: the solution whose laser frame ``/scan`` is drawn in
@@ -127,7 +128,7 @@ class Scene:
     def t_range(self) -> tuple[float, float]:
         """First and last stamp of everything shown (s)."""
         ts = [self.ticks] + [tr.t for tr in self.trajectories.values()] + [e["t"] for e in self.errors.values()]
-        ts += [np.array([i["t_start"], i["t_end"]]) for i in self.incidents]
+        ts += [np.array([i.t_start_s, i.t_end_s]) for i in self.incidents]
         ts += [np.array([float(e.t_start), float(e.t_end)]) for e in self.events]
         ts = [a for a in ts if a.size]
         return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
@@ -550,8 +551,21 @@ def _incident_streams(scene: Scene) -> list[Stream]:
             f"{i['t_start']:.3f}-{i['t_end']:.3f} s{at}"
         )
 
+    marks = [  # each incident as a mark: its window, place and what the label and the log line say
+        {
+            "id": i.id,
+            "t_start": i.t_start_s,
+            "t_end": i.t_end_s,
+            "x": i.x_m,
+            "y": i.y_m,
+            "cause": i.cause,
+            "severity": i.severity,
+            "solutions": i.solutions,
+        }
+        for i in scene.incidents
+    ]
     return _marks(
-        scene.incidents,
+        marks,
         "/incidents",
         label,
         lambda i: CAUSE_COLOURS.get(i["cause"], CAUSE_COLOURS["unexplained"]),

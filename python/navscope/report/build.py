@@ -34,10 +34,9 @@ from navscope.matching import REASONS as REASONS_OF_CORE
 from navscope.numbers import DECIMALS, SYMBOLS, segment_lengths_text, with_unit
 from navscope.progress import Progress, checked_progress
 from navscope.report.cost import cost_sources
-from navscope.report.incidents import incidents_of, why
+from navscope.report.incidents import incidents_of, time_offset, why
 from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relations, summary_rows, verdict_rule
 from navscope.rundir import MODEL, RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
-from navscope.singularity.incidents import reference_trajectory
 from navscope.trajectory import Trajectory, compose, relative
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
@@ -312,17 +311,6 @@ def _poses_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
         inside &= near <= gap_tol
     out[inside] = p[inside]
     return out
-
-
-def _relative_time_fix(times: list[float | None], t0: float, t_end: float) -> float:
-    """Offset to subtract from event/singularity times: t0, unless they are clearly already relative."""
-    ts = [v for v in times if v is not None and math.isfinite(v)]
-    if not ts or t0 == 0.0:
-        return t0
-    span = t_end - t0
-    absolute = sum(t0 - 1.0 <= v <= t_end + 1.0 for v in ts)
-    rel = sum(-1.0 <= v <= span + 1.0 for v in ts)
-    return 0.0 if (absolute == 0 and rel > 0) else t0
 
 
 # --------------------------------------------------------------------------------------------- first screen
@@ -736,14 +724,6 @@ def _singularity_windows(incidents: list[dict[str, Any]]) -> list[dict[str, Any]
     return sings
 
 
-def _axis_of(inc: dict[str, Any]) -> str | None:
-    for d in inc["detail"]:
-        det = d.get("details")
-        if isinstance(det, dict) and det.get("axis"):
-            return det["axis"]
-    return None
-
-
 def _page_incident(inc: dict[str, Any]) -> dict[str, Any]:
     """An incident as the page lists it (times since the first scan)."""
     worst = max(inc["detail"], key=lambda d: d.get("severity") or 0.0) if inc["detail"] else None
@@ -763,7 +743,7 @@ def _page_incident(inc: dict[str, Any]) -> dict[str, Any]:
         "evidence": inc["evidence"],
         "stressors": inc["stressors"],
         "worst_solution": worst["solution"] if worst else None,
-        "axis": _axis_of(inc),
+        "axis": inc["axis"],
         "per_solution": [
             {
                 "solution": d["solution"],
@@ -784,7 +764,7 @@ def _testbed_events(b: _Basis) -> list[dict[str, Any]]:
     """The testbed's event log (read once by :func:`navscope.rundir.load_run`), times since the first scan, each
     detail as a sentence; pose and magnitude as in memory (metres, radians), the page converts them."""
     events = b.rd.events
-    off = _relative_time_fix([e.t_start for e in events], b.t0, b.t_end)
+    off = time_offset([e.t_start for e in events], b.t0, b.t_end)
     return [
         {
             "kind": e.kind,
@@ -927,8 +907,7 @@ def _summary_section(
     sing_reference = None
     for inc in incidents:
         for d in inc["detail"]:
-            ref_d = (d.get("details") or {}).get("reference") if isinstance(d.get("details"), dict) else None
-            sing_reference = sing_reference or ref_d
+            sing_reference = sing_reference or d["reference"]
     reference = _reference_of(evaluation, b.has_gt, sing_reference)
     path_length = _path_length(b.poses.get("ground-truth"))
     sources = cost_sources(b.rd.path, evaluation, b.trajs, b.solutions)
@@ -966,7 +945,7 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
     series, diagnostics, iterations = _meta_series(b)
     errors = _errors_section(b, evaluation)
     sing_doc = read_singularities(b.rd.path)
-    incidents = incidents_of(sing_doc, t0=b.t0, t_end=b.t_end, reference=reference_trajectory(b.rd.trajectories))
+    incidents = incidents_of(sing_doc, t0=b.t0, t_end=b.t_end)
     sings = _singularity_windows(incidents)
     page_incidents = [_page_incident(inc) for inc in incidents]
     drills, drill_note = _drills(b, page_incidents, diagnostics, iterations, progress)

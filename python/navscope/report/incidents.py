@@ -1,17 +1,16 @@
 """The incidents of ``RUN/singularities.json`` as the report and the command line show them.
 
 An incident is one thing that happened to the robot, seen by one or more solutions: the wall hit that stalls the
-encoder and throws every VO variant off is one incident, not seven singularities. They come from the run
-directory's one reader of incidents (:func:`navscope.rundir.incidents_of_document`: the file's ``"incidents"``
-list, or, for a file from before incidents that holds per-solution ``"events"`` only, those events grouped by
-the detector's own rule and gap); :func:`incidents_of` adds what a page shows. The records returned have these
-keys:
+encoder and throws every VO variant off is one incident, not seven singularities. They come typed from the run
+directory's reader (:func:`navscope.rundir.read_singularities`: :class:`navscope.singularity.records.Incident`);
+:func:`incidents_of` formats them for a page, times since the first scan. The views returned have these keys:
 
 ``id`` ("I1", ...), ``t_start``, ``t_end`` (data stamps, s), ``t_start_rel``, ``t_end_rel``, ``t_peak_rel`` (s
 since the first scan), ``x_m``, ``y_m`` (world frame), ``cause``, ``severity``, ``level`` (low / medium / high),
-``solutions``, ``detectors``, ``evidence`` (indicator -> {value, baseline, scale}), ``stressors`` and ``detail``
-(the per-solution records, each with ``solution``, ``t_start_rel``, ``t_end_rel``, ``t_peak_rel``, ``severity``,
-``level``, ``cause``, ``indicators``).
+``solutions``, ``detectors``, ``evidence`` (indicator -> {value, baseline, scale}), ``stressors``, ``axis`` (the
+weak direction of a degenerate geometry, or None) and ``detail`` (the per-solution records, each with
+``solution``, ``t_start``, ``t_end``, ``t_start_rel``, ``t_end_rel``, ``t_peak_rel``, ``severity``, ``level``,
+``cause``, ``indicators``, ``detectors``, ``stressors``, ``axis`` and ``reference``).
 """
 
 from __future__ import annotations
@@ -20,10 +19,19 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-from navscope.rundir import events_of_document, incidents_of_document
-from navscope.trajectory import Trajectory
+from navscope.report.cost import cost_key
+from navscope.singularity.records import Incident, Singularities, Singularity
 
-__all__ = ["incidents_of", "worst_incident", "own_finding", "own_records", "own_why", "CAUSE_SENTENCES", "why"]
+__all__ = [
+    "incidents_of",
+    "worst_incident",
+    "own_finding",
+    "own_records",
+    "own_why",
+    "CAUSE_SENTENCES",
+    "why",
+    "time_offset",
+]
 
 #: a plain sentence per cause, for a person who has not read the detector's documentation
 CAUSE_SENTENCES: dict[str, str] = {
@@ -44,38 +52,16 @@ def why(incident: dict[str, Any]) -> str:
     """The cause of an incident as a short sentence (with the weak axis of a degenerate geometry)."""
     cause = str(incident.get("cause") or "unexplained")
     text = CAUSE_SENTENCES.get(cause, cause.replace("-", " "))
-    axis = None
-    for d in incident.get("detail") or []:
-        axis = axis or ((d.get("details") or {}).get("axis") if isinstance(d, dict) else None)
-    if cause == "degenerate-geometry" and axis:
-        text += f" (weak along {axis})"
+    if cause == "degenerate-geometry" and incident.get("axis"):
+        text += f" (weak along {incident['axis']})"
     return text
 
 
-def _num(v: Any) -> float | None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return None
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-def _level(severity: float | None, given: Any) -> str:
-    if isinstance(given, str) and given in ("low", "medium", "high"):
-        return given
-    if severity is None:
-        return "low"
-    return "high" if severity >= 4.0 else "medium" if severity >= 2.0 else "low"  # the detectors' scale
-
-
-def _rel(v: Any, t0: float) -> float | None:
-    x = _num(v)
-    return None if x is None else x - t0
-
-
-def _time_offset(values: Iterable[Any], t0: float, t_end: float | None) -> float:
-    """What to subtract from the file's stamps to get time since the first scan: ``t0``, unless the stamps
-    are clearly relative already (every one inside [0, span] and none inside [t0, t_end])."""
-    ts = [x for x in (_num(v) for v in values) if x is not None]
+def time_offset(values: Iterable[float | None], t0: float, t_end: float | None) -> float:
+    """What to subtract from stamps to get time since the first scan: ``t0``, unless the stamps are clearly
+    relative already (every one inside [0, span] and none inside [t0, t_end]: a log whose stamps start at 0
+    beside a run whose clock does not)."""
+    ts = [v for v in values if v is not None and math.isfinite(v)]
     if not ts or t0 == 0.0 or t_end is None:
         return t0
     span = t_end - t0
@@ -84,91 +70,61 @@ def _time_offset(values: Iterable[Any], t0: float, t_end: float | None) -> float
     return 0.0 if (absolute == 0 and relative > 0) else t0
 
 
-def _detail_record(e: dict[str, Any], off: float) -> dict[str, Any]:
-    ts = _num(e.get("t_start"))
-    te = _num(e.get("t_end"))
-    tp = _num(e.get("t_peak"))
-    ts = ts if ts is not None else tp
-    te = te if te is not None else (tp if tp is not None else ts)
-    tp = tp if tp is not None else (0.5 * (ts + te) if ts is not None and te is not None else ts)
-    sev = _num(e.get("severity"))
-    out = dict(e)
-    out.update(
-        {
-            "solution": str(e.get("solution", "")),
-            "t_start_rel": None if ts is None else ts - off,
-            "t_end_rel": None if te is None else te - off,
-            "t_peak_rel": None if tp is None else tp - off,
-            "severity": sev,
-            "level": _level(sev, e.get("level")),
-            "cause": str(e.get("cause") or "unexplained"),
-            "indicators": [str(i) for i in (e.get("indicators") or [])],
-            "detectors": [str(d) for d in (e.get("detectors") or [])],
-        }
-    )
-    return out
+def _detail_view(e: Singularity, off: float) -> dict[str, Any]:
+    return {
+        "id": e.id,
+        "solution": e.solution,
+        "t_start": e.t_start_s,
+        "t_end": e.t_end_s,
+        "t_peak": e.t_peak_s,
+        "t_start_rel": e.t_start_s - off,
+        "t_end_rel": e.t_end_s - off,
+        "t_peak_rel": e.t_peak_s - off,
+        "severity": e.severity,
+        "level": e.level,
+        "cause": e.cause,
+        "indicators": list(e.indicators),
+        "detectors": list(e.detectors),
+        "stressors": list(e.stressors),
+        "axis": e.axis,
+        "reference": e.details.get("reference"),
+    }
 
 
-def _from_incidents(incidents: list[Any], t0: float, t_end: float | None) -> list[dict[str, Any]]:
-    off = _time_offset([r.get("t_start") for r in incidents if isinstance(r, dict)], t0, t_end)
-    out: list[dict[str, Any]] = []
-    for i, r in enumerate(incidents, start=1):
-        if not isinstance(r, dict):
-            continue
-        detail = [_detail_record(d, off) for d in (r.get("detail") or []) if isinstance(d, dict)]
-        ts_rel = _num(r.get("t_start_rel"))
-        te_rel = _num(r.get("t_end_rel"))
-        ts_rel = ts_rel if ts_rel is not None else _rel(r.get("t_start"), off)
-        te_rel = te_rel if te_rel is not None else _rel(r.get("t_end"), off)
-        if ts_rel is None:
-            continue
-        te_rel = te_rel if te_rel is not None else ts_rel
-        sev = _num(r.get("severity"))
-        peaks = [d for d in detail if d["t_peak_rel"] is not None]
-        t_peak = max(peaks, key=lambda d: d["severity"] or 0.0)["t_peak_rel"] if peaks else 0.5 * (ts_rel + te_rel)
-        sols = [str(s) for s in (r.get("solutions") or sorted({d["solution"] for d in detail}))]
-        for d in detail:  # a record without its own window spans the incident's
-            if d["t_start_rel"] is None:
-                d.update(t_start_rel=ts_rel, t_end_rel=te_rel, t_peak_rel=t_peak)
-        out.append(
-            {
-                "id": str(r.get("id") or f"I{i}"),
-                "t_start": _num(r.get("t_start")),
-                "t_end": _num(r.get("t_end")),
-                "t_start_rel": ts_rel,
-                "t_end_rel": te_rel,
-                "t_peak_rel": t_peak,
-                "x_m": _num(r.get("x_m", r.get("x"))),
-                "y_m": _num(r.get("y_m", r.get("y"))),
-                "cause": str(r.get("cause") or "unexplained"),
-                "severity": sev,
-                "level": _level(sev, r.get("level")),
-                "solutions": sols,
-                "detectors": [str(d) for d in (r.get("detectors") or [])],
-                "evidence": r.get("evidence") if isinstance(r.get("evidence"), dict) else {},
-                "stressors": list(r.get("stressors") or []),
-                "detail": detail,
-            }
-        )
-    return out
+def _view(r: Incident, off: float) -> dict[str, Any]:
+    detail = [_detail_view(d, off) for d in r.detail]
+    peak = max(detail, key=lambda d: d["severity"])["t_peak_rel"] if detail else None
+    return {
+        "id": r.id,
+        "t_start": r.t_start_s,
+        "t_end": r.t_end_s,
+        "t_start_rel": r.t_start_rel_s,
+        "t_end_rel": r.t_end_rel_s,
+        "t_peak_rel": peak if peak is not None else 0.5 * (r.t_start_rel_s + r.t_end_rel_s),
+        "x_m": r.x_m,
+        "y_m": r.y_m,
+        "cause": r.cause,
+        "severity": r.severity,
+        "level": r.level,
+        "solutions": list(r.solutions),
+        "detectors": list(r.detectors),
+        # the page shows the numbers; their unit is the indicator's (docs/architecture.md 3.4.9)
+        "evidence": {k: {"value": e.value, "baseline": e.baseline, "scale": e.scale} for k, e in r.evidence.items()},
+        "stressors": list(r.stressors),
+        "axis": r.axis,
+        "detail": detail,
+    }
 
 
-def incidents_of(
-    doc: Any, t0: float = 0.0, t_end: float | None = None, reference: Trajectory | None = None
-) -> list[dict[str, Any]]:
-    """The incidents of a ``singularities.json`` document (``None`` or an empty file: no incidents).
+def incidents_of(doc: Singularities | None, t0: float = 0.0, t_end: float | None = None) -> list[dict[str, Any]]:
+    """The incidents of a ``singularities.json`` document as a page shows them (``None``: no incidents).
 
     ``t0``: the first scan's stamp (times are returned relative to it as ``*_rel``); ``t_end``: the last
-    scan's, to recognise a file whose stamps are already relative. ``reference``: the run's pose reference,
-    which places the incidents grouped from an older file's events (:func:`navscope.rundir.incidents_of_document`).
-    """
-    if not isinstance(doc, dict):
+    scan's, to recognise a document whose stamps are already relative (:func:`time_offset`)."""
+    if doc is None:
         return []
-    if "incidents" not in doc:
-        raw = events_of_document(doc)
-        off = _time_offset([e.get("t_peak", e.get("t_start")) for e in raw], t0, t_end)
-        return _from_incidents(incidents_of_document(doc, off, reference=reference), off, None)
-    return _from_incidents(incidents_of_document(doc, t0), t0, t_end)
+    off = time_offset([r.t_start_s for r in doc.incidents], t0, t_end)
+    return [_view(r, off) for r in doc.incidents]
 
 
 def own_records(incident: dict[str, Any], solution: str) -> list[dict[str, Any]]:
@@ -197,8 +153,8 @@ def own_finding(incident: dict[str, Any], solution: str) -> dict[str, Any]:
     cause = max(named, key=lambda d: d.get("severity") or 0.0)["cause"] if named else "unexplained"
     starts = [d["t_start_rel"] for d in own if d.get("t_start_rel") is not None]
     ends = [d["t_end_rel"] for d in own if d.get("t_end_rel") is not None]
-    abs_s = [_num(d.get("t_start")) for d in own]
-    abs_e = [_num(d.get("t_end")) for d in own]
+    abs_s = [d["t_start"] for d in own]
+    abs_e = [d["t_end"] for d in own]
     return {
         "t_start_rel": min(starts) if starts else incident["t_start_rel"],
         "t_end_rel": max(ends) if ends else incident["t_end_rel"],
@@ -231,8 +187,6 @@ def worst_incident(
     :class:`navscope.report.cost.Cost` for this solution (see :func:`navscope.report.cost.cost_key`): the
     largest error added wins, ties (and incidents without a cost) go to the higher own severity; without
     any cost, the most severe of its own findings."""
-    from navscope.report.cost import cost_key
-
     mine = [i for i in incidents if solution in i["solutions"]]
     if not mine:
         return None

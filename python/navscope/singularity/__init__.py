@@ -41,10 +41,9 @@ stressor is context and never an incident on its own (a fast turn the solution s
 Each per-solution record (``events``) has ``id, solution, t_start_s, t_end_s, t_start_rel_s, t_end_rel_s,
 t_peak_s, pose {x_m, y_m, theta_deg}, severity, level, indicators, cause, detectors, stressors, details``
 (``details`` holds each detector's own details, the fused cause votes and the ``evidence``); the report and
-``navscope test`` specifications read them. The file names every unit; the detectors' in-memory records
-(``t_start``, ``pose`` [x, y, theta] in rad, ...) are converted when the document is written and back when
-it is read (:func:`navscope.rundir.events_of_document`, :func:`navscope.rundir.incidents_of_document`:
-docs/architecture.md 3.4.9).
+``navscope test`` specifications read them. The records are typed (:mod:`navscope.singularity.records`:
+:class:`Singularity`, :class:`Incident`, :class:`Evidence`, the document :class:`Singularities` with its
+``format_version``), in memory exactly as in the file (docs/architecture.md 3.4.9).
 
 Scoring against the testbed's event log is in :mod:`navscope.singularity.score`; test specifications in
 :mod:`navscope.singularity.spec`; per-iteration analysis in :mod:`navscope.singularity.analyze`; figures in
@@ -53,8 +52,22 @@ Scoring against the testbed's event log is in :mod:`navscope.singularity.score`;
 
 from __future__ import annotations
 
-from navscope.singularity._common import CAUSES
-from navscope.singularity.detect import detect, detect_run
-from navscope.singularity.monitor import STRESSORS, MonitorParams, SingularityMonitor
+from typing import Any
 
-__all__ = ["CAUSES", "STRESSORS", "detect", "detect_run", "SingularityMonitor", "MonitorParams"]
+from navscope.singularity._common import CAUSES
+
+__all__ = ["CAUSES", "STRESSORS", "detect_run", "SingularityMonitor", "MonitorParams"]
+
+
+def __getattr__(name: str) -> Any:
+    # the detectors load on first use: their records (navscope.singularity.records) sit below the run
+    # directory's reader, which the detectors themselves read, and must load without pulling the detectors in
+    if name == "detect_run":
+        from navscope.singularity.detect import detect_run
+
+        return detect_run
+    if name in ("STRESSORS", "MonitorParams", "SingularityMonitor"):
+        from navscope.singularity import monitor
+
+        return getattr(monitor, name)
+    raise AttributeError(f"module 'navscope.singularity' has no attribute {name!r}")

@@ -7,7 +7,20 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from navscope.singularity.records import level_of
 from navscope.trajectory import Trajectory, compose, inverse, relative
+
+__all__ = [
+    "CAUSES",
+    "SEVERITY_CAP",
+    "robust_center_scale",
+    "sliding_center_scale",
+    "body_increment_from_laser",
+    "increments_at",
+    "axis_name",
+    "mean_axis",
+    "level_of",  # the one level rule, navscope.singularity.records'
+]
 
 CAUSES = (
     "wall-contact",
@@ -98,13 +111,3 @@ def mean_axis(dirs: np.ndarray) -> tuple[float, float]:
     c, s = np.cos(2 * a).mean(), np.sin(2 * a).mean()
     m = 0.5 * math.atan2(s, c)
     return (math.cos(m), math.sin(m))
-
-
-def level_of(severity: float) -> str:
-    """Severity is the peak indicator strength over its threshold (1 = just at the threshold, capped at 10):
-    low below 2, medium from 2, high from 4."""
-    if severity >= 4.0:
-        return "high"
-    if severity >= 2.0:
-        return "medium"
-    return "low"

@@ -34,6 +34,7 @@ import numpy as np
 from navscope.atomic import atomic_path, savefig, write_text
 from navscope.errors import InputError
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
+from navscope.rundir import read_singularities
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
@@ -356,15 +357,13 @@ def _num(x):
 
 def _times_from_run(src: _Source) -> list[float]:
     assert src.run_dir is not None  # only asked of a run directory
-    from navscope.rundir import events_of_document, read_singularities
-
     res = read_singularities(src.run_dir)
     if res is None:
         from navscope.singularity.detect import detect_run
 
         res = detect_run(src.run_dir)
-    evs = events_of_document(res, src.run_dir / "singularities.json")
-    ts = [e["t_peak"] for e in evs if e["solution"].startswith("vo-")] or [e["t_peak"] for e in evs]
+    evs = res.events
+    ts = [e.t_peak_s for e in evs if e.solution.startswith("vo-")] or [e.t_peak_s for e in evs]
     out: list[float] = []
     for t in sorted(ts):
         if not out or abs(t - out[-1]) > 0.05:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -14,13 +15,13 @@ from navscope.atomic import write_text
 from navscope.errors import NavscopeError
 from navscope.jsonsafe import json_safe
 from navscope.reference.read import read_reference
-from navscope.rundir import event_document, incident_document
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
 from navscope.singularity.incidents import build_incidents, reference_trajectory
 from navscope.singularity.meta import detect_meta
 from navscope.singularity.pairs import score_against_pairs
+from navscope.singularity.records import Pose, Singularities, Singularity
 from navscope.singularity.score import score_against_reference, score_events
 
 __all__ = ["detect_run", "detect_run_data", "detect", "tilt_series", "result_document", "first_scan_time"]
@@ -113,7 +114,7 @@ def _workers(workers: int | None, n_solutions: int, pairs: int) -> int:
     return max(1, min(int(workers), n_solutions))
 
 
-def _meta_worker(sol: str) -> tuple[list[dict], list]:
+def _meta_worker(sol: str) -> tuple[list[Singularity], list]:
     """The meta-data detector of one solution in a forked worker; the steps come back with their votes only
     (what the reference detector's causes read)."""
     from navscope.singularity.monitor import Step
@@ -133,7 +134,7 @@ def detect(
     relations=None,
     progress: Callable[[str, int, int], None] | None = None,
     workers: int | None = None,
-) -> list[dict]:
+) -> list[Singularity]:
     """All fused per-solution singularities of a loaded run (no files written). ``dataset``: the run's dataset
         in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
         ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
@@ -149,7 +150,7 @@ def detect(
     mparams = params.get("monitor")
     gparams = GtParams(**(params.get("ground_truth") or {}))
     tilt = tilt_series(rd, dataset=dataset) if use_dataset else None
-    events: list[dict] = []
+    events: list[Singularity] = []
     meta_steps: dict[str, list] = {}
     # a VO whose scan matches all failed (run.json's status) has no singularity of its own: its trajectory is
     # its first guess, and its failure (said by run, evaluate and the report) is the finding
@@ -175,7 +176,7 @@ def detect(
         try:
             with ProcessPoolExecutor(nproc, mp_context=multiprocessing.get_context("fork")) as pool:
                 futs = {pool.submit(_meta_worker, sol): sol for sol in sols}
-                got: dict[str, list[dict]] = {}
+                got: dict[str, list[Singularity]] = {}
                 for fut in as_completed(futs):
                     sol = futs[fut]
                     got[sol], meta_steps[sol] = fut.result()
@@ -219,42 +220,45 @@ def detect(
             ev, _ = detect_gt(
                 tr, None, sol, params=gparams, meta_steps=meta_steps.get(sol), series=ser, detector="relations"
             )
-            for e in ev:
-                e["details"]["reference"] = "relations"
-            events.extend(ev)
+            events.extend(replace(e, details={**e.details, "reference": "relations"}) for e in ev)
             if progress is not None:
                 progress("relations", k, len(ref_sols))
-    fused = fuse(events)
+    return _kept(fuse(events), rd, params)
+
+
+def _kept(fused: list[Singularity], rd: RunData, params: Mapping[str, Any]) -> list[Singularity]:
+    """The fused singularities worth reporting, numbered ``S001``... and placed: at the ground truth's pose at
+    their peak, else (when the detector gave none) at their own solution's."""
     # an unexplained reference finding that barely crosses its threshold is the solution's everyday
     # variability (point-to-point matchers wobble all along), not a singularity
     min_sev = float(params.get("min_severity_unexplained", 2.0))
     fused = [
-        e
-        for e in fused
-        if not (e["cause"] == "unexplained" and "meta-data" not in e["detectors"] and e["severity"] < min_sev)
+        e for e in fused if not (e.cause == "unexplained" and "meta-data" not in e.detectors and e.severity < min_sev)
     ]
     # one scan pair just over the bar, seen by the meta-data detector alone, is the tail of the solution's own
     # distribution (with k = 5 over thousands of pairs a heavy tail puts a few there by chance)
     min_single = float(params.get("min_severity_single", 1.5))
-    fused = [
-        e for e in fused if not (e["detectors"] == ["meta-data"] and _n_steps(e) <= 1 and e["severity"] < min_single)
-    ]
+    fused = [e for e in fused if not (e.detectors == ("meta-data",) and _n_steps(e) <= 1 and e.severity < min_single)]
+    gt = rd.ground_truth
+    out = []
     for i, e in enumerate(fused, start=1):
+        pose = e.pose
         if gt is not None and len(gt):
-            e["pose"] = [float(v) for v in gt.interpolate(np.array([e["t_peak"]]))[0]]
-        elif e.get("pose") is None:
-            tr = rd.trajectories.get(e["solution"])
-            e["pose"] = (
-                [float(v) for v in tr.interpolate(np.array([e["t_peak"]]))[0]] if tr is not None else [0.0, 0.0, 0.0]
-            )
-        ordered = {"id": f"S{i:03d}"}
-        ordered.update(e)
-        fused[i - 1] = ordered
-    return fused
+            pose = _pose_at(gt, e.t_peak_s)
+        elif pose is None:
+            tr = rd.trajectories.get(e.solution)
+            pose = _pose_at(tr, e.t_peak_s) if tr is not None else Pose(0.0, 0.0, 0.0)
+        out.append(replace(e, id=f"S{i:03d}", pose=pose))
+    return out
 
 
-def _n_steps(e: dict) -> int:
-    d = (e.get("details") or {}).get("meta-data")
+def _pose_at(tr, t: float) -> Pose:
+    p = tr.interpolate(np.array([t]))[0]
+    return Pose(float(p[0]), float(p[1]), float(np.degrees(float(p[2]))))
+
+
+def _n_steps(e: Singularity) -> int:
+    d = e.details.get("meta-data")
     parts = d if isinstance(d, list) else [d or {}]
     return sum(int(p.get("n_steps", 1)) for p in parts)
 
@@ -267,27 +271,14 @@ def _local_relations(relations, max_span: float):
     return t1[keep], t2[keep], rel[keep]
 
 
-def result_document(rd: RunData, events: list[dict], score: dict | None = None) -> dict:
-    """The ``singularities.json`` document of a run: ``incidents`` (see :mod:`navscope.singularity.incidents`),
-    the per-solution singularities under ``events``, ``t0_s`` (the first scan's stamp) and ``score``.
-
-    ``events`` are the detectors' in-memory records (they gain ``t_start_rel``/``t_end_rel``); the document
-    holds them, and the incidents, in the file form that names every unit (``t_start_s``, ``pose``
-    {x_m, y_m, theta_deg}, ...: :func:`navscope.rundir.event_document`), converted here and nowhere else;
-    :func:`navscope.rundir.events_of_document` and :func:`navscope.rundir.incidents_of_document` give the
-    in-memory records back."""
+def result_document(rd: RunData, events: list[Singularity], score: dict | None = None) -> Singularities:
+    """The ``singularities.json`` document of a run: the incidents (see :mod:`navscope.singularity.incidents`),
+    the per-solution singularities (``events``, given their times relative to the first scan), ``t0_s`` (the
+    first scan's stamp) and ``score``."""
     t0 = first_scan_time(rd)
-    ref = reference_trajectory(rd.trajectories)
-    incidents = build_incidents(events, t0, ref, log_events=rd.events)
-    for e in events:
-        e["t_start_rel"] = e["t_start"] - t0
-        e["t_end_rel"] = e["t_end"] - t0
-    return {
-        "incidents": json_safe([incident_document(i) for i in incidents]),
-        "events": json_safe([event_document(e) for e in events]),
-        "t0_s": t0,
-        "score": json_safe(score),
-    }
+    events = [replace(e, t_start_rel_s=e.t_start_s - t0, t_end_rel_s=e.t_end_s - t0) for e in events]
+    incidents = build_incidents(events, t0, reference_trajectory(rd.trajectories), log_events=rd.events)
+    return Singularities(tuple(incidents), tuple(events), t0, json_safe(score))
 
 
 def detect_run(
@@ -298,7 +289,7 @@ def detect_run(
     relations=None,
     progress: Callable[[str, int, int], None] | None = None,
     workers: int | None = None,
-) -> dict:
+) -> Singularities:
     """Identify the performance singularities of a run; writes and returns ``RUN/singularities.json`` (see
     :func:`detect_run_data`)."""
     return detect_run_data(run_dir, score, params, dataset, relations, progress, workers)[0]
@@ -312,7 +303,7 @@ def detect_run_data(
     relations=None,
     progress: Callable[[str, int, int], None] | None = None,
     workers: int | None = None,
-) -> tuple[dict, RunData]:
+) -> tuple[Singularities, RunData]:
     """Identify the performance singularities of a run; writes ``RUN/singularities.json`` and returns it with
     the run as loaded (for the figures, so that the run is read once).
 
@@ -351,5 +342,5 @@ def detect_run_data(
                 f"the scans (`navscope reference {run_dir}`) or --relations"
             )
     result = result_document(rd, events, sc)
-    write_text(run_dir / "singularities.json", json.dumps(result, indent=1))
+    write_text(run_dir / "singularities.json", json.dumps(json_safe(result.to_dict()), indent=1))
     return result, rd

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from navscope.rundir import events_of_document, read_errors, read_evaluation, read_singularities
+from navscope.rundir import read_errors, read_evaluation, read_singularities
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.monitor import MonitorParams
+from navscope.singularity.records import Singularities
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import CAUSE_COLOURS
 
@@ -41,7 +42,7 @@ def _plt():
 
 def make_singularity_figures(
     run_dir,
-    result: dict | None = None,
+    result: Singularities | None = None,
     out: Path | None = None,
     output: FigureOutput | None = None,
     rd: RunData | None = None,
@@ -63,7 +64,7 @@ def make_singularity_figures(
         rd = load_run(run_dir)
     out = Path(out) if out is not None else run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
-    events = events_of_document(result, run_dir / "singularities.json")
+    events = list(result.events)
     # what the error figure reads from the run directory, read here (once, and before any fork)
     evaluation = read_evaluation(rd.path)
     errors = read_errors(rd.path, evaluation)
@@ -143,7 +144,7 @@ def _errors(rd, events, path: Path, output: FigureOutput, evaluation, errors, re
     from matplotlib.patches import Patch
 
     sols = [s for s in rd.solutions if s != "ground-truth"]
-    with_ev = {e["solution"] for e in events}
+    with_ev = {e.solution for e in events}
     has_ref = rd.ground_truth is not None or bool(errors) or bool(rel)
     sols = [s for s in sols if s in with_ev or has_ref][:8]
     if not sols:
@@ -177,8 +178,8 @@ def _errors(rd, events, path: Path, output: FigureOutput, evaluation, errors, re
             ax.text(0.99, 0.9, "no reference: windows only", ha="right", va="top", fontsize=7, transform=ax.transAxes)
         spans: dict[str, list[tuple[float, float]]] = {}
         for e in events:
-            if e["solution"] == sol:
-                spans.setdefault(e["cause"], []).append((e["t_start"] - t0, max(e["t_end"] - e["t_start"], 1e-3)))
+            if e.solution == sol:
+                spans.setdefault(e.cause, []).append((e.t_start_s - t0, max(e.t_end_s - e.t_start_s, 1e-3)))
         for c, sp in spans.items():  # one collection per cause: a long log has hundreds of windows
             ax.broken_barh(
                 sp, (0, 1), transform=ax.get_xaxis_transform(), color=CAUSE_COLORS.get(c, "#7f7f7f"), alpha=0.3
@@ -236,7 +237,7 @@ def _trajectory(rd, events, path: Path, output: FigureOutput):
     from matplotlib.lines import Line2D
 
     names = [s for s in rd.solutions if s != "ground-truth" and s in rd.trajectories]
-    mine = {s: [e for e in events if e["solution"] == s] for s in names}
+    mine = {s: [e for e in events if e.solution == s] for s in names}
     names = [s for s in names if mine[s]][:8]
     if not names:
         tr = _path_of(rd)
@@ -250,7 +251,7 @@ def _trajectory(rd, events, path: Path, output: FigureOutput):
     gt = rd.ground_truth
     causes_seen: set[str] = set()
     sc = None
-    vmax = max([float(e["severity"]) for e in events] + [1.0])
+    vmax = max([float(e.severity) for e in events] + [1.0])
     for ax, sol in zip(axes.flat, names):
         tr = rd.file_order.get(sol) or rd.trajectories[sol]
         if gt is not None and sol != "ground-truth":
@@ -258,16 +259,16 @@ def _trajectory(rd, events, path: Path, output: FigureOutput):
         ax.plot(tr.xy[:, 0], tr.xy[:, 1], color="0.8", lw=2, zorder=1)
         sev = np.zeros(len(tr))
         for e in mine[sol]:
-            m = (tr.t >= e["t_start"]) & (tr.t <= e["t_end"])
-            sev[m] = np.maximum(sev[m], float(e["severity"]))
+            m = (tr.t >= e.t_start_s) & (tr.t <= e.t_end_s)
+            sev[m] = np.maximum(sev[m], float(e.severity))
         m = sev > 0
         if m.any():
             sc = ax.scatter(tr.xy[m, 0], tr.xy[m, 1], c=sev[m], cmap="inferno_r", vmin=0.0, vmax=vmax, s=6, zorder=2)
         if mine[sol]:  # each singularity where this solution itself was at its peak (one collection)
-            p = tr.interpolate(np.array([float(e.get("t_peak", e["t_start"])) for e in mine[sol]]))
-            c = [CAUSE_COLORS.get(e["cause"], "k") for e in mine[sol]]
+            p = tr.interpolate(np.array([float(e.t_peak_s) for e in mine[sol]]))
+            c = [CAUSE_COLORS.get(e.cause, "k") for e in mine[sol]]
             ax.scatter(p[:, 0], p[:, 1], s=40, facecolors="none", edgecolors=c, linewidths=1.2, zorder=3)
-            causes_seen |= {e["cause"] for e in mine[sol]}
+            causes_seen |= {e.cause for e in mine[sol]}
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x [m]", fontsize=8)
         ax.set_ylabel("y [m]", fontsize=8)

@@ -13,70 +13,82 @@ votes, the union of the ``stressors`` and of the indicators' ``evidence``, and, 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass, replace
+from typing import Any
 
-from navscope.singularity._common import level_of
+from navscope.singularity.records import Evidence, Singularity
 
 __all__ = ["fuse"]
 
 
 REFERENCE = ("ground-truth", "relations")
+#: details of a detector surfaced to the fused record: the weak direction of a degenerate geometry, the reference
+SURFACED = ("axis", "direction_world", "axis_angle_deg", "reference")
 
 
-def _is_ref(ev: dict) -> bool:
-    return any(d in REFERENCE for d in ev.get("detectors", []))
+def _is_ref(ev: Singularity) -> bool:
+    return any(d in REFERENCE for d in ev.detectors)
 
 
-def _votes(ev: dict) -> dict[str, float]:
-    v = dict(ev.get("details", {}).get("cause_votes") or {})
+def _votes(ev: Singularity) -> dict[str, float]:
+    v = dict(ev.details.get("cause_votes") or {})
     if not v:
-        v = {ev.get("cause", "unexplained"): 1.0}
+        v = {ev.cause: 1.0}
     tot = sum(v.values()) or 1.0
-    w = 1.2 if _is_ref(ev) and "meta-data" not in ev.get("detectors", []) else 1.0
+    w = 1.2 if _is_ref(ev) and "meta-data" not in ev.detectors else 1.0
     return {k: w * x / tot for k, x in v.items()}
 
 
-def _merge(a: dict, b: dict) -> dict:
-    hi, lo = (a, b) if a["severity"] >= b["severity"] else (b, a)
-    va, vb = a.get("_votes") or _votes(a), b.get("_votes") or _votes(b)
-    votes = dict(va)
-    for k, x in vb.items():
+@dataclass
+class _Group:
+    """Singularities of one solution being merged: the record as it stands (its window, peak, union of
+    indicators and detectors), the summed cause votes and the detectors' own records (None: not merged)."""
+
+    s: Singularity
+    votes: dict[str, float] | None = None
+    parts: dict[str, list[Singularity]] | None = None
+
+    def own_votes(self) -> dict[str, float]:
+        return self.votes or _votes(self.s)
+
+    def own_parts(self) -> dict[str, list[Singularity]]:
+        return self.parts if self.parts is not None else {self.s.detectors[0]: [self.s]}
+
+
+def _merge(a: _Group, b: _Group) -> _Group:
+    sa, sb = a.s, b.s
+    hi, lo = (sa, sb) if sa.severity >= sb.severity else (sb, sa)
+    votes = dict(a.own_votes())
+    for k, x in b.own_votes().items():
         votes[k] = votes.get(k, 0.0) + x
     named = {k: x for k, x in votes.items() if k != "unexplained"}
-    cause = max(named, key=lambda k: named[k]) if named else "unexplained"
-    det = sorted(set(a["detectors"]) | set(b["detectors"]))
-    details: dict = {}
-    for e in (a, b):
-        if "_parts" in e:
-            for k, d in e["_parts"].items():
-                details.setdefault(k, []).extend(d)
-        else:
-            details.setdefault(e["detectors"][0], []).append(e.get("details", {}))
-    out = {
-        "solution": a["solution"],
-        "t_start": min(a["t_start"], b["t_start"]),
-        "t_end": max(a["t_end"], b["t_end"]),
-        "t_peak": hi["t_peak"],
-        "pose": hi.get("pose") if hi.get("pose") is not None else lo.get("pose"),
-        "severity": hi["severity"],
-        "level": level_of(hi["severity"]),
-        "indicators": sorted(set(a["indicators"]) | set(b["indicators"])),
-        "cause": cause,
-        "detectors": det,
-        "stressors": sorted(set(a.get("stressors") or []) | set(b.get("stressors") or [])),
-        "_votes": votes,
-        "_parts": details,
-    }
-    return out
+    parts: dict[str, list[Singularity]] = {}
+    for g in (a, b):
+        for k, lst in g.own_parts().items():
+            parts.setdefault(k, []).extend(lst)
+    merged = Singularity(
+        solution=sa.solution,
+        t_start_s=min(sa.t_start_s, sb.t_start_s),
+        t_end_s=max(sa.t_end_s, sb.t_end_s),
+        t_peak_s=hi.t_peak_s,
+        pose=hi.pose if hi.pose is not None else lo.pose,
+        severity=hi.severity,
+        indicators=tuple(sorted(set(sa.indicators) | set(sb.indicators))),
+        cause=max(named, key=lambda k: named[k]) if named else "unexplained",
+        detectors=tuple(sorted(set(sa.detectors) | set(sb.detectors))),
+        stressors=tuple(sorted(set(sa.stressors) | set(sb.stressors))),
+    )
+    return _Group(merged, votes, parts)
 
 
-def _overlap(a: dict, b: dict) -> float:
-    return min(a["t_end"], b["t_end"]) - max(a["t_start"], b["t_start"])
+def _overlap(a: _Group, b: _Group) -> float:
+    return min(a.s.t_end_s, b.s.t_end_s) - max(a.s.t_start_s, b.s.t_start_s)
 
 
-def _merge_overlapping(evs: list[dict]) -> list[dict]:
+def _merge_overlapping(evs: list[_Group]) -> list[_Group]:
     """Merge events whose windows truly overlap (windows that only touch stay apart)."""
-    evs = sorted(evs, key=lambda e: (e["t_start"], e["t_end"]))
-    out: list[dict] = []
+    evs = sorted(evs, key=lambda g: (g.s.t_start_s, g.s.t_end_s))
+    out: list[_Group] = []
     for e in evs:
         if out and _overlap(out[-1], e) > 1e-6:
             out[-1] = _merge(out[-1], e)
@@ -85,27 +97,45 @@ def _merge_overlapping(evs: list[dict]) -> list[dict]:
     return out
 
 
-def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
-    """Fuse per solution; returns events sorted by (t_start, solution).
+def _fused(g: _Group) -> Singularity:
+    """The fused record of a group: each detector's own details (a list when several windows merged) with
+    their evidence, the surfaced details, the union of the evidence and the fused cause votes."""
+    details: dict[str, Any] = {}
+    evidence: dict[str, Evidence] = {}
+    for k, lst in g.own_parts().items():
+        docs = [p.details_document() for p in lst]
+        details[k] = docs if len(docs) > 1 else docs[0]
+        for p in lst:
+            for key in SURFACED:
+                if key in p.details and key not in details:
+                    details[key] = p.details[key]
+            for ind, v in p.evidence.items():
+                evidence.setdefault(ind, v)
+    details["fused_cause_votes"] = {k: round(v, 3) for k, v in g.own_votes().items()}
+    return replace(g.s, evidence=evidence, details=details)
+
+
+def fuse(events: Iterable[Singularity], gap: float = 0.5) -> list[Singularity]:
+    """Fuse per solution; returns events sorted by (t_start_s, solution).
 
     Meta-data events that overlap (the same encoder contact seen by several VO monitors) merge first; each
     ground-truth event then merges into the meta-data event it overlaps most (windows within ``gap`` s
     count), or stays on its own. Meta-data events that only touch keep apart: the monitor split them
     because their causes differ (a dropout inside a long degenerate corridor).
     """
-    by: dict[str, list[dict]] = {}
+    by: dict[str, list[_Group]] = {}
     for e in events:
-        by.setdefault(e["solution"], []).append(e)
-    out = []
+        by.setdefault(e.solution, []).append(_Group(e))
+    out: list[_Group] = []
     for evs in by.values():
-        metas = _merge_overlapping([e for e in evs if not _is_ref(e)])
-        gts = _merge_overlapping([e for e in evs if _is_ref(e)])
+        metas = _merge_overlapping([e for e in evs if not _is_ref(e.s)])
+        gts = _merge_overlapping([e for e in evs if _is_ref(e.s)])
         alone = []
         for g in gts:
             cand = [
                 (i, _overlap(m, g))
                 for i, m in enumerate(metas)
-                if g["t_start"] <= m["t_end"] + gap and g["t_end"] >= m["t_start"] - gap
+                if g.s.t_start_s <= m.s.t_end_s + gap and g.s.t_end_s >= m.s.t_start_s - gap
             ]
             if cand:
                 i = max(cand, key=lambda x: x[1])[0]
@@ -114,28 +144,6 @@ def fuse(events: Iterable[dict], gap: float = 0.5) -> list[dict]:
                 alone.append(g)
         out.extend(metas)
         out.extend(alone)
-    final = []
-    for e in out:
-        if "_parts" in e:
-            parts = e.pop("_parts")
-            votes = e.pop("_votes")
-        else:
-            parts = {e["detectors"][0]: [e.get("details", {})]}
-            votes = _votes(e)
-        details: dict = {}
-        evidence: dict = {}
-        for k, lst in parts.items():
-            details[k] = lst if len(lst) > 1 else lst[0]
-            for d in lst:  # surface the weak direction of a degenerate geometry and the reference
-                for key in ("axis", "direction_world", "axis_angle_deg", "reference"):
-                    if key in d and key not in details:
-                        details[key] = d[key]
-                for ind, v in (d.get("evidence") or {}).items():
-                    evidence.setdefault(ind, v)
-        details["evidence"] = evidence
-        e.setdefault("stressors", [])
-        details["fused_cause_votes"] = {k: round(v, 3) for k, v in votes.items()}
-        e["details"] = details
-        final.append(e)
-    final.sort(key=lambda e: (e["t_start"], e["solution"]))
+    final = [_fused(g) for g in out]
+    final.sort(key=lambda e: (e.t_start_s, e.solution))
     return final

@@ -50,7 +50,7 @@ jumping: ``odometry-stall``; the encoder wrong while the robot moved: ``wheel-sl
 then from the meta-data indicators of the same steps (VO), else ``unexplained``. A true step of the window
 above ``large_t`` (0.15 m) or ``large_r`` (0.1 rad) is the stressor ``large-guess``, a true turn faster than
 ``fast_turn`` (0.5 rad/s) the stressor ``fast-turn``: context, not a cause. Each event's
-``details["evidence"]`` holds ``error-translation`` and ``error-rotation``: the normalised error at the peak
+``evidence`` holds ``error-translation`` and ``error-rotation``: the normalised error at the peak
 (``value``) against its sliding baseline (``baseline``, the median) and sigma (``scale``). (After fusion,
 :func:`navscope.singularity.detect` drops ground-truth-only ``unexplained`` events below severity 2: a
 threshold barely crossed without any cause is the solution's everyday variability.)
@@ -65,7 +65,8 @@ from typing import Any
 
 import numpy as np
 
-from navscope.singularity._common import SEVERITY_CAP, level_of, robust_center_scale, sliding_center_scale
+from navscope.singularity._common import SEVERITY_CAP, robust_center_scale, sliding_center_scale
+from navscope.singularity.records import Evidence, Pose, Singularity
 from navscope.trajectory import Trajectory, relative
 
 __all__ = ["GtParams", "error_increments", "relation_increments", "detect_gt"]
@@ -188,7 +189,7 @@ def detect_gt(
     series: dict[str, np.ndarray] | None = None,
     detector: str = "ground-truth",
     wheels: Trajectory | None = None,
-) -> tuple[list[dict], dict]:
+) -> tuple[list[Singularity], dict]:
     """Ground-truth singularities of one solution; returns (events, the series used). ``series``: a
     precomputed error series (:func:`relation_increments`) instead of the ground truth; ``detector``: the
     name the events carry (``relations`` for that series); ``wheels``: the run's encoder trajectory, when it
@@ -281,39 +282,42 @@ def detect_gt(
             inds.append("drift-rate-change")
         cause, votes, extra = _cause(solution, sl, inc_e, inc_g, s, meta_steps, p, _wheel_steps(wheels, s, sl))
         pk = err[ipk]
-        evidence = {}
-        for name, (vals, med, sig) in zip(("error-translation", "error-rotation"), base):
-            evidence[name] = {
-                "value": round(float(vals[ipk]), 6),
-                "baseline": round(float(med[ipk]), 6),
-                "scale": round(float(sig[ipk]), 6),
-            }
+        evidence = {
+            name: Evidence(
+                round(float(vals[ipk]), 6), round(float(med[ipk]), 6), round(float(sig[ipk]), 6), "1"
+            )  # errors normalised by the step's own motion: pure numbers
+            for name, (vals, med, sig) in zip(("error-translation", "error-rotation"), base)
+        }
         dts = np.maximum(s["t1"][sl] - s["t0"][sl], 1e-6)
         stress = []
         if np.any(np.abs(inc_g[sl, 2]) / dts >= p.fast_turn):
             stress.append("fast-turn")
         if np.any((np.hypot(inc_g[sl, 0], inc_g[sl, 1]) >= p.large_t) | (np.abs(inc_g[sl, 2]) >= p.large_r)):
             stress.append("large-guess")
+        gp = s["gt_pose"][ipk]
         events.append(
-            {
-                "solution": solution,
-                "t_start": float(s["t0"][a]),
-                "t_end": float(s["t1"][b]),
-                "t_peak": float(s["t1"][ipk]),
-                "pose": [float(v) for v in s["gt_pose"][ipk]],
-                "severity": round(sev, 4),
-                "level": level_of(sev),
-                "indicators": inds + extra,
-                "cause": cause,
-                "detectors": [detector],
-                "stressors": stress,
-                "details": {
+            Singularity(
+                solution=solution,
+                t_start_s=float(s["t0"][a]),
+                t_end_s=float(s["t1"][b]),
+                t_peak_s=float(s["t1"][ipk]),
+                pose=Pose(float(gp[0]), float(gp[1]), float(np.degrees(float(gp[2])))),
+                severity=round(sev, 4),
+                indicators=tuple(inds + extra),
+                cause=cause,
+                detectors=(detector,),
+                stressors=tuple(stress),
+                evidence=evidence,
+                details={
                     "n_steps": int(b - a + 1),
                     "cause_votes": votes,
-                    "evidence": evidence,
-                    "peak_error_increment": {"x": float(pk[0]), "y": float(pk[1]), "theta": float(pk[2])},
+                    "peak_error_increment": {
+                        "x_m": float(pk[0]),
+                        "y_m": float(pk[1]),
+                        "theta_deg": float(np.degrees(float(pk[2]))),
+                    },
                 },
-            }
+            )
         )
     return events, s
 

@@ -18,12 +18,14 @@ from typing import Any
 
 import numpy as np
 
+from navscope.singularity._batch import detect_meta_arrays
 from navscope.singularity._common import body_increment_from_laser, increments_at
 from navscope.singularity._rundir import RunData
 from navscope.singularity.monitor import Step
+from navscope.singularity.records import Evidence, Pose, Singularity
 from navscope.trajectory import relative
 
-__all__ = ["detect_meta", "monitor_inputs", "META_COLUMNS"]
+__all__ = ["detect_meta", "monitor_inputs", "singularity_of_monitor", "META_COLUMNS", "EVIDENCE_UNITS"]
 
 # the diagnostics columns the monitor reads
 META_COLUMNS = (
@@ -150,20 +152,74 @@ def detect_meta(
     params: Mapping[str, Any] | None = None,
     tilt_series=None,
     progress: Callable[[int], None] | None = None,
-) -> tuple[list[dict], list[Step]]:
+) -> tuple[list[Singularity], list[Step]]:
     """The meta-data detector over ``solution``'s whole table at once (:mod:`navscope.singularity._batch`): the
-    events the online monitor emits over the same rows, in the same order (tested), and the Steps of the pairs
-    where an indicator reached its threshold or a cause was voted (the others carry neither).
-    ``progress(n)``: called once with the number of pairs done."""
-    from navscope.singularity._batch import detect_meta_arrays
-
+    events the online monitor emits over the same rows, in the same order (tested), as records
+    (:func:`singularity_of_monitor`), and the Steps of the pairs where an indicator reached its threshold or a
+    cause was voted (the others carry neither). ``progress(n)``: called once with the number of pairs done."""
     cols = monitor_arrays(rd, solution, tilt_series)
     if cols is None:
         return [], []
     events, steps = detect_meta_arrays(cols, solution, params=params, mount=rd.laser_mount)
     if progress is not None:
         progress(len(cols["t"]))
-    return events, steps
+    return [singularity_of_monitor(e) for e in events], steps
+
+
+#: the unit of an indicator's evidence (value, baseline, scale). The indicator set is open (each detector adds
+#: its own), so each evidence says its unit: angles in degrees (the monitor's tilt, in rad, is converted);
+#: every indicator not listed is a pure number, "1": a fraction (low-valid-ratio, rejection-spike), a
+#: condition number (degenerate-geometry) or an error normalised by its own motion (the disagreement-* of two
+#: sources).
+EVIDENCE_UNITS = {
+    "scan-plane-tilt": "deg",
+    "residual-jump": "m",
+    "sensor-dropout": "points",
+    "frozen-scan": "points",  # the monitor gives a frozen scan the dropout's evidence: the scan's valid points
+}
+#: the monitor's values at the peak that carry a unit: its name -> (the record's, converted rad -> deg)
+_PEAK_VALUES = {"tilt": ("tilt_deg", True), "residual": ("residual_m", False)}
+
+
+def _deg(v: Any) -> Any:
+    return float(np.degrees(v)) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+
+
+def _evidence_of_monitor(ev: Mapping[str, Any]) -> dict[str, Evidence]:
+    out = {}
+    for k, v in ev.items():
+        unit = EVIDENCE_UNITS.get(k, "1")
+        conv = _deg if unit == "deg" else (lambda x: x)
+        out[k] = Evidence(conv(v.get("value")), conv(v.get("baseline")), conv(v.get("scale")), unit)
+    return out
+
+
+def singularity_of_monitor(e: Mapping[str, Any]) -> Singularity:
+    """A :class:`SingularityMonitor` event (its own form: times ``t_start`` ... in s, ``pose`` [x, y, theta]
+    in rad, values and evidence in the indicators' own units, the tilt in rad) as a :class:`Singularity`: the
+    one place the monitor's output meets the records."""
+    d = dict(e.get("details") or {})
+    evidence = _evidence_of_monitor(d.pop("evidence", None) or {})
+    if isinstance(d.get("values_at_peak"), dict):
+        d["values_at_peak"] = {
+            _PEAK_VALUES.get(n, (n, False))[0]: (_deg(x) if _PEAK_VALUES.get(n, (n, False))[1] else x)
+            for n, x in d["values_at_peak"].items()
+        }
+    pose = e.get("pose")
+    return Singularity(
+        solution=str(e["solution"]),
+        t_start_s=float(e["t_start"]),
+        t_end_s=float(e["t_end"]),
+        t_peak_s=float(e["t_peak"]),
+        pose=Pose(float(pose[0]), float(pose[1]), float(np.degrees(pose[2]))) if pose is not None else None,
+        severity=float(e["severity"]),
+        indicators=tuple(e.get("indicators") or ()),
+        cause=str(e["cause"]),
+        detectors=tuple(e.get("detectors") or ()),
+        stressors=tuple(e.get("stressors") or ()),
+        evidence=evidence,
+        details=d,
+    )
 
 
 def _scalar(v):

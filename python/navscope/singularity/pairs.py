@@ -31,6 +31,7 @@ import numpy as np
 from navscope.evaluate import pairs_against_reference
 from navscope.reference.read import Reference
 from navscope.rundir import RunData
+from navscope.singularity.records import Singularity
 from navscope.singularity.score import AFTER, BEFORE, CHANCE_DRAWS, CHANCE_SEED, CHANCE_TEXT, chance_true
 
 __all__ = [
@@ -130,7 +131,7 @@ def _ratio(d: float | None, n: float) -> float | None:
 
 
 def score_against_pairs(
-    detections: list[dict],
+    detections: list[Singularity],
     rd: RunData,
     ref: Reference,
     solutions: Iterable[str] | None = None,
@@ -169,9 +170,9 @@ def score_against_pairs(
             bar_r = max(bar_r, lv)
         ratio = np.maximum(err["err_pos_m"] / bar_t, np.abs(err["err_heading_deg"]) / bar_r)
         spans = abnormal_spans(t_now, t_prev, np.nan_to_num(ratio), scored)
-        dets = [d for d in detections if d.get("solution") == sol and detector in (d.get("detectors") or [])]
-        d0 = np.array([float(d["t_start"]) for d in dets])
-        d1 = np.array([float(d["t_end"]) for d in dets])
+        dets = [d for d in detections if d.solution == sol and detector in d.detectors]
+        d0 = np.array([float(d.t_start_s) for d in dets])
+        d1 = np.array([float(d.t_end_s) for d in dets])
         # a detection whose window (with the tolerances) holds no scored pair cannot be judged
         sc_t = t_now[scored]
         judged = (

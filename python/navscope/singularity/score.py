@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from navscope.dataset import Event
+from navscope.singularity.records import Singularity
 
 __all__ = [
     "ACCEPT",
@@ -159,12 +160,12 @@ def expected_solutions(
     return []
 
 
-def _matches(d: dict, e: Event, before: float, after: float) -> bool:
-    return d["t_start"] <= e.t_end + after and d["t_end"] >= e.t_start - before
+def _matches(d: Singularity, e: Event, before: float, after: float) -> bool:
+    return d.t_start_s <= e.t_end + after and d.t_end_s >= e.t_start - before
 
 
 def score_events(
-    detections: list[dict],
+    detections: list[Singularity],
     events: list[Event],
     solutions: Iterable[str],
     before: float = BEFORE,
@@ -182,7 +183,7 @@ def score_events(
     ev1 = np.array([e.t_end for e in events], dtype=float)
     if t_range is None:
         ts = [float(x) for x in ev0] + [float(x) for x in ev1]
-        ts += [float(d["t_start"]) for d in detections] + [float(d["t_end"]) for d in detections]
+        ts += [float(d.t_start_s) for d in detections] + [float(d.t_end_s) for d in detections]
         t_range = (min(ts), max(ts)) if ts else (0.0, 0.0)
     rng = np.random.default_rng(CHANCE_SEED)
     kinds = sorted({e.kind for e in events})
@@ -219,10 +220,10 @@ def score_events(
             "chance_tp": 0.0,
         }
         for sol in sols:
-            D = [d for d in detections if d["solution"] == sol and (det == "fused" or det in d["detectors"])]
-            scored = [d for d in D if has_degen or d["cause"] != "degenerate-geometry"]
+            D = [d for d in detections if d.solution == sol and (det == "fused" or det in d.detectors)]
+            scored = [d for d in D if has_degen or d.cause != "degenerate-geometry"]
             unscored = len(D) - len(scored)
-            dur = np.array([float(d["t_end"]) - float(d["t_start"]) for d in scored])
+            dur = np.array([float(d.t_end_s) - float(d.t_start_s) for d in scored])
             chance_tp = chance_true(dur, ev0, ev1, t_range, before, after, rng) if events else 0.0
             tp = 0
             cause_ok = 0
@@ -233,12 +234,12 @@ def score_events(
                 if m:
                     tp += 1
                     n_matched += 1
-                    if any(d["cause"] in ACCEPT.get(e.kind, set()) for e in m):
+                    if any(d.cause in ACCEPT.get(e.kind, set()) for e in m):
                         cause_ok += 1
                 elif (
-                    "ground-truth" in d["detectors"]
+                    "ground-truth" in d.detectors
                     and truth is not None
-                    and set(d.get("stressors") or ()) & MOTION_STRESSORS
+                    and set(d.stressors) & MOTION_STRESSORS
                     and _motion_stress(truth, d)
                 ):
                     tp += 1  # the error departed in a fast turn or a large step: the truth's own motion is the event
@@ -251,12 +252,12 @@ def score_events(
                 found = [d for d in D if _matches(d, e, before, after)]
                 if found:
                     hit += 1
-                    lat.append(max(0.0, min(d["t_start"] for d in found) - e.t_start))
+                    lat.append(max(0.0, min(d.t_start_s for d in found) - e.t_start))
                     ok = set(ACCEPT.get(e.kind, set()))
                     for o in events:  # a compound situation: the view degenerates because the plane tilts
                         if o is not e and o.t_start <= e.t_end and o.t_end >= e.t_start:
                             ok |= ACCEPT.get(o.kind, set())
-                    if any(d["cause"] in ok for d in found):
+                    if any(d.cause in ok for d in found):
                         named += 1
             per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
             per[sol]["stressor_explained"] = stressed
@@ -300,15 +301,15 @@ MOTION_STRESSORS = {"fast-turn", "large-guess"}
 
 
 def _motion_stress(
-    truth, d: dict, large_t: float = 0.15, large_r: float = 0.1, fast_turn: float = 0.5, step: float = 0.1
+    truth, d: Singularity, large_t: float = 0.15, large_r: float = 0.1, fast_turn: float = 0.5, step: float = 0.1
 ) -> bool:
     """Whether the true motion over the detection's window has a step above ``large_t`` / ``large_r`` or turns
     faster than ``fast_turn`` rad/s (the motion stressors, confirmed by the truth itself)."""
     from navscope.trajectory import relative
 
-    t = np.arange(d["t_start"], d["t_end"] + 1e-9, step)
+    t = np.arange(d.t_start_s, d.t_end_s + 1e-9, step)
     if t.size < 2:
-        t = np.array([d["t_start"], d["t_start"] + step])
+        t = np.array([d.t_start_s, d.t_start_s + step])
     p = truth.interpolate(t)
     inc = relative(p[:-1], p[1:])
     return bool(
@@ -342,7 +343,7 @@ def _summary(tp, n_det, unscored, hit, n_exp, lat, cause_ok, n_matched, named=0)
 
 
 def score_against_reference(
-    detections: list[dict],
+    detections: list[Singularity],
     solutions: Iterable[str],
     reference: str = "relations",
     detector: str = "meta-data",
@@ -362,18 +363,18 @@ def score_against_reference(
     without spans, cause accuracy always (the relations name no causes)."""
     sols = [s for s in solutions if s != "ground-truth"]
     if t_range is None:
-        ts = [float(d["t_start"]) for d in detections] + [float(d["t_end"]) for d in detections]
+        ts = [float(d.t_start_s) for d in detections] + [float(d.t_end_s) for d in detections]
         t_range = (min(ts), max(ts)) if ts else (0.0, 0.0)
     rng = np.random.default_rng(CHANCE_SEED)
     per: dict[str, Any] = {}
     pool = dict(tp=0, n=0, hit=0, exp=0, chance_tp=0.0)
     lat_all: list[float] = []
     for sol in sols:
-        spans = [d for d in detections if d["solution"] == sol and reference in d["detectors"]]
-        dets = [d for d in detections if d["solution"] == sol and detector in d["detectors"]]
+        spans = [d for d in detections if d.solution == sol and reference in d.detectors]
+        dets = [d for d in detections if d.solution == sol and detector in d.detectors]
 
-        def ov(d: dict, r: dict) -> bool:
-            return d["t_start"] <= r["t_end"] + after and d["t_end"] >= r["t_start"] - before
+        def ov(d: Singularity, r: Singularity) -> bool:
+            return d.t_start_s <= r.t_end_s + after and d.t_end_s >= r.t_start_s - before
 
         tp = sum(1 for d in dets if any(ov(d, r) for r in spans))
         lat = []
@@ -382,10 +383,10 @@ def score_against_reference(
             m = [d for d in dets if ov(d, r)]
             if m:
                 hit += 1
-                lat.append(max(0.0, min(d["t_start"] for d in m) - r["t_start"]))
-        s0 = np.array([float(r["t_start"]) for r in spans])
-        s1 = np.array([float(r["t_end"]) for r in spans])
-        dur = np.array([float(d["t_end"]) - float(d["t_start"]) for d in dets])
+                lat.append(max(0.0, min(d.t_start_s for d in m) - r.t_start_s))
+        s0 = np.array([float(r.t_start_s) for r in spans])
+        s1 = np.array([float(r.t_end_s) for r in spans])
+        dur = np.array([float(d.t_end_s) - float(d.t_start_s) for d in dets])
         ctp = chance_true(dur, s0, s1, t_range, before, after, rng)
         per[sol] = _summary(tp, len(dets), 0, hit, len(spans), lat, 0, 0)
         per[sol]["precision"] = (tp / len(dets)) if dets and spans else None

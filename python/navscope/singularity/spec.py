@@ -39,6 +39,7 @@ import math
 import re
 import shutil
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,9 +49,10 @@ import yaml
 from navscope import yamlsafe
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
-from navscope.rundir import events_of_document, read_run_json
+from navscope.rundir import read_run_json
 from navscope.safepath import NAME_RE, check_name
 from navscope.singularity._common import CAUSES
+from navscope.singularity.records import Singularity
 
 __all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
 
@@ -213,7 +215,9 @@ def _sol_match(pattern, sol: str) -> bool:
     return any(fnmatch.fnmatchcase(sol, str(p)) for p in pats)
 
 
-def check_expectation(ex: dict[str, Any], events: list[dict], solutions: list[str] | None = None) -> tuple[bool, str]:
+def check_expectation(
+    ex: dict[str, Any], events: Sequence[Singularity], solutions: list[str] | None = None
+) -> tuple[bool, str]:
     """Whether the expectation holds over the events; and what was found, in words. With the run's
     ``solutions``, a ``solution`` pattern that matches none of them fails (it would hold vacuously)."""
     if solutions is not None and "solution" in ex and not any(_sol_match(ex["solution"], s) for s in solutions):
@@ -222,19 +226,19 @@ def check_expectation(ex: dict[str, Any], events: list[dict], solutions: list[st
     causes = [causes] if isinstance(causes, str) else causes
     sel = []
     for e in events:
-        if not _sol_match(ex.get("solution", "*"), e["solution"]):
+        if not _sol_match(ex.get("solution", "*"), e.solution):
             continue
-        if causes and e["cause"] not in causes:
+        if causes and e.cause not in causes:
             continue
-        if ex.get("axis") is not None and str((e.get("details") or {}).get("axis")) != str(ex["axis"]):
+        if ex.get("axis") is not None and str(e.axis) != str(ex["axis"]):
             continue
-        if ex.get("detector") and ex["detector"] not in e["detectors"]:
+        if ex.get("detector") and ex["detector"] not in e.detectors:
             continue
-        if ex.get("indicator") and ex["indicator"] not in e["indicators"]:
+        if ex.get("indicator") and ex["indicator"] not in e.indicators:
             continue
-        if ex.get("between") and not (e["t_start"] <= ex["between"][1] and e["t_end"] >= ex["between"][0]):
+        if ex.get("between") and not (e.t_start_s <= ex["between"][1] and e.t_end_s >= ex["between"][0]):
             continue
-        if ex.get("min_severity") is not None and e["severity"] < float(ex["min_severity"]):
+        if ex.get("min_severity") is not None and e.severity < float(ex["min_severity"]):
             continue
         sel.append(e)
     present = bool(ex.get("present", True))
@@ -246,9 +250,7 @@ def check_expectation(ex: dict[str, Any], events: list[dict], solutions: list[st
     if ex.get("max_count") is not None:
         ok = ok and n <= int(ex["max_count"])
     found = ", ".join(
-        f"{e['id']} {e['solution']} {e['cause']}"
-        + (f"({e['details']['axis']})" if (e.get("details") or {}).get("axis") else "")
-        + f" {e['t_start']:.1f}-{e['t_end']:.1f}s"
+        f"{e.id} {e.solution} {e.cause}" + (f"({e.axis})" if e.axis else "") + f" {e.t_start_s:.1f}-{e.t_end_s:.1f}s"
         for e in sel[:4]
     )
     if n > 4:
@@ -333,7 +335,7 @@ def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
                 detect_params=sc.get("detect"),
                 until="singularities",
             )
-            events = events_of_document(done.singularities)
+            events = done.singularities.events if done.singularities is not None else ()
             for ex in sc["expect"]:
                 ran = [str(x) for x in read_run_json(run_dir).get("solutions") or []]
                 ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events, ran)
