@@ -209,6 +209,30 @@ def detect_gt(
     dt = float(np.median(np.diff(s["t1"]))) if n > 1 else 0.1
     dt = dt if dt > 0 else 0.1
     half = max(3, int(round(p.window / dt)))
+    strength, kinds, base = _strengths(s, p, half, dt)
+    idx = np.flatnonzero(kinds.any(axis=1))
+    if idx.size == 0:
+        return [], s
+    groups: list[list[int]] = [[int(idx[0])]]
+    for i in idx[1:]:
+        if s["t0"][i] - s["t1"][groups[-1][-1]] <= p.gap:
+            groups[-1].append(int(i))
+        else:
+            groups.append([int(i)])
+    events = []
+    for gi in groups:
+        sl = np.arange(gi[0], gi[-1] + 1)
+        if not kinds[sl, :2].any() and (s["t1"][gi[-1]] - s["t0"][gi[0]]) < p.drift_min_duration:
+            continue  # a drift-rate change must last: a short wobble of a biased solution is its normal
+        events.append(_event(s, sl, strength, kinds, base, solution, detector, p, meta_steps, wheels))
+    return events, s
+
+
+def _strengths(s: dict, p: GtParams, half: int, dt: float):
+    """Per step: the strongest indicator (in multiples of its threshold), which of spike, step and drift fired,
+    and the normalised errors (r_t, r_r) with their sliding baselines and sigmas (the evidence)."""
+    err = s["err"]
+    n = err.shape[0]
     strength = np.zeros(n)
     kinds = np.zeros((n, 3), dtype=bool)  # spike, step, drift
     inc_g0 = s["inc_gt"]
@@ -254,72 +278,53 @@ def detect_gt(
         hit = (st >= 1) & own
         kinds[:, 2] |= hit
         strength = np.maximum(strength, np.where(hit, st, 0))
-    flagged = kinds.any(axis=1)
-    events = []
-    idx = np.flatnonzero(flagged)
-    if idx.size == 0:
-        return [], s
-    groups: list[list[int]] = [[int(idx[0])]]
-    for i in idx[1:]:
-        if s["t0"][i] - s["t1"][groups[-1][-1]] <= p.gap:
-            groups[-1].append(int(i))
-        else:
-            groups.append([int(i)])
-    inc_e, inc_g = s["inc_est"], s["inc_gt"]
-    for gi in groups:
-        a, b = gi[0], gi[-1]
-        sl = np.arange(a, b + 1)
-        if not kinds[sl, :2].any() and (s["t1"][b] - s["t0"][a]) < p.drift_min_duration:
-            continue  # a drift-rate change must last: a short wobble of a biased solution is its normal
-        ipk = int(sl[np.argmax(strength[sl])])
-        sev = min(float(strength[ipk]), SEVERITY_CAP)
-        inds = []
-        if kinds[sl, 0].any():
-            inds.append("error-spike")
-        if kinds[sl, 1].any():
-            inds.append("error-step")
-        if kinds[sl, 2].any():
-            inds.append("drift-rate-change")
-        cause, votes, extra = _cause(solution, sl, inc_e, inc_g, s, meta_steps, p, _wheel_steps(wheels, s, sl))
-        pk = err[ipk]
-        evidence = {
-            name: Evidence(
-                round(float(vals[ipk]), 6), round(float(med[ipk]), 6), round(float(sig[ipk]), 6), "1"
-            )  # errors normalised by the step's own motion: pure numbers
-            for name, (vals, med, sig) in zip(("error-translation", "error-rotation"), base)
-        }
-        dts = np.maximum(s["t1"][sl] - s["t0"][sl], 1e-6)
-        stress = []
-        if np.any(np.abs(inc_g[sl, 2]) / dts >= p.fast_turn):
-            stress.append("fast-turn")
-        if np.any((np.hypot(inc_g[sl, 0], inc_g[sl, 1]) >= p.large_t) | (np.abs(inc_g[sl, 2]) >= p.large_r)):
-            stress.append("large-guess")
-        gp = s["gt_pose"][ipk]
-        events.append(
-            Singularity(
-                solution=solution,
-                t_start_s=float(s["t0"][a]),
-                t_end_s=float(s["t1"][b]),
-                t_peak_s=float(s["t1"][ipk]),
-                pose=Pose(float(gp[0]), float(gp[1]), float(np.degrees(float(gp[2])))),
-                severity=round(sev, 4),
-                indicators=tuple(inds + extra),
-                cause=cause,
-                detectors=(detector,),
-                stressors=tuple(stress),
-                evidence=evidence,
-                details={
-                    "n_steps": int(b - a + 1),
-                    "cause_votes": votes,
-                    "peak_error_increment": {
-                        "x_m": float(pk[0]),
-                        "y_m": float(pk[1]),
-                        "theta_deg": float(np.degrees(float(pk[2]))),
-                    },
-                },
-            )
-        )
-    return events, s
+    return strength, kinds, base
+
+
+def _event(s, sl, strength, kinds, base, solution, detector, p: GtParams, meta_steps, wheels) -> Singularity:
+    """The singularity of the flagged steps ``sl``: peak, indicators, cause, evidence and stressors."""
+    err, inc_e, inc_g = s["err"], s["inc_est"], s["inc_gt"]
+    a, b = int(sl[0]), int(sl[-1])
+    ipk = int(sl[np.argmax(strength[sl])])
+    sev = min(float(strength[ipk]), SEVERITY_CAP)
+    inds = [name for j, name in enumerate(("error-spike", "error-step", "drift-rate-change")) if kinds[sl, j].any()]
+    cause, votes, extra = _cause(solution, sl, inc_e, inc_g, s, meta_steps, p, _wheel_steps(wheels, s, sl))
+    pk = err[ipk]
+    evidence = {
+        name: Evidence(
+            round(float(vals[ipk]), 6), round(float(med[ipk]), 6), round(float(sig[ipk]), 6), "1"
+        )  # errors normalised by the step's own motion: pure numbers
+        for name, (vals, med, sig) in zip(("error-translation", "error-rotation"), base)
+    }
+    dts = np.maximum(s["t1"][sl] - s["t0"][sl], 1e-6)
+    stress = []
+    if np.any(np.abs(inc_g[sl, 2]) / dts >= p.fast_turn):
+        stress.append("fast-turn")
+    if np.any((np.hypot(inc_g[sl, 0], inc_g[sl, 1]) >= p.large_t) | (np.abs(inc_g[sl, 2]) >= p.large_r)):
+        stress.append("large-guess")
+    gp = s["gt_pose"][ipk]
+    return Singularity(
+        solution=solution,
+        t_start_s=float(s["t0"][a]),
+        t_end_s=float(s["t1"][b]),
+        t_peak_s=float(s["t1"][ipk]),
+        pose=Pose(float(gp[0]), float(gp[1]), float(np.degrees(float(gp[2])))),
+        severity=round(sev, 4),
+        indicators=tuple(inds + extra),
+        cause=cause,
+        detectors=(detector,),
+        stressors=tuple(stress),
+        evidence=evidence,
+        details={
+            "n_steps": int(b - a + 1),
+            "cause_votes": votes,
+            "peak_error_increment": {
+                "x_m": float(pk[0]),
+                "y_m": float(pk[1]),
+                "theta_deg": float(np.degrees(float(pk[2]))),
+            },
+        },
+    )
 
 
 def _wheel_steps(wheels: Trajectory | None, s: dict, sl: np.ndarray) -> np.ndarray | None:

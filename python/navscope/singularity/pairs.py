@@ -130,6 +130,76 @@ def _ratio(d: float | None, n: float) -> float | None:
     return None if not n else d / n  # type: ignore[operator]
 
 
+def _bar(values: np.ndarray, signed: bool, floor: float, tail: bool) -> tuple[float, float, bool]:
+    """(the tail-aware sigma, the bar of an abnormal pair, whether the values are heavy-tailed): the bar
+    max(K_SIGMA sigma, ``floor``), and with ``tail`` at least the level of a heavy tail's model."""
+    sig = tail_sigma(values, signed=signed)
+    bar = max(K_SIGMA * sig, floor)
+    heavy = tail and heavy_tailed(values, signed=signed)
+    if heavy and np.isfinite(lv := tail_level(values)):
+        bar = max(bar, lv)
+    return sig, bar, heavy
+
+
+def _found_spans(
+    spans: list[dict[str, float]], d0: np.ndarray, d1: np.ndarray, before: float, after: float
+) -> tuple[int, int, int, list[float]]:
+    """(spans found by a detection window [d0, d1], gross spans, gross spans found, the latencies)."""
+    hit = gross = gross_hit = 0
+    lat: list[float] = []
+    for s in spans:
+        m = (d0 <= s["t_end"] + after) & (d1 >= s["t_start"] - before) if len(d0) else np.zeros(0, bool)
+        found = bool(np.any(m))
+        hit += found
+        if s["peak"] >= GROSS:
+            gross += 1
+            gross_hit += found
+        if found:
+            lat.append(max(0.0, float(np.min(d0[m])) - s["t_start"]))
+    return hit, gross, gross_hit, lat
+
+
+def _overall(pool: dict[str, Any], lat_all: list[float]) -> dict[str, Any]:
+    return {
+        "detections": pool["n"],
+        "unscored": pool["unscored"],
+        "true_positives": pool["tp"],
+        "precision": _ratio(pool["tp"], pool["n"]),
+        "chance_precision": _ratio(pool["chance_tp"], pool["n"]),
+        "spans": pool["exp"],
+        "found": pool["hit"],
+        "recall": _ratio(pool["hit"], pool["exp"]),
+        "gross_spans": pool["gross"],
+        "gross_recall": _ratio(pool["gross_hit"], pool["gross"]),
+        "latency_median_s": float(np.median(lat_all)) if lat_all else None,
+        "cause_accuracy": None,
+    }
+
+
+def _pairs_document(sm, tail: bool, before: float, after: float, detector: str, per: dict, overall: dict) -> dict:
+    """The score of a detector against the scan reference, as singularities.json's ``score`` holds it."""
+    return {
+        "reference": "scans",
+        "reference_headline": sm.headline()
+        + " (a multi-scan graph: each scan matched to its next neighbours, solved robustly; a solution is judged "
+        "by the graph not built from its own matcher)",
+        "abnormal": (
+            f"a pair's error above max({K_SIGMA:g} x the solution's tail-aware robust sigma, "
+            f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg)"
+            + (
+                f" (for a heavy-tailed solution at least the level its fitted tail gives a chance of {TAIL_P:g})"
+                if tail
+                else ""
+            )
+            + f", scored pairs only; pairs < {MERGE_S:g} s apart make one span"
+        ),
+        "chance": CHANCE_TEXT,
+        "tolerance": {"before_s": before, "after_s": after},
+        "chance_draws": CHANCE_DRAWS,
+        "detectors": {detector: {"solutions": per, "overall": overall}},
+    }
+
+
 def score_against_pairs(
     detections: list[Singularity],
     rd: RunData,
@@ -158,16 +228,10 @@ def score_against_pairs(
         if tr is None or len(tr) < 2:
             continue
         which, _, err, scored = pairs_against_reference(tr, ref, sol, (meta.get(sol) or {}).get("variant"))
-        sig_t = tail_sigma(err["err_pos_m"][scored], signed=False)
-        sig_r = tail_sigma(err["err_heading_deg"][scored], signed=True)
-        bar_t = max(K_SIGMA * sig_t, sm.floor_m)
-        bar_r = max(K_SIGMA * sig_r, sm.floor_deg)
-        heavy_t = tail and heavy_tailed(err["err_pos_m"][scored], signed=False)
-        heavy_r = tail and heavy_tailed(err["err_heading_deg"][scored], signed=True)
-        if heavy_t and np.isfinite(lv := tail_level(err["err_pos_m"][scored])):
-            bar_t = max(bar_t, lv)
-        if heavy_r and np.isfinite(lv := tail_level(err["err_heading_deg"][scored])):
-            bar_r = max(bar_r, lv)
+        (sig_t, bar_t, heavy_t), (sig_r, bar_r, heavy_r) = (
+            _bar(err["err_pos_m"][scored], False, sm.floor_m, tail),
+            _bar(err["err_heading_deg"][scored], True, sm.floor_deg, tail),
+        )
         ratio = np.maximum(err["err_pos_m"] / bar_t, np.abs(err["err_heading_deg"]) / bar_r)
         spans = abnormal_spans(t_now, t_prev, np.nan_to_num(ratio), scored)
         dets = [d for d in detections if d.solution == sol and detector in d.detectors]
@@ -183,18 +247,7 @@ def score_against_pairs(
         tp_mask = _overlaps(d0, d1, spans, before, after) & judged
         n_det = int(judged.sum())
         tp = int(tp_mask.sum())
-        hit = 0
-        gross = gross_hit = 0
-        lat = []
-        for s in spans:
-            m = (d0 <= s["t_end"] + after) & (d1 >= s["t_start"] - before) if len(dets) else np.zeros(0, bool)
-            found = bool(np.any(m))
-            hit += found
-            if s["peak"] >= GROSS:
-                gross += 1
-                gross_hit += found
-            if found:
-                lat.append(max(0.0, float(np.min(d0[m])) - s["t_start"]))
+        hit, gross, gross_hit, lat = _found_spans(spans, d0, d1, before, after)
         # chance: the same windows at random places over the log
         chance = None
         if n_det:
@@ -235,37 +288,5 @@ def score_against_pairs(
         pool["gross_hit"] += gross_hit
         pool["unscored"] += len(dets) - n_det
         lat_all.extend(lat)
-    overall = {
-        "detections": pool["n"],
-        "unscored": pool["unscored"],
-        "true_positives": pool["tp"],
-        "precision": _ratio(pool["tp"], pool["n"]),
-        "chance_precision": _ratio(pool["chance_tp"], pool["n"]),
-        "spans": pool["exp"],
-        "found": pool["hit"],
-        "recall": _ratio(pool["hit"], pool["exp"]),
-        "gross_spans": pool["gross"],
-        "gross_recall": _ratio(pool["gross_hit"], pool["gross"]),
-        "latency_median_s": float(np.median(lat_all)) if lat_all else None,
-        "cause_accuracy": None,
-    }
-    return {
-        "reference": "scans",
-        "reference_headline": sm.headline()
-        + " (a multi-scan graph: each scan matched to its next neighbours, solved robustly; a solution is judged "
-        "by the graph not built from its own matcher)",
-        "abnormal": (
-            f"a pair's error above max({K_SIGMA:g} x the solution's tail-aware robust sigma, "
-            f"{100 * sm.floor_m:.1f} cm / {sm.floor_deg:.2f} deg)"
-            + (
-                f" (for a heavy-tailed solution at least the level its fitted tail gives a chance of {TAIL_P:g})"
-                if tail
-                else ""
-            )
-            + f", scored pairs only; pairs < {MERGE_S:g} s apart make one span"
-        ),
-        "chance": CHANCE_TEXT,
-        "tolerance": {"before_s": before, "after_s": after},
-        "chance_draws": CHANCE_DRAWS,
-        "detectors": {detector: {"solutions": per, "overall": overall}},
-    }
+    overall = _overall(pool, lat_all)
+    return _pairs_document(sm, tail, before, after, detector, per, overall)

@@ -164,6 +164,73 @@ def _matches(d: Singularity, e: Event, before: float, after: float) -> bool:
     return d.t_start_s <= e.t_end + after and d.t_end_s >= e.t_start - before
 
 
+def _event_log_header(events: list[Event], before: float, after: float, min_duration: float) -> dict[str, Any]:
+    kinds = sorted({e.kind for e in events})
+    return {
+        "reference": "event log",
+        "reference_headline": (
+            f"reference: the testbed's event log ({len(events)} event{'' if len(events) == 1 else 's'}"
+            + (f": {', '.join(kinds)}" if kinds else "")
+            + ")"
+        ),
+        "abnormal": (
+            "an event of a kind the solution is expected to show (contacts >= "
+            f"{min_duration:g} s, slips >= {MIN_SLIP_DISTANCE:g} m, tilts, laser faults and degenerate views for VO) "
+            "counts towards its recall; a detection is true when it overlaps any logged event (ground-truth "
+            "detections also when the truth's own motion has a fast turn or a large step)"
+        ),
+        "chance": CHANCE_TEXT,
+        "tolerance": {"before_s": before, "after_s": after, "min_duration_s": min_duration},
+        "n_events": len(events),
+        "detectors": {},
+    }
+
+
+def _true_detections(
+    scored: list[Singularity], events: list[Event], before: float, after: float, truth
+) -> tuple[int, int, int, int]:
+    """(true detections, those naming an accepted cause, those matching a logged event, those the truth's own
+    motion explains): a detection is true when it overlaps a logged event, or, for the ground-truth
+    detector, when the truth's own motion has a fast turn or a large step there."""
+    tp = cause_ok = n_matched = stressed = 0
+    for d in scored:
+        m = [e for e in events if _matches(d, e, before, after)]
+        if m:
+            tp += 1
+            n_matched += 1
+            if any(d.cause in ACCEPT.get(e.kind, set()) for e in m):
+                cause_ok += 1
+        elif (
+            "ground-truth" in d.detectors
+            and truth is not None
+            and set(d.stressors) & MOTION_STRESSORS
+            and _motion_stress(truth, d)
+        ):
+            tp += 1  # the error departed in a fast turn or a large step: the truth's own motion is the event
+            stressed += 1
+    return tp, cause_ok, n_matched, stressed
+
+
+def _found_events(
+    dets: list[Singularity], expected: list[Event], events: list[Event], before: float, after: float
+) -> tuple[int, list[float], int]:
+    """(expected events found, their latencies, those found with an accepted cause)."""
+    hit = named = 0
+    lat: list[float] = []
+    for e in expected:
+        found = [d for d in dets if _matches(d, e, before, after)]
+        if found:
+            hit += 1
+            lat.append(max(0.0, min(d.t_start_s for d in found) - e.t_start))
+            ok = set(ACCEPT.get(e.kind, set()))
+            for o in events:  # a compound situation: the view degenerates because the plane tilts
+                if o is not e and o.t_start <= e.t_end and o.t_end >= e.t_start:
+                    ok |= ACCEPT.get(o.kind, set())
+            if any(d.cause in ok for d in found):
+                named += 1
+    return hit, lat, named
+
+
 def score_events(
     detections: list[Singularity],
     events: list[Event],
@@ -186,25 +253,7 @@ def score_events(
         ts += [float(d.t_start_s) for d in detections] + [float(d.t_end_s) for d in detections]
         t_range = (min(ts), max(ts)) if ts else (0.0, 0.0)
     rng = np.random.default_rng(CHANCE_SEED)
-    kinds = sorted({e.kind for e in events})
-    out: dict[str, Any] = {
-        "reference": "event log",
-        "reference_headline": (
-            f"reference: the testbed's event log ({len(events)} event{'' if len(events) == 1 else 's'}"
-            + (f": {', '.join(kinds)}" if kinds else "")
-            + ")"
-        ),
-        "abnormal": (
-            "an event of a kind the solution is expected to show (contacts >= "
-            f"{min_duration:g} s, slips >= {MIN_SLIP_DISTANCE:g} m, tilts, laser faults and degenerate views for VO) "
-            "counts towards its recall; a detection is true when it overlaps any logged event (ground-truth "
-            "detections also when the truth's own motion has a fast turn or a large step)"
-        ),
-        "chance": CHANCE_TEXT,
-        "tolerance": {"before_s": before, "after_s": after, "min_duration_s": min_duration},
-        "n_events": len(events),
-        "detectors": {},
-    }
+    out = _event_log_header(events, before, after, min_duration)
     for det in ("ground-truth", "meta-data", "fused"):
         per: dict[str, Any] = {}
         pool: dict[str, Any] = {
@@ -225,40 +274,9 @@ def score_events(
             unscored = len(D) - len(scored)
             dur = np.array([float(d.t_end_s) - float(d.t_start_s) for d in scored])
             chance_tp = chance_true(dur, ev0, ev1, t_range, before, after, rng) if events else 0.0
-            tp = 0
-            cause_ok = 0
-            n_matched = 0
-            stressed = 0
-            for d in scored:
-                m = [e for e in events if _matches(d, e, before, after)]
-                if m:
-                    tp += 1
-                    n_matched += 1
-                    if any(d.cause in ACCEPT.get(e.kind, set()) for e in m):
-                        cause_ok += 1
-                elif (
-                    "ground-truth" in d.detectors
-                    and truth is not None
-                    and set(d.stressors) & MOTION_STRESSORS
-                    and _motion_stress(truth, d)
-                ):
-                    tp += 1  # the error departed in a fast turn or a large step: the truth's own motion is the event
-                    stressed += 1
+            tp, cause_ok, n_matched, stressed = _true_detections(scored, events, before, after, truth)
             exp = [e for e in events if sol in expected_solutions(e, sols, min_duration, det)]
-            hit = 0
-            lat = []
-            named = 0
-            for e in exp:
-                found = [d for d in D if _matches(d, e, before, after)]
-                if found:
-                    hit += 1
-                    lat.append(max(0.0, min(d.t_start_s for d in found) - e.t_start))
-                    ok = set(ACCEPT.get(e.kind, set()))
-                    for o in events:  # a compound situation: the view degenerates because the plane tilts
-                        if o is not e and o.t_start <= e.t_end and o.t_end >= e.t_start:
-                            ok |= ACCEPT.get(o.kind, set())
-                    if any(d.cause in ok for d in found):
-                        named += 1
+            hit, lat, named = _found_events(D, exp, events, before, after)
             per[sol] = _summary(tp, len(scored), unscored, hit, len(exp), lat, cause_ok, n_matched, named)
             per[sol]["stressor_explained"] = stressed
             per[sol]["chance_precision"] = (chance_tp / len(scored)) if scored and events else None
