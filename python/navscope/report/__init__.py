@@ -5,9 +5,8 @@ page opens on the answer: the reference it judged against (ground truth, or the 
 their coverage), one line per solution (accuracy, verdict, worst incident: when, where, why) and a map of the
 reference path, each solution's path and the incidents; a click on an incident opens its drill-down. Below:
 the incidents, metrics, maps, errors, an interactive timeline, the testbed's events, the dataset and the
-figures. Incidents come from ``RUN/singularities.json`` through the run directory's one reader of incidents
-(:func:`navscope.rundir.incidents_of_document`: its ``incidents`` list, or an older file's per-solution
-``events`` grouped by the detector's own rule), shown by :func:`navscope.report.incidents.incidents_of`. Colours come from
+figures. Incidents come typed from ``RUN/singularities.json`` through the run directory's one reader
+(:func:`navscope.rundir.read_singularities`), formatted by :func:`navscope.report.incidents.incidents_of`. Colours come from
 :mod:`navscope.viz.palette`; lengths are metres, headings degrees, times seconds since the first scan.
 Everything the page needs is inside it: images as base64 data URIs, the data as embedded JSON (large arrays as
 base64-packed typed arrays, laser ranges quantised to centimetres), and plain JavaScript and CSS shipped with

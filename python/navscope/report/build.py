@@ -1010,7 +1010,7 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
         "unit_symbols": SYMBOLS,
         "level_colours": LEVEL_COLOURS,
         "event_colours": EVENT_COLOURS,
-        "singularity_score": sing_doc.get("score") if isinstance(sing_doc, dict) else None,
+        "singularity_score": dict(sing_doc.score) if sing_doc is not None and sing_doc.score is not None else None,
         "has_singularities_file": sing_doc is not None,
         "events": _testbed_events(b),
         "drills": drills,
