@@ -704,6 +704,9 @@ def test_the_monitor_events_become_records_with_their_units():
     f = json.loads(json.dumps(r.to_dict()))
     assert f["details"]["evidence"]["scan-plane-tilt"]["unit"] == "deg"
     assert Singularity.from_dict(f, "event 0") == r
+    # a log whose stamps step backwards: the first pair's previous stamp after the last pair's stamp
+    back = singularity_of_monitor({**ev, "t_start": 101.9, "t_end": 101.0})
+    assert (back.t_start_s, back.t_end_s) == (101.0, 101.9)
 
 
 def test_a_record_that_is_not_what_the_file_holds_is_refused_naming_it():

@@ -206,10 +206,13 @@ def singularity_of_monitor(e: Mapping[str, Any]) -> Singularity:
             for n, x in d["values_at_peak"].items()
         }
     pose = e.get("pose")
+    # the monitor's window runs from its first pair's previous stamp to its last pair's stamp: on a log whose
+    # stamps step backwards (Intel's) the two can come in reverse order; the window is the span they bound
+    t0, t1 = sorted((float(e["t_start"]), float(e["t_end"])))
     return Singularity(
         solution=str(e["solution"]),
-        t_start_s=float(e["t_start"]),
-        t_end_s=float(e["t_end"]),
+        t_start_s=t0,
+        t_end_s=t1,
         t_peak_s=float(e["t_peak"]),
         pose=Pose(float(pose[0]), float(pose[1]), float(np.degrees(pose[2]))) if pose is not None else None,
         severity=float(e["severity"]),
