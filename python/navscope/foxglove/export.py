@@ -47,11 +47,13 @@ from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
+from navscope.nav.solutions import poses_at
 from navscope.progress import Progress, checked_progress
-from navscope.rundir import mount_of
+from navscope.rundir import load_run, mount_of, read_evaluation
 from navscope.singularity.records import Incident
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
+from navscope.viz.figures import run_errors, scan_points_world
 from navscope.viz.palette import rgb
 
 __all__ = [
@@ -137,9 +139,6 @@ class Scene:
 def load_scene(run_dir: str | Path) -> Scene:
     """Read a run directory; an InputError names the file and what is wrong (negative or non-finite stamps,
     no trajectory at all, a laser mount that is not three numbers)."""
-    from navscope.rundir import load_run, read_evaluation
-    from navscope.viz.figures import run_errors
-
     rd = load_run(run_dir)
     evaluation = read_evaluation(rd.path)
     run_dir = Path(run_dir)
@@ -274,9 +273,6 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL) -> np.ndarra
     """The cumulative sensor map of a solution: every return of every scan placed at the solution's pose at
     the scan (:func:`navscope.viz.figures.scan_points_world`), one point per ``cell`` with its hit count,
     as (K, 3) rows x, y, hits."""
-    from navscope.nav.solutions import poses_at
-    from navscope.viz.figures import scan_points_world
-
     if scene.scans is None:
         return np.zeros((0, 3))
     tr = scene.trajectories[solution]
@@ -314,8 +310,6 @@ class Stream:
 
 
 def _tf_stream(scene: Scene) -> Stream:
-    from navscope.nav.solutions import poses_at
-
     ticks = scene.ticks
     times = log_times(ticks)
     cols = {}

@@ -28,16 +28,20 @@ from typing import Any
 
 import numpy as np
 
+from navscope.atomic import write_text
 from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
 from navscope.numbers import DECIMALS, SYMBOLS, segment_lengths_text, with_unit
 from navscope.progress import Progress, checked_progress
 from navscope.report.cost import cost_sources
+from navscope.report.drill import available_variants, drill_pair
 from navscope.report.incidents import incidents_of, time_offset, why
 from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relations, summary_rows, verdict_rule
 from navscope.rundir import MODEL, RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
+from navscope.singularity.figures import make_singularity_figures
 from navscope.trajectory import Trajectory, compose, relative
+from navscope.viz.figures import make_figures
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
@@ -793,7 +797,6 @@ def _drills(
         if progress:
             progress("drill-downs", 0, 0)
         return drills, None
-    from navscope.report.drill import available_variants, drill_pair
 
     variants, match_fn = available_variants()
     cfg: dict[str, Any] = b.rd.run["config"] if isinstance(b.rd.run.get("config"), dict) else {}
@@ -1102,14 +1105,10 @@ def draw_figures(run_dir: str | Path, output: FigureOutput | None = None) -> lis
     """Every figure of a run directory, as the demo draws them: RUN/figures/maps.png, errors.png,
     trajectories.png and, when the run has singularities.json, the singularity figures; ``output``: the
     formats and dpi (:mod:`navscope.viz.output`; PNG at 110 dpi by default)."""
-    from navscope.viz.figures import make_figures
-
     run_dir = Path(run_dir)
     paths = list(make_figures(run_dir, output))
     sing = read_singularities(run_dir)
     if sing is not None:
-        from navscope.singularity.figures import make_singularity_figures
-
         paths += list(make_singularity_figures(run_dir, result=sing, output=output))
     return paths
 
@@ -1141,7 +1140,6 @@ def build_report(
         if progress:
             progress("figures", 1, 1)
     data = collect_report_data(run_dir, progress=progress)
-    from navscope.atomic import write_text
 
     if progress:
         progress("page", 0, 1)

@@ -31,10 +31,16 @@ from typing import Any
 
 import numpy as np
 
+import navscope
 from navscope.atomic import atomic_path, savefig, write_text
-from navscope.errors import InputError
+from navscope.dataset import Dataset
+from navscope.errors import InputError, NavscopeError
+from navscope.io import load
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
+from navscope.names import canonical_variant
 from navscope.rundir import read_singularities
+from navscope.singularity._rundir import load_run
+from navscope.singularity.detect import detect_run
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
@@ -48,7 +54,6 @@ def _variants(variants) -> list[str]:
         return list(DEFAULT_VARIANTS)
     if isinstance(variants, str):
         variants = [v.strip() for v in variants.split(",") if v.strip()]
-    from navscope.names import canonical_variant
 
     return [canonical_variant(v, [*VARIANTS, *EXTRA_VARIANTS]) for v in variants]
 
@@ -57,8 +62,6 @@ class _Source:
     """Scans, ground truth, encoder and laser mount from a dataset or a run directory."""
 
     def __init__(self, x, topics=None):
-        from navscope.dataset import Dataset
-
         self.run_dir: Path | None = None
         self.path: Path | None = None
         self.label = "dataset"
@@ -71,7 +74,6 @@ class _Source:
             return
         if not p.exists():
             raise InputError(f"{p}: no such dataset or run directory")
-        from navscope.io import load
 
         self._from_dataset(load(p, topics=topics))
         self.label = str(p)
@@ -91,8 +93,6 @@ class _Source:
         self.path = None
 
     def _from_run(self, p: Path):
-        from navscope.singularity._rundir import load_run
-
         rd = load_run(p)
         if rd.scans is None:
             raise InputError(f"{p}: the run has no scans.npz; analyse its dataset instead")
@@ -166,8 +166,6 @@ def analyze_pair(
     src: _Source, k: int, variants: Sequence[str], guess: str = "encoder", params: dict | None = None
 ) -> dict[str, Any]:
     """Match scan pair (k-1, k) with every variant; per-iteration tables and the final outcome."""
-    import navscope
-
     data, model = src.points(k), src.points(k - 1)
     truth = src.laser_rel(src.gt, k)
     if guess == "encoder":
@@ -191,7 +189,6 @@ def analyze_pair(
         "n_model": int(len(model)),
         "variants": {},
     }
-    from navscope.errors import NavscopeError
 
     for v in variants:
         try:
@@ -359,8 +356,6 @@ def _times_from_run(src: _Source) -> list[float]:
     assert src.run_dir is not None  # only asked of a run directory
     res = read_singularities(src.run_dir)
     if res is None:
-        from navscope.singularity.detect import detect_run
-
         res = detect_run(src.run_dir)
     evs = res.events
     ts = [e.t_peak_s for e in evs if e.solution.startswith("vo-")] or [e.t_peak_s for e in evs]

@@ -13,13 +13,16 @@ import numpy as np
 
 from navscope.atomic import write_text
 from navscope.errors import NavscopeError
+from navscope.evaluate import evaluate_run
+from navscope.io import load, read_relations
 from navscope.jsonsafe import json_safe
 from navscope.reference.read import read_reference
 from navscope.singularity._rundir import RunData, load_run
 from navscope.singularity.fuse import fuse
-from navscope.singularity.gt import GtParams, detect_gt
+from navscope.singularity.gt import GtParams, detect_gt, relation_increments
 from navscope.singularity.incidents import build_incidents, reference_trajectory
 from navscope.singularity.meta import detect_meta
+from navscope.singularity.monitor import Step
 from navscope.singularity.pairs import score_against_pairs
 from navscope.singularity.records import Pose, Singularities, Singularity
 from navscope.singularity.score import score_against_reference, score_events
@@ -46,8 +49,6 @@ def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray
         if not src or not Path(src).exists():
             return None
         try:
-            from navscope.io import load
-
             ds = load(src)
         except Exception:  # the reader is optional here: no IMU, no tilt indicator
             return None
@@ -92,7 +93,6 @@ def first_scan_time(rd: RunData) -> float:
 def _load_relations(relations):
     if relations is None or hasattr(relations, "rel"):
         return relations
-    from navscope.io import read_relations
 
     return read_relations(relations)
 
@@ -117,8 +117,6 @@ def _workers(workers: int | None, n_solutions: int, pairs: int) -> int:
 def _meta_worker(sol: str) -> tuple[list[Singularity], list]:
     """The meta-data detector of one solution in a forked worker; the steps come back with their votes only
     (what the reference detector's causes read)."""
-    from navscope.singularity.monitor import Step
-
     assert _FORK_STATE is not None
     rd, mparams, tilt = _FORK_STATE
     ev, steps = detect_meta(rd, sol, params=mparams, tilt_series=tilt)
@@ -208,8 +206,6 @@ def detect(
             if progress is not None:
                 progress("ground-truth", k, len(ref_sols))
     elif relations is not None:
-        from navscope.singularity.gt import relation_increments
-
         relations = _load_relations(relations)
         t1, t2, rel = _local_relations(relations, float(params.get("relations_max_span", 10.0)))
         for k, sol in enumerate(ref_sols, start=1):
@@ -319,8 +315,6 @@ def detect_run_data(
     run_dir = Path(run_dir)
     has_gt = (run_dir / "trajectories" / "ground-truth.tum").is_file()
     if has_gt and (run_dir / "run.json").is_file() and not (run_dir / "evaluation.json").is_file():
-        from navscope.evaluate import evaluate_run
-
         evaluate_run(run_dir)
     rd = load_run(run_dir)
     relations = _load_relations(relations)

@@ -20,8 +20,11 @@ import numpy as np
 
 from navscope.rundir import read_errors, read_evaluation, read_singularities
 from navscope.singularity._rundir import RunData, load_run
+from navscope.singularity.detect import detect_run_data
 from navscope.singularity.monitor import MonitorParams
 from navscope.singularity.records import Singularities
+from navscope.trajectory import compose, inverse, relative
+from navscope.viz.figures import relation_errors
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import CAUSE_COLOURS
 
@@ -57,8 +60,6 @@ def make_singularity_figures(
     if result is None:
         result = read_singularities(run_dir)
     if result is None:
-        from navscope.singularity.detect import detect_run_data
-
         result, rd = detect_run_data(run_dir)
     if rd is None:
         rd = load_run(run_dir)
@@ -69,8 +70,6 @@ def make_singularity_figures(
     evaluation = read_evaluation(rd.path)
     errors = read_errors(rd.path, evaluation)
     if not errors:
-        from navscope.viz.figures import relation_errors
-
         rel = relation_errors(rd, evaluation)
     else:
         rel = {}
@@ -127,7 +126,6 @@ def _error_series(rd, sol, errors):
     gt, tr = rd.ground_truth, rd.trajectories.get(sol)
     if gt is None or tr is None:
         return None
-    from navscope.trajectory import compose, inverse, relative
 
     g = gt.interpolate(tr.t)
     al = compose(compose(g[0], inverse(tr.poses[0])), tr.poses)

@@ -53,6 +53,7 @@ import numpy as np
 
 from navscope.dataset import Event
 from navscope.singularity.records import Singularity
+from navscope.trajectory import relative
 
 __all__ = [
     "ACCEPT",
@@ -323,8 +324,6 @@ def _motion_stress(
 ) -> bool:
     """Whether the true motion over the detection's window has a step above ``large_t`` / ``large_r`` or turns
     faster than ``fast_turn`` rad/s (the motion stressors, confirmed by the truth itself)."""
-    from navscope.trajectory import relative
-
     t = np.arange(d.t_start_s, d.t_end_s + 1e-9, step)
     if t.size < 2:
         t = np.array([d.t_start_s, d.t_start_s + step])

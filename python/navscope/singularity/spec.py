@@ -47,8 +47,10 @@ from typing import Any
 import yaml
 
 from navscope import yamlsafe
+from navscope.dataset import Dataset
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
+from navscope.pipeline import run_pipeline, simulate_dataset
 from navscope.rundir import read_run_json
 from navscope.safepath import NAME_RE, check_name
 from navscope.singularity._common import CAUSES
@@ -300,9 +302,6 @@ class SpecResult:
 def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
     """Run every scenario of the spec (simulate, run, evaluate, detect: :mod:`navscope.pipeline`) and check its
     expectations. Runs are kept under ``out`` (default: a temporary folder that is removed afterwards)."""
-    from navscope.dataset import Dataset
-    from navscope.pipeline import run_pipeline, simulate_dataset
-
     scenarios = load_spec(path)
     tmp = None
     if out is None:
