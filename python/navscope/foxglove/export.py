@@ -47,10 +47,13 @@ from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
+from navscope.nav.solutions import poses_at
 from navscope.progress import Progress, checked_progress
-from navscope.rundir import mount_of
+from navscope.rundir import load_run, mount_of, read_evaluation
+from navscope.singularity.records import Incident
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
+from navscope.viz.figures import run_errors, scan_points_world
 from navscope.viz.palette import rgb
 
 __all__ = [
@@ -116,7 +119,7 @@ class Scene:
     trajectories: dict[str, Trajectory]  #: finite poses only
     scans: dict[str, np.ndarray] | None
     errors: dict[str, dict[str, np.ndarray]]
-    incidents: list[dict[str, Any]]
+    incidents: list[Incident]
     events: list[Event]  #: the testbed's event log, as navscope.rundir.load_run read it
     mount: np.ndarray
     reference: str  #: the solution whose laser frame ``/scan`` is drawn in
@@ -127,7 +130,7 @@ class Scene:
     def t_range(self) -> tuple[float, float]:
         """First and last stamp of everything shown (s)."""
         ts = [self.ticks] + [tr.t for tr in self.trajectories.values()] + [e["t"] for e in self.errors.values()]
-        ts += [np.array([i["t_start"], i["t_end"]]) for i in self.incidents]
+        ts += [np.array([i.t_start_s, i.t_end_s]) for i in self.incidents]
         ts += [np.array([float(e.t_start), float(e.t_end)]) for e in self.events]
         ts = [a for a in ts if a.size]
         return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
@@ -136,9 +139,6 @@ class Scene:
 def load_scene(run_dir: str | Path) -> Scene:
     """Read a run directory; an InputError names the file and what is wrong (negative or non-finite stamps,
     no trajectory at all, a laser mount that is not three numbers)."""
-    from navscope.rundir import load_run, read_evaluation
-    from navscope.viz.figures import run_errors
-
     rd = load_run(run_dir)
     evaluation = read_evaluation(rd.path)
     run_dir = Path(run_dir)
@@ -273,9 +273,6 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL) -> np.ndarra
     """The cumulative sensor map of a solution: every return of every scan placed at the solution's pose at
     the scan (:func:`navscope.viz.figures.scan_points_world`), one point per ``cell`` with its hit count,
     as (K, 3) rows x, y, hits."""
-    from navscope.nav.solutions import poses_at
-    from navscope.viz.figures import scan_points_world
-
     if scene.scans is None:
         return np.zeros((0, 3))
     tr = scene.trajectories[solution]
@@ -313,8 +310,6 @@ class Stream:
 
 
 def _tf_stream(scene: Scene) -> Stream:
-    from navscope.nav.solutions import poses_at
-
     ticks = scene.ticks
     times = log_times(ticks)
     cols = {}
@@ -550,8 +545,21 @@ def _incident_streams(scene: Scene) -> list[Stream]:
             f"{i['t_start']:.3f}-{i['t_end']:.3f} s{at}"
         )
 
+    marks = [  # each incident as a mark: its window, place and what the label and the log line say
+        {
+            "id": i.id,
+            "t_start": i.t_start_s,
+            "t_end": i.t_end_s,
+            "x": i.x_m,
+            "y": i.y_m,
+            "cause": i.cause,
+            "severity": i.severity,
+            "solutions": i.solutions,
+        }
+        for i in scene.incidents
+    ]
     return _marks(
-        scene.incidents,
+        marks,
         "/incidents",
         label,
         lambda i: CAUSE_COLOURS.get(i["cause"], CAUSE_COLOURS["unexplained"]),
