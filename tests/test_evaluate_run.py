@@ -14,6 +14,7 @@ from typer.testing import CliRunner
 from navscope.errors import InputError
 from navscope.evaluate import ERROR_COLUMNS, evaluate_run
 from navscope.present import print_summary
+from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -31,6 +32,7 @@ def _gt(t0=100.0, duration=60.0, rate=50.0):
 
 def _run_json(solutions, has_gt=True, t0=100.0):
     return {
+        "format_version": RUN_FORMAT_VERSION,
         "dataset": None,
         "dataset_format": "synthetic",
         "world_name": "test",

@@ -19,6 +19,7 @@ import yaml
 from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS, REASONS, VARIANTS
+from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 
 WALLS = [  # a corridor (x 0..20, y 0..2) opening into a room (x 20..30, y -4..8)
@@ -205,6 +206,7 @@ def make_run(
     (run / "run.json").write_text(
         json.dumps(
             {
+                "format_version": RUN_FORMAT_VERSION,
                 "dataset": str((run / "dataset.mcap").resolve()),
                 "dataset_format": "mcap",
                 "world_name": "fixture-corridor",

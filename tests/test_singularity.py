@@ -12,7 +12,7 @@ import pytest
 
 from navscope.dataset import Event
 from navscope.nav.run import write_table
-from navscope.rundir import events_of_document
+from navscope.rundir import RUN_FORMAT_VERSION, events_of_document
 from navscope.singularity import CAUSES, SingularityMonitor, detect_run
 from navscope.singularity._common import axis_name, mean_axis
 from navscope.singularity._rundir import load_run
@@ -138,6 +138,7 @@ def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0
             Event("laser_fault", dropout[0], dropout[1], (0.0, 0.0, 0.0), 1.0, {"fault": "dropout"}).to_dict()
         )
     run = dict(
+        format_version=RUN_FORMAT_VERSION,
         dataset=None,
         dataset_format="memory",
         world_name="test",

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from navscope.dataset import Event
 from navscope.nav.run import write_table
+from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.singularity import SingularityMonitor, detect_run
 from navscope.singularity._common import robust_center_scale
 from navscope.singularity._rundir import load_run
@@ -338,6 +339,7 @@ def _stall_run(out, stall=(10.0, 11.0), T=20.0):
     stall_event = Event("odom_stall", stall[0], stall[1], (0.0, 0.0, 0.0), 0.0, {"samples": int(frozen.sum())})
     events = [stall_event.to_dict()]
     run = dict(
+        format_version=RUN_FORMAT_VERSION,
         dataset=None,
         dataset_format="memory",
         world_name="test",

@@ -16,6 +16,7 @@ from typer.core import TyperGroup
 
 from navscope import __version__
 from navscope.errors import InputError, NavscopeError
+from navscope.rundir import RunDir
 
 
 def _quiet_flags(cmd):
@@ -420,8 +421,8 @@ def reference(
         print_reference(summary, console)
     except _ERRORS as exc:
         _fail(exc)
-    _say(f"wrote {Path(run_dir) / 'reference'} (next: `navscope evaluate {run_dir}`)")
-    typer.echo(str(Path(run_dir) / "reference"))
+    _say(f"wrote {RunDir(run_dir).reference_dir} (next: `navscope evaluate {run_dir}`)")
+    typer.echo(str(RunDir(run_dir).reference_dir))
 
 
 @app.command()
@@ -576,8 +577,8 @@ def evaluate(
         _fail(exc)
     n_err = sum(1 for s in result.get("solutions", {}).values() if isinstance(s, dict) and s.get("errors"))
     console.print(
-        f"wrote {Path(run_dir) / 'evaluation.json'}"
-        + (f" and {n_err} error series in {Path(run_dir) / 'errors'}" if n_err else ""),
+        f"wrote {RunDir(run_dir).evaluation_path}"
+        + (f" and {n_err} error series in {RunDir(run_dir).errors_dir}" if n_err else ""),
         highlight=False,
         markup=False,
         soft_wrap=True,
@@ -585,16 +586,14 @@ def evaluate(
     if as_json:
         _print_json(result)
     else:
-        typer.echo(str(Path(run_dir) / "evaluation.json"))
+        typer.echo(str(RunDir(run_dir).evaluation_path))
 
 
 # --------------------------------------------------------------------------------------------- singularities
-def _evaluated_relations(run_dir: Path) -> Path | None:
+def _evaluated_relations(rd: RunDir) -> Path | None:
     """The relations file ``RUN/evaluation.json`` names, when it is still there."""
-    from navscope.rundir import read_evaluation
-
     try:
-        ev = read_evaluation(Path(run_dir))
+        ev = rd.evaluation
     except _ERRORS:
         return None
     rel = ev.get("relations_file") if isinstance(ev, dict) else None
@@ -623,25 +622,31 @@ def singularities(
     as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Identify performance singularities (reference and meta-data detectors), grouped into incidents; writes
-    RUN/singularities.json."""
+    RUN/singularities.json. A run with a ground truth that has not been evaluated is evaluated first (`navscope
+    evaluate RUN`, said on the terminal): the report and the figures show both."""
     try:
+        from navscope.evaluate import evaluate_run
         from navscope.present import ProgressBars, print_singularities
         from navscope.singularity.detect import detect_run_data
+        from navscope.singularity.figures import make_singularity_figures
 
+        rd = RunDir(run_dir)
+        if rd.is_run() and rd.trajectory_path("ground-truth").is_file() and not rd.evaluation_path.is_file():
+            _say(f"the run has a ground truth and no evaluation: evaluating it first (`navscope evaluate {run_dir}`)")
+            with console.status("evaluating every solution", spinner="dots"):
+                evaluate_run(rd)
         if relations is None:  # the relations the run was evaluated with: given once, to evaluate
-            relations = _evaluated_relations(run_dir)
+            relations = _evaluated_relations(rd)
             if relations is not None:
-                _say(f"relations: {relations} (from {Path(run_dir) / 'evaluation.json'})")
+                _say(f"relations: {relations} (from {rd.evaluation_path})")
         with ProgressBars(console, prefix="singularities: ", transient=True) as bars:
-            result, rd = detect_run_data(run_dir, score=score, relations=relations, progress=bars)
+            result, rd = detect_run_data(rd, score=score, relations=relations, progress=bars)
         if not as_json:
             print_singularities(result, details=details)
-        wrote = [str(Path(run_dir) / "singularities.json")]
+        wrote = [str(rd.singularities_path)]
         if figures:
-            from navscope.singularity.figures import make_singularity_figures
-
             with console.status("drawing the singularity figures", spinner="dots"):
-                wrote += [str(p) for p in make_singularity_figures(run_dir, result, rd=rd, workers=0)]
+                wrote += [str(p) for p in make_singularity_figures(rd, result, rd=rd, workers=0)]
     except _ERRORS as exc:
         _fail(exc)
     console.print(
@@ -798,7 +803,7 @@ def report(
             path = build_report(run_dir, figures=figures, progress=bars, output=output)
     except _ERRORS as exc:
         _fail(exc)
-    fig_dir = Path(run_dir) / "figures"
+    fig_dir = RunDir(run_dir).figures_dir
     n_fig = len({p.stem for f in output.formats for p in fig_dir.glob(f"*.{f}")})
     console.print(
         f"wrote {path} (open it in a browser) and {n_fig} figures ({', '.join(output.formats)}) in {fig_dir}",
@@ -826,7 +831,6 @@ def demo(
         from navscope.demo import WORLD, run_demo
         from navscope.present import ProgressBars, print_incidents, print_summary
         from navscope.report.incidents import incidents_of
-        from navscope.rundir import read_run_json
 
         what = {
             "simulate": f"simulating {WORLD} (seed {seed}, "
@@ -848,7 +852,7 @@ def demo(
 
             res = run_demo(out, duration=duration, seed=seed, progress=bars, on_stage=stage)
         run_dir = res["run"]
-        t0 = read_run_json(run_dir).get("t0_s") or 0.0
+        t0 = res["rundir"].run.get("t0_s") or 0.0
         incidents = incidents_of(res["singularities"], t0=float(t0))
         if not as_json:
             print_summary(res["evaluation"])
@@ -873,9 +877,10 @@ def demo(
         return
     steps = res["timings"]
     _say(f"done in {sum(steps.values()):.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in steps.items()) + ")")
-    lines = [("dataset", res["dataset"]), ("run directory", run_dir), ("evaluation", run_dir / "evaluation.json")]
+    rd = res["rundir"]
+    lines = [("dataset", res["dataset"]), ("run directory", run_dir), ("evaluation", rd.evaluation_path)]
     lines += [("figure", p) for p in res["figures"]]
-    lines += [("singularities", run_dir / "singularities.json"), ("report (open in a browser)", res["report"])]
+    lines += [("singularities", rd.singularities_path), ("report (open in a browser)", res["report"])]
     for label, p in lines:
         typer.echo(f"{label:>28}: {Path(p).resolve()}")
 

@@ -34,7 +34,8 @@ def run_demo(
     figures/ and report.html), as the step-by-step CLI path makes it. ``on_stage(stage, index, total)`` is
     called as each of :data:`DEMO_STAGES` starts; ``progress(stage, done, total)`` (:mod:`navscope.progress`)
     is handed to the stages that report their progress (simulate, the solutions, the singularity detectors).
-    Returns ``out``, ``dataset``, ``run``, ``evaluation`` (the dict), ``singularities`` (the dict),
+    Returns ``out``, ``dataset``, ``run`` (the run directory's path), ``rundir`` (the
+    :class:`navscope.rundir.RunDir` the stages read), ``evaluation`` (the dict), ``singularities`` (the dict),
     ``figures``, ``report`` and ``timings`` (seconds per stage).
     """
     from navscope.pipeline import run_pipeline, simulate_dataset
@@ -57,6 +58,7 @@ def run_demo(
         "out": out,
         "dataset": dataset,
         "run": done.run_dir,
+        "rundir": done.run,
         "evaluation": done.evaluation,
         "singularities": done.singularities,
         "figures": done.figures,

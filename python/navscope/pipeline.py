@@ -2,7 +2,9 @@
 
 The demo, the campaign trials and the test specifications all go through :func:`run_pipeline`; each stage reads
 what the one before it wrote into the run directory (or, for the dataset, what is handed over in memory) and
-never runs an earlier stage again. A caller stops the road early with ``until`` (a campaign trial needs no
+never runs an earlier stage again. One :class:`navscope.rundir.RunDir` goes from stage to stage: every artifact
+of the run is read from disk once per road, by the first stage that needs it, and what a stage writes (the
+evaluation) it hands to the next in memory. A caller stops the road early with ``until`` (a campaign trial needs no
 figures) and watches it with ``on_stage``, a callback ``(stage, index, total)`` called as each stage starts;
 nothing here prints.
 
@@ -19,7 +21,13 @@ from typing import Any, overload
 
 from navscope.dataset import Dataset
 from navscope.errors import ConfigError
+from navscope.evaluate import evaluate_run
+from navscope.nav import run_solutions
 from navscope.progress import Progress, checked_progress
+from navscope.report import build_report
+from navscope.report.build import draw_figures
+from navscope.rundir import RunDir
+from navscope.singularity import detect_run
 
 __all__ = ["STAGES", "PipelineResult", "StageCallback", "run_pipeline", "simulate_dataset"]
 
@@ -35,6 +43,8 @@ class PipelineResult:
     """What the road made: the run directory and what each stage that ran returned or wrote."""
 
     run_dir: Path
+    #: the run as the stages read it (each artifact read once)
+    run: RunDir
     evaluation: dict[str, Any] | None = None
     singularities: dict[str, Any] | None = None
     figures: list[Path] = field(default_factory=list)
@@ -120,9 +130,6 @@ def run_pipeline(
         raise ConfigError(f"until={until!r}: expected one of {', '.join(STAGES)}")
     todo = STAGES[: STAGES.index(until) + 1]
     progress = checked_progress(progress, "run_pipeline")
-    from navscope.nav import run_solutions
-
-    result = PipelineResult(run_dir=Path(run_dir))
 
     def stage(name: str) -> float:
         if on_stage is not None:
@@ -133,37 +140,32 @@ def run_pipeline(
     kw: dict[str, Any] = {"solutions": list(solutions) if solutions is not None else None, "config": config}
     if guess is not None:
         kw["guess"] = guess
-    result.run_dir = Path(run_solutions(dataset, run_dir, progress=progress, **kw))
+    # the one run object handed from stage to stage: each artifact is read from disk once, by the first stage
+    # that needs it, and what a stage writes it hands over in memory
+    rd = RunDir(run_solutions(dataset, run_dir, progress=progress, **kw))
+    result = PipelineResult(run_dir=rd.path, run=rd)
     result.timings["run"] = time.perf_counter() - t
 
     if "evaluate" in todo:
-        from navscope.evaluate import evaluate_run
-
         t = stage("evaluate")
-        result.evaluation = evaluate_run(result.run_dir, relations=relations)
+        result.evaluation = evaluate_run(rd, relations=relations)
         result.timings["evaluate"] = time.perf_counter() - t
 
     if "singularities" in todo:
-        from navscope.singularity import detect_run
-
         t = stage("singularities")
         ds = dataset if isinstance(dataset, Dataset) else None
         result.singularities = detect_run(
-            result.run_dir, score=score, params=detect_params, dataset=ds, relations=relations, progress=progress
+            rd, score=score, params=detect_params, dataset=ds, relations=relations, progress=progress
         )
         result.timings["singularities"] = time.perf_counter() - t
 
     if "figures" in todo:
-        from navscope.report.build import draw_figures
-
         t = stage("figures")
-        result.figures = list(draw_figures(result.run_dir))
+        result.figures = list(draw_figures(rd))
         result.timings["figures"] = time.perf_counter() - t
 
     if "report" in todo:
-        from navscope.report import build_report
-
         t = stage("report")
-        result.report = Path(build_report(result.run_dir, figures=False, progress=progress))
+        result.report = Path(build_report(rd, figures=False, progress=progress))
         result.timings["report"] = time.perf_counter() - t
     return result

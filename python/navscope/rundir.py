@@ -26,14 +26,14 @@ without VO has no diagnostics, a run of a dataset without IMU has no ``imu.npz``
 from __future__ import annotations
 
 import fcntl
+import importlib
 import json
 import math
 import os
 import re
 import shutil
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager, suppress
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,12 +44,11 @@ from navscope.atomic import atomic_path, temp_sibling, write_text
 from navscope.dataset import Event, Imu, Scans
 from navscope.errors import InputError, NavscopeError
 from navscope.jsonsafe import json_safe
-from navscope.safepath import check_name, inside
+from navscope.safepath import check_name
 from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stamps, read_tum, write_tum
 
 __all__ = [
     "DIAGNOSTICS",
-    "ERROR_COLUMNS",
     "IMU",
     "ITERATIONS",
     "RUN_DIRS",
@@ -58,8 +57,19 @@ __all__ = [
     "RUN_JSON",
     "SCANS",
     "TRAJECTORIES",
+    "RUN_FORMAT_VERSION",
+    "ARTIFACT_OWNERS",
+    "EVALUATION",
+    "ERRORS",
+    "REFERENCE",
+    "SINGULARITIES",
+    "FIGURES",
+    "REPORT",
+    "ANALYSIS",
     "RunData",
+    "RunDir",
     "RunWriter",
+    "register_reader",
     "check_run_target",
     "install_run",
     "is_run_entry",
@@ -77,21 +87,29 @@ __all__ = [
 ]
 
 # ------------------------------------------------------------------------------------------ names
+#: the layout's version, written in run.json (``format_version``); a run of another version is refused with the
+#: command that writes it again (:func:`read_run_json`). 1: the first versioned layout (docs/architecture.md 3.4)
+RUN_FORMAT_VERSION = 1
 RUN_JSON = "run.json"
 TRAJECTORIES = "trajectories"  #: <solution>.tum
 DIAGNOSTICS = "diagnostics"  #: <solution>.parquet
 ITERATIONS = "iterations"  #: <solution>.parquet
 SCANS = "scans.npz"
 IMU = "imu.npz"
-# What a run directory holds, from the run and the later stages: rewriting a run replaces all of it, so that
-# no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it.
-RUN_FILES = (RUN_JSON, SCANS, IMU, "evaluation.json", "singularities.json", "report.html")
+EVALUATION = "evaluation.json"  #: navscope evaluate
+ERRORS = "errors"  #: <solution>.parquet, navscope evaluate
+REFERENCE = "reference"  #: navscope reference (navscope.reference)
+SINGULARITIES = "singularities.json"  #: navscope singularities
+FIGURES = "figures"  #: the figures stage
+REPORT = "report.html"  #: navscope report
+ANALYSIS = "analysis"  #: navscope analyze on a run
+ANALYSIS_SUMMARY = "summary.json"  #: analysis/summary.json
 #: compare-model's comparison of the run's log with a real one (``navscope compare-model ... --out RUN/model``)
 MODEL = "model"
-RUN_DIRS = (TRAJECTORIES, DIAGNOSTICS, ITERATIONS, "errors", "figures", "reference", MODEL)
-#: columns of errors/<solution>.parquet (written by the evaluation, docs/architecture.md 3.4.8): ``t`` in data
-#: stamps, lengths in metres, the heading in degrees
-ERROR_COLUMNS = ("t", "err_long_m", "err_lat_m", "err_x_m", "err_y_m", "err_pos_m", "err_heading_deg")
+# What a run directory holds, from the run and the later stages: rewriting a run replaces all of it, so that
+# no trajectory of an earlier run (which evaluate_run would pick up) or stale result outlives it.
+RUN_FILES = (RUN_JSON, SCANS, IMU, EVALUATION, SINGULARITIES, REPORT)
+RUN_DIRS = (TRAJECTORIES, DIAGNOSTICS, ITERATIONS, ERRORS, FIGURES, REFERENCE, MODEL)
 
 
 # ------------------------------------------------------------------------------------------ writer
@@ -166,8 +184,10 @@ class RunWriter:
         write_table(columns, self.root / ITERATIONS / f"{name}.parquet")
 
     def run_json(self, run: Mapping[str, Any]) -> None:
-        """RUN/run.json (written last: a run directory with run.json is complete)."""
-        write_text(self.root / RUN_JSON, json.dumps(json_safe(dict(run)), indent=2))
+        """RUN/run.json (written last: a run directory with run.json is complete), with the layout's
+        ``format_version`` (:data:`RUN_FORMAT_VERSION`) first."""
+        doc = {"format_version": RUN_FORMAT_VERSION, **{k: v for k, v in run.items() if k != "format_version"}}
+        write_text(self.root / RUN_JSON, json.dumps(json_safe(doc), indent=2))
 
 
 def is_run_entry(name: str) -> bool:
@@ -374,14 +394,16 @@ RUN_JSON_RENAMED = {"t0": "t0_s", "timings": "timings_s"}
 
 def read_run_json(run_dir: str | Path) -> dict:
     """``RUN/run.json`` as a dict; an InputError names the file and what is wrong (no such folder, no run.json,
-    invalid JSON with its line, not an object, ``solutions`` not a list of names). A run.json of an older
-    navscope, whose fields do not name their units (``t0``, ``timings``, ``laser_mount`` as a list with the
-    yaw in radians, ``events`` with ``t_start``/``t_end`` and the pose in radians; now ``t0_s``, ``timings_s``,
-    ``laser_mount`` ``{x_m, y_m, yaw_deg}``, events as :meth:`navscope.dataset.Event.to_dict` writes them), is
-    refused with the command that writes the run again: every later stage would otherwise misread its clock,
-    mount or events. (A dataset file's events of the older form are still read: datasets outlive a version.)"""
+    invalid JSON with its line, not an object, ``solutions`` not a list of names). A run of another layout
+    version than :data:`RUN_FORMAT_VERSION` (``format_version``; a run written before the layout had a version
+    has none) is refused with the command that writes the run again, as is a run.json whose fields do not name
+    their units (``t0``, ``timings``, ``laser_mount`` as a list with the yaw in radians, ``events`` with
+    ``t_start``/``t_end`` and the pose in radians; now ``t0_s``, ``timings_s``, ``laser_mount``
+    ``{x_m, y_m, yaw_deg}``, events as :meth:`navscope.dataset.Event.to_dict` writes them): every later stage
+    would otherwise misread its layout, clock, mount or events. (A dataset file's events of the older form are
+    still read: datasets outlive a version.)"""
     run_dir = Path(run_dir)
-    rj = run_dir / "run.json"
+    rj = run_dir / RUN_JSON
     if not rj.is_file():
         why = "write one with `navscope run`" if run_dir.is_dir() else "no such folder"
         raise InputError(f"{rj}: missing; {run_dir} is not a run directory ({why})")
@@ -400,6 +422,24 @@ def read_run_json(run_dir: str | Path) -> dict:
         raise InputError(f"{rj}: 'solutions' must be a list of names")
     for s in sols:  # each names files of the run (trajectories/<name>.tum, ...): never a path
         check_name(s, "'solutions': solution", rj)
+    _check_run_format(meta, rj, run_dir)
+    return meta
+
+
+def _check_run_format(meta: dict, rj: Path, run_dir: Path) -> None:
+    """Refuse a run.json of another layout version, or with fields of an older navscope (:func:`read_run_json`),
+    naming the command that writes the run again."""
+    ds = meta.get("dataset") if isinstance(meta.get("dataset"), str) else "DATASET"
+    again = f"write the run again (`navscope run {ds} --out {run_dir}`)"
+    version = meta.get("format_version")
+    if version != RUN_FORMAT_VERSION:
+        if isinstance(version, int) and not isinstance(version, bool) and version > RUN_FORMAT_VERSION:
+            raise InputError(
+                f"{rj}: a run of a newer navscope (run format {version}; this navscope reads format "
+                f"{RUN_FORMAT_VERSION}); use that navscope, or {again}"
+            )
+        got = "no 'format_version'" if version is None else f"'format_version' {version!r}"
+        raise InputError(f"{rj}: a run of an older navscope ({got}; now run format {RUN_FORMAT_VERSION}); {again}")
     old = [k for k, new in RUN_JSON_RENAMED.items() if k in meta and new not in meta]
     if isinstance(meta.get("laser_mount"), list):
         old.append("laser_mount")
@@ -407,14 +447,11 @@ def read_run_json(run_dir: str | Path) -> dict:
     if isinstance(evs, list) and any(isinstance(e, dict) and "t_start" in e and "t_start_s" not in e for e in evs):
         old.append("events")
     if old:
-        ds = meta.get("dataset") if isinstance(meta.get("dataset"), str) else "DATASET"
         raise InputError(
             f"{rj}: a run of an older navscope (fields {', '.join(repr(k) for k in old)} without their units; now "
             f"'t0_s', 'timings_s', 'laser_mount' {{x_m, y_m, yaw_deg}}, events with 't_start_s', 't_end_s', 'pose' "
-            f"{{x_m, y_m, theta_deg}}, 'magnitude_unit'); write the run again "
-            f"(`navscope run {ds} --out {run_dir}`)"
+            f"{{x_m, y_m, theta_deg}}, 'magnitude_unit'); {again}"
         )
-    return meta
 
 
 def read_table(
@@ -483,21 +520,298 @@ def read_npz(path: Path, what: str = "npz archive") -> dict[str, np.ndarray]:
         raise InputError(f"{path}: not a {what} ({exc})") from None
 
 
-@dataclass
-class RunData:
-    """The parts of a run directory, loaded."""
+# ------------------------------------------------------------------------------------------ the run object
+#: artifact -> the module that writes it and owns its schema (the reader it registers with
+#: :func:`register_reader`); :class:`RunDir` imports the owner when the artifact is first asked for
+ARTIFACT_OWNERS = {
+    "evaluation": "navscope.evaluate.schema",
+    "errors": "navscope.evaluate.schema",
+    "reference": "navscope.reference.read",
+}
+_READERS: dict[str, Callable[[RunDir], Any]] = {}
 
-    path: Path
-    run: dict[str, Any]
-    trajectories: dict[str, Trajectory]
-    diagnostics: dict[str, dict[str, np.ndarray]]
-    scans: dict[str, np.ndarray] | None
-    events: list[Event] = field(default_factory=list)
-    imu: Imu | None = None  # RUN/imu.npz (optional): gyro and accelerometer, for the scan-plane tilt
-    # the trajectories in file order (acquisition order), when that is not time order: a real log's stamps may
-    # step backwards (Intel: 420 times), and sorted by time its poses would interleave
-    file_order: dict[str, Trajectory] = field(default_factory=dict)
 
+def register_reader(artifact: str, read: Callable[[RunDir], Any]) -> None:
+    """Register ``read(run_dir) -> content``, the reader of ``artifact`` (a key of :data:`ARTIFACT_OWNERS`),
+    from the stage that writes it: the stage owns the schema, the run directory only the name."""
+    if artifact not in ARTIFACT_OWNERS:
+        raise ValueError(f"unknown run artifact {artifact!r}; known: {', '.join(ARTIFACT_OWNERS)}")
+    _READERS[artifact] = read
+
+
+def _reader(artifact: str) -> Callable[[RunDir], Any]:
+    if artifact not in _READERS:
+        importlib.import_module(ARTIFACT_OWNERS[artifact])  # the owner registers its reader on import
+    return _READERS[artifact]
+
+
+class RunDir:
+    """One run directory (docs/architecture.md 3.4): its layout, and every artifact read once, when first asked
+    for, then kept (``rd.run``, ``rd.trajectories``, ``rd.evaluation``, ...).
+
+    The run stage's artifacts (run.json, trajectories/, diagnostics/, iterations/, scans.npz, imu.npz) are
+    parsed here, beside :class:`RunWriter` that writes them; a later stage's artifact is parsed by the reader
+    that stage registers (:data:`ARTIFACT_OWNERS`); singularities.json by :func:`read_singularities`. A stage
+    that writes an artifact hands the new content to the object (:meth:`put`), so that the stages after it in
+    the same process do not read it back. Missing pieces are ``None`` or empty; malformed ones raise
+    ``InputError`` naming the file and what is wrong."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._cache: dict[str, Any] = {}
+
+    @classmethod
+    def of(cls, run: str | Path | RunDir) -> RunDir:
+        """``run`` as a :class:`RunDir`: the object itself, or a new one for a path."""
+        return run if isinstance(run, RunDir) else cls(run)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.path)!r})"
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    # -------------------------------------------------------------------- layout
+    @property
+    def run_json_path(self) -> Path:
+        return self.path / RUN_JSON
+
+    def trajectory_path(self, name: str) -> Path:
+        return self.path / TRAJECTORIES / f"{name}.tum"
+
+    def diagnostics_path(self, name: str) -> Path:
+        return self.path / DIAGNOSTICS / f"{name}.parquet"
+
+    def iterations_path(self, name: str) -> Path:
+        return self.path / ITERATIONS / f"{name}.parquet"
+
+    def errors_path(self, name: str) -> Path:
+        return self.path / ERRORS / f"{name}.parquet"
+
+    @staticmethod
+    def errors_entry(name: str) -> str:
+        """How evaluation.json names the error series of solution ``name`` (relative to the run)."""
+        return f"{ERRORS}/{name}.parquet"
+
+    @property
+    def trajectories_dir(self) -> Path:
+        return self.path / TRAJECTORIES
+
+    @property
+    def scans_path(self) -> Path:
+        return self.path / SCANS
+
+    @property
+    def imu_path(self) -> Path:
+        return self.path / IMU
+
+    @property
+    def evaluation_path(self) -> Path:
+        return self.path / EVALUATION
+
+    @property
+    def errors_dir(self) -> Path:
+        return self.path / ERRORS
+
+    @property
+    def reference_dir(self) -> Path:
+        return self.path / REFERENCE
+
+    @property
+    def singularities_path(self) -> Path:
+        return self.path / SINGULARITIES
+
+    @property
+    def figures_dir(self) -> Path:
+        return self.path / FIGURES
+
+    @property
+    def report_path(self) -> Path:
+        return self.path / REPORT
+
+    @property
+    def analysis_dir(self) -> Path:
+        return self.path / ANALYSIS
+
+    @property
+    def model_dir(self) -> Path:
+        return self.path / MODEL
+
+    def is_run(self) -> bool:
+        """Whether the folder holds a run (its run.json)."""
+        return self.path.is_dir() and self.run_json_path.is_file()
+
+    # -------------------------------------------------------------------- the cache
+    def _get(self, key: str, load: Callable[[], Any]) -> Any:
+        if key not in self._cache:
+            self._cache[key] = load()
+        return self._cache[key]
+
+    def put(self, artifact: str, content: Any) -> None:
+        """Keep ``content`` as ``artifact``'s, written by a stage of this process (``evaluation``,
+        ``singularities``, ...): the later stages take it from here instead of reading the file back."""
+        self._cache[artifact] = content
+
+    def forget(self, *artifacts: str) -> None:
+        """Drop what was read of ``artifacts`` (all when none is named): read again when next asked for."""
+        for k in artifacts or tuple(self._cache):
+            self._cache.pop(k, None)
+
+    def load(self) -> RunDir:
+        """Read the run stage's artifacts now (run.json, trajectories, diagnostics, scans, IMU, event log), so
+        that a malformed one is refused before a stage writes anything; returns the object."""
+        _ = self.run, self.trajectories, self.diagnostics, self.scans, self.imu, self.events
+        return self
+
+    # -------------------------------------------------------------------- the run stage's artifacts
+    @property
+    def run(self) -> dict[str, Any]:
+        """run.json (3.4.1), checked by :func:`read_run_json`."""
+        return self._get("run", lambda: read_run_json(self.path))
+
+    @property
+    def trajectory_files(self) -> dict[str, Trajectory]:
+        """Every trajectories/<name>.tum as written (file order, stamps as they are; a file without a pose is
+        an empty trajectory), by name, sorted by name."""
+        return self._get("trajectory_files", self._read_trajectories)
+
+    def _read_trajectories(self) -> dict[str, Trajectory]:
+        out: dict[str, Trajectory] = {}
+        if self.trajectories_dir.is_dir():
+            for p in sorted(self.trajectories_dir.glob("*.tum")):
+                out[p.stem] = _read_trajectory(p)
+        return out
+
+    def listed_trajectories(self) -> dict[str, Trajectory]:
+        """The trajectories of run.json's ``solutions`` in run order, then any other file of trajectories/ (file
+        order, as written); an InputError names a listed solution whose file is missing."""
+        files = self.trajectory_files
+        for name in self.run.get("solutions", []):
+            if name not in files:
+                raise InputError(
+                    f"{self.trajectory_path(name)}: missing trajectory of solution {name!r} listed in "
+                    f"{self.run_json_path}"
+                )
+        names = list(self.run.get("solutions", [])) + [n for n in files if n not in self.run.get("solutions", [])]
+        return {n: files[n] for n in names}
+
+    @property
+    def trajectories(self) -> dict[str, Trajectory]:
+        """The trajectories in time order (duplicate stamps dropped), by name."""
+        return self._get("trajectories", self._time_ordered)
+
+    def _time_ordered(self) -> dict[str, Trajectory]:
+        out: dict[str, Trajectory] = {}
+        for name, tr in self.trajectory_files.items():
+            order = np.argsort(tr.t, kind="stable")
+            keep = np.concatenate([[True], np.diff(tr.t[order]) > 0]) if len(tr) else np.zeros(0, bool)
+            idx = order[keep]
+            out[name] = Trajectory(tr.t[idx], tr.poses[idx], name=name)
+        return out
+
+    @property
+    def file_order(self) -> dict[str, Trajectory]:
+        """The trajectories in file order (acquisition order) whose stamps step backwards: a real log's stamps
+        may (Intel: 420 times), and sorted by time its poses would interleave."""
+        return {n: tr for n, tr in self.trajectory_files.items() if len(tr) > 1 and np.any(np.diff(tr.t) < 0)}
+
+    @property
+    def diagnostics(self) -> dict[str, dict[str, np.ndarray]]:
+        """diagnostics/<solution>.parquet (3.4.3) as columns, by solution."""
+        return self._get("diagnostics", lambda: self._tables(DIAGNOSTICS))
+
+    @property
+    def iterations(self) -> dict[str, dict[str, np.ndarray]]:
+        """iterations/<solution>.parquet (3.4.4) as columns, by solution."""
+        return self._get("iterations", lambda: self._tables(ITERATIONS))
+
+    def _tables(self, sub: str) -> dict[str, dict[str, np.ndarray]]:
+        d = self.path / sub
+        return {p.stem: read_table(p) for p in sorted(d.glob("*.parquet"))} if d.is_dir() else {}
+
+    @property
+    def scans(self) -> dict[str, np.ndarray] | None:
+        """scans.npz (3.4.5) as arrays, None when the run has no scans."""
+        return self._get(
+            "scans", lambda: read_npz(self.scans_path, "scans archive") if self.scans_path.is_file() else None
+        )
+
+    @property
+    def imu(self) -> Imu | None:
+        """imu.npz (3.4.6), None when the run has no IMU."""
+        return self._get("imu", self._read_imu)
+
+    def _read_imu(self) -> Imu | None:
+        ip = self.imu_path
+        if not ip.is_file():
+            return None
+        try:
+            with np.load(ip, allow_pickle=False) as z:
+                imu = Imu(z["t"], z["gyro"], z["accel"] if "accel" in z.files else np.full((len(z["t"]), 3), np.nan))
+        except Exception as exc:
+            raise InputError(f"{ip}: not a readable IMU archive (t, gyro (N, 3), accel (N, 3)): {exc}") from None
+        if imu.gyro.shape[0] != imu.t.shape[0]:
+            raise InputError(f"{ip}: {imu.t.shape[0]} stamps but {imu.gyro.shape[0]} gyro rows")
+        return imu
+
+    @property
+    def events(self) -> list[Event]:
+        """The testbed's event log, run.json's ``events`` as :class:`navscope.dataset.Event` records."""
+        return self._get("events", self._read_events)
+
+    def _read_events(self) -> list[Event]:
+        events = []
+        for i, d in enumerate(self.run.get("events") or []):
+            try:
+                events.append(Event.from_dict(d))
+            except (KeyError, TypeError, ValueError) as exc:
+                raise InputError(f"{self.run_json_path}: events[{i}] is malformed ({exc})") from None
+        return events
+
+    # -------------------------------------------------------------------- the later stages' artifacts
+    @property
+    def evaluation(self) -> dict[str, Any] | None:
+        """evaluation.json (3.4.7), None when the run has not been evaluated (reader: the evaluate stage)."""
+        return self._get("evaluation", lambda: _reader("evaluation")(self))
+
+    @property
+    def errors(self) -> dict[str, dict[str, np.ndarray]]:
+        """errors/<solution>.parquet (3.4.8) as columns, by solution (reader: the evaluate stage)."""
+        return self._get("errors", lambda: _reader("errors")(self))
+
+    @property
+    def reference(self) -> Any:
+        """reference/ (3.4.14) as ``navscope.reference.Reference``, None when the run has none (reader: the
+        reference stage)."""
+        return self._get("reference", lambda: _reader("reference")(self))
+
+    @property
+    def singularities(self) -> dict[str, Any] | None:
+        """singularities.json (3.4.9) as :func:`read_singularities` reads it, None when the run has none."""
+        return self._get("singularities", lambda: read_singularities(self.path))
+
+    @property
+    def analysis(self) -> dict[str, Any] | None:
+        """analysis/summary.json (3.4.12), None when ``navscope analyze`` has not run on the run."""
+        return self._get(
+            "analysis",
+            lambda: read_json_file(self.analysis_dir / ANALYSIS_SUMMARY, "analysis (`navscope analyze`)"),
+        )
+
+    @property
+    def figures(self) -> list[Path]:
+        """The figures in figures/ (3.4.10): every PNG, then every SVG that has no PNG (not cached: the figures
+        stage adds them)."""
+        d = self.figures_dir
+        pngs = sorted(d.glob("*.png"))
+        return pngs + [p for p in sorted(d.glob("*.svg")) if p.with_suffix(".png") not in pngs]
+
+    @property
+    def report(self) -> Path | None:
+        """report.html (3.4.11), None when the run has no page yet."""
+        return self.report_path if self.report_path.is_file() else None
+
+    # -------------------------------------------------------------------- views
     def poses_at_stamps(self, name: str, stamps: np.ndarray, tol: float = 1e-3) -> np.ndarray | None:
         """The poses of trajectory ``name`` at ``stamps`` (:func:`navscope.trajectory.poses_at_stamps` on the
         file-order trajectory); None when there is no such trajectory."""
@@ -521,7 +835,7 @@ class RunData:
     @property
     def laser_mount(self) -> tuple[float, float, float]:
         """The laser's pose in the body frame, (x m, y m, yaw rad), from run.json's ``laser_mount``."""
-        return mount_of(self.run, self.path / RUN_JSON)
+        return mount_of(self.run, self.run_json_path)
 
     def grid(self) -> np.ndarray | None:
         """The scan stamps (the common time grid of the detectors), when the run has them."""
@@ -541,56 +855,41 @@ class RunData:
         return ok.mean(axis=1) if r.ndim == 2 and r.shape[1] else None
 
 
-def load_run(run_dir: str | Path) -> RunData:
-    run_dir = Path(run_dir)
-    run = read_run_json(run_dir)
-    trajs: dict[str, Trajectory] = {}
-    file_order: dict[str, Trajectory] = {}
-    tdir = run_dir / "trajectories"
-    if tdir.is_dir():
-        for p in sorted(tdir.glob("*.tum")):
-            try:
-                tr = read_tum(p, name=p.stem)
-            except TrajectoryFormatError as exc:
-                raise InputError(str(exc)) from None
-            order = np.argsort(tr.t, kind="stable")
-            keep = np.concatenate([[True], np.diff(tr.t[order]) > 0]) if len(tr) else np.zeros(0, bool)
-            idx = order[keep]
-            trajs[p.stem] = Trajectory(tr.t[idx], tr.poses[idx], name=p.stem)
-            if len(tr) > 1 and np.any(np.diff(tr.t) < 0):
-                file_order[p.stem] = tr
-    diags: dict[str, dict[str, np.ndarray]] = {}
-    ddir = run_dir / "diagnostics"
-    if ddir.is_dir():
-        for p in sorted(ddir.glob("*.parquet")):
-            diags[p.stem] = read_table(p)
-    scans = None
-    sp = run_dir / "scans.npz"
-    if sp.is_file():
-        scans = read_npz(sp, "scans archive")
-    imu = None
-    ip = run_dir / "imu.npz"
-    if ip.is_file():
-        try:
-            with np.load(ip, allow_pickle=False) as z:
-                imu = Imu(z["t"], z["gyro"], z["accel"] if "accel" in z.files else np.full((len(z["t"]), 3), np.nan))
-        except Exception as exc:
-            raise InputError(f"{ip}: not a readable IMU archive (t, gyro (N, 3), accel (N, 3)): {exc}") from None
-        if imu.gyro.shape[0] != imu.t.shape[0]:
-            raise InputError(f"{ip}: {imu.t.shape[0]} stamps but {imu.gyro.shape[0]} gyro rows")
-    events = []
-    for i, d in enumerate(run.get("events") or []):
-        try:
-            events.append(Event.from_dict(d))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"{run_dir / 'run.json'}: events[{i}] is malformed ({exc})") from None
-    return RunData(run_dir, run, trajs, diags, scans, events, imu, file_order)
+#: the name the stages used for the run as loaded; the same object
+RunData = RunDir
+
+
+def _read_trajectory(p: Path) -> Trajectory:
+    """One trajectories/<name>.tum; a file with no pose line is an empty trajectory."""
+    try:
+        if _no_data_lines(p):  # a solution that produced no pose at all
+            return Trajectory(np.zeros(0), np.zeros((0, 3)), name=p.stem)
+        return read_tum(p, name=p.stem)
+    except TrajectoryFormatError as exc:
+        raise InputError(str(exc)) from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc})") from None
+
+
+def _no_data_lines(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        for line in fh:
+            s = line.strip()
+            if s and not s.startswith(b"#"):
+                return False
+    return True
+
+
+def load_run(run_dir: str | Path | RunDir) -> RunDir:
+    """The run directory as a :class:`RunDir` with the run stage's artifacts read (:meth:`RunDir.load`); a
+    :class:`RunDir` given is loaded in place (what it had read is not read again)."""
+    return RunDir.of(run_dir).load()
 
 
 # --------------------------------------------------------------------------------------------- later stages
 # The files the later stages write (evaluation.json, errors/*.parquet, singularities.json), read once for every
 # stage that shows them (figures, report, Foxglove export). Each is optional: None or empty when absent.
-__all__ += ["read_json_file", "read_evaluation", "read_errors", "read_singularities", "incidents_of_document"]
+__all__ += ["read_json_file", "read_singularities", "incidents_of_document"]
 
 
 def read_json_file(path: Path, what: str) -> Any:
@@ -610,66 +909,6 @@ def read_json_file(path: Path, what: str) -> Any:
     if not isinstance(doc, dict):
         raise InputError(f"{path}: expected a JSON object (the {what})")
     return doc
-
-
-def read_evaluation(run_dir: str | Path) -> dict | None:
-    """``RUN/evaluation.json`` (docs/architecture.md 3.4.7), or None when the run has not been evaluated. An
-    evaluation of an older navscope, whose field names do not carry their units (``span``, ``ate``), is refused
-    with the command that writes it again: its numbers would otherwise be silently missing from every table."""
-    path = Path(run_dir) / "evaluation.json"
-    doc = read_json_file(path, "evaluation (`navscope evaluate`)")
-    if doc is not None and "span" in doc and "span_s" not in doc:
-        raise InputError(
-            f"{path}: an evaluation of an older navscope (fields such as 'span' and 'ate', now 'span_s' and "
-            f"'ate_m'); evaluate the run again (`navscope evaluate {Path(run_dir)}`)"
-        )
-    return doc
-
-
-def read_errors(run_dir: str | Path, evaluation: dict | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """The error series ``RUN/errors/<solution>.parquet`` (docs/architecture.md 3.4.8), per solution: every
-    file evaluation.json lists (an InputError when one is missing), then any other file of the folder.
-
-    Each table must have the columns :data:`ERROR_COLUMNS` as numbers (``t`` in data stamps,
-    lengths ``_m``, the heading ``_deg``); a table written before the units were in the column names
-    (``err_pos``, ``err_heading`` in radians) is refused with the command that writes it again."""
-    run_dir = Path(run_dir)
-    files: list[tuple[str, Path, bool]] = []
-    sols = evaluation.get("solutions") if isinstance(evaluation, dict) else None
-    for name, m in (sols or {}).items():
-        if isinstance(m, dict) and isinstance(m.get("errors"), str):
-            check_name(name, "'solutions': solution", run_dir / "evaluation.json")
-            where = f"{run_dir / 'evaluation.json'}: solution {name!r}"
-            if Path(m["errors"]).parent != Path("errors"):
-                raise InputError(f"{where}: 'errors' {m['errors']!r} must be errors/<solution>.parquet of the run")
-            files.append((str(name), inside(run_dir, m["errors"], where, "'errors'"), True))
-    edir = run_dir / "errors"
-    if edir.is_dir():
-        known = {p for _, p, _ in files}
-        files += [(p.stem, p, False) for p in sorted(edir.glob("*.parquet")) if p not in known]
-    out: dict[str, dict[str, np.ndarray]] = {}
-    for name, p, listed in files:
-        if not p.is_file():
-            if listed:
-                raise InputError(
-                    f"{p}: missing, but evaluation.json lists it; evaluate the run again "
-                    f"(`navscope evaluate {run_dir}`)"
-                )
-            continue
-        import pyarrow.parquet as pq
-
-        try:
-            cols = pq.read_schema(p).names
-        except Exception:  # read_table gives the file's own error below
-            cols = []
-        if "err_pos" in cols and "err_pos_m" not in cols:
-            raise InputError(
-                f"{p}: an error table of an older navscope (columns {', '.join(cols)}; now "
-                f"{', '.join(ERROR_COLUMNS)}, heading in degrees); evaluate the run again "
-                f"(`navscope evaluate {run_dir}`)"
-            )
-        out[name] = read_table(p, required=ERROR_COLUMNS, numeric="all")
-    return out
 
 
 def read_singularities(run_dir: str | Path) -> dict | None:

@@ -24,6 +24,7 @@ from navscope.calibrate.fit import load_log, split_halves
 from navscope.calibrate.stats import LogStatistics, Statistic, measure
 from navscope.calibrate.truth import truth_of
 from navscope.dataset import Dataset
+from navscope.rundir import RunDir
 
 __all__ = ["ComparisonRow", "ModelComparison", "compare_model", "COMPARISON_FORMAT_VERSION"]
 
@@ -184,7 +185,7 @@ def _measure_log(
 
     own_reference = None
     if not isinstance(log, Dataset) and is_run(log):  # a run folder: its dataset, and its reference
-        if reference is None and (Path(log) / "reference").is_dir():
+        if reference is None and RunDir(log).reference_dir.is_dir():
             own_reference = log
         log = run_dataset(log)
     ds, source = load_log(log, topics=topics)
@@ -277,7 +278,7 @@ def _compare_vo(out: ModelComparison, real_run: Path, sim_runs: list[Path]) -> N
     real = vo_pair_errors(real_run)
     # judged as the real log is: against a reference built from the scans, where every simulated run has one
     # (its own noise then counts on both sides); else against the truth
-    like = ref is not None and all((r / "reference").is_dir() for r in sim_runs)
+    like = ref is not None and all(RunDir(r).reference_dir.is_dir() for r in sim_runs)
     out.vo_judge = "per-pair reference, both sides" if like else "reference (real) / ground truth (simulated)"
     sims: dict[str, list[Any]] = {}
     for r in sim_runs:

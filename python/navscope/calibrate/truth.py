@@ -16,6 +16,8 @@ import numpy as np
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 from navscope.nav.poses import poses_at
+from navscope.rundir import REFERENCE as REFERENCE_DIR
+from navscope.rundir import RunDir
 from navscope.trajectory import relative
 
 __all__ = ["Truth", "truth_of", "relative_motions"]
@@ -81,7 +83,7 @@ def truth_of(dataset: Dataset, reference: str | Path | None = None, stand_in: bo
 def _from_reference(dataset: Dataset, path: Path) -> Truth:
     from navscope.reference.read import read_reference
 
-    run = path.parent if path.name == "reference" else path
+    run = path.parent if path.name == REFERENCE_DIR else path
     ref = read_reference(run)
     if ref is None:
         raise InputError(f"{run}: no reference/ folder; build it with `navscope reference {run}`")
@@ -90,9 +92,9 @@ def _from_reference(dataset: Dataset, path: Path) -> Truth:
     t_ref = np.asarray(ref.trajectory.t, dtype=float)
     if t_ref.shape != scans.t.shape or not np.allclose(t_ref, scans.t, rtol=0.0, atol=1e-4):
         raise InputError(
-            f"{run / 'reference'}: its {t_ref.shape[0]} poses are not at this log's {len(scans)} scan stamps "
+            f"{RunDir(run).reference_dir}: its {t_ref.shape[0]} poses are not at this log's {len(scans)} scan stamps "
             "(a reference built on another log?)"
         )
     rel = ref.relative("primary")
     ok = np.asarray(ref.pairs["scored"], dtype=bool) & np.isfinite(rel).all(axis=1)
-    return Truth(rel, ok, REFERENCE, str(run / "reference"))
+    return Truth(rel, ok, REFERENCE, str(RunDir(run).reference_dir))

@@ -4,7 +4,6 @@ ground truth where the run's dataset has it, else against the per-pair reference
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,10 +11,12 @@ import numpy as np
 
 from navscope.errors import InputError
 from navscope.evaluate import metrics, pairs_against_reference
-from navscope.reference.read import read_reference
-from navscope.trajectory import poses_at_stamps, read_tum, relative
+from navscope.rundir import RunDir
+from navscope.trajectory import poses_at_stamps, relative
 
 __all__ = ["VoErrors", "vo_pair_errors", "is_run", "run_dataset"]
+
+GT = "ground-truth"
 
 
 @dataclass(frozen=True)
@@ -28,46 +29,42 @@ class VoErrors:
     judge: str
 
 
-def is_run(path: str | Path) -> bool:
-    return Path(path).is_dir() and (Path(path) / "run.json").is_file()
+def is_run(path: str | Path | RunDir) -> bool:
+    return RunDir.of(path).is_run()
 
 
-def run_dataset(run_dir: str | Path) -> Path:
+def run_dataset(run_dir: str | Path | RunDir) -> Path:
     """The dataset a run was made from (run.json's ``dataset``)."""
-    p = Path(run_dir) / "run.json"
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{p}: not a readable run.json ({exc})") from None
-    ds = doc.get("dataset") if isinstance(doc, dict) else None
+    rd = RunDir.of(run_dir)
+    ds = rd.run.get("dataset")
     if not isinstance(ds, str) or not Path(ds).exists():
-        raise InputError(f"{p}: dataset: {ds!r} is not a file that exists (the run's dataset moved?)")
+        raise InputError(f"{rd.run_json_path}: dataset: {ds!r} is not a file that exists (the run's dataset moved?)")
     return Path(ds)
 
 
-def vo_pair_errors(run_dir: str | Path, judge: str = "truth") -> dict[str, VoErrors]:
+def vo_pair_errors(run_dir: str | Path | RunDir, judge: str = "truth") -> dict[str, VoErrors]:
     """Per-pair errors of every ``vo-*`` solution of the run (see the module's docstring). ``judge``:
     ``truth`` (the ground truth where the run has it, else the reference) or ``reference`` (the per-pair
     reference built from the scans even where there is a ground truth: a simulated run judged exactly as a
     real one is, the reference's own noise included)."""
-    root = Path(run_dir)
-    tdir = root / "trajectories"
-    if not tdir.is_dir():
+    rd = RunDir.of(run_dir)
+    root = rd.path
+    if not rd.trajectories_dir.is_dir():
         raise InputError(f"{root}: no trajectories/ folder (not a run?)")
     if judge not in ("truth", "reference"):
         raise ValueError(f"judge: {judge!r} is neither 'truth' nor 'reference'")
-    gt_path = tdir / "ground-truth.tum"
-    use_gt = gt_path.is_file() and judge == "truth"
-    ref = None if use_gt else read_reference(root)
+    files = rd.trajectory_files
+    use_gt = GT in files and judge == "truth"
+    ref = None if use_gt else rd.reference
     if not use_gt and ref is None:
         raise InputError(
             f"{root}: neither a ground truth nor a reference/ (build one with `navscope reference {root}`)"
         )
-    gt = read_tum(gt_path) if use_gt else None
+    gt = files[GT] if use_gt else None
     out: dict[str, VoErrors] = {}
-    for p in sorted(tdir.glob("vo-*.tum")):
-        name = p.stem
-        est = read_tum(p)
+    for name, est in files.items():
+        if not name.startswith("vo-"):
+            continue
         if gt is not None:
             q = poses_at_stamps(gt, est.t) if len(est) > 1 else np.zeros((0, 3))
             e = np.asarray(est.poses, dtype=float)

@@ -26,6 +26,7 @@ from navscope.atomic import savefig, write_text
 from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB, timing_column
 from navscope.campaign.spec import metric_column
 from navscope.errors import InputError
+from navscope.rundir import RunDir
 from navscope.safepath import check_name, inside
 from navscope.viz.palette import colour_of
 
@@ -135,7 +136,7 @@ def _run_reports(out: Path, run_dirs: list[str]) -> list[str]:
     problems = []
     for rd in dict.fromkeys(run_dirs):
         path = out / rd
-        if not path.is_dir() or (path / "report.html").exists():
+        if not path.is_dir() or RunDir(path).report_path.exists():
             continue
         try:
             build_report(path)
@@ -382,7 +383,8 @@ def _link(c: _Campaign, r: dict[str, Any]) -> str:
     tid = html.escape(r["trial_id"])
     if not rd or not (c.out / rd).exists():
         return tid
-    target = f"{rd}/report.html" if (c.out / rd / "report.html").exists() else f"{rd}/"
+    report = RunDir(c.out / rd).report_path
+    target = f"{rd}/{report.name}" if report.exists() else f"{rd}/"
     return f'<a href="{html.escape(target)}">{tid}</a>'
 
 

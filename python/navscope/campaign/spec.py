@@ -43,6 +43,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from navscope import yamlsafe
 from navscope.errors import ConfigError
+from navscope.rundir import RunDir
 
 __all__ = [
     "CampaignSpec",
@@ -309,7 +310,7 @@ def metric_paths() -> tuple[str, ...]:
     est = ref + np.column_stack([0.01 * t, 0.002 * t, 0.001 * t])
     gt, tr = Trajectory(t, ref), Trajectory(t, est)
     entry, _ = _evaluate_against_gt(tr, gt, "se2", (float(t[0]), float(t[-1])), t)
-    entry["errors"] = "errors/x.parquet"
+    entry["errors"] = RunDir.errors_entry("x")
     entry["relations"] = metrics.relations_metric(tr, t[:-10], t[10:], np.zeros((t.size - 10, 3)))
     paths: list[str] = []
 

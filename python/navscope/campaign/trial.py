@@ -34,7 +34,7 @@ from navscope.campaign.spec import (
     allowed_trials,
     trial_target,
 )
-from navscope.rundir import events_of_document, read_run_json
+from navscope.rundir import events_of_document
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
 __all__ = [
@@ -148,8 +148,8 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
             dataset, workdir, solutions=[s for s in run_list if s not in failed], config=config, until="singularities"
         )
     del dataset
-    run_dir, evaluation, singular = done.run_dir, done.evaluation, done.singularities
-    run_meta = read_run_json(run_dir)  # the pipeline just wrote it: a malformed file fails the trial, named
+    evaluation, singular = done.evaluation, done.singularities
+    run_meta = done.run.run  # the pipeline's run object: read once; a malformed file fails the trial, named
     per_solution_time = run_meta.get("timings_s", {}) or {}
     skipped = run_meta.get("skipped", {}) or {}
 

@@ -46,13 +46,16 @@ from typing import Any
 
 import numpy as np
 
+from navscope.atomic import atomic_path, write_text
 from navscope.errors import InputError
 from navscope.evaluate import metrics
-from navscope.io.relations import read_relations
+from navscope.evaluate.schema import ERROR_COLUMNS, read_errors, read_evaluation
+from navscope.io.relations import check_tolerance, read_relations
 from navscope.jsonsafe import json_safe
-from navscope.reference.read import Reference, judge_of, read_reference
-from navscope.rundir import ERROR_COLUMNS, read_npz, read_run_json
-from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stamps, read_tum, relative
+from navscope.nav.imports import read_trajectory_file
+from navscope.reference.read import Reference, judge_of
+from navscope.rundir import REFERENCE, RunDir
+from navscope.trajectory import Trajectory, poses_at_stamps, relative
 
 __all__ = [
     "evaluate_run",
@@ -62,6 +65,8 @@ __all__ = [
     "metrics",
     "renamed_metric",
     "ERROR_COLUMNS",
+    "read_evaluation",
+    "read_errors",
     "ALIGN_MODES",
     "short_path_note",
 ]
@@ -127,41 +132,22 @@ def read_relations_file(path):
     return read_relations(path)
 
 
-def _load_trajectories(run_dir: Path, meta: dict) -> dict[str, Trajectory]:
-    tdir = run_dir / "trajectories"
-    names = list(meta.get("solutions", []))
-    if tdir.is_dir():
-        for p in sorted(tdir.glob("*.tum")):
-            if p.stem not in names:
-                names.append(p.stem)
+def _evaluated_trajectories(rd: RunDir) -> dict[str, Trajectory]:
+    """The run's trajectories as the evaluation takes them: run.json's solutions, then any other file, each as
+    written (:meth:`navscope.rundir.RunDir.listed_trajectories`), with a non-finite pose not valid; an
+    InputError for non-finite stamps."""
     out = {}
-    for name in names:
-        p = tdir / f"{name}.tum"
-        if not p.is_file():
-            raise InputError(f"{p}: missing trajectory of solution {name!r} listed in {run_dir / 'run.json'}")
-        try:
-            if _no_data_lines(p):  # a solution that produced no pose at all: evaluated as empty
-                tr = Trajectory(np.zeros(0), np.zeros((0, 3)), name=name)
-            else:
-                tr = read_tum(p, name=name)
-        except TrajectoryFormatError as exc:
-            raise InputError(str(exc)) from None
-        except OSError as exc:
-            raise InputError(f"{p}: cannot read ({exc})") from None
+    for name, tr in rd.listed_trajectories().items():
         if not np.all(np.isfinite(tr.t)):
-            raise InputError(f"{p}: non-finite timestamps")
-        tr.valid = tr.valid & np.all(np.isfinite(tr.poses), axis=1)
-        out[name] = tr
+            raise InputError(f"{rd.trajectory_path(name)}: non-finite timestamps")
+        out[name] = Trajectory(tr.t, tr.poses, valid=tr.valid & np.all(np.isfinite(tr.poses), axis=1), name=name)
     return out
 
 
-def _scan_stamps(run_dir: Path) -> np.ndarray | None:
+def _scan_stamps(rd: RunDir) -> np.ndarray | None:
     """Sorted scan times from RUN/scans.npz, or None when the run has none."""
-    npz = run_dir / "scans.npz"
-    if not npz.is_file():
-        return None
-    z = read_npz(npz, "scans archive")
-    if "t" in z and z["t"].size:
+    z = rd.scans
+    if z is not None and "t" in z and z["t"].size:
         return np.sort(np.asarray(z["t"], dtype=float).reshape(-1))
     return None
 
@@ -177,15 +163,6 @@ def _reference_stamps(gt: Trajectory | None, scans_t: np.ndarray | None, trajs: 
     return np.unique(np.concatenate(allt)) if allt else np.zeros(0)
 
 
-def _no_data_lines(path: Path) -> bool:
-    with open(path, "rb") as fh:
-        for line in fh:
-            s = line.strip()
-            if s and not s.startswith(b"#"):
-                return False
-    return True
-
-
 def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -195,8 +172,6 @@ def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None
         cols[c] = np.asarray(err[c], dtype=np.float64)
     if "scored" in err:  # per pair against the reference built from the scans: whether the pair counts
         cols["scored"] = np.asarray(err["scored"], dtype=bool)
-    from navscope.atomic import atomic_path
-
     with atomic_path(path) as tmp:
         pq.write_table(pa.table(cols), tmp)
 
@@ -364,8 +339,6 @@ def evaluate_files(
     if align not in ALIGN_MODES:
         raise InputError(f"--align {align!r}: expected one of {', '.join(ALIGN_MODES)}")
     _check_file_reference(t_offset, t_max_diff)
-    from navscope.nav.imports import read_trajectory_file
-
     gt = read_trajectory_file(reference, "--reference")
     est = read_trajectory_file(estimate, "estimate")
     name = Path(str(estimate).split(":")[0]).stem or "estimate"
@@ -392,7 +365,7 @@ def evaluate_files(
 
 
 def evaluate_run(
-    run_dir: str | Path,
+    run_dir: str | Path | RunDir,
     relations: str | Path | None = None,
     align: str = "se2",
     relations_tol: float = 1e-3,
@@ -401,7 +374,8 @@ def evaluate_run(
     t_offset: float = 0.0,
     t_max_diff: float = 0.01,
 ) -> dict:
-    """Evaluate every solution of a run directory; write evaluation.json and errors/*.parquet; return the dict.
+    """Evaluate every solution of a run directory (a path or a :class:`navscope.rundir.RunDir`, whose content is
+    read through it); write evaluation.json and errors/*.parquet; return the dict (also handed to the RunDir).
 
     The reference is ``ground-truth`` when the run has its trajectory, and/or the relations file. ``reference``:
     a trajectory file (TUM, KITTI ``poses.txt:times.txt``, a bag's Odometry topic; a mocap or SLAM result) that
@@ -409,60 +383,146 @@ def evaluate_run(
     paired with the file's nearest stamp within ``t_max_diff`` s. Raises :class:`navscope.errors.InputError` for
     a missing or malformed run directory, an unknown alignment, or when there is no reference at all.
     """
-    run_dir = Path(run_dir)
+    rd = RunDir.of(run_dir)
     if align not in ALIGN_MODES:
         raise InputError(f"--align {align!r}: expected one of {', '.join(ALIGN_MODES)}")
     if relations_match not in ("stamp", "interpolate"):
         raise InputError(f"relations matching {relations_match!r}: expected stamp or interpolate")
-    from navscope.io.relations import check_tolerance
-
     check_tolerance(relations_tol)
-    meta = read_run_json(run_dir)
-    trajs = _load_trajectories(run_dir, meta)
+    meta = rd.run
+    trajs = _evaluated_trajectories(rd)
     gt = trajs.get(GT)
     method = "interpolate"
     if reference is not None:
         _check_file_reference(t_offset, t_max_diff)
-        from navscope.nav.imports import read_trajectory_file
-
         gt = read_trajectory_file(reference, "--reference")
         gt.name = "reference-file"
         method = "nearest"
     rels = read_relations_file(relations) if relations is not None else None
-    scan_ref = read_reference(run_dir)
+    scan_ref = rd.reference
+    _check_references(rd, trajs, gt, rels, scan_ref)
+    scans_t = _scan_stamps(rd)
+    span = _evaluated_span(gt, trajs, meta.get("t0_s"), scans_t)
+    ref_t = _reference_stamps(gt, scans_t, trajs)
+    file_ref = None
+    if reference is not None:
+        file_ref = {
+            "reference_file": str(reference),
+            "association": "nearest",
+            "t_offset_s": float(t_offset),
+            "t_max_diff_s": float(t_max_diff),
+        }
+    result = _result_header(gt, rels, scan_ref, relations, file_ref, align, span)
+    if rels is not None:
+        result["relations_tolerance_s"] = float(relations_tol)
+        result["relations_match"] = relations_match
+        result["n_relations"] = int(np.asarray(rels.t1).shape[0])
+    if gt is not None:
+        inside = gt.valid & (gt.t >= span[0]) & (gt.t <= span[1])
+        result["reference_motion"] = metrics.reference_motion(gt.poses[inside])
+    pending: list[tuple[Path, dict]] = []  # the error series, written once nothing can fail any more
+    for name, tr in trajs.items():
+        if name == GT and rels is None and reference is None:
+            continue
+        sol_meta = (meta.get("solution_meta") or {}).get(name)
+        if isinstance(sol_meta, dict) and sol_meta.get("status") == "failed":
+            result["solutions"][name] = _failed_entry(tr, sol_meta, span, ref_t)
+            continue
+        entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
+        if gt is not None and (name != GT or reference is not None):
+            res, series = _evaluate_against_gt(_shifted(tr, t_offset), gt, align, span, ref_t, method, t_max_diff)
+            entry.update(res)
+            pending.append((rd.errors_path(name), series))
+            entry["errors"] = rd.errors_entry(name)
+        else:
+            entry.update(
+                {
+                    "ate_m": None,
+                    "rpe": None,
+                    "kitti": None,
+                    "errors": None,
+                    "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
+                }
+            )
+        entry["pairs"] = None
+        if scan_ref is not None and name != GT:
+            variant = (sol_meta or {}).get("variant") if isinstance(sol_meta, dict) else None
+            pres, pseries = _evaluate_against_reference(tr, scan_ref, variant, name)
+            entry["pairs"] = pres
+            if gt is None:
+                entry["rpe"] = pres["rpe"]
+                pending.append((rd.errors_path(name), pseries))
+                entry["errors"] = rd.errors_entry(name)
+        entry["relations"] = None
+        if rels is not None:
+            entry["relations"] = metrics.relations_metric(
+                tr, rels.t1, rels.t2, rels.rel, tol=relations_tol, match=relations_match
+            )
+        result["solutions"][name] = entry
+    _check_relations_matched(result, rels, relations, relations_tol, relations_match)
+    result = json_safe(result)
+    for path, series in pending:
+        _write_errors(path, series["t"], series)
+    write_text(rd.evaluation_path, json.dumps(result, indent=2))
+    rd.put("evaluation", result)
+    rd.forget("errors")
+    return result
+
+
+def _check_references(
+    rd: RunDir, trajs: dict[str, Trajectory], gt: Trajectory | None, rels: Any, scan_ref: Reference | None
+) -> None:
+    """Refuse a run with nothing to evaluate against, without trajectories, or whose ground truth is empty."""
     if gt is None and rels is None and scan_ref is None:
         raise InputError(
-            f"{run_dir}: nothing to evaluate against: no trajectories/{GT}.tum in the run, no reference built from "
-            f"its scans (`navscope reference {run_dir}`) and no relations file (pass --relations FILE)"
+            f"{rd.path}: nothing to evaluate against: no trajectories/{GT}.tum in the run, no reference built from "
+            f"its scans (`navscope reference {rd.path}`) and no relations file (pass --relations FILE)"
         )
     if not trajs:
-        raise InputError(f"{run_dir / 'trajectories'}: no trajectories to evaluate")
+        raise InputError(f"{rd.trajectories_dir}: no trajectories to evaluate")
     if gt is not None and not gt.valid.any():
-        raise InputError(f"{run_dir / 'trajectories' / (GT + '.tum')}: the ground truth has no pose")
+        raise InputError(f"{rd.trajectory_path(GT)}: the ground truth has no pose")
 
-    t0 = meta.get("t0_s")
-    t0 = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) and math.isfinite(t0) else None
-    scans_t = _scan_stamps(run_dir)
+
+def _evaluated_span(
+    gt: Trajectory | None, trajs: dict[str, Trajectory], t0_raw: Any, scans_t: np.ndarray | None
+) -> tuple[float, float]:
+    """The span evaluated: where the ground truth and the scans both exist; without ground truth, from the first
+    scan (run.json's ``t0_s``) to the solutions' last stamp."""
+    t0 = (
+        float(t0_raw)
+        if isinstance(t0_raw, (int, float)) and not isinstance(t0_raw, bool) and math.isfinite(t0_raw)
+        else None
+    )
     if gt is not None:
-        # the span where both the ground truth and the input data exist
         start = float(gt.t[gt.valid].min())
         end = float(gt.t[gt.valid].max())
         if t0 is not None:
             start = max(start, t0)
         if scans_t is not None:
             start, end = max(start, float(scans_t[0])), min(end, float(scans_t[-1]))
-        span = (start, end)
+        return (start, end)
+    others = [tr.t[tr.valid] for tr in trajs.values() if tr.valid.any()]
+    if others:
+        end = max(float(t.max()) for t in others)
+        start = t0 if t0 is not None else min(float(t.min()) for t in others)
     else:
-        others = [tr.t[tr.valid] for tr in trajs.values() if tr.valid.any()]
-        if others:
-            end = max(float(t.max()) for t in others)
-            start = t0 if t0 is not None else min(float(t.min()) for t in others)
-        else:
-            start = end = t0 if t0 is not None else 0.0
-        span = (start, end)
-    ref_t = _reference_stamps(gt, scans_t, trajs)
+        start = end = t0 if t0 is not None else 0.0
+    return (start, end)
 
-    kind = "file" if reference is not None else GT
+
+def _result_header(
+    gt: Trajectory | None,
+    rels: Any,
+    scan_ref: Reference | None,
+    relations: Any,
+    file_ref: dict[str, Any] | None,
+    align: str,
+    span: tuple[float, float],
+) -> dict[str, Any]:
+    """The evaluation's keys before the solutions: what it judged against and how (``file_ref``: the keys of a
+    reference trajectory file, None without one)."""
+    kind = "file" if file_ref is not None else GT
     result: dict[str, Any] = {
         "reference": kind if gt is not None else ("scans" if scan_ref is not None else "relations"),
         "align": align,
@@ -477,18 +537,12 @@ def evaluate_run(
         ),
         "span_s": [span[0], span[1]],
         "solutions": {},
+        **(file_ref or {}),
     }
-    if reference is not None:
-        result.update(
-            reference_file=str(reference),
-            association="nearest",
-            t_offset_s=float(t_offset),
-            t_max_diff_s=float(t_max_diff),
-        )
     if scan_ref is not None:
         sm = scan_ref.summary
         result["scan_reference"] = {
-            "path": "reference",
+            "path": REFERENCE,
             "headline": sm.headline(),
             "primary": sm.options.primary,
             "twin": sm.options.twin,
@@ -497,71 +551,30 @@ def evaluate_run(
             "floor_m": sm.floor_m,
             "floor_deg": sm.floor_deg,
         }
-    if rels is not None:
-        result["relations_tolerance_s"] = float(relations_tol)
-        result["relations_match"] = relations_match
-        result["n_relations"] = int(np.asarray(rels.t1).shape[0])
-    if gt is not None:
-        inside = gt.valid & (gt.t >= span[0]) & (gt.t <= span[1])
-        result["reference_motion"] = metrics.reference_motion(gt.poses[inside])
-    errors_dir = run_dir / "errors"
-    pending: list[tuple[Path, dict]] = []  # the error series, written once nothing can fail any more
-    for name, tr in trajs.items():
-        if name == GT and rels is None and reference is None:
-            continue
-        entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
-        sol_meta = (meta.get("solution_meta") or {}).get(name)
-        if isinstance(sol_meta, dict) and sol_meta.get("status") == "failed":
-            # every scan match failed: the trajectory is the first guess's, whose accuracy is not the VO's
-            why = sol_meta.get("failure")
-            entry.update(
-                {
-                    "status": "failed",
-                    "failure": why if isinstance(why, str) else "all its scan matches failed",
-                    "ate_m": None,
-                    "rpe": None,
-                    "kitti": None,
-                    "errors": None,
-                    "pairs": None,
-                    "relations": None,
-                    "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
-                }
-            )
-            result["solutions"][name] = entry
-            continue
-        if gt is not None and (name != GT or reference is not None):
-            res, series = _evaluate_against_gt(_shifted(tr, t_offset), gt, align, span, ref_t, method, t_max_diff)
-            entry.update(res)
-            rel_path = f"errors/{name}.parquet"
-            pending.append((errors_dir / f"{name}.parquet", series))
-            entry["errors"] = rel_path
-        else:
-            entry.update(
-                {
-                    "ate_m": None,
-                    "rpe": None,
-                    "kitti": None,
-                    "errors": None,
-                    "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
-                }
-            )
-        if scan_ref is not None and name != GT:
-            variant = ((meta.get("solution_meta") or {}).get(name) or {}).get("variant")
-            pres, pseries = _evaluate_against_reference(tr, scan_ref, variant, name)
-            entry["pairs"] = pres
-            if gt is None:
-                entry["rpe"] = pres["rpe"]
-                pending.append((errors_dir / f"{name}.parquet", pseries))
-                entry["errors"] = f"errors/{name}.parquet"
-        else:
-            entry["pairs"] = None
-        if rels is not None:
-            entry["relations"] = metrics.relations_metric(
-                tr, rels.t1, rels.t2, rels.rel, tol=relations_tol, match=relations_match
-            )
-        else:
-            entry["relations"] = None
-        result["solutions"][name] = entry
+    return result
+
+
+def _failed_entry(tr: Trajectory, sol_meta: dict, span: tuple[float, float], ref_t: np.ndarray) -> dict[str, Any]:
+    """A VO whose every scan match failed: its trajectory is the first guess's, whose accuracy is not the VO's."""
+    why = sol_meta.get("failure")
+    return {
+        "n_samples": int(tr.valid.sum()),
+        "status": "failed",
+        "failure": why if isinstance(why, str) else "all its scan matches failed",
+        "ate_m": None,
+        "rpe": None,
+        "kitti": None,
+        "errors": None,
+        "pairs": None,
+        "relations": None,
+        "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
+    }
+
+
+def _check_relations_matched(
+    result: dict, rels: Any, relations: Any, relations_tol: float, relations_match: str
+) -> None:
+    """Refuse a relations file none of whose relations matched a pose of any solution (another log's file)."""
     if rels is not None and len(rels):
         matched = {n: int((e.get("relations") or {}).get("matched") or 0) for n, e in result["solutions"].items()}
         if matched and not any(matched.values()):
@@ -571,11 +584,3 @@ def evaluate_run(
                 "log, or another clock; the run's earlier evaluation.json is kept (try --relations-match "
                 "interpolate or a larger --relations-tol if it is this log's file)"
             )
-    result = json_safe(result)
-    from navscope.atomic import write_text
-
-    for path, series in pending:
-        _write_errors(path, series["t"], series)
-
-    write_text(run_dir / "evaluation.json", json.dumps(result, indent=2))
-    return result

@@ -47,10 +47,12 @@ from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
+from navscope.nav.solutions import poses_at
 from navscope.progress import Progress, checked_progress
-from navscope.rundir import mount_of
+from navscope.rundir import RunDir, load_run, mount_of
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
+from navscope.viz.figures import run_errors, scan_points_world
 from navscope.viz.palette import rgb
 
 __all__ = [
@@ -133,15 +135,12 @@ class Scene:
         return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
 
 
-def load_scene(run_dir: str | Path) -> Scene:
-    """Read a run directory; an InputError names the file and what is wrong (negative or non-finite stamps,
-    no trajectory at all, a laser mount that is not three numbers)."""
-    from navscope.rundir import load_run, read_evaluation
-    from navscope.viz.figures import run_errors
-
+def load_scene(run_dir: str | Path | RunDir) -> Scene:
+    """Read a run directory (a path or a :class:`navscope.rundir.RunDir`); an InputError names the file and
+    what is wrong (negative or non-finite stamps, no trajectory at all, a laser mount that is not three
+    numbers)."""
     rd = load_run(run_dir)
-    evaluation = read_evaluation(rd.path)
-    run_dir = Path(run_dir)
+    run_dir = rd.path
     meta = rd.run
     trajs: dict[str, Trajectory] = {}
     for name in meta.get("solutions", []):
@@ -153,8 +152,7 @@ def load_scene(run_dir: str | Path) -> Scene:
             continue
         if np.any(tr.t[ok] < 0):
             raise InputError(
-                f"{run_dir / 'trajectories' / (name + '.tum')}: negative timestamps (MCAP log times "
-                "are nanoseconds since 0)"
+                f"{rd.trajectory_path(name)}: negative timestamps (MCAP log times are nanoseconds since 0)"
             )
         trajs[name] = Trajectory(tr.t[ok], tr.poses[ok], name=name)
     if not trajs:
@@ -163,19 +161,19 @@ def load_scene(run_dir: str | Path) -> Scene:
     if scans is not None:
         for key in ("t", "ranges", "angle_min", "angle_increment", "range_min", "range_max"):
             if key not in scans:
-                raise InputError(f"{run_dir / 'scans.npz'}: missing array '{key}'")
+                raise InputError(f"{rd.scans_path}: missing array '{key}'")
         t = np.asarray(scans["t"], float)
         if t.size and (not np.all(np.isfinite(t)) or np.any(t < 0)):
-            raise InputError(f"{run_dir / 'scans.npz'}: scan stamps must be finite and not negative")
+            raise InputError(f"{rd.scans_path}: scan stamps must be finite and not negative")
         if scans["ranges"].ndim != 2 or scans["ranges"].shape[0] != t.size:
-            raise InputError(f"{run_dir / 'scans.npz'}: 'ranges' must be (scans, beams), one row per stamp")
+            raise InputError(f"{rd.scans_path}: 'ranges' must be (scans, beams), one row per stamp")
         if t.size == 0:
             scans = None
-    mount = np.asarray(mount_of(meta, run_dir / "run.json"), dtype=float)
+    mount = np.asarray(mount_of(meta, rd.run_json_path), dtype=float)
     names = [n for n in meta.get("solutions", []) if n in trajs]
     reference = next((n for n in (GT, "encoder") if n in trajs), names[0])
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
-    errors = {n: e for n, e in run_errors(rd, evaluation).items() if n in trajs and len(e.get("t", [])) > 0}
+    errors = {n: e for n, e in run_errors(rd).items() if n in trajs and len(e.get("t", [])) > 0}
     events = list(rd.events)
     return Scene(
         run_dir=run_dir,
@@ -189,7 +187,7 @@ def load_scene(run_dir: str | Path) -> Scene:
         mount=mount,
         reference=reference,
         ticks=ticks,
-        evaluation=evaluation,
+        evaluation=rd.evaluation,
     )
 
 
@@ -273,9 +271,6 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL) -> np.ndarra
     """The cumulative sensor map of a solution: every return of every scan placed at the solution's pose at
     the scan (:func:`navscope.viz.figures.scan_points_world`), one point per ``cell`` with its hit count,
     as (K, 3) rows x, y, hits."""
-    from navscope.nav.solutions import poses_at
-    from navscope.viz.figures import scan_points_world
-
     if scene.scans is None:
         return np.zeros((0, 3))
     tr = scene.trajectories[solution]
@@ -313,8 +308,6 @@ class Stream:
 
 
 def _tf_stream(scene: Scene) -> Stream:
-    from navscope.nav.solutions import poses_at
-
     ticks = scene.ticks
     times = log_times(ticks)
     cols = {}

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from navscope.errors import InputError
+from navscope.rundir import RunDir
 from navscope.trajectory import Trajectory
 
 __all__ = ["read_incidents", "reference_pose_at"]
@@ -89,11 +90,11 @@ def read_incidents(run_dir: str | Path, trajectories: Mapping[str, Trajectory]) 
     from navscope.singularity.incidents import reference_trajectory
 
     run_dir = Path(run_dir)
-    path = run_dir / "singularities.json"
+    path = RunDir(run_dir).singularities_path
     doc = read_singularities(run_dir)
     if doc is None:
         return []
-    t0 = read_run_json(run_dir).get("t0_s") if (run_dir / "run.json").is_file() else None
+    t0 = read_run_json(run_dir).get("t0_s") if RunDir(run_dir).run_json_path.is_file() else None
     t0 = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) else 0.0
     raw = incidents_of_document(doc, t0, reference=reference_trajectory(dict(trajectories)), source=path)
     out = [_check(inc, path, i) for i, inc in enumerate(raw)]

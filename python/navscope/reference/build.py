@@ -32,12 +32,12 @@ from navscope.reference.records import (
     ReferenceSummary,
     RelationsCheck,
 )
-from navscope.rundir import RunData, load_run, mount_document, remove_tree, write_table
+from navscope.rundir import REFERENCE, RunData, load_run, mount_document, remove_tree, write_table
 from navscope.trajectory import Trajectory, compose, inverse, relative, wrap_angle, write_tum
 
 __all__ = ["build_reference", "REFERENCE_DIR"]
 
-REFERENCE_DIR = "reference"
+REFERENCE_DIR = REFERENCE  #: the folder, as navscope.rundir names it
 _SEED = 20  # the k-fold split of the relations
 
 
@@ -419,7 +419,7 @@ def _anchor(run: RunData, t0: float) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------------------- build
 def build_reference(
-    run_dir: str | Path,
+    run_dir: str | Path | RunData,
     relations: str | Path | None = None,
     options: ReferenceOptions | None = None,
     progress: Progress | None = None,
@@ -432,8 +432,8 @@ def build_reference(
     """
     report = checked_progress(progress, "build_reference")
     opts = options or ReferenceOptions()
-    run_dir = Path(run_dir)
     run = load_run(run_dir)
+    run_dir = run.path
     scans = run.scans
     if scans is None or "ranges" not in scans or len(scans["t"]) < 3:
         raise InputError(
@@ -544,6 +544,7 @@ def build_reference(
     )
     anchor = _anchor(run, float(t[0]))
     _write(run_dir, t, finals, mount, anchor, table, rel_table, summary)
+    run.forget("reference")  # a RunDir handed in reads the new folder when next asked
     return summary
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from navscope.errors import InputError
 from navscope.reference.records import ReferenceSummary
-from navscope.rundir import read_table
+from navscope.rundir import RunDir, read_table, register_reader
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_tum
 
 __all__ = ["Reference", "read_reference", "judge_of"]
@@ -66,9 +66,10 @@ def judge_of(solution: str, variant: str | None, summary: ReferenceSummary) -> s
     return "twin" if v == summary.options.primary else "primary"
 
 
-def read_reference(run_dir: str | Path) -> Reference | None:
-    """RUN/reference/ when it exists (None otherwise); a malformed part raises InputError naming it."""
-    root = Path(run_dir) / "reference"
+def read_reference(run_dir: str | Path | RunDir) -> Reference | None:
+    """RUN/reference/ when it exists (None otherwise); a malformed part raises InputError naming it. The reader
+    of ``RunDir.reference``."""
+    root = RunDir.of(run_dir).reference_dir
     if not root.is_dir():
         return None
     jp = root / "reference.json"
@@ -97,3 +98,6 @@ def read_reference(run_dir: str | Path) -> Reference | None:
         )
     pairs["scored"] = np.asarray(pairs["scored"], dtype=bool)
     return Reference(root, summary, traj, twin, pairs)
+
+
+register_reader("reference", read_reference)

@@ -1,7 +1,7 @@
 """Collect a run directory into the report's data and write RUN/report.html.
 
-``collect_report_data`` reads the run only through :mod:`navscope.rundir` (``load_run``, ``read_evaluation``,
-``read_errors``, ``read_singularities``, ``read_table`` for the per-iteration tables) and builds the page's data
+``collect_report_data`` reads the run only through :class:`navscope.rundir.RunDir` (its run.json, scans,
+trajectories, diagnostics, iterations, evaluation, error series, singularities and figures) and builds the page's data
 section by section: the basis (scans, trajectories on the scans' clock), the meta-data lanes, the error
 series, the incidents and their windows, the testbed's events, the drill-downs, the incidents' places on the
 map, the dataset, the first screen's summary.
@@ -28,17 +28,21 @@ from typing import Any
 
 import numpy as np
 
+from navscope.atomic import write_text
 from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.matching import REASONS as REASONS_OF_CORE
 from navscope.numbers import DECIMALS, SYMBOLS, segment_lengths_text, with_unit
 from navscope.progress import Progress, checked_progress
 from navscope.report.cost import cost_sources
+from navscope.report.drill import available_variants, drill_pair
 from navscope.report.incidents import incidents_of, why
 from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relations, summary_rows, verdict_rule
-from navscope.rundir import MODEL, RunData, load_run, read_errors, read_evaluation, read_singularities, read_table
+from navscope.rundir import RunData, RunDir, load_run
+from navscope.singularity.figures import make_singularity_figures
 from navscope.singularity.incidents import reference_trajectory
 from navscope.trajectory import Trajectory, compose, relative
+from navscope.viz.figures import make_figures
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
 
@@ -273,12 +277,10 @@ def _metrics_table(evaluation: dict | None, solutions: list[str]) -> dict[str, A
     }
 
 
-def _figures(run_dir: Path) -> list[dict[str, Any]]:
+def _figures(rd: RunDir) -> list[dict[str, Any]]:
     figs = []
     total = 0
-    pngs = sorted((run_dir / "figures").glob("*.png"))
-    svgs = [p for p in sorted((run_dir / "figures").glob("*.svg")) if p.with_suffix(".png") not in pngs]
-    for p in sorted(pngs + svgs, key=lambda q: q.name):
+    for p in sorted(rd.figures, key=lambda q: q.name):
         data = p.read_bytes()
         if p.suffix == ".png" and not data.startswith(b"\x89PNG"):
             raise InputError(f"{p}: not a PNG file")
@@ -543,7 +545,7 @@ def _check_columns(
 
 def _scans_section(rd: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, dict[str, Any] | None]:
     """The scans (stamps, ranges, beam angles, range limits) and the page's packed copy of them."""
-    path = rd.path / "scans.npz"
+    path = rd.scans_path
     if rd.scans is None:
         if rd.run.get("t0_s") is not None:
             raise InputError(
@@ -586,18 +588,19 @@ def _ranges_cm(ranges: np.ndarray, rmin: float, rmax: float) -> np.ndarray:
     ).astype(np.uint16)
 
 
-def _basis(run_dir: Path) -> _Basis:
-    """The run read through :func:`navscope.rundir.load_run`, with the page's own checks: every listed
+def _basis(run: RunDir) -> _Basis:
+    """The run read through :class:`navscope.rundir.RunDir`, with the page's own checks: every listed
     solution has its trajectory, every VO solution its diagnostics, the scans are whole."""
+    run_dir = run.path
     if not run_dir.is_dir():
         raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
-    rd = load_run(run_dir)
+    rd = load_run(run)
     t_scan, ranges, angles, rmin, rmax, scans = _scans_section(rd)
     listed = [str(s) for s in (rd.run.get("solutions") or [])]
     for name in listed:
         if name not in rd.trajectories:
             raise InputError(
-                f"{run_dir / 'trajectories' / (name + '.tum')}: missing, but run.json lists the solution {name!r}; "
+                f"{rd.trajectory_path(name)}: missing, but run.json lists the solution {name!r}; "
                 "write the run again with `navscope run`"
             )
     solutions = listed + sorted(n for n in rd.trajectories if n not in listed)
@@ -621,12 +624,11 @@ def _vo_solutions(b: _Basis) -> set[str]:
 def _meta_series(b: _Basis) -> tuple[dict[str, Any], dict[str, dict], dict[str, dict]]:
     """The timeline's meta-data lanes aligned with the scans (pair (k-1, k) at index k), and the diagnostics
     and per-iteration tables they come from."""
-    ddir = b.rd.path / "diagnostics"
     vo = _vo_solutions(b)
     for name in sorted(vo & set(b.solutions)):
         if name not in b.rd.diagnostics:
             raise InputError(
-                f"{ddir / (name + '.parquet')}: missing, but run.json lists the VO solution {name!r}; "
+                f"{b.rd.diagnostics_path(name)}: missing, but run.json lists the VO solution {name!r}; "
                 "write the run again with `navscope run`"
             )
     lane_cols = tuple(c for c, _l, _g in SERIES_COLUMNS)
@@ -639,16 +641,19 @@ def _meta_series(b: _Basis) -> tuple[dict[str, Any], dict[str, dict], dict[str, 
     for name in names:
         d = b.rd.diagnostics[name]
         is_vo = name in vo
-        _check_columns(ddir / f"{name}.parquet", d, ("t", *lane_cols, "reason") if is_vo else ("t",), ("t", *lane_cols))
+        _check_columns(
+            b.rd.diagnostics_path(name), d, ("t", *lane_cols, "reason") if is_vo else ("t",), ("t", *lane_cols)
+        )
         diagnostics[name] = d
-        ip = b.rd.path / "iterations" / f"{name}.parquet"
-        if is_vo and not ip.is_file():
+        ip = b.rd.iterations_path(name)
+        if is_vo and name not in b.rd.iterations:
             raise InputError(
                 f"{ip}: missing, but run.json (VO solution {name!r}) lists it; write the run again "
                 "(`navscope run`, then `navscope evaluate`)"
             )
-        if ip.is_file():
-            iterations[name] = read_table(ip, required=("t",) if is_vo else (), numeric=("t",))
+        if name in b.rd.iterations:
+            iterations[name] = b.rd.iterations[name]
+            _check_columns(ip, iterations[name], ("t",) if is_vo else (), ("t",))
         if b.t_scan.size:
             series[name] = _lanes(b.t_scan, d)
     return series, diagnostics, iterations
@@ -700,10 +705,10 @@ def _bin_extreme(y: np.ndarray, keep: np.ndarray) -> np.ndarray:
     return y[best]
 
 
-def _errors_section(b: _Basis, evaluation: dict | None) -> dict[str, Any]:
-    """The error series (:func:`navscope.rundir.read_errors`) against time since the first scan, decimated."""
+def _errors_section(b: _Basis) -> dict[str, Any]:
+    """The error series (``RunDir.errors``) against time since the first scan, decimated."""
     errors: dict[str, Any] = {}
-    for name, e in read_errors(b.rd.path, evaluation).items():
+    for name, e in b.rd.errors.items():
         te = np.asarray(e["t"], dtype=float) - b.t0
         ys = {col: np.asarray(e[col], dtype=float) for col, _label in ERROR_COLUMNS}
         if te.size:
@@ -813,8 +818,6 @@ def _drills(
         if progress:
             progress("drill-downs", 0, 0)
         return drills, None
-    from navscope.report.drill import available_variants, drill_pair
-
     variants, match_fn = available_variants()
     cfg: dict[str, Any] = b.rd.run["config"] if isinstance(b.rd.run.get("config"), dict) else {}
     vo_params = cfg.get("vo_params") if isinstance(cfg.get("vo_params"), dict) else {}
@@ -900,9 +903,8 @@ def _dataset_section(b: _Basis) -> dict[str, Any]:
     for name, label in stream_of.items():
         if name in b.trajs:
             tr = b.trajs[name]
-            streams.append(
-                {"name": label, "count": len(tr), "rate_hz": _fmt_rate(tr.t), "detail": f"trajectories/{name}.tum"}
-            )
+            detail = str(b.rd.trajectory_path(name).relative_to(b.rd.path))
+            streams.append({"name": label, "count": len(tr), "rate_hz": _fmt_rate(tr.t), "detail": detail})
     for extra in run.get("streams") or []:  # richer stream list where the run records one
         if isinstance(extra, dict) and extra.get("name") not in {s["name"] for s in streams}:
             streams.append({k: extra.get(k) for k in ("name", "count", "rate_hz", "detail")})
@@ -931,7 +933,7 @@ def _summary_section(
             sing_reference = sing_reference or ref_d
     reference = _reference_of(evaluation, b.has_gt, sing_reference)
     path_length = _path_length(b.poses.get("ground-truth"))
-    sources = cost_sources(b.rd.path, evaluation, b.trajs, b.solutions)
+    sources = cost_sources(b.rd, evaluation, b.trajs, b.solutions)
     summary, best = summary_rows(b.solutions, evaluation, incidents, path_length, sources, b.t0)
     reference["path_length_m"] = path_length
     reference["map_solution"] = map_solution
@@ -955,17 +957,17 @@ def _meta_section(b: _Basis) -> dict[str, Any]:
     }
 
 
-def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -> dict[str, Any]:
+def collect_report_data(run_dir: str | Path | RunDir, progress: Progress | None = None) -> dict[str, Any]:
     """Everything the page shows, as one JSON-ready dict (large arrays base64-packed), built section by
-    section from the run directory as :mod:`navscope.rundir` reads it. ``progress(stage, done, total)`` is
+    section from the run directory (a path or a :class:`navscope.rundir.RunDir`) as it reads it. ``progress(stage, done, total)`` is
     called for the stage ``drill-downs`` (one step per incident's scan pair re-run, ``done == total`` at the
     end, 0 of 0 when there is none)."""
     progress = checked_progress(progress, "collect_report_data")
-    b = _basis(Path(run_dir))
-    evaluation = read_evaluation(b.rd.path)
+    b = _basis(RunDir.of(run_dir))
+    evaluation = b.rd.evaluation
     series, diagnostics, iterations = _meta_series(b)
-    errors = _errors_section(b, evaluation)
-    sing_doc = read_singularities(b.rd.path)
+    errors = _errors_section(b)
+    sing_doc = b.rd.singularities
     incidents = incidents_of(sing_doc, t0=b.t0, t_end=b.t_end, reference=reference_trajectory(b.rd.trajectories))
     sings = _singularity_windows(incidents)
     page_incidents = [_page_incident(inc) for inc in incidents]
@@ -1036,7 +1038,7 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
         "events": _testbed_events(b),
         "drills": drills,
         "drill_note": drill_note,
-        "figures": _figures(b.rd.path),
+        "figures": _figures(b.rd),
         "walls": _world_walls(b.rd.run.get("world"), b.rd.run.get("world_name")),
         "model": _model_section(b.rd.path),
     }
@@ -1045,7 +1047,7 @@ def collect_report_data(run_dir: str | Path, progress: Progress | None = None) -
 
 def _model_section(run_dir: Path) -> dict[str, Any] | None:
     """RUN/model/comparison.json (``navscope compare-model ... --out RUN/model``) as the page shows it, or None."""
-    p = Path(run_dir) / MODEL / "comparison.json"
+    p = RunDir.of(run_dir).model_dir / "comparison.json"
     if not p.is_file():
         return None
     try:
@@ -1119,19 +1121,15 @@ def render_html(data: dict[str, Any]) -> str:
     return page
 
 
-def draw_figures(run_dir: str | Path, output: FigureOutput | None = None) -> list[Path]:
-    """Every figure of a run directory, as the demo draws them: RUN/figures/maps.png, errors.png,
-    trajectories.png and, when the run has singularities.json, the singularity figures; ``output``: the
-    formats and dpi (:mod:`navscope.viz.output`; PNG at 110 dpi by default)."""
-    from navscope.viz.figures import make_figures
-
-    run_dir = Path(run_dir)
-    paths = list(make_figures(run_dir, output))
-    sing = read_singularities(run_dir)
+def draw_figures(run_dir: str | Path | RunDir, output: FigureOutput | None = None) -> list[Path]:
+    """Every figure of a run directory (a path or a :class:`navscope.rundir.RunDir`), as the demo draws them:
+    RUN/figures/maps.png, errors.png, trajectories.png and, when the run has singularities.json, the singularity
+    figures; ``output``: the formats and dpi (:mod:`navscope.viz.output`; PNG at 110 dpi by default)."""
+    rd = RunDir.of(run_dir)
+    paths = list(make_figures(rd, output))
+    sing = rd.singularities
     if sing is not None:
-        from navscope.singularity.figures import make_singularity_figures
-
-        paths += list(make_singularity_figures(run_dir, result=sing, output=output))
+        paths += list(make_singularity_figures(rd, result=sing, output=output))
     return paths
 
 
@@ -1140,9 +1138,13 @@ REPORT_STAGES = ("figures", "drill-downs", "page")
 
 
 def build_report(
-    run_dir: str | Path, figures: bool = True, progress: Progress | None = None, output: FigureOutput | None = None
+    run_dir: str | Path | RunDir,
+    figures: bool = True,
+    progress: Progress | None = None,
+    output: FigureOutput | None = None,
 ) -> Path:
-    """Write RUN/report.html for a run directory and return its path.
+    """Write RUN/report.html for a run directory (a path or a :class:`navscope.rundir.RunDir`, read through it)
+    and return its path.
 
     ``figures=True`` (the default) first draws every figure of the run (:func:`draw_figures`), so that the page
     shows the same figures whether it comes from ``navscope demo`` or ``navscope report RUN``.
@@ -1152,21 +1154,19 @@ def build_report(
     formats and dpi (:class:`navscope.viz.output.FigureOutput`); the page embeds the PNGs, and an SVG where a
     figure has no PNG."""
     progress = checked_progress(progress, "build_report")
-    run_dir = Path(run_dir)
+    rd = RunDir.of(run_dir)
     if figures:
-        if not run_dir.is_dir():
-            raise InputError(f"{run_dir}: not a directory (expected a run directory written by `navscope run`)")
+        if not rd.path.is_dir():
+            raise InputError(f"{rd.path}: not a directory (expected a run directory written by `navscope run`)")
         if progress:
             progress("figures", 0, 1)
-        draw_figures(run_dir, output)
+        draw_figures(rd, output)
         if progress:
             progress("figures", 1, 1)
-    data = collect_report_data(run_dir, progress=progress)
-    from navscope.atomic import write_text
-
+    data = collect_report_data(rd, progress=progress)
     if progress:
         progress("page", 0, 1)
-    path = write_text(run_dir / "report.html", render_html(data))
+    path = write_text(rd.report_path, render_html(data))
     if progress:
         progress("page", 1, 1)
     return path

@@ -5,7 +5,7 @@ solution is read from a *source of per-stamp errors* over the solution's own win
 by :data:`PAD_S` on each side, so that an error that jumps on the window's first or last step is seen whole):
 
 * :class:`ErrorSeries`: the solution's error series against the reference (``errors/<solution>.parquet``,
-  read through :func:`navscope.rundir.read_errors`: against the ground truth in a simulated run, and against
+  read through ``RunDir.errors``: against the ground truth in a simulated run, and against
   any other reference whose error series the evaluation writes there). The cost is the change of the
   position error over the window (signed, metres) and of the heading error (signed, wrapped, degrees).
 * :class:`PairErrors`: per-pair errors against a per-pair reference (a table with a ``scored`` column): the
@@ -32,6 +32,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from navscope.errors import InputError
+from navscope.evaluate import metrics
+from navscope.io.relations import read_relations
+from navscope.rundir import RunDir
 from navscope.trajectory import Trajectory
 
 __all__ = [
@@ -172,10 +176,6 @@ def _relation_sources(
 ) -> dict[str, RelationErrors]:
     """One :class:`RelationErrors` per solution from the relations file the run was evaluated with (none when
     the file is gone or unreadable: the page then ranks by severity)."""
-    from navscope.errors import InputError
-    from navscope.evaluate import metrics
-    from navscope.io.relations import read_relations
-
     path = evaluation.get("relations_file")
     if not isinstance(path, str) or not Path(path).is_file():
         return {}
@@ -207,7 +207,7 @@ def _relation_sources(
 
 
 def cost_sources(
-    run_dir: str | Path,
+    run_dir: str | Path | RunDir,
     evaluation: dict[str, Any] | None,
     trajectories: dict[str, Trajectory],
     names: list[str],
@@ -215,16 +215,14 @@ def cost_sources(
 ) -> dict[str, CostSource]:
     """The source of per-stamp errors of each solution of ``names``: ``extra[name]`` first, then its error
     series (``errors/<name>.parquet``), then the relations the run was evaluated with; a solution with none
-    is left out."""
-    from navscope.rundir import read_errors
-
+    is left out (``run_dir``: a path or a :class:`navscope.rundir.RunDir`, whose error series are read once)."""
     out: dict[str, CostSource] = dict(extra or {})
     ref = str(evaluation.get("reference") or "ground-truth") if isinstance(evaluation, dict) else "ground-truth"
     kind = "ground truth" if ref == "ground-truth" else ref
     if isinstance(evaluation, dict):
         raw = evaluation.get("solutions")
         per: dict[str, Any] = raw if isinstance(raw, dict) else {}
-        for name, e in read_errors(Path(run_dir), evaluation).items():
+        for name, e in RunDir.of(run_dir).errors.items():
             if name in names and name not in out and "err_pos_m" in e and "err_heading_deg" in e:
                 out[name] = series_source(e, per.get(name), kind)
         missing = [n for n in names if n not in out]

@@ -34,6 +34,7 @@ import numpy as np
 from navscope.atomic import atomic_path, savefig, write_text
 from navscope.errors import InputError
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
+from navscope.rundir import RunDir, events_of_document, load_run
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
@@ -64,10 +65,10 @@ class _Source:
         if isinstance(x, Dataset):
             self._from_dataset(x)
             return
-        p = Path(x)
-        if p.is_dir() and (p / "run.json").is_file():
-            self._from_run(p)
+        if isinstance(x, RunDir) or RunDir(x).is_run():
+            self._from_run(RunDir.of(x))
             return
+        p = Path(x)
         if not p.exists():
             raise InputError(f"{p}: no such dataset or run directory")
         from navscope.io import load
@@ -89,10 +90,9 @@ class _Source:
         self.mount = np.asarray(ds.laser_mount, float)
         self.path = None
 
-    def _from_run(self, p: Path):
-        from navscope.singularity._rundir import load_run
-
-        rd = load_run(p)
+    def _from_run(self, run: RunDir):
+        rd = load_run(run)
+        p = rd.path
         if rd.scans is None:
             raise InputError(f"{p}: the run has no scans.npz; analyse its dataset instead")
         self.run_dir = p
@@ -356,14 +356,14 @@ def _num(x):
 
 def _times_from_run(src: _Source) -> list[float]:
     assert src.run_dir is not None  # only asked of a run directory
-    from navscope.rundir import events_of_document, read_singularities
-
-    res = read_singularities(src.run_dir)
+    rd = src.rd
+    res = rd.singularities
     if res is None:
-        from navscope.singularity.detect import detect_run
-
-        res = detect_run(src.run_dir)
-    evs = events_of_document(res, src.run_dir / "singularities.json")
+        raise InputError(
+            f"{rd.singularities_path}: missing; identify the singularities first (`navscope singularities "
+            f"{rd.path}`), or give --at T"
+        )
+    evs = events_of_document(res, rd.singularities_path)
     ts = [e["t_peak"] for e in evs if e["solution"].startswith("vo-")] or [e["t_peak"] for e in evs]
     out: list[float] = []
     for t in sorted(ts):
@@ -397,7 +397,7 @@ def analyze(
         times = [float(at)] if isinstance(at, (int, float)) else [float(x) for x in at]
     if out is None:
         out = (
-            (src.run_dir / "analysis")
+            src.rd.analysis_dir
             if src.run_dir is not None
             else (Path(str(src.path) + "-analysis") if src.path is not None else Path("navscope-analysis"))
         )

@@ -13,9 +13,7 @@ import numpy as np
 from navscope.atomic import write_text
 from navscope.errors import NavscopeError
 from navscope.jsonsafe import json_safe
-from navscope.reference.read import read_reference
-from navscope.rundir import event_document, incident_document
-from navscope.singularity._rundir import RunData, load_run
+from navscope.rundir import RunData, RunDir, event_document, incident_document, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt
 from navscope.singularity.incidents import build_incidents, reference_trajectory
@@ -291,7 +289,7 @@ def result_document(rd: RunData, events: list[dict], score: dict | None = None) 
 
 
 def detect_run(
-    run_dir: str | Path,
+    run_dir: str | Path | RunDir,
     score: bool = False,
     params: Mapping[str, Any] | None = None,
     dataset=None,
@@ -305,32 +303,28 @@ def detect_run(
 
 
 def detect_run_data(
-    run_dir: str | Path,
+    run_dir: str | Path | RunDir,
     score: bool = False,
     params: Mapping[str, Any] | None = None,
     dataset=None,
     relations=None,
     progress: Callable[[str, int, int], None] | None = None,
     workers: int | None = None,
-) -> tuple[dict, RunData]:
-    """Identify the performance singularities of a run; writes ``RUN/singularities.json`` and returns it with
-    the run as loaded (for the figures, so that the run is read once).
+) -> tuple[dict, RunDir]:
+    """Identify the performance singularities of a run (a path or a :class:`navscope.rundir.RunDir`, read
+    through it); writes ``RUN/singularities.json`` and returns it with the run (for the figures, so that the run
+    is read once).
 
-    Evaluates the run first (``navscope.evaluate.evaluate_run``) when ``evaluation.json`` is missing and the
-    run has a ground truth (without one, only the meta-data detector runs, and the relations detector when
-    ``relations`` is given; the relations metric itself is ``navscope evaluate --relations``).
-    ``score=True`` scores the singularities against the testbed's event log in ``run.json["events"]``
-    (simulated runs); without one, the meta-data detector against the abnormal spans of the per-pair reference
-    built from the scans when the run has one (``RUN/reference/``, :mod:`navscope.singularity.pairs`), else, with
-    ``relations``, against the singular spans of the relations
+    Runs no earlier stage: the detectors read the run's trajectories, diagnostics, scans and IMU (the evaluation
+    is the evaluate stage's, which the road runs before this one; ``navscope singularities`` runs it first on a
+    run with a ground truth and no evaluation). Without a ground truth only the meta-data detector runs, and the
+    relations detector when ``relations`` is given (the relations metric itself is ``navscope evaluate
+    --relations``). ``score=True`` scores the singularities against the testbed's event log in
+    ``run.json["events"]`` (simulated runs); without one, the meta-data detector against the abnormal spans of the
+    per-pair reference built from the scans when the run has one (``RUN/reference/``,
+    :mod:`navscope.singularity.pairs`), else, with ``relations``, against the singular spans of the relations
     (:func:`navscope.singularity.score.score_against_reference`).
     """
-    run_dir = Path(run_dir)
-    has_gt = (run_dir / "trajectories" / "ground-truth.tum").is_file()
-    if has_gt and (run_dir / "run.json").is_file() and not (run_dir / "evaluation.json").is_file():
-        from navscope.evaluate import evaluate_run
-
-        evaluate_run(run_dir)
     rd = load_run(run_dir)
     relations = _load_relations(relations)
     events = detect(rd, params, dataset=dataset, relations=relations, progress=progress, workers=workers)
@@ -341,15 +335,16 @@ def detect_run_data(
         t_range = (float(np.min(g)), float(np.max(g))) if g is not None and g.size else None
         if simulated:
             sc = score_events(events, rd.events, rd.solutions, truth=rd.ground_truth, t_range=t_range)
-        elif (scan_ref := read_reference(run_dir)) is not None:
+        elif (scan_ref := rd.reference) is not None:
             sc = score_against_pairs(events, rd, scan_ref)
         elif relations is not None:
             sc = score_against_reference(events, rd.solutions, reference="relations", t_range=t_range)
         else:
             raise NavscopeError(
-                f"{run_dir}: --score needs a simulated run (run.json has no event log), a reference built from "
-                f"the scans (`navscope reference {run_dir}`) or --relations"
+                f"{rd.path}: --score needs a simulated run (run.json has no event log), a reference built from "
+                f"the scans (`navscope reference {rd.path}`) or --relations"
             )
     result = result_document(rd, events, sc)
-    write_text(run_dir / "singularities.json", json.dumps(result, indent=1))
+    write_text(rd.singularities_path, json.dumps(result, indent=1))
+    rd.forget("singularities")  # read back by its one reader when a later stage asks for it
     return result, rd

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from navscope.rundir import events_of_document, read_errors, read_evaluation, read_singularities
-from navscope.singularity._rundir import RunData, load_run
+from navscope.errors import InputError
+from navscope.rundir import RunData, RunDir, events_of_document, load_run
 from navscope.singularity.monitor import MonitorParams
+from navscope.viz.figures import relation_errors
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import CAUSE_COLOURS
 
@@ -40,39 +41,35 @@ def _plt():
 
 
 def make_singularity_figures(
-    run_dir,
+    run_dir: str | Path | RunDir,
     result: dict | None = None,
     out: Path | None = None,
     output: FigureOutput | None = None,
     rd: RunData | None = None,
     workers: int | None = None,
 ) -> list[Path]:
-    """Write the singularity figures of a run (``output``: formats and dpi, PNG at 110 dpi by default) and
-    return their paths (the first format's); ``rd``: the run already loaded (by
-    :func:`navscope.singularity.detect.detect_run_data`), else it is read again; ``workers``: processes to
-    draw them in, one figure each (default 1: in this process; 0: the cores, on Linux)."""
+    """Write the singularity figures of a run (a path or a :class:`navscope.rundir.RunDir`; ``output``: formats
+    and dpi, PNG at 110 dpi by default) and return their paths (the first format's); ``result``: the
+    singularities (``RunDir.singularities`` by default: a run without them is refused with the command that
+    identifies them, ``navscope singularities RUN``); ``rd``: the run already loaded (by
+    :func:`navscope.singularity.detect.detect_run_data`), else ``run_dir`` read through a RunDir;
+    ``workers``: processes to draw them in, one figure each (default 1: in this process; 0: the cores, on
+    Linux)."""
     output = output or FigureOutput()
-    run_dir = Path(run_dir)
+    rd = load_run(rd if rd is not None else run_dir)
     if result is None:
-        result = read_singularities(run_dir)
+        result = rd.singularities
     if result is None:
-        from navscope.singularity.detect import detect_run_data
-
-        result, rd = detect_run_data(run_dir)
-    if rd is None:
-        rd = load_run(run_dir)
-    out = Path(out) if out is not None else run_dir / "figures"
+        raise InputError(
+            f"{rd.singularities_path}: missing; identify the singularities first (`navscope singularities {rd.path}`)"
+        )
+    out = Path(out) if out is not None else rd.figures_dir
     out.mkdir(parents=True, exist_ok=True)
-    events = events_of_document(result, run_dir / "singularities.json")
+    events = events_of_document(result, rd.singularities_path)
     # what the error figure reads from the run directory, read here (once, and before any fork)
-    evaluation = read_evaluation(rd.path)
-    errors = read_errors(rd.path, evaluation)
-    if not errors:
-        from navscope.viz.figures import relation_errors
-
-        rel = relation_errors(rd, evaluation)
-    else:
-        rel = {}
+    evaluation = rd.evaluation
+    errors = rd.errors
+    rel = relation_errors(rd, evaluation) if not errors else {}
     jobs: list[tuple[Callable[..., Path | None], tuple]] = [
         (_errors, (rd, events, out / "singularities_errors.png", output, evaluation, errors, rel)),
         (_trajectory, (rd, events, out / "singularities_trajectory.png", output)),

@@ -48,7 +48,7 @@ import yaml
 from navscope import yamlsafe
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
-from navscope.rundir import events_of_document, read_run_json
+from navscope.rundir import events_of_document
 from navscope.safepath import NAME_RE, check_name
 from navscope.singularity._common import CAUSES
 
@@ -335,7 +335,7 @@ def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
             )
             events = events_of_document(done.singularities)
             for ex in sc["expect"]:
-                ran = [str(x) for x in read_run_json(run_dir).get("solutions") or []]
+                ran = [str(x) for x in done.run.run.get("solutions") or []]
                 ok, found = check_metric(ex, done.evaluation) if "metric" in ex else check_expectation(ex, events, ran)
                 result.ok &= ok
                 result.rows.append((f"{name} (seed {sc.get('seed', 0)})", _describe(ex), ok, found))

@@ -1,7 +1,7 @@
 """Figures of a run directory (matplotlib, Agg; PNG, SVG or PDF through :mod:`navscope.viz.output`): maps, errors over time, trajectories coloured by error.
 
-``make_figures(run_dir)`` reads the run through :mod:`navscope.rundir` (``load_run``, ``read_evaluation``,
-``read_errors``) and writes RUN/figures/:
+``make_figures(run_dir)`` reads the run through :class:`navscope.rundir.RunDir` (its trajectories, scans,
+evaluation and error series) and writes RUN/figures/:
 
 - ``maps.png``: the ground-truth map (the world's walls when the dataset was simulated, else the scans placed
   at the ground-truth poses) beside the cumulative sensor map of each solution: every raw scan placed at the
@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from navscope.rundir import RunData, load_run, read_errors, read_evaluation
+from navscope.evaluate import metrics
+from navscope.rundir import RunData, RunDir, load_run
 from navscope.trajectory import Trajectory, compose
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
@@ -34,10 +35,10 @@ _EVENT_COLOURS = EVENT_COLOURS
 
 
 # ------------------------------------------------------------------------------------------ reading a run
-def run_errors(rd: RunData, evaluation: dict | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """The error series of a run: ``RUN/errors/*.parquet`` (:func:`navscope.rundir.read_errors`), else, for a
-    run with ground truth that has not been evaluated yet, the same series computed from its trajectories."""
-    errors = read_errors(rd.path, evaluation)
+def run_errors(rd: RunData) -> dict[str, dict[str, np.ndarray]]:
+    """The error series of a run: ``RUN/errors/*.parquet`` (``RunDir.errors``), else, for a run with ground
+    truth that has not been evaluated yet, the same series computed from its trajectories."""
+    errors = rd.errors
     if not errors and GT in rd.trajectories:
         errors = _errors_from_trajectories(rd.trajectories)
     return errors
@@ -46,8 +47,6 @@ def run_errors(rd: RunData, evaluation: dict | None = None) -> dict[str, dict[st
 def _errors_from_trajectories(trajs: dict[str, Trajectory]) -> dict[str, dict[str, np.ndarray]]:
     """The same error series as evaluate_run writes (first-pose aligned, ground truth interpolated at the
     estimate's stamps), for a run that has not been evaluated yet."""
-    from navscope.evaluate import metrics
-
     gt = trajs[GT]
     out = {}
     for name, tr in trajs.items():
@@ -282,7 +281,7 @@ def relation_errors(rd: RunData, evaluation: dict | None) -> dict[str, dict[str,
         "solutions": {n: m for n, m in (evaluation.get("solutions") or {}).items() if not (m or {}).get("errors")}
     }
     out = {}
-    for n, src in cost_sources(rd.path, ev, rd.trajectories, names).items():
+    for n, src in cost_sources(rd, ev, rd.trajectories, names).items():
         if isinstance(src, RelationErrors) and src.t2.size:
             order = np.argsort(src.t2, kind="stable")
             out[n] = {"t": src.t2[order], "trans_m": src.trans[order], "rot_deg": src.rot[order]}
@@ -506,17 +505,18 @@ def _fig_trajectories(
     return path
 
 
-def make_figures(run_dir: str | Path, output: FigureOutput | None = None) -> list[Path]:
-    """Write the figures of a run directory into RUN/figures/ and return their paths (the first format's, when
-    ``output`` asks for several: :class:`navscope.viz.output.FigureOutput`, PNG at 110 dpi by default)."""
+def make_figures(run_dir: str | Path | RunDir, output: FigureOutput | None = None) -> list[Path]:
+    """Write the figures of a run directory (a path or a :class:`navscope.rundir.RunDir`) into RUN/figures/ and
+    return their paths (the first format's, when ``output`` asks for several:
+    :class:`navscope.viz.output.FigureOutput`, PNG at 110 dpi by default)."""
     output = output or FigureOutput()
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     rd = load_run(run_dir)
-    evaluation = read_evaluation(rd.path)
-    errors = run_errors(rd, evaluation)
-    fig_dir = rd.path / "figures"
+    evaluation = rd.evaluation
+    errors = run_errors(rd)
+    fig_dir = rd.figures_dir
     fig_dir.mkdir(exist_ok=True)
     drawn = (
         _fig_maps(rd, fig_dir / "maps.png", output),
