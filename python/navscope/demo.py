@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from navscope.pipeline import run_pipeline, simulate_dataset
 from navscope.progress import Progress
 
 __all__ = ["DEMO_STAGES", "WORLD", "run_demo"]
@@ -38,8 +39,6 @@ def run_demo(
     :class:`navscope.rundir.RunDir` the stages read), ``evaluation`` (the dict), ``singularities`` (the dict),
     ``figures``, ``report`` and ``timings`` (seconds per stage).
     """
-    from navscope.pipeline import run_pipeline, simulate_dataset
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     n = len(DEMO_STAGES)

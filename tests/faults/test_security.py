@@ -57,7 +57,7 @@ def test_solution_names_from_run_json_are_not_paths(run, tmp_path, cli, name):
 
 def test_errors_path_in_evaluation_json_stays_in_the_run(run, tmp_path, cli):
     from navscope.evaluate import evaluate_run
-    from navscope.rundir import read_errors
+    from navscope.evaluate.schema import read_errors
 
     evaluate_run(run)
     outside = tmp_path / "outside.parquet"

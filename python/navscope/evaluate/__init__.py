@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -428,37 +429,10 @@ def evaluate_run(
         if isinstance(sol_meta, dict) and sol_meta.get("status") == "failed":
             result["solutions"][name] = _failed_entry(tr, sol_meta, span, ref_t)
             continue
-        entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
-        if gt is not None and (name != GT or reference is not None):
-            res, series = _evaluate_against_gt(_shifted(tr, t_offset), gt, align, span, ref_t, method, t_max_diff)
-            entry.update(res)
-            pending.append((rd.errors_path(name), series))
-            entry["errors"] = rd.errors_entry(name)
-        else:
-            entry.update(
-                {
-                    "ate_m": None,
-                    "rpe": None,
-                    "kitti": None,
-                    "errors": None,
-                    "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
-                }
-            )
-        entry["pairs"] = None
-        if scan_ref is not None and name != GT:
-            variant = (sol_meta or {}).get("variant") if isinstance(sol_meta, dict) else None
-            pres, pseries = _evaluate_against_reference(tr, scan_ref, variant, name)
-            entry["pairs"] = pres
-            if gt is None:
-                entry["rpe"] = pres["rpe"]
-                pending.append((rd.errors_path(name), pseries))
-                entry["errors"] = rd.errors_entry(name)
-        entry["relations"] = None
-        if rels is not None:
-            entry["relations"] = metrics.relations_metric(
-                tr, rels.t1, rels.t2, rels.rel, tol=relations_tol, match=relations_match
-            )
-        result["solutions"][name] = entry
+        against = _Against(gt, method, t_offset, t_max_diff, align, span, ref_t, scan_ref, rels)
+        result["solutions"][name] = _solution_entry(
+            rd, name, tr, sol_meta, against, reference, relations_tol, relations_match, pending
+        )
     _check_relations_matched(result, rels, relations, relations_tol, relations_match)
     result = json_safe(result)
     for path, series in pending:
@@ -569,6 +543,69 @@ def _failed_entry(tr: Trajectory, sol_meta: dict, span: tuple[float, float], ref
         "relations": None,
         "completeness": metrics.completeness(tr, *span, ref_t=ref_t),
     }
+
+
+@dataclass(frozen=True)
+class _Against:
+    """What a run's solutions are evaluated against, and how."""
+
+    gt: Trajectory | None
+    method: str
+    t_offset: float
+    t_max_diff: float
+    align: str
+    span: tuple[float, float]
+    ref_t: np.ndarray
+    scan_ref: Reference | None
+    rels: Any
+
+
+def _solution_entry(
+    rd: RunDir,
+    name: str,
+    tr: Trajectory,
+    sol_meta: Any,
+    a: _Against,
+    reference: Any,
+    relations_tol: float,
+    relations_match: str,
+    pending: list[tuple[Path, dict]],
+) -> dict[str, Any]:
+    """One solution's evaluation: against the ground truth (or the reference file), the per-pair reference
+    built from the scans and the relations; the error series it writes are appended to ``pending``."""
+    entry: dict[str, Any] = {"n_samples": int(tr.valid.sum())}
+    if a.gt is not None and (name != GT or reference is not None):
+        res, series = _evaluate_against_gt(
+            _shifted(tr, a.t_offset), a.gt, a.align, a.span, a.ref_t, a.method, a.t_max_diff
+        )
+        entry.update(res)
+        pending.append((rd.errors_path(name), series))
+        entry["errors"] = rd.errors_entry(name)
+    else:
+        entry.update(
+            {
+                "ate_m": None,
+                "rpe": None,
+                "kitti": None,
+                "errors": None,
+                "completeness": metrics.completeness(tr, *a.span, ref_t=a.ref_t),
+            }
+        )
+    entry["pairs"] = None
+    if a.scan_ref is not None and name != GT:
+        variant = sol_meta.get("variant") if isinstance(sol_meta, dict) else None
+        pres, pseries = _evaluate_against_reference(tr, a.scan_ref, variant, name)
+        entry["pairs"] = pres
+        if a.gt is None:
+            entry["rpe"] = pres["rpe"]
+            pending.append((rd.errors_path(name), pseries))
+            entry["errors"] = rd.errors_entry(name)
+    entry["relations"] = None
+    if a.rels is not None:
+        entry["relations"] = metrics.relations_metric(
+            tr, a.rels.t1, a.rels.t2, a.rels.rel, tol=relations_tol, match=relations_match
+        )
+    return entry
 
 
 def _check_relations_matched(

@@ -21,6 +21,7 @@ import numpy as np
 from navscope.errors import InputError
 from navscope.rundir import RunData, RunDir, events_of_document, load_run
 from navscope.singularity.monitor import MonitorParams
+from navscope.trajectory import compose, inverse, relative
 from navscope.viz.figures import relation_errors
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import CAUSE_COLOURS
@@ -123,8 +124,6 @@ def _error_series(rd, sol, errors):
     gt, tr = rd.ground_truth, rd.trajectories.get(sol)
     if gt is None or tr is None:
         return None
-    from navscope.trajectory import compose, inverse, relative
-
     g = gt.interpolate(tr.t)
     al = compose(compose(g[0], inverse(tr.poses[0])), tr.poses)
     e = relative(g, al)

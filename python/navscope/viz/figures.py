@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from navscope.evaluate import metrics
+from navscope.nav.solutions import poses_at
 from navscope.rundir import RunData, RunDir, load_run
 from navscope.trajectory import Trajectory, compose
 from navscope.viz.output import FigureOutput
@@ -100,8 +101,6 @@ def world_geometry(world_text: str | None) -> dict[str, list] | None:
 
 
 def _poses_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
-    from navscope.nav.solutions import poses_at
-
     return poses_at(traj.t, traj.poses, t)
 
 
