@@ -646,7 +646,7 @@ def singularities(
         wrote = [str(rd.singularities_path)]
         if figures:
             with console.status("drawing the singularity figures", spinner="dots"):
-                wrote += [str(p) for p in make_singularity_figures(rd, result, rd=rd, workers=0)]
+                wrote += [str(p) for p in make_singularity_figures(rd, result, workers=0)]
     except _ERRORS as exc:
         _fail(exc)
     console.print(

@@ -9,14 +9,22 @@ RUN/scans.npz                       the raw scans, so that later stages need not
 RUN/imu.npz                         optional, when the dataset has an IMU: t (N,), gyro (N, 3) rad/s, accel (N, 3)
                                     m/s^2 in the body frame, so that the singularity detector's scan-plane tilt
                                     needs no dataset either (run.json "imu": "imu.npz", else null)
-RUN/evaluation.json, RUN/errors/    navscope evaluate;  RUN/singularities.json  navscope singularities
-RUN/figures/, RUN/report.html       navscope report
+RUN/evaluation.json, RUN/errors/    navscope evaluate;  RUN/reference/  navscope reference
+RUN/singularities.json              navscope singularities;  RUN/analysis/  navscope analyze
+RUN/figures/, RUN/report.html       the figures stage, navscope report
 ```
 
 Writing: :class:`RunWriter` writes the parts of a new run into a staging folder (``navscope.nav.run_solutions``
-drives it) and :func:`install_run` puts the complete run in place of an earlier one; :func:`write_table` is the
-one Parquet writer. Reading: ``read_run_json`` for RUN/run.json and ``load_run`` for everything a later stage
-reads (trajectories, diagnostics, scans, IMU, the event log).
+drives it; run.json carries the layout's ``format_version``, :data:`RUN_FORMAT_VERSION`) and :func:`install_run`
+puts the complete run in place of an earlier one; :func:`write_table` is the one Parquet writer.
+
+Reading: :class:`RunDir`, the one run object, knows the layout (every path) and has one accessor per artifact,
+read when first asked for and then kept, so that the stages of one process (``navscope.pipeline``) read the
+run once: ``run`` (run.json through :func:`read_run_json`, which refuses another layout version),
+``trajectories``, ``diagnostics``, ``iterations``, ``scans``, ``imu``, ``events``, and the later stages'
+``evaluation``, ``errors``, ``reference`` (parsed by the reader their stage registers, :func:`register_reader`),
+``singularities``, ``analysis``, ``figures``, ``report``. :func:`load_run` is a RunDir with the run stage's
+artifacts read.
 
 Everything is optional except run.json: a run without ground truth has no ``ground-truth`` trajectory, a run
 without VO has no diagnostics, a run of a dataset without IMU has no ``imu.npz``. Missing pieces come back as
