@@ -895,8 +895,8 @@ def load_run(run_dir: str | Path | RunDir) -> RunDir:
 
 
 # --------------------------------------------------------------------------------------------- later stages
-# The files the later stages write (evaluation.json, errors/*.parquet, singularities.json), read once for every
-# stage that shows them (figures, report, Foxglove export). Each is optional: None or empty when absent.
+# The JSON reader of the later stages' files, and singularities.json's reader (RunDir.singularities); the
+# evaluate stage's files are read by navscope.evaluate.schema, the reference's by navscope.reference.read.
 __all__ += ["read_json_file", "read_singularities", "incidents_of_document"]
 
 
