@@ -23,10 +23,9 @@ from navscope.foxglove.incidents import reference_pose_at
 from navscope.foxglove.layout import layout_topics
 from navscope.foxglove.live import LiveServer
 from navscope.nav import run_solutions
-from navscope.rundir import read_singularities
 from navscope.sim import simulate
 from navscope.singularity import detect_run
-from navscope.singularity.records import FORMAT_VERSION, Incident
+from navscope.singularity.records import FORMAT_VERSION, Incident, read_singularities
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 INTEL = DATA / "intel-lab" / "intel.clf"

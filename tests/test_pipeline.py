@@ -9,7 +9,7 @@ import pytest
 from navscope.errors import ConfigError
 from navscope.nav.synthetic import room_dataset
 from navscope.pipeline import STAGES, run_pipeline
-from navscope.rundir import read_singularities
+from navscope.singularity.records import read_singularities
 
 
 @pytest.fixture(scope="module")

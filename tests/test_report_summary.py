@@ -11,9 +11,8 @@ import pytest
 from navscope.report.cost import Cost, ErrorSeries, RelationErrors, cost_key, cost_sources
 from navscope.report.incidents import incidents_of, own_finding, own_why, worst_incident
 from navscope.report.summary import best_by_relations, summary_rows, verdict
-from navscope.rundir import read_singularities
 from navscope.singularity.incidents import build_incidents
-from navscope.singularity.records import Pose, Singularities, Singularity
+from navscope.singularity.records import Pose, Singularities, Singularity, read_singularities
 
 T0 = 1000.0
 

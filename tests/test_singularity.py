@@ -14,6 +14,7 @@ import pytest
 from navscope.dataset import Event
 from navscope.jsonsafe import json_safe
 from navscope.nav.run import write_table
+from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.singularity import CAUSES, SingularityMonitor, detect_run
 from navscope.singularity._common import axis_name, mean_axis
 from navscope.singularity._rundir import load_run
@@ -140,6 +141,7 @@ def make_run(out, T=30.0, contact=(12.0, 14.0), degen=None, dropout=None, seed=0
             Event("laser_fault", dropout[0], dropout[1], (0.0, 0.0, 0.0), 1.0, {"fault": "dropout"}).to_dict()
         )
     run = dict(
+        format_version=RUN_FORMAT_VERSION,
         dataset=None,
         dataset_format="memory",
         world_name="test",
@@ -432,7 +434,7 @@ def test_score_counts_false_positives_and_misses():
 
 def test_score_names_its_units_and_an_older_score_is_refused_with_the_command(tmp_path):
     from navscope.errors import InputError
-    from navscope.rundir import read_singularities
+    from navscope.singularity.records import read_singularities
 
     evs = [Event("contact", 10.0, 12.0)]
     det = [_det("encoder", 10.3, 12.5, "wall-contact", ["meta-data"])]
@@ -729,7 +731,7 @@ def test_a_record_that_is_not_what_the_file_holds_is_refused_naming_it():
 
 def test_an_older_file_of_events_is_refused_with_the_command(tmp_path):
     from navscope.errors import InputError
-    from navscope.rundir import read_singularities
+    from navscope.singularity.records import read_singularities
 
     run = tmp_path / "run"
     run.mkdir()

@@ -31,6 +31,7 @@ from navscope.dataset import Dataset
 from navscope.errors import InputError
 from navscope.jsonsafe import json_safe
 from navscope.reference.read import read_reference
+from navscope.rundir import RunDir
 
 __all__ = ["ComparisonRow", "ModelComparison", "compare_model", "COMPARISON_FORMAT_VERSION"]
 
@@ -190,7 +191,7 @@ def _measure_log(
 
     own_reference = None
     if not isinstance(log, Dataset) and is_run(log):  # a run folder: its dataset, and its reference
-        if reference is None and (Path(log) / "reference").is_dir():
+        if reference is None and RunDir(log).reference_dir.is_dir():
             own_reference = log
         log = run_dataset(log)
     ds, source = load_log(log, topics=topics)
@@ -278,7 +279,7 @@ def _compare_vo(out: ModelComparison, real_run: Path, sim_runs: list[Path]) -> N
     real = vo_pair_errors(real_run)
     # judged as the real log is: against a reference built from the scans, where every simulated run has one
     # (its own noise then counts on both sides); else against the truth
-    like = ref is not None and all((r / "reference").is_dir() for r in sim_runs)
+    like = ref is not None and all(RunDir(r).reference_dir.is_dir() for r in sim_runs)
     out.vo_judge = "per-pair reference, both sides" if like else "reference (real) / ground truth (simulated)"
     sims: dict[str, list[Any]] = {}
     for r in sim_runs:

@@ -49,7 +49,7 @@ from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.nav.solutions import poses_at
 from navscope.progress import Progress, checked_progress
-from navscope.rundir import load_run, mount_of, read_evaluation
+from navscope.rundir import RunDir, load_run, mount_of
 from navscope.singularity.records import Incident
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
@@ -136,12 +136,12 @@ class Scene:
         return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
 
 
-def load_scene(run_dir: str | Path) -> Scene:
-    """Read a run directory; an InputError names the file and what is wrong (negative or non-finite stamps,
-    no trajectory at all, a laser mount that is not three numbers)."""
+def load_scene(run_dir: str | Path | RunDir) -> Scene:
+    """Read a run directory (a path or a :class:`navscope.rundir.RunDir`); an InputError names the file and
+    what is wrong (negative or non-finite stamps, no trajectory at all, a laser mount that is not three
+    numbers)."""
     rd = load_run(run_dir)
-    evaluation = read_evaluation(rd.path)
-    run_dir = Path(run_dir)
+    run_dir = rd.path
     meta = rd.run
     trajs: dict[str, Trajectory] = {}
     for name in meta.get("solutions", []):
@@ -153,8 +153,7 @@ def load_scene(run_dir: str | Path) -> Scene:
             continue
         if np.any(tr.t[ok] < 0):
             raise InputError(
-                f"{run_dir / 'trajectories' / (name + '.tum')}: negative timestamps (MCAP log times "
-                "are nanoseconds since 0)"
+                f"{rd.trajectory_path(name)}: negative timestamps (MCAP log times are nanoseconds since 0)"
             )
         trajs[name] = Trajectory(tr.t[ok], tr.poses[ok], name=name)
     if not trajs:
@@ -163,19 +162,19 @@ def load_scene(run_dir: str | Path) -> Scene:
     if scans is not None:
         for key in ("t", "ranges", "angle_min", "angle_increment", "range_min", "range_max"):
             if key not in scans:
-                raise InputError(f"{run_dir / 'scans.npz'}: missing array '{key}'")
+                raise InputError(f"{rd.scans_path}: missing array '{key}'")
         t = np.asarray(scans["t"], float)
         if t.size and (not np.all(np.isfinite(t)) or np.any(t < 0)):
-            raise InputError(f"{run_dir / 'scans.npz'}: scan stamps must be finite and not negative")
+            raise InputError(f"{rd.scans_path}: scan stamps must be finite and not negative")
         if scans["ranges"].ndim != 2 or scans["ranges"].shape[0] != t.size:
-            raise InputError(f"{run_dir / 'scans.npz'}: 'ranges' must be (scans, beams), one row per stamp")
+            raise InputError(f"{rd.scans_path}: 'ranges' must be (scans, beams), one row per stamp")
         if t.size == 0:
             scans = None
-    mount = np.asarray(mount_of(meta, run_dir / "run.json"), dtype=float)
+    mount = np.asarray(mount_of(meta, rd.run_json_path), dtype=float)
     names = [n for n in meta.get("solutions", []) if n in trajs]
     reference = next((n for n in (GT, "encoder") if n in trajs), names[0])
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
-    errors = {n: e for n, e in run_errors(rd, evaluation).items() if n in trajs and len(e.get("t", [])) > 0}
+    errors = {n: e for n, e in run_errors(rd).items() if n in trajs and len(e.get("t", [])) > 0}
     events = list(rd.events)
     return Scene(
         run_dir=run_dir,
@@ -189,7 +188,7 @@ def load_scene(run_dir: str | Path) -> Scene:
         mount=mount,
         reference=reference,
         ticks=ticks,
-        evaluation=evaluation,
+        evaluation=rd.evaluation,
     )
 
 

@@ -1,6 +1,6 @@
 """The incidents of a run, read from ``RUN/singularities.json``, for the Foxglove views.
 
-The incidents are the run directory's typed records (:func:`navscope.rundir.read_singularities`:
+The incidents are the run directory's typed records (:func:`navscope.singularity.records.read_singularities`:
 :class:`navscope.singularity.records.Incident`, checked as they are read). An incident without ``x_m``/``y_m``
 is placed at the run's pose reference at its start (:func:`navscope.singularity.incidents.reference_trajectory`:
 ground truth, else the best of the others).
@@ -15,9 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from navscope.nav.poses import poses_at
-from navscope.rundir import read_singularities
 from navscope.singularity.incidents import reference_trajectory
-from navscope.singularity.records import Incident
+from navscope.singularity.records import Incident, read_singularities
 from navscope.trajectory import Trajectory
 
 __all__ = ["read_incidents", "reference_pose_at"]

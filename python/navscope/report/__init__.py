@@ -6,7 +6,7 @@ their coverage), one line per solution (accuracy, verdict, worst incident: when,
 reference path, each solution's path and the incidents; a click on an incident opens its drill-down. Below:
 the incidents, metrics, maps, errors, an interactive timeline, the testbed's events, the dataset and the
 figures. Incidents come typed from ``RUN/singularities.json`` through the run directory's one reader
-(:func:`navscope.rundir.read_singularities`), formatted by :func:`navscope.report.incidents.incidents_of`. Colours come from
+(:func:`navscope.singularity.records.read_singularities`), formatted by :func:`navscope.report.incidents.incidents_of`. Colours come from
 :mod:`navscope.viz.palette`; lengths are metres, headings degrees, times seconds since the first scan.
 Everything the page needs is inside it: images as base64 data URIs, the data as embedded JSON (large arrays as
 base64-packed typed arrays, laser ranges quantised to centimetres), and plain JavaScript and CSS shipped with

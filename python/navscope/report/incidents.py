@@ -2,7 +2,7 @@
 
 An incident is one thing that happened to the robot, seen by one or more solutions: the wall hit that stalls the
 encoder and throws every VO variant off is one incident, not seven singularities. They come typed from the run
-directory's reader (:func:`navscope.rundir.read_singularities`: :class:`navscope.singularity.records.Incident`);
+directory's reader (:func:`navscope.singularity.records.read_singularities`: :class:`navscope.singularity.records.Incident`);
 :func:`incidents_of` formats them for a page, times since the first scan. The views returned have these keys:
 
 ``id`` ("I1", ...), ``t_start``, ``t_end`` (data stamps, s), ``t_start_rel``, ``t_end_rel``, ``t_peak_rel`` (s

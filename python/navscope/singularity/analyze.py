@@ -38,9 +38,7 @@ from navscope.errors import InputError, NavscopeError
 from navscope.io import load
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
 from navscope.names import canonical_variant
-from navscope.rundir import read_singularities
-from navscope.singularity._rundir import load_run
-from navscope.singularity.detect import detect_run
+from navscope.rundir import RunDir, load_run
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
@@ -68,10 +66,10 @@ class _Source:
         if isinstance(x, Dataset):
             self._from_dataset(x)
             return
-        p = Path(x)
-        if p.is_dir() and (p / "run.json").is_file():
-            self._from_run(p)
+        if isinstance(x, RunDir) or RunDir(x).is_run():
+            self._from_run(RunDir.of(x))
             return
+        p = Path(x)
         if not p.exists():
             raise InputError(f"{p}: no such dataset or run directory")
 
@@ -92,8 +90,9 @@ class _Source:
         self.mount = np.asarray(ds.laser_mount, float)
         self.path = None
 
-    def _from_run(self, p: Path):
-        rd = load_run(p)
+    def _from_run(self, run: RunDir):
+        rd = load_run(run)
+        p = rd.path
         if rd.scans is None:
             raise InputError(f"{p}: the run has no scans.npz; analyse its dataset instead")
         self.run_dir = p
@@ -354,9 +353,13 @@ def _num(x):
 
 def _times_from_run(src: _Source) -> list[float]:
     assert src.run_dir is not None  # only asked of a run directory
-    res = read_singularities(src.run_dir)
+    rd = src.rd
+    res = rd.singularities
     if res is None:
-        res = detect_run(src.run_dir)
+        raise InputError(
+            f"{rd.singularities_path}: missing; identify the singularities first (`navscope singularities "
+            f"{rd.path}`), or give --at T"
+        )
     evs = res.events
     ts = [e.t_peak_s for e in evs if e.solution.startswith("vo-")] or [e.t_peak_s for e in evs]
     out: list[float] = []
@@ -391,7 +394,7 @@ def analyze(
         times = [float(at)] if isinstance(at, (int, float)) else [float(x) for x in at]
     if out is None:
         out = (
-            (src.run_dir / "analysis")
+            src.rd.analysis_dir
             if src.run_dir is not None
             else (Path(str(src.path) + "-analysis") if src.path is not None else Path("navscope-analysis"))
         )

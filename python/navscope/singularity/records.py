@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from navscope.errors import InputError
+from navscope.rundir import RunDir, read_json_file, register_reader
 
 __all__ = [
     "FORMAT_VERSION",
@@ -377,3 +378,19 @@ class Singularities:
             t0_s=_number(doc, "t0_s", str(source)),
             score=score,
         )
+
+
+def read_singularities(run_dir: str | Path | RunDir) -> Singularities | None:
+    """``RUN/singularities.json`` (docs/architecture.md 3.4.9) as its typed document, or None when the run has
+    none (``RunDir.singularities``' reader). A document of an older navscope (without ``format_version``) or a
+    malformed record is an InputError naming the file and the record; an older one's names the command that
+    writes it again."""
+    rd = RunDir.of(run_dir)
+    path = rd.singularities_path
+    doc = read_json_file(path, "singularities (`navscope singularities`)")
+    if doc is None:
+        return None
+    return Singularities.from_dict(doc, path, rd.path)
+
+
+register_reader("singularities", read_singularities)
