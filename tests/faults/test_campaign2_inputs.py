@@ -286,14 +286,14 @@ def test_malformed_dataset_metadata_is_refused_at_the_reader(small, tmp_path, ke
         save(ds, tmp_path / "x.clf")
     # a file whose metadata says so: the reader names the file
     ok = save(small, tmp_path / "ok.mcap")
-    import navscope.io._common as common
+    import navscope.io as io_api
 
-    real = common.check_meta
-    common.check_meta = lambda meta, source: None  # write the bad metadata as another tool might
+    real = io_api.check_meta
+    io_api.check_meta = lambda meta, source: None  # save's check skipped: the bad metadata as another tool writes it
     try:
         bad = save(ds, tmp_path / "bad.mcap")
     finally:
-        common.check_meta = real
+        io_api.check_meta = real
     with pytest.raises(InputError, match=what) as exc:
         load(bad)
     assert str(bad) in str(exc.value)
