@@ -67,7 +67,7 @@ def bench_real(key: str, work: Path, guess: str) -> dict | None:
     ds = load(log)
     t_load = time.perf_counter() - t
     rels = read_relations(relp)
-    run = run_solutions(ds, work / key, solutions=["encoder", *DEFAULT_VO, *MAP_VO], guess=guess)
+    run = run_solutions(ds, work / key, solutions=["encoder", *DEFAULT_VO, *MAP_VO], guess_policy=guess)
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)
     print(
@@ -183,7 +183,7 @@ def bench_sim(work: Path, guess: str, duration: float | None, seed: int, world: 
     # every solution that applies by default, and the local-map ones beside them
     names = [n for n, sol in available_solutions().items() if sol.applies(ds)]
     default = [n for n in names if not n.startswith("vo-") or n in _default_vo()]
-    run = run_solutions(ds, work / world, solutions=[*default, *MAP_VO], guess=guess)
+    run = run_solutions(ds, work / world, solutions=[*default, *MAP_VO], guess_policy=guess)
     ev = evaluate_run(run)
     meta = json.loads((run / "run.json").read_text())
     n_pairs = max(len(ds.scans) - 1, 1)

@@ -10,7 +10,7 @@ use navscope_core::{
     match_scans, odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MapMatcher,
     MapPolicy, MatchResult, Model, NnIndex, NnMethod, Odometry, PolarGeometry, Pose2, Scan,
     StreamMatcher, Value, Variant, Workspace, DIAGNOSTIC_COLUMNS, EXTRA_VARIANTS, HYPOTHESES,
-    ITERATION_COLUMNS, PARAMETERS, REASONS, VARIANTS,
+    ITERATION_COLUMNS, PARAMETERS, REASONS, VARIANTS, VARIANT_DEFAULTS,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -138,6 +138,20 @@ fn parameters_py<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
             _ => d.set_item("choices", py.None())?,
         }
         d.set_item("doc", spec.doc)?;
+        out.push(d);
+    }
+    PyTuple::new(py, out)
+}
+
+/// `VARIANT_DEFAULTS` as a tuple of dicts: variant, name, value, reason.
+fn variant_defaults_py<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+    let mut out = Vec::with_capacity(VARIANT_DEFAULTS.len());
+    for v in VARIANT_DEFAULTS {
+        let d = PyDict::new(py);
+        d.set_item("variant", v.variant)?;
+        d.set_item("name", v.name)?;
+        d.set_item("value", value_py(py, v.value)?)?;
+        d.set_item("reason", v.reason)?;
         out.push(d);
     }
     PyTuple::new(py, out)
@@ -873,6 +887,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DIAGNOSTIC_COLUMNS", PyTuple::new(py, DIAGNOSTIC_COLUMNS)?)?;
     m.add("ITERATION_COLUMNS", PyTuple::new(py, ITERATION_COLUMNS)?)?;
     m.add("PARAMETERS", parameters_py(py)?)?;
+    m.add("VARIANT_DEFAULTS", variant_defaults_py(py)?)?;
     m.add_function(wrap_pyfunction!(match_xy, m)?)?;
     m.add_function(wrap_pyfunction!(odometry_polar, m)?)?;
     m.add_function(wrap_pyfunction!(odometry_xy, m)?)?;

@@ -11,7 +11,7 @@ from pydantic import BaseModel, ValidationError
 
 import navscope
 from navscope import _core
-from navscope.config import _VARIANT_OVERRIDES, GUESS_POLICIES, NN_METHODS, VARIANT_DEFAULTS, IcpParams
+from navscope.config import GUESS_POLICIES, NN_METHODS, VARIANT_DEFAULTS, VARIANT_REASONS, IcpParams
 from navscope.errors import ConfigError
 
 
@@ -104,8 +104,13 @@ def test_unknown_parameter_and_variant():
 
 
 def test_per_variant_defaults():
-    assert list(VARIANT_DEFAULTS) == list(navscope.VARIANTS) == list(_core.VARIANTS)
-    assert set(_VARIANT_OVERRIDES) <= set(VARIANT_DEFAULTS)
+    assert list(VARIANT_DEFAULTS) == [*navscope.VARIANTS, *_core.EXTRA_VARIANTS]
+    # the core's table, each entry with its reason: Python and a Rust user of the core get the same defaults
+    assert sum(len(d) for d in VARIANT_DEFAULTS.values()) == len(_core.VARIANT_DEFAULTS) > 0
+    for d in _core.VARIANT_DEFAULTS:
+        assert VARIANT_DEFAULTS[d["variant"]][d["name"]] == d["value"]
+        assert len(VARIANT_REASONS[d["variant"]][d["name"]]) > 40
+        assert getattr(IcpParams.for_variant(d["variant"]), d["name"]) == d["value"]
     # one iteration cap and epsilon for every variant (chosen by measurement); the static threshold differs
     pl, nn = IcpParams.for_variant("plicp-at"), IcpParams.for_variant("nn-dist")
     assert (pl.eps_t, pl.max_iterations) == (nn.eps_t, nn.max_iterations)

@@ -124,7 +124,7 @@ def test_vo_plicp_map_is_a_vo_solution_with_the_same_tables(loop, tmp_path):
 
 def test_map_policy_for_every_variant(loop, tmp_path):
     sol = VoSolution("interp-at")
-    out = sol.run(loop, {"params": {}, "map": "local"})
+    out = sol.run(loop, {"map": "local"}, None)
     assert out.meta["params"]["map"] == "local" and "local_map" in out.meta
     run = run_solutions(loop, tmp_path / "r", solutions="ground-truth,vo-nn-at", map_policy="local")
     meta = json.loads((run / "run.json").read_text())

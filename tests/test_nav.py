@@ -117,7 +117,7 @@ def test_solution_selection_errors(room, tmp_path):
     with pytest.raises(InputError, match="unknown solution 'vo-bogus'"):
         run_solutions(room, tmp_path / "r", solutions="encoder,vo-bogus")
     with pytest.raises(InputError, match="guess"):
-        run_solutions(room, tmp_path / "r", solutions="encoder", guess="magic")
+        run_solutions(room, tmp_path / "r", solutions="encoder", guess_policy="magic")
     no_ins = room_dataset(duration=5.0)
     no_ins.ins = None
     run = run_solutions(no_ins, tmp_path / "r2", solutions="encoder,ins")
@@ -341,7 +341,7 @@ def test_full_run_directory(full_run, room):
         for c in ITER_CORE + ["t"]:
             assert c in it.column_names, (name, c)
         assert it.num_rows >= n - 1
-        assert meta["solution_meta"][name]["guess"] == "robust"
+        assert meta["solution_meta"][name]["params"]["guess_policy"] == "robust"
 
 
 def test_vo_beats_drifting_encoder(full_run, room):
@@ -383,10 +383,10 @@ def test_vo_beats_drifting_encoder(full_run, room):
 @pytest.mark.parametrize("guess", ["constant-velocity", "none"])
 def test_other_guesses(room, tmp_path, guess):
     short = room_dataset(duration=6.0, seed=3)
-    run = run_solutions(short, tmp_path / "r", solutions=["ground-truth", "vo-interp-at"], guess=guess)
+    run = run_solutions(short, tmp_path / "r", solutions=["ground-truth", "vo-interp-at"], guess_policy=guess)
     meta = json.loads((run / "run.json").read_text())
-    assert meta["config"]["guess"] == guess
-    assert meta["solution_meta"]["vo-interp-at"]["guess"] == guess
+    assert meta["config"]["guess_policy"] == guess
+    assert meta["solution_meta"]["vo-interp-at"]["params"]["guess_policy"] == guess
     d = pq.read_table(run / "diagnostics" / "vo-interp-at.parquet").to_pydict()
     g = np.column_stack([d["guess_dx"], d["guess_dy"], d["guess_dtheta"]])
     if guess == "none":

@@ -208,7 +208,7 @@ def test_vo_run_on_the_quirky_world(quirky, tmp_path):
     meta = json.loads((run / "run.json").read_text())
     vo = meta["solution_meta"]["vo-plicp-at"]
     assert vo["interlace"]["interlaced"] and vo["params"]["sweeps"] == 2
-    assert vo["guess"] == "robust" and vo["params"]["guess_policy"] == "robust"
+    assert vo["params"]["guess_policy"] == "robust"
     assert sum(vo["reasons"].values()) == len(quirky.scans) - 1
     assert vo["hypotheses"]["pairs_matched_more_than_once"] >= 1
     ev = evaluate_run(run)["solutions"]

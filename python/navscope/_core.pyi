@@ -16,6 +16,8 @@ ITERATION_COLUMNS: tuple[str, ...]
 # the parameter table: one dict per parameter with name, kind ("int", "float", "enum"), default, min, max
 # (None for an enum), min_exclusive, choices (a tuple of names for an enum, else None) and doc
 PARAMETERS: tuple[dict[str, Any], ...]
+# the per-variant defaults: one dict per departure from PARAMETERS with variant, name, value and reason
+VARIANT_DEFAULTS: tuple[dict[str, Any], ...]
 
 _F64 = npt.NDArray[np.float64]
 

@@ -322,11 +322,12 @@ def run(
     config: Path | None = typer.Option(
         None, "--config", help="A YAML file: 'vo:' and 'vo-<variant>:' IcpParams overrides, plug-in sections."
     ),
-    guess: str = typer.Option(
-        "robust",
+    guess_policy: str | None = typer.Option(
+        None,
+        "--guess-policy",
         "--guess",
-        help="VO first guess per step: robust (the encoder, checked "
-        "against constant velocity), encoder, constant-velocity or none.",
+        help="VO first guess per step (IcpParams.guess_policy, over the --config file's): robust (the default: "
+        "the encoder, checked against constant velocity), encoder, constant-velocity or none.",
     ),
     map_policy: str | None = typer.Option(
         None,
@@ -374,7 +375,7 @@ def run(
                 out,
                 solutions=solutions,
                 config=config,
-                guess=guess,
+                guess_policy=guess_policy,
                 imports=imports,
                 progress=bars,
                 lenient=lenient,
@@ -388,10 +389,21 @@ def run(
             with ProgressBars(console) as bars:
                 summary = build_reference(path, relations=relations, progress=bars)
             print_reference(summary, console)
+        from navscope.rundir import failed_solutions
+
+        failed = failed_solutions(path)
     except _ERRORS as exc:
         _fail(exc)
     _say(f"wrote the run directory {path} (next: `navscope evaluate {path}`)")
     typer.echo(str(path))
+    if failed:  # the run keeps the others; a script sees that not everything it asked for was done
+        from rich.text import Text
+
+        for name, error in failed.items():
+            console.print(
+                Text.assemble(("error:", "bold red"), f" solution {name} failed: {error}"), highlight=False, soft_wrap=True
+            )
+        raise typer.Exit(1)
 
 
 @app.command()
@@ -693,8 +705,6 @@ def analyze(
         for v in at or []:
             if not math.isfinite(v):
                 raise ConfigError(f"--at {v}: not a finite number; give the time of a scan pair in seconds")
-        if dmax is not None and not (math.isfinite(dmax) and dmax > 0):
-            raise ConfigError(f"--dmax {dmax}: expected a positive finite distance in metres")
         names = {"robust": "encoder", "encoder": "encoder", "none": "zero", "zero": "zero", "truth": "truth"}
         if guess == "constant-velocity":
             raise InputError(

@@ -3,30 +3,40 @@ the Rust core's parameter table (``navscope._core.PARAMETERS``, crates/core/src/
 
 There is one set of defaults per variant, the same for the Python API (``navscope.match``, ``navscope.odometry``,
 ``ScanMatcher``) and the CLI (``navscope run``): ``IcpParams.for_variant(variant, **overrides)``, i.e. the field
-defaults below with the few per-variant differences of ``VARIANT_DEFAULTS``. An ``IcpParams(...)`` passed to the
+defaults below with the few per-variant differences of ``VARIANT_DEFAULTS`` (the core's table of them,
+``navscope._core.VARIANT_DEFAULTS``, each with its reason in ``VARIANT_REASONS``). An ``IcpParams(...)`` passed to the
 API as ``params=`` keeps the fields it sets and takes the variant's defaults for the others. A bad value is
 refused with a :class:`navscope.errors.ConfigError` that names the parameter.
 
-How the defaults were chosen (benchmarks/bench_accuracy.py on Intel, FR079 and the simulated worlds): see the
-README's "Scan matching defaults" section.
+Values are validated here, once, where they enter (the API's keywords, a run's configuration file, the CLI's
+options): besides the table's bounds, a boolean for a number, a non-finite number and a fraction for an integer
+are refused. How the defaults were chosen (benchmarks/bench_accuracy.py on Intel, FR079 and the simulated
+worlds): see the README's "Scan matching defaults" section and the reasons in the core's table.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import math
+from typing import Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from navscope import _core
 from navscope.errors import ConfigError
 
-__all__ = ["IcpParams", "VARIANT_DEFAULTS", "NN_METHODS", "GUESS_POLICIES", "INTERP_ENDS", "MAP_POLICIES"]
+__all__ = [
+    "IcpParams",
+    "VARIANT_DEFAULTS",
+    "VARIANT_REASONS", "NN_METHODS", "GUESS_POLICIES", "INTERP_ENDS", "MAP_POLICIES"]
+
+
+_SPECS: dict[str, dict[str, Any]] = {spec["name"]: spec for spec in _core.PARAMETERS}
 
 
 def _spec(name: str) -> dict[str, Any]:
-    for spec in _core.PARAMETERS:
-        if spec["name"] == name:
-            return spec
+    spec = _SPECS.get(name)
+    if spec is not None:
+        return spec
     raise KeyError(f"{name}: not a parameter of the core (navscope._core.PARAMETERS)")
 
 
@@ -95,6 +105,21 @@ class IcpParams(BaseModel):
     map_gate_t: float = _field("map_gate_t")
     map_gate_theta: float = _field("map_gate_theta")
 
+    @field_validator("*", mode="before")
+    @classmethod
+    def _plain_value(cls, value: Any, info: Any) -> Any:
+        """What pydantic's lax mode would take but a caller most likely did not mean: ``True`` for a number (it
+        would be 1), a non-finite number (NaN would only fail a bound check, with a misleading message), a
+        fraction for an integer."""
+        kind = _spec(info.field_name)["kind"]
+        if kind in ("int", "float") and isinstance(value, bool):
+            raise ValueError(f"{str(value).lower()} is a boolean; expected a number")
+        if kind in ("int", "float") and isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{value} is not a finite number")
+        if kind == "int" and isinstance(value, float) and not value.is_integer():
+            raise ValueError(f"{value} is not an integer")
+        return value
+
     @classmethod
     def for_variant(cls, variant: str, **overrides: Any) -> IcpParams:
         """The defaults of ``variant`` with ``overrides``; ConfigError naming a bad parameter."""
@@ -122,36 +147,26 @@ class IcpParams(BaseModel):
         return self.model_dump()
 
 
-# Per-variant defaults: only the differences from the field defaults above, which every variant shares
-# (iteration cap and epsilon included, chosen by measurement: see the README's "Scan matching defaults").
-# interp-dist: a 0.1 m static threshold instead of 0.5 m, since the encoder guess is good to a few cm per step
-# (local rotational error on Intel 0.48 -> 0.33 deg, on FR079 1.66 -> 0.66 deg); nn-dist gets worse with a
-# tighter threshold on both logs and keeps 0.5 m. interp-dist also rejects the data points past a model
-# surface's free end (interp_ends): within the static threshold they are pulled onto the end point, which holds
-# the estimate back along walls that grow into view (dm-mapping ATE 6.2 -> 1.8 m; Intel all relations 1.77 ->
-# 1.25 m, FR079 1.66 -> 0.60 m); interp-at keeps the clamp (rejecting made it worse on FR079 and dm-mapping).
-# plicp-at and interp-at: surfaces cut at a larger jump (gap_ratio 8, gap_min 0.1 m instead of 6 and 0.15 m),
-# so that segments on walls seen at a slant are kept. plicp-at: Intel 0.276 -> 0.272 deg, all relations
-# 1.22 -> 1.18 m; FR079 0.632 -> 0.548 m at 0.373 -> 0.374 deg; dm-mapping ATE 0.613 -> 0.616 m; real-quirks
-# unchanged. interp-at: Intel 0.296 -> 0.292 deg, 0.94 -> 0.83 m; FR079 1.14 -> 1.03 m at 0.399 -> 0.402 deg;
-# dm-mapping ATE 0.82 -> 0.76 m; real-quirks unchanged. interp-dist keeps 6 / 0.15 m (dm-mapping ATE 1.8 -> 2.0 m).
-# interp-at: gap_ratio 9 alone linked the two walls of a 2.2 m corridor at 20 m range across the beams down the
-# corridor that return nothing (tests/test_match.py, condition number 203 instead of 1e15: the weak direction
-# hidden). A beam without a return passed where a surface joining its neighbours would be, so interp-at keeps the
-# incidence allowance across at most one such beam (gap_holes 1; a single dropout on a wall) and links across
-# longer holes within gap_min only; with that, gap_ratio 9: Intel 0.828 -> 0.794 m at 0.292 -> 0.291 deg; FR079
-# 1.033 -> 1.029 m at 0.402 -> 0.401 deg; dm-mapping ATE 0.757 -> 0.753 m; real-quirks ATE unchanged (RPE rot
-# 0.250 -> 0.251 deg). Measured and not kept: plicp-at with gap_holes 1 (dm-mapping ATE 0.616 -> 0.631 m, FR079
-# 0.548 -> 0.551 m) or gap_ratio 9 (FR079 0.548 -> 0.606 m, 0.374 -> 0.383 deg).
-# interp-dist: gap_ratio 8.5, gap_min 0.1 m, gap_holes 1 (instead of 6, 0.15 m and any hole): Intel 1.465 -> 1.459
-# cm, 0.3314 -> 0.3314 deg, all relations 1.252 -> 1.061 m; FR079 2.83 -> 2.74 cm, 0.411 -> 0.408 deg, 0.598 ->
-# 0.554 m; dm-mapping ATE 1.81 -> 0.41 m (the longest holes: beams past the corridor's range); real-quirks ATE
-# 0.1455 -> 0.1457 m. Neighbours of it measured: gap_holes 1 at 6 / 0.15 m (Intel 0.332 deg); 8 / 0.1 m with gap_holes
-# 0, 1 or 2 (Intel 0.332-0.334 deg); 9 / 0.1 m (FR079 2.84 cm, 0.413 deg).
-_WIDE_GAPS: dict[str, Any] = {"gap_ratio": 8.0, "gap_min": 0.1}
-_VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
-    "interp-at": {**_WIDE_GAPS, "gap_ratio": 9.0, "gap_holes": 1},
-    "interp-dist": {"dmax": 0.1, "interp_ends": "reject", "gap_ratio": 8.5, "gap_min": 0.1, "gap_holes": 1},
-    "plicp-at": dict(_WIDE_GAPS),
-}
-VARIANT_DEFAULTS: dict[str, dict[str, Any]] = {v: dict(_VARIANT_OVERRIDES.get(v, {})) for v in _core.VARIANTS}
+# Per-variant defaults: only the differences from the field defaults above, declared in the core beside the
+# parameter table with the measurement that chose each (crates/core/src/params.rs VARIANT_DEFAULTS; a Rust user
+# of the core gets them from IcpParams::for_variant).
+VARIANT_DEFAULTS: dict[str, dict[str, Any]] = {v: {} for v in (*_core.VARIANTS, *_core.EXTRA_VARIANTS)}
+VARIANT_REASONS: dict[str, dict[str, str]] = {v: {} for v in VARIANT_DEFAULTS}
+for _d in _core.VARIANT_DEFAULTS:
+    VARIANT_DEFAULTS[_d["variant"]][_d["name"]] = _d["value"]
+    VARIANT_REASONS[_d["variant"]][_d["name"]] = _d["reason"]
+del _d
+
+
+def _check_choices() -> None:
+    """The ``Literal`` of each enum field names the core's choices, in its order (a drift fails the import)."""
+    for name, info in IcpParams.model_fields.items():
+        spec = _spec(name)
+        if spec["kind"] != "enum":
+            continue
+        given = get_args(info.annotation)
+        if given != tuple(spec["choices"]):
+            raise ImportError(f"navscope.config.IcpParams.{name}: Literal{list(given)} is not the core's {spec['choices']}")
+
+
+_check_choices()

@@ -424,25 +424,28 @@ def odometry(
     constant-velocity prediction across blocks).
 
     An interlaced scanner (two sweeps per scan, a SICK LMS at 0.5 deg) is found as ``navscope run`` finds it,
-    from the scans and the turn rate of the guesses at their stamps, and ``sweeps`` set to 2 unless it is
-    given; ``OdometryResult.interlace`` holds the estimate, or why there is none (no guesses: give ``sweeps``).
+    from the scans and the turn rate of the guesses at the scans' stamps, and ``sweeps`` set to 2 unless it is
+    given; ``OdometryResult.interlace`` holds the estimate, or why there is none (no guesses, or point arrays
+    without stamps: give ``sweeps``). With the same guesses, the defaults are those of ``navscope run``.
     """
     params = dict(params)
-    interlace: dict[str, Any] | None = None
+    given = params.get("params")
+    ranges = g = None
     if isinstance(scans, Scans):
         ranges = np.ascontiguousarray(scans.ranges, dtype=float)
         g = _guesses(guesses, ranges.shape[0])
-        if "sweeps" in params:
-            interlace = {"sweeps": params["sweeps"], "note": "sweeps given"}
-        elif g is None:
-            interlace = {
-                "sweeps": 1,
-                "note": "not estimated: no guesses for the turn rate (give sweeps=2 for an interlaced scanner)",
-            }
-        else:
-            interlace = _interlace_from_guesses(scans, g)
-            params["sweeps"] = int(interlace["sweeps"])
+    if "sweeps" in params or (isinstance(given, IcpParams) and "sweeps" in given.model_fields_set):
+        interlace: dict[str, Any] = {"note": "sweeps given"}
+    elif ranges is None:
+        interlace = {"note": _NO_STAMPS}
+    elif g is None:
+        interlace = {"note": _NO_TURN_RATE}
+    else:
+        interlace = _interlace_from_guesses(scans, g)
+        params["sweeps"] = int(interlace["sweeps"])
     p = _params(variant, params)
+    if "sweeps" not in interlace:
+        interlace = {"sweeps": p.sweeps, **interlace}
     prev = None if previous is None else _guess(previous, "previous")
     if isinstance(scans, Scans):
         poses, diag, it = _call(
@@ -467,6 +470,13 @@ def odometry(
     diag["hypothesis"] = np.asarray(diag["hypothesis"], dtype=object)
     diag.pop("char_len", None)
     return OdometryResult(poses=poses, diagnostics=diag, iterations=it, variant=variant, params=p, interlace=interlace)
+
+
+_NO_STAMPS = (
+    "not estimated: points without stamps (give a navscope.Scans with its stamps and guesses, or sweeps=2 for an "
+    "interlaced scanner)"
+)
+_NO_TURN_RATE = "not estimated: no guesses for the turn rate (give sweeps=2 for an interlaced scanner)"
 
 
 def _interlace_from_guesses(scans: Scans, g: np.ndarray) -> dict[str, Any]:

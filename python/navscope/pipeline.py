@@ -98,7 +98,7 @@ def run_pipeline(
     *,
     solutions: Sequence[str] | None = None,
     config: Any = None,
-    guess: str | None = None,
+    guess_policy: str | None = None,
     relations: str | Path | None = None,
     score: bool = False,
     detect_params: Mapping[str, Any] | None = None,
@@ -108,8 +108,8 @@ def run_pipeline(
 ) -> PipelineResult:
     """Run the stages from ``run`` to ``until`` (one of :data:`STAGES`) on ``dataset`` into ``run_dir``.
 
-    ``solutions``, ``config`` and ``guess`` go to the navigation solutions (``navscope.nav.run_solutions``;
-    ``guess`` None keeps its default); ``relations`` (a relations file) makes the relations the reference of
+    ``solutions``, ``config`` and ``guess_policy`` go to the navigation solutions (``navscope.nav.run_solutions``;
+    ``guess_policy`` None keeps the configured one); ``relations`` (a relations file) makes the relations the reference of
     the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log;
     ``detect_params`` are the detectors' parameters (``navscope.singularity.detect``).
     ``progress(stage, done, total)`` (:mod:`navscope.progress`) is handed to the stages that report their
@@ -131,8 +131,8 @@ def run_pipeline(
 
     t = stage("run")
     kw: dict[str, Any] = {"solutions": list(solutions) if solutions is not None else None, "config": config}
-    if guess is not None:
-        kw["guess"] = guess
+    if guess_policy is not None:
+        kw["guess_policy"] = guess_policy
     result.run_dir = Path(run_solutions(dataset, run_dir, progress=progress, **kw))
     result.timings["run"] = time.perf_counter() - t
 

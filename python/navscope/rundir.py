@@ -70,6 +70,7 @@ __all__ = [
     "mount_document",
     "mount_of",
     "read_run_json",
+    "failed_solutions",
     "read_table",
     "remove_tree",
     "savez",
@@ -415,6 +416,12 @@ def read_run_json(run_dir: str | Path) -> dict:
             f"(`navscope run {ds} --out {run_dir}`)"
         )
     return meta
+
+
+def failed_solutions(run_dir: str | Path) -> dict[str, str]:
+    """The solutions of a run that failed (run.json ``solution_status``): name -> error message."""
+    status = read_run_json(run_dir).get("solution_status") or {}
+    return {str(n): str(s.get("error") or "") for n, s in status.items() if s.get("status") == "failed"}
 
 
 def read_table(

@@ -25,8 +25,8 @@ pub use nn::{NnIndex, NnMethod};
 pub use odometry::{match_pair, match_pair_in, odometry, odometry_with, Odometry, StreamMatcher};
 pub use params::{
     param, Association, GuessPolicy, IcpParams, InterpEnds, Kind, MapPolicy, ParamSpec, Threshold,
-    Value, Variant, EXTRA_VARIANTS, GUESS_POLICIES, INTERP_ENDS, MAP_POLICIES, NN_METHODS,
-    PARAMETERS, VARIANTS,
+    Value, Variant, VariantDefault, EXTRA_VARIANTS, GUESS_POLICIES, INTERP_ENDS, MAP_POLICIES,
+    NN_METHODS, PARAMETERS, VARIANTS, VARIANT_DEFAULTS,
 };
 pub use reference::{
     fit_shares, match_edges, neighbour_pairs, solve_graph, EdgeMatch, EdgeOptions, EdgeStatus,

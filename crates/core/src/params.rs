@@ -646,6 +646,87 @@ pub const PARAMETERS: &[ParamSpec] = &[
     ),
 ];
 
+/// One per-variant default: where `variant` departs from the table's default of the parameter `name`, with
+/// the measurement that chose it (benchmarks/bench_accuracy.py on Intel, FR079 and the simulated worlds).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VariantDefault {
+    pub variant: &'static str,
+    pub name: &'static str,
+    pub value: Value<'static>,
+    pub reason: &'static str,
+}
+
+const fn vd(
+    variant: &'static str,
+    name: &'static str,
+    value: Value<'static>,
+    reason: &'static str,
+) -> VariantDefault {
+    VariantDefault {
+        variant,
+        name,
+        value,
+        reason,
+    }
+}
+
+const WIDE_GAPS: &str = "surfaces cut at a larger jump, so that segments on walls seen at a slant are kept. \
+     plicp-at: Intel 0.276 -> 0.272 deg, all relations 1.22 -> 1.18 m; FR079 0.632 -> 0.548 m at 0.373 -> \
+     0.374 deg; dm-mapping ATE 0.613 -> 0.616 m; real-quirks unchanged. interp-at (gap_min 0.1 m): Intel 0.296 \
+     -> 0.292 deg, 0.94 -> 0.83 m; FR079 1.14 -> 1.03 m at 0.399 -> 0.402 deg; dm-mapping ATE 0.82 -> 0.76 m. \
+     Measured and not kept for plicp-at: gap_ratio 9 (FR079 0.548 -> 0.606 m, 0.374 -> 0.383 deg).";
+const INTERP_AT_HOLES: &str = "gap_ratio 9 alone linked the two walls of a 2.2 m corridor at 20 m range \
+     across the beams down the corridor that return nothing (condition number 203 instead of 1e15: the weak \
+     direction hidden); a beam without a return passed where a surface joining its neighbours would be, so \
+     the incidence allowance holds across at most one such beam (a single dropout on a wall) and longer holes \
+     link within gap_min only; with that, gap_ratio 9: Intel 0.828 -> 0.794 m at 0.292 -> 0.291 deg; FR079 \
+     1.033 -> 1.029 m at 0.402 -> 0.401 deg; dm-mapping ATE 0.757 -> 0.753 m; real-quirks ATE unchanged. \
+     Measured and not kept for plicp-at: gap_holes 1 (dm-mapping ATE 0.616 -> 0.631 m, FR079 0.548 -> 0.551 m).";
+const INTERP_DIST_DMAX: &str = "the encoder guess is good to a few cm per step, so a 0.1 m static threshold \
+     (local rotational error on Intel 0.48 -> 0.33 deg, on FR079 1.66 -> 0.66 deg); nn-dist gets worse with a \
+     tighter threshold on both logs and keeps 0.5 m.";
+const INTERP_DIST_ENDS: &str = "within the static threshold the data points past a model surface's free end \
+     are pulled onto the end point, which holds the estimate back along walls that grow into view (dm-mapping \
+     ATE 6.2 -> 1.8 m; Intel all relations 1.77 -> 1.25 m, FR079 1.66 -> 0.60 m); interp-at keeps the clamp \
+     (rejecting made it worse on FR079 and dm-mapping).";
+const INTERP_DIST_GAPS: &str = "gap_ratio 8.5, gap_min 0.1 m, gap_holes 1 (instead of 6, 0.15 m and any \
+     hole): Intel 1.465 -> 1.459 cm, 0.3314 -> 0.3314 deg, all relations 1.252 -> 1.061 m; FR079 2.83 -> 2.74 \
+     cm, 0.411 -> 0.408 deg, 0.598 -> 0.554 m; dm-mapping ATE 1.81 -> 0.41 m (the longest holes: beams past \
+     the corridor's range); real-quirks ATE 0.1455 -> 0.1457 m. Neighbours measured: gap_holes 1 at 6 / 0.15 \
+     m (Intel 0.332 deg); 8 / 0.1 m with gap_holes 0, 1 or 2 (Intel 0.332-0.334 deg); 9 / 0.1 m (FR079 2.84 \
+     cm, 0.413 deg); 6 / 0.15 m with any hole (dm-mapping ATE 1.8 -> 2.0 m at 8 / 0.1 m).";
+
+/// The per-variant defaults: only the differences from `PARAMETERS`, which every variant (and the
+/// extra ones) shares otherwise; [`IcpParams::for_variant`] applies them. The Python package's
+/// `IcpParams.for_variant` reads the same table through the bindings.
+pub const VARIANT_DEFAULTS: &[VariantDefault] = &[
+    vd("interp-at", "gap_ratio", Value::Float(9.0), INTERP_AT_HOLES),
+    vd("interp-at", "gap_min", Value::Float(0.1), WIDE_GAPS),
+    vd("interp-at", "gap_holes", Value::Int(1), INTERP_AT_HOLES),
+    vd("interp-dist", "dmax", Value::Float(0.1), INTERP_DIST_DMAX),
+    vd(
+        "interp-dist",
+        "interp_ends",
+        Value::Name("reject"),
+        INTERP_DIST_ENDS,
+    ),
+    vd(
+        "interp-dist",
+        "gap_ratio",
+        Value::Float(8.5),
+        INTERP_DIST_GAPS,
+    ),
+    vd(
+        "interp-dist",
+        "gap_min",
+        Value::Float(0.1),
+        INTERP_DIST_GAPS,
+    ),
+    vd("interp-dist", "gap_holes", Value::Int(1), INTERP_DIST_GAPS),
+    vd("plicp-at", "gap_ratio", Value::Float(8.0), WIDE_GAPS),
+    vd("plicp-at", "gap_min", Value::Float(0.1), WIDE_GAPS),
+];
+
 /// The entry of `PARAMETERS` named `name`.
 pub fn param(name: &str) -> Option<&'static ParamSpec> {
     PARAMETERS.iter().find(|p| p.name == name)
@@ -730,6 +811,17 @@ fn check_u(name: &str, v: usize, lo: f64, hi: f64) -> Result<()> {
 }
 
 impl IcpParams {
+    /// The defaults of `variant` (any name `Variant::parse` takes): `PARAMETERS` with the variant's entries
+    /// of `VARIANT_DEFAULTS`.
+    pub fn for_variant(variant: &str) -> Result<IcpParams> {
+        Variant::parse(variant)?;
+        let mut p = IcpParams::default();
+        for d in VARIANT_DEFAULTS.iter().filter(|d| d.variant == variant) {
+            p.set(d.name, d.value)?;
+        }
+        Ok(p)
+    }
+
     /// Set the parameter `name` (its value checked by `validate`, a name of an enum here).
     pub fn set(&mut self, name: &str, v: Value<'_>) -> Result<()> {
         let bad = || wrong_type(name, &v);
@@ -985,6 +1077,49 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn variant_defaults_are_valid_and_apply() {
+        for d in VARIANT_DEFAULTS {
+            assert!(
+                VARIANTS.contains(&d.variant) || EXTRA_VARIANTS.contains(&d.variant),
+                "{}",
+                d.variant
+            );
+            let spec = param(d.name).expect(d.name);
+            assert_ne!(
+                d.value, spec.default,
+                "{} {}: the table's default",
+                d.variant, d.name
+            );
+            assert!(
+                d.reason.len() > 40,
+                "{} {}: give the reason",
+                d.variant,
+                d.name
+            );
+            let n = VARIANT_DEFAULTS
+                .iter()
+                .filter(|e| e.variant == d.variant && e.name == d.name)
+                .count();
+            assert_eq!(n, 1, "{} {} twice", d.variant, d.name);
+        }
+        for v in VARIANTS.iter().chain(&EXTRA_VARIANTS) {
+            let p = IcpParams::for_variant(v).unwrap();
+            p.validate().unwrap();
+            for spec in PARAMETERS {
+                let own = VARIANT_DEFAULTS
+                    .iter()
+                    .find(|d| d.variant == *v && d.name == spec.name);
+                let want = own.map_or(spec.default, |d| d.value);
+                assert_eq!(p.get(spec.name).unwrap(), want, "{v} {}", spec.name);
+            }
+        }
+        let p = IcpParams::for_variant("interp-dist").unwrap();
+        assert_eq!((p.dmax, p.interp_ends), (0.1, InterpEnds::Reject));
+        assert_eq!(IcpParams::for_variant("nn-dist").unwrap().dmax, 0.5);
+        assert!(IcpParams::for_variant("nn-xyz").is_err());
     }
 
     #[test]

@@ -34,7 +34,7 @@ from navscope.campaign.spec import (
     allowed_trials,
     trial_target,
 )
-from navscope.rundir import events_of_document, read_run_json
+from navscope.rundir import events_of_document, failed_solutions, read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
 __all__ = [
@@ -111,9 +111,8 @@ def _nav_config(vo_params: dict[str, Any]) -> Any:
 
 def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     """simulate -> run -> evaluate -> singularities (:mod:`navscope.pipeline`), in ``workdir``; one result per
-    solution of the trial. When the run fails, each solution is tried alone to find the failing ones, and the
-    others are run again without them: they are still results."""
-    from navscope.nav import run_solutions
+    solution of the trial. A solution that fails is a failed row with the run's error for it (run.json's
+    ``solution_status``); the others are still results."""
     from navscope.pipeline import run_pipeline, simulate_dataset
 
     t0 = time.perf_counter()
@@ -126,30 +125,12 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     if dataset.ground_truth is not None and "ground-truth" not in run_list:
         run_list.append("ground-truth")  # the reference of the evaluation
     config = _nav_config(trial.vo_params)
-    failed: dict[str, str] = {}
-    try:
-        done = run_pipeline(dataset, workdir, solutions=run_list, config=config, until="singularities")
-    except Exception:  # find which solution fails; the others are still results
-        if len(solutions) < 2:
-            raise
-        for s in solutions:
-            probe = Path(tempfile.mkdtemp(prefix="navscope-probe-"))
-            try:
-                run_solutions(dataset, probe, solutions=[s], config=config)
-            except Exception as exc_s:
-                failed[s] = _error_text(exc_s)
-            finally:
-                shutil.rmtree(probe, ignore_errors=True)
-        if not failed or len(failed) == len(solutions):
-            raise
-        shutil.rmtree(workdir, ignore_errors=True)
-        workdir.mkdir(parents=True, exist_ok=True)
-        done = run_pipeline(
-            dataset, workdir, solutions=[s for s in run_list if s not in failed], config=config, until="singularities"
-        )
+    # a failing solution fails alone: the run keeps the others and records why in run.json (solution_status)
+    done = run_pipeline(dataset, workdir, solutions=run_list, config=config, until="singularities")
     del dataset
     run_dir, evaluation, singular = done.run_dir, done.evaluation, done.singularities
     run_meta = read_run_json(run_dir)  # the pipeline just wrote it: a malformed file fails the trial, named
+    failed = failed_solutions(run_dir)
     per_solution_time = run_meta.get("timings_s", {}) or {}
     skipped = run_meta.get("skipped", {}) or {}
 

@@ -3,7 +3,7 @@ imported trajectories and plug-ins (entry-point group ``navscope.solutions``), w
 
 from __future__ import annotations
 
-from navscope.nav.config import GUESSES, RunConfig, load_config
+from navscope.nav.config import RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.run import anchor_pose, run_solutions
 from navscope.nav.solutions import (
@@ -32,5 +32,4 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "VO_VARIANTS",
     "DEFAULT_VO",
-    "GUESSES",
 ]

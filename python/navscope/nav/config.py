@@ -18,7 +18,6 @@ file, the key and what is allowed.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,58 +26,28 @@ from typing import Any
 import yaml
 
 from navscope import yamlsafe
+from navscope.config import IcpParams
 from navscope.errors import ConfigError
 
-__all__ = ["RunConfig", "load_config", "VO_DEFAULTS", "GUESSES"]
-
-GUESSES = ("robust", "encoder", "constant-velocity", "none")
-
-# Defaults of the VO solutions on top of the core's per-variant defaults: none. The per-variant defaults live in
-# one place (navscope.config.VARIANT_DEFAULTS), so that the API and `navscope run` match with the same
-# parameters.
-VO_DEFAULTS: dict[str, dict[str, Any]] = {}
-
-
-def _icp_fields() -> dict[str, Any]:
-    from navscope.config import IcpParams
-
-    return dict(IcpParams.model_fields)
+__all__ = ["RunConfig", "load_config"]
 
 
 def _validate_params(params: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """Check IcpParams overrides: unknown keys and bad values are refused, naming the key."""
-    from pydantic import ValidationError
-
-    from navscope.config import IcpParams
-
+    """Check IcpParams overrides (:meth:`navscope.config.IcpParams.make`, the one validation of a parameter's
+    value): unknown keys and bad values are refused, naming the file and the key."""
     if not isinstance(params, Mapping):
         raise ConfigError(f"{where}: expected a mapping of IcpParams fields, found {type(params).__name__}")
-    fields = _icp_fields()
-    for key in params:
-        if key not in fields:
-            raise ConfigError(f"{where}: unknown parameter {key!r}; IcpParams has: {', '.join(sorted(fields))}")
-    for key, value in params.items():
-        _check_value(value, fields[key].annotation, f"{where}.{key}")
     if "variant" in params:
         raise ConfigError(f"{where}: 'variant' is chosen by the solution name (vo-<variant>), not in the config")
+    for key in params:
+        if key not in IcpParams.model_fields:
+            known = ", ".join(sorted(IcpParams.model_fields))
+            raise ConfigError(f"{where}: unknown parameter {key!r}; IcpParams has: {known}")
     try:
-        IcpParams(**dict(params))
-    except ValidationError as exc:
-        errs = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
-        raise ConfigError(f"{where}: {errs}") from None
+        IcpParams.make(**{str(k): v for k, v in params.items()})
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {str(exc).removeprefix('ICP parameters: ')}") from None
     return dict(params)
-
-
-def _check_value(value: Any, annotation: Any, where: str) -> None:
-    """What pydantic's lax mode would take but a YAML file most likely did not mean: ``true`` for a number
-    (it would be 1), a non-finite number (NaN would only fail a bound check, with a misleading message)."""
-    numeric = annotation in (int, float)
-    if numeric and isinstance(value, bool):
-        raise ConfigError(f"{where}: {str(value).lower()} is a boolean; expected a number")
-    if numeric and isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"{where}: {value} is not a finite number")
-    if annotation is int and isinstance(value, float) and not value.is_integer():
-        raise ConfigError(f"{where}: {value} is not an integer")
 
 
 @dataclass
@@ -91,12 +60,16 @@ class RunConfig:
     source: str | None = None
 
     def icp_params(self, solution: str) -> dict[str, Any]:
-        """The IcpParams overrides for VO solution ``solution`` (e.g. ``vo-nn-at``): defaults < vo < variant."""
-        variant = solution[3:] if solution.startswith("vo-") else solution
-        out: dict[str, Any] = dict(VO_DEFAULTS.get(variant, {}))
-        out.update(self.vo)
-        out.update(self.variants.get(solution, {}))
-        return out
+        """The IcpParams overrides for VO solution ``solution`` (e.g. ``vo-nn-at``): ``vo``, then the solution's
+        own section (the variant's defaults are the core's, applied by the solution)."""
+        return {**self.vo, **self.variants.get(solution, {})}
+
+    def for_solution(self, solution: Any) -> dict[str, Any]:
+        """What ``solution.run`` is given as its ``config``: IcpParams overrides for a solution that takes them
+        (``takes_icp_params``), else its own section."""
+        if getattr(solution, "takes_icp_params", False):
+            return self.icp_params(solution.name)
+        return self.section(solution.name)
 
     def section(self, solution: str) -> dict[str, Any]:
         """A plug-in's own section (an empty dict when absent)."""
@@ -112,17 +85,11 @@ class RunConfig:
 
 
 def _section_keys(name: str, solutions: Mapping[str, Any] | None) -> set[str] | None:
-    """The keys a solution's section may have: none for the built-in pose streams and imported trajectories,
-    a plug-in's ``config_keys`` when it declares them, else None (not checked: the plug-in reads its dict)."""
-    if name in ("ground-truth", "encoder", "ins"):
-        return set()
+    """The keys a solution's section may have: its ``config_keys`` when it declares them (none for the built-in
+    pose streams and imported trajectories), else None (not checked: the plug-in reads its dict)."""
     sol = (solutions or {}).get(name)
     if sol is None:
         return None
-    from navscope.nav.imports import ImportedSolution
-
-    if isinstance(sol, ImportedSolution):
-        return set()
     keys = getattr(sol, "config_keys", None)
     return {str(k) for k in keys} if keys is not None else None
 

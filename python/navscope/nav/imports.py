@@ -14,13 +14,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
-from navscope.nav.solutions import SolutionOutput, check_name
+from navscope.nav.solutions import SolutionOutput, StepProgress, check_name
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_kitti, read_tum
 
 __all__ = ["ImportedSolution", "parse_import", "read_trajectory_file"]
@@ -41,7 +41,9 @@ def _count_columns(path: Path) -> int:
 
 
 class ImportedSolution:
-    """A trajectory from a file, taking part in a run as a solution named ``name``."""
+    """A trajectory from a file, taking part in a run as a solution named ``name`` (it takes no configuration)."""
+
+    config_keys: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self, name: str, kind: str, path: Path, times: Path | None = None, topic: str | None = None, spec: str = ""
@@ -64,7 +66,7 @@ class ImportedSolution:
             "topic": self.topic,
         }
 
-    def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
+    def run(self, dataset: Dataset, config: Mapping[str, Any], progress: StepProgress | None = None) -> SolutionOutput:
         try:
             if self.kind == "tum":
                 traj = read_tum(self.path, name=self.name)

@@ -20,17 +20,18 @@ from navscope.atomic import temp_sibling
 from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
 from navscope.names import canonical_solution
-from navscope.nav.config import GUESSES, RunConfig, load_config
+from navscope.config import GUESS_POLICIES, MAP_POLICIES
+from navscope.nav.config import RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.solutions import (
     DEFAULT_VO,
-    EXTRA_VO_VARIANTS,
-    MAP_VO,
-    VO_VARIANTS,
     SolutionOutput,
-    VoSolution,
     available_solutions,
+    builtin_solutions,
+    failure_text,
     poses_at,
+    run_solution,
+    steps_of,
 )
 from navscope.progress import Progress, checked_progress
 from navscope.rundir import (
@@ -45,7 +46,7 @@ from navscope.rundir import (
 )
 from navscope.trajectory import Trajectory, compose, inverse
 
-__all__ = ["run_solutions", "anchor_pose", "write_table"]  # write_table: navscope.rundir's, kept here too
+__all__ = ["run_solutions", "anchor_pose", "write_table", "failure_text"]  # write_table: navscope.rundir's, kept here too
 
 
 def _versions() -> dict[str, str]:
@@ -98,7 +99,9 @@ def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -
         sols[imp.name] = imp
     skipped: dict[str, str] = {}
     if requested is None:
-        names = [n for n in sols if not (n.startswith("vo-") and n not in DEFAULT_VO and n in _builtin_vo_names())]
+        # by default every solution that applies, but of the built-in VO solutions only the default variants
+        extra = set(builtin_solutions()) - set(DEFAULT_VO)
+        names = [n for n in sols if not (n in extra and getattr(sols[n], "takes_icp_params", False))]
         chosen = []
         for n in names:
             s = sols[n]
@@ -125,10 +128,6 @@ def _select(requested, dataset: Dataset, imported: Sequence[ImportedSolution]) -
             + "; ".join(f"{k}: {v}" for k, v in skipped.items())
         )
     return chosen, skipped
-
-
-def _builtin_vo_names() -> set[str]:
-    return {f"vo-{v}" for v in VO_VARIANTS + EXTRA_VO_VARIANTS} | set(MAP_VO)
 
 
 def _why_not(sol: Any, dataset: Dataset) -> str:
@@ -160,35 +159,10 @@ def _anchor(traj: Trajectory, dataset: Dataset) -> Trajectory:
     return out
 
 
-#: what each termination reason of the scan matcher means, for a failure's sentence
-_REASON_WORDS = {
-    "max_iterations": "stopped at the iteration cap (max_iterations {max_iterations})",
-    "too_few_correspondences": "kept too few correspondences (scans that overlap too little, or a dmax too tight)",
-    "oscillation": "oscillated between poses",
-    "diverged": "diverged",
-    "degenerate": "met a geometry that does not fix the pose (condition above max_condition)",
-}
-
-
-def failure_text(n: int, reasons: Any, params: Any) -> str:
-    """Why a VO's scan matches all failed, from its termination reasons (most frequent first): 'all 50 scan
-    matches failed: 50 stopped at the iteration cap (max_iterations 1)'."""
-    counts = {str(k): int(v) for k, v in (reasons or {}).items() if k != "converged" and int(v) > 0}
-    values = params if isinstance(params, dict) else {}
-    parts = []
-    for k, v in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])):
-        words = _REASON_WORDS.get(k, k.replace("_", " "))
-        try:
-            words = words.format(**values)
-        except (KeyError, IndexError, ValueError):
-            words = words.split(" (")[0]
-        parts.append(f"{v} {words}")
-    return f"all {n} scan matches failed" + (": " + ", ".join(parts) if parts else "")
-
-
-def _vo_tables(out: SolutionOutput, traj: Trajectory, mount: np.ndarray) -> tuple[dict, dict]:
-    diag = dict(out.diagnostics or {})
-    iters = dict(out.iterations or {})
+def _world_columns(diagnostics: Any, traj: Trajectory, mount: np.ndarray) -> dict[str, Any]:
+    """A scan matcher's diagnostics with its weak direction in the world frame too: ``weak_x``, ``weak_y`` (in
+    the earlier scan's laser frame, one row per scan pair) give ``weak_world_x``, ``weak_world_y``."""
+    diag = dict(diagnostics or {})
     if diag and "weak_x" in diag:
         # the weak direction is in the model (earlier) scan's laser frame: rotate by that laser's world heading
         heading = traj.poses[:-1, 2] + mount[2]
@@ -197,7 +171,7 @@ def _vo_tables(out: SolutionOutput, traj: Trajectory, mount: np.ndarray) -> tupl
         c, s = np.cos(heading), np.sin(heading)
         diag["weak_world_x"] = c * wx - s * wy
         diag["weak_world_y"] = s * wx + c * wy
-    return diag, iters
+    return diag
 
 
 def run_solutions(
@@ -205,7 +179,7 @@ def run_solutions(
     out,
     solutions=None,
     config=None,
-    guess: str = "robust",
+    guess_policy: str | None = None,
     imports: Iterable[str] = (),
     progress: Progress | None = None,
     lenient: bool = False,
@@ -217,8 +191,9 @@ def run_solutions(
     ``solutions``: names (a list or a comma-separated string); default all that apply: ``ground-truth``,
     ``encoder``, ``ins``, the default VO variants and every installed or registered plug-in. ``config``: a
     YAML file (or mapping) of IcpParams overrides per VO variant and plug-in sections (see
-    :mod:`navscope.nav.config`). ``guess``: the VO's first guess per step, ``robust`` (default: the
-    encoder, checked against the constant-velocity prediction), ``encoder``, ``constant-velocity`` or ``none``.
+    :mod:`navscope.nav.config`). ``guess_policy``: every VO's first guess per step (IcpParams.guess_policy, over
+    the configuration's), ``robust`` (the default: the encoder, checked against the constant-velocity
+    prediction), ``encoder``, ``constant-velocity`` or ``none``; None keeps the configured one.
     ``imports``: ``NAME=FILE`` external trajectories. ``lenient``: read the dataset with
     ``navscope.io.load(..., lenient=True)`` (bad records skipped and counted in the warnings); ``topics``: the
     dataset's topics, as ``navscope.io.load`` takes them (``navscope run --topic``). ``map_policy``:
@@ -227,13 +202,16 @@ def run_solutions(
     ``progress(solution, done, total)`` (:mod:`navscope.progress`): each solution is a stage, counted in scan
     pairs for a VO solution and as one step for any other; a solution that finished ends with ``done == total``.
 
+    A solution that fails (it raises, or returns no usable trajectory) is recorded in run.json's
+    ``solution_status`` as ``{"status": "failed", "error": ...}`` (the others ``{"status": "ok"}``) and in its
+    warnings, and the run keeps the other solutions; when every solution fails, nothing is written and the error
+    is raised (an :class:`InputError` when every failure is one).
+
     The run is written into a temporary folder next to ``out`` and put in place only when it is complete: a
     run that fails leaves an earlier run in ``out`` as it was.
     """
-    if guess not in GUESSES:
-        raise InputError(f"unknown guess {guess!r}; use one of: {', '.join(GUESSES)}")
-    from navscope.config import MAP_POLICIES
-
+    if guess_policy is not None and guess_policy not in GUESS_POLICIES:
+        raise InputError(f"unknown guess policy {guess_policy!r}; use one of: {', '.join(GUESS_POLICIES)}")
     if map_policy is not None and map_policy not in MAP_POLICIES:
         raise InputError(f"unknown map {map_policy!r}; use one of: {', '.join(MAP_POLICIES)}")
     report = checked_progress(progress, "run_solutions")
@@ -246,7 +224,17 @@ def run_solutions(
             recovered = recover_install(real)  # an interrupted earlier run: its state finished or undone first
         check_run_target(real)
         _run_locked(
-            dataset_or_path, real, solutions, config, guess, imports, report, lenient, recovered, topics, map_policy
+            dataset_or_path,
+            real,
+            solutions,
+            config,
+            guess_policy,
+            imports,
+            report,
+            lenient,
+            recovered,
+            topics,
+            map_policy,
         )
     return target
 
@@ -268,7 +256,7 @@ def _run_locked(
     real,
     solutions,
     config,
-    guess,
+    guess_policy,
     imports,
     report,
     lenient,
@@ -279,14 +267,17 @@ def _run_locked(
     imported = [parse_import(s) for s in (imports or ())]
     dataset, dataset_path = _load(dataset_or_path, lenient=lenient, topics=topics)
     chosen, skipped = _select(solutions, dataset, imported)
-    sols_all = available_solutions()
-    vo_names = {n for n, s in sols_all.items() if isinstance(s, VoSolution)} | _builtin_vo_names()
-    known = set(sols_all) | {imp.name for imp in imported}
-    cfg: RunConfig = load_config(
-        config, known=known, vo_names=vo_names, solutions={**sols_all, **{imp.name: imp for imp in imported}}
-    )
+    sols_all = {**available_solutions(), **{imp.name: imp for imp in imported}}
+    vo_names = {n for n, s in sols_all.items() if getattr(s, "takes_icp_params", False)}
+    cfg: RunConfig = load_config(config, known=set(sols_all), vo_names=vo_names, solutions=sols_all)
+    run_level = {k: v for k, v in (("guess_policy", guess_policy), ("map", map_policy)) if v is not None}
     warnings: list[str] = list(dataset.meta.get("warnings", []) or [])
-    if guess in ("encoder", "robust") and dataset.odom is None and any(isinstance(s, VoSolution) for s in chosen):
+    policies = {
+        {**cfg.for_solution(s), **run_level}.get("guess_policy", "robust")
+        for s in chosen
+        if getattr(s, "takes_icp_params", False)
+    }
+    if policies & {"encoder", "robust"} and dataset.odom is None:
         warnings.append(
             "no encoder odometry in the dataset: the VO starts each step from its constant-velocity "
             "prediction (robust) or from zero motion (encoder)"
@@ -297,7 +288,7 @@ def _run_locked(
     with _writing(real):
         try:
             stage.mkdir(parents=True)
-            _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, guess, warnings, report, map_policy)
+            _write_run(dataset, dataset_path, stage, chosen, skipped, cfg, run_level, warnings, report)
             install_run(stage, real)
         except BaseException:
             remove_tree(stage)
@@ -311,12 +302,12 @@ def _write_run(
     chosen: list[Any],
     skipped: dict[str, str],
     cfg: RunConfig,
-    guess: str,
+    run_level: dict[str, Any],
     warnings: list[str],
     progress: Progress | None,
-    map_policy: str | None = None,
 ) -> None:
-    """Write a whole run into the (new, empty) folder ``out``."""
+    """Write a whole run into the (new, empty) folder ``out``; ``run_level``: the run's own IcpParams overrides
+    of every solution that takes them (``guess_policy``, ``map``)."""
     writer = RunWriter(out)
     mount = np.asarray(dataset.laser_mount, dtype=float)
 
@@ -326,72 +317,24 @@ def _write_run(
 
     timings: dict[str, float] = {}
     sol_meta: dict[str, Any] = {}
-    written: list[str] = []
-    n_scans = len(dataset.scans) if dataset.scans is not None else 0
-
+    status: dict[str, dict[str, str]] = {}
+    errors: list[BaseException] = []
     for sol in chosen:
-        name = sol.name
-        steps = max(n_scans - 1, 1) if isinstance(sol, VoSolution) else 1
-        if progress is not None:
-            progress(name, 0, steps)
-        if isinstance(sol, VoSolution):
-            sconf: dict[str, Any] = {"params": cfg.icp_params(name), "guess": guess, "map": map_policy}
-            if progress is not None:
-                sconf["progress"] = _pair_counter(progress, name, steps)
-        else:
-            sconf = cfg.section(name)
-        t_start = time.perf_counter()
+        sconf = cfg.for_solution(sol)
+        if getattr(sol, "takes_icp_params", False):
+            sconf = {**sconf, **run_level}
         try:
-            res = SolutionOutput.coerce(sol.run(dataset, sconf), name)
-        except NavscopeError:
-            raise
-        except Exception as exc:
-            if isinstance(sol, (VoSolution, ImportedSolution)) or name in ("ground-truth", "encoder", "ins"):
-                raise
-            raise NavscopeError(f"solution {name!r} failed: {type(exc).__name__}: {exc}") from exc
-        timings[name] = round(time.perf_counter() - t_start, 6)
-        traj = _checked(res.trajectory, name)
-        traj = _anchor(traj, dataset)
-        writer.trajectory(traj, name)
-        meta = dict(res.meta)
-        if isinstance(sol, VoSolution):
-            diag, iters = _vo_tables(res, traj, mount)
-            writer.diagnostics(name, diag)
-            writer.iterations(name, iters)
-            conv = np.asarray(diag.get("converged", []), dtype=bool)
-            if conv.size:
-                meta["converged_ratio"] = float(conv.mean())
-                degenerate = np.asarray(diag.get("reason", []), dtype=str) == "degenerate"
-                if not conv.any() and degenerate.size == conv.size and degenerate.any():
-                    # settled, but on a scene that does not fix the pose: its own estimates, in a weak direction
-                    meta["status"] = "degenerate"
-                    warnings.append(
-                        f"{name}: {int(degenerate.sum())} of its {conv.size} scan matches settled on a geometry "
-                        "that does not fix the pose (degenerate: a rotation or translation the scans do not "
-                        "observe) and none converged"
-                    )
-                elif not conv.any():  # its trajectory is its first guess alone: it says nothing of the VO
-                    meta["status"] = "failed"
-                    meta["failure"] = failure_text(int(conv.size), meta.get("reasons"), meta.get("params"))
-                    warnings.append(
-                        f"{name}: {meta['failure']}; its trajectory is its first guess "
-                        f"({meta.get('guess', 'none')}) and says nothing of the VO's accuracy"
-                    )
-            meta["time_per_pair_ms"] = 1000.0 * timings[name] / max(n_scans - 1, 1)
-        else:
-            if res.diagnostics:
-                writer.diagnostics(name, res.diagnostics)
-            if res.iterations:
-                writer.iterations(name, res.iterations)
-        if isinstance(sol, ImportedSolution):
-            meta.setdefault("imported", sol.describe())
-        elif not isinstance(sol, VoSolution) and name not in ("ground-truth", "encoder", "ins"):
-            meta["plugin"] = f"{type(sol).__module__}.{type(sol).__qualname__}"
-        meta["n_poses"] = int(len(traj))
-        sol_meta[name] = meta
-        written.append(name)
-        if progress is not None:
-            progress(name, steps, steps)
+            sol_meta[sol.name], more = _write_solution(writer, sol, dataset, sconf, mount, timings, progress)
+        except Exception as exc:  # the solution failed: recorded, and the run keeps the others
+            errors.append(exc)
+            status[sol.name] = {"status": "failed", "error": _error_text(sol.name, exc)}
+            warnings.append(f"{sol.name}: failed: {status[sol.name]['error']}")
+            continue
+        status[sol.name] = {"status": "ok"}
+        warnings += more
+    written = [n for n in sol_meta]
+    if not written:
+        _raise_all_failed(errors, status)
 
     fmt = dataset.meta.get("format")
     if fmt is None and dataset_path is not None:
@@ -403,8 +346,9 @@ def _write_run(
         "seed": (int(dataset.meta["seed"]) if dataset.meta.get("seed") is not None else None),
         "has_ground_truth": dataset.ground_truth is not None and len(dataset.ground_truth) > 0,
         "solutions": written,
+        "solution_status": status,
         "config": {
-            "guess": guess,
+            "guess_policy": run_level.get("guess_policy"),
             **cfg.to_dict(),
             "vo_params": {n: m.get("params", {}) for n, m in sol_meta.items() if "variant" in m},
         },
@@ -412,7 +356,7 @@ def _write_run(
         "timings_s": timings,
         "laser_mount": mount_document(mount),
         "events": [e.to_dict() for e in dataset.events],
-        "t0_s": float(dataset.scans.t[0]) if dataset.scans is not None and n_scans else None,
+        "t0_s": float(dataset.scans.t[0]) if dataset.scans is not None and len(dataset.scans) else None,
         "imu": imu_file,
         "world": dataset.meta.get("world"),
         "solution_meta": sol_meta,
@@ -421,6 +365,56 @@ def _write_run(
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     writer.run_json(run)
+
+
+def _write_solution(
+    writer: RunWriter,
+    sol: Any,
+    dataset: Dataset,
+    config: dict[str, Any],
+    mount: np.ndarray,
+    timings: dict[str, float],
+    progress: Progress | None,
+) -> tuple[dict[str, Any], list[str]]:
+    """Run one solution and write its trajectory and tables; its run.json entry and its warnings."""
+    name = sol.name
+    steps = steps_of(sol, dataset)
+    if progress is not None:
+        progress(name, 0, steps)
+    t_start = time.perf_counter()
+    res = run_solution(sol, dataset, config, _pair_counter(progress, name, steps) if progress is not None else None)
+    timings[name] = round(time.perf_counter() - t_start, 6)
+    traj = _anchor(_checked(res.trajectory, name), dataset)
+    diag = _world_columns(res.diagnostics, traj, mount)
+    writer.trajectory(traj, name)
+    if diag:
+        writer.diagnostics(name, diag)
+    if res.iterations:
+        writer.iterations(name, res.iterations)
+    meta = dict(res.meta)
+    if not type(sol).__module__.startswith("navscope."):  # a plug-in: where it comes from
+        meta["plugin"] = f"{type(sol).__module__}.{type(sol).__qualname__}"
+    meta["n_poses"] = int(len(traj))
+    if progress is not None:
+        progress(name, steps, steps)
+    return meta, list(res.warnings)
+
+
+def _error_text(name: str, exc: BaseException) -> str:
+    """A failed solution's error as run.json and the CLI say it (the class named when it is not ours)."""
+    if isinstance(exc, NavscopeError):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _raise_all_failed(errors: list[BaseException], status: dict[str, dict[str, str]]) -> None:
+    """Every solution failed: nothing to write; the one error as it was, or all of them named."""
+    if len(errors) == 1 and isinstance(errors[0], NavscopeError):
+        raise errors[0]
+    text = "; ".join(f"{n}: {s.get('error')}" for n, s in status.items())
+    if errors and all(isinstance(e, InputError) for e in errors):
+        raise InputError(f"every solution failed: {text}")
+    raise NavscopeError(f"every solution failed: {text}") from (errors[0] if errors else None)
 
 
 def _pair_counter(progress: Progress, name: str, total: int) -> Callable[[int], None]:

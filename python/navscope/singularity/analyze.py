@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from navscope.atomic import atomic_path, savefig, write_text
+from navscope.config import IcpParams
 from navscope.errors import InputError
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
 from navscope.trajectory import Trajectory, compose, relative
@@ -383,6 +384,8 @@ def analyze(
 ) -> Path:
     """Run every variant on the scan pair(s) at ``at`` (or at each singularity of a run); returns ``out``.
     ``topics``: a dataset file's topics, as :func:`navscope.io.load` takes them (``analyze --topic``)."""
+    if params:
+        IcpParams.make(**params)  # validated once, here: a bad value is refused, not an error of every variant
     src = _Source(dataset_or_run, topics=topics)
     vs = _variants(variants)
     if at is None:

@@ -54,7 +54,7 @@ from navscope.singularity._common import CAUSES
 
 __all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
 
-SCENARIO_KEYS = {"name", "world", "seed", "duration", "solutions", "config", "detect", "expect", "rate_laser", "guess"}
+SCENARIO_KEYS = {"name", "world", "seed", "duration", "solutions", "config", "detect", "expect", "rate_laser", "guess_policy"}
 EXPECT_KEYS = {
     "description",
     "solution",
@@ -329,7 +329,7 @@ def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
                 run_dir,
                 solutions=sols,
                 config=sc.get("config"),
-                guess=sc.get("guess", "encoder"),
+                guess_policy=sc.get("guess_policy", "encoder"),
                 detect_params=sc.get("detect"),
                 until="singularities",
             )

@@ -7,7 +7,7 @@ world: real-quirks
 seed: 0
 duration: 30
 solutions: [ground-truth, encoder, ins, vo-interp-at, vo-plicp-at, vo-plicp-map]
-guess: robust
+guess_policy: robust
 expect:
   - description: in real-quirks, the encoder's stalls are named odometry-stall from meta-data alone
     solution: encoder
