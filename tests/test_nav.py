@@ -455,3 +455,92 @@ def test_rewriting_a_run_leaves_nothing_stale(room, tmp_path):
     run_solutions(room, run, solutions="ground-truth,encoder")
     assert sorted(p.name for p in (run / "trajectories").iterdir()) == ["encoder.tum", "ground-truth.tum"]
     assert not (run / "evaluation.json").exists() and (run / "notes.txt").read_text() == "mine"
+
+
+def test_a_failing_solution_fails_alone(room, tmp_path):
+    class Broken:
+        name = "broken"
+
+        def applies(self, dataset):
+            return True
+
+        def run(self, dataset, config, progress):
+            raise RuntimeError("lost on purpose")
+
+    register_solution(Broken)
+    try:
+        run = run_solutions(room, tmp_path / "r", solutions=["ground-truth", "broken", "encoder"])
+    finally:
+        unregister_solution("broken")
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["solutions"] == ["ground-truth", "encoder"]
+    assert meta["solution_status"] == {
+        "ground-truth": {"status": "ok"},
+        "broken": {"status": "failed", "error": "RuntimeError: lost on purpose"},
+        "encoder": {"status": "ok"},
+    }
+    assert any(w.startswith("broken: failed: RuntimeError: lost on purpose") for w in meta["warnings"])
+    assert sorted(p.name for p in (run / "trajectories").iterdir()) == ["encoder.tum", "ground-truth.tum"]
+
+
+def test_the_protocol_progress_and_output(room, tmp_path):
+    """A solution of the protocol: its steps count the progress, its output's meta and warnings reach run.json."""
+    from navscope.nav import SolutionOutput
+
+    class Stepped:
+        name = "stepped"
+
+        def applies(self, dataset):
+            return True
+
+        def steps(self, dataset):
+            return 4
+
+        def run(self, dataset, config, progress):
+            for _ in range(4):
+                progress(1)
+            gt = dataset.ground_truth
+            return SolutionOutput(Trajectory(gt.t, gt.poses), meta={"k": 1}, warnings=["stepped: a note"])
+
+    calls = []
+    register_solution(Stepped)
+    try:
+        run = run_solutions(room, tmp_path / "r", solutions=["stepped"], progress=lambda *a: calls.append(a))
+    finally:
+        unregister_solution("stepped")
+    assert [c for c in calls if c[0] == "stepped"] == [("stepped", d, 4) for d in (0, 1, 2, 3, 4, 4)]
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["solution_meta"]["stepped"]["k"] == 1 and "stepped: a note" in meta["warnings"]
+
+
+def test_the_configured_guess_policy_is_the_run_s_unless_given(room, tmp_path):
+    cfg = {"vo": {"guess_policy": "none"}}
+    run = run_solutions(room, tmp_path / "r", solutions="vo-nn-at", config=cfg)
+    vo = json.loads((run / "run.json").read_text())["solution_meta"]["vo-nn-at"]
+    assert vo["params"]["guess_policy"] == "none"  # the configuration's, not a default over it
+    run = run_solutions(room, tmp_path / "r", solutions="vo-nn-at", config=cfg, guess_policy="encoder")
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["solution_meta"]["vo-nn-at"]["params"]["guess_policy"] == "encoder"
+    assert meta["config"]["guess_policy"] == "encoder"
+    with pytest.raises(ConfigError, match=r"vo: sweeps: .*boolean"):
+        run_solutions(room, tmp_path / "r", solutions="vo-nn-at", config={"vo": {"sweeps": True}})
+
+
+def test_cli_run_exits_1_when_a_solution_fails(room, tmp_path):
+    import subprocess
+
+    from navscope.io import save
+
+    save(room, tmp_path / "room.mcap")
+    (tmp_path / "bad.tum").write_text("".join(f"{k} nan 0 0 0 0 0 1\n" for k in range(5)))
+    out = subprocess.run(
+        [sys.executable, "-m", "navscope.cli", "run", str(tmp_path / "room.mcap"), "--out", str(tmp_path / "RUN")]
+        + ["--solutions", "encoder", "--import", f"bad={tmp_path / 'bad.tum'}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 1, out.stderr
+    assert "error: solution bad failed:" in out.stdout + out.stderr and "non-finite" in out.stdout + out.stderr
+    meta = json.loads((tmp_path / "RUN" / "run.json").read_text())
+    assert meta["solutions"] == ["ground-truth", "encoder"] and meta["solution_status"]["bad"]["status"] == "failed"

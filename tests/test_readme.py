@@ -60,6 +60,11 @@ def test_python_api_example_runs_and_recovers_the_motion():
     r = navscope.match(env["data_xy"], env["model_xy"], variant="plicp-at")
     np.testing.assert_allclose(r.pose, (0.10, 0.03, np.deg2rad(2.0)), atol=1e-4)
     assert env["o"].poses.shape == (2, 3)
+    # the API says when it cannot estimate interlacing, and estimates it as `navscope run` from stamped scans
+    assert "without stamps" in env["o"].interlace["note"]
+    log = env["log"]
+    assert log.interlace["note"] is None and log.interlace["interlaced"] is False and log.params.sweeps == 1
+    np.testing.assert_allclose(log.poses[-1], env["poses"][-1] - env["poses"][0], atol=1e-3)
 
 
 def test_plugin_example_runs_and_calibration_helps(tmp_path, monkeypatch):
