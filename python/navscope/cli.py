@@ -401,7 +401,9 @@ def run(
 
         for name, error in failed.items():
             console.print(
-                Text.assemble(("error:", "bold red"), f" solution {name} failed: {error}"), highlight=False, soft_wrap=True
+                Text.assemble(("error:", "bold red"), f" solution {name} failed: {error}"),
+                highlight=False,
+                soft_wrap=True,
             )
         raise typer.Exit(1)
 

@@ -27,7 +27,12 @@ from navscope.errors import ConfigError
 __all__ = [
     "IcpParams",
     "VARIANT_DEFAULTS",
-    "VARIANT_REASONS", "NN_METHODS", "GUESS_POLICIES", "INTERP_ENDS", "MAP_POLICIES"]
+    "VARIANT_REASONS",
+    "NN_METHODS",
+    "GUESS_POLICIES",
+    "INTERP_ENDS",
+    "MAP_POLICIES",
+]
 
 
 _SPECS: dict[str, dict[str, Any]] = {spec["name"]: spec for spec in _core.PARAMETERS}
@@ -166,7 +171,9 @@ def _check_choices() -> None:
             continue
         given = get_args(info.annotation)
         if given != tuple(spec["choices"]):
-            raise ImportError(f"navscope.config.IcpParams.{name}: Literal{list(given)} is not the core's {spec['choices']}")
+            raise ImportError(
+                f"navscope.config.IcpParams.{name}: Literal{list(given)} is not the core's {spec['choices']}"
+            )
 
 
 _check_choices()

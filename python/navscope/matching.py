@@ -50,8 +50,9 @@ import numpy as np
 
 from navscope import _core
 from navscope.config import IcpParams
-from navscope.dataset import Scans
+from navscope.dataset import Dataset, PoseStream, Scans
 from navscope.errors import ConfigError, InputError
+from navscope.trajectory import Trajectory
 
 __all__ = [
     "VARIANTS",
@@ -481,9 +482,7 @@ _NO_TURN_RATE = "not estimated: no guesses for the turn rate (give sweeps=2 for 
 
 def _interlace_from_guesses(scans: Scans, g: np.ndarray) -> dict[str, Any]:
     """The interlace estimate of ``navscope run`` with the chained guesses standing for the encoder."""
-    from navscope.dataset import Dataset, PoseStream
-    from navscope.nav.interlace import estimate_interlace
-    from navscope.trajectory import Trajectory
+    from navscope.nav.interlace import estimate_interlace  # it matches with navscope.match: an import cycle
 
     poses = Trajectory.from_increments(scans.t, g).poses
     return estimate_interlace(Dataset(scans=scans, odom=PoseStream(scans.t.copy(), poses)))

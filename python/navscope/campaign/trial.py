@@ -34,6 +34,7 @@ from navscope.campaign.spec import (
     allowed_trials,
     trial_target,
 )
+from navscope.pipeline import run_pipeline, simulate_dataset
 from navscope.rundir import events_of_document, failed_solutions, read_run_json
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
@@ -113,7 +114,6 @@ def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
     """simulate -> run -> evaluate -> singularities (:mod:`navscope.pipeline`), in ``workdir``; one result per
     solution of the trial. A solution that fails is a failed row with the run's error for it (run.json's
     ``solution_status``); the others are still results."""
-    from navscope.pipeline import run_pipeline, simulate_dataset
 
     t0 = time.perf_counter()
     dataset = simulate_dataset(

@@ -20,6 +20,7 @@ import numpy as np
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
+from navscope.io import load
 from navscope.nav.solutions import SolutionOutput, StepProgress, check_name
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_kitti, read_tum
 
@@ -81,8 +82,6 @@ class ImportedSolution:
         return SolutionOutput(Trajectory(traj.t, traj.poses, name=self.name), meta={"imported": self.describe()})
 
     def _from_bag(self) -> Trajectory:
-        from navscope.io import load
-
         ds = load(self.path, topics={"odom": self.topic}) if self.topic else load(self.path)
         candidates = [s for s in (ds.odom, ds.ins, ds.ground_truth) if s is not None and len(s)]
         if not candidates:

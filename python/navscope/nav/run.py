@@ -15,17 +15,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow
 
+from navscope import __version__, _core
 from navscope.atomic import temp_sibling
+from navscope.config import GUESS_POLICIES, MAP_POLICIES
 from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
+from navscope.io import load
+from navscope.io._common import check_streams
 from navscope.names import canonical_solution
-from navscope.config import GUESS_POLICIES, MAP_POLICIES
 from navscope.nav.config import RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.solutions import (
     DEFAULT_VO,
-    SolutionOutput,
     available_solutions,
     builtin_solutions,
     failure_text,
@@ -46,25 +49,19 @@ from navscope.rundir import (
 )
 from navscope.trajectory import Trajectory, compose, inverse
 
-__all__ = ["run_solutions", "anchor_pose", "write_table", "failure_text"]  # write_table: navscope.rundir's, kept here too
+# write_table: navscope.rundir's, failure_text: navscope.nav.solutions', kept here too
+__all__ = ["run_solutions", "anchor_pose", "write_table", "failure_text"]
 
 
 def _versions() -> dict[str, str]:
-    import navscope
-
-    v = {
-        "navscope": navscope.__version__,
+    return {
+        "navscope": __version__,
         "python": platform.python_version(),
         "numpy": np.__version__,
         "platform": platform.platform(),
+        "core": str(_core.__version__),
+        "pyarrow": pyarrow.__version__,
     }
-    from navscope import _core
-
-    v["core"] = str(_core.__version__)
-    import pyarrow
-
-    v["pyarrow"] = pyarrow.__version__
-    return v
 
 
 def anchor_pose(dataset: Dataset, t: float) -> np.ndarray:
@@ -77,8 +74,6 @@ def anchor_pose(dataset: Dataset, t: float) -> np.ndarray:
 
 def _load(dataset_or_path, lenient: bool = False, topics=None) -> tuple[Dataset, str | None]:
     if isinstance(dataset_or_path, Dataset):
-        from navscope.io._common import check_streams
-
         src = dataset_or_path.meta.get("source")
         check_streams(dataset_or_path, str(src or "the dataset"))
         p = Path(src) if isinstance(src, str) and src not in ("sim", "synthetic") else None
@@ -86,8 +81,6 @@ def _load(dataset_or_path, lenient: bool = False, topics=None) -> tuple[Dataset,
     path = Path(dataset_or_path)
     if not path.exists():
         raise InputError(f"{path}: no such dataset file or folder")
-    from navscope.io import load
-
     return load(path, lenient=lenient, topics=topics), str(path.resolve())
 
 
@@ -332,7 +325,7 @@ def _write_run(
             continue
         status[sol.name] = {"status": "ok"}
         warnings += more
-    written = [n for n in sol_meta]
+    written = list(sol_meta)
     if not written:
         _raise_all_failed(errors, status)
 

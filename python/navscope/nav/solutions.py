@@ -435,7 +435,9 @@ def _quality(meta: dict[str, Any], diag: Mapping[str, Any], name: str) -> list[s
     meta["status"] = "failed"
     meta["failure"] = failure_text(int(conv.size), meta.get("reasons"), meta.get("params"))
     policy = (meta.get("params") or {}).get("guess_policy", "none")
-    return [f"{name}: {meta['failure']}; its trajectory is its first guess ({policy}) and says nothing of the VO's accuracy"]
+    return [
+        f"{name}: {meta['failure']}; its trajectory is its first guess ({policy}) and says nothing of the VO's accuracy"
+    ]
 
 
 def builtin_solutions() -> dict[str, Any]:

@@ -54,7 +54,18 @@ from navscope.singularity._common import CAUSES
 
 __all__ = ["SpecResult", "load_spec", "run_spec", "check_expectation", "check_metric"]
 
-SCENARIO_KEYS = {"name", "world", "seed", "duration", "solutions", "config", "detect", "expect", "rate_laser", "guess_policy"}
+SCENARIO_KEYS = {
+    "name",
+    "world",
+    "seed",
+    "duration",
+    "solutions",
+    "config",
+    "detect",
+    "expect",
+    "rate_laser",
+    "guess_policy",
+}
 EXPECT_KEYS = {
     "description",
     "solution",
