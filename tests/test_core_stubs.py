@@ -94,7 +94,10 @@ def test_stub_constants_match_the_extension():
             assert isinstance(value, tuple) and value and all(isinstance(v, str) for v in value), name
         elif ann == "tuple[dict[str, Any], ...]":
             assert isinstance(value, tuple) and value and all(isinstance(v, dict) for v in value), name
-            keys = {"name", "kind", "default", "min", "max", "min_exclusive", "choices", "doc"}
+            keys = {
+                "PARAMETERS": {"name", "kind", "default", "min", "max", "min_exclusive", "choices", "doc"},
+                "VARIANT_DEFAULTS": {"variant", "name", "value", "reason"},
+            }[name]
             assert all(set(v) == keys for v in value), name
         else:
             pytest.fail(f"{name}: no runtime check for the stub type {ann}")

@@ -325,7 +325,6 @@ def run(
     guess_policy: str | None = typer.Option(
         None,
         "--guess-policy",
-        "--guess",
         help="VO first guess per step (IcpParams.guess_policy, over the --config file's): robust (the default: "
         "the encoder, checked against constant velocity), encoder, constant-velocity or none.",
     ),
@@ -683,7 +682,7 @@ def analyze(
     guess: str = typer.Option(
         "robust",
         "--guess",
-        help="Initial guess of every variant, named as in `run --guess`: robust (the default, as in run: on a "
+        help="Initial guess of every variant, named as in `run --guess-policy`: robust (the default, as in run: on a "
         "pair alone the encoder's increment, there being no previous match to check it against), encoder, none "
         "(zero motion), or truth (the ground-truth increment). constant-velocity needs the previous match and "
         "is refused here.",
