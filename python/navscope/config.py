@@ -71,8 +71,8 @@ class IcpParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     # the fields are the core's parameter table (navscope._core.PARAMETERS): each default, bound and doc comes
-    # from there; only the names and types are declared here (tests/test_core_config.py checks they are the
-    # table's, in its order)
+    # from there; only the names and types are declared here (for the type checker), checked against the table
+    # when this module is imported (_check_against_core)
 
     max_iterations: int = _field("max_iterations")
     eps_t: float = _field("eps_t")
@@ -163,11 +163,19 @@ for _d in _core.VARIANT_DEFAULTS:
 del _d
 
 
-def _check_choices() -> None:
-    """The ``Literal`` of each enum field names the core's choices, in its order (a drift fails the import)."""
+def _check_against_core() -> None:
+    """The fields are the core's table: its names in its order, ``int`` / ``float`` as it declares, and the
+    ``Literal`` of each enum field its choices in its order (a drift fails the import, naming the field)."""
+    names = list(IcpParams.model_fields)
+    if names != list(_SPECS):
+        raise ImportError(f"navscope.config.IcpParams: fields {names} are not the core's PARAMETERS {list(_SPECS)}")
     for name, info in IcpParams.model_fields.items():
         spec = _spec(name)
         if spec["kind"] != "enum":
+            if info.annotation is not {"int": int, "float": float}[spec["kind"]]:
+                raise ImportError(
+                    f"navscope.config.IcpParams.{name}: {info.annotation} is not the core's {spec['kind']}"
+                )
             continue
         given = get_args(info.annotation)
         if given != tuple(spec["choices"]):
@@ -176,4 +184,4 @@ def _check_choices() -> None:
             )
 
 
-_check_choices()
+_check_against_core()

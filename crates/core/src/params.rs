@@ -171,65 +171,6 @@ impl MapPolicy {
     }
 }
 
-/// All parameters of one match; `PARAMETERS` documents each.
-#[derive(Clone, Debug, PartialEq)]
-pub struct IcpParams {
-    pub max_iterations: usize,
-    pub eps_t: f64,
-    pub eps_theta: f64,
-    pub dmax: f64,
-    pub dmax0_factor: f64,
-    pub xi_bins: usize,
-    pub xi_valley_ratio: f64,
-    pub gap_min: f64,
-    pub gap_ratio: f64,
-    /// Surface jump across beams without a return: `gap_ratio` holds across at most this many of them.
-    pub gap_holes: usize,
-    pub normal_window: usize,
-    pub min_pairs: usize,
-    pub max_correction_t: f64,
-    pub max_correction_theta: f64,
-    pub nn_search: NnMethod,
-    /// Interleaved sweeps of the scanner (1: none); segment and normal neighbours come from one sweep.
-    pub sweeps: usize,
-    /// A converged match keeping fewer than this fraction of its data points is `too_few_correspondences`.
-    pub min_valid_ratio: f64,
-    /// A match whose normal matrix has a larger condition number is `degenerate`, not converged.
-    pub max_condition: f64,
-    /// A match whose rotation is this much less fixed than the best-fixed direction (`rotation_condition`)
-    /// is `degenerate`: the scene does not fix the heading (a round room).
-    pub max_rotation_condition: f64,
-    /// Floor of Zhang's initial threshold (m), so that dense point sets start from a physical distance.
-    pub dmax0_min: f64,
-    pub guess_policy: GuessPolicy,
-    /// Robust policy: hypotheses farther apart than this (m, rad) are all matched.
-    pub hypothesis_t: f64,
-    pub hypothesis_theta: f64,
-    /// Inlier radius of the robust policy's criterion (m).
-    pub inlier_radius: f64,
-    /// Fraction of the data points by which another hypothesis must beat the given guess's inliers.
-    pub hypothesis_margin: f64,
-    /// `interp`: a data point past the free end of a model surface is clamped to it or rejected.
-    pub interp_ends: InterpEnds,
-    /// Odometry: match each scan against the previous one (`None`) or a local map of keyframes (`Local`).
-    pub map: MapPolicy,
-    /// Local map: a keyframe when the robot has moved this far (m) or turned this much (rad) since the last.
-    pub keyframe_distance: f64,
-    pub keyframe_angle: f64,
-    /// Local map: the model holds the keyframes within this distance of the robot (m) ...
-    pub map_radius: f64,
-    /// ... at most this many of them (the nearest), ...
-    pub map_keyframes: usize,
-    /// ... and at most this many keyframes are stored (the farthest from the robot dropped first).
-    pub map_capacity: usize,
-    /// Local map: cells of this size (m) take the points of one keyframe only, the nearest (0: every point).
-    pub map_spacing: f64,
-    /// Local map: a match moving the estimate farther than this from its first guess (m, rad) is checked
-    /// against the previous scan.
-    pub map_gate_t: f64,
-    pub map_gate_theta: f64,
-}
-
 /// The variants of the project, in the order the package and the report list them.
 pub const VARIANTS: [&str; 5] = ["nn-at", "nn-dist", "interp-at", "interp-dist", "plicp-at"];
 /// Further variants `Variant::parse` accepts, run only when asked for by name.
@@ -353,298 +294,230 @@ const fn names(
     }
 }
 
-/// Every parameter of `IcpParams`: the one source of their defaults, bounds and documentation (the Python
-/// package's `IcpParams` is built from it). Distances in metres, angles in radians.
-pub const PARAMETERS: &[ParamSpec] = &[
-    int(
-        "max_iterations",
-        100,
-        1,
-        100_000,
-        "Iteration cap; stopping there gives reason 'max_iterations'.",
-    ),
-    float_gt(
-        "eps_t",
-        1e-4,
-        0.0,
-        1.0,
-        "Convergence: stop when the translation step is below this (m).",
-    ),
-    float_gt(
-        "eps_theta",
-        1e-4,
-        0.0,
-        1.0,
-        "Convergence: and the rotation step is below this (rad).",
-    ),
-    float_gt(
-        "dmax",
-        0.5,
-        0.0,
-        1000.0,
-        "Static threshold of the 'dist' variants: pairs farther than this (m) get weight 0.",
-    ),
-    float_gt(
-        "dmax0_factor",
-        20.0,
-        0.0,
-        10_000.0,
+/// What a parameter's field holds, set and read by name as a [`Value`].
+pub trait ParamType: Sized {
+    fn from_value(name: &str, v: Value<'_>) -> Result<Self>;
+    fn to_value(&self) -> Value<'static>;
+}
+
+impl ParamType for usize {
+    fn from_value(name: &str, v: Value<'_>) -> Result<Self> {
+        match v {
+            Value::Int(u) => Ok(u),
+            _ => Err(wrong_type(name, &v)),
+        }
+    }
+
+    fn to_value(&self) -> Value<'static> {
+        Value::Int(*self)
+    }
+}
+
+impl ParamType for f64 {
+    fn from_value(name: &str, v: Value<'_>) -> Result<Self> {
+        match v {
+            Value::Float(x) => Ok(x),
+            Value::Int(u) => Ok(u as f64),
+            _ => Err(wrong_type(name, &v)),
+        }
+    }
+
+    fn to_value(&self) -> Value<'static> {
+        Value::Float(*self)
+    }
+}
+
+/// An enum parameter: set from one of its names (`parse`), read as its name.
+macro_rules! enum_param {
+    ($($t:ty),*) => {$(
+        impl ParamType for $t {
+            fn from_value(name: &str, v: Value<'_>) -> Result<Self> {
+                match v {
+                    Value::Name(s) => <$t>::parse(s),
+                    _ => Err(wrong_type(name, &v)),
+                }
+            }
+
+            fn to_value(&self) -> Value<'static> {
+                Value::Name(self.name())
+            }
+        }
+    )*};
+}
+
+enum_param!(NnMethod, GuessPolicy, InterpEnds, MapPolicy);
+
+/// Declares every parameter once (`field: type = kind(default, bounds...), doc;`) and generates from that one
+/// list the struct `IcpParams`, the table `PARAMETERS`, `IcpParams::set` / `get` and `Default`.
+macro_rules! parameters {
+    ($($field:ident: $ty:ty = $kind:ident($($arg:expr),*), $doc:literal;)*) => {
+        /// All parameters of one match; `PARAMETERS` documents each. Distances in metres, angles in radians.
+        #[derive(Clone, Debug, PartialEq)]
+        pub struct IcpParams {
+            $(#[doc = $doc] pub $field: $ty,)*
+        }
+
+        /// Every parameter of `IcpParams`: the one source of their defaults, bounds and documentation (the
+        /// Python package's `IcpParams` is built from it). Distances in metres, angles in radians.
+        pub const PARAMETERS: &[ParamSpec] = &[$($kind(stringify!($field), $($arg,)* $doc),)*];
+
+        impl IcpParams {
+            /// Set the parameter `name` (its value checked by `validate`, a name of an enum here).
+            pub fn set(&mut self, name: &str, v: Value<'_>) -> Result<()> {
+                match name {
+                    $(stringify!($field) => self.$field = <$ty as ParamType>::from_value(name, v)?,)*
+                    _ => return Err(unknown(name)),
+                }
+                Ok(())
+            }
+
+            /// The value of the parameter `name`.
+            pub fn get(&self, name: &str) -> Result<Value<'static>> {
+                match name {
+                    $(stringify!($field) => Ok(self.$field.to_value()),)*
+                    _ => Err(unknown(name)),
+                }
+            }
+        }
+
+        impl Default for IcpParams {
+            /// The defaults of `PARAMETERS`.
+            fn default() -> Self {
+                const DEFAULT_OF_ITS_TYPE: &str =
+                    "each default of PARAMETERS is of its field's type (tests::table_and_fields_agree)";
+                IcpParams {
+                    $($field: <$ty as ParamType>::from_value(
+                        stringify!($field),
+                        $kind(stringify!($field), $($arg,)* $doc).default,
+                    )
+                    .expect(DEFAULT_OF_ITS_TYPE),)*
+                }
+            }
+        }
+    };
+}
+
+// Every parameter of `IcpParams`, declared once: its field, type, kind with default and bounds, and doc. The
+// struct, `PARAMETERS`, `IcpParams::set` / `get` and `Default` are generated from this list.
+parameters! {
+    max_iterations: usize = int(100, 1, 100_000),
+        "Iteration cap; stopping there gives reason 'max_iterations'.";
+    eps_t: f64 = float_gt(1e-4, 0.0, 1.0),
+        "Convergence: stop when the translation step is below this (m).";
+    eps_theta: f64 = float_gt(1e-4, 0.0, 1.0),
+        "Convergence: and the rotation step is below this (rad).";
+    dmax: f64 = float_gt(0.5, 0.0, 1000.0),
+        "Static threshold of the 'dist' variants: pairs farther than this (m) get weight 0.";
+    dmax0_factor: f64 = float_gt(20.0, 0.0, 10_000.0),
         "'at' variants: Dmax(0) = dmax0_factor * D, D the data resolution (median spacing of \
-         consecutive points of the data scan), as in Zhang (1994).",
-    ),
-    int(
-        "xi_bins",
-        16,
-        2,
-        4096,
-        "'at' variants: bins of the distance histogram whose valley gives xi.",
-    ),
-    float_gt(
-        "xi_valley_ratio",
-        0.6,
-        0.0,
-        1.0,
+            consecutive points of the data scan), as in Zhang (1994).";
+    xi_bins: usize = int(16, 2, 4096),
+        "'at' variants: bins of the distance histogram whose valley gives xi.";
+    xi_valley_ratio: f64 = float_gt(0.6, 0.0, 1.0),
         "'at' variants: the valley is the first bin after the peak whose count is at most this \
-         fraction of the peak count.",
-    ),
-    float(
-        "gap_min",
-        0.15,
-        0.0,
-        100.0,
+            fraction of the peak count.";
+    gap_min: f64 = float(0.15, 0.0, 100.0),
         "Surface jump (interp, plicp, normals): consecutive model points farther apart than \
-         max(gap_min, gap_ratio * range * angle_step) are on different surfaces (m).",
-    ),
-    float(
-        "gap_ratio",
-        6.0,
-        0.0,
-        1000.0,
+            max(gap_min, gap_ratio * range * angle_step) are on different surfaces (m).";
+    gap_ratio: f64 = float(6.0, 0.0, 1000.0),
         "Surface jump: multiple of the head-on beam spacing (range * angle_step) allowed \
-         between consecutive points of one surface (6 allows incidence up to about 80 degrees).",
-    ),
-    int(
-        "gap_holes",
-        1000,
-        0,
-        100_000,
+            between consecutive points of one surface (6 allows incidence up to about 80 degrees).";
+    gap_holes: usize = int(1000, 0, 100_000),
         "Surface jump across beams without a return: the gap_ratio allowance holds across at most this \
-         many consecutive such beams; across more, only gap_min links (a beam that returned nothing passed \
-         where a surface joining the two points would be).",
-    ),
-    int(
-        "normal_window",
-        2,
-        1,
-        50,
+            many consecutive such beams; across more, only gap_min links (a beam that returned nothing passed \
+            where a surface joining the two points would be).";
+    normal_window: usize = int(2, 1, 50),
         "Model normals (for H and the covariance): principal axis of up to this many linked \
-         neighbours on each side.",
-    ),
-    int(
-        "min_pairs",
-        10,
-        3,
-        1_000_000,
-        "Fewer kept pairs than this is a failed match with reason 'too_few_correspondences'.",
-    ),
-    float_gt(
-        "max_correction_t",
-        2.0,
-        0.0,
-        1e6,
+            neighbours on each side.";
+    min_pairs: usize = int(10, 3, 1_000_000),
+        "Fewer kept pairs than this is a failed match with reason 'too_few_correspondences'.";
+    max_correction_t: f64 = float_gt(2.0, 0.0, 1e6),
         "Divergence: the estimate moving farther than this from the guess (m) stops the match \
-         with reason 'diverged' (the pose returned is then the guess).",
-    ),
-    float_gt(
-        "max_correction_theta",
-        1.0,
-        0.0,
-        10.0,
-        "Divergence: the same for rotation (rad).",
-    ),
-    names(
-        "nn_search",
-        NN_METHODS,
-        "angular",
+            with reason 'diverged' (the pose returned is then the guess).";
+    max_correction_theta: f64 = float_gt(1.0, 0.0, 10.0),
+        "Divergence: the same for rotation (rad).";
+    nn_search: NnMethod = names(NN_METHODS, "angular"),
         "Nearest-neighbour search: the scan's angular order (fastest, measured), a kd-tree, a \
-         uniform grid or brute force; all exact.",
-    ),
-    int(
-        "sweeps",
-        1,
-        1,
-        8,
+            uniform grid or brute force; all exact.";
+    sweeps: usize = int(1, 1, 8),
         "Interleaved sweeps of the scanner (1: not interlaced; 2: e.g. a SICK LMS at 0.5 deg, two \
-         1-degree sweeps taken one after the other). With 2 or more, the segment and normal neighbours of a \
-         model point come from its own sweep (beam index modulo sweeps). The VO solutions set it from the \
-         log's interlace estimate (navscope.nav.interlace).",
-    ),
-    float(
-        "min_valid_ratio",
-        0.1,
-        0.0,
-        1.0,
+            1-degree sweeps taken one after the other). With 2 or more, the segment and normal neighbours of a \
+            model point come from its own sweep (beam index modulo sweeps). The VO solutions set it from the \
+            log's interlace estimate (navscope.nav.interlace).";
+    min_valid_ratio: f64 = float(0.1, 0.0, 1.0),
         "A match that settles keeping fewer than this fraction of its valid data points is not \
-         converged: reason 'too_few_correspondences'.",
-    ),
-    float(
-        "max_condition",
-        1e6,
-        1.0,
-        1e300,
+            converged: reason 'too_few_correspondences'.";
+    max_condition: f64 = float(1e6, 1.0, 1e300),
         "A match that settles with a normal-matrix condition number above this (the geometry does \
-         not fix the pose: identical or collinear points) is not converged: reason 'degenerate'.",
-    ),
-    float(
-        "max_rotation_condition",
-        100.0,
-        1.0,
-        1e300,
+            not fix the pose: identical or collinear points) is not converged: reason 'degenerate'.";
+    max_rotation_condition: f64 = float(100.0, 1.0, 1e300),
         "A match that settles with a rotation condition number above this (eig2 times the rotation's \
-         entry of the scaled normal matrix's inverse: the scene does not fix the heading once the \
-         translation is free, as in a round room) is not converged: reason 'degenerate'.",
-    ),
-    float(
-        "dmax0_min",
-        0.05,
-        0.0,
-        1000.0,
+            entry of the scaled normal matrix's inverse: the scene does not fix the heading once the \
+            translation is free, as in a round room) is not converged: reason 'degenerate'.";
+    dmax0_min: f64 = float(0.05, 0.0, 1000.0),
         "'at' variants: floor of Zhang's Dmax(0) (m), so that dense point sets (a resolution of \
-         micrometres) start from a physical distance.",
-    ),
-    names(
-        "guess_policy",
-        GUESS_POLICIES,
-        "robust",
+            micrometres) start from a physical distance.";
+    guess_policy: GuessPolicy = names(GUESS_POLICIES, "robust"),
         "First guess of each pair in odometry and ScanMatcher: 'encoder' the guess given, \
-         'constant-velocity' the previous pair's estimate, 'none' zero motion, 'robust' the guess given, and \
-         when it and the constant-velocity prediction differ by more than hypothesis_t or hypothesis_theta \
-         also the prediction and zero motion, keeping a converged result with the most data points within \
-         inlier_radius of the model (by hypothesis_margin over the given guess's; then the smaller residual). \
-         Without given guesses 'robust' is 'constant-velocity'. A single match (navscope.match) uses its guess.",
-    ),
-    float(
-        "hypothesis_t",
-        0.15,
-        0.0,
-        1e6,
+            'constant-velocity' the previous pair's estimate, 'none' zero motion, 'robust' the guess given, and \
+            when it and the constant-velocity prediction differ by more than hypothesis_t or hypothesis_theta \
+            also the prediction and zero motion, keeping a converged result with the most data points within \
+            inlier_radius of the model (by hypothesis_margin over the given guess's; then the smaller residual). \
+            Without given guesses 'robust' is 'constant-velocity'. A single match (navscope.match) uses its guess.";
+    hypothesis_t: f64 = float(0.15, 0.0, 1e6),
         "'robust': when the given guess and the constant-velocity prediction are farther apart than \
-         this (m), or than hypothesis_theta in rotation, all hypotheses are matched (about 5 % of the pairs of \
-         Intel, 2 % of FR079); otherwise only the given guess.",
-    ),
-    float(
-        "hypothesis_theta",
-        0.15,
-        0.0,
-        10.0,
-        "'robust': the same in rotation (rad).",
-    ),
-    float(
-        "hypothesis_margin",
-        0.02,
-        0.0,
-        1.0,
+            this (m), or than hypothesis_theta in rotation, all hypotheses are matched (about 5 % of the pairs of \
+            Intel, 2 % of FR079); otherwise only the given guess.";
+    hypothesis_theta: f64 = float(0.15, 0.0, 10.0),
+        "'robust': the same in rotation (rad).";
+    hypothesis_margin: f64 = float(0.02, 0.0, 1.0),
         "'robust': the given guess's result is kept unless another converged one has more inliers \
-         by more than this fraction of the data points.",
-    ),
-    float_gt(
-        "inlier_radius",
-        0.05,
-        0.0,
-        1000.0,
+            by more than this fraction of the data points.";
+    inlier_radius: f64 = float_gt(0.05, 0.0, 1000.0),
         "'robust': a data point is an inlier when it lies within this (m) of the model at the \
-         final pose (point-to-point for nn, to the segment for interp, to the line for plicp).",
-    ),
-    names(
-        "interp_ends",
-        INTERP_ENDS,
-        "clamp",
+            final pose (point-to-point for nn, to the segment for interp, to the line for plicp).";
+    interp_ends: InterpEnds = names(INTERP_ENDS, "clamp"),
         "'interp': a data point whose projection falls past the free end of a model surface (its nearest \
-         model point is linked on one side only, and it lies beyond that point): 'clamp' pairs it with the end \
-         point (the closest point of the polyline), 'reject' leaves it unassociated, as it sees what the model \
-         scan did not (a wall beyond the model's visible end, the far side of an occlusion). interp-dist \
-         defaults to 'reject' (chosen by measurement: a static threshold keeps such points and they pull the \
-         estimate back along walls that grow into view).",
-    ),
-    names(
-        "map",
-        MAP_POLICIES,
-        "none",
+            model point is linked on one side only, and it lies beyond that point): 'clamp' pairs it with the end \
+            point (the closest point of the polyline), 'reject' leaves it unassociated, as it sees what the model \
+            scan did not (a wall beyond the model's visible end, the far side of an occlusion). interp-dist \
+            defaults to 'reject' (chosen by measurement: a static threshold keeps such points and they pull the \
+            estimate back along walls that grow into view).";
+    map: MapPolicy = names(MAP_POLICIES, "none"),
         "Odometry and ScanMatcher: what each scan is matched against. 'none' the scan before it (chained \
-         scan-to-scan odometry); 'local' a local map: the keyframes (scans taken when the robot has moved \
-         keyframe_distance or turned keyframe_angle since the last keyframe) within map_radius of the robot, \
-         wherever and whenever they were taken (a robot coming back matches against what it mapped there \
-         before), each keyframe's points with the surfaces and normals of its own scan, merged in the frame of \
-         the newest keyframe. The estimate and diagnostics of a match are expressed as for a chained pair (the \
-         motion from the previous scan, in that scan's frame). A single match (navscope.match) ignores it.",
-    ),
-    float_gt(
-        "keyframe_distance",
-        0.6,
-        0.0,
-        1e6,
+            scan-to-scan odometry); 'local' a local map: the keyframes (scans taken when the robot has moved \
+            keyframe_distance or turned keyframe_angle since the last keyframe) within map_radius of the robot, \
+            wherever and whenever they were taken (a robot coming back matches against what it mapped there \
+            before), each keyframe's points with the surfaces and normals of its own scan, merged in the frame of \
+            the newest keyframe. The estimate and diagnostics of a match are expressed as for a chained pair (the \
+            motion from the previous scan, in that scan's frame). A single match (navscope.match) ignores it.";
+    keyframe_distance: f64 = float_gt(0.6, 0.0, 1e6),
         "'local' map: a scan becomes a keyframe when the robot has moved farther than this (m) since the \
-         last keyframe, or turned more than keyframe_angle.",
-    ),
-    float_gt(
-        "keyframe_angle",
-        0.35,
-        0.0,
-        10.0,
-        "'local' map: ... or turned more than this (rad) since the last keyframe.",
-    ),
-    float_gt(
-        "map_radius",
-        10.0,
-        0.0,
-        1e6,
+            last keyframe, or turned more than keyframe_angle.";
+    keyframe_angle: f64 = float_gt(0.35, 0.0, 10.0),
+        "'local' map: ... or turned more than this (rad) since the last keyframe.";
+    map_radius: f64 = float_gt(10.0, 0.0, 1e6),
         "'local' map: the model is made of the stored keyframes whose pose lies within this distance (m) of \
-         the robot's, chosen again at every new keyframe.",
-    ),
-    int(
-        "map_keyframes",
-        20,
-        1,
-        100_000,
+            the robot's, chosen again at every new keyframe.";
+    map_keyframes: usize = int(20, 1, 100_000),
         "'local' map: at most this many keyframes in the model (the nearest to the robot within \
-         map_radius, the newest kept), which bounds the cost of a match.",
-    ),
-    int(
-        "map_capacity",
-        5000,
-        1,
-        10_000_000,
+            map_radius, the newest kept), which bounds the cost of a match.";
+    map_capacity: usize = int(5000, 1, 10_000_000),
         "'local' map: at most this many keyframes are stored (the memory bound: about 16 bytes per point); \
-         beyond it the keyframe farthest from the robot is dropped.",
-    ),
-    float(
-        "map_spacing",
-        0.03,
-        0.0,
-        100.0,
+            beyond it the keyframe farthest from the robot is dropped.";
+    map_spacing: f64 = float(0.03, 0.0, 100.0),
         "'local' map: thin the model over square cells of this size (m): a cell that holds points of a \
-         keyframe nearer to the robot takes none of a farther one's (the links across a dropped point cut), \
-         so that overlapping keyframes do not pile up copies of one wall; 0 keeps every point.",
-    ),
-    float_gt(
-        "map_gate_t",
-        0.05,
-        0.0,
-        1e6,
+            keyframe nearer to the robot takes none of a farther one's (the links across a dropped point cut), \
+            so that overlapping keyframes do not pile up copies of one wall; 0 keeps every point.";
+    map_gate_t: f64 = float_gt(0.05, 0.0, 1e6),
         "'local' map: a match against the map that moves the estimate farther than this (m) from its first \
-         guess, or more than map_gate_theta in rotation, is in doubt (as one that keeps fewer than half of its \
-         points within inlier_radius, or whose guesses disagreed): the scan is then matched against the \
-         previous scan by the guess policy, the map match is made again from that estimate and kept only when \
-         it stays within this gate of it (a map can hold the estimate back along a corridor).",
-    ),
-    float_gt(
-        "map_gate_theta",
-        0.05,
-        0.0,
-        10.0,
-        "'local' map: the same gate in rotation (rad).",
-    ),
-];
+            guess, or more than map_gate_theta in rotation, is in doubt (as one that keeps fewer than half of its \
+            points within inlier_radius, or whose guesses disagreed): the scan is then matched against the \
+            previous scan by the guess policy, the map match is made again from that estimate and kept only when \
+            it stays within this gate of it (a map can hold the estimate back along a corridor).";
+    map_gate_theta: f64 = float_gt(0.05, 0.0, 10.0),
+        "'local' map: the same gate in rotation (rad).";
+}
 
 /// One per-variant default: where `variant` departs from the table's default of the parameter `name`, with
 /// the measurement that chose it (benchmarks/bench_accuracy.py on Intel, FR079 and the simulated worlds).
@@ -740,54 +613,6 @@ fn wrong_type(name: &str, v: &Value<'_>) -> CoreError {
     CoreError::Param(format!("{name}: bad value {v:?}"))
 }
 
-impl Default for IcpParams {
-    /// The defaults of `PARAMETERS`.
-    fn default() -> Self {
-        let mut p = IcpParams {
-            max_iterations: 0,
-            eps_t: 0.0,
-            eps_theta: 0.0,
-            dmax: 0.0,
-            dmax0_factor: 0.0,
-            xi_bins: 0,
-            xi_valley_ratio: 0.0,
-            gap_min: 0.0,
-            gap_ratio: 0.0,
-            gap_holes: 0,
-            normal_window: 0,
-            min_pairs: 0,
-            max_correction_t: 0.0,
-            max_correction_theta: 0.0,
-            nn_search: NnMethod::Angular,
-            sweeps: 0,
-            min_valid_ratio: 0.0,
-            max_condition: 0.0,
-            max_rotation_condition: 0.0,
-            dmax0_min: 0.0,
-            guess_policy: GuessPolicy::Robust,
-            hypothesis_t: 0.0,
-            hypothesis_theta: 0.0,
-            inlier_radius: 0.0,
-            hypothesis_margin: 0.0,
-            interp_ends: InterpEnds::Clamp,
-            map: MapPolicy::None,
-            keyframe_distance: 0.0,
-            keyframe_angle: 0.0,
-            map_radius: 0.0,
-            map_keyframes: 0,
-            map_capacity: 0,
-            map_spacing: 0.0,
-            map_gate_t: 0.0,
-            map_gate_theta: 0.0,
-        };
-        for spec in PARAMETERS {
-            // every entry names a field of the kind it declares (tests::table_and_fields_agree)
-            let _ = p.set(spec.name, spec.default);
-        }
-        p
-    }
-}
-
 fn check_f(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<()> {
     let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
     if ok {
@@ -820,105 +645,6 @@ impl IcpParams {
             p.set(d.name, d.value)?;
         }
         Ok(p)
-    }
-
-    /// Set the parameter `name` (its value checked by `validate`, a name of an enum here).
-    pub fn set(&mut self, name: &str, v: Value<'_>) -> Result<()> {
-        let bad = || wrong_type(name, &v);
-        let u = |v: Value<'_>| match v {
-            Value::Int(u) => Ok(u),
-            _ => Err(bad()),
-        };
-        let f = |v: Value<'_>| match v {
-            Value::Float(x) => Ok(x),
-            Value::Int(u) => Ok(u as f64),
-            _ => Err(bad()),
-        };
-        let s = |v: Value<'_>| match v {
-            Value::Name(s) => Ok(s.to_string()),
-            _ => Err(bad()),
-        };
-        match name {
-            "max_iterations" => self.max_iterations = u(v)?,
-            "eps_t" => self.eps_t = f(v)?,
-            "eps_theta" => self.eps_theta = f(v)?,
-            "dmax" => self.dmax = f(v)?,
-            "dmax0_factor" => self.dmax0_factor = f(v)?,
-            "xi_bins" => self.xi_bins = u(v)?,
-            "xi_valley_ratio" => self.xi_valley_ratio = f(v)?,
-            "gap_min" => self.gap_min = f(v)?,
-            "gap_ratio" => self.gap_ratio = f(v)?,
-            "gap_holes" => self.gap_holes = u(v)?,
-            "normal_window" => self.normal_window = u(v)?,
-            "min_pairs" => self.min_pairs = u(v)?,
-            "max_correction_t" => self.max_correction_t = f(v)?,
-            "max_correction_theta" => self.max_correction_theta = f(v)?,
-            "nn_search" => self.nn_search = NnMethod::parse(&s(v)?)?,
-            "sweeps" => self.sweeps = u(v)?,
-            "min_valid_ratio" => self.min_valid_ratio = f(v)?,
-            "max_condition" => self.max_condition = f(v)?,
-            "max_rotation_condition" => self.max_rotation_condition = f(v)?,
-            "dmax0_min" => self.dmax0_min = f(v)?,
-            "guess_policy" => self.guess_policy = GuessPolicy::parse(&s(v)?)?,
-            "interp_ends" => self.interp_ends = InterpEnds::parse(&s(v)?)?,
-            "hypothesis_t" => self.hypothesis_t = f(v)?,
-            "hypothesis_theta" => self.hypothesis_theta = f(v)?,
-            "inlier_radius" => self.inlier_radius = f(v)?,
-            "hypothesis_margin" => self.hypothesis_margin = f(v)?,
-            "map" => self.map = MapPolicy::parse(&s(v)?)?,
-            "keyframe_distance" => self.keyframe_distance = f(v)?,
-            "keyframe_angle" => self.keyframe_angle = f(v)?,
-            "map_radius" => self.map_radius = f(v)?,
-            "map_keyframes" => self.map_keyframes = u(v)?,
-            "map_capacity" => self.map_capacity = u(v)?,
-            "map_spacing" => self.map_spacing = f(v)?,
-            "map_gate_t" => self.map_gate_t = f(v)?,
-            "map_gate_theta" => self.map_gate_theta = f(v)?,
-            _ => return Err(unknown(name)),
-        }
-        Ok(())
-    }
-
-    /// The value of the parameter `name`.
-    pub fn get(&self, name: &str) -> Result<Value<'static>> {
-        Ok(match name {
-            "max_iterations" => Value::Int(self.max_iterations),
-            "eps_t" => Value::Float(self.eps_t),
-            "eps_theta" => Value::Float(self.eps_theta),
-            "dmax" => Value::Float(self.dmax),
-            "dmax0_factor" => Value::Float(self.dmax0_factor),
-            "xi_bins" => Value::Int(self.xi_bins),
-            "xi_valley_ratio" => Value::Float(self.xi_valley_ratio),
-            "gap_min" => Value::Float(self.gap_min),
-            "gap_ratio" => Value::Float(self.gap_ratio),
-            "gap_holes" => Value::Int(self.gap_holes),
-            "normal_window" => Value::Int(self.normal_window),
-            "min_pairs" => Value::Int(self.min_pairs),
-            "max_correction_t" => Value::Float(self.max_correction_t),
-            "max_correction_theta" => Value::Float(self.max_correction_theta),
-            "nn_search" => Value::Name(self.nn_search.name()),
-            "sweeps" => Value::Int(self.sweeps),
-            "min_valid_ratio" => Value::Float(self.min_valid_ratio),
-            "max_condition" => Value::Float(self.max_condition),
-            "max_rotation_condition" => Value::Float(self.max_rotation_condition),
-            "dmax0_min" => Value::Float(self.dmax0_min),
-            "guess_policy" => Value::Name(self.guess_policy.name()),
-            "interp_ends" => Value::Name(self.interp_ends.name()),
-            "hypothesis_t" => Value::Float(self.hypothesis_t),
-            "hypothesis_theta" => Value::Float(self.hypothesis_theta),
-            "inlier_radius" => Value::Float(self.inlier_radius),
-            "hypothesis_margin" => Value::Float(self.hypothesis_margin),
-            "map" => Value::Name(self.map.name()),
-            "keyframe_distance" => Value::Float(self.keyframe_distance),
-            "keyframe_angle" => Value::Float(self.keyframe_angle),
-            "map_radius" => Value::Float(self.map_radius),
-            "map_keyframes" => Value::Int(self.map_keyframes),
-            "map_capacity" => Value::Int(self.map_capacity),
-            "map_spacing" => Value::Float(self.map_spacing),
-            "map_gate_t" => Value::Float(self.map_gate_t),
-            "map_gate_theta" => Value::Float(self.map_gate_theta),
-            _ => return Err(unknown(name)),
-        })
     }
 
     /// Check every bound of `PARAMETERS`; the message names the parameter.
