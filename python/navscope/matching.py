@@ -297,22 +297,25 @@ class ZhangUpdate(NamedTuple):
 
 def _params(variant: str, params: dict[str, Any]) -> IcpParams:
     """The parameters of a call: the variant's defaults, then the fields an ``IcpParams`` given as
-    ``params=`` sets explicitly, then keyword overrides (one set of defaults for the API and the CLI)."""
+    ``params=`` sets explicitly, then keyword overrides (one set of defaults for the API and the CLI). The
+    keywords are validated here, where they enter; an ``IcpParams`` given alone is not validated again."""
     if variant not in VARIANTS and variant not in EXTRA_VARIANTS:
         raise ConfigError(f"variant: unknown {variant!r} (expected one of {', '.join(VARIANTS)})")
     given = params.pop("params", None)
-    if given is not None:
-        if not isinstance(given, IcpParams):
-            raise ConfigError(f"params: expected an IcpParams, got {type(given).__name__}")
-        params = {**given.model_dump(include=set(given.model_fields_set)), **params}
-    key = (variant, tuple(sorted(params.items(), key=lambda kv: kv[0])))
+    if given is not None and not isinstance(given, IcpParams):
+        raise ConfigError(f"params: expected an IcpParams, got {type(given).__name__}")
+    own = given.model_dump(include=set(given.model_fields_set)) if given is not None else {}
+    key = (variant, tuple(sorted({**own, **params}.items(), key=lambda kv: kv[0])))
     try:
         hit = _PARAMS_CACHE.get(key)
     except TypeError:  # an unhashable value: validation will say what is wrong with it
         hit = None
     if hit is not None:
         return hit
-    p = IcpParams.make(**params) if variant in EXTRA_VARIANTS else IcpParams.for_variant(variant, **params)
+    if given is not None and not params:  # validated when it was made: the variant's defaults under its fields
+        p = _params(variant, {}).model_copy(update=own)
+    else:
+        p = IcpParams.for_variant(variant, **{**own, **params})
     if len(_PARAMS_CACHE) < 256:
         with contextlib.suppress(TypeError):
             _PARAMS_CACHE[key] = p
