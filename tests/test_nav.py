@@ -310,7 +310,7 @@ def test_config_validation(room, tmp_path):
         run_solutions(room, tmp_path / "r", solutions="vo-nn-at", config=bad_top)
     bad_val = tmp_path / "bad_val.yaml"
     bad_val.write_text("vo:\n  max_iterations: lots\n")
-    with pytest.raises(ConfigError, match="bad_val.yaml: vo: max_iterations"):
+    with pytest.raises(ConfigError, match=r"bad_val.yaml: vo\.max_iterations"):
         run_solutions(room, tmp_path / "r", solutions="vo-nn-at", config=bad_val)
     bad_yaml = tmp_path / "bad_yaml.yaml"
     bad_yaml.write_text("vo:\n  a: [1, 2\n")
@@ -522,7 +522,7 @@ def test_the_configured_guess_policy_is_the_run_s_unless_given(room, tmp_path):
     meta = json.loads((run / "run.json").read_text())
     assert meta["solution_meta"]["vo-nn-at"]["params"]["guess_policy"] == "encoder"
     assert meta["config"]["guess_policy"] == "encoder"
-    with pytest.raises(ConfigError, match=r"vo: sweeps: .*boolean"):
+    with pytest.raises(ConfigError, match=r"vo\.sweeps: true is a boolean"):
         run_solutions(room, tmp_path / "r", solutions="vo-nn-at", config={"vo": {"sweeps": True}})
 
 

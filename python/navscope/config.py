@@ -135,6 +135,12 @@ class IcpParams(BaseModel):
     @classmethod
     def make(cls, **values: Any) -> IcpParams:
         """Validate ``values``; a bad one raises ConfigError with the parameter's name and bounds."""
+        return cls.make_in("ICP parameters: ", **values)
+
+    @classmethod
+    def make_in(cls, where: str, **values: Any) -> IcpParams:
+        """:meth:`make`, each problem named ``<where><parameter>: <what is wrong>`` (e.g. a file and its
+        section: ``"run.yaml: vo."``)."""
         try:
             return cls(**values)
         except ValidationError as exc:
@@ -142,10 +148,12 @@ class IcpParams(BaseModel):
             for err in exc.errors():
                 name = ".".join(str(x) for x in err.get("loc", ())) or "?"
                 if err.get("type") == "extra_forbidden":
-                    parts.append(f"{name}: unknown parameter (known: {', '.join(cls.model_fields)})")
+                    parts.append(f"{where}{name}: unknown parameter (known: {', '.join(cls.model_fields)})")
+                elif err.get("type") == "value_error":  # ours (_plain_value): the message says the value
+                    parts.append(f"{where}{name}: {str(err.get('msg')).removeprefix('Value error, ')}")
                 else:
-                    parts.append(f"{name}: {err.get('msg')} (got {err.get('input')!r})")
-            raise ConfigError("ICP parameters: " + "; ".join(parts)) from None
+                    parts.append(f"{where}{name}: {err.get('msg')} (got {err.get('input')!r})")
+            raise ConfigError("; ".join(parts)) from None
 
     def to_core(self) -> dict[str, Any]:
         """The plain dict the Rust core reads."""

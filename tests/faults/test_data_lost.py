@@ -44,7 +44,8 @@ def test_failing_rerun_keeps_the_previous_run(small_clf, tmp_path, cli):
 
 
 class _Boom:
-    """A solution that fails after the others have written their trajectories."""
+    """A solution that fails after the others have written their trajectories (a plug-in of the older,
+    two-argument form)."""
 
     name = "boom-after-encoder"
 
@@ -56,23 +57,26 @@ class _Boom:
 
 
 def test_run_failing_midway_leaves_no_partial_run(small_clf, tmp_path):
-    """A solution failing after others wrote their files: the earlier run is whole, no staging folder is left."""
+    """Every solution failing after the run wrote its scans: the earlier run is whole, no staging folder is left;
+    a solution failing beside others fails alone (run.json says so) and the run is written with the others."""
     out = tmp_path / "R"
     run_solutions(small_clf, out, solutions="ground-truth")
     (out / "notes.txt").write_text("mine")  # a file of the user's own is kept
     register_solution(_Boom())
     try:
-        with pytest.raises(NavscopeError, match="boom-after-encoder"):
-            run_solutions(small_clf, out, solutions="encoder,boom-after-encoder")
+        with pytest.raises(NavscopeError, match="disk on fire"):
+            run_solutions(small_clf, out, solutions="boom-after-encoder")
+        assert read_run_json(out)["solutions"] == ["ground-truth"]
+        assert not (out / "trajectories" / "encoder.tum").exists()
+        assert (out / "notes.txt").read_text() == "mine"
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["R"]
+        run_solutions(small_clf, out, solutions="encoder,boom-after-encoder")
     finally:
         unregister_solution("boom-after-encoder")
-    assert read_run_json(out)["solutions"] == ["ground-truth"]
-    assert not (out / "trajectories" / "encoder.tum").exists()
-    assert (out / "notes.txt").read_text() == "mine"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["R"]
-    # a successful run replaces the earlier one (its stale files go), and keeps the user's file
-    run_solutions(small_clf, out, solutions="encoder")
-    assert read_run_json(out)["solutions"] == ["encoder"]
+    meta = read_run_json(out)
+    assert meta["solutions"] == ["encoder"]
+    assert meta["solution_status"]["boom-after-encoder"] == {"status": "failed", "error": "RuntimeError: disk on fire"}
+    # the run replaced the earlier one (its stale files go), and kept the user's file
     assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["encoder.tum"]
     assert (out / "notes.txt").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["R"]

@@ -281,10 +281,10 @@ def test_fuzz_run_configs(cfg):
     """A run configuration (YAML of IcpParams per VO variant and plug-in sections): a clear error or a
     configuration whose every VO parameter set the core accepts."""
     from navscope.nav.config import load_config
-    from navscope.nav.run import _builtin_vo_names
     from navscope.nav.solutions import available_solutions
 
     sols = available_solutions()
+    vo_names = {n for n, s in sols.items() if getattr(s, "takes_icp_params", False)}
     with tempfile.TemporaryDirectory() as d:
         f = Path(d) / "c.yaml"
         try:
@@ -292,11 +292,11 @@ def test_fuzz_run_configs(cfg):
         except yaml.YAMLError:
             return
         try:
-            rc = load_config(f, known=set(sols), vo_names=_builtin_vo_names(), solutions=sols)
+            rc = load_config(f, known=set(sols), vo_names=vo_names, solutions=sols)
         except (ConfigError, InputError) as exc:
             assert "c.yaml" in str(exc)
             return
-    for name in _builtin_vo_names():
+    for name in sorted(vo_names):
         params = rc.icp_params(name)
         assert all(not (isinstance(v, float) and not math.isfinite(v)) for v in params.values()), params
 

@@ -28,6 +28,7 @@ import yaml
 from navscope import yamlsafe
 from navscope.config import IcpParams
 from navscope.errors import ConfigError
+from navscope.nav.solutions import builtin_solutions
 
 __all__ = ["RunConfig", "load_config"]
 
@@ -43,10 +44,7 @@ def _validate_params(params: Mapping[str, Any], where: str) -> dict[str, Any]:
         if key not in IcpParams.model_fields:
             known = ", ".join(sorted(IcpParams.model_fields))
             raise ConfigError(f"{where}: unknown parameter {key!r}; IcpParams has: {known}")
-    try:
-        IcpParams.make(**{str(k): v for k, v in params.items()})
-    except ConfigError as exc:
-        raise ConfigError(f"{where}: {str(exc).removeprefix('ICP parameters: ')}") from None
+    IcpParams.make_in(f"{where}.", **{str(k): v for k, v in params.items()})
     return dict(params)
 
 
@@ -87,7 +85,7 @@ class RunConfig:
 def _section_keys(name: str, solutions: Mapping[str, Any] | None) -> set[str] | None:
     """The keys a solution's section may have: its ``config_keys`` when it declares them (none for the built-in
     pose streams and imported trajectories), else None (not checked: the plug-in reads its dict)."""
-    sol = (solutions or {}).get(name)
+    sol = (builtin_solutions() if solutions is None else solutions).get(name)
     if sol is None:
         return None
     keys = getattr(sol, "config_keys", None)
