@@ -50,8 +50,9 @@ import numpy as np
 
 from navscope import _core
 from navscope.config import IcpParams
-from navscope.dataset import Scans
+from navscope.dataset import Dataset, PoseStream, Scans
 from navscope.errors import ConfigError, InputError
+from navscope.trajectory import Trajectory
 
 __all__ = [
     "VARIANTS",
@@ -296,22 +297,25 @@ class ZhangUpdate(NamedTuple):
 
 def _params(variant: str, params: dict[str, Any]) -> IcpParams:
     """The parameters of a call: the variant's defaults, then the fields an ``IcpParams`` given as
-    ``params=`` sets explicitly, then keyword overrides (one set of defaults for the API and the CLI)."""
+    ``params=`` sets explicitly, then keyword overrides (one set of defaults for the API and the CLI). The
+    keywords are validated here, where they enter; an ``IcpParams`` given alone is not validated again."""
     if variant not in VARIANTS and variant not in EXTRA_VARIANTS:
         raise ConfigError(f"variant: unknown {variant!r} (expected one of {', '.join(VARIANTS)})")
     given = params.pop("params", None)
-    if given is not None:
-        if not isinstance(given, IcpParams):
-            raise ConfigError(f"params: expected an IcpParams, got {type(given).__name__}")
-        params = {**given.model_dump(include=set(given.model_fields_set)), **params}
-    key = (variant, tuple(sorted(params.items(), key=lambda kv: kv[0])))
+    if given is not None and not isinstance(given, IcpParams):
+        raise ConfigError(f"params: expected an IcpParams, got {type(given).__name__}")
+    own = given.model_dump(include=set(given.model_fields_set)) if given is not None else {}
+    key = (variant, tuple(sorted({**own, **params}.items(), key=lambda kv: kv[0])))
     try:
         hit = _PARAMS_CACHE.get(key)
     except TypeError:  # an unhashable value: validation will say what is wrong with it
         hit = None
     if hit is not None:
         return hit
-    p = IcpParams.make(**params) if variant in EXTRA_VARIANTS else IcpParams.for_variant(variant, **params)
+    if given is not None and not params:  # validated when it was made: the variant's defaults under its fields
+        p = _params(variant, {}).model_copy(update=own)
+    else:
+        p = IcpParams.for_variant(variant, **{**own, **params})
     if len(_PARAMS_CACHE) < 256:
         with contextlib.suppress(TypeError):
             _PARAMS_CACHE[key] = p
@@ -424,25 +428,28 @@ def odometry(
     constant-velocity prediction across blocks).
 
     An interlaced scanner (two sweeps per scan, a SICK LMS at 0.5 deg) is found as ``navscope run`` finds it,
-    from the scans and the turn rate of the guesses at their stamps, and ``sweeps`` set to 2 unless it is
-    given; ``OdometryResult.interlace`` holds the estimate, or why there is none (no guesses: give ``sweeps``).
+    from the scans and the turn rate of the guesses at the scans' stamps, and ``sweeps`` set to 2 unless it is
+    given; ``OdometryResult.interlace`` holds the estimate, or why there is none (no guesses, or point arrays
+    without stamps: give ``sweeps``). With the same guesses, the defaults are those of ``navscope run``.
     """
     params = dict(params)
-    interlace: dict[str, Any] | None = None
+    given = params.get("params")
+    ranges = g = None
     if isinstance(scans, Scans):
         ranges = np.ascontiguousarray(scans.ranges, dtype=float)
         g = _guesses(guesses, ranges.shape[0])
-        if "sweeps" in params:
-            interlace = {"sweeps": params["sweeps"], "note": "sweeps given"}
-        elif g is None:
-            interlace = {
-                "sweeps": 1,
-                "note": "not estimated: no guesses for the turn rate (give sweeps=2 for an interlaced scanner)",
-            }
-        else:
-            interlace = _interlace_from_guesses(scans, g)
-            params["sweeps"] = int(interlace["sweeps"])
+    if "sweeps" in params or (isinstance(given, IcpParams) and "sweeps" in given.model_fields_set):
+        interlace: dict[str, Any] = {"note": "sweeps given"}
+    elif ranges is None:
+        interlace = {"note": _NO_STAMPS}
+    elif g is None:
+        interlace = {"note": _NO_TURN_RATE}
+    else:
+        interlace = _interlace_from_guesses(scans, g)
+        params["sweeps"] = int(interlace["sweeps"])
     p = _params(variant, params)
+    if "sweeps" not in interlace:
+        interlace = {"sweeps": p.sweeps, **interlace}
     prev = None if previous is None else _guess(previous, "previous")
     if isinstance(scans, Scans):
         poses, diag, it = _call(
@@ -469,11 +476,16 @@ def odometry(
     return OdometryResult(poses=poses, diagnostics=diag, iterations=it, variant=variant, params=p, interlace=interlace)
 
 
+_NO_STAMPS = (
+    "not estimated: points without stamps (give a navscope.Scans with its stamps and guesses, or sweeps=2 for an "
+    "interlaced scanner)"
+)
+_NO_TURN_RATE = "not estimated: no guesses for the turn rate (give sweeps=2 for an interlaced scanner)"
+
+
 def _interlace_from_guesses(scans: Scans, g: np.ndarray) -> dict[str, Any]:
     """The interlace estimate of ``navscope run`` with the chained guesses standing for the encoder."""
-    from navscope.dataset import Dataset, PoseStream
-    from navscope.nav.interlace import estimate_interlace
-    from navscope.trajectory import Trajectory
+    from navscope.nav.interlace import estimate_interlace  # it matches with navscope.match: an import cycle
 
     poses = Trajectory.from_increments(scans.t, g).poses
     return estimate_interlace(Dataset(scans=scans, odom=PoseStream(scans.t.copy(), poses)))

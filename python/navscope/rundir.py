@@ -87,6 +87,7 @@ __all__ = [
     "mount_document",
     "mount_of",
     "read_run_json",
+    "failed_solutions",
     "read_table",
     "remove_tree",
     "savez",
@@ -459,6 +460,12 @@ def _check_run_format(meta: dict, rj: Path, run_dir: Path) -> None:
             f"'t0_s', 'timings_s', 'laser_mount' {{x_m, y_m, yaw_deg}}, events with 't_start_s', 't_end_s', 'pose' "
             f"{{x_m, y_m, theta_deg}}, 'magnitude_unit'); {again}"
         )
+
+
+def failed_solutions(run_dir: str | Path) -> dict[str, str]:
+    """The solutions of a run that failed (run.json ``solution_status``): name -> error message."""
+    status = read_run_json(run_dir).get("solution_status") or {}
+    return {str(n): str(s.get("error") or "") for n, s in status.items() if s.get("status") == "failed"}
 
 
 def read_table(

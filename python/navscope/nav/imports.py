@@ -14,13 +14,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
-from navscope.nav.solutions import SolutionOutput, check_name
+from navscope.io import load
+from navscope.nav.solutions import SolutionOutput, StepProgress, check_name
 from navscope.trajectory import Trajectory, TrajectoryFormatError, read_kitti, read_tum
 
 __all__ = ["ImportedSolution", "parse_import", "read_trajectory_file"]
@@ -41,7 +42,9 @@ def _count_columns(path: Path) -> int:
 
 
 class ImportedSolution:
-    """A trajectory from a file, taking part in a run as a solution named ``name``."""
+    """A trajectory from a file, taking part in a run as a solution named ``name`` (it takes no configuration)."""
+
+    config_keys: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self, name: str, kind: str, path: Path, times: Path | None = None, topic: str | None = None, spec: str = ""
@@ -64,7 +67,7 @@ class ImportedSolution:
             "topic": self.topic,
         }
 
-    def run(self, dataset: Dataset, config: Mapping[str, Any]) -> SolutionOutput:
+    def run(self, dataset: Dataset, config: Mapping[str, Any], progress: StepProgress | None = None) -> SolutionOutput:
         try:
             if self.kind == "tum":
                 traj = read_tum(self.path, name=self.name)
@@ -79,8 +82,6 @@ class ImportedSolution:
         return SolutionOutput(Trajectory(traj.t, traj.poses, name=self.name), meta={"imported": self.describe()})
 
     def _from_bag(self) -> Trajectory:
-        from navscope.io import load
-
         ds = load(self.path, topics={"odom": self.topic}) if self.topic else load(self.path)
         candidates = [s for s in (ds.odom, ds.ins, ds.ground_truth) if s is not None and len(s)]
         if not candidates:

@@ -33,6 +33,7 @@ import numpy as np
 
 import navscope
 from navscope.atomic import atomic_path, savefig, write_text
+from navscope.config import IcpParams
 from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
 from navscope.io import load
@@ -380,6 +381,8 @@ def analyze(
 ) -> Path:
     """Run every variant on the scan pair(s) at ``at`` (or at each singularity of a run); returns ``out``.
     ``topics``: a dataset file's topics, as :func:`navscope.io.load` takes them (``analyze --topic``)."""
+    if params:
+        IcpParams.make(**params)  # validated once, here: a bad value is refused, not an error of every variant
     src = _Source(dataset_or_run, topics=topics)
     vs = _variants(variants)
     if at is None:
