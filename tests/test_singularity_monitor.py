@@ -110,6 +110,17 @@ def _assert_same_as_online(rd, sol, tilt=None):
             assert off.fired(x) == on.fired(x)
             for k, v in on.indicators.get(x, {}).items():
                 assert off.indicators[x].get(k, 0.0) == pytest.approx(v, rel=1e-12, abs=1e-15)
+            # the evidence of every indicator that fired: value, baseline and scale it was judged against
+            for k in off.fired(x):
+                want = on.evidence.get(k)
+                if want is not None:
+                    assert off.evidence[k] == pytest.approx(want, rel=1e-12, abs=1e-15, nan_ok=True), (off.t, k)
+        # the step's values (what an event reports at its peak) and the geometry's weak direction
+        assert off.values.keys() == on.values.keys(), off.t
+        for k, v in on.values.items():
+            assert off.values[k] == pytest.approx(v, rel=1e-12, abs=1e-15, nan_ok=True), (off.t, k)
+        assert off.direction_world == on.direction_world and off.weak_theta == on.weak_theta
+    assert sum(bool(s.fired(x)) for s in off_steps for x in s.indicators) > 0  # not a comparison of nothing
     return online
 
 

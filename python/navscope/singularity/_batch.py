@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from navscope.singularity import monitor as _m
+from navscope.singularity import rules as R
 from navscope.singularity._window import MAD_TO_SIGMA, TAIL_MIN, _tail_z
 from navscope.singularity.monitor import FAIL_REASONS, MonitorParams, SingularityMonitor, Step
 
@@ -260,39 +261,17 @@ def _col(tab: Mapping[str, np.ndarray], key: str, n: int, default: float = np.na
     return np.asarray(v, dtype=float)
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return np.mod(a + math.pi, 2.0 * math.pi) - math.pi
-
-
 def _innovation(a: np.ndarray, b: np.ndarray, p: MonitorParams) -> np.ndarray:
-    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-    mt = np.maximum(np.hypot(a[:, 0], a[:, 1]), np.hypot(b[:, 0], b[:, 1]))
-    mr = np.maximum(np.abs(a[:, 2]), np.abs(b[:, 2]))
-    nt = p.disagree_floor_t + p.disagree_rel * mt
-    nr = p.disagree_floor_r + p.disagree_rel * mr
-    return np.column_stack([(c * dx + s * dy) / nt, (-s * dx + c * dy) / nt, _wrap(b[:, 2] - a[:, 2]) / nr])
-
-
-def _away(u: np.ndarray, med: np.ndarray) -> np.ndarray:
-    """:func:`navscope.singularity.monitor.away_from_agreement`, elementwise."""
-    d = u - med
-    return np.where(d * med >= 0.0, np.abs(d), np.where(u * med < 0.0, np.abs(u), 0.0))
+    return np.column_stack(R.innovation(a.T, b.T, p))
 
 
 def _laser_to_body(inc: np.ndarray, mount: tuple[float, float, float]) -> np.ndarray:
-    mx, my, mth = mount
-    c, s = math.cos(mth), math.sin(mth)
-    ax = mx + c * inc[:, 0] - s * inc[:, 1]
-    ay = my + s * inc[:, 0] + c * inc[:, 1]
-    ath = mth + inc[:, 2]
-    ix, iy = -(c * mx + s * my), -(-s * mx + c * my)
-    ca, sa = np.cos(ath), np.sin(ath)
-    return np.column_stack([ax + ca * ix - sa * iy, ay + sa * ix + ca * iy, _wrap(ath - mth)])
+    return np.column_stack(R.laser_to_body(inc[:, 0], inc[:, 1], inc[:, 2], mount))
 
 
 class _Table:
-    """Every step's indicator strengths, evidence and stressors, as arrays (the monitor's ``_evaluate``)."""
+    """Every step's indicator strengths, evidence and stressors, as arrays (the monitor's ``_evaluate``), by
+    the rules of :mod:`navscope.singularity.rules` over the baselines at their fixed point."""
 
     def __init__(self, cols: Mapping[str, Any], p: MonitorParams, mount: tuple[float, float, float]) -> None:
         N = int(np.asarray(cols["t"]).size)
@@ -307,97 +286,87 @@ class _Table:
         self.values: dict[str, np.ndarray] = {}
         self.present: dict[str, np.ndarray] = {}  # where a value or an indicator exists at all
         self.stress: dict[str, np.ndarray] = {}
-        mh = p.min_history
-
-        # ---- valid ratio
-        vr = _col(cols, "valid_ratio", N)
-        nv, npnt = _col(cols, "n_valid", N), _col(cols, "n_points", N)
         with np.errstate(invalid="ignore", divide="ignore"):
-            alt = np.where(npnt > 0, nv / np.where(npnt > 0, npnt, 1.0), np.nan)
-        vr = np.where(np.isfinite(vr), vr, alt)
-        fin = np.isfinite(vr)
+            self._valid_ratio(cols)
+            self._rejection(cols)
+            self._termination()
+            self._residual(cols)
+            self._degenerate(cols)
+            self._dropout(cols)
+            self._tilt(cols)
+            self._motion(cols, mount)
+            self._disagreement()
+        # the odometry stall's counters (before each step's attribution)
+        self.stall_run, self.after_stall, self.stalled = _stall_state(self.vo, self.enc, self.ok_vo_enc, p)
 
-        def s_vr(st):
-            med, _, n = st[0]
-            thr = np.where(n < mh, p.valid_ratio_min, np.maximum(p.valid_ratio_min, p.valid_ratio_rel * med))
-            with np.errstate(invalid="ignore"):
-                return np.where(fin & (vr < thr), thr / np.maximum(np.where(fin, vr, 1.0), 1e-3), 0.0)
-
+    def _valid_ratio(self, cols: Mapping[str, Any]) -> None:
+        p, N = self.p, self.N
+        nv, npnt = _col(cols, "n_valid", N), _col(cols, "n_points", N)
+        self.n_valid, self.n_points = nv, npnt
+        vr = R.valid_ratio(_col(cols, "valid_ratio", N), nv, npnt)
         b_vr = _Baseline(vr, p, sigma=False)  # judged by its median; the sigma is evidence only
-        (st_vr,) = _fixed_point([b_vr], lambda st: s_vr(st) >= 1)
-        med, _, n = st_vr
-        s = s_vr([st_vr])
-        sig = b_vr.sigma_where(s >= 1)
-        self.ind["low-valid-ratio"] = s
-        self.ev["low-valid-ratio"] = (vr, med, sig)
-        self.stress["low-overlap"] = (n >= mh) & fin & (s < 1) & (vr < p.overlap_stress * med)
+        (st,) = _fixed_point([b_vr], lambda st: R.low_valid_ratio(vr, st[0][0], st[0][2], p) >= 1)
+        med, _, n = st
+        s = self.ind["low-valid-ratio"] = R.low_valid_ratio(vr, med, n, p)
+        self.ev["low-valid-ratio"] = (vr, med, b_vr.sigma_where(s >= 1))
+        self.stress["low-overlap"] = R.low_overlap(vr, med, n, s, p)
         self.values["valid_ratio"] = vr
 
-        # ---- rejection
-        rr = _col(cols, "rejection_ratio", N)
-        fr = np.isfinite(rr)
+    def _rejection(self, cols: Mapping[str, Any]) -> None:
+        p = self.p
+        rr = _col(cols, "rejection_ratio", self.N)
 
         def s_rej(st):
             med, sig, n = st[0]
-            thr = np.maximum(med + p.k * sig, med + p.rejection_excess)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                return np.where((n >= mh) & fr & (rr > med), (rr - med) / (thr - med), 0.0)
+            return R.rejection_spike(rr, med, sig, n, p)
 
-        (st_rej,) = _fixed_point([_Baseline(rr, p, p.rejection_floor)], lambda st: s_rej(st) >= 1)
-        s = s_rej([st_rej])
-        self.ind["rejection-spike"] = s
-        self.ev["rejection-spike"] = (rr, st_rej[0], st_rej[1])
+        (st,) = _fixed_point([_Baseline(rr, p, p.rejection_floor)], lambda st: s_rej(st) >= 1)
+        s = self.ind["rejection-spike"] = s_rej([st])
+        self.ev["rejection-spike"] = (rr, st[0], st[1])
         self.values["rejection_ratio"] = rr
         self.rej_run = _runs(s >= 1)
 
-        # ---- termination reason
+    def _termination(self) -> None:
+        p = self.p
         cap = np.array([r == "max_iterations" for r in self.reason], dtype=bool)
         osc = np.array([r == "oscillation" for r in self.reason], dtype=bool)
-        failed = np.array([r in FAIL_REASONS for r in self.reason], dtype=bool)
-        self.failed = failed
-        self.ind["iteration-cap"] = np.where(cap & (_rate_before(cap, p.history) <= 0.5), 1.0, 0.0)
-        self.ind["oscillation"] = np.where(osc & (_rate_before(osc, p.history) <= 0.5), 1.0, 0.0)
-        self.ind["match-failed"] = np.where(failed, 2.0, 0.0)
+        self.failed = np.array([r in FAIL_REASONS for r in self.reason], dtype=bool)
+        self.ind["iteration-cap"] = R.rate_limited(cap, _rate_before(cap, p.history))
+        self.ind["oscillation"] = R.rate_limited(osc, _rate_before(osc, p.history))
+        self.ind["match-failed"] = R.match_failed(self.failed)
 
-        # ---- residual
-        res = _col(cols, "residual", N)
-        fres = np.isfinite(res)
+    def _residual(self, cols: Mapping[str, Any]) -> None:
+        p = self.p
+        res = _col(cols, "residual", self.N)
 
         def s_res(st):
             med, sig, n = st[0]
-            thr = np.maximum(med + p.k * sig, p.residual_rel * med)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                return np.where((n >= mh) & fres & (res > med) & (thr > med), (res - med) / (thr - med), 0.0)
+            return R.residual_jump(res, med, sig, n, p)
 
-        (st_res,) = _fixed_point([_Baseline(res, p, p.residual_floor)], lambda st: s_res(st) >= 1)
-        self.ind["residual-jump"] = s_res([st_res])
-        self.ev["residual-jump"] = (res, st_res[0], st_res[1])
+        (st,) = _fixed_point([_Baseline(res, p, p.residual_floor)], lambda st: s_res(st) >= 1)
+        self.ind["residual-jump"] = s_res([st])
+        self.ev["residual-jump"] = (res, st[0], st[1])
         self.values["residual"] = res
 
-        # ---- degenerate geometry (two baselines, one flag)
-        cond, eig0 = _col(cols, "condition", N), _col(cols, "eig0", N)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            e0n = np.where(np.isfinite(eig0) & (nv > 0), eig0 / np.where(nv > 0, nv, 1.0), np.nan)
-        ok_geom = ~failed & np.isfinite(cond)
+    def _degenerate(self, cols: Mapping[str, Any]) -> None:
+        """Two baselines (the condition and the eigenvalue per pair), one flag."""
+        p, N = self.p, self.N
+        cond = _col(cols, "condition", N)
+        e0n = R.eig_per_pair(_col(cols, "eig0", N), self.n_valid)
+        ok_geom = ~self.failed & np.isfinite(cond)
         cond_all = _col(cols, "condition_all", N)
-        with np.errstate(invalid="ignore"):
-            self_made = np.isfinite(cond_all) & (cond_all < p.condition_max / p.degen_rel)  # as _degenerate
+        self_made = R.self_made_degeneracy(cond_all, p)
 
         def s_deg(st):
             (cmed, _, cn), (emed, _, en) = st
-            cthr = np.where(cn < mh, p.condition_max, np.maximum(p.condition_max, p.degen_rel * cmed))
-            ethr = np.where(en < mh, p.eig_min, np.minimum(p.eig_min, emed / p.degen_rel))
-            with np.errstate(invalid="ignore", divide="ignore"):
-                s = np.where(np.isfinite(cond) & (cond > 0), cond / cthr, 0.0)
-                s = np.maximum(s, np.where(np.isfinite(e0n) & (ethr > 0), ethr / np.maximum(e0n, 1e-12), 0.0))
-            return np.where(ok_geom & ~self_made, np.maximum(s, 0.0), 0.0)
+            return R.degenerate_geometry(cond, e0n, cmed, cn, emed, en, ok_geom, self_made, p)
 
         b_c = _Baseline(cond, p, sigma=False)
-        (st_c, st_e) = _fixed_point(
-            [b_c, _Baseline(e0n, p, sigma=False)], lambda st: (s_deg(st) >= 1) | ~ok_geom | self_made
+        sts = _fixed_point(
+            [b_c, _Baseline(e0n, p, sigma=False)], lambda st: R.degenerate_keep_out(s_deg(st), ok_geom, self_made)
         )
-        s = self.ind["degenerate-geometry"] = s_deg([st_c, st_e])
-        self.ev["degenerate-geometry"] = (cond, st_c[0], b_c.sigma_where(s >= 1))
+        s = self.ind["degenerate-geometry"] = s_deg(sts)
+        self.ev["degenerate-geometry"] = (cond, sts[0][0], b_c.sigma_where(s >= 1))
         self.values["condition"] = cond
         self.values["condition_all"] = cond_all
         self.present["condition_all"] = np.isfinite(cond_all)
@@ -405,31 +374,27 @@ class _Table:
         self.wx, self.wy = _col(cols, "weak_world_x", N), _col(cols, "weak_world_y", N)
         self.weak_theta = _col(cols, "weak_theta", N, 0.0)
 
-        # ---- dropout
+    def _dropout(self, cols: Mapping[str, Any]) -> None:
+        p, N, npnt = self.p, self.N, self.n_points
         vf = cols.get("valid_fraction")
         vf = np.full(N, np.nan) if vf is None else np.asarray(vf, dtype=float)
         self.present["valid_fraction"] = np.isfinite(vf)
         frozen = cols.get("frozen")
         frozen = np.zeros(N, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            s_abs = np.where(np.isfinite(vf) & (vf < p.dropout_abs), p.dropout_abs / np.maximum(vf, 1e-3), 0.0)
-        fnp = np.isfinite(npnt)
 
         def s_drop(st):
             med, _, n = st[0]
-            ok = (n >= mh) & fnp & (med > 0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                rel = np.where(ok, npnt / np.where(med > 0, med, 1.0), np.inf)
-                s = np.maximum(s_abs, np.where(rel < p.dropout_rel, p.dropout_rel / np.maximum(rel, 1e-3), 0.0))
-            return np.where(frozen, np.maximum(s, 2.0), s)
+            return R.sensor_dropout(vf, npnt, med, n, frozen, p)
 
-        (st_p,) = _fixed_point([_Baseline(npnt, p, sigma=False)], lambda st: s_drop(st) >= 1)
-        self.ind["sensor-dropout"] = s_drop([st_p])
-        self.ind["frozen-scan"] = np.where(frozen, 2.0, 0.0)
-        self.ev["sensor-dropout"] = (npnt, st_p[0], np.zeros(N))
+        (st,) = _fixed_point([_Baseline(npnt, p, sigma=False)], lambda st: s_drop(st) >= 1)
+        self.ind["sensor-dropout"] = s_drop([st])
+        self.ind["frozen-scan"] = R.frozen_scan(frozen)
+        self.ev["sensor-dropout"] = (npnt, st[0], np.zeros(N))
         self.values["valid_fraction"] = vf
 
-        # ---- tilt (only where a tilt is given)
+    def _tilt(self, cols: Mapping[str, Any]) -> None:
+        """Judged only where a tilt is given."""
+        p, N = self.p, self.N
         tilt = cols.get("tilt")
         tilt = np.full(N, np.nan) if tilt is None else np.asarray(tilt, dtype=float)
         tk = np.flatnonzero(np.isfinite(tilt))
@@ -438,23 +403,17 @@ class _Table:
         ev_t = (tilt.copy(), np.zeros(N), np.zeros(N))
         if tk.size:
             tv = tilt[tk]
-
-            def s_tilt(st):
-                med, _, n = st[0]
-                med = np.where(n >= mh, med, 0.0)
-                off = np.copysign(np.maximum(0.0, np.abs(med) - 0.5 * p.tilt_max), med)
-                return np.abs(tv - off) / p.tilt_max
-
             b_t = _Baseline(tv, p, sigma=False)
-            (st_t,) = _fixed_point([b_t], lambda st: s_tilt(st) >= 1)
-            s_t[tk] = s_tilt([st_t])
-            ev_t[1][tk] = np.where(st_t[2] >= mh, st_t[0], 0.0)
+            (st,) = _fixed_point([b_t], lambda st: R.scan_plane_tilt(tv, st[0][0], st[0][2], p)[0] >= 1)
+            s_t[tk], ev_t[1][tk] = R.scan_plane_tilt(tv, st[0], st[2], p)
             ev_t[2][tk] = b_t.sigma_where(s_t[tk] >= 1)
         self.ind["scan-plane-tilt"] = s_t
         self.ev["scan-plane-tilt"] = ev_t
         self.values["tilt"] = tilt
 
-        # ---- motion: increments and stressors
+    def _motion(self, cols: Mapping[str, Any], mount: tuple[float, float, float]) -> None:
+        """The increments of the three sources and the motion stressors of the guess."""
+        p, N = self.p, self.N
         vo = cols.get("vo_inc")
         vo = np.asarray(vo, dtype=float) if vo is not None else np.full((N, 3), np.nan)
         if vo.ndim != 2:
@@ -473,20 +432,20 @@ class _Table:
         if gneed.any():
             guess[gneed] = _laser_to_body(g_row[gneed], mount)
         hasg = np.all(np.isfinite(guess), axis=1)
-        with np.errstate(invalid="ignore"):
-            large = np.maximum(np.hypot(guess[:, 0], guess[:, 1]) / p.large_t, np.abs(guess[:, 2]) / p.large_r)
-            dt = self.t - self.t_prev
-            self.stress["large-guess"] = hasg & (large >= 1)
-            self.stress["fast-turn"] = (
-                hasg & (dt > 0) & (np.abs(guess[:, 2]) / np.where(dt > 0, dt, 1.0) >= p.fast_turn)
-            )
+        large = R.large_motion(guess[:, 0], guess[:, 1], guess[:, 2], p)
+        self.stress["large-guess"] = hasg & (large >= 1)
+        self.stress["fast-turn"] = hasg & R.fast_turn(guess[:, 2], self.t - self.t_prev, p)
         self.values["large_motion"] = np.where(hasg, large, np.nan)
         self.present["large_motion"] = hasg
 
-        # ---- disagreement of each pair of sources
+    def _disagreement(self) -> None:
+        """Each pair of sources: three baselines (one per component), one flag."""
+        p, N = self.p, self.N
         self.dis: dict[str, np.ndarray] = {}
         self.dis_ok: dict[str, np.ndarray] = {}
-        ok = {k: np.all(np.isfinite(v), axis=1) for k, v in (("vo", vo), ("enc", self.enc), ("ins", self.ins))}
+        src = {"vo": self.vo, "enc": self.enc, "ins": self.ins}
+        ok = {k: np.all(np.isfinite(v), axis=1) for k, v in src.items()}
+        self.ok_vo_enc = ok["vo"] & ok["enc"]
         for key, a, b in (("ve", "vo", "enc"), ("vi", "vo", "ins"), ("ei", "enc", "ins")):
             both = ok[a] & ok[b]
             self.dis_ok[key] = both
@@ -495,26 +454,10 @@ class _Table:
             inn = np.full(N, np.nan)
             kk = np.flatnonzero(both)
             if kk.size:
-                src = {"vo": vo, "enc": self.enc, "ins": self.ins}
                 u = _innovation(src[a][kk], src[b][kk], p)
                 bases = [_Baseline(u[:, j], p, p.disagree_sigma_floor) for j in range(3)]
-
-                def best_of(st, u=u):
-                    best = np.zeros(u.shape[0])
-                    arg = np.full(u.shape[0], -1)
-                    for j in range(3):
-                        med, sig, n = st[j]
-                        sj = np.where(n >= mh, _away(u[:, j], med) / np.maximum(1.0, p.k * sig), 0.0)
-                        up = sj > best
-                        best = np.where(up, sj, best)
-                        arg = np.where(up, j, arg)
-                    return best, arg
-
-                def fires(st, bo=best_of):
-                    return bo(st)[0] >= 1
-
-                sts = _fixed_point(bases, fires)
-                best, arg = best_of(sts)
+                sts = _fixed_point(bases, lambda st, u=u: _best_component(u, st, p)[0] >= 1)
+                best, arg = _best_component(u, sts, p)
                 best_all[kk] = best
                 for j in range(3):
                     sel = arg == j
@@ -526,9 +469,6 @@ class _Table:
             self.ev[f"disagreement-{key}"] = ev_all
             self.values[f"innovation_{key}"] = inn
 
-        # ---- the odometry stall's counters (before each step's attribution)
-        self.stall_run, self.after_stall, self.stalled = _stall_state(vo, self.enc, ok["vo"] & ok["enc"], p)
-
     # which steps need the monitor's attribution: any indicator at its threshold, any disagreement, a stall
     def busy(self) -> np.ndarray:
         b = np.zeros(self.N, dtype=bool)
@@ -537,6 +477,19 @@ class _Table:
         for v in self.dis.values():
             b |= v >= 1
         return b | self.stalled
+
+
+def _best_component(u: np.ndarray, st, p: MonitorParams) -> tuple[np.ndarray, np.ndarray]:
+    """The strongest component's strength per step (:func:`rules.disagreement`) and which it is (-1: none)."""
+    best = np.zeros(u.shape[0])
+    arg = np.full(u.shape[0], -1)
+    for j in range(3):
+        med, sig, n = st[j]
+        sj = R.disagreement(u[:, j], med, sig, n, p)
+        up = sj > best
+        best = np.where(up, sj, best)
+        arg = np.where(up, j, arg)
+    return best, arg
 
 
 def _incs(x, N: int) -> np.ndarray:
@@ -564,28 +517,18 @@ def _rate_before(flags: np.ndarray, n: int) -> np.ndarray:
 
 def _stall_state(vo: np.ndarray, enc: np.ndarray, both: np.ndarray, p: MonitorParams):
     """The monitor's ``_stall_run`` and ``_after_stall`` as each step's attribution finds them, and whether the
-    step itself is stalled (the encoder exactly still while VO moves)."""
+    step itself is stalled (:func:`rules.odometry_stalled`)."""
     N = vo.shape[0]
     with np.errstate(invalid="ignore"):
-        et0 = np.hypot(enc[:, 0], enc[:, 1])
-        vmove = (np.hypot(vo[:, 0], vo[:, 1]) > p.still) | (np.abs(vo[:, 2]) > p.still_r)
-        stalled = both & (et0 < p.stall_eps) & (np.abs(enc[:, 2]) < p.stall_eps) & vmove
+        stalled = both & R.odometry_stalled(vo.T, enc.T, p)
     run_b = np.zeros(N, dtype=np.int64)
     after_b = np.zeros(N, dtype=np.int64)
     run = after = 0
     if stalled.any():
         for i, (b, s) in enumerate(zip(both.tolist(), stalled.tolist())):
             run_b[i], after_b[i] = run, after
-            if not b:
-                continue
-            if s:
-                run += 1
-            else:
-                if run >= p.stall_min:
-                    after = p.hold
-                elif after > 0:
-                    after -= 1
-                run = 0
+            if b:
+                run, after = R.stall_counters(run, after, s, p)
     return run_b, after_b, stalled
 
 

@@ -23,9 +23,12 @@ alone put its everyday slips over the bar). A solution that always
 disagrees with the encoder by a bias has that bias as its baseline and is not flagged for being itself.
 
 The indicators are a table, ``INDICATORS``: each :class:`Indicator` has its name, what it reads, the
-``MonitorParams`` fields it uses, the indicator names it sets and the cause votes it casts; ``_evaluate`` runs
-them in order over one shared step state (``_Ctx``) and ``_attribute`` then names the odd one out of the
-disagreeing sources (with the odometry stall) and casts the step's votes.
+``MonitorParams`` fields it uses, the indicator names it sets, the cause votes it casts and its rules;
+``_evaluate`` runs them in order over one shared step state (``_Ctx``) and ``_attribute`` then names the odd
+one out of the disagreeing sources (with the odometry stall) and casts the step's votes. The rules themselves
+(strength, evidence, stressors, what stays out of a baseline) are written once, in
+:mod:`navscope.singularity.rules`, as numpy code valid for one pair's scalars and a whole table's arrays: the
+offline batch applies the same functions.
 
 Indicators (``fired`` when the strength reaches 1; the strength is the value's excess over its baseline in
 units of the threshold's excess, so 1 = at the threshold):
@@ -91,10 +94,21 @@ from typing import Any
 
 import numpy as np
 
+from navscope.errors import ConfigError
+from navscope.singularity import rules as R
 from navscope.singularity._common import SEVERITY_CAP, axis_name, level_of, mean_axis
 from navscope.singularity._window import RateWindow, Window
+from navscope.singularity.rules import away_from_agreement
 
-__all__ = ["INDICATORS", "Indicator", "MonitorParams", "SingularityMonitor", "Step", "STRESSORS"]
+__all__ = [
+    "INDICATORS",
+    "Indicator",
+    "MonitorParams",
+    "SingularityMonitor",
+    "Step",
+    "STRESSORS",
+    "away_from_agreement",
+]
 
 # never open an event alone: an iteration cap or an oscillation on its own is benign unless it repeats on
 # `persistent` consecutive pairs
@@ -145,8 +159,6 @@ class MonitorParams:
         p = cls()
         for k, v in (m or {}).items():
             if not hasattr(p, k):
-                from navscope.errors import ConfigError
-
                 raise ConfigError(f"singularity monitor: unknown parameter {k!r}")
             setattr(p, k, type(getattr(p, k))(v))
         return p
@@ -226,29 +238,10 @@ def _f(meta: Mapping[str, Any], key: str, default: float = float("nan")) -> floa
         return default
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _relative(a, b) -> tuple[float, float, float]:
-    """``inverse(a) * b`` for two SE(2) increments, in plain floats."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    return (c * dx + s * dy, -s * dx + c * dy, _wrap(b[2] - a[2]))
-
-
 def laser_to_body(inc, mount) -> tuple[float, float, float]:
-    """A laser-frame relative motion as the body-frame motion ``M * inc * M^-1`` (plain floats)."""
-    mx, my, mth = float(mount[0]), float(mount[1]), float(mount[2])
-    c, s = math.cos(mth), math.sin(mth)
-    # M * inc
-    ax = mx + c * inc[0] - s * inc[1]
-    ay = my + s * inc[0] + c * inc[1]
-    ath = mth + inc[2]
-    # (M * inc) * M^-1, with M^-1 = (-R^T m, -mth)
-    ix, iy = -(c * mx + s * my), -(-s * mx + c * my)
-    ca, sa = math.cos(ath), math.sin(ath)
-    return (ax + ca * ix - sa * iy, ay + sa * ix + ca * iy, _wrap(ath - mth))
+    """A laser-frame relative motion as the body-frame motion ``M * inc * M^-1`` (:func:`rules.laser_to_body`)."""
+    x, y, th = R.laser_to_body(inc[0], inc[1], inc[2], mount)
+    return (float(x), float(y), float(th))
 
 
 class _Open:
@@ -371,14 +364,6 @@ class SingularityMonitor:
             evaluate(c)
         _attribute(c)
         return st
-
-    def _innovation(self, a, b) -> tuple[float, float, float]:
-        p = self.p
-        e = _relative(a, b)
-        mt = max(math.hypot(a[0], a[1]), math.hypot(b[0], b[1]))
-        mr = max(abs(a[2]), abs(b[2]))
-        nt = p.disagree_floor_t + p.disagree_rel * mt
-        return (e[0] / nt, e[1] / nt, e[2] / (p.disagree_floor_r + p.disagree_rel * mr))
 
     # ------------------------------------------------------------------------------------------ events
     def _accumulate(self, st: Step, pose) -> list[dict]:
@@ -535,7 +520,9 @@ class Indicator:
     """One named entry of the monitor's table: what it reads, the ``MonitorParams`` fields it uses, the
     indicator names it sets on a step (``emits``) and the cause votes a firing casts (``votes``, cause and
     weight; the odd-one-out attribution casts the disagreement's votes, see ``_attribute``); ``evaluate`` is None
-    for the odometry stall, which ``_attribute`` judges from the disagreement)."""
+    for the odometry stall, which ``_attribute`` judges from the disagreement); ``rules``: the functions of
+    :mod:`navscope.singularity.rules` it applies (strength, evidence, stressors, keep-out), written once for
+    the online monitor and the offline batch."""
 
     name: str
     reads: tuple[str, ...]
@@ -543,20 +530,18 @@ class Indicator:
     emits: tuple[str, ...]
     votes: tuple[tuple[str, float], ...]
     evaluate: Callable[[_Ctx], None] | None
+    # its rules (navscope.singularity.rules), the online evaluation's and the offline batch's alike
+    rules: tuple[Callable[..., Any], ...] = ()
 
 
 def _valid_ratio(c: _Ctx) -> None:
-    p, meta, mh = c.p, c.meta, c.p.min_history
-    vr = _f(meta, "valid_ratio")
-    if not math.isfinite(vr):
-        nv, npnt = _f(meta, "n_valid"), _f(meta, "n_points")
-        vr = nv / npnt if npnt and npnt > 0 else float("nan")
+    p, meta = c.p, c.meta
+    vr = float(R.valid_ratio(_f(meta, "valid_ratio"), _f(meta, "n_valid"), _f(meta, "n_points")))
     med, sig, n = c.h["valid_ratio"].stats(0.0)
-    thr = p.valid_ratio_min if n < mh else max(p.valid_ratio_min, p.valid_ratio_rel * med)
-    s = thr / max(vr, 1e-3) if math.isfinite(vr) and vr < thr else 0.0
+    s = float(R.low_valid_ratio(vr, med, n, p))
     c.ind["low-valid-ratio"] = s
     c.ev["low-valid-ratio"] = (vr, med, sig)
-    if n >= mh and math.isfinite(vr) and s < 1 and vr < p.overlap_stress * med:
+    if R.low_overlap(vr, med, n, s, p):
         c.stress.append("low-overlap")
     c.h["valid_ratio"].push(vr, s >= 1, p.adapt)
     c.st.values["valid_ratio"] = vr
@@ -566,10 +551,7 @@ def _rejection(c: _Ctx) -> None:
     p, m = c.p, c.m
     rr = _f(c.meta, "rejection_ratio")
     med, sig, n = c.h["rejection"].stats(p.rejection_floor)
-    s = 0.0
-    if n >= p.min_history and math.isfinite(rr):
-        thr = max(med + p.k * sig, med + p.rejection_excess)
-        s = (rr - med) / (thr - med) if rr > med else 0.0
+    s = float(R.rejection_spike(rr, med, sig, n, p))
     c.ind["rejection-spike"] = s
     c.ev["rejection-spike"] = (rr, med, sig)
     c.h["rejection"].push(rr, s >= 1, p.adapt)
@@ -580,21 +562,19 @@ def _rejection(c: _Ctx) -> None:
 def _termination(c: _Ctx) -> None:
     m = c.m
     reason = c.reason = str(c.meta.get("reason", "converged") or "converged")
-    c.ind["iteration-cap"] = 1.0 if reason == "max_iterations" and m._cap.rate() <= 0.5 else 0.0
-    c.ind["oscillation"] = 1.0 if reason == "oscillation" and m._osc.rate() <= 0.5 else 0.0
-    c.ind["match-failed"] = 2.0 if reason in FAIL_REASONS else 0.0
-    m._cap.add(reason == "max_iterations")
-    m._osc.add(reason == "oscillation")
+    cap, osc = reason == "max_iterations", reason == "oscillation"
+    c.ind["iteration-cap"] = float(R.rate_limited(cap, m._cap.rate()))
+    c.ind["oscillation"] = float(R.rate_limited(osc, m._osc.rate()))
+    c.ind["match-failed"] = float(R.match_failed(reason in FAIL_REASONS))
+    m._cap.add(cap)
+    m._osc.add(osc)
 
 
 def _residual(c: _Ctx) -> None:
     p = c.p
     res = _f(c.meta, "residual")
     med, sig, n = c.h["residual"].stats(p.residual_floor)
-    s = 0.0
-    if n >= p.min_history and math.isfinite(res):
-        thr = max(med + p.k * sig, p.residual_rel * med)
-        s = (res - med) / (thr - med) if res > med and thr > med else 0.0
+    s = float(R.residual_jump(res, med, sig, n, p))
     c.ind["residual-jump"] = s
     c.ev["residual-jump"] = (res, med, sig)
     c.h["residual"].push(res, s >= 1, p.adapt)
@@ -602,29 +582,18 @@ def _residual(c: _Ctx) -> None:
 
 
 def _degenerate(c: _Ctx) -> None:
-    p, meta, h, st, mh = c.p, c.meta, c.h, c.st, c.p.min_history
+    p, meta, h, st = c.p, c.meta, c.h, c.st
     cond = _f(meta, "condition")
     cond_all = _f(meta, "condition_all")
-    # the pre-rejection set well conditioned (degen_rel times below the bar): a degenerate kept set is the
-    # variant's own rejection's doing (an adaptive threshold that kept one wall), not the scene's
-    self_made = math.isfinite(cond_all) and cond_all < p.condition_max / p.degen_rel
-    eig0 = _f(meta, "eig0")
-    nval = _f(meta, "n_valid")
-    e0n = eig0 / nval if math.isfinite(eig0) and nval and nval > 0 else float("nan")
+    self_made = bool(R.self_made_degeneracy(cond_all, p))
+    e0n = float(R.eig_per_pair(_f(meta, "eig0"), _f(meta, "n_valid")))
     cmed, csig, cn = h["cond"].stats(0.0)
-    emed, esig, en = h["eig"].stats(0.0)
-    cthr = p.condition_max if cn < mh else max(p.condition_max, p.degen_rel * cmed)
-    ethr = p.eig_min if en < mh else min(p.eig_min, emed / p.degen_rel)
-    s = 0.0
-    if math.isfinite(cond) and cond > 0:
-        s = max(s, cond / cthr)
-    if math.isfinite(e0n) and ethr > 0:
-        s = max(s, ethr / max(e0n, 1e-12))
+    emed, _, en = h["eig"].stats(0.0)
     ok_geom = c.reason not in FAIL_REASONS and math.isfinite(cond)
-    s = s if ok_geom and not self_made else 0.0
+    s = float(R.degenerate_geometry(cond, e0n, cmed, cn, emed, en, ok_geom, self_made, p))
     c.ind["degenerate-geometry"] = s
     c.ev["degenerate-geometry"] = (cond, cmed, csig)
-    keep_out = s >= 1 or not ok_geom or self_made  # a self-made degeneracy is no baseline of the scene either
+    keep_out = bool(R.degenerate_keep_out(s, ok_geom, self_made))
     h["cond"].push(cond, keep_out, p.adapt)
     h["eig"].push(e0n, keep_out, p.adapt)
     st.values["condition"] = cond
@@ -638,20 +607,15 @@ def _degenerate(c: _Ctx) -> None:
 
 
 def _dropout(c: _Ctx) -> None:
-    p, vf = c.p, c.valid_fraction
+    p = c.p
+    vf = float(c.valid_fraction) if c.valid_fraction is not None else math.nan
     npnt = _f(c.meta, "n_points")
     med, n = c.h["points"].median()
-    s = 0.0
-    if vf is not None and math.isfinite(vf):
-        s = p.dropout_abs / max(vf, 1e-3) if vf < p.dropout_abs else 0.0
-        c.st.values["valid_fraction"] = float(vf)
-    if n >= p.min_history and math.isfinite(npnt) and med > 0:
-        rel = npnt / med
-        if rel < p.dropout_rel:
-            s = max(s, p.dropout_rel / max(rel, 1e-3))
+    s = float(R.sensor_dropout(vf, npnt, med, n, bool(c.frozen), p))
+    if math.isfinite(vf):
+        c.st.values["valid_fraction"] = vf
     if c.frozen:  # the data scan repeats the model scan bit for bit: a frozen sensor, no noise at all
-        s = max(s, 2.0)
-        c.ind["frozen-scan"] = 2.0
+        c.ind["frozen-scan"] = float(R.frozen_scan(True))
     c.ind["sensor-dropout"] = s
     c.ev["sensor-dropout"] = (npnt, med, 0.0)
     c.h["points"].push(npnt, s >= 1, p.adapt)
@@ -661,14 +625,13 @@ def _tilt(c: _Ctx) -> None:
     p, tilt = c.p, c.tilt
     if tilt is None or not math.isfinite(tilt):
         return
+    tilt = float(tilt)
     med, sig, n = c.h["tilt"].stats(0.0)
-    med = med if n >= p.min_history else 0.0
-    off = math.copysign(max(0.0, abs(med) - 0.5 * p.tilt_max), med)  # a baseline under half the bar is noise
-    s = abs(float(tilt) - off) / p.tilt_max
-    c.ind["scan-plane-tilt"] = s
-    c.ev["scan-plane-tilt"] = (float(tilt), med, sig)
-    c.h["tilt"].push(float(tilt), s >= 1, p.adapt)
-    c.st.values["tilt"] = float(tilt)
+    s, base = R.scan_plane_tilt(tilt, med, n, p)
+    c.ind["scan-plane-tilt"] = float(s)
+    c.ev["scan-plane-tilt"] = (tilt, float(base), sig)
+    c.h["tilt"].push(tilt, s >= 1, p.adapt)
+    c.st.values["tilt"] = tilt
 
 
 def _motion(c: _Ctx) -> None:
@@ -687,51 +650,33 @@ def _motion(c: _Ctx) -> None:
         if math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gt):
             guess = laser_to_body((gx, gy, gt), mount)
     if guess is not None:
-        large = max(math.hypot(guess[0], guess[1]) / p.large_t, abs(guess[2]) / p.large_r)
+        large = float(R.large_motion(guess[0], guess[1], guess[2], p))
         c.st.values["large_motion"] = large
         if large >= 1:
             c.stress.append("large-guess")
-        dt = c.st.t - c.st.t_prev
-        if dt > 0 and abs(guess[2]) / dt >= p.fast_turn:
+        if R.fast_turn(guess[2], c.st.t - c.st.t_prev, p):
             c.stress.append("fast-turn")
 
 
-def away_from_agreement(u: float, med: float) -> float:
-    """How far a normalised disagreement ``u`` departs from its baseline ``med`` away from agreement (0): the
-    whole departure when it moves away from 0 (or the baseline is 0), none when it lies between the baseline and
-    0 (the two sources agree better than usual: no evidence that either failed), and only the part beyond 0 when
-    it crosses to the other side."""
-    d = u - med
-    if d * med >= 0.0:
-        return abs(d)
-    return abs(u) if u * med < 0.0 else 0.0
-
-
 def _disagreement(c: _Ctx) -> None:
-    """Each pair of sources, each component of the normalised error against its own baseline."""
-    p, m, st, mh = c.p, c.m, c.st, c.p.min_history
-    k, floor, adapt = p.k, p.disagree_sigma_floor, p.adapt
+    """Each pair of sources, its three components at once against their own baselines."""
+    p, m, st = c.p, c.m, c.st
+    floor, adapt = p.disagree_sigma_floor, p.adapt
     for key, a, b in (("ve", c.vo, c.enc), ("vi", c.vo, c.ins), ("ei", c.enc, c.ins)):
         if a is None or b is None:
             continue
-        u = m._innovation(a, b)
-        best = 0.0
-        sv = (0.0, 0.0, 0.0)
+        u = np.asarray(R.innovation(a, b, p))
         hs = m._dh[key]
-        for j in range(3):
-            med, sig, n = hs[j].stats(floor)
-            if n >= mh:  # before: no baseline yet, no judgement (a biased solution would be flagged for its bias)
-                uj = u[j]
-                d = uj - med  # away_from_agreement(uj, med), inline: this runs 9 times per scan pair
-                dev = (d if d >= 0 else -d) if d * med >= 0.0 else ((uj if uj >= 0 else -uj) if uj * med < 0 else 0.0)
-                sj = dev / (k * sig if k * sig > 1.0 else 1.0)
-                if sj > best:
-                    best, sv = sj, (uj, med, sig)
+        base = np.array([hs[j].stats(floor) for j in range(3)])  # (median, sigma, count) per component
+        sj = R.disagreement(u, base[:, 0], base[:, 1], base[:, 2], p)
+        j = int(np.argmax(sj))  # the first of the strongest, as the batch picks it
+        best = float(sj[j])
+        sv = (float(u[j]), float(base[j, 0]), float(base[j, 1])) if best > 0 else (0.0, 0.0, 0.0)
         fired_ = best >= 1
-        for j in range(3):
-            hs[j].push(u[j], fired_, adapt)
+        for i in range(3):
+            hs[i].push(float(u[i]), fired_, adapt)
         c.dis[key] = best
-        st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
+        st.values[f"innovation_{key}"] = float(np.max(np.abs(u)))
         c.ev[f"disagreement-{key}"] = sv
 
 
@@ -748,6 +693,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("low-valid-ratio",),
         (("low-overlap", 1.5),),
         _valid_ratio,
+        (R.valid_ratio, R.low_valid_ratio, R.low_overlap),
     ),
     Indicator(
         "rejection-spike",
@@ -756,6 +702,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("rejection-spike",),
         (("outliers", 1.0), ("dynamic-obstacle", 1.2)),
         _rejection,
+        (R.rejection_spike,),
     ),
     Indicator(
         "termination-reason",
@@ -764,6 +711,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("iteration-cap", "oscillation", "match-failed"),
         (),
         _termination,
+        (R.rate_limited, R.match_failed),
     ),
     Indicator(
         "residual-jump",
@@ -772,6 +720,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("residual-jump",),
         (("outliers", 0.5),),
         _residual,
+        (R.residual_jump,),
     ),
     Indicator(
         "degenerate-geometry",
@@ -780,6 +729,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("degenerate-geometry",),
         (("degenerate-geometry", 2.0),),
         _degenerate,
+        (R.eig_per_pair, R.self_made_degeneracy, R.degenerate_geometry, R.degenerate_keep_out),
     ),
     Indicator(
         "sensor-dropout",
@@ -788,6 +738,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("sensor-dropout", "frozen-scan"),
         (("sensor-dropout", 3.0),),
         _dropout,
+        (R.sensor_dropout, R.frozen_scan),
     ),
     Indicator(
         "scan-plane-tilt",
@@ -796,6 +747,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("scan-plane-tilt",),
         (("scan-plane-tilt", 3.0),),
         _tilt,
+        (R.scan_plane_tilt,),
     ),
     Indicator(
         "motion",
@@ -804,6 +756,7 @@ INDICATORS: tuple[Indicator, ...] = (
         (),
         (),
         _motion,
+        (R.laser_to_body, R.large_motion, R.fast_turn),
     ),
     Indicator(
         "disagreement",
@@ -812,6 +765,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("disagreement", "disagreement-vo-encoder", "blocked", "encoder-slip", "disagreement-vo-ins"),
         (("wall-contact", 2.0), ("wheel-slip", 2.0), ("unexplained", 1.0)),
         _disagreement,
+        (R.innovation, R.away_from_agreement, R.disagreement),
     ),
     Indicator(
         "odometry-stall",
@@ -820,6 +774,7 @@ INDICATORS: tuple[Indicator, ...] = (
         ("odometry-stall",),
         (("odometry-stall", 4.0),),
         None,  # judged in `_attribute`: it reads the disagreement and overrides the odd one out
+        (R.odometry_stalled, R.stall_counters),
     ),
 )
 _EVALUATE = tuple(i.evaluate for i in INDICATORS if i.evaluate is not None)
@@ -866,17 +821,8 @@ def _attribute(c: _Ctx) -> None:
     # odometry stall: the encoder reports no motion while VO moves, then jumps to catch up
     stalled = False
     if enc is not None and vo is not None:
-        et0 = math.hypot(enc[0], enc[1])
-        vmove = math.hypot(vo[0], vo[1]) > p.still or abs(vo[2]) > p.still_r
-        if et0 < p.stall_eps and abs(enc[2]) < p.stall_eps and vmove:
-            m._stall_run += 1
-            stalled = True
-        else:
-            if m._stall_run >= p.stall_min:
-                m._after_stall = p.hold
-            elif m._after_stall > 0:
-                m._after_stall -= 1
-            m._stall_run = 0
+        stalled = bool(R.odometry_stalled(vo, enc, p))
+        m._stall_run, m._after_stall = R.stall_counters(m._stall_run, m._after_stall, stalled, p)
     stall_ind = 0.0
     if stalled and (m._stall_run >= p.stall_min or dis.get("ve", 0.0) >= 1):
         stall_ind = max(1.0, dis.get("ve", 0.0))
