@@ -135,5 +135,5 @@ def test_every_rule_belongs_to_an_indicator_of_the_table():
     from navscope.singularity.monitor import INDICATORS
 
     used = {r.__name__ for i in INDICATORS for r in i.rules}
-    assert used == set(R.__all__)
+    assert used == set(R.__all__) - {"MonitorParams"}
     assert all(i.rules for i in INDICATORS)

@@ -24,6 +24,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from navscope.singularity import monitor as _m
 from navscope.singularity import rules as R
@@ -80,8 +81,6 @@ def _sigmas(y: np.ndarray, n: int, aa: np.ndarray, med: np.ndarray, tail_q: floa
     tz = _tail_z(tail_q) if tail_q > 0.5 else 1.0
     full = aa >= n
     if full.any():
-        from numpy.lib.stride_tricks import sliding_window_view
-
         af = aa[full]
         W = sliding_window_view(y, n)[af - n]
         D = np.abs(W - med[af][:, None])
@@ -201,8 +200,6 @@ class _Baseline:
                     short[r0 : r1 + 1] = False
             rest = full[short]
             if rest.size:
-                from numpy.lib.stride_tricks import sliding_window_view
-
                 W = sliding_window_view(y, n)[rest - n]
                 h = n // 2
                 if n % 2:

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from navscope.singularity._batch import detect_meta_arrays
 from navscope.singularity._common import body_increment_from_laser, increments_at
 from navscope.singularity._rundir import RunData
 from navscope.singularity.monitor import Step
@@ -155,8 +156,6 @@ def detect_meta(
     events the online monitor emits over the same rows, in the same order (tested), and the Steps of the pairs
     where an indicator reached its threshold or a cause was voted (the others carry neither).
     ``progress(n)``: called once with the number of pairs done."""
-    from navscope.singularity._batch import detect_meta_arrays
-
     cols = monitor_arrays(rd, solution, tilt_series)
     if cols is None:
         return [], []

@@ -94,11 +94,10 @@ from typing import Any
 
 import numpy as np
 
-from navscope.errors import ConfigError
 from navscope.singularity import rules as R
 from navscope.singularity._common import SEVERITY_CAP, axis_name, level_of, mean_axis
 from navscope.singularity._window import RateWindow, Window
-from navscope.singularity.rules import away_from_agreement
+from navscope.singularity.rules import MonitorParams, away_from_agreement
 
 __all__ = [
     "INDICATORS",
@@ -116,52 +115,6 @@ CONTEXT = {"iteration-cap", "oscillation"}
 WEAK = {"iteration-cap", "oscillation"}
 FAIL_REASONS = {"too_few_correspondences": "match-failed", "diverged": "match-failed"}
 STRESSORS = ("fast-turn", "large-guess", "low-overlap", "mover-in-view")
-
-
-@dataclass
-class MonitorParams:
-    history: int = 100
-    min_history: int = 10
-    adapt: int = 150
-    k: float = 5.0
-    hold: int = 3
-    valid_ratio_min: float = 0.2
-    valid_ratio_rel: float = 0.5
-    rejection_floor: float = 0.03
-    rejection_excess: float = 0.15
-    residual_floor: float = 0.002
-    residual_rel: float = 2.0
-    condition_max: float = 100.0
-    eig_min: float = 0.01
-    degen_rel: float = 3.0
-    dropout_abs: float = 0.1
-    dropout_rel: float = 0.5
-    tilt_max: float = 0.05
-    large_t: float = 0.15
-    large_r: float = 0.1
-    fast_turn: float = 0.5
-    overlap_stress: float = 0.75
-    disagree_floor_t: float = 0.01
-    disagree_floor_r: float = 0.01
-    disagree_rel: float = 0.2
-    disagree_sigma_floor: float = 0.05
-    still: float = 0.01
-    still_r: float = 0.01
-    blocked_ratio: float = 0.3
-    persistent: int = 3
-    stall_eps: float = 1e-6
-    stall_min: int = 3
-    sigma_refresh: int = 10
-    tail_q: float = 0.95
-
-    @classmethod
-    def from_mapping(cls, m: Mapping[str, Any] | None) -> MonitorParams:
-        p = cls()
-        for k, v in (m or {}).items():
-            if not hasattr(p, k):
-                raise ConfigError(f"singularity monitor: unknown parameter {k!r}")
-            setattr(p, k, type(getattr(p, k))(v))
-        return p
 
 
 class Step:

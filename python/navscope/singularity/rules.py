@@ -6,7 +6,8 @@ baselines; the offline batch (:mod:`navscope.singularity._batch`) with every pai
 every pair. A baseline is a quantity's ``(median, sigma, count)`` before the pair is judged (see the monitor's
 docstring for how it is kept). Each indicator has its strength rule (1 = at the threshold), beside it the
 evidence it reports when it fires (the value, the baseline and the scale it was judged against) and the
-stressors it names; the baselines' keep-out rules (which values stay out of a baseline) are beside them too.
+stressors it names; the baselines' keep-out rules (which values stay out of a baseline) are beside them too,
+and the parameters they read (:class:`MonitorParams`, re-exported by the monitor).
 
 The strengths are the value's excess over its baseline in units of the threshold's excess. Where a formula
 divides, the divisor of the branch not taken is replaced by 1, so no rule warns on a value it does not judge.
@@ -15,14 +16,16 @@ divides, the divisor of the branch not taken is replaced by 1, so no rule warns 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:  # the parameters' dataclass lives with the monitor, which imports these rules
-    from navscope.singularity.monitor import MonitorParams
+from navscope.errors import ConfigError
 
 __all__ = [
+    "MonitorParams",
     "away_from_agreement",
     "degenerate_geometry",
     "degenerate_keep_out",
@@ -48,6 +51,52 @@ __all__ = [
 ]
 
 Array = Any  # a float (one scan pair) or an ndarray (every pair of a table)
+
+
+@dataclass
+class MonitorParams:
+    history: int = 100
+    min_history: int = 10
+    adapt: int = 150
+    k: float = 5.0
+    hold: int = 3
+    valid_ratio_min: float = 0.2
+    valid_ratio_rel: float = 0.5
+    rejection_floor: float = 0.03
+    rejection_excess: float = 0.15
+    residual_floor: float = 0.002
+    residual_rel: float = 2.0
+    condition_max: float = 100.0
+    eig_min: float = 0.01
+    degen_rel: float = 3.0
+    dropout_abs: float = 0.1
+    dropout_rel: float = 0.5
+    tilt_max: float = 0.05
+    large_t: float = 0.15
+    large_r: float = 0.1
+    fast_turn: float = 0.5
+    overlap_stress: float = 0.75
+    disagree_floor_t: float = 0.01
+    disagree_floor_r: float = 0.01
+    disagree_rel: float = 0.2
+    disagree_sigma_floor: float = 0.05
+    still: float = 0.01
+    still_r: float = 0.01
+    blocked_ratio: float = 0.3
+    persistent: int = 3
+    stall_eps: float = 1e-6
+    stall_min: int = 3
+    sigma_refresh: int = 10
+    tail_q: float = 0.95
+
+    @classmethod
+    def from_mapping(cls, m: Mapping[str, Any] | None) -> MonitorParams:
+        p = cls()
+        for k, v in (m or {}).items():
+            if not hasattr(p, k):
+                raise ConfigError(f"singularity monitor: unknown parameter {k!r}")
+            setattr(p, k, type(getattr(p, k))(v))
+        return p
 
 
 def _wrap(a: Array) -> Array:
