@@ -6,11 +6,12 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 mod reference;
 
+use navscope_core::{match_scans_recorded, Correspondence, Record, CORRESPONDENCE_COLUMNS};
 use navscope_core::{
-    match_scans, odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MapMatcher,
-    MapPolicy, MatchResult, Model, NnIndex, NnMethod, Odometry, PolarGeometry, Pose2, Scan,
-    StreamMatcher, Value, Variant, Workspace, DIAGNOSTIC_COLUMNS, EXTRA_VARIANTS, HYPOTHESES,
-    ITERATION_COLUMNS, PARAMETERS, REASONS, VARIANTS,
+    odometry_with, param, zhang_update, CoreError, IcpParams, Kind, MapMatcher, MapPolicy,
+    MatchResult, Model, NnIndex, NnMethod, Odometry, PolarGeometry, Pose2, Scan, StreamMatcher,
+    Value, Variant, Workspace, DIAGNOSTIC_COLUMNS, EXTRA_VARIANTS, HYPOTHESES, ITERATION_COLUMNS,
+    PARAMETERS, REASONS, VARIANTS,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -293,7 +294,6 @@ fn diag_dict<'py>(py: Python<'py>, rs: &[&MatchResult]) -> PyResult<Bound<'py, P
     d.set_item("guess_dy", flts(&|r| r.guess.y))?;
     d.set_item("guess_dtheta", flts(&|r| r.guess.theta))?;
     d.set_item("time_us", flts(&|r| r.time_us))?;
-    d.set_item("char_len", flts(&|r| r.char_len))?;
     Ok(d)
 }
 
@@ -420,6 +420,30 @@ impl PyMatch {
     fn trace<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         trace_dict(py, &[&self.r], 0)
     }
+    /// The recorded correspondences (CORRESPONDENCE_COLUMNS; empty unless the match recorded them).
+    fn correspondences<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        correspondence_dict(py, &self.r.correspondences)
+    }
+}
+
+fn correspondence_dict<'py>(
+    py: Python<'py>,
+    cs: &[Correspondence],
+) -> PyResult<Bound<'py, PyDict>> {
+    let ints = |f: &dyn Fn(&Correspondence) -> u32| {
+        PyArray1::from_vec(py, cs.iter().map(|c| f(c) as i64).collect())
+    };
+    let flts =
+        |f: &dyn Fn(&Correspondence) -> f64| PyArray1::from_vec(py, cs.iter().map(f).collect());
+    let d = PyDict::new(py);
+    let [it, dr, mr, tx, ty, dist] = CORRESPONDENCE_COLUMNS;
+    d.set_item(it, ints(&|c| c.iteration))?;
+    d.set_item(dr, ints(&|c| c.data_row))?;
+    d.set_item(mr, ints(&|c| c.model_row))?;
+    d.set_item(tx, flts(&|c| c.target[0]))?;
+    d.set_item(ty, flts(&|c| c.target[1]))?;
+    d.set_item(dist, flts(&|c| c.dist))?;
+    Ok(d)
 }
 
 fn pose3(g: (f64, f64, f64)) -> Pose2 {
@@ -484,9 +508,10 @@ fn odo_output<'py>(py: Python<'py>, o: &navscope_core::Odometry) -> PyResult<Odo
     Ok((poses, diag_dict(py, &rs)?, trace_dict(py, &rs, 0)?))
 }
 
-/// Match two point sets (N, 2), (M, 2) in scan order; NaN rows are ignored. Returns a `Match`.
+/// Match two point sets (N, 2), (M, 2) in scan order; NaN rows are ignored. Returns a `Match`, with the
+/// correspondences `correspondences` asks for recorded (`none`, `final` or `iterations`).
 #[pyfunction]
-#[pyo3(signature = (data, model, variant, guess, params=None))]
+#[pyo3(signature = (data, model, variant, guess, params=None, correspondences="none"))]
 fn match_xy<'py>(
     py: Python<'py>,
     data: PyReadonlyArray2<'py, f64>,
@@ -494,9 +519,15 @@ fn match_xy<'py>(
     variant: &str,
     guess: (f64, f64, f64),
     params: Option<&Bound<'py, PyAny>>,
+    correspondences: &str,
 ) -> PyResult<Bound<'py, PyMatch>> {
     let v = Variant::parse(variant).map_err(core_err)?;
     let p = params_of(params)?;
+    let record = Record::parse(correspondences).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "correspondences: expected one of none, final, iterations, got {correspondences:?}"
+        ))
+    })?;
     let d = xy_rows(&data, "data_xy")?;
     let m = xy_rows(&model, "model_xy")?;
     let g = pose3(guess);
@@ -508,7 +539,7 @@ fn match_xy<'py>(
         let ds = Scan::data_from_xy(&d);
         let model = Model::new(Scan::from_xy(&m), &p);
         let mut ws = Workspace::new();
-        match_scans(&ds, &model, v, &p, g, &mut ws)
+        match_scans_recorded(&ds, &model, v, &p, g, &mut ws, record)
     })?;
     py_match(py, r)
 }
@@ -872,6 +903,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("HYPOTHESES", PyTuple::new(py, HYPOTHESES)?)?;
     m.add("DIAGNOSTIC_COLUMNS", PyTuple::new(py, DIAGNOSTIC_COLUMNS)?)?;
     m.add("ITERATION_COLUMNS", PyTuple::new(py, ITERATION_COLUMNS)?)?;
+    m.add(
+        "CORRESPONDENCE_COLUMNS",
+        PyTuple::new(py, CORRESPONDENCE_COLUMNS)?,
+    )?;
     m.add("PARAMETERS", parameters_py(py)?)?;
     m.add_function(wrap_pyfunction!(match_xy, m)?)?;
     m.add_function(wrap_pyfunction!(odometry_polar, m)?)?;

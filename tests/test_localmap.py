@@ -111,6 +111,8 @@ def test_vo_plicp_map_is_a_vo_solution_with_the_same_tables(loop, tmp_path):
     for name in ("vo-plicp-at", "vo-plicp-map"):
         d = pq.read_table(run / "diagnostics" / f"{name}.parquet")
         it = pq.read_table(run / "iterations" / f"{name}.parquet")
+        # one set of column names for every solution: the core's, and the columns the run adds
+        assert set(d.column_names) - set(DIAGNOSTIC_COLUMNS) == {"t", "t_prev", "weak_world_x", "weak_world_y"}
         assert set(DIAGNOSTIC_COLUMNS) <= set(d.column_names), name
         assert set(ITERATION_COLUMNS) <= set(it.column_names), name
         assert d.num_rows == len(loop.scans) - 1

@@ -524,26 +524,55 @@ def test_incidents_have_drilldowns_for_every_variant(small_run):
     )
 
 
-def test_correspondences_match_the_pose():
-    """Associating a scan with itself moved by a known pose, at that pose, pairs every beam with itself."""
-    from navscope.report.drill import associate, scan_points
+def test_correspondences_are_the_cores_at_the_pose():
+    """A scan matched with itself moved by a known pose: the drill-down's pairs are the core's own (every beam
+    with itself at the final pose), packed as the page reads them."""
+    from navscope.analysis import scan_xy, study_pair
+    from navscope.report.drill import core_pairs, pack_pairs
 
     rng = np.random.default_rng(3)
     angles = np.linspace(-np.pi / 2, np.pi / 2, 181)
     r = ray_cast(np.array([[5.0, 1.0, 0.1]]), angles, 20.0, rng)[0]
-    model = scan_points(r, angles, 0.05, 20.0)
+    model = scan_xy(r, angles, 0.05, 20.0)
     pose = np.array([0.1, -0.05, 0.03])
     from navscope.trajectory import inverse, transform_points
 
     data = transform_points(inverse(pose), model)
-    pairs = associate(data, model, pose, 0.01, interp=False)
-    assert len(pairs) == np.isfinite(model[:, 0]).sum()
-    for i, qx, qy in pairs:
-        assert abs(qx / 100 - model[i, 0]) < 6e-3 and abs(qy / 100 - model[i, 1]) < 6e-3
-    # a tight threshold at a wrong pose keeps far fewer
-    assert len(associate(data, model, (0, 0, 0), 0.01, interp=False)) < len(pairs) / 2
-    # the interpolating association is at least as close as the nearest point
-    assert len(associate(data, model, pose, 0.01, interp=True)) >= len(pairs)
+    study = study_pair(data, model, ["nn-dist", "interp-at"], pose * 0.8, truth=pose)
+    for v, vs in study.variants.items():
+        res = vs.result
+        assert res is not None and res.converged, v
+        fin = core_pairs(vs.correspondences(0))
+        assert len(fin) == res.n_valid, v
+        if v == "nn-dist":  # a static threshold keeps every beam, each paired with itself
+            assert len(fin) == np.isfinite(model[:, 0]).sum()
+        tol = 6e-3 if v == "nn-dist" else 2e-2  # interp: the closest point of the polyline, near the beam's own
+        for i, qx, qy in fin:
+            assert abs(qx / 100 - model[i, 0]) < tol and abs(qy / 100 - model[i, 1]) < tol, v
+        # each iteration's pairs are those its trace counts
+        for it, nv in zip(res.trace["iteration"], res.trace["n_valid"]):
+            assert len(core_pairs(vs.correspondences(int(it)))) == nv
+        packed = pack_pairs(fin)
+        back = np.frombuffer(base64.b64decode(packed["b64"]), dtype="<i2").reshape(packed["shape"])
+        np.testing.assert_array_equal(back, fin)
+
+
+def test_drill_down_matches_with_the_runs_parameters_and_shows_a_refusal(small_run):
+    """Every variant re-run with its solution's parameters from run.json; parameters the core refuses are
+    shown as the error they are, never silently replaced by the defaults."""
+    from navscope.report.drill import available_variants, drill_pair
+
+    sc = np.load(small_run / "scans.npz")
+    ranges, t = sc["ranges"], sc["t"]
+    angles = float(sc["angle_min"]) + float(sc["angle_increment"]) * np.arange(ranges.shape[1])
+    variants, match_fn = available_variants()
+    args = (ranges, t, angles, float(sc["range_min"]), float(sc["range_max"]), (0.0, 0.0, 0.0), None)
+    tight = {"vo-nn-dist": {"dmax": 0.001}}
+    d = drill_pair(50, *args, ["nn-dist", "interp-at"], match_fn, {}, {}, tight)
+    assert d["variants"]["nn-dist"]["dmax"] == 0.001 and d["variants"]["interp-at"]["source"] == "match"
+    bad = drill_pair(50, *args, ["nn-dist"], match_fn, {}, {}, {"vo-nn-dist": {"no_such_parameter": 1}})
+    e = bad["variants"]["nn-dist"]
+    assert "no_such_parameter" in e["error"] and "corr_final" not in e
 
 
 def test_demo_scale_page_stays_under_15_mb(tmp_path):

@@ -39,6 +39,15 @@ def test_tables_figures_and_convergence(room, tmp_path):
         with open(d / "iterations.csv", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
         assert {r["variant"] for r in rows} == set(s["variants"])
+        # the correspondences the core made: as many per iteration as it says it kept, and a final set
+        with open(d / "correspondences.csv", encoding="utf-8") as fh:
+            corr = list(csv.DictReader(fh))
+        for r in rows:
+            mine = [c for c in corr if c["variant"] == r["variant"] and c["iteration"] == r["iteration"]]
+            assert len(mine) == int(r["n_valid"])
+            assert all(float(c["dist_m"]) <= float(r["dmax_m"]) + 1e-12 for c in mine)
+        assert {c["variant"] for c in corr if c["iteration"] == "0"} == set(s["variants"])
+        assert "correspondences.csv" in " ".join(p["files"])
         for v, r in p["variants"].items():
             mine = [x for x in rows if x["variant"] == v]
             assert len(mine) == r["iterations"] >= 1

@@ -13,6 +13,7 @@ REASONS: tuple[str, ...]
 HYPOTHESES: tuple[str, ...]
 DIAGNOSTIC_COLUMNS: tuple[str, ...]
 ITERATION_COLUMNS: tuple[str, ...]
+CORRESPONDENCE_COLUMNS: tuple[str, ...]
 # the parameter table: one dict per parameter with name, kind ("int", "float", "enum"), default, min, max
 # (None for an enum), min_exclusive, choices (a tuple of names for an enum, else None) and doc
 PARAMETERS: tuple[dict[str, Any], ...]
@@ -25,6 +26,7 @@ def match_xy(
     variant: str,
     guess: tuple[float, float, float],
     params: dict[str, Any] | Params | None = None,
+    correspondences: str = "none",
 ) -> Match: ...
 def odometry_polar(
     ranges: _F64,
@@ -148,6 +150,7 @@ class Match:
     def weak_direction(self) -> _F64: ...
     def covariance(self) -> _F64: ...
     def trace(self) -> dict[str, np.ndarray]: ...
+    def correspondences(self) -> dict[str, np.ndarray]: ...
 
 class StreamMatcher:
     def __init__(self, variant: str, params: dict[str, Any] | Params | None = None) -> None: ...

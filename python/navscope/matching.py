@@ -36,6 +36,13 @@ Nearest-neighbour search (``nn_search``): all four methods are exact and give id
 measurement inside the full ICP loop (benchmarks/bench_match.py), the scan's angular order is the fastest
 (on FR079, 360 beams, nn-dist: angular 81 us per pair, grid 115, kd-tree 140, brute force 235), helped by
 a per-point cache that proves by the triangle inequality when the previous answer still holds.
+
+Correspondences: ``match(..., correspondences="final")`` records the pairs the core kept at the returned pose
+(the pairs the diagnostics describe), ``"iterations"`` also those each iteration's solve used;
+``MatchResult.correspondences`` holds them as columns (``CORRESPONDENCE_COLUMNS``: ``iteration`` (0 = final),
+``data_row`` and ``model_row`` (the rows of the inputs), ``target_x``, ``target_y`` (the point the data point is
+pulled towards, model frame: the nearest model point for ``nn``, the closest point of the model polyline for
+``interp``, the foot on the model line for ``plicp``) and ``dist`` (the distance the threshold judged)).
 """
 
 from __future__ import annotations
@@ -60,6 +67,8 @@ __all__ = [
     "HYPOTHESES",
     "DIAGNOSTIC_COLUMNS",
     "ITERATION_COLUMNS",
+    "CORRESPONDENCE_COLUMNS",
+    "CORRESPONDENCE_MODES",
     "MatchResult",
     "OdometryResult",
     "ScanMatcher",
@@ -80,6 +89,9 @@ REASONS: tuple[str, ...] = tuple(_core.REASONS)
 HYPOTHESES: tuple[str, ...] = tuple(_core.HYPOTHESES)
 DIAGNOSTIC_COLUMNS: tuple[str, ...] = tuple(_core.DIAGNOSTIC_COLUMNS)
 ITERATION_COLUMNS: tuple[str, ...] = tuple(_core.ITERATION_COLUMNS)
+CORRESPONDENCE_COLUMNS: tuple[str, ...] = tuple(_core.CORRESPONDENCE_COLUMNS)
+# what a match records of its correspondences: nothing, the final association's, each iteration's too
+CORRESPONDENCE_MODES: tuple[str, ...] = ("none", "final", "iterations")
 
 
 class Trace(Mapping[str, np.ndarray]):
@@ -242,6 +254,21 @@ class MatchResult:
         return t
 
     @property
+    def correspondences(self) -> dict[str, np.ndarray]:
+        """The correspondences the match recorded (``CORRESPONDENCE_COLUMNS``; empty columns unless the match
+        was asked for them): one row per kept pair, ``iteration`` 0 for the final association."""
+        c = self._memo.get("correspondences")
+        if c is None:
+            c = self._memo["correspondences"] = dict(self._c.correspondences())
+        return c
+
+    def correspondences_at(self, iteration: int) -> dict[str, np.ndarray]:
+        """The recorded pairs of one iteration (1-based; 0 = the final association at the returned pose)."""
+        c = self.correspondences
+        sel = c["iteration"] == iteration
+        return {k: v[sel] for k, v in c.items()}
+
+    @property
     def valid_ratio(self) -> float:
         return self.n_valid / self.n_points if self.n_points else 0.0
 
@@ -380,15 +407,22 @@ def match(
     model_xy: Any,
     variant: str = "interp-at",
     guess: Sequence[float] = (0.0, 0.0, 0.0),
+    correspondences: str = "none",
     **params: Any,
 ) -> MatchResult:
     """Match ``data_xy`` (N, 2) against ``model_xy`` (M, 2), both in scan order (NaN rows are ignored),
-    starting from ``guess``. ``params`` are :class:`IcpParams` fields (or ``params=IcpParams(...)``)."""
+    starting from ``guess``. ``params`` are :class:`IcpParams` fields (or ``params=IcpParams(...)``).
+    ``correspondences`` (one of ``CORRESPONDENCE_MODES``): which of the pairs the core made the result
+    records (:attr:`MatchResult.correspondences`)."""
+    if correspondences not in CORRESPONDENCE_MODES:
+        raise ConfigError(
+            f"correspondences: expected one of {', '.join(CORRESPONDENCE_MODES)}, got {correspondences!r}"
+        )
     hit = None if params else _PARAMS_CACHE.get((variant, ()))  # the variant's defaults, validated before
     p = hit if hit is not None else _params(variant, dict(params))
     d = _xy(data_xy, "data_xy")
     m = _xy(model_xy, "model_xy")
-    out = _call(_core.match_xy, d, m, variant, _guess(guess), _prepared(p))
+    out = _call(_core.match_xy, d, m, variant, _guess(guess), _prepared(p), correspondences)
     return MatchResult(out, variant)
 
 
@@ -465,7 +499,6 @@ def odometry(
         raise InputError(f"scans: expected a navscope.Scans or a list of (N, 2) arrays, got {type(scans).__name__}")
     diag["reason"] = np.asarray(diag["reason"], dtype=object)
     diag["hypothesis"] = np.asarray(diag["hypothesis"], dtype=object)
-    diag.pop("char_len", None)
     return OdometryResult(poses=poses, diagnostics=diag, iterations=it, variant=variant, params=p, interlace=interlace)
 
 

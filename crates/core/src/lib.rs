@@ -17,8 +17,9 @@ pub mod threshold;
 
 pub use error::{CoreError, Result};
 pub use icp::{
-    diagnostics_at, match_scans, Hypothesis, IterRecord, MatchResult, Model, Reason, Workspace,
-    DIAGNOSTIC_COLUMNS, HYPOTHESES, ITERATION_COLUMNS, REASONS,
+    diagnostics_at, match_scans, match_scans_recorded, Correspondence, Hypothesis, IterRecord,
+    MatchResult, Model, Reason, Record, Workspace, CORRESPONDENCE_COLUMNS, DIAGNOSTIC_COLUMNS,
+    HYPOTHESES, ITERATION_COLUMNS, REASONS,
 };
 pub use localmap::{LocalMap, MapMatcher};
 pub use nn::{NnIndex, NnMethod};

@@ -453,7 +453,11 @@ class _Table:
             if kk.size:
                 u = _innovation(src[a][kk], src[b][kk], p)
                 bases = [_Baseline(u[:, j], p, p.disagree_sigma_floor) for j in range(3)]
-                sts = _fixed_point(bases, lambda st, u=u: _best_component(u, st, p)[0] >= 1)
+
+                def fires(st, u: np.ndarray = u) -> np.ndarray:
+                    return _best_component(u, st, p)[0] >= 1
+
+                sts = _fixed_point(bases, fires)
                 best, arg = _best_component(u, sts, p)
                 best_all[kk] = best
                 for j in range(3):

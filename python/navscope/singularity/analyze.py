@@ -4,13 +4,18 @@
 directory. For each time T in ``at`` (or, for a run without ``at``, the peak of each VO singularity in its
 singularities.json) it takes the scan pair (k-1, k) whose data scan k is nearest T, and matches it with each
 variant from the same initial guess (the encoder's relative motion of the laser, ``guess="encoder"``; or
-``"zero"``; or ``"truth"``; ``params`` are IcpParams overrides, ``dmax`` going to the ``-dist`` variants
-only). It records, per iteration, the number of valid correspondences (the
-*correspondence analysis*) and the error of the current estimate to the ground-truth relative pose of the
-laser (the *convergence profile*). Output under ``out`` (default ``RUN/analysis`` or ``<dataset>-analysis``):
+``"zero"``; or ``"truth"``), each with its parameters: a run's own for that solution (``run.json``), then the
+IcpParams overrides ``params`` (``dmax`` going to the ``-dist`` variants only). The pair study is
+:func:`navscope.analysis.study_pair`, the one the report's drill-down embeds. It records, per iteration, the
+number of valid correspondences (the *correspondence analysis*), the correspondences the core made, and the
+error of the current estimate to the ground-truth relative pose of the laser (the *convergence profile*).
+Output under ``out`` (default ``RUN/analysis`` or ``<dataset>-analysis``):
 
 * ``pair-<T>/iterations.csv``: variant, iteration, n_candidates, n_valid, dmax_m, mean_dist_m, median_dist_m,
   x_m, y_m, theta_deg, err_t_m, err_r_deg (every field names its unit: metres, degrees);
+* ``pair-<T>/correspondences.csv``: variant, iteration (0: the final association at the returned pose),
+  data_row, model_row (beam indices), target_x_m, target_y_m (the point the data point is pulled towards, model
+  frame), dist_m: every pair the core kept;
 * ``pair-<T>/correspondences.png`` and ``pair-<T>/convergence.png``;
 * ``summary.json``: per pair (``t_s``, ``t_prev_s``: the data stamps of its scans; ``at_s``: the time asked;
   ``guess`` and ``truth`` as ``{x_m, y_m, theta_deg}``) and variant the final ``pose`` (``{x_m, y_m,
@@ -25,18 +30,19 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from navscope.analysis.pair import VariantStudy, errors_to, scan_xy, study_pair
 from navscope.atomic import atomic_path, savefig, write_text
 from navscope.errors import InputError
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
 from navscope.trajectory import Trajectory, compose, relative
 
-__all__ = ["analyze", "analyze_pair", "trace_table", "DEFAULT_VARIANTS"]
+__all__ = ["analyze", "analyze_pair", "DEFAULT_VARIANTS"]
 
 # the variants analysed when none are named: the core's (navscope.matching.VARIANTS)
 DEFAULT_VARIANTS = VARIANTS
@@ -60,6 +66,7 @@ class _Source:
 
         self.run_dir: Path | None = None
         self.path: Path | None = None
+        self.vo_params: dict[str, dict[str, Any]] = {}  # a run's parameters per VO solution (run.json)
         self.label = "dataset"
         if isinstance(x, Dataset):
             self._from_dataset(x)
@@ -97,6 +104,9 @@ class _Source:
             raise InputError(f"{p}: the run has no scans.npz; analyse its dataset instead")
         self.run_dir = p
         self.rd = rd
+        cfg = rd.run.get("config") if isinstance(rd.run.get("config"), dict) else {}
+        vp = cfg.get("vo_params") if isinstance(cfg, dict) else None
+        self.vo_params = vp if isinstance(vp, dict) else {}
         self.t = np.asarray(rd.scans["t"], float)
         self.ranges = np.asarray(rd.scans["ranges"], float)
         am, ai = float(rd.scans["angle_min"]), float(rd.scans["angle_increment"])
@@ -109,10 +119,8 @@ class _Source:
         self.path = p
 
     def points(self, k: int) -> np.ndarray:
-        r = self.ranges[k]
-        with np.errstate(invalid="ignore"):
-            ok = np.isfinite(r) & (r > self.rmin) & (r < self.rmax)
-        return np.column_stack([r[ok] * np.cos(self.angles[ok]), r[ok] * np.sin(self.angles[ok])])
+        """Scan k's points in scan order, invalid beams as NaN rows (a correspondence's row is its beam)."""
+        return scan_xy(self.ranges[k], self.angles, self.rmin, self.rmax)
 
     def laser_rel(self, traj: Trajectory | None, k: int) -> np.ndarray | None:
         if traj is None or len(traj) < 2:
@@ -121,133 +129,106 @@ class _Source:
         return relative(compose(a, self.mount), compose(b, self.mount))
 
 
-def trace_table(res) -> dict[str, np.ndarray]:
-    """The per-iteration trace of a match result as columns (iteration, n_candidates, n_valid, dmax,
-    mean_dist, median_dist, x, y, theta), whatever the binding's container."""
-    tr = None
-    for name in ("trace", "iterations_trace", "iterations"):
-        v = getattr(res, name, None)
-        if v is not None and not isinstance(v, (int, np.integer)):
-            tr = v
-            break
-    if tr is None and isinstance(res, dict):
-        tr = res.get("trace") or res.get("iterations")
-    if tr is None:
-        raise InputError("analyze: the match result carries no per-iteration trace")
-    if isinstance(tr, Mapping):
-        cols = {k: np.asarray(tr[k]) for k in tr}
-    else:
-        rows = list(tr)
-        if rows and not isinstance(rows[0], dict):
-            rows = [
-                {k: getattr(r, k) for k in dir(r) if not k.startswith("_") and not callable(getattr(r, k))}
-                for r in rows
-            ]
-        keys = rows[0].keys() if rows else []
-        cols = {k: np.asarray([r[k] for r in rows]) for k in keys}
-    if "x" not in cols and "pose" in cols:
-        pose = np.asarray(cols.pop("pose"), float).reshape(-1, 3)
-        cols["x"], cols["y"], cols["theta"] = pose[:, 0], pose[:, 1], pose[:, 2]
-    if "iteration" not in cols:
-        n = len(next(iter(cols.values()))) if cols else 0
-        cols["iteration"] = np.arange(1, n + 1)
-    return cols
+def _failed(error: str) -> dict[str, Any]:
+    """A variant the core could not match on the pair (e.g. a scan without returns): why, and no numbers."""
+    return {
+        "table": {},
+        "error": error,
+        "pose": None,
+        "converged": False,
+        "reason": "error",
+        "iterations": 0,
+        "n_valid_first": None,
+        "n_valid_last": None,
+        "n_valid_change": None,
+        "n_valid_slope": 0.0,
+        "trend": "none",
+        "error_initial": None,
+        "error_final": None,
+        "correspondences": {},
+    }
 
 
-def _pose_of(res) -> np.ndarray:
-    p = getattr(res, "pose", None)
-    if p is None and isinstance(res, dict):
-        p = res.get("pose")
-    return np.asarray(p, float).reshape(3)
+def _summarised(vs: VariantStudy, g: np.ndarray, truth: np.ndarray | None) -> dict[str, Any]:
+    """One variant of the pair study as the summary and the tables write it."""
+    res = vs.result
+    assert res is not None
+    tab: dict[str, np.ndarray] = vs.trace
+    if truth is not None and "x" in tab:
+        et, er = errors_to(truth, vs.estimates()[1:])
+        tab["err_t_m"] = et
+        tab["err_r_deg"] = np.degrees(er)
+    nv = np.asarray(tab.get("n_valid", []), float)
+    slope = float(np.polyfit(np.arange(nv.size), nv, 1)[0]) if nv.size >= 2 else 0.0
+    pose = np.asarray(res.pose, float)
+    trend = "flat"
+    if nv.size >= 2 and nv[-1] != nv[0]:
+        trend = "falls" if nv[-1] < nv[0] else "rises"
+    return {
+        "table": tab,
+        "pose": _pose_doc(pose),
+        "converged": bool(res.converged),
+        "reason": str(res.reason),
+        "iterations": int(nv.size),
+        "n_valid_first": float(nv[0]) if nv.size else None,
+        "n_valid_last": float(nv[-1]) if nv.size else None,
+        "n_valid_change": float(nv[-1] - nv[0]) if nv.size else None,
+        "n_valid_slope": slope,
+        "trend": trend,
+        "error_initial": None if truth is None else _error_doc(relative(truth, g)),
+        "error_final": None if truth is None else _error_doc(relative(truth, pose)),
+        "correspondences": res.correspondences,
+    }
+
+
+def _guess_of(src: _Source, k: int, guess: str, truth: np.ndarray | None) -> np.ndarray:
+    if guess == "encoder":
+        g = src.laser_rel(src.enc, k)
+        return np.zeros(3) if g is None else g
+    if guess == "truth":
+        if truth is None:
+            raise InputError("analyze: guess='truth' needs a ground truth")
+        return truth
+    if guess == "zero":
+        return np.zeros(3)
+    raise InputError(f"analyze: unknown guess {guess!r} (encoder, zero, truth)")
+
+
+def _params_of(src: _Source, variants: Sequence[str], params: dict | None) -> dict[str, dict[str, Any]]:
+    """Each variant's parameters: the run's own for its solution (``run.json``), then the overrides given
+    (``dmax`` to the ``-dist`` variants only: the static threshold is theirs)."""
+    out: dict[str, dict[str, Any]] = {}
+    for v in variants:
+        pv = dict(src.vo_params.get(f"vo-{v}") or {})
+        over = dict(params or {})
+        if not v.endswith("-dist"):
+            over.pop("dmax", None)
+        pv.update(over)
+        out[v] = pv
+    return out
 
 
 def analyze_pair(
     src: _Source, k: int, variants: Sequence[str], guess: str = "encoder", params: dict | None = None
 ) -> dict[str, Any]:
-    """Match scan pair (k-1, k) with every variant; per-iteration tables and the final outcome."""
-    import navscope
-
+    """The pair study (:func:`navscope.analysis.study_pair`) of scan pair (k-1, k) with every variant:
+    per-iteration tables, the correspondences the core made and the final outcome."""
     data, model = src.points(k), src.points(k - 1)
     truth = src.laser_rel(src.gt, k)
-    if guess == "encoder":
-        g = src.laser_rel(src.enc, k)
-        g = np.zeros(3) if g is None else g
-    elif guess == "truth":
-        if truth is None:
-            raise InputError("analyze: guess='truth' needs a ground truth")
-        g = truth
-    elif guess == "zero":
-        g = np.zeros(3)
-    else:
-        raise InputError(f"analyze: unknown guess {guess!r} (encoder, zero, truth)")
+    g = _guess_of(src, k, guess, truth)
+    study = study_pair(data, model, variants, g, truth, _params_of(src, variants, params))
     out: dict[str, Any] = {
         "k": int(k),
         "t_s": float(src.t[k]),
         "t_prev_s": float(src.t[k - 1]),
         "guess": _pose_doc(g),
         "truth": None if truth is None else _pose_doc(truth),
-        "n_data": int(len(data)),
-        "n_model": int(len(model)),
+        "n_data": study.n_data,
+        "n_model": study.n_model,
         "variants": {},
     }
-    from navscope.errors import NavscopeError
-
-    for v in variants:
-        try:
-            pv = dict(params or {})
-            if not v.endswith("-dist"):
-                pv.pop("dmax", None)  # the static threshold belongs to the -dist variants
-            res = navscope.match(data, model, variant=v, guess=tuple(float(x) for x in g), **pv)
-        except NavscopeError as exc:  # e.g. a scan without returns: record why, analyse the other variants
-            out["variants"][v] = {
-                "table": {},
-                "error": str(exc),
-                "pose": None,
-                "converged": False,
-                "reason": "error",
-                "iterations": 0,
-                "n_valid_first": None,
-                "n_valid_last": None,
-                "n_valid_change": None,
-                "n_valid_slope": 0.0,
-                "trend": "none",
-                "error_initial": None,
-                "error_final": None,
-            }
-            continue
-        tab = trace_table(res)
-        if truth is not None and "x" in tab:
-            est = np.column_stack([tab["x"], tab["y"], tab["theta"]]).astype(float)
-            e = relative(np.broadcast_to(truth, est.shape), est)
-            tab["err_t_m"] = np.hypot(e[:, 0], e[:, 1])
-            tab["err_r_deg"] = np.degrees(np.abs(e[:, 2]))
-        nv = np.asarray(tab.get("n_valid", []), float)
-        slope = float(np.polyfit(np.arange(nv.size), nv, 1)[0]) if nv.size >= 2 else 0.0
-        pose = _pose_of(res)
-        fin = None
-        if truth is not None:
-            e = relative(truth, pose)
-            fin = _error_doc(e)
-        e0 = None
-        if truth is not None:
-            e = relative(truth, g)
-            e0 = _error_doc(e)
-        out["variants"][v] = {
-            "table": tab,
-            "pose": _pose_doc(pose),
-            "converged": bool(getattr(res, "converged", True)),
-            "reason": str(getattr(res, "reason", "")),
-            "iterations": int(nv.size),
-            "n_valid_first": float(nv[0]) if nv.size else None,
-            "n_valid_last": float(nv[-1]) if nv.size else None,
-            "n_valid_change": float(nv[-1] - nv[0]) if nv.size else None,
-            "n_valid_slope": slope,
-            "trend": "falls"
-            if nv.size >= 2 and nv[-1] < nv[0]
-            else ("rises" if nv.size >= 2 and nv[-1] > nv[0] else "flat"),
-            "error_initial": e0,
-            "error_final": fin,
-        }
+    for v, vs in study.variants.items():
+        out["variants"][v] = _failed(vs.error or "") if vs.result is None else _summarised(vs, g, truth)
     return out
 
 
@@ -349,6 +330,29 @@ def _write_csv(pair: dict, p: Path) -> None:
                 )
 
 
+#: The columns of ``correspondences.csv`` after ``variant``: (column, the core's column)
+CORRESPONDENCE_CSV: tuple[tuple[str, str], ...] = (
+    ("iteration", "iteration"),
+    ("data_row", "data_row"),
+    ("model_row", "model_row"),
+    ("target_x_m", "target_x"),
+    ("target_y_m", "target_y"),
+    ("dist_m", "dist"),
+)
+
+
+def _write_correspondences(pair: dict, p: Path) -> None:
+    """The pairs the core kept, per variant and iteration (0: the final association at the returned pose)."""
+    with atomic_path(p) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["variant"] + [c for c, _ in CORRESPONDENCE_CSV])
+        for v, r in pair["variants"].items():
+            c = r.get("correspondences") or {}
+            cols = [c[src].tolist() for _, src in CORRESPONDENCE_CSV] if c else []
+            for row in zip(*cols):
+                w.writerow([v] + [_num(x) for x in row])
+
+
 def _num(x):
     x = x.item() if isinstance(x, np.generic) else x
     return round(x, 9) if isinstance(x, float) else x
@@ -412,11 +416,16 @@ def analyze(
         d = out / f"pair-{src.t[k]:.2f}"
         d.mkdir(exist_ok=True)
         _write_csv(pair, d / "iterations.csv")
+        _write_correspondences(pair, d / "correspondences.csv")
         figs = _figures(pair, d)
         entry = {k2: v for k2, v in pair.items() if k2 != "variants"}
         entry["at_s"] = T
-        entry["variants"] = {v: {k2: x for k2, x in r.items() if k2 != "table"} for v, r in pair["variants"].items()}
-        entry["files"] = [str(p.relative_to(out)) for p in [d / "iterations.csv", *figs]]
+        entry["variants"] = {
+            v: {k2: x for k2, x in r.items() if k2 not in ("table", "correspondences")}
+            for v, r in pair["variants"].items()
+        }
+        tables = [d / "iterations.csv", d / "correspondences.csv"]
+        entry["files"] = [str(p.relative_to(out)) for p in [*tables, *figs]]
         summary["pairs"].append(entry)
     summary["observation"] = _observation(summary["pairs"])
     write_text(out / "summary.json", json.dumps(summary, indent=1, default=float))

@@ -5,7 +5,8 @@
 //! names of the per-pair diagnostics table.
 
 use super::associate::{associate, dot, sub};
-use super::{IterRecord, Model, Reason, Workspace};
+use super::record::record_pairs;
+use super::{Correspondence, IterRecord, Model, Reason, Workspace};
 use crate::linalg::{sym_eig3, M3};
 use crate::params::{Association, IcpParams, Variant};
 use crate::scan::Scan;
@@ -59,6 +60,8 @@ pub struct MatchResult {
     /// sigma^2 H^-1 with sigma^2 = sum r^2 / (K - 3) over point-to-line residuals (Bengtsson & Baerveldt).
     pub covariance: M3,
     pub trace: Vec<IterRecord>,
+    /// The correspondences recorded on request ([`super::match_scans_recorded`]); empty otherwise.
+    pub correspondences: Vec<Correspondence>,
     /// Wall time of the match (and of preparing its model, when counted by the caller), microseconds.
     pub time_us: f64,
     /// Which first guess this result was matched from, how many were matched, and how far apart the given
@@ -243,6 +246,9 @@ pub(super) fn diagnostics(
     } else {
         (0, f64::NAN, f64::NAN)
     };
+    if n_cand > 0 {
+        record_pairs(ws, data, &model.scan, variant.assoc, 0, dmax);
+    }
     let inliers = if n_cand > 0 {
         ws.dist.iter().map(|&d| (d <= inlier_radius) as u32).sum()
     } else {
@@ -350,6 +356,7 @@ pub(super) fn diagnostics(
         weak,
         covariance,
         trace: Vec::new(),
+        correspondences: Vec::new(),
         time_us: 0.0,
         hypothesis: Hypothesis::Given,
         hypotheses: 1,

@@ -8,14 +8,17 @@
 //! - `solve`: the closed-form point-to-point and point-to-line solves (3.6);
 //! - `diagnostics`: the final association's diagnostics, [`MatchResult`], [`Hypothesis`] and the column
 //!   names of the per-pair table (4);
-//! - `trace`: the termination reasons [`Reason`] and the per-iteration record [`IterRecord`] (3.7, 3.8).
+//! - `trace`: the termination reasons [`Reason`] and the per-iteration record [`IterRecord`] (3.7, 3.8);
+//! - `record`: the correspondences the matcher made, recorded on request ([`Record`], [`Correspondence`]).
 
 mod associate;
 mod diagnostics;
+mod record;
 mod solve;
 mod trace;
 
 pub use diagnostics::{Hypothesis, MatchResult, DIAGNOSTIC_COLUMNS, HYPOTHESES};
+pub use record::{Correspondence, Record, CORRESPONDENCE_COLUMNS};
 pub use trace::{IterRecord, Reason, ITERATION_COLUMNS, REASONS};
 
 use std::time::Instant;
@@ -28,6 +31,7 @@ use crate::threshold::zhang_update_with;
 
 use associate::{associate, Corr, NnCache, NO_CACHE};
 use diagnostics::{diagnostics, mean_median};
+use record::record_pairs;
 use solve::{solve_point_to_line, solve_point_to_point};
 
 /// Lower limit of the adaptive threshold (m), far below any range sensor's resolution.
@@ -123,6 +127,9 @@ pub struct Workspace {
     bins: Vec<usize>,
     hints: Vec<u32>,
     cache: Vec<NnCache>,
+    /// What the current match records, and the pairs recorded so far.
+    record: Record,
+    pairs: Vec<Correspondence>,
     /// Searches answered from the cache / run in full (for the benchmark and tests).
     pub cache_hits: u64,
     pub searches: u64,
@@ -132,6 +139,28 @@ impl Workspace {
     pub fn new() -> Self {
         Self::default()
     }
+}
+
+/// The first threshold of a variant: the static `dmax`, or Zhang's start from the data's resolution.
+fn initial_dmax(variant: Variant, params: &IcpParams, data: &Scan, model: &Model) -> (f64, f64) {
+    let res = if data.resolution > 0.0 {
+        data.resolution
+    } else {
+        model.scan.resolution
+    };
+    let dmax = match variant.threshold {
+        Threshold::Dist => params.dmax,
+        Threshold::At => (params.dmax0_factor * res).max(params.dmax0_min),
+    };
+    (dmax, res)
+}
+
+/// Forget the nearest-neighbour answers of the last match: a new data scan or model.
+fn reset_cache(ws: &mut Workspace, n: usize) {
+    ws.hints.clear();
+    ws.hints.resize(n, u32::MAX);
+    ws.cache.clear();
+    ws.cache.resize(n, NO_CACHE);
 }
 
 /// The diagnostics of `data` against `model` at `pose`, without iterating (the final association of a match
@@ -145,19 +174,9 @@ pub fn diagnostics_at(
     pose: Pose2,
     ws: &mut Workspace,
 ) -> MatchResult {
-    let res = if data.resolution > 0.0 {
-        data.resolution
-    } else {
-        model.scan.resolution
-    };
-    let dmax = match variant.threshold {
-        Threshold::Dist => params.dmax,
-        Threshold::At => (params.dmax0_factor * res).max(params.dmax0_min),
-    };
-    ws.hints.clear();
-    ws.hints.resize(data.len(), u32::MAX);
-    ws.cache.clear();
-    ws.cache.resize(data.len(), NO_CACHE);
+    let (dmax, _) = initial_dmax(variant, params, data, model);
+    reset_cache(ws, data.len());
+    ws.record = Record::None;
     let mut out = diagnostics(data, model, variant, params, pose, dmax, ws);
     out.guess = pose;
     out.converged = false;
@@ -175,169 +194,204 @@ pub fn match_scans(
     guess: Pose2,
     ws: &mut Workspace,
 ) -> MatchResult {
+    match_scans_recorded(data, model, variant, params, guess, ws, Record::None)
+}
+
+/// [`match_scans`], recording the correspondences `record` asks for in `MatchResult::correspondences` (each
+/// iteration's kept pairs, labelled by iteration, and the final association's, labelled 0).
+pub fn match_scans_recorded(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    params: &IcpParams,
+    guess: Pose2,
+    ws: &mut Workspace,
+    record: Record,
+) -> MatchResult {
     let t0 = Instant::now();
     let guess = if guess.is_finite() {
         guess
     } else {
         Pose2::IDENTITY
     };
-    let mut pose = guess;
-    let mut trace: Vec<IterRecord> = Vec::with_capacity(params.max_iterations.min(24));
-    let res = if data.resolution > 0.0 {
-        data.resolution
-    } else {
-        model.scan.resolution
+    let (dmax0, res) = initial_dmax(variant, params, data, model);
+    reset_cache(ws, data.len());
+    ws.record = record;
+    ws.pairs.clear();
+    let mut lp = Loop {
+        data,
+        model,
+        variant,
+        params,
+        guess,
+        res,
+        pose: guess,
+        dmax: dmax0,
+        trace: Vec::with_capacity(params.max_iterations.min(24)),
+        history: vec![guess],
     };
-    let mut dmax = match variant.threshold {
-        Threshold::Dist => params.dmax,
-        Threshold::At => (params.dmax0_factor * res).max(params.dmax0_min),
-    };
-    let mut reason = Reason::MaxIterations;
     let min_pairs = params.min_pairs.max(3);
-    ws.hints.clear();
-    ws.hints.resize(data.len(), u32::MAX);
-    ws.cache.clear();
-    ws.cache.resize(data.len(), NO_CACHE);
-    let mut history: Vec<Pose2> = Vec::with_capacity(24);
-    history.push(pose);
-    if data.len() < min_pairs || model.scan.len() < min_pairs {
-        reason = Reason::TooFewCorrespondences;
+    let reason = if data.len() < min_pairs || model.scan.len() < min_pairs {
+        Reason::TooFewCorrespondences
     } else {
-        for it in 1..=params.max_iterations as u32 {
-            let n_cand = associate(
-                data,
-                &pose,
-                model,
-                variant.assoc,
-                params.interp_ends,
-                dmax,
-                ws,
-            );
-            if variant.threshold == Threshold::At {
-                match zhang_update_with(
-                    &ws.dist,
-                    dmax,
-                    res,
-                    params.xi_bins,
-                    params.xi_valley_ratio,
-                    &mut ws.bins,
-                ) {
-                    // never below a micrometre: on exactly matching points mu = sigma = 0 would otherwise
-                    // make the rule reject pairs on rounding alone
-                    Some(u) => dmax = u.dmax.max(DMAX_FLOOR),
-                    None => {
-                        trace.push(IterRecord {
-                            iteration: it,
-                            n_candidates: n_cand as u32,
-                            n_valid: 0,
-                            dmax,
-                            mean_dist: f64::NAN,
-                            median_dist: f64::NAN,
-                            step: Pose2::IDENTITY,
-                            pose,
-                        });
-                        reason = Reason::TooFewCorrespondences;
-                        break;
-                    }
-                }
-            }
-            let (n_valid, mean, med) = mean_median(&ws.dist, dmax, &mut ws.kept);
-            let mut rec = IterRecord {
-                iteration: it,
-                n_candidates: n_cand as u32,
-                n_valid: n_valid as u32,
-                dmax,
-                mean_dist: mean,
-                median_dist: med,
-                step: Pose2::IDENTITY,
-                pose,
-            };
-            if n_valid < min_pairs {
-                trace.push(rec);
-                reason = Reason::TooFewCorrespondences;
-                break;
-            }
-            let new_pose = match variant.assoc {
-                Association::Nn | Association::Interp => solve_point_to_point(data, &ws.corr, dmax),
-                Association::Plicp => {
-                    solve_point_to_line(&ws.tp, &ws.corr, dmax).map(|inc| inc.compose(&pose))
-                }
-            };
-            let Some(new_pose) = new_pose else {
-                trace.push(rec);
-                reason = Reason::TooFewCorrespondences;
-                break;
-            };
-            let step = Pose2::new(
-                new_pose.x - pose.x,
-                new_pose.y - pose.y,
-                wrap_angle(new_pose.theta - pose.theta),
-            );
-            rec.step = step;
-            rec.pose = new_pose;
-            trace.push(rec);
-            let off_t = ((new_pose.x - guess.x).powi(2) + (new_pose.y - guess.y).powi(2)).sqrt();
-            let off_r = wrap_angle(new_pose.theta - guess.theta).abs();
-            if !new_pose.is_finite()
-                || off_t > params.max_correction_t
-                || off_r > params.max_correction_theta
-            {
-                reason = Reason::Diverged;
-                pose = guess;
-                break;
-            }
-            pose = new_pose;
-            let small = |s: &Pose2| {
-                (s.x * s.x + s.y * s.y).sqrt() < params.eps_t && s.theta.abs() < params.eps_theta
-            };
-            if small(&step) {
-                reason = Reason::Converged;
-                break;
-            }
-            // oscillation: the pose comes back to one it had two or more iterations ago
-            let hl = history.len();
-            if hl >= 2 {
-                let back = history[..hl - 1].iter().any(|h| {
-                    small(&Pose2::new(
-                        pose.x - h.x,
-                        pose.y - h.y,
-                        wrap_angle(pose.theta - h.theta),
-                    ))
-                });
-                if back {
-                    // a limit cycle (the pair set flips at the threshold): settled when its steps are tiny
-                    let tiny = (step.x * step.x + step.y * step.y).sqrt() < 100.0 * params.eps_t
-                        && step.theta.abs() < 100.0 * params.eps_theta;
-                    reason = if tiny {
-                        Reason::Converged
-                    } else {
-                        Reason::Oscillation
-                    };
-                    break;
-                }
-            }
-            history.push(pose);
-        }
-    }
-    let mut out = diagnostics(data, model, variant, params, pose, dmax, ws);
-    if reason == Reason::Converged {
-        // settled is not enough: enough of the data must be used, and the geometry must fix the pose
-        if (out.n_valid as f64) < params.min_valid_ratio * out.n_points as f64 {
-            reason = Reason::TooFewCorrespondences;
-        } else if out.condition.is_nan()
-            || out.condition > params.max_condition
-            || out.rotation_condition > params.max_rotation_condition
-        {
-            reason = Reason::Degenerate;
-        }
-    }
+        (1..=params.max_iterations as u32)
+            .find_map(|it| lp.iterate(it, min_pairs, ws))
+            .unwrap_or(Reason::MaxIterations)
+    };
+    let mut out = diagnostics(data, model, variant, params, lp.pose, lp.dmax, ws);
     out.guess = guess;
-    out.converged = reason == Reason::Converged;
-    out.reason = reason;
-    out.iterations = trace.len() as u32;
-    out.trace = trace;
+    out.reason = accepted(reason, &out, params);
+    out.converged = out.reason == Reason::Converged;
+    out.iterations = lp.trace.len() as u32;
+    out.trace = lp.trace;
+    out.correspondences = std::mem::take(&mut ws.pairs);
+    ws.record = Record::None;
     out.time_us = t0.elapsed().as_secs_f64() * 1e6;
     out
+}
+
+/// Settled is not enough: enough of the data must be used, and the geometry must fix the pose.
+fn accepted(reason: Reason, out: &MatchResult, params: &IcpParams) -> Reason {
+    if reason != Reason::Converged {
+        reason
+    } else if (out.n_valid as f64) < params.min_valid_ratio * out.n_points as f64 {
+        Reason::TooFewCorrespondences
+    } else if out.condition.is_nan()
+        || out.condition > params.max_condition
+        || out.rotation_condition > params.max_rotation_condition
+    {
+        Reason::Degenerate
+    } else {
+        Reason::Converged
+    }
+}
+
+/// The state of one match's loop: the estimate, the threshold, the trace and the poses visited.
+struct Loop<'a> {
+    data: &'a Scan,
+    model: &'a Model,
+    variant: Variant,
+    params: &'a IcpParams,
+    guess: Pose2,
+    res: f64,
+    pose: Pose2,
+    dmax: f64,
+    trace: Vec<IterRecord>,
+    history: Vec<Pose2>,
+}
+
+impl Loop<'_> {
+    /// One iteration: associate, update the threshold, solve, check; `Some(reason)` when the loop stops.
+    fn iterate(&mut self, it: u32, min_pairs: usize, ws: &mut Workspace) -> Option<Reason> {
+        let (p, variant) = (self.params, self.variant);
+        let n_cand = associate(
+            self.data,
+            &self.pose,
+            self.model,
+            variant.assoc,
+            p.interp_ends,
+            self.dmax,
+            ws,
+        );
+        let mut rec = IterRecord {
+            iteration: it,
+            n_candidates: n_cand as u32,
+            n_valid: 0,
+            dmax: self.dmax,
+            mean_dist: f64::NAN,
+            median_dist: f64::NAN,
+            step: Pose2::IDENTITY,
+            pose: self.pose,
+        };
+        if variant.threshold == Threshold::At {
+            let (xb, xv) = (p.xi_bins, p.xi_valley_ratio);
+            match zhang_update_with(&ws.dist, self.dmax, self.res, xb, xv, &mut ws.bins) {
+                // never below a micrometre: on exactly matching points mu = sigma = 0 would otherwise
+                // make the rule reject pairs on rounding alone
+                Some(u) => self.dmax = u.dmax.max(DMAX_FLOOR),
+                None => {
+                    self.trace.push(rec);
+                    return Some(Reason::TooFewCorrespondences);
+                }
+            }
+        }
+        let (n_valid, mean, med) = mean_median(&ws.dist, self.dmax, &mut ws.kept);
+        (rec.n_valid, rec.dmax, rec.mean_dist, rec.median_dist) =
+            (n_valid as u32, self.dmax, mean, med);
+        record_pairs(
+            ws,
+            self.data,
+            &self.model.scan,
+            variant.assoc,
+            it,
+            self.dmax,
+        );
+        if n_valid < min_pairs {
+            self.trace.push(rec);
+            return Some(Reason::TooFewCorrespondences);
+        }
+        let pose = self.pose;
+        let new_pose = match variant.assoc {
+            Association::Nn | Association::Interp => {
+                solve_point_to_point(self.data, &ws.corr, self.dmax)
+            }
+            Association::Plicp => {
+                solve_point_to_line(&ws.tp, &ws.corr, self.dmax).map(|inc| inc.compose(&pose))
+            }
+        };
+        let Some(new_pose) = new_pose else {
+            self.trace.push(rec);
+            return Some(Reason::TooFewCorrespondences);
+        };
+        let step = Pose2::new(
+            new_pose.x - pose.x,
+            new_pose.y - pose.y,
+            wrap_angle(new_pose.theta - pose.theta),
+        );
+        (rec.step, rec.pose) = (step, new_pose);
+        self.trace.push(rec);
+        self.settle(new_pose, step)
+    }
+
+    /// After a step to `new_pose`: diverged (back to the guess), converged, oscillating, or on.
+    fn settle(&mut self, new_pose: Pose2, step: Pose2) -> Option<Reason> {
+        let (p, guess) = (self.params, self.guess);
+        let off_t = ((new_pose.x - guess.x).powi(2) + (new_pose.y - guess.y).powi(2)).sqrt();
+        let off_r = wrap_angle(new_pose.theta - guess.theta).abs();
+        if !new_pose.is_finite() || off_t > p.max_correction_t || off_r > p.max_correction_theta {
+            self.pose = guess;
+            return Some(Reason::Diverged);
+        }
+        self.pose = new_pose;
+        let small =
+            |s: &Pose2| (s.x * s.x + s.y * s.y).sqrt() < p.eps_t && s.theta.abs() < p.eps_theta;
+        if small(&step) {
+            return Some(Reason::Converged);
+        }
+        // oscillation: the pose comes back to one it had two or more iterations ago
+        let hl = self.history.len();
+        let pose = self.pose;
+        let back = hl >= 2
+            && self.history[..hl - 1].iter().any(|h| {
+                small(&Pose2::new(
+                    pose.x - h.x,
+                    pose.y - h.y,
+                    wrap_angle(pose.theta - h.theta),
+                ))
+            });
+        if back {
+            // a limit cycle (the pair set flips at the threshold): settled when its steps are tiny
+            let tiny = (step.x * step.x + step.y * step.y).sqrt() < 100.0 * p.eps_t
+                && step.theta.abs() < 100.0 * p.eps_theta;
+            return Some(if tiny {
+                Reason::Converged
+            } else {
+                Reason::Oscillation
+            });
+        }
+        self.history.push(pose);
+        None
+    }
 }
 #[cfg(test)]
 mod tests {
@@ -471,6 +525,69 @@ mod tests {
                 assert_eq!(a.covariance, b.covariance);
             }
         }
+    }
+
+    /// The recorded correspondences are the pairs the matcher kept: as many per iteration as its trace says
+    /// it kept, as many at the end as the result's `n_valid`, each within the threshold, on valid rows, its
+    /// distance the one the threshold judged; recording changes nothing else of the match, bit for bit.
+    #[test]
+    fn recorded_correspondences_are_the_kept_pairs() {
+        let p = IcpParams::default();
+        let model = Model::new(scan(3), &p);
+        let data = scan(4);
+        for v in crate::params::VARIANTS {
+            let v = Variant::parse(v).unwrap();
+            let g = Pose2::new(0.03, -0.02, 0.01);
+            let plain = match_scans(&data, &model, v, &p, g, &mut Workspace::new());
+            assert!(plain.correspondences.is_empty());
+            let mut ws = Workspace::new();
+            let fin = match_scans_recorded(&data, &model, v, &p, g, &mut ws, Record::Final);
+            let all = match_scans_recorded(&data, &model, v, &p, g, &mut ws, Record::Iterations);
+            for r in [&fin, &all] {
+                assert_eq!(r.pose, plain.pose, "{v:?}");
+                assert_eq!(
+                    (r.reason, r.n_valid, r.trace.clone()),
+                    (plain.reason, plain.n_valid, plain.trace.clone())
+                );
+            }
+            let count = |r: &MatchResult, it: u32| {
+                r.correspondences
+                    .iter()
+                    .filter(|c| c.iteration == it)
+                    .count()
+            };
+            assert_eq!(count(&fin, 0), fin.n_valid as usize);
+            assert_eq!(fin.correspondences.len(), fin.n_valid as usize);
+            assert_eq!(count(&all, 0), all.n_valid as usize);
+            for t in &all.trace {
+                assert_eq!(
+                    count(&all, t.iteration),
+                    t.n_valid as usize,
+                    "{v:?} iteration {}",
+                    t.iteration
+                );
+            }
+            let (s, c) = all.pose.theta.sin_cos();
+            for k in all.correspondences.iter().filter(|k| k.iteration == 0) {
+                assert!(k.dist <= all.dmax && k.dist.is_finite());
+                assert!(data.rows.contains(&k.data_row) && model.scan.rows.contains(&k.model_row));
+                let i = data.rows.iter().position(|&r| r == k.data_row).unwrap();
+                let q = data.pts[i];
+                let moved = [
+                    c * q[0] - s * q[1] + all.pose.x,
+                    s * q[0] + c * q[1] + all.pose.y,
+                ];
+                // the target is the point the distance is measured to (for plicp, the foot on the line)
+                let d =
+                    ((moved[0] - k.target[0]).powi(2) + (moved[1] - k.target[1]).powi(2)).sqrt();
+                assert!((d - k.dist).abs() < 1e-9, "{v:?}: {d} against {}", k.dist);
+            }
+        }
+        assert_eq!(Record::parse("iterations"), Some(Record::Iterations));
+        assert_eq!(Record::parse("all"), None);
+        assert!(Record::ALL
+            .iter()
+            .all(|r| Record::parse(r.name()) == Some(*r)));
     }
 
     /// A model rebuilt in place over another scan's buffers is the model built afresh, bit for bit.
