@@ -203,8 +203,9 @@ fn nan3() -> M3 {
     [[f64::NAN; 3]; 3]
 }
 
-/// The final association at `pose` and the diagnostics built from it.
-pub(super) fn diagnostics(
+/// The final association at `pose`, as wide as the diagnostics need it; returns the candidates and the
+/// variant's static gate (the pre-rejection set is the candidates within it).
+fn final_association(
     data: &Scan,
     model: &Model,
     variant: Variant,
@@ -212,9 +213,8 @@ pub(super) fn diagnostics(
     pose: Pose2,
     dmax: f64,
     ws: &mut Workspace,
-) -> MatchResult {
+) -> (usize, f64) {
     let (ends, inlier_radius) = (params.interp_ends, params.inlier_radius);
-    // the static gate of the variant: the pre-rejection set is the candidates within it
     let outer = if params.dmax.is_finite() && params.dmax > dmax {
         params.dmax
     } else {
@@ -241,57 +241,56 @@ pub(super) fn diagnostics(
     } else {
         associate(data, &pose, model, variant.assoc, ends, f64::INFINITY, ws)
     };
-    let (n_valid, residual, _) = if n_cand > 0 {
-        mean_median(&ws.dist, dmax, &mut ws.kept)
-    } else {
-        (0, f64::NAN, f64::NAN)
-    };
-    if n_cand > 0 {
-        record_pairs(ws, data, &model.scan, variant.assoc, 0, dmax);
-    }
-    let inliers = if n_cand > 0 {
-        ws.dist.iter().map(|&d| (d <= inlier_radius) as u32).sum()
-    } else {
-        0
-    };
+    (n_cand, outer)
+}
+
+/// H = sum a^T a over the kept pairs of the association in `ws`, the sum of their squared point-to-line
+/// residuals, their number and their characteristic length L (RMS range; 1 when undefined).
+fn normal_matrix(
+    data: &Scan,
+    model: &Model,
+    pose: Pose2,
+    dmax: f64,
+    ws: &Workspace,
+) -> (M3, f64, usize, f64) {
     let mut h = [[0.0f64; 3]; 3];
     let (mut e, mut k, mut r2sum) = (0.0, 0usize, 0.0);
-    if n_cand > 0 {
-        let (sn, c) = pose.theta.sin_cos();
-        for (i, cr) in ws.corr.iter().enumerate() {
-            if !(cr.ok && cr.d <= dmax) {
-                continue;
-            }
-            let nrm = model.surf.normals[cr.j as usize];
-            if !nrm[0].is_finite() {
-                continue;
-            }
-            let p = data.pts[i];
-            let rp = [c * p[0] - sn * p[1], sn * p[0] + c * p[1]];
-            let a = [nrm[0], nrm[1], nrm[0] * (-rp[1]) + nrm[1] * rp[0]];
-            for r in 0..3 {
-                for q in 0..3 {
-                    h[r][q] += a[r] * a[q];
-                }
-            }
-            let res = dot(nrm, sub(ws.tp[i], model.scan.pts[cr.j as usize]));
-            e += res * res;
-            r2sum += dot(rp, rp);
-            k += 1;
+    let (sn, c) = pose.theta.sin_cos();
+    for (i, cr) in ws.corr.iter().enumerate() {
+        if !(cr.ok && cr.d <= dmax) {
+            continue;
         }
+        let nrm = model.surf.normals[cr.j as usize];
+        if !nrm[0].is_finite() {
+            continue;
+        }
+        let p = data.pts[i];
+        let rp = [c * p[0] - sn * p[1], sn * p[0] + c * p[1]];
+        let a = [nrm[0], nrm[1], nrm[0] * (-rp[1]) + nrm[1] * rp[0]];
+        for r in 0..3 {
+            for q in 0..3 {
+                h[r][q] += a[r] * a[q];
+            }
+        }
+        let res = dot(nrm, sub(ws.tp[i], model.scan.pts[cr.j as usize]));
+        e += res * res;
+        r2sum += dot(rp, rp);
+        k += 1;
     }
     let l = if k > 0 && r2sum > 0.0 {
         (r2sum / k as f64).sqrt()
     } else {
         1.0
     };
-    let (n_all, residual_all, condition_all) = if n_cand > 0 {
-        pre_rejection(data, model, pose, outer, ws)
-    } else {
-        (0, f64::NAN, f64::INFINITY)
-    };
+    (h, e, k, l)
+}
+
+/// The eigen-analysis of H with rotation scaled by `l`: eigenvalues, eigenvectors, the weak direction (largest
+/// component > 0), the condition number, the rotation's condition number and the covariance
+/// sigma^2 H^-1 (sigma^2 from `e` over `k` pairs).
+fn eigen_analysis(h: &M3, l: f64, e: f64, k: usize) -> ([f64; 3], M3, [f64; 3], f64, f64, M3) {
     let sc = [1.0, 1.0, 1.0 / l];
-    let mut hs = h;
+    let mut hs = *h;
     for r in 0..3 {
         for q in 0..3 {
             hs[r][q] *= sc[r] * sc[q];
@@ -332,6 +331,45 @@ pub(super) fn diagnostics(
     } else {
         nan3()
     };
+    (w, v, weak, condition, rotation_condition, covariance)
+}
+
+/// The final association at `pose` and the diagnostics built from it.
+pub(super) fn diagnostics(
+    data: &Scan,
+    model: &Model,
+    variant: Variant,
+    params: &IcpParams,
+    pose: Pose2,
+    dmax: f64,
+    ws: &mut Workspace,
+) -> MatchResult {
+    let (n_cand, outer) = final_association(data, model, variant, params, pose, dmax, ws);
+    let (n_valid, residual, _) = if n_cand > 0 {
+        mean_median(&ws.dist, dmax, &mut ws.kept)
+    } else {
+        (0, f64::NAN, f64::NAN)
+    };
+    if n_cand > 0 {
+        record_pairs(ws, data, &model.scan, variant.assoc, 0, dmax);
+    }
+    let inliers = if n_cand > 0 {
+        let inlier_radius = params.inlier_radius;
+        ws.dist.iter().map(|&d| (d <= inlier_radius) as u32).sum()
+    } else {
+        0
+    };
+    let (h, e, k, l) = if n_cand > 0 {
+        normal_matrix(data, model, pose, dmax, ws)
+    } else {
+        ([[0.0f64; 3]; 3], 0.0, 0, 1.0)
+    };
+    let (n_all, residual_all, condition_all) = if n_cand > 0 {
+        pre_rejection(data, model, pose, outer, ws)
+    } else {
+        (0, f64::NAN, f64::INFINITY)
+    };
+    let (w, v, weak, condition, rotation_condition, covariance) = eigen_analysis(&h, l, e, k);
     MatchResult {
         pose,
         guess: Pose2::IDENTITY,
