@@ -38,8 +38,13 @@ import numpy as np
 
 from navscope.analysis.pair import VariantStudy, errors_to, scan_xy, study_pair
 from navscope.atomic import atomic_path, savefig, write_text
+from navscope.dataset import Dataset
 from navscope.errors import InputError
+from navscope.io import load
 from navscope.matching import EXTRA_VARIANTS, VARIANTS
+from navscope.names import canonical_variant
+from navscope.rundir import events_of_document, load_run, read_singularities
+from navscope.singularity.detect import detect_run
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "DEFAULT_VARIANTS"]
@@ -53,8 +58,6 @@ def _variants(variants) -> list[str]:
         return list(DEFAULT_VARIANTS)
     if isinstance(variants, str):
         variants = [v.strip() for v in variants.split(",") if v.strip()]
-    from navscope.names import canonical_variant
-
     return [canonical_variant(v, [*VARIANTS, *EXTRA_VARIANTS]) for v in variants]
 
 
@@ -62,8 +65,6 @@ class _Source:
     """Scans, ground truth, encoder and laser mount from a dataset or a run directory."""
 
     def __init__(self, x, topics=None):
-        from navscope.dataset import Dataset
-
         self.run_dir: Path | None = None
         self.path: Path | None = None
         self.vo_params: dict[str, dict[str, Any]] = {}  # a run's parameters per VO solution (run.json)
@@ -77,8 +78,6 @@ class _Source:
             return
         if not p.exists():
             raise InputError(f"{p}: no such dataset or run directory")
-        from navscope.io import load
-
         self._from_dataset(load(p, topics=topics))
         self.label = str(p)
         self.path = p
@@ -97,8 +96,6 @@ class _Source:
         self.path = None
 
     def _from_run(self, p: Path):
-        from navscope.singularity._rundir import load_run
-
         rd = load_run(p)
         if rd.scans is None:
             raise InputError(f"{p}: the run has no scans.npz; analyse its dataset instead")
@@ -360,12 +357,8 @@ def _num(x):
 
 def _times_from_run(src: _Source) -> list[float]:
     assert src.run_dir is not None  # only asked of a run directory
-    from navscope.rundir import events_of_document, read_singularities
-
     res = read_singularities(src.run_dir)
     if res is None:
-        from navscope.singularity.detect import detect_run
-
         res = detect_run(src.run_dir)
     evs = events_of_document(res, src.run_dir / "singularities.json")
     ts = [e["t_peak"] for e in evs if e["solution"].startswith("vo-")] or [e["t_peak"] for e in evs]
