@@ -27,8 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import navscope
-from navscope.nav.poses import poses_at
-from navscope.trajectory import Trajectory, relative, write_tum
+from navscope.trajectory import Trajectory, poses_at, relative, write_tum
 
 BUILD_FLAGS = ["-DCMAKE_BUILD_TYPE=Release", "-DCMAKE_C_FLAGS=-O3 -D_GNU_SOURCE"]
 CSM_METHODS = {
@@ -95,7 +94,7 @@ def compare(name: str, log: Path, relations: Path, bins: Path, rounds: int = 3, 
     odo = poses_at(ds.odom.t, ds.odom.poses, sc.t)
     guesses = relative(odo[:-1], odo[1:])
     # the sweeps `navscope run` gives an interlaced scanner (FR079's), from the same estimate
-    from navscope.nav.interlace import estimate_interlace
+    from navscope.icp.interlace import estimate_interlace
 
     sweeps = int(estimate_interlace(ds)["sweeps"])
     times: dict[str, list[float]] = {m: [] for m in (*CSM_METHODS, *NAVSCOPE_METHODS, "json_pipe")}

@@ -26,10 +26,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from navscope.base.jsonsafe import json_safe
 from navscope.calibrate import calibrate
 from navscope.calibrate.compare import ModelComparison, compare_model
 from navscope.calibrate.scene import scene_options
-from navscope.jsonsafe import json_safe
 from navscope.nav import run_solutions
 from navscope.reference import ReferenceOptions, build_reference
 from navscope.sim import simulate

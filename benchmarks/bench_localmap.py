@@ -31,10 +31,10 @@ def _cpu(fn) -> float:
 
 def bench(name: str, path: Path, rounds: int, n_scans: int | None) -> float | None:
     from navscope import _core
-    from navscope.config import IcpParams
     from navscope.dataset import Scans
+    from navscope.icp.matching import odometry
+    from navscope.icp.params import IcpParams
     from navscope.io import load
-    from navscope.matching import odometry
     from navscope.nav.solutions import VoSolution, interlace_of
 
     if not path.is_file():

@@ -257,7 +257,7 @@ def nn_micro(scans: Scans) -> None:
           end="")  # fmt: skip
     ref = None
     for m in ("angular", "kdtree", "grid", "brute"):
-        idx, dist, ns = navscope.matching.nearest(a, b, m, repeats=20)
+        idx, dist, ns = navscope.icp.matching.nearest(a, b, m, repeats=20)
         if ref is None:
             ref = dist
         assert np.allclose(dist, ref), m

@@ -37,7 +37,7 @@ t3 = time.perf_counter()
 doc = D.result_document(rd, ev)
 s = json.dumps(doc, indent=1)
 t4 = time.perf_counter()
-from navscope.singularity.figures import make_singularity_figures
+from navscope.viz.singularities import make_singularity_figures
 make_singularity_figures(sys.argv[1], doc, rd=rd)
 t5 = time.perf_counter()
 print(json.dumps({"imports": t1 - t0, "read the run": t2 - t1, "detectors": t3 - t2, "document": t4 - t3,

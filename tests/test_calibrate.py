@@ -12,9 +12,9 @@ import pytest
 import navscope
 from navscope.calibrate import Profile, builtin_profiles, calibrate, load_profile
 from navscope.calibrate.compare import compare_model
-from navscope.calibrate.profile import Estimate
 from navscope.calibrate.stats import noise_pmf
 from navscope.errors import ConfigError, InputError
+from navscope.sim.profile import Estimate
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
@@ -186,7 +186,7 @@ def test_intel_statistics_as_measured():
     # laser's own statistics, which need no truth beyond standing still (the odometry says when)
     n = len(ds.scans)
     from navscope.calibrate.truth import relative_motions
-    from navscope.nav.poses import poses_at
+    from navscope.trajectory import poses_at
 
     rel = relative_motions(poses_at(ds.odom.t, ds.odom.poses, ds.scans.t))
     st = measure(ds, Truth(rel, np.ones(n - 1, dtype=bool), "odometry (test)", "test"))

@@ -143,7 +143,7 @@ def test_unknown_key_is_refused_with_its_name_and_line(tmp_path):
     f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  laser.noise: []\n")
     with pytest.raises(ConfigError, match="no values"):
         load_spec(f)
-    # the VO parameters are checked against navscope.config.IcpParams
+    # the VO parameters are checked against navscope.icp.params.IcpParams
     f.write_text("worlds: [a.yaml]\nseeds: [1]\nsolutions: [encoder]\nsweep:\n  vo.dmx: [1]\n")
     with pytest.raises(ConfigError, match=r"IcpParams has no field 'dmx'.*dmax"):
         load_spec(f)

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 import typer
 
+from navscope.base.names import canonical_solution, canonical_variant
 from navscope.errors import ConfigError
-from navscope.names import canonical_solution, canonical_variant
 from navscope.nav import run_solutions
 from navscope.nav.synthetic import room_dataset
 

@@ -11,8 +11,8 @@ from pydantic import BaseModel, ValidationError
 
 import navscope
 from navscope import _core
-from navscope.config import GUESS_POLICIES, NN_METHODS, VARIANT_DEFAULTS, VARIANT_REASONS, IcpParams
 from navscope.errors import ConfigError
+from navscope.icp.params import GUESS_POLICIES, NN_METHODS, VARIANT_DEFAULTS, VARIANT_REASONS, IcpParams
 
 
 def test_every_parameter_has_a_doc_a_default_and_bounds():

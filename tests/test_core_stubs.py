@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-import navscope.matching
+import navscope.icp.matching
 from navscope import _core
 
 STUB = Path(__file__).resolve().parents[1] / "python" / "navscope" / "_core.pyi"
@@ -106,7 +106,7 @@ def test_stub_constants_match_the_extension():
 def test_binding_defaults_are_the_parameter_tables():
     # zhang_threshold's keyword defaults (a literal in the binding's signature) are the table's
     table = {p["name"]: p["default"] for p in _core.PARAMETERS}
-    for fn in (_core.zhang_threshold, navscope.matching.zhang_threshold):
+    for fn in (_core.zhang_threshold, navscope.icp.matching.zhang_threshold):
         sig = inspect.signature(fn).parameters
         for name in ("xi_bins", "xi_valley_ratio"):
             assert sig[name].default == table[name], (fn, name)

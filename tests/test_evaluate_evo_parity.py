@@ -185,7 +185,7 @@ def test_a_run_takes_a_trajectory_file_as_its_reference(tmp_path):
 
     from navscope.evaluate import evaluate_files, evaluate_run
     from navscope.nav import run_solutions
-    from navscope.pipeline import simulate_dataset
+    from navscope.run.pipeline import simulate_dataset
 
     ds = simulate_dataset("box-room", seed=1, duration=8.0)
     rd = run_solutions(ds, tmp_path / "RUN", solutions="ground-truth,encoder,vo-plicp-at")

@@ -11,9 +11,9 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
+from navscope.cli.present import print_summary
 from navscope.errors import InputError
 from navscope.evaluate import ERROR_COLUMNS, evaluate_run
-from navscope.present import print_summary
 from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 

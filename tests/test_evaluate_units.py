@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from rich.console import Console
 
+from navscope.cli.present import print_summary
 from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, evaluate_run
-from navscope.present import print_summary
 from navscope.trajectory import Trajectory, wrap_angle, write_tum
 from test_evaluate_run import _gt, _run_json
 
@@ -167,7 +167,7 @@ def test_old_metric_paths_have_one_new_name(old, new):
 def test_campaign_and_test_spec_files_refuse_an_old_metric_path(tmp_path):
     from navscope.campaign.spec import load_spec as load_campaign
     from navscope.errors import ConfigError
-    from navscope.singularity.spec import load_spec as load_test_spec
+    from navscope.run.spec import load_spec as load_test_spec
 
     f = tmp_path / "c.yaml"
     f.write_text("worlds: [box-room]\nseeds: [1]\nsolutions: [encoder]\nmetrics: [ate.rmse, completeness]\n")

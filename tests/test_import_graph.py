@@ -83,7 +83,7 @@ def test_no_import_cycle():
 
 def test_only_the_command_line_imports_rich():
     """Presentation in one place: the library reports progress and returns data; cli.py and present.py draw."""
-    allowed = {"navscope.cli", "navscope.present"}
+    allowed = {"navscope.cli", "navscope.cli.present"}
     found = []
     for mod, (path, _) in _modules().items():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
@@ -93,3 +93,52 @@ def test_only_the_command_line_imports_rich():
             if any(n.split(".")[0] == "rich" for n in names) and mod not in allowed:
                 found.append(f"{mod}:{node.lineno}")
     assert not found, f"rich imported outside the command line: {', '.join(found)}"
+
+
+# The house (docs/architecture.md 2.3): each room (a subpackage, or a module at the package root) on a floor;
+# an import may only go down to a lower floor. The package's own __init__ (the public API, which names
+# everything lazily) stands above them all, and the Rust core (navscope._core) below them all.
+FLOORS: tuple[tuple[str, ...], ...] = (
+    ("navscope.errors",),
+    ("navscope.base",),
+    ("navscope.trajectory",),
+    ("navscope.dataset",),
+    ("navscope.icp",),
+    ("navscope.io",),
+    ("navscope.rundir",),
+    ("navscope.sim",),
+    ("navscope.nav",),
+    ("navscope.analysis",),
+    ("navscope.reference",),
+    ("navscope.evaluate",),
+    ("navscope.singularity",),
+    ("navscope.viz",),
+    ("navscope.report", "navscope.foxglove", "navscope.calibrate"),
+    ("navscope.run",),
+    ("navscope.campaign",),
+    ("navscope.cli",),
+)
+
+
+def _room(module: str) -> str:
+    parts = module.split(".")
+    return ".".join(parts[:2])
+
+
+def test_every_import_goes_down_a_floor():
+    floor = {room: k for k, rooms in enumerate(FLOORS) for room in rooms}
+    g = import_graph()
+    rooms = {_room(m) for m in g if m != "navscope"}
+    unplaced = sorted(rooms - set(floor))
+    assert not unplaced, f"rooms on no floor (add them to FLOORS and docs/architecture.md 2.3): {unplaced}"
+    up = []
+    for mod, edges in g.items():
+        if mod == "navscope":
+            continue
+        for target, line in edges.items():
+            a, b = _room(mod), _room(target)
+            if target == "navscope" or a == b:
+                continue  # `from navscope import _core`: the Rust core, below every floor
+            if floor[b] >= floor[a]:
+                up.append(f"{mod}:{line} imports {target} ({a} on floor {floor[a]}, {b} on floor {floor[b]})")
+    assert not up, "imports that do not go down a floor:\n" + "\n".join(up)

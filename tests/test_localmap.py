@@ -10,9 +10,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from navscope import _core
-from navscope.config import IcpParams
 from navscope.errors import ConfigError, InputError
-from navscope.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS
+from navscope.icp.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS
+from navscope.icp.params import IcpParams
 from navscope.nav import run_solutions
 from navscope.nav.solutions import DEFAULT_VO, MAP_VO, VoSolution, builtin_solutions
 from navscope.nav.synthetic import room_dataset

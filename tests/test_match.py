@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 import navscope
 from navscope.errors import ConfigError, InputError
-from navscope.matching import zhang_threshold
+from navscope.icp.matching import zhang_threshold
 
 # ------------------------------------------------------------------------------------- a ray caster
 ROOM = [  # 8 x 5 room with a box, a pillar-like square and an oblique wall piece (segments x0 y0 x1 y1)
@@ -378,7 +378,7 @@ def _log(n=6, noise=0.005):
 
 
 def test_odometry_contract_columns_and_composition():
-    from navscope.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS
+    from navscope.icp.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS
 
     scans, poses = _log()
     o = navscope.odometry(scans, "plicp-at")
@@ -386,7 +386,7 @@ def test_odometry_contract_columns_and_composition():
     assert list(o.diagnostics) == list(DIAGNOSTIC_COLUMNS)
     assert list(o.iterations) == list(ITERATION_COLUMNS)
     assert all(len(v) == 5 for v in o.diagnostics.values())
-    assert set(o.diagnostics["reason"]) <= set(navscope.matching.REASONS)
+    assert set(o.diagnostics["reason"]) <= set(navscope.icp.matching.REASONS)
     assert list(o.diagnostics["pair"]) == [0, 1, 2, 3, 4]
     assert np.sum(o.iterations["pair"] == 2) == o.diagnostics["iterations"][2]
     truth = relative(poses[0], poses[-1])

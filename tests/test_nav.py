@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from navscope.errors import ConfigError, InputError
-from navscope.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS
+from navscope.icp.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS
 from navscope.nav import anchor_pose, register_solution, run_solutions, unregister_solution
 from navscope.nav.imports import parse_import
 from navscope.nav.solutions import DEFAULT_VO, VoSolution, poses_at

@@ -9,7 +9,7 @@ from pathlib import Path
 from hypothesis import given
 from hypothesis import strategies as st
 
-from navscope.numbers import DECIMALS, fixed, segment_lengths_text, with_unit
+from navscope.base.numbers import DECIMALS, fixed, segment_lengths_text, with_unit
 
 
 def test_fixed_decimals_per_unit():

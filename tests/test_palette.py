@@ -31,8 +31,8 @@ def test_every_cause_and_event_kind_has_its_colour():
     colour a cause alike, and a new cause or event kind cannot go without a colour."""
     from navscope.foxglove.export import CAUSE_COLOURS as FOX_CAUSES
     from navscope.singularity import CAUSES
-    from navscope.singularity.figures import CAUSE_COLORS
     from navscope.viz.palette import CAUSE_COLOURS, EVENT_COLOURS, rgb
+    from navscope.viz.singularities import CAUSE_COLORS
 
     assert set(CAUSE_COLOURS) == set(CAUSES)
     assert CAUSE_COLORS == CAUSE_COLOURS

@@ -8,7 +8,7 @@ import pytest
 
 from navscope.errors import ConfigError
 from navscope.nav.synthetic import room_dataset
-from navscope.pipeline import STAGES, run_pipeline
+from navscope.run.pipeline import STAGES, run_pipeline
 from navscope.singularity.records import read_singularities
 
 

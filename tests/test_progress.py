@@ -7,9 +7,9 @@ import io
 import pytest
 from rich.console import Console
 
+from navscope.cli.present import CampaignBar, ProgressBars
 from navscope.errors import ConfigError
 from navscope.nav import run_solutions
-from navscope.present import CampaignBar, ProgressBars
 from navscope.sim import simulate
 
 # a route that ends well before any time cap: 4 m + 2 m at 0.5 m/s

@@ -17,7 +17,6 @@ from navscope.errors import InputError
 from navscope.evaluate import evaluate_run
 from navscope.io.relations import Relations, write_relations
 from navscope.nav import run_solutions
-from navscope.pipeline import simulate_dataset
 from navscope.reference import (
     FORMAT_VERSION,
     ReferenceOptions,
@@ -26,6 +25,7 @@ from navscope.reference import (
     judge_of,
     read_reference,
 )
+from navscope.run.pipeline import simulate_dataset
 from navscope.rundir import load_run
 from navscope.singularity import detect_run
 from navscope.trajectory import compose, relative

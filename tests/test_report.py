@@ -18,7 +18,7 @@ import yaml
 
 from navscope.dataset import Event
 from navscope.errors import InputError
-from navscope.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS, REASONS, VARIANTS
+from navscope.icp.matching import DIAGNOSTIC_COLUMNS, ITERATION_COLUMNS, REASONS, VARIANTS
 from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.trajectory import Trajectory, compose, relative, wrap_angle, write_tum
 
@@ -330,7 +330,7 @@ def make_run(
                     "details": {},
                 }
             )
-        from navscope.jsonsafe import json_safe
+        from navscope.base.jsonsafe import json_safe
         from navscope.singularity.incidents import build_incidents
         from navscope.singularity.records import Pose, Singularities, Singularity
 

@@ -501,7 +501,7 @@ def intel_page_run(intel_excerpt) -> Path:
     return intel_excerpt
 
 
-_FIXED = {  # the one rule of navscope.numbers, as the first screen prints it
+_FIXED = {  # the one rule of navscope.base.numbers, as the first screen prints it
     "m": r"-?\d+\.\d{3} m",
     "deg": r"-?\d+\.\d{2}°",
 }
@@ -579,7 +579,7 @@ def test_the_first_screen_of_a_real_log(browser, intel_page_run, viewport):
 @pytest.fixture(scope="module")
 def maze_run(tmp_path_factory) -> Path:
     """A generated maze (the README's `world generate --seed 7 --kind maze`), 40 s through the whole road."""
-    from navscope.pipeline import run_pipeline
+    from navscope.run.pipeline import run_pipeline
     from navscope.sim import simulate
     from navscope.sim.generate import generate_world
 

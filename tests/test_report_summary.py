@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from navscope.report.cost import Cost, ErrorSeries, RelationErrors, cost_key, cost_sources
+from navscope.evaluate.cost import Cost, ErrorSeries, RelationErrors, cost_key, cost_sources
 from navscope.report.incidents import incidents_of, own_finding, own_why, worst_incident
 from navscope.report.summary import best_by_relations, summary_rows, verdict
 from navscope.singularity.incidents import build_incidents
@@ -196,7 +196,7 @@ def test_on_a_simulated_run_each_worst_is_the_incident_that_cost_most(simulated_
 def test_per_pair_errors_plug_in_as_another_source():
     """A per-pair reference's error table (one row per scan pair, a ``scored`` column) is read as increments:
     what a window cost is the sum of its scored pairs' errors."""
-    from navscope.report.cost import PairErrors, series_source
+    from navscope.evaluate.cost import PairErrors, series_source
 
     t = T0 + np.arange(0.0, 20.0, 0.1)
     pos = np.full(t.size, 0.001)
@@ -247,8 +247,8 @@ def test_the_demo_names_the_tilt_not_the_dropout(tmp_path):
     """The demo (dm-mapping, seed 1, the whole route): the 1 s laser dropout at 63 s and the scan-plane tilt
     on the bump field (177-186 s) both reach the severity cap for vo-plicp-at; the tilt added about a metre
     and four degrees, the dropout centimetres: the first screen names the tilt."""
-    from navscope.demo import run_demo
     from navscope.report.build import collect_report_data
+    from navscope.run.demo import run_demo
 
     res = run_demo(tmp_path / "demo")
     data = collect_report_data(res["run"])

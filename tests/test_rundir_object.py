@@ -18,7 +18,7 @@ from navscope.report import collect_report_data
 from navscope.rundir import RUN_FORMAT_VERSION, RunDir, load_run, register_reader
 from navscope.singularity import detect_run
 from navscope.singularity.analyze import analyze
-from navscope.singularity.figures import make_singularity_figures
+from navscope.viz.singularities import make_singularity_figures
 
 
 @pytest.fixture(scope="module")

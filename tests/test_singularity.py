@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from navscope.base.jsonsafe import json_safe
 from navscope.dataset import Event
-from navscope.jsonsafe import json_safe
 from navscope.nav.run import write_table
 from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.singularity import CAUSES, SingularityMonitor, detect_run
@@ -477,7 +477,7 @@ def test_cli_singularities(tmp_path):
 def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
     import matplotlib.image as mpimg
 
-    from navscope.singularity.figures import CAUSE_COLORS, make_singularity_figures
+    from navscope.viz.singularities import CAUSE_COLORS, make_singularity_figures
 
     run = make_run(tmp_path / "r", contact=(12.0, 14.0), degen=(20.0, 24.0))
     res = detect_run(run)
@@ -503,7 +503,7 @@ def test_figures_drawn_in_worker_processes_come_back_in_order(tmp_path):
     import os
     import sys
 
-    from navscope.singularity.figures import _draw
+    from navscope.viz.singularities import _draw
 
     jobs = [(lambda k: (k, os.getpid()), (k,)) for k in range(3)]
     got = _draw(jobs, workers=2)
@@ -553,7 +553,7 @@ def test_relations_stand_in_for_ground_truth(tmp_path):
     from rich.console import Console
 
     con = Console(record=True, width=200)
-    from navscope.present import print_score
+    from navscope.cli.present import print_score
 
     print_score(sc, con)
     out = con.export_text()

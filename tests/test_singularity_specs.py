@@ -10,15 +10,13 @@ from pathlib import Path
 import pytest
 
 from navscope.errors import ConfigError
-from navscope.singularity.spec import check_expectation, load_spec, run_spec
+from navscope.run.spec import check_expectation, load_spec, run_spec
 
-SPECS = sorted(
-    p.name for p in resources.files("navscope.singularity").joinpath("specs").iterdir() if p.name.endswith(".yaml")
-)
+SPECS = sorted(p.name for p in resources.files("navscope.run").joinpath("specs").iterdir() if p.name.endswith(".yaml"))
 
 
 def _spec_path(name: str) -> Path:
-    return Path(str(resources.files("navscope.singularity").joinpath("specs", name)))
+    return Path(str(resources.files("navscope.run").joinpath("specs", name)))
 
 
 def test_specs_shipped_for_the_builtin_worlds():

@@ -115,8 +115,8 @@ def test_figures_in_every_format_asked_and_the_dpi_asked(room, tmp_path):
 def test_every_figure_works_on_a_real_log_with_relations(intel_excerpt):
     """Intel: the error figures show the local relations' errors (no ground truth), the trajectory figure each
     solution's own path; nothing is an empty panel."""
-    from navscope.singularity.figures import make_singularity_figures
     from navscope.viz.figures import relation_errors
+    from navscope.viz.singularities import make_singularity_figures
 
     rd = load_run(intel_excerpt)
     ev = json.loads((intel_excerpt / "evaluation.json").read_text())

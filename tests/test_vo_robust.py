@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import navscope
-from navscope.config import VARIANT_DEFAULTS, IcpParams
 from navscope.errors import ConfigError
-from navscope.matching import DIAGNOSTIC_COLUMNS, HYPOTHESES, REASONS
+from navscope.icp.matching import DIAGNOSTIC_COLUMNS, HYPOTHESES, REASONS
+from navscope.icp.params import VARIANT_DEFAULTS, IcpParams
 
 
 # ------------------------------------------------------------------------------------------- parameters
@@ -21,11 +21,11 @@ def test_one_set_of_defaults_for_the_api_and_the_cli():
 
     for v in navscope.VARIANTS:
         # an IcpParams given to the API keeps what it sets and takes the variant's defaults for the rest
-        p = navscope.matching._params(v, {"params": IcpParams(max_iterations=7)})
+        p = navscope.icp.matching._params(v, {"params": IcpParams(max_iterations=7)})
         assert p == IcpParams.for_variant(v, max_iterations=7)
         # the run's parameters are the API's: no second table of defaults in between
         cfg = load_config(None, known=[f"vo-{v}"], vo_names=[f"vo-{v}"])
-        assert IcpParams.for_variant(v, **cfg.icp_params(f"vo-{v}")) == navscope.matching._params(v, {})
+        assert IcpParams.for_variant(v, **cfg.icp_params(f"vo-{v}")) == navscope.icp.matching._params(v, {})
     assert VARIANT_DEFAULTS["interp-dist"]["dmax"] == 0.1
 
 
@@ -156,7 +156,7 @@ def test_odometry_stalls_are_events_and_freeze_then_release(quirky):
 
 
 def test_interlacing_is_in_the_laser_metadata_and_found(quirky):
-    from navscope.nav.interlace import estimate_interlace
+    from navscope.icp.interlace import estimate_interlace
 
     meta = quirky.meta["models"]["laser"]["interlace"]
     assert meta["sweeps"] == 2 and meta["offset"] == pytest.approx(0.012)
@@ -170,7 +170,7 @@ def test_interlacing_is_in_the_laser_metadata_and_found(quirky):
 
 
 def test_plain_worlds_keep_their_behaviour():
-    from navscope.nav.interlace import estimate_interlace
+    from navscope.icp.interlace import estimate_interlace
     from navscope.sim import simulate
 
     ds = simulate("box-room", seed=2, duration=6.0)
@@ -221,7 +221,7 @@ def test_the_api_finds_an_interlaced_scanner_as_the_cli_does():
     sweeps win; without guesses it says why it did not estimate."""
     import navscope
     from navscope.calibrate.truth import relative_motions
-    from navscope.nav.poses import poses_at
+    from navscope.trajectory import poses_at
 
     ds = navscope.simulate("real-quirks", seed=1, duration=12.0)
     g = relative_motions(poses_at(ds.odom.t, ds.odom.poses, ds.scans.t))

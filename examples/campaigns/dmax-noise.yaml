@@ -7,7 +7,7 @@ seeds: [1, 2, 3]
 duration: 30                  # seconds simulated per trial
 solutions: [encoder, ins, vo-nn-at, vo-interp-at, vo-nn-dist]
 sweep:                        # the cartesian product of the lists
-  vo.dmax: [0.3, 1.0]         # a navscope.config.IcpParams field -> the VO configuration (static Dmax:
+  vo.dmax: [0.3, 1.0]         # a navscope.icp.params.IcpParams field -> the VO configuration (static Dmax:
                               # it acts on the -dist variants; the -at ones choose theirs)
   laser.noise: [0.005, 0.02]  # laser.* / drive.* / floor.* -> the simulator's overrides
 metrics: [ate_m.rmse, ate_m.max, rpe.seconds.trans_m.rmse, kitti.t_err_pct, completeness]

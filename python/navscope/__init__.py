@@ -21,13 +21,13 @@ from navscope.trajectory import Trajectory
 
 # name -> module that defines it; resolved on first access
 _LAZY = {
-    "match": "navscope.matching",
-    "odometry": "navscope.matching",
-    "MatchResult": "navscope.matching",
-    "OdometryResult": "navscope.matching",
-    "ScanMatcher": "navscope.matching",
-    "IcpParams": "navscope.config",
-    "VARIANTS": "navscope.matching",
+    "match": "navscope.icp.matching",
+    "odometry": "navscope.icp.matching",
+    "MatchResult": "navscope.icp.matching",
+    "OdometryResult": "navscope.icp.matching",
+    "ScanMatcher": "navscope.icp.matching",
+    "IcpParams": "navscope.icp.params",
+    "VARIANTS": "navscope.icp.matching",
     "load": "navscope.io",
     "save": "navscope.io",
     "simulate": "navscope.sim",

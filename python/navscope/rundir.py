@@ -19,7 +19,7 @@ drives it; run.json carries the layout's ``format_version``, :data:`RUN_FORMAT_V
 puts the complete run in place of an earlier one; :func:`write_table` is the one Parquet writer.
 
 Reading: :class:`RunDir`, the one run object, knows the layout (every path) and has one accessor per artifact,
-read when first asked for and then kept, so that the stages of one process (``navscope.pipeline``) read the
+read when first asked for and then kept, so that the stages of one process (``navscope.run.pipeline``) read the
 run once: ``run`` (run.json through :func:`read_run_json`, which refuses another layout version),
 ``trajectories``, ``diagnostics``, ``iterations``, ``scans``, ``imu``, ``events``, and the later stages'
 ``evaluation``, ``errors``, ``reference`` (parsed by the reader their stage registers, :func:`register_reader`),
@@ -46,12 +46,12 @@ from typing import Any
 
 import numpy as np
 
-from navscope import jsonsafe
-from navscope.atomic import atomic_path, temp_sibling, write_text
+from navscope.base import jsonsafe
+from navscope.base.atomic import atomic_path, temp_sibling, write_text
+from navscope.base.jsonsafe import json_safe
+from navscope.base.safepath import check_name
 from navscope.dataset import Event, Imu, Scans
 from navscope.errors import InputError, NavscopeError
-from navscope.jsonsafe import json_safe
-from navscope.safepath import check_name
 from navscope.trajectory import Trajectory, TrajectoryFormatError, poses_at_stamps, read_tum, write_tum
 
 __all__ = [

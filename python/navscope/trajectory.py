@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from navscope.atomic import atomic_path
+from navscope.base.atomic import atomic_path
 
 __all__ = [
     "Trajectory",
+    "poses_at",
     "compose",
     "inverse",
     "relative",
@@ -275,3 +276,25 @@ def read_kitti(path: str | Path, times_path: str | Path | None = None, name: str
     else:
         t = np.arange(m.shape[0], dtype=float)
     return Trajectory(t, np.column_stack([m[:, 3], m[:, 7], yaw]), name=name or path.stem)
+
+
+def poses_at(t_stream: np.ndarray, poses: np.ndarray, t_query: np.ndarray) -> np.ndarray:
+    """Poses of a stream at times ``t_query``.
+
+    When the stream has one sample per query at the same stamps (a CARMEN log's odometry, which comes with
+    each scan), its poses are used as they are, in file order; this keeps logs whose clock steps backwards
+    usable. Otherwise by linear interpolation of position and unwrapped heading over the stream sorted by time
+    (clamped at the ends).
+    """
+    t_stream = np.asarray(t_stream, dtype=float)
+    t_query = np.asarray(t_query, dtype=float)
+    if t_stream.shape == t_query.shape and np.allclose(t_stream, t_query, rtol=0.0, atol=1e-6):
+        return np.asarray(poses, dtype=float).copy()
+    order = np.argsort(t_stream, kind="stable")
+    ts = t_stream[order]
+    ps = np.asarray(poses, dtype=float)[order]
+    keep = np.concatenate([[True], np.diff(ts) > 0])
+    ts, ps = ts[keep], ps[keep]
+    if ts.shape[0] == 1:
+        return np.repeat(ps, t_query.shape[0], axis=0)
+    return Trajectory(ts, ps).interpolate(t_query)

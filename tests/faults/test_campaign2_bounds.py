@@ -136,7 +136,7 @@ def test_a_singularity_that_ends_before_it_starts_is_refused(small_run):
 
 
 def test_a_spec_window_that_ends_before_it_starts_is_refused(tmp_path):
-    from navscope.singularity.spec import load_spec
+    from navscope.run.spec import load_spec
 
     s = tmp_path / "s.yaml"
     s.write_text("world: box-room\nexpect:\n  - {cause: wall-contact, between: [18, 2]}\n")

@@ -134,7 +134,7 @@ def test_a_truncated_results_database_is_a_clear_error(tmp_path, cli):
 
 # ------------------------------------------------------------------ S6, S7: specs and analyze
 def test_spec_values_of_the_wrong_kind_are_refused(tmp_path):
-    from navscope.singularity.spec import load_spec
+    from navscope.run.spec import load_spec
 
     for bad, what in [
         ("present: maybe", "'present' must be true or false"),
@@ -150,7 +150,7 @@ def test_spec_values_of_the_wrong_kind_are_refused(tmp_path):
 
 
 def test_a_solution_pattern_matching_no_solution_fails_the_expectation():
-    from navscope.singularity.spec import check_expectation
+    from navscope.run.spec import check_expectation
 
     ok, found = check_expectation({"solution": "vo-nosuch*", "present": False}, [], ["encoder", "vo-nn-at"])
     assert not ok and "matches none of the run's solutions" in found
@@ -221,7 +221,7 @@ def test_a_full_disk_names_the_file_being_written(tmp_path):
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4k", "tmpfs", str(mnt)], capture_output=True).returncode:
         pytest.skip("cannot mount a tmpfs here")
     try:
-        from navscope.atomic import write_text
+        from navscope.base.atomic import write_text
         from navscope.rundir import savez
 
         with pytest.raises(OSError) as exc:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from faultkit import clf_lines, flaser_index
 
-from navscope.atomic import atomic_dir, atomic_path, write_text
+from navscope.base.atomic import atomic_dir, atomic_path, write_text
 from navscope.errors import InputError, NavscopeError
 from navscope.io import convert, load
 from navscope.nav import run_solutions

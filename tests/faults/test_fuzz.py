@@ -347,7 +347,7 @@ _EXPECT_KEYS = [
 )
 def test_fuzz_test_specs(doc, expects):
     """A `navscope test` spec: a clear error, or scenarios whose expectations are typed as the checker needs."""
-    from navscope.singularity.spec import check_expectation, load_spec
+    from navscope.run.spec import check_expectation, load_spec
 
     if expects:
         doc = {**doc, "expect": expects}

@@ -90,7 +90,7 @@ def test_campaign_yaml_is_read_safely(tmp_path, bad, what):
     "bad,what", [(_bomb(), "aliases"), ("seed: 2\n", "duplicate key 'seed'"), (_deep(), "nested deeper")]
 )
 def test_spec_yaml_is_read_safely(tmp_path, bad, what):
-    from navscope.singularity.spec import load_spec
+    from navscope.run.spec import load_spec
 
     s = tmp_path / "s.yaml"
     s.write_text("world: box-room\nseed: 1\nexpect: [{kind: none}]\n" + bad)
@@ -99,7 +99,7 @@ def test_spec_yaml_is_read_safely(tmp_path, bad, what):
 
 
 def test_safe_load_keeps_what_yaml_allows():
-    from navscope.yamlsafe import safe_load
+    from navscope.base.yamlsafe import safe_load
 
     assert safe_load("a: &x [1, 2]\nb: *x\nc: {<<: {d: 1}, e: 2}\n") == {
         "a": [1, 2],
@@ -120,7 +120,7 @@ def test_safe_load_keeps_what_yaml_allows():
     )
 )
 def test_safe_load_reads_what_safe_dump_writes(doc):
-    from navscope.yamlsafe import safe_load
+    from navscope.base.yamlsafe import safe_load
 
     assert safe_load(yaml.safe_dump(doc)) == doc
 

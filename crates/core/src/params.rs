@@ -443,7 +443,7 @@ parameters! {
         "Interleaved sweeps of the scanner (1: not interlaced; 2: e.g. a SICK LMS at 0.5 deg, two \
             1-degree sweeps taken one after the other). With 2 or more, the segment and normal neighbours of a \
             model point come from its own sweep (beam index modulo sweeps). The VO solutions set it from the \
-            log's interlace estimate (navscope.nav.interlace).";
+            log's interlace estimate (navscope.icp.interlace).";
     min_valid_ratio: f64 = float(0.1, 0.0, 1.0),
         "A match that settles keeping fewer than this fraction of its valid data points is not \
             converged: reason 'too_few_correspondences'.";

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from navscope.errors import NavscopeError
-from navscope.matching import MatchResult, match
+from navscope.icp.matching import MatchResult, match
 from navscope.trajectory import wrap_angle
 
 __all__ = ["PairStudy", "TRACE_COLUMNS", "VariantStudy", "errors_to", "scan_xy", "study_pair"]
@@ -77,7 +77,7 @@ class VariantStudy:
 
     def correspondences(self, iteration: int) -> dict[str, np.ndarray]:
         """The pairs the matcher kept in ``iteration`` (1-based; 0 = the final association at the returned
-        pose): ``navscope.matching.CORRESPONDENCE_COLUMNS``."""
+        pose): ``navscope.icp.matching.CORRESPONDENCE_COLUMNS``."""
         if self.result is None:
             return {}
         return self.result.correspondences_at(iteration)

@@ -3,6 +3,6 @@ profile fitted from one log (:mod:`.fit`, :mod:`.profile`) that the simulator re
 of a simulated log with a real one (:mod:`.compare`)."""
 
 from navscope.calibrate.fit import Calibration, calibrate
-from navscope.calibrate.profile import Profile, builtin_profiles, load_profile
+from navscope.sim.profile import Profile, builtin_profiles, load_profile
 
 __all__ = ["Calibration", "calibrate", "Profile", "load_profile", "builtin_profiles"]

@@ -21,15 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from navscope.atomic import savefig
-from navscope.atomic import write_text as write_text_atomic
+from navscope.base.atomic import savefig
+from navscope.base.atomic import write_text as write_text_atomic
+from navscope.base.jsonsafe import json_safe
 from navscope.calibrate.fit import load_log, split_halves
 from navscope.calibrate.stats import LogStatistics, Statistic, measure
 from navscope.calibrate.truth import truth_of
 from navscope.calibrate.vo import is_run, run_dataset, vo_pair_errors
 from navscope.dataset import Dataset
 from navscope.errors import InputError
-from navscope.jsonsafe import json_safe
 from navscope.reference.read import read_reference
 from navscope.rundir import RunDir
 

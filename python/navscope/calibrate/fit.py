@@ -1,4 +1,4 @@
-"""``navscope calibrate``: a profile (:mod:`navscope.calibrate.profile`) fitted from one log.
+"""``navscope calibrate``: a profile (:mod:`navscope.sim.profile`) fitted from one log.
 
 The statistics of :mod:`navscope.calibrate.stats` are measured on the whole log and on each of its halves;
 the estimate is the whole log's, the spread half the difference between the halves'.
@@ -13,7 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from navscope.calibrate.profile import (
+from navscope.calibrate.scene import scene_options
+from navscope.calibrate.stats import LogStatistics, measure
+from navscope.calibrate.truth import Truth, truth_of
+from navscope.dataset import Dataset, PoseStream
+from navscope.icp.interlace import estimate_interlace
+from navscope.io import load
+from navscope.sim.profile import (
     Estimate,
     LaserProfile,
     OdometryProfile,
@@ -21,12 +27,6 @@ from navscope.calibrate.profile import (
     Profile,
     SceneProfile,
 )
-from navscope.calibrate.scene import scene_options
-from navscope.calibrate.stats import LogStatistics, measure
-from navscope.calibrate.truth import Truth, truth_of
-from navscope.dataset import Dataset, PoseStream
-from navscope.io import load
-from navscope.nav.interlace import estimate_interlace
 
 __all__ = ["Calibration", "calibrate", "refine_simulator", "split_halves", "load_log"]
 

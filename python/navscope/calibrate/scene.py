@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navscope.calibrate.profile import Profile
 from navscope.calibrate.stats import LogStatistics, _scene
 from navscope.dataset import Scans
+from navscope.sim.profile import Profile
 from navscope.sim.world import World
 
 __all__ = ["SceneFit", "scene_shares", "scene_options"]

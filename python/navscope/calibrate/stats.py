@@ -43,8 +43,7 @@ from numpy.lib.stride_tricks import sliding_window_view as win
 from navscope.calibrate.truth import Truth, relative_motions
 from navscope.dataset import Dataset, Scans, neighbour_incidence
 from navscope.errors import InputError
-from navscope.nav.poses import poses_at
-from navscope.trajectory import Trajectory, relative, wrap_angle
+from navscope.trajectory import Trajectory, poses_at, relative, wrap_angle
 
 __all__ = ["Statistic", "LogStatistics", "measure", "INCIDENCE_BANDS_DEG", "RANGE_BANDS_M", "noise_pmf"]
 

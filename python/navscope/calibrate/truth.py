@@ -15,12 +15,11 @@ import numpy as np
 
 from navscope.dataset import Dataset
 from navscope.errors import InputError
-from navscope.nav.poses import poses_at
 from navscope.nav.solutions import VoSolution
 from navscope.reference.read import read_reference
 from navscope.rundir import REFERENCE as REFERENCE_DIR
 from navscope.rundir import RunDir
-from navscope.trajectory import relative
+from navscope.trajectory import poses_at, relative
 
 __all__ = ["Truth", "truth_of", "relative_motions"]
 

@@ -5,7 +5,7 @@
 it completes (``as_completed``). A trial that raises or times out is recorded as failed with its message; a
 worker that dies is recorded likewise once Dask gives up on the task. The campaign's progress (done, failed,
 rate, ETA) is kept in ``DIR/progress.json`` and reported to the optional ``progress`` callback
-(:mod:`navscope.progress`): ``progress("trials", done, todo)`` after each trial (the last call has
+(:mod:`navscope.base.progress`): ``progress("trials", done, todo)`` after each trial (the last call has
 ``done == todo``) and ``progress("failed", failed, todo)`` when a trial fails.
 The returned summary names the trials that failed (``failures``; ``failed_earlier``: recorded as failed by an
 earlier call and not run again), after every finished trial's rows are in the database; ``navscope campaign``
@@ -41,12 +41,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from navscope.atomic import write_text
+from navscope.base.atomic import write_text
+from navscope.base.progress import Progress, checked_progress
 from navscope.campaign.db import DB_NAME, ResultsDB
 from navscope.campaign.spec import CampaignSpec, Trial, expand, load_spec
 from navscope.campaign.trial import TOKEN_FILE, _error_text, execute_trial, failed_rows, warm_up
 from navscope.errors import ConfigError
-from navscope.progress import Progress, checked_progress
 
 __all__ = ["run_campaign", "CampaignSummary", "SERIAL"]
 

@@ -22,12 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from navscope.atomic import savefig, write_text
+from navscope.base.atomic import savefig, write_text
+from navscope.base.safepath import check_name, inside
 from navscope.campaign.db import DB_NAME, SING_COLUMNS, ResultsDB, timing_column
 from navscope.campaign.spec import metric_column
 from navscope.errors import InputError
 from navscope.rundir import RunDir
-from navscope.safepath import check_name, inside
 from navscope.viz.palette import colour_of
 
 __all__ = ["build_campaign_report", "load_results"]

@@ -8,7 +8,7 @@ trial runs, parameter sweeps (the cartesian product of the listed values) and th
     duration: 30
     solutions: [encoder, ins, vo-nn-at, vo-interp-at]
     sweep:
-      vo.dmax: [0.3, 1.0]          # a field of navscope.config.IcpParams -> the VO configuration
+      vo.dmax: [0.3, 1.0]          # a field of navscope.icp.params.IcpParams -> the VO configuration
       laser.noise: [0.005, 0.02]   # a simulator override (navscope.sim.OVERRIDE_KEYS) -> the simulator
     metrics: [ate_m.rmse, rpe.seconds.trans_m.rmse, completeness]   # paths into evaluation.json
 
@@ -41,7 +41,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from navscope import yamlsafe
+from navscope.base import yamlsafe
 from navscope.errors import ConfigError
 from navscope.rundir import RunDir
 
@@ -225,7 +225,7 @@ def trial_target(name: str) -> str:
 
 
 def _icp_fields() -> set[str]:
-    from navscope.config import IcpParams
+    from navscope.icp.params import IcpParams
 
     return set(IcpParams.model_fields)
 
@@ -261,7 +261,7 @@ def _check_sweep_key(key: str) -> None:
 def _check_vo_values(key: str, values: list[Any]) -> None:
     """Each value of a ``vo.*`` sweep must be a valid IcpParams value, as a run's configuration file would take
     it (no boolean for a number, no NaN; checked here, not on the workers)."""
-    from navscope.config import IcpParams
+    from navscope.icp.params import IcpParams
     from navscope.nav.config import _validate_params
 
     name = key[len(VO_PREFIX) :]

@@ -34,7 +34,7 @@ from navscope.campaign.spec import (
     allowed_trials,
     trial_target,
 )
-from navscope.pipeline import run_pipeline, simulate_dataset
+from navscope.run.pipeline import run_pipeline, simulate_dataset
 from navscope.rundir import failed_solutions
 from navscope.singularity._common import CAUSES as SINGULARITY_CAUSES
 
@@ -111,7 +111,7 @@ def _nav_config(vo_params: dict[str, Any]) -> Any:
 
 
 def pipeline_trial(trial: Trial, workdir: Path) -> list[dict[str, Any]]:
-    """simulate -> run -> evaluate -> singularities (:mod:`navscope.pipeline`), in ``workdir``; one result per
+    """simulate -> run -> evaluate -> singularities (:mod:`navscope.run.pipeline`), in ``workdir``; one result per
     solution of the trial. A solution that fails is a failed row with the run's error for it (run.json's
     ``solution_status``); the others are still results."""
 

@@ -47,12 +47,12 @@ from typing import Any
 
 import numpy as np
 
-from navscope.atomic import atomic_path, write_text
+from navscope.base.atomic import atomic_path, write_text
+from navscope.base.jsonsafe import json_safe
 from navscope.errors import InputError
 from navscope.evaluate import metrics
 from navscope.evaluate.schema import ERROR_COLUMNS, read_errors, read_evaluation
 from navscope.io.relations import check_tolerance, read_relations
-from navscope.jsonsafe import json_safe
 from navscope.nav.imports import read_trajectory_file
 from navscope.reference.read import Reference, judge_of
 from navscope.rundir import REFERENCE, RunDir

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from navscope.base.safepath import check_name, inside
 from navscope.errors import InputError
 from navscope.rundir import ERRORS, RunDir, read_json_file, read_table, register_reader
-from navscope.safepath import check_name, inside
 
 __all__ = ["ERROR_COLUMNS", "read_evaluation", "read_errors"]
 

@@ -42,13 +42,13 @@ from foxglove.messages import (
     Vector3,
 )
 
-from navscope.atomic import atomic_path
+from navscope.base.atomic import atomic_path
+from navscope.base.progress import Progress, checked_progress
 from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.nav.solutions import poses_at
-from navscope.progress import Progress, checked_progress
 from navscope.rundir import RunDir, load_run, mount_of
 from navscope.singularity.records import Incident
 from navscope.trajectory import Trajectory
@@ -663,7 +663,7 @@ def export_foxglove(
     run_dir: str | Path, out: str | Path, progress: Progress | None = None, overwrite: bool = True
 ) -> ExportResult:
     """Write the run as one MCAP file of Foxglove messages (``out``) and its layout (``out`` with
-    ``.layout.json`` in place of ``.mcap``). ``progress(stage, done, total)`` (:mod:`navscope.progress`) is
+    ``.layout.json`` in place of ``.mcap``). ``progress(stage, done, total)`` (:mod:`navscope.base.progress`) is
     called for the stage ``messages`` as they are written (0 of all at the start, ``done == total`` at the
     end)."""
     progress = checked_progress(progress, "export_foxglove")

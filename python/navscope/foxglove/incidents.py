@@ -14,10 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from navscope.nav.poses import poses_at
 from navscope.singularity.incidents import reference_trajectory
 from navscope.singularity.records import Incident, read_singularities
-from navscope.trajectory import Trajectory
+from navscope.trajectory import Trajectory, poses_at
 
 __all__ = ["read_incidents", "reference_pose_at"]
 

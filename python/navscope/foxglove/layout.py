@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
-from navscope.atomic import write_text
+from navscope.base.atomic import write_text
 from navscope.errors import InputError
 
 __all__ = [

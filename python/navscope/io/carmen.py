@@ -37,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from navscope import __version__, jsonsafe
-from navscope.atomic import atomic_path
+from navscope import __version__
+from navscope.base import jsonsafe
+from navscope.base.atomic import atomic_path
 from navscope.dataset import Dataset, Event, PoseStream, Scans
 from navscope.errors import InputError
 from navscope.io._common import add_quirk_warnings, check_streams, to_json

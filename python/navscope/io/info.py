@@ -1,6 +1,6 @@
 """``navscope info``: what a dataset holds, as data: :func:`describe` (a file) and :func:`summarize` (a dataset).
 
-Both return plain dicts and print nothing; ``navscope.present.print_info`` shows them as tables. Every field
+Both return plain dicts and print nothing; ``navscope.cli.present.print_info`` shows them as tables. Every field
 with a unit names it (``_s`` seconds, ``_hz``, ``_m``, ``_deg``): ``duration_s``; per stream ``start_s`` and
 ``end_s`` (data stamps), ``span_s`` (last stamp minus first), ``rate_hz`` (stamps per second over the span),
 ``median_rate_hz``, ``max_gap_s``; the scans' ``range_min_m``, ``range_max_m``, ``max_valid_range_m`` and
@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from navscope.dataset import Dataset
+from navscope.icp.interlace import estimate_interlace
 from navscope.io import load
 from navscope.io._common import stamp_quirks
-from navscope.nav.interlace import estimate_interlace
 
 __all__ = ["describe", "summarize"]
 

@@ -34,8 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from navscope import __version__, jsonsafe
-from navscope.atomic import atomic_path
+from navscope import __version__
+from navscope.base import jsonsafe
+from navscope.base.atomic import atomic_path
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr

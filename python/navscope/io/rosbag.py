@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from navscope import yamlsafe
-from navscope.atomic import atomic_dir
+from navscope.base import yamlsafe
+from navscope.base.atomic import atomic_dir
 from navscope.dataset import Dataset
 from navscope.errors import InputError
 from navscope.io._common import receive_times_ns, stored_meta, to_json

@@ -1,7 +1,7 @@
 """Configuration of a run: IcpParams overrides per VO variant, and plug-in sections, from a YAML file.
 
 ```yaml
-vo:                    # overrides for every VO variant (navscope.config.IcpParams fields)
+vo:                    # overrides for every VO variant (navscope.icp.params.IcpParams fields)
   max_iterations: 50
 vo-interp-dist:        # overrides for one variant, on top of ``vo``
   dmax: 0.3
@@ -25,16 +25,16 @@ from typing import Any
 
 import yaml
 
-from navscope import yamlsafe
-from navscope.config import IcpParams
+from navscope.base import yamlsafe
 from navscope.errors import ConfigError
+from navscope.icp.params import IcpParams
 from navscope.nav.solutions import builtin_solutions
 
 __all__ = ["RunConfig", "load_config"]
 
 
 def _validate_params(params: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """Check IcpParams overrides (:meth:`navscope.config.IcpParams.make`, the one validation of a parameter's
+    """Check IcpParams overrides (:meth:`navscope.icp.params.IcpParams.make`, the one validation of a parameter's
     value): unknown keys and bad values are refused, naming the file and the key."""
     if not isinstance(params, Mapping):
         raise ConfigError(f"{where}: expected a mapping of IcpParams fields, found {type(params).__name__}")

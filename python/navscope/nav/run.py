@@ -18,13 +18,14 @@ import numpy as np
 import pyarrow
 
 from navscope import __version__, _core
-from navscope.atomic import temp_sibling
-from navscope.config import GUESS_POLICIES, MAP_POLICIES
+from navscope.base.atomic import temp_sibling
+from navscope.base.names import canonical_solution
+from navscope.base.progress import Progress, checked_progress
 from navscope.dataset import Dataset
 from navscope.errors import InputError, NavscopeError
+from navscope.icp.params import GUESS_POLICIES, MAP_POLICIES
 from navscope.io import load
 from navscope.io._common import check_streams
-from navscope.names import canonical_solution
 from navscope.nav.config import RunConfig, load_config
 from navscope.nav.imports import ImportedSolution, parse_import
 from navscope.nav.solutions import (
@@ -36,7 +37,6 @@ from navscope.nav.solutions import (
     run_solution,
     steps_of,
 )
-from navscope.progress import Progress, checked_progress
 from navscope.rundir import (
     RunWriter,
     check_run_target,
@@ -192,7 +192,7 @@ def run_solutions(
     dataset's topics, as ``navscope.io.load`` takes them (``navscope run --topic``). ``map_policy``:
     what every VO solution matches each scan against, ``none`` (the scan before it) or ``local`` (a local map of
     keyframes, :mod:`navscope.nav.solutions` ``MAP_VO``); None keeps each solution's own.
-    ``progress(solution, done, total)`` (:mod:`navscope.progress`): each solution is a stage, counted in scan
+    ``progress(solution, done, total)`` (:mod:`navscope.base.progress`): each solution is a stage, counted in scan
     pairs for a VO solution and as one step for any other; a solution that finished ends with ``done == total``.
 
     A solution that fails (it raises, or returns no usable trajectory) is recorded in run.json's

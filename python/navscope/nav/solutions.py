@@ -31,14 +31,13 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from navscope import _core
-from navscope.config import IcpParams
+from navscope.base.safepath import check_name as _check_name
 from navscope.dataset import Dataset, PoseStream, Scans
 from navscope.errors import InputError, NavscopeError
-from navscope.matching import EXTRA_VARIANTS, VARIANTS, odometry
-from navscope.nav.interlace import estimate_interlace
-from navscope.nav.poses import poses_at
-from navscope.safepath import check_name as _check_name
-from navscope.trajectory import Trajectory, compose, inverse, relative
+from navscope.icp.interlace import estimate_interlace
+from navscope.icp.matching import EXTRA_VARIANTS, VARIANTS, odometry
+from navscope.icp.params import IcpParams
+from navscope.trajectory import Trajectory, compose, inverse, poses_at, relative
 
 __all__ = [
     "Solution",
@@ -144,7 +143,7 @@ def steps_of(solution: Any, dataset: Dataset) -> int:
 
 
 def check_name(name: str, what: str = "solution") -> str:
-    """A solution name given on the command line or by a plug-in (:func:`navscope.safepath.check_name`)."""
+    """A solution name given on the command line or by a plug-in (:func:`navscope.base.safepath.check_name`)."""
     return _check_name(name, what)
 
 
@@ -188,7 +187,7 @@ _INTERLACE_CACHE: dict[int, tuple[Any, dict[str, Any]]] = {}
 
 
 def interlace_of(dataset: Dataset) -> dict[str, Any]:
-    """The interlace estimate of a dataset (:func:`navscope.nav.interlace.estimate_interlace`), computed once
+    """The interlace estimate of a dataset (:func:`navscope.icp.interlace.estimate_interlace`), computed once
     per dataset object (every VO variant of a run uses the same)."""
     hit = _INTERLACE_CACHE.get(id(dataset))
     if hit is not None and hit[0] is dataset.scans:
@@ -213,7 +212,7 @@ class VoSolution:
     unreliable); ``none`` zero. Without encoder odometry, ``robust`` and ``encoder`` fall back to
     ``constant-velocity`` and ``none``.
 
-    The log's interlace estimate (:mod:`navscope.nav.interlace`) sets ``sweeps`` unless the configuration
+    The log's interlace estimate (:mod:`navscope.icp.interlace`) sets ``sweeps`` unless the configuration
     does; it is written to run.json with the effective parameters and the count of each stop reason. A run
     whose matches all failed says so (``meta["status"]`` ``failed`` or ``degenerate``, and a warning): its
     trajectory is its first guess.

@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 
 from navscope import _core
-from navscope.atomic import temp_sibling, write_text
-from navscope.config import IcpParams
+from navscope.base.atomic import temp_sibling, write_text
+from navscope.base.jsonsafe import json_safe
+from navscope.base.progress import Progress, checked_progress
 from navscope.errors import InputError
+from navscope.icp.params import IcpParams
 from navscope.io.relations import read_relations
-from navscope.jsonsafe import json_safe
-from navscope.progress import Progress, checked_progress
 from navscope.reference.records import (
     WHY_NOT,
     HeldOut,

@@ -28,13 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from navscope.atomic import write_text
+from navscope.base.atomic import write_text
+from navscope.base.jsonsafe import json_safe
+from navscope.base.numbers import DECIMALS, SYMBOLS, segment_lengths_text, with_unit
+from navscope.base.progress import Progress, checked_progress
 from navscope.errors import InputError
-from navscope.jsonsafe import json_safe
-from navscope.matching import REASONS as REASONS_OF_CORE
-from navscope.numbers import DECIMALS, SYMBOLS, segment_lengths_text, with_unit
-from navscope.progress import Progress, checked_progress
-from navscope.report.cost import cost_sources
+from navscope.evaluate.cost import cost_sources
+from navscope.icp.matching import REASONS as REASONS_OF_CORE
 from navscope.report.drill import available_variants, drill_pair
 from navscope.report.incidents import incidents_of, time_offset, why
 from navscope.report.summary import DEGRADED_SHARE, LOST_SHARE, best_by_relations, summary_rows, verdict_rule
@@ -43,11 +43,11 @@ from navscope.rundir import (
     RunDir,
     load_run,
 )
-from navscope.singularity.figures import make_singularity_figures
 from navscope.trajectory import Trajectory, compose, relative
 from navscope.viz.figures import make_figures
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, LEVEL_COLOURS, colour_of
+from navscope.viz.singularities import make_singularity_figures
 
 # --------------------------------------------------------------------------------------------- constants
 MAX_ERROR_SAMPLES = 2000  # per error series on the page (a plot is ~1000 px wide)
@@ -439,7 +439,7 @@ def _split_unit(key: str) -> tuple[str, str]:
 
 
 def _with_unit(x: float, unit: str) -> str:
-    """A value by the one rule of :mod:`navscope.numbers` (a whole count without a unit stays whole)."""
+    """A value by the one rule of :mod:`navscope.base.numbers` (a whole count without a unit stays whole)."""
     if not unit and float(x).is_integer():
         return str(int(x))
     if unit == "s" and abs(x) < 1.0:  # a latency, a stall: 0.04 s would show as 0.0 s
@@ -450,7 +450,7 @@ def _with_unit(x: float, unit: str) -> str:
 def event_sentence(e: dict[str, Any]) -> str:
     """A testbed event's detail as a readable sentence, from its serialised form
     (:meth:`navscope.dataset.Event.to_dict`, whose field names carry the units): units (angles in degrees),
-    the fixed decimals of :mod:`navscope.numbers`, lists of names and scan ranges written out."""
+    the fixed decimals of :mod:`navscope.base.numbers`, lists of names and scan ranges written out."""
     raw = e.get("detail")
     d: dict[str, Any] = dict(raw) if isinstance(raw, dict) else {}
     unit_raw = str(e.get("magnitude_unit", "") or "")
@@ -1131,7 +1131,7 @@ def build_report(
 
     ``figures=True`` (the default) first draws every figure of the run (:func:`draw_figures`), so that the page
     shows the same figures whether it comes from ``navscope demo`` or ``navscope report RUN``.
-    ``progress(stage, done, total)`` (:mod:`navscope.progress`) is called for each of :data:`REPORT_STAGES`
+    ``progress(stage, done, total)`` (:mod:`navscope.base.progress`) is called for each of :data:`REPORT_STAGES`
     it goes through: ``figures`` (0 of 1, then 1 of 1), ``drill-downs`` (the incidents' scan pairs re-run, one
     step per pair) and ``page`` (0 of 1, then 1 of 1 once report.html is written). ``output``: the figures'
     formats and dpi (:class:`navscope.viz.output.FigureOutput`); the page embeds the PNGs, and an SVG where a

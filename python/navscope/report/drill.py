@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from navscope import matching
 from navscope.analysis.pair import PairStudy, VariantStudy, errors_to, scan_xy, study_pair
+from navscope.icp import matching
 
 # trace columns read (the pose columns give the convergence profile) and those kept on the page
 TRACE_COLUMNS = ("n_candidates", "n_valid", "dmax", "mean_dist", "median_dist", "x", "y", "theta")

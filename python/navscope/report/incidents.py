@@ -19,7 +19,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-from navscope.report.cost import cost_key
+from navscope.evaluate.cost import cost_key
 from navscope.singularity.records import Incident, Singularities, Singularity
 
 __all__ = [
@@ -184,7 +184,7 @@ def worst_incident(
     incidents: list[dict[str, Any]], solution: str, costs: dict[str, Any] | None = None
 ) -> dict[str, Any] | None:
     """The incident that cost ``solution`` most (None when it has none). ``costs``: incident id ->
-    :class:`navscope.report.cost.Cost` for this solution (see :func:`navscope.report.cost.cost_key`): the
+    :class:`navscope.evaluate.cost.Cost` for this solution (see :func:`navscope.evaluate.cost.cost_key`): the
     largest error added wins, ties (and incidents without a cost) go to the higher own severity; without
     any cost, the most severe of its own findings."""
     mine = [i for i in incidents if solution in i["solutions"]]

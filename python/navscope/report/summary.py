@@ -22,7 +22,7 @@ same run and, with ground truth, with the path length (:func:`verdict`):
 
 An incident alone never degrades a solution that has a reference: what it cost is in the accuracy already,
 and the row names the incident that cost most (:func:`navscope.report.incidents.worst_incident` over the
-costs of :mod:`navscope.report.cost`), with the solution's own cause and level in it.
+costs of :mod:`navscope.evaluate.cost`), with the solution's own cause and level in it.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from navscope.numbers import centimetres, with_unit
-from navscope.report.cost import Cost, CostSource
+from navscope.base.numbers import centimetres, with_unit
+from navscope.evaluate.cost import Cost, CostSource
 from navscope.report.incidents import own_finding, own_why, worst_incident
 
 __all__ = [

@@ -18,9 +18,9 @@ import mujoco
 import numpy as np
 
 import navscope
+from navscope.base.progress import Progress, checked_progress
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels, neighbour_incidence
 from navscope.errors import ConfigError
-from navscope.progress import Progress, checked_progress
 from navscope.sim import events as ev
 from navscope.sim import sensors as sn
 from navscope.sim.controller import RouteFollower
@@ -208,7 +208,7 @@ def _trial(
     ins_model = sn.InsModel()
     effects = None
     if profile is not None:
-        from navscope.calibrate.profile import load_profile
+        from navscope.sim.profile import load_profile
         from navscope.sim.profiled import apply_profile
 
         effects = apply_profile(load_profile(profile), w, laser, enc_model, robot, _route_length(w))
@@ -591,7 +591,7 @@ def simulate(
     """Simulate ``world`` (a built-in name, a YAML path, YAML text or a World) and return the reference dataset.
 
     The same world, seed and parameters give the same arrays, bit for bit. ``progress("simulate", done,
-    total)`` (:mod:`navscope.progress`) is called every simulated second, in whole simulated seconds; its
+    total)`` (:mod:`navscope.base.progress`) is called every simulated second, in whole simulated seconds; its
     last call, when the run ends (at the time cap or 2 s after the route's end), has ``done == total``.
     ``rate_laser``: the scan rate (Hz; default 10, or the profile's). ``profile``: a
     :class:`navscope.calibrate.Profile`, a profile file or the name of a shipped one (``intel``, ``fr079``):

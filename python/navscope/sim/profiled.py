@@ -1,4 +1,4 @@
-"""What a profile (:mod:`navscope.calibrate.profile`, fitted from a real log) changes in a simulation.
+"""What a profile (:mod:`navscope.sim.profile`, fitted from a real log) changes in a simulation.
 
 The profile's estimates become the laser's geometry, rate and errors (:class:`navscope.sim.sensors.LaserErrors`),
 the odometry's systematic and random errors, stalls and time offset, and the operator's speed, turn rate,
@@ -33,9 +33,9 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from navscope.calibrate.profile import Profile
 from navscope.sim import sensors as sn
 from navscope.sim.model import LaserModel, RobotModel
+from navscope.sim.profile import Profile
 from navscope.sim.world import World
 
 __all__ = ["ProfileEffects", "apply_profile"]

@@ -20,7 +20,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
-from navscope import yamlsafe
+from navscope.base import yamlsafe
 from navscope.errors import ConfigError
 
 __all__ = ["World", "load_world", "BUILTIN_WORLDS", "world_text", "WALL_THICKNESS", "WALL_HEIGHT"]

@@ -46,8 +46,8 @@ t_peak_s, pose {x_m, y_m, theta_deg}, severity, level, indicators, cause, detect
 ``format_version``), in memory exactly as in the file (docs/architecture.md 3.4.9).
 
 Scoring against the testbed's event log is in :mod:`navscope.singularity.score`; test specifications in
-:mod:`navscope.singularity.spec`; per-iteration analysis in :mod:`navscope.singularity.analyze`; figures in
-:mod:`navscope.singularity.figures`.
+:mod:`navscope.run.spec`; per-iteration analysis in :mod:`navscope.singularity.analyze`; figures in
+:mod:`navscope.viz.singularities`.
 """
 
 from __future__ import annotations

@@ -37,19 +37,19 @@ from typing import Any
 import numpy as np
 
 from navscope.analysis.pair import VariantStudy, errors_to, scan_xy, study_pair
-from navscope.atomic import atomic_path, savefig, write_text
-from navscope.config import IcpParams
+from navscope.base.atomic import atomic_path, savefig, write_text
+from navscope.base.names import canonical_variant
 from navscope.dataset import Dataset
 from navscope.errors import InputError
+from navscope.icp.matching import EXTRA_VARIANTS, VARIANTS
+from navscope.icp.params import IcpParams
 from navscope.io import load
-from navscope.matching import EXTRA_VARIANTS, VARIANTS
-from navscope.names import canonical_variant
 from navscope.rundir import RunDir, load_run
 from navscope.trajectory import Trajectory, compose, relative
 
 __all__ = ["analyze", "analyze_pair", "DEFAULT_VARIANTS"]
 
-# the variants analysed when none are named: the core's (navscope.matching.VARIANTS)
+# the variants analysed when none are named: the core's (navscope.icp.matching.VARIANTS)
 DEFAULT_VARIANTS = VARIANTS
 
 

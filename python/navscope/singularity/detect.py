@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from navscope.atomic import write_text
+from navscope.base.atomic import write_text
+from navscope.base.jsonsafe import json_safe
 from navscope.errors import NavscopeError
 from navscope.io import load, read_relations
-from navscope.jsonsafe import json_safe
 from navscope.rundir import RunData, RunDir, load_run
 from navscope.singularity.fuse import fuse
 from navscope.singularity.gt import GtParams, detect_gt, relation_increments

@@ -1,6 +1,6 @@
 """How the figures are written: the formats (PNG, SVG, PDF) and the resolution of the raster ones.
 
-Every figure of a run (:mod:`navscope.viz.figures`, :mod:`navscope.singularity.figures`) is saved through
+Every figure of a run (:mod:`navscope.viz.figures`, :mod:`navscope.viz.singularities`) is saved through
 :meth:`FigureOutput.save`: one file per format beside each other (``errors.png``, ``errors.svg``), each written
 atomically. ``navscope report --format png,svg --dpi 200`` builds one from the command line
 (:func:`figure_output`); the default is PNG at :data:`DEFAULT_DPI`.
@@ -28,7 +28,7 @@ class FigureOutput:
 
     def save(self, fig: Any, path: str | Path) -> Path:
         """Save ``fig`` as ``path`` in each format (the suffix replaced); returns the first format's path."""
-        from navscope.atomic import savefig
+        from navscope.base.atomic import savefig
 
         path = Path(path)
         written = [savefig(fig, path.with_suffix("." + f), dpi=self.dpi) for f in self.formats]

@@ -35,7 +35,7 @@
     if (children) for (const c of children) if (c !== null && c !== undefined) e.append(c);
     return e;
   }
-  // the one rule of navscope.numbers: fixed decimals per unit (m 3, cm 1, deg 2, s 1, severity 1, ...)
+  // the one rule of navscope.base.numbers: fixed decimals per unit (m 3, cm 1, deg 2, s 1, severity 1, ...)
   const DECIMALS = D.decimals || { m: 3, cm: 1, deg: 2, s: 1, severity: 1, "%": 1, "": 3 };
   const SYMBOLS = D.unit_symbols || { deg: "°", severity: "", "": "" };
   function fixedU(v, unit, signed) {

@@ -125,7 +125,7 @@ def _print_json(data) -> None:
     """A command's result as strict JSON on standard output (NaN and infinity as null), for scripts and CI."""
     import json
 
-    from navscope.jsonsafe import json_safe
+    from navscope.base.jsonsafe import json_safe
 
     typer.echo(json.dumps(json_safe(data), indent=2, default=str))
 
@@ -174,8 +174,8 @@ def simulate(
     Built-in worlds: dm-mapping, corridor, round-room, box-room, slippery, real-quirks (odometry stalls and an interlaced laser).
     """
     try:
+        from navscope.cli.present import ProgressBars
         from navscope.errors import ConfigError
-        from navscope.present import ProgressBars
         from navscope.sim import simulate_to_file
 
         _refuse_existing(out, force, "--out")
@@ -271,9 +271,9 @@ def info(
 ) -> None:
     """Show a dataset's streams, counts, duration, rates, beams, field of view, range limits, gaps, events."""
     try:
+        from navscope.cli.present import print_info
         from navscope.io import parse_topic_options
         from navscope.io.info import describe
-        from navscope.present import print_info
 
         summary = describe(dataset, lenient=lenient, topics=parse_topic_options(topic))
         if as_json:
@@ -358,9 +358,9 @@ def run(
 
     The run is written next to --out and put in place when it is complete: a failing run keeps an earlier one."""
     try:
+        from navscope.cli.present import ProgressBars
         from navscope.io import parse_topic_options
         from navscope.nav import run_solutions
-        from navscope.present import ProgressBars
 
         if relations is not None and not build_ref:
             raise InputError("--relations: only with --reference (evaluate takes its own --relations)")
@@ -383,7 +383,7 @@ def run(
                 map_policy=map_policy,
             )
         if build_ref:
-            from navscope.present import print_reference
+            from navscope.cli.present import print_reference
             from navscope.reference import build_reference
 
             with ProgressBars(console) as bars:
@@ -425,7 +425,7 @@ def reference(
     """Build a per-pair reference from the run's own scans: RUN/reference/ (a multi-scan graph, its twin with a
     second matcher, the relations check). `navscope evaluate` and `navscope singularities --score` then use it."""
     try:
-        from navscope.present import ProgressBars, print_reference
+        from navscope.cli.present import ProgressBars, print_reference
         from navscope.reference import ReferenceOptions, build_reference
 
         opts = ReferenceOptions(neighbours=neighbours, window_s=window, relations_tol_s=relations_tol)
@@ -464,9 +464,9 @@ def calibrate(
     """Fit a profile of the robot, its sensors, its operator and its scenes from a real log: every parameter
     with its estimate and spread. `navscope simulate --profile PROFILE.yaml` reproduces it."""
     try:
-        from navscope.atomic import write_text as write_text_atomic
+        from navscope.base.atomic import write_text as write_text_atomic
         from navscope.calibrate import calibrate as fit
-        from navscope.present import print_profile
+        from navscope.cli.present import print_profile
 
         _refuse_existing(out, force, "--out")
         from navscope.io import parse_topic_options
@@ -505,8 +505,8 @@ def compare_model(
     verdict per row."""
     try:
         from navscope.calibrate.compare import compare_model as cmp
+        from navscope.cli.present import print_comparison
         from navscope.io import parse_topic_options
-        from navscope.present import print_comparison
 
         topics = parse_topic_options(topic) if topic else None
         result = cmp(
@@ -561,8 +561,8 @@ def evaluate(
 
     Writes RUN/evaluation.json and RUN/errors/<solution>.parquet (error series against ground truth)."""
     try:
+        from navscope.cli.present import print_summary
         from navscope.evaluate import evaluate_files, evaluate_run
-        from navscope.present import print_summary
 
         if reference is not None and not run_dir.is_dir():  # two trajectory files, as evo_ape takes them
             if relations is not None:
@@ -638,10 +638,10 @@ def singularities(
     RUN/singularities.json. A run with a ground truth that has not been evaluated is evaluated first (`navscope
     evaluate RUN`, said on the terminal): the report and the figures show both."""
     try:
+        from navscope.cli.present import ProgressBars, print_singularities
         from navscope.evaluate import evaluate_run
-        from navscope.present import ProgressBars, print_singularities
         from navscope.singularity.detect import detect_run_data
-        from navscope.singularity.figures import make_singularity_figures
+        from navscope.viz.singularities import make_singularity_figures
 
         rd = RunDir(run_dir)
         if rd.is_run() and rd.trajectory_path("ground-truth").is_file() and not rd.evaluation_path.is_file():
@@ -731,7 +731,7 @@ def analyze(
             )
         import json
 
-        from navscope.present import print_analysis
+        from navscope.cli.present import print_analysis
 
         summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
         if as_json:
@@ -761,8 +761,8 @@ def test_spec(
 ) -> None:
     """Run a test specification (simulate, run, detect) and report pass or fail with the exit code."""
     try:
-        from navscope.present import print_spec
-        from navscope.singularity.spec import run_spec
+        from navscope.cli.present import print_spec
+        from navscope.run.spec import run_spec
 
         with console.status(f"running the scenarios of {spec} (simulate, run, detect)", spinner="dots"):
             outcome = run_spec(spec, out=out)
@@ -805,7 +805,7 @@ def report(
     """Write RUN/report.html: the answer at a glance (where, when and why each solution broke), then metrics,
     maps, errors, incidents with drill-downs, a timeline and every figure, in one self-contained page."""
     try:
-        from navscope.present import ProgressBars
+        from navscope.cli.present import ProgressBars
         from navscope.report import build_report
         from navscope.viz.output import figure_output
 
@@ -839,9 +839,9 @@ def demo(
 ) -> None:
     """The whole pipeline on the built-in world dm-mapping: simulate, run, evaluate, singularities, figures, report."""
     try:
-        from navscope.demo import WORLD, run_demo
-        from navscope.present import ProgressBars, print_incidents, print_summary
+        from navscope.cli.present import ProgressBars, print_incidents, print_summary
         from navscope.report.incidents import incidents_of
+        from navscope.run.demo import WORLD, run_demo
 
         what = {
             "simulate": f"simulating {WORLD} (seed {seed}, "
@@ -922,7 +922,7 @@ def campaign(
 
     try:
         from navscope.campaign import run_campaign
-        from navscope.present import CampaignBar
+        from navscope.cli.present import CampaignBar
 
         with CampaignBar(console) as bar:
             s = run_campaign(spec, out, scheduler=scheduler, workers=workers, progress=bar, retry_failed=retry_failed)
@@ -999,8 +999,8 @@ def export(
     Scans, every solution's pose, path and error series, the cumulative sensor maps, the incidents and the
     testbed's events on one timeline; open OUT.mcap in Foxglove and import OUT.layout.json as its layout."""
     try:
+        from navscope.cli.present import ProgressBars
         from navscope.foxglove import export_foxglove
-        from navscope.present import ProgressBars
 
         with ProgressBars(console, prefix="export: ", transient=True) as bars:
             res = export_foxglove(run_dir, foxglove, progress=bars)

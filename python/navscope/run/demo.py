@@ -1,5 +1,5 @@
 """The end-to-end demo on the built-in world ``dm-mapping``: simulate, run every solution, evaluate, identify
-the singularities, draw the figures and write the report (:mod:`navscope.pipeline`, the one road).
+the singularities, draw the figures and write the report (:mod:`navscope.run.pipeline`, the one road).
 
 ``navscope demo --out DIR`` (the README's main job) calls :func:`run_demo` and says where everything is.
 """
@@ -11,8 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from navscope.pipeline import run_pipeline, simulate_dataset
-from navscope.progress import Progress
+from navscope.base.progress import Progress
+from navscope.run.pipeline import run_pipeline, simulate_dataset
 
 __all__ = ["DEMO_STAGES", "WORLD", "run_demo"]
 
@@ -33,7 +33,7 @@ def run_demo(
     ``out/dm-mapping.mcap`` is the simulated dataset, ``out/run/`` the run directory (trajectories,
     diagnostics, imu.npz, evaluation.json, errors/, singularities.json scored against the testbed's event log,
     figures/ and report.html), as the step-by-step CLI path makes it. ``on_stage(stage, index, total)`` is
-    called as each of :data:`DEMO_STAGES` starts; ``progress(stage, done, total)`` (:mod:`navscope.progress`)
+    called as each of :data:`DEMO_STAGES` starts; ``progress(stage, done, total)`` (:mod:`navscope.base.progress`)
     is handed to the stages that report their progress (simulate, the solutions, the singularity detectors).
     Returns ``out``, ``dataset``, ``run`` (the run directory's path), ``rundir`` (the
     :class:`navscope.rundir.RunDir` the stages read), ``evaluation`` (the dict), ``singularities`` (the dict),

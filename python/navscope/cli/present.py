@@ -2,7 +2,7 @@
 
 The library returns data (dicts, dataclasses, paths) and never prints; :mod:`navscope.cli` calls these
 functions to show it. Each takes an optional rich ``console`` (tests pass one that records). The library's
-progress callbacks (:mod:`navscope.progress`) become bars here too: :class:`ProgressBars`, :class:`CampaignBar`.
+progress callbacks (:mod:`navscope.base.progress`) become bars here too: :class:`ProgressBars`, :class:`CampaignBar`.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from navscope.base.numbers import fixed, segment_lengths_text
 from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT
-from navscope.numbers import fixed, segment_lengths_text
 from navscope.singularity.records import Singularities
 
 __all__ = [
@@ -28,7 +28,7 @@ __all__ = [
 
 
 def _fmt(v, unit: str = "", scale: float = 1.0) -> str:
-    """A value with its unit's decimals (:mod:`navscope.numbers`, the rule of the page and the figures too)."""
+    """A value with its unit's decimals (:mod:`navscope.base.numbers`, the rule of the page and the figures too)."""
     if v is None or isinstance(v, bool):
         return "-"
     try:
@@ -376,7 +376,7 @@ def print_info(summary: dict[str, Any], console: Any = None) -> None:
 
 class ProgressBars:
     """rich progress bars driven by the package's ``progress(stage, done, total)`` callbacks
-    (:mod:`navscope.progress`): one bar per stage, added when the stage first reports, moved to ``done`` of
+    (:mod:`navscope.base.progress`): one bar per stage, added when the stage first reports, moved to ``done`` of
     ``total`` at each call (so a stage that finished ends full). Use as a context manager and pass the object
     as the ``progress`` argument.
 
@@ -517,7 +517,7 @@ def print_analysis(summary: dict, console=None) -> None:
 
 
 def print_spec(result: Any, console: Any = None) -> None:
-    """A spec's outcome (:class:`navscope.singularity.spec.SpecResult`) as a pass/fail table."""
+    """A spec's outcome (:class:`navscope.run.spec.SpecResult`) as a pass/fail table."""
     from rich.console import Console
     from rich.table import Table
 

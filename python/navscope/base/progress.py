@@ -4,7 +4,7 @@ A library function that takes long accepts ``progress: Progress | None`` and cal
 ``stage`` names the unit of work (``"simulate"``, a solution's name, ``"meta-data"``, ``"trials"`` ...), ``done``
 and ``total`` count that stage's steps in the stage's own unit (simulated seconds, scan pairs, trials), and
 the last call of a stage that finished has ``done == total``. Nothing in the library draws or prints: the
-command line turns these calls into progress bars (``navscope.present.ProgressBars``).
+command line turns these calls into progress bars (``navscope.cli.present.ProgressBars``).
 """
 
 from __future__ import annotations

@@ -56,9 +56,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from navscope import _core
-from navscope.config import IcpParams
 from navscope.dataset import Dataset, PoseStream, Scans
 from navscope.errors import ConfigError, InputError
+from navscope.icp.params import IcpParams
 from navscope.trajectory import Trajectory
 
 __all__ = [
@@ -297,7 +297,7 @@ class OdometryResult:
     iterations: dict[str, np.ndarray]
     variant: str
     params: IcpParams
-    #: the interlace estimate that set ``params.sweeps`` (:func:`navscope.nav.interlace.estimate_interlace`,
+    #: the interlace estimate that set ``params.sweeps`` (:func:`navscope.icp.interlace.estimate_interlace`,
     #: from the scans and the guesses' turn rate), or why there is none (``sweeps`` given, no guesses, points)
     interlace: dict[str, Any] | None = None
 
@@ -455,7 +455,7 @@ def odometry(
     ``scans``: a :class:`navscope.Scans` (polar ranges; conversion and validity in the core) or a list of
     (Ni, 2) point arrays. ``guesses`` (N-1, 3): the given relative pose of scan k in the frame of scan k-1
     (e.g. encoder increments); zero motion when None. What each pair is matched from follows
-    ``guess_policy`` (default ``robust``, see :class:`navscope.config.IcpParams`); the diagnostics say per
+    ``guess_policy`` (default ``robust``, see :class:`navscope.icp.params.IcpParams`); the diagnostics say per
     pair which hypothesis won (``hypothesis``), how many were matched (``hypotheses``) and how far apart the
     given guess and the constant-velocity prediction were (``spread_t`` m, ``spread_theta`` rad).
     ``previous``: the estimate of the pair before the first (a log matched in blocks keeps its
@@ -518,7 +518,7 @@ _NO_TURN_RATE = "not estimated: no guesses for the turn rate (give sweeps=2 for 
 
 def _interlace_from_guesses(scans: Scans, g: np.ndarray) -> dict[str, Any]:
     """The interlace estimate of ``navscope run`` with the chained guesses standing for the encoder."""
-    from navscope.nav.interlace import estimate_interlace  # it matches with navscope.match: an import cycle
+    from navscope.icp.interlace import estimate_interlace  # it matches with navscope.match: an import cycle
 
     poses = Trajectory.from_increments(scans.t, g).poses
     return estimate_interlace(Dataset(scans=scans, odom=PoseStream(scans.t.copy(), poses)))

@@ -176,19 +176,19 @@ def _check_against_core() -> None:
     ``Literal`` of each enum field its choices in its order (a drift fails the import, naming the field)."""
     names = list(IcpParams.model_fields)
     if names != list(_SPECS):
-        raise ImportError(f"navscope.config.IcpParams: fields {names} are not the core's PARAMETERS {list(_SPECS)}")
+        raise ImportError(f"navscope.icp.params.IcpParams: fields {names} are not the core's PARAMETERS {list(_SPECS)}")
     for name, info in IcpParams.model_fields.items():
         spec = _spec(name)
         if spec["kind"] != "enum":
             if info.annotation is not {"int": int, "float": float}[spec["kind"]]:
                 raise ImportError(
-                    f"navscope.config.IcpParams.{name}: {info.annotation} is not the core's {spec['kind']}"
+                    f"navscope.icp.params.IcpParams.{name}: {info.annotation} is not the core's {spec['kind']}"
                 )
             continue
         given = get_args(info.annotation)
         if given != tuple(spec["choices"]):
             raise ImportError(
-                f"navscope.config.IcpParams.{name}: Literal{list(given)} is not the core's {spec['choices']}"
+                f"navscope.icp.params.IcpParams.{name}: Literal{list(given)} is not the core's {spec['choices']}"
             )
 
 

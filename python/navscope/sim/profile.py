@@ -164,7 +164,7 @@ def load_profile(spec: str | Path | Profile) -> Profile:
         raise InputError(f"{spec}: no such profile file (the profiles that ship with navscope: {names})")
     import yaml
 
-    from navscope import yamlsafe
+    from navscope.base import yamlsafe
 
     try:
         doc = yamlsafe.safe_load(path.read_text(encoding="utf-8"))

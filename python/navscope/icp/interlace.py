@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from navscope.dataset import Dataset, Scans
-from navscope.nav.poses import poses_at
+from navscope.trajectory import poses_at
 
 __all__ = ["estimate_interlace", "MIN_OFFSET_S", "MIN_SIGMAS", "MIN_TURN_RATE"]
 

@@ -19,11 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, overload
 
+from navscope.base.progress import Progress, checked_progress
 from navscope.dataset import Dataset
 from navscope.errors import ConfigError
 from navscope.evaluate import evaluate_run
 from navscope.nav import run_solutions
-from navscope.progress import Progress, checked_progress
 from navscope.report import build_report
 from navscope.report.build import draw_figures
 from navscope.rundir import RunDir
@@ -123,7 +123,7 @@ def run_pipeline(
     ``guess_policy`` None keeps the configured one); ``relations`` (a relations file) makes the relations the reference of
     the evaluation and the singularities; ``score`` scores the singularities against the testbed's event log;
     ``detect_params`` are the detectors' parameters (``navscope.singularity.detect``).
-    ``progress(stage, done, total)`` (:mod:`navscope.progress`) is handed to the stages that report their
+    ``progress(stage, done, total)`` (:mod:`navscope.base.progress`) is handed to the stages that report their
     progress: the solutions (one stage per solution), the singularity detectors (``meta-data``,
     ``ground-truth`` or ``relations``) and the report (``drill-downs``, ``page``); ``on_stage`` tells which pipeline stage the calls belong to.
     """

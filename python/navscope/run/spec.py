@@ -46,12 +46,12 @@ from typing import Any
 
 import yaml
 
-from navscope import yamlsafe
+from navscope.base import yamlsafe
+from navscope.base.safepath import NAME_RE, check_name
 from navscope.dataset import Dataset
 from navscope.errors import ConfigError
 from navscope.evaluate import renamed_metric
-from navscope.pipeline import run_pipeline, simulate_dataset
-from navscope.safepath import NAME_RE, check_name
+from navscope.run.pipeline import run_pipeline, simulate_dataset
 from navscope.singularity._common import CAUSES
 from navscope.singularity.records import Singularity
 
@@ -310,7 +310,7 @@ class SpecResult:
 
 
 def run_spec(path: str | Path, out: str | Path | None = None) -> SpecResult:
-    """Run every scenario of the spec (simulate, run, evaluate, detect: :mod:`navscope.pipeline`) and check its
+    """Run every scenario of the spec (simulate, run, evaluate, detect: :mod:`navscope.run.pipeline`) and check its
     expectations. Runs are kept under ``out`` (default: a temporary folder that is removed afterwards)."""
     scenarios = load_spec(path)
     tmp = None

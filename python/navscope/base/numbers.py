@@ -1,5 +1,5 @@
 """The one rule for showing a number: a fixed count of decimals per unit, the same in the terminal
-(:mod:`navscope.present`), the report page (its data carries :data:`DECIMALS`, which ``report.js`` applies)
+(:mod:`navscope.cli.present`), the report page (its data carries :data:`DECIMALS`, which ``report.js`` applies)
 and the figures.
 
 =========  ========  ==================================================
