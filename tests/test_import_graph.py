@@ -1,5 +1,5 @@
 """The package's import graph has no cycle, counting every import: at module level, inside functions and under
-``if TYPE_CHECKING:`` (docs/architecture.md 2.3: a piece two modules share lives in the lower one)."""
+``if TYPE_CHECKING:`` (docs/architecture.md 2.4: a piece two modules share lives in the lower one)."""
 
 from __future__ import annotations
 
@@ -95,7 +95,7 @@ def test_only_the_command_line_imports_rich():
     assert not found, f"rich imported outside the command line: {', '.join(found)}"
 
 
-# The house (docs/architecture.md 2.3): each room (a subpackage, or a module at the package root) on a floor;
+# The house (docs/architecture.md 2.4): each room (a subpackage, or a module at the package root) on a floor;
 # an import may only go down to a lower floor. The package's own __init__ (the public API, which names
 # everything lazily) stands above them all, and the Rust core (navscope._core) below them all.
 FLOORS: tuple[tuple[str, ...], ...] = (
@@ -130,7 +130,7 @@ def test_every_import_goes_down_a_floor():
     g = import_graph()
     rooms = {_room(m) for m in g if m != "navscope"}
     unplaced = sorted(rooms - set(floor))
-    assert not unplaced, f"rooms on no floor (add them to FLOORS and docs/architecture.md 2.3): {unplaced}"
+    assert not unplaced, f"rooms on no floor (add them to FLOORS and docs/architecture.md 2.4): {unplaced}"
     up = []
     for mod, edges in g.items():
         if mod == "navscope":
