@@ -1057,7 +1057,3 @@ def main() -> None:
     except KeyboardInterrupt:
         console.print("interrupted")
         sys.exit(130)
-
-
-if __name__ == "__main__":
-    main()

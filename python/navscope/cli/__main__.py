@@ -1,0 +1,5 @@
+"""``python -m navscope.cli``: the ``navscope`` command."""
+
+from navscope.cli import main
+
+main()
