@@ -50,7 +50,7 @@ from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, 
 from navscope.nav.solutions import poses_at
 from navscope.progress import Progress, checked_progress
 from navscope.rundir import load_run, mount_of, read_evaluation
-from navscope.singularity.records import Incident
+from navscope.singularity.records import Incident, level_of
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
 from navscope.viz.figures import run_errors, scan_points_world
@@ -529,9 +529,9 @@ def _marks(
 
 
 def severity_level(severity: float) -> Any:
-    """Log level of an incident: Info below severity 2, Warning below 4, Error from 4 on."""
-
-    return LogLevel.Info if severity < 2.0 else LogLevel.Warning if severity < 4.0 else LogLevel.Error
+    """Log level of an incident, by its level (:func:`navscope.singularity.records.level_of`): Info for low,
+    Warning for medium, Error for high."""
+    return {"low": LogLevel.Info, "medium": LogLevel.Warning, "high": LogLevel.Error}[level_of(severity)]
 
 
 def _incident_streams(scene: Scene) -> list[Stream]:
