@@ -95,7 +95,7 @@ def test_an_incident_is_formatted_as_it_is():
     (i,) = incidents_of(doc, t0=T0, t_end=T0 + 60.0)  # the events are not read beside the incidents
     assert i["id"] == "I1" and (i["x_m"], i["y_m"]) == (1.5, -2.0) and i["level"] == "high"
     assert i["t_start_rel"] == 5.0 and i["t_end_rel"] == 7.0 and i["t_peak_rel"] == pytest.approx(5.5)
-    assert i["evidence"] == {"low-valid-ratio": {"value": 0.02, "baseline": 0.9, "scale": 0.05}}
+    assert i["evidence"] == {"low-valid-ratio": {"value": 0.02, "baseline": 0.9, "scale": 0.05, "unit": "1"}}
     assert i["stressors"] == ["laser_fault"]
     assert [d["t_start_rel"] for d in i["detail"]] == [pytest.approx(5.0), pytest.approx(5.5)]
 

@@ -7,7 +7,7 @@ directory's reader (:func:`navscope.rundir.read_singularities`: :class:`navscope
 
 ``id`` ("I1", ...), ``t_start``, ``t_end`` (data stamps, s), ``t_start_rel``, ``t_end_rel``, ``t_peak_rel`` (s
 since the first scan), ``x_m``, ``y_m`` (world frame), ``cause``, ``severity``, ``level`` (low / medium / high),
-``solutions``, ``detectors``, ``evidence`` (indicator -> {value, baseline, scale}), ``stressors``, ``axis`` (the
+``solutions``, ``detectors``, ``evidence`` (indicator -> {value, baseline, scale, unit}), ``stressors``, ``axis`` (the
 weak direction of a degenerate geometry, or None) and ``detail`` (the per-solution records, each with
 ``solution``, ``t_start``, ``t_end``, ``t_start_rel``, ``t_end_rel``, ``t_peak_rel``, ``severity``, ``level``,
 ``cause``, ``indicators``, ``detectors``, ``stressors``, ``axis`` and ``reference``).
@@ -108,8 +108,7 @@ def _view(r: Incident, off: float) -> dict[str, Any]:
         "level": r.level,
         "solutions": list(r.solutions),
         "detectors": list(r.detectors),
-        # the page shows the numbers; their unit is the indicator's (docs/architecture.md 3.4.9)
-        "evidence": {k: {"value": e.value, "baseline": e.baseline, "scale": e.scale} for k, e in r.evidence.items()},
+        "evidence": {k: e.to_dict() for k, e in r.evidence.items()},
         "stressors": list(r.stressors),
         "axis": r.axis,
         "detail": detail,

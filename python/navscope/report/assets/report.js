@@ -799,7 +799,7 @@
       el("td", { text: r.cause }), el("td", { text: (r.indicators || []).join(", ") })]));
     if (evKeys.length) {
       ds.append(el("tr", null, [el("th", { text: "evidence" }), el("th", { text: "value" }), el("th", { text: "baseline" }), el("th", { text: "scale" }), el("th", { colspan: 2, text: "" })]));
-      for (const k of evKeys) { const e = ev[k] || {}; ds.append(el("tr", { "data-evidence": k }, [el("td", { text: k }), el("td", { class: "num", text: fixedU(e.value, "") }), el("td", { class: "num", text: fixedU(e.baseline, "") }), el("td", { class: "num", text: fixedU(e.scale, "") }), el("td", { colspan: 2 })])); }
+      for (const k of evKeys) { const e = ev[k] || {}; ds.append(el("tr", { "data-evidence": k }, [el("td", { text: k + (e.unit && e.unit !== "1" ? " (" + e.unit + ")" : "") }), el("td", { class: "num", text: fixedU(e.value, "") }), el("td", { class: "num", text: fixedU(e.baseline, "") }), el("td", { class: "num", text: fixedU(e.scale, "") }), el("td", { colspan: 2 })])); }
     }
     if (!d) {
       box.dataset.pair = "";
