@@ -214,6 +214,7 @@ def test_tilt_from_the_run_directory_alone(tmp_path):
     assert bumps
     on = (alone[0] >= bumps[0].t_start) & (alone[0] <= bumps[0].t_end + 0.5)
     assert alone[1][on].max() > 0.03 > alone[1][alone[0] < bumps[0].t_start - 1.0].max()
-    # without imu.npz (an older run), no dataset and no IMU: no tilt indicator rather than a failure
+    # without imu.npz and no dataset in memory: no tilt indicator rather than a failure (the dataset file is
+    # never reopened)
     (run / "imu.npz").unlink()
     assert tilt_series(load_run(run)) is None

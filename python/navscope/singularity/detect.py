@@ -12,6 +12,7 @@ import numpy as np
 
 from navscope.atomic import write_text
 from navscope.errors import NavscopeError
+from navscope.io.relations import read_relations
 from navscope.jsonsafe import json_safe
 from navscope.rundir import RunData, RunDir, event_document, incident_document, load_run
 from navscope.singularity.fuse import fuse
@@ -26,29 +27,15 @@ __all__ = ["detect_run", "detect_run_data", "detect", "tilt_series", "result_doc
 
 def tilt_series(rd: RunData, tau: float = 2.0, dataset=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Tilt of the scan plane (rad) from the IMU: the dataset's when given, else the run directory's
-        ``imu.npz`` (written by ``run_solutions``), else the run's dataset file when it has one (unless run.json
-    says the dataset has no IMU).
+    ``imu.npz`` (``RunDir.imu``: ``run_solutions`` writes it whenever the dataset has an IMU, so the dataset file
+    is never reopened); None without an IMU.
 
         Roll and pitch are the gyro's x and y rates integrated with a leak of time constant ``tau`` (2 s), and the
         tilt is the larger magnitude. The accelerometer is not used: on a skid-steer robot it swings by several
         m/s^2 in every turn, which an accelerometer-based tilt takes for degrees of pitch. Measured on
         dm-mapping: 0.05-0.1 rad on its bump field, below 0.05 rad everywhere else.
     """
-    ds = dataset
-    imu = getattr(ds, "imu", None) if ds is not None else getattr(rd, "imu", None)
-    if imu is None and ds is None:
-        src = rd.run.get("dataset")
-        if "imu" in rd.run and rd.run["imu"] is None:
-            return None  # run_solutions found no IMU in the dataset: no need to read it again
-        if not src or not Path(src).exists():
-            return None
-        try:
-            from navscope.io import load
-
-            ds = load(src)
-        except Exception:  # the reader is optional here: no IMU, no tilt indicator
-            return None
-        imu = getattr(ds, "imu", None)
+    imu = getattr(dataset, "imu", None) if dataset is not None else rd.imu
     if imu is None or len(imu) < 3:
         return None
     t = np.asarray(imu.t, float)
@@ -89,8 +76,6 @@ def first_scan_time(rd: RunData) -> float:
 def _load_relations(relations):
     if relations is None or hasattr(relations, "rel"):
         return relations
-    from navscope.io import read_relations
-
     return read_relations(relations)
 
 
