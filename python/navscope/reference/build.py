@@ -511,6 +511,28 @@ def build_reference(
     assert valid is not None  # the run has scans (checked above)
     table = _pair_table(t, scans, finals[opts.primary], finals[opts.twin], cov, primary.spanned(n), mount, opts, valid)
     step("pairs")
+    timings["total"] = round(time.perf_counter() - t_start, 3)
+    summary = _summary(run, opts, n, table, primary, twin, check, held, timings, mount)
+    anchor = _anchor(run, float(t[0]))
+    _write(run_dir, t, finals, mount, anchor, table, rel_table, summary)
+    run.forget("reference")  # a RunDir handed in reads the new folder when next asked
+    return summary
+
+
+def _summary(
+    run: RunData,
+    opts: ReferenceOptions,
+    n: int,
+    table: dict[str, np.ndarray],
+    primary: _Graph,
+    twin: _Graph,
+    check: RelationsCheck | None,
+    held: HeldOut | None,
+    timings: dict[str, float],
+    mount: np.ndarray,
+) -> ReferenceSummary:
+    """The reference's summary: the pairs scored and why not, the twins' agreement and the abnormality floor
+    drawn from it, the edges, the relations check and the held-out figures."""
     why = np.asarray(table["why_not"])
     counts = {w: int((why == w).sum()) for w in WHY_NOT}
     # the twins' agreement where nothing else rules a pair out
@@ -519,11 +541,10 @@ def build_reference(
     twin_deg = Percentiles.of(table["twin_diff_deg"][judged])
     floor_m = max(0.01, 3.0 * twin_mm.p99 / 1000.0) if math.isfinite(twin_mm.p99) else 0.01
     floor_deg = max(0.5, 3.0 * twin_deg.p99) if math.isfinite(twin_deg.p99) else 0.5
-    timings["total"] = round(time.perf_counter() - t_start, 3)
     notes = []
     if not run.trajectories.get(f"vo-{opts.primary}"):
         notes.append(f"the run has no vo-{opts.primary}: its chain was computed here to start the graph")
-    summary = ReferenceSummary(
+    return ReferenceSummary(
         options=opts,
         n_scans=n,
         n_pairs=n - 1,
@@ -542,10 +563,6 @@ def build_reference(
         laser_mount=mount_document(mount),
         notes=tuple(notes),
     )
-    anchor = _anchor(run, float(t[0]))
-    _write(run_dir, t, finals, mount, anchor, table, rel_table, summary)
-    run.forget("reference")  # a RunDir handed in reads the new folder when next asked
-    return summary
 
 
 def _write(
