@@ -485,6 +485,7 @@ def build_reference(
     summary = _summary(opts, n, table, primary, twin, b, held, mount, tuple(notes))
     anchor = _anchor(run, float(t[0]))
     _write(run_dir, t, finals, mount, anchor, table, b.relations_table, summary)
+    run.forget("reference")  # a RunDir handed in reads the new folder when next asked
     return summary
 
 
