@@ -618,18 +618,20 @@ def _disagreement(c: _Ctx) -> None:
     for key, a, b in (("ve", c.vo, c.enc), ("vi", c.vo, c.ins), ("ei", c.enc, c.ins)):
         if a is None or b is None:
             continue
-        u = np.asarray(R.innovation(a, b, p))
+        u = [float(x) for x in R.innovation(a, b, p)]
         hs = m._dh[key]
-        base = np.array([hs[j].stats(floor) for j in range(3)])  # (median, sigma, count) per component
-        sj = R.disagreement(u, base[:, 0], base[:, 1], base[:, 2], p)
-        j = int(np.argmax(sj))  # the first of the strongest, as the batch picks it
-        best = float(sj[j])
-        sv = (float(u[j]), float(base[j, 0]), float(base[j, 1])) if best > 0 else (0.0, 0.0, 0.0)
+        best = 0.0
+        sv = (0.0, 0.0, 0.0)
+        for j in range(3):
+            med, sig, n = hs[j].stats(floor)
+            sj = R.disagreement(u[j], med, sig, n, p)
+            if sj > best:  # the first of the strongest, as the batch picks it
+                best, sv = float(sj), (u[j], med, sig)
         fired_ = best >= 1
-        for i in range(3):
-            hs[i].push(float(u[i]), fired_, adapt)
+        for j in range(3):
+            hs[j].push(u[j], fired_, adapt)
         c.dis[key] = best
-        st.values[f"innovation_{key}"] = float(np.max(np.abs(u)))
+        st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
         c.ev[f"disagreement-{key}"] = sv
 
 

@@ -53,6 +53,59 @@ __all__ = [
 Array = Any  # a float (one scan pair) or an ndarray (every pair of a table)
 
 
+# The few array operations the rules use, each exact for one pair's scalars (plain Python, no numpy scalar
+# overhead: the online monitor calls every rule on every scan pair) and for a table's arrays (numpy): the same
+# selections and the same IEEE arithmetic, so a rule gives the same bits either way (tested). Transcendental
+# functions (cos, sin, hypot) are numpy's in both.
+_ND = np.ndarray
+
+
+def where(c: Array, a: Array, b: Array) -> Array:
+    if type(c) is _ND or type(a) is _ND or type(b) is _ND:
+        return np.where(c, a, b)
+    return a if c else b
+
+
+def maximum(a: Array, b: Array) -> Array:
+    """numpy's maximum: NaN when either is NaN."""
+    if type(a) is _ND or type(b) is _ND:
+        return np.maximum(a, b)
+    return a if (a >= b or a != a) else b
+
+
+def minimum(a: Array, b: Array) -> Array:
+    """numpy's minimum: NaN when either is NaN."""
+    if type(a) is _ND or type(b) is _ND:
+        return np.minimum(a, b)
+    return a if (a <= b or a != a) else b
+
+
+def isfinite(x: Array) -> Array:
+    return np.isfinite(x) if type(x) is _ND else math.isfinite(x)
+
+
+def logical_not(x: Array) -> Array:
+    return np.logical_not(x) if type(x) is _ND else not x
+
+
+def copysign(a: Array, b: Array) -> Array:
+    if type(a) is _ND or type(b) is _ND:
+        return np.copysign(a, b)
+    return math.copysign(a, b)
+
+
+def divide(a: Array, b: Array) -> Array:
+    """IEEE division (a zero divisor gives an infinity or NaN, as numpy's), for a divisor a rule cannot rule
+    out as zero under every choice of parameters."""
+    if type(a) is _ND or type(b) is _ND:
+        return np.divide(a, b)
+    if b != 0:  # also a NaN divisor
+        return a / b
+    if a != a or a == 0:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
 @dataclass
 class MonitorParams:
     history: int = 100
@@ -106,62 +159,62 @@ def _wrap(a: Array) -> Array:
 # ------------------------------------------------------------------------------------------ low valid ratio
 def valid_ratio(recorded: Array, n_valid: Array, n_points: Array) -> Array:
     """The valid ratio: as recorded, else ``n_valid / n_points`` (NaN without points)."""
-    alt = np.where(n_points > 0, n_valid / np.where(n_points > 0, n_points, 1.0), np.nan)
-    return np.where(np.isfinite(recorded), recorded, alt)
+    alt = where(n_points > 0, n_valid / where(n_points > 0, n_points, 1.0), np.nan)
+    return where(isfinite(recorded), recorded, alt)
 
 
 def low_valid_ratio(vr: Array, med: Array, n: Array, p: MonitorParams) -> Array:
     """Below ``max(valid_ratio_min, valid_ratio_rel * baseline)`` (the absolute bar alone before ``min_history``
     values). Judged by its median; evidence ``(vr, median, sigma)``; stressor :func:`low_overlap`."""
-    thr = np.where(n < p.min_history, p.valid_ratio_min, np.maximum(p.valid_ratio_min, p.valid_ratio_rel * med))
-    fin = np.isfinite(vr)
-    return np.where(fin & (vr < thr), thr / np.maximum(np.where(fin, vr, 1.0), 1e-3), 0.0)
+    thr = where(n < p.min_history, p.valid_ratio_min, maximum(p.valid_ratio_min, p.valid_ratio_rel * med))
+    fin = isfinite(vr)
+    return where(fin & (vr < thr), thr / maximum(where(fin, vr, 1.0), 1e-3), 0.0)
 
 
 def low_overlap(vr: Array, med: Array, n: Array, strength: Array, p: MonitorParams) -> Array:
     """The ``low-overlap`` stressor: the valid ratio under ``overlap_stress`` times its baseline, not fired."""
-    return (n >= p.min_history) & np.isfinite(vr) & (strength < 1) & (vr < p.overlap_stress * med)
+    return (n >= p.min_history) & isfinite(vr) & (strength < 1) & (vr < p.overlap_stress * med)
 
 
 # ------------------------------------------------------------------------------------------ rejection spike
 def rejection_spike(rr: Array, med: Array, sig: Array, n: Array, p: MonitorParams) -> Array:
     """Above ``baseline + max(k * sigma, rejection_excess)``; evidence ``(rr, median, sigma)``."""
-    thr = np.maximum(med + p.k * sig, med + p.rejection_excess)
-    ok = (n >= p.min_history) & np.isfinite(rr) & (rr > med)
-    return np.where(ok, (rr - med) / np.where(ok, thr - med, 1.0), 0.0)
+    thr = maximum(med + p.k * sig, med + p.rejection_excess)
+    ok = (n >= p.min_history) & isfinite(rr) & (rr > med)
+    return where(ok, divide(rr - med, where(ok, thr - med, 1.0)), 0.0)
 
 
 # ------------------------------------------------------------------------------------------ termination reason
 def rate_limited(flag: Array, rate_before: Array) -> Array:
     """``iteration-cap`` / ``oscillation``: 1 on a pair with that reason unless this solution reports it on more
     than half of the recent pairs (then it is its normal behaviour)."""
-    return np.where(flag & (rate_before <= 0.5), 1.0, 0.0)
+    return where(flag & (rate_before <= 0.5), 1.0, 0.0)
 
 
 def match_failed(failed: Array) -> Array:
     """``match-failed``: 2 on a pair the matcher gave up on."""
-    return np.where(failed, 2.0, 0.0)
+    return where(failed, 2.0, 0.0)
 
 
 # ------------------------------------------------------------------------------------------ residual jump
 def residual_jump(res: Array, med: Array, sig: Array, n: Array, p: MonitorParams) -> Array:
     """Above ``max(baseline + k * sigma, residual_rel * baseline)``; evidence ``(res, median, sigma)``."""
-    thr = np.maximum(med + p.k * sig, p.residual_rel * med)
-    ok = (n >= p.min_history) & np.isfinite(res) & (res > med) & (thr > med)
-    return np.where(ok, (res - med) / np.where(ok, thr - med, 1.0), 0.0)
+    thr = maximum(med + p.k * sig, p.residual_rel * med)
+    ok = (n >= p.min_history) & isfinite(res) & (res > med) & (thr > med)
+    return where(ok, (res - med) / where(ok, thr - med, 1.0), 0.0)
 
 
 # ------------------------------------------------------------------------------------------ degenerate geometry
 def eig_per_pair(eig0: Array, n_valid: Array) -> Array:
     """The smallest eigenvalue per valid pair (NaN without one)."""
-    ok = np.isfinite(eig0) & (n_valid > 0)
-    return np.where(ok, eig0 / np.where(ok, n_valid, 1.0), np.nan)
+    ok = isfinite(eig0) & (n_valid > 0)
+    return where(ok, eig0 / where(ok, n_valid, 1.0), np.nan)
 
 
 def self_made_degeneracy(cond_all: Array, p: MonitorParams) -> Array:
     """The pre-rejection set conditioned ``degen_rel`` times below the bar: a degenerate kept set is then the
     variant's own rejection's doing (an adaptive threshold that kept one wall), not the scene's."""
-    return np.isfinite(cond_all) & (cond_all < p.condition_max / p.degen_rel)
+    return isfinite(cond_all) & (cond_all < p.condition_max / p.degen_rel)
 
 
 def degenerate_geometry(
@@ -179,32 +232,32 @@ def degenerate_geometry(
     below ``min(eig_min, baseline / degen_rel)``; never on a failed match, an unknown condition or a self-made
     degeneracy. Evidence ``(cond, condition median, condition sigma)``."""
     mh = p.min_history
-    cthr = np.where(cn < mh, p.condition_max, np.maximum(p.condition_max, p.degen_rel * cmed))
-    ethr = np.where(en < mh, p.eig_min, np.minimum(p.eig_min, emed / p.degen_rel))
-    s = np.where(np.isfinite(cond) & (cond > 0), cond / cthr, 0.0)
-    s = np.maximum(s, np.where(np.isfinite(e0n) & (ethr > 0), ethr / np.maximum(e0n, 1e-12), 0.0))
-    return np.where(np.logical_and(ok_geom, np.logical_not(self_made)), np.maximum(s, 0.0), 0.0)
+    cthr = where(cn < mh, p.condition_max, maximum(p.condition_max, p.degen_rel * cmed))
+    ethr = where(en < mh, p.eig_min, minimum(p.eig_min, emed / p.degen_rel))
+    s = where(isfinite(cond) & (cond > 0), cond / cthr, 0.0)
+    s = maximum(s, where(isfinite(e0n) & (ethr > 0), ethr / maximum(e0n, 1e-12), 0.0))
+    return where(ok_geom & logical_not(self_made), maximum(s, 0.0), 0.0)
 
 
 def degenerate_keep_out(strength: Array, ok_geom: Array, self_made: Array) -> Array:
     """The pairs whose condition and eigenvalue stay out of the baselines: fired, not judged, or self-made."""
-    return (strength >= 1) | np.logical_not(ok_geom) | self_made
+    return (strength >= 1) | logical_not(ok_geom) | self_made
 
 
 # ------------------------------------------------------------------------------------------ sensor dropout
 def sensor_dropout(vf: Array, npnt: Array, med: Array, n: Array, frozen: Array, p: MonitorParams) -> Array:
     """The valid-beam fraction below ``dropout_abs``, the number of points below ``dropout_rel`` times its
     baseline, or (at 2) a frozen scan. Evidence ``(n_points, median, 0)``."""
-    s_abs = np.where(np.isfinite(vf) & (vf < p.dropout_abs), p.dropout_abs / np.maximum(vf, 1e-3), 0.0)
-    ok = (n >= p.min_history) & np.isfinite(npnt) & (med > 0)
-    rel = np.where(ok, npnt / np.where(med > 0, med, 1.0), np.inf)
-    s = np.maximum(s_abs, np.where(rel < p.dropout_rel, p.dropout_rel / np.maximum(rel, 1e-3), 0.0))
-    return np.where(frozen, np.maximum(s, 2.0), s)
+    s_abs = where(isfinite(vf) & (vf < p.dropout_abs), p.dropout_abs / maximum(vf, 1e-3), 0.0)
+    ok = (n >= p.min_history) & isfinite(npnt) & (med > 0)
+    rel = where(ok, npnt / where(med > 0, med, 1.0), np.inf)
+    s = maximum(s_abs, where(rel < p.dropout_rel, p.dropout_rel / maximum(rel, 1e-3), 0.0))
+    return where(frozen, maximum(s, 2.0), s)
 
 
 def frozen_scan(frozen: Array) -> Array:
     """``frozen-scan``: 2 where the data scan repeats the model scan bit for bit."""
-    return np.where(frozen, 2.0, 0.0)
+    return where(frozen, 2.0, 0.0)
 
 
 # ------------------------------------------------------------------------------------------ scan-plane tilt
@@ -212,9 +265,9 @@ def scan_plane_tilt(tilt: Array, med: Array, n: Array, p: MonitorParams) -> tupl
     """The tilt away from its baseline by more than ``tilt_max``: the part of the baseline median beyond half
     the bar is the mount's (or the floor's), less is the gyro's noise. Returns the strength and the baseline
     the evidence reports (``(tilt, baseline, sigma)``: 0 before ``min_history`` values)."""
-    base = np.where(n >= p.min_history, med, 0.0)
-    off = np.copysign(np.maximum(0.0, np.abs(base) - 0.5 * p.tilt_max), base)
-    return np.abs(tilt - off) / p.tilt_max, base
+    base = where(n >= p.min_history, med, 0.0)
+    off = copysign(maximum(0.0, abs(base) - 0.5 * p.tilt_max), base)
+    return abs(tilt - off) / p.tilt_max, base
 
 
 # ------------------------------------------------------------------------------------------ motion stressors
@@ -233,12 +286,12 @@ def laser_to_body(dx: Array, dy: Array, dth: Array, mount) -> tuple[Array, Array
 def large_motion(gx: Array, gy: Array, gth: Array, p: MonitorParams) -> Array:
     """The guess's motion in units of the ``large-guess`` bars (``large_t`` m, ``large_r`` rad): the stressor
     from 1 on."""
-    return np.maximum(np.hypot(gx, gy) / p.large_t, np.abs(gth) / p.large_r)
+    return maximum(np.hypot(gx, gy) / p.large_t, abs(gth) / p.large_r)
 
 
 def fast_turn(gth: Array, dt: Array, p: MonitorParams) -> Array:
     """The ``fast-turn`` stressor: the guess turning at ``fast_turn`` rad/s or faster."""
-    return (dt > 0) & (np.abs(gth) / np.where(dt > 0, dt, 1.0) >= p.fast_turn)
+    return (dt > 0) & (abs(gth) / where(dt > 0, dt, 1.0) >= p.fast_turn)
 
 
 # ------------------------------------------------------------------------------------------ disagreement
@@ -250,11 +303,11 @@ def innovation(a, b, p: MonitorParams) -> tuple[Array, Array, Array]:
     bx, by, bth = b
     c, s = np.cos(ath), np.sin(ath)
     dx, dy = bx - ax, by - ay
-    mt = np.maximum(np.hypot(ax, ay), np.hypot(bx, by))
-    mr = np.maximum(np.abs(ath), np.abs(bth))
+    mt = maximum(np.hypot(ax, ay), np.hypot(bx, by))
+    mr = maximum(abs(ath), abs(bth))
     nt = p.disagree_floor_t + p.disagree_rel * mt
     nr = p.disagree_floor_r + p.disagree_rel * mr
-    return (c * dx + s * dy) / nt, (-s * dx + c * dy) / nt, _wrap(bth - ath) / nr
+    return divide(c * dx + s * dy, nt), divide(-s * dx + c * dy, nt), divide(_wrap(bth - ath), nr)
 
 
 def away_from_agreement(u: Array, med: Array) -> Array:
@@ -263,22 +316,22 @@ def away_from_agreement(u: Array, med: Array) -> Array:
     0 (the two sources agree better than usual: no evidence that either failed), and only the part beyond 0 when
     it crosses to the other side."""
     d = u - med
-    return np.where(d * med >= 0.0, np.abs(d), np.where(u * med < 0.0, np.abs(u), 0.0))
+    return where(d * med >= 0.0, abs(d), where(u * med < 0.0, abs(u), 0.0))
 
 
 def disagreement(u: Array, med: Array, sig: Array, n: Array, p: MonitorParams) -> Array:
     """One component's strength: its departure from its baseline away from agreement over ``max(1, k * sigma)``,
     judged from ``min_history`` values on (before, a biased solution would be flagged for its bias). The pair of
     sources fires on its strongest component, whose ``(u, median, sigma)`` is the evidence."""
-    return np.where(n >= p.min_history, away_from_agreement(u, med) / np.maximum(1.0, p.k * sig), 0.0)
+    return where(n >= p.min_history, away_from_agreement(u, med) / maximum(1.0, p.k * sig), 0.0)
 
 
 # ------------------------------------------------------------------------------------------ odometry stall
 def odometry_stalled(vo, enc, p: MonitorParams) -> Array:
     """The encoder exactly still (below ``stall_eps``) while VO moves (more than ``still`` m or ``still_r``
     rad)."""
-    vmove = (np.hypot(vo[0], vo[1]) > p.still) | (np.abs(vo[2]) > p.still_r)
-    return (np.hypot(enc[0], enc[1]) < p.stall_eps) & (np.abs(enc[2]) < p.stall_eps) & vmove
+    vmove = (np.hypot(vo[0], vo[1]) > p.still) | (abs(vo[2]) > p.still_r)
+    return (np.hypot(enc[0], enc[1]) < p.stall_eps) & (abs(enc[2]) < p.stall_eps) & vmove
 
 
 def stall_counters(run: int, after: int, stalled: bool, p: MonitorParams) -> tuple[int, int]:
