@@ -50,7 +50,6 @@ def print_summary(result: dict, console=None) -> None:
     """Print the evaluation as tables: against ground truth (ATE, RPE per second, KITTI, completeness) and
     against relations (local and all: mean translational and rotational error, matched relations)."""
     from rich.console import Console
-    from rich.table import Table
 
     if console is None:
         console = Console(markup=False)  # names and paths are printed as they are
@@ -61,109 +60,123 @@ def print_summary(result: dict, console=None) -> None:
     gt_rows = {n: s for n, s in sols.items() if _get(s, "ate_m")}
     rel_rows = {n: s for n, s in sols.items() if _get(s, "relations")}
     if gt_rows:
-        against = "ground truth"
-        if result.get("reference") == "file":
-            against = (
-                f"{result.get('reference_file')} (nearest stamps within {result.get('t_max_diff_s')} s, "
-                f"offset {result.get('t_offset_s')} s)"
-            )
-        motion = result.get("reference_motion")
-        short = isinstance(motion, dict) and motion.get("short") is True and result.get("align") == "se2"
-        align = "first-pose (the ground truth barely moved)" if short else result.get("align")
-        table = Table(
-            title=f"against {against} (ATE rmse, heading and max after {align} alignment; RPE "
-            "and KITTI on relative motion, no alignment)"
-        )
-        table.add_column("solution", style="bold", no_wrap=True)
-        for c in (
-            "ATE rmse m",
-            "heading deg",
-            "ATE max m",
-            "RPE 1s m",
-            "RPE 1s deg",
-            "KITTI %",
-            "KITTI deg/m",
-            "completeness %",
-        ):
-            table.add_column(c, justify="right")
-        flagged = []
-        for name, s in gt_rows.items():
-            al = _get(s, "alignment") or {}
-            mark = " *" if al.get("exceeds_limit") else ""
-            if mark:
-                flagged.append(f"{name} ({abs(al.get('rotation_deg') or 0.0):.0f} deg)")
-            table.add_row(
-                name,
-                _fmt(_get(s, "ate_m", "rmse"), "m") + mark,
-                _fmt(_get(s, "ate_heading_deg", "rmse"), "deg") + mark,
-                _fmt(_get(s, "ate_m", "max"), "m"),
-                _fmt(_get(s, "rpe", "seconds", "trans_m", "rmse"), "m"),
-                _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), "deg"),
-                _fmt(_get(s, "kitti", "t_err_pct"), "%"),
-                _fmt(_get(s, "kitti", "r_err_deg_per_m"), "deg/m"),
-                _fmt(_get(s, "completeness"), "%", 100.0),
-            )
-        console.print(table)
-        kitti = next((_get(s, "kitti") for s in gt_rows.values() if isinstance(_get(s, "kitti"), dict)), None)
-        if kitti:
-            console.print(
-                "KITTI: " + segment_lengths_text(kitti.get("lengths_m"), kitti.get("path_length_m")),
-                highlight=False,
-            )
-        if short and isinstance(motion, dict):
-            from navscope.evaluate import short_path_note
-
-            console.print(short_path_note(motion), highlight=False)
-        if flagged:
-            console.print(
-                f"* the se2 alignment rotates {', '.join(flagged)}, more than "
-                f"{ALIGN_ROTATION_LIMIT_DEG:g} deg: that path's shape is lost, and its ATE is the best fit "
-                "of a wrong shape",
-                highlight=False,
-            )
+        _print_ground_truth(result, gt_rows, console)
     if rel_rows:
-        span = next(iter(rel_rows.values()))["relations"].get("local_span_s", 10.0)
-        nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")
-        table = Table(title=f"relations: mean error ({nrel} relations; local: span <= {span:g} s)")
-        table.add_column("solution", style="bold", no_wrap=True)
-        for c in ("local m", "local deg", "n local", "all m", "all deg", "matched", "matched %"):
-            table.add_column(c, justify="right")
-        for name, s in rel_rows.items():
-            r = s["relations"]
-            table.add_row(
-                name,
-                _fmt(_get(r, "local", "trans_m", "mean"), "m"),
-                _fmt(_get(r, "local", "rot_deg", "mean"), "deg"),
-                str(_get(r, "local", "n")),
-                _fmt(_get(r, "all", "trans_m", "mean"), "m"),
-                _fmt(_get(r, "all", "rot_deg", "mean"), "deg"),
-                f"{r.get('matched')}/{r.get('n_relations')}",
-                _fmt(r.get("matched_fraction"), "%", 100.0),
-            )
-        console.print(table)
-        few = [
-            n
-            for n, s in rel_rows.items()
-            if s["relations"].get("n_relations") and s["relations"]["matched_fraction"] < RELATIONS_COVERAGE_HINT
-        ]
-        if few:
-            r0 = next(iter(rel_rows.values()))["relations"]
-            tol, match = r0.get("tolerance_s"), r0.get("match")
-            try_ = (
-                "a larger --relations-tol, e.g. 0.05"
-                if match == "interpolate"
-                else "--relations-match interpolate, or a larger --relations-tol"
-            )
-            console.print(
-                f"fewer than {100 * RELATIONS_COVERAGE_HINT:.0f} % of the relations matched a pose within "
-                f"{tol:g} s for {', '.join(few)}: the relations' stamps may not fall on the log's scans or "
-                f"their clock differ (try {try_})",
-                highlight=False,
-            )
+        _print_relations(rel_rows, console)
     if not gt_rows and not rel_rows:
         console.print("no solution could be evaluated")
     for name, s in failed.items():
         console.print(f"{name}: failed ({s.get('failure')}): no accuracy of its own", highlight=False)
+
+
+def _print_ground_truth(result: dict, gt_rows: dict, console) -> None:
+    """The table against ground truth (or a trajectory file): ATE, heading, RPE per second, KITTI, completeness."""
+    from rich.table import Table
+
+    against = "ground truth"
+    if result.get("reference") == "file":
+        against = (
+            f"{result.get('reference_file')} (nearest stamps within {result.get('t_max_diff_s')} s, "
+            f"offset {result.get('t_offset_s')} s)"
+        )
+    motion = result.get("reference_motion")
+    short = isinstance(motion, dict) and motion.get("short") is True and result.get("align") == "se2"
+    align = "first-pose (the ground truth barely moved)" if short else result.get("align")
+    table = Table(
+        title=f"against {against} (ATE rmse, heading and max after {align} alignment; RPE "
+        "and KITTI on relative motion, no alignment)"
+    )
+    table.add_column("solution", style="bold", no_wrap=True)
+    for c in (
+        "ATE rmse m",
+        "heading deg",
+        "ATE max m",
+        "RPE 1s m",
+        "RPE 1s deg",
+        "KITTI %",
+        "KITTI deg/m",
+        "completeness %",
+    ):
+        table.add_column(c, justify="right")
+    flagged = []
+    for name, s in gt_rows.items():
+        al = _get(s, "alignment") or {}
+        mark = " *" if al.get("exceeds_limit") else ""
+        if mark:
+            flagged.append(f"{name} ({abs(al.get('rotation_deg') or 0.0):.0f} deg)")
+        table.add_row(
+            name,
+            _fmt(_get(s, "ate_m", "rmse"), "m") + mark,
+            _fmt(_get(s, "ate_heading_deg", "rmse"), "deg") + mark,
+            _fmt(_get(s, "ate_m", "max"), "m"),
+            _fmt(_get(s, "rpe", "seconds", "trans_m", "rmse"), "m"),
+            _fmt(_get(s, "rpe", "seconds", "rot_deg", "rmse"), "deg"),
+            _fmt(_get(s, "kitti", "t_err_pct"), "%"),
+            _fmt(_get(s, "kitti", "r_err_deg_per_m"), "deg/m"),
+            _fmt(_get(s, "completeness"), "%", 100.0),
+        )
+    console.print(table)
+    kitti = next((_get(s, "kitti") for s in gt_rows.values() if isinstance(_get(s, "kitti"), dict)), None)
+    if kitti:
+        console.print(
+            "KITTI: " + segment_lengths_text(kitti.get("lengths_m"), kitti.get("path_length_m")),
+            highlight=False,
+        )
+    if short and isinstance(motion, dict):
+        from navscope.evaluate import short_path_note
+
+        console.print(short_path_note(motion), highlight=False)
+    if flagged:
+        console.print(
+            f"* the se2 alignment rotates {', '.join(flagged)}, more than "
+            f"{ALIGN_ROTATION_LIMIT_DEG:g} deg: that path's shape is lost, and its ATE is the best fit "
+            "of a wrong shape",
+            highlight=False,
+        )
+
+
+def _print_relations(rel_rows: dict, console) -> None:
+    """The table against relations: local and all, mean translational and rotational error, matched share."""
+    from rich.table import Table
+
+    span = next(iter(rel_rows.values()))["relations"].get("local_span_s", 10.0)
+    nrel = next(iter(rel_rows.values()))["relations"].get("n_relations")
+    table = Table(title=f"relations: mean error ({nrel} relations; local: span <= {span:g} s)")
+    table.add_column("solution", style="bold", no_wrap=True)
+    for c in ("local m", "local deg", "n local", "all m", "all deg", "matched", "matched %"):
+        table.add_column(c, justify="right")
+    for name, s in rel_rows.items():
+        r = s["relations"]
+        table.add_row(
+            name,
+            _fmt(_get(r, "local", "trans_m", "mean"), "m"),
+            _fmt(_get(r, "local", "rot_deg", "mean"), "deg"),
+            str(_get(r, "local", "n")),
+            _fmt(_get(r, "all", "trans_m", "mean"), "m"),
+            _fmt(_get(r, "all", "rot_deg", "mean"), "deg"),
+            f"{r.get('matched')}/{r.get('n_relations')}",
+            _fmt(r.get("matched_fraction"), "%", 100.0),
+        )
+    console.print(table)
+    few = [
+        n
+        for n, s in rel_rows.items()
+        if s["relations"].get("n_relations") and s["relations"]["matched_fraction"] < RELATIONS_COVERAGE_HINT
+    ]
+    if few:
+        r0 = next(iter(rel_rows.values()))["relations"]
+        tol, match = r0.get("tolerance_s"), r0.get("match")
+        try_ = (
+            "a larger --relations-tol, e.g. 0.05"
+            if match == "interpolate"
+            else "--relations-match interpolate, or a larger --relations-tol"
+        )
+        console.print(
+            f"fewer than {100 * RELATIONS_COVERAGE_HINT:.0f} % of the relations matched a pose within "
+            f"{tol:g} s for {', '.join(few)}: the relations' stamps may not fall on the log's scans or "
+            f"their clock differ (try {try_})",
+            highlight=False,
+        )
 
 
 def print_singularities(result: Singularities, console=None, details: bool = False) -> None:

@@ -96,6 +96,18 @@ def _err(path, msg):
 def load_spec(path: str | Path) -> list[dict[str, Any]]:
     """The validated scenarios of a spec file."""
     path = Path(path)
+    data = _read_spec(path)
+    scen = data.get("scenarios", [data])
+    if not isinstance(scen, list) or not scen:
+        raise _err(path, "'scenarios' must be a non-empty list")
+    out = []
+    for i, sc in enumerate(scen):
+        where = f"scenarios[{i}]" if "scenarios" in data else "scenario"
+        out.append(_scenario(path, where, i, sc))
+    return out
+
+
+def _read_spec(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"test spec {path}: does not exist")
     try:
@@ -106,120 +118,120 @@ def load_spec(path: str | Path) -> list[dict[str, Any]]:
         raise _err(path, f"not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
     if not isinstance(data, dict):
         raise _err(path, "the top level must be a mapping (a scenario, or 'scenarios: [...]')")
-    scen = data.get("scenarios", [data])
-    if not isinstance(scen, list) or not scen:
-        raise _err(path, "'scenarios' must be a non-empty list")
-    out = []
-    for i, sc in enumerate(scen):
-        where = f"scenarios[{i}]" if "scenarios" in data else "scenario"
-        if not isinstance(sc, dict):
-            raise _err(path, f"{where} must be a mapping")
-        bad = set(sc) - SCENARIO_KEYS
-        if bad:
-            raise _err(
-                path, f"{where}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(SCENARIO_KEYS))})"
-            )
-        if "world" not in sc:
-            raise _err(path, f"{where}: 'world' is required")
-        exps = sc.get("expect") or []
-        if not isinstance(exps, list) or not exps:
-            raise _err(path, f"{where}: 'expect' must be a non-empty list of expectations")
-        for j, ex in enumerate(exps):
-            w = f"{where}.expect[{j}]"
-            if not isinstance(ex, dict):
-                raise _err(path, f"{w} must be a mapping")
-            bad = set(ex) - EXPECT_KEYS
-            if bad:
-                raise _err(
-                    path, f"{w}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(EXPECT_KEYS))})"
-                )
-            if "metric" in ex:
-                bad = set(ex) - METRIC_KEYS
-                if bad:
-                    raise _err(
-                        path,
-                        f"{w}: an accuracy expectation takes {', '.join(sorted(METRIC_KEYS))}, "
-                        f"not {', '.join(sorted(bad))}",
-                    )
-                if not isinstance(ex.get("solution"), str) or any(ch in ex["solution"] for ch in "*?["):
-                    raise _err(path, f"{w}: an accuracy expectation names one solution")
-                if not isinstance(ex["metric"], str) or not ex["metric"]:
-                    raise _err(path, f"{w}: 'metric' must be a dotted path of evaluation.json, e.g. ate_m.rmse")
-                new = renamed_metric(ex["metric"])
-                if new is not None:
-                    raise _err(
-                        path,
-                        f"{w}: metric {ex['metric']!r} is the old name of {new!r} (evaluation.json's fields "
-                        "carry their units)",
-                    )
-                bounds = [ex.get(k) for k in ("min", "max") if k in ex]
-                if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds):
-                    raise _err(path, f"{w}: an accuracy expectation needs a numeric 'max' and/or 'min'")
-                continue
-            for key in ("present",):
-                if key in ex and not isinstance(ex[key], bool):
-                    raise _err(path, f"{w}: '{key}' must be true or false, not {ex[key]!r}")
-            for key in ("min_count", "max_count"):
-                v = ex.get(key)
-                if v is not None and not (isinstance(v, int) and not isinstance(v, bool) and v >= 0):
-                    raise _err(path, f"{w}: '{key}' must be a whole number >= 0, not {v!r}")
-            v = ex.get("min_severity")
-            if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
-                raise _err(path, f"{w}: 'min_severity' must be a number, not {v!r}")
-            sol = ex.get("solution")
-            if sol is not None and not (
-                isinstance(sol, str) or (isinstance(sol, list) and sol and all(isinstance(x, str) for x in sol))
-            ):
-                raise _err(path, f"{w}: 'solution' must be a name, a glob or a list of them, not {sol!r}")
-            causes = ex.get("cause")
-            if causes is not None and not (
-                isinstance(causes, str) or (isinstance(causes, list) and all(isinstance(c, str) for c in causes))
-            ):
-                raise _err(path, f"{w}: 'cause' must be a cause or a list of causes, not {causes!r}")
-            for key in ("axis", "indicator", "description"):
-                if ex.get(key) is not None and not isinstance(ex[key], str):
-                    raise _err(path, f"{w}: '{key}' must be text, not {ex[key]!r}")
-            for c in [causes] if isinstance(causes, str) else (causes or []):
-                if c not in CAUSES:
-                    raise _err(path, f"{w}: unknown cause {c!r} (causes: {', '.join(CAUSES)})")
-            if ex.get("detector") not in (None, "ground-truth", "meta-data"):
-                raise _err(path, f"{w}: detector must be 'ground-truth' or 'meta-data', not {ex['detector']!r}")
-            b = ex.get("between")
-            if b is not None and (
-                not isinstance(b, list)
-                or len(b) != 2
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in b)
-            ):
-                raise _err(path, f"{w}: 'between' must be [t0, t1] in seconds")
-            if b is not None and b[1] < b[0]:
-                raise _err(path, f"{w}: 'between' [{b[0]:g}, {b[1]:g}] ends before it starts")
-        for key in ("seed",):
-            if key in sc and not (isinstance(sc[key], int) and not isinstance(sc[key], bool) and sc[key] >= 0):
-                raise _err(path, f"{where}: '{key}' must be a whole number >= 0")
-        d = sc.get("duration")
-        if d is not None and not (
-            isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and d > 0
-        ):
-            raise _err(path, f"{where}: 'duration' must be a positive number of seconds")
-        if "name" in sc:  # the scenario's run folder is named after it: a name, never a path
-            check_name(sc["name"], "'name': scenario", f"{path}: {where}")
-        sc = dict(sc)
-        w = sc["world"]
-        if not isinstance(w, (str, dict)) or not w:
-            raise _err(path, f"{where}: 'world' must be a built-in world's name, a YAML file or a world mapping")
-        if isinstance(w, dict):
-            sc["world"] = yaml.safe_dump(w, sort_keys=False)
-            sc.setdefault("name", w.get("name", f"scenario-{i}"))
-        elif isinstance(w, str) and "\n" not in w and (w.endswith((".yaml", ".yml")) or (path.parent / w).exists()):
-            sc["world"] = str((path.parent / w).resolve()) if not Path(w).is_absolute() else w
-            sc.setdefault("name", Path(w).stem)
-        else:
-            sc.setdefault("name", str(w) if "\n" not in str(w) else f"scenario-{i}")
-        if not NAME_RE.match(str(sc["name"])):  # a name taken from the world: made a safe folder name
-            safe = re.sub(r"[^A-Za-z0-9._-]", "_", str(sc["name"])).lstrip("._-")[:100]
-            sc["name"] = safe if NAME_RE.match(safe) else f"scenario-{i}"
-        out.append(sc)
-    return out
+    return data
+
+
+def _scenario(path: Path, where: str, i: int, sc: Any) -> dict[str, Any]:
+    """One scenario checked (its keys, expectations, seed, duration and name), with its world resolved: a
+    mapping as YAML text, a file relative to the spec's folder, else a built-in world's name."""
+    if not isinstance(sc, dict):
+        raise _err(path, f"{where} must be a mapping")
+    bad = set(sc) - SCENARIO_KEYS
+    if bad:
+        raise _err(
+            path, f"{where}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(SCENARIO_KEYS))})"
+        )
+    if "world" not in sc:
+        raise _err(path, f"{where}: 'world' is required")
+    exps = sc.get("expect") or []
+    if not isinstance(exps, list) or not exps:
+        raise _err(path, f"{where}: 'expect' must be a non-empty list of expectations")
+    for j, ex in enumerate(exps):
+        _expectation(path, f"{where}.expect[{j}]", ex)
+    for key in ("seed",):
+        if key in sc and not (isinstance(sc[key], int) and not isinstance(sc[key], bool) and sc[key] >= 0):
+            raise _err(path, f"{where}: '{key}' must be a whole number >= 0")
+    d = sc.get("duration")
+    if d is not None and not (isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and d > 0):
+        raise _err(path, f"{where}: 'duration' must be a positive number of seconds")
+    if "name" in sc:  # the scenario's run folder is named after it: a name, never a path
+        check_name(sc["name"], "'name': scenario", f"{path}: {where}")
+    sc = dict(sc)
+    w = sc["world"]
+    if not isinstance(w, (str, dict)) or not w:
+        raise _err(path, f"{where}: 'world' must be a built-in world's name, a YAML file or a world mapping")
+    if isinstance(w, dict):
+        sc["world"] = yaml.safe_dump(w, sort_keys=False)
+        sc.setdefault("name", w.get("name", f"scenario-{i}"))
+    elif isinstance(w, str) and "\n" not in w and (w.endswith((".yaml", ".yml")) or (path.parent / w).exists()):
+        sc["world"] = str((path.parent / w).resolve()) if not Path(w).is_absolute() else w
+        sc.setdefault("name", Path(w).stem)
+    else:
+        sc.setdefault("name", str(w) if "\n" not in str(w) else f"scenario-{i}")
+    if not NAME_RE.match(str(sc["name"])):  # a name taken from the world: made a safe folder name
+        safe = re.sub(r"[^A-Za-z0-9._-]", "_", str(sc["name"])).lstrip("._-")[:100]
+        sc["name"] = safe if NAME_RE.match(safe) else f"scenario-{i}"
+    return sc
+
+
+def _expectation(path: Path, w: str, ex: Any) -> None:
+    """One expectation checked: an accuracy bound (``metric``) or an incident to find (or not)."""
+    if not isinstance(ex, dict):
+        raise _err(path, f"{w} must be a mapping")
+    bad = set(ex) - EXPECT_KEYS
+    if bad:
+        raise _err(path, f"{w}: unknown key(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(EXPECT_KEYS))})")
+    if "metric" in ex:
+        _metric_expectation(path, w, ex)
+        return
+    if "present" in ex and not isinstance(ex["present"], bool):
+        raise _err(path, f"{w}: 'present' must be true or false, not {ex['present']!r}")
+    for key in ("min_count", "max_count"):
+        v = ex.get(key)
+        if v is not None and not (isinstance(v, int) and not isinstance(v, bool) and v >= 0):
+            raise _err(path, f"{w}: '{key}' must be a whole number >= 0, not {v!r}")
+    v = ex.get("min_severity")
+    if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
+        raise _err(path, f"{w}: 'min_severity' must be a number, not {v!r}")
+    sol = ex.get("solution")
+    if sol is not None and not (
+        isinstance(sol, str) or (isinstance(sol, list) and sol and all(isinstance(x, str) for x in sol))
+    ):
+        raise _err(path, f"{w}: 'solution' must be a name, a glob or a list of them, not {sol!r}")
+    causes = ex.get("cause")
+    if causes is not None and not (
+        isinstance(causes, str) or (isinstance(causes, list) and all(isinstance(c, str) for c in causes))
+    ):
+        raise _err(path, f"{w}: 'cause' must be a cause or a list of causes, not {causes!r}")
+    for key in ("axis", "indicator", "description"):
+        if ex.get(key) is not None and not isinstance(ex[key], str):
+            raise _err(path, f"{w}: '{key}' must be text, not {ex[key]!r}")
+    for c in [causes] if isinstance(causes, str) else (causes or []):
+        if c not in CAUSES:
+            raise _err(path, f"{w}: unknown cause {c!r} (causes: {', '.join(CAUSES)})")
+    if ex.get("detector") not in (None, "ground-truth", "meta-data"):
+        raise _err(path, f"{w}: detector must be 'ground-truth' or 'meta-data', not {ex['detector']!r}")
+    b = ex.get("between")
+    if b is not None and (
+        not isinstance(b, list)
+        or len(b) != 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in b)
+    ):
+        raise _err(path, f"{w}: 'between' must be [t0, t1] in seconds")
+    if b is not None and b[1] < b[0]:
+        raise _err(path, f"{w}: 'between' [{b[0]:g}, {b[1]:g}] ends before it starts")
+
+
+def _metric_expectation(path: Path, w: str, ex: dict[str, Any]) -> None:
+    """An accuracy bound: one solution, a dotted path of evaluation.json, a numeric min and/or max."""
+    bad = set(ex) - METRIC_KEYS
+    if bad:
+        raise _err(
+            path, f"{w}: an accuracy expectation takes {', '.join(sorted(METRIC_KEYS))}, not {', '.join(sorted(bad))}"
+        )
+    if not isinstance(ex.get("solution"), str) or any(ch in ex["solution"] for ch in "*?["):
+        raise _err(path, f"{w}: an accuracy expectation names one solution")
+    if not isinstance(ex["metric"], str) or not ex["metric"]:
+        raise _err(path, f"{w}: 'metric' must be a dotted path of evaluation.json, e.g. ate_m.rmse")
+    new = renamed_metric(ex["metric"])
+    if new is not None:
+        raise _err(
+            path,
+            f"{w}: metric {ex['metric']!r} is the old name of {new!r} (evaluation.json's fields carry their units)",
+        )
+    bounds = [ex.get(k) for k in ("min", "max") if k in ex]
+    if not bounds or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bounds):
+        raise _err(path, f"{w}: an accuracy expectation needs a numeric 'max' and/or 'min'")
 
 
 def _sol_match(pattern, sol: str) -> bool:
