@@ -81,7 +81,6 @@ pub(super) fn associate(
     let (s, c) = pose.theta.sin_cos();
     let mp = &model.scan.pts[..];
     let link = &model.surf.link[..mp.len()];
-    let m = mp.len();
     let dist = &mut ws.dist[..n];
     let mut n_cand = 0;
     let mut prev_hint = u32::MAX;
@@ -116,75 +115,13 @@ pub(super) fn associate(
                     };
                 }
                 Association::Interp => {
-                    // the closest point of the model polyline at j: the projection onto each linked segment
-                    // (j-1, j) and (j, j+1), clamped to the segment, the nearer of the two
-                    let mut best: Option<([f64; 2], f64)> = None;
-                    let left = j > 0 && link[j - 1];
-                    let right = j + 1 < m && link[j];
-                    // j is a free end of its surface (linked on one side only) and the point lies past it
-                    let mut past_end = false;
-                    for (ok, q2) in [(left, j.wrapping_sub(1)), (right, j + 1)] {
-                        if !ok {
-                            continue;
-                        }
-                        let e = sub(mp[q2], q1);
-                        let ee = dot(e, e);
-                        if ee > 0.0 {
-                            let t = dot(sub(q, q1), e) / ee;
-                            past_end |= t < 0.0 && left != right;
-                            let t = t.clamp(0.0, 1.0);
-                            let qc = [q1[0] + t * e[0], q1[1] + t * e[1]];
-                            let r = sub(q, qc);
-                            let d2 = dot(r, r);
-                            if best.is_none_or(|b| d2 < b.1) {
-                                best = Some((qc, d2));
-                            }
-                        }
-                    }
-                    if past_end && ends == InterpEnds::Reject {
-                        best = None;
-                    }
-                    if let Some((qc, d2)) = best {
-                        cr = Corr {
-                            ok: true,
-                            j: j as u32,
-                            target: qc,
-                            normal: [0.0; 2],
-                            d: d2.sqrt(),
-                        };
+                    if let Some(x) = interp_pair(q, j, mp, link, ends) {
+                        cr = x;
                     }
                 }
                 Association::Plicp => {
-                    // the neighbour along the scan, on the same surface, nearer to the data point
-                    let left = j > 0 && link[j - 1];
-                    let right = j + 1 < m && link[j];
-                    let q2 = if left && right {
-                        let (a, b) = (mp[j - 1], mp[j + 1]);
-                        let da = dot(sub(q, a), sub(q, a));
-                        let db = dot(sub(q, b), sub(q, b));
-                        Some(if da <= db { a } else { b })
-                    } else if left {
-                        Some(mp[j - 1])
-                    } else if right {
-                        Some(mp[j + 1])
-                    } else {
-                        None
-                    };
-                    if let Some(q2) = q2 {
-                        let e = sub(q2, q1);
-                        let ee = dot(e, e);
-                        if ee > 0.0 {
-                            let w = sub(q, q1);
-                            let l = ee.sqrt();
-                            let nrm = [-e[1] / l, e[0] / l];
-                            cr = Corr {
-                                ok: true,
-                                j: j as u32,
-                                target: q1,
-                                normal: nrm,
-                                d: dot(nrm, w).abs(),
-                            };
-                        }
+                    if let Some(x) = plicp_pair(q, j, mp, link) {
+                        cr = x;
                     }
                 }
             }
@@ -197,6 +134,95 @@ pub(super) fn associate(
     }
     ws.dist.truncate(n_cand);
     n_cand
+}
+
+/// `interp`: the closest point of the model polyline at its point j to `q`: the projection onto each linked
+/// segment (j-1, j) and (j, j+1), clamped to the segment, the nearer of the two; None when j has no linked
+/// segment, or (`ends` = reject) when j is a free end of its surface (linked on one side only) and `q` lies
+/// past it.
+#[inline]
+fn interp_pair(
+    q: [f64; 2],
+    j: usize,
+    mp: &[[f64; 2]],
+    link: &[bool],
+    ends: InterpEnds,
+) -> Option<Corr> {
+    let m = mp.len();
+    let q1 = mp[j];
+    let mut best: Option<([f64; 2], f64)> = None;
+    let left = j > 0 && link[j - 1];
+    let right = j + 1 < m && link[j];
+    let mut past_end = false;
+    for (ok, q2) in [(left, j.wrapping_sub(1)), (right, j + 1)] {
+        if !ok {
+            continue;
+        }
+        let e = sub(mp[q2], q1);
+        let ee = dot(e, e);
+        if ee > 0.0 {
+            let t = dot(sub(q, q1), e) / ee;
+            past_end |= t < 0.0 && left != right;
+            let t = t.clamp(0.0, 1.0);
+            let qc = [q1[0] + t * e[0], q1[1] + t * e[1]];
+            let r = sub(q, qc);
+            let d2 = dot(r, r);
+            if best.is_none_or(|b| d2 < b.1) {
+                best = Some((qc, d2));
+            }
+        }
+    }
+    if past_end && ends == InterpEnds::Reject {
+        return None;
+    }
+    best.map(|(qc, d2)| Corr {
+        ok: true,
+        j: j as u32,
+        target: qc,
+        normal: [0.0; 2],
+        d: d2.sqrt(),
+    })
+}
+
+/// `plicp`: the line through the model's point j and its neighbour along the scan, on the same surface, nearer
+/// to `q`; the distance is `q`'s to that line. None when j has no linked neighbour (or the two coincide).
+#[inline]
+fn plicp_pair(q: [f64; 2], j: usize, mp: &[[f64; 2]], link: &[bool]) -> Option<Corr> {
+    let m = mp.len();
+    let q1 = mp[j];
+    let left = j > 0 && link[j - 1];
+    let right = j + 1 < m && link[j];
+    let q2 = if left && right {
+        let (a, b) = (mp[j - 1], mp[j + 1]);
+        let da = dot(sub(q, a), sub(q, a));
+        let db = dot(sub(q, b), sub(q, b));
+        if da <= db {
+            a
+        } else {
+            b
+        }
+    } else if left {
+        mp[j - 1]
+    } else if right {
+        mp[j + 1]
+    } else {
+        return None;
+    };
+    let e = sub(q2, q1);
+    let ee = dot(e, e);
+    if ee <= 0.0 {
+        return None;
+    }
+    let w = sub(q, q1);
+    let l = ee.sqrt();
+    let nrm = [-e[1] / l, e[0] / l];
+    Some(Corr {
+        ok: true,
+        j: j as u32,
+        target: q1,
+        normal: nrm,
+        d: dot(nrm, w).abs(),
+    })
 }
 
 /// The nearest model point within `radius` of `q`, from the cache when the triangle inequality proves the

@@ -52,8 +52,21 @@ pub(super) fn solve_point_to_point(data: &Scan, corr: &[Corr], dmax: f64) -> Opt
 /// quadratic with a Lagrange multiplier and a quartic). Here t is eliminated in closed form, which leaves
 /// a trigonometric polynomial of degree 2 in phi on the unit circle; its global minimum is bracketed by
 /// sampling and polished by Newton's method to machine precision.
-#[allow(clippy::needless_range_loop)] // index loops over a 4x4 matrix read as the algebra does
 pub(super) fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> Option<Pose2> {
+    let (mm, v) = point_to_line_sums(tp, corr, dmax)?;
+    let red = Reduced::of(&mm, &v)?;
+    let phi = red.minimum();
+    Some(red.pose_at(phi))
+}
+
+/// The cost's quadratic form in x = (tx, ty, c, s): J(x) = x^T M x - 2 v^T x, over the pairs kept within
+/// `dmax`; None with fewer than three.
+#[allow(clippy::needless_range_loop)] // index loops over a 4x4 matrix read as the algebra does
+fn point_to_line_sums(
+    tp: &[[f64; 2]],
+    corr: &[Corr],
+    dmax: f64,
+) -> Option<([[f64; 4]; 4], [f64; 4])> {
     let mut mm = [[0.0f64; 4]; 4];
     let mut v = [0.0f64; 4];
     let mut n = 0usize;
@@ -86,93 +99,137 @@ pub(super) fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> 
             mm[r][k] = mm[k][r];
         }
     }
-    // J(x) = x^T M x - 2 v^T x, x = (tx, ty, c, s); A, B, D blocks; g = -2 v
-    let ridge = 1e-10 * (mm[0][0] + mm[1][1]).max(1e-300);
-    let a = [[mm[0][0] + ridge, mm[0][1]], [mm[1][0], mm[1][1] + ridge]];
-    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-    if det.is_nan() || det <= 0.0 {
-        return None;
-    }
-    let ai = [
-        [a[1][1] / det, -a[0][1] / det],
-        [-a[1][0] / det, a[0][0] / det],
-    ];
-    let b = [[mm[0][2], mm[0][3]], [mm[1][2], mm[1][3]]];
-    let d = [[mm[2][2], mm[2][3]], [mm[3][2], mm[3][3]]];
-    let g1 = [-2.0 * v[0], -2.0 * v[1]];
-    let g2 = [-2.0 * v[2], -2.0 * v[3]];
-    // AiB = A^-1 B, S = D - B^T A^-1 B, h = g2 - B^T A^-1 g1
-    let mut aib = [[0.0; 2]; 2];
-    for r in 0..2 {
-        for k in 0..2 {
-            aib[r][k] = ai[r][0] * b[0][k] + ai[r][1] * b[1][k];
+    Some((mm, v))
+}
+
+/// The cost with the translation eliminated: f(phi) = s00 c^2 + 2 s01 c s + s11 s^2 + h0 c + h1 s, and what
+/// gives the translation back at a phi (A^-1 of the translation block, B, g1).
+struct Reduced {
+    s00: f64,
+    s01: f64,
+    s11: f64,
+    h: [f64; 2],
+    ai: [[f64; 2]; 2],
+    b: [[f64; 2]; 2],
+    g1: [f64; 2],
+}
+
+impl Reduced {
+    /// A, B, D the blocks of M and g = -2 v; S = D - B^T A^-1 B, h = g2 - B^T A^-1 g1 (A ridged; None when it
+    /// is not positive definite).
+    #[allow(clippy::needless_range_loop)]
+    fn of(mm: &[[f64; 4]; 4], v: &[f64; 4]) -> Option<Reduced> {
+        let ridge = 1e-10 * (mm[0][0] + mm[1][1]).max(1e-300);
+        let a = [[mm[0][0] + ridge, mm[0][1]], [mm[1][0], mm[1][1] + ridge]];
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        if det.is_nan() || det <= 0.0 {
+            return None;
         }
-    }
-    let mut s = [[0.0; 2]; 2];
-    for r in 0..2 {
-        for k in 0..2 {
-            s[r][k] = d[r][k] - (b[0][r] * aib[0][k] + b[1][r] * aib[1][k]);
+        let ai = [
+            [a[1][1] / det, -a[0][1] / det],
+            [-a[1][0] / det, a[0][0] / det],
+        ];
+        let b = [[mm[0][2], mm[0][3]], [mm[1][2], mm[1][3]]];
+        let d = [[mm[2][2], mm[2][3]], [mm[3][2], mm[3][3]]];
+        let g1 = [-2.0 * v[0], -2.0 * v[1]];
+        let g2 = [-2.0 * v[2], -2.0 * v[3]];
+        let mut aib = [[0.0; 2]; 2];
+        for r in 0..2 {
+            for k in 0..2 {
+                aib[r][k] = ai[r][0] * b[0][k] + ai[r][1] * b[1][k];
+            }
         }
-    }
-    let aig1 = [
-        ai[0][0] * g1[0] + ai[0][1] * g1[1],
-        ai[1][0] * g1[0] + ai[1][1] * g1[1],
-    ];
-    let h = [
-        g2[0] - (b[0][0] * aig1[0] + b[1][0] * aig1[1]),
-        g2[1] - (b[0][1] * aig1[0] + b[1][1] * aig1[1]),
-    ];
-    let s01 = 0.5 * (s[0][1] + s[1][0]);
-    // f(phi) = s00 c^2 + 2 s01 c s + s11 s^2 + h0 c + h1 s
-    let f = |c: f64, sn: f64| {
-        s[0][0] * c * c + 2.0 * s01 * c * sn + s[1][1] * sn * sn + h[0] * c + h[1] * sn
-    };
-    const NS: usize = 48;
-    let mut best_k = 0;
-    let mut best_f = f64::INFINITY;
-    for k in 0..NS {
-        let phi = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * k as f64 / NS as f64;
-        let (sn, c) = phi.sin_cos();
-        let val = f(c, sn);
-        if val < best_f {
-            best_f = val;
-            best_k = k;
+        let mut s = [[0.0; 2]; 2];
+        for r in 0..2 {
+            for k in 0..2 {
+                s[r][k] = d[r][k] - (b[0][r] * aib[0][k] + b[1][r] * aib[1][k]);
+            }
         }
+        let aig1 = [
+            ai[0][0] * g1[0] + ai[0][1] * g1[1],
+            ai[1][0] * g1[0] + ai[1][1] * g1[1],
+        ];
+        let h = [
+            g2[0] - (b[0][0] * aig1[0] + b[1][0] * aig1[1]),
+            g2[1] - (b[0][1] * aig1[0] + b[1][1] * aig1[1]),
+        ];
+        Some(Reduced {
+            s00: s[0][0],
+            s01: 0.5 * (s[0][1] + s[1][0]),
+            s11: s[1][1],
+            h,
+            ai,
+            b,
+            g1,
+        })
     }
-    // also try phi = 0 (the increment is small once the loop has started): it is usually the best start
-    let step = 2.0 * std::f64::consts::PI / NS as f64;
-    let mut phi = -std::f64::consts::PI + step * best_k as f64;
-    if f(1.0, 0.0) <= best_f {
-        phi = 0.0;
+
+    #[inline]
+    fn f(&self, c: f64, sn: f64) -> f64 {
+        self.s00 * c * c
+            + 2.0 * self.s01 * c * sn
+            + self.s11 * sn * sn
+            + self.h[0] * c
+            + self.h[1] * sn
     }
-    let (lo, hi) = (phi - step, phi + step);
-    let mut newton_ok = false;
-    for _ in 0..30 {
-        let (sn, c) = phi.sin_cos();
-        let (s2, c2) = (2.0 * sn * c, c * c - sn * sn);
-        let d1 = (s[1][1] - s[0][0]) * s2 + 2.0 * s01 * c2 - h[0] * sn + h[1] * c;
-        let d2 = 2.0 * (s[1][1] - s[0][0]) * c2 - 4.0 * s01 * s2 - h[0] * c - h[1] * sn;
-        if d2.is_nan() || d2 <= 0.0 {
-            break;
+
+    /// The global minimum over phi: bracketed by 48 samples (and phi = 0, usually the best start once the
+    /// loop has started), polished by Newton's method, or by golden sections where the bracket is flat or not
+    /// convex.
+    fn minimum(&self) -> f64 {
+        const NS: usize = 48;
+        let mut best_k = 0;
+        let mut best_f = f64::INFINITY;
+        for k in 0..NS {
+            let phi = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * k as f64 / NS as f64;
+            let (sn, c) = phi.sin_cos();
+            let val = self.f(c, sn);
+            if val < best_f {
+                best_f = val;
+                best_k = k;
+            }
         }
-        let next = phi - d1 / d2;
-        if !(next > lo && next < hi) {
-            break;
+        let step = 2.0 * std::f64::consts::PI / NS as f64;
+        let mut phi = -std::f64::consts::PI + step * best_k as f64;
+        if self.f(1.0, 0.0) <= best_f {
+            phi = 0.0;
         }
-        let done = (next - phi).abs() <= 1e-15 * (1.0 + phi.abs());
-        phi = next;
-        if done {
-            newton_ok = true;
-            break;
-        }
+        let (lo, hi) = (phi - step, phi + step);
+        self.newton(phi, lo, hi)
+            .unwrap_or_else(|| self.golden_section(lo, hi))
     }
-    if !newton_ok {
-        // golden-section search on the bracket (flat or non-convex neighbourhood)
+
+    /// Newton's method from `phi` inside (lo, hi); None when it leaves the bracket, meets a non-positive
+    /// curvature or does not settle in 30 steps.
+    fn newton(&self, mut phi: f64, lo: f64, hi: f64) -> Option<f64> {
+        let (s00, s01, s11, h) = (self.s00, self.s01, self.s11, self.h);
+        for _ in 0..30 {
+            let (sn, c) = phi.sin_cos();
+            let (s2, c2) = (2.0 * sn * c, c * c - sn * sn);
+            let d1 = (s11 - s00) * s2 + 2.0 * s01 * c2 - h[0] * sn + h[1] * c;
+            let d2 = 2.0 * (s11 - s00) * c2 - 4.0 * s01 * s2 - h[0] * c - h[1] * sn;
+            if d2.is_nan() || d2 <= 0.0 {
+                return None;
+            }
+            let next = phi - d1 / d2;
+            if !(next > lo && next < hi) {
+                return None;
+            }
+            let done = (next - phi).abs() <= 1e-15 * (1.0 + phi.abs());
+            phi = next;
+            if done {
+                return Some(phi);
+            }
+        }
+        None
+    }
+
+    fn golden_section(&self, lo: f64, hi: f64) -> f64 {
         let g = 0.5 * (5f64.sqrt() - 1.0);
         let (mut a, mut bb) = (lo, hi);
         let fv = |x: f64| {
             let (sn, c) = x.sin_cos();
-            f(c, sn)
+            self.f(c, sn)
         };
         let mut x1 = bb - g * (bb - a);
         let mut x2 = a + g * (bb - a);
@@ -192,18 +249,23 @@ pub(super) fn solve_point_to_line(tp: &[[f64; 2]], corr: &[Corr], dmax: f64) -> 
                 f2 = fv(x2);
             }
         }
-        phi = 0.5 * (a + bb);
+        0.5 * (a + bb)
     }
-    let (sn, c) = phi.sin_cos();
-    let rhs = [
-        b[0][0] * c + b[0][1] * sn + 0.5 * g1[0],
-        b[1][0] * c + b[1][1] * sn + 0.5 * g1[1],
-    ];
-    let t = [
-        -(ai[0][0] * rhs[0] + ai[0][1] * rhs[1]),
-        -(ai[1][0] * rhs[0] + ai[1][1] * rhs[1]),
-    ];
-    Some(Pose2::new(t[0], t[1], phi))
+
+    /// The increment at `phi`: the translation that minimises the cost for that rotation.
+    fn pose_at(&self, phi: f64) -> Pose2 {
+        let (ai, b, g1) = (&self.ai, &self.b, &self.g1);
+        let (sn, c) = phi.sin_cos();
+        let rhs = [
+            b[0][0] * c + b[0][1] * sn + 0.5 * g1[0],
+            b[1][0] * c + b[1][1] * sn + 0.5 * g1[1],
+        ];
+        let t = [
+            -(ai[0][0] * rhs[0] + ai[0][1] * rhs[1]),
+            -(ai[1][0] * rhs[0] + ai[1][1] * rhs[1]),
+        ];
+        Pose2::new(t[0], t[1], phi)
+    }
 }
 
 #[cfg(test)]
