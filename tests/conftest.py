@@ -1,5 +1,6 @@
 """Test-suite settings shared by every test module."""
 
+import fcntl
 import os
 
 import pytest
@@ -10,18 +11,37 @@ settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
+def _once_per_session(tmp_path_factory, name, build):
+    """A folder built once for the whole test session, shared by the parallel workers (pytest-xdist): the
+    first worker to ask builds it under a lock, the others wait for it and read it. ``build(folder)`` fills
+    the folder; the tests that use it only read it."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the workers' base folders share this parent
+    folder, done = root / name, root / f"{name}.done"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            folder.mkdir(exist_ok=True)
+            build(folder)
+            done.write_text("")
+    return folder
+
+
 @pytest.fixture(scope="session")
 def readme_run(tmp_path_factory):
     """The README's step-by-step block, run as written in a directory laid out like the clone; its RUN
     directory (the CLI's path to the demo's results) is shared by every test of the session that needs a real
-    run. The commands' output is kept in RUN/readme-stdout.txt and RUN/readme-stderr.txt."""
+    run (built once for all workers). The commands' output is kept in RUN/readme-stdout.txt and
+    RUN/readme-stderr.txt."""
     import test_readme
 
-    cwd = tmp_path_factory.mktemp("readme")
-    res = test_readme.run_block(test_readme.shell_block("navscope simulate --world dm-mapping"), cwd)
-    (cwd / "RUN" / "readme-stderr.txt").write_text(res.stderr, encoding="utf-8")
-    (cwd / "RUN" / "readme-stdout.txt").write_text(res.stdout, encoding="utf-8")
-    return cwd / "RUN"
+    def build(cwd):
+        res = test_readme.run_block(test_readme.shell_block("navscope simulate --world dm-mapping"), cwd)
+        (cwd / "RUN" / "readme-stderr.txt").write_text(res.stderr, encoding="utf-8")
+        (cwd / "RUN" / "readme-stdout.txt").write_text(res.stdout, encoding="utf-8")
+
+    return _once_per_session(tmp_path_factory, "readme", build) / "RUN"
 
 
 @pytest.fixture(scope="session")
