@@ -30,6 +30,7 @@ import duckdb
 from navscope.campaign.spec import Trial, metric_column
 from navscope.campaign.trial import CAUSES, TIMING_STAGES
 from navscope.errors import ConfigError, InputError
+from navscope.evaluate import renamed_metric
 
 __all__ = ["ResultsDB", "DB_NAME", "cause_column", "timing_column", "TIMING_COLUMNS", "SING_COLUMNS"]
 
@@ -147,7 +148,6 @@ class ResultsDB:
         (``duration`` -> ``duration_s``, ``time_run`` -> ``time_run_s``, ``ate_rmse`` -> ``ate_m_rmse`` for the
         metrics its recorded campaign kept), so that resuming it continues the same columns rather than leaving
         the earlier trials' values in columns the report no longer reads."""
-        from navscope.evaluate import renamed_metric
 
         def columns(table: str) -> set[str]:
             rows = self.con.execute(

@@ -43,7 +43,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from navscope.base import yamlsafe
 from navscope.errors import ConfigError
+from navscope.evaluate import _evaluate_against_gt, metrics, renamed_metric
+from navscope.icp.params import IcpParams
+from navscope.nav.config import _validate_params
+from navscope.nav.solutions import available_solutions
 from navscope.rundir import RunDir
+from navscope.trajectory import Trajectory
 
 __all__ = [
     "CampaignSpec",
@@ -225,7 +230,6 @@ def trial_target(name: str) -> str:
 
 
 def _icp_fields() -> set[str]:
-    from navscope.icp.params import IcpParams
 
     return set(IcpParams.model_fields)
 
@@ -261,8 +265,6 @@ def _check_sweep_key(key: str) -> None:
 def _check_vo_values(key: str, values: list[Any]) -> None:
     """Each value of a ``vo.*`` sweep must be a valid IcpParams value, as a run's configuration file would take
     it (no boolean for a number, no NaN; checked here, not on the workers)."""
-    from navscope.icp.params import IcpParams
-    from navscope.nav.config import _validate_params
 
     name = key[len(VO_PREFIX) :]
     for value in values:
@@ -302,9 +304,6 @@ def metric_paths() -> tuple[str, ...]:
         return _METRIC_PATHS
     import numpy as np
 
-    from navscope.evaluate import _evaluate_against_gt, metrics
-    from navscope.trajectory import Trajectory
-
     t = np.arange(0.0, 20.0, 0.1)
     ref = np.column_stack([t, 0.1 * np.sin(t), 0.05 * t])
     est = ref + np.column_stack([0.01 * t, 0.002 * t, 0.001 * t])
@@ -330,7 +329,6 @@ def metric_paths() -> tuple[str, ...]:
 def _refuse_old_name(m: str, where: str = "") -> None:
     """A metric path from before evaluation.json's fields carried their units is refused with its new name
     (never accepted beside it: one name per quantity)."""
-    from navscope.evaluate import renamed_metric
 
     new = renamed_metric(m)
     if new is not None:
@@ -546,7 +544,6 @@ def _check_solutions(parsed: CampaignSpec) -> None:
     """Solutions must be known here (built-in, plug-in or registered) when the default pipeline runs them."""
     if trial_target(parsed.trial).replace(":", ".") != DEFAULT_TRIAL.replace(":", "."):
         return  # another trial function decides what a solution name means
-    from navscope.nav.solutions import available_solutions
 
     known = available_solutions()
     unknown = [s for s in parsed.solutions if s not in known]

@@ -8,10 +8,11 @@ progress callbacks (:mod:`navscope.base.progress`) become bars here too: :class:
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 from navscope.base.numbers import fixed, segment_lengths_text
-from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT
+from navscope.evaluate import ALIGN_ROTATION_LIMIT_DEG, RELATIONS_COVERAGE_HINT, short_path_note
 from navscope.singularity.records import Singularities
 
 __all__ = [
@@ -123,8 +124,6 @@ def _print_ground_truth(result: dict, gt_rows: dict, console) -> None:
             highlight=False,
         )
     if short and isinstance(motion, dict):
-        from navscope.evaluate import short_path_note
-
         console.print(short_path_note(motion), highlight=False)
     if flagged:
         console.print(
@@ -477,7 +476,6 @@ class CampaignBar:
         self.bars.stop()
 
     def __call__(self, stage: str, done: int, total: int) -> None:
-        import time
 
         if self._task is None:
             self._task = self.bars.add_task("trials", total=total, failed=0, rate="-", eta="-")

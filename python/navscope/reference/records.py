@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from navscope.errors import InputError
+from navscope.io.relations import check_tolerance
 
 __all__ = ["FORMAT_VERSION", "ReferenceOptions", "Percentiles", "RelationsCheck", "HeldOut", "ReferenceSummary"]
 
@@ -91,7 +92,6 @@ class ReferenceOptions:
             raise InputError("reference options: neighbours and rounds must be at least 1")
         if self.window_s <= 0:
             raise InputError(f"reference option window_s: {self.window_s} must be > 0 seconds")
-        from navscope.io.relations import check_tolerance
 
         check_tolerance(self.relations_tol_s, "reference option relations_tol_s (--relations-tol)")
         if self.primary == self.twin:

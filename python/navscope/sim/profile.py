@@ -15,6 +15,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from navscope.base import yamlsafe
 from navscope.errors import ConfigError, InputError
 
 __all__ = [
@@ -163,8 +164,6 @@ def load_profile(spec: str | Path | Profile) -> Profile:
         names = ", ".join(sorted(shipped)) or "none"
         raise InputError(f"{spec}: no such profile file (the profiles that ship with navscope: {names})")
     import yaml
-
-    from navscope.base import yamlsafe
 
     try:
         doc = yamlsafe.safe_load(path.read_text(encoding="utf-8"))

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from navscope.evaluate import metrics
+from navscope.evaluate.cost import RelationErrors, cost_sources
 from navscope.nav.solutions import poses_at
 from navscope.rundir import RunData, RunDir, load_run
 from navscope.trajectory import Trajectory, compose
@@ -271,7 +272,6 @@ def _shade_events(ax, rd: RunData, t0: float) -> None:
 def relation_errors(rd: RunData, evaluation: dict | None) -> dict[str, dict[str, np.ndarray]]:
     """On a run evaluated with relations: each solution's local relation errors (``t`` the later stamp,
     ``trans_m``, ``rot_deg``), matched as the evaluation matched them; empty when the relations file is gone."""
-    from navscope.evaluate.cost import RelationErrors, cost_sources
 
     if not isinstance(evaluation, dict) or not evaluation.get("relations_file"):
         return {}

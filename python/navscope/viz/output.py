@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from navscope.base.atomic import savefig
 from navscope.errors import ConfigError
 
 __all__ = ["FORMATS", "DEFAULT_DPI", "FigureOutput", "figure_output"]
@@ -28,7 +29,6 @@ class FigureOutput:
 
     def save(self, fig: Any, path: str | Path) -> Path:
         """Save ``fig`` as ``path`` in each format (the suffix replaced); returns the first format's path."""
-        from navscope.base.atomic import savefig
 
         path = Path(path)
         written = [savefig(fig, path.with_suffix("." + f), dpi=self.dpi) for f in self.formats]
