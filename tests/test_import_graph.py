@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 import graphlib
 from pathlib import Path
 
@@ -34,7 +35,12 @@ def _resolve(name: str, modules: dict[str, tuple[Path, bool]]) -> str | None:
 
 
 def import_graph() -> dict[str, dict[str, int]]:
-    """module -> {imported module of the package: line of the first such import}."""
+    """module -> {imported module of the package: line of the first such import} (a copy of the one parse)."""
+    return {m: dict(e) for m, e in _graph().items()}
+
+
+@functools.cache
+def _graph() -> dict[str, dict[str, int]]:
     modules = _modules()
     graph: dict[str, dict[str, int]] = {}
     for mod, (path, is_pkg) in modules.items():

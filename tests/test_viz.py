@@ -31,6 +31,12 @@ def room():
     return room_dataset(duration=30.0, seed=5)
 
 
+def _colours(img: np.ndarray) -> int:
+    """How many distinct colours an image has (each RGB triple packed into one integer: a 1-D unique)."""
+    rgb = (img[..., :3] * 255).astype(np.uint32)
+    return int(np.unique((rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]).size)
+
+
 def test_scans_at_true_poses_lie_on_the_walls(room, tmp_path):
     run = run_solutions(room, tmp_path / "r", solutions="ground-truth,encoder")
     r = load_run(run)
@@ -71,7 +77,7 @@ def test_make_figures_with_ground_truth(room, tmp_path):
         img = mpimg.imread(p)
         assert img.shape[0] > 300 and img.shape[1] > 500
         # a real drawing: many distinct colours, not a blank canvas
-        assert np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0] > 20
+        assert _colours(img) > 20
 
 
 def test_make_figures_without_ground_truth_and_world(tmp_path):
@@ -128,4 +134,4 @@ def test_every_figure_works_on_a_real_log_with_relations(intel_excerpt):
     assert "singularities_errors.png" in names and "singularities_trajectory.png" in names
     for p in paths:
         img = mpimg.imread(p)
-        assert np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0] > 20
+        assert _colours(img) > 20
