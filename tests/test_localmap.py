@@ -54,7 +54,8 @@ def _expected_keyframes(poses, dist, angle):
 
 
 def test_keyframe_rule_radius_and_revisit(loop):
-    p = _params(keyframe_distance=0.4, keyframe_angle=0.3, map_radius=2.0, map_keyframes=6)
+    # keyframes are placed on the map track, which is the estimate given out with map_gain 1
+    p = _params(keyframe_distance=0.4, keyframe_angle=0.3, map_radius=2.0, map_keyframes=6, map_gain=1.0)
     m, poses, _ = _push(loop, p)
     stored, active = m.keyframes
     # a keyframe at the first scan, then when the robot has moved more than 0.4 m or turned more than 0.3 rad
@@ -71,7 +72,7 @@ def test_keyframe_rule_radius_and_revisit(loop):
 
 
 def test_memory_bound_drops_the_farthest(loop):
-    p = _params(keyframe_distance=0.3, map_capacity=10, map_keyframes=4, map_radius=50.0)
+    p = _params(keyframe_distance=0.3, map_capacity=10, map_keyframes=4, map_radius=50.0, map_gain=1.0)
     m, poses, _ = _push(loop, p)
     stored, active = m.keyframes
     assert len(stored) == 10

@@ -17,6 +17,10 @@
 //! previous scan as in chained odometry ([`crate::odometry::match_pair_in`]); the result is expressed in the
 //! previous scan's frame ([`to_increment`]), so that every field of [`MatchResult`] and of its trace reads as
 //! for a chained pair.
+//!
+//! Those matches make the map track, on which keyframes are placed. The pose given out follows the chained
+//! match against the previous scan and is pulled `map_gain` of the way to the map track at every scan
+//! ([`MapMatcher::push`]): locally the smoothness of consecutive scans, over a path the map's bound on the drift.
 
 use std::time::Instant;
 
@@ -378,6 +382,9 @@ pub struct MapMatcher {
     pub variant: Variant,
     pub params: IcpParams,
     pub map: LocalMap,
+    /// The map track: the pose at which keyframes are placed.
+    track: Pose2,
+    /// The estimate given out: the chained motion pulled `map_gain` of the way to the map track.
     pose: Pose2,
     last: Option<Pose2>,
     count: usize,
@@ -398,11 +405,32 @@ struct Attempt<'a> {
     base: Pose2,
 }
 
+/// The previous scan's model, rebuilt in place (its buffers kept across scans).
+fn previous_model<'m>(prev: &Scan, slot: &'m mut Option<Model>, p: &IcpParams) -> &'m Model {
+    match slot {
+        Some(m) => {
+            m.rebuild(prev, p);
+            m
+        }
+        None => slot.insert(Model::new(prev.clone(), p)),
+    }
+}
+
+/// `a` moved by the share `w` of the way to `b` (translation and rotation; the angle the short way round).
+fn toward(a: &Pose2, b: &Pose2, w: f64) -> Pose2 {
+    Pose2::new(
+        a.x + w * (b.x - a.x),
+        a.y + w * (b.y - a.y),
+        wrap_angle(a.theta + w * wrap_angle(b.theta - a.theta)),
+    )
+}
+
 impl Attempt<'_> {
     /// The motion decided on the previous scan as in chained odometry, then refined on the map from there;
     /// the refinement kept when it is trusted and within hypothesis_t / hypothesis_theta of the chained
     /// estimate (within `gate` when the gate raised the doubt). `first` is the map's own match when there
-    /// was one (its time counts); the map's match is one more hypothesis of the result.
+    /// was one (its time counts); the map's match is one more hypothesis of the result. Returns the result
+    /// and the chained match.
     fn on_previous(
         &self,
         prev: &Scan,
@@ -410,15 +438,9 @@ impl Attempt<'_> {
         first: Option<MatchResult>,
         gate: Option<&IcpParams>,
         ws: &mut Workspace,
-    ) -> MatchResult {
+    ) -> (MatchResult, MatchResult) {
         let p = self.params;
-        let pm = match prev_model.as_mut() {
-            Some(m) => {
-                m.rebuild(prev, p);
-                m
-            }
-            None => prev_model.insert(Model::new(prev.clone(), p)),
-        };
+        let pm = previous_model(prev, prev_model, p);
         let c = match_pair(self.scan, pm, self.variant, p, self.guess, self.last, ws);
         let single = IcpParams {
             guess_policy: GuessPolicy::Encoder,
@@ -453,7 +475,7 @@ impl Attempt<'_> {
         r.hypothesis_diff_t = c.hypothesis_diff_t.max(dt);
         r.hypothesis_diff_theta = c.hypothesis_diff_theta.max(dth);
         r.time_us = spent;
-        r
+        (r, c)
     }
 }
 
@@ -463,6 +485,7 @@ impl MapMatcher {
             variant,
             params,
             map: LocalMap::new(),
+            track: Pose2::IDENTITY,
             pose: Pose2::IDENTITY,
             last: None,
             count: 0,
@@ -495,11 +518,11 @@ impl MapMatcher {
         let index = self.count;
         self.count += 1;
         let Some((model, anchor)) = self.map.model() else {
-            self.map.insert(scan, index, self.pose, &self.params);
+            self.map.insert(scan, index, self.track, &self.params);
             self.prev = Some(scan.clone());
             return None;
         };
-        let base = anchor.inverse().compose(&self.pose);
+        let base = anchor.inverse().compose(&self.track);
         let p = &self.params;
         // the robust policy's guesses disagree (it would match every hypothesis): decided on the previous scan
         // below without matching them on the map first
@@ -535,13 +558,13 @@ impl MapMatcher {
         let moved = first
             .as_ref()
             .is_some_and(|r| !close(&r.pose, &start, &gate));
-        let mut r = match first {
-            Some(r) if trusted(&r) && !moved => r,
+        let prev = self
+            .prev
+            .as_ref()
+            .expect("a previous scan when the map has a model");
+        let (mut r, chained) = match first {
+            Some(r) if trusted(&r) && !moved => (r, None),
             first => {
-                let prev = self
-                    .prev
-                    .as_ref()
-                    .expect("a previous scan when the map has a model");
                 let attempt = Attempt {
                     scan,
                     model,
@@ -551,27 +574,45 @@ impl MapMatcher {
                     last: self.last,
                     base,
                 };
-                attempt.on_previous(
+                let (r, c) = attempt.on_previous(
                     prev,
                     &mut self.prev_model,
                     first,
                     moved.then_some(&gate),
                     ws,
-                )
+                );
+                (r, Some(c))
             }
         };
+        // the estimate given out follows the chained motion, pulled map_gain of the way to the map track
+        let c = match chained {
+            Some(c) => Some(c),
+            // map_gain 1 gives out the map track itself: no chained match needed
+            None if p.map_gain < 1.0 => {
+                let pm = previous_model(prev, &mut self.prev_model, p);
+                Some(match_pair(scan, pm, self.variant, p, guess, self.last, ws))
+            }
+            None => None,
+        };
         self.prev = Some(scan.clone());
-        self.pose = self.pose.compose(&r.pose);
+        self.track = self.track.compose(&r.pose);
         self.last =
             (self.params.guess_policy != GuessPolicy::Robust || trusted(&r)).then_some(r.pose);
-        if self.map.is_keyframe(&self.pose, &self.params) {
-            self.map.insert(scan, index, self.pose, &self.params);
+        if self.map.is_keyframe(&self.track, &self.params) {
+            self.map.insert(scan, index, self.track, &self.params);
         }
+        let motion = match &c {
+            Some(c) if trusted(c) => &c.pose,
+            _ => &r.pose,
+        };
+        let out = toward(&self.pose.compose(motion), &self.track, self.params.map_gain);
+        r.pose = self.pose.inverse().compose(&out);
+        self.pose = out;
         r.time_us = t0.elapsed().as_secs_f64() * 1e6;
         Some(r)
     }
 
-    /// Pose of the latest scan in the frame of the first.
+    /// Pose of the latest scan in the frame of the first (the estimate given out).
     pub fn pose(&self) -> Pose2 {
         self.pose
     }
@@ -584,6 +625,7 @@ impl MapMatcher {
     /// Forget the map and restart at the identity.
     pub fn reset(&mut self) {
         self.map = LocalMap::new();
+        self.track = Pose2::IDENTITY;
         self.pose = Pose2::IDENTITY;
         self.last = None;
         self.count = 0;
@@ -785,6 +827,69 @@ mod tests {
         let o = odometry(&scans, v, &p, None);
         assert_eq!(o.poses.len(), scans.len());
         assert!(dist(o.poses.last().unwrap(), &end) < 1e-12);
+    }
+
+    /// The estimate given out follows the chained motion and is pulled map_gain of the way to the map
+    /// track: with map_gain 0 it is chained odometry (the same poses as without a map), with map_gain 1 it is
+    /// the map track (every keyframe sits at the pose given out for its scan), and with a share between the
+    /// two it ends between them.
+    #[test]
+    fn map_gain_blends_the_chain_and_the_map() {
+        let v = crate::params::Variant::parse("plicp-at").unwrap();
+        let base = IcpParams {
+            guess_policy: GuessPolicy::Encoder,
+            ..local()
+        };
+        let poses = path();
+        let scans: Vec<Scan> = poses.iter().map(|q| room_scan(*q)).collect();
+        // a guess that is off by a steady bias, as a wheel odometry would be
+        let guesses: Vec<Pose2> = poses
+            .windows(2)
+            .map(|w| {
+                w[0].inverse()
+                    .compose(&w[1])
+                    .compose(&Pose2::new(0.01, -0.005, 0.004))
+            })
+            .collect();
+        let run = |gain: f64| {
+            let p = IcpParams {
+                map_gain: gain,
+                ..base.clone()
+            };
+            let mut mm = MapMatcher::new(v, p);
+            let mut ws = Workspace::new();
+            let mut out = vec![Pose2::IDENTITY];
+            for (k, s) in scans.iter().enumerate() {
+                if mm
+                    .push(s, (k > 0).then(|| guesses[k - 1]), &mut ws)
+                    .is_some()
+                {
+                    out.push(mm.pose());
+                }
+            }
+            (out, mm)
+        };
+        let chained_params = IcpParams {
+            map: crate::params::MapPolicy::None,
+            ..base.clone()
+        };
+        let chained = odometry(&scans, v, &chained_params, Some(&guesses));
+        let (g0, _) = run(0.0);
+        for (a, b) in g0.iter().zip(&chained.poses) {
+            assert!(
+                dist(a, b) < 1e-9 && (a.theta - b.theta).abs() < 1e-9,
+                "{a:?} {b:?}"
+            );
+        }
+        let (g1, m1) = run(1.0);
+        for kf in m1.map.keyframes() {
+            let q = g1[kf.scan];
+            assert!(dist(&kf.pose, &q) < 1e-12 && (kf.pose.theta - q.theta).abs() < 1e-12);
+        }
+        let (gh, _) = run(0.5);
+        let (a, b, h) = (g0.last().unwrap(), g1.last().unwrap(), gh.last().unwrap());
+        let (lo, hi) = (a.x.min(b.x) - 1e-3, a.x.max(b.x) + 1e-3);
+        assert!(h.x >= lo && h.x <= hi, "{a:?} {b:?} {h:?}");
     }
 
     /// A match made in another frame and expressed as an increment equals the match made in the previous

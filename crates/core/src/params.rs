@@ -517,6 +517,12 @@ parameters! {
             it stays within this gate of it (a map can hold the estimate back along a corridor).";
     map_gate_theta: f64 = float_gt(0.05, 0.0, 10.0),
         "'local' map: the same gate in rotation (rad).";
+    map_gain: f64 = float(0.05, 0.0, 1.0),
+        "'local' map: the share of the map match's correction taken at each scan. The motion from the \
+            previous scan is its chained match (the guess policy against the previous scan); the match against \
+            the map, started there, pulls the estimate by this share of the way to the map's pose, in \
+            translation and rotation (a complementary filter: locally the pose follows consecutive scans, over \
+            a path the map bounds the drift). 1 takes the map's pose; 0 is chained odometry.";
 }
 
 /// One per-variant default: where `variant` departs from the table's default of the parameter `name`, with
@@ -729,6 +735,7 @@ mod tests {
             map_spacing: 0.03,
             map_gate_t: 0.05,
             map_gate_theta: 0.05,
+            map_gain: 0.05,
         };
         assert_eq!(d, expected);
         d.validate().unwrap();

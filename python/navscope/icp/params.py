@@ -109,6 +109,7 @@ class IcpParams(BaseModel):
     map_spacing: float = _field("map_spacing")
     map_gate_t: float = _field("map_gate_t")
     map_gate_theta: float = _field("map_gate_theta")
+    map_gain: float = _field("map_gain")
 
     @field_validator("*", mode="before")
     @classmethod
