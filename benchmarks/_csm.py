@@ -34,7 +34,13 @@ CSM_METHODS = {
     "csm-plicp": ["-restart", "0"],
     "csm-icp": ["-restart", "0", "-use_point_to_line_distance", "0"],
 }
-NAVSCOPE_METHODS = ("plicp-at", "interp-at")
+NAVSCOPE_METHODS = ("plicp-at", "interp-at", "plicp-map")
+# method -> (variant, extra IcpParams): plicp-map is vo-plicp-map (plicp-at against a local map of keyframes)
+NAVSCOPE_PARAMS: dict[str, tuple[str, dict]] = {
+    "plicp-at": ("plicp-at", {}),
+    "interp-at": ("interp-at", {}),
+    "plicp-map": ("plicp-at", {"map": "local"}),
+}
 
 
 def build(src: Path) -> Path:
@@ -85,7 +91,7 @@ def _chain(stats: Path, t: np.ndarray) -> Trajectory:
 
 
 def compare(name: str, log: Path, relations: Path, bins: Path, rounds: int = 3, tol: float = 0.001) -> dict:
-    """Time and accuracy of CSM PLICP, CSM ICP and navscope's plicp-at and interp-at on one log."""
+    """Time and accuracy of CSM PLICP, CSM ICP and navscope's plicp-at, interp-at and plicp-map on one log."""
     from navscope.evaluate import evaluate_run
     from navscope.nav import run_solutions
 
@@ -112,7 +118,10 @@ def compare(name: str, log: Path, relations: Path, bins: Path, rounds: int = 3, 
                 trajs[m] = _chain(st, sc.t)
             for v in NAVSCOPE_METHODS:
                 t0 = time.perf_counter()
-                res = navscope.odometry(sc, variant=v, guesses=guesses, guess_policy="encoder", sweeps=sweeps)
+                variant, extra = NAVSCOPE_PARAMS[v]
+                res = navscope.odometry(
+                    sc, variant=variant, guesses=guesses, guess_policy="encoder", sweeps=sweeps, **extra
+                )
                 times[v].append(time.perf_counter() - t0)
                 trajs[v] = Trajectory(sc.t.copy(), np.asarray(res.poses, dtype=float))
         imports = []

@@ -271,7 +271,7 @@ def nn_micro(scans: Scans) -> None:
 
 
 def csm_comparison(src: Path, rounds: int) -> bool:
-    """CSM PLICP and ICP beside plicp-at and interp-at on the real logs (benchmarks/_csm.py); the targets."""
+    """CSM PLICP and ICP beside plicp-at, interp-at and plicp-map on the real logs (benchmarks/_csm.py); the targets."""
     import _csm
 
     print(f"\n== CSM, built from {src} with {' '.join(_csm.BUILD_FLAGS)}")
@@ -311,7 +311,7 @@ def csm_comparison(src: Path, rounds: int) -> bool:
             )
         beats = [
             v
-            for v in ("plicp-at", "interp-at")
+            for v in _csm.NAVSCOPE_METHODS
             if all(r["methods"][v][k] < ref[k] for k in ("local_cm", "local_deg", "all_m"))
         ]
         print(f"    a variant ahead of CSM PLICP on all three figures: {', '.join(beats) or 'none'}")

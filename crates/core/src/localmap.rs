@@ -605,7 +605,11 @@ impl MapMatcher {
             Some(c) if trusted(c) => &c.pose,
             _ => &r.pose,
         };
-        let out = toward(&self.pose.compose(motion), &self.track, self.params.map_gain);
+        let out = toward(
+            &self.pose.compose(motion),
+            &self.track,
+            self.params.map_gain,
+        );
         r.pose = self.pose.inverse().compose(&out);
         self.pose = out;
         r.time_us = t0.elapsed().as_secs_f64() * 1e6;
