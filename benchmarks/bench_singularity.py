@@ -163,7 +163,7 @@ def _auc(score: np.ndarray, label: np.ndarray) -> float | None:
     return float((r[: pos.size].sum() - pos.size * (pos.size + 1) / 2) / (pos.size * neg.size))
 
 
-def _indicator_roc(rd, ref, sc_sol: dict, sol: str, tilt, events: list[dict]) -> dict:
+def _indicator_roc(rd, ref, sc_sol: dict, sol: str, tilt, events: list) -> dict:
     """Per indicator of the meta-data detector, over the solution's scored pairs: ROC area of its strength for
     the pair being abnormal (against the per-pair reference, by the score's own bars), the share of abnormal
     and of normal pairs where it reaches the detector's threshold (strength 1) and half of it, and, for each
@@ -210,16 +210,16 @@ def _indicator_roc(rd, ref, sc_sol: dict, sol: str, tilt, events: list[dict]) ->
             "fpr_at_half": float(np.mean(s[~y] >= 0.5)) if (~y).any() else None,
         }
     spans = abnormal_spans(t_ref, t_prev, ratio, scored)
-    mine = [e for e in events if e["solution"] == sol and "meta-data" in e["detectors"]]
-    dets = [(float(e["t_start"]), float(e["t_end"])) for e in mine]
+    mine = [e for e in events if e.solution == sol and "meta-data" in e.detectors]
+    dets = [(float(e.t_start_s), float(e.t_end_s)) for e in mine]
     # lead time: scans from a found span's first abnormal pair to the first alarm over it, per cause named
     dt = float(np.median(np.diff(np.sort(t_ref)))) if t_ref.size > 1 else 0.1
     lags: dict[str, list[float]] = {}
     for sp in spans:
-        over = [e for e in mine if e["t_start"] <= sp["t_end"] + 2.0 and e["t_end"] >= sp["t_start"] - 0.5]
+        over = [e for e in mine if e.t_start_s <= sp["t_end"] + 2.0 and e.t_end_s >= sp["t_start"] - 0.5]
         if over:
-            first = min(over, key=lambda e: e["t_start"])
-            lags.setdefault(first["cause"], []).append((float(first["t_start"]) - sp["t_start"]) / max(dt, 1e-6))
+            first = min(over, key=lambda e: e.t_start_s)
+            lags.setdefault(first.cause, []).append((float(first.t_start_s) - sp["t_start"]) / max(dt, 1e-6))
     out["lead_scans"] = {c: {"median": float(np.median(v)), "n": len(v), "scans": v} for c, v in lags.items()}
     for sp in spans:
         if any(a <= sp["t_end"] + 2.0 and b >= sp["t_start"] - 0.5 for a, b in dets):
