@@ -84,7 +84,7 @@ def main() -> None:
     )
     print(f"{'stage':<14} {'time s':>8} {'x run':>7} {'peak GB':>8}   targets: <= 1x run, <= {MEMORY_TARGET_GB:g} GB")
     for name, (wall, gb) in res.items():
-        ok = ("ok" if wall <= t_run * 1.0001 or name in ("run", "simulate") else "SLOW") + (
+        ok = ("ok" if wall <= t_run * 1.0001 or name == "run" else "SLOW") + (
             "" if gb <= MEMORY_TARGET_GB else " MEMORY"
         )
         print(f"{name:<14} {wall:8.1f} {wall / t_run:7.2f} {gb:8.2f}   {ok}")
