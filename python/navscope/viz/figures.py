@@ -16,6 +16,8 @@ evaluation and error series) and writes RUN/figures/:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import math
 from pathlib import Path
 from typing import Any
@@ -105,28 +107,53 @@ def _poses_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
     return poses_at(traj.t, traj.poses, t)
 
 
+class ScanPoints:
+    """The valid returns of a run's scans in their own laser frames, kept to be placed at the poses of one
+    solution after another (a long log has millions of returns: the validity mask, the beams' cosines and the
+    gathers are made once, and each placement is a few multiply-adds per return)."""
+
+    def __init__(self, scans: dict[str, np.ndarray]) -> None:
+        r = np.asarray(scans["ranges"], dtype=float)
+        a = float(scans["angle_min"]) + float(scans["angle_increment"]) * np.arange(r.shape[1])
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
+        self.rows, cols = np.nonzero(ok)
+        rr = r[self.rows, cols]
+        self.px, self.py = rr * np.cos(a)[cols], rr * np.sin(a)[cols]
+
+    def world(self, body_poses: np.ndarray, mount) -> np.ndarray:
+        """The returns (M, 2) with each scan at its body pose (N, 3) composed with the laser mount."""
+        laser = compose(np.asarray(body_poses, dtype=float), np.asarray(mount, dtype=float))
+        k = self.rows
+        c, s = np.cos(laser[:, 2])[k], np.sin(laser[:, 2])[k]
+        out = np.empty((k.size, 2))
+        out[:, 0] = laser[k, 0] + c * self.px - s * self.py
+        out[:, 1] = laser[k, 1] + s * self.px + c * self.py
+        return out
+
+
 def scan_points_world(scans: dict[str, np.ndarray], body_poses: np.ndarray, mount) -> np.ndarray:
     """All valid returns of all scans, placed at ``body_poses`` (N, 3) composed with the laser mount (M, 2)."""
-    r = scans["ranges"].astype(float)
-    n, b = r.shape
-    a = float(scans["angle_min"]) + float(scans["angle_increment"]) * np.arange(b)
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
-    laser = compose(np.asarray(body_poses, dtype=float), np.asarray(mount, dtype=float))
-    phi = laser[:, 2:3] + a[None, :]
-    x = laser[:, 0:1] + r * np.cos(phi)
-    y = laser[:, 1:2] + r * np.sin(phi)
-    return np.column_stack([x[ok], y[ok]])
+    return ScanPoints(scans).world(body_poses, mount)
 
 
 # ------------------------------------------------------------------------------------------ drawing
-def _density(ax, pts: np.ndarray, extent=None, cmap="Greys") -> tuple[float, float, float, float] | None:
+@dataclass(frozen=True)
+class Density:
+    """The log-density image of a point set (returns per cell), its extent and its colour scale's top."""
+
+    img: np.ndarray
+    extent: tuple[float, float, float, float]
+    vmax: float
+
+
+def density(pts: np.ndarray, extent=None) -> Density | None:
+    """The density image of ``pts`` (None when there are none): cells of at least 2 cm, at most about 900
+    across, over ``extent`` or the 0.2-99.8 % range of the points with a 5 % margin."""
     if pts.shape[0] == 0:
-        ax.text(0.5, 0.5, "no scans", ha="center", va="center", transform=ax.transAxes)
         return None
     if extent is None:
-        lo = np.percentile(pts, 0.2, axis=0)
-        hi = np.percentile(pts, 99.8, axis=0)
+        lo, hi = np.percentile(pts, [0.2, 99.8], axis=0)
         pad = 0.05 * max(hi[0] - lo[0], hi[1] - lo[1], 1.0)
         extent = (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
     x0, x1, y0, y1 = extent
@@ -136,17 +163,20 @@ def _density(ax, pts: np.ndarray, extent=None, cmap="Greys") -> tuple[float, flo
     h, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[nx, ny], range=[[x0, x1], [y0, y1]])
     img = np.log1p(h.T)
     vmax = np.percentile(img[img > 0], 99) if np.any(img > 0) else 1.0
-    ax.imshow(
-        img,
-        origin="lower",
-        extent=(x0, x1, y0, y1),
-        cmap=cmap,
-        vmin=0,
-        vmax=max(vmax, 1e-9),
-        interpolation="nearest",
-        aspect="equal",
-    )
-    return extent
+    return Density(img, (x0, x1, y0, y1), float(max(vmax, 1e-9)))
+
+
+def _show_density(ax, d: Density | None, cmap="Greys") -> tuple[float, float, float, float] | None:
+    if d is None:
+        ax.text(0.5, 0.5, "no scans", ha="center", va="center", transform=ax.transAxes)
+        return None
+    ax.imshow(d.img, origin="lower", extent=d.extent, cmap=cmap, vmin=0, vmax=d.vmax, interpolation="nearest",
+              aspect="equal")  # fmt: skip
+    return d.extent
+
+
+def _density(ax, pts: np.ndarray, extent=None, cmap="Greys") -> tuple[float, float, float, float] | None:
+    return _show_density(ax, density(pts, extent), cmap)
 
 
 def _draw_world(ax, geo, colour="black", lw=1.2, alpha=1.0) -> None:
@@ -228,6 +258,7 @@ def _fig_maps(rd: RunData, path: Path, output: FigureOutput) -> Path | None:
     rows, cols = _grid(len(panels))
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.2 * rows), squeeze=False)
     ref_extent = _world_extent(geo) if geo is not None else None
+    returns: ScanPoints | None = None  # made once for every panel of scans
     for ax, (title, (kind, traj), who) in zip(axes.flat, panels):
         if kind == "world":
             assert geo is not None and ref_extent is not None  # the world panel exists only with a world
@@ -241,8 +272,9 @@ def _fig_maps(rd: RunData, path: Path, output: FigureOutput) -> Path | None:
                 ax.legend(loc="best", fontsize=7)
         else:
             assert scans is not None  # scan panels exist only with scans
-            pts = scan_points_world(scans, _poses_at(traj, scans["t"]), mount)
-            ext = _density(ax, pts)
+            if returns is None:
+                returns = ScanPoints(scans)
+            ext = _density(ax, returns.world(_poses_at(traj, scans["t"]), mount))
             if ref_extent is None and traj.name == GT:
                 ref_extent = ext
         ax.set_title(title, fontsize=10, color=colour_of(who))
@@ -422,13 +454,14 @@ def _fig_trajectories(
             best = _best_solution(evaluation, [n for n in sols if n.startswith("vo-")] or sols)
             ref = trajs[best] if best is not None else None
         if ref is not None:
-            background = (ref.name, scan_points_world(scans, _poses_at(ref, scans["t"]), mount))
+            # one density image for every panel
+            background = (ref.name, density(scan_points_world(scans, _poses_at(ref, scans["t"]), mount)))
 
     def draw_map(ax):
         if geo is not None:
             _draw_world(ax, geo, colour="0.45", lw=1.0)
         elif background is not None:
-            _density(ax, background[1], cmap="Greys")
+            _show_density(ax, background[1], cmap="Greys")
 
     with_err = [n for n in sols if n in errors and len(errors[n]["t"]) > 1]
     if with_err:
