@@ -16,9 +16,8 @@ evaluation and error series) and writes RUN/figures/:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
