@@ -193,16 +193,15 @@ _EXPORT_KILLER = textwrap.dedent(
     import os, sys
     import navscope.foxglove.export as ex
 
-    real, n = ex.merged, [0]
+    real, n = ex._stamp, [0]
 
-    def merged(sts, *a):
-        for item in real(sts, *a):
-            n[0] += 1
-            if n[0] == 40:
-                os.kill(os.getpid(), 9)
-            yield item
+    def stamp(t_ns):  # every message's header: killed at the 40th message built
+        n[0] += 1
+        if n[0] == 40:
+            os.kill(os.getpid(), 9)
+        return real(t_ns)
 
-    ex.merged = merged
+    ex._stamp = stamp
     ex.export_foxglove(sys.argv[1], sys.argv[2])
     """
 )
@@ -226,15 +225,15 @@ def test_a_failing_export_leaves_the_earlier_one_and_no_temporary(exported, tmp_
 
     run, out = exported
     before = out.read_bytes()
-    real = ex.merged
+    real, n = ex._stamp, [0]
 
-    def merged(sts, *a):
-        for i, item in enumerate(real(sts, *a)):
-            if i == 30:
-                raise OSError(28, "No space left on device", str(out))
-            yield item
+    def stamp(t_ns):  # every message's header: the 30th message fails as a full disk would
+        n[0] += 1
+        if n[0] == 30:
+            raise OSError(28, "No space left on device", str(out))
+        return real(t_ns)
 
-    monkeypatch.setattr(ex, "merged", merged)
+    monkeypatch.setattr(ex, "_stamp", stamp)
     msg = cli.fails("export", run, "--foxglove", out)
     assert f"{out}: cannot write the export: No space left on device" in msg
     assert out.read_bytes() == before

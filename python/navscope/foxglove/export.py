@@ -13,7 +13,6 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
-from heapq import merge
 from pathlib import Path
 from typing import Any
 
@@ -345,6 +344,13 @@ def _scan_streams(scene: Scene) -> list[Stream]:
     a0 = float(sc["angle_min"])
     a1 = a0 + float(sc["angle_increment"]) * (r.shape[1] - 1)
 
+    last: list[Any] = [-1, None]  # the ranges of the last scan asked for: every solution's topic shares them
+
+    def ranges(k: int) -> list[float]:
+        if last[0] != k:
+            last[0], last[1] = k, r[k].tolist()
+        return last[1]
+
     def maker(frame: str) -> Callable[[int], Any]:
         def build(k: int) -> Any:
             return LaserScan(
@@ -353,7 +359,7 @@ def _scan_streams(scene: Scene) -> list[Stream]:
                 pose=_pose(0.0, 0.0, 0.0),
                 start_angle=a0,
                 end_angle=a1,
-                ranges=r[k].tolist(),
+                ranges=ranges(k),
             )
 
         return build
@@ -421,13 +427,18 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
             "y_m": col("err_y_m"),
         }
 
-        def error(k: int) -> dict[str, Any]:
+        # each value as json.dumps writes it (its separator, the float's repr), made once per column; JSON
+        # has no NaN: a missing value is left out
+        fields = [
+            [f', "{key}": {x!r}' if ok else "" for x, ok in zip(v.tolist(), np.isfinite(v).tolist())]
+            for key, v in cols.items()
+        ]
+        rows = list(zip(*fields))
+
+        def error(k: int) -> bytes:
             t_ns = ns(et[k])
-            msg: dict[str, Any] = {"timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}}
-            for key, v in cols.items():
-                if math.isfinite(v[k]):  # JSON has no NaN: a missing value is left out
-                    msg[key] = float(v[k])
-            return msg
+            head = f'{{"timestamp": {{"sec": {t_ns // 1_000_000_000}, "nsec": {t_ns % 1_000_000_000}}}'
+            return (head + "".join(rows[k]) + "}").encode()
 
         out.append(Stream(f"/{name}/error", "json", log_times(et), error, schema=ERROR_SCHEMA))
     return out
@@ -619,18 +630,28 @@ def streams(scene: Scene) -> list[Stream]:
     return [s for s in out if len(s.times)]
 
 
+def merged_order(stream_list: list[Stream], start_ns: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The order in which the messages of all streams are written: by log time, ties in stream order, each
+    stream's messages in their own order; from ``start_ns`` on. Returns the log times, stream indices and
+    message indices, in that order (one sort of every message's key, not a merge message by message)."""
+    times, order, ks = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for i, s in enumerate(stream_list):
+        k0 = 0 if start_ns is None else int(np.searchsorted(s.times, start_ns, side="left"))
+        n = len(s.times) - k0
+        times.append(np.asarray(s.times[k0:], dtype=np.int64))
+        order.append(np.full(n, i, dtype=np.int64))
+        ks.append(np.arange(k0, k0 + n, dtype=np.int64))
+    t, o, k = np.concatenate(times), np.concatenate(order), np.concatenate(ks)
+    idx = np.lexsort((o, t))  # stable: equal keys keep the concatenation's order (k ascending)
+    return t[idx], o[idx], k[idx]
+
+
 def merged(stream_list: Iterable[Stream], start_ns: int | None = None) -> Iterator[Item]:
     """The messages of all streams by log time (ties in stream order), from ``start_ns`` on."""
-    its = []
-    for order, s in enumerate(stream_list):
-        k0 = 0 if start_ns is None else int(np.searchsorted(s.times, start_ns, side="left"))
-        its.append(_from(s, order, k0))
-    return merge(*its, key=lambda it: (it[0], it[1]))
-
-
-def _from(s: Stream, order: int, k0: int) -> Iterator[Item]:
-    for k in range(k0, len(s.times)):
-        yield int(s.times[k]), order, s.topic, partial(s.build, k)
+    sl = list(stream_list)
+    t, o, k = merged_order(sl, start_ns)
+    for t_ns, i, j in zip(t.tolist(), o.tolist(), k.tolist()):
+        yield t_ns, i, sl[i].topic, partial(sl[i].build, j)
 
 
 # ------------------------------------------------------------------------------------------ channels
@@ -698,14 +719,20 @@ def export_foxglove(
             ) as writer,
         ):
             writer.write_metadata("navscope", _metadata(scene))
-            for t_ns, _, topic, make in merged(sts):
-                chans[topic].log(make(), log_time=t_ns)
+            order = merged_order(sts)
+            builds = [s.build for s in sts]
+            logs = [chans[s.topic].log for s in sts]
+            per_stream = [0] * len(sts)
+            for t_ns, i, k in zip(*(a.tolist() for a in order)):
+                logs[i](builds[i](k), log_time=t_ns)
                 if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
                     raise _WriteFailed(failed[0])
-                counts[topic] += 1
+                per_stream[i] += 1
                 done += 1
                 if progress is not None and (done % 2000 == 0 or done == total):
                     progress("messages", done, total)
+            for s, n in zip(sts, per_stream):
+                counts[s.topic] += n
     except OSError as exc:
         raise InputError(
             f"{out}: cannot write the export: {exc.strerror or exc}; check the folder and its free space"
