@@ -52,7 +52,7 @@ from navscope.rundir import RunDir, load_run, mount_of
 from navscope.singularity.records import Incident, level_of
 from navscope.trajectory import Trajectory
 from navscope.viz import palette
-from navscope.viz.figures import run_errors, scan_points_world
+from navscope.viz.figures import ScanPoints, run_errors
 from navscope.viz.palette import rgb
 
 __all__ = [
@@ -267,10 +267,10 @@ def path_indices(poses: np.ndarray, step: tuple[float, float] = PATH_STEP) -> np
     return np.asarray(keep, dtype=np.int64)
 
 
-def map_points(scene: Scene, solution: str, cell: float = MAP_CELL) -> np.ndarray:
+def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: ScanPoints | None = None) -> np.ndarray:
     """The cumulative sensor map of a solution: every return of every scan placed at the solution's pose at
-    the scan (:func:`navscope.viz.figures.scan_points_world`), one point per ``cell`` with its hit count,
-    as (K, 3) rows x, y, hits."""
+    the scan (:class:`navscope.viz.figures.ScanPoints`; ``returns``: the scene's, made once for every
+    solution), one point per ``cell`` with its hit count, as (K, 3) rows x, y, hits."""
     if scene.scans is None:
         return np.zeros((0, 3))
     tr = scene.trajectories[solution]
@@ -278,16 +278,23 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL) -> np.ndarra
     inside = _within(tr, t)
     if not inside.any():
         return np.zeros((0, 3))
-    sub = dict(scene.scans)
-    sub["ranges"] = scene.scans["ranges"][inside]
-    pts = scan_points_world(sub, poses_at(tr.t, tr.poses, t[inside]), scene.mount)
+    if returns is None:
+        returns = ScanPoints(scene.scans)
+    pts = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=inside)
     if pts.shape[0] == 0:
         return np.zeros((0, 3))
     ij = np.floor(pts / cell).astype(np.int64)
     lo = ij.min(axis=0)
     ij -= lo
     ny = int(ij[:, 1].max()) + 1
-    keys, hits = np.unique(ij[:, 0] * ny + ij[:, 1], return_counts=True)  # one key per cell, in (i, j) order
+    flat = ij[:, 0] * ny + ij[:, 1]
+    span = int(flat.max()) + 1
+    if span <= max(4 * flat.size, 1 << 20):  # a dense count where the map's cells are few (no sort)
+        count = np.bincount(flat, minlength=span)
+        keys = np.flatnonzero(count)
+        hits = count[keys]
+    else:
+        keys, hits = np.unique(flat, return_counts=True)  # one key per cell, in (i, j) order
     cells = np.column_stack([keys // ny, keys % ny]) + lo
     return np.column_stack([(cells + 0.5) * cell, hits.astype(float)])
 
@@ -452,8 +459,9 @@ def _map_streams(scene: Scene) -> list[Stream]:
     f32 = PackedElementFieldNumericType.Float32
     fields = [PackedElementField(name=n, offset=4 * i, type=f32) for i, n in enumerate(("x", "y", "z", "hits"))]
     out = []
+    returns = ScanPoints(scene.scans)
     for name in scene.solutions:
-        pts = map_points(scene, name)
+        pts = map_points(scene, name, returns=returns)
         if pts.shape[0] == 0:
             continue
 

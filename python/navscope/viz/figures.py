@@ -31,7 +31,7 @@ from navscope.trajectory import Trajectory, compose
 from navscope.viz.output import FigureOutput
 from navscope.viz.palette import EVENT_COLOURS, colour_of, colours_for
 
-__all__ = ["make_figures", "run_errors", "world_geometry", "scan_points_world"]
+__all__ = ["ScanPoints", "make_figures", "run_errors", "world_geometry", "scan_points_world"]
 
 GT = "ground-truth"
 _EVENT_COLOURS = EVENT_COLOURS
@@ -120,14 +120,19 @@ class ScanPoints:
         rr = r[self.rows, cols]
         self.px, self.py = rr * np.cos(a)[cols], rr * np.sin(a)[cols]
 
-    def world(self, body_poses: np.ndarray, mount) -> np.ndarray:
-        """The returns (M, 2) with each scan at its body pose (N, 3) composed with the laser mount."""
+    def world(self, body_poses: np.ndarray, mount, scans: np.ndarray | None = None) -> np.ndarray:
+        """The returns (M, 2) with each scan at its body pose (N, 3) composed with the laser mount; with
+        ``scans`` (a mask over the scans), the returns of those scans only, ``body_poses`` one per scan kept."""
         laser = compose(np.asarray(body_poses, dtype=float), np.asarray(mount, dtype=float))
-        k = self.rows
+        k, px, py = self.rows, self.px, self.py
+        if scans is not None:
+            sel = np.asarray(scans, dtype=bool)
+            keep = sel[k]
+            k, px, py = (np.cumsum(sel) - 1)[k[keep]], px[keep], py[keep]
         c, s = np.cos(laser[:, 2])[k], np.sin(laser[:, 2])[k]
         out = np.empty((k.size, 2))
-        out[:, 0] = laser[k, 0] + c * self.px - s * self.py
-        out[:, 1] = laser[k, 1] + s * self.px + c * self.py
+        out[:, 0] = laser[k, 0] + c * px - s * py
+        out[:, 1] = laser[k, 1] + s * px + c * py
         return out
 
 
