@@ -780,14 +780,25 @@ def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarra
     laser = trial.laser
     ang = laser.angle_min + laser.angle_increment * np.arange(laser.beams)
     local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(laser.beams)])
-    R = rec.scan_laser[:, 3:].reshape(-1, 3, 3)
-    dirs = np.einsum("bj,nij->nbi", local, R)
-    cos_inc = np.abs(np.sum(dirs * rec.scan_normal, axis=2))
-    d = np.where(rec.scan_dist >= 0, rec.scan_dist, np.nan)
-    xy = rec.scan_laser[:, None, :2] + dirs[:, :, :2] * d[:, :, None]
-    by_normal = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
-    by_neighbours = np.degrees(neighbour_incidence(ang, d))
-    return np.where(np.isfinite(by_neighbours), by_neighbours, by_normal), xy
+    n = rec.scan_dist.shape[0]
+    incidence = np.empty((n, laser.beams))
+    xy = np.empty((n, laser.beams, 2))
+    # in blocks of scans: the (scans, beams, 3) temporaries of an hour-long drive would take most of a GB
+    for a in range(0, n, _HIT_BLOCK):
+        b = min(n, a + _HIT_BLOCK)
+        R = rec.scan_laser[a:b, 3:].reshape(-1, 3, 3)
+        dirs = np.einsum("bj,nij->nbi", local, R)
+        cos_inc = np.abs(np.sum(dirs * rec.scan_normal[a:b], axis=2))
+        d = np.where(rec.scan_dist[a:b] >= 0, rec.scan_dist[a:b], np.nan)
+        xy[a:b] = rec.scan_laser[a:b, None, :2] + dirs[:, :, :2] * d[:, :, None]
+        by_normal = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
+        by_neighbours = np.degrees(neighbour_incidence(ang, d))
+        incidence[a:b] = np.where(np.isfinite(by_neighbours), by_neighbours, by_normal)
+    return incidence, xy
+
+
+#: scans per block of the hit geometry (a few MB of temporaries per block)
+_HIT_BLOCK = 2048
 
 
 def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) -> Dataset:

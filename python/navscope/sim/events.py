@@ -57,7 +57,22 @@ def view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray,
     (L = mean range, so that rotation and translation compare), over the beams that hit something within range.
     Returns ``condition`` (lambda_min / lambda_max), ``weak`` (unit eigenvector of lambda_min, laser frame),
     ``weak_world`` (its translation part in the world, unit or zero), ``valid_ratio`` and ``eig`` (N, 3).
+    Computed in blocks of scans: the (scans, beams, 3) temporaries of an hour-long drive would take most of a
+    GB.
     """
+    n = dist.shape[0]
+    parts = [
+        _view_geometry(dist[a : a + _VIEW_BLOCK], normals[a : a + _VIEW_BLOCK], laser_pose[a : a + _VIEW_BLOCK], laser)
+        for a in range(0, max(n, 1), _VIEW_BLOCK)
+    ]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+#: scans per block of view_geometry (a few MB of temporaries per block)
+_VIEW_BLOCK = 2048
+
+
+def _view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray, laser) -> dict[str, np.ndarray]:
     n_scans, nb = dist.shape
     ang = laser.angle_min + laser.angle_increment * np.arange(nb)
     valid = (dist > laser.range_min) & (dist <= laser.range_max)
