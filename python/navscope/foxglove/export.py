@@ -283,7 +283,11 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: Sca
     pts = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=inside)
     if pts.shape[0] == 0:
         return np.zeros((0, 3))
-    ij = np.floor(pts / cell).astype(np.int64)
+    q = pts / cell
+    del pts  # an hour's returns: tens of MB each, one at a time
+    np.floor(q, out=q)
+    ij = q.astype(np.int64)
+    del q
     lo = ij.min(axis=0)
     ij -= lo
     ny = int(ij[:, 1].max()) + 1
@@ -434,21 +438,35 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
             "y_m": col("err_y_m"),
         }
 
-        # each value as json.dumps writes it (its separator, the float's repr), made once per column; JSON
-        # has no NaN: a missing value is left out
-        fields = [
-            [f', "{key}": {x!r}' if ok else "" for x, ok in zip(v.tolist(), np.isfinite(v).tolist())]
-            for key, v in cols.items()
-        ]
-        rows = list(zip(*fields))
+        keys = [f', "{key}": ' for key in cols]
+        values = np.column_stack(list(cols.values()))
+        block: list[Any] = [-1, []]  # the rows of the block of messages being written, made together
+
+        def row(k: int) -> str:
+            # each value as json.dumps writes it (its separator, the float's repr); JSON has no NaN: a missing
+            # value is left out. Made a block of _ERROR_BLOCK messages at a time (they are written in order).
+            b = k // _ERROR_BLOCK
+            if block[0] != b:
+                v = values[b * _ERROR_BLOCK : (b + 1) * _ERROR_BLOCK]
+                ok = np.isfinite(v).tolist()
+                block[0] = b
+                block[1] = [
+                    "".join(key + repr(x) for key, x, good in zip(keys, xs, oks) if good)
+                    for xs, oks in zip(v.tolist(), ok)
+                ]
+            return block[1][k - b * _ERROR_BLOCK]
 
         def error(k: int) -> bytes:
             t_ns = ns(et[k])
             head = f'{{"timestamp": {{"sec": {t_ns // 1_000_000_000}, "nsec": {t_ns % 1_000_000_000}}}'
-            return (head + "".join(rows[k]) + "}").encode()
+            return (head + row(k) + "}").encode()
 
         out.append(Stream(f"/{name}/error", "json", log_times(et), error, schema=ERROR_SCHEMA))
     return out
+
+
+#: error messages whose JSON is made together (a block's strings; an hour's would take hundreds of MB)
+_ERROR_BLOCK = 4096
 
 
 def _map_streams(scene: Scene) -> list[Stream]:
@@ -657,9 +675,10 @@ def merged_order(stream_list: list[Stream], start_ns: int | None = None) -> tupl
 def merged(stream_list: Iterable[Stream], start_ns: int | None = None) -> Iterator[Item]:
     """The messages of all streams by log time (ties in stream order), from ``start_ns`` on."""
     sl = list(stream_list)
-    t, o, k = merged_order(sl, start_ns)
-    for t_ns, i, j in zip(t.tolist(), o.tolist(), k.tolist()):
-        yield t_ns, i, sl[i].topic, partial(sl[i].build, j)
+    order = merged_order(sl, start_ns)
+    for a in range(0, len(order[0]), _ORDER_BLOCK):
+        for t_ns, i, j in zip(*(x[a : a + _ORDER_BLOCK].tolist() for x in order)):
+            yield t_ns, i, sl[i].topic, partial(sl[i].build, j)
 
 
 # ------------------------------------------------------------------------------------------ channels
@@ -731,14 +750,15 @@ def export_foxglove(
             builds = [s.build for s in sts]
             logs = [chans[s.topic].log for s in sts]
             per_stream = [0] * len(sts)
-            for t_ns, i, k in zip(*(a.tolist() for a in order)):
-                logs[i](builds[i](k), log_time=t_ns)
-                if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
-                    raise _WriteFailed(failed[0])
-                per_stream[i] += 1
-                done += 1
-                if progress is not None and (done % 2000 == 0 or done == total):
-                    progress("messages", done, total)
+            for a in range(0, total, _ORDER_BLOCK):  # as Python ints a block at a time (memory stays flat)
+                for t_ns, i, k in zip(*(x[a : a + _ORDER_BLOCK].tolist() for x in order)):
+                    logs[i](builds[i](k), log_time=t_ns)
+                    if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
+                        raise _WriteFailed(failed[0])
+                    per_stream[i] += 1
+                    done += 1
+                    if progress is not None and (done % 2000 == 0 or done == total):
+                        progress("messages", done, total)
             for s, n in zip(sts, per_stream):
                 counts[s.topic] += n
     except OSError as exc:
@@ -756,6 +776,10 @@ def export_foxglove(
         schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind for s in sts},
         t_range=scene.t_range,
     )
+
+
+#: messages of the write order turned into Python ints at a time
+_ORDER_BLOCK = 65536
 
 
 class _WriteFailed(Exception):

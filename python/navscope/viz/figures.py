@@ -116,8 +116,9 @@ class ScanPoints:
         a = float(scans["angle_min"]) + float(scans["angle_increment"]) * np.arange(r.shape[1])
         with np.errstate(invalid="ignore"):
             ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
-        self.rows, cols = np.nonzero(ok)
-        rr = r[self.rows, cols]
+        rows, cols = np.nonzero(ok)
+        rr = r[rows, cols]
+        self.rows = rows.astype(np.int32) if r.shape[0] < 2**31 else rows
         self.px, self.py = rr * np.cos(a)[cols], rr * np.sin(a)[cols]
 
     def world(self, body_poses: np.ndarray, mount, scans: np.ndarray | None = None) -> np.ndarray:
@@ -129,10 +130,18 @@ class ScanPoints:
             sel = np.asarray(scans, dtype=bool)
             keep = sel[k]
             k, px, py = (np.cumsum(sel) - 1)[k[keep]], px[keep], py[keep]
-        c, s = np.cos(laser[:, 2])[k], np.sin(laser[:, 2])[k]
+        cth, sth = np.cos(laser[:, 2]), np.sin(laser[:, 2])
+        # x = lx + c px - s py and y = ly + s px + c py, in that order of operations, in place: an hour's
+        # returns are millions, and each temporary of them tens of MB
         out = np.empty((k.size, 2))
-        out[:, 0] = laser[k, 0] + c * px - s * py
-        out[:, 1] = laser[k, 1] + s * px + c * py
+        for col, (first, second, sign) in enumerate(((cth, sth, -1.0), (sth, cth, 1.0))):
+            v = out[:, col]
+            v[:] = laser[k, col]
+            v += first[k] * px
+            if sign < 0:
+                v -= second[k] * py
+            else:
+                v += second[k] * py
         return out
 
 
