@@ -71,13 +71,13 @@ class Window:
         return len(self.s)
 
     def add(self, x: float) -> None:
-        if not math.isfinite(x):
+        if x - x != 0.0:  # not finite (an infinity or NaN)
             return
-        if len(self.fifo) >= self.n:
-            old = self.fifo.popleft()
-            del self.s[bisect_left(self.s, old)]
-        self.fifo.append(x)
-        insort(self.s, x)
+        fifo, s = self.fifo, self.s
+        if len(fifo) >= self.n:
+            del s[bisect_left(s, fifo.popleft())]
+        fifo.append(x)
+        insort(s, x)
         if self._age >= 0:
             self._age += 1
 
@@ -111,13 +111,14 @@ class Window:
         return v
 
     def stats(self, floor: float = 0.0) -> tuple[float, float, int]:
-        n = len(self.s)
+        s = self.s
+        n = len(s)
         if n == 0:
             return 0.0, float(floor), 0
-        m = self.median()
+        h = n // 2
+        m = s[h] if n % 2 else 0.5 * (s[h - 1] + s[h])  # the median, as median() reads it
         if self._age < 0 or self._age >= self.refresh:
-            j = bisect_left(self.s, m)
-            h = n // 2
+            j = bisect_left(s, m)
             if n % 2:
                 mad = self._kth_dev(m, j, h)
             else:
@@ -128,7 +129,8 @@ class Window:
                 sig = max(sig, self._kth_dev(m, j, k) / self._tz)
             self._mad = sig
             self._age = 0
-        return m, max(self._mad, float(floor)), n
+        sig = self._mad
+        return m, (float(floor) if floor > sig else sig), n  # max(sig, floor)
 
 
 class RateWindow:

@@ -88,6 +88,7 @@ solution's running median and sigma it was judged against).
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, insort
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -154,21 +155,21 @@ class Step:
         return sorted(k for k, v in self.indicators.get(solution, {}).items() if v >= 1.0)
 
 
-class _History:
-    """A quantity's baseline: a robust window of the values that did not fire (see the module docstring)."""
+class _History(Window):
+    """A quantity's baseline: a robust window of the values that did not fire (see the module docstring); its
+    ``stats(floor)`` is the window's (median, sigma, count)."""
 
-    __slots__ = ("w", "run", "stats")
+    __slots__ = ("run",)
 
     def __init__(self, n: int, refresh: int = 1, tail_q: float = 0.0):
-        self.w = Window(n, refresh, tail_q)
+        super().__init__(n, refresh, tail_q)
         self.run = 0
-        self.stats = self.w.stats  # (floor) -> (median, sigma, count): the window's own, without a wrapper
 
-    def median(self) -> tuple[float, int]:
-        return self.w.median(), len(self.w)
+    def median_count(self) -> tuple[float, int]:
+        return self.median(), len(self.s)
 
     def push(self, x: float, fired: bool, adapt: int) -> None:
-        if not math.isfinite(x):
+        if x - x != 0.0:  # not finite
             return
         if fired:
             self.run += 1
@@ -176,7 +177,14 @@ class _History:
                 return
         else:
             self.run = 0
-        self.w.add(x)
+        # Window.add, inline (the monitor pushes some fifteen values a step)
+        fifo, s = self.fifo, self.s
+        if len(fifo) >= self.n:
+            del s[bisect_left(s, fifo.popleft())]
+        fifo.append(x)
+        insort(s, x)
+        if self._age >= 0:
+            self._age += 1
 
 
 def _f(meta: Mapping[str, Any], key: str, default: float = float("nan")) -> float:
@@ -564,7 +572,7 @@ def _dropout(c: _Ctx) -> None:
     p = c.p
     vf = float(c.valid_fraction) if c.valid_fraction is not None else math.nan
     npnt = _f(c.meta, "n_points")
-    med, n = c.h["points"].median()
+    med, n = c.h["points"].median_count()
     s = float(R.sensor_dropout(vf, npnt, med, n, bool(c.frozen), p))
     if math.isfinite(vf):
         c.st.values["valid_fraction"] = vf
@@ -612,28 +620,34 @@ def _motion(c: _Ctx) -> None:
             c.stress.append("fast-turn")
 
 
+_SOURCE_PAIRS = tuple((key, f"innovation_{key}", f"disagreement-{key}") for key in ("ve", "vi", "ei"))
+
+
 def _disagreement(c: _Ctx) -> None:
     """Each pair of sources, its three components at once against their own baselines."""
-    p, m, st = c.p, c.m, c.st
+    p, dh, values, ev, dis = c.p, c.m._dh, c.st.values, c.ev, c.dis
     floor, adapt = p.disagree_sigma_floor, p.adapt
-    for key, a, b in (("ve", c.vo, c.enc), ("vi", c.vo, c.ins), ("ei", c.enc, c.ins)):
+    vo, enc, ins = c.vo, c.enc, c.ins
+    disagreement = R.disagreement
+    for (key, value_name, ev_name), a, b in zip(_SOURCE_PAIRS, (vo, vo, enc), (enc, ins, ins)):
         if a is None or b is None:
             continue
-        u = [float(x) for x in R.innovation(a, b, p)]
-        hs = m._dh[key]
+        u0, u1, u2 = R.innovation(a, b, p)
+        u = (float(u0), float(u1), float(u2))
+        hs = dh[key]
         best = 0.0
         sv = (0.0, 0.0, 0.0)
-        for j in range(3):
-            med, sig, n = hs[j].stats(floor)
-            sj = R.disagreement(u[j], med, sig, n, p)
+        for uj, hj in zip(u, hs):
+            med, sig, n = hj.stats(floor)
+            sj = disagreement(uj, med, sig, n, p)
             if sj > best:  # the first of the strongest, as the batch picks it
-                best, sv = float(sj), (u[j], med, sig)
+                best, sv = float(sj), (uj, med, sig)
         fired_ = best >= 1
-        for j in range(3):
-            hs[j].push(u[j], fired_, adapt)
-        c.dis[key] = best
-        st.values[f"innovation_{key}"] = max(abs(u[0]), abs(u[1]), abs(u[2]))
-        c.ev[f"disagreement-{key}"] = sv
+        for uj, hj in zip(u, hs):
+            hj.push(uj, fired_, adapt)
+        dis[key] = best
+        values[value_name] = max(abs(u[0]), abs(u[1]), abs(u[2]))
+        ev[ev_name] = sv
 
 
 # The monitor's indicators, evaluated in this order on every scan pair (the order matters: the degenerate

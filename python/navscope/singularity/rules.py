@@ -56,8 +56,12 @@ Array = Any  # a float (one scan pair) or an ndarray (every pair of a table)
 # The few array operations the rules use, each exact for one pair's scalars (plain Python, no numpy scalar
 # overhead: the online monitor calls every rule on every scan pair) and for a table's arrays (numpy): the same
 # selections and the same IEEE arithmetic, so a rule gives the same bits either way (tested). Transcendental
-# functions (cos, sin, hypot) are numpy's in both.
+# functions (cos, sin, hypot) are numpy's in both; on scalars their results are plain floats (the same value),
+# and a scalar hypot is remembered for the few latest arguments (one step asks for the norm of the same
+# increment up to four times: in each of its pairs of sources and in the stall).
 _ND = np.ndarray
+_TWO_PI = 2.0 * math.pi
+_HYPOT: dict[tuple[float, float], float] = {}
 
 
 def where(c: Array, a: Array, b: Array) -> Array:
@@ -104,6 +108,26 @@ def divide(a: Array, b: Array) -> Array:
     if a != a or a == 0:
         return math.nan
     return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+def cos(x: Array) -> Array:
+    return np.cos(x) if type(x) is _ND else float(np.cos(x))
+
+
+def sin(x: Array) -> Array:
+    return np.sin(x) if type(x) is _ND else float(np.sin(x))
+
+
+def hypot(a: Array, b: Array) -> Array:
+    if type(a) is _ND or type(b) is _ND:
+        return np.hypot(a, b)
+    key = (a, b)  # hypot is even in both arguments: equal keys (0.0 == -0.0) have the same result
+    h = _HYPOT.get(key)
+    if h is None:
+        if len(_HYPOT) >= 16:
+            _HYPOT.clear()
+        h = _HYPOT[key] = float(np.hypot(a, b))
+    return h
 
 
 @dataclass
@@ -153,7 +177,10 @@ class MonitorParams:
 
 
 def _wrap(a: Array) -> Array:
-    return np.mod(a + math.pi, 2.0 * math.pi) - math.pi
+    if type(a) is _ND:
+        return np.mod(a + math.pi, _TWO_PI) - math.pi
+    # Python's float remainder is numpy's: fmod (exact), then the divisor's sign; NaN for NaN or an infinity
+    return (a + math.pi) % _TWO_PI - math.pi
 
 
 # ------------------------------------------------------------------------------------------ low valid ratio
@@ -279,14 +306,14 @@ def laser_to_body(dx: Array, dy: Array, dth: Array, mount) -> tuple[Array, Array
     ay = my + s * dx + c * dy
     ath = mth + dth
     ix, iy = -(c * mx + s * my), -(-s * mx + c * my)  # M^-1 = (-R^T m, -mth)
-    ca, sa = np.cos(ath), np.sin(ath)
+    ca, sa = cos(ath), sin(ath)
     return ax + ca * ix - sa * iy, ay + sa * ix + ca * iy, _wrap(ath - mth)
 
 
 def large_motion(gx: Array, gy: Array, gth: Array, p: MonitorParams) -> Array:
     """The guess's motion in units of the ``large-guess`` bars (``large_t`` m, ``large_r`` rad): the stressor
     from 1 on."""
-    return maximum(np.hypot(gx, gy) / p.large_t, abs(gth) / p.large_r)
+    return maximum(divide(hypot(gx, gy), p.large_t), abs(gth) / p.large_r)
 
 
 def fast_turn(gth: Array, dt: Array, p: MonitorParams) -> Array:
@@ -301,9 +328,9 @@ def innovation(a, b, p: MonitorParams) -> tuple[Array, Array, Array]:
     rel * |motion_r|)``."""
     ax, ay, ath = a
     bx, by, bth = b
-    c, s = np.cos(ath), np.sin(ath)
+    c, s = cos(ath), sin(ath)
     dx, dy = bx - ax, by - ay
-    mt = maximum(np.hypot(ax, ay), np.hypot(bx, by))
+    mt = maximum(hypot(ax, ay), hypot(bx, by))
     mr = maximum(abs(ath), abs(bth))
     nt = p.disagree_floor_t + p.disagree_rel * mt
     nr = p.disagree_floor_r + p.disagree_rel * mr
@@ -330,8 +357,8 @@ def disagreement(u: Array, med: Array, sig: Array, n: Array, p: MonitorParams) -
 def odometry_stalled(vo, enc, p: MonitorParams) -> Array:
     """The encoder exactly still (below ``stall_eps``) while VO moves (more than ``still`` m or ``still_r``
     rad)."""
-    vmove = (np.hypot(vo[0], vo[1]) > p.still) | (abs(vo[2]) > p.still_r)
-    return (np.hypot(enc[0], enc[1]) < p.stall_eps) & (abs(enc[2]) < p.stall_eps) & vmove
+    vmove = (hypot(vo[0], vo[1]) > p.still) | (abs(vo[2]) > p.still_r)
+    return (hypot(enc[0], enc[1]) < p.stall_eps) & (abs(enc[2]) < p.stall_eps) & vmove
 
 
 def stall_counters(run: int, after: int, stalled: bool, p: MonitorParams) -> tuple[int, int]:
