@@ -91,6 +91,12 @@ class Window:
 
     def _kth_dev(self, m: float, j: int, k: int) -> float:
         """The k-th smallest (0-based) of |s_i - m| with s[:j] <= m <= s[j:]."""
+        return self._kth_devs(m, j, k)[1]
+
+    def _kth_devs(self, m: float, j: int, k: int) -> tuple[float, float]:
+        """The (k-1)-th (-inf for k = 0) and the k-th smallest (0-based) of |s_i - m| with s[:j] <= m <= s[j:]:
+        the k + 1 smallest are the a nearest below the median and the b nearest above it; the k-th is the larger
+        of the last of each, the (k-1)-th the larger of the other one's last and the one before it."""
         s = self.s
         na, nb = j, len(s) - j
         lo, hi = max(0, k + 1 - nb), min(k + 1, na)
@@ -103,12 +109,11 @@ class Window:
                 hi = a
         a = lo
         b = k + 1 - a
-        v = -math.inf
-        if a > 0:
-            v = m - s[j - a]
-        if b > 0:
-            v = max(v, s[j + b - 1] - m)
-        return v
+        va = m - s[j - a] if a > 0 else -math.inf  # the a-th nearest below
+        vb = s[j + b - 1] - m if b > 0 else -math.inf  # the b-th nearest above
+        if va >= vb:
+            return max(m - s[j - a + 1] if a > 1 else -math.inf, vb), va
+        return max(va, s[j + b - 2] - m if b > 1 else -math.inf), vb
 
     def stats(self, floor: float = 0.0) -> tuple[float, float, int]:
         s = self.s
@@ -120,13 +125,14 @@ class Window:
         if self._age < 0 or self._age >= self.refresh:
             j = bisect_left(s, m)
             if n % 2:
-                mad = self._kth_dev(m, j, h)
+                mad = self._kth_devs(m, j, h)[1]
             else:
-                mad = 0.5 * (self._kth_dev(m, j, h - 1) + self._kth_dev(m, j, h))
+                below, at = self._kth_devs(m, j, h)
+                mad = 0.5 * (below + at)
             sig = mad * MAD_TO_SIGMA
             if self.tail_q > 0.5 and n >= TAIL_MIN:
                 k = min(n - 1, max(0, math.ceil(self.tail_q * n) - 1))
-                sig = max(sig, self._kth_dev(m, j, k) / self._tz)
+                sig = max(sig, self._kth_devs(m, j, k)[1] / self._tz)
             self._mad = sig
             self._age = 0
         sig = self._mad

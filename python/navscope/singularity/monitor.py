@@ -242,7 +242,8 @@ def _inc(x) -> tuple[float, float, float] | None:
     if x is None:
         return None
     try:
-        a, b, c = (float(v) for v in x)
+        a, b, c = x
+        a, b, c = float(a), float(b), float(c)
     except (TypeError, ValueError):
         a, b, c = (float(v) for v in np.asarray(x, dtype=float).reshape(3))
     if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
@@ -329,16 +330,21 @@ class SingularityMonitor:
     # ------------------------------------------------------------------------------------------ events
     def _accumulate(self, st: Step, pose) -> list[dict]:
         out = []
-        sols = set(st.indicators) | set(self._open)
+        sols = st.indicators.keys() | self._open.keys() if self._open else st.indicators
         for sol in sorted(sols):
             ind = st.indicators.get(sol, {})
-            active = [k for k, v in ind.items() if v >= 1 and k not in CONTEXT]
+            active, weak = [], []
+            for k, v in ind.items():
+                if v >= 1:
+                    if k not in CONTEXT:
+                        active.append(k)
+                    if k in WEAK:
+                        weak.append(k)
             # a degenerate geometry alone must last `persistent` pairs before it opens an event (no flicker at
             # the edge of a corridor); with any other indicator it opens at once
             self._deg_run[sol] = self._deg_run.get(sol, 0) + 1 if "degenerate-geometry" in active else 0
             if active == ["degenerate-geometry"] and sol not in self._open and self._deg_run[sol] < self.p.persistent:
                 active = []
-            weak = [k for k, v in ind.items() if v >= 1 and k in WEAK]
             self._weak_run[sol] = self._weak_run.get(sol, 0) + 1 if weak else 0
             if weak and (active or self._weak_run[sol] >= self.p.persistent):
                 active += weak
@@ -632,21 +638,28 @@ def _disagreement(c: _Ctx) -> None:
     for (key, value_name, ev_name), a, b in zip(_SOURCE_PAIRS, (vo, vo, enc), (enc, ins, ins)):
         if a is None or b is None:
             continue
-        u0, u1, u2 = R.innovation(a, b, p)
-        u = (float(u0), float(u1), float(u2))
-        hs = dh[key]
-        best = 0.0
-        sv = (0.0, 0.0, 0.0)
-        for uj, hj in zip(u, hs):
-            med, sig, n = hj.stats(floor)
-            sj = disagreement(uj, med, sig, n, p)
-            if sj > best:  # the first of the strongest, as the batch picks it
-                best, sv = float(sj), (uj, med, sig)
+        u0, u1, u2 = R.innovation(a, b, p)  # plain floats: the increments are
+        h0, h1, h2 = dh[key]
+        m0, s0, n0 = h0.stats(floor)
+        m1, s1, n1 = h1.stats(floor)
+        m2, s2, n2 = h2.stats(floor)
+        d0 = disagreement(u0, m0, s0, n0, p)
+        d1 = disagreement(u1, m1, s1, n1, p)
+        d2 = disagreement(u2, m2, s2, n2, p)
+        # the pair's strength is its strongest component's; the first of the strongest, as the batch picks it
+        best, sv = 0.0, (0.0, 0.0, 0.0)
+        if d0 > best:
+            best, sv = float(d0), (u0, m0, s0)
+        if d1 > best:
+            best, sv = float(d1), (u1, m1, s1)
+        if d2 > best:
+            best, sv = float(d2), (u2, m2, s2)
         fired_ = best >= 1
-        for uj, hj in zip(u, hs):
-            hj.push(uj, fired_, adapt)
+        h0.push(u0, fired_, adapt)
+        h1.push(u1, fired_, adapt)
+        h2.push(u2, fired_, adapt)
         dis[key] = best
-        values[value_name] = max(abs(u[0]), abs(u[1]), abs(u[2]))
+        values[value_name] = max(abs(u0), abs(u1), abs(u2))
         ev[ev_name] = sv
 
 
@@ -762,6 +775,13 @@ VOTE_ORDER = (
 VOTES = {i.name: i.votes[0] for n in VOTE_ORDER for i in INDICATORS if i.name == n}
 
 
+def _any_fired(ind: dict[str, float]) -> bool:
+    for v in ind.values():
+        if v >= 1:
+            return True
+    return False
+
+
 def _attribute(c: _Ctx) -> None:
     """The odd one out of VO, encoder and INS (with the odometry stall), and the cause votes of the step."""
     p, m, st, dis, ev, ind, vo, enc = c.p, c.m, c.st, c.dis, c.ev, c.ind, c.vo, c.enc
@@ -771,21 +791,21 @@ def _attribute(c: _Ctx) -> None:
     ins_ind: dict[str, float] = {}
     votes_enc: dict[str, float] = {}
     votes_ins: dict[str, float] = {}
-    vo_quality_bad = any(v >= 1 for v in ind.values())
-    f = {k: v >= 1 for k, v in dis.items()}
+    vo_quality_bad = _any_fired(ind)
+    fve, fvi, fei = dis.get("ve", 0.0) >= 1, dis.get("vi", 0.0) >= 1, dis.get("ei", 0.0) >= 1
     odd = None
-    if f.get("ve") and f.get("ei") and not f.get("vi"):
+    if fve and fei and not fvi:
         odd = "enc"
-    elif f.get("ve") and f.get("vi") and not f.get("ei"):
+    elif fve and fvi and not fei:
         odd = "vo"
-    elif f.get("vi") and f.get("ei") and not f.get("ve"):
+    elif fvi and fei and not fve:
         odd = "ins"
-    elif f.get("ve") and f.get("vi") and f.get("ei"):
+    elif fve and fvi and fei:
         best_pair = min(dis, key=dis.__getitem__)
         odd = {"ve": "ins", "vi": "enc", "ei": "vo"}[best_pair]
-    elif f.get("ve") and "vi" not in dis:
+    elif fve and "vi" not in dis:
         odd = "vo" if vo_quality_bad else "enc"
-    elif f.get("vi") and "ve" not in dis:
+    elif fvi and "ve" not in dis:
         odd = "vo" if vo_quality_bad else "ins"
 
     # odometry stall: the encoder reports no motion while VO moves, then jumps to catch up
@@ -825,7 +845,7 @@ def _attribute(c: _Ctx) -> None:
         votes_ins["unexplained"] = 1.0
 
     # VO causes
-    if any(v >= 1 for v in vo_ind.values()):
+    if vo_quality_bad or vo_ind.get("disagreement", 0.0) >= 1:  # any VO indicator fired
         for name, (cause, w) in VOTES.items():
             if vo_ind.get(name, 0.0) >= 1:
                 votes_vo[cause] = votes_vo.get(cause, 0.0) + w

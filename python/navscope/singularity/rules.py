@@ -57,11 +57,12 @@ Array = Any  # a float (one scan pair) or an ndarray (every pair of a table)
 # overhead: the online monitor calls every rule on every scan pair) and for a table's arrays (numpy): the same
 # selections and the same IEEE arithmetic, so a rule gives the same bits either way (tested). Transcendental
 # functions (cos, sin, hypot) are numpy's in both; on scalars their results are plain floats (the same value),
-# and a scalar hypot is remembered for the few latest arguments (one step asks for the norm of the same
-# increment up to four times: in each of its pairs of sources and in the stall).
+# remembered for the few latest arguments (one step asks for the norm and the heading's cosine and sine of the
+# same increment up to four times: in each of its pairs of sources and in the stall).
 _ND = np.ndarray
 _TWO_PI = 2.0 * math.pi
 _HYPOT: dict[tuple[float, float], float] = {}
+_COS_SIN: dict[float, tuple[float, float]] = {}
 
 
 def where(c: Array, a: Array, b: Array) -> Array:
@@ -110,12 +111,15 @@ def divide(a: Array, b: Array) -> Array:
     return math.copysign(math.inf, a) * math.copysign(1.0, b)
 
 
-def cos(x: Array) -> Array:
-    return np.cos(x) if type(x) is _ND else float(np.cos(x))
-
-
-def sin(x: Array) -> Array:
-    return np.sin(x) if type(x) is _ND else float(np.sin(x))
+def cos_sin(x: Array) -> tuple[Array, Array]:
+    if type(x) is _ND:
+        return np.cos(x), np.sin(x)
+    cs = _COS_SIN.get(x)
+    if cs is None or x == 0:  # not the sign of a zero sine from the other zero's entry
+        if len(_COS_SIN) >= 16:
+            _COS_SIN.clear()
+        cs = _COS_SIN[x] = (float(np.cos(x)), float(np.sin(x)))
+    return cs
 
 
 def hypot(a: Array, b: Array) -> Array:
@@ -306,7 +310,7 @@ def laser_to_body(dx: Array, dy: Array, dth: Array, mount) -> tuple[Array, Array
     ay = my + s * dx + c * dy
     ath = mth + dth
     ix, iy = -(c * mx + s * my), -(-s * mx + c * my)  # M^-1 = (-R^T m, -mth)
-    ca, sa = cos(ath), sin(ath)
+    ca, sa = cos_sin(ath)
     return ax + ca * ix - sa * iy, ay + sa * ix + ca * iy, _wrap(ath - mth)
 
 
@@ -328,7 +332,7 @@ def innovation(a, b, p: MonitorParams) -> tuple[Array, Array, Array]:
     rel * |motion_r|)``."""
     ax, ay, ath = a
     bx, by, bth = b
-    c, s = cos(ath), sin(ath)
+    c, s = cos_sin(ath)
     dx, dy = bx - ax, by - ay
     mt = maximum(hypot(ax, ay), hypot(bx, by))
     mr = maximum(abs(ath), abs(bth))
