@@ -56,12 +56,11 @@ Array = Any  # a float (one scan pair) or an ndarray (every pair of a table)
 # The few array operations the rules use, each exact for one pair's scalars (plain Python, no numpy scalar
 # overhead: the online monitor calls every rule on every scan pair) and for a table's arrays (numpy): the same
 # selections and the same IEEE arithmetic, so a rule gives the same bits either way (tested). Transcendental
-# functions (cos, sin, hypot) are numpy's in both; on scalars their results are plain floats (the same value),
-# remembered for the few latest arguments (one step asks for the norm and the heading's cosine and sine of the
-# same increment up to four times: in each of its pairs of sources and in the stall).
+# functions (cos, sin, hypot) are numpy's in both; on scalars their results are plain floats (the same value):
+# a cosine and sine remembered for the few latest angles (one step asks for those of the same heading up to
+# three times), a finite hypot as Python's complex abs computes it (C's hypot, which numpy's hypot is too).
 _ND = np.ndarray
 _TWO_PI = 2.0 * math.pi
-_HYPOT: dict[tuple[float, float], float] = {}
 _COS_SIN: dict[float, tuple[float, float]] = {}
 
 
@@ -125,13 +124,12 @@ def cos_sin(x: Array) -> tuple[Array, Array]:
 def hypot(a: Array, b: Array) -> Array:
     if type(a) is _ND or type(b) is _ND:
         return np.hypot(a, b)
-    key = (a, b)  # hypot is even in both arguments: equal keys (0.0 == -0.0) have the same result
-    h = _HYPOT.get(key)
-    if h is None:
-        if len(_HYPOT) >= 16:
-            _HYPOT.clear()
-        h = _HYPOT[key] = float(np.hypot(a, b))
-    return h
+    if a - a == 0.0 and b - b == 0.0:  # finite
+        try:
+            return abs(complex(a, b))  # C's hypot(a, b), as numpy's, without a ufunc call on two scalars
+        except OverflowError:  # the result is not finite
+            pass
+    return float(np.hypot(a, b))
 
 
 @dataclass
