@@ -776,7 +776,8 @@ VOTES = {i.name: i.votes[0] for n in VOTE_ORDER for i in INDICATORS if i.name ==
 
 
 def _any_fired(ind: dict[str, float]) -> bool:
-    for v in ind.values():
+    # a loop, not any() over a generator: twice as fast on a step's dozen strengths
+    for v in ind.values():  # noqa: SIM110
         if v >= 1:
             return True
     return False
