@@ -5,6 +5,7 @@ and each rule reads the parameters it says it does (a parameter change moves its
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -106,6 +107,38 @@ def test_increment_rules_over_a_table_equal_them_pair_by_pair(data):
                 for w, o in zip(ws, os_):
                     x, y = np.asarray(w)[i], np.asarray(o)
                     assert (x == y) or (np.isnan(x) and np.isnan(y)), (i, x, y)
+
+
+EDGES = [0.0, -0.0, 1e-300, 5e-324, 0.3, -2.5, 3.0, 4.0, math.pi, -math.pi, 7.0, 1e154, 1e308, -1e308]
+EDGES += [math.inf, -math.inf, math.nan, -math.nan]
+
+
+def _bits(x) -> bytes:
+    return struct.pack("<d", float(x))
+
+
+def test_scalar_transcendentals_have_numpys_bits():
+    # the rules' cos, sin, hypot and angle wrap on one pair's floats (remembered, complex abs, float remainder)
+    # against numpy's over an array, bit for bit: signed zeros, NaNs, infinities, overflow, asked twice
+    xs = np.asarray(EDGES)
+    with np.errstate(all="ignore"):
+        c, s = np.cos(xs), np.sin(xs)
+        w = R._wrap(xs)
+        for _ in range(2):
+            for i, x in enumerate(EDGES):
+                ci, si = R.cos_sin(x)
+                assert (_bits(ci), _bits(si), _bits(R._wrap(x))) == (_bits(c[i]), _bits(s[i]), _bits(w[i])), x
+        for a in EDGES:
+            h = np.hypot(np.full(xs.size, a), xs)
+            for i, b in enumerate(EDGES):
+                assert type(R.hypot(a, b)) is float
+                assert _bits(R.hypot(a, b)) == _bits(h[i]), (a, b)
+    # and over the increments' ordinary range
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(0.0, 0.1, 5000), rng.normal(0.0, 3.0, 5000)
+    h, c, s, w = np.hypot(a, b), np.cos(b), np.sin(b), R._wrap(b)
+    for i, (x, y) in enumerate(zip(a.tolist(), b.tolist())):
+        assert R.hypot(x, y) == h[i] and R.cos_sin(y) == (c[i], s[i]) and R._wrap(y) == w[i]
 
 
 def test_rules_read_their_parameters():
