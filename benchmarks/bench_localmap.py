@@ -4,7 +4,8 @@ plicp-at on the same scans and guesses, measured in this process in alternating 
 Each round runs ``navscope.odometry`` over the whole log (or its first ``--scans``) once chained and once against
 the local map, in turn; the cost per scan is the CPU time of the call divided by the scans (keyframe insertion and
 model building included, since a map pays them along the log). Prints the per-round ratios, their median, and
-for the local map also the keyframes stored and the model's size. Target (issue 25): at most 2x plicp-at.
+for the local map also the keyframes stored and the model's size, and the same map with ``map_gain`` 1 (its map
+track given out as it is: no chained match per scan). Target (issue 25): at most 2x plicp-at.
 
 Usage: .venv/bin/python benchmarks/bench_localmap.py [--rounds 3] [--scans N] [--only intel,fr079]
 """
@@ -48,15 +49,19 @@ def bench(name: str, path: Path, rounds: int, n_scans: int | None) -> float | No
     sweeps = int(interlace_of(ds)["sweeps"])
     chained = IcpParams.for_variant("plicp-at", sweeps=sweeps).to_core()
     local = IcpParams.for_variant("plicp-at", sweeps=sweeps, map="local").to_core()
+    # the map track given out as it is (no chained match per scan): what the estimate's chained match costs
+    track = IcpParams.for_variant("plicp-at", sweeps=sweeps, map="local", map_gain=1.0).to_core()
     print(f"\n{name}: {n} scans x {s.n_beams} beams, sweeps {sweeps}, {rounds} alternating rounds (CPU time)")
-    ratios = []
+    ratios, track_ratios = [], []
     for r in range(rounds):
         tc = _cpu(lambda: odometry(ds.scans, "plicp-at", guesses, **chained))
         tm = _cpu(lambda: odometry(ds.scans, "plicp-at", guesses, **local))
+        tt = _cpu(lambda: odometry(ds.scans, "plicp-at", guesses, **track))
         ratios.append(tm / tc)
+        track_ratios.append(tt / tc)
         print(
-            f"  round {r + 1}: plicp-at {1000 * tc / n:.3f} ms/scan, local map {1000 * tm / n:.3f} ms/scan, "
-            f"ratio {tm / tc:.2f}"
+            f"  round {r + 1}: plicp-at {1000 * tc / n:.3f} ms/scan, local map {1000 * tm / n:.3f} ms/scan "
+            f"(ratio {tm / tc:.2f}), map_gain 1 {1000 * tt / n:.3f} ms/scan (ratio {tt / tc:.2f})"
         )
     m = _core.MapOdometry("plicp-at", local)
     m.extend_polar(np.ascontiguousarray(ds.scans.ranges), s.angle_min, s.angle_increment, s.range_min, s.range_max)
@@ -64,7 +69,10 @@ def bench(name: str, path: Path, rounds: int, n_scans: int | None) -> float | No
     med = float(np.median(ratios))
     ok = "met" if med <= TARGET else "NOT met"
     print(f"  keyframes stored {len(stored)}, in the model at the end {len(active)}")
-    print(f"  median ratio local map / plicp-at: {med:.2f} (target <= {TARGET:g}: {ok})")
+    print(
+        f"  median ratio local map / plicp-at: {med:.2f} (target <= {TARGET:g}: {ok}); with map_gain 1 (the map "
+        f"track given out, no chained match): {float(np.median(track_ratios)):.2f}"
+    )
     return med
 
 
