@@ -88,7 +88,6 @@ solution's running median and sigma it was judged against).
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, insort
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -177,14 +176,7 @@ class _History(Window):
                 return
         else:
             self.run = 0
-        # Window.add, inline (the monitor pushes some fifteen values a step)
-        fifo, s = self.fifo, self.s
-        if len(fifo) >= self.n:
-            del s[bisect_left(s, fifo.popleft())]
-        fifo.append(x)
-        insort(s, x)
-        if self._age >= 0:
-            self._age += 1
+        self.add(x)
 
 
 def _f(meta: Mapping[str, Any], key: str, default: float = float("nan")) -> float:
