@@ -406,12 +406,23 @@ def main() -> int:
             span = float(ds.ground_truth.t[-1] - ds.ground_truth.t[0])
             alarms: dict[str, int] = {}
             confirmed: dict[str, int] = {}
-            for e in res.events:
-                if "meta-data" in e.detectors:
-                    # an alarm the ground truth confirms (the solution's error departed from its own baseline)
-                    # is a real failure of that solution, not a false alarm
-                    d = confirmed if "ground-truth" in e.detectors else alarms
-                    d[e.solution] = d.get(e.solution, 0) + 1
+            trailing: dict[str, int] = {}
+            meta = [e for e in res.events if "meta-data" in e.detectors]
+            for e in meta:
+                # an alarm the ground truth confirms (the solution's error departed from its own baseline)
+                # is a real failure of that solution, not a false alarm
+                d = confirmed if "ground-truth" in e.detectors else alarms
+                d[e.solution] = d.get(e.solution, 0) + 1
+                # of the others, those within the scoring's tolerances (-0.5 / +2 s) of a confirmed failure of
+                # the same solution: the same failure split in two windows (its recovery), said beside
+                if "ground-truth" not in e.detectors and any(
+                    c.solution == e.solution
+                    and "ground-truth" in c.detectors
+                    and c.t_start_s - 0.5 <= e.t_end_s
+                    and e.t_start_s <= c.t_end_s + 2.0
+                    for c in meta
+                ):
+                    trailing[e.solution] = trailing.get(e.solution, 0) + 1
             contact = sum(1 for e in ds.events if e.kind == "contact")
             benign_rows.append(
                 {
@@ -419,6 +430,7 @@ def main() -> int:
                     "seconds": span,
                     "alarms": alarms,
                     "confirmed": confirmed,
+                    "trailing": trailing,
                     "contacts": contact,
                     "incidents": [(i.cause, round(i.t_start_rel_s, 1), list(i.solutions)) for i in res.incidents],
                 }
@@ -465,10 +477,16 @@ def main() -> int:
             per100[sol] = per100.get(sol, 0.0) + n
     per100 = {s: 100.0 * n / tot_s for s, n in per100.items()}
     worst = max(per100.values()) if per100 else 0.0
+    apart: dict[str, float] = dict(per100)
+    for b in benign_rows:
+        for sol, n in b.get("trailing", {}).items():
+            apart[sol] -= 100.0 * n / tot_s
     print(
         f"\nbenign worlds ({len(benign_rows)}, {tot_s:.0f} s): meta-data false alarms (not confirmed by the ground "
         f"truth) per 100 s per solution "
-        f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none' }"
+        f"{ {s: round(v, 2) for s, v in sorted(per100.items())} or 'none' }; without those within -0.5 / +2 s of a "
+        f"confirmed failure of the same solution (the scoring's tolerances: the same failure in two windows) "
+        f"{ {s: round(v, 2) for s, v in sorted(apart.items())} or 'none' }"
     )
     if timing:
         print(

@@ -410,6 +410,20 @@ def test_fuse_merges_overlapping_windows():
     assert set(m.details["fused_cause_votes"]) == {"wall-contact"}
 
 
+def test_fuse_joins_a_failure_and_its_recovery_that_a_ground_truth_window_spans():
+    """Two meta-data windows of one solution that only touch stay apart, unless a ground-truth window merged
+    into one of them reaches over the other: then they overlap, and overlapping windows are one singularity."""
+    fail = Singularity("vo-nn-dist", 40.6, 41.3, 40.8, None, 2.0, ("disagreement",), "unexplained", ("meta-data",))
+    after = replace(fail, t_start_s=41.3, t_end_s=41.6, t_peak_s=41.4, severity=1.2)
+    truth = replace(fail, t_start_s=40.6, t_end_s=41.6, severity=3.0, detectors=("ground-truth",))
+    assert len(fuse([fail, after])) == 2  # touching windows of the monitor stay apart
+    out = fuse([fail, after, truth])
+    assert len(out) == 1
+    m = out[0]
+    assert (m.t_start_s, m.t_end_s) == (40.6, 41.6) and m.detectors == ("ground-truth", "meta-data")
+    assert len(m.details["meta-data"]) == 2  # both monitor windows kept in the fused record's details
+
+
 def _det(solution, t_start, t_end, cause, detectors):
     """A detection for the scores: only its solution, window, cause and detectors count."""
     return Singularity(solution, t_start, t_end, t_start, None, 1.0, (), cause, tuple(detectors))

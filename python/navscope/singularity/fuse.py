@@ -120,8 +120,9 @@ def fuse(events: Iterable[Singularity], gap: float = 0.5) -> list[Singularity]:
 
     Meta-data events that overlap (the same encoder contact seen by several VO monitors) merge first; each
     ground-truth event then merges into the meta-data event it overlaps most (windows within ``gap`` s
-    count), or stays on its own. Meta-data events that only touch keep apart: the monitor split them
-    because their causes differ (a dropout inside a long degenerate corridor).
+    count), or stays on its own; the records that overlap after that merge too (a ground-truth window that
+    reaches over the next meta-data event: one failure, not two). Meta-data events that only touch keep
+    apart: the monitor split them because their causes differ (a dropout inside a long degenerate corridor).
     """
     by: dict[str, list[_Group]] = {}
     for e in events:
@@ -142,8 +143,9 @@ def fuse(events: Iterable[Singularity], gap: float = 0.5) -> list[Singularity]:
                 metas[i] = _merge(metas[i], g)
             else:
                 alone.append(g)
-        out.extend(metas)
-        out.extend(alone)
+        # a ground-truth window merged into one meta-data event can reach over the next one (a failure and its
+        # recovery, split by the monitor): windows of one solution that now overlap are one singularity
+        out.extend(_merge_overlapping(metas + alone))
     final = [_fused(g) for g in out]
     final.sort(key=lambda e: (e.t_start_s, e.solution))
     return final
