@@ -29,7 +29,7 @@ monitor's update time per scan (wall and CPU time: on a shared machine the wall 
 for a core) against the same monitor with batch window statistics (a median and MAD of the whole window each
 step, as before), measured in this run. Then the targets, met or not.
 
-    .venv/bin/python benchmarks/bench_singularity.py            # 32 eventful + 4 benign worlds, real logs
+    .venv/bin/python benchmarks/bench_singularity.py            # 32 eventful + 40 benign worlds, real logs
     .venv/bin/python benchmarks/bench_singularity.py --quick    # 8 + 2 worlds of 45 s, no real logs
         [--worlds N] [--benign N] [--max-duration S] [--no-real] [--json out.json]
 """
@@ -331,7 +331,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="8 eventful + 2 benign worlds of 45 s, no real logs")
     ap.add_argument("--worlds", type=int, default=None, help="eventful generated worlds (default 32; quick 8)")
-    ap.add_argument("--benign", type=int, default=None, help="benign generated worlds (default 4; quick 2)")
+    ap.add_argument(
+        "--benign",
+        type=int,
+        default=None,
+        help="benign generated worlds (default 40: 10 seeds of each kind, as issue 21 asks; quick 2)",
+    )
     ap.add_argument(
         "--max-duration", type=float, default=None, help="simulated seconds per world (default 75; quick 45)"
     )
@@ -351,7 +356,7 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     nw = a.worlds if a.worlds is not None else (8 if a.quick else 32)
-    nb = a.benign if a.benign is not None else (2 if a.quick else 4)
+    nb = a.benign if a.benign is not None else (2 if a.quick else 40)
     dur = a.max_duration if a.max_duration is not None else (45.0 if a.quick else 75.0)
     real = not (a.quick or a.no_real)
     pooled: dict = {}
