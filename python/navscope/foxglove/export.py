@@ -672,13 +672,23 @@ def merged_order(stream_list: list[Stream], start_ns: int | None = None) -> tupl
     return t[idx], o[idx], k[idx]
 
 
+#: messages of the write order turned into Python ints at a time
+_ORDER_BLOCK = 65536
+
+
+def in_order(stream_list: list[Stream], start_ns: int | None = None) -> Iterator[tuple[int, int, int]]:
+    """(log time ns, stream index, message index) of every message in :func:`merged_order`, as Python ints a
+    block at a time (an hour's million messages as one list each would take hundreds of MB)."""
+    order = merged_order(stream_list, start_ns)
+    for a in range(0, len(order[0]), _ORDER_BLOCK):
+        yield from zip(*(x[a : a + _ORDER_BLOCK].tolist() for x in order))
+
+
 def merged(stream_list: Iterable[Stream], start_ns: int | None = None) -> Iterator[Item]:
     """The messages of all streams by log time (ties in stream order), from ``start_ns`` on."""
     sl = list(stream_list)
-    order = merged_order(sl, start_ns)
-    for a in range(0, len(order[0]), _ORDER_BLOCK):
-        for t_ns, i, j in zip(*(x[a : a + _ORDER_BLOCK].tolist() for x in order)):
-            yield t_ns, i, sl[i].topic, partial(sl[i].build, j)
+    for t_ns, i, j in in_order(sl, start_ns):
+        yield t_ns, i, sl[i].topic, partial(sl[i].build, j)
 
 
 # ------------------------------------------------------------------------------------------ channels
@@ -746,19 +756,17 @@ def export_foxglove(
             ) as writer,
         ):
             writer.write_metadata("navscope", _metadata(scene))
-            order = merged_order(sts)
             builds = [s.build for s in sts]
             logs = [chans[s.topic].log for s in sts]
             per_stream = [0] * len(sts)
-            for a in range(0, total, _ORDER_BLOCK):  # as Python ints a block at a time (memory stays flat)
-                for t_ns, i, k in zip(*(x[a : a + _ORDER_BLOCK].tolist() for x in order)):
-                    logs[i](builds[i](k), log_time=t_ns)
-                    if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
-                        raise _WriteFailed(failed[0])
-                    per_stream[i] += 1
-                    done += 1
-                    if progress is not None and (done % 2000 == 0 or done == total):
-                        progress("messages", done, total)
+            for t_ns, i, k in in_order(sts):
+                logs[i](builds[i](k), log_time=t_ns)
+                if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
+                    raise _WriteFailed(failed[0])
+                per_stream[i] += 1
+                done += 1
+                if progress is not None and (done % 2000 == 0 or done == total):
+                    progress("messages", done, total)
             for s, n in zip(sts, per_stream):
                 counts[s.topic] += n
     except OSError as exc:
@@ -776,10 +784,6 @@ def export_foxglove(
         schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind for s in sts},
         t_range=scene.t_range,
     )
-
-
-#: messages of the write order turned into Python ints at a time
-_ORDER_BLOCK = 65536
 
 
 class _WriteFailed(Exception):

@@ -134,14 +134,13 @@ class ScanPoints:
         # x = lx + c px - s py and y = ly + s px + c py, in that order of operations, in place: an hour's
         # returns are millions, and each temporary of them tens of MB
         out = np.empty((k.size, 2))
-        for col, (first, second, sign) in enumerate(((cth, sth, -1.0), (sth, cth, 1.0))):
-            v = out[:, col]
-            v[:] = laser[k, col]
-            v += first[k] * px
-            if sign < 0:
-                v -= second[k] * py
-            else:
-                v += second[k] * py
+        x, y = out[:, 0], out[:, 1]
+        x[:] = laser[k, 0]
+        x += cth[k] * px
+        x -= sth[k] * py
+        y[:] = laser[k, 1]
+        y += sth[k] * px
+        y += cth[k] * py
         return out
 
 
