@@ -517,11 +517,42 @@ impl MapMatcher {
         let t0 = Instant::now();
         let index = self.count;
         self.count += 1;
-        let Some((model, anchor)) = self.map.model() else {
+        let Some((mut r, c)) = self.match_on_map(scan, guess, ws) else {
             self.map.insert(scan, index, self.track, &self.params);
             self.prev = Some(scan.clone());
             return None;
         };
+        self.prev = Some(scan.clone());
+        self.track = self.track.compose(&r.pose);
+        self.last =
+            (self.params.guess_policy != GuessPolicy::Robust || trusted(&r)).then_some(r.pose);
+        if self.map.is_keyframe(&self.track, &self.params) {
+            self.map.insert(scan, index, self.track, &self.params);
+        }
+        let motion = match &c {
+            Some(c) if trusted(c) => &c.pose,
+            _ => &r.pose,
+        };
+        let out = toward(
+            &self.pose.compose(motion),
+            &self.track,
+            self.params.map_gain,
+        );
+        r.pose = self.pose.inverse().compose(&out);
+        self.pose = out;
+        r.time_us = t0.elapsed().as_secs_f64() * 1e6;
+        Some(r)
+    }
+
+    /// The scan's match on the map and the chained match on the previous scan when one was made (needed for
+    /// the output unless map_gain is 1); None while the map is empty.
+    fn match_on_map(
+        &mut self,
+        scan: &Scan,
+        guess: Option<Pose2>,
+        ws: &mut Workspace,
+    ) -> Option<(MatchResult, Option<MatchResult>)> {
+        let (model, anchor) = self.map.model()?;
         let base = anchor.inverse().compose(&self.track);
         let p = &self.params;
         // the robust policy's guesses disagree (it would match every hypothesis): decided on the previous scan
@@ -562,7 +593,7 @@ impl MapMatcher {
             .prev
             .as_ref()
             .expect("a previous scan when the map has a model");
-        let (mut r, chained) = match first {
+        let (r, chained) = match first {
             Some(r) if trusted(&r) && !moved => (r, None),
             first => {
                 let attempt = Attempt {
@@ -594,26 +625,7 @@ impl MapMatcher {
             }
             None => None,
         };
-        self.prev = Some(scan.clone());
-        self.track = self.track.compose(&r.pose);
-        self.last =
-            (self.params.guess_policy != GuessPolicy::Robust || trusted(&r)).then_some(r.pose);
-        if self.map.is_keyframe(&self.track, &self.params) {
-            self.map.insert(scan, index, self.track, &self.params);
-        }
-        let motion = match &c {
-            Some(c) if trusted(c) => &c.pose,
-            _ => &r.pose,
-        };
-        let out = toward(
-            &self.pose.compose(motion),
-            &self.track,
-            self.params.map_gain,
-        );
-        r.pose = self.pose.inverse().compose(&out);
-        self.pose = out;
-        r.time_us = t0.elapsed().as_secs_f64() * 1e6;
-        Some(r)
+        Some((r, c))
     }
 
     /// Pose of the latest scan in the frame of the first (the estimate given out).
