@@ -7,6 +7,7 @@ import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from navscope.rundir import RUN_FORMAT_VERSION
 from navscope.singularity import CAUSES, SingularityMonitor, detect_run
 from navscope.singularity._common import axis_name, mean_axis
 from navscope.singularity._rundir import load_run
+from navscope.singularity.detect import _kept
 from navscope.singularity.fuse import fuse
 from navscope.singularity.meta import monitor_inputs
 from navscope.singularity.records import FORMAT_VERSION, Evidence, Pose, Singularities, Singularity
@@ -422,6 +424,28 @@ def test_fuse_joins_a_failure_and_its_recovery_that_a_ground_truth_window_spans(
     m = out[0]
     assert (m.t_start_s, m.t_end_s) == (40.6, 41.6) and m.detectors == ("ground-truth", "meta-data")
     assert len(m.details["meta-data"]) == 2  # both monitor windows kept in the fused record's details
+
+
+def test_a_weak_unexplained_finding_that_one_kind_of_detector_sees_alone_is_dropped():
+    """Below min_severity_unexplained (2), a finding without a cause that only the meta-data detector or only a
+    reference detector saw is everyday variability; one both kinds saw, one with a cause or one above the bar
+    stays."""
+    base = Singularity(
+        "vo-nn-at", 10.0, 11.0, 10.5, None, 1.6, ("disagreement",), "unexplained", ("meta-data",),
+        details={"meta-data": {"n_steps": 6}},
+    )  # fmt: skip
+    found = [
+        base,
+        replace(base, t_start_s=20.0, t_end_s=21.0, t_peak_s=20.5, detectors=("ground-truth",)),
+        replace(base, t_start_s=30.0, t_end_s=31.0, t_peak_s=30.5, detectors=("ground-truth", "meta-data")),
+        replace(base, t_start_s=40.0, t_end_s=41.0, t_peak_s=40.5, cause="degenerate-geometry"),
+        replace(base, t_start_s=50.0, t_end_s=51.0, t_peak_s=50.5, severity=2.4),
+    ]
+    run = SimpleNamespace(ground_truth=None, trajectories={})
+    kept = _kept(found, run, {})
+    assert [e.t_start_s for e in kept] == [30.0, 40.0, 50.0]
+    assert [e.id for e in kept] == ["S001", "S002", "S003"]
+    assert len(_kept(found, run, {"min_severity_unexplained": 1.5})) == 5
 
 
 def _det(solution, t_start, t_end, cause, detectors):

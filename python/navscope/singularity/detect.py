@@ -121,7 +121,8 @@ def detect(
     """All fused per-solution singularities of a loaded run (no files written). ``dataset``: the run's dataset
         in memory, for the IMU tilt (otherwise the run's dataset file is opened when it exists). ``params``:
         ``monitor`` (MonitorParams fields), ``ground_truth`` (GtParams fields), ``min_severity_unexplained`` (2.0:
-        a reference-only singularity without a cause is kept only from this severity on), ``min_severity_single``
+        a singularity without a cause that one kind of detector sees alone, the reference's or the meta-data's,
+        is kept only from this severity on), ``min_severity_single``
     (1.5: a meta-data-only singularity of a single scan pair is kept only from this severity on). ``relations``: a
         relations file or object, the reference (detector ``relations``) when the run has no ground truth;
         ``relations_max_span`` (10 s): only relations spanning at most this long are used.
@@ -210,12 +211,12 @@ def detect(
 def _kept(fused: list[Singularity], rd: RunData, params: Mapping[str, Any]) -> list[Singularity]:
     """The fused singularities worth reporting, numbered ``S001``... and placed: at the ground truth's pose at
     their peak, else (when the detector gave none) at their own solution's."""
-    # an unexplained reference finding that barely crosses its threshold is the solution's everyday
-    # variability (point-to-point matchers wobble all along), not a singularity
+    # an unexplained finding that barely crosses its threshold and that one kind of detector sees alone (the
+    # reference's or the meta-data's) is the solution's everyday variability (point-to-point matchers wobble
+    # all along; a VO that is chronically off along a corridor disagrees with the encoder by a varying amount),
+    # not a singularity
     min_sev = float(params.get("min_severity_unexplained", 2.0))
-    fused = [
-        e for e in fused if not (e.cause == "unexplained" and "meta-data" not in e.detectors and e.severity < min_sev)
-    ]
+    fused = [e for e in fused if not (e.cause == "unexplained" and _one_kind(e) and e.severity < min_sev)]
     # one scan pair just over the bar, seen by the meta-data detector alone, is the tail of the solution's own
     # distribution (with k = 5 over thousands of pairs a heavy tail puts a few there by chance)
     min_single = float(params.get("min_severity_single", 1.5))
@@ -236,6 +237,12 @@ def _kept(fused: list[Singularity], rd: RunData, params: Mapping[str, Any]) -> l
 def _pose_at(tr, t: float) -> Pose:
     p = tr.interpolate(np.array([t]))[0]
     return Pose(float(p[0]), float(p[1]), float(np.degrees(float(p[2]))))
+
+
+def _one_kind(e: Singularity) -> bool:
+    """Seen by the meta-data detector alone or by the reference detectors alone (not by both kinds)."""
+    meta = "meta-data" in e.detectors
+    return not (meta and len(e.detectors) > 1)
 
 
 def _n_steps(e: Singularity) -> int:

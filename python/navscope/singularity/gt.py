@@ -52,8 +52,9 @@ above ``large_t`` (0.15 m) or ``large_r`` (0.1 rad) is the stressor ``large-gues
 ``fast_turn`` (0.5 rad/s) the stressor ``fast-turn``: context, not a cause. Each event's
 ``evidence`` holds ``error-translation`` and ``error-rotation``: the normalised error at the peak
 (``value``) against its sliding baseline (``baseline``, the median) and sigma (``scale``). (After fusion,
-:func:`navscope.singularity.detect` drops ground-truth-only ``unexplained`` events below severity 2: a
-threshold barely crossed without any cause is the solution's everyday variability.)
+:func:`navscope.singularity.detect` drops ``unexplained`` events below severity 2 that one kind of detector
+sees alone, this one or the meta-data detector: a threshold barely crossed without any cause is the
+solution's everyday variability.)
 """
 
 from __future__ import annotations
