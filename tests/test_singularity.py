@@ -536,19 +536,31 @@ def test_figures_shade_windows_and_draw_weak_direction(tmp_path):
     assert has_colour(run / "figures" / "singularities_degeneracy.png", CAUSE_COLORS["degenerate-geometry"], 1.0)
 
 
-def test_figures_drawn_in_worker_processes_come_back_in_order(tmp_path):
-    # the CLI draws each figure in its own forked process: every job runs once, its result in its place
-    import os
-    import sys
+def test_figures_drawn_while_the_detectors_run_are_the_same_figures(tmp_path):
+    # the CLI starts the figures before the singularities are known: the weak-direction figure at once, in a
+    # forked worker, the others when the result comes; the files are those drawn in one process, in order
+    from navscope.viz.singularities import SingularityFigures
 
-    from navscope.viz.singularities import _draw
-
-    jobs = [(lambda k: (k, os.getpid()), (k,)) for k in range(3)]
-    got = _draw(jobs, workers=2)
-    assert [k for k, _ in got] == [0, 1, 2]
-    if sys.platform == "linux":
-        assert os.getpid() not in {pid for _, pid in got}
-    assert [k for k, _ in _draw(jobs, workers=None)] == [0, 1, 2]
+    run = make_run(tmp_path / "r", contact=(12.0, 14.0), degen=(20.0, 24.0))
+    rd = load_run(run)
+    with SingularityFigures(rd, tmp_path / "seq") as seq:
+        res = detect_run(run)
+        one = seq.finish(res)
+    with SingularityFigures(rd, tmp_path / "par", workers=2) as par:
+        if sys.platform == "linux":
+            assert par.nproc == 2 and par._degeneracy is not None  # started before the result exists
+        two = par.finish(res)
+    assert (
+        [p.name for p in one]
+        == [p.name for p in two]
+        == [
+            "singularities_errors.png",
+            "singularities_trajectory.png",
+            "singularities_degeneracy.png",
+        ]
+    )
+    for a, b in zip(one, two):
+        assert a.read_bytes() == b.read_bytes()
 
 
 def test_relations_stand_in_for_ground_truth(tmp_path):

@@ -8,6 +8,7 @@ Library modules are imported inside the commands so that ``navscope --help`` sta
 from __future__ import annotations
 
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 
 import typer
@@ -16,7 +17,7 @@ from typer.core import TyperGroup
 
 from navscope import __version__
 from navscope.errors import InputError, NavscopeError
-from navscope.rundir import RunDir
+from navscope.rundir import RunDir, load_run
 
 
 def _quiet_flags(cmd):
@@ -641,7 +642,7 @@ def singularities(
         from navscope.cli.present import ProgressBars, print_singularities
         from navscope.evaluate import evaluate_run
         from navscope.singularity.detect import detect_run_data
-        from navscope.viz.singularities import make_singularity_figures
+        from navscope.viz.singularities import SingularityFigures
 
         rd = RunDir(run_dir)
         if rd.is_run() and rd.trajectory_path("ground-truth").is_file() and not rd.evaluation_path.is_file():
@@ -652,14 +653,17 @@ def singularities(
             relations = _evaluated_relations(rd)
             if relations is not None:
                 _say(f"relations: {relations} (from {rd.evaluation_path})")
-        with ProgressBars(console, prefix="singularities: ", transient=True) as bars:
-            result, rd = detect_run_data(rd, score=score, relations=relations, progress=bars)
-        if not as_json:
-            print_singularities(result, details=details)
-        wrote = [str(rd.singularities_path)]
-        if figures:
-            with console.status("drawing the singularity figures", spinner="dots"):
-                wrote += [str(p) for p in make_singularity_figures(rd, result, workers=0)]
+        # the figures start with the detectors (on the other core): the one that needs no singularity at once
+        drawing = SingularityFigures(load_run(rd), workers=0) if figures else nullcontext()
+        with drawing:
+            with ProgressBars(console, prefix="singularities: ", transient=True) as bars:
+                result, rd = detect_run_data(rd, score=score, relations=relations, progress=bars)
+            if not as_json:
+                print_singularities(result, details=details)
+            wrote = [str(rd.singularities_path)]
+            if isinstance(drawing, SingularityFigures):
+                with console.status("drawing the singularity figures", spinner="dots"):
+                    wrote += [str(p) for p in drawing.finish(result)]
     except _ERRORS as exc:
         _fail(exc)
     console.print(

@@ -13,7 +13,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import sys
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -61,7 +62,6 @@ def make_singularity_figures(
     :func:`navscope.singularity.detect.detect_run_data`), else ``run_dir`` read through a RunDir;
     ``workers``: processes to draw them in, one figure each (default 1: in this process; 0: the cores, on
     Linux)."""
-    output = output or FigureOutput()
     rd = load_run(rd if rd is not None else run_dir)
     if result is None:
         result = rd.singularities
@@ -69,57 +69,105 @@ def make_singularity_figures(
         raise InputError(
             f"{rd.singularities_path}: missing; identify the singularities first (`navscope singularities {rd.path}`)"
         )
-    out = Path(out) if out is not None else rd.figures_dir
-    out.mkdir(parents=True, exist_ok=True)
-    events = list(result.events)
-    # what the error figure reads from the run directory, read here (once, and before any fork)
-    evaluation = rd.evaluation
-    errors = rd.errors
-    rel = relation_errors(rd, evaluation) if not errors else {}
-    jobs: list[tuple[Callable[..., Path | None], tuple]] = [
-        (_errors, (rd, events, out / "singularities_errors.png", output, evaluation, errors, rel)),
-        (_trajectory, (rd, events, out / "singularities_trajectory.png", output)),
-    ]
-    if rd.diagnostics:
-        jobs.append((_degeneracy, (rd, out / "singularities_degeneracy.png", output)))
-    paths = _draw(jobs, workers)
-    return [p for p in paths if p is not None]
+    with SingularityFigures(rd, out, output, workers) as figures:
+        return figures.finish(result)
 
 
-# the figures' jobs, inherited by forked workers (never pickled)
-_FORK_JOBS: list[tuple[Callable[..., Path | None], tuple]] | None = None
+class SingularityFigures:
+    """The singularity figures of a loaded run, started before its singularities are known: the figure that
+    needs none of them (the geometry's weak direction) is drawn at once, and the processes that draw the
+    others import matplotlib meanwhile, so that drawing overlaps the detectors on a second core
+    (``navscope singularities``: the detectors run in one process). ``finish(result)`` draws the rest and
+    returns the paths (the first format's), in the order of :func:`make_singularity_figures`. ``workers`` as
+    there (1 or None: everything in this process, in ``finish``). The run's evaluation and error tables are read
+    before any fork, so that the workers inherit them."""
+
+    def __init__(
+        self, rd: RunData, out: Path | None = None, output: FigureOutput | None = None, workers: int | None = None
+    ) -> None:
+        self.rd = rd
+        self.output = output or FigureOutput()
+        self.out = Path(out) if out is not None else rd.figures_dir
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.evaluation = rd.evaluation
+        self.errors = rd.errors
+        self.rel = relation_errors(rd, self.evaluation) if not self.errors else {}
+        self.nproc = _processes(workers, 3 if rd.diagnostics else 2)
+        self._pool: ProcessPoolExecutor | None = None
+        self._degeneracy: Future | None = None
+
+    def __enter__(self) -> SingularityFigures:
+        if self.nproc > 1:
+            import multiprocessing
+
+            global _FORK_FIGURES
+            _FORK_FIGURES = self
+            pool = self._pool = ProcessPoolExecutor(
+                self.nproc, mp_context=multiprocessing.get_context("fork"), initializer=_import_matplotlib
+            )
+            try:
+                # the first job forks every worker (fork context): each inherits the run and imports matplotlib
+                # while the caller works
+                if self.rd.diagnostics:
+                    self._degeneracy = pool.submit(_figure, "degeneracy", None)
+                else:
+                    pool.submit(_import_matplotlib)
+            except BaseException:
+                self.__exit__(*sys.exc_info())
+                raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        global _FORK_FIGURES
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
+            self._pool = None
+        _FORK_FIGURES = None
+
+    def draw(self, which: str, events: list | None) -> Path | None:
+        """One figure, in this process."""
+        rd, out, output = self.rd, self.out, self.output
+        if which == "errors":
+            return _errors(rd, events, out / "singularities_errors.png", output, self.evaluation, self.errors, self.rel)
+        if which == "trajectory":
+            return _trajectory(rd, events, out / "singularities_trajectory.png", output)
+        return _degeneracy(rd, out / "singularities_degeneracy.png", output)
+
+    def finish(self, result: Singularities) -> list[Path]:
+        events = list(result.events)
+        if self._pool is None:
+            paths = [self.draw("errors", events), self.draw("trajectory", events)]
+            if self.rd.diagnostics:
+                paths.append(self.draw("degeneracy", None))
+        else:
+            jobs = [self._pool.submit(_figure, w, events) for w in ("errors", "trajectory")]
+            if self._degeneracy is not None:
+                jobs.append(self._degeneracy)
+            paths = [j.result() for j in jobs]
+        return [p for p in paths if p is not None]
 
 
-def _job(k: int) -> Path | None:
-    assert _FORK_JOBS is not None
-    fn, args = _FORK_JOBS[k]
-    return fn(*args)
+# the figures being drawn, inherited by forked workers (never pickled: only the events are)
+_FORK_FIGURES: SingularityFigures | None = None
 
 
-def _draw(jobs: list[tuple[Callable[..., Path | None], tuple]], workers: int | None) -> list[Path | None]:
-    """Each figure drawn by ``fn(*args)``: in this process (``workers`` None or 1), or one forked process per
-    figure up to ``workers`` (0: the cores; Linux only). matplotlib is imported before the fork, so that each
-    worker starts drawing at once; the figures are the same either way (each is its own matplotlib figure)."""
+def _import_matplotlib() -> None:
+    _plt()
+
+
+def _figure(which: str, events: list | None) -> Path | None:
+    assert _FORK_FIGURES is not None
+    return _FORK_FIGURES.draw(which, events)
+
+
+def _processes(workers: int | None, n: int) -> int:
+    """How many processes draw ``n`` figures: 1 for None (in this process) and off Linux (fork), else
+    ``workers`` (0: the cores), at most one per figure."""
     import os
-    import sys
 
-    n = len(jobs)
     if workers is not None and int(workers) <= 0:
         workers = os.cpu_count() or 1
-    nproc = 1 if workers is None or sys.platform != "linux" else max(1, min(int(workers), n))
-    if nproc <= 1:
-        return [fn(*args) for fn, args in jobs]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    _plt()
-    global _FORK_JOBS
-    _FORK_JOBS = jobs
-    try:
-        with ProcessPoolExecutor(nproc, mp_context=multiprocessing.get_context("fork")) as pool:
-            return list(pool.map(_job, range(n)))
-    finally:
-        _FORK_JOBS = None
+    return 1 if workers is None or sys.platform != "linux" else max(1, min(int(workers), n))
 
 
 def _error_series(rd, sol, errors):
