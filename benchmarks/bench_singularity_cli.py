@@ -28,6 +28,7 @@ STAGES = r"""
 import importlib, json, sys, time
 t0 = time.perf_counter()
 D = importlib.import_module("navscope.singularity.detect")
+from navscope.base.jsonsafe import json_safe
 from navscope.rundir import load_run
 t1 = time.perf_counter()
 rd = load_run(sys.argv[1])
@@ -35,7 +36,7 @@ t2 = time.perf_counter()
 ev = D.detect(rd)
 t3 = time.perf_counter()
 doc = D.result_document(rd, ev)
-s = json.dumps(doc, indent=1)
+s = json.dumps(json_safe(doc.to_dict()), indent=1)
 t4 = time.perf_counter()
 from navscope.viz.singularities import make_singularity_figures
 make_singularity_figures(sys.argv[1], doc, rd=rd)
