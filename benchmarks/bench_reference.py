@@ -3,8 +3,10 @@
 Simulated (the truth known): the six built-in worlds and generated worlds of every kind, eventful and benign
 (seeds from 400 on: the scoring rules' thresholds were set on seeds 1-3 of each kind and the built-in worlds,
 not on these). Per world and pooled: the reference's per-pair error against the truth (p50 / p90 / p99, mm), the
-share of pairs not scored, and of the pairs whose reference error exceeds 5 mm the share marked not scored
-(target: >= 80 % of those, while at most 5 % of all pairs are). The corridor and the round room are built to be
+share of pairs whose translation, whose heading, and of which neither is judged (the reference judges each
+component on its own: a corridor's axis leaves its heading judged), and of the pairs whose translation error
+exceeds 5 mm the share not judged in translation (target: >= 80 % of those, while at most 5 % of all pairs are;
+the heading alike beyond 0.1 deg, stated). The corridor and the round room are built to be
 degenerate (a corridor's axis, a round room's rotation): most of their pairs are rightly not scored, and the
 5 % share is stated without them as well.
 
@@ -43,6 +45,7 @@ BUILTIN = ("box-room", "corridor", "dm-mapping", "real-quirks", "round-room", "s
 DEGENERATE = ("corridor", "round-room")
 SOLUTIONS = "ground-truth,encoder,vo-plicp-at,vo-interp-at"
 BAD_M = 0.005
+BAD_DEG = 0.1
 
 
 def _simulated(name: str, world, tmp: Path, duration: float | None) -> dict:
@@ -54,20 +57,28 @@ def _simulated(name: str, world, tmp: Path, duration: float | None) -> dict:
     gt = load_run(rd).poses_at_stamps("ground-truth", ref.trajectory.t)
     e = relative(relative(gt[:-1], gt[1:]), ref.relative("primary"))
     err = np.hypot(e[:, 0], e[:, 1])
+    err_deg = np.degrees(np.abs(e[:, 2]))
     scored = np.asarray(ref.pairs["scored"], bool)
+    st, sr = np.asarray(ref.pairs["scored_t"], bool), np.asarray(ref.pairs["scored_r"], bool)
     bad = err > BAD_M
     return {
         "world": name,
         "pairs": int(err.size),
         "err": err,
+        "err_deg": err_deg,
         "scored": scored,
+        "scored_t": st,
+        "scored_r": sr,
+        "unscored_t": float(1.0 - st.mean()),
+        "unscored_r": float(1.0 - sr.mean()),
+        "judged_nothing": float((~st & ~sr).mean()),
         "p50_mm": float(np.percentile(err, 50) * 1e3),
         "p90_mm": float(np.percentile(err, 90) * 1e3),
         "p99_mm": float(np.percentile(err, 99) * 1e3),
         "scored_p99_mm": float(np.percentile(err[scored], 99) * 1e3) if scored.any() else float("nan"),
         "unscored": float(1.0 - scored.mean()),
         "bad": int(bad.sum()),
-        "bad_caught": float((~scored[bad]).mean()) if bad.any() else float("nan"),
+        "bad_caught": float((~st[bad]).mean()) if bad.any() else float("nan"),
         "twin_p50_mm": ref.summary.twin_mm.p50,
     }
 
@@ -90,6 +101,9 @@ def _real(name: str, log: Path, relations: Path, tmp: Path, tol: float) -> dict 
         "twin_mm": s.twin_mm.to_dict(),
         "twin_deg": s.twin_deg.to_dict(),
         "unscored": s.share_unscored,
+        "unscored_t": s.share_unscored_t,
+        "unscored_r": s.share_unscored_r,
+        "judged_nothing": s.share_judged_nothing,
         "why_not": s.why_not,
         "run_s": t_run,
         "reference_s": t_ref,
@@ -147,34 +161,47 @@ def main(argv: list[str] | None = None) -> int:
                 else:
                     real.append(r)
 
-    print("\nreference against the truth, per pair (simulated)")
+    print("\nreference against the truth, per pair (simulated; not judged: in translation / in heading / neither)")
     print(
         f"{'world':28s} {'pairs':>6s} {'p50 mm':>7s} {'p90 mm':>7s} {'p99 mm':>7s} {'scored p99':>10s} "
-        f"{'unscored':>8s} {'> 5 mm':>6s} {'caught':>6s}"
+        f"{'not judged t / r / neither':>27s} {'> 5 mm':>6s} {'caught':>6s}"
     )
     for r in rows:
         print(
             f"{r['world']:28s} {r['pairs']:6d} {r['p50_mm']:7.2f} {r['p90_mm']:7.2f} {r['p99_mm']:7.2f} "
-            f"{r['scored_p99_mm']:10.2f} {100 * r['unscored']:7.1f}% {r['bad']:6d} {r['bad_caught']:6.2f}"
+            f"{r['scored_p99_mm']:10.2f} {100 * r['unscored_t']:9.1f}% {100 * r['unscored_r']:6.1f}% "
+            f"{100 * r['judged_nothing']:6.1f}% {r['bad']:6d} {r['bad_caught']:6.2f}"
         )
-    err = np.concatenate([r["err"] for r in rows] or [np.zeros(0)])
-    sc = np.concatenate([r["scored"] for r in rows] or [np.zeros(0, bool)])
+
+    def pooled(key: str) -> np.ndarray:
+        return np.concatenate([r[key] for r in rows] or [np.zeros(0)])
+
+    err, err_deg = pooled("err"), pooled("err_deg")
+    st, sr = pooled("scored_t").astype(bool), pooled("scored_r").astype(bool)
     nd = np.concatenate([np.full(r["pairs"], r["world"] not in DEGENERATE) for r in rows] or [np.zeros(0, bool)])
-    bad = err > BAD_M
-    caught = float((~sc[bad]).mean()) if bad.any() else float("nan")
-    share_all = float(1 - sc.mean()) if sc.size else float("nan")
-    share_nd = float(1 - sc[nd].mean()) if nd.any() else float("nan")
+    bad, bad_r = err > BAD_M, err_deg > BAD_DEG
+    caught = float((~st[bad]).mean()) if bad.any() else float("nan")
+    caught_r = float((~sr[bad_r]).mean()) if bad_r.any() else float("nan")
+
+    def share(m: np.ndarray) -> str:
+        return f"{m.mean():.3f} of all, {m[nd].mean():.3f} without the corridor and the round room" if m.size else "-"
+
     print(
-        f"pooled: {err.size} pairs, p50/p90/p99 {_mm(err, 50)} / {_mm(err, 90)} / {_mm(err, 99)} mm; pairs > 5 mm marked not scored {caught:.3f} (target >= 0.80); "
-        f"pairs not scored {share_all:.3f} of all, {share_nd:.3f} without the corridor and the round room "
-        "(target <= 0.05)"
+        f"pooled: {err.size} pairs, p50/p90/p99 {_mm(err, 50)} / {_mm(err, 90)} / {_mm(err, 99)} mm; pairs with a "
+        f"translation error > 5 mm not judged in translation {caught:.3f} (target >= 0.80), heading error > "
+        f"{BAD_DEG:g} deg not judged in heading {caught_r:.3f}"
     )
+    print(f"  translation not judged: {share(~st)} (target <= 0.05)")
+    print(f"  heading not judged:     {share(~sr)}")
+    print(f"  neither judged:         {share(~st & ~sr)}")
     for r in real:
         print(f"\n{r['log']}: {r['pairs']} pairs")
         tm = r["twin_mm"]
         print(
             f"  twins agree per pair p50/p90/p99 {tm['p50']:.2f} / {tm['p90']:.2f} / {tm['p99']:.2f} mm; "
-            f"not scored {100 * r['unscored']:.1f} % ({', '.join(f'{k} {v}' for k, v in r['why_not'].items() if v)})"
+            f"not wholly scored {100 * r['unscored']:.1f} % ({', '.join(f'{k} {v}' for k, v in r['why_not'].items() if v)}); "
+            f"not judged in translation {100 * r['unscored_t']:.1f} %, in heading {100 * r['unscored_r']:.1f} %, "
+            f"neither {100 * r['judged_nothing']:.1f} %"
         )
         if "relations" in r:
             rl = r["relations"]
@@ -198,8 +225,19 @@ def main(argv: list[str] | None = None) -> int:
         )
     if a.json:
         doc = {
-            "simulated": [{k: v for k, v in r.items() if k not in ("err", "scored")} for r in rows],
-            "pooled": {"caught": caught, "unscored_all": share_all, "unscored_non_degenerate": share_nd},
+            "simulated": [
+                {k: v for k, v in r.items() if k not in ("err", "err_deg", "scored", "scored_t", "scored_r")}
+                for r in rows
+            ],
+            "pooled": {
+                "caught_t": caught,
+                "caught_r": caught_r,
+                "unscored_t": float((~st).mean()),
+                "unscored_t_non_degenerate": float((~st[nd]).mean()),
+                "unscored_r": float((~sr).mean()),
+                "judged_nothing": float((~st & ~sr).mean()),
+                "judged_nothing_non_degenerate": float((~st & ~sr)[nd].mean()),
+            },
             "real": real,
         }
         a.json.write_text(json.dumps(doc, indent=1, default=float))

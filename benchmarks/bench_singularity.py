@@ -172,7 +172,7 @@ def _indicator_roc(rd, ref, sc_sol: dict, sol: str, tilt, events: list) -> dict:
     from navscope.singularity._batch import _Table
     from navscope.singularity.meta import monitor_arrays
     from navscope.singularity.monitor import MonitorParams
-    from navscope.singularity.pairs import abnormal_spans
+    from navscope.singularity.pairs import abnormal_spans, pair_ratio
 
     table_sol = sol if sol in rd.diagnostics else ("vo-plicp-at" if "vo-plicp-at" in rd.diagnostics else None)
     tr = rd.file_order.get(sol) or rd.trajectories.get(sol)
@@ -183,9 +183,9 @@ def _indicator_roc(rd, ref, sc_sol: dict, sol: str, tilt, events: list) -> dict:
         return {}
     tb = _Table(cols, MonitorParams(), tuple(rd.laser_mount))
     meta = (rd.run.get("solution_meta") or {}).get(sol) or {}
-    _, _, err, scored = pairs_against_reference(tr, ref, sol, meta.get("variant"))
-    ratio = np.maximum(err["err_pos_m"] / sc_sol["bar_t_m"], np.abs(err["err_heading_deg"]) / sc_sol["bar_r_deg"])
-    ratio = np.nan_to_num(ratio)
+    jp = pairs_against_reference(tr, ref, sol, meta.get("variant"))
+    ratio = pair_ratio(jp.err, jp.scored_t, jp.scored_r, sc_sol["bar_t_m"], sc_sol["bar_r_deg"])
+    scored = jp.scored_t | jp.scored_r
     t_ref = np.asarray(ref.pairs["t_s"], dtype=float)
     t_prev = np.asarray(ref.pairs["t_prev_s"], dtype=float)
     # the table's rows are the same consecutive pairs (by the later scan's stamp)

@@ -118,6 +118,21 @@ def test_a_corridor_axis_is_degenerate(tmp_path):
     bad = err > 0.005
     assert bad.sum() > 10
     assert (~scored[bad]).mean() >= 0.8
+    # each component judged on its own: the heading stays judged where the axis is not, and is right there
+    st, sr = (np.asarray(ref.pairs[c], bool) for c in ("scored_t", "scored_r"))
+    assert np.array_equal(scored, st & sr)
+    assert (~st[bad]).mean() >= 0.8 and sr.mean() > 0.8 and st.mean() < 0.7
+    gt = load_run(rd).poses_at_stamps("ground-truth", ref.trajectory.t)
+    e = relative(relative(gt[:-1], gt[1:]), ref.relative("primary"))
+    assert np.percentile(np.degrees(np.abs(e[sr, 2])), 99) < 0.1
+    s = ref.summary
+    assert (s.n_scored_t, s.n_scored_r) == (int(st.sum()), int(sr.sum()))
+    assert s.n_judged_nothing == int((~st & ~sr).sum()) and s.share_judged_nothing < 0.2
+    assert "in translation" in s.headline() and "in heading" in s.headline()
+    # the evaluation and the singularity scoring judge each component where the reference does
+    result = evaluate_run(rd)
+    pairs = result["solutions"]["vo-plicp-at"]["pairs"]
+    assert pairs["n_scored_r"] > pairs["n_scored"] and pairs["n_scored_t"] >= pairs["n_scored"]
 
 
 def _relations_from_truth(rd: Path, planted: list[int], path: Path) -> tuple[Relations, np.ndarray]:

@@ -69,11 +69,12 @@ def vo_pair_errors(run_dir: str | Path | RunDir, judge: str = "truth") -> dict[s
             q = poses_at_stamps(gt, est.t) if len(est) > 1 else np.zeros((0, 3))
             e = np.asarray(est.poses, dtype=float)
             err = metrics.pair_errors(relative(e[:-1], e[1:]), relative(q[:-1], q[1:]))
-            ok = np.all(np.isfinite(q[:-1]), axis=1) & np.all(np.isfinite(q[1:]), axis=1)
+            ok_t = ok_r = np.all(np.isfinite(q[:-1]), axis=1) & np.all(np.isfinite(q[1:]), axis=1)
             judge = "ground truth"
         else:
             assert ref is not None
-            which, _, err, ok = pairs_against_reference(est, ref, name, None)
-            judge = f"per-pair reference ({which})"
-        out[name] = VoErrors(name, err["err_pos_m"][ok], np.abs(err["err_heading_deg"][ok]), judge)
+            jp = pairs_against_reference(est, ref, name, None)  # each component where the reference judges it
+            err, ok_t, ok_r = jp.err, jp.scored_t, jp.scored_r
+            judge = f"per-pair reference ({jp.which})"
+        out[name] = VoErrors(name, err["err_pos_m"][ok_t], np.abs(err["err_heading_deg"][ok_r]), judge)
     return out

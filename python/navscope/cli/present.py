@@ -553,7 +553,11 @@ def print_reference(summary, console=None) -> None:
     if console is None:
         console = Console(markup=False)
     console.print(summary.headline(), highlight=False, markup=False, soft_wrap=True)
-    table = Table(title=f"pairs not scored ({summary.n_pairs - summary.n_scored} of {summary.n_pairs})")
+    table = Table(
+        title=f"pairs not wholly scored ({summary.n_pairs - summary.n_scored} of {summary.n_pairs}; translation "
+        f"not judged on {summary.n_pairs - summary.n_scored_t}, heading on {summary.n_pairs - summary.n_scored_r}, "
+        f"neither on {summary.n_judged_nothing})"
+    )
     table.add_column("why not", style="bold")
     table.add_column("pairs", justify="right")
     table.add_column("%", justify="right")

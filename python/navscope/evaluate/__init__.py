@@ -43,7 +43,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -62,6 +62,7 @@ __all__ = [
     "evaluate_run",
     "evaluate_files",
     "pairs_against_reference",
+    "JudgedPairs",
     "read_relations_file",
     "metrics",
     "renamed_metric",
@@ -171,8 +172,9 @@ def _write_errors(path: Path, t: np.ndarray, err: dict[str, np.ndarray]) -> None
     cols: dict[str, np.ndarray] = {"t": np.asarray(t, dtype=np.float64)}
     for c in ERROR_COLUMNS[1:]:
         cols[c] = np.asarray(err[c], dtype=np.float64)
-    if "scored" in err:  # per pair against the reference built from the scans: whether the pair counts
-        cols["scored"] = np.asarray(err["scored"], dtype=bool)
+    for c in ("scored", "scored_t", "scored_r"):  # per pair against the reference built from the scans
+        if c in err:  # whether the pair counts: wholly, in translation, in heading
+            cols[c] = np.asarray(err[c], dtype=bool)
     with atomic_path(path) as tmp:
         pq.write_table(pa.table(cols), tmp)
 
@@ -248,20 +250,34 @@ def short_path_note(motion: dict) -> str:
     )
 
 
-def pairs_against_reference(
-    est: Trajectory, ref: Reference, name: str, variant: str | None
-) -> tuple[str, np.ndarray, dict[str, np.ndarray], np.ndarray]:
+class JudgedPairs(NamedTuple):
+    """A solution's per-pair errors against the reference built from the scans (:func:`pairs_against_reference`):
+    the judging graph (``primary`` or ``twin``), the solution's poses at the reference's stamps, its per-pair
+    errors (:func:`metrics.pair_errors`) and which pairs count: wholly (``scored``), in translation
+    (``scored_t``: the position, along- and across-track errors) and in heading (``scored_r``)."""
+
+    which: str
+    poses: np.ndarray
+    err: dict[str, np.ndarray]
+    scored: np.ndarray
+    scored_t: np.ndarray
+    scored_r: np.ndarray
+
+
+def pairs_against_reference(est: Trajectory, ref: Reference, name: str, variant: str | None) -> JudgedPairs:
     """The one rule of a solution's per-pair errors against the reference built from the scans: the judging
     graph (never one of its own matcher, :func:`navscope.reference.judge_of`), the solution's poses at the
-    reference's stamps (file order), its per-pair errors (:func:`metrics.pair_errors`) and which pairs count
-    (scored by the reference, and the solution has both poses)."""
+    reference's stamps (file order), its per-pair errors and which pairs count (scored by the reference, each
+    component on its own, and the solution has both poses)."""
     which = judge_of(name, variant, ref.summary)
     t = ref.trajectory.t
     p = poses_at_stamps(est, t) if len(est) else np.full((len(t), 3), np.nan)
     est_rel = relative(p[:-1], p[1:])
     err = metrics.pair_errors(est_rel, ref.relative(which))
-    scored = np.asarray(ref.pairs["scored"], dtype=bool) & np.all(np.isfinite(est_rel), axis=1)
-    return which, p, err, scored
+    has = np.all(np.isfinite(est_rel), axis=1)
+    st = np.asarray(ref.pairs["scored_t"], dtype=bool) & has
+    sr = np.asarray(ref.pairs["scored_r"], dtype=bool) & has
+    return JudgedPairs(which, p, err, st & sr, st, sr)
 
 
 def _evaluate_against_reference(
@@ -269,17 +285,20 @@ def _evaluate_against_reference(
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Per-pair errors of ``est`` against the reference built from the scans, over the scored pairs; RPE over
     windows of scored pairs only."""
-    which, p, err, scored = pairs_against_reference(est, ref, name, variant)
+    which, p, err, scored, st, sr = pairs_against_reference(est, ref, name, variant)
     t = ref.trajectory.t
     res: dict[str, Any] = {
         "judged_by": which,
         "judged_by_matcher": ref.matcher(which),
         "n_pairs": int(len(scored)),
         "n_scored": int(scored.sum()),
-        "trans_m": metrics.percentile_stats(err["err_pos_m"][scored]),
-        "along_m": metrics.percentile_stats(np.abs(err["err_long_m"][scored])),
-        "across_m": metrics.percentile_stats(np.abs(err["err_lat_m"][scored])),
-        "heading_deg": metrics.percentile_stats(np.abs(err["err_heading_deg"][scored])),
+        "n_scored_t": int(st.sum()),
+        "n_scored_r": int(sr.sum()),
+        # each component over the pairs the reference judges it on
+        "trans_m": metrics.percentile_stats(err["err_pos_m"][st]),
+        "along_m": metrics.percentile_stats(np.abs(err["err_long_m"][st])),
+        "across_m": metrics.percentile_stats(np.abs(err["err_lat_m"][st])),
+        "heading_deg": metrics.percentile_stats(np.abs(err["err_heading_deg"][sr])),
     }
     # RPE over windows whose every pair is scored; elapsed time in the log's order (its stamps may step back)
     ref_poses = ref.trajectory.poses if which == "primary" else ref.twin.poses
@@ -309,6 +328,8 @@ def _evaluate_against_reference(
         "err_pos_m": err["err_pos_m"],
         "err_heading_deg": err["err_heading_deg"],
         "scored": scored,
+        "scored_t": st,
+        "scored_r": sr,
     }
     return res, series
 
@@ -522,6 +543,8 @@ def _result_header(
             "twin": sm.options.twin,
             "n_pairs": sm.n_pairs,
             "n_scored": sm.n_scored,
+            "n_scored_t": sm.n_scored_t,
+            "n_scored_r": sm.n_scored_r,
             "floor_m": sm.floor_m,
             "floor_deg": sm.floor_deg,
         }

@@ -379,6 +379,18 @@ def _pair_table(
     dt = np.diff(t)
     step = float(np.median(np.abs(dt))) if dt.size else 0.0
     valid = np.rint(valid_fraction * np.asarray(scans["ranges"]).shape[1])
+    # what rules the whole pair out, and what rules out its translation or its heading alone: a corridor's axis
+    # leaves the heading and the motion across it judged, a turn on the spot with few surfaces the translation
+    whole = (
+        (np.abs(dt) > max(opts.gap_factor * step, opts.window_s))
+        | (valid[:-1] < opts.min_points)
+        | (valid[1:] < opts.min_points)
+        | _frozen(np.asarray(scans["ranges"], dtype=float))
+        | (spanned["edges"] == 0)
+        | ~np.isfinite(sig_t + sig_r)
+    )
+    scored_t = ~whole & (sig_t <= opts.max_sigma_m) & (twin_m <= opts.max_twin_m)
+    scored_r = ~whole & (sig_r <= opts.max_sigma_deg) & (twin_deg <= opts.max_twin_deg)
     rules = {
         "gap": np.abs(dt) > max(opts.gap_factor * step, opts.window_s),
         "no-returns": (valid[:-1] < opts.min_points) | (valid[1:] < opts.min_points),
@@ -406,6 +418,8 @@ def _pair_table(
         "twin_diff_deg": twin_deg,
         **spanned,
         "scored": why == "",
+        "scored_t": scored_t,
+        "scored_r": scored_r,
         "why_not": why.astype(str),
     }
 
@@ -564,9 +578,12 @@ def _summary(
     out, the floors it gives the singularity scoring (max(1 cm / 0.5 deg, 3 x the twins' p99)), the sigmas."""
     why = np.asarray(table["why_not"])
     counts = {w: int((why == w).sum()) for w in WHY_NOT}
-    judged = (why == "") | (why == "twins-disagree")
-    twin_mm = Percentiles.of(table["twin_diff_m"][judged], 1000.0)
-    twin_deg = Percentiles.of(table["twin_diff_deg"][judged])
+    # the twins' agreement in each component over the pairs whose graph information judges it (whatever the
+    # twins say, and the other component): a corridor's headings count
+    sig_t, sig_r = np.asarray(table["sigma_t_m"]), np.asarray(table["sigma_r_deg"])
+    whole = np.isin(why, ("gap", "no-returns", "frozen-scan", "no-edges")) | ~np.isfinite(sig_t + sig_r)
+    twin_mm = Percentiles.of(table["twin_diff_m"][~whole & (sig_t <= opts.max_sigma_m)], 1000.0)
+    twin_deg = Percentiles.of(table["twin_diff_deg"][~whole & (sig_r <= opts.max_sigma_deg)])
     floor_m = max(0.01, 3.0 * twin_mm.p99 / 1000.0) if math.isfinite(twin_mm.p99) else 0.01
     floor_deg = max(0.5, 3.0 * twin_deg.p99) if math.isfinite(twin_deg.p99) else 0.5
     return ReferenceSummary(
@@ -574,6 +591,9 @@ def _summary(
         n_scans=n,
         n_pairs=n - 1,
         n_scored=int((why == "").sum()),
+        n_scored_t=int(np.count_nonzero(table["scored_t"])),
+        n_scored_r=int(np.count_nonzero(table["scored_r"])),
+        n_judged_nothing=int(np.count_nonzero(~table["scored_t"] & ~table["scored_r"])),
         why_not=counts,
         twin_mm=twin_mm,
         twin_deg=twin_deg,

@@ -31,6 +31,8 @@ PAIR_COLUMNS = (
     "twin_diff_m",
     "twin_diff_deg",
     "scored",
+    "scored_t",
+    "scored_r",
     "why_not",
 )
 
@@ -96,7 +98,8 @@ def read_reference(run_dir: str | Path | RunDir) -> Reference | None:
             f"{root}: pairs.parquet has {len(pairs['t_s'])} rows for {len(traj)} poses of trajectory.tum "
             "(expected one fewer)"
         )
-    pairs["scored"] = np.asarray(pairs["scored"], dtype=bool)
+    for c in ("scored", "scored_t", "scored_r"):
+        pairs[c] = np.asarray(pairs[c], dtype=bool)
     return Reference(root, summary, traj, twin, pairs)
 
 

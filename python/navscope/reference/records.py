@@ -17,7 +17,7 @@ from navscope.io.relations import check_tolerance
 __all__ = ["FORMAT_VERSION", "ReferenceOptions", "Percentiles", "RelationsCheck", "HeldOut", "ReferenceSummary"]
 
 #: the version of RUN/reference/reference.json and pairs.parquet's columns
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 def _num(v: Any) -> float:
@@ -47,7 +47,11 @@ class ReferenceOptions:
     than the window (forwards or backwards), a scan has fewer than ``min_points`` returns, either scan repeats the scan before it
     beam for beam (``frozen-scan``), no scan edge spans it, its spread from the graph's information exceeds
     ``max_sigma_m`` / ``max_sigma_deg`` (``degenerate``), or the twin disagrees by more than ``max_twin_m`` /
-    ``max_twin_deg``.
+    ``max_twin_deg`` (``why_not``: the first of these). Each component is judged on its own as well: a pair's
+    translation (``scored_t``) unless one of the first five rules holds, its translational spread exceeds
+    ``max_sigma_m`` or the twins' translations differ by more than ``max_twin_m``; its heading (``scored_r``)
+    likewise with ``max_sigma_deg`` and ``max_twin_deg``. So a corridor's pair, whose motion along the axis
+    the scans cannot see, keeps its heading judged. ``scored`` is both.
     """
 
     neighbours: int = 10
@@ -198,9 +202,14 @@ class ReferenceSummary:
     options: ReferenceOptions
     n_scans: int
     n_pairs: int
+    #: pairs wholly scored (translation and heading); its translation alone, its heading alone; neither
     n_scored: int
+    n_scored_t: int
+    n_scored_r: int
+    n_judged_nothing: int
     why_not: dict[str, int]
-    #: per-pair disagreement of the twin with the primary graph, over the pairs not unscored for another reason
+    #: per-pair disagreement of the twin with the primary graph in each component, over the pairs whose graph
+    #: information judges that component (none of the whole-pair rules holds)
     twin_mm: Percentiles
     twin_deg: Percentiles
     #: the graph's own per-pair spread (largest translational standard deviation, rotational one), all pairs
@@ -220,7 +229,21 @@ class ReferenceSummary:
 
     @property
     def share_unscored(self) -> float:
+        """Pairs not wholly scored (their translation, their heading or both not judged)."""
         return 1.0 - self.n_scored / self.n_pairs if self.n_pairs else 0.0
+
+    @property
+    def share_unscored_t(self) -> float:
+        return 1.0 - self.n_scored_t / self.n_pairs if self.n_pairs else 0.0
+
+    @property
+    def share_unscored_r(self) -> float:
+        return 1.0 - self.n_scored_r / self.n_pairs if self.n_pairs else 0.0
+
+    @property
+    def share_judged_nothing(self) -> float:
+        """Pairs of which the reference judges neither the translation nor the heading."""
+        return self.n_judged_nothing / self.n_pairs if self.n_pairs else 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -230,7 +253,13 @@ class ReferenceSummary:
             "n_scans": self.n_scans,
             "n_pairs": self.n_pairs,
             "n_scored": self.n_scored,
+            "n_scored_t": self.n_scored_t,
+            "n_scored_r": self.n_scored_r,
+            "n_judged_nothing": self.n_judged_nothing,
             "share_unscored": self.share_unscored,
+            "share_unscored_t": self.share_unscored_t,
+            "share_unscored_r": self.share_unscored_r,
+            "share_judged_nothing": self.share_judged_nothing,
             "why_not": dict(self.why_not),
             "twin_mm": self.twin_mm.to_dict(),
             "twin_deg": self.twin_deg.to_dict(),
@@ -260,6 +289,9 @@ class ReferenceSummary:
                 n_scans=int(d["n_scans"]),
                 n_pairs=int(d["n_pairs"]),
                 n_scored=int(d["n_scored"]),
+                n_scored_t=int(d["n_scored_t"]),
+                n_scored_r=int(d["n_scored_r"]),
+                n_judged_nothing=int(d["n_judged_nothing"]),
                 why_not={str(k): int(n) for k, n in d["why_not"].items()},
                 twin_mm=Percentiles.from_dict(d["twin_mm"]),
                 twin_deg=Percentiles.from_dict(d["twin_deg"]),
@@ -287,7 +319,8 @@ class ReferenceSummary:
         s = (
             f"reference: built from the scans, {mm(self.twin_mm.p50)} / {mm(self.twin_mm.p90)} / "
             f"{mm(self.twin_mm.p99)} mm per pair (p50/p90/p99 twin agreement), "
-            f"{100.0 * self.share_unscored:.1f} % of pairs not scored"
+            f"not scored: {100.0 * self.share_unscored_t:.1f} % of pairs in translation, "
+            f"{100.0 * self.share_unscored_r:.1f} % in heading"
         )
         if self.relations is not None:
             s += f"; {self.relations.n_contradicted} relations contradicted by their scans"

@@ -2,8 +2,9 @@
 
 For each solution, its per-pair error against the graph that is not built from its own matcher
 (:func:`navscope.reference.judge_of`: the twin judges the primary's variant, the primary every other solution),
-over the pairs the reference scores. A pair is **abnormal** for a solution when its translational error exceeds
-``max(5 x sigma_t, floor_m)`` or its heading error ``max(5 x sigma_r, floor_deg)``, where the sigmas are the
+over the pairs the reference scores, each component where the reference judges it (``scored_t``, ``scored_r``: a
+corridor's pair has its heading judged, not its motion along the axis). A pair is **abnormal** for a solution when
+its translational error exceeds ``max(5 x sigma_t, floor_m)`` or its heading error ``max(5 x sigma_r, floor_deg)``, where the sigmas are the
 solution's own tail-aware robust spread (the larger of the median's and the 90th percentile's estimate under a
 Gaussian: a heavy-tailed solution gets the bar its tail sets) and the floor is the reference's
 (``max(1 cm / 0.5 deg, 3 x the twins' p99 disagreement)``). With ``tail=True``, a solution heavier-tailed than
@@ -37,6 +38,7 @@ from navscope.singularity.score import AFTER, BEFORE, CHANCE_DRAWS, CHANCE_SEED,
 __all__ = [
     "score_against_pairs",
     "abnormal_spans",
+    "pair_ratio",
     "tail_sigma",
     "heavy_tailed",
     "tail_level",
@@ -200,6 +202,16 @@ def _pairs_document(sm, tail: bool, before: float, after: float, detector: str, 
     }
 
 
+def pair_ratio(
+    err: dict[str, np.ndarray], scored_t: np.ndarray, scored_r: np.ndarray, bar_t: float, bar_r: float
+) -> np.ndarray:
+    """Per pair, its error in multiples of the bar: the larger of the translation's (where the reference judges
+    it) and the heading's (likewise); 0 where it judges neither."""
+    t = np.where(scored_t, np.nan_to_num(err["err_pos_m"]) / bar_t, 0.0)
+    r = np.where(scored_r, np.abs(np.nan_to_num(err["err_heading_deg"])) / bar_r, 0.0)
+    return np.maximum(t, r)
+
+
 def score_against_pairs(
     detections: list[Singularity],
     rd: RunData,
@@ -227,13 +239,16 @@ def score_against_pairs(
         tr = rd.file_order.get(sol) or rd.trajectories.get(sol)
         if tr is None or len(tr) < 2:
             continue
-        which, _, err, scored = pairs_against_reference(tr, ref, sol, (meta.get(sol) or {}).get("variant"))
+        jp = pairs_against_reference(tr, ref, sol, (meta.get(sol) or {}).get("variant"))
+        which, err = jp.which, jp.err
         (sig_t, bar_t, heavy_t), (sig_r, bar_r, heavy_r) = (
-            _bar(err["err_pos_m"][scored], False, sm.floor_m, tail),
-            _bar(err["err_heading_deg"][scored], True, sm.floor_deg, tail),
+            _bar(err["err_pos_m"][jp.scored_t], False, sm.floor_m, tail),
+            _bar(err["err_heading_deg"][jp.scored_r], True, sm.floor_deg, tail),
         )
-        ratio = np.maximum(err["err_pos_m"] / bar_t, np.abs(err["err_heading_deg"]) / bar_r)
-        spans = abnormal_spans(t_now, t_prev, np.nan_to_num(ratio), scored)
+        ratio = pair_ratio(err, jp.scored_t, jp.scored_r, bar_t, bar_r)
+        # a pair counts where the reference judges either component (a corridor's heading)
+        scored = jp.scored_t | jp.scored_r
+        spans = abnormal_spans(t_now, t_prev, ratio, scored)
         dets = [d for d in detections if d.solution == sol and detector in d.detectors]
         d0 = np.array([float(d.t_start_s) for d in dets])
         d1 = np.array([float(d.t_end_s) for d in dets])
