@@ -28,6 +28,7 @@ from navscope.reference import (
 from navscope.run.pipeline import simulate_dataset
 from navscope.rundir import load_run
 from navscope.singularity import detect_run
+from navscope.singularity.pairs import abnormal_spans, pair_ratio
 from navscope.trajectory import compose, relative
 
 SOLUTIONS = "ground-truth,encoder,vo-plicp-at,vo-interp-at,vo-nn-at"
@@ -225,6 +226,19 @@ def test_singularities_score_against_the_reference(real_like_run):
             assert r["precision"] is None and r["chance_precision"] is None
         if r["spans"] == 0:
             assert r["recall"] is None
+
+
+def test_a_pair_is_abnormal_only_in_a_component_the_reference_judges():
+    # a corridor's pair: its translation not judged (a 5 cm slip along the axis counts for nothing), its heading
+    # judged (a 1 deg error there makes it abnormal); a pair judged in neither is never abnormal
+    err = {"err_pos_m": np.array([0.05, 0.05, 0.001, 0.05]), "err_heading_deg": np.array([0.01, 1.0, 0.01, 1.0])}
+    st = np.array([False, False, True, False])
+    sr = np.array([True, True, True, False])
+    ratio = pair_ratio(err, st, sr, 0.01, 0.5)
+    np.testing.assert_allclose(ratio, [0.02, 2.0, 0.1, 0.0])
+    t = np.arange(1.0, 5.0)
+    spans = abnormal_spans(t, t - 1.0, ratio, st | sr)
+    assert [(s["t_start"], s["t_end"]) for s in spans] == [(1.0, 2.0)]
 
 
 def test_the_cli_builds_and_refuses(tmp_path, box_run):
