@@ -22,17 +22,13 @@ from foxglove.messages import (
     CylinderPrimitive,
     Duration,
     FrameTransform,
-    FrameTransforms,
     KeyValuePair,
-    LaserScan,
     Log,
     LogLevel,
-    Odometry,
     PackedElementField,
     PackedElementFieldNumericType,
     PointCloud,
     Pose,
-    PosesInFrame,
     Quaternion,
     SceneEntity,
     SceneUpdate,
@@ -45,6 +41,7 @@ from navscope.base.atomic import atomic_path
 from navscope.base.progress import Progress, checked_progress
 from navscope.dataset import Event
 from navscope.errors import InputError
+from navscope.foxglove import wire
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.nav.solutions import poses_at
@@ -309,34 +306,52 @@ Item = tuple[int, int, str, Callable[[], Any]]  # (log time ns, stream order, to
 
 @dataclass
 class Stream:
-    """One topic: its Foxglove channel class (or ``"json"`` with a schema), and its messages."""
+    """One topic: its Foxglove message type (or ``"json"`` with a schema), and its messages."""
 
     topic: str
-    kind: str  #: the message type, e.g. "LaserScan", or "json"
+    kind: str  #: the message type, e.g. "LaserScan" (``foxglove.LaserScan``, protobuf), or "json"
     times: np.ndarray  #: log times (ns), non-decreasing
-    build: Callable[[int], Any]  #: the message at index k
+    build: Callable[[int], bytes]  #: the message at index k, encoded (protobuf as the SDK encodes it, or JSON)
     schema: dict[str, Any] | None = None
+
+
+class _Rows:
+    """The rows of a 2-D array as lists of Python floats, converted a block at a time when first asked for
+    (messages are built in order: one conversion per block; an hour's rows at once would take hundreds of
+    MB)."""
+
+    def __init__(self, values: np.ndarray, block: int = 4096) -> None:
+        self.values, self.block = values, block
+        self.first, self.rows = -1, []
+
+    def __getitem__(self, k: int) -> list[Any]:
+        b = k - k % self.block
+        if b != self.first:
+            self.first, self.rows = b, self.values[b : b + self.block].tolist()
+        return self.rows[k - b]
 
 
 def _tf_stream(scene: Scene) -> Stream:
     ticks = scene.ticks
     times = log_times(ticks)
-    cols = {}
+    mx, my, mth = (float(v) for v in scene.mount)
+    cols = []
     for name in scene.solutions:
         tr = scene.trajectories[name]
-        cols[name] = (poses_at(tr.t, tr.poses, ticks), _within(tr, ticks))
-    mx, my, mth = (float(v) for v in scene.mount)
+        frames = wire.string_field(2, WORLD) + wire.string_field(3, frame_of(name))
+        # the laser mount: the same transform at every tick but for its stamp
+        laser = wire.transform_fields(frame_of(name), laser_frame_of(name), mx, my, mth)
+        cols.append((_Rows(poses_at(tr.t, tr.poses, ticks)), _within(tr, ticks), frames, laser))
 
-    def build(k: int) -> Any:
-        t_ns = ns(ticks[k])
+    def build(k: int) -> bytes:
+        stamp = wire.message_field(1, wire.timestamp(ns(ticks[k])))
         out = []
-        for name, (poses, inside) in cols.items():
-            if not inside[k]:
-                continue
-            p = poses[k]
-            out.append(_transform(t_ns, WORLD, frame_of(name), p[0], p[1], p[2]))
-            out.append(_transform(t_ns, frame_of(name), laser_frame_of(name), mx, my, mth))
-        return FrameTransforms(transforms=out)
+        for rows, inside, frames, laser in cols:
+            if inside[k]:
+                x, y, th = rows[k]
+                out.append(wire.message_field(1, stamp + frames + wire.turned(4, 5, x, y, th)))
+                out.append(wire.message_field(1, stamp + laser))
+        return b"".join(out)
 
     return Stream("/tf", "FrameTransforms", times, build)
 
@@ -355,23 +370,26 @@ def _scan_streams(scene: Scene) -> list[Stream]:
     a0 = float(sc["angle_min"])
     a1 = a0 + float(sc["angle_increment"]) * (r.shape[1] - 1)
 
-    last: list[Any] = [-1, None]  # the ranges of the last scan asked for: every solution's topic shares them
+    r = r.astype("<f8", copy=False)
+    last: list[Any] = [-1, b""]  # the ranges of the last scan asked for: every solution's topic shares them
 
-    def ranges(k: int) -> list[float]:
+    def ranges(k: int) -> bytes:
         if last[0] != k:
-            last[0], last[1] = k, r[k].tolist()
+            last[0], last[1] = k, wire.packed_doubles(6, r[k].tobytes())
         return last[1]
 
-    def maker(frame: str) -> Callable[[int], Any]:
-        def build(k: int) -> Any:
-            return LaserScan(
-                timestamp=_stamp(ns(t[k])),
-                frame_id=frame,
-                pose=_pose(0.0, 0.0, 0.0),
-                start_angle=a0,
-                end_angle=a1,
-                ranges=ranges(k),
-            )
+    def maker(frame: str) -> Callable[[int], bytes]:
+        # LaserScan: timestamp 1, frame_id 2, pose 3 (the laser frame's origin), start and end angles 4 and 5,
+        # ranges 6 (a missing return as NaN)
+        middle = (
+            wire.string_field(2, frame)
+            + wire.message_field(3, wire.planar_pose(0.0, 0.0, 0.0))
+            + wire.double_field(4, a0)
+            + wire.double_field(5, a1)
+        )
+
+        def build(k: int) -> bytes:
+            return wire.message_field(1, wire.timestamp(ns(t[k]))) + middle + ranges(k)
 
         return build
 
@@ -387,12 +405,12 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
     tr = scene.trajectories[name]
     t, poses = tr.t, tr.poses
     odo_times = log_times(t)
+    rows = _Rows(poses)
+    frames = wire.string_field(2, WORLD) + wire.string_field(3, frame_of(name))
 
-    def odometry(k: int) -> Any:
-        p = poses[k]
-        return Odometry(
-            timestamp=_stamp(ns(t[k])), frame_id=WORLD, body_frame_id=frame_of(name), pose=_pose(p[0], p[1], p[2])
-        )
+    def odometry(k: int) -> bytes:
+        # Odometry: timestamp 1, frame_id 2, body_frame_id 3, pose 4
+        return wire.message_field(1, wire.timestamp(ns(t[k]))) + frames + wire.message_field(4, wire.planar_pose(*rows[k]))
 
     # the path at the ticks where the clock passes a multiple of PATH_PERIOD (and at the last tick), holding
     # the kept poses whose stamps (running maximum, file order) are not after the tick
@@ -407,16 +425,20 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
         sel = np.zeros(0, dtype=np.int64)
     keep = path_indices(poses)
     run_max = np.maximum.accumulate(t)
-    kept = [_pose(*poses[i]) for i in keep]  # built once: every path message shares them
+    # PosesInFrame: timestamp 1, frame_id 2, poses 3 (repeated); each kept pose encoded once, every path
+    # message shares them
+    kept = [wire.message_field(3, wire.planar_pose(*p)) for p in poses[keep].tolist()]
+    world = wire.string_field(2, WORLD)
 
-    def path(k: int) -> Any:
+    def path(k: int) -> bytes:
         tk = float(ticks[sel[k]])
         n = int(np.searchsorted(run_max, tk + 1e-9, side="right"))  # poses [0, n) are not after the tick
         m = int(np.searchsorted(keep, n))  # the kept poses among them: a prefix of the kept ones
-        plist = [kept[i] for i in thinned_path(m)]
+        parts = [wire.message_field(1, wire.timestamp(ns(tk))), world]
+        parts += [kept[i] for i in thinned_path(m)]
         if n and (m == 0 or keep[m - 1] != n - 1):
-            plist = plist + [_pose(*poses[n - 1])]
-        return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD, poses=plist)
+            parts.append(wire.message_field(3, wire.planar_pose(*poses[n - 1].tolist())))
+        return b"".join(parts)
 
     out = [
         Stream(f"/{name}/odometry", "Odometry", odo_times, odometry),
@@ -483,7 +505,7 @@ def _map_streams(scene: Scene) -> list[Stream]:
         if pts.shape[0] == 0:
             continue
 
-        def build(k: int, pts: np.ndarray = pts) -> Any:
+        def build(k: int, pts: np.ndarray = pts) -> bytes:
             data = np.column_stack([pts[:, 0], pts[:, 1], np.zeros(len(pts)), pts[:, 2]]).astype("<f4").tobytes()
             return PointCloud(
                 timestamp=_stamp(t0),
@@ -492,7 +514,7 @@ def _map_streams(scene: Scene) -> list[Stream]:
                 point_stride=16,
                 fields=fields,
                 data=data,
-            )
+            ).encode()
 
         out.append(Stream(map_topic(name), "PointCloud", np.array([t0], dtype=np.int64), build))
     return out
@@ -515,7 +537,7 @@ def _marks(
     times = log_times(starts)
     placed = [k for k, i in enumerate(items) if i.get("x") is not None and i.get("y") is not None]
 
-    def entity(k: int) -> Any:
+    def entity(k: int) -> bytes:
         it = items[placed[k]]
         t_ns = ns(it["t_start"])
         life = max(float(it["t_end"]) - float(it["t_start"]), MIN_VISIBLE)
@@ -552,11 +574,11 @@ def _marks(
                     ],
                 )
             ]
-        )
+        ).encode()
 
-    def log(k: int) -> Any:
+    def log(k: int) -> bytes:
         it = items[k]
-        return Log(timestamp=_stamp(ns(it["t_start"])), level=level(it), message=line(it), name=name)
+        return Log(timestamp=_stamp(ns(it["t_start"])), level=level(it), message=line(it), name=name).encode()
 
     out = [Stream(f"{topic}/log", "Log", times, log)]
     if placed:
@@ -695,14 +717,15 @@ def merged(stream_list: Iterable[Stream], start_ns: int | None = None) -> Iterat
 def make_channels(stream_list: Iterable[Stream], context: Any = None) -> dict[str, Any]:
     """A Foxglove channel per stream, on ``context`` (the SDK's global context when None)."""
     import foxglove
-    from foxglove import channels as fc
+    import foxglove.messages
 
     out: dict[str, Any] = {}
     for s in stream_list:
         if s.kind == "json":
             out[s.topic] = foxglove.Channel(s.topic, schema=s.schema, context=context)
-        else:
-            out[s.topic] = getattr(fc, f"{s.kind}Channel")(s.topic, context=context)
+        else:  # the SDK's own schema of the type, the messages encoded as the SDK encodes them
+            schema = getattr(foxglove.messages, s.kind).get_schema()
+            out[s.topic] = foxglove.Channel(s.topic, schema=schema, message_encoding="protobuf", context=context)
     return out
 
 

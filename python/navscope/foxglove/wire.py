@@ -1,0 +1,123 @@
+"""The protobuf wire form of the Foxglove messages the export writes by the million, made as bytes.
+
+The Foxglove SDK's typed messages (``foxglove.messages.LaserScan`` ...) are Python objects converted to Rust
+and encoded there: for an hour's million messages, building the objects costs more than everything else the
+export does. The export logs these messages as bytes on channels that carry the SDK's own schemas
+(``LaserScan.get_schema()``), and the bytes are exactly those the SDK's ``encode()`` gives (tests/test_foxglove.py
+compares them field by field, zeros, negative zeros and NaNs included): fields in field-number order, a
+scalar left out when it is zero (a ``-0.0`` too), a sub-message written whenever it is set (an empty one as
+its tag and a zero length), packed repeated doubles as raw little-endian float64.
+
+Messages are assembled from parts: a stream makes its constant parts once (a frame name, the identity pose,
+the laser mount as a transform) and joins them with the parts of each message.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+__all__ = [
+    "varint",
+    "message_field",
+    "string_field",
+    "double_field",
+    "timestamp",
+    "vector3",
+    "quaternion",
+    "pose",
+    "turned",
+    "planar_pose",
+    "transform_fields",
+    "packed_doubles",
+    "MAX_SECONDS",
+]
+
+_DOUBLE = struct.Struct("<d").pack
+_SMALL = [bytes([i]) for i in range(128)]
+#: the largest stamp (s) a Foxglove timestamp holds: the SDK's ``Timestamp.sec`` is an unsigned 32-bit number
+MAX_SECONDS = 2**32 - 1
+
+
+def varint(n: int) -> bytes:
+    """A non-negative integer as a protobuf varint (seven bits a byte, low bits first)."""
+    if n < 128:
+        if n < 0:
+            raise ValueError(f"varint of a negative number ({n})")
+        return _SMALL[n]
+    out = bytearray()
+    while n >= 128:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def message_field(number: int, body: bytes) -> bytes:
+    """A length-delimited field (a sub-message, a string's bytes, a packed array): written even when empty,
+    as a set sub-message is."""
+    return varint(number << 3 | 2) + varint(len(body)) + body
+
+
+def string_field(number: int, text: str) -> bytes:
+    """A string field; the empty string is left out (proto3's default)."""
+    return message_field(number, text.encode()) if text else b""
+
+
+def double_field(number: int, x: float) -> bytes:
+    """A double field (wire type 1); zero (and ``-0.0``) is left out, NaN is written."""
+    return varint(number << 3 | 1) + _DOUBLE(x) if x else b""
+
+
+def timestamp(t_ns: int) -> bytes:
+    """The body of a ``google.protobuf.Timestamp`` of ``t_ns`` nanoseconds (0 <= t_ns, seconds < 2**32)."""
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    if sec > MAX_SECONDS:
+        raise ValueError(f"timestamp {t_ns} ns: a Foxglove timestamp holds at most {MAX_SECONDS} s")
+    return (b"\x08" + varint(sec) if sec else b"") + (b"\x10" + varint(nsec) if nsec else b"")
+
+
+def vector3(x: float, y: float, z: float) -> bytes:
+    """The body of a ``foxglove.Vector3``."""
+    return double_field(1, x) + double_field(2, y) + double_field(3, z)
+
+
+def quaternion(x: float, y: float, z: float, w: float) -> bytes:
+    """The body of a ``foxglove.Quaternion``."""
+    return double_field(1, x) + double_field(2, y) + double_field(3, z) + double_field(4, w)
+
+
+def pose(position: bytes, orientation: bytes) -> bytes:
+    """The body of a ``foxglove.Pose`` from the bodies of its position and orientation (both set)."""
+    return message_field(1, position) + message_field(2, orientation)
+
+
+_TURNED = struct.Struct("<BBBdBdBBBdBd").pack  # x, y, qz and qw all non-zero: one fixed layout of 40 bytes
+
+
+def turned(position: int, rotation: int, x: float, y: float, theta: float) -> bytes:
+    """Two fields of a planar pose: ``position`` the ``foxglove.Vector3`` (x, y, 0) and ``rotation`` the
+    ``foxglove.Quaternion`` (0, 0, sin(theta/2), cos(theta/2)) of the turn by ``theta`` about z, computed as
+    ``math.sin`` and ``math.cos`` compute them (both fields numbers below 16)."""
+    qz, qw = math.sin(theta / 2.0), math.cos(theta / 2.0)
+    if x and y and qz and qw:
+        return _TURNED(position << 3 | 2, 18, 0x09, x, 0x11, y, rotation << 3 | 2, 18, 0x19, qz, 0x21, qw)
+    return message_field(position, vector3(x, y, 0.0)) + message_field(rotation, quaternion(0.0, 0.0, qz, qw))
+
+
+def planar_pose(x: float, y: float, theta: float, z: float = 0.0) -> bytes:
+    """The body of the ``foxglove.Pose`` at (x, y, z) turned by ``theta`` about z (see :func:`turned`)."""
+    if not z:
+        return turned(1, 2, x, y, theta)
+    return pose(vector3(x, y, z), quaternion(0.0, 0.0, math.sin(theta / 2.0), math.cos(theta / 2.0)))
+
+
+def transform_fields(parent: str, child: str, x: float, y: float, theta: float) -> bytes:
+    """The fields of a ``foxglove.FrameTransform`` after its timestamp: from ``parent`` to ``child``, the
+    translation (x, y, 0) and the rotation by ``theta`` about z."""
+    return string_field(2, parent) + string_field(3, child) + turned(4, 5, x, y, theta)
+
+
+def packed_doubles(number: int, raw: bytes) -> bytes:
+    """A packed ``repeated double`` field from its values as little-endian float64 bytes; none is left out."""
+    return message_field(number, raw) if raw else b""
