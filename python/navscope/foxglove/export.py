@@ -315,20 +315,25 @@ class Stream:
     schema: dict[str, Any] | None = None
 
 
-class _Rows:
-    """The rows of a 2-D array as lists of Python floats, converted a block at a time when first asked for
-    (messages are built in order: one conversion per block; an hour's rows at once would take hundreds of
-    MB)."""
+class _Blocks:
+    """A stream's messages made a block at a time (``make(a, b)``: the encoded messages a to b - 1, with
+    :mod:`navscope.foxglove.wire`'s columns), kept until a message of another block is asked for: the export
+    asks in order, the live player's seeks start a block anew."""
 
-    def __init__(self, values: np.ndarray, block: int = 4096) -> None:
-        self.values, self.block = values, block
-        self.first, self.rows = -1, []
+    def __init__(self, n: int, make: Callable[[int, int], list[bytes]], block: int = 2048) -> None:
+        self.n, self.make, self.block = n, make, block
+        self.first, self.messages = -1, list[bytes]()
 
-    def __getitem__(self, k: int) -> list[Any]:
+    def __call__(self, k: int) -> bytes:
         b = k - k % self.block
         if b != self.first:
-            self.first, self.rows = b, self.values[b : b + self.block].tolist()
-        return self.rows[k - b]
+            self.first, self.messages = b, self.make(b, min(b + self.block, self.n))
+        return self.messages[k - b]
+
+
+def _ns(t: np.ndarray) -> np.ndarray:
+    """:func:`ns` of each stamp (round half to even, as ``round``)."""
+    return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
 
 
 def _tf_stream(scene: Scene) -> Stream:
@@ -341,19 +346,22 @@ def _tf_stream(scene: Scene) -> Stream:
         frames = wire.string_field(2, WORLD) + wire.string_field(3, frame_of(name))
         # the laser mount: the same transform at every tick but for its stamp
         laser = wire.transform_fields(frame_of(name), laser_frame_of(name), mx, my, mth)
-        cols.append((_Rows(poses_at(tr.t, tr.poses, ticks)), _within(tr, ticks), frames, laser))
+        cols.append((poses_at(tr.t, tr.poses, ticks), _within(tr, ticks), frames, laser))
 
-    def build(k: int) -> bytes:
-        stamp = wire.message_field(1, wire.timestamp(ns(ticks[k])))
-        out = []
-        for rows, inside, frames, laser in cols:
-            if inside[k]:
-                x, y, th = rows[k]
-                out.append(wire.message_field(1, stamp + frames + wire.turned(4, 5, x, y, th)))
-                out.append(wire.message_field(1, stamp + laser))
-        return b"".join(out)
+    def make(a: int, b: int) -> list[bytes]:
+        # FrameTransforms: transforms 1 (repeated), each FrameTransform: timestamp 1, parent and child frames
+        # 2 and 3, translation 4, rotation 5; per solution within its time span, its pose and its laser mount
+        n = b - a
+        stamp = wire.timestamps(1, _ns(ticks[a:b]))
+        parts = []
+        for poses, inside, frames, laser in cols:
+            p, there = poses[a:b], inside[a:b]
+            moved = wire.turned_fields(4, 5, p[:, 0], p[:, 1], p[:, 2])
+            parts.append(wire.message_fields(1, [stamp, wire.const(n, frames), moved], present=there))
+            parts.append(wire.message_fields(1, [stamp, wire.const(n, laser)], present=there))
+        return wire.messages(parts)
 
-    return Stream("/tf", "FrameTransforms", times, build)
+    return Stream("/tf", "FrameTransforms", times, _Blocks(len(ticks), make, block=1024))
 
 
 def _scan_streams(scene: Scene) -> list[Stream]:
@@ -370,28 +378,24 @@ def _scan_streams(scene: Scene) -> list[Stream]:
     a0 = float(sc["angle_min"])
     a1 = a0 + float(sc["angle_increment"]) * (r.shape[1] - 1)
 
-    r = r.astype("<f8", copy=False)
-    last: list[Any] = [-1, b""]  # the ranges of the last scan asked for: every solution's topic shares them
-
-    def ranges(k: int) -> bytes:
-        if last[0] != k:
-            last[0], last[1] = k, wire.packed_doubles(6, r[k].tobytes())
-        return last[1]
+    raw = r.astype("<f8", copy=False).view(np.uint8)  # each scan's ranges as float64 bytes (NaN: no return)
+    ranges_tag = wire.varint(6 << 3 | 2) + wire.varint(raw.shape[1]) if raw.shape[1] else b""
 
     def maker(frame: str) -> Callable[[int], bytes]:
         # LaserScan: timestamp 1, frame_id 2, pose 3 (the laser frame's origin), start and end angles 4 and 5,
-        # ranges 6 (a missing return as NaN)
+        # ranges 6 (packed)
         middle = (
             wire.string_field(2, frame)
             + wire.message_field(3, wire.planar_pose(0.0, 0.0, 0.0))
             + wire.double_field(4, a0)
             + wire.double_field(5, a1)
+            + ranges_tag
         )
 
-        def build(k: int) -> bytes:
-            return wire.message_field(1, wire.timestamp(ns(t[k]))) + middle + ranges(k)
+        def make(a: int, b: int) -> list[bytes]:
+            return wire.messages([wire.timestamps(1, _ns(t[a:b])), wire.const(b - a, middle), (raw[a:b], None)])
 
-        return build
+        return _Blocks(len(t), make, block=512)
 
     out = [Stream("/scan", "LaserScan", times, maker(laser_frame_of(scene.reference)))]
     for name in scene.solutions:
@@ -405,12 +409,13 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
     tr = scene.trajectories[name]
     t, poses = tr.t, tr.poses
     odo_times = log_times(t)
-    rows = _Rows(poses)
     frames = wire.string_field(2, WORLD) + wire.string_field(3, frame_of(name))
 
-    def odometry(k: int) -> bytes:
+    def odometry(a: int, b: int) -> list[bytes]:
         # Odometry: timestamp 1, frame_id 2, body_frame_id 3, pose 4
-        return wire.message_field(1, wire.timestamp(ns(t[k]))) + frames + wire.message_field(4, wire.planar_pose(*rows[k]))
+        p = poses[a:b]
+        pose = wire.message_fields(4, [wire.turned_fields(1, 2, p[:, 0], p[:, 1], p[:, 2])])
+        return wire.messages([wire.timestamps(1, _ns(t[a:b])), wire.const(b - a, frames), pose])
 
     # the path at the ticks where the clock passes a multiple of PATH_PERIOD (and at the last tick), holding
     # the kept poses whose stamps (running maximum, file order) are not after the tick
@@ -441,7 +446,7 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
         return b"".join(parts)
 
     out = [
-        Stream(f"/{name}/odometry", "Odometry", odo_times, odometry),
+        Stream(f"/{name}/odometry", "Odometry", odo_times, _Blocks(len(t), odometry)),
         Stream(f"/{name}/path", "PosesInFrame", tick_log[sel], path),
     ]
     err = scene.errors.get(name)
@@ -462,33 +467,29 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
 
         keys = [f', "{key}": ' for key in cols]
         values = np.column_stack(list(cols.values()))
-        block: list[Any] = [-1, []]  # the rows of the block of messages being written, made together
+        # a message with every value: one format; %r writes a float as json.dumps does (its repr)
+        whole = '{"timestamp": {"sec": %d, "nsec": %d}' + "".join(key + "%r" for key in keys) + "}"
 
-        def row(k: int) -> str:
+        def errors(a: int, b: int) -> list[bytes]:
             # each value as json.dumps writes it (its separator, the float's repr); JSON has no NaN: a missing
-            # value is left out. Made a block of _ERROR_BLOCK messages at a time (they are written in order).
-            b = k // _ERROR_BLOCK
-            if block[0] != b:
-                v = values[b * _ERROR_BLOCK : (b + 1) * _ERROR_BLOCK]
-                ok = np.isfinite(v).tolist()
-                block[0] = b
-                block[1] = [
-                    "".join(key + repr(x) for key, x, good in zip(keys, xs, oks) if good)
-                    for xs, oks in zip(v.tolist(), ok)
+            # value is left out
+            v = values[a:b]
+            sec, nsec = np.divmod(_ns(et[a:b]), 1_000_000_000)
+            ok = np.isfinite(v)
+            rows = zip(sec.tolist(), nsec.tolist(), v.tolist())
+            if ok.all():
+                lines = [whole % (s, n, *xs) for s, n, xs in rows]
+            else:
+                lines = [
+                    f'{{"timestamp": {{"sec": {s}, "nsec": {n}}}'
+                    + "".join(key + repr(x) for key, x, good in zip(keys, xs, oks) if good)
+                    + "}"
+                    for (s, n, xs), oks in zip(rows, ok.tolist())
                 ]
-            return block[1][k - b * _ERROR_BLOCK]
+            return "\n".join(lines).encode().split(b"\n")  # one encoding for the block (no newline in a line)
 
-        def error(k: int) -> bytes:
-            t_ns = ns(et[k])
-            head = f'{{"timestamp": {{"sec": {t_ns // 1_000_000_000}, "nsec": {t_ns % 1_000_000_000}}}'
-            return (head + row(k) + "}").encode()
-
-        out.append(Stream(f"/{name}/error", "json", log_times(et), error, schema=ERROR_SCHEMA))
+        out.append(Stream(f"/{name}/error", "json", log_times(et), _Blocks(len(et), errors), schema=ERROR_SCHEMA))
     return out
-
-
-#: error messages whose JSON is made together (a block's strings; an hour's would take hundreds of MB)
-_ERROR_BLOCK = 4096
 
 
 def _map_streams(scene: Scene) -> list[Stream]:
@@ -780,10 +781,11 @@ def export_foxglove(
         ):
             writer.write_metadata("navscope", _metadata(scene))
             builds = [s.build for s in sts]
-            logs = [chans[s.topic].log for s in sts]
+            # the SDK channel's own log of bytes (``Channel.log`` checks the type and encoding of every message)
+            logs = [chans[s.topic].base.log for s in sts]
             per_stream = [0] * len(sts)
             for t_ns, i, k in in_order(sts):
-                logs[i](builds[i](k), log_time=t_ns)
+                logs[i](builds[i](k), t_ns, None)
                 if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
                     raise _WriteFailed(failed[0])
                 per_stream[i] += 1

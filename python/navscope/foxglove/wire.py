@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 import struct
 
+import numpy as np
+
 __all__ = [
     "varint",
     "message_field",
@@ -121,3 +123,117 @@ def transform_fields(parent: str, child: str, x: float, y: float, theta: float) 
 def packed_doubles(number: int, raw: bytes) -> bytes:
     """A packed ``repeated double`` field from its values as little-endian float64 bytes; none is left out."""
     return message_field(number, raw) if raw else b""
+
+
+# ------------------------------------------------------------------------------------------ many at once
+#: A field of N messages: its bytes (N, w) and which of them each message holds (None: all of them). A
+#: message's bytes are its parts' held bytes, row by row: a varint is 10 bytes of which it holds 1 to 10, a
+#: scalar that is zero holds none, a sub-message absent from a message holds none.
+Part = tuple[np.ndarray, np.ndarray | None]
+
+
+def const(n: int, data: bytes) -> Part:
+    """The same bytes in each of ``n`` messages."""
+    return np.broadcast_to(np.frombuffer(data, dtype=np.uint8), (n, len(data))), None
+
+
+def _held(part: Part) -> np.ndarray:
+    """How many bytes of the part each message holds."""
+    data, mask = part
+    return np.full(data.shape[0], data.shape[1], dtype=np.int64) if mask is None else mask.sum(axis=1)
+
+
+def uvarints(v: np.ndarray) -> Part:
+    """Non-negative integers (int64) as varints, one a message (as many columns as the largest needs)."""
+    v = np.asarray(v, dtype=np.int64)
+    if v.size and int(v.min()) < 0:
+        raise ValueError("varint of a negative number")
+    top = int(v.max()) if v.size else 0
+    if top < 128:
+        return v.astype(np.uint8).reshape(-1, 1), None
+    u = v.astype(np.uint64)
+    shifts = np.arange(0, 7 * ((top.bit_length() + 6) // 7), 7, dtype=np.uint64)
+    groups = (u[:, None] >> shifts) & np.uint64(0x7F)
+    more = (u[:, None] >> (shifts + np.uint64(7))) != 0
+    data = (groups | (more.astype(np.uint64) << np.uint64(7))).astype(np.uint8)
+    held = np.ones_like(more)
+    held[:, 1:] = more[:, :-1]
+    return data, _or_none(held)
+
+
+def _or_none(mask: np.ndarray) -> np.ndarray | None:
+    """None for a mask that holds every byte (the common case: the parts join without a mask)."""
+    return None if mask.all() else mask
+
+
+def varint_fields(number: int, v: np.ndarray) -> Part:
+    """An integer field (a varint) of each message; zero is left out."""
+    data, held = joined([const(len(v), varint(number << 3)), uvarints(v)])
+    keep = (np.asarray(v) != 0)[:, None]
+    return data, _or_none(np.broadcast_to(keep, data.shape) if held is None else held & keep)
+
+
+def double_fields(number: int, x: np.ndarray) -> Part:
+    """A double field of each message; zero (and ``-0.0``) is left out, NaN is written."""
+    x = np.ascontiguousarray(x, dtype="<f8")
+    data = np.empty((x.size, 9), dtype=np.uint8)
+    data[:, 0] = number << 3 | 1
+    data[:, 1:] = x.reshape(-1, 1).view(np.uint8)
+    return data, _or_none(np.broadcast_to((x != 0)[:, None], data.shape))
+
+
+def timestamps(number: int, t_ns: np.ndarray) -> Part:
+    """A ``google.protobuf.Timestamp`` field of each message (``t_ns`` nanoseconds, seconds < 2**32)."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    sec, nsec = np.divmod(t_ns, 1_000_000_000)
+    if sec.size and int(sec.max()) > MAX_SECONDS:
+        raise ValueError(f"a Foxglove timestamp holds at most {MAX_SECONDS} s")
+    return message_fields(number, [varint_fields(1, sec), varint_fields(2, nsec)])
+
+
+def message_fields(number: int, parts: list[Part], present: np.ndarray | None = None) -> Part:
+    """A sub-message field of each message, made of ``parts`` (written when set, an empty one too); with
+    ``present`` (a mask over the messages), only in those messages (a repeated field's element)."""
+    n = parts[0][0].shape[0]
+    length = np.zeros(n, dtype=np.int64)
+    for p in parts:
+        length += _held(p)
+    head = [const(n, varint(number << 3 | 2)), uvarints(length), *parts]
+    data, mask = joined(head)
+    if present is not None and not np.all(present):
+        keep = np.asarray(present, dtype=bool)[:, None]
+        mask = np.broadcast_to(keep, data.shape) if mask is None else mask & keep
+    return data, mask
+
+
+def turned_fields(position: int, rotation: int, x: np.ndarray, y: np.ndarray, theta: np.ndarray) -> Part:
+    """:func:`turned` for each message: the sines and cosines computed by ``math.sin`` and ``math.cos``."""
+    half = (np.asarray(theta, dtype=float) / 2.0).tolist()
+    qz = np.fromiter(map(math.sin, half), dtype=float, count=len(half))
+    qw = np.fromiter(map(math.cos, half), dtype=float, count=len(half))
+    return joined(
+        [
+            message_fields(position, [double_fields(1, x), double_fields(2, y)]),
+            message_fields(rotation, [double_fields(3, qz), double_fields(4, qw)]),
+        ]
+    )
+
+
+def joined(parts: list[Part]) -> Part:
+    """The parts one after the other in each message."""
+    data = np.concatenate([p[0] for p in parts], axis=1)
+    if all(p[1] is None for p in parts):
+        return data, None
+    mask = np.concatenate([np.ones(p[0].shape, dtype=bool) if p[1] is None else p[1] for p in parts], axis=1)
+    return data, mask
+
+
+def messages(parts: list[Part]) -> list[bytes]:
+    """Each message's bytes: its held bytes of the parts, in order."""
+    data, mask = joined(parts)
+    if mask is None:
+        blob, width = np.ascontiguousarray(data).tobytes(), data.shape[1]
+        return [blob[i : i + width] for i in range(0, len(blob), width)] if width else [b""] * data.shape[0]
+    blob = data[mask].tobytes()
+    ends = np.cumsum(mask.sum(axis=1)).tolist()
+    return [blob[a:b] for a, b in zip([0, *ends[:-1]], ends)]
