@@ -254,13 +254,18 @@ def thinned_path(m: int, max_poses: int = PATH_MAX_POSES, recent: int = PATH_REC
 def path_indices(poses: np.ndarray, step: tuple[float, float] = PATH_STEP) -> np.ndarray:
     """Indices of the poses a path keeps: the first, then each pose that moved ``step[0]`` m or turned
     ``step[1]`` rad from the last kept one."""
-    keep = [0] if len(poses) else []
-    for i in range(1, len(poses)):
-        j = keep[-1]
-        d = math.hypot(poses[i, 0] - poses[j, 0], poses[i, 1] - poses[j, 1])
-        a = abs(math.remainder(poses[i, 2] - poses[j, 2], math.tau))
-        if d >= step[0] or a >= step[1]:
+    rows = np.asarray(poses, dtype=float)[:, :3].tolist()  # Python floats: the loop is over every pose
+    keep = [0] if rows else []
+    if not rows:
+        return np.asarray(keep, dtype=np.int64)
+    dist, turn = step
+    hypot, remainder, tau = math.hypot, math.remainder, math.tau
+    jx, jy, jth = rows[0]
+    for i in range(1, len(rows)):
+        x, y, th = rows[i]
+        if hypot(x - jx, y - jy) >= dist or abs(remainder(th - jth, tau)) >= turn:
             keep.append(i)
+            jx, jy, jth = x, y, th
     return np.asarray(keep, dtype=np.int64)
 
 
@@ -277,18 +282,30 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: Sca
         return np.zeros((0, 3))
     if returns is None:
         returns = ScanPoints(scene.scans)
-    pts = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=inside)
+    pts = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=None if inside.all() else inside)
     if pts.shape[0] == 0:
         return np.zeros((0, 3))
-    q = pts / cell
-    del pts  # an hour's returns: tens of MB each, one at a time
-    np.floor(q, out=q)
-    ij = q.astype(np.int64)
-    del q
-    lo = ij.min(axis=0)
-    ij -= lo
-    ny = int(ij[:, 1].max()) + 1
-    flat = ij[:, 0] * ny + ij[:, 1]
+    # the cell (i, j) = floor(p / cell) of each return, from the lowest cell on, as one flat key i * ny + j;
+    # the lowest and highest cells from the extreme coordinates (division and floor keep the order), a column
+    # at a time (a reduction over the rows of an (M, 2) array is many times slower)
+    cols = (pts[:, 0], pts[:, 1])
+    lo = np.array([math.floor(c.min() / cell) for c in cols], dtype=np.int64)
+    nx, ny = (np.array([math.floor(c.max() / cell) for c in cols], dtype=np.int64) - lo + 1).tolist()
+    if nx * ny < 2**53:  # the keys exact in float64: one conversion to integers, contiguous columns
+        fi, fj = (np.floor(c / cell) for c in cols)
+        del pts, cols  # an hour's returns: tens of MB each, one at a time
+        fi -= float(lo[0])
+        fj -= float(lo[1])
+        fi *= ny
+        fi += fj
+        del fj
+        flat = fi.astype(np.int64)
+        del fi
+    else:
+        ij = np.floor(pts / cell).astype(np.int64) - lo
+        del pts, cols
+        flat = ij[:, 0] * ny + ij[:, 1]
+        del ij
     span = int(flat.max()) + 1
     if span <= max(4 * flat.size, 1 << 20):  # a dense count where the map's cells are few (no sort)
         count = np.bincount(flat, minlength=span)
