@@ -452,12 +452,15 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
     kept = [wire.message_field(3, wire.planar_pose(*p)) for p in poses[keep].tolist()]
     world = wire.string_field(2, WORLD)
 
+    shown: list[Any] = [-1, b""]  # the thinned kept poses of the last message: the next often has the same
+
     def path(k: int) -> bytes:
         tk = float(ticks[sel[k]])
         n = int(np.searchsorted(run_max, tk + 1e-9, side="right"))  # poses [0, n) are not after the tick
         m = int(np.searchsorted(keep, n))  # the kept poses among them: a prefix of the kept ones
-        parts = [wire.message_field(1, wire.timestamp(ns(tk))), world]
-        parts += [kept[i] for i in thinned_path(m)]
+        if shown[0] != m:
+            shown[0], shown[1] = m, b"".join([kept[i] for i in thinned_path(m)])
+        parts = [wire.message_field(1, wire.timestamp(ns(tk))), world, shown[1]]
         if n and (m == 0 or keep[m - 1] != n - 1):
             parts.append(wire.message_field(3, wire.planar_pose(*poses[n - 1].tolist())))
         return b"".join(parts)
@@ -781,8 +784,6 @@ def export_foxglove(
     total = int(sum(len(s.times) for s in sts))
     ctx = foxglove.Context()
     chans = make_channels(sts, context=ctx)
-    counts = {s.topic: 0 for s in sts}
-    done = 0
     if progress is not None:
         progress("messages", 0, total)
     # written under a temporary name next to ``out`` and renamed when complete: a kill, a full disk or an
@@ -800,17 +801,15 @@ def export_foxglove(
             builds = [s.build for s in sts]
             # the SDK channel's own log of bytes (``Channel.log`` checks the type and encoding of every message)
             logs = [chans[s.topic].base.log for s in sts]
-            per_stream = [0] * len(sts)
-            for t_ns, i, k in in_order(sts):
-                logs[i](builds[i](k), t_ns, None)
+            order = merged_order(sts)
+            for a in range(0, total, _PROGRESS_STEP):
+                b = min(a + _PROGRESS_STEP, total)
+                for t_ns, i, k in zip(*(x[a:b].tolist() for x in order)):
+                    logs[i](builds[i](k), t_ns, None)
                 if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
                     raise _WriteFailed(failed[0])
-                per_stream[i] += 1
-                done += 1
-                if progress is not None and (done % 2000 == 0 or done == total):
-                    progress("messages", done, total)
-            for s, n in zip(sts, per_stream):
-                counts[s.topic] += n
+                if progress is not None:
+                    progress("messages", b, total)
     except OSError as exc:
         raise InputError(
             f"{out}: cannot write the export: {exc.strerror or exc}; check the folder and its free space"
@@ -822,10 +821,14 @@ def export_foxglove(
     return ExportResult(
         mcap=out,
         layout=lp,
-        counts=counts,
+        counts={s.topic: len(s.times) for s in sts},
         schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind for s in sts},
         t_range=scene.t_range,
     )
+
+
+#: messages written between two progress reports (and two checks of the SDK's write errors)
+_PROGRESS_STEP = 2000
 
 
 class _WriteFailed(Exception):
