@@ -5,6 +5,7 @@ a wall hit and, when the shared data are present, on the start of the Intel CARM
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import math
 import signal
@@ -14,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from navscope.errors import InputError
 from navscope.evaluate import evaluate_run
@@ -645,3 +648,228 @@ def test_report_names_the_export_command(sim_run):
     assert shlex.split(cmd) == ["navscope", "export", run, "--foxglove", run + ".mcap"]
     js = (Path(__file__).resolve().parents[1] / "python" / "navscope" / "report" / "assets" / "report.js").read_text()
     assert "D.meta.foxglove_export" in js
+
+
+# ------------------------------------------------------------------------------------------ the wire form
+# The export encodes its most frequent messages itself (navscope.foxglove.wire); the SDK's own objects and
+# their encode() are the reference: the same bytes for any value (zeros, negative zeros, NaNs, infinities).
+_FLOATS = st.one_of(
+    st.sampled_from([0.0, -0.0, 1.0, -1.0, math.nan, math.inf, -math.inf, 5e-324, 1e300]),
+    st.floats(allow_nan=True, allow_infinity=True),
+)
+_TURNS = st.one_of(st.sampled_from([0.0, -0.0, math.pi, -math.pi, math.tau]), st.floats(-1e6, 1e6))
+_STAMPS = st.one_of(st.sampled_from([0, 1, NS - 1, NS, 127 * NS, 128 * NS]), st.integers(0, (2**32 - 1) * NS))
+_NAMES = st.text(max_size=20)
+
+
+def _sdk_pose(x: float, y: float, theta: float, z: float = 0.0):
+    from foxglove.messages import Pose, Quaternion, Vector3
+
+    return Pose(
+        position=Vector3(x=x, y=y, z=z),
+        orientation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)),
+    )
+
+
+def _sdk_stamp(t_ns: int):
+    from foxglove.messages import Timestamp
+
+    return Timestamp(t_ns // NS, t_ns % NS)
+
+
+def _sdk_transform(t_ns: int, parent: str, child: str, x: float, y: float, theta: float):
+    from foxglove.messages import FrameTransform, Quaternion, Vector3
+
+    return FrameTransform(
+        timestamp=_sdk_stamp(t_ns),
+        parent_frame_id=parent,
+        child_frame_id=child,
+        translation=Vector3(x=x, y=y, z=0.0),
+        rotation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)),
+    )
+
+
+@given(_STAMPS, _NAMES, _NAMES, _FLOATS, _FLOATS, _TURNS, _FLOATS)
+def test_one_message_in_wire_form_is_the_sdks_encoding(t_ns, frame, child, x, y, theta, z):
+    from foxglove.messages import FrameTransforms, LaserScan, Odometry, PosesInFrame
+
+    from navscope.foxglove import wire
+
+    stamp = wire.message_field(1, wire.timestamp(t_ns))
+    pose = wire.planar_pose(x, y, theta, z)
+    odo = Odometry(timestamp=_sdk_stamp(t_ns), frame_id=frame, body_frame_id=child, pose=_sdk_pose(x, y, theta, z))
+    assert (
+        stamp + wire.string_field(2, frame) + wire.string_field(3, child) + wire.message_field(4, pose) == odo.encode()
+    )
+    path = PosesInFrame(timestamp=_sdk_stamp(t_ns), frame_id=frame, poses=[_sdk_pose(x, y, theta, z)] * 2)
+    assert stamp + wire.string_field(2, frame) + wire.message_field(3, pose) * 2 == path.encode()
+    tf = FrameTransforms(transforms=[_sdk_transform(t_ns, frame, child, x, y, theta)])
+    assert wire.message_field(1, stamp + wire.transform_fields(frame, child, x, y, theta)) == tf.encode()
+    ranges = [x, y, z, theta]
+    scan = LaserScan(
+        timestamp=_sdk_stamp(t_ns), frame_id=frame, pose=_sdk_pose(0.0, 0.0, 0.0), start_angle=x, end_angle=y,
+        ranges=ranges,
+    )  # fmt: skip
+    raw = np.array(ranges, dtype="<f8").tobytes()
+    mine = stamp + wire.string_field(2, frame) + wire.message_field(3, wire.planar_pose(0.0, 0.0, 0.0))
+    assert mine + wire.double_field(4, x) + wire.double_field(5, y) + wire.packed_doubles(6, raw) == scan.encode()
+    assert wire.packed_doubles(6, b"") == LaserScan(ranges=[]).encode() == b""
+
+
+@given(st.integers(0, 2**63 - 1))
+def test_varints_one_at_a_time_and_many_at_once_agree(n):
+    from navscope.foxglove import wire
+
+    many = np.array([n, 0, 127, 128, n // 3, 2**32, n], dtype=np.int64)
+    assert wire.messages([wire.uvarints(many)]) == [wire.varint(int(v)) for v in many]
+    assert wire.varint(n)[-1] < 128 and all(b >= 128 for b in wire.varint(n)[:-1])
+    assert sum((b & 0x7F) << (7 * i) for i, b in enumerate(wire.varint(n))) == n
+
+
+@given(
+    st.lists(st.tuples(_STAMPS, _FLOATS, _FLOATS, _TURNS, st.booleans(), st.booleans()), min_size=1, max_size=40),
+    _NAMES,
+)
+def test_many_messages_in_wire_columns_are_the_sdks_encoding(rows, frame):
+    """The block form the export writes (odometry, scans, transforms): one message per row, each field a
+    column of bytes of which each message holds its own part."""
+    from foxglove.messages import FrameTransforms, Odometry
+
+    from navscope.foxglove import wire
+
+    t, x, y, th = (np.array([r[i] for r in rows]) for i in range(4))
+    there, also = (np.array([r[i] for r in rows], dtype=bool) for i in (4, 5))
+    n = len(rows)
+    stamp = wire.timestamps(1, t.astype(np.int64))
+    frames = wire.string_field(2, "world") + wire.string_field(3, frame)
+    odo = wire.messages([stamp, wire.const(n, frames), wire.message_fields(4, [wire.turned_fields(1, 2, x, y, th)])])
+    for k, r in enumerate(rows):
+        want = Odometry(timestamp=_sdk_stamp(r[0]), frame_id="world", body_frame_id=frame, pose=_sdk_pose(*r[1:4]))
+        assert odo[k] == want.encode()
+    moved = wire.turned_fields(4, 5, x, y, th)
+    laser = wire.transform_fields(frame, "laser", 0.1, 0.0, 0.0)
+    tf = wire.messages(
+        [
+            wire.message_fields(1, [stamp, wire.const(n, frames), moved], present=there),
+            wire.message_fields(1, [stamp, wire.const(n, laser)], present=there),
+            wire.message_fields(1, [stamp, wire.const(n, frames), moved], present=also),
+        ]
+    )
+    for k, r in enumerate(rows):
+        pose = _sdk_transform(r[0], "world", frame, *r[1:4])
+        mount = _sdk_transform(r[0], frame, "laser", 0.1, 0.0, 0.0)
+        want = [pose, mount] * r[4] + [pose] * r[5]
+        assert tf[k] == FrameTransforms(transforms=want).encode()
+
+
+def test_the_protobuf_topics_are_the_sdks_encoding_of_the_runs_messages(sim_run, sim_export):
+    """Every message of the topics the export encodes itself, against the SDK's objects built from the run
+    as the export once built them (the scene's stamps, poses, ranges and mount)."""
+    from foxglove.messages import FrameTransforms, LaserScan, Odometry, PosesInFrame
+    from mcap.reader import make_reader
+
+    from navscope.foxglove import wire
+    from navscope.nav.solutions import poses_at
+
+    scene = load_scene(sim_run)
+    raw: dict[str, list[bytes]] = {}
+    with sim_export[0].mcap.open("rb") as f:
+        for _, ch, msg in make_reader(f).iter_messages(log_time_order=False):
+            raw.setdefault(ch.topic, []).append(bytes(msg.data))
+    sc = scene.scans
+    r = sc["ranges"].astype(float)
+    ok = (r > float(sc["range_min"])) & (r < float(sc["range_max"]))
+    r = np.where(ok, r, np.nan)
+    a0 = float(sc["angle_min"])
+    a1 = a0 + float(sc["angle_increment"]) * (r.shape[1] - 1)
+    stamps = [round(float(t) * 1e9) for t in sc["t"]]
+    for k in range(0, len(stamps), 7):
+        want = LaserScan(
+            timestamp=_sdk_stamp(stamps[k]), frame_id=laser_frame_of("ground-truth"), pose=_sdk_pose(0.0, 0.0, 0.0),
+            start_angle=a0, end_angle=a1, ranges=r[k].tolist(),
+        )  # fmt: skip
+        assert raw["/scan"][k] == want.encode()
+    mx, my, mth = (float(v) for v in scene.mount)
+    cols = {n: poses_at(tr.t, tr.poses, scene.ticks) for n, tr in scene.trajectories.items()}
+    for k in range(0, len(stamps), 5):
+        ts = []
+        for n in scene.solutions:
+            if scene.trajectories[n].t[0] - 1e-9 <= sc["t"][k] <= scene.trajectories[n].t[-1] + 1e-9:
+                x, y, th = cols[n][k].tolist()
+                ts += [_sdk_transform(stamps[k], "world", frame_of(n), x, y, th)]
+                ts += [_sdk_transform(stamps[k], frame_of(n), laser_frame_of(n), mx, my, mth)]
+        assert raw["/tf"][k] == FrameTransforms(transforms=ts).encode()
+    for n in scene.solutions:
+        tr = scene.trajectories[n]
+        for k in range(0, len(tr.t), 3):
+            x, y, th = tr.poses[k].tolist()
+            want = Odometry(
+                timestamp=_sdk_stamp(round(float(tr.t[k]) * 1e9)), frame_id="world", body_frame_id=frame_of(n),
+                pose=_sdk_pose(x, y, th),
+            )  # fmt: skip
+            assert raw[f"/{n}/odometry"][k] == want.encode()
+        kept = {wire.planar_pose(*p) for p in tr.poses.tolist()}
+        for data in raw[f"/{n}/path"]:  # each path read back and encoded again by the SDK: the same bytes
+            m = _decode(PosesInFrame, data)
+            poses = [_sdk_pose_of(p) for p in m.poses]
+            want = PosesInFrame(timestamp=_sdk_stamp(_stamp(m)), frame_id="world", poses=poses)
+            assert data == want.encode() and m.frame_id == "world"
+            assert {p.encode() for p in poses} <= kept  # poses of the solution, as the SDK encodes them
+
+
+@functools.cache
+def _decoder(cls):
+    """A decoder of the SDK's type ``cls``: the protobuf runtime with the SDK's schema."""
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory
+
+    sc = cls.get_schema()
+    return DecoderFactory().decoder_for("protobuf", Schema(id=1, name=sc.name, encoding=sc.encoding, data=sc.data))
+
+
+def _decode(cls, data: bytes):
+    return _decoder(cls)(data)
+
+
+def _sdk_pose_of(p):
+    """The SDK's Pose of a decoded one, value for value."""
+    from foxglove.messages import Pose, Quaternion, Vector3
+
+    q, v = p.orientation, p.position
+    return Pose(position=Vector3(x=v.x, y=v.y, z=v.z), orientation=Quaternion(x=q.x, y=q.y, z=q.z, w=q.w))
+
+
+def test_error_messages_are_json_dumps_of_the_finite_values(sim_run):
+    """The error JSON, made a block at a time, is ``json.dumps`` of each message's stamp and its finite values
+    (a NaN or an infinite value left out: JSON has none), whether a block has missing values or not."""
+    scene = load_scene(sim_run)
+    name = "encoder"
+    err = scene.errors[name]
+    err["err_pos_m"] = np.asarray(err["err_pos_m"], float).copy()
+    err["err_pos_m"][3] = np.nan
+    err["err_pos_m"][4] = np.inf
+    keys = {"along_track_m": "err_long_m", "cross_track_m": "err_lat_m", "heading_deg": "err_heading_deg"}
+    keys |= {"position_m": "err_pos_m", "x_m": "err_x_m", "y_m": "err_y_m"}
+    for s in streams(scene):
+        if s.topic.endswith("/error"):
+            e = scene.errors[s.topic.split("/")[1]]
+            for k in range(len(s.times)):
+                t_ns = round(float(e["t"][k]) * 1e9)
+                want = {"timestamp": {"sec": t_ns // NS, "nsec": t_ns % NS}}
+                want |= {key: float(e[col][k]) for key, col in keys.items() if col in e and np.isfinite(e[col][k])}
+                assert s.build(k) == json.dumps(want).encode()
+            if s.topic == f"/{name}/error":
+                assert b"position_m" not in s.build(3) + s.build(4) and b"position_m" in s.build(5)
+
+
+def test_stamps_a_foxglove_timestamp_cannot_hold_are_refused_with_the_file(sim_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(sim_run, run)
+    tum = run / "trajectories" / "encoder.tum"
+    rows = [line.split() for line in tum.read_text().splitlines() if line and not line.startswith("#")]
+    tum.write_text("".join(f"{float(r[0]) + 5e9:.9f} {' '.join(r[1:])}\n" for r in rows))
+    with pytest.raises(InputError, match=r"encoder\.tum: stamps after 4294967295 s, the latest a Foxglove timestamp"):
+        export_foxglove(run, tmp_path / "late.mcap")
+    assert not (tmp_path / "late.mcap").exists()

@@ -132,10 +132,13 @@ class Scene:
         return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
 
 
+_TOO_LATE = f"stamps after {wire.MAX_SECONDS} s, the latest a Foxglove timestamp holds (seconds in 32 bits)"
+
+
 def load_scene(run_dir: str | Path | RunDir) -> Scene:
     """Read a run directory (a path or a :class:`navscope.rundir.RunDir`); an InputError names the file and
-    what is wrong (negative or non-finite stamps, no trajectory at all, a laser mount that is not three
-    numbers)."""
+    what is wrong (negative, non-finite or too late stamps, no trajectory at all, a laser mount that is not
+    three numbers)."""
     rd = load_run(run_dir)
     run_dir = rd.path
     meta = rd.run
@@ -151,6 +154,8 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
             raise InputError(
                 f"{rd.trajectory_path(name)}: negative timestamps (MCAP log times are nanoseconds since 0)"
             )
+        if tr.t[ok].max() > wire.MAX_SECONDS:
+            raise InputError(f"{rd.trajectory_path(name)}: {_TOO_LATE} ({float(tr.t[ok].max()):.6g} s)")
         trajs[name] = Trajectory(tr.t[ok], tr.poses[ok], name=name)
     if not trajs:
         raise InputError(f"{run_dir}: no trajectory with poses in trajectories/ (run `navscope run` first)")
@@ -162,6 +167,8 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
         t = np.asarray(scans["t"], float)
         if t.size and (not np.all(np.isfinite(t)) or np.any(t < 0)):
             raise InputError(f"{rd.scans_path}: scan stamps must be finite and not negative")
+        if t.size and t.max() > wire.MAX_SECONDS:
+            raise InputError(f"{rd.scans_path}: scan {_TOO_LATE} ({float(t.max()):.6g} s)")
         if scans["ranges"].ndim != 2 or scans["ranges"].shape[0] != t.size:
             raise InputError(f"{rd.scans_path}: 'ranges' must be (scans, beams), one row per stamp")
         if t.size == 0:
@@ -172,7 +179,7 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
     errors = {n: e for n, e in run_errors(rd).items() if n in trajs and len(e.get("t", [])) > 0}
     events = list(rd.events)
-    return Scene(
+    scene = Scene(
         run_dir=run_dir,
         meta=meta,
         solutions=names,
@@ -186,6 +193,9 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
         ticks=ticks,
         evaluation=rd.evaluation,
     )
+    if scene.t_range[1] > wire.MAX_SECONDS:  # an error series, an incident or an event
+        raise InputError(f"{run_dir}: {_TOO_LATE} ({scene.t_range[1]:.6g} s)")
+    return scene
 
 
 # ------------------------------------------------------------------------------------------ small builders
