@@ -1,8 +1,9 @@
 """A run in Foxglove: one MCAP file of Foxglove messages with a layout, or the same messages served live.
 
 ``export_foxglove(RUN, OUT.mcap)`` (``navscope export RUN --foxglove OUT.mcap``) writes, through the Foxglove
-SDK's MCAP writer and its typed channels (protobuf-encoded ``foxglove.*`` schemas, so that the app needs no
-extension), and ``OUT.layout.json`` beside it (:mod:`navscope.foxglove.layout`).
+SDK's MCAP writer on channels carrying the SDK's own schemas (protobuf-encoded ``foxglove.*``, so that the app
+needs no extension; the most frequent messages encoded by :mod:`navscope.foxglove.wire` as the SDK encodes
+them), and ``OUT.layout.json`` beside it (:mod:`navscope.foxglove.layout`).
 ``serve_run(RUN)`` (``navscope view RUN``) plays the same topics through the SDK's WebSocket server
 (:mod:`navscope.foxglove.live`). Topics:
 

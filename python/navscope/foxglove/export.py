@@ -1,9 +1,11 @@
 """A run directory as Foxglove messages, and the MCAP file that holds them (see :mod:`navscope.foxglove`).
 
 ``load_scene(run_dir)`` reads the run (run.json, trajectories, scans.npz, errors, singularities.json);
-``streams(scene)`` gives, per topic, its Foxglove channel type and its messages in time order, each built only
-when it is needed; ``merged(scene)`` interleaves them by log time. ``export_foxglove`` writes them through
-the SDK's MCAP writer, and the live server (:mod:`navscope.foxglove.live`) plays the same streams.
+``streams(scene)`` gives, per topic, its Foxglove message type and its messages in time order, encoded (the
+protobuf bytes the SDK's ``encode()`` gives, or JSON), each made only when it is needed (a block at a time for
+the topics with a message per scan or pose, :mod:`navscope.foxglove.wire`); ``merged(scene)`` interleaves them
+by log time. ``export_foxglove`` writes them through the SDK's MCAP writer on channels carrying the SDK's
+schemas, and the live server (:mod:`navscope.foxglove.live`) plays the same streams.
 """
 
 from __future__ import annotations
