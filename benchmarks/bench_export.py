@@ -2,8 +2,11 @@
 
 A synthetic drive of ``--scans`` scans (encoder, ground truth) is exported whole and cut to its first half;
 the ratios of the two exports' times and sizes must be about 2 (a quadratic export gives 4: each path message
-used to hold the whole path so far). With the shared Intel log present, its run (every default solution) is
-exported too: targets at most 2x the dataset's size and under 10 s.
+used to hold the whole path so far). The whole drive's scans and odometry are then made both ways: in the wire
+form the export writes (:mod:`navscope.foxglove.wire`, a block at a time) and as the SDK's message objects
+encoded by the SDK, the baseline; the bytes must be the same, the time ratio is printed. With the shared Intel
+log present, its run (every default solution) is exported too: targets at most 2x the dataset's size and under
+10 s.
 
     .venv/bin/python benchmarks/bench_export.py [--scans 20000]
 """
@@ -27,6 +30,66 @@ def export(run: Path, out: Path) -> tuple[float, int]:
     return time.perf_counter() - t0, out.stat().st_size
 
 
+def wire_against_sdk(run: Path) -> None:
+    """Every scan and odometry message of the run made by the export's streams and by the SDK's objects."""
+    import math
+
+    import numpy as np
+    from foxglove.messages import LaserScan, Odometry, Pose, Quaternion, Timestamp, Vector3
+
+    from navscope.foxglove.export import frame_of, laser_frame_of, load_scene, streams
+
+    def pose(x: float, y: float, th: float) -> Pose:
+        q = Quaternion(x=0.0, y=0.0, z=math.sin(th / 2.0), w=math.cos(th / 2.0))
+        return Pose(position=Vector3(x=x, y=y, z=0.0), orientation=q)
+
+    def stamp(t: float) -> Timestamp:
+        t_ns = round(t * 1e9)
+        return Timestamp(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+    scene = load_scene(run)
+    by_topic = {s.topic: s for s in streams(scene)}
+    sc = scene.scans
+    assert sc is not None
+    r = np.asarray(sc["ranges"], float)
+    ok = (r > float(sc["range_min"])) & (r < float(sc["range_max"]))
+    r = np.where(ok, r, np.nan)
+    a0 = float(sc["angle_min"])
+    a1 = a0 + float(sc["angle_increment"]) * (r.shape[1] - 1)
+    frame = by_topic["/scan"]
+    tr = scene.trajectories["encoder"]
+
+    def sdk() -> list[bytes]:
+        out = [
+            LaserScan(
+                timestamp=stamp(float(t)), frame_id=laser_frame_of(scene.reference), pose=pose(0.0, 0.0, 0.0), start_angle=a0,
+                end_angle=a1, ranges=rk,
+            ).encode()
+            for t, rk in zip(sc["t"].tolist(), r.tolist())
+        ]  # fmt: skip
+        out += [
+            Odometry(timestamp=stamp(t), frame_id="world", body_frame_id=frame_of("encoder"), pose=pose(*p)).encode()
+            for t, p in zip(tr.t.tolist(), tr.poses.tolist())
+        ]
+        return out
+
+    def wire() -> list[bytes]:
+        odo = by_topic["/encoder/odometry"]
+        return [frame.build(k) for k in range(len(frame.times))] + [odo.build(k) for k in range(len(odo.times))]
+
+    t0 = time.perf_counter()
+    want = sdk()
+    t1 = time.perf_counter()
+    got = wire()
+    t2 = time.perf_counter()
+    print(
+        f"{len(want)} scan and odometry messages: the SDK's objects {t1 - t0:.2f} s, the wire form {t2 - t1:.2f} s "
+        f"(x{(t1 - t0) / max(t2 - t1, 1e-9):.1f} faster), " + ("the same bytes" if got == want else "DIFFERENT BYTES")
+    )
+    if got != want:
+        raise SystemExit("the wire form differs from the SDK's encoding")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scans", type=int, default=20000)
@@ -46,6 +109,7 @@ def main() -> None:
         tr = res["whole"][0] / res["half"][0]
         sr = res["whole"][1] / res["half"][1]
         print(f"twice the log: time x{tr:.2f}, size x{sr:.2f} (linear: about 2; quadratic: 4)")
+        wire_against_sdk(tmp / "run-whole")
         if INTEL.is_file():
             run = run_solutions(INTEL, tmp / "intel")
             from navscope.singularity import detect_run
