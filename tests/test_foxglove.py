@@ -873,3 +873,32 @@ def test_stamps_a_foxglove_timestamp_cannot_hold_are_refused_with_the_file(sim_r
     with pytest.raises(InputError, match=r"encoder\.tum: stamps after 4294967295 s, the latest a Foxglove timestamp"):
         export_foxglove(run, tmp_path / "late.mcap")
     assert not (tmp_path / "late.mcap").exists()
+
+
+def test_a_map_counts_every_return_placed_as_scan_points_places_it(sim_run):
+    """map_points (dense, by broadcasting) against the returns of navscope.viz.figures.ScanPoints counted per
+    cell with np.unique: the same cells and hits, for a solution over the whole log and for one that spans
+    only its middle (some scans outside)."""
+    from navscope.nav.solutions import poses_at
+    from navscope.trajectory import Trajectory
+    from navscope.viz.figures import ScanPoints
+
+    scene = load_scene(sim_run)
+    tr = scene.trajectories["encoder"]
+    k = len(tr.t)
+    scene.trajectories["middle"] = Trajectory(tr.t[k // 4 : k // 2], tr.poses[k // 4 : k // 2], name="middle")
+    t = np.asarray(scene.scans["t"], float)
+    scene.scans = {key: np.asarray(scene.scans[key]) for key in scene.scans}
+    r = scene.scans["ranges"] = scene.scans["ranges"].astype(float)
+    r[3, :5] = [np.nan, np.inf, -np.inf, 0.0, float(scene.scans["range_max"])]  # not returns
+    r[5, :] = np.nan  # a scan without a return
+    for name in ("encoder", "ground-truth", "middle"):
+        tr = scene.trajectories[name]
+        inside = (t >= tr.t.min() - 1e-9) & (t <= tr.t.max() + 1e-9)
+        pts = ScanPoints(scene.scans).world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=inside)
+        cells, hits = np.unique(np.floor(pts / 0.05).astype(np.int64), axis=0, return_counts=True)
+        want = np.column_stack([(cells + 0.5) * 0.05, hits.astype(float)])
+        got = map_points(scene, name)
+        assert np.array_equal(got, want), name
+        assert got[:, 2].sum() == pts.shape[0] > 1000
+    assert 0 < map_points(scene, "middle")[:, 2].sum() < map_points(scene, "encoder")[:, 2].sum()

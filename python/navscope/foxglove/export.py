@@ -49,9 +49,9 @@ from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, 
 from navscope.nav.solutions import poses_at
 from navscope.rundir import RunDir, load_run, mount_of
 from navscope.singularity.records import Incident, level_of
-from navscope.trajectory import Trajectory
+from navscope.trajectory import Trajectory, compose
 from navscope.viz import palette
-from navscope.viz.figures import ScanPoints, run_errors
+from navscope.viz.figures import run_errors
 from navscope.viz.palette import rgb
 
 __all__ = [
@@ -281,10 +281,45 @@ def path_indices(poses: np.ndarray, step: tuple[float, float] = PATH_STEP) -> np
     return np.asarray(keep, dtype=np.int64)
 
 
-def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: ScanPoints | None = None) -> np.ndarray:
+class ScanReturns:
+    """Every scan's beams in its laser frame as dense (scans, beams) arrays, x and y, with which of them are
+    returns (a valid range), made once to be placed at one solution's poses after another. The same numbers
+    as :meth:`navscope.viz.figures.ScanPoints.world` (the same operations in the same order), by broadcasting
+    a scan's pose over its beams rather than gathering it for each return (a few times faster)."""
+
+    def __init__(self, scans: dict[str, np.ndarray]) -> None:
+        r = np.asarray(scans["ranges"], dtype=float)
+        a = float(scans["angle_min"]) + float(scans["angle_increment"]) * np.arange(r.shape[1])
+        with np.errstate(invalid="ignore"):
+            self.ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
+        with np.errstate(invalid="ignore", over="ignore"):
+            self.px, self.py = r * np.cos(a), r * np.sin(a)
+
+    def world(
+        self, body_poses: np.ndarray, mount: np.ndarray, scans: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """x and y (M each, scan by scan, beam by beam) of the returns with each scan at its body pose (N, 3)
+        composed with the laser mount; with ``scans`` (a mask over the scans), those scans only, one pose
+        each."""
+        laser = compose(np.asarray(body_poses, dtype=float), np.asarray(mount, dtype=float))
+        px, py, ok = self.px, self.py, self.ok
+        if scans is not None:
+            px, py, ok = px[scans], py[scans], ok[scans]
+        c, s = np.cos(laser[:, 2:3]), np.sin(laser[:, 2:3])
+        with np.errstate(invalid="ignore", over="ignore"):  # beams that are not returns: any value, left out
+            x = laser[:, 0:1] + c * px
+            x -= s * py
+            xs = x[ok]
+            del x
+            y = laser[:, 1:2] + s * px
+            y += c * py
+        return xs, y[ok]
+
+
+def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: ScanReturns | None = None) -> np.ndarray:
     """The cumulative sensor map of a solution: every return of every scan placed at the solution's pose at
-    the scan (:class:`navscope.viz.figures.ScanPoints`; ``returns``: the scene's, made once for every
-    solution), one point per ``cell`` with its hit count, as (K, 3) rows x, y, hits."""
+    the scan (:class:`ScanReturns`; ``returns``: the scene's, made once for every solution), one point per
+    ``cell`` with its hit count, as (K, 3) rows x, y, hits in (i, j) cell order."""
     if scene.scans is None:
         return np.zeros((0, 3))
     tr = scene.trajectories[solution]
@@ -293,31 +328,25 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: Sca
     if not inside.any():
         return np.zeros((0, 3))
     if returns is None:
-        returns = ScanPoints(scene.scans)
-    pts = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=None if inside.all() else inside)
-    if pts.shape[0] == 0:
+        returns = ScanReturns(scene.scans)
+    x, y = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=None if inside.all() else inside)
+    if x.size == 0:
         return np.zeros((0, 3))
     # the cell (i, j) = floor(p / cell) of each return, from the lowest cell on, as one flat key i * ny + j;
-    # the lowest and highest cells from the extreme coordinates (division and floor keep the order), a column
-    # at a time (a reduction over the rows of an (M, 2) array is many times slower)
-    cols = (pts[:, 0], pts[:, 1])
-    lo = np.array([math.floor(c.min() / cell) for c in cols], dtype=np.int64)
-    nx, ny = (np.array([math.floor(c.max() / cell) for c in cols], dtype=np.int64) - lo + 1).tolist()
-    if nx * ny < 2**53:  # the keys exact in float64: one conversion to integers, contiguous columns
-        fi, fj = (np.floor(c / cell) for c in cols)
-        del pts, cols  # an hour's returns: tens of MB each, one at a time
+    # the lowest and highest cells from the extreme coordinates (division and floor keep the order)
+    lo = np.array([math.floor(c.min() / cell) for c in (x, y)], dtype=np.int64)
+    nx, ny = (np.array([math.floor(c.max() / cell) for c in (x, y)], dtype=np.int64) - lo + 1).tolist()
+    fi, fj = np.floor(x / cell), np.floor(y / cell)
+    del x, y  # an hour's returns: tens of MB each, a few at a time
+    if nx * ny < 2**53:  # the keys exact in float64: one conversion to integers
         fi -= float(lo[0])
         fj -= float(lo[1])
         fi *= ny
         fi += fj
-        del fj
         flat = fi.astype(np.int64)
-        del fi
     else:
-        ij = np.floor(pts / cell).astype(np.int64) - lo
-        del pts, cols
-        flat = ij[:, 0] * ny + ij[:, 1]
-        del ij
+        flat = (fi.astype(np.int64) - lo[0]) * ny + (fj.astype(np.int64) - lo[1])
+    del fi, fj
     span = int(flat.max()) + 1
     if span <= max(4 * flat.size, 1 << 20):  # a dense count where the map's cells are few (no sort)
         count = np.bincount(flat, minlength=span)
@@ -532,7 +561,7 @@ def _map_streams(scene: Scene) -> list[Stream]:
     f32 = PackedElementFieldNumericType.Float32
     fields = [PackedElementField(name=n, offset=4 * i, type=f32) for i, n in enumerate(("x", "y", "z", "hits"))]
     out = []
-    returns = ScanPoints(scene.scans)
+    returns = ScanReturns(scene.scans)
     for name in scene.solutions:
         pts = map_points(scene, name, returns=returns)
         if pts.shape[0] == 0:
