@@ -193,15 +193,24 @@ _EXPORT_KILLER = textwrap.dedent(
     import os, sys
     import navscope.foxglove.export as ex
 
-    real, n = ex._stamp, [0]
+    real, n = ex.streams, [0]
 
-    def stamp(t_ns):  # every message's header: killed at the 40th message built
-        n[0] += 1
-        if n[0] == 40:
-            os.kill(os.getpid(), 9)
-        return real(t_ns)
+    def counted(build):
+        def message(k):  # every message as it is made: killed at the 40th
+            n[0] += 1
+            if n[0] == 40:
+                os.kill(os.getpid(), 9)
+            return build(k)
 
-    ex._stamp = stamp
+        return message
+
+    def streams(scene):
+        out = real(scene)
+        for s in out:
+            s.build = counted(s.build)
+        return out
+
+    ex.streams = streams
     ex.export_foxglove(sys.argv[1], sys.argv[2])
     """
 )
@@ -225,15 +234,24 @@ def test_a_failing_export_leaves_the_earlier_one_and_no_temporary(exported, tmp_
 
     run, out = exported
     before = out.read_bytes()
-    real, n = ex._stamp, [0]
+    real, n = ex.streams, [0]
 
-    def stamp(t_ns):  # every message's header: the 30th message fails as a full disk would
-        n[0] += 1
-        if n[0] == 30:
-            raise OSError(28, "No space left on device", str(out))
-        return real(t_ns)
+    def counted(build):
+        def message(k):  # every message as it is made: the 30th fails as a full disk would
+            n[0] += 1
+            if n[0] == 30:
+                raise OSError(28, "No space left on device", str(out))
+            return build(k)
 
-    monkeypatch.setattr(ex, "_stamp", stamp)
+        return message
+
+    def streams(scene):
+        out = real(scene)
+        for s in out:
+            s.build = counted(s.build)
+        return out
+
+    monkeypatch.setattr(ex, "streams", streams)
     msg = cli.fails("export", run, "--foxglove", out)
     assert f"{out}: cannot write the export: No space left on device" in msg
     assert out.read_bytes() == before
