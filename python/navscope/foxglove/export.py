@@ -47,7 +47,7 @@ from navscope.foxglove import wire
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.nav.solutions import poses_at
-from navscope.rundir import RunDir, load_run, mount_of
+from navscope.rundir import RunDir, mount_of
 from navscope.singularity.records import Incident, level_of
 from navscope.trajectory import Trajectory, compose
 from navscope.viz import palette
@@ -141,7 +141,8 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
     """Read a run directory (a path or a :class:`navscope.rundir.RunDir`); an InputError names the file and
     what is wrong (negative, non-finite or too late stamps, no trajectory at all, a laser mount that is not
     three numbers)."""
-    rd = load_run(run_dir)
+    # what the views show, read now (before anything is written); the run's diagnostics and IMU are not shown
+    rd = RunDir.of(run_dir)
     run_dir = rd.path
     meta = rd.run
     trajs: dict[str, Trajectory] = {}
