@@ -762,6 +762,26 @@ def test_many_messages_in_wire_columns_are_the_sdks_encoding(rows, frame):
         assert tf[k] == FrameTransforms(transforms=want).encode()
 
 
+@given(st.lists(_STAMPS, min_size=1, max_size=20), st.integers(0, 60), _FLOATS, _NAMES)
+def test_scans_in_wire_columns_are_the_sdks_encoding(stamps, beams, value, frame):
+    """A block of scans: a varying head (the stamps' varints) and a long fixed tail (the ranges, joined to
+    each message's head) or a short one (taken through the mask with the head)."""
+    from foxglove.messages import LaserScan
+
+    from navscope.foxglove import wire
+
+    n = len(stamps)
+    r = np.linspace(0.0, 30.0, n * beams).reshape(n, beams)
+    r[:, ::3] = value
+    raw = np.ascontiguousarray(r, dtype="<f8").view(np.uint8)
+    tag = wire.varint(6 << 3 | 2) + wire.varint(8 * beams) if beams else b""
+    middle = wire.string_field(2, frame) + wire.double_field(4, value) + tag
+    got = wire.messages([wire.timestamps(1, np.array(stamps)), wire.const(n, middle), (raw, None)])
+    for k, t_ns in enumerate(stamps):
+        want = LaserScan(timestamp=_sdk_stamp(t_ns), frame_id=frame, start_angle=value, ranges=r[k].tolist())
+        assert got[k] == want.encode()
+
+
 def test_the_protobuf_topics_are_the_sdks_encoding_of_the_runs_messages(sim_run, sim_export):
     """Every message of the topics the export encodes itself, against the SDK's objects built from the run
     as the export once built them (the scene's stamps, poses, ranges and mount)."""

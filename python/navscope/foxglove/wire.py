@@ -230,10 +230,21 @@ def joined(parts: list[Part]) -> Part:
 
 def messages(parts: list[Part]) -> list[bytes]:
     """Each message's bytes: its held bytes of the parts, in order."""
+    n = parts[0][0].shape[0]
+    # the parts after the last one with a mask, held whole (a scan's ranges): joined to each message's head
+    # rather than taken byte by byte through the mask
+    cut = max((i + 1 for i, p in enumerate(parts) if p[1] is not None), default=0)
+    tail = sum(p[0].shape[1] for p in parts[cut:])
+    if cut and tail >= _WHOLE_TAIL:
+        return [a + b for a, b in zip(messages(parts[:cut]), messages(parts[cut:]))]
     data, mask = joined(parts)
     if mask is None:
         blob, width = np.ascontiguousarray(data).tobytes(), data.shape[1]
-        return [blob[i : i + width] for i in range(0, len(blob), width)] if width else [b""] * data.shape[0]
+        return [blob[i : i + width] for i in range(0, len(blob), width)] if width else [b""] * n
     blob = data[mask].tobytes()
     ends = np.cumsum(mask.sum(axis=1)).tolist()
     return [blob[a:b] for a, b in zip([0, *ends[:-1]], ends)]
+
+
+#: bytes of whole parts at the end of each message above which they are joined to the head (see messages)
+_WHOLE_TAIL = 256
