@@ -295,6 +295,7 @@ class ScanReturns:
             self.ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
         with np.errstate(invalid="ignore", over="ignore"):
             self.px, self.py = r * np.cos(a), r * np.sin(a)
+        self._buffers: tuple[np.ndarray, np.ndarray] | None = None
 
     def world(
         self, body_poses: np.ndarray, mount: np.ndarray, scans: np.ndarray | None = None
@@ -307,14 +308,21 @@ class ScanReturns:
         if scans is not None:
             px, py, ok = px[scans], py[scans], ok[scans]
         c, s = np.cos(laser[:, 2:3]), np.sin(laser[:, 2:3])
+        # x = (c px + lx) - s py and y = (s px + ly) + c py: ScanPoints' (lx + c px) - s py and (ly + s px) + c py
+        # (an addition's terms commute exactly), in two buffers kept from one solution to the next
+        if self._buffers is None or self._buffers[0].shape != px.shape:
+            self._buffers = (np.empty(px.shape), np.empty(px.shape))
+        a, b = self._buffers
         with np.errstate(invalid="ignore", over="ignore"):  # beams that are not returns: any value, left out
-            x = laser[:, 0:1] + c * px
-            x -= s * py
-            xs = x[ok]
-            del x
-            y = laser[:, 1:2] + s * px
-            y += c * py
-        return xs, y[ok]
+            np.multiply(c, px, out=a)
+            a += laser[:, 0:1]
+            a -= np.multiply(s, py, out=b)
+            x = a[ok]
+            np.multiply(s, px, out=a)
+            a += laser[:, 1:2]
+            a += np.multiply(c, py, out=b)
+            y = a[ok]
+        return x, y
 
 
 def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: ScanReturns | None = None) -> np.ndarray:
@@ -337,8 +345,10 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: Sca
     # the lowest and highest cells from the extreme coordinates (division and floor keep the order)
     lo = np.array([math.floor(c.min() / cell) for c in (x, y)], dtype=np.int64)
     nx, ny = (np.array([math.floor(c.max() / cell) for c in (x, y)], dtype=np.int64) - lo + 1).tolist()
-    fi, fj = np.floor(x / cell), np.floor(y / cell)
-    del x, y  # an hour's returns: tens of MB each, a few at a time
+    fi, fj = x, y  # in place: an hour's returns are tens of MB each
+    for f in (fi, fj):
+        np.divide(f, cell, out=f)
+        np.floor(f, out=f)
     if nx * ny < 2**53:  # the keys exact in float64: one conversion to integers
         fi -= float(lo[0])
         fj -= float(lo[1])
