@@ -22,12 +22,13 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 INTEL = DATA / "intel-lab" / "intel.clf"
 
 
-def export(run: Path, out: Path) -> tuple[float, int]:
+def export(run: Path, out: Path) -> tuple[float, float, int]:
+    """Wall and CPU seconds of the export (the CPU time holds on a machine shared with other work), its size."""
     from navscope.foxglove import export_foxglove
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     export_foxglove(run, out)
-    return time.perf_counter() - t0, out.stat().st_size
+    return time.perf_counter() - t0, time.process_time() - c0, out.stat().st_size
 
 
 def wire_against_sdk(run: Path) -> None:
@@ -105,17 +106,19 @@ def main() -> None:
             ds = synthetic_dataset(n_scans=n, n_beams=91, seed=1)
             run = run_solutions(ds, tmp / f"run-{label}", solutions="encoder,ground-truth")
             res[label] = export(run, tmp / f"{label}.mcap")
-            print(f"{label:5s} {n:6d} scans: {res[label][0]:6.2f} s, {res[label][1] / 1e6:7.2f} MB")
+            wall, cpu, size = res[label]
+            print(f"{label:5s} {n:6d} scans: {wall:6.2f} s ({cpu:.2f} s CPU), {size / 1e6:7.2f} MB")
         tr = res["whole"][0] / res["half"][0]
-        sr = res["whole"][1] / res["half"][1]
-        print(f"twice the log: time x{tr:.2f}, size x{sr:.2f} (linear: about 2; quadratic: 4)")
+        cr = res["whole"][1] / res["half"][1]
+        sr = res["whole"][2] / res["half"][2]
+        print(f"twice the log: time x{tr:.2f} (CPU x{cr:.2f}), size x{sr:.2f} (linear: about 2; quadratic: 4)")
         wire_against_sdk(tmp / "run-whole")
         if INTEL.is_file():
             run = run_solutions(INTEL, tmp / "intel")
             from navscope.singularity import detect_run
 
             detect_run(run, relations=INTEL.with_suffix(".relations"))
-            t, size = export(run, tmp / "intel.mcap")
+            t, _, size = export(run, tmp / "intel.mcap")
             ratio = size / INTEL.stat().st_size
             print(
                 f"Intel, every default solution: {t:.1f} s (target < 10 s), {size / 1e6:.1f} MB = {ratio:.2f}x the "
