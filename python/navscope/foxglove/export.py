@@ -23,7 +23,6 @@ from foxglove.messages import (
     Color,
     CylinderPrimitive,
     Duration,
-    FrameTransform,
     KeyValuePair,
     Log,
     LogLevel,
@@ -228,17 +227,6 @@ def _pose(x: float, y: float, theta: float, z: float = 0.0) -> Any:
     return Pose(
         position=Vector3(x=float(x), y=float(y), z=float(z)),
         orientation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)),
-    )
-
-
-def _transform(t_ns: int, parent: str, child: str, x: float, y: float, theta: float) -> Any:
-
-    return FrameTransform(
-        timestamp=_stamp(t_ns),
-        parent_frame_id=parent,
-        child_frame_id=child,
-        translation=Vector3(x=float(x), y=float(y), z=0.0),
-        rotation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)),
     )
 
 
