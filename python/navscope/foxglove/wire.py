@@ -9,7 +9,10 @@ scalar left out when it is zero (a ``-0.0`` too), a sub-message written whenever
 its tag and a zero length), packed repeated doubles as raw little-endian float64.
 
 Messages are assembled from parts: a stream makes its constant parts once (a frame name, the identity pose,
-the laser mount as a transform) and joins them with the parts of each message.
+the laser mount as a transform) and joins them with the parts of each message. One message at a time
+(``message_field``, ``planar_pose`` ...) or a block of many at once (``messages`` of ``timestamps``,
+``turned_fields`` ...): each field of the block a column of bytes with the bytes each message holds, so that
+a block of thousands of messages is a few numpy operations.
 """
 
 from __future__ import annotations
@@ -33,6 +36,16 @@ __all__ = [
     "transform_fields",
     "packed_doubles",
     "MAX_SECONDS",
+    "Part",
+    "const",
+    "uvarints",
+    "varint_fields",
+    "double_fields",
+    "timestamps",
+    "message_fields",
+    "turned_fields",
+    "joined",
+    "messages",
 ]
 
 _DOUBLE = struct.Struct("<d").pack
@@ -127,8 +140,9 @@ def packed_doubles(number: int, raw: bytes) -> bytes:
 
 # ------------------------------------------------------------------------------------------ many at once
 #: A field of N messages: its bytes (N, w) and which of them each message holds (None: all of them). A
-#: message's bytes are its parts' held bytes, row by row: a varint is 10 bytes of which it holds 1 to 10, a
-#: scalar that is zero holds none, a sub-message absent from a message holds none.
+#: message's bytes are its parts' held bytes, row by row: a varint is as many bytes as the block's largest
+#: needs, of which each message holds its own number, a scalar that is zero holds none, a sub-message absent
+#: from a message holds none.
 Part = tuple[np.ndarray, np.ndarray | None]
 
 
