@@ -1,9 +1,11 @@
 """A run directory as Foxglove messages, and the MCAP file that holds them (see :mod:`navscope.foxglove`).
 
 ``load_scene(run_dir)`` reads the run (run.json, trajectories, scans.npz, errors, singularities.json);
-``streams(scene)`` gives, per topic, its Foxglove channel type and its messages in time order, each built only
-when it is needed; ``merged(scene)`` interleaves them by log time. ``export_foxglove`` writes them through
-the SDK's MCAP writer, and the live server (:mod:`navscope.foxglove.live`) plays the same streams.
+``streams(scene)`` gives, per topic, its Foxglove message type and its messages in time order, encoded (the
+protobuf bytes the SDK's ``encode()`` gives, or JSON), each made only when it is needed (a block at a time for
+the topics with a message per scan or pose, :mod:`navscope.foxglove.wire`); ``merged(scene)`` interleaves them
+by log time. ``export_foxglove`` writes them through the SDK's MCAP writer on channels carrying the SDK's
+schemas, and the live server (:mod:`navscope.foxglove.live`) plays the same streams.
 """
 
 from __future__ import annotations
@@ -21,18 +23,13 @@ from foxglove.messages import (
     Color,
     CylinderPrimitive,
     Duration,
-    FrameTransform,
-    FrameTransforms,
     KeyValuePair,
-    LaserScan,
     Log,
     LogLevel,
-    Odometry,
     PackedElementField,
     PackedElementFieldNumericType,
     PointCloud,
     Pose,
-    PosesInFrame,
     Quaternion,
     SceneEntity,
     SceneUpdate,
@@ -45,14 +42,15 @@ from navscope.base.atomic import atomic_path
 from navscope.base.progress import Progress, checked_progress
 from navscope.dataset import Event
 from navscope.errors import InputError
+from navscope.foxglove import wire
 from navscope.foxglove.incidents import read_incidents
 from navscope.foxglove.layout import GT, frame_of, laser_frame_of, layout_path, map_topic, write_layout
 from navscope.nav.solutions import poses_at
-from navscope.rundir import RunDir, load_run, mount_of
+from navscope.rundir import RunDir, mount_of
 from navscope.singularity.records import Incident, level_of
-from navscope.trajectory import Trajectory
+from navscope.trajectory import Trajectory, compose
 from navscope.viz import palette
-from navscope.viz.figures import ScanPoints, run_errors
+from navscope.viz.figures import run_errors
 from navscope.viz.palette import rgb
 
 __all__ = [
@@ -135,11 +133,15 @@ class Scene:
         return float(min(a.min() for a in ts)), float(max(a.max() for a in ts))
 
 
+_TOO_LATE = f"stamps after {wire.MAX_SECONDS} s, the latest a Foxglove timestamp holds (seconds in 32 bits)"
+
+
 def load_scene(run_dir: str | Path | RunDir) -> Scene:
     """Read a run directory (a path or a :class:`navscope.rundir.RunDir`); an InputError names the file and
-    what is wrong (negative or non-finite stamps, no trajectory at all, a laser mount that is not three
-    numbers)."""
-    rd = load_run(run_dir)
+    what is wrong (negative, non-finite or too late stamps, no trajectory at all, a laser mount that is not
+    three numbers)."""
+    # what the views show, read now (before anything is written); the run's diagnostics and IMU are not shown
+    rd = RunDir.of(run_dir)
     run_dir = rd.path
     meta = rd.run
     trajs: dict[str, Trajectory] = {}
@@ -154,6 +156,8 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
             raise InputError(
                 f"{rd.trajectory_path(name)}: negative timestamps (MCAP log times are nanoseconds since 0)"
             )
+        if tr.t[ok].max() > wire.MAX_SECONDS:
+            raise InputError(f"{rd.trajectory_path(name)}: {_TOO_LATE} ({float(tr.t[ok].max()):.6g} s)")
         trajs[name] = Trajectory(tr.t[ok], tr.poses[ok], name=name)
     if not trajs:
         raise InputError(f"{run_dir}: no trajectory with poses in trajectories/ (run `navscope run` first)")
@@ -165,6 +169,8 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
         t = np.asarray(scans["t"], float)
         if t.size and (not np.all(np.isfinite(t)) or np.any(t < 0)):
             raise InputError(f"{rd.scans_path}: scan stamps must be finite and not negative")
+        if t.size and t.max() > wire.MAX_SECONDS:
+            raise InputError(f"{rd.scans_path}: scan {_TOO_LATE} ({float(t.max()):.6g} s)")
         if scans["ranges"].ndim != 2 or scans["ranges"].shape[0] != t.size:
             raise InputError(f"{rd.scans_path}: 'ranges' must be (scans, beams), one row per stamp")
         if t.size == 0:
@@ -175,7 +181,7 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
     ticks = np.asarray(scans["t"], float) if scans is not None else trajs[reference].t.copy()
     errors = {n: e for n, e in run_errors(rd).items() if n in trajs and len(e.get("t", [])) > 0}
     events = list(rd.events)
-    return Scene(
+    scene = Scene(
         run_dir=run_dir,
         meta=meta,
         solutions=names,
@@ -189,6 +195,9 @@ def load_scene(run_dir: str | Path | RunDir) -> Scene:
         ticks=ticks,
         evaluation=rd.evaluation,
     )
+    if scene.t_range[1] > wire.MAX_SECONDS:  # an error series, an incident or an event
+        raise InputError(f"{run_dir}: {_TOO_LATE} ({scene.t_range[1]:.6g} s)")
+    return scene
 
 
 # ------------------------------------------------------------------------------------------ small builders
@@ -221,17 +230,6 @@ def _pose(x: float, y: float, theta: float, z: float = 0.0) -> Any:
     )
 
 
-def _transform(t_ns: int, parent: str, child: str, x: float, y: float, theta: float) -> Any:
-
-    return FrameTransform(
-        timestamp=_stamp(t_ns),
-        parent_frame_id=parent,
-        child_frame_id=child,
-        translation=Vector3(x=float(x), y=float(y), z=0.0),
-        rotation=Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)),
-    )
-
-
 def _colour(rgb: tuple[float, float, float], a: float) -> Any:
 
     return Color(r=rgb[0], g=rgb[1], b=rgb[2], a=a)
@@ -257,20 +255,68 @@ def thinned_path(m: int, max_poses: int = PATH_MAX_POSES, recent: int = PATH_REC
 def path_indices(poses: np.ndarray, step: tuple[float, float] = PATH_STEP) -> np.ndarray:
     """Indices of the poses a path keeps: the first, then each pose that moved ``step[0]`` m or turned
     ``step[1]`` rad from the last kept one."""
-    keep = [0] if len(poses) else []
-    for i in range(1, len(poses)):
-        j = keep[-1]
-        d = math.hypot(poses[i, 0] - poses[j, 0], poses[i, 1] - poses[j, 1])
-        a = abs(math.remainder(poses[i, 2] - poses[j, 2], math.tau))
-        if d >= step[0] or a >= step[1]:
+    rows = np.asarray(poses, dtype=float)[:, :3].tolist()  # Python floats: the loop is over every pose
+    keep = [0] if rows else []
+    if not rows:
+        return np.asarray(keep, dtype=np.int64)
+    dist, turn = step
+    hypot, remainder, tau = math.hypot, math.remainder, math.tau
+    jx, jy, jth = rows[0]
+    for i in range(1, len(rows)):
+        x, y, th = rows[i]
+        if hypot(x - jx, y - jy) >= dist or abs(remainder(th - jth, tau)) >= turn:
             keep.append(i)
+            jx, jy, jth = x, y, th
     return np.asarray(keep, dtype=np.int64)
 
 
-def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: ScanPoints | None = None) -> np.ndarray:
+class ScanReturns:
+    """Every scan's beams in its laser frame as dense (scans, beams) arrays, x and y, with which of them are
+    returns (a valid range), made once to be placed at one solution's poses after another. The same numbers
+    as :meth:`navscope.viz.figures.ScanPoints.world` (the same operations in the same order), by broadcasting
+    a scan's pose over its beams rather than gathering it for each return (a few times faster)."""
+
+    def __init__(self, scans: dict[str, np.ndarray]) -> None:
+        r = np.asarray(scans["ranges"], dtype=float)
+        a = float(scans["angle_min"]) + float(scans["angle_increment"]) * np.arange(r.shape[1])
+        with np.errstate(invalid="ignore"):
+            self.ok = np.isfinite(r) & (r > float(scans["range_min"])) & (r < float(scans["range_max"]))
+        with np.errstate(invalid="ignore", over="ignore"):
+            self.px, self.py = r * np.cos(a), r * np.sin(a)
+        self._buffers: tuple[np.ndarray, np.ndarray] | None = None
+
+    def world(
+        self, body_poses: np.ndarray, mount: np.ndarray, scans: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """x and y (M each, scan by scan, beam by beam) of the returns with each scan at its body pose (N, 3)
+        composed with the laser mount; with ``scans`` (a mask over the scans), those scans only, one pose
+        each."""
+        laser = compose(np.asarray(body_poses, dtype=float), np.asarray(mount, dtype=float))
+        px, py, ok = self.px, self.py, self.ok
+        if scans is not None:
+            px, py, ok = px[scans], py[scans], ok[scans]
+        c, s = np.cos(laser[:, 2:3]), np.sin(laser[:, 2:3])
+        # x = (c px + lx) - s py and y = (s px + ly) + c py: ScanPoints' (lx + c px) - s py and (ly + s px) + c py
+        # (an addition's terms commute exactly), in two buffers kept from one solution to the next
+        if self._buffers is None or self._buffers[0].shape != px.shape:
+            self._buffers = (np.empty(px.shape), np.empty(px.shape))
+        a, b = self._buffers
+        with np.errstate(invalid="ignore", over="ignore"):  # beams that are not returns: any value, left out
+            np.multiply(c, px, out=a)
+            a += laser[:, 0:1]
+            a -= np.multiply(s, py, out=b)
+            x = a[ok]
+            np.multiply(s, px, out=a)
+            a += laser[:, 1:2]
+            a += np.multiply(c, py, out=b)
+            y = a[ok]
+        return x, y
+
+
+def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: ScanReturns | None = None) -> np.ndarray:
     """The cumulative sensor map of a solution: every return of every scan placed at the solution's pose at
-    the scan (:class:`navscope.viz.figures.ScanPoints`; ``returns``: the scene's, made once for every
-    solution), one point per ``cell`` with its hit count, as (K, 3) rows x, y, hits."""
+    the scan (:class:`ScanReturns`; ``returns``: the scene's, made once for every solution), one point per
+    ``cell`` with its hit count, as (K, 3) rows x, y, hits in (i, j) cell order."""
     if scene.scans is None:
         return np.zeros((0, 3))
     tr = scene.trajectories[solution]
@@ -279,19 +325,27 @@ def map_points(scene: Scene, solution: str, cell: float = MAP_CELL, returns: Sca
     if not inside.any():
         return np.zeros((0, 3))
     if returns is None:
-        returns = ScanPoints(scene.scans)
-    pts = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=inside)
-    if pts.shape[0] == 0:
+        returns = ScanReturns(scene.scans)
+    x, y = returns.world(poses_at(tr.t, tr.poses, t[inside]), scene.mount, scans=None if inside.all() else inside)
+    if x.size == 0:
         return np.zeros((0, 3))
-    q = pts / cell
-    del pts  # an hour's returns: tens of MB each, one at a time
-    np.floor(q, out=q)
-    ij = q.astype(np.int64)
-    del q
-    lo = ij.min(axis=0)
-    ij -= lo
-    ny = int(ij[:, 1].max()) + 1
-    flat = ij[:, 0] * ny + ij[:, 1]
+    # the cell (i, j) = floor(p / cell) of each return, from the lowest cell on, as one flat key i * ny + j;
+    # the lowest and highest cells from the extreme coordinates (division and floor keep the order)
+    lo = np.array([math.floor(c.min() / cell) for c in (x, y)], dtype=np.int64)
+    nx, ny = (np.array([math.floor(c.max() / cell) for c in (x, y)], dtype=np.int64) - lo + 1).tolist()
+    fi, fj = x, y  # in place: an hour's returns are tens of MB each
+    for f in (fi, fj):
+        np.divide(f, cell, out=f)
+        np.floor(f, out=f)
+    if nx * ny < 2**53:  # the keys exact in float64: one conversion to integers
+        fi -= float(lo[0])
+        fj -= float(lo[1])
+        fi *= ny
+        fi += fj
+        flat = fi.astype(np.int64)
+    else:
+        flat = (fi.astype(np.int64) - lo[0]) * ny + (fj.astype(np.int64) - lo[1])
+    del fi, fj
     span = int(flat.max()) + 1
     if span <= max(4 * flat.size, 1 << 20):  # a dense count where the map's cells are few (no sort)
         count = np.bincount(flat, minlength=span)
@@ -309,36 +363,62 @@ Item = tuple[int, int, str, Callable[[], Any]]  # (log time ns, stream order, to
 
 @dataclass
 class Stream:
-    """One topic: its Foxglove channel class (or ``"json"`` with a schema), and its messages."""
+    """One topic: its Foxglove message type (or ``"json"`` with a schema), and its messages."""
 
     topic: str
-    kind: str  #: the message type, e.g. "LaserScan", or "json"
+    kind: str  #: the message type, e.g. "LaserScan" (``foxglove.LaserScan``, protobuf), or "json"
     times: np.ndarray  #: log times (ns), non-decreasing
-    build: Callable[[int], Any]  #: the message at index k
+    build: Callable[[int], bytes]  #: the message at index k, encoded (protobuf as the SDK encodes it, or JSON)
     schema: dict[str, Any] | None = None
+
+
+class _Blocks:
+    """A stream's messages made a block at a time (``make(a, b)``: the encoded messages a to b - 1, with
+    :mod:`navscope.foxglove.wire`'s columns), kept until a message of another block is asked for: the export
+    asks in order, the live player's seeks start a block anew."""
+
+    def __init__(self, n: int, make: Callable[[int, int], list[bytes]], block: int = 2048) -> None:
+        self.n, self.make, self.block = n, make, block
+        self.first, self.messages = -1, list[bytes]()
+
+    def __call__(self, k: int) -> bytes:
+        b = k - k % self.block
+        if b != self.first:
+            self.first, self.messages = b, self.make(b, min(b + self.block, self.n))
+        return self.messages[k - b]
+
+
+def _ns(t: np.ndarray) -> np.ndarray:
+    """:func:`ns` of each stamp (round half to even, as ``round``)."""
+    return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
 
 
 def _tf_stream(scene: Scene) -> Stream:
     ticks = scene.ticks
     times = log_times(ticks)
-    cols = {}
+    mx, my, mth = (float(v) for v in scene.mount)
+    cols = []
     for name in scene.solutions:
         tr = scene.trajectories[name]
-        cols[name] = (poses_at(tr.t, tr.poses, ticks), _within(tr, ticks))
-    mx, my, mth = (float(v) for v in scene.mount)
+        frames = wire.string_field(2, WORLD) + wire.string_field(3, frame_of(name))
+        # the laser mount: the same transform at every tick but for its stamp
+        laser = wire.transform_fields(frame_of(name), laser_frame_of(name), mx, my, mth)
+        cols.append((poses_at(tr.t, tr.poses, ticks), _within(tr, ticks), frames, laser))
 
-    def build(k: int) -> Any:
-        t_ns = ns(ticks[k])
-        out = []
-        for name, (poses, inside) in cols.items():
-            if not inside[k]:
-                continue
-            p = poses[k]
-            out.append(_transform(t_ns, WORLD, frame_of(name), p[0], p[1], p[2]))
-            out.append(_transform(t_ns, frame_of(name), laser_frame_of(name), mx, my, mth))
-        return FrameTransforms(transforms=out)
+    def make(a: int, b: int) -> list[bytes]:
+        # FrameTransforms: transforms 1 (repeated), each FrameTransform: timestamp 1, parent and child frames
+        # 2 and 3, translation 4, rotation 5; per solution within its time span, its pose and its laser mount
+        n = b - a
+        stamp = wire.timestamps(1, _ns(ticks[a:b]))
+        parts = []
+        for poses, inside, frames, laser in cols:
+            p, there = poses[a:b], inside[a:b]
+            moved = wire.turned_fields(4, 5, p[:, 0], p[:, 1], p[:, 2])
+            parts.append(wire.message_fields(1, [stamp, wire.const(n, frames), moved], present=there))
+            parts.append(wire.message_fields(1, [stamp, wire.const(n, laser)], present=there))
+        return wire.messages(parts)
 
-    return Stream("/tf", "FrameTransforms", times, build)
+    return Stream("/tf", "FrameTransforms", times, _Blocks(len(ticks), make, block=1024))
 
 
 def _scan_streams(scene: Scene) -> list[Stream]:
@@ -355,25 +435,24 @@ def _scan_streams(scene: Scene) -> list[Stream]:
     a0 = float(sc["angle_min"])
     a1 = a0 + float(sc["angle_increment"]) * (r.shape[1] - 1)
 
-    last: list[Any] = [-1, None]  # the ranges of the last scan asked for: every solution's topic shares them
+    raw = r.astype("<f8", copy=False).view(np.uint8)  # each scan's ranges as float64 bytes (NaN: no return)
+    ranges_tag = wire.varint(6 << 3 | 2) + wire.varint(raw.shape[1]) if raw.shape[1] else b""
 
-    def ranges(k: int) -> list[float]:
-        if last[0] != k:
-            last[0], last[1] = k, r[k].tolist()
-        return last[1]
+    def maker(frame: str) -> Callable[[int], bytes]:
+        # LaserScan: timestamp 1, frame_id 2, pose 3 (the laser frame's origin), start and end angles 4 and 5,
+        # ranges 6 (packed)
+        middle = (
+            wire.string_field(2, frame)
+            + wire.message_field(3, wire.planar_pose(0.0, 0.0, 0.0))
+            + wire.double_field(4, a0)
+            + wire.double_field(5, a1)
+            + ranges_tag
+        )
 
-    def maker(frame: str) -> Callable[[int], Any]:
-        def build(k: int) -> Any:
-            return LaserScan(
-                timestamp=_stamp(ns(t[k])),
-                frame_id=frame,
-                pose=_pose(0.0, 0.0, 0.0),
-                start_angle=a0,
-                end_angle=a1,
-                ranges=ranges(k),
-            )
+        def make(a: int, b: int) -> list[bytes]:
+            return wire.messages([wire.timestamps(1, _ns(t[a:b])), wire.const(b - a, middle), (raw[a:b], None)])
 
-        return build
+        return _Blocks(len(t), make, block=512)
 
     out = [Stream("/scan", "LaserScan", times, maker(laser_frame_of(scene.reference)))]
     for name in scene.solutions:
@@ -387,12 +466,13 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
     tr = scene.trajectories[name]
     t, poses = tr.t, tr.poses
     odo_times = log_times(t)
+    frames = wire.string_field(2, WORLD) + wire.string_field(3, frame_of(name))
 
-    def odometry(k: int) -> Any:
-        p = poses[k]
-        return Odometry(
-            timestamp=_stamp(ns(t[k])), frame_id=WORLD, body_frame_id=frame_of(name), pose=_pose(p[0], p[1], p[2])
-        )
+    def odometry(a: int, b: int) -> list[bytes]:
+        # Odometry: timestamp 1, frame_id 2, body_frame_id 3, pose 4
+        p = poses[a:b]
+        pose = wire.message_fields(4, [wire.turned_fields(1, 2, p[:, 0], p[:, 1], p[:, 2])])
+        return wire.messages([wire.timestamps(1, _ns(t[a:b])), wire.const(b - a, frames), pose])
 
     # the path at the ticks where the clock passes a multiple of PATH_PERIOD (and at the last tick), holding
     # the kept poses whose stamps (running maximum, file order) are not after the tick
@@ -407,19 +487,26 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
         sel = np.zeros(0, dtype=np.int64)
     keep = path_indices(poses)
     run_max = np.maximum.accumulate(t)
-    kept = [_pose(*poses[i]) for i in keep]  # built once: every path message shares them
+    # PosesInFrame: timestamp 1, frame_id 2, poses 3 (repeated); each kept pose encoded once, every path
+    # message shares them
+    kept = [wire.message_field(3, wire.planar_pose(*p)) for p in poses[keep].tolist()]
+    world = wire.string_field(2, WORLD)
 
-    def path(k: int) -> Any:
+    shown: list[Any] = [-1, b""]  # the thinned kept poses of the last message: the next often has the same
+
+    def path(k: int) -> bytes:
         tk = float(ticks[sel[k]])
         n = int(np.searchsorted(run_max, tk + 1e-9, side="right"))  # poses [0, n) are not after the tick
         m = int(np.searchsorted(keep, n))  # the kept poses among them: a prefix of the kept ones
-        plist = [kept[i] for i in thinned_path(m)]
+        if shown[0] != m:
+            shown[0], shown[1] = m, b"".join([kept[i] for i in thinned_path(m)])
+        parts = [wire.message_field(1, wire.timestamp(ns(tk))), world, shown[1]]
         if n and (m == 0 or keep[m - 1] != n - 1):
-            plist = plist + [_pose(*poses[n - 1])]
-        return PosesInFrame(timestamp=_stamp(ns(tk)), frame_id=WORLD, poses=plist)
+            parts.append(wire.message_field(3, wire.planar_pose(*poses[n - 1].tolist())))
+        return b"".join(parts)
 
     out = [
-        Stream(f"/{name}/odometry", "Odometry", odo_times, odometry),
+        Stream(f"/{name}/odometry", "Odometry", odo_times, _Blocks(len(t), odometry)),
         Stream(f"/{name}/path", "PosesInFrame", tick_log[sel], path),
     ]
     err = scene.errors.get(name)
@@ -440,33 +527,29 @@ def _solution_streams(scene: Scene, name: str) -> list[Stream]:
 
         keys = [f', "{key}": ' for key in cols]
         values = np.column_stack(list(cols.values()))
-        block: list[Any] = [-1, []]  # the rows of the block of messages being written, made together
+        # a message with every value: one format; %r writes a float as json.dumps does (its repr)
+        whole = '{"timestamp": {"sec": %d, "nsec": %d}' + "".join(key + "%r" for key in keys) + "}"
 
-        def row(k: int) -> str:
+        def errors(a: int, b: int) -> list[bytes]:
             # each value as json.dumps writes it (its separator, the float's repr); JSON has no NaN: a missing
-            # value is left out. Made a block of _ERROR_BLOCK messages at a time (they are written in order).
-            b = k // _ERROR_BLOCK
-            if block[0] != b:
-                v = values[b * _ERROR_BLOCK : (b + 1) * _ERROR_BLOCK]
-                ok = np.isfinite(v).tolist()
-                block[0] = b
-                block[1] = [
-                    "".join(key + repr(x) for key, x, good in zip(keys, xs, oks) if good)
-                    for xs, oks in zip(v.tolist(), ok)
+            # value is left out
+            v = values[a:b]
+            sec, nsec = np.divmod(_ns(et[a:b]), 1_000_000_000)
+            ok = np.isfinite(v)
+            rows = zip(sec.tolist(), nsec.tolist(), v.tolist())
+            if ok.all():
+                lines = [whole % (s, n, *xs) for s, n, xs in rows]
+            else:
+                lines = [
+                    f'{{"timestamp": {{"sec": {s}, "nsec": {n}}}'
+                    + "".join(key + repr(x) for key, x, good in zip(keys, xs, oks) if good)
+                    + "}"
+                    for (s, n, xs), oks in zip(rows, ok.tolist())
                 ]
-            return block[1][k - b * _ERROR_BLOCK]
+            return "\n".join(lines).encode().split(b"\n")  # one encoding for the block (no newline in a line)
 
-        def error(k: int) -> bytes:
-            t_ns = ns(et[k])
-            head = f'{{"timestamp": {{"sec": {t_ns // 1_000_000_000}, "nsec": {t_ns % 1_000_000_000}}}'
-            return (head + row(k) + "}").encode()
-
-        out.append(Stream(f"/{name}/error", "json", log_times(et), error, schema=ERROR_SCHEMA))
+        out.append(Stream(f"/{name}/error", "json", log_times(et), _Blocks(len(et), errors), schema=ERROR_SCHEMA))
     return out
-
-
-#: error messages whose JSON is made together (a block's strings; an hour's would take hundreds of MB)
-_ERROR_BLOCK = 4096
 
 
 def _map_streams(scene: Scene) -> list[Stream]:
@@ -477,13 +560,13 @@ def _map_streams(scene: Scene) -> list[Stream]:
     f32 = PackedElementFieldNumericType.Float32
     fields = [PackedElementField(name=n, offset=4 * i, type=f32) for i, n in enumerate(("x", "y", "z", "hits"))]
     out = []
-    returns = ScanPoints(scene.scans)
+    returns = ScanReturns(scene.scans)
     for name in scene.solutions:
         pts = map_points(scene, name, returns=returns)
         if pts.shape[0] == 0:
             continue
 
-        def build(k: int, pts: np.ndarray = pts) -> Any:
+        def build(k: int, pts: np.ndarray = pts) -> bytes:
             data = np.column_stack([pts[:, 0], pts[:, 1], np.zeros(len(pts)), pts[:, 2]]).astype("<f4").tobytes()
             return PointCloud(
                 timestamp=_stamp(t0),
@@ -492,7 +575,7 @@ def _map_streams(scene: Scene) -> list[Stream]:
                 point_stride=16,
                 fields=fields,
                 data=data,
-            )
+            ).encode()
 
         out.append(Stream(map_topic(name), "PointCloud", np.array([t0], dtype=np.int64), build))
     return out
@@ -515,7 +598,7 @@ def _marks(
     times = log_times(starts)
     placed = [k for k, i in enumerate(items) if i.get("x") is not None and i.get("y") is not None]
 
-    def entity(k: int) -> Any:
+    def entity(k: int) -> bytes:
         it = items[placed[k]]
         t_ns = ns(it["t_start"])
         life = max(float(it["t_end"]) - float(it["t_start"]), MIN_VISIBLE)
@@ -552,11 +635,11 @@ def _marks(
                     ],
                 )
             ]
-        )
+        ).encode()
 
-    def log(k: int) -> Any:
+    def log(k: int) -> bytes:
         it = items[k]
-        return Log(timestamp=_stamp(ns(it["t_start"])), level=level(it), message=line(it), name=name)
+        return Log(timestamp=_stamp(ns(it["t_start"])), level=level(it), message=line(it), name=name).encode()
 
     out = [Stream(f"{topic}/log", "Log", times, log)]
     if placed:
@@ -695,14 +778,15 @@ def merged(stream_list: Iterable[Stream], start_ns: int | None = None) -> Iterat
 def make_channels(stream_list: Iterable[Stream], context: Any = None) -> dict[str, Any]:
     """A Foxglove channel per stream, on ``context`` (the SDK's global context when None)."""
     import foxglove
-    from foxglove import channels as fc
+    import foxglove.messages
 
     out: dict[str, Any] = {}
     for s in stream_list:
         if s.kind == "json":
             out[s.topic] = foxglove.Channel(s.topic, schema=s.schema, context=context)
-        else:
-            out[s.topic] = getattr(fc, f"{s.kind}Channel")(s.topic, context=context)
+        else:  # the SDK's own schema of the type, the messages encoded as the SDK encodes them
+            schema = getattr(foxglove.messages, s.kind).get_schema()
+            out[s.topic] = foxglove.Channel(s.topic, schema=schema, message_encoding="protobuf", context=context)
     return out
 
 
@@ -740,8 +824,6 @@ def export_foxglove(
     total = int(sum(len(s.times) for s in sts))
     ctx = foxglove.Context()
     chans = make_channels(sts, context=ctx)
-    counts = {s.topic: 0 for s in sts}
-    done = 0
     if progress is not None:
         progress("messages", 0, total)
     # written under a temporary name next to ``out`` and renamed when complete: a kill, a full disk or an
@@ -757,18 +839,17 @@ def export_foxglove(
         ):
             writer.write_metadata("navscope", _metadata(scene))
             builds = [s.build for s in sts]
-            logs = [chans[s.topic].log for s in sts]
-            per_stream = [0] * len(sts)
-            for t_ns, i, k in in_order(sts):
-                logs[i](builds[i](k), log_time=t_ns)
+            # the SDK channel's own log of bytes (``Channel.log`` checks the type and encoding of every message)
+            logs = [chans[s.topic].base.log for s in sts]
+            order = merged_order(sts)
+            for a in range(0, total, _PROGRESS_STEP):
+                b = min(a + _PROGRESS_STEP, total)
+                for t_ns, i, k in zip(*(x[a:b].tolist() for x in order)):
+                    logs[i](builds[i](k), t_ns, None)
                 if failed:  # the SDK's writer logs a failed write (a full disk) and goes on: stop here
                     raise _WriteFailed(failed[0])
-                per_stream[i] += 1
-                done += 1
-                if progress is not None and (done % 2000 == 0 or done == total):
-                    progress("messages", done, total)
-            for s, n in zip(sts, per_stream):
-                counts[s.topic] += n
+                if progress is not None:
+                    progress("messages", b, total)
     except OSError as exc:
         raise InputError(
             f"{out}: cannot write the export: {exc.strerror or exc}; check the folder and its free space"
@@ -780,10 +861,14 @@ def export_foxglove(
     return ExportResult(
         mcap=out,
         layout=lp,
-        counts=counts,
+        counts={s.topic: len(s.times) for s in sts},
         schemas={s.topic: (s.schema or {}).get("title", s.kind) if s.kind == "json" else s.kind for s in sts},
         t_range=scene.t_range,
     )
+
+
+#: messages written between two progress reports (and two checks of the SDK's write errors)
+_PROGRESS_STEP = 2000
 
 
 class _WriteFailed(Exception):
