@@ -361,3 +361,101 @@ def test_a_broken_message_is_named_and_skipped_when_lenient(tmp_path):
     assert len(ds2.scans) == 2
     np.testing.assert_array_equal(ds2.scans.ranges, ds.scans.ranges[[0, 2]].astype(np.float32).astype(float))
     assert any("1 undecodable messages skipped" in w for w in ds2.meta["warnings"])
+
+
+def test_the_written_file_as_the_mcap_package_reads_it(tmp_path):
+    """Every message at its stream's place: log and publish time the receive stamp, sequence numbers 1..n per
+    channel, one schema per message type, the ros2 profile, the navscope records and attachments."""
+    from mcap.reader import make_reader
+
+    ds = synthetic_dataset(n_scans=30, n_beams=21, seed=4)
+    p = save(ds, tmp_path / "a.mcap")
+    with open(p, "rb") as fh:
+        r = make_reader(fh)
+        assert r.get_header().profile == "ros2"
+        summary = r.get_summary()
+        seqs: dict[str, list[int]] = {}
+        for _, ch, m in r.iter_messages(log_time_order=False):
+            assert m.publish_time == m.log_time
+            seqs.setdefault(ch.topic, []).append(m.sequence)
+        names = {m.name for m in r.iter_metadata()}
+        attachments = {a.name for a in r.iter_attachments()}
+    assert summary is not None and summary.statistics is not None
+    assert sorted(s.name for s in summary.schemas.values()) == sorted(
+        {"sensor_msgs/msg/LaserScan", "nav_msgs/msg/Odometry", "sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu"}
+    )
+    for name, stream in ds.streams().items():
+        assert seqs[f"/{name}" if name != "scans" else "/scan"] == list(range(1, len(stream) + 1)), name
+    assert names == {"navscope", "navscope.events"}
+    assert {"events.json"} <= attachments
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_every_compression_gives_the_same_messages(tmp_path, compression):
+    from mcap.reader import make_reader
+
+    from navscope.io.mcap_io import write_mcap
+
+    ds = synthetic_dataset(n_scans=25, n_beams=11, seed=5)
+
+    def messages(path):
+        with open(path, "rb") as fh:
+            return [
+                (c.topic, m.sequence, m.log_time, m.publish_time, m.data)
+                for _, c, m in make_reader(fh).iter_messages(log_time_order=False)
+            ]
+
+    ref = messages(write_mcap(ds, tmp_path / "z.mcap"))
+    p = write_mcap(ds, tmp_path / f"{compression}.mcap", compression=compression, chunk_size=2048)
+    assert messages(p) == ref
+    _assert_same(ds, load(p))
+    with pytest.raises(ValueError, match="compression"):
+        write_mcap(ds, tmp_path / "b.mcap", compression="brotli")
+
+
+def test_a_file_numbered_from_zero_still_reads_in_its_sequence_order(tmp_path):
+    """Files written before the Foxglove SDK wrote them number each stream's messages from 0."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    ds = synthetic_dataset(n_scans=12, n_beams=9, seed=6)
+    p = save(ds, tmp_path / "new.mcap")
+    old = tmp_path / "old.mcap"
+    with open(p, "rb") as fh, open(old, "wb") as out:
+        r = make_reader(fh)
+        w = Writer(out)
+        w.start(profile="ros2", library="navscope")
+        summary = r.get_summary()
+        assert summary is not None
+        sch = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        chans = {
+            cid: w.register_channel(c.topic, c.message_encoding, sch[c.schema_id])
+            for cid, c in summary.channels.items()
+        }
+        for _, c, m in r.iter_messages(log_time_order=False):
+            w.add_message(chans[c.id], m.log_time, m.data, m.publish_time, sequence=m.sequence - 1)
+        for md in r.iter_metadata():
+            w.add_metadata(md.name, md.metadata)
+        for a in r.iter_attachments():
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        w.finish()
+    _assert_same(ds, load(old))
+
+
+def test_a_full_disk_is_an_oserror_naming_the_file_and_leaves_nothing(tmp_path):
+    """A real full disk: a 64 KiB tmpfs (needs the right to mount; skipped otherwise)."""
+    import subprocess
+
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True)
+    if ok.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        with pytest.raises(OSError) as exc:
+            save(synthetic_dataset(n_scans=2000, n_beams=361, seed=1), mnt / "x.mcap")
+        assert exc.value.filename == str(mnt / "x.mcap")
+        assert "No space left on device" in str(exc.value)
+        assert list(mnt.iterdir()) == []
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)

@@ -11,7 +11,8 @@ messages cannot carry, ``extra.npz``.
 Log times are the header stamps in ns, made strictly increasing within each stream (a stamp that steps back
 or repeats gets the previous log time + 1 ns), so players, rosbags and Foxglove, which order messages by log
 time, see the acquisition order; the header stamps keep the true times. Every message's sequence number is its
-index in its stream.
+index in its stream + 1 (files of navscope 0.1 before the Foxglove SDK wrote them counted from 0; both read
+the same).
 
 Precision: the round trip Dataset -> MCAP -> Dataset is exact except where the message types are narrower than
 the in-memory arrays: stamps are rounded to the nanosecond (ROS time), ranges and intensities to float32 (the
@@ -25,10 +26,12 @@ Reading walks the file's records directly and decodes each stream's messages as 
 
 from __future__ import annotations
 
+import errno
 import io
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -236,20 +239,115 @@ def write_mcap(
     chunk_size: int = 4 * 1024 * 1024,
 ) -> Path:
     """Write ``ds`` as an MCAP file of ROS 2 messages (see the module documentation); ``chunk_size`` bytes of
-    records per chunk (each chunk carries the CRC of its records)."""
-    from mcap.writer import CompressionType, Writer
+    records per chunk (each chunk carries the CRC of its records); ``compression`` zstd, lz4 or none.
+
+    The Foxglove SDK's MCAP writer (Rust) writes the file: about 2 us a message where the ``mcap`` package's
+    writer took 11 (an hour-long simulated drive has 774 000 messages); its chunks are compressed on one
+    thread of its own while the next chunk fills. Written under a temporary name, renamed when complete; a
+    write that fails (a full disk) raises ``OSError`` naming ``path`` and leaves no file."""
+    import foxglove
+    from foxglove.mcap import MCAPWriteOptions
 
     path = Path(path)
+    if compression not in _COMPRESSION:
+        raise ValueError(f"compression must be one of {', '.join(_COMPRESSION)}, got {compression!r}")
     names = {**DEFAULT_TOPICS, **(topics or {})}
     encoded, stream_info, extra_arrays = _encode_streams(ds, path, names)
-    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        w = Writer(fh, chunk_size=int(chunk_size), compression=comp, enable_data_crcs=True)
-        w.start(profile="ros2", library=f"navscope {__version__}")
-        _write_messages(w, encoded, names)
-        _write_records(w, ds, stream_info, extra_arrays)
-        w.finish()
+    options = MCAPWriteOptions(
+        compression=_COMPRESSION[compression](),
+        profile="ros2",
+        chunk_size=int(chunk_size),
+        compression_threads=_COMPRESSION_THREADS,
+    )
+    ctx = foxglove.Context()
+    failed: list[str] = []
+    with atomic_path(path) as tmp, open(tmp, "wb") as raw:
+        fh = _KeptErrors(raw)
+        try:
+            with (
+                _sdk_errors(failed),
+                foxglove.open_mcap(fh, context=ctx, writer_options=options) as w,
+            ):
+                _write_messages(ctx, encoded, names, failed)
+                _write_records(w, ds, stream_info, extra_arrays)
+        except RuntimeError as exc:  # the SDK's writer on closing: a write that failed
+            failed.append(str(exc))
+        if fh.error is not None:  # what the system said, e.g. a full disk (the SDK reports only that it failed)
+            raise fh.error
+        if failed:
+            raise OSError(errno.EIO, f"cannot write the MCAP file: {failed[0]}")
     return path
+
+
+def _zstd() -> Any:
+    from foxglove.mcap import MCAPCompression
+
+    return MCAPCompression.Zstd
+
+
+def _lz4() -> Any:
+    from foxglove.mcap import MCAPCompression
+
+    return MCAPCompression.Lz4
+
+
+#: compression name -> the SDK's setting (None: chunks stored as they are)
+_COMPRESSION: dict[str, Callable[[], Any]] = {"zstd": _zstd, "lz4": _lz4, "none": lambda: None}
+#: threads of the SDK's zstd compressor: 1, a worker of its own beside the thread that hands the messages over
+#: (0 compresses on that thread; more would compete for the two cores with the simulation's own work)
+_COMPRESSION_THREADS = 1
+
+
+class _KeptErrors:
+    """The file the SDK's writer writes to, keeping the first OSError of a write (a full disk: the SDK's own
+    report of it, from its compression thread, is only that a write failed)."""
+
+    def __init__(self, raw: Any) -> None:
+        self.raw = raw
+        self.error: OSError | None = None
+
+    def write(self, data: Any) -> int:
+        try:
+            return self.raw.write(data)
+        except OSError as exc:
+            if self.error is None:
+                self.error = exc
+            raise
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self.raw.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self.raw.tell()
+
+    def flush(self) -> None:
+        try:
+            self.raw.flush()
+        except OSError as exc:
+            if self.error is None:
+                self.error = exc
+            raise
+
+
+@contextmanager
+def _sdk_errors(got: list[str]) -> Iterator[None]:
+    """The errors the Foxglove SDK's writer logs instead of raising (``foxglove.log_sink_set``: "error logging
+    message: ... No space left on device"), collected into ``got`` rather than printed once per message."""
+    import logging
+
+    class _Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            got.append(record.getMessage().removeprefix("error logging message: "))
+
+    log = logging.getLogger("foxglove.log_sink_set")
+    handler, propagate = _Collect(level=logging.WARNING), log.propagate
+    log.addHandler(handler)
+    log.propagate = False
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.propagate = propagate
 
 
 #: a stream's messages: their CDR bytes end to end, the size of one, their log times (ns)
@@ -288,17 +386,18 @@ def _encode_streams(
     return encoded, stream_info, extra_arrays
 
 
-def _write_messages(w: Any, encoded: _Encoded, names: dict[str, str]) -> None:
+def _write_messages(ctx: Any, encoded: _Encoded, names: dict[str, str], failed: list[str]) -> None:
     """The streams' schemas, channels and messages, interleaved by time for players, each stream keeping its
-    own (acquisition) order."""
-    schema_ids: dict[str, int] = {}
-    channel_ids: dict[str, int] = {}
-    for sname in encoded:
-        mt = STREAM_TYPES[sname]
-        if mt not in schema_ids:
-            schema_ids[mt] = w.register_schema(mt, "ros2msg", _cdr.MSGDEFS[mt].encode())
-        channel_ids[sname] = w.register_channel(names[sname], "cdr", schema_ids[mt])
+    own (acquisition) order; every message's sequence number is its index in its stream + 1 (the SDK's count
+    of the channel's messages). Stops at the first write the writer reported failed."""
+    from foxglove import Channel, Schema
+
     order_names = list(encoded)
+    chans = []
+    for sname in order_names:
+        mt = STREAM_TYPES[sname]
+        schema = Schema(name=mt, encoding="ros2msg", data=_cdr.MSGDEFS[mt].encode())
+        chans.append(Channel(names[sname], message_encoding="cdr", schema=schema, context=ctx))
     if not order_names:
         return
     lts = [encoded[s][2] for s in order_names]
@@ -308,12 +407,15 @@ def _write_messages(w: Any, encoded: _Encoded, names: dict[str, str]) -> None:
     order = np.lexsort((idx, sid, key))
     bufs = [encoded[s][0] for s in order_names]
     sizes = [encoded[s][1] for s in order_names]
-    chans = [channel_ids[s] for s in order_names]
-    add = w.add_message
-    for i, k in zip(sid[order].tolist(), idx[order].tolist()):
+    # the channels' own loggers (``Channel.log`` checks each message's type first: a third of the time here)
+    logs = [c.base.log for c in chans]
+    for i, k, t_ns in zip(sid[order].tolist(), idx[order].tolist(), key[order].tolist()):
         size = sizes[i]
-        t_ns = int(lts[i][k])
-        add(channel_id=chans[i], log_time=t_ns, data=bufs[i][k * size : (k + 1) * size], publish_time=t_ns, sequence=k)
+        logs[i](bufs[i][k * size : (k + 1) * size], t_ns, None)
+        if failed:
+            return
+    for c in chans:
+        c.close()
 
 
 def _write_records(w: Any, ds: Dataset, stream_info: dict[str, Any], extra_arrays: dict[str, np.ndarray]) -> None:
@@ -339,16 +441,16 @@ def _write_records(w: Any, ds: Dataset, stream_info: dict[str, Any], extra_array
         "streams": to_json(stream_info),
         "meta": to_json(meta),
     }
-    w.add_metadata("navscope", record)
-    w.add_metadata("navscope.events", {"count": str(len(ds.events)), "events": events_json})
+    w.write_metadata("navscope", record)
+    w.write_metadata("navscope.events", {"count": str(len(ds.events)), "events": events_json})
     if world is not None:
-        w.add_attachment(now, 0, "world.yaml", "application/yaml", world.encode())
-    w.add_attachment(now, 0, "events.json", "application/json", events_json.encode())
+        w.attach(log_time=now, create_time=0, name="world.yaml", media_type="application/yaml", data=world.encode())
+    w.attach(log_time=now, create_time=0, name="events.json", media_type="application/json", data=events_json.encode())
     if extra_arrays:
         bio = io.BytesIO()
         # mypy matches ** against savez's allow_pickle: bool; the keys are 'stream/field', never a savez option
         np.savez(bio, **extra_arrays)  # type: ignore[arg-type]
-        w.add_attachment(now, 0, "extra.npz", "application/x-npz", bio.getvalue())
+        w.attach(log_time=now, create_time=0, name="extra.npz", media_type="application/x-npz", data=bio.getvalue())
 
 
 # ------------------------------------------------------------------------------------------------ reading
@@ -781,7 +883,8 @@ def _decode_channel(
                 bad += 1
         warnings.append(f"{path}: topic {topic}: {bad} undecodable messages skipped")
     order = np.arange(n)
-    if by_sequence and n and np.array_equal(np.sort(seq), np.arange(n)):
+    # a navscope file numbers each stream's messages 1..n (0..n-1 before the Foxglove SDK wrote them)
+    if by_sequence and n and np.array_equal(np.sort(seq) - np.min(seq), np.arange(n)) and np.min(seq) in (0, 1):
         order = np.argsort(seq, kind="stable")
     return groups, order
 
