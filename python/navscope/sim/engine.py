@@ -25,6 +25,7 @@ from navscope.sim import events as ev
 from navscope.sim import sensors as sn
 from navscope.sim.controller import RouteFollower
 from navscope.sim.model import ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
+from navscope.sim.rays import RayCaster, ScanBuffers
 from navscope.sim.world import World, load_world
 
 __all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS", "check_overrides", "MAX_DURATION_S"]
@@ -160,6 +161,38 @@ class _Movers:
         u = (s - cum[k]) / max(cum[k + 1] - cum[k], 1e-12)
         return x1 + u * (x2 - x1), y1 + u * (y2 - y1), math.atan2(sign * (y2 - y1), sign * (x2 - x1))
 
+    def poses(self, i: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Mover i at the times ``t``: x, y and the quaternion's w and z (about the vertical), the numbers
+        :meth:`at` and ``(cos(yaw / 2), 0, 0, sin(yaw / 2))`` give, bit for bit: the same IEEE operations
+        elementwise, and the heading's trigonometry (one value per segment and direction) by ``math``."""
+        pts, cum, total, speed, loop, delay = self.paths[i]
+        s = np.maximum(0.0, t - delay) * speed
+        back = np.zeros(t.shape, dtype=bool)
+        if loop:
+            s = s % total
+        else:
+            s = s % (2 * total)
+            back = s > total
+            s = np.where(back, 2 * total - s, s)
+        cum_a = np.asarray(cum)
+        k = np.clip(np.searchsorted(cum_a, s, side="right") - 1, 0, len(cum) - 2)
+        x1, y1 = np.array([p[0] for p in pts[:-1]]), np.array([p[1] for p in pts[:-1]])
+        dx = np.array([b[0] - a[0] for a, b in zip(pts[:-1], pts[1:])])
+        dy = np.array([b[1] - a[1] for a, b in zip(pts[:-1], pts[1:])])
+        seg = np.array([max(cum[j + 1] - cum[j], 1e-12) for j in range(len(cum) - 1)])
+        u = (s - cum_a[k]) / seg[k]
+        # the heading of each segment, forth and back, and its half-angle's cosine and sine
+        half = [
+            [
+                (math.cos(y / 2), math.sin(y / 2))
+                for y in (math.atan2(sg * (b[1] - a[1]), sg * (b[0] - a[0])) for a, b in zip(pts[:-1], pts[1:]))
+            ]
+            for sg in (1.0, -1.0)
+        ]
+        cs = np.array(half)  # (direction, segment, cos/sin)
+        d = back.astype(int)
+        return x1[k] + u * dx[k], y1[k] + u * dy[k], cs[d, k, 0], cs[d, k, 1]
+
 
 @dataclass
 class _Trial:
@@ -264,7 +297,8 @@ def _trial(
 
 @dataclass
 class _Recording:
-    """What the physics loop records: per control tick (50 Hz) and per scan."""
+    """What the physics loop records: per control tick (50 Hz) and per scan. The loop stores each tick's whole
+    ``qpos``, ``qvel`` and ``sensordata`` rows (one copy each); :meth:`trimmed` takes the fields from them."""
 
     t: np.ndarray  #: (n,) tick stamps, s
     qpos: np.ndarray  #: (n, 7) the free joint: position and quaternion (w, x, y, z)
@@ -281,16 +315,20 @@ class _Recording:
     scan_geom: np.ndarray  #: (s, beams) the geom each ray hit, -1 none
     scan_normal: np.ndarray  #: (s, beams, 3) surface normals of the hits (world)
     scan_laser: np.ndarray  #: (s, 12) laser position and orientation (world) at each scan
+    raw_qpos: np.ndarray | None = None  #: (n, nq) each tick's qpos (the loop's buffer)
+    raw_qvel: np.ndarray | None = None  #: (n, nv)
+    raw_sensor: np.ndarray | None = None  #: (n, nsensordata)
 
     @classmethod
-    def empty(cls, n_ticks: int, n_scans: int, beams: int) -> _Recording:
+    def empty(cls, n_ticks: int, n_scans: int, beams: int, nq: int, nv: int, nsensor: int) -> _Recording:
+        none = np.zeros((0, 0))
         return cls(
             t=np.zeros(n_ticks),
-            qpos=np.zeros((n_ticks, 7)),
-            qvel=np.zeros((n_ticks, 6)),
-            wheel_pos=np.zeros((n_ticks, 4)),
-            wheel_vel=np.zeros((n_ticks, 4)),
-            imu_raw=np.zeros((n_ticks, 6)),
+            qpos=none,
+            qvel=none,
+            wheel_pos=none,
+            wheel_vel=none,
+            imu_raw=none,
             contact_force=np.zeros(n_ticks),
             contact_geom=np.full(n_ticks, -1, dtype=np.int32),
             contact_part=np.zeros(n_ticks, dtype=np.int8),
@@ -300,21 +338,29 @@ class _Recording:
             scan_geom=np.zeros((n_scans, beams), dtype=np.int32),
             scan_normal=np.zeros((n_scans, beams, 3), dtype=np.float32),
             scan_laser=np.zeros((n_scans, 12)),
+            raw_qpos=np.zeros((n_ticks, nq)),
+            raw_qvel=np.zeros((n_ticks, nv)),
+            raw_sensor=np.zeros((n_ticks, nsensor)),
         )
 
-    def trimmed(self, n_ticks: int, n_scans: int, range_max: float) -> _Recording:
-        """The first ``n_ticks`` ticks and the scans taken by the last of them; hits beyond the laser's range
+    def trimmed(self, n_ticks: int, n_scans: int, range_max: float, sm: Any, qadr: int, qv0: int) -> _Recording:
+        """The first ``n_ticks`` ticks and the scans taken by the last of them, the fields taken from the raw
+        rows (the free joint ``qadr``/``qv0``, the wheels of ``sm``); hits beyond the laser's range
         (mj_multiRay culls by bounding volumes only) become no return."""
+        assert self.raw_qpos is not None and self.raw_qvel is not None and self.raw_sensor is not None
         t = self.t[:n_ticks]
         keep = self.scan_t[:n_scans] <= t[-1] + 1e-9
         ns = int(keep.sum())
+        qp, qv = self.raw_qpos[:n_ticks], self.raw_qvel[:n_ticks]
+        # contiguous copies, as the loop once filled them, so that every later computation sees the same layout
+        c = np.ascontiguousarray
         out = _Recording(
             t,
-            self.qpos[:n_ticks],
-            self.qvel[:n_ticks],
-            self.wheel_pos[:n_ticks],
-            self.wheel_vel[:n_ticks],
-            self.imu_raw[:n_ticks],
+            c(qp[:, qadr : qadr + 7]),
+            c(qv[:, qv0 : qv0 + 6]),
+            qp[:, sm.wheel_qpos],
+            qv[:, sm.wheel_dof],
+            c(self.raw_sensor[:n_ticks, :6]),
             self.contact_force[:n_ticks],
             self.contact_geom[:n_ticks],
             self.contact_part[:n_ticks],
@@ -369,18 +415,16 @@ class _Physics:
         self.pending_late: list[tuple[int, int, slice]] = []
         self.sweep_parts = _sweep_parts(laser)
         self.n_scans_max = int(math.floor(total_steps / self.scan_period_steps + 1e-9)) + 1
-        self.rec = _Recording.empty(self.n_ticks, self.n_scans_max, laser.beams)
+        self.rec = _Recording.empty(self.n_ticks, self.n_scans_max, laser.beams, m.nq, m.nv, m.nsensordata)
 
-        # the rays, in the laser's frame
-        nray = self.nray = laser.beams
+        # the rays, in the laser's frame, cast on a thread of their own (navscope.sim.rays)
+        nray = laser.beams
         ang = laser.angle_min + laser.angle_increment * np.arange(nray)
         self.local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(nray)])
         self.geomgroup = np.ones(6, dtype=np.uint8)
         self.geomgroup[ROBOT_GROUP] = 0
-        self.ray_gid = np.zeros(nray, dtype=np.int32)
-        self.ray_dist = np.zeros(nray)
-        self.ray_normal = np.zeros(nray * 3)
-        self.vec = np.zeros(nray * 3)
+        self.scan_out = ScanBuffers(self.rec.scan_dist, self.rec.scan_geom, self.rec.scan_normal, self.rec.scan_laser)
+        self.caster: RayCaster | None = None
 
         # what a contact between two geoms means: 1 robot vs wall/obstacle/mover, 2 wheel on a bump
         self.robot_geom = robot_geom = np.zeros(m.ngeom, dtype=np.int8)
@@ -407,42 +451,19 @@ class _Physics:
             seed=trial.seed,
             **(trial.follower or {}),
         )
+        # the movers' poses, computed for a block of ticks at a time (_mover_block)
+        self.mover_block: tuple[int, np.ndarray, np.ndarray] | None = None
         self.step = 0
         self.next_scan = 0
         self.n_scans = 0
 
-    def _cast(self) -> None:
-        """One batched ray cast from where the laser is now (into the ray buffers)."""
-        m, d, site = self.m, self.d, self.sm.laser_site
-        mujoco.mj_kinematics(m, d)
-        pnt = d.site_xpos[site]
-        R = d.site_xmat[site].reshape(3, 3)
-        self.vec[:] = (self.local @ R.T).ravel()
-        mujoco.mj_multiRay(
-            m,
-            d,
-            pnt,
-            self.vec,
-            self.geomgroup,
-            1,
-            -1,
-            self.ray_gid,
-            self.ray_dist,
-            self.ray_normal,
-            self.nray,
-            self.trial.laser.cast_limit,
-        )
-
     def scan(self) -> None:
-        """A scan at the current physics step (its even beams only, for an interlaced scanner)."""
-        self._cast()
-        rec, n, d, site = self.rec, self.n_scans, self.d, self.sm.laser_site
-        rec.scan_t[n] = self.step * TIMESTEP
-        rec.scan_dist[n] = self.ray_dist
-        rec.scan_geom[n] = self.ray_gid
-        rec.scan_normal[n] = self.ray_normal.reshape(self.nray, 3)
-        rec.scan_laser[n, :3] = d.site_xpos[site]
-        rec.scan_laser[n, 3:] = d.site_xmat[site]
+        """A scan at the current physics step (its even beams only, for an interlaced scanner): its cast is
+        queued with the state now."""
+        assert self.caster is not None
+        n = self.n_scans
+        self.rec.scan_t[n] = self.step * TIMESTEP
+        self.caster.cast(self.d, n)
         late = [(self.step + off, n, part) for off, part in self.sweep_parts]
         if self.odd_steps:
             late.append((self.step + self.odd_steps, n, slice(1, None, 2)))
@@ -450,31 +471,25 @@ class _Physics:
             bisect.insort(self.pending_late, item, key=lambda x: (x[0], x[1]))
         self.n_scans += 1
 
-    def late_cast(self, i: int, beams: slice) -> None:
-        """A later part of scan i, from where the laser is now: those beams replace the first cast's (the odd
-        sweep of an interlaced scanner; a part of a sweeping one)."""
-        self._cast()
-        rec = self.rec
-        rec.scan_dist[i, beams] = self.ray_dist[beams]
-        rec.scan_geom[i, beams] = self.ray_gid[beams]
-        rec.scan_normal[i, beams] = self.ray_normal.reshape(self.nray, 3)[beams]
-
     def record(self, k: int) -> None:
         """Tick k: the state, the wheels, the IMU sensors and the robot's contacts."""
-        m, d, rec, qadr, qv0 = self.m, self.d, self.rec, self.qadr, self.qv0
+        d, rec = self.d, self.rec
         rec.t[k] = self.step * TIMESTEP
-        rec.qpos[k] = d.qpos[qadr : qadr + 7]
-        rec.qvel[k] = d.qvel[qv0 : qv0 + 6]
-        rec.wheel_pos[k] = d.qpos[self.sm.wheel_qpos]
-        rec.wheel_vel[k] = d.qvel[self.sm.wheel_dof]
-        rec.imu_raw[k] = d.sensordata[:6]
+        rec.raw_qpos[k] = d.qpos  # type: ignore[index]
+        rec.raw_qvel[k] = d.qvel  # type: ignore[index]
+        rec.raw_sensor[k] = d.sensordata  # type: ignore[index]
         ncon = d.ncon
         if not ncon:
             return
         geom = d.contact.geom[:ncon]
         code = self.pair_code[geom[:, 0], geom[:, 1]]
-        if not code.any():
-            return
+        if code.any():
+            self._contacts(k, geom, code)
+
+    def _contacts(self, k: int, geom: np.ndarray, code: np.ndarray) -> None:
+        """Tick k's contacts of the robot with walls, obstacles and movers (code 1), and of a wheel on a bump
+        (code 2)."""
+        m, d, rec = self.m, self.d, self.rec
         robot_geom = self.robot_geom
         hit = np.flatnonzero(code == 1)
         if hit.size:
@@ -494,6 +509,28 @@ class _Physics:
             g1, g2 = int(geom[on[0], 0]), int(geom[on[0], 1])
             rec.bump[k] = max(self.bump_index[g1], self.bump_index[g2])
 
+    def _mover_block(self, k: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """(first tick, mocap_pos rows, mocap_quat rows) of the block of ticks holding tick k: the movers at
+        the ends of the ticks, every other mocap body as it is."""
+        blk = self.mover_block
+        if blk is not None and blk[0] <= k < blk[0] + blk[1].shape[0]:
+            return blk
+        k0 = k
+        k1 = min(self.n_ticks, k0 + _MOVER_BLOCK)
+        ticks = np.arange(k0, k1)
+        t_end = (ticks - 1) * self.ctrl_dt + self.ctrl_dt
+        pos = np.repeat(self.d.mocap_pos[None], len(ticks), axis=0)
+        quat = np.repeat(self.d.mocap_quat[None], len(ticks), axis=0)
+        for i, mid in enumerate(self.sm.mover_mocap):
+            x, y, qw, qz = self.movers.poses(i, t_end)
+            pos[:, mid, 0] = x
+            pos[:, mid, 1] = y
+            quat[:, mid] = 0.0
+            quat[:, mid, 0] = qw
+            quat[:, mid, 3] = qz
+        self.mover_block = (k0, pos, quat)
+        return self.mover_block
+
     def drive(self, k: int) -> None:
         """The controls for the ticks k-1 -> k: the route follower's wheel speeds, the movers' next poses."""
         d, qadr, ctrl_dt, robot = self.d, self.qadr, self.ctrl_dt, self.trial.robot
@@ -511,18 +548,14 @@ class _Physics:
         if big > wmax:
             wl *= wmax / big
             wr *= wmax / big
-        d.ctrl[0] = wl
-        d.ctrl[1] = wr
-        d.ctrl[2] = wl
-        d.ctrl[3] = wr
-        for i, mid in enumerate(self.sm.mover_mocap):
-            mx, my, myaw = self.movers.at(i, t + ctrl_dt)
-            d.mocap_pos[mid, 0] = mx
-            d.mocap_pos[mid, 1] = my
-            d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
+        d.ctrl[0:4] = (wl, wr, wl, wr)
+        if self.sm.mover_mocap:
+            k0, pos, quat = self._mover_block(k)
+            d.mocap_pos[:] = pos[k - k0]
+            d.mocap_quat[:] = quat[k - k0]
 
     def advance(self, target: int) -> None:
-        """Step the physics to step ``target``, casting each scan and later cast due on the way at its step."""
+        """Step the physics to step ``target``, queueing each scan and later cast due on the way at its step."""
         m, d = self.m, self.d
         pending = self.pending_late
         while True:
@@ -536,7 +569,8 @@ class _Physics:
                 if o_step > self.step:
                     mujoco.mj_step(m, d, nstep=o_step - self.step)
                     self.step = o_step
-                self.late_cast(i, beams)
+                assert self.caster is not None
+                self.caster.cast(d, i, beams)
                 continue
             if s_step > self.step:
                 mujoco.mj_step(m, d, nstep=s_step - self.step)
@@ -549,11 +583,22 @@ class _Physics:
 
     def run(self, report: Progress | None) -> _Recording:
         """Drive the route (to the time cap, or 2 s past the route's end) and return what was recorded."""
+        laser = self.trial.laser
+        self.caster = RayCaster(self.m, self.sm.laser_site, self.local, self.geomgroup, laser.cast_limit, self.scan_out)
+        try:
+            k_end = self._loop(report)
+        finally:
+            self.caster.close()  # every queued cast made (and a cast's error raised) before the scans are used
+        rec = self.rec.trimmed(k_end, self.n_scans, laser.cast_limit, self.sm, self.qadr, self.qv0)
+        self.rec.raw_qpos = self.rec.raw_qvel = self.rec.raw_sensor = None
+        return rec
+
+    def _loop(self, report: Progress | None) -> int:
+        """The ticks to the end of the run; returns the number of ticks recorded."""
         cap_s = int(round(self.trial.duration_cap))
         if report is not None:
             report("simulate", 0, cap_s)
         # the scan at t = 0 and the first record
-        mujoco.mj_kinematics(self.m, self.d)
         self.scan()
         self.next_scan = 1
         self.record(0)
@@ -576,7 +621,11 @@ class _Physics:
             # the route may end before the time cap: the run is complete, so its progress ends full at its end
             end_s = int(round((k_end - 1) * self.ctrl_dt))
             report("simulate", end_s, end_s)
-        return self.rec.trimmed(k_end, self.n_scans, self.trial.laser.cast_limit)
+        return k_end
+
+
+#: ticks of the movers' poses computed at a time (a few hundred kB per mover)
+_MOVER_BLOCK = 4096
 
 
 def simulate(
