@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -318,6 +318,10 @@ class _Recording:
     raw_qpos: np.ndarray | None = None  #: (n, nq) each tick's qpos (the loop's buffer)
     raw_qvel: np.ndarray | None = None  #: (n, nv)
     raw_sensor: np.ndarray | None = None  #: (n, nsensordata)
+    #: blocks of scans whose derived geometry the cast thread computed while the physics went on, by their
+    #: first scan: the view geometry (events.view_block) and the hit geometry (_hit_block, a profile's errors)
+    view_done: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+    hit_done: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     @classmethod
     def empty(cls, n_ticks: int, n_scans: int, beams: int, nq: int, nv: int, nsensor: int) -> _Recording:
@@ -371,10 +375,16 @@ class _Recording:
             self.scan_normal[:ns],
             self.scan_laser[:ns],
         )
-        far = range_max < out.scan_dist
-        out.scan_dist[far] = -1.0
-        out.scan_geom[far] = -1
+        _trim_far(out.scan_dist, out.scan_geom, range_max)
+        out.view_done, out.hit_done = self.view_done, self.hit_done
         return out
+
+
+def _trim_far(dist: np.ndarray, geom: np.ndarray, range_max: float) -> None:
+    """Hits beyond ``range_max`` become no return (in place; done twice, the same)."""
+    far = range_max < dist
+    dist[far] = -1.0
+    geom[far] = -1
 
 
 class _Physics:
@@ -425,6 +435,9 @@ class _Physics:
         self.geomgroup[ROBOT_GROUP] = 0
         self.scan_out = ScanBuffers(self.rec.scan_dist, self.rec.scan_geom, self.rec.scan_normal, self.rec.scan_laser)
         self.caster: RayCaster | None = None
+        self.block_end = _SCAN_BLOCK  #: the end of the next block of scans to hand to the cast thread when complete
+        errors = trial.laser_errors
+        self.hit_blocks = errors is not None and errors.active
 
         # what a contact between two geoms means: 1 robot vs wall/obstacle/mover, 2 wheel on a bump
         self.robot_geom = robot_geom = np.zeros(m.ngeom, dtype=np.int8)
@@ -470,6 +483,25 @@ class _Physics:
         for item in late:
             bisect.insort(self.pending_late, item, key=lambda x: (x[0], x[1]))
         self.n_scans += 1
+        if self.n_scans >= self.block_end:
+            self._queue_blocks()
+
+    def _queue_blocks(self) -> None:
+        """Hand each block of scans whose every cast is queued to the cast thread (:meth:`_scan_block`, made
+        after those casts)."""
+        assert self.caster is not None
+        while self.n_scans >= self.block_end and all(p[1] >= self.block_end for p in self.pending_late):
+            self.caster.then(self._scan_block, self.block_end - _SCAN_BLOCK, self.block_end)
+            self.block_end += _SCAN_BLOCK
+
+    def _scan_block(self, a: int, b: int) -> None:
+        """On the cast thread, scans [a, b) cast: what is later derived from them block by block, computed now
+        from the same rows (far hits trimmed first, as :meth:`_Recording.trimmed` does)."""
+        rec, laser = self.rec, self.trial.laser
+        _trim_far(rec.scan_dist[a:b], rec.scan_geom[a:b], laser.cast_limit)
+        rec.view_done[a] = ev.view_block(rec.scan_dist[a:b], rec.scan_normal[a:b], rec.scan_laser[a:b], laser)
+        if self.hit_blocks:
+            rec.hit_done[a] = _hit_block(laser, rec.scan_dist[a:b], rec.scan_normal[a:b], rec.scan_laser[a:b])
 
     def record(self, k: int) -> None:
         """Tick k: the state, the wheels, the IMU sensors and the robot's contacts."""
@@ -571,6 +603,8 @@ class _Physics:
                     self.step = o_step
                 assert self.caster is not None
                 self.caster.cast(d, i, beams)
+                if self.n_scans >= self.block_end:
+                    self._queue_blocks()
                 continue
             if s_step > self.step:
                 mujoco.mj_step(m, d, nstep=s_step - self.step)
@@ -825,29 +859,41 @@ def _sweep_parts(laser: LaserModel) -> list[tuple[int, slice]]:
 def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarray]:
     """(scans, beams) incidence of each ray (deg; 0 head-on) on the line through its neighbours' hits, the rule
     the calibration measures dropouts by (:func:`navscope.dataset.neighbour_incidence`; a ray whose neighbour
-    hit nothing takes the hit's normal); and (scans, beams, 2) the hit points in the world (NaN: no hit)."""
+    hit nothing takes the hit's normal); and (scans, beams, 2) the hit points in the world (NaN: no hit).
+    A full block the cast thread computed already (``rec.hit_done``) is taken as it is."""
     laser = trial.laser
-    ang = laser.angle_min + laser.angle_increment * np.arange(laser.beams)
-    local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(laser.beams)])
     n = rec.scan_dist.shape[0]
     incidence = np.empty((n, laser.beams))
     xy = np.empty((n, laser.beams, 2))
     # in blocks of scans: the (scans, beams, 3) temporaries of an hour-long drive would take most of a GB
-    for a in range(0, n, _HIT_BLOCK):
-        b = min(n, a + _HIT_BLOCK)
-        R = rec.scan_laser[a:b, 3:].reshape(-1, 3, 3)
-        dirs = np.einsum("bj,nij->nbi", local, R)
-        cos_inc = np.abs(np.sum(dirs * rec.scan_normal[a:b], axis=2))
-        d = np.where(rec.scan_dist[a:b] >= 0, rec.scan_dist[a:b], np.nan)
-        xy[a:b] = rec.scan_laser[a:b, None, :2] + dirs[:, :, :2] * d[:, :, None]
-        by_normal = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
-        by_neighbours = np.degrees(neighbour_incidence(ang, d))
-        incidence[a:b] = np.where(np.isfinite(by_neighbours), by_neighbours, by_normal)
+    for a in range(0, n, _SCAN_BLOCK):
+        b = min(n, a + _SCAN_BLOCK)
+        done = rec.hit_done.get(a) if b - a == _SCAN_BLOCK else None
+        incidence[a:b], xy[a:b] = done or _hit_block(
+            laser, rec.scan_dist[a:b], rec.scan_normal[a:b], rec.scan_laser[a:b]
+        )
     return incidence, xy
 
 
-#: scans per block of the hit geometry (a few MB of temporaries per block)
-_HIT_BLOCK = 2048
+def _hit_block(
+    laser: LaserModel, dist: np.ndarray, normal: np.ndarray, pose: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_hit_geometry` of one block of scans: (incidence, hit points)."""
+    ang = laser.angle_min + laser.angle_increment * np.arange(laser.beams)
+    local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(laser.beams)])
+    R = pose[:, 3:].reshape(-1, 3, 3)
+    dirs = np.einsum("bj,nij->nbi", local, R)
+    cos_inc = np.abs(np.sum(dirs * normal, axis=2))
+    d = np.where(dist >= 0, dist, np.nan)
+    xy = pose[:, None, :2] + dirs[:, :, :2] * d[:, :, None]
+    by_normal = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
+    by_neighbours = np.degrees(neighbour_incidence(ang, d))
+    return np.where(np.isfinite(by_neighbours), by_neighbours, by_normal), xy
+
+
+#: scans per block of the derived scan geometry (the view and hit geometry; a few MB of temporaries per
+#: block): the blocks of events.view_geometry, so that the cast thread computes those very blocks
+_SCAN_BLOCK = ev.VIEW_BLOCK
 
 
 def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) -> Dataset:

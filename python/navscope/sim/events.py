@@ -11,6 +11,7 @@ is made in one place, :meth:`navscope.dataset.Event.to_dict`: a new detail key w
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -50,7 +51,13 @@ def _pose(poses: np.ndarray, k: int) -> tuple[float, float, float]:
     return (float(p[0]), float(p[1]), float(p[2]))
 
 
-def view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray, laser) -> dict[str, np.ndarray]:
+def view_geometry(
+    dist: np.ndarray,
+    normals: np.ndarray,
+    laser_pose: np.ndarray,
+    laser,
+    done: Mapping[int, dict[str, np.ndarray]] | None = None,
+) -> dict[str, np.ndarray]:
     """What the true scene lets a scan matcher observe, per scan (from the exact hits and surface normals).
 
     The point-to-line information matrix H = sum a a^T with a = [n_x, n_y, (p x n) / L] in the laser frame
@@ -58,21 +65,26 @@ def view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray,
     Returns ``condition`` (lambda_min / lambda_max), ``weak`` (unit eigenvector of lambda_min, laser frame),
     ``weak_world`` (its translation part in the world, unit or zero), ``valid_ratio`` and ``eig`` (N, 3).
     Computed in blocks of scans: the (scans, beams, 3) temporaries of an hour-long drive would take most of a
-    GB.
+    GB. ``done``: blocks already computed (:func:`view_block` of the same rows), by their first scan; a full
+    block found there is taken as it is (the simulator computes them while it drives).
     """
     n = dist.shape[0]
+    done = done or {}
     parts = [
-        _view_geometry(dist[a : a + _VIEW_BLOCK], normals[a : a + _VIEW_BLOCK], laser_pose[a : a + _VIEW_BLOCK], laser)
-        for a in range(0, max(n, 1), _VIEW_BLOCK)
+        done[a]
+        if a in done and a + VIEW_BLOCK <= n
+        else view_block(dist[a : a + VIEW_BLOCK], normals[a : a + VIEW_BLOCK], laser_pose[a : a + VIEW_BLOCK], laser)
+        for a in range(0, max(n, 1), VIEW_BLOCK)
     ]
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 #: scans per block of view_geometry (a few MB of temporaries per block)
-_VIEW_BLOCK = 2048
+VIEW_BLOCK = 2048
 
 
-def _view_geometry(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray, laser) -> dict[str, np.ndarray]:
+def view_block(dist: np.ndarray, normals: np.ndarray, laser_pose: np.ndarray, laser) -> dict[str, np.ndarray]:
+    """:func:`view_geometry` of one block of scans (``VIEW_BLOCK`` scans, the last block fewer)."""
     n_scans, nb = dist.shape
     ang = laser.angle_min + laser.angle_increment * np.arange(nb)
     valid = (dist > laser.range_min) & (dist <= laser.range_max)
@@ -310,7 +322,8 @@ def _degenerate_views(ticks: _Ticks, rec: Recording, laser: Any) -> list[Event]:
     st = rec.scan_t
     if not len(st):
         return []
-    geo = view_geometry(rec.scan_dist, rec.scan_normal, rec.scan_laser, laser)
+    # the blocks the simulator computed while it drove, if any (sim.engine: ``view_done``)
+    geo = view_geometry(rec.scan_dist, rec.scan_normal, rec.scan_laser, laser, getattr(rec, "view_done", None))
     cond, weak, ww, vr = geo["condition"], geo["weak"], geo["weak_world"], geo["valid_ratio"]
     bad = (cond < DEGENERATE_CONDITION) | (vr < FEW_RETURNS)
     out = []

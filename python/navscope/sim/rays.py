@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import queue
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,8 +39,9 @@ class RayCaster:
     """Casts the laser's beams from posed copies of the model's state, on a worker thread.
 
     ``local``: (beams, 3) the rays in the laser's frame; ``geomgroup``: the geom groups the rays see;
-    ``cutoff``: the cast's distance limit. :meth:`cast` queues one cast; :meth:`close` waits for every queued
-    cast and raises what the worker raised, if anything.
+    ``cutoff``: the cast's distance limit. :meth:`cast` queues one cast, :meth:`then` a function to call once
+    the casts queued before it are made; :meth:`close` waits for all of them and raises what the worker raised,
+    if anything.
     """
 
     def __init__(
@@ -71,6 +73,10 @@ class RayCaster:
         else:
             self._jobs.put((scan, beams, data.qpos.copy(), None, None))
 
+    def then(self, fn: Callable[..., None], *args: Any) -> None:
+        """Queue ``fn(*args)``, called on the worker once every cast queued before it is made."""
+        self._jobs.put((fn, args))
+
     def close(self) -> None:
         """Wait for every queued cast; raise the worker's error, if it had one."""
         if self._thread.is_alive():
@@ -87,7 +93,10 @@ class RayCaster:
             if self.error is not None:
                 continue  # drain: the error is raised by close()
             try:
-                self._cast(*job)
+                if len(job) == 2:
+                    job[0](*job[1])
+                else:
+                    self._cast(*job)
             except BaseException as exc:  # raised in the simulating thread by close()
                 self.error = exc
 
