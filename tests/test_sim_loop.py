@@ -14,8 +14,7 @@ from hypothesis import strategies as st
 
 from navscope.sim import engine as E
 from navscope.sim import events as ev
-from navscope.sim import simulate
-from navscope.sim.rays import RayCaster, ScanBuffers
+from navscope.sim import rays, simulate
 from navscope.sim.world import load_world
 
 MOVERS = """\
@@ -53,38 +52,68 @@ def _settled(world: str, ticks: int) -> E._Physics:
     return ph
 
 
-def test_a_cast_from_a_copy_of_the_state_is_the_cast_in_the_loop():
+def _spec(ph: E._Physics, n_scans: int) -> rays._Spec:
+    return rays._Spec(ph.m, ph.sm.laser_site, ph.local, ph.geomgroup, ph.trial.laser, n_scans, False)
+
+
+@pytest.mark.parametrize("kind", [rays.RayCaster, rays.InlineCaster])
+def test_a_cast_from_a_copy_of_the_state_is_the_cast_in_the_loop(kind):
     ph = _settled("dm-mapping", 200)
     m, d, site, nb = ph.m, ph.d, ph.sm.laser_site, ph.trial.laser.beams
-    out = ScanBuffers(np.zeros((2, nb)), np.zeros((2, nb), dtype=np.int32), np.zeros((2, nb, 3)), np.zeros((2, 12)))
-    caster = RayCaster(m, site, ph.local, ph.geomgroup, ph.trial.laser.cast_limit, out)
+    caster = kind(_spec(ph, 2))
     caster.cast(d, 0)
     caster.cast(d, 1, slice(1, None, 2))
     caster.close()
-    # the cast as the loop made it, on the simulation's own data
+    out = caster.out
+    # the cast as the loop once made it, on the simulation's own data
     mujoco.mj_kinematics(m, d)
     gid, dist, nrm = np.zeros(nb, dtype=np.int32), np.zeros(nb), np.zeros(3 * nb)
     vec = (ph.local @ d.site_xmat[site].reshape(3, 3).T).ravel()
     mujoco.mj_multiRay(m, d, d.site_xpos[site], vec, ph.geomgroup, 1, -1, gid, dist, nrm, nb, ph.trial.laser.cast_limit)
     assert np.array_equal(out.dist[0], dist) and np.array_equal(out.geom[0], gid)
-    assert np.array_equal(out.normal[0], nrm.reshape(nb, 3))
+    assert np.array_equal(out.normal[0], nrm.reshape(nb, 3).astype(np.float32))
     assert np.array_equal(out.laser[0], np.concatenate([d.site_xpos[site], d.site_xmat[site]]))
     assert np.array_equal(out.dist[1, 1::2], dist[1::2]) and not out.dist[1, 0::2].any()
 
 
-def test_an_error_on_the_cast_thread_is_raised_by_close():
+def test_an_error_in_the_cast_process_is_raised_by_close_and_nothing_blocks():
     ph = _settled("box-room", 2)
-    nb = ph.trial.laser.beams
-    out = ScanBuffers(np.zeros((1, nb)), np.zeros((1, nb), dtype=np.int32), np.zeros((1, nb, 3)), np.zeros((1, 12)))
-    caster = RayCaster(ph.m, ph.sm.laser_site, ph.local, ph.geomgroup, 10.0, out)
-
-    def fails() -> None:
-        raise ValueError("a block failed")
-
-    caster.then(fails)
-    caster.cast(ph.d, 0)
-    with pytest.raises(ValueError, match="a block failed"):
+    caster = rays.RayCaster(_spec(ph, 1))
+    for _ in range(3000):  # more than a pipe holds: the caster drains what follows its error
+        caster.cast(ph.d, 5)
+    with pytest.raises(RuntimeError, match="the laser's ray casts failed: IndexError"):
         caster.close()
+
+
+def test_a_cast_process_that_dies_is_an_error_not_a_hang():
+    ph = _settled("box-room", 2)
+    caster = rays.RayCaster(_spec(ph, 4))
+    caster.cast(ph.d, 0)
+    caster._proc.kill()
+    caster._proc.wait()
+    with pytest.raises(RuntimeError, match="the laser's ray casts failed|stopped taking work"):
+        for i in range(4000):
+            caster.cast(ph.d, i % 4)
+        caster.close()
+
+
+def test_where_no_process_may_start_the_casts_are_made_inline(monkeypatch):
+    ph = _settled("box-room", 2)
+    args = (ph.m, ph.sm.laser_site, ph.local, ph.geomgroup, ph.trial.laser, rays.PROCESS_MIN_SCANS, False)
+    short = (*args[:5], rays.PROCESS_MIN_SCANS - 1, False)
+    assert isinstance(rays.make_caster(*short), rays.InlineCaster)  # a short run does not wait for a process
+    long = rays.make_caster(*args)
+    assert isinstance(long, rays.RayCaster)
+    long.close()
+    monkeypatch.setattr(rays.multiprocessing.current_process(), "daemon", True, raising=False)
+    assert isinstance(rays.make_caster(*args), rays.InlineCaster)
+    monkeypatch.undo()
+
+    def no_process(*a, **k):
+        raise OSError(12, "Cannot allocate memory")
+
+    monkeypatch.setattr(rays.subprocess, "Popen", no_process)
+    assert isinstance(rays.make_caster(*args), rays.InlineCaster)
 
 
 def test_view_geometry_takes_full_blocks_done_before_and_computes_the_rest():
@@ -110,28 +139,32 @@ def test_view_geometry_takes_full_blocks_done_before_and_computes_the_rest():
 @pytest.mark.parametrize("world, profile", [("real-quirks", "intel"), ("dm-mapping", None)])
 def test_scan_blocks_derived_while_driving_give_the_dataset_derived_at_the_end(monkeypatch, world, profile):
     """Small blocks, so that a short drive has many: an interlaced laser (casts that come after the next scan
-    at 50 Hz), a profile's laser errors (the hit geometry), movers; the same dataset as without the blocks."""
+    at 50 Hz), a profile's laser errors (the hit geometry), movers; the same dataset with the caster in its own
+    process, inline, and without blocks derived while driving."""
+    casters = []
+    make = rays.make_caster
 
-    calls: list[tuple[int, int]] = []
-    scan_block = E._Physics._scan_block
-
-    def counted(self, a: int, b: int) -> None:
-        calls.append((a, b))
-        scan_block(self, a, b)
-
-    def run(blocks: bool):
+    def run(how: str):
+        monkeypatch.setattr(rays, "PROCESS_MIN_SCANS", 0)
         monkeypatch.setattr(ev, "VIEW_BLOCK", 16)
         monkeypatch.setattr(E, "_SCAN_BLOCK", 16)
-        monkeypatch.setattr(E._Physics, "_scan_block", counted)
-        if not blocks:
+        if how == "inline":
+            monkeypatch.setattr(
+                E, "make_caster", lambda *a: casters.append(rays.InlineCaster(rays._Spec(*a))) or casters[-1]
+            )
+        else:
+            monkeypatch.setattr(E, "make_caster", lambda *a: casters.append(make(*a)) or casters[-1])
+        if how == "no blocks":
             monkeypatch.setattr(E._Physics, "_queue_blocks", lambda self: None)
         ds = simulate(world, seed=3, duration=6.0, rate_laser=50.0, profile=profile)
         monkeypatch.undo()
         return ds
 
-    a = run(True)
-    # every full block of the drive, in order, on the cast thread
-    assert calls == [(i, i + 16) for i in range(0, len(a.scans) - 15, 16)]
-    b = run(False)
-    assert np.array_equal(a.scans.ranges, b.scans.ranges)
-    assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events]
+    a = run("process")
+    assert isinstance(casters[0], rays.RayCaster)
+    # every full block of the drive, in order
+    assert casters[0].blocks == [(i, i + 16) for i in range(0, len(a.scans) - 15, 16)]
+    for how in ("inline", "no blocks"):
+        b = run(how)
+        assert np.array_equal(a.scans.ranges, b.scans.ranges), how
+        assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events], how

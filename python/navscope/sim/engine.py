@@ -19,13 +19,13 @@ import numpy as np
 
 import navscope
 from navscope.base.progress import Progress, checked_progress
-from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels, neighbour_incidence
+from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import ConfigError
 from navscope.sim import events as ev
 from navscope.sim import sensors as sn
 from navscope.sim.controller import RouteFollower
 from navscope.sim.model import ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
-from navscope.sim.rays import RayCaster, ScanBuffers
+from navscope.sim.rays import InlineCaster, RayCaster, hit_block, make_caster, trim_far
 from navscope.sim.world import World, load_world
 
 __all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS", "check_overrides", "MAX_DURATION_S"]
@@ -338,10 +338,11 @@ class _Recording:
             contact_part=np.zeros(n_ticks, dtype=np.int8),
             bump=np.full(n_ticks, -1, dtype=np.int32),
             scan_t=np.zeros(n_scans),
-            scan_dist=np.zeros((n_scans, beams)),
-            scan_geom=np.zeros((n_scans, beams), dtype=np.int32),
-            scan_normal=np.zeros((n_scans, beams, 3), dtype=np.float32),
-            scan_laser=np.zeros((n_scans, 12)),
+            # the scans' arrays are the laser caster's (sim.rays), set when the run starts
+            scan_dist=none,
+            scan_geom=none,
+            scan_normal=none,
+            scan_laser=none,
             raw_qpos=np.zeros((n_ticks, nq)),
             raw_qvel=np.zeros((n_ticks, nv)),
             raw_sensor=np.zeros((n_ticks, nsensor)),
@@ -375,16 +376,9 @@ class _Recording:
             self.scan_normal[:ns],
             self.scan_laser[:ns],
         )
-        _trim_far(out.scan_dist, out.scan_geom, range_max)
+        trim_far(out.scan_dist, out.scan_geom, range_max)
         out.view_done, out.hit_done = self.view_done, self.hit_done
         return out
-
-
-def _trim_far(dist: np.ndarray, geom: np.ndarray, range_max: float) -> None:
-    """Hits beyond ``range_max`` become no return (in place; done twice, the same)."""
-    far = range_max < dist
-    dist[far] = -1.0
-    geom[far] = -1
 
 
 class _Physics:
@@ -433,8 +427,7 @@ class _Physics:
         self.local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(nray)])
         self.geomgroup = np.ones(6, dtype=np.uint8)
         self.geomgroup[ROBOT_GROUP] = 0
-        self.scan_out = ScanBuffers(self.rec.scan_dist, self.rec.scan_geom, self.rec.scan_normal, self.rec.scan_laser)
-        self.caster: RayCaster | None = None
+        self.caster: RayCaster | InlineCaster | None = None
         self.block_end = _SCAN_BLOCK  #: the end of the next block of scans to hand to the cast thread when complete
         errors = trial.laser_errors
         self.hit_blocks = errors is not None and errors.active
@@ -453,6 +446,7 @@ class _Physics:
         pair_code[np.ix_(obstacle_mask, is_robot)] = 1
         pair_code[np.ix_(is_wheel, is_bump)] = 2
         pair_code[np.ix_(is_bump, is_wheel)] = 2
+        self.marked_pairs = {(int(a), int(b)) for a, b in zip(*np.nonzero(pair_code))}
         self.f6 = np.zeros(6)
 
         self.follower = RouteFollower(
@@ -491,17 +485,8 @@ class _Physics:
         after those casts)."""
         assert self.caster is not None
         while self.n_scans >= self.block_end and all(p[1] >= self.block_end for p in self.pending_late):
-            self.caster.then(self._scan_block, self.block_end - _SCAN_BLOCK, self.block_end)
+            self.caster.block(self.block_end - _SCAN_BLOCK, self.block_end)
             self.block_end += _SCAN_BLOCK
-
-    def _scan_block(self, a: int, b: int) -> None:
-        """On the cast thread, scans [a, b) cast: what is later derived from them block by block, computed now
-        from the same rows (far hits trimmed first, as :meth:`_Recording.trimmed` does)."""
-        rec, laser = self.rec, self.trial.laser
-        _trim_far(rec.scan_dist[a:b], rec.scan_geom[a:b], laser.cast_limit)
-        rec.view_done[a] = ev.view_block(rec.scan_dist[a:b], rec.scan_normal[a:b], rec.scan_laser[a:b], laser)
-        if self.hit_blocks:
-            rec.hit_done[a] = _hit_block(laser, rec.scan_dist[a:b], rec.scan_normal[a:b], rec.scan_laser[a:b])
 
     def record(self, k: int) -> None:
         """Tick k: the state, the wheels, the IMU sensors and the robot's contacts."""
@@ -514,9 +499,13 @@ class _Physics:
         if not ncon:
             return
         geom = d.contact.geom[:ncon]
-        code = self.pair_code[geom[:, 0], geom[:, 1]]
-        if code.any():
-            self._contacts(k, geom, code)
+        # most ticks hold only the wheels on the floor: a set lookup per contact (a fancy index and any() of
+        # numpy cost ten times as much on these few pairs)
+        marked = self.marked_pairs
+        for pair in map(tuple, geom.tolist()):
+            if pair in marked:
+                self._contacts(k, geom, self.pair_code[geom[:, 0], geom[:, 1]])
+                return
 
     def _contacts(self, k: int, geom: np.ndarray, code: np.ndarray) -> None:
         """Tick k's contacts of the robot with walls, obstacles and movers (code 1), and of a wheel on a bump
@@ -567,10 +556,11 @@ class _Physics:
         """The controls for the ticks k-1 -> k: the route follower's wheel speeds, the movers' next poses."""
         d, qadr, ctrl_dt, robot = self.d, self.qadr, self.ctrl_dt, self.trial.robot
         t = (k - 1) * ctrl_dt
-        q = d.qpos
-        qw, qx, qy, qz = q[qadr + 3], q[qadr + 4], q[qadr + 5], q[qadr + 6]
+        # Python floats: the same doubles as numpy's scalars, and their arithmetic (the follower's) is the same
+        # IEEE arithmetic at a fraction of the cost
+        x, y, _, qw, qx, qy, qz = d.qpos[qadr : qadr + 7].tolist()
         yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        v, om = self.follower.command(t, q[qadr], q[qadr + 1], yaw, ctrl_dt)
+        v, om = self.follower.command(t, x, y, yaw, ctrl_dt)
         r = robot.wheel_radius
         half_b = robot.effective_track / 2
         wmax = robot.top_speed / r
@@ -617,15 +607,25 @@ class _Physics:
 
     def run(self, report: Progress | None) -> _Recording:
         """Drive the route (to the time cap, or 2 s past the route's end) and return what was recorded."""
-        laser = self.trial.laser
-        self.caster = RayCaster(self.m, self.sm.laser_site, self.local, self.geomgroup, laser.cast_limit, self.scan_out)
+        laser, rec = self.trial.laser, self.rec
+        self.caster = caster = make_caster(
+            self.m, self.sm.laser_site, self.local, self.geomgroup, laser, self.n_scans_max, self.hit_blocks
+        )
+        out = caster.out
+        rec.scan_dist, rec.scan_geom, rec.scan_normal, rec.scan_laser = out.dist, out.geom, out.normal, out.laser
         try:
             k_end = self._loop(report)
-        finally:
-            self.caster.close()  # every queued cast made (and a cast's error raised) before the scans are used
-        rec = self.rec.trimmed(k_end, self.n_scans, laser.cast_limit, self.sm, self.qadr, self.qv0)
-        self.rec.raw_qpos = self.rec.raw_qvel = self.rec.raw_sensor = None
-        return rec
+        except BaseException:
+            caster.abort()
+            raise
+        caster.close()  # every queued cast and block made (and the caster's error raised) before they are read
+        for a, b in caster.blocks:
+            rec.view_done[a] = {k: v[a:b] for k, v in out.view.items()}
+            if out.hit is not None:
+                rec.hit_done[a] = (out.hit[0][a:b], out.hit[1][a:b])
+        trimmed = rec.trimmed(k_end, self.n_scans, laser.cast_limit, self.sm, self.qadr, self.qv0)
+        rec.raw_qpos = rec.raw_qvel = rec.raw_sensor = None
+        return trimmed
 
     def _loop(self, report: Progress | None) -> int:
         """The ticks to the end of the run; returns the number of ticks recorded."""
@@ -869,26 +869,10 @@ def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarra
     for a in range(0, n, _SCAN_BLOCK):
         b = min(n, a + _SCAN_BLOCK)
         done = rec.hit_done.get(a) if b - a == _SCAN_BLOCK else None
-        incidence[a:b], xy[a:b] = done or _hit_block(
+        incidence[a:b], xy[a:b] = done or hit_block(
             laser, rec.scan_dist[a:b], rec.scan_normal[a:b], rec.scan_laser[a:b]
         )
     return incidence, xy
-
-
-def _hit_block(
-    laser: LaserModel, dist: np.ndarray, normal: np.ndarray, pose: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_hit_geometry` of one block of scans: (incidence, hit points)."""
-    ang = laser.angle_min + laser.angle_increment * np.arange(laser.beams)
-    local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(laser.beams)])
-    R = pose[:, 3:].reshape(-1, 3, 3)
-    dirs = np.einsum("bj,nij->nbi", local, R)
-    cos_inc = np.abs(np.sum(dirs * normal, axis=2))
-    d = np.where(dist >= 0, dist, np.nan)
-    xy = pose[:, None, :2] + dirs[:, :, :2] * d[:, :, None]
-    by_normal = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
-    by_neighbours = np.degrees(neighbour_incidence(ang, d))
-    return np.where(np.isfinite(by_neighbours), by_neighbours, by_normal), xy
 
 
 #: scans per block of the derived scan geometry (the view and hit geometry; a few MB of temporaries per
