@@ -462,6 +462,7 @@ class _Physics:
         self.mover_block: tuple[int, np.ndarray, np.ndarray] | None = None
         self.step = 0
         self.next_scan = 0
+        self.next_scan_step = 0  #: the physics step of scan next_scan
         self.n_scans = 0
 
     def scan(self) -> None:
@@ -570,7 +571,11 @@ class _Physics:
         if big > wmax:
             wl *= wmax / big
             wr *= wmax / big
-        d.ctrl[0:4] = (wl, wr, wl, wr)
+        ctrl = d.ctrl
+        ctrl[0] = wl
+        ctrl[1] = wr
+        ctrl[2] = wl
+        ctrl[3] = wr
         if self.sm.mover_mocap:
             k0, pos, quat = self._mover_block(k)
             d.mocap_pos[:] = pos[k - k0]
@@ -580,6 +585,12 @@ class _Physics:
         """Step the physics to step ``target``, queueing each scan and later cast due on the way at its step."""
         m, d = self.m, self.d
         pending = self.pending_late
+        if self.next_scan_step > target and (not pending or pending[0][0] > target):
+            # most ticks: no scan and no later cast due, the physics straight to the target
+            if target > self.step:
+                mujoco.mj_step(m, d, nstep=target - self.step)
+                self.step = target
+            return
         while True:
             s_step = int(round(self.next_scan * self.scan_period_steps))
             scan_due = s_step <= target and self.n_scans < self.n_scans_max
@@ -601,9 +612,16 @@ class _Physics:
                 self.step = s_step
             self.scan()
             self.next_scan += 1
+            self.next_scan_step = self._scan_step(self.next_scan)
         if target > self.step:
             mujoco.mj_step(m, d, nstep=target - self.step)
             self.step = target
+
+    def _scan_step(self, i: int) -> int:
+        """The physics step of scan i (beyond the end when the run has no scan i)."""
+        if i >= self.n_scans_max:
+            return 1 << 62
+        return int(round(i * self.scan_period_steps))
 
     def run(self, report: Progress | None) -> _Recording:
         """Drive the route (to the time cap, or 2 s past the route's end) and return what was recorded."""
@@ -635,6 +653,7 @@ class _Physics:
         # the scan at t = 0 and the first record
         self.scan()
         self.next_scan = 1
+        self.next_scan_step = self._scan_step(1)
         self.record(0)
         done_at = None
         k_end = self.n_ticks
