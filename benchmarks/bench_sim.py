@@ -1,7 +1,9 @@
-"""Testbed speed: simulated seconds per wall-clock second for dm-mapping with the laser at 10 Hz, one core.
+"""Testbed speed: simulated seconds per wall-clock second for dm-mapping with the laser at 10 Hz.
 
 Prints the figure for the whole run and, as a baseline measured in the same run, the bare MuJoCo physics of the
 same model (mj_step only, no controller, laser or recording), so the overhead of everything else is visible.
+The CPU figures count the laser's cast process too (``navscope.sim.rays``: a run of 3000 scans or more casts
+beside the physics, on the second core), so that they stay the work of the whole simulation.
 Target: at least 100x real time.
 """
 
@@ -10,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import resource
 import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -19,6 +22,12 @@ import mujoco
 from navscope.sim import load_world, simulate
 from navscope.sim.engine import TIMESTEP
 from navscope.sim.model import LaserModel, RobotModel, compile_model
+
+
+def _children_cpu() -> float:
+    """CPU seconds of the finished child processes (the laser's cast process of each simulation)."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def main() -> None:
@@ -32,10 +41,10 @@ def main() -> None:
     best_cpu = None
     for i in range(args.repeat):
         t0 = time.perf_counter()
-        c0 = time.process_time()
+        c0 = time.process_time() + _children_cpu()
         ds = simulate(args.world, seed=i, rate_laser=args.rate_laser)
         wall = time.perf_counter() - t0
-        cpu = time.process_time() - c0
+        cpu = time.process_time() + _children_cpu() - c0
         sim_s = ds.duration()
         ratio = sim_s / wall
         print(
