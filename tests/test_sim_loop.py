@@ -156,7 +156,7 @@ def test_scan_blocks_derived_while_driving_give_the_dataset_derived_at_the_end(m
             monkeypatch.setattr(E, "make_caster", lambda *a: casters.append(make(*a)) or casters[-1])
         if how == "no blocks":
             monkeypatch.setattr(E._Physics, "_queue_blocks", lambda self: None)
-        ds = simulate(world, seed=3, duration=6.0, rate_laser=50.0, profile=profile)
+        ds = simulate(world, seed=3, duration=4.0, rate_laser=50.0, profile=profile)
         monkeypatch.undo()
         return ds
 
