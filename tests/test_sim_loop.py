@@ -168,3 +168,12 @@ def test_scan_blocks_derived_while_driving_give_the_dataset_derived_at_the_end(m
         b = run(how)
         assert np.array_equal(a.scans.ranges, b.scans.ranges), how
         assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events], how
+
+
+def test_the_cast_process_ends_by_itself_when_the_simulation_is_gone():
+    """A simulation killed without a word closes the caster's stdin: the caster ends quietly."""
+    ph = _settled("box-room", 2)
+    caster = rays.RayCaster(_spec(ph, 2))
+    caster.cast(ph.d, 0)
+    caster._in.close()
+    assert caster._proc.wait(timeout=60) == 0

@@ -1,9 +1,11 @@
 """The simulation loop: MuJoCo physics, the route follower, the laser's ray casting and the recording.
 
 Controller and recording run at 50 Hz with several physics steps in between (``mj_step`` with ``nstep``);
-the laser fires on its own schedule at exact physics steps (after ``mj_kinematics`` so that the ray origin and
-the recorded ground truth are the same state) with one batched ``mj_multiRay``. Sensor models and the event
-log are computed afterwards from the recorded arrays (``sensors``, ``events``).
+the laser fires on its own schedule at exact physics steps: the state of that step is handed to the laser
+caster (``rays``: ``mj_kinematics``, then one batched ``mj_multiRay``, beside the physics on a long run), so
+that the ray origin and the recorded ground truth are the same state. Sensor models and the event log are
+computed afterwards from the recorded arrays (``sensors``, ``events``); the scans' view and hit geometry by
+blocks, as each block is cast.
 """
 
 from __future__ import annotations
@@ -318,8 +320,9 @@ class _Recording:
     raw_qpos: np.ndarray | None = None  #: (n, nq) each tick's qpos (the loop's buffer)
     raw_qvel: np.ndarray | None = None  #: (n, nv)
     raw_sensor: np.ndarray | None = None  #: (n, nsensordata)
-    #: blocks of scans whose derived geometry the cast thread computed while the physics went on, by their
-    #: first scan: the view geometry (events.view_block) and the hit geometry (_hit_block, a profile's errors)
+    #: blocks of scans whose derived geometry the laser caster (sim.rays) computed while the physics went on,
+    #: by their first scan: the view geometry (events.view_block) and the hit geometry (rays.hit_block, a
+    #: profile's errors)
     view_done: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
     hit_done: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
@@ -421,14 +424,14 @@ class _Physics:
         self.n_scans_max = int(math.floor(total_steps / self.scan_period_steps + 1e-9)) + 1
         self.rec = _Recording.empty(self.n_ticks, self.n_scans_max, laser.beams, m.nq, m.nv, m.nsensordata)
 
-        # the rays, in the laser's frame, cast on a thread of their own (navscope.sim.rays)
+        # the rays, in the laser's frame, cast by the laser caster beside the physics (navscope.sim.rays)
         nray = laser.beams
         ang = laser.angle_min + laser.angle_increment * np.arange(nray)
         self.local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(nray)])
         self.geomgroup = np.ones(6, dtype=np.uint8)
         self.geomgroup[ROBOT_GROUP] = 0
         self.caster: RayCaster | InlineCaster | None = None
-        self.block_end = _SCAN_BLOCK  #: the end of the next block of scans to hand to the cast thread when complete
+        self.block_end = _SCAN_BLOCK  #: the end of the next block of scans to hand to the caster when complete
         errors = trial.laser_errors
         self.hit_blocks = errors is not None and errors.active
 
@@ -482,8 +485,8 @@ class _Physics:
             self._queue_blocks()
 
     def _queue_blocks(self) -> None:
-        """Hand each block of scans whose every cast is queued to the cast thread (:meth:`_scan_block`, made
-        after those casts)."""
+        """Hand each block of scans whose every cast is queued (an interlaced scanner's odd sweep may come
+        after the next scans) to the caster, which derives its geometry after those casts."""
         assert self.caster is not None
         while self.n_scans >= self.block_end and all(p[1] >= self.block_end for p in self.pending_late):
             self.caster.block(self.block_end - _SCAN_BLOCK, self.block_end)
@@ -879,7 +882,7 @@ def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarra
     """(scans, beams) incidence of each ray (deg; 0 head-on) on the line through its neighbours' hits, the rule
     the calibration measures dropouts by (:func:`navscope.dataset.neighbour_incidence`; a ray whose neighbour
     hit nothing takes the hit's normal); and (scans, beams, 2) the hit points in the world (NaN: no hit).
-    A full block the cast thread computed already (``rec.hit_done``) is taken as it is."""
+    A full block the laser caster computed already (``rec.hit_done``) is taken as it is."""
     laser = trial.laser
     n = rec.scan_dist.shape[0]
     incidence = np.empty((n, laser.beams))
@@ -895,7 +898,7 @@ def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarra
 
 
 #: scans per block of the derived scan geometry (the view and hit geometry; a few MB of temporaries per
-#: block): the blocks of events.view_geometry, so that the cast thread computes those very blocks
+#: block): the blocks of events.view_geometry, so that the laser caster computes those very blocks
 _SCAN_BLOCK = ev.VIEW_BLOCK
 
 

@@ -26,6 +26,7 @@ import mmap
 import multiprocessing
 import os
 import pickle
+import signal
 import struct
 import subprocess
 import sys
@@ -312,6 +313,8 @@ def _serve(fd: int, size: int) -> None:
     """The caster process: the spec, then casts and blocks as they come on stdin, into the shared memory
     ``fd``, until the end; then ``ok`` or ``error: what went wrong`` on stdout. After an error it still reads
     (and drops) what comes, so that the simulation never blocks on a full pipe."""
+    # Ctrl-C reaches the whole process group: the simulation stops this process itself (RayCaster.abort)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     src = sys.stdin.buffer
     mm = mmap.mmap(fd, size)
     os.close(fd)
@@ -321,8 +324,11 @@ def _serve(fd: int, size: int) -> None:
     nq, nm = spec.model.nq, spec.model.nmocap
     failed: str | None = None
     while True:
-        (n,) = _LEN.unpack(_read(src, _LEN.size))
-        msg = _read(src, n)
+        try:
+            (n,) = _LEN.unpack(_read(src, _LEN.size))
+            msg = _read(src, n)
+        except EOFError:  # the simulation ended without a word (killed): nothing to report to
+            return
         kind, i, a, b, c = _HDR.unpack_from(msg)
         if kind == _END:
             break
