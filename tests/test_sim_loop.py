@@ -177,3 +177,4 @@ def test_the_cast_process_ends_by_itself_when_the_simulation_is_gone():
     caster.cast(ph.d, 0)
     caster._in.close()
     assert caster._proc.wait(timeout=60) == 0
+    caster.abort()  # releases the shared memory's descriptor
