@@ -6,8 +6,8 @@ a pipe) and steps on; the caster poses its own ``MjData`` of the same model (``m
 beams with one batched ``mj_multiRay``: the very arithmetic of a cast made in the loop, so the same hits, bit
 for bit. When a block of scans is cast it also derives what the dataset later reads of them block by block
 (the view geometry of the event log, a profile's hit geometry), so that the end of the run has less to do.
-An hour-long drive's 36 000 casts and 18 blocks thus take some 3 s of a second core instead of the
-simulation's own.
+An hour-long drive's 36 000 casts and 18 blocks thus take some 4 s of a second core (0.5 s of it the
+process's start) instead of the simulation's own time.
 
 The casts and the derived blocks go to memory both processes map (a ``memfd``); casts are made in the order
 they are handed over, so a scan's later parts (an interlaced scanner's odd sweep, the parts of a sweeping one)
