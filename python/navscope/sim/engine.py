@@ -1,16 +1,18 @@
 """The simulation loop: MuJoCo physics, the route follower, the laser's ray casting and the recording.
 
 Controller and recording run at 50 Hz with several physics steps in between (``mj_step`` with ``nstep``);
-the laser fires on its own schedule at exact physics steps (after ``mj_kinematics`` so that the ray origin and
-the recorded ground truth are the same state) with one batched ``mj_multiRay``. Sensor models and the event
-log are computed afterwards from the recorded arrays (``sensors``, ``events``).
+the laser fires on its own schedule at exact physics steps: the state of that step is handed to the laser
+caster (``rays``: ``mj_kinematics``, then one batched ``mj_multiRay``, beside the physics on a long run), so
+that the ray origin and the recorded ground truth are the same state. Sensor models and the event log are
+computed afterwards from the recorded arrays (``sensors``, ``events``); the scans' view and hit geometry by
+blocks, as each block is cast.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -19,12 +21,13 @@ import numpy as np
 
 import navscope
 from navscope.base.progress import Progress, checked_progress
-from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels, neighbour_incidence
+from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import ConfigError
 from navscope.sim import events as ev
 from navscope.sim import sensors as sn
 from navscope.sim.controller import RouteFollower
 from navscope.sim.model import ROBOT_GROUP, WHEELS, LaserModel, RobotModel, compile_model
+from navscope.sim.rays import InlineCaster, RayCaster, hit_block, make_caster, trim_far
 from navscope.sim.world import World, load_world
 
 __all__ = ["simulate", "simulate_to_file", "OVERRIDE_KEYS", "check_overrides", "MAX_DURATION_S"]
@@ -160,6 +163,38 @@ class _Movers:
         u = (s - cum[k]) / max(cum[k + 1] - cum[k], 1e-12)
         return x1 + u * (x2 - x1), y1 + u * (y2 - y1), math.atan2(sign * (y2 - y1), sign * (x2 - x1))
 
+    def poses(self, i: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Mover i at the times ``t``: x, y and the quaternion's w and z (about the vertical), the numbers
+        :meth:`at` and ``(cos(yaw / 2), 0, 0, sin(yaw / 2))`` give, bit for bit: the same IEEE operations
+        elementwise, and the heading's trigonometry (one value per segment and direction) by ``math``."""
+        pts, cum, total, speed, loop, delay = self.paths[i]
+        s = np.maximum(0.0, t - delay) * speed
+        back = np.zeros(t.shape, dtype=bool)
+        if loop:
+            s = s % total
+        else:
+            s = s % (2 * total)
+            back = s > total
+            s = np.where(back, 2 * total - s, s)
+        cum_a = np.asarray(cum)
+        k = np.clip(np.searchsorted(cum_a, s, side="right") - 1, 0, len(cum) - 2)
+        x1, y1 = np.array([p[0] for p in pts[:-1]]), np.array([p[1] for p in pts[:-1]])
+        dx = np.array([b[0] - a[0] for a, b in zip(pts[:-1], pts[1:])])
+        dy = np.array([b[1] - a[1] for a, b in zip(pts[:-1], pts[1:])])
+        seg = np.array([max(cum[j + 1] - cum[j], 1e-12) for j in range(len(cum) - 1)])
+        u = (s - cum_a[k]) / seg[k]
+        # the heading of each segment, forth and back, and its half-angle's cosine and sine
+        half = [
+            [
+                (math.cos(y / 2), math.sin(y / 2))
+                for y in (math.atan2(sg * (b[1] - a[1]), sg * (b[0] - a[0])) for a, b in zip(pts[:-1], pts[1:]))
+            ]
+            for sg in (1.0, -1.0)
+        ]
+        cs = np.array(half)  # (direction, segment, cos/sin)
+        d = back.astype(int)
+        return x1[k] + u * dx[k], y1[k] + u * dy[k], cs[d, k, 0], cs[d, k, 1]
+
 
 @dataclass
 class _Trial:
@@ -264,7 +299,8 @@ def _trial(
 
 @dataclass
 class _Recording:
-    """What the physics loop records: per control tick (50 Hz) and per scan."""
+    """What the physics loop records: per control tick (50 Hz) and per scan. The loop stores each tick's whole
+    ``qpos``, ``qvel`` and ``sensordata`` rows (one copy each); :meth:`trimmed` takes the fields from them."""
 
     t: np.ndarray  #: (n,) tick stamps, s
     qpos: np.ndarray  #: (n, 7) the free joint: position and quaternion (w, x, y, z)
@@ -281,40 +317,58 @@ class _Recording:
     scan_geom: np.ndarray  #: (s, beams) the geom each ray hit, -1 none
     scan_normal: np.ndarray  #: (s, beams, 3) surface normals of the hits (world)
     scan_laser: np.ndarray  #: (s, 12) laser position and orientation (world) at each scan
+    raw_qpos: np.ndarray | None = None  #: (n, nq) each tick's qpos (the loop's buffer)
+    raw_qvel: np.ndarray | None = None  #: (n, nv)
+    raw_sensor: np.ndarray | None = None  #: (n, nsensordata)
+    #: blocks of scans whose derived geometry the laser caster (sim.rays) computed while the physics went on,
+    #: by their first scan: the view geometry (events.view_block) and the hit geometry (rays.hit_block, a
+    #: profile's errors)
+    view_done: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+    hit_done: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     @classmethod
-    def empty(cls, n_ticks: int, n_scans: int, beams: int) -> _Recording:
+    def empty(cls, n_ticks: int, n_scans: int, beams: int, nq: int, nv: int, nsensor: int) -> _Recording:
+        none = np.zeros((0, 0))
         return cls(
             t=np.zeros(n_ticks),
-            qpos=np.zeros((n_ticks, 7)),
-            qvel=np.zeros((n_ticks, 6)),
-            wheel_pos=np.zeros((n_ticks, 4)),
-            wheel_vel=np.zeros((n_ticks, 4)),
-            imu_raw=np.zeros((n_ticks, 6)),
+            qpos=none,
+            qvel=none,
+            wheel_pos=none,
+            wheel_vel=none,
+            imu_raw=none,
             contact_force=np.zeros(n_ticks),
             contact_geom=np.full(n_ticks, -1, dtype=np.int32),
             contact_part=np.zeros(n_ticks, dtype=np.int8),
             bump=np.full(n_ticks, -1, dtype=np.int32),
             scan_t=np.zeros(n_scans),
-            scan_dist=np.zeros((n_scans, beams)),
-            scan_geom=np.zeros((n_scans, beams), dtype=np.int32),
-            scan_normal=np.zeros((n_scans, beams, 3), dtype=np.float32),
-            scan_laser=np.zeros((n_scans, 12)),
+            # the scans' arrays are the laser caster's (sim.rays), set when the run starts
+            scan_dist=none,
+            scan_geom=none,
+            scan_normal=none,
+            scan_laser=none,
+            raw_qpos=np.zeros((n_ticks, nq)),
+            raw_qvel=np.zeros((n_ticks, nv)),
+            raw_sensor=np.zeros((n_ticks, nsensor)),
         )
 
-    def trimmed(self, n_ticks: int, n_scans: int, range_max: float) -> _Recording:
-        """The first ``n_ticks`` ticks and the scans taken by the last of them; hits beyond the laser's range
+    def trimmed(self, n_ticks: int, n_scans: int, range_max: float, sm: Any, qadr: int, qv0: int) -> _Recording:
+        """The first ``n_ticks`` ticks and the scans taken by the last of them, the fields taken from the raw
+        rows (the free joint ``qadr``/``qv0``, the wheels of ``sm``); hits beyond the laser's range
         (mj_multiRay culls by bounding volumes only) become no return."""
+        assert self.raw_qpos is not None and self.raw_qvel is not None and self.raw_sensor is not None
         t = self.t[:n_ticks]
         keep = self.scan_t[:n_scans] <= t[-1] + 1e-9
         ns = int(keep.sum())
+        qp, qv = self.raw_qpos[:n_ticks], self.raw_qvel[:n_ticks]
+        # contiguous copies, as the loop once filled them, so that every later computation sees the same layout
+        c = np.ascontiguousarray
         out = _Recording(
             t,
-            self.qpos[:n_ticks],
-            self.qvel[:n_ticks],
-            self.wheel_pos[:n_ticks],
-            self.wheel_vel[:n_ticks],
-            self.imu_raw[:n_ticks],
+            c(qp[:, qadr : qadr + 7]),
+            c(qv[:, qv0 : qv0 + 6]),
+            qp[:, sm.wheel_qpos],
+            qv[:, sm.wheel_dof],
+            c(self.raw_sensor[:n_ticks, :6]),
             self.contact_force[:n_ticks],
             self.contact_geom[:n_ticks],
             self.contact_part[:n_ticks],
@@ -325,9 +379,8 @@ class _Recording:
             self.scan_normal[:ns],
             self.scan_laser[:ns],
         )
-        far = range_max < out.scan_dist
-        out.scan_dist[far] = -1.0
-        out.scan_geom[far] = -1
+        trim_far(out.scan_dist, out.scan_geom, range_max)
+        out.view_done, out.hit_done = self.view_done, self.hit_done
         return out
 
 
@@ -369,18 +422,18 @@ class _Physics:
         self.pending_late: list[tuple[int, int, slice]] = []
         self.sweep_parts = _sweep_parts(laser)
         self.n_scans_max = int(math.floor(total_steps / self.scan_period_steps + 1e-9)) + 1
-        self.rec = _Recording.empty(self.n_ticks, self.n_scans_max, laser.beams)
+        self.rec = _Recording.empty(self.n_ticks, self.n_scans_max, laser.beams, m.nq, m.nv, m.nsensordata)
 
-        # the rays, in the laser's frame
-        nray = self.nray = laser.beams
+        # the rays, in the laser's frame, cast by the laser caster beside the physics (navscope.sim.rays)
+        nray = laser.beams
         ang = laser.angle_min + laser.angle_increment * np.arange(nray)
         self.local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(nray)])
         self.geomgroup = np.ones(6, dtype=np.uint8)
         self.geomgroup[ROBOT_GROUP] = 0
-        self.ray_gid = np.zeros(nray, dtype=np.int32)
-        self.ray_dist = np.zeros(nray)
-        self.ray_normal = np.zeros(nray * 3)
-        self.vec = np.zeros(nray * 3)
+        self.caster: RayCaster | InlineCaster | None = None
+        self.block_end = _SCAN_BLOCK  #: the end of the next block of scans to hand to the caster when complete
+        errors = trial.laser_errors
+        self.hit_blocks = errors is not None and errors.active
 
         # what a contact between two geoms means: 1 robot vs wall/obstacle/mover, 2 wheel on a bump
         self.robot_geom = robot_geom = np.zeros(m.ngeom, dtype=np.int8)
@@ -396,6 +449,7 @@ class _Physics:
         pair_code[np.ix_(obstacle_mask, is_robot)] = 1
         pair_code[np.ix_(is_wheel, is_bump)] = 2
         pair_code[np.ix_(is_bump, is_wheel)] = 2
+        self.marked_pairs = {(int(a), int(b)) for a, b in zip(*np.nonzero(pair_code))}
         self.f6 = np.zeros(6)
 
         self.follower = RouteFollower(
@@ -407,74 +461,60 @@ class _Physics:
             seed=trial.seed,
             **(trial.follower or {}),
         )
+        # the movers' poses, computed for a block of ticks at a time (_mover_block)
+        self.mover_block: tuple[int, np.ndarray, np.ndarray] | None = None
         self.step = 0
         self.next_scan = 0
+        self.next_scan_step = 0  #: the physics step of scan next_scan
         self.n_scans = 0
 
-    def _cast(self) -> None:
-        """One batched ray cast from where the laser is now (into the ray buffers)."""
-        m, d, site = self.m, self.d, self.sm.laser_site
-        mujoco.mj_kinematics(m, d)
-        pnt = d.site_xpos[site]
-        R = d.site_xmat[site].reshape(3, 3)
-        self.vec[:] = (self.local @ R.T).ravel()
-        mujoco.mj_multiRay(
-            m,
-            d,
-            pnt,
-            self.vec,
-            self.geomgroup,
-            1,
-            -1,
-            self.ray_gid,
-            self.ray_dist,
-            self.ray_normal,
-            self.nray,
-            self.trial.laser.cast_limit,
-        )
-
     def scan(self) -> None:
-        """A scan at the current physics step (its even beams only, for an interlaced scanner)."""
-        self._cast()
-        rec, n, d, site = self.rec, self.n_scans, self.d, self.sm.laser_site
-        rec.scan_t[n] = self.step * TIMESTEP
-        rec.scan_dist[n] = self.ray_dist
-        rec.scan_geom[n] = self.ray_gid
-        rec.scan_normal[n] = self.ray_normal.reshape(self.nray, 3)
-        rec.scan_laser[n, :3] = d.site_xpos[site]
-        rec.scan_laser[n, 3:] = d.site_xmat[site]
+        """A scan at the current physics step (its even beams only, for an interlaced scanner): its cast is
+        queued with the state now."""
+        assert self.caster is not None
+        n = self.n_scans
+        self.rec.scan_t[n] = self.step * TIMESTEP
+        self.caster.cast(self.d, n)
         late = [(self.step + off, n, part) for off, part in self.sweep_parts]
         if self.odd_steps:
             late.append((self.step + self.odd_steps, n, slice(1, None, 2)))
         for item in late:
             bisect.insort(self.pending_late, item, key=lambda x: (x[0], x[1]))
         self.n_scans += 1
+        if self.n_scans >= self.block_end:
+            self._queue_blocks()
 
-    def late_cast(self, i: int, beams: slice) -> None:
-        """A later part of scan i, from where the laser is now: those beams replace the first cast's (the odd
-        sweep of an interlaced scanner; a part of a sweeping one)."""
-        self._cast()
-        rec = self.rec
-        rec.scan_dist[i, beams] = self.ray_dist[beams]
-        rec.scan_geom[i, beams] = self.ray_gid[beams]
-        rec.scan_normal[i, beams] = self.ray_normal.reshape(self.nray, 3)[beams]
+    def _queue_blocks(self) -> None:
+        """Hand each block of scans whose every cast is queued (an interlaced scanner's odd sweep may come
+        after the next scans) to the caster, which derives its geometry after those casts."""
+        assert self.caster is not None
+        while self.n_scans >= self.block_end and all(p[1] >= self.block_end for p in self.pending_late):
+            self.caster.block(self.block_end - _SCAN_BLOCK, self.block_end)
+            self.block_end += _SCAN_BLOCK
 
     def record(self, k: int) -> None:
         """Tick k: the state, the wheels, the IMU sensors and the robot's contacts."""
-        m, d, rec, qadr, qv0 = self.m, self.d, self.rec, self.qadr, self.qv0
+        d, rec = self.d, self.rec
         rec.t[k] = self.step * TIMESTEP
-        rec.qpos[k] = d.qpos[qadr : qadr + 7]
-        rec.qvel[k] = d.qvel[qv0 : qv0 + 6]
-        rec.wheel_pos[k] = d.qpos[self.sm.wheel_qpos]
-        rec.wheel_vel[k] = d.qvel[self.sm.wheel_dof]
-        rec.imu_raw[k] = d.sensordata[:6]
+        rec.raw_qpos[k] = d.qpos  # type: ignore[index]
+        rec.raw_qvel[k] = d.qvel  # type: ignore[index]
+        rec.raw_sensor[k] = d.sensordata  # type: ignore[index]
         ncon = d.ncon
         if not ncon:
             return
         geom = d.contact.geom[:ncon]
-        code = self.pair_code[geom[:, 0], geom[:, 1]]
-        if not code.any():
-            return
+        # most ticks hold only the wheels on the floor: a set lookup per contact (a fancy index and any() of
+        # numpy cost ten times as much on these few pairs)
+        marked = self.marked_pairs
+        for pair in map(tuple, geom.tolist()):
+            if pair in marked:
+                self._contacts(k, geom, self.pair_code[geom[:, 0], geom[:, 1]])
+                return
+
+    def _contacts(self, k: int, geom: np.ndarray, code: np.ndarray) -> None:
+        """Tick k's contacts of the robot with walls, obstacles and movers (code 1), and of a wheel on a bump
+        (code 2)."""
+        m, d, rec = self.m, self.d, self.rec
         robot_geom = self.robot_geom
         hit = np.flatnonzero(code == 1)
         if hit.size:
@@ -494,14 +534,37 @@ class _Physics:
             g1, g2 = int(geom[on[0], 0]), int(geom[on[0], 1])
             rec.bump[k] = max(self.bump_index[g1], self.bump_index[g2])
 
+    def _mover_block(self, k: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """(first tick, mocap_pos rows, mocap_quat rows) of the block of ticks holding tick k: the movers at
+        the ends of the ticks, every other mocap body as it is."""
+        blk = self.mover_block
+        if blk is not None and blk[0] <= k < blk[0] + blk[1].shape[0]:
+            return blk
+        k0 = k
+        k1 = min(self.n_ticks, k0 + _MOVER_BLOCK)
+        ticks = np.arange(k0, k1)
+        t_end = (ticks - 1) * self.ctrl_dt + self.ctrl_dt
+        pos = np.repeat(self.d.mocap_pos[None], len(ticks), axis=0)
+        quat = np.repeat(self.d.mocap_quat[None], len(ticks), axis=0)
+        for i, mid in enumerate(self.sm.mover_mocap):
+            x, y, qw, qz = self.movers.poses(i, t_end)
+            pos[:, mid, 0] = x
+            pos[:, mid, 1] = y
+            quat[:, mid] = 0.0
+            quat[:, mid, 0] = qw
+            quat[:, mid, 3] = qz
+        self.mover_block = (k0, pos, quat)
+        return self.mover_block
+
     def drive(self, k: int) -> None:
         """The controls for the ticks k-1 -> k: the route follower's wheel speeds, the movers' next poses."""
         d, qadr, ctrl_dt, robot = self.d, self.qadr, self.ctrl_dt, self.trial.robot
         t = (k - 1) * ctrl_dt
-        q = d.qpos
-        qw, qx, qy, qz = q[qadr + 3], q[qadr + 4], q[qadr + 5], q[qadr + 6]
+        # Python floats: the same doubles as numpy's scalars, and their arithmetic (the follower's) is the same
+        # IEEE arithmetic at a fraction of the cost
+        x, y, _, qw, qx, qy, qz = d.qpos[qadr : qadr + 7].tolist()
         yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        v, om = self.follower.command(t, q[qadr], q[qadr + 1], yaw, ctrl_dt)
+        v, om = self.follower.command(t, x, y, yaw, ctrl_dt)
         r = robot.wheel_radius
         half_b = robot.effective_track / 2
         wmax = robot.top_speed / r
@@ -511,20 +574,26 @@ class _Physics:
         if big > wmax:
             wl *= wmax / big
             wr *= wmax / big
-        d.ctrl[0] = wl
-        d.ctrl[1] = wr
-        d.ctrl[2] = wl
-        d.ctrl[3] = wr
-        for i, mid in enumerate(self.sm.mover_mocap):
-            mx, my, myaw = self.movers.at(i, t + ctrl_dt)
-            d.mocap_pos[mid, 0] = mx
-            d.mocap_pos[mid, 1] = my
-            d.mocap_quat[mid] = (math.cos(myaw / 2), 0.0, 0.0, math.sin(myaw / 2))
+        ctrl = d.ctrl
+        ctrl[0] = wl
+        ctrl[1] = wr
+        ctrl[2] = wl
+        ctrl[3] = wr
+        if self.sm.mover_mocap:
+            k0, pos, quat = self._mover_block(k)
+            d.mocap_pos[:] = pos[k - k0]
+            d.mocap_quat[:] = quat[k - k0]
 
     def advance(self, target: int) -> None:
-        """Step the physics to step ``target``, casting each scan and later cast due on the way at its step."""
+        """Step the physics to step ``target``, queueing each scan and later cast due on the way at its step."""
         m, d = self.m, self.d
         pending = self.pending_late
+        if self.next_scan_step > target and (not pending or pending[0][0] > target):
+            # most ticks: no scan and no later cast due, the physics straight to the target
+            if target > self.step:
+                mujoco.mj_step(m, d, nstep=target - self.step)
+                self.step = target
+            return
         while True:
             s_step = int(round(self.next_scan * self.scan_period_steps))
             scan_due = s_step <= target and self.n_scans < self.n_scans_max
@@ -536,26 +605,58 @@ class _Physics:
                 if o_step > self.step:
                     mujoco.mj_step(m, d, nstep=o_step - self.step)
                     self.step = o_step
-                self.late_cast(i, beams)
+                assert self.caster is not None
+                self.caster.cast(d, i, beams)
+                if self.n_scans >= self.block_end:
+                    self._queue_blocks()
                 continue
             if s_step > self.step:
                 mujoco.mj_step(m, d, nstep=s_step - self.step)
                 self.step = s_step
             self.scan()
             self.next_scan += 1
+            self.next_scan_step = self._scan_step(self.next_scan)
         if target > self.step:
             mujoco.mj_step(m, d, nstep=target - self.step)
             self.step = target
 
+    def _scan_step(self, i: int) -> int:
+        """The physics step of scan i (beyond the end when the run has no scan i)."""
+        if i >= self.n_scans_max:
+            return 1 << 62
+        return int(round(i * self.scan_period_steps))
+
     def run(self, report: Progress | None) -> _Recording:
         """Drive the route (to the time cap, or 2 s past the route's end) and return what was recorded."""
+        laser, rec = self.trial.laser, self.rec
+        self.caster = caster = make_caster(
+            self.m, self.sm.laser_site, self.local, self.geomgroup, laser, self.n_scans_max, self.hit_blocks
+        )
+        out = caster.out
+        rec.scan_dist, rec.scan_geom, rec.scan_normal, rec.scan_laser = out.dist, out.geom, out.normal, out.laser
+        try:
+            k_end = self._loop(report)
+        except BaseException:
+            caster.abort()
+            raise
+        caster.close()  # every queued cast and block made (and the caster's error raised) before they are read
+        for a, b in caster.blocks:
+            rec.view_done[a] = {k: v[a:b] for k, v in out.view.items()}
+            if out.hit is not None:
+                rec.hit_done[a] = (out.hit[0][a:b], out.hit[1][a:b])
+        trimmed = rec.trimmed(k_end, self.n_scans, laser.cast_limit, self.sm, self.qadr, self.qv0)
+        rec.raw_qpos = rec.raw_qvel = rec.raw_sensor = None
+        return trimmed
+
+    def _loop(self, report: Progress | None) -> int:
+        """The ticks to the end of the run; returns the number of ticks recorded."""
         cap_s = int(round(self.trial.duration_cap))
         if report is not None:
             report("simulate", 0, cap_s)
         # the scan at t = 0 and the first record
-        mujoco.mj_kinematics(self.m, self.d)
         self.scan()
         self.next_scan = 1
+        self.next_scan_step = self._scan_step(1)
         self.record(0)
         done_at = None
         k_end = self.n_ticks
@@ -576,7 +677,11 @@ class _Physics:
             # the route may end before the time cap: the run is complete, so its progress ends full at its end
             end_s = int(round((k_end - 1) * self.ctrl_dt))
             report("simulate", end_s, end_s)
-        return self.rec.trimmed(k_end, self.n_scans, self.trial.laser.cast_limit)
+        return k_end
+
+
+#: ticks of the movers' poses computed at a time (a few hundred kB per mover)
+_MOVER_BLOCK = 4096
 
 
 def simulate(
@@ -776,29 +881,25 @@ def _sweep_parts(laser: LaserModel) -> list[tuple[int, slice]]:
 def _hit_geometry(trial: _Trial, rec: _Recording) -> tuple[np.ndarray, np.ndarray]:
     """(scans, beams) incidence of each ray (deg; 0 head-on) on the line through its neighbours' hits, the rule
     the calibration measures dropouts by (:func:`navscope.dataset.neighbour_incidence`; a ray whose neighbour
-    hit nothing takes the hit's normal); and (scans, beams, 2) the hit points in the world (NaN: no hit)."""
+    hit nothing takes the hit's normal); and (scans, beams, 2) the hit points in the world (NaN: no hit).
+    A full block the laser caster computed already (``rec.hit_done``) is taken as it is."""
     laser = trial.laser
-    ang = laser.angle_min + laser.angle_increment * np.arange(laser.beams)
-    local = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(laser.beams)])
     n = rec.scan_dist.shape[0]
     incidence = np.empty((n, laser.beams))
     xy = np.empty((n, laser.beams, 2))
     # in blocks of scans: the (scans, beams, 3) temporaries of an hour-long drive would take most of a GB
-    for a in range(0, n, _HIT_BLOCK):
-        b = min(n, a + _HIT_BLOCK)
-        R = rec.scan_laser[a:b, 3:].reshape(-1, 3, 3)
-        dirs = np.einsum("bj,nij->nbi", local, R)
-        cos_inc = np.abs(np.sum(dirs * rec.scan_normal[a:b], axis=2))
-        d = np.where(rec.scan_dist[a:b] >= 0, rec.scan_dist[a:b], np.nan)
-        xy[a:b] = rec.scan_laser[a:b, None, :2] + dirs[:, :, :2] * d[:, :, None]
-        by_normal = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
-        by_neighbours = np.degrees(neighbour_incidence(ang, d))
-        incidence[a:b] = np.where(np.isfinite(by_neighbours), by_neighbours, by_normal)
+    for a in range(0, n, _SCAN_BLOCK):
+        b = min(n, a + _SCAN_BLOCK)
+        done = rec.hit_done.get(a) if b - a == _SCAN_BLOCK else None
+        incidence[a:b], xy[a:b] = done or hit_block(
+            laser, rec.scan_dist[a:b], rec.scan_normal[a:b], rec.scan_laser[a:b]
+        )
     return incidence, xy
 
 
-#: scans per block of the hit geometry (a few MB of temporaries per block)
-_HIT_BLOCK = 2048
+#: scans per block of the derived scan geometry (the view and hit geometry; a few MB of temporaries per
+#: block): the blocks of events.view_geometry, so that the laser caster computes those very blocks
+_SCAN_BLOCK = ev.VIEW_BLOCK
 
 
 def _assemble(trial: _Trial, sm: Any, follower: RouteFollower, rec: _Recording) -> Dataset:
