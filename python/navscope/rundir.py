@@ -485,24 +485,38 @@ def read_table(
         # ParquetFile, not read_table: read_table goes through pyarrow.dataset, whose import (pandas with it)
         # costs more than reading a run's tables
         with pq.ParquetFile(path) as pf:
-            tab = pf.read()
+            schema = pf.schema_arrow
+            names = list(schema.names)
+            missing = [c for c in required if c not in names]
+            if missing:
+                raise InputError(
+                    f"{path}: column(s) {', '.join(missing)} missing (columns: "
+                    f"{', '.join(names) or 'none'}); not a table navscope wrote, write it again"
+                )
+            for c in names if numeric == "all" else numeric:
+                if c in names:
+                    typ = schema.field(c).type
+                    if not (pat.is_floating(typ) or pat.is_integer(typ) or pat.is_boolean(typ) or pat.is_null(typ)):
+                        raise InputError(f"{path}: column {c!r} holds {typ}, not numbers; write the table again")
+            # a column at a time: Arrow's buffers of one column at most beside the arrays made (a million-row
+            # diagnostics table read whole held twice its arrays in Arrow's pool, which keeps freed pages)
+            out: dict[str, np.ndarray] = {}
+            for name in names:
+                out[name] = _column_array(pf.read(columns=[name], use_threads=False).column(0))
+    except InputError:
+        raise
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise InputError(f"{path}: not a readable parquet file ({exc})") from None
-    missing = [c for c in required if c not in tab.column_names]
-    if missing:
-        raise InputError(
-            f"{path}: column(s) {', '.join(missing)} missing (columns: "
-            f"{', '.join(tab.column_names) or 'none'}); not a table navscope wrote, write it again"
-        )
-    for c in tab.column_names if numeric == "all" else numeric:
-        if c in tab.column_names:
-            typ = tab.schema.field(c).type
-            if not (pat.is_floating(typ) or pat.is_integer(typ) or pat.is_boolean(typ) or pat.is_null(typ)):
-                raise InputError(f"{path}: column {c!r} holds {typ}, not numbers; write the table again")
-    out: dict[str, np.ndarray] = {}
-    for name in tab.column_names:
-        out[name] = _column_array(tab.column(name))
+    finally:
+        _release_arrow_memory()
     return out
+
+
+def _release_arrow_memory() -> None:
+    """Hand the pages Arrow's allocator keeps after a read back to the system."""
+    import pyarrow as pa
+
+    pa.default_memory_pool().release_unused()
 
 
 def _column_array(col: Any) -> np.ndarray:
@@ -521,7 +535,11 @@ def _column_array(col: Any) -> np.ndarray:
         bits = np.unpackbits(np.frombuffer(arr.buffers()[1], dtype=np.uint8), bitorder="little")
         return bits[off : off + n].astype(bool)
     if pat.is_string(typ) or pat.is_large_string(typ):
-        return np.array(arr.to_pylist(), dtype=object)
+        # one Python string per distinct value (a termination reason repeats over a million rows)
+        enc = arr.dictionary_encode()
+        words = np.array(enc.dictionary.to_pylist() + [None], dtype=object)
+        idx = np.asarray(enc.indices.fill_null(len(words) - 1), dtype=np.int64)
+        return words[idx]
     return np.asarray(arr.to_numpy(zero_copy_only=False))
 
 
