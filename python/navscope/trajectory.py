@@ -7,7 +7,6 @@ All functions broadcast over leading dimensions: arrays of shape ``(..., 3)``.
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -200,21 +199,23 @@ def write_tum(traj: Trajectory, path: str | Path, only_valid: bool = True) -> No
 def _read_numeric_table(path: Path, ncols: int, what: str, lines: list[int] | None = None) -> np.ndarray:
     """The numbers of a whitespace (or comma) separated table; ``lines`` receives each row's line number."""
     rows = []
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise TrajectoryFormatError(f"{path}: not a text file ({exc})") from None
-    if lines is None and "," not in text:  # numpy's parser first (a few times faster); the rows below name errors
+    if lines is None and path.is_file():
+        # numpy's parser first, on the file itself (a few times faster, and in blocks: the text of a million
+        # rows read whole peaked at 20 times the table's size); the rows below name what is wrong
         import warnings
 
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # "empty input": the rows below say it
-                a = np.loadtxt(io.StringIO(text), comments="#", ndmin=2, dtype=float)
-        except ValueError:
+                a = np.loadtxt(path, comments="#", ndmin=2, dtype=float, encoding="utf-8")
+        except (ValueError, UnicodeDecodeError):
             a = None
         if a is not None and a.size and a.shape[1] == ncols:
             return a
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise TrajectoryFormatError(f"{path}: not a text file ({exc})") from None
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
         if not s or s.startswith("#"):
