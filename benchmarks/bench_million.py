@@ -9,7 +9,12 @@ drifting by a small scale and heading error, the true path as the ground truth. 
 this process) has the ground truth, the encoder and the VO variants given by ``--solutions``; its time is
 printed beside the detector's.
 
-    .venv/bin/python benchmarks/bench_million.py [--scans 1000000] [--solutions ...] [--keep DIR] [--no-figures]
+    .venv/bin/python benchmarks/bench_million.py [--scans 200000] [--solutions ...] [--keep DIR] [--no-figures]
+
+The target is a million scans (``--scans 1000000``); the default is a fifth of that, because the meta-data
+detector's batch baselines are not linear in the log yet: their fixed point takes more rounds the longer the
+log, each over the whole table (the detectors in one process: 49 s on 100 000 scans, of which 48 s in the fixed
+point's 65 rounds a baseline; on a million, the command had not finished after 27 CPU minutes, at 2.8 GB).
 """
 
 from __future__ import annotations
@@ -98,7 +103,7 @@ def make_dataset(n: int, seed: int = 1) -> Dataset:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scans", type=int, default=1_000_000)
+    ap.add_argument("--scans", type=int, default=200_000, help="scans of the log (the target's: 1000000)")
     ap.add_argument("--solutions", default="ground-truth,encoder,vo-plicp-at,vo-nn-at")
     ap.add_argument("--keep", type=Path, default=None, help="keep the run folder here")
     ap.add_argument("--no-figures", dest="figures", action="store_false", help="singularities --no-figures")

@@ -498,18 +498,28 @@ def read_table(
                     typ = schema.field(c).type
                     if not (pat.is_floating(typ) or pat.is_integer(typ) or pat.is_boolean(typ) or pat.is_null(typ)):
                         raise InputError(f"{path}: column {c!r} holds {typ}, not numbers; write the table again")
-            # a column at a time: Arrow's buffers of one column at most beside the arrays made (a million-row
-            # diagnostics table read whole held twice its arrays in Arrow's pool, which keeps freed pages)
+            # a large table a few columns at a time: Arrow's buffers of those columns at most beside the arrays
+            # made (a million-row diagnostics table read whole held twice its arrays in Arrow's pool, which
+            # keeps freed pages); a small one at once (each read has its own cost)
+            rows = pf.metadata.num_rows
+            step = len(names) if rows * len(names) <= _WHOLE_TABLE_VALUES else max(1, _WHOLE_TABLE_VALUES // rows)
             out: dict[str, np.ndarray] = {}
-            for name in names:
-                out[name] = _column_array(pf.read(columns=[name], use_threads=False).column(0))
+            for k in range(0, len(names), step):
+                part = pf.read(columns=names[k : k + step])
+                for name in part.column_names:
+                    out[name] = _column_array(part.column(name))
+                del part
+            if step < len(names):
+                _release_arrow_memory()
     except InputError:
         raise
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise InputError(f"{path}: not a readable parquet file ({exc})") from None
-    finally:
-        _release_arrow_memory()
     return out
+
+
+#: a table of at most this many values is read at once, a larger one that many values at a time
+_WHOLE_TABLE_VALUES = 4_000_000
 
 
 def _release_arrow_memory() -> None:
@@ -535,11 +545,12 @@ def _column_array(col: Any) -> np.ndarray:
         bits = np.unpackbits(np.frombuffer(arr.buffers()[1], dtype=np.uint8), bitorder="little")
         return bits[off : off + n].astype(bool)
     if pat.is_string(typ) or pat.is_large_string(typ):
-        # one Python string per distinct value (a termination reason repeats over a million rows)
-        enc = arr.dictionary_encode()
-        words = np.array(enc.dictionary.to_pylist() + [None], dtype=object)
-        idx = np.asarray(enc.indices.fill_null(len(words) - 1), dtype=np.int64)
-        return words[idx]
+        # one Python string per distinct value (a termination reason repeats over a million rows; pyarrow's
+        # dictionary_encode would import pyarrow.compute, which costs more than reading a run's tables)
+        seen: dict[Any, Any] = {}
+        out = np.empty(len(arr), dtype=object)
+        out[:] = [seen.setdefault(v, v) for v in arr.to_pylist()]
+        return out
     return np.asarray(arr.to_numpy(zero_copy_only=False))
 
 
