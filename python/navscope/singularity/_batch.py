@@ -238,7 +238,8 @@ def _fixed_point(
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The baselines of ``bases`` (one quantity each, judged on the same steps, sharing one firing flag) at the
     fixed point of ``fired = judge(stats(fired))``. Each round makes at least one more step final (see the
-    module docstring), so it ends within the table's length; in practice within a few rounds."""
+    module docstring), so it ends within the table's length: a few rounds on a run of minutes, but more the
+    longer the log (about 65 on 100 000 scans), each over the whole table (docs/algorithms.md 8.2)."""
     N = bases[0].x.size
     fired = np.zeros(N, dtype=bool)
     for _ in range(N + 2):
