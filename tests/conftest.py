@@ -2,6 +2,8 @@
 
 import fcntl
 import os
+import subprocess
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -77,3 +79,23 @@ def intel_excerpt(tmp_path_factory):
     evaluate_run(run, relations=rel)
     detect_run(run, relations=rel)
     return run
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A real full disk: ``full_disk("4k")`` mounts a tmpfs of that size and gives its path (the test is
+    skipped where mounting is not allowed); every mount is unmounted after the test."""
+    mounts: list[Path] = []
+
+    def make(size: str) -> Path:
+        mnt = tmp_path / f"full-{len(mounts)}"
+        mnt.mkdir()
+        ok = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True)
+        if ok.returncode != 0:
+            pytest.skip("cannot mount a tmpfs here")
+        mounts.append(mnt)
+        return mnt
+
+    yield make
+    for m in mounts:
+        subprocess.run(["umount", str(m)], check=False)

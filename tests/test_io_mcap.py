@@ -442,20 +442,11 @@ def test_a_file_numbered_from_zero_still_reads_in_its_sequence_order(tmp_path):
     _assert_same(ds, load(old))
 
 
-def test_a_full_disk_is_an_oserror_naming_the_file_and_leaves_nothing(tmp_path):
+def test_a_full_disk_is_an_oserror_naming_the_file_and_leaves_nothing(full_disk):
     """A real full disk: a 64 KiB tmpfs (needs the right to mount; skipped otherwise)."""
-    import subprocess
-
-    mnt = tmp_path / "full"
-    mnt.mkdir()
-    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True)
-    if ok.returncode != 0:
-        pytest.skip("cannot mount a tmpfs here")
-    try:
-        with pytest.raises(OSError) as exc:
-            save(synthetic_dataset(n_scans=2000, n_beams=361, seed=1), mnt / "x.mcap")
-        assert exc.value.filename == str(mnt / "x.mcap")
-        assert "No space left on device" in str(exc.value)
-        assert list(mnt.iterdir()) == []
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
+    mnt = full_disk("64k")
+    with pytest.raises(OSError) as exc:
+        save(synthetic_dataset(n_scans=2000, n_beams=361, seed=1), mnt / "x.mcap")
+    assert exc.value.filename == str(mnt / "x.mcap")
+    assert "No space left on device" in str(exc.value)
+    assert list(mnt.iterdir()) == []

@@ -50,3 +50,26 @@ def write_ros1_bag(path: Path, n: int = 5, beams: int = 30) -> Path:
             )
             w.write(conn, (100 + k) * 1_000_000_000, ts.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
     return path
+
+
+def fail_at_message(streams, n: int, action):
+    """``streams`` (navscope.foxglove.export.streams) wrapped so that ``action()`` runs when the export makes
+    its ``n``-th message (a kill, a full disk), as the export's own loop meets it."""
+    count = [0]
+
+    def counted(build):
+        def message(k):
+            count[0] += 1
+            if count[0] == n:
+                action()
+            return build(k)
+
+        return message
+
+    def wrapped(scene):
+        out = streams(scene)
+        for s in out:
+            s.build = counted(s.build)
+        return out
+
+    return wrapped

@@ -5,7 +5,6 @@ record and the field (S5-S7, S10-S16, S18, U1, U3, U8, U10)."""
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -215,24 +214,18 @@ def test_a_tum_pose_without_orientation_is_refused(tmp_path, small_clf):
 
 
 # ------------------------------------------------------------------ U3: operating-system errors name the path
-def test_a_full_disk_names_the_file_being_written(tmp_path):
-    mnt = tmp_path / "full"
-    mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4k", "tmpfs", str(mnt)], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here")
-    try:
-        from navscope.base.atomic import write_text
-        from navscope.rundir import savez
+def test_a_full_disk_names_the_file_being_written(full_disk):
+    from navscope.base.atomic import write_text
+    from navscope.rundir import savez
 
-        with pytest.raises(OSError) as exc:
-            write_text(mnt / "big.json", "x" * 100_000)
-        assert exc.value.filename == str(mnt / "big.json")
-        with pytest.raises(OSError) as exc:
-            savez(mnt / "a.npz", a=np.random.default_rng(0).random(100_000))
-        assert exc.value.filename == str(mnt / "a.npz")
-        assert list(mnt.iterdir()) == []
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
+    mnt = full_disk("4k")
+    with pytest.raises(OSError) as exc:
+        write_text(mnt / "big.json", "x" * 100_000)
+    assert exc.value.filename == str(mnt / "big.json")
+    with pytest.raises(OSError) as exc:
+        savez(mnt / "a.npz", a=np.random.default_rng(0).random(100_000))
+    assert exc.value.filename == str(mnt / "a.npz")
+    assert list(mnt.iterdir()) == []
 
 
 def test_world_text_round_trips_through_the_safe_reader():

@@ -12,6 +12,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from faultkit import fail_at_message
 
 from navscope.errors import InputError
 from navscope.nav import run_solutions
@@ -189,28 +190,14 @@ def exported(small_clf, tmp_path):
 
 
 _EXPORT_KILLER = textwrap.dedent(
-    """
+    f"""
     import os, sys
+    sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})
     import navscope.foxglove.export as ex
+    from faultkit import fail_at_message
 
-    real, n = ex.streams, [0]
-
-    def counted(build):
-        def message(k):  # every message as it is made: killed at the 40th
-            n[0] += 1
-            if n[0] == 40:
-                os.kill(os.getpid(), 9)
-            return build(k)
-
-        return message
-
-    def streams(scene):
-        out = real(scene)
-        for s in out:
-            s.build = counted(s.build)
-        return out
-
-    ex.streams = streams
+    # every message as it is made: killed at the 40th
+    ex.streams = fail_at_message(ex.streams, 40, lambda: os.kill(os.getpid(), 9))
     ex.export_foxglove(sys.argv[1], sys.argv[2])
     """
 )
@@ -234,41 +221,21 @@ def test_a_failing_export_leaves_the_earlier_one_and_no_temporary(exported, tmp_
 
     run, out = exported
     before = out.read_bytes()
-    real, n = ex.streams, [0]
 
-    def counted(build):
-        def message(k):  # every message as it is made: the 30th fails as a full disk would
-            n[0] += 1
-            if n[0] == 30:
-                raise OSError(28, "No space left on device", str(out))
-            return build(k)
+    def full() -> None:  # the 30th message fails as a full disk would
+        raise OSError(28, "No space left on device", str(out))
 
-        return message
-
-    def streams(scene):
-        out = real(scene)
-        for s in out:
-            s.build = counted(s.build)
-        return out
-
-    monkeypatch.setattr(ex, "streams", streams)
+    monkeypatch.setattr(ex, "streams", fail_at_message(ex.streams, 30, full))
     msg = cli.fails("export", run, "--foxglove", out)
     assert f"{out}: cannot write the export: No space left on device" in msg
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["R", "x.layout.json", "x.mcap"]
 
 
-def test_export_onto_a_full_disk_is_a_clear_error(exported, tmp_path, cli):
+def test_export_onto_a_full_disk_is_a_clear_error(exported, full_disk, cli):
     """A real full disk: a 4 KiB tmpfs (needs the right to mount; skipped otherwise)."""
     run, _ = exported
-    mnt = tmp_path / "full"
-    mnt.mkdir()
-    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4k", "tmpfs", str(mnt)], capture_output=True)
-    if ok.returncode != 0:
-        pytest.skip("cannot mount a tmpfs here")
-    try:
-        msg = cli.fails("export", run, "--foxglove", mnt / "x.mcap")
-        assert f"{mnt / 'x.mcap'}: cannot write the export" in msg and "No space left on device" in msg
-        assert list(mnt.iterdir()) == []
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
+    mnt = full_disk("4k")
+    msg = cli.fails("export", run, "--foxglove", mnt / "x.mcap")
+    assert f"{mnt / 'x.mcap'}: cannot write the export" in msg and "No space left on device" in msg
+    assert list(mnt.iterdir()) == []

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -40,6 +39,7 @@ from foxglove.messages import (
 
 from navscope.base.atomic import atomic_path
 from navscope.base.progress import Progress, checked_progress
+from navscope.base.sdklog import sdk_write_errors
 from navscope.dataset import Event
 from navscope.errors import InputError
 from navscope.foxglove import wire
@@ -832,7 +832,7 @@ def export_foxglove(
     try:
         with (
             atomic_path(out) as tmp,
-            _sink_errors(failed),
+            sdk_write_errors(failed),
             foxglove.open_mcap(
                 tmp, allow_overwrite=True, context=ctx, writer_options=MCAPWriteOptions(compression_threads=0)
             ) as writer,
@@ -873,27 +873,6 @@ _PROGRESS_STEP = 2000
 
 class _WriteFailed(Exception):
     """A write of the SDK's MCAP writer failed (it logs the error rather than raising it)."""
-
-
-@contextmanager
-def _sink_errors(got: list[str]) -> Iterator[None]:
-    """The errors the Foxglove SDK logs while writing (``foxglove.log_sink_set``: "error logging message:
-    ... No space left on device"), collected into ``got`` instead of printed once per message."""
-    import logging
-
-    class _Collect(logging.Handler):
-        def emit(self, record: logging.LogRecord) -> None:
-            got.append(record.getMessage().removeprefix("error logging message: "))
-
-    log = logging.getLogger("foxglove.log_sink_set")
-    handler, propagate = _Collect(level=logging.WARNING), log.propagate
-    log.addHandler(handler)
-    log.propagate = False
-    try:
-        yield
-    finally:
-        log.removeHandler(handler)
-        log.propagate = propagate
 
 
 def _metadata(scene: Scene) -> dict[str, str]:

@@ -30,8 +30,7 @@ import errno
 import io
 import struct
 import zlib
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +39,7 @@ import numpy as np
 from navscope import __version__
 from navscope.base import jsonsafe
 from navscope.base.atomic import atomic_path
+from navscope.base.sdklog import sdk_write_errors
 from navscope.dataset import Dataset, Event, Imu, PoseStream, Scans, Wheels
 from navscope.errors import InputError
 from navscope.io import _cdr
@@ -265,7 +265,7 @@ def write_mcap(
         fh = _KeptErrors(raw)
         try:
             with (
-                _sdk_errors(failed),
+                sdk_write_errors(failed),
                 foxglove.open_mcap(fh, context=ctx, writer_options=options) as w,
             ):
                 _write_messages(ctx, encoded, names, failed)
@@ -327,27 +327,6 @@ class _KeptErrors:
             if self.error is None:
                 self.error = exc
             raise
-
-
-@contextmanager
-def _sdk_errors(got: list[str]) -> Iterator[None]:
-    """The errors the Foxglove SDK's writer logs instead of raising (``foxglove.log_sink_set``: "error logging
-    message: ... No space left on device"), collected into ``got`` rather than printed once per message."""
-    import logging
-
-    class _Collect(logging.Handler):
-        def emit(self, record: logging.LogRecord) -> None:
-            got.append(record.getMessage().removeprefix("error logging message: "))
-
-    log = logging.getLogger("foxglove.log_sink_set")
-    handler, propagate = _Collect(level=logging.WARNING), log.propagate
-    log.addHandler(handler)
-    log.propagate = False
-    try:
-        yield
-    finally:
-        log.removeHandler(handler)
-        log.propagate = propagate
 
 
 #: a stream's messages: their CDR bytes end to end, the size of one, their log times (ns)

@@ -356,6 +356,18 @@ def _frozen(ranges: np.ndarray) -> np.ndarray:
     return out
 
 
+#: the rules that rule a pair out whole (both its components), whatever its spreads and its twin say
+WHOLE_PAIR = ("gap", "no-returns", "frozen-scan", "no-edges")
+
+
+def _whole(rules: dict[str, np.ndarray], sig_t: np.ndarray, sig_r: np.ndarray) -> np.ndarray:
+    """Per pair: ruled out whole (a whole-pair rule, or a spread that is not finite)."""
+    out = ~np.isfinite(sig_t + sig_r)
+    for name in WHOLE_PAIR:
+        out |= rules[name]
+    return out
+
+
 def _pair_table(
     t: np.ndarray,
     scans: dict[str, np.ndarray],
@@ -379,18 +391,6 @@ def _pair_table(
     dt = np.diff(t)
     step = float(np.median(np.abs(dt))) if dt.size else 0.0
     valid = np.rint(valid_fraction * np.asarray(scans["ranges"]).shape[1])
-    # what rules the whole pair out, and what rules out its translation or its heading alone: a corridor's axis
-    # leaves the heading and the motion across it judged, a turn on the spot with few surfaces the translation
-    whole = (
-        (np.abs(dt) > max(opts.gap_factor * step, opts.window_s))
-        | (valid[:-1] < opts.min_points)
-        | (valid[1:] < opts.min_points)
-        | _frozen(np.asarray(scans["ranges"], dtype=float))
-        | (spanned["edges"] == 0)
-        | ~np.isfinite(sig_t + sig_r)
-    )
-    scored_t = ~whole & (sig_t <= opts.max_sigma_m) & (twin_m <= opts.max_twin_m)
-    scored_r = ~whole & (sig_r <= opts.max_sigma_deg) & (twin_deg <= opts.max_twin_deg)
     rules = {
         "gap": np.abs(dt) > max(opts.gap_factor * step, opts.window_s),
         "no-returns": (valid[:-1] < opts.min_points) | (valid[1:] < opts.min_points),
@@ -399,6 +399,11 @@ def _pair_table(
         "degenerate": (sig_t > opts.max_sigma_m) | (sig_r > opts.max_sigma_deg) | ~np.isfinite(sig_t + sig_r),
         "twins-disagree": (twin_m > opts.max_twin_m) | (twin_deg > opts.max_twin_deg),
     }
+    # what rules the whole pair out, and what rules out its translation or its heading alone: a corridor's axis
+    # leaves the heading and the motion across it judged, a turn on the spot with few surfaces the translation
+    whole = _whole(rules, sig_t, sig_r)
+    scored_t = ~whole & (sig_t <= opts.max_sigma_m) & (twin_m <= opts.max_twin_m)
+    scored_r = ~whole & (sig_r <= opts.max_sigma_deg) & (twin_deg <= opts.max_twin_deg)
     why = np.full(dt.shape, "", dtype=object)
     for name in WHY_NOT:
         hit = rules[name] & (why == "")
@@ -581,7 +586,7 @@ def _summary(
     # the twins' agreement in each component over the pairs whose graph information judges it (whatever the
     # twins say, and the other component): a corridor's headings count
     sig_t, sig_r = np.asarray(table["sigma_t_m"]), np.asarray(table["sigma_r_deg"])
-    whole = np.isin(why, ("gap", "no-returns", "frozen-scan", "no-edges")) | ~np.isfinite(sig_t + sig_r)
+    whole = _whole({w: why == w for w in WHOLE_PAIR}, sig_t, sig_r)
     twin_mm = Percentiles.of(table["twin_diff_m"][~whole & (sig_t <= opts.max_sigma_m)], 1000.0)
     twin_deg = Percentiles.of(table["twin_diff_deg"][~whole & (sig_r <= opts.max_sigma_deg)])
     floor_m = max(0.01, 3.0 * twin_mm.p99 / 1000.0) if math.isfinite(twin_mm.p99) else 0.01
